@@ -1,0 +1,13 @@
+#pragma once
+
+#include "clearance/mapping/tsdf_integrator.h"
+#include "internal/parallel_for.h"
+
+namespace clearance::internal {
+
+/// The voxel-centric integrator for depth images (projective_tsdf_integrator.cc).
+TsdfIntegrator* MakeProjectiveIntegrator(const TsdfConfig& config);
+/// The simple, merged and fast raycasting integrators (raycast_tsdf_integrator.cc).
+TsdfIntegrator* MakeRaycastIntegrator(TsdfIntegratorType type, const TsdfConfig& config);
+
+}  // namespace clearance::internal

@@ -1,0 +1,366 @@
+// Point-centric TSDF integration by raycasting: Voxblox's simple, merged and fast integrators.
+//
+// Every scan runs in two phases. Phase 1 walks each ray at block resolution and allocates the
+// blocks it crosses (one writer touches the hash map). Phase 2 walks each ray at voxel
+// resolution and fuses; rays are split over threads, and a voxel update holds one of 4096
+// striped spin locks (picked by voxel), the granularity at which two rays rarely collide. The
+// rare voxel whose block phase 1 missed (float rounding at block faces) is fused afterwards.
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <deque>
+#include <cmath>
+#include <vector>
+
+#include "internal/tsdf_integrators.h"
+#include "internal/tsdf_update.h"
+
+namespace clearance::internal {
+namespace {
+
+constexpr int kMaxConsecutiveRayCollisions = 2;  // fast: stop a ray after this many seen voxels
+constexpr size_t kLockStripes = 4096;
+
+using VoxelSet = absl::flat_hash_set<GlobalVoxelIndex, IndexHash>;
+
+struct Ray {
+  Vec3f point_W;      // measured point (or, for clearing rays, the end of the clearing)
+  float weight;       // measurement weight before drop-off
+  bool clearing;      // free-space only
+};
+
+struct DeferredUpdate {
+  GlobalVoxelIndex voxel;
+  float sdf;
+  float weight;
+};
+
+class RaycastTsdfIntegrator final : public TsdfIntegrator {
+ public:
+  RaycastTsdfIntegrator(TsdfIntegratorType type, const TsdfConfig& config)
+      : TsdfIntegrator(config), type_(type), locks_(kLockStripes) {}
+
+  TsdfIntegratorType type() const override { return type_; }
+
+  Expected<IntegrationReport> IntegrateDepth(const DepthImage& depth, const PinholeCamera& camera,
+                                             const Transform& T_W_S, TsdfLayer* layer) override {
+    const auto t0 = std::chrono::steady_clock::now();
+    CLEARANCE_RETURN_IF_ERROR(camera.Validate());
+    CLEARANCE_RETURN_IF_ERROR(depth.Validate());
+    if (depth.width != camera.width || depth.height != camera.height) {
+      return InvalidArgument("depth image is " + std::to_string(depth.width) + "x" + std::to_string(depth.height) +
+                             " but the camera is " + std::to_string(camera.width) + "x" +
+                             std::to_string(camera.height));
+    }
+    CLEARANCE_RETURN_IF_ERROR(ValidatePose(T_W_S));
+    IntegrationReport report;
+    report.points_total = depth.depth_m.size();
+    weights_ = WeightModel::From(config_, layer->voxel_size_m(), camera.fx, camera.fy);
+    rays_.clear();
+    for (int v = 0; v < depth.height; ++v) {
+      for (int u = 0; u < depth.width; ++u) {
+        const float d = depth.at(u, v);
+        const Vec3f ray_S = camera.RayThroughPixel(static_cast<float>(u), static_cast<float>(v));
+        AddReturn(T_W_S, ray_S * (std::isfinite(d) && d > 0 ? d : 1.0f), std::isfinite(d) && d > 0 ? d : -1.0f,
+                  d, 1.0f, &report);
+      }
+    }
+    return Integrate(T_W_S, layer, t0, &report);
+  }
+
+  Expected<IntegrationReport> IntegratePoints(const PointCloud& cloud, const Transform& T_W_S,
+                                              TsdfLayer* layer) override {
+    const auto t0 = std::chrono::steady_clock::now();
+    CLEARANCE_RETURN_IF_ERROR(ValidatePose(T_W_S));
+    CLEARANCE_RETURN_IF_ERROR(cloud.Validate());
+    IntegrationReport report;
+    report.points_total = cloud.points_S.size();
+    // Without intrinsics, projected-area weighting reduces to 1/z² (area_scale 1).
+    const float v = layer->voxel_size_m();
+    weights_ = WeightModel::From(config_, v, 1.0f / v, 1.0f / v);
+    rays_.clear();
+    for (size_t i = 0; i < cloud.points_S.size(); ++i) {
+      const Vec3f& p = cloud.points_S[i];
+      const bool finite = p.allFinite();
+      const float range = finite ? p.norm() : -1.0f;
+      AddReturn(T_W_S, p, range > 0 ? range : -1.0f, range, cloud.confidence.empty() ? 1.0f : cloud.confidence[i],
+                &report);
+    }
+    return Integrate(T_W_S, layer, t0, &report);
+  }
+
+ private:
+  struct Slot {
+    TsdfBlock* block;
+    BlockIndex index;
+    bool created;
+    std::atomic<bool> updated{false};
+  };
+
+  // Classifies one return. `range` is the depth (images) or distance (clouds) used for the range
+  // tests and the weight; it is < 0 when the return is invalid. p_S has the return's direction.
+  void AddReturn(const Transform& T_W_S, const Vec3f& p_S, float range, float raw, float confidence,
+                 IntegrationReport* report) {
+    const WeightModel& weights = weights_;
+    const bool clear = config_.clear_invalid_returns;
+    const float clear_to = config_.clearing_distance_m;
+    if (!(range > 0.0f) || !std::isfinite(raw) || !p_S.allFinite()) {
+      ++report->skipped_invalid;
+      // A pixel's direction is known even without a return; a NaN point's is not.
+      if (clear && p_S.allFinite() && p_S.squaredNorm() > 0.0f) {
+        rays_.push_back({T_W_S * (p_S.normalized() * clear_to), 0.0f, true});
+      }
+      return;
+    }
+    if (range < config_.min_ray_length_m) {
+      ++report->skipped_too_close;
+      return;
+    }
+    if (range > config_.max_ray_length_m) {
+      ++report->skipped_too_far;
+      if (clear) {
+        const float length = std::min(clear_to, config_.max_ray_length_m);
+        rays_.push_back({T_W_S * (p_S.normalized() * length), weights.OfDepth(length), true});
+      }
+      return;
+    }
+    ++report->points_integrated;
+    float w = weights.OfDepth(range);
+    if (config_.use_confidence) w *= confidence;
+    rays_.push_back({T_W_S * p_S, w, false});
+  }
+
+  Expected<IntegrationReport> Integrate(const Transform& T_W_S, TsdfLayer* layer,
+                                        std::chrono::steady_clock::time_point t0, IntegrationReport* report) {
+    ApplyDecay(layer, report);
+    // A pixel without a return has no measured depth for its weight: use the clearing distance.
+    const WeightModel& weights = weights_;
+    for (Ray& ray : rays_) {
+      if (ray.clearing && ray.weight <= 0.0f) ray.weight = weights.OfDepth(config_.clearing_distance_m);
+    }
+    const Vec3f origin = T_W_S.translation();
+    const float inv_voxel = layer->inv_voxel_size();
+
+    surface_.clear();
+    if (config_.anti_grazing) {
+      for (const Ray& ray : rays_) {
+        if (!ray.clearing) surface_.insert(GlobalVoxelFromPoint(ray.point_W, inv_voxel));
+      }
+    }
+    if (type_ == TsdfIntegratorType::kMerged) MergeRays(inv_voxel);
+    if (type_ == TsdfIntegratorType::kFast) FilterStartVoxels(inv_voxel);
+    report->rays_cast = rays_.size();
+
+    AllocateBlocks(origin, layer);
+    FuseRays(origin, layer, weights, report);
+
+    for (const Slot& slot : slots_) {
+      if (slot.updated.load(std::memory_order_relaxed)) {
+        report->touched_blocks.insert(slot.index);
+        if (slot.created) ++report->blocks_allocated;
+      } else if (slot.created) {
+        layer->RemoveBlock(slot.index);
+      }
+    }
+    report->integrate_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    return std::move(*report);
+  }
+
+  // Merged: one ray per voxel holding points, to their weighted mean, with their summed weight
+  // (or, with confidences, their mean weight: a bundle of doubtful points stays doubtful).
+  void MergeRays(float inv_voxel) {
+    struct Bundle {
+      Vec3f weighted_sum{Vec3f::Zero()};
+      float weight_sum{0.0f};
+      int count{0};
+    };
+    absl::flat_hash_map<GlobalVoxelIndex, Bundle, IndexHash> bundles;
+    bundles.reserve(rays_.size() / 8 + 16);
+    std::vector<Ray> merged;
+    for (const Ray& ray : rays_) {
+      if (ray.clearing) {
+        merged.push_back(ray);  // clearing rays are not bundled: they end nowhere
+        continue;
+      }
+      Bundle& b = bundles[GlobalVoxelFromPoint(ray.point_W, inv_voxel)];
+      const float w = std::max(ray.weight, 1e-12f);
+      b.weighted_sum += ray.point_W * w;
+      b.weight_sum += w;
+      ++b.count;
+    }
+    for (const auto& [voxel, b] : bundles) {
+      const float w = config_.use_confidence ? b.weight_sum / static_cast<float>(b.count) : b.weight_sum;
+      merged.push_back({b.weighted_sum / b.weight_sum, w, false});
+    }
+    rays_.swap(merged);
+  }
+
+  // Fast: at most one ray starts per coarse start voxel.
+  void FilterStartVoxels(float inv_voxel) {
+    VoxelSet starts;
+    starts.reserve(rays_.size() / 4 + 16);
+    const float inv_coarse = inv_voxel / static_cast<float>(config_.start_voxel_subsampling);
+    size_t kept = 0;
+    for (const Ray& ray : rays_) {
+      if (!starts.insert(GlobalVoxelFromPoint(ray.point_W, inv_coarse)).second) continue;
+      rays_[kept++] = ray;
+    }
+    rays_.resize(kept);
+  }
+
+  // The segment a ray updates: from the sensor (carving) or the band start, to τ past the point.
+  void Segment(const Vec3f& origin, const Ray& ray, Vec3f* start, Vec3f* end) const {
+    const Vec3f delta = ray.point_W - origin;
+    const float length = delta.norm();
+    const Vec3f dir = length > 0 ? Vec3f(delta / length) : Vec3f::UnitZ();
+    if (ray.clearing) {
+      *start = origin;
+      *end = ray.point_W;
+      return;
+    }
+    const float tau = config_.truncation_m;
+    *start = config_.voxel_carving || length <= tau ? origin : Vec3f(ray.point_W - dir * tau);
+    *end = ray.point_W + dir * tau;
+  }
+
+  void AllocateBlocks(const Vec3f& origin, TsdfLayer* layer) {
+    slots_.clear();
+    slot_of_.clear();
+    const float inv_block = layer->inv_block_size();
+    for (const Ray& ray : rays_) {
+      Vec3f start, end;
+      Segment(origin, ray, &start, &end);
+      CastRay(start, end, inv_block, [&](const GlobalVoxelIndex& g) {
+        const BlockIndex b{g.x, g.y, g.z};
+        if (slot_of_.contains(b)) return true;
+        bool created = false;
+        TsdfBlock* block = layer->AllocateBlock(b, &created);
+        slot_of_.emplace(b, slots_.size());
+        slots_.emplace_back();
+        slots_.back().block = block;
+        slots_.back().index = b;
+        slots_.back().created = created;
+        return true;
+      });
+    }
+  }
+
+  void FuseRays(const Vec3f& origin, TsdfLayer* layer, const WeightModel& weights, IntegrationReport* report) {
+    const float inv_voxel = layer->inv_voxel_size();
+    const float voxel = layer->voxel_size_m();
+    const float tau = config_.truncation_m;
+    const float max_weight = config_.max_weight;
+    const bool anti_grazing = config_.anti_grazing;
+    const bool fast = type_ == TsdfIntegratorType::kFast;
+    const bool locking = config_.threads > 1;
+    const int workers = std::max(1, config_.threads);
+    std::vector<std::vector<DeferredUpdate>> deferred(workers);
+    std::vector<size_t> updates(workers, 0);
+
+    ParallelFor(rays_.size(), workers, [&](size_t begin, size_t end_index, int worker) {
+      BlockIndex cached_index{INT32_MIN, INT32_MIN, INT32_MIN};
+      Slot* cached = nullptr;
+      VoxelSet observed;  // fast: voxels this worker's rays already updated in this scan
+      size_t local_updates = 0;
+      for (size_t r = begin; r < end_index; ++r) {
+        const Ray& ray = rays_[r];
+        Vec3f start, end;
+        Segment(origin, ray, &start, &end);
+        const GlobalVoxelIndex point_voxel = GlobalVoxelFromPoint(ray.point_W, inv_voxel);
+        const Vec3f to_point = ray.point_W - origin;
+        int collisions = 0;
+        auto visit = [&](const GlobalVoxelIndex& g) {
+          if (fast) {
+            collisions = observed.insert(g).second ? 0 : collisions + 1;
+            if (collisions > kMaxConsecutiveRayCollisions) return false;
+          }
+          float sdf;
+          float w;
+          if (ray.clearing) {
+            sdf = tau;
+            w = ray.weight;
+          } else {
+            // d = ‖p − x‖ · sign((p − x)·(p − s)), truncated to ±τ.
+            const Vec3f x = VoxelCenter(g, voxel);
+            const Vec3f p_minus_x = ray.point_W - x;
+            sdf = p_minus_x.norm();
+            if (p_minus_x.dot(to_point) < 0.0f) sdf = -sdf;
+            if (sdf < -tau) return true;
+            sdf = std::min(sdf, tau);
+            w = weights.WithDropoff(ray.weight, sdf);
+          }
+          if (w <= 0.0f) return true;
+          if (anti_grazing && sdf > 0.0f && !(g == point_voxel && !ray.clearing) && surface_.contains(g)) {
+            return true;
+          }
+          const BlockIndex b = BlockFromGlobalVoxel(g);
+          if (!(b == cached_index)) {
+            auto it = slot_of_.find(b);
+            cached = it == slot_of_.end() ? nullptr : &slots_[it->second];
+            cached_index = b;
+          }
+          if (cached == nullptr) {
+            deferred[worker].push_back({g, sdf, w});
+            return true;
+          }
+          const int linear = LinearFromVoxel(VoxelFromGlobalVoxel(g));
+          TsdfVoxel* v = &cached->block->voxels[linear];
+          if (locking) {
+            std::atomic_flag& lock = locks_[(IndexHash{}(g)) % kLockStripes];
+            while (lock.test_and_set(std::memory_order_acquire)) {
+            }
+            FuseVoxel(v, sdf, w, tau, max_weight);
+            lock.clear(std::memory_order_release);
+          } else {
+            FuseVoxel(v, sdf, w, tau, max_weight);
+          }
+          if (!cached->updated.load(std::memory_order_relaxed)) cached->updated.store(true, std::memory_order_relaxed);
+          ++local_updates;
+          return true;
+        };
+        if (fast) {
+          CastRay(end, start, inv_voxel, visit);  // from behind the surface toward the sensor
+        } else {
+          CastRay(start, end, inv_voxel, visit);
+        }
+      }
+      updates[worker] = local_updates;
+    });
+
+    for (size_t u : updates) report->voxels_updated += u;
+    for (const auto& list : deferred) {
+      for (const DeferredUpdate& d : list) {
+        const BlockIndex b = BlockFromGlobalVoxel(d.voxel);
+        bool created = false;
+        TsdfBlock* block = layer->AllocateBlock(b, &created);
+        if (!slot_of_.contains(b)) {
+          slot_of_.emplace(b, slots_.size());
+          slots_.emplace_back();
+          slots_.back().block = block;
+          slots_.back().index = b;
+          slots_.back().created = created;
+        }
+        slots_[slot_of_[b]].updated.store(true, std::memory_order_relaxed);
+        FuseVoxel(&block->voxels[LinearFromVoxel(VoxelFromGlobalVoxel(d.voxel))], d.sdf, d.weight, tau, max_weight);
+        ++report->voxels_updated;
+      }
+    }
+  }
+
+  TsdfIntegratorType type_;
+  WeightModel weights_;
+  std::vector<Ray> rays_;
+  VoxelSet surface_;
+  std::deque<Slot> slots_;  // a deque keeps slot addresses stable while the deferred pass appends
+  absl::flat_hash_map<BlockIndex, size_t, IndexHash> slot_of_;
+  std::vector<std::atomic_flag> locks_;
+};
+
+}  // namespace
+
+TsdfIntegrator* MakeRaycastIntegrator(TsdfIntegratorType type, const TsdfConfig& config) {
+  return new RaycastTsdfIntegrator(type, config);
+}
+
+}  // namespace clearance::internal

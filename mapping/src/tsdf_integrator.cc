@@ -1,0 +1,119 @@
+#include "clearance/mapping/tsdf_integrator.h"
+
+#include <cmath>
+#include <string>
+
+#include "internal/tsdf_integrators.h"
+
+namespace clearance {
+namespace {
+
+std::string Num(float v) { return std::to_string(v); }
+
+}  // namespace
+
+Expected<TsdfIntegratorType> ParseTsdfIntegratorType(std::string_view name) {
+  if (name == "projective") return TsdfIntegratorType::kProjective;
+  if (name == "simple") return TsdfIntegratorType::kSimple;
+  if (name == "merged") return TsdfIntegratorType::kMerged;
+  if (name == "fast") return TsdfIntegratorType::kFast;
+  return InvalidArgument("unknown TSDF integrator '" + std::string(name) +
+                         "' (expected projective, simple, merged or fast)");
+}
+
+std::string_view TsdfIntegratorTypeName(TsdfIntegratorType type) {
+  switch (type) {
+    case TsdfIntegratorType::kProjective: return "projective";
+    case TsdfIntegratorType::kSimple: return "simple";
+    case TsdfIntegratorType::kMerged: return "merged";
+    case TsdfIntegratorType::kFast: return "fast";
+  }
+  return "unknown";
+}
+
+Expected<WeightFunction> ParseWeightFunction(std::string_view name) {
+  if (name == "constant") return WeightFunction::kConstant;
+  if (name == "inverse_square") return WeightFunction::kInverseSquare;
+  if (name == "projected_area") return WeightFunction::kProjectedArea;
+  return InvalidArgument("unknown weight function '" + std::string(name) +
+                         "' (expected constant, inverse_square or projected_area)");
+}
+
+std::string_view WeightFunctionName(WeightFunction function) {
+  switch (function) {
+    case WeightFunction::kConstant: return "constant";
+    case WeightFunction::kInverseSquare: return "inverse_square";
+    case WeightFunction::kProjectedArea: return "projected_area";
+  }
+  return "unknown";
+}
+
+Status TsdfConfig::Validate() const {
+  if (!(std::isfinite(truncation_m) && truncation_m > 0)) {
+    return InvalidArgument("truncation_m must be finite and > 0, got " + Num(truncation_m));
+  }
+  if (!(std::isfinite(max_weight) && max_weight > 0)) {
+    return InvalidArgument("max_weight must be finite and > 0, got " + Num(max_weight));
+  }
+  if (weight_dropoff && !(dropoff_epsilon_m > 0 && dropoff_epsilon_m < truncation_m)) {
+    return InvalidArgument("dropoff_epsilon_m must be in (0, truncation_m), got " + Num(dropoff_epsilon_m));
+  }
+  if (!(std::isfinite(min_ray_length_m) && min_ray_length_m >= 0)) {
+    return InvalidArgument("min_ray_length_m must be finite and >= 0, got " + Num(min_ray_length_m));
+  }
+  if (!(std::isfinite(max_ray_length_m) && max_ray_length_m > min_ray_length_m)) {
+    return InvalidArgument("max_ray_length_m must be finite and > min_ray_length_m, got " + Num(max_ray_length_m));
+  }
+  if (!(std::isfinite(clearing_distance_m) && clearing_distance_m > 0)) {
+    return InvalidArgument("clearing_distance_m must be finite and > 0, got " + Num(clearing_distance_m));
+  }
+  if (!(decay_factor > 0 && decay_factor <= 1)) {
+    return InvalidArgument("decay_factor must be in (0, 1], got " + Num(decay_factor));
+  }
+  if (!(std::isfinite(min_weight) && min_weight >= 0)) {
+    return InvalidArgument("min_weight must be finite and >= 0, got " + Num(min_weight));
+  }
+  if (start_voxel_subsampling < 1) {
+    return InvalidArgument("start_voxel_subsampling must be >= 1, got " + std::to_string(start_voxel_subsampling));
+  }
+  if (threads < 1) return InvalidArgument("threads must be >= 1, got " + std::to_string(threads));
+  return Status::Ok();
+}
+
+Expected<std::unique_ptr<TsdfIntegrator>> TsdfIntegrator::Create(TsdfIntegratorType type,
+                                                                 const TsdfConfig& config) {
+  CLEARANCE_RETURN_IF_ERROR(config.Validate());
+  if (type == TsdfIntegratorType::kProjective) {
+    return std::unique_ptr<TsdfIntegrator>(internal::MakeProjectiveIntegrator(config));
+  }
+  return std::unique_ptr<TsdfIntegrator>(internal::MakeRaycastIntegrator(type, config));
+}
+
+void TsdfIntegrator::ApplyDecay(TsdfLayer* layer, IntegrationReport* report) const {
+  if (config_.decay_factor >= 1.0f) return;
+  std::vector<BlockIndex> empty;
+  for (const BlockIndex& index : layer->BlockIndices()) {
+    TsdfBlock* block = layer->GetMutableBlock(index);
+    bool any_observed = false;
+    for (TsdfVoxel& voxel : block->voxels) {
+      if (voxel.weight <= 0.0f) continue;
+      voxel.weight *= config_.decay_factor;
+      if (voxel.weight < config_.min_weight) {
+        voxel = TsdfVoxel{};
+      } else {
+        any_observed = true;
+      }
+    }
+    if (any_observed) {
+      report->touched_blocks.insert(index);
+    } else {
+      empty.push_back(index);
+    }
+  }
+  for (const BlockIndex& index : empty) {
+    layer->RemoveBlock(index);
+    report->removed_blocks.insert(index);
+  }
+}
+
+}  // namespace clearance

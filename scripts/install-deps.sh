@@ -1,0 +1,42 @@
+#!/usr/bin/env bash
+# Installs every Debian 12 package clearance builds, tests and runs with.
+# Returns at once when all of them are already installed.
+set -euo pipefail
+
+packages=(
+  build-essential cmake pkg-config
+  libeigen3-dev
+  libompl-dev
+  libfcl-dev
+  liboctomap-dev
+  libnlopt-dev libnlopt-cxx-dev
+  liburdfdom-dev
+  libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler
+  libgtest-dev libgmock-dev
+  libpng-dev
+  libsqlite3-dev
+  libyaml-cpp-dev
+  libarchive-dev
+  openssl
+  python3 python3-grpcio python3-protobuf
+)
+
+missing=()
+for p in "${packages[@]}"; do
+  if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
+    missing+=("$p")
+  fi
+done
+
+if [ ${#missing[@]} -eq 0 ]; then
+  exit 0
+fi
+
+echo "install-deps: installing ${missing[*]}"
+SUDO=""
+if [ "$(id -u)" -ne 0 ]; then
+  SUDO="sudo"
+fi
+export DEBIAN_FRONTEND=noninteractive
+$SUDO apt-get update -qq
+$SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"

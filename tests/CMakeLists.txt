@@ -1,0 +1,28 @@
+# Shared test helpers (analytic scenes, tolerances, the shared/ data locator).
+add_library(clearance_test_support STATIC support/test_support.cc)
+target_include_directories(clearance_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(clearance_test_support PUBLIC clearance_mapping clearance_mapping_io)
+target_compile_definitions(clearance_test_support PUBLIC
+  CLEARANCE_SHARED_DIR="${CMAKE_SOURCE_DIR}/../shared")
+
+include(GoogleTest)
+function(clearance_test name)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE clearance_test_support GTest::gtest GTest::gtest_main)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+endfunction()
+
+clearance_test(mapping_tests
+  mapping/index_test.cc
+  mapping/layer_test.cc
+  mapping/scene_test.cc
+  mapping/tsdf_integrator_test.cc
+  mapping/mesher_test.cc
+)
+clearance_test(mapping_io_tests
+  mapping/io/ply_test.cc
+  mapping/io/png_test.cc
+  mapping/io/dataset_test.cc
+)
+clearance_test(occupancy_tests mapping/occupancy/occupancy_map_test.cc)
+target_link_libraries(occupancy_tests PRIVATE clearance_occupancy)

@@ -1,0 +1,53 @@
+#pragma once
+
+#include <algorithm>
+#include <cstdio>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "clearance/mapping/status.h"
+
+namespace clearance::bench {
+
+/// --key value and --flag arguments after the subcommand. Unknown flags are errors.
+class Args {
+ public:
+  /// known: flag names taking a value; switches: flags without one.
+  static Expected<Args> Parse(int argc, char** argv, const std::vector<std::string>& known,
+                              const std::vector<std::string>& switches);
+  std::string Get(const std::string& key, const std::string& fallback) const;
+  Expected<double> GetDouble(const std::string& key, double fallback) const;
+  Expected<int> GetInt(const std::string& key, int fallback) const;
+  bool Has(const std::string& key) const { return values_.count(key) > 0; }
+
+ private:
+  std::map<std::string, std::string> values_;
+};
+
+/// One flat JSON object, keys in insertion order.
+class JsonObject {
+ public:
+  void Add(const std::string& key, const std::string& value);
+  void Add(const std::string& key, const char* value) { Add(key, std::string(value)); }
+  void Add(const std::string& key, double value);
+  void Add(const std::string& key, long long value);
+  void Add(const std::string& key, size_t value) { Add(key, static_cast<long long>(value)); }
+  void Add(const std::string& key, int value) { Add(key, static_cast<long long>(value)); }
+  void Add(const std::string& key, bool value);
+  void AddNull(const std::string& key);
+  std::string ToJson() const;
+  /// Two aligned columns for people.
+  std::string ToTable() const;
+
+ private:
+  std::vector<std::pair<std::string, std::string>> fields_;  // key, JSON-encoded value
+};
+
+double Median(std::vector<double> v);
+double Percentile(std::vector<double> v, double p);
+double Mean(const std::vector<double>& v);
+
+int RunTsdf(int argc, char** argv);
+
+}  // namespace clearance::bench

@@ -1,0 +1,271 @@
+// clearance-bench tsdf: TSDF integration (or OctoMap insertion) of a dataset's frames: time per
+// frame, memory, and mesh accuracy/completion against the dataset's ground truth.
+
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <iostream>
+
+#include "bench_common.h"
+#include "clearance/mapping/io/dataset.h"
+#include "clearance/mapping/io/ply.h"
+#include "clearance/mapping/mesher.h"
+#include "clearance/mapping/occupancy/occupancy_map.h"
+#include "clearance/mapping/tsdf_integrator.h"
+
+namespace clearance::bench {
+namespace {
+
+constexpr float kSeenDepthTolerance_m = 0.05f;  // a GT vertex is seen when within 5 cm of the frame's depth
+constexpr float kMeshSearchRadius_m = 1.0f;     // distances to a mesh are capped here
+
+const char* kTsdfHelp =
+    "clearance-bench tsdf: TSDF fusion (or OctoMap insertion) of a dataset, timed per frame.\n"
+    "  --dataset SPEC         replica:DIR | replica-render:DIR | 3dmatch:DIR | ply:DIR | synthetic:room\n"
+    "  --voxel-size M         voxel size in metres (default 0.05)\n"
+    "  --truncation M         truncation distance (default 3 voxels)\n"
+    "  --integrator NAME      projective | simple | merged | fast | octomap (default projective)\n"
+    "  --weighting NAME       constant | inverse_square | projected_area (default inverse_square)\n"
+    "  --carving on|off       voxel carving (default on)\n"
+    "  --anti-grazing         raycasting integrators: anti-grazing on\n"
+    "  --max-range M          maximum ray length (default 5)\n"
+    "  --threads N            worker threads (default 1)\n"
+    "  --repeat N             repeats, each on a fresh map (default 5)\n"
+    "  --frames N             at most N frames (default all)\n"
+    "  --frame-stride N       rendered datasets: every N-th pose (default 1)\n"
+    "  --render-threads N     rendered datasets: render threads (default 2)\n"
+    "  --mesh-out FILE.ply    write the extracted mesh\n"
+    "  --no-mesh-metrics      skip mesh accuracy and completion\n"
+    "  --json                 one JSON object instead of a table\n";
+
+struct Loaded {
+  std::vector<io::Frame> frames;
+  io::GroundTruth gt;
+  std::string name;
+};
+
+Expected<Loaded> LoadAll(const std::string& spec, const io::DatasetOptions& options) {
+  CLEARANCE_ASSIGN_OR_RETURN(std::unique_ptr<io::Dataset> ds, io::OpenDataset(spec, options));
+  Loaded out;
+  out.name = ds->name();
+  for (int i = 0; i < ds->num_frames(); ++i) {
+    Expected<io::Frame> f = ds->LoadFrame(i);
+    if (!f) {
+      std::cerr << "clearance-bench: skipping frame " << i << ": " << f.error().ToString() << "\n";
+      continue;
+    }
+    out.frames.push_back(std::move(*f));
+  }
+  CLEARANCE_ASSIGN_OR_RETURN(out.gt, ds->LoadGroundTruth());
+  return out;
+}
+
+// Ground-truth surface points seen by at least one frame: the GT mesh's vertices that some
+// frame sees (depth test within 5 cm), or, for analytic scenes, every 4th pixel's surface point.
+std::vector<Vec3f> SeenGroundTruthPoints(const Loaded& data) {
+  std::vector<Vec3f> seen;
+  if (data.gt.mesh) {
+    std::vector<char> is_seen(data.gt.mesh->vertices.size(), 0);
+    for (const io::Frame& f : data.frames) {
+      if (!f.has_depth) continue;
+      const Transform T_S_W = f.T_W_S.inverse();
+      for (size_t i = 0; i < is_seen.size(); ++i) {
+        if (is_seen[i]) continue;
+        const Vec3f p = T_S_W * data.gt.mesh->vertices[i];
+        if (p.z() <= 1e-3f) continue;
+        const int u = static_cast<int>(std::lround(f.camera.fx * p.x() / p.z() + f.camera.cx));
+        const int v = static_cast<int>(std::lround(f.camera.fy * p.y() / p.z() + f.camera.cy));
+        if (u < 0 || v < 0 || u >= f.depth.width || v >= f.depth.height) continue;
+        const float d = f.depth.at(u, v);
+        if (d > 0 && std::abs(d - p.z()) < kSeenDepthTolerance_m) is_seen[i] = 1;
+      }
+    }
+    for (size_t i = 0; i < is_seen.size(); ++i) {
+      if (is_seen[i]) seen.push_back(data.gt.mesh->vertices[i]);
+    }
+  } else if (data.gt.scene) {
+    for (const io::Frame& f : data.frames) {
+      for (int v = 0; v < f.depth.height; v += 4) {
+        for (int u = 0; u < f.depth.width; u += 4) {
+          const float d = f.depth.at(u, v);
+          if (d > 0) seen.push_back(f.T_W_S * (f.camera.RayThroughPixel(u, v) * d));
+        }
+      }
+    }
+  }
+  return seen;
+}
+
+}  // namespace
+
+int RunTsdf(int argc, char** argv) {
+  for (int i = 0; i < argc; ++i) {
+    if (std::strcmp(argv[i], "--help") == 0) {
+      std::cout << kTsdfHelp;
+      return 0;
+    }
+  }
+  Expected<Args> parsed = Args::Parse(argc, argv,
+                                      {"dataset", "voxel-size", "truncation", "integrator", "weighting", "carving",
+                                       "max-range", "threads", "repeat", "frames", "frame-stride", "render-threads",
+                                       "mesh-out"},
+                                      {"json", "anti-grazing", "no-mesh-metrics"});
+  auto fail = [](const Status& s) {
+    std::cerr << "clearance-bench tsdf: " << s.ToString() << "\n";
+    return 2;
+  };
+  if (!parsed) return fail(parsed.error());
+  const Args& args = *parsed;
+  if (!args.Has("dataset")) return fail(InvalidArgument("--dataset is required\n" + std::string(kTsdfHelp)));
+  const std::string integrator_name = args.Get("integrator", "projective");
+  Expected<double> voxel = args.GetDouble("voxel-size", 0.05);
+  Expected<int> threads = args.GetInt("threads", 1);
+  Expected<int> repeat = args.GetInt("repeat", 5);
+  Expected<int> frames = args.GetInt("frames", 0);
+  Expected<int> stride = args.GetInt("frame-stride", 1);
+  Expected<int> render_threads = args.GetInt("render-threads", 2);
+  Expected<double> max_range = args.GetDouble("max-range", 5.0);
+  for (const Status& s : {voxel.status(), threads.status(), repeat.status(), frames.status(), stride.status(),
+                          render_threads.status(), max_range.status()}) {
+    if (!s.ok()) return fail(s);
+  }
+  if (!(*voxel > 0)) return fail(InvalidArgument("--voxel-size must be > 0"));
+  if (*repeat < 1) return fail(InvalidArgument("--repeat must be >= 1"));
+  Expected<double> truncation = args.GetDouble("truncation", 3.0 * *voxel);
+  if (!truncation) return fail(truncation.error());
+
+  TsdfConfig config;
+  config.truncation_m = static_cast<float>(*truncation);
+  config.dropoff_epsilon_m = static_cast<float>(*voxel);
+  config.threads = *threads;
+  config.max_ray_length_m = static_cast<float>(*max_range);
+  config.anti_grazing = args.Has("anti-grazing");
+  const std::string carving = args.Get("carving", "on");
+  if (carving != "on" && carving != "off") return fail(InvalidArgument("--carving expects on or off"));
+  config.voxel_carving = carving == "on";
+  Expected<WeightFunction> weighting = ParseWeightFunction(args.Get("weighting", "inverse_square"));
+  if (!weighting) return fail(weighting.error());
+  config.weight_function = *weighting;
+  const bool octomap = integrator_name == "octomap";
+  Expected<TsdfIntegratorType> type = TsdfIntegratorType::kProjective;
+  if (!octomap) {
+    type = ParseTsdfIntegratorType(integrator_name);
+    if (!type) return fail(InvalidArgument(type.error().message() + " or octomap"));
+    if (Status s = config.Validate(); !s.ok()) return fail(s);
+  }
+
+  io::DatasetOptions options;
+  options.max_frames = *frames;
+  options.frame_stride = *stride;
+  options.render_threads = *render_threads;
+  Expected<Loaded> data = LoadAll(args.Get("dataset", ""), options);
+  if (!data) return fail(data.error());
+  if (data->frames.empty()) return fail(FailedPrecondition("the dataset has no usable frames"));
+
+  std::vector<double> repeat_means;
+  std::vector<double> all_frame_ms;
+  size_t points = 0, skipped = 0, blocks = 0, bytes = 0, leaves = 0;
+  std::unique_ptr<TsdfLayer> layer;
+  for (int r = 0; r < *repeat; ++r) {
+    std::vector<double> frame_ms;
+    points = skipped = 0;
+    if (octomap) {
+      OccupancyConfig oc;
+      oc.resolution_m = static_cast<float>(*voxel);
+      oc.max_range_m = static_cast<float>(*max_range);
+      Expected<std::unique_ptr<OccupancyMap>> map = OccupancyMap::Create(oc);
+      if (!map) return fail(map.error());
+      for (const io::Frame& f : data->frames) {
+        Expected<OccupancyInsertReport> rep =
+            f.has_depth ? (*map)->InsertDepth(f.depth, f.camera, f.T_W_S) : (*map)->InsertPoints(f.cloud, f.T_W_S);
+        if (!rep) return fail(rep.error());
+        frame_ms.push_back(rep->insert_ms);
+        points += rep->points_inserted;
+        skipped += rep->skipped_invalid;
+      }
+      bytes = (*map)->memory_bytes();
+      leaves = (*map)->num_leaves();
+    } else {
+      Expected<std::unique_ptr<TsdfIntegrator>> integrator = TsdfIntegrator::Create(*type, config);
+      if (!integrator) return fail(integrator.error());
+      layer = std::make_unique<TsdfLayer>(static_cast<float>(*voxel));
+      for (const io::Frame& f : data->frames) {
+        Expected<IntegrationReport> rep = f.has_depth ? (*integrator)->IntegrateDepth(f.depth, f.camera, f.T_W_S, layer.get())
+                                                      : (*integrator)->IntegratePoints(f.cloud, f.T_W_S, layer.get());
+        if (!rep) return fail(rep.error());
+        frame_ms.push_back(rep->integrate_ms);
+        points += rep->points_integrated;
+        skipped += rep->skipped_points();
+      }
+      blocks = layer->num_blocks();
+      bytes = layer->voxel_bytes();
+    }
+    repeat_means.push_back(Mean(frame_ms));
+    all_frame_ms.insert(all_frame_ms.end(), frame_ms.begin(), frame_ms.end());
+  }
+
+  JsonObject out;
+  out.Add("benchmark", "tsdf");
+  out.Add("dataset", data->name);
+  out.Add("frames", data->frames.size());
+  out.Add("voxel_size_m", *voxel);
+  out.Add("truncation_m", *truncation);
+  out.Add("integrator", integrator_name);
+  out.Add("threads", *threads);
+  out.Add("repeat", *repeat);
+  const double ms = Median(repeat_means);
+  const double points_per_frame = static_cast<double>(points) / static_cast<double>(data->frames.size());
+  if (octomap) {
+    out.Add("octomap_ms_per_frame", ms);
+    out.Add("octomap_ms_per_frame_p95", Percentile(all_frame_ms, 95));
+    out.Add("points_per_s", points_per_frame / (ms * 1e-3));
+    out.Add("octomap_leaves", leaves);
+    out.Add("octomap_bytes", bytes);
+    out.Add("skipped_points", skipped);
+  } else {
+    out.Add("weighting", std::string(WeightFunctionName(config.weight_function)));
+    out.Add("voxel_carving", config.voxel_carving);
+    out.Add("anti_grazing", config.anti_grazing);
+    out.Add("tsdf_ms_per_frame", ms);
+    out.Add("tsdf_ms_per_frame_p95", Percentile(all_frame_ms, 95));
+    out.Add("points_per_s", points_per_frame / (ms * 1e-3));
+    out.Add("allocated_blocks", blocks);
+    out.Add("tsdf_bytes", bytes);
+    out.Add("skipped_points", skipped);
+    const bool want_mesh = !args.Has("no-mesh-metrics") || args.Has("mesh-out");
+    if (want_mesh) {
+      const auto t0 = std::chrono::steady_clock::now();
+      MesherConfig mc;
+      mc.threads = std::max(1, *threads);
+      TsdfMesher mesher(mc);
+      mesher.Rebuild(*layer);
+      TriangleMesh mesh = mesher.Extract();
+      out.Add("mesh_ms", std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+      out.Add("mesh_vertices", mesh.vertices.size());
+      out.Add("mesh_triangles", mesh.triangles.size());
+      if (args.Has("mesh-out")) {
+        if (Status s = io::WritePly(args.Get("mesh-out", ""), mesh); !s.ok()) return fail(s);
+      }
+      if (!args.Has("no-mesh-metrics") && (data->gt.mesh || data->gt.scene) && !mesh.vertices.empty()) {
+        std::vector<double> accuracy;
+        accuracy.reserve(mesh.vertices.size());
+        if (data->gt.mesh) {
+          const MeshBvh gt_bvh(*data->gt.mesh);
+          for (const Vec3f& v : mesh.vertices) accuracy.push_back(gt_bvh.Distance(v, kMeshSearchRadius_m));
+        } else {
+          for (const Vec3f& v : mesh.vertices) accuracy.push_back(std::abs(data->gt.scene->SignedDistance(v)));
+        }
+        const MeshBvh ours(mesh);
+        std::vector<double> completion;
+        for (const Vec3f& p : SeenGroundTruthPoints(*data)) completion.push_back(ours.Distance(p, kMeshSearchRadius_m));
+        out.Add("mesh_accuracy_cm", 100.0 * Mean(accuracy));
+        out.Add("mesh_completion_cm", 100.0 * Mean(completion));
+        out.Add("mesh_completion_points", completion.size());
+      }
+    }
+  }
+  std::cout << (args.Has("json") ? out.ToJson() + "\n" : out.ToTable());
+  return 0;
+}
+
+}  // namespace clearance::bench
