@@ -110,6 +110,7 @@ class RaycastTsdfIntegrator final : public TsdfIntegrator {
       // A pixel's direction is known even without a return; a NaN point's is not.
       if (clear && p_S.allFinite() && p_S.squaredNorm() > 0.0f) {
         rays_.push_back({T_W_S * (p_S.normalized() * clear_to), 0.0f, true});
+        ++report->clearing_rays;
       }
       return;
     }
@@ -122,6 +123,7 @@ class RaycastTsdfIntegrator final : public TsdfIntegrator {
       if (clear) {
         const float length = std::min(clear_to, config_.max_ray_length_m);
         rays_.push_back({T_W_S * (p_S.normalized() * length), weights.OfDepth(length), true});
+        ++report->clearing_rays;
       }
       return;
     }

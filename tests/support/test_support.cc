@@ -1,0 +1,60 @@
+#include "support/test_support.h"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <random>
+
+namespace clearance::testing {
+
+std::string SharedDir() {
+  const std::string dir = CLEARANCE_SHARED_DIR;
+  return std::filesystem::is_directory(dir) ? dir : "";
+}
+
+bool Exists(const std::string& path) { return std::filesystem::exists(path); }
+
+PinholeCamera SmallCamera() { return {160, 120, 138.6f, 138.6f, 79.5f, 59.5f}; }
+
+std::vector<Transform> RingOfViews(const Vec3f& center_W, float radius_m, float height_m, int count) {
+  std::vector<Transform> poses;
+  for (int i = 0; i < count; ++i) {
+    const float a = 2.0f * static_cast<float>(M_PI) * i / count;
+    const Vec3f eye = center_W + Vec3f(radius_m * std::cos(a), radius_m * std::sin(a), height_m);
+    poses.push_back(LookAt(eye, center_W));
+  }
+  return poses;
+}
+
+std::vector<Transform> SphereOfViews(const Vec3f& center_W, float radius_m, int count) {
+  std::vector<Transform> poses;
+  const float golden = static_cast<float>(M_PI) * (3.0f - std::sqrt(5.0f));
+  for (int i = 0; i < count; ++i) {
+    const float z = 1.0f - 2.0f * (i + 0.5f) / count;
+    const float r = std::sqrt(1.0f - z * z);
+    const Vec3f dir(r * std::cos(golden * i), r * std::sin(golden * i), z);
+    poses.push_back(LookAt(center_W + radius_m * dir, center_W));
+  }
+  return poses;
+}
+
+void IntegrateViews(const Scene& scene, const PinholeCamera& camera, const std::vector<Transform>& poses,
+                    TsdfIntegrator* integrator, TsdfLayer* layer) {
+  const SceneRayCaster caster(scene);
+  for (const Transform& T_W_S : poses) {
+    const DepthImage depth = RenderDepth(caster, camera, T_W_S);
+    Expected<IntegrationReport> report = integrator->IntegrateDepth(depth, camera, T_W_S, layer);
+    ASSERT_TRUE(report.has_value()) << report.error().ToString();
+  }
+}
+
+std::string TempDir(const std::string& tag) {
+  std::random_device rd;
+  const std::string dir = (std::filesystem::temp_directory_path() /
+                           ("clearance-" + tag + "-" + std::to_string(rd()) + std::to_string(rd())))
+                              .string();
+  std::filesystem::create_directories(dir);
+  return dir;
+}
+
+}  // namespace clearance::testing

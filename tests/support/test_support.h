@@ -1,0 +1,46 @@
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "clearance/mapping/scene.h"
+#include "clearance/mapping/sensor.h"
+#include "clearance/mapping/tsdf_integrator.h"
+
+namespace clearance::testing {
+
+/// The project's shared data folder (../shared beside the checkout), or "" when absent: a user's
+/// clone has none, and tests that need it skip.
+std::string SharedDir();
+
+/// Skips the current test, saying which shared file is missing, when `path` does not exist.
+#define CLEARANCE_REQUIRE_SHARED(rel_path)                                                      \
+  do {                                                                                          \
+    if (::clearance::testing::SharedDir().empty() ||                                            \
+        !::clearance::testing::Exists(::clearance::testing::SharedDir() + "/" + (rel_path))) {  \
+      GTEST_SKIP() << "shared data " << (rel_path) << " not found beside the project (../shared);" \
+                   << " a user's clone has none, so this test is skipped";                    \
+    }                                                                                           \
+  } while (0)
+
+bool Exists(const std::string& path);
+
+/// A small camera for tests: 160×120, 60° horizontal field of view.
+PinholeCamera SmallCamera();
+
+/// Camera poses on a ring of `count` views at `radius_m` around `center_W` at height `height_m`
+/// above it, all looking at the centre.
+std::vector<Transform> RingOfViews(const Vec3f& center_W, float radius_m, float height_m, int count);
+
+/// `count` camera poses spread evenly over a sphere of `radius_m` around `center_W` (a Fibonacci
+/// lattice), all looking at the centre: every surface of a compact object is seen head-on by some.
+std::vector<Transform> SphereOfViews(const Vec3f& center_W, float radius_m, int count);
+
+/// Fuses depth renders of `scene` from every pose with `integrator` into `layer`.
+void IntegrateViews(const Scene& scene, const PinholeCamera& camera, const std::vector<Transform>& poses,
+                    TsdfIntegrator* integrator, TsdfLayer* layer);
+
+/// A fresh temporary directory (removed by the OS's tmp cleaning, not by the test).
+std::string TempDir(const std::string& tag);
+
+}  // namespace clearance::testing
