@@ -9,8 +9,10 @@
 // locks are needed).
 
 #include <algorithm>
+#include <bit>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <vector>
 
@@ -23,6 +25,10 @@ namespace {
 constexpr int kTile = 16;              // pixels per tile side in the depth pyramid
 constexpr int kSuperBlock = 4;         // blocks per super-block side in the hierarchical test
 constexpr float kMinVoxelDepth = 1e-3f;  // voxels closer to the image plane are not projected
+using F16 = float __attribute__((vector_size(4 * kTile)));    // one tile row of depths
+using I16 = int32_t __attribute__((vector_size(4 * kTile)));  // its lane masks (−1 true, 0 false)
+using Row = Eigen::Array<float, kVoxelsPerSide, 1>;    // one x-row of a block, in SIMD registers
+using RowI = Eigen::Array<int32_t, kVoxelsPerSide, 1>;
 
 class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
  public:
@@ -80,35 +86,75 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
     const float min_range = config_.min_ray_length_m;
     const float max_range = config_.max_ray_length_m;
     const float clear_to = -std::min(config_.clearing_distance_m, max_range);
-    size_t invalid = 0, too_close = 0, too_far = 0, clearing = 0;
+    const bool clear = config_.clear_invalid_returns;
+    // A tile row of 16 pixels at a time in GCC vector types (lowered to AVX-512, AVX2 or SSE as
+    // the target allows): classification, the fusion image, and the tile's min and max depth.
+    const F16 kInf = F16{} + std::numeric_limits<float>::infinity();
+    const I16 clear_mask = I16{} - static_cast<int32_t>(clear);
+    // Lane-wise accumulators: per tile column the min/max over its rows, per image the counts;
+    // they are reduced across lanes once per tile (min/max) and once per image (counts).
+    acc_lo_.assign(tiles_x_, kInf);
+    acc_hi_.assign(tiles_x_, -kInf);
+    I16 n_invalid{}, n_close{}, n_far{}, n_clear{};
     for (int v = 0; v < height_; ++v) {
       const float* row_in = &depth.depth_m[static_cast<size_t>(v) * width_];
       float* row_out = &fused_[static_cast<size_t>(v) * width_];
-      float* tmin = &tile_min_[static_cast<size_t>(v / kTile) * tiles_x_];
-      float* tmax = &tile_max_[static_cast<size_t>(v / kTile) * tiles_x_];
-      for (int u = 0; u < width_; ++u) {
-        const float d = row_in[u];
-        float out = 0.0f;
-        if (!(std::isfinite(d) && d > 0.0f)) {
-          ++invalid;
-          if (config_.clear_invalid_returns) out = clear_to;
-        } else if (d < min_range) {
-          ++too_close;
-        } else if (d > max_range) {
-          ++too_far;
-          if (config_.clear_invalid_returns) out = clear_to;
+      for (int t = 0; t < tiles_x_; ++t) {
+        const int u0 = t * kTile;
+        const int n = std::min(kTile, width_ - u0);
+        F16 d{};  // lanes past the image edge read as 0 and are masked out of the counts
+        if (n == kTile) {
+          std::memcpy(&d, row_in + u0, sizeof(F16));
         } else {
-          out = d;
+          for (int k = 0; k < n; ++k) d[k] = row_in[u0 + k];
         }
-        row_out[u] = out;
-        if (out == 0.0f) continue;
-        const float reach = out > 0.0f ? out : -out;
-        const int t = u / kTile;
-        tmin[t] = std::min(tmin[t], out > 0.0f ? out : 0.0f);
-        tmax[t] = std::max(tmax[t], reach);
-        max_depth_ = std::max(max_depth_, reach);
-        if (out < 0.0f) ++clearing;
+        I16 in_image = I16{} - 1;
+        if (n < kTile) {
+          for (int k = n; k < kTile; ++k) in_image[k] = 0;
+        }
+        const I16 returned = (d > 0.0f) & (d < kInf);  // false for NaN, ±Inf, ≤ 0
+        const I16 close = returned & (d < min_range);
+        const I16 far = returned & (d > max_range);
+        const I16 ok = returned & ~close & ~far;
+        const I16 clears = clear_mask & (~returned | far) & in_image;
+        const F16 out = ok ? d : (clears ? F16{} + clear_to : F16{});
+        if (n == kTile) {
+          std::memcpy(row_out + u0, &out, sizeof(F16));
+        } else {
+          for (int k = 0; k < n; ++k) row_out[u0 + k] = out[k];
+        }
+        const F16 lo = ok ? d : (clears ? F16{} : kInf);
+        const F16 hi = ok ? d : (clears ? F16{} - clear_to : -kInf);
+        acc_lo_[t] = lo < acc_lo_[t] ? lo : acc_lo_[t];
+        acc_hi_[t] = hi > acc_hi_[t] ? hi : acc_hi_[t];
+        n_invalid -= ~returned & in_image;
+        n_close -= close;
+        n_far -= far;
+        n_clear -= clears;
       }
+      if (v % kTile == kTile - 1 || v == height_ - 1) {
+        float* tmin = &tile_min_[static_cast<size_t>(v / kTile) * tiles_x_];
+        float* tmax = &tile_max_[static_cast<size_t>(v / kTile) * tiles_x_];
+        for (int t = 0; t < tiles_x_; ++t) {
+          float lo = std::numeric_limits<float>::infinity(), hi = -lo;
+          for (int k = 0; k < kTile; ++k) {
+            lo = std::min(lo, acc_lo_[t][k]);
+            hi = std::max(hi, acc_hi_[t][k]);
+          }
+          tmin[t] = lo;
+          tmax[t] = hi;
+          max_depth_ = std::max(max_depth_, hi);
+        }
+        acc_lo_.assign(tiles_x_, kInf);
+        acc_hi_.assign(tiles_x_, -kInf);
+      }
+    }
+    size_t invalid = 0, too_close = 0, too_far = 0, clearing = 0;
+    for (int k = 0; k < kTile; ++k) {
+      invalid += n_invalid[k];
+      too_close += n_close[k];
+      too_far += n_far[k];
+      clearing += n_clear[k];
     }
     report->points_total = depth.depth_m.size();
     report->skipped_invalid = invalid;
@@ -214,44 +260,53 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
         const Vec3f origin_W = BlockOrigin(cand.index, layer->block_size_m()) + Vec3f::Constant(0.5f * voxel);
         const Vec3f origin_S = T_S_W * origin_W;
         TsdfVoxel* voxels = cand.block->voxels.data();
+        // Pass 1 (vectorised): every voxel's pixel, depth and ray scale ‖p‖/z.
+        alignas(64) int32_t pixel[kVoxelsPerBlock];
+        alignas(64) float depth_z[kVoxelsPerBlock];
+        alignas(64) float ray_scale[kVoxelsPerBlock];
+        const Row x_steps = Row::LinSpaced(kVoxelsPerSide, 0.0f, kVoxelsPerSide - 1.0f);
+        const Row sx = x_steps * step_x.x(), sy = x_steps * step_x.y(), sz = x_steps * step_x.z();
+        for (int zy = 0; zy < kVoxelsPerSide * kVoxelsPerSide; ++zy) {
+          const int y = zy % kVoxelsPerSide, z = zy / kVoxelsPerSide;
+          const Vec3f row = origin_S + step_y * static_cast<float>(y) + step_z * static_cast<float>(z);
+          const Row px = sx + row.x(), py = sy + row.y(), pz = sz + row.z();
+          const Row inv_z = pz.inverse();
+          const Row fu = fx * px * inv_z + cx;  // cx, cy carry +0.5: truncation rounds
+          const Row fv = fy * py * inv_z + cy;
+          const auto inside = (pz >= kMinVoxelDepth) && (fu >= 0.0f) && (fu < fw) && (fv >= 0.0f) && (fv < fh);
+          const RowI index = fv.cast<int32_t>() * width + fu.cast<int32_t>();
+          const int i = zy * kVoxelsPerSide;
+          Eigen::Map<RowI>(pixel + i) = inside.select(index, RowI::Constant(-1));
+          Eigen::Map<Row>(depth_z + i) = pz;
+          Eigen::Map<Row>(ray_scale + i) = (px.square() + py.square() + pz.square()).sqrt() * inv_z;
+        }
+        // Pass 2: fuse from the pixel each voxel landed on.
         size_t updated = 0;
-        for (int z = 0; z < kVoxelsPerSide; ++z) {
-          for (int y = 0; y < kVoxelsPerSide; ++y) {
-            Vec3f p = origin_S + step_y * static_cast<float>(y) + step_z * static_cast<float>(z);
-            TsdfVoxel* row = voxels + kVoxelsPerSide * (y + kVoxelsPerSide * z);
-            for (int x = 0; x < kVoxelsPerSide; ++x, p += step_x) {
-              const float pz = p.z();
-              if (pz < kMinVoxelDepth) continue;
-              const float inv_z = 1.0f / pz;
-              const float fu = fx * p.x() * inv_z + cx;  // cx, cy carry +0.5: truncation rounds
-              const float fv = fy * p.y() * inv_z + cy;
-              if (!(fu >= 0.0f && fu < fw && fv >= 0.0f && fv < fh)) continue;
-              const int u = static_cast<int>(fu);
-              const int v = static_cast<int>(fv);
-              const float measured = image[static_cast<size_t>(v) * width + u];
-              float sdf;
-              float w;
-              if (measured > 0.0f) {
-                // Distance along the viewing ray: (depth − z) scaled by ‖p‖/z.
-                sdf = (measured - pz) * p.norm() * inv_z;
-                if (sdf < -tau) continue;
-                if (sdf > tau) {
-                  if (!carving) continue;
-                  sdf = tau;
-                }
-                w = weights.WithDropoff(weights.OfDepth(measured), sdf);
-              } else if (measured < 0.0f) {
-                if (pz > -measured) continue;  // clearing: free space up to the clearing distance
-                sdf = tau;
-                w = weights.OfDepth(-measured);
-              } else {
-                continue;
-              }
-              if (w <= 0.0f) continue;
-              FuseVoxel(&row[x], sdf, w, tau, max_weight);
-              ++updated;
+        for (int i = 0; i < kVoxelsPerBlock; ++i) {
+          if (pixel[i] < 0) continue;
+          const float measured = image[pixel[i]];
+          const float pz = depth_z[i];
+          float sdf;
+          float w;
+          if (measured > 0.0f) {
+            // Distance along the viewing ray: (depth − z) scaled by ‖p‖/z.
+            sdf = (measured - pz) * ray_scale[i];
+            if (sdf < -tau) continue;
+            if (sdf > tau) {
+              if (!carving) continue;
+              sdf = tau;
             }
+            w = weights.WithDropoff(weights.OfDepth(measured), sdf);
+          } else if (measured < 0.0f) {
+            if (pz > -measured) continue;  // clearing: free space up to the clearing distance
+            sdf = tau;
+            w = weights.OfDepth(-measured);
+          } else {
+            continue;
           }
+          if (w <= 0.0f) continue;
+          FuseVoxel(&voxels[i], sdf, w, tau, max_weight);
+          ++updated;
         }
         cand.updated = updated > 0;
         cand.voxels_updated = updated;
@@ -273,6 +328,8 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
   std::vector<float> tile_min_;
   std::vector<float> tile_max_;
   std::vector<Candidate> candidates_;
+  std::vector<F16> acc_lo_;  // per tile column: lane-wise min depth over the tile's rows so far
+  std::vector<F16> acc_hi_;  // ... and max
   int width_{0};
   int height_{0};
   int tiles_x_{0};
