@@ -6,13 +6,14 @@ template <typename Voxel>
 Layer<Voxel> Layer<Voxel>::Clone() const {
   Layer copy(voxel_size_m_);
   copy.blocks_.reserve(blocks_.size());
-  for (const auto& [index, block] : blocks_) copy.blocks_.emplace(index, std::make_shared<BlockType>(*block));
+  for (const auto& [index, block] : blocks_) copy.blocks_.emplace(index, copy.pool_->Copy(*block));
   return copy;
 }
 
 template <typename Voxel>
 Layer<Voxel> Layer<Voxel>::ShareBlocks() const {
   Layer copy(voxel_size_m_);
+  copy.pool_ = pool_;
   copy.blocks_ = blocks_;
   return copy;
 }

@@ -1,7 +1,7 @@
 // Voxel-centric ("projective") TSDF integration for depth images.
 //
 // Blocks are chosen conservatively from a tile pyramid of the image (min/max depth per 16×16
-// tile), tested hierarchically (4³ super-blocks, then blocks) so the cost follows the observed
+// tile) against the projected hull of each block's voxel centres, tested hierarchically (4³ super-blocks, then blocks) so the cost follows the observed
 // volume, not the frustum; blocks that received no update are dropped again, so the layer holds
 // only observed blocks. Each voxel of a kept block is projected into the image and fused from the
 // pixel it lands on: positions step incrementally in the camera frame, no hashing or allocation
@@ -67,7 +67,7 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
   struct Candidate {
     BlockIndex index;
     TsdfBlock* block;
-    bool created;
+    std::shared_ptr<TsdfBlock> spare;  // set when the block is new: not in the layer yet
     bool updated;
     size_t voxels_updated;
   };
@@ -164,24 +164,33 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
     report->points_integrated = report->points_total - invalid - too_close - too_far;
   }
 
-  // Whether a sphere (centre c_S in the sensor frame, radius r) can hold a voxel that this image
-  // updates: its pixel footprint must see a return within τ of its depth range (or, with carving,
-  // any return beyond its near side).
-  bool SphereNeedsUpdate(const PinholeCamera& camera, const Vec3f& c_S, float r) const {
+  // Whether a world-axis-aligned box of voxel centres (centre c_S in the sensor frame, half size
+  // `half` along each world axis) can hold a voxel that this image updates: its pixel footprint
+  // (the hull of its projected corners) must see a return within τ of its depth range (or, with
+  // carving, any return beyond its near side).
+  bool BoxNeedsUpdate(const PinholeCamera& camera, const Mat3f& R_S_W, const Vec3f& c_S, float half) const {
     const float tau = config_.truncation_m;
-    const float z_near = c_S.z() - r;
-    const float z_far = c_S.z() + r;
+    const float z_reach = half * (std::abs(R_S_W(2, 0)) + std::abs(R_S_W(2, 1)) + std::abs(R_S_W(2, 2)));
+    const float z_near = c_S.z() - z_reach;
+    const float z_far = c_S.z() + z_reach;
     if (z_far < kMinVoxelDepth || z_near > max_depth_ + tau) return false;
     int u0 = 0, u1 = width_ - 1, v0 = 0, v1 = height_ - 1;
     if (z_near > kMinVoxelDepth) {
-      // x/z over the sphere's bounding box is extreme at its near or far face, by the sign of x.
-      const float xl = c_S.x() - r, xh = c_S.x() + r, yl = c_S.y() - r, yh = c_S.y() + r;
-      const float x_lo = xl / (xl < 0 ? z_near : z_far), x_hi = xh / (xh > 0 ? z_near : z_far);
-      const float y_lo = yl / (yl < 0 ? z_near : z_far), y_hi = yh / (yh > 0 ? z_near : z_far);
-      u0 = std::max(u0, static_cast<int>(std::floor(camera.fx * x_lo + camera.cx + 0.5f)));
-      u1 = std::min(u1, static_cast<int>(std::floor(camera.fx * x_hi + camera.cx + 0.5f)));
-      v0 = std::max(v0, static_cast<int>(std::floor(camera.fy * y_lo + camera.cy + 0.5f)));
-      v1 = std::min(v1, static_cast<int>(std::floor(camera.fy * y_hi + camera.cy + 0.5f)));
+      float u_lo = std::numeric_limits<float>::infinity(), u_hi = -u_lo, v_lo = u_lo, v_hi = -u_lo;
+      for (int c = 0; c < 8; ++c) {
+        const Vec3f corner_W((c & 1) ? half : -half, (c & 2) ? half : -half, (c & 4) ? half : -half);
+        const Vec3f p = c_S + R_S_W * corner_W;
+        const float u = camera.fx * p.x() / p.z() + camera.cx, v = camera.fy * p.y() / p.z() + camera.cy;
+        u_lo = std::min(u_lo, u);
+        u_hi = std::max(u_hi, u);
+        v_lo = std::min(v_lo, v);
+        v_hi = std::max(v_hi, v);
+      }
+      // A voxel lands on pixel floor(u + 0.5); the footprint rounds the same way.
+      u0 = std::max(u0, static_cast<int>(std::floor(u_lo + 0.5f)));
+      u1 = std::min(u1, static_cast<int>(std::floor(u_hi + 0.5f)));
+      v0 = std::max(v0, static_cast<int>(std::floor(v_lo + 0.5f)));
+      v1 = std::min(v1, static_cast<int>(std::floor(v_hi + 0.5f)));
       if (u0 > u1 || v0 > v1) return false;
     }
     float lo = std::numeric_limits<float>::infinity(), hi = -std::numeric_limits<float>::infinity();
@@ -215,22 +224,35 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
     }
     const BlockIndex b_lo = BlockFromPoint(lo, layer->inv_block_size());
     const BlockIndex b_hi = BlockFromPoint(hi, layer->inv_block_size());
-    const float block_radius = 0.5f * std::sqrt(3.0f) * block;
-    const float super_radius = block_radius * kSuperBlock;
+    const Mat3f R_S_W = T_S_W.linear();
+    const float voxel = layer->voxel_size_m();
+    const float block_half = 0.5f * (block - voxel);  // the box of voxel centres, not of the block
+    const float super_half = 0.5f * (block * kSuperBlock - voxel);
     for (int sz = b_lo.z; sz <= b_hi.z; sz += kSuperBlock) {
       for (int sy = b_lo.y; sy <= b_hi.y; sy += kSuperBlock) {
         for (int sx = b_lo.x; sx <= b_hi.x; sx += kSuperBlock) {
           const Vec3f super_center_W = BlockOrigin({sx, sy, sz}, block) + Vec3f::Constant(0.5f * block * kSuperBlock);
-          if (!SphereNeedsUpdate(camera, T_S_W * super_center_W, super_radius)) continue;
+          if (!BoxNeedsUpdate(camera, R_S_W, T_S_W * super_center_W, super_half)) continue;
           for (int bz = sz; bz < std::min(sz + kSuperBlock, b_hi.z + 1); ++bz) {
             for (int by = sy; by < std::min(sy + kSuperBlock, b_hi.y + 1); ++by) {
               for (int bx = sx; bx < std::min(sx + kSuperBlock, b_hi.x + 1); ++bx) {
                 const BlockIndex b{bx, by, bz};
                 const Vec3f center_W = BlockOrigin(b, block) + Vec3f::Constant(0.5f * block);
-                if (!SphereNeedsUpdate(camera, T_S_W * center_W, block_radius)) continue;
-                bool created = false;
-                TsdfBlock* ptr = layer->AllocateBlock(b, &created);
-                candidates_.push_back({b, ptr, created, false, 0});
+                if (!BoxNeedsUpdate(camera, R_S_W, T_S_W * center_W, block_half)) continue;
+                // An existing block is edited in place (copied first if a snapshot shares it); a
+                // new one is fused into a spare block and enters the layer only if it changed.
+                TsdfBlock* ptr = layer->GetMutableBlock(b);
+                std::shared_ptr<TsdfBlock> spare;
+                if (ptr == nullptr) {
+                  if (spares_.empty()) {
+                    spare = layer->NewBlock();
+                  } else {
+                    spare = std::move(spares_.back());
+                    spares_.pop_back();
+                  }
+                  ptr = spare.get();
+                }
+                candidates_.push_back({b, ptr, std::move(spare), false, 0});
               }
             }
           }
@@ -313,13 +335,16 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
       }
     });
 
-    for (const Candidate& cand : candidates_) {
+    for (Candidate& cand : candidates_) {
       report->voxels_updated += cand.voxels_updated;
       if (cand.updated) {
         report->touched_blocks.insert(cand.index);
-        if (cand.created) ++report->blocks_allocated;
-      } else if (cand.created) {
-        layer->RemoveBlock(cand.index);
+        if (cand.spare) {
+          layer->InsertBlock(cand.index, std::move(cand.spare));
+          ++report->blocks_allocated;
+        }
+      } else if (cand.spare) {
+        spares_.push_back(std::move(cand.spare));  // untouched, so still all default voxels
       }
     }
   }
@@ -328,6 +353,7 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
   std::vector<float> tile_min_;
   std::vector<float> tile_max_;
   std::vector<Candidate> candidates_;
+  std::vector<std::shared_ptr<TsdfBlock>> spares_;  // default blocks kept for the next new candidates
   std::vector<F16> acc_lo_;  // per tile column: lane-wise min depth over the tile's rows so far
   std::vector<F16> acc_hi_;  // ... and max
   int width_{0};

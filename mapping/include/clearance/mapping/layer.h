@@ -7,6 +7,7 @@
 #include <absl/container/flat_hash_set.h>
 
 #include "clearance/mapping/block.h"
+#include "clearance/mapping/block_pool.h"
 #include "clearance/mapping/voxel.h"
 
 namespace clearance {
@@ -49,6 +50,10 @@ class Layer {
   BlockType* GetMutableBlock(const BlockIndex& b);
   /// The block at b for writing, allocated (all voxels default) when absent.
   BlockType* AllocateBlock(const BlockIndex& b, bool* created = nullptr);
+  /// A detached block from this layer's pool, default voxels, for InsertBlock later.
+  std::shared_ptr<BlockType> NewBlock() const { return pool_->Allocate(); }
+  /// Puts `block` at b, replacing any block there. The caller gives up its ownership.
+  void InsertBlock(const BlockIndex& b, std::shared_ptr<BlockType> block) { blocks_[b] = std::move(block); }
   /// Removes block b; returns whether it existed.
   bool RemoveBlock(const BlockIndex& b);
   void Clear() { blocks_.clear(); }
@@ -70,6 +75,7 @@ class Layer {
   float inv_voxel_size_;
   float block_size_m_;
   float inv_block_size_;
+  std::shared_ptr<BlockPool<BlockType>> pool_;  // shared with copies made by ShareBlocks and Clone
   absl::flat_hash_map<BlockIndex, std::shared_ptr<BlockType>, IndexHash> blocks_;
 };
 

@@ -1,0 +1,48 @@
+#pragma once
+
+#include <memory>
+#include <mutex>
+#include <new>
+#include <vector>
+
+namespace clearance {
+
+/// Hands out blocks carved from 2 MiB slabs (advised for transparent huge pages), so that a map
+/// growing by thousands of blocks per frame costs a few page faults instead of one or two per
+/// block, and no general-purpose malloc call. A released block returns to the pool; the pool lives
+/// until its last block is released. Thread-safe (snapshots may release blocks on reader threads).
+template <typename BlockT>
+class BlockPool : public std::enable_shared_from_this<BlockPool<BlockT>> {
+ public:
+  static std::shared_ptr<BlockPool> Create() { return std::shared_ptr<BlockPool>(new BlockPool()); }
+  ~BlockPool();
+  BlockPool(const BlockPool&) = delete;
+  BlockPool& operator=(const BlockPool&) = delete;
+
+  /// A block holding default-initialised voxels.
+  std::shared_ptr<BlockT> Allocate();
+  /// A block holding a copy of `source`.
+  std::shared_ptr<BlockT> Copy(const BlockT& source);
+
+  /// Blocks currently handed out.
+  size_t blocks_in_use() const;
+
+ private:
+  BlockPool() = default;
+  BlockT* Take();
+  void Release(BlockT* block);
+
+  struct Deleter {
+    std::shared_ptr<BlockPool> pool;
+    void operator()(BlockT* block) const { pool->Release(block); }
+  };
+
+  mutable std::mutex mutex_;
+  std::vector<BlockT*> free_;  // constructed blocks waiting for reuse
+  std::vector<void*> slabs_;   // owned memory
+  size_t in_use_{0};
+};
+
+}  // namespace clearance
+
+#include "clearance/mapping/block_pool_inl.h"
