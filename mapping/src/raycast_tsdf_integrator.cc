@@ -57,7 +57,7 @@ class RaycastTsdfIntegrator final : public TsdfIntegrator {
     IntegrationReport report;
     report.points_total = depth.depth_m.size();
     weights_ = WeightModel::From(config_, layer->voxel_size_m(), camera.fx, camera.fy);
-    rays_.clear();
+    BeginScan(*layer);
     for (int v = 0; v < depth.height; ++v) {
       for (int u = 0; u < depth.width; ++u) {
         const float d = depth.at(u, v);
@@ -79,7 +79,7 @@ class RaycastTsdfIntegrator final : public TsdfIntegrator {
     // Without intrinsics, projected-area weighting reduces to 1/z² (area_scale 1).
     const float v = layer->voxel_size_m();
     weights_ = WeightModel::From(config_, v, 1.0f / v, 1.0f / v);
-    rays_.clear();
+    BeginScan(*layer);
     for (size_t i = 0; i < cloud.points_S.size(); ++i) {
       const Vec3f& p = cloud.points_S[i];
       const bool finite = p.allFinite();
@@ -130,7 +130,53 @@ class RaycastTsdfIntegrator final : public TsdfIntegrator {
     ++report->points_integrated;
     float w = weights.OfDepth(range);
     if (config_.use_confidence) w *= confidence;
-    rays_.push_back({T_W_S * p_S, w, false});
+    EmitReturn(T_W_S * p_S, w);
+  }
+
+  // Takes one valid return. Simple and fast keep it as a ray (fast only if its coarse start voxel
+  // is new); merged adds it to the bundle of its voxel. Consecutive returns of an image mostly
+  // fall in the voxel of the previous one, so that voxel is checked before any hashing.
+  void EmitReturn(const Vec3f& p_W, float w) {
+    const GlobalVoxelIndex voxel = GlobalVoxelFromPoint(p_W, inv_voxel_);
+    if (type_ == TsdfIntegratorType::kMerged) {
+      if (!(voxel == last_voxel_) || last_bundle_ < 0) {
+        auto [it, inserted] = bundle_of_.try_emplace(voxel, static_cast<int32_t>(bundles_.size()));
+        if (inserted) bundles_.emplace_back();
+        last_voxel_ = voxel;
+        last_bundle_ = it->second;
+      }
+      Bundle& b = bundles_[last_bundle_];
+      const float wb = std::max(w, 1e-12f);
+      b.weighted_sum += p_W * wb;
+      b.weight_sum += wb;
+      ++b.count;
+      return;
+    }
+    if (config_.anti_grazing && !(voxel == last_voxel_ && has_last_)) surface_.insert(voxel);
+    last_voxel_ = voxel;
+    has_last_ = true;
+    if (type_ == TsdfIntegratorType::kFast) {
+      const GlobalVoxelIndex start = GlobalVoxelFromPoint(p_W, inv_coarse_);
+      if (start == last_start_ && has_last_start_) return;
+      last_start_ = start;
+      has_last_start_ = true;
+      if (!starts_.insert(start).second) return;
+    }
+    rays_.push_back({p_W, w, false});
+  }
+
+  // Clears the per-scan scratch and sets the voxel grids of this layer.
+  void BeginScan(const TsdfLayer& layer) {
+    rays_.clear();
+    inv_voxel_ = layer.inv_voxel_size();
+    inv_coarse_ = inv_voxel_ / static_cast<float>(config_.start_voxel_subsampling);
+    surface_.clear();
+    starts_.clear();
+    bundle_of_.clear();
+    bundles_.clear();
+    last_bundle_ = -1;
+    has_last_ = false;
+    has_last_start_ = false;
   }
 
   Expected<IntegrationReport> Integrate(const Transform& T_W_S, TsdfLayer* layer,
@@ -142,16 +188,13 @@ class RaycastTsdfIntegrator final : public TsdfIntegrator {
       if (ray.clearing && ray.weight <= 0.0f) ray.weight = weights.OfDepth(config_.clearing_distance_m);
     }
     const Vec3f origin = T_W_S.translation();
-    const float inv_voxel = layer->inv_voxel_size();
 
-    surface_.clear();
-    if (config_.anti_grazing) {
-      for (const Ray& ray : rays_) {
-        if (!ray.clearing) surface_.insert(GlobalVoxelFromPoint(ray.point_W, inv_voxel));
-      }
+    // Merged: one ray per voxel holding points, to their weighted mean, with their summed weight
+    // (or, with confidences, their mean weight: a bundle of doubtful points stays doubtful).
+    for (const Bundle& b : bundles_) {
+      const float w = config_.use_confidence ? b.weight_sum / static_cast<float>(b.count) : b.weight_sum;
+      rays_.push_back({b.weighted_sum / b.weight_sum, w, false});
     }
-    if (type_ == TsdfIntegratorType::kMerged) MergeRays(inv_voxel);
-    if (type_ == TsdfIntegratorType::kFast) FilterStartVoxels(inv_voxel);
     report->rays_cast = rays_.size();
 
     AllocateBlocks(origin, layer);
@@ -167,48 +210,6 @@ class RaycastTsdfIntegrator final : public TsdfIntegrator {
     }
     report->integrate_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     return std::move(*report);
-  }
-
-  // Merged: one ray per voxel holding points, to their weighted mean, with their summed weight
-  // (or, with confidences, their mean weight: a bundle of doubtful points stays doubtful).
-  void MergeRays(float inv_voxel) {
-    struct Bundle {
-      Vec3f weighted_sum{Vec3f::Zero()};
-      float weight_sum{0.0f};
-      int count{0};
-    };
-    absl::flat_hash_map<GlobalVoxelIndex, Bundle, IndexHash> bundles;
-    bundles.reserve(rays_.size() / 8 + 16);
-    std::vector<Ray> merged;
-    for (const Ray& ray : rays_) {
-      if (ray.clearing) {
-        merged.push_back(ray);  // clearing rays are not bundled: they end nowhere
-        continue;
-      }
-      Bundle& b = bundles[GlobalVoxelFromPoint(ray.point_W, inv_voxel)];
-      const float w = std::max(ray.weight, 1e-12f);
-      b.weighted_sum += ray.point_W * w;
-      b.weight_sum += w;
-      ++b.count;
-    }
-    for (const auto& [voxel, b] : bundles) {
-      const float w = config_.use_confidence ? b.weight_sum / static_cast<float>(b.count) : b.weight_sum;
-      merged.push_back({b.weighted_sum / b.weight_sum, w, false});
-    }
-    rays_.swap(merged);
-  }
-
-  // Fast: at most one ray starts per coarse start voxel.
-  void FilterStartVoxels(float inv_voxel) {
-    VoxelSet starts;
-    starts.reserve(rays_.size() / 4 + 16);
-    const float inv_coarse = inv_voxel / static_cast<float>(config_.start_voxel_subsampling);
-    size_t kept = 0;
-    for (const Ray& ray : rays_) {
-      if (!starts.insert(GlobalVoxelFromPoint(ray.point_W, inv_coarse)).second) continue;
-      rays_[kept++] = ray;
-    }
-    rays_.resize(kept);
   }
 
   // The segment a ray updates: from the sensor (carving) or the band start, to τ past the point.
@@ -293,9 +294,7 @@ class RaycastTsdfIntegrator final : public TsdfIntegrator {
             w = weights.WithDropoff(ray.weight, sdf);
           }
           if (w <= 0.0f) return true;
-          if (anti_grazing && sdf > 0.0f && !(g == point_voxel && !ray.clearing) && surface_.contains(g)) {
-            return true;
-          }
+          if (anti_grazing && sdf > 0.0f && !(g == point_voxel && !ray.clearing) && IsSurface(g)) return true;
           const BlockIndex b = BlockFromGlobalVoxel(g);
           if (!(b == cached_index)) {
             auto it = slot_of_.find(b);
@@ -350,10 +349,32 @@ class RaycastTsdfIntegrator final : public TsdfIntegrator {
     }
   }
 
+  // Voxels holding a return of this scan (merged: its bundles).
+  bool IsSurface(const GlobalVoxelIndex& g) const {
+    return type_ == TsdfIntegratorType::kMerged ? bundle_of_.contains(g) : surface_.contains(g);
+  }
+
+  struct Bundle {
+    Vec3f weighted_sum{Vec3f::Zero()};  // Σ w·p
+    float weight_sum{0.0f};             // Σ w
+    int count{0};                       // returns bundled
+  };
+
   TsdfIntegratorType type_;
   WeightModel weights_;
+  // Per-scan scratch, kept between scans so that its memory is reused.
   std::vector<Ray> rays_;
-  VoxelSet surface_;
+  VoxelSet surface_;                 // anti-grazing (simple, fast): voxels holding a return
+  VoxelSet starts_;                  // fast: coarse start voxels already cast
+  absl::flat_hash_map<GlobalVoxelIndex, int32_t, IndexHash> bundle_of_;  // merged: voxel → bundle
+  std::vector<Bundle> bundles_;
+  float inv_voxel_{1.0f};
+  float inv_coarse_{1.0f};
+  GlobalVoxelIndex last_voxel_;
+  GlobalVoxelIndex last_start_;
+  int32_t last_bundle_{-1};
+  bool has_last_{false};
+  bool has_last_start_{false};
   std::deque<Slot> slots_;  // a deque keeps slot addresses stable while the deferred pass appends
   absl::flat_hash_map<BlockIndex, size_t, IndexHash> slot_of_;
   std::vector<std::atomic_flag> locks_;

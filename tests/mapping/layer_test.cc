@@ -55,3 +55,39 @@ TEST(Layer, CloneIsDeep) {
 
 }  // namespace
 }  // namespace clearance
+
+namespace clearance {
+namespace {
+
+TEST(Layer, SharedBlocksOutliveTheLayerThatMadeThem) {
+  auto layer = std::make_unique<TsdfLayer>(0.1f);
+  layer->AllocateBlock({2, 0, 0})->voxels[7].distance_m = 0.5f;
+  const TsdfLayer snapshot = layer->ShareBlocks();
+  layer.reset();  // the pool must live on while the snapshot holds its blocks
+  ASSERT_NE(snapshot.GetBlock({2, 0, 0}), nullptr);
+  EXPECT_FLOAT_EQ(snapshot.GetBlock({2, 0, 0})->voxels[7].distance_m, 0.5f);
+}
+
+TEST(BlockPool, ReleasedBlocksComeBackResetToDefaults) {
+  auto pool = BlockPool<TsdfBlock>::Create();
+  {
+    auto a = pool->Allocate();
+    a->voxels[0].weight = 3.0f;
+    EXPECT_EQ(pool->blocks_in_use(), 1u);
+  }
+  EXPECT_EQ(pool->blocks_in_use(), 0u);
+  auto b = pool->Allocate();
+  EXPECT_FLOAT_EQ(b->voxels[0].weight, 0.0f);
+  TsdfBlock source;
+  source.voxels[9].distance_m = -0.2f;
+  auto c = pool->Copy(source);
+  EXPECT_FLOAT_EQ(c->voxels[9].distance_m, -0.2f);
+  EXPECT_EQ(pool->blocks_in_use(), 2u);
+  // Many blocks span several slabs.
+  std::vector<std::shared_ptr<TsdfBlock>> many;
+  for (int i = 0; i < 1500; ++i) many.push_back(pool->Allocate());
+  EXPECT_EQ(pool->blocks_in_use(), 1502u);
+}
+
+}  // namespace
+}  // namespace clearance
