@@ -2,12 +2,12 @@
 //
 // Every scan runs in two phases. Phase 1 walks each ray at block resolution and allocates the
 // blocks it crosses (one writer touches the hash map). Phase 2 walks each ray at voxel
-// resolution and fuses; rays are split over threads, and a voxel update holds one of 4096
-// striped spin locks (picked by voxel), the granularity at which two rays rarely collide. The
-// rare voxel whose block phase 1 missed (float rounding at block faces) is fused afterwards.
+// resolution and fuses; with threads, each worker walks all rays but fuses only the blocks it
+// owns (an earlier design split rays over threads behind striped spin locks and ran slower on
+// two cores than on one: the locks' cache lines bounced between the cores). The rare voxel
+// whose block phase 1 missed (float rounding at block faces) is fused afterwards.
 
 #include <algorithm>
-#include <atomic>
 #include <chrono>
 #include <deque>
 #include <cmath>
@@ -20,7 +20,6 @@ namespace clearance::internal {
 namespace {
 
 constexpr int kMaxConsecutiveRayCollisions = 2;  // fast: stop a ray after this many seen voxels
-constexpr size_t kLockStripes = 4096;
 
 using VoxelSet = absl::flat_hash_set<GlobalVoxelIndex, IndexHash>;
 
@@ -39,7 +38,7 @@ struct DeferredUpdate {
 class RaycastTsdfIntegrator final : public TsdfIntegrator {
  public:
   RaycastTsdfIntegrator(TsdfIntegratorType type, const TsdfConfig& config)
-      : TsdfIntegrator(config), type_(type), locks_(kLockStripes) {}
+      : TsdfIntegrator(config), type_(type) {}
 
   TsdfIntegratorType type() const override { return type_; }
 
@@ -95,7 +94,7 @@ class RaycastTsdfIntegrator final : public TsdfIntegrator {
     TsdfBlock* block;
     BlockIndex index;
     bool created;
-    std::atomic<bool> updated{false};
+    bool updated{false};  // written only by the worker that owns the slot
   };
 
   // Classifies one return. `range` is the depth (images) or distance (clouds) used for the range
@@ -201,7 +200,7 @@ class RaycastTsdfIntegrator final : public TsdfIntegrator {
     FuseRays(origin, layer, weights, report);
 
     for (const Slot& slot : slots_) {
-      if (slot.updated.load(std::memory_order_relaxed)) {
+      if (slot.updated) {
         report->touched_blocks.insert(slot.index);
         if (slot.created) ++report->blocks_allocated;
       } else if (slot.created) {
@@ -256,18 +255,21 @@ class RaycastTsdfIntegrator final : public TsdfIntegrator {
     const float max_weight = config_.max_weight;
     const bool anti_grazing = config_.anti_grazing;
     const bool fast = type_ == TsdfIntegratorType::kFast;
-    const bool locking = config_.threads > 1;
     const int workers = std::max(1, config_.threads);
     std::vector<std::vector<DeferredUpdate>> deferred(workers);
     std::vector<size_t> updates(workers, 0);
 
-    ParallelFor(rays_.size(), workers, [&](size_t begin, size_t end_index, int worker) {
+    // Every worker walks every ray, in the same order, but fuses only the voxels of the blocks it
+    // owns (slot index mod workers): no locks, no shared cache lines, and each voxel sees its
+    // updates in the same order as with one thread, so the map does not depend on `threads`.
+    ParallelFor(static_cast<size_t>(workers), workers, [&](size_t worker_begin, size_t, int) {
+      const int worker = static_cast<int>(worker_begin);
       BlockIndex cached_index{INT32_MIN, INT32_MIN, INT32_MIN};
       Slot* cached = nullptr;
-      VoxelSet observed;  // fast: voxels this worker's rays already updated in this scan
+      bool owned = false;
+      VoxelSet observed;  // fast: voxels the rays of this scan already reached
       size_t local_updates = 0;
-      for (size_t r = begin; r < end_index; ++r) {
-        const Ray& ray = rays_[r];
+      for (const Ray& ray : rays_) {
         Vec3f start, end;
         Segment(origin, ray, &start, &end);
         const GlobalVoxelIndex point_voxel = GlobalVoxelFromPoint(ray.point_W, inv_voxel);
@@ -278,6 +280,14 @@ class RaycastTsdfIntegrator final : public TsdfIntegrator {
             collisions = observed.insert(g).second ? 0 : collisions + 1;
             if (collisions > kMaxConsecutiveRayCollisions) return false;
           }
+          const BlockIndex b = BlockFromGlobalVoxel(g);
+          if (!(b == cached_index)) {
+            auto it = slot_of_.find(b);
+            cached = it == slot_of_.end() ? nullptr : &slots_[it->second];
+            owned = cached != nullptr ? static_cast<int>(it->second % workers) == worker : worker == 0;
+            cached_index = b;
+          }
+          if (!owned) return true;
           float sdf;
           float w;
           if (ray.clearing) {
@@ -295,28 +305,12 @@ class RaycastTsdfIntegrator final : public TsdfIntegrator {
           }
           if (w <= 0.0f) return true;
           if (anti_grazing && sdf > 0.0f && !(g == point_voxel && !ray.clearing) && IsSurface(g)) return true;
-          const BlockIndex b = BlockFromGlobalVoxel(g);
-          if (!(b == cached_index)) {
-            auto it = slot_of_.find(b);
-            cached = it == slot_of_.end() ? nullptr : &slots_[it->second];
-            cached_index = b;
-          }
           if (cached == nullptr) {
             deferred[worker].push_back({g, sdf, w});
             return true;
           }
-          const int linear = LinearFromVoxel(VoxelFromGlobalVoxel(g));
-          TsdfVoxel* v = &cached->block->voxels[linear];
-          if (locking) {
-            std::atomic_flag& lock = locks_[(IndexHash{}(g)) % kLockStripes];
-            while (lock.test_and_set(std::memory_order_acquire)) {
-            }
-            FuseVoxel(v, sdf, w, tau, max_weight);
-            lock.clear(std::memory_order_release);
-          } else {
-            FuseVoxel(v, sdf, w, tau, max_weight);
-          }
-          if (!cached->updated.load(std::memory_order_relaxed)) cached->updated.store(true, std::memory_order_relaxed);
+          FuseVoxel(&cached->block->voxels[LinearFromVoxel(VoxelFromGlobalVoxel(g))], sdf, w, tau, max_weight);
+          cached->updated = true;
           ++local_updates;
           return true;
         };
@@ -342,7 +336,7 @@ class RaycastTsdfIntegrator final : public TsdfIntegrator {
           slots_.back().index = b;
           slots_.back().created = created;
         }
-        slots_[slot_of_[b]].updated.store(true, std::memory_order_relaxed);
+        slots_[slot_of_[b]].updated = true;
         FuseVoxel(&block->voxels[LinearFromVoxel(VoxelFromGlobalVoxel(d.voxel))], d.sdf, d.weight, tau, max_weight);
         ++report->voxels_updated;
       }
@@ -377,7 +371,6 @@ class RaycastTsdfIntegrator final : public TsdfIntegrator {
   bool has_last_start_{false};
   std::deque<Slot> slots_;  // a deque keeps slot addresses stable while the deferred pass appends
   absl::flat_hash_map<BlockIndex, size_t, IndexHash> slot_of_;
-  std::vector<std::atomic_flag> locks_;
 };
 
 }  // namespace

@@ -95,19 +95,23 @@ void TsdfIntegrator::ApplyDecay(TsdfLayer* layer, IntegrationReport* report) con
   for (const BlockIndex& index : layer->BlockIndices()) {
     TsdfBlock* block = layer->GetMutableBlock(index);
     bool any_observed = false;
+    bool any_unobserved = false;
     for (TsdfVoxel& voxel : block->voxels) {
       if (voxel.weight <= 0.0f) continue;
       voxel.weight *= config_.decay_factor;
       if (voxel.weight < config_.min_weight) {
         voxel = TsdfVoxel{};
+        any_unobserved = true;
       } else {
         any_observed = true;
       }
     }
-    if (any_observed) {
-      report->touched_blocks.insert(index);
-    } else {
+    // Weights alone do not change what consumers read (distances, observed state): a block
+    // counts as touched only when one of its voxels became unobserved.
+    if (!any_observed) {
       empty.push_back(index);
+    } else if (any_unobserved) {
+      report->touched_blocks.insert(index);
     }
   }
   for (const BlockIndex& index : empty) {

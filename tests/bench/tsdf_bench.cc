@@ -36,6 +36,7 @@ const char* kTsdfHelp =
     "  --render-threads N     rendered datasets: render threads (default 2)\n"
     "  --mesh-out FILE.ply    write the extracted mesh\n"
     "  --no-mesh-metrics      skip mesh accuracy and completion\n"
+    "  --octomap-discretize   octomap: OctoMap's discretised insertion (one ray per end voxel)\n"
     "  --json                 one JSON object instead of a table\n";
 
 struct Loaded {
@@ -109,7 +110,7 @@ int RunTsdf(int argc, char** argv) {
                                       {"dataset", "voxel-size", "truncation", "integrator", "weighting", "carving",
                                        "max-range", "threads", "repeat", "frames", "frame-stride", "render-threads",
                                        "mesh-out"},
-                                      {"json", "anti-grazing", "no-mesh-metrics"});
+                                      {"json", "anti-grazing", "no-mesh-metrics", "octomap-discretize"});
   auto fail = [](const Status& s) {
     std::cerr << "clearance-bench tsdf: " << s.ToString() << "\n";
     return 2;
@@ -173,6 +174,7 @@ int RunTsdf(int argc, char** argv) {
       OccupancyConfig oc;
       oc.resolution_m = static_cast<float>(*voxel);
       oc.max_range_m = static_cast<float>(*max_range);
+      oc.discretize = args.Has("octomap-discretize");
       Expected<std::unique_ptr<OccupancyMap>> map = OccupancyMap::Create(oc);
       if (!map) return fail(map.error());
       for (const io::Frame& f : data->frames) {
@@ -216,6 +218,7 @@ int RunTsdf(int argc, char** argv) {
   const double ms = Median(repeat_means);
   const double points_per_frame = static_cast<double>(points) / static_cast<double>(data->frames.size());
   if (octomap) {
+    out.Add("octomap_discretize", args.Has("octomap-discretize"));
     out.Add("octomap_ms_per_frame", ms);
     out.Add("octomap_ms_per_frame_p95", Percentile(all_frame_ms, 95));
     out.Add("points_per_s", points_per_frame / (ms * 1e-3));

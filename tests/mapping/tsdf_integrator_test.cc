@@ -10,6 +10,10 @@
 #include "support/test_support.h"
 
 namespace clearance {
+
+// Names the integrator in test listings instead of printing its bytes.
+void PrintTo(TsdfIntegratorType type, std::ostream* os) { *os << TsdfIntegratorTypeName(type); }
+
 namespace {
 
 using testing::IntegrateViews;
@@ -215,7 +219,9 @@ TEST_P(EveryIntegrator, DecayRemovesStaleBlocks) {
     auto r = integrator->IntegrateDepth(empty, camera, Transform::Identity(), &layer);
     ASSERT_TRUE(r.has_value());
     removed += r->removed_blocks.size();
-    if (i + 1 < n) ASSERT_GT(layer.num_blocks(), 0u) << "all blocks gone after " << i + 1 << " of " << n;
+    if (i + 1 < n) {
+      ASSERT_GT(layer.num_blocks(), 0u) << "all blocks gone after " << i + 1 << " of " << n;
+    }
   }
   EXPECT_EQ(removed, blocks);
   EXPECT_EQ(layer.num_blocks(), 0u);
@@ -232,16 +238,14 @@ TEST_P(EveryIntegrator, TwoThreadsGiveTheSameMapAsOne) {
   IntegrateViews(scene, SmallCamera(), views, one_thread.get(), &a);
   IntegrateViews(scene, SmallCamera(), views, two_threads.get(), &b);
   ASSERT_EQ(a.num_blocks(), b.num_blocks());
-  // Raycasting fuses one voxel's rays in another order under threads: float sums differ slightly.
-  // The fast integrator also prunes rays per thread, so only the allocation is compared there.
-  if (GetParam() == TsdfIntegratorType::kFast) return;
-  const float tolerance = GetParam() == TsdfIntegratorType::kProjective ? 0.0f : 1e-4f;
+  // Threads own blocks (projective) or voxels (raycasting) and every voxel sees its updates in
+  // the same order, so the maps are bit-identical.
   a.ForEachBlock([&](const BlockIndex& index, const TsdfBlock& block) {
     const TsdfBlock* other = b.GetBlock(index);
     ASSERT_NE(other, nullptr);
     for (int i = 0; i < kVoxelsPerBlock; ++i) {
-      ASSERT_NEAR(block.voxels[i].distance_m, other->voxels[i].distance_m, tolerance);
-      ASSERT_NEAR(block.voxels[i].weight, other->voxels[i].weight, tolerance * std::max(1.0f, block.voxels[i].weight));
+      ASSERT_EQ(block.voxels[i].distance_m, other->voxels[i].distance_m);
+      ASSERT_EQ(block.voxels[i].weight, other->voxels[i].weight);
     }
   });
 }

@@ -2,13 +2,15 @@
 
 #include <gtest/gtest.h>
 
+#include <cstdlib>
 #include <filesystem>
 #include <random>
 
 namespace clearance::testing {
 
 std::string SharedDir() {
-  const std::string dir = CLEARANCE_SHARED_DIR;
+  const char* env = std::getenv("CLEARANCE_SHARED_DIR");  // a user may point at their own copy
+  const std::string dir = env != nullptr && *env != '\0' ? env : CLEARANCE_SHARED_DIR;
   return std::filesystem::is_directory(dir) ? dir : "";
 }
 

@@ -9,8 +9,8 @@
 
 namespace clearance::testing {
 
-/// The project's shared data folder (../shared beside the checkout), or "" when absent: a user's
-/// clone has none, and tests that need it skip.
+/// The project's shared data folder ($CLEARANCE_SHARED_DIR, else ../shared beside the checkout),
+/// or "" when absent: a user's clone has none, and tests that need it skip.
 std::string SharedDir();
 
 /// Skips the current test, saying which shared file is missing, when `path` does not exist.

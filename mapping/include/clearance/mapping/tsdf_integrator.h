@@ -58,7 +58,7 @@ struct TsdfConfig {
 /// What one integration did. Every input point lands in exactly one of the counters
 /// points_integrated, skipped_invalid, skipped_too_close, skipped_too_far.
 struct IntegrationReport {
-  BlockSet touched_blocks;         // blocks whose voxels changed (including decayed ones)
+  BlockSet touched_blocks;         // blocks whose distances or observed state changed
   BlockSet removed_blocks;         // blocks removed because decay left them unobserved
   size_t points_total{0};          // pixels or points in the scan
   size_t points_integrated{0};     // valid returns fused
