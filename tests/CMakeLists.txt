@@ -13,6 +13,7 @@ function(clearance_test name)
 endfunction()
 
 clearance_test(mapping_tests
+  mapping/esdf_batch_test.cc
   mapping/index_test.cc
   mapping/layer_test.cc
   mapping/scene_test.cc

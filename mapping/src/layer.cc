@@ -32,5 +32,6 @@ std::vector<BlockIndex> Layer<Voxel>::BlockIndices() const {
 }
 
 template class Layer<TsdfVoxel>;
+template class Layer<EsdfVoxel>;
 
 }  // namespace clearance

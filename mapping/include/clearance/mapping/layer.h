@@ -82,7 +82,11 @@ class Layer {
 using TsdfLayer = Layer<TsdfVoxel>;
 using TsdfBlock = Block<TsdfVoxel>;
 
+using EsdfLayer = Layer<EsdfVoxel>;
+using EsdfBlock = Block<EsdfVoxel>;
+
 extern template class Layer<TsdfVoxel>;
+extern template class Layer<EsdfVoxel>;
 
 }  // namespace clearance
 

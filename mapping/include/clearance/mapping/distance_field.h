@@ -1,0 +1,49 @@
+#pragma once
+
+#include <cstdint>
+
+#include "clearance/mapping/types.h"
+
+namespace clearance {
+
+/// Whether a query point lies in space the map has observed. Unknown space is a state of the
+/// answer, never a silent number: the caller decides what it means (planning: occupied by default).
+enum class Observation : uint8_t {
+  kUnknown = 0,   // not observed: distance_m and gradient_W carry no information
+  kObserved = 1,  // observed: distance_m is the map's signed distance
+};
+
+/// How a distance between voxel centres is read.
+enum class Interpolation : uint8_t {
+  kNearest = 0,    // the value of the voxel containing the point
+  kTrilinear = 1,  // trilinear between the 8 surrounding voxel centres (all must be observed)
+};
+
+/// One answer of a distance field.
+struct DistanceSample {
+  float distance_m{0.0f};             // signed distance to the nearest obstacle surface; < 0 inside
+  Vec3f gradient_W{Vec3f::Zero()};    // unit gradient of the (trilinear) distance, zero where undefined
+  Observation state{Observation::kUnknown};
+};
+
+/// What a distance field can answer, stated as data (STYLE §5).
+struct FieldCapabilities {
+  bool exact_euclidean{false};  // distances are Euclidean to the map's surface sites (not quasi-Euclidean)
+  bool has_gradient{false};     // gradient_W is filled
+  float max_distance_m{0.0f};   // distances saturate here
+  float resolution_m{0.0f};     // voxel size of the underlying grid
+};
+
+/// A signed distance field that planning queries. Thread-safe; never allocates per call.
+class DistanceField {
+ public:
+  virtual ~DistanceField() = default;
+  /// The signed distance and gradient at p_W (world frame, metres).
+  virtual DistanceSample Sample(const Vec3f& p_W, Interpolation interpolation) const = 0;
+  /// Sample for each point; out.size() must equal points_W.size().
+  virtual void SampleBatch(Span<const Vec3f> points_W, Interpolation interpolation,
+                           Span<DistanceSample> out) const = 0;
+  virtual FieldCapabilities capabilities() const = 0;
+};
+
+}  // namespace clearance

@@ -1,0 +1,34 @@
+#pragma once
+
+#include <memory>
+
+#include "clearance/mapping/distance_field.h"
+#include "clearance/mapping/layer.h"
+
+namespace clearance {
+
+/// A DistanceField over an immutable ESDF layer. Trilinear reads need all 8 surrounding voxel
+/// centres observed (else the answer is kUnknown); the gradient is that of the trilinear field.
+/// Thread-safe; never allocates per call.
+class EsdfField final : public DistanceField {
+ public:
+  /// `layer` must not change while this field reads it (give it a snapshot).
+  EsdfField(std::shared_ptr<const EsdfLayer> layer, float max_distance_m);
+
+  DistanceSample Sample(const Vec3f& p_W, Interpolation interpolation) const override;
+  void SampleBatch(Span<const Vec3f> points_W, Interpolation interpolation, Span<DistanceSample> out) const override;
+  FieldCapabilities capabilities() const override;
+
+  const EsdfLayer& layer() const { return *layer_; }
+
+ private:
+  DistanceSample Nearest(const Vec3f& p_W) const;
+  DistanceSample Trilinear(const Vec3f& p_W) const;
+
+  std::shared_ptr<const EsdfLayer> layer_;
+  float max_distance_m_;
+  float voxel_m_;
+  float inv_voxel_;
+};
+
+}  // namespace clearance

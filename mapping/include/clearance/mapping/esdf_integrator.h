@@ -1,0 +1,76 @@
+#pragma once
+
+#include <memory>
+#include <string_view>
+#include <vector>
+
+#include "clearance/mapping/layer.h"
+#include "clearance/mapping/status.h"
+
+namespace clearance {
+
+/// How the ESDF is kept up to date.
+enum class EsdfUpdaterType {
+  kBatch,  // exact: recomputed from all sites by a separable Euclidean distance transform
+};
+
+/// Parses "batch".
+Expected<EsdfUpdaterType> ParseEsdfUpdaterType(std::string_view name);
+std::string_view EsdfUpdaterTypeName(EsdfUpdaterType type);
+
+/// Every parameter of the ESDF, with its default and its range.
+struct EsdfConfig {
+  float max_distance_m{2.0f};  // distances saturate at ±this; > 0
+  float min_weight{1e-4f};     // TSDF voxels lighter than this are unobserved; > 0
+  int threads{1};              // worker threads; >= 1
+  size_t max_dense_voxels{size_t{1} << 28};  // batch: largest grid it will allocate (12 B each); > 0
+
+  Status Validate() const;
+};
+
+/// A surface site: an observed TSDF voxel with an observed 6-neighbour of the other sign. Its
+/// point is the zero crossing, on the voxel's edges, nearest its centre (sub-voxel).
+struct SurfaceSite {
+  GlobalVoxelIndex voxel;  // the site voxel
+  Vec3f point_W;           // the interpolated zero crossing nearest the voxel centre
+};
+
+/// Whether voxel g of `tsdf` is a site; if so, *point_W receives its crossing.
+bool FindSurfaceSite(const TsdfLayer& tsdf, const GlobalVoxelIndex& g, float min_weight, Vec3f* point_W);
+/// Every site of the layer, in unspecified order.
+std::vector<SurfaceSite> ExtractSurfaceSites(const TsdfLayer& tsdf, float min_weight);
+
+/// What one ESDF update did.
+struct EsdfUpdateReport {
+  BlockSet updated_blocks;      // ESDF blocks whose voxels were (re)computed
+  BlockSet removed_blocks;      // ESDF blocks removed with their TSDF blocks
+  size_t sites{0};              // surface sites the field was computed from
+  size_t voxels_updated{0};     // voxels written
+  double update_ms{0.0};        // wall time
+};
+
+/// Computes an ESDF layer from a TSDF layer. The ESDF has a block wherever the TSDF has one;
+/// voxels whose TSDF voxel is unobserved are flagged so and hold a positive distance. Distances
+/// are Euclidean: from the voxel centre to the crossing point of its nearest site, where the
+/// nearest site is the one whose voxel centre is nearest (exactly, by the transform); the sign
+/// is the TSDF's (negative inside). Owned by the writer thread.
+class EsdfUpdater {
+ public:
+  virtual ~EsdfUpdater() = default;
+  static Expected<std::unique_ptr<EsdfUpdater>> Create(EsdfUpdaterType type, const EsdfConfig& config);
+
+  /// Brings `esdf` up to date after an integration touched `touched` and removed `removed`.
+  virtual Expected<EsdfUpdateReport> Update(const TsdfLayer& tsdf, const BlockSet& touched, const BlockSet& removed,
+                                            EsdfLayer* esdf) = 0;
+  /// Recomputes `esdf` from scratch.
+  virtual Expected<EsdfUpdateReport> Rebuild(const TsdfLayer& tsdf, EsdfLayer* esdf) = 0;
+
+  virtual EsdfUpdaterType type() const = 0;
+  const EsdfConfig& config() const { return config_; }
+
+ protected:
+  explicit EsdfUpdater(const EsdfConfig& config) : config_(config) {}
+  EsdfConfig config_;
+};
+
+}  // namespace clearance

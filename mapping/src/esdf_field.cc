@@ -1,0 +1,90 @@
+#include "clearance/mapping/esdf_field.h"
+
+#include <cmath>
+
+namespace clearance {
+
+EsdfField::EsdfField(std::shared_ptr<const EsdfLayer> layer, float max_distance_m)
+    : layer_(std::move(layer)),
+      max_distance_m_(max_distance_m),
+      voxel_m_(layer_->voxel_size_m()),
+      inv_voxel_(layer_->inv_voxel_size()) {}
+
+FieldCapabilities EsdfField::capabilities() const {
+  FieldCapabilities c;
+  c.exact_euclidean = true;
+  c.has_gradient = true;
+  c.max_distance_m = max_distance_m_;
+  c.resolution_m = voxel_m_;
+  return c;
+}
+
+DistanceSample EsdfField::Sample(const Vec3f& p_W, Interpolation interpolation) const {
+  return interpolation == Interpolation::kNearest ? Nearest(p_W) : Trilinear(p_W);
+}
+
+void EsdfField::SampleBatch(Span<const Vec3f> points_W, Interpolation interpolation, Span<DistanceSample> out) const {
+  const size_t n = std::min(points_W.size(), out.size());
+  if (interpolation == Interpolation::kNearest) {
+    for (size_t i = 0; i < n; ++i) out[i] = Nearest(points_W[i]);
+  } else {
+    for (size_t i = 0; i < n; ++i) out[i] = Trilinear(points_W[i]);
+  }
+}
+
+DistanceSample EsdfField::Nearest(const Vec3f& p_W) const {
+  DistanceSample s;
+  const GlobalVoxelIndex g = GlobalVoxelFromPoint(p_W, inv_voxel_);
+  const EsdfVoxel* v = layer_->GetVoxel(g);
+  if (v == nullptr || !v->observed()) return s;
+  s.distance_m = v->distance_m;
+  s.state = Observation::kObserved;
+  // The gradient of the nearest read is that of the trilinear field around the point, when defined.
+  const DistanceSample t = Trilinear(p_W);
+  if (t.state == Observation::kObserved) s.gradient_W = t.gradient_W;
+  return s;
+}
+
+DistanceSample EsdfField::Trilinear(const Vec3f& p_W) const {
+  DistanceSample s;
+  // Voxel centres sit at (g + 0.5)·v: the cell of centres holding p starts at floor(p/v − 0.5).
+  const Vec3f u = p_W * inv_voxel_ - Vec3f::Constant(0.5f);
+  const GlobalVoxelIndex g0{static_cast<int32_t>(std::floor(u.x())), static_cast<int32_t>(std::floor(u.y())),
+                            static_cast<int32_t>(std::floor(u.z()))};
+  const Vec3f t(u.x() - static_cast<float>(g0.x), u.y() - static_cast<float>(g0.y), u.z() - static_cast<float>(g0.z));
+  float d[8];
+  const VoxelIndex v0 = VoxelFromGlobalVoxel(g0);
+  if (v0.x < kVoxelsPerSide - 1 && v0.y < kVoxelsPerSide - 1 && v0.z < kVoxelsPerSide - 1) {
+    // All 8 corners in one block: one hash lookup.
+    const EsdfBlock* block = layer_->GetBlock(BlockFromGlobalVoxel(g0));
+    if (block == nullptr) return s;
+    for (int c = 0; c < 8; ++c) {
+      const EsdfVoxel& v = block->at({v0.x + (c & 1), v0.y + ((c >> 1) & 1), v0.z + ((c >> 2) & 1)});
+      if (!v.observed()) return s;
+      d[c] = v.distance_m;
+    }
+  } else {
+    for (int c = 0; c < 8; ++c) {
+      const EsdfVoxel* v = layer_->GetVoxel({g0.x + (c & 1), g0.y + ((c >> 1) & 1), g0.z + ((c >> 2) & 1)});
+      if (v == nullptr || !v->observed()) return s;
+      d[c] = v->distance_m;
+    }
+  }
+  const float tx = t.x(), ty = t.y(), tz = t.z();
+  const float sx = 1 - tx, sy = 1 - ty, sz = 1 - tz;
+  // Interpolate along x, then y, then z; the partial derivatives fall out of the same terms.
+  const float d00 = d[0] * sx + d[1] * tx, d10 = d[2] * sx + d[3] * tx;
+  const float d01 = d[4] * sx + d[5] * tx, d11 = d[6] * sx + d[7] * tx;
+  const float d0 = d00 * sy + d10 * ty, d1 = d01 * sy + d11 * ty;
+  s.distance_m = d0 * sz + d1 * tz;
+  const float gx = ((d[1] - d[0]) * sy * sz + (d[3] - d[2]) * ty * sz + (d[5] - d[4]) * sy * tz + (d[7] - d[6]) * ty * tz);
+  const float gy = (d10 - d00) * sz + (d11 - d01) * tz;
+  const float gz = d1 - d0;
+  const Vec3f grad = Vec3f(gx, gy, gz) * inv_voxel_;
+  const float len = grad.norm();
+  s.gradient_W = len > 1e-6f ? Vec3f(grad / len) : Vec3f::Zero();
+  s.state = Observation::kObserved;
+  return s;
+}
+
+}  // namespace clearance

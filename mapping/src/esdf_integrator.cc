@@ -1,0 +1,85 @@
+#include "clearance/mapping/esdf_integrator.h"
+
+#include <cmath>
+#include <string>
+
+#include "internal/esdf_updaters.h"
+
+namespace clearance {
+
+Expected<EsdfUpdaterType> ParseEsdfUpdaterType(std::string_view name) {
+  if (name == "batch") return EsdfUpdaterType::kBatch;
+  return InvalidArgument("unknown ESDF updater '" + std::string(name) + "' (expected batch)");
+}
+
+std::string_view EsdfUpdaterTypeName(EsdfUpdaterType type) {
+  switch (type) {
+    case EsdfUpdaterType::kBatch: return "batch";
+  }
+  return "unknown";
+}
+
+Status EsdfConfig::Validate() const {
+  if (!(std::isfinite(max_distance_m) && max_distance_m > 0)) {
+    return InvalidArgument("max_distance_m must be finite and > 0, got " + std::to_string(max_distance_m));
+  }
+  if (!(std::isfinite(min_weight) && min_weight > 0)) {
+    return InvalidArgument("min_weight must be finite and > 0, got " + std::to_string(min_weight));
+  }
+  if (threads < 1) return InvalidArgument("threads must be >= 1, got " + std::to_string(threads));
+  if (max_dense_voxels == 0) return InvalidArgument("max_dense_voxels must be > 0");
+  return Status::Ok();
+}
+
+bool FindSurfaceSite(const TsdfLayer& tsdf, const GlobalVoxelIndex& g, float min_weight, Vec3f* point_W) {
+  const TsdfVoxel* v = tsdf.GetVoxel(g);
+  if (v == nullptr || v->weight < min_weight) return false;
+  const bool inside = v->distance_m < 0.0f;
+  float best_t = 2.0f;
+  int best_axis = -1, best_dir = 0;
+  for (int axis = 0; axis < 3; ++axis) {
+    for (int dir = -1; dir <= 1; dir += 2) {
+      GlobalVoxelIndex n = g;
+      (axis == 0 ? n.x : axis == 1 ? n.y : n.z) += dir;
+      const TsdfVoxel* nv = tsdf.GetVoxel(n);
+      if (nv == nullptr || nv->weight < min_weight || (nv->distance_m < 0.0f) == inside) continue;
+      // The zero of the linear interpolation between the two centres, as a fraction of the way.
+      const float t = v->distance_m / (v->distance_m - nv->distance_m);
+      if (t < best_t) {
+        best_t = t;
+        best_axis = axis;
+        best_dir = dir;
+      }
+    }
+  }
+  if (best_axis < 0) return false;
+  if (point_W != nullptr) {
+    Vec3f p = VoxelCenter(g, tsdf.voxel_size_m());
+    p[best_axis] += static_cast<float>(best_dir) * best_t * tsdf.voxel_size_m();
+    *point_W = p;
+  }
+  return true;
+}
+
+std::vector<SurfaceSite> ExtractSurfaceSites(const TsdfLayer& tsdf, float min_weight) {
+  std::vector<SurfaceSite> sites;
+  tsdf.ForEachBlock([&](const BlockIndex& b, const TsdfBlock& block) {
+    for (int i = 0; i < kVoxelsPerBlock; ++i) {
+      if (block.voxels[i].weight < min_weight) continue;
+      const GlobalVoxelIndex g = GlobalVoxelFromBlockAndVoxel(b, VoxelFromLinear(i));
+      Vec3f p;
+      if (FindSurfaceSite(tsdf, g, min_weight, &p)) sites.push_back({g, p});
+    }
+  });
+  return sites;
+}
+
+Expected<std::unique_ptr<EsdfUpdater>> EsdfUpdater::Create(EsdfUpdaterType type, const EsdfConfig& config) {
+  CLEARANCE_RETURN_IF_ERROR(config.Validate());
+  switch (type) {
+    case EsdfUpdaterType::kBatch: return std::unique_ptr<EsdfUpdater>(internal::MakeBatchEsdfUpdater(config));
+  }
+  return InvalidArgument("unknown ESDF updater type");
+}
+
+}  // namespace clearance

@@ -1,0 +1,256 @@
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <random>
+
+#include "clearance/mapping/esdf_field.h"
+#include "clearance/mapping/esdf_integrator.h"
+#include "support/test_support.h"
+
+namespace clearance {
+namespace {
+
+constexpr float kVoxel = 0.05f;
+
+// A random scene of 3 primitives in a 2 m cube, fused from 20 views around it.
+struct FusedScene {
+  Scene scene;
+  TsdfLayer tsdf{kVoxel};
+  explicit FusedScene(uint32_t seed) {
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<float> u(-0.6f, 0.6f), r(0.15f, 0.35f);
+    scene.Add(Primitive::Sphere({u(rng), u(rng), u(rng)}, r(rng)));
+    scene.Add(Primitive::Box({u(rng), u(rng), u(rng)}, {r(rng), r(rng), r(rng)},
+                             Eigen::Quaternionf(Eigen::AngleAxisf(u(rng) * 3, Vec3f(u(rng), u(rng), 1).normalized()))));
+    scene.Add(Primitive::Cylinder({u(rng), u(rng), u(rng)}, 0.5f * r(rng), r(rng),
+                                  Eigen::Quaternionf(Eigen::AngleAxisf(u(rng) * 3, Vec3f(1, u(rng), u(rng)).normalized()))));
+    TsdfConfig config;
+    config.truncation_m = 3 * kVoxel;
+    config.dropoff_epsilon_m = kVoxel;
+    config.max_ray_length_m = 3.0f;
+    auto integrator = TsdfIntegrator::Create(TsdfIntegratorType::kProjective, config);
+    testing::IntegrateViews(scene, testing::SmallCamera(), testing::SphereOfViews({0, 0, 0}, 2.0f, 20), integrator->get(),
+                            &tsdf);
+  }
+};
+
+EsdfLayer Batch(const TsdfLayer& tsdf, EsdfConfig config = {}) {
+  EsdfLayer esdf(tsdf.voxel_size_m());
+  auto updater = EsdfUpdater::Create(EsdfUpdaterType::kBatch, config);
+  EXPECT_TRUE(updater.has_value());
+  auto report = (*updater)->Rebuild(tsdf, &esdf);
+  EXPECT_TRUE(report.has_value()) << report.error().ToString();
+  return esdf;
+}
+
+// The transform finds, for every voxel, a site at the smallest centre distance: exactly the
+// brute-force minimum over all sites (squared distances are integers in voxel units).
+TEST(EsdfBatch, NearestSiteEqualsBruteForceOnRandomScenes) {
+  for (uint32_t seed : {1u, 2u, 3u}) {
+    SCOPED_TRACE(seed);
+    const FusedScene fused(seed);
+    EsdfConfig config;
+    config.max_distance_m = 10.0f;  // no cap: every voxel is compared
+    const EsdfLayer esdf = Batch(fused.tsdf, config);
+    const std::vector<SurfaceSite> sites = ExtractSurfaceSites(fused.tsdf, config.min_weight);
+    ASSERT_GT(sites.size(), 500u);
+    size_t checked = 0, subvoxel_off = 0;
+    float subvoxel_max_m = 0;
+    double subvoxel_sum = 0;
+    int stride = 0;
+    esdf.ForEachBlock([&](const BlockIndex& b, const EsdfBlock& block) {
+      for (int i = 0; i < kVoxelsPerBlock; ++i) {
+        if (++stride % 5 != 0) continue;  // every 5th voxel keeps the brute force quick
+        const EsdfVoxel& v = block.voxels[i];
+        ASSERT_TRUE(v.has_site());
+        const GlobalVoxelIndex g = GlobalVoxelFromBlockAndVoxel(b, VoxelFromLinear(i));
+        const Vec3f c = VoxelCenter(g, kVoxel);
+        int64_t best_sq = INT64_MAX;
+        float best_point = 1e9f;
+        for (const SurfaceSite& s : sites) {
+          const int64_t dx = s.voxel.x - g.x, dy = s.voxel.y - g.y, dz = s.voxel.z - g.z;
+          best_sq = std::min(best_sq, dx * dx + dy * dy + dz * dz);
+          best_point = std::min(best_point, (c - s.point_W).norm());
+        }
+        const int64_t ours_sq = int64_t{v.site_offset[0]} * v.site_offset[0] +
+                                int64_t{v.site_offset[1]} * v.site_offset[1] +
+                                int64_t{v.site_offset[2]} * v.site_offset[2];
+        ASSERT_EQ(ours_sq, best_sq) << "voxel " << g.x << " " << g.y << " " << g.z;
+        // The written distance is to the nearest crossing point among the nearest sites of the
+        // voxel and its neighbours: never nearer than the true nearest crossing, and farther by a
+        // small fraction of a voxel on average (the transform is exact for centres, not crossings).
+        const float err = std::abs(v.distance_m) - best_point;
+        ASSERT_GE(err, -1e-5f);  // never nearer than the nearest crossing
+        subvoxel_max_m = std::max(subvoxel_max_m, err);
+        subvoxel_off += err > 1e-4f;
+        subvoxel_sum += err;
+        ++checked;
+      }
+    });
+    ASSERT_GT(checked, 5000u);
+    // Measured: mean 0.04 voxel, max 0.75 voxel, a third of the voxels off by more than 0.1 mm.
+    EXPECT_LT(subvoxel_sum / checked, 0.1 * kVoxel) << subvoxel_off << " of " << checked << " off";
+    EXPECT_LT(subvoxel_max_m, 0.87f * kVoxel);
+  }
+}
+
+TEST(EsdfBatch, SignFollowsTheTsdfAndUnobservedIsFlagged) {
+  const FusedScene fused(4);
+  const EsdfLayer esdf = Batch(fused.tsdf);
+  size_t inside = 0;
+  esdf.ForEachBlock([&](const BlockIndex& b, const EsdfBlock& block) {
+    const TsdfBlock* t = fused.tsdf.GetBlock(b);
+    ASSERT_NE(t, nullptr);
+    for (int i = 0; i < kVoxelsPerBlock; ++i) {
+      const EsdfVoxel& e = block.voxels[i];
+      const TsdfVoxel& v = t->voxels[i];
+      if (v.weight < 1e-4f) {
+        ASSERT_FALSE(e.observed());
+        ASSERT_GE(e.distance_m, 0.0f);
+      } else {
+        ASSERT_TRUE(e.observed());
+        ASSERT_EQ(e.distance_m < 0, v.distance_m < 0);
+        inside += v.distance_m < 0;
+      }
+    }
+  });
+  EXPECT_GT(inside, 100u);
+}
+
+// Away from the surface, the ESDF is the Euclidean distance to the true surface within the
+// accuracy of the fused zero crossing (a fraction of a voxel) plus half a voxel diagonal.
+TEST(EsdfBatch, DistancesMatchTheAnalyticSceneInObservedFreeSpace) {
+  const FusedScene fused(5);
+  EsdfConfig config;
+  config.max_distance_m = 1.0f;
+  const EsdfLayer esdf = Batch(fused.tsdf, config);
+  std::vector<float> errors;
+  esdf.ForEachBlock([&](const BlockIndex& b, const EsdfBlock& block) {
+    for (int i = 0; i < kVoxelsPerBlock; ++i) {
+      const EsdfVoxel& e = block.voxels[i];
+      if (!e.observed() || e.distance_m <= 2 * kVoxel || e.distance_m >= config.max_distance_m) continue;
+      const Vec3f c = VoxelCenter(GlobalVoxelFromBlockAndVoxel(b, VoxelFromLinear(i)), kVoxel);
+      errors.push_back(std::abs(e.distance_m - fused.scene.SignedDistance(c)));
+    }
+  });
+  ASSERT_GT(errors.size(), 10000u);
+  std::sort(errors.begin(), errors.end());
+  EXPECT_LT(errors[errors.size() / 2], 0.25f * kVoxel);
+  EXPECT_LT(errors[errors.size() * 99 / 100], 1.0f * kVoxel);
+}
+
+TEST(EsdfBatch, DistancesSaturateAtTheCap) {
+  const FusedScene fused(6);
+  EsdfConfig config;
+  config.max_distance_m = 0.3f;
+  const EsdfLayer esdf = Batch(fused.tsdf, config);
+  size_t capped = 0;
+  esdf.ForEachBlock([&](const BlockIndex&, const EsdfBlock& block) {
+    for (const EsdfVoxel& e : block.voxels) {
+      ASSERT_LE(std::abs(e.distance_m), 0.3f);
+      capped += e.distance_m == 0.3f;
+    }
+  });
+  EXPECT_GT(capped, 1000u);
+}
+
+TEST(EsdfBatch, BlocksFollowTheTsdf) {
+  FusedScene fused(7);
+  auto updater = std::move(*EsdfUpdater::Create(EsdfUpdaterType::kBatch, EsdfConfig{}));
+  EsdfLayer esdf(kVoxel);
+  ASSERT_TRUE(updater->Rebuild(fused.tsdf, &esdf).has_value());
+  EXPECT_EQ(esdf.num_blocks(), fused.tsdf.num_blocks());
+  const BlockIndex gone = fused.tsdf.BlockIndices().front();
+  fused.tsdf.RemoveBlock(gone);
+  auto report = updater->Update(fused.tsdf, {}, {gone}, &esdf);
+  ASSERT_TRUE(report.has_value());
+  EXPECT_EQ(esdf.GetBlock(gone), nullptr);
+  EXPECT_TRUE(report->removed_blocks.contains(gone));
+  EsdfLayer wrong(0.1f);
+  EXPECT_EQ(updater->Rebuild(fused.tsdf, &wrong).error().code(), StatusCode::kInvalidArgument);
+  EsdfConfig tiny;
+  tiny.max_dense_voxels = 1000;
+  auto small = std::move(*EsdfUpdater::Create(EsdfUpdaterType::kBatch, tiny));
+  EXPECT_EQ(small->Rebuild(fused.tsdf, &esdf).error().code(), StatusCode::kResourceExhausted);
+}
+
+TEST(EsdfConfig, EachInvalidFieldIsNamed) {
+  EXPECT_TRUE(EsdfConfig{}.Validate().ok());
+  EsdfConfig c;
+  c.max_distance_m = 0;
+  EXPECT_NE(c.Validate().message().find("max_distance_m"), std::string::npos);
+  c = EsdfConfig{};
+  c.min_weight = -1;
+  EXPECT_NE(c.Validate().message().find("min_weight"), std::string::npos);
+  c = EsdfConfig{};
+  c.threads = 0;
+  EXPECT_NE(c.Validate().message().find("threads"), std::string::npos);
+  EXPECT_FALSE(EsdfUpdater::Create(EsdfUpdaterType::kBatch, c).has_value());
+}
+
+TEST(EsdfField, TrilinearGradientMatchesFiniteDifferences) {
+  const FusedScene fused(8);
+  auto esdf = std::make_shared<EsdfLayer>(Batch(fused.tsdf));
+  const EsdfField field(esdf, 2.0f);
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> u(-1.2f, 1.2f);
+  int checked = 0;
+  const float h = 1e-3f;  // well inside one trilinear cell for most points
+  for (int i = 0; i < 3000 && checked < 500; ++i) {
+    const Vec3f p(u(rng), u(rng), u(rng));
+    const DistanceSample s = field.Sample(p, Interpolation::kTrilinear);
+    if (s.state != Observation::kObserved || s.gradient_W.isZero()) continue;
+    Vec3f fd;
+    bool ok = true;
+    for (int a = 0; a < 3; ++a) {
+      Vec3f lo = p, hi = p;
+      lo[a] -= h;
+      hi[a] += h;
+      const DistanceSample sl = field.Sample(lo, Interpolation::kTrilinear);
+      const DistanceSample sh = field.Sample(hi, Interpolation::kTrilinear);
+      ok &= sl.state == Observation::kObserved && sh.state == Observation::kObserved;
+      fd[a] = (sh.distance_m - sl.distance_m) / (2 * h);
+    }
+    // Skip points where the difference straddles a cell face (the gradient jumps there).
+    const Vec3f cell = p / kVoxel - Vec3f::Constant(0.5f);
+    const Vec3f frac = cell - cell.array().floor().matrix();
+    if (!ok || frac.minCoeff() < 0.05f || frac.maxCoeff() > 0.95f || fd.norm() < 1e-3f) continue;
+    ++checked;
+    EXPECT_NEAR(s.gradient_W.dot(fd.normalized()), 1.0f, 1e-3f) << p.transpose();
+  }
+  EXPECT_GT(checked, 300);
+}
+
+TEST(EsdfField, UnknownOutsideTheMapAndExactAtVoxelCentres) {
+  const FusedScene fused(9);
+  auto esdf = std::make_shared<EsdfLayer>(Batch(fused.tsdf));
+  const EsdfField field(esdf, 2.0f);
+  EXPECT_EQ(field.Sample({50, 50, 50}, Interpolation::kTrilinear).state, Observation::kUnknown);
+  EXPECT_EQ(field.Sample({50, 50, 50}, Interpolation::kNearest).state, Observation::kUnknown);
+  size_t compared = 0;
+  esdf->ForEachBlock([&](const BlockIndex& b, const EsdfBlock& block) {
+    for (int i = 0; i < kVoxelsPerBlock; i += 7) {
+      const EsdfVoxel& e = block.voxels[i];
+      const Vec3f c = VoxelCenter(GlobalVoxelFromBlockAndVoxel(b, VoxelFromLinear(i)), kVoxel);
+      const DistanceSample nearest = field.Sample(c, Interpolation::kNearest);
+      ASSERT_EQ(nearest.state == Observation::kObserved, e.observed());
+      if (!e.observed()) continue;
+      ASSERT_EQ(nearest.distance_m, e.distance_m);
+      const DistanceSample tri = field.Sample(c, Interpolation::kTrilinear);
+      if (tri.state == Observation::kObserved) {
+        ASSERT_NEAR(tri.distance_m, e.distance_m, 1e-5f);
+        ++compared;
+      }
+    }
+  });
+  EXPECT_GT(compared, 1000u);
+  std::vector<Vec3f> points = {Vec3f(0, 0, 1.5f), Vec3f(50, 0, 0)};
+  std::vector<DistanceSample> out(2);
+  field.SampleBatch(points, Interpolation::kTrilinear, out);
+  EXPECT_EQ(out[1].state, Observation::kUnknown);
+  EXPECT_EQ(out[0].distance_m, field.Sample(points[0], Interpolation::kTrilinear).distance_m);
+}
+
+}  // namespace
+}  // namespace clearance
