@@ -6,6 +6,7 @@ target_link_libraries(clearance_mapping_query INTERFACE Eigen3::Eigen)
 add_library(clearance_mapping STATIC
   src/esdf_batch.cc
   src/esdf_field.cc
+  src/esdf_incremental.cc
   src/esdf_integrator.cc
   src/layer.cc
   src/mesher.cc

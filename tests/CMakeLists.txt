@@ -14,6 +14,7 @@ endfunction()
 
 clearance_test(mapping_tests
   mapping/esdf_batch_test.cc
+  mapping/esdf_incremental_test.cc
   mapping/index_test.cc
   mapping/layer_test.cc
   mapping/scene_test.cc

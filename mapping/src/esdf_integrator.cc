@@ -8,12 +8,14 @@
 namespace clearance {
 
 Expected<EsdfUpdaterType> ParseEsdfUpdaterType(std::string_view name) {
+  if (name == "incremental") return EsdfUpdaterType::kIncremental;
   if (name == "batch") return EsdfUpdaterType::kBatch;
-  return InvalidArgument("unknown ESDF updater '" + std::string(name) + "' (expected batch)");
+  return InvalidArgument("unknown ESDF updater '" + std::string(name) + "' (expected incremental or batch)");
 }
 
 std::string_view EsdfUpdaterTypeName(EsdfUpdaterType type) {
   switch (type) {
+    case EsdfUpdaterType::kIncremental: return "incremental";
     case EsdfUpdaterType::kBatch: return "batch";
   }
   return "unknown";
@@ -77,6 +79,8 @@ std::vector<SurfaceSite> ExtractSurfaceSites(const TsdfLayer& tsdf, float min_we
 Expected<std::unique_ptr<EsdfUpdater>> EsdfUpdater::Create(EsdfUpdaterType type, const EsdfConfig& config) {
   CLEARANCE_RETURN_IF_ERROR(config.Validate());
   switch (type) {
+    case EsdfUpdaterType::kIncremental:
+      return std::unique_ptr<EsdfUpdater>(internal::MakeIncrementalEsdfUpdater(config));
     case EsdfUpdaterType::kBatch: return std::unique_ptr<EsdfUpdater>(internal::MakeBatchEsdfUpdater(config));
   }
   return InvalidArgument("unknown ESDF updater type");

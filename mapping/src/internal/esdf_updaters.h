@@ -6,5 +6,7 @@ namespace clearance::internal {
 
 /// The exact batch updater (esdf_batch.cc).
 EsdfUpdater* MakeBatchEsdfUpdater(const EsdfConfig& config);
+/// The exact incremental updater (esdf_incremental.cc).
+EsdfUpdater* MakeIncrementalEsdfUpdater(const EsdfConfig& config);
 
 }  // namespace clearance::internal

@@ -11,10 +11,11 @@ namespace clearance {
 
 /// How the ESDF is kept up to date.
 enum class EsdfUpdaterType {
-  kBatch,  // exact: recomputed from all sites by a separable Euclidean distance transform
+  kIncremental,  // wavefronts from the touched blocks, tracking each voxel's nearest site
+  kBatch,        // exact: recomputed from all sites by a separable Euclidean distance transform
 };
 
-/// Parses "batch".
+/// Parses "incremental", "batch".
 Expected<EsdfUpdaterType> ParseEsdfUpdaterType(std::string_view name);
 std::string_view EsdfUpdaterTypeName(EsdfUpdaterType type);
 

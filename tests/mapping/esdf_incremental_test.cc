@@ -1,0 +1,186 @@
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <random>
+
+#include "clearance/mapping/esdf_integrator.h"
+#include "support/test_support.h"
+
+namespace clearance {
+namespace {
+
+constexpr float kVoxel = 0.05f;
+
+// Compares every k-th observed voxel's nearest-site centre distance with the brute-force minimum
+// over all sites of the TSDF.
+struct Exactness {
+  size_t checked{0};
+  size_t off{0};           // voxels whose distance differs from the brute force by > 1e-4 voxel
+  double max_error_vox{0};  // largest difference, in voxels
+};
+
+Exactness CompareWithBruteForce(const TsdfLayer& tsdf, const EsdfLayer& esdf, float max_distance_m, int stride,
+                                float within_m = 1e9f) {
+  const std::vector<SurfaceSite> sites = ExtractSurfaceSites(tsdf, 1e-4f);
+  Exactness e;
+  int k = 0;
+  const double cap = max_distance_m / kVoxel;
+  esdf.ForEachBlock([&](const BlockIndex& b, const EsdfBlock& block) {
+    for (int i = 0; i < kVoxelsPerBlock; ++i) {
+      if (++k % stride != 0) continue;
+      const EsdfVoxel& v = block.voxels[i];
+      // Unobserved voxels can be cut off from their nearest site by unallocated space, which the
+      // wavefront cannot cross (the batch transform spans it); they are answered as unknown.
+      if (!v.observed()) continue;
+      const GlobalVoxelIndex g = GlobalVoxelFromBlockAndVoxel(b, VoxelFromLinear(i));
+      if (VoxelCenter(g, kVoxel).norm() > within_m) continue;
+      double best = 1e30;
+      for (const SurfaceSite& s : sites) {
+        const double dx = s.voxel.x - g.x, dy = s.voxel.y - g.y, dz = s.voxel.z - g.z;
+        best = std::min(best, dx * dx + dy * dy + dz * dz);
+      }
+      best = std::sqrt(best);
+      if (best > cap) continue;  // beyond the cap both saturate
+      const double ours = v.has_site() ? std::sqrt(double(v.site_offset[0]) * v.site_offset[0] +
+                                                   double(v.site_offset[1]) * v.site_offset[1] +
+                                                   double(v.site_offset[2]) * v.site_offset[2])
+                                       : 1e30;
+      const double err = std::abs(ours - best);
+      ++e.checked;
+      e.off += err > 1e-4;
+      e.max_error_vox = std::max(e.max_error_vox, err);
+    }
+  });
+  return e;
+}
+
+TsdfConfig Fusion() {
+  TsdfConfig c;
+  c.truncation_m = 3 * kVoxel;
+  c.dropoff_epsilon_m = kVoxel;
+  c.max_ray_length_m = 3.5f;
+  return c;
+}
+
+// Frame by frame, the incremental field matches the brute-force nearest site; the rare misses
+// (a voxel whose nearest site reaches none of its neighbours first) stay under a tenth of a voxel
+// and 0.1 % of the voxels.
+TEST(EsdfIncremental, MatchesBruteForceAfterEachFrameOfRandomScenes) {
+  for (uint32_t seed : {11u, 12u}) {
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<float> u(-0.6f, 0.6f), r(0.15f, 0.35f);
+    const Scene scene({Primitive::Sphere({u(rng), u(rng), u(rng)}, r(rng)),
+                       Primitive::Box({u(rng), u(rng), u(rng)}, {r(rng), r(rng), r(rng)},
+                                      Eigen::Quaternionf(Eigen::AngleAxisf(u(rng) * 3, Vec3f::UnitZ()))),
+                       Primitive::Cylinder({u(rng), u(rng), u(rng)}, 0.5f * r(rng), r(rng))});
+    TsdfLayer tsdf(kVoxel);
+    EsdfLayer esdf(kVoxel);
+    EsdfConfig config;
+    config.max_distance_m = 1.0f;
+    auto integrator = std::move(*TsdfIntegrator::Create(TsdfIntegratorType::kProjective, Fusion()));
+    auto updater = std::move(*EsdfUpdater::Create(EsdfUpdaterType::kIncremental, config));
+    const SceneRayCaster caster(scene);
+    const auto views = testing::SphereOfViews({0, 0, 0}, 2.0f, 8);
+    for (size_t f = 0; f < views.size(); ++f) {
+      auto r = integrator->IntegrateDepth(RenderDepth(caster, testing::SmallCamera(), views[f]), testing::SmallCamera(),
+                                          views[f], &tsdf);
+      ASSERT_TRUE(r.has_value());
+      auto u = updater->Update(tsdf, r->touched_blocks, r->removed_blocks, &esdf);
+      ASSERT_TRUE(u.has_value()) << u.error().ToString();
+      ASSERT_EQ(esdf.num_blocks(), tsdf.num_blocks());
+      if (f % 3 != 2 && f + 1 != views.size()) continue;
+      const Exactness e = CompareWithBruteForce(tsdf, esdf, config.max_distance_m, 3);
+      ASSERT_GT(e.checked, 1000u);
+      EXPECT_LT(e.max_error_vox, 0.1) << "seed " << seed << " frame " << f;
+      EXPECT_LE(static_cast<double>(e.off) / e.checked, 0.001) << e.off << " of " << e.checked;
+    }
+  }
+}
+
+// An obstacle that disappears (its space is then seen free) raises every distance that depended
+// on it: afterwards the field matches the brute force over the remaining sites.
+TEST(EsdfIncremental, RemovingAnObstacleRaisesTheDistancesThatDependedOnIt) {
+  // Inside a closed room, so that the rays through the vanished sphere return from its walls.
+  Scene without({Primitive::Box({0.8f, 0, 0}, {0.1f, 0.4f, 0.4f})});
+  for (int axis = 0; axis < 3; ++axis) {
+    for (float side : {-1.0f, 1.0f}) {
+      Vec3f center = Vec3f::Zero(), half = Vec3f::Constant(3.0f);
+      center[axis] = side * 2.1f;
+      half[axis] = 0.1f;
+      without.Add(Primitive::Box(center, half));
+    }
+  }
+  Scene with = without;
+  with.Add(Primitive::Sphere({0, 0, 0}, 0.3f));
+  TsdfLayer tsdf(kVoxel);
+  EsdfLayer esdf(kVoxel);
+  EsdfConfig config;
+  config.max_distance_m = 1.5f;
+  TsdfConfig fusion = Fusion();
+  fusion.max_weight = 20.0f;  // lets new observations overrule old ones within a few frames
+  fusion.weight_function = WeightFunction::kConstant;
+  fusion.max_ray_length_m = 6.0f;
+  auto integrator = std::move(*TsdfIntegrator::Create(TsdfIntegratorType::kProjective, fusion));
+  auto updater = std::move(*EsdfUpdater::Create(EsdfUpdaterType::kIncremental, config));
+  const auto views = testing::SphereOfViews({0.3f, 0, 0}, 1.4f, 6);
+  auto run = [&](const Scene& scene, int rounds) {
+    const SceneRayCaster caster(scene);
+    for (int round = 0; round < rounds; ++round) {
+      for (const Transform& T : views) {
+        auto r = integrator->IntegrateDepth(RenderDepth(caster, testing::SmallCamera(), T), testing::SmallCamera(), T, &tsdf);
+        ASSERT_TRUE(r.has_value());
+        ASSERT_TRUE(updater->Update(tsdf, r->touched_blocks, r->removed_blocks, &esdf).has_value());
+      }
+    }
+  };
+  run(with, 1);
+  const Vec3f probe(0.0f, 0.0f, 0.45f);  // 15 cm above the sphere, 0.8 m from the box
+  const EsdfVoxel* before = esdf.GetVoxel(GlobalVoxelFromPoint(probe, 1.0f / kVoxel));
+  ASSERT_NE(before, nullptr);
+  EXPECT_LT(before->distance_m, 0.25f);
+  run(without, 2);
+  const EsdfVoxel* after = esdf.GetVoxel(GlobalVoxelFromPoint(probe, 1.0f / kVoxel));
+  ASSERT_NE(after, nullptr);
+  EXPECT_GT(after->distance_m, 0.6f) << "site at " << after->site_offset[0] << " " << after->site_offset[1] << " "
+                                      << after->site_offset[2] << " observed " << after->observed();  // the box is now nearest
+  const Exactness e = CompareWithBruteForce(tsdf, esdf, config.max_distance_m, 3, 1.0f);  // around the change
+  ASSERT_GT(e.checked, 2000u);
+  EXPECT_LT(e.max_error_vox, 0.1);
+  EXPECT_LE(static_cast<double>(e.off) / e.checked, 0.001) << e.off << " of " << e.checked;
+}
+
+TEST(EsdfIncremental, AgreesWithTheBatchUpdater) {
+  const Scene scene({Primitive::Sphere({0.2f, 0.1f, 0}, 0.35f), Primitive::Plane({0, 0, 1}, -0.5f)});
+  TsdfLayer tsdf(kVoxel);
+  auto integrator = std::move(*TsdfIntegrator::Create(TsdfIntegratorType::kProjective, Fusion()));
+  testing::IntegrateViews(scene, testing::SmallCamera(), testing::SphereOfViews({0, 0, 0}, 2.0f, 12), integrator.get(), &tsdf);
+  EsdfConfig config;
+  config.max_distance_m = 1.0f;
+  EsdfLayer inc(kVoxel), batch(kVoxel);
+  ASSERT_TRUE((*EsdfUpdater::Create(EsdfUpdaterType::kIncremental, config))->Rebuild(tsdf, &inc).has_value());
+  ASSERT_TRUE((*EsdfUpdater::Create(EsdfUpdaterType::kBatch, config))->Rebuild(tsdf, &batch).has_value());
+  ASSERT_EQ(inc.num_blocks(), batch.num_blocks());
+  size_t compared = 0, differ = 0;
+  inc.ForEachBlock([&](const BlockIndex& b, const EsdfBlock& block) {
+    const EsdfBlock* other = batch.GetBlock(b);
+    ASSERT_NE(other, nullptr);
+    for (int i = 0; i < kVoxelsPerBlock; ++i) {
+      const EsdfVoxel& a = block.voxels[i];
+      const EsdfVoxel& c = other->voxels[i];
+      ASSERT_EQ(a.observed(), c.observed());
+      ASSERT_EQ(a.is_site(), c.is_site());
+      if (std::abs(c.distance_m) >= config.max_distance_m || !c.observed()) continue;
+      ++compared;
+      // Both are distances to crossing points of nearest sites; the batch also looks at its
+      // neighbours' sites, so it can only be nearer.
+      differ += std::abs(a.distance_m - c.distance_m) > 0.5f * kVoxel;
+      ASSERT_EQ(a.distance_m < 0, c.distance_m < 0);
+    }
+  });
+  ASSERT_GT(compared, 20000u);
+  EXPECT_LT(static_cast<double>(differ) / compared, 0.001);
+}
+
+}  // namespace
+}  // namespace clearance
