@@ -1,2 +1,2 @@
-add_executable(clearance-bench clearance_bench.cc tsdf_bench.cc)
+add_executable(clearance-bench clearance_bench.cc esdf_bench.cc tsdf_bench.cc)
 target_link_libraries(clearance-bench PRIVATE clearance_mapping clearance_mapping_io clearance_occupancy Threads::Threads)

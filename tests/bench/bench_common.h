@@ -49,5 +49,6 @@ double Percentile(std::vector<double> v, double p);
 double Mean(const std::vector<double>& v);
 
 int RunTsdf(int argc, char** argv);
+int RunEsdf(int argc, char** argv);
 
 }  // namespace clearance::bench

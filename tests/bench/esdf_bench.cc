@@ -1,0 +1,230 @@
+// clearance-bench esdf: ESDF update time after each frame, from-scratch time, memory, accuracy
+// against the dataset's ground truth, and exactness against a brute-force nearest-site search.
+
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <iostream>
+#include <random>
+
+#include "bench_common.h"
+#include "clearance/mapping/esdf_field.h"
+#include "clearance/mapping/esdf_integrator.h"
+#include "clearance/mapping/io/dataset.h"
+#include "clearance/mapping/tsdf_integrator.h"
+
+namespace clearance::bench {
+namespace {
+
+constexpr int kSamplePoints = 10000;
+constexpr uint64_t kSampleSeed = 7;
+
+const char* kEsdfHelp =
+    "clearance-bench esdf: ESDF updates after each TSDF frame, timed; accuracy and exactness.\n"
+    "  --dataset SPEC         replica:DIR | replica-render:DIR | 3dmatch:DIR | synthetic:room\n"
+    "  --voxel-size M         voxel size (default 0.05)\n"
+    "  --esdf NAME            incremental | batch (default incremental)\n"
+    "  --max-distance M       ESDF distance cap (default 2)\n"
+    "  --threads N            threads for TSDF and ESDF (default 1)\n"
+    "  --frames N             at most N frames\n"
+    "  --frame-stride N       rendered datasets: every N-th pose\n"
+    "  --render-threads N     rendered datasets: render threads (default 2)\n"
+    "  --no-exactness         skip the brute-force exactness check\n"
+    "  --json                 one JSON object\n";
+
+// Exact nearest site by voxel centre, from a hash grid of cells of 8 voxels searched in growing
+// shells until no unsearched cell can hold a nearer site: the brute-force reference, made fast.
+class SiteGrid {
+ public:
+  explicit SiteGrid(const std::vector<SurfaceSite>& sites) {
+    for (const SurfaceSite& s : sites) cells_[Cell(s.voxel)].push_back(s.voxel);
+  }
+  // Squared centre distance (voxels²) to the nearest site, or −1 when none within max_vox.
+  int64_t NearestSquared(const GlobalVoxelIndex& g, int max_vox) const {
+    const GlobalVoxelIndex c = Cell(g);
+    int64_t best = -1;
+    const int max_ring = max_vox / kCell + 2;
+    for (int ring = 0; ring <= max_ring; ++ring) {
+      // Every site in ring r is at least (r − 1)·kCell voxels away.
+      const int64_t reach = static_cast<int64_t>(std::max(0, ring - 1)) * kCell;
+      if (best >= 0 && reach * reach > best) break;
+      for (int dz = -ring; dz <= ring; ++dz) {
+        for (int dy = -ring; dy <= ring; ++dy) {
+          for (int dx = -ring; dx <= ring; ++dx) {
+            if (std::max({std::abs(dx), std::abs(dy), std::abs(dz)}) != ring) continue;
+            auto it = cells_.find(GlobalVoxelIndex{c.x + dx, c.y + dy, c.z + dz});
+            if (it == cells_.end()) continue;
+            for (const GlobalVoxelIndex& s : it->second) {
+              const int64_t d = int64_t{s.x - g.x} * (s.x - g.x) + int64_t{s.y - g.y} * (s.y - g.y) +
+                                int64_t{s.z - g.z} * (s.z - g.z);
+              if (best < 0 || d < best) best = d;
+            }
+          }
+        }
+      }
+    }
+    return best;
+  }
+
+ private:
+  static constexpr int kCell = 8;
+  static GlobalVoxelIndex Cell(const GlobalVoxelIndex& g) {
+    return {g.x >= 0 ? g.x / kCell : -((-g.x - 1) / kCell) - 1, g.y >= 0 ? g.y / kCell : -((-g.y - 1) / kCell) - 1,
+            g.z >= 0 ? g.z / kCell : -((-g.z - 1) / kCell) - 1};
+  }
+  absl::flat_hash_map<GlobalVoxelIndex, std::vector<GlobalVoxelIndex>, IndexHash> cells_;
+};
+
+}  // namespace
+
+int RunEsdf(int argc, char** argv) {
+  for (int i = 0; i < argc; ++i) {
+    if (std::strcmp(argv[i], "--help") == 0) {
+      std::cout << kEsdfHelp;
+      return 0;
+    }
+  }
+  auto fail = [](const Status& s) {
+    std::cerr << "clearance-bench esdf: " << s.ToString() << "\n";
+    return 2;
+  };
+  Expected<Args> parsed = Args::Parse(argc, argv,
+                                      {"dataset", "voxel-size", "esdf", "max-distance", "threads", "frames",
+                                       "frame-stride", "render-threads"},
+                                      {"json", "no-exactness"});
+  if (!parsed) return fail(parsed.error());
+  const Args& args = *parsed;
+  if (!args.Has("dataset")) return fail(InvalidArgument("--dataset is required\n" + std::string(kEsdfHelp)));
+  Expected<double> voxel = args.GetDouble("voxel-size", 0.05);
+  Expected<double> max_distance = args.GetDouble("max-distance", 2.0);
+  Expected<int> threads = args.GetInt("threads", 1);
+  Expected<int> frames = args.GetInt("frames", 0);
+  Expected<int> stride = args.GetInt("frame-stride", 1);
+  Expected<int> render_threads = args.GetInt("render-threads", 2);
+  for (const Status& s : {voxel.status(), max_distance.status(), threads.status(), frames.status(), stride.status(),
+                          render_threads.status()}) {
+    if (!s.ok()) return fail(s);
+  }
+  Expected<EsdfUpdaterType> type = ParseEsdfUpdaterType(args.Get("esdf", "incremental"));
+  if (!type) return fail(type.error());
+
+  TsdfConfig tsdf_config;
+  tsdf_config.truncation_m = static_cast<float>(3 * *voxel);
+  tsdf_config.dropoff_epsilon_m = static_cast<float>(*voxel);
+  tsdf_config.threads = *threads;
+  EsdfConfig esdf_config;
+  esdf_config.max_distance_m = static_cast<float>(*max_distance);
+  esdf_config.threads = *threads;
+  auto integrator = TsdfIntegrator::Create(TsdfIntegratorType::kProjective, tsdf_config);
+  if (!integrator) return fail(integrator.error());
+  auto updater = EsdfUpdater::Create(*type, esdf_config);
+  if (!updater) return fail(updater.error());
+
+  io::DatasetOptions options;
+  options.max_frames = *frames;
+  options.frame_stride = *stride;
+  options.render_threads = *render_threads;
+  auto ds = io::OpenDataset(args.Get("dataset", ""), options);
+  if (!ds) return fail(ds.error());
+  auto gt = (*ds)->LoadGroundTruth();
+  if (!gt) return fail(gt.error());
+
+  TsdfLayer tsdf(static_cast<float>(*voxel));
+  auto esdf = std::make_shared<EsdfLayer>(static_cast<float>(*voxel));
+  std::vector<double> update_ms;
+  size_t used_frames = 0;
+  for (int i = 0; i < (*ds)->num_frames(); ++i) {
+    Expected<io::Frame> f = (*ds)->LoadFrame(i);
+    if (!f) {
+      std::cerr << "clearance-bench: skipping frame " << i << ": " << f.error().ToString() << "\n";
+      continue;
+    }
+    auto r = f->has_depth ? (*integrator)->IntegrateDepth(f->depth, f->camera, f->T_W_S, &tsdf)
+                          : (*integrator)->IntegratePoints(f->cloud, f->T_W_S, &tsdf);
+    if (!r) return fail(r.error());
+    auto u = (*updater)->Update(tsdf, r->touched_blocks, r->removed_blocks, esdf.get());
+    if (!u) return fail(u.error());
+    update_ms.push_back(u->update_ms);
+    ++used_frames;
+  }
+  if (used_frames == 0) return fail(FailedPrecondition("no usable frames"));
+  // From scratch, on a fresh updater and layer.
+  auto fresh = EsdfUpdater::Create(*type, esdf_config);
+  EsdfLayer scratch(static_cast<float>(*voxel));
+  auto full = (*fresh)->Rebuild(tsdf, &scratch);
+  if (!full) return fail(full.error());
+
+  JsonObject out;
+  out.Add("benchmark", "esdf");
+  out.Add("dataset", (*ds)->name());
+  out.Add("frames", used_frames);
+  out.Add("voxel_size_m", *voxel);
+  out.Add("esdf", std::string(EsdfUpdaterTypeName(*type)));
+  out.Add("max_distance_m", *max_distance);
+  out.Add("threads", *threads);
+  out.Add("esdf_ms_per_update", Median(update_ms));
+  out.Add("esdf_ms_first_update", update_ms.front());
+  out.Add("esdf_ms_full", full->update_ms);
+  out.Add("esdf_blocks", esdf->num_blocks());
+  out.Add("esdf_bytes", esdf->voxel_bytes());
+  out.Add("esdf_bytes_per_voxel", sizeof(EsdfVoxel));
+  out.Add("sites", full->sites);
+
+  // Accuracy at seeded points in observed free space within the cap.
+  if (gt->mesh || gt->scene) {
+    const EsdfField field(esdf, esdf_config.max_distance_m);
+    Eigen::AlignedBox3f box;
+    esdf->ForEachBlock([&](const BlockIndex& b, const EsdfBlock&) {
+      box.extend(BlockOrigin(b, esdf->block_size_m()));
+      box.extend(BlockOrigin(b, esdf->block_size_m()) + Vec3f::Constant(esdf->block_size_m()));
+    });
+    std::unique_ptr<MeshBvh> bvh = gt->mesh ? std::make_unique<MeshBvh>(*gt->mesh) : nullptr;
+    std::mt19937_64 rng(kSampleSeed);
+    std::uniform_real_distribution<float> ux(box.min().x(), box.max().x()), uy(box.min().y(), box.max().y()),
+        uz(box.min().z(), box.max().z());
+    std::vector<double> errors;
+    for (int tries = 0; tries < 2000 * kSamplePoints && static_cast<int>(errors.size()) < kSamplePoints; ++tries) {
+      const Vec3f p(ux(rng), uy(rng), uz(rng));
+      const DistanceSample s = field.Sample(p, Interpolation::kTrilinear);
+      if (s.state != Observation::kObserved || s.distance_m <= 0 || s.distance_m >= esdf_config.max_distance_m) continue;
+      const float truth = bvh ? bvh->Distance(p, esdf_config.max_distance_m + 1.0f) : gt->scene->SignedDistance(p);
+      errors.push_back(std::abs(s.distance_m - truth));
+    }
+    out.Add("sdf_samples", errors.size());
+    out.Add("sdf_error_cm", 100 * Mean(errors));
+    out.Add("sdf_error_p95_cm", 100 * Percentile(errors, 95));
+    out.Add("sdf_error_max_cm", 100 * Percentile(errors, 100));
+  }
+  // Exactness: every observed voxel's nearest-site centre distance against the exact search.
+  if (!args.Has("no-exactness")) {
+    const SiteGrid grid(ExtractSurfaceSites(tsdf, esdf_config.min_weight));
+    const int cap_vox = static_cast<int>(std::ceil(esdf_config.max_distance_m / *voxel));
+    double max_error = 0;
+    size_t off = 0, checked = 0;
+    esdf->ForEachBlock([&](const BlockIndex& b, const EsdfBlock& block) {
+      for (int i = 0; i < kVoxelsPerBlock; ++i) {
+        const EsdfVoxel& v = block.voxels[i];
+        if (!v.observed()) continue;
+        const GlobalVoxelIndex g = GlobalVoxelFromBlockAndVoxel(b, VoxelFromLinear(i));
+        const int64_t best = grid.NearestSquared(g, cap_vox);
+        if (best < 0 || std::sqrt(static_cast<double>(best)) > cap_vox - 1) continue;  // saturated
+        const double truth = std::sqrt(static_cast<double>(best)) * *voxel;
+        const double ours = v.has_site() ? std::sqrt(double(v.site_offset[0]) * v.site_offset[0] +
+                                                     double(v.site_offset[1]) * v.site_offset[1] +
+                                                     double(v.site_offset[2]) * v.site_offset[2]) * *voxel
+                                         : esdf_config.max_distance_m;
+        const double err = std::abs(ours - truth);
+        max_error = std::max(max_error, err);
+        off += err > 1e-4;
+        ++checked;
+      }
+    });
+    out.Add("exactness_voxels", checked);
+    out.Add("exactness_error_cm", 100 * max_error);
+    out.Add("exactness_off_fraction", checked ? static_cast<double>(off) / checked : 0.0);
+  }
+  std::cout << (args.Has("json") ? out.ToJson() + "\n" : out.ToTable());
+  return 0;
+}
+
+}  // namespace clearance::bench
