@@ -203,11 +203,15 @@ class BatchEsdfUpdater final : public EsdfUpdater {
           if (s != kNoSite && std::sqrt(static_cast<double>(f_[d])) * voxel <= max_d + voxel) {
             const SurfaceSite& site = sites_[s];
             const Vec3f c = VoxelCenter(g, voxel);
-            e.site_offset[0] = static_cast<int16_t>(site.voxel.x - g.x);
-            e.site_offset[1] = static_cast<int16_t>(site.voxel.y - g.y);
-            e.site_offset[2] = static_cast<int16_t>(site.voxel.z - g.z);
             e.flags |= esdf_flags::kHasSite;
-            if (f_[d] == 0) e.flags |= esdf_flags::kSite;
+            if (f_[d] == 0) {
+              e.flags |= esdf_flags::kSite;
+              for (int a = 0; a < 3; ++a) e.set_crossing_vox(a, (site.point_W[a] - c[a]) / voxel);
+            } else {
+              e.site_offset[0] = static_cast<int16_t>(site.voxel.x - g.x);
+              e.site_offset[1] = static_cast<int16_t>(site.voxel.y - g.y);
+              e.site_offset[2] = static_cast<int16_t>(site.voxel.z - g.z);
+            }
             dist = std::min(max_d, NearestCrossing(g, c, site, voxel));
           }
           e.distance_m = observed && t.distance_m < 0.0f ? -dist : dist;

@@ -7,7 +7,11 @@
 // shortens their distance. The wavefronts are ordered by distance (a bucket queue) and stop at
 // the maximum distance. Handing sites on through neighbours is exact except in rare
 // configurations where a voxel's nearest site reaches none of its neighbours first; the tests
-// measure how often and by how much.
+// and `clearance-bench esdf` measure how often and by how much.
+//
+// Speed: site detection reads the 27 blocks around a touched block through pointers fetched once
+// per block (no hashing per voxel); a site voxel keeps its own sub-voxel crossing, so distances
+// are written without a side table; changes are tracked per block.
 
 #include <algorithm>
 #include <chrono>
@@ -19,11 +23,7 @@
 namespace clearance::internal {
 namespace {
 
-using VoxelMap = absl::flat_hash_map<GlobalVoxelIndex, Vec3f, IndexHash>;
-
-int64_t SquaredNorm(const int16_t o[3]) {
-  return int64_t{o[0]} * o[0] + int64_t{o[1]} * o[1] + int64_t{o[2]} * o[2];
-}
+int64_t SquaredNorm(int x, int y, int z) { return int64_t{x} * x + int64_t{y} * y + int64_t{z} * z; }
 
 // Voxels ordered by floor(distance in voxels); pushes below the current bucket join it.
 class BucketQueue {
@@ -33,27 +33,45 @@ class BucketQueue {
     bucket = std::max(bucket, current_);
     if (bucket >= buckets_.size()) buckets_.resize(bucket + 1);
     buckets_[bucket].push_back(g);
-    ++size_;
   }
   bool Pop(GlobalVoxelIndex* g) {
     while (current_ < buckets_.size() && buckets_[current_].empty()) ++current_;
     if (current_ >= buckets_.size()) return false;
     *g = buckets_[current_].back();
     buckets_[current_].pop_back();
-    --size_;
     return true;
   }
   void Reset() {
     for (auto& b : buckets_) b.clear();
     current_ = 0;
-    size_ = 0;
   }
-  size_t size() const { return size_; }
 
  private:
   std::vector<std::vector<GlobalVoxelIndex>> buckets_;
   size_t current_{0};
-  size_t size_{0};
+};
+
+// The 3×3×3 blocks around a centre block, addressed by voxel coordinates relative to the centre
+// block's first voxel, each in [−kVoxelsPerSide, 2·kVoxelsPerSide).
+template <typename BlockT>
+class Neighbourhood {
+ public:
+  template <typename Fetch>
+  Neighbourhood(const BlockIndex& center, Fetch&& fetch) {
+    for (int i = 0; i < 27; ++i) blocks_[i] = fetch(BlockIndex{center.x + i % 3 - 1, center.y + (i / 3) % 3 - 1, center.z + i / 9 - 1});
+  }
+  auto* At(int x, int y, int z) const {
+    const int bx = (x + kVoxelsPerSide) >> kVoxelsPerSideLog2, by = (y + kVoxelsPerSide) >> kVoxelsPerSideLog2,
+              bz = (z + kVoxelsPerSide) >> kVoxelsPerSideLog2;
+    BlockT* b = blocks_[bx + 3 * by + 9 * bz];
+    using VoxelPtr = decltype(&b->voxels[0]);
+    if (b == nullptr) return static_cast<VoxelPtr>(nullptr);
+    constexpr int kMask = kVoxelsPerSide - 1;
+    return &b->voxels[(x & kMask) + kVoxelsPerSide * ((y & kMask) + kVoxelsPerSide * (z & kMask))];
+  }
+
+ private:
+  BlockT* blocks_[27];
 };
 
 class IncrementalEsdfUpdater final : public EsdfUpdater {
@@ -63,7 +81,7 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
 
   Expected<EsdfUpdateReport> Rebuild(const TsdfLayer& tsdf, EsdfLayer* esdf) override {
     esdf->Clear();
-    crossings_.clear();
+    sites_ = 0;
     BlockSet all;
     for (const BlockIndex& b : tsdf.BlockIndices()) all.insert(b);
     return Update(tsdf, all, {}, esdf);
@@ -85,20 +103,18 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
     raise_.Reset();
     lower_.Reset();
     dirty_.clear();
-    cached_index_ = {INT32_MIN, INT32_MIN, INT32_MIN};
-    cached_block_ = nullptr;
+    InvalidateCache();
 
-    // 1. Blocks whose TSDF block is gone: their sites are removed (raise), the blocks go last.
+    // 1. Blocks whose TSDF block is gone: their sites are removed (raise); the blocks go last.
     std::vector<BlockIndex> dying;
     for (const BlockIndex& b : removed) {
       if (tsdf.GetBlock(b) != nullptr || esdf->GetBlock(b) == nullptr) continue;
       dying.push_back(b);
-      EsdfBlock* block = MutableBlock(b);
+      EsdfBlock* block = esdf->GetMutableBlock(b);
       for (int i = 0; i < kVoxelsPerBlock; ++i) {
         EsdfVoxel& v = block->voxels[i];
-        const GlobalVoxelIndex g = GlobalVoxelFromBlockAndVoxel(b, VoxelFromLinear(i));
         v.flags &= static_cast<uint8_t>(~esdf_flags::kObserved);
-        if (v.is_site()) RemoveSite(g, &v);
+        if (v.is_site()) RemoveSite(GlobalVoxelFromBlockAndVoxel(b, VoxelFromLinear(i)), &v);
       }
     }
     // 2. New TSDF blocks get ESDF blocks, seeded from their allocated neighbours.
@@ -109,98 +125,126 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
       for (EsdfVoxel& v : block->voxels) v.distance_m = config_.max_distance_m;
       fresh.push_back(b);
     }
-    cached_index_ = {INT32_MIN, INT32_MIN, INT32_MIN};
+    InvalidateCache();  // allocation may have moved the hash map's slots, not the blocks
     for (const BlockIndex& b : fresh) SeedFromNeighbours(b);
     // 3. Site changes in the touched blocks and their one-voxel shell.
     for (const BlockIndex& b : touched) {
-      if (tsdf.GetBlock(b) == nullptr) continue;
-      const GlobalVoxelIndex base = GlobalVoxelFromBlockAndVoxel(b, {0, 0, 0});
-      for (int z = -1; z <= kVoxelsPerSide; ++z) {
-        for (int y = -1; y <= kVoxelsPerSide; ++y) {
-          for (int x = -1; x <= kVoxelsPerSide; ++x) {
-            const bool shell = x < 0 || y < 0 || z < 0 || x == kVoxelsPerSide || y == kVoxelsPerSide || z == kVoxelsPerSide;
-            RefreshSite({base.x + x, base.y + y, base.z + z}, !shell);
-          }
-        }
-      }
+      if (tsdf.GetBlock(b) != nullptr) RefreshBlock(b);
     }
-    report.sites = crossings_.size();
-    // 4. Raise, then 5. lower.
+    // 4. Wavefronts.
     Propagate();
-    // 6. Distances of every voxel whose site or crossing may have changed.
+    // 5. Distances of the blocks that changed.
     for (const BlockIndex& b : touched) {
-      if (esdf->GetBlock(b) == nullptr) continue;
-      for (int i = 0; i < kVoxelsPerBlock; ++i) dirty_.insert(GlobalVoxelFromBlockAndVoxel(b, VoxelFromLinear(i)));
+      if (esdf->GetBlock(b) != nullptr) dirty_.insert(b);
     }
-    for (const GlobalVoxelIndex& d : dirty_) {
-      EsdfVoxel* v = MutableVoxel(d);
-      if (v == nullptr) continue;
-      WriteDistance(d, v);
-      report.updated_blocks.insert(BlockFromGlobalVoxel(d));
-    }
-    report.voxels_updated = dirty_.size();
+    for (const BlockIndex& b : dying) dirty_.erase(b);
+    for (const BlockIndex& b : dirty_) WriteDistances(b);
+    report.updated_blocks = dirty_;
+    report.voxels_updated = dirty_.size() * kVoxelsPerBlock;
     for (const BlockIndex& b : dying) {
       esdf->RemoveBlock(b);
-      report.updated_blocks.erase(b);
       report.removed_blocks.insert(b);
     }
+    report.sites = sites_;
     report.update_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     return report;
   }
 
  private:
-  EsdfBlock* MutableBlock(const BlockIndex& b) {
+  void InvalidateCache() {
+    cached_index_ = {INT32_MIN, INT32_MIN, INT32_MIN};
+    cached_block_ = nullptr;
+    last_dirty_ = {INT32_MIN, INT32_MIN, INT32_MIN};
+  }
+  EsdfVoxel* MutableVoxel(const GlobalVoxelIndex& g) {
+    const BlockIndex b = BlockFromGlobalVoxel(g);
     if (!(b == cached_index_)) {
       cached_block_ = esdf_->GetMutableBlock(b);
       cached_index_ = b;
     }
-    return cached_block_;
+    return cached_block_ == nullptr ? nullptr : &cached_block_->at(VoxelFromGlobalVoxel(g));
   }
-  EsdfVoxel* MutableVoxel(const GlobalVoxelIndex& g) {
-    EsdfBlock* block = MutableBlock(BlockFromGlobalVoxel(g));
-    return block == nullptr ? nullptr : &block->at(VoxelFromGlobalVoxel(g));
+  void MarkDirty(const GlobalVoxelIndex& g) {
+    const BlockIndex b = BlockFromGlobalVoxel(g);
+    if (b == last_dirty_) return;
+    dirty_.insert(b);
+    last_dirty_ = b;
   }
-  bool IsSite(const GlobalVoxelIndex& g) {
-    const EsdfVoxel* v = MutableVoxel(g);
-    return v != nullptr && v->is_site();
+  static GlobalVoxelIndex SiteOf(const GlobalVoxelIndex& g, const EsdfVoxel& v) {
+    return {g.x + v.nearest_site_offset(0), g.y + v.nearest_site_offset(1), g.z + v.nearest_site_offset(2)};
   }
 
   void RemoveSite(const GlobalVoxelIndex& g, EsdfVoxel* v) {
-    crossings_.erase(g);
     v->flags &= static_cast<uint8_t>(~(esdf_flags::kSite | esdf_flags::kHasSite));
+    v->site_offset[0] = v->site_offset[1] = v->site_offset[2] = 0;
+    --sites_;
     raise_.Push(g, 0);
-    dirty_.insert(g);
+    MarkDirty(g);
   }
 
-  // Re-derives whether voxel g is a site (and, inside a touched block, its observed flag).
-  void RefreshSite(const GlobalVoxelIndex& g, bool in_block) {
-    EsdfVoxel* v = MutableVoxel(g);
-    if (v == nullptr) return;
-    if (in_block) {
-      const TsdfVoxel* t = tsdf_->GetVoxel(g);
-      const bool observed = t != nullptr && t->weight >= config_.min_weight;
-      const uint8_t before = v->flags;
-      v->flags = observed ? (v->flags | esdf_flags::kObserved) : (v->flags & ~esdf_flags::kObserved);
-      if (v->flags != before) dirty_.insert(g);
-    }
-    Vec3f crossing;
-    const bool now = FindSurfaceSite(*tsdf_, g, config_.min_weight, &crossing);
-    const bool was = v->is_site();
-    if (was && !now) {
-      RemoveSite(g, v);
-    } else if (now) {
-      crossings_[g] = crossing;
-      dirty_.insert(g);
-      if (!was) {
-        v->flags |= esdf_flags::kSite | esdf_flags::kHasSite;
-        v->site_offset[0] = v->site_offset[1] = v->site_offset[2] = 0;
-        lower_.Push(g, 0);
+  // Re-derives site status for block b and its shell (and the observed flags inside b), reading
+  // both layers through 27-block neighbourhoods.
+  void RefreshBlock(const BlockIndex& b) {
+    const Neighbourhood<const TsdfBlock> tsdf(b, [&](const BlockIndex& i) { return tsdf_->GetBlock(i); });
+    const Neighbourhood<EsdfBlock> esdf(b, [&](const BlockIndex& i) { return esdf_->GetMutableBlock(i); });
+    InvalidateCache();
+    const float min_weight = config_.min_weight;
+    const GlobalVoxelIndex base = GlobalVoxelFromBlockAndVoxel(b, {0, 0, 0});
+    for (int z = -1; z <= kVoxelsPerSide; ++z) {
+      for (int y = -1; y <= kVoxelsPerSide; ++y) {
+        for (int x = -1; x <= kVoxelsPerSide; ++x) {
+          EsdfVoxel* e = esdf.At(x, y, z);
+          if (e == nullptr) continue;
+          const TsdfVoxel* t = tsdf.At(x, y, z);
+          const bool observed = t != nullptr && t->weight >= min_weight;
+          const bool in_block = x >= 0 && y >= 0 && z >= 0 && x < kVoxelsPerSide && y < kVoxelsPerSide && z < kVoxelsPerSide;
+          if (in_block && observed != e->observed()) {
+            e->flags ^= esdf_flags::kObserved;
+          }
+          // A site: observed, with an observed 6-neighbour of the other sign; its crossing is the
+          // nearest zero of the linear interpolation toward such neighbours.
+          float best_t = 2.0f;
+          int best_axis = -1, best_dir = 0;
+          if (observed) {
+            const bool inside = t->distance_m < 0.0f;
+            for (int axis = 0; axis < 3; ++axis) {
+              for (int dir = -1; dir <= 1; dir += 2) {
+                const TsdfVoxel* n = tsdf.At(x + (axis == 0 ? dir : 0), y + (axis == 1 ? dir : 0), z + (axis == 2 ? dir : 0));
+                if (n == nullptr || n->weight < min_weight || (n->distance_m < 0.0f) == inside) continue;
+                const float tt = t->distance_m / (t->distance_m - n->distance_m);
+                if (tt < best_t) {
+                  best_t = tt;
+                  best_axis = axis;
+                  best_dir = dir;
+                }
+              }
+            }
+          }
+          const bool now = best_axis >= 0;
+          const GlobalVoxelIndex g{base.x + x, base.y + y, base.z + z};
+          if (!now) {
+            if (e->is_site()) RemoveSite(g, e);
+            continue;
+          }
+          EsdfVoxel updated = *e;
+          updated.flags |= esdf_flags::kSite | esdf_flags::kHasSite;
+          for (int a = 0; a < 3; ++a) updated.set_crossing_vox(a, a == best_axis ? best_dir * best_t : 0.0f);
+          if (!e->is_site()) {
+            ++sites_;
+            *e = updated;
+            lower_.Push(g, 0);
+            MarkDirty(g);
+          } else if (updated.site_offset[0] != e->site_offset[0] || updated.site_offset[1] != e->site_offset[1] ||
+                     updated.site_offset[2] != e->site_offset[2]) {
+            *e = updated;  // the crossing moved within the voxel
+            MarkDirty(g);
+          }
+        }
       }
     }
   }
 
-  // A new block learns of the sites around it from the voxels of its allocated neighbours that
-  // face it.
+  // A new block learns of the sites around it from the voxels of its allocated neighbours.
   void SeedFromNeighbours(const BlockIndex& b) {
     const GlobalVoxelIndex base = GlobalVoxelFromBlockAndVoxel(b, {0, 0, 0});
     for (int z = -1; z <= kVoxelsPerSide; ++z) {
@@ -209,7 +253,7 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
           if (!(x < 0 || y < 0 || z < 0 || x == kVoxelsPerSide || y == kVoxelsPerSide || z == kVoxelsPerSide)) continue;
           const GlobalVoxelIndex g{base.x + x, base.y + y, base.z + z};
           const EsdfVoxel* v = MutableVoxel(g);
-          if (v != nullptr && v->has_site()) lower_.Push(g, SquaredNorm(v->site_offset));
+          if (v != nullptr && v->has_site()) lower_.Push(g, v->nearest_site_squared());
         }
       }
     }
@@ -229,25 +273,25 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
     }
   }
 
+  bool IsSite(const GlobalVoxelIndex& g) {
+    const EsdfVoxel* v = MutableVoxel(g);
+    return v != nullptr && v->is_site();
+  }
+
   // Raise: g lost its site. Neighbours whose site is gone are cleared in turn; neighbours with a
   // valid site border the cleared region and will re-propagate into it.
   void Raise(const GlobalVoxelIndex& g) {
-    for (int dz = -1; dz <= 1; ++dz) {
-      for (int dy = -1; dy <= 1; ++dy) {
-        for (int dx = -1; dx <= 1; ++dx) {
-          if (dx == 0 && dy == 0 && dz == 0) continue;
-          const GlobalVoxelIndex n{g.x + dx, g.y + dy, g.z + dz};
-          EsdfVoxel* v = MutableVoxel(n);
-          if (v == nullptr || !v->has_site()) continue;
-          const GlobalVoxelIndex s{n.x + v->site_offset[0], n.y + v->site_offset[1], n.z + v->site_offset[2]};
-          if (IsSite(s)) {
-            lower_.Push(n, SquaredNorm(v->site_offset));
-          } else {
-            v->flags &= static_cast<uint8_t>(~esdf_flags::kHasSite);
-            raise_.Push(n, 0);
-            dirty_.insert(n);
-          }
-        }
+    for (int d = 0; d < 27; ++d) {
+      if (d == 13) continue;
+      const GlobalVoxelIndex n{g.x + d % 3 - 1, g.y + (d / 3) % 3 - 1, g.z + d / 9 - 1};
+      EsdfVoxel* v = MutableVoxel(n);
+      if (v == nullptr || !v->has_site()) continue;
+      if (v->is_site() || IsSite(SiteOf(n, *v))) {
+        lower_.Push(n, v->nearest_site_squared());
+      } else {
+        v->flags &= static_cast<uint8_t>(~esdf_flags::kHasSite);
+        raise_.Push(n, 0);
+        MarkDirty(n);
       }
     }
   }
@@ -256,58 +300,76 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
   void Lower(const GlobalVoxelIndex& g) {
     EsdfVoxel* gv = MutableVoxel(g);
     if (gv == nullptr || !gv->has_site()) return;
-    const GlobalVoxelIndex s{g.x + gv->site_offset[0], g.y + gv->site_offset[1], g.z + gv->site_offset[2]};
-    if (!IsSite(s)) {
+    const GlobalVoxelIndex s = SiteOf(g, *gv);
+    if (!gv->is_site() && !IsSite(s)) {
       // Queued before its site was removed and not reached by that raise: clear it now.
+      gv = MutableVoxel(g);
       gv->flags &= static_cast<uint8_t>(~esdf_flags::kHasSite);
-      dirty_.insert(g);
+      MarkDirty(g);
       raise_.Push(g, 0);
       return;
     }
-    gv = MutableVoxel(g);  // IsSite may have moved the block cache
-    for (int dz = -1; dz <= 1; ++dz) {
-      for (int dy = -1; dy <= 1; ++dy) {
-        for (int dx = -1; dx <= 1; ++dx) {
-          if (dx == 0 && dy == 0 && dz == 0) continue;
-          const GlobalVoxelIndex n{g.x + dx, g.y + dy, g.z + dz};
-          EsdfVoxel* v = MutableVoxel(n);
-          if (v == nullptr) continue;
-          const int16_t offset[3] = {static_cast<int16_t>(s.x - n.x), static_cast<int16_t>(s.y - n.y),
-                                     static_cast<int16_t>(s.z - n.z)};
-          const int64_t d = SquaredNorm(offset);
-          if (d > cap_sq_) continue;
-          if (v->has_site() && SquaredNorm(v->site_offset) <= d) continue;
-          v->site_offset[0] = offset[0];
-          v->site_offset[1] = offset[1];
-          v->site_offset[2] = offset[2];
-          v->flags |= esdf_flags::kHasSite;
-          lower_.Push(n, d);
-          dirty_.insert(n);
-        }
-      }
+    for (int d = 0; d < 27; ++d) {
+      if (d == 13) continue;
+      const GlobalVoxelIndex n{g.x + d % 3 - 1, g.y + (d / 3) % 3 - 1, g.z + d / 9 - 1};
+      EsdfVoxel* v = MutableVoxel(n);
+      if (v == nullptr || v->is_site()) continue;
+      const int ox = s.x - n.x, oy = s.y - n.y, oz = s.z - n.z;
+      const int64_t dist = SquaredNorm(ox, oy, oz);
+      if (dist > cap_sq_) continue;
+      if (v->has_site() && v->nearest_site_squared() <= dist) continue;
+      v->site_offset[0] = static_cast<int16_t>(ox);
+      v->site_offset[1] = static_cast<int16_t>(oy);
+      v->site_offset[2] = static_cast<int16_t>(oz);
+      v->flags |= esdf_flags::kHasSite;
+      lower_.Push(n, dist);
+      MarkDirty(n);
     }
   }
 
-  void WriteDistance(const GlobalVoxelIndex& g, EsdfVoxel* v) {
-    float dist = config_.max_distance_m;
-    if (v->has_site()) {
-      const GlobalVoxelIndex s{g.x + v->site_offset[0], g.y + v->site_offset[1], g.z + v->site_offset[2]};
-      auto it = crossings_.find(s);
-      if (it != crossings_.end()) dist = std::min(dist, (VoxelCenter(g, voxel_) - it->second).norm());
+  // Distance from each voxel centre of block b to its nearest site's crossing, signed by the TSDF.
+  void WriteDistances(const BlockIndex& b) {
+    EsdfBlock* block = esdf_->GetMutableBlock(b);
+    const TsdfBlock* tsdf = tsdf_->GetBlock(b);
+    if (block == nullptr) return;
+    const float max_d = config_.max_distance_m;
+    const GlobalVoxelIndex base = GlobalVoxelFromBlockAndVoxel(b, {0, 0, 0});
+    BlockIndex site_block_index{INT32_MIN, INT32_MIN, INT32_MIN};
+    const EsdfBlock* site_block = nullptr;
+    for (int i = 0; i < kVoxelsPerBlock; ++i) {
+      EsdfVoxel& v = block->voxels[i];
+      float dist = max_d;
+      if (v.has_site()) {
+        const VoxelIndex local = VoxelFromLinear(i);
+        const GlobalVoxelIndex g{base.x + local.x, base.y + local.y, base.z + local.z};
+        const GlobalVoxelIndex s = SiteOf(g, v);
+        const BlockIndex sb = BlockFromGlobalVoxel(s);
+        if (!(sb == site_block_index)) {
+          site_block = esdf_->GetBlock(sb);
+          site_block_index = sb;
+        }
+        if (site_block != nullptr) {
+          const EsdfVoxel& site = site_block->at(VoxelFromGlobalVoxel(s));
+          const Vec3f to_crossing(static_cast<float>(s.x - g.x) + site.crossing_vox(0),
+                                  static_cast<float>(s.y - g.y) + site.crossing_vox(1),
+                                  static_cast<float>(s.z - g.z) + site.crossing_vox(2));
+          dist = std::min(max_d, to_crossing.norm() * voxel_);
+        }
+      }
+      const bool inside = v.observed() && tsdf != nullptr && tsdf->voxels[i].distance_m < 0.0f;
+      v.distance_m = inside ? -dist : dist;
     }
-    const TsdfVoxel* t = tsdf_->GetVoxel(g);
-    const bool inside = v->observed() && t != nullptr && t->distance_m < 0.0f;
-    v->distance_m = inside ? -dist : dist;
   }
 
   const TsdfLayer* tsdf_{nullptr};
   EsdfLayer* esdf_{nullptr};
   float voxel_{1.0f};
   int64_t cap_sq_{0};
-  VoxelMap crossings_;  // every current site → its crossing point
+  size_t sites_{0};  // current site count
   BucketQueue raise_;
   BucketQueue lower_;
-  absl::flat_hash_set<GlobalVoxelIndex, IndexHash> dirty_;
+  BlockSet dirty_;  // blocks whose voxels changed site, crossing or observed state
+  BlockIndex last_dirty_;
   BlockIndex cached_index_;
   EsdfBlock* cached_block_{nullptr};
 };

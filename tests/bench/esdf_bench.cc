@@ -209,9 +209,7 @@ int RunEsdf(int argc, char** argv) {
         const int64_t best = grid.NearestSquared(g, cap_vox);
         if (best < 0 || std::sqrt(static_cast<double>(best)) > cap_vox - 1) continue;  // saturated
         const double truth = std::sqrt(static_cast<double>(best)) * *voxel;
-        const double ours = v.has_site() ? std::sqrt(double(v.site_offset[0]) * v.site_offset[0] +
-                                                     double(v.site_offset[1]) * v.site_offset[1] +
-                                                     double(v.site_offset[2]) * v.site_offset[2]) * *voxel
+        const double ours = v.has_site() ? std::sqrt(static_cast<double>(v.nearest_site_squared())) * *voxel
                                          : esdf_config.max_distance_m;
         const double err = std::abs(ours - truth);
         max_error = std::max(max_error, err);

@@ -73,9 +73,7 @@ TEST(EsdfBatch, NearestSiteEqualsBruteForceOnRandomScenes) {
           best_sq = std::min(best_sq, dx * dx + dy * dy + dz * dz);
           best_point = std::min(best_point, (c - s.point_W).norm());
         }
-        const int64_t ours_sq = int64_t{v.site_offset[0]} * v.site_offset[0] +
-                                int64_t{v.site_offset[1]} * v.site_offset[1] +
-                                int64_t{v.site_offset[2]} * v.site_offset[2];
+        const int64_t ours_sq = v.nearest_site_squared();
         ASSERT_EQ(ours_sq, best_sq) << "voxel " << g.x << " " << g.y << " " << g.z;
         // The written distance is to the nearest crossing point among the nearest sites of the
         // voxel and its neighbours: never nearer than the true nearest crossing, and farther by a

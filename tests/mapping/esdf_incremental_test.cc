@@ -42,10 +42,7 @@ Exactness CompareWithBruteForce(const TsdfLayer& tsdf, const EsdfLayer& esdf, fl
       }
       best = std::sqrt(best);
       if (best > cap) continue;  // beyond the cap both saturate
-      const double ours = v.has_site() ? std::sqrt(double(v.site_offset[0]) * v.site_offset[0] +
-                                                   double(v.site_offset[1]) * v.site_offset[1] +
-                                                   double(v.site_offset[2]) * v.site_offset[2])
-                                       : 1e30;
+      const double ours = v.has_site() ? std::sqrt(static_cast<double>(v.nearest_site_squared())) : 1e30;
       const double err = std::abs(ours - best);
       ++e.checked;
       e.off += err > 1e-4;
@@ -142,8 +139,8 @@ TEST(EsdfIncremental, RemovingAnObstacleRaisesTheDistancesThatDependedOnIt) {
   run(without, 2);
   const EsdfVoxel* after = esdf.GetVoxel(GlobalVoxelFromPoint(probe, 1.0f / kVoxel));
   ASSERT_NE(after, nullptr);
-  EXPECT_GT(after->distance_m, 0.6f) << "site at " << after->site_offset[0] << " " << after->site_offset[1] << " "
-                                      << after->site_offset[2] << " observed " << after->observed();  // the box is now nearest
+  EXPECT_GT(after->distance_m, 0.6f) << "nearest site at " << after->nearest_site_offset(0) << " "
+                                      << after->nearest_site_offset(1) << " " << after->nearest_site_offset(2);
   const Exactness e = CompareWithBruteForce(tsdf, esdf, config.max_distance_m, 3, 1.0f);  // around the change
   ASSERT_GT(e.checked, 2000u);
   EXPECT_LT(e.max_error_vox, 0.1);
