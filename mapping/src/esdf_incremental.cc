@@ -14,6 +14,7 @@
 // are written without a side table; changes are tracked per block.
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <vector>
@@ -152,17 +153,23 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
 
  private:
   void InvalidateCache() {
-    cached_index_ = {INT32_MIN, INT32_MIN, INT32_MIN};
-    cached_block_ = nullptr;
+    for (CacheEntry& e : cache_) e = CacheEntry{};
     last_dirty_ = {INT32_MIN, INT32_MIN, INT32_MIN};
   }
+  // Wavefronts jump between a handful of blocks (the voxel's, its neighbours', its site's): a
+  // direct-mapped cache of block pointers answers most lookups without touching the hash map.
+  // Valid while no block is allocated or removed (both happen outside the wavefronts).
   EsdfVoxel* MutableVoxel(const GlobalVoxelIndex& g) {
     const BlockIndex b = BlockFromGlobalVoxel(g);
-    if (!(b == cached_index_)) {
-      cached_block_ = esdf_->GetMutableBlock(b);
-      cached_index_ = b;
+    CacheEntry& entry = cache_[(static_cast<uint32_t>(b.x) * 73856093u ^ static_cast<uint32_t>(b.y) * 19349669u ^
+                                static_cast<uint32_t>(b.z) * 83492791u) &
+                               (kCacheSize - 1)];
+    if (!entry.valid || !(entry.index == b)) {
+      entry.index = b;
+      entry.block = esdf_->GetMutableBlock(b);
+      entry.valid = true;
     }
-    return cached_block_ == nullptr ? nullptr : &cached_block_->at(VoxelFromGlobalVoxel(g));
+    return entry.block == nullptr ? nullptr : &entry.block->at(VoxelFromGlobalVoxel(g));
   }
   void MarkDirty(const GlobalVoxelIndex& g) {
     const BlockIndex b = BlockFromGlobalVoxel(g);
@@ -370,8 +377,13 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
   BucketQueue lower_;
   BlockSet dirty_;  // blocks whose voxels changed site, crossing or observed state
   BlockIndex last_dirty_;
-  BlockIndex cached_index_;
-  EsdfBlock* cached_block_{nullptr};
+  static constexpr size_t kCacheSize = 256;
+  struct CacheEntry {
+    BlockIndex index;
+    EsdfBlock* block{nullptr};
+    bool valid{false};
+  };
+  std::array<CacheEntry, kCacheSize> cache_{};
 };
 
 }  // namespace
