@@ -8,13 +8,16 @@ add_library(clearance_mapping STATIC
   src/esdf_field.cc
   src/esdf_incremental.cc
   src/esdf_integrator.cc
+  src/known_obstacles.cc
   src/layer.cc
+  src/map_snapshot.cc
   src/mesher.cc
   src/parallel_for.cc
   src/projective_tsdf_integrator.cc
   src/raycast_tsdf_integrator.cc
   src/scene.cc
   src/sensor.cc
+  src/sphere_check.cc
   src/triangle_mesh.cc
   src/tsdf_integrator.cc
 )

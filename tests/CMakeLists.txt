@@ -16,6 +16,7 @@ clearance_test(mapping_tests
   mapping/esdf_batch_test.cc
   mapping/esdf_incremental_test.cc
   mapping/index_test.cc
+  mapping/known_obstacles_test.cc
   mapping/layer_test.cc
   mapping/scene_test.cc
   mapping/tsdf_integrator_test.cc
@@ -26,5 +27,7 @@ clearance_test(mapping_io_tests
   mapping/io/png_test.cc
   mapping/io/dataset_test.cc
 )
+# The concurrency test also runs in a ThreadSanitizer build (scripts/test.sh, -DCLEARANCE_TSAN=ON).
+clearance_test(snapshot_tests mapping/map_snapshot_test.cc)
 clearance_test(occupancy_tests mapping/occupancy/occupancy_map_test.cc)
 target_link_libraries(occupancy_tests PRIVATE clearance_occupancy)

@@ -1,0 +1,52 @@
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "clearance/mapping/distance_field.h"
+#include "clearance/mapping/scene.h"
+#include "clearance/mapping/status.h"
+
+namespace clearance {
+
+/// Analytic obstacles that users declare because they know them (tables, fixtures, walls), by id.
+/// A value type: copies are independent. Not thread-safe to mutate; const methods are.
+class KnownObstacles {
+ public:
+  /// Adds or replaces obstacle `id`. Errors: empty id, invalid primitive (named field).
+  Status Set(const std::string& id, const Primitive& primitive);
+  /// Removes obstacle `id`; NOT_FOUND when there is none.
+  Status Remove(const std::string& id);
+  void Clear() { entries_.clear(); }
+
+  size_t size() const { return entries_.size(); }
+  bool empty() const { return entries_.empty(); }
+  const Primitive* Find(const std::string& id) const;
+
+  /// Exact signed distance to the union (minimum over obstacles; +inf when empty) and, when
+  /// gradient_W is not null, its unit gradient.
+  float SignedDistance(const Vec3f& p_W, Vec3f* gradient_W = nullptr) const;
+
+ private:
+  std::vector<std::pair<std::string, Primitive>> entries_;
+};
+
+/// The perceived field combined with known obstacles: the minimum of both, gradient of the
+/// minimum. Inside a known obstacle the answer is observed (it is known to be occupied); elsewhere
+/// unknown perceived space stays unknown. Thread-safe.
+class CombinedField final : public DistanceField {
+ public:
+  CombinedField(std::shared_ptr<const DistanceField> perceived, std::shared_ptr<const KnownObstacles> obstacles);
+
+  DistanceSample Sample(const Vec3f& p_W, Interpolation interpolation) const override;
+  void SampleBatch(Span<const Vec3f> points_W, Interpolation interpolation, Span<DistanceSample> out) const override;
+  FieldCapabilities capabilities() const override { return perceived_->capabilities(); }
+
+ private:
+  std::shared_ptr<const DistanceField> perceived_;
+  std::shared_ptr<const KnownObstacles> obstacles_;
+};
+
+}  // namespace clearance

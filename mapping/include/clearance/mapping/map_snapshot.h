@@ -1,0 +1,45 @@
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <mutex>
+
+#include "clearance/mapping/distance_field.h"
+#include "clearance/mapping/known_obstacles.h"
+#include "clearance/mapping/layer.h"
+#include "clearance/mapping/status.h"
+
+namespace clearance {
+
+/// An immutable view of the map at one version: layers that share their unchanged blocks with
+/// the writer's (the writer copies a block before editing it while a snapshot holds it), the known
+/// obstacles, and the distance field over them. Thread-safe (immutable).
+struct MapSnapshot {
+  uint64_t version{0};                              // grows with every publication
+  std::shared_ptr<const TsdfLayer> tsdf;
+  std::shared_ptr<const EsdfLayer> esdf;
+  std::shared_ptr<const KnownObstacles> obstacles;
+  std::shared_ptr<const DistanceField> field;       // ESDF combined with the known obstacles
+};
+
+/// A snapshot of the writer's current layers at `version`: O(blocks) to build, no voxel copied.
+std::shared_ptr<const MapSnapshot> MakeSnapshot(uint64_t version, const TsdfLayer& tsdf, const EsdfLayer& esdf,
+                                                const KnownObstacles& obstacles, float max_distance_m);
+
+/// Hands the writer's snapshots to any number of readers. A reader pins one with Latest() and
+/// uses it throughout a request, so its answers agree. Thread-safe.
+class SnapshotStore {
+ public:
+  /// Publishes `snapshot`. FAILED_PRECONDITION when its version does not exceed the latest one's.
+  Status Publish(std::shared_ptr<const MapSnapshot> snapshot);
+  /// The latest snapshot, or null before the first publication.
+  std::shared_ptr<const MapSnapshot> Latest() const;
+  /// The latest version, 0 before the first publication.
+  uint64_t version() const;
+
+ private:
+  mutable std::mutex mutex_;  // guards latest_; held only to copy or swap the pointer
+  std::shared_ptr<const MapSnapshot> latest_;
+};
+
+}  // namespace clearance

@@ -1,0 +1,131 @@
+#include "clearance/mapping/known_obstacles.h"
+
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "clearance/mapping/esdf_field.h"
+#include "clearance/mapping/esdf_integrator.h"
+#include "clearance/mapping/sphere_check.h"
+#include "support/test_support.h"
+
+namespace clearance {
+namespace {
+
+constexpr float kVoxel = 0.05f;
+
+// A sphere in a closed room (so that every ray returns and the space around it is observed),
+// fused from 16 views, its ESDF and a field over it.
+struct Perceived {
+  Scene scene{{Primitive::Sphere({0, 0, 0}, 0.4f)}};
+  TsdfLayer tsdf{kVoxel};
+  std::shared_ptr<EsdfLayer> esdf = std::make_shared<EsdfLayer>(kVoxel);
+  std::shared_ptr<const EsdfField> field;
+  Perceived() {
+    for (int axis = 0; axis < 3; ++axis) {
+      for (float side : {-1.0f, 1.0f}) {
+        Vec3f center = Vec3f::Zero(), half = Vec3f::Constant(2.5f);
+        center[axis] = side * 2.4f;
+        half[axis] = 0.1f;
+        scene.Add(Primitive::Box(center, half));
+      }
+    }
+    TsdfConfig c;
+    c.truncation_m = 3 * kVoxel;
+    c.dropoff_epsilon_m = kVoxel;
+    auto integrator = TsdfIntegrator::Create(TsdfIntegratorType::kProjective, c);
+    testing::IntegrateViews(scene, testing::SmallCamera(), testing::SphereOfViews({0, 0, 0}, 1.8f, 16), integrator->get(),
+                            &tsdf);
+    EXPECT_TRUE((*EsdfUpdater::Create(EsdfUpdaterType::kBatch, EsdfConfig{}))->Rebuild(tsdf, esdf.get()).has_value());
+    field = std::make_shared<EsdfField>(esdf, 2.0f);
+  }
+};
+
+const Perceived& World() {
+  static const Perceived* w = new Perceived();
+  return *w;
+}
+
+TEST(KnownObstacles, AddReplaceAndRemoveById) {
+  KnownObstacles obstacles;
+  EXPECT_TRUE(obstacles.Set("table", Primitive::Box({1, 0, 0}, {0.5f, 0.5f, 0.5f})).ok());
+  EXPECT_TRUE(obstacles.Set("post", Primitive::Cylinder({-1, 0, 0}, 0.1f, 1.0f)).ok());
+  EXPECT_NEAR(obstacles.SignedDistance({1, 0, 1}), 0.5f, 1e-5f);
+  EXPECT_TRUE(obstacles.Set("table", Primitive::Box({1, 0, 0}, {0.5f, 0.5f, 0.8f})).ok());  // replace
+  EXPECT_EQ(obstacles.size(), 2u);
+  EXPECT_NEAR(obstacles.SignedDistance({1, 0, 1}), 0.2f, 1e-5f);
+  EXPECT_TRUE(obstacles.Remove("table").ok());
+  EXPECT_EQ(obstacles.Remove("table").code(), StatusCode::kNotFound);
+  EXPECT_EQ(obstacles.Find("table"), nullptr);
+  EXPECT_NE(obstacles.Find("post"), nullptr);
+  const Status bad = obstacles.Set("ball", Primitive::Sphere({0, 0, 0}, -1.0f));
+  EXPECT_EQ(bad.code(), StatusCode::kInvalidArgument);
+  EXPECT_NE(bad.message().find("radius_m"), std::string::npos);
+  EXPECT_EQ(obstacles.Set("", Primitive::Sphere({0, 0, 0}, 1.0f)).code(), StatusCode::kInvalidArgument);
+}
+
+TEST(KnownObstacles, CombineWithThePerceivedFieldByMinimum) {
+  const Perceived& w = World();
+  auto obstacles = std::make_shared<KnownObstacles>();
+  ASSERT_TRUE(obstacles->Set("wall", Primitive::Box({0.0f, 0.0f, 1.0f}, {2.0f, 2.0f, 0.05f})).ok());  // z ∈ [0.95, 1.05]
+  const CombinedField combined(w.field, obstacles);
+  std::mt19937 rng(4);
+  std::uniform_real_distribution<float> u(-0.9f, 0.9f);
+  int checked = 0;
+  for (int i = 0; i < 2000; ++i) {
+    const Vec3f p(u(rng), u(rng), u(rng));
+    const DistanceSample perceived = w.field->Sample(p, Interpolation::kTrilinear);
+    const DistanceSample both = combined.Sample(p, Interpolation::kTrilinear);
+    if (perceived.state != Observation::kObserved) continue;
+    ++checked;
+    Vec3f grad;
+    const float known = obstacles->SignedDistance(p, &grad);
+    ASSERT_EQ(both.state, Observation::kObserved);
+    ASSERT_FLOAT_EQ(both.distance_m, std::min(perceived.distance_m, known));
+    if (known < perceived.distance_m) {
+      ASSERT_TRUE(both.gradient_W.isApprox(grad, 1e-4f));
+      ASSERT_NEAR(grad.z(), -1.0f, 1e-3f);  // below the wall its distance grows downward
+    }
+  }
+  EXPECT_GT(checked, 500);
+  // Inside a known obstacle in unobserved space: known to be occupied.
+  const DistanceSample inside = combined.Sample({1.95f, 1.95f, 1.0f}, Interpolation::kTrilinear);
+  EXPECT_EQ(inside.state, Observation::kObserved);
+  EXPECT_LT(inside.distance_m, 0.0f);
+  // Unobserved and outside every known obstacle: unknown.
+  EXPECT_EQ(combined.Sample({9.0f, 9.0f, 9.0f}, Interpolation::kTrilinear).state, Observation::kUnknown);
+}
+
+// Sphere checks agree with the analytic geometry except within one voxel of a surface.
+TEST(SphereCheck, AgreesWithAnalyticGeometryAwayFromSurfaces) {
+  const Perceived& w = World();
+  std::mt19937 rng(8);
+  std::uniform_real_distribution<float> u(-0.9f, 0.9f), r(0.02f, 0.3f);
+  int compared = 0;
+  for (int i = 0; i < 5000; ++i) {
+    const Sphere sphere(u(rng), u(rng), u(rng), r(rng));
+    const SphereCheck c = CheckSphere(*w.field, sphere, 0.0f, UnknownPolicy::kOccupied);
+    const float truth = w.scene.SignedDistance(sphere.head<3>()) - sphere.w();
+    if (c.state != Observation::kObserved) {
+      EXPECT_FALSE(c.free);
+      EXPECT_TRUE(CheckSphere(*w.field, sphere, 0.0f, UnknownPolicy::kFree).free);
+      continue;
+    }
+    if (std::abs(truth) < kVoxel) continue;  // within a voxel of the surface either answer is fair
+    ++compared;
+    ASSERT_EQ(c.free, truth > 0) << "sphere " << sphere.transpose() << " truth " << truth << " ours " << c.clearance_m;
+  }
+  EXPECT_GT(compared, 3000);
+  // Batch form equals the single form; a margin turns a barely free sphere into a blocked one.
+  std::vector<Sphere> spheres = {Sphere(0, 0, 0.8f, 0.1f), Sphere(0, 0, 0, 0.1f), Sphere(0, 0, 0.8f, 0.25f)};
+  std::vector<SphereCheck> out(3);
+  CheckSpheres(*w.field, spheres, 0.0f, UnknownPolicy::kOccupied, Interpolation::kTrilinear, out);
+  EXPECT_TRUE(out[0].free) << out[0].clearance_m << " state " << static_cast<int>(out[0].state);
+  EXPECT_FALSE(out[1].free);
+  EXPECT_NEAR(out[0].clearance_m, 0.3f, kVoxel);
+  EXPECT_FALSE(CheckSphere(*w.field, spheres[0], 0.35f, UnknownPolicy::kOccupied).free);
+  EXPECT_EQ(out[2].free, CheckSphere(*w.field, spheres[2], 0.0f, UnknownPolicy::kOccupied).free);
+}
+
+}  // namespace
+}  // namespace clearance
