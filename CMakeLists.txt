@@ -33,6 +33,7 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(absl REQUIRED)
 find_package(PNG REQUIRED)
 find_package(octomap REQUIRED)
+find_package(fcl REQUIRED)
 find_package(Threads REQUIRED)
 
 add_subdirectory(mapping)

@@ -29,5 +29,5 @@ clearance_test(mapping_io_tests
 )
 # The concurrency test also runs in a ThreadSanitizer build (scripts/test.sh, -DCLEARANCE_TSAN=ON).
 clearance_test(snapshot_tests mapping/map_snapshot_test.cc)
-clearance_test(occupancy_tests mapping/occupancy/occupancy_map_test.cc)
+clearance_test(occupancy_tests mapping/occupancy/occupancy_map_test.cc mapping/occupancy/sphere_checker_contract_test.cc)
 target_link_libraries(occupancy_tests PRIVATE clearance_occupancy)

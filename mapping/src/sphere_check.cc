@@ -25,4 +25,10 @@ void CheckSpheres(const DistanceField& field, Span<const Sphere> spheres, float 
   for (size_t i = 0; i < n; ++i) out[i] = CheckSphere(field, spheres[i], margin_m, unknown, interpolation);
 }
 
+void SphereChecker::CheckBatch(Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown,
+                               Span<SphereCheck> out) const {
+  const size_t n = std::min(spheres.size(), out.size());
+  for (size_t i = 0; i < n; ++i) out[i] = Check(spheres[i], margin_m, unknown);
+}
+
 }  // namespace clearance

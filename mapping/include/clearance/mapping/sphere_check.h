@@ -1,6 +1,7 @@
 #pragma once
 
 #include <cstdint>
+#include <memory>
 
 #include "clearance/mapping/distance_field.h"
 
@@ -32,5 +33,42 @@ void CheckSpheres(const DistanceField& field, Span<const Sphere> spheres, float 
 /// One sphere: "is this sphere free with margin m".
 SphereCheck CheckSphere(const DistanceField& field, const Sphere& sphere, float margin_m, UnknownPolicy unknown,
                         Interpolation interpolation = Interpolation::kTrilinear);
+
+/// What a sphere checker can answer, stated as data.
+struct SphereCheckerCapabilities {
+  bool clearance{false};  // clearance_m is the distance to the nearest obstacle minus the radius
+  bool gradient{false};   // gradient_W is filled
+};
+
+/// The collision-checking interface shared by the ESDF and the occupancy baselines, so that one
+/// contract test runs against every implementation. Thread-safe; Check never allocates.
+class SphereChecker {
+ public:
+  virtual ~SphereChecker() = default;
+  /// Whether `sphere` is free with `margin_m`. The state is that of the sphere's centre.
+  virtual SphereCheck Check(const Sphere& sphere, float margin_m, UnknownPolicy unknown) const = 0;
+  /// Check for each sphere; out.size() must equal spheres.size().
+  virtual void CheckBatch(Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown, Span<SphereCheck> out) const;
+  virtual SphereCheckerCapabilities capabilities() const = 0;
+};
+
+/// Sphere checks by one distance lookup per sphere.
+class DistanceFieldSphereChecker final : public SphereChecker {
+ public:
+  explicit DistanceFieldSphereChecker(std::shared_ptr<const DistanceField> field,
+                                      Interpolation interpolation = Interpolation::kTrilinear)
+      : field_(std::move(field)), interpolation_(interpolation) {}
+  SphereCheck Check(const Sphere& sphere, float margin_m, UnknownPolicy unknown) const override {
+    return CheckSphere(*field_, sphere, margin_m, unknown, interpolation_);
+  }
+  void CheckBatch(Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown, Span<SphereCheck> out) const override {
+    CheckSpheres(*field_, spheres, margin_m, unknown, interpolation_, out);
+  }
+  SphereCheckerCapabilities capabilities() const override { return {true, field_->capabilities().has_gradient}; }
+
+ private:
+  std::shared_ptr<const DistanceField> field_;
+  Interpolation interpolation_;
+};
 
 }  // namespace clearance

@@ -47,12 +47,14 @@ class OccupancyMap {
   size_t memory_bytes() const;
   size_t num_leaves() const;
   const octomap::OcTree& tree() const { return *tree_; }
+  /// The tree, shared (for checkers). Do not insert while a checker reads it.
+  std::shared_ptr<const octomap::OcTree> shared_tree() const { return tree_; }
   const OccupancyConfig& config() const { return config_; }
 
  private:
   explicit OccupancyMap(const OccupancyConfig& config);
   OccupancyConfig config_;
-  std::unique_ptr<octomap::OcTree> tree_;
+  std::shared_ptr<octomap::OcTree> tree_;
 };
 
 }  // namespace clearance

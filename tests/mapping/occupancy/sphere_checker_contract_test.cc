@@ -1,0 +1,129 @@
+// One contract, every SphereChecker: the ESDF checker and the two occupancy baselines (OctoMap's
+// own leaf search and FCL's OcTree) built from the same scans of one analytic scene.
+
+#include <gtest/gtest.h>
+
+#include <functional>
+#include <random>
+
+#include "clearance/mapping/esdf_field.h"
+#include "clearance/mapping/esdf_integrator.h"
+#include "clearance/mapping/occupancy/octree_checkers.h"
+#include "support/test_support.h"
+
+namespace clearance {
+namespace {
+
+constexpr float kVoxel = 0.05f;
+
+struct World {
+  Scene scene;
+  std::shared_ptr<const SphereChecker> esdf, octree, fcl;
+  World() {
+    scene.Add(Primitive::Sphere({0, 0, 0}, 0.35f));
+    scene.Add(Primitive::Box({0.7f, 0.3f, 0}, {0.15f, 0.2f, 0.3f}));
+    for (int axis = 0; axis < 3; ++axis) {  // a closed room: every ray returns
+      for (float side : {-1.0f, 1.0f}) {
+        Vec3f center = Vec3f::Zero(), half = Vec3f::Constant(2.5f);
+        center[axis] = side * 2.4f;
+        half[axis] = 0.1f;
+        scene.Add(Primitive::Box(center, half));
+      }
+    }
+    TsdfConfig tc;
+    tc.truncation_m = 3 * kVoxel;
+    tc.dropoff_epsilon_m = kVoxel;
+    auto integrator = std::move(*TsdfIntegrator::Create(TsdfIntegratorType::kProjective, tc));
+    OccupancyConfig oc;
+    oc.resolution_m = kVoxel;
+    auto octomap = std::move(*OccupancyMap::Create(oc));
+    TsdfLayer tsdf(kVoxel);
+    const SceneRayCaster caster(scene);
+    for (const Transform& T : testing::SphereOfViews({0.3f, 0, 0}, 1.6f, 16)) {
+      const DepthImage depth = RenderDepth(caster, testing::SmallCamera(), T);
+      EXPECT_TRUE(integrator->IntegrateDepth(depth, testing::SmallCamera(), T, &tsdf).has_value());
+      EXPECT_TRUE(octomap->InsertDepth(depth, testing::SmallCamera(), T).has_value());
+    }
+    auto esdf_layer = std::make_shared<EsdfLayer>(kVoxel);
+    EXPECT_TRUE((*EsdfUpdater::Create(EsdfUpdaterType::kBatch, EsdfConfig{}))->Rebuild(tsdf, esdf_layer.get()).has_value());
+    esdf = std::make_shared<DistanceFieldSphereChecker>(std::make_shared<EsdfField>(esdf_layer, 2.0f));
+    octree = std::make_shared<OctreeSphereChecker>(octomap->shared_tree());
+    fcl = std::make_shared<FclOctreeSphereChecker>(octomap->shared_tree());
+    keep_map = std::move(octomap);
+  }
+  std::unique_ptr<OccupancyMap> keep_map;
+};
+
+const World& TheWorld() {
+  static const World* w = new World();
+  return *w;
+}
+
+using CheckerOf = std::function<const SphereChecker&(const World&)>;
+
+class SphereCheckerContract : public ::testing::TestWithParam<std::pair<const char*, CheckerOf>> {};
+
+// Away from surfaces (true clearance beyond one voxel diagonal of the margin), every checker
+// agrees with the exact geometry; unknown centres follow the policy.
+TEST_P(SphereCheckerContract, AgreesWithExactGeometryAwayFromSurfaces) {
+  const World& w = TheWorld();
+  const SphereChecker& checker = GetParam().second(w);
+  std::mt19937 rng(21);
+  std::uniform_real_distribution<float> u(-1.0f, 1.4f), r(0.03f, 0.3f);
+  const float slack = std::sqrt(3.0f) * kVoxel;  // an occupancy cell or a voxel diagonal
+  int agreed = 0;
+  for (int i = 0; i < 3000; ++i) {
+    const Sphere sphere(u(rng), u(rng) * 0.8f, u(rng) * 0.8f, r(rng));
+    const float margin = 0.02f;
+    const float truth = w.scene.SignedDistance(sphere.head<3>()) - sphere.w();
+    const SphereCheck c = checker.Check(sphere, margin, UnknownPolicy::kOccupied);
+    if (c.state == Observation::kUnknown) {
+      ASSERT_FALSE(c.free);
+      ASSERT_TRUE(checker.Check(sphere, margin, UnknownPolicy::kFree).free || truth < margin + slack);
+      continue;
+    }
+    if (std::abs(truth - margin) < slack) continue;
+    ASSERT_EQ(c.free, truth > margin) << GetParam().first << " sphere " << sphere.transpose() << " clearance " << truth;
+    if (checker.capabilities().clearance && truth < 1.5f) {
+      ASSERT_NEAR(c.clearance_m, truth, slack);
+    }
+    ++agreed;
+  }
+  EXPECT_GT(agreed, 2000);
+}
+
+TEST_P(SphereCheckerContract, BatchEqualsSingle) {
+  const World& w = TheWorld();
+  const SphereChecker& checker = GetParam().second(w);
+  std::vector<Sphere> spheres = {Sphere(0, 0, 0.6f, 0.1f), Sphere(0, 0, 0, 0.1f), Sphere(9, 9, 9, 0.1f)};
+  std::vector<SphereCheck> out(spheres.size());
+  checker.CheckBatch(spheres, 0.0f, UnknownPolicy::kOccupied, out);
+  for (size_t i = 0; i < spheres.size(); ++i) {
+    EXPECT_EQ(out[i].free, checker.Check(spheres[i], 0.0f, UnknownPolicy::kOccupied).free);
+  }
+  EXPECT_TRUE(out[0].free);
+  EXPECT_FALSE(out[1].free);
+  EXPECT_EQ(out[2].state, Observation::kUnknown);
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Checkers, SphereCheckerContract,
+    ::testing::Values(std::make_pair("esdf", CheckerOf([](const World& w) -> const SphereChecker& { return *w.esdf; })),
+                      std::make_pair("octree", CheckerOf([](const World& w) -> const SphereChecker& { return *w.octree; })),
+                      std::make_pair("fcl", CheckerOf([](const World& w) -> const SphereChecker& { return *w.fcl; }))),
+    [](const auto& info) { return std::string(info.param.first); });
+
+TEST(FclOctreeSphereChecker, ClearanceMatchesTheGeometryWithinACell) {
+  const World& w = TheWorld();
+  const auto& fcl = static_cast<const FclOctreeSphereChecker&>(*w.fcl);
+  const Sphere sphere(0.0f, 0.0f, 0.75f, 0.1f);  // 0.4 m above the ball's top, 0.3 m clearance
+  EXPECT_NEAR(fcl.Clearance(sphere), w.scene.SignedDistance(sphere.head<3>()) - 0.1f, std::sqrt(3.0f) * kVoxel);
+}
+
+}  // namespace
+}  // namespace clearance
+
+namespace std {
+// Names the checker in test listings.
+inline void PrintTo(const pair<const char*, clearance::CheckerOf>& p, ostream* os) { *os << p.first; }
+}  // namespace std
