@@ -7,6 +7,7 @@ add_library(clearance_mapping STATIC
   src/esdf_batch.cc
   src/esdf_field.cc
   src/esdf_incremental.cc
+  src/esdf_quasi.cc
   src/esdf_integrator.cc
   src/known_obstacles.cc
   src/layer.cc

@@ -10,13 +10,15 @@ namespace clearance {
 Expected<EsdfUpdaterType> ParseEsdfUpdaterType(std::string_view name) {
   if (name == "incremental") return EsdfUpdaterType::kIncremental;
   if (name == "batch") return EsdfUpdaterType::kBatch;
-  return InvalidArgument("unknown ESDF updater '" + std::string(name) + "' (expected incremental or batch)");
+  if (name == "quasi") return EsdfUpdaterType::kQuasi;
+  return InvalidArgument("unknown ESDF updater '" + std::string(name) + "' (expected incremental, batch or quasi)");
 }
 
 std::string_view EsdfUpdaterTypeName(EsdfUpdaterType type) {
   switch (type) {
     case EsdfUpdaterType::kIncremental: return "incremental";
     case EsdfUpdaterType::kBatch: return "batch";
+    case EsdfUpdaterType::kQuasi: return "quasi";
   }
   return "unknown";
 }
@@ -82,6 +84,7 @@ Expected<std::unique_ptr<EsdfUpdater>> EsdfUpdater::Create(EsdfUpdaterType type,
     case EsdfUpdaterType::kIncremental:
       return std::unique_ptr<EsdfUpdater>(internal::MakeIncrementalEsdfUpdater(config));
     case EsdfUpdaterType::kBatch: return std::unique_ptr<EsdfUpdater>(internal::MakeBatchEsdfUpdater(config));
+    case EsdfUpdaterType::kQuasi: return std::unique_ptr<EsdfUpdater>(internal::MakeQuasiEsdfUpdater(config));
   }
   return InvalidArgument("unknown ESDF updater type");
 }

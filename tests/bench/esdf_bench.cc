@@ -23,7 +23,7 @@ const char* kEsdfHelp =
     "clearance-bench esdf: ESDF updates after each TSDF frame, timed; accuracy and exactness.\n"
     "  --dataset SPEC         replica:DIR | replica-render:DIR | 3dmatch:DIR | synthetic:room\n"
     "  --voxel-size M         voxel size (default 0.05)\n"
-    "  --esdf NAME            incremental | batch (default incremental)\n"
+    "  --esdf NAME            incremental | batch | quasi (default incremental)\n"
     "  --max-distance M       ESDF distance cap (default 2)\n"
     "  --threads N            threads for TSDF and ESDF (default 1)\n"
     "  --frames N             at most N frames\n"
@@ -196,7 +196,7 @@ int RunEsdf(int argc, char** argv) {
     out.Add("sdf_error_max_cm", 100 * Percentile(errors, 100));
   }
   // Exactness: every observed voxel's nearest-site centre distance against the exact search.
-  if (!args.Has("no-exactness")) {
+  if (!args.Has("no-exactness") && *type != EsdfUpdaterType::kQuasi) {  // quasi keeps no sites
     const SiteGrid grid(ExtractSurfaceSites(tsdf, esdf_config.min_weight));
     const int cap_vox = static_cast<int>(std::ceil(esdf_config.max_distance_m / *voxel));
     double max_error = 0;

@@ -13,9 +13,10 @@ namespace clearance {
 enum class EsdfUpdaterType {
   kIncremental,  // wavefronts from the touched blocks, tracking each voxel's nearest site
   kBatch,        // exact: recomputed from all sites by a separable Euclidean distance transform
+  kQuasi,        // Voxblox's 26-neighbour distance propagation (up to ~8 % long), for comparison only
 };
 
-/// Parses "incremental", "batch".
+/// Parses "incremental", "batch", "quasi".
 Expected<EsdfUpdaterType> ParseEsdfUpdaterType(std::string_view name);
 std::string_view EsdfUpdaterTypeName(EsdfUpdaterType type);
 
@@ -54,7 +55,8 @@ struct EsdfUpdateReport {
 /// voxels whose TSDF voxel is unobserved are flagged so and hold a positive distance. Distances
 /// are Euclidean: from the voxel centre to the crossing point of its nearest site, where the
 /// nearest site is the one whose voxel centre is nearest (exactly, by the transform); the sign
-/// is the TSDF's (negative inside). Owned by the writer thread.
+/// is the TSDF's (negative inside). The quasi updater stores distances only (no site offsets).
+/// Owned by the writer thread.
 class EsdfUpdater {
  public:
   virtual ~EsdfUpdater() = default;
