@@ -1,14 +1,54 @@
 #include "clearance/mapping/esdf_field.h"
 
+#include <algorithm>
 #include <cmath>
 
 namespace clearance {
+
+namespace {
+constexpr size_t kMaxDenseFactor = 16;           // dense index at most this many slots per block
+constexpr size_t kMaxDenseSlots = size_t{1} << 24;  // and never more than 128 MiB of pointers
+}  // namespace
 
 EsdfField::EsdfField(std::shared_ptr<const EsdfLayer> layer, float max_distance_m)
     : layer_(std::move(layer)),
       max_distance_m_(max_distance_m),
       voxel_m_(layer_->voxel_size_m()),
-      inv_voxel_(layer_->inv_voxel_size()) {}
+      inv_voxel_(layer_->inv_voxel_size()) {
+  if (layer_->num_blocks() == 0) return;
+  BlockIndex lo{INT32_MAX, INT32_MAX, INT32_MAX}, hi{INT32_MIN, INT32_MIN, INT32_MIN};
+  layer_->ForEachBlock([&](const BlockIndex& b, const EsdfBlock&) {
+    lo = {std::min(lo.x, b.x), std::min(lo.y, b.y), std::min(lo.z, b.z)};
+    hi = {std::max(hi.x, b.x), std::max(hi.y, b.y), std::max(hi.z, b.z)};
+  });
+  const size_t slots = size_t(hi.x - lo.x + 1) * size_t(hi.y - lo.y + 1) * size_t(hi.z - lo.z + 1);
+  if (slots > kMaxDenseFactor * layer_->num_blocks() || slots > kMaxDenseSlots) return;
+  dense_origin_ = lo;
+  dense_dims_[0] = hi.x - lo.x + 1;
+  dense_dims_[1] = hi.y - lo.y + 1;
+  dense_dims_[2] = hi.z - lo.z + 1;
+  dense_.assign(slots, nullptr);
+  layer_->ForEachBlock([&](const BlockIndex& b, const EsdfBlock& block) {
+    dense_[size_t(b.x - lo.x) + size_t(dense_dims_[0]) * (size_t(b.y - lo.y) + size_t(dense_dims_[1]) * size_t(b.z - lo.z))] =
+        &block;
+  });
+}
+
+const EsdfBlock* EsdfField::Block(const BlockIndex& b) const {
+  if (dense_.empty()) return layer_->GetBlock(b);
+  const uint32_t x = static_cast<uint32_t>(b.x - dense_origin_.x), y = static_cast<uint32_t>(b.y - dense_origin_.y),
+                 z = static_cast<uint32_t>(b.z - dense_origin_.z);
+  if (x >= static_cast<uint32_t>(dense_dims_[0]) || y >= static_cast<uint32_t>(dense_dims_[1]) ||
+      z >= static_cast<uint32_t>(dense_dims_[2])) {
+    return nullptr;
+  }
+  return dense_[x + size_t(dense_dims_[0]) * (y + size_t(dense_dims_[1]) * z)];
+}
+
+const EsdfVoxel* EsdfField::Voxel(const GlobalVoxelIndex& g) const {
+  const EsdfBlock* b = Block(BlockFromGlobalVoxel(g));
+  return b == nullptr ? nullptr : &b->at(VoxelFromGlobalVoxel(g));
+}
 
 FieldCapabilities EsdfField::capabilities() const {
   FieldCapabilities c;
@@ -35,7 +75,7 @@ void EsdfField::SampleBatch(Span<const Vec3f> points_W, Interpolation interpolat
 DistanceSample EsdfField::Nearest(const Vec3f& p_W) const {
   DistanceSample s;
   const GlobalVoxelIndex g = GlobalVoxelFromPoint(p_W, inv_voxel_);
-  const EsdfVoxel* v = layer_->GetVoxel(g);
+  const EsdfVoxel* v = Voxel(g);
   if (v == nullptr || !v->observed()) return s;
   s.distance_m = v->distance_m;
   s.state = Observation::kObserved;
@@ -56,7 +96,7 @@ DistanceSample EsdfField::Trilinear(const Vec3f& p_W) const {
   const VoxelIndex v0 = VoxelFromGlobalVoxel(g0);
   if (v0.x < kVoxelsPerSide - 1 && v0.y < kVoxelsPerSide - 1 && v0.z < kVoxelsPerSide - 1) {
     // All 8 corners in one block: one hash lookup.
-    const EsdfBlock* block = layer_->GetBlock(BlockFromGlobalVoxel(g0));
+    const EsdfBlock* block = Block(BlockFromGlobalVoxel(g0));
     if (block == nullptr) return s;
     for (int c = 0; c < 8; ++c) {
       const EsdfVoxel& v = block->at({v0.x + (c & 1), v0.y + ((c >> 1) & 1), v0.z + ((c >> 2) & 1)});
@@ -65,7 +105,7 @@ DistanceSample EsdfField::Trilinear(const Vec3f& p_W) const {
     }
   } else {
     for (int c = 0; c < 8; ++c) {
-      const EsdfVoxel* v = layer_->GetVoxel({g0.x + (c & 1), g0.y + ((c >> 1) & 1), g0.z + ((c >> 2) & 1)});
+      const EsdfVoxel* v = Voxel({g0.x + (c & 1), g0.y + ((c >> 1) & 1), g0.z + ((c >> 2) & 1)});
       if (v == nullptr || !v->observed()) return s;
       d[c] = v->distance_m;
     }

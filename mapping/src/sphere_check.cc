@@ -22,7 +22,23 @@ SphereCheck CheckSphere(const DistanceField& field, const Sphere& sphere, float 
 void CheckSpheres(const DistanceField& field, Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown,
                   Interpolation interpolation, Span<SphereCheck> out) {
   const size_t n = std::min(spheres.size(), out.size());
-  for (size_t i = 0; i < n; ++i) out[i] = CheckSphere(field, spheres[i], margin_m, unknown, interpolation);
+  // Chunks through the field's batch call: one virtual call per 64 spheres, scratch on the stack.
+  constexpr size_t kChunk = 64;
+  Vec3f centres[kChunk];
+  DistanceSample samples[kChunk];
+  for (size_t begin = 0; begin < n; begin += kChunk) {
+    const size_t m = std::min(kChunk, n - begin);
+    for (size_t k = 0; k < m; ++k) centres[k] = spheres[begin + k].head<3>();
+    field.SampleBatch(Span<const Vec3f>(centres, m), interpolation, Span<DistanceSample>(samples, m));
+    for (size_t k = 0; k < m; ++k) {
+      const DistanceSample& s = samples[k];
+      SphereCheck& c = out[begin + k];
+      c.state = s.state;
+      c.clearance_m = s.distance_m - spheres[begin + k].w();
+      c.gradient_W = s.gradient_W;
+      c.free = s.state == Observation::kObserved ? c.clearance_m > margin_m : unknown == UnknownPolicy::kFree;
+    }
+  }
 }
 
 void SphereChecker::CheckBatch(Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown,

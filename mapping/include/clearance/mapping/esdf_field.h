@@ -1,6 +1,7 @@
 #pragma once
 
 #include <memory>
+#include <vector>
 
 #include "clearance/mapping/distance_field.h"
 #include "clearance/mapping/layer.h"
@@ -24,8 +25,16 @@ class EsdfField final : public DistanceField {
  private:
   DistanceSample Nearest(const Vec3f& p_W) const;
   DistanceSample Trilinear(const Vec3f& p_W) const;
+  const EsdfBlock* Block(const BlockIndex& b) const;
+  const EsdfVoxel* Voxel(const GlobalVoxelIndex& g) const;
 
   std::shared_ptr<const EsdfLayer> layer_;
+  // A dense array of block pointers over the layer's block bounding box, when that box is at most
+  // kMaxDenseFactor times the block count (else lookups go to the hash map): a query then costs
+  // an index computation instead of a hash probe.
+  std::vector<const EsdfBlock*> dense_;
+  BlockIndex dense_origin_;
+  int dense_dims_[3] = {0, 0, 0};
   float max_distance_m_;
   float voxel_m_;
   float inv_voxel_;
