@@ -91,17 +91,9 @@ class BatchEsdfUpdater final : public EsdfUpdater {
 
   Expected<EsdfUpdateReport> Rebuild(const TsdfLayer& tsdf, EsdfLayer* esdf) override {
     const auto t0 = std::chrono::steady_clock::now();
-    if (std::abs(tsdf.voxel_size_m() - esdf->voxel_size_m()) > 1e-7f) {
-      return InvalidArgument("ESDF voxel size " + std::to_string(esdf->voxel_size_m()) + " differs from the TSDF's " +
-                             std::to_string(tsdf.voxel_size_m()));
-    }
+    CLEARANCE_RETURN_IF_ERROR(CheckSameVoxelSize(tsdf, *esdf));
     EsdfUpdateReport report;
-    for (const BlockIndex& b : esdf->BlockIndices()) {
-      if (tsdf.GetBlock(b) == nullptr) {
-        esdf->RemoveBlock(b);
-        report.removed_blocks.insert(b);
-      }
-    }
+    RemoveOrphanBlocks(tsdf, esdf, &report);
     if (tsdf.num_blocks() == 0) {
       report.update_ms = Ms(t0);
       return report;

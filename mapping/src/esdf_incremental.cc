@@ -91,10 +91,7 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
   Expected<EsdfUpdateReport> Update(const TsdfLayer& tsdf, const BlockSet& touched, const BlockSet& removed,
                                     EsdfLayer* esdf) override {
     const auto t0 = std::chrono::steady_clock::now();
-    if (std::abs(tsdf.voxel_size_m() - esdf->voxel_size_m()) > 1e-7f) {
-      return InvalidArgument("ESDF voxel size " + std::to_string(esdf->voxel_size_m()) + " differs from the TSDF's " +
-                             std::to_string(tsdf.voxel_size_m()));
-    }
+    CLEARANCE_RETURN_IF_ERROR(CheckSameVoxelSize(tsdf, *esdf));
     EsdfUpdateReport report;
     tsdf_ = &tsdf;
     esdf_ = esdf;

@@ -78,6 +78,27 @@ std::vector<SurfaceSite> ExtractSurfaceSites(const TsdfLayer& tsdf, float min_we
   return sites;
 }
 
+namespace internal {
+
+Status CheckSameVoxelSize(const TsdfLayer& tsdf, const EsdfLayer& esdf) {
+  if (std::abs(tsdf.voxel_size_m() - esdf.voxel_size_m()) > 1e-7f) {
+    return InvalidArgument("ESDF voxel size " + std::to_string(esdf.voxel_size_m()) + " differs from the TSDF's " +
+                           std::to_string(tsdf.voxel_size_m()));
+  }
+  return Status::Ok();
+}
+
+void RemoveOrphanBlocks(const TsdfLayer& tsdf, EsdfLayer* esdf, EsdfUpdateReport* report) {
+  for (const BlockIndex& b : esdf->BlockIndices()) {
+    if (tsdf.GetBlock(b) == nullptr) {
+      esdf->RemoveBlock(b);
+      report->removed_blocks.insert(b);
+    }
+  }
+}
+
+}  // namespace internal
+
 Expected<std::unique_ptr<EsdfUpdater>> EsdfUpdater::Create(EsdfUpdaterType type, const EsdfConfig& config) {
   CLEARANCE_RETURN_IF_ERROR(config.Validate());
   switch (type) {

@@ -100,14 +100,7 @@ TEST(EsdfIncremental, MatchesBruteForceAfterEachFrameOfRandomScenes) {
 TEST(EsdfIncremental, RemovingAnObstacleRaisesTheDistancesThatDependedOnIt) {
   // Inside a closed room, so that the rays through the vanished sphere return from its walls.
   Scene without({Primitive::Box({0.8f, 0, 0}, {0.1f, 0.4f, 0.4f})});
-  for (int axis = 0; axis < 3; ++axis) {
-    for (float side : {-1.0f, 1.0f}) {
-      Vec3f center = Vec3f::Zero(), half = Vec3f::Constant(3.0f);
-      center[axis] = side * 2.1f;
-      half[axis] = 0.1f;
-      without.Add(Primitive::Box(center, half));
-    }
-  }
+  testing::AddClosedRoom(&without, 2.0f);
   Scene with = without;
   with.Add(Primitive::Sphere({0, 0, 0}, 0.3f));
   TsdfLayer tsdf(kVoxel);

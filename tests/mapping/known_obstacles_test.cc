@@ -22,14 +22,7 @@ struct Perceived {
   std::shared_ptr<EsdfLayer> esdf = std::make_shared<EsdfLayer>(kVoxel);
   std::shared_ptr<const EsdfField> field;
   Perceived() {
-    for (int axis = 0; axis < 3; ++axis) {
-      for (float side : {-1.0f, 1.0f}) {
-        Vec3f center = Vec3f::Zero(), half = Vec3f::Constant(2.5f);
-        center[axis] = side * 2.4f;
-        half[axis] = 0.1f;
-        scene.Add(Primitive::Box(center, half));
-      }
-    }
+    testing::AddClosedRoom(&scene, 2.3f);
     TsdfConfig c;
     c.truncation_m = 3 * kVoxel;
     c.dropoff_epsilon_m = kVoxel;

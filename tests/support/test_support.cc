@@ -40,6 +40,17 @@ std::vector<Transform> SphereOfViews(const Vec3f& center_W, float radius_m, int 
   return poses;
 }
 
+void AddClosedRoom(Scene* scene, float half_size_m) {
+  for (int axis = 0; axis < 3; ++axis) {
+    for (float side : {-1.0f, 1.0f}) {
+      Vec3f center = Vec3f::Zero(), half = Vec3f::Constant(half_size_m + 0.2f);
+      center[axis] = side * (half_size_m + 0.1f);
+      half[axis] = 0.1f;
+      scene->Add(Primitive::Box(center, half));
+    }
+  }
+}
+
 void IntegrateViews(const Scene& scene, const PinholeCamera& camera, const std::vector<Transform>& poses,
                     TsdfIntegrator* integrator, TsdfLayer* layer) {
   const SceneRayCaster caster(scene);

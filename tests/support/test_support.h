@@ -36,6 +36,10 @@ std::vector<Transform> RingOfViews(const Vec3f& center_W, float radius_m, float 
 /// lattice), all looking at the centre: every surface of a compact object is seen head-on by some.
 std::vector<Transform> SphereOfViews(const Vec3f& center_W, float radius_m, int count);
 
+/// Adds six walls (boxes 0.2 m thick) enclosing the cube of half size `half_size_m` around the
+/// origin, so that every ray from inside returns and the space inside gets observed.
+void AddClosedRoom(Scene* scene, float half_size_m);
+
 /// Fuses depth renders of `scene` from every pose with `integrator` into `layer`.
 void IntegrateViews(const Scene& scene, const PinholeCamera& camera, const std::vector<Transform>& poses,
                     TsdfIntegrator* integrator, TsdfLayer* layer);

@@ -22,14 +22,7 @@ struct World {
   World() {
     scene.Add(Primitive::Sphere({0, 0, 0}, 0.35f));
     scene.Add(Primitive::Box({0.7f, 0.3f, 0}, {0.15f, 0.2f, 0.3f}));
-    for (int axis = 0; axis < 3; ++axis) {  // a closed room: every ray returns
-      for (float side : {-1.0f, 1.0f}) {
-        Vec3f center = Vec3f::Zero(), half = Vec3f::Constant(2.5f);
-        center[axis] = side * 2.4f;
-        half[axis] = 0.1f;
-        scene.Add(Primitive::Box(center, half));
-      }
-    }
+    testing::AddClosedRoom(&scene, 2.3f);
     TsdfConfig tc;
     tc.truncation_m = 3 * kVoxel;
     tc.dropoff_epsilon_m = kVoxel;
