@@ -12,6 +12,9 @@ namespace clearance::io {
 namespace {
 
 enum class Format { kAscii, kLittle, kBig };
+// A header's element count is only a claim: memory is reserved up to this many entries and then
+// grows with the data actually read, so a corrupt count ends in "truncated", not in bad_alloc.
+constexpr size_t kMaxReserve = size_t{1} << 22;
 enum class Scalar { kInt8, kUint8, kInt16, kUint16, kInt32, kUint32, kFloat32, kFloat64 };
 
 struct Property {
@@ -200,7 +203,7 @@ Expected<TriangleMesh> ReadPly(const std::string& path) {
       }
       if (ix < 0 || iy < 0 || iz < 0) return DataLoss(path + ": vertex element lacks x, y or z");
       const bool normals = inx >= 0 && iny >= 0 && inz >= 0;
-      mesh.vertices.reserve(e.count);
+      mesh.vertices.reserve(std::min<size_t>(e.count, kMaxReserve));
       std::vector<double> values(e.properties.size());
       for (size_t v = 0; v < e.count; ++v) {
         for (size_t i = 0; i < e.properties.size(); ++i) {
@@ -230,7 +233,7 @@ Expected<TriangleMesh> ReadPly(const std::string& path) {
         }
       }
       if (list_index < 0) return DataLoss(path + ": face element lacks a vertex_indices list");
-      mesh.triangles.reserve(e.count);
+      mesh.triangles.reserve(std::min<size_t>(e.count, kMaxReserve));
       std::vector<int> poly;
       for (size_t f = 0; f < e.count; ++f) {
         for (size_t i = 0; i < e.properties.size(); ++i) {

@@ -53,6 +53,12 @@ Expected<Image16> ReadPng16(const std::string& path) {
   const png_uint_32 height = png_get_image_height(png, info);
   const int depth = png_get_bit_depth(png, info);
   const int color = png_get_color_type(png, info);
+  constexpr uint64_t kMaxPixels = uint64_t{1} << 28;  // 16k × 16k: far beyond any depth camera
+  if (static_cast<uint64_t>(width) * height > kMaxPixels) {
+    png_destroy_read_struct(&png, &info, nullptr);
+    return DataLoss(path + ": PNG claims " + std::to_string(width) + "x" + std::to_string(height) +
+                    " pixels, more than a depth image can have");
+  }
   if (color != PNG_COLOR_TYPE_GRAY) {
     png_destroy_read_struct(&png, &info, nullptr);
     return InvalidArgument(path + ": expected a single-channel (grayscale) PNG, got colour type " +

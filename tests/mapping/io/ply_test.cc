@@ -61,6 +61,8 @@ TEST(Ply, CorruptAndMissingFilesAreErrorsThatNameTheFile) {
                 "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n3 0 1 7\n"},
       {"type", "ply\nformat ascii 1.0\nelement vertex 1\nproperty quaternion x\nend_header\n"},
       {"noxyz", "ply\nformat ascii 1.0\nelement vertex 1\nproperty float a\nend_header\n1\n"},
+      {"huge", "ply\nformat binary_little_endian 1.0\nelement vertex 999999999999\nproperty float x\nproperty float y\n"
+               "property float z\nend_header\n\x01\x02\x03\x04"},
   };
   for (const auto& [name, text] : cases) {
     const std::string path = dir + "/" + name + ".ply";

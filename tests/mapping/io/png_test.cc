@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <zlib.h>
+
 #include <fstream>
 
 #include "support/test_support.h"
@@ -59,6 +61,30 @@ TEST(Png, CorruptMissingAndColourFilesAreErrors) {
   Expected<Image16> rgb = ReadPng16(dir + "/rgb.png");
   ASSERT_FALSE(rgb.has_value());
   EXPECT_EQ(rgb.error().code(), StatusCode::kInvalidArgument);
+}
+
+// A header claiming 100000 × 100000 pixels is refused before anything is allocated.
+TEST(Png, AbsurdDimensionsAreRefused) {
+  const std::string dir = testing::TempDir("png");
+  ASSERT_TRUE(WritePng16(dir + "/one.png", Image16{1, 1, {7}}).ok());
+  std::ifstream in(dir + "/one.png", std::ios::binary);
+  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  // IHDR data starts at byte 16: width and height, big-endian; its CRC (over type + data) at 29.
+  for (int k : {16, 20}) {
+    const uint32_t v = 100000;
+    for (int b = 0; b < 4; ++b) bytes[k + b] = static_cast<char>((v >> (24 - 8 * b)) & 0xff);
+  }
+  const uint32_t crc = static_cast<uint32_t>(
+      crc32(0, reinterpret_cast<const Bytef*>(bytes.data() + 12), 17));
+  for (int b = 0; b < 4; ++b) bytes[29 + b] = static_cast<char>((crc >> (24 - 8 * b)) & 0xff);
+  {
+    std::ofstream out(dir + "/huge.png", std::ios::binary);
+    out << bytes;
+  }
+  Expected<Image16> huge = ReadPng16(dir + "/huge.png");
+  ASSERT_FALSE(huge.has_value());
+  EXPECT_EQ(huge.error().code(), StatusCode::kDataLoss);
+  EXPECT_NE(huge.error().message().find("100000x100000"), std::string::npos) << huge.error().message();
 }
 
 }  // namespace
