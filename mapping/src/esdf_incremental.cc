@@ -29,8 +29,19 @@ int64_t SquaredNorm(int x, int y, int z) { return int64_t{x} * x + int64_t{y} * 
 // Voxels ordered by floor(distance in voxels); pushes below the current bucket join it.
 class BucketQueue {
  public:
+  // floor(sqrt(d)) for the squared distances of the first 64 voxels, without a sqrt per push.
+  static constexpr size_t kRootTableSize = 64 * 64;
+  static const std::vector<uint16_t>& RootTable() {
+    static const std::vector<uint16_t> table = [] {
+      std::vector<uint16_t> t(kRootTableSize);
+      for (size_t d = 0; d < kRootTableSize; ++d) t[d] = static_cast<uint16_t>(std::sqrt(static_cast<double>(d)));
+      return t;
+    }();
+    return table;
+  }
   void Push(const GlobalVoxelIndex& g, int64_t squared) {
-    size_t bucket = static_cast<size_t>(std::sqrt(static_cast<double>(squared)));
+    size_t bucket = squared < static_cast<int64_t>(kRootTableSize) ? RootTable()[squared]
+                                                                  : static_cast<size_t>(std::sqrt(static_cast<double>(squared)));
     bucket = std::max(bucket, current_);
     if (bucket >= buckets_.size()) buckets_.resize(bucket + 1);
     buckets_[bucket].push_back(g);
@@ -305,7 +316,7 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
     EsdfVoxel* gv = MutableVoxel(g);
     if (gv == nullptr || !gv->has_site()) return;
     const GlobalVoxelIndex s = SiteOf(g, *gv);
-    if (!gv->is_site() && !IsSite(s)) {
+    if (!gv->is_site() && !IsSite(s)) {  // (block pointers stay valid: nothing is allocated here)
       // Queued before its site was removed and not reached by that raise: clear it now.
       gv = MutableVoxel(g);
       gv->flags &= static_cast<uint8_t>(~esdf_flags::kHasSite);
@@ -313,10 +324,16 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
       raise_.Push(g, 0);
       return;
     }
+    // Most voxels lie inside their block: then all 26 neighbours are in it too, at fixed strides.
+    const VoxelIndex local = VoxelFromGlobalVoxel(g);
+    const bool interior = local.x > 0 && local.y > 0 && local.z > 0 && local.x < kVoxelsPerSide - 1 &&
+                          local.y < kVoxelsPerSide - 1 && local.z < kVoxelsPerSide - 1;
+    EsdfVoxel* const center = gv;
     for (int d = 0; d < 27; ++d) {
       if (d == 13) continue;
-      const GlobalVoxelIndex n{g.x + d % 3 - 1, g.y + (d / 3) % 3 - 1, g.z + d / 9 - 1};
-      EsdfVoxel* v = MutableVoxel(n);
+      const int dx = d % 3 - 1, dy = (d / 3) % 3 - 1, dz = d / 9 - 1;
+      const GlobalVoxelIndex n{g.x + dx, g.y + dy, g.z + dz};
+      EsdfVoxel* v = interior ? center + dx + kVoxelsPerSide * (dy + kVoxelsPerSide * dz) : MutableVoxel(n);
       if (v == nullptr || v->is_site()) continue;
       const int ox = s.x - n.x, oy = s.y - n.y, oz = s.z - n.z;
       const int64_t dist = SquaredNorm(ox, oy, oz);
@@ -327,8 +344,9 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
       v->site_offset[2] = static_cast<int16_t>(oz);
       v->flags |= esdf_flags::kHasSite;
       lower_.Push(n, dist);
-      MarkDirty(n);
+      if (!interior) MarkDirty(n);
     }
+    if (interior) MarkDirty(g);  // the neighbours share g's block
   }
 
   // Distance from each voxel centre of block b to its nearest site's crossing, signed by the TSDF.
