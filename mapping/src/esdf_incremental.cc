@@ -26,30 +26,24 @@ namespace {
 
 int64_t SquaredNorm(int x, int y, int z) { return int64_t{x} * x + int64_t{y} * y + int64_t{z} * z; }
 
-// Voxels ordered by floor(distance in voxels); pushes below the current bucket join it.
+// Voxels ordered exactly by squared distance (voxels², an integer: one bucket each), with the
+// distance they were queued at, so that an entry made stale by a later improvement is skipped
+// instead of propagated twice. Pushes below the current bucket join it.
 class BucketQueue {
  public:
-  // floor(sqrt(d)) for the squared distances of the first 64 voxels, without a sqrt per push.
-  static constexpr size_t kRootTableSize = 64 * 64;
-  static const std::vector<uint16_t>& RootTable() {
-    static const std::vector<uint16_t> table = [] {
-      std::vector<uint16_t> t(kRootTableSize);
-      for (size_t d = 0; d < kRootTableSize; ++d) t[d] = static_cast<uint16_t>(std::sqrt(static_cast<double>(d)));
-      return t;
-    }();
-    return table;
-  }
+  struct Entry {
+    GlobalVoxelIndex voxel;
+    int64_t squared;
+  };
   void Push(const GlobalVoxelIndex& g, int64_t squared) {
-    size_t bucket = squared < static_cast<int64_t>(kRootTableSize) ? RootTable()[squared]
-                                                                  : static_cast<size_t>(std::sqrt(static_cast<double>(squared)));
-    bucket = std::max(bucket, current_);
+    const size_t bucket = std::max(static_cast<size_t>(squared), current_);
     if (bucket >= buckets_.size()) buckets_.resize(bucket + 1);
-    buckets_[bucket].push_back(g);
+    buckets_[bucket].push_back({g, squared});
   }
-  bool Pop(GlobalVoxelIndex* g) {
+  bool Pop(Entry* e) {
     while (current_ < buckets_.size() && buckets_[current_].empty()) ++current_;
     if (current_ >= buckets_.size()) return false;
-    *g = buckets_[current_].back();
+    *e = buckets_[current_].back();
     buckets_[current_].pop_back();
     return true;
   }
@@ -59,7 +53,7 @@ class BucketQueue {
   }
 
  private:
-  std::vector<std::vector<GlobalVoxelIndex>> buckets_;
+  std::vector<std::vector<Entry>> buckets_;
   size_t current_{0};
 };
 
@@ -276,12 +270,15 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
 
   // Raise runs to completion before each lower step, so that no stale site is handed on.
   void Propagate() {
-    GlobalVoxelIndex g;
+    BucketQueue::Entry e;
     while (true) {
-      if (raise_.Pop(&g)) {
-        Raise(g);
-      } else if (lower_.Pop(&g)) {
-        Lower(g);
+      if (raise_.Pop(&e)) {
+        Raise(e.voxel);
+      } else if (lower_.Pop(&e)) {
+        const EsdfVoxel* v = MutableVoxel(e.voxel);
+        // Improved since it was queued: the newer entry propagates it.
+        if (v == nullptr || !v->has_site() || v->nearest_site_squared() != e.squared) continue;
+        Lower(e.voxel);
       } else {
         break;
       }
