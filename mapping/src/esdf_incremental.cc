@@ -326,9 +326,12 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
     const bool interior = local.x > 0 && local.y > 0 && local.z > 0 && local.x < kVoxelsPerSide - 1 &&
                           local.y < kVoxelsPerSide - 1 && local.z < kVoxelsPerSide - 1;
     EsdfVoxel* const center = gv;
+    const int away_x = g.x - s.x, away_y = g.y - s.y, away_z = g.z - s.z;
     for (int d = 0; d < 27; ++d) {
       if (d == 13) continue;
       const int dx = d % 3 - 1, dy = (d / 3) % 3 - 1, dz = d / 9 - 1;
+      // A neighbour that lies toward the site is nearer to it than g and was reached before g.
+      if (dx * away_x + dy * away_y + dz * away_z < 0) continue;
       const GlobalVoxelIndex n{g.x + dx, g.y + dy, g.z + dz};
       EsdfVoxel* v = interior ? center + dx + kVoxelsPerSide * (dy + kVoxelsPerSide * dz) : MutableVoxel(n);
       if (v == nullptr || v->is_site()) continue;
