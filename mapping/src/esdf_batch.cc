@@ -6,7 +6,6 @@
 // distance written is then to that site's sub-voxel crossing point, signed by the TSDF.
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <limits>
 #include <vector>
@@ -80,24 +79,13 @@ void LowerEnvelope(int n, LineScratch* s) {
   }
 }
 
-class BatchEsdfUpdater final : public EsdfUpdater {
+class BatchEsdfUpdater final : public FullRecomputeEsdfUpdater {
  public:
-  explicit BatchEsdfUpdater(const EsdfConfig& config) : EsdfUpdater(config) {}
+  explicit BatchEsdfUpdater(const EsdfConfig& config) : FullRecomputeEsdfUpdater(config) {}
   EsdfUpdaterType type() const override { return EsdfUpdaterType::kBatch; }
 
-  Expected<EsdfUpdateReport> Update(const TsdfLayer& tsdf, const BlockSet&, const BlockSet&, EsdfLayer* esdf) override {
-    return Rebuild(tsdf, esdf);
-  }
-
-  Expected<EsdfUpdateReport> Rebuild(const TsdfLayer& tsdf, EsdfLayer* esdf) override {
-    const auto t0 = std::chrono::steady_clock::now();
-    CLEARANCE_RETURN_IF_ERROR(CheckSameVoxelSize(tsdf, *esdf));
-    EsdfUpdateReport report;
-    RemoveOrphanBlocks(tsdf, esdf, &report);
-    if (tsdf.num_blocks() == 0) {
-      report.update_ms = Ms(t0);
-      return report;
-    }
+ private:
+  Status Compute(const TsdfLayer& tsdf, EsdfLayer* esdf, EsdfUpdateReport* report) override {
     // The dense box of allocated blocks, in voxels.
     BlockIndex lo{INT32_MAX, INT32_MAX, INT32_MAX}, hi{INT32_MIN, INT32_MIN, INT32_MIN};
     tsdf.ForEachBlock([&](const BlockIndex& b, const TsdfBlock&) {
@@ -115,7 +103,7 @@ class BatchEsdfUpdater final : public EsdfUpdater {
                                " grid, above max_dense_voxels = " + std::to_string(config_.max_dense_voxels));
     }
     sites_ = ExtractSurfaceSites(tsdf, config_.min_weight);
-    report.sites = sites_.size();
+    report->sites = sites_.size();
     f_.assign(total, kFar);
     site_.assign(total, kNoSite);
     for (size_t s = 0; s < sites_.size(); ++s) {
@@ -124,14 +112,8 @@ class BatchEsdfUpdater final : public EsdfUpdater {
       site_[i] = static_cast<int32_t>(s);
     }
     for (int axis = 0; axis < 3; ++axis) Pass(axis);
-    WriteBlocks(tsdf, esdf, &report);
-    report.update_ms = Ms(t0);
-    return report;
-  }
-
- private:
-  static double Ms(std::chrono::steady_clock::time_point t0) {
-    return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    WriteBlocks(tsdf, esdf, report);
+    return Status::Ok();
   }
 
   size_t Dense(const GlobalVoxelIndex& g) const {

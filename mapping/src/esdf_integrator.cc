@@ -1,5 +1,6 @@
 #include "clearance/mapping/esdf_integrator.h"
 
+#include <chrono>
 #include <cmath>
 #include <string>
 
@@ -95,6 +96,21 @@ void RemoveOrphanBlocks(const TsdfLayer& tsdf, EsdfLayer* esdf, EsdfUpdateReport
       report->removed_blocks.insert(b);
     }
   }
+}
+
+Expected<EsdfUpdateReport> FullRecomputeEsdfUpdater::Update(const TsdfLayer& tsdf, const BlockSet&, const BlockSet&,
+                                                            EsdfLayer* esdf) {
+  return Rebuild(tsdf, esdf);
+}
+
+Expected<EsdfUpdateReport> FullRecomputeEsdfUpdater::Rebuild(const TsdfLayer& tsdf, EsdfLayer* esdf) {
+  const auto t0 = std::chrono::steady_clock::now();
+  CLEARANCE_RETURN_IF_ERROR(CheckSameVoxelSize(tsdf, *esdf));
+  EsdfUpdateReport report;
+  RemoveOrphanBlocks(tsdf, esdf, &report);
+  if (tsdf.num_blocks() > 0) CLEARANCE_RETURN_IF_ERROR(Compute(tsdf, esdf, &report));
+  report.update_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  return report;
 }
 
 }  // namespace internal

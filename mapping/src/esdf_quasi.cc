@@ -4,7 +4,6 @@
 // the straight line by up to about 8 %, which is what the exact updaters remove. Recomputed from
 // scratch on every update.
 
-#include <chrono>
 #include <cmath>
 #include <queue>
 #include <vector>
@@ -14,20 +13,14 @@
 namespace clearance::internal {
 namespace {
 
-class QuasiEsdfUpdater final : public EsdfUpdater {
+class QuasiEsdfUpdater final : public FullRecomputeEsdfUpdater {
  public:
-  explicit QuasiEsdfUpdater(const EsdfConfig& config) : EsdfUpdater(config) {}
+  explicit QuasiEsdfUpdater(const EsdfConfig& config) : FullRecomputeEsdfUpdater(config) {}
   EsdfUpdaterType type() const override { return EsdfUpdaterType::kQuasi; }
 
-  Expected<EsdfUpdateReport> Update(const TsdfLayer& tsdf, const BlockSet&, const BlockSet&, EsdfLayer* esdf) override {
-    return Rebuild(tsdf, esdf);
-  }
-
-  Expected<EsdfUpdateReport> Rebuild(const TsdfLayer& tsdf, EsdfLayer* esdf) override {
-    const auto t0 = std::chrono::steady_clock::now();
-    CLEARANCE_RETURN_IF_ERROR(CheckSameVoxelSize(tsdf, *esdf));
-    EsdfUpdateReport report;
-    RemoveOrphanBlocks(tsdf, esdf, &report);
+ private:
+  Status Compute(const TsdfLayer& tsdf, EsdfLayer* esdf, EsdfUpdateReport* out) override {
+    EsdfUpdateReport& report = *out;
     const float voxel = tsdf.voxel_size_m();
     const float max_d = config_.max_distance_m;
     tsdf.ForEachBlock([&](const BlockIndex& b, const TsdfBlock& in) {
@@ -78,11 +71,9 @@ class QuasiEsdfUpdater final : public EsdfUpdater {
       }
     });
     report.voxels_updated = report.updated_blocks.size() * kVoxelsPerBlock;
-    report.update_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-    return report;
+    return Status::Ok();
   }
 
- private:
   static EsdfVoxel* Voxel(EsdfLayer* esdf, const GlobalVoxelIndex& g) {
     EsdfBlock* b = esdf->GetMutableBlock(BlockFromGlobalVoxel(g));
     return b == nullptr ? nullptr : &b->at(VoxelFromGlobalVoxel(g));

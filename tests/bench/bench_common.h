@@ -44,6 +44,11 @@ class JsonObject {
   std::vector<std::pair<std::string, std::string>> fields_;  // key, JSON-encoded value
 };
 
+/// Prints `help` to stdout and returns true when --help is among the arguments.
+bool HelpRequested(int argc, char** argv, const char* help);
+/// Prints "clearance-bench BENCHMARK: STATUS" to stderr; returns the exit code for bad usage, 2.
+int Fail(const char* benchmark, const Status& status);
+
 double Median(std::vector<double> v);
 double Percentile(std::vector<double> v, double p);
 double Mean(const std::vector<double>& v);

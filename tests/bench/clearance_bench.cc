@@ -101,6 +101,21 @@ std::string JsonObject::ToTable() const {
   return out.str();
 }
 
+bool HelpRequested(int argc, char** argv, const char* help) {
+  for (int i = 0; i < argc; ++i) {
+    if (std::strcmp(argv[i], "--help") == 0) {
+      std::fputs(help, stdout);
+      return true;
+    }
+  }
+  return false;
+}
+
+int Fail(const char* benchmark, const Status& status) {
+  std::fprintf(stderr, "clearance-bench %s: %s\n", benchmark, status.ToString().c_str());
+  return 2;
+}
+
 double Median(std::vector<double> v) { return Percentile(std::move(v), 50.0); }
 
 double Percentile(std::vector<double> v, double p) {

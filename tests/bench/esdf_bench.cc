@@ -78,16 +78,8 @@ class SiteGrid {
 }  // namespace
 
 int RunEsdf(int argc, char** argv) {
-  for (int i = 0; i < argc; ++i) {
-    if (std::strcmp(argv[i], "--help") == 0) {
-      std::cout << kEsdfHelp;
-      return 0;
-    }
-  }
-  auto fail = [](const Status& s) {
-    std::cerr << "clearance-bench esdf: " << s.ToString() << "\n";
-    return 2;
-  };
+  if (HelpRequested(argc, argv, kEsdfHelp)) return 0;
+  auto fail = [](const Status& s) { return Fail("esdf", s); };
   Expected<Args> parsed = Args::Parse(argc, argv,
                                       {"dataset", "voxel-size", "esdf", "max-distance", "threads", "frames",
                                        "frame-stride", "render-threads"},

@@ -38,16 +38,8 @@ double Seconds(std::chrono::steady_clock::time_point t0) {
 }  // namespace
 
 int RunQuery(int argc, char** argv) {
-  for (int i = 0; i < argc; ++i) {
-    if (std::strcmp(argv[i], "--help") == 0) {
-      std::cout << kQueryHelp;
-      return 0;
-    }
-  }
-  auto fail = [](const Status& s) {
-    std::cerr << "clearance-bench query: " << s.ToString() << "\n";
-    return 2;
-  };
+  if (HelpRequested(argc, argv, kQueryHelp)) return 0;
+  auto fail = [](const Status& s) { return Fail("query", s); };
   Expected<Args> parsed = Args::Parse(argc, argv, {"dataset", "voxel-size", "spheres", "baseline-spheres", "frames",
                                                    "render-threads"},
                                       {"json"});

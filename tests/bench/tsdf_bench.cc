@@ -100,21 +100,13 @@ std::vector<Vec3f> SeenGroundTruthPoints(const Loaded& data) {
 }  // namespace
 
 int RunTsdf(int argc, char** argv) {
-  for (int i = 0; i < argc; ++i) {
-    if (std::strcmp(argv[i], "--help") == 0) {
-      std::cout << kTsdfHelp;
-      return 0;
-    }
-  }
+  if (HelpRequested(argc, argv, kTsdfHelp)) return 0;
   Expected<Args> parsed = Args::Parse(argc, argv,
                                       {"dataset", "voxel-size", "truncation", "integrator", "weighting", "carving",
                                        "max-range", "threads", "repeat", "frames", "frame-stride", "render-threads",
                                        "mesh-out"},
                                       {"json", "anti-grazing", "no-mesh-metrics", "octomap-discretize"});
-  auto fail = [](const Status& s) {
-    std::cerr << "clearance-bench tsdf: " << s.ToString() << "\n";
-    return 2;
-  };
+  auto fail = [](const Status& s) { return Fail("tsdf", s); };
   if (!parsed) return fail(parsed.error());
   const Args& args = *parsed;
   if (!args.Has("dataset")) return fail(InvalidArgument("--dataset is required\n" + std::string(kTsdfHelp)));
