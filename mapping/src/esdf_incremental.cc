@@ -117,7 +117,7 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
       for (int i = 0; i < kVoxelsPerBlock; ++i) {
         EsdfVoxel& v = block->voxels[i];
         v.flags &= static_cast<uint8_t>(~esdf_flags::kObserved);
-        if (v.is_site()) RemoveSite(GlobalVoxelFromBlockAndVoxel(b, VoxelFromLinear(i)), &v);
+        if (v.is_site()) RemoveSite(GlobalVoxelFromBlockAndVoxel(b, VoxelFromLinear(i)));
       }
     }
     // 2. New TSDF blocks get ESDF blocks, seeded from their allocated neighbours.
@@ -136,14 +136,16 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
     }
     // 4. Wavefronts.
     Propagate();
-    // 5. Distances of the blocks that changed.
+    // 5. Distances of the blocks that changed or whose crossings or signs may have moved.
+    BlockSet candidates = dirty_;
     for (const BlockIndex& b : touched) {
-      if (esdf->GetBlock(b) != nullptr) dirty_.insert(b);
+      if (esdf->GetBlock(b) != nullptr) candidates.insert(b);
     }
-    for (const BlockIndex& b : dying) dirty_.erase(b);
-    for (const BlockIndex& b : dirty_) WriteDistances(b);
-    report.updated_blocks = dirty_;
-    report.voxels_updated = dirty_.size() * kVoxelsPerBlock;
+    for (const BlockIndex& b : dying) candidates.erase(b);
+    for (const BlockIndex& b : candidates) {
+      if (WriteDistances(b) || dirty_.contains(b)) report.updated_blocks.insert(b);
+    }
+    report.voxels_updated = report.updated_blocks.size() * kVoxelsPerBlock;
     for (const BlockIndex& b : dying) {
       esdf->RemoveBlock(b);
       report.removed_blocks.insert(b);
@@ -154,24 +156,46 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
   }
 
  private:
+  static constexpr size_t kCacheSize = 256;
+  struct CacheEntry {
+    BlockIndex index;
+    const EsdfBlock* read{nullptr};  // the block as the layer holds it now
+    EsdfBlock* write{nullptr};       // set once written: the writer's own copy (copy-on-write)
+    bool valid{false};
+  };
+
   void InvalidateCache() {
     for (CacheEntry& e : cache_) e = CacheEntry{};
     last_dirty_ = {INT32_MIN, INT32_MIN, INT32_MIN};
   }
   // Wavefronts jump between a handful of blocks (the voxel's, its neighbours', its site's): a
   // direct-mapped cache of block pointers answers most lookups without touching the hash map.
-  // Valid while no block is allocated or removed (both happen outside the wavefronts).
-  EsdfVoxel* MutableVoxel(const GlobalVoxelIndex& g) {
-    const BlockIndex b = BlockFromGlobalVoxel(g);
+  // Valid while no block is allocated or removed (both happen outside the wavefronts). Reads do
+  // not copy a block that a snapshot shares; the first write to it does.
+  CacheEntry& Entry(const BlockIndex& b) {
     CacheEntry& entry = cache_[(static_cast<uint32_t>(b.x) * 73856093u ^ static_cast<uint32_t>(b.y) * 19349669u ^
                                 static_cast<uint32_t>(b.z) * 83492791u) &
                                (kCacheSize - 1)];
     if (!entry.valid || !(entry.index == b)) {
       entry.index = b;
-      entry.block = esdf_->GetMutableBlock(b);
+      entry.read = esdf_->GetBlock(b);
+      entry.write = nullptr;
       entry.valid = true;
     }
-    return entry.block == nullptr ? nullptr : &entry.block->at(VoxelFromGlobalVoxel(g));
+    return entry;
+  }
+  const EsdfVoxel* ReadVoxel(const GlobalVoxelIndex& g) {
+    const CacheEntry& entry = Entry(BlockFromGlobalVoxel(g));
+    return entry.read == nullptr ? nullptr : &entry.read->at(VoxelFromGlobalVoxel(g));
+  }
+  EsdfVoxel* WriteVoxel(const GlobalVoxelIndex& g) {
+    CacheEntry& entry = Entry(BlockFromGlobalVoxel(g));
+    if (entry.read == nullptr) return nullptr;
+    if (entry.write == nullptr) {
+      entry.write = esdf_->GetMutableBlock(entry.index);
+      entry.read = entry.write;
+    }
+    return &entry.write->at(VoxelFromGlobalVoxel(g));
   }
   void MarkDirty(const GlobalVoxelIndex& g) {
     const BlockIndex b = BlockFromGlobalVoxel(g);
@@ -183,7 +207,8 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
     return {g.x + v.nearest_site_offset(0), g.y + v.nearest_site_offset(1), g.z + v.nearest_site_offset(2)};
   }
 
-  void RemoveSite(const GlobalVoxelIndex& g, EsdfVoxel* v) {
+  void RemoveSite(const GlobalVoxelIndex& g) {
+    EsdfVoxel* v = WriteVoxel(g);
     v->flags &= static_cast<uint8_t>(~(esdf_flags::kSite | esdf_flags::kHasSite));
     v->site_offset[0] = v->site_offset[1] = v->site_offset[2] = 0;
     --sites_;
@@ -195,20 +220,22 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
   // both layers through 27-block neighbourhoods.
   void RefreshBlock(const BlockIndex& b) {
     const Neighbourhood<const TsdfBlock> tsdf(b, [&](const BlockIndex& i) { return tsdf_->GetBlock(i); });
-    const Neighbourhood<EsdfBlock> esdf(b, [&](const BlockIndex& i) { return esdf_->GetMutableBlock(i); });
+    const Neighbourhood<const EsdfBlock> esdf(b, [&](const BlockIndex& i) { return esdf_->GetBlock(i); });
     InvalidateCache();
     const float min_weight = config_.min_weight;
     const GlobalVoxelIndex base = GlobalVoxelFromBlockAndVoxel(b, {0, 0, 0});
     for (int z = -1; z <= kVoxelsPerSide; ++z) {
       for (int y = -1; y <= kVoxelsPerSide; ++y) {
         for (int x = -1; x <= kVoxelsPerSide; ++x) {
-          EsdfVoxel* e = esdf.At(x, y, z);
+          const EsdfVoxel* e = esdf.At(x, y, z);
           if (e == nullptr) continue;
+          const GlobalVoxelIndex g{base.x + x, base.y + y, base.z + z};
           const TsdfVoxel* t = tsdf.At(x, y, z);
           const bool observed = t != nullptr && t->weight >= min_weight;
           const bool in_block = x >= 0 && y >= 0 && z >= 0 && x < kVoxelsPerSide && y < kVoxelsPerSide && z < kVoxelsPerSide;
           if (in_block && observed != e->observed()) {
-            e->flags ^= esdf_flags::kObserved;
+            WriteVoxel(g)->flags ^= esdf_flags::kObserved;
+            MarkDirty(g);
           }
           // A site: observed, with an observed 6-neighbour of the other sign; its crossing is the
           // nearest zero of the linear interpolation toward such neighbours.
@@ -230,22 +257,22 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
             }
           }
           const bool now = best_axis >= 0;
-          const GlobalVoxelIndex g{base.x + x, base.y + y, base.z + z};
           if (!now) {
-            if (e->is_site()) RemoveSite(g, e);
+            if (ReadVoxel(g)->is_site()) RemoveSite(g);
             continue;
           }
+          e = ReadVoxel(g);  // the current copy, should a write above have copied the block
           EsdfVoxel updated = *e;
           updated.flags |= esdf_flags::kSite | esdf_flags::kHasSite;
           for (int a = 0; a < 3; ++a) updated.set_crossing_vox(a, a == best_axis ? best_dir * best_t : 0.0f);
           if (!e->is_site()) {
             ++sites_;
-            *e = updated;
+            *WriteVoxel(g) = updated;
             lower_.Push(g, 0);
             MarkDirty(g);
           } else if (updated.site_offset[0] != e->site_offset[0] || updated.site_offset[1] != e->site_offset[1] ||
                      updated.site_offset[2] != e->site_offset[2]) {
-            *e = updated;  // the crossing moved within the voxel
+            *WriteVoxel(g) = updated;  // the crossing moved within the voxel
             MarkDirty(g);
           }
         }
@@ -261,7 +288,7 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
         for (int x = -1; x <= kVoxelsPerSide; ++x) {
           if (!(x < 0 || y < 0 || z < 0 || x == kVoxelsPerSide || y == kVoxelsPerSide || z == kVoxelsPerSide)) continue;
           const GlobalVoxelIndex g{base.x + x, base.y + y, base.z + z};
-          const EsdfVoxel* v = MutableVoxel(g);
+          const EsdfVoxel* v = ReadVoxel(g);
           if (v != nullptr && v->has_site()) lower_.Push(g, v->nearest_site_squared());
         }
       }
@@ -275,7 +302,7 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
       if (raise_.Pop(&e)) {
         Raise(e.voxel);
       } else if (lower_.Pop(&e)) {
-        const EsdfVoxel* v = MutableVoxel(e.voxel);
+        const EsdfVoxel* v = ReadVoxel(e.voxel);
         // Improved since it was queued: the newer entry propagates it.
         if (v == nullptr || !v->has_site() || v->nearest_site_squared() != e.squared) continue;
         Lower(e.voxel);
@@ -286,7 +313,7 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
   }
 
   bool IsSite(const GlobalVoxelIndex& g) {
-    const EsdfVoxel* v = MutableVoxel(g);
+    const EsdfVoxel* v = ReadVoxel(g);
     return v != nullptr && v->is_site();
   }
 
@@ -296,12 +323,12 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
     for (int d = 0; d < 27; ++d) {
       if (d == 13) continue;
       const GlobalVoxelIndex n{g.x + d % 3 - 1, g.y + (d / 3) % 3 - 1, g.z + d / 9 - 1};
-      EsdfVoxel* v = MutableVoxel(n);
+      const EsdfVoxel* v = ReadVoxel(n);
       if (v == nullptr || !v->has_site()) continue;
       if (v->is_site() || IsSite(SiteOf(n, *v))) {
         lower_.Push(n, v->nearest_site_squared());
       } else {
-        v->flags &= static_cast<uint8_t>(~esdf_flags::kHasSite);
+        WriteVoxel(n)->flags &= static_cast<uint8_t>(~esdf_flags::kHasSite);
         raise_.Push(n, 0);
         MarkDirty(n);
       }
@@ -310,13 +337,12 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
 
   // Lower: g hands its site to each neighbour that it brings closer.
   void Lower(const GlobalVoxelIndex& g) {
-    EsdfVoxel* gv = MutableVoxel(g);
+    const EsdfVoxel* gv = ReadVoxel(g);
     if (gv == nullptr || !gv->has_site()) return;
     const GlobalVoxelIndex s = SiteOf(g, *gv);
-    if (!gv->is_site() && !IsSite(s)) {  // (block pointers stay valid: nothing is allocated here)
+    if (!gv->is_site() && !IsSite(s)) {
       // Queued before its site was removed and not reached by that raise: clear it now.
-      gv = MutableVoxel(g);
-      gv->flags &= static_cast<uint8_t>(~esdf_flags::kHasSite);
+      WriteVoxel(g)->flags &= static_cast<uint8_t>(~esdf_flags::kHasSite);
       MarkDirty(g);
       raise_.Push(g, 0);
       return;
@@ -325,7 +351,7 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
     const VoxelIndex local = VoxelFromGlobalVoxel(g);
     const bool interior = local.x > 0 && local.y > 0 && local.z > 0 && local.x < kVoxelsPerSide - 1 &&
                           local.y < kVoxelsPerSide - 1 && local.z < kVoxelsPerSide - 1;
-    EsdfVoxel* const center = gv;
+    const EsdfVoxel* center = ReadVoxel(g);  // IsSite may have evicted g's cache entry
     const int away_x = g.x - s.x, away_y = g.y - s.y, away_z = g.z - s.z;
     for (int d = 0; d < 27; ++d) {
       if (d == 13) continue;
@@ -333,33 +359,38 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
       // A neighbour that lies toward the site is nearer to it than g and was reached before g.
       if (dx * away_x + dy * away_y + dz * away_z < 0) continue;
       const GlobalVoxelIndex n{g.x + dx, g.y + dy, g.z + dz};
-      EsdfVoxel* v = interior ? center + dx + kVoxelsPerSide * (dy + kVoxelsPerSide * dz) : MutableVoxel(n);
+      // Reads may see the block as it was before this call copied it; only voxels this call has
+      // already written differ, and each neighbour is visited once.
+      const EsdfVoxel* v = interior ? center + dx + kVoxelsPerSide * (dy + kVoxelsPerSide * dz) : ReadVoxel(n);
       if (v == nullptr || v->is_site()) continue;
       const int ox = s.x - n.x, oy = s.y - n.y, oz = s.z - n.z;
       const int64_t dist = SquaredNorm(ox, oy, oz);
       if (dist > cap_sq_) continue;
       if (v->has_site() && v->nearest_site_squared() <= dist) continue;
-      v->site_offset[0] = static_cast<int16_t>(ox);
-      v->site_offset[1] = static_cast<int16_t>(oy);
-      v->site_offset[2] = static_cast<int16_t>(oz);
-      v->flags |= esdf_flags::kHasSite;
+      EsdfVoxel* w = WriteVoxel(n);
+      w->site_offset[0] = static_cast<int16_t>(ox);
+      w->site_offset[1] = static_cast<int16_t>(oy);
+      w->site_offset[2] = static_cast<int16_t>(oz);
+      w->flags |= esdf_flags::kHasSite;
       lower_.Push(n, dist);
-      if (!interior) MarkDirty(n);
+      MarkDirty(n);
     }
-    if (interior) MarkDirty(g);  // the neighbours share g's block
   }
 
   // Distance from each voxel centre of block b to its nearest site's crossing, signed by the TSDF.
-  void WriteDistances(const BlockIndex& b) {
-    EsdfBlock* block = esdf_->GetMutableBlock(b);
+  // The block is copied (if a snapshot shares it) only when a distance actually changes; returns
+  // whether one did.
+  bool WriteDistances(const BlockIndex& b) {
+    const EsdfBlock* block = esdf_->GetBlock(b);
     const TsdfBlock* tsdf = tsdf_->GetBlock(b);
-    if (block == nullptr) return;
+    if (block == nullptr) return false;
+    EsdfBlock* target = nullptr;
     const float max_d = config_.max_distance_m;
     const GlobalVoxelIndex base = GlobalVoxelFromBlockAndVoxel(b, {0, 0, 0});
     BlockIndex site_block_index{INT32_MIN, INT32_MIN, INT32_MIN};
     const EsdfBlock* site_block = nullptr;
     for (int i = 0; i < kVoxelsPerBlock; ++i) {
-      EsdfVoxel& v = block->voxels[i];
+      const EsdfVoxel& v = block->voxels[i];
       float dist = max_d;
       if (v.has_site()) {
         const VoxelIndex local = VoxelFromLinear(i);
@@ -367,7 +398,7 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
         const GlobalVoxelIndex s = SiteOf(g, v);
         const BlockIndex sb = BlockFromGlobalVoxel(s);
         if (!(sb == site_block_index)) {
-          site_block = esdf_->GetBlock(sb);
+          site_block = sb == b && target != nullptr ? target : esdf_->GetBlock(sb);
           site_block_index = sb;
         }
         if (site_block != nullptr) {
@@ -379,8 +410,16 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
         }
       }
       const bool inside = v.observed() && tsdf != nullptr && tsdf->voxels[i].distance_m < 0.0f;
-      v.distance_m = inside ? -dist : dist;
+      const float value = inside ? -dist : dist;
+      if (value == v.distance_m) continue;
+      if (target == nullptr) {
+        target = esdf_->GetMutableBlock(b);
+        block = target;  // a copy has the same contents; keep reading from the one written
+        if (site_block_index == b) site_block = target;
+      }
+      target->voxels[i].distance_m = value;
     }
+    return target != nullptr;
   }
 
   const TsdfLayer* tsdf_{nullptr};
@@ -392,12 +431,6 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
   BucketQueue lower_;
   BlockSet dirty_;  // blocks whose voxels changed site, crossing or observed state
   BlockIndex last_dirty_;
-  static constexpr size_t kCacheSize = 256;
-  struct CacheEntry {
-    BlockIndex index;
-    EsdfBlock* block{nullptr};
-    bool valid{false};
-  };
   std::array<CacheEntry, kCacheSize> cache_{};
 };
 

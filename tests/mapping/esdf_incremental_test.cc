@@ -215,3 +215,32 @@ TEST(EsdfQuasi, OverestimatesWithinTheGridPathBound) {
 
 }  // namespace
 }  // namespace clearance
+
+namespace clearance {
+namespace {
+
+// Snapshots share unchanged blocks: an update over blocks whose TSDF did not change must not copy
+// the blocks a snapshot holds just by reading them (every block would be copied otherwise).
+TEST(EsdfIncremental, UpdatesCopyOnlyTheBlocksTheyChange) {
+  const Scene scene({Primitive::Sphere({0, 0, 0}, 0.35f), Primitive::Box({0.7f, 0.2f, 0}, {0.15f, 0.2f, 0.3f})});
+  TsdfLayer tsdf(kVoxel);
+  EsdfLayer esdf(kVoxel);
+  auto integrator = std::move(*TsdfIntegrator::Create(TsdfIntegratorType::kProjective, Fusion()));
+  auto updater = std::move(*EsdfUpdater::Create(EsdfUpdaterType::kIncremental, EsdfConfig{}));
+  testing::IntegrateViews(scene, testing::SmallCamera(), testing::SphereOfViews({0.2f, 0, 0}, 2.0f, 6), integrator.get(),
+                          &tsdf);
+  ASSERT_TRUE(updater->Rebuild(tsdf, &esdf).has_value());
+  const EsdfLayer snapshot = esdf.ShareBlocks();
+  BlockSet all;
+  for (const BlockIndex& b : tsdf.BlockIndices()) all.insert(b);
+  auto again = updater->Update(tsdf, all, {}, &esdf);
+  ASSERT_TRUE(again.has_value());
+  EXPECT_TRUE(again->updated_blocks.empty()) << again->updated_blocks.size() << " blocks reported changed";
+  size_t copied = 0;
+  snapshot.ForEachBlock([&](const BlockIndex& b, const EsdfBlock& block) { copied += esdf.GetBlock(b) != &block; });
+  ASSERT_GT(snapshot.num_blocks(), 100u);
+  EXPECT_EQ(copied, 0u) << "of " << snapshot.num_blocks();
+}
+
+}  // namespace
+}  // namespace clearance
