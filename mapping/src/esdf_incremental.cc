@@ -237,26 +237,10 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
             WriteVoxel(g)->flags ^= esdf_flags::kObserved;
             MarkDirty(g);
           }
-          // A site: observed, with an observed 6-neighbour of the other sign; its crossing is the
-          // nearest zero of the linear interpolation toward such neighbours.
-          float best_t = 2.0f;
-          int best_axis = -1, best_dir = 0;
-          if (observed) {
-            const bool inside = t->distance_m < 0.0f;
-            for (int axis = 0; axis < 3; ++axis) {
-              for (int dir = -1; dir <= 1; dir += 2) {
-                const TsdfVoxel* n = tsdf.At(x + (axis == 0 ? dir : 0), y + (axis == 1 ? dir : 0), z + (axis == 2 ? dir : 0));
-                if (n == nullptr || n->weight < min_weight || (n->distance_m < 0.0f) == inside) continue;
-                const float tt = t->distance_m / (t->distance_m - n->distance_m);
-                if (tt < best_t) {
-                  best_t = tt;
-                  best_axis = axis;
-                  best_dir = dir;
-                }
-              }
-            }
-          }
-          const bool now = best_axis >= 0;
+          Crossing c;
+          const bool now = observed && NearestCrossing(t, min_weight, [&](int axis, int dir) {
+            return tsdf.At(x + (axis == 0 ? dir : 0), y + (axis == 1 ? dir : 0), z + (axis == 2 ? dir : 0));
+          }, &c);
           if (!now) {
             if (ReadVoxel(g)->is_site()) RemoveSite(g);
             continue;
@@ -264,7 +248,7 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
           e = ReadVoxel(g);  // the current copy, should a write above have copied the block
           EsdfVoxel updated = *e;
           updated.flags |= esdf_flags::kSite | esdf_flags::kHasSite;
-          for (int a = 0; a < 3; ++a) updated.set_crossing_vox(a, a == best_axis ? best_dir * best_t : 0.0f);
+          for (int a = 0; a < 3; ++a) updated.set_crossing_vox(a, a == c.axis ? c.dir * c.t : 0.0f);
           if (!e->is_site()) {
             ++sites_;
             *WriteVoxel(g) = updated;

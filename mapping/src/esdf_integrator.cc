@@ -37,30 +37,16 @@ Status EsdfConfig::Validate() const {
 }
 
 bool FindSurfaceSite(const TsdfLayer& tsdf, const GlobalVoxelIndex& g, float min_weight, Vec3f* point_W) {
-  const TsdfVoxel* v = tsdf.GetVoxel(g);
-  if (v == nullptr || v->weight < min_weight) return false;
-  const bool inside = v->distance_m < 0.0f;
-  float best_t = 2.0f;
-  int best_axis = -1, best_dir = 0;
-  for (int axis = 0; axis < 3; ++axis) {
-    for (int dir = -1; dir <= 1; dir += 2) {
-      GlobalVoxelIndex n = g;
-      (axis == 0 ? n.x : axis == 1 ? n.y : n.z) += dir;
-      const TsdfVoxel* nv = tsdf.GetVoxel(n);
-      if (nv == nullptr || nv->weight < min_weight || (nv->distance_m < 0.0f) == inside) continue;
-      // The zero of the linear interpolation between the two centres, as a fraction of the way.
-      const float t = v->distance_m / (v->distance_m - nv->distance_m);
-      if (t < best_t) {
-        best_t = t;
-        best_axis = axis;
-        best_dir = dir;
-      }
-    }
-  }
-  if (best_axis < 0) return false;
+  internal::Crossing c;
+  const bool site = internal::NearestCrossing(tsdf.GetVoxel(g), min_weight, [&](int axis, int dir) {
+    GlobalVoxelIndex n = g;
+    (axis == 0 ? n.x : axis == 1 ? n.y : n.z) += dir;
+    return tsdf.GetVoxel(n);
+  }, &c);
+  if (!site) return false;
   if (point_W != nullptr) {
     Vec3f p = VoxelCenter(g, tsdf.voxel_size_m());
-    p[best_axis] += static_cast<float>(best_dir) * best_t * tsdf.voxel_size_m();
+    p[c.axis] += static_cast<float>(c.dir) * c.t * tsdf.voxel_size_m();
     *point_W = p;
   }
   return true;
