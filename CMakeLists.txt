@@ -35,8 +35,12 @@ find_package(PNG REQUIRED)
 find_package(octomap REQUIRED)
 find_package(fcl REQUIRED)
 find_package(Threads REQUIRED)
+find_package(Protobuf REQUIRED)
+find_package(gRPC CONFIG REQUIRED)
 
 add_subdirectory(mapping)
+add_subdirectory(proto)
+add_subdirectory(server)
 add_subdirectory(tests/bench)
 
 if(CLEARANCE_BUILD_TESTS)

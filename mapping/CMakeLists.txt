@@ -15,6 +15,7 @@ add_library(clearance_mapping STATIC
   src/mesher.cc
   src/parallel_for.cc
   src/projective_tsdf_integrator.cc
+  src/region.cc
   src/raycast_tsdf_integrator.cc
   src/scene.cc
   src/sensor.cc

@@ -1,7 +1,9 @@
+find_package(SQLite3 REQUIRED)
 add_library(clearance_mapping_io STATIC
   src/dataset.cc
+  src/map_file.cc
   src/ply.cc
   src/png.cc
 )
 target_include_directories(clearance_mapping_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(clearance_mapping_io PUBLIC clearance_mapping PRIVATE PNG::PNG)
+target_link_libraries(clearance_mapping_io PUBLIC clearance_mapping PRIVATE PNG::PNG SQLite::SQLite3)

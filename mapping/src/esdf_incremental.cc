@@ -93,6 +93,13 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
     return Update(tsdf, all, {}, esdf);
   }
 
+  void Adopt(const EsdfLayer& esdf) override {
+    sites_ = 0;
+    esdf.ForEachBlock([&](const BlockIndex&, const EsdfBlock& block) {
+      for (const EsdfVoxel& v : block.voxels) sites_ += v.is_site() ? 1 : 0;
+    });
+  }
+
   Expected<EsdfUpdateReport> Update(const TsdfLayer& tsdf, const BlockSet& touched, const BlockSet& removed,
                                     EsdfLayer* esdf) override {
     const auto t0 = std::chrono::steady_clock::now();

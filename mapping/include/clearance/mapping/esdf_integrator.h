@@ -68,6 +68,10 @@ class EsdfUpdater {
   /// Recomputes `esdf` from scratch.
   virtual Expected<EsdfUpdateReport> Rebuild(const TsdfLayer& tsdf, EsdfLayer* esdf) = 0;
 
+  /// Takes `esdf` (computed earlier, e.g. read from a map file) as the state the next Update
+  /// starts from.
+  virtual void Adopt(const EsdfLayer& esdf) {}
+
   virtual EsdfUpdaterType type() const = 0;
   const EsdfConfig& config() const { return config_; }
 

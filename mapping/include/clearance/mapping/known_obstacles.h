@@ -24,6 +24,8 @@ class KnownObstacles {
   size_t size() const { return entries_.size(); }
   bool empty() const { return entries_.empty(); }
   const Primitive* Find(const std::string& id) const;
+  /// Every obstacle with its id, in the order they were first set.
+  const std::vector<std::pair<std::string, Primitive>>& entries() const { return entries_; }
 
   /// Exact signed distance to the union (minimum over obstacles; +inf when empty) and, when
   /// gradient_W is not null, its unit gradient.

@@ -1,0 +1,91 @@
+#include "clearance/mapping/region.h"
+
+#include <cmath>
+#include <string>
+
+namespace clearance {
+
+Status Region::Validate() const {
+  if (shape == Shape::kBox) {
+    if (!min_m.allFinite()) return InvalidArgument("box.min_m is not finite");
+    if (!max_m.allFinite()) return InvalidArgument("box.max_m is not finite");
+    for (int a = 0; a < 3; ++a) {
+      if (!(min_m[a] < max_m[a])) {
+        return InvalidArgument("box.min_m must be below box.max_m on every axis (axis " + std::to_string(a) + ": " +
+                               std::to_string(min_m[a]) + " >= " + std::to_string(max_m[a]) + ")");
+      }
+    }
+    return Status::Ok();
+  }
+  if (!center_m.allFinite()) return InvalidArgument("sphere.center_m is not finite");
+  if (!std::isfinite(radius_m) || radius_m <= 0.0f) {
+    return InvalidArgument("sphere.radius_m must be finite and > 0, got " + std::to_string(radius_m));
+  }
+  return Status::Ok();
+}
+
+bool Region::Contains(const Vec3f& p) const {
+  if (shape == Shape::kBox) return (p.array() >= min_m.array()).all() && (p.array() <= max_m.array()).all();
+  return (p - center_m).squaredNorm() <= radius_m * radius_m;
+}
+
+Expected<ClearRegionReport> ClearTsdfRegion(const Region& region, ClearTo clear_to, float truncation_m,
+                                            float free_weight, size_t max_voxels, TsdfLayer* layer) {
+  CLEARANCE_RETURN_IF_ERROR(region.Validate());
+  if (!(truncation_m > 0.0f)) return InvalidArgument("truncation_m must be > 0");
+  if (!(free_weight > 0.0f)) return InvalidArgument("free_weight must be > 0");
+  const float v = layer->voxel_size_m();
+  const GlobalVoxelIndex lo = GlobalVoxelFromPoint(region.lower(), layer->inv_voxel_size());
+  const GlobalVoxelIndex hi = GlobalVoxelFromPoint(region.upper(), layer->inv_voxel_size());
+  const double count = double(hi.x - lo.x + 1) * double(hi.y - lo.y + 1) * double(hi.z - lo.z + 1);
+  if (clear_to == ClearTo::kFree && count > static_cast<double>(max_voxels)) {
+    return Status(StatusCode::kResourceExhausted,
+                  "region spans " + std::to_string(static_cast<uint64_t>(count)) + " voxels, more than the limit of " +
+                      std::to_string(max_voxels));
+  }
+  ClearRegionReport report;
+  const BlockIndex blo = BlockFromGlobalVoxel(lo), bhi = BlockFromGlobalVoxel(hi);
+  for (int bz = blo.z; bz <= bhi.z; ++bz) {
+    for (int by = blo.y; by <= bhi.y; ++by) {
+      for (int bx = blo.x; bx <= bhi.x; ++bx) {
+        const BlockIndex b{bx, by, bz};
+        const TsdfBlock* existing = layer->GetBlock(b);
+        if (existing == nullptr && clear_to == ClearTo::kUnknown) continue;
+        // Find the voxels that change before touching the block, so that a block a snapshot
+        // shares is copied only when it really changes.
+        TsdfBlock* block = nullptr;
+        bool created = false;
+        for (int i = 0; i < kVoxelsPerBlock; ++i) {
+          const GlobalVoxelIndex g = GlobalVoxelFromBlockAndVoxel(b, VoxelFromLinear(i));
+          if (!region.Contains(VoxelCenter(g, v))) continue;
+          const TsdfVoxel current = existing != nullptr ? existing->voxels[i] : TsdfVoxel{};
+          TsdfVoxel next = current;
+          if (clear_to == ClearTo::kUnknown) {
+            next = TsdfVoxel{};
+          } else {
+            next.distance_m = truncation_m;
+            next.weight = std::max(current.weight, free_weight);
+          }
+          if (next.distance_m == current.distance_m && next.weight == current.weight) continue;
+          if (block == nullptr) {
+            block = existing != nullptr ? layer->GetMutableBlock(b) : layer->AllocateBlock(b, &created);
+          }
+          block->voxels[i] = next;
+          ++report.voxels_changed;
+        }
+        if (block == nullptr) continue;
+        bool any_observed = false;
+        for (const TsdfVoxel& voxel : block->voxels) any_observed |= voxel.weight > 0.0f;
+        if (!any_observed) {
+          layer->RemoveBlock(b);
+          report.removed_blocks.insert(b);
+        } else {
+          report.touched_blocks.insert(b);
+        }
+      }
+    }
+  }
+  return report;
+}
+
+}  // namespace clearance

@@ -1,0 +1,22 @@
+# The public API, generated into its own target so that nothing else recompiles when it changes.
+set(CLEARANCE_PROTOS ${CMAKE_CURRENT_SOURCE_DIR}/clearance/v1/map_service.proto)
+set(gen ${CMAKE_CURRENT_BINARY_DIR}/gen)
+file(MAKE_DIRECTORY ${gen})
+set(srcs)
+foreach(proto ${CLEARANCE_PROTOS})
+  file(RELATIVE_PATH rel ${CMAKE_CURRENT_SOURCE_DIR} ${proto})
+  string(REGEX REPLACE "\\.proto$" "" stem ${rel})
+  set(out ${gen}/${stem}.pb.cc ${gen}/${stem}.pb.h ${gen}/${stem}.grpc.pb.cc ${gen}/${stem}.grpc.pb.h)
+  add_custom_command(
+    OUTPUT ${out}
+    COMMAND protobuf::protoc --proto_path=${CMAKE_CURRENT_SOURCE_DIR} --cpp_out=${gen} --grpc_out=${gen}
+            --plugin=protoc-gen-grpc=$<TARGET_FILE:gRPC::grpc_cpp_plugin> ${proto}
+    DEPENDS ${proto} protobuf::protoc gRPC::grpc_cpp_plugin
+    COMMENT "protoc ${rel}")
+  list(APPEND srcs ${out})
+endforeach()
+add_library(clearance_proto STATIC ${srcs})
+target_include_directories(clearance_proto PUBLIC ${gen})
+target_link_libraries(clearance_proto PUBLIC protobuf::libprotobuf gRPC::grpc++)
+# Generated code is not ours to warn about.
+target_compile_options(clearance_proto PRIVATE -w)

@@ -1,0 +1,16 @@
+find_package(yaml-cpp REQUIRED)
+# Everything of the daemon but main(), so that tests can link it.
+add_library(clearance_server STATIC
+  config.cc
+  convert.cc
+  daemon.cc
+  map_core.cc
+  map_service.cc
+)
+target_include_directories(clearance_server PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(clearance_server
+  PUBLIC clearance_mapping clearance_mapping_io clearance_proto
+  PRIVATE yaml-cpp gRPC::grpc++_reflection Threads::Threads)
+
+add_executable(clearanced main.cc)
+target_link_libraries(clearanced PRIVATE clearance_server)

@@ -1,0 +1,44 @@
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "clearance/mapping/status.h"
+#include "map_core.h"
+
+namespace clearance::server {
+
+/// The daemon's service parameters (the map's are MapCoreConfig).
+struct ServiceConfig {
+  std::string listen_address{"127.0.0.1:50051"};  // host:port; port 0 picks a free one
+  std::string tls_cert_file;     // PEM certificate chain; with tls_key_file enables TLS
+  std::string tls_key_file;      // PEM private key
+  std::string auth_token_file;   // a file holding the bearer token every call must carry; empty = off
+  int64_t max_message_bytes{64 << 20};      // largest request or reply; >= 1 MiB
+  int64_t max_points_per_scan{5'000'000};   // pixels or points in one scan; >= 1
+  int64_t max_queries_per_batch{5'000'000};  // points or spheres in one query; >= 1
+  int64_t max_grid_values{64'000'000};      // voxels in one GetEsdfGrid / GetEsdfSlice; >= 1
+  std::string map_directory{"maps"};        // SaveMap/LoadMap paths are relative to this
+  std::string map_file;          // loaded at start-up when it exists, and the autosave target
+  double autosave_s{0.0};        // save map_file this often when the map changed; 0 = off; >= 0
+  std::string port_file;         // when set, the bound port is written here once listening
+
+  Status Validate() const;
+};
+
+struct DaemonConfig {
+  MapCoreConfig map;
+  ServiceConfig service;
+
+  Status Validate() const;
+};
+
+/// Reads a YAML file over `config` (keys absent keep their values; unknown keys are errors).
+Status LoadConfigFile(const std::string& path, DaemonConfig* config);
+/// Sets one field by its dotted name ("esdf.max_distance_m") from text.
+Status SetConfigField(const std::string& dotted_name, const std::string& value, DaemonConfig* config);
+/// The configuration as YAML, one commented line per field: the same text LoadConfigFile reads.
+std::string FormatConfig(const DaemonConfig& config);
+
+}  // namespace clearance::server

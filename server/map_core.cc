@@ -1,0 +1,277 @@
+#include "map_core.h"
+
+#include <chrono>
+#include <string>
+
+namespace clearance::server {
+
+Expected<QueueFullPolicy> ParseQueueFullPolicy(std::string_view name) {
+  if (name == "reject") return QueueFullPolicy::kReject;
+  if (name == "drop_oldest") return QueueFullPolicy::kDropOldest;
+  return InvalidArgument("unknown queue_full_policy '" + std::string(name) + "' (expected reject or drop_oldest)");
+}
+
+std::string_view QueueFullPolicyName(QueueFullPolicy policy) {
+  return policy == QueueFullPolicy::kReject ? "reject" : "drop_oldest";
+}
+
+Status MapCoreConfig::Validate() const {
+  if (!(voxel_size_m > 0.0f) || !std::isfinite(voxel_size_m)) {
+    return InvalidArgument("map.voxel_size_m must be finite and > 0, got " + std::to_string(voxel_size_m));
+  }
+  if (point_cloud_integrator == TsdfIntegratorType::kProjective) {
+    return InvalidArgument("map.point_cloud_integrator cannot be projective (point clouds have no image); use merged, "
+                           "simple or fast");
+  }
+  if (Status s = tsdf.Validate(); !s.ok()) return InvalidArgument("tsdf." + s.message());
+  if (Status s = esdf.Validate(); !s.ok()) return InvalidArgument("esdf." + s.message());
+  if (Status s = mesher.Validate(); !s.ok()) return InvalidArgument("mesher." + s.message());
+  if (scan_queue_capacity < 1) {
+    return InvalidArgument("map.scan_queue_capacity must be >= 1, got " + std::to_string(scan_queue_capacity));
+  }
+  if (max_scans_per_update < 1) {
+    return InvalidArgument("map.max_scans_per_update must be >= 1, got " + std::to_string(max_scans_per_update));
+  }
+  if (max_clear_voxels < 1) {
+    return InvalidArgument("map.max_clear_voxels must be >= 1, got " + std::to_string(max_clear_voxels));
+  }
+  return Status::Ok();
+}
+
+MapCore::MapCore(const MapCoreConfig& config) : config_(config) {}
+
+Expected<std::unique_ptr<MapCore>> MapCore::Create(const MapCoreConfig& config) {
+  CLEARANCE_RETURN_IF_ERROR(config.Validate());
+  std::unique_ptr<MapCore> core(new MapCore(config));
+  CLEARANCE_ASSIGN_OR_RETURN(core->depth_integrator_, TsdfIntegrator::Create(config.depth_integrator, config.tsdf));
+  CLEARANCE_ASSIGN_OR_RETURN(core->cloud_integrator_, TsdfIntegrator::Create(config.point_cloud_integrator, config.tsdf));
+  CLEARANCE_ASSIGN_OR_RETURN(core->esdf_updater_, EsdfUpdater::Create(config.esdf_updater, config.esdf));
+  core->tsdf_ = std::make_unique<TsdfLayer>(config.voxel_size_m);
+  core->esdf_ = std::make_unique<EsdfLayer>(config.voxel_size_m);
+  core->PublishLocked();  // version 1: the empty map
+  core->thread_ = std::thread([c = core.get()] { c->Loop(); });
+  return core;
+}
+
+MapCore::~MapCore() { Shutdown(); }
+
+void MapCore::Shutdown() {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    stopping_ = true;
+  }
+  wake_.notify_all();
+  if (thread_.joinable()) thread_.join();
+}
+
+Expected<ScanTicket> MapCore::SubmitScan(Scan scan) {
+  ScanTicket ticket;
+  std::shared_ptr<std::promise<Expected<ScanResult>>> dropped;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (stopping_) return Status(StatusCode::kUnavailable, "the daemon is shutting down; scan refused");
+    if (queued_scans_ >= static_cast<size_t>(config_.scan_queue_capacity)) {
+      if (config_.queue_full_policy == QueueFullPolicy::kReject) {
+        return ResourceExhausted("scan queue is full (" + std::to_string(config_.scan_queue_capacity) +
+                                 " scans waiting; map.scan_queue_capacity); retry later");
+      }
+      for (auto it = queue_.begin(); it != queue_.end(); ++it) {
+        if (auto* s = std::get_if<ScanCommand>(&*it)) {
+          dropped = std::move(s->done);
+          queue_.erase(it);
+          --queued_scans_;
+          ++stats_.scans_dropped;
+          break;
+        }
+      }
+    }
+    ScanCommand command{std::move(scan), next_scan_id_++, std::make_shared<std::promise<Expected<ScanResult>>>()};
+    ticket.scan_id = command.id;
+    ticket.result = command.done->get_future().share();
+    queue_.push_back(std::move(command));
+    ++queued_scans_;
+    ticket.queued_after = queued_scans_;
+  }
+  if (dropped) dropped->set_value(Status(StatusCode::kAborted, "scan dropped from a full queue (drop_oldest policy)"));
+  wake_.notify_one();
+  return ticket;
+}
+
+Expected<std::pair<uint64_t, size_t>> MapCore::RunControl(std::function<Status(uint64_t*)> apply) {
+  auto done = std::make_shared<std::promise<Expected<std::pair<uint64_t, size_t>>>>();
+  auto future = done->get_future();
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (stopping_) return Status(StatusCode::kUnavailable, "the daemon is shutting down");
+    queue_.push_back(Control{std::move(apply), std::move(done)});
+  }
+  wake_.notify_one();
+  return future.get();
+}
+
+Expected<uint64_t> MapCore::SetObstacles(std::vector<std::pair<std::string, Primitive>> obstacles) {
+  CLEARANCE_ASSIGN_OR_RETURN(auto result, RunControl([this, obstacles = std::move(obstacles)](uint64_t*) -> Status {
+    KnownObstacles next = obstacles_;  // all or nothing
+    for (const auto& [id, primitive] : obstacles) CLEARANCE_RETURN_IF_ERROR(next.Set(id, primitive));
+    obstacles_ = std::move(next);
+    return Status::Ok();
+  }));
+  return result.first;
+}
+
+Expected<uint64_t> MapCore::RemoveObstacles(std::vector<std::string> ids) {
+  CLEARANCE_ASSIGN_OR_RETURN(auto result, RunControl([this, ids = std::move(ids)](uint64_t*) -> Status {
+    KnownObstacles next = obstacles_;
+    for (size_t i = 0; i < ids.size(); ++i) {
+      if (Status s = next.Remove(ids[i]); !s.ok()) return NotFound("ids[" + std::to_string(i) + "]: " + s.message());
+    }
+    obstacles_ = std::move(next);
+    return Status::Ok();
+  }));
+  return result.first;
+}
+
+Expected<uint64_t> MapCore::ClearMap() {
+  CLEARANCE_ASSIGN_OR_RETURN(auto result, RunControl([this](uint64_t*) -> Status {
+    tsdf_->Clear();
+    esdf_->Clear();
+    CLEARANCE_ASSIGN_OR_RETURN(esdf_updater_, EsdfUpdater::Create(config_.esdf_updater, config_.esdf));
+    std::lock_guard<std::mutex> lock(mutex_);
+    stats_.surface_sites = 0;
+    return Status::Ok();
+  }));
+  return result.first;
+}
+
+Expected<std::pair<uint64_t, size_t>> MapCore::ClearRegion(const Region& region, ClearTo clear_to) {
+  CLEARANCE_RETURN_IF_ERROR(region.Validate());
+  return RunControl([this, region, clear_to](uint64_t* changed) -> Status {
+    CLEARANCE_ASSIGN_OR_RETURN(ClearRegionReport report,
+                               ClearTsdfRegion(region, clear_to, config_.tsdf.truncation_m, 1.0f,
+                                               static_cast<size_t>(config_.max_clear_voxels), tsdf_.get()));
+    *changed = report.voxels_changed;
+    return UpdateEsdf(report.touched_blocks, report.removed_blocks);
+  });
+}
+
+Expected<uint64_t> MapCore::Replace(io::LoadedMap map) {
+  if (map.tsdf == nullptr || map.esdf == nullptr) return InvalidArgument("loaded map has no layers");
+  auto shared = std::make_shared<io::LoadedMap>(std::move(map));
+  CLEARANCE_ASSIGN_OR_RETURN(auto result, RunControl([this, shared](uint64_t*) -> Status {
+    CLEARANCE_ASSIGN_OR_RETURN(std::unique_ptr<EsdfUpdater> updater,
+                               EsdfUpdater::Create(config_.esdf_updater, config_.esdf));
+    tsdf_ = std::move(shared->tsdf);
+    esdf_ = std::move(shared->esdf);
+    obstacles_ = std::move(shared->obstacles);
+    esdf_updater_ = std::move(updater);
+    if (shared->max_distance_m == config_.esdf.max_distance_m) {
+      esdf_updater_->Adopt(*esdf_);  // exactly what was saved
+    } else {
+      // Saved with another max distance: the stored field would be inconsistent with ours.
+      CLEARANCE_ASSIGN_OR_RETURN(EsdfUpdateReport report, esdf_updater_->Rebuild(*tsdf_, esdf_.get()));
+      (void)report;
+    }
+    return Status::Ok();
+  }));
+  return result.first;
+}
+
+Expected<io::MapSaveReport> MapCore::Save(const std::string& path) {
+  std::lock_guard<std::mutex> lock(save_mutex_);
+  return writer_.Save(path, Latest(), config_.esdf.max_distance_m);
+}
+
+CoreStats MapCore::stats() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  CoreStats s = stats_;
+  s.queued_scans = queued_scans_;
+  return s;
+}
+
+uint64_t MapCore::PublishLocked() {
+  ++version_;
+  Status s = snapshots_.Publish(MakeSnapshot(version_, *tsdf_, *esdf_, obstacles_, config_.esdf.max_distance_m));
+  CLEARANCE_CHECK(s.ok());  // versions only grow: the writer is the only publisher
+  return version_;
+}
+
+Status MapCore::UpdateEsdf(const BlockSet& touched, const BlockSet& removed) {
+  if (touched.empty() && removed.empty()) return Status::Ok();
+  CLEARANCE_ASSIGN_OR_RETURN(EsdfUpdateReport report, esdf_updater_->Update(*tsdf_, touched, removed, esdf_.get()));
+  std::lock_guard<std::mutex> lock(mutex_);
+  stats_.last_esdf_update_ms = report.update_ms;
+  stats_.surface_sites = report.sites;
+  return Status::Ok();
+}
+
+void MapCore::IntegrateScans(std::vector<ScanCommand> scans) {
+  BlockSet touched, removed;
+  std::vector<Expected<ScanResult>> results;
+  results.reserve(scans.size());
+  double integrate_ms = 0.0;
+  for (ScanCommand& command : scans) {
+    const Scan& scan = command.scan;
+    Expected<IntegrationReport> report =
+        scan.is_depth ? depth_integrator_->IntegrateDepth(scan.depth, scan.camera, scan.T_W_S, tsdf_.get())
+                      : cloud_integrator_->IntegratePoints(scan.cloud, scan.T_W_S, tsdf_.get());
+    if (!report.has_value()) {
+      results.push_back(report.error());
+      continue;
+    }
+    for (const BlockIndex& b : report->touched_blocks) touched.insert(b);
+    for (const BlockIndex& b : report->removed_blocks) {
+      touched.erase(b);
+      removed.insert(b);
+    }
+    integrate_ms += report->integrate_ms;
+    results.push_back(ScanResult{0, report->points_integrated, report->skipped_points()});
+  }
+  Status esdf = UpdateEsdf(touched, removed);
+  const uint64_t version = PublishLocked();
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    for (const auto& r : results) (r.has_value() ? stats_.scans_integrated : stats_.scans_failed)++;
+    stats_.last_integrate_ms = integrate_ms / static_cast<double>(scans.size());
+  }
+  for (size_t i = 0; i < scans.size(); ++i) {
+    if (results[i].has_value() && !esdf.ok()) results[i] = esdf;
+    if (results[i].has_value()) results[i]->map_version = version;
+    scans[i].done->set_value(std::move(results[i]));
+  }
+}
+
+void MapCore::Loop() {
+  while (true) {
+    std::vector<ScanCommand> scans;
+    std::optional<Control> control;
+    {
+      std::unique_lock<std::mutex> lock(mutex_);
+      wake_.wait(lock, [&] { return stopping_ || !queue_.empty(); });
+      if (queue_.empty()) return;  // stopping and drained
+      // Consecutive scans are fused before one ESDF update; a control command runs alone.
+      while (!queue_.empty() && std::holds_alternative<ScanCommand>(queue_.front()) &&
+             scans.size() < static_cast<size_t>(config_.max_scans_per_update)) {
+        scans.push_back(std::move(std::get<ScanCommand>(queue_.front())));
+        queue_.pop_front();
+        --queued_scans_;
+      }
+      if (scans.empty()) {
+        control = std::move(std::get<Control>(queue_.front()));
+        queue_.pop_front();
+      }
+    }
+    if (!scans.empty()) {
+      IntegrateScans(std::move(scans));
+      continue;
+    }
+    uint64_t changed = 0;
+    Status s = control->apply(&changed);
+    if (!s.ok()) {
+      control->done->set_value(s);
+      continue;
+    }
+    control->done->set_value(std::make_pair(PublishLocked(), static_cast<size_t>(changed)));
+  }
+}
+
+}  // namespace clearance::server

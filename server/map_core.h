@@ -1,0 +1,168 @@
+#pragma once
+
+#include <chrono>
+#include <cmath>
+#include <condition_variable>
+#include <cstdint>
+#include <deque>
+#include <functional>
+#include <optional>
+#include <future>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <variant>
+#include <vector>
+
+#include "clearance/mapping/esdf_integrator.h"
+#include "clearance/mapping/io/map_file.h"
+#include "clearance/mapping/known_obstacles.h"
+#include "clearance/mapping/map_snapshot.h"
+#include "clearance/mapping/mesher.h"
+#include "clearance/mapping/region.h"
+#include "clearance/mapping/tsdf_integrator.h"
+
+namespace clearance::server {
+
+/// What happens to a scan that arrives while the queue is full.
+enum class QueueFullPolicy {
+  kReject,      // refuse it (RESOURCE_EXHAUSTED)
+  kDropOldest,  // drop the oldest queued scan (counted) and queue this one
+};
+Expected<QueueFullPolicy> ParseQueueFullPolicy(std::string_view name);
+std::string_view QueueFullPolicyName(QueueFullPolicy policy);
+
+/// Every parameter of the map the daemon keeps.
+struct MapCoreConfig {
+  float voxel_size_m{0.05f};                                              // > 0
+  TsdfIntegratorType depth_integrator{TsdfIntegratorType::kProjective};  // for depth images
+  TsdfIntegratorType point_cloud_integrator{TsdfIntegratorType::kMerged};  // for clouds; not projective
+  TsdfConfig tsdf;                                                        // TSDF fusion
+  EsdfUpdaterType esdf_updater{EsdfUpdaterType::kIncremental};           // how the ESDF follows
+  EsdfConfig esdf;                                                        // ESDF parameters
+  MesherConfig mesher;                                                    // GetMesh extraction
+  int scan_queue_capacity{8};                                             // scans waiting at most; >= 1
+  QueueFullPolicy queue_full_policy{QueueFullPolicy::kReject};           // a scan beyond capacity
+  int max_scans_per_update{8};  // queued scans fused before one ESDF update and publication; >= 1
+  int64_t max_clear_voxels{int64_t{1} << 26};  // ClearRegion to free: largest region, voxels; > 0
+
+  Status Validate() const;
+};
+
+/// One scan as the service received it, already validated and converted.
+struct Scan {
+  bool is_depth{true};
+  DepthImage depth;        // is_depth
+  PinholeCamera camera;    // is_depth
+  PointCloud cloud;        // !is_depth
+  Transform T_W_S{Transform::Identity()};
+  std::string sensor_id;
+  int64_t stamp_ns{0};
+};
+
+/// The outcome of one integrated scan.
+struct ScanResult {
+  uint64_t map_version{0};  // first published version that contains it
+  size_t points_integrated{0};
+  size_t points_skipped{0};
+};
+
+/// A queued scan's receipt: its sequence number and its eventual result.
+struct ScanTicket {
+  uint64_t scan_id{0};
+  size_t queued_after{0};   // scans waiting after this one was queued
+  std::shared_future<Expected<ScanResult>> result;
+};
+
+/// Counters for GetMapInfo.
+struct CoreStats {
+  uint64_t scans_integrated{0};
+  uint64_t scans_failed{0};
+  uint64_t scans_dropped{0};
+  size_t queued_scans{0};
+  double last_integrate_ms{0.0};
+  double last_esdf_update_ms{0.0};
+  uint64_t surface_sites{0};
+};
+
+/// The map the daemon owns: one mapping thread takes commands from a queue (scans, obstacle
+/// changes, clears, loads), applies them in order, updates the ESDF and publishes a snapshot;
+/// readers use Latest() and never wait for the writer. Thread-safe.
+class MapCore {
+ public:
+  static Expected<std::unique_ptr<MapCore>> Create(const MapCoreConfig& config);
+  ~MapCore();  // drains the queue, then stops the mapping thread
+  MapCore(const MapCore&) = delete;
+  MapCore& operator=(const MapCore&) = delete;
+
+  /// Queues a scan. RESOURCE_EXHAUSTED when the queue is full (policy kReject); UNAVAILABLE
+  /// after Shutdown.
+  Expected<ScanTicket> SubmitScan(Scan scan);
+  /// These wait until the mapping thread has applied them and return the version that holds
+  /// the change. Nothing changes when they fail.
+  Expected<uint64_t> SetObstacles(std::vector<std::pair<std::string, Primitive>> obstacles);
+  Expected<uint64_t> RemoveObstacles(std::vector<std::string> ids);
+  Expected<uint64_t> ClearMap();
+  Expected<std::pair<uint64_t, size_t>> ClearRegion(const Region& region, ClearTo clear_to);
+  /// Replaces the map with a loaded one (read by the caller, not the mapping thread).
+  Expected<uint64_t> Replace(io::LoadedMap map);
+
+  /// Saves the latest snapshot. One save at a time; concurrent callers wait their turn.
+  Expected<io::MapSaveReport> Save(const std::string& path);
+
+  /// The latest published snapshot (never null after Create).
+  std::shared_ptr<const MapSnapshot> Latest() const { return snapshots_.Latest(); }
+  CoreStats stats() const;
+  const MapCoreConfig& config() const { return config_; }
+
+  /// Refuses new commands, applies those queued, stops the mapping thread. Idempotent.
+  void Shutdown();
+
+ private:
+  struct ScanCommand {
+    Scan scan;
+    uint64_t id{0};
+    std::shared_ptr<std::promise<Expected<ScanResult>>> done;
+  };
+  struct Control {
+    std::function<Status(uint64_t* changed_voxels)> apply;  // runs on the mapping thread
+    std::shared_ptr<std::promise<Expected<std::pair<uint64_t, size_t>>>> done;
+  };
+  using Command = std::variant<ScanCommand, Control>;
+
+  explicit MapCore(const MapCoreConfig& config);
+  Expected<std::pair<uint64_t, size_t>> RunControl(std::function<Status(uint64_t*)> apply);
+  void Loop();
+  // Mapping thread only.
+  void IntegrateScans(std::vector<ScanCommand> scans);
+  Status UpdateEsdf(const BlockSet& touched, const BlockSet& removed);
+  uint64_t PublishLocked();
+
+  MapCoreConfig config_;
+  // Owned by the mapping thread after Create.
+  std::unique_ptr<TsdfLayer> tsdf_;
+  std::unique_ptr<EsdfLayer> esdf_;
+  KnownObstacles obstacles_;
+  std::unique_ptr<TsdfIntegrator> depth_integrator_;
+  std::unique_ptr<TsdfIntegrator> cloud_integrator_;
+  std::unique_ptr<EsdfUpdater> esdf_updater_;
+  uint64_t version_{0};
+
+  SnapshotStore snapshots_;
+
+  mutable std::mutex mutex_;  // guards queue_, scan count, stopping_, stats_
+  std::condition_variable wake_;
+  std::deque<Command> queue_;
+  size_t queued_scans_{0};
+  uint64_t next_scan_id_{1};
+  bool stopping_{false};
+  CoreStats stats_;
+
+  std::mutex save_mutex_;  // one save at a time
+  io::MapWriter writer_;
+
+  std::thread thread_;
+};
+
+}  // namespace clearance::server

@@ -1,0 +1,516 @@
+#include "map_service.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <thread>
+
+#include "clearance/mapping/io/map_file.h"
+#include "clearance/mapping/mesher.h"
+#include "convert.h"
+
+namespace clearance::server {
+namespace fs = std::filesystem;
+
+bool SecretsEqual(const std::string& a, const std::string& b) {
+  unsigned char diff = a.size() == b.size() ? 0 : 1;
+  const std::string& longer = a.size() >= b.size() ? a : b;
+  for (size_t i = 0; i < longer.size(); ++i) {
+    const unsigned char x = i < a.size() ? static_cast<unsigned char>(a[i]) : 0;
+    const unsigned char y = i < b.size() ? static_cast<unsigned char>(b[i]) : 0;
+    diff |= x ^ y;
+  }
+  return diff == 0;
+}
+
+Expected<std::string> ResolveMapPath(const std::string& directory, const std::string& relative) {
+  if (relative.empty()) return InvalidArgument("path is empty");
+  if (relative.find('\0') != std::string::npos) return InvalidArgument("path contains a NUL byte");
+  const fs::path rel(relative);
+  if (rel.is_absolute() || rel.has_root_name() || rel.has_root_directory()) {
+    return InvalidArgument("path '" + relative + "' must be relative to the map directory, not absolute");
+  }
+  for (const fs::path& part : rel) {
+    if (part == "..") return InvalidArgument("path '" + relative + "' must not contain '..'");
+  }
+  std::error_code ec;
+  const fs::path base = fs::weakly_canonical(fs::path(directory), ec);
+  if (ec) return FailedPrecondition("map directory " + directory + " is not usable: " + ec.message());
+  const fs::path full = fs::weakly_canonical(base / rel, ec);
+  if (ec) return InvalidArgument("path '" + relative + "' cannot be resolved: " + ec.message());
+  auto [b, f] = std::mismatch(base.begin(), base.end(), full.begin(), full.end());
+  if (b != base.end()) return InvalidArgument("path '" + relative + "' leads outside the map directory");
+  return full.string();
+}
+
+MapServiceImpl::MapServiceImpl(MapCore* core, const ServiceConfig& config, std::string auth_token)
+    : core_(core), config_(config), auth_token_(std::move(auth_token)) {}
+
+Status MapServiceImpl::Authorize(const grpc::ServerContext& context) const {
+  if (auth_token_.empty()) return Status::Ok();
+  const auto& metadata = context.client_metadata();
+  const auto it = metadata.find("authorization");
+  if (it == metadata.end()) {
+    return Status(StatusCode::kUnauthenticated, "missing 'authorization: Bearer <token>' metadata");
+  }
+  const std::string value(it->second.data(), it->second.size());
+  constexpr std::string_view kBearer = "Bearer ";
+  if (value.size() < kBearer.size() || value.compare(0, kBearer.size(), kBearer) != 0 ||
+      !SecretsEqual(value.substr(kBearer.size()), auth_token_)) {
+    return Status(StatusCode::kUnauthenticated, "invalid bearer token");
+  }
+  return Status::Ok();
+}
+
+// The scaffolding every handler shares: authentication, the catch-all, the status mapping and
+// one log line for failures other than the caller's own mistakes.
+template <typename F>
+grpc::Status MapServiceImpl::Serve(grpc::ServerContext* context, const char* rpc, F&& body) {
+  Status status;
+  try {
+    status = Authorize(*context);
+    if (status.ok()) status = body();
+  } catch (const std::bad_alloc&) {
+    status = ResourceExhausted("out of memory while serving the request");
+  } catch (const std::exception& e) {
+    status = Internal(std::string("unexpected error: ") + e.what());
+  }
+  if (!status.ok() && (status.code() == StatusCode::kInternal || status.code() == StatusCode::kDataLoss)) {
+    std::fprintf(stderr, "clearanced: %s failed: %s\n", rpc, status.ToString().c_str());
+  }
+  return ToGrpcStatus(status);
+}
+
+Expected<std::shared_ptr<const MapSnapshot>> MapServiceImpl::Pin(uint64_t min_map_version) const {
+  std::shared_ptr<const MapSnapshot> snapshot = core_->Latest();
+  if (snapshot->version < min_map_version) {
+    return FailedPrecondition("min_map_version " + std::to_string(min_map_version) + " is not reached: the map is at " +
+                              std::to_string(snapshot->version));
+  }
+  return snapshot;
+}
+
+Status MapServiceImpl::Submit(grpc::ServerContext* context, Scan scan, bool wait, v1::IntegrateReply* reply) {
+  CLEARANCE_ASSIGN_OR_RETURN(ScanTicket ticket, core_->SubmitScan(std::move(scan)));
+  reply->set_scan_id(ticket.scan_id);
+  reply->set_queued_scans(static_cast<uint32_t>(ticket.queued_after));
+  if (!wait) return Status::Ok();
+  if (ticket.result.wait_until(context->deadline()) != std::future_status::ready) {
+    return Status(StatusCode::kDeadlineExceeded,
+                  "scan " + std::to_string(ticket.scan_id) + " is queued but was not integrated within the deadline");
+  }
+  const Expected<ScanResult>& result = ticket.result.get();
+  CLEARANCE_RETURN_IF_ERROR(result.status());
+  reply->set_map_version(result->map_version);
+  reply->set_points_integrated(result->points_integrated);
+  reply->set_points_skipped(result->points_skipped);
+  return Status::Ok();
+}
+
+grpc::Status MapServiceImpl::IntegrateDepth(grpc::ServerContext* context, const v1::IntegrateDepthRequest* request,
+                                            v1::IntegrateReply* reply) {
+  return Serve(context, "IntegrateDepth", [&]() -> Status {
+    CLEARANCE_ASSIGN_OR_RETURN(Scan scan, ScanFromProto(*request, config_.max_points_per_scan));
+    return Submit(context, std::move(scan), request->wait_until_integrated(), reply);
+  });
+}
+
+grpc::Status MapServiceImpl::IntegratePointCloud(grpc::ServerContext* context,
+                                                 const v1::IntegratePointCloudRequest* request,
+                                                 v1::IntegrateReply* reply) {
+  return Serve(context, "IntegratePointCloud", [&]() -> Status {
+    CLEARANCE_ASSIGN_OR_RETURN(Scan scan, ScanFromProto(*request, config_.max_points_per_scan));
+    return Submit(context, std::move(scan), request->wait_until_integrated(), reply);
+  });
+}
+
+// A stream is slowed down rather than refused when the queue is full: the handler waits for
+// room (gRPC's flow control then holds the client back), so a replay loses no frame. With the
+// drop_oldest policy the queue never refuses and nothing waits.
+grpc::Status MapServiceImpl::StreamScans(grpc::ServerContext* context, grpc::ServerReader<v1::ScanMessage>* reader,
+                                         v1::StreamScansReply* reply) {
+  return Serve(context, "StreamScans", [&]() -> Status {
+    v1::ScanMessage message;
+    std::deque<std::shared_future<Expected<ScanResult>>> pending;
+    uint64_t received = 0, accepted = 0, rejected = 0;
+    std::string first_error;
+    auto reject = [&](const Status& s) {
+      ++rejected;
+      if (first_error.empty()) first_error = "scan " + std::to_string(received - 1) + ": " + s.ToString();
+    };
+    while (reader->Read(&message)) {
+      ++received;
+      Expected<Scan> scan = InvalidArgument("scan is empty: set depth or point_cloud");
+      if (message.has_depth()) scan = ScanFromProto(message.depth(), config_.max_points_per_scan);
+      if (message.has_point_cloud()) scan = ScanFromProto(message.point_cloud(), config_.max_points_per_scan);
+      if (!scan.has_value()) {
+        reject(scan.error());
+        continue;
+      }
+      while (true) {
+        Expected<ScanTicket> ticket = core_->SubmitScan(*scan);
+        if (ticket.has_value()) {
+          ++accepted;
+          pending.push_back(ticket->result);
+          break;
+        }
+        if (ticket.error().code() != StatusCode::kResourceExhausted || context->IsCancelled()) {
+          reject(ticket.error());
+          break;
+        }
+        if (!pending.empty()) {
+          pending.front().wait_until(context->deadline());
+          pending.pop_front();
+        } else {
+          std::this_thread::sleep_for(std::chrono::milliseconds(1));  // the queue is full of others' scans
+        }
+      }
+      while (!pending.empty() && pending.front().wait_for(std::chrono::seconds(0)) == std::future_status::ready) {
+        if (!pending.front().get().has_value()) reject(pending.front().get().error());
+        pending.pop_front();
+      }
+    }
+    for (auto& p : pending) {
+      if (p.wait_until(context->deadline()) != std::future_status::ready) break;
+      if (!p.get().has_value()) {
+        --accepted;
+        reject(p.get().error());
+      }
+    }
+    reply->set_scans_received(received);
+    reply->set_scans_accepted(accepted);
+    reply->set_scans_rejected(rejected);
+    reply->set_first_error(first_error);
+    reply->set_map_version(core_->Latest()->version);
+    return Status::Ok();
+  });
+}
+
+grpc::Status MapServiceImpl::SetObstacles(grpc::ServerContext* context, const v1::SetObstaclesRequest* request,
+                                          v1::ObstaclesReply* reply) {
+  return Serve(context, "SetObstacles", [&]() -> Status {
+    if (request->obstacles().empty()) return InvalidArgument("obstacles is empty");
+    std::vector<std::pair<std::string, Primitive>> obstacles;
+    for (int i = 0; i < request->obstacles_size(); ++i) {
+      CLEARANCE_ASSIGN_OR_RETURN(auto o, ObstacleFromProto(request->obstacles(i), "obstacles[" + std::to_string(i) + "]"));
+      obstacles.push_back(std::move(o));
+    }
+    CLEARANCE_ASSIGN_OR_RETURN(uint64_t version, core_->SetObstacles(std::move(obstacles)));
+    reply->set_map_version(version);
+    reply->set_obstacle_count(static_cast<uint32_t>(core_->Latest()->obstacles->size()));
+    return Status::Ok();
+  });
+}
+
+grpc::Status MapServiceImpl::RemoveObstacles(grpc::ServerContext* context, const v1::RemoveObstaclesRequest* request,
+                                             v1::ObstaclesReply* reply) {
+  return Serve(context, "RemoveObstacles", [&]() -> Status {
+    if (request->ids().empty()) return InvalidArgument("ids is empty");
+    std::vector<std::string> ids(request->ids().begin(), request->ids().end());
+    for (size_t i = 0; i < ids.size(); ++i) {
+      if (ids[i].empty()) return InvalidArgument("ids[" + std::to_string(i) + "] is empty");
+    }
+    CLEARANCE_ASSIGN_OR_RETURN(uint64_t version, core_->RemoveObstacles(std::move(ids)));
+    reply->set_map_version(version);
+    reply->set_obstacle_count(static_cast<uint32_t>(core_->Latest()->obstacles->size()));
+    return Status::Ok();
+  });
+}
+
+grpc::Status MapServiceImpl::GetMapInfo(grpc::ServerContext* context, const v1::GetMapInfoRequest* request,
+                                        v1::MapInfo* reply) {
+  return Serve(context, "GetMapInfo", [&]() -> Status {
+    CLEARANCE_ASSIGN_OR_RETURN(auto snapshot, Pin(request->min_map_version()));
+    const MapCoreConfig& c = core_->config();
+    const CoreStats stats = core_->stats();
+    reply->set_map_version(snapshot->version);
+    reply->set_voxel_size_m(snapshot->tsdf->voxel_size_m());
+    reply->set_voxels_per_block_side(kVoxelsPerSide);
+    reply->set_truncation_m(c.tsdf.truncation_m);
+    reply->set_max_distance_m(c.esdf.max_distance_m);
+    reply->set_tsdf_integrator(std::string(TsdfIntegratorTypeName(c.depth_integrator)));
+    reply->set_esdf_updater(std::string(EsdfUpdaterTypeName(c.esdf_updater)));
+    reply->mutable_tsdf()->set_blocks(snapshot->tsdf->num_blocks());
+    reply->mutable_tsdf()->set_bytes(snapshot->tsdf->voxel_bytes());
+    reply->mutable_tsdf()->set_bytes_per_voxel(sizeof(TsdfVoxel));
+    reply->mutable_esdf()->set_blocks(snapshot->esdf->num_blocks());
+    reply->mutable_esdf()->set_bytes(snapshot->esdf->voxel_bytes());
+    reply->mutable_esdf()->set_bytes_per_voxel(sizeof(EsdfVoxel));
+    if (snapshot->tsdf->num_blocks() > 0) {
+      Eigen::Vector3i lo = Eigen::Vector3i::Constant(INT32_MAX), hi = Eigen::Vector3i::Constant(INT32_MIN);
+      snapshot->tsdf->ForEachBlock([&](const BlockIndex& b, const TsdfBlock&) {
+        lo = lo.cwiseMin(Eigen::Vector3i(b.x, b.y, b.z));
+        hi = hi.cwiseMax(Eigen::Vector3i(b.x, b.y, b.z));
+      });
+      const float s = snapshot->tsdf->block_size_m();
+      Vec3ToProto(lo.cast<float>() * s, reply->mutable_bounds_min_m());
+      Vec3ToProto((hi.cast<float>() + Vec3f::Ones()) * s, reply->mutable_bounds_max_m());
+    }
+    reply->set_obstacle_count(static_cast<uint32_t>(snapshot->obstacles->size()));
+    reply->set_scans_integrated(stats.scans_integrated);
+    reply->set_scans_dropped(stats.scans_dropped);
+    reply->set_queued_scans(static_cast<uint32_t>(stats.queued_scans));
+    reply->set_last_integrate_ms(stats.last_integrate_ms);
+    reply->set_last_esdf_update_ms(stats.last_esdf_update_ms);
+    reply->set_surface_sites(stats.surface_sites);
+    return Status::Ok();
+  });
+}
+
+grpc::Status MapServiceImpl::QueryDistance(grpc::ServerContext* context, const v1::QueryDistanceRequest* request,
+                                           v1::QueryDistanceReply* reply) {
+  return Serve(context, "QueryDistance", [&]() -> Status {
+    CLEARANCE_ASSIGN_OR_RETURN(std::vector<Vec3f> points,
+                               PointsFromBytes(request->points_xyz_f32(), "points_xyz_f32", config_.max_queries_per_batch));
+    CLEARANCE_ASSIGN_OR_RETURN(Interpolation interpolation, InterpolationFromProto(request->interpolation(), "interpolation"));
+    CLEARANCE_ASSIGN_OR_RETURN(auto snapshot, Pin(request->min_map_version()));
+    std::vector<DistanceSample> samples(points.size());
+    snapshot->field->SampleBatch(points, interpolation, samples);
+    const size_t n = points.size();
+    std::string* distances = reply->mutable_distances_f32();
+    std::string* observed = reply->mutable_observed();
+    distances->resize(n * sizeof(float));
+    observed->resize(n);
+    std::string* gradients = request->want_gradients() ? reply->mutable_gradients_xyz_f32() : nullptr;
+    if (gradients != nullptr) gradients->resize(n * 3 * sizeof(float));
+    for (size_t i = 0; i < n; ++i) {
+      std::memcpy(distances->data() + i * sizeof(float), &samples[i].distance_m, sizeof(float));
+      (*observed)[i] = samples[i].state == Observation::kObserved ? 1 : 0;
+      if (gradients != nullptr) std::memcpy(gradients->data() + i * 3 * sizeof(float), samples[i].gradient_W.data(), 3 * sizeof(float));
+    }
+    reply->set_map_version(snapshot->version);
+    return Status::Ok();
+  });
+}
+
+grpc::Status MapServiceImpl::CheckSpheres(grpc::ServerContext* context, const v1::CheckSpheresRequest* request,
+                                          v1::CheckSpheresReply* reply) {
+  return Serve(context, "CheckSpheres", [&]() -> Status {
+    CLEARANCE_ASSIGN_OR_RETURN(std::vector<Sphere> spheres, SpheresFromBytes(request->spheres_xyzr_f32(), "spheres_xyzr_f32",
+                                                                           config_.max_queries_per_batch));
+    if (!std::isfinite(request->margin_m())) return InvalidArgument("margin_m is not finite");
+    CLEARANCE_ASSIGN_OR_RETURN(UnknownPolicy unknown, UnknownPolicyFromProto(request->unknown_policy(), "unknown_policy"));
+    CLEARANCE_ASSIGN_OR_RETURN(Interpolation interpolation, InterpolationFromProto(request->interpolation(), "interpolation"));
+    CLEARANCE_ASSIGN_OR_RETURN(auto snapshot, Pin(request->min_map_version()));
+    std::vector<SphereCheck> checks(spheres.size());
+    clearance::CheckSpheres(*snapshot->field, spheres, static_cast<float>(request->margin_m()), unknown, interpolation,
+                            checks);
+    const size_t n = spheres.size();
+    std::string* free = reply->mutable_free();
+    std::string* clearances = reply->mutable_clearances_f32();
+    std::string* observed = reply->mutable_observed();
+    free->resize(n);
+    observed->resize(n);
+    clearances->resize(n * sizeof(float));
+    uint32_t free_count = 0;
+    for (size_t i = 0; i < n; ++i) {
+      (*free)[i] = checks[i].free ? 1 : 0;
+      free_count += checks[i].free ? 1 : 0;
+      (*observed)[i] = checks[i].state == Observation::kObserved ? 1 : 0;
+      std::memcpy(clearances->data() + i * sizeof(float), &checks[i].clearance_m, sizeof(float));
+    }
+    reply->set_free_count(free_count);
+    reply->set_map_version(snapshot->version);
+    return Status::Ok();
+  });
+}
+
+grpc::Status MapServiceImpl::GetEsdfGrid(grpc::ServerContext* context, const v1::GetEsdfGridRequest* request,
+                                         grpc::ServerWriter<v1::EsdfGridChunk>* writer) {
+  return Serve(context, "GetEsdfGrid", [&]() -> Status {
+    if (!request->has_box()) return InvalidArgument("box is missing");
+    CLEARANCE_ASSIGN_OR_RETURN(Region box, BoxFromProto(request->box(), "box"));
+    CLEARANCE_ASSIGN_OR_RETURN(auto snapshot, Pin(request->min_map_version()));
+    const float v = snapshot->esdf->voxel_size_m();
+    // Voxels whose centres lie in the box.
+    const GlobalVoxelIndex lo = GlobalVoxelFromPoint((box.min_m.array() - 0.5f * v).matrix(), 1.0f / v);
+    GlobalVoxelIndex first{lo.x + 1, lo.y + 1, lo.z + 1};
+    const GlobalVoxelIndex hi = GlobalVoxelFromPoint((box.max_m.array() - 0.5f * v).matrix(), 1.0f / v);
+    const int64_t nx = std::max(0, hi.x - first.x + 1), ny = std::max(0, hi.y - first.y + 1),
+                  nz = std::max(0, hi.z - first.z + 1);
+    if (nx * ny * nz == 0) return InvalidArgument("box contains no voxel centre");
+    if (nx * ny * nz > config_.max_grid_values) {
+      return ResourceExhausted("box holds " + std::to_string(nx * ny * nz) + " voxels, more than service.max_grid_values = " +
+                               std::to_string(config_.max_grid_values));
+    }
+    const int64_t per_chunk = request->max_values_per_chunk() == 0 ? (1 << 20) : request->max_values_per_chunk();
+    const int64_t slices_per_chunk = std::max<int64_t>(1, per_chunk / (nx * ny));
+    std::vector<Vec3f> points;
+    std::vector<DistanceSample> samples;
+    for (int64_t z0 = 0; z0 < nz; z0 += slices_per_chunk) {
+      if (context->IsCancelled()) return Status(StatusCode::kCancelled, "cancelled by the client");
+      const int64_t z1 = std::min(nz, z0 + slices_per_chunk);
+      points.clear();
+      for (int64_t z = z0; z < z1; ++z)
+        for (int64_t y = 0; y < ny; ++y)
+          for (int64_t x = 0; x < nx; ++x)
+            points.push_back(VoxelCenter({first.x + int(x), first.y + int(y), first.z + int(z)}, v));
+      samples.resize(points.size());
+      snapshot->field->SampleBatch(points, Interpolation::kNearest, samples);
+      v1::EsdfGridChunk chunk;
+      chunk.set_map_version(snapshot->version);
+      Vec3ToProto(VoxelCenter(first, v), chunk.mutable_origin_m());
+      chunk.set_voxel_size_m(v);
+      chunk.set_size_x(nx);
+      chunk.set_size_y(ny);
+      chunk.set_size_z(nz);
+      chunk.set_z_begin(z0);
+      chunk.set_z_end(z1);
+      std::string* d = chunk.mutable_distances_f32();
+      std::string* o = chunk.mutable_observed();
+      d->resize(samples.size() * sizeof(float));
+      o->resize(samples.size());
+      for (size_t i = 0; i < samples.size(); ++i) {
+        std::memcpy(d->data() + i * sizeof(float), &samples[i].distance_m, sizeof(float));
+        (*o)[i] = samples[i].state == Observation::kObserved ? 1 : 0;
+      }
+      if (!writer->Write(chunk)) return Status(StatusCode::kCancelled, "the client stopped reading");
+    }
+    return Status::Ok();
+  });
+}
+
+grpc::Status MapServiceImpl::GetEsdfSlice(grpc::ServerContext* context, const v1::GetEsdfSliceRequest* request,
+                                          v1::EsdfSlice* reply) {
+  return Serve(context, "GetEsdfSlice", [&]() -> Status {
+    if (!std::isfinite(request->z_m())) return InvalidArgument("z_m is not finite");
+    if (!std::isfinite(request->resolution_m()) || request->resolution_m() < 0.0) {
+      return InvalidArgument("resolution_m must be >= 0 (0 = voxel size)");
+    }
+    CLEARANCE_ASSIGN_OR_RETURN(Interpolation interpolation, InterpolationFromProto(request->interpolation(), "interpolation"));
+    CLEARANCE_ASSIGN_OR_RETURN(auto snapshot, Pin(request->min_map_version()));
+    Vec3f lo, hi;
+    if (request->has_bounds()) {
+      v1::Box b = request->bounds();
+      b.mutable_min_m()->set_z(0.0);
+      b.mutable_max_m()->set_z(1.0);
+      CLEARANCE_ASSIGN_OR_RETURN(Region r, BoxFromProto(b, "bounds"));
+      lo = r.min_m;
+      hi = r.max_m;
+    } else {
+      if (snapshot->tsdf->num_blocks() == 0) return FailedPrecondition("the map is empty: give bounds for the slice");
+      Eigen::Vector3i l = Eigen::Vector3i::Constant(INT32_MAX), h = Eigen::Vector3i::Constant(INT32_MIN);
+      snapshot->tsdf->ForEachBlock([&](const BlockIndex& b, const TsdfBlock&) {
+        l = l.cwiseMin(Eigen::Vector3i(b.x, b.y, b.z));
+        h = h.cwiseMax(Eigen::Vector3i(b.x, b.y, b.z));
+      });
+      lo = l.cast<float>() * snapshot->tsdf->block_size_m();
+      hi = (h.cast<float>() + Vec3f::Ones()) * snapshot->tsdf->block_size_m();
+    }
+    const float res = request->resolution_m() > 0.0 ? static_cast<float>(request->resolution_m()) : snapshot->tsdf->voxel_size_m();
+    const int64_t w = std::max<int64_t>(1, static_cast<int64_t>(std::floor((hi.x() - lo.x()) / res)));
+    const int64_t h = std::max<int64_t>(1, static_cast<int64_t>(std::floor((hi.y() - lo.y()) / res)));
+    if (w * h > config_.max_grid_values) {
+      return ResourceExhausted("slice of " + std::to_string(w) + "x" + std::to_string(h) +
+                               " samples is more than service.max_grid_values = " + std::to_string(config_.max_grid_values));
+    }
+    const Vec3f origin(lo.x() + 0.5f * res, lo.y() + 0.5f * res, static_cast<float>(request->z_m()));
+    std::vector<Vec3f> points;
+    points.reserve(w * h);
+    for (int64_t y = 0; y < h; ++y)
+      for (int64_t x = 0; x < w; ++x) points.emplace_back(origin.x() + x * res, origin.y() + y * res, origin.z());
+    std::vector<DistanceSample> samples(points.size());
+    snapshot->field->SampleBatch(points, interpolation, samples);
+    reply->set_map_version(snapshot->version);
+    Vec3ToProto(origin, reply->mutable_origin_m());
+    reply->set_resolution_m(res);
+    reply->set_width(w);
+    reply->set_height(h);
+    std::string* d = reply->mutable_distances_f32();
+    std::string* o = reply->mutable_observed();
+    d->resize(samples.size() * sizeof(float));
+    o->resize(samples.size());
+    for (size_t i = 0; i < samples.size(); ++i) {
+      std::memcpy(d->data() + i * sizeof(float), &samples[i].distance_m, sizeof(float));
+      (*o)[i] = samples[i].state == Observation::kObserved ? 1 : 0;
+    }
+    return Status::Ok();
+  });
+}
+
+grpc::Status MapServiceImpl::GetMesh(grpc::ServerContext* context, const v1::GetMeshRequest* request,
+                                     grpc::ServerWriter<v1::MeshChunk>* writer) {
+  return Serve(context, "GetMesh", [&]() -> Status {
+    CLEARANCE_ASSIGN_OR_RETURN(auto snapshot, Pin(request->min_map_version()));
+    TsdfMesher mesher(core_->config().mesher);
+    mesher.Rebuild(*snapshot->tsdf);
+    const TriangleMesh mesh = mesher.Extract();
+    const size_t per_chunk = request->max_vertices_per_chunk() == 0 ? 65536 : request->max_vertices_per_chunk();
+    const size_t nv = mesh.vertices.size(), nt = mesh.triangles.size();
+    size_t v = 0, t = 0;
+    do {
+      v1::MeshChunk chunk;
+      chunk.set_map_version(snapshot->version);
+      chunk.set_total_vertices(nv);
+      chunk.set_total_triangles(nt);
+      const size_t vend = std::min(nv, v + per_chunk);
+      for (; v < vend; ++v) {
+        AppendFloats(mesh.vertices[v].data(), 3, chunk.mutable_vertices_xyz_f32());
+        if (mesh.normals.size() == nv) AppendFloats(mesh.normals[v].data(), 3, chunk.mutable_normals_xyz_f32());
+      }
+      if (v == nv) {
+        const size_t tend = std::min(nt, t + per_chunk);
+        std::string* tri = chunk.mutable_triangles_u32();
+        tri->resize((tend - t) * 3 * sizeof(uint32_t));
+        for (size_t i = 0; t < tend; ++t, ++i) {
+          const uint32_t idx[3] = {static_cast<uint32_t>(mesh.triangles[t][0]), static_cast<uint32_t>(mesh.triangles[t][1]),
+                                   static_cast<uint32_t>(mesh.triangles[t][2])};
+          std::memcpy(tri->data() + i * sizeof(idx), idx, sizeof(idx));
+        }
+      }
+      if (!writer->Write(chunk)) return Status(StatusCode::kCancelled, "the client stopped reading");
+    } while (v < nv || t < nt);
+    return Status::Ok();
+  });
+}
+
+grpc::Status MapServiceImpl::SaveMap(grpc::ServerContext* context, const v1::SaveMapRequest* request,
+                                     v1::SaveMapReply* reply) {
+  return Serve(context, "SaveMap", [&]() -> Status {
+    CLEARANCE_ASSIGN_OR_RETURN(std::string path, ResolveMapPath(config_.map_directory, request->path()));
+    std::error_code ec;
+    fs::create_directories(fs::path(path).parent_path(), ec);
+    CLEARANCE_ASSIGN_OR_RETURN(io::MapSaveReport report, core_->Save(path));
+    reply->set_map_version(report.map_version);
+    reply->set_blocks_written(report.blocks_written);
+    reply->set_blocks_deleted(report.blocks_deleted);
+    reply->set_save_ms(report.save_ms);
+    return Status::Ok();
+  });
+}
+
+grpc::Status MapServiceImpl::LoadMap(grpc::ServerContext* context, const v1::LoadMapRequest* request,
+                                     v1::LoadMapReply* reply) {
+  return Serve(context, "LoadMap", [&]() -> Status {
+    CLEARANCE_ASSIGN_OR_RETURN(std::string path, ResolveMapPath(config_.map_directory, request->path()));
+    CLEARANCE_ASSIGN_OR_RETURN(io::LoadedMap map, io::LoadMapFile(path));
+    const size_t blocks = map.tsdf->num_blocks();
+    CLEARANCE_ASSIGN_OR_RETURN(uint64_t version, core_->Replace(std::move(map)));
+    reply->set_map_version(version);
+    reply->set_blocks(blocks);
+    return Status::Ok();
+  });
+}
+
+grpc::Status MapServiceImpl::ClearMap(grpc::ServerContext* context, const v1::ClearMapRequest*, v1::ClearMapReply* reply) {
+  return Serve(context, "ClearMap", [&]() -> Status {
+    CLEARANCE_ASSIGN_OR_RETURN(uint64_t version, core_->ClearMap());
+    reply->set_map_version(version);
+    return Status::Ok();
+  });
+}
+
+grpc::Status MapServiceImpl::ClearRegion(grpc::ServerContext* context, const v1::ClearRegionRequest* request,
+                                         v1::ClearRegionReply* reply) {
+  return Serve(context, "ClearRegion", [&]() -> Status {
+    CLEARANCE_ASSIGN_OR_RETURN(Region region, RegionFromProto(*request));
+    CLEARANCE_ASSIGN_OR_RETURN(ClearTo to, ClearToFromProto(request->clear_to(), "clear_to"));
+    CLEARANCE_ASSIGN_OR_RETURN(auto result, core_->ClearRegion(region, to));
+    reply->set_map_version(result.first);
+    reply->set_voxels_changed(result.second);
+    return Status::Ok();
+  });
+}
+
+}  // namespace clearance::server

@@ -1,0 +1,56 @@
+#pragma once
+
+#include <memory>
+#include <string>
+
+#include "clearance/v1/map_service.grpc.pb.h"
+#include "config.h"
+#include "map_core.h"
+
+namespace clearance::server {
+
+/// The clearance.v1.MapService handlers: each validates and converts its request, calls the
+/// MapCore or reads a pinned snapshot, and converts the answer. Thread-safe.
+class MapServiceImpl final : public v1::MapService::Service {
+ public:
+  /// `auth_token` empty = no authentication.
+  MapServiceImpl(MapCore* core, const ServiceConfig& config, std::string auth_token);
+
+  grpc::Status IntegrateDepth(grpc::ServerContext*, const v1::IntegrateDepthRequest*, v1::IntegrateReply*) override;
+  grpc::Status IntegratePointCloud(grpc::ServerContext*, const v1::IntegratePointCloudRequest*,
+                                   v1::IntegrateReply*) override;
+  grpc::Status StreamScans(grpc::ServerContext*, grpc::ServerReader<v1::ScanMessage>*, v1::StreamScansReply*) override;
+  grpc::Status SetObstacles(grpc::ServerContext*, const v1::SetObstaclesRequest*, v1::ObstaclesReply*) override;
+  grpc::Status RemoveObstacles(grpc::ServerContext*, const v1::RemoveObstaclesRequest*, v1::ObstaclesReply*) override;
+  grpc::Status GetMapInfo(grpc::ServerContext*, const v1::GetMapInfoRequest*, v1::MapInfo*) override;
+  grpc::Status QueryDistance(grpc::ServerContext*, const v1::QueryDistanceRequest*, v1::QueryDistanceReply*) override;
+  grpc::Status CheckSpheres(grpc::ServerContext*, const v1::CheckSpheresRequest*, v1::CheckSpheresReply*) override;
+  grpc::Status GetEsdfGrid(grpc::ServerContext*, const v1::GetEsdfGridRequest*,
+                           grpc::ServerWriter<v1::EsdfGridChunk>*) override;
+  grpc::Status GetEsdfSlice(grpc::ServerContext*, const v1::GetEsdfSliceRequest*, v1::EsdfSlice*) override;
+  grpc::Status GetMesh(grpc::ServerContext*, const v1::GetMeshRequest*, grpc::ServerWriter<v1::MeshChunk>*) override;
+  grpc::Status SaveMap(grpc::ServerContext*, const v1::SaveMapRequest*, v1::SaveMapReply*) override;
+  grpc::Status LoadMap(grpc::ServerContext*, const v1::LoadMapRequest*, v1::LoadMapReply*) override;
+  grpc::Status ClearMap(grpc::ServerContext*, const v1::ClearMapRequest*, v1::ClearMapReply*) override;
+  grpc::Status ClearRegion(grpc::ServerContext*, const v1::ClearRegionRequest*, v1::ClearRegionReply*) override;
+
+ private:
+  template <typename F>
+  grpc::Status Serve(grpc::ServerContext* context, const char* rpc, F&& body);
+  Status Authorize(const grpc::ServerContext& context) const;
+  Expected<std::shared_ptr<const MapSnapshot>> Pin(uint64_t min_map_version) const;
+  Status Submit(grpc::ServerContext* context, Scan scan, bool wait, v1::IntegrateReply* reply);
+
+  MapCore* core_;
+  ServiceConfig config_;
+  std::string auth_token_;
+};
+
+/// `relative` resolved inside `directory`: refused (INVALID_ARGUMENT) when empty, absolute, or
+/// when it climbs out of the directory ("..", or a symbolic link leading outside).
+Expected<std::string> ResolveMapPath(const std::string& directory, const std::string& relative);
+
+/// Constant-time comparison of two secrets (time depends on the lengths only).
+bool SecretsEqual(const std::string& a, const std::string& b);
+
+}  // namespace clearance::server
