@@ -41,6 +41,7 @@ find_package(gRPC CONFIG REQUIRED)
 add_subdirectory(mapping)
 add_subdirectory(proto)
 add_subdirectory(server)
+add_subdirectory(clients)
 add_subdirectory(tests/bench)
 
 if(CLEARANCE_BUILD_TESTS)

@@ -295,7 +295,8 @@ Expected<LoadedMap> LoadMapFile(const std::string& path) {
   std::error_code ec;
   if (!std::filesystem::is_regular_file(path, ec)) return NotFound("no map file at " + path);
   Database db;
-  CLEARANCE_RETURN_IF_ERROR(db.Open(path, SQLITE_OPEN_READONLY));
+  // Read-write (never created): a hot journal left by a crash mid-save is rolled back on open.
+  CLEARANCE_RETURN_IF_ERROR(db.Open(path, SQLITE_OPEN_READWRITE));
   // Reads inside one transaction see one committed state.
   CLEARANCE_RETURN_IF_ERROR(db.Exec("BEGIN"));
   CLEARANCE_ASSIGN_OR_RETURN(const double format, ReadMetaNumber(db, "format_version"));

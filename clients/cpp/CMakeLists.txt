@@ -1,0 +1,4 @@
+# The C++ client: depends only on the generated API.
+add_library(clearance_client STATIC src/client.cc)
+target_include_directories(clearance_client PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(clearance_client PUBLIC clearance_proto)
