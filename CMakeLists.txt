@@ -35,6 +35,7 @@ find_package(PNG REQUIRED)
 find_package(octomap REQUIRED)
 find_package(fcl REQUIRED)
 find_package(Threads REQUIRED)
+find_package(SQLite3 REQUIRED)
 find_package(Protobuf REQUIRED)
 find_package(gRPC CONFIG REQUIRED)
 

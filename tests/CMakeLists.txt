@@ -21,14 +21,16 @@ clearance_test(mapping_tests
   mapping/scene_test.cc
   mapping/tsdf_integrator_test.cc
   mapping/mesher_test.cc
+  mapping/region_test.cc
 )
 clearance_test(mapping_io_tests
   mapping/io/ply_test.cc
   mapping/io/png_test.cc
   mapping/io/dataset_test.cc
+  mapping/io/map_file_test.cc
 )
 find_package(ZLIB REQUIRED)  # the PNG test patches a header's CRC
-target_link_libraries(mapping_io_tests PRIVATE ZLIB::ZLIB)
+target_link_libraries(mapping_io_tests PRIVATE ZLIB::ZLIB SQLite::SQLite3)
 # The concurrency test also runs in a ThreadSanitizer build (scripts/test.sh, -DCLEARANCE_TSAN=ON).
 clearance_test(snapshot_tests mapping/map_snapshot_test.cc)
 clearance_test(occupancy_tests mapping/occupancy/occupancy_map_test.cc mapping/occupancy/sphere_checker_contract_test.cc)

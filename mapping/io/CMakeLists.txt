@@ -1,4 +1,3 @@
-find_package(SQLite3 REQUIRED)
 add_library(clearance_mapping_io STATIC
   src/dataset.cc
   src/map_file.cc

@@ -1,0 +1,159 @@
+#include "clearance/mapping/io/map_file.h"
+
+#include <gtest/gtest.h>
+#include <sqlite3.h>
+
+#include <fstream>
+
+#include "clearance/mapping/esdf_integrator.h"
+#include "clearance/mapping/map_snapshot.h"
+#include "support/test_support.h"
+
+namespace clearance {
+namespace {
+
+constexpr float kVoxel = 0.1f;
+
+struct World {
+  TsdfLayer tsdf{kVoxel};
+  EsdfLayer esdf{kVoxel};
+  KnownObstacles obstacles;
+  std::unique_ptr<TsdfIntegrator> integrator = *TsdfIntegrator::Create(TsdfIntegratorType::kProjective, TsdfConfig{});
+  std::unique_ptr<EsdfUpdater> updater = *EsdfUpdater::Create(EsdfUpdaterType::kIncremental, EsdfConfig{});
+  uint64_t version = 0;
+
+  void Fuse(const Scene& scene, int views) {
+    const auto poses = testing::RingOfViews(Vec3f::Zero(), 1.5f, 0.3f, views);
+    for (const Transform& T : poses) {
+      const DepthImage depth = RenderDepth(SceneRayCaster(scene), testing::SmallCamera(), T);
+      auto report = integrator->IntegrateDepth(depth, testing::SmallCamera(), T, &tsdf);
+      ASSERT_TRUE(report.has_value());
+      ASSERT_TRUE(updater->Update(tsdf, report->touched_blocks, report->removed_blocks, &esdf).has_value());
+    }
+  }
+  std::shared_ptr<const MapSnapshot> Snapshot() { return MakeSnapshot(++version, tsdf, esdf, obstacles, 2.0f); }
+};
+
+Scene TestScene() {
+  Scene scene;
+  testing::AddClosedRoom(&scene, 2.5f);
+  scene.Add(Primitive::Sphere({0.3f, 0.2f, 0.1f}, 0.4f));
+  scene.Add(Primitive::Box({-0.6f, -0.4f, -0.2f}, {0.2f, 0.3f, 0.4f}));
+  return scene;
+}
+
+template <typename V>
+void ExpectSameLayer(const Layer<V>& a, const Layer<V>& b) {
+  ASSERT_EQ(a.num_blocks(), b.num_blocks());
+  EXPECT_EQ(a.voxel_size_m(), b.voxel_size_m());
+  a.ForEachBlock([&](const BlockIndex& i, const Block<V>& block) {
+    const Block<V>* other = b.GetBlock(i);
+    ASSERT_NE(other, nullptr);
+    EXPECT_EQ(std::memcmp(block.voxels.data(), other->voxels.data(), sizeof(block.voxels)), 0);
+  });
+}
+
+TEST(MapFile, LoadRestoresExactlyWhatWasSaved) {
+  World world;
+  world.Fuse(TestScene(), 6);
+  ASSERT_TRUE(world.obstacles.Set("table", Primitive::Box({1, 1, 0}, {0.5f, 0.3f, 0.02f},
+                                                          Eigen::Quaternionf(Eigen::AngleAxisf(0.3f, Vec3f::UnitZ()))))
+                  .ok());
+  ASSERT_TRUE(world.obstacles.Set("floor", Primitive::Plane(Vec3f::UnitZ(), -1.0f)).ok());
+  const std::string path = testing::TempDir("mapfile") + "/map.db";
+  io::MapWriter writer;
+  auto snapshot = world.Snapshot();
+  auto saved = writer.Save(path, snapshot, 2.0f);
+  ASSERT_TRUE(saved.has_value()) << saved.error().ToString();
+  EXPECT_EQ(saved->blocks_written, world.tsdf.num_blocks() + world.esdf.num_blocks());
+
+  auto loaded = io::LoadMapFile(path);
+  ASSERT_TRUE(loaded.has_value()) << loaded.error().ToString();
+  EXPECT_EQ(loaded->map_version, snapshot->version);
+  EXPECT_EQ(loaded->max_distance_m, 2.0f);
+  ExpectSameLayer(world.tsdf, *loaded->tsdf);
+  ExpectSameLayer(world.esdf, *loaded->esdf);
+  ASSERT_EQ(loaded->obstacles.size(), 2u);
+  for (const Vec3f p : {Vec3f(1, 1, 0.1f), Vec3f(0.2f, 0.9f, -0.5f), Vec3f(3, -2, 1)}) {
+    EXPECT_NEAR(loaded->obstacles.SignedDistance(p), world.obstacles.SignedDistance(p), 1e-5f);
+  }
+}
+
+TEST(MapFile, SecondSaveWritesOnlyChangedBlocksAndDeletesRemovedOnes) {
+  World world;
+  world.Fuse(TestScene(), 4);
+  const std::string path = testing::TempDir("mapfile") + "/map.db";
+  io::MapWriter writer;
+  ASSERT_TRUE(writer.Save(path, world.Snapshot(), 2.0f).has_value());
+  auto unchanged = writer.Save(path, world.Snapshot(), 2.0f);
+  ASSERT_TRUE(unchanged.has_value());
+  EXPECT_EQ(unchanged->blocks_written, 0u);
+  EXPECT_EQ(unchanged->blocks_deleted, 0u);
+
+  // Change a few blocks and remove one (from both layers).
+  const BlockIndex gone = world.tsdf.BlockIndices().front();
+  world.tsdf.RemoveBlock(gone);
+  world.esdf.RemoveBlock(gone);
+  const BlockIndex changed = world.tsdf.BlockIndices().front();
+  world.tsdf.GetMutableBlock(changed)->voxels[0].weight += 1.0f;
+  auto delta = writer.Save(path, world.Snapshot(), 2.0f);
+  ASSERT_TRUE(delta.has_value());
+  EXPECT_EQ(delta->blocks_written, 1u);
+  EXPECT_EQ(delta->blocks_deleted, 2u);
+  auto loaded = io::LoadMapFile(path);
+  ASSERT_TRUE(loaded.has_value());
+  ExpectSameLayer(world.tsdf, *loaded->tsdf);
+  ExpectSameLayer(world.esdf, *loaded->esdf);
+
+  // Another writer (another daemon run) does not trust the file's contents: it writes them all.
+  io::MapWriter fresh;
+  auto full = fresh.Save(path, world.Snapshot(), 2.0f);
+  ASSERT_TRUE(full.has_value());
+  EXPECT_EQ(full->blocks_written, world.tsdf.num_blocks() + world.esdf.num_blocks());
+}
+
+TEST(MapFile, MissingCorruptAndForeignFilesAreNamedErrors) {
+  const std::string dir = testing::TempDir("mapfile");
+  auto missing = io::LoadMapFile(dir + "/none.db");
+  ASSERT_FALSE(missing.has_value());
+  EXPECT_EQ(missing.error().code(), StatusCode::kNotFound);
+  EXPECT_NE(missing.error().message().find("none.db"), std::string::npos);
+
+  std::ofstream(dir + "/garbage.db") << "this is not a database at all, just text";
+  auto garbage = io::LoadMapFile(dir + "/garbage.db");
+  ASSERT_FALSE(garbage.has_value());
+  EXPECT_EQ(garbage.error().code(), StatusCode::kDataLoss);
+  EXPECT_NE(garbage.error().message().find("garbage.db"), std::string::npos);
+
+  // A valid map whose block row is truncated, then one with a future format version.
+  World world;
+  world.Fuse(TestScene(), 2);
+  io::MapWriter writer;
+  const std::string path = dir + "/map.db";
+  ASSERT_TRUE(writer.Save(path, world.Snapshot(), 2.0f).has_value());
+  sqlite3* db = nullptr;
+  ASSERT_EQ(sqlite3_open(path.c_str(), &db), SQLITE_OK);
+  ASSERT_EQ(sqlite3_exec(db,
+                         "UPDATE blocks SET data = zeroblob(100) WHERE (layer, x, y, z) IN "
+                         "(SELECT layer, x, y, z FROM blocks LIMIT 1)",
+                         nullptr, nullptr, nullptr),
+            SQLITE_OK);
+  sqlite3_close(db);
+  auto truncated = io::LoadMapFile(path);
+  ASSERT_FALSE(truncated.has_value());
+  EXPECT_EQ(truncated.error().code(), StatusCode::kDataLoss);
+  EXPECT_NE(truncated.error().message().find("100 bytes"), std::string::npos) << truncated.error().message();
+
+  ASSERT_TRUE(io::MapWriter().Save(path, world.Snapshot(), 2.0f).has_value());
+  ASSERT_EQ(sqlite3_open(path.c_str(), &db), SQLITE_OK);
+  ASSERT_EQ(sqlite3_exec(db, "UPDATE meta SET value = '99' WHERE key = 'format_version'", nullptr, nullptr, nullptr),
+            SQLITE_OK);
+  sqlite3_close(db);
+  auto future = io::LoadMapFile(path);
+  ASSERT_FALSE(future.has_value());
+  EXPECT_EQ(future.error().code(), StatusCode::kFailedPrecondition);
+  EXPECT_NE(future.error().message().find("format version 99"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace clearance
