@@ -35,3 +35,11 @@ target_link_libraries(mapping_io_tests PRIVATE ZLIB::ZLIB SQLite::SQLite3)
 clearance_test(snapshot_tests mapping/map_snapshot_test.cc)
 clearance_test(occupancy_tests mapping/occupancy/occupancy_map_test.cc mapping/occupancy/sphere_checker_contract_test.cc)
 target_link_libraries(occupancy_tests PRIVATE clearance_occupancy)
+
+clearance_test(server_tests
+  server/service_fixture.cc
+  server/service_test.cc
+  server/config_test.cc
+  server/convert_test.cc
+)
+target_link_libraries(server_tests PRIVATE clearance_server clearance_client)

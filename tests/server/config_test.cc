@@ -1,0 +1,86 @@
+#include "config.h"
+
+#include <gtest/gtest.h>
+
+#include <fstream>
+
+#include "support/test_support.h"
+
+namespace clearance::server {
+namespace {
+
+TEST(DaemonConfig, DefaultsAreValidAndListenOnLoopback) {
+  DaemonConfig config;
+  EXPECT_TRUE(config.Validate().ok()) << config.Validate().ToString();
+  EXPECT_EQ(config.service.listen_address.rfind("127.0.0.1:", 0), 0u);
+  EXPECT_EQ(config.service.max_message_bytes, 64 << 20);
+}
+
+// Start from valid defaults, break one field per case, check the message names it.
+TEST(DaemonConfig, EachInvalidFieldIsNamed) {
+  const std::pair<const char*, const char*> cases[] = {
+      {"map.voxel_size_m", "0"},           {"map.voxel_size_m", "-0.1"},       {"map.scan_queue_capacity", "0"},
+      {"map.max_scans_per_update", "0"},   {"map.max_clear_voxels", "0"},      {"tsdf.truncation_m", "0"},
+      {"tsdf.max_weight", "-1"},           {"tsdf.decay_factor", "1.5"},       {"tsdf.threads", "0"},
+      {"esdf.max_distance_m", "0"},        {"esdf.threads", "0"},              {"mesher.threads", "0"},
+      {"service.max_message_bytes", "10"}, {"service.max_points_per_scan", "0"}, {"service.autosave_s", "-1"},
+      {"service.listen_address", ""},      {"service.map_directory", ""},
+  };
+  for (const auto& [field, value] : cases) {
+    DaemonConfig config;
+    ASSERT_TRUE(SetConfigField(field, value, &config).ok()) << field;
+    const Status s = config.Validate();
+    EXPECT_FALSE(s.ok()) << field << "=" << value;
+    EXPECT_NE(s.message().find(std::string(field).substr(std::string(field).find('.') + 1)), std::string::npos)
+        << field << ": " << s.message();
+  }
+  DaemonConfig config;
+  config.map.point_cloud_integrator = TsdfIntegratorType::kProjective;
+  EXPECT_NE(config.Validate().message().find("point_cloud_integrator"), std::string::npos);
+  config = DaemonConfig{};
+  config.service.tls_cert_file = "cert.pem";
+  EXPECT_NE(config.Validate().message().find("tls_key_file"), std::string::npos);
+  config = DaemonConfig{};
+  config.service.autosave_s = 5;
+  EXPECT_NE(config.Validate().message().find("map_file"), std::string::npos);
+}
+
+TEST(DaemonConfig, PrintedConfigReadsBackIdentically) {
+  DaemonConfig config;
+  config.map.voxel_size_m = 0.02f;
+  config.map.esdf_updater = EsdfUpdaterType::kBatch;
+  config.map.tsdf.weight_function = WeightFunction::kConstant;
+  config.map.tsdf.anti_grazing = true;
+  config.service.map_directory = "/var/lib/clearance maps";
+  config.service.autosave_s = 2.5;
+  config.service.map_file = "a.db";
+  const std::string text = FormatConfig(config);
+  const std::string path = testing::TempDir("config") + "/c.yaml";
+  std::ofstream(path) << text;
+  DaemonConfig read;
+  ASSERT_TRUE(LoadConfigFile(path, &read).ok());
+  EXPECT_EQ(FormatConfig(read), text);
+  EXPECT_EQ(read.map.voxel_size_m, 0.02f);
+  EXPECT_EQ(read.map.esdf_updater, EsdfUpdaterType::kBatch);
+  EXPECT_EQ(read.service.map_directory, "/var/lib/clearance maps");
+}
+
+TEST(DaemonConfig, FileErrorsNameTheFieldAndLine) {
+  const std::string dir = testing::TempDir("config");
+  DaemonConfig config;
+  std::ofstream(dir + "/typo.yaml") << "map:\n  voxel_size_m: 0.1\n  voxel_sise_m: 0.2\n";
+  Status s = LoadConfigFile(dir + "/typo.yaml", &config);
+  EXPECT_NE(s.message().find("map.voxel_sise_m"), std::string::npos) << s.message();
+  EXPECT_NE(s.message().find("line 3"), std::string::npos) << s.message();
+  std::ofstream(dir + "/bad.yaml") << "esdf:\n  max_distance_m: far\n";
+  s = LoadConfigFile(dir + "/bad.yaml", &config);
+  EXPECT_NE(s.message().find("esdf.max_distance_m"), std::string::npos) << s.message();
+  std::ofstream(dir + "/enum.yaml") << "map:\n  esdf_updater: magic\n";
+  s = LoadConfigFile(dir + "/enum.yaml", &config);
+  EXPECT_NE(s.message().find("magic"), std::string::npos) << s.message();
+  EXPECT_EQ(LoadConfigFile(dir + "/absent.yaml", &config).code(), StatusCode::kNotFound);
+  EXPECT_FALSE(SetConfigField("nope.field", "1", &config).ok());
+}
+
+}  // namespace
+}  // namespace clearance::server
