@@ -41,5 +41,8 @@ clearance_test(server_tests
   server/service_test.cc
   server/config_test.cc
   server/convert_test.cc
+  server/daemon_test.cc
 )
 target_link_libraries(server_tests PRIVATE clearance_server clearance_client)
+target_compile_definitions(server_tests PRIVATE CLEARANCED_PATH="$<TARGET_FILE:clearanced>")
+add_dependencies(server_tests clearanced)

@@ -1,0 +1,208 @@
+// The clearanced binary as a user runs it: start-up from flags, SIGTERM, and a kill -9 in the
+// middle of a save.
+
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <fcntl.h>
+#include <future>
+#include <sstream>
+#include <thread>
+
+#include "clearance/client/client.h"
+#include "convert.h"
+#include "service_fixture.h"
+#include "support/test_support.h"
+
+extern char** environ;
+
+namespace clearance::testing {
+namespace {
+
+namespace fs = std::filesystem;
+
+// A clearanced process on an ephemeral loopback port.
+class Daemon {
+ public:
+  Daemon(const std::string& dir, std::vector<std::string> args) : dir_(dir) {
+    fs::remove(dir + "/port");
+    std::vector<std::string> argv = {CLEARANCED_PATH, "--listen", "127.0.0.1:0", "--port-file", dir + "/port"};
+    argv.insert(argv.end(), args.begin(), args.end());
+    std::vector<char*> raw;
+    for (std::string& a : argv) raw.push_back(a.data());
+    raw.push_back(nullptr);
+    posix_spawn_file_actions_t actions;
+    posix_spawn_file_actions_init(&actions);
+    posix_spawn_file_actions_addopen(&actions, 2, (dir + "/daemon.log").c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+    EXPECT_EQ(posix_spawn(&pid_, raw[0], &actions, nullptr, raw.data(), environ), 0);
+    posix_spawn_file_actions_destroy(&actions);
+    for (int i = 0; i < 2000 && !fs::exists(dir + "/port"); ++i) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+      int status;
+      if (waitpid(pid_, &status, WNOHANG) == pid_) {
+        pid_ = -1;
+        ADD_FAILURE() << "clearanced exited at start-up: " << Log();
+        return;
+      }
+    }
+    std::ifstream(dir + "/port") >> port_;
+    client::ClientOptions options;
+    options.address = "127.0.0.1:" + std::to_string(port_);
+    options.timeout_s = 60;
+    std::string error;
+    client_ = client::Client::Create(options, &error);
+  }
+  ~Daemon() {
+    if (pid_ > 0) {
+      kill(pid_, SIGKILL);
+      waitpid(pid_, nullptr, 0);
+    }
+  }
+  client::Client& client() { return *client_; }
+  pid_t pid() const { return pid_; }
+  /// Sends `signal` and returns the exit status (or −1 when it did not exit normally).
+  int Stop(int signal) {
+    // An idle client notices the server's GOAWAY only at its next poll (up to 5 s): hang up first.
+    client_.reset();
+    kill(pid_, signal);
+    int status = 0;
+    waitpid(pid_, &status, 0);
+    pid_ = -1;
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  }
+  std::string Log() const {
+    std::ifstream in(dir_ + "/daemon.log");
+    std::stringstream s;
+    s << in.rdbuf();
+    return s.str();
+  }
+
+ private:
+  std::string dir_;
+  pid_t pid_{-1};
+  int port_{0};
+  std::unique_ptr<client::Client> client_;
+};
+
+std::vector<float> Probe() {
+  std::vector<float> xyz;
+  for (float z = -0.5f; z <= 0.5f; z += 0.25f)
+    for (float y = -1.5f; y <= 1.5f; y += 0.2f)
+      for (float x = -1.5f; x <= 1.5f; x += 0.2f) xyz.insert(xyz.end(), {x, y, z});
+  return xyz;
+}
+
+void Fuse(client::Client& c, int first, int count, int of) {
+  for (int i = first; i < first + count; ++i) {
+    v1::IntegrateReply reply;
+    ASSERT_TRUE(c.IntegrateDepth(DepthRequest(i % of, of, true), &reply).ok());
+  }
+}
+
+TEST(Daemon, KillDuringASaveLeavesThePreviousMapLoadableAndIntact) {
+  const std::string dir = TempDir("daemon");
+  const std::string maps = dir + "/maps";
+  client::DistanceResult first;
+  {
+    Daemon d(dir, {"--map-dir", maps, "--voxel-size", "0.04"});
+    Fuse(d.client(), 0, 4, 16);
+    ASSERT_TRUE(d.client().QueryDistance(Probe(), &first).ok());
+    v1::SaveMapReply saved;
+    ASSERT_TRUE(d.client().SaveMap("room.db", &saved).ok());
+    ASSERT_GT(saved.blocks_written(), 1000u);
+
+    // Change most blocks, save again, and kill the daemon while the save's journal exists (the
+    // transaction is open). A save that finishes before we see it is retried on a bigger change.
+    bool killed = false;
+    for (int attempt = 0; attempt < 6 && !killed; ++attempt) {
+      Fuse(d.client(), 4 + 4 * attempt, 4, 16);
+      v1::ClearRegionRequest clear;
+      server::Vec3ToProto({-2.4f, -2.4f, -2.4f}, clear.mutable_box()->mutable_min_m());
+      server::Vec3ToProto({2.4f, 2.4f, 0.5f * attempt - 1.0f}, clear.mutable_box()->mutable_max_m());
+      clear.set_clear_to(v1::CLEAR_TO_FREE);
+      v1::ClearRegionReply cleared;
+      ASSERT_TRUE(d.client().ClearRegion(clear, &cleared).ok());
+      auto save = std::async(std::launch::async, [&] {
+        v1::SaveMapReply r;
+        return d.client().SaveMap("room.db", &r);
+      });
+      while (save.wait_for(std::chrono::microseconds(50)) != std::future_status::ready) {
+        if (fs::exists(maps + "/room.db-journal")) {
+          kill(d.pid(), SIGKILL);
+          killed = true;
+          break;
+        }
+      }
+      save.wait();
+    }
+    ASSERT_TRUE(killed) << "every save finished before its journal could be seen";
+  }
+  // Restarted on the file: the first map, exactly.
+  Daemon d(dir, {"--map-dir", maps, "--map", maps + "/room.db", "--voxel-size", "0.04"});
+  client::DistanceResult after;
+  ASSERT_TRUE(d.client().QueryDistance(Probe(), &after).ok());
+  EXPECT_EQ(after.observed, first.observed);
+  EXPECT_EQ(after.distances_m, first.distances_m);
+  EXPECT_EQ(after.gradients, first.gradients);
+  EXPECT_NE(d.Log().find("loaded"), std::string::npos) << d.Log();
+}
+
+TEST(Daemon, SigtermIntegratesQueuedScansSavesAndExitsZero) {
+  const std::string dir = TempDir("daemon");
+  const std::string map = dir + "/final.db";
+  {
+    Daemon d(dir, {"--map-dir", dir, "--map", map, "--autosave-s", "3600", "--set", "map.scan_queue_capacity=64"});
+    for (int i = 0; i < 8; ++i) {
+      v1::IntegrateReply reply;
+      ASSERT_TRUE(d.client().IntegrateDepth(DepthRequest(i, 8, false), &reply).ok());
+    }
+    EXPECT_EQ(d.Stop(SIGTERM), 0) << d.Log();
+    EXPECT_NE(d.Log().find("stopped"), std::string::npos) << d.Log();
+  }
+  Daemon d(dir, {"--map-dir", dir, "--map", map});
+  v1::MapInfo info;
+  ASSERT_TRUE(d.client().GetMapInfo(&info).ok());
+  EXPECT_GT(info.tsdf().blocks(), 100u);  // every queued scan made it into the final save
+  EXPECT_EQ(d.Stop(SIGINT), 0);
+}
+
+std::pair<int, std::string> RunDaemonCli(const std::string& args) {
+  const std::string cmd = std::string(CLEARANCED_PATH) + " " + args + " 2>&1";
+  FILE* p = popen(cmd.c_str(), "r");
+  std::string out;
+  char buf[4096];
+  size_t n;
+  while ((n = fread(buf, 1, sizeof(buf), p)) > 0) out.append(buf, n);
+  const int status = pclose(p);
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
+}
+
+TEST(Daemon, PrintConfigShowsOverridesAndBadValuesStopStartUpByName) {
+  auto [rc, out] = RunDaemonCli("--print-config --voxel-size 0.02 --set esdf.max_distance_m=3");
+  EXPECT_EQ(rc, 0);
+  EXPECT_NE(out.find("voxel_size_m: 0.02 "), std::string::npos) << out;
+  EXPECT_NE(out.find("max_distance_m: 3 "), std::string::npos) << out;
+  EXPECT_NE(out.find("listen_address: \"127.0.0.1:50051\""), std::string::npos) << out;
+  std::tie(rc, out) = RunDaemonCli("--set esdf.max_distance_m=-1");
+  EXPECT_EQ(rc, 2);
+  EXPECT_NE(out.find("esdf.max_distance_m"), std::string::npos) << out;
+  std::tie(rc, out) = RunDaemonCli("--voxel-size fine");
+  EXPECT_EQ(rc, 2);
+  EXPECT_NE(out.find("map.voxel_size_m"), std::string::npos) << out;
+  std::tie(rc, out) = RunDaemonCli("--config /nonexistent/clearance.yaml");
+  EXPECT_EQ(rc, 2);
+  EXPECT_NE(out.find("/nonexistent/clearance.yaml"), std::string::npos) << out;
+  std::tie(rc, out) = RunDaemonCli("--listen 127.0.0.1:0 --auth-token-file /nonexistent/token");
+  EXPECT_EQ(rc, 1);
+  EXPECT_NE(out.find("/nonexistent/token"), std::string::npos) << out;
+}
+
+}  // namespace
+}  // namespace clearance::testing
