@@ -20,3 +20,20 @@ target_include_directories(clearance_proto PUBLIC ${gen})
 target_link_libraries(clearance_proto PUBLIC protobuf::libprotobuf gRPC::grpc++)
 # Generated code is not ours to warn about.
 target_compile_options(clearance_proto PRIVATE -w)
+
+# Python stubs for clients/python (protoc's Python plugin and Debian's grpc_python_plugin).
+find_program(CLEARANCE_GRPC_PYTHON_PLUGIN grpc_python_plugin)
+if(CLEARANCE_GRPC_PYTHON_PLUGIN)
+  set(py ${CMAKE_BINARY_DIR}/python)
+  set(py_out ${py}/clearance/v1/map_service_pb2.py ${py}/clearance/v1/map_service_pb2_grpc.py)
+  add_custom_command(
+    OUTPUT ${py_out}
+    COMMAND ${CMAKE_COMMAND} -E make_directory ${py}
+    COMMAND protobuf::protoc --proto_path=${CMAKE_CURRENT_SOURCE_DIR} --python_out=${py} --grpc_python_out=${py}
+            --plugin=protoc-gen-grpc_python=${CLEARANCE_GRPC_PYTHON_PLUGIN} ${CLEARANCE_PROTOS}
+    DEPENDS ${CLEARANCE_PROTOS} protobuf::protoc
+    COMMENT "protoc (Python) clearance/v1")
+  add_custom_target(clearance_python_stubs ALL DEPENDS ${py_out})
+else()
+  message(STATUS "grpc_python_plugin not found: no Python stubs (install protobuf-compiler-grpc)")
+endif()

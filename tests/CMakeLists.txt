@@ -46,3 +46,11 @@ clearance_test(server_tests
 target_link_libraries(server_tests PRIVATE clearance_server clearance_client)
 target_compile_definitions(server_tests PRIVATE CLEARANCED_PATH="$<TARGET_FILE:clearanced>")
 add_dependencies(server_tests clearanced)
+
+# The Python client against a live daemon, with Debian's interpreter and python3-grpcio.
+if(TARGET clearance_python_stubs AND EXISTS /usr/bin/python3)
+  add_test(NAME PythonClient.EndToEnd
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/python/client_test.py
+                   $<TARGET_FILE:clearanced> ${CMAKE_BINARY_DIR}/python)
+  set_tests_properties(PythonClient.EndToEnd PROPERTIES TIMEOUT 300)
+endif()

@@ -1,0 +1,123 @@
+#!/usr/bin/python3
+"""The Python client end to end against a live clearanced (started here on an ephemeral port).
+
+usage: client_test.py CLEARANCED STUBS_DIR
+"""
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+import unittest
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.join(HERE, "..", "..", "clients", "python"))
+DAEMON, STUBS = sys.argv[1], sys.argv[2]
+os.environ["CLEARANCE_PYTHON_STUBS"] = STUBS
+del sys.argv[1:3]
+
+from clearance_client import Client, ClearanceError  # noqa: E402
+import grpc  # noqa: E402
+
+# A 64x48 camera at the origin looking along +z at a wall 2 m away.
+W, H, F = 64, 48, 40.0
+IDENTITY = ((0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0))
+WALL = [2.0] * (W * H)
+
+
+class LiveDaemon(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls):
+        cls.dir = tempfile.mkdtemp(prefix="clearance-python-")
+        port_file = os.path.join(cls.dir, "port")
+        cls.log = open(os.path.join(cls.dir, "daemon.log"), "w")
+        cls.daemon = subprocess.Popen([DAEMON, "--listen", "127.0.0.1:0", "--port-file", port_file,
+                                       "--map-dir", os.path.join(cls.dir, "maps"), "--voxel-size", "0.05"],
+                                      stderr=cls.log)
+        for _ in range(1000):
+            if os.path.exists(port_file):
+                break
+            time.sleep(0.01)
+        with open(port_file) as f:
+            cls.address = "127.0.0.1:" + f.read().strip()
+        cls.client = Client(cls.address, timeout_s=30)
+        reply = cls.client.integrate_depth(WALL, W, H, F, F, W / 2, H / 2, IDENTITY)
+        cls.version = reply.map_version
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.client.close()
+        cls.daemon.send_signal(signal.SIGTERM)
+        assert cls.daemon.wait(timeout=30) == 0, "clearanced did not exit cleanly"
+        cls.log.close()
+
+    def test_distances_in_front_of_the_wall(self):
+        q = self.client.query([[0.0, 0.0, 1.0], [0.0, 0.0, 1.5], [0.0, 0.0, 9.0]])
+        self.assertGreaterEqual(q["map_version"], self.version)
+        self.assertEqual(list(q["observed"]), [1, 1, 0])
+        # The wall is the plane z = 2 (within a voxel: sites are at interpolated crossings).
+        self.assertAlmostEqual(q["distances"][0], 1.0, delta=0.05)
+        self.assertAlmostEqual(q["distances"][1], 0.5, delta=0.05)
+        self.assertLess(q["gradients"][2], -0.9)  # distance falls toward +z
+        self.assertEqual(len(q["gradients"]), 9)
+
+    def test_sphere_checks(self):
+        s = self.client.check_spheres([[0, 0, 1.0, 0.5], [0, 0, 1.8, 0.5], [0, 0, 9.0, 0.1]])
+        self.assertEqual(list(s["free"]), [1, 0, 0])  # the last is in unknown space: occupied
+        self.assertEqual(s["free_count"], 1)
+        s = self.client.check_spheres([[0, 0, 9.0, 0.1]], unknown="free")
+        self.assertEqual(list(s["free"]), [1])
+
+    def test_mesh_slice_and_info(self):
+        m = self.client.mesh()
+        self.assertGreater(len(m["triangles"]), 0)
+        self.assertEqual(len(m["triangles"]) % 3, 0)
+        zs = m["vertices"][2::3]
+        self.assertTrue(all(abs(z - 2.0) < 0.05 for z in zs), "wall vertices lie on z = 2")
+        sl = self.client.slice(0.0)
+        self.assertEqual(len(sl["distances"]), sl["width"] * sl["height"])
+        info = self.client.info()
+        self.assertAlmostEqual(info.voxel_size_m, 0.05, places=6)
+        self.assertGreater(info.tsdf.blocks, 0)
+
+    def test_points_obstacles_save_and_load(self):
+        points = [[x * 0.05, y * 0.05, 2.0] for x in range(-10, 10) for y in range(-10, 10)]
+        r = self.client.integrate_points(points, IDENTITY)
+        self.assertEqual(r.points_integrated, len(points))
+        self.client.set_obstacle("ball", "sphere", ((0.0, 0.0, 1.0), (1, 0, 0, 0)), radius_m=0.2)
+        self.assertLess(self.client.query([[0.0, 0.0, 1.0]])["distances"][0], -0.19)
+        self.client.remove_obstacles(["ball"])
+        before = self.client.query([[0.0, 0.1, 1.2], [0.3, 0.0, 1.7]])
+        self.client.save("py/map.db")
+        self.client.clear()
+        self.assertEqual(self.client.info().tsdf.blocks, 0)
+        self.client.load("py/map.db")
+        after = self.client.query([[0.0, 0.1, 1.2], [0.3, 0.0, 1.7]])
+        self.assertEqual(list(after["distances"]), list(before["distances"]))
+
+    def test_bad_input_names_the_field(self):
+        with self.assertRaises(ClearanceError) as e:
+            self.client.integrate_depth(WALL[:-1], W, H, F, F, W / 2, H / 2, IDENTITY)
+        self.assertEqual(e.exception.code, grpc.StatusCode.INVALID_ARGUMENT)
+        self.assertIn("depth.data", str(e.exception))
+        with self.assertRaises(ClearanceError) as e:
+            self.client.integrate_depth(WALL, W, H, F, F, W / 2, H / 2, ((0, 0, 0), (2.0, 0, 0, 0)))
+        self.assertIn("unit quaternion", str(e.exception))
+        with self.assertRaises(ClearanceError) as e:
+            self.client.save("../outside.db")
+        self.assertIn("..", str(e.exception))
+        with self.assertRaises(ValueError):
+            self.client.query([0.0, 1.0])  # not triples
+
+    def test_example_script_runs(self):
+        out = subprocess.run([sys.executable, os.path.join(HERE, "..", "..", "clients", "python", "examples",
+                                                           "query_example.py"), "--server", self.address],
+                             capture_output=True, text=True, timeout=60,
+                             env=dict(os.environ, CLEARANCE_PYTHON_STUBS=STUBS))
+        self.assertEqual(out.returncode, 0, out.stderr)
+        self.assertIn("spheres free", out.stdout)
+
+
+if __name__ == "__main__":
+    unittest.main(verbosity=2)
