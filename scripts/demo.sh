@@ -1,15 +1,42 @@
 #!/usr/bin/env bash
-# Installs what is missing, builds Release, fuses the built-in synthetic room into a TSDF,
-# prints the integration report and writes the mesh as PLY (demo-out/room_mesh.ply).
+# The whole service in one run: installs what is missing, builds Release, starts clearanced on a
+# free loopback port, replays the built-in synthetic room through the `clearance` CLI (with
+# progress), prints the map info, asks a distance and a sphere check, writes the mesh
+# (demo-out/room_mesh.ply) and an ESDF slice (demo-out/room_slice.png), saves the map, and stops
+# the daemon with SIGTERM.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 bash scripts/install-deps.sh
 cmake -S . -B build -DCMAKE_BUILD_TYPE=Release > build.configure.log 2>&1 || { cat build.configure.log; exit 1; }
-cmake --build build -j "${JOBS:-2}" --target clearance-bench
+cmake --build build -j "${JOBS:-2}" --target clearanced clearance
 mkdir -p demo-out
-echo "== Fusing the built-in room (60 rendered 640x480 depth frames) at 5 cm =="
-build/bin/clearance-bench tsdf --dataset synthetic:room --voxel-size 0.05 --integrator projective \
-  --repeat 1 --render-threads 2 --mesh-out demo-out/room_mesh.ply
+rm -f demo-out/port
+
+build/bin/clearanced --listen 127.0.0.1:0 --port-file demo-out/port --map-dir demo-out/maps \
+  --voxel-size 0.05 2> demo-out/clearanced.log &
+daemon=$!
+trap 'kill $daemon 2>/dev/null || true' EXIT
+for _ in $(seq 1 500); do [ -s demo-out/port ] && break; sleep 0.02; done
+[ -s demo-out/port ] || { echo "clearanced did not start:"; cat demo-out/clearanced.log; exit 1; }
+server="127.0.0.1:$(cat demo-out/port)"
+cli() { build/bin/clearance --server "$server" "$@"; }
+echo "== clearanced listening on $server (log: demo-out/clearanced.log) =="
+
+echo "== Replaying the built-in room (60 rendered 640x480 depth frames) =="
+cli replay --dataset synthetic:room
 echo
-echo "mesh written to demo-out/room_mesh.ply (binary PLY; open it in MeshLab or Blender)"
+echo "== Queries =="
+cli query 1.0 2.0 1.0
+cli query 1.0 2.0 1.0 --radius 0.3
+echo
+echo "== Outputs =="
+cli mesh --out demo-out/room_mesh.ply
+cli slice --z 1.0 --out demo-out/room_slice.png
+cli save room.db
+kill -TERM $daemon
+wait $daemon
+trap - EXIT
+echo
+echo "clearanced stopped cleanly. Open demo-out/room_mesh.ply in MeshLab or Blender and"
+echo "demo-out/room_slice.png in an image viewer (map saved to demo-out/maps/room.db)."
