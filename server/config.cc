@@ -136,6 +136,7 @@ void VisitFields(Config& c, V&& v) {
   v("service", "max_points_per_scan", c.service.max_points_per_scan, "pixels or points per scan; >= 1");
   v("service", "max_queries_per_batch", c.service.max_queries_per_batch, "points or spheres per query; >= 1");
   v("service", "max_grid_values", c.service.max_grid_values, "values per GetEsdfGrid/GetEsdfSlice; >= 1");
+  v("service", "query_threads", c.service.query_threads, "threads a large query batch is split over; >= 1");
   v("service", "map_directory", c.service.map_directory, "SaveMap/LoadMap paths are confined to this directory");
   v("service", "map_file", c.service.map_file, "loaded at start-up when present; autosave target");
   v("service", "autosave_s", c.service.autosave_s, "autosave period, seconds; 0 = off");
@@ -158,6 +159,7 @@ Status ServiceConfig::Validate() const {
   if (max_points_per_scan < 1) return InvalidArgument("service.max_points_per_scan must be >= 1");
   if (max_queries_per_batch < 1) return InvalidArgument("service.max_queries_per_batch must be >= 1");
   if (max_grid_values < 1) return InvalidArgument("service.max_grid_values must be >= 1");
+  if (query_threads < 1) return InvalidArgument("service.query_threads must be >= 1, got " + std::to_string(query_threads));
   if (map_directory.empty()) return InvalidArgument("service.map_directory is empty");
   if (!std::isfinite(autosave_s) || autosave_s < 0.0) {
     return InvalidArgument("service.autosave_s must be >= 0, got " + std::to_string(autosave_s));

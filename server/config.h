@@ -19,6 +19,7 @@ struct ServiceConfig {
   int64_t max_points_per_scan{5'000'000};   // pixels or points in one scan; >= 1
   int64_t max_queries_per_batch{5'000'000};  // points or spheres in one query; >= 1
   int64_t max_grid_values{64'000'000};      // voxels in one GetEsdfGrid / GetEsdfSlice; >= 1
+  int query_threads{2};          // threads one large QueryDistance/CheckSpheres batch is split over; >= 1
   std::string map_directory{"maps"};        // SaveMap/LoadMap paths are relative to this
   std::string map_file;          // loaded at start-up when it exists, and the autosave target
   double autosave_s{0.0};        // save map_file this often when the map changed; 0 = off; >= 0

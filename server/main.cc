@@ -1,5 +1,6 @@
 // clearanced: the clearance mapping daemon. See `clearanced --help`.
 
+#include <malloc.h>
 #include <signal.h>
 
 #include <cstdio>
@@ -109,5 +110,9 @@ int main(int argc, char** argv) {
   sigaddset(&signals, SIGTERM);
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
   signal(SIGPIPE, SIG_IGN);
+  // Query batches allocate megabytes per call: keep such buffers in the heap instead of mapping
+  // and unmapping (and page-faulting) fresh memory for every request.
+  mallopt(M_MMAP_THRESHOLD, 256 << 20);
+  mallopt(M_TRIM_THRESHOLD, 512 << 20);
   return clearance::server::RunDaemon(config);
 }

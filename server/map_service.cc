@@ -1,6 +1,7 @@
 #include "map_service.h"
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -12,6 +13,29 @@
 
 namespace clearance::server {
 namespace fs = std::filesystem;
+namespace {
+
+// Runs f(begin, end) over [0, n) split in `threads` contiguous parts (the caller's thread takes
+// the first). Batches below kMinPerThread items per thread stay on the caller's thread: starting
+// a thread costs about as much as checking a few thousand spheres.
+template <typename F>
+void SplitWork(size_t n, int threads, F&& f) {
+  constexpr size_t kMinPerThread = 16384;
+  const size_t parts = std::max<size_t>(1, std::min<size_t>(static_cast<size_t>(threads), n / kMinPerThread));
+  if (parts == 1) {
+    f(size_t{0}, n);
+    return;
+  }
+  std::vector<std::thread> workers;
+  const size_t step = (n + parts - 1) / parts;
+  for (size_t p = 1; p < parts; ++p) {
+    workers.emplace_back([&, p] { f(p * step, std::min(n, (p + 1) * step)); });
+  }
+  f(size_t{0}, std::min(n, step));
+  for (std::thread& w : workers) w.join();
+}
+
+}  // namespace
 
 bool SecretsEqual(const std::string& a, const std::string& b) {
   unsigned char diff = a.size() == b.size() ? 0 : 1;
@@ -265,8 +289,6 @@ grpc::Status MapServiceImpl::QueryDistance(grpc::ServerContext* context, const v
                                PointsFromBytes(request->points_xyz_f32(), "points_xyz_f32", config_.max_queries_per_batch));
     CLEARANCE_ASSIGN_OR_RETURN(Interpolation interpolation, InterpolationFromProto(request->interpolation(), "interpolation"));
     CLEARANCE_ASSIGN_OR_RETURN(auto snapshot, Pin(request->min_map_version()));
-    std::vector<DistanceSample> samples(points.size());
-    snapshot->field->SampleBatch(points, interpolation, samples);
     const size_t n = points.size();
     std::string* distances = reply->mutable_distances_f32();
     std::string* observed = reply->mutable_observed();
@@ -274,11 +296,22 @@ grpc::Status MapServiceImpl::QueryDistance(grpc::ServerContext* context, const v
     observed->resize(n);
     std::string* gradients = request->want_gradients() ? reply->mutable_gradients_xyz_f32() : nullptr;
     if (gradients != nullptr) gradients->resize(n * 3 * sizeof(float));
-    for (size_t i = 0; i < n; ++i) {
-      std::memcpy(distances->data() + i * sizeof(float), &samples[i].distance_m, sizeof(float));
-      (*observed)[i] = samples[i].state == Observation::kObserved ? 1 : 0;
-      if (gradients != nullptr) std::memcpy(gradients->data() + i * 3 * sizeof(float), samples[i].gradient_W.data(), 3 * sizeof(float));
-    }
+    SplitWork(n, config_.query_threads, [&](size_t begin, size_t end) {
+      constexpr size_t kChunk = 1024;  // samples live on the stack, converted chunk by chunk
+      DistanceSample samples[kChunk];
+      for (size_t c = begin; c < end; c += kChunk) {
+        const size_t m = std::min(kChunk, end - c);
+        snapshot->field->SampleBatch(Span<const Vec3f>(points.data() + c, m), interpolation, Span<DistanceSample>(samples, m));
+        for (size_t k = 0; k < m; ++k) {
+          const size_t i = c + k;
+          std::memcpy(distances->data() + i * sizeof(float), &samples[k].distance_m, sizeof(float));
+          (*observed)[i] = samples[k].state == Observation::kObserved ? 1 : 0;
+          if (gradients != nullptr) {
+            std::memcpy(gradients->data() + i * 3 * sizeof(float), samples[k].gradient_W.data(), 3 * sizeof(float));
+          }
+        }
+      }
+    });
     reply->set_map_version(snapshot->version);
     return Status::Ok();
   });
@@ -293,9 +326,6 @@ grpc::Status MapServiceImpl::CheckSpheres(grpc::ServerContext* context, const v1
     CLEARANCE_ASSIGN_OR_RETURN(UnknownPolicy unknown, UnknownPolicyFromProto(request->unknown_policy(), "unknown_policy"));
     CLEARANCE_ASSIGN_OR_RETURN(Interpolation interpolation, InterpolationFromProto(request->interpolation(), "interpolation"));
     CLEARANCE_ASSIGN_OR_RETURN(auto snapshot, Pin(request->min_map_version()));
-    std::vector<SphereCheck> checks(spheres.size());
-    clearance::CheckSpheres(*snapshot->field, spheres, static_cast<float>(request->margin_m()), unknown, interpolation,
-                            checks);
     const size_t n = spheres.size();
     std::string* free = reply->mutable_free();
     std::string* clearances = reply->mutable_clearances_f32();
@@ -303,14 +333,27 @@ grpc::Status MapServiceImpl::CheckSpheres(grpc::ServerContext* context, const v1
     free->resize(n);
     observed->resize(n);
     clearances->resize(n * sizeof(float));
-    uint32_t free_count = 0;
-    for (size_t i = 0; i < n; ++i) {
-      (*free)[i] = checks[i].free ? 1 : 0;
-      free_count += checks[i].free ? 1 : 0;
-      (*observed)[i] = checks[i].state == Observation::kObserved ? 1 : 0;
-      std::memcpy(clearances->data() + i * sizeof(float), &checks[i].clearance_m, sizeof(float));
-    }
-    reply->set_free_count(free_count);
+    std::atomic<uint32_t> free_count{0};
+    const float margin = static_cast<float>(request->margin_m());
+    SplitWork(n, config_.query_threads, [&](size_t begin, size_t end) {
+      constexpr size_t kChunk = 1024;
+      SphereCheck checks[kChunk];
+      uint32_t count = 0;
+      for (size_t c = begin; c < end; c += kChunk) {
+        const size_t m = std::min(kChunk, end - c);
+        clearance::CheckSpheres(*snapshot->field, Span<const Sphere>(spheres.data() + c, m), margin, unknown,
+                                interpolation, Span<SphereCheck>(checks, m));
+        for (size_t k = 0; k < m; ++k) {
+          const size_t i = c + k;
+          (*free)[i] = checks[k].free ? 1 : 0;
+          count += checks[k].free ? 1 : 0;
+          (*observed)[i] = checks[k].state == Observation::kObserved ? 1 : 0;
+          std::memcpy(clearances->data() + i * sizeof(float), &checks[k].clearance_m, sizeof(float));
+        }
+      }
+      free_count += count;
+    });
+    reply->set_free_count(free_count.load());
     reply->set_map_version(snapshot->version);
     return Status::Ok();
   });

@@ -56,5 +56,6 @@ double Mean(const std::vector<double>& v);
 int RunTsdf(int argc, char** argv);
 int RunEsdf(int argc, char** argv);
 int RunQuery(int argc, char** argv);
+int RunService(int argc, char** argv);
 
 }  // namespace clearance::bench

@@ -1,0 +1,285 @@
+// clearance-bench service: the daemon as clients see it. Starts clearanced (the binary beside
+// this one) on a loopback port, streams a dataset's scans into it, then times QueryDistance and
+// CheckSpheres with 1, 1,000 and 100,000 spheres per call from 1 and 8 concurrent clients.
+
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <random>
+#include <thread>
+
+#include "bench_common.h"
+#include "clearance/client/client.h"
+#include "clearance/mapping/io/dataset.h"
+
+extern char** environ;
+
+namespace clearance::bench {
+namespace {
+
+const char* kServiceHelp =
+    "clearance-bench service: clearanced over gRPC on loopback.\n"
+    "  --dataset SPEC         scans to stream (default synthetic:room)\n"
+    "  --voxel-size M         the daemon's voxel size (default 0.05)\n"
+    "  --frames N             at most N frames (default all)\n"
+    "  --esdf incremental|batch   the daemon's ESDF updater (default incremental)\n"
+    "  --daemon PATH          clearanced to start (default: the one beside this binary)\n"
+    "  --render-threads N     rendered datasets: render threads (default 2)\n"
+    "  --json                 one JSON object\n";
+
+using Clock = std::chrono::steady_clock;
+double Ms(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
+
+void SetPose(const Transform& T, v1::Pose* pose) {
+  const Eigen::Quaterniond q(T.rotation().cast<double>());
+  pose->mutable_translation_m()->set_x(T.translation().x());
+  pose->mutable_translation_m()->set_y(T.translation().y());
+  pose->mutable_translation_m()->set_z(T.translation().z());
+  pose->mutable_rotation()->set_w(q.w());
+  pose->mutable_rotation()->set_x(q.x());
+  pose->mutable_rotation()->set_y(q.y());
+  pose->mutable_rotation()->set_z(q.z());
+}
+
+Expected<v1::ScanMessage> ToMessage(const io::Frame& frame) {
+  v1::ScanMessage m;
+  if (frame.has_depth) {
+    v1::IntegrateDepthRequest* r = m.mutable_depth();
+    SetPose(frame.T_W_S, r->mutable_sensor_pose());
+    v1::DepthImage* d = r->mutable_depth();
+    d->set_width_px(frame.depth.width);
+    d->set_height_px(frame.depth.height);
+    d->set_encoding(v1::DEPTH_ENCODING_FLOAT32);
+    d->set_depth_scale_m(1.0);
+    *d->mutable_data() = client::PackFloats(frame.depth.depth_m);
+    d->mutable_intrinsics()->set_fx_px(frame.camera.fx);
+    d->mutable_intrinsics()->set_fy_px(frame.camera.fy);
+    d->mutable_intrinsics()->set_cx_px(frame.camera.cx);
+    d->mutable_intrinsics()->set_cy_px(frame.camera.cy);
+  } else {
+    v1::IntegratePointCloudRequest* r = m.mutable_point_cloud();
+    SetPose(frame.T_W_S, r->mutable_sensor_pose());
+    *r->mutable_points_xyz_f32() = std::string(reinterpret_cast<const char*>(frame.cloud.points_S.data()),
+                                               frame.cloud.points_S.size() * sizeof(Vec3f));
+  }
+  return m;
+}
+
+class DaemonProcess {
+ public:
+  ~DaemonProcess() { Stop(); }
+  Status Start(const std::string& path, const std::vector<std::string>& extra) {
+    dir_ = std::filesystem::temp_directory_path() / ("clearance-bench-" + std::to_string(getpid()));
+    std::filesystem::create_directories(dir_);
+    const std::string port_file = (dir_ / "port").string();
+    std::vector<std::string> argv = {path, "--listen", "127.0.0.1:0", "--port-file", port_file,
+                                     "--map-dir", (dir_ / "maps").string()};
+    argv.insert(argv.end(), extra.begin(), extra.end());
+    std::vector<char*> raw;
+    for (std::string& a : argv) raw.push_back(a.data());
+    raw.push_back(nullptr);
+    if (posix_spawn(&pid_, raw[0], nullptr, nullptr, raw.data(), environ) != 0) {
+      return NotFound("cannot start " + path + " (build it, or pass --daemon PATH)");
+    }
+    for (int i = 0; i < 1000 && !std::filesystem::exists(port_file); ++i) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+      int status;
+      if (waitpid(pid_, &status, WNOHANG) == pid_) {
+        pid_ = -1;
+        return Internal("clearanced exited at start-up");
+      }
+    }
+    std::ifstream(port_file) >> port_;
+    if (port_ == 0) return Internal("clearanced did not report its port");
+    return Status::Ok();
+  }
+  void Stop() {
+    if (pid_ <= 0) return;
+    kill(pid_, SIGTERM);
+    waitpid(pid_, nullptr, 0);
+    pid_ = -1;
+    std::error_code ec;
+    std::filesystem::remove_all(dir_, ec);
+  }
+  int port() const { return port_; }
+
+ private:
+  std::filesystem::path dir_;
+  pid_t pid_{-1};
+  int port_{0};
+};
+
+struct LatencyResult {
+  double p50_ms{0}, p99_ms{0}, spheres_per_s{0};
+  bool ok{true};
+};
+
+// `clients` threads, each with its own channel, each making `calls` calls of `n` spheres.
+LatencyResult TimeCalls(const client::ClientOptions& options, bool check_spheres, const std::vector<float>& spheres,
+                        size_t n, int clients, int calls) {
+  std::vector<std::vector<double>> latencies(clients);
+  std::vector<std::unique_ptr<client::Client>> channels;
+  std::string error;
+  for (int c = 0; c < clients; ++c) channels.push_back(client::Client::Create(options, &error));
+  std::atomic<bool> ok{true};
+  // One warm-up call per client (connection set-up is not what is measured).
+  for (auto& ch : channels) {
+    client::SphereResult r;
+    ch->CheckSpheres(std::span<const float>(spheres.data(), 4), 0.0f, &r);
+  }
+  const auto t0 = Clock::now();
+  std::vector<std::thread> threads;
+  for (int c = 0; c < clients; ++c) {
+    threads.emplace_back([&, c] {
+      std::vector<float> points(3 * n);
+      client::SphereResult sr;
+      client::DistanceResult dr;
+      for (int k = 0; k < calls; ++k) {
+        const size_t offset = (static_cast<size_t>(c) * calls + k) * n % (spheres.size() / 4 - n + 1);
+        const std::span<const float> batch(spheres.data() + 4 * offset, 4 * n);
+        const auto t = Clock::now();
+        grpc::Status s;
+        if (check_spheres) {
+          s = channels[c]->CheckSpheres(batch, 0.0f, &sr);
+        } else {
+          for (size_t i = 0; i < n; ++i) std::copy_n(&batch[4 * i], 3, &points[3 * i]);
+          s = channels[c]->QueryDistance(points, &dr, true);
+        }
+        latencies[c].push_back(Ms(t));
+        if (!s.ok()) ok = false;
+      }
+    });
+  }
+  for (auto& t : threads) t.join();
+  const double seconds = Ms(t0) / 1000.0;
+  std::vector<double> all;
+  for (auto& l : latencies) all.insert(all.end(), l.begin(), l.end());
+  LatencyResult r;
+  r.p50_ms = Median(all);
+  r.p99_ms = Percentile(all, 99.0);
+  r.spheres_per_s = static_cast<double>(n) * clients * calls / seconds;
+  r.ok = ok;
+  return r;
+}
+
+}  // namespace
+
+int RunService(int argc, char** argv) {
+  if (HelpRequested(argc, argv, kServiceHelp)) return 0;
+  auto fail = [](const Status& s) { return Fail("service", s); };
+  Expected<Args> parsed =
+      Args::Parse(argc, argv, {"dataset", "voxel-size", "frames", "esdf", "daemon", "render-threads"}, {"json"});
+  if (!parsed) return fail(parsed.error());
+  const Args& args = *parsed;
+  Expected<double> voxel = args.GetDouble("voxel-size", 0.05);
+  Expected<int> frames_arg = args.GetInt("frames", 0);
+  Expected<int> render_threads = args.GetInt("render-threads", 2);
+  for (const Status& s : {voxel.status(), frames_arg.status(), render_threads.status()}) {
+    if (!s.ok()) return fail(s);
+  }
+  const std::string dataset_spec = args.Get("dataset", "synthetic:room");
+  const std::string esdf = args.Get("esdf", "incremental");
+  std::string daemon_path = args.Get("daemon", "");
+  if (daemon_path.empty()) {
+    daemon_path = (std::filesystem::read_symlink("/proc/self/exe").parent_path() / "clearanced").string();
+  }
+
+  // Scans are loaded (or rendered) and serialised before the clock starts.
+  io::DatasetOptions options;
+  options.max_frames = *frames_arg;
+  options.render_threads = *render_threads;
+  auto dataset = io::OpenDataset(dataset_spec, options);
+  if (!dataset) return fail(dataset.error());
+  std::vector<v1::ScanMessage> scans;
+  size_t pixels = 0;
+  for (int i = 0; i < (*dataset)->num_frames(); ++i) {
+    auto frame = (*dataset)->LoadFrame(i);
+    if (!frame) continue;  // bad poses are skipped, as replay does
+    pixels = frame->has_depth ? frame->depth.depth_m.size() : frame->cloud.points_S.size();
+    scans.push_back(*ToMessage(*frame));
+  }
+  if (scans.empty()) return fail(InvalidArgument("the dataset has no usable frame"));
+
+  DaemonProcess daemon;
+  char voxel_text[32];
+  std::snprintf(voxel_text, sizeof(voxel_text), "%g", *voxel);
+  if (Status s = daemon.Start(daemon_path, {"--voxel-size", voxel_text, "--set", "map.esdf_updater=" + esdf}); !s.ok()) {
+    return fail(s);
+  }
+  client::ClientOptions copts;
+  copts.address = "127.0.0.1:" + std::to_string(daemon.port());
+  copts.timeout_s = 600;
+  std::string error;
+  auto client = client::Client::Create(copts, &error);
+  v1::MapInfo info;
+  if (grpc::Status s = client->GetMapInfo(&info); !s.ok()) return fail(Internal("GetMapInfo: " + s.error_message()));
+
+  // Ingestion: the stream's reply comes once every scan is fused and published.
+  size_t next = 0;
+  v1::StreamScansReply reply;
+  const auto t0 = Clock::now();
+  grpc::Status streamed = client->StreamScans(
+      [&](v1::ScanMessage* m) {
+        if (next == scans.size()) return false;
+        *m = scans[next++];
+        return true;
+      },
+      &reply);
+  const double ingest_s = Ms(t0) / 1000.0;
+  if (!streamed.ok()) return fail(Internal("StreamScans: " + streamed.error_message()));
+  if (grpc::Status s = client->GetMapInfo(&info); !s.ok()) return fail(Internal("GetMapInfo: " + s.error_message()));
+
+  JsonObject json;
+  json.Add("benchmark", "service");
+  json.Add("dataset", dataset_spec);
+  json.Add("voxel_size_m", *voxel);
+  json.Add("esdf", esdf);
+  json.Add("server", "clearanced on 127.0.0.1 (same machine as the clients)");
+  json.Add("scans", scans.size());
+  json.Add("pixels_per_scan", pixels);
+  json.Add("scans_accepted", static_cast<size_t>(reply.scans_accepted()));
+  json.Add("scan_ingest_per_s", static_cast<double>(scans.size()) / ingest_s);
+  json.Add("scan_ingest_mpoints_per_s", static_cast<double>(scans.size() * pixels) / ingest_s / 1e6);
+  json.Add("esdf_blocks", static_cast<size_t>(info.esdf().blocks()));
+  json.Add("last_integrate_ms", info.last_integrate_ms());
+  json.Add("last_esdf_update_ms", info.last_esdf_update_ms());
+
+  // Seeded spheres uniform in the map's bounds, radius 0.05–0.3 m.
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> ux(info.bounds_min_m().x(), info.bounds_max_m().x()),
+      uy(info.bounds_min_m().y(), info.bounds_max_m().y()), uz(info.bounds_min_m().z(), info.bounds_max_m().z()),
+      ur(0.05f, 0.3f);
+  std::vector<float> spheres;
+  constexpr size_t kPool = 1'000'000;
+  spheres.reserve(4 * kPool);
+  for (size_t i = 0; i < kPool; ++i) spheres.insert(spheres.end(), {ux(rng), uy(rng), uz(rng), ur(rng)});
+  bool all_ok = true;
+  for (const bool check : {true, false}) {
+    const std::string rpc = check ? "check_spheres" : "query_distance";
+    for (const size_t n : {size_t{1}, size_t{1000}, size_t{100000}}) {
+      for (const int clients : {1, 8}) {
+        const int calls = n == 1 ? (clients == 1 ? 3000 : 1000) : n == 1000 ? (clients == 1 ? 500 : 150) : (clients == 1 ? 40 : 10);
+        const LatencyResult r = TimeCalls(copts, check, spheres, n, clients, calls);
+        all_ok &= r.ok;
+        const std::string key = rpc + "_" + std::to_string(n) + "_c" + std::to_string(clients);
+        json.Add(key + "_p50_ms", r.p50_ms);
+        json.Add(key + "_p99_ms", r.p99_ms);
+        json.Add(key + "_spheres_per_s", r.spheres_per_s);
+      }
+    }
+  }
+  json.Add("all_calls_ok", all_ok);
+  client.reset();
+  daemon.Stop();
+  std::cout << (args.Has("json") ? json.ToJson() : json.ToTable()) << std::endl;
+  return all_ok ? 0 : 1;
+}
+
+}  // namespace clearance::bench
