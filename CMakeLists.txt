@@ -38,6 +38,14 @@ find_package(Threads REQUIRED)
 find_package(SQLite3 REQUIRED)
 find_package(Protobuf REQUIRED)
 find_package(gRPC CONFIG REQUIRED)
+# OMPL as one imported target. Its CMake file also lists Boost libraries for static linking,
+# some of whose development links Debian does not install with libompl-dev; the shared libompl
+# carries those dependencies itself.
+find_path(CLEARANCE_OMPL_INCLUDE_DIR ompl/config.h PATH_SUFFIXES ompl-1.5 REQUIRED)
+find_library(CLEARANCE_OMPL_LIBRARY NAMES ompl REQUIRED)
+add_library(clearance::ompl INTERFACE IMPORTED)
+target_include_directories(clearance::ompl SYSTEM INTERFACE ${CLEARANCE_OMPL_INCLUDE_DIR})
+target_link_libraries(clearance::ompl INTERFACE ${CLEARANCE_OMPL_LIBRARY} Eigen3::Eigen)
 
 add_subdirectory(mapping)
 add_subdirectory(proto)

@@ -42,8 +42,9 @@ clearance_test(server_tests
   server/config_test.cc
   server/convert_test.cc
   server/daemon_test.cc
+  server/ompl_adapter_test.cc
 )
-target_link_libraries(server_tests PRIVATE clearance_server clearance_client)
+target_link_libraries(server_tests PRIVATE clearance_server clearance_client clearance_client_ompl)
 target_compile_definitions(server_tests PRIVATE CLEARANCED_PATH="$<TARGET_FILE:clearanced>")
 add_dependencies(server_tests clearanced)
 

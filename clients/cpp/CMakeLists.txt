@@ -2,3 +2,7 @@
 add_library(clearance_client STATIC src/client.cc)
 target_include_directories(clearance_client PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(clearance_client PUBLIC clearance_proto)
+
+# The OMPL adapter, for planners that run OMPL themselves (a separate target: OMPL is heavy).
+add_library(clearance_client_ompl STATIC src/ompl_adapter.cc)
+target_link_libraries(clearance_client_ompl PUBLIC clearance_client clearance::ompl)

@@ -74,7 +74,7 @@ DistanceSample CombinedField::Sample(const Vec3f& p_W, Interpolation interpolati
     s.gradient_W = gradient;
     s.state = Observation::kObserved;
   } else if (s.state == Observation::kUnknown) {
-    s.distance_m = known;  // informational only: the state says unknown
+    s.distance_m = known;  // unobserved, but the known obstacles are this far (see DistanceSample)
     s.gradient_W = gradient;
   }
   return s;

@@ -11,11 +11,8 @@ SphereCheck CheckSphere(const DistanceField& field, const Sphere& sphere, float 
   c.state = s.state;
   c.clearance_m = s.distance_m - sphere.w();
   c.gradient_W = s.gradient_W;
-  if (s.state == Observation::kObserved) {
-    c.free = c.clearance_m > margin_m;
-  } else {
-    c.free = unknown == UnknownPolicy::kFree;
-  }
+  // Unknown space is free only on request, and even then not where a known obstacle is near.
+  c.free = c.clearance_m > margin_m && (s.state == Observation::kObserved || unknown == UnknownPolicy::kFree);
   return c;
 }
 
@@ -36,7 +33,7 @@ void CheckSpheres(const DistanceField& field, Span<const Sphere> spheres, float 
       c.state = s.state;
       c.clearance_m = s.distance_m - spheres[begin + k].w();
       c.gradient_W = s.gradient_W;
-      c.free = s.state == Observation::kObserved ? c.clearance_m > margin_m : unknown == UnknownPolicy::kFree;
+      c.free = c.clearance_m > margin_m && (s.state == Observation::kObserved || unknown == UnknownPolicy::kFree);
     }
   }
 }

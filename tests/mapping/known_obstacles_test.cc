@@ -120,5 +120,30 @@ TEST(SphereCheck, AgreesWithAnalyticGeometryAwayFromSurfaces) {
   EXPECT_EQ(out[2].free, CheckSphere(*w.field, spheres[2], 0.0f, UnknownPolicy::kOccupied).free);
 }
 
+TEST(KnownObstacles, CountInUnknownSpaceEvenWhenUnknownIsFree) {
+  // An empty map: everything is unknown. A known box still blocks spheres near it under kFree,
+  // and under kOccupied nothing unknown is free.
+  auto empty = std::make_shared<const EsdfField>(std::make_shared<const EsdfLayer>(kVoxel), 2.0f);
+  auto obstacles = std::make_shared<KnownObstacles>();
+  ASSERT_TRUE(obstacles->Set("box", Primitive::Box({0, 0, 0}, {0.5f, 0.5f, 0.5f})).ok());
+  const CombinedField field(empty, obstacles);
+  const Sphere near(0.7f, 0.0f, 0.0f, 0.3f), far(2.0f, 0.0f, 0.0f, 0.3f);
+  for (const Interpolation i : {Interpolation::kNearest, Interpolation::kTrilinear}) {
+    const SphereCheck n = CheckSphere(field, near, 0.0f, UnknownPolicy::kFree, i);
+    EXPECT_FALSE(n.free);
+    EXPECT_EQ(n.state, Observation::kUnknown);
+    EXPECT_NEAR(n.clearance_m, 0.2f - 0.3f, 1e-5f);
+    EXPECT_TRUE(CheckSphere(field, far, 0.0f, UnknownPolicy::kFree, i).free);
+    EXPECT_FALSE(CheckSphere(field, far, 0.0f, UnknownPolicy::kOccupied, i).free);
+  }
+  // Without obstacles an unknown sample bounds nothing: +infinity.
+  EXPECT_EQ(empty->Sample({1, 2, 3}, Interpolation::kTrilinear).distance_m, std::numeric_limits<float>::infinity());
+  SphereCheck batch[2];
+  const Sphere spheres[2] = {near, far};
+  CheckSpheres(field, spheres, 0.0f, UnknownPolicy::kFree, Interpolation::kTrilinear, batch);
+  EXPECT_FALSE(batch[0].free);
+  EXPECT_TRUE(batch[1].free);
+}
+
 }  // namespace
 }  // namespace clearance

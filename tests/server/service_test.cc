@@ -102,14 +102,16 @@ TEST(Service, IntegrationRaisesTheVersionAndAnswersEqualTheMappingCore) {
   }
   EXPECT_GT(observed, points.size() / 3 / 2);
 
-  // A sphere around a free point is free; one that reaches into the sphere obstacle is not.
-  const float spheres[8] = {-1.2f, 1.2f, 0.0f, 0.2f, 0.3f, 0.2f, 0.0f, 0.6f};
+  // A sphere around a free point is free; one in front of the sphere obstacle that reaches 0.1 m
+  // into it is not.
+  const float spheres[8] = {-1.2f, 1.2f, 0.0f, 0.2f, 0.3f, 0.85f, 0.0f, 0.3f};
   client::SphereResult check;
   ASSERT_TRUE(f.client().CheckSpheres(spheres, 0.0f, &check).ok());
   ASSERT_EQ(check.free.size(), 2u);
   EXPECT_EQ(check.free[0], 1);
   EXPECT_EQ(check.free[1], 0);
-  EXPECT_LT(check.clearances_m[1], 0.0f);
+  EXPECT_NEAR(check.clearances_m[1], -0.1f, 0.5f * kVoxel);
+  EXPECT_EQ(check.observed[1], 1);
   EXPECT_EQ(check.free_count, 1u);
   EXPECT_EQ(check.map_version, Version(f.client()));
 }

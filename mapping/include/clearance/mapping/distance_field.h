@@ -1,6 +1,7 @@
 #pragma once
 
 #include <cstdint>
+#include <limits>
 
 #include "clearance/mapping/types.h"
 
@@ -9,7 +10,7 @@ namespace clearance {
 /// Whether a query point lies in space the map has observed. Unknown space is a state of the
 /// answer, never a silent number: the caller decides what it means (planning: occupied by default).
 enum class Observation : uint8_t {
-  kUnknown = 0,   // not observed: distance_m and gradient_W carry no information
+  kUnknown = 0,   // not observed: distance_m only bounds known obstacles (see DistanceSample)
   kObserved = 1,  // observed: distance_m is the map's signed distance
 };
 
@@ -19,9 +20,12 @@ enum class Interpolation : uint8_t {
   kTrilinear = 1,  // trilinear between the 8 surrounding voxel centres (all must be observed)
 };
 
-/// One answer of a distance field.
+/// One answer of a distance field. Where the state is kUnknown, distance_m is the distance to the
+/// nearest obstacle the field knows without having observed it (a known primitive of a
+/// CombinedField), +infinity when there is none: a lower bound for "free under UnknownPolicy::kFree",
+/// never a perceived distance.
 struct DistanceSample {
-  float distance_m{0.0f};             // signed distance to the nearest obstacle surface; < 0 inside
+  float distance_m{std::numeric_limits<float>::infinity()};  // signed distance to the nearest obstacle; < 0 inside
   Vec3f gradient_W{Vec3f::Zero()};    // unit gradient of the (trilinear) distance, zero where undefined
   Observation state{Observation::kUnknown};
 };
