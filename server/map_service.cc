@@ -288,7 +288,9 @@ grpc::Status MapServiceImpl::QueryDistance(grpc::ServerContext* context, const v
     CLEARANCE_ASSIGN_OR_RETURN(std::vector<Vec3f> points,
                                PointsFromBytes(request->points_xyz_f32(), "points_xyz_f32", config_.max_queries_per_batch));
     CLEARANCE_ASSIGN_OR_RETURN(Interpolation interpolation, InterpolationFromProto(request->interpolation(), "interpolation"));
+    CLEARANCE_ASSIGN_OR_RETURN(UnknownPolicy unknown, UnknownPolicyFromProto(request->unknown_policy(), "unknown_policy"));
     CLEARANCE_ASSIGN_OR_RETURN(auto snapshot, Pin(request->min_map_version()));
+    const float cap = core_->config().esdf.max_distance_m;
     const size_t n = points.size();
     std::string* distances = reply->mutable_distances_f32();
     std::string* observed = reply->mutable_observed();
@@ -304,6 +306,9 @@ grpc::Status MapServiceImpl::QueryDistance(grpc::ServerContext* context, const v
         snapshot->field->SampleBatch(Span<const Vec3f>(points.data() + c, m), interpolation, Span<DistanceSample>(samples, m));
         for (size_t k = 0; k < m; ++k) {
           const size_t i = c + k;
+          if (samples[k].state == Observation::kUnknown) {
+            samples[k].distance_m = unknown == UnknownPolicy::kOccupied ? 0.0f : std::min(samples[k].distance_m, cap);
+          }
           std::memcpy(distances->data() + i * sizeof(float), &samples[k].distance_m, sizeof(float));
           (*observed)[i] = samples[k].state == Observation::kObserved ? 1 : 0;
           if (gradients != nullptr) {

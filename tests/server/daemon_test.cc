@@ -16,6 +16,8 @@
 #include <sstream>
 #include <thread>
 
+#include <grpcpp/generic/generic_stub.h>
+
 #include "clearance/client/client.h"
 #include "convert.h"
 #include "service_fixture.h"
@@ -67,6 +69,7 @@ class Daemon {
   }
   client::Client& client() { return *client_; }
   pid_t pid() const { return pid_; }
+  int port() const { return port_; }
   /// Sends `signal` and returns the exit status (or −1 when it did not exit normally).
   int Stop(int signal) {
     // An idle client notices the server's GOAWAY only at its next poll (up to 5 s): hang up first.
@@ -202,6 +205,37 @@ TEST(Daemon, PrintConfigShowsOverridesAndBadValuesStopStartUpByName) {
   std::tie(rc, out) = RunDaemonCli("--listen 127.0.0.1:0 --auth-token-file /nonexistent/token");
   EXPECT_EQ(rc, 1);
   EXPECT_NE(out.find("/nonexistent/token"), std::string::npos) << out;
+}
+
+// grpc.health.v1.Health/Check answers SERVING for the whole server (the standard service: any
+// load balancer or grpc_health_probe can ask, without our stubs).
+TEST(Daemon, AnswersTheStandardHealthCheck) {
+  const std::string dir = TempDir("daemon");
+  Daemon d(dir, {"--map-dir", dir});
+  auto channel = grpc::CreateChannel("127.0.0.1:" + std::to_string(d.port()), grpc::InsecureChannelCredentials());
+  grpc::GenericStub stub(channel);
+  grpc::CompletionQueue cq;
+  grpc::ClientContext context;
+  context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(20));
+  context.set_wait_for_ready(true);
+  const grpc::Slice empty_request("", 0);  // HealthCheckRequest{service: ""} encodes to no bytes
+  grpc::ByteBuffer request(&empty_request, 1), response;
+  auto call = stub.PrepareUnaryCall(&context, "/grpc.health.v1.Health/Check", request, &cq);
+  call->StartCall();
+  grpc::Status status;
+  call->Finish(&response, &status, reinterpret_cast<void*>(1));
+  void* tag = nullptr;
+  bool ok = false;
+  ASSERT_TRUE(cq.Next(&tag, &ok));
+  ASSERT_TRUE(status.ok()) << status.error_message();
+  std::vector<grpc::Slice> slices;
+  ASSERT_TRUE(response.Dump(&slices).ok());
+  std::string bytes;
+  for (const grpc::Slice& s : slices) bytes.append(reinterpret_cast<const char*>(s.begin()), s.size());
+  EXPECT_EQ(bytes, std::string("\x08\x01", 2));  // HealthCheckResponse{status: SERVING}
+  cq.Shutdown();
+  while (cq.Next(&tag, &ok)) {
+  }
 }
 
 }  // namespace

@@ -169,6 +169,15 @@ TEST(Service, KnownObstaclesCombineByMinimumAndAreRemovedById) {
   ASSERT_TRUE(f.client().QueryDistance(p, &inside, true, v1::INTERPOLATION_TRILINEAR, reply.map_version()).ok());
   EXPECT_NEAR(inside.distances_m[0], -0.2f, 1e-5f);
   EXPECT_EQ(inside.observed[0], 1);
+  // Outside the map: 0 under OCCUPIED; under FREE the known crate's distance (or the cap).
+  const float outside[6] = {-1.2f, 1.2f, 9.0f, 30.0f, 30.0f, 30.0f};
+  client::DistanceResult occupied, free;
+  ASSERT_TRUE(f.client().QueryDistance(outside, &occupied, false).ok());
+  ASSERT_TRUE(f.client().QueryDistance(outside, &free, false, v1::INTERPOLATION_TRILINEAR, 0, v1::UNKNOWN_POLICY_FREE).ok());
+  EXPECT_EQ(occupied.observed, (std::vector<uint8_t>{0, 0}));
+  EXPECT_EQ(occupied.distances_m, (std::vector<float>{0.0f, 0.0f}));
+  EXPECT_FLOAT_EQ(free.distances_m[0], 2.0f);  // the crate is 8.8 m away: capped at max_distance_m
+  EXPECT_FLOAT_EQ(free.distances_m[1], 2.0f);
   ASSERT_TRUE(f.client().RemoveObstacles({"crate"}, &reply).ok());
   EXPECT_EQ(reply.obstacle_count(), 0u);
   client::DistanceResult after;
@@ -413,6 +422,8 @@ TEST(Service, BadInputIsRefusedByNameAndChangesNothing) {
       {"unknown interpolation", Code::INVALID_ARGUMENT, "interpolation",
        query([](auto* r) { r->set_interpolation(static_cast<v1::Interpolation>(7)); })},
       {"empty query", Code::INVALID_ARGUMENT, "points_xyz_f32", query([](auto* r) { r->clear_points_xyz_f32(); })},
+      {"query unknown policy", Code::INVALID_ARGUMENT, "unknown_policy",
+       query([](auto* r) { r->set_unknown_policy(static_cast<v1::UnknownPolicy>(5)); })},
       {"obstacle without id", Code::INVALID_ARGUMENT, "obstacles[0].id", obstacle([](auto* o) { o->clear_id(); })},
       {"obstacle type", Code::INVALID_ARGUMENT, "obstacles[0].type",
        obstacle([](auto* o) { o->set_type(v1::PRIMITIVE_TYPE_UNSPECIFIED); })},

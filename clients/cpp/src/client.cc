@@ -151,8 +151,10 @@ grpc::Status Client::ClearRegion(const v1::ClearRegionRequest& request, v1::Clea
 }
 
 grpc::Status Client::QueryDistance(std::span<const float> points_xyz, DistanceResult* result, bool gradients,
-                                   v1::Interpolation interpolation, uint64_t min_map_version) {
+                                   v1::Interpolation interpolation, uint64_t min_map_version,
+                                   v1::UnknownPolicy unknown) {
   v1::QueryDistanceRequest request;
+  request.set_unknown_policy(unknown);
   *request.mutable_points_xyz_f32() = PackFloats(points_xyz);
   request.set_interpolation(interpolation);
   request.set_want_gradients(gradients);

@@ -172,10 +172,14 @@ class Client:
 
     # ---- queries --------------------------------------------------------------------------
 
-    def query(self, points, gradients=True, interpolation="trilinear", min_map_version=0):
-        """Distances at points -> dict(distances, gradients (n x 3 flat), observed, map_version)."""
+    def query(self, points, gradients=True, interpolation="trilinear", unknown="occupied", min_map_version=0):
+        """Distances at points -> dict(distances, gradients (n x 3 flat), observed, map_version).
+
+        Where the map is unknown (observed 0) the distance is 0 with unknown="occupied", or the
+        distance to the nearest known obstacle capped at the max distance with unknown="free"."""
         r = pb.QueryDistanceRequest(points_xyz_f32=_floats(points, 3, "points"), want_gradients=gradients,
-                                    interpolation=_INTERPOLATION[interpolation], min_map_version=min_map_version)
+                                    interpolation=_INTERPOLATION[interpolation], min_map_version=min_map_version,
+                                    unknown_policy=_UNKNOWN[unknown])
         reply = self._call("QueryDistance", r)
         return {"map_version": reply.map_version, "distances": _unpack(reply.distances_f32),
                 "gradients": _unpack(reply.gradients_xyz_f32), "observed": _unpack(reply.observed, "B")}

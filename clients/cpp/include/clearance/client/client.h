@@ -92,8 +92,11 @@ class Client {
   grpc::Status ClearRegion(const v1::ClearRegionRequest& request, v1::ClearRegionReply* reply);
 
   // Queries over packed arrays.
+  /// Where the map is unknown the distance is 0 (unknown = OCCUPIED) or the distance to the
+  /// nearest known obstacle capped at the max distance (FREE); `observed` tells which points.
   grpc::Status QueryDistance(std::span<const float> points_xyz, DistanceResult* result, bool gradients = true,
-                             v1::Interpolation interpolation = v1::INTERPOLATION_TRILINEAR, uint64_t min_map_version = 0);
+                             v1::Interpolation interpolation = v1::INTERPOLATION_TRILINEAR, uint64_t min_map_version = 0,
+                             v1::UnknownPolicy unknown = v1::UNKNOWN_POLICY_OCCUPIED);
   grpc::Status CheckSpheres(std::span<const float> spheres_xyzr, float margin_m, SphereResult* result,
                             v1::UnknownPolicy unknown = v1::UNKNOWN_POLICY_OCCUPIED, uint64_t min_map_version = 0);
   grpc::Status GetEsdfSlice(const v1::GetEsdfSliceRequest& request, v1::EsdfSlice* slice);
