@@ -210,6 +210,11 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
     dirty_.insert(b);
     last_dirty_ = b;
   }
+  static bool SiteBefore(const GlobalVoxelIndex& a, const GlobalVoxelIndex& b) {
+    if (a.z != b.z) return a.z < b.z;
+    if (a.y != b.y) return a.y < b.y;
+    return a.x < b.x;
+  }
   static GlobalVoxelIndex SiteOf(const GlobalVoxelIndex& g, const EsdfVoxel& v) {
     return {g.x + v.nearest_site_offset(0), g.y + v.nearest_site_offset(1), g.z + v.nearest_site_offset(2)};
   }
@@ -357,7 +362,12 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
       const int ox = s.x - n.x, oy = s.y - n.y, oz = s.z - n.z;
       const int64_t dist = SquaredNorm(ox, oy, oz);
       if (dist > cap_sq_) continue;
-      if (v->has_site() && v->nearest_site_squared() <= dist) continue;
+      if (v->has_site()) {
+        const int64_t current = v->nearest_site_squared();
+        // Equidistant sites: the one with the smaller (z, y, x) index wins, so that the field
+        // does not depend on the order in which blocks and wavefronts are visited.
+        if (current < dist || (current == dist && !SiteBefore(s, SiteOf(n, *v)))) continue;
+      }
       EsdfVoxel* w = WriteVoxel(n);
       w->site_offset[0] = static_cast<int16_t>(ox);
       w->site_offset[1] = static_cast<int16_t>(oy);

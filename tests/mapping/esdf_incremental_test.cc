@@ -1,6 +1,10 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cstring>
+#include <tuple>
+
+#include <algorithm>
 #include <cmath>
 #include <random>
 
@@ -170,6 +174,42 @@ TEST(EsdfIncremental, AgreesWithTheBatchUpdater) {
   });
   ASSERT_GT(compared, 20000u);
   EXPECT_LT(static_cast<double>(differ) / compared, 0.001);
+}
+
+// The same integrations handed over as block sets built in different orders (and so iterated
+// differently) give the same field, bit for bit: equidistant sites are chosen by a fixed rule.
+TEST(EsdfIncremental, ResultDoesNotDependOnTheOrderBlocksArrive) {
+  const Scene scene({Primitive::Box({0.1f, 0.0f, 0.0f}, {0.3f, 0.25f, 0.2f}), Primitive::Plane({0, 0, 1}, -0.5f)});
+  TsdfLayer tsdf(kVoxel);
+  auto integrator = std::move(*TsdfIntegrator::Create(TsdfIntegratorType::kProjective, Fusion()));
+  EsdfConfig config;
+  config.max_distance_m = 1.0f;
+  auto forward = std::move(*EsdfUpdater::Create(EsdfUpdaterType::kIncremental, config));
+  auto backward = std::move(*EsdfUpdater::Create(EsdfUpdaterType::kIncremental, config));
+  EsdfLayer a(kVoxel), b(kVoxel);
+  for (const Transform& T : testing::SphereOfViews({0, 0, 0}, 2.0f, 6)) {
+    const DepthImage depth = RenderDepth(SceneRayCaster(scene), testing::SmallCamera(), T);
+    auto report = integrator->IntegrateDepth(depth, testing::SmallCamera(), T, &tsdf);
+    ASSERT_TRUE(report.has_value());
+    std::vector<BlockIndex> order(report->touched_blocks.begin(), report->touched_blocks.end());
+    std::sort(order.begin(), order.end(), [](const BlockIndex& p, const BlockIndex& q) {
+      return std::tie(p.x, p.y, p.z) < std::tie(q.x, q.y, q.z);
+    });
+    BlockSet ascending, descending;
+    descending.reserve(4096);  // another capacity: another iteration order
+    for (const BlockIndex& i : order) ascending.insert(i);
+    for (auto it = order.rbegin(); it != order.rend(); ++it) descending.insert(*it);
+    ASSERT_TRUE(forward->Update(tsdf, ascending, {}, &a).has_value());
+    ASSERT_TRUE(backward->Update(tsdf, descending, {}, &b).has_value());
+  }
+  ASSERT_EQ(a.num_blocks(), b.num_blocks());
+  size_t differ = 0;
+  a.ForEachBlock([&](const BlockIndex& i, const EsdfBlock& block) {
+    const EsdfBlock* other = b.GetBlock(i);
+    ASSERT_NE(other, nullptr);
+    differ += std::memcmp(block.voxels.data(), other->voxels.data(), sizeof(block.voxels)) != 0;
+  });
+  EXPECT_EQ(differ, 0u);
 }
 
 }  // namespace

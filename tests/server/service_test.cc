@@ -44,11 +44,7 @@ std::vector<float> RoomPoints() {
 }
 
 TEST(Service, IntegrationRaisesTheVersionAndAnswersEqualTheMappingCore) {
-  // The batch updater's field depends only on the final TSDF (the incremental one may break ties
-  // between equidistant sites by the order blocks arrive), so the answers can be compared bit for bit.
-  auto options = ServiceFixture::DefaultOptions();
-  options.map.esdf_updater = EsdfUpdaterType::kBatch;
-  ServiceFixture f(options);
+  ServiceFixture f(ServiceFixture::DefaultOptions());  // incremental ESDF, one update per waited scan
   const uint64_t v0 = Version(f.client());
   v1::IntegrateReply reply;
   ASSERT_TRUE(f.client().IntegrateDepth(DepthRequest(0, kViews, true), &reply).ok());
@@ -78,11 +74,11 @@ TEST(Service, IntegrationRaisesTheVersionAndAnswersEqualTheMappingCore) {
     auto report = as_cloud ? cloud_integrator->IntegratePoints(DepthToPointCloud(d, SmallCamera()), T, &tsdf)
                            : depth_integrator->IntegrateDepth(d, SmallCamera(), T, &tsdf);
     ASSERT_TRUE(report.has_value());
+    ASSERT_TRUE(updater->Update(tsdf, report->touched_blocks, report->removed_blocks, &esdf).has_value());
   };
   fuse(0, false);
   fuse(1, true);
   for (int i = 0; i < kViews; ++i) fuse(i, false);
-  ASSERT_TRUE(updater->Rebuild(tsdf, &esdf).has_value());
   const EsdfField reference(std::make_shared<const EsdfLayer>(esdf.ShareBlocks()), mc.esdf.max_distance_m);
 
   const std::vector<float> points = RoomPoints();
