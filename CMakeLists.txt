@@ -36,6 +36,7 @@ find_package(octomap REQUIRED)
 find_package(fcl REQUIRED)
 find_package(Threads REQUIRED)
 find_package(SQLite3 REQUIRED)
+find_package(yaml-cpp REQUIRED)
 find_package(Protobuf REQUIRED)
 find_package(gRPC CONFIG REQUIRED)
 # OMPL as one imported target. Its CMake file also lists Boost libraries for static linking,
@@ -48,6 +49,7 @@ target_include_directories(clearance::ompl SYSTEM INTERFACE ${CLEARANCE_OMPL_INC
 target_link_libraries(clearance::ompl INTERFACE ${CLEARANCE_OMPL_LIBRARY} Eigen3::Eigen)
 
 add_subdirectory(mapping)
+add_subdirectory(planning)
 add_subdirectory(proto)
 add_subdirectory(server)
 add_subdirectory(clients)

@@ -1,4 +1,3 @@
-find_package(yaml-cpp REQUIRED)
 # Everything of the daemon but main(), so that tests can link it.
 add_library(clearance_server STATIC
   config.cc

@@ -55,3 +55,6 @@ if(TARGET clearance_python_stubs AND EXISTS /usr/bin/python3)
                    $<TARGET_FILE:clearanced> ${CMAKE_BINARY_DIR}/python)
   set_tests_properties(PythonClient.EndToEnd PROPERTIES TIMEOUT 300)
 endif()
+
+clearance_test(planning_tests planning/robot_model_test.cc)
+target_link_libraries(planning_tests PRIVATE clearance_planning)

@@ -1,0 +1,122 @@
+#pragma once
+
+#include <memory>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include "clearance/mapping/status.h"
+
+namespace clearance::planning {
+
+/// A joint that moves: revolute (with limits), continuous (revolute without limits, given ±π here
+/// for sampling) or prismatic.
+enum class JointType { kRevolute, kContinuous, kPrismatic };
+
+struct Joint {
+  std::string name;
+  JointType type{JointType::kRevolute};
+  Eigen::Vector3d axis{Eigen::Vector3d::UnitZ()};  // unit, in the joint frame
+  double lower{0.0};   // rad or m
+  double upper{0.0};   // rad or m; >= lower
+  int child_link{-1};  // the link this joint moves
+};
+
+/// One link of the kinematic tree. Links are ordered so that every parent precedes its children.
+struct Link {
+  std::string name;
+  int parent{-1};                                 // parent link, -1 for the root
+  Eigen::Isometry3d T_parent_joint{Eigen::Isometry3d::Identity()};  // joint frame in the parent link
+  int joint{-1};                                  // index into joints(), -1 for a fixed joint or the root
+};
+
+/// A collision sphere rigidly attached to a link.
+struct LinkSphere {
+  int link{-1};
+  Eigen::Vector3d center_L{Eigen::Vector3d::Zero()};  // in the link frame, metres
+  double radius{0.0};                                  // metres, >= 0
+};
+
+/// The kinematic tree of a robot and its collision spheres. Immutable once built; share it
+/// between threads (STYLE §8) and give each thread its own Kinematics workspace.
+class RobotModel {
+ public:
+  /// Parses URDF text (urdfdom): links, revolute/continuous/prismatic/fixed joints, limits.
+  /// Collision spheres come from the URDF's <collision><sphere> elements (none is not an error:
+  /// load a sphere file or fit spheres next). Errors: malformed XML (with the parser's message),
+  /// floating or planar joints, revolute or prismatic joints without limits, lower > upper.
+  static Expected<std::shared_ptr<RobotModel>> FromUrdf(const std::string& urdf_xml);
+  static Expected<std::shared_ptr<RobotModel>> FromUrdfFile(const std::string& path);
+  /// A free-flying sphere: three prismatic joints x, y, z within [lower, upper] and one sphere.
+  static std::shared_ptr<RobotModel> FreeSphere(double radius_m, const Eigen::Vector3d& lower,
+                                                const Eigen::Vector3d& upper);
+
+  /// A copy with the spheres of a sphere file in the cuRobo layout
+  /// (`collision_spheres: {link: [{center: [x, y, z], radius: r}, ...]}`, at the top level or
+  /// under robot_cfg.kinematics). Errors name the link or the line: unknown link, negative or
+  /// missing radius, a centre that is not three numbers, malformed YAML.
+  Expected<std::shared_ptr<RobotModel>> WithSphereYaml(const std::string& yaml_text) const;
+  /// A copy whose spheres are fitted to the URDF's box, cylinder and sphere collision shapes
+  /// (`max_spheres_per_shape` per shape at most; each shape is covered: every point of it lies in
+  /// some sphere). Mesh shapes are skipped and counted in *skipped_meshes.
+  Expected<std::shared_ptr<RobotModel>> WithFittedSpheres(int max_spheres_per_shape, int* skipped_meshes) const;
+
+  const std::string& name() const { return name_; }
+  const std::vector<Link>& links() const { return links_; }
+  const std::vector<Joint>& joints() const { return joints_; }
+  const std::vector<LinkSphere>& spheres() const { return spheres_; }
+  int num_joints() const { return static_cast<int>(joints_.size()); }
+  /// Index of the named link or joint, -1 when there is none.
+  int FindLink(const std::string& name) const;
+  int FindJoint(const std::string& name) const;
+  /// Whether joint j moves link l (j lies on l's path to the root).
+  bool Moves(int joint, int link) const;
+  /// INVALID_ARGUMENT naming the joint when q has the wrong size, a non-finite value or one outside
+  /// the limits.
+  Status CheckJoints(const double* q, int n) const;
+
+ private:
+  struct Shape {  // a URDF collision shape, kept for fitting
+    int link;
+    Eigen::Isometry3d T_link_shape;
+    int kind;  // 0 sphere, 1 box, 2 cylinder, 3 mesh
+    Eigen::Vector3d size;  // sphere: (r, 0, 0); box: full sizes; cylinder: (r, length, 0)
+  };
+  std::string name_;
+  std::vector<Link> links_;
+  std::vector<Joint> joints_;
+  std::vector<LinkSphere> spheres_;
+  std::vector<Shape> shapes_;
+  std::vector<std::vector<bool>> moves_;  // [joint][link]
+};
+
+/// Forward kinematics scratch for one thread: link poses, world sphere centres and their
+/// Jacobians. Allocates only at construction; Update and SphereJacobian never allocate.
+class Kinematics {
+ public:
+  explicit Kinematics(std::shared_ptr<const RobotModel> model);
+  /// Link poses and world sphere centres at joint values q (model().num_joints() values, not
+  /// checked: call RobotModel::CheckJoints on untrusted input).
+  void Update(const double* q);
+  const Eigen::Isometry3d& link_pose(int link) const { return T_world_link_[link]; }
+  /// Sphere i as (x, y, z, r) in the world frame after the last Update.
+  const Eigen::Vector4f& sphere(int i) const { return spheres_W_[i]; }
+  const std::vector<Eigen::Vector4f>& spheres() const { return spheres_W_; }
+  /// Sphere i's centre in double precision.
+  const Eigen::Vector3d& sphere_center(int i) const { return centers_W_[i]; }
+  /// d(centre of sphere i)/dq, 3 × num_joints, after the last Update.
+  void SphereJacobian(int i, Eigen::Ref<Eigen::Matrix<double, 3, Eigen::Dynamic>> J) const;
+  const RobotModel& model() const { return *model_; }
+
+ private:
+  std::shared_ptr<const RobotModel> model_;
+  std::vector<Eigen::Isometry3d> T_world_link_;
+  std::vector<Eigen::Isometry3d> T_world_joint_;  // per movable joint: its frame (after T_parent_joint)
+  std::vector<Eigen::Vector4f> spheres_W_;
+  std::vector<Eigen::Vector3d> centers_W_;        // double precision, for Jacobians
+};
+
+}  // namespace clearance::planning

@@ -1,0 +1,350 @@
+#include "clearance/planning/robot_model.h"
+
+#include <console_bridge/console.h>
+#include <urdf_parser/urdf_parser.h>
+#include <yaml-cpp/yaml.h>
+
+#include <cmath>
+#include <deque>
+#include <fstream>
+#include <map>
+#include <mutex>
+#include <sstream>
+
+namespace clearance::planning {
+namespace {
+
+// urdfdom reports parse errors through console_bridge; collect them for the Status instead of
+// letting them reach stderr. console_bridge's handler is global: one parse at a time.
+class CollectingHandler final : public console_bridge::OutputHandler {
+ public:
+  void log(const std::string& text, console_bridge::LogLevel level, const char*, int) override {
+    if (level >= console_bridge::CONSOLE_BRIDGE_LOG_WARN) messages += (messages.empty() ? "" : "; ") + text;
+  }
+  std::string messages;
+};
+std::mutex& ParseMutex() {
+  static std::mutex m;
+  return m;
+}
+
+Eigen::Isometry3d ToIsometry(const urdf::Pose& p) {
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = Eigen::Quaterniond(p.rotation.w, p.rotation.x, p.rotation.y, p.rotation.z).normalized().toRotationMatrix();
+  T.translation() = Eigen::Vector3d(p.position.x, p.position.y, p.position.z);
+  return T;
+}
+
+std::string Num(double v) {
+  std::ostringstream s;
+  s << v;
+  return s.str();
+}
+
+}  // namespace
+
+Expected<std::shared_ptr<RobotModel>> RobotModel::FromUrdfFile(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) return NotFound("cannot read URDF file " + path);
+  std::stringstream s;
+  s << in.rdbuf();
+  Expected<std::shared_ptr<RobotModel>> model = FromUrdf(s.str());
+  if (!model.has_value()) return Status(model.error().code(), path + ": " + model.error().message());
+  return model;
+}
+
+Expected<std::shared_ptr<RobotModel>> RobotModel::FromUrdf(const std::string& urdf_xml) {
+  if (urdf_xml.find_first_not_of(" \t\r\n") == std::string::npos) return InvalidArgument("URDF is empty");
+  urdf::ModelInterfaceSharedPtr urdf;
+  std::string messages;
+  {
+    std::lock_guard<std::mutex> lock(ParseMutex());
+    CollectingHandler handler;
+    console_bridge::useOutputHandler(&handler);
+    try {
+      urdf = urdf::parseURDF(urdf_xml);
+    } catch (const std::exception& e) {
+      handler.messages += e.what();
+    }
+    console_bridge::restorePreviousOutputHandler();
+    messages = handler.messages;
+  }
+  if (urdf == nullptr) return InvalidArgument("malformed URDF: " + (messages.empty() ? "the parser refused it" : messages));
+  if (urdf->getRoot() == nullptr) return InvalidArgument("URDF has no root link");
+
+  auto model = std::shared_ptr<RobotModel>(new RobotModel());
+  model->name_ = urdf->getName();
+  // Breadth-first from the root: parents before children.
+  std::deque<std::pair<urdf::LinkConstSharedPtr, int>> queue{{urdf->getRoot(), -1}};
+  while (!queue.empty()) {
+    auto [link, parent] = queue.front();
+    queue.pop_front();
+    Link l;
+    l.name = link->name;
+    l.parent = parent;
+    if (const urdf::JointSharedPtr& j = link->parent_joint) {
+      l.T_parent_joint = ToIsometry(j->parent_to_joint_origin_transform);
+      if (j->type != urdf::Joint::FIXED) {
+        Joint joint;
+        joint.name = j->name;
+        joint.child_link = static_cast<int>(model->links_.size());
+        joint.axis = Eigen::Vector3d(j->axis.x, j->axis.y, j->axis.z);
+        if (joint.axis.norm() < 1e-9) return InvalidArgument("joint " + j->name + " has a zero axis");
+        joint.axis.normalize();
+        switch (j->type) {
+          case urdf::Joint::REVOLUTE: joint.type = JointType::kRevolute; break;
+          case urdf::Joint::CONTINUOUS: joint.type = JointType::kContinuous; break;
+          case urdf::Joint::PRISMATIC: joint.type = JointType::kPrismatic; break;
+          default:
+            return InvalidArgument("joint " + j->name + ": floating and planar joints are not supported");
+        }
+        if (joint.type == JointType::kContinuous) {
+          joint.lower = -M_PI;
+          joint.upper = M_PI;
+        } else {
+          if (j->limits == nullptr) return InvalidArgument("joint " + j->name + " has no <limit>");
+          joint.lower = j->limits->lower;
+          joint.upper = j->limits->upper;
+          if (!(joint.lower <= joint.upper) || !std::isfinite(joint.lower) || !std::isfinite(joint.upper)) {
+            return InvalidArgument("joint " + j->name + " has limits [" + Num(joint.lower) + ", " + Num(joint.upper) + "]");
+          }
+        }
+        l.joint = static_cast<int>(model->joints_.size());
+        model->joints_.push_back(joint);
+      }
+    }
+    const int index = static_cast<int>(model->links_.size());
+    model->links_.push_back(l);
+    for (const urdf::CollisionSharedPtr& c : link->collision_array) {
+      if (c == nullptr || c->geometry == nullptr) continue;
+      Shape shape{index, ToIsometry(c->origin), 3, Eigen::Vector3d::Zero()};
+      switch (c->geometry->type) {
+        case urdf::Geometry::SPHERE: {
+          const auto& s = static_cast<const urdf::Sphere&>(*c->geometry);
+          if (!(s.radius >= 0.0)) return InvalidArgument("link " + link->name + ": negative sphere radius " + Num(s.radius));
+          shape.kind = 0;
+          shape.size = Eigen::Vector3d(s.radius, 0, 0);
+          model->spheres_.push_back({index, shape.T_link_shape.translation(), s.radius});
+          break;
+        }
+        case urdf::Geometry::BOX: {
+          const auto& b = static_cast<const urdf::Box&>(*c->geometry);
+          shape.kind = 1;
+          shape.size = Eigen::Vector3d(b.dim.x, b.dim.y, b.dim.z);
+          break;
+        }
+        case urdf::Geometry::CYLINDER: {
+          const auto& y = static_cast<const urdf::Cylinder&>(*c->geometry);
+          shape.kind = 2;
+          shape.size = Eigen::Vector3d(y.radius, y.length, 0);
+          break;
+        }
+        default: break;  // meshes
+      }
+      model->shapes_.push_back(shape);
+    }
+    for (const urdf::LinkSharedPtr& child : link->child_links) queue.emplace_back(child, index);
+  }
+  // moves_[j][l]: joint j is on link l's path to the root.
+  model->moves_.assign(model->joints_.size(), std::vector<bool>(model->links_.size(), false));
+  for (size_t l = 0; l < model->links_.size(); ++l) {
+    for (int k = static_cast<int>(l); k >= 0; k = model->links_[k].parent) {
+      if (model->links_[k].joint >= 0) model->moves_[model->links_[k].joint][l] = true;
+    }
+  }
+  return model;
+}
+
+std::shared_ptr<RobotModel> RobotModel::FreeSphere(double radius_m, const Eigen::Vector3d& lower,
+                                                   const Eigen::Vector3d& upper) {
+  auto model = std::shared_ptr<RobotModel>(new RobotModel());
+  model->name_ = "free_sphere";
+  model->links_.push_back({"world", -1, Eigen::Isometry3d::Identity(), -1});
+  const char* names[3] = {"x", "y", "z"};
+  for (int a = 0; a < 3; ++a) {
+    Joint j;
+    j.name = names[a];
+    j.type = JointType::kPrismatic;
+    j.axis = Eigen::Vector3d::Unit(a);
+    j.lower = lower[a];
+    j.upper = upper[a];
+    j.child_link = a + 1;
+    model->joints_.push_back(j);
+    model->links_.push_back({std::string("link_") + names[a], a, Eigen::Isometry3d::Identity(), a});
+  }
+  model->spheres_.push_back({3, Eigen::Vector3d::Zero(), radius_m});
+  model->moves_.assign(3, std::vector<bool>(4, false));
+  for (int j = 0; j < 3; ++j)
+    for (int l = j + 1; l < 4; ++l) model->moves_[j][l] = true;
+  return model;
+}
+
+Expected<std::shared_ptr<RobotModel>> RobotModel::WithSphereYaml(const std::string& yaml_text) const {
+  YAML::Node root;
+  try {
+    root = YAML::Load(yaml_text);
+  } catch (const YAML::Exception& e) {
+    return InvalidArgument(std::string("malformed sphere YAML: ") + e.what());
+  }
+  YAML::Node spheres = root["collision_spheres"];
+  if (!spheres && root["robot_cfg"] && root["robot_cfg"]["kinematics"]) spheres = root["robot_cfg"]["kinematics"]["collision_spheres"];
+  if (!spheres) return InvalidArgument("sphere YAML has no collision_spheres (top level or robot_cfg.kinematics)");
+  if (spheres.IsScalar()) {
+    return InvalidArgument("collision_spheres names another file ('" + spheres.Scalar() + "'): pass that file's contents");
+  }
+  if (!spheres.IsMap()) return InvalidArgument("collision_spheres must map link names to sphere lists");
+  auto model = std::make_shared<RobotModel>(*this);
+  model->spheres_.clear();
+  try {
+    for (const auto& entry : spheres) {
+      const std::string link = entry.first.as<std::string>();
+      const std::string where = "collision_spheres." + link + " (line " + std::to_string(entry.first.Mark().line + 1) + ")";
+      const int index = FindLink(link);
+      if (index < 0) return InvalidArgument(where + ": no link '" + link + "' in robot " + name_);
+      if (!entry.second.IsSequence()) return InvalidArgument(where + ": expected a list of spheres");
+      for (const auto& s : entry.second) {
+        const std::string at = "collision_spheres." + link + " line " + std::to_string(s.Mark().line + 1);
+        if (!s["center"] || !s["center"].IsSequence() || s["center"].size() != 3) {
+          return InvalidArgument(at + ": center must be [x, y, z]");
+        }
+        if (!s["radius"]) return InvalidArgument(at + ": radius is missing");
+        const double r = s["radius"].as<double>();
+        if (!std::isfinite(r) || r < 0.0) return InvalidArgument(at + ": radius must be >= 0, got " + Num(r));
+        Eigen::Vector3d c;
+        for (int a = 0; a < 3; ++a) c[a] = s["center"][a].as<double>();
+        if (!c.allFinite()) return InvalidArgument(at + ": center is not finite");
+        model->spheres_.push_back({index, c, r});
+      }
+    }
+  } catch (const YAML::Exception& e) {
+    return InvalidArgument(std::string("sphere YAML: ") + e.what());
+  }
+  return model;
+}
+
+Expected<std::shared_ptr<RobotModel>> RobotModel::WithFittedSpheres(int max_spheres_per_shape, int* skipped_meshes) const {
+  if (max_spheres_per_shape < 1) return InvalidArgument("max_spheres_per_shape must be >= 1");
+  auto model = std::make_shared<RobotModel>(*this);
+  model->spheres_.clear();
+  int skipped = 0;
+  for (const Shape& s : shapes_) {
+    switch (s.kind) {
+      case 0: model->spheres_.push_back({s.link, s.T_link_shape.translation(), s.size.x()}); break;
+      case 1: {
+        // Split the longest side into m slabs; each slab's circumscribed sphere covers it.
+        int axis;
+        const double longest = s.size.maxCoeff(&axis);
+        Eigen::Vector3d rest = s.size;
+        rest[axis] = 0;
+        const double other = std::max(rest.maxCoeff(), 1e-9);
+        const int m = std::clamp(static_cast<int>(std::ceil(longest / other)), 1, max_spheres_per_shape);
+        Eigen::Vector3d slab = s.size;
+        slab[axis] /= m;
+        for (int k = 0; k < m; ++k) {
+          Eigen::Vector3d c = Eigen::Vector3d::Zero();
+          c[axis] = -0.5 * longest + (k + 0.5) * slab[axis];
+          model->spheres_.push_back({s.link, s.T_link_shape * c, 0.5 * slab.norm()});
+        }
+        break;
+      }
+      case 2: {
+        const double r = s.size.x(), length = s.size.y();
+        const int m = std::clamp(static_cast<int>(std::ceil(length / (2.0 * std::max(r, 1e-9)))), 1, max_spheres_per_shape);
+        const double half = 0.5 * length / m;
+        for (int k = 0; k < m; ++k) {
+          const Eigen::Vector3d c(0, 0, -0.5 * length + (2 * k + 1) * half);
+          model->spheres_.push_back({s.link, s.T_link_shape * c, std::sqrt(r * r + half * half)});
+        }
+        break;
+      }
+      default: ++skipped;
+    }
+  }
+  if (skipped_meshes != nullptr) *skipped_meshes = skipped;
+  return model;
+}
+
+int RobotModel::FindLink(const std::string& name) const {
+  for (size_t i = 0; i < links_.size(); ++i) {
+    if (links_[i].name == name) return static_cast<int>(i);
+  }
+  return -1;
+}
+
+int RobotModel::FindJoint(const std::string& name) const {
+  for (size_t i = 0; i < joints_.size(); ++i) {
+    if (joints_[i].name == name) return static_cast<int>(i);
+  }
+  return -1;
+}
+
+bool RobotModel::Moves(int joint, int link) const { return moves_[joint][link]; }
+
+Status RobotModel::CheckJoints(const double* q, int n) const {
+  if (n != num_joints()) {
+    return InvalidArgument("expected " + std::to_string(num_joints()) + " joint values, got " + std::to_string(n));
+  }
+  for (int j = 0; j < n; ++j) {
+    if (!std::isfinite(q[j])) return InvalidArgument("joint " + joints_[j].name + " is not finite");
+    if (q[j] < joints_[j].lower - 1e-9 || q[j] > joints_[j].upper + 1e-9) {
+      return InvalidArgument("joint " + joints_[j].name + " = " + Num(q[j]) + " is outside [" + Num(joints_[j].lower) +
+                             ", " + Num(joints_[j].upper) + "]");
+    }
+  }
+  return Status::Ok();
+}
+
+Kinematics::Kinematics(std::shared_ptr<const RobotModel> model)
+    : model_(std::move(model)),
+      T_world_link_(model_->links().size(), Eigen::Isometry3d::Identity()),
+      T_world_joint_(model_->joints().size(), Eigen::Isometry3d::Identity()),
+      spheres_W_(model_->spheres().size(), Eigen::Vector4f::Zero()),
+      centers_W_(model_->spheres().size(), Eigen::Vector3d::Zero()) {}
+
+void Kinematics::Update(const double* q) {
+  const std::vector<Link>& links = model_->links();
+  const std::vector<Joint>& joints = model_->joints();
+  for (size_t l = 0; l < links.size(); ++l) {
+    const Link& link = links[l];
+    if (link.parent < 0) {
+      T_world_link_[l] = Eigen::Isometry3d::Identity();
+      continue;
+    }
+    const Eigen::Isometry3d T_world_joint = T_world_link_[link.parent] * link.T_parent_joint;
+    if (link.joint < 0) {
+      T_world_link_[l] = T_world_joint;
+      continue;
+    }
+    T_world_joint_[link.joint] = T_world_joint;
+    const Joint& j = joints[link.joint];
+    Eigen::Isometry3d motion = Eigen::Isometry3d::Identity();
+    if (j.type == JointType::kPrismatic) {
+      motion.translation() = j.axis * q[link.joint];
+    } else {
+      motion.linear() = Eigen::AngleAxisd(q[link.joint], j.axis).toRotationMatrix();
+    }
+    T_world_link_[l] = T_world_joint * motion;
+  }
+  const std::vector<LinkSphere>& spheres = model_->spheres();
+  for (size_t i = 0; i < spheres.size(); ++i) {
+    centers_W_[i] = T_world_link_[spheres[i].link] * spheres[i].center_L;
+    spheres_W_[i] = Eigen::Vector4f(static_cast<float>(centers_W_[i].x()), static_cast<float>(centers_W_[i].y()),
+                                    static_cast<float>(centers_W_[i].z()), static_cast<float>(spheres[i].radius));
+  }
+}
+
+void Kinematics::SphereJacobian(int i, Eigen::Ref<Eigen::Matrix<double, 3, Eigen::Dynamic>> J) const {
+  const int link = model_->spheres()[i].link;
+  const Eigen::Vector3d& p = centers_W_[i];
+  for (int j = 0; j < model_->num_joints(); ++j) {
+    if (!model_->Moves(j, link)) {
+      J.col(j).setZero();
+      continue;
+    }
+    const Eigen::Isometry3d& T = T_world_joint_[j];
+    const Eigen::Vector3d axis_W = T.linear() * model_->joints()[j].axis;
+    J.col(j) = model_->joints()[j].type == JointType::kPrismatic ? axis_W : axis_W.cross(p - T.translation());
+  }
+}
+
+}  // namespace clearance::planning

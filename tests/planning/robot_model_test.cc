@@ -1,0 +1,231 @@
+#include "clearance/planning/robot_model.h"
+
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <random>
+#include <sstream>
+
+#include "support/test_support.h"
+
+namespace clearance::planning {
+namespace {
+
+// A small arm written for the test: a revolute base about z, a link 0.5 m up, a prismatic joint
+// along the link's x, and a fixed tool 0.1 m further; a box and a cylinder to fit spheres to.
+constexpr const char* kArm = R"(<?xml version="1.0"?>
+<robot name="arm">
+  <link name="base"/>
+  <link name="upper">
+    <collision><origin xyz="0 0 0.25"/><geometry><cylinder radius="0.05" length="0.5"/></geometry></collision>
+  </link>
+  <link name="slider">
+    <collision><origin xyz="0.1 0 0" rpy="0 0 0.3"/><geometry><box size="0.4 0.1 0.05"/></geometry></collision>
+    <collision><geometry><sphere radius="0.07"/></geometry></collision>
+  </link>
+  <link name="tool"/>
+  <joint name="yaw" type="revolute">
+    <parent link="base"/><child link="upper"/><axis xyz="0 0 1"/>
+    <limit lower="-3" upper="3" effort="1" velocity="1"/>
+  </joint>
+  <joint name="reach" type="prismatic">
+    <parent link="upper"/><child link="slider"/><origin xyz="0 0 0.5" rpy="0 0 0"/><axis xyz="1 0 0"/>
+    <limit lower="0" upper="0.4" effort="1" velocity="1"/>
+  </joint>
+  <joint name="tool_joint" type="fixed">
+    <parent link="slider"/><child link="tool"/><origin xyz="0.1 0 0"/>
+  </joint>
+</robot>)";
+
+std::string Read(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+TEST(RobotModel, ParsesTheTreeAndComputesForwardKinematicsByHand) {
+  auto model = RobotModel::FromUrdf(kArm);
+  ASSERT_TRUE(model.has_value()) << model.error().ToString();
+  const RobotModel& m = **model;
+  ASSERT_EQ(m.num_joints(), 2);
+  EXPECT_EQ(m.joints()[0].name, "yaw");
+  EXPECT_EQ(m.joints()[1].type, JointType::kPrismatic);
+  EXPECT_EQ(m.links().size(), 4u);
+  EXPECT_EQ(m.spheres().size(), 1u);  // the one <sphere> collision
+  Kinematics k(*model);
+  const double q[2] = {M_PI / 2, 0.3};
+  k.Update(q);
+  // Yaw by 90°: the link's x points along world y; the slider is 0.3 m out, the tool 0.1 further.
+  const Eigen::Vector3d tool = k.link_pose(m.FindLink("tool")).translation();
+  EXPECT_TRUE(tool.isApprox(Eigen::Vector3d(0.0, 0.4, 0.5), 1e-12)) << tool.transpose();
+  EXPECT_NEAR(k.sphere(0).y(), 0.3f, 1e-6f);
+  EXPECT_NEAR(k.sphere(0).w(), 0.07f, 1e-7f);
+}
+
+TEST(RobotModel, SphereJacobiansMatchFiniteDifferences) {
+  auto model = RobotModel::FromUrdf(kArm);
+  ASSERT_TRUE(model.has_value());
+  auto fitted = (*model)->WithFittedSpheres(4, nullptr);
+  ASSERT_TRUE(fitted.has_value());
+  Kinematics k(*fitted), probe(*fitted);
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> yaw(-3, 3), reach(0, 0.4);
+  for (int trial = 0; trial < 20; ++trial) {
+    double q[2] = {yaw(rng), reach(rng)};
+    k.Update(q);
+    Eigen::Matrix<double, 3, Eigen::Dynamic> J(3, 2);
+    for (size_t i = 0; i < (*fitted)->spheres().size(); ++i) {
+      k.SphereJacobian(static_cast<int>(i), J);
+      for (int j = 0; j < 2; ++j) {
+        constexpr double kStep = 1e-6;
+        double qp[2] = {q[0], q[1]}, qm[2] = {q[0], q[1]};
+        qp[j] += kStep;
+        qm[j] -= kStep;
+        probe.Update(qp);
+        const Eigen::Vector3d plus = probe.sphere_center(static_cast<int>(i));
+        probe.Update(qm);
+        const Eigen::Vector3d minus = probe.sphere_center(static_cast<int>(i));
+        // Central differences: truncation error ~ kStep² · |d³p/dq³| and rounding ~ 1e-16 / kStep.
+        EXPECT_LT(((plus - minus) / (2 * kStep) - J.col(j)).norm(), 1e-8) << "sphere " << i << " joint " << j;
+      }
+    }
+  }
+}
+
+TEST(RobotModel, FittedSpheresCoverEveryShape) {
+  auto model = RobotModel::FromUrdf(kArm);
+  ASSERT_TRUE(model.has_value());
+  int meshes = -1;
+  auto fitted = (*model)->WithFittedSpheres(6, &meshes);
+  ASSERT_TRUE(fitted.has_value());
+  EXPECT_EQ(meshes, 0);
+  const auto& spheres = (*fitted)->spheres();
+  ASSERT_GE(spheres.size(), 3u);
+  // Points of the box (on the slider, turned 0.3 rad) and of the cylinder must lie in a sphere of their link.
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(-0.5, 0.5);
+  const Eigen::Isometry3d box_pose = Eigen::Translation3d(0.1, 0, 0) * Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ());
+  for (int i = 0; i < 2000; ++i) {
+    const Eigen::Vector3d box_point = box_pose * Eigen::Vector3d(0.4 * u(rng), 0.1 * u(rng), 0.05 * u(rng));
+    const double a = 2 * M_PI * (u(rng) + 0.5), r = 0.05 * std::sqrt(u(rng) + 0.5);
+    const Eigen::Vector3d cylinder_point(r * std::cos(a), r * std::sin(a), 0.25 + 0.5 * u(rng));
+    for (const auto& [link, point] : {std::pair{2, box_point}, std::pair{1, cylinder_point}}) {
+      bool covered = false;
+      for (const LinkSphere& s : spheres) covered |= s.link == link && (point - s.center_L).norm() <= s.radius + 1e-9;
+      ASSERT_TRUE(covered) << "link " << link << " point " << point.transpose();
+    }
+  }
+}
+
+TEST(RobotModel, BadUrdfAndSphereFilesNameWhatIsWrong) {
+  auto malformed = RobotModel::FromUrdf("<robot name='x'><link name='a'></robot>");
+  ASSERT_FALSE(malformed.has_value());
+  EXPECT_NE(malformed.error().message().find("malformed URDF"), std::string::npos) << malformed.error().message();
+  EXPECT_FALSE(RobotModel::FromUrdf("").has_value());
+  std::string no_limit = kArm;
+  no_limit.erase(no_limit.find("<limit lower=\"0\""), std::string("<limit lower=\"0\" upper=\"0.4\" effort=\"1\" velocity=\"1\"/>").size());
+  auto unlimited = RobotModel::FromUrdf(no_limit);
+  ASSERT_FALSE(unlimited.has_value());
+  EXPECT_NE(unlimited.error().message().find("reach"), std::string::npos) << unlimited.error().message();
+
+  auto model = *RobotModel::FromUrdf(kArm);
+  auto unknown = model->WithSphereYaml("collision_spheres:\n  elbow:\n    - center: [0, 0, 0]\n      radius: 0.1\n");
+  ASSERT_FALSE(unknown.has_value());
+  EXPECT_NE(unknown.error().message().find("elbow"), std::string::npos);
+  auto negative = model->WithSphereYaml("collision_spheres:\n  upper:\n    - center: [0, 0, 0]\n      radius: -0.1\n");
+  ASSERT_FALSE(negative.has_value());
+  EXPECT_NE(negative.error().message().find("line 3"), std::string::npos) << negative.error().message();
+  auto bad_center = model->WithSphereYaml("collision_spheres:\n  upper:\n    - center: [0, 0]\n      radius: 0.1\n");
+  ASSERT_FALSE(bad_center.has_value());
+  EXPECT_NE(bad_center.error().message().find("center"), std::string::npos);
+  EXPECT_FALSE(model->WithSphereYaml("collision_spheres: [unclosed").has_value());
+  auto good = model->WithSphereYaml("collision_spheres:\n  upper:\n    - center: [0, 0, 0.1]\n      radius: 0.05\n"
+                                    "    - center: [0, 0, 0.3]\n      radius: 0.05\n");
+  ASSERT_TRUE(good.has_value()) << good.error().ToString();
+  EXPECT_EQ((*good)->spheres().size(), 2u);
+
+  const double outside[2] = {0.0, 0.5};
+  const Status s = model->CheckJoints(outside, 2);
+  EXPECT_NE(s.message().find("reach"), std::string::npos) << s.message();
+  EXPECT_NE(model->CheckJoints(outside, 3).message().find("expected 2"), std::string::npos);
+  const double nan[2] = {NAN, 0.0};
+  EXPECT_NE(model->CheckJoints(nan, 2).message().find("yaw"), std::string::npos);
+}
+
+TEST(RobotModel, FreeSphereIsARobotOfThreePrismaticJoints) {
+  auto drone = RobotModel::FreeSphere(0.25, Eigen::Vector3d(-5, -4, 0), Eigen::Vector3d(5, 4, 3));
+  ASSERT_EQ(drone->num_joints(), 3);
+  Kinematics k(drone);
+  const double q[3] = {1.5, -2.0, 0.75};
+  k.Update(q);
+  EXPECT_EQ(k.sphere(0), Eigen::Vector4f(1.5f, -2.0f, 0.75f, 0.25f));
+  Eigen::Matrix<double, 3, Eigen::Dynamic> J(3, 3);
+  k.SphereJacobian(0, J);
+  EXPECT_TRUE(J.isApprox(Eigen::Matrix3d::Identity()));
+}
+
+// The Panda's link8 (flange) pose against Craig's modified Denavit–Hartenberg parameters from
+// Franka's documentation, computed here independently of the URDF.
+Eigen::Isometry3d PandaFlangeByDh(const double* q) {
+  const double a[7] = {0, 0, 0, 0.0825, -0.0825, 0, 0.088};
+  const double d[7] = {0.333, 0, 0.316, 0, 0.384, 0, 0};
+  const double alpha[7] = {0, -M_PI / 2, M_PI / 2, M_PI / 2, -M_PI / 2, M_PI / 2, M_PI / 2};
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  for (int i = 0; i < 7; ++i) {
+    T = T * Eigen::AngleAxisd(alpha[i], Eigen::Vector3d::UnitX()) * Eigen::Translation3d(a[i], 0, 0) *
+        Eigen::AngleAxisd(q[i], Eigen::Vector3d::UnitZ()) * Eigen::Translation3d(0, 0, d[i]);
+  }
+  return T * Eigen::Translation3d(0, 0, 0.107);
+}
+
+TEST(RobotModel, PandaMatchesItsDenavitHartenbergParameters) {
+  CLEARANCE_REQUIRE_SHARED("robots/franka_panda/vamp/panda_spherized.urdf");
+  const std::string dir = testing::SharedDir() + "/robots/franka_panda/";
+  auto panda = RobotModel::FromUrdfFile(dir + "vamp/panda_spherized.urdf");
+  ASSERT_TRUE(panda.has_value()) << panda.error().ToString();
+  ASSERT_EQ((*panda)->num_joints(), 7);
+  EXPECT_EQ((*panda)->spheres().size(), 59u);
+  Kinematics k(*panda);
+  const double poses[3][7] = {{0, 0, 0, 0, 0, 0, 0},
+                              {0, -0.785, 0, -2.356, 0, 1.571, 0.785},
+                              {0.5, 0.3, -0.4, -1.2, 0.7, 2.0, -1.0}};
+  for (const auto& q : poses) {
+    k.Update(q);
+    const Eigen::Isometry3d expected = PandaFlangeByDh(q);
+    const Eigen::Isometry3d actual = k.link_pose((*panda)->FindLink("panda_link8"));
+    EXPECT_LT((actual.translation() - expected.translation()).norm(), 1e-9);
+    EXPECT_LT((actual.linear() - expected.linear()).norm(), 1e-9);
+  }
+  // q = 0: the flange straight above the base at 0.333 + 0.316 + 0.384 − 0.107 = 0.926 m, 0.088 m out.
+  const double zero[7] = {0, 0, 0, 0, 0, 0, 0};
+  k.Update(zero);
+  EXPECT_TRUE(k.link_pose((*panda)->FindLink("panda_link8")).translation().isApprox(Eigen::Vector3d(0.088, 0, 0.926), 1e-9));
+
+  // Sphere Jacobians of all 59 spheres against central differences at a random state.
+  Kinematics probe(*panda);
+  double q[7] = {0.3, -0.5, 0.2, -1.8, 0.4, 1.2, -0.6};
+  k.Update(q);
+  Eigen::Matrix<double, 3, Eigen::Dynamic> J(3, 7);
+  for (int i = 0; i < 59; ++i) {
+    k.SphereJacobian(i, J);
+    for (int j = 0; j < 7; ++j) {
+      double qp[7], qm[7];
+      std::copy(q, q + 7, qp);
+      std::copy(q, q + 7, qm);
+      qp[j] += 1e-6;
+      qm[j] -= 1e-6;
+      probe.Update(qp);
+      const Eigen::Vector3d plus = probe.sphere_center(i);
+      probe.Update(qm);
+      EXPECT_LT(((plus - probe.sphere_center(i)) / 2e-6 - J.col(j)).norm(), 1e-8) << "sphere " << i << " joint " << j;
+    }
+  }
+
+  auto curobo = (*panda)->WithSphereYaml(Read(dir + "franka.yml"));
+  ASSERT_TRUE(curobo.has_value()) << curobo.error().ToString();
+  EXPECT_EQ((*curobo)->spheres().size(), 61u);
+}
+
+}  // namespace
+}  // namespace clearance::planning
