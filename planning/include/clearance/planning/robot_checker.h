@@ -1,0 +1,93 @@
+#pragma once
+
+#include <memory>
+#include <vector>
+
+#include "clearance/mapping/sphere_check.h"
+#include "clearance/planning/robot_model.h"
+#include "clearance/planning/self_collision.h"
+
+namespace clearance::planning {
+
+/// Every parameter of state and motion checking.
+struct CheckerConfig {
+  float margin_m{0.0f};                           // every sphere's clearance must exceed this; >= 0
+  UnknownPolicy unknown{UnknownPolicy::kOccupied};  // what a sphere centre in unobserved space counts as
+  double motion_resolution{0.01};                 // discrete motions: largest joint step (∞-norm, rad or m); > 0
+  int max_certify_depth{16};                      // certified motions: bisections before giving up (unsafe); >= 1
+
+  Status Validate() const;
+};
+
+/// Why a state is invalid.
+enum class Verdict { kValid, kOutOfBounds, kSelfCollision, kEnvironment };
+
+struct StateReport {
+  Verdict verdict{Verdict::kValid};
+  float min_clearance_m{0.0f};  // smallest sphere clearance against the environment (−inf out of bounds)
+  int worst_sphere{-1};         // the sphere with that clearance
+  bool valid() const { return verdict == Verdict::kValid; }
+};
+
+struct MotionReport {
+  bool valid{false};
+  double last_valid_fraction{0.0};  // of the way from a to b: the last state known valid
+  size_t states_checked{0};
+};
+
+/// A robot against an environment: joint limits, self-collision between spheres of different
+/// links, and every sphere's clearance (distance − radius) above the margin according to a
+/// SphereChecker — the ESDF's (DistanceFieldSphereChecker) or the occupancy baseline's
+/// (FclOctreeSphereChecker), interchangeably. Thread-safe: each thread uses its own Scratch.
+class RobotChecker {
+ public:
+  /// `self` may be null (no self-collision checks). Errors: invalid config, a robot without spheres.
+  static Expected<std::shared_ptr<RobotChecker>> Create(std::shared_ptr<const RobotModel> model,
+                                                        std::shared_ptr<const SelfCollision> self,
+                                                        std::shared_ptr<const SphereChecker> environment,
+                                                        const CheckerConfig& config);
+
+  /// Per-thread working memory.
+  struct Scratch {
+    explicit Scratch(std::shared_ptr<const RobotModel> model);
+    Kinematics kinematics;
+    std::vector<SphereCheck> checks;
+    std::vector<double> a, b, q;
+  };
+  std::unique_ptr<Scratch> NewScratch() const { return std::make_unique<Scratch>(model_); }
+
+  /// One state (num_joints values; not finite or outside the limits → kOutOfBounds).
+  StateReport CheckState(const double* q, Scratch* scratch) const;
+  /// `count` states packed one after another.
+  void CheckStates(const double* q, size_t count, Scratch* scratch, StateReport* out) const;
+  /// States every motion_resolution along a → b (a is taken as valid; b is checked).
+  MotionReport CheckMotionDiscrete(const double* a, const double* b, Scratch* scratch) const;
+  /// Certified: a sub-segment is accepted only when no sphere can move farther than its clearance
+  /// allows (sphere displacement bounded by the joint steps times lever arms); otherwise it is
+  /// bisected, up to max_certify_depth. Needs an environment that reports clearances. Collisions
+  /// with observed and known obstacles are certified; under kOccupied the checked states must be
+  /// observed, but unobserved space between them is not bounded by the ESDF.
+  MotionReport CheckMotionCertified(const double* a, const double* b, Scratch* scratch) const;
+  bool can_certify() const { return environment_->capabilities().clearance; }
+
+  const RobotModel& model() const { return *model_; }
+  const CheckerConfig& config() const { return config_; }
+  /// Upper bound on how fast sphere i moves per unit of joint j (its lever arm), metres per rad or m.
+  double lever_arm(int sphere, int joint) const { return lever_[sphere * model_->num_joints() + joint]; }
+
+ private:
+  RobotChecker() = default;
+  // Clearances of state q into out (one per sphere, −inf when unknown under kOccupied) and the
+  // self-collision pair distances into pair_out; returns the report.
+  StateReport Evaluate(const double* q, Scratch* s, std::vector<float>* clear, std::vector<float>* pairs) const;
+  bool Certify(const double* a, const double* b, const std::vector<float>& ca, const std::vector<float>& pa,
+               const std::vector<float>& cb, const std::vector<float>& pb, int depth, Scratch* s, MotionReport* r) const;
+
+  std::shared_ptr<const RobotModel> model_;
+  std::shared_ptr<const SelfCollision> self_;
+  std::shared_ptr<const SphereChecker> environment_;
+  CheckerConfig config_;
+  std::vector<double> lever_;  // [sphere][joint]
+};
+
+}  // namespace clearance::planning

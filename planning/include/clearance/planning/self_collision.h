@@ -1,0 +1,38 @@
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "clearance/planning/robot_model.h"
+
+namespace clearance::planning {
+
+/// Which sphere pairs of different links are checked against each other. Immutable; thread-safe.
+class SelfCollision {
+ public:
+  /// Link pairs disabled by an SRDF's <disable_collisions link1= link2=/> (adjacent links are
+  /// always disabled). Errors: malformed XML (with its line), a link the robot does not have.
+  static Expected<std::shared_ptr<SelfCollision>> FromSrdf(const RobotModel& model, const std::string& srdf_xml);
+  /// Without an SRDF: disables adjacent links and the link pairs found in contact in every one, or
+  /// in none, of `samples` uniformly sampled states (MoveIt's setup-assistant rule).
+  static std::shared_ptr<SelfCollision> FromSampling(const RobotModel& model, int samples, uint64_t seed);
+  /// Checks every pair of spheres on different links (for robots without a model of their own).
+  static std::shared_ptr<SelfCollision> AllPairs(const RobotModel& model);
+
+  /// Whether two enabled spheres overlap at the state of `k` (after its Update).
+  bool InCollision(const Kinematics& k) const;
+  /// Smallest surface distance over enabled pairs (+inf without pairs).
+  double MinDistance(const Kinematics& k) const;
+  const std::vector<std::pair<int, int>>& sphere_pairs() const { return pairs_; }
+  size_t disabled_link_pairs() const { return disabled_links_; }
+
+ private:
+  static std::shared_ptr<SelfCollision> FromDisabled(const RobotModel& model, const std::vector<std::vector<bool>>& disabled);
+  std::vector<std::pair<int, int>> pairs_;  // sphere indices
+  size_t disabled_links_{0};
+};
+
+}  // namespace clearance::planning

@@ -1,0 +1,172 @@
+#include "clearance/planning/robot_checker.h"
+
+#include <cmath>
+#include <limits>
+
+namespace clearance::planning {
+
+Status CheckerConfig::Validate() const {
+  if (!(margin_m >= 0.0f) || !std::isfinite(margin_m)) return InvalidArgument("margin_m must be finite and >= 0");
+  if (!(motion_resolution > 0.0) || !std::isfinite(motion_resolution)) {
+    return InvalidArgument("motion_resolution must be finite and > 0");
+  }
+  if (max_certify_depth < 1) return InvalidArgument("max_certify_depth must be >= 1");
+  return Status::Ok();
+}
+
+RobotChecker::Scratch::Scratch(std::shared_ptr<const RobotModel> model)
+    : kinematics(model), checks(model->spheres().size()), a(model->num_joints()), b(model->num_joints()),
+      q(model->num_joints()) {}
+
+Expected<std::shared_ptr<RobotChecker>> RobotChecker::Create(std::shared_ptr<const RobotModel> model,
+                                                             std::shared_ptr<const SelfCollision> self,
+                                                             std::shared_ptr<const SphereChecker> environment,
+                                                             const CheckerConfig& config) {
+  CLEARANCE_RETURN_IF_ERROR(config.Validate());
+  if (model == nullptr) return InvalidArgument("no robot model");
+  if (environment == nullptr) return FailedPrecondition("no environment to check against (a checker needs a map)");
+  if (model->spheres().empty()) return FailedPrecondition("robot " + model->name() + " has no collision spheres");
+  std::shared_ptr<RobotChecker> c(new RobotChecker());
+  c->model_ = std::move(model);
+  c->self_ = std::move(self);
+  c->environment_ = std::move(environment);
+  c->config_ = config;
+  // Lever arms: the distance from joint j's origin to sphere i's centre is at most the sum of the
+  // link offsets (and prismatic extensions) between them plus the sphere's offset in its link.
+  const RobotModel& m = *c->model_;
+  const int n = m.num_joints();
+  c->lever_.assign(m.spheres().size() * n, 0.0);
+  for (size_t i = 0; i < m.spheres().size(); ++i) {
+    const LinkSphere& s = m.spheres()[i];
+    for (int j = 0; j < n; ++j) {
+      if (!m.Moves(j, s.link)) continue;
+      const Joint& joint = m.joints()[j];
+      if (joint.type == JointType::kPrismatic) {
+        c->lever_[i * n + j] = 1.0;  // the sphere moves as far as the joint
+        continue;
+      }
+      double reach = s.center_L.norm();
+      for (int l = s.link; l != joint.child_link; l = m.links()[l].parent) {
+        const Link& link = m.links()[l];
+        reach += link.T_parent_joint.translation().norm();
+        if (link.joint >= 0 && m.joints()[link.joint].type == JointType::kPrismatic) {
+          reach += std::max(std::abs(m.joints()[link.joint].lower), std::abs(m.joints()[link.joint].upper));
+        }
+      }
+      c->lever_[i * n + j] = reach;
+    }
+  }
+  return c;
+}
+
+StateReport RobotChecker::Evaluate(const double* q, Scratch* s, std::vector<float>* clear, std::vector<float>* pairs) const {
+  StateReport r;
+  const int n = model_->num_joints();
+  for (int j = 0; j < n; ++j) {
+    const Joint& joint = model_->joints()[j];
+    if (!std::isfinite(q[j]) || q[j] < joint.lower - 1e-12 || q[j] > joint.upper + 1e-12) {
+      r.verdict = Verdict::kOutOfBounds;
+      r.min_clearance_m = -std::numeric_limits<float>::infinity();
+      return r;
+    }
+  }
+  s->kinematics.Update(q);
+  const auto& spheres = s->kinematics.spheres();
+  environment_->CheckBatch(spheres, config_.margin_m, config_.unknown, s->checks);
+  r.min_clearance_m = std::numeric_limits<float>::infinity();
+  bool environment_ok = true;
+  if (clear != nullptr) clear->resize(spheres.size());
+  for (size_t i = 0; i < spheres.size(); ++i) {
+    const SphereCheck& c = s->checks[i];
+    environment_ok &= c.free;
+    // A sphere that is not free counts as touching: it certifies nothing.
+    const float usable = c.free ? c.clearance_m - config_.margin_m : -1.0f;
+    if (clear != nullptr) (*clear)[i] = usable;
+    if (c.clearance_m < r.min_clearance_m) {
+      r.min_clearance_m = c.clearance_m;
+      r.worst_sphere = static_cast<int>(i);
+    }
+  }
+  bool self_ok = true;
+  if (self_ != nullptr) {
+    const auto& p = self_->sphere_pairs();
+    if (pairs != nullptr) pairs->resize(p.size());
+    for (size_t k = 0; k < p.size(); ++k) {
+      const Eigen::Vector4f& a = spheres[p[k].first];
+      const Eigen::Vector4f& b = spheres[p[k].second];
+      const float d = (a.head<3>() - b.head<3>()).norm() - a.w() - b.w();
+      if (pairs != nullptr) (*pairs)[k] = d;
+      self_ok &= d > 0.0f;
+    }
+  }
+  r.verdict = !self_ok ? Verdict::kSelfCollision : environment_ok ? Verdict::kValid : Verdict::kEnvironment;
+  return r;
+}
+
+StateReport RobotChecker::CheckState(const double* q, Scratch* scratch) const { return Evaluate(q, scratch, nullptr, nullptr); }
+
+void RobotChecker::CheckStates(const double* q, size_t count, Scratch* scratch, StateReport* out) const {
+  const int n = model_->num_joints();
+  for (size_t i = 0; i < count; ++i) out[i] = Evaluate(q + i * n, scratch, nullptr, nullptr);
+}
+
+MotionReport RobotChecker::CheckMotionDiscrete(const double* a, const double* b, Scratch* s) const {
+  const int n = model_->num_joints();
+  double longest = 0.0;
+  for (int j = 0; j < n; ++j) longest = std::max(longest, std::abs(b[j] - a[j]));
+  const int steps = std::max(1, static_cast<int>(std::ceil(longest / config_.motion_resolution)));
+  MotionReport r;
+  for (int k = 1; k <= steps; ++k) {
+    const double t = static_cast<double>(k) / steps;
+    for (int j = 0; j < n; ++j) s->q[j] = a[j] + t * (b[j] - a[j]);
+    ++r.states_checked;
+    if (!Evaluate(s->q.data(), s, nullptr, nullptr).valid()) {
+      r.last_valid_fraction = static_cast<double>(k - 1) / steps;
+      return r;
+    }
+  }
+  r.valid = true;
+  r.last_valid_fraction = 1.0;
+  return r;
+}
+
+bool RobotChecker::Certify(const double* a, const double* b, const std::vector<float>& ca, const std::vector<float>& pa,
+                           const std::vector<float>& cb, const std::vector<float>& pb, int depth, Scratch* s,
+                           MotionReport* r) const {
+  const int n = model_->num_joints();
+  const size_t spheres = model_->spheres().size();
+  // Path-length bound of each sphere over the segment.
+  std::vector<double> travel(spheres, 0.0);
+  for (size_t i = 0; i < spheres; ++i) {
+    for (int j = 0; j < n; ++j) travel[i] += std::abs(b[j] - a[j]) * lever_[i * n + j];
+  }
+  bool safe = true;
+  for (size_t i = 0; i < spheres && safe; ++i) safe = static_cast<double>(ca[i]) + cb[i] > travel[i];
+  if (safe && self_ != nullptr) {
+    const auto& p = self_->sphere_pairs();
+    for (size_t k = 0; k < p.size() && safe; ++k) {
+      safe = static_cast<double>(pa[k]) + pb[k] > travel[p[k].first] + travel[p[k].second];
+    }
+  }
+  if (safe) return true;
+  if (depth >= config_.max_certify_depth) return false;  // cannot prove it: unsafe
+  std::vector<double> mid(n);
+  for (int j = 0; j < n; ++j) mid[j] = 0.5 * (a[j] + b[j]);
+  std::vector<float> cm, pm;
+  ++r->states_checked;
+  if (!Evaluate(mid.data(), s, &cm, &pm).valid()) return false;
+  return Certify(a, mid.data(), ca, pa, cm, pm, depth + 1, s, r) && Certify(mid.data(), b, cm, pm, cb, pb, depth + 1, s, r);
+}
+
+MotionReport RobotChecker::CheckMotionCertified(const double* a, const double* b, Scratch* s) const {
+  MotionReport r;
+  if (!can_certify()) return r;  // an environment without clearances certifies nothing
+  std::vector<float> ca, pa, cb, pb;
+  r.states_checked = 2;
+  if (!Evaluate(a, s, &ca, &pa).valid() || !Evaluate(b, s, &cb, &pb).valid()) return r;
+  r.valid = Certify(a, b, ca, pa, cb, pb, 0, s, &r);
+  r.last_valid_fraction = r.valid ? 1.0 : 0.0;
+  return r;
+}
+
+}  // namespace clearance::planning

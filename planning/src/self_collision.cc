@@ -1,0 +1,136 @@
+#include "clearance/planning/self_collision.h"
+
+#include <tinyxml.h>
+
+#include <limits>
+#include <random>
+
+namespace clearance::planning {
+namespace {
+
+std::vector<std::vector<bool>> AdjacentDisabled(const RobotModel& model) {
+  const size_t n = model.links().size();
+  std::vector<std::vector<bool>> disabled(n, std::vector<bool>(n, false));
+  for (size_t l = 0; l < n; ++l) {
+    disabled[l][l] = true;
+    const int p = model.links()[l].parent;
+    if (p >= 0) disabled[l][p] = disabled[p][l] = true;
+  }
+  return disabled;
+}
+
+// Links joined by fixed joints move together; their spheres are one rigid body with the parent.
+bool Rigid(const RobotModel& model, int a, int b) {
+  auto root = [&](int l) {
+    while (model.links()[l].parent >= 0 && model.links()[l].joint < 0) l = model.links()[l].parent;
+    return l;
+  };
+  return root(a) == root(b);
+}
+
+}  // namespace
+
+std::shared_ptr<SelfCollision> SelfCollision::FromDisabled(const RobotModel& model,
+                                                           const std::vector<std::vector<bool>>& disabled) {
+  auto sc = std::make_shared<SelfCollision>();
+  const auto& spheres = model.spheres();
+  for (size_t i = 0; i < spheres.size(); ++i) {
+    for (size_t j = i + 1; j < spheres.size(); ++j) {
+      const int a = spheres[i].link, b = spheres[j].link;
+      if (a == b || disabled[a][b] || Rigid(model, a, b)) continue;
+      sc->pairs_.emplace_back(static_cast<int>(i), static_cast<int>(j));
+    }
+  }
+  for (size_t a = 0; a < disabled.size(); ++a)
+    for (size_t b = a + 1; b < disabled.size(); ++b) sc->disabled_links_ += disabled[a][b];
+  return sc;
+}
+
+Expected<std::shared_ptr<SelfCollision>> SelfCollision::FromSrdf(const RobotModel& model, const std::string& srdf_xml) {
+  TiXmlDocument doc;
+  doc.Parse(srdf_xml.c_str());
+  if (doc.Error()) {
+    return InvalidArgument("malformed SRDF at line " + std::to_string(doc.ErrorRow()) + ": " + doc.ErrorDesc());
+  }
+  const TiXmlElement* robot = doc.RootElement();
+  if (robot == nullptr || std::string(robot->Value()) != "robot") return InvalidArgument("SRDF has no <robot> element");
+  std::vector<std::vector<bool>> disabled = AdjacentDisabled(model);
+  for (const TiXmlElement* e = robot->FirstChildElement("disable_collisions"); e != nullptr;
+       e = e->NextSiblingElement("disable_collisions")) {
+    const char* l1 = e->Attribute("link1");
+    const char* l2 = e->Attribute("link2");
+    if (l1 == nullptr || l2 == nullptr) {
+      return InvalidArgument("SRDF line " + std::to_string(e->Row()) + ": disable_collisions needs link1 and link2");
+    }
+    const int a = model.FindLink(l1), b = model.FindLink(l2);
+    if (a < 0 || b < 0) {
+      return InvalidArgument("SRDF line " + std::to_string(e->Row()) + ": robot " + model.name() + " has no link '" +
+                             (a < 0 ? l1 : l2) + "'");
+    }
+    disabled[a][b] = disabled[b][a] = true;
+  }
+  return FromDisabled(model, disabled);
+}
+
+std::shared_ptr<SelfCollision> SelfCollision::AllPairs(const RobotModel& model) {
+  const size_t n = model.links().size();
+  std::vector<std::vector<bool>> none(n, std::vector<bool>(n, false));
+  for (size_t l = 0; l < n; ++l) none[l][l] = true;
+  return FromDisabled(model, none);
+}
+
+std::shared_ptr<SelfCollision> SelfCollision::FromSampling(const RobotModel& model, int samples, uint64_t seed) {
+  const size_t n = model.links().size();
+  std::vector<std::vector<int>> contacts(n, std::vector<int>(n, 0));
+  auto shared = std::make_shared<RobotModel>(model);
+  Kinematics k(shared);
+  std::mt19937_64 rng(seed);
+  std::vector<double> q(model.num_joints());
+  const auto& spheres = model.spheres();
+  for (int s = 0; s < samples; ++s) {
+    for (int j = 0; j < model.num_joints(); ++j) {
+      q[j] = std::uniform_real_distribution<double>(model.joints()[j].lower, model.joints()[j].upper)(rng);
+    }
+    k.Update(q.data());
+    std::vector<std::vector<bool>> touching(n, std::vector<bool>(n, false));
+    for (size_t i = 0; i < spheres.size(); ++i) {
+      for (size_t j = i + 1; j < spheres.size(); ++j) {
+        const int a = spheres[i].link, b = spheres[j].link;
+        if (a == b) continue;
+        const double d = (k.sphere_center(static_cast<int>(i)) - k.sphere_center(static_cast<int>(j))).norm();
+        if (d < spheres[i].radius + spheres[j].radius) touching[a][b] = touching[b][a] = true;
+      }
+    }
+    for (size_t a = 0; a < n; ++a)
+      for (size_t b = 0; b < n; ++b) contacts[a][b] += touching[a][b];
+  }
+  std::vector<std::vector<bool>> disabled = AdjacentDisabled(model);
+  for (size_t a = 0; a < n; ++a) {
+    for (size_t b = 0; b < n; ++b) {
+      if (contacts[a][b] == 0 || contacts[a][b] == samples) disabled[a][b] = true;
+    }
+  }
+  return FromDisabled(model, disabled);
+}
+
+bool SelfCollision::InCollision(const Kinematics& k) const {
+  for (const auto& [i, j] : pairs_) {
+    const Eigen::Vector4f& a = k.sphere(i);
+    const Eigen::Vector4f& b = k.sphere(j);
+    const float r = a.w() + b.w();
+    if ((a.head<3>() - b.head<3>()).squaredNorm() < r * r) return true;
+  }
+  return false;
+}
+
+double SelfCollision::MinDistance(const Kinematics& k) const {
+  double best = std::numeric_limits<double>::infinity();
+  for (const auto& [i, j] : pairs_) {
+    const Eigen::Vector4f& a = k.sphere(i);
+    const Eigen::Vector4f& b = k.sphere(j);
+    best = std::min(best, static_cast<double>((a.head<3>() - b.head<3>()).norm() - a.w() - b.w()));
+  }
+  return best;
+}
+
+}  // namespace clearance::planning

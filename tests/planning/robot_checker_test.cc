@@ -1,0 +1,215 @@
+// The robot checker against both environments (ESDF and FCL's octree, built from the same scans),
+// certified motions against dense sampling with exact distances, and self-collision from an SRDF.
+
+#include "clearance/planning/robot_checker.h"
+
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <functional>
+#include <random>
+#include <sstream>
+
+#include "clearance/mapping/esdf_field.h"
+#include "clearance/mapping/esdf_integrator.h"
+#include "clearance/mapping/occupancy/octree_checkers.h"
+#include "support/test_support.h"
+
+namespace clearance::planning {
+namespace {
+
+constexpr float kVoxel = 0.05f;
+
+// Exact sphere clearances against an analytic scene: the ground truth of these tests.
+class SceneSphereChecker final : public SphereChecker {
+ public:
+  explicit SceneSphereChecker(Scene scene) : scene_(std::move(scene)) {}
+  SphereCheck Check(const Sphere& s, float margin_m, UnknownPolicy) const override {
+    SphereCheck c;
+    c.clearance_m = scene_.SignedDistance(s.head<3>()) - s.w();
+    c.state = Observation::kObserved;
+    c.free = c.clearance_m > margin_m;
+    return c;
+  }
+  SphereCheckerCapabilities capabilities() const override { return {true, false}; }
+
+ private:
+  Scene scene_;
+};
+
+// A wall x ∈ [0.9, 1.1] in a closed room, seen from 16 views: the ESDF and the octree.
+struct WallWorld {
+  Scene scene;
+  std::shared_ptr<const SphereChecker> esdf, fcl;
+  std::unique_ptr<OccupancyMap> octomap;
+  WallWorld() {
+    scene.Add(Primitive::Box({1.0f, 0.0f, 0.0f}, {0.1f, 0.8f, 0.8f}));
+    testing::AddClosedRoom(&scene, 2.3f);
+    TsdfConfig tc;
+    tc.truncation_m = 3 * kVoxel;
+    tc.dropoff_epsilon_m = kVoxel;
+    auto integrator = std::move(*TsdfIntegrator::Create(TsdfIntegratorType::kProjective, tc));
+    OccupancyConfig oc;
+    oc.resolution_m = kVoxel;
+    octomap = std::move(*OccupancyMap::Create(oc));
+    TsdfLayer tsdf(kVoxel);
+    const SceneRayCaster caster(scene);
+    for (const Transform& T : testing::SphereOfViews({0.0f, 0, 0}, 1.5f, 16)) {
+      const DepthImage depth = RenderDepth(caster, testing::SmallCamera(), T);
+      EXPECT_TRUE(integrator->IntegrateDepth(depth, testing::SmallCamera(), T, &tsdf).has_value());
+      EXPECT_TRUE(octomap->InsertDepth(depth, testing::SmallCamera(), T).has_value());
+    }
+    auto layer = std::make_shared<EsdfLayer>(kVoxel);
+    EXPECT_TRUE((*EsdfUpdater::Create(EsdfUpdaterType::kBatch, EsdfConfig{}))->Rebuild(tsdf, layer.get()).has_value());
+    esdf = std::make_shared<DistanceFieldSphereChecker>(std::make_shared<EsdfField>(layer, 2.0f));
+    fcl = std::make_shared<FclOctreeSphereChecker>(octomap->shared_tree());
+  }
+};
+const WallWorld& World() {
+  static const WallWorld* w = new WallWorld();
+  return *w;
+}
+
+class CheckerContract : public ::testing::TestWithParam<const char*> {
+ protected:
+  std::shared_ptr<const SphereChecker> Environment() const {
+    return std::string(GetParam()) == "esdf" ? World().esdf : World().fcl;
+  }
+};
+
+// A free sphere of radius 0.15 m: states whose exact clearance exceeds one voxel diagonal are
+// valid, states whose sphere reaches a voxel diagonal into the wall are not, for both maps.
+TEST_P(CheckerContract, FreeSphereStatesAgreeWithTheGeometryAwayFromSurfaces) {
+  auto drone = RobotModel::FreeSphere(0.15, Eigen::Vector3d(-1.5, -1.5, -1.5), Eigen::Vector3d(1.5, 1.5, 1.5));
+  auto checker = RobotChecker::Create(drone, nullptr, Environment(), CheckerConfig{});
+  ASSERT_TRUE(checker.has_value()) << checker.error().ToString();
+  auto scratch = (*checker)->NewScratch();
+  const float kBand = std::sqrt(3.0f) * kVoxel;
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(-1.2, 1.2);
+  int decided = 0;
+  for (int i = 0; i < 3000; ++i) {
+    const double q[3] = {u(rng), u(rng), u(rng)};
+    const float truth = World().scene.SignedDistance(Eigen::Vector3d(q[0], q[1], q[2]).cast<float>()) - 0.15f;
+    const StateReport r = (*checker)->CheckState(q, scratch.get());
+    if (truth > kBand) {
+      ++decided;
+      EXPECT_TRUE(r.valid()) << GetParam() << " at " << q[0] << " " << q[1] << " " << q[2] << " clearance " << truth;
+    } else if (truth < -kBand) {
+      ++decided;
+      EXPECT_FALSE(r.valid()) << GetParam() << " at " << q[0] << " " << q[1] << " " << q[2];
+    }
+  }
+  EXPECT_GT(decided, 2000);
+  const double outside[3] = {2.0, 0.0, 0.0};
+  EXPECT_EQ((*checker)->CheckState(outside, scratch.get()).verdict, Verdict::kOutOfBounds);
+  const double nan[3] = {NAN, 0.0, 0.0};
+  EXPECT_EQ((*checker)->CheckState(nan, scratch.get()).verdict, Verdict::kOutOfBounds);
+}
+
+TEST_P(CheckerContract, DiscreteMotionsThroughTheWallAreRefused) {
+  auto drone = RobotModel::FreeSphere(0.15, Eigen::Vector3d(-1.5, -1.5, -1.5), Eigen::Vector3d(1.5, 1.5, 1.5));
+  auto checker = *RobotChecker::Create(drone, nullptr, Environment(), CheckerConfig{});
+  auto scratch = checker->NewScratch();
+  const double a[3] = {0.3, 0, 0}, through[3] = {1.4, 0, 0}, beside[3] = {0.3, 0.6, 0.3};
+  const MotionReport blocked = checker->CheckMotionDiscrete(a, through, scratch.get());
+  EXPECT_FALSE(blocked.valid);
+  // The sphere first touches the wall at x = 0.75: the last valid state is just before.
+  EXPECT_NEAR(0.3 + 1.1 * blocked.last_valid_fraction, 0.75, 0.02 + std::sqrt(3.0) * kVoxel);
+  EXPECT_TRUE(checker->CheckMotionDiscrete(a, beside, scratch.get()).valid);
+}
+
+INSTANTIATE_TEST_SUITE_P(BothMaps, CheckerContract, ::testing::Values("esdf", "fcl_octree"));
+
+std::string Read(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+// Certified checks never accept a segment that dense sampling (1 mm steps of the fastest sphere)
+// finds in collision, with exact distances; and they accept most segments that are free.
+void ExpectCertifiedIsSound(std::shared_ptr<RobotModel> robot, std::shared_ptr<const SelfCollision> self,
+                            const Scene& scene, double max_step, int segments) {
+  auto exact = std::make_shared<SceneSphereChecker>(scene);
+  CheckerConfig config;
+  config.motion_resolution = 1e-3;
+  auto checker = *RobotChecker::Create(robot, self, exact, config);
+  auto scratch = checker->NewScratch();
+  std::mt19937 rng(17);
+  const int n = robot->num_joints();
+  int free_segments = 0, certified = 0, tested = 0;
+  std::vector<double> a(n), b(n);
+  for (int attempt = 0; tested < segments; ++attempt) {
+    ASSERT_LT(attempt, 100 * segments) << "too few valid states to test with";
+    for (int j = 0; j < n; ++j) {
+      const Joint& joint = robot->joints()[j];
+      a[j] = std::uniform_real_distribution<double>(joint.lower, joint.upper)(rng);
+      b[j] = std::clamp(a[j] + std::uniform_real_distribution<double>(-max_step, max_step)(rng), joint.lower, joint.upper);
+    }
+    if (!checker->CheckState(a.data(), scratch.get()).valid() || !checker->CheckState(b.data(), scratch.get()).valid()) {
+      continue;
+    }
+    ++tested;
+    const bool dense = checker->CheckMotionDiscrete(a.data(), b.data(), scratch.get()).valid;
+    const bool cert = checker->CheckMotionCertified(a.data(), b.data(), scratch.get()).valid;
+    if (cert) {
+      ASSERT_TRUE(dense) << "a certified segment collides (segment " << tested << ")";
+      ++certified;
+    }
+    free_segments += dense;
+  }
+  EXPECT_GT(certified, free_segments * 8 / 10) << certified << " of " << free_segments << " free segments certified";
+}
+
+TEST(CertifiedMotion, NeverAcceptsACollidingSegmentForTheFreeSphere) {
+  Scene scene;
+  scene.Add(Primitive::Box({0.0f, 0.0f, 0.0f}, {0.2f, 0.6f, 0.6f}));
+  scene.Add(Primitive::Sphere({0.6f, 0.5f, 0.2f}, 0.25f));
+  auto drone = RobotModel::FreeSphere(0.1, Eigen::Vector3d(-1, -1, -1), Eigen::Vector3d(1, 1, 1));
+  ExpectCertifiedIsSound(drone, nullptr, scene, 0.8, 400);
+}
+
+TEST(CertifiedMotion, NeverAcceptsACollidingSegmentForThePanda) {
+  CLEARANCE_REQUIRE_SHARED("robots/franka_panda/vamp/panda_spherized.urdf");
+  const std::string dir = testing::SharedDir() + "/robots/franka_panda/vamp/";
+  auto panda = *RobotModel::FromUrdfFile(dir + "panda_spherized.urdf");
+  auto self = SelfCollision::FromSrdf(*panda, Read(dir + "panda.srdf"));
+  ASSERT_TRUE(self.has_value()) << self.error().ToString();
+  Scene scene;
+  scene.Add(Primitive::Box({0.5f, 0.0f, 0.3f}, {0.05f, 0.4f, 0.3f}));   // a wall in front
+  scene.Add(Primitive::Box({0.0f, 0.0f, -0.1f}, {1.0f, 1.0f, 0.04f}));  // a table 6 cm under the base
+  ExpectCertifiedIsSound(panda, *self, scene, 0.3, 150);
+}
+
+TEST(SelfCollision, SrdfDisablesItsPairsAndNamesUnknownLinks) {
+  CLEARANCE_REQUIRE_SHARED("robots/franka_panda/vamp/panda.srdf");
+  const std::string dir = testing::SharedDir() + "/robots/franka_panda/vamp/";
+  auto panda = *RobotModel::FromUrdfFile(dir + "panda_spherized.urdf");
+  auto self = SelfCollision::FromSrdf(*panda, Read(dir + "panda.srdf"));
+  ASSERT_TRUE(self.has_value()) << self.error().ToString();
+  EXPECT_GT((*self)->disabled_link_pairs(), 10u);
+  auto all = SelfCollision::AllPairs(*panda);
+  EXPECT_LT((*self)->sphere_pairs().size(), all->sphere_pairs().size());
+  // The "ready" pose is free of self-collision; folding the elbow fully back is not.
+  Kinematics k(panda);
+  const double ready[7] = {0, -0.785, 0, -2.356, 0, 1.571, 0.785};
+  k.Update(ready);
+  EXPECT_FALSE((*self)->InCollision(k));
+  EXPECT_GT((*self)->MinDistance(k), 0.0);
+  auto bad = SelfCollision::FromSrdf(*panda, "<robot name='panda'><disable_collisions link1='panda_link1' "
+                                             "link2='panda_elbow'/></robot>");
+  ASSERT_FALSE(bad.has_value());
+  EXPECT_NE(bad.error().message().find("panda_elbow"), std::string::npos);
+  auto malformed = SelfCollision::FromSrdf(*panda, "<robot><disable_collisions link1='a'</robot>");
+  ASSERT_FALSE(malformed.has_value());
+  EXPECT_NE(malformed.error().message().find("line"), std::string::npos);
+  // Without an SRDF, sampling disables adjacent links and pairs never or always in contact.
+  auto sampled = SelfCollision::FromSampling(*panda, 2000, 1);
+  EXPECT_LT(sampled->sphere_pairs().size(), all->sphere_pairs().size());
+  EXPECT_FALSE(sampled->InCollision(k));
+}
+
+}  // namespace
+}  // namespace clearance::planning
