@@ -98,6 +98,9 @@ Expected<std::shared_ptr<RobotModel>> RobotModel::FromUrdf(const std::string& ur
           default:
             return InvalidArgument("joint " + j->name + ": floating and planar joints are not supported");
         }
+        if (j->limits != nullptr && j->limits->velocity > 0.0 && std::isfinite(j->limits->velocity)) {
+          joint.max_velocity = j->limits->velocity;
+        }
         if (joint.type == JointType::kContinuous) {
           joint.lower = -M_PI;
           joint.upper = M_PI;

@@ -22,6 +22,7 @@ struct Joint {
   Eigen::Vector3d axis{Eigen::Vector3d::UnitZ()};  // unit, in the joint frame
   double lower{0.0};   // rad or m
   double upper{0.0};   // rad or m; >= lower
+  double max_velocity{1.0};  // rad/s or m/s from the URDF's <limit velocity>; 1 when absent; > 0
   int child_link{-1};  // the link this joint moves
 };
 

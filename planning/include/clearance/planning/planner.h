@@ -1,0 +1,58 @@
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "clearance/planning/robot_checker.h"
+
+namespace clearance::planning {
+
+/// Outcomes, named as MoveIt names them.
+enum class PlanCode {
+  kSuccess,
+  kPlanningFailed,          // PLANNING_FAILED: no path within the budget (the planner ran out of ideas)
+  kTimedOut,                // TIMED_OUT: the time budget ended first
+  kStartStateInCollision,   // START_STATE_IN_COLLISION
+  kGoalInCollision,         // GOAL_IN_COLLISION
+  kInvalidRobotState,       // INVALID_ROBOT_STATE: wrong joint count, not finite, or outside the limits
+  kInvalidMotionPlan,       // INVALID_MOTION_PLAN: a returned path failed the final re-check
+};
+const char* PlanCodeName(PlanCode code);
+
+/// One planning query in joint space.
+struct PlanRequest {
+  std::vector<double> start;              // num_joints values
+  std::vector<double> goal;               // num_joints values
+  std::string planner{"RRTConnect"};      // RRTConnect | RRTstar | PRM | LazyPRM | BITstar | KPIECE1
+  double time_limit_s{1.0};               // planning budget; > 0
+  bool simplify{true};                    // shortcut and smooth the path (within the budget left)
+  bool certified_motions{false};          // certify edges (needs clearances) instead of discrete checks
+  double velocity_scale{1.0};             // of the URDF joint velocity limits, for the timing; (0, 1]
+
+  Status Validate(const RobotModel& model) const;
+};
+
+struct PlanResult {
+  PlanCode code{PlanCode::kPlanningFailed};
+  std::string message;                          // what went wrong, for people
+  std::vector<std::vector<double>> waypoints;   // start … goal
+  std::vector<double> times_s;                  // time of each waypoint from 0
+  double planning_ms{0.0};                      // the planner's search
+  double simplify_ms{0.0};                      // simplification
+  double total_ms{0.0};
+  size_t state_checks{0};                       // states checked (validity and motion)
+  double path_length{0.0};                      // Σ of joint-space segment lengths (rad, m)
+  bool ok() const { return code == PlanCode::kSuccess; }
+};
+
+/// Plans with OMPL over a RealVectorStateSpace bounded by the joint limits, the RobotChecker as
+/// state validity checker and motion validator, then re-checks the final path with dense discrete
+/// checks before returning it. Thread-safe (one OMPL setup per call).
+PlanResult Plan(std::shared_ptr<const RobotChecker> checker, const PlanRequest& request);
+
+/// Times waypoints at the fastest constant joint speed within scale × the velocity limits.
+std::vector<double> TimeParameterize(const RobotModel& model, const std::vector<std::vector<double>>& waypoints,
+                                     double velocity_scale);
+
+}  // namespace clearance::planning

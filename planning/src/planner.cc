@@ -1,0 +1,262 @@
+#include "clearance/planning/planner.h"
+
+#include <ompl/base/MotionValidator.h>
+#include <ompl/base/SpaceInformation.h>
+#include <ompl/base/spaces/RealVectorStateSpace.h>
+#include <ompl/geometric/PathSimplifier.h>
+#include <ompl/geometric/SimpleSetup.h>
+#include <ompl/geometric/planners/informedtrees/BITstar.h>
+#include <ompl/geometric/planners/kpiece/KPIECE1.h>
+#include <ompl/geometric/planners/prm/LazyPRM.h>
+#include <ompl/geometric/planners/prm/PRM.h>
+#include <ompl/geometric/planners/rrt/RRTConnect.h>
+#include <ompl/geometric/planners/rrt/RRTstar.h>
+#include <ompl/util/Console.h>
+
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <mutex>
+
+namespace clearance::planning {
+namespace ob = ompl::base;
+namespace og = ompl::geometric;
+
+const char* PlanCodeName(PlanCode code) {
+  switch (code) {
+    case PlanCode::kSuccess: return "SUCCESS";
+    case PlanCode::kPlanningFailed: return "PLANNING_FAILED";
+    case PlanCode::kTimedOut: return "TIMED_OUT";
+    case PlanCode::kStartStateInCollision: return "START_STATE_IN_COLLISION";
+    case PlanCode::kGoalInCollision: return "GOAL_IN_COLLISION";
+    case PlanCode::kInvalidRobotState: return "INVALID_ROBOT_STATE";
+    case PlanCode::kInvalidMotionPlan: return "INVALID_MOTION_PLAN";
+  }
+  return "PLANNING_FAILED";
+}
+
+Status PlanRequest::Validate(const RobotModel& model) const {
+  if (!(time_limit_s > 0.0) || !std::isfinite(time_limit_s)) return InvalidArgument("time_limit_s must be > 0");
+  if (!(velocity_scale > 0.0 && velocity_scale <= 1.0)) return InvalidArgument("velocity_scale must be in (0, 1]");
+  static const char* kPlanners[] = {"RRTConnect", "RRTstar", "PRM", "LazyPRM", "BITstar", "KPIECE1"};
+  bool known = false;
+  for (const char* p : kPlanners) known |= planner == p;
+  if (!known) {
+    return InvalidArgument("unknown planner '" + planner + "' (RRTConnect, RRTstar, PRM, LazyPRM, BITstar, KPIECE1)");
+  }
+  return Status::Ok();
+}
+
+namespace {
+
+// OMPL may call the checkers from its own threads (PRM grows its roadmap in one).
+struct Shared {
+  std::shared_ptr<const RobotChecker> checker;
+  std::mutex mutex;
+  std::vector<std::unique_ptr<RobotChecker::Scratch>> scratches;
+  std::atomic<size_t> checks{0};
+  const uint64_t id = NextId();  // unique per planning call, unlike an address that may be reused
+  static uint64_t NextId() {
+    static std::atomic<uint64_t> next{1};
+    return next++;
+  }
+  // One scratch per OMPL thread, found without locking after the first call.
+  RobotChecker::Scratch* Scratch() {
+    thread_local uint64_t owner = 0;
+    thread_local RobotChecker::Scratch* cached = nullptr;
+    if (owner != id) {
+      std::lock_guard<std::mutex> lock(mutex);
+      scratches.push_back(checker->NewScratch());
+      cached = scratches.back().get();
+      owner = id;
+    }
+    return cached;
+  }
+};
+
+const double* Values(const ob::State* s) { return s->as<ob::RealVectorStateSpace::StateType>()->values; }
+
+class Validity final : public ob::StateValidityChecker {
+ public:
+  Validity(const ob::SpaceInformationPtr& si, Shared* shared) : ob::StateValidityChecker(si), shared_(shared) {}
+  bool isValid(const ob::State* s) const override {
+    ++shared_->checks;
+    return shared_->checker->CheckState(Values(s), shared_->Scratch()).valid();
+  }
+  double clearance(const ob::State* s) const override {
+    ++shared_->checks;
+    return shared_->checker->CheckState(Values(s), shared_->Scratch()).min_clearance_m;
+  }
+
+ private:
+  Shared* shared_;
+};
+
+class Motion final : public ob::MotionValidator {
+ public:
+  Motion(const ob::SpaceInformationPtr& si, Shared* shared, bool certified)
+      : ob::MotionValidator(si), shared_(shared), certified_(certified) {}
+  bool checkMotion(const ob::State* a, const ob::State* b) const override {
+    const MotionReport r = certified_ ? shared_->checker->CheckMotionCertified(Values(a), Values(b), shared_->Scratch())
+                                      : shared_->checker->CheckMotionDiscrete(Values(a), Values(b), shared_->Scratch());
+    shared_->checks += r.states_checked;
+    (r.valid ? valid_ : invalid_)++;
+    return r.valid;
+  }
+  bool checkMotion(const ob::State* a, const ob::State* b, std::pair<ob::State*, double>& last) const override {
+    const MotionReport r = shared_->checker->CheckMotionDiscrete(Values(a), Values(b), shared_->Scratch());
+    shared_->checks += r.states_checked;
+    if (!r.valid) {
+      last.second = r.last_valid_fraction;
+      if (last.first != nullptr) si_->getStateSpace()->interpolate(a, b, r.last_valid_fraction, last.first);
+      invalid_++;
+      return false;
+    }
+    valid_++;
+    return true;
+  }
+
+ private:
+  Shared* shared_;
+  bool certified_;
+};
+
+ob::PlannerPtr MakePlanner(const std::string& name, const ob::SpaceInformationPtr& si) {
+  if (name == "RRTstar") return std::make_shared<og::RRTstar>(si);
+  if (name == "PRM") return std::make_shared<og::PRM>(si);
+  if (name == "LazyPRM") return std::make_shared<og::LazyPRM>(si);
+  if (name == "BITstar") return std::make_shared<og::BITstar>(si);
+  if (name == "KPIECE1") return std::make_shared<og::KPIECE1>(si);
+  return std::make_shared<og::RRTConnect>(si);
+}
+
+double Ms(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+}  // namespace
+
+std::vector<double> TimeParameterize(const RobotModel& model, const std::vector<std::vector<double>>& waypoints,
+                                     double velocity_scale) {
+  std::vector<double> times(waypoints.size(), 0.0);
+  for (size_t i = 1; i < waypoints.size(); ++i) {
+    double dt = 0.0;
+    for (int j = 0; j < model.num_joints(); ++j) {
+      dt = std::max(dt, std::abs(waypoints[i][j] - waypoints[i - 1][j]) / (velocity_scale * model.joints()[j].max_velocity));
+    }
+    times[i] = times[i - 1] + dt;
+  }
+  return times;
+}
+
+PlanResult Plan(std::shared_ptr<const RobotChecker> checker, const PlanRequest& request) {
+  const auto t0 = std::chrono::steady_clock::now();
+  PlanResult result;
+  const RobotModel& model = checker->model();
+  if (Status s = request.Validate(model); !s.ok()) {
+    result.code = PlanCode::kPlanningFailed;
+    result.message = s.message();
+    return result;
+  }
+  for (const auto* q : {&request.start, &request.goal}) {
+    if (Status s = model.CheckJoints(q->data(), static_cast<int>(q->size())); !s.ok()) {
+      result.code = PlanCode::kInvalidRobotState;
+      result.message = std::string(q == &request.start ? "start: " : "goal: ") + s.message();
+      return result;
+    }
+  }
+  if (request.certified_motions && !checker->can_certify()) {
+    result.message = "certified motions need an environment that reports clearances";
+    return result;
+  }
+  Shared shared;
+  shared.checker = checker;
+  auto scratch = checker->NewScratch();
+  if (!checker->CheckState(request.start.data(), scratch.get()).valid()) {
+    result.code = PlanCode::kStartStateInCollision;
+    result.message = "the start state is in collision";
+    return result;
+  }
+  if (!checker->CheckState(request.goal.data(), scratch.get()).valid()) {
+    result.code = PlanCode::kGoalInCollision;
+    result.message = "the goal state is in collision";
+    return result;
+  }
+
+  const int n = model.num_joints();
+  auto space = std::make_shared<ob::RealVectorStateSpace>(n);
+  ob::RealVectorBounds bounds(n);
+  for (int j = 0; j < n; ++j) {
+    bounds.setLow(j, model.joints()[j].lower);
+    bounds.setHigh(j, model.joints()[j].upper);
+  }
+  space->setBounds(bounds);
+  auto si = std::make_shared<ob::SpaceInformation>(space);
+  si->setStateValidityChecker(std::make_shared<Validity>(si, &shared));
+  si->setMotionValidator(std::make_shared<Motion>(si, &shared, request.certified_motions));
+  og::SimpleSetup setup(si);
+  ob::ScopedState<> start(space), goal(space);
+  for (int j = 0; j < n; ++j) {
+    start[j] = request.start[j];
+    goal[j] = request.goal[j];
+  }
+  setup.setStartAndGoalStates(start, goal);
+  setup.setPlanner(MakePlanner(request.planner, si));
+  ompl::msg::setLogLevel(ompl::msg::LOG_WARN);
+  setup.setup();
+
+  const auto search = std::chrono::steady_clock::now();
+  ob::PlannerStatus status;
+  try {
+    status = setup.solve(request.time_limit_s);
+  } catch (const std::exception& e) {
+    result.message = std::string("OMPL: ") + e.what();
+    return result;
+  }
+  result.planning_ms = Ms(search);
+  if (status != ob::PlannerStatus::EXACT_SOLUTION) {
+    result.code = status == ob::PlannerStatus::TIMEOUT || status == ob::PlannerStatus::APPROXIMATE_SOLUTION
+                      ? PlanCode::kTimedOut
+                      : PlanCode::kPlanningFailed;
+    result.message = std::string("OMPL: ") + status.asString();
+    result.state_checks = shared.checks;
+    result.total_ms = Ms(t0);
+    return result;
+  }
+  og::PathGeometric path = setup.getSolutionPath();
+  if (request.simplify) {
+    const auto simplify = std::chrono::steady_clock::now();
+    const double left_s = std::max(0.0, request.time_limit_s - result.planning_ms / 1000.0);
+    og::PathSimplifier simplifier(si);
+    simplifier.simplify(path, std::max(0.01, left_s));
+    result.simplify_ms = Ms(simplify);
+  }
+  for (size_t i = 0; i < path.getStateCount(); ++i) {
+    const double* v = Values(path.getState(i));
+    result.waypoints.emplace_back(v, v + n);
+  }
+  // The returned path is re-checked densely, whatever checked it during the search.
+  for (size_t i = 1; i < result.waypoints.size(); ++i) {
+    const MotionReport r = checker->CheckMotionDiscrete(result.waypoints[i - 1].data(), result.waypoints[i].data(), scratch.get());
+    shared.checks += r.states_checked;
+    if (!r.valid) {
+      result.code = PlanCode::kInvalidMotionPlan;
+      result.message = "segment " + std::to_string(i - 1) + " failed the final check";
+      result.state_checks = shared.checks;
+      result.total_ms = Ms(t0);
+      return result;
+    }
+  }
+  for (size_t i = 1; i < result.waypoints.size(); ++i) {
+    double d = 0.0;
+    for (int j = 0; j < n; ++j) d += (result.waypoints[i][j] - result.waypoints[i - 1][j]) * (result.waypoints[i][j] - result.waypoints[i - 1][j]);
+    result.path_length += std::sqrt(d);
+  }
+  result.times_s = TimeParameterize(model, result.waypoints, request.velocity_scale);
+  result.code = PlanCode::kSuccess;
+  result.state_checks = shared.checks;
+  result.total_ms = Ms(t0);
+  return result;
+}
+
+}  // namespace clearance::planning

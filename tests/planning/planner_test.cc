@@ -1,0 +1,137 @@
+// OMPL planning through the RobotChecker: the free sphere and the Panda find paths around a wall,
+// and every returned path is collision-free against the exact geometry under dense interpolation.
+
+#include "clearance/planning/planner.h"
+
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <sstream>
+
+#include "support/test_support.h"
+
+namespace clearance::planning {
+namespace {
+
+class SceneSphereChecker final : public SphereChecker {
+ public:
+  explicit SceneSphereChecker(Scene scene) : scene_(std::move(scene)) {}
+  SphereCheck Check(const Sphere& s, float margin_m, UnknownPolicy) const override {
+    SphereCheck c;
+    c.clearance_m = scene_.SignedDistance(s.head<3>()) - s.w();
+    c.state = Observation::kObserved;
+    c.free = c.clearance_m > margin_m;
+    return c;
+  }
+  SphereCheckerCapabilities capabilities() const override { return {true, false}; }
+  const Scene& scene() const { return scene_; }
+
+ private:
+  Scene scene_;
+};
+
+// Interpolates the path at `step` (joint space, ∞-norm) and returns the smallest exact clearance.
+double MinClearanceAlong(const RobotModel& model, const Scene& scene, const PlanResult& r, double step) {
+  auto shared = std::make_shared<RobotModel>(model);
+  Kinematics k(shared);
+  double best = 1e9;
+  std::vector<double> q(model.num_joints());
+  for (size_t i = 1; i < r.waypoints.size(); ++i) {
+    double longest = 0;
+    for (int j = 0; j < model.num_joints(); ++j) longest = std::max(longest, std::abs(r.waypoints[i][j] - r.waypoints[i - 1][j]));
+    const int steps = std::max(1, static_cast<int>(std::ceil(longest / step)));
+    for (int s = 0; s <= steps; ++s) {
+      for (int j = 0; j < model.num_joints(); ++j) {
+        q[j] = r.waypoints[i - 1][j] + (r.waypoints[i][j] - r.waypoints[i - 1][j]) * s / steps;
+      }
+      k.Update(q.data());
+      for (const Eigen::Vector4f& sp : k.spheres()) best = std::min(best, double(scene.SignedDistance(sp.head<3>()) - sp.w()));
+    }
+  }
+  return best;
+}
+
+TEST(Plan, FreeSphereGoesAroundAWallWithEveryPlanner) {
+  Scene scene;
+  scene.Add(Primitive::Box({0.0f, -0.3f, 0.0f}, {0.1f, 1.3f, 2.0f}));  // open only for y > 1
+  auto drone = RobotModel::FreeSphere(0.1, Eigen::Vector3d(-2, -2, -2), Eigen::Vector3d(2, 2, 2));
+  CheckerConfig config;
+  config.motion_resolution = 0.01;
+  auto checker = *RobotChecker::Create(drone, nullptr, std::make_shared<SceneSphereChecker>(scene), config);
+  for (const char* planner : {"RRTConnect", "RRTstar", "PRM", "LazyPRM", "BITstar", "KPIECE1"}) {
+    PlanRequest request;
+    request.start = {-1.0, 0.0, 0.0};
+    request.goal = {1.0, 0.0, 0.0};
+    request.planner = planner;
+    request.time_limit_s = 2.0;
+    const PlanResult r = Plan(checker, request);
+    ASSERT_TRUE(r.ok()) << planner << ": " << PlanCodeName(r.code) << " " << r.message;
+    ASSERT_GE(r.waypoints.size(), 3u) << planner;  // it cannot go straight
+    EXPECT_EQ(r.waypoints.front(), request.start);
+    EXPECT_EQ(r.waypoints.back(), request.goal);
+    EXPECT_GT(MinClearanceAlong(*drone, scene, r, 1e-3), 0.0) << planner;
+    EXPECT_GE(r.path_length, 2.0 * std::hypot(1.0, 1.0) - 1e-6) << planner;  // around the wall's edge
+    ASSERT_EQ(r.times_s.size(), r.waypoints.size());
+    EXPECT_GT(r.times_s.back(), 0.0);
+    EXPECT_GT(r.state_checks, 0u);
+  }
+  // Certified edges give a path too.
+  PlanRequest certified;
+  certified.start = {-1.0, 0.0, 0.0};
+  certified.goal = {1.0, 0.0, 0.0};
+  certified.certified_motions = true;
+  const PlanResult c = Plan(checker, certified);
+  ASSERT_TRUE(c.ok()) << c.message;
+  EXPECT_GT(MinClearanceAlong(*drone, scene, c, 1e-3), 0.0);
+}
+
+TEST(Plan, RefusesBadQueriesWithMoveItCodes) {
+  Scene scene;
+  scene.Add(Primitive::Sphere({0.0f, 0.0f, 0.0f}, 0.5f));
+  auto drone = RobotModel::FreeSphere(0.1, Eigen::Vector3d(-2, -2, -2), Eigen::Vector3d(2, 2, 2));
+  auto checker = *RobotChecker::Create(drone, nullptr, std::make_shared<SceneSphereChecker>(scene), CheckerConfig{});
+  PlanRequest r;
+  r.start = {0.0, 0.0, 0.0};
+  r.goal = {1.5, 0.0, 0.0};
+  EXPECT_EQ(Plan(checker, r).code, PlanCode::kStartStateInCollision);
+  r.start = {1.5, 0.0, 0.0};
+  r.goal = {0.2, 0.0, 0.0};
+  EXPECT_EQ(Plan(checker, r).code, PlanCode::kGoalInCollision);
+  r.goal = {3.0, 0.0, 0.0};
+  PlanResult outside = Plan(checker, r);
+  EXPECT_EQ(outside.code, PlanCode::kInvalidRobotState);
+  EXPECT_NE(outside.message.find("goal"), std::string::npos) << outside.message;
+  r.goal = {1.5, 1.0};
+  EXPECT_EQ(Plan(checker, r).code, PlanCode::kInvalidRobotState);
+  r.goal = {NAN, 0, 0};
+  EXPECT_EQ(Plan(checker, r).code, PlanCode::kInvalidRobotState);
+  r.goal = {-1.5, 0.0, 0.0};
+  r.planner = "Dijkstra";
+  PlanResult unknown = Plan(checker, r);
+  EXPECT_EQ(unknown.code, PlanCode::kPlanningFailed);
+  EXPECT_NE(unknown.message.find("Dijkstra"), std::string::npos);
+}
+
+TEST(Plan, PandaReachesAroundAWall) {
+  CLEARANCE_REQUIRE_SHARED("robots/franka_panda/vamp/panda_spherized.urdf");
+  const std::string dir = testing::SharedDir() + "/robots/franka_panda/vamp/";
+  auto panda = *RobotModel::FromUrdfFile(dir + "panda_spherized.urdf");
+  std::ifstream in(dir + "panda.srdf");
+  std::stringstream srdf;
+  srdf << in.rdbuf();
+  auto self = *SelfCollision::FromSrdf(*panda, srdf.str());
+  Scene scene;
+  scene.Add(Primitive::Box({0.45f, 0.0f, 0.35f}, {0.02f, 0.15f, 0.35f}));  // a thin wall in front
+  scene.Add(Primitive::Box({0.0f, 0.0f, -0.1f}, {1.0f, 1.0f, 0.04f}));    // the table under the base
+  auto checker = *RobotChecker::Create(panda, self, std::make_shared<SceneSphereChecker>(scene), CheckerConfig{});
+  PlanRequest r;
+  r.start = {-0.9, 0.3, 0.0, -1.8, 0.0, 2.1, 0.785};  // hand left of the wall
+  r.goal = {0.9, 0.3, 0.0, -1.8, 0.0, 2.1, 0.785};    // hand right of it
+  r.time_limit_s = 5.0;
+  const PlanResult result = Plan(checker, r);
+  ASSERT_TRUE(result.ok()) << PlanCodeName(result.code) << " " << result.message;
+  EXPECT_GT(MinClearanceAlong(*panda, scene, result, 2e-3), 0.0);
+}
+
+}  // namespace
+}  // namespace clearance::planning
