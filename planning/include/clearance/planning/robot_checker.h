@@ -71,6 +71,7 @@ class RobotChecker {
   bool can_certify() const { return environment_->capabilities().clearance; }
 
   const RobotModel& model() const { return *model_; }
+  const std::shared_ptr<const RobotModel>& shared_model() const { return model_; }
   const CheckerConfig& config() const { return config_; }
   /// Upper bound on how fast sphere i moves per unit of joint j (its lever arm), metres per rad or m.
   double lever_arm(int sphere, int joint) const { return lever_[sphere * model_->num_joints() + joint]; }

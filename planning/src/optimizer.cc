@@ -1,0 +1,259 @@
+#include "clearance/planning/optimizer.h"
+
+#include <nlopt.hpp>
+
+#include <chrono>
+#include <cmath>
+#include <limits>
+
+namespace clearance::planning {
+
+Status OptimizerConfig::Validate() const {
+  if (waypoints < 3) return InvalidArgument("waypoints must be >= 3");
+  if (!(smoothness_weight >= 0) || !(acceleration_weight >= 0) || !(obstacle_weight >= 0)) {
+    return InvalidArgument("smoothness_weight, acceleration_weight and obstacle_weight must be >= 0");
+  }
+  if (!(epsilon_m > 0)) return InvalidArgument("epsilon_m must be > 0");
+  if (algorithm != "LD_LBFGS" && algorithm != "LD_MMA" && algorithm != "LD_SLSQP") {
+    return InvalidArgument("unknown algorithm '" + algorithm + "' (LD_LBFGS, LD_MMA, LD_SLSQP)");
+  }
+  if (max_iterations < 1) return InvalidArgument("max_iterations must be >= 1");
+  if (!(time_limit_s > 0)) return InvalidArgument("time_limit_s must be > 0");
+  if (!(tolerance > 0)) return InvalidArgument("tolerance must be > 0");
+  return Status::Ok();
+}
+
+namespace {
+
+// CHOMP's hinge on clearance d: linear inside, quadratic up to ε, zero beyond; c'(d) alongside.
+double Hinge(double d, double eps, double* slope) {
+  if (d < 0.0) {
+    *slope = -1.0;
+    return -d + 0.5 * eps;
+  }
+  if (d <= eps) {
+    *slope = (d - eps) / eps;
+    return 0.5 * (d - eps) * (d - eps) / eps;
+  }
+  *slope = 0.0;
+  return 0.0;
+}
+
+struct Problem {
+  const RobotChecker* checker;
+  const DistanceField* field;
+  OptimizerConfig config;
+  std::vector<double> start, goal;
+  int n{0};       // joints
+  int interior{0};  // waypoints between start and goal
+  Kinematics* kin{nullptr};
+  int evaluations{0};
+  double last_obstacle{0.0};
+
+  // The whole trajectory (N × n) from the interior variables.
+  void Trajectory(const double* x, std::vector<double>* q) const {
+    q->resize(static_cast<size_t>(interior + 2) * n);
+    std::copy(start.begin(), start.end(), q->begin());
+    std::copy(x, x + interior * n, q->begin() + n);
+    std::copy(goal.begin(), goal.end(), q->begin() + static_cast<size_t>(interior + 1) * n);
+  }
+
+  double Cost(const double* x, double* grad) {
+    ++evaluations;
+    std::vector<double> q;
+    Trajectory(x, &q);
+    const int N = interior + 2;
+    std::vector<double> g(q.size(), 0.0);
+    double cost = 0.0;
+    // Smoothness.
+    for (int k = 0; k + 1 < N; ++k) {
+      for (int j = 0; j < n; ++j) {
+        const double d = q[(k + 1) * n + j] - q[k * n + j];
+        cost += config.smoothness_weight * d * d;
+        g[(k + 1) * n + j] += 2 * config.smoothness_weight * d;
+        g[k * n + j] -= 2 * config.smoothness_weight * d;
+      }
+    }
+    for (int k = 1; k + 1 < N; ++k) {
+      for (int j = 0; j < n; ++j) {
+        const double a = q[(k + 1) * n + j] - 2 * q[k * n + j] + q[(k - 1) * n + j];
+        cost += config.acceleration_weight * a * a;
+        g[(k + 1) * n + j] += 2 * config.acceleration_weight * a;
+        g[k * n + j] -= 4 * config.acceleration_weight * a;
+        g[(k - 1) * n + j] += 2 * config.acceleration_weight * a;
+      }
+    }
+    // Obstacles: Σ_k Σ_i c(d_ik) · s_ik with s_ik = ‖x_i(k+1) − x_i(k−1)‖ / 2 (the sphere's speed).
+    const size_t spheres = checker->model().spheres().size();
+    std::vector<std::vector<Eigen::Vector3d>> centres(N, std::vector<Eigen::Vector3d>(spheres));
+    std::vector<Eigen::Matrix<double, 3, Eigen::Dynamic>> jac(N * spheres, Eigen::Matrix<double, 3, Eigen::Dynamic>(3, n));
+    for (int k = 0; k < N; ++k) {
+      kin->Update(&q[k * n]);
+      for (size_t i = 0; i < spheres; ++i) {
+        centres[k][i] = kin->sphere_center(static_cast<int>(i));
+        if (grad != nullptr) kin->SphereJacobian(static_cast<int>(i), jac[k * spheres + i]);
+      }
+    }
+    double obstacle = 0.0;
+    for (int k = 1; k + 1 < N; ++k) {
+      for (size_t i = 0; i < spheres; ++i) {
+        const DistanceSample s = field->Sample(centres[k][i].cast<float>(), Interpolation::kTrilinear);
+        const double distance = std::isfinite(s.distance_m) ? s.distance_m : 1e3;
+        double slope;
+        const double c = Hinge(distance - checker->model().spheres()[i].radius, config.epsilon_m, &slope);
+        const Eigen::Vector3d delta = centres[k + 1][i] - centres[k - 1][i];
+        const double speed = 0.5 * delta.norm();
+        obstacle += c * speed;
+        if (grad == nullptr || (c == 0.0 && slope == 0.0)) continue;
+        const double w = config.obstacle_weight;
+        // d/dq_k of c(d(x_i(q_k))) · speed.
+        const Eigen::VectorXd gk = jac[k * spheres + i].transpose() * (s.gradient_W.cast<double>() * (slope * speed));
+        for (int j = 0; j < n; ++j) g[k * n + j] += w * gk[j];
+        // d/dq_{k±1} of the speed weight.
+        if (speed > 1e-12) {
+          const Eigen::Vector3d u = delta / (2.0 * speed) * 0.5;
+          const Eigen::VectorXd gp = jac[(k + 1) * spheres + i].transpose() * (u * c);
+          const Eigen::VectorXd gm = jac[(k - 1) * spheres + i].transpose() * (u * c);
+          for (int j = 0; j < n; ++j) {
+            g[(k + 1) * n + j] += w * gp[j];
+            g[(k - 1) * n + j] -= w * gm[j];
+          }
+        }
+      }
+    }
+    cost += config.obstacle_weight * obstacle;
+    last_obstacle = obstacle;
+    if (grad != nullptr) std::copy(g.begin() + n, g.begin() + static_cast<size_t>(interior + 1) * n, grad);
+    return cost;
+  }
+};
+
+double Objective(const std::vector<double>& x, std::vector<double>& grad, void* data) {
+  return static_cast<Problem*>(data)->Cost(x.data(), grad.empty() ? nullptr : grad.data());
+}
+
+// `path` resampled to `count` states evenly spaced by joint-space arc length.
+std::vector<std::vector<double>> Resample(const std::vector<std::vector<double>>& path, int count) {
+  std::vector<double> arc(path.size(), 0.0);
+  for (size_t i = 1; i < path.size(); ++i) {
+    double d = 0;
+    for (size_t j = 0; j < path[i].size(); ++j) d += (path[i][j] - path[i - 1][j]) * (path[i][j] - path[i - 1][j]);
+    arc[i] = arc[i - 1] + std::sqrt(d);
+  }
+  std::vector<std::vector<double>> out;
+  size_t seg = 1;
+  for (int k = 0; k < count; ++k) {
+    const double s = arc.back() * k / (count - 1);
+    while (seg + 1 < path.size() && arc[seg] < s) ++seg;
+    const double len = arc[seg] - arc[seg - 1];
+    const double t = len > 0 ? std::clamp((s - arc[seg - 1]) / len, 0.0, 1.0) : 0.0;
+    std::vector<double> q(path[0].size());
+    for (size_t j = 0; j < q.size(); ++j) q[j] = path[seg - 1][j] + t * (path[seg][j] - path[seg - 1][j]);
+    out.push_back(q);
+  }
+  out.front() = path.front();
+  out.back() = path.back();
+  return out;
+}
+
+}  // namespace
+
+double TrajectoryCost(const RobotChecker& checker, const DistanceField& field, const OptimizerConfig& config,
+                      const std::vector<std::vector<double>>& waypoints, std::vector<double>* gradient) {
+  Problem problem;
+  problem.checker = &checker;
+  problem.field = &field;
+  problem.config = config;
+  problem.n = checker.model().num_joints();
+  problem.interior = static_cast<int>(waypoints.size()) - 2;
+  problem.start = waypoints.front();
+  problem.goal = waypoints.back();
+  Kinematics kin(checker.shared_model());
+  problem.kin = &kin;
+  std::vector<double> x;
+  for (int k = 1; k + 1 < static_cast<int>(waypoints.size()); ++k) x.insert(x.end(), waypoints[k].begin(), waypoints[k].end());
+  if (gradient != nullptr) gradient->assign(x.size(), 0.0);
+  return problem.Cost(x.data(), gradient != nullptr ? gradient->data() : nullptr);
+}
+
+OptimizeResult Optimize(std::shared_ptr<const RobotChecker> checker, std::shared_ptr<const DistanceField> field,
+                        const std::vector<std::vector<double>>& seed, const OptimizerConfig& config) {
+  const auto t0 = std::chrono::steady_clock::now();
+  OptimizeResult result;
+  if (Status s = config.Validate(); !s.ok()) return result.status = s, result;
+  if (field == nullptr) return result.status = FailedPrecondition("no distance field to optimise against"), result;
+  const RobotModel& model = checker->model();
+  if (seed.size() < 2) return result.status = InvalidArgument("the seed needs at least a start and a goal state"), result;
+  for (size_t i = 0; i < seed.size(); ++i) {
+    if (Status s = model.CheckJoints(seed[i].data(), static_cast<int>(seed[i].size())); !s.ok()) {
+      return result.status = InvalidArgument("seed state " + std::to_string(i) + ": " + s.message()), result;
+    }
+  }
+  const std::vector<std::vector<double>> initial = Resample(seed, config.waypoints);
+  Problem problem;
+  problem.checker = checker.get();
+  problem.field = field.get();
+  problem.config = config;
+  problem.n = model.num_joints();
+  problem.interior = config.waypoints - 2;
+  problem.start = initial.front();
+  problem.goal = initial.back();
+  Kinematics kin(checker->shared_model());
+  problem.kin = &kin;
+
+  const int dim = problem.interior * problem.n;
+  std::vector<double> x(dim), lower(dim), upper(dim);
+  for (int k = 0; k < problem.interior; ++k) {
+    for (int j = 0; j < problem.n; ++j) {
+      x[k * problem.n + j] = initial[k + 1][j];
+      lower[k * problem.n + j] = model.joints()[j].lower;
+      upper[k * problem.n + j] = model.joints()[j].upper;
+    }
+  }
+  result.cost_before = problem.Cost(x.data(), nullptr);
+  result.obstacle_cost_before = problem.last_obstacle;
+  const nlopt::algorithm algorithm = config.algorithm == "LD_MMA"     ? nlopt::LD_MMA
+                                     : config.algorithm == "LD_SLSQP" ? nlopt::LD_SLSQP
+                                                                      : nlopt::LD_LBFGS;
+  nlopt::opt opt(algorithm, static_cast<unsigned>(dim));
+  opt.set_lower_bounds(lower);
+  opt.set_upper_bounds(upper);
+  opt.set_min_objective(Objective, &problem);
+  opt.set_maxeval(config.max_iterations);
+  opt.set_maxtime(config.time_limit_s);
+  opt.set_ftol_rel(config.tolerance);
+  double best = result.cost_before;
+  try {
+    opt.optimize(x, best);
+  } catch (const nlopt::roundoff_limited&) {
+    // NLopt stops on roundoff with a usable x: keep it.
+  } catch (const std::exception& e) {
+    result.status = Internal(std::string("NLopt: ") + e.what());
+    return result;
+  }
+  result.iterations = problem.evaluations - 1;
+  result.cost_after = problem.Cost(x.data(), nullptr);
+  result.obstacle_cost_after = problem.last_obstacle;
+  std::vector<double> q;
+  problem.Trajectory(x.data(), &q);
+  for (int k = 0; k < config.waypoints; ++k) {
+    result.waypoints.emplace_back(q.begin() + k * problem.n, q.begin() + (k + 1) * problem.n);
+  }
+  // The checker has the last word.
+  auto scratch = checker->NewScratch();
+  result.valid = true;
+  result.min_clearance_m = std::numeric_limits<float>::infinity();
+  for (size_t k = 0; k < result.waypoints.size(); ++k) {
+    const StateReport r = checker->CheckState(result.waypoints[k].data(), scratch.get());
+    result.min_clearance_m = std::min(result.min_clearance_m, r.min_clearance_m);
+    result.valid &= r.valid();
+    if (k > 0) {
+      result.valid &= checker->CheckMotionDiscrete(result.waypoints[k - 1].data(), result.waypoints[k].data(), scratch.get()).valid;
+    }
+  }
+  result.status = Status::Ok();
+  result.optimize_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  return result;
+}
+
+}  // namespace clearance::planning
