@@ -57,5 +57,6 @@ int RunTsdf(int argc, char** argv);
 int RunEsdf(int argc, char** argv);
 int RunQuery(int argc, char** argv);
 int RunService(int argc, char** argv);
+int RunChecks(int argc, char** argv);
 
 }  // namespace clearance::bench

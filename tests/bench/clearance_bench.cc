@@ -143,7 +143,8 @@ int main(int argc, char** argv) {
       "       clearance-bench esdf --dataset SPEC [--voxel-size M] [--esdf incremental|batch] [--json] ...\n"
       "       clearance-bench query --dataset SPEC [--voxel-size M] [--spheres N] [--json] ...\n"
       "       clearance-bench service [--dataset SPEC] [--voxel-size M] [--json] ...\n"
-      "       clearance-bench tsdf|esdf|query|service --help   for every flag\n";
+      "       clearance-bench checks [--robot URDF] [--voxel-size M] [--json] ...\n"
+      "       clearance-bench tsdf|esdf|query|service|checks --help   for every flag\n";
   if (argc < 2 || std::strcmp(argv[1], "--help") == 0 || std::strcmp(argv[1], "-h") == 0) {
     std::fputs(usage, argc < 2 ? stderr : stdout);
     return argc < 2 ? 2 : 0;
@@ -153,6 +154,7 @@ int main(int argc, char** argv) {
   if (command == "esdf") return clearance::bench::RunEsdf(argc - 2, argv + 2);
   if (command == "query") return clearance::bench::RunQuery(argc - 2, argv + 2);
   if (command == "service") return clearance::bench::RunService(argc - 2, argv + 2);
+  if (command == "checks") return clearance::bench::RunChecks(argc - 2, argv + 2);
   std::fprintf(stderr, "clearance-bench: unknown benchmark '%s'\n%s", command.c_str(), usage);
   return 2;
 }

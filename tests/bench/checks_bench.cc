@@ -1,0 +1,158 @@
+// clearance-bench checks: robot state checks per second (forward kinematics, self-collision and
+// every sphere against the map) on the ESDF and on the occupancy baseline, one thread, batch API,
+// on a perceived tabletop scene; and how often the two agree on the same states.
+
+#include <chrono>
+#include <fstream>
+#include <sstream>
+#include <iostream>
+#include <random>
+
+#include "bench_common.h"
+#include "clearance/mapping/esdf_field.h"
+#include "clearance/mapping/esdf_integrator.h"
+#include "clearance/mapping/occupancy/octree_checkers.h"
+#include "clearance/mapping/scene.h"
+#include "clearance/mapping/tsdf_integrator.h"
+#include "clearance/planning/robot_checker.h"
+
+namespace clearance::bench {
+namespace {
+
+const char* kChecksHelp =
+    "clearance-bench checks: robot state checks per second on the ESDF and on FCL's octree.\n"
+    "  --robot URDF           robot with collision spheres (default ../shared/robots/franka_panda/vamp/panda_spherized.urdf)\n"
+    "  --srdf SRDF            disabled self-collision pairs (default: panda.srdf beside the URDF when present)\n"
+    "  --voxel-size M         map resolution (default 0.02)\n"
+    "  --states N             seeded random states within the joint limits (default 200000)\n"
+    "  --baseline-states N    of those, how many the occupancy checker runs (default 20000)\n"
+    "  --json                 one JSON object\n";
+
+// A tabletop work cell seen by 12 cameras: the map both checkers read.
+Scene Workcell() {
+  Scene s;
+  s.Add(Primitive::Box({0.6f, 0.0f, 0.2f}, {0.3f, 0.5f, 0.02f}));     // table top
+  s.Add(Primitive::Box({0.6f, 0.3f, 0.35f}, {0.08f, 0.08f, 0.13f}));  // a box on it
+  s.Add(Primitive::Cylinder({0.5f, -0.25f, 0.35f}, 0.05f, 0.13f));    // a bottle
+  s.Add(Primitive::Box({-0.2f, 0.6f, 0.5f}, {0.4f, 0.02f, 0.5f}));    // a side wall
+  s.Add(Primitive::Plane(Vec3f::UnitZ(), -0.06f));                    // the floor 6 cm below the base
+  return s;
+}
+
+std::string Read(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+}  // namespace
+
+int RunChecks(int argc, char** argv) {
+  if (HelpRequested(argc, argv, kChecksHelp)) return 0;
+  auto fail = [](const Status& s) { return Fail("checks", s); };
+  Expected<Args> parsed = Args::Parse(argc, argv, {"robot", "srdf", "voxel-size", "states", "baseline-states"}, {"json"});
+  if (!parsed) return fail(parsed.error());
+  const Args& args = *parsed;
+  const std::string urdf = args.Get("robot", "../shared/robots/franka_panda/vamp/panda_spherized.urdf");
+  Expected<double> voxel_arg = args.GetDouble("voxel-size", 0.02);
+  Expected<int> states_arg = args.GetInt("states", 200000), base_arg = args.GetInt("baseline-states", 20000);
+  for (const Status& s : {voxel_arg.status(), states_arg.status(), base_arg.status()}) {
+    if (!s.ok()) return fail(s);
+  }
+  auto robot = planning::RobotModel::FromUrdfFile(urdf);
+  if (!robot) return fail(robot.error());
+  std::string srdf = args.Get("srdf", urdf.substr(0, urdf.find_last_of('/') + 1) + "panda.srdf");
+  std::shared_ptr<const planning::SelfCollision> self;
+  if (std::ifstream(srdf).good()) {
+    auto parsed_srdf = planning::SelfCollision::FromSrdf(**robot, Read(srdf));
+    if (!parsed_srdf) return fail(parsed_srdf.error());
+    self = *parsed_srdf;
+  } else {
+    srdf = "";
+    self = planning::SelfCollision::FromSampling(**robot, 5000, 1);
+  }
+
+  // The perceived map: 12 depth images of the work cell fused into both maps.
+  const float voxel = static_cast<float>(*voxel_arg);
+  const Scene scene = Workcell();
+  TsdfConfig tc;
+  tc.truncation_m = 3 * voxel;
+  tc.dropoff_epsilon_m = voxel;
+  auto integrator = std::move(*TsdfIntegrator::Create(TsdfIntegratorType::kProjective, tc));
+  OccupancyConfig oc;
+  oc.resolution_m = voxel;
+  auto octomap = std::move(*OccupancyMap::Create(oc));
+  TsdfLayer tsdf(voxel);
+  const PinholeCamera camera{320, 240, 277.0f, 277.0f, 160.0f, 120.0f};
+  const SceneRayCaster caster(scene);
+  for (int i = 0; i < 12; ++i) {
+    const float a = 2.0f * static_cast<float>(M_PI) * static_cast<float>(i) / 12.0f;
+    const Transform T = LookAt({0.3f + 1.6f * std::cos(a), 1.6f * std::sin(a), 1.2f}, {0.3f, 0.0f, 0.3f});
+    const DepthImage depth = RenderDepth(caster, camera, T);
+    if (auto r = integrator->IntegrateDepth(depth, camera, T, &tsdf); !r) return fail(r.error());
+    if (auto r = octomap->InsertDepth(depth, camera, T); !r) return fail(r.error());
+  }
+  auto layer = std::make_shared<EsdfLayer>(voxel);
+  if (auto r = (*EsdfUpdater::Create(EsdfUpdaterType::kBatch, EsdfConfig{}))->Rebuild(tsdf, layer.get()); !r) {
+    return fail(r.error());
+  }
+  planning::CheckerConfig config;  // unknown space counts as occupied
+  auto esdf = planning::RobotChecker::Create(
+      *robot, self, std::make_shared<DistanceFieldSphereChecker>(std::make_shared<EsdfField>(layer, 2.0f)), config);
+  auto occupancy = planning::RobotChecker::Create(*robot, self,
+                                                  std::make_shared<FclOctreeSphereChecker>(octomap->shared_tree()), config);
+  if (!esdf) return fail(esdf.error());
+  if (!occupancy) return fail(occupancy.error());
+
+  const int n = (*robot)->num_joints();
+  const size_t count = static_cast<size_t>(std::max(1, *states_arg));
+  const size_t baseline = std::min(count, static_cast<size_t>(std::max(1, *base_arg)));
+  std::mt19937_64 rng(42);
+  std::vector<double> q(count * n);
+  for (size_t s = 0; s < count; ++s) {
+    for (int j = 0; j < n; ++j) {
+      const planning::Joint& joint = (*robot)->joints()[j];
+      q[s * n + j] = std::uniform_real_distribution<double>(joint.lower, joint.upper)(rng);
+    }
+  }
+  std::vector<planning::StateReport> e(count), o(baseline);
+  auto es = (*esdf)->NewScratch();
+  auto os = (*occupancy)->NewScratch();
+  const auto t0 = std::chrono::steady_clock::now();
+  (*esdf)->CheckStates(q.data(), count, es.get(), e.data());
+  const double esdf_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const auto t1 = std::chrono::steady_clock::now();
+  (*occupancy)->CheckStates(q.data(), baseline, os.get(), o.data());
+  const double occ_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
+  size_t agree = 0, esdf_valid = 0, occ_valid = 0, self_hits = 0, env_hits = 0;
+  for (size_t s = 0; s < count; ++s) {
+    self_hits += e[s].verdict == planning::Verdict::kSelfCollision;
+    env_hits += e[s].verdict == planning::Verdict::kEnvironment;
+  }
+  for (size_t s = 0; s < baseline; ++s) {
+    agree += e[s].valid() == o[s].valid();
+    esdf_valid += e[s].valid();
+    occ_valid += o[s].valid();
+  }
+  JsonObject json;
+  json.Add("benchmark", "checks");
+  json.Add("robot", (*robot)->name());
+  json.Add("spheres", (*robot)->spheres().size());
+  json.Add("self_collision_pairs", self->sphere_pairs().size());
+  json.Add("srdf", srdf);
+  json.Add("voxel_size_m", static_cast<double>(voxel));
+  json.Add("states", count);
+  json.Add("esdf_state_checks_per_s", static_cast<double>(count) / esdf_s);
+  json.Add("occupancy_state_checks_per_s", static_cast<double>(baseline) / occ_s);
+  json.Add("esdf_over_occupancy", (static_cast<double>(count) / esdf_s) / (static_cast<double>(baseline) / occ_s));
+  json.Add("agreement", static_cast<double>(agree) / static_cast<double>(baseline));
+  json.Add("esdf_valid_fraction", static_cast<double>(esdf_valid) / static_cast<double>(baseline));
+  json.Add("occupancy_valid_fraction", static_cast<double>(occ_valid) / static_cast<double>(baseline));
+  json.Add("esdf_self_collision_fraction", static_cast<double>(self_hits) / static_cast<double>(count));
+  json.Add("esdf_environment_collision_fraction", static_cast<double>(env_hits) / static_cast<double>(count));
+  std::cout << (args.Has("json") ? json.ToJson() : json.ToTable()) << std::endl;
+  return 0;
+}
+
+}  // namespace clearance::bench
