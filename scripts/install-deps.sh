@@ -10,7 +10,7 @@ packages=(
   libfcl-dev
   liboctomap-dev
   libnlopt-dev libnlopt-cxx-dev
-  liburdfdom-dev
+  liburdfdom-dev libtinyxml-dev
   libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler
   libgtest-dev libgmock-dev
   libpng-dev

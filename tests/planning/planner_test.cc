@@ -8,27 +8,13 @@
 #include <fstream>
 #include <sstream>
 
+#include "support/scene_sphere_checker.h"
 #include "support/test_support.h"
 
 namespace clearance::planning {
 namespace {
 
-class SceneSphereChecker final : public SphereChecker {
- public:
-  explicit SceneSphereChecker(Scene scene) : scene_(std::move(scene)) {}
-  SphereCheck Check(const Sphere& s, float margin_m, UnknownPolicy) const override {
-    SphereCheck c;
-    c.clearance_m = scene_.SignedDistance(s.head<3>()) - s.w();
-    c.state = Observation::kObserved;
-    c.free = c.clearance_m > margin_m;
-    return c;
-  }
-  SphereCheckerCapabilities capabilities() const override { return {true, false}; }
-  const Scene& scene() const { return scene_; }
-
- private:
-  Scene scene_;
-};
+using testing::SceneSphereChecker;
 
 // Interpolates the path at `step` (joint space, ∞-norm) and returns the smallest exact clearance.
 double MinClearanceAlong(const RobotModel& model, const Scene& scene, const PlanResult& r, double step) {

@@ -13,6 +13,7 @@
 #include "clearance/mapping/esdf_field.h"
 #include "clearance/mapping/esdf_integrator.h"
 #include "clearance/mapping/occupancy/octree_checkers.h"
+#include "support/scene_sphere_checker.h"
 #include "support/test_support.h"
 
 namespace clearance::planning {
@@ -20,22 +21,7 @@ namespace {
 
 constexpr float kVoxel = 0.05f;
 
-// Exact sphere clearances against an analytic scene: the ground truth of these tests.
-class SceneSphereChecker final : public SphereChecker {
- public:
-  explicit SceneSphereChecker(Scene scene) : scene_(std::move(scene)) {}
-  SphereCheck Check(const Sphere& s, float margin_m, UnknownPolicy) const override {
-    SphereCheck c;
-    c.clearance_m = scene_.SignedDistance(s.head<3>()) - s.w();
-    c.state = Observation::kObserved;
-    c.free = c.clearance_m > margin_m;
-    return c;
-  }
-  SphereCheckerCapabilities capabilities() const override { return {true, false}; }
-
- private:
-  Scene scene_;
-};
+using testing::SceneSphereChecker;
 
 // A wall x ∈ [0.9, 1.1] in a closed room, seen from 16 views: the ESDF and the octree.
 struct WallWorld {
