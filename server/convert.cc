@@ -183,7 +183,7 @@ Expected<std::vector<Vec3f>> PointsFromBytes(const std::string& bytes, const std
                              std::to_string(max_count));
   }
   std::vector<Vec3f> points(n);
-  std::memcpy(points.data(), bytes.data(), bytes.size());
+  std::memcpy(static_cast<void*>(points.data()), bytes.data(), bytes.size());
   for (size_t i = 0; i < n; ++i) {
     if (!points[i].allFinite()) return InvalidArgument(field + ": point " + std::to_string(i) + " is not finite");
   }
@@ -202,7 +202,7 @@ Expected<std::vector<Sphere>> SpheresFromBytes(const std::string& bytes, const s
                              std::to_string(max_count));
   }
   std::vector<Sphere> spheres(n);
-  std::memcpy(spheres.data(), bytes.data(), bytes.size());
+  std::memcpy(static_cast<void*>(spheres.data()), bytes.data(), bytes.size());
   for (size_t i = 0; i < n; ++i) {
     if (!spheres[i].allFinite()) return InvalidArgument(field + ": sphere " + std::to_string(i) + " is not finite");
     if (spheres[i].w() < 0.0f) {

@@ -32,7 +32,7 @@ TEST(Convert, ObstaclesRoundTripForEveryType) {
     auto back = ObstacleFromProto(o, "o");
     ASSERT_TRUE(back.has_value()) << back.error().ToString();
     EXPECT_EQ(back->first, "x");
-    for (const Vec3f point : {Vec3f(0, 0, 0), Vec3f(1, 2, 3.2f), Vec3f(-1, 0.5f, 2)}) {
+    for (const Vec3f& point : {Vec3f(0, 0, 0), Vec3f(1, 2, 3.2f), Vec3f(-1, 0.5f, 2)}) {
       EXPECT_NEAR(back->second.SignedDistance(point), p.SignedDistance(point), 1e-5f);
     }
   }

@@ -86,7 +86,7 @@ TEST(Service, IntegrationRaisesTheVersionAndAnswersEqualTheMappingCore) {
   ASSERT_TRUE(f.client().QueryDistance(points, &result).ok());
   ASSERT_EQ(result.distances_m.size(), points.size() / 3);
   ASSERT_EQ(result.gradients.size(), points.size());
-  size_t observed = 0, disagree = 0;
+  size_t observed = 0;
   for (size_t i = 0; i < result.distances_m.size(); ++i) {
     const Vec3f p(points[3 * i], points[3 * i + 1], points[3 * i + 2]);
     const DistanceSample expected = reference.Sample(p, Interpolation::kTrilinear);
@@ -205,7 +205,9 @@ TEST(Service, GridSliceAndMeshDescribeTheSameMap) {
   ASSERT_TRUE(f.client().QueryDistance(centres, &nearest, false, v1::INTERPOLATION_NEAREST).ok());
   for (size_t i = 0; i < grid.distances_m.size(); ++i) {
     ASSERT_EQ(grid.observed[i], nearest.observed[i]) << i;
-    if (grid.observed[i]) ASSERT_EQ(grid.distances_m[i], nearest.distances_m[i]) << i;
+    if (grid.observed[i]) {
+      ASSERT_EQ(grid.distances_m[i], nearest.distances_m[i]) << i;
+    }
   }
 
   v1::GetEsdfSliceRequest slice_request;
@@ -259,7 +261,9 @@ TEST(Service, SaveLoadRestoresTheSameAnswersAndPathsStayInTheMapDirectory) {
   for (size_t i = 0; i < empty.observed.size(); ++i) {
     const Vec3f p(points[3 * i], points[3 * i + 1], points[3 * i + 2]);
     // ClearMap forgets the perceived map; the known obstacle stays and is all that answers.
-    if (empty.observed[i]) EXPECT_LT((p - Vec3f(1.5f, -1.5f, p.z())).norm(), 0.2f + 1e-4f);
+    if (empty.observed[i]) {
+      EXPECT_LT((p - Vec3f(1.5f, -1.5f, p.z())).norm(), 0.2f + 1e-4f);
+    }
   }
 
   v1::LoadMapReply load;

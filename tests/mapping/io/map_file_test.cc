@@ -74,7 +74,7 @@ TEST(MapFile, LoadRestoresExactlyWhatWasSaved) {
   ExpectSameLayer(world.tsdf, *loaded->tsdf);
   ExpectSameLayer(world.esdf, *loaded->esdf);
   ASSERT_EQ(loaded->obstacles.size(), 2u);
-  for (const Vec3f p : {Vec3f(1, 1, 0.1f), Vec3f(0.2f, 0.9f, -0.5f), Vec3f(3, -2, 1)}) {
+  for (const Vec3f& p : {Vec3f(1, 1, 0.1f), Vec3f(0.2f, 0.9f, -0.5f), Vec3f(3, -2, 1)}) {
     EXPECT_NEAR(loaded->obstacles.SignedDistance(p), world.obstacles.SignedDistance(p), 1e-5f);
   }
 }
