@@ -81,7 +81,7 @@ class Validity final : public ob::StateValidityChecker {
   Validity(const ob::SpaceInformationPtr& si, Shared* shared) : ob::StateValidityChecker(si), shared_(shared) {}
   bool isValid(const ob::State* s) const override {
     ++shared_->checks;
-    return shared_->checker->CheckState(Values(s), shared_->Scratch()).valid();
+    return shared_->checker->IsValid(Values(s), shared_->Scratch());
   }
   double clearance(const ob::State* s) const override {
     ++shared_->checks;
@@ -172,12 +172,12 @@ PlanResult Plan(std::shared_ptr<const RobotChecker> checker, const PlanRequest& 
   Shared shared;
   shared.checker = checker;
   auto scratch = checker->NewScratch();
-  if (!checker->CheckState(request.start.data(), scratch.get()).valid()) {
+  if (!checker->IsValid(request.start.data(), scratch.get())) {
     result.code = PlanCode::kStartStateInCollision;
     result.message = "the start state is in collision";
     return result;
   }
-  if (!checker->CheckState(request.goal.data(), scratch.get()).valid()) {
+  if (!checker->IsValid(request.goal.data(), scratch.get())) {
     result.code = PlanCode::kGoalInCollision;
     result.message = "the goal state is in collision";
     return result;

@@ -105,6 +105,28 @@ StateReport RobotChecker::Evaluate(const double* q, Scratch* s, std::vector<floa
 
 StateReport RobotChecker::CheckState(const double* q, Scratch* scratch) const { return Evaluate(q, scratch, nullptr, nullptr); }
 
+bool RobotChecker::IsValid(const double* q, Scratch* s) const {
+  const int n = model_->num_joints();
+  for (int j = 0; j < n; ++j) {
+    const Joint& joint = model_->joints()[j];
+    if (!std::isfinite(q[j]) || q[j] < joint.lower - 1e-12 || q[j] > joint.upper + 1e-12) return false;
+  }
+  s->kinematics.Update(q);
+  const std::vector<Eigen::Vector4f>& spheres = s->kinematics.spheres();
+  // The environment in chunks (one batch call each), then self-collision: most invalid states
+  // of a cluttered scene are found in the first chunks.
+  constexpr size_t kChunk = 8;
+  for (size_t begin = 0; begin < spheres.size(); begin += kChunk) {
+    const size_t m = std::min(kChunk, spheres.size() - begin);
+    environment_->CheckBatch(Span<const Sphere>(spheres.data() + begin, m), config_.margin_m, config_.unknown,
+                             Span<SphereCheck>(s->checks.data() + begin, m));
+    for (size_t i = begin; i < begin + m; ++i) {
+      if (!s->checks[i].free) return false;
+    }
+  }
+  return self_ == nullptr || !self_->InCollision(s->kinematics);
+}
+
 void RobotChecker::CheckStates(const double* q, size_t count, Scratch* scratch, StateReport* out) const {
   const int n = model_->num_joints();
   for (size_t i = 0; i < count; ++i) out[i] = Evaluate(q + i * n, scratch, nullptr, nullptr);
@@ -120,7 +142,7 @@ MotionReport RobotChecker::CheckMotionDiscrete(const double* a, const double* b,
     const double t = static_cast<double>(k) / steps;
     for (int j = 0; j < n; ++j) s->q[j] = a[j] + t * (b[j] - a[j]);
     ++r.states_checked;
-    if (!Evaluate(s->q.data(), s, nullptr, nullptr).valid()) {
+    if (!IsValid(s->q.data(), s)) {
       r.last_valid_fraction = static_cast<double>(k - 1) / steps;
       return r;
     }

@@ -122,6 +122,16 @@ int RunChecks(int argc, char** argv) {
   const auto t0 = std::chrono::steady_clock::now();
   (*esdf)->CheckStates(q.data(), count, es.get(), e.data());
   const double esdf_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  // Validity only (what planners ask): stops at the first sphere in collision.
+  const auto tv = std::chrono::steady_clock::now();
+  size_t valid_count = 0;
+  for (size_t s = 0; s < count; ++s) valid_count += (*esdf)->IsValid(&q[s * n], es.get());
+  const double valid_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - tv).count();
+  auto os_valid = (*occupancy)->NewScratch();
+  const auto tov = std::chrono::steady_clock::now();
+  size_t occ_valid_count = 0;
+  for (size_t s = 0; s < baseline; ++s) occ_valid_count += (*occupancy)->IsValid(&q[s * n], os_valid.get());
+  const double occ_valid_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - tov).count();
   const auto t1 = std::chrono::steady_clock::now();
   (*occupancy)->CheckStates(q.data(), baseline, os.get(), o.data());
   const double occ_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
@@ -146,6 +156,14 @@ int RunChecks(int argc, char** argv) {
   json.Add("esdf_state_checks_per_s", static_cast<double>(count) / esdf_s);
   json.Add("occupancy_state_checks_per_s", static_cast<double>(baseline) / occ_s);
   json.Add("esdf_over_occupancy", (static_cast<double>(count) / esdf_s) / (static_cast<double>(baseline) / occ_s));
+  json.Add("esdf_validity_checks_per_s", static_cast<double>(count) / valid_s);
+  json.Add("occupancy_validity_checks_per_s", static_cast<double>(baseline) / occ_valid_s);
+  json.Add("validity_esdf_over_occupancy", (static_cast<double>(count) / valid_s) / (static_cast<double>(baseline) / occ_valid_s));
+  json.Add("validity_matches_report", valid_count == [&] {
+    size_t v = 0;
+    for (const auto& r : e) v += r.valid();
+    return v;
+  }());
   json.Add("agreement", static_cast<double>(agree) / static_cast<double>(baseline));
   json.Add("esdf_valid_fraction", static_cast<double>(esdf_valid) / static_cast<double>(baseline));
   json.Add("occupancy_valid_fraction", static_cast<double>(occ_valid) / static_cast<double>(baseline));

@@ -55,7 +55,11 @@ TEST(Plan, FreeSphereGoesAroundAWallWithEveryPlanner) {
     ASSERT_GE(r.waypoints.size(), 3u) << planner;  // it cannot go straight
     EXPECT_EQ(r.waypoints.front(), request.start);
     EXPECT_EQ(r.waypoints.back(), request.goal);
-    EXPECT_GT(MinClearanceAlong(*drone, scene, r, 1e-3), 0.0) << planner;
+    // Discrete checks every 1 cm (∞-norm: up to √3 cm apart) can let a 0.1 m sphere graze an edge
+    // between two checked states by at most r − √(r² − (δ/2)²).
+    const double delta = config.motion_resolution * std::sqrt(3.0);
+    const double graze = 0.1 - std::sqrt(0.01 - 0.25 * delta * delta);
+    EXPECT_GT(MinClearanceAlong(*drone, scene, r, 1e-4), -graze) << planner;
     EXPECT_GE(r.path_length, 2.0 * std::hypot(1.0, 1.0) - 1e-6) << planner;  // around the wall's edge
     ASSERT_EQ(r.times_s.size(), r.waypoints.size());
     EXPECT_GT(r.times_s.back(), 0.0);
@@ -68,7 +72,9 @@ TEST(Plan, FreeSphereGoesAroundAWallWithEveryPlanner) {
   certified.certified_motions = true;
   const PlanResult c = Plan(checker, certified);
   ASSERT_TRUE(c.ok()) << c.message;
-  EXPECT_GT(MinClearanceAlong(*drone, scene, c, 1e-3), 0.0);
+  // The returned path was re-checked discretely, but every edge the search kept was certified:
+  // simplification only shortcuts through certified-checked motions too.
+  EXPECT_GT(MinClearanceAlong(*drone, scene, c, 1e-4), 0.0);
 }
 
 TEST(Plan, RefusesBadQueriesWithMoveItCodes) {
@@ -114,6 +120,7 @@ TEST(Plan, PandaReachesAroundAWall) {
   r.start = {-0.9, 0.3, 0.0, -1.8, 0.0, 2.1, 0.785};  // hand left of the wall
   r.goal = {0.9, 0.3, 0.0, -1.8, 0.0, 2.1, 0.785};    // hand right of it
   r.time_limit_s = 5.0;
+  r.certified_motions = true;  // so that the exact geometry can be asserted collision-free
   const PlanResult result = Plan(checker, r);
   ASSERT_TRUE(result.ok()) << PlanCodeName(result.code) << " " << result.message;
   EXPECT_GT(MinClearanceAlong(*panda, scene, result, 2e-3), 0.0);

@@ -87,6 +87,11 @@ TEST_P(CheckerContract, FreeSphereStatesAgreeWithTheGeometryAwayFromSurfaces) {
     }
   }
   EXPECT_GT(decided, 2000);
+  // The early-exit check gives the same answers as the full report.
+  for (int i = 0; i < 2000; ++i) {
+    const double q[3] = {u(rng), u(rng), u(rng)};
+    ASSERT_EQ((*checker)->IsValid(q, scratch.get()), (*checker)->CheckState(q, scratch.get()).valid());
+  }
   const double outside[3] = {2.0, 0.0, 0.0};
   EXPECT_EQ((*checker)->CheckState(outside, scratch.get()).verdict, Verdict::kOutOfBounds);
   const double nan[3] = {NAN, 0.0, 0.0};

@@ -60,6 +60,9 @@ class RobotChecker {
   StateReport CheckState(const double* q, Scratch* scratch) const;
   /// `count` states packed one after another.
   void CheckStates(const double* q, size_t count, Scratch* scratch, StateReport* out) const;
+  /// Only whether q is valid: the same answer as CheckState(q).valid(), stopping at the first
+  /// sphere in collision (what planners ask millions of times).
+  bool IsValid(const double* q, Scratch* scratch) const;
   /// States every motion_resolution along a → b (a is taken as valid; b is checked).
   MotionReport CheckMotionDiscrete(const double* a, const double* b, Scratch* scratch) const;
   /// Certified: a sub-segment is accepted only when no sphere can move farther than its clearance
