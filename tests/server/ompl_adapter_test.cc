@@ -50,7 +50,7 @@ struct SphereRobotWorld {
         client::ServiceCheckOptions{0.0f, v1::UNKNOWN_POLICY_FREE});
     si->setStateValidityChecker(checker);
     si->setMotionValidator(std::make_shared<client::ServiceMotionValidator>(si, checker));
-    si->setStateValidityCheckingResolution(0.01);
+    si->setStateValidityCheckingResolution(0.002);  // of the space's extent (6.9 m): 1.4 cm steps
     si->setup();
   }
   ob::ScopedState<ob::RealVectorStateSpace> At(double x, double y, double z) {
@@ -88,11 +88,14 @@ TEST(OmplAdapter, RrtConnectPlansAroundTheWall) {
   ss.setStartAndGoalStates(setup.At(-1, 0, 0), setup.At(1, 0, 0));
   ASSERT_EQ(ss.solve(20.0), ob::PlannerStatus::EXACT_SOLUTION);
   og::PathGeometric path = ss.getSolutionPath();
-  path.interpolate(400);
+  path.interpolate(2000);
+  // Discrete motion checks every `step` let the sphere graze an edge by at most r − √(r² − (step/2)²).
+  const double step = setup.si->getStateValidityCheckingResolution() * setup.space->getMaximumExtent();
+  const double graze = kRadius - std::sqrt(kRadius * kRadius - 0.25 * step * step);
   for (size_t i = 0; i < path.getStateCount(); ++i) {
     const auto* v = path.getState(i)->as<ob::RealVectorStateSpace::StateType>();
     const Vec3f p(float(v->values[0]), float(v->values[1]), float(v->values[2]));
-    ASSERT_GT(kWall.SignedDistance(p), kRadius - 1e-3f) << p.transpose();
+    ASSERT_GT(kWall.SignedDistance(p), kRadius - graze - 1e-5) << p.transpose();
   }
   EXPECT_TRUE(setup.checker->last_error().ok());
 }
