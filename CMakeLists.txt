@@ -37,6 +37,7 @@ find_package(fcl REQUIRED)
 find_package(Threads REQUIRED)
 find_package(SQLite3 REQUIRED)
 find_package(yaml-cpp REQUIRED)
+find_package(LibArchive REQUIRED)
 find_package(Protobuf REQUIRED)
 find_package(gRPC CONFIG REQUIRED)
 # OMPL as one imported target. Its CMake file also lists Boost libraries for static linking,

@@ -226,9 +226,10 @@ PlanResult Plan(std::shared_ptr<const RobotChecker> checker, const PlanRequest& 
   og::PathGeometric path = setup.getSolutionPath();
   if (request.simplify) {
     const auto simplify = std::chrono::steady_clock::now();
+    // Simplification converges long before a planning budget: give it a fifth of it at most.
     const double left_s = std::max(0.0, request.time_limit_s - result.planning_ms / 1000.0);
     og::PathSimplifier simplifier(si);
-    simplifier.simplify(path, std::max(0.01, left_s));
+    simplifier.simplify(path, std::clamp(left_s, 0.01, 0.2 * request.time_limit_s));
     result.simplify_ms = Ms(simplify);
   }
   for (size_t i = 0; i < path.getStateCount(); ++i) {

@@ -58,5 +58,6 @@ int RunEsdf(int argc, char** argv);
 int RunQuery(int argc, char** argv);
 int RunService(int argc, char** argv);
 int RunChecks(int argc, char** argv);
+int RunPlan(int argc, char** argv);
 
 }  // namespace clearance::bench
