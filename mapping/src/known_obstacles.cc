@@ -44,19 +44,7 @@ float KnownObstacles::SignedDistance(const Vec3f& p_W, Vec3f* gradient_W) const 
   }
   if (gradient_W != nullptr) {
     *gradient_W = Vec3f::Zero();
-    if (nearest != nullptr) {
-      // Central differences of the exact distance; 0.1 mm is far below any voxel.
-      constexpr float kStep = 1e-4f;
-      Vec3f g;
-      for (int a = 0; a < 3; ++a) {
-        Vec3f lo = p_W, hi = p_W;
-        lo[a] -= kStep;
-        hi[a] += kStep;
-        g[a] = (nearest->SignedDistance(hi) - nearest->SignedDistance(lo)) / (2 * kStep);
-      }
-      const float n = g.norm();
-      if (n > 1e-6f) *gradient_W = g / n;
-    }
+    if (nearest != nullptr) nearest->SignedDistance(p_W, gradient_W);  // the exact, analytic gradient
   }
   return best;
 }

@@ -140,6 +140,57 @@ float Primitive::SignedDistance(const Vec3f& p_W) const {
   return kInf;
 }
 
+float Primitive::SignedDistance(const Vec3f& p_W, Vec3f* gradient_W) const {
+  const Vec3f p = T_W_P.inverse() * p_W;
+  float d = kInf;
+  Vec3f g = Vec3f::UnitZ();  // in the primitive frame
+  switch (type) {
+    case PrimitiveType::kBox: {
+      const Vec3f q = p.cwiseAbs() - half_extents_m;
+      const Vec3f sign(p.x() < 0 ? -1.0f : 1.0f, p.y() < 0 ? -1.0f : 1.0f, p.z() < 0 ? -1.0f : 1.0f);
+      const Vec3f outside = q.cwiseMax(0.0f);
+      const float out = outside.norm();
+      int axis;
+      const float in = q.maxCoeff(&axis);
+      d = out + std::min(in, 0.0f);
+      if (out > 0.0f) {
+        g = outside.cwiseProduct(sign) / out;
+      } else {
+        g = Vec3f::Zero();
+        g[axis] = sign[axis];
+      }
+      break;
+    }
+    case PrimitiveType::kSphere: {
+      const float n = p.norm();
+      d = n - radius_m;
+      if (n > 0.0f) g = p / n;
+      break;
+    }
+    case PrimitiveType::kCylinder: {
+      const float r = std::hypot(p.x(), p.y());
+      const Eigen::Vector2f q(r - radius_m, std::abs(p.z()) - half_height_m);
+      const Vec3f radial = r > 0.0f ? Vec3f(p.x() / r, p.y() / r, 0.0f) : Vec3f::UnitX();
+      const Vec3f axial(0.0f, 0.0f, p.z() < 0 ? -1.0f : 1.0f);
+      const Eigen::Vector2f outside = q.cwiseMax(0.0f);
+      const float out = outside.norm();
+      d = out + std::min(q.maxCoeff(), 0.0f);
+      if (out > 0.0f) {
+        g = (outside.x() * radial + outside.y() * axial) / out;
+      } else {
+        g = q.x() > q.y() ? radial : axial;
+      }
+      break;
+    }
+    case PrimitiveType::kPlane:
+      d = p.z();
+      g = Vec3f::UnitZ();
+      break;
+  }
+  if (gradient_W != nullptr) *gradient_W = T_W_P.linear() * g;
+  return d;
+}
+
 float Primitive::RayCast(const Vec3f& origin_W, const Vec3f& dir_W, float t_min, float t_max) const {
   const Transform T_P_W = T_W_P.inverse();
   float lo, hi;

@@ -115,5 +115,39 @@ TEST(Scene, BuiltInRoomHasAFloorAtZeroAndFreeSpaceInside) {
   EXPECT_GT(room.SignedDistance({0.0f, 0.0f, 1.5f}), 0.3f);
 }
 
+// Analytic gradients equal central differences of the exact distance wherever it is smooth, and
+// the distance they come with is the plain one.
+TEST(Primitive, AnalyticGradientsMatchFiniteDifferences) {
+  const Eigen::Quaternionf q(Eigen::AngleAxisf(0.6f, Vec3f(1, 2, 0.5f).normalized()));
+  const Primitive primitives[] = {Primitive::Box({0.2f, -0.1f, 0.3f}, {0.4f, 0.25f, 0.15f}, q),
+                                  Primitive::Sphere({0.1f, 0.2f, -0.2f}, 0.35f),
+                                  Primitive::Cylinder({-0.1f, 0.0f, 0.1f}, 0.2f, 0.4f, q),
+                                  Primitive::Plane(Vec3f(0.3f, -0.2f, 1.0f).normalized(), 0.1f)};
+  std::mt19937 rng(9);
+  std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+  for (const Primitive& p : primitives) {
+    int compared = 0;
+    for (int i = 0; i < 500; ++i) {
+      const Vec3f x(u(rng), u(rng), u(rng));
+      Vec3f g;
+      const float d = p.SignedDistance(x, &g);
+      ASSERT_EQ(d, p.SignedDistance(x));
+      ASSERT_NEAR(g.norm(), 1.0f, 1e-5f);
+      constexpr float kStep = 1e-3f;
+      Vec3f numeric;
+      for (int a = 0; a < 3; ++a) {
+        Vec3f lo = x, hi = x;
+        lo[a] -= kStep;
+        hi[a] += kStep;
+        numeric[a] = (p.SignedDistance(hi) - p.SignedDistance(lo)) / (2 * kStep);
+      }
+      if (std::abs(numeric.norm() - 1.0f) > 1e-2f) continue;  // a kink (medial set) within the stencil
+      ++compared;
+      EXPECT_LT((g - numeric).norm(), 2e-2f) << "type " << static_cast<int>(p.type) << " at " << x.transpose();
+    }
+    EXPECT_GT(compared, 400);
+  }
+}
+
 }  // namespace
 }  // namespace clearance

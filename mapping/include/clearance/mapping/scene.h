@@ -37,6 +37,9 @@ struct Primitive {
   Status Validate() const;
   /// Exact signed distance from p_W to the solid's surface, metres, negative inside.
   float SignedDistance(const Vec3f& p_W) const;
+  /// The same with its unit gradient (world frame); on a medial set (equidistant from two faces)
+  /// one of the one-sided gradients.
+  float SignedDistance(const Vec3f& p_W, Vec3f* gradient_W) const;
   /// Smallest t in [t_min, t_max] where origin + t·dir (dir unit) enters the solid, or −1.
   float RayCast(const Vec3f& origin_W, const Vec3f& dir_W, float t_min, float t_max) const;
 };
