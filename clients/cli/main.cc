@@ -15,6 +15,7 @@
 #include "clearance/mapping/io/dataset.h"
 #include "clearance/mapping/io/ply.h"
 #include "clearance/mapping/io/png.h"
+#include "frame_message.h"
 #include "slice_image.h"
 
 namespace {
@@ -79,17 +80,6 @@ bool ParseList(const std::string& s, size_t n, std::vector<double>* out) {
     start = comma + 1;
   }
   return out->size() == n;
-}
-
-void SetPose(const clearance::Transform& T, v1::Pose* pose) {
-  const Eigen::Quaterniond q(T.rotation().cast<double>());
-  pose->mutable_translation_m()->set_x(T.translation().x());
-  pose->mutable_translation_m()->set_y(T.translation().y());
-  pose->mutable_translation_m()->set_z(T.translation().z());
-  pose->mutable_rotation()->set_w(q.w());
-  pose->mutable_rotation()->set_x(q.x());
-  pose->mutable_rotation()->set_y(q.y());
-  pose->mutable_rotation()->set_z(q.z());
 }
 
 void PrintInfo(const v1::MapInfo& info) {
@@ -168,32 +158,7 @@ int Replay(Client& client, std::map<std::string, std::string>& opts) {
             if (load_error.empty()) load_error = frame.error().ToString();
             continue;
           }
-          if (frame->has_depth) {
-            v1::IntegrateDepthRequest* r = message->mutable_depth();
-            r->set_sensor_id("replay");
-            r->set_stamp_ns(frame->index);
-            SetPose(frame->T_W_S, r->mutable_sensor_pose());
-            v1::DepthImage* d = r->mutable_depth();
-            d->set_width_px(frame->depth.width);
-            d->set_height_px(frame->depth.height);
-            d->set_encoding(v1::DEPTH_ENCODING_FLOAT32);
-            d->set_depth_scale_m(1.0);
-            *d->mutable_data() = clearance::client::PackFloats(frame->depth.depth_m);
-            d->mutable_intrinsics()->set_fx_px(frame->camera.fx);
-            d->mutable_intrinsics()->set_fy_px(frame->camera.fy);
-            d->mutable_intrinsics()->set_cx_px(frame->camera.cx);
-            d->mutable_intrinsics()->set_cy_px(frame->camera.cy);
-          } else {
-            v1::IntegratePointCloudRequest* r = message->mutable_point_cloud();
-            r->set_sensor_id("replay");
-            r->set_stamp_ns(frame->index);
-            SetPose(frame->T_W_S, r->mutable_sensor_pose());
-            const auto& p = frame->cloud.points_S;
-            *r->mutable_points_xyz_f32() = std::string(reinterpret_cast<const char*>(p.data()), p.size() * 12);
-            if (!frame->cloud.confidence.empty()) {
-              *r->mutable_confidence_f32() = clearance::client::PackFloats(frame->cloud.confidence);
-            }
-          }
+          clearance::cli::FrameToScanMessage(*frame, "replay", message);
           return true;
         }
         return false;

@@ -16,6 +16,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <mutex>
 
 namespace clearance::planning {
@@ -147,6 +148,23 @@ std::vector<double> TimeParameterize(const RobotModel& model, const std::vector<
     times[i] = times[i - 1] + dt;
   }
   return times;
+}
+
+float MinClearanceAlongPath(const RobotChecker& checker, const std::vector<std::vector<double>>& waypoints, double step) {
+  auto scratch = checker.NewScratch();
+  const int n = checker.model().num_joints();
+  float best = std::numeric_limits<float>::infinity();
+  std::vector<double> q(n);
+  for (size_t i = 1; i < waypoints.size(); ++i) {
+    double longest = 0.0;
+    for (int j = 0; j < n; ++j) longest = std::max(longest, std::abs(waypoints[i][j] - waypoints[i - 1][j]));
+    const int steps = std::max(1, static_cast<int>(std::ceil(longest / step)));
+    for (int s = 0; s <= steps; ++s) {
+      for (int j = 0; j < n; ++j) q[j] = waypoints[i - 1][j] + (waypoints[i][j] - waypoints[i - 1][j]) * s / steps;
+      best = std::min(best, checker.CheckState(q.data(), scratch.get()).min_clearance_m);
+    }
+  }
+  return best;
 }
 
 PlanResult Plan(std::shared_ptr<const RobotChecker> checker, const PlanRequest& request) {

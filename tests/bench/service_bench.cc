@@ -18,6 +18,7 @@
 #include "bench_common.h"
 #include "clearance/client/client.h"
 #include "clearance/mapping/io/dataset.h"
+#include "frame_message.h"
 
 extern char** environ;
 
@@ -36,41 +37,6 @@ const char* kServiceHelp =
 
 using Clock = std::chrono::steady_clock;
 double Ms(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
-
-void SetPose(const Transform& T, v1::Pose* pose) {
-  const Eigen::Quaterniond q(T.rotation().cast<double>());
-  pose->mutable_translation_m()->set_x(T.translation().x());
-  pose->mutable_translation_m()->set_y(T.translation().y());
-  pose->mutable_translation_m()->set_z(T.translation().z());
-  pose->mutable_rotation()->set_w(q.w());
-  pose->mutable_rotation()->set_x(q.x());
-  pose->mutable_rotation()->set_y(q.y());
-  pose->mutable_rotation()->set_z(q.z());
-}
-
-Expected<v1::ScanMessage> ToMessage(const io::Frame& frame) {
-  v1::ScanMessage m;
-  if (frame.has_depth) {
-    v1::IntegrateDepthRequest* r = m.mutable_depth();
-    SetPose(frame.T_W_S, r->mutable_sensor_pose());
-    v1::DepthImage* d = r->mutable_depth();
-    d->set_width_px(frame.depth.width);
-    d->set_height_px(frame.depth.height);
-    d->set_encoding(v1::DEPTH_ENCODING_FLOAT32);
-    d->set_depth_scale_m(1.0);
-    *d->mutable_data() = client::PackFloats(frame.depth.depth_m);
-    d->mutable_intrinsics()->set_fx_px(frame.camera.fx);
-    d->mutable_intrinsics()->set_fy_px(frame.camera.fy);
-    d->mutable_intrinsics()->set_cx_px(frame.camera.cx);
-    d->mutable_intrinsics()->set_cy_px(frame.camera.cy);
-  } else {
-    v1::IntegratePointCloudRequest* r = m.mutable_point_cloud();
-    SetPose(frame.T_W_S, r->mutable_sensor_pose());
-    *r->mutable_points_xyz_f32() = std::string(reinterpret_cast<const char*>(frame.cloud.points_S.data()),
-                                               frame.cloud.points_S.size() * sizeof(Vec3f));
-  }
-  return m;
-}
 
 class DaemonProcess {
  public:
@@ -203,7 +169,8 @@ int RunService(int argc, char** argv) {
     auto frame = (*dataset)->LoadFrame(i);
     if (!frame) continue;  // bad poses are skipped, as replay does
     pixels = frame->has_depth ? frame->depth.depth_m.size() : frame->cloud.points_S.size();
-    scans.push_back(*ToMessage(*frame));
+    scans.emplace_back();
+    cli::FrameToScanMessage(*frame, "bench", &scans.back());
   }
   if (scans.empty()) return fail(InvalidArgument("the dataset has no usable frame"));
 

@@ -16,27 +16,6 @@ namespace {
 
 using testing::SceneSphereChecker;
 
-// Interpolates the path at `step` (joint space, ∞-norm) and returns the smallest exact clearance.
-double MinClearanceAlong(const RobotModel& model, const Scene& scene, const PlanResult& r, double step) {
-  auto shared = std::make_shared<RobotModel>(model);
-  Kinematics k(shared);
-  double best = 1e9;
-  std::vector<double> q(model.num_joints());
-  for (size_t i = 1; i < r.waypoints.size(); ++i) {
-    double longest = 0;
-    for (int j = 0; j < model.num_joints(); ++j) longest = std::max(longest, std::abs(r.waypoints[i][j] - r.waypoints[i - 1][j]));
-    const int steps = std::max(1, static_cast<int>(std::ceil(longest / step)));
-    for (int s = 0; s <= steps; ++s) {
-      for (int j = 0; j < model.num_joints(); ++j) {
-        q[j] = r.waypoints[i - 1][j] + (r.waypoints[i][j] - r.waypoints[i - 1][j]) * s / steps;
-      }
-      k.Update(q.data());
-      for (const Eigen::Vector4f& sp : k.spheres()) best = std::min(best, double(scene.SignedDistance(sp.head<3>()) - sp.w()));
-    }
-  }
-  return best;
-}
-
 TEST(Plan, FreeSphereGoesAroundAWallWithEveryPlanner) {
   Scene scene;
   scene.Add(Primitive::Box({0.0f, -0.3f, 0.0f}, {0.1f, 1.3f, 2.0f}));  // open only for y > 1
@@ -59,7 +38,7 @@ TEST(Plan, FreeSphereGoesAroundAWallWithEveryPlanner) {
     // between two checked states by at most r − √(r² − (δ/2)²).
     const double delta = config.motion_resolution * std::sqrt(3.0);
     const double graze = 0.1 - std::sqrt(0.01 - 0.25 * delta * delta);
-    EXPECT_GT(MinClearanceAlong(*drone, scene, r, 1e-4), -graze) << planner;
+    EXPECT_GT(MinClearanceAlongPath(*checker, r.waypoints, 1e-4), -graze) << planner;
     EXPECT_GE(r.path_length, 2.0 * std::hypot(1.0, 1.0) - 1e-6) << planner;  // around the wall's edge
     ASSERT_EQ(r.times_s.size(), r.waypoints.size());
     EXPECT_GT(r.times_s.back(), 0.0);
@@ -74,7 +53,7 @@ TEST(Plan, FreeSphereGoesAroundAWallWithEveryPlanner) {
   ASSERT_TRUE(c.ok()) << c.message;
   // The returned path was re-checked discretely, but every edge the search kept was certified:
   // simplification only shortcuts through certified-checked motions too.
-  EXPECT_GT(MinClearanceAlong(*drone, scene, c, 1e-4), 0.0);
+  EXPECT_GT(MinClearanceAlongPath(*checker, c.waypoints, 1e-4), 0.0);
 }
 
 TEST(Plan, RefusesBadQueriesWithMoveItCodes) {
@@ -123,7 +102,7 @@ TEST(Plan, PandaReachesAroundAWall) {
   r.certified_motions = true;  // so that the exact geometry can be asserted collision-free
   const PlanResult result = Plan(checker, r);
   ASSERT_TRUE(result.ok()) << PlanCodeName(result.code) << " " << result.message;
-  EXPECT_GT(MinClearanceAlong(*panda, scene, result, 2e-3), 0.0);
+  EXPECT_GT(MinClearanceAlongPath(*checker, result.waypoints, 2e-3), 0.0);
 }
 
 }  // namespace

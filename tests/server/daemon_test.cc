@@ -207,17 +207,42 @@ TEST(Daemon, PrintConfigShowsOverridesAndBadValuesStopStartUpByName) {
   EXPECT_NE(out.find("/nonexistent/token"), std::string::npos) << out;
 }
 
+// A raw call through gRPC's generic stub, for the standard services we have no stubs of.
+struct RawCall {
+  explicit RawCall(int port)
+      : stub(grpc::CreateChannel("127.0.0.1:" + std::to_string(port), grpc::InsecureChannelCredentials())) {
+    context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(20));
+    context.set_wait_for_ready(true);
+  }
+  ~RawCall() {
+    cq.Shutdown();
+    void* tag;
+    bool ok;
+    while (cq.Next(&tag, &ok)) {
+    }
+  }
+  grpc::GenericStub stub;
+  grpc::CompletionQueue cq;
+  grpc::ClientContext context;
+};
+
+std::string Bytes(const grpc::ByteBuffer& buffer) {
+  std::vector<grpc::Slice> slices;
+  EXPECT_TRUE(buffer.Dump(&slices).ok());
+  std::string bytes;
+  for (const grpc::Slice& s : slices) bytes.append(reinterpret_cast<const char*>(s.begin()), s.size());
+  return bytes;
+}
+
 // grpc.health.v1.Health/Check answers SERVING for the whole server (the standard service: any
 // load balancer or grpc_health_probe can ask, without our stubs).
 TEST(Daemon, AnswersTheStandardHealthCheck) {
   const std::string dir = TempDir("daemon");
   Daemon d(dir, {"--map-dir", dir});
-  auto channel = grpc::CreateChannel("127.0.0.1:" + std::to_string(d.port()), grpc::InsecureChannelCredentials());
-  grpc::GenericStub stub(channel);
-  grpc::CompletionQueue cq;
-  grpc::ClientContext context;
-  context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(20));
-  context.set_wait_for_ready(true);
+  RawCall raw(d.port());
+  grpc::GenericStub& stub = raw.stub;
+  grpc::CompletionQueue& cq = raw.cq;
+  grpc::ClientContext& context = raw.context;
   const grpc::Slice empty_request("", 0);  // HealthCheckRequest{service: ""} encodes to no bytes
   grpc::ByteBuffer request(&empty_request, 1), response;
   auto call = stub.PrepareUnaryCall(&context, "/grpc.health.v1.Health/Check", request, &cq);
@@ -228,26 +253,18 @@ TEST(Daemon, AnswersTheStandardHealthCheck) {
   bool ok = false;
   ASSERT_TRUE(cq.Next(&tag, &ok));
   ASSERT_TRUE(status.ok()) << status.error_message();
-  std::vector<grpc::Slice> slices;
-  ASSERT_TRUE(response.Dump(&slices).ok());
-  std::string bytes;
-  for (const grpc::Slice& s : slices) bytes.append(reinterpret_cast<const char*>(s.begin()), s.size());
+  const std::string bytes = Bytes(response);
   EXPECT_EQ(bytes, std::string("\x08\x01", 2));  // HealthCheckResponse{status: SERVING}
-  cq.Shutdown();
-  while (cq.Next(&tag, &ok)) {
-  }
 }
 
 // Server reflection lists the API, so that grpcurl and friends work without the .proto files.
 TEST(Daemon, ReflectionListsTheMapService) {
   const std::string dir = TempDir("daemon");
   Daemon d(dir, {"--map-dir", dir});
-  auto channel = grpc::CreateChannel("127.0.0.1:" + std::to_string(d.port()), grpc::InsecureChannelCredentials());
-  grpc::GenericStub stub(channel);
-  grpc::CompletionQueue cq;
-  grpc::ClientContext context;
-  context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(20));
-  context.set_wait_for_ready(true);
+  RawCall raw(d.port());
+  grpc::GenericStub& stub = raw.stub;
+  grpc::CompletionQueue& cq = raw.cq;
+  grpc::ClientContext& context = raw.context;
   void* tag = nullptr;
   bool ok = false;
   auto next = [&] { return cq.Next(&tag, &ok) && ok; };
@@ -266,15 +283,9 @@ TEST(Daemon, ReflectionListsTheMapService) {
   grpc::Status status;
   call->Finish(&status, reinterpret_cast<void*>(5));
   ASSERT_TRUE(cq.Next(&tag, &ok));
-  std::vector<grpc::Slice> slices;
-  ASSERT_TRUE(response.Dump(&slices).ok());
-  std::string bytes;
-  for (const grpc::Slice& s : slices) bytes.append(reinterpret_cast<const char*>(s.begin()), s.size());
+  const std::string bytes = Bytes(response);
   EXPECT_NE(bytes.find("clearance.v1.MapService"), std::string::npos);
   EXPECT_NE(bytes.find("grpc.health.v1.Health"), std::string::npos);
-  cq.Shutdown();
-  while (cq.Next(&tag, &ok)) {
-  }
 }
 
 }  // namespace

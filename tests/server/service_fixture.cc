@@ -2,21 +2,11 @@
 
 #include <gtest/gtest.h>
 
+#include "convert.h"
 #include "support/test_support.h"
 
 namespace clearance::testing {
 namespace {
-
-void SetPose(const Transform& T, v1::Pose* pose) {
-  const Eigen::Quaternionf q(T.rotation());
-  pose->mutable_translation_m()->set_x(T.translation().x());
-  pose->mutable_translation_m()->set_y(T.translation().y());
-  pose->mutable_translation_m()->set_z(T.translation().z());
-  pose->mutable_rotation()->set_w(q.w());
-  pose->mutable_rotation()->set_x(q.x());
-  pose->mutable_rotation()->set_y(q.y());
-  pose->mutable_rotation()->set_z(q.z());
-}
 
 Transform View(int i, int n) { return RingOfViews(Vec3f::Zero(), 1.6f, 0.4f, n)[i]; }
 
@@ -38,7 +28,7 @@ v1::IntegrateDepthRequest DepthRequest(int i, int n, bool wait) {
   v1::IntegrateDepthRequest r;
   r.set_sensor_id("test");
   r.set_stamp_ns(i);
-  SetPose(T, r.mutable_sensor_pose());
+  server::PoseToProto(T, r.mutable_sensor_pose());
   r.set_wait_until_integrated(wait);
   v1::DepthImage* d = r.mutable_depth();
   d->set_width_px(depth.width);
@@ -59,7 +49,7 @@ v1::IntegratePointCloudRequest CloudRequest(int i, int n, bool wait) {
   const PointCloud cloud = DepthToPointCloud(RenderDepth(SceneRayCaster(scene), SmallCamera(), T), SmallCamera());
   v1::IntegratePointCloudRequest r;
   r.set_sensor_id("cloud");
-  SetPose(T, r.mutable_sensor_pose());
+  server::PoseToProto(T, r.mutable_sensor_pose());
   r.set_wait_until_integrated(wait);
   *r.mutable_points_xyz_f32() =
       std::string(reinterpret_cast<const char*>(cloud.points_S.data()), cloud.points_S.size() * sizeof(Vec3f));

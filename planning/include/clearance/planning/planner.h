@@ -51,6 +51,10 @@ struct PlanResult {
 /// checks before returning it. Thread-safe (one OMPL setup per call).
 PlanResult Plan(std::shared_ptr<const RobotChecker> checker, const PlanRequest& request);
 
+/// The smallest environment clearance of any sphere along the path, its segments interpolated every
+/// `step` (∞-norm, rad or m) — with an exact environment, the ground-truth check of a returned path.
+float MinClearanceAlongPath(const RobotChecker& checker, const std::vector<std::vector<double>>& waypoints, double step);
+
 /// Times waypoints at the fastest constant joint speed within scale × the velocity limits.
 std::vector<double> TimeParameterize(const RobotModel& model, const std::vector<std::vector<double>>& waypoints,
                                      double velocity_scale);
