@@ -1,5 +1,6 @@
 # The public API, generated into its own target so that nothing else recompiles when it changes.
-set(CLEARANCE_PROTOS ${CMAKE_CURRENT_SOURCE_DIR}/clearance/v1/map_service.proto)
+set(CLEARANCE_PROTOS ${CMAKE_CURRENT_SOURCE_DIR}/clearance/v1/map_service.proto
+                     ${CMAKE_CURRENT_SOURCE_DIR}/clearance/v1/planning_service.proto)
 set(gen ${CMAKE_CURRENT_BINARY_DIR}/gen)
 file(MAKE_DIRECTORY ${gen})
 set(srcs)
@@ -11,7 +12,7 @@ foreach(proto ${CLEARANCE_PROTOS})
     OUTPUT ${out}
     COMMAND protobuf::protoc --proto_path=${CMAKE_CURRENT_SOURCE_DIR} --cpp_out=${gen} --grpc_out=${gen}
             --plugin=protoc-gen-grpc=$<TARGET_FILE:gRPC::grpc_cpp_plugin> ${proto}
-    DEPENDS ${proto} protobuf::protoc gRPC::grpc_cpp_plugin
+    DEPENDS ${proto} ${CMAKE_CURRENT_SOURCE_DIR}/clearance/v1/map_service.proto protobuf::protoc gRPC::grpc_cpp_plugin
     COMMENT "protoc ${rel}")
   list(APPEND srcs ${out})
 endforeach()
@@ -25,7 +26,8 @@ target_compile_options(clearance_proto PRIVATE -w)
 find_program(CLEARANCE_GRPC_PYTHON_PLUGIN grpc_python_plugin)
 if(CLEARANCE_GRPC_PYTHON_PLUGIN)
   set(py ${CMAKE_BINARY_DIR}/python)
-  set(py_out ${py}/clearance/v1/map_service_pb2.py ${py}/clearance/v1/map_service_pb2_grpc.py)
+  set(py_out ${py}/clearance/v1/map_service_pb2.py ${py}/clearance/v1/map_service_pb2_grpc.py
+             ${py}/clearance/v1/planning_service_pb2.py ${py}/clearance/v1/planning_service_pb2_grpc.py)
   add_custom_command(
     OUTPUT ${py_out}
     COMMAND ${CMAKE_COMMAND} -E make_directory ${py}

@@ -5,10 +5,11 @@ add_library(clearance_server STATIC
   daemon.cc
   map_core.cc
   map_service.cc
+  planning_service.cc
 )
 target_include_directories(clearance_server PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(clearance_server
-  PUBLIC clearance_mapping clearance_mapping_io clearance_proto
+  PUBLIC clearance_mapping clearance_mapping_io clearance_occupancy clearance_planning clearance_proto
   PRIVATE yaml-cpp gRPC::grpc++_reflection Threads::Threads)
 
 add_executable(clearanced main.cc)

@@ -106,6 +106,12 @@ void VisitFields(Config& c, V&& v) {
   v("map", "queue_full_policy", c.map.queue_full_policy, "reject (RESOURCE_EXHAUSTED) | drop_oldest (counted)");
   v("map", "max_scans_per_update", c.map.max_scans_per_update, "queued scans fused per ESDF update; >= 1");
   v("map", "max_clear_voxels", c.map.max_clear_voxels, "ClearRegion to free: largest region, voxels; >= 1");
+  v("map", "occupancy_enabled", c.map.occupancy_enabled, "also keep an OctoMap of the same scans (checker: occupancy)");
+  v("occupancy", "resolution_m", c.map.occupancy.resolution_m, "OctoMap leaf size; 0 = map.voxel_size_m");
+  v("occupancy", "max_range_m", c.map.occupancy.max_range_m, "rays are cut here; > 0");
+  v("occupancy", "prob_hit", c.map.occupancy.prob_hit, "P(occupied | hit); in (0.5, 1)");
+  v("occupancy", "prob_miss", c.map.occupancy.prob_miss, "P(occupied | pass-through); in (0, 0.5)");
+  v("occupancy", "discretize", c.map.occupancy.discretize, "OctoMap's discretised insertion (faster, approximate)");
   v("tsdf", "truncation_m", c.map.tsdf.truncation_m, "truncation distance; > 0");
   v("tsdf", "max_weight", c.map.tsdf.max_weight, "running weight cap; > 0");
   v("tsdf", "weight_function", c.map.tsdf.weight_function, "constant | inverse_square | projected_area");
@@ -140,6 +146,8 @@ void VisitFields(Config& c, V&& v) {
   v("service", "map_directory", c.service.map_directory, "SaveMap/LoadMap paths are confined to this directory");
   v("service", "map_file", c.service.map_file, "loaded at start-up when present; autosave target");
   v("service", "autosave_s", c.service.autosave_s, "autosave period, seconds; 0 = off");
+  v("service", "max_planning_time_s", c.service.max_planning_time_s, "largest Plan budget, seconds; > 0");
+  v("service", "max_robots", c.service.max_robots, "robots loaded at once; >= 1");
   v("service", "port_file", c.service.port_file, "write the bound port here once listening");
 }
 
@@ -164,6 +172,10 @@ Status ServiceConfig::Validate() const {
   if (!std::isfinite(autosave_s) || autosave_s < 0.0) {
     return InvalidArgument("service.autosave_s must be >= 0, got " + std::to_string(autosave_s));
   }
+  if (!std::isfinite(max_planning_time_s) || !(max_planning_time_s > 0.0)) {
+    return InvalidArgument("service.max_planning_time_s must be > 0, got " + std::to_string(max_planning_time_s));
+  }
+  if (max_robots < 1) return InvalidArgument("service.max_robots must be >= 1, got " + std::to_string(max_robots));
   if (autosave_s > 0.0 && map_file.empty()) return InvalidArgument("service.autosave_s needs service.map_file");
   return Status::Ok();
 }

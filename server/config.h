@@ -23,6 +23,8 @@ struct ServiceConfig {
   std::string map_directory{"maps"};        // SaveMap/LoadMap paths are relative to this
   std::string map_file;          // loaded at start-up when it exists, and the autosave target
   double autosave_s{0.0};        // save map_file this often when the map changed; 0 = off; >= 0
+  double max_planning_time_s{60.0};  // the largest planning budget one Plan may ask for; > 0
+  int max_robots{32};            // robots loaded at once (LoadRobot beyond: RESOURCE_EXHAUSTED); >= 1
   std::string port_file;         // when set, the bound port is written here once listening
 
   Status Validate() const;

@@ -13,6 +13,7 @@
 #include <thread>
 
 #include "map_service.h"
+#include "planning_service.h"
 
 namespace clearance::server {
 namespace {
@@ -74,6 +75,7 @@ int RunDaemon(const DaemonConfig& config) {
   }
 
   MapServiceImpl service(core.get(), sc, token);
+  PlanningServiceImpl planning_service(core.get(), sc, token);
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;
@@ -82,6 +84,7 @@ int RunDaemon(const DaemonConfig& config) {
   builder.SetMaxReceiveMessageSize(static_cast<int>(sc.max_message_bytes));
   builder.SetMaxSendMessageSize(static_cast<int>(sc.max_message_bytes));
   builder.RegisterService(&service);
+  builder.RegisterService(&planning_service);
   std::unique_ptr<grpc::Server> server = builder.BuildAndStart();
   if (server == nullptr || port == 0) {
     return fail(Status(StatusCode::kUnavailable, "cannot listen on " + sc.listen_address));

@@ -1,7 +1,11 @@
 #include "map_core.h"
 
+#include <octomap/OcTree.h>
+
 #include <chrono>
 #include <string>
+
+#include "clearance/mapping/occupancy/octree_checkers.h"
 
 namespace clearance::server {
 
@@ -35,6 +39,9 @@ Status MapCoreConfig::Validate() const {
   if (max_clear_voxels < 1) {
     return InvalidArgument("map.max_clear_voxels must be >= 1, got " + std::to_string(max_clear_voxels));
   }
+  OccupancyConfig o = occupancy;
+  if (o.resolution_m == 0.0f) o.resolution_m = voxel_size_m;
+  if (Status s = o.Validate(); !s.ok()) return InvalidArgument("occupancy." + s.message());
   return Status::Ok();
 }
 
@@ -48,7 +55,9 @@ Expected<std::unique_ptr<MapCore>> MapCore::Create(const MapCoreConfig& config) 
   CLEARANCE_ASSIGN_OR_RETURN(core->esdf_updater_, EsdfUpdater::Create(config.esdf_updater, config.esdf));
   core->tsdf_ = std::make_unique<TsdfLayer>(config.voxel_size_m);
   core->esdf_ = std::make_unique<EsdfLayer>(config.voxel_size_m);
+  CLEARANCE_RETURN_IF_ERROR(core->ResetOccupancy());
   core->PublishLocked();  // version 1: the empty map
+  core->occupancy_version_ = 1;
   core->thread_ = std::thread([c = core.get()] { c->Loop(); });
   return core;
 }
@@ -136,6 +145,7 @@ Expected<uint64_t> MapCore::ClearMap() {
     tsdf_->Clear();
     esdf_->Clear();
     CLEARANCE_ASSIGN_OR_RETURN(esdf_updater_, EsdfUpdater::Create(config_.esdf_updater, config_.esdf));
+    CLEARANCE_RETURN_IF_ERROR(ResetOccupancy());
     std::lock_guard<std::mutex> lock(mutex_);
     stats_.surface_sites = 0;
     return Status::Ok();
@@ -164,6 +174,7 @@ Expected<uint64_t> MapCore::Replace(io::LoadedMap map) {
     esdf_ = std::move(shared->esdf);
     obstacles_ = std::move(shared->obstacles);
     esdf_updater_ = std::move(updater);
+    CLEARANCE_RETURN_IF_ERROR(ResetOccupancy());  // map files hold no occupancy map
     if (shared->max_distance_m == config_.esdf.max_distance_m) {
       esdf_updater_->Adopt(*esdf_);  // exactly what was saved
     } else {
@@ -179,6 +190,33 @@ Expected<uint64_t> MapCore::Replace(io::LoadedMap map) {
 Expected<io::MapSaveReport> MapCore::Save(const std::string& path) {
   std::lock_guard<std::mutex> lock(save_mutex_);
   return writer_.Save(path, Latest(), config_.esdf.max_distance_m);
+}
+
+Status MapCore::ResetOccupancy() {
+  std::lock_guard<std::mutex> lock(occupancy_mutex_);
+  if (!config_.occupancy_enabled) return Status::Ok();
+  OccupancyConfig c = config_.occupancy;
+  if (c.resolution_m == 0.0f) c.resolution_m = config_.voxel_size_m;
+  CLEARANCE_ASSIGN_OR_RETURN(occupancy_, OccupancyMap::Create(c));
+  occupancy_version_ = version_ + 1;  // the publication that follows this change
+  return Status::Ok();
+}
+
+Expected<std::shared_ptr<const OccupancyView>> MapCore::LatestOccupancy() const {
+  std::lock_guard<std::mutex> lock(occupancy_mutex_);
+  if (occupancy_ == nullptr) {
+    return FailedPrecondition("the daemon keeps no occupancy map: start it with map.occupancy_enabled: true");
+  }
+  if (occupancy_view_ == nullptr || occupancy_view_->map_version != occupancy_version_) {
+    auto view = std::make_shared<OccupancyView>();
+    view->map_version = occupancy_version_;
+    auto tree = std::make_shared<octomap::OcTree>(occupancy_->tree());
+    view->tree = tree;
+    view->checker = std::make_shared<FclOctreeSphereChecker>(tree);
+    view->num_leaves = tree->getNumLeafNodes();
+    occupancy_view_ = std::move(view);
+  }
+  return occupancy_view_;
 }
 
 CoreStats MapCore::stats() const {
@@ -227,7 +265,22 @@ void MapCore::IntegrateScans(std::vector<ScanCommand> scans) {
     results.push_back(ScanResult{0, report->points_integrated, report->skipped_points()});
   }
   Status esdf = UpdateEsdf(touched, removed);
-  const uint64_t version = PublishLocked();
+  uint64_t version = 0;
+  {
+    // The OctoMap gets the same scans; published under its lock so that a copy names its version.
+    std::lock_guard<std::mutex> lock(occupancy_mutex_);
+    if (occupancy_ != nullptr) {
+      for (size_t i = 0; i < scans.size(); ++i) {
+        if (!results[i].has_value()) continue;
+        const Scan& scan = scans[i].scan;
+        Expected<OccupancyInsertReport> r = scan.is_depth ? occupancy_->InsertDepth(scan.depth, scan.camera, scan.T_W_S)
+                                                          : occupancy_->InsertPoints(scan.cloud, scan.T_W_S);
+        if (!r.has_value()) results[i] = r.error();
+      }
+    }
+    version = PublishLocked();
+    occupancy_version_ = version;
+  }
   {
     std::lock_guard<std::mutex> lock(mutex_);
     for (const auto& r : results) (r.has_value() ? stats_.scans_integrated : stats_.scans_failed)++;

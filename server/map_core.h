@@ -20,6 +20,8 @@
 #include "clearance/mapping/known_obstacles.h"
 #include "clearance/mapping/map_snapshot.h"
 #include "clearance/mapping/mesher.h"
+#include "clearance/mapping/occupancy/occupancy_map.h"
+#include "clearance/mapping/sphere_check.h"
 #include "clearance/mapping/region.h"
 #include "clearance/mapping/tsdf_integrator.h"
 
@@ -46,6 +48,8 @@ struct MapCoreConfig {
   QueueFullPolicy queue_full_policy{QueueFullPolicy::kReject};           // a scan beyond capacity
   int max_scans_per_update{8};  // queued scans fused before one ESDF update and publication; >= 1
   int64_t max_clear_voxels{int64_t{1} << 26};  // ClearRegion to free: largest region, voxels; > 0
+  bool occupancy_enabled{false};  // also keep an OctoMap of the same scans (the occupancy checker)
+  OccupancyConfig occupancy{0.0f};  // its parameters; resolution_m 0 = voxel_size_m
 
   Status Validate() const;
 };
@@ -86,6 +90,15 @@ struct CoreStats {
   uint64_t surface_sites{0};
 };
 
+/// The occupancy map at one version, for the occupancy checker: a copy of the OctoMap and FCL's
+/// view of it. Immutable; thread-safe.
+struct OccupancyView {
+  uint64_t map_version{0};                       // the published map version whose scans it holds
+  std::shared_ptr<const octomap::OcTree> tree;
+  std::shared_ptr<const SphereChecker> checker;  // FclOctreeSphereChecker over `tree`
+  size_t num_leaves{0};
+};
+
 /// The map the daemon owns: one mapping thread takes commands from a queue (scans, obstacle
 /// changes, clears, loads), applies them in order, updates the ESDF and publishes a snapshot;
 /// readers use Latest() and never wait for the writer. Thread-safe.
@@ -113,6 +126,9 @@ class MapCore {
 
   /// The latest published snapshot (never null after Create).
   std::shared_ptr<const MapSnapshot> Latest() const { return snapshots_.Latest(); }
+  /// The occupancy map of the latest scans (copied once per version, when first asked for).
+  /// FAILED_PRECONDITION when occupancy_enabled is off. Known obstacles are not part of it.
+  Expected<std::shared_ptr<const OccupancyView>> LatestOccupancy() const;
   CoreStats stats() const;
   const MapCoreConfig& config() const { return config_; }
 
@@ -138,6 +154,7 @@ class MapCore {
   void IntegrateScans(std::vector<ScanCommand> scans);
   Status UpdateEsdf(const BlockSet& touched, const BlockSet& removed);
   uint64_t PublishLocked();
+  Status ResetOccupancy();  // a new, empty OctoMap (when enabled)
 
   MapCoreConfig config_;
   // Owned by the mapping thread after Create.
@@ -150,6 +167,12 @@ class MapCore {
   uint64_t version_{0};
 
   SnapshotStore snapshots_;
+
+  // The OctoMap: written by the mapping thread, copied by LatestOccupancy, both under the mutex.
+  mutable std::mutex occupancy_mutex_;
+  std::unique_ptr<OccupancyMap> occupancy_;          // null when occupancy is off
+  uint64_t occupancy_version_{0};                    // map version the tree corresponds to
+  mutable std::shared_ptr<const OccupancyView> occupancy_view_;  // the last copy
 
   mutable std::mutex mutex_;  // guards queue_, scan count, stopping_, stats_
   std::condition_variable wake_;

@@ -10,32 +10,10 @@
 #include "clearance/mapping/io/map_file.h"
 #include "clearance/mapping/mesher.h"
 #include "convert.h"
+#include "split_work.h"
 
 namespace clearance::server {
 namespace fs = std::filesystem;
-namespace {
-
-// Runs f(begin, end) over [0, n) split in `threads` contiguous parts (the caller's thread takes
-// the first). Batches below kMinPerThread items per thread stay on the caller's thread: starting
-// a thread costs about as much as checking a few thousand spheres.
-template <typename F>
-void SplitWork(size_t n, int threads, F&& f) {
-  constexpr size_t kMinPerThread = 16384;
-  const size_t parts = std::max<size_t>(1, std::min<size_t>(static_cast<size_t>(threads), n / kMinPerThread));
-  if (parts == 1) {
-    f(size_t{0}, n);
-    return;
-  }
-  std::vector<std::thread> workers;
-  const size_t step = (n + parts - 1) / parts;
-  for (size_t p = 1; p < parts; ++p) {
-    workers.emplace_back([&, p] { f(p * step, std::min(n, (p + 1) * step)); });
-  }
-  f(size_t{0}, std::min(n, step));
-  for (std::thread& w : workers) w.join();
-}
-
-}  // namespace
 
 bool SecretsEqual(const std::string& a, const std::string& b) {
   unsigned char diff = a.size() == b.size() ? 0 : 1;
@@ -46,6 +24,22 @@ bool SecretsEqual(const std::string& a, const std::string& b) {
     diff |= x ^ y;
   }
   return diff == 0;
+}
+
+Status Authorize(const grpc::ServerContext& context, const std::string& auth_token) {
+  if (auth_token.empty()) return Status::Ok();
+  const auto& metadata = context.client_metadata();
+  const auto it = metadata.find("authorization");
+  if (it == metadata.end()) {
+    return Status(StatusCode::kUnauthenticated, "missing 'authorization: Bearer <token>' metadata");
+  }
+  const std::string value(it->second.data(), it->second.size());
+  constexpr std::string_view kBearer = "Bearer ";
+  if (value.size() < kBearer.size() || value.compare(0, kBearer.size(), kBearer) != 0 ||
+      !SecretsEqual(value.substr(kBearer.size()), auth_token)) {
+    return Status(StatusCode::kUnauthenticated, "invalid bearer token");
+  }
+  return Status::Ok();
 }
 
 Expected<std::string> ResolveMapPath(const std::string& directory, const std::string& relative) {
@@ -71,39 +65,9 @@ Expected<std::string> ResolveMapPath(const std::string& directory, const std::st
 MapServiceImpl::MapServiceImpl(MapCore* core, const ServiceConfig& config, std::string auth_token)
     : core_(core), config_(config), auth_token_(std::move(auth_token)) {}
 
-Status MapServiceImpl::Authorize(const grpc::ServerContext& context) const {
-  if (auth_token_.empty()) return Status::Ok();
-  const auto& metadata = context.client_metadata();
-  const auto it = metadata.find("authorization");
-  if (it == metadata.end()) {
-    return Status(StatusCode::kUnauthenticated, "missing 'authorization: Bearer <token>' metadata");
-  }
-  const std::string value(it->second.data(), it->second.size());
-  constexpr std::string_view kBearer = "Bearer ";
-  if (value.size() < kBearer.size() || value.compare(0, kBearer.size(), kBearer) != 0 ||
-      !SecretsEqual(value.substr(kBearer.size()), auth_token_)) {
-    return Status(StatusCode::kUnauthenticated, "invalid bearer token");
-  }
-  return Status::Ok();
-}
-
-// The scaffolding every handler shares: authentication, the catch-all, the status mapping and
-// one log line for failures other than the caller's own mistakes.
 template <typename F>
 grpc::Status MapServiceImpl::Serve(grpc::ServerContext* context, const char* rpc, F&& body) {
-  Status status;
-  try {
-    status = Authorize(*context);
-    if (status.ok()) status = body();
-  } catch (const std::bad_alloc&) {
-    status = ResourceExhausted("out of memory while serving the request");
-  } catch (const std::exception& e) {
-    status = Internal(std::string("unexpected error: ") + e.what());
-  }
-  if (!status.ok() && (status.code() == StatusCode::kInternal || status.code() == StatusCode::kDataLoss)) {
-    std::fprintf(stderr, "clearanced: %s failed: %s\n", rpc, status.ToString().c_str());
-  }
-  return ToGrpcStatus(status);
+  return ServeRequest(context, auth_token_, rpc, std::forward<F>(body));
 }
 
 Expected<std::shared_ptr<const MapSnapshot>> MapServiceImpl::Pin(uint64_t min_map_version) const {
@@ -298,7 +262,7 @@ grpc::Status MapServiceImpl::QueryDistance(grpc::ServerContext* context, const v
     observed->resize(n);
     std::string* gradients = request->want_gradients() ? reply->mutable_gradients_xyz_f32() : nullptr;
     if (gradients != nullptr) gradients->resize(n * 3 * sizeof(float));
-    SplitWork(n, config_.query_threads, [&](size_t begin, size_t end) {
+    SplitWork(n, config_.query_threads, 16384, [&](size_t, size_t begin, size_t end) {
       constexpr size_t kChunk = 1024;  // samples live on the stack, converted chunk by chunk
       DistanceSample samples[kChunk];
       for (size_t c = begin; c < end; c += kChunk) {
@@ -340,7 +304,7 @@ grpc::Status MapServiceImpl::CheckSpheres(grpc::ServerContext* context, const v1
     clearances->resize(n * sizeof(float));
     std::atomic<uint32_t> free_count{0};
     const float margin = static_cast<float>(request->margin_m());
-    SplitWork(n, config_.query_threads, [&](size_t begin, size_t end) {
+    SplitWork(n, config_.query_threads, 16384, [&](size_t, size_t begin, size_t end) {
       constexpr size_t kChunk = 1024;
       SphereCheck checks[kChunk];
       uint32_t count = 0;

@@ -1,10 +1,12 @@
 #pragma once
 
+#include <cstdio>
 #include <memory>
 #include <string>
 
 #include "clearance/v1/map_service.grpc.pb.h"
 #include "config.h"
+#include "convert.h"
 #include "map_core.h"
 
 namespace clearance::server {
@@ -37,7 +39,6 @@ class MapServiceImpl final : public v1::MapService::Service {
  private:
   template <typename F>
   grpc::Status Serve(grpc::ServerContext* context, const char* rpc, F&& body);
-  Status Authorize(const grpc::ServerContext& context) const;
   Expected<std::shared_ptr<const MapSnapshot>> Pin(uint64_t min_map_version) const;
   Status Submit(grpc::ServerContext* context, Scan scan, bool wait, v1::IntegrateReply* reply);
 
@@ -49,6 +50,28 @@ class MapServiceImpl final : public v1::MapService::Service {
 /// `relative` resolved inside `directory`: refused (INVALID_ARGUMENT) when empty, absolute, or
 /// when it climbs out of the directory ("..", or a symbolic link leading outside).
 Expected<std::string> ResolveMapPath(const std::string& directory, const std::string& relative);
+
+/// Checks the call's "authorization: Bearer <token>" metadata (`auth_token` empty = no auth).
+Status Authorize(const grpc::ServerContext& context, const std::string& auth_token);
+
+/// The scaffolding every handler shares: authentication, the catch-all, the status mapping and
+/// one log line for failures other than the caller's own mistakes.
+template <typename F>
+grpc::Status ServeRequest(grpc::ServerContext* context, const std::string& auth_token, const char* rpc, F&& body) {
+  Status status;
+  try {
+    status = Authorize(*context, auth_token);
+    if (status.ok()) status = body();
+  } catch (const std::bad_alloc&) {
+    status = ResourceExhausted("out of memory while serving the request");
+  } catch (const std::exception& e) {
+    status = Internal(std::string("unexpected error: ") + e.what());
+  }
+  if (!status.ok() && (status.code() == StatusCode::kInternal || status.code() == StatusCode::kDataLoss)) {
+    std::fprintf(stderr, "clearanced: %s failed: %s\n", rpc, status.ToString().c_str());
+  }
+  return ToGrpcStatus(status);
+}
 
 /// Constant-time comparison of two secrets (time depends on the lengths only).
 bool SecretsEqual(const std::string& a, const std::string& b);

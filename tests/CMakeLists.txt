@@ -43,6 +43,7 @@ clearance_test(server_tests
   server/convert_test.cc
   server/daemon_test.cc
   server/ompl_adapter_test.cc
+  server/planning_service_test.cc
 )
 target_link_libraries(server_tests PRIVATE clearance_server clearance_client clearance_client_ompl)
 target_compile_definitions(server_tests PRIVATE CLEARANCED_PATH="$<TARGET_FILE:clearanced>")

@@ -15,7 +15,7 @@ Status OptimizerConfig::Validate() const {
   }
   if (!(epsilon_m > 0)) return InvalidArgument("epsilon_m must be > 0");
   if (algorithm != "LD_LBFGS" && algorithm != "LD_MMA" && algorithm != "LD_SLSQP") {
-    return InvalidArgument("unknown algorithm '" + algorithm + "' (LD_LBFGS, LD_MMA, LD_SLSQP)");
+    return InvalidArgument("algorithm '" + algorithm + "' is unknown (LD_LBFGS, LD_MMA, LD_SLSQP)");
   }
   if (max_iterations < 1) return InvalidArgument("max_iterations must be >= 1");
   if (!(time_limit_s > 0)) return InvalidArgument("time_limit_s must be > 0");

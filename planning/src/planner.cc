@@ -137,6 +137,18 @@ double Ms(std::chrono::steady_clock::time_point t0) {
 
 }  // namespace
 
+double PathLength(const std::vector<std::vector<double>>& waypoints) {
+  double length = 0.0;
+  for (size_t i = 1; i < waypoints.size(); ++i) {
+    double d = 0.0;
+    for (size_t j = 0; j < waypoints[i].size(); ++j) {
+      d += (waypoints[i][j] - waypoints[i - 1][j]) * (waypoints[i][j] - waypoints[i - 1][j]);
+    }
+    length += std::sqrt(d);
+  }
+  return length;
+}
+
 std::vector<double> TimeParameterize(const RobotModel& model, const std::vector<std::vector<double>>& waypoints,
                                      double velocity_scale) {
   std::vector<double> times(waypoints.size(), 0.0);
@@ -266,11 +278,7 @@ PlanResult Plan(std::shared_ptr<const RobotChecker> checker, const PlanRequest& 
       return result;
     }
   }
-  for (size_t i = 1; i < result.waypoints.size(); ++i) {
-    double d = 0.0;
-    for (int j = 0; j < n; ++j) d += (result.waypoints[i][j] - result.waypoints[i - 1][j]) * (result.waypoints[i][j] - result.waypoints[i - 1][j]);
-    result.path_length += std::sqrt(d);
-  }
+  result.path_length = PathLength(result.waypoints);
   result.times_s = TimeParameterize(model, result.waypoints, request.velocity_scale);
   result.code = PlanCode::kSuccess;
   result.state_checks = shared.checks;

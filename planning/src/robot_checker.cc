@@ -152,42 +152,55 @@ MotionReport RobotChecker::CheckMotionDiscrete(const double* a, const double* b,
   return r;
 }
 
-bool RobotChecker::Certify(const double* a, const double* b, const std::vector<float>& ca, const std::vector<float>& pa,
-                           const std::vector<float>& cb, const std::vector<float>& pb, int depth, Scratch* s,
-                           MotionReport* r) const {
+bool RobotChecker::Certify(double ta, double tb, const std::vector<float>& ca,
+                           const std::vector<float>& pa, const std::vector<float>& cb, const std::vector<float>& pb,
+                           int depth, Scratch* s, MotionReport* r) const {
   const int n = model_->num_joints();
   const size_t spheres = model_->spheres().size();
-  // Path-length bound of each sphere over the segment.
-  std::vector<double> travel(spheres, 0.0);
-  for (size_t i = 0; i < spheres; ++i) {
-    for (int j = 0; j < n; ++j) travel[i] += std::abs(b[j] - a[j]) * lever_[i * n + j];
-  }
+  // Each sphere's path length over [ta, tb] is at most that fraction of its bound over a → b
+  // (the bound is linear in the joint steps).
+  const double scale = tb - ta;
+  const std::vector<double>& travel = s->travel;
   bool safe = true;
-  for (size_t i = 0; i < spheres && safe; ++i) safe = static_cast<double>(ca[i]) + cb[i] > travel[i];
+  for (size_t i = 0; i < spheres && safe; ++i) safe = static_cast<double>(ca[i]) + cb[i] > scale * travel[i];
   if (safe && self_ != nullptr) {
     const auto& p = self_->sphere_pairs();
     for (size_t k = 0; k < p.size() && safe; ++k) {
-      safe = static_cast<double>(pa[k]) + pb[k] > travel[p[k].first] + travel[p[k].second];
+      safe = static_cast<double>(pa[k]) + pb[k] > scale * (travel[p[k].first] + travel[p[k].second]);
     }
   }
-  if (safe) return true;
+  if (safe) {
+    r->last_valid_fraction = tb;  // sub-segments are certified left to right
+    return true;
+  }
   if (depth >= config_.max_certify_depth) return false;  // cannot prove it: unsafe
-  std::vector<double> mid(n);
-  for (int j = 0; j < n; ++j) mid[j] = 0.5 * (a[j] + b[j]);
-  std::vector<float> cm, pm;
+  Scratch::Level& level = s->levels[depth];  // levels were sized before the recursion began
+  level.mid.resize(n);
+  const double tm = 0.5 * (ta + tb);
+  for (int j = 0; j < n; ++j) level.mid[j] = s->a[j] + tm * (s->b[j] - s->a[j]);
   ++r->states_checked;
-  if (!Evaluate(mid.data(), s, &cm, &pm).valid()) return false;
-  return Certify(a, mid.data(), ca, pa, cm, pm, depth + 1, s, r) && Certify(mid.data(), b, cm, pm, cb, pb, depth + 1, s, r);
+  if (!Evaluate(level.mid.data(), s, &level.clear, &level.pairs).valid()) return false;
+  return Certify(ta, tm, ca, pa, level.clear, level.pairs, depth + 1, s, r) &&
+         Certify(tm, tb, level.clear, level.pairs, cb, pb, depth + 1, s, r);
 }
 
 MotionReport RobotChecker::CheckMotionCertified(const double* a, const double* b, Scratch* s) const {
   MotionReport r;
   if (!can_certify()) return r;  // an environment without clearances certifies nothing
-  std::vector<float> ca, pa, cb, pb;
+  const int n = model_->num_joints();
+  const size_t spheres = model_->spheres().size();
+  s->a.assign(a, a + n);
+  s->b.assign(b, b + n);
+  s->travel.assign(spheres, 0.0);
+  for (size_t i = 0; i < spheres; ++i) {
+    for (int j = 0; j < n; ++j) s->travel[i] += std::abs(b[j] - a[j]) * lever_[i * n + j];
+  }
+  // All levels exist before the recursion takes references into them.
+  if (s->levels.size() < static_cast<size_t>(config_.max_certify_depth) + 2) s->levels.resize(config_.max_certify_depth + 2);
   r.states_checked = 2;
-  if (!Evaluate(a, s, &ca, &pa).valid() || !Evaluate(b, s, &cb, &pb).valid()) return r;
-  r.valid = Certify(a, b, ca, pa, cb, pb, 0, s, &r);
-  r.last_valid_fraction = r.valid ? 1.0 : 0.0;
+  Scratch::Level& ends = s->levels[config_.max_certify_depth + 1];
+  if (!Evaluate(a, s, &ends.clear, &ends.pairs).valid() || !Evaluate(b, s, &s->end_clear, &s->end_pairs).valid()) return r;
+  r.valid = Certify(0.0, 1.0, ends.clear, ends.pairs, s->end_clear, s->end_pairs, 0, s, &r);
   return r;
 }
 

@@ -73,11 +73,13 @@ ServiceFixture::ServiceFixture(const Options& options) {
   EXPECT_TRUE(core.has_value()) << core.error().ToString();
   core_ = std::move(*core);
   service_ = std::make_unique<server::MapServiceImpl>(core_.get(), service, options.token);
+  planning_service_ = std::make_unique<server::PlanningServiceImpl>(core_.get(), service, options.token);
   grpc::ServerBuilder builder;
   builder.AddListeningPort("127.0.0.1:0", options.credentials ? options.credentials : grpc::InsecureServerCredentials(),
                            &port_);
   builder.SetMaxReceiveMessageSize(static_cast<int>(service.max_message_bytes));
   builder.RegisterService(service_.get());
+  builder.RegisterService(planning_service_.get());
   server_ = builder.BuildAndStart();
   EXPECT_NE(port_, 0);
   client::ClientOptions c;

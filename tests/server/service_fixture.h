@@ -12,6 +12,7 @@
 #include "config.h"
 #include "map_core.h"
 #include "map_service.h"
+#include "planning_service.h"
 
 namespace clearance::testing {
 
@@ -46,6 +47,7 @@ class ServiceFixture {
   std::string map_dir_;
   std::unique_ptr<server::MapCore> core_;
   std::unique_ptr<server::MapServiceImpl> service_;
+  std::unique_ptr<server::PlanningServiceImpl> planning_service_;
   std::unique_ptr<grpc::Server> server_;
   std::unique_ptr<client::Client> client_;
   int port_{0};

@@ -32,6 +32,18 @@ std::vector<float> UnpackFloats(const std::string& bytes) {
   return values;
 }
 
+std::string PackDoubles(std::span<const double> values) {
+  std::string bytes(values.size() * sizeof(double), '\0');
+  if (!values.empty()) std::memcpy(bytes.data(), values.data(), bytes.size());
+  return bytes;
+}
+
+std::vector<double> UnpackDoubles(const std::string& bytes) {
+  std::vector<double> values(bytes.size() / sizeof(double));
+  if (!values.empty()) std::memcpy(values.data(), bytes.data(), values.size() * sizeof(double));
+  return values;
+}
+
 namespace {
 std::vector<uint8_t> Bytes(const std::string& s) { return std::vector<uint8_t>(s.begin(), s.end()); }
 }  // namespace
@@ -67,6 +79,7 @@ Client::Client(const ClientOptions& options) : options_(options) {
   }
   channel_ = grpc::CreateCustomChannel(options.address, credentials, args);
   stub_ = v1::MapService::NewStub(channel_);
+  planning_stub_ = v1::PlanningService::NewStub(channel_);
 }
 
 void Client::Prepare(grpc::ClientContext* context, double timeout_s) const {
@@ -78,11 +91,11 @@ void Client::Prepare(grpc::ClientContext* context, double timeout_s) const {
   if (!options_.token.empty()) context->AddMetadata("authorization", "Bearer " + options_.token);
 }
 
-grpc::Status Client::Call(bool retry, const std::function<grpc::Status(grpc::ClientContext*)>& call) {
+grpc::Status Client::Call(bool retry, const std::function<grpc::Status(grpc::ClientContext*)>& call, double timeout_s) {
   grpc::Status status;
   for (int attempt = 0;; ++attempt) {
     grpc::ClientContext context;
-    Prepare(&context);
+    Prepare(&context, timeout_s);
     status = call(&context);
     if (status.error_code() != grpc::StatusCode::UNAVAILABLE || !retry || attempt >= options_.read_retries) break;
     std::this_thread::sleep_for(std::chrono::milliseconds(50 << attempt));
@@ -233,6 +246,38 @@ grpc::Status Client::GetMesh(Mesh* mesh, uint64_t min_map_version) {
     }
     return reader->Finish();
   });
+}
+
+grpc::Status Client::LoadRobot(const v1::LoadRobotRequest& request, v1::LoadRobotReply* reply) {
+  return Call(true, [&](grpc::ClientContext* c) { return planning_stub_->LoadRobot(c, request, reply); });
+}
+
+grpc::Status Client::GetRobotSpheres(const v1::GetRobotSpheresRequest& request, v1::GetRobotSpheresReply* reply) {
+  return Call(true, [&](grpc::ClientContext* c) { return planning_stub_->GetRobotSpheres(c, request, reply); });
+}
+
+grpc::Status Client::CheckStates(const v1::CheckStatesRequest& request, v1::CheckStatesReply* reply) {
+  return Call(true, [&](grpc::ClientContext* c) { return planning_stub_->CheckStates(c, request, reply); });
+}
+
+grpc::Status Client::CheckMotions(const v1::CheckMotionsRequest& request, v1::CheckMotionsReply* reply) {
+  return Call(true, [&](grpc::ClientContext* c) { return planning_stub_->CheckMotions(c, request, reply); });
+}
+
+grpc::Status Client::CheckTrajectory(const v1::CheckTrajectoryRequest& request, v1::CheckTrajectoryReply* reply) {
+  return Call(true, [&](grpc::ClientContext* c) { return planning_stub_->CheckTrajectory(c, request, reply); });
+}
+
+grpc::Status Client::Plan(const v1::MotionPlanRequest& request, v1::MotionPlanResponse* response) {
+  const double budget = request.allowed_planning_time_s() > 0 ? request.allowed_planning_time_s() : 1.0;
+  return Call(true, [&](grpc::ClientContext* c) { return planning_stub_->Plan(c, request, response); },
+              budget + options_.timeout_s);
+}
+
+grpc::Status Client::Optimize(const v1::OptimizeRequest& request, v1::OptimizeReply* reply) {
+  const double budget = request.optimizer().time_limit_s() > 0 ? request.optimizer().time_limit_s() : 1.0;
+  return Call(true, [&](grpc::ClientContext* c) { return planning_stub_->Optimize(c, request, reply); },
+              budget + options_.timeout_s);
 }
 
 }  // namespace clearance::client

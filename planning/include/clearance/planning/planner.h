@@ -55,6 +55,9 @@ PlanResult Plan(std::shared_ptr<const RobotChecker> checker, const PlanRequest& 
 /// `step` (∞-norm, rad or m) — with an exact environment, the ground-truth check of a returned path.
 float MinClearanceAlongPath(const RobotChecker& checker, const std::vector<std::vector<double>>& waypoints, double step);
 
+/// Σ of joint-space segment lengths (rad, m).
+double PathLength(const std::vector<std::vector<double>>& waypoints);
+
 /// Times waypoints at the fastest constant joint speed within scale × the velocity limits.
 std::vector<double> TimeParameterize(const RobotModel& model, const std::vector<std::vector<double>>& waypoints,
                                      double velocity_scale);

@@ -31,7 +31,8 @@ struct StateReport {
 
 struct MotionReport {
   bool valid{false};
-  double last_valid_fraction{0.0};  // of the way from a to b: the last state known valid
+  double last_valid_fraction{0.0};  // of the way from a to b: the last state known valid (certified:
+                                    // the end of the certified prefix, a lower bound)
   size_t states_checked{0};
 };
 
@@ -53,6 +54,14 @@ class RobotChecker {
     Kinematics kinematics;
     std::vector<SphereCheck> checks;
     std::vector<double> a, b, q;
+    // Certified motions: sphere travel bounds over the segment, and one midpoint per bisection level.
+    struct Level {
+      std::vector<double> mid;
+      std::vector<float> clear, pairs;
+    };
+    std::vector<double> travel;
+    std::vector<Level> levels;
+    std::vector<float> end_clear, end_pairs;
   };
   std::unique_ptr<Scratch> NewScratch() const { return std::make_unique<Scratch>(model_); }
 
@@ -84,8 +93,10 @@ class RobotChecker {
   // Clearances of state q into out (one per sphere, −inf when unknown under kOccupied) and the
   // self-collision pair distances into pair_out; returns the report.
   StateReport Evaluate(const double* q, Scratch* s, std::vector<float>* clear, std::vector<float>* pairs) const;
-  bool Certify(const double* a, const double* b, const std::vector<float>& ca, const std::vector<float>& pa,
-               const std::vector<float>& cb, const std::vector<float>& pb, int depth, Scratch* s, MotionReport* r) const;
+  // Certifies the sub-segment [ta, tb] of scratch a → b given the clearances at its ends.
+  bool Certify(double ta, double tb, const std::vector<float>& ca,
+               const std::vector<float>& pa, const std::vector<float>& cb, const std::vector<float>& pb, int depth,
+               Scratch* s, MotionReport* r) const;
 
   std::shared_ptr<const RobotModel> model_;
   std::shared_ptr<const SelfCollision> self_;

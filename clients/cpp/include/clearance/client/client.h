@@ -15,6 +15,7 @@
 #include <grpcpp/grpcpp.h>
 
 #include "clearance/v1/map_service.grpc.pb.h"
+#include "clearance/v1/planning_service.grpc.pb.h"
 
 namespace clearance::client {
 
@@ -34,6 +35,9 @@ bool ReadTextFile(const std::string& path, std::string* text, std::string* error
 /// Packed little-endian float32 arrays, as the API carries them.
 std::string PackFloats(std::span<const float> values);
 std::vector<float> UnpackFloats(const std::string& bytes);
+/// Packed little-endian float64 arrays (joint states, state after state).
+std::string PackDoubles(std::span<const double> values);
+std::vector<double> UnpackDoubles(const std::string& bytes);
 
 /// Distances (and gradients) for a batch of points.
 struct DistanceResult {
@@ -103,19 +107,31 @@ class Client {
   grpc::Status GetEsdfGrid(const v1::GetEsdfGridRequest& request, Grid* grid);
   grpc::Status GetMesh(Mesh* mesh, uint64_t min_map_version = 0);
 
-  /// The raw stub, for calls this class does not wrap.
+  // Planning (PlanningService). All are safe to repeat (LoadRobot under the same id replaces the
+  // robot), so UNAVAILABLE is retried like a read.
+  grpc::Status LoadRobot(const v1::LoadRobotRequest& request, v1::LoadRobotReply* reply);
+  grpc::Status GetRobotSpheres(const v1::GetRobotSpheresRequest& request, v1::GetRobotSpheresReply* reply);
+  grpc::Status CheckStates(const v1::CheckStatesRequest& request, v1::CheckStatesReply* reply);
+  grpc::Status CheckMotions(const v1::CheckMotionsRequest& request, v1::CheckMotionsReply* reply);
+  grpc::Status CheckTrajectory(const v1::CheckTrajectoryRequest& request, v1::CheckTrajectoryReply* reply);
+  /// The deadline is the planning budget plus the client's timeout.
+  grpc::Status Plan(const v1::MotionPlanRequest& request, v1::MotionPlanResponse* response);
+  grpc::Status Optimize(const v1::OptimizeRequest& request, v1::OptimizeReply* reply);
+  /// The raw stubs, for calls this class does not wrap.
   v1::MapService::Stub& stub() { return *stub_; }
+  v1::PlanningService::Stub& planning_stub() { return *planning_stub_; }
   const ClientOptions& options() const { return options_; }
 
  private:
   explicit Client(const ClientOptions& options);
   void Prepare(grpc::ClientContext* context, double timeout_s = 0) const;
   /// Runs `call` with a fresh context, retrying UNAVAILABLE when `retry` (reads).
-  grpc::Status Call(bool retry, const std::function<grpc::Status(grpc::ClientContext*)>& call);
+  grpc::Status Call(bool retry, const std::function<grpc::Status(grpc::ClientContext*)>& call, double timeout_s = 0);
 
   ClientOptions options_;
   std::shared_ptr<grpc::Channel> channel_;
   std::unique_ptr<v1::MapService::Stub> stub_;
+  std::unique_ptr<v1::PlanningService::Stub> planning_stub_;
 };
 
 }  // namespace clearance::client

@@ -1,0 +1,619 @@
+#include "planning_service.h"
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cctype>
+#include <cstring>
+#include <limits>
+#include <set>
+
+#include "clearance/planning/pipeline.h"
+#include "convert.h"
+#include "map_service.h"
+#include "split_work.h"
+
+namespace clearance::server {
+namespace {
+
+using planning::RobotChecker;
+using planning::RobotModel;
+
+double MsSince(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// Packed float64 states of `n` joints; every value finite.
+Expected<std::vector<double>> StatesFromBytes(const std::string& bytes, const RobotModel& model, const std::string& field,
+                                              int64_t max_states) {
+  const size_t n = static_cast<size_t>(model.num_joints());
+  if (bytes.empty()) return InvalidArgument(field + " is empty");
+  if (bytes.size() % (n * sizeof(double)) != 0) {
+    return InvalidArgument(field + " holds " + std::to_string(bytes.size()) + " bytes, not a multiple of " +
+                           std::to_string(n) + " joints × 8 (robot " + model.name() + ")");
+  }
+  const size_t count = bytes.size() / (n * sizeof(double));
+  if (static_cast<int64_t>(count) > max_states) {
+    return InvalidArgument(field + " holds " + std::to_string(count) + " states, more than service.max_queries_per_batch = " +
+                           std::to_string(max_states));
+  }
+  std::vector<double> q(count * n);
+  std::memcpy(q.data(), bytes.data(), bytes.size());
+  for (size_t i = 0; i < q.size(); ++i) {
+    if (!std::isfinite(q[i])) {
+      return InvalidArgument(field + ": state " + std::to_string(i / n) + ", joint " + model.joints()[i % n].name +
+                             " is not finite");
+    }
+  }
+  return q;
+}
+
+void AppendDoubles(const double* v, size_t count, std::string* bytes) {
+  const size_t at = bytes->size();
+  bytes->resize(at + count * sizeof(double));
+  std::memcpy(bytes->data() + at, v, count * sizeof(double));
+}
+
+// A sensor_msgs/JointState-like message in the robot's joint order, finite and within the limits.
+Expected<std::vector<double>> JointStateFromProto(const v1::JointState& js, const RobotModel& model,
+                                                  const std::string& field) {
+  const int n = model.num_joints();
+  if (js.position_size() != n) {
+    return InvalidArgument(field + " has " + std::to_string(js.position_size()) + " positions; robot " + model.name() +
+                           " has " + std::to_string(n) + " joints");
+  }
+  if (js.name_size() != 0 && js.name_size() != n) {
+    return InvalidArgument(field + " has " + std::to_string(js.name_size()) + " names for " + std::to_string(n) +
+                           " positions");
+  }
+  std::vector<double> q(n, std::numeric_limits<double>::quiet_NaN());
+  for (int i = 0; i < n; ++i) {
+    int j = i;
+    if (js.name_size() != 0) {
+      j = model.FindJoint(js.name(i));
+      if (j < 0) {
+        return InvalidArgument(field + ".name[" + std::to_string(i) + "] '" + js.name(i) + "' is not a joint of robot " +
+                               model.name());
+      }
+      if (!std::isnan(q[j])) return InvalidArgument(field + ".name[" + std::to_string(i) + "] '" + js.name(i) + "' repeats");
+    }
+    const double v = js.position(i);
+    const planning::Joint& joint = model.joints()[j];
+    if (!std::isfinite(v)) {
+      return InvalidArgument(field + ".position[" + std::to_string(i) + "] (joint " + joint.name + ") is not finite");
+    }
+    if (v < joint.lower - 1e-9 || v > joint.upper + 1e-9) {
+      return InvalidArgument(field + ".position[" + std::to_string(i) + "] (joint " + joint.name + ") = " +
+                             std::to_string(v) + " is outside its limits [" + std::to_string(joint.lower) + ", " +
+                             std::to_string(joint.upper) + "]");
+    }
+    q[j] = std::clamp(v, joint.lower, joint.upper);
+  }
+  return q;
+}
+
+Expected<planning::OptimizerConfig> OptimizerFromProto(const v1::OptimizerOptions& o, const std::string& field) {
+  planning::OptimizerConfig c;
+  if (o.waypoints() != 0) c.waypoints = static_cast<int>(std::min<uint32_t>(o.waypoints(), 100000));
+  if (o.smoothness_weight() != 0.0) c.smoothness_weight = o.smoothness_weight();
+  if (o.acceleration_weight() != 0.0) c.acceleration_weight = o.acceleration_weight();
+  if (o.obstacle_weight() != 0.0) c.obstacle_weight = o.obstacle_weight();
+  if (o.epsilon_m() != 0.0) c.epsilon_m = o.epsilon_m();
+  if (!o.algorithm().empty()) c.algorithm = o.algorithm();
+  if (o.max_iterations() != 0) c.max_iterations = static_cast<int>(std::min<uint32_t>(o.max_iterations(), 1000000));
+  if (o.time_limit_s() != 0.0) c.time_limit_s = o.time_limit_s();
+  if (Status s = c.Validate(); !s.ok()) return InvalidArgument(field + "." + s.message());
+  return c;
+}
+
+v1::StateVerdict VerdictToProto(planning::Verdict v) {
+  switch (v) {
+    case planning::Verdict::kValid: return v1::STATE_VERDICT_VALID;
+    case planning::Verdict::kOutOfBounds: return v1::STATE_VERDICT_OUT_OF_BOUNDS;
+    case planning::Verdict::kSelfCollision: return v1::STATE_VERDICT_SELF_COLLISION;
+    case planning::Verdict::kEnvironment: return v1::STATE_VERDICT_ENVIRONMENT;
+  }
+  return v1::STATE_VERDICT_UNSPECIFIED;
+}
+
+v1::PlanErrorCode PlanCodeToProto(planning::PlanCode code) {
+  switch (code) {
+    case planning::PlanCode::kSuccess: return v1::PLAN_ERROR_CODE_SUCCESS;
+    case planning::PlanCode::kPlanningFailed: return v1::PLAN_ERROR_CODE_PLANNING_FAILED;
+    case planning::PlanCode::kTimedOut: return v1::PLAN_ERROR_CODE_TIMED_OUT;
+    case planning::PlanCode::kStartStateInCollision: return v1::PLAN_ERROR_CODE_START_STATE_IN_COLLISION;
+    case planning::PlanCode::kGoalInCollision: return v1::PLAN_ERROR_CODE_GOAL_IN_COLLISION;
+    case planning::PlanCode::kInvalidRobotState: return v1::PLAN_ERROR_CODE_INVALID_ROBOT_STATE;
+    case planning::PlanCode::kInvalidMotionPlan: return v1::PLAN_ERROR_CODE_INVALID_MOTION_PLAN;
+  }
+  return v1::PLAN_ERROR_CODE_UNSPECIFIED;
+}
+
+void TrajectoryToProto(const RobotModel& model, const std::vector<std::vector<double>>& waypoints,
+                       const std::vector<double>& times_s, v1::RobotTrajectory* out) {
+  for (const planning::Joint& j : model.joints()) out->add_joint_names(j.name);
+  out->set_num_waypoints(static_cast<uint32_t>(waypoints.size()));
+  for (const auto& w : waypoints) AppendDoubles(w.data(), w.size(), out->mutable_positions_f64());
+  AppendDoubles(times_s.data(), times_s.size(), out->mutable_times_from_start_s_f64());
+}
+
+void StatsToProto(const planning::OptimizeResult& r, bool used, v1::OptimizeStats* out) {
+  out->set_iterations(static_cast<uint32_t>(r.iterations));
+  out->set_cost_before(r.cost_before);
+  out->set_cost_after(r.cost_after);
+  out->set_obstacle_cost_before(r.obstacle_cost_before);
+  out->set_obstacle_cost_after(r.obstacle_cost_after);
+  out->set_used(used);
+}
+
+const char* JointTypeName(planning::JointType t) {
+  switch (t) {
+    case planning::JointType::kRevolute: return "revolute";
+    case planning::JointType::kContinuous: return "continuous";
+    case planning::JointType::kPrismatic: return "prismatic";
+  }
+  return "revolute";
+}
+
+bool ValidRobotId(const std::string& id) {
+  if (id.empty() || id.size() > 64) return false;
+  for (char c : id) {
+    if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' || c == '.')) return false;
+  }
+  return true;
+}
+
+// Splits waypoints into states for the checker's helpers.
+std::vector<std::vector<double>> Unpack(const std::vector<double>& packed, int n) {
+  std::vector<std::vector<double>> out(packed.size() / n);
+  for (size_t i = 0; i < out.size(); ++i) out[i].assign(packed.begin() + i * n, packed.begin() + (i + 1) * n);
+  return out;
+}
+
+// The first invalid state on a → b every `step` (∞-norm), b included; kValid when none is.
+planning::StateReport FirstInvalidOnSegment(const RobotChecker& checker, const double* a, const double* b,
+                                            RobotChecker::Scratch* s) {
+  const int n = checker.model().num_joints();
+  double span = 0.0;
+  for (int j = 0; j < n; ++j) span = std::max(span, std::abs(b[j] - a[j]));
+  const int steps = std::max(1, static_cast<int>(std::ceil(span / checker.config().motion_resolution)));
+  std::vector<double> q(n);
+  planning::StateReport last;
+  for (int k = 1; k <= steps; ++k) {
+    const double t = static_cast<double>(k) / steps;
+    for (int j = 0; j < n; ++j) q[j] = a[j] + t * (b[j] - a[j]);
+    last = checker.CheckState(q.data(), s);
+    if (!last.valid()) return last;
+  }
+  // A certified check may refuse a segment whose sampled states all pass: its clearance is too
+  // small to certify, which is an environment verdict.
+  last.verdict = planning::Verdict::kEnvironment;
+  return last;
+}
+
+}  // namespace
+
+PlanningServiceImpl::PlanningServiceImpl(MapCore* core, const ServiceConfig& config, std::string auth_token)
+    : core_(core), config_(config), auth_token_(std::move(auth_token)) {}
+
+Expected<std::shared_ptr<const LoadedRobot>> PlanningServiceImpl::FindRobot(const std::string& id) const {
+  if (id.empty()) return InvalidArgument("robot_id is empty (LoadRobot returns one)");
+  std::lock_guard<std::mutex> lock(mutex_);
+  const auto it = robots_.find(id);
+  if (it == robots_.end()) return InvalidArgument("robot_id '" + id + "' is not loaded (call LoadRobot first)");
+  return it->second;
+}
+
+Expected<PlanningServiceImpl::Bound> PlanningServiceImpl::Bind(const std::string& robot_id, const v1::CheckOptions& options,
+                                                               const std::string& field) const {
+  Bound b;
+  CLEARANCE_ASSIGN_OR_RETURN(b.robot, FindRobot(robot_id));
+  planning::CheckerConfig config;
+  if (!std::isfinite(options.margin_m()) || options.margin_m() < 0.0) {
+    return InvalidArgument(field + ".margin_m must be finite and >= 0, got " + std::to_string(options.margin_m()));
+  }
+  config.margin_m = static_cast<float>(options.margin_m());
+  CLEARANCE_ASSIGN_OR_RETURN(config.unknown, UnknownPolicyFromProto(options.unknown_policy(), field + ".unknown_policy"));
+  if (options.motion_resolution() != 0.0) {
+    if (!std::isfinite(options.motion_resolution()) || options.motion_resolution() < 1e-5) {
+      return InvalidArgument(field + ".motion_resolution must be >= 1e-5 (rad or m), got " +
+                             std::to_string(options.motion_resolution()));
+    }
+    config.motion_resolution = options.motion_resolution();
+  }
+  std::shared_ptr<const SphereChecker> environment;
+  switch (options.checker()) {
+    case v1::CHECKER_UNSPECIFIED:
+    case v1::CHECKER_ESDF: {
+      std::shared_ptr<const MapSnapshot> snapshot = core_->Latest();
+      if (snapshot->version < options.min_map_version()) {
+        return FailedPrecondition(field + ".min_map_version " + std::to_string(options.min_map_version()) +
+                                  " is not reached: the map is at " + std::to_string(snapshot->version));
+      }
+      b.field = snapshot->field;
+      b.map_version = snapshot->version;
+      environment = std::make_shared<DistanceFieldSphereChecker>(snapshot->field);
+      break;
+    }
+    case v1::CHECKER_OCCUPANCY: {
+      CLEARANCE_ASSIGN_OR_RETURN(std::shared_ptr<const OccupancyView> view, core_->LatestOccupancy());
+      if (view->map_version < options.min_map_version()) {
+        return FailedPrecondition(field + ".min_map_version " + std::to_string(options.min_map_version()) +
+                                  " is not reached: the occupancy map is at " + std::to_string(view->map_version));
+      }
+      b.map_version = view->map_version;
+      environment = view->checker;
+      break;
+    }
+    default: return InvalidArgument(field + ".checker: unknown Checker value " + std::to_string(options.checker()));
+  }
+  switch (options.motion_check()) {
+    case v1::MOTION_CHECK_UNSPECIFIED: b.certified = environment->capabilities().clearance; break;
+    case v1::MOTION_CHECK_DISCRETE: b.certified = false; break;
+    case v1::MOTION_CHECK_CERTIFIED:
+      if (!environment->capabilities().clearance) {
+        return InvalidArgument(field + ".motion_check: certified motions need checker ESDF (the occupancy map reports "
+                                       "no clearances)");
+      }
+      b.certified = true;
+      break;
+    default:
+      return InvalidArgument(field + ".motion_check: unknown MotionCheck value " + std::to_string(options.motion_check()));
+  }
+  CLEARANCE_ASSIGN_OR_RETURN(std::shared_ptr<RobotChecker> checker,
+                             RobotChecker::Create(b.robot->model, b.robot->self, environment, config));
+  b.checker = std::move(checker);
+  return b;
+}
+
+grpc::Status PlanningServiceImpl::LoadRobot(grpc::ServerContext* context, const v1::LoadRobotRequest* request,
+                                            v1::LoadRobotReply* reply) {
+  return ServeRequest(context, auth_token_, "LoadRobot", [&]() -> Status {
+    if (!request->robot_id().empty() && !ValidRobotId(request->robot_id())) {
+      return InvalidArgument("robot_id '" + request->robot_id() + "' must be 1–64 letters, digits, '_', '-' or '.'");
+    }
+    std::shared_ptr<const RobotModel> model;
+    std::shared_ptr<const planning::SelfCollision> self;
+    if (request->has_free_sphere()) {
+      if (!request->urdf_xml().empty()) return InvalidArgument("give either urdf_xml or free_sphere, not both");
+      const v1::FreeSphereRobot& f = request->free_sphere();
+      if (!std::isfinite(f.radius_m()) || !(f.radius_m() > 0.0)) {
+        return InvalidArgument("free_sphere.radius_m must be finite and > 0, got " + std::to_string(f.radius_m()));
+      }
+      if (!f.has_lower_m() || !f.has_upper_m()) return InvalidArgument("free_sphere needs lower_m and upper_m");
+      const Eigen::Vector3d lo(f.lower_m().x(), f.lower_m().y(), f.lower_m().z());
+      const Eigen::Vector3d hi(f.upper_m().x(), f.upper_m().y(), f.upper_m().z());
+      if (!lo.allFinite() || !hi.allFinite() || !(lo.array() < hi.array()).all()) {
+        return InvalidArgument("free_sphere: lower_m must be finite and below upper_m on every axis");
+      }
+      if (!request->sphere_yaml().empty() || !request->srdf_xml().empty()) {
+        return InvalidArgument("free_sphere takes no sphere_yaml or srdf_xml");
+      }
+      auto sphere = RobotModel::FreeSphere(f.radius_m(), lo, hi);
+      self = planning::SelfCollision::AllPairs(*sphere);
+      model = std::move(sphere);
+    } else {
+      if (request->urdf_xml().empty()) return InvalidArgument("urdf_xml is empty (or give free_sphere)");
+      Expected<std::shared_ptr<RobotModel>> parsed = RobotModel::FromUrdf(request->urdf_xml());
+      if (!parsed.has_value()) return InvalidArgument("urdf_xml: " + parsed.error().message());
+      std::shared_ptr<RobotModel> m = std::move(*parsed);
+      if (!request->sphere_yaml().empty()) {
+        Expected<std::shared_ptr<RobotModel>> with = m->WithSphereYaml(request->sphere_yaml());
+        if (!with.has_value()) return InvalidArgument("sphere_yaml: " + with.error().message());
+        m = std::move(*with);
+      } else if (m->spheres().empty()) {
+        int skipped = 0;
+        const int per_shape = request->fit_spheres_per_shape() == 0
+                                  ? 8
+                                  : static_cast<int>(std::min<uint32_t>(request->fit_spheres_per_shape(), 1000));
+        Expected<std::shared_ptr<RobotModel>> fitted = m->WithFittedSpheres(per_shape, &skipped);
+        if (!fitted.has_value()) return InvalidArgument("urdf_xml: fitting spheres: " + fitted.error().message());
+        m = std::move(*fitted);
+        reply->add_warnings("the URDF has no collision spheres: " + std::to_string(m->spheres().size()) +
+                            " fitted to its boxes, cylinders and spheres");
+        if (skipped > 0) {
+          reply->add_warnings(std::to_string(skipped) + " mesh collision shapes have no spheres (give a sphere_yaml)");
+        }
+      }
+      if (m->spheres().empty()) {
+        return InvalidArgument("urdf_xml: robot " + m->name() +
+                               " has no collision spheres (give <collision><sphere> elements, a sphere_yaml, or "
+                               "box/cylinder shapes to fit)");
+      }
+      if (!request->srdf_xml().empty()) {
+        Expected<std::shared_ptr<planning::SelfCollision>> s = planning::SelfCollision::FromSrdf(*m, request->srdf_xml());
+        if (!s.has_value()) return InvalidArgument("srdf_xml: " + s.error().message());
+        self = std::move(*s);
+      } else {
+        constexpr int kSamples = 2000;
+        self = planning::SelfCollision::FromSampling(*m, kSamples, 1);
+        reply->add_warnings("no SRDF: self-collision pairs chosen by sampling " + std::to_string(kSamples) + " states");
+      }
+      model = std::move(m);
+    }
+    auto robot = std::make_shared<LoadedRobot>();
+    robot->id = request->robot_id().empty() ? model->name() : request->robot_id();
+    if (!ValidRobotId(robot->id)) {
+      std::string id;
+      for (char c : model->name()) id += std::isalnum(static_cast<unsigned char>(c)) ? c : '_';
+      robot->id = id.empty() ? "robot" : id.substr(0, 64);
+    }
+    robot->model = model;
+    robot->self = self;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (robots_.count(robot->id) == 0 && robots_.size() >= static_cast<size_t>(config_.max_robots)) {
+        return ResourceExhausted(std::to_string(robots_.size()) + " robots are loaded, service.max_robots = " +
+                                 std::to_string(config_.max_robots) + " (load under an existing robot_id to replace one)");
+      }
+      robots_[robot->id] = robot;
+    }
+    reply->set_robot_id(robot->id);
+    reply->set_robot_name(model->name());
+    for (const planning::Joint& j : model->joints()) {
+      v1::JointInfo* info = reply->add_joints();
+      info->set_name(j.name);
+      info->set_type(JointTypeName(j.type));
+      info->set_lower(j.lower);
+      info->set_upper(j.upper);
+      info->set_max_velocity(j.max_velocity);
+    }
+    reply->set_sphere_count(static_cast<uint32_t>(model->spheres().size()));
+    reply->set_self_collision_pairs(static_cast<uint32_t>(self->sphere_pairs().size()));
+    return Status::Ok();
+  });
+}
+
+grpc::Status PlanningServiceImpl::GetRobotSpheres(grpc::ServerContext* context, const v1::GetRobotSpheresRequest* request,
+                                                  v1::GetRobotSpheresReply* reply) {
+  return ServeRequest(context, auth_token_, "GetRobotSpheres", [&]() -> Status {
+    CLEARANCE_ASSIGN_OR_RETURN(auto robot, FindRobot(request->robot_id()));
+    const RobotModel& model = *robot->model;
+    const int64_t per_state = std::max<int64_t>(1, static_cast<int64_t>(model.spheres().size()));
+    CLEARANCE_ASSIGN_OR_RETURN(std::vector<double> q, StatesFromBytes(request->states_f64(), model, "states_f64",
+                                                                      config_.max_queries_per_batch / per_state));
+    planning::Kinematics kinematics(robot->model);
+    const size_t n = static_cast<size_t>(model.num_joints());
+    std::string* out = reply->mutable_spheres_xyzr_f32();
+    out->reserve(q.size() / n * model.spheres().size() * 16);
+    for (size_t s = 0; s < q.size() / n; ++s) {
+      kinematics.Update(q.data() + s * n);
+      for (const Eigen::Vector4f& sphere : kinematics.spheres()) AppendFloats(sphere.data(), 4, out);
+    }
+    reply->set_sphere_count(static_cast<uint32_t>(model.spheres().size()));
+    for (const planning::LinkSphere& s : model.spheres()) reply->add_sphere_links(model.links()[s.link].name);
+    return Status::Ok();
+  });
+}
+
+grpc::Status PlanningServiceImpl::CheckStates(grpc::ServerContext* context, const v1::CheckStatesRequest* request,
+                                              v1::CheckStatesReply* reply) {
+  return ServeRequest(context, auth_token_, "CheckStates", [&]() -> Status {
+    CLEARANCE_ASSIGN_OR_RETURN(Bound b, Bind(request->robot_id(), request->options(), "options"));
+    const RobotModel& model = b.checker->model();
+    CLEARANCE_ASSIGN_OR_RETURN(std::vector<double> q,
+                               StatesFromBytes(request->states_f64(), model, "states_f64", config_.max_queries_per_batch));
+    const size_t n = static_cast<size_t>(model.num_joints());
+    const size_t count = q.size() / n;
+    std::vector<planning::StateReport> reports(count);
+    SplitWork(count, config_.query_threads, 4096, [&](size_t, size_t begin, size_t end) {
+      auto scratch = b.checker->NewScratch();
+      b.checker->CheckStates(q.data() + begin * n, end - begin, scratch.get(), reports.data() + begin);
+    });
+    std::string* valid = reply->mutable_valid();
+    valid->resize(count);
+    uint32_t valid_count = 0;
+    for (size_t i = 0; i < count; ++i) {
+      (*valid)[i] = reports[i].valid() ? 1 : 0;
+      valid_count += reports[i].valid() ? 1 : 0;
+      reply->add_verdicts(VerdictToProto(reports[i].verdict));
+      AppendFloats(&reports[i].min_clearance_m, 1, reply->mutable_min_clearances_f32());
+    }
+    reply->set_valid_count(valid_count);
+    reply->set_map_version(b.map_version);
+    return Status::Ok();
+  });
+}
+
+grpc::Status PlanningServiceImpl::CheckMotions(grpc::ServerContext* context, const v1::CheckMotionsRequest* request,
+                                               v1::CheckMotionsReply* reply) {
+  return ServeRequest(context, auth_token_, "CheckMotions", [&]() -> Status {
+    CLEARANCE_ASSIGN_OR_RETURN(Bound b, Bind(request->robot_id(), request->options(), "options"));
+    const RobotModel& model = b.checker->model();
+    CLEARANCE_ASSIGN_OR_RETURN(std::vector<double> from, StatesFromBytes(request->from_states_f64(), model,
+                                                                         "from_states_f64", config_.max_queries_per_batch));
+    CLEARANCE_ASSIGN_OR_RETURN(std::vector<double> to, StatesFromBytes(request->to_states_f64(), model, "to_states_f64",
+                                                                       config_.max_queries_per_batch));
+    const size_t n = static_cast<size_t>(model.num_joints());
+    if (from.size() != to.size()) {
+      return InvalidArgument("from_states_f64 holds " + std::to_string(from.size() / n) + " states but to_states_f64 " +
+                             std::to_string(to.size() / n));
+    }
+    const size_t count = from.size() / n;
+    std::vector<planning::MotionReport> reports(count);
+    SplitWork(count, config_.query_threads, 64, [&](size_t, size_t begin, size_t end) {
+      auto scratch = b.checker->NewScratch();
+      for (size_t i = begin; i < end; ++i) {
+        const double* a = from.data() + i * n;
+        const double* c = to.data() + i * n;
+        // A motion is valid only when both ends are: the motion checks take the start as valid.
+        const planning::StateReport start = b.checker->CheckState(a, scratch.get());
+        if (!start.valid()) {
+          reports[i] = planning::MotionReport{false, 0.0, 1};
+          continue;
+        }
+        reports[i] = b.certified ? b.checker->CheckMotionCertified(a, c, scratch.get())
+                                 : b.checker->CheckMotionDiscrete(a, c, scratch.get());
+        reports[i].states_checked += 1;
+      }
+    });
+    std::string* valid = reply->mutable_valid();
+    valid->resize(count);
+    uint32_t valid_count = 0;
+    uint64_t checked = 0;
+    for (size_t i = 0; i < count; ++i) {
+      (*valid)[i] = reports[i].valid ? 1 : 0;
+      valid_count += reports[i].valid ? 1 : 0;
+      checked += reports[i].states_checked;
+      AppendDoubles(&reports[i].last_valid_fraction, 1, reply->mutable_last_valid_fraction_f64());
+    }
+    reply->set_valid_count(valid_count);
+    reply->set_states_checked(checked);
+    reply->set_map_version(b.map_version);
+    return Status::Ok();
+  });
+}
+
+grpc::Status PlanningServiceImpl::CheckTrajectory(grpc::ServerContext* context, const v1::CheckTrajectoryRequest* request,
+                                                  v1::CheckTrajectoryReply* reply) {
+  return ServeRequest(context, auth_token_, "CheckTrajectory", [&]() -> Status {
+    CLEARANCE_ASSIGN_OR_RETURN(Bound b, Bind(request->robot_id(), request->options(), "options"));
+    const RobotModel& model = b.checker->model();
+    CLEARANCE_ASSIGN_OR_RETURN(std::vector<double> q, StatesFromBytes(request->waypoints_f64(), model, "waypoints_f64",
+                                                                      config_.max_queries_per_batch));
+    const size_t n = static_cast<size_t>(model.num_joints());
+    const size_t count = q.size() / n;
+    auto scratch = b.checker->NewScratch();
+    reply->set_valid(true);
+    reply->set_first_invalid_index(-1);
+    const planning::StateReport first = b.checker->CheckState(q.data(), scratch.get());
+    if (!first.valid()) {
+      reply->set_valid(false);
+      reply->set_first_invalid_index(0);
+      reply->set_first_invalid_verdict(VerdictToProto(first.verdict));
+    }
+    for (size_t i = 1; i < count && reply->valid(); ++i) {
+      const double* a = q.data() + (i - 1) * n;
+      const double* c = q.data() + i * n;
+      const planning::MotionReport m = b.certified ? b.checker->CheckMotionCertified(a, c, scratch.get())
+                                                   : b.checker->CheckMotionDiscrete(a, c, scratch.get());
+      if (m.valid) continue;
+      reply->set_valid(false);
+      reply->set_first_invalid_index(static_cast<int32_t>(i));
+      reply->set_first_invalid_verdict(VerdictToProto(FirstInvalidOnSegment(*b.checker, a, c, scratch.get()).verdict));
+    }
+    if (reply->valid()) reply->set_first_invalid_verdict(v1::STATE_VERDICT_VALID);
+    reply->set_min_clearance_m(
+        planning::MinClearanceAlongPath(*b.checker, Unpack(q, static_cast<int>(n)), b.checker->config().motion_resolution));
+    reply->set_map_version(b.map_version);
+    return Status::Ok();
+  });
+}
+
+grpc::Status PlanningServiceImpl::Plan(grpc::ServerContext* context, const v1::MotionPlanRequest* request,
+                                       v1::MotionPlanResponse* reply) {
+  return ServeRequest(context, auth_token_, "Plan", [&]() -> Status {
+    const auto t0 = std::chrono::steady_clock::now();
+    CLEARANCE_ASSIGN_OR_RETURN(Bound b, Bind(request->robot_id(), request->options(), "options"));
+    const RobotModel& model = b.checker->model();
+    planning::PlanRequest plan;
+    CLEARANCE_ASSIGN_OR_RETURN(plan.start, JointStateFromProto(request->start_state(), model, "start_state"));
+    CLEARANCE_ASSIGN_OR_RETURN(plan.goal, JointStateFromProto(request->goal_state(), model, "goal_state"));
+    CLEARANCE_ASSIGN_OR_RETURN(planning::PlannerPipeline pipeline, planning::ParsePlannerId(request->planner_id()));
+    if (pipeline.chomp && b.field == nullptr) {
+      return InvalidArgument("planner_id '" + request->planner_id() +
+                             "' needs options.checker ESDF: chomp follows distance gradients, which the occupancy map "
+                             "does not have");
+    }
+    const double budget = request->allowed_planning_time_s() == 0.0 ? 1.0 : request->allowed_planning_time_s();
+    if (!std::isfinite(budget) || budget <= 0.0) {
+      return InvalidArgument("allowed_planning_time_s must be > 0, got " + std::to_string(budget));
+    }
+    if (budget > config_.max_planning_time_s) {
+      return InvalidArgument("allowed_planning_time_s " + std::to_string(budget) + " exceeds service.max_planning_time_s = " +
+                             std::to_string(config_.max_planning_time_s));
+    }
+    const double scale = request->max_velocity_scaling_factor() == 0.0 ? 1.0 : request->max_velocity_scaling_factor();
+    if (!(scale > 0.0 && scale <= 1.0)) {
+      return InvalidArgument("max_velocity_scaling_factor must be in (0, 1], got " + std::to_string(scale));
+    }
+    CLEARANCE_ASSIGN_OR_RETURN(planning::OptimizerConfig optimizer, OptimizerFromProto(request->optimizer(), "optimizer"));
+    // The budget never outlives the caller's deadline.
+    const double until_deadline_s =
+        std::chrono::duration<double>(context->deadline() - std::chrono::system_clock::now()).count();
+    plan.time_limit_s = std::max(0.001, std::min(budget, until_deadline_s - 0.05));
+    plan.planner = pipeline.ompl.empty() ? "RRTConnect" : pipeline.ompl;
+    plan.simplify = !request->skip_simplification();
+    plan.certified_motions = b.certified;
+    plan.velocity_scale = scale;
+
+    planning::PipelineResult result = planning::PlanPipeline(b.checker, b.field, pipeline, plan, optimizer);
+    const planning::PlanResult& r = result.plan;
+    reply->set_error_code(PlanCodeToProto(r.code));
+    reply->set_error_code_name(planning::PlanCodeName(r.code));
+    std::string message = r.message;
+    if (r.ok() && result.optimize_ran && !result.optimize_used) {
+      message = "chomp's trajectory was not used: " + result.optimize_note;
+    }
+    reply->set_message(message);
+    if (r.ok()) {
+      TrajectoryToProto(model, r.waypoints, r.times_s, reply->mutable_trajectory());
+      reply->set_path_length(r.path_length);
+      reply->set_min_clearance_m(
+          planning::MinClearanceAlongPath(*b.checker, r.waypoints, b.checker->config().motion_resolution));
+    }
+    auto stage = [&](const char* name, double ms) {
+      v1::StageTiming* t = reply->add_stages();
+      t->set_stage(name);
+      t->set_ms(ms);
+    };
+    if (!pipeline.ompl.empty()) {
+      stage("plan", r.planning_ms);
+      stage("simplify", r.simplify_ms);
+    }
+    if (result.optimize_ran) {
+      stage("optimize", result.optimize.optimize_ms);
+      StatsToProto(result.optimize, result.optimize_used, reply->mutable_optimize());
+    }
+    reply->set_state_checks(r.state_checks);
+    reply->set_map_version(b.map_version);
+    reply->set_planner_id(pipeline.ompl.empty() ? "chomp" : (pipeline.chomp ? pipeline.ompl + "+chomp" : pipeline.ompl));
+    reply->set_planning_time_s(MsSince(t0) / 1000.0);
+    return Status::Ok();
+  });
+}
+
+grpc::Status PlanningServiceImpl::Optimize(grpc::ServerContext* context, const v1::OptimizeRequest* request,
+                                           v1::OptimizeReply* reply) {
+  return ServeRequest(context, auth_token_, "Optimize", [&]() -> Status {
+    CLEARANCE_ASSIGN_OR_RETURN(Bound b, Bind(request->robot_id(), request->options(), "options"));
+    if (b.field == nullptr) {
+      return InvalidArgument("options.checker: Optimize needs the ESDF (the occupancy map has no distance gradients)");
+    }
+    const RobotModel& model = b.checker->model();
+    CLEARANCE_ASSIGN_OR_RETURN(std::vector<double> packed,
+                               StatesFromBytes(request->seed_f64(), model, "seed_f64", config_.max_queries_per_batch));
+    const int n = model.num_joints();
+    std::vector<std::vector<double>> seed = Unpack(packed, n);
+    if (seed.size() < 2) return InvalidArgument("seed_f64 holds one state; it needs a start and a goal at least");
+    for (size_t i = 0; i < seed.size(); ++i) {
+      if (Status s = model.CheckJoints(seed[i].data(), n); !s.ok()) {
+        return InvalidArgument("seed_f64: state " + std::to_string(i) + ": " + s.message());
+      }
+    }
+    CLEARANCE_ASSIGN_OR_RETURN(planning::OptimizerConfig optimizer, OptimizerFromProto(request->optimizer(), "optimizer"));
+    if (optimizer.time_limit_s > config_.max_planning_time_s) {
+      return InvalidArgument("optimizer.time_limit_s exceeds service.max_planning_time_s = " +
+                             std::to_string(config_.max_planning_time_s));
+    }
+    planning::OptimizeResult r = planning::Optimize(b.checker, b.field, seed, optimizer);
+    CLEARANCE_RETURN_IF_ERROR(r.status);
+    bool valid = r.valid;
+    if (valid && b.certified) {
+      auto scratch = b.checker->NewScratch();
+      for (size_t i = 1; i < r.waypoints.size() && valid; ++i) {
+        valid = b.checker->CheckMotionCertified(r.waypoints[i - 1].data(), r.waypoints[i].data(), scratch.get()).valid;
+      }
+    }
+    TrajectoryToProto(model, r.waypoints, planning::TimeParameterize(model, r.waypoints, 1.0), reply->mutable_trajectory());
+    reply->set_valid(valid);
+    StatsToProto(r, valid, reply->mutable_stats());
+    reply->set_min_clearance_m(r.min_clearance_m);
+    reply->set_optimize_ms(r.optimize_ms);
+    reply->set_map_version(b.map_version);
+    return Status::Ok();
+  });
+}
+
+}  // namespace clearance::server
