@@ -2,8 +2,9 @@
 # The whole service in one run: installs what is missing, builds Release, starts clearanced on a
 # free loopback port, replays the built-in synthetic room through the `clearance` CLI (with
 # progress), prints the map info, asks a distance and a sphere check, writes the mesh
-# (demo-out/room_mesh.ply) and an ESDF slice (demo-out/room_slice.png), saves the map, and stops
-# the daemon with SIGTERM.
+# (demo-out/room_mesh.ply) and an ESDF slice (demo-out/room_slice.png), plans a drone path and an
+# arm path through the room (demo-out/drone_path.csv, demo-out/arm_path.json), compares ESDF and
+# occupancy (OctoMap) checking on the same states, saves the map, and stops the daemon with SIGTERM.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -14,7 +15,8 @@ mkdir -p demo-out
 rm -f demo-out/port
 
 build/bin/clearanced --listen 127.0.0.1:0 --port-file demo-out/port --map-dir demo-out/maps \
-  --voxel-size 0.05 2> demo-out/clearanced.log &
+  --voxel-size 0.05 --set map.occupancy_enabled=true --set occupancy.discretize=true \
+  2> demo-out/clearanced.log &
 daemon=$!
 trap 'kill $daemon 2>/dev/null || true' EXIT
 for _ in $(seq 1 500); do [ -s demo-out/port ] && break; sleep 0.02; done
@@ -33,10 +35,24 @@ echo
 echo "== Outputs =="
 cli mesh --out demo-out/room_mesh.ply
 cli slice --z 1.0 --out demo-out/room_slice.png
+echo
+echo "== Planning =="
+drone=(--free-sphere 0.15 --bounds -4.5,-3.5,0.3,4.5,3.5,2.5)
+echo "-- a drone (a 15 cm sphere) past the pillar at (2.5, -2), RRTConnect + chomp on the ESDF:"
+cli plan "${drone[@]}" --start 2.5,-1.0,1.2 --goal 2.5,-3.0,1.2 --planner RRTConnect+chomp --time 2 \
+  --out demo-out/drone_path.csv
+echo "-- a 4-joint arm beside the table (scripts/data/demo_arm.urdf), from folded to reaching over the table top:"
+cli plan --urdf scripts/data/demo_arm.urdf --start 1.57,0.5,1.5,0.5 --goal -2.36,1.0,1.0,0.5 --planner RRTConnect+chomp \
+  --time 2 --out demo-out/arm_path.json
+echo "-- the drone path re-checked as a trajectory:"
+cli check "${drone[@]}" --states-file demo-out/drone_path.csv --trajectory || true
+echo "-- ESDF vs occupancy (FCL on the daemon's OctoMap of the same scans), 20000 random drone states:"
+cli check "${drone[@]}" --random 20000 --unknown free --compare
 cli save room.db
 kill -TERM $daemon
 wait $daemon
 trap - EXIT
 echo
-echo "clearanced stopped cleanly. Open demo-out/room_mesh.ply in MeshLab or Blender and"
-echo "demo-out/room_slice.png in an image viewer (map saved to demo-out/maps/room.db)."
+echo "clearanced stopped cleanly. Open demo-out/room_mesh.ply in MeshLab or Blender,"
+echo "demo-out/room_slice.png in an image viewer; the paths are demo-out/drone_path.csv (time, x, y, z)"
+echo "and demo-out/arm_path.json (map saved to demo-out/maps/room.db)."

@@ -16,6 +16,7 @@
 #include "clearance/mapping/io/ply.h"
 #include "clearance/mapping/io/png.h"
 #include "frame_message.h"
+#include "plan_commands.h"
 #include "slice_image.h"
 
 namespace {
@@ -43,7 +44,7 @@ commands:
   save PATH | load PATH   map files, relative to the daemon's map directory
   clear [--box X0,Y0,Z0,X1,Y1,Z1 | --sphere X,Y,Z,R] [--to unknown|free]
                           the whole map, or a region
-
+%PLAN%
 global options:
   --server ADDR           clearanced address (default 127.0.0.1:50051)
   --token-file FILE       bearer token for a daemon started with --auth-token-file
@@ -51,6 +52,12 @@ global options:
   --tls-server-name NAME  name the certificate must carry (default: the address's host)
   --timeout S             deadline of each call in seconds (default 30; replay: the whole stream)
 )";
+
+void PrintUsage(std::FILE* out) {
+  std::string usage = kUsage;
+  usage.replace(usage.find("%PLAN%"), 6, clearance::cli::kPlanUsage);
+  std::fputs(usage.c_str(), out);
+}
 
 int Fail(const std::string& message) {
   std::fprintf(stderr, "clearance: %s\n", message.c_str());
@@ -355,12 +362,15 @@ int main(int argc, char** argv) {
   for (int i = 1; i < argc; ++i) {
     const std::string arg = argv[i];
     if (arg == "--help" || arg == "-h") {
-      std::fputs(kUsage, stdout);
+      PrintUsage(stdout);
       return 0;
     }
     bool valued = false;
     for (const char* name : kValued) valued |= arg == name;
-    if (valued) {
+    for (const char* const* name = clearance::cli::kPlanOptions; *name != nullptr; ++name) valued |= arg == *name;
+    if (arg == "--trajectory" || arg == "--compare") {
+      opts[arg] = "1";
+    } else if (valued) {
       if (i + 1 >= argc) return Fail(arg + " needs a value");
       opts[arg] = argv[++i];
     } else if (arg.size() > 2 && arg.compare(0, 2, "--") == 0 && !(arg.size() > 1 && std::isdigit(arg[2]))) {
@@ -370,7 +380,7 @@ int main(int argc, char** argv) {
     }
   }
   if (positional.empty()) {
-    std::fputs(kUsage, stderr);
+    PrintUsage(stderr);
     return 2;
   }
   ClientOptions options;
@@ -429,5 +439,7 @@ int main(int argc, char** argv) {
     return 0;
   }
   if (command == "clear") return ClearCommand(*client, opts);
+  if (command == "plan") return clearance::cli::PlanCommand(*client, opts);
+  if (command == "check") return clearance::cli::CheckCommand(*client, opts);
   return Fail("unknown command '" + command + "'; see --help");
 }

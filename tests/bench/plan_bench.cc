@@ -1,7 +1,10 @@
 // clearance-bench plan: MotionBenchMaker problems for the Panda, planned through the RobotChecker
-// and verified against the exact primitives (dense interpolation, exact sphere–primitive distances).
+// on a known or a perceived map with the ESDF or the occupancy checker, and every returned path
+// verified against the exact primitives (dense interpolation, exact sphere–primitive distances).
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <fstream>
 #include <iostream>
 #include <map>
@@ -10,23 +13,31 @@
 #include "bench_common.h"
 #include "clearance/mapping/esdf_field.h"
 #include "clearance/mapping/known_obstacles.h"
-#include "clearance/planning/planner.h"
+#include "clearance/mapping/occupancy/octree_checkers.h"
+#include "clearance/mapping/occupancy/perceive.h"
+#include "clearance/planning/pipeline.h"
 #include "motion_bench_maker.h"
 
 namespace clearance::bench {
 namespace {
 
 const char* kPlanHelp =
-    "clearance-bench plan: MotionBenchMaker problems planned with the ESDF checker.\n"
+    "clearance-bench plan: MotionBenchMaker problems planned and verified against the exact primitives.\n"
     "  --problems TAR         the problem archive (default ../shared/robots/franka_panda/vamp/problems.tar.bz2)\n"
     "  --robot URDF           robot with collision spheres (default panda_spherized.urdf beside the archive)\n"
     "  --srdf SRDF            disabled self-collision pairs (default panda.srdf beside the archive)\n"
-    "  --map known            the scene's primitives as known obstacles (exact distances)\n"
-    "  --checker esdf         the ESDF checker\n"
-    "  --planner NAME         RRTConnect (default), RRTstar, PRM, LazyPRM, BITstar, KPIECE1\n"
-    "  --time-limit S         planning budget per problem (default 1)\n"
+    "  --map known|perceived  known: the primitives as known obstacles (ESDF) / voxelised (OctoMap);\n"
+    "                         perceived: 160x120 depth images of the primitives (and a floor) from 33 cameras fused at --voxel-size\n"
+    "                         (the OctoMap gets the same images) (default known)\n"
+    "  --checker LIST         esdf, occupancy or esdf,occupancy (the same map for both) (default esdf)\n"
+    "  --planner NAME         RRTConnect (default), RRTstar, PRM, LazyPRM, BITstar, KPIECE1, chomp, <planner>+chomp\n"
+    "  --time-limit S         whole budget per problem (default 1)\n"
+    "  --unknown POLICY       occupied | free (default: occupied on perceived maps, free on known ones)\n"
+    "  --voxel-size M         perceived map resolution (default 0.02)\n"
+    "  --margin M             clearance every sphere must exceed (default: half a voxel on perceived maps, 0)\n"
+    "  --octomap-exact        OctoMap's exact (not discretised) insertion on perceived maps (slow)\n"
     "  --per-family N         at most N problems of each family (default all)\n"
-    "  --json                 one JSON object\n";
+    "  --json                 one JSON object per checker (one per line)\n";
 
 std::string Read(const std::string& path) {
   std::ifstream in(path);
@@ -35,10 +46,15 @@ std::string Read(const std::string& path) {
   return s.str();
 }
 
+double MsSince(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
 struct Tally {
   int problems{0}, solved{0}, gt_free{0};
   std::vector<double> plan_ms, length;
   double checks{0}, check_ms{0};
+  std::map<std::string, int> codes;
 };
 
 void AddTally(JsonObject* json, const std::string& prefix, const Tally& t) {
@@ -55,24 +71,50 @@ void AddTally(JsonObject* json, const std::string& prefix, const Tally& t) {
   json->Add(prefix + "state_checks_per_s", t.check_ms > 0 ? t.checks / (t.check_ms / 1000.0) : 0.0);
 }
 
+// One checker's environment for one problem.
+struct Environment {
+  std::shared_ptr<const SphereChecker> checker;
+  std::shared_ptr<const DistanceField> field;  // ESDF only (chomp)
+};
+
 }  // namespace
 
 int RunPlan(int argc, char** argv) {
   if (HelpRequested(argc, argv, kPlanHelp)) return 0;
   auto fail = [](const Status& s) { return Fail("plan", s); };
   Expected<Args> parsed = Args::Parse(argc, argv, {"problems", "robot", "srdf", "map", "checker", "planner", "time-limit",
-                                                   "per-family"},
-                                      {"json"});
+                                                   "per-family", "unknown", "voxel-size", "margin"},
+                                      {"json", "octomap-exact"});
   if (!parsed) return fail(parsed.error());
   const Args& args = *parsed;
   const std::string archive = args.Get("problems", "../shared/robots/franka_panda/vamp/problems.tar.bz2");
   const std::string dir = archive.substr(0, archive.find_last_of('/') + 1);
-  const std::string map = args.Get("map", "known"), checker_name = args.Get("checker", "esdf");
-  if (map != "known") return fail(InvalidArgument("--map must be known (perceived maps are not in this build yet)"));
-  if (checker_name != "esdf") return fail(InvalidArgument("--checker must be esdf (occupancy is not in this build yet)"));
-  Expected<double> time_limit = args.GetDouble("time-limit", 1.0);
+  const std::string map = args.Get("map", "known");
+  if (map != "known" && map != "perceived") return fail(InvalidArgument("--map must be known or perceived"));
+  std::vector<std::string> checkers;
+  {
+    std::stringstream list(args.Get("checker", "esdf"));
+    for (std::string c; std::getline(list, c, ',');) {
+      if (c != "esdf" && c != "occupancy") return fail(InvalidArgument("--checker: '" + c + "' is not esdf or occupancy"));
+      checkers.push_back(c);
+    }
+  }
+  const std::string planner = args.Get("planner", "RRTConnect");
+  Expected<planning::PlannerPipeline> pipeline = planning::ParsePlannerId(planner);
+  if (!pipeline) return fail(pipeline.error());
+  for (const std::string& c : checkers) {
+    if (pipeline->chomp && c == "occupancy") {
+      return fail(InvalidArgument("--planner " + planner + " needs distance gradients: not with --checker occupancy"));
+    }
+  }
+  const std::string unknown_name = args.Get("unknown", map == "perceived" ? "occupied" : "free");
+  if (unknown_name != "occupied" && unknown_name != "free") return fail(InvalidArgument("--unknown: occupied or free"));
+  Expected<double> time_limit = args.GetDouble("time-limit", 1.0), voxel = args.GetDouble("voxel-size", 0.02);
+  // Perceived distances are off by up to about half a voxel near surfaces: that much margin keeps
+  // returned paths clear of the true primitives.
+  Expected<double> margin = args.GetDouble("margin", map == "perceived" ? 0.5 * (voxel ? *voxel : 0.02) : 0.0);
   Expected<int> per_family = args.GetInt("per-family", 0);
-  for (const Status& s : {time_limit.status(), per_family.status()}) {
+  for (const Status& s : {time_limit.status(), voxel.status(), margin.status(), per_family.status()}) {
     if (!s.ok()) return fail(s);
   }
   auto robot = planning::RobotModel::FromUrdfFile(args.Get("robot", dir + "panda_spherized.urdf"));
@@ -82,54 +124,131 @@ int RunPlan(int argc, char** argv) {
   auto problems = ReadMotionBenchMaker(archive, **robot);
   if (!problems) return fail(problems.error());
 
-  std::map<std::string, Tally> families;
-  Tally all;
+  planning::CheckerConfig config;
+  config.unknown = unknown_name == "free" ? UnknownPolicy::kFree : UnknownPolicy::kOccupied;
+  config.margin_m = static_cast<float>(*margin);
+  planning::CheckerConfig truth_config;
+  truth_config.unknown = UnknownPolicy::kFree;  // the truth knows every obstacle: the rest is free
+  PerceiveConfig perceive;
+  perceive.voxel_size_m = static_cast<float>(*voxel);
+  perceive.occupancy = std::find(checkers.begin(), checkers.end(), "occupancy") != checkers.end();
+  // Cameras around the Panda's workspace at three heights and one from above, and eight on a mast
+  // over the robot's base looking out (they see the free space around the robot inside cages and
+  // boxes, which cameras outside cannot).
+  std::vector<Transform> views = ViewsAround({0.4f, 0.0f, 0.4f}, 1.8f, {0.1f, 0.9f, 1.7f}, 8);
+  for (int i = 0; i < 8; ++i) {
+    const float a = 2.0f * static_cast<float>(M_PI) * static_cast<float>(i) / 8.0f;
+    views.push_back(LookAt({0.0f, 0.0f, 0.9f}, {1.5f * std::cos(a), 1.5f * std::sin(a), 0.3f}));
+  }
+  perceive.occupancy_discretize = !args.Has("octomap-exact");
+  // 160 × 120 pixels over 60°: 1.2 cm per pixel at 1.8 m, finer than the voxels, and OctoMap's
+  // ray insertion (its cost grows with pixels × range) stays within seconds per problem.
+  perceive.camera = PinholeCamera{160, 120, 138.5f, 138.5f, 80.0f, 60.0f};
+
+  std::map<std::string, std::map<std::string, Tally>> families;  // checker → family → tally
+  std::map<std::string, Tally> all;
+  std::vector<double> perceive_ms, occupancy_ms;
   std::map<std::string, int> taken;
   for (const MbmProblem& p : *problems) {
     if (*per_family > 0 && taken[p.family]++ >= *per_family) continue;
+    // The exact primitives: the truth every returned path is verified against.
     auto obstacles = std::make_shared<KnownObstacles>();
     for (const auto& [id, primitive] : p.obstacles) {
       if (Status s = obstacles->Set(id, primitive); !s.ok()) return fail(s);
     }
-    auto field = std::make_shared<CombinedField>(
+    auto exact = std::make_shared<CombinedField>(
         std::make_shared<EsdfField>(std::make_shared<const EsdfLayer>(0.02f), 2.0f), obstacles);
-    planning::CheckerConfig config;
-    config.unknown = UnknownPolicy::kFree;  // a known map: everything but the primitives is free
-    auto checker = planning::RobotChecker::Create(*robot, *self, std::make_shared<DistanceFieldSphereChecker>(field), config);
-    if (!checker) return fail(checker.error());
-    planning::PlanRequest request;
-    request.start = p.start;
-    request.goal = p.goal;
-    request.planner = args.Get("planner", "RRTConnect");
-    request.time_limit_s = *time_limit;
-    request.certified_motions = true;
-    const planning::PlanResult r = planning::Plan(*checker, request);
-    for (Tally* t : {&families[p.family], &all}) {
-      ++t->problems;
-      t->plan_ms.push_back(r.total_ms);
-      t->checks += static_cast<double>(r.state_checks);
-      t->check_ms += r.total_ms;
-      if (!r.ok()) continue;
-      ++t->solved;
-      t->length.push_back(r.path_length);
+    auto truth = planning::RobotChecker::Create(*robot, *self, std::make_shared<DistanceFieldSphereChecker>(exact),
+                                                truth_config);
+    if (!truth) return fail(truth.error());
+
+    std::map<std::string, Environment> environments;
+    std::unique_ptr<OccupancyMap> keep_octomap;
+    if (map == "known") {
+      environments["esdf"] = {std::make_shared<DistanceFieldSphereChecker>(exact), exact};
+      if (perceive.occupancy) {
+        OccupancyConfig oc;
+        oc.resolution_m = perceive.voxel_size_m;
+        auto octomap = OccupancyMap::Create(oc);
+        if (!octomap) return fail(octomap.error());
+        for (const auto& [id, primitive] : p.obstacles) {
+          if (auto marked = (*octomap)->InsertSolid(primitive); !marked) return fail(marked.error());
+        }
+        keep_octomap = std::move(*octomap);
+        environments["occupancy"] = {std::make_shared<FclOctreeSphereChecker>(keep_octomap->shared_tree()), nullptr};
+      }
+    } else {
+      Scene scene;
+      for (const auto& [id, primitive] : p.obstacles) scene.Add(primitive);
+      // The cameras also see a floor slab 15 cm below the robot's base (a real cell has one): rays
+      // through the workspace that hit nothing would leave it unobserved. Paths are still verified
+      // against the problem's primitives only.
+      scene.Add(Primitive::Box({0.4f, 0.0f, -0.2f}, {1.5f, 1.5f, 0.05f}));
+      Expected<PerceivedMap> seen = PerceiveScene(SceneRayCaster(scene), views, perceive);
+      if (!seen) return fail(seen.error());
+      perceive_ms.push_back(seen->integrate_ms);
+      occupancy_ms.push_back(seen->occupancy_ms);
+      auto field = std::make_shared<EsdfField>(seen->esdf, perceive.max_distance_m);
+      environments["esdf"] = {std::make_shared<DistanceFieldSphereChecker>(field), field};
+      if (seen->occupancy != nullptr) {
+        keep_octomap = std::move(seen->occupancy);
+        environments["occupancy"] = {std::make_shared<FclOctreeSphereChecker>(keep_octomap->shared_tree()), nullptr};
+      }
     }
-    // Known obstacles give exact distances: the checker's clearances are the ground truth here.
-    if (r.ok() && planning::MinClearanceAlongPath(**checker, r.waypoints, 0.002) > 0.0f) {
-      ++families[p.family].gt_free;
-      ++all.gt_free;
+
+    for (const std::string& name : checkers) {
+      const Environment& env = environments.at(name);
+      auto checker = planning::RobotChecker::Create(*robot, *self, env.checker, config);
+      if (!checker) return fail(checker.error());
+      planning::PlanRequest request;
+      request.start = p.start;
+      request.goal = p.goal;
+      request.time_limit_s = *time_limit;
+      request.certified_motions = (*checker)->can_certify();
+      const auto t0 = std::chrono::steady_clock::now();
+      const planning::PipelineResult result =
+          planning::PlanPipeline(*checker, env.field, *pipeline, request, planning::OptimizerConfig{});
+      const double ms = MsSince(t0);
+      const planning::PlanResult& r = result.plan;
+      const bool gt_free = r.ok() && planning::MinClearanceAlongPath(**truth, r.waypoints, 0.002) > 0.0f;
+      for (Tally* t : {&families[name][p.family], &all[name]}) {
+        ++t->problems;
+        ++t->codes[planning::PlanCodeName(r.code)];
+        t->plan_ms.push_back(ms);
+        t->checks += static_cast<double>(r.state_checks);
+        t->check_ms += ms;
+        if (!r.ok()) continue;
+        ++t->solved;
+        t->gt_free += gt_free;
+        t->length.push_back(r.path_length);
+      }
     }
   }
-  JsonObject json;
-  json.Add("benchmark", "plan");
-  json.Add("problems_file", archive);
-  json.Add("map", map);
-  json.Add("checker", checker_name);
-  json.Add("planner", args.Get("planner", "RRTConnect"));
-  json.Add("time_limit_s", *time_limit);
-  json.Add("motions", "certified");
-  AddTally(&json, "", all);
-  for (const auto& [family, t] : families) AddTally(&json, family + "_", t);
-  std::cout << (args.Has("json") ? json.ToJson() : json.ToTable()) << std::endl;
+  for (const std::string& name : checkers) {
+    JsonObject json;
+    json.Add("benchmark", "plan");
+    json.Add("problems_file", archive);
+    json.Add("map", map);
+    json.Add("checker", name);
+    json.Add("planner", planner);
+    json.Add("time_limit_s", *time_limit);
+    json.Add("unknown", unknown_name);
+    json.Add("margin_m", *margin);
+    json.Add("motions", name == "esdf" ? "certified" : "discrete");
+    if (map == "perceived") {
+      json.Add("voxel_size_m", *voxel);
+      json.Add("views", views.size());
+      json.Add("map_build_ms_median", Median(perceive_ms));
+      if (name == "occupancy") {
+        json.Add("octomap_insert_ms_median", Median(occupancy_ms));
+        json.Add("octomap_insertion", perceive.occupancy_discretize ? "discretized" : "exact");
+      }
+    }
+    AddTally(&json, "", all[name]);
+    for (const auto& [code, count] : all[name].codes) json.Add("code_" + code, count);
+    for (const auto& [family, t] : families[name]) AddTally(&json, family + "_", t);
+    std::cout << (args.Has("json") ? json.ToJson() : json.ToTable()) << std::endl;
+  }
   return 0;
 }
 

@@ -2,6 +2,7 @@
 
 #include <memory>
 
+#include "clearance/mapping/scene.h"
 #include "clearance/mapping/sensor.h"
 #include "clearance/mapping/status.h"
 
@@ -18,6 +19,8 @@ struct OccupancyConfig {
   float prob_hit{0.7f};            // sensor model: P(occupied | hit); in (0.5, 1)
   float prob_miss{0.4f};           // sensor model: P(occupied | pass-through); in (0, 0.5)
   bool discretize{false};          // OctoMap's discretised insertion (faster, approximate)
+  bool clear_invalid_returns{false};  // depth pixels without a return clear free space ...
+  float clearing_distance_m{2.0f};    // ... up to this distance from the sensor; > 0
 
   Status Validate() const;
 };
@@ -42,6 +45,11 @@ class OccupancyMap {
                                               const Transform& T_W_S);
   /// Inserts points measured in the sensor frame from T_W_S.
   Expected<OccupancyInsertReport> InsertPoints(const PointCloud& cloud, const Transform& T_W_S);
+
+  /// Marks every leaf the solid may touch (centre within half a leaf diagonal of it) occupied at
+  /// the clamping maximum: a known obstacle in the occupancy map. Returns the leaves marked.
+  /// Errors: planes (unbounded), invalid primitives, solids outside the octree's range.
+  Expected<size_t> InsertSolid(const Primitive& solid);
 
   /// Bytes the octree uses (OctoMap's memoryUsage()).
   size_t memory_bytes() const;

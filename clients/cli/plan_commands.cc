@@ -1,0 +1,336 @@
+#include "plan_commands.h"
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <random>
+#include <sstream>
+#include <vector>
+
+namespace clearance::cli {
+namespace {
+
+namespace v1 = clearance::v1;
+
+int Fail(const std::string& message) {
+  std::fprintf(stderr, "clearance: %s\n", message.c_str());
+  return 1;
+}
+
+int FailRpc(const char* what, const grpc::Status& s) {
+  std::fprintf(stderr, "clearance: %s failed: %s (%d)\n", what, s.error_message().c_str(), static_cast<int>(s.error_code()));
+  return 1;
+}
+
+bool ParseNumbers(const std::string& text, char separator, std::vector<double>* out) {
+  out->clear();
+  std::stringstream in(text);
+  for (std::string item; std::getline(in, item, separator);) {
+    char* end = nullptr;
+    const double v = std::strtod(item.c_str(), &end);
+    if (item.empty() || *end != '\0' || !std::isfinite(v)) return false;
+    out->push_back(v);
+  }
+  return !out->empty();
+}
+
+bool ReadFile(const std::string& path, std::string* text) {
+  std::string error;
+  return client::ReadTextFile(path, text, &error);
+}
+
+// Loads the robot the options describe: --urdf FILE [--spheres YAML] [--srdf FILE], or
+// --free-sphere R --bounds X0,Y0,Z0,X1,Y1,Z1. Returns 0 and fills `reply`, or the exit code.
+int LoadRobot(client::Client& client, std::map<std::string, std::string>& opts, v1::LoadRobotReply* reply) {
+  v1::LoadRobotRequest request;
+  if (opts.count("--robot-id")) request.set_robot_id(opts["--robot-id"]);
+  if (opts.count("--free-sphere")) {
+    std::vector<double> r, b;
+    if (!ParseNumbers(opts["--free-sphere"], ',', &r) || r.size() != 1) return Fail("--free-sphere takes a radius in metres");
+    if (!opts.count("--bounds") || !ParseNumbers(opts["--bounds"], ',', &b) || b.size() != 6) {
+      return Fail("--free-sphere needs --bounds X0,Y0,Z0,X1,Y1,Z1 (metres)");
+    }
+    v1::FreeSphereRobot* f = request.mutable_free_sphere();
+    f->set_radius_m(r[0]);
+    f->mutable_lower_m()->set_x(b[0]);
+    f->mutable_lower_m()->set_y(b[1]);
+    f->mutable_lower_m()->set_z(b[2]);
+    f->mutable_upper_m()->set_x(b[3]);
+    f->mutable_upper_m()->set_y(b[4]);
+    f->mutable_upper_m()->set_z(b[5]);
+    if (request.robot_id().empty()) request.set_robot_id("free_sphere");
+  } else if (opts.count("--urdf")) {
+    if (!ReadFile(opts["--urdf"], request.mutable_urdf_xml())) return Fail("cannot read " + opts["--urdf"]);
+    if (opts.count("--spheres") && !ReadFile(opts["--spheres"], request.mutable_sphere_yaml())) {
+      return Fail("cannot read " + opts["--spheres"]);
+    }
+    if (opts.count("--srdf") && !ReadFile(opts["--srdf"], request.mutable_srdf_xml())) {
+      return Fail("cannot read " + opts["--srdf"]);
+    }
+  } else {
+    return Fail("give the robot: --urdf FILE [--spheres YAML] [--srdf FILE], or --free-sphere R --bounds ...");
+  }
+  grpc::Status s = client.LoadRobot(request, reply);
+  if (!s.ok()) return FailRpc("LoadRobot", s);
+  for (const std::string& w : reply->warnings()) std::fprintf(stderr, "clearance: robot %s: %s\n", reply->robot_id().c_str(), w.c_str());
+  return 0;
+}
+
+// --checker, --unknown, --margin into CheckOptions.
+int Options(std::map<std::string, std::string>& opts, const std::string& checker, v1::CheckOptions* out) {
+  if (checker == "esdf") {
+    out->set_checker(v1::CHECKER_ESDF);
+  } else if (checker == "occupancy") {
+    out->set_checker(v1::CHECKER_OCCUPANCY);
+  } else {
+    return Fail("--checker must be esdf or occupancy");
+  }
+  const std::string unknown = opts.count("--unknown") ? opts["--unknown"] : "occupied";
+  if (unknown == "occupied") {
+    out->set_unknown_policy(v1::UNKNOWN_POLICY_OCCUPIED);
+  } else if (unknown == "free") {
+    out->set_unknown_policy(v1::UNKNOWN_POLICY_FREE);
+  } else {
+    return Fail("--unknown must be occupied or free");
+  }
+  if (opts.count("--margin")) {
+    std::vector<double> m;
+    if (!ParseNumbers(opts["--margin"], ',', &m) || m.size() != 1) return Fail("--margin takes metres");
+    out->set_margin_m(m[0]);
+  }
+  return 0;
+}
+
+std::string JsonString(const std::string& s) {
+  std::string out = "\"";
+  for (char c : s) {
+    if (c == '"' || c == '\\') out += '\\';
+    out += c;
+  }
+  return out + "\"";
+}
+
+// The trajectory as CSV (time_s, joints…) or JSON, by the file's extension.
+bool WriteTrajectory(const std::string& path, const v1::MotionPlanResponse& r) {
+  const v1::RobotTrajectory& t = r.trajectory();
+  const std::vector<double> q = client::UnpackDoubles(t.positions_f64());
+  const std::vector<double> times = client::UnpackDoubles(t.times_from_start_s_f64());
+  const size_t n = static_cast<size_t>(t.joint_names_size());
+  std::ofstream out(path);
+  if (!out) return false;
+  char b[64];
+  auto num = [&](double v) {
+    std::snprintf(b, sizeof(b), "%.9g", v);
+    return std::string(b);
+  };
+  const bool json = path.size() > 5 && path.compare(path.size() - 5, 5, ".json") == 0;
+  if (json) {
+    out << "{\"planner\": " << JsonString(r.planner_id()) << ", \"error_code\": " << JsonString(r.error_code_name())
+        << ", \"planning_time_s\": " << num(r.planning_time_s()) << ", \"path_length\": " << num(r.path_length())
+        << ", \"min_clearance_m\": " << num(r.min_clearance_m()) << ", \"map_version\": " << r.map_version()
+        << ",\n \"joint_names\": [";
+    for (size_t j = 0; j < n; ++j) out << (j ? ", " : "") << JsonString(t.joint_names(static_cast<int>(j)));
+    out << "],\n \"waypoints\": [\n";
+    for (size_t i = 0; i < t.num_waypoints(); ++i) {
+      out << "  {\"time_s\": " << num(times[i]) << ", \"positions\": [";
+      for (size_t j = 0; j < n; ++j) out << (j ? ", " : "") << num(q[i * n + j]);
+      out << "]}" << (i + 1 < t.num_waypoints() ? "," : "") << "\n";
+    }
+    out << " ]}\n";
+  } else {
+    out << "time_s";
+    for (size_t j = 0; j < n; ++j) out << "," << t.joint_names(static_cast<int>(j));
+    out << "\n";
+    for (size_t i = 0; i < t.num_waypoints(); ++i) {
+      out << num(times[i]);
+      for (size_t j = 0; j < n; ++j) out << "," << num(q[i * n + j]);
+      out << "\n";
+    }
+  }
+  return static_cast<bool>(out);
+}
+
+// States from --states "q,q,…;q,q,…", --states-file (CSV, one state per line, '#' comments and a
+// header line of names are skipped; after a "time_s,..." header the first column is the time),
+// or --random N (uniform within the limits, seed 1).
+int States(std::map<std::string, std::string>& opts, const v1::LoadRobotReply& robot, std::vector<double>* states) {
+  const size_t n = static_cast<size_t>(robot.joints_size());
+  std::vector<std::string> lines;
+  if (opts.count("--states")) {
+    std::stringstream in(opts["--states"]);
+    for (std::string line; std::getline(in, line, ';');) lines.push_back(line);
+  } else if (opts.count("--states-file")) {
+    std::ifstream in(opts["--states-file"]);
+    if (!in) return Fail("cannot read " + opts["--states-file"]);
+    bool timed = false;  // a trajectory written by `clearance plan --out`: time_s, joints...
+    for (std::string line; std::getline(in, line);) {
+      if (line.empty() || line[0] == '#') continue;
+      if (line.find_first_of("abcdfghijklmnopqrstuvwxyzABCDFGHIJKLMNOPQRSTUVWXYZ_") != std::string::npos) {
+        timed = line.compare(0, 7, "time_s,") == 0;  // a header line
+        continue;
+      }
+      lines.push_back(timed ? line.substr(line.find(',') + 1) : line);
+    }
+  } else if (opts.count("--random")) {
+    std::vector<double> c;
+    if (!ParseNumbers(opts["--random"], ',', &c) || c.size() != 1 || c[0] < 1) return Fail("--random takes a count");
+    std::mt19937_64 rng(1);
+    for (int s = 0; s < static_cast<int>(c[0]); ++s) {
+      for (const v1::JointInfo& j : robot.joints()) states->push_back(std::uniform_real_distribution<double>(j.lower(), j.upper())(rng));
+    }
+    return 0;
+  } else {
+    return Fail("give states: --states \"q1,q2,...;q1,q2,...\", --states-file FILE.csv or --random N");
+  }
+  for (size_t i = 0; i < lines.size(); ++i) {
+    std::vector<double> q;
+    if (!ParseNumbers(lines[i], ',', &q) || q.size() != n) {
+      return Fail("state " + std::to_string(i) + " ('" + lines[i] + "') needs " + std::to_string(n) + " numbers");
+    }
+    states->insert(states->end(), q.begin(), q.end());
+  }
+  if (states->empty()) return Fail("no states given");
+  return 0;
+}
+
+const char* VerdictName(int v) {
+  switch (v) {
+    case v1::STATE_VERDICT_VALID: return "valid";
+    case v1::STATE_VERDICT_OUT_OF_BOUNDS: return "out_of_bounds";
+    case v1::STATE_VERDICT_SELF_COLLISION: return "self_collision";
+    case v1::STATE_VERDICT_ENVIRONMENT: return "environment";
+  }
+  return "unspecified";
+}
+
+}  // namespace
+
+const char* const kPlanUsage = R"(  plan ROBOT --start Q,Q,... --goal Q,Q,... [--planner NAME] [--time S] [--checker esdf|occupancy]
+       [--unknown occupied|free] [--margin M] [--out FILE.csv|FILE.json]
+                          plans start → goal (RRTConnect default; RRTstar, PRM, LazyPRM, BITstar, KPIECE1,
+                          chomp, <planner>+chomp); prints the MoveIt error code and stage timings,
+                          writes the timed trajectory
+  check ROBOT (--states "Q,..;Q,.." | --states-file FILE.csv | --random N) [--checker esdf|occupancy]
+       [--unknown occupied|free] [--margin M] [--trajectory | --compare]
+                          a verdict and clearance per state; --trajectory: the states as one
+                          trajectory (first invalid waypoint); --compare: both checkers on the same
+                          states, their speed and agreement
+    ROBOT is --urdf FILE [--spheres YAML] [--srdf FILE] [--robot-id ID]
+          or --free-sphere R --bounds X0,Y0,Z0,X1,Y1,Z1 (a flying sphere, metres)
+)";
+
+const char* const kPlanOptions[] = {"--urdf", "--spheres", "--srdf", "--robot-id", "--free-sphere", "--bounds",
+                                    "--start", "--goal", "--planner", "--time", "--checker", "--unknown",
+                                    "--states", "--states-file", "--random", nullptr};
+
+int PlanCommand(client::Client& client, std::map<std::string, std::string>& opts) {
+  v1::LoadRobotReply robot;
+  if (int rc = LoadRobot(client, opts, &robot); rc != 0) return rc;
+  v1::MotionPlanRequest request;
+  request.set_robot_id(robot.robot_id());
+  std::vector<double> start, goal;
+  if (!opts.count("--start") || !ParseNumbers(opts["--start"], ',', &start)) return Fail("--start Q,Q,... is required");
+  if (!opts.count("--goal") || !ParseNumbers(opts["--goal"], ',', &goal)) return Fail("--goal Q,Q,... is required");
+  for (double v : start) request.mutable_start_state()->add_position(v);
+  for (double v : goal) request.mutable_goal_state()->add_position(v);
+  request.set_planner_id(opts.count("--planner") ? opts["--planner"] : "RRTConnect");
+  if (opts.count("--time")) {
+    std::vector<double> t;
+    if (!ParseNumbers(opts["--time"], ',', &t) || t.size() != 1) return Fail("--time takes seconds");
+    request.set_allowed_planning_time_s(t[0]);
+  }
+  if (int rc = Options(opts, opts.count("--checker") ? opts["--checker"] : "esdf", request.mutable_options()); rc != 0) {
+    return rc;
+  }
+  v1::MotionPlanResponse response;
+  grpc::Status s = client.Plan(request, &response);
+  if (!s.ok()) return FailRpc("Plan", s);
+  std::printf("%s: %s in %.1f ms (map version %llu)%s%s\n", response.planner_id().c_str(),
+              response.error_code_name().c_str(), response.planning_time_s() * 1000.0,
+              static_cast<unsigned long long>(response.map_version()), response.message().empty() ? "" : ": ",
+              response.message().c_str());
+  for (const v1::StageTiming& t : response.stages()) std::printf("  %-9s %8.1f ms\n", t.stage().c_str(), t.ms());
+  if (response.error_code() != v1::PLAN_ERROR_CODE_SUCCESS) return 3;
+  std::printf("  %u waypoints, path length %.3f, min clearance %.3f m, %llu state checks, duration %.2f s\n",
+              response.trajectory().num_waypoints(), response.path_length(), response.min_clearance_m(),
+              static_cast<unsigned long long>(response.state_checks()),
+              client::UnpackDoubles(response.trajectory().times_from_start_s_f64()).back());
+  if (response.has_optimize()) {
+    std::printf("  chomp: %u iterations, cost %.4g → %.4g, %s\n", response.optimize().iterations(),
+                response.optimize().cost_before(), response.optimize().cost_after(),
+                response.optimize().used() ? "used" : "not used");
+  }
+  if (opts.count("--out")) {
+    if (!WriteTrajectory(opts["--out"], response)) return Fail("cannot write " + opts["--out"]);
+    std::printf("  trajectory written to %s\n", opts["--out"].c_str());
+  }
+  return 0;
+}
+
+int CheckCommand(client::Client& client, std::map<std::string, std::string>& opts) {
+  v1::LoadRobotReply robot;
+  if (int rc = LoadRobot(client, opts, &robot); rc != 0) return rc;
+  std::vector<double> states;
+  if (int rc = States(opts, robot, &states); rc != 0) return rc;
+  const size_t n = static_cast<size_t>(robot.joints_size());
+  const size_t count = states.size() / n;
+  if (opts.count("--trajectory")) {
+    v1::CheckTrajectoryRequest request;
+    request.set_robot_id(robot.robot_id());
+    *request.mutable_waypoints_f64() = client::PackDoubles(states);
+    if (int rc = Options(opts, opts.count("--checker") ? opts["--checker"] : "esdf", request.mutable_options()); rc != 0) {
+      return rc;
+    }
+    v1::CheckTrajectoryReply reply;
+    grpc::Status s = client.CheckTrajectory(request, &reply);
+    if (!s.ok()) return FailRpc("CheckTrajectory", s);
+    if (reply.valid()) {
+      std::printf("trajectory of %zu waypoints is valid, min clearance %.4f m (map version %llu)\n", count,
+                  reply.min_clearance_m(), static_cast<unsigned long long>(reply.map_version()));
+      return 0;
+    }
+    std::printf("trajectory invalid at waypoint %d (%s), min clearance %.4f m (map version %llu)\n",
+                reply.first_invalid_index(), VerdictName(reply.first_invalid_verdict()), reply.min_clearance_m(),
+                static_cast<unsigned long long>(reply.map_version()));
+    return 3;
+  }
+  auto run = [&](const std::string& checker, v1::CheckStatesReply* reply, double* ms) -> int {
+    v1::CheckStatesRequest request;
+    request.set_robot_id(robot.robot_id());
+    *request.mutable_states_f64() = client::PackDoubles(states);
+    if (int rc = Options(opts, checker, request.mutable_options()); rc != 0) return rc;
+    const auto t0 = std::chrono::steady_clock::now();
+    grpc::Status s = client.CheckStates(request, reply);
+    *ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    return s.ok() ? 0 : FailRpc("CheckStates", s);
+  };
+  if (opts.count("--compare")) {
+    v1::CheckStatesReply esdf, occupancy;
+    double esdf_ms = 0, occupancy_ms = 0;
+    if (int rc = run("esdf", &esdf, &esdf_ms); rc != 0) return rc;
+    if (int rc = run("occupancy", &occupancy, &occupancy_ms); rc != 0) return rc;
+    size_t agree = 0;
+    for (size_t i = 0; i < count; ++i) agree += esdf.valid()[i] == occupancy.valid()[i];
+    std::printf("%zu states of %s (map version %llu): esdf %.1f ms (%.0f states/s, %u valid), occupancy %.1f ms "
+                "(%.0f states/s, %u valid): esdf %.1fx faster, agreement %.1f %%\n",
+                count, robot.robot_id().c_str(), static_cast<unsigned long long>(esdf.map_version()), esdf_ms,
+                count / (esdf_ms / 1000.0), esdf.valid_count(), occupancy_ms, count / (occupancy_ms / 1000.0),
+                occupancy.valid_count(), occupancy_ms / esdf_ms, 100.0 * agree / count);
+    return 0;
+  }
+  v1::CheckStatesReply reply;
+  double ms = 0;
+  if (int rc = run(opts.count("--checker") ? opts["--checker"] : "esdf", &reply, &ms); rc != 0) return rc;
+  const std::vector<float> clearance = client::UnpackFloats(reply.min_clearances_f32());
+  if (count <= 50) {
+    for (size_t i = 0; i < count; ++i) {
+      std::printf("state %zu: %-14s clearance %.4f m\n", i, VerdictName(reply.verdicts(static_cast<int>(i))), clearance[i]);
+    }
+  }
+  std::printf("%u of %zu states valid (map version %llu), %.1f ms\n", reply.valid_count(), count,
+              static_cast<unsigned long long>(reply.map_version()), ms);
+  return 0;
+}
+
+}  // namespace clearance::cli

@@ -1,0 +1,23 @@
+#!/usr/bin/env bash
+# Runs the planning benchmarks (README "Planning benchmarks") over the MotionBenchMaker Panda
+# problems and writes one JSON object per line to bench-results/plan.jsonl and checks.jsonl.
+# Usage: scripts/bench-plan.sh [ROBOT_DIR] [OCCUPANCY_PER_FAMILY]
+#   ROBOT_DIR             default ../shared/robots/franka_panda/vamp
+#   OCCUPANCY_PER_FAMILY  problems per family for the occupancy checker on perceived maps
+#                         (its OctoMap takes ~8 s per problem to build at 2 cm; default 3; 0 = all)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+dir=${1:-../shared/robots/franka_panda/vamp}
+occupancy_per_family=${2:-3}
+bench=build/bin/clearance-bench
+[ -x "$bench" ] || { echo "build first: scripts/test.sh or cmake --build build" >&2; exit 1; }
+[ -f "$dir/problems.tar.bz2" ] || { echo "no MotionBenchMaker problems at $dir" >&2; exit 1; }
+mkdir -p bench-results
+: > bench-results/plan.jsonl
+: > bench-results/checks.jsonl
+common=(--problems "$dir/problems.tar.bz2" --robot "$dir/panda_spherized.urdf" --srdf "$dir/panda.srdf" --time-limit 1)
+run() { echo "+ clearance-bench $*" >&2; "$bench" "$@" --json >> "bench-results/$1.jsonl"; }
+run checks --robot "$dir/panda_spherized.urdf" --srdf "$dir/panda.srdf"
+run plan "${common[@]}" --map perceived --checker esdf --planner RRTConnect+chomp
+run plan "${common[@]}" --map known --checker esdf,occupancy --planner RRTConnect
+run plan "${common[@]}" --map perceived --checker esdf,occupancy --planner RRTConnect --per-family "$occupancy_per_family"
