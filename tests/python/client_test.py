@@ -110,6 +110,47 @@ class LiveDaemon(unittest.TestCase):
         with self.assertRaises(ValueError):
             self.client.query([0.0, 1.0])  # not triples
 
+    def test_planning_a_flying_sphere(self):
+        robot = self.client.load_robot(free_sphere=(0.1, (-1, -1, 0.3), (1, 1, 2.2)), robot_id="py_drone")
+        self.assertEqual(robot["robot_id"], "py_drone")
+        self.assertEqual([j["name"] for j in robot["joints"]], ["x", "y", "z"])
+        self.assertEqual(robot["sphere_count"], 1)
+        # Free in front of the wall, in collision against it, outside the bounds.
+        checks = self.client.check_states("py_drone", [[0, 0, 1.0], [0, 0, 1.95], [0, 0, 2.5]])
+        self.assertEqual(checks["verdicts"], ["valid", "environment", "out_of_bounds"])
+        self.assertAlmostEqual(checks["min_clearances"][0], 1.0 - 0.1, delta=0.06)
+        # A known plate across the straight line: the plan goes around it.
+        self.client.set_obstacle("plate", "box", ((0, 0, 1.15), (1, 0, 0, 0)), half_extents_m=(0.3, 0.3, 0.05))
+        try:
+            r = self.client.plan("py_drone", [0, 0, 0.8], [0, 0, 1.5], planner="RRTConnect+chomp", time_s=5.0,
+                                 unknown="free")
+            self.assertEqual(r["error_code"], "SUCCESS", r["message"])
+            self.assertEqual(r["joint_names"], ["x", "y", "z"])
+            rows = [list(map(float, w)) for w in r["waypoints"]]
+            self.assertEqual(rows[0], [0, 0, 0.8])
+            self.assertEqual(rows[-1], [0, 0, 1.5])
+            self.assertEqual(len(r["times_s"]), len(rows))
+            self.assertIn("plan", r["stages"])
+            self.assertIsNotNone(r["optimize"])
+            # Every waypoint clears the plate (|x|, |y| <= 0.3, |z - 1.15| <= 0.05) by the radius.
+            for x, y, z in rows:
+                dx, dy, dz = max(abs(x) - 0.3, 0), max(abs(y) - 0.3, 0), max(abs(z - 1.15) - 0.05, 0)
+                self.assertGreater((dx * dx + dy * dy + dz * dz) ** 0.5, 0.1 - 1e-6)
+            t = self.client.check_trajectory("py_drone", rows, unknown="free")
+            self.assertTrue(t["valid"])
+            self.assertEqual(t["first_invalid_index"], -1)
+            m = self.client.check_motions("py_drone", [[0, 0, 0.8]], [[0, 0, 1.5]], unknown="free")
+            self.assertEqual(list(m["valid"]), [0])  # straight through the plate
+            with self.assertRaises(ClearanceError) as e:
+                self.client.plan("py_drone", [0, 0, float("nan")], [0, 0, 1.5])
+            self.assertEqual(e.exception.code, grpc.StatusCode.INVALID_ARGUMENT)
+            self.assertIn("start_state.position[2]", str(e.exception))
+            with self.assertRaises(ClearanceError) as e:
+                self.client.plan("py_drone", [0, 0, 0.8], [0, 0, 1.5], planner="chomp", checker="occupancy")
+            self.assertEqual(e.exception.code, grpc.StatusCode.FAILED_PRECONDITION)  # no OctoMap in this daemon
+        finally:
+            self.client.remove_obstacles(["plate"])
+
     def test_example_script_runs(self):
         out = subprocess.run([sys.executable, os.path.join(HERE, "..", "..", "clients", "python", "examples",
                                                            "query_example.py"), "--server", self.address],

@@ -20,8 +20,8 @@ except ImportError:  # numpy is optional
 
 def _import_stubs():
     try:
-        from clearance.v1 import map_service_pb2, map_service_pb2_grpc
-        return map_service_pb2, map_service_pb2_grpc
+        from clearance.v1 import map_service_pb2, map_service_pb2_grpc, planning_service_pb2, planning_service_pb2_grpc
+        return map_service_pb2, map_service_pb2_grpc, planning_service_pb2, planning_service_pb2_grpc
     except ImportError:
         pass
     here = os.path.dirname(os.path.abspath(__file__))
@@ -30,16 +30,17 @@ def _import_stubs():
     for path in candidates:
         if path and os.path.isfile(os.path.join(path, "clearance", "v1", "map_service_pb2.py")):
             sys.path.insert(0, os.path.abspath(path))
-            from clearance.v1 import map_service_pb2, map_service_pb2_grpc
-            return map_service_pb2, map_service_pb2_grpc
+            from clearance.v1 import (map_service_pb2, map_service_pb2_grpc, planning_service_pb2,
+                                      planning_service_pb2_grpc)
+            return map_service_pb2, map_service_pb2_grpc, planning_service_pb2, planning_service_pb2_grpc
     raise ImportError("clearance gRPC stubs not found: build the clearance_python_stubs target "
                       "(scripts/test.sh does) or set CLEARANCE_PYTHON_STUBS to BUILD_DIR/python")
 
 
-pb, pb_grpc = _import_stubs()
+pb, pb_grpc, pl, pl_grpc = _import_stubs()
 import grpc  # noqa: E402  (python3-grpcio)
 
-__all__ = ["Client", "ClearanceError", "pb"]
+__all__ = ["Client", "ClearanceError", "pb", "pl"]
 
 
 class ClearanceError(RuntimeError):
@@ -73,14 +74,41 @@ def _floats(values, width, name):
     return data
 
 
+def _doubles(values, width, name):
+    """Packs joint values (numpy array, flat or nested sequence) as little-endian float64 bytes."""
+    if _np is not None and isinstance(values, _np.ndarray):
+        flat = _np.ascontiguousarray(values, dtype="<f8").reshape(-1)
+        data, count = flat.tobytes(), flat.size
+    else:
+        flat = array.array("d")
+        for v in values:
+            if isinstance(v, (list, tuple)) or (_np is not None and isinstance(v, _np.ndarray)):
+                flat.extend(float(x) for x in v)
+            else:
+                flat.append(float(v))
+        if sys.byteorder != "little":
+            flat.byteswap()
+        data, count = flat.tobytes(), len(flat)
+    if width and count % width != 0:
+        raise ValueError("%s: %d values is not a multiple of %d joints" % (name, count, width))
+    return data
+
+
 def _unpack(data, typecode="f"):
     a = array.array(typecode)
     a.frombytes(data)
     if sys.byteorder != "little" and typecode != "B":
         a.byteswap()
     if _np is not None:
-        return _np.frombuffer(data, dtype={"f": "<f4", "I": "<u4", "B": "u1"}[typecode]).copy()
+        return _np.frombuffer(data, dtype={"f": "<f4", "d": "<f8", "I": "<u4", "B": "u1"}[typecode]).copy()
     return a.tolist()
+
+
+def _rows(flat, width):
+    """A flat array as rows of `width` (a numpy matrix or a list of lists)."""
+    if _np is not None:
+        return _np.asarray(flat).reshape(-1, width)
+    return [list(flat[i:i + width]) for i in range(0, len(flat), width)]
 
 
 def _pose(pose):
@@ -102,6 +130,25 @@ def _pose(pose):
 
 _INTERPOLATION = {"trilinear": pb.INTERPOLATION_TRILINEAR, "nearest": pb.INTERPOLATION_NEAREST}
 _UNKNOWN = {"occupied": pb.UNKNOWN_POLICY_OCCUPIED, "free": pb.UNKNOWN_POLICY_FREE}
+_CHECKER = {"esdf": pl.CHECKER_ESDF, "occupancy": pl.CHECKER_OCCUPANCY}
+_MOTION = {"auto": pl.MOTION_CHECK_UNSPECIFIED, "discrete": pl.MOTION_CHECK_DISCRETE,
+           "certified": pl.MOTION_CHECK_CERTIFIED}
+_VERDICT = {pl.STATE_VERDICT_VALID: "valid", pl.STATE_VERDICT_OUT_OF_BOUNDS: "out_of_bounds",
+            pl.STATE_VERDICT_SELF_COLLISION: "self_collision", pl.STATE_VERDICT_ENVIRONMENT: "environment",
+            pl.STATE_VERDICT_UNSPECIFIED: "unspecified"}
+
+
+def _check_options(checker="esdf", unknown="occupied", margin_m=0.0, motion="auto", motion_resolution=0.0,
+                   min_map_version=0):
+    return pl.CheckOptions(checker=_CHECKER[checker], unknown_policy=_UNKNOWN[unknown], margin_m=margin_m,
+                           motion_check=_MOTION[motion], motion_resolution=motion_resolution,
+                           min_map_version=min_map_version)
+
+
+def _trajectory(t):
+    n = len(t.joint_names)
+    return {"joint_names": list(t.joint_names), "waypoints": _rows(_unpack(t.positions_f64, "d"), max(n, 1)),
+            "times_s": _unpack(t.times_from_start_s_f64, "d")}
 
 
 class Client:
@@ -120,6 +167,8 @@ class Client:
         else:
             self._channel = grpc.insecure_channel(address, options=options)
         self._stub = pb_grpc.MapServiceStub(self._channel)
+        self._planning = pl_grpc.PlanningServiceStub(self._channel)
+        self._joints = {}  # robot id -> joint count, from load_robot
         self._metadata = [("authorization", "Bearer " + token)] if token else None
         self.timeout_s = timeout_s
 
@@ -132,10 +181,10 @@ class Client:
     def __exit__(self, *exc):
         self.close()
 
-    def _call(self, name, request):
+    def _call(self, name, request, stub=None, extra_s=0.0):
         try:
-            return getattr(self._stub, name)(request, timeout=self.timeout_s, metadata=self._metadata,
-                                             wait_for_ready=True)
+            return getattr(stub or self._stub, name)(request, timeout=self.timeout_s + extra_s,
+                                                     metadata=self._metadata, wait_for_ready=True)
         except grpc.RpcError as e:
             raise ClearanceError(name, e) from None
 
@@ -239,3 +288,107 @@ class Client:
 
     def clear(self):
         return self._call("ClearMap", pb.ClearMapRequest())
+
+    # ---- planning (PlanningService) -------------------------------------------------------
+    # States are sequences of joint values in the robot's joint order (load_robot's "joints"),
+    # one per row: numpy arrays (N x J) or lists of lists; a flat list is read row after row.
+
+    def _width(self, robot_id):
+        if robot_id not in self._joints:
+            raise ValueError("robot %r was not loaded by this client (call load_robot first)" % robot_id)
+        return self._joints[robot_id]
+
+    def load_robot(self, urdf=None, sphere_yaml=None, srdf=None, robot_id="", free_sphere=None):
+        """Loads a robot from URDF text (with an optional cuRobo sphere YAML and SRDF text), or the
+        built-in flying sphere: free_sphere=(radius_m, (x0, y0, z0), (x1, y1, z1)).
+        -> dict(robot_id, joints [dict(name, type, lower, upper, max_velocity)], sphere_count,
+        self_collision_pairs, warnings)."""
+        r = pl.LoadRobotRequest(robot_id=robot_id, urdf_xml=urdf or "", sphere_yaml=sphere_yaml or "",
+                                srdf_xml=srdf or "")
+        if free_sphere is not None:
+            radius, lower, upper = free_sphere
+            r.free_sphere.radius_m = radius
+            r.free_sphere.lower_m.x, r.free_sphere.lower_m.y, r.free_sphere.lower_m.z = lower
+            r.free_sphere.upper_m.x, r.free_sphere.upper_m.y, r.free_sphere.upper_m.z = upper
+        reply = self._call("LoadRobot", r, self._planning)
+        self._joints[reply.robot_id] = len(reply.joints)
+        return {"robot_id": reply.robot_id, "name": reply.robot_name, "sphere_count": reply.sphere_count,
+                "self_collision_pairs": reply.self_collision_pairs, "warnings": list(reply.warnings),
+                "joints": [{"name": j.name, "type": j.type, "lower": j.lower, "upper": j.upper,
+                            "max_velocity": j.max_velocity} for j in reply.joints]}
+
+    def robot_spheres(self, robot_id, states):
+        """World spheres of each state -> dict(spheres (N*S x 4 rows of x, y, z, r), links)."""
+        r = pl.GetRobotSpheresRequest(robot_id=robot_id, states_f64=_doubles(states, self._width(robot_id), "states"))
+        reply = self._call("GetRobotSpheres", r, self._planning)
+        return {"sphere_count": reply.sphere_count, "spheres": _rows(_unpack(reply.spheres_xyzr_f32), 4),
+                "links": list(reply.sphere_links)}
+
+    def check_states(self, robot_id, states, **options):
+        """-> dict(valid (bytes per state), verdicts (names), min_clearances, valid_count, map_version).
+        options: checker ('esdf' | 'occupancy'), unknown, margin_m, min_map_version."""
+        r = pl.CheckStatesRequest(robot_id=robot_id, states_f64=_doubles(states, self._width(robot_id), "states"),
+                                  options=_check_options(**options))
+        reply = self._call("CheckStates", r, self._planning)
+        return {"map_version": reply.map_version, "valid": _unpack(reply.valid, "B"),
+                "verdicts": [_VERDICT[v] for v in reply.verdicts], "min_clearances": _unpack(reply.min_clearances_f32),
+                "valid_count": reply.valid_count}
+
+    def check_motions(self, robot_id, from_states, to_states, **options):
+        """-> dict(valid, last_valid_fraction, valid_count, states_checked, map_version).
+        options as check_states, plus motion ('auto' | 'discrete' | 'certified'), motion_resolution."""
+        w = self._width(robot_id)
+        r = pl.CheckMotionsRequest(robot_id=robot_id, from_states_f64=_doubles(from_states, w, "from_states"),
+                                   to_states_f64=_doubles(to_states, w, "to_states"), options=_check_options(**options))
+        reply = self._call("CheckMotions", r, self._planning)
+        return {"map_version": reply.map_version, "valid": _unpack(reply.valid, "B"),
+                "last_valid_fraction": _unpack(reply.last_valid_fraction_f64, "d"), "valid_count": reply.valid_count,
+                "states_checked": reply.states_checked}
+
+    def check_trajectory(self, robot_id, waypoints, **options):
+        """-> dict(valid, first_invalid_index (-1 when valid), first_invalid_verdict, min_clearance_m)."""
+        r = pl.CheckTrajectoryRequest(robot_id=robot_id,
+                                      waypoints_f64=_doubles(waypoints, self._width(robot_id), "waypoints"),
+                                      options=_check_options(**options))
+        reply = self._call("CheckTrajectory", r, self._planning)
+        return {"map_version": reply.map_version, "valid": reply.valid,
+                "first_invalid_index": reply.first_invalid_index,
+                "first_invalid_verdict": _VERDICT[reply.first_invalid_verdict], "min_clearance_m": reply.min_clearance_m}
+
+    def plan(self, robot_id, start, goal, planner="RRTConnect", time_s=1.0, velocity_scale=1.0, simplify=True,
+             **options):
+        """Plans start -> goal (joint values in order) with planner RRTConnect, RRTstar, PRM, LazyPRM, BITstar,
+        KPIECE1, chomp or <planner>+chomp. -> dict(error_code (MoveIt's name), message, joint_names,
+        waypoints (rows), times_s, planning_time_s, stages {name: ms}, path_length, min_clearance_m,
+        state_checks, optimize (dict or None), map_version). options as check_states."""
+        r = pl.MotionPlanRequest(robot_id=robot_id, planner_id=planner, allowed_planning_time_s=time_s,
+                                 max_velocity_scaling_factor=velocity_scale, skip_simplification=not simplify,
+                                 options=_check_options(**options))
+        r.start_state.position.extend(float(v) for v in start)
+        r.goal_state.position.extend(float(v) for v in goal)
+        reply = self._call("Plan", r, self._planning, extra_s=time_s)
+        out = {"error_code": reply.error_code_name, "message": reply.message, "planner": reply.planner_id,
+               "planning_time_s": reply.planning_time_s, "stages": {s.stage: s.ms for s in reply.stages},
+               "path_length": reply.path_length, "min_clearance_m": reply.min_clearance_m,
+               "state_checks": reply.state_checks, "map_version": reply.map_version, "optimize": None}
+        out.update(_trajectory(reply.trajectory))
+        if reply.HasField("optimize"):
+            o = reply.optimize
+            out["optimize"] = {"iterations": o.iterations, "cost_before": o.cost_before, "cost_after": o.cost_after,
+                               "used": o.used}
+        return out
+
+    def optimize(self, robot_id, seed, waypoints=0, algorithm="", time_s=1.0, **options):
+        """CHOMP-style optimisation of a seed (two states: a straight line; or a path) on the ESDF.
+        -> dict(valid, joint_names, waypoints, times_s, iterations, cost_before, cost_after, min_clearance_m)."""
+        r = pl.OptimizeRequest(robot_id=robot_id, seed_f64=_doubles(seed, self._width(robot_id), "seed"),
+                               options=_check_options(**options))
+        r.optimizer.waypoints = waypoints
+        r.optimizer.algorithm = algorithm
+        r.optimizer.time_limit_s = time_s
+        reply = self._call("Optimize", r, self._planning, extra_s=time_s)
+        out = {"valid": reply.valid, "iterations": reply.stats.iterations, "cost_before": reply.stats.cost_before,
+               "cost_after": reply.stats.cost_after, "min_clearance_m": reply.min_clearance_m,
+               "optimize_ms": reply.optimize_ms, "map_version": reply.map_version}
+        out.update(_trajectory(reply.trajectory))
+        return out
