@@ -12,6 +12,7 @@
 #include "clearance/mapping/esdf_field.h"
 #include "clearance/mapping/esdf_integrator.h"
 #include "clearance/mapping/occupancy/octree_checkers.h"
+#include "clearance/mapping/occupancy/perceive.h"
 #include "clearance/mapping/scene.h"
 #include "clearance/mapping/tsdf_integrator.h"
 #include "clearance/planning/robot_checker.h"
@@ -76,27 +77,19 @@ int RunChecks(int argc, char** argv) {
   // The perceived map: 12 depth images of the work cell fused into both maps.
   const float voxel = static_cast<float>(*voxel_arg);
   const Scene scene = Workcell();
-  TsdfConfig tc;
-  tc.truncation_m = 3 * voxel;
-  tc.dropoff_epsilon_m = voxel;
-  auto integrator = std::move(*TsdfIntegrator::Create(TsdfIntegratorType::kProjective, tc));
-  OccupancyConfig oc;
-  oc.resolution_m = voxel;
-  auto octomap = std::move(*OccupancyMap::Create(oc));
-  TsdfLayer tsdf(voxel);
-  const PinholeCamera camera{320, 240, 277.0f, 277.0f, 160.0f, 120.0f};
-  const SceneRayCaster caster(scene);
+  std::vector<Transform> views;
   for (int i = 0; i < 12; ++i) {
     const float a = 2.0f * static_cast<float>(M_PI) * static_cast<float>(i) / 12.0f;
-    const Transform T = LookAt({0.3f + 1.6f * std::cos(a), 1.6f * std::sin(a), 1.2f}, {0.3f, 0.0f, 0.3f});
-    const DepthImage depth = RenderDepth(caster, camera, T);
-    if (auto r = integrator->IntegrateDepth(depth, camera, T, &tsdf); !r) return fail(r.error());
-    if (auto r = octomap->InsertDepth(depth, camera, T); !r) return fail(r.error());
+    views.push_back(LookAt({0.3f + 1.6f * std::cos(a), 1.6f * std::sin(a), 1.2f}, {0.3f, 0.0f, 0.3f}));
   }
-  auto layer = std::make_shared<EsdfLayer>(voxel);
-  if (auto r = (*EsdfUpdater::Create(EsdfUpdaterType::kBatch, EsdfConfig{}))->Rebuild(tsdf, layer.get()); !r) {
-    return fail(r.error());
-  }
+  PerceiveConfig perceive;
+  perceive.voxel_size_m = voxel;
+  perceive.max_range_m = 5.0f;
+  perceive.clear_no_return_m = 0.0f;  // the floor returns every ray that matters
+  Expected<PerceivedMap> seen = PerceiveScene(SceneRayCaster(scene), views, perceive);
+  if (!seen) return fail(seen.error());
+  const std::shared_ptr<const EsdfLayer>& layer = seen->esdf;
+  std::unique_ptr<OccupancyMap> octomap = std::move(seen->occupancy);
   planning::CheckerConfig config;  // unknown space counts as occupied
   auto esdf = planning::RobotChecker::Create(
       *robot, self, std::make_shared<DistanceFieldSphereChecker>(std::make_shared<EsdfField>(layer, 2.0f)), config);

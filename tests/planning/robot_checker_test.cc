@@ -13,6 +13,7 @@
 #include "clearance/mapping/esdf_field.h"
 #include "clearance/mapping/esdf_integrator.h"
 #include "clearance/mapping/occupancy/octree_checkers.h"
+#include "clearance/mapping/occupancy/perceive.h"
 #include "support/scene_sphere_checker.h"
 #include "support/test_support.h"
 
@@ -31,22 +32,15 @@ struct WallWorld {
   WallWorld() {
     scene.Add(Primitive::Box({1.0f, 0.0f, 0.0f}, {0.1f, 0.8f, 0.8f}));
     testing::AddClosedRoom(&scene, 2.3f);
-    TsdfConfig tc;
-    tc.truncation_m = 3 * kVoxel;
-    tc.dropoff_epsilon_m = kVoxel;
-    auto integrator = std::move(*TsdfIntegrator::Create(TsdfIntegratorType::kProjective, tc));
-    OccupancyConfig oc;
-    oc.resolution_m = kVoxel;
-    octomap = std::move(*OccupancyMap::Create(oc));
-    TsdfLayer tsdf(kVoxel);
-    const SceneRayCaster caster(scene);
-    for (const Transform& T : testing::SphereOfViews({0.0f, 0, 0}, 1.5f, 16)) {
-      const DepthImage depth = RenderDepth(caster, testing::SmallCamera(), T);
-      EXPECT_TRUE(integrator->IntegrateDepth(depth, testing::SmallCamera(), T, &tsdf).has_value());
-      EXPECT_TRUE(octomap->InsertDepth(depth, testing::SmallCamera(), T).has_value());
-    }
-    auto layer = std::make_shared<EsdfLayer>(kVoxel);
-    EXPECT_TRUE((*EsdfUpdater::Create(EsdfUpdaterType::kBatch, EsdfConfig{}))->Rebuild(tsdf, layer.get()).has_value());
+    PerceiveConfig config;
+    config.voxel_size_m = kVoxel;
+    config.camera = testing::SmallCamera();
+    config.max_range_m = 5.0f;
+    config.clear_no_return_m = 0.0f;  // the closed room returns every ray
+    Expected<PerceivedMap> seen = PerceiveScene(SceneRayCaster(scene), testing::SphereOfViews({0.0f, 0, 0}, 1.5f, 16), config);
+    EXPECT_TRUE(seen.has_value()) << seen.error().ToString();
+    octomap = std::move(seen->occupancy);
+    const std::shared_ptr<const EsdfLayer>& layer = seen->esdf;
     esdf = std::make_shared<DistanceFieldSphereChecker>(std::make_shared<EsdfField>(layer, 2.0f));
     fcl = std::make_shared<FclOctreeSphereChecker>(octomap->shared_tree());
   }

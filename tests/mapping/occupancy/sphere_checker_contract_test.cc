@@ -9,6 +9,7 @@
 #include "clearance/mapping/esdf_field.h"
 #include "clearance/mapping/esdf_integrator.h"
 #include "clearance/mapping/occupancy/octree_checkers.h"
+#include "clearance/mapping/occupancy/perceive.h"
 #include "support/test_support.h"
 
 namespace clearance {
@@ -23,22 +24,15 @@ struct World {
     scene.Add(Primitive::Sphere({0, 0, 0}, 0.35f));
     scene.Add(Primitive::Box({0.7f, 0.3f, 0}, {0.15f, 0.2f, 0.3f}));
     testing::AddClosedRoom(&scene, 2.3f);
-    TsdfConfig tc;
-    tc.truncation_m = 3 * kVoxel;
-    tc.dropoff_epsilon_m = kVoxel;
-    auto integrator = std::move(*TsdfIntegrator::Create(TsdfIntegratorType::kProjective, tc));
-    OccupancyConfig oc;
-    oc.resolution_m = kVoxel;
-    auto octomap = std::move(*OccupancyMap::Create(oc));
-    TsdfLayer tsdf(kVoxel);
-    const SceneRayCaster caster(scene);
-    for (const Transform& T : testing::SphereOfViews({0.3f, 0, 0}, 1.6f, 16)) {
-      const DepthImage depth = RenderDepth(caster, testing::SmallCamera(), T);
-      EXPECT_TRUE(integrator->IntegrateDepth(depth, testing::SmallCamera(), T, &tsdf).has_value());
-      EXPECT_TRUE(octomap->InsertDepth(depth, testing::SmallCamera(), T).has_value());
-    }
-    auto esdf_layer = std::make_shared<EsdfLayer>(kVoxel);
-    EXPECT_TRUE((*EsdfUpdater::Create(EsdfUpdaterType::kBatch, EsdfConfig{}))->Rebuild(tsdf, esdf_layer.get()).has_value());
+    PerceiveConfig config;
+    config.voxel_size_m = kVoxel;
+    config.camera = testing::SmallCamera();
+    config.max_range_m = 5.0f;
+    config.clear_no_return_m = 0.0f;  // the closed room returns every ray
+    Expected<PerceivedMap> seen = PerceiveScene(SceneRayCaster(scene), testing::SphereOfViews({0.3f, 0, 0}, 1.6f, 16), config);
+    EXPECT_TRUE(seen.has_value()) << seen.error().ToString();
+    std::unique_ptr<OccupancyMap> octomap = std::move(seen->occupancy);
+    const std::shared_ptr<const EsdfLayer>& esdf_layer = seen->esdf;
     esdf = std::make_shared<DistanceFieldSphereChecker>(std::make_shared<EsdfField>(esdf_layer, 2.0f));
     octree = std::make_shared<OctreeSphereChecker>(octomap->shared_tree());
     fcl = std::make_shared<FclOctreeSphereChecker>(octomap->shared_tree());
