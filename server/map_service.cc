@@ -311,7 +311,7 @@ grpc::Status MapServiceImpl::CheckSpheres(grpc::ServerContext* context, const v1
       for (size_t c = begin; c < end; c += kChunk) {
         const size_t m = std::min(kChunk, end - c);
         clearance::CheckSpheres(*snapshot->field, Span<const Sphere>(spheres.data() + c, m), margin, unknown,
-                                interpolation, Span<SphereCheck>(checks, m));
+                                interpolation, Span<SphereCheck>(checks, m), /*gradients=*/false);
         for (size_t k = 0; k < m; ++k) {
           const size_t i = c + k;
           (*free)[i] = checks[k].free ? 1 : 0;

@@ -72,20 +72,35 @@ void EsdfField::SampleBatch(Span<const Vec3f> points_W, Interpolation interpolat
   }
 }
 
-DistanceSample EsdfField::Nearest(const Vec3f& p_W) const {
+void EsdfField::SampleDistances(Span<const Vec3f> points_W, Interpolation interpolation, Span<DistanceSample> out) const {
+  const size_t n = std::min(points_W.size(), out.size());
+  if (interpolation == Interpolation::kNearest) {
+    for (size_t i = 0; i < n; ++i) out[i] = NearestDistance(points_W[i]);
+  } else {
+    for (size_t i = 0; i < n; ++i) out[i] = TrilinearImpl<false>(points_W[i]);
+  }
+}
+
+DistanceSample EsdfField::NearestDistance(const Vec3f& p_W) const {
   DistanceSample s;
-  const GlobalVoxelIndex g = GlobalVoxelFromPoint(p_W, inv_voxel_);
-  const EsdfVoxel* v = Voxel(g);
+  const EsdfVoxel* v = Voxel(GlobalVoxelFromPoint(p_W, inv_voxel_));
   if (v == nullptr || !v->observed()) return s;
   s.distance_m = v->distance_m;
   s.state = Observation::kObserved;
+  return s;
+}
+
+DistanceSample EsdfField::Nearest(const Vec3f& p_W) const {
+  DistanceSample s = NearestDistance(p_W);
+  if (s.state != Observation::kObserved) return s;
   // The gradient of the nearest read is that of the trilinear field around the point, when defined.
   const DistanceSample t = Trilinear(p_W);
   if (t.state == Observation::kObserved) s.gradient_W = t.gradient_W;
   return s;
 }
 
-DistanceSample EsdfField::Trilinear(const Vec3f& p_W) const {
+template <bool kGradient>
+DistanceSample EsdfField::TrilinearImpl(const Vec3f& p_W) const {
   DistanceSample s;
   // Voxel centres sit at (g + 0.5)·v: the cell of centres holding p starts at floor(p/v − 0.5).
   const Vec3f u = p_W * inv_voxel_ - Vec3f::Constant(0.5f);
@@ -117,14 +132,18 @@ DistanceSample EsdfField::Trilinear(const Vec3f& p_W) const {
   const float d01 = d[4] * sx + d[5] * tx, d11 = d[6] * sx + d[7] * tx;
   const float d0 = d00 * sy + d10 * ty, d1 = d01 * sy + d11 * ty;
   s.distance_m = d0 * sz + d1 * tz;
+  s.state = Observation::kObserved;
+  if constexpr (!kGradient) return s;
   const float gx = ((d[1] - d[0]) * sy * sz + (d[3] - d[2]) * ty * sz + (d[5] - d[4]) * sy * tz + (d[7] - d[6]) * ty * tz);
   const float gy = (d10 - d00) * sz + (d11 - d01) * tz;
   const float gz = d1 - d0;
   const Vec3f grad = Vec3f(gx, gy, gz) * inv_voxel_;
   const float len = grad.norm();
   s.gradient_W = len > 1e-6f ? Vec3f(grad / len) : Vec3f::Zero();
-  s.state = Observation::kObserved;
   return s;
 }
+
+template DistanceSample EsdfField::TrilinearImpl<true>(const Vec3f&) const;
+template DistanceSample EsdfField::TrilinearImpl<false>(const Vec3f&) const;
 
 }  // namespace clearance

@@ -73,4 +73,21 @@ void CombinedField::SampleBatch(Span<const Vec3f> points_W, Interpolation interp
   for (size_t i = 0; i < n; ++i) out[i] = Sample(points_W[i], interpolation);
 }
 
+void CombinedField::SampleDistances(Span<const Vec3f> points_W, Interpolation interpolation, Span<DistanceSample> out) const {
+  perceived_->SampleDistances(points_W, interpolation, out);
+  if (obstacles_ == nullptr || obstacles_->empty()) return;
+  const size_t n = std::min(points_W.size(), out.size());
+  for (size_t i = 0; i < n; ++i) {
+    // The same rule as Sample, without gradients.
+    DistanceSample& s = out[i];
+    const float known = obstacles_->SignedDistance(points_W[i]);
+    if (known < 0.0f || (s.state == Observation::kObserved && known < s.distance_m)) {
+      s.distance_m = known;
+      s.state = Observation::kObserved;
+    } else if (s.state == Observation::kUnknown) {
+      s.distance_m = known;
+    }
+  }
+}
+
 }  // namespace clearance

@@ -17,7 +17,7 @@ SphereCheck CheckSphere(const DistanceField& field, const Sphere& sphere, float 
 }
 
 void CheckSpheres(const DistanceField& field, Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown,
-                  Interpolation interpolation, Span<SphereCheck> out) {
+                  Interpolation interpolation, Span<SphereCheck> out, bool gradients) {
   const size_t n = std::min(spheres.size(), out.size());
   // Chunks through the field's batch call: one virtual call per 64 spheres, scratch on the stack.
   constexpr size_t kChunk = 64;
@@ -26,7 +26,11 @@ void CheckSpheres(const DistanceField& field, Span<const Sphere> spheres, float 
   for (size_t begin = 0; begin < n; begin += kChunk) {
     const size_t m = std::min(kChunk, n - begin);
     for (size_t k = 0; k < m; ++k) centres[k] = spheres[begin + k].head<3>();
-    field.SampleBatch(Span<const Vec3f>(centres, m), interpolation, Span<DistanceSample>(samples, m));
+    if (gradients) {
+      field.SampleBatch(Span<const Vec3f>(centres, m), interpolation, Span<DistanceSample>(samples, m));
+    } else {
+      field.SampleDistances(Span<const Vec3f>(centres, m), interpolation, Span<DistanceSample>(samples, m));
+    }
     for (size_t k = 0; k < m; ++k) {
       const DistanceSample& s = samples[k];
       SphereCheck& c = out[begin + k];

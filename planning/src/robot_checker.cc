@@ -72,7 +72,7 @@ StateReport RobotChecker::Evaluate(const double* q, Scratch* s, std::vector<floa
   }
   s->kinematics.Update(q);
   const auto& spheres = s->kinematics.spheres();
-  environment_->CheckBatch(spheres, config_.margin_m, config_.unknown, s->checks);
+  environment_->CheckClearances(spheres, config_.margin_m, config_.unknown, s->checks);
   r.min_clearance_m = std::numeric_limits<float>::infinity();
   bool environment_ok = true;
   if (clear != nullptr) clear->resize(spheres.size());
@@ -113,15 +113,24 @@ bool RobotChecker::IsValid(const double* q, Scratch* s) const {
   }
   s->kinematics.Update(q);
   const std::vector<Eigen::Vector4f>& spheres = s->kinematics.spheres();
-  // The environment in chunks (one batch call each), then self-collision: most invalid states
-  // of a cluttered scene are found in the first chunks.
+  // The sphere that collided last time first (a planner's next state is usually near its last
+  // one), then the environment in chunks (one batch call each), then self-collision: most
+  // invalid states of a cluttered scene are found in the first chunks.
+  if (s->last_collider >= 0) {
+    environment_->CheckClearances(Span<const Sphere>(&spheres[s->last_collider], 1), config_.margin_m, config_.unknown,
+                                  Span<SphereCheck>(&s->checks[s->last_collider], 1));
+    if (!s->checks[s->last_collider].free) return false;
+  }
   constexpr size_t kChunk = 8;
   for (size_t begin = 0; begin < spheres.size(); begin += kChunk) {
     const size_t m = std::min(kChunk, spheres.size() - begin);
-    environment_->CheckBatch(Span<const Sphere>(spheres.data() + begin, m), config_.margin_m, config_.unknown,
-                             Span<SphereCheck>(s->checks.data() + begin, m));
+    environment_->CheckClearances(Span<const Sphere>(spheres.data() + begin, m), config_.margin_m, config_.unknown,
+                                  Span<SphereCheck>(s->checks.data() + begin, m));
     for (size_t i = begin; i < begin + m; ++i) {
-      if (!s->checks[i].free) return false;
+      if (!s->checks[i].free) {
+        s->last_collider = static_cast<int>(i);
+        return false;
+      }
     }
   }
   return self_ == nullptr || !self_->InCollision(s->kinematics);

@@ -90,6 +90,34 @@ TEST(KnownObstacles, CombineWithThePerceivedFieldByMinimum) {
 }
 
 // Sphere checks agree with the analytic geometry except within one voxel of a surface.
+// The gradient-free path collision checks take returns the same distances and states as the full
+// one, for the ESDF alone and combined with known obstacles, at both interpolations.
+TEST(KnownObstacles, DistancesWithoutGradientsMatchTheFullSamples) {
+  const Perceived& w = World();
+  auto obstacles = std::make_shared<KnownObstacles>();
+  ASSERT_TRUE(obstacles->Set("wall", Primitive::Box({0.0f, 0.0f, 1.0f}, {2.0f, 2.0f, 0.05f})).ok());
+  const CombinedField combined(w.field, obstacles);
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> u(-2.5f, 2.5f);
+  std::vector<Vec3f> points(3000);
+  for (Vec3f& p : points) p = Vec3f(u(rng), u(rng), u(rng));  // inside, outside, unknown beyond the room
+  for (const DistanceField* field : {static_cast<const DistanceField*>(w.field.get()),
+                                     static_cast<const DistanceField*>(&combined)}) {
+    for (Interpolation interpolation : {Interpolation::kNearest, Interpolation::kTrilinear}) {
+      std::vector<DistanceSample> full(points.size()), fast(points.size());
+      field->SampleBatch(points, interpolation, full);
+      field->SampleDistances(points, interpolation, fast);
+      int observed = 0;
+      for (size_t i = 0; i < points.size(); ++i) {
+        ASSERT_EQ(fast[i].state, full[i].state) << points[i].transpose();
+        ASSERT_EQ(fast[i].distance_m, full[i].distance_m) << points[i].transpose();
+        observed += full[i].state == Observation::kObserved;
+      }
+      EXPECT_GT(observed, 500);
+    }
+  }
+}
+
 TEST(SphereCheck, AgreesWithAnalyticGeometryAwayFromSurfaces) {
   const Perceived& w = World();
   std::mt19937 rng(8);

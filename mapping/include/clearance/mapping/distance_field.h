@@ -47,6 +47,12 @@ class DistanceField {
   /// Sample for each point; out.size() must equal points_W.size().
   virtual void SampleBatch(Span<const Vec3f> points_W, Interpolation interpolation,
                            Span<DistanceSample> out) const = 0;
+  /// SampleBatch without gradients (gradient_W is left unspecified): what collision checks need,
+  /// cheaper where the field computes gradients.
+  virtual void SampleDistances(Span<const Vec3f> points_W, Interpolation interpolation,
+                               Span<DistanceSample> out) const {
+    SampleBatch(points_W, interpolation, out);
+  }
   virtual FieldCapabilities capabilities() const = 0;
 };
 

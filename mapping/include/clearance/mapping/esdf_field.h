@@ -18,13 +18,17 @@ class EsdfField final : public DistanceField {
 
   DistanceSample Sample(const Vec3f& p_W, Interpolation interpolation) const override;
   void SampleBatch(Span<const Vec3f> points_W, Interpolation interpolation, Span<DistanceSample> out) const override;
+  void SampleDistances(Span<const Vec3f> points_W, Interpolation interpolation, Span<DistanceSample> out) const override;
   FieldCapabilities capabilities() const override;
 
   const EsdfLayer& layer() const { return *layer_; }
 
  private:
+  template <bool kGradient>
+  DistanceSample TrilinearImpl(const Vec3f& p_W) const;
+  DistanceSample NearestDistance(const Vec3f& p_W) const;
   DistanceSample Nearest(const Vec3f& p_W) const;
-  DistanceSample Trilinear(const Vec3f& p_W) const;
+  DistanceSample Trilinear(const Vec3f& p_W) const { return TrilinearImpl<true>(p_W); }
   const EsdfBlock* Block(const BlockIndex& b) const;
   const EsdfVoxel* Voxel(const GlobalVoxelIndex& g) const;
 

@@ -27,8 +27,9 @@ struct SphereCheck {
 /// Checks each sphere against `field`: free when its clearance exceeds `margin_m` (and, under
 /// UnknownPolicy::kOccupied, its centre is observed). out.size() must equal spheres.size().
 /// Thread-safe when the field is; never allocates.
+/// With `gradients` false, gradient_W is left unspecified (cheaper: collision checks need none).
 void CheckSpheres(const DistanceField& field, Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown,
-                  Interpolation interpolation, Span<SphereCheck> out);
+                  Interpolation interpolation, Span<SphereCheck> out, bool gradients = true);
 
 /// One sphere: "is this sphere free with margin m".
 SphereCheck CheckSphere(const DistanceField& field, const Sphere& sphere, float margin_m, UnknownPolicy unknown,
@@ -49,6 +50,11 @@ class SphereChecker {
   virtual SphereCheck Check(const Sphere& sphere, float margin_m, UnknownPolicy unknown) const = 0;
   /// Check for each sphere; out.size() must equal spheres.size().
   virtual void CheckBatch(Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown, Span<SphereCheck> out) const;
+  /// CheckBatch with gradient_W left unspecified (what state checks need; cheaper where it matters).
+  virtual void CheckClearances(Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown,
+                               Span<SphereCheck> out) const {
+    CheckBatch(spheres, margin_m, unknown, out);
+  }
   virtual SphereCheckerCapabilities capabilities() const = 0;
 };
 
@@ -63,6 +69,10 @@ class DistanceFieldSphereChecker final : public SphereChecker {
   }
   void CheckBatch(Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown, Span<SphereCheck> out) const override {
     CheckSpheres(*field_, spheres, margin_m, unknown, interpolation_, out);
+  }
+  void CheckClearances(Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown,
+                       Span<SphereCheck> out) const override {
+    CheckSpheres(*field_, spheres, margin_m, unknown, interpolation_, out, /*gradients=*/false);
   }
   SphereCheckerCapabilities capabilities() const override { return {true, field_->capabilities().has_gradient}; }
 

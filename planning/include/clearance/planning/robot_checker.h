@@ -54,6 +54,7 @@ class RobotChecker {
     Kinematics kinematics;
     std::vector<SphereCheck> checks;
     std::vector<double> a, b, q;
+    int last_collider{-1};  // IsValid: the sphere that collided last, checked first next time
     // Certified motions: sphere travel bounds over the segment, and one midpoint per bisection level.
     struct Level {
       std::vector<double> mid;
