@@ -37,6 +37,8 @@ const char* kPlanHelp =
     "  --margin M             clearance every sphere must exceed (default: half a voxel on perceived maps, 0)\n"
     "  --octomap-exact        OctoMap's exact (not discretised) insertion on perceived maps (slow)\n"
     "  --per-family N         at most N problems of each family (default all)\n"
+    "  --family TEXT          only the families whose name contains TEXT\n"
+    "  --floor-z Z            perceived maps: the rendered floor's top (default -0.5; the robot's base is at 0)\n"
     "  --json                 one JSON object per checker (one per line)\n";
 
 std::string Read(const std::string& path) {
@@ -83,7 +85,7 @@ int RunPlan(int argc, char** argv) {
   if (HelpRequested(argc, argv, kPlanHelp)) return 0;
   auto fail = [](const Status& s) { return Fail("plan", s); };
   Expected<Args> parsed = Args::Parse(argc, argv, {"problems", "robot", "srdf", "map", "checker", "planner", "time-limit",
-                                                   "per-family", "unknown", "voxel-size", "margin"},
+                                                   "per-family", "unknown", "voxel-size", "margin", "family", "floor-z"},
                                       {"json", "octomap-exact"});
   if (!parsed) return fail(parsed.error());
   const Args& args = *parsed;
@@ -114,7 +116,8 @@ int RunPlan(int argc, char** argv) {
   // returned paths clear of the true primitives.
   Expected<double> margin = args.GetDouble("margin", map == "perceived" ? 0.5 * (voxel ? *voxel : 0.02) : 0.0);
   Expected<int> per_family = args.GetInt("per-family", 0);
-  for (const Status& s : {time_limit.status(), voxel.status(), margin.status(), per_family.status()}) {
+  Expected<double> floor_z = args.GetDouble("floor-z", -0.5);
+  for (const Status& s : {time_limit.status(), voxel.status(), margin.status(), per_family.status(), floor_z.status()}) {
     if (!s.ok()) return fail(s);
   }
   auto robot = planning::RobotModel::FromUrdfFile(args.Get("robot", dir + "panda_spherized.urdf"));
@@ -150,6 +153,7 @@ int RunPlan(int argc, char** argv) {
   std::vector<double> perceive_ms, occupancy_ms;
   std::map<std::string, int> taken;
   for (const MbmProblem& p : *problems) {
+    if (args.Has("family") && p.family.find(args.Get("family", "")) == std::string::npos) continue;
     if (*per_family > 0 && taken[p.family]++ >= *per_family) continue;
     // The exact primitives: the truth every returned path is verified against.
     auto obstacles = std::make_shared<KnownObstacles>();
@@ -180,10 +184,10 @@ int RunPlan(int argc, char** argv) {
     } else {
       Scene scene;
       for (const auto& [id, primitive] : p.obstacles) scene.Add(primitive);
-      // The cameras also see a floor slab 15 cm below the robot's base (a real cell has one): rays
+      // The cameras also see a floor slab below the robot's base (a real cell has one): rays
       // through the workspace that hit nothing would leave it unobserved. Paths are still verified
       // against the problem's primitives only.
-      scene.Add(Primitive::Box({0.4f, 0.0f, -0.2f}, {1.5f, 1.5f, 0.05f}));
+      scene.Add(Primitive::Box({0.4f, 0.0f, static_cast<float>(*floor_z) - 0.05f}, {1.5f, 1.5f, 0.05f}));
       Expected<PerceivedMap> seen = PerceiveScene(SceneRayCaster(scene), views, perceive);
       if (!seen) return fail(seen.error());
       perceive_ms.push_back(seen->integrate_ms);
