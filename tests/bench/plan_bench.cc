@@ -37,7 +37,7 @@ const char* kPlanHelp =
     "  --margin M             clearance every sphere must exceed (default: half a voxel on perceived maps, 0)\n"
     "  --octomap-exact        OctoMap's exact (not discretised) insertion on perceived maps (slow)\n"
     "  --per-family N         at most N problems of each family (default all)\n"
-    "  --family TEXT          only the families whose name contains TEXT\n"
+    "  --family LIST          only the families whose name contains one of these (comma-separated)\n"
     "  --floor-z Z            perceived maps: the rendered floor's top (default -0.5; the robot's base is at 0)\n"
     "  --json                 one JSON object per checker (one per line)\n";
 
@@ -135,6 +135,7 @@ int RunPlan(int argc, char** argv) {
   PerceiveConfig perceive;
   perceive.voxel_size_m = static_cast<float>(*voxel);
   perceive.occupancy = std::find(checkers.begin(), checkers.end(), "occupancy") != checkers.end();
+  perceive.esdf = std::find(checkers.begin(), checkers.end(), "esdf") != checkers.end();
   // Cameras around the Panda's workspace at three heights and one from above, and eight on a mast
   // over the robot's base looking out (they see the free space around the robot inside cages and
   // boxes, which cameras outside cannot).
@@ -153,7 +154,12 @@ int RunPlan(int argc, char** argv) {
   std::vector<double> perceive_ms, occupancy_ms;
   std::map<std::string, int> taken;
   for (const MbmProblem& p : *problems) {
-    if (args.Has("family") && p.family.find(args.Get("family", "")) == std::string::npos) continue;
+    if (args.Has("family")) {
+      bool wanted = false;
+      std::stringstream list(args.Get("family", ""));
+      for (std::string f; std::getline(list, f, ',');) wanted |= !f.empty() && p.family.find(f) != std::string::npos;
+      if (!wanted) continue;
+    }
     if (*per_family > 0 && taken[p.family]++ >= *per_family) continue;
     // The exact primitives: the truth every returned path is verified against.
     auto obstacles = std::make_shared<KnownObstacles>();
@@ -192,8 +198,10 @@ int RunPlan(int argc, char** argv) {
       if (!seen) return fail(seen.error());
       perceive_ms.push_back(seen->integrate_ms);
       occupancy_ms.push_back(seen->occupancy_ms);
-      auto field = std::make_shared<EsdfField>(seen->esdf, perceive.max_distance_m);
-      environments["esdf"] = {std::make_shared<DistanceFieldSphereChecker>(field), field};
+      if (seen->esdf != nullptr) {
+        auto field = std::make_shared<EsdfField>(seen->esdf, perceive.max_distance_m);
+        environments["esdf"] = {std::make_shared<DistanceFieldSphereChecker>(field), field};
+      }
       if (seen->occupancy != nullptr) {
         keep_octomap = std::move(seen->occupancy);
         environments["occupancy"] = {std::make_shared<FclOctreeSphereChecker>(keep_octomap->shared_tree()), nullptr};
@@ -242,7 +250,7 @@ int RunPlan(int argc, char** argv) {
     if (map == "perceived") {
       json.Add("voxel_size_m", *voxel);
       json.Add("views", views.size());
-      json.Add("map_build_ms_median", Median(perceive_ms));
+      if (perceive.esdf) json.Add("map_build_ms_median", Median(perceive_ms));
       if (name == "occupancy") {
         json.Add("octomap_insert_ms_median", Median(occupancy_ms));
         json.Add("octomap_insertion", perceive.occupancy_discretize ? "discretized" : "exact");

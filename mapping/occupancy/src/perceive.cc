@@ -33,16 +33,18 @@ Expected<PerceivedMap> PerceiveScene(const RayCastable& world, const std::vector
   auto tsdf = std::make_shared<TsdfLayer>(voxel);
   for (const Transform& T : views) {
     const DepthImage depth = RenderDepth(world, config.camera, T);
-    const auto t0 = std::chrono::steady_clock::now();
-    CLEARANCE_ASSIGN_OR_RETURN(IntegrationReport r, integrator->IntegrateDepth(depth, config.camera, T, tsdf.get()));
-    (void)r;
-    const auto t1 = std::chrono::steady_clock::now();
-    out.integrate_ms += std::chrono::duration<double, std::milli>(t1 - t0).count();
+    if (config.esdf) {
+      const auto t0 = std::chrono::steady_clock::now();
+      CLEARANCE_ASSIGN_OR_RETURN(IntegrationReport r, integrator->IntegrateDepth(depth, config.camera, T, tsdf.get()));
+      (void)r;
+      out.integrate_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    }
     if (out.occupancy != nullptr) {
       CLEARANCE_ASSIGN_OR_RETURN(OccupancyInsertReport o, out.occupancy->InsertDepth(depth, config.camera, T));
       out.occupancy_ms += o.insert_ms;
     }
   }
+  if (!config.esdf) return out;
   EsdfConfig ec;
   ec.max_distance_m = config.max_distance_m;
   auto esdf = std::make_shared<EsdfLayer>(voxel);

@@ -14,6 +14,7 @@ struct PerceiveConfig {
   float voxel_size_m{0.02f};      // TSDF/ESDF voxel and OctoMap leaf; > 0
   float max_distance_m{2.0f};     // ESDF saturation; > 0
   PinholeCamera camera{320, 240, 277.0f, 277.0f, 160.0f, 120.0f};
+  bool esdf{true};                // fuse the TSDF and compute the ESDF
   bool occupancy{true};           // also fill an OctoMap with the same depth images
   bool occupancy_discretize{false};  // OctoMap's discretised insertion (faster, approximate)
   float max_range_m{4.0f};         // both maps: returns beyond are cut
@@ -23,8 +24,8 @@ struct PerceiveConfig {
 /// What the sensors made of a scene: the TSDF fused from every view, its exact batch ESDF, and
 /// (when asked) the OctoMap fed the same depth images.
 struct PerceivedMap {
-  std::shared_ptr<const TsdfLayer> tsdf;
-  std::shared_ptr<const EsdfLayer> esdf;
+  std::shared_ptr<const TsdfLayer> tsdf;  // null unless PerceiveConfig::esdf
+  std::shared_ptr<const EsdfLayer> esdf;  // null unless PerceiveConfig::esdf
   std::unique_ptr<OccupancyMap> occupancy;  // null unless PerceiveConfig::occupancy
   double integrate_ms{0.0};                 // TSDF fusion + ESDF
   double occupancy_ms{0.0};                 // OctoMap insertion
