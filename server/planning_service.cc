@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cmath>
 #include <cctype>
+#include <cstdio>
 #include <cstring>
 #include <limits>
 #include <set>
@@ -19,6 +20,13 @@ namespace {
 
 using planning::RobotChecker;
 using planning::RobotModel;
+
+// A real number as people read it in a message (6 significant digits, no trailing zeros).
+std::string Num(double v) {
+  char b[32];
+  std::snprintf(b, sizeof(b), "%g", v);
+  return b;
+}
 
 double MsSince(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
@@ -85,8 +93,8 @@ Expected<std::vector<double>> JointStateFromProto(const v1::JointState& js, cons
     }
     if (v < joint.lower - 1e-9 || v > joint.upper + 1e-9) {
       return InvalidArgument(field + ".position[" + std::to_string(i) + "] (joint " + joint.name + ") = " +
-                             std::to_string(v) + " is outside its limits [" + std::to_string(joint.lower) + ", " +
-                             std::to_string(joint.upper) + "]");
+                             Num(v) + " is outside its limits [" + Num(joint.lower) + ", " +
+                             Num(joint.upper) + "]");
     }
     q[j] = std::clamp(v, joint.lower, joint.upper);
   }
@@ -211,14 +219,14 @@ Expected<PlanningServiceImpl::Bound> PlanningServiceImpl::Bind(const std::string
   CLEARANCE_ASSIGN_OR_RETURN(b.robot, FindRobot(robot_id));
   planning::CheckerConfig config;
   if (!std::isfinite(options.margin_m()) || options.margin_m() < 0.0) {
-    return InvalidArgument(field + ".margin_m must be finite and >= 0, got " + std::to_string(options.margin_m()));
+    return InvalidArgument(field + ".margin_m must be finite and >= 0, got " + Num(options.margin_m()));
   }
   config.margin_m = static_cast<float>(options.margin_m());
   CLEARANCE_ASSIGN_OR_RETURN(config.unknown, UnknownPolicyFromProto(options.unknown_policy(), field + ".unknown_policy"));
   if (options.motion_resolution() != 0.0) {
     if (!std::isfinite(options.motion_resolution()) || options.motion_resolution() < 1e-5) {
       return InvalidArgument(field + ".motion_resolution must be >= 1e-5 (rad or m), got " +
-                             std::to_string(options.motion_resolution()));
+                             Num(options.motion_resolution()));
     }
     config.motion_resolution = options.motion_resolution();
   }
@@ -279,7 +287,7 @@ grpc::Status PlanningServiceImpl::LoadRobot(grpc::ServerContext* context, const 
       if (!request->urdf_xml().empty()) return InvalidArgument("give either urdf_xml or free_sphere, not both");
       const v1::FreeSphereRobot& f = request->free_sphere();
       if (!std::isfinite(f.radius_m()) || !(f.radius_m() > 0.0)) {
-        return InvalidArgument("free_sphere.radius_m must be finite and > 0, got " + std::to_string(f.radius_m()));
+        return InvalidArgument("free_sphere.radius_m must be finite and > 0, got " + Num(f.radius_m()));
       }
       if (!f.has_lower_m() || !f.has_upper_m()) return InvalidArgument("free_sphere needs lower_m and upper_m");
       const Eigen::Vector3d lo(f.lower_m().x(), f.lower_m().y(), f.lower_m().z());
@@ -518,15 +526,15 @@ grpc::Status PlanningServiceImpl::Plan(grpc::ServerContext* context, const v1::M
     }
     const double budget = request->allowed_planning_time_s() == 0.0 ? 1.0 : request->allowed_planning_time_s();
     if (!std::isfinite(budget) || budget <= 0.0) {
-      return InvalidArgument("allowed_planning_time_s must be > 0, got " + std::to_string(budget));
+      return InvalidArgument("allowed_planning_time_s must be > 0, got " + Num(budget));
     }
     if (budget > config_.max_planning_time_s) {
-      return InvalidArgument("allowed_planning_time_s " + std::to_string(budget) + " exceeds service.max_planning_time_s = " +
-                             std::to_string(config_.max_planning_time_s));
+      return InvalidArgument("allowed_planning_time_s " + Num(budget) + " exceeds service.max_planning_time_s = " +
+                             Num(config_.max_planning_time_s));
     }
     const double scale = request->max_velocity_scaling_factor() == 0.0 ? 1.0 : request->max_velocity_scaling_factor();
     if (!(scale > 0.0 && scale <= 1.0)) {
-      return InvalidArgument("max_velocity_scaling_factor must be in (0, 1], got " + std::to_string(scale));
+      return InvalidArgument("max_velocity_scaling_factor must be in (0, 1], got " + Num(scale));
     }
     CLEARANCE_ASSIGN_OR_RETURN(planning::OptimizerConfig optimizer, OptimizerFromProto(request->optimizer(), "optimizer"));
     // The budget never outlives the caller's deadline.
@@ -595,7 +603,7 @@ grpc::Status PlanningServiceImpl::Optimize(grpc::ServerContext* context, const v
     CLEARANCE_ASSIGN_OR_RETURN(planning::OptimizerConfig optimizer, OptimizerFromProto(request->optimizer(), "optimizer"));
     if (optimizer.time_limit_s > config_.max_planning_time_s) {
       return InvalidArgument("optimizer.time_limit_s exceeds service.max_planning_time_s = " +
-                             std::to_string(config_.max_planning_time_s));
+                             Num(config_.max_planning_time_s));
     }
     planning::OptimizeResult r = planning::Optimize(b.checker, b.field, seed, optimizer);
     CLEARANCE_RETURN_IF_ERROR(r.status);

@@ -382,7 +382,7 @@ TEST_F(PlanningServiceTest, BadInputsNameTheirField) {
       {"map version not reached", check([](auto* r) { r->mutable_options()->set_min_map_version(1u << 30); }),
        grpc::StatusCode::FAILED_PRECONDITION, "min_map_version"},
       {"goal outside the limits", plan([](auto* r) { r->mutable_goal_state()->set_position(0, 2.5); }), kInvalid,
-       "goal_state.position[0] (joint x)"},
+       "goal_state.position[0] (joint x) = 2.5 is outside its limits [-2, 2]"},
       {"NaN start", plan([nan](auto* r) { r->mutable_start_state()->set_position(2, nan); }), kInvalid,
        "start_state.position[2]"},
       {"wrong goal joint count", plan([](auto* r) { r->mutable_goal_state()->add_position(0); }), kInvalid, "goal_state"},
