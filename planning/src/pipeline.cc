@@ -75,22 +75,9 @@ PipelineResult PlanPipeline(std::shared_ptr<const RobotChecker> checker, std::sh
       result.message = "time_limit_s must be > 0";
       return out;
     }
-    for (const auto* q : {&request.start, &request.goal}) {
-      if (Status s = model.CheckJoints(q->data(), static_cast<int>(q->size())); !s.ok()) {
-        result.code = PlanCode::kInvalidRobotState;
-        result.message = std::string(q == &request.start ? "start: " : "goal: ") + s.message();
-        return out;
-      }
-    }
     auto scratch = checker->NewScratch();
-    if (!checker->IsValid(request.start.data(), scratch.get())) {
-      result.code = PlanCode::kStartStateInCollision;
-      result.message = "the start state is in collision";
-      return out;
-    }
-    if (!checker->IsValid(request.goal.data(), scratch.get())) {
-      result.code = PlanCode::kGoalInCollision;
-      result.message = "the goal state is in collision";
+    if (!EndpointJointsValid(model, request, &result) ||
+        !EndpointStatesFree(*checker, request, scratch.get(), &result)) {
       return out;
     }
     result.waypoints = {request.start, request.goal};

@@ -179,6 +179,32 @@ float MinClearanceAlongPath(const RobotChecker& checker, const std::vector<std::
   return best;
 }
 
+bool EndpointJointsValid(const RobotModel& model, const PlanRequest& request, PlanResult* result) {
+  for (const auto* q : {&request.start, &request.goal}) {
+    if (Status s = model.CheckJoints(q->data(), static_cast<int>(q->size())); !s.ok()) {
+      result->code = PlanCode::kInvalidRobotState;
+      result->message = std::string(q == &request.start ? "start: " : "goal: ") + s.message();
+      return false;
+    }
+  }
+  return true;
+}
+
+bool EndpointStatesFree(const RobotChecker& checker, const PlanRequest& request, RobotChecker::Scratch* scratch,
+                        PlanResult* result) {
+  if (!checker.IsValid(request.start.data(), scratch)) {
+    result->code = PlanCode::kStartStateInCollision;
+    result->message = "the start state is in collision";
+    return false;
+  }
+  if (!checker.IsValid(request.goal.data(), scratch)) {
+    result->code = PlanCode::kGoalInCollision;
+    result->message = "the goal state is in collision";
+    return false;
+  }
+  return true;
+}
+
 PlanResult Plan(std::shared_ptr<const RobotChecker> checker, const PlanRequest& request) {
   const auto t0 = std::chrono::steady_clock::now();
   PlanResult result;
@@ -188,13 +214,7 @@ PlanResult Plan(std::shared_ptr<const RobotChecker> checker, const PlanRequest& 
     result.message = s.message();
     return result;
   }
-  for (const auto* q : {&request.start, &request.goal}) {
-    if (Status s = model.CheckJoints(q->data(), static_cast<int>(q->size())); !s.ok()) {
-      result.code = PlanCode::kInvalidRobotState;
-      result.message = std::string(q == &request.start ? "start: " : "goal: ") + s.message();
-      return result;
-    }
-  }
+  if (!EndpointJointsValid(model, request, &result)) return result;
   if (request.certified_motions && !checker->can_certify()) {
     result.message = "certified motions need an environment that reports clearances";
     return result;
@@ -202,16 +222,7 @@ PlanResult Plan(std::shared_ptr<const RobotChecker> checker, const PlanRequest& 
   Shared shared;
   shared.checker = checker;
   auto scratch = checker->NewScratch();
-  if (!checker->IsValid(request.start.data(), scratch.get())) {
-    result.code = PlanCode::kStartStateInCollision;
-    result.message = "the start state is in collision";
-    return result;
-  }
-  if (!checker->IsValid(request.goal.data(), scratch.get())) {
-    result.code = PlanCode::kGoalInCollision;
-    result.message = "the goal state is in collision";
-    return result;
-  }
+  if (!EndpointStatesFree(*checker, request, scratch.get(), &result)) return result;
 
   const int n = model.num_joints();
   auto space = std::make_shared<ob::RealVectorStateSpace>(n);

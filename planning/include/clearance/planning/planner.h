@@ -51,6 +51,12 @@ struct PlanResult {
 /// checks before returning it. Thread-safe (one OMPL setup per call).
 PlanResult Plan(std::shared_ptr<const RobotChecker> checker, const PlanRequest& request);
 
+/// The input checks every planner stage makes: false with result's code and message set when the
+/// start or goal is malformed (INVALID_ROBOT_STATE) or in collision (START/GOAL_IN_COLLISION).
+bool EndpointJointsValid(const RobotModel& model, const PlanRequest& request, PlanResult* result);
+bool EndpointStatesFree(const RobotChecker& checker, const PlanRequest& request, RobotChecker::Scratch* scratch,
+                        PlanResult* result);
+
 /// The smallest environment clearance of any sphere along the path, its segments interpolated every
 /// `step` (∞-norm, rad or m) — with an exact environment, the ground-truth check of a returned path.
 float MinClearanceAlongPath(const RobotChecker& checker, const std::vector<std::vector<double>>& waypoints, double step);
