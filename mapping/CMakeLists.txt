@@ -4,6 +4,7 @@ target_include_directories(clearance_mapping_query INTERFACE ${CMAKE_CURRENT_SOU
 target_link_libraries(clearance_mapping_query INTERFACE Eigen3::Eigen)
 
 add_library(clearance_mapping STATIC
+  src/compact_esdf_field.cc
   src/esdf_batch.cc
   src/esdf_field.cc
   src/esdf_incremental.cc

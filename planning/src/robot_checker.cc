@@ -88,7 +88,9 @@ StateReport RobotChecker::Evaluate(const double* q, Scratch* s, std::vector<floa
     }
   }
   bool self_ok = true;
-  if (self_ != nullptr) {
+  if (self_ != nullptr && pairs == nullptr) {
+    self_ok = !self_->InCollision(s->kinematics);  // no distances wanted: the culled yes/no test
+  } else if (self_ != nullptr) {
     const auto& p = self_->sphere_pairs();
     if (pairs != nullptr) pairs->resize(p.size());
     for (size_t k = 0; k < p.size(); ++k) {

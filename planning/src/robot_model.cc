@@ -304,33 +304,59 @@ Kinematics::Kinematics(std::shared_ptr<const RobotModel> model)
       spheres_W_(model_->spheres().size(), Eigen::Vector4f::Zero()),
       centers_W_(model_->spheres().size(), Eigen::Vector3d::Zero()) {}
 
+namespace {
+// a · b for rigid transforms, written out (Eigen's Isometry product goes through 4 × 4 matrices).
+inline void Compose(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b, Eigen::Isometry3d* out) {
+  out->linear().noalias() = a.linear() * b.linear();
+  out->translation().noalias() = a.linear() * b.translation();
+  out->translation() += a.translation();
+}
+}  // namespace
+
 void Kinematics::Update(const double* q) {
   const std::vector<Link>& links = model_->links();
   const std::vector<Joint>& joints = model_->joints();
   for (size_t l = 0; l < links.size(); ++l) {
     const Link& link = links[l];
+    Eigen::Isometry3d& T = T_world_link_[l];
     if (link.parent < 0) {
-      T_world_link_[l] = Eigen::Isometry3d::Identity();
+      T = Eigen::Isometry3d::Identity();
       continue;
     }
-    const Eigen::Isometry3d T_world_joint = T_world_link_[link.parent] * link.T_parent_joint;
     if (link.joint < 0) {
-      T_world_link_[l] = T_world_joint;
+      Compose(T_world_link_[link.parent], link.T_parent_joint, &T);
       continue;
     }
-    T_world_joint_[link.joint] = T_world_joint;
+    Eigen::Isometry3d& T_joint = T_world_joint_[link.joint];
+    Compose(T_world_link_[link.parent], link.T_parent_joint, &T_joint);
     const Joint& j = joints[link.joint];
-    Eigen::Isometry3d motion = Eigen::Isometry3d::Identity();
+    const double v = q[link.joint];
     if (j.type == JointType::kPrismatic) {
-      motion.translation() = j.axis * q[link.joint];
-    } else {
-      motion.linear() = Eigen::AngleAxisd(q[link.joint], j.axis).toRotationMatrix();
+      T.linear() = T_joint.linear();
+      T.translation().noalias() = T_joint.linear() * (j.axis * v);
+      T.translation() += T_joint.translation();
+      continue;
     }
-    T_world_link_[l] = T_world_joint * motion;
+    T.translation() = T_joint.translation();
+    const double c = std::cos(v), s = std::sin(v);
+    const auto R = T_joint.linear();
+    const int axis = j.axis == Eigen::Vector3d::UnitX() ? 0 : j.axis == Eigen::Vector3d::UnitY() ? 1
+                                                          : j.axis == Eigen::Vector3d::UnitZ() ? 2 : -1;
+    if (axis >= 0) {
+      // A rotation about a frame axis mixes only the other two columns.
+      const int a = (axis + 1) % 3, b = (axis + 2) % 3;
+      T.linear().col(axis) = R.col(axis);
+      T.linear().col(a) = c * R.col(a) + s * R.col(b);
+      T.linear().col(b) = c * R.col(b) - s * R.col(a);
+    } else {
+      T.linear().noalias() = R * Eigen::AngleAxisd(v, j.axis).toRotationMatrix();
+    }
   }
   const std::vector<LinkSphere>& spheres = model_->spheres();
   for (size_t i = 0; i < spheres.size(); ++i) {
-    centers_W_[i] = T_world_link_[spheres[i].link] * spheres[i].center_L;
+    const Eigen::Isometry3d& T = T_world_link_[spheres[i].link];
+    centers_W_[i].noalias() = T.linear() * spheres[i].center_L;
+    centers_W_[i] += T.translation();
     spheres_W_[i] = Eigen::Vector4f(static_cast<float>(centers_W_[i].x()), static_cast<float>(centers_W_[i].y()),
                                     static_cast<float>(centers_W_[i].z()), static_cast<float>(spheres[i].radius));
   }

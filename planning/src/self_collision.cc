@@ -2,6 +2,7 @@
 
 #include <tinyxml.h>
 
+#include <algorithm>
 #include <limits>
 #include <random>
 
@@ -40,6 +41,29 @@ std::shared_ptr<SelfCollision> SelfCollision::FromDisabled(const RobotModel& mod
       if (a == b || disabled[a][b] || Rigid(model, a, b)) continue;
       sc->pairs_.emplace_back(static_cast<int>(i), static_cast<int>(j));
     }
+  }
+  // Each link's bounding sphere: around the centroid of its spheres, reaching the farthest surface.
+  const size_t n = model.links().size();
+  std::vector<Eigen::Vector3d> center(n, Eigen::Vector3d::Zero());
+  std::vector<double> radius(n, 0.0);
+  std::vector<int> count(n, 0);
+  for (const LinkSphere& s : spheres) {
+    center[s.link] += s.center_L;
+    ++count[s.link];
+  }
+  for (size_t l = 0; l < n; ++l) center[l] /= std::max(1, count[l]);
+  for (const LinkSphere& s : spheres) radius[s.link] = std::max(radius[s.link], (s.center_L - center[s.link]).norm() + s.radius);
+  auto key = [&](const std::pair<int, int>& p) {
+    const int a = spheres[p.first].link, b = spheres[p.second].link;
+    return std::make_pair(std::min(a, b), std::max(a, b));
+  };
+  std::stable_sort(sc->pairs_.begin(), sc->pairs_.end(), [&](const auto& x, const auto& y) { return key(x) < key(y); });
+  for (size_t k = 0; k < sc->pairs_.size();) {
+    const auto [a, b] = key(sc->pairs_[k]);
+    size_t end = k;
+    while (end < sc->pairs_.size() && key(sc->pairs_[end]) == std::make_pair(a, b)) ++end;
+    sc->link_pairs_.push_back({a, b, center[a], center[b], radius[a], radius[b], k, end});
+    k = end;
   }
   for (size_t a = 0; a < disabled.size(); ++a)
     for (size_t b = a + 1; b < disabled.size(); ++b) sc->disabled_links_ += disabled[a][b];
@@ -114,11 +138,17 @@ std::shared_ptr<SelfCollision> SelfCollision::FromSampling(const RobotModel& mod
 }
 
 bool SelfCollision::InCollision(const Kinematics& k) const {
-  for (const auto& [i, j] : pairs_) {
-    const Eigen::Vector4f& a = k.sphere(i);
-    const Eigen::Vector4f& b = k.sphere(j);
-    const float r = a.w() + b.w();
-    if ((a.head<3>() - b.head<3>()).squaredNorm() < r * r) return true;
+  for (const LinkPair& lp : link_pairs_) {
+    const double reach = lp.radius_a + lp.radius_b + 1e-6;  // slack for the float sphere test below
+    if ((k.link_pose(lp.link_a) * lp.center_a_L - k.link_pose(lp.link_b) * lp.center_b_L).squaredNorm() >= reach * reach) {
+      continue;  // the links' bounding spheres are apart, and so are all their spheres
+    }
+    for (size_t p = lp.begin; p < lp.end; ++p) {
+      const Eigen::Vector4f& a = k.sphere(pairs_[p].first);
+      const Eigen::Vector4f& b = k.sphere(pairs_[p].second);
+      const float r = a.w() + b.w();
+      if ((a.head<3>() - b.head<3>()).squaredNorm() < r * r) return true;
+    }
   }
   return false;
 }

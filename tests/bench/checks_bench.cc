@@ -9,6 +9,7 @@
 #include <random>
 
 #include "bench_common.h"
+#include "clearance/mapping/compact_esdf_field.h"
 #include "clearance/mapping/esdf_field.h"
 #include "clearance/mapping/esdf_integrator.h"
 #include "clearance/mapping/occupancy/octree_checkers.h"
@@ -91,8 +92,11 @@ int RunChecks(int argc, char** argv) {
   const std::shared_ptr<const EsdfLayer>& layer = seen->esdf;
   std::unique_ptr<OccupancyMap> octomap = std::move(seen->occupancy);
   planning::CheckerConfig config;  // unknown space counts as occupied
-  auto esdf = planning::RobotChecker::Create(
-      *robot, self, std::make_shared<DistanceFieldSphereChecker>(std::make_shared<EsdfField>(layer, 2.0f)), config);
+  // The planning service's query copy of the ESDF (same answers as EsdfField, compact bricks).
+  const auto compact_t0 = std::chrono::steady_clock::now();
+  auto field = std::make_shared<CompactEsdfField>(*layer, 2.0f);
+  const double compact_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - compact_t0).count();
+  auto esdf = planning::RobotChecker::Create(*robot, self, std::make_shared<DistanceFieldSphereChecker>(field), config);
   auto occupancy = planning::RobotChecker::Create(*robot, self,
                                                   std::make_shared<FclOctreeSphereChecker>(octomap->shared_tree()), config);
   if (!esdf) return fail(esdf.error());
@@ -146,6 +150,9 @@ int RunChecks(int argc, char** argv) {
   json.Add("srdf", srdf);
   json.Add("voxel_size_m", static_cast<double>(voxel));
   json.Add("states", count);
+  json.Add("esdf_blocks", layer->num_blocks());
+  json.Add("compact_copy_ms", compact_ms);
+  json.Add("compact_copy_mib", static_cast<double>(field->bytes()) / (1 << 20));
   json.Add("esdf_state_checks_per_s", static_cast<double>(count) / esdf_s);
   json.Add("occupancy_state_checks_per_s", static_cast<double>(baseline) / occ_s);
   json.Add("esdf_over_occupancy", (static_cast<double>(count) / esdf_s) / (static_cast<double>(baseline) / occ_s));

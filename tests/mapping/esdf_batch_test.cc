@@ -3,7 +3,9 @@
 #include <algorithm>
 #include <cmath>
 #include <random>
+#include <tuple>
 
+#include "clearance/mapping/compact_esdf_field.h"
 #include "clearance/mapping/esdf_field.h"
 #include "clearance/mapping/esdf_integrator.h"
 #include "support/test_support.h"
@@ -248,6 +250,60 @@ TEST(EsdfField, UnknownOutsideTheMapAndExactAtVoxelCentres) {
   field.SampleBatch(points, Interpolation::kTrilinear, out);
   EXPECT_EQ(out[1].state, Observation::kUnknown);
   EXPECT_EQ(out[0].distance_m, field.Sample(points[0], Interpolation::kTrilinear).distance_m);
+}
+
+// The compact copy answers what EsdfField answers, sample for sample: distances, gradients and
+// states, at random points, on block faces, edges and corners (where its bricks hold the
+// neighbours' voxels), in holes punched into the map and outside it; in batches too.
+TEST(CompactEsdfField, AnswersExactlyWhatEsdfFieldAnswers) {
+  const FusedScene fused(10);
+  auto esdf = std::make_shared<EsdfLayer>(Batch(fused.tsdf));
+  // Holes: drop every fifth block, so that bricks border missing neighbours.
+  std::vector<BlockIndex> blocks = esdf->BlockIndices();
+  std::sort(blocks.begin(), blocks.end(), [](const BlockIndex& a, const BlockIndex& b) {
+    return std::tie(a.x, a.y, a.z) < std::tie(b.x, b.y, b.z);
+  });
+  for (size_t i = 0; i < blocks.size(); i += 5) esdf->RemoveBlock(blocks[i]);
+  const EsdfField reference(esdf, 2.0f);
+  const CompactEsdfField compact(*esdf, 2.0f);
+  EXPECT_EQ(compact.num_bricks(), esdf->num_blocks());
+  std::mt19937 rng(4);
+  std::uniform_real_distribution<float> u(-1.4f, 1.4f);
+  std::vector<Vec3f> points;
+  for (int i = 0; i < 20000; ++i) points.emplace_back(u(rng), u(rng), u(rng));
+  // Points whose trilinear cell straddles block faces: just inside a block's last voxel centre.
+  const float block_m = kVoxel * kVoxelsPerSide;
+  for (int i = 0; i < 20000; ++i) {
+    Vec3f p(u(rng), u(rng), u(rng));
+    for (int a = 0; a < 3; ++a) {
+      if (rng() % 2 == 0) p[a] = (std::floor(p[a] / block_m) + 1) * block_m - 0.5f * kVoxel + 0.3f * kVoxel * (u(rng) / 1.4f);
+    }
+    points.push_back(p);
+  }
+  points.emplace_back(50, 50, 50);
+  size_t observed = 0, unknown = 0;
+  for (const Interpolation interpolation : {Interpolation::kTrilinear, Interpolation::kNearest}) {
+    std::vector<DistanceSample> batch(points.size()), distances(points.size()), reference_distances(points.size());
+    compact.SampleBatch(points, interpolation, batch);
+    compact.SampleDistances(points, interpolation, distances);
+    reference.SampleDistances(points, interpolation, reference_distances);
+    for (size_t i = 0; i < points.size(); ++i) {
+      const DistanceSample want = reference.Sample(points[i], interpolation);
+      const DistanceSample got = compact.Sample(points[i], interpolation);
+      ASSERT_EQ(got.state, want.state) << points[i].transpose();
+      ASSERT_EQ(got.distance_m, want.distance_m) << points[i].transpose();
+      ASSERT_EQ(got.gradient_W, want.gradient_W) << points[i].transpose();
+      ASSERT_EQ(batch[i].distance_m, want.distance_m);
+      ASSERT_EQ(batch[i].gradient_W, want.gradient_W);
+      ASSERT_EQ(distances[i].state, want.state);
+      ASSERT_EQ(distances[i].distance_m, reference_distances[i].distance_m);
+      (want.state == Observation::kObserved ? observed : unknown) += 1;
+    }
+  }
+  EXPECT_GT(observed, 5000u);
+  EXPECT_GT(unknown, 2000u);
+  EXPECT_EQ(compact.Sample({50, 50, 50}, Interpolation::kTrilinear).state, Observation::kUnknown);
+  EXPECT_GT(compact.bytes(), compact.num_bricks() * 729 * sizeof(float) - 1);
 }
 
 }  // namespace

@@ -190,6 +190,27 @@ TEST(SelfCollision, SrdfDisablesItsPairsAndNamesUnknownLinks) {
   auto malformed = SelfCollision::FromSrdf(*panda, "<robot><disable_collisions link1='a'</robot>");
   ASSERT_FALSE(malformed.has_value());
   EXPECT_NE(malformed.error().message().find("line"), std::string::npos);
+  // The culled test (link bounding spheres first) answers what every enabled pair answers, on
+  // random states of which many are in self-collision, for the SRDF's pairs and for all pairs.
+  std::mt19937_64 rng(5);
+  std::vector<double> q(panda->num_joints());
+  for (const auto& pairs : {*self, all}) {
+    int colliding = 0;
+    for (int s = 0; s < 3000; ++s) {
+      for (int j = 0; j < panda->num_joints(); ++j) {
+        q[j] = std::uniform_real_distribution<double>(panda->joints()[j].lower, panda->joints()[j].upper)(rng);
+      }
+      k.Update(q.data());
+      bool brute = false;
+      for (const auto& [a, b] : pairs->sphere_pairs()) {
+        const float r = k.sphere(a).w() + k.sphere(b).w();
+        brute |= (k.sphere(a).head<3>() - k.sphere(b).head<3>()).squaredNorm() < r * r;
+      }
+      ASSERT_EQ(pairs->InCollision(k), brute) << s;
+      colliding += brute;
+    }
+    EXPECT_GT(colliding, 200);
+  }
   // Without an SRDF, sampling disables adjacent links and pairs never or always in contact.
   auto sampled = SelfCollision::FromSampling(*panda, 2000, 1);
   EXPECT_LT(sampled->sphere_pairs().size(), all->sphere_pairs().size());

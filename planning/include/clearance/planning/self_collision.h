@@ -22,16 +22,26 @@ class SelfCollision {
   /// Checks every pair of spheres on different links (for robots without a model of their own).
   static std::shared_ptr<SelfCollision> AllPairs(const RobotModel& model);
 
-  /// Whether two enabled spheres overlap at the state of `k` (after its Update).
+  /// Whether two enabled spheres overlap at the state of `k` (after its Update). Link pairs whose
+  /// bounding spheres (one per link, around its collision spheres) are apart are skipped whole.
   bool InCollision(const Kinematics& k) const;
   /// Smallest surface distance over enabled pairs (+inf without pairs).
   double MinDistance(const Kinematics& k) const;
+  /// Enabled sphere pairs, grouped by link pair.
   const std::vector<std::pair<int, int>>& sphere_pairs() const { return pairs_; }
   size_t disabled_link_pairs() const { return disabled_links_; }
 
  private:
   static std::shared_ptr<SelfCollision> FromDisabled(const RobotModel& model, const std::vector<std::vector<bool>>& disabled);
+  // The sphere pairs of one link pair, pairs_[begin, end), and the links' bounding spheres.
+  struct LinkPair {
+    int link_a, link_b;
+    Eigen::Vector3d center_a_L, center_b_L;  // in each link's frame
+    double radius_a, radius_b;
+    size_t begin, end;
+  };
   std::vector<std::pair<int, int>> pairs_;  // sphere indices
+  std::vector<LinkPair> link_pairs_;
   size_t disabled_links_{0};
 };
 

@@ -1,0 +1,55 @@
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "clearance/mapping/distance_field.h"
+#include "clearance/mapping/layer.h"
+
+namespace clearance {
+
+/// A read-optimised copy of an ESDF layer, for checkers that read one map millions of times
+/// (planning). Distances are floats, NaN where unobserved, in bricks of 9³ voxels: a block plus the
+/// first voxel layer of its +x, +y and +z neighbours, so that the 8 corners of every trilinear read
+/// lie in one brick — one brick lookup and eight loads, no branch per corner (an unobserved corner
+/// makes the interpolated value NaN) — and a brick is 2.9 KB where EsdfField reads 6 KB blocks
+/// plus up to 7 neighbours at block borders. The answers are EsdfField's over the same layer
+/// (same floats, same arithmetic, same unknown rule). Built in one pass over the layer
+/// (O(voxels)); immutable and thread-safe; never allocates per call.
+class CompactEsdfField final : public DistanceField {
+ public:
+  CompactEsdfField(const EsdfLayer& layer, float max_distance_m);
+
+  DistanceSample Sample(const Vec3f& p_W, Interpolation interpolation) const override;
+  void SampleBatch(Span<const Vec3f> points_W, Interpolation interpolation, Span<DistanceSample> out) const override;
+  void SampleDistances(Span<const Vec3f> points_W, Interpolation interpolation, Span<DistanceSample> out) const override;
+  FieldCapabilities capabilities() const override;
+
+  size_t num_bricks() const { return num_bricks_; }
+  /// Memory held by the copy (bricks and index), bytes.
+  size_t bytes() const;
+
+ private:
+  static constexpr int kSide = kVoxelsPerSide + 1;
+  static constexpr int kBrickSize = kSide * kSide * kSide;
+
+  // The brick of block b (its first voxel), nullptr when the layer has no such block.
+  const float* Brick(const BlockIndex& b) const;
+  template <bool kGradient>
+  DistanceSample Trilinear(const Vec3f& p_W) const;
+  DistanceSample NearestDistance(const Vec3f& p_W) const;
+
+  std::vector<float> values_;  // bricks one after another, x fastest
+  size_t num_bricks_{0};
+  // Brick number per block over the layer's block bounding box (-1: none) when that box is at
+  // most kMaxDenseFactor times the block count; else a hash map.
+  std::vector<int32_t> dense_;
+  BlockIndex dense_origin_;
+  uint32_t dense_dims_[3] = {0, 0, 0};
+  absl::flat_hash_map<BlockIndex, int32_t, IndexHash> sparse_;
+  float max_distance_m_;
+  float voxel_m_;
+  float inv_voxel_;
+};
+
+}  // namespace clearance

@@ -1,0 +1,168 @@
+#include "clearance/mapping/compact_esdf_field.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace clearance {
+
+namespace {
+constexpr size_t kMaxDenseFactor = 16;              // dense index at most this many slots per brick
+constexpr size_t kMaxDenseSlots = size_t{1} << 24;  // and never more than 64 MiB of indices
+}  // namespace
+
+CompactEsdfField::CompactEsdfField(const EsdfLayer& layer, float max_distance_m)
+    : max_distance_m_(max_distance_m), voxel_m_(layer.voxel_size_m()), inv_voxel_(layer.inv_voxel_size()) {
+  num_bricks_ = layer.num_blocks();
+  if (num_bricks_ == 0) return;
+  values_.resize(num_bricks_ * kBrickSize);
+  BlockIndex lo{INT32_MAX, INT32_MAX, INT32_MAX}, hi{INT32_MIN, INT32_MIN, INT32_MIN};
+  std::vector<BlockIndex> order;
+  order.reserve(num_bricks_);
+  layer.ForEachBlock([&](const BlockIndex& b, const EsdfBlock&) {
+    lo = {std::min(lo.x, b.x), std::min(lo.y, b.y), std::min(lo.z, b.z)};
+    hi = {std::max(hi.x, b.x), std::max(hi.y, b.y), std::max(hi.z, b.z)};
+    order.push_back(b);
+  });
+  // Bricks in z, y, x order of their blocks, so that neighbouring blocks sit near in memory.
+  std::sort(order.begin(), order.end(), [](const BlockIndex& a, const BlockIndex& b) {
+    return a.z != b.z ? a.z < b.z : a.y != b.y ? a.y < b.y : a.x < b.x;
+  });
+  const float unknown = std::numeric_limits<float>::quiet_NaN();
+  for (size_t n = 0; n < order.size(); ++n) {
+    const BlockIndex& b = order[n];
+    // The block and its 7 +x/+y/+z neighbours: corner (dx, dy, dz) of the brick's 2×2×2 block set.
+    const EsdfBlock* blocks[8];
+    for (int c = 0; c < 8; ++c) blocks[c] = layer.GetBlock({b.x + (c & 1), b.y + ((c >> 1) & 1), b.z + ((c >> 2) & 1)});
+    float* brick = values_.data() + n * kBrickSize;
+    for (int z = 0; z < kSide; ++z) {
+      for (int y = 0; y < kSide; ++y) {
+        for (int x = 0; x < kSide; ++x) {
+          const int c = (x == kVoxelsPerSide) | ((y == kVoxelsPerSide) << 1) | ((z == kVoxelsPerSide) << 2);
+          float value = unknown;
+          if (blocks[c] != nullptr) {
+            const EsdfVoxel& v = blocks[c]->at({x & (kVoxelsPerSide - 1), y & (kVoxelsPerSide - 1), z & (kVoxelsPerSide - 1)});
+            if (v.observed()) value = v.distance_m;
+          }
+          brick[x + kSide * (y + kSide * z)] = value;
+        }
+      }
+    }
+  }
+  const size_t slots = size_t(hi.x - lo.x + 1) * size_t(hi.y - lo.y + 1) * size_t(hi.z - lo.z + 1);
+  if (slots <= kMaxDenseFactor * num_bricks_ && slots <= kMaxDenseSlots) {
+    dense_origin_ = lo;
+    dense_dims_[0] = static_cast<uint32_t>(hi.x - lo.x + 1);
+    dense_dims_[1] = static_cast<uint32_t>(hi.y - lo.y + 1);
+    dense_dims_[2] = static_cast<uint32_t>(hi.z - lo.z + 1);
+    dense_.assign(slots, -1);
+    for (size_t n = 0; n < order.size(); ++n) {
+      const BlockIndex& b = order[n];
+      dense_[size_t(b.x - lo.x) + dense_dims_[0] * (size_t(b.y - lo.y) + dense_dims_[1] * size_t(b.z - lo.z))] =
+          static_cast<int32_t>(n);
+    }
+  } else {
+    sparse_.reserve(order.size());
+    for (size_t n = 0; n < order.size(); ++n) sparse_.emplace(order[n], static_cast<int32_t>(n));
+  }
+}
+
+size_t CompactEsdfField::bytes() const {
+  return values_.size() * sizeof(float) + dense_.size() * sizeof(int32_t) +
+         sparse_.size() * (sizeof(BlockIndex) + sizeof(int32_t));
+}
+
+const float* CompactEsdfField::Brick(const BlockIndex& b) const {
+  if (!dense_.empty()) {
+    const uint32_t x = static_cast<uint32_t>(b.x - dense_origin_.x), y = static_cast<uint32_t>(b.y - dense_origin_.y),
+                   z = static_cast<uint32_t>(b.z - dense_origin_.z);
+    if (x >= dense_dims_[0] || y >= dense_dims_[1] || z >= dense_dims_[2]) return nullptr;
+    const int32_t n = dense_[x + size_t(dense_dims_[0]) * (y + size_t(dense_dims_[1]) * z)];
+    return n < 0 ? nullptr : values_.data() + size_t(n) * kBrickSize;
+  }
+  const auto it = sparse_.find(b);
+  return it == sparse_.end() ? nullptr : values_.data() + size_t(it->second) * kBrickSize;
+}
+
+FieldCapabilities CompactEsdfField::capabilities() const {
+  FieldCapabilities c;
+  c.exact_euclidean = true;
+  c.has_gradient = true;
+  c.max_distance_m = max_distance_m_;
+  c.resolution_m = voxel_m_;
+  return c;
+}
+
+DistanceSample CompactEsdfField::NearestDistance(const Vec3f& p_W) const {
+  DistanceSample s;
+  const GlobalVoxelIndex g = GlobalVoxelFromPoint(p_W, inv_voxel_);
+  const float* brick = Brick(BlockFromGlobalVoxel(g));
+  if (brick == nullptr) return s;
+  const VoxelIndex v = VoxelFromGlobalVoxel(g);
+  const float d = brick[v.x + kSide * (v.y + kSide * v.z)];
+  if (std::isnan(d)) return s;
+  s.distance_m = d;
+  s.state = Observation::kObserved;
+  return s;
+}
+
+template <bool kGradient>
+DistanceSample CompactEsdfField::Trilinear(const Vec3f& p_W) const {
+  DistanceSample s;
+  // The arithmetic of EsdfField::TrilinearImpl, term for term, so that the answers are the same.
+  const Vec3f u = p_W * inv_voxel_ - Vec3f::Constant(0.5f);
+  const GlobalVoxelIndex g0{static_cast<int32_t>(std::floor(u.x())), static_cast<int32_t>(std::floor(u.y())),
+                            static_cast<int32_t>(std::floor(u.z()))};
+  const float* brick = Brick(BlockFromGlobalVoxel(g0));
+  if (brick == nullptr) return s;
+  const VoxelIndex v0 = VoxelFromGlobalVoxel(g0);
+  const float* c = brick + v0.x + kSide * (v0.y + kSide * v0.z);
+  constexpr int kY = kSide, kZ = kSide * kSide;
+  const float d[8] = {c[0], c[1], c[kY], c[kY + 1], c[kZ], c[kZ + 1], c[kZ + kY], c[kZ + kY + 1]};
+  const float tx = u.x() - static_cast<float>(g0.x), ty = u.y() - static_cast<float>(g0.y),
+              tz = u.z() - static_cast<float>(g0.z);
+  const float sx = 1 - tx, sy = 1 - ty, sz = 1 - tz;
+  const float d00 = d[0] * sx + d[1] * tx, d10 = d[2] * sx + d[3] * tx;
+  const float d01 = d[4] * sx + d[5] * tx, d11 = d[6] * sx + d[7] * tx;
+  const float d0 = d00 * sy + d10 * ty, d1 = d01 * sy + d11 * ty;
+  const float distance = d0 * sz + d1 * tz;
+  if (std::isnan(distance)) return s;  // some corner is unobserved (NaN survives every weight, 0 included)
+  s.distance_m = distance;
+  s.state = Observation::kObserved;
+  if constexpr (!kGradient) return s;
+  const float gx = ((d[1] - d[0]) * sy * sz + (d[3] - d[2]) * ty * sz + (d[5] - d[4]) * sy * tz + (d[7] - d[6]) * ty * tz);
+  const float gy = (d10 - d00) * sz + (d11 - d01) * tz;
+  const float gz = d1 - d0;
+  const Vec3f grad = Vec3f(gx, gy, gz) * inv_voxel_;
+  const float len = grad.norm();
+  s.gradient_W = len > 1e-6f ? Vec3f(grad / len) : Vec3f::Zero();
+  return s;
+}
+
+DistanceSample CompactEsdfField::Sample(const Vec3f& p_W, Interpolation interpolation) const {
+  if (interpolation == Interpolation::kTrilinear) return Trilinear<true>(p_W);
+  DistanceSample s = NearestDistance(p_W);
+  if (s.state != Observation::kObserved) return s;
+  // As EsdfField: the gradient of a nearest read is that of the trilinear field, when defined.
+  const DistanceSample t = Trilinear<true>(p_W);
+  if (t.state == Observation::kObserved) s.gradient_W = t.gradient_W;
+  return s;
+}
+
+void CompactEsdfField::SampleBatch(Span<const Vec3f> points_W, Interpolation interpolation,
+                                   Span<DistanceSample> out) const {
+  const size_t n = std::min(points_W.size(), out.size());
+  for (size_t i = 0; i < n; ++i) out[i] = Sample(points_W[i], interpolation);
+}
+
+void CompactEsdfField::SampleDistances(Span<const Vec3f> points_W, Interpolation interpolation,
+                                       Span<DistanceSample> out) const {
+  const size_t n = std::min(points_W.size(), out.size());
+  if (interpolation == Interpolation::kNearest) {
+    for (size_t i = 0; i < n; ++i) out[i] = NearestDistance(points_W[i]);
+  } else {
+    for (size_t i = 0; i < n; ++i) out[i] = Trilinear<false>(points_W[i]);
+  }
+}
+
+}  // namespace clearance
