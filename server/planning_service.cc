@@ -10,6 +10,8 @@
 #include <limits>
 #include <set>
 
+#include "clearance/mapping/compact_esdf_field.h"
+#include "clearance/mapping/known_obstacles.h"
 #include "clearance/planning/pipeline.h"
 #include "convert.h"
 #include "map_service.h"
@@ -213,8 +215,28 @@ Expected<std::shared_ptr<const LoadedRobot>> PlanningServiceImpl::FindRobot(cons
   return it->second;
 }
 
+std::shared_ptr<const DistanceField> PlanningServiceImpl::QueryField(const std::shared_ptr<const MapSnapshot>& snapshot,
+                                                                    bool build) const {
+  {
+    std::lock_guard<std::mutex> lock(copy_mutex_);
+    if (copy_snapshot_ == snapshot) return copy_field_;
+  }
+  if (!build || snapshot->esdf == nullptr) return snapshot->field;
+  std::lock_guard<std::mutex> building(build_mutex_);
+  {
+    std::lock_guard<std::mutex> lock(copy_mutex_);  // a call that waited may find its copy made
+    if (copy_snapshot_ == snapshot) return copy_field_;
+  }
+  auto compact = std::make_shared<const CompactEsdfField>(*snapshot->esdf, snapshot->field->capabilities().max_distance_m);
+  std::shared_ptr<const DistanceField> field = std::make_shared<const CombinedField>(compact, snapshot->obstacles);
+  std::lock_guard<std::mutex> lock(copy_mutex_);
+  copy_snapshot_ = snapshot;
+  copy_field_ = field;
+  return field;
+}
+
 Expected<PlanningServiceImpl::Bound> PlanningServiceImpl::Bind(const std::string& robot_id, const v1::CheckOptions& options,
-                                                               const std::string& field) const {
+                                                               const std::string& field, bool query_copy) const {
   Bound b;
   CLEARANCE_ASSIGN_OR_RETURN(b.robot, FindRobot(robot_id));
   planning::CheckerConfig config;
@@ -239,9 +261,9 @@ Expected<PlanningServiceImpl::Bound> PlanningServiceImpl::Bind(const std::string
         return FailedPrecondition(field + ".min_map_version " + std::to_string(options.min_map_version()) +
                                   " is not reached: the map is at " + std::to_string(snapshot->version));
       }
-      b.field = snapshot->field;
+      b.field = QueryField(snapshot, query_copy);
       b.map_version = snapshot->version;
-      environment = std::make_shared<DistanceFieldSphereChecker>(snapshot->field);
+      environment = std::make_shared<DistanceFieldSphereChecker>(b.field);
       break;
     }
     case v1::CHECKER_OCCUPANCY: {
@@ -513,7 +535,7 @@ grpc::Status PlanningServiceImpl::Plan(grpc::ServerContext* context, const v1::M
                                        v1::MotionPlanResponse* reply) {
   return ServeRequest(context, auth_token_, "Plan", [&]() -> Status {
     const auto t0 = std::chrono::steady_clock::now();
-    CLEARANCE_ASSIGN_OR_RETURN(Bound b, Bind(request->robot_id(), request->options(), "options"));
+    CLEARANCE_ASSIGN_OR_RETURN(Bound b, Bind(request->robot_id(), request->options(), "options", /*query_copy=*/true));
     const RobotModel& model = b.checker->model();
     planning::PlanRequest plan;
     CLEARANCE_ASSIGN_OR_RETURN(plan.start, JointStateFromProto(request->start_state(), model, "start_state"));
@@ -585,7 +607,7 @@ grpc::Status PlanningServiceImpl::Plan(grpc::ServerContext* context, const v1::M
 grpc::Status PlanningServiceImpl::Optimize(grpc::ServerContext* context, const v1::OptimizeRequest* request,
                                            v1::OptimizeReply* reply) {
   return ServeRequest(context, auth_token_, "Optimize", [&]() -> Status {
-    CLEARANCE_ASSIGN_OR_RETURN(Bound b, Bind(request->robot_id(), request->options(), "options"));
+    CLEARANCE_ASSIGN_OR_RETURN(Bound b, Bind(request->robot_id(), request->options(), "options", /*query_copy=*/true));
     if (b.field == nullptr) {
       return InvalidArgument("options.checker: Optimize needs the ESDF (the occupancy map has no distance gradients)");
     }

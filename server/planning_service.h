@@ -44,13 +44,23 @@ class PlanningServiceImpl final : public v1::PlanningService::Service {
     bool certified{false};                        // motions are certified
   };
   Expected<std::shared_ptr<const LoadedRobot>> FindRobot(const std::string& id) const;
-  Expected<Bound> Bind(const std::string& robot_id, const v1::CheckOptions& options, const std::string& field) const;
+  // `query_copy`: read the ESDF through its compact query copy, building it for this map version
+  // if needed (Plan, Optimize: many reads); otherwise the copy is used only when it already exists.
+  Expected<Bound> Bind(const std::string& robot_id, const v1::CheckOptions& options, const std::string& field,
+                       bool query_copy = false) const;
+  // The snapshot's field, read through a CompactEsdfField (same answers, faster reads) when one
+  // exists for this snapshot or `build` asks for one. One copy is kept, that of the latest build.
+  std::shared_ptr<const DistanceField> QueryField(const std::shared_ptr<const MapSnapshot>& snapshot, bool build) const;
 
   MapCore* core_;
   ServiceConfig config_;
   std::string auth_token_;
   mutable std::mutex mutex_;  // guards robots_
   std::map<std::string, std::shared_ptr<const LoadedRobot>> robots_;
+  mutable std::mutex copy_mutex_;   // guards copy_snapshot_, copy_field_
+  mutable std::mutex build_mutex_;  // one query copy is built at a time
+  mutable std::shared_ptr<const MapSnapshot> copy_snapshot_;
+  mutable std::shared_ptr<const DistanceField> copy_field_;
 };
 
 }  // namespace clearance::server

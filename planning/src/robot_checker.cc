@@ -79,6 +79,7 @@ StateReport RobotChecker::Evaluate(const double* q, Scratch* s, std::vector<floa
   for (size_t i = 0; i < spheres.size(); ++i) {
     const SphereCheck& c = s->checks[i];
     environment_ok &= c.free;
+    r.unbounded |= c.free && c.state != Observation::kObserved;
     // A sphere that is not free counts as touching: it certifies nothing.
     const float usable = c.free ? c.clearance_m - config_.margin_m : -1.0f;
     if (clear != nullptr) (*clear)[i] = usable;
@@ -163,9 +164,24 @@ MotionReport RobotChecker::CheckMotionDiscrete(const double* a, const double* b,
   return r;
 }
 
-bool RobotChecker::Certify(double ta, double tb, const std::vector<float>& ca,
-                           const std::vector<float>& pa, const std::vector<float>& cb, const std::vector<float>& pb,
-                           int depth, Scratch* s, MotionReport* r) const {
+bool RobotChecker::Sample(double ta, double tb, Scratch* s, MotionReport* r) const {
+  const int n = model_->num_joints();
+  double longest = 0.0;
+  for (int j = 0; j < n; ++j) longest = std::max(longest, (tb - ta) * std::abs(s->b[j] - s->a[j]));
+  const int steps = std::max(1, static_cast<int>(std::ceil(longest / config_.motion_resolution)));
+  for (int k = 1; k <= steps; ++k) {
+    const double t = ta + (tb - ta) * k / steps;
+    for (int j = 0; j < n; ++j) s->q[j] = s->a[j] + t * (s->b[j] - s->a[j]);
+    ++r->states_checked;
+    if (!IsValid(s->q.data(), s)) return false;
+    r->last_valid_fraction = t;
+  }
+  return true;
+}
+
+bool RobotChecker::Certify(double ta, double tb, const Bounds& a, const Bounds& b, int depth, Scratch* s,
+                           MotionReport* r) const {
+  if (a.unbounded || b.unbounded) return Sample(ta, tb, s, r);  // the map bounds nothing here
   const int n = model_->num_joints();
   const size_t spheres = model_->spheres().size();
   // Each sphere's path length over [ta, tb] is at most that fraction of its bound over a → b
@@ -173,11 +189,11 @@ bool RobotChecker::Certify(double ta, double tb, const std::vector<float>& ca,
   const double scale = tb - ta;
   const std::vector<double>& travel = s->travel;
   bool safe = true;
-  for (size_t i = 0; i < spheres && safe; ++i) safe = static_cast<double>(ca[i]) + cb[i] > scale * travel[i];
+  for (size_t i = 0; i < spheres && safe; ++i) safe = static_cast<double>(a.spheres[i]) + b.spheres[i] > scale * travel[i];
   if (safe && self_ != nullptr) {
     const auto& p = self_->sphere_pairs();
     for (size_t k = 0; k < p.size() && safe; ++k) {
-      safe = static_cast<double>(pa[k]) + pb[k] > scale * (travel[p[k].first] + travel[p[k].second]);
+      safe = static_cast<double>(a.pairs[k]) + b.pairs[k] > scale * (travel[p[k].first] + travel[p[k].second]);
     }
   }
   if (safe) {
@@ -190,9 +206,11 @@ bool RobotChecker::Certify(double ta, double tb, const std::vector<float>& ca,
   const double tm = 0.5 * (ta + tb);
   for (int j = 0; j < n; ++j) level.mid[j] = s->a[j] + tm * (s->b[j] - s->a[j]);
   ++r->states_checked;
-  if (!Evaluate(level.mid.data(), s, &level.clear, &level.pairs).valid()) return false;
-  return Certify(ta, tm, ca, pa, level.clear, level.pairs, depth + 1, s, r) &&
-         Certify(tm, tb, level.clear, level.pairs, cb, pb, depth + 1, s, r);
+  const StateReport mid = Evaluate(level.mid.data(), s, &level.clear, &level.pairs);
+  if (!mid.valid()) return false;
+  level.unbounded = mid.unbounded;
+  const Bounds m{level.clear, level.pairs, level.unbounded};
+  return Certify(ta, tm, a, m, depth + 1, s, r) && Certify(tm, tb, m, b, depth + 1, s, r);
 }
 
 MotionReport RobotChecker::CheckMotionCertified(const double* a, const double* b, Scratch* s) const {
@@ -210,8 +228,14 @@ MotionReport RobotChecker::CheckMotionCertified(const double* a, const double* b
   if (s->levels.size() < static_cast<size_t>(config_.max_certify_depth) + 2) s->levels.resize(config_.max_certify_depth + 2);
   r.states_checked = 2;
   Scratch::Level& ends = s->levels[config_.max_certify_depth + 1];
-  if (!Evaluate(a, s, &ends.clear, &ends.pairs).valid() || !Evaluate(b, s, &s->end_clear, &s->end_pairs).valid()) return r;
-  r.valid = Certify(0.0, 1.0, ends.clear, ends.pairs, s->end_clear, s->end_pairs, 0, s, &r);
+  const StateReport ra = Evaluate(a, s, &ends.clear, &ends.pairs);
+  if (!ra.valid()) return r;
+  const StateReport rb = Evaluate(b, s, &s->end_clear, &s->end_pairs);
+  if (!rb.valid()) return r;
+  ends.unbounded = ra.unbounded;
+  s->end_unbounded = rb.unbounded;
+  r.valid = Certify(0.0, 1.0, {ends.clear, ends.pairs, ends.unbounded}, {s->end_clear, s->end_pairs, s->end_unbounded},
+                    0, s, &r);
   return r;
 }
 

@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "bench_common.h"
+#include "clearance/mapping/compact_esdf_field.h"
 #include "clearance/mapping/esdf_field.h"
 #include "clearance/mapping/known_obstacles.h"
 #include "clearance/mapping/occupancy/octree_checkers.h"
@@ -199,7 +200,7 @@ int RunPlan(int argc, char** argv) {
       perceive_ms.push_back(seen->integrate_ms);
       occupancy_ms.push_back(seen->occupancy_ms);
       if (seen->esdf != nullptr) {
-        auto field = std::make_shared<EsdfField>(seen->esdf, perceive.max_distance_m);
+        auto field = std::make_shared<CompactEsdfField>(*seen->esdf, perceive.max_distance_m);  // as the service reads it
         environments["esdf"] = {std::make_shared<DistanceFieldSphereChecker>(field), field};
       }
       if (seen->occupancy != nullptr) {

@@ -168,6 +168,30 @@ TEST(CertifiedMotion, NeverAcceptsACollidingSegmentForThePanda) {
   ExpectCertifiedIsSound(panda, *self, scene, 0.3, 150);
 }
 
+// Under "unknown is free", a state inside the wall's unobserved interior is valid, but its
+// unknown distance bounds no perceived obstacle: a motion from it out through the wall's observed
+// face must be refused (checked discretely), not certified; motions in observed space still are.
+TEST(CertifiedMotion, UnobservedEndsUnderUnknownFreeAreCheckedDiscretely) {
+  auto drone = RobotModel::FreeSphere(0.05, Eigen::Vector3d(-2, -2, -2), Eigen::Vector3d(2, 2, 2));
+  CheckerConfig config;
+  config.unknown = UnknownPolicy::kFree;
+  auto checker = RobotChecker::Create(drone, nullptr, World().esdf, config);
+  ASSERT_TRUE(checker.has_value()) << checker.error().ToString();
+  auto s = (*checker)->NewScratch();
+  const double inside[3] = {1.08, 0.0, 0.0}, outside[3] = {0.6, 0.0, 0.0};
+  const StateReport in = (*checker)->CheckState(inside, s.get());
+  ASSERT_TRUE(in.valid());
+  EXPECT_TRUE(in.unbounded);
+  EXPECT_FALSE((*checker)->CheckState(outside, s.get()).unbounded);
+  EXPECT_FALSE((*checker)->CheckMotionCertified(outside, inside, s.get()).valid);
+  EXPECT_FALSE((*checker)->CheckMotionCertified(inside, outside, s.get()).valid);
+  EXPECT_FALSE((*checker)->CheckMotionDiscrete(outside, inside, s.get()).valid);
+  const double a[3] = {0.0, -0.5, 0.0}, b[3] = {0.0, 0.5, 0.0};
+  const MotionReport free = (*checker)->CheckMotionCertified(a, b, s.get());
+  EXPECT_TRUE(free.valid);
+  EXPECT_LT(free.states_checked, 20u);  // certified in a few bisections, not sampled every 1 cm
+}
+
 TEST(SelfCollision, SrdfDisablesItsPairsAndNamesUnknownLinks) {
   CLEARANCE_REQUIRE_SHARED("robots/franka_panda/vamp/panda.srdf");
   const std::string dir = testing::SharedDir() + "/robots/franka_panda/vamp/";

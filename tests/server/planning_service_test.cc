@@ -502,6 +502,17 @@ TEST(PlanningServiceOccupancy, BothCheckersAgreeWithTheSceneAwayFromSurfaces) {
   p.set_allowed_planning_time_s(5);
   ASSERT_TRUE(fixture.client().Plan(p, &response).ok());
   EXPECT_EQ(response.error_code(), v1::PLAN_ERROR_CODE_SUCCESS) << response.message();
+  // A plan on the ESDF reads it through the compact query copy, which the next checks of the same
+  // map version use too: the same verdicts and clearances, to the bit, as the snapshot's field.
+  p.mutable_options()->set_checker(v1::CHECKER_ESDF);
+  ASSERT_TRUE(fixture.client().Plan(p, &response).ok());
+  EXPECT_EQ(response.error_code(), v1::PLAN_ERROR_CODE_SUCCESS) << response.message();
+  r.mutable_options()->set_checker(v1::CHECKER_ESDF);
+  v1::CheckStatesReply again;
+  ASSERT_TRUE(fixture.client().CheckStates(r, &again).ok());
+  EXPECT_EQ(again.map_version(), esdf.map_version());
+  EXPECT_EQ(again.valid(), esdf.valid());
+  EXPECT_EQ(again.min_clearances_f32(), esdf.min_clearances_f32());
 }
 
 }  // namespace

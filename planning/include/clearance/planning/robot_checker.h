@@ -26,6 +26,9 @@ struct StateReport {
   Verdict verdict{Verdict::kValid};
   float min_clearance_m{0.0f};  // smallest sphere clearance against the environment (−inf out of bounds)
   int worst_sphere{-1};         // the sphere with that clearance
+  // Some sphere counts as free only because unknown space is free (UnknownPolicy::kFree): its
+  // clearance bounds the known obstacles, not the perceived ones, so it certifies no motion.
+  bool unbounded{false};
   bool valid() const { return verdict == Verdict::kValid; }
 };
 
@@ -59,10 +62,12 @@ class RobotChecker {
     struct Level {
       std::vector<double> mid;
       std::vector<float> clear, pairs;
+      bool unbounded{false};
     };
     std::vector<double> travel;
     std::vector<Level> levels;
     std::vector<float> end_clear, end_pairs;
+    bool end_unbounded{false};
   };
   std::unique_ptr<Scratch> NewScratch() const { return std::make_unique<Scratch>(model_); }
 
@@ -79,7 +84,9 @@ class RobotChecker {
   /// allows (sphere displacement bounded by the joint steps times lever arms); otherwise it is
   /// bisected, up to max_certify_depth. Needs an environment that reports clearances. Collisions
   /// with observed and known obstacles are certified; under kOccupied the checked states must be
-  /// observed, but unobserved space between them is not bounded by the ESDF.
+  /// observed, but unobserved space between them is not bounded by the ESDF. Under kFree, a
+  /// sub-segment with an end whose sphere centre is unobserved (no bound on the perceived
+  /// obstacles there) is checked discretely at motion_resolution instead.
   MotionReport CheckMotionCertified(const double* a, const double* b, Scratch* scratch) const;
   bool can_certify() const { return environment_->capabilities().clearance; }
 
@@ -95,9 +102,14 @@ class RobotChecker {
   // self-collision pair distances into pair_out; returns the report.
   StateReport Evaluate(const double* q, Scratch* s, std::vector<float>* clear, std::vector<float>* pairs) const;
   // Certifies the sub-segment [ta, tb] of scratch a → b given the clearances at its ends.
-  bool Certify(double ta, double tb, const std::vector<float>& ca,
-               const std::vector<float>& pa, const std::vector<float>& cb, const std::vector<float>& pb, int depth,
-               Scratch* s, MotionReport* r) const;
+  struct Bounds {  // clearances of one state along a certified motion
+    const std::vector<float>& spheres;
+    const std::vector<float>& pairs;
+    bool unbounded;
+  };
+  bool Certify(double ta, double tb, const Bounds& a, const Bounds& b, int depth, Scratch* s, MotionReport* r) const;
+  // States every motion_resolution over the sub-segment (ta, tb] of scratch a → b.
+  bool Sample(double ta, double tb, Scratch* s, MotionReport* r) const;
 
   std::shared_ptr<const RobotModel> model_;
   std::shared_ptr<const SelfCollision> self_;
