@@ -302,7 +302,9 @@ Kinematics::Kinematics(std::shared_ptr<const RobotModel> model)
       T_world_link_(model_->links().size(), Eigen::Isometry3d::Identity()),
       T_world_joint_(model_->joints().size(), Eigen::Isometry3d::Identity()),
       spheres_W_(model_->spheres().size(), Eigen::Vector4f::Zero()),
-      centers_W_(model_->spheres().size(), Eigen::Vector3d::Zero()) {}
+      T_world_link_f_(model_->links().size(), Eigen::Matrix4f::Identity()) {
+  for (const LinkSphere& s : model_->spheres()) centers_L_.emplace_back(s.center_L.cast<float>().homogeneous());
+}
 
 namespace {
 // a · b for rigid transforms, written out (Eigen's Isometry product goes through 4 × 4 matrices).
@@ -352,19 +354,23 @@ void Kinematics::Update(const double* q) {
       T.linear().noalias() = R * Eigen::AngleAxisd(v, j.axis).toRotationMatrix();
     }
   }
+  // World spheres in single precision: one vectorised 4 × 4 product each.
+  for (size_t l = 0; l < links.size(); ++l) T_world_link_f_[l] = T_world_link_[l].matrix().cast<float>();
   const std::vector<LinkSphere>& spheres = model_->spheres();
   for (size_t i = 0; i < spheres.size(); ++i) {
-    const Eigen::Isometry3d& T = T_world_link_[spheres[i].link];
-    centers_W_[i].noalias() = T.linear() * spheres[i].center_L;
-    centers_W_[i] += T.translation();
-    spheres_W_[i] = Eigen::Vector4f(static_cast<float>(centers_W_[i].x()), static_cast<float>(centers_W_[i].y()),
-                                    static_cast<float>(centers_W_[i].z()), static_cast<float>(spheres[i].radius));
+    spheres_W_[i].noalias() = T_world_link_f_[spheres[i].link] * centers_L_[i];
+    spheres_W_[i].w() = static_cast<float>(spheres[i].radius);
   }
+}
+
+Eigen::Vector3d Kinematics::sphere_center(int i) const {
+  const LinkSphere& s = model_->spheres()[i];
+  return T_world_link_[s.link] * s.center_L;
 }
 
 void Kinematics::SphereJacobian(int i, Eigen::Ref<Eigen::Matrix<double, 3, Eigen::Dynamic>> J) const {
   const int link = model_->spheres()[i].link;
-  const Eigen::Vector3d& p = centers_W_[i];
+  const Eigen::Vector3d p = sphere_center(i);
   for (int j = 0; j < model_->num_joints(); ++j) {
     if (!model_->Moves(j, link)) {
       J.col(j).setZero();

@@ -58,12 +58,22 @@ std::shared_ptr<SelfCollision> SelfCollision::FromDisabled(const RobotModel& mod
     return std::make_pair(std::min(a, b), std::max(a, b));
   };
   std::stable_sort(sc->pairs_.begin(), sc->pairs_.end(), [&](const auto& x, const auto& y) { return key(x) < key(y); });
+  // Pairs are enabled per link pair, so each group is all of one link's spheres against all of
+  // the other's.
   for (size_t k = 0; k < sc->pairs_.size();) {
     const auto [a, b] = key(sc->pairs_[k]);
-    size_t end = k;
-    while (end < sc->pairs_.size() && key(sc->pairs_[end]) == std::make_pair(a, b)) ++end;
-    sc->link_pairs_.push_back({a, b, center[a], center[b], radius[a], radius[b], k, end});
-    k = end;
+    while (k < sc->pairs_.size() && key(sc->pairs_[k]) == std::make_pair(a, b)) ++k;
+    LinkPair lp{a, b, center[a], center[b], radius[a], radius[b], 0, 0, 0, 0};
+    lp.a_begin = sc->members_.size();
+    for (size_t i = 0; i < spheres.size(); ++i) {
+      if (spheres[i].link == a) sc->members_.push_back(static_cast<int>(i));
+    }
+    lp.a_end = lp.b_begin = sc->members_.size();
+    for (size_t i = 0; i < spheres.size(); ++i) {
+      if (spheres[i].link == b) sc->members_.push_back(static_cast<int>(i));
+    }
+    lp.b_end = sc->members_.size();
+    sc->link_pairs_.push_back(lp);
   }
   for (size_t a = 0; a < disabled.size(); ++a)
     for (size_t b = a + 1; b < disabled.size(); ++b) sc->disabled_links_ += disabled[a][b];
@@ -138,16 +148,24 @@ std::shared_ptr<SelfCollision> SelfCollision::FromSampling(const RobotModel& mod
 }
 
 bool SelfCollision::InCollision(const Kinematics& k) const {
+  constexpr double kSlack = 1e-6;  // for the float sphere tests below
   for (const LinkPair& lp : link_pairs_) {
-    const double reach = lp.radius_a + lp.radius_b + 1e-6;  // slack for the float sphere test below
-    if ((k.link_pose(lp.link_a) * lp.center_a_L - k.link_pose(lp.link_b) * lp.center_b_L).squaredNorm() >= reach * reach) {
+    const Eigen::Vector3d cb = k.link_pose(lp.link_b) * lp.center_b_L;
+    const double reach = lp.radius_a + lp.radius_b + kSlack;
+    if ((k.link_pose(lp.link_a) * lp.center_a_L - cb).squaredNorm() >= reach * reach) {
       continue;  // the links' bounding spheres are apart, and so are all their spheres
     }
-    for (size_t p = lp.begin; p < lp.end; ++p) {
-      const Eigen::Vector4f& a = k.sphere(pairs_[p].first);
-      const Eigen::Vector4f& b = k.sphere(pairs_[p].second);
-      const float r = a.w() + b.w();
-      if ((a.head<3>() - b.head<3>()).squaredNorm() < r * r) return true;
+    const Eigen::Vector3f cbf = cb.cast<float>();
+    const float rb = static_cast<float>(lp.radius_b + kSlack);
+    for (size_t x = lp.a_begin; x < lp.a_end; ++x) {
+      const Eigen::Vector4f& a = k.sphere(members_[x]);
+      const float ra = a.w() + rb;
+      if ((a.head<3>() - cbf).squaredNorm() >= ra * ra) continue;  // outside link b's bounding sphere
+      for (size_t y = lp.b_begin; y < lp.b_end; ++y) {
+        const Eigen::Vector4f& b = k.sphere(members_[y]);
+        const float r = a.w() + b.w();
+        if ((a.head<3>() - b.head<3>()).squaredNorm() < r * r) return true;
+      }
     }
   }
   return false;

@@ -106,8 +106,8 @@ class Kinematics {
   /// Sphere i as (x, y, z, r) in the world frame after the last Update.
   const Eigen::Vector4f& sphere(int i) const { return spheres_W_[i]; }
   const std::vector<Eigen::Vector4f>& spheres() const { return spheres_W_; }
-  /// Sphere i's centre in double precision.
-  const Eigen::Vector3d& sphere_center(int i) const { return centers_W_[i]; }
+  /// Sphere i's centre in double precision (computed from its link's pose).
+  Eigen::Vector3d sphere_center(int i) const;
   /// d(centre of sphere i)/dq, 3 × num_joints, after the last Update.
   void SphereJacobian(int i, Eigen::Ref<Eigen::Matrix<double, 3, Eigen::Dynamic>> J) const;
   const RobotModel& model() const { return *model_; }
@@ -117,7 +117,8 @@ class Kinematics {
   std::vector<Eigen::Isometry3d> T_world_link_;
   std::vector<Eigen::Isometry3d> T_world_joint_;  // per movable joint: its frame (after T_parent_joint)
   std::vector<Eigen::Vector4f> spheres_W_;
-  std::vector<Eigen::Vector3d> centers_W_;        // double precision, for Jacobians
+  std::vector<Eigen::Matrix4f> T_world_link_f_;  // link poses in single precision, for the spheres
+  std::vector<Eigen::Vector4f> centers_L_;       // (x, y, z, 1) of each sphere in its link
 };
 
 }  // namespace clearance::planning

@@ -33,14 +33,16 @@ class SelfCollision {
 
  private:
   static std::shared_ptr<SelfCollision> FromDisabled(const RobotModel& model, const std::vector<std::vector<bool>>& disabled);
-  // The sphere pairs of one link pair, pairs_[begin, end), and the links' bounding spheres.
+  // One enabled link pair: every sphere of link_a against every sphere of link_b (members_
+  // [a_begin, a_end) and [b_begin, b_end)), and the links' bounding spheres.
   struct LinkPair {
     int link_a, link_b;
     Eigen::Vector3d center_a_L, center_b_L;  // in each link's frame
     double radius_a, radius_b;
-    size_t begin, end;
+    size_t a_begin, a_end, b_begin, b_end;
   };
   std::vector<std::pair<int, int>> pairs_;  // sphere indices
+  std::vector<int> members_;                // sphere indices per link pair side
   std::vector<LinkPair> link_pairs_;
   size_t disabled_links_{0};
 };
