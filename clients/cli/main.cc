@@ -15,6 +15,7 @@
 #include "clearance/mapping/io/dataset.h"
 #include "clearance/mapping/io/ply.h"
 #include "clearance/mapping/io/png.h"
+#include "cli_common.h"
 #include "frame_message.h"
 #include "plan_commands.h"
 #include "slice_image.h"
@@ -59,34 +60,13 @@ void PrintUsage(std::FILE* out) {
   std::fputs(usage.c_str(), out);
 }
 
-int Fail(const std::string& message) {
-  std::fprintf(stderr, "clearance: %s\n", message.c_str());
-  return 1;
-}
+using clearance::cli::Fail;
+using clearance::cli::FailRpc;
+using clearance::cli::ParseDouble;
 
-int FailRpc(const char* what, const grpc::Status& s) {
-  std::fprintf(stderr, "clearance: %s failed: %s (%d)\n", what, s.error_message().c_str(), static_cast<int>(s.error_code()));
-  return 1;
-}
-
-bool ParseDouble(const std::string& s, double* out) {
-  char* end = nullptr;
-  *out = std::strtod(s.c_str(), &end);
-  return !s.empty() && *end == '\0' && std::isfinite(*out);
-}
-
+// Exactly n comma-separated numbers.
 bool ParseList(const std::string& s, size_t n, std::vector<double>* out) {
-  out->clear();
-  size_t start = 0;
-  while (start <= s.size()) {
-    const size_t comma = s.find(',', start);
-    double v;
-    if (!ParseDouble(s.substr(start, comma == std::string::npos ? std::string::npos : comma - start), &v)) return false;
-    out->push_back(v);
-    if (comma == std::string::npos) break;
-    start = comma + 1;
-  }
-  return out->size() == n;
+  return clearance::cli::ParseNumbers(s, ',', out) && out->size() == n;
 }
 
 void PrintInfo(const v1::MapInfo& info) {

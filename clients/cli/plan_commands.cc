@@ -8,32 +8,12 @@
 #include <sstream>
 #include <vector>
 
+#include "cli_common.h"
+
 namespace clearance::cli {
 namespace {
 
 namespace v1 = clearance::v1;
-
-int Fail(const std::string& message) {
-  std::fprintf(stderr, "clearance: %s\n", message.c_str());
-  return 1;
-}
-
-int FailRpc(const char* what, const grpc::Status& s) {
-  std::fprintf(stderr, "clearance: %s failed: %s (%d)\n", what, s.error_message().c_str(), static_cast<int>(s.error_code()));
-  return 1;
-}
-
-bool ParseNumbers(const std::string& text, char separator, std::vector<double>* out) {
-  out->clear();
-  std::stringstream in(text);
-  for (std::string item; std::getline(in, item, separator);) {
-    char* end = nullptr;
-    const double v = std::strtod(item.c_str(), &end);
-    if (item.empty() || *end != '\0' || !std::isfinite(v)) return false;
-    out->push_back(v);
-  }
-  return !out->empty();
-}
 
 bool ReadFile(const std::string& path, std::string* text) {
   std::string error;

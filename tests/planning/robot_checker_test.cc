@@ -13,7 +13,7 @@
 #include "clearance/mapping/esdf_field.h"
 #include "clearance/mapping/esdf_integrator.h"
 #include "clearance/mapping/occupancy/octree_checkers.h"
-#include "clearance/mapping/occupancy/perceive.h"
+#include "support/perceived_room.h"
 #include "support/scene_sphere_checker.h"
 #include "support/test_support.h"
 
@@ -32,12 +32,7 @@ struct WallWorld {
   WallWorld() {
     scene.Add(Primitive::Box({1.0f, 0.0f, 0.0f}, {0.1f, 0.8f, 0.8f}));
     testing::AddClosedRoom(&scene, 2.3f);
-    PerceiveConfig config;
-    config.voxel_size_m = kVoxel;
-    config.camera = testing::SmallCamera();
-    config.max_range_m = 5.0f;
-    config.clear_no_return_m = 0.0f;  // the closed room returns every ray
-    Expected<PerceivedMap> seen = PerceiveScene(SceneRayCaster(scene), testing::SphereOfViews({0.0f, 0, 0}, 1.5f, 16), config);
+    Expected<PerceivedMap> seen = testing::PerceiveClosedRoom(scene, {0.0f, 0, 0}, 1.5f, 16, kVoxel);
     EXPECT_TRUE(seen.has_value()) << seen.error().ToString();
     octomap = std::move(seen->occupancy);
     const std::shared_ptr<const EsdfLayer>& layer = seen->esdf;

@@ -20,29 +20,26 @@ bool ReadTextFile(const std::string& path, std::string* text, std::string* error
   return true;
 }
 
-std::string PackFloats(std::span<const float> values) {
-  std::string bytes(values.size() * sizeof(float), '\0');
+namespace {
+// Values as their native little-endian bytes, and back (a trailing partial value is dropped).
+template <typename T>
+std::string Pack(std::span<const T> values) {
+  std::string bytes(values.size() * sizeof(T), '\0');
   if (!values.empty()) std::memcpy(bytes.data(), values.data(), bytes.size());
   return bytes;
 }
-
-std::vector<float> UnpackFloats(const std::string& bytes) {
-  std::vector<float> values(bytes.size() / sizeof(float));
-  if (!values.empty()) std::memcpy(values.data(), bytes.data(), values.size() * sizeof(float));
+template <typename T>
+std::vector<T> Unpack(const std::string& bytes) {
+  std::vector<T> values(bytes.size() / sizeof(T));
+  if (!values.empty()) std::memcpy(values.data(), bytes.data(), values.size() * sizeof(T));
   return values;
 }
+}  // namespace
 
-std::string PackDoubles(std::span<const double> values) {
-  std::string bytes(values.size() * sizeof(double), '\0');
-  if (!values.empty()) std::memcpy(bytes.data(), values.data(), bytes.size());
-  return bytes;
-}
-
-std::vector<double> UnpackDoubles(const std::string& bytes) {
-  std::vector<double> values(bytes.size() / sizeof(double));
-  if (!values.empty()) std::memcpy(values.data(), bytes.data(), values.size() * sizeof(double));
-  return values;
-}
+std::string PackFloats(std::span<const float> values) { return Pack(values); }
+std::vector<float> UnpackFloats(const std::string& bytes) { return Unpack<float>(bytes); }
+std::string PackDoubles(std::span<const double> values) { return Pack(values); }
+std::vector<double> UnpackDoubles(const std::string& bytes) { return Unpack<double>(bytes); }
 
 namespace {
 std::vector<uint8_t> Bytes(const std::string& s) { return std::vector<uint8_t>(s.begin(), s.end()); }

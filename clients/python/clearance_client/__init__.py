@@ -52,35 +52,14 @@ class ClearanceError(RuntimeError):
         super().__init__("%s failed: %s: %s" % (method, self.code.name, self.details))
 
 
-def _floats(values, width, name):
-    """Packs values (numpy array, flat or nested sequence) as little-endian float32 bytes."""
+def _pack(values, width, name, typecode, unit="values"):
+    """Packs values (numpy array, flat or nested sequence) as little-endian float32 ("f") or
+    float64 ("d") bytes; width > 0 requires a multiple of width values."""
     if _np is not None and isinstance(values, _np.ndarray):
-        flat = _np.ascontiguousarray(values, dtype="<f4").reshape(-1)
-        data = flat.tobytes()
-        count = flat.size
-    else:
-        flat = array.array("f")
-        for v in values:
-            if isinstance(v, (list, tuple)) or (_np is not None and isinstance(v, _np.ndarray)):
-                flat.extend(float(x) for x in v)
-            else:
-                flat.append(float(v))
-        if sys.byteorder != "little":
-            flat.byteswap()
-        data = flat.tobytes()
-        count = len(flat)
-    if width and count % width != 0:
-        raise ValueError("%s: %d values is not a multiple of %d" % (name, count, width))
-    return data
-
-
-def _doubles(values, width, name):
-    """Packs joint values (numpy array, flat or nested sequence) as little-endian float64 bytes."""
-    if _np is not None and isinstance(values, _np.ndarray):
-        flat = _np.ascontiguousarray(values, dtype="<f8").reshape(-1)
+        flat = _np.ascontiguousarray(values, dtype={"f": "<f4", "d": "<f8"}[typecode]).reshape(-1)
         data, count = flat.tobytes(), flat.size
     else:
-        flat = array.array("d")
+        flat = array.array(typecode)
         for v in values:
             if isinstance(v, (list, tuple)) or (_np is not None and isinstance(v, _np.ndarray)):
                 flat.extend(float(x) for x in v)
@@ -90,8 +69,17 @@ def _doubles(values, width, name):
             flat.byteswap()
         data, count = flat.tobytes(), len(flat)
     if width and count % width != 0:
-        raise ValueError("%s: %d values is not a multiple of %d joints" % (name, count, width))
+        raise ValueError("%s: %d values is not a multiple of %d %s" % (name, count, width, unit))
     return data
+
+
+def _floats(values, width, name):
+    return _pack(values, width, name, "f")
+
+
+def _doubles(values, width, name):
+    """Joint values: float64, a multiple of the robot's joint count."""
+    return _pack(values, width, name, "d", "joints")
 
 
 def _unpack(data, typecode="f"):

@@ -9,7 +9,7 @@
 #include "clearance/mapping/esdf_field.h"
 #include "clearance/mapping/esdf_integrator.h"
 #include "clearance/mapping/occupancy/octree_checkers.h"
-#include "clearance/mapping/occupancy/perceive.h"
+#include "support/perceived_room.h"
 #include "support/test_support.h"
 
 namespace clearance {
@@ -24,12 +24,7 @@ struct World {
     scene.Add(Primitive::Sphere({0, 0, 0}, 0.35f));
     scene.Add(Primitive::Box({0.7f, 0.3f, 0}, {0.15f, 0.2f, 0.3f}));
     testing::AddClosedRoom(&scene, 2.3f);
-    PerceiveConfig config;
-    config.voxel_size_m = kVoxel;
-    config.camera = testing::SmallCamera();
-    config.max_range_m = 5.0f;
-    config.clear_no_return_m = 0.0f;  // the closed room returns every ray
-    Expected<PerceivedMap> seen = PerceiveScene(SceneRayCaster(scene), testing::SphereOfViews({0.3f, 0, 0}, 1.6f, 16), config);
+    Expected<PerceivedMap> seen = testing::PerceiveClosedRoom(scene, {0.3f, 0, 0}, 1.6f, 16, kVoxel);
     EXPECT_TRUE(seen.has_value()) << seen.error().ToString();
     std::unique_ptr<OccupancyMap> octomap = std::move(seen->occupancy);
     const std::shared_ptr<const EsdfLayer>& esdf_layer = seen->esdf;

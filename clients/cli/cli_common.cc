@@ -1,0 +1,37 @@
+#include "cli_common.h"
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <sstream>
+
+namespace clearance::cli {
+
+int Fail(const std::string& message) {
+  std::fprintf(stderr, "clearance: %s\n", message.c_str());
+  return 1;
+}
+
+int FailRpc(const char* what, const grpc::Status& s) {
+  std::fprintf(stderr, "clearance: %s failed: %s (%d)\n", what, s.error_message().c_str(), static_cast<int>(s.error_code()));
+  return 1;
+}
+
+bool ParseDouble(const std::string& text, double* out) {
+  char* end = nullptr;
+  *out = std::strtod(text.c_str(), &end);
+  return !text.empty() && *end == '\0' && std::isfinite(*out);
+}
+
+bool ParseNumbers(const std::string& text, char separator, std::vector<double>* out) {
+  out->clear();
+  std::stringstream in(text);
+  for (std::string item; std::getline(in, item, separator);) {
+    double v;
+    if (!ParseDouble(item, &v)) return false;
+    out->push_back(v);
+  }
+  return !out->empty();
+}
+
+}  // namespace clearance::cli
