@@ -66,6 +66,7 @@ PipelineResult PlanPipeline(std::shared_ptr<const RobotChecker> checker, std::sh
   if (!pipeline.ompl.empty()) {
     PlanRequest ompl_request = request;
     ompl_request.planner = pipeline.ompl;
+    ompl_request.smooth = request.smooth && !pipeline.chomp;  // chomp smooths the shortcut path
     result = Plan(checker, ompl_request);
     if (!result.ok() || !pipeline.chomp) return out;
   } else {

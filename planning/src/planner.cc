@@ -270,7 +270,19 @@ PlanResult Plan(std::shared_ptr<const RobotChecker> checker, const PlanRequest& 
     // Simplification converges long before a planning budget: give it a fifth of it at most.
     const double left_s = std::max(0.0, request.time_limit_s - result.planning_ms / 1000.0);
     og::PathSimplifier simplifier(si);
-    simplifier.simplify(path, std::clamp(left_s, 0.01, 0.2 * request.time_limit_s));
+    const double budget_s = std::clamp(left_s, 0.01, 0.2 * request.time_limit_s);
+    if (request.smooth) {
+      simplifier.simplify(path, budget_s);
+    } else {
+      // Shortcuts only, as OMPL's simplify does before smoothing: fewer vertices, then random
+      // shortcuts, until neither helps or the budget is spent.
+      const ob::PlannerTerminationCondition ptc = ob::timedPlannerTerminationCondition(budget_s);
+      for (int round = 0; round < 5 && !ptc(); ++round) {
+        const bool fewer = simplifier.reduceVertices(path);
+        const bool shorter = !ptc() && simplifier.shortcutPath(path);
+        if (!fewer && !shorter) break;
+      }
+    }
     result.simplify_ms = Ms(simplify);
   }
   for (size_t i = 0; i < path.getStateCount(); ++i) {

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <fstream>
 #include <iostream>
+#include <limits>
 #include <map>
 #include <sstream>
 
@@ -40,6 +41,8 @@ const char* kPlanHelp =
     "  --per-family N         at most N problems of each family (default all)\n"
     "  --family LIST          only the families whose name contains one of these (comma-separated)\n"
     "  --floor-z Z            perceived maps: the rendered floor's top (default -0.5; the robot's base is at 0)\n"
+    "  --wrist-link LINK      perceived maps: also an eye-in-hand view from this link at the start and at the goal,\n"
+    "                         15 cm back along its z axis (default panda_hand when the robot has it; none: off)\n"
     "  --json                 one JSON object per checker (one per line)\n";
 
 std::string Read(const std::string& path) {
@@ -56,8 +59,14 @@ double MsSince(std::chrono::steady_clock::time_point t0) {
 struct Tally {
   int problems{0}, solved{0}, gt_free{0};
   std::vector<double> plan_ms, length;
+  std::vector<double> solved_ms, ompl_ms, simplify_ms, chomp_ms;  // solved problems only
   double checks{0}, check_ms{0};
   std::map<std::string, int> codes;
+  // Why endpoints were refused: some sphere centre unobserved (unknown counts as occupied), else
+  // the smallest clearance within the margin, penetrating, or self-collision; and the endpoint's
+  // true clearance.
+  int endpoint_unobserved{0}, endpoint_within_margin{0}, endpoint_penetrating{0}, endpoint_self{0};
+  std::vector<double> endpoint_true_clearance_mm;
 };
 
 void AddTally(JsonObject* json, const std::string& prefix, const Tally& t) {
@@ -71,6 +80,19 @@ void AddTally(JsonObject* json, const std::string& prefix, const Tally& t) {
   json->Add(prefix + "plan_ms_median", Median(t.plan_ms));
   json->Add(prefix + "plan_ms_p95", Percentile(t.plan_ms, 95));
   json->Add(prefix + "path_length_rad", Median(t.length));
+  if (t.endpoint_unobserved + t.endpoint_within_margin + t.endpoint_penetrating + t.endpoint_self > 0) {
+    json->Add(prefix + "refused_endpoint_unobserved", t.endpoint_unobserved);
+    json->Add(prefix + "refused_endpoint_within_margin", t.endpoint_within_margin);
+    json->Add(prefix + "refused_endpoint_penetrating", t.endpoint_penetrating);
+    json->Add(prefix + "refused_endpoint_self_collision", t.endpoint_self);
+    json->Add(prefix + "refused_endpoint_true_clearance_mm_median", Median(t.endpoint_true_clearance_mm));
+  }
+  if (!t.solved_ms.empty()) {
+    json->Add(prefix + "solved_plan_ms_median", Median(t.solved_ms));
+    json->Add(prefix + "solved_ompl_ms_median", Median(t.ompl_ms));
+    json->Add(prefix + "solved_simplify_ms_median", Median(t.simplify_ms));
+    json->Add(prefix + "solved_chomp_ms_median", Median(t.chomp_ms));
+  }
   json->Add(prefix + "state_checks_per_s", t.check_ms > 0 ? t.checks / (t.check_ms / 1000.0) : 0.0);
 }
 
@@ -86,7 +108,8 @@ int RunPlan(int argc, char** argv) {
   if (HelpRequested(argc, argv, kPlanHelp)) return 0;
   auto fail = [](const Status& s) { return Fail("plan", s); };
   Expected<Args> parsed = Args::Parse(argc, argv, {"problems", "robot", "srdf", "map", "checker", "planner", "time-limit",
-                                                   "per-family", "unknown", "voxel-size", "margin", "family", "floor-z"},
+                                                   "per-family", "unknown", "voxel-size", "margin", "family", "floor-z",
+                                                   "wrist-link"},
                                       {"json", "octomap-exact"});
   if (!parsed) return fail(parsed.error());
   const Args& args = *parsed;
@@ -150,6 +173,24 @@ int RunPlan(int argc, char** argv) {
   // ray insertion (its cost grows with pixels × range) stays within seconds per problem.
   perceive.camera = PinholeCamera{160, 120, 138.5f, 138.5f, 80.0f, 60.0f};
 
+  // Eye-in-hand views: a camera on the wrist link at the start and the goal (a robot looks where it
+  // reaches: the insides of boxes and shelves are seen by no camera around the cell).
+  const std::string wrist_name = args.Get("wrist-link", (*robot)->FindLink("panda_hand") >= 0 ? "panda_hand" : "none");
+  const int wrist_link = wrist_name == "none" ? -1 : (*robot)->FindLink(wrist_name);
+  if (wrist_name != "none" && wrist_link < 0) return fail(InvalidArgument("--wrist-link: the robot has no link " + wrist_name));
+  auto wrist_views = [&](const MbmProblem& p) {
+    std::vector<Transform> out;
+    if (wrist_link < 0) return out;
+    planning::Kinematics k(*robot);
+    for (const std::vector<double>* q : {&p.start, &p.goal}) {
+      k.Update(q->data());
+      const Eigen::Isometry3f T = k.link_pose(wrist_link).cast<float>();
+      const Vec3f z = T.linear().col(2);
+      out.push_back(LookAt(T * Vec3f(0, 0, -0.15f), T * Vec3f(0, 0, 0.25f), std::abs(z.z()) > 0.9f ? Vec3f(T.linear().col(0)) : Vec3f::UnitZ()));
+    }
+    return out;
+  };
+
   std::map<std::string, std::map<std::string, Tally>> families;  // checker → family → tally
   std::map<std::string, Tally> all;
   std::vector<double> perceive_ms, occupancy_ms;
@@ -195,7 +236,9 @@ int RunPlan(int argc, char** argv) {
       // through the workspace that hit nothing would leave it unobserved. Paths are still verified
       // against the problem's primitives only.
       scene.Add(Primitive::Box({0.4f, 0.0f, static_cast<float>(*floor_z) - 0.05f}, {1.5f, 1.5f, 0.05f}));
-      Expected<PerceivedMap> seen = PerceiveScene(SceneRayCaster(scene), views, perceive);
+      std::vector<Transform> problem_views = views;
+      for (const Transform& v : wrist_views(p)) problem_views.push_back(v);
+      Expected<PerceivedMap> seen = PerceiveScene(SceneRayCaster(scene), problem_views, perceive);
       if (!seen) return fail(seen.error());
       perceive_ms.push_back(seen->integrate_ms);
       occupancy_ms.push_back(seen->occupancy_ms);
@@ -224,7 +267,33 @@ int RunPlan(int argc, char** argv) {
       const double ms = MsSince(t0);
       const planning::PlanResult& r = result.plan;
       const bool gt_free = r.ok() && planning::MinClearanceAlongPath(**truth, r.waypoints, 0.002) > 0.0f;
+      // A refused endpoint: what the map says about it, and what the primitives say.
+      int refusal = -1;  // 0 unobserved, 1 within the margin, 2 penetrating
+      double true_clearance_mm = 0.0;
+      if (r.code == planning::PlanCode::kStartStateInCollision || r.code == planning::PlanCode::kGoalInCollision) {
+        const std::vector<double>& q = r.code == planning::PlanCode::kGoalInCollision ? p.goal : p.start;
+        auto scratch = (*checker)->NewScratch();
+        scratch->kinematics.Update(q.data());
+        const auto& spheres = scratch->kinematics.spheres();
+        env.checker->CheckClearances(spheres, config.margin_m, config.unknown, scratch->checks);
+        float least = std::numeric_limits<float>::infinity();
+        bool unobserved = false;
+        for (const SphereCheck& c : scratch->checks) {
+          unobserved |= c.state != Observation::kObserved;
+          if (c.state == Observation::kObserved) least = std::min(least, c.clearance_m);
+        }
+        refusal = unobserved ? 0 : least > config.margin_m ? 3 : least >= 0.0f ? 1 : 2;
+        auto truth_scratch = (*truth)->NewScratch();
+        true_clearance_mm = 1000.0 * (*truth)->CheckState(q.data(), truth_scratch.get()).min_clearance_m;
+      }
       for (Tally* t : {&families[name][p.family], &all[name]}) {
+        if (refusal >= 0) {
+          (refusal == 0   ? t->endpoint_unobserved
+           : refusal == 1 ? t->endpoint_within_margin
+           : refusal == 2 ? t->endpoint_penetrating
+                          : t->endpoint_self) += 1;
+          t->endpoint_true_clearance_mm.push_back(true_clearance_mm);
+        }
         ++t->problems;
         ++t->codes[planning::PlanCodeName(r.code)];
         t->plan_ms.push_back(ms);
@@ -234,6 +303,10 @@ int RunPlan(int argc, char** argv) {
         ++t->solved;
         t->gt_free += gt_free;
         t->length.push_back(r.path_length);
+        t->solved_ms.push_back(ms);
+        t->ompl_ms.push_back(r.planning_ms);
+        t->simplify_ms.push_back(r.simplify_ms);
+        t->chomp_ms.push_back(result.optimize_ran ? result.optimize.optimize_ms : 0.0);
       }
     }
   }
@@ -251,6 +324,7 @@ int RunPlan(int argc, char** argv) {
     if (map == "perceived") {
       json.Add("voxel_size_m", *voxel);
       json.Add("views", views.size());
+      json.Add("wrist_views", wrist_link < 0 ? std::string("none") : wrist_name + " at start and goal");
       if (perceive.esdf) json.Add("map_build_ms_median", Median(perceive_ms));
       if (name == "occupancy") {
         json.Add("octomap_insert_ms_median", Median(occupancy_ms));

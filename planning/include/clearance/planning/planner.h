@@ -27,6 +27,8 @@ struct PlanRequest {
   std::string planner{"RRTConnect"};      // RRTConnect | RRTstar | PRM | LazyPRM | BITstar | KPIECE1
   double time_limit_s{1.0};               // planning budget; > 0
   bool simplify{true};                    // shortcut and smooth the path (within the budget left)
+  bool smooth{true};                      // simplify ends with OMPL's B-spline smoothing (a pipeline
+                                          // that optimises with chomp next shortcuts only)
   bool certified_motions{false};          // certify edges (needs clearances) instead of discrete checks
   double velocity_scale{1.0};             // of the URDF joint velocity limits, for the timing; (0, 1]
 
