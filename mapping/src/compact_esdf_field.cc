@@ -90,6 +90,7 @@ FieldCapabilities CompactEsdfField::capabilities() const {
   c.has_gradient = true;
   c.max_distance_m = max_distance_m_;
   c.resolution_m = voxel_m_;
+  c.unknown_distance_bounds_all = num_bricks_ == 0;
   return c;
 }
 

@@ -56,6 +56,7 @@ FieldCapabilities EsdfField::capabilities() const {
   c.has_gradient = true;
   c.max_distance_m = max_distance_m_;
   c.resolution_m = voxel_m_;
+  c.unknown_distance_bounds_all = layer_->num_blocks() == 0;
   return c;
 }
 

@@ -46,9 +46,27 @@ struct Problem {
   std::vector<double> start, goal;
   int n{0};       // joints
   int interior{0};  // waypoints between start and goal
-  Kinematics* kin{nullptr};
   int evaluations{0};
   double last_obstacle{0.0};
+  // Working memory, sized once by Allocate: one kinematics per waypoint (Jacobians are computed
+  // only where the hinge is active), sphere centres, the trajectory, its gradient, one Jacobian.
+  std::vector<Kinematics> kins;
+  std::vector<Eigen::Vector3d> centres;  // [waypoint][sphere]
+  std::vector<double> q, g;
+  Eigen::Matrix<double, 3, Eigen::Dynamic> jac;
+
+  void Allocate() {
+    const size_t N = static_cast<size_t>(interior + 2);
+    kins.assign(N, Kinematics(checker->shared_model()));
+    centres.assign(N * checker->model().spheres().size(), Eigen::Vector3d::Zero());
+    jac.resize(3, n);
+  }
+
+  // g[k] += w · J_ik(q_k)ᵀ v: the chain rule through sphere i's centre at waypoint k.
+  void AddJacobianTransposed(int k, int i, const Eigen::Vector3d& v) {
+    kins[k].SphereJacobian(i, jac);
+    for (int j = 0; j < n; ++j) g[static_cast<size_t>(k) * n + j] += config.obstacle_weight * jac.col(j).dot(v);
+  }
 
   // The whole trajectory (N × n) from the interior variables.
   void Trajectory(const double* x, std::vector<double>* q) const {
@@ -60,10 +78,9 @@ struct Problem {
 
   double Cost(const double* x, double* grad) {
     ++evaluations;
-    std::vector<double> q;
     Trajectory(x, &q);
     const int N = interior + 2;
-    std::vector<double> g(q.size(), 0.0);
+    g.assign(q.size(), 0.0);
     double cost = 0.0;
     // Smoothness.
     for (int k = 0; k + 1 < N; ++k) {
@@ -84,40 +101,31 @@ struct Problem {
       }
     }
     // Obstacles: Σ_k Σ_i c(d_ik) · s_ik with s_ik = ‖x_i(k+1) − x_i(k−1)‖ / 2 (the sphere's speed).
-    const size_t spheres = checker->model().spheres().size();
-    std::vector<std::vector<Eigen::Vector3d>> centres(N, std::vector<Eigen::Vector3d>(spheres));
-    std::vector<Eigen::Matrix<double, 3, Eigen::Dynamic>> jac(N * spheres, Eigen::Matrix<double, 3, Eigen::Dynamic>(3, n));
+    const int spheres = static_cast<int>(checker->model().spheres().size());
     for (int k = 0; k < N; ++k) {
-      kin->Update(&q[k * n]);
-      for (size_t i = 0; i < spheres; ++i) {
-        centres[k][i] = kin->sphere_center(static_cast<int>(i));
-        if (grad != nullptr) kin->SphereJacobian(static_cast<int>(i), jac[k * spheres + i]);
-      }
+      kins[k].Update(&q[static_cast<size_t>(k) * n]);
+      for (int i = 0; i < spheres; ++i) centres[static_cast<size_t>(k) * spheres + i] = kins[k].sphere_center(i);
     }
+    auto centre = [&](int k, int i) -> const Eigen::Vector3d& { return centres[static_cast<size_t>(k) * spheres + i]; };
     double obstacle = 0.0;
     for (int k = 1; k + 1 < N; ++k) {
-      for (size_t i = 0; i < spheres; ++i) {
-        const DistanceSample s = field->Sample(centres[k][i].cast<float>(), Interpolation::kTrilinear);
+      for (int i = 0; i < spheres; ++i) {
+        const DistanceSample s = field->Sample(centre(k, i).cast<float>(), Interpolation::kTrilinear);
         const double distance = std::isfinite(s.distance_m) ? s.distance_m : 1e3;
         double slope;
         const double c = Hinge(distance - checker->model().spheres()[i].radius, config.epsilon_m, &slope);
-        const Eigen::Vector3d delta = centres[k + 1][i] - centres[k - 1][i];
+        if (c == 0.0 && slope == 0.0) continue;  // beyond ε: no cost, no gradient
+        const Eigen::Vector3d delta = centre(k + 1, i) - centre(k - 1, i);
         const double speed = 0.5 * delta.norm();
         obstacle += c * speed;
-        if (grad == nullptr || (c == 0.0 && slope == 0.0)) continue;
-        const double w = config.obstacle_weight;
+        if (grad == nullptr) continue;
         // d/dq_k of c(d(x_i(q_k))) · speed.
-        const Eigen::VectorXd gk = jac[k * spheres + i].transpose() * (s.gradient_W.cast<double>() * (slope * speed));
-        for (int j = 0; j < n; ++j) g[k * n + j] += w * gk[j];
+        AddJacobianTransposed(k, i, s.gradient_W.cast<double>() * (slope * speed));
         // d/dq_{k±1} of the speed weight.
-        if (speed > 1e-12) {
-          const Eigen::Vector3d u = delta / (2.0 * speed) * 0.5;
-          const Eigen::VectorXd gp = jac[(k + 1) * spheres + i].transpose() * (u * c);
-          const Eigen::VectorXd gm = jac[(k - 1) * spheres + i].transpose() * (u * c);
-          for (int j = 0; j < n; ++j) {
-            g[(k + 1) * n + j] += w * gp[j];
-            g[(k - 1) * n + j] -= w * gm[j];
-          }
+        if (speed > 1e-12 && c != 0.0) {
+          const Eigen::Vector3d u = delta / (2.0 * speed) * 0.5 * c;
+          AddJacobianTransposed(k + 1, i, u);
+          AddJacobianTransposed(k - 1, i, -u);
         }
       }
     }
@@ -168,8 +176,7 @@ double TrajectoryCost(const RobotChecker& checker, const DistanceField& field, c
   problem.interior = static_cast<int>(waypoints.size()) - 2;
   problem.start = waypoints.front();
   problem.goal = waypoints.back();
-  Kinematics kin(checker.shared_model());
-  problem.kin = &kin;
+  problem.Allocate();
   std::vector<double> x;
   for (int k = 1; k + 1 < static_cast<int>(waypoints.size()); ++k) x.insert(x.end(), waypoints[k].begin(), waypoints[k].end());
   if (gradient != nullptr) gradient->assign(x.size(), 0.0);
@@ -198,8 +205,7 @@ OptimizeResult Optimize(std::shared_ptr<const RobotChecker> checker, std::shared
   problem.interior = config.waypoints - 2;
   problem.start = initial.front();
   problem.goal = initial.back();
-  Kinematics kin(checker->shared_model());
-  problem.kin = &kin;
+  problem.Allocate();
 
   const int dim = problem.interior * problem.n;
   std::vector<double> x(dim), lower(dim), upper(dim);

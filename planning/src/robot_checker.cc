@@ -31,6 +31,7 @@ Expected<std::shared_ptr<RobotChecker>> RobotChecker::Create(std::shared_ptr<con
   c->self_ = std::move(self);
   c->environment_ = std::move(environment);
   c->config_ = config;
+  c->unknown_bounded_ = c->environment_->capabilities().unknown_clearance_bounded;
   // Lever arms: the distance from joint j's origin to sphere i's centre is at most the sum of the
   // link offsets (and prismatic extensions) between them plus the sphere's offset in its link.
   const RobotModel& m = *c->model_;
@@ -79,7 +80,7 @@ StateReport RobotChecker::Evaluate(const double* q, Scratch* s, std::vector<floa
   for (size_t i = 0; i < spheres.size(); ++i) {
     const SphereCheck& c = s->checks[i];
     environment_ok &= c.free;
-    r.unbounded |= c.free && c.state != Observation::kObserved;
+    r.unbounded |= c.free && c.state != Observation::kObserved && !unknown_bounded_;
     // A sphere that is not free counts as touching: it certifies nothing.
     const float usable = c.free ? c.clearance_m - config_.margin_m : -1.0f;
     if (clear != nullptr) (*clear)[i] = usable;

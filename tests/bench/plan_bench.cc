@@ -270,7 +270,8 @@ int RunPlan(int argc, char** argv) {
       // A refused endpoint: what the map says about it, and what the primitives say.
       int refusal = -1;  // 0 unobserved, 1 within the margin, 2 penetrating
       double true_clearance_mm = 0.0;
-      if (r.code == planning::PlanCode::kStartStateInCollision || r.code == planning::PlanCode::kGoalInCollision) {
+      if ((r.code == planning::PlanCode::kStartStateInCollision || r.code == planning::PlanCode::kGoalInCollision) &&
+          env.checker->capabilities().clearance) {  // an octree reports occupied leaves, no clearances
         const std::vector<double>& q = r.code == planning::PlanCode::kGoalInCollision ? p.goal : p.start;
         auto scratch = (*checker)->NewScratch();
         scratch->kinematics.Update(q.data());
@@ -279,8 +280,9 @@ int RunPlan(int argc, char** argv) {
         float least = std::numeric_limits<float>::infinity();
         bool unobserved = false;
         for (const SphereCheck& c : scratch->checks) {
-          unobserved |= c.state != Observation::kObserved;
-          if (c.state == Observation::kObserved) least = std::min(least, c.clearance_m);
+          const bool counts = c.state == Observation::kObserved || config.unknown == UnknownPolicy::kFree;
+          unobserved |= !counts;
+          if (counts) least = std::min(least, c.clearance_m);
         }
         refusal = unobserved ? 0 : least > config.margin_m ? 3 : least >= 0.0f ? 1 : 2;
         auto truth_scratch = (*truth)->NewScratch();

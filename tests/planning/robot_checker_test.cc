@@ -12,6 +12,7 @@
 
 #include "clearance/mapping/esdf_field.h"
 #include "clearance/mapping/esdf_integrator.h"
+#include "clearance/mapping/known_obstacles.h"
 #include "clearance/mapping/occupancy/octree_checkers.h"
 #include "support/perceived_room.h"
 #include "support/scene_sphere_checker.h"
@@ -185,6 +186,20 @@ TEST(CertifiedMotion, UnobservedEndsUnderUnknownFreeAreCheckedDiscretely) {
   const MotionReport free = (*checker)->CheckMotionCertified(a, b, s.get());
   EXPECT_TRUE(free.valid);
   EXPECT_LT(free.states_checked, 20u);  // certified in a few bisections, not sampled every 1 cm
+  // A map that perceives nothing: the known obstacles' distance bounds everything, so motions
+  // through unknown space are certified, and the one through the known wall is refused.
+  auto obstacles = std::make_shared<KnownObstacles>();
+  ASSERT_TRUE(obstacles->Set("wall", Primitive::Box({1.0f, 0.0f, 0.0f}, {0.1f, 0.8f, 0.8f})).ok());
+  auto known = std::make_shared<CombinedField>(std::make_shared<EsdfField>(std::make_shared<const EsdfLayer>(kVoxel), 2.0f),
+                                               obstacles);
+  auto known_checker = RobotChecker::Create(drone, nullptr, std::make_shared<DistanceFieldSphereChecker>(known), config);
+  ASSERT_TRUE(known_checker.has_value());
+  EXPECT_FALSE((*known_checker)->CheckState(a, s.get()).unbounded);
+  const MotionReport known_free = (*known_checker)->CheckMotionCertified(a, b, s.get());
+  EXPECT_TRUE(known_free.valid);
+  EXPECT_LT(known_free.states_checked, 20u);
+  const double before[3] = {0.6, 0.0, 0.0}, behind[3] = {1.4, 0.0, 0.0};
+  EXPECT_FALSE((*known_checker)->CheckMotionCertified(before, behind, s.get()).valid);
 }
 
 TEST(SelfCollision, SrdfDisablesItsPairsAndNamesUnknownLinks) {

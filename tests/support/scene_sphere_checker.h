@@ -17,7 +17,7 @@ class SceneSphereChecker final : public SphereChecker {
     c.free = c.clearance_m > margin_m;
     return c;
   }
-  SphereCheckerCapabilities capabilities() const override { return {true, false}; }
+  SphereCheckerCapabilities capabilities() const override { return {true, false, true}; }
   const Scene& scene() const { return scene_; }
 
  private:

@@ -36,6 +36,9 @@ struct FieldCapabilities {
   bool has_gradient{false};     // gradient_W is filled
   float max_distance_m{0.0f};   // distances saturate here
   float resolution_m{0.0f};     // voxel size of the underlying grid
+  // Nothing is perceived (the ESDF is empty): the distance reported at unknown points — that of the
+  // known obstacles — bounds every obstacle there is, so it may certify motions.
+  bool unknown_distance_bounds_all{false};
 };
 
 /// A signed distance field that planning queries. Thread-safe; never allocates per call.

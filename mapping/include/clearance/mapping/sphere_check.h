@@ -39,6 +39,8 @@ SphereCheck CheckSphere(const DistanceField& field, const Sphere& sphere, float 
 struct SphereCheckerCapabilities {
   bool clearance{false};  // clearance_m is the distance to the nearest obstacle minus the radius
   bool gradient{false};   // gradient_W is filled
+  // clearance_m of spheres whose centre is unknown bounds every obstacle (see FieldCapabilities)
+  bool unknown_clearance_bounded{false};
 };
 
 /// The collision-checking interface shared by the ESDF and the occupancy baselines, so that one
@@ -74,7 +76,10 @@ class DistanceFieldSphereChecker final : public SphereChecker {
                        Span<SphereCheck> out) const override {
     CheckSpheres(*field_, spheres, margin_m, unknown, interpolation_, out, /*gradients=*/false);
   }
-  SphereCheckerCapabilities capabilities() const override { return {true, field_->capabilities().has_gradient}; }
+  SphereCheckerCapabilities capabilities() const override {
+    const FieldCapabilities f = field_->capabilities();
+    return {true, f.has_gradient, f.unknown_distance_bounds_all};
+  }
 
  private:
   std::shared_ptr<const DistanceField> field_;

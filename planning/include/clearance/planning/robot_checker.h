@@ -27,7 +27,8 @@ struct StateReport {
   float min_clearance_m{0.0f};  // smallest sphere clearance against the environment (−inf out of bounds)
   int worst_sphere{-1};         // the sphere with that clearance
   // Some sphere counts as free only because unknown space is free (UnknownPolicy::kFree): its
-  // clearance bounds the known obstacles, not the perceived ones, so it certifies no motion.
+  // clearance bounds the known obstacles, not the perceived ones, so it certifies no motion
+  // (unless the map perceives nothing: SphereCheckerCapabilities::unknown_clearance_bounded).
   bool unbounded{false};
   bool valid() const { return verdict == Verdict::kValid; }
 };
@@ -116,6 +117,7 @@ class RobotChecker {
   std::shared_ptr<const SphereChecker> environment_;
   CheckerConfig config_;
   std::vector<double> lever_;  // [sphere][joint]
+  bool unknown_bounded_{false};  // the environment's unknown clearances bound every obstacle
 };
 
 }  // namespace clearance::planning
