@@ -93,9 +93,15 @@ StateReport RobotChecker::Evaluate(const double* q, Scratch* s, std::vector<floa
   if (self_ != nullptr && pairs == nullptr) {
     self_ok = !self_->InCollision(s->kinematics);  // no distances wanted: the culled yes/no test
   } else if (self_ != nullptr) {
-    pairs->resize(self_->sphere_pairs().size());
-    self_->PairDistances(s->kinematics, s->pair_travel.empty() ? nullptr : s->pair_travel.data(), pairs->data());
-    for (const float d : *pairs) self_ok &= d > 0.0f;
+    const auto& p = self_->sphere_pairs();
+    if (pairs != nullptr) pairs->resize(p.size());
+    for (size_t k = 0; k < p.size(); ++k) {
+      const Eigen::Vector4f& a = spheres[p[k].first];
+      const Eigen::Vector4f& b = spheres[p[k].second];
+      const float d = (a.head<3>() - b.head<3>()).norm() - a.w() - b.w();
+      if (pairs != nullptr) (*pairs)[k] = d;
+      self_ok &= d > 0.0f;
+    }
   }
   r.verdict = !self_ok ? Verdict::kSelfCollision : environment_ok ? Verdict::kValid : Verdict::kEnvironment;
   return r;
@@ -219,7 +225,6 @@ MotionReport RobotChecker::CheckMotionCertified(const double* a, const double* b
   for (size_t i = 0; i < spheres; ++i) {
     for (int j = 0; j < n; ++j) s->travel[i] += std::abs(b[j] - a[j]) * lever_[i * n + j];
   }
-  if (self_ != nullptr) self_->LinkPairTravel(s->travel, &s->pair_travel);
   // All levels exist before the recursion takes references into them.
   if (s->levels.size() < static_cast<size_t>(config_.max_certify_depth) + 2) s->levels.resize(config_.max_certify_depth + 2);
   r.states_checked = 2;

@@ -62,9 +62,8 @@ std::shared_ptr<SelfCollision> SelfCollision::FromDisabled(const RobotModel& mod
   // the other's.
   for (size_t k = 0; k < sc->pairs_.size();) {
     const auto [a, b] = key(sc->pairs_[k]);
-    const size_t first = k;
     while (k < sc->pairs_.size() && key(sc->pairs_[k]) == std::make_pair(a, b)) ++k;
-    LinkPair lp{a, b, center[a], center[b], radius[a], radius[b], 0, 0, 0, 0, first, k};
+    LinkPair lp{a, b, center[a], center[b], radius[a], radius[b], 0, 0, 0, 0};
     lp.a_begin = sc->members_.size();
     for (size_t i = 0; i < spheres.size(); ++i) {
       if (spheres[i].link == a) sc->members_.push_back(static_cast<int>(i));
@@ -170,39 +169,6 @@ bool SelfCollision::InCollision(const Kinematics& k) const {
     }
   }
   return false;
-}
-
-void SelfCollision::LinkPairTravel(const std::vector<double>& sphere_travel, std::vector<float>* out) const {
-  out->resize(link_pairs_.size());
-  for (size_t g = 0; g < link_pairs_.size(); ++g) {
-    const LinkPair& lp = link_pairs_[g];
-    double a = 0.0, b = 0.0;
-    for (size_t x = lp.a_begin; x < lp.a_end; ++x) a = std::max(a, sphere_travel[members_[x]]);
-    for (size_t y = lp.b_begin; y < lp.b_end; ++y) b = std::max(b, sphere_travel[members_[y]]);
-    (*out)[g] = static_cast<float>(a + b);
-  }
-}
-
-void SelfCollision::PairDistances(const Kinematics& k, const float* link_pair_travel, float* out) const {
-  for (size_t g = 0; g < link_pairs_.size(); ++g) {
-    const LinkPair& lp = link_pairs_[g];
-    if (link_pair_travel != nullptr) {
-      // Every pair of the two links is at least this far apart; when that exceeds what any two of
-      // their spheres can travel, the bound certifies as well as the exact distances would.
-      const float bound = static_cast<float>(
-          (k.link_pose(lp.link_a) * lp.center_a_L - k.link_pose(lp.link_b) * lp.center_b_L).norm() - lp.radius_a -
-          lp.radius_b - 1e-6);
-      if (bound > link_pair_travel[g]) {
-        std::fill(out + lp.pairs_begin, out + lp.pairs_end, bound);
-        continue;
-      }
-    }
-    for (size_t p = lp.pairs_begin; p < lp.pairs_end; ++p) {
-      const Eigen::Vector4f& a = k.sphere(pairs_[p].first);
-      const Eigen::Vector4f& b = k.sphere(pairs_[p].second);
-      out[p] = (a.head<3>() - b.head<3>()).norm() - a.w() - b.w();
-    }
-  }
 }
 
 double SelfCollision::MinDistance(const Kinematics& k) const {

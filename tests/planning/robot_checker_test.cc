@@ -242,19 +242,6 @@ TEST(SelfCollision, SrdfDisablesItsPairsAndNamesUnknownLinks) {
       }
       ASSERT_EQ(pairs->InCollision(k), brute) << s;
       colliding += brute;
-      // Pair distances: exact without travel bounds; with them, never above the exact distance, and
-      // replaced only by a bound larger than the two links' spheres can travel.
-      std::vector<float> exact(pairs->sphere_pairs().size()), bounded(exact.size()), link_travel;
-      pairs->PairDistances(k, nullptr, exact.data());
-      const std::vector<double> travel(panda->spheres().size(), 0.05);
-      pairs->LinkPairTravel(travel, &link_travel);
-      pairs->PairDistances(k, link_travel.data(), bounded.data());
-      for (size_t p = 0; p < exact.size(); ++p) {
-        const auto& [a, b] = pairs->sphere_pairs()[p];
-        ASSERT_NEAR(exact[p], (k.sphere(a).head<3>() - k.sphere(b).head<3>()).norm() - k.sphere(a).w() - k.sphere(b).w(), 1e-6);
-        ASSERT_LE(bounded[p], exact[p] + 1e-6f);
-        if (bounded[p] != exact[p]) ASSERT_GT(bounded[p], 0.1f);
-      }
     }
     EXPECT_GT(colliding, 200);
   }

@@ -66,7 +66,6 @@ class RobotChecker {
       bool unbounded{false};
     };
     std::vector<double> travel;
-    std::vector<float> pair_travel;  // per link pair, from travel (self-collision bounds)
     std::vector<Level> levels;
     std::vector<float> end_clear, end_pairs;
     bool end_unbounded{false};

@@ -25,13 +25,6 @@ class SelfCollision {
   /// Whether two enabled spheres overlap at the state of `k` (after its Update). Link pairs whose
   /// bounding spheres (one per link, around its collision spheres) are apart are skipped whole.
   bool InCollision(const Kinematics& k) const;
-  /// Surface distance of every enabled pair (sphere_pairs() order) into out. With
-  /// `link_pair_travel` (from LinkPairTravel), a link pair whose bounding spheres are farther apart
-  /// than its spheres can travel gets that lower bound for all its pairs instead of exact distances.
-  void PairDistances(const Kinematics& k, const float* link_pair_travel, float* out) const;
-  /// Per link pair: the most any sphere of one link plus any sphere of the other can travel, given
-  /// each sphere's travel bound.
-  void LinkPairTravel(const std::vector<double>& sphere_travel, std::vector<float>* out) const;
   /// Smallest surface distance over enabled pairs (+inf without pairs).
   double MinDistance(const Kinematics& k) const;
   /// Enabled sphere pairs, grouped by link pair.
@@ -47,7 +40,6 @@ class SelfCollision {
     Eigen::Vector3d center_a_L, center_b_L;  // in each link's frame
     double radius_a, radius_b;
     size_t a_begin, a_end, b_begin, b_end;
-    size_t pairs_begin, pairs_end;  // its sphere pairs in pairs_
   };
   std::vector<std::pair<int, int>> pairs_;  // sphere indices
   std::vector<int> members_;                // sphere indices per link pair side
