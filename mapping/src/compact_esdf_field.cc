@@ -4,6 +4,8 @@
 #include <cmath>
 #include <limits>
 
+#include "internal/trilinear.h"
+
 namespace clearance {
 
 namespace {
@@ -110,7 +112,7 @@ DistanceSample CompactEsdfField::NearestDistance(const Vec3f& p_W) const {
 template <bool kGradient>
 DistanceSample CompactEsdfField::Trilinear(const Vec3f& p_W) const {
   DistanceSample s;
-  // The arithmetic of EsdfField::TrilinearImpl, term for term, so that the answers are the same.
+  // The blend of EsdfField::TrilinearImpl (internal/trilinear.h), so that the answers are the same.
   const Vec3f u = p_W * inv_voxel_ - Vec3f::Constant(0.5f);
   const GlobalVoxelIndex g0{static_cast<int32_t>(std::floor(u.x())), static_cast<int32_t>(std::floor(u.y())),
                             static_cast<int32_t>(std::floor(u.z()))};
@@ -120,24 +122,10 @@ DistanceSample CompactEsdfField::Trilinear(const Vec3f& p_W) const {
   const float* c = brick + v0.x + kSide * (v0.y + kSide * v0.z);
   constexpr int kY = kSide, kZ = kSide * kSide;
   const float d[8] = {c[0], c[1], c[kY], c[kY + 1], c[kZ], c[kZ + 1], c[kZ + kY], c[kZ + kY + 1]};
-  const float tx = u.x() - static_cast<float>(g0.x), ty = u.y() - static_cast<float>(g0.y),
-              tz = u.z() - static_cast<float>(g0.z);
-  const float sx = 1 - tx, sy = 1 - ty, sz = 1 - tz;
-  const float d00 = d[0] * sx + d[1] * tx, d10 = d[2] * sx + d[3] * tx;
-  const float d01 = d[4] * sx + d[5] * tx, d11 = d[6] * sx + d[7] * tx;
-  const float d0 = d00 * sy + d10 * ty, d1 = d01 * sy + d11 * ty;
-  const float distance = d0 * sz + d1 * tz;
-  if (std::isnan(distance)) return s;  // some corner is unobserved (NaN survives every weight, 0 included)
-  s.distance_m = distance;
-  s.state = Observation::kObserved;
-  if constexpr (!kGradient) return s;
-  const float gx = ((d[1] - d[0]) * sy * sz + (d[3] - d[2]) * ty * sz + (d[5] - d[4]) * sy * tz + (d[7] - d[6]) * ty * tz);
-  const float gy = (d10 - d00) * sz + (d11 - d01) * tz;
-  const float gz = d1 - d0;
-  const Vec3f grad = Vec3f(gx, gy, gz) * inv_voxel_;
-  const float len = grad.norm();
-  s.gradient_W = len > 1e-6f ? Vec3f(grad / len) : Vec3f::Zero();
-  return s;
+  const Vec3f t(u.x() - static_cast<float>(g0.x), u.y() - static_cast<float>(g0.y), u.z() - static_cast<float>(g0.z));
+  const DistanceSample blended = internal::TrilinearBlend<kGradient>(d, t, inv_voxel_);
+  // Some corner is unobserved (NaN survives every weight, 0 included).
+  return std::isnan(blended.distance_m) ? s : blended;
 }
 
 DistanceSample CompactEsdfField::Sample(const Vec3f& p_W, Interpolation interpolation) const {

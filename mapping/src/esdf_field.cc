@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "internal/trilinear.h"
+
 namespace clearance {
 
 namespace {
@@ -126,22 +128,7 @@ DistanceSample EsdfField::TrilinearImpl(const Vec3f& p_W) const {
       d[c] = v->distance_m;
     }
   }
-  const float tx = t.x(), ty = t.y(), tz = t.z();
-  const float sx = 1 - tx, sy = 1 - ty, sz = 1 - tz;
-  // Interpolate along x, then y, then z; the partial derivatives fall out of the same terms.
-  const float d00 = d[0] * sx + d[1] * tx, d10 = d[2] * sx + d[3] * tx;
-  const float d01 = d[4] * sx + d[5] * tx, d11 = d[6] * sx + d[7] * tx;
-  const float d0 = d00 * sy + d10 * ty, d1 = d01 * sy + d11 * ty;
-  s.distance_m = d0 * sz + d1 * tz;
-  s.state = Observation::kObserved;
-  if constexpr (!kGradient) return s;
-  const float gx = ((d[1] - d[0]) * sy * sz + (d[3] - d[2]) * ty * sz + (d[5] - d[4]) * sy * tz + (d[7] - d[6]) * ty * tz);
-  const float gy = (d10 - d00) * sz + (d11 - d01) * tz;
-  const float gz = d1 - d0;
-  const Vec3f grad = Vec3f(gx, gy, gz) * inv_voxel_;
-  const float len = grad.norm();
-  s.gradient_W = len > 1e-6f ? Vec3f(grad / len) : Vec3f::Zero();
-  return s;
+  return internal::TrilinearBlend<kGradient>(d, t, inv_voxel_);
 }
 
 template DistanceSample EsdfField::TrilinearImpl<true>(const Vec3f&) const;
