@@ -18,6 +18,7 @@ CompactEsdfField::CompactEsdfField(const EsdfLayer& layer, float max_distance_m)
   num_bricks_ = layer.num_blocks();
   if (num_bricks_ == 0) return;
   values_.resize(num_bricks_ * kBrickSize);
+  bounds_.resize(num_bricks_ * kRegionsPerBrick);
   BlockIndex lo{INT32_MAX, INT32_MAX, INT32_MAX}, hi{INT32_MIN, INT32_MIN, INT32_MIN};
   std::vector<BlockIndex> order;
   order.reserve(num_bricks_);
@@ -50,6 +51,28 @@ CompactEsdfField::CompactEsdfField(const EsdfLayer& layer, float max_distance_m)
         }
       }
     }
+    // Region (rx, ry, rz) holds the cells whose first corner is in [k·r, k·r + k) per axis: its
+    // reads touch values [k·r, k·r + k] per axis. Any unobserved value makes the bound NaN.
+    constexpr int k = kRegionCells;
+    float* bound = bounds_.data() + n * kRegionsPerBrick;
+    for (int rz = 0; rz < kRegionsPerSide; ++rz) {
+      for (int ry = 0; ry < kRegionsPerSide; ++ry) {
+        for (int rx = 0; rx < kRegionsPerSide; ++rx) {
+          float least = std::numeric_limits<float>::infinity();
+          bool unobserved = false;
+          for (int z = k * rz; z <= k * rz + k; ++z) {
+            for (int y = k * ry; y <= k * ry + k; ++y) {
+              for (int x = k * rx; x <= k * rx + k; ++x) {
+                const float value = brick[x + kSide * (y + kSide * z)];
+                least = std::min(least, value);
+                unobserved |= std::isnan(value);
+              }
+            }
+          }
+          bound[rx + kRegionsPerSide * (ry + kRegionsPerSide * rz)] = unobserved ? unknown : least;
+        }
+      }
+    }
   }
   const size_t slots = size_t(hi.x - lo.x + 1) * size_t(hi.y - lo.y + 1) * size_t(hi.z - lo.z + 1);
   if (slots <= kMaxDenseFactor * num_bricks_ && slots <= kMaxDenseSlots) {
@@ -70,20 +93,19 @@ CompactEsdfField::CompactEsdfField(const EsdfLayer& layer, float max_distance_m)
 }
 
 size_t CompactEsdfField::bytes() const {
-  return values_.size() * sizeof(float) + dense_.size() * sizeof(int32_t) +
+  return (values_.size() + bounds_.size()) * sizeof(float) + dense_.size() * sizeof(int32_t) +
          sparse_.size() * (sizeof(BlockIndex) + sizeof(int32_t));
 }
 
-const float* CompactEsdfField::Brick(const BlockIndex& b) const {
+int32_t CompactEsdfField::BrickNumber(const BlockIndex& b) const {
   if (!dense_.empty()) {
     const uint32_t x = static_cast<uint32_t>(b.x - dense_origin_.x), y = static_cast<uint32_t>(b.y - dense_origin_.y),
                    z = static_cast<uint32_t>(b.z - dense_origin_.z);
-    if (x >= dense_dims_[0] || y >= dense_dims_[1] || z >= dense_dims_[2]) return nullptr;
-    const int32_t n = dense_[x + size_t(dense_dims_[0]) * (y + size_t(dense_dims_[1]) * z)];
-    return n < 0 ? nullptr : values_.data() + size_t(n) * kBrickSize;
+    if (x >= dense_dims_[0] || y >= dense_dims_[1] || z >= dense_dims_[2]) return -1;
+    return dense_[x + size_t(dense_dims_[0]) * (y + size_t(dense_dims_[1]) * z)];
   }
   const auto it = sparse_.find(b);
-  return it == sparse_.end() ? nullptr : values_.data() + size_t(it->second) * kBrickSize;
+  return it == sparse_.end() ? -1 : it->second;
 }
 
 FieldCapabilities CompactEsdfField::capabilities() const {
@@ -110,15 +132,9 @@ DistanceSample CompactEsdfField::NearestDistance(const Vec3f& p_W) const {
 }
 
 template <bool kGradient>
-DistanceSample CompactEsdfField::Trilinear(const Vec3f& p_W) const {
+DistanceSample CompactEsdfField::TrilinearIn(const float* brick, const VoxelIndex& v0, const Vec3f& u,
+                                             const GlobalVoxelIndex& g0) const {
   DistanceSample s;
-  // The blend of EsdfField::TrilinearImpl (internal/trilinear.h), so that the answers are the same.
-  const Vec3f u = p_W * inv_voxel_ - Vec3f::Constant(0.5f);
-  const GlobalVoxelIndex g0{static_cast<int32_t>(std::floor(u.x())), static_cast<int32_t>(std::floor(u.y())),
-                            static_cast<int32_t>(std::floor(u.z()))};
-  const float* brick = Brick(BlockFromGlobalVoxel(g0));
-  if (brick == nullptr) return s;
-  const VoxelIndex v0 = VoxelFromGlobalVoxel(g0);
   const float* c = brick + v0.x + kSide * (v0.y + kSide * v0.z);
   constexpr int kY = kSide, kZ = kSide * kSide;
   const float d[8] = {c[0], c[1], c[kY], c[kY + 1], c[kZ], c[kZ + 1], c[kZ + kY], c[kZ + kY + 1]};
@@ -126,6 +142,17 @@ DistanceSample CompactEsdfField::Trilinear(const Vec3f& p_W) const {
   const DistanceSample blended = internal::TrilinearBlend<kGradient>(d, t, inv_voxel_);
   // Some corner is unobserved (NaN survives every weight, 0 included).
   return std::isnan(blended.distance_m) ? s : blended;
+}
+
+template <bool kGradient>
+DistanceSample CompactEsdfField::Trilinear(const Vec3f& p_W) const {
+  // The blend of EsdfField::TrilinearImpl (internal/trilinear.h), so that the answers are the same.
+  const Vec3f u = p_W * inv_voxel_ - Vec3f::Constant(0.5f);
+  const GlobalVoxelIndex g0{static_cast<int32_t>(std::floor(u.x())), static_cast<int32_t>(std::floor(u.y())),
+                            static_cast<int32_t>(std::floor(u.z()))};
+  const float* brick = Brick(BlockFromGlobalVoxel(g0));
+  if (brick == nullptr) return DistanceSample{};
+  return TrilinearIn<kGradient>(brick, VoxelFromGlobalVoxel(g0), u, g0);
 }
 
 DistanceSample CompactEsdfField::Sample(const Vec3f& p_W, Interpolation interpolation) const {
@@ -151,6 +178,32 @@ void CompactEsdfField::SampleDistances(Span<const Vec3f> points_W, Interpolation
     for (size_t i = 0; i < n; ++i) out[i] = NearestDistance(points_W[i]);
   } else {
     for (size_t i = 0; i < n; ++i) out[i] = Trilinear<false>(points_W[i]);
+  }
+}
+
+void CompactEsdfField::SampleDistancesAbove(Span<const Vec3f> points_W, Span<const float> thresholds,
+                                            Interpolation interpolation, Span<DistanceSample> out) const {
+  const size_t n = std::min({points_W.size(), thresholds.size(), out.size()});
+  for (size_t i = 0; i < n; ++i) {
+    // The cell of the trilinear read; a nearest read is one of its corners, so in the same region.
+    const Vec3f u = points_W[i] * inv_voxel_ - Vec3f::Constant(0.5f);
+    const GlobalVoxelIndex g0{static_cast<int32_t>(std::floor(u.x())), static_cast<int32_t>(std::floor(u.y())),
+                              static_cast<int32_t>(std::floor(u.z()))};
+    const int32_t brick = BrickNumber(BlockFromGlobalVoxel(g0));
+    if (brick < 0) {  // a nearest read may still find its voxel in the next block
+      out[i] = interpolation == Interpolation::kTrilinear ? DistanceSample{} : NearestDistance(points_W[i]);
+      continue;
+    }
+    const VoxelIndex v0 = VoxelFromGlobalVoxel(g0);
+    const float bound = RegionBound(brick, v0);
+    if (bound > thresholds[i] + kBoundSlack) {  // false for a NaN bound (something unobserved)
+      out[i].distance_m = bound;
+      out[i].state = Observation::kObserved;
+      continue;
+    }
+    out[i] = interpolation == Interpolation::kTrilinear
+                 ? TrilinearIn<false>(values_.data() + size_t(brick) * kBrickSize, v0, u, g0)
+                 : NearestDistance(points_W[i]);
   }
 }
 

@@ -16,30 +16,57 @@ SphereCheck CheckSphere(const DistanceField& field, const Sphere& sphere, float 
   return c;
 }
 
-void CheckSpheres(const DistanceField& field, Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown,
-                  Interpolation interpolation, Span<SphereCheck> out, bool gradients) {
+namespace {
+
+enum class Read { kGradients, kDistances, kAboveThresholds };
+
+template <Read kRead>
+void CheckSpheresImpl(const DistanceField& field, Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown,
+                      Interpolation interpolation, Span<SphereCheck> out) {
   const size_t n = std::min(spheres.size(), out.size());
   // Chunks through the field's batch call: one virtual call per 64 spheres, scratch on the stack.
   constexpr size_t kChunk = 64;
   Vec3f centres[kChunk];
+  float thresholds[kChunk];
   DistanceSample samples[kChunk];
   for (size_t begin = 0; begin < n; begin += kChunk) {
     const size_t m = std::min(kChunk, n - begin);
     for (size_t k = 0; k < m; ++k) centres[k] = spheres[begin + k].head<3>();
-    if (gradients) {
+    if constexpr (kRead == Read::kGradients) {
       field.SampleBatch(Span<const Vec3f>(centres, m), interpolation, Span<DistanceSample>(samples, m));
-    } else {
+    } else if constexpr (kRead == Read::kDistances) {
       field.SampleDistances(Span<const Vec3f>(centres, m), interpolation, Span<DistanceSample>(samples, m));
+    } else {
+      // Free needs distance − radius > margin.
+      for (size_t k = 0; k < m; ++k) thresholds[k] = margin_m + spheres[begin + k].w();
+      field.SampleDistancesAbove(Span<const Vec3f>(centres, m), Span<const float>(thresholds, m), interpolation,
+                                 Span<DistanceSample>(samples, m));
     }
     for (size_t k = 0; k < m; ++k) {
       const DistanceSample& s = samples[k];
       SphereCheck& c = out[begin + k];
       c.state = s.state;
       c.clearance_m = s.distance_m - spheres[begin + k].w();
-      c.gradient_W = s.gradient_W;
+      if constexpr (kRead == Read::kGradients) c.gradient_W = s.gradient_W;
       c.free = c.clearance_m > margin_m && (s.state == Observation::kObserved || unknown == UnknownPolicy::kFree);
     }
   }
+}
+
+}  // namespace
+
+void CheckSpheres(const DistanceField& field, Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown,
+                  Interpolation interpolation, Span<SphereCheck> out, bool gradients) {
+  if (gradients) {
+    CheckSpheresImpl<Read::kGradients>(field, spheres, margin_m, unknown, interpolation, out);
+  } else {
+    CheckSpheresImpl<Read::kDistances>(field, spheres, margin_m, unknown, interpolation, out);
+  }
+}
+
+void CheckSpheresFree(const DistanceField& field, Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown,
+                      Interpolation interpolation, Span<SphereCheck> out) {
+  CheckSpheresImpl<Read::kAboveThresholds>(field, spheres, margin_m, unknown, interpolation, out);
 }
 
 void SphereChecker::CheckBatch(Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown,

@@ -121,14 +121,14 @@ bool RobotChecker::IsValid(const double* q, Scratch* s) const {
   // one), then the environment in chunks (one batch call each), then self-collision: most
   // invalid states of a cluttered scene are found in the first chunks.
   if (s->last_collider >= 0) {
-    environment_->CheckClearances(Span<const Sphere>(&spheres[s->last_collider], 1), config_.margin_m, config_.unknown,
+    environment_->CheckFree(Span<const Sphere>(&spheres[s->last_collider], 1), config_.margin_m, config_.unknown,
                                   Span<SphereCheck>(&s->checks[s->last_collider], 1));
     if (!s->checks[s->last_collider].free) return false;
   }
   constexpr size_t kChunk = 8;
   for (size_t begin = 0; begin < spheres.size(); begin += kChunk) {
     const size_t m = std::min(kChunk, spheres.size() - begin);
-    environment_->CheckClearances(Span<const Sphere>(spheres.data() + begin, m), config_.margin_m, config_.unknown,
+    environment_->CheckFree(Span<const Sphere>(spheres.data() + begin, m), config_.margin_m, config_.unknown,
                                   Span<SphereCheck>(s->checks.data() + begin, m));
     for (size_t i = begin; i < begin + m; ++i) {
       if (!s->checks[i].free) {

@@ -8,6 +8,7 @@
 #include "clearance/mapping/compact_esdf_field.h"
 #include "clearance/mapping/esdf_field.h"
 #include "clearance/mapping/esdf_integrator.h"
+#include "clearance/mapping/sphere_check.h"
 #include "support/test_support.h"
 
 namespace clearance {
@@ -304,6 +305,70 @@ TEST(CompactEsdfField, AnswersExactlyWhatEsdfFieldAnswers) {
   EXPECT_GT(unknown, 2000u);
   EXPECT_EQ(compact.Sample({50, 50, 50}, Interpolation::kTrilinear).state, Observation::kUnknown);
   EXPECT_GT(compact.bytes(), compact.num_bricks() * 729 * sizeof(float) - 1);
+}
+
+// Validity checks ask only "is the distance above t": the region bounds answer most of them without
+// the brick, and must decide every one exactly as the exact distances do.
+TEST(CompactEsdfField, DistancesAboveDecideAsExactDistancesDo) {
+  const FusedScene fused(10);
+  auto esdf = std::make_shared<EsdfLayer>(Batch(fused.tsdf));
+  std::vector<BlockIndex> blocks = esdf->BlockIndices();
+  std::sort(blocks.begin(), blocks.end(), [](const BlockIndex& a, const BlockIndex& b) {
+    return std::tie(a.x, a.y, a.z) < std::tie(b.x, b.y, b.z);
+  });
+  for (size_t i = 0; i < blocks.size(); i += 7) esdf->RemoveBlock(blocks[i]);  // unobserved holes
+  auto compact = std::make_shared<const CompactEsdfField>(*esdf, 2.0f);
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<float> u(-1.4f, 1.4f), offset(-0.08f, 0.08f), unit(0.0f, 1.0f);
+  for (const Interpolation interpolation : {Interpolation::kTrilinear, Interpolation::kNearest}) {
+    std::vector<Vec3f> points;
+    for (int i = 0; i < 30000; ++i) points.emplace_back(u(rng), u(rng), u(rng));
+    std::vector<DistanceSample> exact(points.size()), above(points.size());
+    compact->SampleDistances(points, interpolation, exact);
+    // Thresholds at the exact distance (to the float), around it, and below it by up to a region.
+    std::vector<float> thresholds(points.size());
+    for (size_t i = 0; i < points.size(); ++i) {
+      const float d = exact[i].state == Observation::kObserved ? exact[i].distance_m : 0.1f;
+      const float r = unit(rng);
+      thresholds[i] = r < 0.1f ? d : r < 0.2f ? std::nextafter(d, -1.0f) : r < 0.5f ? d + offset(rng)
+                                                                         : d - 8 * kVoxel * unit(rng);
+    }
+    compact->SampleDistancesAbove(points, thresholds, interpolation, above);
+    size_t bounded = 0, decided_free = 0;
+    for (size_t i = 0; i < points.size(); ++i) {
+      const bool want = exact[i].state == Observation::kObserved && exact[i].distance_m > thresholds[i];
+      const bool got = above[i].state == Observation::kObserved && above[i].distance_m > thresholds[i];
+      ASSERT_EQ(got, want) << points[i].transpose() << " threshold " << thresholds[i];
+      decided_free += want;
+      if (!want) {  // every answer that is not "above" is the exact one
+        ASSERT_EQ(above[i].state, exact[i].state);
+        ASSERT_EQ(above[i].distance_m, exact[i].distance_m);
+      } else {
+        ASSERT_LE(above[i].distance_m, exact[i].distance_m);
+        bounded += above[i].distance_m < exact[i].distance_m;
+      }
+    }
+    EXPECT_GT(decided_free, 1500u);
+    // Regions near unobserved voxels (object interiors, holes) bound nothing; the rest do.
+    EXPECT_GT(bounded, decided_free / 20) << "the region bounds decided too few reads";
+  }
+  // Through the sphere checker: the same verdicts as the exact clearances, at several margins.
+  const DistanceFieldSphereChecker checker(compact);
+  std::vector<Sphere> spheres;
+  for (int i = 0; i < 20000; ++i) spheres.emplace_back(u(rng), u(rng), u(rng), 0.1f * unit(rng));
+  std::vector<SphereCheck> exact(spheres.size()), free(spheres.size());
+  for (const UnknownPolicy policy : {UnknownPolicy::kOccupied, UnknownPolicy::kFree}) {
+    for (const float margin : {0.0f, 0.01f, 0.1f}) {
+      checker.CheckClearances(spheres, margin, policy, exact);
+      checker.CheckFree(spheres, margin, policy, free);
+      for (size_t i = 0; i < spheres.size(); ++i) {
+        ASSERT_EQ(free[i].free, exact[i].free) << spheres[i].transpose() << " margin " << margin;
+        if (free[i].free) {
+          ASSERT_GT(free[i].clearance_m, margin);
+        }
+      }
+    }
+  }
 }
 
 }  // namespace

@@ -153,7 +153,9 @@ TEST_F(PlanningServiceTest, MotionsAndTrajectories) {
     // report the last sampled state before it; certified checks the end of the certified prefix
     // (a lower bound: bisection stops at the first midpoint in collision).
     EXPECT_LE(f[0], 0.4 + 1e-9);
-    if (kind == v1::MOTION_CHECK_DISCRETE) EXPECT_GT(f[0], 0.39);
+    if (kind == v1::MOTION_CHECK_DISCRETE) {
+      EXPECT_GT(f[0], 0.39);
+    }
     EXPECT_DOUBLE_EQ(f[1], 1.0);
   }
 

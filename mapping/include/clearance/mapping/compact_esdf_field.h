@@ -16,6 +16,11 @@ namespace clearance {
 /// plus up to 7 neighbours at block borders. The answers are EsdfField's over the same layer
 /// (same floats, same arithmetic, same unknown rule). Built in one pass over the layer
 /// (O(voxels)); immutable and thread-safe; never allocates per call.
+///
+/// Each brick also keeps the least distance over each of its regions of kRegionCells³ trilinear
+/// cells (NaN when any value there is unobserved): every trilinear or nearest read in a region is
+/// at least that, so SampleDistancesAbove decides most "is this point farther than t" questions
+/// from a small, cache-resident array without touching the brick.
 class CompactEsdfField final : public DistanceField {
  public:
   CompactEsdfField(const EsdfLayer& layer, float max_distance_m);
@@ -23,7 +28,12 @@ class CompactEsdfField final : public DistanceField {
   DistanceSample Sample(const Vec3f& p_W, Interpolation interpolation) const override;
   void SampleBatch(Span<const Vec3f> points_W, Interpolation interpolation, Span<DistanceSample> out) const override;
   void SampleDistances(Span<const Vec3f> points_W, Interpolation interpolation, Span<DistanceSample> out) const override;
+  void SampleDistancesAbove(Span<const Vec3f> points_W, Span<const float> thresholds, Interpolation interpolation,
+                            Span<DistanceSample> out) const override;
   FieldCapabilities capabilities() const override;
+
+  /// Cells per side of a bounded region (a brick's 8³ cells are split into (8 / kRegionCells)³).
+  static constexpr int kRegionCells = 4;
 
   size_t num_bricks() const { return num_bricks_; }
   /// Memory held by the copy (bricks and index), bytes.
@@ -33,13 +43,31 @@ class CompactEsdfField final : public DistanceField {
   static constexpr int kSide = kVoxelsPerSide + 1;
   static constexpr int kBrickSize = kSide * kSide * kSide;
 
+  static constexpr int kRegionsPerSide = kVoxelsPerSide / kRegionCells;
+  static constexpr int kRegionsPerBrick = kRegionsPerSide * kRegionsPerSide * kRegionsPerSide;
+  // A bound's margin over a threshold that covers the rounding of the trilinear blend.
+  static constexpr float kBoundSlack = 1e-5f;
+
+  // The number of block b's brick, -1 when the layer has no such block.
+  int32_t BrickNumber(const BlockIndex& b) const;
   // The brick of block b (its first voxel), nullptr when the layer has no such block.
-  const float* Brick(const BlockIndex& b) const;
+  const float* Brick(const BlockIndex& b) const {
+    const int32_t n = BrickNumber(b);
+    return n < 0 ? nullptr : values_.data() + size_t(n) * kBrickSize;
+  }
+  // The distance bound of the region holding the cell whose first corner is v, in brick n.
+  float RegionBound(int32_t n, const VoxelIndex& v) const {
+    constexpr int k = kRegionCells;
+    return bounds_[size_t(n) * kRegionsPerBrick + v.x / k + kRegionsPerSide * (v.y / k + kRegionsPerSide * (v.z / k))];
+  }
+  template <bool kGradient>
+  DistanceSample TrilinearIn(const float* brick, const VoxelIndex& v0, const Vec3f& u, const GlobalVoxelIndex& g0) const;
   template <bool kGradient>
   DistanceSample Trilinear(const Vec3f& p_W) const;
   DistanceSample NearestDistance(const Vec3f& p_W) const;
 
   std::vector<float> values_;  // bricks one after another, x fastest
+  std::vector<float> bounds_;  // kRegionsPerBrick region bounds per brick, x fastest
   size_t num_bricks_{0};
   // Brick number per block over the layer's block bounding box (-1: none) when that box is at
   // most kMaxDenseFactor times the block count; else a hash map.

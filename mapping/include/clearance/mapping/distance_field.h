@@ -56,6 +56,17 @@ class DistanceField {
                                Span<DistanceSample> out) const {
     SampleBatch(points_W, interpolation, out);
   }
+  /// SampleDistances for callers that only ask "is the distance at points_W[i] above
+  /// thresholds[i]": where the field proves that cheaply (the point observed, its distance above
+  /// the threshold by a per-region lower bound), out[i] may hold that bound — observed, above the
+  /// threshold, at most the distance SampleDistances answers — instead of the distance. Every
+  /// other answer is SampleDistances'. So "observed and above the threshold" is decided exactly as
+  /// from SampleDistances. thresholds.size() must equal points_W.size().
+  virtual void SampleDistancesAbove(Span<const Vec3f> points_W, Span<const float> thresholds,
+                                    Interpolation interpolation, Span<DistanceSample> out) const {
+    (void)thresholds;
+    SampleDistances(points_W, interpolation, out);
+  }
   virtual FieldCapabilities capabilities() const = 0;
 };
 

@@ -31,6 +31,13 @@ struct SphereCheck {
 void CheckSpheres(const DistanceField& field, Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown,
                   Interpolation interpolation, Span<SphereCheck> out, bool gradients = true);
 
+/// CheckSpheres for callers that only need `free`: it is decided exactly as CheckSpheres decides
+/// it, but a free sphere's clearance_m may be a lower bound of its clearance (above the margin)
+/// where the field bounds it cheaply (DistanceField::SampleDistancesAbove); gradient_W is left
+/// unspecified.
+void CheckSpheresFree(const DistanceField& field, Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown,
+                      Interpolation interpolation, Span<SphereCheck> out);
+
 /// One sphere: "is this sphere free with margin m".
 SphereCheck CheckSphere(const DistanceField& field, const Sphere& sphere, float margin_m, UnknownPolicy unknown,
                         Interpolation interpolation = Interpolation::kTrilinear);
@@ -57,6 +64,12 @@ class SphereChecker {
                                Span<SphereCheck> out) const {
     CheckBatch(spheres, margin_m, unknown, out);
   }
+  /// CheckClearances for callers that only need `free` (validity checks): `free` as CheckBatch
+  /// decides it, but a free sphere's clearance_m may be a lower bound of its clearance (above the
+  /// margin) where the checker bounds it cheaply.
+  virtual void CheckFree(Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown, Span<SphereCheck> out) const {
+    CheckClearances(spheres, margin_m, unknown, out);
+  }
   virtual SphereCheckerCapabilities capabilities() const = 0;
 };
 
@@ -75,6 +88,9 @@ class DistanceFieldSphereChecker final : public SphereChecker {
   void CheckClearances(Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown,
                        Span<SphereCheck> out) const override {
     CheckSpheres(*field_, spheres, margin_m, unknown, interpolation_, out, /*gradients=*/false);
+  }
+  void CheckFree(Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown, Span<SphereCheck> out) const override {
+    CheckSpheresFree(*field_, spheres, margin_m, unknown, interpolation_, out);
   }
   SphereCheckerCapabilities capabilities() const override {
     const FieldCapabilities f = field_->capabilities();
