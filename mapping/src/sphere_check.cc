@@ -22,7 +22,7 @@ enum class Read { kGradients, kDistances, kAboveThresholds };
 
 template <Read kRead>
 void CheckSpheresImpl(const DistanceField& field, Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown,
-                      Interpolation interpolation, Span<SphereCheck> out) {
+                      Interpolation interpolation, Span<SphereCheck> out, Span<const float> enough_m = {}) {
   const size_t n = std::min(spheres.size(), out.size());
   // Chunks through the field's batch call: one virtual call per 64 spheres, scratch on the stack.
   constexpr size_t kChunk = 64;
@@ -37,8 +37,12 @@ void CheckSpheresImpl(const DistanceField& field, Span<const Sphere> spheres, fl
     } else if constexpr (kRead == Read::kDistances) {
       field.SampleDistances(Span<const Vec3f>(centres, m), interpolation, Span<DistanceSample>(samples, m));
     } else {
-      // Free needs distance − radius > margin.
-      for (size_t k = 0; k < m; ++k) thresholds[k] = margin_m + spheres[begin + k].w();
+      // Free needs distance − radius > margin; the caller needs nothing above `enough`.
+      if (enough_m.size() >= n) {
+        for (size_t k = 0; k < m; ++k) thresholds[k] = std::max(margin_m, enough_m[begin + k]) + spheres[begin + k].w();
+      } else {
+        for (size_t k = 0; k < m; ++k) thresholds[k] = margin_m + spheres[begin + k].w();
+      }
       field.SampleDistancesAbove(Span<const Vec3f>(centres, m), Span<const float>(thresholds, m), interpolation,
                                  Span<DistanceSample>(samples, m));
     }
@@ -65,8 +69,8 @@ void CheckSpheres(const DistanceField& field, Span<const Sphere> spheres, float 
 }
 
 void CheckSpheresFree(const DistanceField& field, Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown,
-                      Interpolation interpolation, Span<SphereCheck> out) {
-  CheckSpheresImpl<Read::kAboveThresholds>(field, spheres, margin_m, unknown, interpolation, out);
+                      Interpolation interpolation, Span<SphereCheck> out, Span<const float> enough_m) {
+  CheckSpheresImpl<Read::kAboveThresholds>(field, spheres, margin_m, unknown, interpolation, out, enough_m);
 }
 
 void SphereChecker::CheckBatch(Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown,

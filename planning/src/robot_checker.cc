@@ -15,8 +15,8 @@ Status CheckerConfig::Validate() const {
 }
 
 RobotChecker::Scratch::Scratch(std::shared_ptr<const RobotModel> model)
-    : kinematics(model), checks(model->spheres().size()), a(model->num_joints()), b(model->num_joints()),
-      q(model->num_joints()) {}
+    : kinematics(model), checks(model->spheres().size()), enough(model->spheres().size()), a(model->num_joints()),
+      b(model->num_joints()), q(model->num_joints()) {}
 
 Expected<std::shared_ptr<RobotChecker>> RobotChecker::Create(std::shared_ptr<const RobotModel> model,
                                                              std::shared_ptr<const SelfCollision> self,
@@ -60,7 +60,8 @@ Expected<std::shared_ptr<RobotChecker>> RobotChecker::Create(std::shared_ptr<con
   return c;
 }
 
-StateReport RobotChecker::Evaluate(const double* q, Scratch* s, std::vector<float>* clear, std::vector<float>* pairs) const {
+StateReport RobotChecker::Evaluate(const double* q, Scratch* s, std::vector<float>* clear, std::vector<float>* pairs,
+                                   double scale) const {
   StateReport r;
   const int n = model_->num_joints();
   for (int j = 0; j < n; ++j) {
@@ -73,7 +74,15 @@ StateReport RobotChecker::Evaluate(const double* q, Scratch* s, std::vector<floa
   }
   s->kinematics.Update(q);
   const auto& spheres = s->kinematics.spheres();
-  environment_->CheckClearances(spheres, config_.margin_m, config_.unknown, s->checks);
+  if (clear != nullptr && scale >= 0.0) {
+    // A sphere needs no clearance beyond what lets it travel the whole sub-segment alone.
+    for (size_t i = 0; i < spheres.size(); ++i) {
+      s->enough[i] = config_.margin_m + static_cast<float>(scale * s->travel[i]);
+    }
+    environment_->CheckFree(spheres, config_.margin_m, config_.unknown, s->checks, s->enough);
+  } else {
+    environment_->CheckClearances(spheres, config_.margin_m, config_.unknown, s->checks);
+  }
   r.min_clearance_m = std::numeric_limits<float>::infinity();
   bool environment_ok = true;
   if (clear != nullptr) clear->resize(spheres.size());
@@ -207,7 +216,7 @@ bool RobotChecker::Certify(double ta, double tb, const Bounds& a, const Bounds& 
   const double tm = 0.5 * (ta + tb);
   for (int j = 0; j < n; ++j) level.mid[j] = s->a[j] + tm * (s->b[j] - s->a[j]);
   ++r->states_checked;
-  const StateReport mid = Evaluate(level.mid.data(), s, &level.clear, &level.pairs);
+  const StateReport mid = Evaluate(level.mid.data(), s, &level.clear, &level.pairs, tm - ta);
   if (!mid.valid()) return false;
   level.unbounded = mid.unbounded;
   const Bounds m{level.clear, level.pairs, level.unbounded};
@@ -229,9 +238,9 @@ MotionReport RobotChecker::CheckMotionCertified(const double* a, const double* b
   if (s->levels.size() < static_cast<size_t>(config_.max_certify_depth) + 2) s->levels.resize(config_.max_certify_depth + 2);
   r.states_checked = 2;
   Scratch::Level& ends = s->levels[config_.max_certify_depth + 1];
-  const StateReport ra = Evaluate(a, s, &ends.clear, &ends.pairs);
+  const StateReport ra = Evaluate(a, s, &ends.clear, &ends.pairs, 1.0);
   if (!ra.valid()) return r;
-  const StateReport rb = Evaluate(b, s, &s->end_clear, &s->end_pairs);
+  const StateReport rb = Evaluate(b, s, &s->end_clear, &s->end_pairs, 1.0);
   if (!rb.valid()) return r;
   ends.unbounded = ra.unbounded;
   s->end_unbounded = rb.unbounded;

@@ -10,6 +10,7 @@
 #include <random>
 #include <sstream>
 
+#include "clearance/mapping/compact_esdf_field.h"
 #include "clearance/mapping/esdf_field.h"
 #include "clearance/mapping/esdf_integrator.h"
 #include "clearance/mapping/known_obstacles.h"
@@ -29,6 +30,7 @@ using testing::SceneSphereChecker;
 struct WallWorld {
   Scene scene;
   std::shared_ptr<const SphereChecker> esdf, fcl;
+  std::shared_ptr<const EsdfLayer> layer;
   std::unique_ptr<OccupancyMap> octomap;
   WallWorld() {
     scene.Add(Primitive::Box({1.0f, 0.0f, 0.0f}, {0.1f, 0.8f, 0.8f}));
@@ -36,7 +38,7 @@ struct WallWorld {
     Expected<PerceivedMap> seen = testing::PerceiveClosedRoom(scene, {0.0f, 0, 0}, 1.5f, 16, kVoxel);
     EXPECT_TRUE(seen.has_value()) << seen.error().ToString();
     octomap = std::move(seen->occupancy);
-    const std::shared_ptr<const EsdfLayer>& layer = seen->esdf;
+    layer = seen->esdf;
     esdf = std::make_shared<DistanceFieldSphereChecker>(std::make_shared<EsdfField>(layer, 2.0f));
     fcl = std::make_shared<FclOctreeSphereChecker>(octomap->shared_tree());
   }
@@ -200,6 +202,68 @@ TEST(CertifiedMotion, UnobservedEndsUnderUnknownFreeAreCheckedDiscretely) {
   EXPECT_LT(known_free.states_checked, 20u);
   const double before[3] = {0.6, 0.0, 0.0}, behind[3] = {1.4, 0.0, 0.0};
   EXPECT_FALSE((*known_checker)->CheckMotionCertified(before, behind, s.get()).valid);
+}
+
+// A three-joint arm (yaw, shoulder, elbow) with 0.5 m and 0.45 m cylinder links, reaching the wall.
+constexpr const char* kReachingArm = R"(<?xml version="1.0"?>
+<robot name="reacher">
+  <link name="base"/>
+  <link name="turret"><collision><origin xyz="0 0 0.1"/><geometry><cylinder radius="0.08" length="0.2"/></geometry></collision></link>
+  <link name="upper"><collision><origin xyz="0.25 0 0" rpy="0 1.5708 0"/><geometry><cylinder radius="0.06" length="0.5"/></geometry></collision></link>
+  <link name="fore"><collision><origin xyz="0.225 0 0" rpy="0 1.5708 0"/><geometry><cylinder radius="0.05" length="0.45"/></geometry></collision></link>
+  <joint name="yaw" type="revolute"><parent link="base"/><child link="turret"/><axis xyz="0 0 1"/>
+    <limit lower="-3.1" upper="3.1" effort="1" velocity="1"/></joint>
+  <joint name="shoulder" type="revolute"><parent link="turret"/><child link="upper"/><origin xyz="0 0 0.2"/>
+    <axis xyz="0 1 0"/><limit lower="-1.5" upper="1.5" effort="1" velocity="1"/></joint>
+  <joint name="elbow" type="revolute"><parent link="upper"/><child link="fore"/><origin xyz="0.5 0 0"/>
+    <axis xyz="0 1 0"/><limit lower="-2.5" upper="2.5" effort="1" velocity="1"/></joint>
+</robot>)";
+
+// The compact copy bounds clearances by regions where a caller needs no exact value (validity,
+// clearances beyond what a certified segment needs); every answer must stay the one exact
+// clearances give: reports, validity, and certified motions to the number of states checked.
+TEST(RobotChecker, RegionBoundsChangeNoAnswer) {
+  auto arm = RobotModel::FromUrdf(kReachingArm);
+  ASSERT_TRUE(arm.has_value()) << arm.error().ToString();
+  auto fitted = (*arm)->WithFittedSpheres(6, nullptr);
+  ASSERT_TRUE(fitted.has_value()) << fitted.error().ToString();
+  ASSERT_GE((*fitted)->spheres().size(), 8u);
+  CheckerConfig config;
+  config.margin_m = 0.02f;
+  const auto exact_field = std::make_shared<DistanceFieldSphereChecker>(std::make_shared<EsdfField>(World().layer, 2.0f));
+  const auto compact_field =
+      std::make_shared<DistanceFieldSphereChecker>(std::make_shared<CompactEsdfField>(*World().layer, 2.0f));
+  auto exact = *RobotChecker::Create(*fitted, nullptr, exact_field, config);
+  auto compact = *RobotChecker::Create(*fitted, nullptr, compact_field, config);
+  auto es = exact->NewScratch(), cs = compact->NewScratch();
+  std::mt19937 rng(23);
+  const int n = (*fitted)->num_joints();
+  std::vector<double> a(n), b(n);
+  size_t valid = 0, certified = 0, bisected = 0;
+  for (int trial = 0; trial < 3000; ++trial) {
+    for (int j = 0; j < n; ++j) {
+      const Joint& joint = (*fitted)->joints()[j];
+      a[j] = std::uniform_real_distribution<double>(joint.lower, joint.upper)(rng);
+      b[j] = std::clamp(a[j] + std::uniform_real_distribution<double>(-0.6, 0.6)(rng), joint.lower, joint.upper);
+    }
+    const StateReport want = exact->CheckState(a.data(), es.get());
+    const StateReport got = compact->CheckState(a.data(), cs.get());
+    ASSERT_EQ(got.verdict, want.verdict);
+    ASSERT_EQ(got.min_clearance_m, want.min_clearance_m) << "trial " << trial;
+    ASSERT_EQ(got.worst_sphere, want.worst_sphere);
+    ASSERT_EQ(compact->IsValid(a.data(), cs.get()), want.valid());
+    valid += want.valid();
+    const MotionReport mw = exact->CheckMotionCertified(a.data(), b.data(), es.get());
+    const MotionReport mg = compact->CheckMotionCertified(a.data(), b.data(), cs.get());
+    ASSERT_EQ(mg.valid, mw.valid) << "trial " << trial;
+    ASSERT_EQ(mg.states_checked, mw.states_checked) << "trial " << trial;
+    ASSERT_EQ(mg.last_valid_fraction, mw.last_valid_fraction);
+    certified += mw.valid;
+    bisected += mw.states_checked > 3;
+  }
+  EXPECT_GT(valid, 600u);
+  EXPECT_GT(certified, 300u);
+  EXPECT_GT(bisected, 100u);
 }
 
 TEST(SelfCollision, SrdfDisablesItsPairsAndNamesUnknownLinks) {

@@ -31,12 +31,12 @@ struct SphereCheck {
 void CheckSpheres(const DistanceField& field, Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown,
                   Interpolation interpolation, Span<SphereCheck> out, bool gradients = true);
 
-/// CheckSpheres for callers that only need `free`: it is decided exactly as CheckSpheres decides
-/// it, but a free sphere's clearance_m may be a lower bound of its clearance (above the margin)
-/// where the field bounds it cheaply (DistanceField::SampleDistancesAbove); gradient_W is left
-/// unspecified.
+/// CheckSpheres for callers that only need `free`, or a clearance only up to enough_m[i] (empty:
+/// margin_m for all): `free` is decided exactly as CheckSpheres decides it, but a sphere whose
+/// clearance provably exceeds max(margin_m, enough_m[i]) may answer a lower bound above it where
+/// the field bounds it cheaply (DistanceField::SampleDistancesAbove); gradient_W is left unspecified.
 void CheckSpheresFree(const DistanceField& field, Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown,
-                      Interpolation interpolation, Span<SphereCheck> out);
+                      Interpolation interpolation, Span<SphereCheck> out, Span<const float> enough_m = {});
 
 /// One sphere: "is this sphere free with margin m".
 SphereCheck CheckSphere(const DistanceField& field, const Sphere& sphere, float margin_m, UnknownPolicy unknown,
@@ -64,10 +64,13 @@ class SphereChecker {
                                Span<SphereCheck> out) const {
     CheckBatch(spheres, margin_m, unknown, out);
   }
-  /// CheckClearances for callers that only need `free` (validity checks): `free` as CheckBatch
-  /// decides it, but a free sphere's clearance_m may be a lower bound of its clearance (above the
-  /// margin) where the checker bounds it cheaply.
-  virtual void CheckFree(Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown, Span<SphereCheck> out) const {
+  /// CheckClearances for callers that only need `free` (validity checks), or each clearance only
+  /// up to enough_m[i] (certified motions; empty: margin_m for all): `free` as CheckBatch decides
+  /// it, but a sphere whose clearance provably exceeds max(margin_m, enough_m[i]) may answer a lower
+  /// bound above that where the checker bounds it cheaply.
+  virtual void CheckFree(Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown, Span<SphereCheck> out,
+                         Span<const float> enough_m = {}) const {
+    (void)enough_m;
     CheckClearances(spheres, margin_m, unknown, out);
   }
   virtual SphereCheckerCapabilities capabilities() const = 0;
@@ -89,8 +92,9 @@ class DistanceFieldSphereChecker final : public SphereChecker {
                        Span<SphereCheck> out) const override {
     CheckSpheres(*field_, spheres, margin_m, unknown, interpolation_, out, /*gradients=*/false);
   }
-  void CheckFree(Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown, Span<SphereCheck> out) const override {
-    CheckSpheresFree(*field_, spheres, margin_m, unknown, interpolation_, out);
+  void CheckFree(Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown, Span<SphereCheck> out,
+                 Span<const float> enough_m = {}) const override {
+    CheckSpheresFree(*field_, spheres, margin_m, unknown, interpolation_, out, enough_m);
   }
   SphereCheckerCapabilities capabilities() const override {
     const FieldCapabilities f = field_->capabilities();

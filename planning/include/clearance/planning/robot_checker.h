@@ -57,6 +57,7 @@ class RobotChecker {
     explicit Scratch(std::shared_ptr<const RobotModel> model);
     Kinematics kinematics;
     std::vector<SphereCheck> checks;
+    std::vector<float> enough;  // certified motions: the clearance each sphere needs at most
     std::vector<double> a, b, q;
     int last_collider{-1};  // IsValid: the sphere that collided last, checked first next time
     // Certified motions: sphere travel bounds over the segment, and one midpoint per bisection level.
@@ -99,9 +100,14 @@ class RobotChecker {
 
  private:
   RobotChecker() = default;
-  // Clearances of state q into out (one per sphere, −inf when unknown under kOccupied) and the
-  // self-collision pair distances into pair_out; returns the report.
-  StateReport Evaluate(const double* q, Scratch* s, std::vector<float>* clear, std::vector<float>* pairs) const;
+  // Clearances of state q above the margin into clear (one per sphere, −1 when not free) and the
+  // self-collision pair distances into pairs; returns the report. With clear and scale >= 0, a
+  // sphere's clearance may be a lower bound above what certifying a segment of `scale` times the
+  // scratch travel needs (scale·travel[i] above the margin), which certifies the same segments.
+  // (Full reports read every sphere exactly: re-reading bounded spheres until the least clearance
+  // is exact was tried and cost more than it saved: 0.38 M vs 0.61 M reports/s.)
+  StateReport Evaluate(const double* q, Scratch* s, std::vector<float>* clear, std::vector<float>* pairs,
+                       double scale = -1.0) const;
   // Certifies the sub-segment [ta, tb] of scratch a → b given the clearances at its ends.
   struct Bounds {  // clearances of one state along a certified motion
     const std::vector<float>& spheres;
