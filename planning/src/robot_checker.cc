@@ -1,5 +1,6 @@
 #include "clearance/planning/robot_checker.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -60,8 +61,7 @@ Expected<std::shared_ptr<RobotChecker>> RobotChecker::Create(std::shared_ptr<con
   return c;
 }
 
-StateReport RobotChecker::Evaluate(const double* q, Scratch* s, std::vector<float>* clear, std::vector<float>* pairs,
-                                   double scale) const {
+StateReport RobotChecker::Evaluate(const double* q, Scratch* s, Scratch::Level* out, double scale) const {
   StateReport r;
   const int n = model_->num_joints();
   for (int j = 0; j < n; ++j) {
@@ -74,7 +74,8 @@ StateReport RobotChecker::Evaluate(const double* q, Scratch* s, std::vector<floa
   }
   s->kinematics.Update(q);
   const auto& spheres = s->kinematics.spheres();
-  if (clear != nullptr && scale >= 0.0) {
+  std::vector<float>* clear = out != nullptr ? &out->clear : nullptr;
+  if (out != nullptr) {
     // A sphere needs no clearance beyond what lets it travel the whole sub-segment alone.
     for (size_t i = 0; i < spheres.size(); ++i) {
       s->enough[i] = config_.margin_m + static_cast<float>(scale * s->travel[i]);
@@ -99,24 +100,34 @@ StateReport RobotChecker::Evaluate(const double* q, Scratch* s, std::vector<floa
     }
   }
   bool self_ok = true;
-  if (self_ != nullptr && pairs == nullptr) {
+  if (self_ != nullptr && out == nullptr) {
     self_ok = !self_->InCollision(s->kinematics);  // no distances wanted: the culled yes/no test
   } else if (self_ != nullptr) {
     const auto& p = self_->sphere_pairs();
-    if (pairs != nullptr) pairs->resize(p.size());
-    for (size_t k = 0; k < p.size(); ++k) {
-      const Eigen::Vector4f& a = spheres[p[k].first];
-      const Eigen::Vector4f& b = spheres[p[k].second];
-      const float d = (a.head<3>() - b.head<3>()).norm() - a.w() - b.w();
-      if (pairs != nullptr) (*pairs)[k] = d;
-      self_ok &= d > 0.0f;
+    const auto& links = self_->link_pairs();
+    out->pairs.resize(p.size());
+    out->links.resize(links.size());
+    self_->LinkPairBounds(s->kinematics, out->links);
+    for (size_t l = 0; l < links.size(); ++l) {
+      const SelfCollision::LinkPairRange& lp = links[l];
+      // Apart by more than the two links travel: no sphere pair of theirs needs a distance (and
+      // each is positive).
+      if (out->links[l] > scale * (s->link_travel[lp.link_a] + s->link_travel[lp.link_b])) continue;
+      for (size_t k = lp.pair_begin; k < lp.pair_end; ++k) {
+        const Eigen::Vector4f& a = spheres[p[k].first];
+        const Eigen::Vector4f& b = spheres[p[k].second];
+        const float d = (a.head<3>() - b.head<3>()).norm() - a.w() - b.w();
+        out->pairs[k] = d;
+        self_ok &= d > 0.0f;
+      }
     }
   }
   r.verdict = !self_ok ? Verdict::kSelfCollision : environment_ok ? Verdict::kValid : Verdict::kEnvironment;
+  if (out != nullptr) out->unbounded = r.unbounded;
   return r;
 }
 
-StateReport RobotChecker::CheckState(const double* q, Scratch* scratch) const { return Evaluate(q, scratch, nullptr, nullptr); }
+StateReport RobotChecker::CheckState(const double* q, Scratch* scratch) const { return Evaluate(q, scratch); }
 
 bool RobotChecker::IsValid(const double* q, Scratch* s) const {
   const int n = model_->num_joints();
@@ -151,7 +162,7 @@ bool RobotChecker::IsValid(const double* q, Scratch* s) const {
 
 void RobotChecker::CheckStates(const double* q, size_t count, Scratch* scratch, StateReport* out) const {
   const int n = model_->num_joints();
-  for (size_t i = 0; i < count; ++i) out[i] = Evaluate(q + i * n, scratch, nullptr, nullptr);
+  for (size_t i = 0; i < count; ++i) out[i] = Evaluate(q + i * n, scratch);
 }
 
 MotionReport RobotChecker::CheckMotionDiscrete(const double* a, const double* b, Scratch* s) const {
@@ -199,11 +210,20 @@ bool RobotChecker::Certify(double ta, double tb, const Bounds& a, const Bounds& 
   const double scale = tb - ta;
   const std::vector<double>& travel = s->travel;
   bool safe = true;
-  for (size_t i = 0; i < spheres && safe; ++i) safe = static_cast<double>(a.spheres[i]) + b.spheres[i] > scale * travel[i];
+  for (size_t i = 0; i < spheres && safe; ++i) safe = static_cast<double>(a.clear[i]) + b.clear[i] > scale * travel[i];
   if (safe && self_ != nullptr) {
+    // Link pairs whose bounds cover their travel first; the sphere pairs of the others (both ends
+    // computed them: an end skips them only when its bound alone covers a longer segment).
     const auto& p = self_->sphere_pairs();
-    for (size_t k = 0; k < p.size() && safe; ++k) {
-      safe = static_cast<double>(a.pairs[k]) + b.pairs[k] > scale * (travel[p[k].first] + travel[p[k].second]);
+    const auto& links = self_->link_pairs();
+    for (size_t l = 0; l < links.size() && safe; ++l) {
+      const SelfCollision::LinkPairRange& lp = links[l];
+      if (static_cast<double>(a.links[l]) + b.links[l] > scale * (s->link_travel[lp.link_a] + s->link_travel[lp.link_b])) {
+        continue;
+      }
+      for (size_t k = lp.pair_begin; k < lp.pair_end && safe; ++k) {
+        safe = static_cast<double>(a.pairs[k]) + b.pairs[k] > scale * (travel[p[k].first] + travel[p[k].second]);
+      }
     }
   }
   if (safe) {
@@ -216,11 +236,9 @@ bool RobotChecker::Certify(double ta, double tb, const Bounds& a, const Bounds& 
   const double tm = 0.5 * (ta + tb);
   for (int j = 0; j < n; ++j) level.mid[j] = s->a[j] + tm * (s->b[j] - s->a[j]);
   ++r->states_checked;
-  const StateReport mid = Evaluate(level.mid.data(), s, &level.clear, &level.pairs, tm - ta);
+  const StateReport mid = Evaluate(level.mid.data(), s, &level, tm - ta);
   if (!mid.valid()) return false;
-  level.unbounded = mid.unbounded;
-  const Bounds m{level.clear, level.pairs, level.unbounded};
-  return Certify(ta, tm, a, m, depth + 1, s, r) && Certify(tm, tb, m, b, depth + 1, s, r);
+  return Certify(ta, tm, a, level, depth + 1, s, r) && Certify(tm, tb, level, b, depth + 1, s, r);
 }
 
 MotionReport RobotChecker::CheckMotionCertified(const double* a, const double* b, Scratch* s) const {
@@ -231,21 +249,21 @@ MotionReport RobotChecker::CheckMotionCertified(const double* a, const double* b
   s->a.assign(a, a + n);
   s->b.assign(b, b + n);
   s->travel.assign(spheres, 0.0);
+  s->link_travel.assign(model_->links().size(), 0.0);
   for (size_t i = 0; i < spheres; ++i) {
     for (int j = 0; j < n; ++j) s->travel[i] += std::abs(b[j] - a[j]) * lever_[i * n + j];
+    double& link = s->link_travel[model_->spheres()[i].link];
+    link = std::max(link, s->travel[i]);
   }
   // All levels exist before the recursion takes references into them.
-  if (s->levels.size() < static_cast<size_t>(config_.max_certify_depth) + 2) s->levels.resize(config_.max_certify_depth + 2);
+  const size_t depth = static_cast<size_t>(config_.max_certify_depth);
+  if (s->levels.size() < depth + 2) s->levels.resize(depth + 2);
   r.states_checked = 2;
-  Scratch::Level& ends = s->levels[config_.max_certify_depth + 1];
-  const StateReport ra = Evaluate(a, s, &ends.clear, &ends.pairs, 1.0);
-  if (!ra.valid()) return r;
-  const StateReport rb = Evaluate(b, s, &s->end_clear, &s->end_pairs, 1.0);
-  if (!rb.valid()) return r;
-  ends.unbounded = ra.unbounded;
-  s->end_unbounded = rb.unbounded;
-  r.valid = Certify(0.0, 1.0, {ends.clear, ends.pairs, ends.unbounded}, {s->end_clear, s->end_pairs, s->end_unbounded},
-                    0, s, &r);
+  Scratch::Level& start = s->levels[depth];
+  Scratch::Level& end = s->levels[depth + 1];
+  if (!Evaluate(a, s, &start, 1.0).valid()) return r;
+  if (!Evaluate(b, s, &end, 1.0).valid()) return r;
+  r.valid = Certify(0.0, 1.0, start, end, 0, s, &r);
   return r;
 }
 

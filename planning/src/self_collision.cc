@@ -62,7 +62,9 @@ std::shared_ptr<SelfCollision> SelfCollision::FromDisabled(const RobotModel& mod
   // the other's.
   for (size_t k = 0; k < sc->pairs_.size();) {
     const auto [a, b] = key(sc->pairs_[k]);
+    const size_t first = k;
     while (k < sc->pairs_.size() && key(sc->pairs_[k]) == std::make_pair(a, b)) ++k;
+    sc->ranges_.push_back({a, b, first, k});
     LinkPair lp{a, b, center[a], center[b], radius[a], radius[b], 0, 0, 0, 0};
     lp.a_begin = sc->members_.size();
     for (size_t i = 0; i < spheres.size(); ++i) {
@@ -169,6 +171,17 @@ bool SelfCollision::InCollision(const Kinematics& k) const {
     }
   }
   return false;
+}
+
+void SelfCollision::LinkPairBounds(const Kinematics& k, std::span<float> out) const {
+  // Sphere distances are taken between float centres: a micrometre covers their rounding.
+  constexpr double kSlack = 1e-6;
+  for (size_t p = 0; p < link_pairs_.size(); ++p) {
+    const LinkPair& lp = link_pairs_[p];
+    const double apart = (k.link_pose(lp.link_a) * lp.center_a_L - k.link_pose(lp.link_b) * lp.center_b_L).norm() -
+                         lp.radius_a - lp.radius_b - kSlack;
+    out[p] = static_cast<float>(std::max(0.0, apart));
+  }
 }
 
 double SelfCollision::MinDistance(const Kinematics& k) const {

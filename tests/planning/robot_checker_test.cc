@@ -111,10 +111,28 @@ std::string Read(const std::string& path) {
   return s.str();
 }
 
-// Certified checks never accept a segment that dense sampling (1 mm steps of the fastest sphere)
-// finds in collision, with exact distances; and they accept most segments that are free.
+// A three-joint arm (yaw, shoulder, elbow) on a 0.4 m turret, with a 0.35 m upper arm and a 0.7 m
+// forearm that folds back across the turret.
+constexpr const char* kReachingArm = R"(<?xml version="1.0"?>
+<robot name="reacher">
+  <link name="base"/>
+  <link name="turret"><collision><origin xyz="0 0 0.2"/><geometry><cylinder radius="0.08" length="0.4"/></geometry></collision></link>
+  <link name="upper"><collision><origin xyz="0.175 0 0" rpy="0 1.5708 0"/><geometry><cylinder radius="0.06" length="0.35"/></geometry></collision></link>
+  <link name="fore"><collision><origin xyz="0.35 0 0" rpy="0 1.5708 0"/><geometry><cylinder radius="0.05" length="0.7"/></geometry></collision></link>
+  <joint name="yaw" type="revolute"><parent link="base"/><child link="turret"/><axis xyz="0 0 1"/>
+    <limit lower="-3.1" upper="3.1" effort="1" velocity="1"/></joint>
+  <joint name="shoulder" type="revolute"><parent link="turret"/><child link="upper"/><origin xyz="0 0 0.4"/>
+    <axis xyz="0 1 0"/><limit lower="-1.5" upper="1.5" effort="1" velocity="1"/></joint>
+  <joint name="elbow" type="revolute"><parent link="upper"/><child link="fore"/><origin xyz="0.35 0 0"/>
+    <axis xyz="0 1 0"/><limit lower="-3.0" upper="3.0" effort="1" velocity="1"/></joint>
+</robot>)";
+
+// Certified checks never accept a segment that dense sampling (1 mm joint steps) finds in
+// collision, with exact distances; and they accept most segments that are free. Segments step at
+// most max_step per joint from a random state, or join two random states of `box` (per joint).
 void ExpectCertifiedIsSound(std::shared_ptr<RobotModel> robot, std::shared_ptr<const SelfCollision> self,
-                            const Scene& scene, double max_step, int segments) {
+                            const Scene& scene, double max_step, int segments, int min_colliding = 0,
+                            const std::vector<std::pair<double, double>>& box = {}) {
   auto exact = std::make_shared<SceneSphereChecker>(scene);
   CheckerConfig config;
   config.motion_resolution = 1e-3;
@@ -128,6 +146,11 @@ void ExpectCertifiedIsSound(std::shared_ptr<RobotModel> robot, std::shared_ptr<c
     ASSERT_LT(attempt, 100 * segments) << "too few valid states to test with";
     for (int j = 0; j < n; ++j) {
       const Joint& joint = robot->joints()[j];
+      if (!box.empty()) {
+        a[j] = std::uniform_real_distribution<double>(box[j].first, box[j].second)(rng);
+        b[j] = std::uniform_real_distribution<double>(box[j].first, box[j].second)(rng);
+        continue;
+      }
       a[j] = std::uniform_real_distribution<double>(joint.lower, joint.upper)(rng);
       b[j] = std::clamp(a[j] + std::uniform_real_distribution<double>(-max_step, max_step)(rng), joint.lower, joint.upper);
     }
@@ -144,6 +167,7 @@ void ExpectCertifiedIsSound(std::shared_ptr<RobotModel> robot, std::shared_ptr<c
     free_segments += dense;
   }
   EXPECT_GT(certified, free_segments * 8 / 10) << certified << " of " << free_segments << " free segments certified";
+  EXPECT_GE(tested - free_segments, min_colliding) << "too few colliding segments to test with";
 }
 
 TEST(CertifiedMotion, NeverAcceptsACollidingSegmentForTheFreeSphere) {
@@ -152,6 +176,43 @@ TEST(CertifiedMotion, NeverAcceptsACollidingSegmentForTheFreeSphere) {
   scene.Add(Primitive::Sphere({0.6f, 0.5f, 0.2f}, 0.25f));
   auto drone = RobotModel::FreeSphere(0.1, Eigen::Vector3d(-1, -1, -1), Eigen::Vector3d(1, 1, 1));
   ExpectCertifiedIsSound(drone, nullptr, scene, 0.8, 400);
+}
+
+TEST(CertifiedMotion, NeverAcceptsACollidingSegmentForAThreeJointArm) {
+  auto arm = RobotModel::FromUrdf(kReachingArm);
+  ASSERT_TRUE(arm.has_value()) << arm.error().ToString();
+  auto fitted = (*arm)->WithFittedSpheres(6, nullptr);
+  ASSERT_TRUE(fitted.has_value());
+  Scene scene;
+  scene.Add(Primitive::Box({0.7f, 0.0f, 0.3f}, {0.05f, 0.5f, 0.3f}));
+  auto self = SelfCollision::FromSampling(**fitted, 2000, 3);  // the turret against the forearm
+  ASSERT_FALSE(self->sphere_pairs().empty());
+  ExpectCertifiedIsSound(*fitted, self, scene, 1.0, 400);
+
+}
+
+// A probe on an x-y gantry over a post at the origin: the probe's sphere against the post's
+// (links two joints apart) is the only self-collision pair, and straight motions across the
+// gantry pass through the post from states where the two are far apart.
+TEST(CertifiedMotion, NeverAcceptsASelfCollidingSegment) {
+  constexpr const char* kGantry = R"(<?xml version="1.0"?>
+<robot name="gantry">
+  <link name="post"><collision><geometry><sphere radius="0.15"/></geometry></collision></link>
+  <link name="carriage"/>
+  <link name="probe"><collision><geometry><sphere radius="0.1"/></geometry></collision>
+    <collision><origin xyz="0.12 0 0"/><geometry><sphere radius="0.05"/></geometry></collision></link>
+  <joint name="x" type="prismatic"><parent link="post"/><child link="carriage"/><axis xyz="1 0 0"/>
+    <limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+  <joint name="y" type="prismatic"><parent link="carriage"/><child link="probe"/><axis xyz="0 1 0"/>
+    <limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+</robot>)";
+  auto gantry = RobotModel::FromUrdf(kGantry);
+  ASSERT_TRUE(gantry.has_value()) << gantry.error().ToString();
+  auto self = SelfCollision::AllPairs(**gantry);
+  ASSERT_EQ(self->sphere_pairs().size(), 2u);
+  Scene far;  // nothing else to collide with
+  far.Add(Primitive::Box({5.0f, 0.0f, 0.0f}, {0.1f, 0.1f, 0.1f}));
+  ExpectCertifiedIsSound(*gantry, self, far, 2.0, 400, 40);
 }
 
 TEST(CertifiedMotion, NeverAcceptsACollidingSegmentForThePanda) {
@@ -203,21 +264,6 @@ TEST(CertifiedMotion, UnobservedEndsUnderUnknownFreeAreCheckedDiscretely) {
   const double before[3] = {0.6, 0.0, 0.0}, behind[3] = {1.4, 0.0, 0.0};
   EXPECT_FALSE((*known_checker)->CheckMotionCertified(before, behind, s.get()).valid);
 }
-
-// A three-joint arm (yaw, shoulder, elbow) with 0.5 m and 0.45 m cylinder links, reaching the wall.
-constexpr const char* kReachingArm = R"(<?xml version="1.0"?>
-<robot name="reacher">
-  <link name="base"/>
-  <link name="turret"><collision><origin xyz="0 0 0.1"/><geometry><cylinder radius="0.08" length="0.2"/></geometry></collision></link>
-  <link name="upper"><collision><origin xyz="0.25 0 0" rpy="0 1.5708 0"/><geometry><cylinder radius="0.06" length="0.5"/></geometry></collision></link>
-  <link name="fore"><collision><origin xyz="0.225 0 0" rpy="0 1.5708 0"/><geometry><cylinder radius="0.05" length="0.45"/></geometry></collision></link>
-  <joint name="yaw" type="revolute"><parent link="base"/><child link="turret"/><axis xyz="0 0 1"/>
-    <limit lower="-3.1" upper="3.1" effort="1" velocity="1"/></joint>
-  <joint name="shoulder" type="revolute"><parent link="turret"/><child link="upper"/><origin xyz="0 0 0.2"/>
-    <axis xyz="0 1 0"/><limit lower="-1.5" upper="1.5" effort="1" velocity="1"/></joint>
-  <joint name="elbow" type="revolute"><parent link="upper"/><child link="fore"/><origin xyz="0.5 0 0"/>
-    <axis xyz="0 1 0"/><limit lower="-2.5" upper="2.5" effort="1" velocity="1"/></joint>
-</robot>)";
 
 // The compact copy bounds clearances by regions where a caller needs no exact value (validity,
 // clearances beyond what a certified segment needs); every answer must stay the one exact
@@ -289,11 +335,17 @@ TEST(SelfCollision, SrdfDisablesItsPairsAndNamesUnknownLinks) {
   ASSERT_FALSE(malformed.has_value());
   EXPECT_NE(malformed.error().message().find("line"), std::string::npos);
   // The culled test (link bounding spheres first) answers what every enabled pair answers, on
-  // random states of which many are in self-collision, for the SRDF's pairs and for all pairs.
+  // random states of which many are in self-collision, for the SRDF's pairs and for all pairs;
+  // and each link pair's bound is below all its sphere pairs' distances (certified motions skip
+  // the pairs of link pairs whose bound covers their travel).
   std::mt19937_64 rng(5);
   std::vector<double> q(panda->num_joints());
   for (const auto& pairs : {*self, all}) {
-    int colliding = 0;
+    int colliding = 0, apart = 0;
+    size_t covered = 0;
+    for (const auto& lp : pairs->link_pairs()) covered += lp.pair_end - lp.pair_begin;
+    ASSERT_EQ(covered, pairs->sphere_pairs().size());
+    std::vector<float> bounds(pairs->link_pairs().size());
     for (int s = 0; s < 3000; ++s) {
       for (int j = 0; j < panda->num_joints(); ++j) {
         q[j] = std::uniform_real_distribution<double>(panda->joints()[j].lower, panda->joints()[j].upper)(rng);
@@ -306,8 +358,24 @@ TEST(SelfCollision, SrdfDisablesItsPairsAndNamesUnknownLinks) {
       }
       ASSERT_EQ(pairs->InCollision(k), brute) << s;
       colliding += brute;
+      pairs->LinkPairBounds(k, bounds);
+      for (size_t l = 0; l < bounds.size(); ++l) {
+        const auto& lp = pairs->link_pairs()[l];
+        ASSERT_GE(bounds[l], 0.0f);
+        apart += bounds[l] > 0.0f;
+        for (size_t p = lp.pair_begin; p < lp.pair_end; ++p) {
+          const auto [a, b] = pairs->sphere_pairs()[p];
+          ASSERT_EQ(panda->spheres()[a].link == lp.link_a ? panda->spheres()[b].link : panda->spheres()[a].link,
+                    panda->spheres()[a].link == lp.link_a ? lp.link_b : lp.link_a);
+          const float d = (k.sphere(a).head<3>() - k.sphere(b).head<3>()).norm() - k.sphere(a).w() - k.sphere(b).w();
+          if (bounds[l] > 0.0f) {
+            ASSERT_LE(bounds[l], d) << "link pair " << l << " state " << s;
+          }
+        }
+      }
     }
     EXPECT_GT(colliding, 200);
+    EXPECT_GT(apart, 3000);  // most link pairs are apart in most states
   }
   // Without an SRDF, sampling disables adjacent links and pairs never or always in contact.
   auto sampled = SelfCollision::FromSampling(*panda, 2000, 1);

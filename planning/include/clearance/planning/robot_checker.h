@@ -60,16 +60,17 @@ class RobotChecker {
     std::vector<float> enough;  // certified motions: the clearance each sphere needs at most
     std::vector<double> a, b, q;
     int last_collider{-1};  // IsValid: the sphere that collided last, checked first next time
-    // Certified motions: sphere travel bounds over the segment, and one midpoint per bisection level.
+    // Certified motions: sphere travel bounds over the segment (and their largest per link), and
+    // one state per bisection level (midpoints; the last two levels hold the segment's ends).
     struct Level {
       std::vector<double> mid;
-      std::vector<float> clear, pairs;
+      std::vector<float> clear;  // per sphere: clearance above the margin (−1 when not free)
+      std::vector<float> pairs;  // per self-collision sphere pair: surface distance
+      std::vector<float> links;  // per link pair: lower bound of its sphere pairs' distances
       bool unbounded{false};
     };
-    std::vector<double> travel;
+    std::vector<double> travel, link_travel;
     std::vector<Level> levels;
-    std::vector<float> end_clear, end_pairs;
-    bool end_unbounded{false};
   };
   std::unique_ptr<Scratch> NewScratch() const { return std::make_unique<Scratch>(model_); }
 
@@ -100,20 +101,16 @@ class RobotChecker {
 
  private:
   RobotChecker() = default;
-  // Clearances of state q above the margin into clear (one per sphere, −1 when not free) and the
-  // self-collision pair distances into pairs; returns the report. With clear and scale >= 0, a
-  // sphere's clearance may be a lower bound above what certifying a segment of `scale` times the
-  // scratch travel needs (scale·travel[i] above the margin), which certifies the same segments.
-  // (Full reports read every sphere exactly: re-reading bounded spheres until the least clearance
-  // is exact was tried and cost more than it saved: 0.38 M vs 0.61 M reports/s.)
-  StateReport Evaluate(const double* q, Scratch* s, std::vector<float>* clear, std::vector<float>* pairs,
-                       double scale = -1.0) const;
-  // Certifies the sub-segment [ta, tb] of scratch a → b given the clearances at its ends.
-  struct Bounds {  // clearances of one state along a certified motion
-    const std::vector<float>& spheres;
-    const std::vector<float>& pairs;
-    bool unbounded;
-  };
+  // The report of state q; with `out`, the clearances a certified segment of `scale` times the
+  // scratch travel needs, into out. Each is exact or a lower bound above what the segment needs:
+  // a sphere's clearance above scale·travel[i] (from the field's region bounds), a link pair's
+  // bound above scale·(link travels), whose sphere pairs are then not computed at all. So the
+  // same segments are certified as with exact values. (Full reports read every sphere exactly:
+  // re-reading bounded spheres until the least clearance is exact cost more than it saved.)
+  StateReport Evaluate(const double* q, Scratch* s, Scratch::Level* out = nullptr, double scale = 0.0) const;
+  // Certifies the sub-segment [ta, tb] of scratch a → b given the clearances at its ends, which
+  // were evaluated for segments at least as long.
+  using Bounds = Scratch::Level;
   bool Certify(double ta, double tb, const Bounds& a, const Bounds& b, int depth, Scratch* s, MotionReport* r) const;
   // States every motion_resolution over the sub-segment (ta, tb] of scratch a → b.
   bool Sample(double ta, double tb, Scratch* s, MotionReport* r) const;

@@ -2,6 +2,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <span>
 #include <string>
 #include <utility>
 #include <vector>
@@ -29,6 +30,17 @@ class SelfCollision {
   double MinDistance(const Kinematics& k) const;
   /// Enabled sphere pairs, grouped by link pair.
   const std::vector<std::pair<int, int>>& sphere_pairs() const { return pairs_; }
+  /// One enabled link pair: its links and its sphere pairs, sphere_pairs()[pair_begin, pair_end)
+  /// (every sphere of one link against every sphere of the other).
+  struct LinkPairRange {
+    int link_a, link_b;
+    size_t pair_begin, pair_end;
+  };
+  const std::vector<LinkPairRange>& link_pairs() const { return ranges_; }
+  /// For each link pair, a lower bound of the surface distance of every sphere pair in it at the
+  /// state of `k`: the distance between the links' bounding spheres (less a float slack), or 0
+  /// when they overlap. out.size() must be link_pairs().size().
+  void LinkPairBounds(const Kinematics& k, std::span<float> out) const;
   size_t disabled_link_pairs() const { return disabled_links_; }
 
  private:
@@ -44,6 +56,7 @@ class SelfCollision {
   std::vector<std::pair<int, int>> pairs_;  // sphere indices
   std::vector<int> members_;                // sphere indices per link pair side
   std::vector<LinkPair> link_pairs_;
+  std::vector<LinkPairRange> ranges_;  // one per link pair, in link_pairs_ order
   size_t disabled_links_{0};
 };
 
