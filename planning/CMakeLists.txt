@@ -5,6 +5,8 @@ find_library(CLEARANCE_TINYXML_LIBRARY tinyxml REQUIRED)  # SRDF (urdfdom parses
 # links planning also links the map implementation it checks against.
 add_library(clearance_planning STATIC src/optimizer.cc src/pipeline.cc src/planner.cc src/robot_checker.cc src/robot_model.cc src/self_collision.cc)
 target_include_directories(clearance_planning PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+# Nothing here reads errno after a math call: square roots may then be vectorised.
+target_compile_options(clearance_planning PRIVATE -fno-math-errno)
 target_link_libraries(clearance_planning
   PUBLIC clearance_mapping_query
   PRIVATE urdfdom::urdfdom_model yaml-cpp ${CLEARANCE_TINYXML_LIBRARY} clearance::ompl NLopt::nlopt)

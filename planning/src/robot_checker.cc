@@ -58,6 +58,10 @@ Expected<std::shared_ptr<RobotChecker>> RobotChecker::Create(std::shared_ptr<con
       c->lever_[i * n + j] = reach;
     }
   }
+  c->distal_.assign(size_t(n) * n, 0);
+  for (int j = 0; j < n; ++j) {
+    for (int k = 0; k < n; ++k) c->distal_[size_t(j) * n + k] = k != j && m.Moves(j, m.joints()[k].child_link);
+  }
   return c;
 }
 
@@ -113,13 +117,7 @@ StateReport RobotChecker::Evaluate(const double* q, Scratch* s, Scratch::Level* 
       // Apart by more than the two links travel: no sphere pair of theirs needs a distance (and
       // each is positive).
       if (out->links[l] > scale * (s->link_travel[lp.link_a] + s->link_travel[lp.link_b])) continue;
-      for (size_t k = lp.pair_begin; k < lp.pair_end; ++k) {
-        const Eigen::Vector4f& a = spheres[p[k].first];
-        const Eigen::Vector4f& b = spheres[p[k].second];
-        const float d = (a.head<3>() - b.head<3>()).norm() - a.w() - b.w();
-        out->pairs[k] = d;
-        self_ok &= d > 0.0f;
-      }
+      self_ok &= self_->PairDistances(s->kinematics, l, out->pairs.data());
     }
   }
   r.verdict = !self_ok ? Verdict::kSelfCollision : environment_ok ? Verdict::kValid : Verdict::kEnvironment;
@@ -241,20 +239,66 @@ bool RobotChecker::Certify(double ta, double tb, const Bounds& a, const Bounds& 
   return Certify(ta, tm, a, level, depth + 1, s, r) && Certify(tm, tb, level, b, depth + 1, s, r);
 }
 
+void RobotChecker::AxisDistances(const Kinematics& k, std::vector<double>* out) const {
+  const RobotModel& m = *model_;
+  const int n = m.num_joints();
+  out->resize(m.spheres().size() * n);
+  for (size_t i = 0; i < m.spheres().size(); ++i) {
+    const Eigen::Vector3d p = k.sphere(static_cast<int>(i)).head<3>().cast<double>();
+    for (int j = 0; j < n; ++j) {
+      const Joint& joint = m.joints()[j];
+      if (joint.type != JointType::kRevolute || !m.Moves(j, m.spheres()[i].link)) continue;
+      // The axis passes through the child link's origin (the joint frame turns about it).
+      const Eigen::Isometry3d& T = k.link_pose(joint.child_link);
+      (*out)[i * n + j] = (T.linear() * joint.axis).cross(p - T.translation()).norm();
+    }
+  }
+}
+
+void RobotChecker::Travel(Scratch* s, bool from_axes) const {
+  // A sphere's speed along the motion is at most Σ_j |Δq_j|·ρ_ij(t), ρ_ij its distance from joint
+  // j's axis (1 for a prismatic joint). ρ_ij changes only with the joints beyond j, by at most
+  // D_ij = Σ_{k beyond j} |Δq_k|·lever_ik over the whole motion; with ρ known at both ends,
+  // ρ_ij(t) <= min(ρ_a + t·D, ρ_b + (1 − t)·D) <= (ρ_a + ρ_b + D) / 2. The static lever arm bounds
+  // ρ too. The float sphere centres get a micrometre of slack.
+  constexpr double kSlack = 1e-6;
+  const RobotModel& m = *model_;
+  const int n = m.num_joints();
+  const size_t spheres = m.spheres().size();
+  s->travel.assign(spheres, 0.0);
+  s->link_travel.assign(m.links().size(), 0.0);
+  for (size_t i = 0; i < spheres; ++i) {
+    const double* lever = &lever_[i * n];
+    double travel = 0.0;
+    for (int j = 0; j < n; ++j) {
+      const double step = std::abs(s->b[j] - s->a[j]);
+      if (step == 0.0 || lever[j] == 0.0) continue;
+      double arm = lever[j];
+      if (from_axes && m.joints()[j].type == JointType::kRevolute) {
+        double beyond = 0.0;
+        for (int k = 0; k < n; ++k) {
+          if (distal_[size_t(j) * n + k]) beyond += std::abs(s->b[k] - s->a[k]) * lever[k];
+        }
+        arm = std::min(arm, 0.5 * (s->axis_a[i * n + j] + s->axis_b[i * n + j] + beyond) + kSlack);
+      }
+      travel += step * arm;
+    }
+    s->travel[i] = travel;
+    double& link = s->link_travel[m.spheres()[i].link];
+    link = std::max(link, travel);
+  }
+}
+
 MotionReport RobotChecker::CheckMotionCertified(const double* a, const double* b, Scratch* s) const {
   MotionReport r;
   if (!can_certify()) return r;  // an environment without clearances certifies nothing
   const int n = model_->num_joints();
-  const size_t spheres = model_->spheres().size();
   s->a.assign(a, a + n);
   s->b.assign(b, b + n);
-  s->travel.assign(spheres, 0.0);
-  s->link_travel.assign(model_->links().size(), 0.0);
-  for (size_t i = 0; i < spheres; ++i) {
-    for (int j = 0; j < n; ++j) s->travel[i] += std::abs(b[j] - a[j]) * lever_[i * n + j];
-    double& link = s->link_travel[model_->spheres()[i].link];
-    link = std::max(link, s->travel[i]);
-  }
+  // The ends are evaluated against the lever-arm travel (an upper bound of the tighter one that
+  // the axis distances they yield give, so what they skipped stays covered), the midpoints
+  // against the tighter travel.
+  Travel(s, /*from_axes=*/false);
   // All levels exist before the recursion takes references into them.
   const size_t depth = static_cast<size_t>(config_.max_certify_depth);
   if (s->levels.size() < depth + 2) s->levels.resize(depth + 2);
@@ -262,7 +306,10 @@ MotionReport RobotChecker::CheckMotionCertified(const double* a, const double* b
   Scratch::Level& start = s->levels[depth];
   Scratch::Level& end = s->levels[depth + 1];
   if (!Evaluate(a, s, &start, 1.0).valid()) return r;
+  AxisDistances(s->kinematics, &s->axis_a);
   if (!Evaluate(b, s, &end, 1.0).valid()) return r;
+  AxisDistances(s->kinematics, &s->axis_b);
+  Travel(s, /*from_axes=*/true);
   r.valid = Certify(0.0, 1.0, start, end, 0, s, &r);
   return r;
 }

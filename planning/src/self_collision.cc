@@ -77,6 +77,10 @@ std::shared_ptr<SelfCollision> SelfCollision::FromDisabled(const RobotModel& mod
     lp.b_end = sc->members_.size();
     sc->link_pairs_.push_back(lp);
   }
+  for (const auto& [i, j] : sc->pairs_) {
+    sc->first_.push_back(i);
+    sc->second_.push_back(j);
+  }
   for (size_t a = 0; a < disabled.size(); ++a)
     for (size_t b = a + 1; b < disabled.size(); ++b) sc->disabled_links_ += disabled[a][b];
   return sc;
@@ -182,6 +186,22 @@ void SelfCollision::LinkPairBounds(const Kinematics& k, std::span<float> out) co
                          lp.radius_a - lp.radius_b - kSlack;
     out[p] = static_cast<float>(std::max(0.0, apart));
   }
+}
+
+bool SelfCollision::PairDistances(const Kinematics& k, size_t link_pair, float* __restrict out) const {
+  const LinkPairRange& range = ranges_[link_pair];
+  const float* __restrict s = k.spheres().data()->data();  // x, y, z, r per sphere
+  const int32_t* __restrict first = first_.data();
+  const int32_t* __restrict second = second_.data();
+  // Gathers and a vector square root (planning builds with -fno-math-errno), then the test.
+  for (size_t p = range.pair_begin; p < range.pair_end; ++p) {
+    const int32_t a = 4 * first[p], b = 4 * second[p];
+    const float dx = s[a] - s[b], dy = s[a + 1] - s[b + 1], dz = s[a + 2] - s[b + 2];
+    out[p] = std::sqrt(dx * dx + dy * dy + dz * dz) - s[a + 3] - s[b + 3];
+  }
+  int touching = 0;
+  for (size_t p = range.pair_begin; p < range.pair_end; ++p) touching += out[p] <= 0.0f;
+  return touching == 0;
 }
 
 double SelfCollision::MinDistance(const Kinematics& k) const {

@@ -2,6 +2,7 @@
 // every sphere against the map) on the ESDF and on the occupancy baseline, one thread, batch API,
 // on a perceived tabletop scene; and how often the two agree on the same states.
 
+#include <algorithm>
 #include <chrono>
 #include <fstream>
 #include <sstream>
@@ -132,6 +133,32 @@ int RunChecks(int argc, char** argv) {
   const auto t1 = std::chrono::steady_clock::now();
   (*occupancy)->CheckStates(q.data(), baseline, os.get(), o.data());
   const double occ_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
+  // Motions as a planner's edges ask for them: from each valid state, a step of up to 0.2 rad per
+  // joint; certified (bisection on clearances) and discrete (every motion_resolution).
+  std::vector<double> motion_a, motion_b;
+  std::uniform_real_distribution<double> step(-0.2, 0.2);
+  for (size_t s = 0; s < count && motion_a.size() < 20000u * n; ++s) {
+    if (!e[s].valid()) continue;
+    for (int j = 0; j < n; ++j) {
+      const planning::Joint& joint = (*robot)->joints()[j];
+      motion_a.push_back(q[s * n + j]);
+      motion_b.push_back(std::clamp(q[s * n + j] + step(rng), joint.lower, joint.upper));
+    }
+  }
+  const size_t motions = motion_a.size() / n;
+  size_t certified = 0, certified_states = 0, discrete_free = 0;
+  const auto tc = std::chrono::steady_clock::now();
+  for (size_t m = 0; m < motions; ++m) {
+    const planning::MotionReport r = (*esdf)->CheckMotionCertified(&motion_a[m * n], &motion_b[m * n], es.get());
+    certified += r.valid;
+    certified_states += r.states_checked;
+  }
+  const double certified_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - tc).count();
+  const auto td = std::chrono::steady_clock::now();
+  for (size_t m = 0; m < motions; ++m) {
+    discrete_free += (*esdf)->CheckMotionDiscrete(&motion_a[m * n], &motion_b[m * n], es.get()).valid;
+  }
+  const double discrete_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - td).count();
   size_t agree = 0, esdf_valid = 0, occ_valid = 0, self_hits = 0, env_hits = 0;
   for (size_t s = 0; s < count; ++s) {
     self_hits += e[s].verdict == planning::Verdict::kSelfCollision;
@@ -164,6 +191,12 @@ int RunChecks(int argc, char** argv) {
     for (const auto& r : e) v += r.valid();
     return v;
   }());
+  json.Add("motions", motions);
+  json.Add("esdf_certified_motions_per_s", static_cast<double>(motions) / certified_s);
+  json.Add("esdf_certified_states_per_motion", static_cast<double>(certified_states) / static_cast<double>(motions));
+  json.Add("esdf_certified_fraction", static_cast<double>(certified) / static_cast<double>(motions));
+  json.Add("esdf_discrete_motions_per_s", static_cast<double>(motions) / discrete_s);
+  json.Add("esdf_discrete_free_fraction", static_cast<double>(discrete_free) / static_cast<double>(motions));
   json.Add("agreement", static_cast<double>(agree) / static_cast<double>(baseline));
   json.Add("esdf_valid_fraction", static_cast<double>(esdf_valid) / static_cast<double>(baseline));
   json.Add("occupancy_valid_fraction", static_cast<double>(occ_valid) / static_cast<double>(baseline));

@@ -191,6 +191,52 @@ TEST(CertifiedMotion, NeverAcceptsACollidingSegmentForAThreeJointArm) {
 
 }
 
+// The sphere travel bounds certified motions rest on (from the joints' axis distances at both
+// ends and the lever arms of the joints beyond) are never below the path a sphere really takes.
+void ExpectTravelBoundsHold(std::shared_ptr<RobotModel> robot, int motions) {
+  Scene far;  // nothing to collide with: every motion is certified, its bounds computed
+  far.Add(Primitive::Box({50.0f, 0.0f, 0.0f}, {0.1f, 0.1f, 0.1f}));
+  auto checker = *RobotChecker::Create(robot, nullptr, std::make_shared<SceneSphereChecker>(far), CheckerConfig{});
+  auto s = checker->NewScratch();
+  Kinematics k(robot);
+  std::mt19937 rng(29);
+  const int n = robot->num_joints();
+  std::vector<double> a(n), b(n), q(n);
+  double tightest = 0.0;
+  for (int m = 0; m < motions; ++m) {
+    for (int j = 0; j < n; ++j) {
+      a[j] = std::uniform_real_distribution<double>(robot->joints()[j].lower, robot->joints()[j].upper)(rng);
+      b[j] = std::uniform_real_distribution<double>(robot->joints()[j].lower, robot->joints()[j].upper)(rng);
+    }
+    ASSERT_TRUE(checker->CheckMotionCertified(a.data(), b.data(), s.get()).valid);
+    std::vector<double> path(robot->spheres().size(), 0.0);
+    std::vector<Eigen::Vector3d> last(robot->spheres().size());
+    constexpr int kSteps = 2000;
+    for (int t = 0; t <= kSteps; ++t) {
+      for (int j = 0; j < n; ++j) q[j] = a[j] + (b[j] - a[j]) * t / kSteps;
+      k.Update(q.data());
+      for (size_t i = 0; i < path.size(); ++i) {
+        const Eigen::Vector3d p = k.sphere_center(static_cast<int>(i));
+        if (t > 0) path[i] += (p - last[i]).norm();
+        last[i] = p;
+      }
+    }
+    for (size_t i = 0; i < path.size(); ++i) {
+      ASSERT_LE(path[i], s->travel[i] * (1 + 1e-9) + 1e-9) << "motion " << m << " sphere " << i;
+      if (s->travel[i] > 0) tightest = std::max(tightest, path[i] / s->travel[i]);
+    }
+  }
+  EXPECT_GT(tightest, 0.5);  // and they are not loose everywhere
+}
+
+TEST(CertifiedMotion, TravelBoundsAreNeverBelowTheSpheresPaths) {
+  auto arm = RobotModel::FromUrdf(kReachingArm);
+  ASSERT_TRUE(arm.has_value());
+  ExpectTravelBoundsHold(*(*arm)->WithFittedSpheres(6, nullptr), 300);
+  CLEARANCE_REQUIRE_SHARED("robots/franka_panda/vamp/panda_spherized.urdf");  // the Panda part
+  ExpectTravelBoundsHold(*RobotModel::FromUrdfFile(testing::SharedDir() + "/robots/franka_panda/vamp/panda_spherized.urdf"), 100);
+}
+
 // A probe on an x-y gantry over a post at the origin: the probe's sphere against the post's
 // (links two joints apart) is the only self-collision pair, and straight motions across the
 // gantry pass through the post from states where the two are far apart.

@@ -70,6 +70,7 @@ class RobotChecker {
       bool unbounded{false};
     };
     std::vector<double> travel, link_travel;
+    std::vector<double> axis_a, axis_b;  // [sphere][joint]: distance of the sphere from the joint's axis at a, b
     std::vector<Level> levels;
   };
   std::unique_ptr<Scratch> NewScratch() const { return std::make_unique<Scratch>(model_); }
@@ -112,6 +113,11 @@ class RobotChecker {
   // were evaluated for segments at least as long.
   using Bounds = Scratch::Level;
   bool Certify(double ta, double tb, const Bounds& a, const Bounds& b, int depth, Scratch* s, MotionReport* r) const;
+  // Each sphere's distance from each revolute joint's axis at the scratch's kinematic state.
+  void AxisDistances(const Kinematics& k, std::vector<double>* out) const;
+  // Sphere travel bounds over scratch a → b from the lever arms (Create) or, tighter, from the
+  // axis distances at both ends (see CheckMotionCertified); and their largest per link.
+  void Travel(Scratch* s, bool from_axes) const;
   // States every motion_resolution over the sub-segment (ta, tb] of scratch a → b.
   bool Sample(double ta, double tb, Scratch* s, MotionReport* r) const;
 
@@ -120,6 +126,7 @@ class RobotChecker {
   std::shared_ptr<const SphereChecker> environment_;
   CheckerConfig config_;
   std::vector<double> lever_;  // [sphere][joint]
+  std::vector<uint8_t> distal_;  // [joint][joint]: the second joint lies beyond the first (moves with it)
   bool unknown_bounded_{false};  // the environment's unknown clearances bound every obstacle
 };
 

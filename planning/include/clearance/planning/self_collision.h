@@ -41,6 +41,9 @@ class SelfCollision {
   /// state of `k`: the distance between the links' bounding spheres (less a float slack), or 0
   /// when they overlap. out.size() must be link_pairs().size().
   void LinkPairBounds(const Kinematics& k, std::span<float> out) const;
+  /// The surface distances of link pair l's sphere pairs at the state of `k` into
+  /// out[pair_begin, pair_end) (out indexed like sphere_pairs()); whether all are positive.
+  bool PairDistances(const Kinematics& k, size_t link_pair, float* out) const;
   size_t disabled_link_pairs() const { return disabled_links_; }
 
  private:
@@ -54,6 +57,7 @@ class SelfCollision {
     size_t a_begin, a_end, b_begin, b_end;
   };
   std::vector<std::pair<int, int>> pairs_;  // sphere indices
+  std::vector<int32_t> first_, second_;     // the same, one array per side (for gathers)
   std::vector<int> members_;                // sphere indices per link pair side
   std::vector<LinkPair> link_pairs_;
   std::vector<LinkPairRange> ranges_;  // one per link pair, in link_pairs_ order
