@@ -230,13 +230,87 @@ bool RobotChecker::Certify(double ta, double tb, const Bounds& a, const Bounds& 
   }
   if (depth >= config_.max_certify_depth) return false;  // cannot prove it: unsafe
   Scratch::Level& level = s->levels[depth];  // levels were sized before the recursion began
+  // What the ends leave uncertified over [ta, tb]: only that needs the midpoint. A sphere (or link
+  // pair) the ends certify is free over the whole sub-segment, so over every part of it: the
+  // midpoint gives it an unbounded clearance.
+  level.pending.clear();
+  for (size_t i = 0; i < spheres; ++i) {
+    if (!(static_cast<double>(a.clear[i]) + b.clear[i] > scale * travel[i])) level.pending.push_back(static_cast<int>(i));
+  }
+  level.pending_links.clear();
+  if (self_ != nullptr) {
+    const auto& p = self_->sphere_pairs();
+    const auto& links = self_->link_pairs();
+    for (size_t l = 0; l < links.size(); ++l) {
+      const SelfCollision::LinkPairRange& lp = links[l];
+      if (static_cast<double>(a.links[l]) + b.links[l] > scale * (s->link_travel[lp.link_a] + s->link_travel[lp.link_b])) {
+        continue;
+      }
+      for (size_t k = lp.pair_begin; k < lp.pair_end; ++k) {
+        if (!(static_cast<double>(a.pairs[k]) + b.pairs[k] > scale * (travel[p[k].first] + travel[p[k].second]))) {
+          level.pending_links.push_back(static_cast<int>(l));
+          break;
+        }
+      }
+    }
+  }
   level.mid.resize(n);
   const double tm = 0.5 * (ta + tb);
   for (int j = 0; j < n; ++j) level.mid[j] = s->a[j] + tm * (s->b[j] - s->a[j]);
   ++r->states_checked;
-  const StateReport mid = Evaluate(level.mid.data(), s, &level, tm - ta);
-  if (!mid.valid()) return false;
+  if (!EvaluatePending(s, &level, tm - ta)) return false;
   return Certify(ta, tm, a, level, depth + 1, s, r) && Certify(tm, tb, level, b, depth + 1, s, r);
+}
+
+bool RobotChecker::EvaluatePending(Scratch* s, Scratch::Level* level, double scale) const {
+  constexpr float kUnbounded = std::numeric_limits<float>::infinity();
+  s->kinematics.Update(level->mid.data());  // between two states within the limits: within them
+  const auto& spheres = s->kinematics.spheres();
+  const size_t count = level->pending.size();
+  s->subset.resize(count);
+  s->subset_checks.resize(count);
+  s->subset_enough.resize(count);
+  for (size_t k = 0; k < count; ++k) {
+    const int i = level->pending[k];
+    s->subset[k] = spheres[i];
+    s->subset_enough[k] = config_.margin_m + static_cast<float>(scale * s->travel[i]);
+  }
+  environment_->CheckFree(s->subset, config_.margin_m, config_.unknown, s->subset_checks, s->subset_enough);
+  level->clear.assign(spheres.size(), kUnbounded);
+  level->unbounded = false;
+  for (size_t k = 0; k < count; ++k) {
+    const SphereCheck& c = s->subset_checks[k];
+    if (!c.free) return false;
+    level->unbounded |= c.state != Observation::kObserved && !unknown_bounded_;
+    level->clear[level->pending[k]] = c.clearance_m - config_.margin_m;
+  }
+  if (config_.unknown == UnknownPolicy::kOccupied && !unknown_bounded_) {
+    // The ESDF's distances do not bound unobserved space: every sphere centre of the midpoint must
+    // be observed, as in a full check (with no margin to meet, the field's region bounds answer
+    // this without reading a brick where a region is all observed).
+    s->subset.clear();
+    for (size_t i = 0; i < spheres.size(); ++i) {
+      if (level->clear[i] == kUnbounded) s->subset.push_back(spheres[i]);
+    }
+    s->subset_checks.resize(s->subset.size());
+    environment_->CheckFree(s->subset, -kUnbounded, UnknownPolicy::kOccupied, s->subset_checks);
+    for (const SphereCheck& c : s->subset_checks) {
+      if (!c.free) return false;
+    }
+  }
+  if (self_ == nullptr) return true;
+  const auto& links = self_->link_pairs();
+  s->link_bounds.resize(links.size());
+  self_->LinkPairBounds(s->kinematics, s->link_bounds);
+  level->links.assign(links.size(), kUnbounded);
+  level->pairs.resize(self_->sphere_pairs().size());
+  for (const int l : level->pending_links) {
+    const SelfCollision::LinkPairRange& lp = links[l];
+    level->links[l] = s->link_bounds[l];
+    if (s->link_bounds[l] > scale * (s->link_travel[lp.link_a] + s->link_travel[lp.link_b])) continue;
+    if (!self_->PairDistances(s->kinematics, l, level->pairs.data())) return false;
+  }
+  return true;
 }
 
 void RobotChecker::AxisDistances(const Kinematics& k, std::vector<double>* out) const {

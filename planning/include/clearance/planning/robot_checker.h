@@ -68,7 +68,11 @@ class RobotChecker {
       std::vector<float> pairs;  // per self-collision sphere pair: surface distance
       std::vector<float> links;  // per link pair: lower bound of its sphere pairs' distances
       bool unbounded{false};
+      std::vector<int> pending, pending_links;  // midpoints: what the segment's ends leave uncertified
     };
+    std::vector<Eigen::Vector4f> subset;  // midpoints: the pending spheres, their checks and needs
+    std::vector<SphereCheck> subset_checks;
+    std::vector<float> subset_enough, link_bounds;
     std::vector<double> travel, link_travel;
     std::vector<double> axis_a, axis_b;  // [sphere][joint]: distance of the sphere from the joint's axis at a, b
     std::vector<Level> levels;
@@ -113,6 +117,10 @@ class RobotChecker {
   // were evaluated for segments at least as long.
   using Bounds = Scratch::Level;
   bool Certify(double ta, double tb, const Bounds& a, const Bounds& b, int depth, Scratch* s, MotionReport* r) const;
+  // The midpoint of level (its `mid` state) for what its segment's ends leave uncertified
+  // (level->pending, pending_links), for a sub-segment of `scale`; everything else gets an
+  // unbounded clearance. Whether those pending spheres and link pairs are free.
+  bool EvaluatePending(Scratch* s, Scratch::Level* level, double scale) const;
   // Each sphere's distance from each revolute joint's axis at the scratch's kinematic state.
   void AxisDistances(const Kinematics& k, std::vector<double>* out) const;
   // Sphere travel bounds over scratch a → b from the lever arms (Create) or, tighter, from the
