@@ -52,13 +52,21 @@ struct Problem {
   // only where the hinge is active), sphere centres, the trajectory, its gradient, one Jacobian.
   std::vector<Kinematics> kins;
   std::vector<Eigen::Vector3d> centres;  // [waypoint][sphere]
+  std::vector<Vec3f> points;             // one waypoint's sphere centres, single precision
+  std::vector<float> beyond;             // per sphere: the distance beyond which it costs nothing
+  std::vector<DistanceSample> above;     // the field's answer to "is it beyond"
   std::vector<double> q, g;
   Eigen::Matrix<double, 3, Eigen::Dynamic> jac;
 
   void Allocate() {
     const size_t N = static_cast<size_t>(interior + 2);
     kins.assign(N, Kinematics(checker->shared_model()));
-    centres.assign(N * checker->model().spheres().size(), Eigen::Vector3d::Zero());
+    const std::vector<LinkSphere>& spheres = checker->model().spheres();
+    centres.assign(N * spheres.size(), Eigen::Vector3d::Zero());
+    points.resize(spheres.size());
+    above.resize(spheres.size());
+    beyond.resize(spheres.size());
+    for (size_t i = 0; i < spheres.size(); ++i) beyond[i] = static_cast<float>(spheres[i].radius + config.epsilon_m);
     jac.resize(3, n);
   }
 
@@ -109,8 +117,13 @@ struct Problem {
     auto centre = [&](int k, int i) -> const Eigen::Vector3d& { return centres[static_cast<size_t>(k) * spheres + i]; };
     double obstacle = 0.0;
     for (int k = 1; k + 1 < N; ++k) {
+      // Spheres farther than ε + radius cost nothing: the field's region bounds tell most of them
+      // apart without a read; only the others are sampled with their gradient.
+      for (int i = 0; i < spheres; ++i) points[i] = centre(k, i).cast<float>();
+      field->SampleDistancesAbove(points, beyond, Interpolation::kTrilinear, above);
       for (int i = 0; i < spheres; ++i) {
-        const DistanceSample s = field->Sample(centre(k, i).cast<float>(), Interpolation::kTrilinear);
+        if (above[i].distance_m > beyond[i]) continue;  // beyond ε (an unobserved centre reads +inf)
+        const DistanceSample s = field->Sample(points[i], Interpolation::kTrilinear);
         const double distance = std::isfinite(s.distance_m) ? s.distance_m : 1e3;
         double slope;
         const double c = Hinge(distance - checker->model().spheres()[i].radius, config.epsilon_m, &slope);
