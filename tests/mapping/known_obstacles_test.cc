@@ -4,6 +4,7 @@
 
 #include <random>
 
+#include "clearance/mapping/compact_esdf_field.h"
 #include "clearance/mapping/esdf_field.h"
 #include "clearance/mapping/esdf_integrator.h"
 #include "clearance/mapping/sphere_check.h"
@@ -115,6 +116,49 @@ TEST(KnownObstacles, DistancesWithoutGradientsMatchTheFullSamples) {
       }
       EXPECT_GT(observed, 500);
     }
+  }
+}
+
+// "Above the threshold?" from bounds (the compact copy's regions, the obstacles' bounding balls)
+// is decided exactly as from the exact distances, observed or not, for the perceived field with
+// obstacles and for obstacles alone (a known map); answers not above are the exact ones.
+TEST(KnownObstacles, DistancesAboveDecideAsExactDistancesDo) {
+  const Perceived& w = World();
+  auto obstacles = std::make_shared<KnownObstacles>();
+  ASSERT_TRUE(obstacles->Set("shelf", Primitive::Box({0.0f, 0.0f, 1.0f}, {1.0f, 0.3f, 0.05f},
+                                                     Eigen::Quaternionf(Eigen::AngleAxisf(0.4f, Vec3f::UnitZ())))).ok());
+  ASSERT_TRUE(obstacles->Set("post", Primitive::Cylinder({0.8f, -0.8f, 0.0f}, 0.1f, 0.8f)).ok());
+  ASSERT_TRUE(obstacles->Set("ball", Primitive::Sphere({-0.9f, 0.7f, -0.5f}, 0.3f)).ok());
+  ASSERT_TRUE(obstacles->Set("floor", Primitive::Plane(Vec3f::UnitZ(), -1.5f)).ok());
+  const CombinedField perceived(std::make_shared<CompactEsdfField>(*w.esdf, 2.0f), obstacles);
+  const CombinedField known(std::make_shared<EsdfField>(std::make_shared<const EsdfLayer>(kVoxel), 2.0f), obstacles);
+  std::mt19937 rng(8);
+  std::uniform_real_distribution<float> u(-2.5f, 2.5f), offset(-0.3f, 0.3f), unit(0.0f, 1.0f);
+  std::vector<Vec3f> points(20000);
+  for (Vec3f& p : points) p = Vec3f(u(rng), u(rng), u(rng));
+  for (const CombinedField* field : {&perceived, &known}) {
+    std::vector<DistanceSample> exact(points.size()), above(points.size());
+    field->SampleDistances(points, Interpolation::kTrilinear, exact);
+    std::vector<float> thresholds(points.size());
+    for (size_t i = 0; i < points.size(); ++i) {
+      const float d = std::isfinite(exact[i].distance_m) ? exact[i].distance_m : 0.5f;
+      const float r = unit(rng);
+      thresholds[i] = r < 0.1f ? d : r < 0.6f ? d + offset(rng) : d - unit(rng);
+    }
+    field->SampleDistancesAbove(points, thresholds, Interpolation::kTrilinear, above);
+    size_t bounded = 0;
+    for (size_t i = 0; i < points.size(); ++i) {
+      const bool want = exact[i].distance_m > thresholds[i];
+      ASSERT_EQ(above[i].distance_m > thresholds[i], want) << points[i].transpose() << " threshold " << thresholds[i];
+      ASSERT_EQ(above[i].state, exact[i].state) << points[i].transpose();
+      if (!want) {
+        ASSERT_EQ(above[i].distance_m, exact[i].distance_m) << points[i].transpose();
+      } else {
+        ASSERT_LE(above[i].distance_m, exact[i].distance_m);
+        bounded += above[i].distance_m < exact[i].distance_m;
+      }
+    }
+    EXPECT_GT(bounded, 2000u) << "the bounds decided too few";
   }
 }
 

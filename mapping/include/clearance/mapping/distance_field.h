@@ -57,10 +57,10 @@ class DistanceField {
     SampleBatch(points_W, interpolation, out);
   }
   /// SampleDistances for callers that only ask "is the distance at points_W[i] above
-  /// thresholds[i]": where the field proves that cheaply (the point observed, its distance above
-  /// the threshold by a per-region lower bound), out[i] may hold that bound — observed, above the
-  /// threshold, at most the distance SampleDistances answers — instead of the distance. Every
-  /// other answer is SampleDistances'. So "observed and above the threshold" is decided exactly as
+  /// thresholds[i]": where the field proves that cheaply (by per-region or per-obstacle lower
+  /// bounds), out[i] may hold such a bound — above the threshold, at most the distance
+  /// SampleDistances answers, with the state it answers — instead of the distance. Every other
+  /// answer is SampleDistances'. So "above the threshold", observed or not, is decided exactly as
   /// from SampleDistances. thresholds.size() must equal points_W.size().
   virtual void SampleDistancesAbove(Span<const Vec3f> points_W, Span<const float> thresholds,
                                     Interpolation interpolation, Span<DistanceSample> out) const {

@@ -30,9 +30,15 @@ class KnownObstacles {
   /// Exact signed distance to the union (minimum over obstacles; +inf when empty) and, when
   /// gradient_W is not null, its unit gradient.
   float SignedDistance(const Vec3f& p_W, Vec3f* gradient_W = nullptr) const;
+  /// SignedDistance when it is at most max(threshold, 0); otherwise possibly a lower bound above
+  /// that instead (from each obstacle's bounding ball: an obstacle whose ball is farther than the
+  /// threshold is not evaluated).
+  float SignedDistanceAbove(const Vec3f& p_W, float threshold) const;
 
  private:
+  void Bound(size_t i);  // balls_[i] from entries_[i]
   std::vector<std::pair<std::string, Primitive>> entries_;
+  std::vector<Eigen::Vector4f> balls_;  // per obstacle: a ball holding it (centre, radius; +inf for a plane)
 };
 
 /// The perceived field combined with known obstacles: the minimum of both, gradient of the
@@ -45,6 +51,8 @@ class CombinedField final : public DistanceField {
   DistanceSample Sample(const Vec3f& p_W, Interpolation interpolation) const override;
   void SampleBatch(Span<const Vec3f> points_W, Interpolation interpolation, Span<DistanceSample> out) const override;
   void SampleDistances(Span<const Vec3f> points_W, Interpolation interpolation, Span<DistanceSample> out) const override;
+  void SampleDistancesAbove(Span<const Vec3f> points_W, Span<const float> thresholds, Interpolation interpolation,
+                            Span<DistanceSample> out) const override;
   FieldCapabilities capabilities() const override { return perceived_->capabilities(); }
 
  private:
