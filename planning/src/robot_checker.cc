@@ -198,68 +198,62 @@ bool RobotChecker::Sample(double ta, double tb, Scratch* s, MotionReport* r) con
   return true;
 }
 
+bool RobotChecker::Covered(double scale, const Bounds& a, const Bounds& b, const Scratch& s,
+                           Scratch::Level* pending) const {
+  // Each sphere's path length over the sub-segment is at most `scale` of its bound over a → b
+  // (the bound is linear in the joint steps).
+  const std::vector<double>& travel = s.travel;
+  if (pending != nullptr) {
+    pending->pending.clear();
+    pending->pending_links.clear();
+  }
+  bool covered = true;
+  for (size_t i = 0; i < travel.size() && (covered || pending != nullptr); ++i) {
+    if (static_cast<double>(a.clear[i]) + b.clear[i] > scale * travel[i]) continue;
+    covered = false;
+    if (pending != nullptr) pending->pending.push_back(static_cast<int>(i));
+  }
+  if (self_ == nullptr) return covered;
+  // Link pairs whose bounds cover their travel first; the sphere pairs of the others (both ends
+  // computed them: an end skips them only when its bound alone covers a longer segment).
+  const auto& p = self_->sphere_pairs();
+  const auto& links = self_->link_pairs();
+  for (size_t l = 0; l < links.size() && (covered || pending != nullptr); ++l) {
+    const SelfCollision::LinkPairRange& lp = links[l];
+    if (static_cast<double>(a.links[l]) + b.links[l] > scale * (s.link_travel[lp.link_a] + s.link_travel[lp.link_b])) {
+      continue;
+    }
+    for (size_t k = lp.pair_begin; k < lp.pair_end; ++k) {
+      if (static_cast<double>(a.pairs[k]) + b.pairs[k] > scale * (travel[p[k].first] + travel[p[k].second])) continue;
+      covered = false;
+      if (pending != nullptr) pending->pending_links.push_back(static_cast<int>(l));
+      break;
+    }
+  }
+  return covered;
+}
+
 bool RobotChecker::Certify(double ta, double tb, const Bounds& a, const Bounds& b, int depth, Scratch* s,
                            MotionReport* r) const {
   if (a.unbounded || b.unbounded) return Sample(ta, tb, s, r);  // the map bounds nothing here
-  const int n = model_->num_joints();
-  const size_t spheres = model_->spheres().size();
-  // Each sphere's path length over [ta, tb] is at most that fraction of its bound over a → b
-  // (the bound is linear in the joint steps).
-  const double scale = tb - ta;
-  const std::vector<double>& travel = s->travel;
-  bool safe = true;
-  for (size_t i = 0; i < spheres && safe; ++i) safe = static_cast<double>(a.clear[i]) + b.clear[i] > scale * travel[i];
-  if (safe && self_ != nullptr) {
-    // Link pairs whose bounds cover their travel first; the sphere pairs of the others (both ends
-    // computed them: an end skips them only when its bound alone covers a longer segment).
-    const auto& p = self_->sphere_pairs();
-    const auto& links = self_->link_pairs();
-    for (size_t l = 0; l < links.size() && safe; ++l) {
-      const SelfCollision::LinkPairRange& lp = links[l];
-      if (static_cast<double>(a.links[l]) + b.links[l] > scale * (s->link_travel[lp.link_a] + s->link_travel[lp.link_b])) {
-        continue;
-      }
-      for (size_t k = lp.pair_begin; k < lp.pair_end && safe; ++k) {
-        safe = static_cast<double>(a.pairs[k]) + b.pairs[k] > scale * (travel[p[k].first] + travel[p[k].second]);
-      }
-    }
-  }
-  if (safe) {
+  // Below the deepest level, only whether the ends cover it; above, also what they leave
+  // uncertified — only that needs the midpoint. A sphere (or link pair) the ends certify is free
+  // over the whole sub-segment, so over every part of it: the midpoint gives it an unbounded
+  // clearance.
+  const bool deepest = depth >= config_.max_certify_depth;
+  Scratch::Level* level = deepest ? nullptr : &s->levels[depth];  // sized before the recursion began
+  if (Covered(tb - ta, a, b, *s, level)) {
     r->last_valid_fraction = tb;  // sub-segments are certified left to right
     return true;
   }
-  if (depth >= config_.max_certify_depth) return false;  // cannot prove it: unsafe
-  Scratch::Level& level = s->levels[depth];  // levels were sized before the recursion began
-  // What the ends leave uncertified over [ta, tb]: only that needs the midpoint. A sphere (or link
-  // pair) the ends certify is free over the whole sub-segment, so over every part of it: the
-  // midpoint gives it an unbounded clearance.
-  level.pending.clear();
-  for (size_t i = 0; i < spheres; ++i) {
-    if (!(static_cast<double>(a.clear[i]) + b.clear[i] > scale * travel[i])) level.pending.push_back(static_cast<int>(i));
-  }
-  level.pending_links.clear();
-  if (self_ != nullptr) {
-    const auto& p = self_->sphere_pairs();
-    const auto& links = self_->link_pairs();
-    for (size_t l = 0; l < links.size(); ++l) {
-      const SelfCollision::LinkPairRange& lp = links[l];
-      if (static_cast<double>(a.links[l]) + b.links[l] > scale * (s->link_travel[lp.link_a] + s->link_travel[lp.link_b])) {
-        continue;
-      }
-      for (size_t k = lp.pair_begin; k < lp.pair_end; ++k) {
-        if (!(static_cast<double>(a.pairs[k]) + b.pairs[k] > scale * (travel[p[k].first] + travel[p[k].second]))) {
-          level.pending_links.push_back(static_cast<int>(l));
-          break;
-        }
-      }
-    }
-  }
-  level.mid.resize(n);
+  if (deepest) return false;  // cannot prove it: unsafe
+  const int n = model_->num_joints();
+  level->mid.resize(n);
   const double tm = 0.5 * (ta + tb);
-  for (int j = 0; j < n; ++j) level.mid[j] = s->a[j] + tm * (s->b[j] - s->a[j]);
+  for (int j = 0; j < n; ++j) level->mid[j] = s->a[j] + tm * (s->b[j] - s->a[j]);
   ++r->states_checked;
-  if (!EvaluatePending(s, &level, tm - ta)) return false;
-  return Certify(ta, tm, a, level, depth + 1, s, r) && Certify(tm, tb, level, b, depth + 1, s, r);
+  if (!EvaluatePending(s, level, tm - ta)) return false;
+  return Certify(ta, tm, a, *level, depth + 1, s, r) && Certify(tm, tb, *level, b, depth + 1, s, r);
 }
 
 bool RobotChecker::EvaluatePending(Scratch* s, Scratch::Level* level, double scale) const {

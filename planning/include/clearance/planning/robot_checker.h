@@ -117,6 +117,9 @@ class RobotChecker {
   // were evaluated for segments at least as long.
   using Bounds = Scratch::Level;
   bool Certify(double ta, double tb, const Bounds& a, const Bounds& b, int depth, Scratch* s, MotionReport* r) const;
+  // Whether the ends' clearances certify a sub-segment of `scale` for every sphere and link pair;
+  // with `pending`, what they leave uncertified goes into its pending lists.
+  bool Covered(double scale, const Bounds& a, const Bounds& b, const Scratch& s, Scratch::Level* pending) const;
   // The midpoint of level (its `mid` state) for what its segment's ends leave uncertified
   // (level->pending, pending_links), for a sub-segment of `scale`; everything else gets an
   // unbounded clearance. Whether those pending spheres and link pairs are free.
