@@ -52,7 +52,10 @@ const Primitive* KnownObstacles::Find(const std::string& id) const {
 float KnownObstacles::SignedDistance(const Vec3f& p_W, Vec3f* gradient_W) const {
   float best = std::numeric_limits<float>::infinity();
   const Primitive* nearest = nullptr;
-  for (const auto& [name, p] : entries_) {
+  for (size_t i = 0; i < entries_.size(); ++i) {
+    // An obstacle whose bounding ball is no nearer than the best so far cannot be nearer.
+    if ((p_W - balls_[i].head<3>()).norm() - balls_[i].w() >= best) continue;
+    const Primitive& p = entries_[i].second;
     const float d = p.SignedDistance(p_W);
     if (d < best) {
       best = d;

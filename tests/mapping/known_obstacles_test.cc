@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <limits>
 #include <random>
 
 #include "clearance/mapping/compact_esdf_field.h"
@@ -136,6 +137,20 @@ TEST(KnownObstacles, DistancesAboveDecideAsExactDistancesDo) {
   std::uniform_real_distribution<float> u(-2.5f, 2.5f), offset(-0.3f, 0.3f), unit(0.0f, 1.0f);
   std::vector<Vec3f> points(20000);
   for (Vec3f& p : points) p = Vec3f(u(rng), u(rng), u(rng));
+  // The union's distance skips obstacles whose ball is no nearer than the best so far: it is
+  // still the minimum over all of them, gradient included.
+  for (const Vec3f& p : points) {
+    float least = std::numeric_limits<float>::infinity();
+    Vec3f least_gradient = Vec3f::Zero();
+    for (const auto& [id, primitive] : obstacles->entries()) {
+      Vec3f g;
+      const float d = primitive.SignedDistance(p, &g);
+      if (d < least) least = d, least_gradient = g;
+    }
+    Vec3f gradient;
+    ASSERT_EQ(obstacles->SignedDistance(p, &gradient), least) << p.transpose();
+    ASSERT_EQ(gradient, least_gradient) << p.transpose();
+  }
   for (const CombinedField* field : {&perceived, &known}) {
     std::vector<DistanceSample> exact(points.size()), above(points.size());
     field->SampleDistances(points, Interpolation::kTrilinear, exact);
