@@ -19,5 +19,6 @@ common=(--problems "$dir/problems.tar.bz2" --robot "$dir/panda_spherized.urdf" -
 run() { echo "+ clearance-bench $*" >&2; "$bench" "$@" --json >> "bench-results/$1.jsonl"; }
 run checks --robot "$dir/panda_spherized.urdf" --srdf "$dir/panda.srdf"
 run plan "${common[@]}" --map perceived --checker esdf --planner RRTConnect+chomp
+run plan "${common[@]}" --map known --checker esdf --planner RRTConnect+chomp
 run plan "${common[@]}" --map known --checker esdf,occupancy --planner RRTConnect
 run plan "${common[@]}" --map perceived --checker esdf,occupancy --planner RRTConnect --per-family "$occupancy_per_family"
