@@ -253,18 +253,25 @@ TEST(EsdfField, UnknownOutsideTheMapAndExactAtVoxelCentres) {
   EXPECT_EQ(out[0].distance_m, field.Sample(points[0], Interpolation::kTrilinear).distance_m);
 }
 
-// The compact copy answers what EsdfField answers, sample for sample: distances, gradients and
-// states, at random points, on block faces, edges and corners (where its bricks hold the
-// neighbours' voxels), in holes punched into the map and outside it; in batches too.
-TEST(CompactEsdfField, AnswersExactlyWhatEsdfFieldAnswers) {
+// The batch ESDF of FusedScene(10) with every `every`-th block (in index order) removed: holes of
+// unobserved space inside the map.
+std::shared_ptr<EsdfLayer> WithHoles(size_t every) {
   const FusedScene fused(10);
   auto esdf = std::make_shared<EsdfLayer>(Batch(fused.tsdf));
-  // Holes: drop every fifth block, so that bricks border missing neighbours.
   std::vector<BlockIndex> blocks = esdf->BlockIndices();
   std::sort(blocks.begin(), blocks.end(), [](const BlockIndex& a, const BlockIndex& b) {
     return std::tie(a.x, a.y, a.z) < std::tie(b.x, b.y, b.z);
   });
-  for (size_t i = 0; i < blocks.size(); i += 5) esdf->RemoveBlock(blocks[i]);
+  for (size_t i = 0; i < blocks.size(); i += every) esdf->RemoveBlock(blocks[i]);
+  return esdf;
+}
+
+// The compact copy answers what EsdfField answers, sample for sample: distances, gradients and
+// states, at random points, on block faces, edges and corners (where its bricks hold the
+// neighbours' voxels), in holes punched into the map and outside it; in batches too.
+TEST(CompactEsdfField, AnswersExactlyWhatEsdfFieldAnswers) {
+  // Holes: every fifth block dropped, so that bricks border missing neighbours.
+  const std::shared_ptr<EsdfLayer> esdf = WithHoles(5);
   const EsdfField reference(esdf, 2.0f);
   const CompactEsdfField compact(*esdf, 2.0f);
   EXPECT_EQ(compact.num_bricks(), esdf->num_blocks());
@@ -310,13 +317,7 @@ TEST(CompactEsdfField, AnswersExactlyWhatEsdfFieldAnswers) {
 // Validity checks ask only "is the distance above t": the region bounds answer most of them without
 // the brick, and must decide every one exactly as the exact distances do.
 TEST(CompactEsdfField, DistancesAboveDecideAsExactDistancesDo) {
-  const FusedScene fused(10);
-  auto esdf = std::make_shared<EsdfLayer>(Batch(fused.tsdf));
-  std::vector<BlockIndex> blocks = esdf->BlockIndices();
-  std::sort(blocks.begin(), blocks.end(), [](const BlockIndex& a, const BlockIndex& b) {
-    return std::tie(a.x, a.y, a.z) < std::tie(b.x, b.y, b.z);
-  });
-  for (size_t i = 0; i < blocks.size(); i += 7) esdf->RemoveBlock(blocks[i]);  // unobserved holes
+  const std::shared_ptr<EsdfLayer> esdf = WithHoles(7);  // unobserved holes
   auto compact = std::make_shared<const CompactEsdfField>(*esdf, 2.0f);
   std::mt19937 rng(11);
   std::uniform_real_distribution<float> u(-1.4f, 1.4f), offset(-0.08f, 0.08f), unit(0.0f, 1.0f);
