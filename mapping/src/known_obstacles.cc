@@ -49,19 +49,34 @@ const Primitive* KnownObstacles::Find(const std::string& id) const {
   return nullptr;
 }
 
-float KnownObstacles::SignedDistance(const Vec3f& p_W, Vec3f* gradient_W) const {
-  float best = std::numeric_limits<float>::infinity();
-  const Primitive* nearest = nullptr;
+float KnownObstacles::Nearest(const Vec3f& p_W, float floor, const Primitive** nearest) const {
+  // The distance to a solid inside a ball is at least the distance to the ball (inside too: the
+  // deepest point of the solid is no deeper than the ball's). So an obstacle whose ball is no
+  // nearer than the best so far cannot be nearer, and one whose ball is beyond the floor cannot be
+  // at most the floor.
+  float best = std::numeric_limits<float>::infinity();    // least exact distance evaluated
+  float beyond = std::numeric_limits<float>::infinity();  // least ball left beyond the floor
   for (size_t i = 0; i < entries_.size(); ++i) {
-    // An obstacle whose bounding ball is no nearer than the best so far cannot be nearer.
-    if ((p_W - balls_[i].head<3>()).norm() - balls_[i].w() >= best) continue;
+    const float ball = (p_W - balls_[i].head<3>()).norm() - balls_[i].w();
+    if (ball >= best) continue;
+    if (ball > floor) {
+      beyond = std::min(beyond, ball);
+      continue;
+    }
     const Primitive& p = entries_[i].second;
     const float d = p.SignedDistance(p_W);
     if (d < best) {
       best = d;
-      nearest = &p;
+      *nearest = &p;
     }
   }
+  // At most the floor, `best` is the minimum: every obstacle left out is farther.
+  return best <= floor ? best : std::min(best, beyond);
+}
+
+float KnownObstacles::SignedDistance(const Vec3f& p_W, Vec3f* gradient_W) const {
+  const Primitive* nearest = nullptr;
+  const float best = Nearest(p_W, std::numeric_limits<float>::infinity(), &nearest);
   if (gradient_W != nullptr) {
     *gradient_W = Vec3f::Zero();
     if (nearest != nullptr) nearest->SignedDistance(p_W, gradient_W);  // the exact, analytic gradient
@@ -70,39 +85,32 @@ float KnownObstacles::SignedDistance(const Vec3f& p_W, Vec3f* gradient_W) const 
 }
 
 float KnownObstacles::SignedDistanceAbove(const Vec3f& p_W, float threshold) const {
-  // The distance to a solid inside a ball is at least the distance to the ball (inside too:
-  // the deepest point of the solid is no deeper than the ball's).
-  const float floor = std::max(threshold, 0.0f);
-  float least = std::numeric_limits<float>::infinity();
-  for (size_t i = 0; i < entries_.size(); ++i) {
-    const float ball = (p_W - balls_[i].head<3>()).norm() - balls_[i].w();
-    if (ball > floor) {
-      least = std::min(least, ball);
-      continue;
-    }
-    const float d = entries_[i].second.SignedDistance(p_W);
-    if (d <= floor) return SignedDistance(p_W);  // the exact answer is wanted
-    least = std::min(least, d);
-  }
-  return least;
+  const Primitive* nearest = nullptr;
+  return Nearest(p_W, std::max(threshold, 0.0f), &nearest);
 }
 
 CombinedField::CombinedField(std::shared_ptr<const DistanceField> perceived, std::shared_ptr<const KnownObstacles> obstacles)
     : perceived_(std::move(perceived)), obstacles_(std::move(obstacles)) {}
+
+bool CombinedField::Combine(float known, DistanceSample* s) {
+  if (known < 0.0f || (s->state == Observation::kObserved && known < s->distance_m)) {
+    s->distance_m = known;
+    s->state = Observation::kObserved;
+    return true;
+  }
+  if (s->state == Observation::kUnknown) {
+    s->distance_m = known;  // unobserved, but the known obstacles are this far (see DistanceSample)
+    return true;
+  }
+  return false;
+}
 
 DistanceSample CombinedField::Sample(const Vec3f& p_W, Interpolation interpolation) const {
   DistanceSample s = perceived_->Sample(p_W, interpolation);
   if (obstacles_ == nullptr || obstacles_->empty()) return s;
   Vec3f gradient;
   const float known = obstacles_->SignedDistance(p_W, &gradient);
-  if (known < 0.0f || (s.state == Observation::kObserved && known < s.distance_m)) {
-    s.distance_m = known;
-    s.gradient_W = gradient;
-    s.state = Observation::kObserved;
-  } else if (s.state == Observation::kUnknown) {
-    s.distance_m = known;  // unobserved, but the known obstacles are this far (see DistanceSample)
-    s.gradient_W = gradient;
-  }
+  if (Combine(known, &s)) s.gradient_W = gradient;
   return s;
 }
 
@@ -116,15 +124,7 @@ void CombinedField::SampleDistances(Span<const Vec3f> points_W, Interpolation in
   if (obstacles_ == nullptr || obstacles_->empty()) return;
   const size_t n = std::min(points_W.size(), out.size());
   for (size_t i = 0; i < n; ++i) {
-    // The same rule as Sample, without gradients.
-    DistanceSample& s = out[i];
-    const float known = obstacles_->SignedDistance(points_W[i]);
-    if (known < 0.0f || (s.state == Observation::kObserved && known < s.distance_m)) {
-      s.distance_m = known;
-      s.state = Observation::kObserved;
-    } else if (s.state == Observation::kUnknown) {
-      s.distance_m = known;
-    }
+    Combine(obstacles_->SignedDistance(points_W[i]), &out[i]);  // the rule of Sample, without gradients
   }
 }
 
@@ -138,14 +138,7 @@ void CombinedField::SampleDistancesAbove(Span<const Vec3f> points_W, Span<const 
     // then it is not negative and, whether or not it is the minimum, both it and the exact value
     // are above t, so min(perceived, known) is above t exactly when the exact minimum is (and a
     // perceived answer above t may itself be a bound). An exact perceived answer at most t stays.
-    DistanceSample& s = out[i];
-    const float known = obstacles_->SignedDistanceAbove(points_W[i], thresholds[i]);
-    if (known < 0.0f || (s.state == Observation::kObserved && known < s.distance_m)) {
-      s.distance_m = known;
-      s.state = Observation::kObserved;
-    } else if (s.state == Observation::kUnknown) {
-      s.distance_m = known;
-    }
+    Combine(obstacles_->SignedDistanceAbove(points_W[i], thresholds[i]), &out[i]);
   }
 }
 

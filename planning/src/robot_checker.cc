@@ -112,13 +112,7 @@ StateReport RobotChecker::Evaluate(const double* q, Scratch* s, Scratch::Level* 
     out->pairs.resize(p.size());
     out->links.resize(links.size());
     self_->LinkPairBounds(s->kinematics, out->links);
-    for (size_t l = 0; l < links.size(); ++l) {
-      const SelfCollision::LinkPairRange& lp = links[l];
-      // Apart by more than the two links travel: no sphere pair of theirs needs a distance (and
-      // each is positive).
-      if (out->links[l] > scale * (s->link_travel[lp.link_a] + s->link_travel[lp.link_b])) continue;
-      self_ok &= self_->PairDistances(s->kinematics, l, out->pairs.data());
-    }
+    for (size_t l = 0; l < links.size(); ++l) self_ok &= PairsApart(s, out, l, scale);
   }
   r.verdict = !self_ok ? Verdict::kSelfCollision : environment_ok ? Verdict::kValid : Verdict::kEnvironment;
   if (out != nullptr) out->unbounded = r.unbounded;
@@ -198,6 +192,13 @@ bool RobotChecker::Sample(double ta, double tb, Scratch* s, MotionReport* r) con
   return true;
 }
 
+bool RobotChecker::PairsApart(Scratch* s, Scratch::Level* level, size_t l, double scale) const {
+  // Apart by more than the two links travel: no sphere pair of theirs needs a distance (and each
+  // is positive).
+  if (level->links[l] > scale * LinkTravel(*s, self_->link_pairs()[l])) return true;
+  return self_->PairDistances(s->kinematics, l, level->pairs.data());
+}
+
 bool RobotChecker::Covered(double scale, const Bounds& a, const Bounds& b, const Scratch& s,
                            Scratch::Level* pending) const {
   // Each sphere's path length over the sub-segment is at most `scale` of its bound over a → b
@@ -220,7 +221,7 @@ bool RobotChecker::Covered(double scale, const Bounds& a, const Bounds& b, const
   const auto& links = self_->link_pairs();
   for (size_t l = 0; l < links.size() && (covered || pending != nullptr); ++l) {
     const SelfCollision::LinkPairRange& lp = links[l];
-    if (static_cast<double>(a.links[l]) + b.links[l] > scale * (s.link_travel[lp.link_a] + s.link_travel[lp.link_b])) {
+    if (static_cast<double>(a.links[l]) + b.links[l] > scale * LinkTravel(s, lp)) {
       continue;
     }
     for (size_t k = lp.pair_begin; k < lp.pair_end; ++k) {
@@ -299,10 +300,8 @@ bool RobotChecker::EvaluatePending(Scratch* s, Scratch::Level* level, double sca
   level->links.assign(links.size(), kUnbounded);
   level->pairs.resize(self_->sphere_pairs().size());
   for (const int l : level->pending_links) {
-    const SelfCollision::LinkPairRange& lp = links[l];
     level->links[l] = s->link_bounds[l];
-    if (s->link_bounds[l] > scale * (s->link_travel[lp.link_a] + s->link_travel[lp.link_b])) continue;
-    if (!self_->PairDistances(s->kinematics, l, level->pairs.data())) return false;
+    if (!PairsApart(s, level, l, scale)) return false;
   }
   return true;
 }

@@ -37,6 +37,9 @@ class KnownObstacles {
 
  private:
   void Bound(size_t i);  // balls_[i] from entries_[i]
+  // The least signed distance over the obstacles when it is at most `floor` (and *nearest, the
+  // obstacle), else a lower bound above `floor`; obstacles are skipped by their bounding balls.
+  float Nearest(const Vec3f& p_W, float floor, const Primitive** nearest) const;
   std::vector<std::pair<std::string, Primitive>> entries_;
   std::vector<Eigen::Vector4f> balls_;  // per obstacle: a ball holding it (centre, radius; +inf for a plane)
 };
@@ -56,6 +59,9 @@ class CombinedField final : public DistanceField {
   FieldCapabilities capabilities() const override { return perceived_->capabilities(); }
 
  private:
+  // The rule of the minimum: `known` replaces s's distance (and makes it observed when inside an
+  // obstacle or nearer than an observed distance; stays unknown where s is); whether it did.
+  static bool Combine(float known, DistanceSample* s);
   std::shared_ptr<const DistanceField> perceived_;
   std::shared_ptr<const KnownObstacles> obstacles_;
 };

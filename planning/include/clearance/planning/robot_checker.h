@@ -117,6 +117,14 @@ class RobotChecker {
   // were evaluated for segments at least as long.
   using Bounds = Scratch::Level;
   bool Certify(double ta, double tb, const Bounds& a, const Bounds& b, int depth, Scratch* s, MotionReport* r) const;
+  // The most both links of a link pair travel over scratch a → b.
+  static double LinkTravel(const Scratch& s, const SelfCollision::LinkPairRange& lp) {
+    return s.link_travel[lp.link_a] + s.link_travel[lp.link_b];
+  }
+  // Whether link pair l's spheres are apart in `level`'s state: by its bound (level->links[l])
+  // when that covers a sub-segment of `scale` alone, else by its sphere pairs' distances, which go
+  // into level->pairs.
+  bool PairsApart(Scratch* s, Scratch::Level* level, size_t l, double scale) const;
   // Whether the ends' clearances certify a sub-segment of `scale` for every sphere and link pair;
   // with `pending`, what they leave uncertified goes into its pending lists.
   bool Covered(double scale, const Bounds& a, const Bounds& b, const Scratch& s, Scratch::Level* pending) const;
