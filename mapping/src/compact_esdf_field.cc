@@ -147,9 +147,8 @@ DistanceSample CompactEsdfField::TrilinearIn(const float* brick, const VoxelInde
 template <bool kGradient>
 DistanceSample CompactEsdfField::Trilinear(const Vec3f& p_W) const {
   // The blend of EsdfField::TrilinearImpl (internal/trilinear.h), so that the answers are the same.
-  const Vec3f u = p_W * inv_voxel_ - Vec3f::Constant(0.5f);
-  const GlobalVoxelIndex g0{static_cast<int32_t>(std::floor(u.x())), static_cast<int32_t>(std::floor(u.y())),
-                            static_cast<int32_t>(std::floor(u.z()))};
+  Vec3f u;
+  const GlobalVoxelIndex g0 = CellOf(p_W, &u);
   const float* brick = Brick(BlockFromGlobalVoxel(g0));
   if (brick == nullptr) return DistanceSample{};
   return TrilinearIn<kGradient>(brick, VoxelFromGlobalVoxel(g0), u, g0);
@@ -181,30 +180,51 @@ void CompactEsdfField::SampleDistances(Span<const Vec3f> points_W, Interpolation
   }
 }
 
+DistanceSample CompactEsdfField::Exact(int32_t brick, const Vec3f& p_W, const Vec3f& u, const GlobalVoxelIndex& g0,
+                                      Interpolation interpolation) const {
+  if (interpolation == Interpolation::kNearest) return NearestDistance(p_W);
+  // Without a brick the cell has no corners; a nearest read may still find its voxel in the next block.
+  if (brick < 0) return DistanceSample{};
+  return TrilinearIn<false>(values_.data() + size_t(brick) * kBrickSize, VoxelFromGlobalVoxel(g0), u, g0);
+}
+
 void CompactEsdfField::SampleDistancesAbove(Span<const Vec3f> points_W, Span<const float> thresholds,
                                             Interpolation interpolation, Span<DistanceSample> out) const {
   const size_t n = std::min({points_W.size(), thresholds.size(), out.size()});
   for (size_t i = 0; i < n; ++i) {
     // The cell of the trilinear read; a nearest read is one of its corners, so in the same region.
-    const Vec3f u = points_W[i] * inv_voxel_ - Vec3f::Constant(0.5f);
-    const GlobalVoxelIndex g0{static_cast<int32_t>(std::floor(u.x())), static_cast<int32_t>(std::floor(u.y())),
-                              static_cast<int32_t>(std::floor(u.z()))};
+    Vec3f u;
+    const GlobalVoxelIndex g0 = CellOf(points_W[i], &u);
     const int32_t brick = BrickNumber(BlockFromGlobalVoxel(g0));
-    if (brick < 0) {  // a nearest read may still find its voxel in the next block
-      out[i] = interpolation == Interpolation::kTrilinear ? DistanceSample{} : NearestDistance(points_W[i]);
-      continue;
+    if (brick >= 0) {
+      const float bound = RegionBound(brick, VoxelFromGlobalVoxel(g0));
+      if (bound > thresholds[i] + kBoundSlack) {  // false for a NaN bound (something unobserved)
+        out[i].distance_m = bound;
+        out[i].state = Observation::kObserved;
+        continue;
+      }
     }
-    const VoxelIndex v0 = VoxelFromGlobalVoxel(g0);
-    const float bound = RegionBound(brick, v0);
-    if (bound > thresholds[i] + kBoundSlack) {  // false for a NaN bound (something unobserved)
-      out[i].distance_m = bound;
-      out[i].state = Observation::kObserved;
-      continue;
-    }
-    out[i] = interpolation == Interpolation::kTrilinear
-                 ? TrilinearIn<false>(values_.data() + size_t(brick) * kBrickSize, v0, u, g0)
-                 : NearestDistance(points_W[i]);
+    out[i] = Exact(brick, points_W[i], u, g0, interpolation);
   }
+}
+
+int CompactEsdfField::FirstNotClear(Span<const Vec4f> spheres, float margin_m, bool unknown_is_free,
+                                    Interpolation interpolation) const {
+  // SampleDistancesAbove with thresholds margin + r, fused: no point, threshold or sample arrays.
+  for (size_t i = 0; i < spheres.size(); ++i) {
+    const Vec4f& sphere = spheres[i];
+    const Vec3f p = sphere.head<3>();
+    Vec3f u;
+    const GlobalVoxelIndex g0 = CellOf(p, &u);
+    const int32_t brick = BrickNumber(BlockFromGlobalVoxel(g0));
+    if (brick >= 0 && RegionBound(brick, VoxelFromGlobalVoxel(g0)) > margin_m + sphere.w() + kBoundSlack) continue;
+    const DistanceSample d = Exact(brick, p, u, g0, interpolation);
+    // CheckSpheres' rule for `free`, in its arithmetic.
+    if (!(d.distance_m - sphere.w() > margin_m && (d.state == Observation::kObserved || unknown_is_free))) {
+      return static_cast<int>(i);
+    }
+  }
+  return -1;
 }
 
 }  // namespace clearance

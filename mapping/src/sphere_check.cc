@@ -73,6 +73,39 @@ void CheckSpheresFree(const DistanceField& field, Span<const Sphere> spheres, fl
   CheckSpheresImpl<Read::kAboveThresholds>(field, spheres, margin_m, unknown, interpolation, out, enough_m);
 }
 
+namespace {
+
+// The first sphere CheckFree (of `check`) finds not free, in chunks on the stack.
+template <typename CheckFree>
+int FirstNotFreeInChunks(size_t n, CheckFree check) {
+  constexpr size_t kChunk = 16;
+  SphereCheck checks[kChunk];
+  for (size_t begin = 0; begin < n; begin += kChunk) {
+    const size_t m = std::min(kChunk, n - begin);
+    check(begin, m, Span<SphereCheck>(checks, m));
+    for (size_t k = 0; k < m; ++k) {
+      if (!checks[k].free) return static_cast<int>(begin + k);
+    }
+  }
+  return -1;
+}
+
+}  // namespace
+
+int DistanceField::FirstNotClear(Span<const Vec4f> spheres, float margin_m, bool unknown_is_free,
+                                 Interpolation interpolation) const {
+  const UnknownPolicy unknown = unknown_is_free ? UnknownPolicy::kFree : UnknownPolicy::kOccupied;
+  return FirstNotFreeInChunks(spheres.size(), [&](size_t begin, size_t m, Span<SphereCheck> out) {
+    CheckSpheresFree(*this, spheres.subspan(begin, m), margin_m, unknown, interpolation, out);
+  });
+}
+
+int SphereChecker::FirstNotFree(Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown) const {
+  return FirstNotFreeInChunks(spheres.size(), [&](size_t begin, size_t m, Span<SphereCheck> out) {
+    CheckFree(spheres.subspan(begin, m), margin_m, unknown, out);
+  });
+}
+
 void SphereChecker::CheckBatch(Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown,
                                Span<SphereCheck> out) const {
   const size_t n = std::min(spheres.size(), out.size());

@@ -130,24 +130,16 @@ bool RobotChecker::IsValid(const double* q, Scratch* s) const {
   s->kinematics.Update(q);
   const std::vector<Eigen::Vector4f>& spheres = s->kinematics.spheres();
   // The sphere that collided last time first (a planner's next state is usually near its last
-  // one), then the environment in chunks (one batch call each), then self-collision: most
-  // invalid states of a cluttered scene are found in the first chunks.
-  if (s->last_collider >= 0) {
-    environment_->CheckFree(Span<const Sphere>(&spheres[s->last_collider], 1), config_.margin_m, config_.unknown,
-                                  Span<SphereCheck>(&s->checks[s->last_collider], 1));
-    if (!s->checks[s->last_collider].free) return false;
+  // one), then the environment up to its first sphere that is not free, then self-collision: most
+  // invalid states of a cluttered scene are found among the first spheres.
+  const float margin = config_.margin_m;
+  if (s->last_collider >= 0 &&
+      environment_->FirstNotFree(Span<const Sphere>(&spheres[s->last_collider], 1), margin, config_.unknown) == 0) {
+    return false;
   }
-  constexpr size_t kChunk = 8;
-  for (size_t begin = 0; begin < spheres.size(); begin += kChunk) {
-    const size_t m = std::min(kChunk, spheres.size() - begin);
-    environment_->CheckFree(Span<const Sphere>(spheres.data() + begin, m), config_.margin_m, config_.unknown,
-                                  Span<SphereCheck>(s->checks.data() + begin, m));
-    for (size_t i = begin; i < begin + m; ++i) {
-      if (!s->checks[i].free) {
-        s->last_collider = static_cast<int>(i);
-        return false;
-      }
-    }
+  if (const int hit = environment_->FirstNotFree(spheres, margin, config_.unknown); hit >= 0) {
+    s->last_collider = hit;
+    return false;
   }
   return self_ == nullptr || !self_->InCollision(s->kinematics);
 }

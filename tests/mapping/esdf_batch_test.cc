@@ -353,8 +353,11 @@ TEST(CompactEsdfField, DistancesAboveDecideAsExactDistancesDo) {
     // Regions near unobserved voxels (object interiors, holes) bound nothing; the rest do.
     EXPECT_GT(bounded, decided_free / 20) << "the region bounds decided too few reads";
   }
-  // Through the sphere checker: the same verdicts as the exact clearances, at several margins.
+  // Through the sphere checker: the same verdicts as the exact clearances, at several margins;
+  // and the first sphere not free of a run of spheres, from the compact copy's fused FirstNotClear
+  // and from DistanceField's default one (over EsdfField).
   const DistanceFieldSphereChecker checker(compact);
+  const DistanceFieldSphereChecker by_default(std::make_shared<const EsdfField>(esdf, 2.0f));
   std::vector<Sphere> spheres;
   for (int i = 0; i < 20000; ++i) spheres.emplace_back(u(rng), u(rng), u(rng), 0.1f * unit(rng));
   std::vector<SphereCheck> exact(spheres.size()), free(spheres.size());
@@ -367,6 +370,22 @@ TEST(CompactEsdfField, DistancesAboveDecideAsExactDistancesDo) {
         if (free[i].free) {
           ASSERT_GT(free[i].clearance_m, margin);
         }
+      }
+      // Runs of 40 free spheres (more than the default's chunk) with one not free at k and another
+      // 7 later, or none (k = 40).
+      std::vector<Sphere> free_ones, blocked;
+      for (size_t i = 0; i < spheres.size(); ++i) (exact[i].free ? free_ones : blocked).push_back(spheres[i]);
+      ASSERT_GT(blocked.size(), 100u);
+      ASSERT_GT(free_ones.size(), 100u);
+      for (size_t r = 0; r < 410; ++r) {
+        const int k = static_cast<int>(r % 41);
+        std::vector<Sphere> run;
+        for (int j = 0; j < 40; ++j) {
+          run.push_back(j == k || j == k + 7 ? blocked[(r + j) % blocked.size()] : free_ones[(r * 40 + j) % free_ones.size()]);
+        }
+        const int want = k < 40 ? k : -1;
+        ASSERT_EQ(checker.FirstNotFree(run, margin, policy), want) << "margin " << margin;
+        ASSERT_EQ(by_default.FirstNotFree(run, margin, policy), want) << "margin " << margin;
       }
     }
   }

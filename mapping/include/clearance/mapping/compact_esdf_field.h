@@ -1,5 +1,6 @@
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 #include <vector>
 
@@ -30,6 +31,8 @@ class CompactEsdfField final : public DistanceField {
   void SampleDistances(Span<const Vec3f> points_W, Interpolation interpolation, Span<DistanceSample> out) const override;
   void SampleDistancesAbove(Span<const Vec3f> points_W, Span<const float> thresholds, Interpolation interpolation,
                             Span<DistanceSample> out) const override;
+  int FirstNotClear(Span<const Vec4f> spheres, float margin_m, bool unknown_is_free,
+                    Interpolation interpolation) const override;
   FieldCapabilities capabilities() const override;
 
   /// Cells per side of a bounded region (a brick's 8³ cells are split into (8 / kRegionCells)³).
@@ -60,6 +63,15 @@ class CompactEsdfField final : public DistanceField {
     constexpr int k = kRegionCells;
     return bounds_[size_t(n) * kRegionsPerBrick + v.x / k + kRegionsPerSide * (v.y / k + kRegionsPerSide * (v.z / k))];
   }
+  // The trilinear cell of p_W: its first corner, with *u = p_W in voxel units − ½ (the blend's frame).
+  GlobalVoxelIndex CellOf(const Vec3f& p_W, Vec3f* u) const {
+    *u = p_W * inv_voxel_ - Vec3f::Constant(0.5f);
+    return {static_cast<int32_t>(std::floor(u->x())), static_cast<int32_t>(std::floor(u->y())),
+            static_cast<int32_t>(std::floor(u->z()))};
+  }
+  // The distance at p_W (cell g0, u as CellOf gives them) as SampleDistances reads it, bounds aside.
+  DistanceSample Exact(int32_t brick, const Vec3f& p_W, const Vec3f& u, const GlobalVoxelIndex& g0,
+                       Interpolation interpolation) const;
   template <bool kGradient>
   DistanceSample TrilinearIn(const float* brick, const VoxelIndex& v0, const Vec3f& u, const GlobalVoxelIndex& g0) const;
   template <bool kGradient>

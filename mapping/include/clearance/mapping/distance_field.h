@@ -67,6 +67,13 @@ class DistanceField {
     (void)thresholds;
     SampleDistances(points_W, interpolation, out);
   }
+  /// The first i whose sphere spheres[i] = (x, y, z, r) is not clear: the distance at its centre
+  /// minus r is not above margin_m, or (unless unknown_is_free) the centre is not observed —
+  /// decided exactly as from SampleDistances; -1 when every sphere is clear. What validity checks
+  /// ask: it stops at the first sphere that is not clear, and fields that bound regions answer it
+  /// without copying a point, a threshold or a sample per sphere.
+  virtual int FirstNotClear(Span<const Vec4f> spheres, float margin_m, bool unknown_is_free,
+                            Interpolation interpolation) const;
   virtual FieldCapabilities capabilities() const = 0;
 };
 

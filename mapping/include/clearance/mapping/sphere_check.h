@@ -14,7 +14,7 @@ enum class UnknownPolicy : uint8_t {
 };
 
 /// A sphere (x, y, z, r): centre in the world frame and radius, metres.
-using Sphere = Eigen::Vector4f;
+using Sphere = Vec4f;
 
 /// The answer for one sphere.
 struct SphereCheck {
@@ -73,6 +73,9 @@ class SphereChecker {
     (void)enough_m;
     CheckClearances(spheres, margin_m, unknown, out);
   }
+  /// The first sphere that is not free with margin_m (as CheckBatch decides `free`), -1 when all
+  /// are: what validity checks ask. It stops there, and may skip what CheckFree would fill.
+  virtual int FirstNotFree(Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown) const;
   virtual SphereCheckerCapabilities capabilities() const = 0;
 };
 
@@ -95,6 +98,9 @@ class DistanceFieldSphereChecker final : public SphereChecker {
   void CheckFree(Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown, Span<SphereCheck> out,
                  Span<const float> enough_m = {}) const override {
     CheckSpheresFree(*field_, spheres, margin_m, unknown, interpolation_, out, enough_m);
+  }
+  int FirstNotFree(Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown) const override {
+    return field_->FirstNotClear(spheres, margin_m, unknown == UnknownPolicy::kFree, interpolation_);
   }
   SphereCheckerCapabilities capabilities() const override {
     const FieldCapabilities f = field_->capabilities();
