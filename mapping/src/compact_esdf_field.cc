@@ -227,4 +227,54 @@ int CompactEsdfField::FirstNotClear(Span<const Vec4f> spheres, float margin_m, b
   return -1;
 }
 
+SphereSetClearance CompactEsdfField::LeastClearance(Span<const Vec4f> spheres, float margin_m, bool unknown_is_free,
+                                                    Interpolation interpolation) const {
+  // Region bounds first: a sphere whose bound keeps its clearance above the least one read so far
+  // can neither hold the least nor be blocked where the least is not, so it needs no exact read.
+  // The sphere with the lowest bound is read first (it most often holds the least).
+  SphereSetClearance r;
+  constexpr size_t kChunk = 128;
+  float lower[kChunk];  // region bound − r, NaN where no region bounds the sphere
+  for (size_t begin = 0; begin < spheres.size(); begin += kChunk) {
+    const size_t m = std::min(kChunk, spheres.size() - begin);
+    size_t lowest = m;
+    float lowest_m = std::numeric_limits<float>::infinity();
+    for (size_t k = 0; k < m; ++k) {
+      const Vec4f& sphere = spheres[begin + k];
+      Vec3f u;
+      const GlobalVoxelIndex g0 = CellOf(sphere.head<3>(), &u);
+      const int32_t brick = BrickNumber(BlockFromGlobalVoxel(g0));
+      lower[k] = (brick >= 0 ? RegionBound(brick, VoxelFromGlobalVoxel(g0)) : std::numeric_limits<float>::quiet_NaN()) -
+                 sphere.w();
+      if (lower[k] < lowest_m) {
+        lowest_m = lower[k];
+        lowest = k;
+      }
+    }
+    auto read = [&](size_t k) {
+      const Vec4f& sphere = spheres[begin + k];
+      const Vec3f p = sphere.head<3>();
+      Vec3f u;
+      const GlobalVoxelIndex g0 = CellOf(p, &u);
+      const DistanceSample d = Exact(BrickNumber(BlockFromGlobalVoxel(g0)), p, u, g0, interpolation);
+      // CheckSpheres' arithmetic and rule for `free`; the first sphere wins a tie, as in a scan.
+      const float clearance = d.distance_m - sphere.w();
+      const bool free = clearance > margin_m && (d.state == Observation::kObserved || unknown_is_free);
+      r.all_clear &= free;
+      r.unobserved_clear |= free && d.state != Observation::kObserved;
+      const int i = static_cast<int>(begin + k);
+      if (clearance < r.least_m || (clearance == r.least_m && r.least >= 0 && i < r.least)) {
+        r.least_m = clearance;
+        r.least = i;
+      }
+    };
+    if (lowest < m) read(lowest);
+    for (size_t k = 0; k < m; ++k) {
+      // A bound above the least (by the blend's rounding) keeps this clearance above it; false for NaN.
+      if (k != lowest && !(lower[k] > r.least_m + kBoundSlack)) read(k);
+    }
+  }
+  return r;
+}
+
 }  // namespace clearance

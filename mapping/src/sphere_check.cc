@@ -90,7 +90,43 @@ int FirstNotFreeInChunks(size_t n, CheckFree check) {
   return -1;
 }
 
+// The least clearance and verdicts of sphere checks made by `check`, in chunks on the stack.
+template <typename Check>
+SphereSetClearance LeastInChunks(size_t n, Check check) {
+  constexpr size_t kChunk = 16;
+  SphereCheck checks[kChunk];
+  SphereSetClearance r;
+  for (size_t begin = 0; begin < n; begin += kChunk) {
+    const size_t m = std::min(kChunk, n - begin);
+    check(begin, m, Span<SphereCheck>(checks, m));
+    for (size_t k = 0; k < m; ++k) {
+      const SphereCheck& c = checks[k];
+      r.all_clear &= c.free;
+      r.unobserved_clear |= c.free && c.state != Observation::kObserved;
+      if (c.clearance_m < r.least_m) {
+        r.least_m = c.clearance_m;
+        r.least = static_cast<int>(begin + k);
+      }
+    }
+  }
+  return r;
+}
+
 }  // namespace
+
+SphereSetClearance DistanceField::LeastClearance(Span<const Vec4f> spheres, float margin_m, bool unknown_is_free,
+                                                 Interpolation interpolation) const {
+  const UnknownPolicy unknown = unknown_is_free ? UnknownPolicy::kFree : UnknownPolicy::kOccupied;
+  return LeastInChunks(spheres.size(), [&](size_t begin, size_t m, Span<SphereCheck> out) {
+    CheckSpheres(*this, spheres.subspan(begin, m), margin_m, unknown, interpolation, out, /*gradients=*/false);
+  });
+}
+
+SphereSetClearance SphereChecker::LeastClearance(Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown) const {
+  return LeastInChunks(spheres.size(), [&](size_t begin, size_t m, Span<SphereCheck> out) {
+    CheckClearances(spheres.subspan(begin, m), margin_m, unknown, out);
+  });
+}
 
 int DistanceField::FirstNotClear(Span<const Vec4f> spheres, float margin_m, bool unknown_is_free,
                                  Interpolation interpolation) const {

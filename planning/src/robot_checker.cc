@@ -85,23 +85,28 @@ StateReport RobotChecker::Evaluate(const double* q, Scratch* s, Scratch::Level* 
       s->enough[i] = config_.margin_m + static_cast<float>(scale * s->travel[i]);
     }
     environment_->CheckFree(spheres, config_.margin_m, config_.unknown, s->checks, s->enough);
-  } else {
-    environment_->CheckClearances(spheres, config_.margin_m, config_.unknown, s->checks);
   }
   r.min_clearance_m = std::numeric_limits<float>::infinity();
   bool environment_ok = true;
-  if (clear != nullptr) clear->resize(spheres.size());
-  for (size_t i = 0; i < spheres.size(); ++i) {
-    const SphereCheck& c = s->checks[i];
-    environment_ok &= c.free;
-    r.unbounded |= c.free && c.state != Observation::kObserved && !unknown_bounded_;
-    // A sphere that is not free counts as touching: it certifies nothing.
-    const float usable = c.free ? c.clearance_m - config_.margin_m : -1.0f;
-    if (clear != nullptr) (*clear)[i] = usable;
-    if (c.clearance_m < r.min_clearance_m) {
-      r.min_clearance_m = c.clearance_m;
-      r.worst_sphere = static_cast<int>(i);
+  if (clear != nullptr) {
+    clear->resize(spheres.size());
+    for (size_t i = 0; i < spheres.size(); ++i) {
+      const SphereCheck& c = s->checks[i];
+      environment_ok &= c.free;
+      r.unbounded |= c.free && c.state != Observation::kObserved && !unknown_bounded_;
+      // A sphere that is not free counts as touching: it certifies nothing.
+      (*clear)[i] = c.free ? c.clearance_m - config_.margin_m : -1.0f;
+      if (c.clearance_m < r.min_clearance_m) {
+        r.min_clearance_m = c.clearance_m;
+        r.worst_sphere = static_cast<int>(i);
+      }
     }
+  } else {
+    const SphereSetClearance c = environment_->LeastClearance(spheres, config_.margin_m, config_.unknown);
+    environment_ok = c.all_clear;
+    r.unbounded = c.unobserved_clear && !unknown_bounded_;
+    r.min_clearance_m = c.least_m;
+    r.worst_sphere = c.least;
   }
   bool self_ok = true;
   if (self_ != nullptr && out == nullptr) {

@@ -361,6 +361,7 @@ TEST(CompactEsdfField, DistancesAboveDecideAsExactDistancesDo) {
   std::vector<Sphere> spheres;
   for (int i = 0; i < 20000; ++i) spheres.emplace_back(u(rng), u(rng), u(rng), 0.1f * unit(rng));
   std::vector<SphereCheck> exact(spheres.size()), free(spheres.size());
+  size_t blocked_sets = 0, clear_sets = 0;
   for (const UnknownPolicy policy : {UnknownPolicy::kOccupied, UnknownPolicy::kFree}) {
     for (const float margin : {0.0f, 0.01f, 0.1f}) {
       checker.CheckClearances(spheres, margin, policy, exact);
@@ -387,8 +388,42 @@ TEST(CompactEsdfField, DistancesAboveDecideAsExactDistancesDo) {
         ASSERT_EQ(checker.FirstNotFree(run, margin, policy), want) << "margin " << margin;
         ASSERT_EQ(by_default.FirstNotFree(run, margin, policy), want) << "margin " << margin;
       }
+      // Sets of 59 spheres (a Panda's) in a 0.2 m box, as one state's are: the least clearance, its
+      // sphere and the verdicts, from the compact copy's bound-pruned reads, the default and a scan.
+      for (int set = 0; set < 300; ++set) {
+        const Vec3f centre(u(rng), u(rng), u(rng));
+        std::vector<Sphere> group;
+        for (int k = 0; k < 59; ++k) {
+          group.emplace_back(centre.x() + 1.25f * offset(rng), centre.y() + 1.25f * offset(rng),
+                             centre.z() + 1.25f * offset(rng), 0.03f * unit(rng));
+        }
+        // Duplicates make ties: the first of them must win.
+        group[40] = group[3];
+        std::vector<SphereCheck> checks(group.size());
+        checker.CheckClearances(group, margin, policy, checks);
+        SphereSetClearance want;
+        for (size_t k = 0; k < group.size(); ++k) {
+          want.all_clear &= checks[k].free;
+          want.unobserved_clear |= checks[k].free && checks[k].state != Observation::kObserved;
+          if (checks[k].clearance_m < want.least_m) {
+            want.least_m = checks[k].clearance_m;
+            want.least = static_cast<int>(k);
+          }
+        }
+        for (const SphereSetClearance& got : {checker.LeastClearance(group, margin, policy),
+                                               by_default.LeastClearance(group, margin, policy)}) {
+          ASSERT_EQ(got.least_m, want.least_m) << "set " << set << " margin " << margin;
+          ASSERT_EQ(got.least, want.least) << "set " << set;
+          ASSERT_EQ(got.all_clear, want.all_clear) << "set " << set;
+          ASSERT_EQ(got.unobserved_clear, want.unobserved_clear) << "set " << set;
+        }
+        blocked_sets += !want.all_clear;
+        clear_sets += want.all_clear;
+      }
     }
   }
+  EXPECT_GT(blocked_sets, 100u);
+  EXPECT_GT(clear_sets, 30u);
 }
 
 }  // namespace

@@ -33,6 +33,8 @@ class CompactEsdfField final : public DistanceField {
                             Span<DistanceSample> out) const override;
   int FirstNotClear(Span<const Vec4f> spheres, float margin_m, bool unknown_is_free,
                     Interpolation interpolation) const override;
+  SphereSetClearance LeastClearance(Span<const Vec4f> spheres, float margin_m, bool unknown_is_free,
+                                    Interpolation interpolation) const override;
   FieldCapabilities capabilities() const override;
 
   /// Cells per side of a bounded region (a brick's 8³ cells are split into (8 / kRegionCells)³).

@@ -41,6 +41,15 @@ struct FieldCapabilities {
   bool unknown_distance_bounds_all{false};
 };
 
+/// What one state check asks of spheres (x, y, z, r): their least clearance (distance at the
+/// centre − r) and whether each is clear of a margin.
+struct SphereSetClearance {
+  float least_m{std::numeric_limits<float>::infinity()};  // the least clearance
+  int least{-1};                                          // the first sphere with it (-1: none below ∞)
+  bool all_clear{true};      // every sphere is clear, as FirstNotClear decides it
+  bool unobserved_clear{false};  // some sphere is clear with its centre unobserved (unknown_is_free)
+};
+
 /// A signed distance field that planning queries. Thread-safe; never allocates per call.
 class DistanceField {
  public:
@@ -74,6 +83,11 @@ class DistanceField {
   /// without copying a point, a threshold or a sample per sphere.
   virtual int FirstNotClear(Span<const Vec4f> spheres, float margin_m, bool unknown_is_free,
                             Interpolation interpolation) const;
+  /// The least clearance of spheres (x, y, z, r) and their verdicts against margin_m, as from
+  /// SampleDistances: fields that bound regions read exactly only the spheres that may hold it or
+  /// decide a verdict.
+  virtual SphereSetClearance LeastClearance(Span<const Vec4f> spheres, float margin_m, bool unknown_is_free,
+                                            Interpolation interpolation) const;
   virtual FieldCapabilities capabilities() const = 0;
 };
 

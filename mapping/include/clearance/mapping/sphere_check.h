@@ -76,6 +76,9 @@ class SphereChecker {
   /// The first sphere that is not free with margin_m (as CheckBatch decides `free`), -1 when all
   /// are: what validity checks ask. It stops there, and may skip what CheckFree would fill.
   virtual int FirstNotFree(Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown) const;
+  /// The least clearance of the spheres and whether all are free, as from CheckClearances (what a
+  /// full state report asks); it may skip spheres that can neither hold the least nor be blocked.
+  virtual SphereSetClearance LeastClearance(Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown) const;
   virtual SphereCheckerCapabilities capabilities() const = 0;
 };
 
@@ -101,6 +104,9 @@ class DistanceFieldSphereChecker final : public SphereChecker {
   }
   int FirstNotFree(Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown) const override {
     return field_->FirstNotClear(spheres, margin_m, unknown == UnknownPolicy::kFree, interpolation_);
+  }
+  SphereSetClearance LeastClearance(Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown) const override {
+    return field_->LeastClearance(spheres, margin_m, unknown == UnknownPolicy::kFree, interpolation_);
   }
   SphereCheckerCapabilities capabilities() const override {
     const FieldCapabilities f = field_->capabilities();
