@@ -302,22 +302,66 @@ Kinematics::Kinematics(std::shared_ptr<const RobotModel> model)
       T_world_link_(model_->links().size(), Eigen::Isometry3d::Identity()),
       T_world_joint_(model_->joints().size(), Eigen::Isometry3d::Identity()),
       spheres_W_(model_->spheres().size(), Eigen::Vector4f::Zero()),
-      T_world_link_f_(model_->links().size(), Eigen::Matrix4f::Identity()) {
-  for (const LinkSphere& s : model_->spheres()) centers_L_.emplace_back(s.center_L.cast<float>().homogeneous());
+      T_world_link_f_(model_->links().size(), Eigen::Matrix4f::Zero()) {
+  const std::vector<LinkSphere>& spheres = model_->spheres();
+  for (size_t i = 0; i < spheres.size(); ++i) {
+    centers_L_.emplace_back(spheres[i].center_L.cast<float>().homogeneous());
+    radii_.emplace_back(0.0f, 0.0f, 0.0f, static_cast<float>(spheres[i].radius));
+    if (runs_.empty() || runs_.back().link != spheres[i].link) {
+      runs_.push_back({spheres[i].link, static_cast<int>(i), static_cast<int>(i)});
+    }
+    runs_.back().end = static_cast<int>(i) + 1;
+  }
+  for (const Joint& j : model_->joints()) {
+    axis_.push_back(j.axis == Eigen::Vector3d::UnitX() ? 0 : j.axis == Eigen::Vector3d::UnitY() ? 1
+                    : j.axis == Eigen::Vector3d::UnitZ() ? 2 : -1);
+  }
+  sin_.resize(model_->joints().size());
+  cos_.resize(model_->joints().size());
 }
 
 namespace {
-// a · b for rigid transforms, written out (Eigen's Isometry product goes through 4 × 4 matrices).
+
+// sin and cos of x[0, n) to within a few ulp, branch-free (the joints' polynomials overlap in the
+// pipeline, where n calls of sincos run one after another): Cody–Waite reduction by π/2 (fdlibm's
+// two-part π/2) and Taylor polynomials on [−π/4, π/4], whose truncation is below 1e-17 there.
+void SinCos(const double* x, int n, double* s, double* c) {
+  constexpr double kTwoOverPi = 0.63661977236758134308;
+  constexpr double kPio2Hi = 1.57079632673412561417e+00, kPio2Lo = 6.07710050650619224932e-11;
+  for (int i = 0; i < n; ++i) {
+    if (!(std::abs(x[i]) < 1e5)) {  // the reduction's precision ends here (joint values never get there)
+      s[i] = std::sin(x[i]);
+      c[i] = std::cos(x[i]);
+      continue;
+    }
+    const double k = std::nearbyint(x[i] * kTwoOverPi);
+    const double r = (x[i] - k * kPio2Hi) - k * kPio2Lo;  // x = k·π/2 + r, |r| ≤ π/4
+    const double r2 = r * r;
+    const double sr =
+        r + r * r2 * (-1.0 / 6 + r2 * (1.0 / 120 + r2 * (-1.0 / 5040 + r2 * (1.0 / 362880 + r2 * (-1.0 / 39916800 +
+            r2 * (1.0 / 6227020800 + r2 * (-1.0 / 1307674368000 + r2 * (1.0 / 355687428096000))))))));
+    const double cr =
+        1.0 + r2 * (-0.5 + r2 * (1.0 / 24 + r2 * (-1.0 / 720 + r2 * (1.0 / 40320 + r2 * (-1.0 / 3628800 +
+            r2 * (1.0 / 479001600 + r2 * (-1.0 / 87178291200 + r2 * (1.0 / 20922789888000))))))));
+    // Quadrant k mod 4: (sin, cos) = (sr, cr), (cr, −sr), (−sr, −cr), (−cr, sr).
+    const int64_t q = static_cast<int64_t>(k);
+    const double ss = (q & 1) ? cr : sr, cc = (q & 1) ? sr : cr;
+    s[i] = (q & 2) ? -ss : ss;
+    c[i] = ((q + 1) & 2) ? -cc : cc;
+  }
+}
+
+// a · b for rigid transforms as one 4 × 4 product: whole columns of four doubles are SIMD registers
+// (a 3 × 3 block is not), and the last rows (0, 0, 0, 1) multiply to exactly (0, 0, 0, 1).
 inline void Compose(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b, Eigen::Isometry3d* out) {
-  out->linear().noalias() = a.linear() * b.linear();
-  out->translation().noalias() = a.linear() * b.translation();
-  out->translation() += a.translation();
+  out->matrix().noalias() = a.matrix() * b.matrix();
 }
 }  // namespace
 
 void Kinematics::Update(const double* q) {
   const std::vector<Link>& links = model_->links();
   const std::vector<Joint>& joints = model_->joints();
+  SinCos(q, static_cast<int>(joints.size()), sin_.data(), cos_.data());
   for (size_t l = 0; l < links.size(); ++l) {
     const Link& link = links[l];
     Eigen::Isometry3d& T = T_world_link_[l];
@@ -339,27 +383,36 @@ void Kinematics::Update(const double* q) {
       T.translation() += T_joint.translation();
       continue;
     }
-    T.translation() = T_joint.translation();
-    const double c = std::cos(v), s = std::sin(v);
-    const auto R = T_joint.linear();
-    const int axis = j.axis == Eigen::Vector3d::UnitX() ? 0 : j.axis == Eigen::Vector3d::UnitY() ? 1
-                                                          : j.axis == Eigen::Vector3d::UnitZ() ? 2 : -1;
+    const double c = cos_[link.joint], s = sin_[link.joint];
+    const int axis = axis_[link.joint];
     if (axis >= 0) {
-      // A rotation about a frame axis mixes only the other two columns.
+      // A rotation about a frame axis mixes only the other two columns (whole 4-vectors: their
+      // last entries are 0 and stay 0).
       const int a = (axis + 1) % 3, b = (axis + 2) % 3;
-      T.linear().col(axis) = R.col(axis);
-      T.linear().col(a) = c * R.col(a) + s * R.col(b);
-      T.linear().col(b) = c * R.col(b) - s * R.col(a);
+      const Eigen::Matrix4d& R = T_joint.matrix();
+      Eigen::Matrix4d& M = T.matrix();
+      M.col(axis) = R.col(axis);
+      M.col(a) = c * R.col(a) + s * R.col(b);
+      M.col(b) = c * R.col(b) - s * R.col(a);
+      M.col(3) = R.col(3);
     } else {
+      T.translation() = T_joint.translation();
+      const auto R = T_joint.linear();
       T.linear().noalias() = R * Eigen::AngleAxisd(v, j.axis).toRotationMatrix();
     }
   }
   // World spheres in single precision: one vectorised 4 × 4 product each.
-  for (size_t l = 0; l < links.size(); ++l) T_world_link_f_[l] = T_world_link_[l].matrix().cast<float>();
-  const std::vector<LinkSphere>& spheres = model_->spheres();
-  for (size_t i = 0; i < spheres.size(); ++i) {
-    spheres_W_[i].noalias() = T_world_link_f_[spheres[i].link] * centers_L_[i];
-    spheres_W_[i].w() = static_cast<float>(spheres[i].radius);
+  for (size_t l = 0; l < links.size(); ++l) {
+    T_world_link_f_[l].topRows<3>() = T_world_link_[l].matrix().topRows<3>().cast<float>();
+  }
+  // Run by run of spheres on one link, that link's pose in registers; the radius added, not stored
+  // into the centre's lane (a narrow store into a wide one stalls the next wide load of it).
+  Eigen::Vector4f* out = spheres_W_.data();
+  const Eigen::Vector4f* centre = centers_L_.data();
+  const Eigen::Vector4f* radius = radii_.data();
+  for (const SphereRun& run : runs_) {
+    const Eigen::Matrix4f T = T_world_link_f_[run.link];
+    for (int i = run.begin; i < run.end; ++i) out[i].noalias() = T * centre[i] + radius[i];
   }
 }
 

@@ -7,6 +7,7 @@
 #include <fstream>
 #include <sstream>
 #include <iostream>
+#include <limits>
 #include <random>
 
 #include "bench_common.h"
@@ -29,6 +30,8 @@ const char* kChecksHelp =
     "  --voxel-size M         map resolution (default 0.02)\n"
     "  --states N             seeded random states within the joint limits (default 200000)\n"
     "  --baseline-states N    of those, how many the occupancy checker runs (default 20000)\n"
+    "  --repeat N             time each loop N times and report the fastest (default 3: a shared VM's\n"
+    "                         interruptions only ever slow a run down)\n"
     "  --json                 one JSON object\n";
 
 // A tabletop work cell seen by 12 cameras: the map both checkers read.
@@ -40,6 +43,18 @@ Scene Workcell() {
   s.Add(Primitive::Box({-0.2f, 0.6f, 0.5f}, {0.4f, 0.02f, 0.5f}));    // a side wall
   s.Add(Primitive::Plane(Vec3f::UnitZ(), -0.06f));                    // the floor 6 cm below the base
   return s;
+}
+
+// The fastest of `repeat` runs of f, seconds.
+template <typename F>
+double FastestSeconds(int repeat, F f) {
+  double best = std::numeric_limits<double>::infinity();
+  for (int r = 0; r < repeat; ++r) {
+    const auto t0 = std::chrono::steady_clock::now();
+    f();
+    best = std::min(best, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+  }
+  return best;
 }
 
 std::string Read(const std::string& path) {
@@ -54,15 +69,18 @@ std::string Read(const std::string& path) {
 int RunChecks(int argc, char** argv) {
   if (HelpRequested(argc, argv, kChecksHelp)) return 0;
   auto fail = [](const Status& s) { return Fail("checks", s); };
-  Expected<Args> parsed = Args::Parse(argc, argv, {"robot", "srdf", "voxel-size", "states", "baseline-states"}, {"json"});
+  Expected<Args> parsed = Args::Parse(argc, argv, {"robot", "srdf", "voxel-size", "states", "baseline-states", "repeat"}, {"json"});
   if (!parsed) return fail(parsed.error());
   const Args& args = *parsed;
   const std::string urdf = args.Get("robot", "../shared/robots/franka_panda/vamp/panda_spherized.urdf");
   Expected<double> voxel_arg = args.GetDouble("voxel-size", 0.02);
   Expected<int> states_arg = args.GetInt("states", 200000), base_arg = args.GetInt("baseline-states", 20000);
-  for (const Status& s : {voxel_arg.status(), states_arg.status(), base_arg.status()}) {
+  Expected<int> repeat_arg = args.GetInt("repeat", 3);
+  for (const Status& s : {voxel_arg.status(), states_arg.status(), base_arg.status(), repeat_arg.status()}) {
     if (!s.ok()) return fail(s);
   }
+  if (*repeat_arg < 1) return fail(InvalidArgument("--repeat must be >= 1"));
+  const int repeat = *repeat_arg;
   auto robot = planning::RobotModel::FromUrdfFile(urdf);
   if (!robot) return fail(robot.error());
   std::string srdf = args.Get("srdf", urdf.substr(0, urdf.find_last_of('/') + 1) + "panda.srdf");
@@ -117,22 +135,20 @@ int RunChecks(int argc, char** argv) {
   std::vector<planning::StateReport> e(count), o(baseline);
   auto es = (*esdf)->NewScratch();
   auto os = (*occupancy)->NewScratch();
-  const auto t0 = std::chrono::steady_clock::now();
-  (*esdf)->CheckStates(q.data(), count, es.get(), e.data());
-  const double esdf_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const double esdf_s = FastestSeconds(repeat, [&] { (*esdf)->CheckStates(q.data(), count, es.get(), e.data()); });
   // Validity only (what planners ask): stops at the first sphere in collision.
-  const auto tv = std::chrono::steady_clock::now();
   size_t valid_count = 0;
-  for (size_t s = 0; s < count; ++s) valid_count += (*esdf)->IsValid(&q[s * n], es.get());
-  const double valid_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - tv).count();
+  const double valid_s = FastestSeconds(repeat, [&] {
+    valid_count = 0;
+    for (size_t s = 0; s < count; ++s) valid_count += (*esdf)->IsValid(&q[s * n], es.get());
+  });
   auto os_valid = (*occupancy)->NewScratch();
-  const auto tov = std::chrono::steady_clock::now();
   size_t occ_valid_count = 0;
-  for (size_t s = 0; s < baseline; ++s) occ_valid_count += (*occupancy)->IsValid(&q[s * n], os_valid.get());
-  const double occ_valid_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - tov).count();
-  const auto t1 = std::chrono::steady_clock::now();
-  (*occupancy)->CheckStates(q.data(), baseline, os.get(), o.data());
-  const double occ_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
+  const double occ_valid_s = FastestSeconds(repeat, [&] {
+    occ_valid_count = 0;
+    for (size_t s = 0; s < baseline; ++s) occ_valid_count += (*occupancy)->IsValid(&q[s * n], os_valid.get());
+  });
+  const double occ_s = FastestSeconds(repeat, [&] { (*occupancy)->CheckStates(q.data(), baseline, os.get(), o.data()); });
   // Motions as a planner's edges ask for them: from each valid state, a step of up to 0.2 rad per
   // joint; certified (bisection on clearances) and discrete (every motion_resolution).
   std::vector<double> motion_a, motion_b;
@@ -147,18 +163,20 @@ int RunChecks(int argc, char** argv) {
   }
   const size_t motions = motion_a.size() / n;
   size_t certified = 0, certified_states = 0, discrete_free = 0;
-  const auto tc = std::chrono::steady_clock::now();
-  for (size_t m = 0; m < motions; ++m) {
-    const planning::MotionReport r = (*esdf)->CheckMotionCertified(&motion_a[m * n], &motion_b[m * n], es.get());
-    certified += r.valid;
-    certified_states += r.states_checked;
-  }
-  const double certified_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - tc).count();
-  const auto td = std::chrono::steady_clock::now();
-  for (size_t m = 0; m < motions; ++m) {
-    discrete_free += (*esdf)->CheckMotionDiscrete(&motion_a[m * n], &motion_b[m * n], es.get()).valid;
-  }
-  const double discrete_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - td).count();
+  const double certified_s = FastestSeconds(repeat, [&] {
+    certified = certified_states = 0;
+    for (size_t m = 0; m < motions; ++m) {
+      const planning::MotionReport r = (*esdf)->CheckMotionCertified(&motion_a[m * n], &motion_b[m * n], es.get());
+      certified += r.valid;
+      certified_states += r.states_checked;
+    }
+  });
+  const double discrete_s = FastestSeconds(repeat, [&] {
+    discrete_free = 0;
+    for (size_t m = 0; m < motions; ++m) {
+      discrete_free += (*esdf)->CheckMotionDiscrete(&motion_a[m * n], &motion_b[m * n], es.get()).valid;
+    }
+  });
   size_t agree = 0, esdf_valid = 0, occ_valid = 0, self_hits = 0, env_hits = 0;
   for (size_t s = 0; s < count; ++s) {
     self_hits += e[s].verdict == planning::Verdict::kSelfCollision;
@@ -177,6 +195,7 @@ int RunChecks(int argc, char** argv) {
   json.Add("srdf", srdf);
   json.Add("voxel_size_m", static_cast<double>(voxel));
   json.Add("states", count);
+  json.Add("repeat", repeat);
   json.Add("esdf_blocks", layer->num_blocks());
   json.Add("compact_copy_ms", compact_ms);
   json.Add("compact_copy_mib", static_cast<double>(field->bytes()) / (1 << 20));

@@ -165,6 +165,50 @@ TEST(RobotModel, FreeSphereIsARobotOfThreePrismaticJoints) {
   EXPECT_TRUE(J.isApprox(Eigen::Matrix3d::Identity()));
 }
 
+// Revolute joints about x, y, z and a tilted axis, with limits wide enough to wind many times:
+// link poses against products of Eigen's angle-axis rotations (std::sin and cos), to 1e-14 — the
+// kinematics' own sine and cosine must be exact to a few ulp over every quadrant.
+TEST(Kinematics, RotationsMatchAngleAxisProductsOverManyTurns) {
+  constexpr const char* kWinder = R"(<?xml version="1.0"?>
+<robot name="winder">
+  <link name="l0"/><link name="l1"/><link name="l2"/><link name="l3"/><link name="l4"/>
+  <joint name="jx" type="revolute"><parent link="l0"/><child link="l1"/><origin xyz="0 0 0.1"/>
+    <axis xyz="1 0 0"/><limit lower="-60" upper="60" effort="1" velocity="1"/></joint>
+  <joint name="jy" type="revolute"><parent link="l1"/><child link="l2"/><origin xyz="0.2 0 0" rpy="0.3 0 0"/>
+    <axis xyz="0 1 0"/><limit lower="-60" upper="60" effort="1" velocity="1"/></joint>
+  <joint name="jz" type="continuous"><parent link="l2"/><child link="l3"/><origin xyz="0 0.3 0"/>
+    <axis xyz="0 0 1"/></joint>
+  <joint name="jt" type="revolute"><parent link="l3"/><child link="l4"/><origin xyz="0 0 0.4"/>
+    <axis xyz="0.6 0 0.8"/><limit lower="-60" upper="60" effort="1" velocity="1"/></joint>
+</robot>)";
+  auto model = RobotModel::FromUrdf(kWinder);
+  ASSERT_TRUE(model.has_value()) << model.error().ToString();
+  const RobotModel& m = **model;
+  ASSERT_EQ(m.num_joints(), 4);
+  Kinematics k(*model);
+  const Eigen::Vector3d axes[4] = {Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitY(), Eigen::Vector3d::UnitZ(),
+                                   Eigen::Vector3d(0.6, 0, 0.8)};
+  std::mt19937 rng(5);
+  for (int trial = 0; trial < 4000; ++trial) {
+    double q[4];
+    for (int j = 0; j < 4; ++j) {
+      const Joint& joint = m.joints()[j];
+      // Quadrant boundaries exactly, and random values over the whole range.
+      q[j] = trial < 64 ? (trial - 32) * M_PI / 4 * (j == 2 ? 0.125 : 1.0)
+                        : std::uniform_real_distribution<double>(joint.lower, joint.upper)(rng);
+    }
+    k.Update(q);
+    Eigen::Isometry3d expected = Eigen::Isometry3d::Identity();
+    for (int j = 0; j < 4; ++j) {
+      const Link& child = m.links()[m.joints()[j].child_link];
+      expected = expected * child.T_parent_joint * Eigen::AngleAxisd(q[j], axes[j]);
+      const Eigen::Isometry3d& actual = k.link_pose(m.joints()[j].child_link);
+      ASSERT_LT((actual.linear() - expected.linear()).cwiseAbs().maxCoeff(), 1e-14) << "joint " << j << " q " << q[j];
+      ASSERT_LT((actual.translation() - expected.translation()).cwiseAbs().maxCoeff(), 1e-14);
+    }
+  }
+}
+
 // The Panda's link8 (flange) pose against Craig's modified Denavit–Hartenberg parameters from
 // Franka's documentation, computed here independently of the URDF.
 Eigen::Isometry3d PandaFlangeByDh(const double* q) {

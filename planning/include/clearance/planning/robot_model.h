@@ -117,8 +117,16 @@ class Kinematics {
   std::vector<Eigen::Isometry3d> T_world_link_;
   std::vector<Eigen::Isometry3d> T_world_joint_;  // per movable joint: its frame (after T_parent_joint)
   std::vector<Eigen::Vector4f> spheres_W_;
-  std::vector<Eigen::Matrix4f> T_world_link_f_;  // link poses in single precision, for the spheres
+  // Link poses in single precision with a zero last row, for the spheres: pose · (c, 1) + (0, 0, 0, r).
+  std::vector<Eigen::Matrix4f> T_world_link_f_;
   std::vector<Eigen::Vector4f> centers_L_;       // (x, y, z, 1) of each sphere in its link
+  std::vector<Eigen::Vector4f> radii_;           // (0, 0, 0, r) of each sphere
+  struct SphereRun {
+    int link, begin, end;  // spheres [begin, end) are on `link`
+  };
+  std::vector<SphereRun> runs_;
+  std::vector<int> axis_;                         // per joint: 0, 1, 2 when its axis is x, y or z; else -1
+  std::vector<double> sin_, cos_;                 // per joint, for the q of the running Update
 };
 
 }  // namespace clearance::planning
