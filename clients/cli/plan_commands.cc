@@ -1,5 +1,6 @@
 #include "plan_commands.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -286,17 +287,28 @@ int CheckCommand(client::Client& client, std::map<std::string, std::string>& opt
     return s.ok() ? 0 : FailRpc("CheckStates", s);
   };
   if (opts.count("--compare")) {
+    // Each checker's first call after a map update also builds its query structure (the ESDF's
+    // compact copy); it is reported apart, and the comparison is the fastest of three calls after it.
     v1::CheckStatesReply esdf, occupancy;
-    double esdf_ms = 0, occupancy_ms = 0;
-    if (int rc = run("esdf", &esdf, &esdf_ms); rc != 0) return rc;
-    if (int rc = run("occupancy", &occupancy, &occupancy_ms); rc != 0) return rc;
+    double esdf_first_ms = 0, occupancy_first_ms = 0, esdf_ms = 1e300, occupancy_ms = 1e300;
+    if (int rc = run("esdf", &esdf, &esdf_first_ms); rc != 0) return rc;
+    if (int rc = run("occupancy", &occupancy, &occupancy_first_ms); rc != 0) return rc;
+    for (int k = 0; k < 3; ++k) {
+      double ms = 0;
+      if (int rc = run("esdf", &esdf, &ms); rc != 0) return rc;
+      esdf_ms = std::min(esdf_ms, ms);
+      if (int rc = run("occupancy", &occupancy, &ms); rc != 0) return rc;
+      occupancy_ms = std::min(occupancy_ms, ms);
+    }
     size_t agree = 0;
     for (size_t i = 0; i < count; ++i) agree += esdf.valid()[i] == occupancy.valid()[i];
-    std::printf("%zu states of %s (map version %llu): esdf %.1f ms (%.0f states/s, %u valid), occupancy %.1f ms "
-                "(%.0f states/s, %u valid): esdf %.1fx faster, agreement %.1f %%\n",
+    std::printf("%zu states of %s (map version %llu), fastest of 3 calls: esdf %.1f ms (%.0f states/s, %u valid), "
+                "occupancy %.1f ms (%.0f states/s, %u valid): esdf %.1fx faster, agreement %.1f %%; first calls "
+                "(with the map's query copy built): esdf %.1f ms, occupancy %.1f ms\n",
                 count, robot.robot_id().c_str(), static_cast<unsigned long long>(esdf.map_version()), esdf_ms,
                 count / (esdf_ms / 1000.0), esdf.valid_count(), occupancy_ms, count / (occupancy_ms / 1000.0),
-                occupancy.valid_count(), occupancy_ms / esdf_ms, 100.0 * agree / count);
+                occupancy.valid_count(), occupancy_ms / esdf_ms, 100.0 * agree / count, esdf_first_ms,
+                occupancy_first_ms);
     return 0;
   }
   v1::CheckStatesReply reply;

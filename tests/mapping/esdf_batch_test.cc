@@ -358,6 +358,10 @@ TEST(CompactEsdfField, DistancesAboveDecideAsExactDistancesDo) {
   // and from DistanceField's default one (over EsdfField).
   const DistanceFieldSphereChecker checker(compact);
   const DistanceFieldSphereChecker by_default(std::make_shared<const EsdfField>(esdf, 2.0f));
+  // The same map with one far block: the copy's index is then a hash map, not a dense box.
+  const std::shared_ptr<EsdfLayer> far = WithHoles(7);
+  far->AllocateBlock({4000, 0, 0});
+  const DistanceFieldSphereChecker hashed(std::make_shared<const CompactEsdfField>(*far, 2.0f));
   std::vector<Sphere> spheres;
   for (int i = 0; i < 20000; ++i) spheres.emplace_back(u(rng), u(rng), u(rng), 0.1f * unit(rng));
   std::vector<SphereCheck> exact(spheres.size()), free(spheres.size());
@@ -387,6 +391,7 @@ TEST(CompactEsdfField, DistancesAboveDecideAsExactDistancesDo) {
         const int want = k < 40 ? k : -1;
         ASSERT_EQ(checker.FirstNotFree(run, margin, policy), want) << "margin " << margin;
         ASSERT_EQ(by_default.FirstNotFree(run, margin, policy), want) << "margin " << margin;
+        ASSERT_EQ(hashed.FirstNotFree(run, margin, policy), want) << "margin " << margin;
       }
       // Sets of 59 spheres (a Panda's) in a 0.2 m box, as one state's are: the least clearance, its
       // sphere and the verdicts, from the compact copy's bound-pruned reads, the default and a scan.
@@ -411,7 +416,8 @@ TEST(CompactEsdfField, DistancesAboveDecideAsExactDistancesDo) {
           }
         }
         for (const SphereSetClearance& got : {checker.LeastClearance(group, margin, policy),
-                                               by_default.LeastClearance(group, margin, policy)}) {
+                                               by_default.LeastClearance(group, margin, policy),
+                                               hashed.LeastClearance(group, margin, policy)}) {
           ASSERT_EQ(got.least_m, want.least_m) << "set " << set << " margin " << margin;
           ASSERT_EQ(got.least, want.least) << "set " << set;
           ASSERT_EQ(got.all_clear, want.all_clear) << "set " << set;
