@@ -67,6 +67,7 @@ struct Tally {
   // true clearance.
   int endpoint_unobserved{0}, endpoint_within_margin{0}, endpoint_penetrating{0}, endpoint_self{0};
   std::vector<double> endpoint_true_clearance_mm;
+  std::vector<double> gt_penetration_mm;  // returned paths that touch the primitives: how deep, at worst
 };
 
 void AddTally(JsonObject* json, const std::string& prefix, const Tally& t) {
@@ -76,6 +77,10 @@ void AddTally(JsonObject* json, const std::string& prefix, const Tally& t) {
     json->Add(prefix + "gt_collision_free_rate", double(t.gt_free) / t.solved);
   } else {
     json->AddNull(prefix + "gt_collision_free_rate");  // no path to verify
+  }
+  if (!t.gt_penetration_mm.empty()) {
+    json->Add(prefix + "gt_penetration_mm_median", Median(t.gt_penetration_mm));
+    json->Add(prefix + "gt_penetration_mm_max", Percentile(t.gt_penetration_mm, 100));
   }
   json->Add(prefix + "plan_ms_median", Median(t.plan_ms));
   json->Add(prefix + "plan_ms_p95", Percentile(t.plan_ms, 95));
@@ -266,7 +271,8 @@ int RunPlan(int argc, char** argv) {
           planning::PlanPipeline(*checker, env.field, *pipeline, request, planning::OptimizerConfig{});
       const double ms = MsSince(t0);
       const planning::PlanResult& r = result.plan;
-      const bool gt_free = r.ok() && planning::MinClearanceAlongPath(**truth, r.waypoints, 0.002) > 0.0f;
+      const float gt_clearance = r.ok() ? planning::MinClearanceAlongPath(**truth, r.waypoints, 0.002) : 0.0f;
+      const bool gt_free = r.ok() && gt_clearance > 0.0f;
       // A refused endpoint: what the map says about it, and what the primitives say.
       int refusal = -1;  // 0 unobserved, 1 within the margin, 2 penetrating
       double true_clearance_mm = 0.0;
@@ -304,6 +310,7 @@ int RunPlan(int argc, char** argv) {
         if (!r.ok()) continue;
         ++t->solved;
         t->gt_free += gt_free;
+        if (!gt_free) t->gt_penetration_mm.push_back(-1000.0 * gt_clearance);
         t->length.push_back(r.path_length);
         t->solved_ms.push_back(ms);
         t->ompl_ms.push_back(r.planning_ms);
