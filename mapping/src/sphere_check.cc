@@ -75,7 +75,7 @@ void CheckSpheresFree(const DistanceField& field, Span<const Sphere> spheres, fl
 
 namespace {
 
-// The first sphere CheckFree (of `check`) finds not free, in chunks on the stack.
+// The first sphere `check` finds not free, in chunks on the stack.
 template <typename CheckFree>
 int FirstNotFreeInChunks(size_t n, CheckFree check) {
   constexpr size_t kChunk = 16;
@@ -137,9 +137,11 @@ int DistanceField::FirstNotClear(Span<const Vec4f> spheres, float margin_m, bool
 }
 
 int SphereChecker::FirstNotFree(Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown) const {
-  return FirstNotFreeInChunks(spheres.size(), [&](size_t begin, size_t m, Span<SphereCheck> out) {
-    CheckFree(spheres.subspan(begin, m), margin_m, unknown, out);
-  });
+  // Sphere by sphere: what per-sphere checkers (the occupancy baselines) answer fastest.
+  for (size_t i = 0; i < spheres.size(); ++i) {
+    if (!Check(spheres[i], margin_m, unknown).free) return static_cast<int>(i);
+  }
+  return -1;
 }
 
 void SphereChecker::CheckBatch(Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown,

@@ -88,6 +88,46 @@ TEST_P(SphereCheckerContract, BatchEqualsSingle) {
   EXPECT_EQ(out[2].state, Observation::kUnknown);
 }
 
+// The validity and full-report queries answer what a scan of CheckBatch finds: the first sphere
+// not free, and the least clearance (where the checker reports clearances) with every verdict.
+TEST_P(SphereCheckerContract, FirstNotFreeAndLeastClearanceAsABatchScan) {
+  const World& w = TheWorld();
+  const SphereChecker& checker = GetParam().second(w);
+  std::mt19937 rng(8);
+  std::uniform_real_distribution<float> u(-1.0f, 1.4f), r(0.02f, 0.12f);
+  int blocked = 0, clear = 0;
+  for (int set = 0; set < 200; ++set) {
+    std::vector<Sphere> spheres;
+    for (int k = 0; k < 12; ++k) spheres.emplace_back(u(rng), u(rng) * 0.8f, u(rng) * 0.8f, r(rng));
+    for (const UnknownPolicy policy : {UnknownPolicy::kOccupied, UnknownPolicy::kFree}) {
+      std::vector<SphereCheck> out(spheres.size());
+      checker.CheckBatch(spheres, 0.01f, policy, out);
+      int first = -1;
+      SphereSetClearance want;
+      for (size_t i = 0; i < out.size(); ++i) {
+        if (first < 0 && !out[i].free) first = static_cast<int>(i);
+        want.all_clear &= out[i].free;
+        want.unobserved_clear |= out[i].free && out[i].state != Observation::kObserved;
+        if (out[i].clearance_m < want.least_m) {
+          want.least_m = out[i].clearance_m;
+          want.least = static_cast<int>(i);
+        }
+      }
+      ASSERT_EQ(checker.FirstNotFree(spheres, 0.01f, policy), first) << GetParam().first << " set " << set;
+      const SphereSetClearance got = checker.LeastClearance(spheres, 0.01f, policy);
+      ASSERT_EQ(got.all_clear, want.all_clear) << GetParam().first << " set " << set;
+      ASSERT_EQ(got.unobserved_clear, want.unobserved_clear);
+      if (checker.capabilities().clearance) {
+        ASSERT_EQ(got.least_m, want.least_m);
+        ASSERT_EQ(got.least, want.least);
+      }
+      (first < 0 ? clear : blocked) += 1;
+    }
+  }
+  EXPECT_GT(blocked, 20);
+  EXPECT_GT(clear, 20);
+}
+
 INSTANTIATE_TEST_SUITE_P(
     Checkers, SphereCheckerContract,
     ::testing::Values(std::make_pair("esdf", CheckerOf([](const World& w) -> const SphereChecker& { return *w.esdf; })),

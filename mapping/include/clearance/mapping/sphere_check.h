@@ -74,7 +74,8 @@ class SphereChecker {
     CheckClearances(spheres, margin_m, unknown, out);
   }
   /// The first sphere that is not free with margin_m (as CheckBatch decides `free`), -1 when all
-  /// are: what validity checks ask. It stops there, and may skip what CheckFree would fill.
+  /// are: what validity checks ask. It stops there, and may skip what CheckFree would fill (the
+  /// default checks sphere by sphere).
   virtual int FirstNotFree(Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown) const;
   /// The least clearance of the spheres and whether all are free, as from CheckClearances (what a
   /// full state report asks); it may skip spheres that can neither hold the least nor be blocked.
