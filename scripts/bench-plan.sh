@@ -17,7 +17,7 @@ mkdir -p bench-results
 : > bench-results/checks.jsonl
 common=(--problems "$dir/problems.tar.bz2" --robot "$dir/panda_spherized.urdf" --srdf "$dir/panda.srdf" --time-limit 1)
 run() { echo "+ clearance-bench $*" >&2; "$bench" "$@" --json >> "bench-results/$1.jsonl"; }
-run checks --robot "$dir/panda_spherized.urdf" --srdf "$dir/panda.srdf"
+run checks --robot "$dir/panda_spherized.urdf" --srdf "$dir/panda.srdf" --repeat 5
 run plan "${common[@]}" --map perceived --checker esdf --planner RRTConnect+chomp
 run plan "${common[@]}" --map known --checker esdf --planner RRTConnect+chomp
 run plan "${common[@]}" --map known --checker esdf,occupancy --planner RRTConnect
