@@ -306,15 +306,18 @@ bool RobotChecker::EvaluatePending(Scratch* s, Scratch::Level* level, double sca
 void RobotChecker::AxisDistances(const Kinematics& k, std::vector<double>* out) const {
   const RobotModel& m = *model_;
   const int n = m.num_joints();
-  out->resize(m.spheres().size() * n);
-  for (size_t i = 0; i < m.spheres().size(); ++i) {
-    const Eigen::Vector3d p = k.sphere(static_cast<int>(i)).head<3>().cast<double>();
-    for (int j = 0; j < n; ++j) {
-      const Joint& joint = m.joints()[j];
-      if (joint.type != JointType::kRevolute || !m.Moves(j, m.spheres()[i].link)) continue;
-      // The axis passes through the child link's origin (the joint frame turns about it).
-      const Eigen::Isometry3d& T = k.link_pose(joint.child_link);
-      (*out)[i * n + j] = (T.linear() * joint.axis).cross(p - T.translation()).norm();
+  const size_t spheres = m.spheres().size();
+  out->resize(spheres * n);
+  double* rho = out->data();
+  for (int j = 0; j < n; ++j) {
+    const Joint& joint = m.joints()[j];
+    if (joint.type != JointType::kRevolute) continue;
+    // The axis passes through the child link's origin (the joint frame turns about it).
+    const Eigen::Isometry3d& T = k.link_pose(joint.child_link);
+    const Eigen::Vector3d axis = T.linear() * joint.axis, origin = T.translation();
+    for (size_t i = 0; i < spheres; ++i) {
+      if (lever_[i * n + j] == 0.0) continue;  // joint j does not move sphere i: Travel reads none
+      rho[i * n + j] = axis.cross(k.sphere(static_cast<int>(i)).head<3>().cast<double>() - origin).norm();
     }
   }
 }
