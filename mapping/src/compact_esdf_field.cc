@@ -218,9 +218,7 @@ int CompactEsdfField::FirstNotClear(Span<const Vec4f> spheres, float margin_m, b
     const GlobalVoxelIndex g0 = CellOf(p, &u);
     const int32_t brick = BrickNumber(BlockFromGlobalVoxel(g0));
     if (brick >= 0 && RegionBound(brick, VoxelFromGlobalVoxel(g0)) > margin_m + sphere.w() + kBoundSlack) continue;
-    const DistanceSample d = Exact(brick, p, u, g0, interpolation);
-    // CheckSpheres' rule for `free`, in its arithmetic.
-    if (!(d.distance_m - sphere.w() > margin_m && (d.state == Observation::kObserved || unknown_is_free))) {
+    if (!SphereClear(Exact(brick, p, u, g0, interpolation), sphere.w(), margin_m, unknown_is_free)) {
       return static_cast<int>(i);
     }
   }
@@ -257,9 +255,9 @@ SphereSetClearance CompactEsdfField::LeastClearance(Span<const Vec4f> spheres, f
       Vec3f u;
       const GlobalVoxelIndex g0 = CellOf(p, &u);
       const DistanceSample d = Exact(BrickNumber(BlockFromGlobalVoxel(g0)), p, u, g0, interpolation);
-      // CheckSpheres' arithmetic and rule for `free`; the first sphere wins a tie, as in a scan.
+      // CheckSpheres' clearance and rule for `free`; the first sphere wins a tie, as in a scan.
       const float clearance = d.distance_m - sphere.w();
-      const bool free = clearance > margin_m && (d.state == Observation::kObserved || unknown_is_free);
+      const bool free = SphereClear(d, sphere.w(), margin_m, unknown_is_free);
       r.all_clear &= free;
       r.unobserved_clear |= free && d.state != Observation::kObserved;
       const int i = static_cast<int>(begin + k);

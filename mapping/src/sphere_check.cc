@@ -12,7 +12,7 @@ SphereCheck CheckSphere(const DistanceField& field, const Sphere& sphere, float 
   c.clearance_m = s.distance_m - sphere.w();
   c.gradient_W = s.gradient_W;
   // Unknown space is free only on request, and even then not where a known obstacle is near.
-  c.free = c.clearance_m > margin_m && (s.state == Observation::kObserved || unknown == UnknownPolicy::kFree);
+  c.free = SphereClear(s, sphere.w(), margin_m, unknown == UnknownPolicy::kFree);
   return c;
 }
 
@@ -52,7 +52,7 @@ void CheckSpheresImpl(const DistanceField& field, Span<const Sphere> spheres, fl
       c.state = s.state;
       c.clearance_m = s.distance_m - spheres[begin + k].w();
       if constexpr (kRead == Read::kGradients) c.gradient_W = s.gradient_W;
-      c.free = c.clearance_m > margin_m && (s.state == Observation::kObserved || unknown == UnknownPolicy::kFree);
+      c.free = SphereClear(s, spheres[begin + k].w(), margin_m, unknown == UnknownPolicy::kFree);
     }
   }
 }

@@ -284,11 +284,7 @@ bool RobotChecker::EvaluatePending(Scratch* s, Scratch::Level* level, double sca
     for (size_t i = 0; i < spheres.size(); ++i) {
       if (level->clear[i] == kUnbounded) s->subset.push_back(spheres[i]);
     }
-    s->subset_checks.resize(s->subset.size());
-    environment_->CheckFree(s->subset, -kUnbounded, UnknownPolicy::kOccupied, s->subset_checks);
-    for (const SphereCheck& c : s->subset_checks) {
-      if (!c.free) return false;
-    }
+    if (environment_->FirstNotFree(s->subset, -kUnbounded, UnknownPolicy::kOccupied) >= 0) return false;
   }
   if (self_ == nullptr) return true;
   const auto& links = self_->link_pairs();

@@ -41,6 +41,13 @@ struct FieldCapabilities {
   bool unknown_distance_bounds_all{false};
 };
 
+/// Whether a sphere of radius_m centred where the field answered s is clear of margin_m: its
+/// clearance (distance − radius) exceeds the margin, and its centre is observed unless unknown
+/// space counts as free. The one rule every sphere check decides `free` by.
+inline bool SphereClear(const DistanceSample& s, float radius_m, float margin_m, bool unknown_is_free) {
+  return s.distance_m - radius_m > margin_m && (s.state == Observation::kObserved || unknown_is_free);
+}
+
 /// What one state check asks of spheres (x, y, z, r): their least clearance (distance at the
 /// centre − r) and whether each is clear of a margin.
 struct SphereSetClearance {
