@@ -4,6 +4,10 @@
 #include <cmath>
 #include <limits>
 
+#if defined(__AVX2__) && defined(__FMA__)
+#include <immintrin.h>
+#endif
+
 #include "internal/trilinear.h"
 
 namespace clearance {
@@ -11,6 +15,42 @@ namespace clearance {
 namespace {
 constexpr size_t kMaxDenseFactor = 16;              // dense index at most this many slots per brick
 constexpr size_t kMaxDenseSlots = size_t{1} << 24;  // and never more than 64 MiB of indices
+
+// Bit k set where !(v[k] > t) (NaN included), for m <= 64 values.
+uint64_t NotAbove(const float* v, size_t m, float t) {
+  uint64_t mask = 0;
+  size_t k = 0;
+#if defined(__AVX2__) && defined(__FMA__)
+  const __m256 threshold = _mm256_set1_ps(t);
+  for (; k + 8 <= m; k += 8) {
+    const int bits = _mm256_movemask_ps(_mm256_cmp_ps(_mm256_loadu_ps(v + k), threshold, _CMP_NGT_UQ));
+    mask |= static_cast<uint64_t>(static_cast<uint32_t>(bits)) << k;
+  }
+#endif
+  for (; k < m; ++k) mask |= static_cast<uint64_t>(!(v[k] > t)) << k;
+  return mask;
+}
+
+// The first index of the least of v[0, m) (NaN skipped), m when none is below +inf.
+size_t FirstLeast(const float* v, size_t m) {
+  float least = std::numeric_limits<float>::infinity();
+  size_t k = 0;
+#if defined(__AVX2__) && defined(__FMA__)
+  if (m >= 8) {
+    __m256 acc = _mm256_set1_ps(least);
+    for (; k + 8 <= m; k += 8) acc = _mm256_min_ps(_mm256_loadu_ps(v + k), acc);  // NaN lanes keep acc
+    __m128 h = _mm_min_ps(_mm256_castps256_ps128(acc), _mm256_extractf128_ps(acc, 1));
+    h = _mm_min_ps(h, _mm_movehl_ps(h, h));
+    h = _mm_min_ss(h, _mm_movehdup_ps(h));
+    least = _mm_cvtss_f32(h);
+  }
+#endif
+  for (; k < m; ++k) least = v[k] < least ? v[k] : least;
+  if (!(least < std::numeric_limits<float>::infinity())) return m;
+  size_t i = 0;
+  while (v[i] != least) ++i;
+  return i;
+}
 }  // namespace
 
 CompactEsdfField::CompactEsdfField(const EsdfLayer& layer, float max_distance_m)
@@ -86,6 +126,24 @@ CompactEsdfField::CompactEsdfField(const EsdfLayer& layer, float max_distance_m)
       dense_[size_t(b.x - lo.x) + dense_dims_[0] * (size_t(b.y - lo.y) + dense_dims_[1] * size_t(b.z - lo.z))] =
           static_cast<int32_t>(n);
     }
+    // The region grid: kRegionsPerBrick floats per slot, at most an eighth of the bricks' size per
+    // brick (kMaxDenseFactor slots per brick).
+    constexpr int r = kRegionsPerSide;
+    region_origin_ = {lo.x * r, lo.y * r, lo.z * r};
+    for (int a = 0; a < 3; ++a) region_dims_[a] = dense_dims_[a] * r;
+    region_grid_.assign(slots * kRegionsPerBrick, unknown);
+    for (size_t n = 0; n < order.size(); ++n) {
+      const BlockIndex& b = order[n];
+      for (int rz = 0; rz < r; ++rz) {
+        for (int ry = 0; ry < r; ++ry) {
+          for (int rx = 0; rx < r; ++rx) {
+            const size_t x = size_t(b.x - lo.x) * r + rx, y = size_t(b.y - lo.y) * r + ry, z = size_t(b.z - lo.z) * r + rz;
+            region_grid_[x + region_dims_[0] * (y + region_dims_[1] * z)] =
+                bounds_[n * kRegionsPerBrick + rx + r * (ry + r * rz)];
+          }
+        }
+      }
+    }
   } else {
     sparse_.reserve(order.size());
     for (size_t n = 0; n < order.size(); ++n) sparse_.emplace(order[n], static_cast<int32_t>(n));
@@ -93,8 +151,58 @@ CompactEsdfField::CompactEsdfField(const EsdfLayer& layer, float max_distance_m)
 }
 
 size_t CompactEsdfField::bytes() const {
-  return (values_.size() + bounds_.size()) * sizeof(float) + dense_.size() * sizeof(int32_t) +
+  return (values_.size() + bounds_.size() + region_grid_.size()) * sizeof(float) + dense_.size() * sizeof(int32_t) +
          sparse_.size() * (sizeof(BlockIndex) + sizeof(int32_t));
+}
+
+inline GlobalVoxelIndex CompactEsdfField::CellOf(const Vec3f& p_W, Vec3f* u) const {
+  *u = internal::CellFrame(p_W, inv_voxel_);
+  return {static_cast<int32_t>(std::floor(u->x())), static_cast<int32_t>(std::floor(u->y())),
+          static_cast<int32_t>(std::floor(u->z()))};
+}
+
+void CompactEsdfField::LowerBounds(const Vec4f* spheres, size_t m, float* lower) const {
+  size_t k = 0;
+#if defined(__AVX2__) && defined(__FMA__)
+  if (!region_grid_.empty()) {
+    // CellBound(CellOf(p)) in eight lanes: the same fma and floor, the region grid gathered.
+    const __m256 inv = _mm256_set1_ps(inv_voxel_), half = _mm256_set1_ps(0.5f);
+    const __m256 nan = _mm256_set1_ps(std::numeric_limits<float>::quiet_NaN());
+    const __m256i ox = _mm256_set1_epi32(region_origin_.x), oy = _mm256_set1_epi32(region_origin_.y),
+                  oz = _mm256_set1_epi32(region_origin_.z);
+    const __m256i nx = _mm256_set1_epi32(static_cast<int32_t>(region_dims_[0])),
+                  ny = _mm256_set1_epi32(static_cast<int32_t>(region_dims_[1])),
+                  nz = _mm256_set1_epi32(static_cast<int32_t>(region_dims_[2]));
+    const __m256i minus_one = _mm256_set1_epi32(-1);
+    // The transpose below leaves spheres in lane order 0 2 4 6 1 3 5 7; this puts them back.
+    const __m256i unshuffle = _mm256_setr_epi32(0, 4, 1, 5, 2, 6, 3, 7);
+    const float* grid = region_grid_.data();
+    auto region = [&](__m256 c, __m256i origin, __m256i n, __m256i* inside) {
+      const __m256i g = _mm256_cvttps_epi32(_mm256_floor_ps(_mm256_fmsub_ps(c, inv, half)));
+      const __m256i r = _mm256_sub_epi32(_mm256_srai_epi32(g, kRegionShift), origin);
+      *inside = _mm256_and_si256(*inside, _mm256_and_si256(_mm256_cmpgt_epi32(r, minus_one), _mm256_cmpgt_epi32(n, r)));
+      return r;
+    };
+    for (; k + 8 <= m; k += 8) {
+      const float* s = spheres[k].data();  // 8 spheres of (x, y, z, r): two per 256-bit load
+      const __m256 a = _mm256_loadu_ps(s), b = _mm256_loadu_ps(s + 8), c = _mm256_loadu_ps(s + 16),
+                   d = _mm256_loadu_ps(s + 24);
+      const __m256 ab_lo = _mm256_unpacklo_ps(a, b), ab_hi = _mm256_unpackhi_ps(a, b);
+      const __m256 cd_lo = _mm256_unpacklo_ps(c, d), cd_hi = _mm256_unpackhi_ps(c, d);
+      const __m256 x = _mm256_shuffle_ps(ab_lo, cd_lo, 0x44), y = _mm256_shuffle_ps(ab_lo, cd_lo, 0xEE);
+      const __m256 z = _mm256_shuffle_ps(ab_hi, cd_hi, 0x44), radius = _mm256_shuffle_ps(ab_hi, cd_hi, 0xEE);
+      __m256i inside = minus_one;
+      const __m256i rx = region(x, ox, nx, &inside), ry = region(y, oy, ny, &inside), rz = region(z, oz, nz, &inside);
+      const __m256i index = _mm256_add_epi32(rx, _mm256_mullo_epi32(nx, _mm256_add_epi32(ry, _mm256_mullo_epi32(ny, rz))));
+      const __m256 bound = _mm256_mask_i32gather_ps(nan, grid, index, _mm256_castsi256_ps(inside), 4);
+      _mm256_storeu_ps(lower + k, _mm256_permutevar8x32_ps(_mm256_sub_ps(bound, radius), unshuffle));
+    }
+  }
+#endif
+  for (; k < m; ++k) {
+    Vec3f u;
+    lower[k] = CellBound(CellOf(spheres[k].head<3>(), &u)) - spheres[k].w();
+  }
 }
 
 int32_t CompactEsdfField::BrickNumber(const BlockIndex& b) const {
@@ -195,31 +303,34 @@ void CompactEsdfField::SampleDistancesAbove(Span<const Vec3f> points_W, Span<con
     // The cell of the trilinear read; a nearest read is one of its corners, so in the same region.
     Vec3f u;
     const GlobalVoxelIndex g0 = CellOf(points_W[i], &u);
-    const int32_t brick = BrickNumber(BlockFromGlobalVoxel(g0));
-    if (brick >= 0) {
-      const float bound = RegionBound(brick, VoxelFromGlobalVoxel(g0));
-      if (bound > thresholds[i] + kBoundSlack) {  // false for a NaN bound (something unobserved)
-        out[i].distance_m = bound;
-        out[i].state = Observation::kObserved;
-        continue;
-      }
+    const float bound = CellBound(g0);
+    if (bound > thresholds[i] + kBoundSlack) {  // false for a NaN bound (no brick, something unobserved)
+      out[i].distance_m = bound;
+      out[i].state = Observation::kObserved;
+      continue;
     }
-    out[i] = Exact(brick, points_W[i], u, g0, interpolation);
+    out[i] = Exact(BrickNumber(BlockFromGlobalVoxel(g0)), points_W[i], u, g0, interpolation);
   }
 }
 
 int CompactEsdfField::FirstNotClear(Span<const Vec4f> spheres, float margin_m, bool unknown_is_free,
                                     Interpolation interpolation) const {
-  // SampleDistancesAbove with thresholds margin + r, fused: no point, threshold or sample arrays.
-  for (size_t i = 0; i < spheres.size(); ++i) {
-    const Vec4f& sphere = spheres[i];
-    const Vec3f p = sphere.head<3>();
-    Vec3f u;
-    const GlobalVoxelIndex g0 = CellOf(p, &u);
-    const int32_t brick = BrickNumber(BlockFromGlobalVoxel(g0));
-    if (brick >= 0 && RegionBound(brick, VoxelFromGlobalVoxel(g0)) > margin_m + sphere.w() + kBoundSlack) continue;
-    if (!SphereClear(Exact(brick, p, u, g0, interpolation), sphere.w(), margin_m, unknown_is_free)) {
-      return static_cast<int>(i);
+  // SampleDistancesAbove with thresholds margin + r, fused: no point, threshold or sample arrays;
+  // the bounds of a few spheres at a time (the first blocked one ends the scan).
+  constexpr size_t kChunk = 16;
+  float lower[kChunk];
+  for (size_t begin = 0; begin < spheres.size(); begin += kChunk) {
+    const size_t m = std::min(kChunk, spheres.size() - begin);
+    LowerBounds(spheres.data() + begin, m, lower);
+    // The spheres whose bound does not keep them clear (NaN: no bound), in order.
+    for (uint64_t unsure = NotAbove(lower, m, margin_m + kBoundSlack); unsure != 0; unsure &= unsure - 1) {
+      const size_t k = static_cast<size_t>(__builtin_ctzll(unsure));
+      const Vec4f& sphere = spheres[begin + k];
+      const Vec3f p = sphere.head<3>();
+      Vec3f u;
+      const GlobalVoxelIndex g0 = CellOf(p, &u);
+      const DistanceSample d = Exact(BrickNumber(BlockFromGlobalVoxel(g0)), p, u, g0, interpolation);
+      if (!SphereClear(d, sphere.w(), margin_m, unknown_is_free)) return static_cast<int>(begin + k);
     }
   }
   return -1;
@@ -231,24 +342,12 @@ SphereSetClearance CompactEsdfField::LeastClearance(Span<const Vec4f> spheres, f
   // can neither hold the least nor be blocked where the least is not, so it needs no exact read.
   // The sphere with the lowest bound is read first (it most often holds the least).
   SphereSetClearance r;
-  constexpr size_t kChunk = 128;
+  constexpr size_t kChunk = 64;
   float lower[kChunk];  // region bound − r, NaN where no region bounds the sphere
   for (size_t begin = 0; begin < spheres.size(); begin += kChunk) {
     const size_t m = std::min(kChunk, spheres.size() - begin);
-    size_t lowest = m;
-    float lowest_m = std::numeric_limits<float>::infinity();
-    for (size_t k = 0; k < m; ++k) {
-      const Vec4f& sphere = spheres[begin + k];
-      Vec3f u;
-      const GlobalVoxelIndex g0 = CellOf(sphere.head<3>(), &u);
-      const int32_t brick = BrickNumber(BlockFromGlobalVoxel(g0));
-      lower[k] = (brick >= 0 ? RegionBound(brick, VoxelFromGlobalVoxel(g0)) : std::numeric_limits<float>::quiet_NaN()) -
-                 sphere.w();
-      if (lower[k] < lowest_m) {
-        lowest_m = lower[k];
-        lowest = k;
-      }
-    }
+    LowerBounds(spheres.data() + begin, m, lower);
+    const size_t lowest = FirstLeast(lower, m);
     auto read = [&](size_t k) {
       const Vec4f& sphere = spheres[begin + k];
       const Vec3f p = sphere.head<3>();
@@ -267,9 +366,13 @@ SphereSetClearance CompactEsdfField::LeastClearance(Span<const Vec4f> spheres, f
       }
     };
     if (lowest < m) read(lowest);
-    for (size_t k = 0; k < m; ++k) {
-      // A bound above the least (by the blend's rounding) keeps this clearance above it; false for NaN.
-      if (k != lowest && !(lower[k] > r.least_m + kBoundSlack)) read(k);
+    // A bound above the least (by the blend's rounding) keeps this clearance above it; false for
+    // NaN. The least only falls as spheres are read: the mask is a superset, each bit rechecked.
+    uint64_t unsure = NotAbove(lower, m, r.least_m + kBoundSlack);
+    if (lowest < m) unsure &= ~(uint64_t{1} << lowest);
+    for (; unsure != 0; unsure &= unsure - 1) {
+      const size_t k = static_cast<size_t>(__builtin_ctzll(unsure));
+      if (!(lower[k] > r.least_m + kBoundSlack)) read(k);
     }
   }
   return r;

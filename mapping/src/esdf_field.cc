@@ -106,7 +106,7 @@ template <bool kGradient>
 DistanceSample EsdfField::TrilinearImpl(const Vec3f& p_W) const {
   DistanceSample s;
   // Voxel centres sit at (g + 0.5)·v: the cell of centres holding p starts at floor(p/v − 0.5).
-  const Vec3f u = p_W * inv_voxel_ - Vec3f::Constant(0.5f);
+  const Vec3f u = internal::CellFrame(p_W, inv_voxel_);
   const GlobalVoxelIndex g0{static_cast<int32_t>(std::floor(u.x())), static_cast<int32_t>(std::floor(u.y())),
                             static_cast<int32_t>(std::floor(u.z()))};
   const Vec3f t(u.x() - static_cast<float>(g0.x), u.y() - static_cast<float>(g0.y), u.z() - static_cast<float>(g0.z));

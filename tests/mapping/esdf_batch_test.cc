@@ -364,6 +364,8 @@ TEST(CompactEsdfField, DistancesAboveDecideAsExactDistancesDo) {
   const DistanceFieldSphereChecker hashed(std::make_shared<const CompactEsdfField>(*far, 2.0f));
   std::vector<Sphere> spheres;
   for (int i = 0; i < 20000; ++i) spheres.emplace_back(u(rng), u(rng), u(rng), 0.1f * unit(rng));
+  // Some far outside the map (below and above its box on each axis): no region bounds them.
+  for (int i = 0; i < 20000; i += 37) spheres[i].head<3>() *= (i % 2 == 0 ? 30.0f : -30.0f);
   std::vector<SphereCheck> exact(spheres.size()), free(spheres.size());
   size_t blocked_sets = 0, clear_sets = 0;
   for (const UnknownPolicy policy : {UnknownPolicy::kOccupied, UnknownPolicy::kFree}) {
@@ -402,6 +404,7 @@ TEST(CompactEsdfField, DistancesAboveDecideAsExactDistancesDo) {
           group.emplace_back(centre.x() + 1.25f * offset(rng), centre.y() + 1.25f * offset(rng),
                              centre.z() + 1.25f * offset(rng), 0.03f * unit(rng));
         }
+        if (set % 5 == 0) group[set % 59].head<3>() *= 40.0f;  // one sphere far outside the map
         // Duplicates make ties: the first of them must win.
         group[40] = group[3];
         std::vector<SphereCheck> checks(group.size());

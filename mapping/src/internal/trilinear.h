@@ -2,9 +2,18 @@
 
 // The trilinear blend both ESDF fields use, so that they answer alike by construction.
 
+#include <cmath>
+
 #include "clearance/mapping/distance_field.h"
 
 namespace clearance::internal {
+
+/// p_W in voxel units − ½, the frame of trilinear cells (voxel centres at integers): one rounding
+/// per component, an explicit fma, so that every reader — vectorised or not, whatever the
+/// compiler contracts — puts a point in the same cell.
+inline Vec3f CellFrame(const Vec3f& p_W, float inv_voxel) {
+  return {std::fma(p_W.x(), inv_voxel, -0.5f), std::fma(p_W.y(), inv_voxel, -0.5f), std::fma(p_W.z(), inv_voxel, -0.5f)};
+}
 
 /// Interpolates the 8 corner distances d (corner c at x = c & 1, y = (c >> 1) & 1, z = c >> 2) at
 /// fractions t within the cell: along x, then y, then z; with kGradient, the unit gradient of the

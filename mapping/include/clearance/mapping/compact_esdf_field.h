@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <vector>
 
 #include "clearance/mapping/distance_field.h"
@@ -20,8 +21,10 @@ namespace clearance {
 ///
 /// Each brick also keeps the least distance over each of its regions of kRegionCells³ trilinear
 /// cells (NaN when any value there is unobserved): every trilinear or nearest read in a region is
-/// at least that, so SampleDistancesAbove decides most "is this point farther than t" questions
-/// from a small, cache-resident array without touching the brick.
+/// at least that, so SampleDistancesAbove, FirstNotClear and LeastClearance decide most "is this
+/// point farther than t" questions without touching the brick. With the dense brick index, the
+/// bounds are also laid out as one grid over the index's box (one load per point, eight points
+/// per AVX2 gather).
 class CompactEsdfField final : public DistanceField {
  public:
   CompactEsdfField(const EsdfLayer& layer, float max_distance_m);
@@ -38,7 +41,7 @@ class CompactEsdfField final : public DistanceField {
   FieldCapabilities capabilities() const override;
 
   /// Cells per side of a bounded region (a brick's 8³ cells are split into (8 / kRegionCells)³).
-  static constexpr int kRegionCells = 4;
+  static constexpr int kRegionCells = 2;
 
   size_t num_bricks() const { return num_bricks_; }
   /// Memory held by the copy (bricks and index), bytes.
@@ -50,6 +53,8 @@ class CompactEsdfField final : public DistanceField {
 
   static constexpr int kRegionsPerSide = kVoxelsPerSide / kRegionCells;
   static constexpr int kRegionsPerBrick = kRegionsPerSide * kRegionsPerSide * kRegionsPerSide;
+  static constexpr int kRegionShift = kRegionCells == 2 ? 1 : kRegionCells == 4 ? 2 : 3;
+  static_assert(1 << kRegionShift == kRegionCells && kVoxelsPerSide % kRegionCells == 0);
   // A bound's margin over a threshold that covers the rounding of the trilinear blend.
   static constexpr float kBoundSlack = 1e-5f;
 
@@ -65,12 +70,28 @@ class CompactEsdfField final : public DistanceField {
     constexpr int k = kRegionCells;
     return bounds_[size_t(n) * kRegionsPerBrick + v.x / k + kRegionsPerSide * (v.y / k + kRegionsPerSide * (v.z / k))];
   }
-  // The trilinear cell of p_W: its first corner, with *u = p_W in voxel units − ½ (the blend's frame).
-  GlobalVoxelIndex CellOf(const Vec3f& p_W, Vec3f* u) const {
-    *u = p_W * inv_voxel_ - Vec3f::Constant(0.5f);
-    return {static_cast<int32_t>(std::floor(u->x())), static_cast<int32_t>(std::floor(u->y())),
-            static_cast<int32_t>(std::floor(u->z()))};
+  // The bound of the region holding the cell whose first corner is global voxel g0: NaN where no
+  // brick (or something unobserved) is there. One load from the region grid when the index is
+  // dense, else the brick's bounds.
+  float CellBound(const GlobalVoxelIndex& g0) const {
+    if (region_grid_.empty()) {
+      const int32_t brick = BrickNumber(BlockFromGlobalVoxel(g0));
+      return brick < 0 ? std::numeric_limits<float>::quiet_NaN() : RegionBound(brick, VoxelFromGlobalVoxel(g0));
+    }
+    // Regions tile the global voxel grid (kRegionCells divides a block side): g0's is g0 / k.
+    const uint32_t x = static_cast<uint32_t>((g0.x >> kRegionShift) - region_origin_.x),
+                   y = static_cast<uint32_t>((g0.y >> kRegionShift) - region_origin_.y),
+                   z = static_cast<uint32_t>((g0.z >> kRegionShift) - region_origin_.z);
+    if (x >= region_dims_[0] || y >= region_dims_[1] || z >= region_dims_[2]) {
+      return std::numeric_limits<float>::quiet_NaN();
+    }
+    return region_grid_[x + size_t(region_dims_[0]) * (y + size_t(region_dims_[1]) * z)];
   }
+  // The trilinear cell of p_W: its first corner, with *u = p_W in voxel units − ½ (the blend's frame).
+  GlobalVoxelIndex CellOf(const Vec3f& p_W, Vec3f* u) const;
+  // lower[k] = CellBound(cell of sphere k's centre) − its radius, for the m spheres (NaN where
+  // no region bounds the centre); eight at a time with AVX2 over the region grid.
+  void LowerBounds(const Vec4f* spheres, size_t m, float* lower) const;
   // The distance at p_W (cell g0, u as CellOf gives them) as SampleDistances reads it, bounds aside.
   DistanceSample Exact(int32_t brick, const Vec3f& p_W, const Vec3f& u, const GlobalVoxelIndex& g0,
                        Interpolation interpolation) const;
@@ -89,6 +110,10 @@ class CompactEsdfField final : public DistanceField {
   BlockIndex dense_origin_;
   uint32_t dense_dims_[3] = {0, 0, 0};
   absl::flat_hash_map<BlockIndex, int32_t, IndexHash> sparse_;
+  // With the dense index: every region's bound over the same box, in region units, x fastest.
+  std::vector<float> region_grid_;
+  GlobalVoxelIndex region_origin_;
+  uint32_t region_dims_[3] = {0, 0, 0};
   float max_distance_m_;
   float voxel_m_;
   float inv_voxel_;
