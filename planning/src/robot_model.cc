@@ -4,6 +4,7 @@
 #include <urdf_parser/urdf_parser.h>
 #include <yaml-cpp/yaml.h>
 
+#include <algorithm>
 #include <cmath>
 #include <deque>
 #include <fstream>
@@ -312,6 +313,26 @@ Kinematics::Kinematics(std::shared_ptr<const RobotModel> model)
     }
     runs_.back().end = static_cast<int>(i) + 1;
   }
+  // Each link's bounding sphere: around the centroid of its spheres, reaching the farthest surface.
+  const size_t links = model_->links().size();
+  std::vector<Eigen::Vector3d> centre(links, Eigen::Vector3d::Zero());
+  std::vector<double> reach(links, 0.0);
+  std::vector<int> count(links, 0);
+  for (const LinkSphere& sphere : spheres) {
+    centre[sphere.link] += sphere.center_L;
+    ++count[sphere.link];
+  }
+  for (size_t l = 0; l < links; ++l) centre[l] /= std::max(1, count[l]);
+  for (const LinkSphere& sphere : spheres) {
+    reach[sphere.link] = std::max(reach[sphere.link], (sphere.center_L - centre[sphere.link]).norm() + sphere.radius);
+  }
+  bounds_W_.assign(links, Eigen::Vector4f::Zero());
+  for (size_t l = 0; l < links; ++l) {
+    bound_centers_L_.emplace_back(centre[l].cast<float>().homogeneous());
+    // Rounded up, and a micrometre for the float centre: it still holds every sphere of the link.
+    bound_radii_.emplace_back(0.0f, 0.0f, 0.0f,
+                              count[l] == 0 ? 0.0f : std::nextafter(static_cast<float>(reach[l] + 1e-6), 1e30f));
+  }
   for (const Joint& j : model_->joints()) {
     axis_.push_back(j.axis == Eigen::Vector3d::UnitX() ? 0 : j.axis == Eigen::Vector3d::UnitY() ? 1
                     : j.axis == Eigen::Vector3d::UnitZ() ? 2 : -1);
@@ -328,13 +349,10 @@ namespace {
 void SinCos(const double* x, int n, double* s, double* c) {
   constexpr double kTwoOverPi = 0.63661977236758134308;
   constexpr double kPio2Hi = 1.57079632673412561417e+00, kPio2Lo = 6.07710050650619224932e-11;
+  // One branch-free pass the compiler vectorises, then the libm for any value beyond the
+  // reduction's precision (joint values never get there).
   for (int i = 0; i < n; ++i) {
-    if (!(std::abs(x[i]) < 1e5)) {  // the reduction's precision ends here (joint values never get there)
-      s[i] = std::sin(x[i]);
-      c[i] = std::cos(x[i]);
-      continue;
-    }
-    const double k = std::nearbyint(x[i] * kTwoOverPi);
+    const double k = std::abs(x[i]) < 1e5 ? std::nearbyint(x[i] * kTwoOverPi) : 0.0;  // (no int overflow below)
     const double r = (x[i] - k * kPio2Hi) - k * kPio2Lo;  // x = k·π/2 + r, |r| ≤ π/4
     const double r2 = r * r;
     const double sr =
@@ -348,6 +366,12 @@ void SinCos(const double* x, int n, double* s, double* c) {
     const double ss = (q & 1) ? cr : sr, cc = (q & 1) ? sr : cr;
     s[i] = (q & 2) ? -ss : ss;
     c[i] = ((q + 1) & 2) ? -cc : cc;
+  }
+  for (int i = 0; i < n; ++i) {
+    if (!(std::abs(x[i]) < 1e5)) {
+      s[i] = std::sin(x[i]);
+      c[i] = std::cos(x[i]);
+    }
   }
 }
 
@@ -413,6 +437,7 @@ void Kinematics::Update(const double* q) {
   for (const SphereRun& run : runs_) {
     const Eigen::Matrix4f T = T_world_link_f_[run.link];
     for (int i = run.begin; i < run.end; ++i) out[i].noalias() = T * centre[i] + radius[i];
+    bounds_W_[run.link].noalias() = T * bound_centers_L_[run.link] + bound_radii_[run.link];
   }
 }
 

@@ -42,17 +42,6 @@ std::shared_ptr<SelfCollision> SelfCollision::FromDisabled(const RobotModel& mod
       sc->pairs_.emplace_back(static_cast<int>(i), static_cast<int>(j));
     }
   }
-  // Each link's bounding sphere: around the centroid of its spheres, reaching the farthest surface.
-  const size_t n = model.links().size();
-  std::vector<Eigen::Vector3d> center(n, Eigen::Vector3d::Zero());
-  std::vector<double> radius(n, 0.0);
-  std::vector<int> count(n, 0);
-  for (const LinkSphere& s : spheres) {
-    center[s.link] += s.center_L;
-    ++count[s.link];
-  }
-  for (size_t l = 0; l < n; ++l) center[l] /= std::max(1, count[l]);
-  for (const LinkSphere& s : spheres) radius[s.link] = std::max(radius[s.link], (s.center_L - center[s.link]).norm() + s.radius);
   auto key = [&](const std::pair<int, int>& p) {
     const int a = spheres[p.first].link, b = spheres[p.second].link;
     return std::make_pair(std::min(a, b), std::max(a, b));
@@ -65,7 +54,7 @@ std::shared_ptr<SelfCollision> SelfCollision::FromDisabled(const RobotModel& mod
     const size_t first = k;
     while (k < sc->pairs_.size() && key(sc->pairs_[k]) == std::make_pair(a, b)) ++k;
     sc->ranges_.push_back({a, b, first, k});
-    LinkPair lp{a, b, center[a], center[b], radius[a], radius[b], 0, 0, 0, 0};
+    LinkPair lp{a, b, 0, 0, 0, 0};
     lp.a_begin = sc->members_.size();
     for (size_t i = 0; i < spheres.size(); ++i) {
       if (spheres[i].link == a) sc->members_.push_back(static_cast<int>(i));
@@ -154,19 +143,19 @@ std::shared_ptr<SelfCollision> SelfCollision::FromSampling(const RobotModel& mod
 }
 
 bool SelfCollision::InCollision(const Kinematics& k) const {
-  constexpr double kSlack = 1e-6;  // for the float sphere tests below
+  constexpr float kSlack = 1e-6f;  // for the float sphere tests below
   for (const LinkPair& lp : link_pairs_) {
-    const Eigen::Vector3d cb = k.link_pose(lp.link_b) * lp.center_b_L;
-    const double reach = lp.radius_a + lp.radius_b + kSlack;
-    if ((k.link_pose(lp.link_a) * lp.center_a_L - cb).squaredNorm() >= reach * reach) {
+    const Eigen::Vector4f& bound_a = k.link_bound(lp.link_a);
+    const Eigen::Vector4f& bound_b = k.link_bound(lp.link_b);
+    const float reach = bound_a.w() + bound_b.w() + kSlack;
+    if ((bound_a.head<3>() - bound_b.head<3>()).squaredNorm() >= reach * reach) {
       continue;  // the links' bounding spheres are apart, and so are all their spheres
     }
-    const Eigen::Vector3f cbf = cb.cast<float>();
-    const float rb = static_cast<float>(lp.radius_b + kSlack);
+    const float rb = bound_b.w() + kSlack;
     for (size_t x = lp.a_begin; x < lp.a_end; ++x) {
       const Eigen::Vector4f& a = k.sphere(members_[x]);
       const float ra = a.w() + rb;
-      if ((a.head<3>() - cbf).squaredNorm() >= ra * ra) continue;  // outside link b's bounding sphere
+      if ((a.head<3>() - bound_b.head<3>()).squaredNorm() >= ra * ra) continue;  // outside link b's bounding sphere
       for (size_t y = lp.b_begin; y < lp.b_end; ++y) {
         const Eigen::Vector4f& b = k.sphere(members_[y]);
         const float r = a.w() + b.w();
@@ -179,12 +168,11 @@ bool SelfCollision::InCollision(const Kinematics& k) const {
 
 void SelfCollision::LinkPairBounds(const Kinematics& k, std::span<float> out) const {
   // Sphere distances are taken between float centres: a micrometre covers their rounding.
-  constexpr double kSlack = 1e-6;
+  constexpr float kSlack = 1e-6f;
   for (size_t p = 0; p < link_pairs_.size(); ++p) {
-    const LinkPair& lp = link_pairs_[p];
-    const double apart = (k.link_pose(lp.link_a) * lp.center_a_L - k.link_pose(lp.link_b) * lp.center_b_L).norm() -
-                         lp.radius_a - lp.radius_b - kSlack;
-    out[p] = static_cast<float>(std::max(0.0, apart));
+    const Eigen::Vector4f& a = k.link_bound(link_pairs_[p].link_a);
+    const Eigen::Vector4f& b = k.link_bound(link_pairs_[p].link_b);
+    out[p] = std::max(0.0f, (a.head<3>() - b.head<3>()).norm() - a.w() - b.w() - kSlack);
   }
 }
 

@@ -106,6 +106,10 @@ class Kinematics {
   /// Sphere i as (x, y, z, r) in the world frame after the last Update.
   const Eigen::Vector4f& sphere(int i) const { return spheres_W_[i]; }
   const std::vector<Eigen::Vector4f>& spheres() const { return spheres_W_; }
+  /// Link l's bounding sphere (x, y, z, r) in the world frame after the last Update: around the
+  /// centroid of its collision spheres, reaching their farthest surface (r = 0 for a link without
+  /// spheres). Float, like the spheres it holds (its radius rounded up).
+  const Eigen::Vector4f& link_bound(int link) const { return bounds_W_[link]; }
   /// Sphere i's centre in double precision (computed from its link's pose).
   Eigen::Vector3d sphere_center(int i) const;
   /// d(centre of sphere i)/dq, 3 × num_joints, after the last Update.
@@ -125,6 +129,7 @@ class Kinematics {
     int link, begin, end;  // spheres [begin, end) are on `link`
   };
   std::vector<SphereRun> runs_;
+  std::vector<Eigen::Vector4f> bounds_W_, bound_centers_L_, bound_radii_;  // per link, as spheres
   std::vector<int> axis_;                         // per joint: 0, 1, 2 when its axis is x, y or z; else -1
   std::vector<double> sin_, cos_;                 // per joint, for the q of the running Update
 };

@@ -24,7 +24,7 @@ class SelfCollision {
   static std::shared_ptr<SelfCollision> AllPairs(const RobotModel& model);
 
   /// Whether two enabled spheres overlap at the state of `k` (after its Update). Link pairs whose
-  /// bounding spheres (one per link, around its collision spheres) are apart are skipped whole.
+  /// bounding spheres (Kinematics::link_bound) are apart are skipped whole.
   bool InCollision(const Kinematics& k) const;
   /// Smallest surface distance over enabled pairs (+inf without pairs).
   double MinDistance(const Kinematics& k) const;
@@ -49,11 +49,9 @@ class SelfCollision {
  private:
   static std::shared_ptr<SelfCollision> FromDisabled(const RobotModel& model, const std::vector<std::vector<bool>>& disabled);
   // One enabled link pair: every sphere of link_a against every sphere of link_b (members_
-  // [a_begin, a_end) and [b_begin, b_end)), and the links' bounding spheres.
+  // [a_begin, a_end) and [b_begin, b_end)). The links' bounding spheres are Kinematics::link_bound.
   struct LinkPair {
     int link_a, link_b;
-    Eigen::Vector3d center_a_L, center_b_L;  // in each link's frame
-    double radius_a, radius_b;
     size_t a_begin, a_end, b_begin, b_end;
   };
   std::vector<std::pair<int, int>> pairs_;  // sphere indices
