@@ -333,6 +333,25 @@ Kinematics::Kinematics(std::shared_ptr<const RobotModel> model)
     bound_radii_.emplace_back(0.0f, 0.0f, 0.0f,
                               count[l] == 0 ? 0.0f : std::nextafter(static_cast<float>(reach[l] + 1e-6), 1e30f));
   }
+  // Rotations within 1e-9 of a signed axis permutation (URDF's rounded ±π/2 angles, whose cosines
+  // are ~1e-12) are taken as exact: it moves a sphere by picometres.
+  fixed_.resize(links);
+  for (size_t l = 0; l < links; ++l) {
+    const Eigen::Matrix3d R = model_->links()[l].T_parent_joint.linear();
+    FixedFrame& f = fixed_[l];
+    f.permutation = true;
+    for (int c = 0; c < 3 && f.permutation; ++c) {
+      int nonzero = 0;
+      for (int r = 0; r < 3; ++r) {
+        if (std::abs(R(r, c)) < 1e-9) continue;
+        ++nonzero;
+        f.perm[c] = r;
+        f.sign[c] = R(r, c) > 0 ? 1.0 : -1.0;
+        if (std::abs(std::abs(R(r, c)) - 1.0) > 1e-9) nonzero = 2;
+      }
+      f.permutation = nonzero == 1;
+    }
+  }
   for (const Joint& j : model_->joints()) {
     axis_.push_back(j.axis == Eigen::Vector3d::UnitX() ? 0 : j.axis == Eigen::Vector3d::UnitY() ? 1
                     : j.axis == Eigen::Vector3d::UnitZ() ? 2 : -1);
@@ -375,12 +394,24 @@ void SinCos(const double* x, int n, double* s, double* c) {
   }
 }
 
-// a · b for rigid transforms as one 4 × 4 product: whole columns of four doubles are SIMD registers
-// (a 3 × 3 block is not), and the last rows (0, 0, 0, 1) multiply to exactly (0, 0, 0, 1).
-inline void Compose(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b, Eigen::Isometry3d* out) {
-  out->matrix().noalias() = a.matrix() * b.matrix();
-}
 }  // namespace
+
+inline void Kinematics::ComposeFixed(int link, Eigen::Isometry3d* out) const {
+  const Link& l = model_->links()[link];
+  const Eigen::Matrix4d& P = T_world_link_[l.parent].matrix();
+  const FixedFrame& f = fixed_[link];
+  if (!f.permutation) {
+    // One 4 × 4 product: whole columns of four doubles are SIMD registers (a 3 × 3 block is not),
+    // and the last rows (0, 0, 0, 1) multiply to exactly (0, 0, 0, 1).
+    out->matrix().noalias() = P * l.T_parent_joint.matrix();
+    return;
+  }
+  // Whole 4-vector columns (their last entries stay 0 and 1).
+  const Eigen::Vector3d& t = l.T_parent_joint.translation();
+  Eigen::Matrix4d& M = out->matrix();
+  M.col(3) = P.col(0) * t.x() + P.col(1) * t.y() + (P.col(2) * t.z() + P.col(3));
+  for (int c = 0; c < 3; ++c) M.col(c) = f.sign[c] * P.col(f.perm[c]);
+}
 
 void Kinematics::Update(const double* q) {
   const std::vector<Link>& links = model_->links();
@@ -394,11 +425,11 @@ void Kinematics::Update(const double* q) {
       continue;
     }
     if (link.joint < 0) {
-      Compose(T_world_link_[link.parent], link.T_parent_joint, &T);
+      ComposeFixed(static_cast<int>(l), &T);
       continue;
     }
     Eigen::Isometry3d& T_joint = T_world_joint_[link.joint];
-    Compose(T_world_link_[link.parent], link.T_parent_joint, &T_joint);
+    ComposeFixed(static_cast<int>(l), &T_joint);
     const Joint& j = joints[link.joint];
     const double v = q[link.joint];
     if (j.type == JointType::kPrismatic) {

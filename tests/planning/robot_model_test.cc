@@ -168,6 +168,7 @@ TEST(RobotModel, FreeSphereIsARobotOfThreePrismaticJoints) {
 // Revolute joints about x, y, z and a tilted axis, with limits wide enough to wind many times:
 // link poses against products of Eigen's angle-axis rotations (std::sin and cos), to 1e-14 — the
 // kinematics' own sine and cosine must be exact to a few ulp over every quadrant.
+// Frames of every kind: identity, a tilt (general product), a signed axis permutation (moved columns).
 TEST(Kinematics, RotationsMatchAngleAxisProductsOverManyTurns) {
   constexpr const char* kWinder = R"(<?xml version="1.0"?>
 <robot name="winder">
@@ -176,7 +177,8 @@ TEST(Kinematics, RotationsMatchAngleAxisProductsOverManyTurns) {
     <axis xyz="1 0 0"/><limit lower="-60" upper="60" effort="1" velocity="1"/></joint>
   <joint name="jy" type="revolute"><parent link="l1"/><child link="l2"/><origin xyz="0.2 0 0" rpy="0.3 0 0"/>
     <axis xyz="0 1 0"/><limit lower="-60" upper="60" effort="1" velocity="1"/></joint>
-  <joint name="jz" type="continuous"><parent link="l2"/><child link="l3"/><origin xyz="0 0.3 0"/>
+  <joint name="jz" type="continuous"><parent link="l2"/><child link="l3"/>
+    <origin xyz="0 0.3 0.05" rpy="-1.5707963267948966 0 1.5707963267948966"/>
     <axis xyz="0 0 1"/></joint>
   <joint name="jt" type="revolute"><parent link="l3"/><child link="l4"/><origin xyz="0 0 0.4"/>
     <axis xyz="0.6 0 0.8"/><limit lower="-60" upper="60" effort="1" velocity="1"/></joint>

@@ -117,6 +117,9 @@ class Kinematics {
   const RobotModel& model() const { return *model_; }
 
  private:
+  // T_world_link_[parent] · T_parent_joint of link `link` into *out.
+  void ComposeFixed(int link, Eigen::Isometry3d* out) const;
+
   std::shared_ptr<const RobotModel> model_;
   std::vector<Eigen::Isometry3d> T_world_link_;
   std::vector<Eigen::Isometry3d> T_world_joint_;  // per movable joint: its frame (after T_parent_joint)
@@ -131,6 +134,14 @@ class Kinematics {
   std::vector<SphereRun> runs_;
   std::vector<Eigen::Vector4f> bounds_W_, bound_centers_L_, bound_radii_;  // per link, as spheres
   std::vector<int> axis_;                         // per joint: 0, 1, 2 when its axis is x, y or z; else -1
+  // Per link: whether T_parent_joint's rotation is a signed permutation of the axes (column j is
+  // sign[j] times axis perm[j]: the common ±90° URDF frames), so composing with it moves columns.
+  struct FixedFrame {
+    bool permutation{false};
+    int perm[3] = {0, 1, 2};
+    double sign[3] = {1, 1, 1};
+  };
+  std::vector<FixedFrame> fixed_;
   std::vector<double> sin_, cos_;                 // per joint, for the q of the running Update
 };
 
