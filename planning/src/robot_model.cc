@@ -4,6 +4,10 @@
 #include <urdf_parser/urdf_parser.h>
 #include <yaml-cpp/yaml.h>
 
+#if defined(__AVX512F__)
+#include <immintrin.h>
+#endif
+
 #include <algorithm>
 #include <cmath>
 #include <deque>
@@ -467,7 +471,26 @@ void Kinematics::Update(const double* q) {
   const Eigen::Vector4f* radius = radii_.data();
   for (const SphereRun& run : runs_) {
     const Eigen::Matrix4f T = T_world_link_f_[run.link];
-    for (int i = run.begin; i < run.end; ++i) out[i].noalias() = T * centre[i] + radius[i];
+    int i = run.begin;
+#if defined(__AVX512F__)
+    // Four spheres per step: the pose's columns in each 128-bit lane, each lane's centre
+    // coordinates broadcast within it (centres are (x, y, z, 1), so the last column adds as is).
+    // (The zero-masked forms: GCC 12 warns about the unmasked ones' undefined inputs.)
+    constexpr __mmask16 kAll = 0xFFFF;
+    const __m512 c0 = _mm512_maskz_broadcast_f32x4(kAll, _mm_load_ps(T.col(0).data())),
+                 c1 = _mm512_maskz_broadcast_f32x4(kAll, _mm_load_ps(T.col(1).data())),
+                 c2 = _mm512_maskz_broadcast_f32x4(kAll, _mm_load_ps(T.col(2).data())),
+                 c3 = _mm512_maskz_broadcast_f32x4(kAll, _mm_load_ps(T.col(3).data()));
+    for (; i < run.end; i += 4) {
+      const __mmask16 lanes = static_cast<__mmask16>(run.end - i >= 4 ? 0xFFFF : (1u << (4 * (run.end - i))) - 1);
+      const __m512 c = _mm512_maskz_loadu_ps(lanes, centre[i].data());
+      __m512 w = _mm512_fmadd_ps(c0, _mm512_maskz_permute_ps(kAll, c, 0x00), _mm512_maskz_loadu_ps(lanes, radius[i].data()));
+      w = _mm512_fmadd_ps(c1, _mm512_maskz_permute_ps(kAll, c, 0x55), w);
+      w = _mm512_fmadd_ps(c2, _mm512_maskz_permute_ps(kAll, c, 0xAA), _mm512_add_ps(w, c3));
+      _mm512_mask_storeu_ps(out[i].data(), lanes, w);
+    }
+#endif
+    for (; i < run.end; ++i) out[i].noalias() = T * centre[i] + radius[i];
     bounds_W_[run.link].noalias() = T * bound_centers_L_[run.link] + bound_radii_[run.link];
   }
 }

@@ -211,6 +211,58 @@ TEST(Kinematics, RotationsMatchAngleAxisProductsOverManyTurns) {
   }
 }
 
+// World spheres are their link's pose applied to their centres, whatever the run of spheres on one
+// link (the vectorised pass takes four at a time): runs of 1, 3, 4, 5 and 9 spheres.
+TEST(Kinematics, SpheresFollowTheirLinksInRunsOfAnyLength) {
+  constexpr const char* kChain = R"(<?xml version="1.0"?>
+<robot name="chain">
+  <link name="l0"/><link name="l1"/><link name="l2"/><link name="l3"/><link name="l4"/>
+  <joint name="j1" type="revolute"><parent link="l0"/><child link="l1"/><origin xyz="0 0 0.1"/>
+    <axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+  <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/><origin xyz="0.2 0 0" rpy="1.5707963267948966 0 0"/>
+    <axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+  <joint name="j3" type="revolute"><parent link="l2"/><child link="l3"/><origin xyz="0 0.3 0" rpy="0.2 0.1 0"/>
+    <axis xyz="0 1 0"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+  <joint name="j4" type="prismatic"><parent link="l3"/><child link="l4"/><origin xyz="0 0 0.4"/>
+    <axis xyz="1 0 0"/><limit lower="0" upper="0.3" effort="1" velocity="1"/></joint>
+</robot>)";
+  const int runs[5] = {1, 3, 4, 5, 9};
+  std::string yaml = "collision_spheres:\n";
+  for (int l = 0; l < 5; ++l) {
+    yaml += "  l" + std::to_string(l) + ":\n";
+    for (int i = 0; i < runs[l]; ++i) {
+      yaml += "    - {center: [" + std::to_string(0.01 * i) + ", " + std::to_string(-0.02 * l) + ", " +
+              std::to_string(0.03 * (i % 3)) + "], radius: " + std::to_string(0.01 + 0.001 * i) + "}\n";
+    }
+  }
+  auto urdf = RobotModel::FromUrdf(kChain);
+  ASSERT_TRUE(urdf.has_value()) << urdf.error().ToString();
+  auto model = (*urdf)->WithSphereYaml(yaml);
+  ASSERT_TRUE(model.has_value()) << model.error().ToString();
+  ASSERT_EQ((*model)->spheres().size(), 22u);
+  Kinematics k(*model);
+  std::mt19937 rng(8);
+  for (int trial = 0; trial < 200; ++trial) {
+    double q[4];
+    for (int j = 0; j < 4; ++j) {
+      q[j] = std::uniform_real_distribution<double>((*model)->joints()[j].lower, (*model)->joints()[j].upper)(rng);
+    }
+    k.Update(q);
+    for (size_t i = 0; i < (*model)->spheres().size(); ++i) {
+      const LinkSphere& s = (*model)->spheres()[i];
+      const Eigen::Vector3d want = k.link_pose(s.link) * s.center_L;
+      ASSERT_LT((k.sphere(static_cast<int>(i)).head<3>().cast<double>() - want).norm(), 1e-6) << "sphere " << i;
+      ASSERT_EQ(k.sphere(static_cast<int>(i)).w(), static_cast<float>(s.radius)) << "sphere " << i;
+    }
+    // Each link's bounding sphere holds its spheres.
+    for (size_t i = 0; i < (*model)->spheres().size(); ++i) {
+      const Eigen::Vector4f& sphere = k.sphere(static_cast<int>(i));
+      const Eigen::Vector4f& bound = k.link_bound((*model)->spheres()[i].link);
+      ASSERT_LE((sphere.head<3>() - bound.head<3>()).norm() + sphere.w(), bound.w()) << "sphere " << i;
+    }
+  }
+}
+
 // The Panda's link8 (flange) pose against Craig's modified Denavit–Hartenberg parameters from
 // Franka's documentation, computed here independently of the URDF.
 Eigen::Isometry3d PandaFlangeByDh(const double* q) {
