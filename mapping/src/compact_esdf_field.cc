@@ -126,8 +126,9 @@ CompactEsdfField::CompactEsdfField(const EsdfLayer& layer, float max_distance_m)
       dense_[size_t(b.x - lo.x) + dense_dims_[0] * (size_t(b.y - lo.y) + dense_dims_[1] * size_t(b.z - lo.z))] =
           static_cast<int32_t>(n);
     }
-    // The region grid: kRegionsPerBrick floats per slot, at most an eighth of the bricks' size per
-    // brick (kMaxDenseFactor slots per brick).
+    // The region grid: kRegionsPerBrick floats per slot, 256 bytes next to a brick's 2.9 KB, and
+    // at most kMaxDenseFactor slots per brick (the `checks` work cell: 3.7, 6.9 MiB of grid for
+    // 20 MiB of bricks).
     constexpr int r = kRegionsPerSide;
     region_origin_ = {lo.x * r, lo.y * r, lo.z * r};
     for (int a = 0; a < 3; ++a) region_dims_[a] = dense_dims_[a] * r;

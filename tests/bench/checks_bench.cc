@@ -115,7 +115,8 @@ int RunChecks(int argc, char** argv) {
   const auto compact_t0 = std::chrono::steady_clock::now();
   auto field = std::make_shared<CompactEsdfField>(*layer, 2.0f);
   const double compact_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - compact_t0).count();
-  auto esdf = planning::RobotChecker::Create(*robot, self, std::make_shared<DistanceFieldSphereChecker>(field), config);
+  auto environment = std::make_shared<DistanceFieldSphereChecker>(field);
+  auto esdf = planning::RobotChecker::Create(*robot, self, environment, config);
   auto occupancy = planning::RobotChecker::Create(*robot, self,
                                                   std::make_shared<FclOctreeSphereChecker>(octomap->shared_tree()), config);
   if (!esdf) return fail(esdf.error());
@@ -136,6 +137,36 @@ int RunChecks(int argc, char** argv) {
   auto es = (*esdf)->NewScratch();
   auto os = (*occupancy)->NewScratch();
   const double esdf_s = FastestSeconds(repeat, [&] { (*esdf)->CheckStates(q.data(), count, es.get(), e.data()); });
+  // Where a full report's time goes: forward kinematics alone, the environment's least clearance
+  // of the same states' spheres (computed beforehand), kinematics plus the self-collision test.
+  planning::Kinematics kinematics(*robot);
+  const size_t num_spheres = (*robot)->spheres().size();
+  std::vector<Sphere> all_spheres(count * num_spheres);
+  for (size_t s = 0; s < count; ++s) {
+    kinematics.Update(&q[s * n]);
+    std::copy(kinematics.spheres().begin(), kinematics.spheres().end(), all_spheres.begin() + s * num_spheres);
+  }
+  float sink = 0.0f;
+  const double fk_s = FastestSeconds(repeat, [&] {
+    for (size_t s = 0; s < count; ++s) {
+      kinematics.Update(&q[s * n]);
+      sink += kinematics.sphere(0).x();
+    }
+  });
+  const double least_s = FastestSeconds(repeat, [&] {
+    for (size_t s = 0; s < count; ++s) {
+      sink += environment->LeastClearance(Span<const Sphere>(&all_spheres[s * num_spheres], num_spheres),
+                                          config.margin_m, config.unknown).least_m;
+    }
+  });
+  size_t self_hits_alone = 0;
+  const double fk_self_s = FastestSeconds(repeat, [&] {
+    self_hits_alone = 0;
+    for (size_t s = 0; s < count; ++s) {
+      kinematics.Update(&q[s * n]);
+      self_hits_alone += self->InCollision(kinematics);
+    }
+  });
   // Validity only (what planners ask): stops at the first sphere in collision.
   size_t valid_count = 0;
   const double valid_s = FastestSeconds(repeat, [&] {
@@ -202,6 +233,10 @@ int RunChecks(int argc, char** argv) {
   json.Add("esdf_state_checks_per_s", static_cast<double>(count) / esdf_s);
   json.Add("occupancy_state_checks_per_s", static_cast<double>(baseline) / occ_s);
   json.Add("esdf_over_occupancy", (static_cast<double>(count) / esdf_s) / (static_cast<double>(baseline) / occ_s));
+  json.Add("esdf_state_report_ns", esdf_s / static_cast<double>(count) * 1e9);
+  json.Add("kinematics_ns", fk_s / static_cast<double>(count) * 1e9);
+  json.Add("least_clearance_ns", least_s / static_cast<double>(count) * 1e9);
+  json.Add("self_collision_ns", (fk_self_s - fk_s) / static_cast<double>(count) * 1e9);
   json.Add("esdf_validity_checks_per_s", static_cast<double>(count) / valid_s);
   json.Add("occupancy_validity_checks_per_s", static_cast<double>(baseline) / occ_valid_s);
   json.Add("validity_esdf_over_occupancy", (static_cast<double>(count) / valid_s) / (static_cast<double>(baseline) / occ_valid_s));
@@ -221,7 +256,10 @@ int RunChecks(int argc, char** argv) {
   json.Add("occupancy_valid_fraction", static_cast<double>(occ_valid) / static_cast<double>(baseline));
   json.Add("esdf_self_collision_fraction", static_cast<double>(self_hits) / static_cast<double>(count));
   json.Add("esdf_environment_collision_fraction", static_cast<double>(env_hits) / static_cast<double>(count));
+  json.Add("self_collision_matches_report", self_hits_alone == self_hits);
   std::cout << (args.Has("json") ? json.ToJson() : json.ToTable()) << std::endl;
+  volatile float keep = sink;  // the timed loops' results stay live
+  (void)keep;
   return 0;
 }
 
