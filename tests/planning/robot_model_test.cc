@@ -165,12 +165,10 @@ TEST(RobotModel, FreeSphereIsARobotOfThreePrismaticJoints) {
   EXPECT_TRUE(J.isApprox(Eigen::Matrix3d::Identity()));
 }
 
-// Revolute joints about x, y, z and a tilted axis, with limits wide enough to wind many times:
-// link poses against products of Eigen's angle-axis rotations (std::sin and cos), to 1e-14 — the
-// kinematics' own sine and cosine must be exact to a few ulp over every quadrant.
-// Frames of every kind: identity, a tilt (general product), a signed axis permutation (moved columns).
-TEST(Kinematics, RotationsMatchAngleAxisProductsOverManyTurns) {
-  constexpr const char* kWinder = R"(<?xml version="1.0"?>
+// Revolute joints about x, y, z and a tilted axis, one continuous, with limits wide enough to wind
+// many times; frames of every kind: identity, a tilt (general product), a signed axis permutation
+// (moved columns).
+constexpr const char* kWinder = R"(<?xml version="1.0"?>
 <robot name="winder">
   <link name="l0"/><link name="l1"/><link name="l2"/><link name="l3"/><link name="l4"/>
   <joint name="jx" type="revolute"><parent link="l0"/><child link="l1"/><origin xyz="0 0 0.1"/>
@@ -183,6 +181,10 @@ TEST(Kinematics, RotationsMatchAngleAxisProductsOverManyTurns) {
   <joint name="jt" type="revolute"><parent link="l3"/><child link="l4"/><origin xyz="0 0 0.4"/>
     <axis xyz="0.6 0 0.8"/><limit lower="-60" upper="60" effort="1" velocity="1"/></joint>
 </robot>)";
+
+// The winder's link poses against products of Eigen's angle-axis rotations (std::sin and cos), to 1e-14 — the
+// kinematics' own sine and cosine must be exact to a few ulp over every quadrant.
+TEST(Kinematics, RotationsMatchAngleAxisProductsOverManyTurns) {
   auto model = RobotModel::FromUrdf(kWinder);
   ASSERT_TRUE(model.has_value()) << model.error().ToString();
   const RobotModel& m = **model;
@@ -212,20 +214,8 @@ TEST(Kinematics, RotationsMatchAngleAxisProductsOverManyTurns) {
 }
 
 // World spheres are their link's pose applied to their centres, whatever the run of spheres on one
-// link (the vectorised pass takes four at a time): runs of 1, 3, 4, 5 and 9 spheres.
+// link (the vectorised pass takes four at a time): runs of 1, 3, 4, 5 and 9 spheres on the winder.
 TEST(Kinematics, SpheresFollowTheirLinksInRunsOfAnyLength) {
-  constexpr const char* kChain = R"(<?xml version="1.0"?>
-<robot name="chain">
-  <link name="l0"/><link name="l1"/><link name="l2"/><link name="l3"/><link name="l4"/>
-  <joint name="j1" type="revolute"><parent link="l0"/><child link="l1"/><origin xyz="0 0 0.1"/>
-    <axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
-  <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/><origin xyz="0.2 0 0" rpy="1.5707963267948966 0 0"/>
-    <axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
-  <joint name="j3" type="revolute"><parent link="l2"/><child link="l3"/><origin xyz="0 0.3 0" rpy="0.2 0.1 0"/>
-    <axis xyz="0 1 0"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
-  <joint name="j4" type="prismatic"><parent link="l3"/><child link="l4"/><origin xyz="0 0 0.4"/>
-    <axis xyz="1 0 0"/><limit lower="0" upper="0.3" effort="1" velocity="1"/></joint>
-</robot>)";
   const int runs[5] = {1, 3, 4, 5, 9};
   std::string yaml = "collision_spheres:\n";
   for (int l = 0; l < 5; ++l) {
@@ -235,7 +225,7 @@ TEST(Kinematics, SpheresFollowTheirLinksInRunsOfAnyLength) {
               std::to_string(0.03 * (i % 3)) + "], radius: " + std::to_string(0.01 + 0.001 * i) + "}\n";
     }
   }
-  auto urdf = RobotModel::FromUrdf(kChain);
+  auto urdf = RobotModel::FromUrdf(kWinder);
   ASSERT_TRUE(urdf.has_value()) << urdf.error().ToString();
   auto model = (*urdf)->WithSphereYaml(yaml);
   ASSERT_TRUE(model.has_value()) << model.error().ToString();
