@@ -145,6 +145,9 @@ CompactEsdfField::CompactEsdfField(const EsdfLayer& layer, float max_distance_m)
         }
       }
     }
+    // CellBound reads the grid from here on: the per-brick copy would be dead weight.
+    bounds_.clear();
+    bounds_.shrink_to_fit();
   } else {
     sparse_.reserve(order.size());
     for (size_t n = 0; n < order.size(); ++n) sparse_.emplace(order[n], static_cast<int32_t>(n));

@@ -1,5 +1,6 @@
 #pragma once
 
+#include <bit>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -53,7 +54,7 @@ class CompactEsdfField final : public DistanceField {
 
   static constexpr int kRegionsPerSide = kVoxelsPerSide / kRegionCells;
   static constexpr int kRegionsPerBrick = kRegionsPerSide * kRegionsPerSide * kRegionsPerSide;
-  static constexpr int kRegionShift = kRegionCells == 2 ? 1 : kRegionCells == 4 ? 2 : 3;
+  static constexpr int kRegionShift = std::countr_zero(static_cast<unsigned>(kRegionCells));
   static_assert(1 << kRegionShift == kRegionCells && kVoxelsPerSide % kRegionCells == 0);
   // A bound's margin over a threshold that covers the rounding of the trilinear blend.
   static constexpr float kBoundSlack = 1e-5f;
@@ -102,7 +103,7 @@ class CompactEsdfField final : public DistanceField {
   DistanceSample NearestDistance(const Vec3f& p_W) const;
 
   std::vector<float> values_;  // bricks one after another, x fastest
-  std::vector<float> bounds_;  // kRegionsPerBrick region bounds per brick, x fastest
+  std::vector<float> bounds_;  // kRegionsPerBrick region bounds per brick, x fastest (sparse index only)
   size_t num_bricks_{0};
   // Brick number per block over the layer's block bounding box (-1: none) when that box is at
   // most kMaxDenseFactor times the block count; else a hash map.
