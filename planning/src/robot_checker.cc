@@ -212,15 +212,15 @@ bool RobotChecker::Covered(double scale, const Bounds& a, const Bounds& b, const
     if (pending != nullptr) pending->pending.push_back(static_cast<int>(i));
   }
   if (self_ == nullptr) return covered;
-  // Link pairs whose bounds cover their travel first; the sphere pairs of the others (both ends
-  // computed them: an end skips them only when its bound alone covers a longer segment).
+  // Link pairs whose bounds cover their travel first, together or one end alone; the sphere pairs
+  // of the others. Both ends computed those: an end skips them only when its bound alone covers a
+  // segment at least as long, and then it covers this one alone (its pairs are never read).
   const auto& p = self_->sphere_pairs();
   const auto& links = self_->link_pairs();
   for (size_t l = 0; l < links.size() && (covered || pending != nullptr); ++l) {
     const SelfCollision::LinkPairRange& lp = links[l];
-    if (static_cast<double>(a.links[l]) + b.links[l] > scale * LinkTravel(s, lp)) {
-      continue;
-    }
+    const double need = scale * LinkTravel(s, lp);
+    if (a.links[l] > need || b.links[l] > need || static_cast<double>(a.links[l]) + b.links[l] > need) continue;
     for (size_t k = lp.pair_begin; k < lp.pair_end; ++k) {
       if (static_cast<double>(a.pairs[k]) + b.pairs[k] > scale * (travel[p[k].first] + travel[p[k].second])) continue;
       covered = false;

@@ -159,7 +159,13 @@ void ExpectCertifiedIsSound(std::shared_ptr<RobotModel> robot, std::shared_ptr<c
     }
     ++tested;
     const bool dense = checker->CheckMotionDiscrete(a.data(), b.data(), scratch.get()).valid;
-    const bool cert = checker->CheckMotionCertified(a.data(), b.data(), scratch.get()).valid;
+    const MotionReport report = checker->CheckMotionCertified(a.data(), b.data(), scratch.get());
+    const bool cert = report.valid;
+    // What earlier motions left in the scratch changes nothing: a fresh one gives the same report.
+    const MotionReport fresh = checker->CheckMotionCertified(a.data(), b.data(), checker->NewScratch().get());
+    ASSERT_EQ(fresh.valid, cert) << "segment " << tested;
+    ASSERT_EQ(fresh.states_checked, report.states_checked) << "segment " << tested;
+    ASSERT_EQ(fresh.last_valid_fraction, report.last_valid_fraction) << "segment " << tested;
     if (cert) {
       ASSERT_TRUE(dense) << "a certified segment collides (segment " << tested << ")";
       ++certified;
