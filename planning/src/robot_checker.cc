@@ -65,53 +65,63 @@ Expected<std::shared_ptr<RobotChecker>> RobotChecker::Create(std::shared_ptr<con
   return c;
 }
 
-StateReport RobotChecker::Evaluate(const double* q, Scratch* s, Scratch::Level* out, double scale) const {
-  StateReport r;
-  const int n = model_->num_joints();
-  for (int j = 0; j < n; ++j) {
-    const Joint& joint = model_->joints()[j];
-    if (!std::isfinite(q[j]) || q[j] < joint.lower - 1e-12 || q[j] > joint.upper + 1e-12) {
-      r.verdict = Verdict::kOutOfBounds;
-      r.min_clearance_m = -std::numeric_limits<float>::infinity();
-      return r;
-    }
+namespace {
+bool WithinLimits(const RobotModel& model, const double* q) {
+  for (int j = 0; j < model.num_joints(); ++j) {
+    const Joint& joint = model.joints()[j];
+    if (!std::isfinite(q[j]) || q[j] < joint.lower - 1e-12 || q[j] > joint.upper + 1e-12) return false;
   }
+  return true;
+}
+
+StateReport OutOfBounds() {
+  StateReport r;
+  r.verdict = Verdict::kOutOfBounds;
+  r.min_clearance_m = -std::numeric_limits<float>::infinity();
+  return r;
+}
+}  // namespace
+
+StateReport RobotChecker::Report(Span<const Sphere> spheres, std::span<const Eigen::Vector4f> link_bounds) const {
+  StateReport r;
+  const SphereSetClearance c = environment_->LeastClearance(spheres, config_.margin_m, config_.unknown);
+  r.unbounded = c.unobserved_clear && !unknown_bounded_;
+  r.min_clearance_m = c.least_m;
+  r.worst_sphere = c.least;
+  // No distances wanted: the culled yes/no self-collision test.
+  const bool self_ok = self_ == nullptr || !self_->InCollision(spheres, link_bounds);
+  r.verdict = !self_ok ? Verdict::kSelfCollision : c.all_clear ? Verdict::kValid : Verdict::kEnvironment;
+  return r;
+}
+
+StateReport RobotChecker::Evaluate(const double* q, Scratch* s, Scratch::Level* out, double scale) const {
+  if (!WithinLimits(*model_, q)) return OutOfBounds();
   s->kinematics.Update(q);
   const auto& spheres = s->kinematics.spheres();
-  std::vector<float>* clear = out != nullptr ? &out->clear : nullptr;
-  if (out != nullptr) {
-    // A sphere needs no clearance beyond what lets it travel the whole sub-segment alone.
-    for (size_t i = 0; i < spheres.size(); ++i) {
-      s->enough[i] = config_.margin_m + static_cast<float>(scale * s->travel[i]);
-    }
-    environment_->CheckFree(spheres, config_.margin_m, config_.unknown, s->checks, s->enough);
+  if (out == nullptr) return Report(spheres, s->kinematics.link_bounds());
+  // A sphere needs no clearance beyond what lets it travel the whole sub-segment alone.
+  for (size_t i = 0; i < spheres.size(); ++i) {
+    s->enough[i] = config_.margin_m + static_cast<float>(scale * s->travel[i]);
   }
+  environment_->CheckFree(spheres, config_.margin_m, config_.unknown, s->checks, s->enough);
+  StateReport r;
   r.min_clearance_m = std::numeric_limits<float>::infinity();
   bool environment_ok = true;
-  if (clear != nullptr) {
-    clear->resize(spheres.size());
-    for (size_t i = 0; i < spheres.size(); ++i) {
-      const SphereCheck& c = s->checks[i];
-      environment_ok &= c.free;
-      r.unbounded |= c.free && c.state != Observation::kObserved && !unknown_bounded_;
-      // A sphere that is not free counts as touching: it certifies nothing.
-      (*clear)[i] = c.free ? c.clearance_m - config_.margin_m : -1.0f;
-      if (c.clearance_m < r.min_clearance_m) {
-        r.min_clearance_m = c.clearance_m;
-        r.worst_sphere = static_cast<int>(i);
-      }
+  std::vector<float>& clear = out->clear;
+  clear.resize(spheres.size());
+  for (size_t i = 0; i < spheres.size(); ++i) {
+    const SphereCheck& c = s->checks[i];
+    environment_ok &= c.free;
+    r.unbounded |= c.free && c.state != Observation::kObserved && !unknown_bounded_;
+    // A sphere that is not free counts as touching: it certifies nothing.
+    clear[i] = c.free ? c.clearance_m - config_.margin_m : -1.0f;
+    if (c.clearance_m < r.min_clearance_m) {
+      r.min_clearance_m = c.clearance_m;
+      r.worst_sphere = static_cast<int>(i);
     }
-  } else {
-    const SphereSetClearance c = environment_->LeastClearance(spheres, config_.margin_m, config_.unknown);
-    environment_ok = c.all_clear;
-    r.unbounded = c.unobserved_clear && !unknown_bounded_;
-    r.min_clearance_m = c.least_m;
-    r.worst_sphere = c.least;
   }
   bool self_ok = true;
-  if (self_ != nullptr && out == nullptr) {
-    self_ok = !self_->InCollision(s->kinematics);  // no distances wanted: the culled yes/no test
-  } else if (self_ != nullptr) {
+  if (self_ != nullptr) {
     const auto& p = self_->sphere_pairs();
     const auto& links = self_->link_pairs();
     out->pairs.resize(p.size());
@@ -120,18 +130,14 @@ StateReport RobotChecker::Evaluate(const double* q, Scratch* s, Scratch::Level* 
     for (size_t l = 0; l < links.size(); ++l) self_ok &= PairsApart(s, out, l, scale);
   }
   r.verdict = !self_ok ? Verdict::kSelfCollision : environment_ok ? Verdict::kValid : Verdict::kEnvironment;
-  if (out != nullptr) out->unbounded = r.unbounded;
+  out->unbounded = r.unbounded;
   return r;
 }
 
 StateReport RobotChecker::CheckState(const double* q, Scratch* scratch) const { return Evaluate(q, scratch); }
 
 bool RobotChecker::IsValid(const double* q, Scratch* s) const {
-  const int n = model_->num_joints();
-  for (int j = 0; j < n; ++j) {
-    const Joint& joint = model_->joints()[j];
-    if (!std::isfinite(q[j]) || q[j] < joint.lower - 1e-12 || q[j] > joint.upper + 1e-12) return false;
-  }
+  if (!WithinLimits(*model_, q)) return false;
   s->kinematics.Update(q);
   const std::vector<Eigen::Vector4f>& spheres = s->kinematics.spheres();
   // The sphere that collided last time first (a planner's next state is usually near its last
@@ -149,9 +155,20 @@ bool RobotChecker::IsValid(const double* q, Scratch* s) const {
   return self_ == nullptr || !self_->InCollision(s->kinematics);
 }
 
-void RobotChecker::CheckStates(const double* q, size_t count, Scratch* scratch, StateReport* out) const {
+void RobotChecker::CheckStates(const double* q, size_t count, Scratch* s, StateReport* out) const {
+  // Kinematics for KinematicsBatch::kLanes states at a time (the same spheres as one by one).
   const int n = model_->num_joints();
-  for (size_t i = 0; i < count; ++i) out[i] = Evaluate(q + i * n, scratch);
+  constexpr size_t kLanes = KinematicsBatch::kLanes;
+  if (s->batch == nullptr) s->batch = std::make_unique<KinematicsBatch>(model_);
+  for (size_t begin = 0; begin < count; begin += kLanes) {
+    const size_t lanes = std::min(kLanes, count - begin);
+    s->batch->Update(q + begin * n, static_cast<int>(lanes));
+    for (size_t lane = 0; lane < lanes; ++lane) {
+      const size_t i = begin + lane;
+      const int l = static_cast<int>(lane);
+      out[i] = WithinLimits(*model_, q + i * n) ? Report(s->batch->spheres(l), s->batch->link_bounds(l)) : OutOfBounds();
+    }
+  }
 }
 
 MotionReport RobotChecker::CheckMotionDiscrete(const double* a, const double* b, Scratch* s) const {

@@ -4,7 +4,7 @@
 #include <urdf_parser/urdf_parser.h>
 #include <yaml-cpp/yaml.h>
 
-#if defined(__AVX512F__)
+#if defined(__AVX2__) || defined(__AVX512F__)
 #include <immintrin.h>
 #endif
 
@@ -398,24 +398,190 @@ void SinCos(const double* x, int n, double* s, double* c) {
   }
 }
 
-}  // namespace
+// One multiply-add, fused where the machine has the instruction. Kinematics and KinematicsBatch
+// spell out every operation of a pose product this way and in the same order, so that both give
+// the same floats (a compiler's own contraction choices could differ between their loops).
+inline double Fma(double a, double b, double c) {
+#if defined(__FMA__)
+  return std::fma(a, b, c);
+#else
+  return a * b + c;  // no fused instruction, so nothing contracts either
+#endif
+}
+inline float Fma(float a, float b, float c) {
+#if defined(__FMA__)
+  return std::fma(a, b, c);
+#else
+  return a * b + c;
+#endif
+}
 
-inline void Kinematics::ComposeFixed(int link, Eigen::Isometry3d* out) const {
-  const Link& l = model_->links()[link];
-  const Eigen::Matrix4d& P = T_world_link_[l.parent].matrix();
-  const FixedFrame& f = fixed_[link];
-  if (!f.permutation) {
-    // One 4 × 4 product: whole columns of four doubles are SIMD registers (a 3 × 3 block is not),
-    // and the last rows (0, 0, 0, 1) multiply to exactly (0, 0, 0, 1).
-    out->matrix().noalias() = P * l.T_parent_joint.matrix();
+// The same operations on kLanes values at once (loops the compiler vectorises).
+using Lanes = internal::DoubleLanes;
+constexpr int kLanes = KinematicsBatch::kLanes;
+inline Lanes Fma(const Lanes& a, const Lanes& b, const Lanes& c) {
+  Lanes r;
+  for (int i = 0; i < kLanes; ++i) r.v[i] = Fma(a.v[i], b.v[i], c.v[i]);
+  return r;
+}
+inline Lanes Fma(const Lanes& a, double b, const Lanes& c) {
+  Lanes r;
+  for (int i = 0; i < kLanes; ++i) r.v[i] = Fma(a.v[i], b, c.v[i]);
+  return r;
+}
+inline Lanes operator*(const Lanes& a, const Lanes& b) {
+  Lanes r;
+  for (int i = 0; i < kLanes; ++i) r.v[i] = a.v[i] * b.v[i];
+  return r;
+}
+inline Lanes operator*(const Lanes& a, double b) {
+  Lanes r;
+  for (int i = 0; i < kLanes; ++i) r.v[i] = a.v[i] * b;
+  return r;
+}
+inline Lanes operator-(const Lanes& a) {
+  Lanes r;
+  for (int i = 0; i < kLanes; ++i) r.v[i] = -a.v[i];
+  return r;
+}
+inline Lanes operator-(double a, const Lanes& b) {
+  Lanes r;
+  for (int i = 0; i < kLanes; ++i) r.v[i] = a - b.v[i];
+  return r;
+}
+// Rows 0-2 of a pose for kLanes states: entry (r, c) is e[4 r + c].
+struct LanePose {
+  Lanes* e;
+  Lanes& operator()(int r, int c) const { return e[4 * r + c]; }
+};
+
+// The pose algebra of forward kinematics on rows 0-2 of 4 × 4 rigid transforms P(r, c), for one
+// state (V = double, P an Eigen::Matrix4d) or for kLanes states at once (V = Lanes).
+template <class V, class Pose, class Frame>
+void ComposeFixedFrame(const Pose& P, const Eigen::Isometry3d& F, const Frame& f, Pose* out) {
+  Pose& M = *out;
+  const Eigen::Matrix4d& T = F.matrix();
+  for (int r = 0; r < 3; ++r) {
+    M(r, 3) = Fma(P(r, 0), T(0, 3), Fma(P(r, 1), T(1, 3), Fma(P(r, 2), T(2, 3), P(r, 3))));
+  }
+  if (f.permutation) {
+    // Column c is sign[c] times the parent's column perm[c] (exact).
+    for (int c = 0; c < 3; ++c) {
+      for (int r = 0; r < 3; ++r) M(r, c) = P(r, f.perm[c]) * f.sign[c];
+    }
     return;
   }
-  // Whole 4-vector columns (their last entries stay 0 and 1).
-  const Eigen::Vector3d& t = l.T_parent_joint.translation();
-  Eigen::Matrix4d& M = out->matrix();
-  M.col(3) = P.col(0) * t.x() + P.col(1) * t.y() + (P.col(2) * t.z() + P.col(3));
-  for (int c = 0; c < 3; ++c) M.col(c) = f.sign[c] * P.col(f.perm[c]);
+  for (int c = 0; c < 3; ++c) {
+    for (int r = 0; r < 3; ++r) M(r, c) = Fma(P(r, 0), T(0, c), Fma(P(r, 1), T(1, c), P(r, 2) * T(2, c)));
+  }
 }
+
+// Joint j's motion (cos c, sin s of its value v) after its frame J.
+template <class V, class Pose>
+void ComposeJoint(const Pose& J, const Joint& j, int axis, const V& c, const V& s, const V& v, Pose* out) {
+  Pose& M = *out;
+  if (j.type == JointType::kPrismatic) {
+    const V dx = v * j.axis.x(), dy = v * j.axis.y(), dz = v * j.axis.z();
+    for (int r = 0; r < 3; ++r) {
+      for (int k = 0; k < 3; ++k) M(r, k) = J(r, k);
+      M(r, 3) = Fma(J(r, 0), dx, Fma(J(r, 1), dy, Fma(J(r, 2), dz, J(r, 3))));
+    }
+    return;
+  }
+  for (int r = 0; r < 3; ++r) M(r, 3) = J(r, 3);
+  if (axis >= 0) {
+    // A rotation about a frame axis mixes only the other two columns.
+    const int a = (axis + 1) % 3, b = (axis + 2) % 3;
+    for (int r = 0; r < 3; ++r) {
+      M(r, axis) = J(r, axis);
+      M(r, a) = Fma(c, J(r, a), s * J(r, b));
+      M(r, b) = Fma(c, J(r, b), -(s * J(r, a)));
+    }
+    return;
+  }
+  // Rodrigues: R = c·I + (1 − c)·k kᵀ + s·[k]×, then M = J·R.
+  const Eigen::Vector3d& k = j.axis;
+  const V one_minus_c = 1.0 - c;
+  V R[3][3];
+  for (int r = 0; r < 3; ++r) {
+    for (int q = 0; q < 3; ++q) {
+      const double cross = r == q ? 0.0 : (((q - r + 3) % 3 == 1) ? -1.0 : 1.0) * k[3 - r - q];
+      R[r][q] = Fma(one_minus_c, k[r] * k[q], r == q ? c : s * cross);
+    }
+  }
+  for (int q = 0; q < 3; ++q) {
+    for (int r = 0; r < 3; ++r) M(r, q) = Fma(J(r, 0), R[0][q], Fma(J(r, 1), R[1][q], J(r, 2) * R[2][q]));
+  }
+}
+
+#if defined(__AVX2__) && defined(__FMA__)
+// The same for one state by whole columns of four doubles (row 3, 0 or 1, rides along): per
+// element the templates' operations in their order, so the same values (what Kinematics runs).
+inline __m256d Col(const Eigen::Matrix4d& M, int c) { return _mm256_loadu_pd(M.data() + 4 * c); }
+inline void SetCol(Eigen::Matrix4d* M, int c, __m256d v) { _mm256_storeu_pd(M->data() + 4 * c, v); }
+
+template <class Frame>
+void ComposeFixedFrameColumns(const Eigen::Matrix4d& P, const Eigen::Isometry3d& F, const Frame& f, Eigen::Matrix4d* M) {
+  const Eigen::Matrix4d& T = F.matrix();
+  const __m256d p0 = Col(P, 0), p1 = Col(P, 1), p2 = Col(P, 2);
+  SetCol(M, 3, _mm256_fmadd_pd(p0, _mm256_set1_pd(T(0, 3)),
+                               _mm256_fmadd_pd(p1, _mm256_set1_pd(T(1, 3)), _mm256_fmadd_pd(p2, _mm256_set1_pd(T(2, 3)), Col(P, 3)))));
+  if (f.permutation) {
+    for (int c = 0; c < 3; ++c) SetCol(M, c, _mm256_mul_pd(Col(P, f.perm[c]), _mm256_set1_pd(f.sign[c])));
+    return;
+  }
+  for (int c = 0; c < 3; ++c) {
+    SetCol(M, c, _mm256_fmadd_pd(p0, _mm256_set1_pd(T(0, c)),
+                                 _mm256_fmadd_pd(p1, _mm256_set1_pd(T(1, c)), _mm256_mul_pd(p2, _mm256_set1_pd(T(2, c))))));
+  }
+}
+
+inline void ComposeJointColumns(const Eigen::Matrix4d& J, const Joint& j, int axis, double c, double s, double v,
+                                Eigen::Matrix4d* M) {
+  const __m256d j0 = Col(J, 0), j1 = Col(J, 1), j2 = Col(J, 2);
+  if (j.type == JointType::kPrismatic) {
+    SetCol(M, 0, j0);
+    SetCol(M, 1, j1);
+    SetCol(M, 2, j2);
+    SetCol(M, 3, _mm256_fmadd_pd(j0, _mm256_set1_pd(v * j.axis.x()),
+                                 _mm256_fmadd_pd(j1, _mm256_set1_pd(v * j.axis.y()),
+                                                 _mm256_fmadd_pd(j2, _mm256_set1_pd(v * j.axis.z()), Col(J, 3)))));
+    return;
+  }
+  SetCol(M, 3, Col(J, 3));
+  if (axis >= 0) {
+    const int a = (axis + 1) % 3, b = (axis + 2) % 3;
+    const __m256d ja = Col(J, a), jb = Col(J, b), vc = _mm256_set1_pd(c), vs = _mm256_set1_pd(s);
+    const __m256d sign = _mm256_set1_pd(-0.0);
+    SetCol(M, axis, Col(J, axis));
+    SetCol(M, a, _mm256_fmadd_pd(vc, ja, _mm256_mul_pd(vs, jb)));
+    SetCol(M, b, _mm256_fmadd_pd(vc, jb, _mm256_xor_pd(_mm256_mul_pd(vs, ja), sign)));
+    return;
+  }
+  const Eigen::Vector3d& k = j.axis;
+  const double one_minus_c = 1.0 - c;
+  double R[3][3];
+  for (int r = 0; r < 3; ++r) {
+    for (int q = 0; q < 3; ++q) {
+      const double cross = r == q ? 0.0 : (((q - r + 3) % 3 == 1) ? -1.0 : 1.0) * k[3 - r - q];
+      R[r][q] = Fma(one_minus_c, k[r] * k[q], r == q ? c : s * cross);
+    }
+  }
+  for (int q = 0; q < 3; ++q) {
+    SetCol(M, q, _mm256_fmadd_pd(j0, _mm256_set1_pd(R[0][q]),
+                                 _mm256_fmadd_pd(j1, _mm256_set1_pd(R[1][q]), _mm256_mul_pd(j2, _mm256_set1_pd(R[2][q])))));
+  }
+}
+#endif
+
+// Sphere (x, y, z, 1) + (0, 0, 0, r) through the float pose T, rows in this order of operations
+// (the one the four-sphere AVX-512 step takes per lane).
+inline float SphereRow(const float* T_row, const Eigen::Vector4f& c) {
+  // T_row[4 k] is T(row, k) in a column-major 4 × 4 matrix.
+  return Fma(T_row[8], c.z(), Fma(T_row[4], c.y(), Fma(T_row[0], c.x(), 0.0f)) + T_row[12]);
+}
+
+}  // namespace
 
 void Kinematics::Update(const double* q) {
   const std::vector<Link>& links = model_->links();
@@ -423,42 +589,19 @@ void Kinematics::Update(const double* q) {
   SinCos(q, static_cast<int>(joints.size()), sin_.data(), cos_.data());
   for (size_t l = 0; l < links.size(); ++l) {
     const Link& link = links[l];
-    Eigen::Isometry3d& T = T_world_link_[l];
-    if (link.parent < 0) {
-      T = Eigen::Isometry3d::Identity();
-      continue;
-    }
-    if (link.joint < 0) {
-      ComposeFixed(static_cast<int>(l), &T);
-      continue;
-    }
-    Eigen::Isometry3d& T_joint = T_world_joint_[link.joint];
-    ComposeFixed(static_cast<int>(l), &T_joint);
-    const Joint& j = joints[link.joint];
-    const double v = q[link.joint];
-    if (j.type == JointType::kPrismatic) {
-      T.linear() = T_joint.linear();
-      T.translation().noalias() = T_joint.linear() * (j.axis * v);
-      T.translation() += T_joint.translation();
-      continue;
-    }
-    const double c = cos_[link.joint], s = sin_[link.joint];
-    const int axis = axis_[link.joint];
-    if (axis >= 0) {
-      // A rotation about a frame axis mixes only the other two columns (whole 4-vectors: their
-      // last entries are 0 and stay 0).
-      const int a = (axis + 1) % 3, b = (axis + 2) % 3;
-      const Eigen::Matrix4d& R = T_joint.matrix();
-      Eigen::Matrix4d& M = T.matrix();
-      M.col(axis) = R.col(axis);
-      M.col(a) = c * R.col(a) + s * R.col(b);
-      M.col(b) = c * R.col(b) - s * R.col(a);
-      M.col(3) = R.col(3);
-    } else {
-      T.translation() = T_joint.translation();
-      const auto R = T_joint.linear();
-      T.linear().noalias() = R * Eigen::AngleAxisd(v, j.axis).toRotationMatrix();
-    }
+    Eigen::Matrix4d& T = T_world_link_[l].matrix();
+    if (link.parent < 0) continue;  // the root stays at the identity
+    const Eigen::Matrix4d& P = T_world_link_[link.parent].matrix();
+    Eigen::Matrix4d& J = link.joint < 0 ? T : T_world_joint_[link.joint].matrix();
+#if defined(__AVX2__) && defined(__FMA__)
+    ComposeFixedFrameColumns(P, link.T_parent_joint, fixed_[l], &J);
+    if (link.joint < 0) continue;
+    ComposeJointColumns(J, joints[link.joint], axis_[link.joint], cos_[link.joint], sin_[link.joint], q[link.joint], &T);
+#else
+    ComposeFixedFrame<double>(P, link.T_parent_joint, fixed_[l], &J);
+    if (link.joint < 0) continue;
+    ComposeJoint<double>(J, joints[link.joint], axis_[link.joint], cos_[link.joint], sin_[link.joint], q[link.joint], &T);
+#endif
   }
   // World spheres in single precision: one vectorised 4 × 4 product each.
   for (size_t l = 0; l < links.size(); ++l) {
@@ -470,7 +613,7 @@ void Kinematics::Update(const double* q) {
   const Eigen::Vector4f* centre = centers_L_.data();
   const Eigen::Vector4f* radius = radii_.data();
   for (const SphereRun& run : runs_) {
-    const Eigen::Matrix4f T = T_world_link_f_[run.link];
+    const Eigen::Matrix4f& T = T_world_link_f_[run.link];
     int i = run.begin;
 #if defined(__AVX512F__)
     // Four spheres per step: the pose's columns in each 128-bit lane, each lane's centre
@@ -490,8 +633,13 @@ void Kinematics::Update(const double* q) {
       _mm512_mask_storeu_ps(out[i].data(), lanes, w);
     }
 #endif
-    for (; i < run.end; ++i) out[i].noalias() = T * centre[i] + radius[i];
-    bounds_W_[run.link].noalias() = T * bound_centers_L_[run.link] + bound_radii_[run.link];
+    for (; i < run.end; ++i) {
+      out[i] = {SphereRow(T.data(), centre[i]), SphereRow(T.data() + 1, centre[i]), SphereRow(T.data() + 2, centre[i]),
+                radius[i].w()};
+    }
+    const Eigen::Vector4f& b = bound_centers_L_[run.link];
+    bounds_W_[run.link] = {SphereRow(T.data(), b), SphereRow(T.data() + 1, b), SphereRow(T.data() + 2, b),
+                           bound_radii_[run.link].w()};
   }
 }
 
@@ -511,6 +659,97 @@ void Kinematics::SphereJacobian(int i, Eigen::Ref<Eigen::Matrix<double, 3, Eigen
     const Eigen::Isometry3d& T = T_world_joint_[j];
     const Eigen::Vector3d axis_W = T.linear() * model_->joints()[j].axis;
     J.col(j) = model_->joints()[j].type == JointType::kPrismatic ? axis_W : axis_W.cross(p - T.translation());
+  }
+}
+
+
+KinematicsBatch::KinematicsBatch(std::shared_ptr<const RobotModel> model)
+    : tables_(model), num_spheres_(model->spheres().size()), num_links_(model->links().size()) {
+  Lanes zero, one;
+  for (int i = 0; i < kLanes; ++i) zero.v[i] = 0.0, one.v[i] = 1.0;
+  poses_.assign(num_links_ * 12, zero);
+  for (size_t l = 0; l < num_links_; ++l) {
+    for (int d = 0; d < 3; ++d) poses_[l * 12 + 5 * d] = one;  // the identity (the root keeps it)
+  }
+  joint_.assign(12, zero);
+  values_.assign(size_t(model->num_joints()) * 3, zero);
+  sin_.resize(size_t(model->num_joints()) * kLanes);
+  cos_.resize(size_t(model->num_joints()) * kLanes);
+  poses_f_.assign(num_links_ * 12 * kLanes, 0.0f);
+  spheres_W_.assign(num_spheres_ * kLanes, Eigen::Vector4f::Zero());
+  bounds_W_.assign(num_links_ * kLanes, Eigen::Vector4f::Zero());
+}
+
+void KinematicsBatch::Update(const double* q, int count) {
+  const Kinematics& k = tables_;
+  const std::vector<Link>& links = k.model_->links();
+  const std::vector<Joint>& joints = k.model_->joints();
+  const int n = static_cast<int>(joints.size());
+  SinCos(q, count * n, sin_.data(), cos_.data());
+  // Lanes past count repeat the last state.
+  for (int j = 0; j < n; ++j) {
+    for (int lane = 0; lane < kLanes; ++lane) {
+      const size_t at = size_t(std::min(lane, count - 1)) * n + j;
+      values_[3 * j].v[lane] = q[at];
+      values_[3 * j + 1].v[lane] = sin_[at];
+      values_[3 * j + 2].v[lane] = cos_[at];
+    }
+  }
+  for (size_t l = 0; l < links.size(); ++l) {
+    const Link& link = links[l];
+    if (link.parent < 0) continue;
+    const LanePose P{&poses_[size_t(link.parent) * 12]};
+    LanePose T{&poses_[l * 12]};
+    if (link.joint < 0) {
+      ComposeFixedFrame<Lanes>(P, link.T_parent_joint, k.fixed_[l], &T);
+      continue;
+    }
+    LanePose J{joint_.data()};
+    ComposeFixedFrame<Lanes>(P, link.T_parent_joint, k.fixed_[l], &J);
+    const int j = link.joint;
+    ComposeJoint<Lanes>(J, joints[j], k.axis_[j], values_[3 * j + 2], values_[3 * j + 1], values_[3 * j], &T);
+  }
+  for (size_t e = 0; e < poses_.size(); ++e) {
+    for (int lane = 0; lane < kLanes; ++lane) poses_f_[e * kLanes + lane] = static_cast<float>(poses_[e].v[lane]);
+  }
+  // Sphere by sphere, all lanes at once (Kinematics::Update's operations, SphereRow's order); each
+  // lane's (x, y, z, r) into its own array.
+  const size_t ns = num_spheres_, nl = num_links_;
+  auto transform = [&](const float* T, const Eigen::Vector4f& c, float r, Eigen::Vector4f* out, size_t stride) {
+#if defined(__AVX2__) && defined(__FMA__)
+    const __m256 x = _mm256_set1_ps(c.x()), y = _mm256_set1_ps(c.y()), z = _mm256_set1_ps(c.z());
+    __m256 w[3];
+    for (int row = 0; row < 3; ++row) {
+      const float* t = T + row * 4 * kLanes;
+      const __m256 a = _mm256_fmadd_ps(_mm256_loadu_ps(t), x, _mm256_setzero_ps());
+      const __m256 b = _mm256_add_ps(_mm256_fmadd_ps(_mm256_loadu_ps(t + kLanes), y, a), _mm256_loadu_ps(t + 3 * kLanes));
+      w[row] = _mm256_fmadd_ps(_mm256_loadu_ps(t + 2 * kLanes), z, b);
+    }
+    // Transpose (x, y, z, r) × 8 lanes into one 4-vector per lane.
+    const __m256 radius = _mm256_set1_ps(r);
+    const __m256 xy_lo = _mm256_unpacklo_ps(w[0], w[1]), xy_hi = _mm256_unpackhi_ps(w[0], w[1]);
+    const __m256 zr_lo = _mm256_unpacklo_ps(w[2], radius), zr_hi = _mm256_unpackhi_ps(w[2], radius);
+    const __m256 v[4] = {_mm256_shuffle_ps(xy_lo, zr_lo, 0x44), _mm256_shuffle_ps(xy_lo, zr_lo, 0xEE),
+                         _mm256_shuffle_ps(xy_hi, zr_hi, 0x44), _mm256_shuffle_ps(xy_hi, zr_hi, 0xEE)};
+    for (int lane = 0; lane < 4; ++lane) {  // v[lane] holds lanes `lane` and `lane + 4`
+      _mm_store_ps(out[lane * stride].data(), _mm256_castps256_ps128(v[lane]));
+      _mm_store_ps(out[(lane + 4) * stride].data(), _mm256_extractf128_ps(v[lane], 1));
+    }
+#else
+    for (int lane = 0; lane < kLanes; ++lane) {
+      float row[3];
+      for (int r3 = 0; r3 < 3; ++r3) {
+        const float* t = T + r3 * 4 * kLanes + lane;
+        row[r3] = Fma(t[2 * kLanes], c.z(), Fma(t[kLanes], c.y(), Fma(t[0], c.x(), 0.0f)) + t[3 * kLanes]);
+      }
+      out[lane * stride] = {row[0], row[1], row[2], r};
+    }
+#endif
+  };
+  for (const Kinematics::SphereRun& run : k.runs_) {
+    const float* T = &poses_f_[size_t(run.link) * 12 * kLanes];
+    for (int i = run.begin; i < run.end; ++i) transform(T, k.centers_L_[i], k.radii_[i].w(), &spheres_W_[i], ns);
+    transform(T, k.bound_centers_L_[run.link], k.bound_radii_[run.link].w(), &bounds_W_[run.link], nl);
   }
 }
 

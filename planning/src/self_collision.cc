@@ -142,22 +142,23 @@ std::shared_ptr<SelfCollision> SelfCollision::FromSampling(const RobotModel& mod
   return FromDisabled(model, disabled);
 }
 
-bool SelfCollision::InCollision(const Kinematics& k) const {
+bool SelfCollision::InCollision(std::span<const Eigen::Vector4f> spheres,
+                                std::span<const Eigen::Vector4f> link_bounds) const {
   constexpr float kSlack = 1e-6f;  // for the float sphere tests below
   for (const LinkPair& lp : link_pairs_) {
-    const Eigen::Vector4f& bound_a = k.link_bound(lp.link_a);
-    const Eigen::Vector4f& bound_b = k.link_bound(lp.link_b);
+    const Eigen::Vector4f& bound_a = link_bounds[lp.link_a];
+    const Eigen::Vector4f& bound_b = link_bounds[lp.link_b];
     const float reach = bound_a.w() + bound_b.w() + kSlack;
     if ((bound_a.head<3>() - bound_b.head<3>()).squaredNorm() >= reach * reach) {
       continue;  // the links' bounding spheres are apart, and so are all their spheres
     }
     const float rb = bound_b.w() + kSlack;
     for (size_t x = lp.a_begin; x < lp.a_end; ++x) {
-      const Eigen::Vector4f& a = k.sphere(members_[x]);
+      const Eigen::Vector4f& a = spheres[members_[x]];
       const float ra = a.w() + rb;
       if ((a.head<3>() - bound_b.head<3>()).squaredNorm() >= ra * ra) continue;  // outside link b's bounding sphere
       for (size_t y = lp.b_begin; y < lp.b_end; ++y) {
-        const Eigen::Vector4f& b = k.sphere(members_[y]);
+        const Eigen::Vector4f& b = spheres[members_[y]];
         const float r = a.w() + b.w();
         if ((a.head<3>() - b.head<3>()).squaredNorm() < r * r) return true;
       }

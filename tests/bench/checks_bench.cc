@@ -137,7 +137,8 @@ int RunChecks(int argc, char** argv) {
   auto es = (*esdf)->NewScratch();
   auto os = (*occupancy)->NewScratch();
   const double esdf_s = FastestSeconds(repeat, [&] { (*esdf)->CheckStates(q.data(), count, es.get(), e.data()); });
-  // Where a full report's time goes: forward kinematics alone, the environment's least clearance
+  // Where a full report's time goes: forward kinematics alone (one state per call, as IsValid and
+  // motions run it, and eight per call, as CheckStates runs it), the environment's least clearance
   // of the same states' spheres (computed beforehand), kinematics plus the self-collision test.
   planning::Kinematics kinematics(*robot);
   const size_t num_spheres = (*robot)->spheres().size();
@@ -151,6 +152,15 @@ int RunChecks(int argc, char** argv) {
     for (size_t s = 0; s < count; ++s) {
       kinematics.Update(&q[s * n]);
       sink += kinematics.sphere(0).x();
+    }
+  });
+  // The batch call's kinematics: eight states per pass.
+  planning::KinematicsBatch batch(*robot);
+  const double fk_batch_s = FastestSeconds(repeat, [&] {
+    constexpr size_t kLanes = planning::KinematicsBatch::kLanes;
+    for (size_t s = 0; s < count; s += kLanes) {
+      batch.Update(&q[s * n], static_cast<int>(std::min(kLanes, count - s)));
+      sink += batch.spheres(0)[0].x();
     }
   });
   const double least_s = FastestSeconds(repeat, [&] {
@@ -235,6 +245,7 @@ int RunChecks(int argc, char** argv) {
   json.Add("esdf_over_occupancy", (static_cast<double>(count) / esdf_s) / (static_cast<double>(baseline) / occ_s));
   json.Add("esdf_state_report_ns", esdf_s / static_cast<double>(count) * 1e9);
   json.Add("kinematics_ns", fk_s / static_cast<double>(count) * 1e9);
+  json.Add("kinematics_batch_ns", fk_batch_s / static_cast<double>(count) * 1e9);
   json.Add("least_clearance_ns", least_s / static_cast<double>(count) * 1e9);
   json.Add("self_collision_ns", (fk_self_s - fk_s) / static_cast<double>(count) * 1e9);
   json.Add("esdf_validity_checks_per_s", static_cast<double>(count) / valid_s);

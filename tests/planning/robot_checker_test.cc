@@ -102,6 +102,49 @@ TEST_P(CheckerContract, DiscreteMotionsThroughTheWallAreRefused) {
   EXPECT_TRUE(checker->CheckMotionDiscrete(a, beside, scratch.get()).valid);
 }
 
+// A three-joint arm reaching the wall (defined below).
+std::shared_ptr<RobotModel> ReachingArm();
+
+// The batch call (kinematics eight states at a time) reports each state as CheckState does, over
+// a count that is no multiple of eight, with states outside the limits and NaNs among them; the
+// arm reaches the wall and folds onto its turret.
+TEST_P(CheckerContract, BatchReportsAreEachStatesReport) {
+  auto arm = ReachingArm();
+  auto self = SelfCollision::FromSampling(*arm, 2000, 3);
+  auto checker = *RobotChecker::Create(arm, self, Environment(), CheckerConfig{});
+  auto scratch = checker->NewScratch();
+  std::mt19937 rng(23);
+  constexpr size_t kStates = 1003;
+  std::vector<double> q(kStates * 3);
+  for (size_t s = 0; s < kStates; ++s) {
+    for (int j = 0; j < 3; ++j) {
+      const Joint& joint = arm->joints()[j];
+      q[s * 3 + j] = std::uniform_real_distribution<double>(joint.lower, joint.upper)(rng);
+    }
+  }
+  q[5 * 3 + 1] = 2.0;   // beyond the shoulder's limit
+  q[17 * 3 + 2] = NAN;  // not a number
+  std::vector<StateReport> batch(kStates);
+  checker->CheckStates(q.data(), kStates, scratch.get(), batch.data());
+  int verdicts[4] = {0, 0, 0, 0};
+  for (size_t s = 0; s < kStates; ++s) {
+    const StateReport one = checker->CheckState(&q[s * 3], scratch.get());
+    ASSERT_EQ(batch[s].verdict, one.verdict) << GetParam() << " state " << s;
+    ASSERT_EQ(batch[s].worst_sphere, one.worst_sphere) << GetParam() << " state " << s;
+    ASSERT_EQ(batch[s].unbounded, one.unbounded) << GetParam() << " state " << s;
+    if (std::isnan(one.min_clearance_m)) {
+      ASSERT_TRUE(std::isnan(batch[s].min_clearance_m)) << GetParam() << " state " << s;
+    } else {
+      ASSERT_EQ(batch[s].min_clearance_m, one.min_clearance_m) << GetParam() << " state " << s;
+    }
+    ++verdicts[static_cast<int>(one.verdict)];
+  }
+  EXPECT_EQ(verdicts[static_cast<int>(Verdict::kOutOfBounds)], 2);
+  EXPECT_GT(verdicts[static_cast<int>(Verdict::kValid)], 100);
+  EXPECT_GT(verdicts[static_cast<int>(Verdict::kSelfCollision)], 10);
+  EXPECT_GT(verdicts[static_cast<int>(Verdict::kEnvironment)], 10);
+}
+
 INSTANTIATE_TEST_SUITE_P(BothMaps, CheckerContract, ::testing::Values("esdf", "fcl_octree"));
 
 std::string Read(const std::string& path) {
@@ -126,6 +169,14 @@ constexpr const char* kReachingArm = R"(<?xml version="1.0"?>
   <joint name="elbow" type="revolute"><parent link="upper"/><child link="fore"/><origin xyz="0.35 0 0"/>
     <axis xyz="0 1 0"/><limit lower="-3.0" upper="3.0" effort="1" velocity="1"/></joint>
 </robot>)";
+
+std::shared_ptr<RobotModel> ReachingArm() {
+  auto arm = RobotModel::FromUrdf(kReachingArm);
+  EXPECT_TRUE(arm.has_value()) << arm.error().ToString();
+  auto fitted = (*arm)->WithFittedSpheres(6, nullptr);
+  EXPECT_TRUE(fitted.has_value());
+  return *fitted;
+}
 
 // Certified checks never accept a segment that dense sampling (1 mm joint steps) finds in
 // collision, with exact distances; and they accept most segments that are free. Segments step at

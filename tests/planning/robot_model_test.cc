@@ -213,9 +213,8 @@ TEST(Kinematics, RotationsMatchAngleAxisProductsOverManyTurns) {
   }
 }
 
-// World spheres are their link's pose applied to their centres, whatever the run of spheres on one
-// link (the vectorised pass takes four at a time): runs of 1, 3, 4, 5 and 9 spheres on the winder.
-TEST(Kinematics, SpheresFollowTheirLinksInRunsOfAnyLength) {
+// The winder with runs of 1, 3, 4, 5 and 9 spheres on its five links.
+std::shared_ptr<RobotModel> WinderWithSphereRuns() {
   const int runs[5] = {1, 3, 4, 5, 9};
   std::string yaml = "collision_spheres:\n";
   for (int l = 0; l < 5; ++l) {
@@ -226,31 +225,79 @@ TEST(Kinematics, SpheresFollowTheirLinksInRunsOfAnyLength) {
     }
   }
   auto urdf = RobotModel::FromUrdf(kWinder);
-  ASSERT_TRUE(urdf.has_value()) << urdf.error().ToString();
+  EXPECT_TRUE(urdf.has_value()) << urdf.error().ToString();
   auto model = (*urdf)->WithSphereYaml(yaml);
-  ASSERT_TRUE(model.has_value()) << model.error().ToString();
-  ASSERT_EQ((*model)->spheres().size(), 22u);
-  Kinematics k(*model);
+  EXPECT_TRUE(model.has_value()) << model.error().ToString();
+  return *model;
+}
+
+// World spheres are their link's pose applied to their centres, whatever the run of spheres on one
+// link (the vectorised pass takes four at a time).
+TEST(Kinematics, SpheresFollowTheirLinksInRunsOfAnyLength) {
+  auto model = WinderWithSphereRuns();
+  ASSERT_EQ(model->spheres().size(), 22u);
+  Kinematics k(model);
   std::mt19937 rng(8);
   for (int trial = 0; trial < 200; ++trial) {
     double q[4];
     for (int j = 0; j < 4; ++j) {
-      q[j] = std::uniform_real_distribution<double>((*model)->joints()[j].lower, (*model)->joints()[j].upper)(rng);
+      q[j] = std::uniform_real_distribution<double>(model->joints()[j].lower, model->joints()[j].upper)(rng);
     }
     k.Update(q);
-    for (size_t i = 0; i < (*model)->spheres().size(); ++i) {
-      const LinkSphere& s = (*model)->spheres()[i];
+    for (size_t i = 0; i < model->spheres().size(); ++i) {
+      const LinkSphere& s = model->spheres()[i];
       const Eigen::Vector3d want = k.link_pose(s.link) * s.center_L;
       ASSERT_LT((k.sphere(static_cast<int>(i)).head<3>().cast<double>() - want).norm(), 1e-6) << "sphere " << i;
       ASSERT_EQ(k.sphere(static_cast<int>(i)).w(), static_cast<float>(s.radius)) << "sphere " << i;
     }
     // Each link's bounding sphere holds its spheres.
-    for (size_t i = 0; i < (*model)->spheres().size(); ++i) {
+    for (size_t i = 0; i < model->spheres().size(); ++i) {
       const Eigen::Vector4f& sphere = k.sphere(static_cast<int>(i));
-      const Eigen::Vector4f& bound = k.link_bound((*model)->spheres()[i].link);
+      const Eigen::Vector4f& bound = k.link_bound(model->spheres()[i].link);
       ASSERT_LE((sphere.head<3>() - bound.head<3>()).norm() + sphere.w(), bound.w()) << "sphere " << i;
     }
   }
+}
+
+// KinematicsBatch gives each lane the very floats Kinematics gives its state, for every count of
+// states: the winder (a general axis, a general and a permuted fixed frame, runs of every length),
+// the free sphere (prismatic joints) and, when present, the Panda.
+void ExpectBatchMatchesKinematics(const std::shared_ptr<const RobotModel>& model, uint32_t seed) {
+  Kinematics k(model);
+  KinematicsBatch batch(model);
+  const int n = model->num_joints();
+  std::mt19937 rng(seed);
+  for (int count = 1; count <= KinematicsBatch::kLanes; ++count) {
+    for (int trial = 0; trial < 25; ++trial) {
+      std::vector<double> q(size_t(count) * n);
+      for (size_t v = 0; v < q.size(); ++v) {
+        const Joint& joint = model->joints()[v % n];
+        q[v] = std::uniform_real_distribution<double>(joint.lower, joint.upper)(rng);
+      }
+      batch.Update(q.data(), count);
+      for (int lane = 0; lane < count; ++lane) {
+        k.Update(&q[size_t(lane) * n]);
+        for (size_t i = 0; i < model->spheres().size(); ++i) {
+          ASSERT_TRUE((batch.spheres(lane)[i].array() == k.sphere(static_cast<int>(i)).array()).all())
+              << model->name() << " count " << count << " lane " << lane << " sphere " << i << ": "
+              << batch.spheres(lane)[i].transpose() << " vs " << k.sphere(static_cast<int>(i)).transpose();
+        }
+        for (size_t l = 0; l < model->links().size(); ++l) {
+          ASSERT_TRUE((batch.link_bounds(lane)[l].array() == k.link_bound(static_cast<int>(l)).array()).all())
+              << model->name() << " count " << count << " lane " << lane << " link " << l;
+        }
+      }
+    }
+  }
+}
+
+TEST(KinematicsBatch, GivesEachStateTheSpheresOfKinematics) {
+  ExpectBatchMatchesKinematics(WinderWithSphereRuns(), 3);
+  ExpectBatchMatchesKinematics(RobotModel::FreeSphere(0.2, Eigen::Vector3d(-2, -1, 0), Eigen::Vector3d(2, 1, 3)), 4);
+  CLEARANCE_REQUIRE_SHARED("robots/franka_panda/vamp/panda_spherized.urdf");
+  auto panda = RobotModel::FromUrdfFile(testing::SharedDir() + "/robots/franka_panda/vamp/panda_spherized.urdf");
+  ASSERT_TRUE(panda.has_value()) << panda.error().ToString();
+  ExpectBatchMatchesKinematics(*panda, 5);
 }
 
 // The Panda's link8 (flange) pose against Craig's modified Denavit–Hartenberg parameters from

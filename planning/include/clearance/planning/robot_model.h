@@ -1,6 +1,7 @@
 #pragma once
 
 #include <memory>
+#include <span>
 #include <string>
 #include <utility>
 #include <vector>
@@ -110,6 +111,7 @@ class Kinematics {
   /// centroid of its collision spheres, reaching their farthest surface (r = 0 for a link without
   /// spheres). Float, like the spheres it holds (its radius rounded up).
   const Eigen::Vector4f& link_bound(int link) const { return bounds_W_[link]; }
+  const std::vector<Eigen::Vector4f>& link_bounds() const { return bounds_W_; }
   /// Sphere i's centre in double precision (computed from its link's pose).
   Eigen::Vector3d sphere_center(int i) const;
   /// d(centre of sphere i)/dq, 3 × num_joints, after the last Update.
@@ -117,9 +119,6 @@ class Kinematics {
   const RobotModel& model() const { return *model_; }
 
  private:
-  // T_world_link_[parent] · T_parent_joint of link `link` into *out.
-  void ComposeFixed(int link, Eigen::Isometry3d* out) const;
-
   std::shared_ptr<const RobotModel> model_;
   std::vector<Eigen::Isometry3d> T_world_link_;
   std::vector<Eigen::Isometry3d> T_world_joint_;  // per movable joint: its frame (after T_parent_joint)
@@ -143,6 +142,47 @@ class Kinematics {
   };
   std::vector<FixedFrame> fixed_;
   std::vector<double> sin_, cos_;                 // per joint, for the q of the running Update
+
+  friend class KinematicsBatch;  // shares the tables above
+};
+
+namespace internal {
+/// One double per lane of KinematicsBatch.
+struct alignas(64) DoubleLanes {
+  double v[8];
+};
+}  // namespace internal
+
+/// Forward kinematics of up to kLanes states at once, one SIMD lane per state (VAMP's layout): the
+/// world spheres and link bounding spheres Kinematics::Update gives each state, the same floats
+/// (the same operations per lane). For batch state checks. Allocates only at construction.
+class KinematicsBatch {
+ public:
+  static constexpr int kLanes = 8;
+  explicit KinematicsBatch(std::shared_ptr<const RobotModel> model);
+  /// States q + s · num_joints for s < count, 1 <= count <= kLanes (values not checked, as
+  /// Kinematics::Update: a state outside the limits gives meaningless spheres, nothing worse).
+  void Update(const double* q, int count);
+  /// After the last Update, lane (< its count): sphere i as (x, y, z, r) and link l's bounding
+  /// sphere, as Kinematics::sphere and Kinematics::link_bound give them.
+  std::span<const Eigen::Vector4f> spheres(int lane) const {
+    return {spheres_W_.data() + size_t(lane) * num_spheres_, num_spheres_};
+  }
+  std::span<const Eigen::Vector4f> link_bounds(int lane) const {
+    return {bounds_W_.data() + size_t(lane) * num_links_, num_links_};
+  }
+
+ private:
+  using Lanes = internal::DoubleLanes;
+  static_assert(sizeof(Lanes::v) / sizeof(double) == kLanes);
+  Kinematics tables_;  // the model's frames, axes and link-local spheres (its poses unused)
+  size_t num_spheres_, num_links_;
+  std::vector<Lanes> poses_;   // per link, rows 0-2 of its pose: 12 entries (row-major)
+  std::vector<Lanes> joint_;   // the running joint's frame, 12 entries
+  std::vector<Lanes> values_;  // per joint: its value, sine and cosine
+  std::vector<double> sin_, cos_;  // [state][joint]
+  std::vector<float> poses_f_;     // per link, its 12 entries in single precision, kLanes floats each
+  std::vector<Eigen::Vector4f> spheres_W_, bounds_W_;  // [lane][sphere], [lane][link]
 };
 
 }  // namespace clearance::planning

@@ -25,7 +25,9 @@ class SelfCollision {
 
   /// Whether two enabled spheres overlap at the state of `k` (after its Update). Link pairs whose
   /// bounding spheres (Kinematics::link_bound) are apart are skipped whole.
-  bool InCollision(const Kinematics& k) const;
+  bool InCollision(const Kinematics& k) const { return InCollision(k.spheres(), k.link_bounds()); }
+  /// The same from world spheres and link bounding spheres (as Kinematics or KinematicsBatch give them).
+  bool InCollision(std::span<const Eigen::Vector4f> spheres, std::span<const Eigen::Vector4f> link_bounds) const;
   /// Smallest surface distance over enabled pairs (+inf without pairs).
   double MinDistance(const Kinematics& k) const;
   /// Enabled sphere pairs, grouped by link pair.
