@@ -82,15 +82,13 @@ StateReport OutOfBounds() {
 }
 }  // namespace
 
-StateReport RobotChecker::Report(Span<const Sphere> spheres, std::span<const Eigen::Vector4f> link_bounds) const {
+StateReport RobotChecker::Report(Span<const Sphere> spheres, bool self_collides) const {
   StateReport r;
   const SphereSetClearance c = environment_->LeastClearance(spheres, config_.margin_m, config_.unknown);
   r.unbounded = c.unobserved_clear && !unknown_bounded_;
   r.min_clearance_m = c.least_m;
   r.worst_sphere = c.least;
-  // No distances wanted: the culled yes/no self-collision test.
-  const bool self_ok = self_ == nullptr || !self_->InCollision(spheres, link_bounds);
-  r.verdict = !self_ok ? Verdict::kSelfCollision : c.all_clear ? Verdict::kValid : Verdict::kEnvironment;
+  r.verdict = self_collides ? Verdict::kSelfCollision : c.all_clear ? Verdict::kValid : Verdict::kEnvironment;
   return r;
 }
 
@@ -98,7 +96,9 @@ StateReport RobotChecker::Evaluate(const double* q, Scratch* s, Scratch::Level* 
   if (!WithinLimits(*model_, q)) return OutOfBounds();
   s->kinematics.Update(q);
   const auto& spheres = s->kinematics.spheres();
-  if (out == nullptr) return Report(spheres, s->kinematics.link_bounds());
+  if (out == nullptr) {  // no distances wanted: the culled yes/no self-collision test
+    return Report(spheres, self_ != nullptr && self_->InCollision(s->kinematics));
+  }
   // A sphere needs no clearance beyond what lets it travel the whole sub-segment alone.
   for (size_t i = 0; i < spheres.size(); ++i) {
     s->enough[i] = config_.margin_m + static_cast<float>(scale * s->travel[i]);
@@ -161,12 +161,12 @@ void RobotChecker::CheckStates(const double* q, size_t count, Scratch* s, StateR
   constexpr size_t kLanes = KinematicsBatch::kLanes;
   if (s->batch == nullptr) s->batch = std::make_unique<KinematicsBatch>(model_);
   for (size_t begin = 0; begin < count; begin += kLanes) {
-    const size_t lanes = std::min(kLanes, count - begin);
-    s->batch->Update(q + begin * n, static_cast<int>(lanes));
-    for (size_t lane = 0; lane < lanes; ++lane) {
-      const size_t i = begin + lane;
-      const int l = static_cast<int>(lane);
-      out[i] = WithinLimits(*model_, q + i * n) ? Report(s->batch->spheres(l), s->batch->link_bounds(l)) : OutOfBounds();
+    const int lanes = static_cast<int>(std::min(kLanes, count - begin));
+    s->batch->Update(q + begin * n, lanes);
+    const uint32_t self_hits = self_ == nullptr ? 0 : self_->CollidingLanes(*s->batch, lanes);
+    for (int lane = 0; lane < lanes; ++lane) {
+      const double* state = q + (begin + lane) * n;
+      out[begin + lane] = WithinLimits(*model_, state) ? Report(s->batch->spheres(lane), (self_hits >> lane) & 1) : OutOfBounds();
     }
   }
 }

@@ -16,6 +16,8 @@
 #include <mutex>
 #include <sstream>
 
+#include "internal/fma.h"
+
 namespace clearance::planning {
 namespace {
 
@@ -398,23 +400,7 @@ void SinCos(const double* x, int n, double* s, double* c) {
   }
 }
 
-// One multiply-add, fused where the machine has the instruction. Kinematics and KinematicsBatch
-// spell out every operation of a pose product this way and in the same order, so that both give
-// the same floats (a compiler's own contraction choices could differ between their loops).
-inline double Fma(double a, double b, double c) {
-#if defined(__FMA__)
-  return std::fma(a, b, c);
-#else
-  return a * b + c;  // no fused instruction, so nothing contracts either
-#endif
-}
-inline float Fma(float a, float b, float c) {
-#if defined(__FMA__)
-  return std::fma(a, b, c);
-#else
-  return a * b + c;
-#endif
-}
+using internal::Fma;
 
 // The same operations on kLanes values at once (loops the compiler vectorises).
 using Lanes = internal::DoubleLanes;
@@ -678,6 +664,8 @@ KinematicsBatch::KinematicsBatch(std::shared_ptr<const RobotModel> model)
   poses_f_.assign(num_links_ * 12 * kLanes, 0.0f);
   spheres_W_.assign(num_spheres_ * kLanes, Eigen::Vector4f::Zero());
   bounds_W_.assign(num_links_ * kLanes, Eigen::Vector4f::Zero());
+  sphere_lanes_.assign(num_spheres_ * 3 * kLanes, 0.0f);
+  bound_lanes_.assign(num_links_ * 3 * kLanes, 0.0f);
 }
 
 void KinematicsBatch::Update(const double* q, int count) {
@@ -715,7 +703,8 @@ void KinematicsBatch::Update(const double* q, int count) {
   // Sphere by sphere, all lanes at once (Kinematics::Update's operations, SphereRow's order); each
   // lane's (x, y, z, r) into its own array.
   const size_t ns = num_spheres_, nl = num_links_;
-  auto transform = [&](const float* T, const Eigen::Vector4f& c, float r, Eigen::Vector4f* out, size_t stride) {
+  auto transform = [&](const float* T, const Eigen::Vector4f& c, float r, Eigen::Vector4f* out, size_t stride,
+                       float* lanes) {
 #if defined(__AVX2__) && defined(__FMA__)
     const __m256 x = _mm256_set1_ps(c.x()), y = _mm256_set1_ps(c.y()), z = _mm256_set1_ps(c.z());
     __m256 w[3];
@@ -724,6 +713,7 @@ void KinematicsBatch::Update(const double* q, int count) {
       const __m256 a = _mm256_fmadd_ps(_mm256_loadu_ps(t), x, _mm256_setzero_ps());
       const __m256 b = _mm256_add_ps(_mm256_fmadd_ps(_mm256_loadu_ps(t + kLanes), y, a), _mm256_loadu_ps(t + 3 * kLanes));
       w[row] = _mm256_fmadd_ps(_mm256_loadu_ps(t + 2 * kLanes), z, b);
+      _mm256_storeu_ps(lanes + row * kLanes, w[row]);
     }
     // Transpose (x, y, z, r) × 8 lanes into one 4-vector per lane.
     const __m256 radius = _mm256_set1_ps(r);
@@ -741,6 +731,7 @@ void KinematicsBatch::Update(const double* q, int count) {
       for (int r3 = 0; r3 < 3; ++r3) {
         const float* t = T + r3 * 4 * kLanes + lane;
         row[r3] = Fma(t[2 * kLanes], c.z(), Fma(t[kLanes], c.y(), Fma(t[0], c.x(), 0.0f)) + t[3 * kLanes]);
+        lanes[r3 * kLanes + lane] = row[r3];
       }
       out[lane * stride] = {row[0], row[1], row[2], r};
     }
@@ -748,8 +739,11 @@ void KinematicsBatch::Update(const double* q, int count) {
   };
   for (const Kinematics::SphereRun& run : k.runs_) {
     const float* T = &poses_f_[size_t(run.link) * 12 * kLanes];
-    for (int i = run.begin; i < run.end; ++i) transform(T, k.centers_L_[i], k.radii_[i].w(), &spheres_W_[i], ns);
-    transform(T, k.bound_centers_L_[run.link], k.bound_radii_[run.link].w(), &bounds_W_[run.link], nl);
+    for (int i = run.begin; i < run.end; ++i) {
+      transform(T, k.centers_L_[i], k.radii_[i].w(), &spheres_W_[i], ns, &sphere_lanes_[size_t(i) * 3 * kLanes]);
+    }
+    transform(T, k.bound_centers_L_[run.link], k.bound_radii_[run.link].w(), &bounds_W_[run.link], nl,
+              &bound_lanes_[size_t(run.link) * 3 * kLanes]);
   }
 }
 

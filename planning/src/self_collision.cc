@@ -6,6 +6,12 @@
 #include <limits>
 #include <random>
 
+#if defined(__AVX2__) && defined(__FMA__)
+#include <immintrin.h>
+#endif
+
+#include "internal/fma.h"
+
 namespace clearance::planning {
 namespace {
 
@@ -142,29 +148,84 @@ std::shared_ptr<SelfCollision> SelfCollision::FromSampling(const RobotModel& mod
   return FromDisabled(model, disabled);
 }
 
+namespace {
+// Squared distance of two centres, in the order CollidingLanes takes it lane by lane.
+inline float Distance2(const Eigen::Vector4f& a, const Eigen::Vector4f& b) {
+  const float dx = a.x() - b.x(), dy = a.y() - b.y(), dz = a.z() - b.z();
+  return internal::Fma(dz, dz, internal::Fma(dy, dy, dx * dx));
+}
+constexpr float kSphereSlack = 1e-6f;  // for the float sphere tests below
+}  // namespace
+
 bool SelfCollision::InCollision(std::span<const Eigen::Vector4f> spheres,
                                 std::span<const Eigen::Vector4f> link_bounds) const {
-  constexpr float kSlack = 1e-6f;  // for the float sphere tests below
   for (const LinkPair& lp : link_pairs_) {
     const Eigen::Vector4f& bound_a = link_bounds[lp.link_a];
     const Eigen::Vector4f& bound_b = link_bounds[lp.link_b];
-    const float reach = bound_a.w() + bound_b.w() + kSlack;
-    if ((bound_a.head<3>() - bound_b.head<3>()).squaredNorm() >= reach * reach) {
-      continue;  // the links' bounding spheres are apart, and so are all their spheres
-    }
-    const float rb = bound_b.w() + kSlack;
+    const float reach = bound_a.w() + bound_b.w() + kSphereSlack;
+    // The links' bounding spheres are apart, and so are all their spheres.
+    if (Distance2(bound_a, bound_b) >= reach * reach) continue;
+    const float rb = bound_b.w() + kSphereSlack;
     for (size_t x = lp.a_begin; x < lp.a_end; ++x) {
       const Eigen::Vector4f& a = spheres[members_[x]];
       const float ra = a.w() + rb;
-      if ((a.head<3>() - bound_b.head<3>()).squaredNorm() >= ra * ra) continue;  // outside link b's bounding sphere
+      if (Distance2(a, bound_b) >= ra * ra) continue;  // outside link b's bounding sphere
       for (size_t y = lp.b_begin; y < lp.b_end; ++y) {
         const Eigen::Vector4f& b = spheres[members_[y]];
         const float r = a.w() + b.w();
-        if ((a.head<3>() - b.head<3>()).squaredNorm() < r * r) return true;
+        if (Distance2(a, b) < r * r) return true;
       }
     }
   }
   return false;
+}
+
+uint32_t SelfCollision::CollidingLanes(const KinematicsBatch& k, int count) const {
+  const uint32_t all = (uint32_t{1} << count) - 1;
+  uint32_t hit = 0;
+#if defined(__AVX2__) && defined(__FMA__)
+  // InCollision's tests for all lanes at once, each lane dropped once it collides.
+  constexpr int kLanes = KinematicsBatch::kLanes;
+  static_assert(kLanes == 8, "one AVX register of lanes");
+  auto distance2 = [](const float* a, const float* b) {
+    const __m256 dx = _mm256_sub_ps(_mm256_loadu_ps(a), _mm256_loadu_ps(b));
+    const __m256 dy = _mm256_sub_ps(_mm256_loadu_ps(a + kLanes), _mm256_loadu_ps(b + kLanes));
+    const __m256 dz = _mm256_sub_ps(_mm256_loadu_ps(a + 2 * kLanes), _mm256_loadu_ps(b + 2 * kLanes));
+    return _mm256_fmadd_ps(dz, dz, _mm256_fmadd_ps(dy, dy, _mm256_mul_ps(dx, dx)));
+  };
+  // Lanes where !(d² >= limit) (InCollision looks further there) and where d² < limit (a hit).
+  auto not_at_least = [](__m256 d2, float limit) {
+    return static_cast<uint32_t>(_mm256_movemask_ps(_mm256_cmp_ps(d2, _mm256_set1_ps(limit), _CMP_NGE_UQ)));
+  };
+  auto below = [](__m256 d2, float limit) {
+    return static_cast<uint32_t>(_mm256_movemask_ps(_mm256_cmp_ps(d2, _mm256_set1_ps(limit), _CMP_LT_OQ)));
+  };
+  const std::span<const Eigen::Vector4f> spheres = k.spheres(0), bounds = k.link_bounds(0);  // radii: every lane's
+  for (const LinkPair& lp : link_pairs_) {
+    const float* bound_b = k.link_bound_lanes(lp.link_b);
+    const float reach = bounds[lp.link_a].w() + bounds[lp.link_b].w() + kSphereSlack;
+    uint32_t near = all & ~hit & not_at_least(distance2(k.link_bound_lanes(lp.link_a), bound_b), reach * reach);
+    if (near == 0) continue;
+    const float rb = bounds[lp.link_b].w() + kSphereSlack;
+    for (size_t x = lp.a_begin; x < lp.a_end && near != 0; ++x) {
+      const int i = members_[x];
+      const float* a = k.sphere_lanes(i);
+      const float ra = spheres[i].w() + rb;
+      uint32_t inside = near & not_at_least(distance2(a, bound_b), ra * ra);
+      for (size_t y = lp.b_begin; y < lp.b_end && inside != 0; ++y) {
+        const int j = members_[y];
+        const float r = spheres[i].w() + spheres[j].w();
+        const uint32_t h = inside & below(distance2(a, k.sphere_lanes(j)), r * r);
+        hit |= h;
+        inside &= ~h;
+        near &= ~h;
+      }
+    }
+  }
+#else
+  for (int lane = 0; lane < count; ++lane) hit |= uint32_t{InCollision(k.spheres(lane), k.link_bounds(lane))} << lane;
+#endif
+  return hit & all;
 }
 
 void SelfCollision::LinkPairBounds(const Kinematics& k, std::span<float> out) const {

@@ -3,6 +3,7 @@
 // on a perceived tabletop scene; and how often the two agree on the same states.
 
 #include <algorithm>
+#include <bit>
 #include <chrono>
 #include <fstream>
 #include <sstream>
@@ -177,6 +178,16 @@ int RunChecks(int argc, char** argv) {
       self_hits_alone += self->InCollision(kinematics);
     }
   });
+  size_t self_hits_batch = 0;
+  const double fk_self_batch_s = FastestSeconds(repeat, [&] {
+    self_hits_batch = 0;
+    constexpr size_t kLanes = planning::KinematicsBatch::kLanes;
+    for (size_t s = 0; s < count; s += kLanes) {
+      const int lanes = static_cast<int>(std::min(kLanes, count - s));
+      batch.Update(&q[s * n], lanes);
+      self_hits_batch += static_cast<size_t>(std::popcount(self->CollidingLanes(batch, lanes)));
+    }
+  });
   // Validity only (what planners ask): stops at the first sphere in collision.
   size_t valid_count = 0;
   const double valid_s = FastestSeconds(repeat, [&] {
@@ -248,6 +259,7 @@ int RunChecks(int argc, char** argv) {
   json.Add("kinematics_batch_ns", fk_batch_s / static_cast<double>(count) * 1e9);
   json.Add("least_clearance_ns", least_s / static_cast<double>(count) * 1e9);
   json.Add("self_collision_ns", (fk_self_s - fk_s) / static_cast<double>(count) * 1e9);
+  json.Add("self_collision_batch_ns", (fk_self_batch_s - fk_batch_s) / static_cast<double>(count) * 1e9);
   json.Add("esdf_validity_checks_per_s", static_cast<double>(count) / valid_s);
   json.Add("occupancy_validity_checks_per_s", static_cast<double>(baseline) / occ_valid_s);
   json.Add("validity_esdf_over_occupancy", (static_cast<double>(count) / valid_s) / (static_cast<double>(baseline) / occ_valid_s));
@@ -267,7 +279,7 @@ int RunChecks(int argc, char** argv) {
   json.Add("occupancy_valid_fraction", static_cast<double>(occ_valid) / static_cast<double>(baseline));
   json.Add("esdf_self_collision_fraction", static_cast<double>(self_hits) / static_cast<double>(count));
   json.Add("esdf_environment_collision_fraction", static_cast<double>(env_hits) / static_cast<double>(count));
-  json.Add("self_collision_matches_report", self_hits_alone == self_hits);
+  json.Add("self_collision_matches_report", self_hits_alone == self_hits && self_hits_batch == self_hits);
   std::cout << (args.Has("json") ? json.ToJson() : json.ToTable()) << std::endl;
   volatile float keep = sink;  // the timed loops' results stay live
   (void)keep;

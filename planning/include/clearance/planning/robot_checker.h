@@ -114,8 +114,8 @@ class RobotChecker {
   // same segments are certified as with exact values. (Full reports read every sphere exactly:
   // re-reading bounded spheres until the least clearance is exact cost more than it saved.)
   StateReport Evaluate(const double* q, Scratch* s, Scratch::Level* out = nullptr, double scale = 0.0) const;
-  // The report of a state within the limits from its world spheres and link bounding spheres.
-  StateReport Report(Span<const Sphere> spheres, std::span<const Eigen::Vector4f> link_bounds) const;
+  // The report of a state within the limits from its world spheres and its self-collision verdict.
+  StateReport Report(Span<const Sphere> spheres, bool self_collides) const;
   // Certifies the sub-segment [ta, tb] of scratch a → b given the clearances at its ends, which
   // were evaluated for segments at least as long.
   using Bounds = Scratch::Level;

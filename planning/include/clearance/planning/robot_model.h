@@ -171,6 +171,11 @@ class KinematicsBatch {
   std::span<const Eigen::Vector4f> link_bounds(int lane) const {
     return {bounds_W_.data() + size_t(lane) * num_links_, num_links_};
   }
+  /// The same centres lane by lane: kLanes x values, then kLanes y, then kLanes z (the radii are
+  /// the model's, the same in every lane).
+  const float* sphere_lanes(int i) const { return sphere_lanes_.data() + size_t(i) * 3 * kLanes; }
+  const float* link_bound_lanes(int link) const { return bound_lanes_.data() + size_t(link) * 3 * kLanes; }
+  const RobotModel& model() const { return tables_.model(); }
 
  private:
   using Lanes = internal::DoubleLanes;
@@ -183,6 +188,7 @@ class KinematicsBatch {
   std::vector<double> sin_, cos_;  // [state][joint]
   std::vector<float> poses_f_;     // per link, its 12 entries in single precision, kLanes floats each
   std::vector<Eigen::Vector4f> spheres_W_, bounds_W_;  // [lane][sphere], [lane][link]
+  std::vector<float> sphere_lanes_, bound_lanes_;      // [sphere][xyz][lane], [link][xyz][lane]
 };
 
 }  // namespace clearance::planning

@@ -28,6 +28,9 @@ class SelfCollision {
   bool InCollision(const Kinematics& k) const { return InCollision(k.spheres(), k.link_bounds()); }
   /// The same from world spheres and link bounding spheres (as Kinematics or KinematicsBatch give them).
   bool InCollision(std::span<const Eigen::Vector4f> spheres, std::span<const Eigen::Vector4f> link_bounds) const;
+  /// InCollision for the first `count` lanes of `k` (after its Update): bit l set when lane l's
+  /// state collides. The same tests lane by lane, eight lanes per SIMD step.
+  uint32_t CollidingLanes(const KinematicsBatch& k, int count) const;
   /// Smallest surface distance over enabled pairs (+inf without pairs).
   double MinDistance(const Kinematics& k) const;
   /// Enabled sphere pairs, grouped by link pair.
