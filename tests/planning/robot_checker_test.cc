@@ -479,6 +479,26 @@ TEST(SelfCollision, SrdfDisablesItsPairsAndNamesUnknownLinks) {
     }
     EXPECT_GT(colliding, 200);
     EXPECT_GT(apart, 3000);  // most link pairs are apart in most states
+    // Eight lanes at a time (and a last batch of three), the same answers state by state.
+    KinematicsBatch batch(panda);
+    const int n = panda->num_joints();
+    std::vector<double> states(KinematicsBatch::kLanes * size_t(n));
+    int batch_hits = 0;
+    for (int first = 0; first < 803; first += KinematicsBatch::kLanes) {
+      const int lanes = std::min(KinematicsBatch::kLanes, 803 - first);
+      for (int v = 0; v < lanes * n; ++v) {
+        states[v] = std::uniform_real_distribution<double>(panda->joints()[v % n].lower, panda->joints()[v % n].upper)(rng);
+      }
+      batch.Update(states.data(), lanes);
+      const uint32_t hits = pairs->CollidingLanes(batch, lanes);
+      ASSERT_EQ(hits >> lanes, 0u);
+      for (int lane = 0; lane < lanes; ++lane) {
+        k.Update(&states[size_t(lane) * n]);
+        ASSERT_EQ((hits >> lane) & 1, uint32_t{pairs->InCollision(k)}) << "state " << first + lane;
+        batch_hits += (hits >> lane) & 1;
+      }
+    }
+    EXPECT_GT(batch_hits, 50);
   }
   // Without an SRDF, sampling disables adjacent links and pairs never or always in contact.
   auto sampled = SelfCollision::FromSampling(*panda, 2000, 1);

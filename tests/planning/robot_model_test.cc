@@ -286,6 +286,18 @@ void ExpectBatchMatchesKinematics(const std::shared_ptr<const RobotModel>& model
           ASSERT_TRUE((batch.link_bounds(lane)[l].array() == k.link_bound(static_cast<int>(l)).array()).all())
               << model->name() << " count " << count << " lane " << lane << " link " << l;
         }
+        // And lane by lane (x lanes, y lanes, z lanes), as the self-collision test reads them.
+        constexpr int L = KinematicsBatch::kLanes;
+        for (size_t i = 0; i < model->spheres().size(); ++i) {
+          const float* c = batch.sphere_lanes(static_cast<int>(i));
+          const Eigen::Vector4f& want = k.sphere(static_cast<int>(i));
+          ASSERT_TRUE(c[lane] == want.x() && c[L + lane] == want.y() && c[2 * L + lane] == want.z()) << "sphere " << i;
+        }
+        for (size_t l = 0; l < model->links().size(); ++l) {
+          const float* c = batch.link_bound_lanes(static_cast<int>(l));
+          const Eigen::Vector4f& want = k.link_bound(static_cast<int>(l));
+          ASSERT_TRUE(c[lane] == want.x() && c[L + lane] == want.y() && c[2 * L + lane] == want.z()) << "link " << l;
+        }
       }
     }
   }
