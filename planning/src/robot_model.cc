@@ -589,7 +589,7 @@ void Kinematics::Update(const double* q) {
     ComposeJoint<double>(J, joints[link.joint], axis_[link.joint], cos_[link.joint], sin_[link.joint], q[link.joint], &T);
 #endif
   }
-  // World spheres in single precision: one vectorised 4 × 4 product each.
+  // World spheres in single precision, from the poses rounded to float.
   for (size_t l = 0; l < links.size(); ++l) {
     T_world_link_f_[l].topRows<3>() = T_world_link_[l].matrix().topRows<3>().cast<float>();
   }
@@ -648,7 +648,6 @@ void Kinematics::SphereJacobian(int i, Eigen::Ref<Eigen::Matrix<double, 3, Eigen
   }
 }
 
-
 KinematicsBatch::KinematicsBatch(std::shared_ptr<const RobotModel> model)
     : tables_(model), num_spheres_(model->spheres().size()), num_links_(model->links().size()) {
   Lanes zero, one;
@@ -669,6 +668,8 @@ KinematicsBatch::KinematicsBatch(std::shared_ptr<const RobotModel> model)
 }
 
 void KinematicsBatch::Update(const double* q, int count) {
+  if (count < 1) return;
+  count = std::min(count, kLanes);
   const Kinematics& k = tables_;
   const std::vector<Link>& links = k.model_->links();
   const std::vector<Joint>& joints = k.model_->joints();

@@ -160,8 +160,9 @@ class KinematicsBatch {
  public:
   static constexpr int kLanes = 8;
   explicit KinematicsBatch(std::shared_ptr<const RobotModel> model);
-  /// States q + s · num_joints for s < count, 1 <= count <= kLanes (values not checked, as
-  /// Kinematics::Update: a state outside the limits gives meaningless spheres, nothing worse).
+  /// States q + s · num_joints for s < count, 1 <= count <= kLanes (nothing below 1, kLanes above;
+  /// values not checked, as Kinematics::Update: a state outside the limits gives meaningless
+  /// spheres, nothing worse).
   void Update(const double* q, int count);
   /// After the last Update, lane (< its count): sphere i as (x, y, z, r) and link l's bounding
   /// sphere, as Kinematics::sphere and Kinematics::link_bound give them.
