@@ -136,23 +136,26 @@ StateReport RobotChecker::Evaluate(const double* q, Scratch* s, Scratch::Level* 
 
 StateReport RobotChecker::CheckState(const double* q, Scratch* scratch) const { return Evaluate(q, scratch); }
 
-bool RobotChecker::IsValid(const double* q, Scratch* s) const {
-  if (!WithinLimits(*model_, q)) return false;
-  s->kinematics.Update(q);
-  const std::vector<Eigen::Vector4f>& spheres = s->kinematics.spheres();
+bool RobotChecker::EnvironmentFree(Span<const Sphere> spheres, Scratch* s) const {
   // The sphere that collided last time first (a planner's next state is usually near its last
-  // one), then the environment up to its first sphere that is not free, then self-collision: most
-  // invalid states of a cluttered scene are found among the first spheres.
+  // one), then the environment up to its first sphere that is not free: most invalid states of a
+  // cluttered scene are found among the first spheres.
   const float margin = config_.margin_m;
-  if (s->last_collider >= 0 &&
-      environment_->FirstNotFree(Span<const Sphere>(&spheres[s->last_collider], 1), margin, config_.unknown) == 0) {
+  if (s->last_collider >= 0 && environment_->FirstNotFree(spheres.subspan(s->last_collider, 1), margin, config_.unknown) == 0) {
     return false;
   }
   if (const int hit = environment_->FirstNotFree(spheres, margin, config_.unknown); hit >= 0) {
     s->last_collider = hit;
     return false;
   }
-  return self_ == nullptr || !self_->InCollision(s->kinematics);
+  return true;
+}
+
+bool RobotChecker::IsValid(const double* q, Scratch* s) const {
+  if (!WithinLimits(*model_, q)) return false;
+  s->kinematics.Update(q);
+  // The environment first, then self-collision.
+  return EnvironmentFree(s->kinematics.spheres(), s) && (self_ == nullptr || !self_->InCollision(s->kinematics));
 }
 
 void RobotChecker::CheckStates(const double* q, size_t count, Scratch* s, StateReport* out) const {
@@ -177,13 +180,26 @@ MotionReport RobotChecker::CheckMotionDiscrete(const double* a, const double* b,
   for (int j = 0; j < n; ++j) longest = std::max(longest, std::abs(b[j] - a[j]));
   const int steps = std::max(1, static_cast<int>(std::ceil(longest / config_.motion_resolution)));
   MotionReport r;
-  for (int k = 1; k <= steps; ++k) {
-    const double t = static_cast<double>(k) / steps;
-    for (int j = 0; j < n; ++j) s->q[j] = a[j] + t * (b[j] - a[j]);
-    ++r.states_checked;
-    if (!IsValid(s->q.data(), s)) {
-      r.last_valid_fraction = static_cast<double>(k - 1) / steps;
-      return r;
+  // IsValid's answers for KinematicsBatch::kLanes steps at a time, in order (the batch gives each
+  // state the spheres Kinematics would).
+  constexpr int kLanes = KinematicsBatch::kLanes;
+  if (s->batch == nullptr) s->batch = std::make_unique<KinematicsBatch>(model_);
+  s->lanes_q.resize(size_t(kLanes) * n);
+  for (int first = 1; first <= steps; first += kLanes) {
+    const int lanes = std::min(kLanes, steps - first + 1);
+    for (int lane = 0; lane < lanes; ++lane) {
+      const double t = static_cast<double>(first + lane) / steps;
+      for (int j = 0; j < n; ++j) s->lanes_q[size_t(lane) * n + j] = a[j] + t * (b[j] - a[j]);
+    }
+    s->batch->Update(s->lanes_q.data(), lanes);
+    const uint32_t self_hits = self_ == nullptr ? 0 : self_->CollidingLanes(*s->batch, lanes);
+    for (int lane = 0; lane < lanes; ++lane) {
+      ++r.states_checked;
+      if (!WithinLimits(*model_, &s->lanes_q[size_t(lane) * n]) || !EnvironmentFree(s->batch->spheres(lane), s) ||
+          ((self_hits >> lane) & 1)) {
+        r.last_valid_fraction = static_cast<double>(first + lane - 1) / steps;
+        return r;
+      }
     }
   }
   r.valid = true;

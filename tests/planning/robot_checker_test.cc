@@ -145,6 +145,45 @@ TEST_P(CheckerContract, BatchReportsAreEachStatesReport) {
   EXPECT_GT(verdicts[static_cast<int>(Verdict::kEnvironment)], 10);
 }
 
+// Discrete motions (eight steps per kinematics batch) stop where IsValid, step by step, first
+// refuses a state, with the same counts; some motions leave the joint limits on the way.
+TEST_P(CheckerContract, DiscreteMotionsAreStepByStepValidity) {
+  auto arm = ReachingArm();
+  auto self = SelfCollision::FromSampling(*arm, 2000, 3);
+  CheckerConfig config;
+  config.motion_resolution = 0.013;
+  auto checker = *RobotChecker::Create(arm, self, Environment(), config);
+  auto scratch = checker->NewScratch();
+  auto reference = checker->NewScratch();
+  std::mt19937 rng(31);
+  int refused = 0, free = 0;
+  for (int m = 0; m < 300; ++m) {
+    double a[3], b[3];
+    for (int j = 0; j < 3; ++j) {
+      const Joint& joint = arm->joints()[j];
+      a[j] = std::uniform_real_distribution<double>(joint.lower, joint.upper)(rng);
+      b[j] = a[j] + std::uniform_real_distribution<double>(-0.8, 0.8)(rng);  // may leave the limits
+    }
+    const MotionReport r = checker->CheckMotionDiscrete(a, b, scratch.get());
+    double longest = 0.0;
+    for (int j = 0; j < 3; ++j) longest = std::max(longest, std::abs(b[j] - a[j]));
+    const int steps = std::max(1, static_cast<int>(std::ceil(longest / config.motion_resolution)));
+    int k = 1;
+    for (; k <= steps; ++k) {
+      double q[3];
+      for (int j = 0; j < 3; ++j) q[j] = a[j] + static_cast<double>(k) / steps * (b[j] - a[j]);
+      if (!checker->IsValid(q, reference.get())) break;
+    }
+    ASSERT_EQ(r.valid, k > steps) << GetParam() << " motion " << m;
+    ASSERT_EQ(r.states_checked, static_cast<size_t>(std::min(k, steps))) << GetParam() << " motion " << m;
+    ASSERT_EQ(r.last_valid_fraction, r.valid ? 1.0 : static_cast<double>(k - 1) / steps) << GetParam() << " motion " << m;
+    refused += !r.valid;
+    free += r.valid;
+  }
+  EXPECT_GT(refused, 30);
+  EXPECT_GT(free, 30);
+}
+
 INSTANTIATE_TEST_SUITE_P(BothMaps, CheckerContract, ::testing::Values("esdf", "fcl_octree"));
 
 std::string Read(const std::string& path) {

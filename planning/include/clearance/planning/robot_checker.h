@@ -56,7 +56,8 @@ class RobotChecker {
   struct Scratch {
     explicit Scratch(std::shared_ptr<const RobotModel> model);
     Kinematics kinematics;
-    std::unique_ptr<KinematicsBatch> batch;  // CheckStates, made on its first call
+    std::unique_ptr<KinematicsBatch> batch;  // CheckStates and discrete motions, made on first use
+    std::vector<double> lanes_q;             // discrete motions: the batch's states
     std::vector<SphereCheck> checks;
     std::vector<float> enough;  // certified motions: the clearance each sphere needs at most
     std::vector<double> a, b, q;
@@ -114,6 +115,8 @@ class RobotChecker {
   // same segments are certified as with exact values. (Full reports read every sphere exactly:
   // re-reading bounded spheres until the least clearance is exact cost more than it saved.)
   StateReport Evaluate(const double* q, Scratch* s, Scratch::Level* out = nullptr, double scale = 0.0) const;
+  // IsValid's environment part for a state's world spheres (the last colliding sphere first).
+  bool EnvironmentFree(Span<const Sphere> spheres, Scratch* s) const;
   // The report of a state within the limits from its world spheres and its self-collision verdict.
   StateReport Report(Span<const Sphere> spheres, bool self_collides) const;
   // Certifies the sub-segment [ta, tb] of scratch a → b given the clearances at its ends, which
