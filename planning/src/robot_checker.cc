@@ -16,7 +16,7 @@ Status CheckerConfig::Validate() const {
 }
 
 RobotChecker::Scratch::Scratch(std::shared_ptr<const RobotModel> model)
-    : kinematics(model), checks(model->spheres().size()), enough(model->spheres().size()), a(model->num_joints()),
+    : kinematics(model), batch(model), checks(model->spheres().size()), enough(model->spheres().size()), a(model->num_joints()),
       b(model->num_joints()), q(model->num_joints()) {}
 
 Expected<std::shared_ptr<RobotChecker>> RobotChecker::Create(std::shared_ptr<const RobotModel> model,
@@ -162,14 +162,13 @@ void RobotChecker::CheckStates(const double* q, size_t count, Scratch* s, StateR
   // Kinematics for KinematicsBatch::kLanes states at a time (the same spheres as one by one).
   const int n = model_->num_joints();
   constexpr size_t kLanes = KinematicsBatch::kLanes;
-  if (s->batch == nullptr) s->batch = std::make_unique<KinematicsBatch>(model_);
   for (size_t begin = 0; begin < count; begin += kLanes) {
     const int lanes = static_cast<int>(std::min(kLanes, count - begin));
-    s->batch->Update(q + begin * n, lanes);
-    const uint32_t self_hits = self_ == nullptr ? 0 : self_->CollidingLanes(*s->batch, lanes);
+    s->batch.Update(q + begin * n, lanes);
+    const uint32_t self_hits = self_ == nullptr ? 0 : self_->CollidingLanes(s->batch, lanes);
     for (int lane = 0; lane < lanes; ++lane) {
       const double* state = q + (begin + lane) * n;
-      out[begin + lane] = WithinLimits(*model_, state) ? Report(s->batch->spheres(lane), (self_hits >> lane) & 1) : OutOfBounds();
+      out[begin + lane] = WithinLimits(*model_, state) ? Report(s->batch.spheres(lane), (self_hits >> lane) & 1) : OutOfBounds();
     }
   }
 }
@@ -183,7 +182,6 @@ MotionReport RobotChecker::CheckMotionDiscrete(const double* a, const double* b,
   // IsValid's answers for KinematicsBatch::kLanes steps at a time, in order (the batch gives each
   // state the spheres Kinematics would).
   constexpr int kLanes = KinematicsBatch::kLanes;
-  if (s->batch == nullptr) s->batch = std::make_unique<KinematicsBatch>(model_);
   s->lanes_q.resize(size_t(kLanes) * n);
   for (int first = 1; first <= steps; first += kLanes) {
     const int lanes = std::min(kLanes, steps - first + 1);
@@ -191,11 +189,11 @@ MotionReport RobotChecker::CheckMotionDiscrete(const double* a, const double* b,
       const double t = static_cast<double>(first + lane) / steps;
       for (int j = 0; j < n; ++j) s->lanes_q[size_t(lane) * n + j] = a[j] + t * (b[j] - a[j]);
     }
-    s->batch->Update(s->lanes_q.data(), lanes);
-    const uint32_t self_hits = self_ == nullptr ? 0 : self_->CollidingLanes(*s->batch, lanes);
+    s->batch.Update(s->lanes_q.data(), lanes);
+    const uint32_t self_hits = self_ == nullptr ? 0 : self_->CollidingLanes(s->batch, lanes);
     for (int lane = 0; lane < lanes; ++lane) {
       ++r.states_checked;
-      if (!WithinLimits(*model_, &s->lanes_q[size_t(lane) * n]) || !EnvironmentFree(s->batch->spheres(lane), s) ||
+      if (!WithinLimits(*model_, &s->lanes_q[size_t(lane) * n]) || !EnvironmentFree(s->batch.spheres(lane), s) ||
           ((self_hits >> lane) & 1)) {
         r.last_valid_fraction = static_cast<double>(first + lane - 1) / steps;
         return r;
@@ -245,15 +243,15 @@ bool RobotChecker::Covered(double scale, const Bounds& a, const Bounds& b, const
     if (pending != nullptr) pending->pending.push_back(static_cast<int>(i));
   }
   if (self_ == nullptr) return covered;
-  // Link pairs whose bounds cover their travel first, together or one end alone; the sphere pairs
-  // of the others. Both ends computed those: an end skips them only when its bound alone covers a
-  // segment at least as long, and then it covers this one alone (its pairs are never read).
+  // Link pairs whose bounds cover their travel first; the sphere pairs of the others. Both ends
+  // computed those: an end skips them only when its bound alone covers a segment at least as
+  // long, and bounds are >= 0, so then the sum covers this one (its pairs are never read).
   const auto& p = self_->sphere_pairs();
   const auto& links = self_->link_pairs();
   for (size_t l = 0; l < links.size() && (covered || pending != nullptr); ++l) {
     const SelfCollision::LinkPairRange& lp = links[l];
     const double need = scale * LinkTravel(s, lp);
-    if (a.links[l] > need || b.links[l] > need || static_cast<double>(a.links[l]) + b.links[l] > need) continue;
+    if (static_cast<double>(a.links[l]) + b.links[l] > need) continue;
     for (size_t k = lp.pair_begin; k < lp.pair_end; ++k) {
       if (static_cast<double>(a.pairs[k]) + b.pairs[k] > scale * (travel[p[k].first] + travel[p[k].second])) continue;
       covered = false;

@@ -462,6 +462,19 @@ void ComposeFixedFrame(const Pose& P, const Eigen::Isometry3d& F, const Frame& f
   }
 }
 
+// Rodrigues' rotation about the unit axis k by the angle of cosine c and sine s, entry by entry:
+// R = c·I + (1 − c)·k kᵀ + s·[k]×.
+template <class V>
+void AxisRotation(const Eigen::Vector3d& k, const V& c, const V& s, V (&R)[3][3]) {
+  const V one_minus_c = 1.0 - c;
+  for (int r = 0; r < 3; ++r) {
+    for (int q = 0; q < 3; ++q) {
+      const double cross = r == q ? 0.0 : (((q - r + 3) % 3 == 1) ? -1.0 : 1.0) * k[3 - r - q];
+      R[r][q] = Fma(one_minus_c, k[r] * k[q], r == q ? c : s * cross);
+    }
+  }
+}
+
 // Joint j's motion (cos c, sin s of its value v) after its frame J.
 template <class V, class Pose>
 void ComposeJoint(const Pose& J, const Joint& j, int axis, const V& c, const V& s, const V& v, Pose* out) {
@@ -485,16 +498,9 @@ void ComposeJoint(const Pose& J, const Joint& j, int axis, const V& c, const V& 
     }
     return;
   }
-  // Rodrigues: R = c·I + (1 − c)·k kᵀ + s·[k]×, then M = J·R.
-  const Eigen::Vector3d& k = j.axis;
-  const V one_minus_c = 1.0 - c;
+  // A general axis: M = J·R.
   V R[3][3];
-  for (int r = 0; r < 3; ++r) {
-    for (int q = 0; q < 3; ++q) {
-      const double cross = r == q ? 0.0 : (((q - r + 3) % 3 == 1) ? -1.0 : 1.0) * k[3 - r - q];
-      R[r][q] = Fma(one_minus_c, k[r] * k[q], r == q ? c : s * cross);
-    }
-  }
+  AxisRotation(j.axis, c, s, R);
   for (int q = 0; q < 3; ++q) {
     for (int r = 0; r < 3; ++r) M(r, q) = Fma(J(r, 0), R[0][q], Fma(J(r, 1), R[1][q], J(r, 2) * R[2][q]));
   }
@@ -544,15 +550,8 @@ inline void ComposeJointColumns(const Eigen::Matrix4d& J, const Joint& j, int ax
     SetCol(M, b, _mm256_fmadd_pd(vc, jb, _mm256_xor_pd(_mm256_mul_pd(vs, ja), sign)));
     return;
   }
-  const Eigen::Vector3d& k = j.axis;
-  const double one_minus_c = 1.0 - c;
   double R[3][3];
-  for (int r = 0; r < 3; ++r) {
-    for (int q = 0; q < 3; ++q) {
-      const double cross = r == q ? 0.0 : (((q - r + 3) % 3 == 1) ? -1.0 : 1.0) * k[3 - r - q];
-      R[r][q] = Fma(one_minus_c, k[r] * k[q], r == q ? c : s * cross);
-    }
-  }
+  AxisRotation(j.axis, c, s, R);
   for (int q = 0; q < 3; ++q) {
     SetCol(M, q, _mm256_fmadd_pd(j0, _mm256_set1_pd(R[0][q]),
                                  _mm256_fmadd_pd(j1, _mm256_set1_pd(R[1][q]), _mm256_mul_pd(j2, _mm256_set1_pd(R[2][q])))));

@@ -154,7 +154,7 @@ inline float Distance2(const Eigen::Vector4f& a, const Eigen::Vector4f& b) {
   const float dx = a.x() - b.x(), dy = a.y() - b.y(), dz = a.z() - b.z();
   return internal::Fma(dz, dz, internal::Fma(dy, dy, dx * dx));
 }
-constexpr float kSphereSlack = 1e-6f;  // for the float sphere tests below
+constexpr float kSphereSlack = 1e-6f;  // a micrometre: the rounding of float sphere centres
 }  // namespace
 
 bool SelfCollision::InCollision(std::span<const Eigen::Vector4f> spheres,
@@ -229,12 +229,11 @@ uint32_t SelfCollision::CollidingLanes(const KinematicsBatch& k, int count) cons
 }
 
 void SelfCollision::LinkPairBounds(const Kinematics& k, std::span<float> out) const {
-  // Sphere distances are taken between float centres: a micrometre covers their rounding.
-  constexpr float kSlack = 1e-6f;
+  // Sphere distances are taken between float centres: kSphereSlack covers their rounding.
   for (size_t p = 0; p < link_pairs_.size(); ++p) {
     const Eigen::Vector4f& a = k.link_bound(link_pairs_[p].link_a);
     const Eigen::Vector4f& b = k.link_bound(link_pairs_[p].link_b);
-    out[p] = std::max(0.0f, (a.head<3>() - b.head<3>()).norm() - a.w() - b.w() - kSlack);
+    out[p] = std::max(0.0f, (a.head<3>() - b.head<3>()).norm() - a.w() - b.w() - kSphereSlack);
   }
 }
 

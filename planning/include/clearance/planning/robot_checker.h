@@ -56,7 +56,7 @@ class RobotChecker {
   struct Scratch {
     explicit Scratch(std::shared_ptr<const RobotModel> model);
     Kinematics kinematics;
-    std::unique_ptr<KinematicsBatch> batch;  // CheckStates and discrete motions, made on first use
+    KinematicsBatch batch;  // CheckStates and discrete motions
     std::vector<double> lanes_q;             // discrete motions: the batch's states
     std::vector<SphereCheck> checks;
     std::vector<float> enough;  // certified motions: the clearance each sphere needs at most

@@ -176,7 +176,6 @@ class KinematicsBatch {
   /// the model's, the same in every lane).
   const float* sphere_lanes(int i) const { return sphere_lanes_.data() + size_t(i) * 3 * kLanes; }
   const float* link_bound_lanes(int link) const { return bound_lanes_.data() + size_t(link) * 3 * kLanes; }
-  const RobotModel& model() const { return tables_.model(); }
 
  private:
   using Lanes = internal::DoubleLanes;
