@@ -567,6 +567,14 @@ grpc::Status PlanningServiceImpl::Plan(grpc::ServerContext* context, const v1::M
     plan.simplify = !request->skip_simplification();
     plan.certified_motions = b.certified;
     plan.velocity_scale = scale;
+    plan.escape_endpoints = request->escape_endpoints();
+    if (request->has_escape_max_depth_m()) {
+      const double depth = request->escape_max_depth_m();
+      if (!(depth >= 0.0) || !std::isfinite(depth)) {
+        return InvalidArgument("escape_max_depth_m must be finite and >= 0, got " + Num(depth));
+      }
+      plan.escape.max_depth_m = static_cast<float>(depth);
+    }
 
     planning::PipelineResult result = planning::PlanPipeline(b.checker, b.field, pipeline, plan, optimizer);
     const planning::PlanResult& r = result.plan;
@@ -580,6 +588,8 @@ grpc::Status PlanningServiceImpl::Plan(grpc::ServerContext* context, const v1::M
     if (r.ok()) {
       TrajectoryToProto(model, r.waypoints, r.times_s, reply->mutable_trajectory());
       reply->set_path_length(r.path_length);
+      reply->set_start_escape_waypoints(static_cast<uint32_t>(r.start_escape));
+      reply->set_goal_escape_waypoints(static_cast<uint32_t>(r.goal_escape));
       reply->set_min_clearance_m(
           planning::MinClearanceAlongPath(*b.checker, r.waypoints, b.checker->config().motion_resolution));
     }

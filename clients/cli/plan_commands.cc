@@ -188,10 +188,12 @@ const char* VerdictName(int v) {
 }  // namespace
 
 const char* const kPlanUsage = R"(  plan ROBOT --start Q,Q,... --goal Q,Q,... [--planner NAME] [--time S] [--checker esdf|occupancy]
-       [--unknown occupied|free] [--margin M] [--out FILE.csv|FILE.json]
+       [--unknown occupied|free] [--margin M] [--escape-endpoints [--escape-depth M]] [--out FILE.csv|FILE.json]
                           plans start → goal (RRTConnect default; RRTstar, PRM, LazyPRM, BITstar, KPIECE1,
                           chomp, <planner>+chomp); prints the MoveIt error code and stage timings,
-                          writes the timed trajectory
+                          writes the timed trajectory; --escape-endpoints: a start or goal the map alone
+                          refuses (within the margin, or up to --escape-depth (0.02) m inside) is left
+                          along a path on which no sphere comes closer to an obstacle
   check ROBOT (--states "Q,..;Q,.." | --states-file FILE.csv | --random N) [--checker esdf|occupancy]
        [--unknown occupied|free] [--margin M] [--trajectory | --compare]
                           a verdict and clearance per state; --trajectory: the states as one
@@ -203,7 +205,7 @@ const char* const kPlanUsage = R"(  plan ROBOT --start Q,Q,... --goal Q,Q,... [-
 
 const char* const kPlanOptions[] = {"--urdf", "--spheres", "--srdf", "--robot-id", "--free-sphere", "--bounds",
                                     "--start", "--goal", "--planner", "--time", "--checker", "--unknown",
-                                    "--states", "--states-file", "--random", nullptr};
+                                    "--states", "--states-file", "--random", "--escape-depth", nullptr};
 
 int PlanCommand(client::Client& client, std::map<std::string, std::string>& opts) {
   v1::LoadRobotReply robot;
@@ -224,6 +226,12 @@ int PlanCommand(client::Client& client, std::map<std::string, std::string>& opts
   if (int rc = Options(opts, opts.count("--checker") ? opts["--checker"] : "esdf", request.mutable_options()); rc != 0) {
     return rc;
   }
+  request.set_escape_endpoints(opts.count("--escape-endpoints") > 0);
+  if (opts.count("--escape-depth")) {
+    std::vector<double> d;
+    if (!ParseNumbers(opts["--escape-depth"], ',', &d) || d.size() != 1) return Fail("--escape-depth takes metres");
+    request.set_escape_max_depth_m(d[0]);
+  }
   v1::MotionPlanResponse response;
   grpc::Status s = client.Plan(request, &response);
   if (!s.ok()) return FailRpc("Plan", s);
@@ -237,6 +245,10 @@ int PlanCommand(client::Client& client, std::map<std::string, std::string>& opts
               response.trajectory().num_waypoints(), response.path_length(), response.min_clearance_m(),
               static_cast<unsigned long long>(response.state_checks()),
               client::UnpackDoubles(response.trajectory().times_from_start_s_f64()).back());
+  if (response.start_escape_waypoints() + response.goal_escape_waypoints() > 0) {
+    std::printf("  escapes: %u waypoints leave the start, %u reach the goal\n", response.start_escape_waypoints(),
+                response.goal_escape_waypoints());
+  }
   if (response.has_optimize()) {
     std::printf("  chomp: %u iterations, cost %.4g → %.4g, %s\n", response.optimize().iterations(),
                 response.optimize().cost_before(), response.optimize().cost_after(),

@@ -63,12 +63,19 @@ PipelineResult PlanPipeline(std::shared_ptr<const RobotChecker> checker, std::sh
     result.message = "chomp needs a distance field (the occupancy checker has none)";
     return out;
   }
+  // The escapes (when the request lets the endpoints be left) stay as they are: chomp optimises
+  // the searched path between them.
+  SearchEnds ends;
   if (!pipeline.ompl.empty()) {
     PlanRequest ompl_request = request;
     ompl_request.planner = pipeline.ompl;
     ompl_request.smooth = request.smooth && !pipeline.chomp;  // chomp smooths the shortcut path
     result = Plan(checker, ompl_request);
     if (!result.ok() || !pipeline.chomp) return out;
+    const auto& w = result.waypoints;
+    ends.start_escape.assign(w.begin(), w.begin() + result.start_escape + 1);
+    ends.goal_escape.assign(w.end() - result.goal_escape - 1, w.end());
+    result.waypoints.assign(w.begin() + result.start_escape, w.end() - result.goal_escape);
   } else {
     // CHOMP alone: the same input checks as the OMPL stage makes.
     if (!(request.time_limit_s > 0.0) || !std::isfinite(request.time_limit_s)) {
@@ -77,11 +84,10 @@ PipelineResult PlanPipeline(std::shared_ptr<const RobotChecker> checker, std::sh
       return out;
     }
     auto scratch = checker->NewScratch();
-    if (!EndpointJointsValid(model, request, &result) ||
-        !EndpointStatesFree(*checker, request, scratch.get(), &result)) {
+    if (!EndpointJointsValid(model, request, &result) || !ResolveEnds(*checker, request, scratch.get(), &ends, &result)) {
       return out;
     }
-    result.waypoints = {request.start, request.goal};
+    result.waypoints = {ends.start(), ends.goal()};
   }
 
   // CHOMP with the budget left.
@@ -90,6 +96,7 @@ PipelineResult PlanPipeline(std::shared_ptr<const RobotChecker> checker, std::sh
   if (left_s <= 0.001) {
     if (have_path) {
       out.optimize_note = "no time left for chomp";
+      ends.Splice(std::vector<std::vector<double>>(result.waypoints), &result);
       result.total_ms = MsSince(t0);
       return out;
     }
@@ -118,7 +125,9 @@ PipelineResult PlanPipeline(std::shared_ptr<const RobotChecker> checker, std::sh
   if (use) {
     out.optimize_used = true;
     result.waypoints = o.waypoints;
-  } else if (!have_path) {
+  }
+  ends.Splice(std::vector<std::vector<double>>(result.waypoints), &result);
+  if (!use && !have_path) {
     result.code = PlanCode::kPlanningFailed;
     result.message = "chomp: " + out.optimize_note;
     result.waypoints.clear();

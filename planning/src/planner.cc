@@ -13,6 +13,7 @@
 #include <ompl/geometric/planners/rrt/RRTstar.h>
 #include <ompl/util/Console.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -190,19 +191,39 @@ bool EndpointJointsValid(const RobotModel& model, const PlanRequest& request, Pl
   return true;
 }
 
-bool EndpointStatesFree(const RobotChecker& checker, const PlanRequest& request, RobotChecker::Scratch* scratch,
-                        PlanResult* result) {
-  if (!checker.IsValid(request.start.data(), scratch)) {
-    result->code = PlanCode::kStartStateInCollision;
-    result->message = "the start state is in collision";
-    return false;
-  }
-  if (!checker.IsValid(request.goal.data(), scratch)) {
-    result->code = PlanCode::kGoalInCollision;
-    result->message = "the goal state is in collision";
+bool ResolveEnds(const RobotChecker& checker, const PlanRequest& request, RobotChecker::Scratch* scratch,
+                 SearchEnds* ends, PlanResult* result) {
+  for (const bool start : {true, false}) {
+    const std::vector<double>& q = start ? request.start : request.goal;
+    std::vector<std::vector<double>>& escape = start ? ends->start_escape : ends->goal_escape;
+    const StateReport report = checker.CheckState(q.data(), scratch);
+    std::string why;
+    if (report.valid()) {
+      escape = {q};
+      continue;
+    }
+    if (request.escape_endpoints && report.verdict == Verdict::kEnvironment) {
+      const Status s = checker.Escape(q.data(), request.escape, scratch, &escape);
+      if (s.ok()) {
+        if (!start) std::reverse(escape.begin(), escape.end());  // goal's escape ends at the goal
+        continue;
+      }
+      why = ", and it cannot be left: " + s.message();
+    }
+    result->code = start ? PlanCode::kStartStateInCollision : PlanCode::kGoalInCollision;
+    result->message = std::string(start ? "the start" : "the goal") + " state is in collision" + why;
     return false;
   }
   return true;
+}
+
+void SearchEnds::Splice(const std::vector<std::vector<double>>& searched, PlanResult* result) const {
+  std::vector<std::vector<double>>& w = result->waypoints;
+  w.assign(start_escape.begin(), start_escape.end() - 1);
+  w.insert(w.end(), searched.begin(), searched.end());
+  w.insert(w.end(), goal_escape.begin() + 1, goal_escape.end());
+  result->start_escape = start_escape.size() - 1;
+  result->goal_escape = goal_escape.size() - 1;
 }
 
 PlanResult Plan(std::shared_ptr<const RobotChecker> checker, const PlanRequest& request) {
@@ -222,7 +243,8 @@ PlanResult Plan(std::shared_ptr<const RobotChecker> checker, const PlanRequest& 
   Shared shared;
   shared.checker = checker;
   auto scratch = checker->NewScratch();
-  if (!EndpointStatesFree(*checker, request, scratch.get(), &result)) return result;
+  SearchEnds ends;
+  if (!ResolveEnds(*checker, request, scratch.get(), &ends, &result)) return result;
 
   const int n = model.num_joints();
   auto space = std::make_shared<ob::RealVectorStateSpace>(n);
@@ -238,8 +260,8 @@ PlanResult Plan(std::shared_ptr<const RobotChecker> checker, const PlanRequest& 
   og::SimpleSetup setup(si);
   ob::ScopedState<> start(space), goal(space);
   for (int j = 0; j < n; ++j) {
-    start[j] = request.start[j];
-    goal[j] = request.goal[j];
+    start[j] = ends.start()[j];
+    goal[j] = ends.goal()[j];
   }
   setup.setStartAndGoalStates(start, goal);
   setup.setPlanner(MakePlanner(request.planner, si));
@@ -285,22 +307,25 @@ PlanResult Plan(std::shared_ptr<const RobotChecker> checker, const PlanRequest& 
     }
     result.simplify_ms = Ms(simplify);
   }
+  std::vector<std::vector<double>> searched;
   for (size_t i = 0; i < path.getStateCount(); ++i) {
     const double* v = Values(path.getState(i));
-    result.waypoints.emplace_back(v, v + n);
+    searched.emplace_back(v, v + n);
   }
-  // The returned path is re-checked densely, whatever checked it during the search.
-  for (size_t i = 1; i < result.waypoints.size(); ++i) {
-    const MotionReport r = checker->CheckMotionDiscrete(result.waypoints[i - 1].data(), result.waypoints[i].data(), scratch.get());
+  // The searched path is re-checked densely, whatever checked it during the search (the escapes
+  // were checked by RobotChecker::Escape).
+  for (size_t i = 1; i < searched.size(); ++i) {
+    const MotionReport r = checker->CheckMotionDiscrete(searched[i - 1].data(), searched[i].data(), scratch.get());
     shared.checks += r.states_checked;
     if (!r.valid) {
       result.code = PlanCode::kInvalidMotionPlan;
-      result.message = "segment " + std::to_string(i - 1) + " failed the final check";
+      result.message = "segment " + std::to_string(i - 1 + ends.start_escape.size() - 1) + " failed the final check";
       result.state_checks = shared.checks;
       result.total_ms = Ms(t0);
       return result;
     }
   }
+  ends.Splice(searched, &result);
   result.path_length = PathLength(result.waypoints);
   result.times_s = TimeParameterize(model, result.waypoints, request.velocity_scale);
   result.code = PlanCode::kSuccess;

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <string>
 
 namespace clearance::planning {
 
@@ -406,6 +407,142 @@ MotionReport RobotChecker::CheckMotionCertified(const double* a, const double* b
   Travel(s, /*from_axes=*/true);
   r.valid = Certify(0.0, 1.0, start, end, 0, s, &r);
   return r;
+}
+
+double RobotChecker::LargestTravel(const double* step) const {
+  const int n = model_->num_joints();
+  double largest = 0.0;
+  for (size_t i = 0; i < model_->spheres().size(); ++i) {
+    double travel = 0.0;
+    for (int j = 0; j < n; ++j) travel += lever_[i * n + j] * std::abs(step[j]);
+    largest = std::max(largest, travel);
+  }
+  return largest;
+}
+
+bool RobotChecker::AboveFloors(const double* q, Span<const float> floor, float clear_to, Scratch* s, bool* valid) const {
+  *valid = false;
+  if (!WithinLimits(*model_, q)) return false;
+  s->kinematics.Update(q);
+  environment_->CheckBatch(s->kinematics.spheres(), config_.margin_m, config_.unknown, s->checks);
+  const bool need_observed = config_.unknown == UnknownPolicy::kOccupied && !unknown_bounded_;
+  bool all_free = true;
+  for (size_t i = 0; i < floor.size(); ++i) {
+    const SphereCheck& c = s->checks[i];
+    if (need_observed && c.state != Observation::kObserved) return false;
+    if (!(c.clearance_m >= floor[i])) return false;
+    all_free &= c.free && c.clearance_m >= clear_to;
+  }
+  if (self_ != nullptr && self_->InCollision(s->kinematics)) return false;
+  *valid = all_free;
+  return true;
+}
+
+Status RobotChecker::Escape(const double* q0, const EscapeOptions& o, Scratch* s,
+                            std::vector<std::vector<double>>* path) const {
+  path->clear();
+  if (!(o.max_depth_m >= 0.0f) || !(o.step_m > 0.0f) || !(o.max_travel_m > 0.0f) || !std::isfinite(o.max_depth_m) ||
+      !std::isfinite(o.step_m) || !std::isfinite(o.max_travel_m)) {
+    return InvalidArgument("escape: max_depth_m must be >= 0 and step_m, max_travel_m > 0 (all finite)");
+  }
+  if (!environment_->capabilities().gradient) {
+    return FailedPrecondition("the checker has no clearance gradients to leave it by");
+  }
+  const RobotModel& m = *model_;
+  const int n = m.num_joints();
+  if (!WithinLimits(m, q0)) return FailedPrecondition("it is outside the joint limits");
+  s->kinematics.Update(q0);
+  if (self_ != nullptr && self_->InCollision(s->kinematics)) return FailedPrecondition("it is in self-collision");
+  environment_->CheckBatch(s->kinematics.spheres(), config_.margin_m, config_.unknown, s->checks);
+  const size_t count = m.spheres().size();
+  const bool need_observed = config_.unknown == UnknownPolicy::kOccupied && !unknown_bounded_;
+  std::vector<float> floor(count);
+  bool valid = true;
+  for (size_t i = 0; i < count; ++i) {
+    const SphereCheck& c = s->checks[i];
+    const std::string name = "sphere " + std::to_string(i) + " (link " + m.links()[m.spheres()[i].link].name + ")";
+    if (need_observed && c.state != Observation::kObserved) {
+      return FailedPrecondition(name + " has its centre in unobserved space");
+    }
+    if (!(c.clearance_m >= -o.max_depth_m)) {
+      return FailedPrecondition(name + " is " + std::to_string(-c.clearance_m) + " m inside an obstacle (more than " +
+                                std::to_string(o.max_depth_m) + " m)");
+    }
+    floor[i] = std::min(config_.margin_m, c.clearance_m);
+    valid &= c.free;
+  }
+  path->emplace_back(q0, q0 + n);
+  if (valid) return Status::Ok();
+
+  // Up to a state whose spheres all clear the margin by step_m at least (a certified motion from a
+  // state just at the margin would have to bisect without end), along the hinge
+  // Σ_i max(0, target − clearance_i) in joint space: each sphere short of the target
+  // pushes along Jᵢᵀ ∇clearance, weighted by how short it is; the step is scaled so that no sphere
+  // can move more than step_m (lever arms), and halved while it would bring a sphere below its
+  // floor or into self-collision. Between two obstacles the gradient flips from one to the other
+  // (a distance field gives the nearest one's): the last step's direction is added to it first,
+  // which averages such a zig-zag into the way out between them.
+  const float target = config_.margin_m + o.step_m;
+  Eigen::Matrix<double, 3, Eigen::Dynamic> jac(3, n);
+  std::vector<double> q(q0, q0 + n), gradient(n), direction(n), previous(n, 0.0), step(n), next(n);
+  bool have_previous = false;
+  double travelled = 0.0;
+  while (travelled < o.max_travel_m) {
+    std::fill(gradient.begin(), gradient.end(), 0.0);
+    for (size_t i = 0; i < count; ++i) {
+      const SphereCheck& c = s->checks[i];
+      if (c.clearance_m >= target) continue;
+      s->kinematics.SphereJacobian(static_cast<int>(i), jac);
+      const Eigen::Vector3d g = c.gradient_W.cast<double>() * static_cast<double>(target - c.clearance_m);
+      for (int j = 0; j < n; ++j) gradient[j] += jac.col(j).dot(g);
+    }
+    const double largest = LargestTravel(gradient.data());
+    if (!(largest > 0.0)) {
+      path->clear();
+      return FailedPrecondition("the clearance gradients of its closest spheres cancel");
+    }
+    for (int j = 0; j < n; ++j) gradient[j] /= largest;
+    bool moved = false;
+    for (int candidate = have_previous ? 0 : 1; candidate < 2 && !moved; ++candidate) {
+      for (int j = 0; j < n; ++j) direction[j] = gradient[j] + (candidate == 0 ? previous[j] : 0.0);
+      const double length = LargestTravel(direction.data());
+      if (!(length > 0.0)) continue;
+      double scale = o.step_m / length;
+      for (int attempt = 0; attempt < 6 && !moved; ++attempt, scale *= 0.5) {
+        for (int j = 0; j < n; ++j) {
+          next[j] = std::clamp(q[j] + scale * direction[j], m.joints()[j].lower, m.joints()[j].upper);
+          step[j] = next[j] - q[j];
+        }
+        moved = AboveFloors(next.data(), floor, target, s, &valid);
+      }
+    }
+    if (!moved) {
+      path->clear();
+      return FailedPrecondition("no step up the clearance gradients keeps every sphere at least as clear as it is");
+    }
+    const double moved_by = LargestTravel(step.data());
+    for (int j = 0; j < n; ++j) previous[j] = moved_by > 0.0 ? step[j] / moved_by : 0.0;
+    have_previous = moved_by > 0.0;
+    travelled += moved_by;
+    q = next;
+    path->push_back(q);
+    if (!valid) continue;
+    if (!o.straighten) return Status::Ok();
+    // One straight motion instead of the steps when it passes the same test.
+    const std::vector<double> a = path->front();
+    for (int j = 0; j < n; ++j) step[j] = q[j] - a[j];
+    const int samples = std::max(1, static_cast<int>(std::ceil(LargestTravel(step.data()) / o.step_m)));
+    bool straight = true;
+    for (int k = 1; k < samples && straight; ++k) {
+      for (int j = 0; j < n; ++j) next[j] = a[j] + step[j] * k / samples;
+      bool unused;
+      straight = AboveFloors(next.data(), floor, target, s, &unused);
+    }
+    if (straight) *path = {a, q};
+    return Status::Ok();
+  }
+  path->clear();
+  return FailedPrecondition("no valid state within " + std::to_string(o.max_travel_m) + " m of sphere travel");
 }
 
 }  // namespace clearance::planning

@@ -37,13 +37,17 @@ const char* kPlanHelp =
     "  --unknown POLICY       occupied | free (default: occupied on perceived maps, free on known ones)\n"
     "  --voxel-size M         perceived map resolution (default 0.02)\n"
     "  --margin M             clearance every sphere must exceed (default: half a voxel on perceived maps, 0)\n"
+    "  --escape-endpoints     a start or goal the map alone refuses is left along a path up the clearance gradients on\n"
+    "                         which no sphere comes closer to an obstacle (RobotChecker::Escape) instead of being refused\n"
+    "  --escape-depth M       how deep inside an obstacle (by the map) an escaped endpoint's spheres may be (default 0.02)\n"
     "  --octomap-exact        OctoMap's exact (not discretised) insertion on perceived maps (slow)\n"
     "  --per-family N         at most N problems of each family (default all)\n"
     "  --family LIST          only the families whose name contains one of these (comma-separated)\n"
     "  --floor-z Z            perceived maps: the rendered floor's top (default -0.5; the robot's base is at 0)\n"
     "  --wrist-link LINK      perceived maps: also an eye-in-hand view from this link at the start and at the goal,\n"
     "                         15 cm back along its z axis (default panda_hand when the robot has it; none: off)\n"
-    "  --json                 one JSON object per checker (one per line)\n";
+    "  --json                 one JSON object per checker (one per line)\n"
+    "  --log                  one line per problem and checker on stderr: family, name, code, ms, gt clearance, message\n";
 
 std::string Read(const std::string& path) {
   std::ifstream in(path);
@@ -68,6 +72,7 @@ struct Tally {
   int endpoint_unobserved{0}, endpoint_within_margin{0}, endpoint_penetrating{0}, endpoint_self{0};
   std::vector<double> endpoint_true_clearance_mm;
   std::vector<double> gt_penetration_mm;  // returned paths that touch the primitives: how deep, at worst
+  int escaped{0}, escaped_gt_free{0};     // solved problems whose path leaves or reaches an endpoint by an escape
 };
 
 void AddTally(JsonObject* json, const std::string& prefix, const Tally& t) {
@@ -92,6 +97,10 @@ void AddTally(JsonObject* json, const std::string& prefix, const Tally& t) {
     json->Add(prefix + "refused_endpoint_self_collision", t.endpoint_self);
     json->Add(prefix + "refused_endpoint_true_clearance_mm_median", Median(t.endpoint_true_clearance_mm));
   }
+  if (t.escaped > 0) {
+    json->Add(prefix + "solved_with_escape", t.escaped);
+    json->Add(prefix + "solved_with_escape_gt_collision_free_rate", double(t.escaped_gt_free) / t.escaped);
+  }
   if (!t.solved_ms.empty()) {
     json->Add(prefix + "solved_plan_ms_median", Median(t.solved_ms));
     json->Add(prefix + "solved_ompl_ms_median", Median(t.ompl_ms));
@@ -114,8 +123,8 @@ int RunPlan(int argc, char** argv) {
   auto fail = [](const Status& s) { return Fail("plan", s); };
   Expected<Args> parsed = Args::Parse(argc, argv, {"problems", "robot", "srdf", "map", "checker", "planner", "time-limit",
                                                    "per-family", "unknown", "voxel-size", "margin", "family", "floor-z",
-                                                   "wrist-link"},
-                                      {"json", "octomap-exact"});
+                                                   "wrist-link", "escape-depth"},
+                                      {"json", "octomap-exact", "escape-endpoints", "log"});
   if (!parsed) return fail(parsed.error());
   const Args& args = *parsed;
   const std::string archive = args.Get("problems", "../shared/robots/franka_panda/vamp/problems.tar.bz2");
@@ -146,7 +155,9 @@ int RunPlan(int argc, char** argv) {
   Expected<double> margin = args.GetDouble("margin", map == "perceived" ? 0.5 * (voxel ? *voxel : 0.02) : 0.0);
   Expected<int> per_family = args.GetInt("per-family", 0);
   Expected<double> floor_z = args.GetDouble("floor-z", -0.5);
-  for (const Status& s : {time_limit.status(), voxel.status(), margin.status(), per_family.status(), floor_z.status()}) {
+  Expected<double> escape_depth = args.GetDouble("escape-depth", 0.02);
+  for (const Status& s : {time_limit.status(), voxel.status(), margin.status(), per_family.status(), floor_z.status(),
+                          escape_depth.status()}) {
     if (!s.ok()) return fail(s);
   }
   auto robot = planning::RobotModel::FromUrdfFile(args.Get("robot", dir + "panda_spherized.urdf"));
@@ -266,6 +277,8 @@ int RunPlan(int argc, char** argv) {
       request.goal = p.goal;
       request.time_limit_s = *time_limit;
       request.certified_motions = (*checker)->can_certify();
+      request.escape_endpoints = args.Has("escape-endpoints");
+      request.escape.max_depth_m = static_cast<float>(*escape_depth);
       const auto t0 = std::chrono::steady_clock::now();
       const planning::PipelineResult result =
           planning::PlanPipeline(*checker, env.field, *pipeline, request, planning::OptimizerConfig{});
@@ -294,6 +307,12 @@ int RunPlan(int argc, char** argv) {
         auto truth_scratch = (*truth)->NewScratch();
         true_clearance_mm = 1000.0 * (*truth)->CheckState(q.data(), truth_scratch.get()).min_clearance_m;
       }
+      if (args.Has("log")) {
+        std::cerr << p.family << ' ' << p.name << ' ' << name << ' ' << planning::PlanCodeName(r.code) << ' ' << ms
+                  << " ms gt " << (r.ok() ? std::to_string(1000.0 * gt_clearance) + " mm" : std::string("-"))
+                  << " escapes " << r.start_escape << '/' << r.goal_escape << (r.message.empty() ? "" : ": ") << r.message
+                  << '\n';
+      }
       for (Tally* t : {&families[name][p.family], &all[name]}) {
         if (refusal >= 0) {
           (refusal == 0   ? t->endpoint_unobserved
@@ -310,6 +329,10 @@ int RunPlan(int argc, char** argv) {
         if (!r.ok()) continue;
         ++t->solved;
         t->gt_free += gt_free;
+        if (r.start_escape + r.goal_escape > 0) {
+          ++t->escaped;
+          t->escaped_gt_free += gt_free;
+        }
         if (!gt_free) t->gt_penetration_mm.push_back(-1000.0 * gt_clearance);
         t->length.push_back(r.path_length);
         t->solved_ms.push_back(ms);
@@ -330,6 +353,8 @@ int RunPlan(int argc, char** argv) {
     json.Add("unknown", unknown_name);
     json.Add("margin_m", *margin);
     json.Add("motions", name == "esdf" ? "certified" : "discrete");
+    json.Add("escape_endpoints", args.Has("escape-endpoints"));
+    if (args.Has("escape-endpoints")) json.Add("escape_depth_m", *escape_depth);
     if (map == "perceived") {
       json.Add("voxel_size_m", *voxel);
       json.Add("views", views.size());

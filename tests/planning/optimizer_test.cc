@@ -5,28 +5,12 @@
 
 #include <gtest/gtest.h>
 
-#include "clearance/mapping/esdf_field.h"
-#include "clearance/mapping/known_obstacles.h"
+#include "support/analytic_world.h"
 
 namespace clearance::planning {
 namespace {
 
-// Exact distances and gradients from known primitives over an empty perceived map; the checker
-// reads the same field with unknown space free (only the primitives are obstacles).
-struct Analytic {
-  std::shared_ptr<const DistanceField> field;
-  std::shared_ptr<RobotChecker> checker;
-  Analytic(std::shared_ptr<RobotModel> robot, const std::vector<Primitive>& primitives) {
-    auto obstacles = std::make_shared<KnownObstacles>();
-    for (size_t i = 0; i < primitives.size(); ++i) EXPECT_TRUE(obstacles->Set("o" + std::to_string(i), primitives[i]).ok());
-    field = std::make_shared<CombinedField>(std::make_shared<EsdfField>(std::make_shared<const EsdfLayer>(0.05f), 2.0f),
-                                            obstacles);
-    CheckerConfig config;
-    config.unknown = UnknownPolicy::kFree;
-    config.motion_resolution = 0.005;
-    checker = *RobotChecker::Create(robot, nullptr, std::make_shared<DistanceFieldSphereChecker>(field), config);
-  }
-};
+using Analytic = testing::AnalyticWorld;
 
 std::vector<std::vector<double>> Line(const std::vector<double>& a, const std::vector<double>& b, int n) {
   std::vector<std::vector<double>> out;

@@ -8,6 +8,8 @@
 #include <fstream>
 #include <sstream>
 
+#include "clearance/planning/pipeline.h"
+#include "support/analytic_world.h"
 #include "support/scene_sphere_checker.h"
 #include "support/test_support.h"
 
@@ -81,6 +83,45 @@ TEST(Plan, RefusesBadQueriesWithMoveItCodes) {
   PlanResult unknown = Plan(checker, r);
   EXPECT_EQ(unknown.code, PlanCode::kPlanningFailed);
   EXPECT_NE(unknown.message.find("Dijkstra"), std::string::npos);
+}
+
+// A drone whose start and goal sit within the margin of a wall's face (the goal 1 cm inside it): refused unless the request lets them be escaped; then every stage returns a path
+// from the very start to the very goal whose spheres never come closer to the wall than the
+// endpoints are, and whose searched part keeps the margin.
+TEST(Plan, EscapesEndpointsWithinTheMarginOnlyWhenAsked) {
+  auto drone = RobotModel::FreeSphere(0.1, Eigen::Vector3d(-2, -2, -2), Eigen::Vector3d(2, 2, 2));
+  const testing::AnalyticWorld world(drone, {Primitive::Box({0.0f, 0.0f, 0.0f}, {0.1f, 1.0f, 1.0f})}, 0.05f);
+  PlanRequest r;
+  r.start = {-0.22, 0.0, 0.0};  // clearance 2 cm
+  r.goal = {-0.19, 0.5, 0.3};   // 1 cm inside
+  r.certified_motions = true;
+  EXPECT_EQ(Plan(world.checker, r).code, PlanCode::kStartStateInCollision);
+  r.escape_endpoints = true;
+  r.escape.max_depth_m = 0.005f;
+  const PlanResult deep = Plan(world.checker, r);
+  EXPECT_EQ(deep.code, PlanCode::kGoalInCollision);
+  EXPECT_NE(deep.message.find("inside an obstacle"), std::string::npos) << deep.message;
+  r.escape.max_depth_m = 0.02f;
+  const float least_end = -0.01f;
+  for (const char* id : {"RRTConnect", "RRTConnect+chomp", "chomp"}) {
+    const PipelineResult out = PlanPipeline(world.checker, world.field, *ParsePlannerId(id), r, OptimizerConfig{});
+    const PlanResult& p = out.plan;
+    ASSERT_TRUE(p.ok()) << id << ": " << PlanCodeName(p.code) << " " << p.message;
+    EXPECT_EQ(p.waypoints.front(), r.start) << id;
+    EXPECT_EQ(p.waypoints.back(), r.goal) << id;
+    ASSERT_GE(p.start_escape, 1u) << id;
+    ASSERT_GE(p.goal_escape, 1u) << id;
+    ASSERT_EQ(p.times_s.size(), p.waypoints.size()) << id;
+    EXPECT_GT(MinClearanceAlongPath(*world.checker, p.waypoints, 1e-4), least_end - 0.5 * r.escape.step_m) << id;
+    // The searched part, between the escapes' ends, is valid and keeps the margin (up to what
+    // discrete re-checks every 5 mm can graze, far less than a centimetre).
+    const std::vector<std::vector<double>> searched(p.waypoints.begin() + p.start_escape,
+                                                    p.waypoints.end() - p.goal_escape);
+    auto scratch = world.checker->NewScratch();
+    EXPECT_TRUE(world.checker->IsValid(searched.front().data(), scratch.get())) << id;
+    EXPECT_TRUE(world.checker->IsValid(searched.back().data(), scratch.get())) << id;
+    EXPECT_GT(MinClearanceAlongPath(*world.checker, searched, 1e-4), 0.04) << id;
+  }
 }
 
 TEST(Plan, PandaReachesAroundAWall) {

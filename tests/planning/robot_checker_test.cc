@@ -15,6 +15,7 @@
 #include "clearance/mapping/esdf_integrator.h"
 #include "clearance/mapping/known_obstacles.h"
 #include "clearance/mapping/occupancy/octree_checkers.h"
+#include "support/analytic_world.h"
 #include "support/perceived_room.h"
 #include "support/scene_sphere_checker.h"
 #include "support/test_support.h"
@@ -410,6 +411,146 @@ TEST(CertifiedMotion, UnobservedEndsUnderUnknownFreeAreCheckedDiscretely) {
 // The compact copy bounds clearances by regions where a caller needs no exact value (validity,
 // clearances beyond what a certified segment needs); every answer must stay the one exact
 // clearances give: reports, validity, and certified motions to the number of states checked.
+// Every sphere of every state along `path` (each segment sampled finely), against the exact field:
+// its clearance never falls below min(margin, its clearance at path[0]) by more than half the
+// escape step; no state self-collides; the last state is valid.
+void ExpectEscapeHolds(const testing::AnalyticWorld& world, const std::vector<std::vector<double>>& path,
+                       const RobotChecker::EscapeOptions& options, const std::string& what) {
+  const RobotChecker& checker = *world.checker;
+  const RobotModel& robot = checker.model();
+  const size_t spheres = robot.spheres().size();
+  const float margin = checker.config().margin_m;
+  Kinematics k(checker.shared_model());
+  std::vector<SphereCheck> checks(spheres);
+  auto clearances = [&](const std::vector<double>& q) {
+    k.Update(q.data());
+    CheckSpheres(*world.field, k.spheres(), margin, UnknownPolicy::kFree, Interpolation::kTrilinear, checks, false);
+    std::vector<float> c(spheres);
+    for (size_t i = 0; i < spheres; ++i) c[i] = checks[i].clearance_m;
+    return c;
+  };
+  ASSERT_FALSE(path.empty()) << what;
+  const std::vector<float> start = clearances(path.front());
+  auto scratch = checker.NewScratch();
+  ASSERT_TRUE(checker.CheckState(path.back().data(), scratch.get()).valid()) << what << ": ends at an invalid state";
+  const int n = robot.num_joints();
+  std::vector<double> q(n);
+  for (size_t s = 1; s < path.size(); ++s) {
+    constexpr int kSamples = 400;
+    for (int t = 0; t <= kSamples; ++t) {
+      for (int j = 0; j < n; ++j) q[j] = path[s - 1][j] + (path[s][j] - path[s - 1][j]) * t / kSamples;
+      const std::vector<float> c = clearances(q);
+      for (size_t i = 0; i < spheres; ++i) {
+        ASSERT_GE(c[i], std::min(margin, start[i]) - 0.5f * options.step_m - 1e-5f)
+            << what << ": sphere " << i << " comes closer, segment " << s << " at " << t << "/" << kSamples;
+      }
+      ASSERT_NE(checker.CheckState(q.data(), scratch.get()).verdict, Verdict::kSelfCollision) << what;
+    }
+  }
+}
+
+TEST(Escape, FreeSphereLeavesTheMarginAndShallowPenetrationsOnly) {
+  auto drone = RobotModel::FreeSphere(0.1, Eigen::Vector3d(-2, -2, -2), Eigen::Vector3d(2, 2, 2));
+  // A box and a ball close enough that escaping the box's face near the ball must not approach it.
+  const testing::AnalyticWorld world(
+      drone, {Primitive::Box({0.0f, 0.0f, 0.0f}, {0.2f, 0.2f, 0.2f}), Primitive::Sphere({0.62f, 0.2f, 0.0f}, 0.1f)}, 0.05f);
+  auto scratch = world.checker->NewScratch();
+  const RobotChecker::EscapeOptions options;
+  // Within the margin of a face, of an edge, 1 cm and 1.9 cm inside, and between box and ball.
+  const std::vector<std::vector<double>> refused = {
+      {0.32, 0.0, 0.0}, {0.29, 0.29, 0.0}, {0.29, -0.1, 0.05}, {0.0, 0.281, 0.0}, {0.34, 0.2, 0.0}};
+  for (const auto& q : refused) {
+    const std::string what = "from (" + std::to_string(q[0]) + ", " + std::to_string(q[1]) + ", " + std::to_string(q[2]) + ")";
+    ASSERT_EQ(world.checker->CheckState(q.data(), scratch.get()).verdict, Verdict::kEnvironment) << what;
+    std::vector<std::vector<double>> path;
+    const Status s = world.checker->Escape(q.data(), options, scratch.get(), &path);
+    ASSERT_TRUE(s.ok()) << what << ": " << s.ToString();
+    ASSERT_GE(path.size(), 2u) << what;
+    EXPECT_EQ(path.front(), q) << what;
+    ExpectEscapeHolds(world, path, options, what);
+    EXPECT_LT((Eigen::Map<const Eigen::Vector3d>(path.back().data()) - Eigen::Map<const Eigen::Vector3d>(q.data())).norm(),
+              0.1) << what << ": a short way out";
+  }
+  // In a 40° wedge between two planes, just off its bisector: up one plane's gradient is towards
+  // the other plane, so only short steps, alternating between the planes, keep both clear.
+  {
+    // The planes' normals 140° apart; the first along x, so that a step up its gradient moves the
+    // sphere as far as the step allows (the lever-arm bound of a free sphere is the 1-norm).
+    const float turn = 140.0f * static_cast<float>(M_PI) / 180.0f;
+    const Vec3f n1(1.0f, 0.0f, 0.0f), n2(std::cos(turn), std::sin(turn), 0.0f);
+    const testing::AnalyticWorld wedge(drone, {Primitive::Plane(n1, 0.0f), Primitive::Plane(n2, 0.0f)}, 0.05f);
+    // Centre distances 0.13 and 0.13005 from the planes: clearances 3 cm and 3.005 cm.
+    const double x = 0.13, y = (0.13005 - std::cos(turn) * x) / std::sin(turn);
+    const std::vector<double> q = {x, y, 0.0};
+    RobotChecker::EscapeOptions coarse = options;
+    coarse.step_m = 0.002f;
+    for (const bool straighten : {true, false}) {
+      coarse.straighten = straighten;
+      std::vector<std::vector<double>> path;
+      const Status s = wedge.checker->Escape(q.data(), coarse, scratch.get(), &path);
+      ASSERT_TRUE(s.ok()) << s.ToString();
+      ExpectEscapeHolds(wedge, path, coarse, straighten ? "out of the wedge" : "out of the wedge, step by step");
+      if (!straighten) EXPECT_GT(path.size(), 10u);
+
+    }
+  }
+  // Deeper than max_depth_m: refused, naming the sphere and the depth; allowed with more depth.
+  const std::vector<double> deep = {0.27, 0.0, 0.0};  // 3 cm inside
+  std::vector<std::vector<double>> path;
+  const Status s = world.checker->Escape(deep.data(), options, scratch.get(), &path);
+  EXPECT_EQ(s.code(), StatusCode::kFailedPrecondition);
+  EXPECT_NE(s.message().find("sphere 0"), std::string::npos) << s.message();
+  EXPECT_NE(s.message().find("inside an obstacle"), std::string::npos) << s.message();
+  RobotChecker::EscapeOptions deeper = options;
+  deeper.max_depth_m = 0.05f;
+  ASSERT_TRUE(world.checker->Escape(deep.data(), deeper, scratch.get(), &path).ok());
+  ExpectEscapeHolds(world, path, deeper, "from 3 cm inside");
+  // A valid state is its own escape; bad options are named.
+  const std::vector<double> free_q = {1.0, 1.0, 1.0};
+  ASSERT_TRUE(world.checker->Escape(free_q.data(), options, scratch.get(), &path).ok());
+  EXPECT_EQ(path, std::vector<std::vector<double>>{free_q});
+  RobotChecker::EscapeOptions bad = options;
+  bad.step_m = 0.0f;
+  EXPECT_EQ(world.checker->Escape(refused[0].data(), bad, scratch.get(), &path).code(), StatusCode::kInvalidArgument);
+  // Without gradients there is no way out to follow.
+  auto exact = *RobotChecker::Create(drone, nullptr, std::make_shared<SceneSphereChecker>(Scene{}), CheckerConfig{});
+  const Status none = exact->Escape(refused[0].data(), options, scratch.get(), &path);
+  EXPECT_EQ(none.code(), StatusCode::kFailedPrecondition);
+  EXPECT_NE(none.message().find("gradients"), std::string::npos) << none.message();
+}
+
+TEST(Escape, ArmStatesGrazingAWallAreLeftWithoutAnySphereComingCloser) {
+  auto arm = ReachingArm();
+  auto self = SelfCollision::FromSampling(*arm, 2000, 3);
+  const testing::AnalyticWorld world(
+      arm, {Primitive::Box({0.55f, 0.0f, 0.3f}, {0.05f, 0.5f, 0.3f}), Primitive::Sphere({0.3f, 0.35f, 0.6f}, 0.1f)}, 0.03f,
+      self);
+  auto scratch = world.checker->NewScratch();
+  const RobotChecker::EscapeOptions options;
+  std::mt19937 rng(5);
+  int tried = 0, escaped = 0;
+  std::vector<double> q(arm->num_joints());
+  std::vector<std::vector<double>> path;
+  for (int attempt = 0; tried < 40; ++attempt) {
+    ASSERT_LT(attempt, 200000) << "too few grazing states";
+    for (int j = 0; j < arm->num_joints(); ++j) {
+      q[j] = std::uniform_real_distribution<double>(arm->joints()[j].lower, arm->joints()[j].upper)(rng);
+    }
+    const StateReport r = world.checker->CheckState(q.data(), scratch.get());
+    if (r.verdict != Verdict::kEnvironment || r.min_clearance_m < -0.015f) continue;
+    ++tried;
+    const Status s = world.checker->Escape(q.data(), options, scratch.get(), &path);
+    if (!s.ok()) {
+      EXPECT_EQ(s.code(), StatusCode::kFailedPrecondition) << s.ToString();
+      continue;
+    }
+    ++escaped;
+    EXPECT_EQ(path.front(), q);
+    ExpectEscapeHolds(world, path, options, "state " + std::to_string(tried));
+  }
+  EXPECT_GE(escaped, 30) << "of " << tried;
+}
+
 TEST(RobotChecker, RegionBoundsChangeNoAnswer) {
   auto arm = RobotModel::FromUrdf(kReachingArm);
   ASSERT_TRUE(arm.has_value()) << arm.error().ToString();

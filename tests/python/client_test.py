@@ -141,6 +141,19 @@ class LiveDaemon(unittest.TestCase):
             self.assertEqual(t["first_invalid_index"], -1)
             m = self.client.check_motions("py_drone", [[0, 0, 0.8]], [[0, 0, 1.5]], unknown="free")
             self.assertEqual(list(m["valid"]), [0])  # straight through the plate
+            # A goal 1 cm into the plate's underside: refused, and escaped when asked.
+            touching = [0, 0, 1.01]
+            r = self.client.plan("py_drone", [0, 0, 0.8], touching, time_s=5.0, unknown="free")
+            self.assertEqual(r["error_code"], "GOAL_IN_COLLISION")
+            r = self.client.plan("py_drone", [0, 0, 0.8], touching, time_s=5.0, unknown="free", escape_endpoints=True)
+            self.assertEqual(r["error_code"], "SUCCESS", r["message"])
+            self.assertEqual(list(map(float, r["waypoints"][-1])), touching)
+            self.assertGreaterEqual(r["goal_escape_waypoints"], 1)
+            self.assertEqual(r["start_escape_waypoints"], 0)
+            r = self.client.plan("py_drone", [0, 0, 0.8], touching, unknown="free", escape_endpoints=True,
+                                 escape_max_depth_m=0.005)
+            self.assertEqual(r["error_code"], "GOAL_IN_COLLISION")
+            self.assertIn("inside an obstacle", r["message"])
             with self.assertRaises(ClearanceError) as e:
                 self.client.plan("py_drone", [0, 0, float("nan")], [0, 0, 1.5])
             self.assertEqual(e.exception.code, grpc.StatusCode.INVALID_ARGUMENT)

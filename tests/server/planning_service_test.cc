@@ -221,6 +221,38 @@ TEST_F(PlanningServiceTest, MoveItCodesForStatesInCollision) {
   EXPECT_EQ(r.error_code(), v1::PLAN_ERROR_CODE_START_STATE_IN_COLLISION);
 }
 
+// A start 1 cm inside the wall's face (by the map, which holds the exact wall) is refused, and with
+// escape_endpoints left: the trajectory starts at it and never comes closer to the wall.
+TEST_F(PlanningServiceTest, EscapesAStartInsideTheWallWhenAsked) {
+  v1::MotionPlanRequest r;
+  r.set_robot_id("drone");
+  for (double v : {-0.19, 0.0, 0.0}) r.mutable_start_state()->add_position(v);
+  for (double v : {1.0, 0.0, 0.0}) r.mutable_goal_state()->add_position(v);
+  r.set_planner_id("RRTConnect+chomp");
+  r.set_allowed_planning_time_s(5.0);
+  *r.mutable_options() = FreeUnknown();
+  v1::MotionPlanResponse response;
+  ASSERT_TRUE(client().Plan(r, &response).ok());
+  EXPECT_EQ(response.error_code(), v1::PLAN_ERROR_CODE_START_STATE_IN_COLLISION);
+  r.set_escape_endpoints(true);
+  r.set_escape_max_depth_m(0.005);
+  ASSERT_TRUE(client().Plan(r, &response).ok());
+  EXPECT_EQ(response.error_code(), v1::PLAN_ERROR_CODE_START_STATE_IN_COLLISION);
+  EXPECT_NE(response.message().find("inside an obstacle"), std::string::npos) << response.message();
+  r.clear_escape_max_depth_m();  // 2 cm
+  ASSERT_TRUE(client().Plan(r, &response).ok());
+  ASSERT_EQ(response.error_code(), v1::PLAN_ERROR_CODE_SUCCESS) << response.message();
+  EXPECT_GE(response.start_escape_waypoints(), 1u);
+  EXPECT_EQ(response.goal_escape_waypoints(), 0u);
+  const std::vector<double> q = client::UnpackDoubles(response.trajectory().positions_f64());
+  EXPECT_EQ(std::vector<double>(q.begin(), q.begin() + 3), (std::vector<double>{-0.19, 0, 0}));
+  EXPECT_GT(ExactClearanceAlong(response.trajectory()), -0.01 - 0.001);
+  r.set_escape_max_depth_m(-1);
+  const grpc::Status bad = client().Plan(r, &response);
+  EXPECT_EQ(bad.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(bad.error_message().find("escape_max_depth_m"), std::string::npos) << bad.error_message();
+}
+
 TEST_F(PlanningServiceTest, OptimizePushesAStraightLineOutOfAnObstacle) {
   // A ball on the straight line from (-1, 1.5, 0) to (1, 1.5, 0).
   v1::SetObstaclesRequest set;

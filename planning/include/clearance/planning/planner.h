@@ -31,6 +31,11 @@ struct PlanRequest {
                                           // that optimises with chomp next shortcuts only)
   bool certified_motions{false};          // certify edges (needs clearances) instead of discrete checks
   double velocity_scale{1.0};             // of the URDF joint velocity limits, for the timing; (0, 1]
+  // A start or goal that only the environment refuses (within the margin, or up to
+  // escape.max_depth_m inside an obstacle by the map) is left along RobotChecker::Escape's path
+  // instead of being refused; the search runs from and to the escapes' ends.
+  bool escape_endpoints{false};
+  RobotChecker::EscapeOptions escape;
 
   Status Validate(const RobotModel& model) const;
 };
@@ -45,6 +50,9 @@ struct PlanResult {
   double total_ms{0.0};
   size_t state_checks{0};                       // states checked (validity and motion)
   double path_length{0.0};                      // Σ of joint-space segment lengths (rad, m)
+  // Waypoints of the start's and the goal's escapes besides the searched path's ends: waypoints
+  // [0, start_escape] lead from the start out, [size − 1 − goal_escape, size − 1] back to the goal.
+  size_t start_escape{0}, goal_escape{0};
   bool ok() const { return code == PlanCode::kSuccess; }
 };
 
@@ -56,8 +64,21 @@ PlanResult Plan(std::shared_ptr<const RobotChecker> checker, const PlanRequest& 
 /// The input checks every planner stage makes: false with result's code and message set when the
 /// start or goal is malformed (INVALID_ROBOT_STATE) or in collision (START/GOAL_IN_COLLISION).
 bool EndpointJointsValid(const RobotModel& model, const PlanRequest& request, PlanResult* result);
-bool EndpointStatesFree(const RobotChecker& checker, const PlanRequest& request, RobotChecker::Scratch* scratch,
-                        PlanResult* result);
+
+/// The states a search runs between: the request's start and goal or, where escape_endpoints lets a
+/// refused one be left, the ends of their escapes.
+struct SearchEnds {
+  std::vector<std::vector<double>> start_escape;  // start … the search's start (just start: none)
+  std::vector<std::vector<double>> goal_escape;   // the search's goal … goal (just goal: none)
+  const std::vector<double>& start() const { return start_escape.back(); }
+  const std::vector<double>& goal() const { return goal_escape.front(); }
+  /// The whole trajectory from a path between start() and goal(); sets result's escape counts.
+  void Splice(const std::vector<std::vector<double>>& searched, PlanResult* result) const;
+};
+/// false with result's code and message set when the start or goal is in collision (START/
+/// GOAL_IN_COLLISION: invalid and, under escape_endpoints, not escapable — the message says why).
+bool ResolveEnds(const RobotChecker& checker, const PlanRequest& request, RobotChecker::Scratch* scratch,
+                 SearchEnds* ends, PlanResult* result);
 
 /// The smallest environment clearance of any sphere along the path, its segments interpolated every
 /// `step` (∞-norm, rad or m) — with an exact environment, the ground-truth check of a returned path.

@@ -100,6 +100,26 @@ class RobotChecker {
   MotionReport CheckMotionCertified(const double* a, const double* b, Scratch* scratch) const;
   bool can_certify() const { return environment_->capabilities().clearance; }
 
+  /// Leaving a start or goal that only the environment refuses: a pick pose on a perceived map
+  /// sits within the reconstruction's error of the surface it picks from.
+  struct EscapeOptions {
+    float max_depth_m{0.02f};   // how deep inside an obstacle (by the map) a sphere of q may be; >= 0
+    float step_m{0.001f};       // most any sphere moves between two checked states; > 0
+    float max_travel_m{0.15f};  // most any sphere moves over the whole escape; > 0
+    bool straighten{true};      // one straight motion instead of the steps when it passes the same test
+  };
+  /// From q — within the limits, free of self-collision, every sphere centre observed (under
+  /// kOccupied), no sphere more than max_depth_m inside an obstacle — small steps up the clearance
+  /// gradients to a valid state whose spheres all clear the margin by step_m, along which no sphere's clearance falls below the smaller of the
+  /// margin and its clearance at q: at every checked state, and the checked states are close
+  /// enough that no sphere moves more than step_m between two (so by 1-Lipschitz distances it
+  /// dips at most step_m / 2 between them), and self-collision stays free at every one. `path`
+  /// gets q … the valid state (two states when `straighten` and the straight line between them
+  /// passes the same test; only q when q is valid; nothing on error). Needs gradients
+  /// (FAILED_PRECONDITION without them, and naming the sphere or condition when q cannot be left so).
+  Status Escape(const double* q, const EscapeOptions& options, Scratch* scratch,
+                std::vector<std::vector<double>>* path) const;
+
   const RobotModel& model() const { return *model_; }
   const std::shared_ptr<const RobotModel>& shared_model() const { return model_; }
   const CheckerConfig& config() const { return config_; }
@@ -145,6 +165,12 @@ class RobotChecker {
   void Travel(Scratch* s, bool from_axes) const;
   // States every motion_resolution over the sub-segment (ta, tb] of scratch a → b.
   bool Sample(double ta, double tb, Scratch* s, MotionReport* r) const;
+  // Escape: whether state q keeps every sphere's clearance >= floor[i] (observed, under
+  // kOccupied) and is free of self-collision, with gradients in s->checks; `valid` says whether
+  // it is also a valid state with every clearance >= clear_to.
+  bool AboveFloors(const double* q, Span<const float> floor, float clear_to, Scratch* s, bool* valid) const;
+  // The most any sphere moves per unit of step (joint values): Σ_j lever_ij |step_j|, largest i.
+  double LargestTravel(const double* step) const;
 
   std::shared_ptr<const RobotModel> model_;
   std::shared_ptr<const SelfCollision> self_;
