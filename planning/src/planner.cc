@@ -40,6 +40,7 @@ const char* PlanCodeName(PlanCode code) {
 Status PlanRequest::Validate(const RobotModel& model) const {
   if (!(time_limit_s > 0.0) || !std::isfinite(time_limit_s)) return InvalidArgument("time_limit_s must be > 0");
   if (!(velocity_scale > 0.0 && velocity_scale <= 1.0)) return InvalidArgument("velocity_scale must be in (0, 1]");
+  if (!(range >= 0.0) || !std::isfinite(range)) return InvalidArgument("range must be finite and >= 0");
   static const char* kPlanners[] = {"RRTConnect", "RRTstar", "PRM", "LazyPRM", "BITstar", "KPIECE1"};
   bool known = false;
   for (const char* p : kPlanners) known |= planner == p;
@@ -264,8 +265,12 @@ PlanResult Plan(std::shared_ptr<const RobotChecker> checker, const PlanRequest& 
     goal[j] = ends.goal()[j];
   }
   setup.setStartAndGoalStates(start, goal);
-  setup.setPlanner(MakePlanner(request.planner, si));
   ompl::msg::setLogLevel(ompl::msg::LOG_WARN);
+  ob::PlannerPtr planner = MakePlanner(request.planner, si);
+  if (request.range > 0.0 && planner->params().hasParam("range")) {
+    planner->params().setParam("range", std::to_string(request.range));
+  }
+  setup.setPlanner(planner);
   setup.setup();
 
   const auto search = std::chrono::steady_clock::now();

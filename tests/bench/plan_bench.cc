@@ -39,6 +39,7 @@ const char* kPlanHelp =
     "  --margin M             clearance every sphere must exceed (default: half a voxel on perceived maps, 0)\n"
     "  --escape-endpoints     a start or goal the map alone refuses is left along a path up the clearance gradients on\n"
     "                         which no sphere comes closer to an obstacle (RobotChecker::Escape) instead of being refused\n"
+    "  --range R              the OMPL planner's longest edge (its \"range\"; default: OMPL's, a fifth of the extent)\n"
     "  --escape-depth M       how deep inside an obstacle (by the map) an escaped endpoint's spheres may be (default 0.02)\n"
     "  --octomap-exact        OctoMap's exact (not discretised) insertion on perceived maps (slow)\n"
     "  --per-family N         at most N problems of each family (default all)\n"
@@ -123,7 +124,7 @@ int RunPlan(int argc, char** argv) {
   auto fail = [](const Status& s) { return Fail("plan", s); };
   Expected<Args> parsed = Args::Parse(argc, argv, {"problems", "robot", "srdf", "map", "checker", "planner", "time-limit",
                                                    "per-family", "unknown", "voxel-size", "margin", "family", "floor-z",
-                                                   "wrist-link", "escape-depth"},
+                                                   "wrist-link", "escape-depth", "range"},
                                       {"json", "octomap-exact", "escape-endpoints", "log"});
   if (!parsed) return fail(parsed.error());
   const Args& args = *parsed;
@@ -156,8 +157,9 @@ int RunPlan(int argc, char** argv) {
   Expected<int> per_family = args.GetInt("per-family", 0);
   Expected<double> floor_z = args.GetDouble("floor-z", -0.5);
   Expected<double> escape_depth = args.GetDouble("escape-depth", 0.02);
+  Expected<double> range = args.GetDouble("range", 0.0);
   for (const Status& s : {time_limit.status(), voxel.status(), margin.status(), per_family.status(), floor_z.status(),
-                          escape_depth.status()}) {
+                          escape_depth.status(), range.status()}) {
     if (!s.ok()) return fail(s);
   }
   auto robot = planning::RobotModel::FromUrdfFile(args.Get("robot", dir + "panda_spherized.urdf"));
@@ -278,6 +280,7 @@ int RunPlan(int argc, char** argv) {
       request.time_limit_s = *time_limit;
       request.certified_motions = (*checker)->can_certify();
       request.escape_endpoints = args.Has("escape-endpoints");
+      request.range = *range;
       request.escape.max_depth_m = static_cast<float>(*escape_depth);
       const auto t0 = std::chrono::steady_clock::now();
       const planning::PipelineResult result =
@@ -354,6 +357,7 @@ int RunPlan(int argc, char** argv) {
     json.Add("margin_m", *margin);
     json.Add("motions", name == "esdf" ? "certified" : "discrete");
     json.Add("escape_endpoints", args.Has("escape-endpoints"));
+    if (*range > 0.0) json.Add("range", *range);
     if (args.Has("escape-endpoints")) json.Add("escape_depth_m", *escape_depth);
     if (map == "perceived") {
       json.Add("voxel_size_m", *voxel);

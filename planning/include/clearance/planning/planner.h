@@ -26,6 +26,9 @@ struct PlanRequest {
   std::vector<double> goal;               // num_joints values
   std::string planner{"RRTConnect"};      // RRTConnect | RRTstar | PRM | LazyPRM | BITstar | KPIECE1
   double time_limit_s{1.0};               // planning budget; > 0
+  double range{0.0};                      // the planner's longest edge in joint space (OMPL's
+                                          // "range", Euclidean); 0: OMPL's default (a fifth of the
+                                          // space's extent); ignored by planners without one
   bool simplify{true};                    // shortcut and smooth the path (within the budget left)
   bool smooth{true};                      // simplify ends with OMPL's B-spline smoothing (a pipeline
                                           // that optimises with chomp next shortcuts only)
