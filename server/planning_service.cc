@@ -567,6 +567,10 @@ grpc::Status PlanningServiceImpl::Plan(grpc::ServerContext* context, const v1::M
     plan.simplify = !request->skip_simplification();
     plan.certified_motions = b.certified;
     plan.velocity_scale = scale;
+    if (!(request->planner_range() >= 0.0) || !std::isfinite(request->planner_range())) {
+      return InvalidArgument("planner_range must be finite and >= 0, got " + Num(request->planner_range()));
+    }
+    plan.range = request->planner_range();
     plan.escape_endpoints = request->escape_endpoints();
     if (request->has_escape_max_depth_m()) {
       const double depth = request->escape_max_depth_m();

@@ -187,7 +187,7 @@ const char* VerdictName(int v) {
 
 }  // namespace
 
-const char* const kPlanUsage = R"(  plan ROBOT --start Q,Q,... --goal Q,Q,... [--planner NAME] [--time S] [--checker esdf|occupancy]
+const char* const kPlanUsage = R"(  plan ROBOT --start Q,Q,... --goal Q,Q,... [--planner NAME] [--time S] [--range R] [--checker esdf|occupancy]
        [--unknown occupied|free] [--margin M] [--escape-endpoints [--escape-depth M]] [--out FILE.csv|FILE.json]
                           plans start → goal (RRTConnect default; RRTstar, PRM, LazyPRM, BITstar, KPIECE1,
                           chomp, <planner>+chomp); prints the MoveIt error code and stage timings,
@@ -205,7 +205,7 @@ const char* const kPlanUsage = R"(  plan ROBOT --start Q,Q,... --goal Q,Q,... [-
 
 const char* const kPlanOptions[] = {"--urdf", "--spheres", "--srdf", "--robot-id", "--free-sphere", "--bounds",
                                     "--start", "--goal", "--planner", "--time", "--checker", "--unknown",
-                                    "--states", "--states-file", "--random", "--escape-depth", nullptr};
+                                    "--states", "--states-file", "--random", "--escape-depth", "--range", nullptr};
 
 int PlanCommand(client::Client& client, std::map<std::string, std::string>& opts) {
   v1::LoadRobotReply robot;
@@ -225,6 +225,11 @@ int PlanCommand(client::Client& client, std::map<std::string, std::string>& opts
   }
   if (int rc = Options(opts, opts.count("--checker") ? opts["--checker"] : "esdf", request.mutable_options()); rc != 0) {
     return rc;
+  }
+  if (opts.count("--range")) {
+    std::vector<double> range;
+    if (!ParseNumbers(opts["--range"], ',', &range) || range.size() != 1) return Fail("--range takes a joint-space length");
+    request.set_planner_range(range[0]);
   }
   request.set_escape_endpoints(opts.count("--escape-endpoints") > 0);
   if (opts.count("--escape-depth")) {

@@ -46,6 +46,19 @@ TEST(Plan, FreeSphereGoesAroundAWallWithEveryPlanner) {
     EXPECT_GT(r.times_s.back(), 0.0);
     EXPECT_GT(r.state_checks, 0u);
   }
+  // The range bounds the search's edges (unsimplified: simplification joins them).
+  for (const double range : {0.2, 0.5}) {
+    PlanRequest ranged;
+    ranged.start = {-1.0, 0.0, 0.0};
+    ranged.goal = {1.0, 0.0, 0.0};
+    ranged.range = range;
+    ranged.simplify = false;
+    const PlanResult p = Plan(checker, ranged);
+    ASSERT_TRUE(p.ok()) << p.message;
+    for (size_t i = 1; i < p.waypoints.size(); ++i) {
+      EXPECT_LE(PathLength({p.waypoints[i - 1], p.waypoints[i]}), range + 1e-9) << "range " << range << " edge " << i;
+    }
+  }
   // Certified edges give a path too.
   PlanRequest certified;
   certified.start = {-1.0, 0.0, 0.0};
@@ -79,6 +92,11 @@ TEST(Plan, RefusesBadQueriesWithMoveItCodes) {
   r.goal = {NAN, 0, 0};
   EXPECT_EQ(Plan(checker, r).code, PlanCode::kInvalidRobotState);
   r.goal = {-1.5, 0.0, 0.0};
+  r.range = -1.0;
+  PlanResult bad_range = Plan(checker, r);
+  EXPECT_EQ(bad_range.code, PlanCode::kPlanningFailed);
+  EXPECT_NE(bad_range.message.find("range"), std::string::npos) << bad_range.message;
+  r.range = 0.0;
   r.planner = "Dijkstra";
   PlanResult unknown = Plan(checker, r);
   EXPECT_EQ(unknown.code, PlanCode::kPlanningFailed);

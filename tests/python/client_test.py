@@ -145,7 +145,8 @@ class LiveDaemon(unittest.TestCase):
             touching = [0, 0, 1.01]
             r = self.client.plan("py_drone", [0, 0, 0.8], touching, time_s=5.0, unknown="free")
             self.assertEqual(r["error_code"], "GOAL_IN_COLLISION")
-            r = self.client.plan("py_drone", [0, 0, 0.8], touching, time_s=5.0, unknown="free", escape_endpoints=True)
+            r = self.client.plan("py_drone", [0, 0, 0.8], touching, time_s=5.0, unknown="free", escape_endpoints=True,
+                                 planner_range=0.5)
             self.assertEqual(r["error_code"], "SUCCESS", r["message"])
             self.assertEqual(list(map(float, r["waypoints"][-1])), touching)
             self.assertGreaterEqual(r["goal_escape_waypoints"], 1)

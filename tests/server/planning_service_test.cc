@@ -431,6 +431,7 @@ TEST_F(PlanningServiceTest, BadInputsNameTheirField) {
        "service.max_planning_time_s"},
       {"velocity scale", plan([](auto* r) { r->set_max_velocity_scaling_factor(2); }), kInvalid,
        "max_velocity_scaling_factor"},
+      {"negative planner range", plan([](auto* r) { r->set_planner_range(-0.5); }), kInvalid, "planner_range"},
       {"bad optimizer algorithm", plan([](auto* r) { r->mutable_optimizer()->set_algorithm("LN_COBYLA"); }), kInvalid,
        "optimizer.algorithm"},
   };

@@ -344,17 +344,18 @@ class Client:
                 "first_invalid_verdict": _VERDICT[reply.first_invalid_verdict], "min_clearance_m": reply.min_clearance_m}
 
     def plan(self, robot_id, start, goal, planner="RRTConnect", time_s=1.0, velocity_scale=1.0, simplify=True,
-             escape_endpoints=False, escape_max_depth_m=None, **options):
+             escape_endpoints=False, escape_max_depth_m=None, planner_range=0.0, **options):
         """Plans start -> goal (joint values in order) with planner RRTConnect, RRTstar, PRM, LazyPRM, BITstar,
-        KPIECE1, chomp or <planner>+chomp. escape_endpoints: a start or goal the map alone refuses (within the
-        margin, or up to escape_max_depth_m (default 0.02) inside an obstacle) is left along a path on which no
-        sphere comes closer to an obstacle. -> dict(error_code (MoveIt's name), message, joint_names,
-        waypoints (rows), times_s, planning_time_s, stages {name: ms}, path_length, min_clearance_m,
-        state_checks, optimize (dict or None), map_version, start_escape_waypoints, goal_escape_waypoints).
-        options as check_states."""
+        KPIECE1, chomp or <planner>+chomp; planner_range: the OMPL planner's longest edge (0: OMPL's default).
+        escape_endpoints: a start or goal the map alone refuses (within the margin, or up to escape_max_depth_m
+        (default 0.02) inside an obstacle) is left along a path on which no sphere comes closer to an obstacle.
+        -> dict(error_code (MoveIt's name), message, joint_names, waypoints (rows), times_s, planning_time_s,
+        stages {name: ms}, path_length, min_clearance_m, state_checks, optimize (dict or None), map_version,
+        start_escape_waypoints, goal_escape_waypoints). options as check_states."""
         r = pl.MotionPlanRequest(robot_id=robot_id, planner_id=planner, allowed_planning_time_s=time_s,
                                  max_velocity_scaling_factor=velocity_scale, skip_simplification=not simplify,
-                                 escape_endpoints=escape_endpoints, options=_check_options(**options))
+                                 escape_endpoints=escape_endpoints, planner_range=planner_range,
+                                 options=_check_options(**options))
         if escape_max_depth_m is not None:
             r.escape_max_depth_m = float(escape_max_depth_m)
         r.start_state.position.extend(float(v) for v in start)
