@@ -487,14 +487,34 @@ Status RobotChecker::Escape(const double* q0, const EscapeOptions& o, Scratch* s
   std::vector<double> q(q0, q0 + n), gradient(n), direction(n), previous(n, 0.0), step(n), next(n);
   bool have_previous = false;
   double travelled = 0.0;
+  std::vector<double> pushes;  // [active sphere][joint]: Jᵢᵀ ∇clearance_i
   while (travelled < o.max_travel_m) {
     std::fill(gradient.begin(), gradient.end(), 0.0);
+    pushes.clear();
     for (size_t i = 0; i < count; ++i) {
       const SphereCheck& c = s->checks[i];
       if (c.clearance_m >= target) continue;
       s->kinematics.SphereJacobian(static_cast<int>(i), jac);
-      const Eigen::Vector3d g = c.gradient_W.cast<double>() * static_cast<double>(target - c.clearance_m);
-      for (int j = 0; j < n; ++j) gradient[j] += jac.col(j).dot(g);
+      const Eigen::Vector3d g = c.gradient_W.cast<double>();
+      const double weight = static_cast<double>(target - c.clearance_m);
+      for (int j = 0; j < n; ++j) {
+        pushes.push_back(jac.col(j).dot(g));
+        gradient[j] += weight * pushes.back();
+      }
+    }
+    // Spheres pushing against each other (one's way out is towards another's obstacle): the
+    // weighted sum can still bring one closer. Project it, a few rounds, onto the directions that
+    // bring no active sphere closer to first order.
+    for (int round = 0; round < 8; ++round) {
+      bool changed = false;
+      for (size_t k = 0; k < pushes.size(); k += n) {
+        double dot = 0.0, norm2 = 0.0;
+        for (int j = 0; j < n; ++j) dot += pushes[k + j] * gradient[j], norm2 += pushes[k + j] * pushes[k + j];
+        if (dot >= 0.0 || norm2 == 0.0) continue;
+        for (int j = 0; j < n; ++j) gradient[j] -= dot / norm2 * pushes[k + j];
+        changed = true;
+      }
+      if (!changed) break;
     }
     const double largest = LargestTravel(gradient.data());
     if (!(largest > 0.0)) {

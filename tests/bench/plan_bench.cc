@@ -74,6 +74,8 @@ struct Tally {
   std::vector<double> endpoint_true_clearance_mm;
   std::vector<double> gt_penetration_mm;  // returned paths that touch the primitives: how deep, at worst
   int escaped{0}, escaped_gt_free{0};     // solved problems whose path leaves or reaches an endpoint by an escape
+  int escape_touches{0};                  // of those, paths whose escape segments themselves touch the primitives
+  int true_endpoint_touches{0};           // solved problems whose start or goal itself touches the primitives
 };
 
 void AddTally(JsonObject* json, const std::string& prefix, const Tally& t) {
@@ -101,7 +103,9 @@ void AddTally(JsonObject* json, const std::string& prefix, const Tally& t) {
   if (t.escaped > 0) {
     json->Add(prefix + "solved_with_escape", t.escaped);
     json->Add(prefix + "solved_with_escape_gt_collision_free_rate", double(t.escaped_gt_free) / t.escaped);
+    json->Add(prefix + "escape_segments_touching", t.escape_touches);
   }
+  if (t.true_endpoint_touches > 0) json->Add(prefix + "solved_with_endpoint_touching_primitives", t.true_endpoint_touches);
   if (!t.solved_ms.empty()) {
     json->Add(prefix + "solved_plan_ms_median", Median(t.solved_ms));
     json->Add(prefix + "solved_ompl_ms_median", Median(t.ompl_ms));
@@ -289,6 +293,16 @@ int RunPlan(int argc, char** argv) {
       const planning::PlanResult& r = result.plan;
       const float gt_clearance = r.ok() ? planning::MinClearanceAlongPath(**truth, r.waypoints, 0.002) : 0.0f;
       const bool gt_free = r.ok() && gt_clearance > 0.0f;
+      // Where a touching path with escapes touches: in an escape, or in the searched part.
+      bool escape_touches = false;
+      if (r.ok() && !gt_free && r.start_escape + r.goal_escape > 0) {
+        const auto& w = r.waypoints;
+        const std::vector<std::vector<double>> leave(w.begin(), w.begin() + r.start_escape + 1),
+            reach(w.end() - r.goal_escape - 1, w.end());
+        for (const auto* part : {&leave, &reach}) {
+          escape_touches |= part->size() > 1 && planning::MinClearanceAlongPath(**truth, *part, 0.0005) <= 0.0f;
+        }
+      }
       // A refused endpoint: what the map says about it, and what the primitives say.
       int refusal = -1;  // 0 unobserved, 1 within the margin, 2 penetrating
       double true_clearance_mm = 0.0;
@@ -310,10 +324,15 @@ int RunPlan(int argc, char** argv) {
         auto truth_scratch = (*truth)->NewScratch();
         true_clearance_mm = 1000.0 * (*truth)->CheckState(q.data(), truth_scratch.get()).min_clearance_m;
       }
+      // The problem's own endpoints against the primitives (a sphere model can touch where the
+      // problem's meshes did not): a path that reaches such a goal cannot be collision-free.
+      auto truth_scratch = (*truth)->NewScratch();
+      const float true_start = (*truth)->CheckState(p.start.data(), truth_scratch.get()).min_clearance_m;
+      const float true_goal = (*truth)->CheckState(p.goal.data(), truth_scratch.get()).min_clearance_m;
       if (args.Has("log")) {
         std::cerr << p.family << ' ' << p.name << ' ' << name << ' ' << planning::PlanCodeName(r.code) << ' ' << ms
                   << " ms gt " << (r.ok() ? std::to_string(1000.0 * gt_clearance) + " mm" : std::string("-"))
-                  << " escapes " << r.start_escape << '/' << r.goal_escape << (r.message.empty() ? "" : ": ") << r.message
+                  << " true ends " << 1000.0 * true_start << '/' << 1000.0 * true_goal << " mm escapes " << r.start_escape << '/' << r.goal_escape << (escape_touches ? " (an escape touches)" : "") << (r.message.empty() ? "" : ": ") << r.message
                   << '\n';
       }
       for (Tally* t : {&families[name][p.family], &all[name]}) {
@@ -332,9 +351,11 @@ int RunPlan(int argc, char** argv) {
         if (!r.ok()) continue;
         ++t->solved;
         t->gt_free += gt_free;
+        t->true_endpoint_touches += std::min(true_start, true_goal) <= 0.0f;
         if (r.start_escape + r.goal_escape > 0) {
           ++t->escaped;
           t->escaped_gt_free += gt_free;
+          t->escape_touches += escape_touches;
         }
         if (!gt_free) t->gt_penetration_mm.push_back(-1000.0 * gt_clearance);
         t->length.push_back(r.path_length);

@@ -105,7 +105,7 @@ class RobotChecker {
   struct EscapeOptions {
     float max_depth_m{0.02f};   // how deep inside an obstacle (by the map) a sphere of q may be; >= 0
     float step_m{0.001f};       // most any sphere moves between two checked states; > 0
-    float max_travel_m{0.15f};  // most any sphere moves over the whole escape; > 0
+    float max_travel_m{0.3f};   // most any sphere moves over the whole escape; > 0
     bool straighten{true};      // one straight motion instead of the steps when it passes the same test
   };
   /// From q — within the limits, free of self-collision, every sphere centre observed (under
