@@ -22,5 +22,6 @@ run plan "${common[@]}" --map perceived --checker esdf --planner RRTConnect+chom
 # Grasps the map puts within the margin left by an escape, a margin of 1.5 cm, edges of 0.5 rad.
 run plan "${common[@]}" --map perceived --checker esdf --planner RRTConnect+chomp --escape-endpoints --margin 0.015 --range 0.5
 run plan "${common[@]}" --map known --checker esdf --planner RRTConnect+chomp
+run plan "${common[@]}" --map known --checker esdf --planner RRTConnect+chomp --range 0.5
 run plan "${common[@]}" --map known --checker esdf,occupancy --planner RRTConnect
 run plan "${common[@]}" --map perceived --checker esdf,occupancy --planner RRTConnect --per-family "$occupancy_per_family"
