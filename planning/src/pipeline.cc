@@ -72,7 +72,7 @@ PipelineResult PlanPipeline(std::shared_ptr<const RobotChecker> checker, std::sh
     ompl_request.smooth = request.smooth && !pipeline.chomp;  // chomp smooths the shortcut path
     result = Plan(checker, ompl_request);
     if (!result.ok() || !pipeline.chomp) return out;
-    const auto& w = result.waypoints;
+    const std::vector<std::vector<double>> w = std::move(result.waypoints);
     ends.start_escape.assign(w.begin(), w.begin() + result.start_escape + 1);
     ends.goal_escape.assign(w.end() - result.goal_escape - 1, w.end());
     result.waypoints.assign(w.begin() + result.start_escape, w.end() - result.goal_escape);
