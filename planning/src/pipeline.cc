@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <utility>
 
 namespace clearance::planning {
 namespace {
@@ -96,7 +97,7 @@ PipelineResult PlanPipeline(std::shared_ptr<const RobotChecker> checker, std::sh
   if (left_s <= 0.001) {
     if (have_path) {
       out.optimize_note = "no time left for chomp";
-      ends.Splice(std::vector<std::vector<double>>(result.waypoints), &result);
+      ends.Splice(std::move(result.waypoints), &result);
       result.total_ms = MsSince(t0);
       return out;
     }
@@ -126,7 +127,7 @@ PipelineResult PlanPipeline(std::shared_ptr<const RobotChecker> checker, std::sh
     out.optimize_used = true;
     result.waypoints = o.waypoints;
   }
-  ends.Splice(std::vector<std::vector<double>>(result.waypoints), &result);
+  ends.Splice(std::move(result.waypoints), &result);
   if (!use && !have_path) {
     result.code = PlanCode::kPlanningFailed;
     result.message = "chomp: " + out.optimize_note;

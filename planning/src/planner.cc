@@ -19,6 +19,7 @@
 #include <cmath>
 #include <limits>
 #include <mutex>
+#include <utility>
 
 namespace clearance::planning {
 namespace ob = ompl::base;
@@ -218,7 +219,7 @@ bool ResolveEnds(const RobotChecker& checker, const PlanRequest& request, RobotC
   return true;
 }
 
-void SearchEnds::Splice(const std::vector<std::vector<double>>& searched, PlanResult* result) const {
+void SearchEnds::Splice(std::vector<std::vector<double>> searched, PlanResult* result) const {
   std::vector<std::vector<double>>& w = result->waypoints;
   w.assign(start_escape.begin(), start_escape.end() - 1);
   w.insert(w.end(), searched.begin(), searched.end());
@@ -330,7 +331,7 @@ PlanResult Plan(std::shared_ptr<const RobotChecker> checker, const PlanRequest& 
       return result;
     }
   }
-  ends.Splice(searched, &result);
+  ends.Splice(std::move(searched), &result);
   result.path_length = PathLength(result.waypoints);
   result.times_s = TimeParameterize(model, result.waypoints, request.velocity_scale);
   result.code = PlanCode::kSuccess;

@@ -235,6 +235,11 @@ int RunPlan(int argc, char** argv) {
     auto truth = planning::RobotChecker::Create(*robot, *self, std::make_shared<DistanceFieldSphereChecker>(exact),
                                                 truth_config);
     if (!truth) return fail(truth.error());
+    // The problem's own endpoints against the primitives (a sphere model can touch where the
+    // problem's meshes did not): a path that reaches such a goal cannot be collision-free.
+    auto truth_scratch = (*truth)->NewScratch();
+    const float true_start = (*truth)->CheckState(p.start.data(), truth_scratch.get()).min_clearance_m;
+    const float true_goal = (*truth)->CheckState(p.goal.data(), truth_scratch.get()).min_clearance_m;
 
     std::map<std::string, Environment> environments;
     std::unique_ptr<OccupancyMap> keep_octomap;
@@ -321,19 +326,14 @@ int RunPlan(int argc, char** argv) {
           if (counts) least = std::min(least, c.clearance_m);
         }
         refusal = unobserved ? 0 : least > config.margin_m ? 3 : least >= 0.0f ? 1 : 2;
-        auto truth_scratch = (*truth)->NewScratch();
-        true_clearance_mm = 1000.0 * (*truth)->CheckState(q.data(), truth_scratch.get()).min_clearance_m;
+        true_clearance_mm = 1000.0 * (&q == &p.goal ? true_goal : true_start);
       }
-      // The problem's own endpoints against the primitives (a sphere model can touch where the
-      // problem's meshes did not): a path that reaches such a goal cannot be collision-free.
-      auto truth_scratch = (*truth)->NewScratch();
-      const float true_start = (*truth)->CheckState(p.start.data(), truth_scratch.get()).min_clearance_m;
-      const float true_goal = (*truth)->CheckState(p.goal.data(), truth_scratch.get()).min_clearance_m;
       if (args.Has("log")) {
         std::cerr << p.family << ' ' << p.name << ' ' << name << ' ' << planning::PlanCodeName(r.code) << ' ' << ms
                   << " ms gt " << (r.ok() ? std::to_string(1000.0 * gt_clearance) + " mm" : std::string("-"))
-                  << " true ends " << 1000.0 * true_start << '/' << 1000.0 * true_goal << " mm escapes " << r.start_escape << '/' << r.goal_escape << (escape_touches ? " (an escape touches)" : "") << (r.message.empty() ? "" : ": ") << r.message
-                  << '\n';
+                  << " true ends " << 1000.0 * true_start << '/' << 1000.0 * true_goal << " mm escapes " << r.start_escape
+                  << '/' << r.goal_escape << (escape_touches ? " (an escape touches)" : "")
+                  << (r.message.empty() ? "" : ": ") << r.message << '\n';
       }
       for (Tally* t : {&families[name][p.family], &all[name]}) {
         if (refusal >= 0) {

@@ -490,7 +490,9 @@ TEST(Escape, FreeSphereLeavesTheMarginAndShallowPenetrationsOnly) {
       const Status s = wedge.checker->Escape(q.data(), coarse, scratch.get(), &path);
       ASSERT_TRUE(s.ok()) << s.ToString();
       ExpectEscapeHolds(wedge, path, coarse, straighten ? "out of the wedge" : "out of the wedge, step by step");
-      if (!straighten) EXPECT_GT(path.size(), 10u);
+      if (!straighten) {
+        EXPECT_GT(path.size(), 10u);
+      }
 
     }
   }

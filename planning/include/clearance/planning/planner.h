@@ -76,7 +76,7 @@ struct SearchEnds {
   const std::vector<double>& start() const { return start_escape.back(); }
   const std::vector<double>& goal() const { return goal_escape.front(); }
   /// The whole trajectory from a path between start() and goal(); sets result's escape counts.
-  void Splice(const std::vector<std::vector<double>>& searched, PlanResult* result) const;
+  void Splice(std::vector<std::vector<double>> searched, PlanResult* result) const;
 };
 /// false with result's code and message set when the start or goal is in collision (START/
 /// GOAL_IN_COLLISION: invalid and, under escape_endpoints, not escapable — the message says why).

@@ -110,13 +110,14 @@ class RobotChecker {
   };
   /// From q — within the limits, free of self-collision, every sphere centre observed (under
   /// kOccupied), no sphere more than max_depth_m inside an obstacle — small steps up the clearance
-  /// gradients to a valid state whose spheres all clear the margin by step_m, along which no sphere's clearance falls below the smaller of the
-  /// margin and its clearance at q: at every checked state, and the checked states are close
-  /// enough that no sphere moves more than step_m between two (so by 1-Lipschitz distances it
-  /// dips at most step_m / 2 between them), and self-collision stays free at every one. `path`
-  /// gets q … the valid state (two states when `straighten` and the straight line between them
-  /// passes the same test; only q when q is valid; nothing on error). Needs gradients
-  /// (FAILED_PRECONDITION without them, and naming the sphere or condition when q cannot be left so).
+  /// gradients to a valid state whose spheres all clear the margin by step_m, along which no
+  /// sphere's clearance falls below the smaller of the margin and its clearance at q: at every
+  /// checked state, and the checked states are close enough that no sphere moves more than
+  /// step_m between two (so by 1-Lipschitz distances it dips at most step_m / 2 between them),
+  /// and self-collision stays free at every one. `path` gets q … the valid state (two states when
+  /// `straighten` and the straight line between them passes the same test; only q when q is
+  /// valid; nothing on error). Needs gradients (FAILED_PRECONDITION without them, and naming the
+  /// sphere or condition when q cannot be left so).
   Status Escape(const double* q, const EscapeOptions& options, Scratch* scratch,
                 std::vector<std::vector<double>>* path) const;
 
