@@ -207,18 +207,27 @@ MotionReport RobotChecker::CheckMotionDiscrete(const double* a, const double* b,
 }
 
 bool RobotChecker::Sample(double ta, double tb, Scratch* s, MotionReport* r) const {
+  // The discrete check's grid over the whole motion, t = k / steps (the same t and the same
+  // states, to the bit): sampled on a grid of its own, a sub-segment could step over a sliver
+  // of invalid states (between observed clearances and an unobserved pocket) that the planner's
+  // final discrete check then finds.
   const int n = model_->num_joints();
   double longest = 0.0;
-  for (int j = 0; j < n; ++j) longest = std::max(longest, (tb - ta) * std::abs(s->b[j] - s->a[j]));
+  for (int j = 0; j < n; ++j) longest = std::max(longest, std::abs(s->b[j] - s->a[j]));
   const int steps = std::max(1, static_cast<int>(std::ceil(longest / config_.motion_resolution)));
-  for (int k = 1; k <= steps; ++k) {
-    const double t = ta + (tb - ta) * k / steps;
+  auto valid_at = [&](double t) {
     for (int j = 0; j < n; ++j) s->q[j] = s->a[j] + t * (s->b[j] - s->a[j]);
     ++r->states_checked;
     if (!IsValid(s->q.data(), s)) return false;
     r->last_valid_fraction = t;
+    return true;
+  };
+  for (int k = static_cast<int>(std::floor(ta * steps)) + 1;; ++k) {
+    const double t = static_cast<double>(k) / steps;
+    if (t >= tb) break;
+    if (t > ta && !valid_at(t)) return false;
   }
-  return true;
+  return valid_at(tb);
 }
 
 bool RobotChecker::PairsApart(Scratch* s, Scratch::Level* level, size_t l, double scale) const {

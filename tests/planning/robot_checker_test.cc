@@ -408,6 +408,61 @@ TEST(CertifiedMotion, UnobservedEndsUnderUnknownFreeAreCheckedDiscretely) {
   EXPECT_FALSE((*known_checker)->CheckMotionCertified(before, behind, s.get()).valid);
 }
 
+// An object whose inside no view saw, seen as a rind thinner than a motion step: under "unknown
+// is free" the ball's unobserved inside (|p| < 0.3) is free, its observed rind (0.3 to 0.302 for
+// the 5 mm drone) is not. Exact clearances, unbounded inside.
+class UnobservedBall final : public SphereChecker {
+ public:
+  SphereCheck Check(const Sphere& s, float margin_m, UnknownPolicy unknown) const override {
+    SphereCheck c;
+    const float d = s.head<3>().norm();
+    if (d < 0.3f) {
+      c.clearance_m = std::numeric_limits<float>::infinity();
+      c.free = unknown == UnknownPolicy::kFree;
+      return c;
+    }
+    c.state = Observation::kObserved;
+    c.clearance_m = d - 0.297f - s.w();
+    c.free = c.clearance_m > margin_m;
+    return c;
+  }
+  SphereCheckerCapabilities capabilities() const override { return {true, false, false}; }
+};
+
+// Where certification cannot bound (a sub-segment with an unobserved end) it samples the states
+// the discrete check of the whole motion samples: a certified motion is never one the discrete
+// check refuses (the planner re-checks its path discretely). Chords
+// through the ball, whose midpoint falls inside it, sample sub-segments that start at observed
+// states and cross the thin rind.
+TEST(CertifiedMotion, RefusesWhatTheDiscreteCheckRefusesUnderUnknownFree) {
+  auto drone = RobotModel::FreeSphere(0.005, Eigen::Vector3d(-1, -1, -1), Eigen::Vector3d(1, 1, 1));
+  CheckerConfig config;
+  config.unknown = UnknownPolicy::kFree;
+  auto checker = *RobotChecker::Create(drone, nullptr, std::make_shared<UnobservedBall>(), config);
+  auto s = checker->NewScratch();
+  std::mt19937 rng(5);
+  std::normal_distribution<double> g;
+  std::uniform_real_distribution<double> u(0.32, 0.7);
+  int certified = 0, refused = 0, grazing = 0;
+  for (int m = 0; m < 4000; ++m) {
+    Eigen::Vector3d da(g(rng), g(rng), g(rng)), db(g(rng), g(rng), g(rng));
+    const Eigen::Vector3d pa = da.normalized() * u(rng), pb = db.normalized() * u(rng);
+    const double a[3] = {pa.x(), pa.y(), pa.z()}, b[3] = {pb.x(), pb.y(), pb.z()};
+    ASSERT_TRUE(checker->IsValid(a, s.get()) && checker->IsValid(b, s.get()));
+    const bool cert = checker->CheckMotionCertified(a, b, s.get()).valid;
+    const bool discrete = checker->CheckMotionDiscrete(a, b, s.get()).valid;
+    if (cert) {
+      ASSERT_TRUE(discrete) << "certified, refused discretely: " << pa.transpose() << " -> " << pb.transpose();
+    }
+    certified += cert;
+    refused += !discrete;
+    grazing += !cert && discrete;  // certification refuses a rind the steps jump over: allowed
+  }
+  EXPECT_GT(certified, 400);
+  EXPECT_GT(refused, 400);
+  EXPECT_LT(grazing, refused) << certified << " certified, " << refused << " refused";
+}
+
 // The compact copy bounds clearances by regions where a caller needs no exact value (validity,
 // clearances beyond what a certified segment needs); every answer must stay the one exact
 // clearances give: reports, validity, and certified motions to the number of states checked.

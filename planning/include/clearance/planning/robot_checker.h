@@ -164,7 +164,9 @@ class RobotChecker {
   // Sphere travel bounds over scratch a → b from the lever arms (Create) or, tighter, from the
   // axis distances at both ends (see CheckMotionCertified); and their largest per link.
   void Travel(Scratch* s, bool from_axes) const;
-  // States every motion_resolution over the sub-segment (ta, tb] of scratch a → b.
+  // The sub-segment (ta, tb] of scratch a → b checked at the states CheckMotionDiscrete checks on
+  // a → b that fall inside it, and at tb: where certification samples, it refuses whatever the
+  // discrete check of the whole motion would.
   bool Sample(double ta, double tb, Scratch* s, MotionReport* r) const;
   // Escape: whether state q keeps every sphere's clearance >= floor[i] (observed, under
   // kOccupied) and is free of self-collision, with gradients in s->checks; `valid` says whether
