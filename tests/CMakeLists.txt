@@ -33,7 +33,8 @@ find_package(ZLIB REQUIRED)  # the PNG test patches a header's CRC
 target_link_libraries(mapping_io_tests PRIVATE ZLIB::ZLIB SQLite::SQLite3)
 # The concurrency test also runs in a ThreadSanitizer build (scripts/test.sh, -DCLEARANCE_TSAN=ON).
 clearance_test(snapshot_tests mapping/map_snapshot_test.cc)
-clearance_test(occupancy_tests mapping/occupancy/occupancy_map_test.cc mapping/occupancy/sphere_checker_contract_test.cc)
+clearance_test(occupancy_tests mapping/occupancy/occupancy_map_test.cc mapping/occupancy/perceive_test.cc
+               mapping/occupancy/sphere_checker_contract_test.cc)
 target_link_libraries(occupancy_tests PRIVATE clearance_occupancy)
 
 clearance_test(server_tests

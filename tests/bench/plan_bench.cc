@@ -36,6 +36,8 @@ const char* kPlanHelp =
     "  --time-limit S         whole budget per problem (default 1)\n"
     "  --unknown POLICY       occupied | free (default: occupied on perceived maps, free on known ones)\n"
     "  --voxel-size M         perceived map resolution (default 0.02)\n"
+    "  --truncation-voxels T  perceived maps: the TSDF's truncation, in voxels (default 3)\n"
+    "  --dropoff-voxels E     perceived maps: where the TSDF's weights begin to fall behind a surface, in voxels (default 1)\n"
     "  --margin M             clearance every sphere must exceed (default: half a voxel on perceived maps, 0)\n"
     "  --escape-endpoints     a start or goal the map alone refuses is left along a path up the clearance gradients on\n"
     "                         which no sphere comes closer to an obstacle (RobotChecker::Escape) instead of being refused\n"
@@ -127,7 +129,7 @@ int RunPlan(int argc, char** argv) {
   if (HelpRequested(argc, argv, kPlanHelp)) return 0;
   auto fail = [](const Status& s) { return Fail("plan", s); };
   Expected<Args> parsed = Args::Parse(argc, argv, {"problems", "robot", "srdf", "map", "checker", "planner", "time-limit",
-                                                   "per-family", "unknown", "voxel-size", "margin", "family", "floor-z",
+                                                   "per-family", "unknown", "voxel-size", "truncation-voxels", "dropoff-voxels", "margin", "family", "floor-z",
                                                    "wrist-link", "escape-depth", "range"},
                                       {"json", "octomap-exact", "escape-endpoints", "log"});
   if (!parsed) return fail(parsed.error());
@@ -162,8 +164,9 @@ int RunPlan(int argc, char** argv) {
   Expected<double> floor_z = args.GetDouble("floor-z", -0.5);
   Expected<double> escape_depth = args.GetDouble("escape-depth", 0.02);
   Expected<double> range = args.GetDouble("range", 0.0);
+  Expected<double> truncation = args.GetDouble("truncation-voxels", 3.0), dropoff = args.GetDouble("dropoff-voxels", 1.0);
   for (const Status& s : {time_limit.status(), voxel.status(), margin.status(), per_family.status(), floor_z.status(),
-                          escape_depth.status(), range.status()}) {
+                          escape_depth.status(), range.status(), truncation.status(), dropoff.status()}) {
     if (!s.ok()) return fail(s);
   }
   auto robot = planning::RobotModel::FromUrdfFile(args.Get("robot", dir + "panda_spherized.urdf"));
@@ -180,6 +183,8 @@ int RunPlan(int argc, char** argv) {
   truth_config.unknown = UnknownPolicy::kFree;  // the truth knows every obstacle: the rest is free
   PerceiveConfig perceive;
   perceive.voxel_size_m = static_cast<float>(*voxel);
+  perceive.truncation_voxels = static_cast<float>(*truncation);
+  perceive.dropoff_voxels = static_cast<float>(*dropoff);
   perceive.occupancy = std::find(checkers.begin(), checkers.end(), "occupancy") != checkers.end();
   perceive.esdf = std::find(checkers.begin(), checkers.end(), "esdf") != checkers.end();
   // Cameras around the Panda's workspace at three heights and one from above, and eight on a mast
@@ -328,12 +333,45 @@ int RunPlan(int argc, char** argv) {
         refusal = unobserved ? 0 : least > config.margin_m ? 3 : least >= 0.0f ? 1 : 2;
         true_clearance_mm = 1000.0 * (&q == &p.goal ? true_goal : true_start);
       }
+      // A touching path's deepest state: which sphere, where, and what the map made of it there.
+      std::string worst;
+      if (args.Has("log") && r.ok() && !gt_free && env.checker->capabilities().clearance) {
+        auto ts = (*truth)->NewScratch();
+        const int n = (*robot)->num_joints();
+        std::vector<double> q(n), deepest;
+        planning::StateReport least;
+        least.min_clearance_m = std::numeric_limits<float>::infinity();
+        for (size_t i = 1; i < r.waypoints.size(); ++i) {
+          const auto &a = r.waypoints[i - 1], &b = r.waypoints[i];
+          double longest = 0.0;
+          for (int j = 0; j < n; ++j) longest = std::max(longest, std::abs(b[j] - a[j]));
+          const int steps = std::max(1, static_cast<int>(std::ceil(longest / 0.0005)));
+          for (int k = 0; k <= steps; ++k) {
+            for (int j = 0; j < n; ++j) q[j] = a[j] + (b[j] - a[j]) * k / steps;
+            const planning::StateReport rep = (*truth)->CheckState(q.data(), ts.get());
+            if (rep.min_clearance_m < least.min_clearance_m) least = rep, deepest = q;
+          }
+        }
+        if (least.worst_sphere >= 0) {
+          ts->kinematics.Update(deepest.data());
+          const Sphere& sphere = ts->kinematics.spheres()[least.worst_sphere];
+          SphereCheck c[1];
+          env.checker->CheckClearances(Span<const Sphere>(&sphere, 1), config.margin_m, config.unknown, c);
+          std::ostringstream o;
+          o << " worst: sphere " << least.worst_sphere << " ("
+            << (*robot)->links()[(*robot)->spheres()[least.worst_sphere].link].name << ", r " << 1000.0 * sphere.w()
+            << " mm) at " << sphere.x() << ',' << sphere.y() << ',' << sphere.z() << " true "
+            << 1000.0 * least.min_clearance_m << " mm, map " << 1000.0 * c[0].clearance_m << " mm"
+            << (c[0].state == Observation::kObserved ? "" : " (unobserved)");
+          worst = o.str();
+        }
+      }
       if (args.Has("log")) {
         std::cerr << p.family << ' ' << p.name << ' ' << name << ' ' << planning::PlanCodeName(r.code) << ' ' << ms
                   << " ms gt " << (r.ok() ? std::to_string(1000.0 * gt_clearance) + " mm" : std::string("-"))
                   << " true ends " << 1000.0 * true_start << '/' << 1000.0 * true_goal << " mm escapes " << r.start_escape
                   << '/' << r.goal_escape << (escape_touches ? " (an escape touches)" : "")
-                  << (r.message.empty() ? "" : ": ") << r.message << '\n';
+                  << worst << (r.message.empty() ? "" : ": ") << r.message << '\n';
       }
       for (Tally* t : {&families[name][p.family], &all[name]}) {
         if (refusal >= 0) {
@@ -382,6 +420,8 @@ int RunPlan(int argc, char** argv) {
     if (args.Has("escape-endpoints")) json.Add("escape_depth_m", *escape_depth);
     if (map == "perceived") {
       json.Add("voxel_size_m", *voxel);
+      json.Add("truncation_voxels", *truncation);
+      json.Add("dropoff_voxels", *dropoff);
       json.Add("views", views.size());
       json.Add("wrist_views", wrist_link < 0 ? std::string("none") : wrist_name + " at start and goal");
       if (perceive.esdf) json.Add("map_build_ms_median", Median(perceive_ms));

@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <string>
 
 #include "clearance/mapping/esdf_integrator.h"
 #include "clearance/mapping/tsdf_integrator.h"
@@ -11,10 +12,15 @@ namespace clearance {
 Expected<PerceivedMap> PerceiveScene(const RayCastable& world, const std::vector<Transform>& views,
                                      const PerceiveConfig& config) {
   if (!(config.voxel_size_m > 0.0f)) return InvalidArgument("voxel_size_m must be > 0");
+  if (!(config.dropoff_voxels > 0.0f && config.truncation_voxels > config.dropoff_voxels) ||
+      !std::isfinite(config.truncation_voxels)) {
+    return InvalidArgument("truncation_voxels must be finite and > dropoff_voxels > 0, got " +
+                           std::to_string(config.truncation_voxels) + " and " + std::to_string(config.dropoff_voxels));
+  }
   const float voxel = config.voxel_size_m;
   TsdfConfig tc;
-  tc.truncation_m = 3 * voxel;
-  tc.dropoff_epsilon_m = voxel;
+  tc.truncation_m = config.truncation_voxels * voxel;
+  tc.dropoff_epsilon_m = config.dropoff_voxels * voxel;
   tc.max_ray_length_m = config.max_range_m;
   tc.clear_invalid_returns = config.clear_no_return_m > 0.0f;
   if (tc.clear_invalid_returns) tc.clearing_distance_m = config.clear_no_return_m;

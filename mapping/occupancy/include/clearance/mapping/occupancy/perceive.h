@@ -12,6 +12,8 @@ namespace clearance {
 /// Parameters of a simulated perception pass.
 struct PerceiveConfig {
   float voxel_size_m{0.02f};      // TSDF/ESDF voxel and OctoMap leaf; > 0
+  float truncation_voxels{3.0f};  // TSDF truncation τ, in voxels; > dropoff_voxels
+  float dropoff_voxels{1.0f};     // TSDF weight drop-off ε behind surfaces, in voxels; > 0
   float max_distance_m{2.0f};     // ESDF saturation; > 0
   PinholeCamera camera{320, 240, 277.0f, 277.0f, 160.0f, 120.0f};
   bool esdf{true};                // fuse the TSDF and compute the ESDF
@@ -32,7 +34,7 @@ struct PerceivedMap {
 };
 
 /// Renders exact depth images of `world` from every pose in `views` and fuses them (projective
-/// TSDF, truncation 3 voxels; batch ESDF). The same images go into the OctoMap.
+/// TSDF, truncation and drop-off as configured; batch ESDF). The same images go into the OctoMap.
 Expected<PerceivedMap> PerceiveScene(const RayCastable& world, const std::vector<Transform>& views,
                                      const PerceiveConfig& config);
 

@@ -1,0 +1,100 @@
+// PerceiveScene: how far the perceived distances near boxes are from the truth, at the two
+// truncations the planning benchmark compares (its perceived maps are made this way).
+
+#include "clearance/mapping/occupancy/perceive.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "clearance/mapping/esdf_field.h"
+#include "clearance/mapping/scene.h"
+#include "support/test_support.h"
+
+namespace clearance {
+namespace {
+
+struct FaceError {
+  double mean_m{0.0};     // mapped distance − exact distance
+  double over_m{0.0};     // the largest overestimate (the map says farther than the truth)
+  double largest_m{0.0};  // the largest |error|
+};
+
+// `object` in a closed room, seen from 24 views around it at 2 cm voxels; the ESDF at points
+// 1 to 4 cm from its surface.
+Expected<FaceError> SurfaceError(const Primitive& object, float truncation_voxels, float dropoff_voxels) {
+  Scene scene;
+  scene.Add(object);
+  testing::AddClosedRoom(&scene, 1.5f);
+  PerceiveConfig config;
+  config.voxel_size_m = 0.02f;
+  config.truncation_voxels = truncation_voxels;
+  config.dropoff_voxels = dropoff_voxels;
+  config.camera = testing::SmallCamera();
+  config.occupancy = false;
+  config.max_range_m = 5.0f;
+  config.clear_no_return_m = 0.0f;
+  CLEARANCE_ASSIGN_OR_RETURN(PerceivedMap seen, PerceiveScene(SceneRayCaster(scene), testing::SphereOfViews({0, 0, 0}, 1.0f, 24), config));
+  const EsdfField field(seen.esdf, config.max_distance_m);
+  const Scene alone({object});
+  FaceError e;
+  int count = 0;
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> u(-0.4f, 0.4f);
+  while (count < 4000) {
+    const Vec3f p(u(rng), u(rng), u(rng));
+    const float truth = alone.SignedDistance(p);
+    if (truth < 0.01f || truth > 0.04f) continue;
+    const DistanceSample s = field.Sample(p, Interpolation::kTrilinear);
+    if (s.state != Observation::kObserved) return InvalidArgument("a point near the object is unobserved");
+    const double error = s.distance_m - truth;
+    e.mean_m += error;
+    e.over_m = std::max(e.over_m, error);
+    e.largest_m = std::max(e.largest_m, std::abs(error));
+    ++count;
+  }
+  e.mean_m /= count;
+  return e;
+}
+
+// Near a box's faces the mapped distance is within a few millimetres of the truth; near its edges
+// and corners the surface sites (zero crossings on the voxel grid's edges) lie up to a voxel
+// from the edge, and the map says farther than the truth by up to 0.7 voxel: what a margin must
+// cover (the planning benchmark's 1.5 cm at 2 cm voxels). A truncation of two voxels thickens
+// thin objects less than three (higher mean), and is no less exact near the edges.
+TEST(PerceiveScene, DistancesNearABoxAreWithinAVoxelOfTheTruth) {
+  const std::pair<const char*, Primitive> objects[] = {
+      {"7 cm cube", Primitive::Box({0, 0, 0}, {0.035f, 0.035f, 0.035f})},
+      {"4 cm bar", Primitive::Box({0, 0, 0}, {0.02f, 0.3f, 0.02f})},
+      {"2 cm plate", Primitive::Box({0, 0, 0}, {0.01f, 0.3f, 0.3f})}};
+  for (const auto& [name, object] : objects) {
+    double mean[2];
+    for (int i = 0; i < 2; ++i) {
+      const float truncation = i == 0 ? 3.0f : 2.0f;
+      Expected<FaceError> e = SurfaceError(object, truncation, 1.0f);
+      ASSERT_TRUE(e.has_value()) << name << ": " << e.error().ToString();
+      EXPECT_LT(e->over_m, 0.7 * 0.02) << name << ", truncation " << truncation;
+      EXPECT_LT(e->largest_m, 0.7 * 0.02) << name << ", truncation " << truncation;
+      EXPECT_LT(std::abs(e->mean_m), 0.004) << name << ", truncation " << truncation;
+      mean[i] = e->mean_m;
+    }
+    EXPECT_GT(mean[1], mean[0]) << name;
+  }
+}
+
+TEST(PerceiveScene, RejectsATruncationWithinItsDropoff) {
+  PerceiveConfig config;
+  config.truncation_voxels = 1.0f;
+  config.dropoff_voxels = 1.0f;
+  const Scene scene({Primitive::Plane({0, 0, -1}, -2.0f)});
+  Expected<PerceivedMap> seen = PerceiveScene(SceneRayCaster(scene), {Transform::Identity()}, config);
+  ASSERT_FALSE(seen.has_value());
+  EXPECT_NE(seen.error().message().find("truncation_voxels"), std::string::npos) << seen.error().ToString();
+  config.truncation_voxels = 3.0f;
+  config.dropoff_voxels = 0.0f;
+  EXPECT_FALSE(PerceiveScene(SceneRayCaster(scene), {Transform::Identity()}, config).has_value());
+}
+
+}  // namespace
+}  // namespace clearance
