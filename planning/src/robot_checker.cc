@@ -514,13 +514,19 @@ Status RobotChecker::Escape(const double* q0, const EscapeOptions& o, Scratch* s
     // Spheres pushing against each other (one's way out is towards another's obstacle): the
     // weighted sum can still bring one closer. Project it, a few rounds, onto the directions that
     // bring no active sphere closer to first order.
-    for (int round = 0; round < 8; ++round) {
+    // Into each active sphere's half-space by a little (kInto of the gradient's length along the
+    // sphere's push), so that the first-order gain outweighs the field's curvature over a step.
+    constexpr double kInto = 0.1;
+    for (int round = 0; round < 32; ++round) {
       bool changed = false;
+      double length2 = 0.0;
+      for (int j = 0; j < n; ++j) length2 += gradient[j] * gradient[j];
       for (size_t k = 0; k < pushes.size(); k += n) {
         double dot = 0.0, norm2 = 0.0;
         for (int j = 0; j < n; ++j) dot += pushes[k + j] * gradient[j], norm2 += pushes[k + j] * pushes[k + j];
-        if (dot >= 0.0 || norm2 == 0.0) continue;
-        for (int j = 0; j < n; ++j) gradient[j] -= dot / norm2 * pushes[k + j];
+        const double want = kInto * std::sqrt(norm2 * length2);
+        if (dot >= want || norm2 == 0.0) continue;
+        for (int j = 0; j < n; ++j) gradient[j] += (want - dot) / norm2 * pushes[k + j];
         changed = true;
       }
       if (!changed) break;
