@@ -19,8 +19,9 @@ common=(--problems "$dir/problems.tar.bz2" --robot "$dir/panda_spherized.urdf" -
 run() { echo "+ clearance-bench $*" >&2; "$bench" "$@" --json >> "bench-results/$1.jsonl"; }
 run checks --robot "$dir/panda_spherized.urdf" --srdf "$dir/panda.srdf" --repeat 5
 run plan "${common[@]}" --map perceived --checker esdf --planner RRTConnect+chomp
-# Grasps the map puts within the margin left by an escape, a margin of 1.5 cm, edges of 0.5 rad.
-run plan "${common[@]}" --map perceived --checker esdf --planner RRTConnect+chomp --escape-endpoints --margin 0.015 --range 0.5
+# Grasps the map puts within the margin left by an escape, a margin of 1.5 cm, edges of 0.3 rad,
+# the TSDF truncated at 2 voxels (exact renders need no more; 3 thickens the cage's bars).
+run plan "${common[@]}" --map perceived --checker esdf --planner RRTConnect+chomp --escape-endpoints --margin 0.015 --range 0.3 --truncation-voxels 2
 run plan "${common[@]}" --map known --checker esdf --planner RRTConnect+chomp
 run plan "${common[@]}" --map known --checker esdf --planner RRTConnect+chomp --range 0.5
 run plan "${common[@]}" --map known --checker esdf,occupancy --planner RRTConnect

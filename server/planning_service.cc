@@ -594,6 +594,7 @@ grpc::Status PlanningServiceImpl::Plan(grpc::ServerContext* context, const v1::M
       reply->set_path_length(r.path_length);
       reply->set_start_escape_waypoints(static_cast<uint32_t>(r.start_escape));
       reply->set_goal_escape_waypoints(static_cast<uint32_t>(r.goal_escape));
+      reply->set_detoured_segments(static_cast<uint32_t>(r.detoured_segments));
       reply->set_min_clearance_m(
           planning::MinClearanceAlongPath(*b.checker, r.waypoints, b.checker->config().motion_resolution));
     }

@@ -254,6 +254,9 @@ int PlanCommand(client::Client& client, std::map<std::string, std::string>& opts
     std::printf("  escapes: %u waypoints leave the start, %u reach the goal\n", response.start_escape_waypoints(),
                 response.goal_escape_waypoints());
   }
+  if (response.detoured_segments() > 0) {
+    std::printf("  %u segments detoured (the final discrete check refused them)\n", response.detoured_segments());
+  }
   if (response.has_optimize()) {
     std::printf("  chomp: %u iterations, cost %.4g → %.4g, %s\n", response.optimize().iterations(),
                 response.optimize().cost_before(), response.optimize().cost_after(),

@@ -138,6 +138,41 @@ double Ms(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
 
+// A way from a to b whose every motion passes the discrete check (RRTConnect with `range`, then
+// shortcuts), within `time_s`: its states after a, up to and including b, or empty.
+std::vector<std::vector<double>> DiscreteDetour(const ob::SpaceInformationPtr& planned, Shared* shared,
+                                                const std::vector<double>& a, const std::vector<double>& b,
+                                                double range, double time_s) {
+  auto si = std::make_shared<ob::SpaceInformation>(planned->getStateSpace());
+  si->setStateValidityChecker(std::make_shared<Validity>(si, shared));
+  si->setMotionValidator(std::make_shared<Motion>(si, shared, /*certified=*/false));
+  og::SimpleSetup setup(si);
+  const auto space = planned->getStateSpace();
+  ob::ScopedState<> from(space), to(space);
+  for (size_t j = 0; j < a.size(); ++j) {
+    from[j] = a[j];
+    to[j] = b[j];
+  }
+  setup.setStartAndGoalStates(from, to);
+  auto planner = std::make_shared<og::RRTConnect>(si);
+  if (range > 0.0) planner->setRange(range);
+  setup.setPlanner(planner);
+  setup.setup();
+  std::vector<std::vector<double>> via;
+  try {
+    if (setup.solve(time_s) != ob::PlannerStatus::EXACT_SOLUTION) return via;
+  } catch (const std::exception&) {
+    return via;
+  }
+  og::PathGeometric path = setup.getSolutionPath();
+  og::PathSimplifier(si).reduceVertices(path);
+  for (size_t i = 1; i < path.getStateCount(); ++i) {
+    const double* v = Values(path.getState(i));
+    via.emplace_back(v, v + a.size());
+  }
+  return via;
+}
+
 }  // namespace
 
 double PathLength(const std::vector<std::vector<double>>& waypoints) {
@@ -319,17 +354,32 @@ PlanResult Plan(std::shared_ptr<const RobotChecker> checker, const PlanRequest& 
     searched.emplace_back(v, v + n);
   }
   // The searched path is re-checked densely, whatever checked it during the search (the escapes
-  // were checked by RobotChecker::Escape).
+  // were checked by RobotChecker::Escape). Certification bounds observed obstacles only: under
+  // "unknown is occupied" a certified motion can cross an unobserved pocket between the states it
+  // checked. Such a segment is replaced by a detour searched with discrete motions (which pass
+  // this check by construction) in the time left.
   for (size_t i = 1; i < searched.size(); ++i) {
     const MotionReport r = checker->CheckMotionDiscrete(searched[i - 1].data(), searched[i].data(), scratch.get());
     shared.checks += r.states_checked;
-    if (!r.valid) {
+    if (r.valid) continue;
+    const double left_s = request.time_limit_s - Ms(t0) / 1000.0;
+    std::vector<std::vector<double>> via;
+    if (request.certified_motions && left_s > 0.0) {
+      via = DiscreteDetour(si, &shared, searched[i - 1], searched[i], request.range, left_s);
+    }
+    if (via.empty()) {
       result.code = PlanCode::kInvalidMotionPlan;
-      result.message = "segment " + std::to_string(i - 1 + ends.start_escape.size() - 1) + " failed the final check";
+      result.message = "segment " + std::to_string(i - 1 + ends.start_escape.size() - 1) + " failed the final check" +
+                       (request.certified_motions ? " and no detour with discrete motions was found in the time left" : "");
       result.state_checks = shared.checks;
       result.total_ms = Ms(t0);
       return result;
     }
+    ++result.detoured_segments;
+    // The detour replaces the segment; the loop re-checks its motions (they pass) and goes on.
+    searched.erase(searched.begin() + static_cast<std::ptrdiff_t>(i));
+    searched.insert(searched.begin() + static_cast<std::ptrdiff_t>(i), via.begin(), via.end());
+    --i;
   }
   ends.Splice(std::move(searched), &result);
   result.path_length = PathLength(result.waypoints);

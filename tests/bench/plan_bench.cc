@@ -75,6 +75,7 @@ struct Tally {
   int endpoint_unobserved{0}, endpoint_within_margin{0}, endpoint_penetrating{0}, endpoint_self{0};
   std::vector<double> endpoint_true_clearance_mm;
   std::vector<double> gt_penetration_mm;  // returned paths that touch the primitives: how deep, at worst
+  int detoured{0};                        // solved problems with a segment the final check refused, detoured
   int escaped{0}, escaped_gt_free{0};     // solved problems whose path leaves or reaches an endpoint by an escape
   int escape_touches{0};                  // of those, paths whose escape segments themselves touch the primitives
   int true_endpoint_touches{0};           // solved problems whose start or goal itself touches the primitives
@@ -102,6 +103,7 @@ void AddTally(JsonObject* json, const std::string& prefix, const Tally& t) {
     json->Add(prefix + "refused_endpoint_self_collision", t.endpoint_self);
     json->Add(prefix + "refused_endpoint_true_clearance_mm_median", Median(t.endpoint_true_clearance_mm));
   }
+  if (t.detoured > 0) json->Add(prefix + "solved_with_detour", t.detoured);
   if (t.escaped > 0) {
     json->Add(prefix + "solved_with_escape", t.escaped);
     json->Add(prefix + "solved_with_escape_gt_collision_free_rate", double(t.escaped_gt_free) / t.escaped);
@@ -371,6 +373,7 @@ int RunPlan(int argc, char** argv) {
                   << " ms gt " << (r.ok() ? std::to_string(1000.0 * gt_clearance) + " mm" : std::string("-"))
                   << " true ends " << 1000.0 * true_start << '/' << 1000.0 * true_goal << " mm escapes " << r.start_escape
                   << '/' << r.goal_escape << (escape_touches ? " (an escape touches)" : "")
+                  << (r.detoured_segments > 0 ? " detoured " + std::to_string(r.detoured_segments) : std::string())
                   << worst << (r.message.empty() ? "" : ": ") << r.message << '\n';
       }
       for (Tally* t : {&families[name][p.family], &all[name]}) {
@@ -390,6 +393,7 @@ int RunPlan(int argc, char** argv) {
         ++t->solved;
         t->gt_free += gt_free;
         t->true_endpoint_touches += std::min(true_start, true_goal) <= 0.0f;
+        t->detoured += r.detoured_segments > 0;
         if (r.start_escape + r.goal_escape > 0) {
           ++t->escaped;
           t->escaped_gt_free += gt_free;

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <fstream>
+#include <limits>
 #include <sstream>
 
 #include "clearance/planning/pipeline.h"
@@ -140,6 +141,56 @@ TEST(Plan, EscapesEndpointsWithinTheMarginOnlyWhenAsked) {
     EXPECT_TRUE(world.checker->IsValid(searched.back().data(), scratch.get())) << id;
     EXPECT_GT(MinClearanceAlongPath(*world.checker, searched, 1e-4), 0.04) << id;
   }
+}
+
+// Nothing perceived but a small unobserved pocket at the origin, under "unknown is occupied": its
+// observed surroundings are all clear, so certification lets a motion straight through it (it
+// bounds observed obstacles only), and shortcutting pulls the path onto that line. The final
+// discrete check refuses the segment, and a detour searched with discrete motions replaces it.
+class UnobservedPocket final : public SphereChecker {
+ public:
+  SphereCheck Check(const Sphere& s, float margin_m, UnknownPolicy unknown) const override {
+    SphereCheck c;
+    if (s.head<3>().norm() < 0.05f) {
+      c.clearance_m = std::numeric_limits<float>::infinity();
+      c.free = unknown == UnknownPolicy::kFree;
+      return c;
+    }
+    c.state = Observation::kObserved;
+    c.clearance_m = 1.0f;  // no obstacle within a metre
+    c.free = c.clearance_m > margin_m;
+    return c;
+  }
+  SphereCheckerCapabilities capabilities() const override { return {true, false, false}; }
+};
+
+TEST(Plan, DetoursACertifiedSegmentThatCrossesAnUnobservedPocket) {
+  auto drone = RobotModel::FreeSphere(0.02, Eigen::Vector3d(-1, -1, -1), Eigen::Vector3d(1, 1, 1));
+  auto checker = *RobotChecker::Create(drone, nullptr, std::make_shared<UnobservedPocket>(), CheckerConfig{});
+  auto scratch = checker->NewScratch();
+  const double a[3] = {-0.5, 0.0, 0.0}, b[3] = {0.5, 0.0, 0.0};
+  ASSERT_TRUE(checker->CheckMotionCertified(a, b, scratch.get()).valid);  // what the detour is for
+  ASSERT_FALSE(checker->CheckMotionDiscrete(a, b, scratch.get()).valid);
+  PlanRequest r;
+  r.start = {a[0], a[1], a[2]};
+  r.goal = {b[0], b[1], b[2]};
+  r.certified_motions = true;
+  int detoured = 0;
+  for (int run = 0; run < 5; ++run) {
+    const PlanResult p = Plan(checker, r);
+    ASSERT_TRUE(p.ok()) << PlanCodeName(p.code) << " " << p.message;
+    detoured += p.detoured_segments > 0;
+    for (size_t i = 1; i < p.waypoints.size(); ++i) {
+      EXPECT_TRUE(checker->CheckMotionDiscrete(p.waypoints[i - 1].data(), p.waypoints[i].data(), scratch.get()).valid)
+          << "run " << run << " segment " << i - 1;
+    }
+  }
+  EXPECT_GT(detoured, 0);
+  // Discrete motions in the search: nothing to detour.
+  r.certified_motions = false;
+  const PlanResult discrete = Plan(checker, r);
+  ASSERT_TRUE(discrete.ok()) << discrete.message;
+  EXPECT_EQ(discrete.detoured_segments, 0u);
 }
 
 TEST(Plan, PandaReachesAroundAWall) {

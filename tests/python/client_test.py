@@ -151,6 +151,7 @@ class LiveDaemon(unittest.TestCase):
             self.assertEqual(list(map(float, r["waypoints"][-1])), touching)
             self.assertGreaterEqual(r["goal_escape_waypoints"], 1)
             self.assertEqual(r["start_escape_waypoints"], 0)
+            self.assertEqual(r["detoured_segments"], 0)  # under "unknown is free" certified implies discrete
             r = self.client.plan("py_drone", [0, 0, 0.8], touching, unknown="free", escape_endpoints=True,
                                  escape_max_depth_m=0.005)
             self.assertEqual(r["error_code"], "GOAL_IN_COLLISION")

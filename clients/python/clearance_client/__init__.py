@@ -351,7 +351,7 @@ class Client:
         (default 0.02) inside an obstacle) is left along a path on which no sphere comes closer to an obstacle.
         -> dict(error_code (MoveIt's name), message, joint_names, waypoints (rows), times_s, planning_time_s,
         stages {name: ms}, path_length, min_clearance_m, state_checks, optimize (dict or None), map_version,
-        start_escape_waypoints, goal_escape_waypoints). options as check_states."""
+        start_escape_waypoints, goal_escape_waypoints, detoured_segments). options as check_states."""
         r = pl.MotionPlanRequest(robot_id=robot_id, planner_id=planner, allowed_planning_time_s=time_s,
                                  max_velocity_scaling_factor=velocity_scale, skip_simplification=not simplify,
                                  escape_endpoints=escape_endpoints, planner_range=planner_range,
@@ -366,7 +366,8 @@ class Client:
                "path_length": reply.path_length, "min_clearance_m": reply.min_clearance_m,
                "state_checks": reply.state_checks, "map_version": reply.map_version, "optimize": None,
                "start_escape_waypoints": reply.start_escape_waypoints,
-               "goal_escape_waypoints": reply.goal_escape_waypoints}
+               "goal_escape_waypoints": reply.goal_escape_waypoints,
+               "detoured_segments": reply.detoured_segments}
         out.update(_trajectory(reply.trajectory))
         if reply.HasField("optimize"):
             o = reply.optimize

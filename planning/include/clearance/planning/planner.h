@@ -56,12 +56,18 @@ struct PlanResult {
   // Waypoints of the start's and the goal's escapes besides the searched path's ends: waypoints
   // [0, start_escape] lead from the start out, [size − 1 − goal_escape, size − 1] back to the goal.
   size_t start_escape{0}, goal_escape{0};
+  // Searched segments the final discrete check refused (a certified motion that crossed an
+  // unobserved pocket between the states it checked), each replaced by a detour searched with
+  // discrete motions in the time left.
+  size_t detoured_segments{0};
   bool ok() const { return code == PlanCode::kSuccess; }
 };
 
 /// Plans with OMPL over a RealVectorStateSpace bounded by the joint limits, the RobotChecker as
 /// state validity checker and motion validator, then re-checks the final path with dense discrete
-/// checks before returning it. Thread-safe (one OMPL setup per call).
+/// checks before returning it; a segment that fails them is replaced by a detour found with
+/// discrete motions in the time left, or the plan fails (INVALID_MOTION_PLAN). Thread-safe (one
+/// OMPL setup per call).
 PlanResult Plan(std::shared_ptr<const RobotChecker> checker, const PlanRequest& request);
 
 /// The input checks every planner stage makes: false with result's code and message set when the
