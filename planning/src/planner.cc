@@ -139,7 +139,7 @@ double Ms(std::chrono::steady_clock::time_point t0) {
 }
 
 // A way from a to b whose every motion passes the discrete check (RRTConnect with `range`, then
-// shortcuts), within `time_s`: its states after a, up to and including b, or empty.
+// OMPL's vertex reduction), within `time_s`: its states after a, up to and including b, or empty.
 std::vector<std::vector<double>> DiscreteDetour(const ob::SpaceInformationPtr& planned, Shared* shared,
                                                 const std::vector<double>& a, const std::vector<double>& b,
                                                 double range, double time_s) {
