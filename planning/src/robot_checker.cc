@@ -512,10 +512,9 @@ Status RobotChecker::Escape(const double* q0, const EscapeOptions& o, Scratch* s
       }
     }
     // Spheres pushing against each other (one's way out is towards another's obstacle): the
-    // weighted sum can still bring one closer. Project it, a few rounds, onto the directions that
-    // bring no active sphere closer to first order.
-    // Into each active sphere's half-space by a little (kInto of the gradient's length along the
-    // sphere's push), so that the first-order gain outweighs the field's curvature over a step.
+    // weighted sum can still bring one closer. Project it, up to 32 rounds, into every active
+    // sphere's half-space by a little (kInto of the sum's length along that sphere's push): on the
+    // boundary, the field's curvature over a step takes back the first-order gain.
     constexpr double kInto = 0.1;
     for (int round = 0; round < 32; ++round) {
       bool changed = false;
