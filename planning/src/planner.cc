@@ -143,11 +143,11 @@ double Ms(std::chrono::steady_clock::time_point t0) {
 std::vector<std::vector<double>> DiscreteDetour(const ob::SpaceInformationPtr& planned, Shared* shared,
                                                 const std::vector<double>& a, const std::vector<double>& b,
                                                 double range, double time_s) {
-  auto si = std::make_shared<ob::SpaceInformation>(planned->getStateSpace());
+  const ob::StateSpacePtr& space = planned->getStateSpace();
+  auto si = std::make_shared<ob::SpaceInformation>(space);
   si->setStateValidityChecker(std::make_shared<Validity>(si, shared));
   si->setMotionValidator(std::make_shared<Motion>(si, shared, /*certified=*/false));
   og::SimpleSetup setup(si);
-  const auto space = planned->getStateSpace();
   ob::ScopedState<> from(space), to(space);
   for (size_t j = 0; j < a.size(); ++j) {
     from[j] = a[j];
@@ -200,10 +200,12 @@ std::vector<double> TimeParameterize(const RobotModel& model, const std::vector<
   return times;
 }
 
-float MinClearanceAlongPath(const RobotChecker& checker, const std::vector<std::vector<double>>& waypoints, double step) {
+StateReport LeastClearanceAlongPath(const RobotChecker& checker, const std::vector<std::vector<double>>& waypoints,
+                                    double step, std::vector<double>* at) {
   auto scratch = checker.NewScratch();
   const int n = checker.model().num_joints();
-  float best = std::numeric_limits<float>::infinity();
+  StateReport least;
+  least.min_clearance_m = std::numeric_limits<float>::infinity();
   std::vector<double> q(n);
   for (size_t i = 1; i < waypoints.size(); ++i) {
     double longest = 0.0;
@@ -211,10 +213,18 @@ float MinClearanceAlongPath(const RobotChecker& checker, const std::vector<std::
     const int steps = std::max(1, static_cast<int>(std::ceil(longest / step)));
     for (int s = 0; s <= steps; ++s) {
       for (int j = 0; j < n; ++j) q[j] = waypoints[i - 1][j] + (waypoints[i][j] - waypoints[i - 1][j]) * s / steps;
-      best = std::min(best, checker.CheckState(q.data(), scratch.get()).min_clearance_m);
+      const StateReport r = checker.CheckState(q.data(), scratch.get());
+      if (r.min_clearance_m < least.min_clearance_m) {
+        least = r;
+        if (at != nullptr) *at = q;
+      }
     }
   }
-  return best;
+  return least;
+}
+
+float MinClearanceAlongPath(const RobotChecker& checker, const std::vector<std::vector<double>>& waypoints, double step) {
+  return LeastClearanceAlongPath(checker, waypoints, step).min_clearance_m;
 }
 
 bool EndpointJointsValid(const RobotModel& model, const PlanRequest& request, PlanResult* result) {

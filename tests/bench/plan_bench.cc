@@ -338,23 +338,10 @@ int RunPlan(int argc, char** argv) {
       // A touching path's deepest state: which sphere, where, and what the map made of it there.
       std::string worst;
       if (args.Has("log") && r.ok() && !gt_free && env.checker->capabilities().clearance) {
-        auto ts = (*truth)->NewScratch();
-        const int n = (*robot)->num_joints();
-        std::vector<double> q(n), deepest;
-        planning::StateReport least;
-        least.min_clearance_m = std::numeric_limits<float>::infinity();
-        for (size_t i = 1; i < r.waypoints.size(); ++i) {
-          const auto &a = r.waypoints[i - 1], &b = r.waypoints[i];
-          double longest = 0.0;
-          for (int j = 0; j < n; ++j) longest = std::max(longest, std::abs(b[j] - a[j]));
-          const int steps = std::max(1, static_cast<int>(std::ceil(longest / 0.0005)));
-          for (int k = 0; k <= steps; ++k) {
-            for (int j = 0; j < n; ++j) q[j] = a[j] + (b[j] - a[j]) * k / steps;
-            const planning::StateReport rep = (*truth)->CheckState(q.data(), ts.get());
-            if (rep.min_clearance_m < least.min_clearance_m) least = rep, deepest = q;
-          }
-        }
+        std::vector<double> deepest;
+        const planning::StateReport least = planning::LeastClearanceAlongPath(**truth, r.waypoints, 0.0005, &deepest);
         if (least.worst_sphere >= 0) {
+          auto ts = (*truth)->NewScratch();
           ts->kinematics.Update(deepest.data());
           const Sphere& sphere = ts->kinematics.spheres()[least.worst_sphere];
           SphereCheck c[1];
