@@ -96,6 +96,72 @@ TEST(EsdfBatch, NearestSiteEqualsBruteForceOnRandomScenes) {
   }
 }
 
+// The batch ESDF of an exact TSDF (every voxel holds the box's true signed distance, clamped to
+// the truncation) against the exact distance at random points 1–4 cm out, at 2 cm voxels: within
+// interpolation of the truth off the faces, but past a convex edge or corner the map says farther
+// than the truth — the sites are zero crossings on the grid's axis edges, which lie up to a voxel
+// short of the box's edge. That is the structural part of the perceived maps' corner error
+// (PerceiveScene.DistancesNearABoxAreWithinAVoxelOfTheTruth finds about the same after fusion).
+// Measured: off the faces exact (< 0.01 mm), never nearer than the truth, past the edges up to
+// 9.6 mm (cube) and 13.8 mm (bar) farther, mean 2.6 and 4.0 mm.
+TEST(EsdfBatch, ExactTsdfOfABoxOverstatesOnlyPastItsEdges) {
+  constexpr float kFine = 0.02f, kTau = 2 * kFine;
+  const std::pair<const char*, Vec3f> boxes[] = {{"7 cm cube", {0.035f, 0.035f, 0.035f}},
+                                                 {"4 cm bar", {0.02f, 0.3f, 0.02f}}};
+  for (const auto& [name, half] : boxes) {
+    SCOPED_TRACE(name);
+    const Primitive box = Primitive::Box({0, 0, 0}, half);
+    TsdfLayer tsdf(kFine);
+    const int blocks = static_cast<int>(std::ceil((half.maxCoeff() + 0.1f) / tsdf.block_size_m()));
+    for (int bz = -blocks; bz < blocks; ++bz) {
+      for (int by = -blocks; by < blocks; ++by) {
+        for (int bx = -blocks; bx < blocks; ++bx) {
+          TsdfBlock* block = tsdf.AllocateBlock({bx, by, bz});
+          for (int i = 0; i < kVoxelsPerBlock; ++i) {
+            const Vec3f c = VoxelCenter(GlobalVoxelFromBlockAndVoxel({bx, by, bz}, VoxelFromLinear(i)), kFine);
+            block->voxels[i].distance_m = std::clamp(box.SignedDistance(c), -kTau, kTau);
+            block->voxels[i].weight = 1.0f;
+          }
+        }
+      }
+    }
+    EsdfLayer esdf = Batch(tsdf);
+    const EsdfField field(std::make_shared<const EsdfLayer>(std::move(esdf)), EsdfConfig{}.max_distance_m);
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<float> u(-0.35f, 0.35f);
+    double face_worst = 0.0, past_edge_over = 0.0, under = 0.0, mean = 0.0;
+    int count = 0;
+    while (count < 4000) {
+      const Vec3f p(u(rng), u(rng), u(rng));
+      const float truth = box.SignedDistance(p);
+      if (truth < 0.01f || truth > 0.04f) continue;
+      const DistanceSample s = field.Sample(p, Interpolation::kTrilinear);
+      ASSERT_EQ(s.state, Observation::kObserved);
+      const double error = s.distance_m - truth;
+      // Off a face: the nearest box point is on one face, a voxel or more from its edges.
+      int clamped = 0;
+      bool off_face = true;
+      for (int a = 0; a < 3; ++a) {
+        clamped += std::abs(p[a]) > half[a];
+        off_face &= std::abs(p[a]) > half[a] || std::abs(p[a]) < half[a] - kFine;
+      }
+      if (clamped == 1 && off_face) {
+        face_worst = std::max(face_worst, std::abs(error));
+      } else {
+        past_edge_over = std::max(past_edge_over, error);
+      }
+      under = std::max(under, -error);
+      mean += error;
+      ++count;
+    }
+    mean /= count;
+    EXPECT_LT(face_worst, 0.05 * kFine);
+    EXPECT_LT(past_edge_over, 0.75 * kFine);
+    EXPECT_LT(under, 0.05 * kFine);
+    EXPECT_LT(std::abs(mean), 0.25 * kFine);
+  }
+}
+
 TEST(EsdfBatch, SignFollowsTheTsdfAndUnobservedIsFlagged) {
   const FusedScene fused(4);
   const EsdfLayer esdf = Batch(fused.tsdf);
