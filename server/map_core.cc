@@ -28,7 +28,7 @@ Status MapCoreConfig::Validate() const {
                            "simple or fast");
   }
   if (Status s = tsdf.Validate(); !s.ok()) return InvalidArgument("tsdf." + s.message());
-  if (Status s = esdf.Validate(); !s.ok()) return InvalidArgument("esdf." + s.message());
+  if (Status s = esdf.ValidateFor(esdf_updater); !s.ok()) return InvalidArgument("esdf." + s.message());
   if (Status s = mesher.Validate(); !s.ok()) return InvalidArgument("mesher." + s.message());
   if (scan_queue_capacity < 1) {
     return InvalidArgument("map.scan_queue_capacity must be >= 1, got " + std::to_string(scan_queue_capacity));

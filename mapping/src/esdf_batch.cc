@@ -18,6 +18,10 @@ namespace {
 
 constexpr int32_t kNoSite = -1;
 constexpr int64_t kFar = std::numeric_limits<int64_t>::max() / 4;  // squared distance of "no site"
+// Edge sites: their points lie up to √3 voxels from their centres, so a corner's point is often
+// no neighbour's nearest site by centre. Voxels within 3 voxels of a site look 2 voxels around
+// (125 sites, not 27) for it; farther out the mismatch costs little (δ²/2d).
+constexpr int64_t kWideSquared = 9;
 
 // Scratch of one worker for one line of the transform.
 struct LineScratch {
@@ -102,7 +106,7 @@ class BatchEsdfUpdater final : public FullRecomputeEsdfUpdater {
                                std::to_string(dims_[1]) + "x" + std::to_string(dims_[2]) +
                                " grid, above max_dense_voxels = " + std::to_string(config_.max_dense_voxels));
     }
-    sites_ = ExtractSurfaceSites(tsdf, config_.min_weight);
+    sites_ = ExtractSurfaceSites(tsdf, config_.min_weight, config_.edge_sites);
     report->sites = sites_.size();
     f_.assign(total, kFar);
     site_.assign(total, kNoSite);
@@ -186,7 +190,8 @@ class BatchEsdfUpdater final : public FullRecomputeEsdfUpdater {
               e.site_offset[1] = static_cast<int16_t>(site.voxel.y - g.y);
               e.site_offset[2] = static_cast<int16_t>(site.voxel.z - g.z);
             }
-            dist = std::min(max_d, NearestCrossing(g, c, site, voxel));
+            const int reach = config_.edge_sites && f_[d] <= kWideSquared ? 2 : 1;
+            dist = std::min(max_d, NearestCrossing(g, c, site, reach));
           }
           e.distance_m = observed && t.distance_m < 0.0f ? -dist : dist;
           out.voxels[i] = e;
@@ -198,13 +203,13 @@ class BatchEsdfUpdater final : public FullRecomputeEsdfUpdater {
   }
 
   // The distance from c to the nearest crossing point among the nearest sites (by centre) of g
-  // and its 26 neighbours: the site nearest by centre need not own the nearest crossing, but the
-  // one that does is almost always the nearest site of a neighbour.
-  float NearestCrossing(const GlobalVoxelIndex& g, const Vec3f& c, const SurfaceSite& own, float voxel) const {
+  // and its neighbours within `reach` voxels (1: the 26): the site nearest by centre need not own
+  // the nearest crossing, but the one that does is almost always the nearest site of a neighbour.
+  float NearestCrossing(const GlobalVoxelIndex& g, const Vec3f& c, const SurfaceSite& own, int reach) const {
     float best = (c - own.point_W).norm();
-    for (int dz = -1; dz <= 1; ++dz) {
-      for (int dy = -1; dy <= 1; ++dy) {
-        for (int dx = -1; dx <= 1; ++dx) {
+    for (int dz = -reach; dz <= reach; ++dz) {
+      for (int dy = -reach; dy <= reach; ++dy) {
+        for (int dx = -reach; dx <= reach; ++dx) {
           const GlobalVoxelIndex n{g.x + dx, g.y + dy, g.z + dz};
           if (n.x < origin_.x || n.y < origin_.y || n.z < origin_.z || n.x >= origin_.x + dims_[0] ||
               n.y >= origin_.y + dims_[1] || n.z >= origin_.z + dims_[2]) {

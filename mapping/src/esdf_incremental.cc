@@ -250,8 +250,8 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
             MarkDirty(g);
           }
           Crossing c;
-          const bool now = observed && NearestCrossing(t, min_weight, [&](int axis, int dir) {
-            return tsdf.At(x + (axis == 0 ? dir : 0), y + (axis == 1 ? dir : 0), z + (axis == 2 ? dir : 0));
+          const bool now = observed && NearestCrossing(t, min_weight, /*edges=*/false, [&](int dx, int dy, int dz) {
+            return tsdf.At(x + dx, y + dy, z + dz);
           }, &c);
           if (!now) {
             if (ReadVoxel(g)->is_site()) RemoveSite(g);
@@ -260,7 +260,7 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
           e = ReadVoxel(g);  // the current copy, should a write above have copied the block
           EsdfVoxel updated = *e;
           updated.flags |= esdf_flags::kSite | esdf_flags::kHasSite;
-          for (int a = 0; a < 3; ++a) updated.set_crossing_vox(a, a == c.axis ? c.dir * c.t : 0.0f);
+          for (int a = 0; a < 3; ++a) updated.set_crossing_vox(a, c.offset_vox[a]);
           if (!e->is_site()) {
             ++sites_;
             *WriteVoxel(g) = updated;

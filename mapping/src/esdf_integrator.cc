@@ -36,30 +36,34 @@ Status EsdfConfig::Validate() const {
   return Status::Ok();
 }
 
-bool FindSurfaceSite(const TsdfLayer& tsdf, const GlobalVoxelIndex& g, float min_weight, Vec3f* point_W) {
+Status EsdfConfig::ValidateFor(EsdfUpdaterType type) const {
+  CLEARANCE_RETURN_IF_ERROR(Validate());
+  if (edge_sites && type == EsdfUpdaterType::kIncremental) {
+    return InvalidArgument("edge_sites needs the batch or quasi updater: the incremental one keeps each voxel's "
+                           "distance to its own nearest site, which edge points (up to 1.7 voxels from their "
+                           "site's centre) would leave up to a voxel long");
+  }
+  return Status::Ok();
+}
+
+bool FindSurfaceSite(const TsdfLayer& tsdf, const GlobalVoxelIndex& g, float min_weight, Vec3f* point_W, bool edges) {
   internal::Crossing c;
-  const bool site = internal::NearestCrossing(tsdf.GetVoxel(g), min_weight, [&](int axis, int dir) {
-    GlobalVoxelIndex n = g;
-    (axis == 0 ? n.x : axis == 1 ? n.y : n.z) += dir;
-    return tsdf.GetVoxel(n);
+  const bool site = internal::NearestCrossing(tsdf.GetVoxel(g), min_weight, edges, [&](int dx, int dy, int dz) {
+    return tsdf.GetVoxel({g.x + dx, g.y + dy, g.z + dz});
   }, &c);
   if (!site) return false;
-  if (point_W != nullptr) {
-    Vec3f p = VoxelCenter(g, tsdf.voxel_size_m());
-    p[c.axis] += static_cast<float>(c.dir) * c.t * tsdf.voxel_size_m();
-    *point_W = p;
-  }
+  if (point_W != nullptr) *point_W = VoxelCenter(g, tsdf.voxel_size_m()) + c.offset_vox * tsdf.voxel_size_m();
   return true;
 }
 
-std::vector<SurfaceSite> ExtractSurfaceSites(const TsdfLayer& tsdf, float min_weight) {
+std::vector<SurfaceSite> ExtractSurfaceSites(const TsdfLayer& tsdf, float min_weight, bool edges) {
   std::vector<SurfaceSite> sites;
   tsdf.ForEachBlock([&](const BlockIndex& b, const TsdfBlock& block) {
     for (int i = 0; i < kVoxelsPerBlock; ++i) {
       if (block.voxels[i].weight < min_weight) continue;
       const GlobalVoxelIndex g = GlobalVoxelFromBlockAndVoxel(b, VoxelFromLinear(i));
       Vec3f p;
-      if (FindSurfaceSite(tsdf, g, min_weight, &p)) sites.push_back({g, p});
+      if (FindSurfaceSite(tsdf, g, min_weight, &p, edges)) sites.push_back({g, p});
     }
   });
   return sites;
@@ -102,7 +106,7 @@ Expected<EsdfUpdateReport> FullRecomputeEsdfUpdater::Rebuild(const TsdfLayer& ts
 }  // namespace internal
 
 Expected<std::unique_ptr<EsdfUpdater>> EsdfUpdater::Create(EsdfUpdaterType type, const EsdfConfig& config) {
-  CLEARANCE_RETURN_IF_ERROR(config.Validate());
+  CLEARANCE_RETURN_IF_ERROR(config.ValidateFor(type));
   switch (type) {
     case EsdfUpdaterType::kIncremental:
       return std::unique_ptr<EsdfUpdater>(internal::MakeIncrementalEsdfUpdater(config));

@@ -37,6 +37,7 @@ const char* kPlanHelp =
     "  --unknown POLICY       occupied | free (default: occupied on perceived maps, free on known ones)\n"
     "  --voxel-size M         perceived map resolution (default 0.02)\n"
     "  --truncation-voxels T  perceived maps: the TSDF's truncation, in voxels (default 3)\n"
+    "  --edge-sites           perceived maps: ESDF sites at box edges and corners (EsdfConfig::edge_sites)\n"
     "  --dropoff-voxels E     perceived maps: where the TSDF's weights begin to fall behind a surface, in voxels (default 1)\n"
     "  --margin M             clearance every sphere must exceed (default: half a voxel on perceived maps, 0)\n"
     "  --escape-endpoints     a start or goal the map alone refuses is left along a path up the clearance gradients on\n"
@@ -133,7 +134,7 @@ int RunPlan(int argc, char** argv) {
   Expected<Args> parsed = Args::Parse(argc, argv, {"problems", "robot", "srdf", "map", "checker", "planner", "time-limit",
                                                    "per-family", "unknown", "voxel-size", "truncation-voxels", "dropoff-voxels", "margin", "family", "floor-z",
                                                    "wrist-link", "escape-depth", "range"},
-                                      {"json", "octomap-exact", "escape-endpoints", "log"});
+                                      {"json", "octomap-exact", "escape-endpoints", "log", "edge-sites"});
   if (!parsed) return fail(parsed.error());
   const Args& args = *parsed;
   const std::string archive = args.Get("problems", "../shared/robots/franka_panda/vamp/problems.tar.bz2");
@@ -186,6 +187,7 @@ int RunPlan(int argc, char** argv) {
   PerceiveConfig perceive;
   perceive.voxel_size_m = static_cast<float>(*voxel);
   perceive.truncation_voxels = static_cast<float>(*truncation);
+  perceive.edge_sites = args.Has("edge-sites");
   perceive.dropoff_voxels = static_cast<float>(*dropoff);
   perceive.occupancy = std::find(checkers.begin(), checkers.end(), "occupancy") != checkers.end();
   perceive.esdf = std::find(checkers.begin(), checkers.end(), "esdf") != checkers.end();
@@ -352,6 +354,22 @@ int RunPlan(int argc, char** argv) {
             << " mm) at " << sphere.x() << ',' << sphere.y() << ',' << sphere.z() << " true "
             << 1000.0 * least.min_clearance_m << " mm, map " << 1000.0 * c[0].clearance_m << " mm"
             << (c[0].state == Observation::kObserved ? "" : " (unobserved)");
+          if (env.field != nullptr) {
+            // How much of the sphere's ball the map has not observed (the distances bound observed surfaces only).
+            int inside = 0, unobserved = 0;
+            for (int k = -4; k <= 4; ++k) {
+              for (int j = -4; j <= 4; ++j) {
+                for (int i = -4; i <= 4; ++i) {
+                  const Vec3f d(i / 4.0f, j / 4.0f, k / 4.0f);
+                  if (d.squaredNorm() > 1.0f) continue;
+                  ++inside;
+                  unobserved += env.field->Sample(sphere.head<3>() + d * sphere.w(), Interpolation::kTrilinear).state !=
+                                Observation::kObserved;
+                }
+              }
+            }
+            o << ", " << unobserved << " of " << inside << " points of its ball unobserved";
+          }
           worst = o.str();
         }
       }
@@ -412,6 +430,7 @@ int RunPlan(int argc, char** argv) {
     if (map == "perceived") {
       json.Add("voxel_size_m", *voxel);
       json.Add("truncation_voxels", *truncation);
+      json.Add("edge_sites", perceive.edge_sites);
       json.Add("dropoff_voxels", *dropoff);
       json.Add("views", views.size());
       json.Add("wrist_views", wrist_link < 0 ? std::string("none") : wrist_name + " at start and goal");

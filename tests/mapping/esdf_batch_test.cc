@@ -49,14 +49,17 @@ EsdfLayer Batch(const TsdfLayer& tsdf, EsdfConfig config = {}) {
 
 // The transform finds, for every voxel, a site at the smallest centre distance: exactly the
 // brute-force minimum over all sites (squared distances are integers in voxel units).
+// With edge sites too (their points are up to √3 voxels from their centres, so the nearest site
+// by centre owns the nearest point less often).
 TEST(EsdfBatch, NearestSiteEqualsBruteForceOnRandomScenes) {
-  for (uint32_t seed : {1u, 2u, 3u}) {
-    SCOPED_TRACE(seed);
+  for (const auto& [seed, edges] : {std::pair{1u, false}, {2u, false}, {3u, false}, {1u, true}, {2u, true}, {3u, true}}) {
+    SCOPED_TRACE(::testing::Message() << "seed " << seed << (edges ? ", edge sites" : ""));
     const FusedScene fused(seed);
     EsdfConfig config;
     config.max_distance_m = 10.0f;  // no cap: every voxel is compared
+    config.edge_sites = edges;
     const EsdfLayer esdf = Batch(fused.tsdf, config);
-    const std::vector<SurfaceSite> sites = ExtractSurfaceSites(fused.tsdf, config.min_weight);
+    const std::vector<SurfaceSite> sites = ExtractSurfaceSites(fused.tsdf, config.min_weight, edges);
     ASSERT_GT(sites.size(), 500u);
     size_t checked = 0, subvoxel_off = 0;
     float subvoxel_max_m = 0;
@@ -90,76 +93,123 @@ TEST(EsdfBatch, NearestSiteEqualsBruteForceOnRandomScenes) {
       }
     });
     ASSERT_GT(checked, 5000u);
-    // Measured: mean 0.04 voxel, max 0.75 voxel, a third of the voxels off by more than 0.1 mm.
-    EXPECT_LT(subvoxel_sum / checked, 0.1 * kVoxel) << subvoxel_off << " of " << checked << " off";
-    EXPECT_LT(subvoxel_max_m, 0.87f * kVoxel);
+    // Measured: mean 0.04 voxel, max 0.75 voxel, a third of the voxels off by more than 0.1 mm;
+    // with edge sites mean 0.04–0.09 voxel, max 0.88 voxel (the voxels sampled vary with the
+    // layer's iteration order).
+    EXPECT_LT(subvoxel_sum / checked, (edges ? 0.15 : 0.1) * kVoxel) << subvoxel_off << " of " << checked << " off";
+    EXPECT_LT(subvoxel_max_m, (edges ? 1.0f : 0.87f) * kVoxel);
   }
 }
 
-// The batch ESDF of an exact TSDF (every voxel holds the box's true signed distance, clamped to
-// the truncation) against the exact distance at random points 1–4 cm out, at 2 cm voxels: within
-// interpolation of the truth off the faces, but past a convex edge or corner the map says farther
-// than the truth — the sites are zero crossings on the grid's axis edges, which lie up to a voxel
-// short of the box's edge. That is the structural part of the perceived maps' corner error
-// (PerceiveScene.DistancesNearABoxAreWithinAVoxelOfTheTruth finds about the same after fusion).
-// Measured: off the faces exact (< 0.01 mm), never nearer than the truth, past the edges up to
-// 9.6 mm (cube) and 13.8 mm (bar) farther, mean 2.6 and 4.0 mm.
-TEST(EsdfBatch, ExactTsdfOfABoxOverstatesOnlyPastItsEdges) {
+struct BoxError {
+  double face_worst{0.0};      // |error| where the nearest box point is on a face, a voxel from its edges
+  double past_edge_over{0.0};  // the largest overestimate elsewhere (past an edge or a corner)
+  double under{0.0};           // the largest underestimate anywhere
+  double mean{0.0};
+};
+
+// The batch ESDF of an exact TSDF of `box` (every voxel holds its true signed distance, clamped
+// to the truncation) against the exact distance at random points 1–4 cm out, at 2 cm voxels.
+BoxError ExactTsdfError(const Primitive& box, bool edge_sites) {
+  const Vec3f half = box.half_extents_m;
   constexpr float kFine = 0.02f, kTau = 2 * kFine;
+  TsdfLayer tsdf(kFine);
+  const int blocks = static_cast<int>(std::ceil((half.maxCoeff() + 0.1f) / tsdf.block_size_m()));
+  for (int bz = -blocks; bz < blocks; ++bz) {
+    for (int by = -blocks; by < blocks; ++by) {
+      for (int bx = -blocks; bx < blocks; ++bx) {
+        TsdfBlock* block = tsdf.AllocateBlock({bx, by, bz});
+        for (int i = 0; i < kVoxelsPerBlock; ++i) {
+          const Vec3f c = VoxelCenter(GlobalVoxelFromBlockAndVoxel({bx, by, bz}, VoxelFromLinear(i)), kFine);
+          block->voxels[i].distance_m = std::clamp(box.SignedDistance(c), -kTau, kTau);
+          block->voxels[i].weight = 1.0f;
+        }
+      }
+    }
+  }
+  EsdfConfig config;
+  config.edge_sites = edge_sites;
+  const EsdfField field(std::make_shared<const EsdfLayer>(Batch(tsdf, config)), config.max_distance_m);
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> u(-0.35f, 0.35f);
+  BoxError e;
+  int count = 0;
+  while (count < 4000) {
+    const Vec3f p(u(rng), u(rng), u(rng));
+    const float truth = box.SignedDistance(p);
+    if (truth < 0.01f || truth > 0.04f) continue;
+    const DistanceSample s = field.Sample(p, Interpolation::kTrilinear);
+    EXPECT_EQ(s.state, Observation::kObserved);
+    const double error = s.distance_m - truth;
+    const Vec3f local = box.T_W_P.inverse() * p;
+    int clamped = 0;
+    bool off_edges = true;
+    for (int a = 0; a < 3; ++a) {
+      clamped += std::abs(local[a]) > half[a];
+      off_edges &= std::abs(local[a]) > half[a] || std::abs(local[a]) < half[a] - kFine;
+    }
+    if (clamped == 1 && off_edges) {
+      e.face_worst = std::max(e.face_worst, std::abs(error));
+    } else {
+      e.past_edge_over = std::max(e.past_edge_over, error);
+    }
+    e.under = std::max(e.under, -error);
+    e.mean += error;
+    ++count;
+  }
+  e.mean /= count;
+  return e;
+}
+
+// Off the faces the distances are exact; past a convex edge or corner the map says farther than
+// the truth: the sites are zero crossings on the grid's axis edges, up to a voxel short of the
+// box's edge. That is the structural part of the perceived maps' corner error
+// (PerceiveScene.DistancesNearABoxAreWithinAVoxelOfTheTruth finds about the same after fusion).
+// Edge sites (EsdfConfig::edge_sites) hold the edges and corners themselves, and halve it.
+// Measured, without / with edge sites: past the edges 9.6 / 7.1 mm (cube; what is left is the
+// trilinear blend of a corner's cone), 13.8 / 5.6 mm (bar); never nearer than the truth. The bar
+// turned 10°, 30°, 45° about a tilted axis: 15.8 / 14.3, 14.5 / 13.8, 15.8 / 15.8 mm past the
+// edges, and edge sites up to 2.1 mm nearer than the truth.
+TEST(EsdfBatch, ExactTsdfOfABoxOverstatesOnlyPastItsEdges) {
+  constexpr float kFine = 0.02f;
   const std::pair<const char*, Vec3f> boxes[] = {{"7 cm cube", {0.035f, 0.035f, 0.035f}},
                                                  {"4 cm bar", {0.02f, 0.3f, 0.02f}}};
   for (const auto& [name, half] : boxes) {
     SCOPED_TRACE(name);
     const Primitive box = Primitive::Box({0, 0, 0}, half);
-    TsdfLayer tsdf(kFine);
-    const int blocks = static_cast<int>(std::ceil((half.maxCoeff() + 0.1f) / tsdf.block_size_m()));
-    for (int bz = -blocks; bz < blocks; ++bz) {
-      for (int by = -blocks; by < blocks; ++by) {
-        for (int bx = -blocks; bx < blocks; ++bx) {
-          TsdfBlock* block = tsdf.AllocateBlock({bx, by, bz});
-          for (int i = 0; i < kVoxelsPerBlock; ++i) {
-            const Vec3f c = VoxelCenter(GlobalVoxelFromBlockAndVoxel({bx, by, bz}, VoxelFromLinear(i)), kFine);
-            block->voxels[i].distance_m = std::clamp(box.SignedDistance(c), -kTau, kTau);
-            block->voxels[i].weight = 1.0f;
-          }
-        }
-      }
+    const BoxError plain = ExactTsdfError(box, false), edges = ExactTsdfError(box, true);
+    for (const BoxError& e : {plain, edges}) {
+      EXPECT_LT(e.face_worst, 0.05 * kFine);
+      EXPECT_LT(e.under, 0.05 * kFine);
+      EXPECT_LT(std::abs(e.mean), 0.25 * kFine);
     }
-    EsdfLayer esdf = Batch(tsdf);
-    const EsdfField field(std::make_shared<const EsdfLayer>(std::move(esdf)), EsdfConfig{}.max_distance_m);
-    std::mt19937 rng(5);
-    std::uniform_real_distribution<float> u(-0.35f, 0.35f);
-    double face_worst = 0.0, past_edge_over = 0.0, under = 0.0, mean = 0.0;
-    int count = 0;
-    while (count < 4000) {
-      const Vec3f p(u(rng), u(rng), u(rng));
-      const float truth = box.SignedDistance(p);
-      if (truth < 0.01f || truth > 0.04f) continue;
-      const DistanceSample s = field.Sample(p, Interpolation::kTrilinear);
-      ASSERT_EQ(s.state, Observation::kObserved);
-      const double error = s.distance_m - truth;
-      // Off a face: the nearest box point is on one face, a voxel or more from its edges.
-      int clamped = 0;
-      bool off_face = true;
-      for (int a = 0; a < 3; ++a) {
-        clamped += std::abs(p[a]) > half[a];
-        off_face &= std::abs(p[a]) > half[a] || std::abs(p[a]) < half[a] - kFine;
-      }
-      if (clamped == 1 && off_face) {
-        face_worst = std::max(face_worst, std::abs(error));
-      } else {
-        past_edge_over = std::max(past_edge_over, error);
-      }
-      under = std::max(under, -error);
-      mean += error;
-      ++count;
-    }
-    mean /= count;
-    EXPECT_LT(face_worst, 0.05 * kFine);
-    EXPECT_LT(past_edge_over, 0.75 * kFine);
-    EXPECT_LT(under, 0.05 * kFine);
-    EXPECT_LT(std::abs(mean), 0.25 * kFine);
+    EXPECT_LT(plain.past_edge_over, 0.75 * kFine);
+    EXPECT_LT(edges.past_edge_over, 0.4 * kFine);
+    EXPECT_LT(edges.past_edge_over, 0.8 * plain.past_edge_over);
+    EXPECT_LT(edges.mean, plain.mean);
   }
+  for (const float yaw_deg : {10.0f, 30.0f, 45.0f}) {
+    SCOPED_TRACE(::testing::Message() << "bar turned " << yaw_deg << " degrees");
+    const Primitive box = Primitive::Box({0, 0, 0}, {0.02f, 0.3f, 0.02f},
+                                         Eigen::Quaternionf(Eigen::AngleAxisf(yaw_deg * static_cast<float>(M_PI) / 180.0f,
+                                                                              Vec3f(0.3f, 0.0f, 1.0f).normalized())));
+    const BoxError plain = ExactTsdfError(box, false), edges = ExactTsdfError(box, true);
+    // Turned off the grid, most rows of crossings do not line up and the edge points are few:
+    // never worse past the edges, never more than a few millimetres nearer than the truth.
+    EXPECT_LE(edges.past_edge_over, plain.past_edge_over + 1e-4);
+    EXPECT_LE(edges.mean, plain.mean + 1e-4);
+    EXPECT_LT(edges.under, 0.15 * kFine);
+  }
+}
+
+TEST(EsdfBatch, EdgeSitesAreRefusedByTheIncrementalUpdater) {
+  EsdfConfig config;
+  config.edge_sites = true;
+  Expected<std::unique_ptr<EsdfUpdater>> inc = EsdfUpdater::Create(EsdfUpdaterType::kIncremental, config);
+  ASSERT_FALSE(inc.has_value());
+  EXPECT_NE(inc.error().message().find("edge_sites"), std::string::npos) << inc.error().ToString();
+  EXPECT_TRUE(EsdfUpdater::Create(EsdfUpdaterType::kBatch, config).has_value());
+  EXPECT_TRUE(EsdfUpdater::Create(EsdfUpdaterType::kQuasi, config).has_value());
 }
 
 TEST(EsdfBatch, SignFollowsTheTsdfAndUnobservedIsFlagged) {

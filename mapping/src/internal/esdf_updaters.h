@@ -4,33 +4,72 @@
 
 namespace clearance::internal {
 
-/// Where a site's surface crosses: toward the 6-neighbour along `axis` in direction `dir` (±1),
-/// at fraction `t` of the way between the two centres.
+/// Where a site's surface lies, relative to the site voxel's centre, in voxels.
 struct Crossing {
-  int axis{-1};
-  int dir{0};
-  float t{2.0f};
+  Vec3f offset_vox{Vec3f::Zero()};
 };
 
 /// The site rule, shared by every updater and the reference search so that they agree exactly:
-/// voxel v is a site when it is observed and an observed 6-neighbour has the other sign; its
-/// crossing is the nearest zero of the linear interpolation toward such neighbours.
-/// neighbour(axis, dir) returns that neighbour or null.
+/// voxel v is a site when it is observed and an observed 6-neighbour has the other sign. Along
+/// each axis with such a neighbour, the surface crosses at the nearest zero of the linear
+/// interpolation toward it. The site's point is the nearest of those crossings. With `edges`
+/// (EsdfConfig::edge_sites), a voxel with crossings along two or three axes whose faces go on
+/// past it — the voxel behind it, away from each other crossing, crosses the same way — is at a
+/// box's edge or corner, and its point takes every axis's crossing: the edge or corner where those
+/// faces meet, not a face point up to a voxel short of it. (Where a face is oblique to the grid
+/// the rows do not line up, and the point stays the nearest crossing: combined, it would stand
+/// off the face.)
+/// neighbour(dx, dy, dz), each in {−1, 0, 1}, returns that neighbour or null.
 template <typename Neighbour>
-bool NearestCrossing(const TsdfVoxel* v, float min_weight, Neighbour&& neighbour, Crossing* out) {
+bool NearestCrossing(const TsdfVoxel* v, float min_weight, bool edges, Neighbour&& neighbour, Crossing* out) {
   if (v == nullptr || v->weight < min_weight) return false;
   const bool inside = v->distance_m < 0.0f;
-  Crossing best;
+  auto observed = [&](const TsdfVoxel* n) { return n != nullptr && n->weight >= min_weight; };
+  auto at = [&](int axis, int dir, int axis2 = 0, int dir2 = 0) {
+    int d[3] = {0, 0, 0};
+    d[axis] += dir;
+    d[axis2] += dir2;
+    return neighbour(d[0], d[1], d[2]);
+  };
+  Vec3f offset = Vec3f::Zero();
+  int dirs[3] = {0, 0, 0};
+  int nearest_axis = -1, crossing_axes = 0;
+  float nearest_t = 2.0f;
   for (int axis = 0; axis < 3; ++axis) {
+    float best = 2.0f;
     for (int dir = -1; dir <= 1; dir += 2) {
-      const TsdfVoxel* n = neighbour(axis, dir);
-      if (n == nullptr || n->weight < min_weight || (n->distance_m < 0.0f) == inside) continue;
+      const TsdfVoxel* n = at(axis, dir);
+      if (!observed(n) || (n->distance_m < 0.0f) == inside) continue;
       const float t = v->distance_m / (v->distance_m - n->distance_m);
-      if (t < best.t) best = {axis, dir, t};
+      if (t < best) {
+        best = t;
+        offset[axis] = static_cast<float>(dir) * t;
+        dirs[axis] = dir;
+      }
+    }
+    if (best < 2.0f) ++crossing_axes;
+    if (best < nearest_t) {
+      nearest_t = best;
+      nearest_axis = axis;
     }
   }
-  if (best.axis < 0) return false;
-  *out = best;
+  if (nearest_axis < 0) return false;
+  bool corner = edges && crossing_axes >= 2;
+  for (int a = 0; a < 3 && corner; ++a) {
+    for (int b = 0; b < 3 && corner && dirs[a] != 0; ++b) {
+      if (b == a || dirs[b] == 0) continue;
+      // The voxel behind v along b, and its neighbour along a's crossing.
+      const TsdfVoxel* u = at(b, -dirs[b]);
+      const TsdfVoxel* w = at(b, -dirs[b], a, dirs[a]);
+      corner = observed(u) && observed(w) && (u->distance_m < 0.0f) == inside && (w->distance_m < 0.0f) != inside;
+    }
+  }
+  out->offset_vox = Vec3f::Zero();
+  if (corner) {
+    out->offset_vox = offset;
+  } else {
+    out->offset_vox[nearest_axis] = offset[nearest_axis];
+  }
   return true;
 }
 

@@ -23,7 +23,8 @@ struct FaceError {
 
 // `object` in a closed room, seen from 24 views around it at 2 cm voxels; the ESDF at points
 // 1 to 4 cm from its surface.
-Expected<FaceError> SurfaceError(const Primitive& object, float truncation_voxels, float dropoff_voxels) {
+Expected<FaceError> SurfaceError(const Primitive& object, float truncation_voxels, float dropoff_voxels,
+                                 bool edge_sites = false) {
   Scene scene;
   scene.Add(object);
   testing::AddClosedRoom(&scene, 1.5f);
@@ -31,6 +32,7 @@ Expected<FaceError> SurfaceError(const Primitive& object, float truncation_voxel
   config.voxel_size_m = 0.02f;
   config.truncation_voxels = truncation_voxels;
   config.dropoff_voxels = dropoff_voxels;
+  config.edge_sites = edge_sites;
   config.camera = testing::SmallCamera();
   config.occupancy = false;
   config.max_range_m = 5.0f;
@@ -62,7 +64,9 @@ Expected<FaceError> SurfaceError(const Primitive& object, float truncation_voxel
 // and corners the surface sites (zero crossings on the voxel grid's edges) lie up to a voxel
 // from the edge, and the map says farther than the truth by up to 0.7 voxel: what a margin must
 // cover (the planning benchmark's 1.5 cm at 2 cm voxels). A truncation of two voxels thickens
-// thin objects less than three (higher mean), and is no less exact near the edges.
+// thin objects less than three (higher mean), and is no less exact near the edges. Edge sites
+// (sites at the box's edges and corners) cut the overestimate: measured at truncation 2, without /
+// with: cube 10.3 / 8.5 mm, bar 13.2 / 5.9 mm, plate 12.5 / 10.7 mm.
 TEST(PerceiveScene, DistancesNearABoxAreWithinAVoxelOfTheTruth) {
   const std::pair<const char*, Primitive> objects[] = {
       {"7 cm cube", Primitive::Box({0, 0, 0}, {0.035f, 0.035f, 0.035f})},
@@ -70,6 +74,7 @@ TEST(PerceiveScene, DistancesNearABoxAreWithinAVoxelOfTheTruth) {
       {"2 cm plate", Primitive::Box({0, 0, 0}, {0.01f, 0.3f, 0.3f})}};
   for (const auto& [name, object] : objects) {
     double mean[2];
+    FaceError at_two;
     for (int i = 0; i < 2; ++i) {
       const float truncation = i == 0 ? 3.0f : 2.0f;
       Expected<FaceError> e = SurfaceError(object, truncation, 1.0f);
@@ -78,8 +83,14 @@ TEST(PerceiveScene, DistancesNearABoxAreWithinAVoxelOfTheTruth) {
       EXPECT_LT(e->largest_m, 0.7 * 0.02) << name << ", truncation " << truncation;
       EXPECT_LT(std::abs(e->mean_m), 0.004) << name << ", truncation " << truncation;
       mean[i] = e->mean_m;
+      at_two = *e;
     }
     EXPECT_GT(mean[1], mean[0]) << name;
+    Expected<FaceError> edges = SurfaceError(object, 2.0f, 1.0f, /*edge_sites=*/true);
+    ASSERT_TRUE(edges.has_value()) << name << ": " << edges.error().ToString();
+    EXPECT_LT(edges->over_m, 0.9 * at_two.over_m) << name;
+    EXPECT_LT(edges->largest_m, 0.7 * 0.02) << name;
+    EXPECT_LT(std::abs(edges->mean_m), 0.004) << name;
   }
 }
 

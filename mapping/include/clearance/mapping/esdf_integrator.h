@@ -26,8 +26,14 @@ struct EsdfConfig {
   float min_weight{1e-4f};     // TSDF voxels lighter than this are unobserved; > 0
   int threads{1};              // worker threads for the batch transform (incremental, quasi: 1); >= 1
   size_t max_dense_voxels{size_t{1} << 28};  // batch: largest grid it will allocate (12 B each); > 0
+  // Sites at edges and corners hold the point where their faces' crossings meet (see
+  // FindSurfaceSite), and the batch looks two voxels around for a nearer one: past a box's
+  // convex edges its distances overstate the truth by half as much. Batch and quasi only.
+  bool edge_sites{false};
 
   Status Validate() const;
+  /// Validate, and whether `type` supports every field (edge_sites: not the incremental updater).
+  Status ValidateFor(EsdfUpdaterType type) const;
 };
 
 /// A surface site: an observed TSDF voxel with an observed 6-neighbour of the other sign. Its
@@ -37,10 +43,13 @@ struct SurfaceSite {
   Vec3f point_W;           // the interpolated zero crossing nearest the voxel centre
 };
 
-/// Whether voxel g of `tsdf` is a site; if so, *point_W receives its crossing.
-bool FindSurfaceSite(const TsdfLayer& tsdf, const GlobalVoxelIndex& g, float min_weight, Vec3f* point_W);
+/// Whether voxel g of `tsdf` is a site; if so, *point_W receives its crossing: the nearest one,
+/// or with `edges` (EsdfConfig::edge_sites) the crossings along every axis that has one combined,
+/// which at an edge or corner of an axis-aligned box is that edge or corner.
+bool FindSurfaceSite(const TsdfLayer& tsdf, const GlobalVoxelIndex& g, float min_weight, Vec3f* point_W,
+                     bool edges = false);
 /// Every site of the layer, in unspecified order.
-std::vector<SurfaceSite> ExtractSurfaceSites(const TsdfLayer& tsdf, float min_weight);
+std::vector<SurfaceSite> ExtractSurfaceSites(const TsdfLayer& tsdf, float min_weight, bool edges = false);
 
 /// What one ESDF update did.
 struct EsdfUpdateReport {
