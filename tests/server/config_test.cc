@@ -43,6 +43,11 @@ TEST(DaemonConfig, EachInvalidFieldIsNamed) {
   config = DaemonConfig{};
   config.service.autosave_s = 5;
   EXPECT_NE(config.Validate().message().find("map_file"), std::string::npos);
+  config = DaemonConfig{};
+  ASSERT_TRUE(SetConfigField("esdf.edge_sites", "true", &config).ok());
+  EXPECT_NE(config.Validate().message().find("esdf.edge_sites"), std::string::npos);  // the incremental updater
+  config.map.esdf_updater = EsdfUpdaterType::kBatch;
+  EXPECT_TRUE(config.Validate().ok()) << config.Validate().ToString();
 }
 
 TEST(DaemonConfig, PrintedConfigReadsBackIdentically) {
