@@ -19,9 +19,10 @@ common=(--problems "$dir/problems.tar.bz2" --robot "$dir/panda_spherized.urdf" -
 run() { echo "+ clearance-bench $*" >&2; "$bench" "$@" --json >> "bench-results/$1.jsonl"; }
 run checks --robot "$dir/panda_spherized.urdf" --srdf "$dir/panda.srdf" --repeat 5
 run plan "${common[@]}" --map perceived --checker esdf --planner RRTConnect+chomp
-# Grasps the map puts within the margin left by an escape, a margin of 1.5 cm, edges of 0.3 rad,
-# the TSDF truncated at 2 voxels (exact renders need no more; 3 thickens the cage's bars).
-run plan "${common[@]}" --map perceived --checker esdf --planner RRTConnect+chomp --escape-endpoints --margin 0.015 --range 0.3 --truncation-voxels 2
+# Grasps the map puts within the margin left by an escape, edges of 0.3 rad, the TSDF truncated
+# at 2 voxels (exact renders need no more; 3 thickens the cage's bars), ESDF sites at box edges and
+# corners (they halve the map's overstatement there, so the margin can be 1.25 cm, not 1.5).
+run plan "${common[@]}" --map perceived --checker esdf --planner RRTConnect+chomp --escape-endpoints --margin 0.0125 --range 0.3 --truncation-voxels 2 --edge-sites
 run plan "${common[@]}" --map known --checker esdf --planner RRTConnect+chomp
 run plan "${common[@]}" --map known --checker esdf --planner RRTConnect+chomp --range 0.5
 run plan "${common[@]}" --map known --checker esdf,occupancy --planner RRTConnect
