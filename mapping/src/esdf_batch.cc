@@ -18,10 +18,10 @@ namespace {
 
 constexpr int32_t kNoSite = -1;
 constexpr int64_t kFar = std::numeric_limits<int64_t>::max() / 4;  // squared distance of "no site"
-// Edge sites: their points lie up to √3 voxels from their centres, so a corner's point is often
-// no neighbour's nearest site by centre. Voxels within 3 voxels of a site look 2 voxels around
-// (125 sites, not 27) for it; farther out the mismatch costs little (δ²/2d).
-constexpr int64_t kWideSquared = 9;
+// Edge sites: their points lie up to √3 voxels from their centres, so an edge's or corner's point
+// is often no neighbour's nearest site by centre. Each such point is offered to every voxel within
+// this many voxels of its site; farther out the mismatch costs little (δ²/2d).
+constexpr int kEdgeReach = 3;
 
 // Scratch of one worker for one line of the transform.
 struct LineScratch {
@@ -117,6 +117,7 @@ class BatchEsdfUpdater final : public FullRecomputeEsdfUpdater {
     }
     for (int axis = 0; axis < 3; ++axis) Pass(axis);
     WriteBlocks(tsdf, esdf, report);
+    if (config_.edge_sites) OfferEdgePoints(esdf);
     return Status::Ok();
   }
 
@@ -190,8 +191,7 @@ class BatchEsdfUpdater final : public FullRecomputeEsdfUpdater {
               e.site_offset[1] = static_cast<int16_t>(site.voxel.y - g.y);
               e.site_offset[2] = static_cast<int16_t>(site.voxel.z - g.z);
             }
-            const int reach = config_.edge_sites && f_[d] <= kWideSquared ? 2 : 1;
-            dist = std::min(max_d, NearestCrossing(g, c, site, reach));
+            dist = std::min(max_d, NearestCrossing(g, c, site));
           }
           e.distance_m = observed && t.distance_m < 0.0f ? -dist : dist;
           out.voxels[i] = e;
@@ -203,13 +203,13 @@ class BatchEsdfUpdater final : public FullRecomputeEsdfUpdater {
   }
 
   // The distance from c to the nearest crossing point among the nearest sites (by centre) of g
-  // and its neighbours within `reach` voxels (1: the 26): the site nearest by centre need not own
-  // the nearest crossing, but the one that does is almost always the nearest site of a neighbour.
-  float NearestCrossing(const GlobalVoxelIndex& g, const Vec3f& c, const SurfaceSite& own, int reach) const {
+  // and its 26 neighbours: the site nearest by centre need not own the nearest crossing, but the
+  // one that does is almost always the nearest site of a neighbour.
+  float NearestCrossing(const GlobalVoxelIndex& g, const Vec3f& c, const SurfaceSite& own) const {
     float best = (c - own.point_W).norm();
-    for (int dz = -reach; dz <= reach; ++dz) {
-      for (int dy = -reach; dy <= reach; ++dy) {
-        for (int dx = -reach; dx <= reach; ++dx) {
+    for (int dz = -1; dz <= 1; ++dz) {
+      for (int dy = -1; dy <= 1; ++dy) {
+        for (int dx = -1; dx <= 1; ++dx) {
           const GlobalVoxelIndex n{g.x + dx, g.y + dy, g.z + dz};
           if (n.x < origin_.x || n.y < origin_.y || n.z < origin_.z || n.x >= origin_.x + dims_[0] ||
               n.y >= origin_.y + dims_[1] || n.z >= origin_.z + dims_[2]) {
@@ -221,6 +221,37 @@ class BatchEsdfUpdater final : public FullRecomputeEsdfUpdater {
       }
     }
     return best;
+  }
+
+  // Edge sites (a point off every axis through the site's centre but one): every allocated voxel
+  // within kEdgeReach of the site takes the point's distance where it is nearer than its own.
+  // One thread: such sites are few (a box's edges), and voxels near two of them are written once
+  // each in turn.
+  void OfferEdgePoints(EsdfLayer* esdf) const {
+    const float voxel = esdf->voxel_size_m();
+    const float max_d = config_.max_distance_m;
+    BlockIndex cached{INT32_MIN, INT32_MIN, INT32_MIN};
+    EsdfBlock* block = nullptr;
+    for (const SurfaceSite& site : sites_) {
+      const Vec3f offset = site.point_W - VoxelCenter(site.voxel, voxel);
+      if ((offset.array() != 0.0f).count() < 2) continue;
+      for (int dz = -kEdgeReach; dz <= kEdgeReach; ++dz) {
+        for (int dy = -kEdgeReach; dy <= kEdgeReach; ++dy) {
+          for (int dx = -kEdgeReach; dx <= kEdgeReach; ++dx) {
+            const GlobalVoxelIndex g{site.voxel.x + dx, site.voxel.y + dy, site.voxel.z + dz};
+            const BlockIndex b = BlockFromGlobalVoxel(g);
+            if (!(b == cached)) {
+              block = esdf->GetMutableBlock(b);
+              cached = b;
+            }
+            if (block == nullptr) continue;
+            EsdfVoxel& e = block->at(VoxelFromGlobalVoxel(g));
+            const float dist = std::min(max_d, (VoxelCenter(g, voxel) - site.point_W).norm());
+            if (dist < std::abs(e.distance_m)) e.distance_m = std::signbit(e.distance_m) ? -dist : dist;
+          }
+        }
+      }
+    }
   }
 
   GlobalVoxelIndex origin_;

@@ -27,8 +27,9 @@ struct EsdfConfig {
   int threads{1};              // worker threads for the batch transform (incremental, quasi: 1); >= 1
   size_t max_dense_voxels{size_t{1} << 28};  // batch: largest grid it will allocate (12 B each); > 0
   // Sites at edges and corners hold the point where their faces' crossings meet (see
-  // FindSurfaceSite), and the batch looks two voxels around for a nearer one: past a box's
-  // convex edges its distances overstate the truth by half as much. Batch and quasi only.
+  // FindSurfaceSite), and the batch offers each such point to every voxel within 3 voxels of its
+  // site: past a box's convex edges its distances overstate the truth by half as much. Batch and
+  // quasi only.
   bool edge_sites{false};
 
   Status Validate() const;
