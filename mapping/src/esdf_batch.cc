@@ -223,8 +223,9 @@ class BatchEsdfUpdater final : public FullRecomputeEsdfUpdater {
     return best;
   }
 
-  // Edge sites (a point off every axis through the site's centre but one): every allocated voxel
-  // within kEdgeReach of the site takes the point's distance where it is nearer than its own.
+  // Edge sites (their point is offset from the site's centre along two or three axes): every
+  // allocated voxel within kEdgeReach of the site takes the point's distance where it is nearer
+  // than its own.
   // One thread: such sites are few (a box's edges), and voxels near two of them are written once
   // each in turn.
   void OfferEdgePoints(EsdfLayer* esdf) const {

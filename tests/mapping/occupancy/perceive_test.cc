@@ -83,7 +83,7 @@ TEST(PerceiveScene, DistancesNearABoxAreWithinAVoxelOfTheTruth) {
       EXPECT_LT(e->largest_m, 0.7 * 0.02) << name << ", truncation " << truncation;
       EXPECT_LT(std::abs(e->mean_m), 0.004) << name << ", truncation " << truncation;
       mean[i] = e->mean_m;
-      at_two = *e;
+      at_two = *e;  // the last is truncation 2
     }
     EXPECT_GT(mean[1], mean[0]) << name;
     Expected<FaceError> edges = SurfaceError(object, 2.0f, 1.0f, /*edge_sites=*/true);

@@ -41,12 +41,13 @@ struct EsdfConfig {
 /// point is the zero crossing, on the voxel's edges, nearest its centre (sub-voxel).
 struct SurfaceSite {
   GlobalVoxelIndex voxel;  // the site voxel
-  Vec3f point_W;           // the interpolated zero crossing nearest the voxel centre
+  Vec3f point_W;           // the interpolated zero crossing nearest the voxel centre (or, edge sites: FindSurfaceSite)
 };
 
 /// Whether voxel g of `tsdf` is a site; if so, *point_W receives its crossing: the nearest one,
-/// or with `edges` (EsdfConfig::edge_sites) the crossings along every axis that has one combined,
-/// which at an edge or corner of an axis-aligned box is that edge or corner.
+/// or with `edges` (EsdfConfig::edge_sites), where g has crossings along two or three axes whose
+/// faces go on past it in the rows beside it (a box's edge or corner along the grid), the point
+/// where those crossings meet.
 bool FindSurfaceSite(const TsdfLayer& tsdf, const GlobalVoxelIndex& g, float min_weight, Vec3f* point_W,
                      bool edges = false);
 /// Every site of the layer, in unspecified order.
