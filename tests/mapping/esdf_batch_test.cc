@@ -130,17 +130,12 @@ BoxError ExactTsdfError(const Primitive& box, bool edge_sites) {
   EsdfConfig config;
   config.edge_sites = edge_sites;
   const EsdfField field(std::make_shared<const EsdfLayer>(Batch(tsdf, config)), config.max_distance_m);
-  std::mt19937 rng(5);
-  std::uniform_real_distribution<float> u(-0.35f, 0.35f);
+  const Expected<std::vector<testing::SurfaceSample>> samples =
+      testing::ErrorsNearSurface(field, box, 0.35f, 0.01f, 0.04f, 4000, 5);
   BoxError e;
-  int count = 0;
-  while (count < 4000) {
-    const Vec3f p(u(rng), u(rng), u(rng));
-    const float truth = box.SignedDistance(p);
-    if (truth < 0.01f || truth > 0.04f) continue;
-    const DistanceSample s = field.Sample(p, Interpolation::kTrilinear);
-    EXPECT_EQ(s.state, Observation::kObserved);
-    const double error = s.distance_m - truth;
+  EXPECT_TRUE(samples.has_value()) << samples.error().ToString();
+  if (!samples.has_value()) return e;
+  for (const auto& [p, error] : *samples) {
     const Vec3f local = box.T_W_P.inverse() * p;
     int clamped = 0;
     bool off_edges = true;
@@ -155,9 +150,8 @@ BoxError ExactTsdfError(const Primitive& box, bool edge_sites) {
     }
     e.under = std::max(e.under, -error);
     e.mean += error;
-    ++count;
   }
-  e.mean /= count;
+  e.mean /= static_cast<double>(samples->size());
   return e;
 }
 

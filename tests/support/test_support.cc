@@ -70,4 +70,22 @@ std::string TempDir(const std::string& tag) {
   return dir;
 }
 
+Expected<std::vector<SurfaceSample>> ErrorsNearSurface(const DistanceField& field, const Primitive& object,
+                                                       float half_box_m, float min_m, float max_m, int count,
+                                                       uint32_t seed) {
+  const Scene alone({object});
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> u(-half_box_m, half_box_m);
+  std::vector<SurfaceSample> samples;
+  while (static_cast<int>(samples.size()) < count) {
+    const Vec3f p(u(rng), u(rng), u(rng));
+    const float truth = alone.SignedDistance(p);
+    if (truth < min_m || truth > max_m) continue;
+    const DistanceSample s = field.Sample(p, Interpolation::kTrilinear);
+    if (s.state != Observation::kObserved) return InvalidArgument("a point near the object is unobserved");
+    samples.push_back({p, s.distance_m - truth});
+  }
+  return samples;
+}
+
 }  // namespace clearance::testing

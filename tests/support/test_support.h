@@ -3,6 +3,7 @@
 #include <string>
 #include <vector>
 
+#include "clearance/mapping/distance_field.h"
 #include "clearance/mapping/scene.h"
 #include "clearance/mapping/sensor.h"
 #include "clearance/mapping/tsdf_integrator.h"
@@ -43,6 +44,19 @@ void AddClosedRoom(Scene* scene, float half_size_m);
 /// Fuses depth renders of `scene` from every pose with `integrator` into `layer`.
 void IntegrateViews(const Scene& scene, const PinholeCamera& camera, const std::vector<Transform>& poses,
                     TsdfIntegrator* integrator, TsdfLayer* layer);
+
+/// A point near an object's surface and the field's error there (trilinear − exact distance).
+struct SurfaceSample {
+  Vec3f point_W;
+  double error_m;
+};
+
+/// Draws points uniformly in the cube [−half_box_m, half_box_m]³ (seeded) until `count` of them
+/// lie min_m to max_m outside `object`, with `field`'s error at each. An error when one of them is
+/// unobserved.
+Expected<std::vector<SurfaceSample>> ErrorsNearSurface(const DistanceField& field, const Primitive& object,
+                                                       float half_box_m, float min_m, float max_m, int count,
+                                                       uint32_t seed);
 
 /// A fresh temporary directory (removed by the OS's tmp cleaning, not by the test).
 std::string TempDir(const std::string& tag);

@@ -6,7 +6,6 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <random>
 
 #include "clearance/mapping/esdf_field.h"
 #include "clearance/mapping/scene.h"
@@ -39,24 +38,15 @@ Expected<FaceError> SurfaceError(const Primitive& object, float truncation_voxel
   config.clear_no_return_m = 0.0f;
   CLEARANCE_ASSIGN_OR_RETURN(PerceivedMap seen, PerceiveScene(SceneRayCaster(scene), testing::SphereOfViews({0, 0, 0}, 1.0f, 24), config));
   const EsdfField field(seen.esdf, config.max_distance_m);
-  const Scene alone({object});
+  CLEARANCE_ASSIGN_OR_RETURN(std::vector<testing::SurfaceSample> samples,
+                             testing::ErrorsNearSurface(field, object, 0.4f, 0.01f, 0.04f, 4000, 3));
   FaceError e;
-  int count = 0;
-  std::mt19937 rng(3);
-  std::uniform_real_distribution<float> u(-0.4f, 0.4f);
-  while (count < 4000) {
-    const Vec3f p(u(rng), u(rng), u(rng));
-    const float truth = alone.SignedDistance(p);
-    if (truth < 0.01f || truth > 0.04f) continue;
-    const DistanceSample s = field.Sample(p, Interpolation::kTrilinear);
-    if (s.state != Observation::kObserved) return InvalidArgument("a point near the object is unobserved");
-    const double error = s.distance_m - truth;
-    e.mean_m += error;
-    e.over_m = std::max(e.over_m, error);
-    e.largest_m = std::max(e.largest_m, std::abs(error));
-    ++count;
+  for (const testing::SurfaceSample& s : samples) {
+    e.mean_m += s.error_m;
+    e.over_m = std::max(e.over_m, s.error_m);
+    e.largest_m = std::max(e.largest_m, std::abs(s.error_m));
   }
-  e.mean_m /= count;
+  e.mean_m /= static_cast<double>(samples.size());
   return e;
 }
 
