@@ -106,7 +106,7 @@ class BatchEsdfUpdater final : public FullRecomputeEsdfUpdater {
                                std::to_string(dims_[1]) + "x" + std::to_string(dims_[2]) +
                                " grid, above max_dense_voxels = " + std::to_string(config_.max_dense_voxels));
     }
-    sites_ = ExtractSurfaceSites(tsdf, config_.min_weight, config_.edge_sites);
+    sites_ = ExtractSurfaceSites(tsdf, config_.min_weight, config_.site_rule());
     report->sites = sites_.size();
     f_.assign(total, kFar);
     site_.assign(total, kNoSite);

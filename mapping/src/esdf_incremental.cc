@@ -250,7 +250,7 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
             MarkDirty(g);
           }
           Crossing c;
-          const bool now = observed && NearestCrossing(t, min_weight, /*edges=*/false, [&](int dx, int dy, int dz) {
+          const bool now = observed && NearestCrossing(t, min_weight, voxel_, SiteRule{}, [&](int dx, int dy, int dz) {
             return tsdf.At(x + dx, y + dy, z + dz);
           }, &c);
           if (!now) {

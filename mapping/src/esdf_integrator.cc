@@ -43,12 +43,17 @@ Status EsdfConfig::ValidateFor(EsdfUpdaterType type) const {
                            "distance to its own nearest site, which edge points (up to 1.7 voxels from their "
                            "site's centre) would leave up to a voxel long");
   }
+  if (frontier_sites && type == EsdfUpdaterType::kIncremental) {
+    return InvalidArgument("frontier_sites needs the batch or quasi updater: the incremental one re-derives the "
+                           "sites of the blocks a scan touched, and a frontier site changes when a neighbouring "
+                           "block is first observed");
+  }
   return Status::Ok();
 }
 
-bool FindSurfaceSite(const TsdfLayer& tsdf, const GlobalVoxelIndex& g, float min_weight, Vec3f* point_W, bool edges) {
+bool FindSurfaceSite(const TsdfLayer& tsdf, const GlobalVoxelIndex& g, float min_weight, Vec3f* point_W, SiteRule rule) {
   internal::Crossing c;
-  const bool site = internal::NearestCrossing(tsdf.GetVoxel(g), min_weight, edges, [&](int dx, int dy, int dz) {
+  const bool site = internal::NearestCrossing(tsdf.GetVoxel(g), min_weight, tsdf.voxel_size_m(), rule, [&](int dx, int dy, int dz) {
     return tsdf.GetVoxel({g.x + dx, g.y + dy, g.z + dz});
   }, &c);
   if (!site) return false;
@@ -56,14 +61,14 @@ bool FindSurfaceSite(const TsdfLayer& tsdf, const GlobalVoxelIndex& g, float min
   return true;
 }
 
-std::vector<SurfaceSite> ExtractSurfaceSites(const TsdfLayer& tsdf, float min_weight, bool edges) {
+std::vector<SurfaceSite> ExtractSurfaceSites(const TsdfLayer& tsdf, float min_weight, SiteRule rule) {
   std::vector<SurfaceSite> sites;
   tsdf.ForEachBlock([&](const BlockIndex& b, const TsdfBlock& block) {
     for (int i = 0; i < kVoxelsPerBlock; ++i) {
       if (block.voxels[i].weight < min_weight) continue;
       const GlobalVoxelIndex g = GlobalVoxelFromBlockAndVoxel(b, VoxelFromLinear(i));
       Vec3f p;
-      if (FindSurfaceSite(tsdf, g, min_weight, &p, edges)) sites.push_back({g, p});
+      if (FindSurfaceSite(tsdf, g, min_weight, &p, rule)) sites.push_back({g, p});
     }
   });
   return sites;

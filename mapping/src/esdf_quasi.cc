@@ -36,7 +36,7 @@ class QuasiEsdfUpdater final : public FullRecomputeEsdfUpdater {
     using Entry = std::pair<float, GlobalVoxelIndex>;
     auto later = [](const Entry& a, const Entry& b) { return a.first > b.first; };
     std::priority_queue<Entry, std::vector<Entry>, decltype(later)> queue(later);
-    const std::vector<SurfaceSite> sites = ExtractSurfaceSites(tsdf, config_.min_weight, config_.edge_sites);
+    const std::vector<SurfaceSite> sites = ExtractSurfaceSites(tsdf, config_.min_weight, config_.site_rule());
     report.sites = sites.size();
     for (const SurfaceSite& s : sites) {
       EsdfVoxel* v = Voxel(esdf, s.voxel);

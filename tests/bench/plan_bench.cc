@@ -9,6 +9,7 @@
 #include <iostream>
 #include <limits>
 #include <map>
+#include <random>
 #include <sstream>
 
 #include "bench_common.h"
@@ -38,6 +39,7 @@ const char* kPlanHelp =
     "  --voxel-size M         perceived map resolution (default 0.02)\n"
     "  --truncation-voxels T  perceived maps: the TSDF's truncation, in voxels (default 3)\n"
     "  --edge-sites           perceived maps: ESDF sites at box edges and corners (EsdfConfig::edge_sites)\n"
+    "  --frontier-sites       perceived maps: unobserved space counts as ESDF surface (EsdfConfig::frontier_sites)\n"
     "  --dropoff-voxels E     perceived maps: where the TSDF's weights begin to fall behind a surface, in voxels (default 1)\n"
     "  --margin M             clearance every sphere must exceed (default: half a voxel on perceived maps, 0)\n"
     "  --escape-endpoints     a start or goal the map alone refuses is left along a path up the clearance gradients on\n"
@@ -47,9 +49,12 @@ const char* kPlanHelp =
     "  --octomap-exact        OctoMap's exact (not discretised) insertion on perceived maps (slow)\n"
     "  --per-family N         at most N problems of each family (default all)\n"
     "  --family LIST          only the families whose name contains one of these (comma-separated)\n"
+    "  --names LIST           only the problems with these names (comma-separated, e.g. 0037,0051)\n"
     "  --floor-z Z            perceived maps: the rendered floor's top (default -0.5; the robot's base is at 0)\n"
     "  --wrist-link LINK      perceived maps: also an eye-in-hand view from this link at the start and at the goal,\n"
     "                         15 cm back along its z axis (default panda_hand when the robot has it; none: off)\n"
+    "  --map-errors           perceived maps: no planning; the ESDF's distance minus the true one at random observed points\n"
+    "                         1-4 cm outside the primitives, by where they lie (box face, edge, corner; cylinder side, cap, rim; sphere)\n"
     "  --json                 one JSON object per checker (one per line)\n"
     "  --log                  one line per problem and checker on stderr: family, name, code, ms, gt clearance, message\n";
 
@@ -120,6 +125,96 @@ void AddTally(JsonObject* json, const std::string& prefix, const Tally& t) {
   json->Add(prefix + "state_checks_per_s", t.check_ms > 0 ? t.checks / (t.check_ms / 1000.0) : 0.0);
 }
 
+// Where a point outside a primitive lies: past one face of a box, an edge or a corner; beside a
+// cylinder's side, over a cap or past its rim; or by a sphere.
+std::string Region(const Primitive& prim, const Vec3f& p_W) {
+  const Vec3f local = prim.T_W_P.inverse() * p_W;
+  switch (prim.type) {
+    case PrimitiveType::kBox: {
+      int past = 0;
+      for (int a = 0; a < 3; ++a) past += std::abs(local[a]) > prim.half_extents_m[a];
+      return past <= 1 ? "box_face" : past == 2 ? "box_edge" : "box_corner";
+    }
+    case PrimitiveType::kCylinder: {
+      const bool cap = std::abs(local.z()) > prim.half_height_m, side = local.head<2>().norm() > prim.radius_m;
+      return cap && side ? "cylinder_rim" : cap ? "cylinder_cap" : "cylinder_side";
+    }
+    case PrimitiveType::kSphere: return "sphere";
+    case PrimitiveType::kPlane: return "plane";
+  }
+  return "other";
+}
+
+// The worst point's story: the voxels between it and the nearest true surface point (TSDF value
+// and weight, ESDF distance and site), for --log.
+std::string DescribeWorst(const Vec3f& p_W, const Primitive& prim, const TsdfLayer& tsdf, const EsdfLayer& esdf) {
+  Vec3f grad;
+  const float d = prim.SignedDistance(p_W, &grad);
+  const Vec3f q = p_W - d * grad;
+  const Vec3f local = prim.T_W_P.inverse() * p_W;
+  std::ostringstream o;
+  o << "  point " << p_W.transpose() << " true " << 1000 * d << " mm, surface at " << q.transpose() << " local "
+    << local.transpose() << " half " << prim.half_extents_m.transpose() << " r " << prim.radius_m << " hh "
+    << prim.half_height_m << '\n';
+  const float vs = tsdf.voxel_size_m();
+  for (int k = -1; k <= 4; ++k) {
+    const Vec3f x = q + grad * (0.5f * vs * k);
+    const GlobalVoxelIndex g = GlobalVoxelFromPoint(x, tsdf.inv_voxel_size());
+    const TsdfVoxel* t = tsdf.GetVoxel(g);
+    const EsdfVoxel* e = esdf.GetVoxel(g);
+    o << "    +" << 0.5f * k << " vox: voxel " << g.x << ',' << g.y << ',' << g.z << " true "
+      << 1000 * prim.SignedDistance(VoxelCenter(g, vs)) << " tsdf " << (t ? 1000 * t->distance_m : NAN) << " w "
+      << (t ? t->weight : -1.0f);
+    if (e) {
+      o << " esdf " << 1000 * e->distance_m << (e->observed() ? "" : " unobs") << (e->is_site() ? " SITE" : "");
+      if (e->has_site() && !e->is_site()) {
+        const GlobalVoxelIndex sg(g.x + e->site_offset[0], g.y + e->site_offset[1], g.z + e->site_offset[2]);
+        const Vec3f sc = VoxelCenter(sg, vs);
+        o << " site@" << sc.transpose() << " (true " << 1000 * prim.SignedDistance(sc) << ")";
+      }
+    }
+    o << '\n';
+  }
+  return o.str();
+}
+
+// The perceived map's distance errors near the primitives: for each primitive, up to 400 random
+// observed points whose true distance to it is 1–4 cm and which are nearer to it than to any other,
+// by region (map − true, mm). With `seen`, the worst point over 2 cm is described on stderr.
+void AddMapErrors(const MbmProblem& p, const DistanceField& field, uint64_t seed,
+                  std::map<std::string, std::vector<double>>* over_mm, const PerceivedMap* seen = nullptr) {
+  float worst = 0.0f;
+  Vec3f worst_p = Vec3f::Zero();
+  const Primitive* worst_prim = nullptr;
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+  for (const auto& [id, prim] : p.obstacles) {
+    const float reach = 0.04f;
+    const Vec3f half = prim.type == PrimitiveType::kBox ? prim.half_extents_m
+                       : prim.type == PrimitiveType::kCylinder ? Vec3f(prim.radius_m, prim.radius_m, prim.half_height_m)
+                                                               : Vec3f::Constant(prim.radius_m);
+    const Vec3f box = half + Vec3f::Constant(reach);
+    int kept = 0;
+    for (int tries = 0; tries < 20000 && kept < 400; ++tries) {
+      const Vec3f p_W = prim.T_W_P * Vec3f(u(rng) * box.x(), u(rng) * box.y(), u(rng) * box.z());
+      const float d = prim.SignedDistance(p_W);
+      if (d < 0.01f || d > reach) continue;
+      bool nearest = true;
+      for (const auto& other : p.obstacles) nearest &= &other.second == &prim || other.second.SignedDistance(p_W) > d;
+      if (!nearest) continue;
+      const DistanceSample s = field.Sample(p_W, Interpolation::kTrilinear);
+      if (s.state != Observation::kObserved) continue;
+      ++kept;
+      (*over_mm)[Region(prim, p_W)].push_back(1000.0 * (s.distance_m - d));
+      if (s.distance_m - d > worst) worst = s.distance_m - d, worst_p = p_W, worst_prim = &prim;
+    }
+  }
+  if (seen != nullptr && worst_prim != nullptr && worst > 0.02f) {
+    std::cerr << p.family << ' ' << p.name << " worst over " << 1000 * worst << " mm (" << Region(*worst_prim, worst_p)
+              << ")\n" << DescribeWorst(worst_p, *worst_prim, *seen->tsdf, *seen->esdf);
+  }
+}
+
 // One checker's environment for one problem.
 struct Environment {
   std::shared_ptr<const SphereChecker> checker;
@@ -133,8 +228,8 @@ int RunPlan(int argc, char** argv) {
   auto fail = [](const Status& s) { return Fail("plan", s); };
   Expected<Args> parsed = Args::Parse(argc, argv, {"problems", "robot", "srdf", "map", "checker", "planner", "time-limit",
                                                    "per-family", "unknown", "voxel-size", "truncation-voxels", "dropoff-voxels", "margin", "family", "floor-z",
-                                                   "wrist-link", "escape-depth", "range"},
-                                      {"json", "octomap-exact", "escape-endpoints", "log", "edge-sites"});
+                                                   "wrist-link", "escape-depth", "range", "names"},
+                                      {"json", "octomap-exact", "escape-endpoints", "log", "edge-sites", "frontier-sites", "map-errors"});
   if (!parsed) return fail(parsed.error());
   const Args& args = *parsed;
   const std::string archive = args.Get("problems", "../shared/robots/franka_panda/vamp/problems.tar.bz2");
@@ -188,6 +283,7 @@ int RunPlan(int argc, char** argv) {
   perceive.voxel_size_m = static_cast<float>(*voxel);
   perceive.truncation_voxels = static_cast<float>(*truncation);
   perceive.edge_sites = args.Has("edge-sites");
+  perceive.frontier_sites = args.Has("frontier-sites");
   perceive.dropoff_voxels = static_cast<float>(*dropoff);
   perceive.occupancy = std::find(checkers.begin(), checkers.end(), "occupancy") != checkers.end();
   perceive.esdf = std::find(checkers.begin(), checkers.end(), "esdf") != checkers.end();
@@ -224,13 +320,25 @@ int RunPlan(int argc, char** argv) {
 
   std::map<std::string, std::map<std::string, Tally>> families;  // checker → family → tally
   std::map<std::string, Tally> all;
+  const bool map_errors = args.Has("map-errors");
+  if (map_errors && map != "perceived") return fail(InvalidArgument("--map-errors needs --map perceived"));
+  std::map<std::string, std::vector<double>> over_mm;  // --map-errors: region (and family_region) → map − true, mm
   std::vector<double> perceive_ms, occupancy_ms;
+  int views_moved = 0;  // perceived maps: cameras stepped back out of or away from an obstacle
+  // How far from every obstacle a camera stands: beyond the fusion's shortest return (0.1 m).
+  constexpr float kCameraClearance = 0.15f;
   std::map<std::string, int> taken;
   for (const MbmProblem& p : *problems) {
     if (args.Has("family")) {
       bool wanted = false;
       std::stringstream list(args.Get("family", ""));
       for (std::string f; std::getline(list, f, ',');) wanted |= !f.empty() && p.family.find(f) != std::string::npos;
+      if (!wanted) continue;
+    }
+    if (args.Has("names")) {
+      bool wanted = false;
+      std::stringstream list(args.Get("names", ""));
+      for (std::string n; std::getline(list, n, ',');) wanted |= n == p.name;
       if (!wanted) continue;
     }
     if (*per_family > 0 && taken[p.family]++ >= *per_family) continue;
@@ -274,6 +382,18 @@ int RunPlan(int argc, char** argv) {
       scene.Add(Primitive::Box({0.4f, 0.0f, static_cast<float>(*floor_z) - 0.05f}, {1.5f, 1.5f, 0.05f}));
       std::vector<Transform> problem_views = views;
       for (const Transform& v : wrist_views(p)) problem_views.push_back(v);
+      // A camera stands in free space: one the scene puts inside or against an obstacle (a ring
+      // camera inside a tall shelf's board) would see no returns, and clearing along them would
+      // carve the obstacle. Such a camera steps back along its optical axis until it is clear.
+      for (Transform& v : problem_views) {
+        const Vec3f back = -v.linear().col(2);
+        int steps = 0;
+        while (scene.SignedDistance(v.translation()) < kCameraClearance && steps < 60) {
+          v.translation() += 0.025f * back;
+          ++steps;
+        }
+        views_moved += steps > 0;
+      }
       Expected<PerceivedMap> seen = PerceiveScene(SceneRayCaster(scene), problem_views, perceive);
       if (!seen) return fail(seen.error());
       perceive_ms.push_back(seen->integrate_ms);
@@ -285,6 +405,22 @@ int RunPlan(int argc, char** argv) {
       if (seen->occupancy != nullptr) {
         keep_octomap = std::move(seen->occupancy);
         environments["occupancy"] = {std::make_shared<FclOctreeSphereChecker>(keep_octomap->shared_tree()), nullptr};
+      }
+      if (map_errors) {
+        if (seen->esdf == nullptr) return fail(InvalidArgument("--map-errors needs --checker esdf"));
+        std::map<std::string, std::vector<double>> here;
+        AddMapErrors(p, *environments.at("esdf").field, std::hash<std::string>{}(p.family + p.name), &here,
+                     args.Has("log") ? &*seen : nullptr);
+        for (auto& [region, values] : here) {
+          for (const std::string& key : {region, p.family + "_" + region}) {
+            over_mm[key].insert(over_mm[key].end(), values.begin(), values.end());
+          }
+          if (args.Has("log")) {
+            std::cerr << p.family << ' ' << p.name << ' ' << region << " n " << values.size() << " max over "
+                      << Percentile(values, 100) << " mm\n";
+          }
+        }
+        continue;
       }
     }
 
@@ -354,6 +490,31 @@ int RunPlan(int argc, char** argv) {
             << " mm) at " << sphere.x() << ',' << sphere.y() << ',' << sphere.z() << " true "
             << 1000.0 * least.min_clearance_m << " mm, map " << 1000.0 * c[0].clearance_m << " mm"
             << (c[0].state == Observation::kObserved ? "" : " (unobserved)");
+          // The nearest primitive, and whether the centre lies past one face, an edge or a corner of it.
+          const Vec3f centre = sphere.head<3>();
+          const std::pair<std::string, Primitive>* nearest = nullptr;
+          for (const auto& entry : p.obstacles) {
+            if (nearest == nullptr || entry.second.SignedDistance(centre) < nearest->second.SignedDistance(centre)) {
+              nearest = &entry;
+            }
+          }
+          if (nearest != nullptr) {
+            const Primitive& prim = nearest->second;
+            const Vec3f local = prim.T_W_P.inverse() * centre;
+            o << "; nearest " << nearest->first << " at " << 1000.0 * prim.SignedDistance(centre) << " mm";
+            if (prim.type == PrimitiveType::kBox) {
+              int past = 0;
+              for (int a = 0; a < 3; ++a) past += std::abs(local[a]) > prim.half_extents_m[a];
+              o << " (box " << 2000.0 * prim.half_extents_m.x() << 'x' << 2000.0 * prim.half_extents_m.y() << 'x'
+                << 2000.0 * prim.half_extents_m.z() << " mm, centre past " << (past == 1 ? "a face" : past == 2 ? "an edge" : past == 3 ? "a corner" : "no face")
+                << ", local " << local.x() << ',' << local.y() << ',' << local.z() << ", z axis " << prim.T_W_P.linear()(2, 2) << ')';
+            } else if (prim.type == PrimitiveType::kCylinder) {
+              const bool past_cap = std::abs(local.z()) > prim.half_height_m, past_side = local.head<2>().norm() > prim.radius_m;
+              o << " (cylinder r " << 1000.0 * prim.radius_m << " mm, h " << 2000.0 * prim.half_height_m << " mm, centre past "
+                << (past_cap && past_side ? "the rim" : past_cap ? "a cap" : "the side") << ", local " << local.x() << ','
+                << local.y() << ',' << local.z() << ", z axis " << prim.T_W_P.linear()(2, 2) << ')';
+            }
+          }
           if (env.field != nullptr) {
             // How much of the sphere's ball the map has not observed (the distances bound observed surfaces only).
             int inside = 0, unobserved = 0;
@@ -413,6 +574,30 @@ int RunPlan(int argc, char** argv) {
       }
     }
   }
+  if (map_errors) {
+    JsonObject json;
+    json.Add("benchmark", "plan_map_errors");
+    json.Add("problems_file", archive);
+    json.Add("voxel_size_m", *voxel);
+    json.Add("truncation_voxels", *truncation);
+    json.Add("edge_sites", perceive.edge_sites);
+      json.Add("frontier_sites", perceive.frontier_sites);
+    json.Add("map_build_ms_median", Median(perceive_ms));
+    json.Add("views_stepped_back", views_moved);
+    json.Add("points", "observed, 1-4 cm outside the nearest primitive; over = map distance - true distance");
+    for (auto& [key, values] : over_mm) {
+      json.Add(key + "_n", values.size());
+      json.Add(key + "_over_mm_median", Median(values));
+      json.Add(key + "_over_mm_p99", Percentile(values, 99));
+      json.Add(key + "_over_mm_max", Percentile(values, 100));
+      json.Add(key + "_under_mm_max", -Percentile(values, 0));
+      json.Add(key + "_over_margin_rate",
+               double(std::count_if(values.begin(), values.end(), [&](double v) { return v > 1000.0 * *margin; })) /
+                   values.size());
+    }
+    std::cout << (args.Has("json") ? json.ToJson() : json.ToTable()) << std::endl;
+    return 0;
+  }
   for (const std::string& name : checkers) {
     JsonObject json;
     json.Add("benchmark", "plan");
@@ -431,9 +616,11 @@ int RunPlan(int argc, char** argv) {
       json.Add("voxel_size_m", *voxel);
       json.Add("truncation_voxels", *truncation);
       json.Add("edge_sites", perceive.edge_sites);
+      json.Add("frontier_sites", perceive.frontier_sites);
       json.Add("dropoff_voxels", *dropoff);
       json.Add("views", views.size());
       json.Add("wrist_views", wrist_link < 0 ? std::string("none") : wrist_name + " at start and goal");
+      json.Add("views_stepped_back", views_moved);
       if (perceive.esdf) json.Add("map_build_ms_median", Median(perceive_ms));
       if (name == "occupancy") {
         json.Add("octomap_insert_ms_median", Median(occupancy_ms));

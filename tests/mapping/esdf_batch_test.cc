@@ -50,16 +50,20 @@ EsdfLayer Batch(const TsdfLayer& tsdf, EsdfConfig config = {}) {
 // The transform finds, for every voxel, a site at the smallest centre distance: exactly the
 // brute-force minimum over all sites (squared distances are integers in voxel units).
 // With edge sites too (their points are up to √3 voxels from their centres, so the nearest site
-// by centre owns the nearest point less often).
+// by centre owns the nearest point less often), and with frontier sites.
 TEST(EsdfBatch, NearestSiteEqualsBruteForceOnRandomScenes) {
-  for (const auto& [seed, edges] : {std::pair{1u, false}, {2u, false}, {3u, false}, {1u, true}, {2u, true}, {3u, true}}) {
-    SCOPED_TRACE(::testing::Message() << "seed " << seed << (edges ? ", edge sites" : ""));
+  for (const auto& [seed, edges, frontier] : {std::tuple{1u, false, false}, {2u, false, false}, {3u, false, false},
+                                              {1u, true, false}, {2u, true, false}, {3u, true, false},
+                                              {1u, false, true}, {2u, true, true}}) {
+    SCOPED_TRACE(::testing::Message() << "seed " << seed << (edges ? ", edge sites" : "")
+                                      << (frontier ? ", frontier sites" : ""));
     const FusedScene fused(seed);
     EsdfConfig config;
     config.max_distance_m = 10.0f;  // no cap: every voxel is compared
     config.edge_sites = edges;
+    config.frontier_sites = frontier;
     const EsdfLayer esdf = Batch(fused.tsdf, config);
-    const std::vector<SurfaceSite> sites = ExtractSurfaceSites(fused.tsdf, config.min_weight, edges);
+    const std::vector<SurfaceSite> sites = ExtractSurfaceSites(fused.tsdf, config.min_weight, config.site_rule());
     ASSERT_GT(sites.size(), 500u);
     size_t checked = 0, subvoxel_off = 0;
     float subvoxel_max_m = 0;
@@ -110,7 +114,9 @@ struct BoxError {
 
 // The batch ESDF of an exact TSDF of `box` (every voxel holds its true signed distance, clamped
 // to the truncation) against the exact distance at random points 1–4 cm out, at 2 cm voxels.
-BoxError ExactTsdfError(const Primitive& box, bool edge_sites) {
+// With `interior_unobserved`, the voxels inside the box are unobserved (a box seen only through
+// the free space around it: faces no ray ends on).
+BoxError ExactTsdfError(const Primitive& box, const EsdfConfig& config, bool interior_unobserved = false) {
   const Vec3f half = box.half_extents_m;
   constexpr float kFine = 0.02f, kTau = 2 * kFine;
   TsdfLayer tsdf(kFine);
@@ -121,17 +127,16 @@ BoxError ExactTsdfError(const Primitive& box, bool edge_sites) {
         TsdfBlock* block = tsdf.AllocateBlock({bx, by, bz});
         for (int i = 0; i < kVoxelsPerBlock; ++i) {
           const Vec3f c = VoxelCenter(GlobalVoxelFromBlockAndVoxel({bx, by, bz}, VoxelFromLinear(i)), kFine);
-          block->voxels[i].distance_m = std::clamp(box.SignedDistance(c), -kTau, kTau);
-          block->voxels[i].weight = 1.0f;
+          const float d = box.SignedDistance(c);
+          block->voxels[i].distance_m = interior_unobserved && d < 0.0f ? 0.0f : std::clamp(d, -kTau, kTau);
+          block->voxels[i].weight = interior_unobserved && d < 0.0f ? 0.0f : 1.0f;
         }
       }
     }
   }
-  EsdfConfig config;
-  config.edge_sites = edge_sites;
   const EsdfField field(std::make_shared<const EsdfLayer>(Batch(tsdf, config)), config.max_distance_m);
   const Expected<std::vector<testing::SurfaceSample>> samples =
-      testing::ErrorsNearSurface(field, box, 0.35f, 0.01f, 0.04f, 4000, 5);
+      testing::ErrorsNearSurface(field, box, 0.35f, 0.01f, 0.04f, 4000, 5, /*skip_unobserved=*/interior_unobserved);
   BoxError e;
   EXPECT_TRUE(samples.has_value()) << samples.error().ToString();
   if (!samples.has_value()) return e;
@@ -164,6 +169,12 @@ BoxError ExactTsdfError(const Primitive& box, bool edge_sites) {
 // trilinear blend of a corner's cone), 13.8 / 5.6 mm (bar); never nearer than the truth. The bar
 // turned 10°, 30°, 45° about a tilted axis: 15.8 / 14.3, 14.5 / 13.8, 15.8 / 15.8 mm past the
 // edges, and edge sites up to 2.1 mm nearer than the truth.
+EsdfConfig EdgeSites() {
+  EsdfConfig config;
+  config.edge_sites = true;
+  return config;
+}
+
 TEST(EsdfBatch, ExactTsdfOfABoxOverstatesOnlyPastItsEdges) {
   constexpr float kFine = 0.02f;
   const std::pair<const char*, Vec3f> boxes[] = {{"7 cm cube", {0.035f, 0.035f, 0.035f}},
@@ -171,7 +182,7 @@ TEST(EsdfBatch, ExactTsdfOfABoxOverstatesOnlyPastItsEdges) {
   for (const auto& [name, half] : boxes) {
     SCOPED_TRACE(name);
     const Primitive box = Primitive::Box({0, 0, 0}, half);
-    const BoxError plain = ExactTsdfError(box, false), edges = ExactTsdfError(box, true);
+    const BoxError plain = ExactTsdfError(box, EsdfConfig{}), edges = ExactTsdfError(box, EdgeSites());
     for (const BoxError& e : {plain, edges}) {
       EXPECT_LT(e.face_worst, 0.05 * kFine);
       EXPECT_LT(e.under, 0.05 * kFine);
@@ -187,7 +198,7 @@ TEST(EsdfBatch, ExactTsdfOfABoxOverstatesOnlyPastItsEdges) {
     const Primitive box = Primitive::Box({0, 0, 0}, {0.02f, 0.3f, 0.02f},
                                          Eigen::Quaternionf(Eigen::AngleAxisf(yaw_deg * static_cast<float>(M_PI) / 180.0f,
                                                                               Vec3f(0.3f, 0.0f, 1.0f).normalized())));
-    const BoxError plain = ExactTsdfError(box, false), edges = ExactTsdfError(box, true);
+    const BoxError plain = ExactTsdfError(box, EsdfConfig{}), edges = ExactTsdfError(box, EdgeSites());
     // Turned off the grid, most rows of crossings do not line up and the edge points are few:
     // never worse past the edges, never more than a few millimetres nearer than the truth.
     EXPECT_LE(edges.past_edge_over, plain.past_edge_over + 1e-4);
@@ -196,14 +207,45 @@ TEST(EsdfBatch, ExactTsdfOfABoxOverstatesOnlyPastItsEdges) {
   }
 }
 
-TEST(EsdfBatch, EdgeSitesAreRefusedByTheIncrementalUpdater) {
-  EsdfConfig config;
-  config.edge_sites = true;
-  Expected<std::unique_ptr<EsdfUpdater>> inc = EsdfUpdater::Create(EsdfUpdaterType::kIncremental, config);
-  ASSERT_FALSE(inc.has_value());
-  EXPECT_NE(inc.error().message().find("edge_sites"), std::string::npos) << inc.error().ToString();
-  EXPECT_TRUE(EsdfUpdater::Create(EsdfUpdaterType::kBatch, config).has_value());
-  EXPECT_TRUE(EsdfUpdater::Create(EsdfUpdaterType::kQuasi, config).has_value());
+// A box whose inside no ray reached (only the free space around it is observed: the TSDF has no
+// zero crossing there). Without frontier sites the field has no site near it at all; with them
+// unobserved space begins where the observed voxels end, and distances near the box are the
+// distances to it, within a voxel's quantisation and never much farther.
+TEST(EsdfBatch, FrontierSitesBoundAnUnobservedBox) {
+  constexpr float kFine = 0.02f;
+  const std::pair<const char*, Primitive> boxes[] = {
+      {"7 cm cube", Primitive::Box({0, 0, 0}, {0.035f, 0.035f, 0.035f})},
+      {"4 cm bar", Primitive::Box({0, 0, 0}, {0.02f, 0.3f, 0.02f})},
+      {"bar turned 30 degrees", Primitive::Box({0, 0, 0}, {0.02f, 0.3f, 0.02f},
+                                               Eigen::Quaternionf(Eigen::AngleAxisf(0.5236f, Vec3f(0.3f, 0.0f, 1.0f).normalized())))}};
+  for (const auto& [name, box] : boxes) {
+    SCOPED_TRACE(name);
+    EsdfConfig frontier;
+    frontier.frontier_sites = true;
+    const BoxError none = ExactTsdfError(box, EsdfConfig{}, true), e = ExactTsdfError(box, frontier, true);
+    EXPECT_GT(none.mean, 0.5);  // no site: the saturated 2 m
+    std::printf("%s: faces %.1f mm off, past edges %.1f mm over, %.1f mm under at worst, mean %.1f mm\n", name,
+                1000 * e.face_worst, 1000 * e.past_edge_over, 1000 * e.under, 1000 * e.mean);
+    // Measured: the cube's faces (mid-voxel) 5.0 mm under, the bar's (on voxel faces) exact; past
+    // the edges 5.2, 13.1, 14.0 mm over (as plain sites of an observed box); the turned bar 8.2 mm
+    // under at worst.
+    EXPECT_LT(e.face_worst, 0.3 * kFine);
+    EXPECT_LT(e.past_edge_over, 0.75 * kFine);
+    EXPECT_LT(e.under, 0.5 * kFine);
+  }
+}
+
+TEST(EsdfBatch, EdgeAndFrontierSitesAreRefusedByTheIncrementalUpdater) {
+  for (const char* field : {"edge_sites", "frontier_sites"}) {
+    SCOPED_TRACE(field);
+    EsdfConfig config;
+    (std::string(field) == "edge_sites" ? config.edge_sites : config.frontier_sites) = true;
+    Expected<std::unique_ptr<EsdfUpdater>> inc = EsdfUpdater::Create(EsdfUpdaterType::kIncremental, config);
+    ASSERT_FALSE(inc.has_value());
+    EXPECT_NE(inc.error().message().find(field), std::string::npos) << inc.error().ToString();
+    EXPECT_TRUE(EsdfUpdater::Create(EsdfUpdaterType::kBatch, config).has_value());
+    EXPECT_TRUE(EsdfUpdater::Create(EsdfUpdaterType::kQuasi, config).has_value());
+  }
 }
 
 TEST(EsdfBatch, SignFollowsTheTsdfAndUnobservedIsFlagged) {

@@ -48,6 +48,11 @@ TEST(DaemonConfig, EachInvalidFieldIsNamed) {
   EXPECT_NE(config.Validate().message().find("esdf.edge_sites"), std::string::npos);  // the incremental updater
   config.map.esdf_updater = EsdfUpdaterType::kBatch;
   EXPECT_TRUE(config.Validate().ok()) << config.Validate().ToString();
+  config = DaemonConfig{};
+  ASSERT_TRUE(SetConfigField("esdf.frontier_sites", "true", &config).ok());
+  EXPECT_NE(config.Validate().message().find("esdf.frontier_sites"), std::string::npos);
+  config.map.esdf_updater = EsdfUpdaterType::kQuasi;
+  EXPECT_TRUE(config.Validate().ok()) << config.Validate().ToString();
 }
 
 TEST(DaemonConfig, PrintedConfigReadsBackIdentically) {

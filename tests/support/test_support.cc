@@ -72,7 +72,7 @@ std::string TempDir(const std::string& tag) {
 
 Expected<std::vector<SurfaceSample>> ErrorsNearSurface(const DistanceField& field, const Primitive& object,
                                                        float half_box_m, float min_m, float max_m, int count,
-                                                       uint32_t seed) {
+                                                       uint32_t seed, bool skip_unobserved) {
   const Scene alone({object});
   std::mt19937 rng(seed);
   std::uniform_real_distribution<float> u(-half_box_m, half_box_m);
@@ -82,7 +82,10 @@ Expected<std::vector<SurfaceSample>> ErrorsNearSurface(const DistanceField& fiel
     const float truth = alone.SignedDistance(p);
     if (truth < min_m || truth > max_m) continue;
     const DistanceSample s = field.Sample(p, Interpolation::kTrilinear);
-    if (s.state != Observation::kObserved) return InvalidArgument("a point near the object is unobserved");
+    if (s.state != Observation::kObserved) {
+      if (skip_unobserved) continue;
+      return InvalidArgument("a point near the object is unobserved");
+    }
     samples.push_back({p, s.distance_m - truth});
   }
   return samples;

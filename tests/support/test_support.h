@@ -53,10 +53,10 @@ struct SurfaceSample {
 
 /// Draws points uniformly in the cube [−half_box_m, half_box_m]³ (seeded) until `count` of them
 /// lie min_m to max_m outside `object`, with `field`'s error at each. An error when one of them is
-/// unobserved.
+/// unobserved, unless `skip_unobserved` (then such points are drawn again).
 Expected<std::vector<SurfaceSample>> ErrorsNearSurface(const DistanceField& field, const Primitive& object,
                                                        float half_box_m, float min_m, float max_m, int count,
-                                                       uint32_t seed);
+                                                       uint32_t seed, bool skip_unobserved = false);
 
 /// A fresh temporary directory (removed by the OS's tmp cleaning, not by the test).
 std::string TempDir(const std::string& tag);

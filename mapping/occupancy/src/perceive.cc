@@ -54,6 +54,7 @@ Expected<PerceivedMap> PerceiveScene(const RayCastable& world, const std::vector
   EsdfConfig ec;
   ec.max_distance_m = config.max_distance_m;
   ec.edge_sites = config.edge_sites;
+  ec.frontier_sites = config.frontier_sites;
   auto esdf = std::make_shared<EsdfLayer>(voxel);
   const auto t0 = std::chrono::steady_clock::now();
   CLEARANCE_ASSIGN_OR_RETURN(std::unique_ptr<EsdfUpdater> updater, EsdfUpdater::Create(EsdfUpdaterType::kBatch, ec));

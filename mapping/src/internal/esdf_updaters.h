@@ -1,5 +1,7 @@
 #pragma once
 
+#include <algorithm>
+
 #include "clearance/mapping/esdf_integrator.h"
 
 namespace clearance::internal {
@@ -12,17 +14,23 @@ struct Crossing {
 /// The site rule, shared by every updater and the reference search so that they agree exactly:
 /// voxel v is a site when it is observed and an observed 6-neighbour has the other sign. Along
 /// each axis with such a neighbour, the surface crosses at the nearest zero of the linear
-/// interpolation toward it. The site's point is the nearest of those crossings. With `edges`
+/// interpolation toward it. The site's point is the nearest of those crossings. With rule.edges
 /// (EsdfConfig::edge_sites), a voxel with crossings along two or three axes whose faces go on
 /// past it — the voxel behind it, away from each other crossing, crosses the same way — is at a
 /// box's edge or corner, and its point takes every axis's crossing: the edge or corner where those
 /// faces meet, not a face point up to a voxel short of it. (Where a face is oblique to the grid
 /// the rows do not line up, and the point stays the nearest crossing: combined, it would stand
-/// off the face.)
-/// neighbour(dx, dy, dz), each in {−1, 0, 1}, returns that neighbour or null.
+/// off the face.) With rule.frontier (EsdfConfig::frontier_sites), a voxel on the free side
+/// (distance ≥ 0) with an unobserved 6-neighbour is a site too: unobserved space begins at the
+/// face they share, half a voxel away — or nearer, where the voxel's own distance says a surface
+/// is nearer — and that point, toward the neighbour, is the site's where it is nearer than every
+/// crossing. voxel_m is the layer's voxel size.
+/// neighbour(dx, dy, dz), each in {−1, 0, 1}, returns that neighbour or null (unobserved).
 template <typename Neighbour>
-bool NearestCrossing(const TsdfVoxel* v, float min_weight, bool edges, Neighbour&& neighbour, Crossing* out) {
+bool NearestCrossing(const TsdfVoxel* v, float min_weight, float voxel_m, SiteRule rule, Neighbour&& neighbour,
+                     Crossing* out) {
   if (v == nullptr || v->weight < min_weight) return false;
+  const bool edges = rule.edges;
   const bool inside = v->distance_m < 0.0f;
   auto observed = [&](const TsdfVoxel* n) { return n != nullptr && n->weight >= min_weight; };
   auto at = [&](int axis, int dir, int axis2 = 0, int dir2 = 0) {
@@ -35,10 +43,15 @@ bool NearestCrossing(const TsdfVoxel* v, float min_weight, bool edges, Neighbour
   int dirs[3] = {0, 0, 0};
   int nearest_axis = -1, crossing_axes = 0;
   float nearest_t = 2.0f;
+  int frontier_axis = -1, frontier_dir = 0;  // the first unobserved 6-neighbour of a free voxel
   for (int axis = 0; axis < 3; ++axis) {
     float best = 2.0f;
     for (int dir = -1; dir <= 1; dir += 2) {
       const TsdfVoxel* n = at(axis, dir);
+      if (rule.frontier && !inside && frontier_axis < 0 && !observed(n)) {
+        frontier_axis = axis;
+        frontier_dir = dir;
+      }
       if (!observed(n) || (n->distance_m < 0.0f) == inside) continue;
       const float t = v->distance_m / (v->distance_m - n->distance_m);
       if (t < best) {
@@ -52,6 +65,12 @@ bool NearestCrossing(const TsdfVoxel* v, float min_weight, bool edges, Neighbour
       nearest_t = best;
       nearest_axis = axis;
     }
+  }
+  const float frontier_t = std::min(0.5f, v->distance_m / voxel_m);
+  if (frontier_axis >= 0 && frontier_t < nearest_t) {
+    out->offset_vox = Vec3f::Zero();
+    out->offset_vox[frontier_axis] = frontier_t * static_cast<float>(frontier_dir);
+    return true;
   }
   if (nearest_axis < 0) return false;
   bool corner = edges && crossing_axes >= 2;

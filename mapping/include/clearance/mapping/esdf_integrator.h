@@ -20,6 +20,12 @@ enum class EsdfUpdaterType {
 Expected<EsdfUpdaterType> ParseEsdfUpdaterType(std::string_view name);
 std::string_view EsdfUpdaterTypeName(EsdfUpdaterType type);
 
+/// Which voxels are surface sites, beyond the TSDF's zero crossings (see FindSurfaceSite).
+struct SiteRule {
+  bool edges{false};     // EsdfConfig::edge_sites
+  bool frontier{false};  // EsdfConfig::frontier_sites
+};
+
 /// Every parameter of the ESDF, with its default and its range.
 struct EsdfConfig {
   float max_distance_m{2.0f};  // distances saturate at ±this; > 0
@@ -31,9 +37,18 @@ struct EsdfConfig {
   // site: past a box's convex edges its distances overstate the truth by half as much. Batch and
   // quasi only.
   bool edge_sites{false};
+  // Unobserved space counts as surface too: an observed voxel on the free side with an unobserved
+  // 6-neighbour is a site, its point on the face they share. Distances are then to the nearest
+  // observed surface or unobserved space, so a sphere clear by the field is clear of both — what
+  // "unknown is occupied" means for a sphere, not only for its centre (a face seen only at grazing
+  // angles, an underside no camera sees, leave observed free space beside unobserved solid). Such a
+  // field bounds unobserved space for every query, whatever its unknown policy. Batch and quasi only.
+  bool frontier_sites{false};
 
+  SiteRule site_rule() const { return {edge_sites, frontier_sites}; }
   Status Validate() const;
-  /// Validate, and whether `type` supports every field (edge_sites: not the incremental updater).
+  /// Validate, and whether `type` supports every field (edge_sites, frontier_sites: not the
+  /// incremental updater).
   Status ValidateFor(EsdfUpdaterType type) const;
 };
 
@@ -41,17 +56,19 @@ struct EsdfConfig {
 /// point is the zero crossing, on the voxel's edges, nearest its centre (sub-voxel).
 struct SurfaceSite {
   GlobalVoxelIndex voxel;  // the site voxel
-  Vec3f point_W;           // the interpolated zero crossing nearest the voxel centre (or, edge sites: FindSurfaceSite)
+  Vec3f point_W;           // the interpolated zero crossing nearest the voxel centre (edge, frontier sites: FindSurfaceSite)
 };
 
 /// Whether voxel g of `tsdf` is a site; if so, *point_W receives its crossing: the nearest one,
-/// or with `edges` (EsdfConfig::edge_sites), where g has crossings along two or three axes whose
-/// faces go on past it in the rows beside it (a box's edge or corner along the grid), the point
-/// where those crossings meet.
+/// or with rule.edges (EsdfConfig::edge_sites), where g has crossings along two or three axes
+/// whose faces go on past it in the rows beside it (a box's edge or corner along the grid), the
+/// point where those crossings meet. With rule.frontier (EsdfConfig::frontier_sites), an observed
+/// voxel on the free side with an unobserved 6-neighbour is a site too, its point the centre of
+/// the face they share where that is nearer than any crossing.
 bool FindSurfaceSite(const TsdfLayer& tsdf, const GlobalVoxelIndex& g, float min_weight, Vec3f* point_W,
-                     bool edges = false);
+                     SiteRule rule = {});
 /// Every site of the layer, in unspecified order.
-std::vector<SurfaceSite> ExtractSurfaceSites(const TsdfLayer& tsdf, float min_weight, bool edges = false);
+std::vector<SurfaceSite> ExtractSurfaceSites(const TsdfLayer& tsdf, float min_weight, SiteRule rule = {});
 
 /// What one ESDF update did.
 struct EsdfUpdateReport {

@@ -16,6 +16,7 @@ struct PerceiveConfig {
   float dropoff_voxels{1.0f};     // TSDF weight drop-off ε behind surfaces, in voxels; > 0
   float max_distance_m{2.0f};     // ESDF saturation; > 0
   bool edge_sites{false};         // ESDF sites at box edges and corners (EsdfConfig::edge_sites)
+  bool frontier_sites{false};     // unobserved space as ESDF surface (EsdfConfig::frontier_sites)
   PinholeCamera camera{320, 240, 277.0f, 277.0f, 160.0f, 120.0f};
   bool esdf{true};                // fuse the TSDF and compute the ESDF
   bool occupancy{true};           // also fill an OctoMap with the same depth images
