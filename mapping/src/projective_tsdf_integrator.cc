@@ -162,6 +162,75 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
     report->skipped_too_far = too_far;
     report->clearing_rays = clearing;
     report->points_integrated = report->points_total - invalid - too_close - too_far;
+    if (config_.depth_edge_m > 0.0f) {
+      MarkDepthEdges(depth, report);
+    } else {
+      carve_to_.clear();
+    }
+  }
+
+  // TsdfConfig::depth_edge_m: the pixels on the far side of a depth edge carve free space only up
+  // to τ short of the near side's depth (carve_to_, a z-depth; +∞ elsewhere): the voxels that land
+  // on them from just inside the near object's silhouette are not carved, the free space in front
+  // of that object still is. An edge lies between two 4-neighbours when one has a return and the
+  // other none (the one without is the far side), or when their depths differ by more than the
+  // threshold and neither side's surface, continued as a plane (inverse depth is affine across the
+  // image of a plane), reaches the other pixel within it. The limits then spread to the pixels
+  // within depth_edge_px of the far pixel (the nearest limit wins).
+  void MarkDepthEdges(const DepthImage& depth, IntegrationReport* report) {
+    const float jump = config_.depth_edge_m;
+    const float tau = config_.truncation_m;
+    const float* d = depth.depth_m.data();
+    constexpr float kNoLimit = std::numeric_limits<float>::infinity();
+    carve_to_.assign(fused_.size(), kNoLimit);
+    auto returned = [](float x) { return x > 0.0f && x < std::numeric_limits<float>::infinity(); };
+    // Whether the surface through pixels `from` and `behind` (one step further back), continued
+    // as a plane, reaches pixel `to` within the threshold.
+    auto continues = [&](size_t behind, size_t from, size_t to, bool behind_in_image) {
+      if (!behind_in_image || !returned(d[behind])) return false;
+      const float inv = 2.0f / d[from] - 1.0f / d[behind];
+      return inv > 0.0f && std::abs(1.0f / inv - d[to]) <= jump;
+    };
+    auto limit = [&](size_t far, size_t near) { carve_to_[far] = std::min(carve_to_[far], d[near] - tau); };
+    // Pixels a and b = a + step (a − step and b + step exist when the flags say so).
+    auto mark = [&](size_t a, size_t b, size_t step, bool before_a, bool after_b) {
+      const bool ra = returned(d[a]), rb = returned(d[b]);
+      if (!ra && !rb) return;
+      if (ra != rb) {
+        ra ? limit(b, a) : limit(a, b);
+        return;
+      }
+      if (std::abs(d[a] - d[b]) <= jump || continues(a - step, a, b, before_a) || continues(b + step, b, a, after_b)) {
+        return;
+      }
+      d[a] > d[b] ? limit(a, b) : limit(b, a);
+    };
+    const size_t w = static_cast<size_t>(width_);
+    for (int v = 0; v < height_; ++v) {
+      for (int u = 0; u < width_; ++u) {
+        const size_t i = static_cast<size_t>(v) * w + u;
+        if (u + 1 < width_) mark(i, i + 1, 1, u > 0, u + 2 < width_);
+        if (v + 1 < height_) mark(i, i + w, w, v > 0, v + 2 < height_);
+      }
+    }
+    for (int r = 1; r < config_.depth_edge_px; ++r) {
+      carve_next_ = carve_to_;
+      for (int v = 0; v < height_; ++v) {
+        for (int u = 0; u < width_; ++u) {
+          const size_t i = static_cast<size_t>(v) * w + u;
+          const float c = carve_to_[i];
+          if (c == kNoLimit) continue;
+          if (u > 0) carve_next_[i - 1] = std::min(carve_next_[i - 1], c);
+          if (u + 1 < width_) carve_next_[i + 1] = std::min(carve_next_[i + 1], c);
+          if (v > 0) carve_next_[i - w] = std::min(carve_next_[i - w], c);
+          if (v + 1 < height_) carve_next_[i + w] = std::min(carve_next_[i + w], c);
+        }
+      }
+      carve_to_.swap(carve_next_);
+    }
+    size_t marked = 0;
+    for (float c : carve_to_) marked += c != kNoLimit;
+    report->depth_edge_pixels = marked;
   }
 
   // Whether a world-axis-aligned box of voxel centres (centre c_S in the sensor frame, half size
@@ -275,6 +344,7 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
     const int width = width_;
     const float fw = static_cast<float>(width_), fh = static_cast<float>(height_);
     const float* image = fused_.data();
+    const float* carve_to = carve_to_.empty() ? nullptr : carve_to_.data();
 
     ParallelFor(candidates_.size(), config_.threads, [&](size_t begin, size_t end, int) {
       for (size_t c = begin; c < end; ++c) {
@@ -315,12 +385,13 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
             sdf = (measured - pz) * ray_scale[i];
             if (sdf < -tau) continue;
             if (sdf > tau) {
-              if (!carving) continue;
+              if (!carving || (carve_to != nullptr && pz > carve_to[pixel[i]])) continue;
               sdf = tau;
             }
             w = weights.WithDropoff(weights.OfDepth(measured), sdf);
           } else if (measured < 0.0f) {
-            if (pz > -measured) continue;  // clearing: free space up to the clearing distance
+            // Clearing: free space up to the clearing distance (and short of a depth edge's near side).
+            if (pz > -measured || (carve_to != nullptr && pz > carve_to[pixel[i]])) continue;
             sdf = tau;
             w = weights.OfDepth(-measured);
           } else {
@@ -350,6 +421,7 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
   }
 
   std::vector<float> fused_;
+  std::vector<float> carve_to_, carve_next_;  // MarkDepthEdges: free space is carved up to this z-depth (empty: off)
   std::vector<float> tile_min_;
   std::vector<float> tile_max_;
   std::vector<Candidate> candidates_;

@@ -40,6 +40,8 @@ const char* kPlanHelp =
     "  --truncation-voxels T  perceived maps: the TSDF's truncation, in voxels (default 3)\n"
     "  --edge-sites           perceived maps: ESDF sites at box edges and corners (EsdfConfig::edge_sites)\n"
     "  --frontier-sites       perceived maps: unobserved space counts as ESDF surface (EsdfConfig::frontier_sites)\n"
+    "  --depth-edge M         perceived maps: pixels near a depth jump over M are not fused (TsdfConfig::depth_edge_m; default 0, off)\n"
+    "  --depth-edge-px N      ... within N pixels of it (TsdfConfig::depth_edge_px; default 1: the two beside it)\n"
     "  --dropoff-voxels E     perceived maps: where the TSDF's weights begin to fall behind a surface, in voxels (default 1)\n"
     "  --margin M             clearance every sphere must exceed (default: half a voxel on perceived maps, 0)\n"
     "  --escape-endpoints     a start or goal the map alone refuses is left along a path up the clearance gradients on\n"
@@ -228,7 +230,7 @@ int RunPlan(int argc, char** argv) {
   auto fail = [](const Status& s) { return Fail("plan", s); };
   Expected<Args> parsed = Args::Parse(argc, argv, {"problems", "robot", "srdf", "map", "checker", "planner", "time-limit",
                                                    "per-family", "unknown", "voxel-size", "truncation-voxels", "dropoff-voxels", "margin", "family", "floor-z",
-                                                   "wrist-link", "escape-depth", "range", "names"},
+                                                   "wrist-link", "escape-depth", "range", "names", "depth-edge", "depth-edge-px"},
                                       {"json", "octomap-exact", "escape-endpoints", "log", "edge-sites", "frontier-sites", "map-errors"});
   if (!parsed) return fail(parsed.error());
   const Args& args = *parsed;
@@ -262,9 +264,12 @@ int RunPlan(int argc, char** argv) {
   Expected<double> floor_z = args.GetDouble("floor-z", -0.5);
   Expected<double> escape_depth = args.GetDouble("escape-depth", 0.02);
   Expected<double> range = args.GetDouble("range", 0.0);
+  Expected<double> depth_edge = args.GetDouble("depth-edge", 0.0);
+  Expected<int> depth_edge_px = args.GetInt("depth-edge-px", 1);
   Expected<double> truncation = args.GetDouble("truncation-voxels", 3.0), dropoff = args.GetDouble("dropoff-voxels", 1.0);
   for (const Status& s : {time_limit.status(), voxel.status(), margin.status(), per_family.status(), floor_z.status(),
-                          escape_depth.status(), range.status(), truncation.status(), dropoff.status()}) {
+                          escape_depth.status(), range.status(), truncation.status(), dropoff.status(),
+                          depth_edge.status(), depth_edge_px.status()}) {
     if (!s.ok()) return fail(s);
   }
   auto robot = planning::RobotModel::FromUrdfFile(args.Get("robot", dir + "panda_spherized.urdf"));
@@ -284,6 +289,8 @@ int RunPlan(int argc, char** argv) {
   perceive.truncation_voxels = static_cast<float>(*truncation);
   perceive.edge_sites = args.Has("edge-sites");
   perceive.frontier_sites = args.Has("frontier-sites");
+  perceive.depth_edge_m = static_cast<float>(*depth_edge);
+  perceive.depth_edge_px = *depth_edge_px;
   perceive.dropoff_voxels = static_cast<float>(*dropoff);
   perceive.occupancy = std::find(checkers.begin(), checkers.end(), "occupancy") != checkers.end();
   perceive.esdf = std::find(checkers.begin(), checkers.end(), "esdf") != checkers.end();
@@ -382,10 +389,12 @@ int RunPlan(int argc, char** argv) {
       scene.Add(Primitive::Box({0.4f, 0.0f, static_cast<float>(*floor_z) - 0.05f}, {1.5f, 1.5f, 0.05f}));
       std::vector<Transform> problem_views = views;
       for (const Transform& v : wrist_views(p)) problem_views.push_back(v);
-      // A camera stands in free space: one the scene puts inside or against an obstacle (a ring
-      // camera inside a tall shelf's board) would see no returns, and clearing along them would
-      // carve the obstacle. Such a camera steps back along its optical axis until it is clear.
+      // A camera stands in free space: one the scene puts inside an obstacle (a ring camera inside
+      // a tall shelf's board) would see no returns, and clearing along them would carve the
+      // obstacle. Such a camera steps back along its optical axis until it is clear. (One merely
+      // close to an obstacle is fine: returns nearer than the fusion's shortest are skipped.)
       for (Transform& v : problem_views) {
+        if (scene.SignedDistance(v.translation()) > 0.0f) continue;
         const Vec3f back = -v.linear().col(2);
         int steps = 0;
         while (scene.SignedDistance(v.translation()) < kCameraClearance && steps < 60) {
@@ -582,6 +591,8 @@ int RunPlan(int argc, char** argv) {
     json.Add("truncation_voxels", *truncation);
     json.Add("edge_sites", perceive.edge_sites);
       json.Add("frontier_sites", perceive.frontier_sites);
+      json.Add("depth_edge_m", perceive.depth_edge_m);
+      json.Add("depth_edge_px", perceive.depth_edge_px);
     json.Add("map_build_ms_median", Median(perceive_ms));
     json.Add("views_stepped_back", views_moved);
     json.Add("points", "observed, 1-4 cm outside the nearest primitive; over = map distance - true distance");
@@ -617,6 +628,8 @@ int RunPlan(int argc, char** argv) {
       json.Add("truncation_voxels", *truncation);
       json.Add("edge_sites", perceive.edge_sites);
       json.Add("frontier_sites", perceive.frontier_sites);
+      json.Add("depth_edge_m", perceive.depth_edge_m);
+      json.Add("depth_edge_px", perceive.depth_edge_px);
       json.Add("dropoff_voxels", *dropoff);
       json.Add("views", views.size());
       json.Add("wrist_views", wrist_link < 0 ? std::string("none") : wrist_name + " at start and goal");

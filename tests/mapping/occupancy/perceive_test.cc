@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "clearance/mapping/esdf_field.h"
@@ -20,26 +21,31 @@ struct FaceError {
   double largest_m{0.0};  // the largest |error|
 };
 
-// `object` in a closed room, seen from 24 views around it at 2 cm voxels; the ESDF at points
-// 1 to 4 cm from its surface.
-Expected<FaceError> SurfaceError(const Primitive& object, float truncation_voxels, float dropoff_voxels,
-                                 bool edge_sites = false) {
-  Scene scene;
-  scene.Add(object);
-  testing::AddClosedRoom(&scene, 1.5f);
+// The harness's perception: 2 cm voxels, the given truncation and drop-off (in voxels).
+PerceiveConfig Harness(float truncation_voxels, float dropoff_voxels) {
   PerceiveConfig config;
   config.voxel_size_m = 0.02f;
   config.truncation_voxels = truncation_voxels;
   config.dropoff_voxels = dropoff_voxels;
-  config.edge_sites = edge_sites;
   config.camera = testing::SmallCamera();
   config.occupancy = false;
   config.max_range_m = 5.0f;
   config.clear_no_return_m = 0.0f;
-  CLEARANCE_ASSIGN_OR_RETURN(PerceivedMap seen, PerceiveScene(SceneRayCaster(scene), testing::SphereOfViews({0, 0, 0}, 1.0f, 24), config));
+  return config;
+}
+
+// `object` in a closed room, seen from 24 views around it; the ESDF at observed points 1 to 4 cm
+// from its surface (with depth edges on, a point whose trilinear cell holds a voxel no pixel
+// fused is drawn again).
+Expected<FaceError> SurfaceError(const Primitive& object, const PerceiveConfig& config, float view_radius_m = 1.0f) {
+  Scene scene;
+  scene.Add(object);
+  testing::AddClosedRoom(&scene, std::max(1.5f, view_radius_m + 0.5f));
+  CLEARANCE_ASSIGN_OR_RETURN(PerceivedMap seen, PerceiveScene(SceneRayCaster(scene), testing::SphereOfViews({0, 0, 0}, view_radius_m, 24), config));
   const EsdfField field(seen.esdf, config.max_distance_m);
   CLEARANCE_ASSIGN_OR_RETURN(std::vector<testing::SurfaceSample> samples,
-                             testing::ErrorsNearSurface(field, object, 0.4f, 0.01f, 0.04f, 4000, 3));
+                             testing::ErrorsNearSurface(field, object, 0.4f, 0.01f, 0.04f, 4000, 3,
+                                                        /*skip_unobserved=*/config.depth_edge_m > 0.0f));
   FaceError e;
   for (const testing::SurfaceSample& s : samples) {
     e.mean_m += s.error_m;
@@ -67,7 +73,7 @@ TEST(PerceiveScene, DistancesNearABoxAreWithinAVoxelOfTheTruth) {
     FaceError at_two;
     for (int i = 0; i < 2; ++i) {
       const float truncation = i == 0 ? 3.0f : 2.0f;
-      Expected<FaceError> e = SurfaceError(object, truncation, 1.0f);
+      Expected<FaceError> e = SurfaceError(object, Harness(truncation, 1.0f));
       ASSERT_TRUE(e.has_value()) << name << ": " << e.error().ToString();
       EXPECT_LT(e->over_m, 0.7 * 0.02) << name << ", truncation " << truncation;
       EXPECT_LT(e->largest_m, 0.7 * 0.02) << name << ", truncation " << truncation;
@@ -76,7 +82,9 @@ TEST(PerceiveScene, DistancesNearABoxAreWithinAVoxelOfTheTruth) {
       at_two = *e;  // the last is truncation 2
     }
     EXPECT_GT(mean[1], mean[0]) << name;
-    Expected<FaceError> edges = SurfaceError(object, 2.0f, 1.0f, /*edge_sites=*/true);
+    PerceiveConfig with_edges = Harness(2.0f, 1.0f);
+    with_edges.edge_sites = true;
+    Expected<FaceError> edges = SurfaceError(object, with_edges);
     ASSERT_TRUE(edges.has_value()) << name << ": " << edges.error().ToString();
     EXPECT_LT(edges->over_m, 0.9 * at_two.over_m) << name;
     EXPECT_LT(edges->largest_m, 0.7 * 0.02) << name;
