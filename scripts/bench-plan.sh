@@ -21,8 +21,11 @@ run checks --robot "$dir/panda_spherized.urdf" --srdf "$dir/panda.srdf" --repeat
 run plan "${common[@]}" --map perceived --checker esdf --planner RRTConnect+chomp
 # Grasps the map puts within the margin left by an escape, edges of 0.3 rad, the TSDF truncated
 # at 2 voxels (exact renders need no more; 3 thickens the cage's bars), ESDF sites at box edges and
-# corners (they halve the map's overstatement there, so the margin can be 1.25 cm, not 1.5).
-run plan "${common[@]}" --map perceived --checker esdf --planner RRTConnect+chomp --escape-endpoints --margin 0.0125 --range 0.3 --truncation-voxels 2 --edge-sites
+# corners (they halve the map's overstatement there, so the margin can be 1.25 cm, not 1.5), and
+# unobserved space as ESDF surface (faces seen only at grazing angles, undersides no camera sees).
+run plan "${common[@]}" --map perceived --checker esdf --planner RRTConnect+chomp --escape-endpoints --margin 0.0125 --range 0.3 --truncation-voxels 2 --edge-sites --frontier-sites
+# The same maps' distance errors near the primitives, by region (no planning), on 10 problems per family.
+run plan "${common[@]}" --map perceived --truncation-voxels 2 --edge-sites --frontier-sites --margin 0.0125 --map-errors --per-family 10
 run plan "${common[@]}" --map known --checker esdf --planner RRTConnect+chomp
 run plan "${common[@]}" --map known --checker esdf --planner RRTConnect+chomp --range 0.5
 run plan "${common[@]}" --map known --checker esdf,occupancy --planner RRTConnect
