@@ -124,8 +124,8 @@ void VisitFields(Config& c, V&& v) {
   v("tsdf", "clear_invalid_returns", c.map.tsdf.clear_invalid_returns, "invalid/far returns clear free space");
   v("tsdf", "clearing_distance_m", c.map.tsdf.clearing_distance_m, "how far such rays clear; > 0");
   v("tsdf", "anti_grazing", c.map.tsdf.anti_grazing, "raycasting: keep this scan's surface voxels");
-  v("tsdf", "depth_edge_m", c.map.tsdf.depth_edge_m, "projective: skip pixels near depth jumps over this; 0 = off");
-  v("tsdf", "depth_edge_px", c.map.tsdf.depth_edge_px, "projective: ... within this many pixels; >= 1");
+  v("tsdf", "depth_edge_m", c.map.tsdf.depth_edge_m, "projective: far sides of depth jumps over this carve short; 0 = off");
+  v("tsdf", "depth_edge_px", c.map.tsdf.depth_edge_px, "projective: ... and pixels this near them; >= 1");
   v("tsdf", "decay_factor", c.map.tsdf.decay_factor, "weights multiplied by this per scan; (0, 1]");
   v("tsdf", "min_weight", c.map.tsdf.min_weight, "lighter voxels are unobserved; >= 0");
   v("tsdf", "start_voxel_subsampling", c.map.tsdf.start_voxel_subsampling, "fast integrator start grid; >= 1");

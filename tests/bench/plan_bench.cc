@@ -40,8 +40,9 @@ const char* kPlanHelp =
     "  --truncation-voxels T  perceived maps: the TSDF's truncation, in voxels (default 3)\n"
     "  --edge-sites           perceived maps: ESDF sites at box edges and corners (EsdfConfig::edge_sites)\n"
     "  --frontier-sites       perceived maps: unobserved space counts as ESDF surface (EsdfConfig::frontier_sites)\n"
-    "  --depth-edge M         perceived maps: pixels near a depth jump over M are not fused (TsdfConfig::depth_edge_m; default 0, off)\n"
-    "  --depth-edge-px N      ... within N pixels of it (TsdfConfig::depth_edge_px; default 1: the two beside it)\n"
+    "  --depth-edge M         perceived maps: the far side of a depth jump over M carves free space only short of the near\n"
+    "                         side (TsdfConfig::depth_edge_m; default 0, off)\n"
+    "  --depth-edge-px N      ... and the pixels within N of it (TsdfConfig::depth_edge_px; default 1: the far pixel)\n"
     "  --dropoff-voxels E     perceived maps: where the TSDF's weights begin to fall behind a surface, in voxels (default 1)\n"
     "  --margin M             clearance every sphere must exceed (default: half a voxel on perceived maps, 0)\n"
     "  --escape-endpoints     a start or goal the map alone refuses is left along a path up the clearance gradients on\n"
@@ -590,9 +591,9 @@ int RunPlan(int argc, char** argv) {
     json.Add("voxel_size_m", *voxel);
     json.Add("truncation_voxels", *truncation);
     json.Add("edge_sites", perceive.edge_sites);
-      json.Add("frontier_sites", perceive.frontier_sites);
-      json.Add("depth_edge_m", perceive.depth_edge_m);
-      json.Add("depth_edge_px", perceive.depth_edge_px);
+    json.Add("frontier_sites", perceive.frontier_sites);
+    json.Add("depth_edge_m", perceive.depth_edge_m);
+    json.Add("depth_edge_px", perceive.depth_edge_px);
     json.Add("map_build_ms_median", Median(perceive_ms));
     json.Add("views_stepped_back", views_moved);
     json.Add("points", "observed, 1-4 cm outside the nearest primitive; over = map distance - true distance");

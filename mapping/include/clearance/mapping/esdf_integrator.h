@@ -64,7 +64,8 @@ struct SurfaceSite {
 /// whose faces go on past it in the rows beside it (a box's edge or corner along the grid), the
 /// point where those crossings meet. With rule.frontier (EsdfConfig::frontier_sites), an observed
 /// voxel on the free side with an unobserved 6-neighbour is a site too, its point the centre of
-/// the face they share where that is nearer than any crossing.
+/// the face they share (or nearer, where the voxel's own distance is less than half a voxel)
+/// where that is nearer than any crossing.
 bool FindSurfaceSite(const TsdfLayer& tsdf, const GlobalVoxelIndex& g, float min_weight, Vec3f* point_W,
                      SiteRule rule = {});
 /// Every site of the layer, in unspecified order.

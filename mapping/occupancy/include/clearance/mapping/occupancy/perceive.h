@@ -17,8 +17,8 @@ struct PerceiveConfig {
   float max_distance_m{2.0f};     // ESDF saturation; > 0
   bool edge_sites{false};         // ESDF sites at box edges and corners (EsdfConfig::edge_sites)
   bool frontier_sites{false};     // unobserved space as ESDF surface (EsdfConfig::frontier_sites)
-  float depth_edge_m{0.0f};       // TSDF: pixels near depth edges skipped (TsdfConfig::depth_edge_m); 0 = off
-  int depth_edge_px{1};           // ... within this many pixels of them (TsdfConfig::depth_edge_px); >= 1
+  float depth_edge_m{0.0f};       // TSDF: a depth edge's far side carves short (TsdfConfig::depth_edge_m); 0 = off
+  int depth_edge_px{1};           // ... and the pixels this near it (TsdfConfig::depth_edge_px); >= 1
   PinholeCamera camera{320, 240, 277.0f, 277.0f, 160.0f, 120.0f};
   bool esdf{true};                // fuse the TSDF and compute the ESDF
   bool occupancy{true};           // also fill an OctoMap with the same depth images
