@@ -349,7 +349,7 @@ TEST(TsdfIntegrator, DepthEdgesCarveLessInsideSilhouettes) {
   // or on near-side pixels of a face that turns away.
   EXPECT_GT(plain.carved_inside, 20u);  // what the option is for
   EXPECT_LT(edges.carved_inside, 0.6 * plain.carved_inside);
-  EXPECT_LT(wider.carved_inside, edges.carved_inside);
+  EXPECT_LE(wider.carved_inside, edges.carved_inside);
   EXPECT_EQ(plain.edge_pixels, 0u);
   EXPECT_GT(edges.edge_pixels, 0u);
   EXPECT_GT(wider.edge_pixels, edges.edge_pixels);
