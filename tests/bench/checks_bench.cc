@@ -33,6 +33,7 @@ const char* kChecksHelp =
     "  --baseline-states N    of those, how many the occupancy checker runs (default 20000)\n"
     "  --repeat N             time each loop N times and report the fastest (default 3: a shared VM's\n"
     "                         interruptions only ever slow a run down)\n"
+    "  --frontier-sites       unobserved space counts as ESDF surface (EsdfConfig::frontier_sites)\n"
     "  --json                 one JSON object\n";
 
 // A tabletop work cell seen by 12 cameras: the map both checkers read.
@@ -70,7 +71,7 @@ std::string Read(const std::string& path) {
 int RunChecks(int argc, char** argv) {
   if (HelpRequested(argc, argv, kChecksHelp)) return 0;
   auto fail = [](const Status& s) { return Fail("checks", s); };
-  Expected<Args> parsed = Args::Parse(argc, argv, {"robot", "srdf", "voxel-size", "states", "baseline-states", "repeat"}, {"json"});
+  Expected<Args> parsed = Args::Parse(argc, argv, {"robot", "srdf", "voxel-size", "states", "baseline-states", "repeat"}, {"json", "frontier-sites"});
   if (!parsed) return fail(parsed.error());
   const Args& args = *parsed;
   const std::string urdf = args.Get("robot", "../shared/robots/franka_panda/vamp/panda_spherized.urdf");
@@ -107,6 +108,7 @@ int RunChecks(int argc, char** argv) {
   perceive.voxel_size_m = voxel;
   perceive.max_range_m = 5.0f;
   perceive.clear_no_return_m = 0.0f;  // the floor returns every ray that matters
+  perceive.frontier_sites = args.Has("frontier-sites");
   Expected<PerceivedMap> seen = PerceiveScene(SceneRayCaster(scene), views, perceive);
   if (!seen) return fail(seen.error());
   const std::shared_ptr<const EsdfLayer>& layer = seen->esdf;
@@ -223,6 +225,14 @@ int RunChecks(int argc, char** argv) {
       certified_states += r.states_checked;
     }
   });
+  // Certified motions that the discrete check (every motion_resolution) refuses: under "unknown is
+  // occupied", a certified motion can cross an unobserved pocket no checked state lands in,
+  // unless the field's distances count unobserved space (frontier sites).
+  size_t certified_refused = 0;
+  for (size_t m = 0; m < motions; ++m) {
+    if (!(*esdf)->CheckMotionCertified(&motion_a[m * n], &motion_b[m * n], es.get()).valid) continue;
+    certified_refused += !(*esdf)->CheckMotionDiscrete(&motion_a[m * n], &motion_b[m * n], es.get()).valid;
+  }
   const double discrete_s = FastestSeconds(repeat, [&] {
     discrete_free = 0;
     for (size_t m = 0; m < motions; ++m) {
@@ -272,6 +282,8 @@ int RunChecks(int argc, char** argv) {
   json.Add("esdf_certified_motions_per_s", static_cast<double>(motions) / certified_s);
   json.Add("esdf_certified_states_per_motion", static_cast<double>(certified_states) / static_cast<double>(motions));
   json.Add("esdf_certified_fraction", static_cast<double>(certified) / static_cast<double>(motions));
+  json.Add("esdf_certified_discrete_refused", certified_refused);
+  json.Add("frontier_sites", perceive.frontier_sites);
   json.Add("esdf_discrete_motions_per_s", static_cast<double>(motions) / discrete_s);
   json.Add("esdf_discrete_free_fraction", static_cast<double>(discrete_free) / static_cast<double>(motions));
   json.Add("agreement", static_cast<double>(agree) / static_cast<double>(baseline));
