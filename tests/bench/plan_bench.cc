@@ -128,20 +128,32 @@ void AddTally(JsonObject* json, const std::string& prefix, const Tally& t) {
   json->Add(prefix + "state_checks_per_s", t.check_ms > 0 ? t.checks / (t.check_ms / 1000.0) : 0.0);
 }
 
+// Which of a primitive's bounds a point lies beyond, in the primitive's frame: a box's faces
+// (0–3 axes), a cylinder's caps (|z| past half its height) and side (past its radius).
+struct PastBounds {
+  Vec3f local;
+  int box_axes{0};
+  bool cap{false}, side{false};
+};
+PastBounds Past(const Primitive& prim, const Vec3f& p_W) {
+  PastBounds b;
+  b.local = prim.T_W_P.inverse() * p_W;
+  if (prim.type == PrimitiveType::kBox) {
+    for (int a = 0; a < 3; ++a) b.box_axes += std::abs(b.local[a]) > prim.half_extents_m[a];
+  } else if (prim.type == PrimitiveType::kCylinder) {
+    b.cap = std::abs(b.local.z()) > prim.half_height_m;
+    b.side = b.local.head<2>().norm() > prim.radius_m;
+  }
+  return b;
+}
+
 // Where a point outside a primitive lies: past one face of a box, an edge or a corner; beside a
 // cylinder's side, over a cap or past its rim; or by a sphere.
 std::string Region(const Primitive& prim, const Vec3f& p_W) {
-  const Vec3f local = prim.T_W_P.inverse() * p_W;
+  const PastBounds b = Past(prim, p_W);
   switch (prim.type) {
-    case PrimitiveType::kBox: {
-      int past = 0;
-      for (int a = 0; a < 3; ++a) past += std::abs(local[a]) > prim.half_extents_m[a];
-      return past <= 1 ? "box_face" : past == 2 ? "box_edge" : "box_corner";
-    }
-    case PrimitiveType::kCylinder: {
-      const bool cap = std::abs(local.z()) > prim.half_height_m, side = local.head<2>().norm() > prim.radius_m;
-      return cap && side ? "cylinder_rim" : cap ? "cylinder_cap" : "cylinder_side";
-    }
+    case PrimitiveType::kBox: return b.box_axes <= 1 ? "box_face" : b.box_axes == 2 ? "box_edge" : "box_corner";
+    case PrimitiveType::kCylinder: return b.cap && b.side ? "cylinder_rim" : b.cap ? "cylinder_cap" : "cylinder_side";
     case PrimitiveType::kSphere: return "sphere";
     case PrimitiveType::kPlane: return "plane";
   }
@@ -510,16 +522,16 @@ int RunPlan(int argc, char** argv) {
           }
           if (nearest != nullptr) {
             const Primitive& prim = nearest->second;
-            const Vec3f local = prim.T_W_P.inverse() * centre;
+            const PastBounds b = Past(prim, centre);
+            const Vec3f& local = b.local;
+            const int past = b.box_axes;
             o << "; nearest " << nearest->first << " at " << 1000.0 * prim.SignedDistance(centre) << " mm";
             if (prim.type == PrimitiveType::kBox) {
-              int past = 0;
-              for (int a = 0; a < 3; ++a) past += std::abs(local[a]) > prim.half_extents_m[a];
               o << " (box " << 2000.0 * prim.half_extents_m.x() << 'x' << 2000.0 * prim.half_extents_m.y() << 'x'
                 << 2000.0 * prim.half_extents_m.z() << " mm, centre past " << (past == 1 ? "a face" : past == 2 ? "an edge" : past == 3 ? "a corner" : "no face")
                 << ", local " << local.x() << ',' << local.y() << ',' << local.z() << ", z axis " << prim.T_W_P.linear()(2, 2) << ')';
             } else if (prim.type == PrimitiveType::kCylinder) {
-              const bool past_cap = std::abs(local.z()) > prim.half_height_m, past_side = local.head<2>().norm() > prim.radius_m;
+              const bool past_cap = b.cap, past_side = b.side;
               o << " (cylinder r " << 1000.0 * prim.radius_m << " mm, h " << 2000.0 * prim.half_height_m << " mm, centre past "
                 << (past_cap && past_side ? "the rim" : past_cap ? "a cap" : "the side") << ", local " << local.x() << ','
                 << local.y() << ',' << local.z() << ", z axis " << prim.T_W_P.linear()(2, 2) << ')';
@@ -584,16 +596,20 @@ int RunPlan(int argc, char** argv) {
       }
     }
   }
+  // How the perceived maps were made (both reports).
+  auto add_perception = [&](JsonObject* json) {
+    json->Add("voxel_size_m", *voxel);
+    json->Add("truncation_voxels", *truncation);
+    json->Add("edge_sites", perceive.edge_sites);
+    json->Add("frontier_sites", perceive.frontier_sites);
+    json->Add("depth_edge_m", perceive.depth_edge_m);
+    json->Add("depth_edge_px", perceive.depth_edge_px);
+  };
   if (map_errors) {
     JsonObject json;
     json.Add("benchmark", "plan_map_errors");
     json.Add("problems_file", archive);
-    json.Add("voxel_size_m", *voxel);
-    json.Add("truncation_voxels", *truncation);
-    json.Add("edge_sites", perceive.edge_sites);
-    json.Add("frontier_sites", perceive.frontier_sites);
-    json.Add("depth_edge_m", perceive.depth_edge_m);
-    json.Add("depth_edge_px", perceive.depth_edge_px);
+    add_perception(&json);
     json.Add("map_build_ms_median", Median(perceive_ms));
     json.Add("views_stepped_back", views_moved);
     json.Add("points", "observed, 1-4 cm outside the nearest primitive; over = map distance - true distance");
@@ -625,12 +641,7 @@ int RunPlan(int argc, char** argv) {
     if (*range > 0.0) json.Add("range", *range);
     if (args.Has("escape-endpoints")) json.Add("escape_depth_m", *escape_depth);
     if (map == "perceived") {
-      json.Add("voxel_size_m", *voxel);
-      json.Add("truncation_voxels", *truncation);
-      json.Add("edge_sites", perceive.edge_sites);
-      json.Add("frontier_sites", perceive.frontier_sites);
-      json.Add("depth_edge_m", perceive.depth_edge_m);
-      json.Add("depth_edge_px", perceive.depth_edge_px);
+      add_perception(&json);
       json.Add("dropoff_voxels", *dropoff);
       json.Add("views", views.size());
       json.Add("wrist_views", wrist_link < 0 ? std::string("none") : wrist_name + " at start and goal");
