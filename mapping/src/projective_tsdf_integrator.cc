@@ -54,6 +54,10 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
 
     IntegrationReport report;
     ApplyDecay(layer, &report);
+    cam_fx_ = camera.fx;
+    cam_fy_ = camera.fy;
+    cam_cx_ = camera.cx;
+    cam_cy_ = camera.cy;
     PrepareImage(depth, &report);
     if (report.points_integrated > 0 || report.clearing_rays > 0) {
       SelectBlocks(camera, T_W_S, layer);
@@ -231,6 +235,72 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
     size_t marked = 0;
     for (float c : carve_to_) marked += c != kNoLimit;
     report->depth_edge_pixels = marked;
+    if (config_.depth_edge_nearest_return) MarkNearestReturnZone(depth);
+  }
+
+  // TsdfConfig::depth_edge_nearest_return: the chessboard distance in pixels from every pixel to
+  // the nearest far-side edge pixel (edge_px_, capped at kMaxEdgeReach + 1), and every return's
+  // point in the sensor frame (points_; z = 0 without a return).
+  static constexpr int kMaxEdgeReach = 48;
+  void MarkNearestReturnZone(const DepthImage& depth) {
+    constexpr float kNoLimit = std::numeric_limits<float>::infinity();
+    const size_t w = static_cast<size_t>(width_);
+    const uint8_t far = kMaxEdgeReach + 1;
+    edge_px_.assign(carve_to_.size(), far);
+    for (size_t i = 0; i < carve_to_.size(); ++i) {
+      if (carve_to_[i] != kNoLimit) edge_px_[i] = 0;
+    }
+    auto relax = [&](size_t i, size_t j) { edge_px_[i] = std::min<uint8_t>(edge_px_[i], std::min<int>(far, edge_px_[j] + 1)); };
+    for (int v = 0; v < height_; ++v) {  // forward pass: neighbours above and to the left
+      for (int u = 0; u < width_; ++u) {
+        const size_t i = static_cast<size_t>(v) * w + u;
+        if (u > 0) relax(i, i - 1);
+        if (v > 0) {
+          relax(i, i - w);
+          if (u > 0) relax(i, i - w - 1);
+          if (u + 1 < width_) relax(i, i - w + 1);
+        }
+      }
+    }
+    for (int v = height_ - 1; v >= 0; --v) {  // backward pass: below and to the right
+      for (int u = width_ - 1; u >= 0; --u) {
+        const size_t i = static_cast<size_t>(v) * w + u;
+        if (u + 1 < width_) relax(i, i + 1);
+        if (v + 1 < height_) {
+          relax(i, i + w);
+          if (u + 1 < width_) relax(i, i + w + 1);
+          if (u > 0) relax(i, i + w - 1);
+        }
+      }
+    }
+    points_.resize(carve_to_.size());
+    for (int v = 0; v < height_; ++v) {
+      for (int u = 0; u < width_; ++u) {
+        const size_t i = static_cast<size_t>(v) * w + u;
+        const float z = depth.depth_m[i];
+        points_[i] = (z > 0.0f && z < kNoLimit) ? Vec3f((u - cam_cx_) / cam_fx_ * z, (v - cam_cy_) / cam_fy_ * z, z)
+                                                : Vec3f::Zero();
+      }
+    }
+  }
+
+  // The distance from p_S (on pixel u, v) to the nearest return within `reach` pixels, or `best`
+  // when none is nearer.
+  float NearestReturn(const Vec3f& p_S, int u, int v, int reach, float best) const {
+    const int u0 = std::max(0, u - reach), u1 = std::min(width_ - 1, u + reach);
+    const int v0 = std::max(0, v - reach), v1 = std::min(height_ - 1, v + reach);
+    float best2 = best * best;
+    for (int y = v0; y <= v1; ++y) {
+      const Vec3f* row = points_.data() + static_cast<size_t>(y) * width_;
+      for (int x = u0; x <= u1; ++x) {
+        const Vec3f& q = row[x];
+        if (q.z() <= 0.0f) continue;
+        const float dz = q.z() - p_S.z();
+        if (dz * dz >= best2) continue;
+        best2 = std::min(best2, (q - p_S).squaredNorm());
+      }
+    }
+    return std::sqrt(best2);
   }
 
   // Whether a world-axis-aligned box of voxel centres (centre c_S in the sensor frame, half size
@@ -345,6 +415,8 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
     const float fw = static_cast<float>(width_), fh = static_cast<float>(height_);
     const float* image = fused_.data();
     const float* carve_to = carve_to_.empty() ? nullptr : carve_to_.data();
+    const bool near_edges = carve_to != nullptr && config_.depth_edge_nearest_return;
+    const bool short_carve = carve_to != nullptr && !config_.depth_edge_nearest_return;
 
     ParallelFor(candidates_.size(), config_.threads, [&](size_t begin, size_t end, int) {
       for (size_t c = begin; c < end; ++c) {
@@ -352,6 +424,16 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
         const Vec3f origin_W = BlockOrigin(cand.index, layer->block_size_m()) + Vec3f::Constant(0.5f * voxel);
         const Vec3f origin_S = T_S_W * origin_W;
         TsdfVoxel* voxels = cand.block->voxels.data();
+        // TsdfConfig::depth_edge_nearest_return: a free-side voxel whose pixel lies within its
+        // reach of a depth edge's far side takes the distance to the nearest return instead when
+        // that is smaller (every return is a surface point, so both bound the true distance).
+        auto edge_distance = [&](int i, int32_t pix, float pz, float sdf) {
+          const int reach = static_cast<int>(std::min<float>(kMaxEdgeReach, std::ceil(tau * fx / std::max(pz - tau, 0.05f))));
+          if (edge_px_[pix] > reach) return sdf;
+          const int x = i % kVoxelsPerSide, y = (i / kVoxelsPerSide) % kVoxelsPerSide, z = i / (kVoxelsPerSide * kVoxelsPerSide);
+          const Vec3f p_S = origin_S + step_x * static_cast<float>(x) + step_y * static_cast<float>(y) + step_z * static_cast<float>(z);
+          return NearestReturn(p_S, pix % width, pix / width, reach, sdf);
+        };
         // Pass 1 (vectorised): every voxel's pixel, depth and ray scale ‖p‖/z.
         alignas(64) int32_t pixel[kVoxelsPerBlock];
         alignas(64) float depth_z[kVoxelsPerBlock];
@@ -385,14 +467,16 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
             sdf = (measured - pz) * ray_scale[i];
             if (sdf < -tau) continue;
             if (sdf > tau) {
-              if (!carving || (carve_to != nullptr && pz > carve_to[pixel[i]])) continue;
+              if (!carving || (short_carve && pz > carve_to[pixel[i]])) continue;
               sdf = tau;
             }
+            if (near_edges && sdf > 0.0f) sdf = edge_distance(i, pixel[i], pz, sdf);
             w = weights.WithDropoff(weights.OfDepth(measured), sdf);
           } else if (measured < 0.0f) {
             // Clearing: free space up to the clearing distance (and short of a depth edge's near side).
-            if (pz > -measured || (carve_to != nullptr && pz > carve_to[pixel[i]])) continue;
+            if (pz > -measured || (short_carve && pz > carve_to[pixel[i]])) continue;
             sdf = tau;
+            if (near_edges) sdf = edge_distance(i, pixel[i], pz, sdf);
             w = weights.OfDepth(-measured);
           } else {
             continue;
@@ -422,6 +506,9 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
 
   std::vector<float> fused_;
   std::vector<float> carve_to_, carve_next_;  // MarkDepthEdges: free space is carved up to this z-depth (empty: off)
+  std::vector<uint8_t> edge_px_;              // MarkNearestReturnZone: pixels to the nearest far-side edge pixel
+  std::vector<Vec3f> points_;                 // ... and each pixel's return in the sensor frame
+  float cam_fx_{1.0f}, cam_fy_{1.0f}, cam_cx_{0.0f}, cam_cy_{0.0f};
   std::vector<float> tile_min_;
   std::vector<float> tile_max_;
   std::vector<Candidate> candidates_;

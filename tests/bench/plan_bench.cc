@@ -43,6 +43,8 @@ const char* kPlanHelp =
     "  --depth-edge M         perceived maps: the far side of a depth jump over M carves free space only short of the near\n"
     "                         side (TsdfConfig::depth_edge_m; default 0, off)\n"
     "  --depth-edge-px N      ... and the pixels within N of it (TsdfConfig::depth_edge_px; default 1: the far pixel)\n"
+    "  --depth-edge-nearest   ... or instead free voxels near the far side take the nearest return's distance\n"
+    "                         (TsdfConfig::depth_edge_nearest_return)\n"
     "  --dropoff-voxels E     perceived maps: where the TSDF's weights begin to fall behind a surface, in voxels (default 1)\n"
     "  --margin M             clearance every sphere must exceed (default: half a voxel on perceived maps, 0)\n"
     "  --escape-endpoints     a start or goal the map alone refuses is left along a path up the clearance gradients on\n"
@@ -244,7 +246,7 @@ int RunPlan(int argc, char** argv) {
   Expected<Args> parsed = Args::Parse(argc, argv, {"problems", "robot", "srdf", "map", "checker", "planner", "time-limit",
                                                    "per-family", "unknown", "voxel-size", "truncation-voxels", "dropoff-voxels", "margin", "family", "floor-z",
                                                    "wrist-link", "escape-depth", "range", "names", "depth-edge", "depth-edge-px"},
-                                      {"json", "octomap-exact", "escape-endpoints", "log", "edge-sites", "frontier-sites", "map-errors"});
+                                      {"json", "octomap-exact", "escape-endpoints", "log", "edge-sites", "frontier-sites", "map-errors", "depth-edge-nearest"});
   if (!parsed) return fail(parsed.error());
   const Args& args = *parsed;
   const std::string archive = args.Get("problems", "../shared/robots/franka_panda/vamp/problems.tar.bz2");
@@ -304,6 +306,7 @@ int RunPlan(int argc, char** argv) {
   perceive.frontier_sites = args.Has("frontier-sites");
   perceive.depth_edge_m = static_cast<float>(*depth_edge);
   perceive.depth_edge_px = *depth_edge_px;
+  perceive.depth_edge_nearest_return = args.Has("depth-edge-nearest");
   perceive.dropoff_voxels = static_cast<float>(*dropoff);
   perceive.occupancy = std::find(checkers.begin(), checkers.end(), "occupancy") != checkers.end();
   perceive.esdf = std::find(checkers.begin(), checkers.end(), "esdf") != checkers.end();
@@ -604,6 +607,7 @@ int RunPlan(int argc, char** argv) {
     json->Add("frontier_sites", perceive.frontier_sites);
     json->Add("depth_edge_m", perceive.depth_edge_m);
     json->Add("depth_edge_px", perceive.depth_edge_px);
+    json->Add("depth_edge_nearest_return", perceive.depth_edge_nearest_return);
   };
   if (map_errors) {
     JsonObject json;

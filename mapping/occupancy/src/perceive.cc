@@ -24,6 +24,7 @@ Expected<PerceivedMap> PerceiveScene(const RayCastable& world, const std::vector
   tc.max_ray_length_m = config.max_range_m;
   tc.depth_edge_m = config.depth_edge_m;
   tc.depth_edge_px = config.depth_edge_px;
+  tc.depth_edge_nearest_return = config.depth_edge_nearest_return;
   tc.clear_invalid_returns = config.clear_no_return_m > 0.0f;
   if (tc.clear_invalid_returns) tc.clearing_distance_m = config.clear_no_return_m;
   CLEARANCE_ASSIGN_OR_RETURN(std::unique_ptr<TsdfIntegrator> integrator,

@@ -55,6 +55,9 @@ struct TsdfConfig {
   // depth_edge_px >= 1. Pair with EsdfConfig::frontier_sites.
   float depth_edge_m{0.0f};
   int depth_edge_px{1};
+  // ... or, instead, free-side voxels near a depth edge's far side take the distance to the
+  // nearest return within reach (τ·f / (z − τ) pixels) when it is smaller than the projective one.
+  bool depth_edge_nearest_return{false};
   float decay_factor{1.0f};            // every weight is multiplied by this per scan; (0, 1]; 1 = off
   float min_weight{1e-4f};             // a voxel whose weight falls below this becomes unobserved; >= 0
   int start_voxel_subsampling{2};      // fast: start voxels are compared on a grid this much coarser; >= 1
