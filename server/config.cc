@@ -126,6 +126,8 @@ void VisitFields(Config& c, V&& v) {
   v("tsdf", "anti_grazing", c.map.tsdf.anti_grazing, "raycasting: keep this scan's surface voxels");
   v("tsdf", "depth_edge_m", c.map.tsdf.depth_edge_m, "projective: far sides of depth jumps over this carve short; 0 = off");
   v("tsdf", "depth_edge_px", c.map.tsdf.depth_edge_px, "projective: ... and pixels this near them; >= 1");
+  v("tsdf", "depth_edge_nearest_return", c.map.tsdf.depth_edge_nearest_return,
+    "projective: instead, free voxels near them take the nearest return's distance");
   v("tsdf", "decay_factor", c.map.tsdf.decay_factor, "weights multiplied by this per scan; (0, 1]");
   v("tsdf", "min_weight", c.map.tsdf.min_weight, "lighter voxels are unobserved; >= 0");
   v("tsdf", "start_voxel_subsampling", c.map.tsdf.start_voxel_subsampling, "fast integrator start grid; >= 1");

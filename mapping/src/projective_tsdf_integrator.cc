@@ -274,12 +274,19 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
       }
     }
     points_.resize(carve_to_.size());
+    return_lo_.assign(tile_min_.size(), kNoLimit);
+    return_hi_.assign(tile_min_.size(), -kNoLimit);
     for (int v = 0; v < height_; ++v) {
       for (int u = 0; u < width_; ++u) {
         const size_t i = static_cast<size_t>(v) * w + u;
         const float z = depth.depth_m[i];
-        points_[i] = (z > 0.0f && z < kNoLimit) ? Vec3f((u - cam_cx_) / cam_fx_ * z, (v - cam_cy_) / cam_fy_ * z, z)
-                                                : Vec3f::Zero();
+        const bool returned = z > 0.0f && z < kNoLimit;
+        points_[i] = returned ? Vec3f((u - cam_cx_) / cam_fx_ * z, (v - cam_cy_) / cam_fy_ * z, z) : Vec3f::Zero();
+        if (returned) {
+          const size_t t = static_cast<size_t>(v / kTile) * tiles_x_ + u / kTile;
+          return_lo_[t] = std::min(return_lo_[t], z);
+          return_hi_[t] = std::max(return_hi_[t], z);
+        }
       }
     }
   }
@@ -289,6 +296,19 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
   float NearestReturn(const Vec3f& p_S, int u, int v, int reach, float best) const {
     const int u0 = std::max(0, u - reach), u1 = std::min(width_ - 1, u + reach);
     const int v0 = std::max(0, v - reach), v1 = std::min(height_ - 1, v + reach);
+    // No return of the window's tiles within `best` in depth: none is nearer.
+    const float z = p_S.z();
+    bool any = false;
+    for (int ty = v0 / kTile; ty <= v1 / kTile && !any; ++ty) {
+      for (int tx = u0 / kTile; tx <= u1 / kTile; ++tx) {
+        const size_t t = static_cast<size_t>(ty) * tiles_x_ + tx;
+        if (return_lo_[t] < z + best && return_hi_[t] > z - best) {
+          any = true;
+          break;
+        }
+      }
+    }
+    if (!any) return best;
     float best2 = best * best;
     for (int y = v0; y <= v1; ++y) {
       const Vec3f* row = points_.data() + static_cast<size_t>(y) * width_;
@@ -508,6 +528,7 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
   std::vector<float> carve_to_, carve_next_;  // MarkDepthEdges: free space is carved up to this z-depth (empty: off)
   std::vector<uint8_t> edge_px_;              // MarkNearestReturnZone: pixels to the nearest far-side edge pixel
   std::vector<Vec3f> points_;                 // ... and each pixel's return in the sensor frame
+  std::vector<float> return_lo_, return_hi_;  // ... and per tile the least and greatest depth of its returns
   float cam_fx_{1.0f}, cam_fy_{1.0f}, cam_cx_{0.0f}, cam_cy_{0.0f};
   std::vector<float> tile_min_;
   std::vector<float> tile_max_;

@@ -270,6 +270,7 @@ TEST(TsdfConfig, EachInvalidFieldIsNamed) {
       {"clearing_distance_m", [](TsdfConfig* c) { c->clearing_distance_m = 0; }},
       {"depth_edge_m", [](TsdfConfig* c) { c->depth_edge_m = -0.01f; }},
       {"depth_edge_px", [](TsdfConfig* c) { c->depth_edge_px = 0; }},
+      {"depth_edge_nearest_return", [](TsdfConfig* c) { c->depth_edge_nearest_return = true; }},  // without depth_edge_m
       {"decay_factor", [](TsdfConfig* c) { c->decay_factor = 1.5f; }},
       {"min_weight", [](TsdfConfig* c) { c->min_weight = -1; }},
       {"start_voxel_subsampling", [](TsdfConfig* c) { c->start_voxel_subsampling = 0; }},
@@ -315,13 +316,16 @@ TEST(TsdfIntegrator, DepthEdgesCarveLessInsideSilhouettes) {
   const DepthImage depth = RenderDepth(SceneRayCaster(scene), camera, Transform::Identity());
   struct Count {
     size_t carved_inside{0}, free_in_front{0}, edge_pixels{0};
+    double positive_inside_m{0.0};  // the sum of positive distances inside cubes
+    double over_outside_m{0.0};     // ... and of overstatements (map − min(true, τ)) outside, within τ
   };
-  auto fuse = [&](float depth_edge_m, int depth_edge_px) {
+  auto fuse = [&](float depth_edge_m, int depth_edge_px, bool nearest_return) {
     TsdfConfig config;
     config.truncation_m = 2 * kFine;
     config.dropoff_epsilon_m = kFine;
     config.depth_edge_m = depth_edge_m;
     config.depth_edge_px = depth_edge_px;
+    config.depth_edge_nearest_return = nearest_return;
     auto integrator = TsdfIntegrator::Create(TsdfIntegratorType::kProjective, config);
     EXPECT_TRUE(integrator.has_value());
     TsdfLayer layer(kFine);
@@ -336,15 +340,28 @@ TEST(TsdfIntegrator, DepthEdgesCarveLessInsideSilhouettes) {
         const Vec3f x = VoxelCenter(GlobalVoxelFromBlockAndVoxel(b, VoxelFromLinear(i)), kFine);
         const float d = inside_depth(x);
         c.carved_inside += d < 0.0f && v.distance_m > 0.0f;
+        if (d < 0.0f) c.positive_inside_m += std::max(0.0f, v.distance_m);
+        if (d > 0.0f && d < 2 * kFine) c.over_outside_m += std::max(0.0f, v.distance_m - std::min(d, 2 * kFine));
         c.free_in_front += x.z() < 2.3f && d > 0.1f && v.distance_m > 0.0f;
       }
     });
     return c;
   };
-  const Count plain = fuse(0.0f, 1), edges = fuse(0.02f, 1), wider = fuse(0.02f, 2);
+  const Count plain = fuse(0.0f, 1, false), edges = fuse(0.02f, 1, false), wider = fuse(0.02f, 2, false);
+  const Count nearest = fuse(0.02f, 1, true);
   std::printf("inside a cube and positive: %zu without depth edges, %zu with (%zu pixels marked), %zu within 2 pixels (%zu); "
               "free in front: %zu, %zu, %zu\n", plain.carved_inside, edges.carved_inside, edges.edge_pixels,
               wider.carved_inside, wider.edge_pixels, plain.free_in_front, edges.free_in_front, wider.free_in_front);
+  std::printf("nearest return: %zu inside and positive, sum of positive distances inside %.1f mm (%.1f without depth "
+              "edges), overstatement outside %.1f mm (%.1f); free in front %zu\n", nearest.carved_inside,
+              1000 * nearest.positive_inside_m, 1000 * plain.positive_inside_m, 1000 * nearest.over_outside_m,
+              1000 * plain.over_outside_m, nearest.free_in_front);
+  // The nearest return bounds the distance of the voxels beside a silhouette: they stay observed,
+  // but their distances shrink from τ towards the true ones (to within about a pixel, 1.8 cm here).
+  // Measured: 651 vs 1136 mm inside, 24.2 vs 41.0 m outside.
+  EXPECT_LT(nearest.positive_inside_m, 0.75 * plain.positive_inside_m);
+  EXPECT_LT(nearest.over_outside_m, 0.75 * plain.over_outside_m);
+  EXPECT_EQ(nearest.free_in_front, plain.free_in_front);
   // Measured: 44, 20 and 19 voxels. The rest land on pixels a diagonal step from a silhouette,
   // or on near-side pixels of a face that turns away.
   EXPECT_GT(plain.carved_inside, 20u);  // what the option is for
