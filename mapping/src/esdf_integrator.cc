@@ -33,6 +33,9 @@ Status EsdfConfig::Validate() const {
   }
   if (threads < 1) return InvalidArgument("threads must be >= 1, got " + std::to_string(threads));
   if (max_dense_voxels == 0) return InvalidArgument("max_dense_voxels must be > 0");
+  if (!(std::isfinite(tsdf_bound_m) && tsdf_bound_m >= 0)) {
+    return InvalidArgument("tsdf_bound_m must be finite and >= 0, got " + std::to_string(tsdf_bound_m));
+  }
   return Status::Ok();
 }
 
@@ -47,6 +50,9 @@ Status EsdfConfig::ValidateFor(EsdfUpdaterType type) const {
     return InvalidArgument("frontier_sites needs the batch or quasi updater: the incremental one re-derives the "
                            "sites of the blocks a scan touched, and a frontier site changes when a neighbouring "
                            "block is first observed");
+  }
+  if (tsdf_bound_m > 0 && type != EsdfUpdaterType::kBatch) {
+    return InvalidArgument("tsdf_bound_m needs the batch updater");
   }
   return Status::Ok();
 }

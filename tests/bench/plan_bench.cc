@@ -40,6 +40,8 @@ const char* kPlanHelp =
     "  --truncation-voxels T  perceived maps: the TSDF's truncation, in voxels (default 3)\n"
     "  --edge-sites           perceived maps: ESDF sites at box edges and corners (EsdfConfig::edge_sites)\n"
     "  --frontier-sites       perceived maps: unobserved space counts as ESDF surface (EsdfConfig::frontier_sites)\n"
+    "  --tsdf-bound           perceived maps: free voxels' ESDF distances are bounded by their untruncated TSDF ones\n"
+    "                         (EsdfConfig::tsdf_bound_m = τ)\n"
     "  --depth-edge M         perceived maps: the far side of a depth jump over M carves free space only short of the near\n"
     "                         side (TsdfConfig::depth_edge_m; default 0, off)\n"
     "  --depth-edge-px N      ... and the pixels within N of it (TsdfConfig::depth_edge_px; default 1: the far pixel)\n"
@@ -226,7 +228,7 @@ void AddMapErrors(const MbmProblem& p, const DistanceField& field, uint64_t seed
       if (s.distance_m - d > worst) worst = s.distance_m - d, worst_p = p_W, worst_prim = &prim;
     }
   }
-  if (seen != nullptr && worst_prim != nullptr && worst > 0.02f) {
+  if (seen != nullptr && worst_prim != nullptr && worst > 0.012f) {
     std::cerr << p.family << ' ' << p.name << " worst over " << 1000 * worst << " mm (" << Region(*worst_prim, worst_p)
               << ")\n" << DescribeWorst(worst_p, *worst_prim, *seen->tsdf, *seen->esdf);
   }
@@ -246,7 +248,7 @@ int RunPlan(int argc, char** argv) {
   Expected<Args> parsed = Args::Parse(argc, argv, {"problems", "robot", "srdf", "map", "checker", "planner", "time-limit",
                                                    "per-family", "unknown", "voxel-size", "truncation-voxels", "dropoff-voxels", "margin", "family", "floor-z",
                                                    "wrist-link", "escape-depth", "range", "names", "depth-edge", "depth-edge-px"},
-                                      {"json", "octomap-exact", "escape-endpoints", "log", "edge-sites", "frontier-sites", "map-errors", "depth-edge-nearest"});
+                                      {"json", "octomap-exact", "escape-endpoints", "log", "edge-sites", "frontier-sites", "map-errors", "depth-edge-nearest", "tsdf-bound"});
   if (!parsed) return fail(parsed.error());
   const Args& args = *parsed;
   const std::string archive = args.Get("problems", "../shared/robots/franka_panda/vamp/problems.tar.bz2");
@@ -304,6 +306,7 @@ int RunPlan(int argc, char** argv) {
   perceive.truncation_voxels = static_cast<float>(*truncation);
   perceive.edge_sites = args.Has("edge-sites");
   perceive.frontier_sites = args.Has("frontier-sites");
+  perceive.tsdf_bound = args.Has("tsdf-bound");
   perceive.depth_edge_m = static_cast<float>(*depth_edge);
   perceive.depth_edge_px = *depth_edge_px;
   perceive.depth_edge_nearest_return = args.Has("depth-edge-nearest");
@@ -608,6 +611,7 @@ int RunPlan(int argc, char** argv) {
     json->Add("depth_edge_m", perceive.depth_edge_m);
     json->Add("depth_edge_px", perceive.depth_edge_px);
     json->Add("depth_edge_nearest_return", perceive.depth_edge_nearest_return);
+    json->Add("tsdf_bound", perceive.tsdf_bound);
   };
   if (map_errors) {
     JsonObject json;

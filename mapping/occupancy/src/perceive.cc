@@ -58,6 +58,7 @@ Expected<PerceivedMap> PerceiveScene(const RayCastable& world, const std::vector
   ec.max_distance_m = config.max_distance_m;
   ec.edge_sites = config.edge_sites;
   ec.frontier_sites = config.frontier_sites;
+  ec.tsdf_bound_m = config.tsdf_bound ? tc.truncation_m : 0.0f;
   auto esdf = std::make_shared<EsdfLayer>(voxel);
   const auto t0 = std::chrono::steady_clock::now();
   CLEARANCE_ASSIGN_OR_RETURN(std::unique_ptr<EsdfUpdater> updater, EsdfUpdater::Create(EsdfUpdaterType::kBatch, ec));
