@@ -29,6 +29,10 @@ Status MapCoreConfig::Validate() const {
   }
   if (Status s = tsdf.Validate(); !s.ok()) return InvalidArgument("tsdf." + s.message());
   if (Status s = esdf.ValidateFor(esdf_updater); !s.ok()) return InvalidArgument("esdf." + s.message());
+  if (esdf.tsdf_bound_m > tsdf.truncation_m) {
+    return InvalidArgument("esdf.tsdf_bound_m must be <= tsdf.truncation_m (" + std::to_string(tsdf.truncation_m) +
+                           "): truncated TSDF distances bound nothing, got " + std::to_string(esdf.tsdf_bound_m));
+  }
   if (Status s = mesher.Validate(); !s.ok()) return InvalidArgument("mesher." + s.message());
   if (scan_queue_capacity < 1) {
     return InvalidArgument("map.scan_queue_capacity must be >= 1, got " + std::to_string(scan_queue_capacity));

@@ -235,6 +235,48 @@ TEST(EsdfBatch, FrontierSitesBoundAnUnobservedBox) {
   }
 }
 
+// EsdfConfig::tsdf_bound_m: where a free voxel's TSDF distance is untruncated and below its
+// distance to the nearest site, it is taken. Of an exact TSDF that is the true distance within
+// τ of the surface, so past the edges only the trilinear blend between voxel centres is left.
+TEST(EsdfBatch, TsdfBoundTakesTheNearerTsdfDistancePastEdges) {
+  constexpr float kFine = 0.02f;
+  const std::pair<const char*, Primitive> boxes[] = {
+      {"7 cm cube", Primitive::Box({0, 0, 0}, {0.035f, 0.035f, 0.035f})},
+      {"4 cm bar", Primitive::Box({0, 0, 0}, {0.02f, 0.3f, 0.02f})},
+      {"bar turned 30 degrees", Primitive::Box({0, 0, 0}, {0.02f, 0.3f, 0.02f},
+                                               Eigen::Quaternionf(Eigen::AngleAxisf(0.5236f, Vec3f(0.3f, 0.0f, 1.0f).normalized())))}};
+  for (const auto& [name, box] : boxes) {
+    SCOPED_TRACE(name);
+    EsdfConfig bound = EdgeSites();
+    bound.tsdf_bound_m = 2 * kFine;  // ExactTsdfError's truncation
+    const BoxError edges = ExactTsdfError(box, EdgeSites()), e = ExactTsdfError(box, bound);
+    std::printf("%s: past edges %.1f mm over with the TSDF bound (%.1f without), %.1f mm under (%.1f), mean %.2f mm (%.2f)\n",
+                name, 1000 * e.past_edge_over, 1000 * edges.past_edge_over, 1000 * e.under, 1000 * edges.under,
+                1000 * e.mean, 1000 * edges.mean);
+    // Measured, without / with the bound (edge sites on): past the edges 7.0 / 6.8 mm (cube: the
+    // trilinear blend of its corners' cones, which no voxel value removes), 5.6 / 3.8 mm (bar),
+    // 13.8 / 8.0 mm (turned bar, whose edges the grid's crossings miss most); means 1.14 / 1.06,
+    // 0.93 / 0.78, 3.75 / 1.14 mm; under at worst 0, 0, 1.8 / 2.0 mm (the blend).
+    EXPECT_LE(e.past_edge_over, edges.past_edge_over + 1e-4);
+    EXPECT_LT(e.under, 0.15 * kFine);
+    EXPECT_LT(e.face_worst, 0.05 * kFine);
+    EXPECT_LT(e.mean, edges.mean);
+    if (std::string(name).find("turned") != std::string::npos) {
+      EXPECT_LT(e.past_edge_over, 0.7 * edges.past_edge_over);
+      EXPECT_LT(e.mean, 0.5 * edges.mean);
+    }
+  }
+  EsdfConfig bound;
+  bound.tsdf_bound_m = 0.04f;
+  for (const EsdfUpdaterType type : {EsdfUpdaterType::kIncremental, EsdfUpdaterType::kQuasi}) {
+    Expected<std::unique_ptr<EsdfUpdater>> u = EsdfUpdater::Create(type, bound);
+    ASSERT_FALSE(u.has_value());
+    EXPECT_NE(u.error().message().find("tsdf_bound_m"), std::string::npos) << u.error().ToString();
+  }
+  bound.tsdf_bound_m = -1.0f;
+  EXPECT_NE(bound.Validate().message().find("tsdf_bound_m"), std::string::npos);
+}
+
 TEST(EsdfBatch, EdgeAndFrontierSitesAreRefusedByTheIncrementalUpdater) {
   for (const char* field : {"edge_sites", "frontier_sites"}) {
     SCOPED_TRACE(field);
