@@ -194,7 +194,10 @@ class BatchEsdfUpdater final : public FullRecomputeEsdfUpdater {
             }
             dist = std::min(max_d, NearestCrossing(g, c, site));
           }
-          if (observed && t.distance_m >= 0.0f && t.distance_m < bound && t.distance_m < dist) dist = t.distance_m;
+          if (observed && t.distance_m >= 0.0f && t.distance_m < bound && t.distance_m < dist &&
+              BesideAConvexEdge(tsdf, g, min_weight)) {
+            dist = t.distance_m;
+          }
           e.distance_m = observed && t.distance_m < 0.0f ? -dist : dist;
           out.voxels[i] = e;
         }
@@ -202,6 +205,28 @@ class BatchEsdfUpdater final : public FullRecomputeEsdfUpdater {
     });
     for (const BlockIndex& b : blocks) report->updated_blocks.insert(b);
     report->voxels_updated = blocks.size() * kVoxelsPerBlock;
+  }
+
+  // EsdfConfig::tsdf_bound_m: whether g's inside neighbours are only edge or corner neighbours
+  // (at least one, no face neighbour): g then lies past a convex edge or corner, where no crossing
+  // of the grid's axis edges need lie near. Elsewhere a free voxel's TSDF distance can be far
+  // under the truth — behind a thin object, views from its front pull the average down — and a
+  // face neighbour inside makes g a site whose crossing already holds its distance.
+  static bool BesideAConvexEdge(const TsdfLayer& tsdf, const GlobalVoxelIndex& g, float min_weight) {
+    bool diagonal = false;
+    for (int dz = -1; dz <= 1; ++dz) {
+      for (int dy = -1; dy <= 1; ++dy) {
+        for (int dx = -1; dx <= 1; ++dx) {
+          const int axes = (dx != 0) + (dy != 0) + (dz != 0);
+          if (axes == 0) continue;
+          const TsdfVoxel* n = tsdf.GetVoxel({g.x + dx, g.y + dy, g.z + dz});
+          if (n == nullptr || n->weight < min_weight || n->distance_m >= 0.0f) continue;
+          if (axes == 1) return false;
+          diagonal = true;
+        }
+      }
+    }
+    return diagonal;
   }
 
   // The distance from c to the nearest crossing point among the nearest sites (by centre) of g

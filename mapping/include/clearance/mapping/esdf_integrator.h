@@ -44,11 +44,12 @@ struct EsdfConfig {
   // angles, an underside no camera sees, leave observed free space beside unobserved solid). Such a
   // field bounds unobserved space for every query, whatever its unknown policy. Batch and quasi only.
   bool frontier_sites{false};
-  // Batch only; 0 = off, else the TSDF's truncation τ: an observed free voxel whose TSDF distance
-  // is under this (not truncated) and under its distance to the nearest site takes the TSDF's.
-  // Both overstate the truth — a projective distance runs along a viewing ray to some surface,
-  // an average of such bounds is one too — but beside a convex edge or rim whose inside voxels
-  // are only diagonal neighbours no crossing lies near, and the nearest one can be a voxel away.
+  // Batch only; 0 = off, else the TSDF's truncation τ: an observed free voxel past a convex edge
+  // or corner (its inside neighbours are edge or corner neighbours only) whose TSDF distance is
+  // under this (not truncated) and under its distance to the nearest site takes the TSDF's. No
+  // crossing of the grid's axis edges need lie near such a voxel (the nearest can be a voxel
+  // away), while a projective distance runs along a viewing ray to some surface. Elsewhere the
+  // TSDF is not used: behind thin objects views from their front pull it far under the truth.
   float tsdf_bound_m{0.0f};
 
   SiteRule site_rule() const { return {edge_sites, frontier_sites}; }
