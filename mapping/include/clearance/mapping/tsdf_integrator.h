@@ -55,8 +55,11 @@ struct TsdfConfig {
   // depth_edge_px >= 1. Pair with EsdfConfig::frontier_sites.
   float depth_edge_m{0.0f};
   int depth_edge_px{1};
-  // ... or, instead, free-side voxels near a depth edge's far side take the distance to the
-  // nearest return within reach (τ·f / (z − τ) pixels) when it is smaller than the projective one.
+  // ... or, instead of carving short, a free voxel whose pixel lies within τ·fx / (z − τ) pixels
+  // of a depth edge's far side takes the distance to the nearest return in that window when it is
+  // under the projective one (every return is a surface point: both bound the true distance from
+  // above). The voxels beside a silhouette stay observed, with distances near the true ones.
+  // Needs depth_edge_m > 0.
   bool depth_edge_nearest_return{false};
   float decay_factor{1.0f};            // every weight is multiplied by this per scan; (0, 1]; 1 = off
   float min_weight{1e-4f};             // a voxel whose weight falls below this becomes unobserved; >= 0
