@@ -92,6 +92,39 @@ TEST(PerceiveScene, DistancesNearABoxAreWithinAVoxelOfTheTruth) {
   }
 }
 
+// Past the convex edges of a turned cube and the rim of a can, projective fusion carves the
+// voxels beside a silhouette (+τ from pixels that see past it), and the grid's crossings lie up
+// to a voxel short of the edge. Depth edges whose far sides take the nearest return's distance
+// (TsdfConfig::depth_edge_nearest_return) and TSDF distances past convex edges
+// (EsdfConfig::tsdf_bound_m) shrink the overstatement there. Measured (edge sites on; without /
+// with both): cube over 17.2 / 12.6 mm at worst, mean 4.14 / 0.78 mm; can 11.8 / 7.7 mm, mean
+// 1.35 / 0.02 mm, its largest underestimate 10.1 mm with both.
+TEST(PerceiveScene, NearestReturnsAndTheTsdfBoundShrinkTheOverstatementPastEdges) {
+  const std::pair<const char*, Primitive> objects[] = {
+      {"7 cm cube turned 30 degrees", Primitive::Box({0, 0, 0}, {0.035f, 0.035f, 0.035f},
+                                                     Eigen::Quaternionf(Eigen::AngleAxisf(0.5236f, Vec3f(0.3f, 0.2f, 1.0f).normalized())))},
+      {"can (r 3 cm, h 14 cm)", Primitive::Cylinder({0, 0, 0}, 0.03f, 0.07f)}};
+  for (const auto& [name, object] : objects) {
+    SCOPED_TRACE(name);
+    PerceiveConfig plain = Harness(2.0f, 1.0f);
+    plain.edge_sites = true;
+    PerceiveConfig nearest = plain;
+    nearest.depth_edge_m = 0.02f;
+    nearest.depth_edge_nearest_return = true;
+    nearest.tsdf_bound = true;
+    Expected<FaceError> before = SurfaceError(object, plain), after = SurfaceError(object, nearest);
+    ASSERT_TRUE(before.has_value()) << before.error().ToString();
+    ASSERT_TRUE(after.has_value()) << after.error().ToString();
+    std::printf("%s: over at worst %.1f -> %.1f mm, |error| %.1f -> %.1f mm, mean %.2f -> %.2f mm\n", name,
+                1000 * before->over_m, 1000 * after->over_m, 1000 * before->largest_m, 1000 * after->largest_m,
+                1000 * before->mean_m, 1000 * after->mean_m);
+    EXPECT_LT(after->over_m, before->over_m);
+    EXPECT_LT(after->mean_m, before->mean_m);
+    EXPECT_LT(std::abs(after->mean_m), 0.004);
+    EXPECT_LT(after->largest_m, 0.7 * 0.02);
+  }
+}
+
 TEST(PerceiveScene, RejectsATruncationWithinItsDropoff) {
   PerceiveConfig config;
   config.truncation_voxels = 1.0f;
