@@ -4,6 +4,8 @@
 #include <cmath>
 #include <random>
 #include <tuple>
+#include <utility>
+#include <vector>
 
 #include "clearance/mapping/compact_esdf_field.h"
 #include "clearance/mapping/esdf_field.h"
@@ -207,18 +209,22 @@ TEST(EsdfBatch, ExactTsdfOfABoxOverstatesOnlyPastItsEdges) {
   }
 }
 
+// The boxes the frontier-site and TSDF-bound tests measure: a cube and a bar on the grid, and the
+// bar turned off it.
+std::vector<std::pair<const char*, Primitive>> CubeBarAndTurnedBar() {
+  return {{"7 cm cube", Primitive::Box({0, 0, 0}, {0.035f, 0.035f, 0.035f})},
+          {"4 cm bar", Primitive::Box({0, 0, 0}, {0.02f, 0.3f, 0.02f})},
+          {"bar turned 30 degrees", Primitive::Box({0, 0, 0}, {0.02f, 0.3f, 0.02f},
+                                                   Eigen::Quaternionf(Eigen::AngleAxisf(0.5236f, Vec3f(0.3f, 0.0f, 1.0f).normalized())))}};
+}
+
 // A box whose inside no ray reached (only the free space around it is observed: the TSDF has no
 // zero crossing there). Without frontier sites the field has no site near it at all; with them
 // unobserved space begins where the observed voxels end, and distances near the box are the
 // distances to it, within a voxel's quantisation and never much farther.
 TEST(EsdfBatch, FrontierSitesBoundAnUnobservedBox) {
   constexpr float kFine = 0.02f;
-  const std::pair<const char*, Primitive> boxes[] = {
-      {"7 cm cube", Primitive::Box({0, 0, 0}, {0.035f, 0.035f, 0.035f})},
-      {"4 cm bar", Primitive::Box({0, 0, 0}, {0.02f, 0.3f, 0.02f})},
-      {"bar turned 30 degrees", Primitive::Box({0, 0, 0}, {0.02f, 0.3f, 0.02f},
-                                               Eigen::Quaternionf(Eigen::AngleAxisf(0.5236f, Vec3f(0.3f, 0.0f, 1.0f).normalized())))}};
-  for (const auto& [name, box] : boxes) {
+  for (const auto& [name, box] : CubeBarAndTurnedBar()) {
     SCOPED_TRACE(name);
     EsdfConfig frontier;
     frontier.frontier_sites = true;
@@ -240,12 +246,7 @@ TEST(EsdfBatch, FrontierSitesBoundAnUnobservedBox) {
 // true distance, so there only the trilinear blend between voxel centres is left.
 TEST(EsdfBatch, TsdfBoundTakesTheNearerTsdfDistancePastEdges) {
   constexpr float kFine = 0.02f;
-  const std::pair<const char*, Primitive> boxes[] = {
-      {"7 cm cube", Primitive::Box({0, 0, 0}, {0.035f, 0.035f, 0.035f})},
-      {"4 cm bar", Primitive::Box({0, 0, 0}, {0.02f, 0.3f, 0.02f})},
-      {"bar turned 30 degrees", Primitive::Box({0, 0, 0}, {0.02f, 0.3f, 0.02f},
-                                               Eigen::Quaternionf(Eigen::AngleAxisf(0.5236f, Vec3f(0.3f, 0.0f, 1.0f).normalized())))}};
-  for (const auto& [name, box] : boxes) {
+  for (const auto& [name, box] : CubeBarAndTurnedBar()) {
     SCOPED_TRACE(name);
     EsdfConfig bound = EdgeSites();
     bound.tsdf_bound_m = 2 * kFine;  // ExactTsdfError's truncation
