@@ -54,11 +54,7 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
 
     IntegrationReport report;
     ApplyDecay(layer, &report);
-    cam_fx_ = camera.fx;
-    cam_fy_ = camera.fy;
-    cam_cx_ = camera.cx;
-    cam_cy_ = camera.cy;
-    PrepareImage(depth, &report);
+    PrepareImage(depth, camera, &report);
     if (report.points_integrated > 0 || report.clearing_rays > 0) {
       SelectBlocks(camera, T_W_S, layer);
       FuseBlocks(camera, T_W_S, layer, &report);
@@ -78,7 +74,7 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
 
   // Classifies every pixel into the fusion image: depth > 0 for a valid return, −distance for a
   // clearing pixel (free space up to that distance), 0 to skip. Builds the tile pyramid.
-  void PrepareImage(const DepthImage& depth, IntegrationReport* report) {
+  void PrepareImage(const DepthImage& depth, const PinholeCamera& camera, IntegrationReport* report) {
     width_ = depth.width;
     height_ = depth.height;
     fused_.resize(depth.depth_m.size());
@@ -167,7 +163,7 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
     report->clearing_rays = clearing;
     report->points_integrated = report->points_total - invalid - too_close - too_far;
     if (config_.depth_edge_m > 0.0f) {
-      MarkDepthEdges(depth, report);
+      MarkDepthEdges(depth, camera, report);
     } else {
       carve_to_.clear();
     }
@@ -181,7 +177,7 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
   // threshold and neither side's surface, continued as a plane (inverse depth is affine across the
   // image of a plane), reaches the other pixel within it. The limits then spread to the pixels
   // within depth_edge_px of the far pixel (the nearest limit wins).
-  void MarkDepthEdges(const DepthImage& depth, IntegrationReport* report) {
+  void MarkDepthEdges(const DepthImage& depth, const PinholeCamera& camera, IntegrationReport* report) {
     const float jump = config_.depth_edge_m;
     const float tau = config_.truncation_m;
     const float* d = depth.depth_m.data();
@@ -235,14 +231,14 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
     size_t marked = 0;
     for (float c : carve_to_) marked += c != kNoLimit;
     report->depth_edge_pixels = marked;
-    if (config_.depth_edge_nearest_return) MarkNearestReturnZone(depth);
+    if (config_.depth_edge_nearest_return) MarkNearestReturnZone(depth, camera);
   }
 
   // TsdfConfig::depth_edge_nearest_return: the chessboard distance in pixels from every pixel to
   // the nearest far-side edge pixel (edge_px_, capped at kMaxEdgeReach + 1), and every return's
   // point in the sensor frame (points_; z = 0 without a return).
   static constexpr int kMaxEdgeReach = 48;
-  void MarkNearestReturnZone(const DepthImage& depth) {
+  void MarkNearestReturnZone(const DepthImage& depth, const PinholeCamera& camera) {
     constexpr float kNoLimit = std::numeric_limits<float>::infinity();
     const size_t w = static_cast<size_t>(width_);
     const uint8_t far = kMaxEdgeReach + 1;
@@ -281,7 +277,7 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
         const size_t i = static_cast<size_t>(v) * w + u;
         const float z = depth.depth_m[i];
         const bool returned = z > 0.0f && z < kNoLimit;
-        points_[i] = returned ? Vec3f((u - cam_cx_) / cam_fx_ * z, (v - cam_cy_) / cam_fy_ * z, z) : Vec3f::Zero();
+        points_[i] = returned ? Vec3f((u - camera.cx) / camera.fx * z, (v - camera.cy) / camera.fy * z, z) : Vec3f::Zero();
         if (returned) {
           const size_t t = static_cast<size_t>(v / kTile) * tiles_x_ + u / kTile;
           return_lo_[t] = std::min(return_lo_[t], z);
@@ -529,7 +525,6 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
   std::vector<uint8_t> edge_px_;              // MarkNearestReturnZone: pixels to the nearest far-side edge pixel
   std::vector<Vec3f> points_;                 // ... and each pixel's return in the sensor frame
   std::vector<float> return_lo_, return_hi_;  // ... and per tile the least and greatest depth of its returns
-  float cam_fx_{1.0f}, cam_fy_{1.0f}, cam_cx_{0.0f}, cam_cy_{0.0f};
   std::vector<float> tile_min_;
   std::vector<float> tile_max_;
   std::vector<Candidate> candidates_;

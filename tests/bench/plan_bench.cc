@@ -199,7 +199,7 @@ std::string DescribeWorst(const Vec3f& p_W, const Primitive& prim, const TsdfLay
 
 // The perceived map's distance errors near the primitives: for each primitive, up to 400 random
 // observed points whose true distance to it is 1–4 cm and which are nearer to it than to any other,
-// by region (map − true, mm). With `seen`, the worst point over 2 cm is described on stderr.
+// by region (map − true, mm). With `seen`, the worst point over 1.2 cm (about the margin) is described on stderr.
 void AddMapErrors(const MbmProblem& p, const DistanceField& field, uint64_t seed,
                   std::map<std::string, std::vector<double>>* over_mm, const PerceivedMap* seen = nullptr) {
   float worst = 0.0f;
