@@ -579,6 +579,18 @@ grpc::Status PlanningServiceImpl::Plan(grpc::ServerContext* context, const v1::M
       }
       plan.escape.max_depth_m = static_cast<float>(depth);
     }
+    if (!(request->preferred_margin_m() >= 0.0) || !std::isfinite(request->preferred_margin_m())) {
+      return InvalidArgument("preferred_margin_m must be finite and >= 0, got " + Num(request->preferred_margin_m()));
+    }
+    if (request->preferred_margin_m() > 0.0 && pipeline.ompl.empty()) {
+      return InvalidArgument("preferred_margin_m applies to an OMPL search: planner_id 'chomp' has none (use "
+                             "RRTConnect+chomp)");
+    }
+    plan.preferred_margin_m = request->preferred_margin_m();
+    plan.preferred_fraction = request->preferred_fraction() == 0.0 ? 0.5 : request->preferred_fraction();
+    if (!(plan.preferred_fraction > 0.0 && plan.preferred_fraction < 1.0)) {
+      return InvalidArgument("preferred_fraction must be in (0, 1), got " + Num(request->preferred_fraction()));
+    }
 
     planning::PipelineResult result = planning::PlanPipeline(b.checker, b.field, pipeline, plan, optimizer);
     const planning::PlanResult& r = result.plan;
@@ -595,6 +607,7 @@ grpc::Status PlanningServiceImpl::Plan(grpc::ServerContext* context, const v1::M
       reply->set_start_escape_waypoints(static_cast<uint32_t>(r.start_escape));
       reply->set_goal_escape_waypoints(static_cast<uint32_t>(r.goal_escape));
       reply->set_detoured_segments(static_cast<uint32_t>(r.detoured_segments));
+      reply->set_margin_m(r.margin_m);
       reply->set_min_clearance_m(
           planning::MinClearanceAlongPath(*b.checker, r.waypoints, b.checker->config().motion_resolution));
     }

@@ -188,12 +188,14 @@ const char* VerdictName(int v) {
 }  // namespace
 
 const char* const kPlanUsage = R"(  plan ROBOT --start Q,Q,... --goal Q,Q,... [--planner NAME] [--time S] [--range R] [--checker esdf|occupancy]
-       [--unknown occupied|free] [--margin M] [--escape-endpoints [--escape-depth M]] [--out FILE.csv|FILE.json]
+       [--unknown occupied|free] [--margin M] [--preferred-margin M [--preferred-fraction F]]
+       [--escape-endpoints [--escape-depth M]] [--out FILE.csv|FILE.json]
                           plans start → goal (RRTConnect default; RRTstar, PRM, LazyPRM, BITstar, KPIECE1,
                           chomp, <planner>+chomp); prints the MoveIt error code and stage timings,
-                          writes the timed trajectory; --escape-endpoints: a start or goal the map alone
-                          refuses (within the margin, or up to --escape-depth (0.02) m inside) is left
-                          along a path on which no sphere comes closer to an obstacle
+                          writes the timed trajectory; --preferred-margin: the search asks that much
+                          clearance for F (0.5) of the budget, then --margin; --escape-endpoints: a start
+                          or goal the map alone refuses (within the margin, or up to --escape-depth
+                          (0.02) m inside) is left along a path on which no sphere comes closer to an obstacle
   check ROBOT (--states "Q,..;Q,.." | --states-file FILE.csv | --random N) [--checker esdf|occupancy]
        [--unknown occupied|free] [--margin M] [--trajectory | --compare]
                           a verdict and clearance per state; --trajectory: the states as one
@@ -205,7 +207,8 @@ const char* const kPlanUsage = R"(  plan ROBOT --start Q,Q,... --goal Q,Q,... [-
 
 const char* const kPlanOptions[] = {"--urdf", "--spheres", "--srdf", "--robot-id", "--free-sphere", "--bounds",
                                     "--start", "--goal", "--planner", "--time", "--checker", "--unknown",
-                                    "--states", "--states-file", "--random", "--escape-depth", "--range", nullptr};
+                                    "--states", "--states-file", "--random", "--escape-depth", "--range", "--preferred-margin",
+                                    "--preferred-fraction", nullptr};
 
 int PlanCommand(client::Client& client, std::map<std::string, std::string>& opts) {
   v1::LoadRobotReply robot;
@@ -237,6 +240,12 @@ int PlanCommand(client::Client& client, std::map<std::string, std::string>& opts
     if (!ParseNumbers(opts["--escape-depth"], ',', &d) || d.size() != 1) return Fail("--escape-depth takes metres");
     request.set_escape_max_depth_m(d[0]);
   }
+  for (const char* name : {"--preferred-margin", "--preferred-fraction"}) {
+    if (!opts.count(name)) continue;
+    std::vector<double> v;
+    if (!ParseNumbers(opts[name], ',', &v) || v.size() != 1) return Fail(std::string(name) + " takes one number");
+    name == std::string("--preferred-margin") ? request.set_preferred_margin_m(v[0]) : request.set_preferred_fraction(v[0]);
+  }
   v1::MotionPlanResponse response;
   grpc::Status s = client.Plan(request, &response);
   if (!s.ok()) return FailRpc("Plan", s);
@@ -246,8 +255,8 @@ int PlanCommand(client::Client& client, std::map<std::string, std::string>& opts
               response.message().c_str());
   for (const v1::StageTiming& t : response.stages()) std::printf("  %-9s %8.1f ms\n", t.stage().c_str(), t.ms());
   if (response.error_code() != v1::PLAN_ERROR_CODE_SUCCESS) return 3;
-  std::printf("  %u waypoints, path length %.3f, min clearance %.3f m, %llu state checks, duration %.2f s\n",
-              response.trajectory().num_waypoints(), response.path_length(), response.min_clearance_m(),
+  std::printf("  %u waypoints, path length %.3f, min clearance %.3f m (margin %.4g m), %llu state checks, duration %.2f s\n",
+              response.trajectory().num_waypoints(), response.path_length(), response.min_clearance_m(), response.margin_m(),
               static_cast<unsigned long long>(response.state_checks()),
               client::UnpackDoubles(response.trajectory().times_from_start_s_f64()).back());
   if (response.start_escape_waypoints() + response.goal_escape_waypoints() > 0) {

@@ -89,6 +89,7 @@ PipelineResult PlanPipeline(std::shared_ptr<const RobotChecker> checker, std::sh
       return out;
     }
     result.waypoints = {ends.start(), ends.goal()};
+    result.margin_m = checker->config().margin_m;
   }
 
   // CHOMP with the budget left.
@@ -107,11 +108,17 @@ PipelineResult PlanPipeline(std::shared_ptr<const RobotChecker> checker, std::sh
   }
   OptimizerConfig config = optimizer;
   config.time_limit_s = std::min(config.time_limit_s, left_s);
+  // The optimised path answers to the margin the search found its path with (the preferred one,
+  // when it did).
+  std::shared_ptr<const RobotChecker> found = checker;
+  if (have_path && result.margin_m > checker->config().margin_m) {
+    if (Expected<std::shared_ptr<const RobotChecker>> c = checker->WithMargin(result.margin_m)) found = *c;
+  }
   out.optimize_ran = true;
-  out.optimize = Optimize(checker, field, result.waypoints, config);
+  out.optimize = Optimize(found, field, result.waypoints, config);
   const OptimizeResult& o = out.optimize;
   size_t first_bad = 0;
-  auto scratch = checker->NewScratch();
+  auto scratch = found->NewScratch();
   bool use = o.status.ok() && o.valid;
   if (!o.status.ok()) {
     out.optimize_note = o.status.message();
@@ -119,7 +126,7 @@ PipelineResult PlanPipeline(std::shared_ptr<const RobotChecker> checker, std::sh
     out.optimize_note = "the optimised trajectory failed the re-check (min clearance " +
                         std::to_string(o.min_clearance_m) + " m)";
   } else if (request.certified_motions &&
-             !MotionsValid(*checker, o.waypoints, true, scratch.get(), &result.state_checks, &first_bad)) {
+             !MotionsValid(*found, o.waypoints, true, scratch.get(), &result.state_checks, &first_bad)) {
     use = false;
     out.optimize_note = "segment " + std::to_string(first_bad - 1) + " of the optimised trajectory is not certified";
   }

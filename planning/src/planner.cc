@@ -42,6 +42,10 @@ Status PlanRequest::Validate(const RobotModel& model) const {
   if (!(time_limit_s > 0.0) || !std::isfinite(time_limit_s)) return InvalidArgument("time_limit_s must be > 0");
   if (!(velocity_scale > 0.0 && velocity_scale <= 1.0)) return InvalidArgument("velocity_scale must be in (0, 1]");
   if (!(range >= 0.0) || !std::isfinite(range)) return InvalidArgument("range must be finite and >= 0");
+  if (!(preferred_margin_m >= 0.0) || !std::isfinite(preferred_margin_m)) {
+    return InvalidArgument("preferred_margin_m must be finite and >= 0");
+  }
+  if (!(preferred_fraction > 0.0 && preferred_fraction < 1.0)) return InvalidArgument("preferred_fraction must be in (0, 1)");
   static const char* kPlanners[] = {"RRTConnect", "RRTstar", "PRM", "LazyPRM", "BITstar", "KPIECE1"};
   bool known = false;
   for (const char* p : kPlanners) known |= planner == p;
@@ -287,11 +291,21 @@ PlanResult Plan(std::shared_ptr<const RobotChecker> checker, const PlanRequest& 
     result.message = "certified motions need an environment that reports clearances";
     return result;
   }
-  Shared shared;
-  shared.checker = checker;
+  // The preferred margin's checker, when the request asks for more clearance than the checker's
+  // and the endpoints (or their escapes) meet it.
   auto scratch = checker->NewScratch();
   SearchEnds ends;
-  if (!ResolveEnds(*checker, request, scratch.get(), &ends, &result)) return result;
+  std::shared_ptr<const RobotChecker> preferred;
+  if (request.preferred_margin_m > checker->config().margin_m) {
+    Expected<std::shared_ptr<const RobotChecker>> p = checker->WithMargin(static_cast<float>(request.preferred_margin_m));
+    PlanResult refused;
+    if (p && ResolveEnds(**p, request, scratch.get(), &ends, &refused)) preferred = *p;
+  }
+  if (preferred == nullptr && !ResolveEnds(*checker, request, scratch.get(), &ends, &result)) return result;
+  // The checker the search, the simplification and the final check answer to.
+  std::shared_ptr<const RobotChecker> use = preferred != nullptr ? preferred : checker;
+  Shared shared;
+  shared.checker = use;
 
   const int n = model.num_joints();
   auto space = std::make_shared<ob::RealVectorStateSpace>(n);
@@ -322,11 +336,25 @@ PlanResult Plan(std::shared_ptr<const RobotChecker> checker, const PlanRequest& 
   const auto search = std::chrono::steady_clock::now();
   ob::PlannerStatus status;
   try {
-    status = setup.solve(request.time_limit_s);
+    if (preferred != nullptr) {
+      status = setup.solve(request.preferred_fraction * request.time_limit_s);
+      result.preferred_search_ms = Ms(search);
+      if (status != ob::PlannerStatus::EXACT_SOLUTION) {
+        // The same trees grow on under the checker's own margin: their states and edges clear
+        // the preferred one, so they are valid under it too. The approximate path goes.
+        use = checker;
+        shared.checker = checker;
+        setup.getProblemDefinition()->clearSolutionPaths();
+        status = setup.solve(std::max(0.0, request.time_limit_s - Ms(search) / 1000.0));
+      }
+    } else {
+      status = setup.solve(request.time_limit_s);
+    }
   } catch (const std::exception& e) {
     result.message = std::string("OMPL: ") + e.what();
     return result;
   }
+  result.margin_m = use->config().margin_m;
   result.planning_ms = Ms(search);
   if (status != ob::PlannerStatus::EXACT_SOLUTION) {
     result.code = status == ob::PlannerStatus::TIMEOUT || status == ob::PlannerStatus::APPROXIMATE_SOLUTION
@@ -369,7 +397,7 @@ PlanResult Plan(std::shared_ptr<const RobotChecker> checker, const PlanRequest& 
   // checked. Such a segment is replaced by a detour searched with discrete motions (which pass
   // this check by construction) in the time left.
   for (size_t i = 1; i < searched.size(); ++i) {
-    const MotionReport r = checker->CheckMotionDiscrete(searched[i - 1].data(), searched[i].data(), scratch.get());
+    const MotionReport r = use->CheckMotionDiscrete(searched[i - 1].data(), searched[i].data(), scratch.get());
     shared.checks += r.states_checked;
     if (r.valid) continue;
     const double left_s = request.time_limit_s - Ms(t0) / 1000.0;

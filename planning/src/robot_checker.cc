@@ -66,6 +66,13 @@ Expected<std::shared_ptr<RobotChecker>> RobotChecker::Create(std::shared_ptr<con
   return c;
 }
 
+Expected<std::shared_ptr<const RobotChecker>> RobotChecker::WithMargin(float margin_m) const {
+  CheckerConfig config = config_;
+  config.margin_m = margin_m;
+  CLEARANCE_RETURN_IF_ERROR(config.Validate());
+  return std::shared_ptr<const RobotChecker>(new RobotChecker(*this, config));
+}
+
 namespace {
 bool WithinLimits(const RobotModel& model, const double* q) {
   for (int j = 0; j < model.num_joints(); ++j) {

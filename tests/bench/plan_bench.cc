@@ -52,6 +52,9 @@ const char* kPlanHelp =
     "  --escape-endpoints     a start or goal the map alone refuses is left along a path up the clearance gradients on\n"
     "                         which no sphere comes closer to an obstacle (RobotChecker::Escape) instead of being refused\n"
     "  --range R              the OMPL planner's longest edge (its \"range\"; default: OMPL's, a fifth of the extent)\n"
+    "  --preferred-margin M   the search first asks this clearance (above --margin) for a share of the budget, then\n"
+    "                         grows the same trees under --margin (PlanRequest::preferred_margin_m; default 0, off)\n"
+    "  --preferred-fraction F ... for this share of --time-limit (default 0.5)\n"
     "  --escape-depth M       how deep inside an obstacle (by the map) an escaped endpoint's spheres may be (default 0.02)\n"
     "  --octomap-exact        OctoMap's exact (not discretised) insertion on perceived maps (slow)\n"
     "  --per-family N         at most N problems of each family (default all)\n"
@@ -92,6 +95,7 @@ struct Tally {
   int escaped{0}, escaped_gt_free{0};     // solved problems whose path leaves or reaches an endpoint by an escape
   int escape_touches{0};                  // of those, paths whose escape segments themselves touch the primitives
   int true_endpoint_touches{0};           // solved problems whose start or goal itself touches the primitives
+  int at_preferred{0};                    // solved problems whose path clears the preferred margin
 };
 
 void AddTally(JsonObject* json, const std::string& prefix, const Tally& t) {
@@ -123,6 +127,7 @@ void AddTally(JsonObject* json, const std::string& prefix, const Tally& t) {
     json->Add(prefix + "escape_segments_touching", t.escape_touches);
   }
   if (t.true_endpoint_touches > 0) json->Add(prefix + "solved_with_endpoint_touching_primitives", t.true_endpoint_touches);
+  if (t.at_preferred > 0) json->Add(prefix + "solved_at_preferred_margin", t.at_preferred);
   if (!t.solved_ms.empty()) {
     json->Add(prefix + "solved_plan_ms_median", Median(t.solved_ms));
     json->Add(prefix + "solved_ompl_ms_median", Median(t.ompl_ms));
@@ -247,7 +252,8 @@ int RunPlan(int argc, char** argv) {
   auto fail = [](const Status& s) { return Fail("plan", s); };
   Expected<Args> parsed = Args::Parse(argc, argv, {"problems", "robot", "srdf", "map", "checker", "planner", "time-limit",
                                                    "per-family", "unknown", "voxel-size", "truncation-voxels", "dropoff-voxels", "margin", "family", "floor-z",
-                                                   "wrist-link", "escape-depth", "range", "names", "depth-edge", "depth-edge-px"},
+                                                   "wrist-link", "escape-depth", "range", "names", "depth-edge", "depth-edge-px",
+                                                   "preferred-margin", "preferred-fraction"},
                                       {"json", "octomap-exact", "escape-endpoints", "log", "edge-sites", "frontier-sites", "map-errors", "depth-edge-nearest", "tsdf-bound"});
   if (!parsed) return fail(parsed.error());
   const Args& args = *parsed;
@@ -281,12 +287,15 @@ int RunPlan(int argc, char** argv) {
   Expected<double> floor_z = args.GetDouble("floor-z", -0.5);
   Expected<double> escape_depth = args.GetDouble("escape-depth", 0.02);
   Expected<double> range = args.GetDouble("range", 0.0);
+  Expected<double> preferred_margin = args.GetDouble("preferred-margin", 0.0);
+  Expected<double> preferred_fraction = args.GetDouble("preferred-fraction", 0.5);
   Expected<double> depth_edge = args.GetDouble("depth-edge", 0.0);
   Expected<int> depth_edge_px = args.GetInt("depth-edge-px", 1);
   Expected<double> truncation = args.GetDouble("truncation-voxels", 3.0), dropoff = args.GetDouble("dropoff-voxels", 1.0);
   for (const Status& s : {time_limit.status(), voxel.status(), margin.status(), per_family.status(), floor_z.status(),
                           escape_depth.status(), range.status(), truncation.status(), dropoff.status(),
-                          depth_edge.status(), depth_edge_px.status()}) {
+                          depth_edge.status(), depth_edge_px.status(), preferred_margin.status(),
+                          preferred_fraction.status()}) {
     if (!s.ok()) return fail(s);
   }
   auto robot = planning::RobotModel::FromUrdfFile(args.Get("robot", dir + "panda_spherized.urdf"));
@@ -463,6 +472,8 @@ int RunPlan(int argc, char** argv) {
       request.certified_motions = (*checker)->can_certify();
       request.escape_endpoints = args.Has("escape-endpoints");
       request.range = *range;
+      request.preferred_margin_m = *preferred_margin;
+      request.preferred_fraction = *preferred_fraction;
       request.escape.max_depth_m = static_cast<float>(*escape_depth);
       const auto t0 = std::chrono::steady_clock::now();
       const planning::PipelineResult result =
@@ -568,6 +579,7 @@ int RunPlan(int argc, char** argv) {
                   << " true ends " << 1000.0 * true_start << '/' << 1000.0 * true_goal << " mm escapes " << r.start_escape
                   << '/' << r.goal_escape << (escape_touches ? " (an escape touches)" : "")
                   << (r.detoured_segments > 0 ? " detoured " + std::to_string(r.detoured_segments) : std::string())
+                  << (r.ok() && r.margin_m > config.margin_m ? " at the preferred margin" : "")
                   << worst << (r.message.empty() ? "" : ": ") << r.message << '\n';
       }
       for (Tally* t : {&families[name][p.family], &all[name]}) {
@@ -587,6 +599,7 @@ int RunPlan(int argc, char** argv) {
         ++t->solved;
         t->gt_free += gt_free;
         t->true_endpoint_touches += std::min(true_start, true_goal) <= 0.0f;
+        t->at_preferred += r.margin_m > config.margin_m;
         t->detoured += r.detoured_segments > 0;
         if (r.start_escape + r.goal_escape > 0) {
           ++t->escaped;
@@ -647,6 +660,10 @@ int RunPlan(int argc, char** argv) {
     json.Add("motions", name == "esdf" ? "certified" : "discrete");
     json.Add("escape_endpoints", args.Has("escape-endpoints"));
     if (*range > 0.0) json.Add("range", *range);
+    if (*preferred_margin > 0.0) {
+      json.Add("preferred_margin_m", *preferred_margin);
+      json.Add("preferred_fraction", *preferred_fraction);
+    }
     if (args.Has("escape-endpoints")) json.Add("escape_depth_m", *escape_depth);
     if (map == "perceived") {
       add_perception(&json);

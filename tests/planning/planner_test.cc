@@ -8,6 +8,7 @@
 #include <fstream>
 #include <limits>
 #include <sstream>
+#include <tuple>
 
 #include "clearance/planning/pipeline.h"
 #include "support/analytic_world.h"
@@ -140,6 +141,64 @@ TEST(Plan, EscapesEndpointsWithinTheMarginOnlyWhenAsked) {
     EXPECT_TRUE(world.checker->IsValid(searched.front().data(), scratch.get())) << id;
     EXPECT_TRUE(world.checker->IsValid(searched.back().data(), scratch.get())) << id;
     EXPECT_GT(MinClearanceAlongPath(*world.checker, searched, 1e-4), 0.04) << id;
+  }
+}
+
+// A wall across the drone's whole space with a full-height slot of half-width g at y = 0: in it
+// the drone (r 0.1) clears the wall by g − 0.1 at most. With a preferred margin of 5 cm over a
+// 1 cm one, a 20 cm slot is passed clearing 5 cm (the preferred margin); a 13 cm one (3 cm at
+// best) only once the search falls back to the 1 cm margin, on the trees it grew under the 5 cm
+// one. Endpoints within the preferred margin skip it; bad values are refused naming the field.
+TEST(Plan, PrefersTheLargerMarginWhereTheSceneLeavesRoomForIt) {
+  auto drone = RobotModel::FreeSphere(0.1, Eigen::Vector3d(-2, -2, -2), Eigen::Vector3d(2, 2, 2));
+  auto slot = [&](float g) {
+    return testing::AnalyticWorld(drone, {Primitive::Box({0.0f, -g - 1.2f, 0.0f}, {0.1f, 1.2f, 2.2f}),
+                                          Primitive::Box({0.0f, g + 1.2f, 0.0f}, {0.1f, 1.2f, 2.2f})},
+                                  0.01f);
+  };
+  PlanRequest r;
+  r.start = {-1.0, 0.5, 0.0};
+  r.goal = {1.0, -0.5, 0.0};
+  r.certified_motions = true;
+  r.time_limit_s = 1.0;
+  r.preferred_margin_m = 0.05;
+  const testing::AnalyticWorld wide = slot(0.2f), narrow = slot(0.13f);
+  for (const char* id : {"RRTConnect", "RRTConnect+chomp"}) {
+    const PipelineResult out = PlanPipeline(wide.checker, wide.field, *ParsePlannerId(id), r, OptimizerConfig{});
+    ASSERT_TRUE(out.plan.ok()) << id << ": " << out.plan.message;
+    EXPECT_FLOAT_EQ(out.plan.margin_m, 0.05f) << id;
+    EXPECT_GT(MinClearanceAlongPath(*wide.checker, out.plan.waypoints, 1e-4), 0.049) << id;
+  }
+  const PlanResult fallback = Plan(narrow.checker, r);
+  ASSERT_TRUE(fallback.ok()) << PlanCodeName(fallback.code) << " " << fallback.message;
+  EXPECT_FLOAT_EQ(fallback.margin_m, 0.01f);
+  const float through = MinClearanceAlongPath(*narrow.checker, fallback.waypoints, 1e-4);
+  EXPECT_GT(through, 0.0099f);
+  EXPECT_LT(through, 0.0301f);
+  EXPECT_GT(fallback.preferred_search_ms, 0.0);  // the preferred margin's share ran first
+  // Without the preferred margin the same query answers at once with the 1 cm one.
+  PlanRequest plain = r;
+  plain.preferred_margin_m = 0.0;
+  const PlanResult one = Plan(narrow.checker, plain);
+  ASSERT_TRUE(one.ok()) << one.message;
+  EXPECT_FLOAT_EQ(one.margin_m, 0.01f);
+  EXPECT_EQ(one.preferred_search_ms, 0.0);
+  // A start 3 cm from the wall cannot meet 5 cm: the search runs under 1 cm from the start.
+  PlanRequest close = r;
+  close.start = {-0.23, 0.5, 0.0};
+  const PlanResult near = Plan(wide.checker, close);
+  ASSERT_TRUE(near.ok()) << near.message;
+  EXPECT_FLOAT_EQ(near.margin_m, 0.01f);
+  EXPECT_EQ(near.preferred_search_ms, 0.0);
+  for (const auto& [margin, fraction, field] :
+       {std::tuple{double(NAN), 0.5, "preferred_margin_m"}, std::tuple{-0.01, 0.5, "preferred_margin_m"},
+        std::tuple{0.05, 1.0, "preferred_fraction"}, std::tuple{0.05, 0.0, "preferred_fraction"}}) {
+    PlanRequest bad = r;
+    bad.preferred_margin_m = margin;
+    bad.preferred_fraction = fraction;
+    const PlanResult b = Plan(wide.checker, bad);
+    EXPECT_EQ(b.code, PlanCode::kPlanningFailed) << field;
+    EXPECT_NE(b.message.find(field), std::string::npos) << b.message;
   }
 }
 

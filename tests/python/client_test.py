@@ -136,6 +136,12 @@ class LiveDaemon(unittest.TestCase):
             for x, y, z in rows:
                 dx, dy, dz = max(abs(x) - 0.3, 0), max(abs(y) - 0.3, 0), max(abs(z - 1.15) - 0.05, 0)
                 self.assertGreater((dx * dx + dy * dy + dz * dz) ** 0.5, 0.1 - 1e-6)
+            # With a 5 cm preferred margin, where the plate leaves room, every waypoint clears it by 5 cm.
+            p = self.client.plan("py_drone", [0, 0, 0.8], [0, 0, 1.5], planner="RRTConnect+chomp", time_s=2.0,
+                                 unknown="free", preferred_margin_m=0.05)
+            self.assertEqual(p["error_code"], "SUCCESS", p["message"])
+            self.assertAlmostEqual(p["margin_m"], 0.05, places=6)
+            self.assertGreater(p["min_clearance_m"], 0.05 - 0.002)
             t = self.client.check_trajectory("py_drone", rows, unknown="free")
             self.assertTrue(t["valid"])
             self.assertEqual(t["first_invalid_index"], -1)

@@ -253,6 +253,28 @@ TEST_F(PlanningServiceTest, EscapesAStartInsideTheWallWhenAsked) {
   EXPECT_NE(bad.error_message().find("escape_max_depth_m"), std::string::npos) << bad.error_message();
 }
 
+// preferred_margin_m: around the wall, where there is room, the trajectory clears 5 cm, and the
+// reply says which margin it keeps.
+TEST_F(PlanningServiceTest, PlansWithThePreferredMarginWhereThereIsRoom) {
+  v1::MotionPlanRequest r;
+  r.set_robot_id("drone");
+  for (double v : {-1.0, 0.0, 0.0}) r.mutable_start_state()->add_position(v);
+  for (double v : {1.0, 0.0, 0.0}) r.mutable_goal_state()->add_position(v);
+  r.set_planner_id("RRTConnect+chomp");
+  r.set_allowed_planning_time_s(2.0);
+  *r.mutable_options() = FreeUnknown();
+  r.set_preferred_margin_m(0.05);
+  v1::MotionPlanResponse response;
+  ASSERT_TRUE(client().Plan(r, &response).ok());
+  ASSERT_EQ(response.error_code(), v1::PLAN_ERROR_CODE_SUCCESS) << response.message();
+  EXPECT_NEAR(response.margin_m(), 0.05, 1e-6);
+  EXPECT_GT(ExactClearanceAlong(response.trajectory()), 0.05 - 0.002);
+  r.set_preferred_margin_m(0.0);
+  ASSERT_TRUE(client().Plan(r, &response).ok());
+  ASSERT_EQ(response.error_code(), v1::PLAN_ERROR_CODE_SUCCESS) << response.message();
+  EXPECT_NEAR(response.margin_m(), r.options().margin_m(), 1e-6);
+}
+
 TEST_F(PlanningServiceTest, OptimizePushesAStraightLineOutOfAnObstacle) {
   // A ball on the straight line from (-1, 1.5, 0) to (1, 1.5, 0).
   v1::SetObstaclesRequest set;
@@ -432,6 +454,18 @@ TEST_F(PlanningServiceTest, BadInputsNameTheirField) {
       {"velocity scale", plan([](auto* r) { r->set_max_velocity_scaling_factor(2); }), kInvalid,
        "max_velocity_scaling_factor"},
       {"negative planner range", plan([](auto* r) { r->set_planner_range(-0.5); }), kInvalid, "planner_range"},
+      {"negative preferred margin", plan([](auto* r) { r->set_preferred_margin_m(-0.01); }), kInvalid,
+       "preferred_margin_m"},
+      {"preferred fraction of 1", plan([](auto* r) {
+         r->set_preferred_margin_m(0.05);
+         r->set_preferred_fraction(1.0);
+       }),
+       kInvalid, "preferred_fraction"},
+      {"preferred margin without a search", plan([](auto* r) {
+         r->set_planner_id("chomp");
+         r->set_preferred_margin_m(0.05);
+       }),
+       kInvalid, "preferred_margin_m applies to an OMPL search"},
       {"bad optimizer algorithm", plan([](auto* r) { r->mutable_optimizer()->set_algorithm("LN_COBYLA"); }), kInvalid,
        "optimizer.algorithm"},
   };

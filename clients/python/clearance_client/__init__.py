@@ -344,17 +344,22 @@ class Client:
                 "first_invalid_verdict": _VERDICT[reply.first_invalid_verdict], "min_clearance_m": reply.min_clearance_m}
 
     def plan(self, robot_id, start, goal, planner="RRTConnect", time_s=1.0, velocity_scale=1.0, simplify=True,
-             escape_endpoints=False, escape_max_depth_m=None, planner_range=0.0, **options):
+             escape_endpoints=False, escape_max_depth_m=None, planner_range=0.0, preferred_margin_m=0.0,
+             preferred_fraction=0.0, **options):
         """Plans start -> goal (joint values in order) with planner RRTConnect, RRTstar, PRM, LazyPRM, BITstar,
         KPIECE1, chomp or <planner>+chomp; planner_range: the OMPL planner's longest edge (0: OMPL's default).
         escape_endpoints: a start or goal the map alone refuses (within the margin, or up to escape_max_depth_m
         (default 0.02) inside an obstacle) is left along a path on which no sphere comes closer to an obstacle.
+        preferred_margin_m: the search asks that much clearance (above the margin) for preferred_fraction
+        (0: 0.5) of the budget, then the margin.
         -> dict(error_code (MoveIt's name), message, joint_names, waypoints (rows), times_s, planning_time_s,
-        stages {name: ms}, path_length, min_clearance_m, state_checks, optimize (dict or None), map_version,
-        start_escape_waypoints, goal_escape_waypoints, detoured_segments). options as check_states."""
+        stages {name: ms}, path_length, min_clearance_m, margin_m (the one the path clears), state_checks,
+        optimize (dict or None), map_version, start_escape_waypoints, goal_escape_waypoints,
+        detoured_segments). options as check_states."""
         r = pl.MotionPlanRequest(robot_id=robot_id, planner_id=planner, allowed_planning_time_s=time_s,
                                  max_velocity_scaling_factor=velocity_scale, skip_simplification=not simplify,
                                  escape_endpoints=escape_endpoints, planner_range=planner_range,
+                                 preferred_margin_m=preferred_margin_m, preferred_fraction=preferred_fraction,
                                  options=_check_options(**options))
         if escape_max_depth_m is not None:
             r.escape_max_depth_m = float(escape_max_depth_m)
@@ -367,7 +372,7 @@ class Client:
                "state_checks": reply.state_checks, "map_version": reply.map_version, "optimize": None,
                "start_escape_waypoints": reply.start_escape_waypoints,
                "goal_escape_waypoints": reply.goal_escape_waypoints,
-               "detoured_segments": reply.detoured_segments}
+               "detoured_segments": reply.detoured_segments, "margin_m": reply.margin_m}
         out.update(_trajectory(reply.trajectory))
         if reply.HasField("optimize"):
             o = reply.optimize

@@ -39,6 +39,14 @@ struct PlanRequest {
   // instead of being refused; the search runs from and to the escapes' ends.
   bool escape_endpoints{false};
   RobotChecker::EscapeOptions escape;
+  // More clearance than the checker's margin, where the scene leaves room for it: the search first
+  // asks every sphere to clear preferred_margin_m, for preferred_fraction of the budget, then goes
+  // on growing the same trees under the checker's own margin (what they hold clears both). The
+  // path is simplified, re-checked (and optimised) under the margin it was found with. Endpoints
+  // (or their escapes) that cannot meet the preferred margin: the checker's own from the start.
+  // 0 (or not above the checker's margin): one margin.
+  double preferred_margin_m{0.0};
+  double preferred_fraction{0.5};         // of time_limit_s; (0, 1)
 
   Status Validate(const RobotModel& model) const;
 };
@@ -60,6 +68,10 @@ struct PlanResult {
   // unobserved pocket between the states it checked), each replaced by a detour searched with
   // discrete motions in the time left.
   size_t detoured_segments{0};
+  // The margin every sphere of the path clears: the checker's, or the request's preferred one
+  // when the path was found within its share of the budget.
+  float margin_m{0.0f};
+  double preferred_search_ms{0.0};              // the search's time under the preferred margin (0: none)
   bool ok() const { return code == PlanCode::kSuccess; }
 };
 

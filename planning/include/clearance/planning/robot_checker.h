@@ -124,11 +124,15 @@ class RobotChecker {
   const RobotModel& model() const { return *model_; }
   const std::shared_ptr<const RobotModel>& shared_model() const { return model_; }
   const CheckerConfig& config() const { return config_; }
+  /// The same robot, self-collision and environment with another margin (a planner's preferred
+  /// clearance, say); scratches of either serve both. Errors: a margin that is negative or not finite.
+  Expected<std::shared_ptr<const RobotChecker>> WithMargin(float margin_m) const;
   /// Upper bound on how fast sphere i moves per unit of joint j (its lever arm), metres per rad or m.
   double lever_arm(int sphere, int joint) const { return lever_[sphere * model_->num_joints() + joint]; }
 
  private:
   RobotChecker() = default;
+  RobotChecker(const RobotChecker& other, const CheckerConfig& config) : RobotChecker(other) { config_ = config; }
   // The report of state q; with `out`, the clearances a certified segment of `scale` times the
   // scratch travel needs, into out. Each is exact or a lower bound above what the segment needs:
   // a sphere's clearance above scale·travel[i] (from the field's region bounds), a link pair's
