@@ -68,8 +68,9 @@ struct PlanResult {
   // unobserved pocket between the states it checked), each replaced by a detour searched with
   // discrete motions in the time left.
   size_t detoured_segments{0};
-  // The margin every sphere of the path clears: the checker's, or the request's preferred one
-  // when the path was found within its share of the budget.
+  // The margin every sphere clears along the searched path (between the escapes, which keep what
+  // their endpoints had): the checker's, or the request's preferred one when the path was found
+  // within its share of the budget.
   float margin_m{0.0f};
   double preferred_search_ms{0.0};              // the search's time under the preferred margin (0: none)
   bool ok() const { return code == PlanCode::kSuccess; }
