@@ -77,7 +77,9 @@ class PlanningServiceTest : public ::testing::Test {
     return reply;
   }
 
-  v1::MotionPlanResponse PlanDrone(const std::string& planner, std::vector<double> start, std::vector<double> goal) {
+  // The drone from start to goal with `planner`, 5 s, unknown space free.
+  static v1::MotionPlanRequest DroneRequest(const std::string& planner, const std::vector<double>& start,
+                                            const std::vector<double>& goal) {
     v1::MotionPlanRequest r;
     r.set_robot_id("drone");
     for (double v : start) r.mutable_start_state()->add_position(v);
@@ -85,6 +87,10 @@ class PlanningServiceTest : public ::testing::Test {
     r.set_planner_id(planner);
     r.set_allowed_planning_time_s(5.0);
     *r.mutable_options() = FreeUnknown();
+    return r;
+  }
+  v1::MotionPlanResponse PlanDrone(const std::string& planner, std::vector<double> start, std::vector<double> goal) {
+    const v1::MotionPlanRequest r = DroneRequest(planner, start, goal);
     v1::MotionPlanResponse response;
     grpc::Status s = client().Plan(r, &response);
     EXPECT_TRUE(s.ok()) << s.error_message();
@@ -224,13 +230,7 @@ TEST_F(PlanningServiceTest, MoveItCodesForStatesInCollision) {
 // A start 1 cm inside the wall's face (by the map, which holds the exact wall) is refused, and with
 // escape_endpoints left: the trajectory starts at it and never comes closer to the wall.
 TEST_F(PlanningServiceTest, EscapesAStartInsideTheWallWhenAsked) {
-  v1::MotionPlanRequest r;
-  r.set_robot_id("drone");
-  for (double v : {-0.19, 0.0, 0.0}) r.mutable_start_state()->add_position(v);
-  for (double v : {1.0, 0.0, 0.0}) r.mutable_goal_state()->add_position(v);
-  r.set_planner_id("RRTConnect+chomp");
-  r.set_allowed_planning_time_s(5.0);
-  *r.mutable_options() = FreeUnknown();
+  v1::MotionPlanRequest r = DroneRequest("RRTConnect+chomp", {-0.19, 0.0, 0.0}, {1.0, 0.0, 0.0});
   v1::MotionPlanResponse response;
   ASSERT_TRUE(client().Plan(r, &response).ok());
   EXPECT_EQ(response.error_code(), v1::PLAN_ERROR_CODE_START_STATE_IN_COLLISION);
@@ -256,13 +256,8 @@ TEST_F(PlanningServiceTest, EscapesAStartInsideTheWallWhenAsked) {
 // preferred_margin_m: around the wall, where there is room, the trajectory clears 5 cm, and the
 // reply says which margin it keeps.
 TEST_F(PlanningServiceTest, PlansWithThePreferredMarginWhereThereIsRoom) {
-  v1::MotionPlanRequest r;
-  r.set_robot_id("drone");
-  for (double v : {-1.0, 0.0, 0.0}) r.mutable_start_state()->add_position(v);
-  for (double v : {1.0, 0.0, 0.0}) r.mutable_goal_state()->add_position(v);
-  r.set_planner_id("RRTConnect+chomp");
+  v1::MotionPlanRequest r = DroneRequest("RRTConnect+chomp", {-1.0, 0.0, 0.0}, {1.0, 0.0, 0.0});
   r.set_allowed_planning_time_s(2.0);
-  *r.mutable_options() = FreeUnknown();
   r.set_preferred_margin_m(0.05);
   v1::MotionPlanResponse response;
   ASSERT_TRUE(client().Plan(r, &response).ok());
