@@ -21,6 +21,7 @@ add_library(clearance_mapping STATIC
   src/scene.cc
   src/sensor.cc
   src/sphere_check.cc
+  src/surface_returns.cc
   src/triangle_mesh.cc
   src/tsdf_integrator.cc
 )

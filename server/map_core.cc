@@ -56,7 +56,8 @@ Expected<std::unique_ptr<MapCore>> MapCore::Create(const MapCoreConfig& config) 
   std::unique_ptr<MapCore> core(new MapCore(config));
   CLEARANCE_ASSIGN_OR_RETURN(core->depth_integrator_, TsdfIntegrator::Create(config.depth_integrator, config.tsdf));
   CLEARANCE_ASSIGN_OR_RETURN(core->cloud_integrator_, TsdfIntegrator::Create(config.point_cloud_integrator, config.tsdf));
-  CLEARANCE_ASSIGN_OR_RETURN(core->esdf_updater_, EsdfUpdater::Create(config.esdf_updater, config.esdf));
+  if (config.esdf.return_sites) core->returns_ = std::make_unique<SurfaceReturns>(config.voxel_size_m);
+  CLEARANCE_ASSIGN_OR_RETURN(core->esdf_updater_, core->MakeEsdfUpdater());
   core->tsdf_ = std::make_unique<TsdfLayer>(config.voxel_size_m);
   core->esdf_ = std::make_unique<EsdfLayer>(config.voxel_size_m);
   CLEARANCE_RETURN_IF_ERROR(core->ResetOccupancy());
@@ -148,7 +149,8 @@ Expected<uint64_t> MapCore::ClearMap() {
   CLEARANCE_ASSIGN_OR_RETURN(auto result, RunControl([this](uint64_t*) -> Status {
     tsdf_->Clear();
     esdf_->Clear();
-    CLEARANCE_ASSIGN_OR_RETURN(esdf_updater_, EsdfUpdater::Create(config_.esdf_updater, config_.esdf));
+    if (returns_ != nullptr) returns_->Clear();
+    CLEARANCE_ASSIGN_OR_RETURN(esdf_updater_, MakeEsdfUpdater());
     CLEARANCE_RETURN_IF_ERROR(ResetOccupancy());
     std::lock_guard<std::mutex> lock(mutex_);
     stats_.surface_sites = 0;
@@ -172,8 +174,9 @@ Expected<uint64_t> MapCore::Replace(io::LoadedMap map) {
   if (map.tsdf == nullptr || map.esdf == nullptr) return InvalidArgument("loaded map has no layers");
   auto shared = std::make_shared<io::LoadedMap>(std::move(map));
   CLEARANCE_ASSIGN_OR_RETURN(auto result, RunControl([this, shared](uint64_t*) -> Status {
-    CLEARANCE_ASSIGN_OR_RETURN(std::unique_ptr<EsdfUpdater> updater,
-                               EsdfUpdater::Create(config_.esdf_updater, config_.esdf));
+    CLEARANCE_ASSIGN_OR_RETURN(std::unique_ptr<EsdfUpdater> updater, MakeEsdfUpdater());
+    // Map files hold no returns: the saved field already has what they gave.
+    if (returns_ != nullptr) returns_->Clear();
     tsdf_ = std::move(shared->tsdf);
     esdf_ = std::move(shared->esdf);
     obstacles_ = std::move(shared->obstacles);
@@ -237,8 +240,17 @@ uint64_t MapCore::PublishLocked() {
   return version_;
 }
 
+Expected<std::unique_ptr<EsdfUpdater>> MapCore::MakeEsdfUpdater() const {
+  CLEARANCE_ASSIGN_OR_RETURN(std::unique_ptr<EsdfUpdater> updater,
+                             EsdfUpdater::Create(config_.esdf_updater, config_.esdf));
+  updater->set_returns(returns_.get());
+  return updater;
+}
+
 Status MapCore::UpdateEsdf(const BlockSet& touched, const BlockSet& removed) {
   if (touched.empty() && removed.empty()) return Status::Ok();
+  // Returns where the TSDF no longer sees a surface (moved, cleared, decayed) are forgotten.
+  if (returns_ != nullptr) returns_->Prune(*tsdf_, config_.esdf.min_weight);
   CLEARANCE_ASSIGN_OR_RETURN(EsdfUpdateReport report, esdf_updater_->Update(*tsdf_, touched, removed, esdf_.get()));
   std::lock_guard<std::mutex> lock(mutex_);
   stats_.last_esdf_update_ms = report.update_ms;
@@ -259,6 +271,12 @@ void MapCore::IntegrateScans(std::vector<ScanCommand> scans) {
     if (!report.has_value()) {
       results.push_back(report.error());
       continue;
+    }
+    if (returns_ != nullptr && scan.is_depth) {
+      returns_->AddDepth(scan.depth, scan.camera, scan.T_W_S, config_.tsdf.min_ray_length_m,
+                         config_.tsdf.max_ray_length_m);
+    } else if (returns_ != nullptr) {
+      returns_->AddPoints(scan.cloud, scan.T_W_S, config_.tsdf.min_ray_length_m, config_.tsdf.max_ray_length_m);
     }
     for (const BlockIndex& b : report->touched_blocks) touched.insert(b);
     for (const BlockIndex& b : report->removed_blocks) {

@@ -23,6 +23,7 @@
 #include "clearance/mapping/occupancy/occupancy_map.h"
 #include "clearance/mapping/sphere_check.h"
 #include "clearance/mapping/region.h"
+#include "clearance/mapping/surface_returns.h"
 #include "clearance/mapping/tsdf_integrator.h"
 
 namespace clearance::server {
@@ -155,6 +156,7 @@ class MapCore {
   Status UpdateEsdf(const BlockSet& touched, const BlockSet& removed);
   uint64_t PublishLocked();
   Status ResetOccupancy();  // a new, empty OctoMap (when enabled)
+  Expected<std::unique_ptr<EsdfUpdater>> MakeEsdfUpdater() const;  // reading returns_
 
   MapCoreConfig config_;
   // Owned by the mapping thread after Create.
@@ -164,6 +166,7 @@ class MapCore {
   std::unique_ptr<TsdfIntegrator> depth_integrator_;
   std::unique_ptr<TsdfIntegrator> cloud_integrator_;
   std::unique_ptr<EsdfUpdater> esdf_updater_;
+  std::unique_ptr<SurfaceReturns> returns_;  // the scans' returns (esdf.return_sites), else null
   uint64_t version_{0};
 
   SnapshotStore snapshots_;

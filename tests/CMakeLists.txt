@@ -19,6 +19,7 @@ clearance_test(mapping_tests
   mapping/known_obstacles_test.cc
   mapping/layer_test.cc
   mapping/scene_test.cc
+  mapping/surface_returns_test.cc
   mapping/tsdf_integrator_test.cc
   mapping/mesher_test.cc
   mapping/region_test.cc

@@ -10,6 +10,7 @@
 #include <limits>
 #include <vector>
 
+#include "clearance/mapping/surface_returns.h"
 #include "internal/esdf_updaters.h"
 #include "internal/parallel_for.h"
 
@@ -118,6 +119,7 @@ class BatchEsdfUpdater final : public FullRecomputeEsdfUpdater {
     for (int axis = 0; axis < 3; ++axis) Pass(axis);
     WriteBlocks(tsdf, esdf, report);
     if (config_.edge_sites) OfferEdgePoints(esdf);
+    if (config_.return_sites && returns_ != nullptr) report->return_voxels = OfferReturns(tsdf, esdf);
     return Status::Ok();
   }
 
@@ -280,6 +282,58 @@ class BatchEsdfUpdater final : public FullRecomputeEsdfUpdater {
         }
       }
     }
+  }
+
+  // EsdfConfig::return_sites: the returns of every voxel where the TSDF still sees a surface are
+  // offered to each observed free voxel within kEdgeReach of it, which takes the nearest one's
+  // distance where it is below its own. One thread, as OfferEdgePoints; returns how many voxels offered.
+  size_t OfferReturns(const TsdfLayer& tsdf, EsdfLayer* esdf) const {
+    const float voxel = esdf->voxel_size_m();
+    const float max_d = config_.max_distance_m;
+    size_t offered = 0;
+    returns_->ForEachVoxel([&](const GlobalVoxelIndex& v, const SurfaceReturns::Points& kept) {
+      if (!SurfaceReturns::SurfaceNear(tsdf, v, config_.min_weight)) return;
+      ++offered;
+      // The distinct points (the 8 often repeat).
+      Vec3f points[SurfaceReturns::kKept];
+      int n = 0;
+      for (const Vec3f& p : kept) {
+        bool seen = false;
+        for (int j = 0; j < n && !seen; ++j) seen = points[j] == p;
+        if (!seen) points[n++] = p;
+      }
+      // The reach spans at most two blocks per axis: look them up once.
+      const GlobalVoxelIndex lo{v.x - kEdgeReach, v.y - kEdgeReach, v.z - kEdgeReach};
+      const BlockIndex b0 = BlockFromGlobalVoxel(lo);
+      EsdfBlock* blocks[2][2][2];
+      for (int k = 0; k < 8; ++k) {
+        blocks[k >> 2][(k >> 1) & 1][k & 1] = esdf->GetMutableBlock({b0.x + (k & 1), b0.y + ((k >> 1) & 1), b0.z + (k >> 2)});
+      }
+      for (int dz = -kEdgeReach; dz <= kEdgeReach; ++dz) {
+        for (int dy = -kEdgeReach; dy <= kEdgeReach; ++dy) {
+          for (int dx = -kEdgeReach; dx <= kEdgeReach; ++dx) {
+            const GlobalVoxelIndex g{v.x + dx, v.y + dy, v.z + dz};
+            const BlockIndex b = BlockFromGlobalVoxel(g);
+            EsdfBlock* block = blocks[b.z - b0.z][b.y - b0.y][b.x - b0.x];
+            if (block == nullptr) continue;
+            EsdfVoxel& e = block->at(VoxelFromGlobalVoxel(g));
+            // Free voxels only: a shorter distance inside would raise the blend of the cells
+            // that straddle the surface, outside it too.
+            if (!e.observed() || !(e.distance_m > 0.0f)) continue;
+            // Every point lies in v, so none is nearer g's centre than v's cube: skip voxels
+            // that already hold that little.
+            const float gap = std::max(0.0f, std::sqrt(static_cast<float>(dx * dx + dy * dy + dz * dz)) - 0.8661f) * voxel;
+            if (gap >= e.distance_m) continue;
+            const Vec3f c = VoxelCenter(g, voxel);
+            float best = (c - points[0]).squaredNorm();
+            for (int j = 1; j < n; ++j) best = std::min(best, (c - points[j]).squaredNorm());
+            const float dist = std::min(max_d, std::sqrt(best));
+            e.distance_m = std::min(e.distance_m, dist);
+          }
+        }
+      }
+    });
+    return offered;
   }
 
   GlobalVoxelIndex origin_;

@@ -54,6 +54,9 @@ Status EsdfConfig::ValidateFor(EsdfUpdaterType type) const {
   if (tsdf_bound_m > 0 && type != EsdfUpdaterType::kBatch) {
     return InvalidArgument("tsdf_bound_m needs the batch updater");
   }
+  if (return_sites && type != EsdfUpdaterType::kBatch) {
+    return InvalidArgument("return_sites needs the batch updater");
+  }
   return Status::Ok();
 }
 

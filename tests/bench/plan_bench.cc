@@ -42,6 +42,8 @@ const char* kPlanHelp =
     "  --frontier-sites       perceived maps: unobserved space counts as ESDF surface (EsdfConfig::frontier_sites)\n"
     "  --tsdf-bound           perceived maps: past convex edges and corners, free voxels' ESDF distances are bounded by\n"
     "                         their untruncated TSDF ones (EsdfConfig::tsdf_bound_m = τ)\n"
+    "  --return-sites         perceived maps: the depth images' returns are ESDF sites too, each voxel keeping the ones\n"
+    "                         farthest along its 8 diagonals (EsdfConfig::return_sites)\n"
     "  --depth-edge M         perceived maps: the far side of a depth jump over M carves free space only short of the near\n"
     "                         side (TsdfConfig::depth_edge_m; default 0, off)\n"
     "  --depth-edge-px N      ... and the pixels within N of it (TsdfConfig::depth_edge_px; default 1: the far pixel)\n"
@@ -254,7 +256,7 @@ int RunPlan(int argc, char** argv) {
                                                    "per-family", "unknown", "voxel-size", "truncation-voxels", "dropoff-voxels", "margin", "family", "floor-z",
                                                    "wrist-link", "escape-depth", "range", "names", "depth-edge", "depth-edge-px",
                                                    "preferred-margin", "preferred-fraction"},
-                                      {"json", "octomap-exact", "escape-endpoints", "log", "edge-sites", "frontier-sites", "map-errors", "depth-edge-nearest", "tsdf-bound"});
+                                      {"json", "octomap-exact", "escape-endpoints", "log", "edge-sites", "frontier-sites", "map-errors", "depth-edge-nearest", "tsdf-bound", "return-sites"});
   if (!parsed) return fail(parsed.error());
   const Args& args = *parsed;
   const std::string archive = args.Get("problems", "../shared/robots/franka_panda/vamp/problems.tar.bz2");
@@ -316,6 +318,7 @@ int RunPlan(int argc, char** argv) {
   perceive.edge_sites = args.Has("edge-sites");
   perceive.frontier_sites = args.Has("frontier-sites");
   perceive.tsdf_bound = args.Has("tsdf-bound");
+  perceive.return_sites = args.Has("return-sites");
   perceive.depth_edge_m = static_cast<float>(*depth_edge);
   perceive.depth_edge_px = *depth_edge_px;
   perceive.depth_edge_nearest_return = args.Has("depth-edge-nearest");
@@ -625,6 +628,7 @@ int RunPlan(int argc, char** argv) {
     json->Add("depth_edge_px", perceive.depth_edge_px);
     json->Add("depth_edge_nearest_return", perceive.depth_edge_nearest_return);
     json->Add("tsdf_bound", perceive.tsdf_bound);
+    json->Add("return_sites", perceive.return_sites);
   };
   if (map_errors) {
     JsonObject json;

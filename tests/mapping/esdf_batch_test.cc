@@ -11,6 +11,7 @@
 #include "clearance/mapping/esdf_field.h"
 #include "clearance/mapping/esdf_integrator.h"
 #include "clearance/mapping/sphere_check.h"
+#include "clearance/mapping/surface_returns.h"
 #include "support/test_support.h"
 
 namespace clearance {
@@ -40,10 +41,11 @@ struct FusedScene {
   }
 };
 
-EsdfLayer Batch(const TsdfLayer& tsdf, EsdfConfig config = {}) {
+EsdfLayer Batch(const TsdfLayer& tsdf, EsdfConfig config = {}, const SurfaceReturns* returns = nullptr) {
   EsdfLayer esdf(tsdf.voxel_size_m());
   auto updater = EsdfUpdater::Create(EsdfUpdaterType::kBatch, config);
   EXPECT_TRUE(updater.has_value());
+  (*updater)->set_returns(returns);
   auto report = (*updater)->Rebuild(tsdf, &esdf);
   EXPECT_TRUE(report.has_value()) << report.error().ToString();
   return esdf;
@@ -117,8 +119,10 @@ struct BoxError {
 // The batch ESDF of an exact TSDF of `box` (every voxel holds its true signed distance, clamped
 // to the truncation) against the exact distance at random points 1–4 cm out, at 2 cm voxels.
 // With `interior_unobserved`, the voxels inside the box are unobserved (a box seen only through
-// the free space around it: faces no ray ends on).
-BoxError ExactTsdfError(const Primitive& box, const EsdfConfig& config, bool interior_unobserved = false) {
+// the free space around it: faces no ray ends on). With `return_spacing_m`, points on its faces
+// at that spacing (as a camera's returns, exact) go to the updater as SurfaceReturns.
+BoxError ExactTsdfError(const Primitive& box, const EsdfConfig& config, bool interior_unobserved = false,
+                        float return_spacing_m = 0.0f) {
   const Vec3f half = box.half_extents_m;
   constexpr float kFine = 0.02f, kTau = 2 * kFine;
   TsdfLayer tsdf(kFine);
@@ -136,7 +140,27 @@ BoxError ExactTsdfError(const Primitive& box, const EsdfConfig& config, bool int
       }
     }
   }
-  const EsdfField field(std::make_shared<const EsdfLayer>(Batch(tsdf, config)), config.max_distance_m);
+  SurfaceReturns returns(kFine);
+  if (return_spacing_m > 0.0f) {
+    // A grid on each face, shifted off the corners by a third of the spacing (no return need
+    // land on a corner), plus the faces' own edges at the same spacing.
+    for (int a = 0; a < 3; ++a) {
+      const int b = (a + 1) % 3, c = (a + 2) % 3;
+      const int nb = static_cast<int>(2 * half[b] / return_spacing_m), nc = static_cast<int>(2 * half[c] / return_spacing_m);
+      for (const float side : {-1.0f, 1.0f}) {
+        for (int i = 0; i <= nb; ++i) {
+          for (int j = 0; j <= nc; ++j) {
+            Vec3f local;
+            local[a] = side * half[a];
+            local[b] = std::min(half[b], -half[b] + (static_cast<float>(i) + 0.33f) * return_spacing_m);
+            local[c] = std::min(half[c], -half[c] + (static_cast<float>(j) + 0.33f) * return_spacing_m);
+            returns.Add(box.T_W_P * local);
+          }
+        }
+      }
+    }
+  }
+  const EsdfField field(std::make_shared<const EsdfLayer>(Batch(tsdf, config, &returns)), config.max_distance_m);
   const Expected<std::vector<testing::SurfaceSample>> samples =
       testing::ErrorsNearSurface(field, box, 0.35f, 0.01f, 0.04f, 4000, 5, /*skip_unobserved=*/interior_unobserved);
   BoxError e;
@@ -263,7 +287,9 @@ TEST(EsdfBatch, TsdfBoundTakesTheNearerTsdfDistancePastEdges) {
     EXPECT_LT(e.under, 0.15 * kFine);
     EXPECT_LT(e.face_worst, 0.05 * kFine);
     EXPECT_LT(e.mean, edges.mean);
-    if (std::string(name) == "4 cm bar") EXPECT_LT(e.past_edge_over, 0.8 * edges.past_edge_over);
+    if (std::string(name) == "4 cm bar") {
+      EXPECT_LT(e.past_edge_over, 0.8 * edges.past_edge_over);
+    }
   }
   EsdfConfig bound;
   bound.tsdf_bound_m = 0.04f;
@@ -274,6 +300,56 @@ TEST(EsdfBatch, TsdfBoundTakesTheNearerTsdfDistancePastEdges) {
   }
   bound.tsdf_bound_m = -1.0f;
   EXPECT_NE(bound.Validate().message().find("tsdf_bound_m"), std::string::npos);
+}
+
+// EsdfConfig::return_sites: measured points on the faces (here exact, 5 mm apart, none on a
+// corner) are offered to the voxels within 3 voxels of theirs. Past a turned box's edges, where
+// the grid's crossings lie up to a voxel short of the edge and edge sites find few rows to meet,
+// the returns beside the edge are nearer; and a return is on the surface, so no voxel is pulled
+// under the truth by one (what is left under is the crossings' and the blend's). Measured, edge
+// sites without / with return sites: past the edges 7.0 / 7.0 mm (cube: the blend of its
+// corners' cones), 5.6 / 5.1 (bar), 13.8 / 5.6 (bar turned 30°), 18.6 / 7.1 (cube turned 30°);
+// under at worst 0, 0, 1.8 / 1.9, 4.7 / 4.7 mm.
+TEST(EsdfBatch, ReturnSitesTakeTheOverstatementPastTurnedEdges) {
+  std::vector<std::pair<const char*, Primitive>> boxes = CubeBarAndTurnedBar();
+  boxes.push_back({"7 cm cube turned 30 degrees",
+                   Primitive::Box({0, 0, 0}, {0.035f, 0.035f, 0.035f},
+                                  Eigen::Quaternionf(Eigen::AngleAxisf(0.5236f, Vec3f(0.3f, 0.2f, 1.0f).normalized())))});
+  for (const auto& [name, box] : boxes) {
+    SCOPED_TRACE(name);
+    EsdfConfig with = EdgeSites();
+    with.return_sites = true;
+    const BoxError edges = ExactTsdfError(box, EdgeSites()), e = ExactTsdfError(box, with, false, 0.005f);
+    std::printf("%s: past edges %.1f mm over with return sites (%.1f without), %.1f mm under (%.1f), mean %.2f mm (%.2f)\n",
+                name, 1000 * e.past_edge_over, 1000 * edges.past_edge_over, 1000 * e.under, 1000 * edges.under,
+                1000 * e.mean, 1000 * edges.mean);
+    std::printf("  faces %.2f mm off at worst (%.2f without)\n", 1000 * e.face_worst, 1000 * edges.face_worst);
+    EXPECT_LE(e.past_edge_over, edges.past_edge_over + 1e-4);
+    // The returns themselves are exact; what moves the worst underestimate (by micrometres) is the
+    // trilinear blend of a cell whose corners now disagree less.
+    EXPECT_LE(e.under, edges.under + 2e-4);
+    EXPECT_LE(e.face_worst, edges.face_worst + 2e-4);
+    EXPECT_LT(e.mean, edges.mean);
+    if (std::string(name).find("turned") != std::string::npos) {
+      EXPECT_LT(e.past_edge_over, 0.6 * edges.past_edge_over);
+    }
+  }
+  // With no returns the option changes nothing; the other updaters refuse it.
+  {
+    const Primitive bar = CubeBarAndTurnedBar()[2].second;
+    EsdfConfig with = EdgeSites();
+    with.return_sites = true;
+    const BoxError a = ExactTsdfError(bar, EdgeSites()), b = ExactTsdfError(bar, with);
+    EXPECT_DOUBLE_EQ(a.past_edge_over, b.past_edge_over);
+    EXPECT_DOUBLE_EQ(a.mean, b.mean);
+  }
+  EsdfConfig returns;
+  returns.return_sites = true;
+  for (const EsdfUpdaterType type : {EsdfUpdaterType::kIncremental, EsdfUpdaterType::kQuasi}) {
+    Expected<std::unique_ptr<EsdfUpdater>> u = EsdfUpdater::Create(type, returns);
+    ASSERT_FALSE(u.has_value());
+    EXPECT_NE(u.error().message().find("return_sites"), std::string::npos) << u.error().ToString();
+  }
 }
 
 TEST(EsdfBatch, EdgeAndFrontierSitesAreRefusedByTheIncrementalUpdater) {

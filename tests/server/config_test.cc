@@ -60,6 +60,13 @@ TEST(DaemonConfig, EachInvalidFieldIsNamed) {
   EXPECT_NE(config.Validate().message().find("tsdf.truncation_m"), std::string::npos);  // above the truncation (0.15)
   config.map.esdf.tsdf_bound_m = config.map.tsdf.truncation_m;
   EXPECT_TRUE(config.Validate().ok()) << config.Validate().ToString();
+  config = DaemonConfig{};
+  ASSERT_TRUE(SetConfigField("esdf.return_sites", "true", &config).ok());
+  EXPECT_NE(config.Validate().message().find("esdf.return_sites"), std::string::npos);  // the incremental updater
+  config.map.esdf_updater = EsdfUpdaterType::kQuasi;
+  EXPECT_NE(config.Validate().message().find("esdf.return_sites"), std::string::npos);
+  config.map.esdf_updater = EsdfUpdaterType::kBatch;
+  EXPECT_TRUE(config.Validate().ok()) << config.Validate().ToString();
 }
 
 TEST(DaemonConfig, PrintedConfigReadsBackIdentically) {

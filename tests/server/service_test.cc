@@ -11,6 +11,7 @@
 #include <thread>
 
 #include "clearance/mapping/esdf_field.h"
+#include "clearance/mapping/surface_returns.h"
 #include "convert.h"
 #include "service_fixture.h"
 #include "support/test_support.h"
@@ -110,6 +111,86 @@ TEST(Service, IntegrationRaisesTheVersionAndAnswersEqualTheMappingCore) {
   EXPECT_EQ(check.observed[1], 1);
   EXPECT_EQ(check.free_count, 1u);
   EXPECT_EQ(check.map_version, Version(f.client()));
+}
+
+// esdf.return_sites: the daemon keeps every scan's returns (depth images and point clouds) and
+// offers them to the batch ESDF — the same field as the mapping core fed the same scans, bit for
+// bit, and nearer the surfaces than the plain batch field somewhere on the free side (the
+// returns count). Freed space forgets them.
+TEST(Service, ReturnSitesGiveTheMappingCoresFieldAndAreForgottenWhereSpaceIsFreed) {
+  ServiceFixture::Options options = ServiceFixture::DefaultOptions();
+  options.map.esdf_updater = EsdfUpdaterType::kBatch;
+  options.map.esdf.return_sites = true;
+  ServiceFixture f(options);
+  v1::IntegrateReply reply;
+  ASSERT_TRUE(f.client().IntegratePointCloud(CloudRequest(1, kViews, true), &reply).ok());
+  Map(f.client());
+
+  const server::MapCoreConfig& mc = f.core().config();
+  TsdfLayer tsdf(kVoxel);
+  EsdfLayer esdf(kVoxel), plain(kVoxel);
+  SurfaceReturns returns(kVoxel);
+  auto depth_integrator = *TsdfIntegrator::Create(mc.depth_integrator, mc.tsdf);
+  auto cloud_integrator = *TsdfIntegrator::Create(mc.point_cloud_integrator, mc.tsdf);
+  auto updater = *EsdfUpdater::Create(mc.esdf_updater, mc.esdf);
+  updater->set_returns(&returns);
+  const Scene scene = ServiceScene();
+  const auto views = RingOfViews(Vec3f::Zero(), 1.6f, 0.4f, kViews);
+  auto fuse = [&](int i, bool as_cloud) {
+    const DepthImage d = RenderDepth(SceneRayCaster(scene), SmallCamera(), views[i]);
+    const Transform T = *server::PoseFromProto(DepthRequest(i, kViews, true).sensor_pose(), "pose");
+    const PointCloud cloud = DepthToPointCloud(d, SmallCamera());
+    auto report = as_cloud ? cloud_integrator->IntegratePoints(cloud, T, &tsdf)
+                           : depth_integrator->IntegrateDepth(d, SmallCamera(), T, &tsdf);
+    ASSERT_TRUE(report.has_value());
+    if (as_cloud) {
+      returns.AddPoints(cloud, T, mc.tsdf.min_ray_length_m, mc.tsdf.max_ray_length_m);
+    } else {
+      returns.AddDepth(d, SmallCamera(), T, mc.tsdf.min_ray_length_m, mc.tsdf.max_ray_length_m);
+    }
+    returns.Prune(tsdf, mc.esdf.min_weight);
+    ASSERT_TRUE(updater->Update(tsdf, report->touched_blocks, report->removed_blocks, &esdf).has_value());
+  };
+  fuse(1, true);
+  for (int i = 0; i < kViews; ++i) fuse(i, false);
+  ASSERT_GT(returns.num_voxels(), 100u);
+  EsdfConfig no_returns = mc.esdf;
+  no_returns.return_sites = false;
+  ASSERT_TRUE((*EsdfUpdater::Create(mc.esdf_updater, no_returns))->Rebuild(tsdf, &plain).has_value());
+  const EsdfField reference(std::make_shared<const EsdfLayer>(esdf.ShareBlocks()), mc.esdf.max_distance_m);
+  const EsdfField without(std::make_shared<const EsdfLayer>(plain.ShareBlocks()), mc.esdf.max_distance_m);
+
+  const std::vector<float> points = RoomPoints();
+  client::DistanceResult result;
+  ASSERT_TRUE(f.client().QueryDistance(points, &result).ok());
+  size_t observed = 0, nearer = 0;
+  for (size_t i = 0; i < result.distances_m.size(); ++i) {
+    const Vec3f p(points[3 * i], points[3 * i + 1], points[3 * i + 2]);
+    const DistanceSample expected = reference.Sample(p, Interpolation::kTrilinear);
+    ASSERT_EQ(result.observed[i] == 1, expected.state == Observation::kObserved) << p.transpose();
+    if (!result.observed[i]) continue;
+    ++observed;
+    EXPECT_EQ(result.distances_m[i], expected.distance_m) << p.transpose();
+    // Returns only shorten free voxels' distances: no blend rises.
+    const float plain_d = without.Sample(p, Interpolation::kTrilinear).distance_m;
+    EXPECT_LE(expected.distance_m, plain_d + 1e-6f) << p.transpose();
+    nearer += expected.distance_m < plain_d - 1e-4f;
+  }
+  EXPECT_GT(observed, points.size() / 3 / 2);
+  EXPECT_GT(nearer, 0u);
+
+  // The sphere obstacle freed: its returns go with it.
+  v1::ClearRegionRequest clear;
+  server::Vec3ToProto({0.3f, 0.2f, 0.0f}, clear.mutable_sphere()->mutable_center_m());
+  clear.mutable_sphere()->set_radius_m(0.8);
+  clear.set_clear_to(v1::CLEAR_TO_FREE);
+  v1::ClearRegionReply cleared;
+  ASSERT_TRUE(f.client().ClearRegion(clear, &cleared).ok());
+  const float centre[3] = {0.3f, 0.2f, 0.0f};
+  client::DistanceResult r;
+  ASSERT_TRUE(f.client().QueryDistance(centre, &r, false, v1::INTERPOLATION_NEAREST).ok());
+  EXPECT_EQ(r.observed[0], 1);
+  EXPECT_GT(r.distances_m[0], 0.3f);
 }
 
 TEST(Service, StreamScansIntegratesEveryScanAndCountsRefusals) {

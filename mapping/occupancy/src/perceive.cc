@@ -5,6 +5,7 @@
 #include <string>
 
 #include "clearance/mapping/esdf_integrator.h"
+#include "clearance/mapping/surface_returns.h"
 #include "clearance/mapping/tsdf_integrator.h"
 
 namespace clearance {
@@ -40,12 +41,14 @@ Expected<PerceivedMap> PerceiveScene(const RayCastable& world, const std::vector
     CLEARANCE_ASSIGN_OR_RETURN(out.occupancy, OccupancyMap::Create(oc));
   }
   auto tsdf = std::make_shared<TsdfLayer>(voxel);
+  SurfaceReturns returns(voxel);
   for (const Transform& T : views) {
     const DepthImage depth = RenderDepth(world, config.camera, T);
     if (config.esdf) {
       const auto t0 = std::chrono::steady_clock::now();
       CLEARANCE_ASSIGN_OR_RETURN(IntegrationReport r, integrator->IntegrateDepth(depth, config.camera, T, tsdf.get()));
       (void)r;
+      if (config.return_sites) returns.AddDepth(depth, config.camera, T, tc.min_ray_length_m, tc.max_ray_length_m);
       out.integrate_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     }
     if (out.occupancy != nullptr) {
@@ -59,9 +62,11 @@ Expected<PerceivedMap> PerceiveScene(const RayCastable& world, const std::vector
   ec.edge_sites = config.edge_sites;
   ec.frontier_sites = config.frontier_sites;
   ec.tsdf_bound_m = config.tsdf_bound ? tc.truncation_m : 0.0f;
+  ec.return_sites = config.return_sites;
   auto esdf = std::make_shared<EsdfLayer>(voxel);
   const auto t0 = std::chrono::steady_clock::now();
   CLEARANCE_ASSIGN_OR_RETURN(std::unique_ptr<EsdfUpdater> updater, EsdfUpdater::Create(EsdfUpdaterType::kBatch, ec));
+  updater->set_returns(&returns);
   CLEARANCE_ASSIGN_OR_RETURN(EsdfUpdateReport report, updater->Rebuild(*tsdf, esdf.get()));
   (void)report;
   out.integrate_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();

@@ -7,6 +7,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <limits>
 
 #include "clearance/mapping/esdf_field.h"
 #include "clearance/mapping/scene.h"
@@ -122,6 +124,62 @@ TEST(PerceiveScene, NearestReturnsAndTheTsdfBoundShrinkTheOverstatementPastEdges
     EXPECT_LT(after->mean_m, before->mean_m);
     EXPECT_LT(std::abs(after->mean_m), 0.004);
     EXPECT_LT(after->largest_m, 0.7 * 0.02);
+  }
+}
+
+// EsdfConfig::return_sites on top: the returns the cameras measured past the turned cube's
+// corners and the can's rim are nearer than any crossing there. Every voxel they change holds
+// the distance to a measured point, so no nearer than the truth. Measured (the previous test's
+// `nearest` map without / with return sites): cube over 12.6 / 6.8 mm at worst, mean 0.78 /
+// −0.18 mm; can 7.7 / 5.4 mm, mean 0.02 / −0.67 mm (its largest underestimate, 10.1 mm, is the
+// TSDF bound's and stays).
+TEST(PerceiveScene, ReturnSitesShrinkTheOverstatementPastCornersAndRims) {
+  const std::pair<const char*, Primitive> objects[] = {
+      {"7 cm cube turned 30 degrees", Primitive::Box({0, 0, 0}, {0.035f, 0.035f, 0.035f},
+                                                     Eigen::Quaternionf(Eigen::AngleAxisf(0.5236f, Vec3f(0.3f, 0.2f, 1.0f).normalized())))},
+      {"can (r 3 cm, h 14 cm)", Primitive::Cylinder({0, 0, 0}, 0.03f, 0.07f)}};
+  for (const auto& [name, object] : objects) {
+    SCOPED_TRACE(name);
+    PerceiveConfig nearest = Harness(2.0f, 1.0f);
+    nearest.edge_sites = true;
+    nearest.depth_edge_m = 0.02f;
+    nearest.depth_edge_nearest_return = true;
+    nearest.tsdf_bound = true;
+    PerceiveConfig returns = nearest;
+    returns.return_sites = true;
+    Expected<FaceError> before = SurfaceError(object, nearest), after = SurfaceError(object, returns);
+    ASSERT_TRUE(before.has_value()) << before.error().ToString();
+    ASSERT_TRUE(after.has_value()) << after.error().ToString();
+    std::printf("%s: over at worst %.1f -> %.1f mm, |error| %.1f -> %.1f mm, mean %.2f -> %.2f mm\n", name,
+                1000 * before->over_m, 1000 * after->over_m, 1000 * before->largest_m, 1000 * after->largest_m,
+                1000 * before->mean_m, 1000 * after->mean_m);
+    EXPECT_LT(after->over_m, 0.8 * before->over_m);
+    EXPECT_LT(after->mean_m, before->mean_m);
+    EXPECT_LT(after->largest_m, 0.7 * 0.02);
+
+    // The voxels the returns changed, against the exact distance to the scene's surfaces.
+    Scene scene;
+    scene.Add(object);
+    testing::AddClosedRoom(&scene, 1.5f);
+    const std::vector<Transform> views = testing::SphereOfViews({0, 0, 0}, 1.0f, 24);
+    Expected<PerceivedMap> a = PerceiveScene(SceneRayCaster(scene), views, nearest);
+    Expected<PerceivedMap> b = PerceiveScene(SceneRayCaster(scene), views, returns);
+    ASSERT_TRUE(a.has_value() && b.has_value());
+    size_t changed = 0;
+    b->esdf->ForEachBlock([&](const BlockIndex& index, const EsdfBlock& block) {
+      const EsdfBlock* old = a->esdf->GetBlock(index);
+      ASSERT_NE(old, nullptr);
+      for (int i = 0; i < kVoxelsPerBlock; ++i) {
+        const float d = std::abs(block.voxels[i].distance_m);
+        if (!block.voxels[i].observed() || !(d < std::abs(old->voxels[i].distance_m) - 1e-6f)) continue;
+        ++changed;
+        const Vec3f c = VoxelCenter(GlobalVoxelFromBlockAndVoxel(index, VoxelFromLinear(i)), 0.02f);
+        float truth = std::numeric_limits<float>::infinity();
+        for (const Primitive& p : scene.primitives()) truth = std::min(truth, std::abs(p.SignedDistance(c)));
+        ASSERT_GE(d, truth - 1e-4f) << "voxel at " << c.transpose();
+      }
+    });
+    EXPECT_GT(changed, 100u);
   }
 }
 

@@ -9,6 +9,8 @@
 
 namespace clearance {
 
+class SurfaceReturns;
+
 /// How the ESDF is kept up to date.
 enum class EsdfUpdaterType {
   kIncremental,  // wavefronts from the touched blocks, tracking each voxel's nearest site
@@ -51,11 +53,20 @@ struct EsdfConfig {
   // away), while a projective distance runs along a viewing ray to some surface. Elsewhere the
   // TSDF is not used: behind thin objects views from their front pull it far under the truth.
   float tsdf_bound_m{0.0f};
+  // Batch only: the measured returns kept per voxel (SurfaceReturns, handed over by
+  // EsdfUpdater::set_returns) are sites too — each is offered to every observed free voxel within
+  // 3 voxels of it, which takes its distance where that is nearer than its own (inside voxels keep
+  // theirs: shortening them would raise the blend of cells across the surface). Past a turned box's
+  // corners and a cylinder's rims the grid's crossings lie up to a voxel from the corner or rim;
+  // the returns the cameras measured there do not. A return is on a surface, so the field stays
+  // at or above the truth (noise aside): thin objects keep their width, unlike with the TSDF.
+  // Only returns in voxels where the TSDF still sees a surface (SurfaceReturns::SurfaceNear).
+  bool return_sites{false};
 
   SiteRule site_rule() const { return {edge_sites, frontier_sites}; }
   Status Validate() const;
   /// Validate, and whether `type` supports every field (edge_sites, frontier_sites: not the
-  /// incremental updater; tsdf_bound_m: the batch one only).
+  /// incremental updater; tsdf_bound_m, return_sites: the batch one only).
   Status ValidateFor(EsdfUpdaterType type) const;
 };
 
@@ -83,6 +94,7 @@ struct EsdfUpdateReport {
   BlockSet updated_blocks;      // ESDF blocks whose voxels were (re)computed
   BlockSet removed_blocks;      // ESDF blocks removed with their TSDF blocks
   size_t sites{0};              // surface sites the field was computed from
+  size_t return_voxels{0};      // voxels whose returns were offered (EsdfConfig::return_sites)
   size_t voxels_updated{0};     // voxels written
   double update_ms{0.0};        // wall time
 };
@@ -108,12 +120,17 @@ class EsdfUpdater {
   /// starts from.
   virtual void Adopt(const EsdfLayer& esdf) {}
 
+  /// The returns EsdfConfig::return_sites reads in every later Update and Rebuild (not owned;
+  /// must outlive those calls; nullptr: none). Ignored without return_sites.
+  void set_returns(const SurfaceReturns* returns) { returns_ = returns; }
+
   virtual EsdfUpdaterType type() const = 0;
   const EsdfConfig& config() const { return config_; }
 
  protected:
   explicit EsdfUpdater(const EsdfConfig& config) : config_(config) {}
   EsdfConfig config_;
+  const SurfaceReturns* returns_{nullptr};
 };
 
 }  // namespace clearance

@@ -18,6 +18,7 @@ struct PerceiveConfig {
   bool edge_sites{false};         // ESDF sites at box edges and corners (EsdfConfig::edge_sites)
   bool frontier_sites{false};     // unobserved space as ESDF surface (EsdfConfig::frontier_sites)
   bool tsdf_bound{false};         // past convex edges, TSDF distances bound ESDF ones (EsdfConfig::tsdf_bound_m = τ)
+  bool return_sites{false};       // the measured returns are ESDF sites too (EsdfConfig::return_sites)
   float depth_edge_m{0.0f};       // TSDF: a depth edge's far side carves short (TsdfConfig::depth_edge_m); 0 = off
   int depth_edge_px{1};           // ... and the pixels this near it (TsdfConfig::depth_edge_px); >= 1
   bool depth_edge_nearest_return{false};  // ... or takes the nearest return's distance (TsdfConfig::depth_edge_nearest_return)

@@ -1,0 +1,114 @@
+// SurfaceReturns: which measured points a voxel keeps, which returns of a scan it takes, and
+// when it forgets them.
+
+#include "clearance/mapping/surface_returns.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+#include <random>
+#include <vector>
+
+namespace clearance {
+namespace {
+
+constexpr float kVoxel = 0.02f;
+
+// Diagonal k of SurfaceReturns: bit a of k set means negative along axis a.
+Vec3f Diagonal(int k) { return Vec3f((k & 1) ? -1 : 1, (k & 2) ? -1 : 1, (k & 4) ? -1 : 1); }
+
+// Points on the three faces of a box corner that lies inside voxel (0, 0, 0), and the corner:
+// each diagonal keeps the brute-force farthest point along it, the (+, +, +) one the corner.
+TEST(SurfaceReturns, KeepsTheReturnsFarthestAlongEachDiagonal) {
+  const Vec3f corner(0.015f, 0.013f, 0.017f);
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  std::vector<Vec3f> points;
+  for (int i = 0; i < 300; ++i) {
+    Vec3f p(u(rng) * corner.x(), u(rng) * corner.y(), u(rng) * corner.z());
+    p[i % 3] = corner[i % 3];  // on the face x, y or z = the corner's
+    points.push_back(p);
+  }
+  points.insert(points.begin() + 150, corner);
+  SurfaceReturns returns(kVoxel);
+  for (const Vec3f& p : points) returns.Add(p);
+  returns.Add({0.03f, 0.001f, 0.001f});  // the next voxel along x
+  ASSERT_EQ(returns.num_voxels(), 2u);
+  bool found = false;
+  returns.ForEachVoxel([&](const GlobalVoxelIndex& g, const SurfaceReturns::Points& kept) {
+    if (g != GlobalVoxelIndex{0, 0, 0}) {
+      EXPECT_EQ(g, (GlobalVoxelIndex{1, 0, 0}));
+      for (const Vec3f& p : kept) EXPECT_EQ(p, Vec3f(0.03f, 0.001f, 0.001f));
+      return;
+    }
+    found = true;
+    for (int k = 0; k < SurfaceReturns::kKept; ++k) {
+      float best = -std::numeric_limits<float>::infinity();
+      for (const Vec3f& p : points) best = std::max(best, Diagonal(k).dot(p));
+      EXPECT_FLOAT_EQ(Diagonal(k).dot(kept[k]), best) << "diagonal " << k;
+      bool added = false;
+      for (const Vec3f& p : points) added |= p == kept[k];
+      EXPECT_TRUE(added) << "diagonal " << k << " keeps a point never added";
+    }
+    EXPECT_EQ(kept[0], corner);
+  });
+  EXPECT_TRUE(found);
+}
+
+// The returns a TSDF integrator fuses: finite depths within [min, max] along the optical axis
+// (depth images) or in range from the sensor (point clouds), put in the world by the pose.
+TEST(SurfaceReturns, AddsTheReturnsAnIntegratorFuses) {
+  const PinholeCamera camera{4, 2, 2.0f, 2.0f, 1.5f, 0.5f};
+  DepthImage depth{4, 2, {std::numeric_limits<float>::quiet_NaN(), 0.0f, -1.0f,
+                          std::numeric_limits<float>::infinity(), 0.05f, 6.0f, 1.0f, 2.0f}};
+  Transform T = Transform::Identity();
+  T.translate(Vec3f(1.0f, 0.0f, 0.0f));
+  T.rotate(Eigen::AngleAxisf(0.5f, Vec3f::UnitZ()));
+  SurfaceReturns returns(kVoxel);
+  EXPECT_EQ(returns.AddDepth(depth, camera, T, 0.1f, 5.0f), 2u);  // pixels (2, 1) and (3, 1)
+  ASSERT_EQ(returns.num_voxels(), 2u);
+  std::vector<Vec3f> expected = {T * (camera.RayThroughPixel(2, 1) * 1.0f), T * (camera.RayThroughPixel(3, 1) * 2.0f)};
+  returns.ForEachVoxel([&](const GlobalVoxelIndex& g, const SurfaceReturns::Points& kept) {
+    const bool first = g == GlobalVoxelFromPoint(expected[0], 1.0f / kVoxel);
+    EXPECT_TRUE(first || g == GlobalVoxelFromPoint(expected[1], 1.0f / kVoxel));
+    for (const Vec3f& p : kept) EXPECT_TRUE(p.isApprox(expected[first ? 0 : 1], 1e-6f));
+  });
+
+  PointCloud cloud;
+  cloud.points_S = {{0.0f, 0.0f, 0.05f}, {0.0f, 3.0f, 4.5f}, {std::numeric_limits<float>::quiet_NaN(), 0.0f, 1.0f},
+                    {0.0f, 0.0f, 1.0f}};
+  SurfaceReturns from_cloud(kVoxel);
+  EXPECT_EQ(from_cloud.AddPoints(cloud, T, 0.1f, 5.0f), 1u);  // too close, 5.4 m too far, NaN
+  EXPECT_EQ(from_cloud.num_voxels(), 1u);
+}
+
+// A voxel's returns stay while the TSDF has observed voxels of both signs within a voxel of it;
+// a voxel carved free, unobserved or in a removed block forgets them.
+TEST(SurfaceReturns, PruneForgetsVoxelsWhereTheTsdfSeesNoSurface) {
+  TsdfLayer tsdf(kVoxel);
+  TsdfBlock* block = tsdf.AllocateBlock({0, 0, 0});
+  // A floor: voxels with z < 3 inside, the rest free; the block's +x half unobserved.
+  for (int i = 0; i < kVoxelsPerBlock; ++i) {
+    const VoxelIndex v = VoxelFromLinear(i);
+    block->voxels[i].distance_m = (static_cast<float>(v.z) - 2.5f) * kVoxel;
+    block->voxels[i].weight = v.x < 4 ? 1.0f : 0.0f;
+  }
+  SurfaceReturns returns(kVoxel);
+  const auto at = [](int x, int y, int z) { return Vec3f((x + 0.5f) * kVoxel, (y + 0.5f) * kVoxel, (z + 0.5f) * kVoxel); };
+  returns.Add(at(1, 1, 3));   // on the floor: stays
+  returns.Add(at(1, 1, 2));   // just under it: stays
+  returns.Add(at(1, 1, 6));   // high above: forgotten
+  returns.Add(at(6, 1, 3));   // unobserved: forgotten
+  returns.Add(at(1, 1, 20));  // no block: forgotten
+  EXPECT_TRUE(SurfaceReturns::SurfaceNear(tsdf, {1, 1, 3}, 1e-4f));
+  EXPECT_FALSE(SurfaceReturns::SurfaceNear(tsdf, {1, 1, 5}, 1e-4f));
+  EXPECT_EQ(returns.Prune(tsdf, 1e-4f), 3u);
+  EXPECT_EQ(returns.num_voxels(), 2u);
+  tsdf.RemoveBlock({0, 0, 0});
+  EXPECT_EQ(returns.Prune(tsdf, 1e-4f), 2u);
+  EXPECT_EQ(returns.num_voxels(), 0u);
+}
+
+}  // namespace
+}  // namespace clearance
