@@ -98,6 +98,9 @@ struct Tally {
   int escape_touches{0};                  // of those, paths whose escape segments themselves touch the primitives
   int true_endpoint_touches{0};           // solved problems whose start or goal itself touches the primitives
   int at_preferred{0};                    // solved problems whose path clears the preferred margin
+  // Problems whose start and goal are both free of the primitives (exact check): the ones a
+  // collision-free path can exist for.
+  int free_endpoints{0}, free_endpoints_solved{0}, free_endpoints_gt_free{0};
 };
 
 void AddTally(JsonObject* json, const std::string& prefix, const Tally& t) {
@@ -130,6 +133,17 @@ void AddTally(JsonObject* json, const std::string& prefix, const Tally& t) {
   }
   if (t.true_endpoint_touches > 0) json->Add(prefix + "solved_with_endpoint_touching_primitives", t.true_endpoint_touches);
   if (t.at_preferred > 0) json->Add(prefix + "solved_at_preferred_margin", t.at_preferred);
+  if (t.free_endpoints < t.problems) {
+    // Some start or goal itself touches the primitives (a spherized robot's pose in a scene made
+    // for its meshes): no path to it can be free. The rates over the others.
+    json->Add(prefix + "problems_with_free_endpoints", t.free_endpoints);
+    json->Add(prefix + "success_rate_free_endpoints",
+              t.free_endpoints ? double(t.free_endpoints_solved) / t.free_endpoints : 0.0);
+    if (t.free_endpoints_solved > 0) {
+      json->Add(prefix + "gt_collision_free_rate_free_endpoints",
+                double(t.free_endpoints_gt_free) / t.free_endpoints_solved);
+    }
+  }
   if (!t.solved_ms.empty()) {
     json->Add(prefix + "solved_plan_ms_median", Median(t.solved_ms));
     json->Add(prefix + "solved_ompl_ms_median", Median(t.ompl_ms));
@@ -594,6 +608,12 @@ int RunPlan(int argc, char** argv) {
           t->endpoint_true_clearance_mm.push_back(true_clearance_mm);
         }
         ++t->problems;
+        const bool free_ends = std::min(true_start, true_goal) > 0.0f;
+        t->free_endpoints += free_ends;
+        if (free_ends && r.ok()) {
+          ++t->free_endpoints_solved;
+          t->free_endpoints_gt_free += gt_free;
+        }
         ++t->codes[planning::PlanCodeName(r.code)];
         t->plan_ms.push_back(ms);
         t->checks += static_cast<double>(r.state_checks);
