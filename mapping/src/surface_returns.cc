@@ -47,8 +47,10 @@ size_t SurfaceReturns::AddDepth(const DepthImage& depth, const PinholeCamera& ca
 size_t SurfaceReturns::AddPoints(const PointCloud& cloud, const Transform& T_W_S, float min_range_m,
                                  float max_range_m) {
   size_t added = 0;
-  for (const Vec3f& p_S : cloud.points_S) {
+  for (size_t i = 0; i < cloud.points_S.size(); ++i) {
+    const Vec3f& p_S = cloud.points_S[i];
     if (!p_S.allFinite()) continue;
+    if (!cloud.confidence.empty() && !(cloud.confidence[i] > 0.0f)) continue;  // the sensor vouches nothing
     const float range = p_S.norm();
     if (range < min_range_m || range > max_range_m) continue;
     Add(T_W_S * p_S);

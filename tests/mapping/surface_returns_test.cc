@@ -81,6 +81,10 @@ TEST(SurfaceReturns, AddsTheReturnsAnIntegratorFuses) {
   SurfaceReturns from_cloud(kVoxel);
   EXPECT_EQ(from_cloud.AddPoints(cloud, T, 0.1f, 5.0f), 1u);  // too close, 5.4 m too far, NaN
   EXPECT_EQ(from_cloud.num_voxels(), 1u);
+  cloud.points_S.push_back({0.0f, 0.5f, 1.0f});
+  cloud.confidence = {1.0f, 1.0f, 1.0f, 1.0f, 0.0f};  // the new point: no confidence, no return
+  EXPECT_EQ(from_cloud.AddPoints(cloud, T, 0.1f, 5.0f), 1u);
+  EXPECT_EQ(from_cloud.num_voxels(), 1u);
 }
 
 // A voxel's returns stay while the TSDF has observed voxels of both signs within a voxel of it;

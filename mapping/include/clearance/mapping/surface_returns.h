@@ -31,7 +31,8 @@ class SurfaceReturns {
   /// [min_range_m, max_range_m] — the ones a TSDF integrator fuses; returns how many.
   size_t AddDepth(const DepthImage& depth, const PinholeCamera& camera, const Transform& T_W_S, float min_range_m,
                   float max_range_m);
-  /// The same for points measured from T_W_S (range: distance from the sensor origin).
+  /// The same for points measured from T_W_S (range: distance from the sensor origin); points
+  /// whose confidence is 0 are no returns.
   size_t AddPoints(const PointCloud& cloud, const Transform& T_W_S, float min_range_m, float max_range_m);
 
   /// Whether the TSDF still sees a surface at g: its 3×3×3 neighbourhood holds observed voxels on
