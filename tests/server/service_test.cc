@@ -44,6 +44,60 @@ std::vector<float> RoomPoints() {
   return xyz;
 }
 
+// The mapping core's work in process: `mc`'s integrators and updater fed the scans `first`
+// (view, as a point cloud?) and then every view as a depth image (what Map sends), from the
+// poses as the service decodes them — with, under esdf.return_sites, the returns kept and pruned
+// as the daemon keeps them (*return_voxels: how many voxels hold some).
+void FuseAsTheCore(const server::MapCoreConfig& mc, std::initializer_list<std::pair<int, bool>> first, TsdfLayer* tsdf,
+                   EsdfLayer* esdf, size_t* return_voxels = nullptr) {
+  auto depth_integrator = *TsdfIntegrator::Create(mc.depth_integrator, mc.tsdf);
+  auto cloud_integrator = *TsdfIntegrator::Create(mc.point_cloud_integrator, mc.tsdf);
+  auto updater = *EsdfUpdater::Create(mc.esdf_updater, mc.esdf);
+  SurfaceReturns returns(mc.voxel_size_m);
+  if (mc.esdf.return_sites) updater->set_returns(&returns);
+  const Scene scene = ServiceScene();
+  const auto views = RingOfViews(Vec3f::Zero(), 1.6f, 0.4f, kViews);
+  auto fuse = [&](int i, bool as_cloud) {
+    const DepthImage d = RenderDepth(SceneRayCaster(scene), SmallCamera(), views[i]);
+    const Transform T = *server::PoseFromProto(DepthRequest(i, kViews, true).sensor_pose(), "pose");
+    const PointCloud cloud = DepthToPointCloud(d, SmallCamera());
+    auto report = as_cloud ? cloud_integrator->IntegratePoints(cloud, T, tsdf)
+                           : depth_integrator->IntegrateDepth(d, SmallCamera(), T, tsdf);
+    ASSERT_TRUE(report.has_value());
+    if (mc.esdf.return_sites && as_cloud) {
+      returns.AddPoints(cloud, T, mc.tsdf.min_ray_length_m, mc.tsdf.max_ray_length_m);
+    } else if (mc.esdf.return_sites) {
+      returns.AddDepth(d, SmallCamera(), T, mc.tsdf.min_ray_length_m, mc.tsdf.max_ray_length_m);
+    }
+    returns.Prune(*tsdf, mc.esdf.min_weight);
+    ASSERT_TRUE(updater->Update(*tsdf, report->touched_blocks, report->removed_blocks, esdf).has_value());
+  };
+  for (const auto& [view, as_cloud] : first) ASSERT_NO_FATAL_FAILURE(fuse(view, as_cloud));
+  for (int i = 0; i < kViews; ++i) ASSERT_NO_FATAL_FAILURE(fuse(i, false));
+  if (return_voxels != nullptr) *return_voxels = returns.num_voxels();
+}
+
+// The service's trilinear distances at RoomPoints against `reference`'s: the same observed state
+// everywhere, the same distance and gradient (bit for bit) where observed, at more than half the
+// points. *result: the service's answer.
+void ExpectTheServiceAnswersAs(client::Client& c, const EsdfField& reference, client::DistanceResult* result) {
+  const std::vector<float> points = RoomPoints();
+  ASSERT_TRUE(c.QueryDistance(points, result).ok());
+  ASSERT_EQ(result->distances_m.size(), points.size() / 3);
+  ASSERT_EQ(result->gradients.size(), points.size());
+  size_t observed = 0;
+  for (size_t i = 0; i < result->distances_m.size(); ++i) {
+    const Vec3f p(points[3 * i], points[3 * i + 1], points[3 * i + 2]);
+    const DistanceSample expected = reference.Sample(p, Interpolation::kTrilinear);
+    ASSERT_EQ(result->observed[i] == 1, expected.state == Observation::kObserved) << p.transpose();
+    if (!result->observed[i]) continue;
+    ++observed;
+    EXPECT_EQ(result->distances_m[i], expected.distance_m) << p.transpose();
+    EXPECT_EQ(result->gradients[3 * i], expected.gradient_W.x()) << p.transpose();
+  }
+  EXPECT_GT(observed, points.size() / 3 / 2);
+}
+
 TEST(Service, IntegrationRaisesTheVersionAndAnswersEqualTheMappingCore) {
   ServiceFixture f(ServiceFixture::DefaultOptions());  // incremental ESDF, one update per waited scan
   const uint64_t v0 = Version(f.client());
@@ -64,40 +118,10 @@ TEST(Service, IntegrationRaisesTheVersionAndAnswersEqualTheMappingCore) {
   TsdfLayer tsdf(kVoxel);
   EsdfLayer esdf(kVoxel);
   const server::MapCoreConfig& mc = f.core().config();
-  auto depth_integrator = *TsdfIntegrator::Create(mc.depth_integrator, mc.tsdf);
-  auto cloud_integrator = *TsdfIntegrator::Create(mc.point_cloud_integrator, mc.tsdf);
-  auto updater = *EsdfUpdater::Create(mc.esdf_updater, mc.esdf);
-  const Scene scene = ServiceScene();
-  const auto views = RingOfViews(Vec3f::Zero(), 1.6f, 0.4f, kViews);
-  auto fuse = [&](int i, bool as_cloud) {
-    const DepthImage d = RenderDepth(SceneRayCaster(scene), SmallCamera(), views[i]);
-    const Transform T = *server::PoseFromProto(DepthRequest(i, kViews, true).sensor_pose(), "pose");
-    auto report = as_cloud ? cloud_integrator->IntegratePoints(DepthToPointCloud(d, SmallCamera()), T, &tsdf)
-                           : depth_integrator->IntegrateDepth(d, SmallCamera(), T, &tsdf);
-    ASSERT_TRUE(report.has_value());
-    ASSERT_TRUE(updater->Update(tsdf, report->touched_blocks, report->removed_blocks, &esdf).has_value());
-  };
-  fuse(0, false);
-  fuse(1, true);
-  for (int i = 0; i < kViews; ++i) fuse(i, false);
+  ASSERT_NO_FATAL_FAILURE(FuseAsTheCore(mc, {{0, false}, {1, true}}, &tsdf, &esdf));
   const EsdfField reference(std::make_shared<const EsdfLayer>(esdf.ShareBlocks()), mc.esdf.max_distance_m);
-
-  const std::vector<float> points = RoomPoints();
   client::DistanceResult result;
-  ASSERT_TRUE(f.client().QueryDistance(points, &result).ok());
-  ASSERT_EQ(result.distances_m.size(), points.size() / 3);
-  ASSERT_EQ(result.gradients.size(), points.size());
-  size_t observed = 0;
-  for (size_t i = 0; i < result.distances_m.size(); ++i) {
-    const Vec3f p(points[3 * i], points[3 * i + 1], points[3 * i + 2]);
-    const DistanceSample expected = reference.Sample(p, Interpolation::kTrilinear);
-    ASSERT_EQ(result.observed[i] == 1, expected.state == Observation::kObserved) << p.transpose();
-    if (!result.observed[i]) continue;
-    ++observed;
-    EXPECT_EQ(result.distances_m[i], expected.distance_m) << p.transpose();
-    EXPECT_EQ(result.gradients[3 * i], expected.gradient_W.x()) << p.transpose();
-  }
-  EXPECT_GT(observed, points.size() / 3 / 2);
+  ASSERT_NO_FATAL_FAILURE(ExpectTheServiceAnswersAs(f.client(), reference, &result));
 
   // A sphere around a free point is free; one in front of the sphere obstacle that reaches 0.1 m
   // into it is not.
@@ -129,54 +153,26 @@ TEST(Service, ReturnSitesGiveTheMappingCoresFieldAndAreForgottenWhereSpaceIsFree
   const server::MapCoreConfig& mc = f.core().config();
   TsdfLayer tsdf(kVoxel);
   EsdfLayer esdf(kVoxel), plain(kVoxel);
-  SurfaceReturns returns(kVoxel);
-  auto depth_integrator = *TsdfIntegrator::Create(mc.depth_integrator, mc.tsdf);
-  auto cloud_integrator = *TsdfIntegrator::Create(mc.point_cloud_integrator, mc.tsdf);
-  auto updater = *EsdfUpdater::Create(mc.esdf_updater, mc.esdf);
-  updater->set_returns(&returns);
-  const Scene scene = ServiceScene();
-  const auto views = RingOfViews(Vec3f::Zero(), 1.6f, 0.4f, kViews);
-  auto fuse = [&](int i, bool as_cloud) {
-    const DepthImage d = RenderDepth(SceneRayCaster(scene), SmallCamera(), views[i]);
-    const Transform T = *server::PoseFromProto(DepthRequest(i, kViews, true).sensor_pose(), "pose");
-    const PointCloud cloud = DepthToPointCloud(d, SmallCamera());
-    auto report = as_cloud ? cloud_integrator->IntegratePoints(cloud, T, &tsdf)
-                           : depth_integrator->IntegrateDepth(d, SmallCamera(), T, &tsdf);
-    ASSERT_TRUE(report.has_value());
-    if (as_cloud) {
-      returns.AddPoints(cloud, T, mc.tsdf.min_ray_length_m, mc.tsdf.max_ray_length_m);
-    } else {
-      returns.AddDepth(d, SmallCamera(), T, mc.tsdf.min_ray_length_m, mc.tsdf.max_ray_length_m);
-    }
-    returns.Prune(tsdf, mc.esdf.min_weight);
-    ASSERT_TRUE(updater->Update(tsdf, report->touched_blocks, report->removed_blocks, &esdf).has_value());
-  };
-  fuse(1, true);
-  for (int i = 0; i < kViews; ++i) fuse(i, false);
-  ASSERT_GT(returns.num_voxels(), 100u);
+  size_t return_voxels = 0;
+  ASSERT_NO_FATAL_FAILURE(FuseAsTheCore(mc, {{1, true}}, &tsdf, &esdf, &return_voxels));
+  ASSERT_GT(return_voxels, 100u);
   EsdfConfig no_returns = mc.esdf;
   no_returns.return_sites = false;
   ASSERT_TRUE((*EsdfUpdater::Create(mc.esdf_updater, no_returns))->Rebuild(tsdf, &plain).has_value());
   const EsdfField reference(std::make_shared<const EsdfLayer>(esdf.ShareBlocks()), mc.esdf.max_distance_m);
   const EsdfField without(std::make_shared<const EsdfLayer>(plain.ShareBlocks()), mc.esdf.max_distance_m);
-
-  const std::vector<float> points = RoomPoints();
   client::DistanceResult result;
-  ASSERT_TRUE(f.client().QueryDistance(points, &result).ok());
-  size_t observed = 0, nearer = 0;
+  ASSERT_NO_FATAL_FAILURE(ExpectTheServiceAnswersAs(f.client(), reference, &result));
+  // Returns only shorten free voxels' distances: no blend rises.
+  const std::vector<float> points = RoomPoints();
+  size_t nearer = 0;
   for (size_t i = 0; i < result.distances_m.size(); ++i) {
-    const Vec3f p(points[3 * i], points[3 * i + 1], points[3 * i + 2]);
-    const DistanceSample expected = reference.Sample(p, Interpolation::kTrilinear);
-    ASSERT_EQ(result.observed[i] == 1, expected.state == Observation::kObserved) << p.transpose();
     if (!result.observed[i]) continue;
-    ++observed;
-    EXPECT_EQ(result.distances_m[i], expected.distance_m) << p.transpose();
-    // Returns only shorten free voxels' distances: no blend rises.
+    const Vec3f p(points[3 * i], points[3 * i + 1], points[3 * i + 2]);
     const float plain_d = without.Sample(p, Interpolation::kTrilinear).distance_m;
-    EXPECT_LE(expected.distance_m, plain_d + 1e-6f) << p.transpose();
-    nearer += expected.distance_m < plain_d - 1e-4f;
+    EXPECT_LE(result.distances_m[i], plain_d + 1e-6f) << p.transpose();
+    nearer += result.distances_m[i] < plain_d - 1e-4f;
   }
-  EXPECT_GT(observed, points.size() / 3 / 2);
   EXPECT_GT(nearer, 0u);
 
   // The sphere obstacle freed: its returns go with it.

@@ -36,14 +36,22 @@ PerceiveConfig Harness(float truncation_voxels, float dropoff_voxels) {
   return config;
 }
 
-// `object` in a closed room, seen from 24 views around it; the ESDF at observed points 1 to 4 cm
-// from its surface (with depth edges on, a point whose trilinear cell holds a voxel no pixel
-// fused is drawn again).
-Expected<FaceError> SurfaceError(const Primitive& object, const PerceiveConfig& config, float view_radius_m = 1.0f) {
+// `object` in a closed room, as the views see it.
+Scene ObjectInARoom(const Primitive& object, float view_radius_m) {
   Scene scene;
   scene.Add(object);
   testing::AddClosedRoom(&scene, std::max(1.5f, view_radius_m + 0.5f));
-  CLEARANCE_ASSIGN_OR_RETURN(PerceivedMap seen, PerceiveScene(SceneRayCaster(scene), testing::SphereOfViews({0, 0, 0}, view_radius_m, 24), config));
+  return scene;
+}
+
+// The scene perceived from 24 views around the object.
+Expected<PerceivedMap> Perceive(const Scene& scene, const PerceiveConfig& config, float view_radius_m) {
+  return PerceiveScene(SceneRayCaster(scene), testing::SphereOfViews({0, 0, 0}, view_radius_m, 24), config);
+}
+
+// The ESDF of `seen` at observed points 1 to 4 cm from `object`'s surface (with depth edges on, a
+// point whose trilinear cell holds a voxel no pixel fused is drawn again).
+Expected<FaceError> SurfaceError(const Primitive& object, const PerceivedMap& seen, const PerceiveConfig& config) {
   const EsdfField field(seen.esdf, config.max_distance_m);
   CLEARANCE_ASSIGN_OR_RETURN(std::vector<testing::SurfaceSample> samples,
                              testing::ErrorsNearSurface(field, object, 0.4f, 0.01f, 0.04f, 4000, 3,
@@ -56,6 +64,35 @@ Expected<FaceError> SurfaceError(const Primitive& object, const PerceiveConfig& 
   }
   e.mean_m /= static_cast<double>(samples.size());
   return e;
+}
+
+// `object` in a closed room, seen from 24 views around it, and the error near it.
+Expected<FaceError> SurfaceError(const Primitive& object, const PerceiveConfig& config, float view_radius_m = 1.0f) {
+  CLEARANCE_ASSIGN_OR_RETURN(PerceivedMap seen, Perceive(ObjectInARoom(object, view_radius_m), config, view_radius_m));
+  return SurfaceError(object, seen, config);
+}
+
+// A turned cube and a can: convex edges, corners and a rim off the voxel grid.
+std::vector<std::pair<const char*, Primitive>> TurnedCubeAndCan() {
+  return {{"7 cm cube turned 30 degrees", Primitive::Box({0, 0, 0}, {0.035f, 0.035f, 0.035f},
+                                                         Eigen::Quaternionf(Eigen::AngleAxisf(0.5236f, Vec3f(0.3f, 0.2f, 1.0f).normalized())))},
+          {"can (r 3 cm, h 14 cm)", Primitive::Cylinder({0, 0, 0}, 0.03f, 0.07f)}};
+}
+
+// Truncation 2, edge sites, depth edges whose far sides take the nearest return, the TSDF bound.
+PerceiveConfig NearestReturns() {
+  PerceiveConfig config = Harness(2.0f, 1.0f);
+  config.edge_sites = true;
+  config.depth_edge_m = 0.02f;
+  config.depth_edge_nearest_return = true;
+  config.tsdf_bound = true;
+  return config;
+}
+
+void PrintChange(const char* name, const FaceError& before, const FaceError& after) {
+  std::printf("%s: over at worst %.1f -> %.1f mm, |error| %.1f -> %.1f mm, mean %.2f -> %.2f mm\n", name,
+              1000 * before.over_m, 1000 * after.over_m, 1000 * before.largest_m, 1000 * after.largest_m,
+              1000 * before.mean_m, 1000 * after.mean_m);
 }
 
 // Near a box's faces the mapped distance is within a few millimetres of the truth; near its edges
@@ -102,24 +139,15 @@ TEST(PerceiveScene, DistancesNearABoxAreWithinAVoxelOfTheTruth) {
 // with both): cube over 17.2 / 12.6 mm at worst, mean 4.14 / 0.78 mm; can 11.8 / 7.7 mm, mean
 // 1.35 / 0.02 mm, its largest underestimate 10.1 mm with both.
 TEST(PerceiveScene, NearestReturnsAndTheTsdfBoundShrinkTheOverstatementPastEdges) {
-  const std::pair<const char*, Primitive> objects[] = {
-      {"7 cm cube turned 30 degrees", Primitive::Box({0, 0, 0}, {0.035f, 0.035f, 0.035f},
-                                                     Eigen::Quaternionf(Eigen::AngleAxisf(0.5236f, Vec3f(0.3f, 0.2f, 1.0f).normalized())))},
-      {"can (r 3 cm, h 14 cm)", Primitive::Cylinder({0, 0, 0}, 0.03f, 0.07f)}};
-  for (const auto& [name, object] : objects) {
+  for (const auto& [name, object] : TurnedCubeAndCan()) {
     SCOPED_TRACE(name);
     PerceiveConfig plain = Harness(2.0f, 1.0f);
     plain.edge_sites = true;
-    PerceiveConfig nearest = plain;
-    nearest.depth_edge_m = 0.02f;
-    nearest.depth_edge_nearest_return = true;
-    nearest.tsdf_bound = true;
+    const PerceiveConfig nearest = NearestReturns();
     Expected<FaceError> before = SurfaceError(object, plain), after = SurfaceError(object, nearest);
     ASSERT_TRUE(before.has_value()) << before.error().ToString();
     ASSERT_TRUE(after.has_value()) << after.error().ToString();
-    std::printf("%s: over at worst %.1f -> %.1f mm, |error| %.1f -> %.1f mm, mean %.2f -> %.2f mm\n", name,
-                1000 * before->over_m, 1000 * after->over_m, 1000 * before->largest_m, 1000 * after->largest_m,
-                1000 * before->mean_m, 1000 * after->mean_m);
+    PrintChange(name, *before, *after);
     EXPECT_LT(after->over_m, before->over_m);
     EXPECT_LT(after->mean_m, before->mean_m);
     EXPECT_LT(std::abs(after->mean_m), 0.004);
@@ -134,37 +162,24 @@ TEST(PerceiveScene, NearestReturnsAndTheTsdfBoundShrinkTheOverstatementPastEdges
 // −0.18 mm; can 7.7 / 5.4 mm, mean 0.02 / −0.67 mm (its largest underestimate, 10.1 mm, is the
 // TSDF bound's and stays).
 TEST(PerceiveScene, ReturnSitesShrinkTheOverstatementPastCornersAndRims) {
-  const std::pair<const char*, Primitive> objects[] = {
-      {"7 cm cube turned 30 degrees", Primitive::Box({0, 0, 0}, {0.035f, 0.035f, 0.035f},
-                                                     Eigen::Quaternionf(Eigen::AngleAxisf(0.5236f, Vec3f(0.3f, 0.2f, 1.0f).normalized())))},
-      {"can (r 3 cm, h 14 cm)", Primitive::Cylinder({0, 0, 0}, 0.03f, 0.07f)}};
-  for (const auto& [name, object] : objects) {
+  for (const auto& [name, object] : TurnedCubeAndCan()) {
     SCOPED_TRACE(name);
-    PerceiveConfig nearest = Harness(2.0f, 1.0f);
-    nearest.edge_sites = true;
-    nearest.depth_edge_m = 0.02f;
-    nearest.depth_edge_nearest_return = true;
-    nearest.tsdf_bound = true;
+    const PerceiveConfig nearest = NearestReturns();
     PerceiveConfig returns = nearest;
     returns.return_sites = true;
-    Expected<FaceError> before = SurfaceError(object, nearest), after = SurfaceError(object, returns);
+    const Scene scene = ObjectInARoom(object, 1.0f);
+    Expected<PerceivedMap> a = Perceive(scene, nearest, 1.0f), b = Perceive(scene, returns, 1.0f);
+    ASSERT_TRUE(a.has_value()) << a.error().ToString();
+    ASSERT_TRUE(b.has_value()) << b.error().ToString();
+    Expected<FaceError> before = SurfaceError(object, *a, nearest), after = SurfaceError(object, *b, returns);
     ASSERT_TRUE(before.has_value()) << before.error().ToString();
     ASSERT_TRUE(after.has_value()) << after.error().ToString();
-    std::printf("%s: over at worst %.1f -> %.1f mm, |error| %.1f -> %.1f mm, mean %.2f -> %.2f mm\n", name,
-                1000 * before->over_m, 1000 * after->over_m, 1000 * before->largest_m, 1000 * after->largest_m,
-                1000 * before->mean_m, 1000 * after->mean_m);
+    PrintChange(name, *before, *after);
     EXPECT_LT(after->over_m, 0.8 * before->over_m);
     EXPECT_LT(after->mean_m, before->mean_m);
     EXPECT_LT(after->largest_m, 0.7 * 0.02);
 
     // The voxels the returns changed, against the exact distance to the scene's surfaces.
-    Scene scene;
-    scene.Add(object);
-    testing::AddClosedRoom(&scene, 1.5f);
-    const std::vector<Transform> views = testing::SphereOfViews({0, 0, 0}, 1.0f, 24);
-    Expected<PerceivedMap> a = PerceiveScene(SceneRayCaster(scene), views, nearest);
-    Expected<PerceivedMap> b = PerceiveScene(SceneRayCaster(scene), views, returns);
-    ASSERT_TRUE(a.has_value() && b.has_value());
     size_t changed = 0;
     b->esdf->ForEachBlock([&](const BlockIndex& index, const EsdfBlock& block) {
       const EsdfBlock* old = a->esdf->GetBlock(index);
