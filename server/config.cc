@@ -9,6 +9,8 @@
 #include <set>
 #include <sstream>
 
+#include "clearance/planning/optimizer.h"
+
 namespace clearance::server {
 namespace {
 
@@ -132,6 +134,8 @@ void VisitFields(Config& c, V&& v) {
   v("tsdf", "min_weight", c.map.tsdf.min_weight, "lighter voxels are unobserved; >= 0");
   v("tsdf", "start_voxel_subsampling", c.map.tsdf.start_voxel_subsampling, "fast integrator start grid; >= 1");
   v("tsdf", "threads", c.map.tsdf.threads, "integration threads; >= 1");
+  v("tsdf", "max_blocks_per_scan", c.map.tsdf.max_blocks_per_scan,
+    "a scan whose frustum could touch more blocks is refused; >= 1");
   v("esdf", "max_distance_m", c.map.esdf.max_distance_m, "distances saturate here; > 0");
   v("esdf", "min_weight", c.map.esdf.min_weight, "TSDF voxels lighter than this are unobserved; > 0");
   v("esdf", "threads", c.map.esdf.threads, "batch transform threads; >= 1");
@@ -156,6 +160,11 @@ void VisitFields(Config& c, V&& v) {
   v("service", "autosave_s", c.service.autosave_s, "autosave period, seconds; 0 = off");
   v("service", "max_planning_time_s", c.service.max_planning_time_s, "largest Plan budget, seconds; > 0");
   v("service", "max_robots", c.service.max_robots, "robots loaded at once; >= 1");
+  v("service", "max_robot_links", c.service.max_robot_links, "links of one robot's URDF; >= 1");
+  v("service", "max_robot_spheres", c.service.max_robot_spheres, "collision spheres of one robot; >= 1");
+  v("service", "max_motion_samples", c.service.max_motion_samples,
+    "states one CheckMotions/CheckTrajectory may sample; in [1, 1073741824]");
+  v("service", "max_waypoints", c.service.max_waypoints, "waypoints per trajectory, seed or optimisation; in [3, 10000]");
   v("service", "port_file", c.service.port_file, "write the bound port here once listening");
 }
 
@@ -184,6 +193,18 @@ Status ServiceConfig::Validate() const {
     return InvalidArgument("service.max_planning_time_s must be > 0, got " + std::to_string(max_planning_time_s));
   }
   if (max_robots < 1) return InvalidArgument("service.max_robots must be >= 1, got " + std::to_string(max_robots));
+  if (max_robot_links < 1) return InvalidArgument("service.max_robot_links must be >= 1, got " + std::to_string(max_robot_links));
+  if (max_robot_spheres < 1) {
+    return InvalidArgument("service.max_robot_spheres must be >= 1, got " + std::to_string(max_robot_spheres));
+  }
+  if (max_motion_samples < 1 || max_motion_samples > (int64_t{1} << 30)) {
+    return InvalidArgument("service.max_motion_samples must be in [1, 1073741824], got " +
+                           std::to_string(max_motion_samples));
+  }
+  if (max_waypoints < 3 || max_waypoints > planning::OptimizerConfig::kMaxWaypoints) {
+    return InvalidArgument("service.max_waypoints must be in [3, " + std::to_string(planning::OptimizerConfig::kMaxWaypoints) +
+                           "], got " + std::to_string(max_waypoints));
+  }
   if (autosave_s > 0.0 && map_file.empty()) return InvalidArgument("service.autosave_s needs service.map_file");
   return Status::Ok();
 }

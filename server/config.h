@@ -25,6 +25,10 @@ struct ServiceConfig {
   double autosave_s{0.0};        // save map_file this often when the map changed; 0 = off; >= 0
   double max_planning_time_s{60.0};  // the largest planning budget one Plan may ask for; > 0
   int max_robots{32};            // robots loaded at once (LoadRobot beyond: RESOURCE_EXHAUSTED); >= 1
+  int max_robot_links{1024};     // links of one LoadRobot's URDF; >= 1
+  int max_robot_spheres{4096};   // collision spheres of one robot (given or fitted); >= 1
+  int64_t max_motion_samples{10'000'000};  // states one CheckMotions/CheckTrajectory samples; in [1, 2^30]
+  int max_waypoints{10000};      // waypoints of a CheckTrajectory, Optimize seed or optimizer.waypoints; >= 3
   std::string port_file;         // when set, the bound port is written here once listening
 
   Status Validate() const;

@@ -53,7 +53,17 @@ void Vec3ToProto(const Vec3f& v, v1::Vec3* out) {
   out->set_z(v.z());
 }
 
-Expected<Transform> PoseFromProto(const v1::Pose& pose, const std::string& field) {
+Status CheckCoordinates(const Vec3f& v, const std::string& field, float max_coordinate_m) {
+  for (int a = 0; a < 3; ++a) {
+    if (!(std::abs(v[a]) <= max_coordinate_m)) {
+      return InvalidArgument(field + "." + "xyz"[a] + " = " + Num(v[a]) + " is outside the map's range ±" +
+                             Num(max_coordinate_m) + " m (2^19 voxels; float32 values)");
+    }
+  }
+  return Status::Ok();
+}
+
+Expected<Transform> PoseFromProto(const v1::Pose& pose, const std::string& field, float max_coordinate_m) {
   if (!pose.has_translation_m()) return InvalidArgument(field + ".translation_m is missing");
   if (!pose.has_rotation()) return InvalidArgument(field + ".rotation is missing");
   if (!Finite(pose.translation_m())) return InvalidArgument(field + ".translation_m is not finite");
@@ -71,6 +81,7 @@ Expected<Transform> PoseFromProto(const v1::Pose& pose, const std::string& field
                    .normalized()
                    .toRotationMatrix();
   T.translation() = Vec3FromProto(pose.translation_m());
+  CLEARANCE_RETURN_IF_ERROR(CheckCoordinates(T.translation(), field + ".translation_m", max_coordinate_m));
   return T;
 }
 
@@ -83,13 +94,13 @@ void PoseToProto(const Transform& T, v1::Pose* pose) {
   pose->mutable_rotation()->set_z(q.z());
 }
 
-Expected<Scan> ScanFromProto(const v1::IntegrateDepthRequest& request, int64_t max_points) {
+Expected<Scan> ScanFromProto(const v1::IntegrateDepthRequest& request, int64_t max_points, float max_coordinate_m) {
   Scan scan;
   scan.is_depth = true;
   scan.sensor_id = request.sensor_id();
   scan.stamp_ns = request.stamp_ns();
   if (!request.has_sensor_pose()) return InvalidArgument("sensor_pose is missing");
-  CLEARANCE_ASSIGN_OR_RETURN(scan.T_W_S, PoseFromProto(request.sensor_pose(), "sensor_pose"));
+  CLEARANCE_ASSIGN_OR_RETURN(scan.T_W_S, PoseFromProto(request.sensor_pose(), "sensor_pose", max_coordinate_m));
   if (!request.has_depth()) return InvalidArgument("depth is missing");
   const v1::DepthImage& d = request.depth();
   if (d.width_px() == 0 || d.height_px() == 0) {
@@ -144,14 +155,15 @@ Expected<Scan> ScanFromProto(const v1::IntegrateDepthRequest& request, int64_t m
   return scan;
 }
 
-Expected<Scan> ScanFromProto(const v1::IntegratePointCloudRequest& request, int64_t max_points) {
+Expected<Scan> ScanFromProto(const v1::IntegratePointCloudRequest& request, int64_t max_points, float max_coordinate_m) {
   Scan scan;
   scan.is_depth = false;
   scan.sensor_id = request.sensor_id();
   scan.stamp_ns = request.stamp_ns();
   if (!request.has_sensor_pose()) return InvalidArgument("sensor_pose is missing");
-  CLEARANCE_ASSIGN_OR_RETURN(scan.T_W_S, PoseFromProto(request.sensor_pose(), "sensor_pose"));
-  CLEARANCE_ASSIGN_OR_RETURN(scan.cloud.points_S, PointsFromBytes(request.points_xyz_f32(), "points_xyz_f32", max_points));
+  CLEARANCE_ASSIGN_OR_RETURN(scan.T_W_S, PoseFromProto(request.sensor_pose(), "sensor_pose", max_coordinate_m));
+  CLEARANCE_ASSIGN_OR_RETURN(scan.cloud.points_S,
+                             PointsFromBytes(request.points_xyz_f32(), "points_xyz_f32", max_points, max_coordinate_m));
   const std::string& c = request.confidence_f32();
   if (!c.empty()) {
     if (c.size() != scan.cloud.points_S.size() * 4) {
@@ -171,7 +183,8 @@ Expected<Scan> ScanFromProto(const v1::IntegratePointCloudRequest& request, int6
   return scan;
 }
 
-Expected<std::vector<Vec3f>> PointsFromBytes(const std::string& bytes, const std::string& field, int64_t max_count) {
+Expected<std::vector<Vec3f>> PointsFromBytes(const std::string& bytes, const std::string& field, int64_t max_count,
+                                             float max_coordinate_m) {
   if (bytes.empty()) return InvalidArgument(field + " is empty");
   if (bytes.size() % 12 != 0) {
     return InvalidArgument(field + " has " + std::to_string(bytes.size()) +
@@ -186,11 +199,13 @@ Expected<std::vector<Vec3f>> PointsFromBytes(const std::string& bytes, const std
   std::memcpy(static_cast<void*>(points.data()), bytes.data(), bytes.size());
   for (size_t i = 0; i < n; ++i) {
     if (!points[i].allFinite()) return InvalidArgument(field + ": point " + std::to_string(i) + " is not finite");
+    CLEARANCE_RETURN_IF_ERROR(CheckCoordinates(points[i], field + ": point " + std::to_string(i), max_coordinate_m));
   }
   return points;
 }
 
-Expected<std::vector<Sphere>> SpheresFromBytes(const std::string& bytes, const std::string& field, int64_t max_count) {
+Expected<std::vector<Sphere>> SpheresFromBytes(const std::string& bytes, const std::string& field, int64_t max_count,
+                                               float max_coordinate_m) {
   if (bytes.empty()) return InvalidArgument(field + " is empty");
   if (bytes.size() % 16 != 0) {
     return InvalidArgument(field + " has " + std::to_string(bytes.size()) +
@@ -207,6 +222,12 @@ Expected<std::vector<Sphere>> SpheresFromBytes(const std::string& bytes, const s
     if (!spheres[i].allFinite()) return InvalidArgument(field + ": sphere " + std::to_string(i) + " is not finite");
     if (spheres[i].w() < 0.0f) {
       return InvalidArgument(field + ": sphere " + std::to_string(i) + " has negative radius " + Num(spheres[i].w()));
+    }
+    CLEARANCE_RETURN_IF_ERROR(
+        CheckCoordinates(spheres[i].head<3>(), field + ": sphere " + std::to_string(i), max_coordinate_m));
+    if (!(spheres[i].w() <= max_coordinate_m)) {
+      return InvalidArgument(field + ": sphere " + std::to_string(i) + " has radius " + Num(spheres[i].w()) +
+                             ", more than the map's range " + Num(max_coordinate_m) + " m");
     }
   }
   return spheres;
@@ -238,34 +259,40 @@ Expected<ClearTo> ClearToFromProto(int value, const std::string& field) {
   return InvalidArgument(field + " must be CLEAR_TO_UNKNOWN or CLEAR_TO_FREE, got " + std::to_string(value));
 }
 
-Expected<Region> BoxFromProto(const v1::Box& box, const std::string& field) {
+Expected<Region> BoxFromProto(const v1::Box& box, const std::string& field, float max_coordinate_m) {
   if (!box.has_min_m() || !box.has_max_m()) return InvalidArgument(field + " needs min_m and max_m");
   if (!Finite(box.min_m()) || !Finite(box.max_m())) return InvalidArgument(field + " is not finite");
   Region region = Region::Box(Vec3FromProto(box.min_m()), Vec3FromProto(box.max_m()));
+  CLEARANCE_RETURN_IF_ERROR(CheckCoordinates(region.min_m, field + ".min_m", max_coordinate_m));
+  CLEARANCE_RETURN_IF_ERROR(CheckCoordinates(region.max_m, field + ".max_m", max_coordinate_m));
   if (Status s = region.Validate(); !s.ok()) return InvalidArgument(field + ": " + s.message());
   return region;
 }
 
-Expected<Region> RegionFromProto(const v1::ClearRegionRequest& request) {
+Expected<Region> RegionFromProto(const v1::ClearRegionRequest& request, float max_coordinate_m) {
   switch (request.region_case()) {
-    case v1::ClearRegionRequest::kBox: return BoxFromProto(request.box(), "box");
+    case v1::ClearRegionRequest::kBox: return BoxFromProto(request.box(), "box", max_coordinate_m);
     case v1::ClearRegionRequest::kSphere: {
       const v1::SphereRegion& s = request.sphere();
       if (!s.has_center_m() || !Finite(s.center_m())) return InvalidArgument("sphere.center_m is missing or not finite");
       if (!std::isfinite(s.radius_m()) || s.radius_m() <= 0.0) {
         return InvalidArgument("sphere.radius_m must be finite and > 0, got " + Num(s.radius_m()));
       }
-      return Region::Sphere(Vec3FromProto(s.center_m()), static_cast<float>(s.radius_m()));
+      const Region sphere = Region::Sphere(Vec3FromProto(s.center_m()), static_cast<float>(s.radius_m()));
+      CLEARANCE_RETURN_IF_ERROR(CheckCoordinates(sphere.lower(), "sphere (centre − radius)", max_coordinate_m));
+      CLEARANCE_RETURN_IF_ERROR(CheckCoordinates(sphere.upper(), "sphere (centre + radius)", max_coordinate_m));
+      return sphere;
     }
     case v1::ClearRegionRequest::REGION_NOT_SET: break;
   }
   return InvalidArgument("region is missing: set box or sphere");
 }
 
-Expected<std::pair<std::string, Primitive>> ObstacleFromProto(const v1::Obstacle& o, const std::string& field) {
+Expected<std::pair<std::string, Primitive>> ObstacleFromProto(const v1::Obstacle& o, const std::string& field,
+                                                              float max_coordinate_m) {
   if (o.id().empty()) return InvalidArgument(field + ".id is empty");
   if (!o.has_pose()) return InvalidArgument(field + ".pose is missing");
-  CLEARANCE_ASSIGN_OR_RETURN(Transform T, PoseFromProto(o.pose(), field + ".pose"));
+  CLEARANCE_ASSIGN_OR_RETURN(Transform T, PoseFromProto(o.pose(), field + ".pose", max_coordinate_m));
   Primitive p;
   p.T_W_P = T;
   switch (o.type()) {
@@ -275,6 +302,7 @@ Expected<std::pair<std::string, Primitive>> ObstacleFromProto(const v1::Obstacle
         return InvalidArgument(field + ".half_extents_m is missing or not finite");
       }
       p.half_extents_m = Vec3FromProto(o.half_extents_m());
+      CLEARANCE_RETURN_IF_ERROR(CheckCoordinates(p.half_extents_m, field + ".half_extents_m", max_coordinate_m));
       break;
     case v1::PRIMITIVE_TYPE_SPHERE:
       p.type = PrimitiveType::kSphere;
@@ -284,9 +312,15 @@ Expected<std::pair<std::string, Primitive>> ObstacleFromProto(const v1::Obstacle
       p.type = PrimitiveType::kCylinder;
       p.radius_m = static_cast<float>(o.radius_m());
       p.half_height_m = static_cast<float>(o.half_height_m());
+      if (!(std::abs(p.half_height_m) <= max_coordinate_m)) {
+        return InvalidArgument(field + ".half_height_m = " + Num(o.half_height_m()) + " is outside the map's range");
+      }
       break;
     case v1::PRIMITIVE_TYPE_PLANE: p.type = PrimitiveType::kPlane; break;
     default: return InvalidArgument(field + ".type must be a PRIMITIVE_TYPE_* other than UNSPECIFIED, got " + std::to_string(o.type()));
+  }
+  if (p.type != PrimitiveType::kPlane && !(std::abs(p.radius_m) <= max_coordinate_m)) {
+    return InvalidArgument(field + ".radius_m = " + Num(o.radius_m()) + " is outside the map's range");
   }
   if (Status s = p.Validate(); !s.ok()) return InvalidArgument(field + ": " + s.message());
   return std::make_pair(o.id(), p);

@@ -80,6 +80,8 @@ int RunDaemon(const DaemonConfig& config) {
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;
   int port = 0;
+  // No SO_REUSEPORT: a second daemon on a taken address must fail, not split the clients' calls.
+  builder.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, 0);
   builder.AddListeningPort(sc.listen_address, credentials, &port);
   builder.SetMaxReceiveMessageSize(static_cast<int>(sc.max_message_bytes));
   builder.SetMaxSendMessageSize(static_cast<int>(sc.max_message_bytes));
@@ -87,7 +89,11 @@ int RunDaemon(const DaemonConfig& config) {
   builder.RegisterService(&planning_service);
   std::unique_ptr<grpc::Server> server = builder.BuildAndStart();
   if (server == nullptr || port == 0) {
-    return fail(Status(StatusCode::kUnavailable, "cannot listen on " + sc.listen_address));
+    std::fprintf(stderr,
+                 "clearanced: cannot listen on %s: the address is in use (another clearanced?) or not available "
+                 "here; choose another with --listen or service.listen_address\n",
+                 sc.listen_address.c_str());
+    return 2;
   }
   if (!sc.port_file.empty()) {
     const std::string tmp = sc.port_file + ".tmp";

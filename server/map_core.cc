@@ -79,6 +79,12 @@ void MapCore::Shutdown() {
 }
 
 Expected<ScanTicket> MapCore::SubmitScan(Scan scan) {
+  // The scan's work is bounded before it is queued, so that a caller that does not wait hears of it.
+  const TsdfConfig& tsdf = scan.is_depth ? depth_integrator_->config() : cloud_integrator_->config();
+  CLEARANCE_RETURN_IF_ERROR(CheckScanBudget(scan.is_depth ? EstimateDepthScanBlocks(scan.depth, scan.camera, tsdf,
+                                                                                    config_.voxel_size_m)
+                                                          : EstimateCloudScanBlocks(scan.cloud, tsdf, config_.voxel_size_m),
+                                            tsdf));
   ScanTicket ticket;
   std::shared_ptr<std::promise<Expected<ScanResult>>> dropped;
   {
@@ -111,29 +117,38 @@ Expected<ScanTicket> MapCore::SubmitScan(Scan scan) {
   return ticket;
 }
 
-Expected<std::pair<uint64_t, size_t>> MapCore::RunControl(std::function<Status(uint64_t*)> apply) {
+Expected<std::pair<uint64_t, size_t>> MapCore::RunControl(std::function<Status(uint64_t*)> apply,
+                                                           const Deadline& deadline) {
   auto done = std::make_shared<std::promise<Expected<std::pair<uint64_t, size_t>>>>();
   auto future = done->get_future();
   {
     std::lock_guard<std::mutex> lock(mutex_);
     if (stopping_) return Status(StatusCode::kUnavailable, "the daemon is shutting down");
-    queue_.push_back(Control{std::move(apply), std::move(done)});
+    queue_.push_back(Control{std::move(apply), std::move(done), deadline});
   }
   wake_.notify_one();
+  // Wait in slices so that a cancelled call stops waiting too; a command that has not started by
+  // then is dropped by the mapping thread (it checks the same deadline).
+  while (future.wait_for(std::chrono::milliseconds(20)) != std::future_status::ready) {
+    if (deadline.Expired()) {
+      return deadline.Check("the map command (it is dropped unless the mapping thread had started it)");
+    }
+  }
   return future.get();
 }
 
-Expected<uint64_t> MapCore::SetObstacles(std::vector<std::pair<std::string, Primitive>> obstacles) {
+Expected<uint64_t> MapCore::SetObstacles(std::vector<std::pair<std::string, Primitive>> obstacles,
+                                         const Deadline& deadline) {
   CLEARANCE_ASSIGN_OR_RETURN(auto result, RunControl([this, obstacles = std::move(obstacles)](uint64_t*) -> Status {
     KnownObstacles next = obstacles_;  // all or nothing
     for (const auto& [id, primitive] : obstacles) CLEARANCE_RETURN_IF_ERROR(next.Set(id, primitive));
     obstacles_ = std::move(next);
     return Status::Ok();
-  }));
+  }, deadline));
   return result.first;
 }
 
-Expected<uint64_t> MapCore::RemoveObstacles(std::vector<std::string> ids) {
+Expected<uint64_t> MapCore::RemoveObstacles(std::vector<std::string> ids, const Deadline& deadline) {
   CLEARANCE_ASSIGN_OR_RETURN(auto result, RunControl([this, ids = std::move(ids)](uint64_t*) -> Status {
     KnownObstacles next = obstacles_;
     for (size_t i = 0; i < ids.size(); ++i) {
@@ -141,11 +156,11 @@ Expected<uint64_t> MapCore::RemoveObstacles(std::vector<std::string> ids) {
     }
     obstacles_ = std::move(next);
     return Status::Ok();
-  }));
+  }, deadline));
   return result.first;
 }
 
-Expected<uint64_t> MapCore::ClearMap() {
+Expected<uint64_t> MapCore::ClearMap(const Deadline& deadline) {
   CLEARANCE_ASSIGN_OR_RETURN(auto result, RunControl([this](uint64_t*) -> Status {
     tsdf_->Clear();
     esdf_->Clear();
@@ -155,11 +170,12 @@ Expected<uint64_t> MapCore::ClearMap() {
     std::lock_guard<std::mutex> lock(mutex_);
     stats_.surface_sites = 0;
     return Status::Ok();
-  }));
+  }, deadline));
   return result.first;
 }
 
-Expected<std::pair<uint64_t, size_t>> MapCore::ClearRegion(const Region& region, ClearTo clear_to) {
+Expected<std::pair<uint64_t, size_t>> MapCore::ClearRegion(const Region& region, ClearTo clear_to,
+                                                           const Deadline& deadline) {
   CLEARANCE_RETURN_IF_ERROR(region.Validate());
   return RunControl([this, region, clear_to](uint64_t* changed) -> Status {
     CLEARANCE_ASSIGN_OR_RETURN(ClearRegionReport report,
@@ -167,11 +183,15 @@ Expected<std::pair<uint64_t, size_t>> MapCore::ClearRegion(const Region& region,
                                                static_cast<size_t>(config_.max_clear_voxels), tsdf_.get()));
     *changed = report.voxels_changed;
     return UpdateEsdf(report.touched_blocks, report.removed_blocks);
-  });
+  }, deadline);
 }
 
-Expected<uint64_t> MapCore::Replace(io::LoadedMap map) {
+Expected<uint64_t> MapCore::Replace(io::LoadedMap map, const Deadline& deadline) {
   if (map.tsdf == nullptr || map.esdf == nullptr) return InvalidArgument("loaded map has no layers");
+  if (map.tsdf->voxel_size_m() != config_.voxel_size_m || map.esdf->voxel_size_m() != config_.voxel_size_m) {
+    return FailedPrecondition("the map file's voxel size " + std::to_string(map.tsdf->voxel_size_m()) +
+                              " m is not the daemon's map.voxel_size_m " + std::to_string(config_.voxel_size_m) + " m");
+  }
   auto shared = std::make_shared<io::LoadedMap>(std::move(map));
   CLEARANCE_ASSIGN_OR_RETURN(auto result, RunControl([this, shared](uint64_t*) -> Status {
     CLEARANCE_ASSIGN_OR_RETURN(std::unique_ptr<EsdfUpdater> updater, MakeEsdfUpdater());
@@ -190,7 +210,7 @@ Expected<uint64_t> MapCore::Replace(io::LoadedMap map) {
       (void)report;
     }
     return Status::Ok();
-  }));
+  }, deadline));
   return result.first;
 }
 
@@ -340,6 +360,11 @@ void MapCore::Loop() {
       continue;
     }
     uint64_t changed = 0;
+    if (Status late = control->deadline.Check("the map command (dropped: it waited in the queue past its caller's deadline)");
+        !late.ok()) {
+      control->done->set_value(late);
+      continue;
+    }
     Status s = control->apply(&changed);
     if (!s.ok()) {
       control->done->set_value(s);

@@ -15,6 +15,7 @@
 #include <variant>
 #include <vector>
 
+#include "clearance/mapping/deadline.h"
 #include "clearance/mapping/esdf_integrator.h"
 #include "clearance/mapping/io/map_file.h"
 #include "clearance/mapping/known_obstacles.h"
@@ -110,17 +111,21 @@ class MapCore {
   MapCore(const MapCore&) = delete;
   MapCore& operator=(const MapCore&) = delete;
 
-  /// Queues a scan. RESOURCE_EXHAUSTED when the queue is full (policy kReject); UNAVAILABLE
-  /// after Shutdown.
+  /// Queues a scan. RESOURCE_EXHAUSTED when the queue is full (policy kReject) or when the scan
+  /// could touch more than tsdf.max_blocks_per_scan blocks; UNAVAILABLE after Shutdown.
   Expected<ScanTicket> SubmitScan(Scan scan);
   /// These wait until the mapping thread has applied them and return the version that holds
-  /// the change. Nothing changes when they fail.
-  Expected<uint64_t> SetObstacles(std::vector<std::pair<std::string, Primitive>> obstacles);
-  Expected<uint64_t> RemoveObstacles(std::vector<std::string> ids);
-  Expected<uint64_t> ClearMap();
-  Expected<std::pair<uint64_t, size_t>> ClearRegion(const Region& region, ClearTo clear_to);
-  /// Replaces the map with a loaded one (read by the caller, not the mapping thread).
-  Expected<uint64_t> Replace(io::LoadedMap map);
+  /// the change. Nothing changes when they fail. A command still queued when `deadline` passes
+  /// is dropped, not run (DEADLINE_EXCEEDED or CANCELLED), and the caller stops waiting then.
+  Expected<uint64_t> SetObstacles(std::vector<std::pair<std::string, Primitive>> obstacles,
+                                  const Deadline& deadline = Deadline::Never());
+  Expected<uint64_t> RemoveObstacles(std::vector<std::string> ids, const Deadline& deadline = Deadline::Never());
+  Expected<uint64_t> ClearMap(const Deadline& deadline = Deadline::Never());
+  Expected<std::pair<uint64_t, size_t>> ClearRegion(const Region& region, ClearTo clear_to,
+                                                    const Deadline& deadline = Deadline::Never());
+  /// Replaces the map with a loaded one (read by the caller, not the mapping thread). Its voxel
+  /// size must be the daemon's (FAILED_PRECONDITION otherwise).
+  Expected<uint64_t> Replace(io::LoadedMap map, const Deadline& deadline = Deadline::Never());
 
   /// Saves the latest snapshot. One save at a time; concurrent callers wait their turn.
   Expected<io::MapSaveReport> Save(const std::string& path);
@@ -145,11 +150,12 @@ class MapCore {
   struct Control {
     std::function<Status(uint64_t* changed_voxels)> apply;  // runs on the mapping thread
     std::shared_ptr<std::promise<Expected<std::pair<uint64_t, size_t>>>> done;
+    Deadline deadline;  // the caller's: past it, the command is dropped
   };
   using Command = std::variant<ScanCommand, Control>;
 
   explicit MapCore(const MapCoreConfig& config);
-  Expected<std::pair<uint64_t, size_t>> RunControl(std::function<Status(uint64_t*)> apply);
+  Expected<std::pair<uint64_t, size_t>> RunControl(std::function<Status(uint64_t*)> apply, const Deadline& deadline);
   void Loop();
   // Mapping thread only.
   void IntegrateScans(std::vector<ScanCommand> scans);

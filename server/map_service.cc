@@ -5,7 +5,9 @@
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <mutex>
 #include <thread>
+#include <vector>
 
 #include "clearance/mapping/io/map_file.h"
 #include "clearance/mapping/mesher.h"
@@ -14,6 +16,13 @@
 
 namespace clearance::server {
 namespace fs = std::filesystem;
+namespace {
+std::string Num(double v) {
+  char b[32];
+  std::snprintf(b, sizeof(b), "%.6g", v);
+  return b;
+}
+}  // namespace
 
 bool SecretsEqual(const std::string& a, const std::string& b) {
   unsigned char diff = a.size() == b.size() ? 0 : 1;
@@ -42,6 +51,30 @@ Status Authorize(const grpc::ServerContext& context, const std::string& auth_tok
   return Status::Ok();
 }
 
+Deadline CallDeadline(grpc::ServerContext* context) {
+  // gRPC's deadline is on the system clock; the Deadline runs on the steady one.
+  const auto system_left = context->deadline() - std::chrono::system_clock::now();
+  Deadline::Clock::time_point at = Deadline::Clock::time_point::max();
+  if (context->deadline() < std::chrono::system_clock::time_point::max() - std::chrono::hours(24 * 365)) {
+    at = Deadline::Clock::now() + std::chrono::duration_cast<Deadline::Clock::duration>(system_left);
+  }
+  struct Poll {
+    std::mutex mutex;
+    Deadline::Clock::time_point next{};
+    bool cancelled{false};
+  };
+  auto poll = std::make_shared<Poll>();
+  return Deadline::At(at, [context, poll] {
+    std::lock_guard<std::mutex> lock(poll->mutex);
+    if (poll->cancelled) return true;
+    const auto now = Deadline::Clock::now();
+    if (now < poll->next) return false;
+    poll->next = now + std::chrono::milliseconds(10);
+    poll->cancelled = context->IsCancelled();
+    return poll->cancelled;
+  });
+}
+
 Expected<std::string> ResolveMapPath(const std::string& directory, const std::string& relative) {
   if (relative.empty()) return InvalidArgument("path is empty");
   if (relative.find('\0') != std::string::npos) return InvalidArgument("path contains a NUL byte");
@@ -57,8 +90,25 @@ Expected<std::string> ResolveMapPath(const std::string& directory, const std::st
   if (ec) return FailedPrecondition("map directory " + directory + " is not usable: " + ec.message());
   const fs::path full = fs::weakly_canonical(base / rel, ec);
   if (ec) return InvalidArgument("path '" + relative + "' cannot be resolved: " + ec.message());
-  auto [b, f] = std::mismatch(base.begin(), base.end(), full.begin(), full.end());
-  if (b != base.end()) return InvalidArgument("path '" + relative + "' leads outside the map directory");
+  auto inside = [&base](const fs::path& p) {
+    return std::mismatch(base.begin(), base.end(), p.begin(), p.end()).first == base.end();
+  };
+  if (!inside(full)) return InvalidArgument("path '" + relative + "' leads outside the map directory");
+  // weakly_canonical resolves the links that lead somewhere; a dangling one it leaves as a name,
+  // and opening it would create its target wherever it points. So every link on the way (and the
+  // journal files SQLite writes beside the map) must lead to something inside the directory.
+  fs::path walk = base;
+  std::vector<fs::path> checks;
+  for (const fs::path& part : rel) checks.push_back(walk /= part);
+  for (const char* suffix : {"-journal", "-wal", "-shm"}) checks.push_back(fs::path(walk.string() + suffix));
+  for (const fs::path& p : checks) {
+    if (!fs::is_symlink(fs::symlink_status(p, ec))) continue;
+    const fs::path target = fs::canonical(p, ec);
+    if (ec || !inside(target)) {
+      return InvalidArgument("path '" + relative + "': " + p.lexically_relative(base).string() +
+                             " is a symbolic link that leads outside the map directory or nowhere");
+    }
+  }
   return full.string();
 }
 
@@ -99,7 +149,7 @@ Status MapServiceImpl::Submit(grpc::ServerContext* context, Scan scan, bool wait
 grpc::Status MapServiceImpl::IntegrateDepth(grpc::ServerContext* context, const v1::IntegrateDepthRequest* request,
                                             v1::IntegrateReply* reply) {
   return Serve(context, "IntegrateDepth", [&]() -> Status {
-    CLEARANCE_ASSIGN_OR_RETURN(Scan scan, ScanFromProto(*request, config_.max_points_per_scan));
+    CLEARANCE_ASSIGN_OR_RETURN(Scan scan, ScanFromProto(*request, config_.max_points_per_scan, max_coordinate_m()));
     return Submit(context, std::move(scan), request->wait_until_integrated(), reply);
   });
 }
@@ -108,7 +158,7 @@ grpc::Status MapServiceImpl::IntegratePointCloud(grpc::ServerContext* context,
                                                  const v1::IntegratePointCloudRequest* request,
                                                  v1::IntegrateReply* reply) {
   return Serve(context, "IntegratePointCloud", [&]() -> Status {
-    CLEARANCE_ASSIGN_OR_RETURN(Scan scan, ScanFromProto(*request, config_.max_points_per_scan));
+    CLEARANCE_ASSIGN_OR_RETURN(Scan scan, ScanFromProto(*request, config_.max_points_per_scan, max_coordinate_m()));
     return Submit(context, std::move(scan), request->wait_until_integrated(), reply);
   });
 }
@@ -130,8 +180,10 @@ grpc::Status MapServiceImpl::StreamScans(grpc::ServerContext* context, grpc::Ser
     while (reader->Read(&message)) {
       ++received;
       Expected<Scan> scan = InvalidArgument("scan is empty: set depth or point_cloud");
-      if (message.has_depth()) scan = ScanFromProto(message.depth(), config_.max_points_per_scan);
-      if (message.has_point_cloud()) scan = ScanFromProto(message.point_cloud(), config_.max_points_per_scan);
+      if (message.has_depth()) scan = ScanFromProto(message.depth(), config_.max_points_per_scan, max_coordinate_m());
+      if (message.has_point_cloud()) {
+        scan = ScanFromProto(message.point_cloud(), config_.max_points_per_scan, max_coordinate_m());
+      }
       if (!scan.has_value()) {
         reject(scan.error());
         continue;
@@ -181,10 +233,11 @@ grpc::Status MapServiceImpl::SetObstacles(grpc::ServerContext* context, const v1
     if (request->obstacles().empty()) return InvalidArgument("obstacles is empty");
     std::vector<std::pair<std::string, Primitive>> obstacles;
     for (int i = 0; i < request->obstacles_size(); ++i) {
-      CLEARANCE_ASSIGN_OR_RETURN(auto o, ObstacleFromProto(request->obstacles(i), "obstacles[" + std::to_string(i) + "]"));
+      CLEARANCE_ASSIGN_OR_RETURN(auto o, ObstacleFromProto(request->obstacles(i), "obstacles[" + std::to_string(i) + "]",
+                                                                 max_coordinate_m()));
       obstacles.push_back(std::move(o));
     }
-    CLEARANCE_ASSIGN_OR_RETURN(uint64_t version, core_->SetObstacles(std::move(obstacles)));
+    CLEARANCE_ASSIGN_OR_RETURN(uint64_t version, core_->SetObstacles(std::move(obstacles), CallDeadline(context)));
     reply->set_map_version(version);
     reply->set_obstacle_count(static_cast<uint32_t>(core_->Latest()->obstacles->size()));
     return Status::Ok();
@@ -199,7 +252,7 @@ grpc::Status MapServiceImpl::RemoveObstacles(grpc::ServerContext* context, const
     for (size_t i = 0; i < ids.size(); ++i) {
       if (ids[i].empty()) return InvalidArgument("ids[" + std::to_string(i) + "] is empty");
     }
-    CLEARANCE_ASSIGN_OR_RETURN(uint64_t version, core_->RemoveObstacles(std::move(ids)));
+    CLEARANCE_ASSIGN_OR_RETURN(uint64_t version, core_->RemoveObstacles(std::move(ids), CallDeadline(context)));
     reply->set_map_version(version);
     reply->set_obstacle_count(static_cast<uint32_t>(core_->Latest()->obstacles->size()));
     return Status::Ok();
@@ -250,7 +303,8 @@ grpc::Status MapServiceImpl::QueryDistance(grpc::ServerContext* context, const v
                                            v1::QueryDistanceReply* reply) {
   return Serve(context, "QueryDistance", [&]() -> Status {
     CLEARANCE_ASSIGN_OR_RETURN(std::vector<Vec3f> points,
-                               PointsFromBytes(request->points_xyz_f32(), "points_xyz_f32", config_.max_queries_per_batch));
+                               PointsFromBytes(request->points_xyz_f32(), "points_xyz_f32", config_.max_queries_per_batch,
+                                               max_coordinate_m()));
     CLEARANCE_ASSIGN_OR_RETURN(Interpolation interpolation, InterpolationFromProto(request->interpolation(), "interpolation"));
     CLEARANCE_ASSIGN_OR_RETURN(UnknownPolicy unknown, UnknownPolicyFromProto(request->unknown_policy(), "unknown_policy"));
     CLEARANCE_ASSIGN_OR_RETURN(auto snapshot, Pin(request->min_map_version()));
@@ -290,7 +344,7 @@ grpc::Status MapServiceImpl::CheckSpheres(grpc::ServerContext* context, const v1
                                           v1::CheckSpheresReply* reply) {
   return Serve(context, "CheckSpheres", [&]() -> Status {
     CLEARANCE_ASSIGN_OR_RETURN(std::vector<Sphere> spheres, SpheresFromBytes(request->spheres_xyzr_f32(), "spheres_xyzr_f32",
-                                                                           config_.max_queries_per_batch));
+                                                                           config_.max_queries_per_batch, max_coordinate_m()));
     if (!std::isfinite(request->margin_m())) return InvalidArgument("margin_m is not finite");
     CLEARANCE_ASSIGN_OR_RETURN(UnknownPolicy unknown, UnknownPolicyFromProto(request->unknown_policy(), "unknown_policy"));
     CLEARANCE_ASSIGN_OR_RETURN(Interpolation interpolation, InterpolationFromProto(request->interpolation(), "interpolation"));
@@ -332,26 +386,30 @@ grpc::Status MapServiceImpl::GetEsdfGrid(grpc::ServerContext* context, const v1:
                                          grpc::ServerWriter<v1::EsdfGridChunk>* writer) {
   return Serve(context, "GetEsdfGrid", [&]() -> Status {
     if (!request->has_box()) return InvalidArgument("box is missing");
-    CLEARANCE_ASSIGN_OR_RETURN(Region box, BoxFromProto(request->box(), "box"));
+    CLEARANCE_ASSIGN_OR_RETURN(Region box, BoxFromProto(request->box(), "box", max_coordinate_m()));
     CLEARANCE_ASSIGN_OR_RETURN(auto snapshot, Pin(request->min_map_version()));
     const float v = snapshot->esdf->voxel_size_m();
     // Voxels whose centres lie in the box.
     const GlobalVoxelIndex lo = GlobalVoxelFromPoint((box.min_m.array() - 0.5f * v).matrix(), 1.0f / v);
     GlobalVoxelIndex first{lo.x + 1, lo.y + 1, lo.z + 1};
     const GlobalVoxelIndex hi = GlobalVoxelFromPoint((box.max_m.array() - 0.5f * v).matrix(), 1.0f / v);
-    const int64_t nx = std::max(0, hi.x - first.x + 1), ny = std::max(0, hi.y - first.y + 1),
-                  nz = std::max(0, hi.z - first.z + 1);
-    if (nx * ny * nz == 0) return InvalidArgument("box contains no voxel centre");
-    if (nx * ny * nz > config_.max_grid_values) {
-      return ResourceExhausted("box holds " + std::to_string(nx * ny * nz) + " voxels, more than service.max_grid_values = " +
-                               std::to_string(config_.max_grid_values));
+    // Indices are within ±2^20 (the box is within the map's range), so the counts are exact in
+    // int64; the product is compared in double before anything is sized by it.
+    const int64_t nx = std::max<int64_t>(0, int64_t{hi.x} - first.x + 1), ny = std::max<int64_t>(0, int64_t{hi.y} - first.y + 1),
+                  nz = std::max<int64_t>(0, int64_t{hi.z} - first.z + 1);
+    const double cells = static_cast<double>(nx) * static_cast<double>(ny) * static_cast<double>(nz);
+    if (cells == 0.0) return InvalidArgument("box contains no voxel centre");
+    if (cells > static_cast<double>(config_.max_grid_values)) {
+      return ResourceExhausted("box holds " + std::to_string(nx) + "x" + std::to_string(ny) + "x" + std::to_string(nz) +
+                               " voxels, more than service.max_grid_values = " + std::to_string(config_.max_grid_values));
     }
+    const Deadline deadline = CallDeadline(context);
     const int64_t per_chunk = request->max_values_per_chunk() == 0 ? (1 << 20) : request->max_values_per_chunk();
     const int64_t slices_per_chunk = std::max<int64_t>(1, per_chunk / (nx * ny));
     std::vector<Vec3f> points;
     std::vector<DistanceSample> samples;
     for (int64_t z0 = 0; z0 < nz; z0 += slices_per_chunk) {
-      if (context->IsCancelled()) return Status(StatusCode::kCancelled, "cancelled by the client");
+      CLEARANCE_RETURN_IF_ERROR(deadline.Check("GetEsdfGrid"));
       const int64_t z1 = std::min(nz, z0 + slices_per_chunk);
       points.clear();
       for (int64_t z = z0; z < z1; ++z)
@@ -387,8 +445,15 @@ grpc::Status MapServiceImpl::GetEsdfSlice(grpc::ServerContext* context, const v1
                                           v1::EsdfSlice* reply) {
   return Serve(context, "GetEsdfSlice", [&]() -> Status {
     if (!std::isfinite(request->z_m())) return InvalidArgument("z_m is not finite");
-    if (!std::isfinite(request->resolution_m()) || request->resolution_m() < 0.0) {
-      return InvalidArgument("resolution_m must be >= 0 (0 = voxel size)");
+    // Checked as the float32 it is used as: 1e-300 is 0 there, 1e39 infinite.
+    const float resolution = static_cast<float>(request->resolution_m());
+    if (!std::isfinite(resolution) || resolution < 0.0f || (request->resolution_m() > 0.0 && resolution < 1e-4f)) {
+      return InvalidArgument("resolution_m must be 0 (the voxel size) or in [1e-4, 3.4e38] m, got " +
+                             std::to_string(request->resolution_m()));
+    }
+    if (!(std::abs(static_cast<float>(request->z_m())) <= max_coordinate_m())) {
+      return InvalidArgument("z_m = " + std::to_string(request->z_m()) + " is outside the map's range ±" +
+                             std::to_string(max_coordinate_m()) + " m");
     }
     CLEARANCE_ASSIGN_OR_RETURN(Interpolation interpolation, InterpolationFromProto(request->interpolation(), "interpolation"));
     CLEARANCE_ASSIGN_OR_RETURN(auto snapshot, Pin(request->min_map_version()));
@@ -397,7 +462,7 @@ grpc::Status MapServiceImpl::GetEsdfSlice(grpc::ServerContext* context, const v1
       v1::Box b = request->bounds();
       b.mutable_min_m()->set_z(0.0);
       b.mutable_max_m()->set_z(1.0);
-      CLEARANCE_ASSIGN_OR_RETURN(Region r, BoxFromProto(b, "bounds"));
+      CLEARANCE_ASSIGN_OR_RETURN(Region r, BoxFromProto(b, "bounds", max_coordinate_m()));
       lo = r.min_m;
       hi = r.max_m;
     } else {
@@ -410,13 +475,15 @@ grpc::Status MapServiceImpl::GetEsdfSlice(grpc::ServerContext* context, const v1
       lo = l.cast<float>() * snapshot->tsdf->block_size_m();
       hi = (h.cast<float>() + Vec3f::Ones()) * snapshot->tsdf->block_size_m();
     }
-    const float res = request->resolution_m() > 0.0 ? static_cast<float>(request->resolution_m()) : snapshot->tsdf->voxel_size_m();
-    const int64_t w = std::max<int64_t>(1, static_cast<int64_t>(std::floor((hi.x() - lo.x()) / res)));
-    const int64_t h = std::max<int64_t>(1, static_cast<int64_t>(std::floor((hi.y() - lo.y()) / res)));
-    if (w * h > config_.max_grid_values) {
-      return ResourceExhausted("slice of " + std::to_string(w) + "x" + std::to_string(h) +
-                               " samples is more than service.max_grid_values = " + std::to_string(config_.max_grid_values));
+    const float res = resolution > 0.0f ? resolution : snapshot->tsdf->voxel_size_m();
+    // Sizes in double first: a fine resolution over a wide box must not wrap an integer.
+    const double wd = std::max(1.0, std::floor((static_cast<double>(hi.x()) - lo.x()) / res));
+    const double hd = std::max(1.0, std::floor((static_cast<double>(hi.y()) - lo.y()) / res));
+    if (wd * hd > static_cast<double>(config_.max_grid_values)) {
+      return ResourceExhausted("slice of " + Num(wd) + "x" + Num(hd) + " samples is more than service.max_grid_values = " +
+                               std::to_string(config_.max_grid_values));
     }
+    const int64_t w = static_cast<int64_t>(wd), h = static_cast<int64_t>(hd);
     const Vec3f origin(lo.x() + 0.5f * res, lo.y() + 0.5f * res, static_cast<float>(request->z_m()));
     std::vector<Vec3f> points;
     points.reserve(w * h);
@@ -498,7 +565,7 @@ grpc::Status MapServiceImpl::LoadMap(grpc::ServerContext* context, const v1::Loa
     CLEARANCE_ASSIGN_OR_RETURN(std::string path, ResolveMapPath(config_.map_directory, request->path()));
     CLEARANCE_ASSIGN_OR_RETURN(io::LoadedMap map, io::LoadMapFile(path));
     const size_t blocks = map.tsdf->num_blocks();
-    CLEARANCE_ASSIGN_OR_RETURN(uint64_t version, core_->Replace(std::move(map)));
+    CLEARANCE_ASSIGN_OR_RETURN(uint64_t version, core_->Replace(std::move(map), CallDeadline(context)));
     reply->set_map_version(version);
     reply->set_blocks(blocks);
     return Status::Ok();
@@ -507,7 +574,7 @@ grpc::Status MapServiceImpl::LoadMap(grpc::ServerContext* context, const v1::Loa
 
 grpc::Status MapServiceImpl::ClearMap(grpc::ServerContext* context, const v1::ClearMapRequest*, v1::ClearMapReply* reply) {
   return Serve(context, "ClearMap", [&]() -> Status {
-    CLEARANCE_ASSIGN_OR_RETURN(uint64_t version, core_->ClearMap());
+    CLEARANCE_ASSIGN_OR_RETURN(uint64_t version, core_->ClearMap(CallDeadline(context)));
     reply->set_map_version(version);
     return Status::Ok();
   });
@@ -516,9 +583,9 @@ grpc::Status MapServiceImpl::ClearMap(grpc::ServerContext* context, const v1::Cl
 grpc::Status MapServiceImpl::ClearRegion(grpc::ServerContext* context, const v1::ClearRegionRequest* request,
                                          v1::ClearRegionReply* reply) {
   return Serve(context, "ClearRegion", [&]() -> Status {
-    CLEARANCE_ASSIGN_OR_RETURN(Region region, RegionFromProto(*request));
+    CLEARANCE_ASSIGN_OR_RETURN(Region region, RegionFromProto(*request, max_coordinate_m()));
     CLEARANCE_ASSIGN_OR_RETURN(ClearTo to, ClearToFromProto(request->clear_to(), "clear_to"));
-    CLEARANCE_ASSIGN_OR_RETURN(auto result, core_->ClearRegion(region, to));
+    CLEARANCE_ASSIGN_OR_RETURN(auto result, core_->ClearRegion(region, to, CallDeadline(context)));
     reply->set_map_version(result.first);
     reply->set_voxels_changed(result.second);
     return Status::Ok();

@@ -4,6 +4,7 @@
 #include <memory>
 #include <string>
 
+#include "clearance/mapping/deadline.h"
 #include "clearance/v1/map_service.grpc.pb.h"
 #include "config.h"
 #include "convert.h"
@@ -41,6 +42,8 @@ class MapServiceImpl final : public v1::MapService::Service {
   grpc::Status Serve(grpc::ServerContext* context, const char* rpc, F&& body);
   Expected<std::shared_ptr<const MapSnapshot>> Pin(uint64_t min_map_version) const;
   Status Submit(grpc::ServerContext* context, Scan scan, bool wait, v1::IntegrateReply* reply);
+  // Every coordinate a request gives lies within this (MaxCoordinateM of the map's voxel size).
+  float max_coordinate_m() const { return MaxCoordinateM(core_->config().voxel_size_m); }
 
   MapCore* core_;
   ServiceConfig config_;
@@ -50,6 +53,10 @@ class MapServiceImpl final : public v1::MapService::Service {
 /// `relative` resolved inside `directory`: refused (INVALID_ARGUMENT) when empty, absolute, or
 /// when it climbs out of the directory ("..", or a symbolic link leading outside).
 Expected<std::string> ResolveMapPath(const std::string& directory, const std::string& relative);
+
+/// The call's deadline and cancellation as a Deadline. Cancellation is polled at most every
+/// 10 ms, under a lock, so that the worker threads a handler splits work over may all ask.
+Deadline CallDeadline(grpc::ServerContext* context);
 
 /// Checks the call's "authorization: Bearer <token>" metadata (`auth_token` empty = no auth).
 Status Authorize(const grpc::ServerContext& context, const std::string& auth_token);

@@ -36,8 +36,9 @@ double MsSince(std::chrono::steady_clock::time_point t0) {
 
 // Packed float64 states of `n` joints; every value finite.
 Expected<std::vector<double>> StatesFromBytes(const std::string& bytes, const RobotModel& model, const std::string& field,
-                                              int64_t max_states) {
+                                              int64_t max_states, const char* limit = "service.max_queries_per_batch") {
   const size_t n = static_cast<size_t>(model.num_joints());
+  if (n == 0) return FailedPrecondition("robot " + model.name() + " has no joints");
   if (bytes.empty()) return InvalidArgument(field + " is empty");
   if (bytes.size() % (n * sizeof(double)) != 0) {
     return InvalidArgument(field + " holds " + std::to_string(bytes.size()) + " bytes, not a multiple of " +
@@ -45,8 +46,8 @@ Expected<std::vector<double>> StatesFromBytes(const std::string& bytes, const Ro
   }
   const size_t count = bytes.size() / (n * sizeof(double));
   if (static_cast<int64_t>(count) > max_states) {
-    return InvalidArgument(field + " holds " + std::to_string(count) + " states, more than service.max_queries_per_batch = " +
-                           std::to_string(max_states));
+    return ResourceExhausted(field + " holds " + std::to_string(count) + " states, more than " + limit + " = " +
+                             std::to_string(max_states));
   }
   std::vector<double> q(count * n);
   std::memcpy(q.data(), bytes.data(), bytes.size());
@@ -103,9 +104,14 @@ Expected<std::vector<double>> JointStateFromProto(const v1::JointState& js, cons
   return q;
 }
 
-Expected<planning::OptimizerConfig> OptimizerFromProto(const v1::OptimizerOptions& o, const std::string& field) {
+Expected<planning::OptimizerConfig> OptimizerFromProto(const v1::OptimizerOptions& o, const std::string& field,
+                                                       int max_waypoints) {
   planning::OptimizerConfig c;
-  if (o.waypoints() != 0) c.waypoints = static_cast<int>(std::min<uint32_t>(o.waypoints(), 100000));
+  if (o.waypoints() > static_cast<uint32_t>(max_waypoints)) {
+    return InvalidArgument(field + ".waypoints " + std::to_string(o.waypoints()) + " is more than service.max_waypoints = " +
+                           std::to_string(max_waypoints));
+  }
+  if (o.waypoints() != 0) c.waypoints = static_cast<int>(o.waypoints());
   if (o.smoothness_weight() != 0.0) c.smoothness_weight = o.smoothness_weight();
   if (o.acceleration_weight() != 0.0) c.acceleration_weight = o.acceleration_weight();
   if (o.obstacle_weight() != 0.0) c.obstacle_weight = o.obstacle_weight();
@@ -179,6 +185,21 @@ std::vector<std::vector<double>> Unpack(const std::vector<double>& packed, int n
   std::vector<std::vector<double>> out(packed.size() / n);
   for (size_t i = 0; i < out.size(); ++i) out[i].assign(packed.begin() + i * n, packed.begin() + (i + 1) * n);
   return out;
+}
+
+// The states a discrete check samples over motions a[i] → b[i] (or consecutive waypoints): refused
+// beyond service.max_motion_samples before any is checked.
+Status CheckMotionBudget(const RobotChecker& checker, const double* from, const double* to, size_t count, size_t stride,
+                         int64_t max_samples, const std::string& what) {
+  const size_t n = static_cast<size_t>(checker.model().num_joints());
+  double total = 0.0;
+  for (size_t i = 0; i < count; ++i) total += checker.MotionSamples(from + i * stride * n, to + i * stride * n);
+  if (!(total <= static_cast<double>(max_samples))) {
+    return ResourceExhausted(what + " would sample " + Num(total) + " states at options.motion_resolution " +
+                             Num(checker.config().motion_resolution) + ", more than service.max_motion_samples = " +
+                             std::to_string(max_samples));
+  }
+  return Status::Ok();
 }
 
 // The first invalid state on a → b every `step` (∞-norm), b included; kValid when none is.
@@ -328,6 +349,10 @@ grpc::Status PlanningServiceImpl::LoadRobot(grpc::ServerContext* context, const 
       Expected<std::shared_ptr<RobotModel>> parsed = RobotModel::FromUrdf(request->urdf_xml());
       if (!parsed.has_value()) return InvalidArgument("urdf_xml: " + parsed.error().message());
       std::shared_ptr<RobotModel> m = std::move(*parsed);
+      if (m->links().size() > static_cast<size_t>(config_.max_robot_links)) {
+        return ResourceExhausted("urdf_xml: robot " + m->name() + " has " + std::to_string(m->links().size()) +
+                                 " links, more than service.max_robot_links = " + std::to_string(config_.max_robot_links));
+      }
       if (!request->sphere_yaml().empty()) {
         Expected<std::shared_ptr<RobotModel>> with = m->WithSphereYaml(request->sphere_yaml());
         if (!with.has_value()) return InvalidArgument("sphere_yaml: " + with.error().message());
@@ -346,6 +371,11 @@ grpc::Status PlanningServiceImpl::LoadRobot(grpc::ServerContext* context, const 
           reply->add_warnings(std::to_string(skipped) + " mesh collision shapes have no spheres (give a sphere_yaml)");
         }
       }
+      if (m->spheres().size() > static_cast<size_t>(config_.max_robot_spheres)) {
+        return ResourceExhausted("robot " + m->name() + " has " + std::to_string(m->spheres().size()) +
+                                 " collision spheres, more than service.max_robot_spheres = " +
+                                 std::to_string(config_.max_robot_spheres));
+      }
       if (m->spheres().empty()) {
         return InvalidArgument("urdf_xml: robot " + m->name() +
                                " has no collision spheres (give <collision><sphere> elements, a sphere_yaml, or "
@@ -357,7 +387,11 @@ grpc::Status PlanningServiceImpl::LoadRobot(grpc::ServerContext* context, const 
         self = std::move(*s);
       } else {
         constexpr int kSamples = 2000;
-        self = planning::SelfCollision::FromSampling(*m, kSamples, 1);
+        self = planning::SelfCollision::FromSampling(*m, kSamples, 1, CallDeadline(context));
+        if (self == nullptr) {
+          return CallDeadline(context).Within(0.0).Check("LoadRobot (sampling " + std::to_string(kSamples) +
+                                                         " states for the self-collision pairs)");
+        }
         reply->add_warnings("no SRDF: self-collision pairs chosen by sampling " + std::to_string(kSamples) + " states");
       }
       model = std::move(m);
@@ -402,7 +436,8 @@ grpc::Status PlanningServiceImpl::GetRobotSpheres(grpc::ServerContext* context, 
     const RobotModel& model = *robot->model;
     const int64_t per_state = std::max<int64_t>(1, static_cast<int64_t>(model.spheres().size()));
     CLEARANCE_ASSIGN_OR_RETURN(std::vector<double> q, StatesFromBytes(request->states_f64(), model, "states_f64",
-                                                                      config_.max_queries_per_batch / per_state));
+                                                                      config_.max_queries_per_batch / per_state,
+                                                                      "service.max_queries_per_batch / spheres"));
     planning::Kinematics kinematics(robot->model);
     const size_t n = static_cast<size_t>(model.num_joints());
     std::string* out = reply->mutable_spheres_xyzr_f32();
@@ -422,8 +457,11 @@ grpc::Status PlanningServiceImpl::CheckStates(grpc::ServerContext* context, cons
   return ServeRequest(context, auth_token_, "CheckStates", [&]() -> Status {
     CLEARANCE_ASSIGN_OR_RETURN(Bound b, Bind(request->robot_id(), request->options(), "options"));
     const RobotModel& model = b.checker->model();
-    CLEARANCE_ASSIGN_OR_RETURN(std::vector<double> q,
-                               StatesFromBytes(request->states_f64(), model, "states_f64", config_.max_queries_per_batch));
+    // Sphere checks are what a batch costs: states × spheres within service.max_queries_per_batch.
+    const int64_t per_state = std::max<int64_t>(1, static_cast<int64_t>(model.spheres().size()));
+    CLEARANCE_ASSIGN_OR_RETURN(std::vector<double> q, StatesFromBytes(request->states_f64(), model, "states_f64",
+                                                                      config_.max_queries_per_batch / per_state,
+                                                                      "service.max_queries_per_batch / spheres"));
     const size_t n = static_cast<size_t>(model.num_joints());
     const size_t count = q.size() / n;
     std::vector<planning::StateReport> reports(count);
@@ -461,10 +499,15 @@ grpc::Status PlanningServiceImpl::CheckMotions(grpc::ServerContext* context, con
                              std::to_string(to.size() / n));
     }
     const size_t count = from.size() / n;
+    CLEARANCE_RETURN_IF_ERROR(CheckMotionBudget(*b.checker, from.data(), to.data(), count, 1, config_.max_motion_samples,
+                                                "CheckMotions"));
+    const Deadline deadline = CallDeadline(context);
     std::vector<planning::MotionReport> reports(count);
+    std::atomic<bool> expired{false};
     SplitWork(count, config_.query_threads, 64, [&](size_t, size_t begin, size_t end) {
       auto scratch = b.checker->NewScratch();
-      for (size_t i = begin; i < end; ++i) {
+      scratch->deadline = &deadline;
+      for (size_t i = begin; i < end && !scratch->Expired(); ++i) {
         const double* a = from.data() + i * n;
         const double* c = to.data() + i * n;
         // A motion is valid only when both ends are: the motion checks take the start as valid.
@@ -477,7 +520,9 @@ grpc::Status PlanningServiceImpl::CheckMotions(grpc::ServerContext* context, con
                                  : b.checker->CheckMotionDiscrete(a, c, scratch.get());
         reports[i].states_checked += 1;
       }
+      if (scratch->expired) expired = true;
     });
+    if (expired) return deadline.Check("CheckMotions");
     std::string* valid = reply->mutable_valid();
     valid->resize(count);
     uint32_t valid_count = 0;
@@ -501,10 +546,17 @@ grpc::Status PlanningServiceImpl::CheckTrajectory(grpc::ServerContext* context, 
     CLEARANCE_ASSIGN_OR_RETURN(Bound b, Bind(request->robot_id(), request->options(), "options"));
     const RobotModel& model = b.checker->model();
     CLEARANCE_ASSIGN_OR_RETURN(std::vector<double> q, StatesFromBytes(request->waypoints_f64(), model, "waypoints_f64",
-                                                                      config_.max_queries_per_batch));
+                                                                      config_.max_waypoints, "service.max_waypoints"));
     const size_t n = static_cast<size_t>(model.num_joints());
     const size_t count = q.size() / n;
+    // The check, the verdict's search and the clearance each sample every segment once.
+    if (count > 1) {
+      CLEARANCE_RETURN_IF_ERROR(CheckMotionBudget(*b.checker, q.data(), q.data() + n, count - 1, 1,
+                                                  config_.max_motion_samples / 3, "CheckTrajectory"));
+    }
+    const Deadline deadline = CallDeadline(context);
     auto scratch = b.checker->NewScratch();
+    scratch->deadline = &deadline;
     reply->set_valid(true);
     reply->set_first_invalid_index(-1);
     const planning::StateReport first = b.checker->CheckState(q.data(), scratch.get());
@@ -521,8 +573,10 @@ grpc::Status PlanningServiceImpl::CheckTrajectory(grpc::ServerContext* context, 
       if (m.valid) continue;
       reply->set_valid(false);
       reply->set_first_invalid_index(static_cast<int32_t>(i));
+      if (scratch->expired) break;
       reply->set_first_invalid_verdict(VerdictToProto(FirstInvalidOnSegment(*b.checker, a, c, scratch.get()).verdict));
     }
+    if (scratch->expired || deadline.Expired()) return deadline.Check("CheckTrajectory");
     if (reply->valid()) reply->set_first_invalid_verdict(v1::STATE_VERDICT_VALID);
     reply->set_min_clearance_m(
         planning::MinClearanceAlongPath(*b.checker, Unpack(q, static_cast<int>(n)), b.checker->config().motion_resolution));
@@ -558,7 +612,9 @@ grpc::Status PlanningServiceImpl::Plan(grpc::ServerContext* context, const v1::M
     if (!(scale > 0.0 && scale <= 1.0)) {
       return InvalidArgument("max_velocity_scaling_factor must be in (0, 1], got " + Num(scale));
     }
-    CLEARANCE_ASSIGN_OR_RETURN(planning::OptimizerConfig optimizer, OptimizerFromProto(request->optimizer(), "optimizer"));
+    CLEARANCE_ASSIGN_OR_RETURN(planning::OptimizerConfig optimizer,
+                               OptimizerFromProto(request->optimizer(), "optimizer", config_.max_waypoints));
+    plan.deadline = CallDeadline(context);
     // The budget never outlives the caller's deadline.
     const double until_deadline_s =
         std::chrono::duration<double>(context->deadline() - std::chrono::system_clock::now()).count();
@@ -641,7 +697,8 @@ grpc::Status PlanningServiceImpl::Optimize(grpc::ServerContext* context, const v
     }
     const RobotModel& model = b.checker->model();
     CLEARANCE_ASSIGN_OR_RETURN(std::vector<double> packed,
-                               StatesFromBytes(request->seed_f64(), model, "seed_f64", config_.max_queries_per_batch));
+                               StatesFromBytes(request->seed_f64(), model, "seed_f64", config_.max_waypoints,
+                                               "service.max_waypoints"));
     const int n = model.num_joints();
     std::vector<std::vector<double>> seed = Unpack(packed, n);
     if (seed.size() < 2) return InvalidArgument("seed_f64 holds one state; it needs a start and a goal at least");
@@ -650,16 +707,19 @@ grpc::Status PlanningServiceImpl::Optimize(grpc::ServerContext* context, const v
         return InvalidArgument("seed_f64: state " + std::to_string(i) + ": " + s.message());
       }
     }
-    CLEARANCE_ASSIGN_OR_RETURN(planning::OptimizerConfig optimizer, OptimizerFromProto(request->optimizer(), "optimizer"));
+    CLEARANCE_ASSIGN_OR_RETURN(planning::OptimizerConfig optimizer,
+                               OptimizerFromProto(request->optimizer(), "optimizer", config_.max_waypoints));
     if (optimizer.time_limit_s > config_.max_planning_time_s) {
       return InvalidArgument("optimizer.time_limit_s exceeds service.max_planning_time_s = " +
                              Num(config_.max_planning_time_s));
     }
-    planning::OptimizeResult r = planning::Optimize(b.checker, b.field, seed, optimizer);
+    const Deadline deadline = CallDeadline(context);
+    planning::OptimizeResult r = planning::Optimize(b.checker, b.field, seed, optimizer, deadline);
     CLEARANCE_RETURN_IF_ERROR(r.status);
     bool valid = r.valid;
     if (valid && b.certified) {
       auto scratch = b.checker->NewScratch();
+      scratch->deadline = &deadline;
       for (size_t i = 1; i < r.waypoints.size() && valid; ++i) {
         valid = b.checker->CheckMotionCertified(r.waypoints[i - 1].data(), r.waypoints[i].data(), scratch.get()).valid;
       }

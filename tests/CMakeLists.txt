@@ -44,6 +44,7 @@ clearance_test(server_tests
   server/config_test.cc
   server/convert_test.cc
   server/daemon_test.cc
+  server/hostile_input_test.cc
   server/ompl_adapter_test.cc
   server/planning_service_test.cc
 )

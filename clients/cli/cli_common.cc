@@ -5,6 +5,8 @@
 #include <cstdlib>
 #include <sstream>
 
+#include "clearance/client/client.h"
+
 namespace clearance::cli {
 
 int Fail(const std::string& message) {
@@ -13,7 +15,7 @@ int Fail(const std::string& message) {
 }
 
 int FailRpc(const char* what, const grpc::Status& s) {
-  std::fprintf(stderr, "clearance: %s failed: %s (%d)\n", what, s.error_message().c_str(), static_cast<int>(s.error_code()));
+  std::fprintf(stderr, "clearance: %s failed: %s\n", what, client::StatusText(s).c_str());
   return 1;
 }
 

@@ -52,6 +52,7 @@ global options:
   --tls-ca FILE           PEM root certificate: connect with TLS
   --tls-server-name NAME  name the certificate must carry (default: the address's host)
   --timeout S             deadline of each call in seconds (default 30; replay: the whole stream)
+  --connect-timeout S     fail at once when no daemon answers within S seconds (default 2)
 )";
 
 void PrintUsage(std::FILE* out) {
@@ -333,8 +334,11 @@ int ClearCommand(Client& client, std::map<std::string, std::string>& opts) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // gRPC's own log lines (a refused TLS handshake prints several) would bury the one line the
+  // CLI prints about the failure; GRPC_VERBOSITY set by the user still wins.
+  setenv("GRPC_VERBOSITY", "NONE", /*overwrite=*/0);
   // Options with a value, anywhere on the line; everything else is the command and its arguments.
-  static const char* kValued[] = {"--server", "--token-file", "--tls-ca", "--tls-server-name", "--timeout", "--dataset",
+  static const char* kValued[] = {"--server", "--token-file", "--tls-ca", "--tls-server-name", "--timeout", "--connect-timeout", "--dataset",
                                   "--frames", "--stride", "--radius", "--margin", "--out", "--z", "--resolution",
                                   "--range", "--min", "--max", "--box", "--sphere", "--to"};
   std::map<std::string, std::string> opts;
@@ -374,6 +378,10 @@ int main(int argc, char** argv) {
     return Fail(error);
   }
   if (opts.count("--tls-server-name")) options.tls_server_name = opts["--tls-server-name"];
+  if (opts.count("--connect-timeout") &&
+      (!ParseDouble(opts["--connect-timeout"], &options.connect_timeout_s) || options.connect_timeout_s <= 0)) {
+    return Fail("--connect-timeout must be > 0");
+  }
   if (opts.count("--timeout") && (!ParseDouble(opts["--timeout"], &options.timeout_s) || options.timeout_s <= 0)) {
     return Fail("--timeout must be > 0");
   }

@@ -51,6 +51,7 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
                              std::to_string(camera.height));
     }
     CLEARANCE_RETURN_IF_ERROR(ValidatePose(T_W_S));
+    CLEARANCE_RETURN_IF_ERROR(CheckScanBudget(EstimateDepthScanBlocks(depth, camera, config_, layer->voxel_size_m()), config_));
 
     IntegrationReport report;
     ApplyDecay(layer, &report);

@@ -53,6 +53,7 @@ class RaycastTsdfIntegrator final : public TsdfIntegrator {
                              std::to_string(camera.height));
     }
     CLEARANCE_RETURN_IF_ERROR(ValidatePose(T_W_S));
+    CLEARANCE_RETURN_IF_ERROR(CheckScanBudget(EstimateDepthScanBlocks(depth, camera, config_, layer->voxel_size_m()), config_));
     IntegrationReport report;
     report.points_total = depth.depth_m.size();
     weights_ = WeightModel::From(config_, layer->voxel_size_m(), camera.fx, camera.fy);
@@ -73,6 +74,7 @@ class RaycastTsdfIntegrator final : public TsdfIntegrator {
     const auto t0 = std::chrono::steady_clock::now();
     CLEARANCE_RETURN_IF_ERROR(ValidatePose(T_W_S));
     CLEARANCE_RETURN_IF_ERROR(cloud.Validate());
+    CLEARANCE_RETURN_IF_ERROR(CheckScanBudget(EstimateCloudScanBlocks(cloud, config_, layer->voxel_size_m()), config_));
     IntegrationReport report;
     report.points_total = cloud.points_S.size();
     // Without intrinsics, projected-area weighting reduces to 1/z² (area_scale 1).

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <string>
+#include <vector>
 
 namespace clearance {
 
@@ -35,6 +36,9 @@ Expected<ClearRegionReport> ClearTsdfRegion(const Region& region, ClearTo clear_
   if (!(truncation_m > 0.0f)) return InvalidArgument("truncation_m must be > 0");
   if (!(free_weight > 0.0f)) return InvalidArgument("free_weight must be > 0");
   const float v = layer->voxel_size_m();
+  if (!WithinMapRange(region.lower(), v) || !WithinMapRange(region.upper(), v)) {
+    return InvalidArgument("region reaches beyond the map's range ±" + std::to_string(MaxCoordinateM(v)) + " m");
+  }
   const GlobalVoxelIndex lo = GlobalVoxelFromPoint(region.lower(), layer->inv_voxel_size());
   const GlobalVoxelIndex hi = GlobalVoxelFromPoint(region.upper(), layer->inv_voxel_size());
   const double count = double(hi.x - lo.x + 1) * double(hi.y - lo.y + 1) * double(hi.z - lo.z + 1);
@@ -45,10 +49,26 @@ Expected<ClearRegionReport> ClearTsdfRegion(const Region& region, ClearTo clear_
   }
   ClearRegionReport report;
   const BlockIndex blo = BlockFromGlobalVoxel(lo), bhi = BlockFromGlobalVoxel(hi);
-  for (int bz = blo.z; bz <= bhi.z; ++bz) {
-    for (int by = blo.y; by <= bhi.y; ++by) {
-      for (int bx = blo.x; bx <= bhi.x; ++bx) {
-        const BlockIndex b{bx, by, bz};
+  // Forgetting visits only blocks that exist: over a region wider than the map, the map's own
+  // blocks (the work is then bounded by the map, not by the region).
+  const double region_blocks =
+      double(bhi.x - blo.x + 1) * double(bhi.y - blo.y + 1) * double(bhi.z - blo.z + 1);
+  std::vector<BlockIndex> blocks;
+  if (clear_to == ClearTo::kUnknown && region_blocks > static_cast<double>(layer->num_blocks())) {
+    layer->ForEachBlock([&](const BlockIndex& b, const TsdfBlock&) {
+      if (b.x >= blo.x && b.x <= bhi.x && b.y >= blo.y && b.y <= bhi.y && b.z >= blo.z && b.z <= bhi.z) {
+        blocks.push_back(b);
+      }
+    });
+  } else {
+    blocks.reserve(static_cast<size_t>(region_blocks));
+    for (int bz = blo.z; bz <= bhi.z; ++bz)
+      for (int by = blo.y; by <= bhi.y; ++by)
+        for (int bx = blo.x; bx <= bhi.x; ++bx) blocks.push_back({bx, by, bz});
+  }
+  {
+    {
+      for (const BlockIndex& b : blocks) {
         const TsdfBlock* existing = layer->GetBlock(b);
         if (existing == nullptr && clear_to == ClearTo::kUnknown) continue;
         // Find the voxels that change before touching the block, so that a block a snapshot

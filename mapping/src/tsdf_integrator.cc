@@ -1,6 +1,8 @@
 #include "clearance/mapping/tsdf_integrator.h"
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <string>
 
 #include "internal/tsdf_integrators.h"
@@ -84,7 +86,67 @@ Status TsdfConfig::Validate() const {
     return InvalidArgument("start_voxel_subsampling must be >= 1, got " + std::to_string(start_voxel_subsampling));
   }
   if (threads < 1) return InvalidArgument("threads must be >= 1, got " + std::to_string(threads));
+  if (max_blocks_per_scan < 1) {
+    return InvalidArgument("max_blocks_per_scan must be >= 1, got " + std::to_string(max_blocks_per_scan));
+  }
   return Status::Ok();
+}
+
+namespace {
+// How far a ray of range `range_m` (depth, or distance for clouds) reaches into the layer: to its
+// return plus τ when fused, to the clearing distance when it clears, nowhere when skipped.
+float Reach(float range_m, const TsdfConfig& c) {
+  const bool valid = std::isfinite(range_m) && range_m > 0.0f;
+  if (valid && range_m >= c.min_ray_length_m && range_m <= c.max_ray_length_m) return range_m + c.truncation_m;
+  if (c.clear_invalid_returns && !(valid && range_m < c.min_ray_length_m)) return c.clearing_distance_m;
+  return 0.0f;
+}
+}  // namespace
+
+double EstimateDepthScanBlocks(const DepthImage& depth, const PinholeCamera& camera, const TsdfConfig& config,
+                               float voxel_size_m) {
+  float reach = 0.0f;
+  for (float d : depth.depth_m) reach = std::max(reach, Reach(d, config));
+  if (!(reach > 0.0f)) return 0.0;
+  const double block = static_cast<double>(voxel_size_m) * kVoxelsPerSide;
+  // Slabs one block thick; each holds the image rectangle at its far depth, plus a block on every
+  // side for the grid's misalignment.
+  const double slabs = std::ceil(reach / block) + 1.0;
+  const double wx = camera.width / static_cast<double>(camera.fx), wy = camera.height / static_cast<double>(camera.fy);
+  double blocks = 0.0;
+  for (double k = 1.0; k <= slabs && blocks < 1e30; k += 1.0) blocks += (wx * k + 2.0) * (wy * k + 2.0);
+  return blocks;
+}
+
+double EstimateCloudScanBlocks(const PointCloud& cloud, const TsdfConfig& config, float voxel_size_m) {
+  const double block = static_cast<double>(voxel_size_m) * kVoxelsPerSide;
+  double rays = 0.0;
+  Eigen::Vector3d lo = Eigen::Vector3d::Zero(), hi = lo;  // the sensor, at the origin of the cloud's frame
+  for (const Vec3f& p : cloud.points_S) {
+    const float range = p.norm();
+    const float reach = Reach(range, config);
+    if (!(reach > 0.0f)) continue;
+    rays += 3.0 * reach / block + 1.0;  // a ray crosses at most 3 blocks per block length
+    // The ray's far end (any direction when the point gives none), and τ around it.
+    const bool direction = std::isfinite(range) && range > 0.0f;
+    const Eigen::Vector3d end = direction ? Eigen::Vector3d(p.cast<double>() * (reach / range)) : Eigen::Vector3d::Zero();
+    const double pad = direction ? config.truncation_m : reach;
+    lo = lo.cwiseMin(end - Eigen::Vector3d::Constant(pad));
+    hi = hi.cwiseMax(end + Eigen::Vector3d::Constant(pad));
+  }
+  if (rays == 0.0) return 0.0;
+  const Eigen::Vector3d extent = ((hi - lo) / block).array().ceil() + 1.0;
+  return std::min(rays, extent.prod());
+}
+
+Status CheckScanBudget(double estimated_blocks, const TsdfConfig& config) {
+  if (estimated_blocks <= static_cast<double>(config.max_blocks_per_scan)) return Status::Ok();
+  char estimate[32];
+  std::snprintf(estimate, sizeof(estimate), "%.3g", estimated_blocks);
+  return Status(StatusCode::kResourceExhausted,
+                std::string("the scan could touch ") + estimate + " blocks (its frustum out to its farthest return + " +
+                    "truncation, at this focal length, range and voxel size), more than tsdf.max_blocks_per_scan = " +
+                    std::to_string(config.max_blocks_per_scan));
 }
 
 Expected<std::unique_ptr<TsdfIntegrator>> TsdfIntegrator::Create(TsdfIntegratorType type,

@@ -10,16 +10,21 @@ namespace clearance::planning {
 
 Status OptimizerConfig::Validate() const {
   if (waypoints < 3) return InvalidArgument("waypoints must be >= 3");
-  if (!(smoothness_weight >= 0) || !(acceleration_weight >= 0) || !(obstacle_weight >= 0)) {
-    return InvalidArgument("smoothness_weight, acceleration_weight and obstacle_weight must be >= 0");
+  if (waypoints > kMaxWaypoints) {
+    return InvalidArgument("waypoints must be <= " + std::to_string(kMaxWaypoints) + ", got " + std::to_string(waypoints));
   }
-  if (!(epsilon_m > 0)) return InvalidArgument("epsilon_m must be > 0");
+  for (const auto& [name, w] : {std::pair{"smoothness_weight", smoothness_weight},
+                                std::pair{"acceleration_weight", acceleration_weight},
+                                std::pair{"obstacle_weight", obstacle_weight}}) {
+    if (!(w >= 0) || !std::isfinite(w)) return InvalidArgument(std::string(name) + " must be finite and >= 0");
+  }
+  if (!(epsilon_m > 0) || !std::isfinite(epsilon_m)) return InvalidArgument("epsilon_m must be finite and > 0");
   if (algorithm != "LD_LBFGS" && algorithm != "LD_MMA" && algorithm != "LD_SLSQP") {
     return InvalidArgument("algorithm '" + algorithm + "' is unknown (LD_LBFGS, LD_MMA, LD_SLSQP)");
   }
   if (max_iterations < 1) return InvalidArgument("max_iterations must be >= 1");
-  if (!(time_limit_s > 0)) return InvalidArgument("time_limit_s must be > 0");
-  if (!(tolerance > 0)) return InvalidArgument("tolerance must be > 0");
+  if (!(time_limit_s > 0) || !std::isfinite(time_limit_s)) return InvalidArgument("time_limit_s must be finite and > 0");
+  if (!(tolerance > 0) || !std::isfinite(tolerance)) return InvalidArgument("tolerance must be finite and > 0");
   return Status::Ok();
 }
 
@@ -48,6 +53,8 @@ struct Problem {
   int interior{0};  // waypoints between start and goal
   int evaluations{0};
   double last_obstacle{0.0};
+  Deadline search_until = Deadline::Never();  // the objective stops NLopt here
+  nlopt::opt* opt{nullptr};
   // Working memory, sized once by Allocate: one kinematics per waypoint (Jacobians are computed
   // only where the hinge is active), sphere centres, the trajectory, its gradient, one Jacobian.
   std::vector<Kinematics> kins;
@@ -150,7 +157,10 @@ struct Problem {
 };
 
 double Objective(const std::vector<double>& x, std::vector<double>& grad, void* data) {
-  return static_cast<Problem*>(data)->Cost(x.data(), grad.empty() ? nullptr : grad.data());
+  Problem* problem = static_cast<Problem*>(data);
+  // NLopt's maxtime is checked between evaluations only, and not against a cancelled call.
+  if (problem->opt != nullptr && problem->search_until.Expired()) problem->opt->force_stop();
+  return problem->Cost(x.data(), grad.empty() ? nullptr : grad.data());
 }
 
 // `path` resampled to `count` states evenly spaced by joint-space arc length.
@@ -197,10 +207,14 @@ double TrajectoryCost(const RobotChecker& checker, const DistanceField& field, c
 }
 
 OptimizeResult Optimize(std::shared_ptr<const RobotChecker> checker, std::shared_ptr<const DistanceField> field,
-                        const std::vector<std::vector<double>>& seed, const OptimizerConfig& config) {
+                        const std::vector<std::vector<double>>& seed, const OptimizerConfig& config,
+                        const Deadline& deadline) {
   const auto t0 = std::chrono::steady_clock::now();
   OptimizeResult result;
   if (Status s = config.Validate(); !s.ok()) return result.status = s, result;
+  // The search gets 85 % of the budget; the re-check and the conversions the rest.
+  const Deadline budget = deadline.Within(config.time_limit_s);
+  const Deadline search_until = deadline.Within(0.85 * config.time_limit_s);
   if (field == nullptr) return result.status = FailedPrecondition("no distance field to optimise against"), result;
   const RobotModel& model = checker->model();
   if (seed.size() < 2) return result.status = InvalidArgument("the seed needs at least a start and a goal state"), result;
@@ -239,13 +253,17 @@ OptimizeResult Optimize(std::shared_ptr<const RobotChecker> checker, std::shared
   opt.set_upper_bounds(upper);
   opt.set_min_objective(Objective, &problem);
   opt.set_maxeval(config.max_iterations);
-  opt.set_maxtime(config.time_limit_s);
+  opt.set_maxtime(std::max(1e-3, search_until.remaining_s()));
+  problem.search_until = search_until;
+  problem.opt = &opt;
   opt.set_ftol_rel(config.tolerance);
   double best = result.cost_before;
   try {
     opt.optimize(x, best);
   } catch (const nlopt::roundoff_limited&) {
     // NLopt stops on roundoff with a usable x: keep it.
+  } catch (const nlopt::forced_stop&) {
+    // Stopped at the search's share of the budget: x holds the best point so far.
   } catch (const std::exception& e) {
     result.status = Internal(std::string("NLopt: ") + e.what());
     return result;
@@ -260,14 +278,21 @@ OptimizeResult Optimize(std::shared_ptr<const RobotChecker> checker, std::shared
   }
   // The checker has the last word.
   auto scratch = checker->NewScratch();
+  scratch->deadline = &budget;
   result.valid = true;
   result.min_clearance_m = std::numeric_limits<float>::infinity();
-  for (size_t k = 0; k < result.waypoints.size(); ++k) {
+  for (size_t k = 0; k < result.waypoints.size() && !scratch->Expired(); ++k) {
     const StateReport r = checker->CheckState(result.waypoints[k].data(), scratch.get());
     result.min_clearance_m = std::min(result.min_clearance_m, r.min_clearance_m);
     result.valid &= r.valid();
     if (k > 0) {
       result.valid &= checker->CheckMotionDiscrete(result.waypoints[k - 1].data(), result.waypoints[k].data(), scratch.get()).valid;
+    }
+    if (scratch->Expired() || budget.Expired()) {
+      result.valid = false;
+      result.status = budget.Check("the re-check of the optimised trajectory");
+      result.optimize_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+      return result;
     }
   }
   result.status = Status::Ok();

@@ -115,7 +115,7 @@ PipelineResult PlanPipeline(std::shared_ptr<const RobotChecker> checker, std::sh
     if (Expected<std::shared_ptr<const RobotChecker>> c = checker->WithMargin(result.margin_m)) found = *c;
   }
   out.optimize_ran = true;
-  out.optimize = Optimize(found, field, result.waypoints, config);
+  out.optimize = Optimize(found, field, result.waypoints, config, request.deadline);
   const OptimizeResult& o = out.optimize;
   size_t first_bad = 0;
   auto scratch = found->NewScratch();

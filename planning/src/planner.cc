@@ -335,9 +335,15 @@ PlanResult Plan(std::shared_ptr<const RobotChecker> checker, const PlanRequest& 
 
   const auto search = std::chrono::steady_clock::now();
   ob::PlannerStatus status;
+  // OMPL's clock, or the caller's deadline and cancellation, whichever comes first.
+  auto solve = [&](double time_s) {
+    return setup.solve(ob::plannerOrTerminationCondition(
+        ob::timedPlannerTerminationCondition(time_s),
+        ob::PlannerTerminationCondition([&request] { return request.deadline.Expired(); })));
+  };
   try {
     if (preferred != nullptr) {
-      status = setup.solve(request.preferred_fraction * request.time_limit_s);
+      status = solve(request.preferred_fraction * request.time_limit_s);
       result.preferred_search_ms = Ms(search);
       if (status != ob::PlannerStatus::EXACT_SOLUTION) {
         // The same trees grow on under the checker's own margin: their states and edges clear
@@ -345,10 +351,10 @@ PlanResult Plan(std::shared_ptr<const RobotChecker> checker, const PlanRequest& 
         use = checker;
         shared.checker = checker;
         setup.getProblemDefinition()->clearSolutionPaths();
-        status = setup.solve(std::max(0.0, request.time_limit_s - Ms(search) / 1000.0));
+        status = solve(std::max(0.0, request.time_limit_s - Ms(search) / 1000.0));
       }
     } else {
-      status = setup.solve(request.time_limit_s);
+      status = solve(request.time_limit_s);
     }
   } catch (const std::exception& e) {
     result.message = std::string("OMPL: ") + e.what();

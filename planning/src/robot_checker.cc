@@ -181,17 +181,28 @@ void RobotChecker::CheckStates(const double* q, size_t count, Scratch* s, StateR
   }
 }
 
-MotionReport RobotChecker::CheckMotionDiscrete(const double* a, const double* b, Scratch* s) const {
-  const int n = model_->num_joints();
+double RobotChecker::MotionSamples(const double* a, const double* b) const {
   double longest = 0.0;
-  for (int j = 0; j < n; ++j) longest = std::max(longest, std::abs(b[j] - a[j]));
-  const int steps = std::max(1, static_cast<int>(std::ceil(longest / config_.motion_resolution)));
+  for (int j = 0; j < model_->num_joints(); ++j) longest = std::max(longest, std::abs(b[j] - a[j]));
+  if (!std::isfinite(longest)) return std::numeric_limits<double>::infinity();
+  return std::max(1.0, std::ceil(longest / config_.motion_resolution));
+}
+
+MotionReport RobotChecker::CheckMotionDiscrete(const double* a, const double* b, Scratch* s) const {
   MotionReport r;
+  const double samples = MotionSamples(a, b);
+  if (!(samples <= kMaxMotionSamples)) return r;  // too long to check: not known free
+  const int steps = static_cast<int>(samples);
+  const int n = model_->num_joints();
   // IsValid's answers for KinematicsBatch::kLanes steps at a time, in order (the batch gives each
   // state the spheres Kinematics would).
   constexpr int kLanes = KinematicsBatch::kLanes;
   s->lanes_q.resize(size_t(kLanes) * n);
   for (int first = 1; first <= steps; first += kLanes) {
+    if (s->Expired()) {
+      r.last_valid_fraction = static_cast<double>(first - 1) / steps;
+      return r;
+    }
     const int lanes = std::min(kLanes, steps - first + 1);
     for (int lane = 0; lane < lanes; ++lane) {
       const double t = static_cast<double>(first + lane) / steps;
@@ -219,10 +230,11 @@ bool RobotChecker::Sample(double ta, double tb, Scratch* s, MotionReport* r) con
   // of invalid states (between observed clearances and an unobserved pocket) that the planner's
   // final discrete check then finds.
   const int n = model_->num_joints();
-  double longest = 0.0;
-  for (int j = 0; j < n; ++j) longest = std::max(longest, std::abs(s->b[j] - s->a[j]));
-  const int steps = std::max(1, static_cast<int>(std::ceil(longest / config_.motion_resolution)));
+  const double samples = MotionSamples(s->a.data(), s->b.data());
+  if (!(samples <= kMaxMotionSamples)) return false;  // too long to check: not known free
+  const int steps = static_cast<int>(samples);
   auto valid_at = [&](double t) {
+    if (s->Expired()) return false;
     for (int j = 0; j < n; ++j) s->q[j] = s->a[j] + t * (s->b[j] - s->a[j]);
     ++r->states_checked;
     if (!IsValid(s->q.data(), s)) return false;
@@ -292,7 +304,7 @@ bool RobotChecker::Certify(double ta, double tb, const Bounds& a, const Bounds& 
     r->last_valid_fraction = tb;  // sub-segments are certified left to right
     return true;
   }
-  if (deepest) return false;  // cannot prove it: unsafe
+  if (deepest || s->Expired()) return false;  // cannot prove it: unsafe
   const int n = model_->num_joints();
   level->mid.resize(n);
   const double tm = 0.5 * (ta + tb);

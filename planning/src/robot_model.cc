@@ -155,6 +155,9 @@ Expected<std::shared_ptr<RobotModel>> RobotModel::FromUrdf(const std::string& ur
     }
     for (const urdf::LinkSharedPtr& child : link->child_links) queue.emplace_back(child, index);
   }
+  if (model->joints_.empty()) {
+    return InvalidArgument("robot " + model->name_ + " has no revolute, continuous or prismatic joint: nothing moves");
+  }
   // moves_[j][l]: joint j is on link l's path to the root.
   model->moves_.assign(model->joints_.size(), std::vector<bool>(model->links_.size(), false));
   for (size_t l = 0; l < model->links_.size(); ++l) {

@@ -114,7 +114,8 @@ std::shared_ptr<SelfCollision> SelfCollision::AllPairs(const RobotModel& model) 
   return FromDisabled(model, none);
 }
 
-std::shared_ptr<SelfCollision> SelfCollision::FromSampling(const RobotModel& model, int samples, uint64_t seed) {
+std::shared_ptr<SelfCollision> SelfCollision::FromSampling(const RobotModel& model, int samples, uint64_t seed,
+                                                           const Deadline& deadline) {
   const size_t n = model.links().size();
   std::vector<std::vector<int>> contacts(n, std::vector<int>(n, 0));
   auto shared = std::make_shared<RobotModel>(model);
@@ -122,12 +123,14 @@ std::shared_ptr<SelfCollision> SelfCollision::FromSampling(const RobotModel& mod
   std::mt19937_64 rng(seed);
   std::vector<double> q(model.num_joints());
   const auto& spheres = model.spheres();
+  std::vector<std::vector<bool>> touching(n, std::vector<bool>(n, false));
   for (int s = 0; s < samples; ++s) {
+    if (deadline.Expired()) return nullptr;
+    for (auto& row : touching) row.assign(n, false);
     for (int j = 0; j < model.num_joints(); ++j) {
       q[j] = std::uniform_real_distribution<double>(model.joints()[j].lower, model.joints()[j].upper)(rng);
     }
     k.Update(q.data());
-    std::vector<std::vector<bool>> touching(n, std::vector<bool>(n, false));
     for (size_t i = 0; i < spheres.size(); ++i) {
       for (size_t j = i + 1; j < spheres.size(); ++j) {
         const int a = spheres[i].link, b = spheres[j].link;

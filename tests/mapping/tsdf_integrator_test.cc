@@ -256,6 +256,50 @@ INSTANTIATE_TEST_SUITE_P(AllTypes, EveryIntegrator,
                                            TsdfIntegratorType::kMerged, TsdfIntegratorType::kFast),
                          [](const auto& info) { return std::string(TsdfIntegratorTypeName(info.param)); });
 
+// The budget estimate is taken before any work, so it must not fall below what a scan really
+// touches: each view's touched blocks, depth image and point cloud alike, with voxel carving and
+// with clearing rays.
+TEST_P(EveryIntegrator, ScanBudgetEstimateIsNotBelowTheBlocksAScanTouches) {
+  const Scene scene = SphereAndBox();
+  for (const bool clearing : {false, true}) {
+    TsdfConfig config;
+    config.truncation_m = kTruncation;
+    config.dropoff_epsilon_m = kVoxel;
+    config.clear_invalid_returns = clearing;
+    auto integrator = Make(GetParam(), config);
+    TsdfLayer layer(kVoxel);
+    for (const Transform& T : RingOfViews({0.3f, 0, 0.4f}, 2.0f, 0.8f, 6)) {
+      const DepthImage depth = RenderDepth(SceneRayCaster(scene), SmallCamera(), T);
+      const bool image = GetParam() == TsdfIntegratorType::kProjective;
+      const PointCloud cloud = DepthToPointCloud(depth, SmallCamera());
+      const double estimate = image ? EstimateDepthScanBlocks(depth, SmallCamera(), integrator->config(), kVoxel)
+                                    : EstimateCloudScanBlocks(cloud, integrator->config(), kVoxel);
+      TsdfLayer fresh(kVoxel);  // every block the scan touches is new here
+      auto report = image ? integrator->IntegrateDepth(depth, SmallCamera(), T, &fresh)
+                          : integrator->IntegratePoints(cloud, T, &fresh);
+      ASSERT_TRUE(report.has_value()) << report.error().ToString();
+      EXPECT_GE(estimate, static_cast<double>(report->touched_blocks.size())) << "clearing " << clearing;
+      EXPECT_GT(report->touched_blocks.size(), 0u);
+    }
+  }
+  // A scan over the budget is refused before anything is fused.
+  TsdfConfig tight;
+  tight.truncation_m = kTruncation;
+  tight.dropoff_epsilon_m = kVoxel;
+  tight.max_blocks_per_scan = 1;
+  auto integrator = Make(GetParam(), tight);
+  const Transform T = RingOfViews({0.3f, 0, 0.4f}, 2.0f, 0.8f, 1)[0];
+  const DepthImage depth = RenderDepth(SceneRayCaster(scene), SmallCamera(), T);
+  TsdfLayer layer(kVoxel);
+  auto refused = GetParam() == TsdfIntegratorType::kProjective
+                     ? integrator->IntegrateDepth(depth, SmallCamera(), T, &layer)
+                     : integrator->IntegratePoints(DepthToPointCloud(depth, SmallCamera()), T, &layer);
+  ASSERT_FALSE(refused.has_value());
+  EXPECT_EQ(refused.error().code(), StatusCode::kResourceExhausted);
+  EXPECT_NE(refused.error().message().find("max_blocks_per_scan"), std::string::npos);
+  EXPECT_EQ(layer.num_blocks(), 0u);
+}
+
 TEST(TsdfConfig, EachInvalidFieldIsNamed) {
   struct Case {
     const char* field;

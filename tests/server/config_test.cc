@@ -25,6 +25,9 @@ TEST(DaemonConfig, EachInvalidFieldIsNamed) {
       {"esdf.max_distance_m", "0"},        {"esdf.threads", "0"},              {"mesher.threads", "0"},
       {"service.max_message_bytes", "10"}, {"service.max_points_per_scan", "0"}, {"service.autosave_s", "-1"},
       {"service.listen_address", ""},      {"service.map_directory", ""},
+      {"service.max_robot_links", "0"},    {"service.max_robot_spheres", "0"}, {"service.max_motion_samples", "0"},
+      {"service.max_motion_samples", "2000000000"}, {"service.max_waypoints", "2"}, {"service.max_waypoints", "10001"},
+      {"tsdf.max_blocks_per_scan", "0"},
   };
   for (const auto& [field, value] : cases) {
     DaemonConfig config;

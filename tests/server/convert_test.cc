@@ -7,17 +7,19 @@
 namespace clearance::server {
 namespace {
 
+const float kRange = MaxCoordinateM(0.05f);  // the map range of a 5 cm map
+
 TEST(Convert, PoseRoundTrips) {
   Transform T = Transform::Identity();
   T.linear() = Eigen::AngleAxisf(0.7f, Vec3f(1, 2, 3).normalized()).toRotationMatrix();
   T.translation() = Vec3f(1.5f, -2.0f, 0.25f);
   v1::Pose pose;
   PoseToProto(T, &pose);
-  auto back = PoseFromProto(pose, "pose");
+  auto back = PoseFromProto(pose, "pose", kRange);
   ASSERT_TRUE(back.has_value());
   EXPECT_TRUE(back->matrix().isApprox(T.matrix(), 1e-6f));
   pose.mutable_rotation()->set_w(pose.rotation().w() * 1.01);
-  auto scaled = PoseFromProto(pose, "pose");
+  auto scaled = PoseFromProto(pose, "pose", kRange);
   ASSERT_FALSE(scaled.has_value());
   EXPECT_NE(scaled.error().message().find("pose.rotation"), std::string::npos);
 }
@@ -29,7 +31,7 @@ TEST(Convert, ObstaclesRoundTripForEveryType) {
   for (const Primitive& p : primitives) {
     v1::Obstacle o;
     ObstacleToProto("x", p, &o);
-    auto back = ObstacleFromProto(o, "o");
+    auto back = ObstacleFromProto(o, "o", kRange);
     ASSERT_TRUE(back.has_value()) << back.error().ToString();
     EXPECT_EQ(back->first, "x");
     for (const Vec3f& point : {Vec3f(0, 0, 0), Vec3f(1, 2, 3.2f), Vec3f(-1, 0.5f, 2)}) {
@@ -50,7 +52,7 @@ TEST(Convert, DepthEncodingsDecodeToMetres) {
   d->set_data(std::string(reinterpret_cast<const char*>(mm), 4));
   d->mutable_intrinsics()->set_fx_px(100);
   d->mutable_intrinsics()->set_fy_px(100);
-  auto scan = ScanFromProto(r, 100);
+  auto scan = ScanFromProto(r, 100, kRange);
   ASSERT_TRUE(scan.has_value()) << scan.error().ToString();
   EXPECT_NEAR(scan->depth.depth_m[0], 1.5f, 1e-6f);
   EXPECT_EQ(scan->depth.depth_m[1], 0.0f);
@@ -59,7 +61,7 @@ TEST(Convert, DepthEncodingsDecodeToMetres) {
   const float m[2] = {2.25f, 3.5f};
   d->set_data(client::PackFloats(m));
   d->set_depth_scale_m(1.0);
-  scan = ScanFromProto(r, 100);
+  scan = ScanFromProto(r, 100, kRange);
   ASSERT_TRUE(scan.has_value());
   EXPECT_EQ(scan->depth.depth_m[1], 3.5f);
 }

@@ -177,7 +177,8 @@ TEST(Daemon, SigtermIntegratesQueuedScansSavesAndExitsZero) {
 }
 
 std::pair<int, std::string> RunDaemonCli(const std::string& args) {
-  const std::string cmd = std::string(CLEARANCED_PATH) + " " + args + " 2>&1";
+  // `timeout` bounds a daemon that starts when the test expects it to refuse.
+  const std::string cmd = "timeout 20 " + std::string(CLEARANCED_PATH) + " " + args + " 2>&1";
   FILE* p = popen(cmd.c_str(), "r");
   std::string out;
   char buf[4096];
@@ -286,6 +287,44 @@ TEST(Daemon, ReflectionListsTheMapService) {
   const std::string bytes = Bytes(response);
   EXPECT_NE(bytes.find("clearance.v1.MapService"), std::string::npos);
   EXPECT_NE(bytes.find("grpc.health.v1.Health"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace clearance::testing
+
+namespace clearance::testing {
+namespace {
+
+// gRPC shares a port between processes unless told not to; two daemons would split the calls.
+TEST(Daemon, ASecondDaemonOnATakenAddressRefusesToStartNamingIt) {
+  const std::string dir = TempDir("daemon_port");
+  Daemon first(dir, {"--map-dir", dir + "/maps"});
+  ASSERT_GT(first.port(), 0);
+  const std::string address = "127.0.0.1:" + std::to_string(first.port());
+  // `timeout` ends a second daemon that would have started (what a shared port allowed).
+  auto [rc, out] = RunDaemonCli("--listen " + address + " --map-dir " + dir + "/maps2 </dev/null");
+  EXPECT_EQ(rc, 2) << out;
+  EXPECT_NE(out.find("cannot listen on " + address), std::string::npos) << out;
+  EXPECT_NE(out.find("in use"), std::string::npos) << out;
+  v1::MapInfo info;
+  EXPECT_TRUE(first.client().GetMapInfo(&info).ok());  // the first one still serves
+}
+
+// A client with nowhere to go says so within its connect timeout, naming the address.
+TEST(Daemon, AClientWithNoDaemonFailsFastNamingTheAddress) {
+  client::ClientOptions options;
+  options.address = "127.0.0.1:1";  // a privileged port nothing listens on here
+  options.timeout_s = 30;
+  options.connect_timeout_s = 0.5;
+  std::string error;
+  auto c = client::Client::Create(options, &error);
+  ASSERT_NE(c, nullptr) << error;
+  v1::MapInfo info;
+  const grpc::Status s = c->GetMapInfo(&info);  // UNAVAILABLE from the connect timeout, not the call's deadline
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::UNAVAILABLE);
+  EXPECT_NE(s.error_message().find("no clearanced listening at 127.0.0.1:1"), std::string::npos) << s.error_message();
+  EXPECT_EQ(client::StatusText(s).rfind("UNAVAILABLE: ", 0), 0u) << client::StatusText(s);
+  EXPECT_STREQ(client::StatusCodeName(grpc::StatusCode::INVALID_ARGUMENT), "INVALID_ARGUMENT");
 }
 
 }  // namespace

@@ -59,7 +59,7 @@ void FuseAsTheCore(const server::MapCoreConfig& mc, std::initializer_list<std::p
   const auto views = RingOfViews(Vec3f::Zero(), 1.6f, 0.4f, kViews);
   auto fuse = [&](int i, bool as_cloud) {
     const DepthImage d = RenderDepth(SceneRayCaster(scene), SmallCamera(), views[i]);
-    const Transform T = *server::PoseFromProto(DepthRequest(i, kViews, true).sensor_pose(), "pose");
+    const Transform T = *server::PoseFromProto(DepthRequest(i, kViews, true).sensor_pose(), "pose", 1e4f);
     const PointCloud cloud = DepthToPointCloud(d, SmallCamera());
     auto report = as_cloud ? cloud_integrator->IntegratePoints(cloud, T, tsdf)
                            : depth_integrator->IntegrateDepth(d, SmallCamera(), T, tsdf);

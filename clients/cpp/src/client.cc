@@ -1,6 +1,8 @@
 #include "clearance/client/client.h"
 
 #include <chrono>
+#include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <fstream>
 #include <sstream>
@@ -45,6 +47,34 @@ namespace {
 std::vector<uint8_t> Bytes(const std::string& s) { return std::vector<uint8_t>(s.begin(), s.end()); }
 }  // namespace
 
+const char* StatusCodeName(grpc::StatusCode code) {
+  switch (code) {
+    case grpc::StatusCode::OK: return "OK";
+    case grpc::StatusCode::CANCELLED: return "CANCELLED";
+    case grpc::StatusCode::UNKNOWN: return "UNKNOWN";
+    case grpc::StatusCode::INVALID_ARGUMENT: return "INVALID_ARGUMENT";
+    case grpc::StatusCode::DEADLINE_EXCEEDED: return "DEADLINE_EXCEEDED";
+    case grpc::StatusCode::NOT_FOUND: return "NOT_FOUND";
+    case grpc::StatusCode::ALREADY_EXISTS: return "ALREADY_EXISTS";
+    case grpc::StatusCode::PERMISSION_DENIED: return "PERMISSION_DENIED";
+    case grpc::StatusCode::RESOURCE_EXHAUSTED: return "RESOURCE_EXHAUSTED";
+    case grpc::StatusCode::FAILED_PRECONDITION: return "FAILED_PRECONDITION";
+    case grpc::StatusCode::ABORTED: return "ABORTED";
+    case grpc::StatusCode::OUT_OF_RANGE: return "OUT_OF_RANGE";
+    case grpc::StatusCode::UNIMPLEMENTED: return "UNIMPLEMENTED";
+    case grpc::StatusCode::INTERNAL: return "INTERNAL";
+    case grpc::StatusCode::UNAVAILABLE: return "UNAVAILABLE";
+    case grpc::StatusCode::DATA_LOSS: return "DATA_LOSS";
+    case grpc::StatusCode::UNAUTHENTICATED: return "UNAUTHENTICATED";
+    default: break;
+  }
+  return "UNKNOWN";
+}
+
+std::string StatusText(const grpc::Status& status) {
+  return std::string(StatusCodeName(status.error_code())) + ": " + status.error_message();
+}
+
 std::unique_ptr<Client> Client::Create(const ClientOptions& options, std::string* error) {
   if (options.address.empty()) {
     *error = "server address is empty";
@@ -52,6 +82,10 @@ std::unique_ptr<Client> Client::Create(const ClientOptions& options, std::string
   }
   if (!(options.timeout_s > 0)) {
     *error = "timeout_s must be > 0";
+    return nullptr;
+  }
+  if (!(options.connect_timeout_s > 0) || !std::isfinite(options.connect_timeout_s)) {
+    *error = "connect_timeout_s must be finite and > 0";
     return nullptr;
   }
   if (options.read_retries < 0) {
@@ -88,8 +122,25 @@ void Client::Prepare(grpc::ClientContext* context, double timeout_s) const {
   if (!options_.token.empty()) context->AddMetadata("authorization", "Bearer " + options_.token);
 }
 
+grpc::Status Client::Connect() {
+  if (channel_->GetState(/*try_to_connect=*/true) == GRPC_CHANNEL_READY) return grpc::Status::OK;
+  const auto until = std::chrono::system_clock::now() + std::chrono::duration_cast<std::chrono::system_clock::duration>(
+                                                            std::chrono::duration<double>(options_.connect_timeout_s));
+  if (channel_->WaitForConnected(until)) return grpc::Status::OK;
+  char seconds[32];
+  std::snprintf(seconds, sizeof(seconds), "%g", options_.connect_timeout_s);
+  std::string cause = "no clearanced listening at " + options_.address + " (nothing answered within " + seconds +
+                      " s: is the daemon running, and is the address right?)";
+  if (!options_.tls_ca_pem.empty()) {
+    cause += "; with TLS, also: does --tls-ca hold the authority that signed the daemon's certificate, and does "
+             "--tls-server-name match it?";
+  }
+  return grpc::Status(grpc::StatusCode::UNAVAILABLE, cause);
+}
+
 grpc::Status Client::Call(bool retry, const std::function<grpc::Status(grpc::ClientContext*)>& call, double timeout_s) {
-  grpc::Status status;
+  grpc::Status status = Connect();
+  if (!status.ok()) return status;
   for (int attempt = 0;; ++attempt) {
     grpc::ClientContext context;
     Prepare(&context, timeout_s);
@@ -110,6 +161,7 @@ grpc::Status Client::IntegratePointCloud(const v1::IntegratePointCloudRequest& r
 
 grpc::Status Client::StreamScans(const std::function<bool(v1::ScanMessage*)>& next, v1::StreamScansReply* reply,
                                  double timeout_s) {
+  if (grpc::Status connected = Connect(); !connected.ok()) return connected;
   grpc::ClientContext context;
   Prepare(&context, timeout_s);
   std::unique_ptr<grpc::ClientWriter<v1::ScanMessage>> writer = stub_->StreamScans(&context, reply);

@@ -46,9 +46,9 @@ __all__ = ["Client", "ClearanceError", "pb", "pl"]
 class ClearanceError(RuntimeError):
     """A call failed: .code is the grpc.StatusCode, str() the daemon's message."""
 
-    def __init__(self, method, error):
-        self.code = error.code()
-        self.details = error.details()
+    def __init__(self, method, error=None, code=None, details=None):
+        self.code = error.code() if error is not None else code
+        self.details = error.details() if error is not None else details
         super().__init__("%s failed: %s: %s" % (method, self.code.name, self.details))
 
 
@@ -140,10 +140,12 @@ def _trajectory(t):
 
 
 class Client:
-    """A connection to clearanced. Every call has a deadline of timeout_s seconds."""
+    """A connection to clearanced. Every call has a deadline of timeout_s seconds; a daemon that
+    does not answer within connect_timeout_s fails the call at once (UNAVAILABLE, naming the
+    address) instead of waiting out the deadline."""
 
     def __init__(self, address="127.0.0.1:50051", token=None, tls_ca=None, tls_server_name=None,
-                 timeout_s=30.0, max_message_bytes=64 << 20):
+                 timeout_s=30.0, max_message_bytes=64 << 20, connect_timeout_s=2.0):
         options = [("grpc.max_receive_message_length", max_message_bytes),
                    ("grpc.max_send_message_length", max_message_bytes)]
         if tls_ca is not None:
@@ -159,6 +161,23 @@ class Client:
         self._joints = {}  # robot id -> joint count, from load_robot
         self._metadata = [("authorization", "Bearer " + token)] if token else None
         self.timeout_s = timeout_s
+        self.connect_timeout_s = connect_timeout_s
+        self._address = address
+        self._tls = tls_ca is not None
+        self._connected = False
+
+    def _connect(self, method):
+        if self._connected:
+            return
+        try:
+            grpc.channel_ready_future(self._channel).result(timeout=self.connect_timeout_s)
+        except grpc.FutureTimeoutError:
+            cause = ("no clearanced listening at %s (nothing answered within %g s: is the daemon running, "
+                     "and is the address right?)" % (self._address, self.connect_timeout_s))
+            if self._tls:
+                cause += "; with TLS, also: does tls_ca hold the authority that signed the daemon's certificate?"
+            raise ClearanceError(method, code=grpc.StatusCode.UNAVAILABLE, details=cause) from None
+        self._connected = True
 
     def close(self):
         self._channel.close()
@@ -170,13 +189,17 @@ class Client:
         self.close()
 
     def _call(self, name, request, stub=None, extra_s=0.0):
+        self._connect(name)
         try:
             return getattr(stub or self._stub, name)(request, timeout=self.timeout_s + extra_s,
                                                      metadata=self._metadata, wait_for_ready=True)
         except grpc.RpcError as e:
+            if e.code() == grpc.StatusCode.UNAVAILABLE:
+                self._connected = False
             raise ClearanceError(name, e) from None
 
     def _stream(self, name, request):
+        self._connect(name)
         try:
             return list(getattr(self._stub, name)(request, timeout=self.timeout_s, metadata=self._metadata,
                                                   wait_for_ready=True))

@@ -26,7 +26,8 @@ class Database {
   }
   Status Open(const std::string& path, int flags) {
     path_ = path;
-    if (sqlite3_open_v2(path.c_str(), &db_, flags, nullptr) != SQLITE_OK) {
+    // A symbolic link as the file is refused: it could lead out of the map directory.
+    if (sqlite3_open_v2(path.c_str(), &db_, flags | SQLITE_OPEN_NOFOLLOW, nullptr) != SQLITE_OK) {
       return DataLoss("cannot open map file " + path + ": " + (db_ ? sqlite3_errmsg(db_) : "out of memory"));
     }
     sqlite3_busy_timeout(db_, 5000);
@@ -87,6 +88,9 @@ std::vector<float> EncodePrimitive(const Primitive& p) {
 
 Expected<Primitive> DecodePrimitive(const float* f, size_t n, const std::string& where) {
   if (n != 13) return DataLoss(where + ": obstacle record has " + std::to_string(n) + " values, expected 13");
+  if (!(f[0] >= 0.0f && f[0] <= static_cast<float>(PrimitiveType::kPlane))) {
+    return DataLoss(where + ": unknown primitive type " + std::to_string(f[0]));
+  }
   const int type = static_cast<int>(f[0]);
   if (type < 0 || type > static_cast<int>(PrimitiveType::kPlane) || f[0] != static_cast<float>(type)) {
     return DataLoss(where + ": unknown primitive type " + std::to_string(f[0]));
@@ -183,6 +187,15 @@ Status ReadLayer(Database& db, int layer_id, Layer<Voxel>* layer) {
     const int bytes = sqlite3_column_bytes(rows.get(), 3);
     const std::string where = "map file " + db.path() + ": layer " + std::to_string(layer_id) + " block (" +
                               std::to_string(b.x) + ", " + std::to_string(b.y) + ", " + std::to_string(b.z) + ")";
+    // Blocks live within the map's range (MaxCoordinateM), where every index is far from wrapping.
+    const int64_t limit = static_cast<int64_t>(std::floor(MaxCoordinateM(layer->voxel_size_m()) / layer->block_size_m()));
+    for (int64_t c : {sqlite3_column_int64(rows.get(), 0), sqlite3_column_int64(rows.get(), 1),
+                      sqlite3_column_int64(rows.get(), 2)}) {
+      if (c < -limit || c > limit) {
+        return DataLoss(where + ": block index " + std::to_string(c) + " is outside the map's range ±" +
+                        std::to_string(limit) + " blocks");
+      }
+    }
     if (bytes != static_cast<int>(sizeof(Voxel) * kVoxelsPerBlock) || data == nullptr) {
       return DataLoss(where + " has " + std::to_string(bytes) + " bytes, expected " +
                       std::to_string(sizeof(Voxel) * kVoxelsPerBlock));
@@ -315,9 +328,20 @@ Expected<LoadedMap> LoadMapFile(const std::string& path) {
                               std::to_string(sizeof(EsdfVoxel)));
   }
   CLEARANCE_ASSIGN_OR_RETURN(const double voxel, ReadMetaNumber(db, "voxel_size_m"));
-  if (!(voxel > 0.0)) return DataLoss("map file " + path + ": voxel_size_m must be > 0, got " + std::to_string(voxel));
+  // Checked as the float32 the layers use: 1e-50 is 0 there and 1e300 infinite.
+  const float voxel_f = static_cast<float>(voxel);
+  if (!(voxel_f >= kMinVoxelSizeM && voxel_f <= kMaxVoxelSizeM)) {
+    return DataLoss("map file " + path + ": voxel_size_m must be in [" + std::to_string(kMinVoxelSizeM) + ", " +
+                    std::to_string(kMaxVoxelSizeM) + "] m, got " + std::to_string(voxel));
+  }
   CLEARANCE_ASSIGN_OR_RETURN(const double max_distance, ReadMetaNumber(db, "esdf_max_distance_m"));
+  if (!(std::isfinite(static_cast<float>(max_distance)) && max_distance > 0.0)) {
+    return DataLoss("map file " + path + ": esdf_max_distance_m must be finite and > 0, got " + std::to_string(max_distance));
+  }
   CLEARANCE_ASSIGN_OR_RETURN(const double version, ReadMetaNumber(db, "map_version"));
+  if (!(version >= 0.0 && version < 9e15)) {
+    return DataLoss("map file " + path + ": map_version must be a count, got " + std::to_string(version));
+  }
 
   LoadedMap map;
   map.map_version = static_cast<uint64_t>(version);

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <sqlite3.h>
 
+#include <filesystem>
 #include <fstream>
 
 #include "clearance/mapping/esdf_integrator.h"
@@ -153,6 +154,49 @@ TEST(MapFile, MissingCorruptAndForeignFilesAreNamedErrors) {
   ASSERT_FALSE(future.has_value());
   EXPECT_EQ(future.error().code(), StatusCode::kFailedPrecondition);
   EXPECT_NE(future.error().message().find("format version 99"), std::string::npos);
+}
+
+// Values a crafted file could hold are checked in the type the layers use (float32 voxel sizes)
+// and the range their indices allow: such a file is refused whole, never loaded half-valid.
+TEST(MapFile, CraftedSizesAndIndicesAreRefusedAsDataLoss) {
+  const std::string dir = testing::TempDir("mapfile_crafted");
+  World world;
+  world.Fuse(TestScene(), 2);
+  const std::pair<const char*, const char*> edits[] = {
+      {"UPDATE meta SET value = '1e-50' WHERE key = 'voxel_size_m'", "voxel_size_m"},  // 0 as a float
+      {"UPDATE meta SET value = '1e300' WHERE key = 'voxel_size_m'", "voxel_size_m"},  // infinite as a float
+      {"UPDATE meta SET value = 'nan' WHERE key = 'esdf_max_distance_m'", "esdf_max_distance_m"},
+      {"UPDATE blocks SET x = 2147483647 WHERE (layer, x, y, z) IN (SELECT layer, x, y, z FROM blocks LIMIT 1)",
+       "outside the map's range"},
+      {"UPDATE blocks SET z = -2147483648 WHERE (layer, x, y, z) IN (SELECT layer, x, y, z FROM blocks LIMIT 1)",
+       "outside the map's range"},
+      {"UPDATE blocks SET y = 4294967296 WHERE (layer, x, y, z) IN (SELECT layer, x, y, z FROM blocks LIMIT 1)",
+       "outside the map's range"},  // would wrap to 0 as an int
+  };
+  for (const auto& [sql, needle] : edits) {
+    const std::string path = dir + "/map.db";
+    std::filesystem::remove(path);
+    ASSERT_TRUE(io::MapWriter().Save(path, world.Snapshot(), 2.0f).has_value());
+    sqlite3* db = nullptr;
+    ASSERT_EQ(sqlite3_open(path.c_str(), &db), SQLITE_OK);
+    ASSERT_EQ(sqlite3_exec(db, sql, nullptr, nullptr, nullptr), SQLITE_OK) << sql;
+    sqlite3_close(db);
+    auto loaded = io::LoadMapFile(path);
+    ASSERT_FALSE(loaded.has_value()) << sql;
+    EXPECT_EQ(loaded.error().code(), StatusCode::kDataLoss) << sql;
+    EXPECT_NE(loaded.error().message().find(needle), std::string::npos) << sql << ": " << loaded.error().message();
+  }
+}
+
+// A symbolic link as the map file is not followed (it could lead out of the map directory).
+TEST(MapFile, ALinkAsTheMapFileIsNotFollowed) {
+  const std::string dir = testing::TempDir("mapfile_link");
+  World world;
+  world.Fuse(TestScene(), 1);
+  std::filesystem::create_symlink(dir + "/elsewhere.db", dir + "/link.db");
+  auto saved = io::MapWriter().Save(dir + "/link.db", world.Snapshot(), 2.0f);
+  EXPECT_FALSE(saved.has_value());
+  EXPECT_FALSE(std::filesystem::exists(dir + "/elsewhere.db"));
 }
 
 }  // namespace

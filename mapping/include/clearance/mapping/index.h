@@ -57,6 +57,20 @@ struct IndexHash {
 /// floor(a / kVoxelsPerSide) for any sign (an arithmetic shift).
 inline int32_t FloorDivVoxelsPerSide(int32_t a) { return a >> kVoxelsPerSideLog2; }
 
+/// The voxel sizes a map may have, metres (below a micrometre float positions lose the voxel).
+inline constexpr float kMinVoxelSizeM = 1e-4f;
+inline constexpr float kMaxVoxelSizeM = 100.0f;
+
+/// The largest |coordinate| (metres, any axis) a map of voxel size v holds: 2^19 voxels from the
+/// origin, where float positions still resolve a sixteenth of a voxel and every voxel and block
+/// index stays far inside int32. Inputs beyond it are refused, not wrapped.
+inline float MaxCoordinateM(float voxel_size_m) { return voxel_size_m * static_cast<float>(1 << 19); }
+/// Whether every coordinate of p is finite and within MaxCoordinateM(voxel_size_m).
+inline bool WithinMapRange(const Vec3f& p, float voxel_size_m) {
+  const float limit = MaxCoordinateM(voxel_size_m);
+  return std::abs(p.x()) <= limit && std::abs(p.y()) <= limit && std::abs(p.z()) <= limit;  // false for NaN
+}
+
 /// Global voxel containing world point p_W: floor(p_W / voxel_size_m) per axis.
 inline GlobalVoxelIndex GlobalVoxelFromPoint(const Vec3f& p_W, float inv_voxel_size) {
   return {static_cast<int32_t>(std::floor(p_W.x() * inv_voxel_size)),

@@ -65,10 +65,25 @@ struct TsdfConfig {
   float min_weight{1e-4f};             // a voxel whose weight falls below this becomes unobserved; >= 0
   int start_voxel_subsampling{2};      // fast: start voxels are compared on a grid this much coarser; >= 1
   int threads{1};                      // worker threads; >= 1
+  // A scan that could touch more blocks than this is refused before any work (RESOURCE_EXHAUSTED;
+  // see EstimateScanBlocks); 200,000 TSDF blocks are 0.8 GB. >= 1.
+  int64_t max_blocks_per_scan{200'000};
 
   /// Ok when every field is in range; otherwise names the field.
   Status Validate() const;
 };
+
+/// The blocks (of side 8 voxels of voxel_size_m) a scan can touch, estimated before any work from
+/// what bounds it: for a depth image, its frustum out to the farthest return it fuses or clears
+/// plus τ, slab by slab along the optical axis (each slab the blocks of the image rectangle at its
+/// depth: focal lengths, image size, range and voxel size); for a point cloud, the rays to its
+/// fused or clearing points, at most the blocks of the box that holds them and the sensor. Grows
+/// with the work and memory the scan takes; not below the blocks it really touches.
+double EstimateDepthScanBlocks(const DepthImage& depth, const PinholeCamera& camera, const TsdfConfig& config,
+                               float voxel_size_m);
+double EstimateCloudScanBlocks(const PointCloud& cloud, const TsdfConfig& config, float voxel_size_m);
+/// RESOURCE_EXHAUSTED naming tsdf.max_blocks_per_scan when the estimate is above it.
+Status CheckScanBudget(double estimated_blocks, const TsdfConfig& config);
 
 /// What one integration did. Every input point lands in exactly one of the counters
 /// points_integrated, skipped_invalid, skipped_too_close, skipped_too_far.

@@ -11,8 +11,9 @@ namespace clearance::planning {
 
 /// Every parameter of the CHOMP-style trajectory optimisation.
 struct OptimizerConfig {
-  int waypoints{32};                   // N, start and goal included; >= 3
-  double smoothness_weight{1.0};       // on Σ‖q_{k+1} − q_k‖² (velocity); >= 0
+  static constexpr int kMaxWaypoints = 10000;
+  int waypoints{32};                   // N, start and goal included; in [3, kMaxWaypoints]
+  double smoothness_weight{1.0};       // on Σ‖q_{k+1} − q_k‖² (velocity); finite, >= 0
   double acceleration_weight{1.0};     // on Σ‖q_{k+1} − 2q_k + q_{k−1}‖²; >= 0
   double obstacle_weight{10.0};        // on the obstacle term; >= 0
   double epsilon_m{0.1};               // ε of CHOMP's hinge: clearances above it cost nothing; > 0
@@ -51,7 +52,11 @@ struct OptimizeResult {
 double TrajectoryCost(const RobotChecker& checker, const DistanceField& field, const OptimizerConfig& config,
                       const std::vector<std::vector<double>>& waypoints, std::vector<double>* gradient);
 
+/// The whole call, re-check included, keeps to the earlier of config.time_limit_s and `deadline`:
+/// the search stops at 85 % of it, and a re-check that cannot finish in time makes the status
+/// DEADLINE_EXCEEDED (or CANCELLED), never a trajectory called valid unchecked.
 OptimizeResult Optimize(std::shared_ptr<const RobotChecker> checker, std::shared_ptr<const DistanceField> field,
-                        const std::vector<std::vector<double>>& seed, const OptimizerConfig& config);
+                        const std::vector<std::vector<double>>& seed, const OptimizerConfig& config,
+                        const Deadline& deadline = Deadline::Never());
 
 }  // namespace clearance::planning

@@ -47,6 +47,7 @@ struct PlanRequest {
   // 0 (or not above the checker's margin): one margin.
   double preferred_margin_m{0.0};
   double preferred_fraction{0.5};         // of time_limit_s; (0, 1)
+  Deadline deadline;                      // the caller's: a cancelled or expired call stops the search
 
   Status Validate(const RobotModel& model) const;
 };

@@ -3,6 +3,7 @@
 #include <memory>
 #include <vector>
 
+#include "clearance/mapping/deadline.h"
 #include "clearance/mapping/sphere_check.h"
 #include "clearance/planning/robot_model.h"
 #include "clearance/planning/self_collision.h"
@@ -62,6 +63,15 @@ class RobotChecker {
     std::vector<float> enough;  // certified motions: the clearance each sphere needs at most
     std::vector<double> a, b, q;
     int last_collider{-1};  // IsValid: the sphere that collided last, checked first next time
+    // When set, motion checks stop at it: the motion is reported invalid (never free unchecked)
+    // and `expired` is set, so that the caller can tell a refusal from a timeout.
+    const Deadline* deadline{nullptr};
+    bool expired{false};
+    bool Expired() {
+      if (deadline == nullptr) return false;
+      if (!expired && deadline->Expired()) expired = true;
+      return expired;
+    }
     // Certified motions: sphere travel bounds over the segment (and their largest per link), and
     // one state per bisection level (midpoints; the last two levels hold the segment's ends).
     struct Level {
@@ -88,6 +98,11 @@ class RobotChecker {
   /// Only whether q is valid: the same answer as CheckState(q).valid(), stopping at the first
   /// sphere in collision (what planners ask millions of times).
   bool IsValid(const double* q, Scratch* scratch) const;
+  /// The states a discrete check of a → b samples: ceil(∞-norm of b − a / motion_resolution),
+  /// at least 1 (infinite when not finite). A motion of more than kMaxMotionSamples is invalid
+  /// (it cannot be checked); services bound the sum over a request before checking.
+  double MotionSamples(const double* a, const double* b) const;
+  static constexpr double kMaxMotionSamples = 1 << 30;
   /// States every motion_resolution along a → b (a is taken as valid; b is checked).
   MotionReport CheckMotionDiscrete(const double* a, const double* b, Scratch* scratch) const;
   /// Certified: a sub-segment is accepted only when no sphere can move farther than its clearance

@@ -7,6 +7,7 @@
 #include <utility>
 #include <vector>
 
+#include "clearance/mapping/deadline.h"
 #include "clearance/planning/robot_model.h"
 
 namespace clearance::planning {
@@ -19,7 +20,9 @@ class SelfCollision {
   static Expected<std::shared_ptr<SelfCollision>> FromSrdf(const RobotModel& model, const std::string& srdf_xml);
   /// Without an SRDF: disables adjacent links and the link pairs found in contact in every one, or
   /// in none, of `samples` uniformly sampled states (MoveIt's setup-assistant rule).
-  static std::shared_ptr<SelfCollision> FromSampling(const RobotModel& model, int samples, uint64_t seed);
+  /// Null when `deadline` passes first.
+  static std::shared_ptr<SelfCollision> FromSampling(const RobotModel& model, int samples, uint64_t seed,
+                                                     const Deadline& deadline = Deadline());
   /// Checks every pair of spheres on different links (for robots without a model of their own).
   static std::shared_ptr<SelfCollision> AllPairs(const RobotModel& model);
 

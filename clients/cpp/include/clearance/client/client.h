@@ -27,7 +27,13 @@ struct ClientOptions {
   double timeout_s{30.0};                   // deadline of each call; > 0
   int max_message_bytes{64 << 20};          // largest message either way
   int read_retries{3};                      // UNAVAILABLE reads are retried this often; >= 0
+  double connect_timeout_s{2.0};            // a daemon that does not answer this soon fails the call; > 0
 };
+
+/// "INVALID_ARGUMENT", "UNAVAILABLE", ...: a status code as gRPC names it.
+const char* StatusCodeName(grpc::StatusCode code);
+/// "UNAVAILABLE: no clearanced listening at ...": the code by name, then the message.
+std::string StatusText(const grpc::Status& status);
 
 /// Reads a file whole (token files, certificates). False with *error set when it cannot.
 bool ReadTextFile(const std::string& path, std::string* text, std::string* error);
@@ -127,6 +133,9 @@ class Client {
   void Prepare(grpc::ClientContext* context, double timeout_s = 0) const;
   /// Runs `call` with a fresh context, retrying UNAVAILABLE when `retry` (reads).
   grpc::Status Call(bool retry, const std::function<grpc::Status(grpc::ClientContext*)>& call, double timeout_s = 0);
+  /// OK when the channel is (or within connect_timeout_s becomes) connected; else UNAVAILABLE
+  /// naming the address and the likely cause.
+  grpc::Status Connect();
 
   ClientOptions options_;
   std::shared_ptr<grpc::Channel> channel_;
