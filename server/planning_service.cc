@@ -387,10 +387,13 @@ grpc::Status PlanningServiceImpl::LoadRobot(grpc::ServerContext* context, const 
         self = std::move(*s);
       } else {
         constexpr int kSamples = 2000;
-        self = planning::SelfCollision::FromSampling(*m, kSamples, 1, CallDeadline(context));
+        const Deadline deadline = CallDeadline(context);
+        self = planning::SelfCollision::FromSampling(*m, kSamples, 1, deadline);
+        // Null only when the deadline passed (or the call was cancelled): Check names which.
         if (self == nullptr) {
-          return CallDeadline(context).Within(0.0).Check("LoadRobot (sampling " + std::to_string(kSamples) +
-                                                         " states for the self-collision pairs)");
+          Status stopped =
+              deadline.Check("LoadRobot (sampling " + std::to_string(kSamples) + " states for the self-collision pairs)");
+          return stopped.ok() ? Internal("self-collision sampling stopped before its deadline") : stopped;
         }
         reply->add_warnings("no SRDF: self-collision pairs chosen by sampling " + std::to_string(kSamples) + " states");
       }

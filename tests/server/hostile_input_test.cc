@@ -56,6 +56,19 @@ v1::IntegrateDepthRequest TinyFocalImage(double focal_px) {
   return r;
 }
 
+// A flying sphere of 5 cm within ±2 m; its robot id ("" when it did not load).
+std::string LoadFreeSphere(ServiceFixture& f) {
+  v1::LoadRobotRequest load;
+  load.mutable_free_sphere()->set_radius_m(0.05);
+  server::Vec3ToProto(Vec3f::Constant(-2), load.mutable_free_sphere()->mutable_lower_m());
+  server::Vec3ToProto(Vec3f::Constant(2), load.mutable_free_sphere()->mutable_upper_m());
+  v1::LoadRobotReply loaded;
+  grpc::ClientContext c;
+  const grpc::Status s = f.client().planning_stub().LoadRobot(&c, load, &loaded);
+  EXPECT_TRUE(s.ok()) << s.error_message();
+  return loaded.robot_id();
+}
+
 // Class 1: a single request that used to kill the daemon (an image whose frustum is kilometres
 // wide; a robot with nothing to move).
 TEST(HostileInput, RequestsThatWouldExhaustOrCrashAreRefusedFirst) {
@@ -153,20 +166,13 @@ TEST(HostileInput, RunawayWorkIsBoundedOrStopsAtTheDeadline) {
   options.service.max_motion_samples = 100000;
   ServiceFixture f(options);
   auto& planning = f.client().planning_stub();
-  v1::LoadRobotRequest load;
-  load.mutable_free_sphere()->set_radius_m(0.05);
-  server::Vec3ToProto(Vec3f::Constant(-2), load.mutable_free_sphere()->mutable_lower_m());
-  server::Vec3ToProto(Vec3f::Constant(2), load.mutable_free_sphere()->mutable_upper_m());
-  v1::LoadRobotReply loaded;
-  {
-    grpc::ClientContext c;
-    ASSERT_TRUE(planning.LoadRobot(&c, load, &loaded).ok());
-  }
+  const std::string robot_id = LoadFreeSphere(f);
+  ASSERT_FALSE(robot_id.empty());
   const double a[3] = {-1e6, 0, 0}, b[3] = {1e6, 0, 0};
   ExpectRefused(f, "motions of 2e6 m at 1e-5", Code::RESOURCE_EXHAUSTED, "service.max_motion_samples",
                 [&](grpc::ClientContext* c) {
                   v1::CheckMotionsRequest r;
-                  r.set_robot_id(loaded.robot_id());
+                  r.set_robot_id(robot_id);
                   r.mutable_options()->set_motion_resolution(1e-5);
                   r.mutable_options()->set_unknown_policy(v1::UNKNOWN_POLICY_FREE);
                   r.set_from_states_f64(client::PackDoubles(a));
@@ -177,7 +183,7 @@ TEST(HostileInput, RunawayWorkIsBoundedOrStopsAtTheDeadline) {
   ExpectRefused(f, "trajectory with a 2e6 m jump", Code::RESOURCE_EXHAUSTED, "service.max_motion_samples",
                 [&](grpc::ClientContext* c) {
                   v1::CheckTrajectoryRequest r;
-                  r.set_robot_id(loaded.robot_id());
+                  r.set_robot_id(robot_id);
                   r.mutable_options()->set_unknown_policy(v1::UNKNOWN_POLICY_FREE);
                   const double w[6] = {-1e6, 0, 0, 1e6, 0, 0};
                   r.set_waypoints_f64(client::PackDoubles(w));
@@ -206,17 +212,10 @@ TEST(HostileInput, RunawayWorkIsBoundedOrStopsAtTheDeadline) {
 TEST(HostileInput, LongChecksStopAtTheCallersDeadline) {
   ServiceFixture f(ServiceFixture::DefaultOptions());
   auto& planning = f.client().planning_stub();
-  v1::LoadRobotRequest load;
-  load.mutable_free_sphere()->set_radius_m(0.05);
-  server::Vec3ToProto(Vec3f::Constant(-2), load.mutable_free_sphere()->mutable_lower_m());
-  server::Vec3ToProto(Vec3f::Constant(2), load.mutable_free_sphere()->mutable_upper_m());
-  v1::LoadRobotReply loaded;
-  {
-    grpc::ClientContext c;
-    ASSERT_TRUE(planning.LoadRobot(&c, load, &loaded).ok());
-  }
+  const std::string robot_id = LoadFreeSphere(f);
+  ASSERT_FALSE(robot_id.empty());
   v1::CheckMotionsRequest r;
-  r.set_robot_id(loaded.robot_id());
+  r.set_robot_id(robot_id);
   r.mutable_options()->set_unknown_policy(v1::UNKNOWN_POLICY_FREE);
   r.mutable_options()->set_motion_check(v1::MOTION_CHECK_DISCRETE);
   r.mutable_options()->set_motion_resolution(1e-5);
@@ -238,7 +237,7 @@ TEST(HostileInput, LongChecksStopAtTheCallersDeadline) {
 
   // An optimiser weight that is not finite is the caller's mistake, not an internal error.
   v1::OptimizeRequest o;
-  o.set_robot_id(loaded.robot_id());
+  o.set_robot_id(robot_id);
   o.mutable_options()->set_unknown_policy(v1::UNKNOWN_POLICY_FREE);
   const double seed[6] = {-0.5, 0, 0, 0.5, 0, 0};
   o.set_seed_f64(client::PackDoubles(seed));
