@@ -21,6 +21,11 @@ packages=(
   python3 python3-grpcio python3-protobuf
 )
 
+# --fuzz: also clang and its sanitizer/libFuzzer runtimes (scripts/fuzz.sh, the CI's sanitizer pass).
+if [ "${1:-}" = "--fuzz" ]; then
+  packages+=(clang-14 libclang-rt-14-dev)
+fi
+
 missing=()
 for p in "${packages[@]}"; do
   if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then

@@ -1,7 +1,11 @@
 #!/usr/bin/env bash
-# Installs what is missing, builds, and runs the whole test suite with ctest; then builds the
-# concurrency test with ThreadSanitizer and runs it. Exits non-zero on any failure.
-# Usage: scripts/test.sh [extra ctest args]     (CLEARANCE_SKIP_TSAN=1 skips the TSAN pass)
+# Installs what is missing, builds, and runs the whole test suite with ctest. Then, unless skipped:
+# the whole suite again under AddressSanitizer + UndefinedBehaviorSanitizer (a clang-14 build,
+# which also runs every fuzz target for FUZZ_SECONDS), and the server and snapshot tests under
+# ThreadSanitizer. Exits non-zero on any failure.
+# Usage: scripts/test.sh [extra ctest args]
+#   CLEARANCE_SKIP_SANITIZE=1 skips the ASan/UBSan and fuzz pass, CLEARANCE_SKIP_TSAN=1 the TSAN pass;
+#   FUZZ_SECONDS (default 15) is each fuzz target's share of that pass.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -12,11 +16,23 @@ cmake -S . -B "$BUILD_DIR" -DCMAKE_BUILD_TYPE=${BUILD_TYPE:-Release} ${CMAKE_ARG
 cmake --build "$BUILD_DIR" -j "${JOBS:-2}"
 (cd "$BUILD_DIR" && ctest --output-on-failure -j "${JOBS:-2}" "$@")
 
+if [ "${CLEARANCE_SKIP_SANITIZE:-0}" != 1 ]; then
+  echo "== AddressSanitizer + UndefinedBehaviorSanitizer: the whole suite, then every fuzz target =="
+  bash scripts/install-deps.sh --fuzz
+  CC=clang-14 CXX=clang++-14 cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCLEARANCE_NATIVE=OFF \
+    -DCLEARANCE_SANITIZE=address,undefined -DCLEARANCE_FUZZ=ON -DCLEARANCE_BUILD_BENCH=OFF \
+    > build-asan.configure.log 2>&1 || { cat build-asan.configure.log; exit 1; }
+  cmake --build build-asan -j "${JOBS:-2}"
+  (cd build-asan && ASAN_OPTIONS=detect_leaks=0:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+     ctest --output-on-failure -j "${JOBS:-2}" "$@")
+  FUZZ_BUILD_DIR=build-asan bash scripts/fuzz.sh "${FUZZ_SECONDS:-15}"
+fi
+
 if [ "${CLEARANCE_SKIP_TSAN:-0}" != 1 ]; then
-  echo "== ThreadSanitizer: snapshots under concurrent readers =="
+  echo "== ThreadSanitizer: the daemon's threads (server tests) and snapshots under concurrent readers =="
   cmake -S . -B build-tsan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCLEARANCE_TSAN=ON -DCLEARANCE_NATIVE=OFF \
-    > build-tsan.configure.log 2>&1 || { cat build-tsan.configure.log; exit 1; }
-  cmake --build build-tsan -j "${JOBS:-2}" --target snapshot_tests
+    -DCLEARANCE_BUILD_BENCH=OFF > build-tsan.configure.log 2>&1 || { cat build-tsan.configure.log; exit 1; }
+  cmake --build build-tsan -j "${JOBS:-2}" --target snapshot_tests server_tests
   (cd build-tsan && TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1" \
-     ctest --output-on-failure -R "^(SnapshotStore|MapSnapshot)\.")
+     ctest --output-on-failure -j "${JOBS:-2}" -R "^(SnapshotStore|MapSnapshot|Service|HostileInput|Convert|DaemonConfig|Daemon|PlanningService[A-Za-z]*|OmplAdapter)\.")
 fi

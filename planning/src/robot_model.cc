@@ -131,7 +131,9 @@ Expected<std::shared_ptr<RobotModel>> RobotModel::FromUrdf(const std::string& ur
       switch (c->geometry->type) {
         case urdf::Geometry::SPHERE: {
           const auto& s = static_cast<const urdf::Sphere&>(*c->geometry);
-          if (!(s.radius >= 0.0)) return InvalidArgument("link " + link->name + ": negative sphere radius " + Num(s.radius));
+          if (!(s.radius >= 0.0) || !std::isfinite(s.radius)) {
+            return InvalidArgument("link " + link->name + ": sphere radius must be finite and >= 0, got " + Num(s.radius));
+          }
           shape.kind = 0;
           shape.size = Eigen::Vector3d(s.radius, 0, 0);
           model->spheres_.push_back({index, shape.T_link_shape.translation(), s.radius});
@@ -141,12 +143,18 @@ Expected<std::shared_ptr<RobotModel>> RobotModel::FromUrdf(const std::string& ur
           const auto& b = static_cast<const urdf::Box&>(*c->geometry);
           shape.kind = 1;
           shape.size = Eigen::Vector3d(b.dim.x, b.dim.y, b.dim.z);
+          if (!shape.size.allFinite() || (shape.size.array() < 0.0).any()) {
+            return InvalidArgument("link " + link->name + ": box size must be finite and >= 0");
+          }
           break;
         }
         case urdf::Geometry::CYLINDER: {
           const auto& y = static_cast<const urdf::Cylinder&>(*c->geometry);
           shape.kind = 2;
           shape.size = Eigen::Vector3d(y.radius, y.length, 0);
+          if (!shape.size.allFinite() || (shape.size.array() < 0.0).any()) {
+            return InvalidArgument("link " + link->name + ": cylinder radius and length must be finite and >= 0");
+          }
           break;
         }
         default: break;  // meshes
@@ -199,8 +207,14 @@ Expected<std::shared_ptr<RobotModel>> RobotModel::WithSphereYaml(const std::stri
   } catch (const YAML::Exception& e) {
     return InvalidArgument(std::string("malformed sphere YAML: ") + e.what());
   }
-  YAML::Node spheres = root["collision_spheres"];
-  if (!spheres && root["robot_cfg"] && root["robot_cfg"]["kinematics"]) spheres = root["robot_cfg"]["kinematics"]["collision_spheres"];
+  // Subscripting a scalar or a sequence throws in yaml-cpp: the shape is checked first.
+  // (An absent key gives an invalid node, which is false and throws when asked its type.)
+  auto map_at = [](const YAML::Node& node, const char* key) {
+    return node && node.IsMap() ? node[key] : YAML::Node(YAML::NodeType::Undefined);
+  };
+  if (!root.IsMap()) return InvalidArgument("sphere YAML must be a map holding collision_spheres");
+  const YAML::Node top = map_at(root, "collision_spheres");
+  const YAML::Node spheres = top ? top : map_at(map_at(map_at(root, "robot_cfg"), "kinematics"), "collision_spheres");
   if (!spheres) return InvalidArgument("sphere YAML has no collision_spheres (top level or robot_cfg.kinematics)");
   if (spheres.IsScalar()) {
     return InvalidArgument("collision_spheres names another file ('" + spheres.Scalar() + "'): pass that file's contents");
@@ -217,6 +231,7 @@ Expected<std::shared_ptr<RobotModel>> RobotModel::WithSphereYaml(const std::stri
       if (!entry.second.IsSequence()) return InvalidArgument(where + ": expected a list of spheres");
       for (const auto& s : entry.second) {
         const std::string at = "collision_spheres." + link + " line " + std::to_string(s.Mark().line + 1);
+        if (!s.IsMap()) return InvalidArgument(at + ": a sphere must be a map with center and radius");
         if (!s["center"] || !s["center"].IsSequence() || s["center"].size() != 3) {
           return InvalidArgument(at + ": center must be [x, y, z]");
         }
@@ -250,7 +265,8 @@ Expected<std::shared_ptr<RobotModel>> RobotModel::WithFittedSpheres(int max_sphe
         Eigen::Vector3d rest = s.size;
         rest[axis] = 0;
         const double other = std::max(rest.maxCoeff(), 1e-9);
-        const int m = std::clamp(static_cast<int>(std::ceil(longest / other)), 1, max_spheres_per_shape);
+        // Clamped as a double: a slender or huge shape must not overflow the int.
+        const int m = static_cast<int>(std::clamp(std::ceil(longest / other), 1.0, double(max_spheres_per_shape)));
         Eigen::Vector3d slab = s.size;
         slab[axis] /= m;
         for (int k = 0; k < m; ++k) {
@@ -262,7 +278,8 @@ Expected<std::shared_ptr<RobotModel>> RobotModel::WithFittedSpheres(int max_sphe
       }
       case 2: {
         const double r = s.size.x(), length = s.size.y();
-        const int m = std::clamp(static_cast<int>(std::ceil(length / (2.0 * std::max(r, 1e-9)))), 1, max_spheres_per_shape);
+        const int m = static_cast<int>(
+            std::clamp(std::ceil(length / (2.0 * std::max(r, 1e-9))), 1.0, double(max_spheres_per_shape)));
         const double half = 0.5 * length / m;
         for (int k = 0; k < m; ++k) {
           const Eigen::Vector3d c(0, 0, -0.5 * length + (2 * k + 1) * half);

@@ -57,6 +57,7 @@ int RunTsdf(int argc, char** argv);
 int RunEsdf(int argc, char** argv);
 int RunQuery(int argc, char** argv);
 int RunService(int argc, char** argv);
+int RunSoak(int argc, char** argv);
 int RunChecks(int argc, char** argv);
 int RunPlan(int argc, char** argv);
 

@@ -145,7 +145,8 @@ int main(int argc, char** argv) {
       "       clearance-bench service [--dataset SPEC] [--voxel-size M] [--json] ...\n"
       "       clearance-bench checks [--robot URDF] [--voxel-size M] [--json] ...\n"
       "       clearance-bench plan [--problems TAR] [--planner NAME] [--time-limit S] [--json] ...\n"
-      "       clearance-bench tsdf|esdf|query|service|checks|plan --help   for every flag\n";
+      "       clearance-bench soak [--minutes M] [--voxel-size M] [--clients N] [--json]\n"
+      "       clearance-bench tsdf|esdf|query|service|soak|checks|plan --help   for every flag\n";
   if (argc < 2 || std::strcmp(argv[1], "--help") == 0 || std::strcmp(argv[1], "-h") == 0) {
     std::fputs(usage, argc < 2 ? stderr : stdout);
     return argc < 2 ? 2 : 0;
@@ -155,6 +156,7 @@ int main(int argc, char** argv) {
   if (command == "esdf") return clearance::bench::RunEsdf(argc - 2, argv + 2);
   if (command == "query") return clearance::bench::RunQuery(argc - 2, argv + 2);
   if (command == "service") return clearance::bench::RunService(argc - 2, argv + 2);
+  if (command == "soak") return clearance::bench::RunSoak(argc - 2, argv + 2);
   if (command == "checks") return clearance::bench::RunChecks(argc - 2, argv + 2);
   if (command == "plan") return clearance::bench::RunPlan(argc - 2, argv + 2);
   std::fprintf(stderr, "clearance-bench: unknown benchmark '%s'\n%s", command.c_str(), usage);

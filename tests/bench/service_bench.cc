@@ -2,11 +2,6 @@
 // this one) on a loopback port, streams a dataset's scans into it, then times QueryDistance and
 // CheckSpheres with 1, 1,000 and 100,000 spheres per call from 1 and 8 concurrent clients.
 
-#include <signal.h>
-#include <spawn.h>
-#include <sys/wait.h>
-#include <unistd.h>
-
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -16,11 +11,10 @@
 #include <thread>
 
 #include "bench_common.h"
+#include "daemon_process.h"
 #include "clearance/client/client.h"
 #include "clearance/mapping/io/dataset.h"
 #include "frame_message.h"
-
-extern char** environ;
 
 namespace clearance::bench {
 namespace {
@@ -37,50 +31,6 @@ const char* kServiceHelp =
 
 using Clock = std::chrono::steady_clock;
 double Ms(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
-
-class DaemonProcess {
- public:
-  ~DaemonProcess() { Stop(); }
-  Status Start(const std::string& path, const std::vector<std::string>& extra) {
-    dir_ = std::filesystem::temp_directory_path() / ("clearance-bench-" + std::to_string(getpid()));
-    std::filesystem::create_directories(dir_);
-    const std::string port_file = (dir_ / "port").string();
-    std::vector<std::string> argv = {path, "--listen", "127.0.0.1:0", "--port-file", port_file,
-                                     "--map-dir", (dir_ / "maps").string()};
-    argv.insert(argv.end(), extra.begin(), extra.end());
-    std::vector<char*> raw;
-    for (std::string& a : argv) raw.push_back(a.data());
-    raw.push_back(nullptr);
-    if (posix_spawn(&pid_, raw[0], nullptr, nullptr, raw.data(), environ) != 0) {
-      return NotFound("cannot start " + path + " (build it, or pass --daemon PATH)");
-    }
-    for (int i = 0; i < 1000 && !std::filesystem::exists(port_file); ++i) {
-      std::this_thread::sleep_for(std::chrono::milliseconds(10));
-      int status;
-      if (waitpid(pid_, &status, WNOHANG) == pid_) {
-        pid_ = -1;
-        return Internal("clearanced exited at start-up");
-      }
-    }
-    std::ifstream(port_file) >> port_;
-    if (port_ == 0) return Internal("clearanced did not report its port");
-    return Status::Ok();
-  }
-  void Stop() {
-    if (pid_ <= 0) return;
-    kill(pid_, SIGTERM);
-    waitpid(pid_, nullptr, 0);
-    pid_ = -1;
-    std::error_code ec;
-    std::filesystem::remove_all(dir_, ec);
-  }
-  int port() const { return port_; }
-
- private:
-  std::filesystem::path dir_;
-  pid_t pid_{-1};
-  int port_{0};
-};
 
 struct LatencyResult {
   double p50_ms{0}, p99_ms{0}, spheres_per_s{0};
