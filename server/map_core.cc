@@ -121,16 +121,18 @@ Expected<std::pair<uint64_t, size_t>> MapCore::RunControl(std::function<Status(u
                                                            const Deadline& deadline) {
   auto done = std::make_shared<std::promise<Expected<std::pair<uint64_t, size_t>>>>();
   auto future = done->get_future();
+  auto abandoned = std::make_shared<std::atomic<bool>>(false);
   {
     std::lock_guard<std::mutex> lock(mutex_);
     if (stopping_) return Status(StatusCode::kUnavailable, "the daemon is shutting down");
-    queue_.push_back(Control{std::move(apply), std::move(done), deadline});
+    queue_.push_back(Control{std::move(apply), std::move(done), deadline.TimeOnly(), abandoned});
   }
   wake_.notify_one();
   // Wait in slices so that a cancelled call stops waiting too; a command that has not started by
-  // then is dropped by the mapping thread (it checks the same deadline).
+  // then is dropped by the mapping thread.
   while (future.wait_for(std::chrono::milliseconds(20)) != std::future_status::ready) {
     if (deadline.Expired()) {
+      abandoned->store(true);
       return deadline.Check("the map command (it is dropped unless the mapping thread had started it)");
     }
   }
@@ -360,9 +362,9 @@ void MapCore::Loop() {
       continue;
     }
     uint64_t changed = 0;
-    if (Status late = control->deadline.Check("the map command (dropped: it waited in the queue past its caller's deadline)");
-        !late.ok()) {
-      control->done->set_value(late);
+    if (control->abandoned->load() || control->deadline.Expired()) {
+      control->done->set_value(Status(StatusCode::kDeadlineExceeded,
+                                      "the map command was dropped: it waited in the queue until its caller gave up"));
       continue;
     }
     Status s = control->apply(&changed);

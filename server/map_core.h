@@ -1,5 +1,6 @@
 #pragma once
 
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
@@ -150,7 +151,10 @@ class MapCore {
   struct Control {
     std::function<Status(uint64_t* changed_voxels)> apply;  // runs on the mapping thread
     std::shared_ptr<std::promise<Expected<std::pair<uint64_t, size_t>>>> done;
-    Deadline deadline;  // the caller's: past it, the command is dropped
+    // Past the caller's deadline (its time only: the caller's RPC context may be gone by then),
+    // or once the caller stopped waiting, the command is dropped.
+    Deadline deadline;
+    std::shared_ptr<std::atomic<bool>> abandoned;
   };
   using Command = std::variant<ScanCommand, Control>;
 

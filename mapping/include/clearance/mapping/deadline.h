@@ -42,6 +42,10 @@ class Deadline {
     return d;
   }
 
+  /// The same time limit without the cancellation test: for work handed to another thread that
+  /// may outlive what the test reads (an RPC's context).
+  Deadline TimeOnly() const { return Deadline(at_, nullptr); }
+
   bool Expired() const { return Clock::now() >= at_ || (cancelled_ && cancelled_()); }
   bool cancelled() const { return cancelled_ && cancelled_(); }
   /// Seconds left (0 when expired; a large number for Never()).
@@ -54,8 +58,8 @@ class Deadline {
 
   /// Ok while time is left; else CANCELLED or DEADLINE_EXCEEDED naming `what` was stopped.
   Status Check(const std::string& what) const {
-    if (cancelled()) return Status(StatusCode::kCancelled, what + " stopped: the caller cancelled");
     if (Clock::now() >= at_) return Status(StatusCode::kDeadlineExceeded, what + " stopped at the caller's deadline");
+    if (cancelled()) return Status(StatusCode::kCancelled, what + " stopped: the caller cancelled");
     return Status::Ok();
   }
 
