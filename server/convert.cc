@@ -11,13 +11,13 @@ static_assert(std::endian::native == std::endian::little, "packed arrays are lit
 
 bool Finite(const v1::Vec3& v) { return std::isfinite(v.x()) && std::isfinite(v.y()) && std::isfinite(v.z()); }
 
+}  // namespace
+
 std::string Num(double v) {
   char b[48];
   std::snprintf(b, sizeof(b), "%g", v);
   return b;
 }
-
-}  // namespace
 
 grpc::Status ToGrpcStatus(const Status& status) {
   grpc::StatusCode code = grpc::StatusCode::UNKNOWN;

@@ -18,6 +18,9 @@
 
 namespace clearance::server {
 
+/// A real number as people read it in a message ("%g": 6 significant digits, no trailing zeros).
+std::string Num(double v);
+
 /// The one mapping from our codes to gRPC's.
 grpc::Status ToGrpcStatus(const Status& status);
 

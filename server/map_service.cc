@@ -16,13 +16,6 @@
 
 namespace clearance::server {
 namespace fs = std::filesystem;
-namespace {
-std::string Num(double v) {
-  char b[32];
-  std::snprintf(b, sizeof(b), "%.6g", v);
-  return b;
-}
-}  // namespace
 
 bool SecretsEqual(const std::string& a, const std::string& b) {
   unsigned char diff = a.size() == b.size() ? 0 : 1;

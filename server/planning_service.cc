@@ -23,12 +23,6 @@ namespace {
 using planning::RobotChecker;
 using planning::RobotModel;
 
-// A real number as people read it in a message (6 significant digits, no trailing zeros).
-std::string Num(double v) {
-  char b[32];
-  std::snprintf(b, sizeof(b), "%g", v);
-  return b;
-}
 
 double MsSince(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
@@ -189,11 +183,11 @@ std::vector<std::vector<double>> Unpack(const std::vector<double>& packed, int n
 
 // The states a discrete check samples over motions a[i] → b[i] (or consecutive waypoints): refused
 // beyond service.max_motion_samples before any is checked.
-Status CheckMotionBudget(const RobotChecker& checker, const double* from, const double* to, size_t count, size_t stride,
+Status CheckMotionBudget(const RobotChecker& checker, const double* from, const double* to, size_t count,
                          int64_t max_samples, const std::string& what) {
   const size_t n = static_cast<size_t>(checker.model().num_joints());
   double total = 0.0;
-  for (size_t i = 0; i < count; ++i) total += checker.MotionSamples(from + i * stride * n, to + i * stride * n);
+  for (size_t i = 0; i < count; ++i) total += checker.MotionSamples(from + i * n, to + i * n);
   if (!(total <= static_cast<double>(max_samples))) {
     return ResourceExhausted(what + " would sample " + Num(total) + " states at options.motion_resolution " +
                              Num(checker.config().motion_resolution) + ", more than service.max_motion_samples = " +
@@ -502,7 +496,7 @@ grpc::Status PlanningServiceImpl::CheckMotions(grpc::ServerContext* context, con
                              std::to_string(to.size() / n));
     }
     const size_t count = from.size() / n;
-    CLEARANCE_RETURN_IF_ERROR(CheckMotionBudget(*b.checker, from.data(), to.data(), count, 1, config_.max_motion_samples,
+    CLEARANCE_RETURN_IF_ERROR(CheckMotionBudget(*b.checker, from.data(), to.data(), count, config_.max_motion_samples,
                                                 "CheckMotions"));
     const Deadline deadline = CallDeadline(context);
     std::vector<planning::MotionReport> reports(count);
@@ -554,7 +548,7 @@ grpc::Status PlanningServiceImpl::CheckTrajectory(grpc::ServerContext* context, 
     const size_t count = q.size() / n;
     // The check, the verdict's search and the clearance each sample every segment once.
     if (count > 1) {
-      CLEARANCE_RETURN_IF_ERROR(CheckMotionBudget(*b.checker, q.data(), q.data() + n, count - 1, 1,
+      CLEARANCE_RETURN_IF_ERROR(CheckMotionBudget(*b.checker, q.data(), q.data() + n, count - 1,
                                                   config_.max_motion_samples / 3, "CheckTrajectory"));
     }
     const Deadline deadline = CallDeadline(context);
