@@ -14,7 +14,7 @@ TARGETS=("$@")
 bash scripts/install-deps.sh --fuzz
 BUILD_DIR=${FUZZ_BUILD_DIR:-build-fuzz}
 if [ ! -f "$BUILD_DIR/CMakeCache.txt" ]; then
-  CC=clang-14 CXX=clang++-14 cmake -S . -B "$BUILD_DIR" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCLEARANCE_NATIVE=OFF \
+  CC=clang-14 CXX=clang++-14 cmake -S . -B "$BUILD_DIR" -DCMAKE_BUILD_TYPE=None -DCMAKE_CXX_FLAGS=-O1 -DCLEARANCE_NATIVE=OFF \
     -DCLEARANCE_FUZZ=ON -DCLEARANCE_SANITIZE=address,undefined > "$BUILD_DIR.configure.log" 2>&1 \
     || { cat "$BUILD_DIR.configure.log"; exit 1; }
 fi

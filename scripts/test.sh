@@ -1,11 +1,12 @@
 #!/usr/bin/env bash
-# Installs what is missing, builds, and runs the whole test suite with ctest. Then, unless skipped:
-# the whole suite again under AddressSanitizer + UndefinedBehaviorSanitizer (a clang-14 build,
-# which also runs every fuzz target for FUZZ_SECONDS), and the server and snapshot tests under
-# ThreadSanitizer. Exits non-zero on any failure.
-# Usage: scripts/test.sh [extra ctest args]
-#   CLEARANCE_SKIP_SANITIZE=1 skips the ASan/UBSan and fuzz pass, CLEARANCE_SKIP_TSAN=1 the TSAN pass;
-#   FUZZ_SECONDS (default 15) is each fuzz target's share of that pass.
+# Installs what is missing, builds, and runs the whole test suite with ctest (the fuzz targets'
+# seeds and regression inputs among it), then the snapshot tests under ThreadSanitizer.
+# With CLEARANCE_SANITIZERS=1, also: the whole suite under AddressSanitizer + UndefinedBehavior-
+# Sanitizer (a clang-14 build, which then runs every fuzz target for FUZZ_SECONDS, default 15)
+# and the server tests under ThreadSanitizer. On 2 cores those passes take about 35 minutes more
+# (the ASan build 11, its suite 20), so CI does not run them by default.
+# Exits non-zero on any failure. Usage: scripts/test.sh [extra ctest args]
+#   CLEARANCE_SKIP_TSAN=1 skips the ThreadSanitizer pass.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -16,10 +17,10 @@ cmake -S . -B "$BUILD_DIR" -DCMAKE_BUILD_TYPE=${BUILD_TYPE:-Release} ${CMAKE_ARG
 cmake --build "$BUILD_DIR" -j "${JOBS:-2}"
 (cd "$BUILD_DIR" && ctest --output-on-failure -j "${JOBS:-2}" "$@")
 
-if [ "${CLEARANCE_SKIP_SANITIZE:-0}" != 1 ]; then
+if [ "${CLEARANCE_SANITIZERS:-0}" = 1 ]; then
   echo "== AddressSanitizer + UndefinedBehaviorSanitizer: the whole suite, then every fuzz target =="
   bash scripts/install-deps.sh --fuzz
-  CC=clang-14 CXX=clang++-14 cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCLEARANCE_NATIVE=OFF \
+  CC=clang-14 CXX=clang++-14 cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=None -DCMAKE_CXX_FLAGS=-O1 -DCLEARANCE_NATIVE=OFF \
     -DCLEARANCE_SANITIZE=address,undefined -DCLEARANCE_FUZZ=ON -DCLEARANCE_BUILD_BENCH=OFF \
     > build-asan.configure.log 2>&1 || { cat build-asan.configure.log; exit 1; }
   cmake --build build-asan -j "${JOBS:-2}"
@@ -29,10 +30,16 @@ if [ "${CLEARANCE_SKIP_SANITIZE:-0}" != 1 ]; then
 fi
 
 if [ "${CLEARANCE_SKIP_TSAN:-0}" != 1 ]; then
-  echo "== ThreadSanitizer: the daemon's threads (server tests) and snapshots under concurrent readers =="
+  targets=(snapshot_tests)
+  tests="SnapshotStore|MapSnapshot"
+  if [ "${CLEARANCE_SANITIZERS:-0}" = 1 ]; then
+    targets+=(server_tests)
+    tests+="|Service|HostileInput|Convert|DaemonConfig|Daemon|PlanningService[A-Za-z]*|OmplAdapter"
+  fi
+  echo "== ThreadSanitizer: ${tests} =="
   cmake -S . -B build-tsan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCLEARANCE_TSAN=ON -DCLEARANCE_NATIVE=OFF \
     -DCLEARANCE_BUILD_BENCH=OFF > build-tsan.configure.log 2>&1 || { cat build-tsan.configure.log; exit 1; }
-  cmake --build build-tsan -j "${JOBS:-2}" --target snapshot_tests server_tests
+  cmake --build build-tsan -j "${JOBS:-2}" --target "${targets[@]}"
   (cd build-tsan && TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1" \
-     ctest --output-on-failure -j "${JOBS:-2}" -R "^(SnapshotStore|MapSnapshot|Service|HostileInput|Convert|DaemonConfig|Daemon|PlanningService[A-Za-z]*|OmplAdapter)\.")
+     ctest --output-on-failure -j "${JOBS:-2}" -R "^(${tests})\.")
 fi

@@ -343,10 +343,12 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
         v_hi = std::max(v_hi, v);
       }
       // A voxel lands on pixel floor(u + 0.5); the footprint rounds the same way.
-      u0 = std::max(u0, static_cast<int>(std::floor(u_lo + 0.5f)));
-      u1 = std::min(u1, static_cast<int>(std::floor(u_hi + 0.5f)));
-      v0 = std::max(v0, static_cast<int>(std::floor(v_lo + 0.5f)));
-      v1 = std::min(v1, static_cast<int>(std::floor(v_hi + 0.5f)));
+      // (Clamped as floats first: near the image plane the corners project far outside the int range.)
+      auto pixel = [](float x, int limit) { return static_cast<int>(std::clamp(std::floor(x + 0.5f), -1.0f, float(limit))); };
+      u0 = std::max(u0, pixel(u_lo, width_));
+      u1 = std::min(u1, pixel(u_hi, width_));
+      v0 = std::max(v0, pixel(v_lo, height_));
+      v1 = std::min(v1, pixel(v_hi, height_));
       if (u0 > u1 || v0 > v1) return false;
     }
     float lo = std::numeric_limits<float>::infinity(), hi = -std::numeric_limits<float>::infinity();
@@ -465,7 +467,10 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
           const Row fu = fx * px * inv_z + cx;  // cx, cy carry +0.5: truncation rounds
           const Row fv = fy * py * inv_z + cy;
           const auto inside = (pz >= kMinVoxelDepth) && (fu >= 0.0f) && (fu < fw) && (fv >= 0.0f) && (fv < fh);
-          const RowI index = fv.cast<int32_t>() * width + fu.cast<int32_t>();
+          // Lanes outside the image are set to 0 before the cast: their values (huge or NaN) would
+          // overflow the int conversion and the index product.
+          const RowI index = inside.select(fv, Row::Zero()).cast<int32_t>() * width +
+                             inside.select(fu, Row::Zero()).cast<int32_t>();
           const int i = zy * kVoxelsPerSide;
           Eigen::Map<RowI>(pixel + i) = inside.select(index, RowI::Constant(-1));
           Eigen::Map<Row>(depth_z + i) = pz;

@@ -29,8 +29,14 @@ if(CLEARANCE_BUILD_TESTS)
     if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/regressions/${target})
       list(APPEND inputs ${CMAKE_CURRENT_SOURCE_DIR}/regressions/${target})
     endif()
-    # libFuzzer runs files given as arguments once each, as the standalone driver does.
-    add_test(NAME Fuzz.${target}.SeedsAndRegressions COMMAND ${target}_fuzz ${inputs})
+    # -runs=0: libFuzzer runs the inputs once each (as the standalone driver does) instead of
+    # fuzzing from them.
+    if(CLEARANCE_FUZZ)
+      set(once -runs=0)
+    else()
+      set(once)
+    endif()
+    add_test(NAME Fuzz.${target}.SeedsAndRegressions COMMAND ${target}_fuzz ${once} ${inputs})
     set_tests_properties(Fuzz.${target}.SeedsAndRegressions PROPERTIES FIXTURES_REQUIRED fuzz_seeds TIMEOUT 300)
   endforeach()
 endif()

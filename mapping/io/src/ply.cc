@@ -211,6 +211,7 @@ Expected<TriangleMesh> ReadPly(const std::string& path) {
           double count = 0;
           if (p.is_list) {
             if (!reader.Read(p.count_type, &count)) return DataLoss(path + ": truncated vertex data at vertex " + std::to_string(v));
+            if (!(count >= 0 && count <= 1e6)) return DataLoss(path + ": bad list length at vertex " + std::to_string(v));
             double skip;
             for (int k = 0; k < static_cast<int>(count); ++k) {
               if (!reader.Read(p.type, &skip)) return DataLoss(path + ": truncated vertex data");
@@ -268,6 +269,7 @@ Expected<TriangleMesh> ReadPly(const std::string& path) {
         for (const Property& p : e.properties) {
           double value = 0, count = 1;
           if (p.is_list && !reader.Read(p.count_type, &count)) return DataLoss(path + ": truncated " + e.name + " data");
+          if (!(count >= 0 && count <= 1e6)) return DataLoss(path + ": bad list length in " + e.name + " data");
           for (int k = 0; k < static_cast<int>(count); ++k) {
             if (!reader.Read(p.type, &value)) return DataLoss(path + ": truncated " + e.name + " data");
           }
