@@ -271,9 +271,13 @@ Expected<std::unique_ptr<EsdfUpdater>> MapCore::MakeEsdfUpdater() const {
 
 Status MapCore::UpdateEsdf(const BlockSet& touched, const BlockSet& removed) {
   if (touched.empty() && removed.empty()) return Status::Ok();
-  // Returns where the TSDF no longer sees a surface (moved, cleared, decayed) are forgotten.
-  if (returns_ != nullptr) returns_->Prune(*tsdf_, config_.esdf.min_weight);
   CLEARANCE_ASSIGN_OR_RETURN(EsdfUpdateReport report, esdf_updater_->Update(*tsdf_, touched, removed, esdf_.get()));
+  // Returns where the TSDF no longer sees a surface (moved, cleared, decayed) are forgotten, after
+  // the update (which re-offers around them): they can only be near the changed blocks.
+  if (returns_ != nullptr) {
+    returns_->PruneNear(*tsdf_, touched, config_.esdf.min_weight);
+    returns_->PruneNear(*tsdf_, removed, config_.esdf.min_weight);
+  }
   std::lock_guard<std::mutex> lock(mutex_);
   stats_.last_esdf_update_ms = report.update_ms;
   stats_.surface_sites = report.sites;

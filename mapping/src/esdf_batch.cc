@@ -19,10 +19,7 @@ namespace {
 
 constexpr int32_t kNoSite = -1;
 constexpr int64_t kFar = std::numeric_limits<int64_t>::max() / 4;  // squared distance of "no site"
-// Edge sites: their points lie up to √3 voxels from their centres, so an edge's or corner's point
-// is often no neighbour's nearest site by centre. Each such point is offered to every voxel within
-// this many voxels of its site; farther out the mismatch costs little (δ²/2d).
-constexpr int kEdgeReach = 3;
+constexpr int kEdgeReach = kOfferReach;
 
 // Scratch of one worker for one line of the transform.
 struct LineScratch {
@@ -120,6 +117,7 @@ class BatchEsdfUpdater final : public FullRecomputeEsdfUpdater {
     WriteBlocks(tsdf, esdf, report);
     if (config_.edge_sites) OfferEdgePoints(esdf);
     if (config_.return_sites && returns_ != nullptr) report->return_voxels = OfferReturns(tsdf, esdf);
+    if (returns_ != nullptr) returns_->TakeChanged();  // a full recompute needs no change list
     return Status::Ok();
   }
 
@@ -207,28 +205,6 @@ class BatchEsdfUpdater final : public FullRecomputeEsdfUpdater {
     });
     for (const BlockIndex& b : blocks) report->updated_blocks.insert(b);
     report->voxels_updated = blocks.size() * kVoxelsPerBlock;
-  }
-
-  // EsdfConfig::tsdf_bound_m: whether g's inside neighbours are only edge or corner neighbours
-  // (at least one, no face neighbour): g then lies past a convex edge or corner, where no crossing
-  // of the grid's axis edges need lie near. Elsewhere a free voxel's TSDF distance can be far
-  // under the truth — behind a thin object, views from its front pull the average down — and a
-  // face neighbour inside makes g a site whose crossing already holds its distance.
-  static bool BesideAConvexEdge(const TsdfLayer& tsdf, const GlobalVoxelIndex& g, float min_weight) {
-    bool diagonal = false;
-    for (int dz = -1; dz <= 1; ++dz) {
-      for (int dy = -1; dy <= 1; ++dy) {
-        for (int dx = -1; dx <= 1; ++dx) {
-          const int axes = (dx != 0) + (dy != 0) + (dz != 0);
-          if (axes == 0) continue;
-          const TsdfVoxel* n = tsdf.GetVoxel({g.x + dx, g.y + dy, g.z + dz});
-          if (n == nullptr || n->weight < min_weight || n->distance_m >= 0.0f) continue;
-          if (axes == 1) return false;
-          diagonal = true;
-        }
-      }
-    }
-    return diagonal;
   }
 
   // The distance from c to the nearest crossing point among the nearest sites (by centre) of g

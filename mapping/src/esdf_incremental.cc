@@ -9,6 +9,12 @@
 // configurations where a voxel's nearest site reaches none of its neighbours first; the tests
 // and `clearance-bench esdf` measure how often and by how much.
 //
+// Conservative sites (EsdfConfig): frontier and edge sites are site rules like the crossings, so
+// they follow the same refresh (the rule reads a voxel's 3×3×3 TSDF neighbourhood, which a touched
+// or removed block changes only in itself and its one-voxel shell). The offers — edge points,
+// returns, TSDF bounds — are local: after the wavefronts, every block within their reach of a
+// change is rewritten from its sites and the offers around it, as the batch computes them.
+//
 // Speed: site detection reads the 27 blocks around a touched block through pointers fetched once
 // per block (no hashing per voxel); a site voxel keeps its own sub-voxel crossing, so distances
 // are written without a side table; changes are tracked per block.
@@ -19,6 +25,7 @@
 #include <cmath>
 #include <vector>
 
+#include "clearance/mapping/surface_returns.h"
 #include "internal/esdf_updaters.h"
 
 namespace clearance::internal {
@@ -113,6 +120,8 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
     raise_.Reset();
     lower_.Reset();
     dirty_.clear();
+    offer_blocks_.clear();
+    near_cache_.clear();
     InvalidateCache();
 
     // 1. Blocks whose TSDF block is gone: their sites are removed (raise); the blocks go last.
@@ -137,16 +146,30 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
     }
     InvalidateCache();  // allocation may have moved the hash map's slots, not the blocks
     for (const BlockIndex& b : fresh) SeedFromNeighbours(b);
-    // 3. Site changes in the touched blocks and their one-voxel shell.
+    // 3. Site changes in the touched blocks and their one-voxel shell; a removed block's shell
+    // may lose crossings and gain frontier sites.
     for (const BlockIndex& b : touched) {
       if (tsdf.GetBlock(b) != nullptr) RefreshBlock(b);
     }
+    for (const BlockIndex& b : dying) RefreshBlock(b);
+    // Offers that may change: returns near a TSDF change or changed themselves; TSDF bounds of
+    // the shell voxels around a change.
+    if (config_.return_sites && returns_ != nullptr) MarkReturns(touched, dying);
+    if (config_.tsdf_bound_m > 0.0f) {
+      for (const BlockSet* set : {&touched, &removed}) {
+        for (const BlockIndex& b : *set) {
+          for (int n = 0; n < 27; ++n) offer_blocks_.insert({b.x + n % 3 - 1, b.y + (n / 3) % 3 - 1, b.z + n / 9 - 1});
+        }
+      }
+    }
     // 4. Wavefronts.
     Propagate();
-    // 5. Distances of the blocks that changed or whose crossings or signs may have moved.
+    // 5. Distances of the blocks that changed or whose crossings, signs or offers may have moved.
     BlockSet candidates = dirty_;
-    for (const BlockIndex& b : touched) {
-      if (esdf->GetBlock(b) != nullptr) candidates.insert(b);
+    for (const BlockSet* set : {&touched, static_cast<const BlockSet*>(&offer_blocks_)}) {
+      for (const BlockIndex& b : *set) {
+        if (esdf->GetBlock(b) != nullptr) candidates.insert(b);
+      }
     }
     for (const BlockIndex& b : dying) candidates.erase(b);
     for (const BlockIndex& b : candidates) {
@@ -219,8 +242,51 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
     return {g.x + v.nearest_site_offset(0), g.y + v.nearest_site_offset(1), g.z + v.nearest_site_offset(2)};
   }
 
+  // A site voxel whose point is an edge or corner point (EsdfConfig::edge_sites): its crossing is
+  // off its centre along two or three axes.
+  static bool EdgePoint(const EsdfVoxel& v) {
+    return v.is_site() && (v.site_offset[0] != 0) + (v.site_offset[1] != 0) + (v.site_offset[2] != 0) >= 2;
+  }
+
+  // The blocks within kOfferReach of the voxels in [lo, hi] are rewritten after the wavefronts.
+  void MarkReach(const GlobalVoxelIndex& lo, const GlobalVoxelIndex& hi) {
+    const BlockIndex a = BlockFromGlobalVoxel({lo.x - kOfferReach, lo.y - kOfferReach, lo.z - kOfferReach});
+    const BlockIndex b = BlockFromGlobalVoxel({hi.x + kOfferReach, hi.y + kOfferReach, hi.z + kOfferReach});
+    for (int z = a.z; z <= b.z; ++z) {
+      for (int y = a.y; y <= b.y; ++y) {
+        for (int x = a.x; x <= b.x; ++x) offer_blocks_.insert({x, y, z});
+      }
+    }
+  }
+
+  // Returns whose offers may differ from the last update's: those whose points changed, and those
+  // where SurfaceNear may have changed — within a voxel of a touched or removed block.
+  void MarkReturns(const BlockSet& touched, const std::vector<BlockIndex>& dying) {
+    for (const BlockIndex& c : returns_->TakeChanged()) {
+      const GlobalVoxelIndex lo = GlobalVoxelFromBlockAndVoxel(c, {0, 0, 0});
+      MarkReach(lo, {lo.x + kVoxelsPerSide - 1, lo.y + kVoxelsPerSide - 1, lo.z + kVoxelsPerSide - 1});
+    }
+    auto near_change = [&](const BlockIndex& b) {
+      const GlobalVoxelIndex lo = GlobalVoxelFromBlockAndVoxel(b, {-1, -1, -1});
+      const GlobalVoxelIndex hi = GlobalVoxelFromBlockAndVoxel(b, {kVoxelsPerSide, kVoxelsPerSide, kVoxelsPerSide});
+      GlobalVoxelIndex box_lo{INT32_MAX, INT32_MAX, INT32_MAX}, box_hi{INT32_MIN, INT32_MIN, INT32_MIN};
+      for (int n = 0; n < 27; ++n) {
+        returns_->ForEachVoxelInBlock({b.x + n % 3 - 1, b.y + (n / 3) % 3 - 1, b.z + n / 9 - 1},
+                                      [&](const GlobalVoxelIndex& g, const SurfaceReturns::Points&) {
+          if (g.x < lo.x || g.y < lo.y || g.z < lo.z || g.x > hi.x || g.y > hi.y || g.z > hi.z) return;
+          box_lo = {std::min(box_lo.x, g.x), std::min(box_lo.y, g.y), std::min(box_lo.z, g.z)};
+          box_hi = {std::max(box_hi.x, g.x), std::max(box_hi.y, g.y), std::max(box_hi.z, g.z)};
+        });
+      }
+      if (box_lo.x <= box_hi.x) MarkReach(box_lo, box_hi);
+    };
+    for (const BlockIndex& b : touched) near_change(b);
+    for (const BlockIndex& b : dying) near_change(b);
+  }
+
   void RemoveSite(const GlobalVoxelIndex& g) {
     EsdfVoxel* v = WriteVoxel(g);
+    if (config_.edge_sites && EdgePoint(*v)) MarkReach(g, g);
     v->flags &= static_cast<uint8_t>(~(esdf_flags::kSite | esdf_flags::kHasSite));
     v->site_offset[0] = v->site_offset[1] = v->site_offset[2] = 0;
     --sites_;
@@ -235,6 +301,7 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
     const Neighbourhood<const EsdfBlock> esdf(b, [&](const BlockIndex& i) { return esdf_->GetBlock(i); });
     InvalidateCache();
     const float min_weight = config_.min_weight;
+    const SiteRule rule = config_.site_rule();
     const GlobalVoxelIndex base = GlobalVoxelFromBlockAndVoxel(b, {0, 0, 0});
     for (int z = -1; z <= kVoxelsPerSide; ++z) {
       for (int y = -1; y <= kVoxelsPerSide; ++y) {
@@ -250,7 +317,7 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
             MarkDirty(g);
           }
           Crossing c;
-          const bool now = observed && NearestCrossing(t, min_weight, voxel_, SiteRule{}, [&](int dx, int dy, int dz) {
+          const bool now = observed && NearestCrossing(t, min_weight, voxel_, rule, [&](int dx, int dy, int dz) {
             return tsdf.At(x + dx, y + dy, z + dz);
           }, &c);
           if (!now) {
@@ -261,13 +328,15 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
           EsdfVoxel updated = *e;
           updated.flags |= esdf_flags::kSite | esdf_flags::kHasSite;
           for (int a = 0; a < 3; ++a) updated.set_crossing_vox(a, c.offset_vox[a]);
+          const bool moved = updated.site_offset[0] != e->site_offset[0] || updated.site_offset[1] != e->site_offset[1] ||
+                             updated.site_offset[2] != e->site_offset[2];
+          if (config_.edge_sites && (!e->is_site() || moved) && (EdgePoint(*e) || EdgePoint(updated))) MarkReach(g, g);
           if (!e->is_site()) {
             ++sites_;
             *WriteVoxel(g) = updated;
             lower_.Push(g, 0);
             MarkDirty(g);
-          } else if (updated.site_offset[0] != e->site_offset[0] || updated.site_offset[1] != e->site_offset[1] ||
-                     updated.site_offset[2] != e->site_offset[2]) {
+          } else if (moved) {
             *WriteVoxel(g) = updated;  // the crossing moved within the voxel
             MarkDirty(g);
           }
@@ -378,49 +447,181 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
     }
   }
 
-  // Distance from each voxel centre of block b to its nearest site's crossing, signed by the TSDF.
-  // The block is copied (if a snapshot shares it) only when a distance actually changes; returns
-  // whether one did.
+  // Distance from each voxel centre of block b to its nearest site's crossing, signed by the TSDF,
+  // then the offers around it (as the batch makes them). The block is copied (if a snapshot shares
+  // it) only when a distance actually changes; returns whether one did.
   bool WriteDistances(const BlockIndex& b) {
     const EsdfBlock* block = esdf_->GetBlock(b);
     const TsdfBlock* tsdf = tsdf_->GetBlock(b);
     if (block == nullptr) return false;
-    EsdfBlock* target = nullptr;
     const float max_d = config_.max_distance_m;
     const GlobalVoxelIndex base = GlobalVoxelFromBlockAndVoxel(b, {0, 0, 0});
-    BlockIndex site_block_index{INT32_MIN, INT32_MIN, INT32_MIN};
-    const EsdfBlock* site_block = nullptr;
+    // The crossing points of the nearest sites of b's voxels and of their one-voxel shell,
+    // relative to b's first voxel centre, in voxels: as the batch, a voxel measures to the
+    // nearest of its own and its 26 neighbours' (the site nearest by centre need not own the
+    // nearest crossing, but the one that does is almost always a neighbour's nearest site).
+    constexpr int kSide = kVoxelsPerSide + 2;
+    const Neighbourhood<const EsdfBlock> esdf(b, [&](const BlockIndex& i) { return esdf_->GetBlock(i); });
+    BlockIndex far_index{INT32_MIN, INT32_MIN, INT32_MIN};
+    const EsdfBlock* far_block = nullptr;
+    for (int z = -1; z <= kVoxelsPerSide; ++z) {
+      for (int y = -1; y <= kVoxelsPerSide; ++y) {
+        for (int x = -1; x <= kVoxelsPerSide; ++x) {
+          const int k = (x + 1) + kSide * ((y + 1) + kSide * (z + 1));
+          points_valid_[k] = 0;
+          const EsdfVoxel* e = esdf.At(x, y, z);
+          if (e == nullptr || !e->has_site()) continue;
+          const int sx = x + e->nearest_site_offset(0), sy = y + e->nearest_site_offset(1), sz = z + e->nearest_site_offset(2);
+          const EsdfVoxel* site = nullptr;
+          if (sx >= -kVoxelsPerSide && sy >= -kVoxelsPerSide && sz >= -kVoxelsPerSide && sx < 2 * kVoxelsPerSide &&
+              sy < 2 * kVoxelsPerSide && sz < 2 * kVoxelsPerSide) {
+            site = esdf.At(sx, sy, sz);
+          } else {
+            const GlobalVoxelIndex g{base.x + sx, base.y + sy, base.z + sz};
+            const BlockIndex sb = BlockFromGlobalVoxel(g);
+            if (!(sb == far_index)) {
+              far_block = esdf_->GetBlock(sb);
+              far_index = sb;
+            }
+            if (far_block != nullptr) site = &far_block->at(VoxelFromGlobalVoxel(g));
+          }
+          if (site == nullptr) continue;
+          points_[k] = Vec3f(static_cast<float>(sx) + site->crossing_vox(0), static_cast<float>(sy) + site->crossing_vox(1),
+                             static_cast<float>(sz) + site->crossing_vox(2));
+          points_valid_[k] = 1;
+        }
+      }
+    }
+    std::array<float, kVoxelsPerBlock> value;
     for (int i = 0; i < kVoxelsPerBlock; ++i) {
       const EsdfVoxel& v = block->voxels[i];
       float dist = max_d;
-      if (v.has_site()) {
-        const VoxelIndex local = VoxelFromLinear(i);
-        const GlobalVoxelIndex g{base.x + local.x, base.y + local.y, base.z + local.z};
-        const GlobalVoxelIndex s = SiteOf(g, v);
-        const BlockIndex sb = BlockFromGlobalVoxel(s);
-        if (!(sb == site_block_index)) {
-          site_block = sb == b && target != nullptr ? target : esdf_->GetBlock(sb);
-          site_block_index = sb;
+      const VoxelIndex local = VoxelFromLinear(i);
+      const int own = (local.x + 1) + kSide * ((local.y + 1) + kSide * (local.z + 1));
+      if (v.has_site() && points_valid_[own]) {
+        const Vec3f c(static_cast<float>(local.x), static_cast<float>(local.y), static_cast<float>(local.z));
+        float best = (points_[own] - c).squaredNorm();
+        for (int d = 0; d < 27; ++d) {
+          const int n = own + (d % 3 - 1) + kSide * ((d / 3) % 3 - 1) + kSide * kSide * (d / 9 - 1);
+          if (n != own && points_valid_[n]) best = std::min(best, (points_[n] - c).squaredNorm());
         }
-        if (site_block != nullptr) {
-          const EsdfVoxel& site = site_block->at(VoxelFromGlobalVoxel(s));
-          const Vec3f to_crossing(static_cast<float>(s.x - g.x) + site.crossing_vox(0),
-                                  static_cast<float>(s.y - g.y) + site.crossing_vox(1),
-                                  static_cast<float>(s.z - g.z) + site.crossing_vox(2));
-          dist = std::min(max_d, to_crossing.norm() * voxel_);
+        dist = std::min(max_d, std::sqrt(best) * voxel_);
+      }
+      if (config_.tsdf_bound_m > 0.0f && v.observed() && tsdf != nullptr) {
+        const float t = tsdf->voxels[i].distance_m;
+        if (t >= 0.0f && t < config_.tsdf_bound_m && t < dist &&
+            BesideAConvexEdge(*tsdf_, GlobalVoxelFromBlockAndVoxel(b, VoxelFromLinear(i)), config_.min_weight)) {
+          dist = t;
         }
       }
       const bool inside = v.observed() && tsdf != nullptr && tsdf->voxels[i].distance_m < 0.0f;
-      const float value = inside ? -dist : dist;
-      if (value == v.distance_m) continue;
+      value[i] = inside ? -dist : dist;
+    }
+    if (config_.edge_sites) OfferEdgePoints(b, &value);
+    if (config_.return_sites && returns_ != nullptr) OfferReturns(b, *block, &value);
+    EsdfBlock* target = nullptr;
+    for (int i = 0; i < kVoxelsPerBlock; ++i) {
+      if (value[i] == block->voxels[i].distance_m) continue;
       if (target == nullptr) {
         target = esdf_->GetMutableBlock(b);
         block = target;  // a copy has the same contents; keep reading from the one written
-        if (site_block_index == b) site_block = target;
       }
-      target->voxels[i].distance_m = value;
+      target->voxels[i].distance_m = value[i];
     }
     return target != nullptr;
+  }
+
+  // Every edge point within kOfferReach of block b's voxels is offered to them (EsdfConfig::edge_sites).
+  void OfferEdgePoints(const BlockIndex& b, std::array<float, kVoxelsPerBlock>* value) {
+    const Neighbourhood<const EsdfBlock> esdf(b, [&](const BlockIndex& i) { return esdf_->GetBlock(i); });
+    const float max_d = config_.max_distance_m;
+    constexpr int R = kOfferReach;
+    for (int z = -R; z < kVoxelsPerSide + R; ++z) {
+      for (int y = -R; y < kVoxelsPerSide + R; ++y) {
+        for (int x = -R; x < kVoxelsPerSide + R; ++x) {
+          const EsdfVoxel* s = esdf.At(x, y, z);
+          if (s == nullptr || !EdgePoint(*s)) continue;
+          const Vec3f point(static_cast<float>(x) + s->crossing_vox(0), static_cast<float>(y) + s->crossing_vox(1),
+                            static_cast<float>(z) + s->crossing_vox(2));
+          for (int vz = std::max(0, z - R); vz <= std::min(kVoxelsPerSide - 1, z + R); ++vz) {
+            for (int vy = std::max(0, y - R); vy <= std::min(kVoxelsPerSide - 1, y + R); ++vy) {
+              for (int vx = std::max(0, x - R); vx <= std::min(kVoxelsPerSide - 1, x + R); ++vx) {
+                float& d = (*value)[vx + kVoxelsPerSide * (vy + kVoxelsPerSide * vz)];
+                const float dist =
+                    std::min(max_d, (Vec3f(static_cast<float>(vx), static_cast<float>(vy), static_cast<float>(vz)) - point).norm() * voxel_);
+                if (dist < std::abs(d)) d = std::signbit(d) ? -dist : dist;
+              }
+            }
+          }
+        }
+      }
+    }
+  }
+
+  // Whether each return voxel of block r is offered (SurfaceReturns::SurfaceNear), in the order
+  // ForEachVoxelInBlock visits them; computed once per update and block.
+  const std::vector<uint8_t>& NearSurface(const BlockIndex& r) {
+    const auto emplaced = near_cache_.try_emplace(r);
+    std::vector<uint8_t>& near = emplaced.first->second;
+    if (!emplaced.second) return near;
+    const Neighbourhood<const TsdfBlock> tsdf(r, [&](const BlockIndex& i) { return tsdf_->GetBlock(i); });
+    const GlobalVoxelIndex base = GlobalVoxelFromBlockAndVoxel(r, {0, 0, 0});
+    const float min_weight = config_.min_weight;
+    returns_->ForEachVoxelInBlock(r, [&](const GlobalVoxelIndex& g, const SurfaceReturns::Points&) {
+      bool inside = false, outside = false;
+      for (int n = 0; n < 27 && !(inside && outside); ++n) {
+        const TsdfVoxel* t = tsdf.At(g.x - base.x + n % 3 - 1, g.y - base.y + (n / 3) % 3 - 1, g.z - base.z + n / 9 - 1);
+        if (t == nullptr || t->weight < min_weight) continue;
+        (t->distance_m < 0.0f ? inside : outside) = true;
+      }
+      near.push_back(inside && outside ? 1 : 0);
+    });
+    return near;
+  }
+
+  // Every return within kOfferReach of block b whose voxel the TSDF still sees a surface near is
+  // offered to b's observed free voxels (EsdfConfig::return_sites), as the batch offers it.
+  void OfferReturns(const BlockIndex& b, const EsdfBlock& block, std::array<float, kVoxelsPerBlock>* value) {
+    const float max_d = config_.max_distance_m;
+    constexpr int R = kOfferReach;
+    const GlobalVoxelIndex base = GlobalVoxelFromBlockAndVoxel(b, {0, 0, 0});
+    for (int n = 0; n < 27; ++n) {
+      const BlockIndex r{b.x + n % 3 - 1, b.y + (n / 3) % 3 - 1, b.z + n / 9 - 1};
+      if (!returns_->HasBlock(r)) continue;
+      const std::vector<uint8_t>& near = NearSurface(r);
+      size_t k = 0;
+      returns_->ForEachVoxelInBlock(r, [&](const GlobalVoxelIndex& v, const SurfaceReturns::Points& kept) {
+        if (!near[k++]) return;
+        const int x = v.x - base.x, y = v.y - base.y, z = v.z - base.z;
+        if (x < -R || y < -R || z < -R || x >= kVoxelsPerSide + R || y >= kVoxelsPerSide + R || z >= kVoxelsPerSide + R) {
+          return;
+        }
+        Vec3f points[SurfaceReturns::kKept];
+        int count = 0;
+        for (const Vec3f& p : kept) {
+          bool seen = false;
+          for (int j = 0; j < count && !seen; ++j) seen = points[j] == p;
+          if (!seen) points[count++] = p;
+        }
+        for (int vz = std::max(0, z - R); vz <= std::min(kVoxelsPerSide - 1, z + R); ++vz) {
+          for (int vy = std::max(0, y - R); vy <= std::min(kVoxelsPerSide - 1, y + R); ++vy) {
+            for (int vx = std::max(0, x - R); vx <= std::min(kVoxelsPerSide - 1, x + R); ++vx) {
+              const int i = vx + kVoxelsPerSide * (vy + kVoxelsPerSide * vz);
+              float& d = (*value)[i];
+              if (!block.voxels[i].observed() || !(d > 0.0f)) continue;
+              const int dx = vx - x, dy = vy - y, dz = vz - z;
+              const float gap =
+                  std::max(0.0f, std::sqrt(static_cast<float>(dx * dx + dy * dy + dz * dz)) - 0.8661f) * voxel_;
+              if (gap >= d) continue;
+              const Vec3f c = VoxelCenter({base.x + vx, base.y + vy, base.z + vz}, voxel_);
+              float best = (c - points[0]).squaredNorm();
+              for (int j = 1; j < count; ++j) best = std::min(best, (c - points[j]).squaredNorm());
+              d = std::min(d, std::min(max_d, std::sqrt(best)));
+            }
+          }
+        }
+      });
+    }
   }
 
   const TsdfLayer* tsdf_{nullptr};
@@ -431,6 +632,10 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
   BucketQueue raise_;
   BucketQueue lower_;
   BlockSet dirty_;  // blocks whose voxels changed site, crossing or observed state
+  BlockSet offer_blocks_;  // blocks whose offers may have changed
+  std::array<Vec3f, (kVoxelsPerSide + 2) * (kVoxelsPerSide + 2) * (kVoxelsPerSide + 2)> points_;  // WriteDistances
+  std::array<uint8_t, (kVoxelsPerSide + 2) * (kVoxelsPerSide + 2) * (kVoxelsPerSide + 2)> points_valid_{};
+  absl::flat_hash_map<BlockIndex, std::vector<uint8_t>, IndexHash> near_cache_;  // NearSurface, this update
   BlockIndex last_dirty_;
   std::array<CacheEntry, kCacheSize> cache_{};
 };

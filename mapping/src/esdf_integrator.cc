@@ -41,21 +41,11 @@ Status EsdfConfig::Validate() const {
 
 Status EsdfConfig::ValidateFor(EsdfUpdaterType type) const {
   CLEARANCE_RETURN_IF_ERROR(Validate());
-  if (edge_sites && type == EsdfUpdaterType::kIncremental) {
-    return InvalidArgument("edge_sites needs the batch or quasi updater: the incremental one keeps each voxel's "
-                           "distance to its own nearest site, which edge points (up to 1.7 voxels from their "
-                           "site's centre) would leave up to a voxel long");
+  if (tsdf_bound_m > 0 && type == EsdfUpdaterType::kQuasi) {
+    return InvalidArgument("tsdf_bound_m needs the batch or incremental updater");
   }
-  if (frontier_sites && type == EsdfUpdaterType::kIncremental) {
-    return InvalidArgument("frontier_sites needs the batch or quasi updater: the incremental one re-derives the "
-                           "sites of the blocks a scan touched, and a frontier site changes when a neighbouring "
-                           "block is first observed");
-  }
-  if (tsdf_bound_m > 0 && type != EsdfUpdaterType::kBatch) {
-    return InvalidArgument("tsdf_bound_m needs the batch updater");
-  }
-  if (return_sites && type != EsdfUpdaterType::kBatch) {
-    return InvalidArgument("return_sites needs the batch updater");
+  if (return_sites && type == EsdfUpdaterType::kQuasi) {
+    return InvalidArgument("return_sites needs the batch or incremental updater");
   }
   return Status::Ok();
 }

@@ -1,5 +1,6 @@
 #include "clearance/mapping/surface_returns.h"
 
+#include <algorithm>
 #include <cmath>
 
 namespace clearance {
@@ -18,15 +19,71 @@ SurfaceReturns::SurfaceReturns(float voxel_size_m)
 
 void SurfaceReturns::Add(const Vec3f& p_W) {
   const GlobalVoxelIndex g = GlobalVoxelFromPoint(p_W, inv_voxel_size_);
-  auto [it, created] = voxels_.try_emplace(g);
-  Points& kept = it->second;
-  if (created) {
-    kept.fill(p_W);
+  // Neighbouring pixels mostly fall in one voxel: the last one's points are kept at hand (the
+  // pointer is renewed by every insertion, which alone can move the table's slots).
+  if (last_points_ != nullptr && g == last_voxel_) {
+    bool changed = false;
+    for (int k = 0; k < kKept; ++k) {
+      if (AlongDiagonal(k, p_W) > AlongDiagonal(k, (*last_points_)[k])) {
+        (*last_points_)[k] = p_W;
+        changed = true;
+      }
+    }
+    if (changed && !(BlockFromGlobalVoxel(g) == last_changed_)) {
+      changed_.insert(BlockFromGlobalVoxel(g));
+      last_changed_ = BlockFromGlobalVoxel(g);
+    }
     return;
   }
-  for (int k = 0; k < kKept; ++k) {
-    if (AlongDiagonal(k, p_W) > AlongDiagonal(k, kept[k])) kept[k] = p_W;
+  auto [it, created] = voxels_.try_emplace(g);
+  Points& kept = it->second;
+  last_voxel_ = g;
+  last_points_ = &kept;
+  bool changed = created;
+  if (created) {
+    kept.fill(p_W);
+    blocks_[BlockFromGlobalVoxel(g)].push_back(g);
+  } else {
+    for (int k = 0; k < kKept; ++k) {
+      if (AlongDiagonal(k, p_W) > AlongDiagonal(k, kept[k])) {
+        kept[k] = p_W;
+        changed = true;
+      }
+    }
   }
+  if (!changed) return;
+  const BlockIndex b = BlockFromGlobalVoxel(g);
+  if (b == last_changed_) return;
+  changed_.insert(b);
+  last_changed_ = b;
+}
+
+void SurfaceReturns::Clear() {
+  voxels_.clear();
+  last_points_ = nullptr;
+  blocks_.clear();
+  changed_.clear();
+  last_changed_ = {INT32_MIN, INT32_MIN, INT32_MIN};
+}
+
+BlockSet SurfaceReturns::TakeChanged() {
+  BlockSet out;
+  out.swap(changed_);
+  last_changed_ = {INT32_MIN, INT32_MIN, INT32_MIN};
+  return out;
+}
+
+void SurfaceReturns::EraseFromBlock(const BlockIndex& b, const GlobalVoxelIndex& g) {
+  auto it = blocks_.find(b);
+  if (it == blocks_.end()) return;
+  std::vector<GlobalVoxelIndex>& list = it->second;
+  for (size_t i = 0; i < list.size(); ++i) {
+    if (!(list[i] == g)) continue;
+    list[i] = list.back();
+    list.pop_back();
+    break;
+  }
+  if (list.empty()) blocks_.erase(it);
 }
 
 size_t SurfaceReturns::AddDepth(const DepthImage& depth, const PinholeCamera& camera, const Transform& T_W_S,
@@ -75,9 +132,46 @@ bool SurfaceReturns::SurfaceNear(const TsdfLayer& tsdf, const GlobalVoxelIndex& 
 }
 
 size_t SurfaceReturns::Prune(const TsdfLayer& tsdf, float min_weight) {
+  last_points_ = nullptr;
   const size_t before = voxels_.size();
   absl::erase_if(voxels_, [&](const auto& entry) { return !SurfaceNear(tsdf, entry.first, min_weight); });
+  if (voxels_.size() == before) return 0;
+  absl::erase_if(blocks_, [&](auto& entry) {
+    std::vector<GlobalVoxelIndex>& list = entry.second;
+    list.erase(std::remove_if(list.begin(), list.end(), [&](const GlobalVoxelIndex& g) { return !voxels_.contains(g); }),
+               list.end());
+    return list.empty();
+  });
   return before - voxels_.size();
+}
+
+size_t SurfaceReturns::PruneNear(const TsdfLayer& tsdf, const BlockSet& blocks, float min_weight) {
+  last_points_ = nullptr;
+  size_t forgotten = 0;
+  std::vector<GlobalVoxelIndex> stale;
+  for (const BlockIndex& b : blocks) {
+    const GlobalVoxelIndex lo = GlobalVoxelFromBlockAndVoxel(b, {0, 0, 0});
+    for (int n = 0; n < 27; ++n) {
+      const BlockIndex nb{b.x + n % 3 - 1, b.y + (n / 3) % 3 - 1, b.z + n / 9 - 1};
+      auto it = blocks_.find(nb);
+      if (it == blocks_.end()) continue;
+      stale.clear();
+      for (const GlobalVoxelIndex& g : it->second) {
+        // Within b's voxels or their one-voxel shell.
+        if (g.x < lo.x - 1 || g.y < lo.y - 1 || g.z < lo.z - 1 || g.x > lo.x + kVoxelsPerSide ||
+            g.y > lo.y + kVoxelsPerSide || g.z > lo.z + kVoxelsPerSide) {
+          continue;
+        }
+        if (!SurfaceNear(tsdf, g, min_weight)) stale.push_back(g);
+      }
+      for (const GlobalVoxelIndex& g : stale) {
+        voxels_.erase(g);
+        EraseFromBlock(nb, g);
+        ++forgotten;
+      }
+    }
+  }
+  return forgotten;
 }
 
 }  // namespace clearance

@@ -10,6 +10,7 @@
 #include "bench_common.h"
 #include "clearance/mapping/esdf_field.h"
 #include "clearance/mapping/esdf_integrator.h"
+#include "clearance/mapping/surface_returns.h"
 #include "clearance/mapping/io/dataset.h"
 #include "clearance/mapping/tsdf_integrator.h"
 
@@ -29,6 +30,9 @@ const char* kEsdfHelp =
     "  --frames N             at most N frames\n"
     "  --frame-stride N       rendered datasets: every N-th pose\n"
     "  --render-threads N     rendered datasets: render threads (default 2)\n"
+    "  --edge-sites           ESDF sites at edges and corners (EsdfConfig::edge_sites)\n"
+    "  --frontier-sites       unobserved space as ESDF surface (EsdfConfig::frontier_sites)\n"
+    "  --return-sites         the measured returns as ESDF sites (EsdfConfig::return_sites)\n"
     "  --no-exactness         skip the brute-force exactness check\n"
     "  --json                 one JSON object\n";
 
@@ -83,7 +87,7 @@ int RunEsdf(int argc, char** argv) {
   Expected<Args> parsed = Args::Parse(argc, argv,
                                       {"dataset", "voxel-size", "esdf", "max-distance", "threads", "frames",
                                        "frame-stride", "render-threads"},
-                                      {"json", "no-exactness"});
+                                      {"json", "no-exactness", "edge-sites", "frontier-sites", "return-sites"});
   if (!parsed) return fail(parsed.error());
   const Args& args = *parsed;
   if (!args.Has("dataset")) return fail(InvalidArgument("--dataset is required\n" + std::string(kEsdfHelp)));
@@ -107,10 +111,15 @@ int RunEsdf(int argc, char** argv) {
   EsdfConfig esdf_config;
   esdf_config.max_distance_m = static_cast<float>(*max_distance);
   esdf_config.threads = *threads;
+  esdf_config.edge_sites = args.Has("edge-sites");
+  esdf_config.frontier_sites = args.Has("frontier-sites");
+  esdf_config.return_sites = args.Has("return-sites");
+  SurfaceReturns returns(static_cast<float>(*voxel));
   auto integrator = TsdfIntegrator::Create(TsdfIntegratorType::kProjective, tsdf_config);
   if (!integrator) return fail(integrator.error());
   auto updater = EsdfUpdater::Create(*type, esdf_config);
   if (!updater) return fail(updater.error());
+  if (esdf_config.return_sites) (*updater)->set_returns(&returns);
 
   io::DatasetOptions options;
   options.max_frames = *frames;
@@ -123,7 +132,7 @@ int RunEsdf(int argc, char** argv) {
 
   TsdfLayer tsdf(static_cast<float>(*voxel));
   auto esdf = std::make_shared<EsdfLayer>(static_cast<float>(*voxel));
-  std::vector<double> update_ms;
+  std::vector<double> update_ms, frame_ms;
   size_t used_frames = 0;
   for (int i = 0; i < (*ds)->num_frames(); ++i) {
     Expected<io::Frame> f = (*ds)->LoadFrame(i);
@@ -134,14 +143,27 @@ int RunEsdf(int argc, char** argv) {
     auto r = f->has_depth ? (*integrator)->IntegrateDepth(f->depth, f->camera, f->T_W_S, &tsdf)
                           : (*integrator)->IntegratePoints(f->cloud, f->T_W_S, &tsdf);
     if (!r) return fail(r.error());
+    const auto t0 = std::chrono::steady_clock::now();
+    if (esdf_config.return_sites && f->has_depth) {
+      returns.AddDepth(f->depth, f->camera, f->T_W_S, tsdf_config.min_ray_length_m, tsdf_config.max_ray_length_m);
+    } else if (esdf_config.return_sites) {
+      returns.AddPoints(f->cloud, f->T_W_S, tsdf_config.min_ray_length_m, tsdf_config.max_ray_length_m);
+    }
     auto u = (*updater)->Update(tsdf, r->touched_blocks, r->removed_blocks, esdf.get());
     if (!u) return fail(u.error());
-    update_ms.push_back(u->update_ms);
+    if (esdf_config.return_sites) {
+      returns.PruneNear(tsdf, r->touched_blocks, esdf_config.min_weight);
+      returns.PruneNear(tsdf, r->removed_blocks, esdf_config.min_weight);
+    }
+    const double esdf_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    update_ms.push_back(esdf_ms);
+    frame_ms.push_back(r->integrate_ms + esdf_ms);
     ++used_frames;
   }
   if (used_frames == 0) return fail(FailedPrecondition("no usable frames"));
   // From scratch, on a fresh updater and layer.
   auto fresh = EsdfUpdater::Create(*type, esdf_config);
+  if (esdf_config.return_sites) (*fresh)->set_returns(&returns);
   EsdfLayer scratch(static_cast<float>(*voxel));
   auto full = (*fresh)->Rebuild(tsdf, &scratch);
   if (!full) return fail(full.error());
@@ -154,7 +176,13 @@ int RunEsdf(int argc, char** argv) {
   out.Add("esdf", std::string(EsdfUpdaterTypeName(*type)));
   out.Add("max_distance_m", *max_distance);
   out.Add("threads", *threads);
+  out.Add("edge_sites", esdf_config.edge_sites);
+  out.Add("frontier_sites", esdf_config.frontier_sites);
+  out.Add("return_sites", esdf_config.return_sites);
   out.Add("esdf_ms_per_update", Median(update_ms));
+  out.Add("esdf_ms_per_update_mean", Mean(update_ms));
+  out.Add("frame_ms_p50", Median(frame_ms));
+  out.Add("frame_ms_p95", Percentile(frame_ms, 95));
   out.Add("esdf_ms_first_update", update_ms.front());
   out.Add("esdf_ms_full", full->update_ms);
   out.Add("esdf_blocks", esdf->num_blocks());
@@ -174,22 +202,25 @@ int RunEsdf(int argc, char** argv) {
     std::mt19937_64 rng(kSampleSeed);
     std::uniform_real_distribution<float> ux(box.min().x(), box.max().x()), uy(box.min().y(), box.max().y()),
         uz(box.min().z(), box.max().z());
-    std::vector<double> errors;
+    std::vector<double> errors, overstatement;
     for (int tries = 0; tries < 2000 * kSamplePoints && static_cast<int>(errors.size()) < kSamplePoints; ++tries) {
       const Vec3f p(ux(rng), uy(rng), uz(rng));
       const DistanceSample s = field.Sample(p, Interpolation::kTrilinear);
       if (s.state != Observation::kObserved || s.distance_m <= 0 || s.distance_m >= esdf_config.max_distance_m) continue;
       const float truth = bvh ? bvh->Distance(p, esdf_config.max_distance_m + 1.0f) : gt->scene->SignedDistance(p);
       errors.push_back(std::abs(s.distance_m - truth));
+      overstatement.push_back(s.distance_m - truth);  // > 0: the map claims more clearance than there is
     }
     out.Add("sdf_samples", errors.size());
     out.Add("sdf_error_cm", 100 * Mean(errors));
     out.Add("sdf_error_p95_cm", 100 * Percentile(errors, 95));
     out.Add("sdf_error_max_cm", 100 * Percentile(errors, 100));
+    out.Add("sdf_overstatement_p999_cm", 100 * Percentile(overstatement, 99.9));
+    out.Add("sdf_overstatement_max_cm", 100 * Percentile(overstatement, 100));
   }
   // Exactness: every observed voxel's nearest-site centre distance against the exact search.
   if (!args.Has("no-exactness") && *type != EsdfUpdaterType::kQuasi) {  // quasi keeps no sites
-    const SiteGrid grid(ExtractSurfaceSites(tsdf, esdf_config.min_weight));
+    const SiteGrid grid(ExtractSurfaceSites(tsdf, esdf_config.min_weight, esdf_config.site_rule()));
     const int cap_vox = static_cast<int>(std::ceil(esdf_config.max_distance_m / *voxel));
     double max_error = 0;
     size_t off = 0, checked = 0;

@@ -41,7 +41,7 @@ struct FusedScene {
   }
 };
 
-EsdfLayer Batch(const TsdfLayer& tsdf, EsdfConfig config = {}, const SurfaceReturns* returns = nullptr) {
+EsdfLayer Batch(const TsdfLayer& tsdf, EsdfConfig config = {}, SurfaceReturns* returns = nullptr) {
   EsdfLayer esdf(tsdf.voxel_size_m());
   auto updater = EsdfUpdater::Create(EsdfUpdaterType::kBatch, config);
   EXPECT_TRUE(updater.has_value());
@@ -293,11 +293,10 @@ TEST(EsdfBatch, TsdfBoundTakesTheNearerTsdfDistancePastEdges) {
   }
   EsdfConfig bound;
   bound.tsdf_bound_m = 0.04f;
-  for (const EsdfUpdaterType type : {EsdfUpdaterType::kIncremental, EsdfUpdaterType::kQuasi}) {
-    Expected<std::unique_ptr<EsdfUpdater>> u = EsdfUpdater::Create(type, bound);
-    ASSERT_FALSE(u.has_value());
-    EXPECT_NE(u.error().message().find("tsdf_bound_m"), std::string::npos) << u.error().ToString();
-  }
+  Expected<std::unique_ptr<EsdfUpdater>> quasi = EsdfUpdater::Create(EsdfUpdaterType::kQuasi, bound);
+  ASSERT_FALSE(quasi.has_value());
+  EXPECT_NE(quasi.error().message().find("tsdf_bound_m"), std::string::npos) << quasi.error().ToString();
+  EXPECT_TRUE(EsdfUpdater::Create(EsdfUpdaterType::kIncremental, bound).has_value());
   bound.tsdf_bound_m = -1.0f;
   EXPECT_NE(bound.Validate().message().find("tsdf_bound_m"), std::string::npos);
 }
@@ -334,7 +333,7 @@ TEST(EsdfBatch, ReturnSitesTakeTheOverstatementPastTurnedEdges) {
       EXPECT_LT(e.past_edge_over, 0.6 * edges.past_edge_over);
     }
   }
-  // With no returns the option changes nothing; the other updaters refuse it.
+  // With no returns the option changes nothing; the quasi updater refuses it.
   {
     const Primitive bar = CubeBarAndTurnedBar()[2].second;
     EsdfConfig with = EdgeSites();
@@ -345,24 +344,10 @@ TEST(EsdfBatch, ReturnSitesTakeTheOverstatementPastTurnedEdges) {
   }
   EsdfConfig returns;
   returns.return_sites = true;
-  for (const EsdfUpdaterType type : {EsdfUpdaterType::kIncremental, EsdfUpdaterType::kQuasi}) {
-    Expected<std::unique_ptr<EsdfUpdater>> u = EsdfUpdater::Create(type, returns);
-    ASSERT_FALSE(u.has_value());
-    EXPECT_NE(u.error().message().find("return_sites"), std::string::npos) << u.error().ToString();
-  }
-}
-
-TEST(EsdfBatch, EdgeAndFrontierSitesAreRefusedByTheIncrementalUpdater) {
-  for (const char* field : {"edge_sites", "frontier_sites"}) {
-    SCOPED_TRACE(field);
-    EsdfConfig config;
-    (std::string(field) == "edge_sites" ? config.edge_sites : config.frontier_sites) = true;
-    Expected<std::unique_ptr<EsdfUpdater>> inc = EsdfUpdater::Create(EsdfUpdaterType::kIncremental, config);
-    ASSERT_FALSE(inc.has_value());
-    EXPECT_NE(inc.error().message().find(field), std::string::npos) << inc.error().ToString();
-    EXPECT_TRUE(EsdfUpdater::Create(EsdfUpdaterType::kBatch, config).has_value());
-    EXPECT_TRUE(EsdfUpdater::Create(EsdfUpdaterType::kQuasi, config).has_value());
-  }
+  Expected<std::unique_ptr<EsdfUpdater>> quasi = EsdfUpdater::Create(EsdfUpdaterType::kQuasi, returns);
+  ASSERT_FALSE(quasi.has_value());
+  EXPECT_NE(quasi.error().message().find("return_sites"), std::string::npos) << quasi.error().ToString();
+  EXPECT_TRUE(EsdfUpdater::Create(EsdfUpdaterType::kIncremental, returns).has_value());
 }
 
 TEST(EsdfBatch, SignFollowsTheTsdfAndUnobservedIsFlagged) {

@@ -284,3 +284,169 @@ TEST(EsdfIncremental, UpdatesCopyOnlyTheBlocksTheyChange) {
 
 }  // namespace
 }  // namespace clearance
+
+#include "clearance/mapping/region.h"
+#include "clearance/mapping/surface_returns.h"
+
+namespace clearance {
+namespace {
+
+struct FieldDifference {
+  size_t compared{0};
+  size_t off{0};       // voxels whose distances differ by more than a tenth of a voxel
+  size_t over{0};      // ... and the incremental one is the larger
+  double max_over_m{0.0};
+};
+
+// Every allocated voxel of `a` against `b`, where either is below the maximum distance.
+FieldDifference CompareFields(const EsdfLayer& a, const EsdfLayer& b, float max_distance_m) {
+  FieldDifference d;
+  EXPECT_EQ(a.num_blocks(), b.num_blocks());
+  a.ForEachBlock([&](const BlockIndex& i, const EsdfBlock& block) {
+    const EsdfBlock* other = b.GetBlock(i);
+    if (other == nullptr) {
+      ADD_FAILURE() << "block missing";
+      return;
+    }
+    for (int k = 0; k < kVoxelsPerBlock; ++k) {
+      const float x = block.voxels[k].distance_m, y = other->voxels[k].distance_m;
+      EXPECT_EQ(block.voxels[k].observed(), other->voxels[k].observed());
+      // Unobserved voxels can be cut off from their nearest site by unallocated space, which the
+      // wavefront cannot cross (the batch transform spans it); they are answered as unknown.
+      if (!block.voxels[k].observed()) continue;
+      if (std::abs(x) >= max_distance_m && std::abs(y) >= max_distance_m) continue;
+      ++d.compared;
+      if (std::abs(x - y) <= 0.1f * kVoxel) continue;
+      ++d.off;
+      if (std::abs(x) > std::abs(y)) {
+        ++d.over;
+        d.max_over_m = std::max(d.max_over_m, static_cast<double>(std::abs(x) - std::abs(y)));
+      }
+    }
+  });
+  return d;
+}
+
+// Frontier, edge and return sites and TSDF bounds in the incremental updater: after scans that
+// add surfaces, scans that free space where an obstacle was, a region cleared to unknown (blocks
+// removed) and scans that see it again, the field kept up to date equals the batch field over the
+// same TSDF and returns. The batch also looks at its neighbours' sites for the nearest crossing
+// (EsdfIncremental.AgreesWithTheBatchUpdater), and so does the incremental one; equidistant sites
+// may be chosen differently, so a few voxels differ by up to half a voxel.
+TEST(EsdfIncremental, ConservativeSitesMatchTheBatchAfterEveryKindOfChange) {
+  Scene without({Primitive::Box({0.5f, -0.2f, -0.1f}, {0.2f, 0.15f, 0.25f}),
+                 Primitive::Box({-0.4f, 0.4f, 0.0f}, {0.15f, 0.1f, 0.2f},
+                                Eigen::Quaternionf(Eigen::AngleAxisf(0.6f, Vec3f::UnitZ()))),
+                 Primitive::Cylinder({-0.3f, -0.4f, 0.0f}, 0.1f, 0.3f)});
+  testing::AddClosedRoom(&without, 1.5f);
+  Scene with = without;
+  with.Add(Primitive::Sphere({0.0f, 0.0f, 0.0f}, 0.25f));
+  TsdfConfig fusion = Fusion();
+  fusion.max_weight = 20.0f;  // new observations overrule old ones within a few frames
+  fusion.weight_function = WeightFunction::kConstant;
+  fusion.max_ray_length_m = 5.0f;
+  EsdfConfig config;
+  config.max_distance_m = 1.0f;
+  config.edge_sites = true;
+  config.frontier_sites = true;
+  config.return_sites = true;
+  config.tsdf_bound_m = fusion.truncation_m;
+  TsdfLayer tsdf(kVoxel);
+  EsdfLayer inc(kVoxel);
+  SurfaceReturns returns(kVoxel);
+  auto integrator = std::move(*TsdfIntegrator::Create(TsdfIntegratorType::kProjective, fusion));
+  auto updater = std::move(*EsdfUpdater::Create(EsdfUpdaterType::kIncremental, config));
+  updater->set_returns(&returns);
+  auto update = [&](const BlockSet& touched, const BlockSet& removed) {
+    auto u = updater->Update(tsdf, touched, removed, &inc);
+    ASSERT_TRUE(u.has_value()) << u.error().ToString();
+    returns.PruneNear(tsdf, touched, config.min_weight);
+    returns.PruneNear(tsdf, removed, config.min_weight);
+  };
+  auto scan = [&](const Scene& scene, const std::vector<Transform>& views) {
+    const SceneRayCaster caster(scene);
+    for (const Transform& T : views) {
+      const DepthImage depth = RenderDepth(caster, testing::SmallCamera(), T);
+      auto r = integrator->IntegrateDepth(depth, testing::SmallCamera(), T, &tsdf);
+      ASSERT_TRUE(r.has_value());
+      returns.AddDepth(depth, testing::SmallCamera(), T, fusion.min_ray_length_m, fusion.max_ray_length_m);
+      ASSERT_NO_FATAL_FAILURE(update(r->touched_blocks, r->removed_blocks));
+    }
+  };
+  auto check = [&](const char* stage, size_t* sites) {
+    EsdfLayer batch(kVoxel);
+    auto reference = std::move(*EsdfUpdater::Create(EsdfUpdaterType::kBatch, config));
+    reference->set_returns(&returns);
+    auto r = reference->Rebuild(tsdf, &batch);
+    ASSERT_TRUE(r.has_value()) << r.error().ToString();
+    *sites = r->sites;
+    const FieldDifference d = CompareFields(inc, batch, config.max_distance_m);
+    ASSERT_GT(d.compared, 20000u) << stage;
+    EXPECT_LE(static_cast<double>(d.off) / d.compared, 0.002) << stage << ": " << d.off << " of " << d.compared;
+    // Measured: at most 0.2 % of the voxels and 0.5 voxel, from equidistant sites chosen
+    // differently and rare wavefront misses; each offer left out costs more than that.
+    EXPECT_LE(d.max_over_m, 0.75 * kVoxel) << stage;
+    std::printf("%s: %zu sites, %zu voxels compared, %zu off (%zu longer, up to %.4f m)\n", stage, r->sites,
+                d.compared, d.off, d.over, d.max_over_m);
+  };
+  const auto near = testing::SphereOfViews({0.0f, 0.0f, 0.0f}, 1.0f, 8);
+  size_t sites_seen = 0, sites_freed = 0, sites_cleared = 0, sites_again = 0;
+  ASSERT_NO_FATAL_FAILURE(scan(with, {near.begin(), near.begin() + 4}));
+  ASSERT_NO_FATAL_FAILURE(check("half the views", &sites_seen));
+  ASSERT_NO_FATAL_FAILURE(scan(with, {near.begin() + 4, near.end()}));
+  ASSERT_NO_FATAL_FAILURE(scan(without, near));
+  ASSERT_NO_FATAL_FAILURE(scan(without, near));
+  ASSERT_NO_FATAL_FAILURE(check("sphere gone", &sites_freed));
+  auto cleared = ClearTsdfRegion(Region::Box({0.2f, -0.6f, -0.5f}, {1.0f, 0.2f, 0.5f}), ClearTo::kUnknown,
+                                 fusion.truncation_m, 1.0f, size_t{1} << 26, &tsdf);
+  ASSERT_TRUE(cleared.has_value());
+  ASSERT_GT(cleared->removed_blocks.size(), 0u);
+  ASSERT_NO_FATAL_FAILURE(update(cleared->touched_blocks, cleared->removed_blocks));
+  ASSERT_NO_FATAL_FAILURE(check("region cleared", &sites_cleared));
+  ASSERT_NO_FATAL_FAILURE(scan(without, {near.begin(), near.begin() + 3}));
+  ASSERT_NO_FATAL_FAILURE(check("seen again", &sites_again));
+  // Each stage changed the sites: the comparisons are not of one field.
+  EXPECT_NE(sites_seen, sites_freed);
+  EXPECT_NE(sites_freed, sites_cleared);
+  EXPECT_NE(sites_cleared, sites_again);
+}
+
+
+// Returns that arrive with no TSDF change (the TSDF was fused earlier) are offered all the same:
+// the update re-offers the blocks within reach of the returns that changed.
+TEST(EsdfIncremental, ReturnsAreOfferedWhereverTheyChange) {
+  const Scene scene({Primitive::Box({0.1f, 0.0f, 0.0f}, {0.2f, 0.2f, 0.2f},
+                                    Eigen::Quaternionf(Eigen::AngleAxisf(0.5f, Vec3f::UnitZ())))});
+  const auto views = testing::SphereOfViews({0, 0, 0}, 1.2f, 8);
+  TsdfLayer tsdf(kVoxel);
+  auto integrator = std::move(*TsdfIntegrator::Create(TsdfIntegratorType::kProjective, Fusion()));
+  testing::IntegrateViews(scene, testing::SmallCamera(), views, integrator.get(), &tsdf);
+  EsdfConfig config;
+  config.max_distance_m = 1.0f;
+  config.return_sites = true;
+  SurfaceReturns returns(kVoxel);
+  auto updater = std::move(*EsdfUpdater::Create(EsdfUpdaterType::kIncremental, config));
+  updater->set_returns(&returns);
+  EsdfLayer inc(kVoxel);
+  ASSERT_TRUE(updater->Rebuild(tsdf, &inc).has_value());
+  const EsdfLayer before = inc.ShareBlocks();
+  for (const Transform& T : views) {
+    returns.AddDepth(RenderDepth(SceneRayCaster(scene), testing::SmallCamera(), T), testing::SmallCamera(), T,
+                     Fusion().min_ray_length_m, Fusion().max_ray_length_m);
+  }
+  auto u = updater->Update(tsdf, {}, {}, &inc);
+  ASSERT_TRUE(u.has_value()) << u.error().ToString();
+  EXPECT_GT(u->updated_blocks.size(), 0u);
+  EsdfLayer batch(kVoxel);
+  auto reference = std::move(*EsdfUpdater::Create(EsdfUpdaterType::kBatch, config));
+  reference->set_returns(&returns);
+  ASSERT_TRUE(reference->Rebuild(tsdf, &batch).has_value());
+  const FieldDifference d = CompareFields(inc, batch, config.max_distance_m);
+  const FieldDifference changed = CompareFields(before, batch, config.max_distance_m);
+  ASSERT_GT(d.compared, 2000u);
+  EXPECT_GT(changed.off, 100u) << "the returns changed the field";
+  EXPECT_LE(static_cast<double>(d.off) / d.compared, 0.002) << d.off << " of " << d.compared;
+  EXPECT_LE(d.max_over_m, 0.75 * kVoxel);
+}
+}  // namespace
+}  // namespace clearance

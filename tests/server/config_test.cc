@@ -47,25 +47,25 @@ TEST(DaemonConfig, EachInvalidFieldIsNamed) {
   config.service.autosave_s = 5;
   EXPECT_NE(config.Validate().message().find("map_file"), std::string::npos);
   config = DaemonConfig{};
-  ASSERT_TRUE(SetConfigField("esdf.edge_sites", "true", &config).ok());
-  EXPECT_NE(config.Validate().message().find("esdf.edge_sites"), std::string::npos);  // the incremental updater
-  config.map.esdf_updater = EsdfUpdaterType::kBatch;
-  EXPECT_TRUE(config.Validate().ok()) << config.Validate().ToString();
-  config = DaemonConfig{};
-  ASSERT_TRUE(SetConfigField("esdf.frontier_sites", "true", &config).ok());
-  EXPECT_NE(config.Validate().message().find("esdf.frontier_sites"), std::string::npos);
-  config.map.esdf_updater = EsdfUpdaterType::kQuasi;
-  EXPECT_TRUE(config.Validate().ok()) << config.Validate().ToString();
+  // Every updater takes edge and frontier sites; the quasi one neither TSDF bounds nor returns.
+  for (const char* field : {"esdf.edge_sites", "esdf.frontier_sites"}) {
+    config = DaemonConfig{};
+    ASSERT_TRUE(SetConfigField(field, "true", &config).ok());
+    for (EsdfUpdaterType type : {EsdfUpdaterType::kIncremental, EsdfUpdaterType::kBatch, EsdfUpdaterType::kQuasi}) {
+      config.map.esdf_updater = type;
+      EXPECT_TRUE(config.Validate().ok()) << field << ": " << config.Validate().ToString();
+    }
+  }
   config = DaemonConfig{};
   ASSERT_TRUE(SetConfigField("esdf.tsdf_bound_m", "0.2", &config).ok());
-  EXPECT_NE(config.Validate().message().find("esdf.tsdf_bound_m"), std::string::npos);  // the incremental updater
-  config.map.esdf_updater = EsdfUpdaterType::kBatch;
   EXPECT_NE(config.Validate().message().find("tsdf.truncation_m"), std::string::npos);  // above the truncation (0.15)
   config.map.esdf.tsdf_bound_m = config.map.tsdf.truncation_m;
   EXPECT_TRUE(config.Validate().ok()) << config.Validate().ToString();
+  config.map.esdf_updater = EsdfUpdaterType::kQuasi;
+  EXPECT_NE(config.Validate().message().find("esdf.tsdf_bound_m"), std::string::npos);
   config = DaemonConfig{};
   ASSERT_TRUE(SetConfigField("esdf.return_sites", "true", &config).ok());
-  EXPECT_NE(config.Validate().message().find("esdf.return_sites"), std::string::npos);  // the incremental updater
+  EXPECT_TRUE(config.Validate().ok()) << config.Validate().ToString();
   config.map.esdf_updater = EsdfUpdaterType::kQuasi;
   EXPECT_NE(config.Validate().message().find("esdf.return_sites"), std::string::npos);
   config.map.esdf_updater = EsdfUpdaterType::kBatch;

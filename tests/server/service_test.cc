@@ -69,8 +69,9 @@ void FuseAsTheCore(const server::MapCoreConfig& mc, std::initializer_list<std::p
     } else if (mc.esdf.return_sites) {
       returns.AddDepth(d, SmallCamera(), T, mc.tsdf.min_ray_length_m, mc.tsdf.max_ray_length_m);
     }
-    returns.Prune(*tsdf, mc.esdf.min_weight);
     ASSERT_TRUE(updater->Update(*tsdf, report->touched_blocks, report->removed_blocks, esdf).has_value());
+    returns.PruneNear(*tsdf, report->touched_blocks, mc.esdf.min_weight);
+    returns.PruneNear(*tsdf, report->removed_blocks, mc.esdf.min_weight);
   };
   for (const auto& [view, as_cloud] : first) ASSERT_NO_FATAL_FAILURE(fuse(view, as_cloud));
   for (int i = 0; i < kViews; ++i) ASSERT_NO_FATAL_FAILURE(fuse(i, false));

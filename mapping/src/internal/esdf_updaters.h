@@ -92,6 +92,33 @@ bool NearestCrossing(const TsdfVoxel* v, float min_weight, float voxel_m, SiteRu
   return true;
 }
 
+/// Edge points and returns are offered to the voxels within this many voxels (per axis) of their
+/// site voxel: their points lie up to √3 voxels from their site's centre, so they are often no
+/// neighbour's nearest site by centre; farther out the mismatch costs little (δ²/2d).
+inline constexpr int kOfferReach = 3;
+
+/// EsdfConfig::tsdf_bound_m: whether g's inside neighbours are only edge or corner neighbours
+/// (at least one, no face neighbour): g then lies past a convex edge or corner, where no crossing
+/// of the grid's axis edges need lie near. Elsewhere a free voxel's TSDF distance can be far
+/// under the truth — behind a thin object, views from its front pull the average down — and a
+/// face neighbour inside makes g a site whose crossing already holds its distance.
+inline bool BesideAConvexEdge(const TsdfLayer& tsdf, const GlobalVoxelIndex& g, float min_weight) {
+  bool diagonal = false;
+  for (int dz = -1; dz <= 1; ++dz) {
+    for (int dy = -1; dy <= 1; ++dy) {
+      for (int dx = -1; dx <= 1; ++dx) {
+        const int axes = (dx != 0) + (dy != 0) + (dz != 0);
+        if (axes == 0) continue;
+        const TsdfVoxel* n = tsdf.GetVoxel({g.x + dx, g.y + dy, g.z + dz});
+        if (n == nullptr || n->weight < min_weight || n->distance_m >= 0.0f) continue;
+        if (axes == 1) return false;
+        diagonal = true;
+      }
+    }
+  }
+  return diagonal;
+}
+
 /// INVALID_ARGUMENT unless the two layers have the same voxel size.
 Status CheckSameVoxelSize(const TsdfLayer& tsdf, const EsdfLayer& esdf);
 /// Removes the ESDF blocks whose TSDF block is gone, recording them in report->removed_blocks.

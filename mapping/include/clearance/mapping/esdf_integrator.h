@@ -35,25 +35,24 @@ struct EsdfConfig {
   int threads{1};              // worker threads for the batch transform (incremental, quasi: 1); >= 1
   size_t max_dense_voxels{size_t{1} << 28};  // batch: largest grid it will allocate (12 B each); > 0
   // Sites at edges and corners hold the point where their faces' crossings meet (see
-  // FindSurfaceSite), and the batch offers each such point to every voxel within 3 voxels of its
-  // site: past a box's convex edges its distances overstate the truth by half as much. Batch and
-  // quasi only.
+  // FindSurfaceSite), and each such point is offered to every voxel within 3 voxels of its site:
+  // past a box's convex edges its distances overstate the truth by half as much. Every updater.
   bool edge_sites{false};
   // Unobserved space counts as surface too: an observed voxel on the free side with an unobserved
   // 6-neighbour is a site, its point on the face they share. Distances are then to the nearest
   // observed surface or unobserved space, so a sphere clear by the field is clear of both — what
   // "unknown is occupied" means for a sphere, not only for its centre (a face seen only at grazing
   // angles, an underside no camera sees, leave observed free space beside unobserved solid). Such a
-  // field bounds unobserved space for every query, whatever its unknown policy. Batch and quasi only.
+  // field bounds unobserved space for every query, whatever its unknown policy. Every updater.
   bool frontier_sites{false};
-  // Batch only; 0 = off, else the TSDF's truncation τ: an observed free voxel past a convex edge
-  // or corner (its inside neighbours are edge or corner neighbours only) whose TSDF distance is
-  // under this (not truncated) and under its distance to the nearest site takes the TSDF's. No
-  // crossing of the grid's axis edges need lie near such a voxel (the nearest can be a voxel
-  // away), while a projective distance runs along a viewing ray to some surface. Elsewhere the
-  // TSDF is not used: behind thin objects views from their front pull it far under the truth.
+  // Batch and incremental; 0 = off, else the TSDF's truncation τ: an observed free voxel past a
+  // convex edge or corner (its inside neighbours are edge or corner neighbours only) whose TSDF
+  // distance is under this (not truncated) and under its distance to the nearest site takes the
+  // TSDF's. No crossing of the grid's axis edges need lie near such a voxel (the nearest can be a
+  // voxel away), while a projective distance runs along a viewing ray to some surface. Elsewhere
+  // the TSDF is not used: behind thin objects views from their front pull it far under the truth.
   float tsdf_bound_m{0.0f};
-  // Batch only: the measured returns kept per voxel (SurfaceReturns, handed over by
+  // Batch and incremental: the measured returns kept per voxel (SurfaceReturns, handed over by
   // EsdfUpdater::set_returns) are sites too — each is offered to every observed free voxel within
   // 3 voxels of it, which takes its distance where that is nearer than its own (inside voxels keep
   // theirs: shortening them would raise the blend of cells across the surface). Past a turned box's
@@ -65,8 +64,8 @@ struct EsdfConfig {
 
   SiteRule site_rule() const { return {edge_sites, frontier_sites}; }
   Status Validate() const;
-  /// Validate, and whether `type` supports every field (edge_sites, frontier_sites: not the
-  /// incremental updater; tsdf_bound_m, return_sites: the batch one only).
+  /// Validate, and whether `type` supports every field (tsdf_bound_m, return_sites: not the quasi
+  /// updater).
   Status ValidateFor(EsdfUpdaterType type) const;
 };
 
@@ -121,8 +120,11 @@ class EsdfUpdater {
   virtual void Adopt(const EsdfLayer& esdf) {}
 
   /// The returns EsdfConfig::return_sites reads in every later Update and Rebuild (not owned;
-  /// must outlive those calls; nullptr: none). Ignored without return_sites.
-  void set_returns(const SurfaceReturns* returns) { returns_ = returns; }
+  /// must outlive those calls; nullptr: none). Ignored without return_sites. An update takes the
+  /// returns' changed blocks (SurfaceReturns::TakeChanged). Returns the TSDF no longer supports
+  /// are never offered; prune them (SurfaceReturns::PruneNear) after an update, not before it:
+  /// the incremental updater re-offers around the returns it finds near the changed blocks.
+  void set_returns(SurfaceReturns* returns) { returns_ = returns; }
 
   virtual EsdfUpdaterType type() const = 0;
   const EsdfConfig& config() const { return config_; }
@@ -130,7 +132,7 @@ class EsdfUpdater {
  protected:
   explicit EsdfUpdater(const EsdfConfig& config) : config_(config) {}
   EsdfConfig config_;
-  const SurfaceReturns* returns_{nullptr};
+  SurfaceReturns* returns_{nullptr};
 };
 
 }  // namespace clearance

@@ -2,6 +2,8 @@
 
 #include <array>
 #include <cstddef>
+#include <cstdint>
+#include <vector>
 
 #include "clearance/mapping/layer.h"
 #include "clearance/mapping/sensor.h"
@@ -23,6 +25,8 @@ class SurfaceReturns {
   using Points = std::array<Vec3f, kKept>;
 
   explicit SurfaceReturns(float voxel_size_m);
+  SurfaceReturns(const SurfaceReturns&) = delete;  // Add's cached pointer is into its own table
+  SurfaceReturns& operator=(const SurfaceReturns&) = delete;
 
   float voxel_size_m() const { return voxel_size_m_; }
   /// Keeps p_W in its voxel where it is farther along one of the diagonals than what is kept.
@@ -41,21 +45,48 @@ class SurfaceReturns {
   static bool SurfaceNear(const TsdfLayer& tsdf, const GlobalVoxelIndex& g, float min_weight);
   /// Forgets every voxel where SurfaceNear fails; returns how many.
   size_t Prune(const TsdfLayer& tsdf, float min_weight);
-  void Clear() { voxels_.clear(); }
+  /// The same, only for the voxels where SurfaceNear can have changed after the TSDF blocks
+  /// `blocks` changed (those in the blocks and their one-voxel shell): its cost follows the change,
+  /// not the map. Returns how many it forgot.
+  size_t PruneNear(const TsdfLayer& tsdf, const BlockSet& blocks, float min_weight);
+  void Clear();
+
+  /// The blocks holding a voxel whose points changed since the last call (a voxel added, or a
+  /// point replaced), and forgets them: an incremental ESDF re-offers their returns.
+  BlockSet TakeChanged();
 
   size_t num_voxels() const { return voxels_.size(); }
   /// Memory held, bytes (the table's slots).
-  size_t bytes() const { return voxels_.capacity() * (sizeof(GlobalVoxelIndex) + sizeof(Points) + 1); }
+  size_t bytes() const {
+    return voxels_.capacity() * (sizeof(GlobalVoxelIndex) * 2 + sizeof(Points) + 1) +
+           blocks_.capacity() * (sizeof(BlockIndex) + sizeof(std::vector<GlobalVoxelIndex>) + 1);
+  }
   /// Calls f(const GlobalVoxelIndex&, const Points&) for every voxel, in unspecified order.
   template <typename F>
   void ForEachVoxel(F&& f) const {
     for (const auto& [g, points] : voxels_) f(g, points);
   }
+  /// The same for the voxels of block b only.
+  template <typename F>
+  void ForEachVoxelInBlock(const BlockIndex& b, F&& f) const {
+    auto it = blocks_.find(b);
+    if (it == blocks_.end()) return;
+    for (const GlobalVoxelIndex& g : it->second) f(g, voxels_.find(g)->second);
+  }
+  bool HasBlock(const BlockIndex& b) const { return blocks_.contains(b); }
 
  private:
   float voxel_size_m_;
   float inv_voxel_size_;
+  // Erases voxel g of the list of its block b (dropping an empty list).
+  void EraseFromBlock(const BlockIndex& b, const GlobalVoxelIndex& g);
+
   absl::flat_hash_map<GlobalVoxelIndex, Points, IndexHash> voxels_;
+  absl::flat_hash_map<BlockIndex, std::vector<GlobalVoxelIndex>, IndexHash> blocks_;  // voxels_ by block
+  BlockSet changed_;                                                                   // since TakeChanged
+  BlockIndex last_changed_{INT32_MIN, INT32_MIN, INT32_MIN};                           // its last insert
+  GlobalVoxelIndex last_voxel_{INT32_MIN, INT32_MIN, INT32_MIN};  // the voxel Add saw last ...
+  Points* last_points_{nullptr};                                  // ... and its points (null: none)
 };
 
 }  // namespace clearance
