@@ -13,6 +13,7 @@ add_library(clearance_mapping STATIC
   src/known_obstacles.cc
   src/layer.cc
   src/map_snapshot.cc
+  src/mapper.cc
   src/mesher.cc
   src/parallel_for.cc
   src/projective_tsdf_integrator.cc

@@ -140,10 +140,10 @@ void VisitFields(Config& c, V&& v) {
   v("esdf", "min_weight", c.map.esdf.min_weight, "TSDF voxels lighter than this are unobserved; > 0");
   v("esdf", "threads", c.map.esdf.threads, "batch transform threads; >= 1");
   v("esdf", "max_dense_voxels", c.map.esdf.max_dense_voxels, "batch: largest dense grid; > 0");
-  v("esdf", "edge_sites", c.map.esdf.edge_sites, "sites at box edges and corners (batch, quasi)");
-  v("esdf", "frontier_sites", c.map.esdf.frontier_sites, "unobserved space counts as surface (batch, quasi)");
-  v("esdf", "tsdf_bound_m", c.map.esdf.tsdf_bound_m, "batch: free voxels take TSDF distances under this (tsdf.truncation_m) when nearer; 0 = off");
-  v("esdf", "return_sites", c.map.esdf.return_sites, "batch: the scans' measured returns are sites too (past turned corners and rims)");
+  v("esdf", "edge_sites", c.map.esdf.edge_sites, "sites at box edges and corners");
+  v("esdf", "frontier_sites", c.map.esdf.frontier_sites, "unobserved space counts as surface: a sphere clear by the field is clear of it");
+  v("esdf", "tsdf_bound_m", c.map.esdf.tsdf_bound_m, "batch, incremental: free voxels take TSDF distances under this (tsdf.truncation_m) when nearer; 0 = off");
+  v("esdf", "return_sites", c.map.esdf.return_sites, "batch, incremental: the scans' measured returns are sites too (past turned corners and rims)");
   v("mesher", "min_weight", c.map.mesher.min_weight, "cubes meshed when all corners weigh this; > 0");
   v("mesher", "threads", c.map.mesher.threads, "meshing threads; >= 1");
   v("service", "listen_address", c.service.listen_address, "host:port; loopback by default; port 0 = any free");

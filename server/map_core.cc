@@ -20,28 +20,13 @@ std::string_view QueueFullPolicyName(QueueFullPolicy policy) {
 }
 
 Status MapCoreConfig::Validate() const {
-  if (!(voxel_size_m > 0.0f) || !std::isfinite(voxel_size_m)) {
-    return InvalidArgument("map.voxel_size_m must be finite and > 0, got " + std::to_string(voxel_size_m));
-  }
-  if (point_cloud_integrator == TsdfIntegratorType::kProjective) {
-    return InvalidArgument("map.point_cloud_integrator cannot be projective (point clouds have no image); use merged, "
-                           "simple or fast");
-  }
-  if (Status s = tsdf.Validate(); !s.ok()) return InvalidArgument("tsdf." + s.message());
-  if (Status s = esdf.ValidateFor(esdf_updater); !s.ok()) return InvalidArgument("esdf." + s.message());
-  if (esdf.tsdf_bound_m > tsdf.truncation_m) {
-    return InvalidArgument("esdf.tsdf_bound_m must be <= tsdf.truncation_m (" + std::to_string(tsdf.truncation_m) +
-                           "): truncated TSDF distances bound nothing, got " + std::to_string(esdf.tsdf_bound_m));
-  }
+  CLEARANCE_RETURN_IF_ERROR(MapperConfig::Validate());
   if (Status s = mesher.Validate(); !s.ok()) return InvalidArgument("mesher." + s.message());
   if (scan_queue_capacity < 1) {
     return InvalidArgument("map.scan_queue_capacity must be >= 1, got " + std::to_string(scan_queue_capacity));
   }
   if (max_scans_per_update < 1) {
     return InvalidArgument("map.max_scans_per_update must be >= 1, got " + std::to_string(max_scans_per_update));
-  }
-  if (max_clear_voxels < 1) {
-    return InvalidArgument("map.max_clear_voxels must be >= 1, got " + std::to_string(max_clear_voxels));
   }
   OccupancyConfig o = occupancy;
   if (o.resolution_m == 0.0f) o.resolution_m = voxel_size_m;
@@ -54,12 +39,7 @@ MapCore::MapCore(const MapCoreConfig& config) : config_(config) {}
 Expected<std::unique_ptr<MapCore>> MapCore::Create(const MapCoreConfig& config) {
   CLEARANCE_RETURN_IF_ERROR(config.Validate());
   std::unique_ptr<MapCore> core(new MapCore(config));
-  CLEARANCE_ASSIGN_OR_RETURN(core->depth_integrator_, TsdfIntegrator::Create(config.depth_integrator, config.tsdf));
-  CLEARANCE_ASSIGN_OR_RETURN(core->cloud_integrator_, TsdfIntegrator::Create(config.point_cloud_integrator, config.tsdf));
-  if (config.esdf.return_sites) core->returns_ = std::make_unique<SurfaceReturns>(config.voxel_size_m);
-  CLEARANCE_ASSIGN_OR_RETURN(core->esdf_updater_, core->MakeEsdfUpdater());
-  core->tsdf_ = std::make_unique<TsdfLayer>(config.voxel_size_m);
-  core->esdf_ = std::make_unique<EsdfLayer>(config.voxel_size_m);
+  CLEARANCE_ASSIGN_OR_RETURN(core->mapper_, Mapper::Create(config.mapper()));
   CLEARANCE_RETURN_IF_ERROR(core->ResetOccupancy());
   core->PublishLocked();  // version 1: the empty map
   core->occupancy_version_ = 1;
@@ -80,11 +60,7 @@ void MapCore::Shutdown() {
 
 Expected<ScanTicket> MapCore::SubmitScan(Scan scan) {
   // The scan's work is bounded before it is queued, so that a caller that does not wait hears of it.
-  const TsdfConfig& tsdf = scan.is_depth ? depth_integrator_->config() : cloud_integrator_->config();
-  CLEARANCE_RETURN_IF_ERROR(CheckScanBudget(scan.is_depth ? EstimateDepthScanBlocks(scan.depth, scan.camera, tsdf,
-                                                                                    config_.voxel_size_m)
-                                                          : EstimateCloudScanBlocks(scan.cloud, tsdf, config_.voxel_size_m),
-                                            tsdf));
+  CLEARANCE_RETURN_IF_ERROR(mapper_->CheckBudget(scan));
   ScanTicket ticket;
   std::shared_ptr<std::promise<Expected<ScanResult>>> dropped;
   {
@@ -164,10 +140,7 @@ Expected<uint64_t> MapCore::RemoveObstacles(std::vector<std::string> ids, const 
 
 Expected<uint64_t> MapCore::ClearMap(const Deadline& deadline) {
   CLEARANCE_ASSIGN_OR_RETURN(auto result, RunControl([this](uint64_t*) -> Status {
-    tsdf_->Clear();
-    esdf_->Clear();
-    if (returns_ != nullptr) returns_->Clear();
-    CLEARANCE_ASSIGN_OR_RETURN(esdf_updater_, MakeEsdfUpdater());
+    CLEARANCE_RETURN_IF_ERROR(mapper_->Clear());
     CLEARANCE_RETURN_IF_ERROR(ResetOccupancy());
     std::lock_guard<std::mutex> lock(mutex_);
     stats_.surface_sites = 0;
@@ -180,11 +153,9 @@ Expected<std::pair<uint64_t, size_t>> MapCore::ClearRegion(const Region& region,
                                                            const Deadline& deadline) {
   CLEARANCE_RETURN_IF_ERROR(region.Validate());
   return RunControl([this, region, clear_to](uint64_t* changed) -> Status {
-    CLEARANCE_ASSIGN_OR_RETURN(ClearRegionReport report,
-                               ClearTsdfRegion(region, clear_to, config_.tsdf.truncation_m, 1.0f,
-                                               static_cast<size_t>(config_.max_clear_voxels), tsdf_.get()));
+    CLEARANCE_ASSIGN_OR_RETURN(ClearRegionReport report, mapper_->ClearRegion(region, clear_to));
     *changed = report.voxels_changed;
-    return UpdateEsdf(report.touched_blocks, report.removed_blocks);
+    return UpdateEsdf();
   }, deadline);
 }
 
@@ -196,22 +167,9 @@ Expected<uint64_t> MapCore::Replace(io::LoadedMap map, const Deadline& deadline)
   }
   auto shared = std::make_shared<io::LoadedMap>(std::move(map));
   CLEARANCE_ASSIGN_OR_RETURN(auto result, RunControl([this, shared](uint64_t*) -> Status {
-    CLEARANCE_ASSIGN_OR_RETURN(std::unique_ptr<EsdfUpdater> updater, MakeEsdfUpdater());
-    // Map files hold no returns: the saved field already has what they gave.
-    if (returns_ != nullptr) returns_->Clear();
-    tsdf_ = std::move(shared->tsdf);
-    esdf_ = std::move(shared->esdf);
+    CLEARANCE_RETURN_IF_ERROR(mapper_->Replace(std::move(shared->tsdf), std::move(shared->esdf), shared->max_distance_m));
     obstacles_ = std::move(shared->obstacles);
-    esdf_updater_ = std::move(updater);
-    CLEARANCE_RETURN_IF_ERROR(ResetOccupancy());  // map files hold no occupancy map
-    if (shared->max_distance_m == config_.esdf.max_distance_m) {
-      esdf_updater_->Adopt(*esdf_);  // exactly what was saved
-    } else {
-      // Saved with another max distance: the stored field would be inconsistent with ours.
-      CLEARANCE_ASSIGN_OR_RETURN(EsdfUpdateReport report, esdf_updater_->Rebuild(*tsdf_, esdf_.get()));
-      (void)report;
-    }
-    return Status::Ok();
+    return ResetOccupancy();  // map files hold no occupancy map
   }, deadline));
   return result.first;
 }
@@ -257,27 +215,14 @@ CoreStats MapCore::stats() const {
 
 uint64_t MapCore::PublishLocked() {
   ++version_;
-  Status s = snapshots_.Publish(MakeSnapshot(version_, *tsdf_, *esdf_, obstacles_, config_.esdf.max_distance_m));
+  Status s = snapshots_.Publish(mapper_->Snapshot(version_, obstacles_));
   CLEARANCE_CHECK(s.ok());  // versions only grow: the writer is the only publisher
   return version_;
 }
 
-Expected<std::unique_ptr<EsdfUpdater>> MapCore::MakeEsdfUpdater() const {
-  CLEARANCE_ASSIGN_OR_RETURN(std::unique_ptr<EsdfUpdater> updater,
-                             EsdfUpdater::Create(config_.esdf_updater, config_.esdf));
-  updater->set_returns(returns_.get());
-  return updater;
-}
-
-Status MapCore::UpdateEsdf(const BlockSet& touched, const BlockSet& removed) {
-  if (touched.empty() && removed.empty()) return Status::Ok();
-  CLEARANCE_ASSIGN_OR_RETURN(EsdfUpdateReport report, esdf_updater_->Update(*tsdf_, touched, removed, esdf_.get()));
-  // Returns where the TSDF no longer sees a surface (moved, cleared, decayed) are forgotten, after
-  // the update (which re-offers around them): they can only be near the changed blocks.
-  if (returns_ != nullptr) {
-    returns_->PruneNear(*tsdf_, touched, config_.esdf.min_weight);
-    returns_->PruneNear(*tsdf_, removed, config_.esdf.min_weight);
-  }
+Status MapCore::UpdateEsdf() {
+  if (!mapper_->pending()) return Status::Ok();
+  CLEARANCE_ASSIGN_OR_RETURN(EsdfUpdateReport report, mapper_->UpdateEsdf());
   std::lock_guard<std::mutex> lock(mutex_);
   stats_.last_esdf_update_ms = report.update_ms;
   stats_.surface_sites = report.sites;
@@ -285,34 +230,19 @@ Status MapCore::UpdateEsdf(const BlockSet& touched, const BlockSet& removed) {
 }
 
 void MapCore::IntegrateScans(std::vector<ScanCommand> scans) {
-  BlockSet touched, removed;
   std::vector<Expected<ScanResult>> results;
   results.reserve(scans.size());
   double integrate_ms = 0.0;
   for (ScanCommand& command : scans) {
-    const Scan& scan = command.scan;
-    Expected<IntegrationReport> report =
-        scan.is_depth ? depth_integrator_->IntegrateDepth(scan.depth, scan.camera, scan.T_W_S, tsdf_.get())
-                      : cloud_integrator_->IntegratePoints(scan.cloud, scan.T_W_S, tsdf_.get());
+    Expected<IntegrationReport> report = mapper_->Integrate(command.scan);
     if (!report.has_value()) {
       results.push_back(report.error());
       continue;
     }
-    if (returns_ != nullptr && scan.is_depth) {
-      returns_->AddDepth(scan.depth, scan.camera, scan.T_W_S, config_.tsdf.min_ray_length_m,
-                         config_.tsdf.max_ray_length_m);
-    } else if (returns_ != nullptr) {
-      returns_->AddPoints(scan.cloud, scan.T_W_S, config_.tsdf.min_ray_length_m, config_.tsdf.max_ray_length_m);
-    }
-    for (const BlockIndex& b : report->touched_blocks) touched.insert(b);
-    for (const BlockIndex& b : report->removed_blocks) {
-      touched.erase(b);
-      removed.insert(b);
-    }
     integrate_ms += report->integrate_ms;
     results.push_back(ScanResult{0, report->points_integrated, report->skipped_points()});
   }
-  Status esdf = UpdateEsdf(touched, removed);
+  Status esdf = UpdateEsdf();
   uint64_t version = 0;
   {
     // The OctoMap gets the same scans; published under its lock so that a copy names its version.

@@ -21,11 +21,11 @@
 #include "clearance/mapping/io/map_file.h"
 #include "clearance/mapping/known_obstacles.h"
 #include "clearance/mapping/map_snapshot.h"
+#include "clearance/mapping/mapper.h"
 #include "clearance/mapping/mesher.h"
 #include "clearance/mapping/occupancy/occupancy_map.h"
 #include "clearance/mapping/sphere_check.h"
 #include "clearance/mapping/region.h"
-#include "clearance/mapping/surface_returns.h"
 #include "clearance/mapping/tsdf_integrator.h"
 
 namespace clearance::server {
@@ -38,32 +38,22 @@ enum class QueueFullPolicy {
 Expected<QueueFullPolicy> ParseQueueFullPolicy(std::string_view name);
 std::string_view QueueFullPolicyName(QueueFullPolicy policy);
 
-/// Every parameter of the map the daemon keeps.
-struct MapCoreConfig {
-  float voxel_size_m{0.05f};                                              // > 0
-  TsdfIntegratorType depth_integrator{TsdfIntegratorType::kProjective};  // for depth images
-  TsdfIntegratorType point_cloud_integrator{TsdfIntegratorType::kMerged};  // for clouds; not projective
-  TsdfConfig tsdf;                                                        // TSDF fusion
-  EsdfUpdaterType esdf_updater{EsdfUpdaterType::kIncremental};           // how the ESDF follows
-  EsdfConfig esdf;                                                        // ESDF parameters
+/// Every parameter of the map the daemon keeps: the Mapper's (map, tsdf, esdf) and the queue's,
+/// mesher's and occupancy map's around it.
+struct MapCoreConfig : MapperConfig {
   MesherConfig mesher;                                                    // GetMesh extraction
   int scan_queue_capacity{8};                                             // scans waiting at most; >= 1
   QueueFullPolicy queue_full_policy{QueueFullPolicy::kReject};           // a scan beyond capacity
   int max_scans_per_update{8};  // queued scans fused before one ESDF update and publication; >= 1
-  int64_t max_clear_voxels{int64_t{1} << 26};  // ClearRegion to free: largest region, voxels; > 0
   bool occupancy_enabled{false};  // also keep an OctoMap of the same scans (the occupancy checker)
   OccupancyConfig occupancy{0.0f};  // its parameters; resolution_m 0 = voxel_size_m
 
   Status Validate() const;
+  const MapperConfig& mapper() const { return *this; }
 };
 
 /// One scan as the service received it, already validated and converted.
-struct Scan {
-  bool is_depth{true};
-  DepthImage depth;        // is_depth
-  PinholeCamera camera;    // is_depth
-  PointCloud cloud;        // !is_depth
-  Transform T_W_S{Transform::Identity()};
+struct Scan : SensorScan {
   std::string sensor_id;
   int64_t stamp_ns{0};
 };
@@ -163,20 +153,14 @@ class MapCore {
   void Loop();
   // Mapping thread only.
   void IntegrateScans(std::vector<ScanCommand> scans);
-  Status UpdateEsdf(const BlockSet& touched, const BlockSet& removed);
+  Status UpdateEsdf();
   uint64_t PublishLocked();
   Status ResetOccupancy();  // a new, empty OctoMap (when enabled)
-  Expected<std::unique_ptr<EsdfUpdater>> MakeEsdfUpdater() const;  // reading returns_
 
   MapCoreConfig config_;
   // Owned by the mapping thread after Create.
-  std::unique_ptr<TsdfLayer> tsdf_;
-  std::unique_ptr<EsdfLayer> esdf_;
+  std::unique_ptr<Mapper> mapper_;
   KnownObstacles obstacles_;
-  std::unique_ptr<TsdfIntegrator> depth_integrator_;
-  std::unique_ptr<TsdfIntegrator> cloud_integrator_;
-  std::unique_ptr<EsdfUpdater> esdf_updater_;
-  std::unique_ptr<SurfaceReturns> returns_;  // the scans' returns (esdf.return_sites), else null
   uint64_t version_{0};
 
   SnapshotStore snapshots_;

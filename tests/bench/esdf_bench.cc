@@ -10,7 +10,7 @@
 #include "bench_common.h"
 #include "clearance/mapping/esdf_field.h"
 #include "clearance/mapping/esdf_integrator.h"
-#include "clearance/mapping/surface_returns.h"
+#include "clearance/mapping/mapper.h"
 #include "clearance/mapping/io/dataset.h"
 #include "clearance/mapping/tsdf_integrator.h"
 
@@ -104,22 +104,27 @@ int RunEsdf(int argc, char** argv) {
   Expected<EsdfUpdaterType> type = ParseEsdfUpdaterType(args.Get("esdf", "incremental"));
   if (!type) return fail(type.error());
 
-  TsdfConfig tsdf_config;
-  tsdf_config.truncation_m = static_cast<float>(3 * *voxel);
-  tsdf_config.dropoff_epsilon_m = static_cast<float>(*voxel);
-  tsdf_config.threads = *threads;
-  EsdfConfig esdf_config;
-  esdf_config.max_distance_m = static_cast<float>(*max_distance);
-  esdf_config.threads = *threads;
-  esdf_config.edge_sites = args.Has("edge-sites");
-  esdf_config.frontier_sites = args.Has("frontier-sites");
-  esdf_config.return_sites = args.Has("return-sites");
-  SurfaceReturns returns(static_cast<float>(*voxel));
-  auto integrator = TsdfIntegrator::Create(TsdfIntegratorType::kProjective, tsdf_config);
-  if (!integrator) return fail(integrator.error());
-  auto updater = EsdfUpdater::Create(*type, esdf_config);
-  if (!updater) return fail(updater.error());
-  if (esdf_config.return_sites) (*updater)->set_returns(&returns);
+  // The daemon's pipeline and defaults; truncation and drop-off keep their size in voxels (the
+  // defaults' 3 and 1 at 5 cm) at another voxel size.
+  MapperConfig mc;
+  const float scale = static_cast<float>(*voxel) / mc.voxel_size_m;
+  mc.voxel_size_m = static_cast<float>(*voxel);
+  mc.tsdf.truncation_m *= scale;
+  mc.tsdf.dropoff_epsilon_m *= scale;
+  mc.tsdf.threads = *threads;
+  mc.esdf_updater = *type;
+  mc.esdf.max_distance_m = static_cast<float>(*max_distance);
+  mc.esdf.threads = *threads;
+  mc.esdf.edge_sites |= args.Has("edge-sites");
+  mc.esdf.frontier_sites |= args.Has("frontier-sites");
+  mc.esdf.return_sites |= args.Has("return-sites");
+  if (mc.esdf_updater == EsdfUpdaterType::kQuasi) {
+    mc.esdf.return_sites = false;  // the quasi updater takes neither
+    mc.esdf.tsdf_bound_m = 0.0f;
+  }
+  const EsdfConfig& esdf_config = mc.esdf;
+  auto mapper = Mapper::Create(mc);
+  if (!mapper) return fail(mapper.error());
 
   io::DatasetOptions options;
   options.max_frames = *frames;
@@ -130,8 +135,6 @@ int RunEsdf(int argc, char** argv) {
   auto gt = (*ds)->LoadGroundTruth();
   if (!gt) return fail(gt.error());
 
-  TsdfLayer tsdf(static_cast<float>(*voxel));
-  auto esdf = std::make_shared<EsdfLayer>(static_cast<float>(*voxel));
   std::vector<double> update_ms, frame_ms;
   size_t used_frames = 0;
   for (int i = 0; i < (*ds)->num_frames(); ++i) {
@@ -140,32 +143,29 @@ int RunEsdf(int argc, char** argv) {
       std::cerr << "clearance-bench: skipping frame " << i << ": " << f.error().ToString() << "\n";
       continue;
     }
-    auto r = f->has_depth ? (*integrator)->IntegrateDepth(f->depth, f->camera, f->T_W_S, &tsdf)
-                          : (*integrator)->IntegratePoints(f->cloud, f->T_W_S, &tsdf);
-    if (!r) return fail(r.error());
+    SensorScan scan;
+    scan.is_depth = f->has_depth;
+    scan.depth = std::move(f->depth);
+    scan.camera = f->camera;
+    scan.cloud = std::move(f->cloud);
+    scan.T_W_S = f->T_W_S;
     const auto t0 = std::chrono::steady_clock::now();
-    if (esdf_config.return_sites && f->has_depth) {
-      returns.AddDepth(f->depth, f->camera, f->T_W_S, tsdf_config.min_ray_length_m, tsdf_config.max_ray_length_m);
-    } else if (esdf_config.return_sites) {
-      returns.AddPoints(f->cloud, f->T_W_S, tsdf_config.min_ray_length_m, tsdf_config.max_ray_length_m);
-    }
-    auto u = (*updater)->Update(tsdf, r->touched_blocks, r->removed_blocks, esdf.get());
+    auto r = (*mapper)->Integrate(scan);
+    if (!r) return fail(r.error());
+    const auto t1 = std::chrono::steady_clock::now();
+    auto u = (*mapper)->UpdateEsdf();
     if (!u) return fail(u.error());
-    if (esdf_config.return_sites) {
-      returns.PruneNear(tsdf, r->touched_blocks, esdf_config.min_weight);
-      returns.PruneNear(tsdf, r->removed_blocks, esdf_config.min_weight);
-    }
-    const double esdf_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-    update_ms.push_back(esdf_ms);
-    frame_ms.push_back(r->integrate_ms + esdf_ms);
+    const auto t2 = std::chrono::steady_clock::now();
+    update_ms.push_back(std::chrono::duration<double, std::milli>(t2 - t1).count());
+    frame_ms.push_back(std::chrono::duration<double, std::milli>(t2 - t0).count());
     ++used_frames;
   }
+  const TsdfLayer& tsdf = (*mapper)->tsdf();
+  auto esdf = std::make_shared<EsdfLayer>((*mapper)->esdf().ShareBlocks());
   if (used_frames == 0) return fail(FailedPrecondition("no usable frames"));
   // From scratch, on a fresh updater and layer.
-  auto fresh = EsdfUpdater::Create(*type, esdf_config);
-  if (esdf_config.return_sites) (*fresh)->set_returns(&returns);
   EsdfLayer scratch(static_cast<float>(*voxel));
-  auto full = (*fresh)->Rebuild(tsdf, &scratch);
+  auto full = (*mapper)->RecomputeEsdf(&scratch);
   if (!full) return fail(full.error());
 
   JsonObject out;
@@ -176,6 +176,7 @@ int RunEsdf(int argc, char** argv) {
   out.Add("esdf", std::string(EsdfUpdaterTypeName(*type)));
   out.Add("max_distance_m", *max_distance);
   out.Add("threads", *threads);
+  out.Add("tsdf_bound_m", esdf_config.tsdf_bound_m);
   out.Add("edge_sites", esdf_config.edge_sites);
   out.Add("frontier_sites", esdf_config.frontier_sites);
   out.Add("return_sites", esdf_config.return_sites);

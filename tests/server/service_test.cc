@@ -11,6 +11,7 @@
 #include <thread>
 
 #include "clearance/mapping/esdf_field.h"
+#include "clearance/mapping/mapper.h"
 #include "clearance/mapping/surface_returns.h"
 #include "convert.h"
 #include "service_fixture.h"
@@ -46,36 +47,32 @@ std::vector<float> RoomPoints() {
 
 // The mapping core's work in process: `mc`'s integrators and updater fed the scans `first`
 // (view, as a point cloud?) and then every view as a depth image (what Map sends), from the
-// poses as the service decodes them — with, under esdf.return_sites, the returns kept and pruned
-// as the daemon keeps them (*return_voxels: how many voxels hold some).
+// poses as the service decodes them, through the daemon's Mapper (*return_voxels: how many voxels
+// hold returns, under esdf.return_sites).
 void FuseAsTheCore(const server::MapCoreConfig& mc, std::initializer_list<std::pair<int, bool>> first, TsdfLayer* tsdf,
                    EsdfLayer* esdf, size_t* return_voxels = nullptr) {
-  auto depth_integrator = *TsdfIntegrator::Create(mc.depth_integrator, mc.tsdf);
-  auto cloud_integrator = *TsdfIntegrator::Create(mc.point_cloud_integrator, mc.tsdf);
-  auto updater = *EsdfUpdater::Create(mc.esdf_updater, mc.esdf);
-  SurfaceReturns returns(mc.voxel_size_m);
-  if (mc.esdf.return_sites) updater->set_returns(&returns);
+  std::unique_ptr<Mapper> mapper = *Mapper::Create(mc.mapper());
   const Scene scene = ServiceScene();
   const auto views = RingOfViews(Vec3f::Zero(), 1.6f, 0.4f, kViews);
   auto fuse = [&](int i, bool as_cloud) {
+    SensorScan scan;
     const DepthImage d = RenderDepth(SceneRayCaster(scene), SmallCamera(), views[i]);
-    const Transform T = *server::PoseFromProto(DepthRequest(i, kViews, true).sensor_pose(), "pose", 1e4f);
-    const PointCloud cloud = DepthToPointCloud(d, SmallCamera());
-    auto report = as_cloud ? cloud_integrator->IntegratePoints(cloud, T, tsdf)
-                           : depth_integrator->IntegrateDepth(d, SmallCamera(), T, tsdf);
-    ASSERT_TRUE(report.has_value());
-    if (mc.esdf.return_sites && as_cloud) {
-      returns.AddPoints(cloud, T, mc.tsdf.min_ray_length_m, mc.tsdf.max_ray_length_m);
-    } else if (mc.esdf.return_sites) {
-      returns.AddDepth(d, SmallCamera(), T, mc.tsdf.min_ray_length_m, mc.tsdf.max_ray_length_m);
+    scan.T_W_S = *server::PoseFromProto(DepthRequest(i, kViews, true).sensor_pose(), "pose", 1e4f);
+    scan.is_depth = !as_cloud;
+    if (as_cloud) {
+      scan.cloud = DepthToPointCloud(d, SmallCamera());
+    } else {
+      scan.depth = d;
+      scan.camera = SmallCamera();
     }
-    ASSERT_TRUE(updater->Update(*tsdf, report->touched_blocks, report->removed_blocks, esdf).has_value());
-    returns.PruneNear(*tsdf, report->touched_blocks, mc.esdf.min_weight);
-    returns.PruneNear(*tsdf, report->removed_blocks, mc.esdf.min_weight);
+    ASSERT_TRUE(mapper->Integrate(scan).has_value());
+    ASSERT_TRUE(mapper->UpdateEsdf().has_value());
   };
   for (const auto& [view, as_cloud] : first) ASSERT_NO_FATAL_FAILURE(fuse(view, as_cloud));
   for (int i = 0; i < kViews; ++i) ASSERT_NO_FATAL_FAILURE(fuse(i, false));
-  if (return_voxels != nullptr) *return_voxels = returns.num_voxels();
+  *tsdf = mapper->tsdf().ShareBlocks();
+  *esdf = mapper->esdf().ShareBlocks();
+  if (return_voxels != nullptr) *return_voxels = mapper->return_voxels();
 }
 
 // The service's trilinear distances at RoomPoints against `reference`'s: the same observed state

@@ -4,9 +4,9 @@
 #include <cmath>
 #include <string>
 
-#include "clearance/mapping/esdf_integrator.h"
-#include "clearance/mapping/surface_returns.h"
-#include "clearance/mapping/tsdf_integrator.h"
+#include <limits>
+
+#include "clearance/mapping/mapper.h"
 
 namespace clearance {
 
@@ -19,7 +19,10 @@ Expected<PerceivedMap> PerceiveScene(const RayCastable& world, const std::vector
                            std::to_string(config.truncation_voxels) + " and " + std::to_string(config.dropoff_voxels));
   }
   const float voxel = config.voxel_size_m;
-  TsdfConfig tc;
+  // The daemon's pipeline (Mapper), with the exact batch ESDF once all views are fused.
+  MapperConfig mc;
+  mc.voxel_size_m = voxel;
+  TsdfConfig& tc = mc.tsdf;
   tc.truncation_m = config.truncation_voxels * voxel;
   tc.dropoff_epsilon_m = config.dropoff_voxels * voxel;
   tc.max_ray_length_m = config.max_range_m;
@@ -28,8 +31,18 @@ Expected<PerceivedMap> PerceiveScene(const RayCastable& world, const std::vector
   tc.depth_edge_nearest_return = config.depth_edge_nearest_return;
   tc.clear_invalid_returns = config.clear_no_return_m > 0.0f;
   if (tc.clear_invalid_returns) tc.clearing_distance_m = config.clear_no_return_m;
-  CLEARANCE_ASSIGN_OR_RETURN(std::unique_ptr<TsdfIntegrator> integrator,
-                             TsdfIntegrator::Create(TsdfIntegratorType::kProjective, tc));
+  // No budget: the views are the caller's own renderings.
+  tc.max_blocks_per_scan = std::numeric_limits<int64_t>::max();
+  mc.esdf_updater = EsdfUpdaterType::kBatch;
+  mc.esdf.max_distance_m = config.max_distance_m;
+  mc.esdf.edge_sites = config.edge_sites;
+  mc.esdf.frontier_sites = config.frontier_sites;
+  mc.esdf.tsdf_bound_m = config.tsdf_bound ? tc.truncation_m : 0.0f;
+  mc.esdf.return_sites = config.return_sites;
+  std::unique_ptr<Mapper> mapper;
+  if (config.esdf) {
+    CLEARANCE_ASSIGN_OR_RETURN(mapper, Mapper::Create(mc));
+  }
   PerceivedMap out;
   if (config.occupancy) {
     OccupancyConfig oc;
@@ -40,38 +53,29 @@ Expected<PerceivedMap> PerceiveScene(const RayCastable& world, const std::vector
     if (oc.clear_invalid_returns) oc.clearing_distance_m = config.clear_no_return_m;
     CLEARANCE_ASSIGN_OR_RETURN(out.occupancy, OccupancyMap::Create(oc));
   }
-  auto tsdf = std::make_shared<TsdfLayer>(voxel);
-  SurfaceReturns returns(voxel);
+  SensorScan scan;
+  scan.camera = config.camera;
   for (const Transform& T : views) {
-    const DepthImage depth = RenderDepth(world, config.camera, T);
-    if (config.esdf) {
+    scan.depth = RenderDepth(world, config.camera, T);
+    scan.T_W_S = T;
+    if (mapper != nullptr) {
       const auto t0 = std::chrono::steady_clock::now();
-      CLEARANCE_ASSIGN_OR_RETURN(IntegrationReport r, integrator->IntegrateDepth(depth, config.camera, T, tsdf.get()));
+      CLEARANCE_ASSIGN_OR_RETURN(IntegrationReport r, mapper->Integrate(scan));
       (void)r;
-      if (config.return_sites) returns.AddDepth(depth, config.camera, T, tc.min_ray_length_m, tc.max_ray_length_m);
       out.integrate_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     }
     if (out.occupancy != nullptr) {
-      CLEARANCE_ASSIGN_OR_RETURN(OccupancyInsertReport o, out.occupancy->InsertDepth(depth, config.camera, T));
+      CLEARANCE_ASSIGN_OR_RETURN(OccupancyInsertReport o, out.occupancy->InsertDepth(scan.depth, config.camera, T));
       out.occupancy_ms += o.insert_ms;
     }
   }
-  if (!config.esdf) return out;
-  EsdfConfig ec;
-  ec.max_distance_m = config.max_distance_m;
-  ec.edge_sites = config.edge_sites;
-  ec.frontier_sites = config.frontier_sites;
-  ec.tsdf_bound_m = config.tsdf_bound ? tc.truncation_m : 0.0f;
-  ec.return_sites = config.return_sites;
-  auto esdf = std::make_shared<EsdfLayer>(voxel);
+  if (mapper == nullptr) return out;
   const auto t0 = std::chrono::steady_clock::now();
-  CLEARANCE_ASSIGN_OR_RETURN(std::unique_ptr<EsdfUpdater> updater, EsdfUpdater::Create(EsdfUpdaterType::kBatch, ec));
-  updater->set_returns(&returns);
-  CLEARANCE_ASSIGN_OR_RETURN(EsdfUpdateReport report, updater->Rebuild(*tsdf, esdf.get()));
+  CLEARANCE_ASSIGN_OR_RETURN(EsdfUpdateReport report, mapper->UpdateEsdf());
   (void)report;
   out.integrate_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-  out.tsdf = std::move(tsdf);
-  out.esdf = std::move(esdf);
+  out.tsdf = std::make_shared<TsdfLayer>(mapper->tsdf().ShareBlocks());
+  out.esdf = std::make_shared<EsdfLayer>(mapper->esdf().ShareBlocks());
   return out;
 }
 
