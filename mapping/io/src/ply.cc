@@ -1,5 +1,6 @@
 #include "clearance/mapping/io/ply.h"
 
+#include <cmath>
 #include <algorithm>
 #include <bit>
 #include <cstdint>
@@ -245,21 +246,22 @@ Expected<TriangleMesh> ReadPly(const std::string& path) {
             continue;
           }
           double count = 0;
-          if (!reader.Read(p.count_type, &count) || count < 0 || count > 1e6) {
+          if (!reader.Read(p.count_type, &count) || !(count >= 0 && count <= 1e6)) {
             return DataLoss(path + ": truncated or bad face data at face " + std::to_string(f));
           }
           poly.clear();
+          const bool indices = static_cast<int>(i) == list_index;
           for (int k = 0; k < static_cast<int>(count); ++k) {
             if (!reader.Read(p.type, &value)) return DataLoss(path + ": truncated face data at face " + std::to_string(f));
-            poly.push_back(static_cast<int>(value));
-          }
-          if (static_cast<int>(i) != list_index) continue;
-          for (int idx : poly) {
-            if (idx < 0 || static_cast<size_t>(idx) >= mesh.vertices.size()) {
-              return DataLoss(path + ": face " + std::to_string(f) + " has vertex index " + std::to_string(idx) +
+            if (!indices) continue;
+            // Checked as a double before the cast: a float, huge or NaN index is out of range.
+            if (!(value >= 0 && value < static_cast<double>(mesh.vertices.size())) || value != std::floor(value)) {
+              return DataLoss(path + ": face " + std::to_string(f) + " has vertex index " + std::to_string(value) +
                               " out of range (" + std::to_string(mesh.vertices.size()) + " vertices)");
             }
+            poly.push_back(static_cast<int>(value));
           }
+          if (!indices) continue;
           for (size_t k = 1; k + 1 < poly.size(); ++k) mesh.triangles.emplace_back(poly[0], poly[k], poly[k + 1]);
         }
       }

@@ -59,6 +59,12 @@ TEST(Ply, CorruptAndMissingFilesAreErrorsThatNameTheFile) {
                     "property float z\nend_header\n\x01\x02"},
       {"index", "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\n"
                 "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n3 0 1 7\n"},
+      // Indices stored as floats must be whole numbers in range (the fuzzer's 1e30 was cast to int).
+      {"fraction", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+                   "element face 1\nproperty list uchar float vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 1.5\n"},
+      {"float_huge", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+                     "element face 1\nproperty list uchar double vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n"
+                     "3 0 1 1e30\n"},
       {"type", "ply\nformat ascii 1.0\nelement vertex 1\nproperty quaternion x\nend_header\n"},
       {"noxyz", "ply\nformat ascii 1.0\nelement vertex 1\nproperty float a\nend_header\n1\n"},
       {"huge", "ply\nformat binary_little_endian 1.0\nelement vertex 999999999999\nproperty float x\nproperty float y\n"
