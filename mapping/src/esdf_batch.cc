@@ -105,7 +105,6 @@ class BatchEsdfUpdater final : public FullRecomputeEsdfUpdater {
                                " grid, above max_dense_voxels = " + std::to_string(config_.max_dense_voxels));
     }
     sites_ = ExtractSurfaceSites(tsdf, config_.min_weight, config_.site_rule());
-    report->sites = sites_.size();
     f_.assign(total, kFar);
     site_.assign(total, kNoSite);
     for (size_t s = 0; s < sites_.size(); ++s) {
@@ -113,12 +112,40 @@ class BatchEsdfUpdater final : public FullRecomputeEsdfUpdater {
       f_[i] = 0;
       site_[i] = static_cast<int32_t>(s);
     }
+    if (config_.return_sites && returns_ != nullptr) AddThinSites(tsdf);
+    report->sites = sites_.size();
     for (int axis = 0; axis < 3; ++axis) Pass(axis);
     WriteBlocks(tsdf, esdf, report);
     if (config_.edge_sites) OfferEdgePoints(esdf);
     if (config_.return_sites && returns_ != nullptr) report->return_voxels = OfferReturns(tsdf, esdf);
     if (returns_ != nullptr) returns_->TakeChanged();  // a full recompute needs no change list
     return Status::Ok();
+  }
+
+  // EsdfConfig::return_sites: voxels with returns where the TSDF lost the surface (LostSurface)
+  // are sites too.
+  void AddThinSites(const TsdfLayer& tsdf) {
+    const float voxel = tsdf.voxel_size_m();
+    returns_->ForEachVoxel([&](const GlobalVoxelIndex& g, const SurfaceReturns::Points& kept) {
+      if (g.x < origin_.x || g.y < origin_.y || g.z < origin_.z || g.x >= origin_.x + dims_[0] ||
+          g.y >= origin_.y + dims_[1] || g.z >= origin_.z + dims_[2]) {
+        return;
+      }
+      const size_t i = Dense(g);
+      if (f_[i] == 0 || !LostSurface(tsdf.GetVoxel(g), config_.min_weight, [&](int dx, int dy, int dz) {
+            return tsdf.GetVoxel({g.x + dx, g.y + dy, g.z + dz});
+          })) {
+        return;
+      }
+      const Vec3f c = VoxelCenter(g, voxel);
+      // As the incremental updater stores it: the offset from the centre, quantised.
+      const Vec3f offset = (SurfaceReturns::NearestPoint(kept, c) - c) / voxel;
+      EsdfVoxel q;
+      for (int a = 0; a < 3; ++a) q.set_crossing_vox(a, offset[a]);
+      f_[i] = 0;
+      site_[i] = static_cast<int32_t>(sites_.size());
+      sites_.push_back({g, c + Vec3f(q.crossing_vox(0), q.crossing_vox(1), q.crossing_vox(2)) * voxel});
+    });
   }
 
   size_t Dense(const GlobalVoxelIndex& g) const {
@@ -268,7 +295,6 @@ class BatchEsdfUpdater final : public FullRecomputeEsdfUpdater {
     const float max_d = config_.max_distance_m;
     size_t offered = 0;
     returns_->ForEachVoxel([&](const GlobalVoxelIndex& v, const SurfaceReturns::Points& kept) {
-      if (!SurfaceReturns::SurfaceNear(tsdf, v, config_.min_weight)) return;
       ++offered;
       // The distinct points (the 8 often repeat).
       Vec3f points[SurfaceReturns::kKept];

@@ -121,7 +121,7 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
     lower_.Reset();
     dirty_.clear();
     offer_blocks_.clear();
-    near_cache_.clear();
+    thin_block_ = {INT32_MIN, INT32_MIN, INT32_MIN};
     InvalidateCache();
 
     // 1. Blocks whose TSDF block is gone: their sites are removed (raise); the blocks go last.
@@ -152,9 +152,17 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
       if (tsdf.GetBlock(b) != nullptr) RefreshBlock(b);
     }
     for (const BlockIndex& b : dying) RefreshBlock(b);
+    // Voxels whose returns changed may become or stop being thin sites.
+    returns_changed_.clear();
+    if (config_.return_sites && returns_ != nullptr) {
+      returns_changed_ = returns_->TakeChanged();
+      for (const BlockIndex& b : returns_changed_) {
+        if (!touched.contains(b) && tsdf.GetBlock(b) != nullptr && esdf->GetBlock(b) != nullptr) RefreshBlock(b);
+      }
+    }
     // Offers that may change: returns near a TSDF change or changed themselves; TSDF bounds of
     // the shell voxels around a change.
-    if (config_.return_sites && returns_ != nullptr) MarkReturns(touched, dying);
+    if (config_.return_sites && returns_ != nullptr) MarkReturns();
     if (config_.tsdf_bound_m > 0.0f) {
       for (const BlockSet* set : {&touched, &removed}) {
         for (const BlockIndex& b : *set) {
@@ -259,29 +267,13 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
     }
   }
 
-  // Returns whose offers may differ from the last update's: those whose points changed, and those
-  // where SurfaceNear may have changed — within a voxel of a touched or removed block.
-  void MarkReturns(const BlockSet& touched, const std::vector<BlockIndex>& dying) {
-    for (const BlockIndex& c : returns_->TakeChanged()) {
+  // Returns whose offers may differ from the last update's: those that changed (added, moved,
+  // forgotten). Where they are offered changes with the TSDF only in touched blocks.
+  void MarkReturns() {
+    for (const BlockIndex& c : returns_changed_) {
       const GlobalVoxelIndex lo = GlobalVoxelFromBlockAndVoxel(c, {0, 0, 0});
       MarkReach(lo, {lo.x + kVoxelsPerSide - 1, lo.y + kVoxelsPerSide - 1, lo.z + kVoxelsPerSide - 1});
     }
-    auto near_change = [&](const BlockIndex& b) {
-      const GlobalVoxelIndex lo = GlobalVoxelFromBlockAndVoxel(b, {-1, -1, -1});
-      const GlobalVoxelIndex hi = GlobalVoxelFromBlockAndVoxel(b, {kVoxelsPerSide, kVoxelsPerSide, kVoxelsPerSide});
-      GlobalVoxelIndex box_lo{INT32_MAX, INT32_MAX, INT32_MAX}, box_hi{INT32_MIN, INT32_MIN, INT32_MIN};
-      for (int n = 0; n < 27; ++n) {
-        returns_->ForEachVoxelInBlock({b.x + n % 3 - 1, b.y + (n / 3) % 3 - 1, b.z + n / 9 - 1},
-                                      [&](const GlobalVoxelIndex& g, const SurfaceReturns::Points&) {
-          if (g.x < lo.x || g.y < lo.y || g.z < lo.z || g.x > hi.x || g.y > hi.y || g.z > hi.z) return;
-          box_lo = {std::min(box_lo.x, g.x), std::min(box_lo.y, g.y), std::min(box_lo.z, g.z)};
-          box_hi = {std::max(box_hi.x, g.x), std::max(box_hi.y, g.y), std::max(box_hi.z, g.z)};
-        });
-      }
-      if (box_lo.x <= box_hi.x) MarkReach(box_lo, box_hi);
-    };
-    for (const BlockIndex& b : touched) near_change(b);
-    for (const BlockIndex& b : dying) near_change(b);
   }
 
   void RemoveSite(const GlobalVoxelIndex& g) {
@@ -302,6 +294,7 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
     InvalidateCache();
     const float min_weight = config_.min_weight;
     const SiteRule rule = config_.site_rule();
+    const bool thin = config_.return_sites && returns_ != nullptr;  // voxels with returns may be sites
     const GlobalVoxelIndex base = GlobalVoxelFromBlockAndVoxel(b, {0, 0, 0});
     for (int z = -1; z <= kVoxelsPerSide; ++z) {
       for (int y = -1; y <= kVoxelsPerSide; ++y) {
@@ -317,9 +310,12 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
             MarkDirty(g);
           }
           Crossing c;
-          const bool now = observed && NearestCrossing(t, min_weight, voxel_, rule, [&](int dx, int dy, int dz) {
+          bool now = observed && NearestCrossing(t, min_weight, voxel_, rule, [&](int dx, int dy, int dz) {
             return tsdf.At(x + dx, y + dy, z + dz);
           }, &c);
+          if (!now && thin && LostSurface(t, min_weight, [&](int dx, int dy, int dz) { return tsdf.At(x + dx, y + dy, z + dz); })) {
+            now = ThinSite(g, &c);
+          }
           if (!now) {
             if (ReadVoxel(g)->is_site()) RemoveSite(g);
             continue;
@@ -343,6 +339,22 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
         }
       }
     }
+  }
+
+  // EsdfConfig::return_sites where the TSDF lost the surface (LostSurface): g is a site when it
+  // holds returns, its point the one nearest its centre.
+  bool ThinSite(const GlobalVoxelIndex& g, Crossing* c) {
+    const BlockIndex b = BlockFromGlobalVoxel(g);
+    if (!(b == thin_block_)) {
+      thin_block_ = b;
+      thin_block_has_returns_ = returns_->HasBlock(b);
+    }
+    if (!thin_block_has_returns_) return false;
+    const SurfaceReturns::Points* kept = returns_->Find(g);
+    if (kept == nullptr) return false;
+    const Vec3f centre = VoxelCenter(g, voxel_);
+    c->offset_vox = (SurfaceReturns::NearestPoint(*kept, centre) - centre) / voxel_;
+    return true;
   }
 
   // A new block learns of the sites around it from the voxels of its allocated neighbours.
@@ -558,40 +570,15 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
     }
   }
 
-  // Whether each return voxel of block r is offered (SurfaceReturns::SurfaceNear), in the order
-  // ForEachVoxelInBlock visits them; computed once per update and block.
-  const std::vector<uint8_t>& NearSurface(const BlockIndex& r) {
-    const auto emplaced = near_cache_.try_emplace(r);
-    std::vector<uint8_t>& near = emplaced.first->second;
-    if (!emplaced.second) return near;
-    const Neighbourhood<const TsdfBlock> tsdf(r, [&](const BlockIndex& i) { return tsdf_->GetBlock(i); });
-    const GlobalVoxelIndex base = GlobalVoxelFromBlockAndVoxel(r, {0, 0, 0});
-    const float min_weight = config_.min_weight;
-    returns_->ForEachVoxelInBlock(r, [&](const GlobalVoxelIndex& g, const SurfaceReturns::Points&) {
-      bool inside = false, outside = false;
-      for (int n = 0; n < 27 && !(inside && outside); ++n) {
-        const TsdfVoxel* t = tsdf.At(g.x - base.x + n % 3 - 1, g.y - base.y + (n / 3) % 3 - 1, g.z - base.z + n / 9 - 1);
-        if (t == nullptr || t->weight < min_weight) continue;
-        (t->distance_m < 0.0f ? inside : outside) = true;
-      }
-      near.push_back(inside && outside ? 1 : 0);
-    });
-    return near;
-  }
-
-  // Every return within kOfferReach of block b whose voxel the TSDF still sees a surface near is
-  // offered to b's observed free voxels (EsdfConfig::return_sites), as the batch offers it.
+  // Every return within kOfferReach of block b is offered to b's observed free voxels
+  // (EsdfConfig::return_sites), as the batch offers it.
   void OfferReturns(const BlockIndex& b, const EsdfBlock& block, std::array<float, kVoxelsPerBlock>* value) {
     const float max_d = config_.max_distance_m;
     constexpr int R = kOfferReach;
     const GlobalVoxelIndex base = GlobalVoxelFromBlockAndVoxel(b, {0, 0, 0});
     for (int n = 0; n < 27; ++n) {
       const BlockIndex r{b.x + n % 3 - 1, b.y + (n / 3) % 3 - 1, b.z + n / 9 - 1};
-      if (!returns_->HasBlock(r)) continue;
-      const std::vector<uint8_t>& near = NearSurface(r);
-      size_t k = 0;
       returns_->ForEachVoxelInBlock(r, [&](const GlobalVoxelIndex& v, const SurfaceReturns::Points& kept) {
-        if (!near[k++]) return;
         const int x = v.x - base.x, y = v.y - base.y, z = v.z - base.z;
         if (x < -R || y < -R || z < -R || x >= kVoxelsPerSide + R || y >= kVoxelsPerSide + R || z >= kVoxelsPerSide + R) {
           return;
@@ -633,9 +620,11 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
   BucketQueue lower_;
   BlockSet dirty_;  // blocks whose voxels changed site, crossing or observed state
   BlockSet offer_blocks_;  // blocks whose offers may have changed
+  BlockSet returns_changed_;  // blocks whose returns changed since the last update
+  BlockIndex thin_block_{INT32_MIN, INT32_MIN, INT32_MIN};  // ThinSite's last block ...
+  bool thin_block_has_returns_{false};                      // ... and whether it holds returns
   std::array<Vec3f, (kVoxelsPerSide + 2) * (kVoxelsPerSide + 2) * (kVoxelsPerSide + 2)> points_;  // WriteDistances
   std::array<uint8_t, (kVoxelsPerSide + 2) * (kVoxelsPerSide + 2) * (kVoxelsPerSide + 2)> points_valid_{};
-  absl::flat_hash_map<BlockIndex, std::vector<uint8_t>, IndexHash> near_cache_;  // NearSurface, this update
   BlockIndex last_dirty_;
   std::array<CacheEntry, kCacheSize> cache_{};
 };

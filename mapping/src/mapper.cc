@@ -63,7 +63,10 @@ Expected<IntegrationReport> Mapper::Integrate(const SensorScan& scan) {
   CLEARANCE_ASSIGN_OR_RETURN(IntegrationReport report,
                              scan.is_depth ? depth_integrator_->IntegrateDepth(scan.depth, scan.camera, scan.T_W_S, tsdf_.get())
                                            : cloud_integrator_->IntegratePoints(scan.cloud, scan.T_W_S, tsdf_.get()));
+  if (returns_ != nullptr) returns_->ForgetBlocks(report.removed_blocks);
   if (returns_ != nullptr && scan.is_depth) {
+    // Returns the image sees through are stale; then its own are kept.
+    returns_->SeeThrough(scan.depth, scan.camera, scan.T_W_S, report.touched_blocks, config_.tsdf.truncation_m);
     returns_->AddDepth(scan.depth, scan.camera, scan.T_W_S, config_.tsdf.min_ray_length_m, config_.tsdf.max_ray_length_m);
   } else if (returns_ != nullptr) {
     returns_->AddPoints(scan.cloud, scan.T_W_S, config_.tsdf.min_ray_length_m, config_.tsdf.max_ray_length_m);
@@ -76,6 +79,7 @@ Expected<ClearRegionReport> Mapper::ClearRegion(const Region& region, ClearTo cl
   CLEARANCE_ASSIGN_OR_RETURN(ClearRegionReport report,
                              ClearTsdfRegion(region, clear_to, config_.tsdf.truncation_m, 1.0f,
                                              static_cast<size_t>(config_.max_clear_voxels), tsdf_.get()));
+  if (returns_ != nullptr) returns_->ForgetRegion(region);
   Note(report.touched_blocks, report.removed_blocks);
   return report;
 }
@@ -83,12 +87,6 @@ Expected<ClearRegionReport> Mapper::ClearRegion(const Region& region, ClearTo cl
 Expected<EsdfUpdateReport> Mapper::UpdateEsdf() {
   if (!pending()) return EsdfUpdateReport{};
   CLEARANCE_ASSIGN_OR_RETURN(EsdfUpdateReport report, esdf_updater_->Update(*tsdf_, touched_, removed_, esdf_.get()));
-  // Returns where the TSDF no longer sees a surface (moved, cleared, decayed) are forgotten,
-  // after the update (which re-offers around them): they can only be near the changed blocks.
-  if (returns_ != nullptr) {
-    returns_->PruneNear(*tsdf_, touched_, config_.esdf.min_weight);
-    returns_->PruneNear(*tsdf_, removed_, config_.esdf.min_weight);
-  }
   touched_.clear();
   removed_.clear();
   return report;

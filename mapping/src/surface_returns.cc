@@ -36,7 +36,7 @@ void SurfaceReturns::Add(const Vec3f& p_W) {
     return;
   }
   auto [it, created] = voxels_.try_emplace(g);
-  Points& kept = it->second;
+  Points& kept = it->second.points;
   last_voxel_ = g;
   last_points_ = &kept;
   bool changed = created;
@@ -116,62 +116,76 @@ size_t SurfaceReturns::AddPoints(const PointCloud& cloud, const Transform& T_W_S
   return added;
 }
 
-bool SurfaceReturns::SurfaceNear(const TsdfLayer& tsdf, const GlobalVoxelIndex& g, float min_weight) {
-  bool inside = false, outside = false;
-  for (int dz = -1; dz <= 1; ++dz) {
-    for (int dy = -1; dy <= 1; ++dy) {
-      for (int dx = -1; dx <= 1; ++dx) {
-        const TsdfVoxel* t = tsdf.GetVoxel({g.x + dx, g.y + dy, g.z + dz});
-        if (t == nullptr || t->weight < min_weight) continue;
-        (t->distance_m < 0.0f ? inside : outside) = true;
-        if (inside && outside) return true;
-      }
-    }
-  }
-  return false;
+void SurfaceReturns::Forget(const BlockIndex& b, const GlobalVoxelIndex& g) {
+  voxels_.erase(g);
+  EraseFromBlock(b, g);
+  changed_.insert(b);
 }
 
-size_t SurfaceReturns::Prune(const TsdfLayer& tsdf, float min_weight) {
+size_t SurfaceReturns::SeeThrough(const DepthImage& depth, const PinholeCamera& camera, const Transform& T_W_S,
+                                  const BlockSet& blocks, float margin_m, int max_misses) {
   last_points_ = nullptr;
-  const size_t before = voxels_.size();
-  absl::erase_if(voxels_, [&](const auto& entry) { return !SurfaceNear(tsdf, entry.first, min_weight); });
-  if (voxels_.size() == before) return 0;
-  absl::erase_if(blocks_, [&](auto& entry) {
-    std::vector<GlobalVoxelIndex>& list = entry.second;
-    list.erase(std::remove_if(list.begin(), list.end(), [&](const GlobalVoxelIndex& g) { return !voxels_.contains(g); }),
-               list.end());
-    return list.empty();
-  });
-  return before - voxels_.size();
-}
-
-size_t SurfaceReturns::PruneNear(const TsdfLayer& tsdf, const BlockSet& blocks, float min_weight) {
-  last_points_ = nullptr;
+  const Transform T_S_W = T_W_S.inverse();
   size_t forgotten = 0;
   std::vector<GlobalVoxelIndex> stale;
   for (const BlockIndex& b : blocks) {
-    const GlobalVoxelIndex lo = GlobalVoxelFromBlockAndVoxel(b, {0, 0, 0});
-    for (int n = 0; n < 27; ++n) {
-      const BlockIndex nb{b.x + n % 3 - 1, b.y + (n / 3) % 3 - 1, b.z + n / 9 - 1};
-      auto it = blocks_.find(nb);
-      if (it == blocks_.end()) continue;
-      stale.clear();
-      for (const GlobalVoxelIndex& g : it->second) {
-        // Within b's voxels or their one-voxel shell.
-        if (g.x < lo.x - 1 || g.y < lo.y - 1 || g.z < lo.z - 1 || g.x > lo.x + kVoxelsPerSide ||
-            g.y > lo.y + kVoxelsPerSide || g.z > lo.z + kVoxelsPerSide) {
-          continue;
+    auto list = blocks_.find(b);
+    if (list == blocks_.end()) continue;
+    stale.clear();
+    for (const GlobalVoxelIndex& g : list->second) {
+      Kept& kept = voxels_.find(g)->second;
+      int seen = 0, through = 0;
+      for (int k = 0; k < kKept; ++k) {
+        if (k > 0 && kept.points[k] == kept.points[k - 1]) continue;
+        const Vec3f p = T_S_W * kept.points[k];
+        if (!(p.z() > 0.0f)) continue;
+        const float u = std::round(camera.fx * p.x() / p.z() + camera.cx);
+        const float v = std::round(camera.fy * p.y() / p.z() + camera.cy);
+        if (!(u >= 0.0f && v >= 0.0f && u < static_cast<float>(depth.width) && v < static_cast<float>(depth.height))) continue;
+        const float d = depth.at(static_cast<int>(u), static_cast<int>(v));
+        if (!std::isfinite(d) || d <= 0.0f) continue;  // no return: no evidence either way
+        if (d > p.z() + margin_m) {
+          ++through;
+        } else if (d > p.z() - margin_m) {
+          ++seen;
         }
-        if (!SurfaceNear(tsdf, g, min_weight)) stale.push_back(g);
       }
-      for (const GlobalVoxelIndex& g : stale) {
-        voxels_.erase(g);
-        EraseFromBlock(nb, g);
-        ++forgotten;
+      if (seen > 0) {
+        kept.misses = 0;
+      } else if (through > 0 && ++kept.misses >= max_misses) {
+        stale.push_back(g);
       }
     }
+    for (const GlobalVoxelIndex& g : stale) Forget(b, g);
+    forgotten += stale.size();
   }
   return forgotten;
+}
+
+size_t SurfaceReturns::ForgetBlocks(const BlockSet& blocks) {
+  last_points_ = nullptr;
+  size_t forgotten = 0;
+  for (const BlockIndex& b : blocks) {
+    auto list = blocks_.find(b);
+    if (list == blocks_.end()) continue;
+    for (const GlobalVoxelIndex& g : list->second) voxels_.erase(g);
+    forgotten += list->second.size();
+    blocks_.erase(list);
+    changed_.insert(b);
+  }
+  return forgotten;
+}
+
+size_t SurfaceReturns::ForgetRegion(const Region& region) {
+  last_points_ = nullptr;
+  std::vector<std::pair<BlockIndex, GlobalVoxelIndex>> inside;
+  for (const auto& [b, list] : blocks_) {
+    for (const GlobalVoxelIndex& g : list) {
+      if (region.Contains(VoxelCenter(g, voxel_size_m_))) inside.push_back({b, g});
+    }
+  }
+  for (const auto& [b, g] : inside) Forget(b, g);
+  return inside.size();
 }
 
 }  // namespace clearance

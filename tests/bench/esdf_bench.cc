@@ -221,7 +221,19 @@ int RunEsdf(int argc, char** argv) {
   }
   // Exactness: every observed voxel's nearest-site centre distance against the exact search.
   if (!args.Has("no-exactness") && *type != EsdfUpdaterType::kQuasi) {  // quasi keeps no sites
-    const SiteGrid grid(ExtractSurfaceSites(tsdf, esdf_config.min_weight, esdf_config.site_rule()));
+    // The sites by the TSDF's rules; with return sites, those the updater found (returns where
+    // the TSDF lost the surface are sites too, and only the map keeps them).
+    std::vector<SurfaceSite> sites;
+    if (esdf_config.return_sites) {
+      esdf->ForEachBlock([&](const BlockIndex& b, const EsdfBlock& block) {
+        for (int i = 0; i < kVoxelsPerBlock; ++i) {
+          if (block.voxels[i].is_site()) sites.push_back({GlobalVoxelFromBlockAndVoxel(b, VoxelFromLinear(i)), {}});
+        }
+      });
+    } else {
+      sites = ExtractSurfaceSites(tsdf, esdf_config.min_weight, esdf_config.site_rule());
+    }
+    const SiteGrid grid(sites);
     const int cap_vox = static_cast<int>(std::ceil(esdf_config.max_distance_m / *voxel));
     double max_error = 0;
     size_t off = 0, checked = 0;

@@ -285,6 +285,7 @@ TEST(EsdfIncremental, UpdatesCopyOnlyTheBlocksTheyChange) {
 }  // namespace
 }  // namespace clearance
 
+#include "clearance/mapping/mapper.h"
 #include "clearance/mapping/region.h"
 #include "clearance/mapping/surface_returns.h"
 
@@ -345,49 +346,46 @@ TEST(EsdfIncremental, ConservativeSitesMatchTheBatchAfterEveryKindOfChange) {
   fusion.max_weight = 20.0f;  // new observations overrule old ones within a few frames
   fusion.weight_function = WeightFunction::kConstant;
   fusion.max_ray_length_m = 5.0f;
-  EsdfConfig config;
-  config.max_distance_m = 1.0f;
-  config.edge_sites = true;
-  config.frontier_sites = true;
-  config.return_sites = true;
-  config.tsdf_bound_m = fusion.truncation_m;
-  TsdfLayer tsdf(kVoxel);
-  EsdfLayer inc(kVoxel);
-  SurfaceReturns returns(kVoxel);
-  auto integrator = std::move(*TsdfIntegrator::Create(TsdfIntegratorType::kProjective, fusion));
-  auto updater = std::move(*EsdfUpdater::Create(EsdfUpdaterType::kIncremental, config));
-  updater->set_returns(&returns);
-  auto update = [&](const BlockSet& touched, const BlockSet& removed) {
-    auto u = updater->Update(tsdf, touched, removed, &inc);
-    ASSERT_TRUE(u.has_value()) << u.error().ToString();
-    returns.PruneNear(tsdf, touched, config.min_weight);
-    returns.PruneNear(tsdf, removed, config.min_weight);
-  };
+  // Two Mappers fed the same scans and clears: the incremental one updated after every scan,
+  // the batch one recomputed at each check.
+  MapperConfig mc;
+  mc.voxel_size_m = kVoxel;
+  mc.tsdf = fusion;
+  mc.esdf.max_distance_m = 1.0f;
+  mc.esdf.edge_sites = true;
+  mc.esdf.frontier_sites = true;
+  mc.esdf.return_sites = true;
+  mc.esdf.tsdf_bound_m = fusion.truncation_m;
+  const EsdfConfig& config = mc.esdf;
+  std::unique_ptr<Mapper> inc = std::move(*Mapper::Create(mc));
+  mc.esdf_updater = EsdfUpdaterType::kBatch;
+  std::unique_ptr<Mapper> batch = std::move(*Mapper::Create(mc));
   auto scan = [&](const Scene& scene, const std::vector<Transform>& views) {
     const SceneRayCaster caster(scene);
+    SensorScan scan;
+    scan.camera = testing::SmallCamera();
     for (const Transform& T : views) {
-      const DepthImage depth = RenderDepth(caster, testing::SmallCamera(), T);
-      auto r = integrator->IntegrateDepth(depth, testing::SmallCamera(), T, &tsdf);
-      ASSERT_TRUE(r.has_value());
-      returns.AddDepth(depth, testing::SmallCamera(), T, fusion.min_ray_length_m, fusion.max_ray_length_m);
-      ASSERT_NO_FATAL_FAILURE(update(r->touched_blocks, r->removed_blocks));
+      scan.depth = RenderDepth(caster, scan.camera, T);
+      scan.T_W_S = T;
+      ASSERT_TRUE(inc->Integrate(scan).has_value());
+      ASSERT_TRUE(batch->Integrate(scan).has_value());
+      auto u = inc->UpdateEsdf();
+      ASSERT_TRUE(u.has_value()) << u.error().ToString();
     }
   };
   auto check = [&](const char* stage, size_t* sites) {
-    EsdfLayer batch(kVoxel);
-    auto reference = std::move(*EsdfUpdater::Create(EsdfUpdaterType::kBatch, config));
-    reference->set_returns(&returns);
-    auto r = reference->Rebuild(tsdf, &batch);
+    auto r = batch->UpdateEsdf();
     ASSERT_TRUE(r.has_value()) << r.error().ToString();
     *sites = r->sites;
-    const FieldDifference d = CompareFields(inc, batch, config.max_distance_m);
+    ASSERT_EQ(inc->return_voxels(), batch->return_voxels());
+    const FieldDifference d = CompareFields(inc->esdf(), batch->esdf(), config.max_distance_m);
     ASSERT_GT(d.compared, 20000u) << stage;
     EXPECT_LE(static_cast<double>(d.off) / d.compared, 0.002) << stage << ": " << d.off << " of " << d.compared;
     // Measured: at most 0.2 % of the voxels and 0.5 voxel, from equidistant sites chosen
     // differently and rare wavefront misses; each offer left out costs more than that.
     EXPECT_LE(d.max_over_m, 0.75 * kVoxel) << stage;
-    std::printf("%s: %zu sites, %zu voxels compared, %zu off (%zu longer, up to %.4f m)\n", stage, r->sites,
-                d.compared, d.off, d.over, d.max_over_m);
+    std::printf("%s: %zu sites, %zu return voxels, %zu voxels compared, %zu off (%zu longer, up to %.4f m)\n", stage,
+                r->sites, inc->return_voxels(), d.compared, d.off, d.over, d.max_over_m);
   };
   const auto near = testing::SphereOfViews({0.0f, 0.0f, 0.0f}, 1.0f, 8);
   size_t sites_seen = 0, sites_freed = 0, sites_cleared = 0, sites_again = 0;
@@ -397,11 +395,12 @@ TEST(EsdfIncremental, ConservativeSitesMatchTheBatchAfterEveryKindOfChange) {
   ASSERT_NO_FATAL_FAILURE(scan(without, near));
   ASSERT_NO_FATAL_FAILURE(scan(without, near));
   ASSERT_NO_FATAL_FAILURE(check("sphere gone", &sites_freed));
-  auto cleared = ClearTsdfRegion(Region::Box({0.2f, -0.6f, -0.5f}, {1.0f, 0.2f, 0.5f}), ClearTo::kUnknown,
-                                 fusion.truncation_m, 1.0f, size_t{1} << 26, &tsdf);
+  const Region region = Region::Box({0.2f, -0.6f, -0.5f}, {1.0f, 0.2f, 0.5f});
+  auto cleared = inc->ClearRegion(region, ClearTo::kUnknown);
   ASSERT_TRUE(cleared.has_value());
   ASSERT_GT(cleared->removed_blocks.size(), 0u);
-  ASSERT_NO_FATAL_FAILURE(update(cleared->touched_blocks, cleared->removed_blocks));
+  ASSERT_TRUE(batch->ClearRegion(region, ClearTo::kUnknown).has_value());
+  ASSERT_TRUE(inc->UpdateEsdf().has_value());
   ASSERT_NO_FATAL_FAILURE(check("region cleared", &sites_cleared));
   ASSERT_NO_FATAL_FAILURE(scan(without, {near.begin(), near.begin() + 3}));
   ASSERT_NO_FATAL_FAILURE(check("seen again", &sites_again));
@@ -447,6 +446,65 @@ TEST(EsdfIncremental, ReturnsAreOfferedWhereverTheyChange) {
   EXPECT_GT(changed.off, 100u) << "the returns changed the field";
   EXPECT_LE(static_cast<double>(d.off) / d.compared, 0.002) << d.off << " of " << d.compared;
   EXPECT_LE(d.max_over_m, 0.75 * kVoxel);
+}
+
+// A board thinner than a voxel, seen from above and below at grazing angles, leaves the TSDF no
+// zero crossing: the views from either side average to small positive distances. Without return
+// sites the field above it says the distance to the room's walls; with them (both updaters) the
+// returns in its voxels are sites and the field stays within a voxel of the truth.
+TEST(EsdfIncremental, ABoardThinnerThanAVoxelStillBlocksWithReturnSites) {
+  Scene scene({Primitive::Box({0.0f, 0.0f, 0.0f}, {0.5f, 0.4f, 0.01f})});  // 2 cm thick
+  testing::AddClosedRoom(&scene, 2.0f);
+  std::vector<Transform> views;
+  for (float h : {0.25f, -0.25f}) {
+    for (int i = 0; i < 8; ++i) {
+      const float a = 2.0f * static_cast<float>(M_PI) * (i + 0.5f * (h < 0)) / 8;
+      views.push_back(LookAt(Vec3f(1.5f * std::cos(a), 1.5f * std::sin(a), h), Vec3f::Zero()));
+    }
+  }
+  double worst[2][2] = {{0, 0}, {0, 0}};  // [return sites][incremental]
+  for (int with = 0; with < 2; ++with) {
+    for (int incremental = 0; incremental < 2; ++incremental) {
+      MapperConfig mc;
+      mc.voxel_size_m = kVoxel;
+      mc.tsdf = Fusion();
+      mc.tsdf.max_ray_length_m = 6.0f;
+      mc.esdf.max_distance_m = 1.0f;
+      mc.esdf.return_sites = with == 1;
+      mc.esdf_updater = incremental ? EsdfUpdaterType::kIncremental : EsdfUpdaterType::kBatch;
+      std::unique_ptr<Mapper> mapper = std::move(*Mapper::Create(mc));
+      const SceneRayCaster caster(scene);
+      SensorScan scan;
+      scan.camera = testing::SmallCamera();
+      for (const Transform& T : views) {
+        scan.depth = RenderDepth(caster, scan.camera, T);
+        scan.T_W_S = T;
+        ASSERT_TRUE(mapper->Integrate(scan).has_value());
+        if (incremental) ASSERT_TRUE(mapper->UpdateEsdf().has_value());
+      }
+      ASSERT_TRUE(mapper->UpdateEsdf().has_value());
+      // Voxels 1 to 4 voxels above and below the board, over its middle.
+      for (int z = 1; z <= 4; ++z) {
+        for (int sign : {-1, 1}) {
+          for (float x = -0.3f; x <= 0.3f; x += kVoxel) {
+            for (float y = -0.25f; y <= 0.25f; y += kVoxel) {
+              const Vec3f p(x, y, sign * (z + 0.5f) * kVoxel);
+              const EsdfVoxel* v = mapper->esdf().GetVoxel(GlobalVoxelFromPoint(p, 1.0f / kVoxel));
+              if (v == nullptr || !v->observed()) continue;
+              const Vec3f c = VoxelCenter(GlobalVoxelFromPoint(p, 1.0f / kVoxel), kVoxel);
+              const double truth = std::abs(c.z()) - 0.01;
+              worst[with][incremental] = std::max(worst[with][incremental], v->distance_m - truth);
+            }
+          }
+        }
+      }
+    }
+  }
+  std::printf("over the board: %.3f / %.3f m without return sites (batch / incremental), %.3f / %.3f with\n",
+              worst[0][0], worst[0][1], worst[1][0], worst[1][1]);
+  EXPECT_GT(worst[0][0], 3 * kVoxel);  // lost without them
+  EXPECT_LE(worst[1][0], kVoxel);
+  EXPECT_LE(worst[1][1], kVoxel);
 }
 }  // namespace
 }  // namespace clearance

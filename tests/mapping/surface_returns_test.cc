@@ -87,31 +87,44 @@ TEST(SurfaceReturns, AddsTheReturnsAnIntegratorFuses) {
   EXPECT_EQ(from_cloud.num_voxels(), 1u);
 }
 
-// A voxel's returns stay while the TSDF has observed voxels of both signs within a voxel of it;
-// a voxel carved free, unobserved or in a removed block forgets them.
-TEST(SurfaceReturns, PruneForgetsVoxelsWhereTheTsdfSeesNoSurface) {
-  TsdfLayer tsdf(kVoxel);
-  TsdfBlock* block = tsdf.AllocateBlock({0, 0, 0});
-  // A floor: voxels with z < 3 inside, the rest free; the block's +x half unobserved.
-  for (int i = 0; i < kVoxelsPerBlock; ++i) {
-    const VoxelIndex v = VoxelFromLinear(i);
-    block->voxels[i].distance_m = (static_cast<float>(v.z) - 2.5f) * kVoxel;
-    block->voxels[i].weight = v.x < 4 ? 1.0f : 0.0f;
-  }
+// A voxel's returns stay until the sensor sees through them: a camera looking down the z axis
+// at returns 1 m away forgets those its image measures more than the margin beyond (after the
+// second such image: one miss is forgiven), keeps those it sees (which clears their misses) and
+// those it has no return for; removed blocks and cleared regions forget theirs.
+TEST(SurfaceReturns, ForgetsWhatTheSensorSeesThroughRemovedBlocksAndClearedRegions) {
+  const PinholeCamera camera{64, 48, 50.0f, 50.0f, 31.5f, 23.5f};
+  const Transform T = Transform::Identity();  // looking along +z
   SurfaceReturns returns(kVoxel);
-  const auto at = [](int x, int y, int z) { return Vec3f((x + 0.5f) * kVoxel, (y + 0.5f) * kVoxel, (z + 0.5f) * kVoxel); };
-  returns.Add(at(1, 1, 3));   // on the floor: stays
-  returns.Add(at(1, 1, 2));   // just under it: stays
-  returns.Add(at(1, 1, 6));   // high above: forgotten
-  returns.Add(at(6, 1, 3));   // unobserved: forgotten
-  returns.Add(at(1, 1, 20));  // no block: forgotten
-  EXPECT_TRUE(SurfaceReturns::SurfaceNear(tsdf, {1, 1, 3}, 1e-4f));
-  EXPECT_FALSE(SurfaceReturns::SurfaceNear(tsdf, {1, 1, 5}, 1e-4f));
-  EXPECT_EQ(returns.Prune(tsdf, 1e-4f), 3u);
+  const Vec3f seen(0.0f, 0.0f, 1.0f), through(0.2f, 0.0f, 1.0f), unmeasured(-0.2f, 0.0f, 1.0f);
+  for (const Vec3f& p : {seen, through, unmeasured}) returns.Add(p);
+  DepthImage depth;
+  depth.width = camera.width;
+  depth.height = camera.height;
+  depth.depth_m.assign(static_cast<size_t>(depth.width) * depth.height, 1.0f);  // a wall at 1 m ...
+  for (int v = 0; v < depth.height; ++v) {
+    for (int u = 40; u < depth.width; ++u) depth.depth_m[static_cast<size_t>(v) * depth.width + u] = 1.5f;  // ... but here 1.5 m
+    for (int u = 0; u < 24; ++u) depth.depth_m[static_cast<size_t>(v) * depth.width + u] = 0.0f;  // ... and no return here
+  }
+  BlockSet all;
+  returns.ForEachVoxel([&](const GlobalVoxelIndex& g, const SurfaceReturns::Points&) { all.insert(BlockFromGlobalVoxel(g)); });
+  returns.TakeChanged();
+  EXPECT_EQ(returns.SeeThrough(depth, camera, T, all, 0.15f), 0u);  // one miss is forgiven
+  EXPECT_EQ(returns.num_voxels(), 3u);
+  EXPECT_EQ(returns.SeeThrough(depth, camera, T, all, 0.15f), 1u);
   EXPECT_EQ(returns.num_voxels(), 2u);
-  tsdf.RemoveBlock({0, 0, 0});
-  EXPECT_EQ(returns.Prune(tsdf, 1e-4f), 2u);
-  EXPECT_EQ(returns.num_voxels(), 0u);
+  EXPECT_EQ(returns.Find(GlobalVoxelFromPoint(through, 1.0f / kVoxel)), nullptr);
+  EXPECT_FALSE(returns.TakeChanged().empty());
+  // Blocks the scan did not touch are not looked at.
+  returns.Add(through);
+  returns.SeeThrough(depth, camera, T, {}, 0.15f);
+  returns.SeeThrough(depth, camera, T, {}, 0.15f);
+  EXPECT_EQ(returns.num_voxels(), 3u);
+  // A wall nearer than the margin does not see through: the returns are kept.
+  std::fill(depth.depth_m.begin(), depth.depth_m.end(), 1.1f);
+  for (int i = 0; i < 3; ++i) EXPECT_EQ(returns.SeeThrough(depth, camera, T, all, 0.15f), 0u);
+  EXPECT_EQ(returns.ForgetRegion(Region::Sphere(unmeasured, 0.05f)), 1u);
+  EXPECT_EQ(returns.ForgetBlocks({BlockFromGlobalVoxel(GlobalVoxelFromPoint(seen, 1.0f / kVoxel))}), 1u);
+  EXPECT_EQ(returns.num_voxels(), 1u);
 }
 
 }  // namespace

@@ -119,6 +119,22 @@ inline bool BesideAConvexEdge(const TsdfLayer& tsdf, const GlobalVoxelIndex& g, 
   return diagonal;
 }
 
+/// EsdfConfig::return_sites: whether observed voxel t, holding returns and no other site, lies
+/// where the TSDF lost the surface — on the free side with no observed inside voxel among its 26
+/// neighbours (a board thinner than a voxel). Where the TSDF has a crossing near, its sites and
+/// the offers serve; a return site there would only move nearest sites by centre.
+/// neighbour(dx, dy, dz) returns that TSDF voxel or null.
+template <typename Neighbour>
+bool LostSurface(const TsdfVoxel* t, float min_weight, Neighbour&& neighbour) {
+  if (t == nullptr || t->weight < min_weight || t->distance_m < 0.0f) return false;
+  for (int d = 0; d < 27; ++d) {
+    if (d == 13) continue;
+    const TsdfVoxel* n = neighbour(d % 3 - 1, (d / 3) % 3 - 1, d / 9 - 1);
+    if (n != nullptr && n->weight >= min_weight && n->distance_m < 0.0f) return false;
+  }
+  return true;
+}
+
 /// INVALID_ARGUMENT unless the two layers have the same voxel size.
 Status CheckSameVoxelSize(const TsdfLayer& tsdf, const EsdfLayer& esdf);
 /// Removes the ESDF blocks whose TSDF block is gone, recording them in report->removed_blocks.

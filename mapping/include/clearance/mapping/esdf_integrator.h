@@ -59,7 +59,10 @@ struct EsdfConfig {
   // corners and a cylinder's rims the grid's crossings lie up to a voxel from the corner or rim;
   // the returns the cameras measured there do not. A return is on a surface, so the field stays
   // at or above the truth (noise aside): thin objects keep their width, unlike with the TSDF.
-  // Only returns in voxels where the TSDF still sees a surface (SurfaceReturns::SurfaceNear).
+  // Where the TSDF lost the surface — a board thinner than a voxel, seen at grazing angles, leaves
+  // no zero crossing — an observed free voxel holding returns, with no observed inside voxel
+  // among its 26 neighbours, is a site itself, its point the return nearest its centre: the board
+  // blocks however far the field reaches. Returns are forgotten once the sensor sees through them (SurfaceReturns::SeeThrough).
   bool return_sites{false};
 
   SiteRule site_rule() const { return {edge_sites, frontier_sites}; }
@@ -121,9 +124,8 @@ class EsdfUpdater {
 
   /// The returns EsdfConfig::return_sites reads in every later Update and Rebuild (not owned;
   /// must outlive those calls; nullptr: none). Ignored without return_sites. An update takes the
-  /// returns' changed blocks (SurfaceReturns::TakeChanged). Returns the TSDF no longer supports
-  /// are never offered; prune them (SurfaceReturns::PruneNear) after an update, not before it:
-  /// the incremental updater re-offers around the returns it finds near the changed blocks.
+  /// returns' changed blocks (SurfaceReturns::TakeChanged): the incremental updater re-derives
+  /// and re-offers around them.
   void set_returns(SurfaceReturns* returns) { returns_ = returns; }
 
   virtual EsdfUpdaterType type() const = 0;

@@ -48,14 +48,15 @@ class Mapper {
   /// RESOURCE_EXHAUSTED when the scan could touch more than tsdf.max_blocks_per_scan blocks:
   /// checked before any work (Integrate checks it too).
   Status CheckBudget(const SensorScan& scan) const;
-  /// Fuses a scan into the TSDF; the ESDF follows at the next UpdateEsdf. Nothing changes when
-  /// it fails.
+  /// Fuses a scan into the TSDF; the ESDF follows at the next UpdateEsdf. With esdf.return_sites
+  /// its returns are kept, and a depth image forgets the returns it sees through
+  /// (SurfaceReturns::SeeThrough). Nothing changes when it fails.
   Expected<IntegrationReport> Integrate(const SensorScan& scan);
   /// Clears a region of the TSDF (to free: at most max_clear_voxels); the ESDF follows at the
   /// next UpdateEsdf.
   Expected<ClearRegionReport> ClearRegion(const Region& region, ClearTo clear_to);
   /// Brings the ESDF up to date with every change since the last call (an empty report when
-  /// nothing changed), then forgets the returns the TSDF no longer supports near the changes.
+  /// nothing changed).
   Expected<EsdfUpdateReport> UpdateEsdf();
   /// Computes the ESDF of the TSDF now from scratch into `out`, with a fresh updater of this
   /// config (the map's own field is untouched): what a full recompute costs, and its reference.

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "clearance/mapping/layer.h"
+#include "clearance/mapping/region.h"
 #include "clearance/mapping/sensor.h"
 
 namespace clearance {
@@ -18,7 +19,9 @@ namespace clearance {
 /// many returns it saw; ~130 bytes per surface voxel. A return is a point measured on a surface,
 /// so the distance from anywhere to it bounds the distance to the surface from above: a field that
 /// takes it where it is nearer than its own is never pulled under the truth by it (noise aside).
-/// Owned by the writer thread.
+/// Returns stay until the sensor sees through them (SeeThrough), their TSDF block is removed or
+/// their region cleared: a board thinner than a voxel, which leaves the TSDF no zero crossing,
+/// keeps its returns. Owned by the writer thread.
 class SurfaceReturns {
  public:
   static constexpr int kKept = 8;
@@ -39,16 +42,32 @@ class SurfaceReturns {
   /// whose confidence is 0 are no returns.
   size_t AddPoints(const PointCloud& cloud, const Transform& T_W_S, float min_range_m, float max_range_m);
 
-  /// Whether the TSDF still sees a surface at g: its 3×3×3 neighbourhood holds observed voxels on
-  /// both sides (a zero crossing within a voxel of g). Where it does not, g's returns are stale:
-  /// the surface moved, was cleared, decayed or its block was removed.
-  static bool SurfaceNear(const TsdfLayer& tsdf, const GlobalVoxelIndex& g, float min_weight);
-  /// Forgets every voxel where SurfaceNear fails; returns how many.
-  size_t Prune(const TsdfLayer& tsdf, float min_weight);
-  /// The same, only for the voxels where SurfaceNear can have changed after the TSDF blocks
-  /// `blocks` changed (those in the blocks and their one-voxel shell): its cost follows the change,
-  /// not the map. Returns how many it forgot.
-  size_t PruneNear(const TsdfLayer& tsdf, const BlockSet& blocks, float min_weight);
+  /// Stale returns: the sensor sees through them. For each voxel of `blocks` (those the scan's
+  /// TSDF update touched), its points are projected into the image; a point whose pixel measured
+  /// a depth more than margin_m beyond it was seen through, one within margin_m of it was seen. A
+  /// voxel whose points were seen through and none seen counts a miss; one seen clears its misses;
+  /// at max_misses it is forgotten (its surface moved, was removed, or was a flying pixel). The
+  /// margin is the TSDF's truncation: what the TSDF itself carves free. Returns how many voxels it
+  /// forgot.
+  size_t SeeThrough(const DepthImage& depth, const PinholeCamera& camera, const Transform& T_W_S, const BlockSet& blocks,
+                    float margin_m, int max_misses = 2);
+  /// Forgets the voxels of `blocks` (TSDF blocks removed); returns how many.
+  size_t ForgetBlocks(const BlockSet& blocks);
+  /// Forgets the voxels whose centre lies in `region` (a region cleared); returns how many.
+  size_t ForgetRegion(const Region& region);
+  /// Of the points kept at a voxel, the one nearest c_W.
+  static Vec3f NearestPoint(const Points& kept, const Vec3f& c_W) {
+    Vec3f best = kept[0];
+    for (const Vec3f& p : kept) {
+      if ((p - c_W).squaredNorm() < (best - c_W).squaredNorm()) best = p;
+    }
+    return best;
+  }
+  /// The points kept at g, or null.
+  const Points* Find(const GlobalVoxelIndex& g) const {
+    auto it = voxels_.find(g);
+    return it == voxels_.end() ? nullptr : &it->second.points;
+  }
   void Clear();
 
   /// The blocks holding a voxel whose points changed since the last call (a voxel added, or a
@@ -58,30 +77,36 @@ class SurfaceReturns {
   size_t num_voxels() const { return voxels_.size(); }
   /// Memory held, bytes (the table's slots).
   size_t bytes() const {
-    return voxels_.capacity() * (sizeof(GlobalVoxelIndex) * 2 + sizeof(Points) + 1) +
+    return voxels_.capacity() * (sizeof(GlobalVoxelIndex) * 2 + sizeof(Kept) + 1) +
            blocks_.capacity() * (sizeof(BlockIndex) + sizeof(std::vector<GlobalVoxelIndex>) + 1);
   }
   /// Calls f(const GlobalVoxelIndex&, const Points&) for every voxel, in unspecified order.
   template <typename F>
   void ForEachVoxel(F&& f) const {
-    for (const auto& [g, points] : voxels_) f(g, points);
+    for (const auto& [g, kept] : voxels_) f(g, kept.points);
   }
   /// The same for the voxels of block b only.
   template <typename F>
   void ForEachVoxelInBlock(const BlockIndex& b, F&& f) const {
     auto it = blocks_.find(b);
     if (it == blocks_.end()) return;
-    for (const GlobalVoxelIndex& g : it->second) f(g, voxels_.find(g)->second);
+    for (const GlobalVoxelIndex& g : it->second) f(g, voxels_.find(g)->second.points);
   }
   bool HasBlock(const BlockIndex& b) const { return blocks_.contains(b); }
 
  private:
   float voxel_size_m_;
   float inv_voxel_size_;
+  struct Kept {
+    Points points;
+    int8_t misses{0};  // SeeThrough
+  };
   // Erases voxel g of the list of its block b (dropping an empty list).
   void EraseFromBlock(const BlockIndex& b, const GlobalVoxelIndex& g);
+  // Forgets voxel g (its block b), noting the change.
+  void Forget(const BlockIndex& b, const GlobalVoxelIndex& g);
 
-  absl::flat_hash_map<GlobalVoxelIndex, Points, IndexHash> voxels_;
+  absl::flat_hash_map<GlobalVoxelIndex, Kept, IndexHash> voxels_;
   absl::flat_hash_map<BlockIndex, std::vector<GlobalVoxelIndex>, IndexHash> blocks_;  // voxels_ by block
   BlockSet changed_;                                                                   // since TakeChanged
   BlockIndex last_changed_{INT32_MIN, INT32_MIN, INT32_MIN};                           // its last insert
