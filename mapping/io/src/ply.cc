@@ -266,8 +266,9 @@ Expected<TriangleMesh> ReadPly(const std::string& path) {
         }
       }
     } else {
-      // Unknown element: skip its data.
-      for (size_t r = 0; r < e.count; ++r) {
+      // Unknown element: skip its data (none without properties, however many it counts: the
+      // fuzzer's 10^18 empty records spun here).
+      for (size_t r = 0; r < e.count && !e.properties.empty(); ++r) {
         for (const Property& p : e.properties) {
           double value = 0, count = 1;
           if (p.is_list && !reader.Read(p.count_type, &count)) return DataLoss(path + ": truncated " + e.name + " data");

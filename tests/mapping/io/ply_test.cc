@@ -66,6 +66,9 @@ TEST(Ply, CorruptAndMissingFilesAreErrorsThatNameTheFile) {
                      "element face 1\nproperty list uchar double vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n"
                      "3 0 1 1e30\n"},
       {"type", "ply\nformat ascii 1.0\nelement vertex 1\nproperty quaternion x\nend_header\n"},
+      // An element of no properties counts records that hold nothing (it spun through 10^18).
+      {"empty_records", "ply\nformat ascii 1.0\nelement junk 999999999999999999\nelement vertex 1\nproperty float x\n"
+                        "property float y\nproperty float z\nend_header\n"},
       {"noxyz", "ply\nformat ascii 1.0\nelement vertex 1\nproperty float a\nend_header\n1\n"},
       {"huge", "ply\nformat binary_little_endian 1.0\nelement vertex 999999999999\nproperty float x\nproperty float y\n"
                "property float z\nend_header\n\x01\x02\x03\x04"},
