@@ -30,9 +30,8 @@ const char* kEsdfHelp =
     "  --frames N             at most N frames\n"
     "  --frame-stride N       rendered datasets: every N-th pose\n"
     "  --render-threads N     rendered datasets: render threads (default 2)\n"
-    "  --edge-sites           ESDF sites at edges and corners (EsdfConfig::edge_sites)\n"
-    "  --frontier-sites       unobserved space as ESDF surface (EsdfConfig::frontier_sites)\n"
-    "  --return-sites         the measured returns as ESDF sites (EsdfConfig::return_sites)\n"
+    "  --plain-sites          ESDF sites at TSDF crossings only: no edge, frontier or return sites\n"
+    "                         (the daemon's default has all three), for comparison\n"
     "  --no-exactness         skip the brute-force exactness check\n"
     "  --json                 one JSON object\n";
 
@@ -87,7 +86,7 @@ int RunEsdf(int argc, char** argv) {
   Expected<Args> parsed = Args::Parse(argc, argv,
                                       {"dataset", "voxel-size", "esdf", "max-distance", "threads", "frames",
                                        "frame-stride", "render-threads"},
-                                      {"json", "no-exactness", "edge-sites", "frontier-sites", "return-sites"});
+                                      {"json", "no-exactness", "plain-sites"});
   if (!parsed) return fail(parsed.error());
   const Args& args = *parsed;
   if (!args.Has("dataset")) return fail(InvalidArgument("--dataset is required\n" + std::string(kEsdfHelp)));
@@ -115,9 +114,7 @@ int RunEsdf(int argc, char** argv) {
   mc.esdf_updater = *type;
   mc.esdf.max_distance_m = static_cast<float>(*max_distance);
   mc.esdf.threads = *threads;
-  mc.esdf.edge_sites |= args.Has("edge-sites");
-  mc.esdf.frontier_sites |= args.Has("frontier-sites");
-  mc.esdf.return_sites |= args.Has("return-sites");
+  if (args.Has("plain-sites")) mc.esdf.edge_sites = mc.esdf.frontier_sites = mc.esdf.return_sites = false;
   if (mc.esdf_updater == EsdfUpdaterType::kQuasi) {
     mc.esdf.return_sites = false;  // the quasi updater takes neither
     mc.esdf.tsdf_bound_m = 0.0f;

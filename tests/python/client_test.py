@@ -56,14 +56,16 @@ class LiveDaemon(unittest.TestCase):
         q = self.client.query([[0.0, 0.0, 1.0], [0.0, 0.0, 1.5], [0.0, 0.0, 9.0]])
         self.assertGreaterEqual(q["map_version"], self.version)
         self.assertEqual(list(q["observed"]), [1, 1, 0])
-        # The wall is the plane z = 2 (within a voxel: sites are at interpolated crossings).
-        self.assertAlmostEqual(q["distances"][0], 1.0, delta=0.05)
-        self.assertAlmostEqual(q["distances"][1], 0.5, delta=0.05)
-        self.assertLess(q["gradients"][2], -0.9)  # distance falls toward +z
+        # The wall is the plane z = 2 (within a voxel: sites are at interpolated crossings), and
+        # the unobserved space beside the frustum counts as surface too (the default's frontier
+        # sites): its side planes y = ±0.6 z lie 0.6 z / sqrt(1.36) = 0.514 z from the axis.
+        self.assertAlmostEqual(q["distances"][0], min(1.0, 0.514), delta=0.05)
+        self.assertAlmostEqual(q["distances"][1], min(0.5, 0.772), delta=0.05)
+        self.assertLess(q["gradients"][5], -0.9)  # at z = 1.5, nearest the wall: distance falls toward +z
         self.assertEqual(len(q["gradients"]), 9)
 
     def test_sphere_checks(self):
-        s = self.client.check_spheres([[0, 0, 1.0, 0.5], [0, 0, 1.8, 0.5], [0, 0, 9.0, 0.1]])
+        s = self.client.check_spheres([[0, 0, 1.0, 0.4], [0, 0, 1.8, 0.5], [0, 0, 9.0, 0.1]])
         self.assertEqual(list(s["free"]), [1, 0, 0])  # the last is in unknown space: occupied
         self.assertEqual(s["free_count"], 1)
         s = self.client.check_spheres([[0, 0, 9.0, 0.1]], unknown="free")
@@ -118,7 +120,7 @@ class LiveDaemon(unittest.TestCase):
         # Free in front of the wall, in collision against it, outside the bounds.
         checks = self.client.check_states("py_drone", [[0, 0, 1.0], [0, 0, 1.95], [0, 0, 2.5]])
         self.assertEqual(checks["verdicts"], ["valid", "environment", "out_of_bounds"])
-        self.assertAlmostEqual(checks["min_clearances"][0], 1.0 - 0.1, delta=0.06)
+        self.assertAlmostEqual(checks["min_clearances"][0], min(1.0, 0.514) - 0.1, delta=0.06)  # the frustum's side
         # A known plate across the straight line: the plan goes around it.
         self.client.set_obstacle("plate", "box", ((0, 0, 1.15), (1, 0, 0, 0)), half_extents_m=(0.3, 0.3, 0.05))
         try:

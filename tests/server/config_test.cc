@@ -53,15 +53,21 @@ TEST(DaemonConfig, EachInvalidFieldIsNamed) {
     ASSERT_TRUE(SetConfigField(field, "true", &config).ok());
     for (EsdfUpdaterType type : {EsdfUpdaterType::kIncremental, EsdfUpdaterType::kBatch, EsdfUpdaterType::kQuasi}) {
       config.map.esdf_updater = type;
+      config.map.esdf.return_sites = type != EsdfUpdaterType::kQuasi;  // on by default; quasi takes none
       EXPECT_TRUE(config.Validate().ok()) << field << ": " << config.Validate().ToString();
     }
   }
+  // The default (return sites on) names the field to a quasi updater.
+  config = DaemonConfig{};
+  config.map.esdf_updater = EsdfUpdaterType::kQuasi;
+  EXPECT_NE(config.Validate().message().find("esdf.return_sites"), std::string::npos);
   config = DaemonConfig{};
   ASSERT_TRUE(SetConfigField("esdf.tsdf_bound_m", "0.2", &config).ok());
   EXPECT_NE(config.Validate().message().find("tsdf.truncation_m"), std::string::npos);  // above the truncation (0.15)
   config.map.esdf.tsdf_bound_m = config.map.tsdf.truncation_m;
   EXPECT_TRUE(config.Validate().ok()) << config.Validate().ToString();
   config.map.esdf_updater = EsdfUpdaterType::kQuasi;
+  config.map.esdf.return_sites = false;
   EXPECT_NE(config.Validate().message().find("esdf.tsdf_bound_m"), std::string::npos);
   config = DaemonConfig{};
   ASSERT_TRUE(SetConfigField("esdf.return_sites", "true", &config).ok());

@@ -480,6 +480,9 @@ TEST_F(PlanningServiceTest, BadInputsNameTheirField) {
 TEST(PlanningServiceOccupancy, BothCheckersAgreeWithTheSceneAwayFromSurfaces) {
   constexpr float kDroneRadius = 0.3f;
   ServiceFixture::Options options = ServiceFixture::DefaultOptions();
+  // Both maps under UNKNOWN_POLICY_FREE: the ESDF without frontier sites, which bound unknown
+  // space whatever the policy (the default; see EsdfConfig::frontier_sites).
+  options.map.esdf.frontier_sites = false;
   options.map.occupancy_enabled = true;
   ServiceFixture fixture(options);
   for (int i = 0; i < 8; ++i) {

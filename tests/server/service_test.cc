@@ -121,9 +121,19 @@ TEST(Service, IntegrationRaisesTheVersionAndAnswersEqualTheMappingCore) {
   client::DistanceResult result;
   ASSERT_NO_FATAL_FAILURE(ExpectTheServiceAnswersAs(f.client(), reference, &result));
 
-  // A sphere around a free point is free; one in front of the sphere obstacle that reaches 0.1 m
-  // into it is not.
-  const float spheres[8] = {-1.2f, 1.2f, 0.0f, 0.2f, 0.3f, 0.85f, 0.0f, 0.3f};
+  // A sphere around the freest observed point (half its distance to surfaces and unobserved
+  // space) is free; one in front of the sphere obstacle that reaches 0.1 m into it is not.
+  const std::vector<float> points = RoomPoints();
+  Vec3f freest = Vec3f::Zero();
+  float most = 0.0f;
+  for (size_t i = 0; i < result.distances_m.size(); ++i) {
+    if (result.observed[i] && result.distances_m[i] > most) {
+      most = result.distances_m[i];
+      freest = Vec3f(points[3 * i], points[3 * i + 1], points[3 * i + 2]);
+    }
+  }
+  ASSERT_GT(most, 0.2f);
+  const float spheres[8] = {freest.x(), freest.y(), freest.z(), 0.5f * most, 0.3f, 0.85f, 0.0f, 0.3f};
   client::SphereResult check;
   ASSERT_TRUE(f.client().CheckSpheres(spheres, 0.0f, &check).ok());
   ASSERT_EQ(check.free.size(), 2u);

@@ -12,6 +12,16 @@
 
 namespace clearance {
 
+/// The ESDF the daemon keeps by default: edge, frontier and return sites on (EsdfConfig), so that
+/// unobserved space, box edges and surfaces the TSDF loses bound its distances.
+inline EsdfConfig SafeEsdfConfig() {
+  EsdfConfig c;
+  c.edge_sites = true;
+  c.frontier_sites = true;
+  c.return_sites = true;
+  return c;
+}
+
 /// Every parameter of the map a Mapper keeps: its TSDF fusion and how its ESDF follows. The
 /// defaults are the daemon's.
 struct MapperConfig {
@@ -20,7 +30,7 @@ struct MapperConfig {
   TsdfIntegratorType point_cloud_integrator{TsdfIntegratorType::kMerged};  // for clouds; not projective
   TsdfConfig tsdf;                                                        // TSDF fusion
   EsdfUpdaterType esdf_updater{EsdfUpdaterType::kIncremental};           // how the ESDF follows
-  EsdfConfig esdf;                                                        // ESDF parameters
+  EsdfConfig esdf = SafeEsdfConfig();                                     // ESDF parameters
   int64_t max_clear_voxels{int64_t{1} << 26};  // ClearRegion to free: largest region, voxels; > 0
 
   /// Each field's range and the cross-checks between them (the updater supports the ESDF
