@@ -121,6 +121,8 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
     lower_.Reset();
     dirty_.clear();
     offer_blocks_.clear();
+    edge_cache_.clear();
+    return_cache_.clear();
     thin_block_ = {INT32_MIN, INT32_MIN, INT32_MIN};
     InvalidateCache();
 
@@ -543,26 +545,74 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
     return target != nullptr;
   }
 
+  // A site voxel whose point is offered (an edge point, or a return's), relative to the first
+  // voxel centre of its block, in voxels: its voxel (x, y, z) and the point(s).
+  struct Offer {
+    int8_t x, y, z;
+    uint8_t count;  // points used
+    Vec3f points[SurfaceReturns::kKept];
+  };
+
+  // The edge points of block e, computed once per update (sites do not change while distances
+  // are written).
+  const std::vector<Offer>& EdgePoints(const BlockIndex& e) {
+    const auto emplaced = edge_cache_.try_emplace(e);
+    std::vector<Offer>& list = emplaced.first->second;
+    if (!emplaced.second) return list;
+    const EsdfBlock* block = esdf_->GetBlock(e);
+    if (block == nullptr) return list;
+    for (int i = 0; i < kVoxelsPerBlock; ++i) {
+      const EsdfVoxel& v = block->voxels[i];
+      if (!EdgePoint(v)) continue;
+      const VoxelIndex l = VoxelFromLinear(i);
+      Offer o{static_cast<int8_t>(l.x), static_cast<int8_t>(l.y), static_cast<int8_t>(l.z), 1, {}};
+      o.points[0] = Vec3f(static_cast<float>(l.x) + v.crossing_vox(0), static_cast<float>(l.y) + v.crossing_vox(1),
+                          static_cast<float>(l.z) + v.crossing_vox(2));
+      list.push_back(o);
+    }
+    return list;
+  }
+
+  // The returns of block r (their distinct points), computed once per update.
+  const std::vector<Offer>& ReturnPoints(const BlockIndex& r) {
+    const auto emplaced = return_cache_.try_emplace(r);
+    std::vector<Offer>& list = emplaced.first->second;
+    if (!emplaced.second) return list;
+    const GlobalVoxelIndex base = GlobalVoxelFromBlockAndVoxel(r, {0, 0, 0});
+    const Vec3f origin = VoxelCenter(base, voxel_);
+    returns_->ForEachVoxelInBlock(r, [&](const GlobalVoxelIndex& g, const SurfaceReturns::Points& kept) {
+      Offer o{static_cast<int8_t>(g.x - base.x), static_cast<int8_t>(g.y - base.y), static_cast<int8_t>(g.z - base.z), 0, {}};
+      for (const Vec3f& p : kept) {
+        const Vec3f q = (p - origin) / voxel_;
+        bool seen = false;
+        for (int j = 0; j < o.count && !seen; ++j) seen = o.points[j] == q;
+        if (!seen) o.points[o.count++] = q;
+      }
+      list.push_back(o);
+    });
+    return list;
+  }
+
   // Every edge point within kOfferReach of block b's voxels is offered to them (EsdfConfig::edge_sites).
   void OfferEdgePoints(const BlockIndex& b, std::array<float, kVoxelsPerBlock>* value) {
-    const Neighbourhood<const EsdfBlock> esdf(b, [&](const BlockIndex& i) { return esdf_->GetBlock(i); });
     const float max_d = config_.max_distance_m;
     constexpr int R = kOfferReach;
-    for (int z = -R; z < kVoxelsPerSide + R; ++z) {
-      for (int y = -R; y < kVoxelsPerSide + R; ++y) {
-        for (int x = -R; x < kVoxelsPerSide + R; ++x) {
-          const EsdfVoxel* s = esdf.At(x, y, z);
-          if (s == nullptr || !EdgePoint(*s)) continue;
-          const Vec3f point(static_cast<float>(x) + s->crossing_vox(0), static_cast<float>(y) + s->crossing_vox(1),
-                            static_cast<float>(z) + s->crossing_vox(2));
-          for (int vz = std::max(0, z - R); vz <= std::min(kVoxelsPerSide - 1, z + R); ++vz) {
-            for (int vy = std::max(0, y - R); vy <= std::min(kVoxelsPerSide - 1, y + R); ++vy) {
-              for (int vx = std::max(0, x - R); vx <= std::min(kVoxelsPerSide - 1, x + R); ++vx) {
-                float& d = (*value)[vx + kVoxelsPerSide * (vy + kVoxelsPerSide * vz)];
-                const float dist =
-                    std::min(max_d, (Vec3f(static_cast<float>(vx), static_cast<float>(vy), static_cast<float>(vz)) - point).norm() * voxel_);
-                if (dist < std::abs(d)) d = std::signbit(d) ? -dist : dist;
-              }
+    for (int n = 0; n < 27; ++n) {
+      const int ox = (n % 3 - 1) * kVoxelsPerSide, oy = ((n / 3) % 3 - 1) * kVoxelsPerSide, oz = (n / 9 - 1) * kVoxelsPerSide;
+      const BlockIndex e{b.x + n % 3 - 1, b.y + (n / 3) % 3 - 1, b.z + n / 9 - 1};
+      for (const Offer& o : EdgePoints(e)) {
+        const int x = o.x + ox, y = o.y + oy, z = o.z + oz;  // relative to b
+        if (x < -R || y < -R || z < -R || x >= kVoxelsPerSide + R || y >= kVoxelsPerSide + R || z >= kVoxelsPerSide + R) {
+          continue;
+        }
+        const Vec3f point = o.points[0] + Vec3f(static_cast<float>(ox), static_cast<float>(oy), static_cast<float>(oz));
+        for (int vz = std::max(0, z - R); vz <= std::min(kVoxelsPerSide - 1, z + R); ++vz) {
+          for (int vy = std::max(0, y - R); vy <= std::min(kVoxelsPerSide - 1, y + R); ++vy) {
+            for (int vx = std::max(0, x - R); vx <= std::min(kVoxelsPerSide - 1, x + R); ++vx) {
+              float& d = (*value)[vx + kVoxelsPerSide * (vy + kVoxelsPerSide * vz)];
+              const float dist =
+                  std::min(max_d, (Vec3f(static_cast<float>(vx), static_cast<float>(vy), static_cast<float>(vz)) - point).norm() * voxel_);
+              if (dist < std::abs(d)) d = std::signbit(d) ? -dist : dist;
             }
           }
         }
@@ -575,20 +625,15 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
   void OfferReturns(const BlockIndex& b, const EsdfBlock& block, std::array<float, kVoxelsPerBlock>* value) {
     const float max_d = config_.max_distance_m;
     constexpr int R = kOfferReach;
-    const GlobalVoxelIndex base = GlobalVoxelFromBlockAndVoxel(b, {0, 0, 0});
     for (int n = 0; n < 27; ++n) {
       const BlockIndex r{b.x + n % 3 - 1, b.y + (n / 3) % 3 - 1, b.z + n / 9 - 1};
-      returns_->ForEachVoxelInBlock(r, [&](const GlobalVoxelIndex& v, const SurfaceReturns::Points& kept) {
-        const int x = v.x - base.x, y = v.y - base.y, z = v.z - base.z;
+      if (!returns_->HasBlock(r)) continue;
+      const int ox = (n % 3 - 1) * kVoxelsPerSide, oy = ((n / 3) % 3 - 1) * kVoxelsPerSide, oz = (n / 9 - 1) * kVoxelsPerSide;
+      const Vec3f shift(static_cast<float>(ox), static_cast<float>(oy), static_cast<float>(oz));
+      for (const Offer& o : ReturnPoints(r)) {
+        const int x = o.x + ox, y = o.y + oy, z = o.z + oz;  // relative to b
         if (x < -R || y < -R || z < -R || x >= kVoxelsPerSide + R || y >= kVoxelsPerSide + R || z >= kVoxelsPerSide + R) {
-          return;
-        }
-        Vec3f points[SurfaceReturns::kKept];
-        int count = 0;
-        for (const Vec3f& p : kept) {
-          bool seen = false;
-          for (int j = 0; j < count && !seen; ++j) seen = points[j] == p;
-          if (!seen) points[count++] = p;
+          continue;
         }
         for (int vz = std::max(0, z - R); vz <= std::min(kVoxelsPerSide - 1, z + R); ++vz) {
           for (int vy = std::max(0, y - R); vy <= std::min(kVoxelsPerSide - 1, y + R); ++vy) {
@@ -600,14 +645,14 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
               const float gap =
                   std::max(0.0f, std::sqrt(static_cast<float>(dx * dx + dy * dy + dz * dz)) - 0.8661f) * voxel_;
               if (gap >= d) continue;
-              const Vec3f c = VoxelCenter({base.x + vx, base.y + vy, base.z + vz}, voxel_);
-              float best = (c - points[0]).squaredNorm();
-              for (int j = 1; j < count; ++j) best = std::min(best, (c - points[j]).squaredNorm());
-              d = std::min(d, std::min(max_d, std::sqrt(best)));
+              const Vec3f c = Vec3f(static_cast<float>(vx), static_cast<float>(vy), static_cast<float>(vz)) - shift;
+              float best = (c - o.points[0]).squaredNorm();
+              for (int j = 1; j < o.count; ++j) best = std::min(best, (c - o.points[j]).squaredNorm());
+              d = std::min(d, std::min(max_d, std::sqrt(best) * voxel_));
             }
           }
         }
-      });
+      }
     }
   }
 
@@ -621,6 +666,8 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
   BlockSet dirty_;  // blocks whose voxels changed site, crossing or observed state
   BlockSet offer_blocks_;  // blocks whose offers may have changed
   BlockSet returns_changed_;  // blocks whose returns changed since the last update
+  absl::flat_hash_map<BlockIndex, std::vector<Offer>, IndexHash> edge_cache_;    // EdgePoints, this update
+  absl::flat_hash_map<BlockIndex, std::vector<Offer>, IndexHash> return_cache_;  // ReturnPoints, this update
   BlockIndex thin_block_{INT32_MIN, INT32_MIN, INT32_MIN};  // ThinSite's last block ...
   bool thin_block_has_returns_{false};                      // ... and whether it holds returns
   std::array<Vec3f, (kVoxelsPerSide + 2) * (kVoxelsPerSide + 2) * (kVoxelsPerSide + 2)> points_;  // WriteDistances
