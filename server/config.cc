@@ -165,6 +165,8 @@ void VisitFields(Config& c, V&& v) {
   v("service", "max_motion_samples", c.service.max_motion_samples,
     "states one CheckMotions/CheckTrajectory may sample; in [1, 1073741824]");
   v("service", "max_waypoints", c.service.max_waypoints, "waypoints per trajectory, seed or optimisation; in [3, 10000]");
+  v("service", "default_margin_voxels", c.service.default_margin_voxels,
+    "checks and plans without a margin: this many voxels of clearance; >= 0");
   v("service", "port_file", c.service.port_file, "write the bound port here once listening");
 }
 
@@ -200,6 +202,10 @@ Status ServiceConfig::Validate() const {
   if (max_motion_samples < 1 || max_motion_samples > (int64_t{1} << 30)) {
     return InvalidArgument("service.max_motion_samples must be in [1, 1073741824], got " +
                            std::to_string(max_motion_samples));
+  }
+  if (!(default_margin_voxels >= 0.0) || !std::isfinite(default_margin_voxels)) {
+    return InvalidArgument("service.default_margin_voxels must be finite and >= 0, got " +
+                           std::to_string(default_margin_voxels));
   }
   if (max_waypoints < 3 || max_waypoints > planning::OptimizerConfig::kMaxWaypoints) {
     return InvalidArgument("service.max_waypoints must be in [3, " + std::to_string(planning::OptimizerConfig::kMaxWaypoints) +

@@ -29,6 +29,7 @@ struct ServiceConfig {
   int max_robot_spheres{4096};   // collision spheres of one robot (given or fitted); >= 1
   int64_t max_motion_samples{10'000'000};  // states one CheckMotions/CheckTrajectory samples; in [1, 2^30]
   int max_waypoints{10000};      // waypoints of a CheckTrajectory, Optimize seed or optimizer.waypoints; >= 3
+  double default_margin_voxels{0.5};  // CheckOptions without margin_m: this × map.voxel_size_m; >= 0
   std::string port_file;         // when set, the bound port is written here once listening
 
   Status Validate() const;

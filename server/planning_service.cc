@@ -258,7 +258,9 @@ Expected<PlanningServiceImpl::Bound> PlanningServiceImpl::Bind(const std::string
   if (!std::isfinite(options.margin_m()) || options.margin_m() < 0.0) {
     return InvalidArgument(field + ".margin_m must be finite and >= 0, got " + Num(options.margin_m()));
   }
-  config.margin_m = static_cast<float>(options.margin_m());
+  config.margin_m = options.has_margin_m()
+                        ? static_cast<float>(options.margin_m())
+                        : static_cast<float>(config_.default_margin_voxels * core_->config().voxel_size_m);
   CLEARANCE_ASSIGN_OR_RETURN(config.unknown, UnknownPolicyFromProto(options.unknown_policy(), field + ".unknown_policy"));
   if (options.motion_resolution() != 0.0) {
     if (!std::isfinite(options.motion_resolution()) || options.motion_resolution() < 1e-5) {

@@ -192,7 +192,9 @@ const char* const kPlanUsage = R"(  plan ROBOT --start Q,Q,... --goal Q,Q,... [-
        [--escape-endpoints [--escape-depth M]] [--out FILE.csv|FILE.json]
                           plans start → goal (RRTConnect default; RRTstar, PRM, LazyPRM, BITstar, KPIECE1,
                           chomp, <planner>+chomp); prints the MoveIt error code and stage timings,
-                          writes the timed trajectory; --preferred-margin: the search asks that much
+                          writes the timed trajectory; --margin: the clearance every sphere keeps
+                          (default: half the map's voxel, service.default_margin_voxels; 0 for none);
+                          --preferred-margin: the search asks that much
                           clearance for F (0.5) of the budget, then --margin; --escape-endpoints: a start
                           or goal the map alone refuses (within the margin, or up to --escape-depth
                           (0.02) m inside) is left along a path on which no sphere comes closer to an obstacle

@@ -148,6 +148,7 @@ TEST_F(PlanningServiceTest, MotionsAndTrajectories) {
   *m.mutable_options() = FreeUnknown();
   *m.mutable_from_states_f64() = client::PackDoubles(std::vector<double>{-1, 0, 0, -1, 1.5, 0});
   *m.mutable_to_states_f64() = client::PackDoubles(std::vector<double>{1, 0, 0, 1, 1.5, 0});
+  m.mutable_options()->set_margin_m(0.0);  // touching, not half a voxel before (the default)
   for (v1::MotionCheck kind : {v1::MOTION_CHECK_CERTIFIED, v1::MOTION_CHECK_DISCRETE}) {
     m.mutable_options()->set_motion_check(kind);
     v1::CheckMotionsReply reply;
@@ -264,10 +265,18 @@ TEST_F(PlanningServiceTest, PlansWithThePreferredMarginWhereThereIsRoom) {
   ASSERT_EQ(response.error_code(), v1::PLAN_ERROR_CODE_SUCCESS) << response.message();
   EXPECT_NEAR(response.margin_m(), 0.05, 1e-6);
   EXPECT_GT(ExactClearanceAlong(response.trajectory()), 0.05 - 0.002);
+  // Without a preferred margin the path keeps the request's margin: unset, the daemon's default
+  // (half a voxel); asked for, the one asked.
   r.set_preferred_margin_m(0.0);
+  ASSERT_FALSE(r.options().has_margin_m());
   ASSERT_TRUE(client().Plan(r, &response).ok());
   ASSERT_EQ(response.error_code(), v1::PLAN_ERROR_CODE_SUCCESS) << response.message();
-  EXPECT_NEAR(response.margin_m(), r.options().margin_m(), 1e-6);
+  EXPECT_NEAR(response.margin_m(), 0.5 * fixture_.core().config().voxel_size_m, 1e-6);
+  EXPECT_GT(ExactClearanceAlong(response.trajectory()), 0.5 * fixture_.core().config().voxel_size_m - 0.002);
+  r.mutable_options()->set_margin_m(0.0);
+  ASSERT_TRUE(client().Plan(r, &response).ok());
+  ASSERT_EQ(response.error_code(), v1::PLAN_ERROR_CODE_SUCCESS) << response.message();
+  EXPECT_NEAR(response.margin_m(), 0.0, 1e-6);
 }
 
 TEST_F(PlanningServiceTest, OptimizePushesAStraightLineOutOfAnObstacle) {

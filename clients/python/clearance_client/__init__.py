@@ -126,11 +126,15 @@ _VERDICT = {pl.STATE_VERDICT_VALID: "valid", pl.STATE_VERDICT_OUT_OF_BOUNDS: "ou
             pl.STATE_VERDICT_UNSPECIFIED: "unspecified"}
 
 
-def _check_options(checker="esdf", unknown="occupied", margin_m=0.0, motion="auto", motion_resolution=0.0,
+def _check_options(checker="esdf", unknown="occupied", margin_m=None, motion="auto", motion_resolution=0.0,
                    min_map_version=0):
-    return pl.CheckOptions(checker=_CHECKER[checker], unknown_policy=_UNKNOWN[unknown], margin_m=margin_m,
-                           motion_check=_MOTION[motion], motion_resolution=motion_resolution,
-                           min_map_version=min_map_version)
+    # margin_m None: the daemon's default (half a voxel); 0 asks for none.
+    o = pl.CheckOptions(checker=_CHECKER[checker], unknown_policy=_UNKNOWN[unknown],
+                        motion_check=_MOTION[motion], motion_resolution=motion_resolution,
+                        min_map_version=min_map_version)
+    if margin_m is not None:
+        o.margin_m = margin_m
+    return o
 
 
 def _trajectory(t):
