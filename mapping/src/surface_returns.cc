@@ -89,13 +89,20 @@ void SurfaceReturns::EraseFromBlock(const BlockIndex& b, const GlobalVoxelIndex&
 size_t SurfaceReturns::AddDepth(const DepthImage& depth, const PinholeCamera& camera, const Transform& T_W_S,
                                 float min_range_m, float max_range_m) {
   size_t added = 0;
-  for (int v = 0; v < depth.height; ++v) {
-    for (int u = 0; u < depth.width; ++u) {
-      const float z = depth.at(u, v);
-      // As the projective integrator: the depth along the optical axis is the range.
-      if (!std::isfinite(z) || z <= 0.0f || z < min_range_m || z > max_range_m) continue;
-      Add(T_W_S * (camera.RayThroughPixel(static_cast<float>(u), static_cast<float>(v)) * z));
-      ++added;
+  // In 8×8 tiles: neighbouring pixels mostly fall in one voxel, which Add then finds at hand
+  // (row by row, each row would look every voxel up again).
+  constexpr int kTile = 8;
+  for (int v0 = 0; v0 < depth.height; v0 += kTile) {
+    for (int u0 = 0; u0 < depth.width; u0 += kTile) {
+      for (int v = v0; v < std::min(v0 + kTile, depth.height); ++v) {
+        for (int u = u0; u < std::min(u0 + kTile, depth.width); ++u) {
+          const float z = depth.at(u, v);
+          // As the projective integrator: the depth along the optical axis is the range.
+          if (!std::isfinite(z) || z <= 0.0f || z < min_range_m || z > max_range_m) continue;
+          Add(T_W_S * (camera.RayThroughPixel(static_cast<float>(u), static_cast<float>(v)) * z));
+          ++added;
+        }
+      }
     }
   }
   return added;

@@ -32,6 +32,7 @@ const char* kEsdfHelp =
     "  --render-threads N     rendered datasets: render threads (default 2)\n"
     "  --plain-sites          ESDF sites at TSDF crossings only: no edge, frontier or return sites\n"
     "                         (the daemon's default has all three), for comparison\n"
+    "  --sites LIST           which of edge,frontier,return are on (none: plain), for experiments\n"
     "  --no-exactness         skip the brute-force exactness check\n"
     "  --json                 one JSON object\n";
 
@@ -85,7 +86,7 @@ int RunEsdf(int argc, char** argv) {
   auto fail = [](const Status& s) { return Fail("esdf", s); };
   Expected<Args> parsed = Args::Parse(argc, argv,
                                       {"dataset", "voxel-size", "esdf", "max-distance", "threads", "frames",
-                                       "frame-stride", "render-threads"},
+                                       "frame-stride", "render-threads", "sites"},
                                       {"json", "no-exactness", "plain-sites"});
   if (!parsed) return fail(parsed.error());
   const Args& args = *parsed;
@@ -115,6 +116,17 @@ int RunEsdf(int argc, char** argv) {
   mc.esdf.max_distance_m = static_cast<float>(*max_distance);
   mc.esdf.threads = *threads;
   if (args.Has("plain-sites")) mc.esdf.edge_sites = mc.esdf.frontier_sites = mc.esdf.return_sites = false;
+  if (args.Has("sites")) {  // an experiment's choice of the three
+    const std::string list = "," + args.Get("sites", "") + ",";
+    mc.esdf.edge_sites = list.find(",edge,") != std::string::npos;
+    mc.esdf.frontier_sites = list.find(",frontier,") != std::string::npos;
+    mc.esdf.return_sites = list.find(",return,") != std::string::npos;
+    if (list.find_first_not_of(",") != std::string::npos && !mc.esdf.edge_sites && !mc.esdf.frontier_sites &&
+        !mc.esdf.return_sites && list != ",none,") {
+      return fail(InvalidArgument("--sites takes a comma list of edge, frontier, return, or none; got '" +
+                                  args.Get("sites", "") + "'"));
+    }
+  }
   if (mc.esdf_updater == EsdfUpdaterType::kQuasi) {
     mc.esdf.return_sites = false;  // the quasi updater takes neither
     mc.esdf.tsdf_bound_m = 0.0f;
