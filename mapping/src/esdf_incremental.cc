@@ -288,6 +288,32 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
     MarkDirty(g);
   }
 
+  // Most blocks a scan touches are free space carved again: when every voxel of b and its shell
+  // is observed, on the free side and no site, and b's voxels are flagged observed, no rule can
+  // make one a site (a crossing needs a 6-neighbour of the other sign, a frontier an unobserved
+  // one, an edge point crossings; a shell voxel that is a site for its neighbours outside is no
+  // longer quiet), and nothing changes. Returns in the neighbourhood may make thin sites.
+  bool Quiet(const BlockIndex& b, const Neighbourhood<const TsdfBlock>& tsdf, const Neighbourhood<const EsdfBlock>& esdf,
+             bool thin) const {
+    if (thin) {
+      for (int n = 0; n < 27; ++n) {
+        if (returns_->HasBlock({b.x + n % 3 - 1, b.y + (n / 3) % 3 - 1, b.z + n / 9 - 1})) return false;
+      }
+    }
+    const float min_weight = config_.min_weight;
+    for (int z = -1; z <= kVoxelsPerSide; ++z) {
+      for (int y = -1; y <= kVoxelsPerSide; ++y) {
+        for (int x = -1; x <= kVoxelsPerSide; ++x) {
+          const TsdfVoxel* t = tsdf.At(x, y, z);
+          if (t == nullptr || t->weight < min_weight || t->distance_m < 0.0f) return false;
+          const EsdfVoxel* e = esdf.At(x, y, z);
+          if (e == nullptr || e->is_site() || !e->observed()) return false;
+        }
+      }
+    }
+    return true;
+  }
+
   // Re-derives site status for block b and its shell (and the observed flags inside b), reading
   // both layers through 27-block neighbourhoods.
   void RefreshBlock(const BlockIndex& b) {
@@ -297,6 +323,7 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
     const float min_weight = config_.min_weight;
     const SiteRule rule = config_.site_rule();
     const bool thin = config_.return_sites && returns_ != nullptr;  // voxels with returns may be sites
+    if (Quiet(b, tsdf, esdf, thin)) return;
     const GlobalVoxelIndex base = GlobalVoxelFromBlockAndVoxel(b, {0, 0, 0});
     for (int z = -1; z <= kVoxelsPerSide; ++z) {
       for (int y = -1; y <= kVoxelsPerSide; ++y) {
