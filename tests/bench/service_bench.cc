@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <atomic>
 #include <random>
 #include <thread>
 
@@ -24,6 +25,7 @@ const char* kServiceHelp =
     "  --dataset SPEC         scans to stream (default synthetic:room)\n"
     "  --voxel-size M         the daemon's voxel size (default 0.05)\n"
     "  --frames N             at most N frames (default all)\n"
+    "  --frame-stride N       rendered datasets: every N-th pose (default 1)\n"
     "  --esdf incremental|batch   the daemon's ESDF updater (default incremental)\n"
     "  --daemon PATH          clearanced to start (default: the one beside this binary)\n"
     "  --render-threads N     rendered datasets: render threads (default 2)\n"
@@ -91,13 +93,15 @@ int RunService(int argc, char** argv) {
   if (HelpRequested(argc, argv, kServiceHelp)) return 0;
   auto fail = [](const Status& s) { return Fail("service", s); };
   Expected<Args> parsed =
-      Args::Parse(argc, argv, {"dataset", "voxel-size", "frames", "esdf", "daemon", "render-threads"}, {"json"});
+      Args::Parse(argc, argv, {"dataset", "voxel-size", "frames", "frame-stride", "esdf", "daemon", "render-threads"},
+                  {"json"});
   if (!parsed) return fail(parsed.error());
   const Args& args = *parsed;
   Expected<double> voxel = args.GetDouble("voxel-size", 0.05);
   Expected<int> frames_arg = args.GetInt("frames", 0);
   Expected<int> render_threads = args.GetInt("render-threads", 2);
-  for (const Status& s : {voxel.status(), frames_arg.status(), render_threads.status()}) {
+  Expected<int> stride = args.GetInt("frame-stride", 1);
+  for (const Status& s : {voxel.status(), frames_arg.status(), render_threads.status(), stride.status()}) {
     if (!s.ok()) return fail(s);
   }
   const std::string dataset_spec = args.Get("dataset", "synthetic:room");
@@ -111,13 +115,16 @@ int RunService(int argc, char** argv) {
   io::DatasetOptions options;
   options.max_frames = *frames_arg;
   options.render_threads = *render_threads;
+  options.frame_stride = *stride;
   auto dataset = io::OpenDataset(dataset_spec, options);
   if (!dataset) return fail(dataset.error());
   std::vector<v1::ScanMessage> scans;
   size_t pixels = 0;
+  Eigen::AlignedBox3f sensors;  // where the sensor went
   for (int i = 0; i < (*dataset)->num_frames(); ++i) {
     auto frame = (*dataset)->LoadFrame(i);
     if (!frame) continue;  // bad poses are skipped, as replay does
+    sensors.extend(frame->T_W_S.translation());
     pixels = frame->has_depth ? frame->depth.depth_m.size() : frame->cloud.points_S.size();
     scans.emplace_back();
     cli::FrameToScanMessage(*frame, "bench", &scans.back());
@@ -138,7 +145,30 @@ int RunService(int argc, char** argv) {
   v1::MapInfo info;
   if (grpc::Status s = client->GetMapInfo(&info); !s.ok()) return fail(Internal("GetMapInfo: " + s.error_message()));
 
-  // Ingestion: the stream's reply comes once every scan is fused and published.
+  // Ingestion: the stream's reply comes once every scan is fused and published. Meanwhile one
+  // client checks 1,000 spheres per call (seeded, within 2 m of where the sensor went), as a
+  // planner would while the map is built.
+  std::vector<float> during;
+  {
+    std::mt19937 rng(11);
+    const Vec3f lo = sensors.min() - Vec3f::Constant(2.0f), hi = sensors.max() + Vec3f::Constant(2.0f);
+    std::uniform_real_distribution<float> ux(lo.x(), hi.x()), uy(lo.y(), hi.y()), uz(lo.z(), hi.z()), ur(0.05f, 0.3f);
+    for (int i = 0; i < 1000; ++i) during.insert(during.end(), {ux(rng), uy(rng), uz(rng), ur(rng)});
+  }
+  std::atomic<bool> ingesting{true};
+  std::vector<double> during_ms;
+  bool during_ok = true;
+  std::thread checker([&] {
+    std::string e;
+    auto c = client::Client::Create(copts, &e);
+    client::SphereResult r;
+    c->CheckSpheres(std::span<const float>(during.data(), 4), 0.0f, &r);  // connection set-up
+    while (ingesting.load()) {
+      const auto t = Clock::now();
+      if (!c->CheckSpheres(during, 0.0f, &r).ok()) during_ok = false;
+      during_ms.push_back(Ms(t));
+    }
+  });
   size_t next = 0;
   v1::StreamScansReply reply;
   const auto t0 = Clock::now();
@@ -150,6 +180,8 @@ int RunService(int argc, char** argv) {
       },
       &reply);
   const double ingest_s = Ms(t0) / 1000.0;
+  ingesting = false;
+  checker.join();
   if (!streamed.ok()) return fail(Internal("StreamScans: " + streamed.error_message()));
   if (grpc::Status s = client->GetMapInfo(&info); !s.ok()) return fail(Internal("GetMapInfo: " + s.error_message()));
 
@@ -167,6 +199,9 @@ int RunService(int argc, char** argv) {
   json.Add("esdf_blocks", static_cast<size_t>(info.esdf().blocks()));
   json.Add("last_integrate_ms", info.last_integrate_ms());
   json.Add("last_esdf_update_ms", info.last_esdf_update_ms());
+  json.Add("check_spheres_1000_during_ingest_calls", during_ms.size());
+  json.Add("check_spheres_1000_during_ingest_p50_ms", during_ms.empty() ? 0.0 : Median(during_ms));
+  json.Add("check_spheres_1000_during_ingest_p99_ms", during_ms.empty() ? 0.0 : Percentile(during_ms, 99.0));
 
   // Seeded spheres uniform in the map's bounds, radius 0.05–0.3 m.
   std::mt19937 rng(7);
@@ -192,11 +227,11 @@ int RunService(int argc, char** argv) {
       }
     }
   }
-  json.Add("all_calls_ok", all_ok);
+  json.Add("all_calls_ok", all_ok && during_ok);
   client.reset();
   daemon.Stop();
   std::cout << (args.Has("json") ? json.ToJson() : json.ToTable()) << std::endl;
-  return all_ok ? 0 : 1;
+  return all_ok && during_ok ? 0 : 1;
 }
 
 }  // namespace clearance::bench
