@@ -129,8 +129,18 @@ Expected<Scan> ScanFromProto(const v1::IntegrateDepthRequest& request, int64_t m
   const v1::CameraIntrinsics& k = d.intrinsics();
   if (!std::isfinite(k.fx_px()) || k.fx_px() <= 0.0) return InvalidArgument("depth.intrinsics.fx_px must be > 0, got " + Num(k.fx_px()));
   if (!std::isfinite(k.fy_px()) || k.fy_px() <= 0.0) return InvalidArgument("depth.intrinsics.fy_px must be > 0, got " + Num(k.fy_px()));
-  if (!std::isfinite(k.cx_px())) return InvalidArgument("depth.intrinsics.cx_px is not finite");
-  if (!std::isfinite(k.cy_px())) return InvalidArgument("depth.intrinsics.cy_px is not finite");
+  // A principal point lies on (or near) the image: one far outside tilts every ray sideways, so
+  // returns within the depth range lie kilometres away, past what the scan budget estimates
+  // (a fuzzed cy = 196,608 px on a 6-pixel image made the integrator allocate gigabytes).
+  const double w = static_cast<double>(d.width_px()), h = static_cast<double>(d.height_px());
+  if (!std::isfinite(k.cx_px()) || k.cx_px() < -w || k.cx_px() > 2.0 * w) {
+    return InvalidArgument("depth.intrinsics.cx_px must lie within a width of the image, in [" + Num(-w) + ", " +
+                           Num(2.0 * w) + "], got " + Num(k.cx_px()));
+  }
+  if (!std::isfinite(k.cy_px()) || k.cy_px() < -h || k.cy_px() > 2.0 * h) {
+    return InvalidArgument("depth.intrinsics.cy_px must lie within a height of the image, in [" + Num(-h) + ", " +
+                           Num(2.0 * h) + "], got " + Num(k.cy_px()));
+  }
   scan.camera = PinholeCamera{static_cast<int>(d.width_px()), static_cast<int>(d.height_px()),
                               static_cast<float>(k.fx_px()),  static_cast<float>(k.fy_px()),
                               static_cast<float>(k.cx_px()),  static_cast<float>(k.cy_px())};

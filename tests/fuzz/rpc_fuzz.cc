@@ -46,7 +46,11 @@ Daemon& Instance() {
     MapCoreConfig map;
     map.voxel_size_m = 0.1f;
     map.tsdf.truncation_m = 0.3f;
-    map.tsdf.max_blocks_per_scan = 20000;
+    // Small enough that the largest scan a fuzzed request may make stays well under the
+    // fuzzer's timeout under ASan: 20,000 blocks (82 MB zeroed, then fused) took 1.6 s in Release
+    // and over 13 s under ASan (the 10-minute run's timeout input). The budget's own check is
+    // what is fuzzed, not the integrator's speed.
+    map.tsdf.max_blocks_per_scan = 2000;
     map.occupancy_enabled = true;
     ServiceConfig service;
     service.max_points_per_scan = 4096;

@@ -471,6 +471,9 @@ TEST(Service, BadInputIsRefusedByNameAndChangesNothing) {
        integrate(depth([](auto* r) { r->mutable_depth()->mutable_intrinsics()->set_fy_px(-500); }))},
       {"nan cx", Code::INVALID_ARGUMENT, "cx_px",
        integrate(depth([&](auto* r) { r->mutable_depth()->mutable_intrinsics()->set_cx_px(kNan); }))},
+      // Far off the image every ray runs sideways past the scan budget's estimate (fuzzer).
+      {"principal point far off the image", Code::INVALID_ARGUMENT, "cy_px",
+       integrate(depth([&](auto* r) { r->mutable_depth()->mutable_intrinsics()->set_cy_px(196608); }))},
       {"no intrinsics", Code::INVALID_ARGUMENT, "intrinsics",
        integrate(depth([](auto* r) { r->mutable_depth()->clear_intrinsics(); }))},
       {"unspecified encoding", Code::INVALID_ARGUMENT, "depth.encoding",
