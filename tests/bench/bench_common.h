@@ -49,6 +49,14 @@ bool HelpRequested(int argc, char** argv, const char* help);
 /// Prints "clearance-bench BENCHMARK: STATUS" to stderr; returns the exit code for bad usage, 2.
 int Fail(const char* benchmark, const Status& status);
 
+/// --plain-sites (crossings only) and --sites LIST (a comma list of edge, frontier, return, or
+/// none) set the three conservative-site options of an ESDF config; absent, they stay as given
+/// (the daemon's default). Unknown names are errors.
+struct SiteFlags {
+  bool edge, frontier, returns;
+};
+Status ApplySiteFlags(const Args& args, SiteFlags* sites);
+
 double Median(std::vector<double> v);
 double Percentile(std::vector<double> v, double p);
 double Mean(const std::vector<double>& v);

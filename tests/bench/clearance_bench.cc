@@ -101,6 +101,27 @@ std::string JsonObject::ToTable() const {
   return out.str();
 }
 
+Status ApplySiteFlags(const Args& args, SiteFlags* sites) {
+  if (args.Has("plain-sites")) *sites = {false, false, false};
+  if (!args.Has("sites")) return Status::Ok();
+  const std::string list = args.Get("sites", "");
+  SiteFlags chosen{false, false, false};
+  std::stringstream in(list);
+  for (std::string name; std::getline(in, name, ',');) {
+    if (name == "edge") {
+      chosen.edge = true;
+    } else if (name == "frontier") {
+      chosen.frontier = true;
+    } else if (name == "return") {
+      chosen.returns = true;
+    } else if (name != "none" || list != "none") {
+      return InvalidArgument("--sites takes a comma list of edge, frontier, return, or none; got '" + list + "'");
+    }
+  }
+  *sites = chosen;
+  return Status::Ok();
+}
+
 bool HelpRequested(int argc, char** argv, const char* help) {
   for (int i = 0; i < argc; ++i) {
     if (std::strcmp(argv[i], "--help") == 0) {

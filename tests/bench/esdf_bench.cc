@@ -115,18 +115,11 @@ int RunEsdf(int argc, char** argv) {
   mc.esdf_updater = *type;
   mc.esdf.max_distance_m = static_cast<float>(*max_distance);
   mc.esdf.threads = *threads;
-  if (args.Has("plain-sites")) mc.esdf.edge_sites = mc.esdf.frontier_sites = mc.esdf.return_sites = false;
-  if (args.Has("sites")) {  // an experiment's choice of the three
-    const std::string list = "," + args.Get("sites", "") + ",";
-    mc.esdf.edge_sites = list.find(",edge,") != std::string::npos;
-    mc.esdf.frontier_sites = list.find(",frontier,") != std::string::npos;
-    mc.esdf.return_sites = list.find(",return,") != std::string::npos;
-    if (list.find_first_not_of(",") != std::string::npos && !mc.esdf.edge_sites && !mc.esdf.frontier_sites &&
-        !mc.esdf.return_sites && list != ",none,") {
-      return fail(InvalidArgument("--sites takes a comma list of edge, frontier, return, or none; got '" +
-                                  args.Get("sites", "") + "'"));
-    }
-  }
+  SiteFlags sites{mc.esdf.edge_sites, mc.esdf.frontier_sites, mc.esdf.return_sites};
+  if (Status s = ApplySiteFlags(args, &sites); !s.ok()) return fail(s);
+  mc.esdf.edge_sites = sites.edge;
+  mc.esdf.frontier_sites = sites.frontier;
+  mc.esdf.return_sites = sites.returns;
   if (mc.esdf_updater == EsdfUpdaterType::kQuasi) {
     mc.esdf.return_sites = false;  // the quasi updater takes neither
     mc.esdf.tsdf_bound_m = 0.0f;

@@ -38,12 +38,11 @@ const char* kPlanHelp =
     "  --unknown POLICY       occupied | free (default: occupied on perceived maps, free on known ones)\n"
     "  --voxel-size M         perceived map resolution (default 0.02)\n"
     "  --truncation-voxels T  perceived maps: the TSDF's truncation, in voxels (default 3)\n"
-    "  --edge-sites           perceived maps: ESDF sites at box edges and corners (EsdfConfig::edge_sites)\n"
-    "  --frontier-sites       perceived maps: unobserved space counts as ESDF surface (EsdfConfig::frontier_sites)\n"
+    "  --plain-sites          perceived maps: ESDF sites at TSDF crossings only (the default, the daemon's, also has\n"
+    "                         edge, frontier and return sites), for comparison\n"
+    "  --sites LIST           perceived maps: which of edge,frontier,return are on (none: plain), for experiments\n"
     "  --tsdf-bound           perceived maps: past convex edges and corners, free voxels' ESDF distances are bounded by\n"
     "                         their untruncated TSDF ones (EsdfConfig::tsdf_bound_m = τ)\n"
-    "  --return-sites         perceived maps: the depth images' returns are ESDF sites too, each voxel keeping the ones\n"
-    "                         farthest along its 8 diagonals (EsdfConfig::return_sites)\n"
     "  --depth-edge M         perceived maps: the far side of a depth jump over M carves free space only short of the near\n"
     "                         side (TsdfConfig::depth_edge_m; default 0, off)\n"
     "  --depth-edge-px N      ... and the pixels within N of it (TsdfConfig::depth_edge_px; default 1: the far pixel)\n"
@@ -269,8 +268,8 @@ int RunPlan(int argc, char** argv) {
   Expected<Args> parsed = Args::Parse(argc, argv, {"problems", "robot", "srdf", "map", "checker", "planner", "time-limit",
                                                    "per-family", "unknown", "voxel-size", "truncation-voxels", "dropoff-voxels", "margin", "family", "floor-z",
                                                    "wrist-link", "escape-depth", "range", "names", "depth-edge", "depth-edge-px",
-                                                   "preferred-margin", "preferred-fraction"},
-                                      {"json", "octomap-exact", "escape-endpoints", "log", "edge-sites", "frontier-sites", "map-errors", "depth-edge-nearest", "tsdf-bound", "return-sites"});
+                                                   "preferred-margin", "preferred-fraction", "sites"},
+                                      {"json", "octomap-exact", "escape-endpoints", "log", "plain-sites", "map-errors", "depth-edge-nearest", "tsdf-bound"});
   if (!parsed) return fail(parsed.error());
   const Args& args = *parsed;
   const std::string archive = args.Get("problems", "../shared/robots/franka_panda/vamp/problems.tar.bz2");
@@ -329,10 +328,12 @@ int RunPlan(int argc, char** argv) {
   PerceiveConfig perceive;
   perceive.voxel_size_m = static_cast<float>(*voxel);
   perceive.truncation_voxels = static_cast<float>(*truncation);
-  perceive.edge_sites = args.Has("edge-sites");
-  perceive.frontier_sites = args.Has("frontier-sites");
+  SiteFlags sites{perceive.edge_sites, perceive.frontier_sites, perceive.return_sites};
+  if (Status s = ApplySiteFlags(args, &sites); !s.ok()) return Fail("plan", s);
+  perceive.edge_sites = sites.edge;
+  perceive.frontier_sites = sites.frontier;
+  perceive.return_sites = sites.returns;
   perceive.tsdf_bound = args.Has("tsdf-bound");
-  perceive.return_sites = args.Has("return-sites");
   perceive.depth_edge_m = static_cast<float>(*depth_edge);
   perceive.depth_edge_px = *depth_edge_px;
   perceive.depth_edge_nearest_return = args.Has("depth-edge-nearest");

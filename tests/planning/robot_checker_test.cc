@@ -36,7 +36,7 @@ struct WallWorld {
   WallWorld() {
     scene.Add(Primitive::Box({1.0f, 0.0f, 0.0f}, {0.1f, 0.8f, 0.8f}));
     testing::AddClosedRoom(&scene, 2.3f);
-    Expected<PerceivedMap> seen = testing::PerceiveClosedRoom(scene, {0.0f, 0, 0}, 1.5f, 16, kVoxel);
+    Expected<PerceivedMap> seen = testing::PerceiveClosedRoom(scene, {0.0f, 0, 0}, 1.5f, 16, kVoxel, /*surfaces_only=*/true);
     EXPECT_TRUE(seen.has_value()) << seen.error().ToString();
     octomap = std::move(seen->occupancy);
     layer = seen->esdf;

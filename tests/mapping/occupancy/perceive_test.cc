@@ -24,8 +24,10 @@ struct FaceError {
 };
 
 // The harness's perception: 2 cm voxels, the given truncation and drop-off (in voxels).
+// The plain map (sites at TSDF crossings only), which the tests below add sites to one by one.
 PerceiveConfig Harness(float truncation_voxels, float dropoff_voxels) {
   PerceiveConfig config;
+  config.edge_sites = config.frontier_sites = config.return_sites = false;
   config.voxel_size_m = 0.02f;
   config.truncation_voxels = truncation_voxels;
   config.dropoff_voxels = dropoff_voxels;

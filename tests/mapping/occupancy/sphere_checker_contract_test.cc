@@ -24,7 +24,7 @@ struct World {
     scene.Add(Primitive::Sphere({0, 0, 0}, 0.35f));
     scene.Add(Primitive::Box({0.7f, 0.3f, 0}, {0.15f, 0.2f, 0.3f}));
     testing::AddClosedRoom(&scene, 2.3f);
-    Expected<PerceivedMap> seen = testing::PerceiveClosedRoom(scene, {0.3f, 0, 0}, 1.6f, 16, kVoxel);
+    Expected<PerceivedMap> seen = testing::PerceiveClosedRoom(scene, {0.3f, 0, 0}, 1.6f, 16, kVoxel, /*surfaces_only=*/true);
     EXPECT_TRUE(seen.has_value()) << seen.error().ToString();
     std::unique_ptr<OccupancyMap> octomap = std::move(seen->occupancy);
     const std::shared_ptr<const EsdfLayer>& esdf_layer = seen->esdf;
@@ -134,6 +134,35 @@ INSTANTIATE_TEST_SUITE_P(
                       std::make_pair("octree", CheckerOf([](const World& w) -> const SphereChecker& { return *w.octree; })),
                       std::make_pair("fcl", CheckerOf([](const World& w) -> const SphereChecker& { return *w.fcl; }))),
     [](const auto& info) { return std::string(info.param.first); });
+
+// The daemon's default map (edge, frontier and return sites) of the same scans: a sphere it calls
+// free is free by the exact geometry beyond the stated tolerance (one voxel), and a clearance it
+// reports never exceeds the true one by more. Where unobserved pockets lie nearer than the
+// surfaces it says less, so it does not agree both ways (the contract above uses the plain map).
+TEST(DistanceFieldSphereChecker, TheDefaultMapNeverClaimsMoreClearanceThanTheGeometry) {
+  const World& w = TheWorld();
+  Expected<PerceivedMap> seen = testing::PerceiveClosedRoom(w.scene, {0.3f, 0, 0}, 1.6f, 16, kVoxel);
+  ASSERT_TRUE(seen.has_value()) << seen.error().ToString();
+  const DistanceFieldSphereChecker checker(std::make_shared<EsdfField>(seen->esdf, 2.0f));
+  std::mt19937 rng(34);
+  std::uniform_real_distribution<float> u(-1.0f, 1.4f), r(0.03f, 0.3f);
+  int observed = 0, less = 0;
+  float worst = -1.0f;
+  for (int i = 0; i < 3000; ++i) {
+    const Sphere sphere(u(rng), u(rng) * 0.8f, u(rng) * 0.8f, r(rng));
+    const float truth = w.scene.SignedDistance(sphere.head<3>()) - sphere.w();
+    const SphereCheck c = checker.Check(sphere, 0.0f, UnknownPolicy::kOccupied);
+    if (c.state != Observation::kObserved) continue;
+    ++observed;
+    if (c.clearance_m < 1.9f) worst = std::max(worst, c.clearance_m - truth);
+    if (c.clearance_m < 1.9f) ASSERT_LE(c.clearance_m, truth + kVoxel) << "sphere " << sphere.transpose();
+    if (c.free) ASSERT_GT(truth, -kVoxel) << "sphere " << sphere.transpose();
+    less += c.clearance_m < truth - kVoxel;
+  }
+  std::printf("observed %d, worst overstatement %.1f mm, %d understate by over a voxel\n", observed, 1000 * worst, less);
+  EXPECT_GT(observed, 2000);
+  EXPECT_GT(less, 0);  // the unobserved pockets count: the frontier sites are on
+}
 
 TEST(FclOctreeSphereChecker, ClearanceMatchesTheGeometryWithinACell) {
   const World& w = TheWorld();

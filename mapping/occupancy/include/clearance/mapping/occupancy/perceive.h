@@ -4,6 +4,7 @@
 #include <vector>
 
 #include "clearance/mapping/layer.h"
+#include "clearance/mapping/mapper.h"
 #include "clearance/mapping/occupancy/occupancy_map.h"
 #include "clearance/mapping/scene.h"
 
@@ -15,10 +16,11 @@ struct PerceiveConfig {
   float truncation_voxels{3.0f};  // TSDF truncation τ, in voxels; > dropoff_voxels
   float dropoff_voxels{1.0f};     // TSDF weight drop-off ε behind surfaces, in voxels; > 0
   float max_distance_m{2.0f};     // ESDF saturation; > 0
-  bool edge_sites{false};         // ESDF sites at box edges and corners (EsdfConfig::edge_sites)
-  bool frontier_sites{false};     // unobserved space as ESDF surface (EsdfConfig::frontier_sites)
+  // ESDF sites: the daemon's default (SafeEsdfConfig) has edge, frontier and return sites.
+  bool edge_sites{SafeEsdfConfig().edge_sites};         // ESDF sites at box edges and corners (EsdfConfig::edge_sites)
+  bool frontier_sites{SafeEsdfConfig().frontier_sites};     // unobserved space as ESDF surface (EsdfConfig::frontier_sites)
   bool tsdf_bound{false};         // past convex edges, TSDF distances bound ESDF ones (EsdfConfig::tsdf_bound_m = τ)
-  bool return_sites{false};       // the measured returns are ESDF sites too (EsdfConfig::return_sites)
+  bool return_sites{SafeEsdfConfig().return_sites};       // the measured returns are ESDF sites too (EsdfConfig::return_sites)
   float depth_edge_m{0.0f};       // TSDF: a depth edge's far side carves short (TsdfConfig::depth_edge_m); 0 = off
   int depth_edge_px{1};           // ... and the pixels this near it (TsdfConfig::depth_edge_px); >= 1
   bool depth_edge_nearest_return{false};  // ... or takes the nearest return's distance (TsdfConfig::depth_edge_nearest_return)
