@@ -23,6 +23,8 @@
 #include <array>
 #include <chrono>
 #include <cmath>
+#include <cstring>
+#include <limits>
 #include <vector>
 
 #include "clearance/mapping/surface_returns.h"
@@ -30,6 +32,16 @@
 
 namespace clearance::internal {
 namespace {
+
+// The 26 neighbour offsets (x fastest).
+constexpr int kNeighbour[26][3] = {{-1, -1, -1}, {0, -1, -1}, {1, -1, -1}, {-1, 0, -1}, {0, 0, -1}, {1, 0, -1}, {-1, 1, -1},
+                                   {0, 1, -1},   {1, 1, -1},  {-1, -1, 0}, {0, -1, 0},  {1, -1, 0}, {-1, 0, 0},  {1, 0, 0},
+                                   {-1, 1, 0},   {0, 1, 0},   {1, 1, 0},   {-1, -1, 1}, {0, -1, 1}, {1, -1, 1},  {-1, 0, 1},
+                                   {0, 0, 1},    {1, 0, 1},   {-1, 1, 1},  {0, 1, 1},   {1, 1, 1}};
+
+constexpr int kNeighbourSquared[26] = {3, 2, 3, 2, 1, 2, 3, 2, 3, 2, 1, 2, 1, 1, 2, 1, 2, 3, 2, 3, 2, 1, 2, 3, 2, 3};
+// ... and their linear offsets within a block.
+constexpr int kNeighbourStride(int d) { return kNeighbour[d][0] + kVoxelsPerSide * (kNeighbour[d][1] + kVoxelsPerSide * kNeighbour[d][2]); }
 
 int64_t SquaredNorm(int x, int y, int z) { return int64_t{x} * x + int64_t{y} * y + int64_t{z} * z; }
 
@@ -150,18 +162,21 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
     for (const BlockIndex& b : fresh) SeedFromNeighbours(b);
     // 3. Site changes in the touched blocks and their one-voxel shell; a removed block's shell
     // may lose crossings and gain frontier sites.
+    // Voxels whose returns changed may become or stop being thin sites. Each voxel is refreshed
+    // once: a shell voxel whose own block is refreshed is left to it.
+    refreshing_.clear();
     for (const BlockIndex& b : touched) {
-      if (tsdf.GetBlock(b) != nullptr) RefreshBlock(b);
+      if (tsdf.GetBlock(b) != nullptr) refreshing_.insert(b);
     }
-    for (const BlockIndex& b : dying) RefreshBlock(b);
-    // Voxels whose returns changed may become or stop being thin sites.
+    for (const BlockIndex& b : dying) refreshing_.insert(b);
     returns_changed_.clear();
     if (config_.return_sites && returns_ != nullptr) {
       returns_changed_ = returns_->TakeChanged();
       for (const BlockIndex& b : returns_changed_) {
-        if (!touched.contains(b) && tsdf.GetBlock(b) != nullptr && esdf->GetBlock(b) != nullptr) RefreshBlock(b);
+        if (tsdf.GetBlock(b) != nullptr && esdf->GetBlock(b) != nullptr) refreshing_.insert(b);
       }
     }
+    for (const BlockIndex& b : refreshing_) RefreshBlock(b);
     // Offers that may change: returns near a TSDF change or changed themselves; TSDF bounds of
     // the shell voxels around a change.
     if (config_.return_sites && returns_ != nullptr) MarkReturns();
@@ -173,7 +188,14 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
       }
     }
     // 4. Wavefronts.
+    const auto t1 = std::chrono::steady_clock::now();
+    report.refresh_ms = std::chrono::duration<double, std::milli>(t1 - t0).count();
+    lowered_ = raised_ = 0;
     Propagate();
+    report.lowered = lowered_;
+    report.raised = raised_;
+    const auto t2 = std::chrono::steady_clock::now();
+    report.propagate_ms = std::chrono::duration<double, std::milli>(t2 - t1).count();
     // 5. Distances of the blocks that changed or whose crossings, signs or offers may have moved.
     BlockSet candidates = dirty_;
     for (const BlockSet* set : {&touched, static_cast<const BlockSet*>(&offer_blocks_)}) {
@@ -185,6 +207,7 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
     for (const BlockIndex& b : candidates) {
       if (WriteDistances(b) || dirty_.contains(b)) report.updated_blocks.insert(b);
     }
+    report.write_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t2).count();
     report.voxels_updated = report.updated_blocks.size() * kVoxelsPerBlock;
     for (const BlockIndex& b : dying) {
       esdf->RemoveBlock(b);
@@ -206,7 +229,6 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
 
   void InvalidateCache() {
     for (CacheEntry& e : cache_) e = CacheEntry{};
-    last_dirty_ = {INT32_MIN, INT32_MIN, INT32_MIN};
   }
   // Wavefronts jump between a handful of blocks (the voxel's, its neighbours', its site's): a
   // direct-mapped cache of block pointers answers most lookups without touching the hash map.
@@ -228,20 +250,20 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
     const CacheEntry& entry = Entry(BlockFromGlobalVoxel(g));
     return entry.read == nullptr ? nullptr : &entry.read->at(VoxelFromGlobalVoxel(g));
   }
-  EsdfVoxel* WriteVoxel(const GlobalVoxelIndex& g) {
-    CacheEntry& entry = Entry(BlockFromGlobalVoxel(g));
-    if (entry.read == nullptr) return nullptr;
+  // Every write changes a voxel's site, crossing or observed state: the first write through a
+  // cache entry marks its block dirty.
+  EsdfBlock* WritableBlock(CacheEntry& entry) {
     if (entry.write == nullptr) {
       entry.write = esdf_->GetMutableBlock(entry.index);
       entry.read = entry.write;
+      dirty_.insert(entry.index);
     }
-    return &entry.write->at(VoxelFromGlobalVoxel(g));
+    return entry.write;
   }
-  void MarkDirty(const GlobalVoxelIndex& g) {
-    const BlockIndex b = BlockFromGlobalVoxel(g);
-    if (b == last_dirty_) return;
-    dirty_.insert(b);
-    last_dirty_ = b;
+  EsdfVoxel* WriteVoxel(const GlobalVoxelIndex& g) {
+    CacheEntry& entry = Entry(BlockFromGlobalVoxel(g));
+    if (entry.read == nullptr) return nullptr;
+    return &WritableBlock(entry)->at(VoxelFromGlobalVoxel(g));
   }
   static bool SiteBefore(const GlobalVoxelIndex& a, const GlobalVoxelIndex& b) {
     if (a.z != b.z) return a.z < b.z;
@@ -285,7 +307,6 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
     v->site_offset[0] = v->site_offset[1] = v->site_offset[2] = 0;
     --sites_;
     raise_.Push(g, 0);
-    MarkDirty(g);
   }
 
   // Most blocks a scan touches are free space carved again: when every voxel of b and its shell
@@ -325,9 +346,15 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
     const bool thin = config_.return_sites && returns_ != nullptr;  // voxels with returns may be sites
     if (Quiet(b, tsdf, esdf, thin)) return;
     const GlobalVoxelIndex base = GlobalVoxelFromBlockAndVoxel(b, {0, 0, 0});
+    bool skip[27];  // neighbour blocks refreshed themselves
+    for (int n = 0; n < 27; ++n) {
+      skip[n] = n != 13 && refreshing_.contains({b.x + n % 3 - 1, b.y + (n / 3) % 3 - 1, b.z + n / 9 - 1});
+    }
+    const auto side = [](int c) { return c < 0 ? 0 : c < kVoxelsPerSide ? 1 : 2; };
     for (int z = -1; z <= kVoxelsPerSide; ++z) {
       for (int y = -1; y <= kVoxelsPerSide; ++y) {
         for (int x = -1; x <= kVoxelsPerSide; ++x) {
+          if (skip[side(x) + 3 * side(y) + 9 * side(z)]) continue;
           const EsdfVoxel* e = esdf.At(x, y, z);
           if (e == nullptr) continue;
           const GlobalVoxelIndex g{base.x + x, base.y + y, base.z + z};
@@ -336,7 +363,6 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
           const bool in_block = x >= 0 && y >= 0 && z >= 0 && x < kVoxelsPerSide && y < kVoxelsPerSide && z < kVoxelsPerSide;
           if (in_block && observed != e->observed()) {
             WriteVoxel(g)->flags ^= esdf_flags::kObserved;
-            MarkDirty(g);
           }
           Crossing c;
           bool now = observed && NearestCrossing(t, min_weight, voxel_, rule, [&](int dx, int dy, int dz) {
@@ -360,10 +386,8 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
             ++sites_;
             *WriteVoxel(g) = updated;
             lower_.Push(g, 0);
-            MarkDirty(g);
           } else if (moved) {
             *WriteVoxel(g) = updated;  // the crossing moved within the voxel
-            MarkDirty(g);
           }
         }
       }
@@ -406,12 +430,14 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
     BucketQueue::Entry e;
     while (true) {
       if (raise_.Pop(&e)) {
+        ++raised_;
         Raise(e.voxel);
       } else if (lower_.Pop(&e)) {
         const EsdfVoxel* v = ReadVoxel(e.voxel);
         // Improved since it was queued: the newer entry propagates it.
         if (v == nullptr || !v->has_site() || v->nearest_site_squared() != e.squared) continue;
-        Lower(e.voxel);
+        ++lowered_;
+        Lower(e.voxel, v);
       } else {
         break;
       }
@@ -436,55 +462,87 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
       } else {
         WriteVoxel(n)->flags &= static_cast<uint8_t>(~esdf_flags::kHasSite);
         raise_.Push(n, 0);
-        MarkDirty(n);
       }
     }
   }
 
-  // Lower: g hands its site to each neighbour that it brings closer.
-  void Lower(const GlobalVoxelIndex& g) {
-    const EsdfVoxel* gv = ReadVoxel(g);
-    if (gv == nullptr || !gv->has_site()) return;
+  // Lower: g (whose voxel is gv) hands its site to each neighbour that it brings closer. The
+  // neighbours lie in g's block and, where g is on a face of it, in the blocks across: those are
+  // fetched once per call (at most 8), and each neighbour is read at a fixed offset.
+  void Lower(const GlobalVoxelIndex& g, const EsdfVoxel* gv) {
     const GlobalVoxelIndex s = SiteOf(g, *gv);
     if (!gv->is_site() && !IsSite(s)) {
       // Queued before its site was removed and not reached by that raise: clear it now.
       WriteVoxel(g)->flags &= static_cast<uint8_t>(~esdf_flags::kHasSite);
-      MarkDirty(g);
       raise_.Push(g, 0);
       return;
     }
-    // Most voxels lie inside their block: then all 26 neighbours are in it too, at fixed strides.
+    const BlockIndex gb = BlockFromGlobalVoxel(g);
     const VoxelIndex local = VoxelFromGlobalVoxel(g);
-    const bool interior = local.x > 0 && local.y > 0 && local.z > 0 && local.x < kVoxelsPerSide - 1 &&
-                          local.y < kVoxelsPerSide - 1 && local.z < kVoxelsPerSide - 1;
-    const EsdfVoxel* center = ReadVoxel(g);  // IsSite may have evicted g's cache entry
-    const int away_x = g.x - s.x, away_y = g.y - s.y, away_z = g.z - s.z;
-    for (int d = 0; d < 27; ++d) {
-      if (d == 13) continue;
-      const int dx = d % 3 - 1, dy = (d / 3) % 3 - 1, dz = d / 9 - 1;
-      // A neighbour that lies toward the site is nearer to it than g and was reached before g.
-      if (dx * away_x + dy * away_y + dz * away_z < 0) continue;
+    constexpr int kLast = kVoxelsPerSide - 1;
+    const int ax = g.x - s.x, ay = g.y - s.y, az = g.z - s.z;  // from the site to g
+    const int64_t g_squared = SquaredNorm(ax, ay, az);
+    // n = g + d: |n − s|² = |a|² + 2 a·d + |d|².
+    const auto offer = [&](int d, const EsdfVoxel* v, CacheEntry* entry, int vi, int dot) {
+      if (v->is_site()) return;
+      const int64_t dist = g_squared + 2 * dot + kNeighbourSquared[d];
+      if (dist > cap_sq_) return;
+      const int dx = kNeighbour[d][0], dy = kNeighbour[d][1], dz = kNeighbour[d][2];
       const GlobalVoxelIndex n{g.x + dx, g.y + dy, g.z + dz};
-      // Reads may see the block as it was before this call copied it; only voxels this call has
-      // already written differ, and each neighbour is visited once.
-      const EsdfVoxel* v = interior ? center + dx + kVoxelsPerSide * (dy + kVoxelsPerSide * dz) : ReadVoxel(n);
-      if (v == nullptr || v->is_site()) continue;
-      const int ox = s.x - n.x, oy = s.y - n.y, oz = s.z - n.z;
-      const int64_t dist = SquaredNorm(ox, oy, oz);
-      if (dist > cap_sq_) continue;
       if (v->has_site()) {
         const int64_t current = v->nearest_site_squared();
         // Equidistant sites: the one with the smaller (z, y, x) index wins, so that the field
         // does not depend on the order in which blocks and wavefronts are visited.
-        if (current < dist || (current == dist && !SiteBefore(s, SiteOf(n, *v)))) continue;
+        if (current < dist || (current == dist && !SiteBefore(s, SiteOf(n, *v)))) return;
       }
-      EsdfVoxel* w = WriteVoxel(n);
-      w->site_offset[0] = static_cast<int16_t>(ox);
-      w->site_offset[1] = static_cast<int16_t>(oy);
-      w->site_offset[2] = static_cast<int16_t>(oz);
+      if (entry == nullptr) {
+        entry = &Entry({gb.x + ((local.x + dx + kVoxelsPerSide) >> kVoxelsPerSideLog2) - 1,
+                        gb.y + ((local.y + dy + kVoxelsPerSide) >> kVoxelsPerSideLog2) - 1,
+                        gb.z + ((local.z + dz + kVoxelsPerSide) >> kVoxelsPerSideLog2) - 1});
+      }
+      // The read may have been of the block before a write in this call copied it; only the
+      // voxels this call wrote differ, and each neighbour is visited once.
+      EsdfVoxel* w = &WritableBlock(*entry)->voxels[vi];
+      w->site_offset[0] = static_cast<int16_t>(-ax - dx);
+      w->site_offset[1] = static_cast<int16_t>(-ay - dy);
+      w->site_offset[2] = static_cast<int16_t>(-az - dz);
       w->flags |= esdf_flags::kHasSite;
       lower_.Push(n, dist);
-      MarkDirty(n);
+    };
+    const int own = LinearFromVoxel(local);
+    if (local.x > 0 && local.y > 0 && local.z > 0 && local.x < kLast && local.y < kLast && local.z < kLast) {
+      // All 26 neighbours in g's block, at fixed strides.
+      CacheEntry& entry = Entry(gb);
+      const EsdfVoxel* center = entry.read->voxels.data() + own;
+      for (int d = 0; d < 26; ++d) {
+        // A neighbour that lies toward the site is nearer to it than g and was reached before g.
+        const int dot = kNeighbour[d][0] * ax + kNeighbour[d][1] * ay + kNeighbour[d][2] * az;
+        if (dot >= 0) offer(d, center + kNeighbourStride(d), &entry, own + kNeighbourStride(d), dot);
+      }
+      return;
+    }
+    // On a face of g's block: the blocks across it too (at most 8 blocks, fetched once).
+    const int lo[3] = {local.x == 0 ? -1 : 0, local.y == 0 ? -1 : 0, local.z == 0 ? -1 : 0};
+    const int hi[3] = {local.x == kLast ? 1 : 0, local.y == kLast ? 1 : 0, local.z == kLast ? 1 : 0};
+    const EsdfVoxel* blocks[27];  // [bx + 3 by + 9 bz] for block offsets in {−1, 0, 1}
+    for (int bz = lo[2]; bz <= hi[2]; ++bz) {
+      for (int by = lo[1]; by <= hi[1]; ++by) {
+        for (int bx = lo[0]; bx <= hi[0]; ++bx) {
+          const CacheEntry& entry = Entry({gb.x + bx, gb.y + by, gb.z + bz});
+          blocks[(bx + 1) + 3 * (by + 1) + 9 * (bz + 1)] = entry.read == nullptr ? nullptr : entry.read->voxels.data();
+        }
+      }
+    }
+    for (int d = 0; d < 26; ++d) {
+      const int dx = kNeighbour[d][0], dy = kNeighbour[d][1], dz = kNeighbour[d][2];
+      const int dot = dx * ax + dy * ay + dz * az;
+      if (dot < 0) continue;
+      const int x = local.x + dx, y = local.y + dy, z = local.z + dz;
+      const EsdfVoxel* block = blocks[((x + kVoxelsPerSide) >> kVoxelsPerSideLog2) + 3 * ((y + kVoxelsPerSide) >> kVoxelsPerSideLog2) +
+                                      9 * ((z + kVoxelsPerSide) >> kVoxelsPerSideLog2)];
+      if (block == nullptr) continue;
+      const int vi = (x & kLast) + kVoxelsPerSide * ((y & kLast) + kVoxelsPerSide * (z & kLast));
+      offer(d, block + vi, nullptr, vi, dot);
     }
   }
 
@@ -503,13 +561,14 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
     // nearest crossing, but the one that does is almost always a neighbour's nearest site).
     constexpr int kSide = kVoxelsPerSide + 2;
     const Neighbourhood<const EsdfBlock> esdf(b, [&](const BlockIndex& i) { return esdf_->GetBlock(i); });
-    BlockIndex far_index{INT32_MIN, INT32_MIN, INT32_MIN};
-    const EsdfBlock* far_block = nullptr;
+    // Points as three coordinate arrays (so that the minimum below runs over eight voxels at a
+    // time); a voxel without one gets a point far beyond any distance.
+    constexpr float kNoPoint = 1.0e4f;
     for (int z = -1; z <= kVoxelsPerSide; ++z) {
       for (int y = -1; y <= kVoxelsPerSide; ++y) {
         for (int x = -1; x <= kVoxelsPerSide; ++x) {
           const int k = (x + 1) + kSide * ((y + 1) + kSide * (z + 1));
-          points_valid_[k] = 0;
+          points_x_[k] = points_y_[k] = points_z_[k] = kNoPoint;
           const EsdfVoxel* e = esdf.At(x, y, z);
           if (e == nullptr || !e->has_site()) continue;
           const int sx = x + e->nearest_site_offset(0), sy = y + e->nearest_site_offset(1), sz = z + e->nearest_site_offset(2);
@@ -518,19 +577,37 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
               sy < 2 * kVoxelsPerSide && sz < 2 * kVoxelsPerSide) {
             site = esdf.At(sx, sy, sz);
           } else {
-            const GlobalVoxelIndex g{base.x + sx, base.y + sy, base.z + sz};
-            const BlockIndex sb = BlockFromGlobalVoxel(g);
-            if (!(sb == far_index)) {
-              far_block = esdf_->GetBlock(sb);
-              far_index = sb;
-            }
-            if (far_block != nullptr) site = &far_block->at(VoxelFromGlobalVoxel(g));
+            site = ReadVoxel({base.x + sx, base.y + sy, base.z + sz});
           }
           if (site == nullptr) continue;
-          points_[k] = Vec3f(static_cast<float>(sx) + site->crossing_vox(0), static_cast<float>(sy) + site->crossing_vox(1),
-                             static_cast<float>(sz) + site->crossing_vox(2));
-          points_valid_[k] = 1;
+          points_x_[k] = static_cast<float>(sx) + site->crossing_vox(0);
+          points_y_[k] = static_cast<float>(sy) + site->crossing_vox(1);
+          points_z_[k] = static_cast<float>(sz) + site->crossing_vox(2);
         }
+      }
+    }
+    // Squared distance from each voxel centre to the nearest point among its own and its 26
+    // neighbours', a row of eight voxels (one vector) at a time.
+    static_assert(kVoxelsPerSide == 8, "one row of voxels is one vector of eight floats");
+    using Row = float __attribute__((vector_size(32)));
+    const auto load = [](const float* p) {
+      Row r;
+      std::memcpy(&r, p, sizeof(r));
+      return r;
+    };
+    const Row xs = {0, 1, 2, 3, 4, 5, 6, 7};
+    std::array<float, kVoxelsPerBlock> best;
+    for (int z = 0; z < kVoxelsPerSide; ++z) {
+      for (int y = 0; y < kVoxelsPerSide; ++y) {
+        const float fy = static_cast<float>(y), fz = static_cast<float>(z);
+        Row row = Row{} + std::numeric_limits<float>::infinity();
+        for (int d = 0; d < 27; ++d) {
+          const int from = (d % 3) + kSide * ((y + (d / 3) % 3) + kSide * (z + d / 9));
+          const Row dx = load(&points_x_[from]) - xs, dy = load(&points_y_[from]) - fy, dz = load(&points_z_[from]) - fz;
+          const Row squared = dx * dx + dy * dy + dz * dz;
+          row = squared < row ? squared : row;
+        }
+        std::memcpy(&best[kVoxelsPerSide * (y + kVoxelsPerSide * z)], &row, sizeof(row));
       }
     }
     std::array<float, kVoxelsPerBlock> value;
@@ -539,15 +616,7 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
       float dist = max_d;
       const VoxelIndex local = VoxelFromLinear(i);
       const int own = (local.x + 1) + kSide * ((local.y + 1) + kSide * (local.z + 1));
-      if (v.has_site() && points_valid_[own]) {
-        const Vec3f c(static_cast<float>(local.x), static_cast<float>(local.y), static_cast<float>(local.z));
-        float best = (points_[own] - c).squaredNorm();
-        for (int d = 0; d < 27; ++d) {
-          const int n = own + (d % 3 - 1) + kSide * ((d / 3) % 3 - 1) + kSide * kSide * (d / 9 - 1);
-          if (n != own && points_valid_[n]) best = std::min(best, (points_[n] - c).squaredNorm());
-        }
-        dist = std::min(max_d, std::sqrt(best) * voxel_);
-      }
+      if (v.has_site() && points_x_[own] != kNoPoint) dist = std::min(max_d, std::sqrt(best[i]) * voxel_);
       if (config_.tsdf_bound_m > 0.0f && v.observed() && tsdf != nullptr) {
         const float t = tsdf->voxels[i].distance_m;
         if (t >= 0.0f && t < config_.tsdf_bound_m && t < dist &&
@@ -693,13 +762,14 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
   BlockSet dirty_;  // blocks whose voxels changed site, crossing or observed state
   BlockSet offer_blocks_;  // blocks whose offers may have changed
   BlockSet returns_changed_;  // blocks whose returns changed since the last update
+  BlockSet refreshing_;       // blocks whose voxels this update refreshes
+  size_t lowered_{0}, raised_{0};  // this update's wavefront steps
   absl::flat_hash_map<BlockIndex, std::vector<Offer>, IndexHash> edge_cache_;    // EdgePoints, this update
   absl::flat_hash_map<BlockIndex, std::vector<Offer>, IndexHash> return_cache_;  // ReturnPoints, this update
   BlockIndex thin_block_{INT32_MIN, INT32_MIN, INT32_MIN};  // ThinSite's last block ...
   bool thin_block_has_returns_{false};                      // ... and whether it holds returns
-  std::array<Vec3f, (kVoxelsPerSide + 2) * (kVoxelsPerSide + 2) * (kVoxelsPerSide + 2)> points_;  // WriteDistances
-  std::array<uint8_t, (kVoxelsPerSide + 2) * (kVoxelsPerSide + 2) * (kVoxelsPerSide + 2)> points_valid_{};
-  BlockIndex last_dirty_;
+  static constexpr int kShellVoxels = (kVoxelsPerSide + 2) * (kVoxelsPerSide + 2) * (kVoxelsPerSide + 2);
+  std::array<float, kShellVoxels> points_x_, points_y_, points_z_;  // WriteDistances
   std::array<CacheEntry, kCacheSize> cache_{};
 };
 

@@ -137,7 +137,7 @@ int RunEsdf(int argc, char** argv) {
   auto gt = (*ds)->LoadGroundTruth();
   if (!gt) return fail(gt.error());
 
-  std::vector<double> update_ms, frame_ms;
+  std::vector<double> update_ms, frame_ms, integrate_ms, refresh_ms, propagate_ms, write_ms, lowered;
   size_t used_frames = 0;
   for (int i = 0; i < (*ds)->num_frames(); ++i) {
     Expected<io::Frame> f = (*ds)->LoadFrame(i);
@@ -160,6 +160,11 @@ int RunEsdf(int argc, char** argv) {
     const auto t2 = std::chrono::steady_clock::now();
     update_ms.push_back(std::chrono::duration<double, std::milli>(t2 - t1).count());
     frame_ms.push_back(std::chrono::duration<double, std::milli>(t2 - t0).count());
+    integrate_ms.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
+    refresh_ms.push_back(u->refresh_ms);
+    propagate_ms.push_back(u->propagate_ms);
+    write_ms.push_back(u->write_ms);
+    lowered.push_back(static_cast<double>(u->lowered));
     ++used_frames;
   }
   const TsdfLayer& tsdf = (*mapper)->tsdf();
@@ -187,6 +192,15 @@ int RunEsdf(int argc, char** argv) {
   out.Add("frame_ms_p50", Median(frame_ms));
   out.Add("frame_ms_p95", Percentile(frame_ms, 95));
   out.Add("esdf_ms_first_update", update_ms.front());
+  // Where a frame's time goes (medians): fusion (TSDF and returns), and the incremental
+  // updater's phases with the voxels its lower wavefront visited.
+  out.Add("integrate_ms_p50", Median(integrate_ms));
+  if (*type == EsdfUpdaterType::kIncremental) {
+    out.Add("esdf_refresh_ms_p50", Median(refresh_ms));
+    out.Add("esdf_propagate_ms_p50", Median(propagate_ms));
+    out.Add("esdf_write_ms_p50", Median(write_ms));
+    out.Add("esdf_lowered_voxels_p50", Median(lowered));
+  }
   out.Add("esdf_ms_full", full->update_ms);
   out.Add("esdf_blocks", esdf->num_blocks());
   out.Add("esdf_bytes", esdf->voxel_bytes());

@@ -99,6 +99,10 @@ struct EsdfUpdateReport {
   size_t return_voxels{0};      // voxels whose returns were offered (EsdfConfig::return_sites)
   size_t voxels_updated{0};     // voxels written
   double update_ms{0.0};        // wall time
+  // The incremental updater's phases (for profiles; 0 from the others): site refresh of the
+  // changed blocks, the raise and lower wavefronts, and the distances written from the sites.
+  double refresh_ms{0.0}, propagate_ms{0.0}, write_ms{0.0};
+  size_t lowered{0}, raised{0};  // voxels the wavefronts handed a site on from / cleared
 };
 
 /// Computes an ESDF layer from a TSDF layer. The ESDF has a block wherever the TSDF has one;
