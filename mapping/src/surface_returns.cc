@@ -2,60 +2,62 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 
 namespace clearance {
-namespace {
-
-// Diagonal k is (±1, ±1, ±1) with bit a of k giving the sign along axis a (set: negative). The
-// comparisons need no normalisation.
-inline float AlongDiagonal(int k, const Vec3f& p) {
-  return ((k & 1) ? -p.x() : p.x()) + ((k & 2) ? -p.y() : p.y()) + ((k & 4) ? -p.z() : p.z());
-}
-
-}  // namespace
 
 SurfaceReturns::SurfaceReturns(float voxel_size_m)
     : voxel_size_m_(voxel_size_m), inv_voxel_size_(1.0f / voxel_size_m) {}
 
-void SurfaceReturns::Add(const Vec3f& p_W) {
-  const GlobalVoxelIndex g = GlobalVoxelFromPoint(p_W, inv_voxel_size_);
-  // Neighbouring pixels mostly fall in one voxel: the last one's points are kept at hand (the
-  // pointer is renewed by every insertion, which alone can move the table's slots).
-  if (last_points_ != nullptr && g == last_voxel_) {
-    bool changed = false;
-    for (int k = 0; k < kKept; ++k) {
-      if (AlongDiagonal(k, p_W) > AlongDiagonal(k, (*last_points_)[k])) {
-        (*last_points_)[k] = p_W;
-        changed = true;
-      }
-    }
-    if (changed && !(BlockFromGlobalVoxel(g) == last_changed_)) {
-      changed_.insert(BlockFromGlobalVoxel(g));
-      last_changed_ = BlockFromGlobalVoxel(g);
-    }
-    return;
+// Diagonal k is (±1, ±1, ±1) with bit a of k giving the sign along axis a (set: negative). The
+// comparisons need no normalisation.
+inline SurfaceReturns::Projections SurfaceReturns::AlongDiagonals(const Vec3f& p) {
+  const float a = p.x() + p.y(), b = p.x() - p.y(), z = p.z();
+  return Projections{a + z, -b + z, b + z, -a + z, a - z, -b - z, b - z, -a - z};
+}
+
+inline bool SurfaceReturns::Keep(Points* kept, Projections* extent, const Vec3f& p_W) {
+  const Projections along = AlongDiagonals(p_W);
+  using Mask = int32_t __attribute__((vector_size(32)));
+  const Mask farther = along > *extent;
+  uint64_t lanes[4];
+  std::memcpy(lanes, &farther, sizeof(lanes));
+  if ((lanes[0] | lanes[1] | lanes[2] | lanes[3]) == 0) return false;  // the common case
+  for (int k = 0; k < kKept; ++k) {
+    if (farther[k] == 0) continue;
+    (*kept)[k] = p_W;
+    (*extent)[k] = along[k];
   }
-  auto [it, created] = voxels_.try_emplace(g);
-  Points& kept = it->second.points;
-  last_voxel_ = g;
-  last_points_ = &kept;
-  bool changed = created;
-  if (created) {
-    kept.fill(p_W);
-    blocks_[BlockFromGlobalVoxel(g)].push_back(g);
-  } else {
-    for (int k = 0; k < kKept; ++k) {
-      if (AlongDiagonal(k, p_W) > AlongDiagonal(k, kept[k])) {
-        kept[k] = p_W;
-        changed = true;
-      }
-    }
-  }
-  if (!changed) return;
-  const BlockIndex b = BlockFromGlobalVoxel(g);
+  return true;
+}
+
+void SurfaceReturns::MarkChanged(const BlockIndex& b) {
   if (b == last_changed_) return;
   changed_.insert(b);
   last_changed_ = b;
+}
+
+void SurfaceReturns::Add(const Vec3f& p_W) {
+  const GlobalVoxelIndex g = GlobalVoxelFromPoint(p_W, inv_voxel_size_);
+  // Neighbouring pixels mostly fall in one voxel: the last one's points (and how far they reach
+  // along each diagonal) are kept at hand; the pointer is renewed by every insertion, which
+  // alone can move the table's slots.
+  if (last_points_ == nullptr || !(g == last_voxel_)) {
+    auto [it, created] = voxels_.try_emplace(g);
+    Points& kept = it->second.points;
+    last_voxel_ = g;
+    last_points_ = &kept;
+    if (created) {
+      kept.fill(p_W);
+      last_extent_ = AlongDiagonals(p_W);
+      blocks_[BlockFromGlobalVoxel(g)].push_back(g);
+      MarkChanged(BlockFromGlobalVoxel(g));
+      return;
+    }
+    for (int k = 0; k < kKept; ++k) last_extent_[k] = AlongDiagonals(kept[k])[k];
+  }
+  if (Keep(last_points_, &last_extent_, p_W)) MarkChanged(BlockFromGlobalVoxel(g));
 }
 
 void SurfaceReturns::Clear() {

@@ -101,6 +101,15 @@ class SurfaceReturns {
     Points points;
     int8_t misses{0};  // SeeThrough
   };
+  // A point's projections on the eight diagonals (see Add), one vector.
+  using Projections = float __attribute__((vector_size(32)));
+  static_assert(kKept == 8, "one projection per diagonal, eight to a vector");
+  static Projections AlongDiagonals(const Vec3f& p);
+  // Keeps p where it reaches farther along a diagonal than the kept point (extent: how far they
+  // reach); returns whether it was kept anywhere.
+  static bool Keep(Points* kept, Projections* extent, const Vec3f& p);
+  // Notes that block b's returns changed.
+  void MarkChanged(const BlockIndex& b);
   // Erases voxel g of the list of its block b (dropping an empty list).
   void EraseFromBlock(const BlockIndex& b, const GlobalVoxelIndex& g);
   // Forgets voxel g (its block b), noting the change.
@@ -112,6 +121,7 @@ class SurfaceReturns {
   BlockIndex last_changed_{INT32_MIN, INT32_MIN, INT32_MIN};                           // its last insert
   GlobalVoxelIndex last_voxel_{INT32_MIN, INT32_MIN, INT32_MIN};  // the voxel Add saw last ...
   Points* last_points_{nullptr};                                  // ... and its points (null: none)
+  Projections last_extent_{};                                     // ... and how far they reach
 };
 
 }  // namespace clearance
