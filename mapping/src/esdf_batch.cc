@@ -298,12 +298,7 @@ class BatchEsdfUpdater final : public FullRecomputeEsdfUpdater {
       ++offered;
       // The distinct points (the 8 often repeat).
       Vec3f points[SurfaceReturns::kKept];
-      int n = 0;
-      for (const Vec3f& p : kept) {
-        bool seen = false;
-        for (int j = 0; j < n && !seen; ++j) seen = points[j] == p;
-        if (!seen) points[n++] = p;
-      }
+      const int n = SurfaceReturns::Distinct(kept, points);
       // The reach spans at most two blocks per axis: look them up once.
       const GlobalVoxelIndex lo{v.x - kEdgeReach, v.y - kEdgeReach, v.z - kEdgeReach};
       const BlockIndex b0 = BlockFromGlobalVoxel(lo);

@@ -316,11 +316,6 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
   // longer quiet), and nothing changes. Returns in the neighbourhood may make thin sites.
   bool Quiet(const BlockIndex& b, const Neighbourhood<const TsdfBlock>& tsdf, const Neighbourhood<const EsdfBlock>& esdf,
              bool thin) const {
-    if (thin) {
-      for (int n = 0; n < 27; ++n) {
-        if (returns_->HasBlock({b.x + n % 3 - 1, b.y + (n / 3) % 3 - 1, b.z + n / 9 - 1})) return false;
-      }
-    }
     const float min_weight = config_.min_weight;
     for (int z = -1; z <= kVoxelsPerSide; ++z) {
       for (int y = -1; y <= kVoxelsPerSide; ++y) {
@@ -330,6 +325,12 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
           const EsdfVoxel* e = esdf.At(x, y, z);
           if (e == nullptr || e->is_site() || !e->observed()) return false;
         }
+      }
+    }
+    // Only then the returns' blocks (most blocks fail the scan early).
+    if (thin) {
+      for (int n = 0; n < 27; ++n) {
+        if (returns_->HasBlock({b.x + n % 3 - 1, b.y + (n / 3) % 3 - 1, b.z + n / 9 - 1})) return false;
       }
     }
     return true;
@@ -678,12 +679,8 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
     const Vec3f origin = VoxelCenter(base, voxel_);
     returns_->ForEachVoxelInBlock(r, [&](const GlobalVoxelIndex& g, const SurfaceReturns::Points& kept) {
       Offer o{static_cast<int8_t>(g.x - base.x), static_cast<int8_t>(g.y - base.y), static_cast<int8_t>(g.z - base.z), 0, {}};
-      for (const Vec3f& p : kept) {
-        const Vec3f q = (p - origin) / voxel_;
-        bool seen = false;
-        for (int j = 0; j < o.count && !seen; ++j) seen = o.points[j] == q;
-        if (!seen) o.points[o.count++] = q;
-      }
+      o.count = static_cast<uint8_t>(SurfaceReturns::Distinct(kept, o.points));
+      for (int j = 0; j < o.count; ++j) o.points[j] = (o.points[j] - origin) / voxel_;
       list.push_back(o);
     });
     return list;

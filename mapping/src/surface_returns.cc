@@ -144,9 +144,10 @@ size_t SurfaceReturns::SeeThrough(const DepthImage& depth, const PinholeCamera& 
     for (const GlobalVoxelIndex& g : list->second) {
       Kept& kept = voxels_.find(g)->second;
       int seen = 0, through = 0;
-      for (int k = 0; k < kKept; ++k) {
-        if (k > 0 && kept.points[k] == kept.points[k - 1]) continue;
-        const Vec3f p = T_S_W * kept.points[k];
+      Vec3f points[kKept];
+      const int n = Distinct(kept.points, points);
+      for (int k = 0; k < n; ++k) {
+        const Vec3f p = T_S_W * points[k];
         if (!(p.z() > 0.0f)) continue;
         const float u = std::round(camera.fx * p.x() / p.z() + camera.cx);
         const float v = std::round(camera.fy * p.y() / p.z() + camera.cy);

@@ -361,17 +361,8 @@ TEST(EsdfIncremental, ConservativeSitesMatchTheBatchAfterEveryKindOfChange) {
   mc.esdf_updater = EsdfUpdaterType::kBatch;
   std::unique_ptr<Mapper> batch = std::move(*Mapper::Create(mc));
   auto scan = [&](const Scene& scene, const std::vector<Transform>& views) {
-    const SceneRayCaster caster(scene);
-    SensorScan scan;
-    scan.camera = testing::SmallCamera();
-    for (const Transform& T : views) {
-      scan.depth = RenderDepth(caster, scan.camera, T);
-      scan.T_W_S = T;
-      ASSERT_TRUE(inc->Integrate(scan).has_value());
-      ASSERT_TRUE(batch->Integrate(scan).has_value());
-      auto u = inc->UpdateEsdf();
-      ASSERT_TRUE(u.has_value()) << u.error().ToString();
-    }
+    const Status s = testing::ScanInto(scene, views, {inc.get(), batch.get()}, inc.get());
+    ASSERT_TRUE(s.ok()) << s.ToString();
   };
   auto check = [&](const char* stage, size_t* sites) {
     auto r = batch->UpdateEsdf();
@@ -473,15 +464,8 @@ TEST(EsdfIncremental, ABoardThinnerThanAVoxelStillBlocksWithReturnSites) {
       mc.esdf.return_sites = with == 1;
       mc.esdf_updater = incremental ? EsdfUpdaterType::kIncremental : EsdfUpdaterType::kBatch;
       std::unique_ptr<Mapper> mapper = std::move(*Mapper::Create(mc));
-      const SceneRayCaster caster(scene);
-      SensorScan scan;
-      scan.camera = testing::SmallCamera();
-      for (const Transform& T : views) {
-        scan.depth = RenderDepth(caster, scan.camera, T);
-        scan.T_W_S = T;
-        ASSERT_TRUE(mapper->Integrate(scan).has_value());
-        if (incremental) ASSERT_TRUE(mapper->UpdateEsdf().has_value());
-      }
+      const Status s = testing::ScanInto(scene, views, {mapper.get()}, incremental ? mapper.get() : nullptr);
+      ASSERT_TRUE(s.ok()) << s.ToString();
       ASSERT_TRUE(mapper->UpdateEsdf().has_value());
       // Voxels 1 to 4 voxels above and below the board, over its middle.
       for (int z = 1; z <= 4; ++z) {

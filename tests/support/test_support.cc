@@ -91,4 +91,20 @@ Expected<std::vector<SurfaceSample>> ErrorsNearSurface(const DistanceField& fiel
   return samples;
 }
 
+Status ScanInto(const Scene& scene, const std::vector<Transform>& views, const std::vector<Mapper*>& mappers,
+                Mapper* update_each) {
+  const SceneRayCaster caster(scene);
+  SensorScan scan;
+  scan.camera = SmallCamera();
+  for (const Transform& T : views) {
+    scan.depth = RenderDepth(caster, scan.camera, T);
+    scan.T_W_S = T;
+    for (Mapper* m : mappers) {
+      CLEARANCE_RETURN_IF_ERROR(m->Integrate(scan).status());
+    }
+    if (update_each != nullptr) CLEARANCE_RETURN_IF_ERROR(update_each->UpdateEsdf().status());
+  }
+  return Status::Ok();
+}
+
 }  // namespace clearance::testing

@@ -4,6 +4,7 @@
 #include <vector>
 
 #include "clearance/mapping/distance_field.h"
+#include "clearance/mapping/mapper.h"
 #include "clearance/mapping/scene.h"
 #include "clearance/mapping/sensor.h"
 #include "clearance/mapping/tsdf_integrator.h"
@@ -28,6 +29,11 @@ bool Exists(const std::string& path);
 
 /// A small camera for tests: 160×120, 60° horizontal field of view.
 PinholeCamera SmallCamera();
+
+/// Renders `scene` from each of `views` with SmallCamera and integrates the scan into every
+/// mapper; after each view, `update_each` (may be null) updates its ESDF. The first error stops it.
+Status ScanInto(const Scene& scene, const std::vector<Transform>& views, const std::vector<Mapper*>& mappers,
+                Mapper* update_each = nullptr);
 
 /// Camera poses on a ring of `count` views at `radius_m` around `center_W` at height `height_m`
 /// above it, all looking at the centre.

@@ -55,6 +55,16 @@ class SurfaceReturns {
   size_t ForgetBlocks(const BlockSet& blocks);
   /// Forgets the voxels whose centre lies in `region` (a region cleared); returns how many.
   size_t ForgetRegion(const Region& region);
+  /// The distinct points of `kept` (the eight often repeat), in order, into out; returns how many.
+  static int Distinct(const Points& kept, Vec3f* out) {
+    int n = 0;
+    for (const Vec3f& p : kept) {
+      bool seen = false;
+      for (int j = 0; j < n && !seen; ++j) seen = out[j] == p;
+      if (!seen) out[n++] = p;
+    }
+    return n;
+  }
   /// Of the points kept at a voxel, the one nearest c_W.
   static Vec3f NearestPoint(const Points& kept, const Vec3f& c_W) {
     Vec3f best = kept[0];
