@@ -54,10 +54,23 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
     CLEARANCE_RETURN_IF_ERROR(CheckScanBudget(EstimateDepthScanBlocks(depth, camera, config_, layer->voxel_size_m()), config_));
 
     IntegrationReport report;
-    ApplyDecay(layer, &report);
+    // The image and the blocks it reaches first, without touching the layer: the blocks are
+    // counted exactly here, and a scan over the budget is refused before anything changes (the
+    // estimate above is only an estimate: a far-off principal point or a grazing frustum can
+    // reach more).
     PrepareImage(depth, camera, &report);
-    if (report.points_integrated > 0 || report.clearing_rays > 0) {
-      SelectBlocks(camera, T_W_S, layer);
+    const bool fuse = report.points_integrated > 0 || report.clearing_rays > 0;
+    if (fuse) {
+      SelectBlocks(camera, T_W_S, *layer);
+      if (static_cast<int64_t>(selected_.size()) > config_.max_blocks_per_scan) {
+        return ResourceExhausted(
+            "the scan reaches more than tsdf.max_blocks_per_scan = " + std::to_string(config_.max_blocks_per_scan) +
+            " blocks (counted in its frustum, out to its farthest return plus the truncation)");
+      }
+    }
+    ApplyDecay(layer, &report);
+    if (fuse) {
+      TakeBlocks(layer);
       FuseBlocks(camera, T_W_S, layer, &report);
     }
     report.integrate_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
@@ -364,10 +377,12 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
     return true;
   }
 
-  void SelectBlocks(const PinholeCamera& camera, const Transform& T_W_S, TsdfLayer* layer) {
-    candidates_.clear();
+  // The blocks the frustum (out to the farthest return + τ) reaches whose voxels may change, into
+  // selected_; reads the layer's geometry only.
+  void SelectBlocks(const PinholeCamera& camera, const Transform& T_W_S, const TsdfLayer& layer) {
+    selected_.clear();
     const Transform T_S_W = T_W_S.inverse();
-    const float block = layer->block_size_m();
+    const float block = layer.block_size_m();
     // The frustum out to the farthest return + τ, as a block-index box.
     const float z = max_depth_ + config_.truncation_m;
     Vec3f lo = T_W_S.translation(), hi = lo;
@@ -380,10 +395,10 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
         hi = hi.cwiseMax(corner_W);
       }
     }
-    const BlockIndex b_lo = BlockFromPoint(lo, layer->inv_block_size());
-    const BlockIndex b_hi = BlockFromPoint(hi, layer->inv_block_size());
+    const BlockIndex b_lo = BlockFromPoint(lo, layer.inv_block_size());
+    const BlockIndex b_hi = BlockFromPoint(hi, layer.inv_block_size());
     const Mat3f R_S_W = T_S_W.linear();
-    const float voxel = layer->voxel_size_m();
+    const float voxel = layer.voxel_size_m();
     const float block_half = 0.5f * (block - voxel);  // the box of voxel centres, not of the block
     const float super_half = 0.5f * (block * kSuperBlock - voxel);
     for (int sz = b_lo.z; sz <= b_hi.z; sz += kSuperBlock) {
@@ -397,25 +412,34 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
                 const BlockIndex b{bx, by, bz};
                 const Vec3f center_W = BlockOrigin(b, block) + Vec3f::Constant(0.5f * block);
                 if (!BoxNeedsUpdate(camera, R_S_W, T_S_W * center_W, block_half)) continue;
-                // An existing block is edited in place (copied first if a snapshot shares it); a
-                // new one is fused into a spare block and enters the layer only if it changed.
-                TsdfBlock* ptr = layer->GetMutableBlock(b);
-                std::shared_ptr<TsdfBlock> spare;
-                if (ptr == nullptr) {
-                  if (spares_.empty()) {
-                    spare = layer->NewBlock();
-                  } else {
-                    spare = std::move(spares_.back());
-                    spares_.pop_back();
-                  }
-                  ptr = spare.get();
-                }
-                candidates_.push_back({b, ptr, std::move(spare), false, 0});
+                selected_.push_back(b);
+                if (static_cast<int64_t>(selected_.size()) > config_.max_blocks_per_scan) return;  // refused
               }
             }
           }
         }
       }
+    }
+  }
+
+  // The selected blocks as candidates: an existing block is edited in place (copied first if a
+  // snapshot shares it); a new one is fused into a spare block and enters the layer only if it
+  // changed.
+  void TakeBlocks(TsdfLayer* layer) {
+    candidates_.clear();
+    for (const BlockIndex& b : selected_) {
+      TsdfBlock* ptr = layer->GetMutableBlock(b);
+      std::shared_ptr<TsdfBlock> spare;
+      if (ptr == nullptr) {
+        if (spares_.empty()) {
+          spare = layer->NewBlock();
+        } else {
+          spare = std::move(spares_.back());
+          spares_.pop_back();
+        }
+        ptr = spare.get();
+      }
+      candidates_.push_back({b, ptr, std::move(spare), false, 0});
     }
   }
 
@@ -533,6 +557,7 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
   std::vector<float> return_lo_, return_hi_;  // ... and per tile the least and greatest depth of its returns
   std::vector<float> tile_min_;
   std::vector<float> tile_max_;
+  std::vector<BlockIndex> selected_;  // SelectBlocks
   std::vector<Candidate> candidates_;
   std::vector<std::shared_ptr<TsdfBlock>> spares_;  // default blocks kept for the next new candidates
   std::vector<F16> acc_lo_;  // per tile column: lane-wise min depth over the tile's rows so far

@@ -300,6 +300,58 @@ TEST_P(EveryIntegrator, ScanBudgetEstimateIsNotBelowTheBlocksAScanTouches) {
   EXPECT_EQ(layer.num_blocks(), 0u);
 }
 
+// The estimate assumes a centred principal point; an off-centre one (or a turned camera) can
+// reach more blocks than it says. The projective integrator counts the blocks it selects before
+// it changes anything: with the budget at the estimate, a scan either stays within it or is
+// refused with the layer as it was (no decay, no block).
+TEST(ProjectiveTsdfIntegrator, NeverFusesMoreBlocksThanTheBudget) {
+  Scene scene;
+  testing::AddClosedRoom(&scene, 3.0f);
+  TsdfConfig config;
+  config.truncation_m = 0.1f;
+  config.dropoff_epsilon_m = 0.02f;
+  config.decay_factor = 0.5f;  // a refused scan must not decay the layer either
+  int refused_by_count = 0;
+  for (const float centre : {0.5f, 2.0f, -1.0f}) {
+    for (const float roll : {0.0f, 0.7f}) {
+      SCOPED_TRACE(::testing::Message() << "principal point at " << centre << " of the image, roll " << roll);
+      PinholeCamera camera = SmallCamera();
+      camera.cx = centre * static_cast<float>(camera.width);
+      camera.cy = centre * static_cast<float>(camera.height);
+      Transform T = LookAt(Vec3f(0.5f, 0.2f, 0.1f), Vec3f(2.0f, 1.3f, -0.7f));
+      T.linear() = T.linear() * Eigen::AngleAxisf(roll, Vec3f::UnitZ()).toRotationMatrix();
+      const DepthImage depth = RenderDepth(SceneRayCaster(scene), camera, T);
+      TsdfConfig budget = config;
+      budget.max_blocks_per_scan = static_cast<int64_t>(std::ceil(EstimateDepthScanBlocks(depth, camera, config, 0.02f)));
+      auto integrator = std::move(*TsdfIntegrator::Create(TsdfIntegratorType::kProjective, budget));
+      // A layer that already holds a scan (from a centred camera, without the budget).
+      TsdfLayer layer(0.02f);
+      auto unbounded = std::move(*TsdfIntegrator::Create(TsdfIntegratorType::kProjective, config));
+      ASSERT_TRUE(unbounded->IntegrateDepth(RenderDepth(SceneRayCaster(scene), SmallCamera(), T), SmallCamera(), T, &layer)
+                      .has_value());
+      const TsdfLayer before = layer.ShareBlocks();
+      auto report = integrator->IntegrateDepth(depth, camera, T, &layer);
+      if (report.has_value()) {
+        EXPECT_LE(static_cast<int64_t>(report->touched_blocks.size()), budget.max_blocks_per_scan);
+        continue;
+      }
+      ASSERT_EQ(report.error().code(), StatusCode::kResourceExhausted) << report.error().ToString();
+      refused_by_count += report.error().message().find("reaches more than") != std::string::npos;
+      ASSERT_EQ(layer.num_blocks(), before.num_blocks());
+      before.ForEachBlock([&](const BlockIndex& b, const TsdfBlock& block) {
+        const TsdfBlock* now = layer.GetBlock(b);
+        ASSERT_NE(now, nullptr);
+        for (int i = 0; i < kVoxelsPerBlock; ++i) {
+          ASSERT_EQ(now->voxels[i].weight, block.voxels[i].weight);
+          ASSERT_EQ(now->voxels[i].distance_m, block.voxels[i].distance_m);
+        }
+      });
+    }
+  }
+  // The principal point at (−w, −h) reaches 2,165 blocks where the estimate says 2,109.
+  EXPECT_GE(refused_by_count, 1);
+}
+
 TEST(TsdfConfig, EachInvalidFieldIsNamed) {
   struct Case {
     const char* field;
