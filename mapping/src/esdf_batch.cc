@@ -319,7 +319,7 @@ class BatchEsdfUpdater final : public FullRecomputeEsdfUpdater {
             if (!e.observed() || !(e.distance_m > 0.0f)) continue;
             // Every point lies in v, so none is nearer g's centre than v's cube: skip voxels
             // that already hold that little.
-            const float gap = std::max(0.0f, std::sqrt(static_cast<float>(dx * dx + dy * dy + dz * dz)) - 0.8661f) * voxel;
+            const float gap = OfferGapVoxels(dx, dy, dz) * voxel;
             if (gap >= e.distance_m) continue;
             const Vec3f c = VoxelCenter(g, voxel);
             float best = (c - points[0]).squaredNorm();

@@ -369,7 +369,10 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
           bool now = observed && NearestCrossing(t, min_weight, voxel_, rule, [&](int dx, int dy, int dz) {
             return tsdf.At(x + dx, y + dy, z + dz);
           }, &c);
-          if (!now && thin && LostSurface(t, min_weight, [&](int dx, int dy, int dz) { return tsdf.At(x + dx, y + dy, z + dz); })) {
+          // A thin site needs returns in its voxel: the block's are looked up first (most blocks
+          // hold none), the neighbourhood's TSDF only then.
+          if (!now && thin && BlockHasReturns(g) &&
+              LostSurface(t, min_weight, [&](int dx, int dy, int dz) { return tsdf.At(x + dx, y + dy, z + dz); })) {
             now = ThinSite(g, &c);
           }
           if (!now) {
@@ -397,13 +400,15 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
 
   // EsdfConfig::return_sites where the TSDF lost the surface (LostSurface): g is a site when it
   // holds returns, its point the one nearest its centre.
-  bool ThinSite(const GlobalVoxelIndex& g, Crossing* c) {
+  bool BlockHasReturns(const GlobalVoxelIndex& g) {
     const BlockIndex b = BlockFromGlobalVoxel(g);
     if (!(b == thin_block_)) {
       thin_block_ = b;
       thin_block_has_returns_ = returns_->HasBlock(b);
     }
-    if (!thin_block_has_returns_) return false;
+    return thin_block_has_returns_;
+  }
+  bool ThinSite(const GlobalVoxelIndex& g, Crossing* c) {
     const SurfaceReturns::Points* kept = returns_->Find(g);
     if (kept == nullptr) return false;
     const Vec3f centre = VoxelCenter(g, voxel_);
@@ -735,8 +740,7 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
               float& d = (*value)[i];
               if (!block.voxels[i].observed() || !(d > 0.0f)) continue;
               const int dx = vx - x, dy = vy - y, dz = vz - z;
-              const float gap =
-                  std::max(0.0f, std::sqrt(static_cast<float>(dx * dx + dy * dy + dz * dz)) - 0.8661f) * voxel_;
+              const float gap = OfferGapVoxels(dx, dy, dz) * voxel_;
               if (gap >= d) continue;
               const Vec3f c = Vec3f(static_cast<float>(vx), static_cast<float>(vy), static_cast<float>(vz)) - shift;
               float best = (c - o.points[0]).squaredNorm();

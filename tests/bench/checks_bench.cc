@@ -33,7 +33,9 @@ const char* kChecksHelp =
     "  --baseline-states N    of those, how many the occupancy checker runs (default 20000)\n"
     "  --repeat N             time each loop N times and report the fastest (default 3: a shared VM's\n"
     "                         interruptions only ever slow a run down)\n"
-    "  --frontier-sites       unobserved space counts as ESDF surface (EsdfConfig::frontier_sites)\n"
+    "  --plain-sites          ESDF sites at TSDF crossings only (the default, the daemon's, also has edge,\n"
+    "                         frontier and return sites), for comparison\n"
+    "  --sites LIST           which of edge,frontier,return are on (none: plain), for experiments\n"
     "  --json                 one JSON object\n";
 
 // A tabletop work cell seen by 12 cameras: the map both checkers read.
@@ -71,7 +73,7 @@ std::string Read(const std::string& path) {
 int RunChecks(int argc, char** argv) {
   if (HelpRequested(argc, argv, kChecksHelp)) return 0;
   auto fail = [](const Status& s) { return Fail("checks", s); };
-  Expected<Args> parsed = Args::Parse(argc, argv, {"robot", "srdf", "voxel-size", "states", "baseline-states", "repeat"}, {"json", "frontier-sites"});
+  Expected<Args> parsed = Args::Parse(argc, argv, {"robot", "srdf", "voxel-size", "states", "baseline-states", "repeat", "sites"}, {"json", "plain-sites"});
   if (!parsed) return fail(parsed.error());
   const Args& args = *parsed;
   const std::string urdf = args.Get("robot", "../shared/robots/franka_panda/vamp/panda_spherized.urdf");
@@ -108,7 +110,11 @@ int RunChecks(int argc, char** argv) {
   perceive.voxel_size_m = voxel;
   perceive.max_range_m = 5.0f;
   perceive.clear_no_return_m = 0.0f;  // the floor returns every ray that matters
-  perceive.frontier_sites = args.Has("frontier-sites");
+  SiteFlags sites{perceive.edge_sites, perceive.frontier_sites, perceive.return_sites};
+  if (Status s = ApplySiteFlags(args, &sites); !s.ok()) return fail(s);
+  perceive.edge_sites = sites.edge;
+  perceive.frontier_sites = sites.frontier;
+  perceive.return_sites = sites.returns;
   Expected<PerceivedMap> seen = PerceiveScene(SceneRayCaster(scene), views, perceive);
   if (!seen) return fail(seen.error());
   const std::shared_ptr<const EsdfLayer>& layer = seen->esdf;
@@ -283,7 +289,9 @@ int RunChecks(int argc, char** argv) {
   json.Add("esdf_certified_states_per_motion", static_cast<double>(certified_states) / static_cast<double>(motions));
   json.Add("esdf_certified_fraction", static_cast<double>(certified) / static_cast<double>(motions));
   json.Add("esdf_certified_discrete_refused", certified_refused);
+  json.Add("edge_sites", perceive.edge_sites);
   json.Add("frontier_sites", perceive.frontier_sites);
+  json.Add("return_sites", perceive.return_sites);
   json.Add("esdf_discrete_motions_per_s", static_cast<double>(motions) / discrete_s);
   json.Add("esdf_discrete_free_fraction", static_cast<double>(discrete_free) / static_cast<double>(motions));
   json.Add("agreement", static_cast<double>(agree) / static_cast<double>(baseline));

@@ -137,7 +137,7 @@ int RunEsdf(int argc, char** argv) {
   auto gt = (*ds)->LoadGroundTruth();
   if (!gt) return fail(gt.error());
 
-  std::vector<double> update_ms, frame_ms, integrate_ms, refresh_ms, propagate_ms, write_ms, lowered;
+  std::vector<double> update_ms, frame_ms, integrate_ms, refresh_ms, propagate_ms, write_ms, lowered, raised;
   size_t used_frames = 0;
   for (int i = 0; i < (*ds)->num_frames(); ++i) {
     Expected<io::Frame> f = (*ds)->LoadFrame(i);
@@ -165,6 +165,7 @@ int RunEsdf(int argc, char** argv) {
     propagate_ms.push_back(u->propagate_ms);
     write_ms.push_back(u->write_ms);
     lowered.push_back(static_cast<double>(u->lowered));
+    raised.push_back(static_cast<double>(u->raised));
     ++used_frames;
   }
   const TsdfLayer& tsdf = (*mapper)->tsdf();
@@ -200,6 +201,7 @@ int RunEsdf(int argc, char** argv) {
     out.Add("esdf_propagate_ms_p50", Median(propagate_ms));
     out.Add("esdf_write_ms_p50", Median(write_ms));
     out.Add("esdf_lowered_voxels_p50", Median(lowered));
+    out.Add("esdf_raised_voxels_p50", Median(raised));
   }
   out.Add("esdf_ms_full", full->update_ms);
   out.Add("esdf_blocks", esdf->num_blocks());

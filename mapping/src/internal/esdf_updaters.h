@@ -1,6 +1,8 @@
 #pragma once
 
 #include <algorithm>
+#include <array>
+#include <cmath>
 
 #include "clearance/mapping/esdf_integrator.h"
 
@@ -96,6 +98,26 @@ bool NearestCrossing(const TsdfVoxel* v, float min_weight, float voxel_m, SiteRu
 /// site voxel: their points lie up to √3 voxels from their site's centre, so they are often no
 /// neighbour's nearest site by centre; farther out the mismatch costs little (δ²/2d).
 inline constexpr int kOfferReach = 3;
+
+// How far (voxels) a point anywhere in a voxel may lie from the centre of the voxel (dx, dy, dz)
+// away, at least: the centres' distance less the half diagonal, 0 when negative. Offers skip a
+// voxel that already holds less. A table over the reach, one square root each, computed once.
+inline float OfferGapVoxels(int dx, int dy, int dz) {
+  constexpr int kSide = 2 * kOfferReach + 1;
+  static const std::array<float, kSide * kSide * kSide> table = [] {
+    std::array<float, kSide * kSide * kSide> t{};
+    for (int z = -kOfferReach; z <= kOfferReach; ++z) {
+      for (int y = -kOfferReach; y <= kOfferReach; ++y) {
+        for (int x = -kOfferReach; x <= kOfferReach; ++x) {
+          t[(x + kOfferReach) + kSide * ((y + kOfferReach) + kSide * (z + kOfferReach))] =
+              std::max(0.0f, std::sqrt(static_cast<float>(x * x + y * y + z * z)) - 0.8661f);
+        }
+      }
+    }
+    return t;
+  }();
+  return table[(dx + kOfferReach) + kSide * ((dy + kOfferReach) + kSide * (dz + kOfferReach))];
+}
 
 /// EsdfConfig::tsdf_bound_m: whether g's inside neighbours are only edge or corner neighbours
 /// (at least one, no face neighbour): g then lies past a convex edge or corner, where no crossing
