@@ -130,6 +130,9 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
     const double cap_vox = config_.max_distance_m / voxel_ + 1.0;
     cap_sq_ = static_cast<int64_t>(cap_vox * cap_vox);
     raise_.Reset();
+    lowered_bits_.clear();
+    bits_block_ = {INT32_MIN, INT32_MIN, INT32_MIN};
+    bits_ = nullptr;
     lower_.Reset();
     dirty_.clear();
     offer_blocks_.clear();
@@ -442,6 +445,7 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
         const EsdfVoxel* v = ReadVoxel(e.voxel);
         // Improved since it was queued: the newer entry propagates it.
         if (v == nullptr || !v->has_site() || v->nearest_site_squared() != e.squared) continue;
+        if (TestAndSetLowered(e.voxel)) continue;  // queued again without a change
         ++lowered_;
         Lower(e.voxel, v);
       } else {
@@ -455,6 +459,37 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
     return v != nullptr && v->is_site();
   }
 
+  // Voxels lowered in this update at their current site, by block. A voxel queued again without
+  // a change (a raise's border is queued once per cleared neighbour) is not lowered twice; a new
+  // site (Lower's write) or a raise beside it makes it due again.
+  uint64_t* LoweredBits(const BlockIndex& b, bool insert) {
+    if (!(b == bits_block_)) {
+      if (insert) {
+        bits_ = lowered_bits_[b].data();
+      } else {
+        auto it = lowered_bits_.find(b);
+        if (it == lowered_bits_.end()) return nullptr;
+        bits_ = it->second.data();
+      }
+      bits_block_ = b;
+    }
+    return bits_;
+  }
+  bool TestAndSetLowered(const GlobalVoxelIndex& g) {
+    uint64_t* bits = LoweredBits(BlockFromGlobalVoxel(g), true);
+    const int i = LinearFromVoxel(VoxelFromGlobalVoxel(g));
+    const uint64_t mask = uint64_t{1} << (i & 63);
+    if (bits[i >> 6] & mask) return true;
+    bits[i >> 6] |= mask;
+    return false;
+  }
+  void ClearLowered(const GlobalVoxelIndex& g) {
+    uint64_t* bits = LoweredBits(BlockFromGlobalVoxel(g), false);
+    if (bits == nullptr) return;
+    const int i = LinearFromVoxel(VoxelFromGlobalVoxel(g));
+    bits[i >> 6] &= ~(uint64_t{1} << (i & 63));
+  }
+
   // Raise: g lost its site. Neighbours whose site is gone are cleared in turn; neighbours with a
   // valid site border the cleared region and will re-propagate into it.
   void Raise(const GlobalVoxelIndex& g) {
@@ -464,6 +499,7 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
       const EsdfVoxel* v = ReadVoxel(n);
       if (v == nullptr || !v->has_site()) continue;
       if (v->is_site() || IsSite(SiteOf(n, *v))) {
+        ClearLowered(n);  // it borders the cleared region: due to hand its site on again
         lower_.Push(n, v->nearest_site_squared());
       } else {
         WriteVoxel(n)->flags &= static_cast<uint8_t>(~esdf_flags::kHasSite);
@@ -513,6 +549,7 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
       w->site_offset[1] = static_cast<int16_t>(-ay - dy);
       w->site_offset[2] = static_cast<int16_t>(-az - dz);
       w->flags |= esdf_flags::kHasSite;
+      ClearLowered(n);
       lower_.Push(n, dist);
     };
     const int own = LinearFromVoxel(local);
@@ -765,6 +802,9 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
   BlockSet returns_changed_;  // blocks whose returns changed since the last update
   BlockSet refreshing_;       // blocks whose voxels this update refreshes
   size_t lowered_{0}, raised_{0};  // this update's wavefront steps
+  absl::flat_hash_map<BlockIndex, std::array<uint64_t, kVoxelsPerBlock / 64>, IndexHash> lowered_bits_;
+  BlockIndex bits_block_{INT32_MIN, INT32_MIN, INT32_MIN};  // LoweredBits' last block ...
+  uint64_t* bits_{nullptr};                                 // ... and its bits (null: none)
   absl::flat_hash_map<BlockIndex, std::vector<Offer>, IndexHash> edge_cache_;    // EdgePoints, this update
   absl::flat_hash_map<BlockIndex, std::vector<Offer>, IndexHash> return_cache_;  // ReturnPoints, this update
   BlockIndex thin_block_{INT32_MIN, INT32_MIN, INT32_MIN};  // ThinSite's last block ...
