@@ -493,9 +493,8 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
   // Raise: g lost its site. Neighbours whose site is gone are cleared in turn; neighbours with a
   // valid site border the cleared region and will re-propagate into it.
   void Raise(const GlobalVoxelIndex& g) {
-    for (int d = 0; d < 27; ++d) {
-      if (d == 13) continue;
-      const GlobalVoxelIndex n{g.x + d % 3 - 1, g.y + (d / 3) % 3 - 1, g.z + d / 9 - 1};
+    for (int d = 0; d < 26; ++d) {
+      const GlobalVoxelIndex n{g.x + kNeighbour[d][0], g.y + kNeighbour[d][1], g.z + kNeighbour[d][2]};
       const EsdfVoxel* v = ReadVoxel(n);
       if (v == nullptr || !v->has_site()) continue;
       if (v->is_site() || IsSite(SiteOf(n, *v))) {

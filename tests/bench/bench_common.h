@@ -52,10 +52,7 @@ int Fail(const char* benchmark, const Status& status);
 /// --plain-sites (crossings only) and --sites LIST (a comma list of edge, frontier, return, or
 /// none) set the three conservative-site options of an ESDF config; absent, they stay as given
 /// (the daemon's default). Unknown names are errors.
-struct SiteFlags {
-  bool edge, frontier, returns;
-};
-Status ApplySiteFlags(const Args& args, SiteFlags* sites);
+Status ApplySiteFlags(const Args& args, bool* edge, bool* frontier, bool* returns);
 
 double Median(std::vector<double> v);
 double Percentile(std::vector<double> v, double p);

@@ -110,11 +110,9 @@ int RunChecks(int argc, char** argv) {
   perceive.voxel_size_m = voxel;
   perceive.max_range_m = 5.0f;
   perceive.clear_no_return_m = 0.0f;  // the floor returns every ray that matters
-  SiteFlags sites{perceive.edge_sites, perceive.frontier_sites, perceive.return_sites};
-  if (Status s = ApplySiteFlags(args, &sites); !s.ok()) return fail(s);
-  perceive.edge_sites = sites.edge;
-  perceive.frontier_sites = sites.frontier;
-  perceive.return_sites = sites.returns;
+  if (Status s = ApplySiteFlags(args, &perceive.edge_sites, &perceive.frontier_sites, &perceive.return_sites); !s.ok()) {
+    return fail(s);
+  }
   Expected<PerceivedMap> seen = PerceiveScene(SceneRayCaster(scene), views, perceive);
   if (!seen) return fail(seen.error());
   const std::shared_ptr<const EsdfLayer>& layer = seen->esdf;

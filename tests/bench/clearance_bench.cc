@@ -101,24 +101,26 @@ std::string JsonObject::ToTable() const {
   return out.str();
 }
 
-Status ApplySiteFlags(const Args& args, SiteFlags* sites) {
-  if (args.Has("plain-sites")) *sites = {false, false, false};
+Status ApplySiteFlags(const Args& args, bool* edge, bool* frontier, bool* returns) {
+  if (args.Has("plain-sites")) *edge = *frontier = *returns = false;
   if (!args.Has("sites")) return Status::Ok();
   const std::string list = args.Get("sites", "");
-  SiteFlags chosen{false, false, false};
+  bool chosen[3] = {false, false, false};
   std::stringstream in(list);
   for (std::string name; std::getline(in, name, ',');) {
     if (name == "edge") {
-      chosen.edge = true;
+      chosen[0] = true;
     } else if (name == "frontier") {
-      chosen.frontier = true;
+      chosen[1] = true;
     } else if (name == "return") {
-      chosen.returns = true;
+      chosen[2] = true;
     } else if (name != "none" || list != "none") {
       return InvalidArgument("--sites takes a comma list of edge, frontier, return, or none; got '" + list + "'");
     }
   }
-  *sites = chosen;
+  *edge = chosen[0];
+  *frontier = chosen[1];
+  *returns = chosen[2];
   return Status::Ok();
 }
 

@@ -115,11 +115,9 @@ int RunEsdf(int argc, char** argv) {
   mc.esdf_updater = *type;
   mc.esdf.max_distance_m = static_cast<float>(*max_distance);
   mc.esdf.threads = *threads;
-  SiteFlags sites{mc.esdf.edge_sites, mc.esdf.frontier_sites, mc.esdf.return_sites};
-  if (Status s = ApplySiteFlags(args, &sites); !s.ok()) return fail(s);
-  mc.esdf.edge_sites = sites.edge;
-  mc.esdf.frontier_sites = sites.frontier;
-  mc.esdf.return_sites = sites.returns;
+  if (Status s = ApplySiteFlags(args, &mc.esdf.edge_sites, &mc.esdf.frontier_sites, &mc.esdf.return_sites); !s.ok()) {
+    return fail(s);
+  }
   if (mc.esdf_updater == EsdfUpdaterType::kQuasi) {
     mc.esdf.return_sites = false;  // the quasi updater takes neither
     mc.esdf.tsdf_bound_m = 0.0f;

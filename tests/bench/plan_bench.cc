@@ -328,11 +328,9 @@ int RunPlan(int argc, char** argv) {
   PerceiveConfig perceive;
   perceive.voxel_size_m = static_cast<float>(*voxel);
   perceive.truncation_voxels = static_cast<float>(*truncation);
-  SiteFlags sites{perceive.edge_sites, perceive.frontier_sites, perceive.return_sites};
-  if (Status s = ApplySiteFlags(args, &sites); !s.ok()) return Fail("plan", s);
-  perceive.edge_sites = sites.edge;
-  perceive.frontier_sites = sites.frontier;
-  perceive.return_sites = sites.returns;
+  if (Status s = ApplySiteFlags(args, &perceive.edge_sites, &perceive.frontier_sites, &perceive.return_sites); !s.ok()) {
+    return Fail("plan", s);
+  }
   perceive.tsdf_bound = args.Has("tsdf-bound");
   perceive.depth_edge_m = static_cast<float>(*depth_edge);
   perceive.depth_edge_px = *depth_edge_px;
