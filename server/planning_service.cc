@@ -626,7 +626,7 @@ grpc::Status PlanningServiceImpl::Plan(grpc::ServerContext* context, const v1::M
       return InvalidArgument("planner_range must be finite and >= 0, got " + Num(request->planner_range()));
     }
     plan.range = request->planner_range();
-    plan.escape_endpoints = request->escape_endpoints();
+    plan.escape_endpoints = !request->has_escape_endpoints() || request->escape_endpoints();
     if (request->has_escape_max_depth_m()) {
       const double depth = request->escape_max_depth_m();
       if (!(depth >= 0.0) || !std::isfinite(depth)) {

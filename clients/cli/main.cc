@@ -352,7 +352,7 @@ int main(int argc, char** argv) {
     bool valued = false;
     for (const char* name : kValued) valued |= arg == name;
     for (const char* const* name = clearance::cli::kPlanOptions; *name != nullptr; ++name) valued |= arg == *name;
-    if (arg == "--trajectory" || arg == "--compare" || arg == "--escape-endpoints") {
+    if (arg == "--trajectory" || arg == "--compare" || arg == "--escape-endpoints" || arg == "--no-escape-endpoints") {
       opts[arg] = "1";
     } else if (valued) {
       if (i + 1 >= argc) return Fail(arg + " needs a value");

@@ -189,15 +189,17 @@ const char* VerdictName(int v) {
 
 const char* const kPlanUsage = R"(  plan ROBOT --start Q,Q,... --goal Q,Q,... [--planner NAME] [--time S] [--range R] [--checker esdf|occupancy]
        [--unknown occupied|free] [--margin M] [--preferred-margin M [--preferred-fraction F]]
-       [--escape-endpoints [--escape-depth M]] [--out FILE.csv|FILE.json]
+       [--no-escape-endpoints | --escape-depth M] [--out FILE.csv|FILE.json]
                           plans start → goal (RRTConnect default; RRTstar, PRM, LazyPRM, BITstar, KPIECE1,
                           chomp, <planner>+chomp); prints the MoveIt error code and stage timings,
                           writes the timed trajectory; --margin: the clearance every sphere keeps
                           (default: half the map's voxel, service.default_margin_voxels; 0 for none);
                           --preferred-margin: the search asks that much
-                          clearance for F (0.5) of the budget, then --margin; --escape-endpoints: a start
-                          or goal the map alone refuses (within the margin, or up to --escape-depth
-                          (0.02) m inside) is left along a path on which no sphere comes closer to an obstacle
+                          clearance for F (0.5) of the budget, then --margin; --range: the planner's
+                          longest joint-space edge (default: no sphere moves more than 0.5 m along one);
+                          a start or goal the map alone refuses (within the margin, or up to
+                          --escape-depth (0.02) m inside) is left along a path on which no sphere comes
+                          closer to an obstacle (--no-escape-endpoints: refused instead)
   check ROBOT (--states "Q,..;Q,.." | --states-file FILE.csv | --random N) [--checker esdf|occupancy]
        [--unknown occupied|free] [--margin M] [--trajectory | --compare]
                           a verdict and clearance per state; --trajectory: the states as one
@@ -236,7 +238,7 @@ int PlanCommand(client::Client& client, std::map<std::string, std::string>& opts
     if (!ParseNumbers(opts["--range"], ',', &range) || range.size() != 1) return Fail("--range takes a joint-space length");
     request.set_planner_range(range[0]);
   }
-  request.set_escape_endpoints(opts.count("--escape-endpoints") > 0);
+  if (opts.count("--no-escape-endpoints")) request.set_escape_endpoints(false);  // absent: the service's default, on
   if (opts.count("--escape-depth")) {
     std::vector<double> d;
     if (!ParseNumbers(opts["--escape-depth"], ',', &d) || d.size() != 1) return Fail("--escape-depth takes metres");

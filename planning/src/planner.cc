@@ -15,6 +15,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <charconv>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -37,6 +38,8 @@ const char* PlanCodeName(PlanCode code) {
   }
   return "PLANNING_FAILED";
 }
+
+double DefaultRange(const RobotChecker& checker) { return checker.JointLengthForTravel(kDefaultEdgeTravelM); }
 
 Status PlanRequest::Validate(const RobotModel& model) const {
   if (!(time_limit_s > 0.0) || !std::isfinite(time_limit_s)) return InvalidArgument("time_limit_s must be > 0");
@@ -159,7 +162,7 @@ std::vector<std::vector<double>> DiscreteDetour(const ob::SpaceInformationPtr& p
   }
   setup.setStartAndGoalStates(from, to);
   auto planner = std::make_shared<og::RRTConnect>(si);
-  if (range > 0.0) planner->setRange(range);
+  if (range > 0.0 && std::isfinite(range)) planner->setRange(range);
   setup.setPlanner(planner);
   setup.setup();
   std::vector<std::vector<double>> via;
@@ -327,8 +330,12 @@ PlanResult Plan(std::shared_ptr<const RobotChecker> checker, const PlanRequest& 
   setup.setStartAndGoalStates(start, goal);
   ompl::msg::setLogLevel(ompl::msg::LOG_WARN);
   ob::PlannerPtr planner = MakePlanner(request.planner, si);
-  if (request.range > 0.0 && planner->params().hasParam("range")) {
-    planner->params().setParam("range", std::to_string(request.range));
+  const double range = request.range > 0.0 ? request.range : DefaultRange(*use);
+  if (std::isfinite(range) && planner->params().hasParam("range")) {
+    char text[32];
+    const auto end = std::to_chars(text, text + sizeof text, range).ptr;  // round-trips exactly
+    planner->params().setParam("range", std::string(text, end));
+    result.range = range;
   }
   setup.setPlanner(planner);
   setup.setup();
@@ -409,7 +416,7 @@ PlanResult Plan(std::shared_ptr<const RobotChecker> checker, const PlanRequest& 
     const double left_s = request.time_limit_s - Ms(t0) / 1000.0;
     std::vector<std::vector<double>> via;
     if (request.certified_motions && left_s > 0.0) {
-      via = DiscreteDetour(si, &shared, searched[i - 1], searched[i], request.range, left_s);
+      via = DiscreteDetour(si, &shared, searched[i - 1], searched[i], range, left_s);
     }
     if (via.empty()) {
       result.code = PlanCode::kInvalidMotionPlan;

@@ -437,6 +437,19 @@ MotionReport RobotChecker::CheckMotionCertified(const double* a, const double* b
   return r;
 }
 
+double RobotChecker::JointLengthForTravel(double travel_m) const {
+  // Σ_j lever_ij |step_j| <= ||lever_i||₂ ||step||₂ (Cauchy–Schwarz), so a joint-space step of
+  // Euclidean length travel_m / max_i ||lever_i||₂ moves no sphere farther than travel_m.
+  const int n = model_->num_joints();
+  double largest = 0.0;
+  for (size_t i = 0; i < model_->spheres().size(); ++i) {
+    double sq = 0.0;
+    for (int j = 0; j < n; ++j) sq += lever_[i * n + j] * lever_[i * n + j];
+    largest = std::max(largest, sq);
+  }
+  return largest > 0.0 ? travel_m / std::sqrt(largest) : std::numeric_limits<double>::infinity();
+}
+
 double RobotChecker::LargestTravel(const double* step) const {
   const int n = model_->num_joints();
   double largest = 0.0;

@@ -50,9 +50,10 @@ const char* kPlanHelp =
     "                         (TsdfConfig::depth_edge_nearest_return)\n"
     "  --dropoff-voxels E     perceived maps: where the TSDF's weights begin to fall behind a surface, in voxels (default 1)\n"
     "  --margin M             clearance every sphere must exceed (default: half a voxel on perceived maps, 0)\n"
-    "  --escape-endpoints     a start or goal the map alone refuses is left along a path up the clearance gradients on\n"
-    "                         which no sphere comes closer to an obstacle (RobotChecker::Escape) instead of being refused\n"
-    "  --range R              the OMPL planner's longest edge (its \"range\"; default: OMPL's, a fifth of the extent)\n"
+    "  --no-escape-endpoints  a start or goal the map alone refuses is refused (by default it is left along a path up\n"
+    "                         the clearance gradients on which no sphere comes closer to an obstacle: RobotChecker::Escape)\n"
+    "  --range R              the OMPL planner's longest edge (its \"range\"; default: the joint-space step along which\n"
+    "                         no sphere moves more than 0.5 m, planning::DefaultRange)\n"
     "  --preferred-margin M   the search first asks this clearance (above --margin) for a share of the budget, then\n"
     "                         grows the same trees under --margin (PlanRequest::preferred_margin_m; default 0, off)\n"
     "  --preferred-fraction F ... for this share of --time-limit (default 0.5)\n"
@@ -97,6 +98,7 @@ struct Tally {
   int escape_touches{0};                  // of those, paths whose escape segments themselves touch the primitives
   int true_endpoint_touches{0};           // solved problems whose start or goal itself touches the primitives
   int at_preferred{0};                    // solved problems whose path clears the preferred margin
+  double range{0.0};                      // the OMPL planner's range, as it ran (0: none)
   // Problems whose start and goal are both free of the primitives (exact check): the ones a
   // collision-free path can exist for.
   int free_endpoints{0}, free_endpoints_solved{0}, free_endpoints_gt_free{0};
@@ -269,7 +271,7 @@ int RunPlan(int argc, char** argv) {
                                                    "per-family", "unknown", "voxel-size", "truncation-voxels", "dropoff-voxels", "margin", "family", "floor-z",
                                                    "wrist-link", "escape-depth", "range", "names", "depth-edge", "depth-edge-px",
                                                    "preferred-margin", "preferred-fraction", "sites"},
-                                      {"json", "octomap-exact", "escape-endpoints", "log", "plain-sites", "map-errors", "depth-edge-nearest", "tsdf-bound"});
+                                      {"json", "octomap-exact", "no-escape-endpoints", "log", "plain-sites", "map-errors", "depth-edge-nearest", "tsdf-bound"});
   if (!parsed) return fail(parsed.error());
   const Args& args = *parsed;
   const std::string archive = args.Get("problems", "../shared/robots/franka_panda/vamp/problems.tar.bz2");
@@ -486,7 +488,7 @@ int RunPlan(int argc, char** argv) {
       request.goal = p.goal;
       request.time_limit_s = *time_limit;
       request.certified_motions = (*checker)->can_certify();
-      request.escape_endpoints = args.Has("escape-endpoints");
+      request.escape_endpoints = !args.Has("no-escape-endpoints");
       request.range = *range;
       request.preferred_margin_m = *preferred_margin;
       request.preferred_fraction = *preferred_fraction;
@@ -617,6 +619,7 @@ int RunPlan(int argc, char** argv) {
         t->plan_ms.push_back(ms);
         t->checks += static_cast<double>(r.state_checks);
         t->check_ms += ms;
+        if (r.range > 0.0) t->range = r.range;
         if (!r.ok()) continue;
         ++t->solved;
         t->gt_free += gt_free;
@@ -681,13 +684,13 @@ int RunPlan(int argc, char** argv) {
     json.Add("unknown", unknown_name);
     json.Add("margin_m", *margin);
     json.Add("motions", name == "esdf" ? "certified" : "discrete");
-    json.Add("escape_endpoints", args.Has("escape-endpoints"));
-    if (*range > 0.0) json.Add("range", *range);
+    json.Add("escape_endpoints", !args.Has("no-escape-endpoints"));
+    if (all[name].range > 0.0) json.Add("range", all[name].range);
     if (*preferred_margin > 0.0) {
       json.Add("preferred_margin_m", *preferred_margin);
       json.Add("preferred_fraction", *preferred_fraction);
     }
-    if (args.Has("escape-endpoints")) json.Add("escape_depth_m", *escape_depth);
+    if (!args.Has("no-escape-endpoints")) json.Add("escape_depth_m", *escape_depth);
     if (map == "perceived") {
       add_perception(&json);
       json.Add("dropoff_voxels", *dropoff);

@@ -48,15 +48,19 @@ TEST(Plan, FreeSphereGoesAroundAWallWithEveryPlanner) {
     EXPECT_GT(r.times_s.back(), 0.0);
     EXPECT_GT(r.state_checks, 0u);
   }
-  // The range bounds the search's edges (unsimplified: simplification joins them).
-  for (const double range : {0.2, 0.5}) {
+  // The range bounds the search's edges (unsimplified: simplification joins them). By default it
+  // is the step along which the sphere moves at most kDefaultEdgeTravelM: 0.5 / √3 over x, y, z.
+  EXPECT_NEAR(DefaultRange(*checker), kDefaultEdgeTravelM / std::sqrt(3.0), 1e-12);
+  for (const double requested : {0.0, 0.2, 0.5}) {
+    const double range = requested > 0.0 ? requested : DefaultRange(*checker);
     PlanRequest ranged;
     ranged.start = {-1.0, 0.0, 0.0};
     ranged.goal = {1.0, 0.0, 0.0};
-    ranged.range = range;
+    ranged.range = requested;
     ranged.simplify = false;
     const PlanResult p = Plan(checker, ranged);
     ASSERT_TRUE(p.ok()) << p.message;
+    EXPECT_DOUBLE_EQ(p.range, range);
     for (size_t i = 1; i < p.waypoints.size(); ++i) {
       EXPECT_LE(PathLength({p.waypoints[i - 1], p.waypoints[i]}), range + 1e-9) << "range " << range << " edge " << i;
     }
@@ -105,18 +109,21 @@ TEST(Plan, RefusesBadQueriesWithMoveItCodes) {
   EXPECT_NE(unknown.message.find("Dijkstra"), std::string::npos);
 }
 
-// A drone whose start and goal sit within the margin of a wall's face (the goal 1 cm inside it): refused unless the request lets them be escaped; then every stage returns a path
+// A drone whose start and goal sit within the margin of a wall's face (the goal 1 cm inside it):
+// refused when the request turns escapes off; by default every stage returns a path
 // from the very start to the very goal whose spheres never come closer to the wall than the
 // endpoints are, and whose searched part keeps the margin.
-TEST(Plan, EscapesEndpointsWithinTheMarginOnlyWhenAsked) {
+TEST(Plan, EscapesEndpointsWithinTheMarginUnlessTurnedOff) {
   auto drone = RobotModel::FreeSphere(0.1, Eigen::Vector3d(-2, -2, -2), Eigen::Vector3d(2, 2, 2));
   const testing::AnalyticWorld world(drone, {Primitive::Box({0.0f, 0.0f, 0.0f}, {0.1f, 1.0f, 1.0f})}, 0.05f);
   PlanRequest r;
   r.start = {-0.22, 0.0, 0.0};  // clearance 2 cm
   r.goal = {-0.19, 0.5, 0.3};   // 1 cm inside
   r.certified_motions = true;
+  r.escape_endpoints = false;
   EXPECT_EQ(Plan(world.checker, r).code, PlanCode::kStartStateInCollision);
-  r.escape_endpoints = true;
+  r.escape_endpoints = true;  // the default
+  EXPECT_TRUE(PlanRequest{}.escape_endpoints);
   r.escape.max_depth_m = 0.005f;
   const PlanResult deep = Plan(world.checker, r);
   EXPECT_EQ(deep.code, PlanCode::kGoalInCollision);
@@ -183,13 +190,26 @@ TEST(Plan, PrefersTheLargerMarginWhereTheSceneLeavesRoomForIt) {
   ASSERT_TRUE(one.ok()) << one.message;
   EXPECT_FLOAT_EQ(one.margin_m, 0.01f);
   EXPECT_EQ(one.preferred_search_ms, 0.0);
-  // A start 3 cm from the wall cannot meet 5 cm: the search runs under 1 cm from the start.
+  // A start 3 cm from the wall cannot meet 5 cm: without escapes the search runs under 1 cm from
+  // the start; by default the start is escaped to where it clears 5 cm, and the search keeps 5 cm.
   PlanRequest close = r;
   close.start = {-0.23, 0.5, 0.0};
+  close.escape_endpoints = false;
   const PlanResult near = Plan(wide.checker, close);
   ASSERT_TRUE(near.ok()) << near.message;
   EXPECT_FLOAT_EQ(near.margin_m, 0.01f);
   EXPECT_EQ(near.preferred_search_ms, 0.0);
+  EXPECT_EQ(near.start_escape, 0u);
+  close.escape_endpoints = true;
+  const PlanResult left = Plan(wide.checker, close);
+  ASSERT_TRUE(left.ok()) << left.message;
+  EXPECT_FLOAT_EQ(left.margin_m, 0.05f);
+  EXPECT_GE(left.start_escape, 1u);
+  EXPECT_EQ(left.waypoints.front(), close.start);
+  // The escape never comes closer to the wall than the start (3 cm), the searched part keeps 5 cm.
+  EXPECT_GT(MinClearanceAlongPath(*wide.checker, left.waypoints, 1e-4), 0.03f - 0.001f);
+  const std::vector<std::vector<double>> searched(left.waypoints.begin() + left.start_escape, left.waypoints.end());
+  EXPECT_GT(MinClearanceAlongPath(*wide.checker, searched, 1e-4), 0.049f);
   for (const auto& [margin, fraction, field] :
        {std::tuple{double(NAN), 0.5, "preferred_margin_m"}, std::tuple{-0.01, 0.5, "preferred_margin_m"},
         std::tuple{0.05, 1.0, "preferred_fraction"}, std::tuple{0.05, 0.0, "preferred_fraction"}}) {

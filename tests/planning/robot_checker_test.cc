@@ -334,6 +334,68 @@ TEST(CertifiedMotion, TravelBoundsAreNeverBelowTheSpheresPaths) {
   ExpectTravelBoundsHold(*RobotModel::FromUrdfFile(testing::SharedDir() + "/robots/franka_panda/vamp/panda_spherized.urdf"), 100);
 }
 
+// The default planner range: along a joint-space step of JointLengthForTravel(d) in any direction,
+// from any state, no sphere's path is longer than d.
+void ExpectJointLengthBoundsTravel(std::shared_ptr<RobotModel> robot, double travel_m, int steps) {
+  Scene far;
+  far.Add(Primitive::Box({50.0f, 0.0f, 0.0f}, {0.1f, 0.1f, 0.1f}));
+  auto checker = *RobotChecker::Create(robot, nullptr, std::make_shared<SceneSphereChecker>(far), CheckerConfig{});
+  const double length = checker->JointLengthForTravel(travel_m);
+  ASSERT_TRUE(std::isfinite(length) && length > 0.0);
+  Kinematics k(robot);
+  std::mt19937 rng(31);
+  std::normal_distribution<double> normal;
+  const int n = robot->num_joints();
+  std::vector<double> a(n), dir(n), q(n);
+  double longest = 0.0;
+  for (int m = 0; m < steps; ++m) {
+    double norm = 0.0;
+    for (int j = 0; j < n; ++j) {
+      a[j] = std::uniform_real_distribution<double>(robot->joints()[j].lower, robot->joints()[j].upper)(rng);
+      dir[j] = normal(rng);
+      norm += dir[j] * dir[j];
+    }
+    // Mostly random directions; every fifth one along a single joint, the worst case for the bound.
+    if (m % 5 == 4) {
+      std::fill(dir.begin(), dir.end(), 0.0);
+      dir[m / 5 % n] = 1.0;
+      norm = 1.0;
+    }
+    norm = std::sqrt(norm);
+    std::vector<double> path(robot->spheres().size(), 0.0);
+    std::vector<Eigen::Vector3d> last(robot->spheres().size());
+    constexpr int kSteps = 400;
+    for (int t = 0; t <= kSteps; ++t) {
+      for (int j = 0; j < n; ++j) q[j] = a[j] + dir[j] / norm * length * t / kSteps;
+      k.Update(q.data());
+      for (size_t i = 0; i < path.size(); ++i) {
+        const Eigen::Vector3d p = k.sphere_center(static_cast<int>(i));
+        if (t > 0) path[i] += (p - last[i]).norm();
+        last[i] = p;
+      }
+    }
+    for (size_t i = 0; i < path.size(); ++i) {
+      ASSERT_LE(path[i], travel_m * (1 + 1e-9)) << "step " << m << " sphere " << i;
+      longest = std::max(longest, path[i]);
+    }
+  }
+  EXPECT_GT(longest, 0.25 * travel_m) << "the range is far shorter than the travel needs";
+}
+
+TEST(RobotChecker, TheDefaultRangeMovesNoSphereFartherThanItsTravel) {
+  auto arm = RobotModel::FromUrdf(kReachingArm);
+  ASSERT_TRUE(arm.has_value());
+  ExpectJointLengthBoundsTravel(*(*arm)->WithFittedSpheres(6, nullptr), 0.5, 200);
+  auto drone = RobotModel::FreeSphere(0.1, Eigen::Vector3d(-2, -2, -2), Eigen::Vector3d(2, 2, 2));
+  ExpectJointLengthBoundsTravel(drone, 0.5, 50);
+  for (const char* urdf : {"robots/franka_panda/vamp/panda_spherized.urdf", "robots/fetch/fetch_spherized.urdf",
+                           "robots/baxter/baxter_spherized.urdf"}) {
+    CLEARANCE_REQUIRE_SHARED(urdf);
+    SCOPED_TRACE(urdf);
+    ExpectJointLengthBoundsTravel(*RobotModel::FromUrdfFile(testing::SharedDir() + "/" + urdf), 0.5, 60);
+  }
+}
+
 // A probe on an x-y gantry over a post at the origin: the probe's sphere against the post's
 // (links two joints apart) is the only self-collision pair, and straight motions across the
 // gantry pass through the post from states where the two are far apart.

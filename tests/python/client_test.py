@@ -149,12 +149,11 @@ class LiveDaemon(unittest.TestCase):
             self.assertEqual(t["first_invalid_index"], -1)
             m = self.client.check_motions("py_drone", [[0, 0, 0.8]], [[0, 0, 1.5]], unknown="free")
             self.assertEqual(list(m["valid"]), [0])  # straight through the plate
-            # A goal 1 cm into the plate's underside: refused, and escaped when asked.
+            # A goal 1 cm into the plate's underside: refused when escapes are off, escaped by default.
             touching = [0, 0, 1.01]
-            r = self.client.plan("py_drone", [0, 0, 0.8], touching, time_s=5.0, unknown="free")
+            r = self.client.plan("py_drone", [0, 0, 0.8], touching, time_s=5.0, unknown="free", escape_endpoints=False)
             self.assertEqual(r["error_code"], "GOAL_IN_COLLISION")
-            r = self.client.plan("py_drone", [0, 0, 0.8], touching, time_s=5.0, unknown="free", escape_endpoints=True,
-                                 planner_range=0.5)
+            r = self.client.plan("py_drone", [0, 0, 0.8], touching, time_s=5.0, unknown="free", planner_range=0.5)
             self.assertEqual(r["error_code"], "SUCCESS", r["message"])
             self.assertEqual(list(map(float, r["waypoints"][-1])), touching)
             self.assertGreaterEqual(r["goal_escape_waypoints"], 1)

@@ -228,14 +228,16 @@ TEST_F(PlanningServiceTest, MoveItCodesForStatesInCollision) {
   EXPECT_EQ(r.error_code(), v1::PLAN_ERROR_CODE_START_STATE_IN_COLLISION);
 }
 
-// A start 1 cm inside the wall's face (by the map, which holds the exact wall) is refused, and with
-// escape_endpoints left: the trajectory starts at it and never comes closer to the wall.
-TEST_F(PlanningServiceTest, EscapesAStartInsideTheWallWhenAsked) {
+// A start 1 cm inside the wall's face (by the map, which holds the exact wall) is refused when
+// escape_endpoints is false, and by default left: the trajectory starts at it and never comes
+// closer to the wall.
+TEST_F(PlanningServiceTest, EscapesAStartInsideTheWallUnlessTurnedOff) {
   v1::MotionPlanRequest r = DroneRequest("RRTConnect+chomp", {-0.19, 0.0, 0.0}, {1.0, 0.0, 0.0});
   v1::MotionPlanResponse response;
+  r.set_escape_endpoints(false);
   ASSERT_TRUE(client().Plan(r, &response).ok());
   EXPECT_EQ(response.error_code(), v1::PLAN_ERROR_CODE_START_STATE_IN_COLLISION);
-  r.set_escape_endpoints(true);
+  r.clear_escape_endpoints();  // absent: on
   r.set_escape_max_depth_m(0.005);
   ASSERT_TRUE(client().Plan(r, &response).ok());
   EXPECT_EQ(response.error_code(), v1::PLAN_ERROR_CODE_START_STATE_IN_COLLISION);

@@ -20,6 +20,13 @@ enum class PlanCode {
 };
 const char* PlanCodeName(PlanCode code);
 
+/// The default range: the longest joint-space edge along which no sphere moves more than
+/// kDefaultEdgeTravelM by the checker's lever arms. OMPL's own default (a fifth of the joint
+/// space's extent, 2.6 rad for a 7-joint arm) makes edges that sweep a metre; in cluttered cells
+/// (a cage, a shelf) almost every such extension fails and the trees stop growing.
+inline constexpr double kDefaultEdgeTravelM = 0.5;
+double DefaultRange(const RobotChecker& checker);
+
 /// One planning query in joint space.
 struct PlanRequest {
   std::vector<double> start;              // num_joints values
@@ -27,17 +34,19 @@ struct PlanRequest {
   std::string planner{"RRTConnect"};      // RRTConnect | RRTstar | PRM | LazyPRM | BITstar | KPIECE1
   double time_limit_s{1.0};               // planning budget; > 0
   double range{0.0};                      // the planner's longest edge in joint space (OMPL's
-                                          // "range", Euclidean); 0: OMPL's default (a fifth of the
-                                          // space's extent); ignored by planners without one
+                                          // "range", Euclidean); 0: DefaultRange(checker), along
+                                          // which no sphere moves more than kDefaultEdgeTravelM;
+                                          // ignored by planners without one
   bool simplify{true};                    // shortcut and smooth the path (within the budget left)
   bool smooth{true};                      // simplify ends with OMPL's B-spline smoothing (a pipeline
                                           // that optimises with chomp next shortcuts only)
   bool certified_motions{false};          // certify edges (needs clearances) instead of discrete checks
   double velocity_scale{1.0};             // of the URDF joint velocity limits, for the timing; (0, 1]
   // A start or goal that only the environment refuses (within the margin, or up to
-  // escape.max_depth_m inside an obstacle by the map) is left along RobotChecker::Escape's path
-  // instead of being refused; the search runs from and to the escapes' ends.
-  bool escape_endpoints{false};
+  // escape.max_depth_m inside an obstacle by the map: a pick pose on a perceived map) is left
+  // along RobotChecker::Escape's path instead of being refused; the search runs from and to the
+  // escapes' ends. Needs gradients: with a checker that has none, such an endpoint is refused.
+  bool escape_endpoints{true};
   RobotChecker::EscapeOptions escape;
   // More clearance than the checker's margin, where the scene leaves room for it: the search first
   // asks every sphere to clear preferred_margin_m, for preferred_fraction of the budget, then goes
@@ -61,6 +70,7 @@ struct PlanResult {
   double simplify_ms{0.0};                      // simplification
   double total_ms{0.0};
   size_t state_checks{0};                       // states checked (validity and motion)
+  double range{0.0};                            // the planner's range it ran with (0: none)
   double path_length{0.0};                      // Σ of joint-space segment lengths (rad, m)
   // Waypoints of the start's and the goal's escapes besides the searched path's ends: waypoints
   // [0, start_escape] lead from the start out, [size − 1 − goal_escape, size − 1] back to the goal.

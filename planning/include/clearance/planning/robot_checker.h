@@ -144,6 +144,9 @@ class RobotChecker {
   Expected<std::shared_ptr<const RobotChecker>> WithMargin(float margin_m) const;
   /// Upper bound on how fast sphere i moves per unit of joint j (its lever arm), metres per rad or m.
   double lever_arm(int sphere, int joint) const { return lever_[sphere * model_->num_joints() + joint]; }
+  /// The longest joint-space step (Euclidean, the norm OMPL's planners measure edges in) along
+  /// which, by the lever arms, no sphere moves farther than travel_m (+∞ when no joint moves one).
+  double JointLengthForTravel(double travel_m) const;
 
  private:
   RobotChecker() = default;
