@@ -182,7 +182,6 @@ class RaycastTsdfIntegrator final : public TsdfIntegrator {
 
   Expected<IntegrationReport> Integrate(const Transform& T_W_S, TsdfLayer* layer,
                                         std::chrono::steady_clock::time_point t0, IntegrationReport* report) {
-    ApplyDecay(layer, report);
     // A pixel without a return has no measured depth for its weight: use the clearing distance.
     const WeightModel& weights = weights_;
     for (Ray& ray : rays_) {
@@ -198,7 +197,14 @@ class RaycastTsdfIntegrator final : public TsdfIntegrator {
     }
     report->rays_cast = rays_.size();
 
-    AllocateBlocks(origin, layer);
+    // The blocks the rays cross, counted before anything changes: a scan over the budget is
+    // refused with the layer as it was (the estimate is only an estimate).
+    if (!SelectBlocks(origin, *layer)) {
+      return ResourceExhausted("the scan's rays cross more than tsdf.max_blocks_per_scan = " +
+                               std::to_string(config_.max_blocks_per_scan) + " blocks");
+    }
+    ApplyDecay(layer, report);
+    TakeBlocks(layer);
     FuseRays(origin, layer, weights, report);
 
     for (const Slot& slot : slots_) {
@@ -228,26 +234,32 @@ class RaycastTsdfIntegrator final : public TsdfIntegrator {
     *end = ray.point_W + dir * tau;
   }
 
-  void AllocateBlocks(const Vec3f& origin, TsdfLayer* layer) {
+  // The blocks the rays' segments cross, by index (the layer is only read); false as soon as they
+  // are more than the budget.
+  bool SelectBlocks(const Vec3f& origin, const TsdfLayer& layer) {
     slots_.clear();
     slot_of_.clear();
-    const float inv_block = layer->inv_block_size();
+    const float inv_block = layer.inv_block_size();
+    const size_t budget = static_cast<size_t>(config_.max_blocks_per_scan);
+    bool within = true;
     for (const Ray& ray : rays_) {
       Vec3f start, end;
       Segment(origin, ray, &start, &end);
       CastRay(start, end, inv_block, [&](const GlobalVoxelIndex& g) {
         const BlockIndex b{g.x, g.y, g.z};
         if (slot_of_.contains(b)) return true;
-        bool created = false;
-        TsdfBlock* block = layer->AllocateBlock(b, &created);
+        if (slots_.size() == budget) return within = false;
         slot_of_.emplace(b, slots_.size());
-        slots_.emplace_back();
-        slots_.back().block = block;
-        slots_.back().index = b;
-        slots_.back().created = created;
+        slots_.push_back({nullptr, b, false});
         return true;
       });
+      if (!within) return false;
     }
+    return true;
+  }
+
+  void TakeBlocks(TsdfLayer* layer) {
+    for (Slot& slot : slots_) slot.block = layer->AllocateBlock(slot.index, &slot.created);
   }
 
   void FuseRays(const Vec3f& origin, TsdfLayer* layer, const WeightModel& weights, IntegrationReport* report) {

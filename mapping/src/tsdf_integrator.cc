@@ -126,7 +126,9 @@ double EstimateCloudScanBlocks(const PointCloud& cloud, const TsdfConfig& config
     const float range = p.norm();
     const float reach = Reach(range, config);
     if (!(reach > 0.0f)) continue;
-    rays += 3.0 * reach / block + 1.0;  // a ray crosses at most 3 blocks per block length
+    // A segment of length L crosses each grid plane once: at most 1 + Σ_axis (|Δ_axis| / b + 1)
+    // <= 4 + √3 L / b blocks.
+    rays += 4.0 + std::sqrt(3.0) * reach / block;
     // The ray's far end (any direction when the point gives none), and τ around it.
     const bool direction = std::isfinite(range) && range > 0.0f;
     const Eigen::Vector3d end = direction ? Eigen::Vector3d(p.cast<double>() * (reach / range)) : Eigen::Vector3d::Zero();

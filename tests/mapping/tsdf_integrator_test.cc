@@ -352,6 +352,61 @@ TEST(ProjectiveTsdfIntegrator, NeverFusesMoreBlocksThanTheBudget) {
   EXPECT_GE(refused_by_count, 1);
 }
 
+// The ray-casting integrators count the blocks their rays cross before they change anything: a
+// cloud of short rays from a sensor just off a block corner (each crosses up to four blocks in
+// less than a block's length) either stays within a budget at its estimate or is refused with
+// the layer as it was (no decay, no block).
+TEST(RaycastTsdfIntegrator, NeverFusesMoreBlocksThanTheBudget) {
+  for (const TsdfIntegratorType type : {TsdfIntegratorType::kSimple, TsdfIntegratorType::kMerged, TsdfIntegratorType::kFast}) {
+    for (const int rays : {1, 3, 12}) {
+      SCOPED_TRACE(::testing::Message() << TsdfIntegratorTypeName(type) << ", " << rays << " rays");
+      TsdfConfig config;
+      config.truncation_m = 0.1f;
+      config.dropoff_epsilon_m = 0.05f;
+      config.decay_factor = 0.5f;
+      config.min_ray_length_m = 0.01f;
+      PointCloud cloud;
+      for (int i = 0; i < rays; ++i) {
+        const float a = 0.5f * static_cast<float>(i);
+        cloud.points_S.push_back(0.02f * Vec3f(1.0f + std::cos(a), 1.0f + std::sin(a), 1.0f + 0.3f * a).normalized());
+      }
+      Transform T = Transform::Identity();
+      T.translation() = Vec3f(-0.001f, -0.002f, -0.0015f);  // just below the corner of block (0, 0, 0)
+      TsdfConfig budget = config;
+      budget.max_blocks_per_scan = static_cast<int64_t>(std::ceil(EstimateCloudScanBlocks(cloud, config, 0.05f)));
+      auto made = TsdfIntegrator::Create(type, budget);
+      ASSERT_TRUE(made.has_value()) << made.error().ToString();
+      auto integrator = std::move(*made);
+      // A layer that already holds the same scan from farther back (without the budget).
+      TsdfLayer layer(0.05f);
+      Transform back = T;
+      back.translation() -= Vec3f(0.3f, 0.3f, 0.3f);
+      auto unbounded = std::move(*TsdfIntegrator::Create(type, config));
+      ASSERT_TRUE(unbounded->IntegratePoints(cloud, back, &layer).has_value());
+      const TsdfLayer before = layer.ShareBlocks();
+      auto report = integrator->IntegratePoints(cloud, T, &layer);
+      if (report.has_value()) {
+        EXPECT_LE(static_cast<int64_t>(report->touched_blocks.size()), budget.max_blocks_per_scan);
+        int64_t blocks = 0;
+        layer.ForEachBlock([&](const BlockIndex& b, const TsdfBlock&) { blocks += before.GetBlock(b) == nullptr; });
+        EXPECT_LE(blocks, budget.max_blocks_per_scan);
+        continue;
+      }
+      ASSERT_EQ(report.error().code(), StatusCode::kResourceExhausted) << report.error().ToString();
+      EXPECT_NE(report.error().message().find("max_blocks_per_scan"), std::string::npos);
+      ASSERT_EQ(layer.num_blocks(), before.num_blocks());
+      before.ForEachBlock([&](const BlockIndex& b, const TsdfBlock& block) {
+        const TsdfBlock* now = layer.GetBlock(b);
+        ASSERT_NE(now, nullptr);
+        for (int i = 0; i < kVoxelsPerBlock; ++i) {
+          ASSERT_EQ(now->voxels[i].weight, block.voxels[i].weight);
+          ASSERT_EQ(now->voxels[i].distance_m, block.voxels[i].distance_m);
+        }
+      });
+    }
+  }
+}
+
 TEST(TsdfConfig, EachInvalidFieldIsNamed) {
   struct Case {
     const char* field;
