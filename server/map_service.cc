@@ -505,8 +505,10 @@ grpc::Status MapServiceImpl::GetMesh(grpc::ServerContext* context, const v1::Get
                                      grpc::ServerWriter<v1::MeshChunk>* writer) {
   return Serve(context, "GetMesh", [&]() -> Status {
     CLEARANCE_ASSIGN_OR_RETURN(auto snapshot, Pin(request->min_map_version()));
+    const Deadline deadline = CallDeadline(context);
     TsdfMesher mesher(core_->config().mesher);
-    mesher.Rebuild(*snapshot->tsdf);
+    CLEARANCE_RETURN_IF_ERROR(mesher.Rebuild(*snapshot->tsdf, deadline));
+    CLEARANCE_RETURN_IF_ERROR(deadline.Check("GetMesh"));
     const TriangleMesh mesh = mesher.Extract();
     const size_t per_chunk = request->max_vertices_per_chunk() == 0 ? 65536 : request->max_vertices_per_chunk();
     const size_t nv = mesh.vertices.size(), nt = mesh.triangles.size();
@@ -531,6 +533,7 @@ grpc::Status MapServiceImpl::GetMesh(grpc::ServerContext* context, const v1::Get
           std::memcpy(tri->data() + i * sizeof(idx), idx, sizeof(idx));
         }
       }
+      CLEARANCE_RETURN_IF_ERROR(deadline.Check("GetMesh"));
       if (!writer->Write(chunk)) return Status(StatusCode::kCancelled, "the client stopped reading");
     } while (v < nv || t < nt);
     return Status::Ok();

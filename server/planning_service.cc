@@ -577,8 +577,11 @@ grpc::Status PlanningServiceImpl::CheckTrajectory(grpc::ServerContext* context, 
     }
     if (scratch->expired || deadline.Expired()) return deadline.Check("CheckTrajectory");
     if (reply->valid()) reply->set_first_invalid_verdict(v1::STATE_VERDICT_VALID);
-    reply->set_min_clearance_m(
-        planning::MinClearanceAlongPath(*b.checker, Unpack(q, static_cast<int>(n)), b.checker->config().motion_resolution));
+    CLEARANCE_ASSIGN_OR_RETURN(const float least,
+                               planning::MinClearanceAlongPath(*b.checker, Unpack(q, static_cast<int>(n)),
+                                                               b.checker->config().motion_resolution, deadline,
+                                                               "CheckTrajectory"));
+    reply->set_min_clearance_m(least);
     reply->set_map_version(b.map_version);
     return Status::Ok();
   });
@@ -663,8 +666,11 @@ grpc::Status PlanningServiceImpl::Plan(grpc::ServerContext* context, const v1::M
       reply->set_goal_escape_waypoints(static_cast<uint32_t>(r.goal_escape));
       reply->set_detoured_segments(static_cast<uint32_t>(r.detoured_segments));
       reply->set_margin_m(r.margin_m);
-      reply->set_min_clearance_m(
-          planning::MinClearanceAlongPath(*b.checker, r.waypoints, b.checker->config().motion_resolution));
+      CLEARANCE_ASSIGN_OR_RETURN(const float least,
+                                 planning::MinClearanceAlongPath(*b.checker, r.waypoints,
+                                                                 b.checker->config().motion_resolution, plan.deadline,
+                                                                 "Plan"));
+      reply->set_min_clearance_m(least);
     }
     auto stage = [&](const char* name, double ms) {
       v1::StageTiming* t = reply->add_stages();

@@ -8,6 +8,7 @@
 #include "clearance/mapping/mesher.h"
 
 #include <array>
+#include <atomic>
 #include <cmath>
 #include <string>
 
@@ -250,11 +251,22 @@ void TsdfMesher::Update(const TsdfLayer& layer, const BlockSet& touched, const B
   }
 }
 
-void TsdfMesher::Rebuild(const TsdfLayer& layer) {
+Status TsdfMesher::Rebuild(const TsdfLayer& layer, const Deadline& deadline) {
   meshes_.clear();
-  BlockSet all;
-  for (const BlockIndex& b : layer.BlockIndices()) all.insert(b);
-  Update(layer, all);
+  const std::vector<BlockIndex> work = layer.BlockIndices();
+  std::vector<BlockMesh> results(work.size());
+  std::atomic<bool> stopped{false};
+  internal::ParallelFor(work.size(), config_.threads, [&](size_t begin, size_t end, int) {
+    for (size_t i = begin; i < end && !stopped.load(std::memory_order_relaxed); ++i) {
+      if (i % 16 == 0 && deadline.Expired()) stopped = true;
+      results[i] = MeshBlock(layer, work[i]);
+    }
+  });
+  if (stopped) return deadline.Check("meshing");
+  for (size_t i = 0; i < work.size(); ++i) {
+    if (!results[i].triangles.empty()) meshes_[work[i]] = std::move(results[i]);
+  }
+  return Status::Ok();
 }
 
 TriangleMesh TsdfMesher::Extract() const {

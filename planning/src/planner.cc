@@ -207,9 +207,13 @@ std::vector<double> TimeParameterize(const RobotModel& model, const std::vector<
   return times;
 }
 
-StateReport LeastClearanceAlongPath(const RobotChecker& checker, const std::vector<std::vector<double>>& waypoints,
-                                    double step, std::vector<double>* at) {
+namespace {
+// LeastClearanceAlongPath's walk; with a deadline, stops (setting *expired) once it passes, looking
+// every 64 states.
+StateReport WalkPath(const RobotChecker& checker, const std::vector<std::vector<double>>& waypoints, double step,
+                     std::vector<double>* at, const Deadline* deadline, bool* expired) {
   auto scratch = checker.NewScratch();
+  size_t checked = 0;
   const int n = checker.model().num_joints();
   StateReport least;
   least.min_clearance_m = std::numeric_limits<float>::infinity();
@@ -220,6 +224,10 @@ StateReport LeastClearanceAlongPath(const RobotChecker& checker, const std::vect
     const int steps = std::max(1, static_cast<int>(std::ceil(longest / step)));
     for (int s = 0; s <= steps; ++s) {
       for (int j = 0; j < n; ++j) q[j] = waypoints[i - 1][j] + (waypoints[i][j] - waypoints[i - 1][j]) * s / steps;
+      if (deadline != nullptr && ++checked % 64 == 0 && deadline->Expired()) {
+        *expired = true;
+        return least;
+      }
       const StateReport r = checker.CheckState(q.data(), scratch.get());
       if (r.min_clearance_m < least.min_clearance_m) {
         least = r;
@@ -229,9 +237,23 @@ StateReport LeastClearanceAlongPath(const RobotChecker& checker, const std::vect
   }
   return least;
 }
+}  // namespace
+
+StateReport LeastClearanceAlongPath(const RobotChecker& checker, const std::vector<std::vector<double>>& waypoints,
+                                    double step, std::vector<double>* at) {
+  return WalkPath(checker, waypoints, step, at, nullptr, nullptr);
+}
 
 float MinClearanceAlongPath(const RobotChecker& checker, const std::vector<std::vector<double>>& waypoints, double step) {
   return LeastClearanceAlongPath(checker, waypoints, step).min_clearance_m;
+}
+
+Expected<float> MinClearanceAlongPath(const RobotChecker& checker, const std::vector<std::vector<double>>& waypoints,
+                                      double step, const Deadline& deadline, const std::string& what) {
+  bool expired = false;
+  const StateReport least = WalkPath(checker, waypoints, step, nullptr, &deadline, &expired);
+  if (expired) return deadline.Check(what);
+  return least.min_clearance_m;
 }
 
 bool EndpointJointsValid(const RobotModel& model, const PlanRequest& request, PlanResult* result) {

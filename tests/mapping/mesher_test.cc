@@ -27,7 +27,7 @@ struct SphereMap {
     testing::IntegrateViews(scene, testing::SmallCamera(), testing::SphereOfViews({0.1f, -0.05f, 0.02f}, 1.8f, 24),
                             integrator->get(), &layer);
     TsdfMesher mesher;
-    mesher.Rebuild(layer);
+    EXPECT_TRUE(mesher.Rebuild(layer).ok());
     mesh = mesher.Extract();
   }
 };
@@ -96,11 +96,27 @@ TEST(Mesher, IncrementalUpdateEqualsRebuild) {
     incremental.Update(layer, r->touched_blocks, r->removed_blocks);
   }
   TsdfMesher full;
-  full.Rebuild(layer);
+  ASSERT_TRUE(full.Rebuild(layer).ok());
   const TriangleMesh a = incremental.Extract(), b = full.Extract();
   EXPECT_EQ(a.vertices.size(), b.vertices.size());
   EXPECT_EQ(a.triangles.size(), b.triangles.size());
   EXPECT_GT(a.triangles.size(), 100u);
+}
+
+// A rebuild past the caller's deadline stops with its status and keeps no partial mesh.
+TEST(Mesher, RebuildStopsAtTheDeadline) {
+  const SphereMap& s = Sphere();
+  TsdfMesher mesher;
+  const Status late = mesher.Rebuild(s.layer, Deadline::In(0.0));
+  EXPECT_EQ(late.code(), StatusCode::kDeadlineExceeded) << late.ToString();
+  EXPECT_NE(late.message().find("meshing"), std::string::npos) << late.message();
+  EXPECT_EQ(mesher.num_mesh_blocks(), 0u);
+  bool cancel = true;
+  const Status cancelled = mesher.Rebuild(s.layer, Deadline::At(Deadline::Clock::time_point::max(), [&] { return cancel; }));
+  EXPECT_EQ(cancelled.code(), StatusCode::kCancelled) << cancelled.ToString();
+  cancel = false;
+  ASSERT_TRUE(mesher.Rebuild(s.layer, Deadline::At(Deadline::Clock::time_point::max(), [&] { return cancel; })).ok());
+  EXPECT_EQ(mesher.Extract().triangles.size(), s.mesh.triangles.size());
 }
 
 TEST(Ply, WrittenMeshReadsBackIdentical) {

@@ -77,6 +77,24 @@ TEST(Plan, FreeSphereGoesAroundAWallWithEveryPlanner) {
   EXPECT_GT(MinClearanceAlongPath(*checker, c.waypoints, 1e-4), 0.0);
 }
 
+// The path walk behind CheckTrajectory's and Plan's min_clearance_m stops at the caller's deadline
+// with its status; without one it reads every state.
+TEST(MinClearanceAlongPath, StopsAtTheDeadline) {
+  Scene scene;
+  scene.Add(Primitive::Sphere({0.0f, 0.0f, 0.0f}, 0.5f));
+  auto drone = RobotModel::FreeSphere(0.1, Eigen::Vector3d(-2, -2, -2), Eigen::Vector3d(2, 2, 2));
+  auto checker = *RobotChecker::Create(drone, nullptr, std::make_shared<SceneSphereChecker>(scene), CheckerConfig{});
+  const std::vector<std::vector<double>> path = {{-1.5, 1.0, 0.0}, {1.5, 1.0, 0.0}};
+  const Expected<float> late = MinClearanceAlongPath(*checker, path, 1e-7, Deadline::In(0.01), "the walk");
+  ASSERT_FALSE(late.has_value());  // 3e7 states: seconds of work
+  EXPECT_EQ(late.error().code(), StatusCode::kDeadlineExceeded);
+  EXPECT_NE(late.error().message().find("the walk"), std::string::npos) << late.error().message();
+  const Expected<float> whole = MinClearanceAlongPath(*checker, path, 1e-3, Deadline::In(60.0), "the walk");
+  ASSERT_TRUE(whole.has_value()) << whole.error().ToString();
+  EXPECT_FLOAT_EQ(*whole, MinClearanceAlongPath(*checker, path, 1e-3));
+  EXPECT_NEAR(*whole, 0.4f, 1e-3f);  // at x = 0: 1 m from the centre, 0.5 + 0.1 of radii
+}
+
 TEST(Plan, RefusesBadQueriesWithMoveItCodes) {
   Scene scene;
   scene.Add(Primitive::Sphere({0.0f, 0.0f, 0.0f}, 0.5f));

@@ -3,6 +3,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "clearance/mapping/deadline.h"
 #include "clearance/mapping/layer.h"
 #include "clearance/mapping/status.h"
 #include "clearance/mapping/triangle_mesh.h"
@@ -27,8 +28,9 @@ class TsdfMesher {
 
   /// Re-meshes every block whose cubes read a touched block, and drops removed blocks' meshes.
   void Update(const TsdfLayer& layer, const BlockSet& touched, const BlockSet& removed = {});
-  /// Re-meshes the whole layer from scratch.
-  void Rebuild(const TsdfLayer& layer);
+  /// Re-meshes the whole layer from scratch; stops with the deadline's status (no mesh kept) when
+  /// it passes first, looking every 16 blocks.
+  Status Rebuild(const TsdfLayer& layer, const Deadline& deadline = Deadline::Never());
   /// The whole mesh: seam vertices shared, per-vertex normals (unit TSDF gradient).
   TriangleMesh Extract() const;
 

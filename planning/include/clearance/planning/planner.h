@@ -116,6 +116,10 @@ bool ResolveEnds(const RobotChecker& checker, const PlanRequest& request, RobotC
 /// The smallest environment clearance of any sphere along the path, its segments interpolated every
 /// `step` (∞-norm, rad or m) — with an exact environment, the ground-truth check of a returned path.
 float MinClearanceAlongPath(const RobotChecker& checker, const std::vector<std::vector<double>>& waypoints, double step);
+/// The same within the caller's deadline (looked at every 64 states): its status, naming `what`,
+/// when it passes first (DEADLINE_EXCEEDED, or CANCELLED).
+Expected<float> MinClearanceAlongPath(const RobotChecker& checker, const std::vector<std::vector<double>>& waypoints,
+                                      double step, const Deadline& deadline, const std::string& what);
 /// The same walk: the report of the (first) state with that clearance, and the state in `at` when
 /// given (min_clearance_m is +∞ and `at` untouched for fewer than two waypoints).
 StateReport LeastClearanceAlongPath(const RobotChecker& checker, const std::vector<std::vector<double>>& waypoints,
