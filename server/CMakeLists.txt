@@ -1,5 +1,6 @@
 # Everything of the daemon but main(), so that tests can link it.
 add_library(clearance_server STATIC
+  background.cc
   config.cc
   convert.cc
   daemon.cc

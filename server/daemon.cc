@@ -12,6 +12,7 @@
 #include <sstream>
 #include <thread>
 
+#include "background.h"
 #include "map_service.h"
 #include "planning_service.h"
 
@@ -116,6 +117,7 @@ int RunDaemon(const DaemonConfig& config) {
   std::thread autosave;
   if (sc.autosave_s > 0.0) {
     autosave = std::thread([&] {
+      LowerThisThreadsPriority();
       uint64_t saved_version = core->Latest()->version;
       std::unique_lock<std::mutex> lock(mutex);
       while (!stop_cv.wait_for(lock, std::chrono::duration<double>(sc.autosave_s), [&] { return stopping; })) {

@@ -5,6 +5,7 @@
 #include <chrono>
 #include <string>
 
+#include "background.h"
 #include "clearance/mapping/occupancy/octree_checkers.h"
 
 namespace clearance::server {
@@ -272,6 +273,7 @@ void MapCore::IntegrateScans(std::vector<ScanCommand> scans) {
 }
 
 void MapCore::Loop() {
+  LowerThisThreadsPriority();  // the queries come first (background.h)
   while (true) {
     std::vector<ScanCommand> scans;
     std::optional<Control> control;

@@ -506,10 +506,14 @@ grpc::Status MapServiceImpl::GetMesh(grpc::ServerContext* context, const v1::Get
   return Serve(context, "GetMesh", [&]() -> Status {
     CLEARANCE_ASSIGN_OR_RETURN(auto snapshot, Pin(request->min_map_version()));
     const Deadline deadline = CallDeadline(context);
-    TsdfMesher mesher(core_->config().mesher);
-    CLEARANCE_RETURN_IF_ERROR(mesher.Rebuild(*snapshot->tsdf, deadline));
-    CLEARANCE_RETURN_IF_ERROR(deadline.Check("GetMesh"));
-    const TriangleMesh mesh = mesher.Extract();
+    TriangleMesh mesh;
+    CLEARANCE_RETURN_IF_ERROR(RunInBackground([&]() -> Status {
+      TsdfMesher mesher(core_->config().mesher);
+      CLEARANCE_RETURN_IF_ERROR(mesher.Rebuild(*snapshot->tsdf, deadline));
+      CLEARANCE_RETURN_IF_ERROR(deadline.Check("GetMesh"));
+      mesh = mesher.Extract();
+      return Status::Ok();
+    }));
     const size_t per_chunk = request->max_vertices_per_chunk() == 0 ? 65536 : request->max_vertices_per_chunk();
     const size_t nv = mesh.vertices.size(), nt = mesh.triangles.size();
     size_t v = 0, t = 0;
@@ -546,7 +550,7 @@ grpc::Status MapServiceImpl::SaveMap(grpc::ServerContext* context, const v1::Sav
     CLEARANCE_ASSIGN_OR_RETURN(std::string path, ResolveMapPath(config_.map_directory, request->path()));
     std::error_code ec;
     fs::create_directories(fs::path(path).parent_path(), ec);
-    CLEARANCE_ASSIGN_OR_RETURN(io::MapSaveReport report, core_->Save(path));
+    CLEARANCE_ASSIGN_OR_RETURN(io::MapSaveReport report, RunInBackground([&] { return core_->Save(path); }));
     reply->set_map_version(report.map_version);
     reply->set_blocks_written(report.blocks_written);
     reply->set_blocks_deleted(report.blocks_deleted);

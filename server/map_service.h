@@ -4,6 +4,7 @@
 #include <memory>
 #include <string>
 
+#include "background.h"
 #include "clearance/mapping/deadline.h"
 #include "clearance/v1/map_service.grpc.pb.h"
 #include "config.h"
@@ -78,6 +79,14 @@ grpc::Status ServeRequest(grpc::ServerContext* context, const std::string& auth_
     std::fprintf(stderr, "clearanced: %s failed: %s\n", rpc, status.ToString().c_str());
   }
   return ToGrpcStatus(status);
+}
+
+/// ServeRequest for handlers whose work takes milliseconds to seconds (planning, optimisation):
+/// the body runs at the background priority (RunInBackground), so that it yields the cores to
+/// the queries.
+template <typename F>
+grpc::Status ServeHeavyRequest(grpc::ServerContext* context, const std::string& auth_token, const char* rpc, F&& body) {
+  return ServeRequest(context, auth_token, rpc, [&]() -> Status { return RunInBackground(body); });
 }
 
 /// Constant-time comparison of two secrets (time depends on the lengths only).

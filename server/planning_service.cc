@@ -589,7 +589,7 @@ grpc::Status PlanningServiceImpl::CheckTrajectory(grpc::ServerContext* context, 
 
 grpc::Status PlanningServiceImpl::Plan(grpc::ServerContext* context, const v1::MotionPlanRequest* request,
                                        v1::MotionPlanResponse* reply) {
-  return ServeRequest(context, auth_token_, "Plan", [&]() -> Status {
+  return ServeHeavyRequest(context, auth_token_, "Plan", [&]() -> Status {
     const auto t0 = std::chrono::steady_clock::now();
     CLEARANCE_ASSIGN_OR_RETURN(Bound b, Bind(request->robot_id(), request->options(), "options", /*query_copy=*/true));
     const RobotModel& model = b.checker->model();
@@ -695,7 +695,7 @@ grpc::Status PlanningServiceImpl::Plan(grpc::ServerContext* context, const v1::M
 
 grpc::Status PlanningServiceImpl::Optimize(grpc::ServerContext* context, const v1::OptimizeRequest* request,
                                            v1::OptimizeReply* reply) {
-  return ServeRequest(context, auth_token_, "Optimize", [&]() -> Status {
+  return ServeHeavyRequest(context, auth_token_, "Optimize", [&]() -> Status {
     CLEARANCE_ASSIGN_OR_RETURN(Bound b, Bind(request->robot_id(), request->options(), "options", /*query_copy=*/true));
     if (b.field == nullptr) {
       return InvalidArgument("options.checker: Optimize needs the ESDF (the occupancy map has no distance gradients)");

@@ -41,6 +41,7 @@ target_link_libraries(occupancy_tests PRIVATE clearance_occupancy)
 clearance_test(server_tests
   server/service_fixture.cc
   server/service_test.cc
+  server/background_test.cc
   server/config_test.cc
   server/convert_test.cc
   server/daemon_test.cc

@@ -1,0 +1,56 @@
+#pragma once
+
+#include <exception>
+#include <optional>
+#include <thread>
+#include <type_traits>
+#include <utility>
+
+namespace clearance::server {
+
+/// How much lower than the query threads the daemon runs its heavy work (the mapping thread,
+/// planning, optimisation, saving, meshing), in nice steps: under a full load the scheduler then
+/// gives a CheckSpheres or QueryDistance call the core at once (a nice-10 thread has a tenth of a
+/// nice-0 thread's weight), and the heavy work takes the time the queries leave. Raising one's
+/// own nice value needs no privilege; lowering it back does, so heavy work runs on threads of
+/// its own rather than on the RPC threads that also serve queries.
+inline constexpr int kBackgroundNice = 10;
+
+/// Lowers the calling thread's priority by kBackgroundNice (threads it starts inherit it).
+void LowerThisThreadsPriority();
+
+/// Runs f() on a thread of its own at the background priority and waits for it: for RPC
+/// handlers whose work takes milliseconds to seconds (a thread costs tens of microseconds).
+/// What f throws is rethrown here.
+template <typename F>
+decltype(auto) RunInBackground(F&& f) {
+  using R = decltype(f());
+  std::exception_ptr error;
+  if constexpr (std::is_void_v<R>) {
+    std::thread t([&] {
+      LowerThisThreadsPriority();
+      try {
+        f();
+      } catch (...) {
+        error = std::current_exception();
+      }
+    });
+    t.join();
+    if (error) std::rethrow_exception(error);
+  } else {
+    std::optional<R> out;
+    std::thread t([&] {
+      LowerThisThreadsPriority();
+      try {
+        out.emplace(f());
+      } catch (...) {
+        error = std::current_exception();
+      }
+    });
+    t.join();
+    if (error) std::rethrow_exception(error);
+    return R(std::move(*out));
+  }
+}
+
+}  // namespace clearance::server
