@@ -1,6 +1,7 @@
 #include "clearance/mapping/layer.h"
 
 #include <gtest/gtest.h>
+#include <sys/mman.h>
 
 namespace clearance {
 namespace {
@@ -87,6 +88,44 @@ TEST(BlockPool, ReleasedBlocksComeBackResetToDefaults) {
   std::vector<std::shared_ptr<TsdfBlock>> many;
   for (int i = 0; i < 1500; ++i) many.push_back(pool->Allocate());
   EXPECT_EQ(pool->blocks_in_use(), 1502u);
+}
+
+// A pool left with many free blocks gives their pages back to the system (they are no longer
+// resident), and blocks taken from them again come back as defaults or exact copies.
+TEST(BlockPool, ManyFreeBlocksReturnTheirPagesToTheSystem) {
+  auto pool = BlockPool<TsdfBlock>::Create();
+  std::vector<std::shared_ptr<TsdfBlock>> blocks;
+  for (int i = 0; i < 4000; ++i) {
+    blocks.push_back(pool->Allocate());
+    blocks.back()->voxels[i % kVoxelsPerBlock].weight = 1.0f + static_cast<float>(i);  // touch every page
+  }
+  std::vector<TsdfBlock*> raw;
+  for (const auto& b : blocks) raw.push_back(b.get());
+  blocks.resize(100);  // 3,900 released; 100 in use keep 512 (a slab's worth) free
+  EXPECT_EQ(pool->blocks_in_use(), 100u);
+  EXPECT_GT(pool->blocks_returned(), 3000u);
+  // A block counts as resident when the first whole page inside it is.
+  static_assert(sizeof(TsdfBlock) >= 2 * 4096 - 1 || sizeof(TsdfBlock) % 4096 == 0, "a whole page inside each block");
+  size_t resident = 0;
+  for (size_t i = 100; i < raw.size(); ++i) {
+    const uintptr_t page = (reinterpret_cast<uintptr_t>(raw[i]) + 4095) & ~uintptr_t{4095};
+    unsigned char in_core = 0;
+    ASSERT_EQ(mincore(reinterpret_cast<void*>(page), 4096, &in_core), 0);
+    resident += in_core & 1;
+  }
+  EXPECT_LE(resident, 3900u - pool->blocks_returned());
+  // Taken again: defaults, and copies, whatever the pages held.
+  TsdfBlock source;
+  source.voxels[3].distance_m = -0.25f;
+  for (int i = 0; i < 3900; ++i) {
+    blocks.push_back(i % 2 == 0 ? pool->Allocate() : pool->Copy(source));
+    const TsdfBlock& b = *blocks.back();
+    for (int v = 0; v < kVoxelsPerBlock; ++v) {
+      ASSERT_EQ(b.voxels[v].weight, 0.0f) << "block " << i << " voxel " << v;
+      ASSERT_EQ(b.voxels[v].distance_m, i % 2 == 0 ? 0.0f : source.voxels[v].distance_m);
+    }
+  }
+  EXPECT_EQ(pool->blocks_in_use(), 4000u);
 }
 
 }  // namespace

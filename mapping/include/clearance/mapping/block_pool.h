@@ -3,14 +3,16 @@
 #include <memory>
 #include <mutex>
 #include <new>
+#include <type_traits>
 #include <vector>
 
 namespace clearance {
 
 /// Hands out blocks carved from 2 MiB slabs (advised for transparent huge pages), so that a map
 /// growing by thousands of blocks per frame costs a few page faults instead of one or two per
-/// block, and no general-purpose malloc call. A released block returns to the pool; the pool lives
-/// until its last block is released. Thread-safe (snapshots may release blocks on reader threads).
+/// block, and no general-purpose malloc call. A released block returns to the pool (and, when the
+/// pool holds many free blocks, its pages to the system); the pool lives until its last block is
+/// released. Thread-safe (snapshots may release blocks on reader threads).
 template <typename BlockT>
 class BlockPool : public std::enable_shared_from_this<BlockPool<BlockT>> {
  public:
@@ -26,6 +28,9 @@ class BlockPool : public std::enable_shared_from_this<BlockPool<BlockT>> {
 
   /// Blocks currently handed out.
   size_t blocks_in_use() const;
+  /// Free blocks whose pages went back to the system (MADV_DONTNEED): once the free blocks are
+  /// more than twice max(a slab's worth, an eighth of those in use), down to that number.
+  size_t blocks_returned() const;
 
  private:
   BlockPool() = default;
@@ -38,7 +43,9 @@ class BlockPool : public std::enable_shared_from_this<BlockPool<BlockT>> {
   };
 
   mutable std::mutex mutex_;
-  std::vector<BlockT*> free_;  // constructed blocks waiting for reuse
+  static_assert(std::is_trivially_copyable_v<BlockT>, "returned blocks come back as zeroed pages");
+  std::vector<BlockT*> free_;      // constructed blocks waiting for reuse
+  std::vector<BlockT*> returned_;  // free blocks whose whole pages were returned to the system
   std::vector<void*> slabs_;   // owned memory
   size_t in_use_{0};
 };

@@ -2,22 +2,32 @@
 
 #include <sys/mman.h>
 
+#include <algorithm>
+#include <cstdint>
 #include <cstdlib>
+#include <type_traits>
 
 namespace clearance {
 namespace internal {
 inline constexpr size_t kSlabBytes = size_t{2} << 20;  // one x86-64 huge page
+inline constexpr uintptr_t kPageBytes = 4096;
 }  // namespace internal
 
 template <typename BlockT>
 BlockPool<BlockT>::~BlockPool() {
   for (BlockT* b : free_) b->~BlockT();
+  for (BlockT* b : returned_) b->~BlockT();
   for (void* slab : slabs_) std::free(slab);
 }
 
 template <typename BlockT>
 BlockT* BlockPool<BlockT>::Take() {
   std::lock_guard<std::mutex> lock(mutex_);
+  if (free_.empty() && !returned_.empty()) {
+    // Its pages come back zeroed on first touch; Allocate and Copy overwrite the whole block.
+    free_.push_back(returned_.back());
+    returned_.pop_back();
+  }
   if (free_.empty()) {
     constexpr size_t kPerSlab = internal::kSlabBytes / sizeof(BlockT);
     static_assert(kPerSlab >= 1, "a block must fit in a slab");
@@ -54,6 +64,26 @@ void BlockPool<BlockT>::Release(BlockT* block) {
   std::lock_guard<std::mutex> lock(mutex_);
   free_.push_back(block);
   --in_use_;
+  // When the free blocks are many more than the map may soon want back (a snapshot pinned through
+  // a long save drops its copies at once), the whole pages inside the surplus go back to the
+  // system, down to half the threshold: the daemon's memory follows its map, not its peak.
+  const size_t keep = std::max(internal::kSlabBytes / sizeof(BlockT), in_use_ / 8);
+  if (free_.size() <= 2 * keep) return;
+  while (free_.size() > keep) {
+    BlockT* b = free_.back();
+    free_.pop_back();
+    const uintptr_t begin = reinterpret_cast<uintptr_t>(b), end = begin + sizeof(BlockT);
+    const uintptr_t first = (begin + internal::kPageBytes - 1) & ~(internal::kPageBytes - 1);
+    const uintptr_t last = end & ~(internal::kPageBytes - 1);  // pages shared with a neighbour stay
+    if (last > first) madvise(reinterpret_cast<void*>(first), last - first, MADV_DONTNEED);
+    returned_.push_back(b);
+  }
+}
+
+template <typename BlockT>
+size_t BlockPool<BlockT>::blocks_returned() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return returned_.size();
 }
 
 template <typename BlockT>
