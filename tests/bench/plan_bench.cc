@@ -467,7 +467,7 @@ int RunPlan(int argc, char** argv) {
         AddMapErrors(p, *environments.at("esdf").field, std::hash<std::string>{}(p.family + p.name), &here,
                      args.Has("log") ? &*seen : nullptr);
         for (auto& [region, values] : here) {
-          for (const std::string& key : {region, p.family + "_" + region}) {
+          for (const std::string& key : {std::string("all"), region, p.family + "_" + region}) {
             over_mm[key].insert(over_mm[key].end(), values.begin(), values.end());
           }
           if (args.Has("log")) {
@@ -660,10 +660,15 @@ int RunPlan(int argc, char** argv) {
     json.Add("map_build_ms_median", Median(perceive_ms));
     json.Add("views_stepped_back", views_moved);
     json.Add("points", "observed, 1-4 cm outside the nearest primitive; over = map distance - true distance");
+    if (over_mm.count("all")) {  // the esdf bench's keys, over every point
+      json.Add("sdf_overstatement_p999_cm", 0.1 * Percentile(over_mm["all"], 99.9));
+      json.Add("sdf_overstatement_max_cm", 0.1 * Percentile(over_mm["all"], 100));
+    }
     for (auto& [key, values] : over_mm) {
       json.Add(key + "_n", values.size());
       json.Add(key + "_over_mm_median", Median(values));
       json.Add(key + "_over_mm_p99", Percentile(values, 99));
+      json.Add(key + "_over_mm_p999", Percentile(values, 99.9));
       json.Add(key + "_over_mm_max", Percentile(values, 100));
       json.Add(key + "_under_mm_max", -Percentile(values, 0));
       json.Add(key + "_over_margin_rate",
