@@ -53,6 +53,14 @@ void Vec3ToProto(const Vec3f& v, v1::Vec3* out) {
   out->set_z(v.z());
 }
 
+namespace {
+// Every coordinate finite and within ±max (NaN and ±∞ compare false).
+bool WithinRange(const Vec3f& v, float max_coordinate_m) {
+  return std::abs(v.x()) <= max_coordinate_m && std::abs(v.y()) <= max_coordinate_m &&
+         std::abs(v.z()) <= max_coordinate_m;
+}
+}  // namespace
+
 Status CheckCoordinates(const Vec3f& v, const std::string& field, float max_coordinate_m) {
   for (int a = 0; a < 3; ++a) {
     if (!(std::abs(v[a]) <= max_coordinate_m)) {
@@ -208,8 +216,9 @@ Expected<std::vector<Vec3f>> PointsFromBytes(const std::string& bytes, const std
   std::vector<Vec3f> points(n);
   std::memcpy(static_cast<void*>(points.data()), bytes.data(), bytes.size());
   for (size_t i = 0; i < n; ++i) {
+    if (WithinRange(points[i], max_coordinate_m)) continue;  // the message is built only for a bad one
     if (!points[i].allFinite()) return InvalidArgument(field + ": point " + std::to_string(i) + " is not finite");
-    CLEARANCE_RETURN_IF_ERROR(CheckCoordinates(points[i], field + ": point " + std::to_string(i), max_coordinate_m));
+    return CheckCoordinates(points[i], field + ": point " + std::to_string(i), max_coordinate_m);
   }
   return points;
 }
@@ -229,6 +238,8 @@ Expected<std::vector<Sphere>> SpheresFromBytes(const std::string& bytes, const s
   std::vector<Sphere> spheres(n);
   std::memcpy(static_cast<void*>(spheres.data()), bytes.data(), bytes.size());
   for (size_t i = 0; i < n; ++i) {
+    const float r = spheres[i].w();
+    if (WithinRange(spheres[i].head<3>(), max_coordinate_m) && r >= 0.0f && r <= max_coordinate_m) continue;
     if (!spheres[i].allFinite()) return InvalidArgument(field + ": sphere " + std::to_string(i) + " is not finite");
     if (spheres[i].w() < 0.0f) {
       return InvalidArgument(field + ": sphere " + std::to_string(i) + " has negative radius " + Num(spheres[i].w()));

@@ -309,10 +309,17 @@ grpc::Status MapServiceImpl::QueryDistance(grpc::ServerContext* context, const v
     observed->resize(n);
     std::string* gradients = request->want_gradients() ? reply->mutable_gradients_xyz_f32() : nullptr;
     if (gradients != nullptr) gradients->resize(n * 3 * sizeof(float));
+    // A large batch stops at the caller's deadline (looked at every 16 chunks: ~0.5 ms of work).
+    const Deadline deadline = CallDeadline(context);
+    std::atomic<bool> expired{false};
     SplitWork(n, config_.query_threads, 16384, [&](size_t, size_t begin, size_t end) {
       constexpr size_t kChunk = 1024;  // samples live on the stack, converted chunk by chunk
       DistanceSample samples[kChunk];
       for (size_t c = begin; c < end; c += kChunk) {
+        if ((c - begin) % (16 * kChunk) == 0 && c > begin && (expired || deadline.Expired())) {
+          expired = true;
+          return;
+        }
         const size_t m = std::min(kChunk, end - c);
         snapshot->field->SampleBatch(Span<const Vec3f>(points.data() + c, m), interpolation, Span<DistanceSample>(samples, m));
         for (size_t k = 0; k < m; ++k) {
@@ -328,6 +335,7 @@ grpc::Status MapServiceImpl::QueryDistance(grpc::ServerContext* context, const v
         }
       }
     });
+    if (expired) return deadline.Check("QueryDistance");
     reply->set_map_version(snapshot->version);
     return Status::Ok();
   });
@@ -351,11 +359,18 @@ grpc::Status MapServiceImpl::CheckSpheres(grpc::ServerContext* context, const v1
     clearances->resize(n * sizeof(float));
     std::atomic<uint32_t> free_count{0};
     const float margin = static_cast<float>(request->margin_m());
+    // A large batch stops at the caller's deadline (looked at every 16 chunks: ~0.5 ms of work).
+    const Deadline deadline = CallDeadline(context);
+    std::atomic<bool> expired{false};
     SplitWork(n, config_.query_threads, 16384, [&](size_t, size_t begin, size_t end) {
       constexpr size_t kChunk = 1024;
       SphereCheck checks[kChunk];
       uint32_t count = 0;
       for (size_t c = begin; c < end; c += kChunk) {
+        if ((c - begin) % (16 * kChunk) == 0 && c > begin && (expired || deadline.Expired())) {
+          expired = true;
+          return;
+        }
         const size_t m = std::min(kChunk, end - c);
         clearance::CheckSpheres(*snapshot->field, Span<const Sphere>(spheres.data() + c, m), margin, unknown,
                                 interpolation, Span<SphereCheck>(checks, m), /*gradients=*/false);
@@ -369,6 +384,7 @@ grpc::Status MapServiceImpl::CheckSpheres(grpc::ServerContext* context, const v1
       }
       free_count += count;
     });
+    if (expired) return deadline.Check("CheckSpheres");
     reply->set_free_count(free_count.load());
     reply->set_map_version(snapshot->version);
     return Status::Ok();
