@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # Installs what is missing, builds, and runs the whole test suite with ctest (the fuzz targets'
-# seeds and regression inputs among it), then the snapshot tests under ThreadSanitizer.
+# seeds and regression inputs among it), then the snapshot and server suites (the mapping
+# thread, snapshots, the query and planning threads, the daemon) under ThreadSanitizer.
 # With CLEARANCE_SANITIZERS=1, also: the whole suite under AddressSanitizer + UndefinedBehavior-
-# Sanitizer (a clang-14 build, which then runs every fuzz target for FUZZ_SECONDS, default 15)
-# and the server tests under ThreadSanitizer. On 2 cores those passes take about 35 minutes more
-# (the ASan build 11, its suite 20), so CI does not run them by default.
+# Sanitizer (a clang-14 build, which then runs every fuzz target for FUZZ_SECONDS, default 15).
+# On 2 cores that pass takes about 35 minutes more (the ASan build 11, its suite 22), so CI does
+# not run it by default.
 # Exits non-zero on any failure. Usage: scripts/test.sh [extra ctest args]
 #   CLEARANCE_SKIP_TSAN=1 skips the ThreadSanitizer pass.
 set -euo pipefail
@@ -30,12 +31,8 @@ if [ "${CLEARANCE_SANITIZERS:-0}" = 1 ]; then
 fi
 
 if [ "${CLEARANCE_SKIP_TSAN:-0}" != 1 ]; then
-  targets=(snapshot_tests)
-  tests="SnapshotStore|MapSnapshot"
-  if [ "${CLEARANCE_SANITIZERS:-0}" = 1 ]; then
-    targets+=(server_tests)
-    tests+="|Service|HostileInput|Convert|DaemonConfig|Daemon|PlanningService[A-Za-z]*|OmplAdapter"
-  fi
+  targets=(snapshot_tests server_tests)
+  tests="SnapshotStore|MapSnapshot|Service|HostileInput|Convert|DaemonConfig|Daemon|PlanningService[A-Za-z]*|OmplAdapter|Background"
   echo "== ThreadSanitizer: ${tests} =="
   cmake -S . -B build-tsan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCLEARANCE_TSAN=ON -DCLEARANCE_NATIVE=OFF \
     -DCLEARANCE_BUILD_BENCH=OFF > build-tsan.configure.log 2>&1 || { cat build-tsan.configure.log; exit 1; }

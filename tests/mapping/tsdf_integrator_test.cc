@@ -750,7 +750,9 @@ TEST(Raycasting, ClearingRaysFreeSpaceWhereNothingReturns) {
     }
     const TsdfVoxel near_after = *layer.GetVoxel({0, 0, 28});
     const TsdfVoxel band_after = *layer.GetVoxel({0, 0, 39});
-    EXPECT_FLOAT_EQ(near_after.distance_m, kTruncation);  // free
+    // Free: the weighted mean of truncation distances (within rounding: clang's build lands ~10
+    // ULPs below, GCC's on it).
+    EXPECT_NEAR(near_after.distance_m, kTruncation, 1e-6f);
     EXPECT_GT(near_after.weight, near_before.weight);      // and observed again, three times
     EXPECT_FLOAT_EQ(band_after.distance_m, band_before.distance_m);
     EXPECT_FLOAT_EQ(band_after.weight, band_before.weight);
