@@ -37,6 +37,16 @@ if [ "${CLEARANCE_SKIP_TSAN:-0}" != 1 ]; then
   cmake -S . -B build-tsan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCLEARANCE_TSAN=ON -DCLEARANCE_NATIVE=OFF \
     -DCLEARANCE_BUILD_BENCH=OFF > build-tsan.configure.log 2>&1 || { cat build-tsan.configure.log; exit 1; }
   cmake --build build-tsan -j "${JOBS:-2}" --target "${targets[@]}"
-  (cd build-tsan && TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1" \
+  # Debian's gRPC, protobuf and Abseil are not built with ThreadSanitizer, so their own
+  # synchronisation is invisible to it: the interceptors they call (memmove, ...) are ignored,
+  # and so is the one false race that follows from it (a status message's string that gRPC's
+  # internal thread copies out of an absl::Cord before the completion queue hands it over).
+  # Every access from clearance's own code is still checked.
+  supp="$PWD/build-tsan/tsan.supp"
+  { ldd build-tsan/bin/server_tests build-tsan/bin/snapshot_tests |
+      awk '/libabsl|libgrpc|libgpr|libprotobuf|libupb|libaddress_sorting|libre2|libcares|libssl|libcrypto|libz\./ {print "called_from_lib:" $1}' |
+      sort -u
+    echo "race:CopyCordToString"; } > "$supp"
+  (cd build-tsan && TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 suppressions=$supp" \
      ctest --output-on-failure -j "${JOBS:-2}" -R "^(${tests})\.")
 fi

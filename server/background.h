@@ -10,11 +10,13 @@ namespace clearance::server {
 
 /// How much lower than the query threads the daemon runs its heavy work (the mapping thread,
 /// planning, optimisation, saving, meshing), in nice steps: under a full load the scheduler then
-/// gives a CheckSpheres or QueryDistance call the core at once (a nice-10 thread has a tenth of a
-/// nice-0 thread's weight), and the heavy work takes the time the queries leave. Raising one's
-/// own nice value needs no privilege; lowering it back does, so heavy work runs on threads of
-/// its own rather than on the RPC threads that also serve queries.
-inline constexpr int kBackgroundNice = 10;
+/// gives a CheckSpheres or QueryDistance call the core first (a nice-5 thread has a third of a
+/// nice-0 thread's weight), and the heavy work takes the time the queries leave. Not more: nice
+/// 10 starved the mapping thread to a tenth of a core beside any busy nice-0 process (two
+/// ThreadSanitizer suites side by side missed their 30 s scan deadlines). Raising one's own nice
+/// value needs no privilege; lowering it back does, so heavy work runs on threads of its own
+/// rather than on the RPC threads that also serve queries.
+inline constexpr int kBackgroundNice = 5;
 
 /// Lowers the calling thread's priority by kBackgroundNice (threads it starts inherit it).
 void LowerThisThreadsPriority();
