@@ -222,7 +222,7 @@ planning::StateReport FirstInvalidOnSegment(const RobotChecker& checker, const d
 PlanningServiceImpl::PlanningServiceImpl(MapCore* core, const ServiceConfig& config, std::string auth_token)
     : core_(core), config_(config), auth_token_(std::move(auth_token)) {}
 
-Expected<std::shared_ptr<const LoadedRobot>> PlanningServiceImpl::FindRobot(const std::string& id) const {
+Expected<std::shared_ptr<const ServedRobot>> PlanningServiceImpl::FindRobot(const std::string& id) const {
   if (id.empty()) return InvalidArgument("robot_id is empty (LoadRobot returns one)");
   std::lock_guard<std::mutex> lock(mutex_);
   const auto it = robots_.find(id);
@@ -320,8 +320,7 @@ grpc::Status PlanningServiceImpl::LoadRobot(grpc::ServerContext* context, const 
     if (!request->robot_id().empty() && !ValidRobotId(request->robot_id())) {
       return InvalidArgument("robot_id '" + request->robot_id() + "' must be 1–64 letters, digits, '_', '-' or '.'");
     }
-    std::shared_ptr<const RobotModel> model;
-    std::shared_ptr<const planning::SelfCollision> self;
+    auto robot = std::make_shared<ServedRobot>();
     if (request->has_free_sphere()) {
       if (!request->urdf_xml().empty()) return InvalidArgument("give either urdf_xml or free_sphere, not both");
       const v1::FreeSphereRobot& f = request->free_sphere();
@@ -338,72 +337,32 @@ grpc::Status PlanningServiceImpl::LoadRobot(grpc::ServerContext* context, const 
         return InvalidArgument("free_sphere takes no sphere_yaml or srdf_xml");
       }
       auto sphere = RobotModel::FreeSphere(f.radius_m(), lo, hi);
-      self = planning::SelfCollision::AllPairs(*sphere);
-      model = std::move(sphere);
+      robot->self = planning::SelfCollision::AllPairs(*sphere);
+      robot->model = std::move(sphere);
     } else {
       if (request->urdf_xml().empty()) return InvalidArgument("urdf_xml is empty (or give free_sphere)");
-      Expected<std::shared_ptr<RobotModel>> parsed = RobotModel::FromUrdf(request->urdf_xml());
-      if (!parsed.has_value()) return InvalidArgument("urdf_xml: " + parsed.error().message());
-      std::shared_ptr<RobotModel> m = std::move(*parsed);
-      if (m->links().size() > static_cast<size_t>(config_.max_robot_links)) {
-        return ResourceExhausted("urdf_xml: robot " + m->name() + " has " + std::to_string(m->links().size()) +
-                                 " links, more than service.max_robot_links = " + std::to_string(config_.max_robot_links));
+      planning::RobotSpec spec;
+      spec.urdf_xml = request->urdf_xml();
+      spec.sphere_yaml = request->sphere_yaml();
+      spec.srdf_xml = request->srdf_xml();
+      if (request->fit_spheres_per_shape() != 0) {
+        spec.fit_spheres_per_shape = static_cast<int>(std::min<uint32_t>(request->fit_spheres_per_shape(), 1000));
       }
-      if (!request->sphere_yaml().empty()) {
-        Expected<std::shared_ptr<RobotModel>> with = m->WithSphereYaml(request->sphere_yaml());
-        if (!with.has_value()) return InvalidArgument("sphere_yaml: " + with.error().message());
-        m = std::move(*with);
-      } else if (m->spheres().empty()) {
-        int skipped = 0;
-        const int per_shape = request->fit_spheres_per_shape() == 0
-                                  ? 8
-                                  : static_cast<int>(std::min<uint32_t>(request->fit_spheres_per_shape(), 1000));
-        Expected<std::shared_ptr<RobotModel>> fitted = m->WithFittedSpheres(per_shape, &skipped);
-        if (!fitted.has_value()) return InvalidArgument("urdf_xml: fitting spheres: " + fitted.error().message());
-        m = std::move(*fitted);
-        reply->add_warnings("the URDF has no collision spheres: " + std::to_string(m->spheres().size()) +
-                            " fitted to its boxes, cylinders and spheres");
-        if (skipped > 0) {
-          reply->add_warnings(std::to_string(skipped) + " mesh collision shapes have no spheres (give a sphere_yaml)");
-        }
-      }
-      if (m->spheres().size() > static_cast<size_t>(config_.max_robot_spheres)) {
-        return ResourceExhausted("robot " + m->name() + " has " + std::to_string(m->spheres().size()) +
-                                 " collision spheres, more than service.max_robot_spheres = " +
-                                 std::to_string(config_.max_robot_spheres));
-      }
-      if (m->spheres().empty()) {
-        return InvalidArgument("urdf_xml: robot " + m->name() +
-                               " has no collision spheres (give <collision><sphere> elements, a sphere_yaml, or "
-                               "box/cylinder shapes to fit)");
-      }
-      if (!request->srdf_xml().empty()) {
-        Expected<std::shared_ptr<planning::SelfCollision>> s = planning::SelfCollision::FromSrdf(*m, request->srdf_xml());
-        if (!s.has_value()) return InvalidArgument("srdf_xml: " + s.error().message());
-        self = std::move(*s);
-      } else {
-        constexpr int kSamples = 2000;
-        const Deadline deadline = CallDeadline(context);
-        self = planning::SelfCollision::FromSampling(*m, kSamples, 1, deadline);
-        // Null only when the deadline passed (or the call was cancelled): Check names which.
-        if (self == nullptr) {
-          Status stopped =
-              deadline.Check("LoadRobot (sampling " + std::to_string(kSamples) + " states for the self-collision pairs)");
-          return stopped.ok() ? Internal("self-collision sampling stopped before its deadline") : stopped;
-        }
-        reply->add_warnings("no SRDF: self-collision pairs chosen by sampling " + std::to_string(kSamples) + " states");
-      }
-      model = std::move(m);
+      spec.max_links = static_cast<size_t>(config_.max_robot_links);
+      spec.max_links_name = "service.max_robot_links";
+      spec.max_spheres = static_cast<size_t>(config_.max_robot_spheres);
+      spec.max_spheres_name = "service.max_robot_spheres";
+      CLEARANCE_ASSIGN_OR_RETURN(planning::LoadedRobot loaded, planning::LoadRobot(spec, CallDeadline(context)));
+      static_cast<planning::LoadedRobot&>(*robot) = std::move(loaded);
+      for (const std::string& w : robot->warnings) reply->add_warnings(w);
     }
-    auto robot = std::make_shared<LoadedRobot>();
-    robot->id = request->robot_id().empty() ? model->name() : request->robot_id();
+    const RobotModel& model = *robot->model;
+    robot->id = request->robot_id().empty() ? model.name() : request->robot_id();
     if (!ValidRobotId(robot->id)) {
       std::string id;
-      for (char c : model->name()) id += std::isalnum(static_cast<unsigned char>(c)) ? c : '_';
+      for (char c : model.name()) id += std::isalnum(static_cast<unsigned char>(c)) ? c : '_';
       robot->id = id.empty() ? "robot" : id.substr(0, 64);
     }
-    robot->model = model;
-    robot->self = self;
     {
       std::lock_guard<std::mutex> lock(mutex_);
       if (robots_.count(robot->id) == 0 && robots_.size() >= static_cast<size_t>(config_.max_robots)) {
@@ -413,8 +372,8 @@ grpc::Status PlanningServiceImpl::LoadRobot(grpc::ServerContext* context, const 
       robots_[robot->id] = robot;
     }
     reply->set_robot_id(robot->id);
-    reply->set_robot_name(model->name());
-    for (const planning::Joint& j : model->joints()) {
+    reply->set_robot_name(model.name());
+    for (const planning::Joint& j : model.joints()) {
       v1::JointInfo* info = reply->add_joints();
       info->set_name(j.name);
       info->set_type(JointTypeName(j.type));
@@ -422,8 +381,8 @@ grpc::Status PlanningServiceImpl::LoadRobot(grpc::ServerContext* context, const 
       info->set_upper(j.upper);
       info->set_max_velocity(j.max_velocity);
     }
-    reply->set_sphere_count(static_cast<uint32_t>(model->spheres().size()));
-    reply->set_self_collision_pairs(static_cast<uint32_t>(self->sphere_pairs().size()));
+    reply->set_sphere_count(static_cast<uint32_t>(model.spheres().size()));
+    reply->set_self_collision_pairs(static_cast<uint32_t>(robot->self->sphere_pairs().size()));
     return Status::Ok();
   });
 }

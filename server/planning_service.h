@@ -6,17 +6,16 @@
 #include <string>
 
 #include "clearance/planning/robot_checker.h"
+#include "clearance/planning/robot_loader.h"
 #include "clearance/v1/planning_service.grpc.pb.h"
 #include "config.h"
 #include "map_core.h"
 
 namespace clearance::server {
 
-/// A loaded robot: its model and its self-collision pairs. Immutable.
-struct LoadedRobot {
+/// A loaded robot under its id. Immutable.
+struct ServedRobot : planning::LoadedRobot {
   std::string id;
-  std::shared_ptr<const planning::RobotModel> model;
-  std::shared_ptr<const planning::SelfCollision> self;
 };
 
 /// The clearance.v1.PlanningService handlers: robots are loaded once and kept by id; every check,
@@ -37,13 +36,13 @@ class PlanningServiceImpl final : public v1::PlanningService::Service {
  private:
   // A checker over the pinned map, as the request's options ask.
   struct Bound {
-    std::shared_ptr<const LoadedRobot> robot;
+    std::shared_ptr<const ServedRobot> robot;
     std::shared_ptr<const planning::RobotChecker> checker;
     std::shared_ptr<const DistanceField> field;  // the ESDF's (null for the occupancy checker)
     uint64_t map_version{0};
     bool certified{false};                        // motions are certified
   };
-  Expected<std::shared_ptr<const LoadedRobot>> FindRobot(const std::string& id) const;
+  Expected<std::shared_ptr<const ServedRobot>> FindRobot(const std::string& id) const;
   // `query_copy`: read the ESDF through its compact query copy, building it for this map version
   // if needed (Plan, Optimize: many reads); otherwise the copy is used only when it already exists.
   Expected<Bound> Bind(const std::string& robot_id, const v1::CheckOptions& options, const std::string& field,
@@ -56,7 +55,7 @@ class PlanningServiceImpl final : public v1::PlanningService::Service {
   ServiceConfig config_;
   std::string auth_token_;
   mutable std::mutex mutex_;  // guards robots_
-  std::map<std::string, std::shared_ptr<const LoadedRobot>> robots_;
+  std::map<std::string, std::shared_ptr<const ServedRobot>> robots_;
   mutable std::mutex copy_mutex_;   // guards copy_snapshot_, copy_field_
   mutable std::mutex build_mutex_;  // one query copy is built at a time
   mutable std::shared_ptr<const MapSnapshot> copy_snapshot_;

@@ -61,6 +61,6 @@ if(TARGET clearance_python_stubs AND EXISTS /usr/bin/python3)
   set_tests_properties(PythonClient.EndToEnd PROPERTIES TIMEOUT 300)
 endif()
 
-clearance_test(planning_tests planning/robot_model_test.cc planning/robot_checker_test.cc planning/planner_test.cc
+clearance_test(planning_tests planning/robot_model_test.cc planning/robot_loader_test.cc planning/robot_checker_test.cc planning/planner_test.cc
   planning/optimizer_test.cc)
 target_link_libraries(planning_tests PRIVATE clearance_planning clearance_occupancy)

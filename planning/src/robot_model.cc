@@ -91,6 +91,7 @@ Expected<std::shared_ptr<RobotModel>> RobotModel::FromUrdf(const std::string& ur
     l.parent = parent;
     if (const urdf::JointSharedPtr& j = link->parent_joint) {
       l.T_parent_joint = ToIsometry(j->parent_to_joint_origin_transform);
+      l.joint_name = j->name;
       if (j->type != urdf::Joint::FIXED) {
         Joint joint;
         joint.name = j->name;
@@ -166,14 +167,62 @@ Expected<std::shared_ptr<RobotModel>> RobotModel::FromUrdf(const std::string& ur
   if (model->joints_.empty()) {
     return InvalidArgument("robot " + model->name_ + " has no revolute, continuous or prismatic joint: nothing moves");
   }
+  model->ComputeMoves();
+  return model;
+}
+
+void RobotModel::ComputeMoves() {
   // moves_[j][l]: joint j is on link l's path to the root.
-  model->moves_.assign(model->joints_.size(), std::vector<bool>(model->links_.size(), false));
-  for (size_t l = 0; l < model->links_.size(); ++l) {
-    for (int k = static_cast<int>(l); k >= 0; k = model->links_[k].parent) {
-      if (model->links_[k].joint >= 0) model->moves_[model->links_[k].joint][l] = true;
+  moves_.assign(joints_.size(), std::vector<bool>(links_.size(), false));
+  for (size_t l = 0; l < links_.size(); ++l) {
+    for (int k = static_cast<int>(l); k >= 0; k = links_[k].parent) {
+      if (links_[k].joint >= 0) moves_[links_[k].joint][l] = true;
     }
   }
-  return model;
+}
+
+bool RobotModel::HasFixedJoint(const std::string& name) const {
+  for (const Link& l : links_) {
+    if (l.joint < 0 && l.parent >= 0 && l.joint_name == name) return true;
+  }
+  return false;
+}
+
+Expected<std::shared_ptr<RobotModel>> RobotModel::WithOnlyJoints(const std::vector<int>& kept,
+                                                                 const std::vector<double>& q) const {
+  if (kept.empty()) return InvalidArgument("robot " + name_ + ": a group must move at least one joint");
+  for (size_t i = 0; i < kept.size(); ++i) {
+    if (kept[i] < 0 || kept[i] >= num_joints() || (i > 0 && kept[i] <= kept[i - 1])) {
+      return InvalidArgument("robot " + name_ + ": kept joints must be distinct joint indices in ascending order");
+    }
+  }
+  if (Status s = CheckJoints(q.data(), static_cast<int>(q.size())); !s.ok()) return s;
+  auto out = std::shared_ptr<RobotModel>(new RobotModel(*this));
+  std::vector<int> new_index(joints_.size(), -1);
+  out->joints_.clear();
+  for (int j : kept) {
+    new_index[j] = static_cast<int>(out->joints_.size());
+    out->joints_.push_back(joints_[j]);
+  }
+  for (Link& l : out->links_) {
+    if (l.joint < 0) continue;
+    const Joint& j = joints_[l.joint];
+    if (new_index[l.joint] >= 0) {
+      l.joint = new_index[l.joint];
+      continue;
+    }
+    // Held: the joint's motion at its value becomes part of the fixed frame.
+    Eigen::Isometry3d motion = Eigen::Isometry3d::Identity();
+    if (j.type == JointType::kPrismatic) {
+      motion.translation() = q[l.joint] * j.axis;
+    } else {
+      motion.linear() = Eigen::AngleAxisd(q[l.joint], j.axis).toRotationMatrix();
+    }
+    l.T_parent_joint = l.T_parent_joint * motion;
+    l.joint = -1;
+  }
+  out->ComputeMoves();
+  return out;
 }
 
 std::shared_ptr<RobotModel> RobotModel::FreeSphere(double radius_m, const Eigen::Vector3d& lower,
@@ -191,12 +240,10 @@ std::shared_ptr<RobotModel> RobotModel::FreeSphere(double radius_m, const Eigen:
     j.upper = upper[a];
     j.child_link = a + 1;
     model->joints_.push_back(j);
-    model->links_.push_back({std::string("link_") + names[a], a, Eigen::Isometry3d::Identity(), a});
+    model->links_.push_back({std::string("link_") + names[a], a, Eigen::Isometry3d::Identity(), a, names[a]});
   }
   model->spheres_.push_back({3, Eigen::Vector3d::Zero(), radius_m});
-  model->moves_.assign(3, std::vector<bool>(4, false));
-  for (int j = 0; j < 3; ++j)
-    for (int l = j + 1; l < 4; ++l) model->moves_[j][l] = true;
+  model->ComputeMoves();
   return model;
 }
 

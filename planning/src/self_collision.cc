@@ -1,7 +1,5 @@
 #include "clearance/planning/self_collision.h"
 
-#include <tinyxml.h>
-
 #include <algorithm>
 #include <limits>
 #include <random>
@@ -78,32 +76,17 @@ std::shared_ptr<SelfCollision> SelfCollision::FromDisabled(const RobotModel& mod
   }
   for (size_t a = 0; a < disabled.size(); ++a)
     for (size_t b = a + 1; b < disabled.size(); ++b) sc->disabled_links_ += disabled[a][b];
+  sc->disabled_ = disabled;
   return sc;
 }
 
-Expected<std::shared_ptr<SelfCollision>> SelfCollision::FromSrdf(const RobotModel& model, const std::string& srdf_xml) {
-  TiXmlDocument doc;
-  doc.Parse(srdf_xml.c_str());
-  if (doc.Error()) {
-    return InvalidArgument("malformed SRDF at line " + std::to_string(doc.ErrorRow()) + ": " + doc.ErrorDesc());
-  }
-  const TiXmlElement* robot = doc.RootElement();
-  if (robot == nullptr || std::string(robot->Value()) != "robot") return InvalidArgument("SRDF has no <robot> element");
+std::shared_ptr<SelfCollision> SelfCollision::ForModel(const RobotModel& model) const {
+  return FromDisabled(model, disabled_);
+}
+
+std::shared_ptr<SelfCollision> SelfCollision::FromSrdf(const RobotModel& model, const SrdfModel& srdf) {
   std::vector<std::vector<bool>> disabled = AdjacentDisabled(model);
-  for (const TiXmlElement* e = robot->FirstChildElement("disable_collisions"); e != nullptr;
-       e = e->NextSiblingElement("disable_collisions")) {
-    const char* l1 = e->Attribute("link1");
-    const char* l2 = e->Attribute("link2");
-    if (l1 == nullptr || l2 == nullptr) {
-      return InvalidArgument("SRDF line " + std::to_string(e->Row()) + ": disable_collisions needs link1 and link2");
-    }
-    const int a = model.FindLink(l1), b = model.FindLink(l2);
-    if (a < 0 || b < 0) {
-      return InvalidArgument("SRDF line " + std::to_string(e->Row()) + ": robot " + model.name() + " has no link '" +
-                             (a < 0 ? l1 : l2) + "'");
-    }
-    disabled[a][b] = disabled[b][a] = true;
-  }
+  for (const auto& [a, b] : srdf.disabled_link_pairs) disabled[a][b] = disabled[b][a] = true;
   return FromDisabled(model, disabled);
 }
 

@@ -90,9 +90,9 @@ int RunChecks(int argc, char** argv) {
   std::string srdf = args.Get("srdf", urdf.substr(0, urdf.find_last_of('/') + 1) + "panda.srdf");
   std::shared_ptr<const planning::SelfCollision> self;
   if (std::ifstream(srdf).good()) {
-    auto parsed_srdf = planning::SelfCollision::FromSrdf(**robot, Read(srdf));
+    auto parsed_srdf = planning::SrdfModel::Parse(**robot, Read(srdf));
     if (!parsed_srdf) return fail(parsed_srdf.error());
-    self = *parsed_srdf;
+    self = planning::SelfCollision::FromSrdf(**robot, *parsed_srdf);
   } else {
     srdf = "";
     self = planning::SelfCollision::FromSampling(**robot, 5000, 1);

@@ -79,17 +79,26 @@ Expected<std::vector<MbmProblem>> ReadMotionBenchMaker(const std::string& archiv
         problem.start[j] = js["position"][i].as<double>();
         seen[j] = true;
       }
-      problem.goal.assign(robot.num_joints(), 0.0);
-      std::vector<bool> goal_seen(robot.num_joints(), false);
+      if (request["group_name"]) problem.group = request["group_name"].as<std::string>();
+      for (int j = 0; j < robot.num_joints(); ++j) {
+        if (!seen[j]) return InvalidArgument(path + ": joint " + robot.joints()[j].name + " is missing from the start state");
+      }
+      // Goal: the group's joint constraints; the joints outside them stay where they start.
+      problem.goal = problem.start;
       for (const YAML::Node& c : request["goal_constraints"][0]["joint_constraints"]) {
         const int j = robot.FindJoint(c["joint_name"].as<std::string>());
         if (j < 0) continue;
         problem.goal[j] = c["position"].as<double>();
-        goal_seen[j] = true;
       }
-      for (int j = 0; j < robot.num_joints(); ++j) {
-        if (!seen[j] || !goal_seen[j]) {
-          return InvalidArgument(path + ": joint " + robot.joints()[j].name + " is missing from the start or goal");
+      // Limits written with fewer digits than the problems' values (±3.14159 against ±π): a value
+      // that far past a limit is taken at the limit, as MoveIt's FixStartStateBounds does.
+      constexpr double kLimitSlack = 1e-4;
+      for (std::vector<double>* q : {&problem.start, &problem.goal}) {
+        for (int j = 0; j < robot.num_joints(); ++j) {
+          const planning::Joint& joint = robot.joints()[j];
+          double& v = (*q)[j];
+          if (v < joint.lower && v > joint.lower - kLimitSlack) v = joint.lower;
+          if (v > joint.upper && v < joint.upper + kLimitSlack) v = joint.upper;
         }
       }
       for (const YAML::Node& object : scene["world"]["collision_objects"]) {

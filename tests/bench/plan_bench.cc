@@ -19,6 +19,7 @@
 #include "clearance/mapping/occupancy/octree_checkers.h"
 #include "clearance/mapping/occupancy/perceive.h"
 #include "clearance/planning/pipeline.h"
+#include "clearance/planning/robot_loader.h"
 #include "motion_bench_maker.h"
 
 namespace clearance::bench {
@@ -28,9 +29,12 @@ const char* kPlanHelp =
     "clearance-bench plan: MotionBenchMaker problems planned and verified against the exact primitives.\n"
     "  --problems TAR         the problem archive (default ../shared/robots/franka_panda/vamp/problems.tar.bz2)\n"
     "  --robot URDF           robot with collision spheres (default panda_spherized.urdf beside the archive)\n"
-    "  --srdf SRDF            disabled self-collision pairs (default panda.srdf beside the archive)\n"
+    "  --srdf SRDF            disabled self-collision pairs and planning groups (default panda.srdf beside the archive;\n"
+    "                         each problem plans its request's group, the other joints held where they start)\n"
     "  --map known|perceived  known: the primitives as known obstacles (ESDF) / voxelised (OctoMap);\n"
-    "                         perceived: 160x120 depth images of the primitives (and a floor) from 33 cameras fused at --voxel-size\n"
+    "                         perceived: 160x120 depth images of the primitives (and a floor) fused at --voxel-size from\n"
+    "                         cameras placed from the robot's reach and the scene: 24 around, 8 on a mast over the\n"
+    "                         robot looking out, and one on each of the group's tips at the start and the goal\n"
     "                         (the OctoMap gets the same images) (default known)\n"
     "  --checker LIST         esdf, occupancy or esdf,occupancy (the same map for both) (default esdf)\n"
     "  --planner NAME         RRTConnect (default), RRTstar, PRM, LazyPRM, BITstar, KPIECE1, chomp, <planner>+chomp\n"
@@ -62,9 +66,9 @@ const char* kPlanHelp =
     "  --per-family N         at most N problems of each family (default all)\n"
     "  --family LIST          only the families whose name contains one of these (comma-separated)\n"
     "  --names LIST           only the problems with these names (comma-separated, e.g. 0037,0051)\n"
-    "  --floor-z Z            perceived maps: the rendered floor's top (default -0.5; the robot's base is at 0)\n"
-    "  --wrist-link LINK      perceived maps: also an eye-in-hand view from this link at the start and at the goal,\n"
-    "                         15 cm back along its z axis (default panda_hand when the robot has it; none: off)\n"
+    "  --floor-z Z            perceived maps: the rendered floor's top (default: below the robot's reach and the obstacles)\n"
+    "  --wrist-link LINK      perceived maps: the eye-in-hand views from this link instead of the group's tips\n"
+    "                         (none: no eye-in-hand views)\n"
     "  --map-errors           perceived maps: no planning; the ESDF's distance minus the true one at random observed points\n"
     "                         1-4 cm outside the primitives, by where they lie (box face, edge, corner; cylinder side, cap, rim; sphere)\n"
     "  --json                 one JSON object per checker (one per line)\n"
@@ -102,6 +106,9 @@ struct Tally {
   // Problems whose start and goal are both free of the primitives (exact check): the ones a
   // collision-free path can exist for.
   int free_endpoints{0}, free_endpoints_solved{0}, free_endpoints_gt_free{0};
+  // Problems whose start and goal are both valid by the exact check (free of the primitives and
+  // of self-collision): VAMP's count of valid problems.
+  int valid{0}, valid_solved{0}, valid_gt_free{0};
 };
 
 void AddTally(JsonObject* json, const std::string& prefix, const Tally& t) {
@@ -144,6 +151,13 @@ void AddTally(JsonObject* json, const std::string& prefix, const Tally& t) {
       json->Add(prefix + "gt_collision_free_rate_free_endpoints",
                 double(t.free_endpoints_gt_free) / t.free_endpoints_solved);
     }
+  }
+  json->Add(prefix + "problems_valid", t.valid);
+  json->Add(prefix + "success_rate_valid", t.valid ? double(t.valid_solved) / t.valid : 0.0);
+  if (t.valid_solved > 0) {
+    json->Add(prefix + "gt_collision_free_rate_valid", double(t.valid_gt_free) / t.valid_solved);
+  } else {
+    json->AddNull(prefix + "gt_collision_free_rate_valid");
   }
   if (!t.solved_ms.empty()) {
     json->Add(prefix + "solved_plan_ms_median", Median(t.solved_ms));
@@ -256,6 +270,81 @@ void AddMapErrors(const MbmProblem& p, const DistanceField& field, uint64_t seed
   }
 }
 
+// The world box a primitive occupies (planes: none, they are unbounded).
+Eigen::AlignedBox3f PrimitiveBox(const Primitive& prim) {
+  Vec3f half;
+  switch (prim.type) {
+    case PrimitiveType::kBox: half = prim.half_extents_m; break;
+    case PrimitiveType::kCylinder: half = Vec3f(prim.radius_m, prim.radius_m, prim.half_height_m); break;
+    case PrimitiveType::kSphere: return {prim.T_W_P.translation() - Vec3f::Constant(prim.radius_m),
+                                         prim.T_W_P.translation() + Vec3f::Constant(prim.radius_m)};
+    case PrimitiveType::kPlane: return {};
+  }
+  const Vec3f reach = prim.T_W_P.linear().cwiseAbs() * half;
+  return {prim.T_W_P.translation() - reach, prim.T_W_P.translation() + reach};
+}
+
+// The world box the robot's spheres sweep over `samples` uniformly sampled states (its reach).
+Eigen::AlignedBox3f ReachBox(const planning::RobotModel& robot, int samples, uint64_t seed) {
+  Eigen::AlignedBox3f box;
+  planning::Kinematics k(std::make_shared<planning::RobotModel>(robot));
+  std::mt19937_64 rng(seed);
+  std::vector<double> q(robot.num_joints());
+  for (int s = 0; s < samples; ++s) {
+    for (int j = 0; j < robot.num_joints(); ++j) {
+      q[j] = std::uniform_real_distribution<double>(robot.joints()[j].lower, robot.joints()[j].upper)(rng);
+    }
+    k.Update(q.data());
+    for (const Eigen::Vector4f& sphere : k.spheres()) {
+      box.extend(Vec3f(sphere.head<3>() - Vec3f::Constant(sphere.w())));
+      box.extend(Vec3f(sphere.head<3>() + Vec3f::Constant(sphere.w())));
+    }
+  }
+  return box;
+}
+
+// Where the cameras of a perceived map stand, from the robot and the scene (for any robot):
+// - a ring of 8 cameras at three heights around the focus box (the obstacles the robot can reach,
+//   and the robot at its start and goal), far enough to see all of it;
+// - 8 cameras on a mast over the robot's base looking out and down (they see the free space around
+//   the robot inside cages and boxes, which cameras outside cannot);
+// - a floor slab under everything the robot reaches and every obstacle.
+struct CameraRig {
+  std::vector<Transform> views;
+  float floor_top_z{0.0f};
+  Eigen::AlignedBox3f focus, reach;
+};
+CameraRig RigFor(const Eigen::AlignedBox3f& reach, const std::vector<Eigen::AlignedBox3f>& obstacles,
+                 const std::vector<Eigen::AlignedBox3f>& robot_at_ends) {
+  CameraRig rig;
+  rig.reach = reach;
+  Eigen::AlignedBox3f within = reach;
+  within.min() -= Vec3f::Constant(0.1f);
+  within.max() += Vec3f::Constant(0.1f);
+  float lowest = reach.min().z();
+  for (const Eigen::AlignedBox3f& o : obstacles) {
+    if (o.isEmpty()) continue;
+    lowest = std::min(lowest, o.min().z());
+    const Eigen::AlignedBox3f near = o.intersection(within);
+    if (!near.isEmpty()) rig.focus.extend(near);
+  }
+  for (const Eigen::AlignedBox3f& r : robot_at_ends) rig.focus.extend(r);
+  const Vec3f c = rig.focus.center(), size = rig.focus.sizes();
+  const float ring = std::max(1.8f, 0.5f * size.head<2>().norm() + 1.0f);
+  // Level with its middle, level with its top, and half its height above, looking down into it.
+  rig.views = ViewsAround(c, ring, {c.z(), rig.focus.max().z(), rig.focus.max().z() + 0.5f * size.z()}, 8);
+  // The mast: above the middle of the robot's reach, looking out at its rim.
+  const Vec3f base = reach.center();
+  const float out = 0.5f * reach.sizes().head<2>().maxCoeff() + 0.6f;
+  for (int i = 0; i < 8; ++i) {
+    const float a = 2.0f * static_cast<float>(M_PI) * static_cast<float>(i) / 8.0f;
+    rig.views.push_back(LookAt({base.x(), base.y(), base.z() + 0.5f},
+                               {base.x() + out * std::cos(a), base.y() + out * std::sin(a), base.z() - 0.1f}));
+  }
+  rig.floor_top_z = lowest - 0.02f;
+  return rig;
+}
+
 // One checker's environment for one problem.
 struct Environment {
   std::shared_ptr<const SphereChecker> checker;
@@ -315,11 +404,18 @@ int RunPlan(int argc, char** argv) {
                           preferred_fraction.status()}) {
     if (!s.ok()) return fail(s);
   }
-  auto robot = planning::RobotModel::FromUrdfFile(args.Get("robot", dir + "panda_spherized.urdf"));
-  if (!robot) return fail(robot.error());
-  auto self = planning::SelfCollision::FromSrdf(**robot, Read(args.Get("srdf", dir + "panda.srdf")));
-  if (!self) return fail(self.error());
-  auto problems = ReadMotionBenchMaker(archive, **robot);
+  // The robot as the daemon loads it (planning::LoadRobot): the SRDF's pairs and groups, its warnings.
+  planning::RobotSpec spec;
+  const std::string urdf_path = args.Get("robot", dir + "panda_spherized.urdf");
+  spec.urdf_xml = Read(urdf_path);
+  if (spec.urdf_xml.empty()) return fail(NotFound("cannot read URDF file " + urdf_path));
+  const std::string srdf_path = args.Get("srdf", dir + "panda.srdf");
+  spec.srdf_xml = Read(srdf_path);
+  if (spec.srdf_xml.empty() && args.Has("srdf")) return fail(NotFound("cannot read SRDF file " + srdf_path));
+  Expected<planning::LoadedRobot> loaded = planning::LoadRobot(spec);
+  if (!loaded) return fail(loaded.error());
+  for (const std::string& w : loaded->warnings) std::cerr << "clearance-bench plan: warning: " << w << '\n';
+  auto problems = ReadMotionBenchMaker(archive, *loaded->model);
   if (!problems) return fail(problems.error());
 
   planning::CheckerConfig config;
@@ -340,34 +436,48 @@ int RunPlan(int argc, char** argv) {
   perceive.dropoff_voxels = static_cast<float>(*dropoff);
   perceive.occupancy = std::find(checkers.begin(), checkers.end(), "occupancy") != checkers.end();
   perceive.esdf = std::find(checkers.begin(), checkers.end(), "esdf") != checkers.end();
-  // Cameras around the Panda's workspace at three heights and one from above, and eight on a mast
-  // over the robot's base looking out (they see the free space around the robot inside cages and
-  // boxes, which cameras outside cannot).
-  std::vector<Transform> views = ViewsAround({0.4f, 0.0f, 0.4f}, 1.8f, {0.1f, 0.9f, 1.7f}, 8);
-  for (int i = 0; i < 8; ++i) {
-    const float a = 2.0f * static_cast<float>(M_PI) * static_cast<float>(i) / 8.0f;
-    views.push_back(LookAt({0.0f, 0.0f, 0.9f}, {1.5f * std::cos(a), 1.5f * std::sin(a), 0.3f}));
-  }
   perceive.occupancy_discretize = !args.Has("octomap-exact");
   // 160 × 120 pixels over 60°: 1.2 cm per pixel at 1.8 m, finer than the voxels, and OctoMap's
   // ray insertion (its cost grows with pixels × range) stays within seconds per problem.
   perceive.camera = PinholeCamera{160, 120, 138.5f, 138.5f, 80.0f, 60.0f};
 
-  // Eye-in-hand views: a camera on the wrist link at the start and the goal (a robot looks where it
-  // reaches: the insides of boxes and shelves are seen by no camera around the cell).
-  const std::string wrist_name = args.Get("wrist-link", (*robot)->FindLink("panda_hand") >= 0 ? "panda_hand" : "none");
-  const int wrist_link = wrist_name == "none" ? -1 : (*robot)->FindLink(wrist_name);
-  if (wrist_name != "none" && wrist_link < 0) return fail(InvalidArgument("--wrist-link: the robot has no link " + wrist_name));
-  auto wrist_views = [&](const MbmProblem& p) {
+  // Eye-in-hand views: a camera on each of the group's tips at the start and the goal (a robot
+  // looks where it reaches: the insides of boxes and shelves are seen by no camera around the
+  // cell), 15 cm back from the tip, looking along the way its end effector extends.
+  const std::string wrist_name = args.Get("wrist-link", "");
+  if (!wrist_name.empty() && wrist_name != "none" && loaded->model->FindLink(wrist_name) < 0) {
+    return fail(InvalidArgument("--wrist-link: the robot has no link " + wrist_name));
+  }
+  auto wrist_views = [&](const planning::RobotModel& robot, const std::vector<int>& tips, const MbmProblem& p,
+                         const std::vector<double>& start, const std::vector<double>& goal) {
     std::vector<Transform> out;
-    if (wrist_link < 0) return out;
-    planning::Kinematics k(*robot);
-    for (const std::vector<double>* q : {&p.start, &p.goal}) {
+    if (wrist_name == "none") return out;
+    std::vector<int> links = tips;
+    if (!wrist_name.empty()) links = {robot.FindLink(wrist_name)};
+    planning::Kinematics k(std::make_shared<planning::RobotModel>(robot));
+    for (const std::vector<double>* q : {&start, &goal}) {
       k.Update(q->data());
-      const Eigen::Isometry3f T = k.link_pose(wrist_link).cast<float>();
-      const Vec3f z = T.linear().col(2);
-      out.push_back(LookAt(T * Vec3f(0, 0, -0.15f), T * Vec3f(0, 0, 0.25f), std::abs(z.z()) > 0.9f ? Vec3f(T.linear().col(0)) : Vec3f::UnitZ()));
+      for (int tip : links) {
+        // The end effector: the spheres of the tip link and of the links below it.
+        Vec3f centroid = Vec3f::Zero();
+        int n = 0;
+        for (size_t i = 0; i < robot.spheres().size(); ++i) {
+          int l = robot.spheres()[i].link;
+          while (l >= 0 && l != tip) l = robot.links()[l].parent;
+          if (l == tip) centroid += k.sphere(static_cast<int>(i)).head<3>(), ++n;
+        }
+        const Eigen::Isometry3f T = k.link_pose(tip).cast<float>();
+        Vec3f along = n > 0 ? Vec3f(centroid / n - T.translation()) : Vec3f::Zero();
+        if (along.norm() < 0.02f) {  // no end effector to speak of: on along the arm
+          const int parent = robot.links()[tip].parent;
+          along = parent >= 0 ? Vec3f(T.translation() - k.link_pose(parent).translation().cast<float>()) : Vec3f::UnitZ();
+        }
+        along = along.norm() > 1e-6f ? Vec3f(along.normalized()) : Vec3f::UnitZ();
+        const Vec3f up = std::abs(along.z()) > 0.9f ? Vec3f(T.linear().col(0)) : Vec3f::UnitZ();
+        out.push_back(LookAt(T.translation() - 0.15f * along, T.translation() + 0.25f * along, up));
+      }
     }
+    (void)p;
     return out;
   };
 
@@ -377,7 +487,8 @@ int RunPlan(int argc, char** argv) {
   if (map_errors && map != "perceived") return fail(InvalidArgument("--map-errors needs --map perceived"));
   std::map<std::string, std::vector<double>> over_mm;  // --map-errors: region (and family_region) → map − true, mm
   std::vector<double> perceive_ms, occupancy_ms;
-  int views_moved = 0;  // perceived maps: cameras stepped back out of or away from an obstacle
+  int views_moved = 0;
+  size_t views_used = 0, wrist_used = 0;  // perceived maps: the last problem's cameras  // perceived maps: cameras stepped back out of or away from an obstacle
   // How far from every obstacle a camera stands: beyond the fusion's shortest return (0.1 m).
   constexpr float kCameraClearance = 0.15f;
   std::map<std::string, int> taken;
@@ -395,6 +506,16 @@ int RunPlan(int argc, char** argv) {
       if (!wanted) continue;
     }
     if (*per_family > 0 && taken[p.family]++ >= *per_family) continue;
+    // The robot as the request's group plans it: the group's joints, the others where they start.
+    Expected<planning::LoadedRobot> group = planning::ForGroup(*loaded, p.group, p.start);
+    if (!group) return fail(Status(group.error().code(), p.family + "/" + p.name + ": " + group.error().message()));
+    const std::shared_ptr<const planning::RobotModel>& robot = group->model;
+    const std::shared_ptr<const planning::SelfCollision>& self = group->self;
+    std::vector<double> start, goal;
+    for (const planning::Joint& j : robot->joints()) {
+      start.push_back(p.start[loaded->model->FindJoint(j.name)]);
+      goal.push_back(p.goal[loaded->model->FindJoint(j.name)]);
+    }
     // The exact primitives: the truth every returned path is verified against.
     auto obstacles = std::make_shared<KnownObstacles>();
     for (const auto& [id, primitive] : p.obstacles) {
@@ -402,14 +523,17 @@ int RunPlan(int argc, char** argv) {
     }
     auto exact = std::make_shared<CombinedField>(
         std::make_shared<EsdfField>(std::make_shared<const EsdfLayer>(0.02f), 2.0f), obstacles);
-    auto truth = planning::RobotChecker::Create(*robot, *self, std::make_shared<DistanceFieldSphereChecker>(exact),
+    auto truth = planning::RobotChecker::Create(robot, self, std::make_shared<DistanceFieldSphereChecker>(exact),
                                                 truth_config);
     if (!truth) return fail(truth.error());
     // The problem's own endpoints against the primitives (a sphere model can touch where the
     // problem's meshes did not): a path that reaches such a goal cannot be collision-free.
     auto truth_scratch = (*truth)->NewScratch();
-    const float true_start = (*truth)->CheckState(p.start.data(), truth_scratch.get()).min_clearance_m;
-    const float true_goal = (*truth)->CheckState(p.goal.data(), truth_scratch.get()).min_clearance_m;
+    const planning::StateReport true_start_report = (*truth)->CheckState(start.data(), truth_scratch.get());
+    const planning::StateReport true_goal_report = (*truth)->CheckState(goal.data(), truth_scratch.get());
+    const float true_start = true_start_report.min_clearance_m, true_goal = true_goal_report.min_clearance_m;
+    // Valid: free of the primitives and of self-collision (the robot's spheres and SRDF).
+    const bool valid_ends = true_start_report.valid() && true_goal_report.valid();
 
     std::map<std::string, Environment> environments;
     std::unique_ptr<OccupancyMap> keep_octomap;
@@ -432,9 +556,36 @@ int RunPlan(int argc, char** argv) {
       // The cameras also see a floor slab below the robot's base (a real cell has one): rays
       // through the workspace that hit nothing would leave it unobserved. Paths are still verified
       // against the problem's primitives only.
-      scene.Add(Primitive::Box({0.4f, 0.0f, static_cast<float>(*floor_z) - 0.05f}, {1.5f, 1.5f, 0.05f}));
-      std::vector<Transform> problem_views = views;
-      for (const Transform& v : wrist_views(p)) problem_views.push_back(v);
+      std::vector<Eigen::AlignedBox3f> boxes, ends;
+      for (const auto& [id, primitive] : p.obstacles) boxes.push_back(PrimitiveBox(primitive));
+      {
+        planning::Kinematics k(robot);
+        for (const std::vector<double>* q : {&start, &goal}) {
+          k.Update(q->data());
+          Eigen::AlignedBox3f at;
+          for (const Eigen::Vector4f& sphere : k.spheres()) {
+            at.extend(Vec3f(sphere.head<3>() - Vec3f::Constant(sphere.w())));
+            at.extend(Vec3f(sphere.head<3>() + Vec3f::Constant(sphere.w())));
+          }
+          ends.push_back(at);
+        }
+      }
+      const CameraRig rig = RigFor(ReachBox(*robot, 1000, 1), boxes, ends);
+      const float floor_top = args.Has("floor-z") ? static_cast<float>(*floor_z) : rig.floor_top_z;
+      const Vec3f floor_centre = rig.focus.center();
+      const float floor_half = std::max(1.5f, 0.5f * rig.focus.sizes().head<2>().maxCoeff() + 1.0f);
+      scene.Add(Primitive::Box({floor_centre.x(), floor_centre.y(), floor_top - 0.05f}, {floor_half, floor_half, 0.05f}));
+      std::vector<Transform> problem_views = rig.views;
+      const planning::PlanningGroup* planned = group->srdf.Default();
+      const std::vector<Transform> wrists = wrist_views(*robot, planned ? planned->tip_links : std::vector<int>{}, p, start, goal);
+      for (const Transform& v : wrists) problem_views.push_back(v);
+      views_used = rig.views.size();
+      wrist_used = wrists.size();
+      if (args.Has("log")) {
+        std::cerr << p.family << ' ' << p.name << " rig: focus " << rig.focus.min().transpose() << " .. "
+                  << rig.focus.max().transpose() << " reach " << rig.reach.min().transpose() << " .. "
+                  << rig.reach.max().transpose() << " floor " << floor_top << ", " << wrists.size() << " wrist views\n";
+      }
       // A camera stands in free space: one the scene puts inside an obstacle (a ring camera inside
       // a tall shelf's board) would see no returns, and clearing along them would carve the
       // obstacle. Such a camera steps back along its optical axis until it is clear. (One merely
@@ -481,11 +632,11 @@ int RunPlan(int argc, char** argv) {
 
     for (const std::string& name : checkers) {
       const Environment& env = environments.at(name);
-      auto checker = planning::RobotChecker::Create(*robot, *self, env.checker, config);
+      auto checker = planning::RobotChecker::Create(robot, self, env.checker, config);
       if (!checker) return fail(checker.error());
       planning::PlanRequest request;
-      request.start = p.start;
-      request.goal = p.goal;
+      request.start = start;
+      request.goal = goal;
       request.time_limit_s = *time_limit;
       request.certified_motions = (*checker)->can_certify();
       request.escape_endpoints = !args.Has("no-escape-endpoints");
@@ -515,7 +666,7 @@ int RunPlan(int argc, char** argv) {
       double true_clearance_mm = 0.0;
       if ((r.code == planning::PlanCode::kStartStateInCollision || r.code == planning::PlanCode::kGoalInCollision) &&
           env.checker->capabilities().clearance) {  // an octree reports occupied leaves, no clearances
-        const std::vector<double>& q = r.code == planning::PlanCode::kGoalInCollision ? p.goal : p.start;
+        const std::vector<double>& q = r.code == planning::PlanCode::kGoalInCollision ? goal : start;
         auto scratch = (*checker)->NewScratch();
         scratch->kinematics.Update(q.data());
         const auto& spheres = scratch->kinematics.spheres();
@@ -528,7 +679,7 @@ int RunPlan(int argc, char** argv) {
           if (counts) least = std::min(least, c.clearance_m);
         }
         refusal = unobserved ? 0 : least > config.margin_m ? 3 : least >= 0.0f ? 1 : 2;
-        true_clearance_mm = 1000.0 * (&q == &p.goal ? true_goal : true_start);
+        true_clearance_mm = 1000.0 * (&q == &goal ? true_goal : true_start);
       }
       // A touching path's deepest state: which sphere, where, and what the map made of it there.
       std::string worst;
@@ -543,7 +694,7 @@ int RunPlan(int argc, char** argv) {
           env.checker->CheckClearances(Span<const Sphere>(&sphere, 1), config.margin_m, config.unknown, c);
           std::ostringstream o;
           o << " worst: sphere " << least.worst_sphere << " ("
-            << (*robot)->links()[(*robot)->spheres()[least.worst_sphere].link].name << ", r " << 1000.0 * sphere.w()
+            << robot->links()[robot->spheres()[least.worst_sphere].link].name << ", r " << 1000.0 * sphere.w()
             << " mm) at " << sphere.x() << ',' << sphere.y() << ',' << sphere.z() << " true "
             << 1000.0 * least.min_clearance_m << " mm, map " << 1000.0 * c[0].clearance_m << " mm"
             << (c[0].state == Observation::kObserved ? "" : " (unobserved)");
@@ -614,6 +765,11 @@ int RunPlan(int argc, char** argv) {
         if (free_ends && r.ok()) {
           ++t->free_endpoints_solved;
           t->free_endpoints_gt_free += gt_free;
+        }
+        t->valid += valid_ends;
+        if (valid_ends && r.ok()) {
+          ++t->valid_solved;
+          t->valid_gt_free += gt_free;
         }
         ++t->codes[planning::PlanCodeName(r.code)];
         t->plan_ms.push_back(ms);
@@ -699,8 +855,8 @@ int RunPlan(int argc, char** argv) {
     if (map == "perceived") {
       add_perception(&json);
       json.Add("dropoff_voxels", *dropoff);
-      json.Add("views", views.size());
-      json.Add("wrist_views", wrist_link < 0 ? std::string("none") : wrist_name + " at start and goal");
+      json.Add("views", views_used);
+      json.Add("wrist_views", wrist_used);
       json.Add("views_stepped_back", views_moved);
       if (perceive.esdf) json.Add("map_build_ms_median", Median(perceive_ms));
       if (name == "occupancy") {

@@ -24,7 +24,9 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     case 1: {
       int skipped = 0;
       auto fitted = arm->WithFittedSpheres(2, &skipped);
-      if (fitted.has_value()) (void)SelfCollision::FromSrdf(**fitted, text);
+      if (!fitted.has_value()) break;
+      auto srdf = clearance::planning::SrdfModel::Parse(**fitted, text);
+      if (srdf.has_value()) (void)SelfCollision::FromSrdf(**fitted, *srdf);
       break;
     }
     case 2: (void)arm->WithSphereYaml(text); break;

@@ -297,7 +297,7 @@ TEST(Plan, PandaReachesAroundAWall) {
   std::ifstream in(dir + "panda.srdf");
   std::stringstream srdf;
   srdf << in.rdbuf();
-  auto self = *SelfCollision::FromSrdf(*panda, srdf.str());
+  auto self = SelfCollision::FromSrdf(*panda, *SrdfModel::Parse(*panda, srdf.str()));
   Scene scene;
   scene.Add(Primitive::Box({0.45f, 0.0f, 0.35f}, {0.02f, 0.15f, 0.35f}));  // a thin wall in front
   scene.Add(Primitive::Box({0.0f, 0.0f, -0.1f}, {1.0f, 1.0f, 0.04f}));    // the table under the base

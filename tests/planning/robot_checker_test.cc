@@ -424,12 +424,13 @@ TEST(CertifiedMotion, NeverAcceptsACollidingSegmentForThePanda) {
   CLEARANCE_REQUIRE_SHARED("robots/franka_panda/vamp/panda_spherized.urdf");
   const std::string dir = testing::SharedDir() + "/robots/franka_panda/vamp/";
   auto panda = *RobotModel::FromUrdfFile(dir + "panda_spherized.urdf");
-  auto self = SelfCollision::FromSrdf(*panda, Read(dir + "panda.srdf"));
-  ASSERT_TRUE(self.has_value()) << self.error().ToString();
+  auto srdf = SrdfModel::Parse(*panda, Read(dir + "panda.srdf"));
+  ASSERT_TRUE(srdf.has_value()) << srdf.error().ToString();
+  auto self = SelfCollision::FromSrdf(*panda, *srdf);
   Scene scene;
   scene.Add(Primitive::Box({0.5f, 0.0f, 0.3f}, {0.05f, 0.4f, 0.3f}));   // a wall in front
   scene.Add(Primitive::Box({0.0f, 0.0f, -0.1f}, {1.0f, 1.0f, 0.04f}));  // a table 6 cm under the base
-  ExpectCertifiedIsSound(panda, *self, scene, 0.3, 150);
+  ExpectCertifiedIsSound(panda, self, scene, 0.3, 150);
 }
 
 // Under "unknown is free", a state inside the wall's unobserved interior is valid, but its
@@ -714,26 +715,35 @@ TEST(RobotChecker, RegionBoundsChangeNoAnswer) {
   EXPECT_GT(bisected, 100u);
 }
 
-TEST(SelfCollision, SrdfDisablesItsPairsAndNamesUnknownLinks) {
+TEST(SelfCollision, SrdfDisablesItsPairsAndWarnsOfUnknownLinks) {
   CLEARANCE_REQUIRE_SHARED("robots/franka_panda/vamp/panda.srdf");
   const std::string dir = testing::SharedDir() + "/robots/franka_panda/vamp/";
   auto panda = *RobotModel::FromUrdfFile(dir + "panda_spherized.urdf");
-  auto self = SelfCollision::FromSrdf(*panda, Read(dir + "panda.srdf"));
-  ASSERT_TRUE(self.has_value()) << self.error().ToString();
-  EXPECT_GT((*self)->disabled_link_pairs(), 10u);
+  auto srdf = SrdfModel::Parse(*panda, Read(dir + "panda.srdf"));
+  ASSERT_TRUE(srdf.has_value()) << srdf.error().ToString();
+  auto self = SelfCollision::FromSrdf(*panda, *srdf);
+  EXPECT_GT(self->disabled_link_pairs(), 10u);
   auto all = SelfCollision::AllPairs(*panda);
-  EXPECT_LT((*self)->sphere_pairs().size(), all->sphere_pairs().size());
+  EXPECT_LT(self->sphere_pairs().size(), all->sphere_pairs().size());
   // The "ready" pose is free of self-collision; folding the elbow fully back is not.
   Kinematics k(panda);
   const double ready[7] = {0, -0.785, 0, -2.356, 0, 1.571, 0.785};
   k.Update(ready);
-  EXPECT_FALSE((*self)->InCollision(k));
-  EXPECT_GT((*self)->MinDistance(k), 0.0);
-  auto bad = SelfCollision::FromSrdf(*panda, "<robot name='panda'><disable_collisions link1='panda_link1' "
-                                             "link2='panda_elbow'/></robot>");
-  ASSERT_FALSE(bad.has_value());
-  EXPECT_NE(bad.error().message().find("panda_elbow"), std::string::npos);
-  auto malformed = SelfCollision::FromSrdf(*panda, "<robot><disable_collisions link1='a'</robot>");
+  EXPECT_FALSE(self->InCollision(k));
+  EXPECT_GT(self->MinDistance(k), 0.0);
+  // A pair naming a link the model lacks is named in a warning and ignored (MoveIt's way): the
+  // known pair beside it still counts.
+  auto bad = SrdfModel::Parse(*panda, "<robot name='panda'><disable_collisions link1='panda_link1' "
+                                      "link2='panda_elbow'/><disable_collisions link1='panda_link1' "
+                                      "link2='panda_link3'/></robot>");
+  ASSERT_TRUE(bad.has_value()) << bad.error().ToString();
+  ASSERT_EQ(bad->warnings.size(), 1u);
+  EXPECT_NE(bad->warnings[0].find("'panda_elbow'"), std::string::npos) << bad->warnings[0];
+  ASSERT_EQ(bad->disabled_link_pairs.size(), 1u);
+  EXPECT_EQ(bad->disabled_link_pairs[0], std::make_pair(panda->FindLink("panda_link1"), panda->FindLink("panda_link3")));
+  EXPECT_EQ(SelfCollision::FromSrdf(*panda, *bad)->disabled_link_pairs(),
+            SelfCollision::FromSrdf(*panda, SrdfModel{})->disabled_link_pairs() + 1);
+  auto malformed = SrdfModel::Parse(*panda, "<robot><disable_collisions link1='a'</robot>");
   ASSERT_FALSE(malformed.has_value());
   EXPECT_NE(malformed.error().message().find("line"), std::string::npos);
   // The culled test (link bounding spheres first) answers what every enabled pair answers, on
@@ -742,7 +752,7 @@ TEST(SelfCollision, SrdfDisablesItsPairsAndNamesUnknownLinks) {
   // the pairs of link pairs whose bound covers their travel).
   std::mt19937_64 rng(5);
   std::vector<double> q(panda->num_joints());
-  for (const auto& pairs : {*self, all}) {
+  for (const auto& pairs : {self, all}) {
     int colliding = 0, apart = 0;
     size_t covered = 0;
     for (const auto& lp : pairs->link_pairs()) covered += lp.pair_end - lp.pair_begin;

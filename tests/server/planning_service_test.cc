@@ -349,9 +349,12 @@ TEST_F(PlanningServiceTest, UrdfRobotsTheirSpheresAndSelfCollision) {
   with_srdf.set_sphere_yaml(
       "collision_spheres:\n  base:\n    - center: [0, 0, 0.1]\n      radius: 0.05\n"
       "  l1:\n    - center: [0.25, 0, 0]\n      radius: 0.05\n  l2:\n    - center: [0.45, 0, 0]\n      radius: 0.3\n");
-  with_srdf.set_srdf_xml(R"(<robot name="arm2"><disable_collisions link1="base" link2="l1" reason="Adjacent"/></robot>)");
+  // The SRDF of a fuller description: its pair naming a link this URDF lacks is warned of, then ignored.
+  with_srdf.set_srdf_xml(R"(<robot name="arm2"><disable_collisions link1="base" link2="l1" reason="Adjacent"/>)"
+                         R"(<disable_collisions link1="base" link2="camera_link" reason="Never"/></robot>)");
   ASSERT_TRUE(client().LoadRobot(with_srdf, &reply).ok());
-  EXPECT_EQ(reply.warnings_size(), 0);
+  ASSERT_EQ(reply.warnings_size(), 1);
+  EXPECT_NE(reply.warnings(0).find("'camera_link'"), std::string::npos) << reply.warnings(0);
   EXPECT_EQ(reply.self_collision_pairs(), 1u);  // base–l2 (l1 is adjacent to both)
   v1::CheckStatesRequest c;
   c.set_robot_id("arm2_srdf");
@@ -424,9 +427,9 @@ TEST_F(PlanningServiceTest, BadInputsNameTheirField) {
       {"negative radius",
        load([](auto* r) { r->set_sphere_yaml("collision_spheres:\n  l1:\n    - center: [0, 0, 0]\n      radius: -0.1\n"); }),
        kInvalid, "l1"},
-      {"SRDF with an unknown link",
-       load([](auto* r) { r->set_srdf_xml("<robot name='arm2'><disable_collisions link1='base' link2='ghost'/></robot>"); }),
-       kInvalid, "ghost"},
+      {"malformed SRDF",
+       load([](auto* r) { r->set_srdf_xml("<robot name='arm2'><disable_collisions link1='base'/></robot>"); }),
+       kInvalid, "srdf_xml: SRDF line 1: disable_collisions needs link1 and link2"},
       {"bad robot id", load([](auto* r) { r->set_robot_id("a b"); }), kInvalid, "robot_id"},
       {"free sphere with no radius", load([](auto* r) { r->clear_urdf_xml(); r->mutable_free_sphere(); }), kInvalid,
        "free_sphere.radius_m"},

@@ -33,6 +33,7 @@ struct Link {
   int parent{-1};                                 // parent link, -1 for the root
   Eigen::Isometry3d T_parent_joint{Eigen::Isometry3d::Identity()};  // joint frame in the parent link
   int joint{-1};                                  // index into joints(), -1 for a fixed joint or the root
+  std::string joint_name;                         // the URDF joint that attaches it (empty for the root)
 };
 
 /// A collision sphere rigidly attached to a link.
@@ -74,6 +75,13 @@ class RobotModel {
   /// Index of the named link or joint, -1 when there is none.
   int FindLink(const std::string& name) const;
   int FindJoint(const std::string& name) const;
+  /// Whether the URDF has a fixed joint of that name (one that joints() does not list).
+  bool HasFixedJoint(const std::string& name) const;
+  /// A copy that moves only the joints `kept` (indices into joints(), ascending, at least one):
+  /// every other joint is fixed at its value in `q` (num_joints() values within the limits; a
+  /// planning group's joints, the rest held where the robot stands). Links, spheres and their
+  /// names are the same; joints() holds the kept joints in their order.
+  Expected<std::shared_ptr<RobotModel>> WithOnlyJoints(const std::vector<int>& kept, const std::vector<double>& q) const;
   /// Whether joint j moves link l (j lies on l's path to the root).
   bool Moves(int joint, int link) const;
   /// INVALID_ARGUMENT naming the joint when q has the wrong size, a non-finite value or one outside
@@ -93,6 +101,7 @@ class RobotModel {
   std::vector<LinkSphere> spheres_;
   std::vector<Shape> shapes_;
   std::vector<std::vector<bool>> moves_;  // [joint][link]
+  void ComputeMoves();
 };
 
 /// Forward kinematics scratch for one thread: link poses, world sphere centres and their

@@ -9,15 +9,16 @@
 
 #include "clearance/mapping/deadline.h"
 #include "clearance/planning/robot_model.h"
+#include "clearance/planning/srdf.h"
 
 namespace clearance::planning {
 
 /// Which sphere pairs of different links are checked against each other. Immutable; thread-safe.
 class SelfCollision {
  public:
-  /// Link pairs disabled by an SRDF's <disable_collisions link1= link2=/> (adjacent links are
-  /// always disabled). Errors: malformed XML (with its line), a link the robot does not have.
-  static Expected<std::shared_ptr<SelfCollision>> FromSrdf(const RobotModel& model, const std::string& srdf_xml);
+  /// Link pairs disabled by an SRDF's <disable_collisions link1= link2=/> (SrdfModel::Parse; pairs
+  /// naming links the model lacks are already left out there). Adjacent links are always disabled.
+  static std::shared_ptr<SelfCollision> FromSrdf(const RobotModel& model, const SrdfModel& srdf);
   /// Without an SRDF: disables adjacent links and the link pairs found in contact in every one, or
   /// in none, of `samples` uniformly sampled states (MoveIt's setup-assistant rule).
   /// Null when `deadline` passes first.
@@ -25,6 +26,10 @@ class SelfCollision {
                                                      const Deadline& deadline = Deadline());
   /// Checks every pair of spheres on different links (for robots without a model of their own).
   static std::shared_ptr<SelfCollision> AllPairs(const RobotModel& model);
+  /// The same disabled link pairs over `model`, which has the same links as the one these pairs
+  /// were made for (RobotModel::WithOnlyJoints): links that held joints now tie together are one
+  /// rigid body, and their pairs go.
+  std::shared_ptr<SelfCollision> ForModel(const RobotModel& model) const;
 
   /// Whether two enabled spheres overlap at the state of `k` (after its Update). Link pairs whose
   /// bounding spheres (Kinematics::link_bound) are apart are skipped whole.
@@ -68,6 +73,7 @@ class SelfCollision {
   std::vector<LinkPair> link_pairs_;
   std::vector<LinkPairRange> ranges_;  // one per link pair, in link_pairs_ order
   size_t disabled_links_{0};
+  std::vector<std::vector<bool>> disabled_;  // [link][link], as made
 };
 
 }  // namespace clearance::planning
