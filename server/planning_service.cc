@@ -98,6 +98,28 @@ Expected<std::vector<double>> JointStateFromProto(const v1::JointState& js, cons
   return q;
 }
 
+// A goal for a planning group (`model`, the group's joints of `full`): a whole state of the robot
+// whose joints outside the group stay where they start, or the group's joints alone.
+Expected<std::vector<double>> GroupGoalFromProto(const v1::JointState& js, const RobotModel& full,
+                                                 const RobotModel& model, const std::vector<double>& start,
+                                                 const std::string& group) {
+  if (model.num_joints() == full.num_joints() || js.position_size() != full.num_joints()) {
+    return JointStateFromProto(js, model, "goal_state");
+  }
+  CLEARANCE_ASSIGN_OR_RETURN(std::vector<double> whole, JointStateFromProto(js, full, "goal_state"));
+  std::vector<double> goal;
+  for (int j = 0; j < full.num_joints(); ++j) {
+    const bool planned = model.FindJoint(full.joints()[j].name) >= 0;
+    if (planned) {
+      goal.push_back(whole[j]);
+    } else if (std::abs(whole[j] - start[j]) > 1e-9) {
+      return InvalidArgument("goal_state moves joint " + full.joints()[j].name + " (from " + Num(start[j]) + " to " +
+                             Num(whole[j]) + "), which group '" + group + "' does not plan (name a group that has it)");
+    }
+  }
+  return goal;
+}
+
 Expected<planning::OptimizerConfig> OptimizerFromProto(const v1::OptimizerOptions& o, const std::string& field,
                                                        int max_waypoints) {
   planning::OptimizerConfig c;
@@ -252,8 +274,22 @@ std::shared_ptr<const DistanceField> PlanningServiceImpl::QueryField(const std::
 
 Expected<PlanningServiceImpl::Bound> PlanningServiceImpl::Bind(const std::string& robot_id, const v1::CheckOptions& options,
                                                                const std::string& field, bool query_copy) const {
+  CLEARANCE_ASSIGN_OR_RETURN(std::shared_ptr<const ServedRobot> robot, FindRobot(robot_id));
+  return Bind(std::move(robot), options, field, query_copy, nullptr);
+}
+
+Expected<PlanningServiceImpl::Bound> PlanningServiceImpl::Bind(std::shared_ptr<const ServedRobot> robot,
+                                                               const v1::CheckOptions& options, const std::string& field,
+                                                               bool query_copy, const Group* group) const {
   Bound b;
-  CLEARANCE_ASSIGN_OR_RETURN(b.robot, FindRobot(robot_id));
+  b.robot = std::move(robot);
+  std::shared_ptr<const RobotModel> model = b.robot->model;
+  std::shared_ptr<const planning::SelfCollision> self = b.robot->self;
+  if (group != nullptr) {
+    CLEARANCE_ASSIGN_OR_RETURN(planning::LoadedRobot planned, planning::ForGroup(*b.robot, group->name, group->held));
+    model = std::move(planned.model);
+    self = std::move(planned.self);
+  }
   planning::CheckerConfig config;
   if (!std::isfinite(options.margin_m()) || options.margin_m() < 0.0) {
     return InvalidArgument(field + ".margin_m must be finite and >= 0, got " + Num(options.margin_m()));
@@ -309,7 +345,7 @@ Expected<PlanningServiceImpl::Bound> PlanningServiceImpl::Bind(const std::string
       return InvalidArgument(field + ".motion_check: unknown MotionCheck value " + std::to_string(options.motion_check()));
   }
   CLEARANCE_ASSIGN_OR_RETURN(std::shared_ptr<RobotChecker> checker,
-                             RobotChecker::Create(b.robot->model, b.robot->self, environment, config));
+                             RobotChecker::Create(std::move(model), std::move(self), environment, config));
   b.checker = std::move(checker);
   return b;
 }
@@ -383,6 +419,13 @@ grpc::Status PlanningServiceImpl::LoadRobot(grpc::ServerContext* context, const 
     }
     reply->set_sphere_count(static_cast<uint32_t>(model.spheres().size()));
     reply->set_self_collision_pairs(static_cast<uint32_t>(robot->self->sphere_pairs().size()));
+    for (const planning::PlanningGroup& g : robot->srdf.groups) {
+      v1::PlanningGroupInfo* info = reply->add_groups();
+      info->set_name(g.name);
+      for (int j : g.joints) info->add_joint_names(model.joints()[j].name);
+      for (int l : g.tip_links) info->add_tip_links(model.links()[l].name);
+    }
+    if (const planning::PlanningGroup* g = robot->srdf.Default()) reply->set_default_group(g->name);
     return Status::Ok();
   });
 }
@@ -413,7 +456,19 @@ grpc::Status PlanningServiceImpl::GetRobotSpheres(grpc::ServerContext* context, 
 grpc::Status PlanningServiceImpl::CheckStates(grpc::ServerContext* context, const v1::CheckStatesRequest* request,
                                               v1::CheckStatesReply* reply) {
   return ServeRequest(context, auth_token_, "CheckStates", [&]() -> Status {
-    CLEARANCE_ASSIGN_OR_RETURN(Bound b, Bind(request->robot_id(), request->options(), "options"));
+    CLEARANCE_ASSIGN_OR_RETURN(std::shared_ptr<const ServedRobot> robot, FindRobot(request->robot_id()));
+    Group group;
+    if (!request->group_name().empty()) {
+      group.name = request->group_name();
+      if (robot->srdf.Find(group.name) == nullptr) {
+        CLEARANCE_RETURN_IF_ERROR(planning::ForGroup(*robot, group.name, {}).status());  // names the groups
+      }
+      CLEARANCE_ASSIGN_OR_RETURN(group.held, JointStateFromProto(request->held_state(), *robot->model, "held_state"));
+    } else if (request->has_held_state()) {
+      return InvalidArgument("held_state needs group_name (without one, states hold every joint)");
+    }
+    CLEARANCE_ASSIGN_OR_RETURN(Bound b, Bind(robot, request->options(), "options", /*query_copy=*/false,
+                                             group.name.empty() ? nullptr : &group));
     const RobotModel& model = b.checker->model();
     // Sphere checks are what a batch costs: states × spheres within service.max_queries_per_batch.
     const int64_t per_state = std::max<int64_t>(1, static_cast<int64_t>(model.spheres().size()));
@@ -550,11 +605,17 @@ grpc::Status PlanningServiceImpl::Plan(grpc::ServerContext* context, const v1::M
                                        v1::MotionPlanResponse* reply) {
   return ServeHeavyRequest(context, auth_token_, "Plan", [&]() -> Status {
     const auto t0 = std::chrono::steady_clock::now();
-    CLEARANCE_ASSIGN_OR_RETURN(Bound b, Bind(request->robot_id(), request->options(), "options", /*query_copy=*/true));
+    CLEARANCE_ASSIGN_OR_RETURN(std::shared_ptr<const ServedRobot> robot, FindRobot(request->robot_id()));
+    const RobotModel& full = *robot->model;
+    CLEARANCE_ASSIGN_OR_RETURN(std::vector<double> start, JointStateFromProto(request->start_state(), full, "start_state"));
+    Group group{request->group_name(), start};
+    if (group.name.empty() && robot->srdf.Default() != nullptr) group.name = robot->srdf.Default()->name;
+    CLEARANCE_ASSIGN_OR_RETURN(Bound b, Bind(robot, request->options(), "options", /*query_copy=*/true,
+                                             group.name.empty() ? nullptr : &group));
     const RobotModel& model = b.checker->model();
     planning::PlanRequest plan;
-    CLEARANCE_ASSIGN_OR_RETURN(plan.start, JointStateFromProto(request->start_state(), model, "start_state"));
-    CLEARANCE_ASSIGN_OR_RETURN(plan.goal, JointStateFromProto(request->goal_state(), model, "goal_state"));
+    CLEARANCE_ASSIGN_OR_RETURN(plan.goal, GroupGoalFromProto(request->goal_state(), full, model, start, group.name));
+    for (const planning::Joint& j : model.joints()) plan.start.push_back(start[full.FindJoint(j.name)]);
     CLEARANCE_ASSIGN_OR_RETURN(planning::PlannerPipeline pipeline, planning::ParsePlannerId(request->planner_id()));
     if (pipeline.chomp && b.field == nullptr) {
       return InvalidArgument("planner_id '" + request->planner_id() +

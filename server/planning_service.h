@@ -45,8 +45,16 @@ class PlanningServiceImpl final : public v1::PlanningService::Service {
   Expected<std::shared_ptr<const ServedRobot>> FindRobot(const std::string& id) const;
   // `query_copy`: read the ESDF through its compact query copy, building it for this map version
   // if needed (Plan, Optimize: many reads); otherwise the copy is used only when it already exists.
+  // `group`: the checker plans that group of the robot, its other joints at their values in
+  // `held` (a whole state of the robot); no group: every joint.
+  struct Group {
+    std::string name;
+    std::vector<double> held;
+  };
   Expected<Bound> Bind(const std::string& robot_id, const v1::CheckOptions& options, const std::string& field,
                        bool query_copy = false) const;
+  Expected<Bound> Bind(std::shared_ptr<const ServedRobot> robot, const v1::CheckOptions& options,
+                       const std::string& field, bool query_copy, const Group* group) const;
   // The snapshot's field, read through a CompactEsdfField (same answers, faster reads) when one
   // exists for this snapshot or `build` asks for one. One copy is kept, that of the latest build.
   std::shared_ptr<const DistanceField> QueryField(const std::shared_ptr<const MapSnapshot>& snapshot, bool build) const;

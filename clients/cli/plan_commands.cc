@@ -55,6 +55,18 @@ int LoadRobot(client::Client& client, std::map<std::string, std::string>& opts, 
   grpc::Status s = client.LoadRobot(request, reply);
   if (!s.ok()) return FailRpc("LoadRobot", s);
   for (const std::string& w : reply->warnings()) std::fprintf(stderr, "clearance: robot %s: %s\n", reply->robot_id().c_str(), w.c_str());
+  if (opts.count("--group")) {
+    bool known = false;
+    std::string names;
+    for (const v1::PlanningGroupInfo& g : reply->groups()) {
+      known |= g.name() == opts["--group"];
+      names += (names.empty() ? "" : ", ") + g.name();
+    }
+    if (!known) {
+      return Fail("--group " + opts["--group"] + ": robot " + reply->robot_id() + " has " +
+                  (names.empty() ? std::string("no groups (give its --srdf)") : "groups " + names));
+    }
+  }
   return 0;
 }
 
@@ -187,10 +199,12 @@ const char* VerdictName(int v) {
 
 }  // namespace
 
-const char* const kPlanUsage = R"(  plan ROBOT --start Q,Q,... --goal Q,Q,... [--planner NAME] [--time S] [--range R] [--checker esdf|occupancy]
-       [--unknown occupied|free] [--margin M] [--preferred-margin M [--preferred-fraction F]]
+const char* const kPlanUsage = R"(  plan ROBOT --start Q,Q,... --goal Q,Q,... [--group NAME] [--planner NAME] [--time S] [--range R]
+       [--checker esdf|occupancy] [--unknown occupied|free] [--margin M] [--preferred-margin M [--preferred-fraction F]]
        [--no-escape-endpoints | --escape-depth M] [--out FILE.csv|FILE.json]
-                          plans start → goal (RRTConnect default; RRTstar, PRM, LazyPRM, BITstar, KPIECE1,
+                          plans start → goal (the whole robot; the goal may give only --group's joints,
+                          which are planned while the rest stay; default: the SRDF's first chain group)
+                          (RRTConnect default; RRTstar, PRM, LazyPRM, BITstar, KPIECE1,
                           chomp, <planner>+chomp); prints the MoveIt error code and stage timings,
                           writes the timed trajectory; --margin: the clearance every sphere keeps
                           (default: half the map's voxel, service.default_margin_voxels; 0 for none);
@@ -212,7 +226,7 @@ const char* const kPlanUsage = R"(  plan ROBOT --start Q,Q,... --goal Q,Q,... [-
 const char* const kPlanOptions[] = {"--urdf", "--spheres", "--srdf", "--robot-id", "--free-sphere", "--bounds",
                                     "--start", "--goal", "--planner", "--time", "--checker", "--unknown",
                                     "--states", "--states-file", "--random", "--escape-depth", "--range", "--preferred-margin",
-                                    "--preferred-fraction", nullptr};
+                                    "--preferred-fraction", "--group", nullptr};
 
 int PlanCommand(client::Client& client, std::map<std::string, std::string>& opts) {
   v1::LoadRobotReply robot;
@@ -225,6 +239,7 @@ int PlanCommand(client::Client& client, std::map<std::string, std::string>& opts
   for (double v : start) request.mutable_start_state()->add_position(v);
   for (double v : goal) request.mutable_goal_state()->add_position(v);
   request.set_planner_id(opts.count("--planner") ? opts["--planner"] : "RRTConnect");
+  if (opts.count("--group")) request.set_group_name(opts["--group"]);
   if (opts.count("--time")) {
     std::vector<double> t;
     if (!ParseNumbers(opts["--time"], ',', &t) || t.size() != 1) return Fail("--time takes seconds");

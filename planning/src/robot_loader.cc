@@ -63,7 +63,6 @@ Expected<LoadedRobot> LoadRobot(const RobotSpec& spec, const Deadline& deadline)
 
 Expected<LoadedRobot> ForGroup(const LoadedRobot& robot, const std::string& group, const std::vector<double>& q) {
   const RobotModel& full = *robot.model;
-  if (Status s = full.CheckJoints(q.data(), static_cast<int>(q.size())); !s.ok()) return s;
   const PlanningGroup* g = group.empty() ? robot.srdf.Default() : robot.srdf.Find(group);
   if (g == nullptr && !group.empty()) {
     std::string names;
@@ -71,6 +70,7 @@ Expected<LoadedRobot> ForGroup(const LoadedRobot& robot, const std::string& grou
     return InvalidArgument("robot " + full.name() + " has no planning group '" + group + "'" +
                            (names.empty() ? std::string(" (its SRDF defines none)") : " (it has " + names + ")"));
   }
+  if (Status s = full.CheckJoints(q.data(), static_cast<int>(q.size())); !s.ok()) return s;
   if (g == nullptr || static_cast<int>(g->joints.size()) == full.num_joints()) return robot;  // every joint plans
   Expected<std::shared_ptr<RobotModel>> reduced = full.WithOnlyJoints(g->joints, q);
   if (!reduced.has_value()) return reduced.error();

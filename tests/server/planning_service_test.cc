@@ -5,9 +5,12 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <fstream>
+#include <sstream>
 #include <numbers>
 
 #include "convert.h"
+#include "support/test_support.h"
 #include "service_fixture.h"
 
 namespace clearance::testing {
@@ -491,6 +494,176 @@ TEST_F(PlanningServiceTest, BadInputsNameTheirField) {
 
 // The occupancy checker: the daemon's OctoMap of the same scans, against the ESDF and against
 // the exact scene.
+bool ReadText(const std::string& path, std::string* out) {
+  std::ifstream in(path);
+  std::stringstream s;
+  s << in.rdbuf();
+  *out = s.str();
+  return in.good() || in.eof();
+}
+
+// A lift (prismatic, z) under an arm of two joints (revolute, then continuous): the SRDF's "arm"
+// chain plans the arm with the lift held; "whole" plans all three.
+constexpr const char* kLiftArmUrdf = R"(<?xml version="1.0"?>
+<robot name="liftarm">
+  <link name="base"><collision><geometry><sphere radius="0.05"/></geometry></collision></link>
+  <link name="carriage"><collision><geometry><sphere radius="0.05"/></geometry></collision></link>
+  <link name="l1"><collision><origin xyz="0.25 0 0"/><geometry><sphere radius="0.05"/></geometry></collision></link>
+  <link name="l2"><collision><origin xyz="0.25 0 0"/><geometry><sphere radius="0.04"/></geometry></collision></link>
+  <joint name="lift" type="prismatic"><parent link="base"/><child link="carriage"/><origin xyz="0 0 0.1"/>
+    <axis xyz="0 0 1"/><limit lower="0" upper="0.6" effort="1" velocity="0.5"/></joint>
+  <joint name="j1" type="revolute"><parent link="carriage"/><child link="l1"/>
+    <axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="1" velocity="2"/></joint>
+  <joint name="j2" type="continuous"><parent link="l1"/><child link="l2"/><origin xyz="0.5 0 0"/>
+    <axis xyz="0 0 1"/><limit effort="1" velocity="2"/></joint>
+</robot>)";
+constexpr const char* kLiftArmSrdf = R"(<robot name="liftarm">
+  <group name="arm"><chain base_link="carriage" tip_link="l2"/></group>
+  <group name="whole"><joint name="lift"/><group name="arm"/></group>
+  <disable_collisions link1="base" link2="l1" reason="Never"/>
+  <disable_collisions link1="camera" link2="base" reason="Never"/>
+</robot>)";
+
+TEST_F(PlanningServiceTest, PlansAndChecksAGroupWithTheOtherJointsHeld) {
+  v1::ObstaclesReply removed;
+  ASSERT_TRUE(client().RemoveObstacles({"wall"}, &removed).ok());
+  // A shelf board at z ∈ [0.55, 0.65] beyond x = 0.6: l2's sphere (at x ≈ 0.75 with the arm
+  // stretched along x) hits it only with the lift raised to 0.5.
+  v1::SetObstaclesRequest set;
+  server::ObstacleToProto("board", Primitive::Box({0.9f, 0.0f, 0.6f}, {0.3f, 0.3f, 0.05f}), set.add_obstacles());
+  v1::ObstaclesReply obstacles;
+  ASSERT_TRUE(client().SetObstacles(set, &obstacles).ok());
+  v1::LoadRobotRequest load;
+  load.set_urdf_xml(kLiftArmUrdf);
+  load.set_srdf_xml(kLiftArmSrdf);
+  v1::LoadRobotReply robot;
+  ASSERT_TRUE(client().LoadRobot(load, &robot).ok());
+  ASSERT_EQ(robot.warnings_size(), 1);
+  EXPECT_NE(robot.warnings(0).find("'camera'"), std::string::npos) << robot.warnings(0);
+  ASSERT_EQ(robot.groups_size(), 2);
+  EXPECT_EQ(robot.groups(0).name(), "arm");
+  ASSERT_EQ(robot.groups(0).joint_names_size(), 2);
+  EXPECT_EQ(robot.groups(0).joint_names(0), "j1");
+  EXPECT_EQ(robot.groups(0).tip_links(0), "l2");
+  EXPECT_EQ(robot.groups(1).joint_names_size(), 3);
+  EXPECT_EQ(robot.default_group(), "arm");
+
+  // The arm's states (j1, j2) with the lift held low, then raised.
+  auto check = [&](double lift) {
+    v1::CheckStatesRequest r;
+    r.set_robot_id("liftarm");
+    r.set_group_name("arm");
+    for (double v : {lift, 0.0, 0.0}) r.mutable_held_state()->add_position(v);
+    *r.mutable_states_f64() = client::PackDoubles(std::vector<double>{0.0, 0.0, 3.0, 0.0});
+    *r.mutable_options() = FreeUnknown();
+    v1::CheckStatesReply reply;
+    grpc::Status s = client().CheckStates(r, &reply);
+    EXPECT_TRUE(s.ok()) << s.error_message();
+    return reply;
+  };
+  const v1::CheckStatesReply low = check(0.0), high = check(0.5);
+  ASSERT_EQ(low.verdicts_size(), 2);
+  EXPECT_EQ(low.verdicts(0), v1::STATE_VERDICT_VALID);
+  EXPECT_EQ(high.verdicts(0), v1::STATE_VERDICT_ENVIRONMENT);  // raised into the board
+  EXPECT_EQ(high.verdicts(1), v1::STATE_VERDICT_VALID);        // turned away from it
+
+  // Plan the arm from pointing away (j1 = 3) to pointing under the board, the lift at 0.2: the
+  // goal names the group's joints only; the trajectory holds them.
+  v1::MotionPlanRequest plan;
+  plan.set_robot_id("liftarm");
+  plan.set_group_name("arm");
+  for (double v : {0.2, 3.0, 0.0}) plan.mutable_start_state()->add_position(v);
+  plan.mutable_goal_state()->add_name("j2");
+  plan.mutable_goal_state()->add_position(0.5);
+  plan.mutable_goal_state()->add_name("j1");
+  plan.mutable_goal_state()->add_position(0.0);
+  *plan.mutable_options() = FreeUnknown();
+  v1::MotionPlanResponse response;
+  grpc::Status s = client().Plan(plan, &response);
+  ASSERT_TRUE(s.ok()) << s.error_message();
+  ASSERT_EQ(response.error_code(), v1::PLAN_ERROR_CODE_SUCCESS) << response.message();
+  ASSERT_EQ(response.trajectory().joint_names_size(), 2);
+  EXPECT_EQ(response.trajectory().joint_names(0), "j1");
+  const std::vector<double> q = client::UnpackDoubles(response.trajectory().positions_f64());
+  EXPECT_NEAR(q[q.size() - 2], 0.0, 1e-9);
+  EXPECT_NEAR(q.back(), 0.5, 1e-9);
+  // No group named: the default ("arm") plans, and a whole goal that moves the lift is refused.
+  plan.clear_group_name();
+  plan.clear_goal_state();
+  for (double v : {0.4, 0.0, 0.5}) plan.mutable_goal_state()->add_position(v);
+  s = client().Plan(plan, &response);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(s.error_message().find("moves joint lift"), std::string::npos) << s.error_message();
+  plan.set_group_name("whole");  // the lift planned too: below the board (0.4 + 0.1 < 0.55)
+  ASSERT_TRUE(client().Plan(plan, &response).ok());
+  EXPECT_EQ(response.error_code(), v1::PLAN_ERROR_CODE_SUCCESS) << response.message();
+  EXPECT_EQ(response.trajectory().joint_names_size(), 3);
+  plan.set_group_name("hand");
+  s = client().Plan(plan, &response);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(s.error_message().find("no planning group 'hand' (it has arm, whole)"), std::string::npos) << s.error_message();
+}
+
+// Robots of the field with their SRDFs through the daemon: they load with warnings naming what
+// their URDFs lack, report their groups, and plan their MotionBenchMaker group (an empty map,
+// unknown space free) between two states of one of their problems.
+TEST_F(PlanningServiceTest, FetchAndBaxterLoadAndPlanTheirGroups) {
+  CLEARANCE_REQUIRE_SHARED("robots/baxter/baxter.srdf");
+  v1::ObstaclesReply removed;
+  ASSERT_TRUE(client().RemoveObstacles({"wall"}, &removed).ok());
+  struct Case {
+    std::string robot, group, missing;
+    std::vector<std::string> names;
+    std::vector<double> start, goal;
+  };
+  const Case cases[] = {
+      {"fetch", "arm_with_torso", "bellows_link2",
+       {"torso_lift_joint", "shoulder_pan_joint", "shoulder_lift_joint", "upperarm_roll_joint", "elbow_flex_joint",
+        "forearm_roll_joint", "wrist_flex_joint", "wrist_roll_joint"},
+       {0.1, 1.32, 1.4, -0.2, 1.72, 0, 1.66, 0},
+       {0.0007148, 0.7743693, -0.0265182, -1.6685615, -1.2090335, -0.0581463, 0.5950336, 1.7162472}},
+      {"baxter", "both_arms", "collision_head_link",
+       {"left_s0", "left_s1", "left_e0", "left_e1", "left_w0", "left_w1", "left_w2",
+        "right_s0", "right_s1", "right_e0", "right_e1", "right_w0", "right_w1", "right_w2"},
+       {-0.00345146, 0.0118884, 0.00421845, 1.39861, 0.0145728, 0.238918, 0.00076699,
+        0.00115049, 0.0145728, 0.00230097, 1.41586, -0.00115049, 0.253107, -0.18868},
+       {-1.242800, -0.201538, 0.501588, 1.296966, 2.757759, 0.933143, 2.851867,
+        1.201137, -0.741296, -0.769196, 1.541444, 2.938384, 0.731699, -2.454471}},
+  };
+  for (const Case& c : cases) {
+    SCOPED_TRACE(c.robot);
+    const std::string dir = SharedDir() + "/robots/" + c.robot + "/";
+    v1::LoadRobotRequest load;
+    ASSERT_TRUE(ReadText(dir + c.robot + "_spherized.urdf", load.mutable_urdf_xml()));
+    ASSERT_TRUE(ReadText(dir + c.robot + ".srdf", load.mutable_srdf_xml()));
+    v1::LoadRobotReply robot;
+    grpc::Status s = client().LoadRobot(load, &robot);
+    ASSERT_TRUE(s.ok()) << s.error_message();
+    bool named = false;
+    for (const std::string& w : robot.warnings()) named |= w.find("'" + c.missing + "'") != std::string::npos;
+    EXPECT_TRUE(named);
+    bool has_group = false;
+    for (const v1::PlanningGroupInfo& g : robot.groups()) has_group |= g.name() == c.group;
+    EXPECT_TRUE(has_group);
+    v1::MotionPlanRequest plan;
+    plan.set_robot_id(robot.robot_id());
+    plan.set_group_name(c.group);
+    for (size_t i = 0; i < c.names.size(); ++i) {
+      plan.mutable_start_state()->add_name(c.names[i]);
+      plan.mutable_start_state()->add_position(c.start[i]);
+      plan.mutable_goal_state()->add_name(c.names[i]);
+      plan.mutable_goal_state()->add_position(c.goal[i]);
+    }
+    plan.set_allowed_planning_time_s(5.0);
+    *plan.mutable_options() = FreeUnknown();
+    v1::MotionPlanResponse response;
+    s = client().Plan(plan, &response);
+    ASSERT_TRUE(s.ok()) << s.error_message();
+    EXPECT_EQ(response.error_code(), v1::PLAN_ERROR_CODE_SUCCESS) << response.message();
+    EXPECT_EQ(response.trajectory().joint_names_size(), static_cast<int>(c.names.size()));
+  }
+}
+
 TEST(PlanningServiceOccupancy, BothCheckersAgreeWithTheSceneAwayFromSurfaces) {
   constexpr float kDroneRadius = 0.3f;
   ServiceFixture::Options options = ServiceFixture::DefaultOptions();

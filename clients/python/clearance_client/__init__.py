@@ -329,6 +329,9 @@ class Client:
         self._joints[reply.robot_id] = len(reply.joints)
         return {"robot_id": reply.robot_id, "name": reply.robot_name, "sphere_count": reply.sphere_count,
                 "self_collision_pairs": reply.self_collision_pairs, "warnings": list(reply.warnings),
+                "groups": [{"name": g.name, "joints": list(g.joint_names), "tip_links": list(g.tip_links)}
+                           for g in reply.groups],
+                "default_group": reply.default_group,
                 "joints": [{"name": j.name, "type": j.type, "lower": j.lower, "upper": j.upper,
                             "max_velocity": j.max_velocity} for j in reply.joints]}
 
@@ -372,7 +375,7 @@ class Client:
 
     def plan(self, robot_id, start, goal, planner="RRTConnect", time_s=1.0, velocity_scale=1.0, simplify=True,
              escape_endpoints=True, escape_max_depth_m=None, planner_range=0.0, preferred_margin_m=0.0,
-             preferred_fraction=0.0, **options):
+             preferred_fraction=0.0, group="", **options):
         """Plans start -> goal (joint values in order) with planner RRTConnect, RRTstar, PRM, LazyPRM, BITstar,
         KPIECE1, chomp or <planner>+chomp; planner_range: the OMPL planner's longest edge (0: the edge along
         which no sphere of the robot moves more than 0.5 m).
@@ -381,6 +384,8 @@ class Client:
         (the default; False: refused as START/GOAL_IN_COLLISION).
         preferred_margin_m: the search asks that much clearance (above the margin) for preferred_fraction
         (0: 0.5) of the budget, then the margin.
+        group: the SRDF group to plan ("": the robot's default_group, or every joint); start is the whole
+        robot, goal the whole robot or the group's joints; the trajectory holds the group's joints.
         -> dict(error_code (MoveIt's name), message, joint_names, waypoints (rows), times_s, planning_time_s,
         stages {name: ms}, path_length, min_clearance_m, margin_m (the one the path clears), state_checks,
         optimize (dict or None), map_version, start_escape_waypoints, goal_escape_waypoints,
@@ -389,7 +394,7 @@ class Client:
                                  max_velocity_scaling_factor=velocity_scale, skip_simplification=not simplify,
                                  escape_endpoints=escape_endpoints, planner_range=planner_range,
                                  preferred_margin_m=preferred_margin_m, preferred_fraction=preferred_fraction,
-                                 options=_check_options(**options))
+                                 group_name=group, options=_check_options(**options))
         if escape_max_depth_m is not None:
             r.escape_max_depth_m = float(escape_max_depth_m)
         r.start_state.position.extend(float(v) for v in start)
