@@ -88,12 +88,12 @@ Expected<std::vector<double>> JointStateFromProto(const v1::JointState& js, cons
     if (!std::isfinite(v)) {
       return InvalidArgument(field + ".position[" + std::to_string(i) + "] (joint " + joint.name + ") is not finite");
     }
-    if (v < joint.lower - 1e-9 || v > joint.upper + 1e-9) {
+    if (joint.bounded() && (v < joint.lower - 1e-9 || v > joint.upper + 1e-9)) {
       return InvalidArgument(field + ".position[" + std::to_string(i) + "] (joint " + joint.name + ") = " +
                              Num(v) + " is outside its limits [" + Num(joint.lower) + ", " +
                              Num(joint.upper) + "]");
     }
-    q[j] = std::clamp(v, joint.lower, joint.upper);
+    q[j] = joint.bounded() ? std::clamp(v, joint.lower, joint.upper) : v;
   }
   return q;
 }

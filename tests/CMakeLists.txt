@@ -62,5 +62,5 @@ if(TARGET clearance_python_stubs AND EXISTS /usr/bin/python3)
 endif()
 
 clearance_test(planning_tests planning/robot_model_test.cc planning/robot_loader_test.cc planning/robot_checker_test.cc planning/planner_test.cc
-  planning/optimizer_test.cc)
-target_link_libraries(planning_tests PRIVATE clearance_planning clearance_occupancy)
+  planning/optimizer_test.cc planning/problem_validity_test.cc ${CMAKE_CURRENT_SOURCE_DIR}/bench/motion_bench_maker.cc)
+target_link_libraries(planning_tests PRIVATE clearance_planning clearance_occupancy LibArchive::LibArchive yaml-cpp)

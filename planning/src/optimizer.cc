@@ -239,8 +239,9 @@ OptimizeResult Optimize(std::shared_ptr<const RobotChecker> checker, std::shared
   for (int k = 0; k < problem.interior; ++k) {
     for (int j = 0; j < problem.n; ++j) {
       x[k * problem.n + j] = initial[k + 1][j];
-      lower[k * problem.n + j] = model.joints()[j].lower;
-      upper[k * problem.n + j] = model.joints()[j].upper;
+      const Joint& joint = model.joints()[j];
+      lower[k * problem.n + j] = joint.bounded() ? joint.lower : -HUGE_VAL;  // continuous: any angle
+      upper[k * problem.n + j] = joint.bounded() ? joint.upper : HUGE_VAL;
     }
   }
   result.cost_before = problem.Cost(x.data(), nullptr);

@@ -88,6 +88,68 @@ struct Shared {
 
 const double* Values(const ob::State* s) { return s->as<ob::RealVectorStateSpace::StateType>()->values; }
 
+// The robot's joint space: continuous joints wrap (their distance and interpolation go the short
+// way round, their values stay in [-π, π]); the others are bounded coordinates.
+class JointSpace final : public ob::RealVectorStateSpace {
+ public:
+  explicit JointSpace(const RobotModel& model) : ob::RealVectorStateSpace(model.num_joints()) {
+    ob::RealVectorBounds bounds(model.num_joints());
+    for (int j = 0; j < model.num_joints(); ++j) {
+      bounds.setLow(j, model.joints()[j].lower);
+      bounds.setHigh(j, model.joints()[j].upper);
+      wrap_.push_back(!model.joints()[j].bounded());
+    }
+    setBounds(bounds);
+  }
+  double distance(const ob::State* a, const ob::State* b) const override {
+    const double* x = Values(a);
+    const double* y = Values(b);
+    double d2 = 0.0;
+    for (size_t j = 0; j < wrap_.size(); ++j) {
+      const double d = wrap_[j] ? WrapAngle(y[j] - x[j]) : y[j] - x[j];
+      d2 += d * d;
+    }
+    return std::sqrt(d2);
+  }
+  void interpolate(const ob::State* from, const ob::State* to, double t, ob::State* state) const override {
+    const double* x = Values(from);
+    const double* y = Values(to);
+    double* out = state->as<StateType>()->values;
+    for (size_t j = 0; j < wrap_.size(); ++j) {
+      out[j] = wrap_[j] ? WrapAngle(x[j] + t * WrapAngle(y[j] - x[j])) : x[j] + t * (y[j] - x[j]);
+    }
+  }
+  void enforceBounds(ob::State* state) const override {
+    double* v = state->as<StateType>()->values;
+    for (size_t j = 0; j < wrap_.size(); ++j) {
+      v[j] = wrap_[j] ? WrapAngle(v[j]) : std::clamp(v[j], bounds_.low[j], bounds_.high[j]);
+    }
+  }
+  bool satisfiesBounds(const ob::State* state) const override {
+    const double* v = Values(state);
+    for (size_t j = 0; j < wrap_.size(); ++j) {
+      if (!wrap_[j] && (v[j] < bounds_.low[j] - std::numeric_limits<double>::epsilon() ||
+                        v[j] > bounds_.high[j] + std::numeric_limits<double>::epsilon())) {
+        return false;
+      }
+    }
+    return true;
+  }
+  bool wraps() const { return std::find(wrap_.begin(), wrap_.end(), true) != wrap_.end(); }
+  // b's continuous joints within π of a's: the motion OMPL means from a to b.
+  const double* Toward(const double* a, const double* b, std::vector<double>* buffer) const {
+    if (!wraps()) return b;
+    buffer->assign(b, b + wrap_.size());
+    for (size_t j = 0; j < wrap_.size(); ++j) {
+      if (wrap_[j]) (*buffer)[j] = a[j] + WrapAngle(b[j] - a[j]);
+    }
+    return buffer->data();
+  }
+
+ private:
+  std::vector<bool> wrap_;
+};
+
 class Validity final : public ob::StateValidityChecker {
  public:
   Validity(const ob::SpaceInformationPtr& si, Shared* shared) : ob::StateValidityChecker(si), shared_(shared) {}
@@ -109,14 +171,16 @@ class Motion final : public ob::MotionValidator {
   Motion(const ob::SpaceInformationPtr& si, Shared* shared, bool certified)
       : ob::MotionValidator(si), shared_(shared), certified_(certified) {}
   bool checkMotion(const ob::State* a, const ob::State* b) const override {
-    const MotionReport r = certified_ ? shared_->checker->CheckMotionCertified(Values(a), Values(b), shared_->Scratch())
-                                      : shared_->checker->CheckMotionDiscrete(Values(a), Values(b), shared_->Scratch());
+    const double* to = Space().Toward(Values(a), Values(b), &toward_);
+    const MotionReport r = certified_ ? shared_->checker->CheckMotionCertified(Values(a), to, shared_->Scratch())
+                                      : shared_->checker->CheckMotionDiscrete(Values(a), to, shared_->Scratch());
     shared_->checks += r.states_checked;
     (r.valid ? valid_ : invalid_)++;
     return r.valid;
   }
   bool checkMotion(const ob::State* a, const ob::State* b, std::pair<ob::State*, double>& last) const override {
-    const MotionReport r = shared_->checker->CheckMotionDiscrete(Values(a), Values(b), shared_->Scratch());
+    const MotionReport r =
+        shared_->checker->CheckMotionDiscrete(Values(a), Space().Toward(Values(a), Values(b), &toward_), shared_->Scratch());
     shared_->checks += r.states_checked;
     if (!r.valid) {
       last.second = r.last_valid_fraction;
@@ -129,8 +193,12 @@ class Motion final : public ob::MotionValidator {
   }
 
  private:
+  const JointSpace& Space() const { return *si_->getStateSpace()->as<JointSpace>(); }
   Shared* shared_;
   bool certified_;
+  // One per validator; OMPL calls a validator from one thread (PRM's roadmap thread has its own
+  // space information and validator here).
+  mutable std::vector<double> toward_;
 };
 
 ob::PlannerPtr MakePlanner(const std::string& name, const ob::SpaceInformationPtr& si) {
@@ -334,13 +402,7 @@ PlanResult Plan(std::shared_ptr<const RobotChecker> checker, const PlanRequest& 
   shared.checker = use;
 
   const int n = model.num_joints();
-  auto space = std::make_shared<ob::RealVectorStateSpace>(n);
-  ob::RealVectorBounds bounds(n);
-  for (int j = 0; j < n; ++j) {
-    bounds.setLow(j, model.joints()[j].lower);
-    bounds.setHigh(j, model.joints()[j].upper);
-  }
-  space->setBounds(bounds);
+  auto space = std::make_shared<JointSpace>(model);
   auto si = std::make_shared<ob::SpaceInformation>(space);
   si->setStateValidityChecker(std::make_shared<Validity>(si, &shared));
   si->setMotionValidator(std::make_shared<Motion>(si, &shared, request.certified_motions));
@@ -350,6 +412,8 @@ PlanResult Plan(std::shared_ptr<const RobotChecker> checker, const PlanRequest& 
     start[j] = ends.start()[j];
     goal[j] = ends.goal()[j];
   }
+  space->enforceBounds(start.get());  // continuous joints into [-π, π]
+  space->enforceBounds(goal.get());
   setup.setStartAndGoalStates(start, goal);
   ompl::msg::setLogLevel(ompl::msg::LOG_WARN);
   ob::PlannerPtr planner = MakePlanner(request.planner, si);
@@ -432,6 +496,9 @@ PlanResult Plan(std::shared_ptr<const RobotChecker> checker, const PlanRequest& 
     const double* v = Values(path.getState(i));
     searched.emplace_back(v, v + n);
   }
+  // From the start as given (OMPL's had its continuous joints wrapped), each turn the short way.
+  searched.front() = ends.start();
+  model.UnwrapContinuous(&searched);
   // The searched path is re-checked densely, whatever checked it during the search (the escapes
   // were checked by RobotChecker::Escape). Certification bounds observed obstacles only: under
   // "unknown is occupied" a certified motion can cross an unobserved pocket between the states it
@@ -458,9 +525,11 @@ PlanResult Plan(std::shared_ptr<const RobotChecker> checker, const PlanRequest& 
     // The detour replaces the segment; the loop re-checks its motions (they pass) and goes on.
     searched.erase(searched.begin() + static_cast<std::ptrdiff_t>(i));
     searched.insert(searched.begin() + static_cast<std::ptrdiff_t>(i), via.begin(), via.end());
+    model.UnwrapContinuous(&searched);  // the detour's states came from OMPL, wrapped
     --i;
   }
   ends.Splice(std::move(searched), &result);
+  model.UnwrapContinuous(&result.waypoints);  // the goal's escape: where the search arrived
   result.path_length = PathLength(result.waypoints);
   result.times_s = TimeParameterize(model, result.waypoints, request.velocity_scale);
   result.code = PlanCode::kSuccess;

@@ -77,7 +77,9 @@ namespace {
 bool WithinLimits(const RobotModel& model, const double* q) {
   for (int j = 0; j < model.num_joints(); ++j) {
     const Joint& joint = model.joints()[j];
-    if (!std::isfinite(q[j]) || q[j] < joint.lower - 1e-12 || q[j] > joint.upper + 1e-12) return false;
+    if (!std::isfinite(q[j]) || (joint.bounded() && (q[j] < joint.lower - 1e-12 || q[j] > joint.upper + 1e-12))) {
+      return false;
+    }
   }
   return true;
 }

@@ -363,12 +363,27 @@ Status RobotModel::CheckJoints(const double* q, int n) const {
   }
   for (int j = 0; j < n; ++j) {
     if (!std::isfinite(q[j])) return InvalidArgument("joint " + joints_[j].name + " is not finite");
-    if (q[j] < joints_[j].lower - 1e-9 || q[j] > joints_[j].upper + 1e-9) {
+    if (joints_[j].bounded() && (q[j] < joints_[j].lower - 1e-9 || q[j] > joints_[j].upper + 1e-9)) {
       return InvalidArgument("joint " + joints_[j].name + " = " + Num(q[j]) + " is outside [" + Num(joints_[j].lower) +
                              ", " + Num(joints_[j].upper) + "]");
     }
   }
   return Status::Ok();
+}
+
+double WrapAngle(double a) {
+  const double r = std::remainder(a, 2.0 * M_PI);  // in [-π, π]
+  return r;
+}
+
+void RobotModel::UnwrapContinuous(std::vector<std::vector<double>>* waypoints) const {
+  for (size_t i = 1; i < waypoints->size(); ++i) {
+    for (int j = 0; j < num_joints(); ++j) {
+      if (joints_[j].bounded()) continue;
+      const double previous = (*waypoints)[i - 1][j];
+      (*waypoints)[i][j] = previous + WrapAngle((*waypoints)[i][j] - previous);
+    }
+  }
 }
 
 Kinematics::Kinematics(std::shared_ptr<const RobotModel> model)

@@ -28,6 +28,8 @@ const char* kChecksHelp =
     "clearance-bench checks: robot state checks per second on the ESDF and on FCL's octree.\n"
     "  --robot URDF           robot with collision spheres (default ../shared/robots/franka_panda/vamp/panda_spherized.urdf)\n"
     "  --srdf SRDF            disabled self-collision pairs (default: panda.srdf beside the URDF when present)\n"
+    "                         the work cell (a table with a box and a bottle, a wall, the floor) is placed in front\n"
+    "                         of the robot and sized by how far it reaches\n"
     "  --voxel-size M         map resolution (default 0.02)\n"
     "  --states N             seeded random states within the joint limits (default 200000)\n"
     "  --baseline-states N    of those, how many the occupancy checker runs (default 20000)\n"
@@ -38,14 +40,47 @@ const char* kChecksHelp =
     "  --sites LIST           which of edge,frontier,return are on (none: plain), for experiments\n"
     "  --json                 one JSON object\n";
 
-// A tabletop work cell seen by 12 cameras: the map both checkers read.
-Scene Workcell() {
+// Where a robot reaches: how far forward (+x) its spheres get over sampled states, and the bottom
+// of the spheres no joint moves (its base).
+struct Reach {
+  float forward_m{0.0f}, base_bottom_z{0.0f};
+};
+Reach ReachOf(const planning::RobotModel& robot) {
+  Reach r;
+  planning::Kinematics k(std::make_shared<planning::RobotModel>(robot));
+  std::mt19937_64 rng(7);
+  std::vector<double> q(robot.num_joints());
+  bool any_base = false;
+  for (int s = 0; s < 2000; ++s) {
+    for (int j = 0; j < robot.num_joints(); ++j) {
+      const planning::Joint& joint = robot.joints()[j];
+      q[j] = std::uniform_real_distribution<double>(joint.lower, joint.upper)(rng);
+    }
+    k.Update(q.data());
+    for (size_t i = 0; i < robot.spheres().size(); ++i) {
+      const Eigen::Vector4f& sphere = k.sphere(static_cast<int>(i));
+      r.forward_m = std::max(r.forward_m, sphere.x() + sphere.w());
+      bool moved = false;
+      for (int j = 0; j < robot.num_joints(); ++j) moved |= robot.Moves(j, robot.spheres()[i].link);
+      if (moved || s > 0) continue;
+      r.base_bottom_z = any_base ? std::min(r.base_bottom_z, sphere.z() - sphere.w()) : sphere.z() - sphere.w();
+      any_base = true;
+    }
+  }
+  return r;
+}
+
+// A tabletop work cell in front of the robot, sized by its reach (the layout is the Panda's at a
+// reach of 0.95 m, scaled), seen by 12 cameras: the map both checkers read.
+Scene Workcell(const Reach& reach) {
+  const float k = reach.forward_m / 0.95f;
+  const float floor = std::min(0.0f, reach.base_bottom_z) - 0.06f;  // 6 cm under the base
   Scene s;
-  s.Add(Primitive::Box({0.6f, 0.0f, 0.2f}, {0.3f, 0.5f, 0.02f}));     // table top
-  s.Add(Primitive::Box({0.6f, 0.3f, 0.35f}, {0.08f, 0.08f, 0.13f}));  // a box on it
-  s.Add(Primitive::Cylinder({0.5f, -0.25f, 0.35f}, 0.05f, 0.13f));    // a bottle
-  s.Add(Primitive::Box({-0.2f, 0.6f, 0.5f}, {0.4f, 0.02f, 0.5f}));    // a side wall
-  s.Add(Primitive::Plane(Vec3f::UnitZ(), -0.06f));                    // the floor 6 cm below the base
+  s.Add(Primitive::Box(k * Vec3f(0.6f, 0.0f, 0.2f), k * Vec3f(0.3f, 0.5f, 0.02f)));     // table top
+  s.Add(Primitive::Box(k * Vec3f(0.6f, 0.3f, 0.35f), k * Vec3f(0.08f, 0.08f, 0.13f)));  // a box on it
+  s.Add(Primitive::Cylinder(k * Vec3f(0.5f, -0.25f, 0.35f), k * 0.05f, k * 0.13f));    // a bottle
+  s.Add(Primitive::Box(k * Vec3f(-0.2f, 0.6f, 0.5f), k * Vec3f(0.4f, 0.02f, 0.5f)));    // a side wall
+  s.Add(Primitive::Plane(Vec3f::UnitZ(), floor));                                      // the floor
   return s;
 }
 
@@ -100,11 +135,13 @@ int RunChecks(int argc, char** argv) {
 
   // The perceived map: 12 depth images of the work cell fused into both maps.
   const float voxel = static_cast<float>(*voxel_arg);
-  const Scene scene = Workcell();
+  const Reach reach = ReachOf(**robot);
+  const Scene scene = Workcell(reach);
+  const float k = reach.forward_m / 0.95f;
   std::vector<Transform> views;
   for (int i = 0; i < 12; ++i) {
     const float a = 2.0f * static_cast<float>(M_PI) * static_cast<float>(i) / 12.0f;
-    views.push_back(LookAt({0.3f + 1.6f * std::cos(a), 1.6f * std::sin(a), 1.2f}, {0.3f, 0.0f, 0.3f}));
+    views.push_back(LookAt(k * Vec3f(0.3f + 1.6f * std::cos(a), 1.6f * std::sin(a), 1.2f), k * Vec3f(0.3f, 0.0f, 0.3f)));
   }
   PerceiveConfig perceive;
   perceive.voxel_size_m = voxel;
@@ -257,6 +294,8 @@ int RunChecks(int argc, char** argv) {
   json.Add("benchmark", "checks");
   json.Add("robot", (*robot)->name());
   json.Add("spheres", (*robot)->spheres().size());
+  json.Add("joints", (*robot)->num_joints());
+  json.Add("reach_forward_m", reach.forward_m);
   json.Add("self_collision_pairs", self->sphere_pairs().size());
   json.Add("srdf", srdf);
   json.Add("voxel_size_m", static_cast<double>(voxel));

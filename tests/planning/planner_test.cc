@@ -290,6 +290,61 @@ TEST(Plan, DetoursACertifiedSegmentThatCrossesAnUnobservedPocket) {
   EXPECT_EQ(discrete.detoured_segments, 0u);
 }
 
+// A carriage sliding along y (prismatic) carries an arm on a continuous yaw joint and a revolute
+// pitch joint; a wall stands in front of the carriage's rail at x ∈ [0.25, 0.35], |y| < 0.3. From
+// yaw 3.0 to yaw −3.0 (0.28 rad apart through ±π, 6.0 rad apart the other way) the carriage
+// crosses the rail: the arm must turn the short way round and stay clear of the wall.
+constexpr const char* kSliderArm = R"(<?xml version="1.0"?>
+<robot name="slider_arm">
+  <link name="rail"/>
+  <link name="carriage"><collision><geometry><sphere radius="0.05"/></geometry></collision></link>
+  <link name="turret"/>
+  <link name="arm">
+    <collision><origin xyz="0.15 0 0"/><geometry><sphere radius="0.05"/></geometry></collision>
+    <collision><origin xyz="0.3 0 0"/><geometry><sphere radius="0.05"/></geometry></collision>
+    <collision><origin xyz="0.45 0 0"/><geometry><sphere radius="0.05"/></geometry></collision>
+  </link>
+  <joint name="slide" type="prismatic"><parent link="rail"/><child link="carriage"/>
+    <axis xyz="0 1 0"/><limit lower="-1" upper="1" effort="1" velocity="0.5"/></joint>
+  <joint name="yaw" type="continuous"><parent link="carriage"/><child link="turret"/><origin xyz="0 0 0.1"/>
+    <axis xyz="0 0 1"/><limit effort="1" velocity="1"/></joint>
+  <joint name="pitch" type="revolute"><parent link="turret"/><child link="arm"/>
+    <axis xyz="0 1 0"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+</robot>)";
+
+TEST(Plan, ContinuousAndPrismaticJointsTurnTheShortWayAroundAWall) {
+  auto robot = RobotModel::FromUrdf(kSliderArm);
+  ASSERT_TRUE(robot.has_value()) << robot.error().ToString();
+  ASSERT_EQ((*robot)->joints()[1].type, JointType::kContinuous);
+  const testing::AnalyticWorld world(*robot, {Primitive::Box({0.3f, 0.0f, 0.1f}, {0.05f, 0.3f, 0.5f})}, 0.0f,
+                                     SelfCollision::AllPairs(**robot));
+  const auto& checker = world.checker;
+  EXPECT_TRUE(checker->CheckState(std::vector<double>{0.0, 3.0 + 2.0 * M_PI, 0.0}.data(), checker->NewScratch().get()).valid())
+      << "a continuous joint takes any angle";
+  for (const char* pipeline : {"RRTConnect", "RRTConnect+chomp"}) {
+    SCOPED_TRACE(pipeline);
+    PlanRequest request;
+    request.start = {-0.7, 3.0, 0.0};
+    request.goal = {0.7, -3.0, 0.0};
+    request.time_limit_s = 5.0;
+    const PipelineResult result = PlanPipeline(checker, world.field, *ParsePlannerId(pipeline), request, OptimizerConfig{});
+    const PlanResult& r = result.plan;
+    ASSERT_TRUE(r.ok()) << r.message;
+    EXPECT_EQ(r.waypoints.front(), request.start);
+    // The goal's angle, reached the short way: −3.0 + 2π.
+    EXPECT_NEAR(r.waypoints.back()[1], -3.0 + 2.0 * M_PI, 1e-9);
+    EXPECT_NEAR(r.waypoints.back()[0], 0.7, 1e-9);
+    double turned = 0.0;
+    for (size_t i = 1; i < r.waypoints.size(); ++i) {
+      const double step = r.waypoints[i][1] - r.waypoints[i - 1][1];
+      EXPECT_LE(std::abs(step), M_PI) << "waypoint " << i;
+      turned += std::abs(step);
+    }
+    EXPECT_LT(turned, 1.5) << "the yaw went the long way round";
+    EXPECT_GT(MinClearanceAlongPath(*checker, r.waypoints, 1e-3), 0.0f);
+  }
+}
+
 TEST(Plan, PandaReachesAroundAWall) {
   CLEARANCE_REQUIRE_SHARED("robots/franka_panda/vamp/panda_spherized.urdf");
   const std::string dir = testing::SharedDir() + "/robots/franka_panda/vamp/";

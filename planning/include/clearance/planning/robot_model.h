@@ -13,9 +13,14 @@
 
 namespace clearance::planning {
 
-/// A joint that moves: revolute (with limits), continuous (revolute without limits, given ±π here
-/// for sampling) or prismatic.
+/// A joint that moves: revolute (with limits), continuous (revolute without limits: any finite
+/// angle is valid, lower/upper are ±π for sampling, and a motion between two angles is the one
+/// its values give: planners return paths whose consecutive angles differ by at most π, the short
+/// way round) or prismatic.
 enum class JointType { kRevolute, kContinuous, kPrismatic };
+
+/// The angle in [-π, π] that differs from `a` by a multiple of 2π.
+double WrapAngle(double a);
 
 struct Joint {
   std::string name;
@@ -25,6 +30,8 @@ struct Joint {
   double upper{0.0};   // rad or m; >= lower
   double max_velocity{1.0};  // rad/s or m/s from the URDF's <limit velocity>; 1 when absent; > 0
   int child_link{-1};  // the link this joint moves
+  /// Whether a value outside [lower, upper] is invalid (all but continuous joints).
+  bool bounded() const { return type != JointType::kContinuous; }
 };
 
 /// One link of the kinematic tree. Links are ordered so that every parent precedes its children.
@@ -85,8 +92,12 @@ class RobotModel {
   /// Whether joint j moves link l (j lies on l's path to the root).
   bool Moves(int joint, int link) const;
   /// INVALID_ARGUMENT naming the joint when q has the wrong size, a non-finite value or one outside
-  /// the limits.
+  /// the limits (of a bounded joint).
   Status CheckJoints(const double* q, int n) const;
+  /// Each continuous joint of waypoints[i] moved by a multiple of 2π to within π of its value in
+  /// waypoints[i - 1] (the first waypoint as it is): the straight lines between them turn the short
+  /// way round.
+  void UnwrapContinuous(std::vector<std::vector<double>>* waypoints) const;
 
  private:
   struct Shape {  // a URDF collision shape, kept for fitting
