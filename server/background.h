@@ -27,19 +27,13 @@ void LowerThisThreadsPriority();
 template <typename F>
 decltype(auto) RunInBackground(F&& f) {
   using R = decltype(f());
-  std::exception_ptr error;
   if constexpr (std::is_void_v<R>) {
-    std::thread t([&] {
-      LowerThisThreadsPriority();
-      try {
-        f();
-      } catch (...) {
-        error = std::current_exception();
-      }
+    RunInBackground([&] {
+      f();
+      return true;  // one body below: a void task returns a placeholder
     });
-    t.join();
-    if (error) std::rethrow_exception(error);
   } else {
+    std::exception_ptr error;
     std::optional<R> out;
     std::thread t([&] {
       LowerThisThreadsPriority();

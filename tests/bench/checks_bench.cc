@@ -9,6 +9,7 @@
 #include <sstream>
 #include <iostream>
 #include <limits>
+#include <map>
 #include <random>
 
 #include "bench_common.h"
@@ -43,7 +44,7 @@ const char* kChecksHelp =
 // Where a robot reaches: how far forward (+x) its spheres get over sampled states, and the bottom
 // of the spheres no joint moves (its base).
 struct Reach {
-  float forward_m{0.0f}, base_bottom_z{0.0f};
+  float forward_m{0.0f}, base_bottom_z{0.0f}, base_front_m{0.0f};
 };
 Reach ReachOf(const planning::RobotModel& robot) {
   Reach r;
@@ -64,6 +65,7 @@ Reach ReachOf(const planning::RobotModel& robot) {
       for (int j = 0; j < robot.num_joints(); ++j) moved |= robot.Moves(j, robot.spheres()[i].link);
       if (moved || s > 0) continue;
       r.base_bottom_z = any_base ? std::min(r.base_bottom_z, sphere.z() - sphere.w()) : sphere.z() - sphere.w();
+      r.base_front_m = any_base ? std::max(r.base_front_m, sphere.x() + sphere.w()) : sphere.x() + sphere.w();
       any_base = true;
     }
   }
@@ -71,16 +73,22 @@ Reach ReachOf(const planning::RobotModel& robot) {
 }
 
 // A tabletop work cell in front of the robot, sized by its reach (the layout is the Panda's at a
-// reach of 0.95 m, scaled), seen by 12 cameras: the map both checkers read.
+// reach of 0.95 m, scaled) and moved forward past its base when the base is wider, seen by 12
+// cameras: the map both checkers read.
+float Scale(const Reach& reach) { return reach.forward_m / 0.95f; }
+Vec3f Cell(const Reach& reach, const Vec3f& p) {
+  const float k = Scale(reach);
+  return k * p + Vec3f(std::max(0.0f, reach.base_front_m + 0.05f - 0.3f * k), 0.0f, 0.0f);
+}
 Scene Workcell(const Reach& reach) {
-  const float k = reach.forward_m / 0.95f;
+  const float k = Scale(reach);
   const float floor = std::min(0.0f, reach.base_bottom_z) - 0.06f;  // 6 cm under the base
   Scene s;
-  s.Add(Primitive::Box(k * Vec3f(0.6f, 0.0f, 0.2f), k * Vec3f(0.3f, 0.5f, 0.02f)));     // table top
-  s.Add(Primitive::Box(k * Vec3f(0.6f, 0.3f, 0.35f), k * Vec3f(0.08f, 0.08f, 0.13f)));  // a box on it
-  s.Add(Primitive::Cylinder(k * Vec3f(0.5f, -0.25f, 0.35f), k * 0.05f, k * 0.13f));    // a bottle
-  s.Add(Primitive::Box(k * Vec3f(-0.2f, 0.6f, 0.5f), k * Vec3f(0.4f, 0.02f, 0.5f)));    // a side wall
-  s.Add(Primitive::Plane(Vec3f::UnitZ(), floor));                                      // the floor
+  s.Add(Primitive::Box(Cell(reach, {0.6f, 0.0f, 0.2f}), k * Vec3f(0.3f, 0.5f, 0.02f)));     // table top
+  s.Add(Primitive::Box(Cell(reach, {0.6f, 0.3f, 0.35f}), k * Vec3f(0.08f, 0.08f, 0.13f)));  // a box on it
+  s.Add(Primitive::Cylinder(Cell(reach, {0.5f, -0.25f, 0.35f}), k * 0.05f, k * 0.13f));    // a bottle
+  s.Add(Primitive::Box(k * Vec3f(-0.2f, 0.6f, 0.5f), k * Vec3f(0.4f, 0.02f, 0.5f)));        // a side wall
+  s.Add(Primitive::Plane(Vec3f::UnitZ(), floor));                                          // the floor
   return s;
 }
 
@@ -137,11 +145,10 @@ int RunChecks(int argc, char** argv) {
   const float voxel = static_cast<float>(*voxel_arg);
   const Reach reach = ReachOf(**robot);
   const Scene scene = Workcell(reach);
-  const float k = reach.forward_m / 0.95f;
   std::vector<Transform> views;
   for (int i = 0; i < 12; ++i) {
     const float a = 2.0f * static_cast<float>(M_PI) * static_cast<float>(i) / 12.0f;
-    views.push_back(LookAt(k * Vec3f(0.3f + 1.6f * std::cos(a), 1.6f * std::sin(a), 1.2f), k * Vec3f(0.3f, 0.0f, 0.3f)));
+    views.push_back(LookAt(Cell(reach, {0.3f + 1.6f * std::cos(a), 1.6f * std::sin(a), 1.2f}), Cell(reach, {0.3f, 0.0f, 0.3f})));
   }
   PerceiveConfig perceive;
   perceive.voxel_size_m = voxel;
@@ -281,9 +288,18 @@ int RunChecks(int argc, char** argv) {
     }
   });
   size_t agree = 0, esdf_valid = 0, occ_valid = 0, self_hits = 0, env_hits = 0;
+  std::map<std::string, size_t> colliding_links;  // states refused by the environment: the worst sphere's link
   for (size_t s = 0; s < count; ++s) {
     self_hits += e[s].verdict == planning::Verdict::kSelfCollision;
     env_hits += e[s].verdict == planning::Verdict::kEnvironment;
+    if (e[s].verdict == planning::Verdict::kEnvironment && e[s].worst_sphere >= 0) {
+      ++colliding_links[(*robot)->links()[(*robot)->spheres()[e[s].worst_sphere].link].name];
+    }
+  }
+  std::string most_colliding;
+  size_t most = 0;
+  for (const auto& [link, hits] : colliding_links) {
+    if (hits > most) most = hits, most_colliding = link;
   }
   for (size_t s = 0; s < baseline; ++s) {
     agree += e[s].valid() == o[s].valid();
@@ -336,6 +352,10 @@ int RunChecks(int argc, char** argv) {
   json.Add("occupancy_valid_fraction", static_cast<double>(occ_valid) / static_cast<double>(baseline));
   json.Add("esdf_self_collision_fraction", static_cast<double>(self_hits) / static_cast<double>(count));
   json.Add("esdf_environment_collision_fraction", static_cast<double>(env_hits) / static_cast<double>(count));
+  if (most > 0) {
+    json.Add("esdf_environment_worst_link", most_colliding);
+    json.Add("esdf_environment_worst_link_fraction", static_cast<double>(most) / static_cast<double>(env_hits));
+  }
   json.Add("self_collision_matches_report", self_hits_alone == self_hits && self_hits_batch == self_hits);
   std::cout << (args.Has("json") ? json.ToJson() : json.ToTable()) << std::endl;
   volatile float keep = sink;  // the timed loops' results stay live

@@ -304,6 +304,19 @@ TEST_P(EveryIntegrator, ScanBudgetEstimateIsNotBelowTheBlocksAScanTouches) {
 // reach more blocks than it says. The projective integrator counts the blocks it selects before
 // it changes anything: with the budget at the estimate, a scan either stays within it or is
 // refused with the layer as it was (no decay, no block).
+// A refused scan leaves the layer as it was: the same blocks, bit for bit.
+void ExpectLayerUnchanged(const TsdfLayer& before, const TsdfLayer& layer) {
+  ASSERT_EQ(layer.num_blocks(), before.num_blocks());
+  before.ForEachBlock([&](const BlockIndex& b, const TsdfBlock& block) {
+    const TsdfBlock* now = layer.GetBlock(b);
+    ASSERT_NE(now, nullptr);
+    for (int i = 0; i < kVoxelsPerBlock; ++i) {
+      ASSERT_EQ(now->voxels[i].weight, block.voxels[i].weight);
+      ASSERT_EQ(now->voxels[i].distance_m, block.voxels[i].distance_m);
+    }
+  });
+}
+
 TEST(ProjectiveTsdfIntegrator, NeverFusesMoreBlocksThanTheBudget) {
   Scene scene;
   testing::AddClosedRoom(&scene, 3.0f);
@@ -337,15 +350,7 @@ TEST(ProjectiveTsdfIntegrator, NeverFusesMoreBlocksThanTheBudget) {
       }
       ASSERT_EQ(report.error().code(), StatusCode::kResourceExhausted) << report.error().ToString();
       refused_by_count += report.error().message().find("reaches more than") != std::string::npos;
-      ASSERT_EQ(layer.num_blocks(), before.num_blocks());
-      before.ForEachBlock([&](const BlockIndex& b, const TsdfBlock& block) {
-        const TsdfBlock* now = layer.GetBlock(b);
-        ASSERT_NE(now, nullptr);
-        for (int i = 0; i < kVoxelsPerBlock; ++i) {
-          ASSERT_EQ(now->voxels[i].weight, block.voxels[i].weight);
-          ASSERT_EQ(now->voxels[i].distance_m, block.voxels[i].distance_m);
-        }
-      });
+      ExpectLayerUnchanged(before, layer);
     }
   }
   // The principal point at (−w, −h) reaches 2,165 blocks where the estimate says 2,109.
@@ -394,15 +399,7 @@ TEST(RaycastTsdfIntegrator, NeverFusesMoreBlocksThanTheBudget) {
       }
       ASSERT_EQ(report.error().code(), StatusCode::kResourceExhausted) << report.error().ToString();
       EXPECT_NE(report.error().message().find("max_blocks_per_scan"), std::string::npos);
-      ASSERT_EQ(layer.num_blocks(), before.num_blocks());
-      before.ForEachBlock([&](const BlockIndex& b, const TsdfBlock& block) {
-        const TsdfBlock* now = layer.GetBlock(b);
-        ASSERT_NE(now, nullptr);
-        for (int i = 0; i < kVoxelsPerBlock; ++i) {
-          ASSERT_EQ(now->voxels[i].weight, block.voxels[i].weight);
-          ASSERT_EQ(now->voxels[i].distance_m, block.voxels[i].distance_m);
-        }
-      });
+      ExpectLayerUnchanged(before, layer);
     }
   }
 }

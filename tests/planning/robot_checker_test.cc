@@ -290,6 +290,25 @@ TEST(CertifiedMotion, NeverAcceptsACollidingSegmentForAThreeJointArm) {
 
 // The sphere travel bounds certified motions rest on (from the joints' axis distances at both
 // ends and the lever arms of the joints beyond) are never below the path a sphere really takes.
+// How far each sphere's centre travels along the straight joint-space line a → b (in `steps`
+// pieces: a lower bound of the true length that converges to it).
+std::vector<double> SpherePathLengths(Kinematics* k, const std::vector<double>& a, const std::vector<double>& b,
+                                      int steps) {
+  const size_t n = a.size(), count = k->model().spheres().size();
+  std::vector<double> path(count, 0.0), q(n);
+  std::vector<Eigen::Vector3d> last(count);
+  for (int t = 0; t <= steps; ++t) {
+    for (size_t j = 0; j < n; ++j) q[j] = a[j] + (b[j] - a[j]) * t / steps;
+    k->Update(q.data());
+    for (size_t i = 0; i < count; ++i) {
+      const Eigen::Vector3d p = k->sphere_center(static_cast<int>(i));
+      if (t > 0) path[i] += (p - last[i]).norm();
+      last[i] = p;
+    }
+  }
+  return path;
+}
+
 void ExpectTravelBoundsHold(std::shared_ptr<RobotModel> robot, int motions) {
   Scene far;  // nothing to collide with: every motion is certified, its bounds computed
   far.Add(Primitive::Box({50.0f, 0.0f, 0.0f}, {0.1f, 0.1f, 0.1f}));
@@ -306,18 +325,7 @@ void ExpectTravelBoundsHold(std::shared_ptr<RobotModel> robot, int motions) {
       b[j] = std::uniform_real_distribution<double>(robot->joints()[j].lower, robot->joints()[j].upper)(rng);
     }
     ASSERT_TRUE(checker->CheckMotionCertified(a.data(), b.data(), s.get()).valid);
-    std::vector<double> path(robot->spheres().size(), 0.0);
-    std::vector<Eigen::Vector3d> last(robot->spheres().size());
-    constexpr int kSteps = 2000;
-    for (int t = 0; t <= kSteps; ++t) {
-      for (int j = 0; j < n; ++j) q[j] = a[j] + (b[j] - a[j]) * t / kSteps;
-      k.Update(q.data());
-      for (size_t i = 0; i < path.size(); ++i) {
-        const Eigen::Vector3d p = k.sphere_center(static_cast<int>(i));
-        if (t > 0) path[i] += (p - last[i]).norm();
-        last[i] = p;
-      }
-    }
+    const std::vector<double> path = SpherePathLengths(&k, a, b, 2000);
     for (size_t i = 0; i < path.size(); ++i) {
       ASSERT_LE(path[i], s->travel[i] * (1 + 1e-9) + 1e-9) << "motion " << m << " sphere " << i;
       if (s->travel[i] > 0) tightest = std::max(tightest, path[i] / s->travel[i]);
@@ -362,18 +370,8 @@ void ExpectJointLengthBoundsTravel(std::shared_ptr<RobotModel> robot, double tra
       norm = 1.0;
     }
     norm = std::sqrt(norm);
-    std::vector<double> path(robot->spheres().size(), 0.0);
-    std::vector<Eigen::Vector3d> last(robot->spheres().size());
-    constexpr int kSteps = 400;
-    for (int t = 0; t <= kSteps; ++t) {
-      for (int j = 0; j < n; ++j) q[j] = a[j] + dir[j] / norm * length * t / kSteps;
-      k.Update(q.data());
-      for (size_t i = 0; i < path.size(); ++i) {
-        const Eigen::Vector3d p = k.sphere_center(static_cast<int>(i));
-        if (t > 0) path[i] += (p - last[i]).norm();
-        last[i] = p;
-      }
-    }
+    for (int j = 0; j < n; ++j) q[j] = a[j] + dir[j] / norm * length;
+    const std::vector<double> path = SpherePathLengths(&k, a, q, 400);
     for (size_t i = 0; i < path.size(); ++i) {
       ASSERT_LE(path[i], travel_m * (1 + 1e-9)) << "step " << m << " sphere " << i;
       longest = std::max(longest, path[i]);
