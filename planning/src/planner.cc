@@ -1,7 +1,6 @@
 #include "clearance/planning/planner.h"
 
 #include <ompl/base/MotionValidator.h>
-#include <ompl/base/PlannerData.h>
 #include <ompl/base/SpaceInformation.h>
 #include <ompl/base/spaces/RealVectorStateSpace.h>
 #include <ompl/geometric/PathSimplifier.h>
@@ -456,11 +455,6 @@ PlanResult Plan(std::shared_ptr<const RobotChecker> checker, const PlanRequest& 
   }
   result.margin_m = use->config().margin_m;
   result.planning_ms = Ms(search);
-  if (getenv("XDEBUG")) {
-    ob::PlannerData pd(si);
-    planner->getPlannerData(pd);
-    fprintf(stderr, "XDEBUG vertices %u checks %zu ms %.1f status %s\n", pd.numVertices(), size_t(shared.checks), result.planning_ms, status.asString().c_str());
-  }
   if (status != ob::PlannerStatus::EXACT_SOLUTION) {
     result.code = status == ob::PlannerStatus::TIMEOUT || status == ob::PlannerStatus::APPROXIMATE_SOLUTION
                       ? PlanCode::kTimedOut
