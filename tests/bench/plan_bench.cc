@@ -458,7 +458,25 @@ int RunPlan(int argc, char** argv) {
     for (const std::vector<double>* q : {&start, &goal}) {
       k.Update(q->data());
       for (int tip : links) {
-        // The end effector: the spheres of the tip link and of the links below it.
+        // The camera sits on the end effector's body: the tip link, or (a flange without spheres)
+        // its first child link that has spheres, rigidly attached.
+        int body = tip;
+        auto has_spheres = [&](int l) {
+          for (const planning::LinkSphere& sphere : robot.spheres()) {
+            if (sphere.link == l) return true;
+          }
+          return false;
+        };
+        if (!has_spheres(tip)) {
+          for (size_t l = 0; l < robot.links().size(); ++l) {
+            if (robot.links()[l].parent == tip && robot.links()[l].joint < 0 && has_spheres(static_cast<int>(l))) {
+              body = static_cast<int>(l);
+              break;
+            }
+          }
+        }
+        // The way the end effector extends: the centroid of the spheres of the tip link and of
+        // the links below it, taken along the body frame's axis nearest to it.
         Vec3f centroid = Vec3f::Zero();
         int n = 0;
         for (size_t i = 0; i < robot.spheres().size(); ++i) {
@@ -466,14 +484,18 @@ int RunPlan(int argc, char** argv) {
           while (l >= 0 && l != tip) l = robot.links()[l].parent;
           if (l == tip) centroid += k.sphere(static_cast<int>(i)).head<3>(), ++n;
         }
-        const Eigen::Isometry3f T = k.link_pose(tip).cast<float>();
+        const Eigen::Isometry3f T = k.link_pose(body).cast<float>();
         Vec3f along = n > 0 ? Vec3f(centroid / n - T.translation()) : Vec3f::Zero();
         if (along.norm() < 0.02f) {  // no end effector to speak of: on along the arm
           const int parent = robot.links()[tip].parent;
           along = parent >= 0 ? Vec3f(T.translation() - k.link_pose(parent).translation().cast<float>()) : Vec3f::UnitZ();
         }
-        along = along.norm() > 1e-6f ? Vec3f(along.normalized()) : Vec3f::UnitZ();
-        const Vec3f up = std::abs(along.z()) > 0.9f ? Vec3f(T.linear().col(0)) : Vec3f::UnitZ();
+        int axis = 0;
+        for (int a = 1; a < 3; ++a) {
+          if (std::abs(T.linear().col(a).dot(along)) > std::abs(T.linear().col(axis).dot(along))) axis = a;
+        }
+        along = T.linear().col(axis) * (T.linear().col(axis).dot(along) >= 0.0f ? 1.0f : -1.0f);
+        const Vec3f up = std::abs(along.z()) > 0.9f ? Vec3f(T.linear().col((axis + 1) % 3)) : Vec3f::UnitZ();
         out.push_back(LookAt(T.translation() - 0.15f * along, T.translation() + 0.25f * along, up));
       }
     }
