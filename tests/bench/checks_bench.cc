@@ -21,6 +21,7 @@
 #include "clearance/mapping/scene.h"
 #include "clearance/mapping/tsdf_integrator.h"
 #include "clearance/planning/robot_checker.h"
+#include "robot_reach.h"
 
 namespace clearance::bench {
 namespace {
@@ -48,16 +49,8 @@ struct Reach {
 };
 Reach ReachOf(const planning::RobotModel& robot) {
   Reach r;
-  planning::Kinematics k(std::make_shared<planning::RobotModel>(robot));
-  std::mt19937_64 rng(7);
-  std::vector<double> q(robot.num_joints());
   bool any_base = false;
-  for (int s = 0; s < 2000; ++s) {
-    for (int j = 0; j < robot.num_joints(); ++j) {
-      const planning::Joint& joint = robot.joints()[j];
-      q[j] = std::uniform_real_distribution<double>(joint.lower, joint.upper)(rng);
-    }
-    k.Update(q.data());
+  ForSampledStates(robot, 2000, 7, [&](const planning::Kinematics& k, int s) {
     for (size_t i = 0; i < robot.spheres().size(); ++i) {
       const Eigen::Vector4f& sphere = k.sphere(static_cast<int>(i));
       r.forward_m = std::max(r.forward_m, sphere.x() + sphere.w());
@@ -68,7 +61,7 @@ Reach ReachOf(const planning::RobotModel& robot) {
       r.base_front_m = any_base ? std::max(r.base_front_m, sphere.x() + sphere.w()) : sphere.x() + sphere.w();
       any_base = true;
     }
-  }
+  });
   return r;
 }
 

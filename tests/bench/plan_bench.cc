@@ -21,6 +21,7 @@
 #include "clearance/planning/pipeline.h"
 #include "clearance/planning/robot_loader.h"
 #include "motion_bench_maker.h"
+#include "robot_reach.h"
 
 namespace clearance::bench {
 namespace {
@@ -287,19 +288,7 @@ Eigen::AlignedBox3f PrimitiveBox(const Primitive& prim) {
 // The world box the robot's spheres sweep over `samples` uniformly sampled states (its reach).
 Eigen::AlignedBox3f ReachBox(const planning::RobotModel& robot, int samples, uint64_t seed) {
   Eigen::AlignedBox3f box;
-  planning::Kinematics k(std::make_shared<planning::RobotModel>(robot));
-  std::mt19937_64 rng(seed);
-  std::vector<double> q(robot.num_joints());
-  for (int s = 0; s < samples; ++s) {
-    for (int j = 0; j < robot.num_joints(); ++j) {
-      q[j] = std::uniform_real_distribution<double>(robot.joints()[j].lower, robot.joints()[j].upper)(rng);
-    }
-    k.Update(q.data());
-    for (const Eigen::Vector4f& sphere : k.spheres()) {
-      box.extend(Vec3f(sphere.head<3>() - Vec3f::Constant(sphere.w())));
-      box.extend(Vec3f(sphere.head<3>() + Vec3f::Constant(sphere.w())));
-    }
-  }
+  ForSampledStates(robot, samples, seed, [&](const planning::Kinematics& k, int) { box.extend(SphereBox(k)); });
   return box;
 }
 
@@ -584,12 +573,7 @@ int RunPlan(int argc, char** argv) {
         planning::Kinematics k(robot);
         for (const std::vector<double>* q : {&start, &goal}) {
           k.Update(q->data());
-          Eigen::AlignedBox3f at;
-          for (const Eigen::Vector4f& sphere : k.spheres()) {
-            at.extend(Vec3f(sphere.head<3>() - Vec3f::Constant(sphere.w())));
-            at.extend(Vec3f(sphere.head<3>() + Vec3f::Constant(sphere.w())));
-          }
-          ends.push_back(at);
+          ends.push_back(SphereBox(k));
         }
       }
       const CameraRig rig = RigFor(ReachBox(*robot, 1000, 1), boxes, ends);

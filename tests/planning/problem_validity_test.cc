@@ -7,9 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
-#include <fstream>
 #include <map>
-#include <sstream>
 
 #include "../bench/motion_bench_maker.h"
 #include "clearance/planning/robot_checker.h"
@@ -19,13 +17,6 @@
 
 namespace clearance::planning {
 namespace {
-
-std::string Read(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
 struct Count {
   int problems{0}, valid{0}, self_collision{0}, environment{0};
@@ -46,8 +37,8 @@ Count JudgeProblems(const std::string& dir, const std::string& urdf, const std::
                     const std::string& archive) {
   Count count;
   RobotSpec spec;
-  spec.urdf_xml = Read(dir + urdf);
-  spec.srdf_xml = Read(dir + srdf);
+  spec.urdf_xml = testing::ReadFile(dir + urdf);
+  spec.srdf_xml = testing::ReadFile(dir + srdf);
   auto robot = LoadRobot(spec);
   EXPECT_TRUE(robot.has_value()) << robot.error().ToString();
   if (!robot) return count;

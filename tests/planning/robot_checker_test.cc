@@ -5,10 +5,8 @@
 
 #include <gtest/gtest.h>
 
-#include <fstream>
 #include <functional>
 #include <random>
-#include <sstream>
 
 #include "clearance/mapping/compact_esdf_field.h"
 #include "clearance/mapping/esdf_field.h"
@@ -186,13 +184,6 @@ TEST_P(CheckerContract, DiscreteMotionsAreStepByStepValidity) {
 }
 
 INSTANTIATE_TEST_SUITE_P(BothMaps, CheckerContract, ::testing::Values("esdf", "fcl_octree"));
-
-std::string Read(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
 // A three-joint arm (yaw, shoulder, elbow) on a 0.4 m turret, with a 0.35 m upper arm and a 0.7 m
 // forearm that folds back across the turret.
@@ -422,7 +413,7 @@ TEST(CertifiedMotion, NeverAcceptsACollidingSegmentForThePanda) {
   CLEARANCE_REQUIRE_SHARED("robots/franka_panda/vamp/panda_spherized.urdf");
   const std::string dir = testing::SharedDir() + "/robots/franka_panda/vamp/";
   auto panda = *RobotModel::FromUrdfFile(dir + "panda_spherized.urdf");
-  auto srdf = SrdfModel::Parse(*panda, Read(dir + "panda.srdf"));
+  auto srdf = SrdfModel::Parse(*panda, testing::ReadFile(dir + "panda.srdf"));
   ASSERT_TRUE(srdf.has_value()) << srdf.error().ToString();
   auto self = SelfCollision::FromSrdf(*panda, *srdf);
   Scene scene;
@@ -717,7 +708,7 @@ TEST(SelfCollision, SrdfDisablesItsPairsAndWarnsOfUnknownLinks) {
   CLEARANCE_REQUIRE_SHARED("robots/franka_panda/vamp/panda.srdf");
   const std::string dir = testing::SharedDir() + "/robots/franka_panda/vamp/";
   auto panda = *RobotModel::FromUrdfFile(dir + "panda_spherized.urdf");
-  auto srdf = SrdfModel::Parse(*panda, Read(dir + "panda.srdf"));
+  auto srdf = SrdfModel::Parse(*panda, testing::ReadFile(dir + "panda.srdf"));
   ASSERT_TRUE(srdf.has_value()) << srdf.error().ToString();
   auto self = SelfCollision::FromSrdf(*panda, *srdf);
   EXPECT_GT(self->disabled_link_pairs(), 10u);

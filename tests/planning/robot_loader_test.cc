@@ -3,53 +3,46 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
-#include <fstream>
 #include <random>
-#include <sstream>
+#include <string>
 
 #include "support/test_support.h"
 
 namespace clearance::planning {
 namespace {
 
-// A torso that lifts (prismatic) with two arms of two revolute joints each; each arm ends in a
-// hand on a fixed joint, and the right hand carries a fixed finger. Spheres on every link.
-constexpr const char* kTwoArms = R"(<?xml version="1.0"?>
+// One arm of a torso: a shoulder (revolute about z) at `y` on the torso, an elbow of type `elbow`
+// (about y), and a hand on a fixed joint. Spheres on every link.
+std::string Arm(const std::string& side, const char* y, const char* elbow) {
+  const std::string limit = std::string(elbow) == "continuous" ? "" : R"(<limit lower="-2" upper="2" effort="1" velocity="1"/>)";
+  return R"(
+  <link name=")" + side + R"(_upper"><collision><origin xyz="0.15 0 0"/><geometry><sphere radius="0.05"/></geometry></collision></link>
+  <link name=")" + side + R"(_fore"><collision><origin xyz="0.15 0 0"/><geometry><sphere radius="0.04"/></geometry></collision></link>
+  <link name=")" + side + R"(_hand"><collision><origin xyz="0.05 0 0"/><geometry><sphere radius="0.03"/></geometry></collision></link>
+  <joint name=")" + side + R"(_shoulder" type="revolute">
+    <parent link="torso"/><child link=")" + side + R"(_upper"/><origin xyz="0 )" + y + R"( 0.5"/><axis xyz="0 0 1"/>
+    <limit lower="-2" upper="2" effort="1" velocity="1"/>
+  </joint>
+  <joint name=")" + side + R"(_elbow" type=")" + elbow + R"(">
+    <parent link=")" + side + R"(_upper"/><child link=")" + side + R"(_fore"/><origin xyz="0.3 0 0"/><axis xyz="0 1 0"/>
+    )" + limit + R"(
+  </joint>
+  <joint name=")" + side + R"(_wrist" type="fixed">
+    <parent link=")" + side + R"(_fore"/><child link=")" + side + R"(_hand"/><origin xyz="0.3 0 0"/>
+  </joint>)";
+}
+
+// A torso that lifts (prismatic) with two arms of two joints each (the right elbow continuous);
+// each arm ends in a hand on a fixed joint, and the right hand carries a fixed finger.
+const std::string kTwoArms = R"(<?xml version="1.0"?>
 <robot name="two_arms">
   <link name="base"><collision><geometry><sphere radius="0.1"/></geometry></collision></link>
   <link name="torso"><collision><origin xyz="0 0 0.3"/><geometry><sphere radius="0.1"/></geometry></collision></link>
-  <link name="left_upper"><collision><origin xyz="0.15 0 0"/><geometry><sphere radius="0.05"/></geometry></collision></link>
-  <link name="left_fore"><collision><origin xyz="0.15 0 0"/><geometry><sphere radius="0.04"/></geometry></collision></link>
-  <link name="left_hand"><collision><origin xyz="0.05 0 0"/><geometry><sphere radius="0.03"/></geometry></collision></link>
-  <link name="right_upper"><collision><origin xyz="0.15 0 0"/><geometry><sphere radius="0.05"/></geometry></collision></link>
-  <link name="right_fore"><collision><origin xyz="0.15 0 0"/><geometry><sphere radius="0.04"/></geometry></collision></link>
-  <link name="right_hand"><collision><origin xyz="0.05 0 0"/><geometry><sphere radius="0.03"/></geometry></collision></link>
   <link name="right_finger"><collision><origin xyz="0.03 0 0"/><geometry><sphere radius="0.01"/></geometry></collision></link>
   <joint name="lift" type="prismatic">
     <parent link="base"/><child link="torso"/><axis xyz="0 0 1"/>
     <limit lower="0" upper="0.4" effort="1" velocity="0.1"/>
-  </joint>
-  <joint name="left_shoulder" type="revolute">
-    <parent link="torso"/><child link="left_upper"/><origin xyz="0 0.2 0.5"/><axis xyz="0 0 1"/>
-    <limit lower="-2" upper="2" effort="1" velocity="1"/>
-  </joint>
-  <joint name="left_elbow" type="revolute">
-    <parent link="left_upper"/><child link="left_fore"/><origin xyz="0.3 0 0"/><axis xyz="0 1 0"/>
-    <limit lower="-2" upper="2" effort="1" velocity="1"/>
-  </joint>
-  <joint name="left_wrist" type="fixed">
-    <parent link="left_fore"/><child link="left_hand"/><origin xyz="0.3 0 0"/>
-  </joint>
-  <joint name="right_shoulder" type="revolute">
-    <parent link="torso"/><child link="right_upper"/><origin xyz="0 -0.2 0.5"/><axis xyz="0 0 1"/>
-    <limit lower="-2" upper="2" effort="1" velocity="1"/>
-  </joint>
-  <joint name="right_elbow" type="continuous">
-    <parent link="right_upper"/><child link="right_fore"/><origin xyz="0.3 0 0"/><axis xyz="0 1 0"/>
-  </joint>
-  <joint name="right_wrist" type="fixed">
-    <parent link="right_fore"/><child link="right_hand"/><origin xyz="0.3 0 0"/>
-  </joint>
+  </joint>)" + Arm("left", "0.2", "revolute") + Arm("right", "-0.2", "continuous") + R"(
   <joint name="right_finger_joint" type="fixed">
     <parent link="right_hand"/><child link="right_finger"/><origin xyz="0.05 0 0"/>
   </joint>
@@ -72,13 +65,6 @@ constexpr const char* kTwoArmsSrdf = R"(<?xml version="1.0"?>
   <disable_collisions link1="base" link2="left_upper" reason="Never"/>
   <disable_collisions link1="camera_link" link2="torso" reason="Adjacent"/>
 </robot>)";
-
-std::string Read(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
 std::vector<std::string> JointNames(const RobotModel& model, const std::vector<int>& joints) {
   std::vector<std::string> names;
@@ -234,8 +220,8 @@ TEST(LoadRobot, FetchAndBaxterLoadWithTheirSrdfsWarningOfWhatTheirUrdfsLack) {
                         Case{"baxter", "both_arms", "collision_head_link", "left_gripper", 14}}) {
     SCOPED_TRACE(c.robot);
     RobotSpec spec;
-    spec.urdf_xml = Read(dir + c.robot + "/" + c.robot + "_spherized.urdf");
-    spec.srdf_xml = Read(dir + c.robot + "/" + c.robot + ".srdf");
+    spec.urdf_xml = testing::ReadFile(dir + c.robot + "/" + c.robot + "_spherized.urdf");
+    spec.srdf_xml = testing::ReadFile(dir + c.robot + "/" + c.robot + ".srdf");
     auto robot = LoadRobot(spec);
     ASSERT_TRUE(robot.has_value()) << robot.error().ToString();
     bool named = false;

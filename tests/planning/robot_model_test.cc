@@ -2,9 +2,7 @@
 
 #include <gtest/gtest.h>
 
-#include <fstream>
 #include <random>
-#include <sstream>
 
 #include "support/test_support.h"
 
@@ -36,13 +34,6 @@ constexpr const char* kArm = R"(<?xml version="1.0"?>
     <parent link="slider"/><child link="tool"/><origin xyz="0.1 0 0"/>
   </joint>
 </robot>)";
-
-std::string Read(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
 TEST(RobotModel, ParsesTheTreeAndComputesForwardKinematicsByHand) {
   auto model = RobotModel::FromUrdf(kArm);
@@ -369,7 +360,7 @@ TEST(RobotModel, PandaMatchesItsDenavitHartenbergParameters) {
     }
   }
 
-  auto curobo = (*panda)->WithSphereYaml(Read(dir + "franka.yml"));
+  auto curobo = (*panda)->WithSphereYaml(testing::ReadFile(dir + "franka.yml"));
   ASSERT_TRUE(curobo.has_value()) << curobo.error().ToString();
   EXPECT_EQ((*curobo)->spheres().size(), 61u);
 }

@@ -5,8 +5,6 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <fstream>
-#include <sstream>
 #include <numbers>
 
 #include "convert.h"
@@ -494,14 +492,6 @@ TEST_F(PlanningServiceTest, BadInputsNameTheirField) {
 
 // The occupancy checker: the daemon's OctoMap of the same scans, against the ESDF and against
 // the exact scene.
-bool ReadText(const std::string& path, std::string* out) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  *out = s.str();
-  return in.good() || in.eof();
-}
-
 // A lift (prismatic, z) under an arm of two joints (revolute, then continuous): the SRDF's "arm"
 // chain plans the arm with the lift held; "whole" plans all three.
 constexpr const char* kLiftArmUrdf = R"(<?xml version="1.0"?>
@@ -634,8 +624,8 @@ TEST_F(PlanningServiceTest, FetchAndBaxterLoadAndPlanTheirGroups) {
     SCOPED_TRACE(c.robot);
     const std::string dir = SharedDir() + "/robots/" + c.robot + "/";
     v1::LoadRobotRequest load;
-    ASSERT_TRUE(ReadText(dir + c.robot + "_spherized.urdf", load.mutable_urdf_xml()));
-    ASSERT_TRUE(ReadText(dir + c.robot + ".srdf", load.mutable_srdf_xml()));
+    *load.mutable_urdf_xml() = testing::ReadFile(dir + c.robot + "_spherized.urdf");
+    *load.mutable_srdf_xml() = testing::ReadFile(dir + c.robot + ".srdf");
     v1::LoadRobotReply robot;
     grpc::Status s = client().LoadRobot(load, &robot);
     ASSERT_TRUE(s.ok()) << s.error_message();

@@ -6,7 +6,6 @@
 #include <atomic>
 #include <cstdio>
 #include <cstdlib>
-#include <fstream>
 #include <functional>
 #include <thread>
 
@@ -693,27 +692,20 @@ TEST(Service, BearerTokenIsRequiredWhenConfigured) {
   EXPECT_FALSE(server::SecretsEqual("", "a"));
 }
 
-std::string ReadAll(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
 TEST(Service, TlsWithAGeneratedCertificate) {
   if (std::system("openssl version > /dev/null 2>&1") != 0) GTEST_SKIP() << "the openssl CLI is not installed";
   const std::string dir = TempDir("tls");
   const std::string cmd = "openssl req -x509 -newkey rsa:2048 -nodes -days 1 -subj /CN=localhost "
                           "-addext subjectAltName=DNS:localhost,IP:127.0.0.1 -keyout " +
                           dir + "/key.pem -out " + dir + "/cert.pem > " + dir + "/openssl.log 2>&1";
-  ASSERT_EQ(std::system(cmd.c_str()), 0) << ReadAll(dir + "/openssl.log");
+  ASSERT_EQ(std::system(cmd.c_str()), 0) << testing::ReadFile(dir + "/openssl.log");
   grpc::SslServerCredentialsOptions ssl;
-  ssl.pem_key_cert_pairs.push_back({ReadAll(dir + "/key.pem"), ReadAll(dir + "/cert.pem")});
+  ssl.pem_key_cert_pairs.push_back({testing::ReadFile(dir + "/key.pem"), testing::ReadFile(dir + "/cert.pem")});
   auto options = ServiceFixture::DefaultOptions();
   options.credentials = grpc::SslServerCredentials(ssl);
   ServiceFixture f(options);
   client::ClientOptions secure;
-  secure.tls_ca_pem = ReadAll(dir + "/cert.pem");
+  secure.tls_ca_pem = testing::ReadFile(dir + "/cert.pem");
   secure.tls_server_name = "localhost";
   secure.timeout_s = 20;
   v1::MapInfo info;

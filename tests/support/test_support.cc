@@ -4,7 +4,9 @@
 
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <random>
+#include <sstream>
 
 namespace clearance::testing {
 
@@ -59,6 +61,17 @@ void IntegrateViews(const Scene& scene, const PinholeCamera& camera, const std::
     Expected<IntegrationReport> report = integrator->IntegrateDepth(depth, camera, T_W_S, layer);
     ASSERT_TRUE(report.has_value()) << report.error().ToString();
   }
+}
+
+std::string ReadFile(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) {
+    ADD_FAILURE() << "cannot read " << path;
+    return "";
+  }
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
 }
 
 std::string TempDir(const std::string& tag) {

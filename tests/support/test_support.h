@@ -64,6 +64,9 @@ Expected<std::vector<SurfaceSample>> ErrorsNearSurface(const DistanceField& fiel
                                                        float half_box_m, float min_m, float max_m, int count,
                                                        uint32_t seed, bool skip_unobserved = false);
 
+/// The whole file at `path`; "" (and a test failure naming the path) when it cannot be read.
+std::string ReadFile(const std::string& path);
+
 /// A fresh temporary directory (removed by the OS's tmp cleaning, not by the test).
 std::string TempDir(const std::string& tag);
 
