@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Runs the ESDF and query benchmark matrix (README "ESDF and query benchmarks") and writes one
+# Runs the ESDF and query benchmark matrix (docs/benchmarks.md "ESDF and query benchmarks") and writes one
 # JSON object per line to bench-results/esdf.jsonl and bench-results/query.jsonl.
 # Usage: scripts/bench-esdf.sh [REPLICA_DIR]   (default ../shared/data/replica_office0)
 set -euo pipefail

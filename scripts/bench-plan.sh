@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Runs the planning benchmarks (README "Planning benchmarks") over the MotionBenchMaker Panda
+# Runs the planning benchmarks (docs/benchmarks.md "Planning benchmarks") over the MotionBenchMaker Panda
 # problems and writes one JSON object per line to bench-results/plan.jsonl and checks.jsonl.
 # Usage: scripts/bench-plan.sh [ROBOT_DIR] [OCCUPANCY_PER_FAMILY]
 #   ROBOT_DIR             default ../shared/robots/franka_panda/vamp
@@ -25,7 +25,7 @@ run plan "${common[@]}" --map perceived --checker esdf --planner RRTConnect+chom
 # unobserved space as ESDF surface (faces seen only at grazing angles, undersides no camera sees).
 run plan "${common[@]}" --map perceived --checker esdf --planner RRTConnect+chomp --margin 0.0125 --range 0.3 --truncation-voxels 2 --sites edge,frontier
 # With depth edges whose far sides take the nearest return's distance, and TSDF distances past
-# convex edges and corners, the map overstates less there (see README), so the margin can be 1 cm.
+# convex edges and corners, the map overstates less there (see docs/decisions.md), so the margin can be 1 cm.
 run plan "${common[@]}" --map perceived --checker esdf --planner RRTConnect+chomp --margin 0.01 --range 0.3 --truncation-voxels 2 --sites edge,frontier --depth-edge 0.02 --depth-edge-nearest --tsdf-bound
 # The same map, the search asking 1.25 cm for half the budget and then 1 cm on the same trees
 # (PlanRequest::preferred_margin_m): the larger margin wherever the scene leaves room for it.

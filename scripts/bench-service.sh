@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Runs the service benchmark (README "Service benchmark") on synthetic:room and, when present, on
+# Runs the service benchmark (docs/benchmarks.md "Service benchmark") on synthetic:room and, when present, on
 # Replica at 5 and 2 cm; one JSON object per line in bench-results/service.jsonl.
 # Usage: scripts/bench-service.sh [REPLICA_DIR]   (default ../shared/data/replica_office0)
 set -euo pipefail

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Runs the mapping benchmark matrix and writes one JSON object per line to
-# bench-results/tsdf.jsonl, then prints a Markdown table of it (the README's table).
+# bench-results/tsdf.jsonl, then prints a Markdown table of it (the table in docs/benchmarks.md).
 # Usage: scripts/bench.sh [REPLICA_DIR]   (default ../shared/data/replica_office0)
 set -euo pipefail
 cd "$(dirname "$0")/.."
