@@ -121,8 +121,16 @@ Status Primitive::Validate() const {
   return Status::Ok();
 }
 
+// p_W in the primitive's frame. T_W_P is rigid (Validate), so its inverse is the transposed
+// rotation: no general 3×3 inverse per query.
+namespace {
+Vec3f InPrimitiveFrame(const Transform& T_W_P, const Vec3f& p_W) {
+  return T_W_P.linear().transpose() * (p_W - T_W_P.translation());
+}
+}  // namespace
+
 float Primitive::SignedDistance(const Vec3f& p_W) const {
-  const Vec3f p = T_W_P.inverse() * p_W;
+  const Vec3f p = InPrimitiveFrame(T_W_P, p_W);
   switch (type) {
     case PrimitiveType::kBox: {
       const Vec3f q = p.cwiseAbs() - half_extents_m;
@@ -141,7 +149,7 @@ float Primitive::SignedDistance(const Vec3f& p_W) const {
 }
 
 float Primitive::SignedDistance(const Vec3f& p_W, Vec3f* gradient_W) const {
-  const Vec3f p = T_W_P.inverse() * p_W;
+  const Vec3f p = InPrimitiveFrame(T_W_P, p_W);
   float d = kInf;
   Vec3f g = Vec3f::UnitZ();  // in the primitive frame
   switch (type) {
@@ -192,9 +200,10 @@ float Primitive::SignedDistance(const Vec3f& p_W, Vec3f* gradient_W) const {
 }
 
 float Primitive::RayCast(const Vec3f& origin_W, const Vec3f& dir_W, float t_min, float t_max) const {
-  const Transform T_P_W = T_W_P.inverse();
   float lo, hi;
-  if (!InsideInterval(*this, T_P_W * origin_W, T_P_W.linear() * dir_W, &lo, &hi)) return -1.0f;
+  if (!InsideInterval(*this, InPrimitiveFrame(T_W_P, origin_W), T_W_P.linear().transpose() * dir_W, &lo, &hi)) {
+    return -1.0f;
+  }
   const float t = std::max(lo, t_min);
   return t <= std::min(hi, t_max) ? t : -1.0f;
 }
