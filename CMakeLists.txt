@@ -33,8 +33,11 @@ if(CLEARANCE_SANITIZE)
   add_link_options(-fsanitize=${CLEARANCE_SANITIZE})
 endif()
 if(CLEARANCE_FUZZ)
-  # Coverage for libFuzzer in every library; only the fuzz programs link its main.
-  add_compile_options(-fsanitize=fuzzer-no-link)
+  # libFuzzer's coverage where the fuzz targets decode and validate: the map file, image and cloud
+  # readers, robot descriptions, the service's conversions and handlers, and the harnesses
+  # (targets add ${CLEARANCE_FUZZ_COVERAGE}). The numeric core stays uninstrumented, so the whole
+  # sanitizer suite in the same build runs at its speed. Only the fuzz programs link libFuzzer.
+  set(CLEARANCE_FUZZ_COVERAGE -fsanitize=fuzzer-no-link)
 endif()
 if(CLEARANCE_TSAN)
   add_compile_options(-fsanitize=thread -g1)

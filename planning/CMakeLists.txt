@@ -7,6 +7,8 @@ add_library(clearance_planning STATIC src/optimizer.cc src/pipeline.cc src/plann
 target_include_directories(clearance_planning PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 # Nothing here reads errno after a math call: square roots may then be vectorised.
 target_compile_options(clearance_planning PRIVATE -fno-math-errno)
+# The robot-description decoders are what robot_fuzz feeds (see the root CMakeLists.txt).
+set_source_files_properties(src/robot_model.cc src/robot_loader.cc src/srdf.cc PROPERTIES COMPILE_OPTIONS "${CLEARANCE_FUZZ_COVERAGE}")
 target_link_libraries(clearance_planning
   PUBLIC clearance_mapping_query
   PRIVATE urdfdom::urdfdom_model yaml-cpp ${CLEARANCE_TINYXML_LIBRARY} clearance::ompl NLopt::nlopt)

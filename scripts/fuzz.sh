@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
-# Builds the libFuzzer targets with clang-14 (AddressSanitizer and UndefinedBehaviorSanitizer on)
-# and runs each for SECONDS (default 60), starting from generated seeds and the committed
-# regression inputs. Prints executions per second and corpus size per target; a crash stops the
+# Builds the libFuzzer targets in the sanitizer build (scripts/sanitizer-build.sh: clang-14,
+# AddressSanitizer and UndefinedBehaviorSanitizer on) and runs each for SECONDS (default 60),
+# starting from generated seeds and the committed regression inputs. Prints executions per second and corpus size per target; a crash stops the
 # script, leaving the input under fuzz-out/<target>/ (copy it to tests/fuzz/regressions/<target>/
 # once fixed). Usage: scripts/fuzz.sh [SECONDS] [TARGET ...]
 set -euo pipefail
@@ -11,14 +11,8 @@ shift || true
 TARGETS=("$@")
 [ ${#TARGETS[@]} -gt 0 ] || TARGETS=(png ply map_file robot mbm rpc)
 
-bash scripts/install-deps.sh --fuzz
-BUILD_DIR=${FUZZ_BUILD_DIR:-build-fuzz}
-if [ ! -f "$BUILD_DIR/CMakeCache.txt" ]; then
-  CC=clang-14 CXX=clang++-14 cmake -S . -B "$BUILD_DIR" -DCMAKE_BUILD_TYPE=None -DCMAKE_CXX_FLAGS=-O1 -DCLEARANCE_NATIVE=OFF \
-    -DCLEARANCE_FUZZ=ON -DCLEARANCE_SANITIZE=address,undefined > "$BUILD_DIR.configure.log" 2>&1 \
-    || { cat "$BUILD_DIR.configure.log"; exit 1; }
-fi
-cmake --build "$BUILD_DIR" -j "${JOBS:-2}" --target clearance-fuzz-seeds $(printf '%s_fuzz ' "${TARGETS[@]}")
+BUILD_DIR=${FUZZ_BUILD_DIR:-build-asan}
+bash scripts/sanitizer-build.sh "$BUILD_DIR" clearance-fuzz-seeds $(printf '%s_fuzz ' "${TARGETS[@]}")
 "$BUILD_DIR/bin/clearance-fuzz-seeds" "$BUILD_DIR/fuzz-seeds" > /dev/null
 
 export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=0:abort_on_error=1}

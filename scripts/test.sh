@@ -3,9 +3,9 @@
 # seeds and regression inputs among it), then the snapshot and server suites (the mapping
 # thread, snapshots, the query and planning threads, the daemon) under ThreadSanitizer.
 # With CLEARANCE_SANITIZERS=1, also: the whole suite under AddressSanitizer + UndefinedBehavior-
-# Sanitizer (a clang-14 build, which then runs every fuzz target for FUZZ_SECONDS, default 15).
-# On 2 cores that pass takes about 35 minutes more (the ASan build 11, its suite 22), so CI does
-# not run it by default.
+# Sanitizer (the clang-14 build of scripts/sanitizer-build.sh), then every fuzz target for
+# FUZZ_SECONDS (default 15). On 2 cores that pass takes well over 30 minutes more (the build 12,
+# the suite 10–20× the Release build's time), so CI does not run it by default.
 # Exits non-zero on any failure. Usage: scripts/test.sh [extra ctest args]
 #   CLEARANCE_SKIP_TSAN=1 skips the ThreadSanitizer pass.
 set -euo pipefail
@@ -20,13 +20,11 @@ cmake --build "$BUILD_DIR" -j "${JOBS:-2}"
 
 if [ "${CLEARANCE_SANITIZERS:-0}" = 1 ]; then
   echo "== AddressSanitizer + UndefinedBehaviorSanitizer: the whole suite, then every fuzz target =="
-  bash scripts/install-deps.sh --fuzz
-  CC=clang-14 CXX=clang++-14 cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=None -DCMAKE_CXX_FLAGS=-O1 -DCLEARANCE_NATIVE=OFF \
-    -DCLEARANCE_SANITIZE=address,undefined -DCLEARANCE_FUZZ=ON -DCLEARANCE_BUILD_BENCH=OFF \
-    > build-asan.configure.log 2>&1 || { cat build-asan.configure.log; exit 1; }
-  cmake --build build-asan -j "${JOBS:-2}"
+  bash scripts/sanitizer-build.sh build-asan
+  # Leak checking is off: gRPC and protobuf keep process-lifetime allocations by design. The
+  # perception tests need more than ctest's 300 s under the sanitizers.
   (cd build-asan && ASAN_OPTIONS=detect_leaks=0:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
-     ctest --output-on-failure -j "${JOBS:-2}" "$@")
+     ctest --output-on-failure --timeout 1200 -j "${JOBS:-2}" "$@")
   FUZZ_BUILD_DIR=build-asan bash scripts/fuzz.sh "${FUZZ_SECONDS:-15}"
 fi
 
