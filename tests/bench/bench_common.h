@@ -44,6 +44,9 @@ class JsonObject {
   std::vector<std::pair<std::string, std::string>> fields_;  // key, JSON-encoded value
 };
 
+/// The whole file at `path`, or "" when it cannot be read.
+std::string ReadFile(const std::string& path);
+
 /// Prints `help` to stdout and returns true when --help is among the arguments.
 bool HelpRequested(int argc, char** argv, const char* help);
 /// Prints "clearance-bench BENCHMARK: STATUS" to stderr; returns the exit code for bad usage, 2.

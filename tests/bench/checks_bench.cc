@@ -97,13 +97,6 @@ double FastestSeconds(int repeat, F f) {
   return best;
 }
 
-std::string Read(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
 }  // namespace
 
 int RunChecks(int argc, char** argv) {
@@ -126,7 +119,7 @@ int RunChecks(int argc, char** argv) {
   std::string srdf = args.Get("srdf", urdf.substr(0, urdf.find_last_of('/') + 1) + "panda.srdf");
   std::shared_ptr<const planning::SelfCollision> self;
   if (std::ifstream(srdf).good()) {
-    auto parsed_srdf = planning::SrdfModel::Parse(**robot, Read(srdf));
+    auto parsed_srdf = planning::SrdfModel::Parse(**robot, ReadFile(srdf));
     if (!parsed_srdf) return fail(parsed_srdf.error());
     self = planning::SelfCollision::FromSrdf(**robot, *parsed_srdf);
   } else {

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <fstream>
 #include <sstream>
 
 #include "bench_common.h"
@@ -122,6 +123,13 @@ Status ApplySiteFlags(const Args& args, bool* edge, bool* frontier, bool* return
   *frontier = chosen[1];
   *returns = chosen[2];
   return Status::Ok();
+}
+
+std::string ReadFile(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
 }
 
 bool HelpRequested(int argc, char** argv, const char* help) {

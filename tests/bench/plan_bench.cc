@@ -75,13 +75,6 @@ const char* kPlanHelp =
     "  --json                 one JSON object per checker (one per line)\n"
     "  --log                  one line per problem and checker on stderr: family, name, code, ms, gt clearance, message\n";
 
-std::string Read(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
 double MsSince(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
@@ -224,7 +217,7 @@ std::string DescribeWorst(const Vec3f& p_W, const Primitive& prim, const TsdfLay
     if (e) {
       o << " esdf " << 1000 * e->distance_m << (e->observed() ? "" : " unobs") << (e->is_site() ? " SITE" : "");
       if (e->has_site() && !e->is_site()) {
-        const GlobalVoxelIndex sg(g.x + e->site_offset[0], g.y + e->site_offset[1], g.z + e->site_offset[2]);
+        const GlobalVoxelIndex sg{g.x + e->site_offset[0], g.y + e->site_offset[1], g.z + e->site_offset[2]};
         const Vec3f sc = VoxelCenter(sg, vs);
         o << " site@" << sc.transpose() << " (true " << 1000 * prim.SignedDistance(sc) << ")";
       }
@@ -269,6 +262,24 @@ void AddMapErrors(const MbmProblem& p, const DistanceField& field, uint64_t seed
     std::cerr << p.family << ' ' << p.name << " worst over " << 1000 * worst << " mm (" << Region(*worst_prim, worst_p)
               << ")\n" << DescribeWorst(worst_p, *worst_prim, *seen->tsdf, *seen->esdf);
   }
+}
+
+// How much of a sphere's ball `field` has not observed, on a 9³ lattice over its bounding cube
+// (the distances bound observed surfaces only).
+std::string BallUnobserved(const DistanceField& field, const Sphere& sphere) {
+  int inside = 0, unobserved = 0;
+  for (int k = -4; k <= 4; ++k) {
+    for (int j = -4; j <= 4; ++j) {
+      for (int i = -4; i <= 4; ++i) {
+        const Vec3f d(i / 4.0f, j / 4.0f, k / 4.0f);
+        if (d.squaredNorm() > 1.0f) continue;
+        ++inside;
+        unobserved += field.Sample(sphere.head<3>() + d * sphere.w(), Interpolation::kTrilinear).state !=
+                      Observation::kObserved;
+      }
+    }
+  }
+  return std::to_string(unobserved) + " of " + std::to_string(inside) + " points of its ball unobserved";
 }
 
 // The world box a primitive occupies (planes: none, they are unbounded).
@@ -396,10 +407,10 @@ int RunPlan(int argc, char** argv) {
   // The robot as the daemon loads it (planning::LoadRobot): the SRDF's pairs and groups, its warnings.
   planning::RobotSpec spec;
   const std::string urdf_path = args.Get("robot", dir + "panda_spherized.urdf");
-  spec.urdf_xml = Read(urdf_path);
+  spec.urdf_xml = ReadFile(urdf_path);
   if (spec.urdf_xml.empty()) return fail(NotFound("cannot read URDF file " + urdf_path));
   const std::string srdf_path = args.Get("srdf", dir + "panda.srdf");
-  spec.srdf_xml = Read(srdf_path);
+  spec.srdf_xml = ReadFile(srdf_path);
   if (spec.srdf_xml.empty() && args.Has("srdf")) return fail(NotFound("cannot read SRDF file " + srdf_path));
   Expected<planning::LoadedRobot> loaded = planning::LoadRobot(spec);
   if (!loaded) return fail(loaded.error());
@@ -668,6 +679,7 @@ int RunPlan(int argc, char** argv) {
         }
       }
       // A refused endpoint: what the map says about it, and what the primitives say.
+      std::string refused_sphere;
       int refusal = -1;  // 0 unobserved, 1 within the margin, 2 penetrating
       double true_clearance_mm = 0.0;
       if ((r.code == planning::PlanCode::kStartStateInCollision || r.code == planning::PlanCode::kGoalInCollision) &&
@@ -679,13 +691,27 @@ int RunPlan(int argc, char** argv) {
         env.checker->CheckClearances(spheres, config.margin_m, config.unknown, scratch->checks);
         float least = std::numeric_limits<float>::infinity();
         bool unobserved = false;
-        for (const SphereCheck& c : scratch->checks) {
+        size_t least_sphere = 0;
+        for (size_t i = 0; i < scratch->checks.size(); ++i) {
+          const SphereCheck& c = scratch->checks[i];
           const bool counts = c.state == Observation::kObserved || config.unknown == UnknownPolicy::kFree;
           unobserved |= !counts;
-          if (counts) least = std::min(least, c.clearance_m);
+          if (counts && c.clearance_m < least) least = c.clearance_m, least_sphere = i;
         }
         refusal = unobserved ? 0 : least > config.margin_m ? 3 : least >= 0.0f ? 1 : 2;
         true_clearance_mm = 1000.0 * (&q == &goal ? true_goal : true_start);
+        if (args.Has("log") && refusal > 0 && env.field != nullptr) {
+          // Which sphere the map refuses, and how much of its ball it has not observed.
+          const Sphere& sphere = spheres[least_sphere];
+          std::ostringstream o;
+          o << " refused: sphere " << least_sphere << " (" << robot->links()[robot->spheres()[least_sphere].link].name
+            << ", r " << 1000.0 * sphere.w() << " mm) at " << sphere.x() << ',' << sphere.y() << ',' << sphere.z()
+            << " map " << 1000.0 * least << " mm, " << BallUnobserved(*env.field, sphere);
+          const DistanceSample at = env.field->Sample(sphere.head<3>(), Interpolation::kTrilinear);
+          const Vec3f site = sphere.head<3>() - at.distance_m * at.gradient_W;
+          o << ", the map's nearest obstacle near " << site.x() << ',' << site.y() << ',' << site.z();
+          refused_sphere = o.str();
+        }
       }
       // A touching path's deepest state: which sphere, where, and what the map made of it there.
       std::string worst;
@@ -729,22 +755,7 @@ int RunPlan(int argc, char** argv) {
                 << local.y() << ',' << local.z() << ", z axis " << prim.T_W_P.linear()(2, 2) << ')';
             }
           }
-          if (env.field != nullptr) {
-            // How much of the sphere's ball the map has not observed (the distances bound observed surfaces only).
-            int inside = 0, unobserved = 0;
-            for (int k = -4; k <= 4; ++k) {
-              for (int j = -4; j <= 4; ++j) {
-                for (int i = -4; i <= 4; ++i) {
-                  const Vec3f d(i / 4.0f, j / 4.0f, k / 4.0f);
-                  if (d.squaredNorm() > 1.0f) continue;
-                  ++inside;
-                  unobserved += env.field->Sample(sphere.head<3>() + d * sphere.w(), Interpolation::kTrilinear).state !=
-                                Observation::kObserved;
-                }
-              }
-            }
-            o << ", " << unobserved << " of " << inside << " points of its ball unobserved";
-          }
+          if (env.field != nullptr) o << ", " << BallUnobserved(*env.field, sphere);
           worst = o.str();
         }
       }
@@ -755,7 +766,7 @@ int RunPlan(int argc, char** argv) {
                   << '/' << r.goal_escape << (escape_touches ? " (an escape touches)" : "")
                   << (r.detoured_segments > 0 ? " detoured " + std::to_string(r.detoured_segments) : std::string())
                   << (r.ok() && r.margin_m > config.margin_m ? " at the preferred margin" : "")
-                  << worst << (r.message.empty() ? "" : ": ") << r.message << '\n';
+                  << worst << refused_sphere << (r.message.empty() ? "" : ": ") << r.message << '\n';
       }
       for (Tally* t : {&families[name][p.family], &all[name]}) {
         if (refusal >= 0) {
