@@ -62,6 +62,8 @@ struct Problem {
   std::vector<Vec3f> points;             // one waypoint's sphere centres, single precision
   std::vector<float> beyond;             // per sphere: the distance beyond which it costs nothing
   std::vector<DistanceSample> above;     // the field's answer to "is it beyond"
+  std::vector<Eigen::Vector3d> pull;     // [waypoint][sphere]: Σ of the cost's gradients at that centre
+  std::vector<int> pulled;               // the (waypoint · spheres + sphere) entries of pull in use
   std::vector<double> q, g;
   Eigen::Matrix<double, 3, Eigen::Dynamic> jac;
 
@@ -70,6 +72,8 @@ struct Problem {
     kins.assign(N, Kinematics(checker->shared_model()));
     const std::vector<LinkSphere>& spheres = checker->model().spheres();
     centres.assign(N * spheres.size(), Eigen::Vector3d::Zero());
+    pull.assign(N * spheres.size(), Eigen::Vector3d::Zero());
+    pulled.reserve(N * spheres.size());
     points.resize(spheres.size());
     above.resize(spheres.size());
     beyond.resize(spheres.size());
@@ -77,10 +81,27 @@ struct Problem {
     jac.resize(3, n);
   }
 
-  // g[k] += w · J_ik(q_k)ᵀ v: the chain rule through sphere i's centre at waypoint k.
-  void AddJacobianTransposed(int k, int i, const Eigen::Vector3d& v) {
-    kins[k].SphereJacobian(i, jac);
-    for (int j = 0; j < n; ++j) g[static_cast<size_t>(k) * n + j] += config.obstacle_weight * jac.col(j).dot(v);
+  // The cost's gradient with respect to sphere i's centre at waypoint k gains v. Start and goal
+  // are fixed (their gradient is not a variable), so they take none.
+  void Pull(int k, int i, const Eigen::Vector3d& v) {
+    if (k == 0 || k == interior + 1) return;
+    const int e = k * static_cast<int>(checker->model().spheres().size()) + i;
+    if (pull[e].isZero(0.0)) pulled.push_back(e);
+    pull[e] += v;
+  }
+
+  // g[k] += w · J_ik(q_k)ᵀ pull_ik for every pulled centre: the chain rule, one Jacobian per
+  // (waypoint, sphere) however many terms pulled it (a sphere's own hinge and its neighbours'
+  // speed weights).
+  void ApplyPulls() {
+    const int spheres = static_cast<int>(checker->model().spheres().size());
+    for (const int e : pulled) {
+      const int k = e / spheres, i = e % spheres;
+      kins[k].SphereJacobian(i, jac);
+      for (int j = 0; j < n; ++j) g[static_cast<size_t>(k) * n + j] += config.obstacle_weight * jac.col(j).dot(pull[e]);
+      pull[e].setZero();
+    }
+    pulled.clear();
   }
 
   // The whole trajectory (N × n) from the interior variables.
@@ -140,15 +161,16 @@ struct Problem {
         obstacle += c * speed;
         if (grad == nullptr) continue;
         // d/dq_k of c(d(x_i(q_k))) · speed.
-        AddJacobianTransposed(k, i, s.gradient_W.cast<double>() * (slope * speed));
+        Pull(k, i, s.gradient_W.cast<double>() * (slope * speed));
         // d/dq_{k±1} of the speed weight.
         if (speed > 1e-12 && c != 0.0) {
           const Eigen::Vector3d u = delta / (2.0 * speed) * 0.5 * c;
-          AddJacobianTransposed(k + 1, i, u);
-          AddJacobianTransposed(k - 1, i, -u);
+          Pull(k + 1, i, u);
+          Pull(k - 1, i, -u);
         }
       }
     }
+    if (grad != nullptr) ApplyPulls();
     cost += config.obstacle_weight * obstacle;
     last_obstacle = obstacle;
     if (grad != nullptr) std::copy(g.begin() + n, g.begin() + static_cast<size_t>(interior + 1) * n, grad);
