@@ -282,6 +282,11 @@ grpc::Status MapServiceImpl::GetMapInfo(grpc::ServerContext* context, const v1::
       Vec3ToProto((hi.cast<float>() + Vec3f::Ones()) * s, reply->mutable_bounds_max_m());
     }
     reply->set_obstacle_count(static_cast<uint32_t>(snapshot->obstacles->size()));
+    if (request->include_obstacles()) {
+      for (const auto& [id, primitive] : snapshot->obstacles->entries()) {
+        ObstacleToProto(id, primitive, reply->add_obstacles());
+      }
+    }
     reply->set_scans_integrated(stats.scans_integrated);
     reply->set_scans_dropped(stats.scans_dropped);
     reply->set_queued_scans(static_cast<uint32_t>(stats.queued_scans));

@@ -709,6 +709,38 @@ grpc::Status PlanningServiceImpl::Plan(grpc::ServerContext* context, const v1::M
     reply->set_map_version(b.map_version);
     reply->set_planner_id(pipeline.ompl.empty() ? "chomp" : (pipeline.chomp ? pipeline.ompl + "+chomp" : pipeline.ompl));
     reply->set_planning_time_s(MsSince(t0) / 1000.0);
+    if (r.ok()) RememberPlan(robot->id, *b.checker, r.waypoints, *reply);
+    return Status::Ok();
+  });
+}
+
+void PlanningServiceImpl::RememberPlan(const std::string& robot_id, const planning::RobotChecker& checker,
+                                       const std::vector<std::vector<double>>& waypoints,
+                                       const v1::MotionPlanResponse& reply) {
+  v1::LastPlan plan;
+  plan.set_robot_id(robot_id);
+  plan.set_planner_id(reply.planner_id());
+  plan.set_map_version(reply.map_version());
+  plan.set_min_clearance_m(reply.min_clearance_m());
+  *plan.mutable_trajectory() = reply.trajectory();
+  // Waypoints are bounded by service.max_waypoints, spheres by the robot's load limits.
+  planning::Kinematics kinematics(checker.shared_model());
+  std::string* out = plan.mutable_spheres_xyzr_f32();
+  for (const std::vector<double>& q : waypoints) {
+    kinematics.Update(q.data());
+    for (const Eigen::Vector4f& sphere : kinematics.spheres()) AppendFloats(sphere.data(), 4, out);
+  }
+  plan.set_sphere_count(static_cast<uint32_t>(checker.model().spheres().size()));
+  std::lock_guard<std::mutex> lock(last_plan_mutex_);
+  plan.set_sequence(last_plan_.sequence() + 1);
+  last_plan_ = std::move(plan);
+}
+
+grpc::Status PlanningServiceImpl::GetLastPlan(grpc::ServerContext* context, const v1::GetLastPlanRequest*,
+                                              v1::LastPlan* reply) {
+  return ServeRequest(context, auth_token_, "GetLastPlan", [&]() -> Status {
+    std::lock_guard<std::mutex> lock(last_plan_mutex_);
+    *reply = last_plan_;
     return Status::Ok();
   });
 }

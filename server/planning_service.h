@@ -32,6 +32,7 @@ class PlanningServiceImpl final : public v1::PlanningService::Service {
   grpc::Status CheckTrajectory(grpc::ServerContext*, const v1::CheckTrajectoryRequest*, v1::CheckTrajectoryReply*) override;
   grpc::Status Plan(grpc::ServerContext*, const v1::MotionPlanRequest*, v1::MotionPlanResponse*) override;
   grpc::Status Optimize(grpc::ServerContext*, const v1::OptimizeRequest*, v1::OptimizeReply*) override;
+  grpc::Status GetLastPlan(grpc::ServerContext*, const v1::GetLastPlanRequest*, v1::LastPlan*) override;
 
  private:
   // A checker over the pinned map, as the request's options ask.
@@ -57,6 +58,9 @@ class PlanningServiceImpl final : public v1::PlanningService::Service {
                        const std::string& field, bool query_copy, const Group* group) const;
   // The snapshot's field, read through a CompactEsdfField (same answers, faster reads) when one
   // exists for this snapshot or `build` asks for one. One copy is kept, that of the latest build.
+  // Keeps a successful plan for GetLastPlan: its trajectory and the spheres at each waypoint.
+  void RememberPlan(const std::string& robot_id, const planning::RobotChecker& checker,
+                    const std::vector<std::vector<double>>& waypoints, const v1::MotionPlanResponse& reply);
   std::shared_ptr<const DistanceField> QueryField(const std::shared_ptr<const MapSnapshot>& snapshot, bool build) const;
 
   MapCore* core_;
@@ -68,6 +72,8 @@ class PlanningServiceImpl final : public v1::PlanningService::Service {
   mutable std::mutex build_mutex_;  // one query copy is built at a time
   mutable std::shared_ptr<const MapSnapshot> copy_snapshot_;
   mutable std::shared_ptr<const DistanceField> copy_field_;
+  mutable std::mutex last_plan_mutex_;  // guards last_plan_
+  v1::LastPlan last_plan_;              // sequence 0 until a Plan succeeds
 };
 
 }  // namespace clearance::server

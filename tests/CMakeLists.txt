@@ -48,8 +48,10 @@ clearance_test(server_tests
   server/hostile_input_test.cc
   server/ompl_adapter_test.cc
   server/planning_service_test.cc
+  server/viewer_test.cc
 )
-target_link_libraries(server_tests PRIVATE clearance_server clearance_client clearance_client_ompl)
+target_link_libraries(server_tests PRIVATE clearance_server clearance_client clearance_client_ompl clearance_view
+                      clearance_frame_message)
 target_compile_definitions(server_tests PRIVATE CLEARANCED_PATH="$<TARGET_FILE:clearanced>")
 add_dependencies(server_tests clearanced)
 

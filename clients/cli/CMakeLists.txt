@@ -3,5 +3,17 @@ add_library(clearance_frame_message STATIC frame_message.cc)
 target_include_directories(clearance_frame_message PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(clearance_frame_message PUBLIC clearance_client clearance_mapping_io)
 
-add_executable(clearance main.cc cli_common.cc plan_commands.cc slice_image.cc)
-target_link_libraries(clearance PRIVATE clearance_frame_message)
+# `clearance view`: the HTTP server and the page built into it (clients/viewer/).
+set(viewer_dir ${CMAKE_CURRENT_SOURCE_DIR}/../viewer)
+add_custom_command(
+  OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/view_assets.cc
+  COMMAND ${CMAKE_COMMAND} -DINDEX=${viewer_dir}/index.html -DJS=${viewer_dir}/viewer.js
+          -DOUT=${CMAKE_CURRENT_BINARY_DIR}/view_assets.cc -P ${viewer_dir}/embed.cmake
+  DEPENDS ${viewer_dir}/index.html ${viewer_dir}/viewer.js ${viewer_dir}/embed.cmake
+  COMMENT "Embedding the viewer page")
+add_library(clearance_view STATIC view_server.cc cli_common.cc ${CMAKE_CURRENT_BINARY_DIR}/view_assets.cc)
+target_include_directories(clearance_view PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(clearance_view PUBLIC clearance_client)
+
+add_executable(clearance main.cc plan_commands.cc slice_image.cc)
+target_link_libraries(clearance PRIVATE clearance_frame_message clearance_view)

@@ -1,7 +1,9 @@
 // clearance: the command-line client of clearanced. See `clearance --help`.
 
+#include <signal.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -19,6 +21,7 @@
 #include "frame_message.h"
 #include "plan_commands.h"
 #include "slice_image.h"
+#include "view_server.h"
 
 namespace {
 
@@ -46,6 +49,12 @@ commands:
   clear [--box X0,Y0,Z0,X1,Y1,Z1 | --sphere X,Y,Z,R] [--to unknown|free]
                           the whole map, or a region
 %PLAN%
+  view [--listen HOST:PORT] [--z Z] [--robot-id ID --state Q,Q,...] [--three-dir DIR] [--port-file FILE]
+                          a web page (default http://127.0.0.1:8090/) showing the daemon live: the mesh,
+                          an ESDF slice at height Z with its scale (unknown space hatched), the known
+                          obstacles, robot ID's spheres at a state, the last planned path animated.
+                          Listens on loopback unless --listen says otherwise; three.js comes from
+                          Debian's libjs-three (/usr/share/javascript/three); Ctrl-C stops it
 global options:
   --server ADDR           clearanced address (default 127.0.0.1:50051)
   --token-file FILE       bearer token for a daemon started with --auth-token-file
@@ -331,6 +340,50 @@ int ClearCommand(Client& client, std::map<std::string, std::string>& opts) {
   return 0;
 }
 
+std::atomic<bool> g_stop_view{false};
+
+int ViewCommand(Client& client, std::map<std::string, std::string>& opts) {
+  clearance::cli::ViewOptions options;
+  if (opts.count("--listen")) options.listen = opts["--listen"];
+  if (opts.count("--three-dir")) options.three_dir = opts["--three-dir"];
+  if (opts.count("--z") && !ParseDouble(opts["--z"], &options.slice_z_m)) return Fail("--z must be a number");
+  if (opts.count("--robot-id")) {
+    options.robot_id = opts["--robot-id"];
+    if (!opts.count("--state") || !clearance::cli::ParseNumbers(opts["--state"], ',', &options.state)) {
+      return Fail("--robot-id needs --state Q,Q,... (the robot's joint values, in its joint order)");
+    }
+  } else if (opts.count("--state")) {
+    return Fail("--state needs --robot-id ID (a robot the daemon has loaded)");
+  }
+  v1::MapInfo info;  // fail now, not in the browser, when no daemon answers
+  if (grpc::Status s = client.GetMapInfo(&info); !s.ok()) return FailRpc("GetMapInfo", s);
+  struct sigaction stop {};
+  stop.sa_handler = [](int) { g_stop_view = true; };
+  sigaction(SIGINT, &stop, nullptr);
+  sigaction(SIGTERM, &stop, nullptr);
+  clearance::cli::ViewHandler handler(&client, options);
+  std::string error;
+  const std::string port_file = opts.count("--port-file") ? opts["--port-file"] : "";
+  const bool ok = clearance::cli::ServeView(
+      &handler, options, &g_stop_view,
+      [&](int port) {
+        const std::string host = options.listen.substr(0, options.listen.rfind(':'));
+        std::printf("clearance view: http://%s:%d/ (map version %llu at %s; Ctrl-C stops)\n", host.c_str(), port,
+                    static_cast<unsigned long long>(info.map_version()), client.options().address.c_str());
+        std::fflush(stdout);
+        if (!port_file.empty()) {
+          const std::string tmp = port_file + ".tmp";
+          if (FILE* f = std::fopen(tmp.c_str(), "w")) {
+            std::fprintf(f, "%d\n", port);
+            std::fclose(f);
+            std::rename(tmp.c_str(), port_file.c_str());
+          }
+        }
+      },
+      &error);
+  return ok ? 0 : Fail(error);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -340,7 +393,8 @@ int main(int argc, char** argv) {
   // Options with a value, anywhere on the line; everything else is the command and its arguments.
   static const char* kValued[] = {"--server", "--token-file", "--tls-ca", "--tls-server-name", "--timeout", "--connect-timeout", "--dataset",
                                   "--frames", "--stride", "--radius", "--margin", "--out", "--z", "--resolution",
-                                  "--range", "--min", "--max", "--box", "--sphere", "--to"};
+                                  "--range", "--min", "--max", "--box", "--sphere", "--to", "--listen", "--three-dir",
+                                  "--state", "--port-file"};
   std::map<std::string, std::string> opts;
   std::vector<std::string> positional;
   for (int i = 1; i < argc; ++i) {
@@ -428,6 +482,7 @@ int main(int argc, char** argv) {
   }
   if (command == "clear") return ClearCommand(*client, opts);
   if (command == "plan") return clearance::cli::PlanCommand(*client, opts);
+  if (command == "view") return ViewCommand(*client, opts);
   if (command == "check") return clearance::cli::CheckCommand(*client, opts);
   return Fail("unknown command '" + command + "'; see --help");
 }

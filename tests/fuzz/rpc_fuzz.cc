@@ -79,6 +79,8 @@ Daemon& Instance() {
         Rpc(p, &PlanningServiceImpl::CheckStates),    Rpc(p, &PlanningServiceImpl::CheckMotions),
         Rpc(p, &PlanningServiceImpl::CheckTrajectory), Rpc(p, &PlanningServiceImpl::Plan),
         Rpc(p, &PlanningServiceImpl::Optimize),
+        // GetLastPlan is not here: its request has no fields to decode. Appending an RPC would also
+        // shift the regression inputs' first bytes to other handlers.
     };
     // A robot the planning calls can name: the flying sphere "s".
     v1::LoadRobotRequest load;

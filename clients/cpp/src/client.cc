@@ -185,9 +185,10 @@ grpc::Status Client::RemoveObstacles(const std::vector<std::string>& ids, v1::Ob
   return Call(false, [&](grpc::ClientContext* c) { return stub_->RemoveObstacles(c, request, reply); });
 }
 
-grpc::Status Client::GetMapInfo(v1::MapInfo* info, uint64_t min_map_version) {
+grpc::Status Client::GetMapInfo(v1::MapInfo* info, uint64_t min_map_version, bool include_obstacles) {
   v1::GetMapInfoRequest request;
   request.set_min_map_version(min_map_version);
+  request.set_include_obstacles(include_obstacles);
   return Call(true, [&](grpc::ClientContext* c) { return stub_->GetMapInfo(c, request, info); });
 }
 
@@ -303,6 +304,11 @@ grpc::Status Client::LoadRobot(const v1::LoadRobotRequest& request, v1::LoadRobo
 
 grpc::Status Client::GetRobotSpheres(const v1::GetRobotSpheresRequest& request, v1::GetRobotSpheresReply* reply) {
   return Call(true, [&](grpc::ClientContext* c) { return planning_stub_->GetRobotSpheres(c, request, reply); });
+}
+
+grpc::Status Client::GetLastPlan(v1::LastPlan* plan) {
+  const v1::GetLastPlanRequest request;
+  return Call(true, [&](grpc::ClientContext* c) { return planning_stub_->GetLastPlan(c, request, plan); });
 }
 
 grpc::Status Client::CheckStates(const v1::CheckStatesRequest& request, v1::CheckStatesReply* reply) {

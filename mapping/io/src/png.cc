@@ -134,6 +134,31 @@ Status WritePngRgb(const std::string& path, int width, int height, const std::ve
   return WritePng(path, width, height, 8, PNG_COLOR_TYPE_RGB, rgb.data(), 3 * static_cast<size_t>(width), false);
 }
 
+Expected<ImageRgb> ReadPngRgb(const std::string& path) {
+  png_image image{};
+  image.version = PNG_IMAGE_VERSION;
+  if (!png_image_begin_read_from_file(&image, path.c_str())) {
+    return InvalidArgument(path + ": not a readable PNG (" + image.message + ")");
+  }
+  constexpr uint64_t kMaxPixels = uint64_t{1} << 26;
+  if (uint64_t{image.width} * image.height > kMaxPixels) {
+    png_image_free(&image);
+    return InvalidArgument(path + ": " + std::to_string(image.width) + " x " + std::to_string(image.height) +
+                           " pixels is more than 2^26");
+  }
+  image.format = PNG_FORMAT_RGB;
+  ImageRgb out;
+  out.width = static_cast<int>(image.width);
+  out.height = static_cast<int>(image.height);
+  out.rgb.resize(PNG_IMAGE_SIZE(image));
+  if (!png_image_finish_read(&image, nullptr, out.rgb.data(), 0, nullptr)) {
+    const std::string message = image.message;
+    png_image_free(&image);
+    return InvalidArgument(path + ": " + message);
+  }
+  return out;
+}
+
 Expected<DepthImage> ReadDepthPng(const std::string& path, float scale) {
   if (!(scale > 0)) return InvalidArgument(path + ": depth scale must be > 0");
   CLEARANCE_ASSIGN_OR_RETURN(Image16 raw, ReadPng16(path));

@@ -89,3 +89,19 @@ TEST(Png, AbsurdDimensionsAreRefused) {
 
 }  // namespace
 }  // namespace clearance::io
+
+TEST(Png, RgbRoundTripsExactlyAndMissingFilesAreNamed) {
+  const std::string dir = testing::TempDir("png");
+  const int w = 7, h = 5;
+  std::vector<uint8_t> rgb(w * h * 3);
+  for (size_t i = 0; i < rgb.size(); ++i) rgb[i] = static_cast<uint8_t>(i * 37 + 11);
+  ASSERT_TRUE(io::WritePngRgb(dir + "/c.png", w, h, rgb).ok());
+  auto read = io::ReadPngRgb(dir + "/c.png");
+  ASSERT_TRUE(read.has_value()) << read.error().ToString();
+  EXPECT_EQ(read->width, w);
+  EXPECT_EQ(read->height, h);
+  EXPECT_EQ(read->rgb, rgb);
+  const auto missing = io::ReadPngRgb(dir + "/none.png");
+  ASSERT_FALSE(missing.has_value());
+  EXPECT_NE(missing.error().message().find("none.png"), std::string::npos);
+}

@@ -95,7 +95,8 @@ class Client {
   // Obstacles and map management.
   grpc::Status SetObstacles(const v1::SetObstaclesRequest& request, v1::ObstaclesReply* reply);
   grpc::Status RemoveObstacles(const std::vector<std::string>& ids, v1::ObstaclesReply* reply);
-  grpc::Status GetMapInfo(v1::MapInfo* info, uint64_t min_map_version = 0);
+  /// `include_obstacles`: info->obstacles lists the known obstacles.
+  grpc::Status GetMapInfo(v1::MapInfo* info, uint64_t min_map_version = 0, bool include_obstacles = false);
   grpc::Status SaveMap(const std::string& path, v1::SaveMapReply* reply);
   grpc::Status LoadMap(const std::string& path, v1::LoadMapReply* reply);
   grpc::Status ClearMap(v1::ClearMapReply* reply);
@@ -123,6 +124,8 @@ class Client {
   /// The deadline is the planning budget plus the client's timeout.
   grpc::Status Plan(const v1::MotionPlanRequest& request, v1::MotionPlanResponse* response);
   grpc::Status Optimize(const v1::OptimizeRequest& request, v1::OptimizeReply* reply);
+  /// The last Plan that succeeded on the daemon (plan->sequence() == 0: none yet).
+  grpc::Status GetLastPlan(v1::LastPlan* plan);
   /// The raw stubs, for calls this class does not wrap.
   v1::MapService::Stub& stub() { return *stub_; }
   v1::PlanningService::Stub& planning_stub() { return *planning_stub_; }
