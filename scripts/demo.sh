@@ -3,8 +3,10 @@
 # free loopback port, replays the built-in synthetic room through the `clearance` CLI (with
 # progress), prints the map info, asks a distance and a sphere check, writes the mesh
 # (demo-out/room_mesh.ply) and an ESDF slice (demo-out/room_slice.png), plans a drone path and an
-# arm path through the room (demo-out/drone_path.csv, demo-out/arm_path.json), compares ESDF and
-# occupancy (OctoMap) checking on the same states, saves the map, and stops the daemon with SIGTERM.
+# arm path through the room (demo-out/drone_path.csv, demo-out/arm_path.json: the arm's straight
+# line is refused, the planned path goes around the table and is re-checked), compares ESDF and
+# occupancy (OctoMap) checking on the same states, saves the map, prints the `clearance view`
+# commands that show it, and stops the daemon with SIGTERM.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -41,9 +43,21 @@ drone=(--free-sphere 0.15 --bounds -4.5,-3.5,0.3,4.5,3.5,2.5)
 echo "-- a drone (a 15 cm sphere) past the pillar at (2.5, -2), RRTConnect + chomp on the ESDF:"
 cli plan "${drone[@]}" --start 2.5,-1.0,1.2 --goal 2.5,-3.0,1.2 --planner RRTConnect+chomp --time 2 \
   --out demo-out/drone_path.csv
-echo "-- a 4-joint arm beside the table (scripts/data/demo_arm.urdf), from folded to reaching over the table top:"
-cli plan --urdf scripts/data/demo_arm.urdf --start 1.57,0.5,1.5,0.5 --goal -2.36,1.0,1.0,0.5 --planner RRTConnect+chomp \
-  --time 2 --out demo-out/arm_path.json
+arm=(--urdf scripts/data/demo_arm.urdf)
+arm_start=0.11,-1.2,-2.0,0.05   # the hand beside the table, below its top
+arm_goal=0.84,-0.98,-0.81,-0.95 # the hand over the table top
+echo "-- a 4-joint arm beside the table (scripts/data/demo_arm.urdf): its hand from beside the table,"
+echo "   below the top, to over it. The straight joint-space line would drive it through the table top:"
+set +e
+cli check "${arm[@]}" --states "$arm_start;$arm_goal" --trajectory
+straight=$?
+set -e
+if [ "$straight" -ne 3 ]; then echo "demo: the straight line was expected to be refused (exit 3), got $straight"; exit 1; fi
+echo "-- so the planner goes around the table's edge (RRTConnect + chomp on the ESDF):"
+cli plan "${arm[@]}" --start "$arm_start" --goal "$arm_goal" --planner RRTConnect+chomp --time 2 \
+  --out demo-out/arm_path.json
+echo "-- the planned arm path re-checked as a trajectory (every waypoint and the motions between):"
+cli check "${arm[@]}" --states-file demo-out/arm_path.json --trajectory
 echo "-- the drone path re-checked as a trajectory:"
 cli check "${drone[@]}" --states-file demo-out/drone_path.csv --trajectory || true
 echo "-- ESDF vs occupancy (FCL on the daemon's OctoMap of the same scans), 20000 random drone states:"
@@ -56,3 +70,8 @@ echo
 echo "clearanced stopped cleanly. Open demo-out/room_mesh.ply in MeshLab or Blender,"
 echo "demo-out/room_slice.png in an image viewer; the paths are demo-out/drone_path.csv (time, x, y, z)"
 echo "and demo-out/arm_path.json (map saved to demo-out/maps/room.db)."
+echo
+echo "== See it =="
+echo "The map, the arm's path around the table (animated), an ESDF slice and its scale, in a browser:"
+echo "  scripts/view-demo.sh    # clearanced on demo-out/maps/room.db, the arm planned again, then"
+echo "                          # clearance view --listen 127.0.0.1:8090: open http://127.0.0.1:8090/"

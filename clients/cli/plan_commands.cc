@@ -145,7 +145,8 @@ bool WriteTrajectory(const std::string& path, const v1::MotionPlanResponse& r) {
 }
 
 // States from --states "q,q,…;q,q,…", --states-file (CSV, one state per line, '#' comments and a
-// header line of names are skipped; after a "time_s,..." header the first column is the time),
+// header line of names are skipped; after a "time_s,..." header the first column is the time; or
+// FILE.json, the trajectory `plan --out FILE.json` writes),
 // or --random N (uniform within the limits, seed 1).
 int States(std::map<std::string, std::string>& opts, const v1::LoadRobotReply& robot, std::vector<double>* states) {
   const size_t n = static_cast<size_t>(robot.joints_size());
@@ -154,10 +155,26 @@ int States(std::map<std::string, std::string>& opts, const v1::LoadRobotReply& r
     std::stringstream in(opts["--states"]);
     for (std::string line; std::getline(in, line, ';');) lines.push_back(line);
   } else if (opts.count("--states-file")) {
-    std::ifstream in(opts["--states-file"]);
-    if (!in) return Fail("cannot read " + opts["--states-file"]);
+    const std::string& path = opts["--states-file"];
+    std::ifstream in(path);
+    if (!in) return Fail("cannot read " + path);
+    const bool json_file = path.size() > 5 && path.compare(path.size() - 5, 5, ".json") == 0;
+    if (json_file) {
+      // The trajectory JSON `clearance plan --out FILE.json` writes: every "positions": [...] array.
+      std::stringstream text;
+      text << in.rdbuf();
+      const std::string json = text.str();
+      for (size_t at = json.find("\"positions\""); at != std::string::npos; at = json.find("\"positions\"", at + 1)) {
+        const size_t open = json.find('[', at), close = json.find(']', at);
+        if (open == std::string::npos || close == std::string::npos || close < open) {
+          return Fail(path + ": a \"positions\" entry has no [...] array");
+        }
+        lines.push_back(json.substr(open + 1, close - open - 1));
+      }
+      if (lines.empty()) return Fail(path + ": no \"positions\" arrays (expected the JSON of clearance plan --out)");
+    }
     bool timed = false;  // a trajectory written by `clearance plan --out`: time_s, joints...
-    for (std::string line; std::getline(in, line);) {
+    for (std::string line; !json_file && std::getline(in, line);) {
       if (line.empty() || line[0] == '#') continue;
       if (line.find_first_of("abcdfghijklmnopqrstuvwxyzABCDFGHIJKLMNOPQRSTUVWXYZ_") != std::string::npos) {
         timed = line.compare(0, 7, "time_s,") == 0;  // a header line
@@ -174,7 +191,7 @@ int States(std::map<std::string, std::string>& opts, const v1::LoadRobotReply& r
     }
     return 0;
   } else {
-    return Fail("give states: --states \"q1,q2,...;q1,q2,...\", --states-file FILE.csv or --random N");
+    return Fail("give states: --states \"q1,q2,...;q1,q2,...\", --states-file FILE.csv|FILE.json or --random N");
   }
   for (size_t i = 0; i < lines.size(); ++i) {
     std::vector<double> q;
@@ -214,7 +231,7 @@ const char* const kPlanUsage = R"(  plan ROBOT --start Q,Q,... --goal Q,Q,... [-
                           a start or goal the map alone refuses (within the margin, or up to
                           --escape-depth (0.02) m inside) is left along a path on which no sphere comes
                           closer to an obstacle (--no-escape-endpoints: refused instead)
-  check ROBOT (--states "Q,..;Q,.." | --states-file FILE.csv | --random N) [--checker esdf|occupancy]
+  check ROBOT (--states "Q,..;Q,.." | --states-file FILE.csv|FILE.json | --random N) [--checker esdf|occupancy]
        [--unknown occupied|free] [--margin M] [--trajectory | --compare]
                           a verdict and clearance per state; --trajectory: the states as one
                           trajectory (first invalid waypoint); --compare: both checkers on the same
