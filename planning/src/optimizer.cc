@@ -64,6 +64,7 @@ struct Problem {
   std::vector<DistanceSample> above;     // the field's answer to "is it beyond"
   std::vector<Eigen::Vector3d> pull;     // [waypoint][sphere]: Σ of the cost's gradients at that centre
   std::vector<int> pulled;               // the (waypoint · spheres + sphere) entries of pull in use
+  std::vector<char> listed;              // per entry of pull: it is in `pulled`
   std::vector<double> q, g;
   Eigen::Matrix<double, 3, Eigen::Dynamic> jac;
 
@@ -73,6 +74,7 @@ struct Problem {
     const std::vector<LinkSphere>& spheres = checker->model().spheres();
     centres.assign(N * spheres.size(), Eigen::Vector3d::Zero());
     pull.assign(N * spheres.size(), Eigen::Vector3d::Zero());
+    listed.assign(N * spheres.size(), 0);
     pulled.reserve(N * spheres.size());
     points.resize(spheres.size());
     above.resize(spheres.size());
@@ -86,7 +88,10 @@ struct Problem {
   void Pull(int k, int i, const Eigen::Vector3d& v) {
     if (k == 0 || k == interior + 1) return;
     const int e = k * static_cast<int>(checker->model().spheres().size()) + i;
-    if (pull[e].isZero(0.0)) pulled.push_back(e);
+    if (!listed[e]) {
+      listed[e] = 1;
+      pulled.push_back(e);
+    }
     pull[e] += v;
   }
 
@@ -100,6 +105,7 @@ struct Problem {
       kins[k].SphereJacobian(i, jac);
       for (int j = 0; j < n; ++j) g[static_cast<size_t>(k) * n + j] += config.obstacle_weight * jac.col(j).dot(pull[e]);
       pull[e].setZero();
+      listed[e] = 0;
     }
     pulled.clear();
   }

@@ -264,6 +264,14 @@ void AddMapErrors(const MbmProblem& p, const DistanceField& field, uint64_t seed
   }
 }
 
+// "sphere i (link, r R mm) at x,y,z": how the log names a robot sphere.
+std::string DescribeSphere(const planning::RobotModel& robot, int index, const Sphere& sphere) {
+  std::ostringstream o;
+  o << "sphere " << index << " (" << robot.links()[robot.spheres()[index].link].name << ", r " << 1000.0 * sphere.w()
+    << " mm) at " << sphere.x() << ',' << sphere.y() << ',' << sphere.z();
+  return o.str();
+}
+
 // How much of a sphere's ball `field` has not observed, on a 9³ lattice over its bounding cube
 // (the distances bound observed surfaces only).
 std::string BallUnobserved(const DistanceField& field, const Sphere& sphere) {
@@ -704,9 +712,8 @@ int RunPlan(int argc, char** argv) {
           // Which sphere the map refuses, and how much of its ball it has not observed.
           const Sphere& sphere = spheres[least_sphere];
           std::ostringstream o;
-          o << " refused: sphere " << least_sphere << " (" << robot->links()[robot->spheres()[least_sphere].link].name
-            << ", r " << 1000.0 * sphere.w() << " mm) at " << sphere.x() << ',' << sphere.y() << ',' << sphere.z()
-            << " map " << 1000.0 * least << " mm, " << BallUnobserved(*env.field, sphere);
+          o << " refused: " << DescribeSphere(*robot, least_sphere, sphere) << " map " << 1000.0 * least << " mm, "
+            << BallUnobserved(*env.field, sphere);
           const DistanceSample at = env.field->Sample(sphere.head<3>(), Interpolation::kTrilinear);
           const Vec3f site = sphere.head<3>() - at.distance_m * at.gradient_W;
           o << ", the map's nearest obstacle near " << site.x() << ',' << site.y() << ',' << site.z();
@@ -725,9 +732,7 @@ int RunPlan(int argc, char** argv) {
           SphereCheck c[1];
           env.checker->CheckClearances(Span<const Sphere>(&sphere, 1), config.margin_m, config.unknown, c);
           std::ostringstream o;
-          o << " worst: sphere " << least.worst_sphere << " ("
-            << robot->links()[robot->spheres()[least.worst_sphere].link].name << ", r " << 1000.0 * sphere.w()
-            << " mm) at " << sphere.x() << ',' << sphere.y() << ',' << sphere.z() << " true "
+          o << " worst: " << DescribeSphere(*robot, least.worst_sphere, sphere) << " true "
             << 1000.0 * least.min_clearance_m << " mm, map " << 1000.0 * c[0].clearance_m << " mm"
             << (c[0].state == Observation::kObserved ? "" : " (unobserved)");
           // The nearest primitive, and whether the centre lies past one face, an edge or a corner of it.
