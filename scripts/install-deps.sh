@@ -19,12 +19,19 @@ packages=(
   libarchive-dev
   openssl
   python3 python3-grpcio python3-protobuf
+  libjs-three        # three.js for `clearance view`, served from /usr/share/javascript/three
+  python3-matplotlib # scripts/plot-bench.py
 )
 
-# --fuzz: also clang and its sanitizer/libFuzzer runtimes (scripts/fuzz.sh, the CI's sanitizer pass).
-if [ "${1:-}" = "--fuzz" ]; then
-  packages+=(clang-14 libclang-rt-14-dev)
-fi
+# --fuzz: also clang and its sanitizer/libFuzzer runtimes (scripts/fuzz.sh, the sanitizer pass).
+# --browser: also Chromium, for the viewer's browser test and scripts/view-demo.sh --screenshot.
+for option in "$@"; do
+  case "$option" in
+    --fuzz) packages+=(clang-14 libclang-rt-14-dev) ;;
+    --browser) packages+=(chromium) ;;
+    *) echo "install-deps: unknown option $option (--fuzz, --browser)" >&2; exit 2 ;;
+  esac
+done
 
 missing=()
 for p in "${packages[@]}"; do

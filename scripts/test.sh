@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# Installs what is missing, builds, and runs the whole test suite with ctest (the fuzz targets'
-# seeds and regression inputs among it), then the snapshot and server suites (the mapping
-# thread, snapshots, the query and planning threads, the daemon) under ThreadSanitizer.
+# Installs what is missing (Chromium too, for the viewer's browser test), builds, and runs the
+# whole test suite with ctest (the fuzz targets' seeds and regression inputs among it), then the
+# snapshot and server suites (the mapping thread, snapshots, the query and planning threads, the
+# daemon) under ThreadSanitizer.
 # With CLEARANCE_SANITIZERS=1, also: the whole suite under AddressSanitizer + UndefinedBehavior-
 # Sanitizer (the clang-14 build of scripts/sanitizer-build.sh), then every fuzz target for
 # FUZZ_SECONDS (default 15). On 2 cores that pass takes well over 30 minutes more (the build 12,
@@ -12,6 +13,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 bash scripts/install-deps.sh
+# The viewer's browser test needs Chromium; where it cannot be installed, that test skips, saying so.
+bash scripts/install-deps.sh --browser || echo "test.sh: Chromium could not be installed: Viewer.* will skip"
 BUILD_DIR=${BUILD_DIR:-build}
 cmake -S . -B "$BUILD_DIR" -DCMAKE_BUILD_TYPE=${BUILD_TYPE:-Release} ${CMAKE_ARGS:-} > "$BUILD_DIR.configure.log" 2>&1 \
   || { cat "$BUILD_DIR.configure.log"; exit 1; }

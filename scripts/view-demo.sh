@@ -12,7 +12,7 @@ if [ "${1:-}" = "--screenshot" ]; then
   case "$shot" in /*) ;; *) shot="$PWD/$shot" ;; esac
 fi
 
-bash scripts/install-deps.sh
+if [ -n "$shot" ]; then bash scripts/install-deps.sh --browser; else bash scripts/install-deps.sh; fi
 cmake -S . -B build -DCMAKE_BUILD_TYPE=Release > build.configure.log 2>&1 || { cat build.configure.log; exit 1; }
 cmake --build build -j "${JOBS:-2}" --target clearanced clearance
 out=demo-out/view
