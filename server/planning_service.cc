@@ -649,6 +649,7 @@ grpc::Status PlanningServiceImpl::Plan(grpc::ServerContext* context, const v1::M
       return InvalidArgument("planner_range must be finite and >= 0, got " + Num(request->planner_range()));
     }
     plan.range = request->planner_range();
+    plan.seed = request->seed();
     plan.escape_endpoints = !request->has_escape_endpoints() || request->escape_endpoints();
     if (request->has_escape_max_depth_m()) {
       const double depth = request->escape_max_depth_m();
@@ -670,6 +671,7 @@ grpc::Status PlanningServiceImpl::Plan(grpc::ServerContext* context, const v1::M
       return InvalidArgument("preferred_fraction must be in (0, 1), got " + Num(request->preferred_fraction()));
     }
 
+    if (Status s = plan.Validate(model); !s.ok()) return InvalidArgument(s.message());
     planning::PipelineResult result = planning::PlanPipeline(b.checker, b.field, pipeline, plan, optimizer);
     const planning::PlanResult& r = result.plan;
     reply->set_error_code(PlanCodeToProto(r.code));

@@ -1,9 +1,11 @@
 #include "plan_commands.h"
 
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <random>
 #include <sstream>
@@ -216,7 +218,7 @@ const char* VerdictName(int v) {
 
 }  // namespace
 
-const char* const kPlanUsage = R"(  plan ROBOT --start Q,Q,... --goal Q,Q,... [--group NAME] [--planner NAME] [--time S] [--range R]
+const char* const kPlanUsage = R"(  plan ROBOT --start Q,Q,... --goal Q,Q,... [--group NAME] [--planner NAME] [--time S] [--range R] [--seed N]
        [--checker esdf|occupancy] [--unknown occupied|free] [--margin M] [--preferred-margin M [--preferred-fraction F]]
        [--no-escape-endpoints | --escape-depth M] [--out FILE.csv|FILE.json]
                           plans start → goal (the whole robot; the goal may give only --group's joints,
@@ -230,7 +232,8 @@ const char* const kPlanUsage = R"(  plan ROBOT --start Q,Q,... --goal Q,Q,... [-
                           longest joint-space edge (default: no sphere moves more than 0.5 m along one);
                           a start or goal the map alone refuses (within the margin, or up to
                           --escape-depth (0.02) m inside) is left along a path on which no sphere comes
-                          closer to an obstacle (--no-escape-endpoints: refused instead)
+                          closer to an obstacle (--no-escape-endpoints: refused instead); --seed N:
+                          the same seed on the same map gives the same path (not PRM, BITstar, KPIECE1)
   check ROBOT (--states "Q,..;Q,.." | --states-file FILE.csv|FILE.json | --random N) [--checker esdf|occupancy]
        [--unknown occupied|free] [--margin M] [--trajectory | --compare]
                           a verdict and clearance per state; --trajectory: the states as one
@@ -243,7 +246,7 @@ const char* const kPlanUsage = R"(  plan ROBOT --start Q,Q,... --goal Q,Q,... [-
 const char* const kPlanOptions[] = {"--urdf", "--spheres", "--srdf", "--robot-id", "--free-sphere", "--bounds",
                                     "--start", "--goal", "--planner", "--time", "--checker", "--unknown",
                                     "--states", "--states-file", "--random", "--escape-depth", "--range", "--preferred-margin",
-                                    "--preferred-fraction", "--group", nullptr};
+                                    "--preferred-fraction", "--group", "--seed", nullptr};
 
 int PlanCommand(client::Client& client, std::map<std::string, std::string>& opts) {
   v1::LoadRobotReply robot;
@@ -257,6 +260,16 @@ int PlanCommand(client::Client& client, std::map<std::string, std::string>& opts
   for (double v : goal) request.mutable_goal_state()->add_position(v);
   request.set_planner_id(opts.count("--planner") ? opts["--planner"] : "RRTConnect");
   if (opts.count("--group")) request.set_group_name(opts["--group"]);
+  if (opts.count("--seed")) {
+    const std::string& text = opts["--seed"];
+    char* end = nullptr;
+    errno = 0;
+    const unsigned long long seed = std::strtoull(text.c_str(), &end, 10);
+    if (text.empty() || text[0] == '-' || *end != '\0' || errno != 0 || seed == 0) {
+      return Fail("--seed must be a positive integer (the same seed, the same path), got '" + text + "'");
+    }
+    request.set_seed(seed);
+  }
   if (opts.count("--time")) {
     std::vector<double> t;
     if (!ParseNumbers(opts["--time"], ',', &t) || t.size() != 1) return Fail("--time takes seconds");

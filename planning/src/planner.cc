@@ -55,6 +55,11 @@ Status PlanRequest::Validate(const RobotModel& model) const {
   if (!known) {
     return InvalidArgument("unknown planner '" + planner + "' (RRTConnect, RRTstar, PRM, LazyPRM, BITstar, KPIECE1)");
   }
+  if (seed != 0 && (planner == "PRM" || planner == "BITstar" || planner == "KPIECE1")) {
+    return InvalidArgument("seed: planner " + planner +
+                           " cannot be seeded (PRM grows its roadmap on a thread of its own; BITstar and KPIECE1 "
+                           "keep random generators out of reach); RRTConnect, RRTstar and LazyPRM can");
+  }
   return Status::Ok();
 }
 
@@ -89,9 +94,35 @@ const double* Values(const ob::State* s) { return s->as<ob::RealVectorStateSpace
 
 // The robot's joint space: continuous joints wrap (their distance and interpolation go the short
 // way round, their values stay in [-π, π]); the others are bounded coordinates.
+// The k-th generator seed of a request seeded with `seed`: SplitMix64 of the pair, never 0 (OMPL
+// reads a 0 seed as "pick one").
+std::uint_fast32_t DerivedSeed(uint64_t seed, uint64_t k) {
+  uint64_t z = seed + 0x9E3779B97F4A7C15ull * (k + 1);
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+  z ^= z >> 31;
+  return static_cast<std::uint_fast32_t>(z & 0x7fffffffu) | 1u;
+}
+
+// OMPL's uniform sampler with its generator seeded.
+class SeededSampler final : public ob::RealVectorStateSampler {
+ public:
+  SeededSampler(const ob::StateSpace* space, std::uint_fast32_t seed) : ob::RealVectorStateSampler(space) {
+    rng_.setLocalSeed(seed);
+  }
+};
+
+// A planner or simplifier whose own generator is seeded (OMPL keeps it in a protected `rng_`).
+template <typename Base>
+class Seeded final : public Base {
+ public:
+  Seeded(const ob::SpaceInformationPtr& si, std::uint_fast32_t seed) : Base(si) { this->rng_.setLocalSeed(seed); }
+};
+
 class JointSpace final : public ob::RealVectorStateSpace {
  public:
-  explicit JointSpace(const RobotModel& model) : ob::RealVectorStateSpace(model.num_joints()) {
+  explicit JointSpace(const RobotModel& model, uint64_t seed = 0)
+      : ob::RealVectorStateSpace(model.num_joints()), seed_(seed) {
     ob::RealVectorBounds bounds(model.num_joints());
     for (int j = 0; j < model.num_joints(); ++j) {
       bounds.setLow(j, model.joints()[j].lower);
@@ -100,6 +131,16 @@ class JointSpace final : public ob::RealVectorStateSpace {
     }
     setBounds(bounds);
   }
+  // With a seed, the samplers the planners ask for draw from generators derived from it, in the
+  // order they are asked for (one planning call asks from one thread, but PRM, which is refused).
+  ob::StateSamplerPtr allocDefaultStateSampler() const override {
+    if (seed_ == 0) return ob::RealVectorStateSpace::allocDefaultStateSampler();
+    return std::make_shared<SeededSampler>(this, DerivedSeed(seed_, samplers_++));
+  }
+  // The k-th seed for the planning call's own generators (planner, simplifier, detours), apart
+  // from the samplers'.
+  std::uint_fast32_t NextSeed() const { return DerivedSeed(seed_ ^ 0x5DEECE66Dull, others_++); }
+  uint64_t seed() const { return seed_; }
   double distance(const ob::State* a, const ob::State* b) const override {
     const double* x = Values(a);
     const double* y = Values(b);
@@ -147,7 +188,23 @@ class JointSpace final : public ob::RealVectorStateSpace {
 
  private:
   std::vector<bool> wrap_;
+  uint64_t seed_;
+  mutable std::atomic<uint64_t> samplers_{0};
+  mutable std::atomic<uint64_t> others_{0};
 };
+
+// The space's seed for the next generator, or 0 (unseeded).
+std::uint_fast32_t NextSeed(const ob::SpaceInformationPtr& si) {
+  const JointSpace& space = *si->getStateSpace()->as<JointSpace>();
+  return space.seed() == 0 ? 0 : space.NextSeed();
+}
+
+// OMPL's simplifier, its generator seeded when the space is.
+std::unique_ptr<og::PathSimplifier> MakeSimplifier(const ob::SpaceInformationPtr& si) {
+  const std::uint_fast32_t seed = NextSeed(si);
+  if (seed == 0) return std::make_unique<og::PathSimplifier>(si);
+  return std::make_unique<Seeded<og::PathSimplifier>>(si, seed);
+}
 
 class Validity final : public ob::StateValidityChecker {
  public:
@@ -201,6 +258,13 @@ class Motion final : public ob::MotionValidator {
 };
 
 ob::PlannerPtr MakePlanner(const std::string& name, const ob::SpaceInformationPtr& si) {
+  // Seeded: the planners that keep a generator of their own get it seeded; LazyPRM draws only
+  // from the space's (seeded) samplers. Validate refuses a seed for the others.
+  if (const std::uint_fast32_t seed = NextSeed(si); seed != 0) {
+    if (name == "RRTstar") return std::make_shared<Seeded<og::RRTstar>>(si, seed);
+    if (name == "LazyPRM") return std::make_shared<og::LazyPRM>(si);
+    return std::make_shared<Seeded<og::RRTConnect>>(si, seed);
+  }
   if (name == "RRTstar") return std::make_shared<og::RRTstar>(si);
   if (name == "PRM") return std::make_shared<og::PRM>(si);
   if (name == "LazyPRM") return std::make_shared<og::LazyPRM>(si);
@@ -229,7 +293,8 @@ std::vector<std::vector<double>> DiscreteDetour(const ob::SpaceInformationPtr& p
     to[j] = b[j];
   }
   setup.setStartAndGoalStates(from, to);
-  auto planner = std::make_shared<og::RRTConnect>(si);
+  const std::uint_fast32_t seed = NextSeed(planned);
+  auto planner = seed == 0 ? std::make_shared<og::RRTConnect>(si) : std::make_shared<Seeded<og::RRTConnect>>(si, seed);
   if (range > 0.0 && std::isfinite(range)) planner->setRange(range);
   setup.setPlanner(planner);
   setup.setup();
@@ -240,7 +305,7 @@ std::vector<std::vector<double>> DiscreteDetour(const ob::SpaceInformationPtr& p
     return via;
   }
   og::PathGeometric path = setup.getSolutionPath();
-  og::PathSimplifier(si).reduceVertices(path);
+  MakeSimplifier(si)->reduceVertices(path);
   for (size_t i = 1; i < path.getStateCount(); ++i) {
     const double* v = Values(path.getState(i));
     via.emplace_back(v, v + a.size());
@@ -401,7 +466,7 @@ PlanResult Plan(std::shared_ptr<const RobotChecker> checker, const PlanRequest& 
   shared.checker = use;
 
   const int n = model.num_joints();
-  auto space = std::make_shared<JointSpace>(model);
+  auto space = std::make_shared<JointSpace>(model, request.seed);
   auto si = std::make_shared<ob::SpaceInformation>(space);
   si->setStateValidityChecker(std::make_shared<Validity>(si, &shared));
   si->setMotionValidator(std::make_shared<Motion>(si, &shared, request.certified_motions));
@@ -469,7 +534,8 @@ PlanResult Plan(std::shared_ptr<const RobotChecker> checker, const PlanRequest& 
     const auto simplify = std::chrono::steady_clock::now();
     // Simplification converges long before a planning budget: give it a fifth of it at most.
     const double left_s = std::max(0.0, request.time_limit_s - result.planning_ms / 1000.0);
-    og::PathSimplifier simplifier(si);
+    std::unique_ptr<og::PathSimplifier> simplify_path = MakeSimplifier(si);
+    og::PathSimplifier& simplifier = *simplify_path;
     const double budget_s = std::clamp(left_s, 0.01, 0.2 * request.time_limit_s);
     if (request.smooth) {
       simplifier.simplify(path, budget_s);

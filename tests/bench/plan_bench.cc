@@ -57,6 +57,8 @@ const char* kPlanHelp =
     "  --margin M             clearance every sphere must exceed (default: half a voxel on perceived maps, 0)\n"
     "  --no-escape-endpoints  a start or goal the map alone refuses is refused (by default it is left along a path up\n"
     "                         the clearance gradients on which no sphere comes closer to an obstacle: RobotChecker::Escape)\n"
+    "  --seed N               plan every problem with generators seeded from N: the same run twice, the same\n"
+    "                         paths (PlanRequest::seed; default 0, unseeded)\n"
     "  --range R              the OMPL planner's longest edge (its \"range\"; default: the joint-space step along which\n"
     "                         no sphere moves more than 0.5 m, planning::DefaultRange)\n"
     "  --preferred-margin M   the search first asks this clearance (above --margin) for a share of the budget, then\n"
@@ -366,7 +368,7 @@ int RunPlan(int argc, char** argv) {
   auto fail = [](const Status& s) { return Fail("plan", s); };
   Expected<Args> parsed = Args::Parse(argc, argv, {"problems", "robot", "srdf", "map", "checker", "planner", "time-limit",
                                                    "per-family", "unknown", "voxel-size", "truncation-voxels", "dropoff-voxels", "margin", "family", "floor-z",
-                                                   "wrist-link", "escape-depth", "range", "names", "depth-edge", "depth-edge-px",
+                                                   "wrist-link", "escape-depth", "range", "seed", "names", "depth-edge", "depth-edge-px",
                                                    "preferred-margin", "preferred-fraction", "sites"},
                                       {"json", "octomap-exact", "no-escape-endpoints", "log", "plain-sites", "map-errors", "depth-edge-nearest", "tsdf-bound"});
   if (!parsed) return fail(parsed.error());
@@ -401,13 +403,14 @@ int RunPlan(int argc, char** argv) {
   Expected<double> floor_z = args.GetDouble("floor-z", -0.5);
   Expected<double> escape_depth = args.GetDouble("escape-depth", 0.02);
   Expected<double> range = args.GetDouble("range", 0.0);
+  Expected<int> seed = args.GetInt("seed", 0);
   Expected<double> preferred_margin = args.GetDouble("preferred-margin", 0.0);
   Expected<double> preferred_fraction = args.GetDouble("preferred-fraction", 0.5);
   Expected<double> depth_edge = args.GetDouble("depth-edge", 0.0);
   Expected<int> depth_edge_px = args.GetInt("depth-edge-px", 1);
   Expected<double> truncation = args.GetDouble("truncation-voxels", 3.0), dropoff = args.GetDouble("dropoff-voxels", 1.0);
   for (const Status& s : {time_limit.status(), voxel.status(), margin.status(), per_family.status(), floor_z.status(),
-                          escape_depth.status(), range.status(), truncation.status(), dropoff.status(),
+                          escape_depth.status(), range.status(), seed.status(), truncation.status(), dropoff.status(),
                           depth_edge.status(), depth_edge_px.status(), preferred_margin.status(),
                           preferred_fraction.status()}) {
     if (!s.ok()) return fail(s);
@@ -666,6 +669,8 @@ int RunPlan(int argc, char** argv) {
       request.certified_motions = (*checker)->can_certify();
       request.escape_endpoints = !args.Has("no-escape-endpoints");
       request.range = *range;
+      if (*seed < 0) return fail(InvalidArgument("--seed must be >= 0"));
+      request.seed = static_cast<uint64_t>(*seed);
       request.preferred_margin_m = *preferred_margin;
       request.preferred_fraction = *preferred_fraction;
       request.escape.max_depth_m = static_cast<float>(*escape_depth);

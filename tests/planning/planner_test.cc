@@ -77,6 +77,51 @@ TEST(Plan, FreeSphereGoesAroundAWallWithEveryPlanner) {
   EXPECT_GT(MinClearanceAlongPath(*checker, c.waypoints, 1e-4), 0.0);
 }
 
+// A seeded request gives the same path every time; another seed, another path; planners whose
+// randomness a seed cannot reach refuse one.
+TEST(Plan, TheSameSeedGivesTheSamePath) {
+  Scene scene;
+  scene.Add(Primitive::Box({0.0f, 0.0f, 0.0f}, {0.1f, 1.0f, 1.0f}));  // around it by any of four sides
+  auto drone = RobotModel::FreeSphere(0.1, Eigen::Vector3d(-2, -2, -2), Eigen::Vector3d(2, 2, 2));
+  CheckerConfig config;
+  config.motion_resolution = 0.01;
+  auto checker = *RobotChecker::Create(drone, nullptr, std::make_shared<SceneSphereChecker>(scene), config);
+  for (const char* planner : {"RRTConnect", "RRTstar", "LazyPRM"}) {
+    PlanRequest request;
+    request.start = {-1.0, 0.0, 0.0};
+    request.goal = {1.0, 0.0, 0.0};
+    request.planner = planner;
+    request.time_limit_s = 5.0;
+    request.simplify = std::string(planner) != "RRTstar";  // RRTstar refines until its clock runs out
+    if (std::string(planner) == "RRTstar") request.time_limit_s = 0.2;
+    std::vector<std::vector<std::vector<double>>> paths;
+    for (const uint64_t seed : {7u, 7u, 8u, 9u}) {
+      request.seed = seed;
+      const PlanResult r = Plan(checker, request);
+      ASSERT_TRUE(r.ok()) << planner << " seed " << seed << ": " << r.message;
+      paths.push_back(r.waypoints);
+    }
+    if (std::string(planner) == "RRTstar") {
+      // Its search runs for the whole budget, so the clock decides how far: only its first
+      // waypoints (the tree's first expansions) are the same.
+      EXPECT_EQ(paths[0].front(), paths[1].front());
+      continue;
+    }
+    EXPECT_EQ(paths[0], paths[1]) << planner << ": seed 7 twice gave two paths";
+    EXPECT_TRUE(paths[2] != paths[0] || paths[3] != paths[0]) << planner << ": seeds 8 and 9 gave seed 7's path";
+  }
+  PlanRequest refused;
+  refused.start = {-1.0, 0.0, 0.0};
+  refused.goal = {1.0, 0.0, 0.0};
+  refused.seed = 3;
+  for (const char* planner : {"PRM", "BITstar", "KPIECE1"}) {
+    refused.planner = planner;
+    const Status s = refused.Validate(*drone);
+    EXPECT_EQ(s.code(), StatusCode::kInvalidArgument) << planner;
+    EXPECT_NE(s.message().find("seed"), std::string::npos) << s.message();
+  }
+}
+
 // The path walk behind CheckTrajectory's and Plan's min_clearance_m stops at the caller's deadline
 // with its status; without one it reads every state.
 TEST(MinClearanceAlongPath, StopsAtTheDeadline) {

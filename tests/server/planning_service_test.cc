@@ -218,6 +218,26 @@ TEST_F(PlanningServiceTest, PlansAroundTheWallWithEveryPipeline) {
   EXPECT_GT(ExactClearanceAlong(line.trajectory()), 0.0);
 }
 
+TEST_F(PlanningServiceTest, TheSameSeedGivesTheSameTrajectory) {
+  std::vector<std::string> trajectories;
+  for (const uint64_t seed : {11u, 11u, 12u, 13u}) {
+    v1::MotionPlanRequest r = DroneRequest("RRTConnect+chomp", {-1, 0, 0}, {1, 0, 0});
+    r.set_seed(seed);
+    v1::MotionPlanResponse response;
+    ASSERT_TRUE(client().Plan(r, &response).ok());
+    ASSERT_EQ(response.error_code(), v1::PLAN_ERROR_CODE_SUCCESS) << response.message();
+    trajectories.push_back(response.trajectory().positions_f64());
+  }
+  EXPECT_EQ(trajectories[0], trajectories[1]) << "seed 11 twice gave two trajectories";
+  EXPECT_TRUE(trajectories[2] != trajectories[0] || trajectories[3] != trajectories[0]);
+  v1::MotionPlanRequest prm = DroneRequest("PRM", {-1, 0, 0}, {1, 0, 0});
+  prm.set_seed(5);
+  v1::MotionPlanResponse response;
+  const grpc::Status s = client().Plan(prm, &response);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(s.error_message().find("seed"), std::string::npos) << s.error_message();
+}
+
 TEST_F(PlanningServiceTest, MoveItCodesForStatesInCollision) {
   v1::MotionPlanResponse r = PlanDrone("RRTConnect", {0, 0, 0}, {1, 0, 0});
   EXPECT_EQ(r.error_code(), v1::PLAN_ERROR_CODE_START_STATE_IN_COLLISION);

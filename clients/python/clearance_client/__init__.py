@@ -375,7 +375,7 @@ class Client:
 
     def plan(self, robot_id, start, goal, planner="RRTConnect", time_s=1.0, velocity_scale=1.0, simplify=True,
              escape_endpoints=True, escape_max_depth_m=None, planner_range=0.0, preferred_margin_m=0.0,
-             preferred_fraction=0.0, group="", **options):
+             preferred_fraction=0.0, group="", seed=0, **options):
         """Plans start -> goal (joint values in order) with planner RRTConnect, RRTstar, PRM, LazyPRM, BITstar,
         KPIECE1, chomp or <planner>+chomp; planner_range: the OMPL planner's longest edge (0: the edge along
         which no sphere of the robot moves more than 0.5 m).
@@ -386,6 +386,8 @@ class Client:
         (0: 0.5) of the budget, then the margin.
         group: the SRDF group to plan ("": the robot's default_group, or every joint); start is the whole
         robot, goal the whole robot or the group's joints; the trajectory holds the group's joints.
+        seed: non-zero, the same request on the same map version gives the same path (not with PRM, BITstar
+        or KPIECE1: INVALID_ARGUMENT); 0, a different search every call.
         -> dict(error_code (MoveIt's name), message, joint_names, waypoints (rows), times_s, planning_time_s,
         stages {name: ms}, path_length, min_clearance_m, margin_m (the one the path clears), state_checks,
         optimize (dict or None), map_version, start_escape_waypoints, goal_escape_waypoints,
@@ -394,7 +396,7 @@ class Client:
                                  max_velocity_scaling_factor=velocity_scale, skip_simplification=not simplify,
                                  escape_endpoints=escape_endpoints, planner_range=planner_range,
                                  preferred_margin_m=preferred_margin_m, preferred_fraction=preferred_fraction,
-                                 group_name=group, options=_check_options(**options))
+                                 group_name=group, seed=int(seed), options=_check_options(**options))
         if escape_max_depth_m is not None:
             r.escape_max_depth_m = float(escape_max_depth_m)
         r.start_state.position.extend(float(v) for v in start)

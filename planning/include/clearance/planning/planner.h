@@ -57,6 +57,12 @@ struct PlanRequest {
   double preferred_margin_m{0.0};
   double preferred_fraction{0.5};         // of time_limit_s; (0, 1)
   Deadline deadline;                      // the caller's: a cancelled or expired call stops the search
+  // Non-zero: every random choice of the search, the simplification and a detour is drawn from
+  // generators seeded from this, so the same request on the same map gives the same path (unless
+  // the budget, a clock, cut a stage short). RRTConnect, RRTstar and LazyPRM; PRM (a roadmap
+  // thread), BITstar and KPIECE1 (generators OMPL keeps out of reach) refuse it. 0: OMPL's
+  // process-wide generator (different runs, different paths).
+  uint64_t seed{0};
 
   Status Validate(const RobotModel& model) const;
 };
