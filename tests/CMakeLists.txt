@@ -63,6 +63,14 @@ if(TARGET clearance_python_stubs AND EXISTS /usr/bin/python3)
   set_tests_properties(PythonClient.EndToEnd PROPERTIES TIMEOUT 300)
 endif()
 
+# The benchmark plots from the committed results (skipped without python3-matplotlib).
+if(EXISTS /usr/bin/python3)
+  add_test(NAME PlotBench.WritesEveryPlotFromTheCommittedResults
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/python/plot_bench_test.py ${CMAKE_SOURCE_DIR}
+                   ${CMAKE_BINARY_DIR}/plot-bench-test)
+  set_tests_properties(PlotBench.WritesEveryPlotFromTheCommittedResults PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
+endif()
+
 clearance_test(planning_tests planning/robot_model_test.cc planning/robot_loader_test.cc planning/robot_checker_test.cc planning/planner_test.cc
   planning/optimizer_test.cc planning/problem_validity_test.cc ${CMAKE_CURRENT_SOURCE_DIR}/bench/motion_bench_maker.cc)
 target_link_libraries(planning_tests PRIVATE clearance_planning clearance_occupancy LibArchive::LibArchive yaml-cpp)

@@ -36,6 +36,8 @@ class JsonObject {
   void Add(const std::string& key, int value) { Add(key, static_cast<long long>(value)); }
   void Add(const std::string& key, bool value);
   void AddNull(const std::string& key);
+  /// An array of numbers (non-finite ones as null).
+  void Add(const std::string& key, const std::vector<double>& values);
   std::string ToJson() const;
   /// Two aligned columns for people.
   std::string ToTable() const;

@@ -81,6 +81,19 @@ void JsonObject::Add(const std::string& key, double value) {
 void JsonObject::Add(const std::string& key, long long value) { fields_.push_back({key, std::to_string(value)}); }
 void JsonObject::Add(const std::string& key, bool value) { fields_.push_back({key, value ? "true" : "false"}); }
 void JsonObject::AddNull(const std::string& key) { fields_.push_back({key, "null"}); }
+void JsonObject::Add(const std::string& key, const std::vector<double>& values) {
+  std::string out = "[";
+  char buf[64];
+  for (size_t i = 0; i < values.size(); ++i) {
+    if (std::isfinite(values[i])) {
+      std::snprintf(buf, sizeof(buf), "%.6g", values[i]);
+    } else {
+      std::snprintf(buf, sizeof(buf), "null");
+    }
+    out += (i ? "," : "") + std::string(buf);
+  }
+  fields_.push_back({key, out + "]"});
+}
 
 std::string JsonObject::ToJson() const {
   std::string out = "{";

@@ -234,6 +234,19 @@ int RunEsdf(int argc, char** argv) {
     out.Add("sdf_error_max_cm", 100 * Percentile(errors, 100));
     out.Add("sdf_overstatement_p999_cm", 100 * Percentile(overstatement, 99.9));
     out.Add("sdf_overstatement_max_cm", 100 * Percentile(overstatement, 100));
+    // The signed error (map − truth) as a histogram of 1 cm bins from the lowest bin edge: counts
+    // only, for plots (scripts/plot-bench.py).
+    if (!overstatement.empty()) {
+      const double lo = std::floor(100 * *std::min_element(overstatement.begin(), overstatement.end()));
+      std::vector<double> counts;
+      for (const double e : overstatement) {
+        const size_t bin = static_cast<size_t>(std::max(0.0, std::floor(100 * e - lo)));
+        if (bin >= counts.size()) counts.resize(bin + 1, 0.0);
+        counts[bin] += 1;
+      }
+      out.Add("sdf_signed_error_hist_lo_cm", lo);
+      out.Add("sdf_signed_error_hist_counts", counts);
+    }
   }
   // Exactness: every observed voxel's nearest-site centre distance against the exact search.
   if (!args.Has("no-exactness") && *type != EsdfUpdaterType::kQuasi) {  // quasi keeps no sites

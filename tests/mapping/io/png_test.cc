@@ -87,9 +87,6 @@ TEST(Png, AbsurdDimensionsAreRefused) {
   EXPECT_NE(huge.error().message().find("100000x100000"), std::string::npos) << huge.error().message();
 }
 
-}  // namespace
-}  // namespace clearance::io
-
 TEST(Png, RgbRoundTripsExactlyAndMissingFilesAreNamed) {
   const std::string dir = testing::TempDir("png");
   const int w = 7, h = 5;
@@ -105,3 +102,6 @@ TEST(Png, RgbRoundTripsExactlyAndMissingFilesAreNamed) {
   ASSERT_FALSE(missing.has_value());
   EXPECT_NE(missing.error().message().find("none.png"), std::string::npos);
 }
+
+}  // namespace
+}  // namespace clearance::io
