@@ -361,13 +361,19 @@ int ViewCommand(Client& client, std::map<std::string, std::string>& opts) {
   stop.sa_handler = [](int) { g_stop_view = true; };
   sigaction(SIGINT, &stop, nullptr);
   sigaction(SIGTERM, &stop, nullptr);
+  const std::string host = options.listen.substr(0, options.listen.rfind(':'));
+  if (host != "127.0.0.1" && host != "localhost" && host != "[::1]" && host != "::1") {
+    std::fprintf(stderr,
+                 "clearance view: warning: listening on %s, not loopback: whoever reaches it reads the map with "
+                 "this client's credentials (the page has no login)\n",
+                 host.c_str());
+  }
   clearance::cli::ViewHandler handler(&client, options);
   std::string error;
   const std::string port_file = opts.count("--port-file") ? opts["--port-file"] : "";
   const bool ok = clearance::cli::ServeView(
       &handler, options, &g_stop_view,
       [&](int port) {
-        const std::string host = options.listen.substr(0, options.listen.rfind(':'));
         std::printf("clearance view: http://%s:%d/ (map version %llu at %s; Ctrl-C stops)\n", host.c_str(), port,
                     static_cast<unsigned long long>(info.map_version()), client.options().address.c_str());
         std::fflush(stdout);

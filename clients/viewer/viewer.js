@@ -7,7 +7,7 @@ const params = new URLSearchParams(window.location.search);
 const still = params.get('still') === '1';
 const layers = new Set((params.get('layers') || 'mesh,slice,obstacles,robot,plan').split(','));
 const $ = (id) => document.getElementById(id);
-const state = { version: -1, planSequence: -1, sliceZ: null, range: 1, plan: null, loadingSlice: false };
+const state = { version: -1, planSequence: -1, sliceZ: null, range: 1, plan: null, loadingSlice: false, framed: false };
 
 function showError(message) { $('error').textContent = message || ''; }
 
@@ -309,7 +309,11 @@ async function poll() {
       zr.addEventListener('change', () => { state.sliceZ = Number(zr.value); loadSlice().catch((e) => showError(e.message)); });
       state.range = Math.min(2.0, info.max_distance_m);
       drawScale();
-      if (info.tsdf_blocks > 0) frame(info.bounds_min_m, info.bounds_max_m);
+    }
+    // The camera frames the map once it has blocks (a viewer started before the first scan waits).
+    if (!state.framed && info.tsdf_blocks > 0) {
+      frame(info.bounds_min_m, info.bounds_max_m);
+      state.framed = true;
     }
     if (info.map_version !== state.version) {
       if (layers.has('mesh')) await loadMesh();
