@@ -64,11 +64,33 @@ add_library(clearance::ompl INTERFACE IMPORTED)
 target_include_directories(clearance::ompl SYSTEM INTERFACE ${CLEARANCE_OMPL_INCLUDE_DIR})
 target_link_libraries(clearance::ompl INTERFACE ${CLEARANCE_OMPL_LIBRARY} Eigen3::Eigen)
 
+# The libraries others embed: clearance:: ALIAS targets here, the same names from an installed
+# package (find_package(clearance); cmake --install build --prefix DIR).
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+set(CLEARANCE_GENERATED_INCLUDE_DIR ${CMAKE_BINARY_DIR}/include)
+configure_file(cmake/version.h.in ${CLEARANCE_GENERATED_INCLUDE_DIR}/clearance/version.h @ONLY)
+install(FILES ${CLEARANCE_GENERATED_INCLUDE_DIR}/clearance/version.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/clearance)
+function(clearance_export target name)
+  add_library(clearance::${name} ALIAS ${target})
+  set_target_properties(${target} PROPERTIES EXPORT_NAME ${name})
+  install(TARGETS ${target} EXPORT clearanceTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+endfunction()
+
 add_subdirectory(mapping)
 add_subdirectory(planning)
 add_subdirectory(proto)
 add_subdirectory(server)
 add_subdirectory(clients)
+
+set(CLEARANCE_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/clearance)
+install(EXPORT clearanceTargets NAMESPACE clearance:: DESTINATION ${CLEARANCE_CMAKE_DIR})
+configure_package_config_file(cmake/clearanceConfig.cmake.in ${CMAKE_BINARY_DIR}/clearanceConfig.cmake
+                              INSTALL_DESTINATION ${CLEARANCE_CMAKE_DIR})
+write_basic_package_version_file(${CMAKE_BINARY_DIR}/clearanceConfigVersion.cmake COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_BINARY_DIR}/clearanceConfig.cmake ${CMAKE_BINARY_DIR}/clearanceConfigVersion.cmake
+        DESTINATION ${CLEARANCE_CMAKE_DIR})
+install(TARGETS clearanced clearance RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 if(CLEARANCE_BUILD_BENCH)
   add_subdirectory(tests/bench)
 endif()

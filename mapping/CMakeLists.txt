@@ -1,7 +1,14 @@
 # The shared vocabulary and the query seam: the only mapping headers planning may see.
 add_library(clearance_mapping_query INTERFACE)
-target_include_directories(clearance_mapping_query INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_include_directories(clearance_mapping_query INTERFACE $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+                                                             $<BUILD_INTERFACE:${CLEARANCE_GENERATED_INCLUDE_DIR}>
+                                                             $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(clearance_mapping_query INTERFACE Eigen3::Eigen)
+# Eigen's fixed-size types are laid out by the instruction set (AVX aligns them to 32 bytes): a
+# program that uses the installed headers compiles with the flags the libraries were built with.
+if(CLEARANCE_NATIVE AND CLEARANCE_HAS_MARCH_NATIVE)
+  target_compile_options(clearance_mapping_query INTERFACE $<INSTALL_INTERFACE:-march=native>)
+endif()
 
 add_library(clearance_mapping STATIC
   src/compact_esdf_field.cc
@@ -26,11 +33,15 @@ add_library(clearance_mapping STATIC
   src/triangle_mesh.cc
   src/tsdf_integrator.cc
 )
-target_include_directories(clearance_mapping PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
+target_include_directories(clearance_mapping PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
                                              PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(clearance_mapping
   PUBLIC clearance_mapping_query absl::flat_hash_map absl::flat_hash_set absl::hash
   PRIVATE Threads::Threads)
+
+clearance_export(clearance_mapping_query mapping_query)
+clearance_export(clearance_mapping mapping)
+install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 
 add_subdirectory(io)
 add_subdirectory(occupancy)

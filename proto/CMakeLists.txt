@@ -17,10 +17,13 @@ foreach(proto ${CLEARANCE_PROTOS})
   list(APPEND srcs ${out})
 endforeach()
 add_library(clearance_proto STATIC ${srcs})
-target_include_directories(clearance_proto PUBLIC ${gen})
+target_include_directories(clearance_proto PUBLIC $<BUILD_INTERFACE:${gen}> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(clearance_proto PUBLIC protobuf::libprotobuf gRPC::grpc++)
 # Generated code is not ours to warn about.
 target_compile_options(clearance_proto PRIVATE -w)
+clearance_export(clearance_proto proto)
+install(DIRECTORY ${gen}/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} FILES_MATCHING PATTERN "*.h")
+install(FILES ${CLEARANCE_PROTOS} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/clearance/v1)
 
 # Python stubs for clients/python (protoc's Python plugin and Debian's grpc_python_plugin).
 find_program(CLEARANCE_GRPC_PYTHON_PLUGIN grpc_python_plugin)

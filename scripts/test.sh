@@ -2,7 +2,8 @@
 # Installs what is missing (Chromium too, for the viewer's browser test), builds, and runs the
 # whole test suite with ctest (the fuzz targets' seeds and regression inputs among it), then the
 # snapshot and server suites (the mapping thread, snapshots, the query and planning threads, the
-# daemon) under ThreadSanitizer.
+# daemon) under ThreadSanitizer; in between, it installs the libraries into a temporary prefix
+# and builds a program against them with find_package(clearance) (scripts/consumer-test.sh).
 # With CLEARANCE_SANITIZERS=1, also: the whole suite under AddressSanitizer + UndefinedBehavior-
 # Sanitizer (the clang-14 build of scripts/sanitizer-build.sh), then every fuzz target for
 # FUZZ_SECONDS (default 15). On 2 cores that pass takes well over 30 minutes more (the build 12,
@@ -20,6 +21,8 @@ cmake -S . -B "$BUILD_DIR" -DCMAKE_BUILD_TYPE=${BUILD_TYPE:-Release} ${CMAKE_ARG
   || { cat "$BUILD_DIR.configure.log"; exit 1; }
 cmake --build "$BUILD_DIR" -j "${JOBS:-2}"
 (cd "$BUILD_DIR" && ctest --output-on-failure -j "${JOBS:-2}" "$@")
+echo "== The installed package: a program outside the tree built with find_package(clearance) =="
+bash scripts/consumer-test.sh "$BUILD_DIR"
 
 if [ "${CLEARANCE_SANITIZERS:-0}" = 1 ]; then
   echo "== AddressSanitizer + UndefinedBehaviorSanitizer: the whole suite, then every fuzz target =="
