@@ -69,6 +69,10 @@ if(EXISTS /usr/bin/python3)
            COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/python/plot_bench_test.py ${CMAKE_SOURCE_DIR}
                    ${CMAKE_BINARY_DIR}/plot-bench-test)
   set_tests_properties(PlotBench.WritesEveryPlotFromTheCommittedResults PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
+  # The README's guarantees tables are what bench-results/ holds.
+  add_test(NAME Readme.GuaranteesTableIsGeneratedFromBenchResults
+           COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/scripts/guarantees-table.py --check
+                   --readme ${CMAKE_SOURCE_DIR}/README.md --results ${CMAKE_SOURCE_DIR}/bench-results)
 endif()
 
 clearance_test(planning_tests planning/robot_model_test.cc planning/robot_loader_test.cc planning/robot_checker_test.cc planning/planner_test.cc
