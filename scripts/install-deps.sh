@@ -19,6 +19,7 @@ packages=(
   libarchive-dev
   openssl
   python3 python3-grpcio python3-protobuf
+  python3-venv python3-pip python3-setuptools  # the pip-installed client's test
   libjs-three        # three.js for `clearance view`, served from /usr/share/javascript/three
   python3-matplotlib # scripts/plot-bench.py
 )

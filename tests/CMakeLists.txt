@@ -61,6 +61,11 @@ if(TARGET clearance_python_stubs AND EXISTS /usr/bin/python3)
            COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/python/client_test.py
                    $<TARGET_FILE:clearanced> ${CMAKE_BINARY_DIR}/python)
   set_tests_properties(PythonClient.EndToEnd PROPERTIES TIMEOUT 300)
+  add_test(NAME PythonClient.PipInstallsAndTheExampleRunsWithoutPythonPath
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/python/pip_install_test.py ${CMAKE_SOURCE_DIR}
+                   $<TARGET_FILE:clearanced> ${CMAKE_BINARY_DIR}/pip-install-test)
+  set_tests_properties(PythonClient.PipInstallsAndTheExampleRunsWithoutPythonPath
+                       PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
 endif()
 
 # The benchmark plots from the committed results (skipped without python3-matplotlib).

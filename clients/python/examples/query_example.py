@@ -2,14 +2,18 @@
 """Example: map a wall in front of a camera through clearanced, then ask distances and spheres.
 
   build/bin/clearanced &                      # in another terminal
-  /usr/bin/python3 clients/python/examples/query_example.py [--server 127.0.0.1:50051]
+  pip install ./clients/python                # once (or run it from the checkout as it is)
+  python3 clients/python/examples/query_example.py [--server 127.0.0.1:50051]
 """
 import argparse
 import os
 import sys
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
-from clearance_client import Client  # noqa: E402
+try:
+    from clearance_client import Client  # installed: pip install ./clients/python
+except ImportError:  # run from a checkout without installing
+    sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+    from clearance_client import Client
 
 
 def main():
