@@ -5,6 +5,7 @@ set -euo pipefail
 
 packages=(
   build-essential cmake pkg-config
+  clang-format       # scripts/format.sh, checked by scripts/test.sh
   libeigen3-dev
   libompl-dev
   libfcl-dev

@@ -16,6 +16,7 @@ cd "$(dirname "$0")/.."
 bash scripts/install-deps.sh
 # The viewer's browser test needs Chromium; where it cannot be installed, that test skips, saying so.
 bash scripts/install-deps.sh --browser || echo "test.sh: Chromium could not be installed: Viewer.* will skip"
+bash scripts/format.sh --check
 BUILD_DIR=${BUILD_DIR:-build}
 cmake -S . -B "$BUILD_DIR" -DCMAKE_BUILD_TYPE=${BUILD_TYPE:-Release} ${CMAKE_ARGS:-} > "$BUILD_DIR.configure.log" 2>&1 \
   || { cat "$BUILD_DIR.configure.log"; exit 1; }

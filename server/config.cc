@@ -44,7 +44,8 @@ std::string Format(QueueFullPolicy v) { return std::string(QueueFullPolicyName(v
 Status Parse(const std::string& s, double* out) {
   char* end = nullptr;
   const double v = std::strtod(s.c_str(), &end);
-  if (s.empty() || *end != '\0' || !std::isfinite(v)) return InvalidArgument("expected a finite number, got '" + s + "'");
+  if (s.empty() || *end != '\0' || !std::isfinite(v))
+    return InvalidArgument("expected a finite number, got '" + s + "'");
   *out = v;
   return Status::Ok();
 }
@@ -126,7 +127,8 @@ void VisitFields(Config& c, V&& v) {
   v("tsdf", "clear_invalid_returns", c.map.tsdf.clear_invalid_returns, "invalid/far returns clear free space");
   v("tsdf", "clearing_distance_m", c.map.tsdf.clearing_distance_m, "how far such rays clear; > 0");
   v("tsdf", "anti_grazing", c.map.tsdf.anti_grazing, "raycasting: keep this scan's surface voxels");
-  v("tsdf", "depth_edge_m", c.map.tsdf.depth_edge_m, "projective: far sides of depth jumps over this carve short; 0 = off");
+  v("tsdf", "depth_edge_m", c.map.tsdf.depth_edge_m,
+    "projective: far sides of depth jumps over this carve short; 0 = off");
   v("tsdf", "depth_edge_px", c.map.tsdf.depth_edge_px, "projective: ... and pixels this near them; >= 1");
   v("tsdf", "depth_edge_nearest_return", c.map.tsdf.depth_edge_nearest_return,
     "projective: instead, free voxels near them take the nearest return's distance");
@@ -141,9 +143,12 @@ void VisitFields(Config& c, V&& v) {
   v("esdf", "threads", c.map.esdf.threads, "batch transform threads; >= 1");
   v("esdf", "max_dense_voxels", c.map.esdf.max_dense_voxels, "batch: largest dense grid; > 0");
   v("esdf", "edge_sites", c.map.esdf.edge_sites, "sites at box edges and corners");
-  v("esdf", "frontier_sites", c.map.esdf.frontier_sites, "unobserved space counts as surface: a sphere clear by the field is clear of it");
-  v("esdf", "tsdf_bound_m", c.map.esdf.tsdf_bound_m, "batch, incremental: free voxels take TSDF distances under this (tsdf.truncation_m) when nearer; 0 = off");
-  v("esdf", "return_sites", c.map.esdf.return_sites, "batch, incremental: the scans' measured returns are sites too (past turned corners and rims)");
+  v("esdf", "frontier_sites", c.map.esdf.frontier_sites,
+    "unobserved space counts as surface: a sphere clear by the field is clear of it");
+  v("esdf", "tsdf_bound_m", c.map.esdf.tsdf_bound_m,
+    "batch, incremental: free voxels take TSDF distances under this (tsdf.truncation_m) when nearer; 0 = off");
+  v("esdf", "return_sites", c.map.esdf.return_sites,
+    "batch, incremental: the scans' measured returns are sites too (past turned corners and rims)");
   v("mesher", "min_weight", c.map.mesher.min_weight, "cubes meshed when all corners weigh this; > 0");
   v("mesher", "threads", c.map.mesher.threads, "meshing threads; >= 1");
   v("service", "listen_address", c.service.listen_address, "host:port; loopback by default; port 0 = any free");
@@ -164,7 +169,8 @@ void VisitFields(Config& c, V&& v) {
   v("service", "max_robot_spheres", c.service.max_robot_spheres, "collision spheres of one robot; >= 1");
   v("service", "max_motion_samples", c.service.max_motion_samples,
     "states one CheckMotions/CheckTrajectory may sample; in [1, 1073741824]");
-  v("service", "max_waypoints", c.service.max_waypoints, "waypoints per trajectory, seed or optimisation; in [3, 10000]");
+  v("service", "max_waypoints", c.service.max_waypoints,
+    "waypoints per trajectory, seed or optimisation; in [3, 10000]");
   v("service", "default_margin_voxels", c.service.default_margin_voxels,
     "checks and plans without a margin: this many voxels of clearance; >= 0");
   v("service", "port_file", c.service.port_file, "write the bound port here once listening");
@@ -186,7 +192,8 @@ Status ServiceConfig::Validate() const {
   if (max_points_per_scan < 1) return InvalidArgument("service.max_points_per_scan must be >= 1");
   if (max_queries_per_batch < 1) return InvalidArgument("service.max_queries_per_batch must be >= 1");
   if (max_grid_values < 1) return InvalidArgument("service.max_grid_values must be >= 1");
-  if (query_threads < 1) return InvalidArgument("service.query_threads must be >= 1, got " + std::to_string(query_threads));
+  if (query_threads < 1)
+    return InvalidArgument("service.query_threads must be >= 1, got " + std::to_string(query_threads));
   if (map_directory.empty()) return InvalidArgument("service.map_directory is empty");
   if (!std::isfinite(autosave_s) || autosave_s < 0.0) {
     return InvalidArgument("service.autosave_s must be >= 0, got " + std::to_string(autosave_s));
@@ -195,7 +202,8 @@ Status ServiceConfig::Validate() const {
     return InvalidArgument("service.max_planning_time_s must be > 0, got " + std::to_string(max_planning_time_s));
   }
   if (max_robots < 1) return InvalidArgument("service.max_robots must be >= 1, got " + std::to_string(max_robots));
-  if (max_robot_links < 1) return InvalidArgument("service.max_robot_links must be >= 1, got " + std::to_string(max_robot_links));
+  if (max_robot_links < 1)
+    return InvalidArgument("service.max_robot_links must be >= 1, got " + std::to_string(max_robot_links));
   if (max_robot_spheres < 1) {
     return InvalidArgument("service.max_robot_spheres must be >= 1, got " + std::to_string(max_robot_spheres));
   }
@@ -208,8 +216,9 @@ Status ServiceConfig::Validate() const {
                            std::to_string(default_margin_voxels));
   }
   if (max_waypoints < 3 || max_waypoints > planning::OptimizerConfig::kMaxWaypoints) {
-    return InvalidArgument("service.max_waypoints must be in [3, " + std::to_string(planning::OptimizerConfig::kMaxWaypoints) +
-                           "], got " + std::to_string(max_waypoints));
+    return InvalidArgument("service.max_waypoints must be in [3, " +
+                           std::to_string(planning::OptimizerConfig::kMaxWaypoints) + "], got " +
+                           std::to_string(max_waypoints));
   }
   if (autosave_s > 0.0 && map_file.empty()) return InvalidArgument("service.autosave_s needs service.map_file");
   return Status::Ok();
@@ -240,7 +249,8 @@ Status LoadConfigFile(const std::string& path, DaemonConfig* config) {
     return InvalidArgument("config file " + path + ": " + e.what());
   }
   if (root.IsNull()) return Status::Ok();
-  if (!root.IsMap()) return InvalidArgument("config file " + path + ": expected sections (map, tsdf, esdf, mesher, service)");
+  if (!root.IsMap())
+    return InvalidArgument("config file " + path + ": expected sections (map, tsdf, esdf, mesher, service)");
   std::set<std::string> known;
   VisitFields(*config, [&](const char* section, const char* name, auto&, const char*) {
     known.insert(std::string(section) + "." + name);
@@ -262,8 +272,8 @@ Status LoadConfigFile(const std::string& path, DaemonConfig* config) {
         }
         Status s = SetConfigField(dotted, field.second.Scalar(), config);
         if (!s.ok()) {
-          return InvalidArgument("config file " + path + " line " + std::to_string(field.second.Mark().line + 1) + ": " +
-                                 s.message());
+          return InvalidArgument("config file " + path + " line " + std::to_string(field.second.Mark().line + 1) +
+                                 ": " + s.message());
         }
       }
     }

@@ -22,23 +22,56 @@ std::string Num(double v) {
 grpc::Status ToGrpcStatus(const Status& status) {
   grpc::StatusCode code = grpc::StatusCode::UNKNOWN;
   switch (status.code()) {
-    case StatusCode::kOk: return grpc::Status::OK;
-    case StatusCode::kCancelled: code = grpc::StatusCode::CANCELLED; break;
-    case StatusCode::kUnknown: code = grpc::StatusCode::UNKNOWN; break;
-    case StatusCode::kInvalidArgument: code = grpc::StatusCode::INVALID_ARGUMENT; break;
-    case StatusCode::kDeadlineExceeded: code = grpc::StatusCode::DEADLINE_EXCEEDED; break;
-    case StatusCode::kNotFound: code = grpc::StatusCode::NOT_FOUND; break;
-    case StatusCode::kAlreadyExists: code = grpc::StatusCode::ALREADY_EXISTS; break;
-    case StatusCode::kPermissionDenied: code = grpc::StatusCode::PERMISSION_DENIED; break;
-    case StatusCode::kResourceExhausted: code = grpc::StatusCode::RESOURCE_EXHAUSTED; break;
-    case StatusCode::kFailedPrecondition: code = grpc::StatusCode::FAILED_PRECONDITION; break;
-    case StatusCode::kAborted: code = grpc::StatusCode::ABORTED; break;
-    case StatusCode::kOutOfRange: code = grpc::StatusCode::OUT_OF_RANGE; break;
-    case StatusCode::kUnimplemented: code = grpc::StatusCode::UNIMPLEMENTED; break;
-    case StatusCode::kInternal: code = grpc::StatusCode::INTERNAL; break;
-    case StatusCode::kUnavailable: code = grpc::StatusCode::UNAVAILABLE; break;
-    case StatusCode::kDataLoss: code = grpc::StatusCode::DATA_LOSS; break;
-    case StatusCode::kUnauthenticated: code = grpc::StatusCode::UNAUTHENTICATED; break;
+    case StatusCode::kOk:
+      return grpc::Status::OK;
+    case StatusCode::kCancelled:
+      code = grpc::StatusCode::CANCELLED;
+      break;
+    case StatusCode::kUnknown:
+      code = grpc::StatusCode::UNKNOWN;
+      break;
+    case StatusCode::kInvalidArgument:
+      code = grpc::StatusCode::INVALID_ARGUMENT;
+      break;
+    case StatusCode::kDeadlineExceeded:
+      code = grpc::StatusCode::DEADLINE_EXCEEDED;
+      break;
+    case StatusCode::kNotFound:
+      code = grpc::StatusCode::NOT_FOUND;
+      break;
+    case StatusCode::kAlreadyExists:
+      code = grpc::StatusCode::ALREADY_EXISTS;
+      break;
+    case StatusCode::kPermissionDenied:
+      code = grpc::StatusCode::PERMISSION_DENIED;
+      break;
+    case StatusCode::kResourceExhausted:
+      code = grpc::StatusCode::RESOURCE_EXHAUSTED;
+      break;
+    case StatusCode::kFailedPrecondition:
+      code = grpc::StatusCode::FAILED_PRECONDITION;
+      break;
+    case StatusCode::kAborted:
+      code = grpc::StatusCode::ABORTED;
+      break;
+    case StatusCode::kOutOfRange:
+      code = grpc::StatusCode::OUT_OF_RANGE;
+      break;
+    case StatusCode::kUnimplemented:
+      code = grpc::StatusCode::UNIMPLEMENTED;
+      break;
+    case StatusCode::kInternal:
+      code = grpc::StatusCode::INTERNAL;
+      break;
+    case StatusCode::kUnavailable:
+      code = grpc::StatusCode::UNAVAILABLE;
+      break;
+    case StatusCode::kDataLoss:
+      code = grpc::StatusCode::DATA_LOSS;
+      break;
+    case StatusCode::kUnauthenticated:
+      code = grpc::StatusCode::UNAUTHENTICATED;
+      break;
   }
   return grpc::Status(code, status.message());
 }
@@ -117,8 +150,8 @@ Expected<Scan> ScanFromProto(const v1::IntegrateDepthRequest& request, int64_t m
   }
   const uint64_t pixels = uint64_t{d.width_px()} * d.height_px();
   if (pixels > static_cast<uint64_t>(max_points)) {
-    return ResourceExhausted("depth has " + std::to_string(pixels) + " pixels, more than service.max_points_per_scan = " +
-                             std::to_string(max_points));
+    return ResourceExhausted("depth has " + std::to_string(pixels) +
+                             " pixels, more than service.max_points_per_scan = " + std::to_string(max_points));
   }
   if (!v1::DepthEncoding_IsValid(d.encoding()) || d.encoding() == v1::DEPTH_ENCODING_UNSPECIFIED) {
     return InvalidArgument("depth.encoding must be DEPTH_ENCODING_UINT16 or DEPTH_ENCODING_FLOAT32, got " +
@@ -135,8 +168,10 @@ Expected<Scan> ScanFromProto(const v1::IntegrateDepthRequest& request, int64_t m
   }
   if (!d.has_intrinsics()) return InvalidArgument("depth.intrinsics is missing");
   const v1::CameraIntrinsics& k = d.intrinsics();
-  if (!std::isfinite(k.fx_px()) || k.fx_px() <= 0.0) return InvalidArgument("depth.intrinsics.fx_px must be > 0, got " + Num(k.fx_px()));
-  if (!std::isfinite(k.fy_px()) || k.fy_px() <= 0.0) return InvalidArgument("depth.intrinsics.fy_px must be > 0, got " + Num(k.fy_px()));
+  if (!std::isfinite(k.fx_px()) || k.fx_px() <= 0.0)
+    return InvalidArgument("depth.intrinsics.fx_px must be > 0, got " + Num(k.fx_px()));
+  if (!std::isfinite(k.fy_px()) || k.fy_px() <= 0.0)
+    return InvalidArgument("depth.intrinsics.fy_px must be > 0, got " + Num(k.fy_px()));
   // A principal point lies on (or near) the image: one far outside tilts every ray sideways, so
   // returns within the depth range lie kilometres away, past what the scan budget estimates
   // (a fuzzed cy = 196,608 px on a 6-pixel image made the integrator allocate gigabytes).
@@ -149,9 +184,9 @@ Expected<Scan> ScanFromProto(const v1::IntegrateDepthRequest& request, int64_t m
     return InvalidArgument("depth.intrinsics.cy_px must lie within a height of the image, in [" + Num(-h) + ", " +
                            Num(2.0 * h) + "], got " + Num(k.cy_px()));
   }
-  scan.camera = PinholeCamera{static_cast<int>(d.width_px()), static_cast<int>(d.height_px()),
-                              static_cast<float>(k.fx_px()),  static_cast<float>(k.fy_px()),
-                              static_cast<float>(k.cx_px()),  static_cast<float>(k.cy_px())};
+  scan.camera =
+      PinholeCamera{static_cast<int>(d.width_px()), static_cast<int>(d.height_px()), static_cast<float>(k.fx_px()),
+                    static_cast<float>(k.fy_px()),  static_cast<float>(k.cx_px()),   static_cast<float>(k.cy_px())};
   scan.depth.width = scan.camera.width;
   scan.depth.height = scan.camera.height;
   scan.depth.depth_m.resize(pixels);
@@ -173,7 +208,8 @@ Expected<Scan> ScanFromProto(const v1::IntegrateDepthRequest& request, int64_t m
   return scan;
 }
 
-Expected<Scan> ScanFromProto(const v1::IntegratePointCloudRequest& request, int64_t max_points, float max_coordinate_m) {
+Expected<Scan> ScanFromProto(const v1::IntegratePointCloudRequest& request, int64_t max_points,
+                             float max_coordinate_m) {
   Scan scan;
   scan.is_depth = false;
   scan.sensor_id = request.sensor_id();
@@ -257,8 +293,10 @@ Expected<std::vector<Sphere>> SpheresFromBytes(const std::string& bytes, const s
 Expected<Interpolation> InterpolationFromProto(int value, const std::string& field) {
   switch (value) {
     case v1::INTERPOLATION_UNSPECIFIED:
-    case v1::INTERPOLATION_TRILINEAR: return Interpolation::kTrilinear;
-    case v1::INTERPOLATION_NEAREST: return Interpolation::kNearest;
+    case v1::INTERPOLATION_TRILINEAR:
+      return Interpolation::kTrilinear;
+    case v1::INTERPOLATION_NEAREST:
+      return Interpolation::kNearest;
   }
   return InvalidArgument(field + ": unknown Interpolation value " + std::to_string(value));
 }
@@ -266,16 +304,20 @@ Expected<Interpolation> InterpolationFromProto(int value, const std::string& fie
 Expected<UnknownPolicy> UnknownPolicyFromProto(int value, const std::string& field) {
   switch (value) {
     case v1::UNKNOWN_POLICY_UNSPECIFIED:
-    case v1::UNKNOWN_POLICY_OCCUPIED: return UnknownPolicy::kOccupied;
-    case v1::UNKNOWN_POLICY_FREE: return UnknownPolicy::kFree;
+    case v1::UNKNOWN_POLICY_OCCUPIED:
+      return UnknownPolicy::kOccupied;
+    case v1::UNKNOWN_POLICY_FREE:
+      return UnknownPolicy::kFree;
   }
   return InvalidArgument(field + ": unknown UnknownPolicy value " + std::to_string(value));
 }
 
 Expected<ClearTo> ClearToFromProto(int value, const std::string& field) {
   switch (value) {
-    case v1::CLEAR_TO_UNKNOWN: return ClearTo::kUnknown;
-    case v1::CLEAR_TO_FREE: return ClearTo::kFree;
+    case v1::CLEAR_TO_UNKNOWN:
+      return ClearTo::kUnknown;
+    case v1::CLEAR_TO_FREE:
+      return ClearTo::kFree;
   }
   return InvalidArgument(field + " must be CLEAR_TO_UNKNOWN or CLEAR_TO_FREE, got " + std::to_string(value));
 }
@@ -292,10 +334,12 @@ Expected<Region> BoxFromProto(const v1::Box& box, const std::string& field, floa
 
 Expected<Region> RegionFromProto(const v1::ClearRegionRequest& request, float max_coordinate_m) {
   switch (request.region_case()) {
-    case v1::ClearRegionRequest::kBox: return BoxFromProto(request.box(), "box", max_coordinate_m);
+    case v1::ClearRegionRequest::kBox:
+      return BoxFromProto(request.box(), "box", max_coordinate_m);
     case v1::ClearRegionRequest::kSphere: {
       const v1::SphereRegion& s = request.sphere();
-      if (!s.has_center_m() || !Finite(s.center_m())) return InvalidArgument("sphere.center_m is missing or not finite");
+      if (!s.has_center_m() || !Finite(s.center_m()))
+        return InvalidArgument("sphere.center_m is missing or not finite");
       if (!std::isfinite(s.radius_m()) || s.radius_m() <= 0.0) {
         return InvalidArgument("sphere.radius_m must be finite and > 0, got " + Num(s.radius_m()));
       }
@@ -304,7 +348,8 @@ Expected<Region> RegionFromProto(const v1::ClearRegionRequest& request, float ma
       CLEARANCE_RETURN_IF_ERROR(CheckCoordinates(sphere.upper(), "sphere (centre + radius)", max_coordinate_m));
       return sphere;
     }
-    case v1::ClearRegionRequest::REGION_NOT_SET: break;
+    case v1::ClearRegionRequest::REGION_NOT_SET:
+      break;
   }
   return InvalidArgument("region is missing: set box or sphere");
 }
@@ -337,8 +382,12 @@ Expected<std::pair<std::string, Primitive>> ObstacleFromProto(const v1::Obstacle
         return InvalidArgument(field + ".half_height_m = " + Num(o.half_height_m()) + " is outside the map's range");
       }
       break;
-    case v1::PRIMITIVE_TYPE_PLANE: p.type = PrimitiveType::kPlane; break;
-    default: return InvalidArgument(field + ".type must be a PRIMITIVE_TYPE_* other than UNSPECIFIED, got " + std::to_string(o.type()));
+    case v1::PRIMITIVE_TYPE_PLANE:
+      p.type = PrimitiveType::kPlane;
+      break;
+    default:
+      return InvalidArgument(field + ".type must be a PRIMITIVE_TYPE_* other than UNSPECIFIED, got " +
+                             std::to_string(o.type()));
   }
   if (p.type != PrimitiveType::kPlane && !(std::abs(p.radius_m) <= max_coordinate_m)) {
     return InvalidArgument(field + ".radius_m = " + Num(o.radius_m()) + " is outside the map's range");
@@ -364,7 +413,9 @@ void ObstacleToProto(const std::string& id, const Primitive& p, v1::Obstacle* o)
       o->set_radius_m(p.radius_m);
       o->set_half_height_m(p.half_height_m);
       break;
-    case PrimitiveType::kPlane: o->set_type(v1::PRIMITIVE_TYPE_PLANE); break;
+    case PrimitiveType::kPlane:
+      o->set_type(v1::PRIMITIVE_TYPE_PLANE);
+      break;
   }
 }
 

@@ -60,7 +60,8 @@ int RunDaemon(const DaemonConfig& config) {
   }
   std::error_code ec;
   std::filesystem::create_directories(sc.map_directory, ec);
-  if (ec) return fail(FailedPrecondition("cannot create service.map_directory " + sc.map_directory + ": " + ec.message()));
+  if (ec)
+    return fail(FailedPrecondition("cannot create service.map_directory " + sc.map_directory + ": " + ec.message()));
 
   Expected<std::unique_ptr<MapCore>> created = MapCore::Create(config.map);
   if (!created.has_value()) return fail(created.error());
@@ -111,7 +112,8 @@ int RunDaemon(const DaemonConfig& config) {
     if (sc.map_file.empty()) return;
     Expected<io::MapSaveReport> r = core->Save(sc.map_file);
     if (!r.has_value()) {
-      std::fprintf(stderr, "clearanced: %s save to %s failed: %s\n", why, sc.map_file.c_str(), r.error().ToString().c_str());
+      std::fprintf(stderr, "clearanced: %s save to %s failed: %s\n", why, sc.map_file.c_str(),
+                   r.error().ToString().c_str());
     }
   };
   std::thread autosave;

@@ -50,10 +50,10 @@ int main(int argc, char** argv) {
     }
   }
   const std::pair<const char*, const char*> shorthands[] = {
-      {"--listen", "service.listen_address"},   {"--voxel-size", "map.voxel_size_m"},
-      {"--map", "service.map_file"},            {"--map-dir", "service.map_directory"},
-      {"--autosave-s", "service.autosave_s"},   {"--tls-cert", "service.tls_cert_file"},
-      {"--tls-key", "service.tls_key_file"},    {"--auth-token-file", "service.auth_token_file"},
+      {"--listen", "service.listen_address"}, {"--voxel-size", "map.voxel_size_m"},
+      {"--map", "service.map_file"},          {"--map-dir", "service.map_directory"},
+      {"--autosave-s", "service.autosave_s"}, {"--tls-cert", "service.tls_cert_file"},
+      {"--tls-key", "service.tls_key_file"},  {"--auth-token-file", "service.auth_token_file"},
       {"--port-file", "service.port_file"},
   };
   for (int i = 1; i < argc; ++i) {

@@ -95,7 +95,7 @@ Expected<ScanTicket> MapCore::SubmitScan(Scan scan) {
 }
 
 Expected<std::pair<uint64_t, size_t>> MapCore::RunControl(std::function<Status(uint64_t*)> apply,
-                                                           const Deadline& deadline) {
+                                                          const Deadline& deadline) {
   auto done = std::make_shared<std::promise<Expected<std::pair<uint64_t, size_t>>>>();
   auto future = done->get_future();
   auto abandoned = std::make_shared<std::atomic<bool>>(false);
@@ -118,46 +118,56 @@ Expected<std::pair<uint64_t, size_t>> MapCore::RunControl(std::function<Status(u
 
 Expected<uint64_t> MapCore::SetObstacles(std::vector<std::pair<std::string, Primitive>> obstacles,
                                          const Deadline& deadline) {
-  CLEARANCE_ASSIGN_OR_RETURN(auto result, RunControl([this, obstacles = std::move(obstacles)](uint64_t*) -> Status {
-    KnownObstacles next = obstacles_;  // all or nothing
-    for (const auto& [id, primitive] : obstacles) CLEARANCE_RETURN_IF_ERROR(next.Set(id, primitive));
-    obstacles_ = std::move(next);
-    return Status::Ok();
-  }, deadline));
+  CLEARANCE_ASSIGN_OR_RETURN(auto result, RunControl(
+                                              [this, obstacles = std::move(obstacles)](uint64_t*) -> Status {
+                                                KnownObstacles next = obstacles_;  // all or nothing
+                                                for (const auto& [id, primitive] : obstacles)
+                                                  CLEARANCE_RETURN_IF_ERROR(next.Set(id, primitive));
+                                                obstacles_ = std::move(next);
+                                                return Status::Ok();
+                                              },
+                                              deadline));
   return result.first;
 }
 
 Expected<uint64_t> MapCore::RemoveObstacles(std::vector<std::string> ids, const Deadline& deadline) {
-  CLEARANCE_ASSIGN_OR_RETURN(auto result, RunControl([this, ids = std::move(ids)](uint64_t*) -> Status {
-    KnownObstacles next = obstacles_;
-    for (size_t i = 0; i < ids.size(); ++i) {
-      if (Status s = next.Remove(ids[i]); !s.ok()) return NotFound("ids[" + std::to_string(i) + "]: " + s.message());
-    }
-    obstacles_ = std::move(next);
-    return Status::Ok();
-  }, deadline));
+  CLEARANCE_ASSIGN_OR_RETURN(auto result, RunControl(
+                                              [this, ids = std::move(ids)](uint64_t*) -> Status {
+                                                KnownObstacles next = obstacles_;
+                                                for (size_t i = 0; i < ids.size(); ++i) {
+                                                  if (Status s = next.Remove(ids[i]); !s.ok())
+                                                    return NotFound("ids[" + std::to_string(i) + "]: " + s.message());
+                                                }
+                                                obstacles_ = std::move(next);
+                                                return Status::Ok();
+                                              },
+                                              deadline));
   return result.first;
 }
 
 Expected<uint64_t> MapCore::ClearMap(const Deadline& deadline) {
-  CLEARANCE_ASSIGN_OR_RETURN(auto result, RunControl([this](uint64_t*) -> Status {
-    CLEARANCE_RETURN_IF_ERROR(mapper_->Clear());
-    CLEARANCE_RETURN_IF_ERROR(ResetOccupancy());
-    std::lock_guard<std::mutex> lock(mutex_);
-    stats_.surface_sites = 0;
-    return Status::Ok();
-  }, deadline));
+  CLEARANCE_ASSIGN_OR_RETURN(auto result, RunControl(
+                                              [this](uint64_t*) -> Status {
+                                                CLEARANCE_RETURN_IF_ERROR(mapper_->Clear());
+                                                CLEARANCE_RETURN_IF_ERROR(ResetOccupancy());
+                                                std::lock_guard<std::mutex> lock(mutex_);
+                                                stats_.surface_sites = 0;
+                                                return Status::Ok();
+                                              },
+                                              deadline));
   return result.first;
 }
 
 Expected<std::pair<uint64_t, size_t>> MapCore::ClearRegion(const Region& region, ClearTo clear_to,
                                                            const Deadline& deadline) {
   CLEARANCE_RETURN_IF_ERROR(region.Validate());
-  return RunControl([this, region, clear_to](uint64_t* changed) -> Status {
-    CLEARANCE_ASSIGN_OR_RETURN(ClearRegionReport report, mapper_->ClearRegion(region, clear_to));
-    *changed = report.voxels_changed;
-    return UpdateEsdf();
-  }, deadline);
+  return RunControl(
+      [this, region, clear_to](uint64_t* changed) -> Status {
+        CLEARANCE_ASSIGN_OR_RETURN(ClearRegionReport report, mapper_->ClearRegion(region, clear_to));
+        *changed = report.voxels_changed;
+        return UpdateEsdf();
+      },
+      deadline);
 }
 
 Expected<uint64_t> MapCore::Replace(io::LoadedMap map, const Deadline& deadline) {
@@ -167,11 +177,15 @@ Expected<uint64_t> MapCore::Replace(io::LoadedMap map, const Deadline& deadline)
                               " m is not the daemon's map.voxel_size_m " + std::to_string(config_.voxel_size_m) + " m");
   }
   auto shared = std::make_shared<io::LoadedMap>(std::move(map));
-  CLEARANCE_ASSIGN_OR_RETURN(auto result, RunControl([this, shared](uint64_t*) -> Status {
-    CLEARANCE_RETURN_IF_ERROR(mapper_->Replace(std::move(shared->tsdf), std::move(shared->esdf), shared->max_distance_m));
-    obstacles_ = std::move(shared->obstacles);
-    return ResetOccupancy();  // map files hold no occupancy map
-  }, deadline));
+  CLEARANCE_ASSIGN_OR_RETURN(auto result,
+                             RunControl(
+                                 [this, shared](uint64_t*) -> Status {
+                                   CLEARANCE_RETURN_IF_ERROR(mapper_->Replace(
+                                       std::move(shared->tsdf), std::move(shared->esdf), shared->max_distance_m));
+                                   obstacles_ = std::move(shared->obstacles);
+                                   return ResetOccupancy();  // map files hold no occupancy map
+                                 },
+                                 deadline));
   return result.first;
 }
 

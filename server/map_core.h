@@ -41,11 +41,11 @@ std::string_view QueueFullPolicyName(QueueFullPolicy policy);
 /// Every parameter of the map the daemon keeps: the Mapper's (map, tsdf, esdf) and the queue's,
 /// mesher's and occupancy map's around it.
 struct MapCoreConfig : MapperConfig {
-  MesherConfig mesher;                                                    // GetMesh extraction
-  int scan_queue_capacity{8};                                             // scans waiting at most; >= 1
-  QueueFullPolicy queue_full_policy{QueueFullPolicy::kReject};           // a scan beyond capacity
-  int max_scans_per_update{8};  // queued scans fused before one ESDF update and publication; >= 1
-  bool occupancy_enabled{false};  // also keep an OctoMap of the same scans (the occupancy checker)
+  MesherConfig mesher;                                          // GetMesh extraction
+  int scan_queue_capacity{8};                                   // scans waiting at most; >= 1
+  QueueFullPolicy queue_full_policy{QueueFullPolicy::kReject};  // a scan beyond capacity
+  int max_scans_per_update{8};      // queued scans fused before one ESDF update and publication; >= 1
+  bool occupancy_enabled{false};    // also keep an OctoMap of the same scans (the occupancy checker)
   OccupancyConfig occupancy{0.0f};  // its parameters; resolution_m 0 = voxel_size_m
 
   Status Validate() const;
@@ -68,7 +68,7 @@ struct ScanResult {
 /// A queued scan's receipt: its sequence number and its eventual result.
 struct ScanTicket {
   uint64_t scan_id{0};
-  size_t queued_after{0};   // scans waiting after this one was queued
+  size_t queued_after{0};  // scans waiting after this one was queued
   std::shared_future<Expected<ScanResult>> result;
 };
 
@@ -86,7 +86,7 @@ struct CoreStats {
 /// The occupancy map at one version, for the occupancy checker: a copy of the OctoMap and FCL's
 /// view of it. Immutable; thread-safe.
 struct OccupancyView {
-  uint64_t map_version{0};                       // the published map version whose scans it holds
+  uint64_t map_version{0};  // the published map version whose scans it holds
   std::shared_ptr<const octomap::OcTree> tree;
   std::shared_ptr<const SphereChecker> checker;  // FclOctreeSphereChecker over `tree`
   size_t num_leaves{0};
@@ -167,8 +167,8 @@ class MapCore {
 
   // The OctoMap: written by the mapping thread, copied by LatestOccupancy, both under the mutex.
   mutable std::mutex occupancy_mutex_;
-  std::unique_ptr<OccupancyMap> occupancy_;          // null when occupancy is off
-  uint64_t occupancy_version_{0};                    // map version the tree corresponds to
+  std::unique_ptr<OccupancyMap> occupancy_;                      // null when occupancy is off
+  uint64_t occupancy_version_{0};                                // map version the tree corresponds to
   mutable std::shared_ptr<const OccupancyView> occupancy_view_;  // the last copy
 
   mutable std::mutex mutex_;  // guards queue_, scan count, stopping_, stats_

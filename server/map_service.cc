@@ -226,8 +226,8 @@ grpc::Status MapServiceImpl::SetObstacles(grpc::ServerContext* context, const v1
     if (request->obstacles().empty()) return InvalidArgument("obstacles is empty");
     std::vector<std::pair<std::string, Primitive>> obstacles;
     for (int i = 0; i < request->obstacles_size(); ++i) {
-      CLEARANCE_ASSIGN_OR_RETURN(auto o, ObstacleFromProto(request->obstacles(i), "obstacles[" + std::to_string(i) + "]",
-                                                                 max_coordinate_m()));
+      CLEARANCE_ASSIGN_OR_RETURN(
+          auto o, ObstacleFromProto(request->obstacles(i), "obstacles[" + std::to_string(i) + "]", max_coordinate_m()));
       obstacles.push_back(std::move(o));
     }
     CLEARANCE_ASSIGN_OR_RETURN(uint64_t version, core_->SetObstacles(std::move(obstacles), CallDeadline(context)));
@@ -301,10 +301,12 @@ grpc::Status MapServiceImpl::QueryDistance(grpc::ServerContext* context, const v
                                            v1::QueryDistanceReply* reply) {
   return Serve(context, "QueryDistance", [&]() -> Status {
     CLEARANCE_ASSIGN_OR_RETURN(std::vector<Vec3f> points,
-                               PointsFromBytes(request->points_xyz_f32(), "points_xyz_f32", config_.max_queries_per_batch,
-                                               max_coordinate_m()));
-    CLEARANCE_ASSIGN_OR_RETURN(Interpolation interpolation, InterpolationFromProto(request->interpolation(), "interpolation"));
-    CLEARANCE_ASSIGN_OR_RETURN(UnknownPolicy unknown, UnknownPolicyFromProto(request->unknown_policy(), "unknown_policy"));
+                               PointsFromBytes(request->points_xyz_f32(), "points_xyz_f32",
+                                               config_.max_queries_per_batch, max_coordinate_m()));
+    CLEARANCE_ASSIGN_OR_RETURN(Interpolation interpolation,
+                               InterpolationFromProto(request->interpolation(), "interpolation"));
+    CLEARANCE_ASSIGN_OR_RETURN(UnknownPolicy unknown,
+                               UnknownPolicyFromProto(request->unknown_policy(), "unknown_policy"));
     CLEARANCE_ASSIGN_OR_RETURN(auto snapshot, Pin(request->min_map_version()));
     const float cap = core_->config().esdf.max_distance_m;
     const size_t n = points.size();
@@ -326,7 +328,8 @@ grpc::Status MapServiceImpl::QueryDistance(grpc::ServerContext* context, const v
           return;
         }
         const size_t m = std::min(kChunk, end - c);
-        snapshot->field->SampleBatch(Span<const Vec3f>(points.data() + c, m), interpolation, Span<DistanceSample>(samples, m));
+        snapshot->field->SampleBatch(Span<const Vec3f>(points.data() + c, m), interpolation,
+                                     Span<DistanceSample>(samples, m));
         for (size_t k = 0; k < m; ++k) {
           const size_t i = c + k;
           if (samples[k].state == Observation::kUnknown) {
@@ -349,11 +352,14 @@ grpc::Status MapServiceImpl::QueryDistance(grpc::ServerContext* context, const v
 grpc::Status MapServiceImpl::CheckSpheres(grpc::ServerContext* context, const v1::CheckSpheresRequest* request,
                                           v1::CheckSpheresReply* reply) {
   return Serve(context, "CheckSpheres", [&]() -> Status {
-    CLEARANCE_ASSIGN_OR_RETURN(std::vector<Sphere> spheres, SpheresFromBytes(request->spheres_xyzr_f32(), "spheres_xyzr_f32",
-                                                                           config_.max_queries_per_batch, max_coordinate_m()));
+    CLEARANCE_ASSIGN_OR_RETURN(std::vector<Sphere> spheres,
+                               SpheresFromBytes(request->spheres_xyzr_f32(), "spheres_xyzr_f32",
+                                                config_.max_queries_per_batch, max_coordinate_m()));
     if (!std::isfinite(request->margin_m())) return InvalidArgument("margin_m is not finite");
-    CLEARANCE_ASSIGN_OR_RETURN(UnknownPolicy unknown, UnknownPolicyFromProto(request->unknown_policy(), "unknown_policy"));
-    CLEARANCE_ASSIGN_OR_RETURN(Interpolation interpolation, InterpolationFromProto(request->interpolation(), "interpolation"));
+    CLEARANCE_ASSIGN_OR_RETURN(UnknownPolicy unknown,
+                               UnknownPolicyFromProto(request->unknown_policy(), "unknown_policy"));
+    CLEARANCE_ASSIGN_OR_RETURN(Interpolation interpolation,
+                               InterpolationFromProto(request->interpolation(), "interpolation"));
     CLEARANCE_ASSIGN_OR_RETURN(auto snapshot, Pin(request->min_map_version()));
     const size_t n = spheres.size();
     std::string* free = reply->mutable_free();
@@ -409,13 +415,15 @@ grpc::Status MapServiceImpl::GetEsdfGrid(grpc::ServerContext* context, const v1:
     const GlobalVoxelIndex hi = GlobalVoxelFromPoint((box.max_m.array() - 0.5f * v).matrix(), 1.0f / v);
     // Indices are within ±2^20 (the box is within the map's range), so the counts are exact in
     // int64; the product is compared in double before anything is sized by it.
-    const int64_t nx = std::max<int64_t>(0, int64_t{hi.x} - first.x + 1), ny = std::max<int64_t>(0, int64_t{hi.y} - first.y + 1),
+    const int64_t nx = std::max<int64_t>(0, int64_t{hi.x} - first.x + 1),
+                  ny = std::max<int64_t>(0, int64_t{hi.y} - first.y + 1),
                   nz = std::max<int64_t>(0, int64_t{hi.z} - first.z + 1);
     const double cells = static_cast<double>(nx) * static_cast<double>(ny) * static_cast<double>(nz);
     if (cells == 0.0) return InvalidArgument("box contains no voxel centre");
     if (cells > static_cast<double>(config_.max_grid_values)) {
-      return ResourceExhausted("box holds " + std::to_string(nx) + "x" + std::to_string(ny) + "x" + std::to_string(nz) +
-                               " voxels, more than service.max_grid_values = " + std::to_string(config_.max_grid_values));
+      return ResourceExhausted(
+          "box holds " + std::to_string(nx) + "x" + std::to_string(ny) + "x" + std::to_string(nz) +
+          " voxels, more than service.max_grid_values = " + std::to_string(config_.max_grid_values));
     }
     const Deadline deadline = CallDeadline(context);
     const int64_t per_chunk = request->max_values_per_chunk() == 0 ? (1 << 20) : request->max_values_per_chunk();
@@ -469,7 +477,8 @@ grpc::Status MapServiceImpl::GetEsdfSlice(grpc::ServerContext* context, const v1
       return InvalidArgument("z_m = " + std::to_string(request->z_m()) + " is outside the map's range ±" +
                              std::to_string(max_coordinate_m()) + " m");
     }
-    CLEARANCE_ASSIGN_OR_RETURN(Interpolation interpolation, InterpolationFromProto(request->interpolation(), "interpolation"));
+    CLEARANCE_ASSIGN_OR_RETURN(Interpolation interpolation,
+                               InterpolationFromProto(request->interpolation(), "interpolation"));
     CLEARANCE_ASSIGN_OR_RETURN(auto snapshot, Pin(request->min_map_version()));
     Vec3f lo, hi;
     if (request->has_bounds()) {
@@ -494,8 +503,9 @@ grpc::Status MapServiceImpl::GetEsdfSlice(grpc::ServerContext* context, const v1
     const double wd = std::max(1.0, std::floor((static_cast<double>(hi.x()) - lo.x()) / res));
     const double hd = std::max(1.0, std::floor((static_cast<double>(hi.y()) - lo.y()) / res));
     if (wd * hd > static_cast<double>(config_.max_grid_values)) {
-      return ResourceExhausted("slice of " + Num(wd) + "x" + Num(hd) + " samples is more than service.max_grid_values = " +
-                               std::to_string(config_.max_grid_values));
+      return ResourceExhausted(
+          "slice of " + Num(wd) + "x" + Num(hd) +
+          " samples is more than service.max_grid_values = " + std::to_string(config_.max_grid_values));
     }
     const int64_t w = static_cast<int64_t>(wd), h = static_cast<int64_t>(hd);
     const Vec3f origin(lo.x() + 0.5f * res, lo.y() + 0.5f * res, static_cast<float>(request->z_m()));
@@ -553,7 +563,8 @@ grpc::Status MapServiceImpl::GetMesh(grpc::ServerContext* context, const v1::Get
         std::string* tri = chunk.mutable_triangles_u32();
         tri->resize((tend - t) * 3 * sizeof(uint32_t));
         for (size_t i = 0; t < tend; ++t, ++i) {
-          const uint32_t idx[3] = {static_cast<uint32_t>(mesh.triangles[t][0]), static_cast<uint32_t>(mesh.triangles[t][1]),
+          const uint32_t idx[3] = {static_cast<uint32_t>(mesh.triangles[t][0]),
+                                   static_cast<uint32_t>(mesh.triangles[t][1]),
                                    static_cast<uint32_t>(mesh.triangles[t][2])};
           std::memcpy(tri->data() + i * sizeof(idx), idx, sizeof(idx));
         }
@@ -593,7 +604,8 @@ grpc::Status MapServiceImpl::LoadMap(grpc::ServerContext* context, const v1::Loa
   });
 }
 
-grpc::Status MapServiceImpl::ClearMap(grpc::ServerContext* context, const v1::ClearMapRequest*, v1::ClearMapReply* reply) {
+grpc::Status MapServiceImpl::ClearMap(grpc::ServerContext* context, const v1::ClearMapRequest*,
+                                      v1::ClearMapReply* reply) {
   return Serve(context, "ClearMap", [&]() -> Status {
     CLEARANCE_ASSIGN_OR_RETURN(uint64_t version, core_->ClearMap(CallDeadline(context)));
     reply->set_map_version(version);

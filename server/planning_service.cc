@@ -23,14 +23,14 @@ namespace {
 using planning::RobotChecker;
 using planning::RobotModel;
 
-
 double MsSince(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
 
 // Packed float64 states of `n` joints; every value finite.
-Expected<std::vector<double>> StatesFromBytes(const std::string& bytes, const RobotModel& model, const std::string& field,
-                                              int64_t max_states, const char* limit = "service.max_queries_per_batch") {
+Expected<std::vector<double>> StatesFromBytes(const std::string& bytes, const RobotModel& model,
+                                              const std::string& field, int64_t max_states,
+                                              const char* limit = "service.max_queries_per_batch") {
   const size_t n = static_cast<size_t>(model.num_joints());
   if (n == 0) return FailedPrecondition("robot " + model.name() + " has no joints");
   if (bytes.empty()) return InvalidArgument(field + " is empty");
@@ -78,10 +78,11 @@ Expected<std::vector<double>> JointStateFromProto(const v1::JointState& js, cons
     if (js.name_size() != 0) {
       j = model.FindJoint(js.name(i));
       if (j < 0) {
-        return InvalidArgument(field + ".name[" + std::to_string(i) + "] '" + js.name(i) + "' is not a joint of robot " +
-                               model.name());
+        return InvalidArgument(field + ".name[" + std::to_string(i) + "] '" + js.name(i) +
+                               "' is not a joint of robot " + model.name());
       }
-      if (!std::isnan(q[j])) return InvalidArgument(field + ".name[" + std::to_string(i) + "] '" + js.name(i) + "' repeats");
+      if (!std::isnan(q[j]))
+        return InvalidArgument(field + ".name[" + std::to_string(i) + "] '" + js.name(i) + "' repeats");
     }
     const double v = js.position(i);
     const planning::Joint& joint = model.joints()[j];
@@ -89,9 +90,8 @@ Expected<std::vector<double>> JointStateFromProto(const v1::JointState& js, cons
       return InvalidArgument(field + ".position[" + std::to_string(i) + "] (joint " + joint.name + ") is not finite");
     }
     if (joint.bounded() && (v < joint.lower - 1e-9 || v > joint.upper + 1e-9)) {
-      return InvalidArgument(field + ".position[" + std::to_string(i) + "] (joint " + joint.name + ") = " +
-                             Num(v) + " is outside its limits [" + Num(joint.lower) + ", " +
-                             Num(joint.upper) + "]");
+      return InvalidArgument(field + ".position[" + std::to_string(i) + "] (joint " + joint.name + ") = " + Num(v) +
+                             " is outside its limits [" + Num(joint.lower) + ", " + Num(joint.upper) + "]");
     }
     q[j] = joint.bounded() ? std::clamp(v, joint.lower, joint.upper) : v;
   }
@@ -124,8 +124,8 @@ Expected<planning::OptimizerConfig> OptimizerFromProto(const v1::OptimizerOption
                                                        int max_waypoints) {
   planning::OptimizerConfig c;
   if (o.waypoints() > static_cast<uint32_t>(max_waypoints)) {
-    return InvalidArgument(field + ".waypoints " + std::to_string(o.waypoints()) + " is more than service.max_waypoints = " +
-                           std::to_string(max_waypoints));
+    return InvalidArgument(field + ".waypoints " + std::to_string(o.waypoints()) +
+                           " is more than service.max_waypoints = " + std::to_string(max_waypoints));
   }
   if (o.waypoints() != 0) c.waypoints = static_cast<int>(o.waypoints());
   if (o.smoothness_weight() != 0.0) c.smoothness_weight = o.smoothness_weight();
@@ -141,23 +141,34 @@ Expected<planning::OptimizerConfig> OptimizerFromProto(const v1::OptimizerOption
 
 v1::StateVerdict VerdictToProto(planning::Verdict v) {
   switch (v) {
-    case planning::Verdict::kValid: return v1::STATE_VERDICT_VALID;
-    case planning::Verdict::kOutOfBounds: return v1::STATE_VERDICT_OUT_OF_BOUNDS;
-    case planning::Verdict::kSelfCollision: return v1::STATE_VERDICT_SELF_COLLISION;
-    case planning::Verdict::kEnvironment: return v1::STATE_VERDICT_ENVIRONMENT;
+    case planning::Verdict::kValid:
+      return v1::STATE_VERDICT_VALID;
+    case planning::Verdict::kOutOfBounds:
+      return v1::STATE_VERDICT_OUT_OF_BOUNDS;
+    case planning::Verdict::kSelfCollision:
+      return v1::STATE_VERDICT_SELF_COLLISION;
+    case planning::Verdict::kEnvironment:
+      return v1::STATE_VERDICT_ENVIRONMENT;
   }
   return v1::STATE_VERDICT_UNSPECIFIED;
 }
 
 v1::PlanErrorCode PlanCodeToProto(planning::PlanCode code) {
   switch (code) {
-    case planning::PlanCode::kSuccess: return v1::PLAN_ERROR_CODE_SUCCESS;
-    case planning::PlanCode::kPlanningFailed: return v1::PLAN_ERROR_CODE_PLANNING_FAILED;
-    case planning::PlanCode::kTimedOut: return v1::PLAN_ERROR_CODE_TIMED_OUT;
-    case planning::PlanCode::kStartStateInCollision: return v1::PLAN_ERROR_CODE_START_STATE_IN_COLLISION;
-    case planning::PlanCode::kGoalInCollision: return v1::PLAN_ERROR_CODE_GOAL_IN_COLLISION;
-    case planning::PlanCode::kInvalidRobotState: return v1::PLAN_ERROR_CODE_INVALID_ROBOT_STATE;
-    case planning::PlanCode::kInvalidMotionPlan: return v1::PLAN_ERROR_CODE_INVALID_MOTION_PLAN;
+    case planning::PlanCode::kSuccess:
+      return v1::PLAN_ERROR_CODE_SUCCESS;
+    case planning::PlanCode::kPlanningFailed:
+      return v1::PLAN_ERROR_CODE_PLANNING_FAILED;
+    case planning::PlanCode::kTimedOut:
+      return v1::PLAN_ERROR_CODE_TIMED_OUT;
+    case planning::PlanCode::kStartStateInCollision:
+      return v1::PLAN_ERROR_CODE_START_STATE_IN_COLLISION;
+    case planning::PlanCode::kGoalInCollision:
+      return v1::PLAN_ERROR_CODE_GOAL_IN_COLLISION;
+    case planning::PlanCode::kInvalidRobotState:
+      return v1::PLAN_ERROR_CODE_INVALID_ROBOT_STATE;
+    case planning::PlanCode::kInvalidMotionPlan:
+      return v1::PLAN_ERROR_CODE_INVALID_MOTION_PLAN;
   }
   return v1::PLAN_ERROR_CODE_UNSPECIFIED;
 }
@@ -181,9 +192,12 @@ void StatsToProto(const planning::OptimizeResult& r, bool used, v1::OptimizeStat
 
 const char* JointTypeName(planning::JointType t) {
   switch (t) {
-    case planning::JointType::kRevolute: return "revolute";
-    case planning::JointType::kContinuous: return "continuous";
-    case planning::JointType::kPrismatic: return "prismatic";
+    case planning::JointType::kRevolute:
+      return "revolute";
+    case planning::JointType::kContinuous:
+      return "continuous";
+    case planning::JointType::kPrismatic:
+      return "prismatic";
   }
   return "revolute";
 }
@@ -212,8 +226,8 @@ Status CheckMotionBudget(const RobotChecker& checker, const double* from, const 
   for (size_t i = 0; i < count; ++i) total += checker.MotionSamples(from + i * n, to + i * n);
   if (!(total <= static_cast<double>(max_samples))) {
     return ResourceExhausted(what + " would sample " + Num(total) + " states at options.motion_resolution " +
-                             Num(checker.config().motion_resolution) + ", more than service.max_motion_samples = " +
-                             std::to_string(max_samples));
+                             Num(checker.config().motion_resolution) +
+                             ", more than service.max_motion_samples = " + std::to_string(max_samples));
   }
   return Status::Ok();
 }
@@ -253,7 +267,7 @@ Expected<std::shared_ptr<const ServedRobot>> PlanningServiceImpl::FindRobot(cons
 }
 
 std::shared_ptr<const DistanceField> PlanningServiceImpl::QueryField(const std::shared_ptr<const MapSnapshot>& snapshot,
-                                                                    bool build) const {
+                                                                     bool build) const {
   {
     std::lock_guard<std::mutex> lock(copy_mutex_);
     if (copy_snapshot_ == snapshot) return copy_field_;
@@ -264,7 +278,8 @@ std::shared_ptr<const DistanceField> PlanningServiceImpl::QueryField(const std::
     std::lock_guard<std::mutex> lock(copy_mutex_);  // a call that waited may find its copy made
     if (copy_snapshot_ == snapshot) return copy_field_;
   }
-  auto compact = std::make_shared<const CompactEsdfField>(*snapshot->esdf, snapshot->field->capabilities().max_distance_m);
+  auto compact =
+      std::make_shared<const CompactEsdfField>(*snapshot->esdf, snapshot->field->capabilities().max_distance_m);
   std::shared_ptr<const DistanceField> field = std::make_shared<const CombinedField>(compact, snapshot->obstacles);
   std::lock_guard<std::mutex> lock(copy_mutex_);
   copy_snapshot_ = snapshot;
@@ -272,15 +287,17 @@ std::shared_ptr<const DistanceField> PlanningServiceImpl::QueryField(const std::
   return field;
 }
 
-Expected<PlanningServiceImpl::Bound> PlanningServiceImpl::Bind(const std::string& robot_id, const v1::CheckOptions& options,
+Expected<PlanningServiceImpl::Bound> PlanningServiceImpl::Bind(const std::string& robot_id,
+                                                               const v1::CheckOptions& options,
                                                                const std::string& field, bool query_copy) const {
   CLEARANCE_ASSIGN_OR_RETURN(std::shared_ptr<const ServedRobot> robot, FindRobot(robot_id));
   return Bind(std::move(robot), options, field, query_copy, nullptr);
 }
 
 Expected<PlanningServiceImpl::Bound> PlanningServiceImpl::Bind(std::shared_ptr<const ServedRobot> robot,
-                                                               const v1::CheckOptions& options, const std::string& field,
-                                                               bool query_copy, const Group* group) const {
+                                                               const v1::CheckOptions& options,
+                                                               const std::string& field, bool query_copy,
+                                                               const Group* group) const {
   Bound b;
   b.robot = std::move(robot);
   std::shared_ptr<const RobotModel> model = b.robot->model;
@@ -297,7 +314,8 @@ Expected<PlanningServiceImpl::Bound> PlanningServiceImpl::Bind(std::shared_ptr<c
   config.margin_m = options.has_margin_m()
                         ? static_cast<float>(options.margin_m())
                         : static_cast<float>(config_.default_margin_voxels * core_->config().voxel_size_m);
-  CLEARANCE_ASSIGN_OR_RETURN(config.unknown, UnknownPolicyFromProto(options.unknown_policy(), field + ".unknown_policy"));
+  CLEARANCE_ASSIGN_OR_RETURN(config.unknown,
+                             UnknownPolicyFromProto(options.unknown_policy(), field + ".unknown_policy"));
   if (options.motion_resolution() != 0.0) {
     if (!std::isfinite(options.motion_resolution()) || options.motion_resolution() < 1e-5) {
       return InvalidArgument(field + ".motion_resolution must be >= 1e-5 (rad or m), got " +
@@ -329,20 +347,27 @@ Expected<PlanningServiceImpl::Bound> PlanningServiceImpl::Bind(std::shared_ptr<c
       environment = view->checker;
       break;
     }
-    default: return InvalidArgument(field + ".checker: unknown Checker value " + std::to_string(options.checker()));
+    default:
+      return InvalidArgument(field + ".checker: unknown Checker value " + std::to_string(options.checker()));
   }
   switch (options.motion_check()) {
-    case v1::MOTION_CHECK_UNSPECIFIED: b.certified = environment->capabilities().clearance; break;
-    case v1::MOTION_CHECK_DISCRETE: b.certified = false; break;
+    case v1::MOTION_CHECK_UNSPECIFIED:
+      b.certified = environment->capabilities().clearance;
+      break;
+    case v1::MOTION_CHECK_DISCRETE:
+      b.certified = false;
+      break;
     case v1::MOTION_CHECK_CERTIFIED:
       if (!environment->capabilities().clearance) {
-        return InvalidArgument(field + ".motion_check: certified motions need checker ESDF (the occupancy map reports "
-                                       "no clearances)");
+        return InvalidArgument(field +
+                               ".motion_check: certified motions need checker ESDF (the occupancy map reports "
+                               "no clearances)");
       }
       b.certified = true;
       break;
     default:
-      return InvalidArgument(field + ".motion_check: unknown MotionCheck value " + std::to_string(options.motion_check()));
+      return InvalidArgument(field + ".motion_check: unknown MotionCheck value " +
+                             std::to_string(options.motion_check()));
   }
   CLEARANCE_ASSIGN_OR_RETURN(std::shared_ptr<RobotChecker> checker,
                              RobotChecker::Create(std::move(model), std::move(self), environment, config));
@@ -402,8 +427,9 @@ grpc::Status PlanningServiceImpl::LoadRobot(grpc::ServerContext* context, const 
     {
       std::lock_guard<std::mutex> lock(mutex_);
       if (robots_.count(robot->id) == 0 && robots_.size() >= static_cast<size_t>(config_.max_robots)) {
-        return ResourceExhausted(std::to_string(robots_.size()) + " robots are loaded, service.max_robots = " +
-                                 std::to_string(config_.max_robots) + " (load under an existing robot_id to replace one)");
+        return ResourceExhausted(std::to_string(robots_.size()) +
+                                 " robots are loaded, service.max_robots = " + std::to_string(config_.max_robots) +
+                                 " (load under an existing robot_id to replace one)");
       }
       robots_[robot->id] = robot;
     }
@@ -430,7 +456,8 @@ grpc::Status PlanningServiceImpl::LoadRobot(grpc::ServerContext* context, const 
   });
 }
 
-grpc::Status PlanningServiceImpl::GetRobotSpheres(grpc::ServerContext* context, const v1::GetRobotSpheresRequest* request,
+grpc::Status PlanningServiceImpl::GetRobotSpheres(grpc::ServerContext* context,
+                                                  const v1::GetRobotSpheresRequest* request,
                                                   v1::GetRobotSpheresReply* reply) {
   return ServeRequest(context, auth_token_, "GetRobotSpheres", [&]() -> Status {
     CLEARANCE_ASSIGN_OR_RETURN(auto robot, FindRobot(request->robot_id()));
@@ -502,8 +529,9 @@ grpc::Status PlanningServiceImpl::CheckMotions(grpc::ServerContext* context, con
   return ServeRequest(context, auth_token_, "CheckMotions", [&]() -> Status {
     CLEARANCE_ASSIGN_OR_RETURN(Bound b, Bind(request->robot_id(), request->options(), "options"));
     const RobotModel& model = b.checker->model();
-    CLEARANCE_ASSIGN_OR_RETURN(std::vector<double> from, StatesFromBytes(request->from_states_f64(), model,
-                                                                         "from_states_f64", config_.max_queries_per_batch));
+    CLEARANCE_ASSIGN_OR_RETURN(
+        std::vector<double> from,
+        StatesFromBytes(request->from_states_f64(), model, "from_states_f64", config_.max_queries_per_batch));
     CLEARANCE_ASSIGN_OR_RETURN(std::vector<double> to, StatesFromBytes(request->to_states_f64(), model, "to_states_f64",
                                                                        config_.max_queries_per_batch));
     const size_t n = static_cast<size_t>(model.num_joints());
@@ -512,8 +540,8 @@ grpc::Status PlanningServiceImpl::CheckMotions(grpc::ServerContext* context, con
                              std::to_string(to.size() / n));
     }
     const size_t count = from.size() / n;
-    CLEARANCE_RETURN_IF_ERROR(CheckMotionBudget(*b.checker, from.data(), to.data(), count, config_.max_motion_samples,
-                                                "CheckMotions"));
+    CLEARANCE_RETURN_IF_ERROR(
+        CheckMotionBudget(*b.checker, from.data(), to.data(), count, config_.max_motion_samples, "CheckMotions"));
     const Deadline deadline = CallDeadline(context);
     std::vector<planning::MotionReport> reports(count);
     std::atomic<bool> expired{false};
@@ -553,7 +581,8 @@ grpc::Status PlanningServiceImpl::CheckMotions(grpc::ServerContext* context, con
   });
 }
 
-grpc::Status PlanningServiceImpl::CheckTrajectory(grpc::ServerContext* context, const v1::CheckTrajectoryRequest* request,
+grpc::Status PlanningServiceImpl::CheckTrajectory(grpc::ServerContext* context,
+                                                  const v1::CheckTrajectoryRequest* request,
                                                   v1::CheckTrajectoryReply* reply) {
   return ServeRequest(context, auth_token_, "CheckTrajectory", [&]() -> Status {
     CLEARANCE_ASSIGN_OR_RETURN(Bound b, Bind(request->robot_id(), request->options(), "options"));
@@ -591,10 +620,10 @@ grpc::Status PlanningServiceImpl::CheckTrajectory(grpc::ServerContext* context, 
     }
     if (scratch->expired || deadline.Expired()) return deadline.Check("CheckTrajectory");
     if (reply->valid()) reply->set_first_invalid_verdict(v1::STATE_VERDICT_VALID);
-    CLEARANCE_ASSIGN_OR_RETURN(const float least,
-                               planning::MinClearanceAlongPath(*b.checker, Unpack(q, static_cast<int>(n)),
-                                                               b.checker->config().motion_resolution, deadline,
-                                                               "CheckTrajectory"));
+    CLEARANCE_ASSIGN_OR_RETURN(
+        const float least,
+        planning::MinClearanceAlongPath(*b.checker, Unpack(q, static_cast<int>(n)),
+                                        b.checker->config().motion_resolution, deadline, "CheckTrajectory"));
     reply->set_min_clearance_m(least);
     reply->set_map_version(b.map_version);
     return Status::Ok();
@@ -607,7 +636,8 @@ grpc::Status PlanningServiceImpl::Plan(grpc::ServerContext* context, const v1::M
     const auto t0 = std::chrono::steady_clock::now();
     CLEARANCE_ASSIGN_OR_RETURN(std::shared_ptr<const ServedRobot> robot, FindRobot(request->robot_id()));
     const RobotModel& full = *robot->model;
-    CLEARANCE_ASSIGN_OR_RETURN(std::vector<double> start, JointStateFromProto(request->start_state(), full, "start_state"));
+    CLEARANCE_ASSIGN_OR_RETURN(std::vector<double> start,
+                               JointStateFromProto(request->start_state(), full, "start_state"));
     Group group{request->group_name(), start};
     if (group.name.empty() && robot->srdf.Default() != nullptr) group.name = robot->srdf.Default()->name;
     CLEARANCE_ASSIGN_OR_RETURN(Bound b, Bind(robot, request->options(), "options", /*query_copy=*/true,
@@ -627,8 +657,8 @@ grpc::Status PlanningServiceImpl::Plan(grpc::ServerContext* context, const v1::M
       return InvalidArgument("allowed_planning_time_s must be > 0, got " + Num(budget));
     }
     if (budget > config_.max_planning_time_s) {
-      return InvalidArgument("allowed_planning_time_s " + Num(budget) + " exceeds service.max_planning_time_s = " +
-                             Num(config_.max_planning_time_s));
+      return InvalidArgument("allowed_planning_time_s " + Num(budget) +
+                             " exceeds service.max_planning_time_s = " + Num(config_.max_planning_time_s));
     }
     const double scale = request->max_velocity_scaling_factor() == 0.0 ? 1.0 : request->max_velocity_scaling_factor();
     if (!(scale > 0.0 && scale <= 1.0)) {
@@ -662,8 +692,9 @@ grpc::Status PlanningServiceImpl::Plan(grpc::ServerContext* context, const v1::M
       return InvalidArgument("preferred_margin_m must be finite and >= 0, got " + Num(request->preferred_margin_m()));
     }
     if (request->preferred_margin_m() > 0.0 && pipeline.ompl.empty()) {
-      return InvalidArgument("preferred_margin_m applies to an OMPL search: planner_id 'chomp' has none (use "
-                             "RRTConnect+chomp)");
+      return InvalidArgument(
+          "preferred_margin_m applies to an OMPL search: planner_id 'chomp' has none (use "
+          "RRTConnect+chomp)");
     }
     plan.preferred_margin_m = request->preferred_margin_m();
     plan.preferred_fraction = request->preferred_fraction() == 0.0 ? 0.5 : request->preferred_fraction();
@@ -688,10 +719,9 @@ grpc::Status PlanningServiceImpl::Plan(grpc::ServerContext* context, const v1::M
       reply->set_goal_escape_waypoints(static_cast<uint32_t>(r.goal_escape));
       reply->set_detoured_segments(static_cast<uint32_t>(r.detoured_segments));
       reply->set_margin_m(r.margin_m);
-      CLEARANCE_ASSIGN_OR_RETURN(const float least,
-                                 planning::MinClearanceAlongPath(*b.checker, r.waypoints,
-                                                                 b.checker->config().motion_resolution, plan.deadline,
-                                                                 "Plan"));
+      CLEARANCE_ASSIGN_OR_RETURN(const float least, planning::MinClearanceAlongPath(
+                                                        *b.checker, r.waypoints, b.checker->config().motion_resolution,
+                                                        plan.deadline, "Plan"));
       reply->set_min_clearance_m(least);
     }
     auto stage = [&](const char* name, double ms) {
@@ -709,7 +739,8 @@ grpc::Status PlanningServiceImpl::Plan(grpc::ServerContext* context, const v1::M
     }
     reply->set_state_checks(r.state_checks);
     reply->set_map_version(b.map_version);
-    reply->set_planner_id(pipeline.ompl.empty() ? "chomp" : (pipeline.chomp ? pipeline.ompl + "+chomp" : pipeline.ompl));
+    reply->set_planner_id(pipeline.ompl.empty() ? "chomp"
+                                                : (pipeline.chomp ? pipeline.ompl + "+chomp" : pipeline.ompl));
     reply->set_planning_time_s(MsSince(t0) / 1000.0);
     if (r.ok()) RememberPlan(robot->id, *b.checker, r.waypoints, *reply);
     return Status::Ok();
@@ -755,9 +786,9 @@ grpc::Status PlanningServiceImpl::Optimize(grpc::ServerContext* context, const v
       return InvalidArgument("options.checker: Optimize needs the ESDF (the occupancy map has no distance gradients)");
     }
     const RobotModel& model = b.checker->model();
-    CLEARANCE_ASSIGN_OR_RETURN(std::vector<double> packed,
-                               StatesFromBytes(request->seed_f64(), model, "seed_f64", config_.max_waypoints,
-                                               "service.max_waypoints"));
+    CLEARANCE_ASSIGN_OR_RETURN(
+        std::vector<double> packed,
+        StatesFromBytes(request->seed_f64(), model, "seed_f64", config_.max_waypoints, "service.max_waypoints"));
     const int n = model.num_joints();
     std::vector<std::vector<double>> seed = Unpack(packed, n);
     if (seed.size() < 2) return InvalidArgument("seed_f64 holds one state; it needs a start and a goal at least");
@@ -783,7 +814,8 @@ grpc::Status PlanningServiceImpl::Optimize(grpc::ServerContext* context, const v
         valid = b.checker->CheckMotionCertified(r.waypoints[i - 1].data(), r.waypoints[i].data(), scratch.get()).valid;
       }
     }
-    TrajectoryToProto(model, r.waypoints, planning::TimeParameterize(model, r.waypoints, 1.0), reply->mutable_trajectory());
+    TrajectoryToProto(model, r.waypoints, planning::TimeParameterize(model, r.waypoints, 1.0),
+                      reply->mutable_trajectory());
     reply->set_valid(valid);
     StatsToProto(r, valid, reply->mutable_stats());
     reply->set_min_clearance_m(r.min_clearance_m);

@@ -26,10 +26,12 @@ class PlanningServiceImpl final : public v1::PlanningService::Service {
   PlanningServiceImpl(MapCore* core, const ServiceConfig& config, std::string auth_token);
 
   grpc::Status LoadRobot(grpc::ServerContext*, const v1::LoadRobotRequest*, v1::LoadRobotReply*) override;
-  grpc::Status GetRobotSpheres(grpc::ServerContext*, const v1::GetRobotSpheresRequest*, v1::GetRobotSpheresReply*) override;
+  grpc::Status GetRobotSpheres(grpc::ServerContext*, const v1::GetRobotSpheresRequest*,
+                               v1::GetRobotSpheresReply*) override;
   grpc::Status CheckStates(grpc::ServerContext*, const v1::CheckStatesRequest*, v1::CheckStatesReply*) override;
   grpc::Status CheckMotions(grpc::ServerContext*, const v1::CheckMotionsRequest*, v1::CheckMotionsReply*) override;
-  grpc::Status CheckTrajectory(grpc::ServerContext*, const v1::CheckTrajectoryRequest*, v1::CheckTrajectoryReply*) override;
+  grpc::Status CheckTrajectory(grpc::ServerContext*, const v1::CheckTrajectoryRequest*,
+                               v1::CheckTrajectoryReply*) override;
   grpc::Status Plan(grpc::ServerContext*, const v1::MotionPlanRequest*, v1::MotionPlanResponse*) override;
   grpc::Status Optimize(grpc::ServerContext*, const v1::OptimizeRequest*, v1::OptimizeReply*) override;
   grpc::Status GetLastPlan(grpc::ServerContext*, const v1::GetLastPlanRequest*, v1::LastPlan*) override;
@@ -41,7 +43,7 @@ class PlanningServiceImpl final : public v1::PlanningService::Service {
     std::shared_ptr<const planning::RobotChecker> checker;
     std::shared_ptr<const DistanceField> field;  // the ESDF's (null for the occupancy checker)
     uint64_t map_version{0};
-    bool certified{false};                        // motions are certified
+    bool certified{false};  // motions are certified
   };
   Expected<std::shared_ptr<const ServedRobot>> FindRobot(const std::string& id) const;
   // `query_copy`: read the ESDF through its compact query copy, building it for this map version

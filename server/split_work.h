@@ -12,8 +12,8 @@ namespace clearance::server {
 /// caller's thread: starting a thread costs about as much as a few thousand sphere checks.
 template <typename F>
 void SplitWork(size_t n, int threads, size_t min_per_thread, F&& f) {
-  const size_t parts =
-      std::max<size_t>(1, std::min<size_t>(static_cast<size_t>(std::max(threads, 1)), n / std::max<size_t>(min_per_thread, 1)));
+  const size_t parts = std::max<size_t>(
+      1, std::min<size_t>(static_cast<size_t>(std::max(threads, 1)), n / std::max<size_t>(min_per_thread, 1)));
   if (parts == 1) {
     f(size_t{0}, size_t{0}, n);
     return;

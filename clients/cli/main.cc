@@ -93,9 +93,10 @@ void PrintInfo(const v1::MapInfo& info) {
               info.bounds_min_m().y(), info.bounds_min_m().z(), info.bounds_max_m().x(), info.bounds_max_m().y(),
               info.bounds_max_m().z());
   std::printf("scans             %llu integrated, %llu dropped, %u queued\n",
-              static_cast<unsigned long long>(info.scans_integrated()), static_cast<unsigned long long>(info.scans_dropped()),
-              info.queued_scans());
-  std::printf("last update       integrate %.2f ms, esdf %.2f ms\n", info.last_integrate_ms(), info.last_esdf_update_ms());
+              static_cast<unsigned long long>(info.scans_integrated()),
+              static_cast<unsigned long long>(info.scans_dropped()), info.queued_scans());
+  std::printf("last update       integrate %.2f ms, esdf %.2f ms\n", info.last_integrate_ms(),
+              info.last_esdf_update_ms());
   std::printf("known obstacles   %u\n", info.obstacle_count());
 }
 
@@ -163,7 +164,8 @@ int Replay(Client& client, std::map<std::string, std::string>& opts) {
       &reply, client.options().timeout_s > 30 ? client.options().timeout_s : 3600.0);
   if (!s.ok()) return FailRpc("replay", s);
   std::printf("replay: %llu scans sent, %llu accepted, %llu rejected, %d frames skipped; map version %llu\n",
-              static_cast<unsigned long long>(reply.scans_received()), static_cast<unsigned long long>(reply.scans_accepted()),
+              static_cast<unsigned long long>(reply.scans_received()),
+              static_cast<unsigned long long>(reply.scans_accepted()),
               static_cast<unsigned long long>(reply.scans_rejected()), skipped,
               static_cast<unsigned long long>(reply.map_version()));
   if (!reply.first_error().empty()) std::printf("replay: first refusal: %s\n", reply.first_error().c_str());
@@ -186,8 +188,8 @@ int Query(Client& client, const std::vector<std::string>& args, std::map<std::st
     grpc::Status s = client.CheckSpheres(sphere, static_cast<float>(margin), &result);
     if (!s.ok()) return FailRpc("CheckSpheres", s);
     std::printf("sphere (%.3f, %.3f, %.3f) r=%.3f: %s, clearance %.4f m (%s), map version %llu\n", p[0], p[1], p[2], r,
-                result.free[0] ? "free" : "NOT free", result.clearances_m[0], result.observed[0] ? "observed" : "unknown",
-                static_cast<unsigned long long>(result.map_version));
+                result.free[0] ? "free" : "NOT free", result.clearances_m[0],
+                result.observed[0] ? "observed" : "unknown", static_cast<unsigned long long>(result.map_version));
     return 0;
   }
   const float point[3] = {float(p[0]), float(p[1]), float(p[2])};
@@ -198,8 +200,8 @@ int Query(Client& client, const std::vector<std::string>& args, std::map<std::st
     std::printf("(%.3f, %.3f, %.3f): unknown (not observed), map version %llu\n", p[0], p[1], p[2],
                 static_cast<unsigned long long>(result.map_version));
   } else {
-    std::printf("(%.3f, %.3f, %.3f): distance %.4f m, gradient (%.3f, %.3f, %.3f), map version %llu\n", p[0], p[1], p[2],
-                result.distances_m[0], result.gradients[0], result.gradients[1], result.gradients[2],
+    std::printf("(%.3f, %.3f, %.3f): distance %.4f m, gradient (%.3f, %.3f, %.3f), map version %llu\n", p[0], p[1],
+                p[2], result.distances_m[0], result.gradients[0], result.gradients[1], result.gradients[2],
                 static_cast<unsigned long long>(result.map_version));
   }
   return 0;
@@ -211,8 +213,10 @@ int MeshCommand(Client& client, std::map<std::string, std::string>& opts) {
   grpc::Status s = client.GetMesh(&mesh);
   if (!s.ok()) return FailRpc("GetMesh", s);
   clearance::TriangleMesh out;
-  for (size_t i = 0; i + 2 < mesh.vertices.size(); i += 3) out.vertices.emplace_back(mesh.vertices[i], mesh.vertices[i + 1], mesh.vertices[i + 2]);
-  for (size_t i = 0; i + 2 < mesh.normals.size(); i += 3) out.normals.emplace_back(mesh.normals[i], mesh.normals[i + 1], mesh.normals[i + 2]);
+  for (size_t i = 0; i + 2 < mesh.vertices.size(); i += 3)
+    out.vertices.emplace_back(mesh.vertices[i], mesh.vertices[i + 1], mesh.vertices[i + 2]);
+  for (size_t i = 0; i + 2 < mesh.normals.size(); i += 3)
+    out.normals.emplace_back(mesh.normals[i], mesh.normals[i + 1], mesh.normals[i + 2]);
   for (size_t i = 0; i + 2 < mesh.triangles.size(); i += 3) {
     out.triangles.emplace_back(int(mesh.triangles[i]), int(mesh.triangles[i + 1]), int(mesh.triangles[i + 2]));
   }
@@ -245,15 +249,16 @@ int SliceCommand(Client& client, std::map<std::string, std::string>& opts) {
   }
   const std::vector<float> d = clearance::client::UnpackFloats(slice.distances_f32());
   const std::vector<uint8_t> o(slice.observed().begin(), slice.observed().end());
-  const clearance::cli::SliceImage img =
-      clearance::cli::RenderSlice(d, o, static_cast<int>(slice.width()), static_cast<int>(slice.height()), float(range));
+  const clearance::cli::SliceImage img = clearance::cli::RenderSlice(d, o, static_cast<int>(slice.width()),
+                                                                     static_cast<int>(slice.height()), float(range));
   if (clearance::Status w = clearance::io::WritePngRgb(opts["--out"], img.width, img.height, img.rgb); !w.ok()) {
     return Fail(w.ToString());
   }
-  std::printf("slice z=%.3f m: %ux%u samples of %.3f m from (%.2f, %.2f), colours ±%.2f m, grey = unknown "
-              "(map version %llu) -> %s\n",
-              z, slice.width(), slice.height(), slice.resolution_m(), slice.origin_m().x(), slice.origin_m().y(), range,
-              static_cast<unsigned long long>(slice.map_version()), opts["--out"].c_str());
+  std::printf(
+      "slice z=%.3f m: %ux%u samples of %.3f m from (%.2f, %.2f), colours ±%.2f m, grey = unknown "
+      "(map version %llu) -> %s\n",
+      z, slice.width(), slice.height(), slice.resolution_m(), slice.origin_m().x(), slice.origin_m().y(), range,
+      static_cast<unsigned long long>(slice.map_version()), opts["--out"].c_str());
   return 0;
 }
 
@@ -336,7 +341,8 @@ int ClearCommand(Client& client, std::map<std::string, std::string>& opts) {
   grpc::Status s = client.ClearRegion(request, &reply);
   if (!s.ok()) return FailRpc("ClearRegion", s);
   std::printf("region cleared to %s: %llu voxels changed (map version %llu)\n", to.c_str(),
-              static_cast<unsigned long long>(reply.voxels_changed()), static_cast<unsigned long long>(reply.map_version()));
+              static_cast<unsigned long long>(reply.voxels_changed()),
+              static_cast<unsigned long long>(reply.map_version()));
   return 0;
 }
 
@@ -397,10 +403,18 @@ int main(int argc, char** argv) {
   // CLI prints about the failure; GRPC_VERBOSITY set by the user still wins.
   setenv("GRPC_VERBOSITY", "NONE", /*overwrite=*/0);
   // Options with a value, anywhere on the line; everything else is the command and its arguments.
-  static const char* kValued[] = {"--server", "--token-file", "--tls-ca", "--tls-server-name", "--timeout", "--connect-timeout", "--dataset",
-                                  "--frames", "--stride", "--radius", "--margin", "--out", "--z", "--resolution",
-                                  "--range", "--min", "--max", "--box", "--sphere", "--to", "--listen", "--three-dir",
-                                  "--state", "--port-file"};
+  static const char* kValued[] = {"--server",  "--token-file",
+                                  "--tls-ca",  "--tls-server-name",
+                                  "--timeout", "--connect-timeout",
+                                  "--dataset", "--frames",
+                                  "--stride",  "--radius",
+                                  "--margin",  "--out",
+                                  "--z",       "--resolution",
+                                  "--range",   "--min",
+                                  "--max",     "--box",
+                                  "--sphere",  "--to",
+                                  "--listen",  "--three-dir",
+                                  "--state",   "--port-file"};
   std::map<std::string, std::string> opts;
   std::vector<std::string> positional;
   for (int i = 1; i < argc; ++i) {
@@ -432,7 +446,8 @@ int main(int argc, char** argv) {
   std::string error;
   if (opts.count("--token-file")) {
     if (!clearance::client::ReadTextFile(opts["--token-file"], &options.token, &error)) return Fail(error);
-    while (!options.token.empty() && std::isspace(static_cast<unsigned char>(options.token.back()))) options.token.pop_back();
+    while (!options.token.empty() && std::isspace(static_cast<unsigned char>(options.token.back())))
+      options.token.pop_back();
   }
   if (opts.count("--tls-ca") && !clearance::client::ReadTextFile(opts["--tls-ca"], &options.tls_ca_pem, &error)) {
     return Fail(error);
@@ -482,7 +497,8 @@ int main(int argc, char** argv) {
       grpc::Status s = client->LoadMap(args[0], &reply);
       if (!s.ok()) return FailRpc("LoadMap", s);
       std::printf("loaded %s: %llu blocks, now map version %llu\n", args[0].c_str(),
-                  static_cast<unsigned long long>(reply.blocks()), static_cast<unsigned long long>(reply.map_version()));
+                  static_cast<unsigned long long>(reply.blocks()),
+                  static_cast<unsigned long long>(reply.map_version()));
     }
     return 0;
   }

@@ -30,7 +30,8 @@ int LoadRobot(client::Client& client, std::map<std::string, std::string>& opts, 
   if (opts.count("--robot-id")) request.set_robot_id(opts["--robot-id"]);
   if (opts.count("--free-sphere")) {
     std::vector<double> r, b;
-    if (!ParseNumbers(opts["--free-sphere"], ',', &r) || r.size() != 1) return Fail("--free-sphere takes a radius in metres");
+    if (!ParseNumbers(opts["--free-sphere"], ',', &r) || r.size() != 1)
+      return Fail("--free-sphere takes a radius in metres");
     if (!opts.count("--bounds") || !ParseNumbers(opts["--bounds"], ',', &b) || b.size() != 6) {
       return Fail("--free-sphere needs --bounds X0,Y0,Z0,X1,Y1,Z1 (metres)");
     }
@@ -56,7 +57,8 @@ int LoadRobot(client::Client& client, std::map<std::string, std::string>& opts, 
   }
   grpc::Status s = client.LoadRobot(request, reply);
   if (!s.ok()) return FailRpc("LoadRobot", s);
-  for (const std::string& w : reply->warnings()) std::fprintf(stderr, "clearance: robot %s: %s\n", reply->robot_id().c_str(), w.c_str());
+  for (const std::string& w : reply->warnings())
+    std::fprintf(stderr, "clearance: robot %s: %s\n", reply->robot_id().c_str(), w.c_str());
   if (opts.count("--group")) {
     bool known = false;
     std::string names;
@@ -189,7 +191,8 @@ int States(std::map<std::string, std::string>& opts, const v1::LoadRobotReply& r
     if (!ParseNumbers(opts["--random"], ',', &c) || c.size() != 1 || c[0] < 1) return Fail("--random takes a count");
     std::mt19937_64 rng(1);
     for (int s = 0; s < static_cast<int>(c[0]); ++s) {
-      for (const v1::JointInfo& j : robot.joints()) states->push_back(std::uniform_real_distribution<double>(j.lower(), j.upper())(rng));
+      for (const v1::JointInfo& j : robot.joints())
+        states->push_back(std::uniform_real_distribution<double>(j.lower(), j.upper())(rng));
     }
     return 0;
   } else {
@@ -208,17 +211,22 @@ int States(std::map<std::string, std::string>& opts, const v1::LoadRobotReply& r
 
 const char* VerdictName(int v) {
   switch (v) {
-    case v1::STATE_VERDICT_VALID: return "valid";
-    case v1::STATE_VERDICT_OUT_OF_BOUNDS: return "out_of_bounds";
-    case v1::STATE_VERDICT_SELF_COLLISION: return "self_collision";
-    case v1::STATE_VERDICT_ENVIRONMENT: return "environment";
+    case v1::STATE_VERDICT_VALID:
+      return "valid";
+    case v1::STATE_VERDICT_OUT_OF_BOUNDS:
+      return "out_of_bounds";
+    case v1::STATE_VERDICT_SELF_COLLISION:
+      return "self_collision";
+    case v1::STATE_VERDICT_ENVIRONMENT:
+      return "environment";
   }
   return "unspecified";
 }
 
 }  // namespace
 
-const char* const kPlanUsage = R"(  plan ROBOT --start Q,Q,... --goal Q,Q,... [--group NAME] [--planner NAME] [--time S] [--range R] [--seed N]
+const char* const kPlanUsage =
+    R"(  plan ROBOT --start Q,Q,... --goal Q,Q,... [--group NAME] [--planner NAME] [--time S] [--range R] [--seed N]
        [--checker esdf|occupancy] [--unknown occupied|free] [--margin M] [--preferred-margin M [--preferred-fraction F]]
        [--no-escape-endpoints | --escape-depth M] [--out FILE.csv|FILE.json]
                           plans start → goal (the whole robot; the goal may give only --group's joints,
@@ -243,10 +251,28 @@ const char* const kPlanUsage = R"(  plan ROBOT --start Q,Q,... --goal Q,Q,... [-
           or --free-sphere R --bounds X0,Y0,Z0,X1,Y1,Z1 (a flying sphere, metres)
 )";
 
-const char* const kPlanOptions[] = {"--urdf", "--spheres", "--srdf", "--robot-id", "--free-sphere", "--bounds",
-                                    "--start", "--goal", "--planner", "--time", "--checker", "--unknown",
-                                    "--states", "--states-file", "--random", "--escape-depth", "--range", "--preferred-margin",
-                                    "--preferred-fraction", "--group", "--seed", nullptr};
+const char* const kPlanOptions[] = {"--urdf",
+                                    "--spheres",
+                                    "--srdf",
+                                    "--robot-id",
+                                    "--free-sphere",
+                                    "--bounds",
+                                    "--start",
+                                    "--goal",
+                                    "--planner",
+                                    "--time",
+                                    "--checker",
+                                    "--unknown",
+                                    "--states",
+                                    "--states-file",
+                                    "--random",
+                                    "--escape-depth",
+                                    "--range",
+                                    "--preferred-margin",
+                                    "--preferred-fraction",
+                                    "--group",
+                                    "--seed",
+                                    nullptr};
 
 int PlanCommand(client::Client& client, std::map<std::string, std::string>& opts) {
   v1::LoadRobotReply robot;
@@ -275,12 +301,14 @@ int PlanCommand(client::Client& client, std::map<std::string, std::string>& opts
     if (!ParseNumbers(opts["--time"], ',', &t) || t.size() != 1) return Fail("--time takes seconds");
     request.set_allowed_planning_time_s(t[0]);
   }
-  if (int rc = Options(opts, opts.count("--checker") ? opts["--checker"] : "esdf", request.mutable_options()); rc != 0) {
+  if (int rc = Options(opts, opts.count("--checker") ? opts["--checker"] : "esdf", request.mutable_options());
+      rc != 0) {
     return rc;
   }
   if (opts.count("--range")) {
     std::vector<double> range;
-    if (!ParseNumbers(opts["--range"], ',', &range) || range.size() != 1) return Fail("--range takes a joint-space length");
+    if (!ParseNumbers(opts["--range"], ',', &range) || range.size() != 1)
+      return Fail("--range takes a joint-space length");
     request.set_planner_range(range[0]);
   }
   if (opts.count("--no-escape-endpoints")) request.set_escape_endpoints(false);  // absent: the service's default, on
@@ -293,7 +321,8 @@ int PlanCommand(client::Client& client, std::map<std::string, std::string>& opts
     if (!opts.count(name)) continue;
     std::vector<double> v;
     if (!ParseNumbers(opts[name], ',', &v) || v.size() != 1) return Fail(std::string(name) + " takes one number");
-    name == std::string("--preferred-margin") ? request.set_preferred_margin_m(v[0]) : request.set_preferred_fraction(v[0]);
+    name == std::string("--preferred-margin") ? request.set_preferred_margin_m(v[0])
+                                              : request.set_preferred_fraction(v[0]);
   }
   v1::MotionPlanResponse response;
   grpc::Status s = client.Plan(request, &response);
@@ -304,10 +333,11 @@ int PlanCommand(client::Client& client, std::map<std::string, std::string>& opts
               response.message().c_str());
   for (const v1::StageTiming& t : response.stages()) std::printf("  %-9s %8.1f ms\n", t.stage().c_str(), t.ms());
   if (response.error_code() != v1::PLAN_ERROR_CODE_SUCCESS) return 3;
-  std::printf("  %u waypoints, path length %.3f, min clearance %.3f m (margin %.4g m), %llu state checks, duration %.2f s\n",
-              response.trajectory().num_waypoints(), response.path_length(), response.min_clearance_m(), response.margin_m(),
-              static_cast<unsigned long long>(response.state_checks()),
-              client::UnpackDoubles(response.trajectory().times_from_start_s_f64()).back());
+  std::printf(
+      "  %u waypoints, path length %.3f, min clearance %.3f m (margin %.4g m), %llu state checks, duration %.2f s\n",
+      response.trajectory().num_waypoints(), response.path_length(), response.min_clearance_m(), response.margin_m(),
+      static_cast<unsigned long long>(response.state_checks()),
+      client::UnpackDoubles(response.trajectory().times_from_start_s_f64()).back());
   if (response.start_escape_waypoints() + response.goal_escape_waypoints() > 0) {
     std::printf("  escapes: %u waypoints leave the start, %u reach the goal\n", response.start_escape_waypoints(),
                 response.goal_escape_waypoints());
@@ -338,7 +368,8 @@ int CheckCommand(client::Client& client, std::map<std::string, std::string>& opt
     v1::CheckTrajectoryRequest request;
     request.set_robot_id(robot.robot_id());
     *request.mutable_waypoints_f64() = client::PackDoubles(states);
-    if (int rc = Options(opts, opts.count("--checker") ? opts["--checker"] : "esdf", request.mutable_options()); rc != 0) {
+    if (int rc = Options(opts, opts.count("--checker") ? opts["--checker"] : "esdf", request.mutable_options());
+        rc != 0) {
       return rc;
     }
     v1::CheckTrajectoryReply reply;
@@ -380,13 +411,13 @@ int CheckCommand(client::Client& client, std::map<std::string, std::string>& opt
     }
     size_t agree = 0;
     for (size_t i = 0; i < count; ++i) agree += esdf.valid()[i] == occupancy.valid()[i];
-    std::printf("%zu states of %s (map version %llu), fastest of 3 calls: esdf %.1f ms (%.0f states/s, %u valid), "
-                "occupancy %.1f ms (%.0f states/s, %u valid): esdf %.1fx faster, agreement %.1f %%; first calls "
-                "(with the map's query copy built): esdf %.1f ms, occupancy %.1f ms\n",
-                count, robot.robot_id().c_str(), static_cast<unsigned long long>(esdf.map_version()), esdf_ms,
-                count / (esdf_ms / 1000.0), esdf.valid_count(), occupancy_ms, count / (occupancy_ms / 1000.0),
-                occupancy.valid_count(), occupancy_ms / esdf_ms, 100.0 * agree / count, esdf_first_ms,
-                occupancy_first_ms);
+    std::printf(
+        "%zu states of %s (map version %llu), fastest of 3 calls: esdf %.1f ms (%.0f states/s, %u valid), "
+        "occupancy %.1f ms (%.0f states/s, %u valid): esdf %.1fx faster, agreement %.1f %%; first calls "
+        "(with the map's query copy built): esdf %.1f ms, occupancy %.1f ms\n",
+        count, robot.robot_id().c_str(), static_cast<unsigned long long>(esdf.map_version()), esdf_ms,
+        count / (esdf_ms / 1000.0), esdf.valid_count(), occupancy_ms, count / (occupancy_ms / 1000.0),
+        occupancy.valid_count(), occupancy_ms / esdf_ms, 100.0 * agree / count, esdf_first_ms, occupancy_first_ms);
     return 0;
   }
   v1::CheckStatesReply reply;
@@ -395,7 +426,8 @@ int CheckCommand(client::Client& client, std::map<std::string, std::string>& opt
   const std::vector<float> clearance = client::UnpackFloats(reply.min_clearances_f32());
   if (count <= 50) {
     for (size_t i = 0; i < count; ++i) {
-      std::printf("state %zu: %-14s clearance %.4f m\n", i, VerdictName(reply.verdicts(static_cast<int>(i))), clearance[i]);
+      std::printf("state %zu: %-14s clearance %.4f m\n", i, VerdictName(reply.verdicts(static_cast<int>(i))),
+                  clearance[i]);
     }
   }
   std::printf("%u of %zu states valid (map version %llu), %.1f ms\n", reply.valid_count(), count,

@@ -67,7 +67,7 @@ SliceImage RenderSlice(const std::vector<float>& distances_m, const std::vector<
                        int height, float range_m) {
   const int scale = std::max(1, std::min(8, 512 / std::max(width, height)));
   const int map_w = width * scale, map_h = height * scale;
-  const int text = 2;                       // font scale of the legend
+  const int text = 2;  // font scale of the legend
   const int bar_h = 16, legend_h = bar_h + 5 * text + 16;
   SliceImage img;
   img.width = std::max(map_w, 360);

@@ -115,11 +115,16 @@ void Append(const T& value, std::string* out) {
 
 const char* ObstacleType(v1::PrimitiveType type) {
   switch (type) {
-    case v1::PRIMITIVE_TYPE_BOX: return "box";
-    case v1::PRIMITIVE_TYPE_SPHERE: return "sphere";
-    case v1::PRIMITIVE_TYPE_CYLINDER: return "cylinder";
-    case v1::PRIMITIVE_TYPE_PLANE: return "plane";
-    default: return "unknown";
+    case v1::PRIMITIVE_TYPE_BOX:
+      return "box";
+    case v1::PRIMITIVE_TYPE_SPHERE:
+      return "sphere";
+    case v1::PRIMITIVE_TYPE_CYLINDER:
+      return "cylinder";
+    case v1::PRIMITIVE_TYPE_PLANE:
+      return "plane";
+    default:
+      return "unknown";
   }
 }
 
@@ -148,8 +153,9 @@ HttpReply ViewHandler::Get(const std::string& target) {
 HttpReply ViewHandler::File(const std::string& path, const char* content_type) {
   std::ifstream in(path, std::ios::binary);
   if (!in) {
-    return Error(404, path + " is missing: install Debian's libjs-three (apt install libjs-three) or pass "
-                             "--three-dir DIR");
+    return Error(404, path +
+                          " is missing: install Debian's libjs-three (apt install libjs-three) or pass "
+                          "--three-dir DIR");
   }
   std::ostringstream body;
   body << in.rdbuf();
@@ -239,7 +245,8 @@ HttpReply ViewHandler::Slice(const std::string& query) {
   v1::GetEsdfSliceRequest request;
   double z = options_.slice_z_m;
   std::string value;
-  if (QueryValue(query, "z", &value) && !ParseDouble(value, &z)) return Error(400, "z must be a number, got '" + value + "'");
+  if (QueryValue(query, "z", &value) && !ParseDouble(value, &z))
+    return Error(400, "z must be a number, got '" + value + "'");
   request.set_z_m(z);
   v1::EsdfSlice slice;
   const grpc::Status s = client_->GetEsdfSlice(request, &slice);
@@ -355,13 +362,20 @@ int BoundPort(int fd) {
 
 const char* Reason(int status) {
   switch (status) {
-    case 200: return "OK";
-    case 400: return "Bad Request";
-    case 404: return "Not Found";
-    case 405: return "Method Not Allowed";
-    case 413: return "Request Header Fields Too Large";
-    case 502: return "Bad Gateway";
-    default: return "Error";
+    case 200:
+      return "OK";
+    case 400:
+      return "Bad Request";
+    case 404:
+      return "Not Found";
+    case 405:
+      return "Method Not Allowed";
+    case 413:
+      return "Request Header Fields Too Large";
+    case 502:
+      return "Bad Gateway";
+    default:
+      return "Error";
   }
 }
 
@@ -409,9 +423,9 @@ void ServeConnection(int fd, ViewHandler* handler, const ViewOptions& options) {
       reply = Error(502, std::string("unexpected error: ") + e.what());
     }
   }
-  SendAll(fd, "HTTP/1.1 " + std::to_string(reply.status) + " " + Reason(reply.status) +
-                  "\r\nContent-Type: " + reply.content_type + "\r\nContent-Length: " +
-                  std::to_string(reply.body.size()) + "\r\nCache-Control: no-store\r\nConnection: close\r\n\r\n");
+  SendAll(fd, "HTTP/1.1 " + std::to_string(reply.status) + " " + Reason(reply.status) + "\r\nContent-Type: " +
+                  reply.content_type + "\r\nContent-Length: " + std::to_string(reply.body.size()) +
+                  "\r\nCache-Control: no-store\r\nConnection: close\r\n\r\n");
   SendAll(fd, reply.body);
 }
 

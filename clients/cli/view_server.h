@@ -18,13 +18,13 @@
 namespace clearance::cli {
 
 struct ViewOptions {
-  std::string listen{"127.0.0.1:8090"};              // host:port; port 0 = any free port
+  std::string listen{"127.0.0.1:8090"};                  // host:port; port 0 = any free port
   std::string three_dir{"/usr/share/javascript/three"};  // three.min.js, examples/js/controls/OrbitControls.js
-  double slice_z_m{1.0};                             // the slice height the page starts with
-  std::string robot_id;                              // optional: show this robot's spheres at `state`
-  std::vector<double> state;                         // the robot's joint values (its joint order)
-  int max_request_bytes{16384};                      // a request's line and headers
-  double io_timeout_s{5.0};                          // a client that sends or reads slower is dropped
+  double slice_z_m{1.0};                                 // the slice height the page starts with
+  std::string robot_id;                                  // optional: show this robot's spheres at `state`
+  std::vector<double> state;                             // the robot's joint values (its joint order)
+  int max_request_bytes{16384};                          // a request's line and headers
+  double io_timeout_s{5.0};                              // a client that sends or reads slower is dropped
 };
 
 /// One HTTP request's answer.

@@ -84,7 +84,8 @@ CompactEsdfField::CompactEsdfField(const EsdfLayer& layer, float max_distance_m)
           const int c = (x == kVoxelsPerSide) | ((y == kVoxelsPerSide) << 1) | ((z == kVoxelsPerSide) << 2);
           float value = unknown;
           if (blocks[c] != nullptr) {
-            const EsdfVoxel& v = blocks[c]->at({x & (kVoxelsPerSide - 1), y & (kVoxelsPerSide - 1), z & (kVoxelsPerSide - 1)});
+            const EsdfVoxel& v =
+                blocks[c]->at({x & (kVoxelsPerSide - 1), y & (kVoxelsPerSide - 1), z & (kVoxelsPerSide - 1)});
             if (v.observed()) value = v.distance_m;
           }
           brick[x + kSide * (y + kSide * z)] = value;
@@ -138,7 +139,8 @@ CompactEsdfField::CompactEsdfField(const EsdfLayer& layer, float max_distance_m)
       for (int rz = 0; rz < r; ++rz) {
         for (int ry = 0; ry < r; ++ry) {
           for (int rx = 0; rx < r; ++rx) {
-            const size_t x = size_t(b.x - lo.x) * r + rx, y = size_t(b.y - lo.y) * r + ry, z = size_t(b.z - lo.z) * r + rz;
+            const size_t x = size_t(b.x - lo.x) * r + rx, y = size_t(b.y - lo.y) * r + ry,
+                         z = size_t(b.z - lo.z) * r + rz;
             region_grid_[x + region_dims_[0] * (y + region_dims_[1] * z)] =
                 bounds_[n * kRegionsPerBrick + rx + r * (ry + r * rz)];
           }
@@ -197,7 +199,8 @@ void CompactEsdfField::LowerBounds(const Vec4f* spheres, size_t m, float* lower)
       const __m256 z = _mm256_shuffle_ps(ab_hi, cd_hi, 0x44), radius = _mm256_shuffle_ps(ab_hi, cd_hi, 0xEE);
       __m256i inside = minus_one;
       const __m256i rx = region(x, ox, nx, &inside), ry = region(y, oy, ny, &inside), rz = region(z, oz, nz, &inside);
-      const __m256i index = _mm256_add_epi32(rx, _mm256_mullo_epi32(nx, _mm256_add_epi32(ry, _mm256_mullo_epi32(ny, rz))));
+      const __m256i index =
+          _mm256_add_epi32(rx, _mm256_mullo_epi32(nx, _mm256_add_epi32(ry, _mm256_mullo_epi32(ny, rz))));
       const __m256 bound = _mm256_mask_i32gather_ps(nan, grid, index, _mm256_castsi256_ps(inside), 4);
       _mm256_storeu_ps(lower + k, _mm256_permutevar8x32_ps(_mm256_sub_ps(bound, radius), unshuffle));
     }
@@ -293,7 +296,7 @@ void CompactEsdfField::SampleDistances(Span<const Vec3f> points_W, Interpolation
 }
 
 DistanceSample CompactEsdfField::Exact(int32_t brick, const Vec3f& p_W, const Vec3f& u, const GlobalVoxelIndex& g0,
-                                      Interpolation interpolation) const {
+                                       Interpolation interpolation) const {
   if (interpolation == Interpolation::kNearest) return NearestDistance(p_W);
   // Without a brick the cell has no corners; a nearest read may still find its voxel in the next block.
   if (brick < 0) return DistanceSample{};

@@ -23,10 +23,10 @@ constexpr int kEdgeReach = kOfferReach;
 
 // Scratch of one worker for one line of the transform.
 struct LineScratch {
-  std::vector<int64_t> f;      // squared distance so far, per cell of the line
-  std::vector<int32_t> site;   // site achieving it
-  std::vector<int32_t> v;      // envelope: cells whose parabolas form it
-  std::vector<double> z;       // envelope: boundaries between them
+  std::vector<int64_t> f;     // squared distance so far, per cell of the line
+  std::vector<int32_t> site;  // site achieving it
+  std::vector<int32_t> v;     // envelope: cells whose parabolas form it
+  std::vector<double> z;      // envelope: boundaries between them
   std::vector<int64_t> f_out;
   std::vector<int32_t> site_out;
 
@@ -304,7 +304,8 @@ class BatchEsdfUpdater final : public FullRecomputeEsdfUpdater {
       const BlockIndex b0 = BlockFromGlobalVoxel(lo);
       EsdfBlock* blocks[2][2][2];
       for (int k = 0; k < 8; ++k) {
-        blocks[k >> 2][(k >> 1) & 1][k & 1] = esdf->GetMutableBlock({b0.x + (k & 1), b0.y + ((k >> 1) & 1), b0.z + (k >> 2)});
+        blocks[k >> 2][(k >> 1) & 1][k & 1] =
+            esdf->GetMutableBlock({b0.x + (k & 1), b0.y + ((k >> 1) & 1), b0.z + (k >> 2)});
       }
       for (int dz = -kEdgeReach; dz <= kEdgeReach; ++dz) {
         for (int dy = -kEdgeReach; dy <= kEdgeReach; ++dy) {
@@ -336,8 +337,8 @@ class BatchEsdfUpdater final : public FullRecomputeEsdfUpdater {
   GlobalVoxelIndex origin_;
   int dims_[3] = {0, 0, 0};
   std::vector<SurfaceSite> sites_;
-  std::vector<int64_t> f_;       // squared distance (voxels²) to the nearest site, per dense voxel
-  std::vector<int32_t> site_;    // that site, an index into sites_
+  std::vector<int64_t> f_;     // squared distance (voxels²) to the nearest site, per dense voxel
+  std::vector<int32_t> site_;  // that site, an index into sites_
   std::vector<LineScratch> scratch_;
 };
 

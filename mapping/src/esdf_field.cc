@@ -8,7 +8,7 @@
 namespace clearance {
 
 namespace {
-constexpr size_t kMaxDenseFactor = 16;           // dense index at most this many slots per block
+constexpr size_t kMaxDenseFactor = 16;              // dense index at most this many slots per block
 constexpr size_t kMaxDenseSlots = size_t{1} << 24;  // and never more than 128 MiB of pointers
 }  // namespace
 
@@ -31,8 +31,8 @@ EsdfField::EsdfField(std::shared_ptr<const EsdfLayer> layer, float max_distance_
   dense_dims_[2] = hi.z - lo.z + 1;
   dense_.assign(slots, nullptr);
   layer_->ForEachBlock([&](const BlockIndex& b, const EsdfBlock& block) {
-    dense_[size_t(b.x - lo.x) + size_t(dense_dims_[0]) * (size_t(b.y - lo.y) + size_t(dense_dims_[1]) * size_t(b.z - lo.z))] =
-        &block;
+    dense_[size_t(b.x - lo.x) +
+           size_t(dense_dims_[0]) * (size_t(b.y - lo.y) + size_t(dense_dims_[1]) * size_t(b.z - lo.z))] = &block;
   });
 }
 
@@ -75,7 +75,8 @@ void EsdfField::SampleBatch(Span<const Vec3f> points_W, Interpolation interpolat
   }
 }
 
-void EsdfField::SampleDistances(Span<const Vec3f> points_W, Interpolation interpolation, Span<DistanceSample> out) const {
+void EsdfField::SampleDistances(Span<const Vec3f> points_W, Interpolation interpolation,
+                                Span<DistanceSample> out) const {
   const size_t n = std::min(points_W.size(), out.size());
   if (interpolation == Interpolation::kNearest) {
     for (size_t i = 0; i < n; ++i) out[i] = NearestDistance(points_W[i]);

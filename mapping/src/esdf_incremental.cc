@@ -34,14 +34,16 @@ namespace clearance::internal {
 namespace {
 
 // The 26 neighbour offsets (x fastest).
-constexpr int kNeighbour[26][3] = {{-1, -1, -1}, {0, -1, -1}, {1, -1, -1}, {-1, 0, -1}, {0, 0, -1}, {1, 0, -1}, {-1, 1, -1},
-                                   {0, 1, -1},   {1, 1, -1},  {-1, -1, 0}, {0, -1, 0},  {1, -1, 0}, {-1, 0, 0},  {1, 0, 0},
-                                   {-1, 1, 0},   {0, 1, 0},   {1, 1, 0},   {-1, -1, 1}, {0, -1, 1}, {1, -1, 1},  {-1, 0, 1},
-                                   {0, 0, 1},    {1, 0, 1},   {-1, 1, 1},  {0, 1, 1},   {1, 1, 1}};
+constexpr int kNeighbour[26][3] = {
+    {-1, -1, -1}, {0, -1, -1}, {1, -1, -1}, {-1, 0, -1}, {0, 0, -1}, {1, 0, -1}, {-1, 1, -1}, {0, 1, -1}, {1, 1, -1},
+    {-1, -1, 0},  {0, -1, 0},  {1, -1, 0},  {-1, 0, 0},  {1, 0, 0},  {-1, 1, 0}, {0, 1, 0},   {1, 1, 0},  {-1, -1, 1},
+    {0, -1, 1},   {1, -1, 1},  {-1, 0, 1},  {0, 0, 1},   {1, 0, 1},  {-1, 1, 1}, {0, 1, 1},   {1, 1, 1}};
 
 constexpr int kNeighbourSquared[26] = {3, 2, 3, 2, 1, 2, 3, 2, 3, 2, 1, 2, 1, 1, 2, 1, 2, 3, 2, 3, 2, 1, 2, 3, 2, 3};
 // ... and their linear offsets within a block.
-constexpr int kNeighbourStride(int d) { return kNeighbour[d][0] + kVoxelsPerSide * (kNeighbour[d][1] + kVoxelsPerSide * kNeighbour[d][2]); }
+constexpr int kNeighbourStride(int d) {
+  return kNeighbour[d][0] + kVoxelsPerSide * (kNeighbour[d][1] + kVoxelsPerSide * kNeighbour[d][2]);
+}
 
 int64_t SquaredNorm(int x, int y, int z) { return int64_t{x} * x + int64_t{y} * y + int64_t{z} * z; }
 
@@ -83,7 +85,8 @@ class Neighbourhood {
  public:
   template <typename Fetch>
   Neighbourhood(const BlockIndex& center, Fetch&& fetch) {
-    for (int i = 0; i < 27; ++i) blocks_[i] = fetch(BlockIndex{center.x + i % 3 - 1, center.y + (i / 3) % 3 - 1, center.z + i / 9 - 1});
+    for (int i = 0; i < 27; ++i)
+      blocks_[i] = fetch(BlockIndex{center.x + i % 3 - 1, center.y + (i / 3) % 3 - 1, center.z + i / 9 - 1});
   }
   auto* At(int x, int y, int z) const {
     const int bx = (x + kVoxelsPerSide) >> kVoxelsPerSideLog2, by = (y + kVoxelsPerSide) >> kVoxelsPerSideLog2,
@@ -317,8 +320,8 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
   // make one a site (a crossing needs a 6-neighbour of the other sign, a frontier an unobserved
   // one, an edge point crossings; a shell voxel that is a site for its neighbours outside is no
   // longer quiet), and nothing changes. Returns in the neighbourhood may make thin sites.
-  bool Quiet(const BlockIndex& b, const Neighbourhood<const TsdfBlock>& tsdf, const Neighbourhood<const EsdfBlock>& esdf,
-             bool thin) const {
+  bool Quiet(const BlockIndex& b, const Neighbourhood<const TsdfBlock>& tsdf,
+             const Neighbourhood<const EsdfBlock>& esdf, bool thin) const {
     const float min_weight = config_.min_weight;
     for (int z = -1; z <= kVoxelsPerSide; ++z) {
       for (int y = -1; y <= kVoxelsPerSide; ++y) {
@@ -364,14 +367,15 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
           const GlobalVoxelIndex g{base.x + x, base.y + y, base.z + z};
           const TsdfVoxel* t = tsdf.At(x, y, z);
           const bool observed = t != nullptr && t->weight >= min_weight;
-          const bool in_block = x >= 0 && y >= 0 && z >= 0 && x < kVoxelsPerSide && y < kVoxelsPerSide && z < kVoxelsPerSide;
+          const bool in_block =
+              x >= 0 && y >= 0 && z >= 0 && x < kVoxelsPerSide && y < kVoxelsPerSide && z < kVoxelsPerSide;
           if (in_block && observed != e->observed()) {
             WriteVoxel(g)->flags ^= esdf_flags::kObserved;
           }
           Crossing c;
-          bool now = observed && NearestCrossing(t, min_weight, voxel_, rule, [&](int dx, int dy, int dz) {
-            return tsdf.At(x + dx, y + dy, z + dz);
-          }, &c);
+          bool now = observed && NearestCrossing(
+                                     t, min_weight, voxel_, rule,
+                                     [&](int dx, int dy, int dz) { return tsdf.At(x + dx, y + dy, z + dz); }, &c);
           // A thin site needs returns in its voxel: the block's are looked up first (most blocks
           // hold none), the neighbourhood's TSDF only then.
           if (!now && thin && BlockHasReturns(g) &&
@@ -386,8 +390,8 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
           EsdfVoxel updated = *e;
           updated.flags |= esdf_flags::kSite | esdf_flags::kHasSite;
           for (int a = 0; a < 3; ++a) updated.set_crossing_vox(a, c.offset_vox[a]);
-          const bool moved = updated.site_offset[0] != e->site_offset[0] || updated.site_offset[1] != e->site_offset[1] ||
-                             updated.site_offset[2] != e->site_offset[2];
+          const bool moved = updated.site_offset[0] != e->site_offset[0] ||
+                             updated.site_offset[1] != e->site_offset[1] || updated.site_offset[2] != e->site_offset[2];
           if (config_.edge_sites && (!e->is_site() || moved) && (EdgePoint(*e) || EdgePoint(updated))) MarkReach(g, g);
           if (!e->is_site()) {
             ++sites_;
@@ -580,8 +584,9 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
       const int dot = dx * ax + dy * ay + dz * az;
       if (dot < 0) continue;
       const int x = local.x + dx, y = local.y + dy, z = local.z + dz;
-      const EsdfVoxel* block = blocks[((x + kVoxelsPerSide) >> kVoxelsPerSideLog2) + 3 * ((y + kVoxelsPerSide) >> kVoxelsPerSideLog2) +
-                                      9 * ((z + kVoxelsPerSide) >> kVoxelsPerSideLog2)];
+      const EsdfVoxel* block =
+          blocks[((x + kVoxelsPerSide) >> kVoxelsPerSideLog2) + 3 * ((y + kVoxelsPerSide) >> kVoxelsPerSideLog2) +
+                 9 * ((z + kVoxelsPerSide) >> kVoxelsPerSideLog2)];
       if (block == nullptr) continue;
       const int vi = (x & kLast) + kVoxelsPerSide * ((y & kLast) + kVoxelsPerSide * (z & kLast));
       offer(d, block + vi, nullptr, vi, dot);
@@ -613,7 +618,8 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
           points_x_[k] = points_y_[k] = points_z_[k] = kNoPoint;
           const EsdfVoxel* e = esdf.At(x, y, z);
           if (e == nullptr || !e->has_site()) continue;
-          const int sx = x + e->nearest_site_offset(0), sy = y + e->nearest_site_offset(1), sz = z + e->nearest_site_offset(2);
+          const int sx = x + e->nearest_site_offset(0), sy = y + e->nearest_site_offset(1),
+                    sz = z + e->nearest_site_offset(2);
           const EsdfVoxel* site = nullptr;
           if (sx >= -kVoxelsPerSide && sy >= -kVoxelsPerSide && sz >= -kVoxelsPerSide && sx < 2 * kVoxelsPerSide &&
               sy < 2 * kVoxelsPerSide && sz < 2 * kVoxelsPerSide) {
@@ -645,7 +651,8 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
         Row row = Row{} + std::numeric_limits<float>::infinity();
         for (int d = 0; d < 27; ++d) {
           const int from = (d % 3) + kSide * ((y + (d / 3) % 3) + kSide * (z + d / 9));
-          const Row dx = load(&points_x_[from]) - xs, dy = load(&points_y_[from]) - fy, dz = load(&points_z_[from]) - fz;
+          const Row dx = load(&points_x_[from]) - xs, dy = load(&points_y_[from]) - fy,
+                    dz = load(&points_z_[from]) - fz;
           const Row squared = dx * dx + dy * dy + dz * dz;
           row = squared < row ? squared : row;
         }
@@ -719,7 +726,11 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
     const GlobalVoxelIndex base = GlobalVoxelFromBlockAndVoxel(r, {0, 0, 0});
     const Vec3f origin = VoxelCenter(base, voxel_);
     returns_->ForEachVoxelInBlock(r, [&](const GlobalVoxelIndex& g, const SurfaceReturns::Points& kept) {
-      Offer o{static_cast<int8_t>(g.x - base.x), static_cast<int8_t>(g.y - base.y), static_cast<int8_t>(g.z - base.z), 0, {}};
+      Offer o{static_cast<int8_t>(g.x - base.x),
+              static_cast<int8_t>(g.y - base.y),
+              static_cast<int8_t>(g.z - base.z),
+              0,
+              {}};
       o.count = static_cast<uint8_t>(SurfaceReturns::Distinct(kept, o.points));
       for (int j = 0; j < o.count; ++j) o.points[j] = (o.points[j] - origin) / voxel_;
       list.push_back(o);
@@ -732,11 +743,13 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
     const float max_d = config_.max_distance_m;
     constexpr int R = kOfferReach;
     for (int n = 0; n < 27; ++n) {
-      const int ox = (n % 3 - 1) * kVoxelsPerSide, oy = ((n / 3) % 3 - 1) * kVoxelsPerSide, oz = (n / 9 - 1) * kVoxelsPerSide;
+      const int ox = (n % 3 - 1) * kVoxelsPerSide, oy = ((n / 3) % 3 - 1) * kVoxelsPerSide,
+                oz = (n / 9 - 1) * kVoxelsPerSide;
       const BlockIndex e{b.x + n % 3 - 1, b.y + (n / 3) % 3 - 1, b.z + n / 9 - 1};
       for (const Offer& o : EdgePoints(e)) {
         const int x = o.x + ox, y = o.y + oy, z = o.z + oz;  // relative to b
-        if (x < -R || y < -R || z < -R || x >= kVoxelsPerSide + R || y >= kVoxelsPerSide + R || z >= kVoxelsPerSide + R) {
+        if (x < -R || y < -R || z < -R || x >= kVoxelsPerSide + R || y >= kVoxelsPerSide + R ||
+            z >= kVoxelsPerSide + R) {
           continue;
         }
         const Vec3f point = o.points[0] + Vec3f(static_cast<float>(ox), static_cast<float>(oy), static_cast<float>(oz));
@@ -744,8 +757,10 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
           for (int vy = std::max(0, y - R); vy <= std::min(kVoxelsPerSide - 1, y + R); ++vy) {
             for (int vx = std::max(0, x - R); vx <= std::min(kVoxelsPerSide - 1, x + R); ++vx) {
               float& d = (*value)[vx + kVoxelsPerSide * (vy + kVoxelsPerSide * vz)];
-              const float dist =
-                  std::min(max_d, (Vec3f(static_cast<float>(vx), static_cast<float>(vy), static_cast<float>(vz)) - point).norm() * voxel_);
+              const float dist = std::min(
+                  max_d,
+                  (Vec3f(static_cast<float>(vx), static_cast<float>(vy), static_cast<float>(vz)) - point).norm() *
+                      voxel_);
               if (dist < std::abs(d)) d = std::signbit(d) ? -dist : dist;
             }
           }
@@ -762,11 +777,13 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
     for (int n = 0; n < 27; ++n) {
       const BlockIndex r{b.x + n % 3 - 1, b.y + (n / 3) % 3 - 1, b.z + n / 9 - 1};
       if (!returns_->HasBlock(r)) continue;
-      const int ox = (n % 3 - 1) * kVoxelsPerSide, oy = ((n / 3) % 3 - 1) * kVoxelsPerSide, oz = (n / 9 - 1) * kVoxelsPerSide;
+      const int ox = (n % 3 - 1) * kVoxelsPerSide, oy = ((n / 3) % 3 - 1) * kVoxelsPerSide,
+                oz = (n / 9 - 1) * kVoxelsPerSide;
       const Vec3f shift(static_cast<float>(ox), static_cast<float>(oy), static_cast<float>(oz));
       for (const Offer& o : ReturnPoints(r)) {
         const int x = o.x + ox, y = o.y + oy, z = o.z + oz;  // relative to b
-        if (x < -R || y < -R || z < -R || x >= kVoxelsPerSide + R || y >= kVoxelsPerSide + R || z >= kVoxelsPerSide + R) {
+        if (x < -R || y < -R || z < -R || x >= kVoxelsPerSide + R || y >= kVoxelsPerSide + R ||
+            z >= kVoxelsPerSide + R) {
           continue;
         }
         for (int vz = std::max(0, z - R); vz <= std::min(kVoxelsPerSide - 1, z + R); ++vz) {
@@ -796,18 +813,18 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
   size_t sites_{0};  // current site count
   BucketQueue raise_;
   BucketQueue lower_;
-  BlockSet dirty_;  // blocks whose voxels changed site, crossing or observed state
-  BlockSet offer_blocks_;  // blocks whose offers may have changed
-  BlockSet returns_changed_;  // blocks whose returns changed since the last update
-  BlockSet refreshing_;       // blocks whose voxels this update refreshes
+  BlockSet dirty_;                 // blocks whose voxels changed site, crossing or observed state
+  BlockSet offer_blocks_;          // blocks whose offers may have changed
+  BlockSet returns_changed_;       // blocks whose returns changed since the last update
+  BlockSet refreshing_;            // blocks whose voxels this update refreshes
   size_t lowered_{0}, raised_{0};  // this update's wavefront steps
   absl::flat_hash_map<BlockIndex, std::array<uint64_t, kVoxelsPerBlock / 64>, IndexHash> lowered_bits_;
-  BlockIndex bits_block_{INT32_MIN, INT32_MIN, INT32_MIN};  // LoweredBits' last block ...
-  uint64_t* bits_{nullptr};                                 // ... and its bits (null: none)
+  BlockIndex bits_block_{INT32_MIN, INT32_MIN, INT32_MIN};                       // LoweredBits' last block ...
+  uint64_t* bits_{nullptr};                                                      // ... and its bits (null: none)
   absl::flat_hash_map<BlockIndex, std::vector<Offer>, IndexHash> edge_cache_;    // EdgePoints, this update
   absl::flat_hash_map<BlockIndex, std::vector<Offer>, IndexHash> return_cache_;  // ReturnPoints, this update
-  BlockIndex thin_block_{INT32_MIN, INT32_MIN, INT32_MIN};  // ThinSite's last block ...
-  bool thin_block_has_returns_{false};                      // ... and whether it holds returns
+  BlockIndex thin_block_{INT32_MIN, INT32_MIN, INT32_MIN};                       // ThinSite's last block ...
+  bool thin_block_has_returns_{false};                                           // ... and whether it holds returns
   static constexpr int kShellVoxels = (kVoxelsPerSide + 2) * (kVoxelsPerSide + 2) * (kVoxelsPerSide + 2);
   std::array<float, kShellVoxels> points_x_, points_y_, points_z_;  // WriteDistances
   std::array<CacheEntry, kCacheSize> cache_{};

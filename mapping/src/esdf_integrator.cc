@@ -17,9 +17,12 @@ Expected<EsdfUpdaterType> ParseEsdfUpdaterType(std::string_view name) {
 
 std::string_view EsdfUpdaterTypeName(EsdfUpdaterType type) {
   switch (type) {
-    case EsdfUpdaterType::kIncremental: return "incremental";
-    case EsdfUpdaterType::kBatch: return "batch";
-    case EsdfUpdaterType::kQuasi: return "quasi";
+    case EsdfUpdaterType::kIncremental:
+      return "incremental";
+    case EsdfUpdaterType::kBatch:
+      return "batch";
+    case EsdfUpdaterType::kQuasi:
+      return "quasi";
   }
   return "unknown";
 }
@@ -50,11 +53,15 @@ Status EsdfConfig::ValidateFor(EsdfUpdaterType type) const {
   return Status::Ok();
 }
 
-bool FindSurfaceSite(const TsdfLayer& tsdf, const GlobalVoxelIndex& g, float min_weight, Vec3f* point_W, SiteRule rule) {
+bool FindSurfaceSite(const TsdfLayer& tsdf, const GlobalVoxelIndex& g, float min_weight, Vec3f* point_W,
+                     SiteRule rule) {
   internal::Crossing c;
-  const bool site = internal::NearestCrossing(tsdf.GetVoxel(g), min_weight, tsdf.voxel_size_m(), rule, [&](int dx, int dy, int dz) {
-    return tsdf.GetVoxel({g.x + dx, g.y + dy, g.z + dz});
-  }, &c);
+  const bool site = internal::NearestCrossing(
+      tsdf.GetVoxel(g), min_weight, tsdf.voxel_size_m(), rule,
+      [&](int dx, int dy, int dz) {
+        return tsdf.GetVoxel({g.x + dx, g.y + dy, g.z + dz});
+      },
+      &c);
   if (!site) return false;
   if (point_W != nullptr) *point_W = VoxelCenter(g, tsdf.voxel_size_m()) + c.offset_vox * tsdf.voxel_size_m();
   return true;
@@ -114,8 +121,10 @@ Expected<std::unique_ptr<EsdfUpdater>> EsdfUpdater::Create(EsdfUpdaterType type,
   switch (type) {
     case EsdfUpdaterType::kIncremental:
       return std::unique_ptr<EsdfUpdater>(internal::MakeIncrementalEsdfUpdater(config));
-    case EsdfUpdaterType::kBatch: return std::unique_ptr<EsdfUpdater>(internal::MakeBatchEsdfUpdater(config));
-    case EsdfUpdaterType::kQuasi: return std::unique_ptr<EsdfUpdater>(internal::MakeQuasiEsdfUpdater(config));
+    case EsdfUpdaterType::kBatch:
+      return std::unique_ptr<EsdfUpdater>(internal::MakeBatchEsdfUpdater(config));
+    case EsdfUpdaterType::kQuasi:
+      return std::unique_ptr<EsdfUpdater>(internal::MakeQuasiEsdfUpdater(config));
   }
   return InvalidArgument("unknown ESDF updater type");
 }

@@ -25,10 +25,17 @@ void KnownObstacles::Bound(size_t i) {
   const Primitive& p = entries_[i].second;
   float radius = std::numeric_limits<float>::infinity();  // a half-space has no bounding ball
   switch (p.type) {
-    case PrimitiveType::kBox: radius = p.half_extents_m.norm(); break;
-    case PrimitiveType::kSphere: radius = p.radius_m; break;
-    case PrimitiveType::kCylinder: radius = std::hypot(p.radius_m, p.half_height_m); break;
-    case PrimitiveType::kPlane: break;
+    case PrimitiveType::kBox:
+      radius = p.half_extents_m.norm();
+      break;
+    case PrimitiveType::kSphere:
+      radius = p.radius_m;
+      break;
+    case PrimitiveType::kCylinder:
+      radius = std::hypot(p.radius_m, p.half_height_m);
+      break;
+    case PrimitiveType::kPlane:
+      break;
   }
   // A micrometre of slack covers the float rounding of the exact distances.
   balls_[i] << p.T_W_P.translation(), radius + 1e-6f;
@@ -89,7 +96,8 @@ float KnownObstacles::SignedDistanceAbove(const Vec3f& p_W, float threshold) con
   return Nearest(p_W, std::max(threshold, 0.0f), &nearest);
 }
 
-CombinedField::CombinedField(std::shared_ptr<const DistanceField> perceived, std::shared_ptr<const KnownObstacles> obstacles)
+CombinedField::CombinedField(std::shared_ptr<const DistanceField> perceived,
+                             std::shared_ptr<const KnownObstacles> obstacles)
     : perceived_(std::move(perceived)), obstacles_(std::move(obstacles)) {}
 
 bool CombinedField::Combine(float known, DistanceSample* s) {
@@ -114,12 +122,14 @@ DistanceSample CombinedField::Sample(const Vec3f& p_W, Interpolation interpolati
   return s;
 }
 
-void CombinedField::SampleBatch(Span<const Vec3f> points_W, Interpolation interpolation, Span<DistanceSample> out) const {
+void CombinedField::SampleBatch(Span<const Vec3f> points_W, Interpolation interpolation,
+                                Span<DistanceSample> out) const {
   const size_t n = std::min(points_W.size(), out.size());
   for (size_t i = 0; i < n; ++i) out[i] = Sample(points_W[i], interpolation);
 }
 
-void CombinedField::SampleDistances(Span<const Vec3f> points_W, Interpolation interpolation, Span<DistanceSample> out) const {
+void CombinedField::SampleDistances(Span<const Vec3f> points_W, Interpolation interpolation,
+                                    Span<DistanceSample> out) const {
   perceived_->SampleDistances(points_W, interpolation, out);
   if (obstacles_ == nullptr || obstacles_->empty()) return;
   const size_t n = std::min(points_W.size(), out.size());

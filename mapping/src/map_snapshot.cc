@@ -13,8 +13,8 @@ std::shared_ptr<const MapSnapshot> MakeSnapshot(uint64_t version, const TsdfLaye
   snapshot->tsdf = std::make_shared<const TsdfLayer>(tsdf.ShareBlocks());
   snapshot->esdf = std::make_shared<const EsdfLayer>(esdf.ShareBlocks());
   snapshot->obstacles = std::make_shared<const KnownObstacles>(obstacles);
-  snapshot->field = std::make_shared<const CombinedField>(std::make_shared<const EsdfField>(snapshot->esdf, max_distance_m),
-                                                         snapshot->obstacles);
+  snapshot->field = std::make_shared<const CombinedField>(
+      std::make_shared<const EsdfField>(snapshot->esdf, max_distance_m), snapshot->obstacles);
   return snapshot;
 }
 

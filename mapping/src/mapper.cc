@@ -10,8 +10,9 @@ Status MapperConfig::Validate() const {
     return InvalidArgument("map.voxel_size_m must be finite and > 0, got " + std::to_string(voxel_size_m));
   }
   if (point_cloud_integrator == TsdfIntegratorType::kProjective) {
-    return InvalidArgument("map.point_cloud_integrator cannot be projective (point clouds have no image); use merged, "
-                           "simple or fast");
+    return InvalidArgument(
+        "map.point_cloud_integrator cannot be projective (point clouds have no image); use merged, "
+        "simple or fast");
   }
   if (Status s = tsdf.Validate(); !s.ok()) return InvalidArgument("tsdf." + s.message());
   if (Status s = esdf.ValidateFor(esdf_updater); !s.ok()) return InvalidArgument("esdf." + s.message());
@@ -38,7 +39,8 @@ Expected<std::unique_ptr<Mapper>> Mapper::Create(const MapperConfig& config) {
 }
 
 Expected<std::unique_ptr<EsdfUpdater>> Mapper::MakeEsdfUpdater() {
-  CLEARANCE_ASSIGN_OR_RETURN(std::unique_ptr<EsdfUpdater> updater, EsdfUpdater::Create(config_.esdf_updater, config_.esdf));
+  CLEARANCE_ASSIGN_OR_RETURN(std::unique_ptr<EsdfUpdater> updater,
+                             EsdfUpdater::Create(config_.esdf_updater, config_.esdf));
   updater->set_returns(returns_.get());
   return updater;
 }
@@ -61,13 +63,15 @@ void Mapper::Note(const BlockSet& touched, const BlockSet& removed) {
 Expected<IntegrationReport> Mapper::Integrate(const SensorScan& scan) {
   CLEARANCE_RETURN_IF_ERROR(CheckBudget(scan));
   CLEARANCE_ASSIGN_OR_RETURN(IntegrationReport report,
-                             scan.is_depth ? depth_integrator_->IntegrateDepth(scan.depth, scan.camera, scan.T_W_S, tsdf_.get())
-                                           : cloud_integrator_->IntegratePoints(scan.cloud, scan.T_W_S, tsdf_.get()));
+                             scan.is_depth
+                                 ? depth_integrator_->IntegrateDepth(scan.depth, scan.camera, scan.T_W_S, tsdf_.get())
+                                 : cloud_integrator_->IntegratePoints(scan.cloud, scan.T_W_S, tsdf_.get()));
   if (returns_ != nullptr) returns_->ForgetBlocks(report.removed_blocks);
   if (returns_ != nullptr && scan.is_depth) {
     // Returns the image sees through are stale; then its own are kept.
     returns_->SeeThrough(scan.depth, scan.camera, scan.T_W_S, report.touched_blocks, config_.tsdf.truncation_m);
-    returns_->AddDepth(scan.depth, scan.camera, scan.T_W_S, config_.tsdf.min_ray_length_m, config_.tsdf.max_ray_length_m);
+    returns_->AddDepth(scan.depth, scan.camera, scan.T_W_S, config_.tsdf.min_ray_length_m,
+                       config_.tsdf.max_ray_length_m);
   } else if (returns_ != nullptr) {
     returns_->AddPoints(scan.cloud, scan.T_W_S, config_.tsdf.min_ray_length_m, config_.tsdf.max_ray_length_m);
   }

@@ -49,7 +49,8 @@ struct CaseTable {
       std::vector<std::pair<int, int>> segments;
       for (const auto& f : faces) {
         int crossed[4];
-        for (int k = 0; k < 4; ++k) crossed[k] = inside(f[k]) != inside(f[(k + 1) % 4]) ? edge_of(f[k], f[(k + 1) % 4]) : -1;
+        for (int k = 0; k < 4; ++k)
+          crossed[k] = inside(f[k]) != inside(f[(k + 1) % 4]) ? edge_of(f[k], f[(k + 1) % 4]) : -1;
         const int count = (crossed[0] >= 0) + (crossed[1] >= 0) + (crossed[2] >= 0) + (crossed[3] >= 0);
         if (count == 2) {
           int a = -1, b = -1;

@@ -22,12 +22,12 @@
 namespace clearance::internal {
 namespace {
 
-constexpr int kTile = 16;              // pixels per tile side in the depth pyramid
-constexpr int kSuperBlock = 4;         // blocks per super-block side in the hierarchical test
-constexpr float kMinVoxelDepth = 1e-3f;  // voxels closer to the image plane are not projected
+constexpr int kTile = 16;                                     // pixels per tile side in the depth pyramid
+constexpr int kSuperBlock = 4;                                // blocks per super-block side in the hierarchical test
+constexpr float kMinVoxelDepth = 1e-3f;                       // voxels closer to the image plane are not projected
 using F16 = float __attribute__((vector_size(4 * kTile)));    // one tile row of depths
 using I16 = int32_t __attribute__((vector_size(4 * kTile)));  // its lane masks (−1 true, 0 false)
-using Row = Eigen::Array<float, kVoxelsPerSide, 1>;    // one x-row of a block, in SIMD registers
+using Row = Eigen::Array<float, kVoxelsPerSide, 1>;           // one x-row of a block, in SIMD registers
 using RowI = Eigen::Array<int32_t, kVoxelsPerSide, 1>;
 
 class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
@@ -37,7 +37,8 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
   TsdfIntegratorType type() const override { return TsdfIntegratorType::kProjective; }
 
   Expected<IntegrationReport> IntegratePoints(const PointCloud&, const Transform&, TsdfLayer*) override {
-    return FailedPrecondition("the projective integrator fuses depth images; use simple, merged or fast for point clouds");
+    return FailedPrecondition(
+        "the projective integrator fuses depth images; use simple, merged or fast for point clouds");
   }
 
   Expected<IntegrationReport> IntegrateDepth(const DepthImage& depth, const PinholeCamera& camera,
@@ -51,7 +52,8 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
                              std::to_string(camera.height));
     }
     CLEARANCE_RETURN_IF_ERROR(ValidatePose(T_W_S));
-    CLEARANCE_RETURN_IF_ERROR(CheckScanBudget(EstimateDepthScanBlocks(depth, camera, config_, layer->voxel_size_m()), config_));
+    CLEARANCE_RETURN_IF_ERROR(
+        CheckScanBudget(EstimateDepthScanBlocks(depth, camera, config_, layer->voxel_size_m()), config_));
 
     IntegrationReport report;
     // The image and the blocks it reaches first, without touching the layer: the blocks are
@@ -260,7 +262,9 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
     for (size_t i = 0; i < carve_to_.size(); ++i) {
       if (carve_to_[i] != kNoLimit) edge_px_[i] = 0;
     }
-    auto relax = [&](size_t i, size_t j) { edge_px_[i] = std::min<uint8_t>(edge_px_[i], std::min<int>(far, edge_px_[j] + 1)); };
+    auto relax = [&](size_t i, size_t j) {
+      edge_px_[i] = std::min<uint8_t>(edge_px_[i], std::min<int>(far, edge_px_[j] + 1));
+    };
     for (int v = 0; v < height_; ++v) {  // forward pass: neighbours above and to the left
       for (int u = 0; u < width_; ++u) {
         const size_t i = static_cast<size_t>(v) * w + u;
@@ -291,7 +295,8 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
         const size_t i = static_cast<size_t>(v) * w + u;
         const float z = depth.depth_m[i];
         const bool returned = z > 0.0f && z < kNoLimit;
-        points_[i] = returned ? Vec3f((u - camera.cx) / camera.fx * z, (v - camera.cy) / camera.fy * z, z) : Vec3f::Zero();
+        points_[i] =
+            returned ? Vec3f((u - camera.cx) / camera.fx * z, (v - camera.cy) / camera.fy * z, z) : Vec3f::Zero();
         if (returned) {
           const size_t t = static_cast<size_t>(v / kTile) * tiles_x_ + u / kTile;
           return_lo_[t] = std::min(return_lo_[t], z);
@@ -357,7 +362,9 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
       }
       // A voxel lands on pixel floor(u + 0.5); the footprint rounds the same way.
       // (Clamped as floats first: near the image plane the corners project far outside the int range.)
-      auto pixel = [](float x, int limit) { return static_cast<int>(std::clamp(std::floor(x + 0.5f), -1.0f, float(limit))); };
+      auto pixel = [](float x, int limit) {
+        return static_cast<int>(std::clamp(std::floor(x + 0.5f), -1.0f, float(limit)));
+      };
       u0 = std::max(u0, pixel(u_lo, width_));
       u1 = std::min(u1, pixel(u_hi, width_));
       v0 = std::max(v0, pixel(v_lo, height_));
@@ -372,8 +379,8 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
         hi = std::max(hi, tile_max_[t]);
       }
     }
-    if (z_near > hi + tau) return false;                              // entirely behind every band
-    if (!config_.voxel_carving && z_far < lo - tau) return false;     // entirely in front of every band
+    if (z_near > hi + tau) return false;                           // entirely behind every band
+    if (!config_.voxel_carving && z_far < lo - tau) return false;  // entirely in front of every band
     return true;
   }
 
@@ -443,8 +450,7 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
     }
   }
 
-  void FuseBlocks(const PinholeCamera& camera, const Transform& T_W_S, TsdfLayer* layer,
-                  IntegrationReport* report) {
+  void FuseBlocks(const PinholeCamera& camera, const Transform& T_W_S, TsdfLayer* layer, IntegrationReport* report) {
     const Transform T_S_W = T_W_S.inverse();
     const float voxel = layer->voxel_size_m();
     const Mat3f R_S_W = T_S_W.linear();
@@ -471,10 +477,13 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
         // reach of a depth edge's far side takes the distance to the nearest return instead when
         // that is smaller (every return is a surface point, so both bound the true distance).
         auto edge_distance = [&](int i, int32_t pix, float pz, float sdf) {
-          const int reach = static_cast<int>(std::min<float>(kMaxEdgeReach, std::ceil(tau * fx / std::max(pz - tau, 0.05f))));
+          const int reach =
+              static_cast<int>(std::min<float>(kMaxEdgeReach, std::ceil(tau * fx / std::max(pz - tau, 0.05f))));
           if (edge_px_[pix] > reach) return sdf;
-          const int x = i % kVoxelsPerSide, y = (i / kVoxelsPerSide) % kVoxelsPerSide, z = i / (kVoxelsPerSide * kVoxelsPerSide);
-          const Vec3f p_S = origin_S + step_x * static_cast<float>(x) + step_y * static_cast<float>(y) + step_z * static_cast<float>(z);
+          const int x = i % kVoxelsPerSide, y = (i / kVoxelsPerSide) % kVoxelsPerSide,
+                    z = i / (kVoxelsPerSide * kVoxelsPerSide);
+          const Vec3f p_S = origin_S + step_x * static_cast<float>(x) + step_y * static_cast<float>(y) +
+                            step_z * static_cast<float>(z);
           return NearestReturn(p_S, pix % width, pix / width, reach, sdf);
         };
         // Pass 1 (vectorised): every voxel's pixel, depth and ray scale ‖p‖/z.
@@ -493,8 +502,8 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
           const auto inside = (pz >= kMinVoxelDepth) && (fu >= 0.0f) && (fu < fw) && (fv >= 0.0f) && (fv < fh);
           // Lanes outside the image are set to 0 before the cast: their values (huge or NaN) would
           // overflow the int conversion and the index product.
-          const RowI index = inside.select(fv, Row::Zero()).cast<int32_t>() * width +
-                             inside.select(fu, Row::Zero()).cast<int32_t>();
+          const RowI index =
+              inside.select(fv, Row::Zero()).cast<int32_t>() * width + inside.select(fu, Row::Zero()).cast<int32_t>();
           const int i = zy * kVoxelsPerSide;
           Eigen::Map<RowI>(pixel + i) = inside.select(index, RowI::Constant(-1));
           Eigen::Map<Row>(depth_z + i) = pz;
@@ -560,8 +569,8 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
   std::vector<BlockIndex> selected_;  // SelectBlocks
   std::vector<Candidate> candidates_;
   std::vector<std::shared_ptr<TsdfBlock>> spares_;  // default blocks kept for the next new candidates
-  std::vector<F16> acc_lo_;  // per tile column: lane-wise min depth over the tile's rows so far
-  std::vector<F16> acc_hi_;  // ... and max
+  std::vector<F16> acc_lo_;                         // per tile column: lane-wise min depth over the tile's rows so far
+  std::vector<F16> acc_hi_;                         // ... and max
   int width_{0};
   int height_{0};
   int tiles_x_{0};

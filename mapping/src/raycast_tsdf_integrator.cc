@@ -24,9 +24,9 @@ constexpr int kMaxConsecutiveRayCollisions = 2;  // fast: stop a ray after this 
 using VoxelSet = absl::flat_hash_set<GlobalVoxelIndex, IndexHash>;
 
 struct Ray {
-  Vec3f point_W;      // measured point (or, for clearing rays, the end of the clearing)
-  float weight;       // measurement weight before drop-off
-  bool clearing;      // free-space only
+  Vec3f point_W;  // measured point (or, for clearing rays, the end of the clearing)
+  float weight;   // measurement weight before drop-off
+  bool clearing;  // free-space only
 };
 
 struct DeferredUpdate {
@@ -37,8 +37,7 @@ struct DeferredUpdate {
 
 class RaycastTsdfIntegrator final : public TsdfIntegrator {
  public:
-  RaycastTsdfIntegrator(TsdfIntegratorType type, const TsdfConfig& config)
-      : TsdfIntegrator(config), type_(type) {}
+  RaycastTsdfIntegrator(TsdfIntegratorType type, const TsdfConfig& config) : TsdfIntegrator(config), type_(type) {}
 
   TsdfIntegratorType type() const override { return type_; }
 
@@ -53,7 +52,8 @@ class RaycastTsdfIntegrator final : public TsdfIntegrator {
                              std::to_string(camera.height));
     }
     CLEARANCE_RETURN_IF_ERROR(ValidatePose(T_W_S));
-    CLEARANCE_RETURN_IF_ERROR(CheckScanBudget(EstimateDepthScanBlocks(depth, camera, config_, layer->voxel_size_m()), config_));
+    CLEARANCE_RETURN_IF_ERROR(
+        CheckScanBudget(EstimateDepthScanBlocks(depth, camera, config_, layer->voxel_size_m()), config_));
     IntegrationReport report;
     report.points_total = depth.depth_m.size();
     weights_ = WeightModel::From(config_, layer->voxel_size_m(), camera.fx, camera.fy);
@@ -62,8 +62,8 @@ class RaycastTsdfIntegrator final : public TsdfIntegrator {
       for (int u = 0; u < depth.width; ++u) {
         const float d = depth.at(u, v);
         const Vec3f ray_S = camera.RayThroughPixel(static_cast<float>(u), static_cast<float>(v));
-        AddReturn(T_W_S, ray_S * (std::isfinite(d) && d > 0 ? d : 1.0f), std::isfinite(d) && d > 0 ? d : -1.0f,
-                  d, 1.0f, &report);
+        AddReturn(T_W_S, ray_S * (std::isfinite(d) && d > 0 ? d : 1.0f), std::isfinite(d) && d > 0 ? d : -1.0f, d, 1.0f,
+                  &report);
       }
     }
     return Integrate(T_W_S, layer, t0, &report);
@@ -372,8 +372,8 @@ class RaycastTsdfIntegrator final : public TsdfIntegrator {
   WeightModel weights_;
   // Per-scan scratch, kept between scans so that its memory is reused.
   std::vector<Ray> rays_;
-  VoxelSet surface_;                 // anti-grazing (simple, fast): voxels holding a return
-  VoxelSet starts_;                  // fast: coarse start voxels already cast
+  VoxelSet surface_;  // anti-grazing (simple, fast): voxels holding a return
+  VoxelSet starts_;   // fast: coarse start voxels already cast
   absl::flat_hash_map<GlobalVoxelIndex, int32_t, IndexHash> bundle_of_;  // merged: voxel → bundle
   std::vector<Bundle> bundles_;
   float inv_voxel_{1.0f};

@@ -43,16 +43,14 @@ Expected<ClearRegionReport> ClearTsdfRegion(const Region& region, ClearTo clear_
   const GlobalVoxelIndex hi = GlobalVoxelFromPoint(region.upper(), layer->inv_voxel_size());
   const double count = double(hi.x - lo.x + 1) * double(hi.y - lo.y + 1) * double(hi.z - lo.z + 1);
   if (clear_to == ClearTo::kFree && count > static_cast<double>(max_voxels)) {
-    return Status(StatusCode::kResourceExhausted,
-                  "region spans " + std::to_string(static_cast<uint64_t>(count)) + " voxels, more than the limit of " +
-                      std::to_string(max_voxels));
+    return Status(StatusCode::kResourceExhausted, "region spans " + std::to_string(static_cast<uint64_t>(count)) +
+                                                      " voxels, more than the limit of " + std::to_string(max_voxels));
   }
   ClearRegionReport report;
   const BlockIndex blo = BlockFromGlobalVoxel(lo), bhi = BlockFromGlobalVoxel(hi);
   // Forgetting visits only blocks that exist: over a region wider than the map, the map's own
   // blocks (the work is then bounded by the map, not by the region).
-  const double region_blocks =
-      double(bhi.x - blo.x + 1) * double(bhi.y - blo.y + 1) * double(bhi.z - blo.z + 1);
+  const double region_blocks = double(bhi.x - blo.x + 1) * double(bhi.y - blo.y + 1) * double(bhi.z - blo.z + 1);
   std::vector<BlockIndex> blocks;
   if (clear_to == ClearTo::kUnknown && region_blocks > static_cast<double>(layer->num_blocks())) {
     layer->ForEachBlock([&](const BlockIndex& b, const TsdfBlock&) {

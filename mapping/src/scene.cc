@@ -110,7 +110,8 @@ Status Primitive::Validate() const {
       if (!(std::isfinite(radius_m) && radius_m > 0)) return InvalidArgument("sphere radius_m must be finite and > 0");
       break;
     case PrimitiveType::kCylinder:
-      if (!(std::isfinite(radius_m) && radius_m > 0)) return InvalidArgument("cylinder radius_m must be finite and > 0");
+      if (!(std::isfinite(radius_m) && radius_m > 0))
+        return InvalidArgument("cylinder radius_m must be finite and > 0");
       if (!(std::isfinite(half_height_m) && half_height_m > 0)) {
         return InvalidArgument("cylinder half_height_m must be finite and > 0");
       }
@@ -225,12 +226,12 @@ float Scene::RayCast(const Vec3f& origin_W, const Vec3f& dir_W, float t_min, flo
 
 Scene Scene::Room() {
   Scene s;
-  const float wall = 0.1f;  // half thickness
-  s.Add(Primitive::Box({0, 0, -wall}, {5 + 2 * wall, 4 + 2 * wall, wall}));             // floor, top at z = 0
-  s.Add(Primitive::Box({5 + wall, 0, 1.5f}, {wall, 4 + 2 * wall, 1.5f}));               // +x wall
-  s.Add(Primitive::Box({-5 - wall, 0, 1.5f}, {wall, 4 + 2 * wall, 1.5f}));              // −x wall
-  s.Add(Primitive::Box({0, 4 + wall, 1.5f}, {5, wall, 1.5f}));                          // +y wall
-  s.Add(Primitive::Box({0, -4 - wall, 1.5f}, {5, wall, 1.5f}));                         // −y wall
+  const float wall = 0.1f;                                                   // half thickness
+  s.Add(Primitive::Box({0, 0, -wall}, {5 + 2 * wall, 4 + 2 * wall, wall}));  // floor, top at z = 0
+  s.Add(Primitive::Box({5 + wall, 0, 1.5f}, {wall, 4 + 2 * wall, 1.5f}));    // +x wall
+  s.Add(Primitive::Box({-5 - wall, 0, 1.5f}, {wall, 4 + 2 * wall, 1.5f}));   // −x wall
+  s.Add(Primitive::Box({0, 4 + wall, 1.5f}, {5, wall, 1.5f}));               // +y wall
+  s.Add(Primitive::Box({0, -4 - wall, 1.5f}, {5, wall, 1.5f}));              // −y wall
   // Table: a 1.6 × 1.0 m top at 0.75 m on four legs.
   s.Add(Primitive::Box({1.5f, 1.0f, 0.73f}, {0.8f, 0.5f, 0.02f}));
   for (float dx : {-0.72f, 0.72f}) {
@@ -285,9 +286,9 @@ PointCloud RenderLidar(const RayCastable& world, const LidarModel& lidar, const 
   const Vec3f origin = T_W_S.translation();
   for (int ring = 0; ring < lidar.rings; ++ring) {
     const float elevation =
-        lidar.rings == 1 ? lidar.min_elevation_rad
-                         : lidar.min_elevation_rad +
-                               (lidar.max_elevation_rad - lidar.min_elevation_rad) * ring / (lidar.rings - 1);
+        lidar.rings == 1
+            ? lidar.min_elevation_rad
+            : lidar.min_elevation_rad + (lidar.max_elevation_rad - lidar.min_elevation_rad) * ring / (lidar.rings - 1);
     for (int a = 0; a < lidar.azimuth_steps; ++a) {
       const float azimuth = 2.0f * static_cast<float>(M_PI) * a / lidar.azimuth_steps;
       const Vec3f dir_S(std::cos(elevation) * std::cos(azimuth), std::cos(elevation) * std::sin(azimuth),

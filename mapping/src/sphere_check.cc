@@ -122,7 +122,8 @@ SphereSetClearance DistanceField::LeastClearance(Span<const Vec4f> spheres, floa
   });
 }
 
-SphereSetClearance SphereChecker::LeastClearance(Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown) const {
+SphereSetClearance SphereChecker::LeastClearance(Span<const Sphere> spheres, float margin_m,
+                                                 UnknownPolicy unknown) const {
   return LeastInChunks(spheres.size(), [&](size_t begin, size_t m, Span<SphereCheck> out) {
     CheckClearances(spheres.subspan(begin, m), margin_m, unknown, out);
   });

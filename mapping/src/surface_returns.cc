@@ -151,7 +151,8 @@ size_t SurfaceReturns::SeeThrough(const DepthImage& depth, const PinholeCamera& 
         if (!(p.z() > 0.0f)) continue;
         const float u = std::round(camera.fx * p.x() / p.z() + camera.cx);
         const float v = std::round(camera.fy * p.y() / p.z() + camera.cy);
-        if (!(u >= 0.0f && v >= 0.0f && u < static_cast<float>(depth.width) && v < static_cast<float>(depth.height))) continue;
+        if (!(u >= 0.0f && v >= 0.0f && u < static_cast<float>(depth.width) && v < static_cast<float>(depth.height)))
+          continue;
         const float d = depth.at(static_cast<int>(u), static_cast<int>(v));
         if (!std::isfinite(d) || d <= 0.0f) continue;  // no return: no evidence either way
         if (d > p.z() + margin_m) {

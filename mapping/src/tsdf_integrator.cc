@@ -25,10 +25,14 @@ Expected<TsdfIntegratorType> ParseTsdfIntegratorType(std::string_view name) {
 
 std::string_view TsdfIntegratorTypeName(TsdfIntegratorType type) {
   switch (type) {
-    case TsdfIntegratorType::kProjective: return "projective";
-    case TsdfIntegratorType::kSimple: return "simple";
-    case TsdfIntegratorType::kMerged: return "merged";
-    case TsdfIntegratorType::kFast: return "fast";
+    case TsdfIntegratorType::kProjective:
+      return "projective";
+    case TsdfIntegratorType::kSimple:
+      return "simple";
+    case TsdfIntegratorType::kMerged:
+      return "merged";
+    case TsdfIntegratorType::kFast:
+      return "fast";
   }
   return "unknown";
 }
@@ -43,9 +47,12 @@ Expected<WeightFunction> ParseWeightFunction(std::string_view name) {
 
 std::string_view WeightFunctionName(WeightFunction function) {
   switch (function) {
-    case WeightFunction::kConstant: return "constant";
-    case WeightFunction::kInverseSquare: return "inverse_square";
-    case WeightFunction::kProjectedArea: return "projected_area";
+    case WeightFunction::kConstant:
+      return "constant";
+    case WeightFunction::kInverseSquare:
+      return "inverse_square";
+    case WeightFunction::kProjectedArea:
+      return "projected_area";
   }
   return "unknown";
 }
@@ -131,7 +138,8 @@ double EstimateCloudScanBlocks(const PointCloud& cloud, const TsdfConfig& config
     rays += 4.0 + std::sqrt(3.0) * reach / block;
     // The ray's far end (any direction when the point gives none), and τ around it.
     const bool direction = std::isfinite(range) && range > 0.0f;
-    const Eigen::Vector3d end = direction ? Eigen::Vector3d(p.cast<double>() * (reach / range)) : Eigen::Vector3d::Zero();
+    const Eigen::Vector3d end =
+        direction ? Eigen::Vector3d(p.cast<double>() * (reach / range)) : Eigen::Vector3d::Zero();
     const double pad = direction ? config.truncation_m : reach;
     lo = lo.cwiseMin(end - Eigen::Vector3d::Constant(pad));
     hi = hi.cwiseMax(end + Eigen::Vector3d::Constant(pad));
@@ -151,8 +159,7 @@ Status CheckScanBudget(double estimated_blocks, const TsdfConfig& config) {
                     std::to_string(config.max_blocks_per_scan));
 }
 
-Expected<std::unique_ptr<TsdfIntegrator>> TsdfIntegrator::Create(TsdfIntegratorType type,
-                                                                 const TsdfConfig& config) {
+Expected<std::unique_ptr<TsdfIntegrator>> TsdfIntegrator::Create(TsdfIntegratorType type, const TsdfConfig& config) {
   CLEARANCE_RETURN_IF_ERROR(config.Validate());
   if (type == TsdfIntegratorType::kProjective) {
     return std::unique_ptr<TsdfIntegrator>(internal::MakeProjectiveIntegrator(config));

@@ -11,11 +11,12 @@ namespace clearance::planning {
 Status OptimizerConfig::Validate() const {
   if (waypoints < 3) return InvalidArgument("waypoints must be >= 3");
   if (waypoints > kMaxWaypoints) {
-    return InvalidArgument("waypoints must be <= " + std::to_string(kMaxWaypoints) + ", got " + std::to_string(waypoints));
+    return InvalidArgument("waypoints must be <= " + std::to_string(kMaxWaypoints) + ", got " +
+                           std::to_string(waypoints));
   }
-  for (const auto& [name, w] : {std::pair{"smoothness_weight", smoothness_weight},
-                                std::pair{"acceleration_weight", acceleration_weight},
-                                std::pair{"obstacle_weight", obstacle_weight}}) {
+  for (const auto& [name, w] :
+       {std::pair{"smoothness_weight", smoothness_weight}, std::pair{"acceleration_weight", acceleration_weight},
+        std::pair{"obstacle_weight", obstacle_weight}}) {
     if (!(w >= 0) || !std::isfinite(w)) return InvalidArgument(std::string(name) + " must be finite and >= 0");
   }
   if (!(epsilon_m > 0) || !std::isfinite(epsilon_m)) return InvalidArgument("epsilon_m must be finite and > 0");
@@ -23,7 +24,8 @@ Status OptimizerConfig::Validate() const {
     return InvalidArgument("algorithm '" + algorithm + "' is unknown (LD_LBFGS, LD_MMA, LD_SLSQP)");
   }
   if (max_iterations < 1) return InvalidArgument("max_iterations must be >= 1");
-  if (!(time_limit_s > 0) || !std::isfinite(time_limit_s)) return InvalidArgument("time_limit_s must be finite and > 0");
+  if (!(time_limit_s > 0) || !std::isfinite(time_limit_s))
+    return InvalidArgument("time_limit_s must be finite and > 0");
   if (!(tolerance > 0) || !std::isfinite(tolerance)) return InvalidArgument("tolerance must be finite and > 0");
   return Status::Ok();
 }
@@ -49,7 +51,7 @@ struct Problem {
   const DistanceField* field;
   OptimizerConfig config;
   std::vector<double> start, goal;
-  int n{0};       // joints
+  int n{0};         // joints
   int interior{0};  // waypoints between start and goal
   int evaluations{0};
   double last_obstacle{0.0};
@@ -229,7 +231,8 @@ double TrajectoryCost(const RobotChecker& checker, const DistanceField& field, c
   problem.goal = waypoints.back();
   problem.Allocate();
   std::vector<double> x;
-  for (int k = 1; k + 1 < static_cast<int>(waypoints.size()); ++k) x.insert(x.end(), waypoints[k].begin(), waypoints[k].end());
+  for (int k = 1; k + 1 < static_cast<int>(waypoints.size()); ++k)
+    x.insert(x.end(), waypoints[k].begin(), waypoints[k].end());
   if (gradient != nullptr) gradient->assign(x.size(), 0.0);
   return problem.Cost(x.data(), gradient != nullptr ? gradient->data() : nullptr);
 }
@@ -245,7 +248,8 @@ OptimizeResult Optimize(std::shared_ptr<const RobotChecker> checker, std::shared
   const Deadline search_until = deadline.Within(0.85 * config.time_limit_s);
   if (field == nullptr) return result.status = FailedPrecondition("no distance field to optimise against"), result;
   const RobotModel& model = checker->model();
-  if (seed.size() < 2) return result.status = InvalidArgument("the seed needs at least a start and a goal state"), result;
+  if (seed.size() < 2)
+    return result.status = InvalidArgument("the seed needs at least a start and a goal state"), result;
   for (size_t i = 0; i < seed.size(); ++i) {
     if (Status s = model.CheckJoints(seed[i].data(), static_cast<int>(seed[i].size())); !s.ok()) {
       return result.status = InvalidArgument("seed state " + std::to_string(i) + ": " + s.message()), result;
@@ -315,7 +319,8 @@ OptimizeResult Optimize(std::shared_ptr<const RobotChecker> checker, std::shared
     result.min_clearance_m = std::min(result.min_clearance_m, r.min_clearance_m);
     result.valid &= r.valid();
     if (k > 0) {
-      result.valid &= checker->CheckMotionDiscrete(result.waypoints[k - 1].data(), result.waypoints[k].data(), scratch.get()).valid;
+      result.valid &=
+          checker->CheckMotionDiscrete(result.waypoints[k - 1].data(), result.waypoints[k].data(), scratch.get()).valid;
     }
     if (scratch->Expired() || budget.Expired()) {
       result.valid = false;

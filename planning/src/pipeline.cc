@@ -48,8 +48,9 @@ Expected<PlannerPipeline> ParsePlannerId(const std::string& planner_id) {
       return p;
     }
   }
-  return InvalidArgument("planner_id '" + planner_id +
-                         "' is unknown (RRTConnect, RRTstar, PRM, LazyPRM, BITstar, KPIECE1, chomp, or <planner>+chomp)");
+  return InvalidArgument(
+      "planner_id '" + planner_id +
+      "' is unknown (RRTConnect, RRTstar, PRM, LazyPRM, BITstar, KPIECE1, chomp, or <planner>+chomp)");
 }
 
 PipelineResult PlanPipeline(std::shared_ptr<const RobotChecker> checker, std::shared_ptr<const DistanceField> field,
@@ -85,7 +86,8 @@ PipelineResult PlanPipeline(std::shared_ptr<const RobotChecker> checker, std::sh
       return out;
     }
     auto scratch = checker->NewScratch();
-    if (!EndpointJointsValid(model, request, &result) || !ResolveEnds(*checker, request, scratch.get(), &ends, &result)) {
+    if (!EndpointJointsValid(model, request, &result) ||
+        !ResolveEnds(*checker, request, scratch.get(), &ends, &result)) {
       return out;
     }
     result.waypoints = {ends.start(), ends.goal()};
@@ -123,8 +125,8 @@ PipelineResult PlanPipeline(std::shared_ptr<const RobotChecker> checker, std::sh
   if (!o.status.ok()) {
     out.optimize_note = o.status.message();
   } else if (!o.valid) {
-    out.optimize_note = "the optimised trajectory failed the re-check (min clearance " +
-                        std::to_string(o.min_clearance_m) + " m)";
+    out.optimize_note =
+        "the optimised trajectory failed the re-check (min clearance " + std::to_string(o.min_clearance_m) + " m)";
   } else if (request.certified_motions &&
              !MotionsValid(*found, o.waypoints, true, scratch.get(), &result.state_checks, &first_bad)) {
     use = false;

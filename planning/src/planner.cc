@@ -28,13 +28,20 @@ namespace og = ompl::geometric;
 
 const char* PlanCodeName(PlanCode code) {
   switch (code) {
-    case PlanCode::kSuccess: return "SUCCESS";
-    case PlanCode::kPlanningFailed: return "PLANNING_FAILED";
-    case PlanCode::kTimedOut: return "TIMED_OUT";
-    case PlanCode::kStartStateInCollision: return "START_STATE_IN_COLLISION";
-    case PlanCode::kGoalInCollision: return "GOAL_IN_COLLISION";
-    case PlanCode::kInvalidRobotState: return "INVALID_ROBOT_STATE";
-    case PlanCode::kInvalidMotionPlan: return "INVALID_MOTION_PLAN";
+    case PlanCode::kSuccess:
+      return "SUCCESS";
+    case PlanCode::kPlanningFailed:
+      return "PLANNING_FAILED";
+    case PlanCode::kTimedOut:
+      return "TIMED_OUT";
+    case PlanCode::kStartStateInCollision:
+      return "START_STATE_IN_COLLISION";
+    case PlanCode::kGoalInCollision:
+      return "GOAL_IN_COLLISION";
+    case PlanCode::kInvalidRobotState:
+      return "INVALID_ROBOT_STATE";
+    case PlanCode::kInvalidMotionPlan:
+      return "INVALID_MOTION_PLAN";
   }
   return "PLANNING_FAILED";
 }
@@ -48,7 +55,8 @@ Status PlanRequest::Validate(const RobotModel& model) const {
   if (!(preferred_margin_m >= 0.0) || !std::isfinite(preferred_margin_m)) {
     return InvalidArgument("preferred_margin_m must be finite and >= 0");
   }
-  if (!(preferred_fraction > 0.0 && preferred_fraction < 1.0)) return InvalidArgument("preferred_fraction must be in (0, 1)");
+  if (!(preferred_fraction > 0.0 && preferred_fraction < 1.0))
+    return InvalidArgument("preferred_fraction must be in (0, 1)");
   static const char* kPlanners[] = {"RRTConnect", "RRTstar", "PRM", "LazyPRM", "BITstar", "KPIECE1"};
   bool known = false;
   for (const char* p : kPlanners) known |= planner == p;
@@ -235,8 +243,8 @@ class Motion final : public ob::MotionValidator {
     return r.valid;
   }
   bool checkMotion(const ob::State* a, const ob::State* b, std::pair<ob::State*, double>& last) const override {
-    const MotionReport r =
-        shared_->checker->CheckMotionDiscrete(Values(a), Space().Toward(Values(a), Values(b), &toward_), shared_->Scratch());
+    const MotionReport r = shared_->checker->CheckMotionDiscrete(
+        Values(a), Space().Toward(Values(a), Values(b), &toward_), shared_->Scratch());
     shared_->checks += r.states_checked;
     if (!r.valid) {
       last.second = r.last_valid_fraction;
@@ -333,7 +341,8 @@ std::vector<double> TimeParameterize(const RobotModel& model, const std::vector<
   for (size_t i = 1; i < waypoints.size(); ++i) {
     double dt = 0.0;
     for (int j = 0; j < model.num_joints(); ++j) {
-      dt = std::max(dt, std::abs(waypoints[i][j] - waypoints[i - 1][j]) / (velocity_scale * model.joints()[j].max_velocity));
+      dt = std::max(
+          dt, std::abs(waypoints[i][j] - waypoints[i - 1][j]) / (velocity_scale * model.joints()[j].max_velocity));
     }
     times[i] = times[i - 1] + dt;
   }
@@ -377,7 +386,8 @@ StateReport LeastClearanceAlongPath(const RobotChecker& checker, const std::vect
   return WalkPath(checker, waypoints, step, at, nullptr, nullptr);
 }
 
-float MinClearanceAlongPath(const RobotChecker& checker, const std::vector<std::vector<double>>& waypoints, double step) {
+float MinClearanceAlongPath(const RobotChecker& checker, const std::vector<std::vector<double>>& waypoints,
+                            double step) {
   return LeastClearanceAlongPath(checker, waypoints, step).min_clearance_m;
 }
 
@@ -455,7 +465,8 @@ PlanResult Plan(std::shared_ptr<const RobotChecker> checker, const PlanRequest& 
   SearchEnds ends;
   std::shared_ptr<const RobotChecker> preferred;
   if (request.preferred_margin_m > checker->config().margin_m) {
-    Expected<std::shared_ptr<const RobotChecker>> p = checker->WithMargin(static_cast<float>(request.preferred_margin_m));
+    Expected<std::shared_ptr<const RobotChecker>> p =
+        checker->WithMargin(static_cast<float>(request.preferred_margin_m));
     PlanResult refused;
     if (p && ResolveEnds(**p, request, scratch.get(), &ends, &refused)) preferred = *p;
   }
@@ -575,8 +586,9 @@ PlanResult Plan(std::shared_ptr<const RobotChecker> checker, const PlanRequest& 
     }
     if (via.empty()) {
       result.code = PlanCode::kInvalidMotionPlan;
-      result.message = "segment " + std::to_string(i - 1 + ends.start_escape.size() - 1) + " failed the final check" +
-                       (request.certified_motions ? " and no detour with discrete motions was found in the time left" : "");
+      result.message =
+          "segment " + std::to_string(i - 1 + ends.start_escape.size() - 1) + " failed the final check" +
+          (request.certified_motions ? " and no detour with discrete motions was found in the time left" : "");
       result.state_checks = shared.checks;
       result.total_ms = Ms(t0);
       return result;

@@ -17,8 +17,13 @@ Status CheckerConfig::Validate() const {
 }
 
 RobotChecker::Scratch::Scratch(std::shared_ptr<const RobotModel> model)
-    : kinematics(model), batch(model), checks(model->spheres().size()), enough(model->spheres().size()), a(model->num_joints()),
-      b(model->num_joints()), q(model->num_joints()) {}
+    : kinematics(model),
+      batch(model),
+      checks(model->spheres().size()),
+      enough(model->spheres().size()),
+      a(model->num_joints()),
+      b(model->num_joints()),
+      q(model->num_joints()) {}
 
 Expected<std::shared_ptr<RobotChecker>> RobotChecker::Create(std::shared_ptr<const RobotModel> model,
                                                              std::shared_ptr<const SelfCollision> self,
@@ -151,7 +156,8 @@ bool RobotChecker::EnvironmentFree(Span<const Sphere> spheres, Scratch* s) const
   // one), then the environment up to its first sphere that is not free: most invalid states of a
   // cluttered scene are found among the first spheres.
   const float margin = config_.margin_m;
-  if (s->last_collider >= 0 && environment_->FirstNotFree(spheres.subspan(s->last_collider, 1), margin, config_.unknown) == 0) {
+  if (s->last_collider >= 0 &&
+      environment_->FirstNotFree(spheres.subspan(s->last_collider, 1), margin, config_.unknown) == 0) {
     return false;
   }
   if (const int hit = environment_->FirstNotFree(spheres, margin, config_.unknown); hit >= 0) {
@@ -178,7 +184,8 @@ void RobotChecker::CheckStates(const double* q, size_t count, Scratch* s, StateR
     const uint32_t self_hits = self_ == nullptr ? 0 : self_->CollidingLanes(s->batch, lanes);
     for (int lane = 0; lane < lanes; ++lane) {
       const double* state = q + (begin + lane) * n;
-      out[begin + lane] = WithinLimits(*model_, state) ? Report(s->batch.spheres(lane), (self_hits >> lane) & 1) : OutOfBounds();
+      out[begin + lane] =
+          WithinLimits(*model_, state) ? Report(s->batch.spheres(lane), (self_hits >> lane) & 1) : OutOfBounds();
     }
   }
 }
@@ -463,7 +470,8 @@ double RobotChecker::LargestTravel(const double* step) const {
   return largest;
 }
 
-bool RobotChecker::AboveFloors(const double* q, Span<const float> floor, float clear_to, Scratch* s, bool* valid) const {
+bool RobotChecker::AboveFloors(const double* q, Span<const float> floor, float clear_to, Scratch* s,
+                               bool* valid) const {
   *valid = false;
   if (!WithinLimits(*model_, q)) return false;
   s->kinematics.Update(q);

@@ -37,7 +37,8 @@ std::mutex& ParseMutex() {
 
 Eigen::Isometry3d ToIsometry(const urdf::Pose& p) {
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-  T.linear() = Eigen::Quaterniond(p.rotation.w, p.rotation.x, p.rotation.y, p.rotation.z).normalized().toRotationMatrix();
+  T.linear() =
+      Eigen::Quaterniond(p.rotation.w, p.rotation.x, p.rotation.y, p.rotation.z).normalized().toRotationMatrix();
   T.translation() = Eigen::Vector3d(p.position.x, p.position.y, p.position.z);
   return T;
 }
@@ -76,7 +77,8 @@ Expected<std::shared_ptr<RobotModel>> RobotModel::FromUrdf(const std::string& ur
     console_bridge::restorePreviousOutputHandler();
     messages = handler.messages;
   }
-  if (urdf == nullptr) return InvalidArgument("malformed URDF: " + (messages.empty() ? "the parser refused it" : messages));
+  if (urdf == nullptr)
+    return InvalidArgument("malformed URDF: " + (messages.empty() ? "the parser refused it" : messages));
   if (urdf->getRoot() == nullptr) return InvalidArgument("URDF has no root link");
 
   auto model = std::shared_ptr<RobotModel>(new RobotModel());
@@ -100,9 +102,15 @@ Expected<std::shared_ptr<RobotModel>> RobotModel::FromUrdf(const std::string& ur
         if (joint.axis.norm() < 1e-9) return InvalidArgument("joint " + j->name + " has a zero axis");
         joint.axis.normalize();
         switch (j->type) {
-          case urdf::Joint::REVOLUTE: joint.type = JointType::kRevolute; break;
-          case urdf::Joint::CONTINUOUS: joint.type = JointType::kContinuous; break;
-          case urdf::Joint::PRISMATIC: joint.type = JointType::kPrismatic; break;
+          case urdf::Joint::REVOLUTE:
+            joint.type = JointType::kRevolute;
+            break;
+          case urdf::Joint::CONTINUOUS:
+            joint.type = JointType::kContinuous;
+            break;
+          case urdf::Joint::PRISMATIC:
+            joint.type = JointType::kPrismatic;
+            break;
           default:
             return InvalidArgument("joint " + j->name + ": floating and planar joints are not supported");
         }
@@ -117,7 +125,8 @@ Expected<std::shared_ptr<RobotModel>> RobotModel::FromUrdf(const std::string& ur
           joint.lower = j->limits->lower;
           joint.upper = j->limits->upper;
           if (!(joint.lower <= joint.upper) || !std::isfinite(joint.lower) || !std::isfinite(joint.upper)) {
-            return InvalidArgument("joint " + j->name + " has limits [" + Num(joint.lower) + ", " + Num(joint.upper) + "]");
+            return InvalidArgument("joint " + j->name + " has limits [" + Num(joint.lower) + ", " + Num(joint.upper) +
+                                   "]");
           }
         }
         l.joint = static_cast<int>(model->joints_.size());
@@ -133,7 +142,8 @@ Expected<std::shared_ptr<RobotModel>> RobotModel::FromUrdf(const std::string& ur
         case urdf::Geometry::SPHERE: {
           const auto& s = static_cast<const urdf::Sphere&>(*c->geometry);
           if (!(s.radius >= 0.0) || !std::isfinite(s.radius)) {
-            return InvalidArgument("link " + link->name + ": sphere radius must be finite and >= 0, got " + Num(s.radius));
+            return InvalidArgument("link " + link->name + ": sphere radius must be finite and >= 0, got " +
+                                   Num(s.radius));
           }
           shape.kind = 0;
           shape.size = Eigen::Vector3d(s.radius, 0, 0);
@@ -158,7 +168,8 @@ Expected<std::shared_ptr<RobotModel>> RobotModel::FromUrdf(const std::string& ur
           }
           break;
         }
-        default: break;  // meshes
+        default:
+          break;  // meshes
       }
       model->shapes_.push_back(shape);
     }
@@ -264,7 +275,8 @@ Expected<std::shared_ptr<RobotModel>> RobotModel::WithSphereYaml(const std::stri
   const YAML::Node spheres = top ? top : map_at(map_at(map_at(root, "robot_cfg"), "kinematics"), "collision_spheres");
   if (!spheres) return InvalidArgument("sphere YAML has no collision_spheres (top level or robot_cfg.kinematics)");
   if (spheres.IsScalar()) {
-    return InvalidArgument("collision_spheres names another file ('" + spheres.Scalar() + "'): pass that file's contents");
+    return InvalidArgument("collision_spheres names another file ('" + spheres.Scalar() +
+                           "'): pass that file's contents");
   }
   if (!spheres.IsMap()) return InvalidArgument("collision_spheres must map link names to sphere lists");
   auto model = std::make_shared<RobotModel>(*this);
@@ -272,7 +284,8 @@ Expected<std::shared_ptr<RobotModel>> RobotModel::WithSphereYaml(const std::stri
   try {
     for (const auto& entry : spheres) {
       const std::string link = entry.first.as<std::string>();
-      const std::string where = "collision_spheres." + link + " (line " + std::to_string(entry.first.Mark().line + 1) + ")";
+      const std::string where =
+          "collision_spheres." + link + " (line " + std::to_string(entry.first.Mark().line + 1) + ")";
       const int index = FindLink(link);
       if (index < 0) return InvalidArgument(where + ": no link '" + link + "' in robot " + name_);
       if (!entry.second.IsSequence()) return InvalidArgument(where + ": expected a list of spheres");
@@ -297,14 +310,17 @@ Expected<std::shared_ptr<RobotModel>> RobotModel::WithSphereYaml(const std::stri
   return model;
 }
 
-Expected<std::shared_ptr<RobotModel>> RobotModel::WithFittedSpheres(int max_spheres_per_shape, int* skipped_meshes) const {
+Expected<std::shared_ptr<RobotModel>> RobotModel::WithFittedSpheres(int max_spheres_per_shape,
+                                                                    int* skipped_meshes) const {
   if (max_spheres_per_shape < 1) return InvalidArgument("max_spheres_per_shape must be >= 1");
   auto model = std::make_shared<RobotModel>(*this);
   model->spheres_.clear();
   int skipped = 0;
   for (const Shape& s : shapes_) {
     switch (s.kind) {
-      case 0: model->spheres_.push_back({s.link, s.T_link_shape.translation(), s.size.x()}); break;
+      case 0:
+        model->spheres_.push_back({s.link, s.T_link_shape.translation(), s.size.x()});
+        break;
       case 1: {
         // Split the longest side into m slabs; each slab's circumscribed sphere covers it.
         int axis;
@@ -334,7 +350,8 @@ Expected<std::shared_ptr<RobotModel>> RobotModel::WithFittedSpheres(int max_sphe
         }
         break;
       }
-      default: ++skipped;
+      default:
+        ++skipped;
     }
   }
   if (skipped_meshes != nullptr) *skipped_meshes = skipped;
@@ -441,8 +458,10 @@ Kinematics::Kinematics(std::shared_ptr<const RobotModel> model)
     }
   }
   for (const Joint& j : model_->joints()) {
-    axis_.push_back(j.axis == Eigen::Vector3d::UnitX() ? 0 : j.axis == Eigen::Vector3d::UnitY() ? 1
-                    : j.axis == Eigen::Vector3d::UnitZ() ? 2 : -1);
+    axis_.push_back(j.axis == Eigen::Vector3d::UnitX()   ? 0
+                    : j.axis == Eigen::Vector3d::UnitY() ? 1
+                    : j.axis == Eigen::Vector3d::UnitZ() ? 2
+                                                         : -1);
   }
   sin_.resize(model_->joints().size());
   cos_.resize(model_->joints().size());
@@ -460,14 +479,24 @@ void SinCos(const double* x, int n, double* s, double* c) {
   // reduction's precision (joint values never get there).
   for (int i = 0; i < n; ++i) {
     const double k = std::abs(x[i]) < 1e5 ? std::nearbyint(x[i] * kTwoOverPi) : 0.0;  // (no int overflow below)
-    const double r = (x[i] - k * kPio2Hi) - k * kPio2Lo;  // x = k·π/2 + r, |r| ≤ π/4
+    const double r = (x[i] - k * kPio2Hi) - k * kPio2Lo;                              // x = k·π/2 + r, |r| ≤ π/4
     const double r2 = r * r;
     const double sr =
-        r + r * r2 * (-1.0 / 6 + r2 * (1.0 / 120 + r2 * (-1.0 / 5040 + r2 * (1.0 / 362880 + r2 * (-1.0 / 39916800 +
-            r2 * (1.0 / 6227020800 + r2 * (-1.0 / 1307674368000 + r2 * (1.0 / 355687428096000))))))));
+        r + r * r2 *
+                (-1.0 / 6 +
+                 r2 * (1.0 / 120 + r2 * (-1.0 / 5040 +
+                                         r2 * (1.0 / 362880 +
+                                               r2 * (-1.0 / 39916800 +
+                                                     r2 * (1.0 / 6227020800 + r2 * (-1.0 / 1307674368000 +
+                                                                                    r2 * (1.0 / 355687428096000))))))));
     const double cr =
-        1.0 + r2 * (-0.5 + r2 * (1.0 / 24 + r2 * (-1.0 / 720 + r2 * (1.0 / 40320 + r2 * (-1.0 / 3628800 +
-            r2 * (1.0 / 479001600 + r2 * (-1.0 / 87178291200 + r2 * (1.0 / 20922789888000))))))));
+        1.0 +
+        r2 * (-0.5 +
+              r2 * (1.0 / 24 +
+                    r2 * (-1.0 / 720 +
+                          r2 * (1.0 / 40320 +
+                                r2 * (-1.0 / 3628800 + r2 * (1.0 / 479001600 + r2 * (-1.0 / 87178291200 +
+                                                                                     r2 * (1.0 / 20922789888000))))))));
     // Quadrant k mod 4: (sin, cos) = (sr, cr), (cr, −sr), (−sr, −cr), (−cr, sr).
     const int64_t q = static_cast<int64_t>(k);
     const double ss = (q & 1) ? cr : sr, cc = (q & 1) ? sr : cr;
@@ -595,18 +624,22 @@ inline __m256d Col(const Eigen::Matrix4d& M, int c) { return _mm256_loadu_pd(M.d
 inline void SetCol(Eigen::Matrix4d* M, int c, __m256d v) { _mm256_storeu_pd(M->data() + 4 * c, v); }
 
 template <class Frame>
-void ComposeFixedFrameColumns(const Eigen::Matrix4d& P, const Eigen::Isometry3d& F, const Frame& f, Eigen::Matrix4d* M) {
+void ComposeFixedFrameColumns(const Eigen::Matrix4d& P, const Eigen::Isometry3d& F, const Frame& f,
+                              Eigen::Matrix4d* M) {
   const Eigen::Matrix4d& T = F.matrix();
   const __m256d p0 = Col(P, 0), p1 = Col(P, 1), p2 = Col(P, 2);
-  SetCol(M, 3, _mm256_fmadd_pd(p0, _mm256_set1_pd(T(0, 3)),
-                               _mm256_fmadd_pd(p1, _mm256_set1_pd(T(1, 3)), _mm256_fmadd_pd(p2, _mm256_set1_pd(T(2, 3)), Col(P, 3)))));
+  SetCol(M, 3,
+         _mm256_fmadd_pd(
+             p0, _mm256_set1_pd(T(0, 3)),
+             _mm256_fmadd_pd(p1, _mm256_set1_pd(T(1, 3)), _mm256_fmadd_pd(p2, _mm256_set1_pd(T(2, 3)), Col(P, 3)))));
   if (f.permutation) {
     for (int c = 0; c < 3; ++c) SetCol(M, c, _mm256_mul_pd(Col(P, f.perm[c]), _mm256_set1_pd(f.sign[c])));
     return;
   }
   for (int c = 0; c < 3; ++c) {
-    SetCol(M, c, _mm256_fmadd_pd(p0, _mm256_set1_pd(T(0, c)),
-                                 _mm256_fmadd_pd(p1, _mm256_set1_pd(T(1, c)), _mm256_mul_pd(p2, _mm256_set1_pd(T(2, c))))));
+    SetCol(M, c,
+           _mm256_fmadd_pd(p0, _mm256_set1_pd(T(0, c)),
+                           _mm256_fmadd_pd(p1, _mm256_set1_pd(T(1, c)), _mm256_mul_pd(p2, _mm256_set1_pd(T(2, c))))));
   }
 }
 
@@ -617,9 +650,10 @@ inline void ComposeJointColumns(const Eigen::Matrix4d& J, const Joint& j, int ax
     SetCol(M, 0, j0);
     SetCol(M, 1, j1);
     SetCol(M, 2, j2);
-    SetCol(M, 3, _mm256_fmadd_pd(j0, _mm256_set1_pd(v * j.axis.x()),
-                                 _mm256_fmadd_pd(j1, _mm256_set1_pd(v * j.axis.y()),
-                                                 _mm256_fmadd_pd(j2, _mm256_set1_pd(v * j.axis.z()), Col(J, 3)))));
+    SetCol(M, 3,
+           _mm256_fmadd_pd(j0, _mm256_set1_pd(v * j.axis.x()),
+                           _mm256_fmadd_pd(j1, _mm256_set1_pd(v * j.axis.y()),
+                                           _mm256_fmadd_pd(j2, _mm256_set1_pd(v * j.axis.z()), Col(J, 3)))));
     return;
   }
   SetCol(M, 3, Col(J, 3));
@@ -635,8 +669,9 @@ inline void ComposeJointColumns(const Eigen::Matrix4d& J, const Joint& j, int ax
   double R[3][3];
   AxisRotation(j.axis, c, s, R);
   for (int q = 0; q < 3; ++q) {
-    SetCol(M, q, _mm256_fmadd_pd(j0, _mm256_set1_pd(R[0][q]),
-                                 _mm256_fmadd_pd(j1, _mm256_set1_pd(R[1][q]), _mm256_mul_pd(j2, _mm256_set1_pd(R[2][q])))));
+    SetCol(M, q,
+           _mm256_fmadd_pd(j0, _mm256_set1_pd(R[0][q]),
+                           _mm256_fmadd_pd(j1, _mm256_set1_pd(R[1][q]), _mm256_mul_pd(j2, _mm256_set1_pd(R[2][q])))));
   }
 }
 #endif
@@ -663,11 +698,13 @@ void Kinematics::Update(const double* q) {
 #if defined(__AVX2__) && defined(__FMA__)
     ComposeFixedFrameColumns(P, link.T_parent_joint, fixed_[l], &J);
     if (link.joint < 0) continue;
-    ComposeJointColumns(J, joints[link.joint], axis_[link.joint], cos_[link.joint], sin_[link.joint], q[link.joint], &T);
+    ComposeJointColumns(J, joints[link.joint], axis_[link.joint], cos_[link.joint], sin_[link.joint], q[link.joint],
+                        &T);
 #else
     ComposeFixedFrame<double>(P, link.T_parent_joint, fixed_[l], &J);
     if (link.joint < 0) continue;
-    ComposeJoint<double>(J, joints[link.joint], axis_[link.joint], cos_[link.joint], sin_[link.joint], q[link.joint], &T);
+    ComposeJoint<double>(J, joints[link.joint], axis_[link.joint], cos_[link.joint], sin_[link.joint], q[link.joint],
+                         &T);
 #endif
   }
   // World spheres in single precision, from the poses rounded to float.
@@ -694,7 +731,8 @@ void Kinematics::Update(const double* q) {
     for (; i < run.end; i += 4) {
       const __mmask16 lanes = static_cast<__mmask16>(run.end - i >= 4 ? 0xFFFF : (1u << (4 * (run.end - i))) - 1);
       const __m512 c = _mm512_maskz_loadu_ps(lanes, centre[i].data());
-      __m512 w = _mm512_fmadd_ps(c0, _mm512_maskz_permute_ps(kAll, c, 0x00), _mm512_maskz_loadu_ps(lanes, radius[i].data()));
+      __m512 w =
+          _mm512_fmadd_ps(c0, _mm512_maskz_permute_ps(kAll, c, 0x00), _mm512_maskz_loadu_ps(lanes, radius[i].data()));
       w = _mm512_fmadd_ps(c1, _mm512_maskz_permute_ps(kAll, c, 0x55), w);
       w = _mm512_fmadd_ps(c2, _mm512_maskz_permute_ps(kAll, c, 0xAA), _mm512_add_ps(w, c3));
       _mm512_mask_storeu_ps(out[i].data(), lanes, w);
@@ -793,7 +831,8 @@ void KinematicsBatch::Update(const double* q, int count) {
     for (int row = 0; row < 3; ++row) {
       const float* t = T + row * 4 * kLanes;
       const __m256 a = _mm256_fmadd_ps(_mm256_loadu_ps(t), x, _mm256_setzero_ps());
-      const __m256 b = _mm256_add_ps(_mm256_fmadd_ps(_mm256_loadu_ps(t + kLanes), y, a), _mm256_loadu_ps(t + 3 * kLanes));
+      const __m256 b =
+          _mm256_add_ps(_mm256_fmadd_ps(_mm256_loadu_ps(t + kLanes), y, a), _mm256_loadu_ps(t + 3 * kLanes));
       w[row] = _mm256_fmadd_ps(_mm256_loadu_ps(t + 2 * kLanes), z, b);
       _mm256_storeu_ps(lanes + row * kLanes, w[row]);
     }

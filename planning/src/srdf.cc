@@ -98,7 +98,8 @@ Expected<SrdfModel> SrdfModel::Parse(const RobotModel& model, const std::string&
           l = model.links()[l].parent;
         }
         if (l != b) {
-          return InvalidArgument(Line(e) + ": group " + raw[i].name + ": chain base " + base + " is not an ancestor of " + tip);
+          return InvalidArgument(Line(e) + ": group " + raw[i].name + ": chain base " + base +
+                                 " is not an ancestor of " + tip);
         }
         r.joints.insert(along.begin(), along.end());
         r.chain_tips.push_back(t);
@@ -107,7 +108,8 @@ Expected<SrdfModel> SrdfModel::Parse(const RobotModel& model, const std::string&
         const char* name = e->Attribute("name");
         if (name == nullptr) return InvalidArgument(Line(e) + ": group " + raw[i].name + ": <group> needs a name");
         if (by_name.count(name) == 0) {
-          srdf.warnings.push_back("SRDF group " + raw[i].name + " names group '" + name + "', which it does not define: ignored");
+          srdf.warnings.push_back("SRDF group " + raw[i].name + " names group '" + name +
+                                  "', which it does not define: ignored");
         } else {
           r.subgroups.push_back(name);
         }

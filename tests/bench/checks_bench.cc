@@ -28,7 +28,8 @@ namespace {
 
 const char* kChecksHelp =
     "clearance-bench checks: robot state checks per second on the ESDF and on FCL's octree.\n"
-    "  --robot URDF           robot with collision spheres (default ../shared/robots/franka_panda/vamp/panda_spherized.urdf)\n"
+    "  --robot URDF           robot with collision spheres (default "
+    "../shared/robots/franka_panda/vamp/panda_spherized.urdf)\n"
     "  --srdf SRDF            disabled self-collision pairs (default: panda.srdf beside the URDF when present)\n"
     "                         the work cell (a table with a box and a bottle, a wall, the floor) is placed in front\n"
     "                         of the robot and sized by how far it reaches\n"
@@ -79,9 +80,9 @@ Scene Workcell(const Reach& reach) {
   Scene s;
   s.Add(Primitive::Box(Cell(reach, {0.6f, 0.0f, 0.2f}), k * Vec3f(0.3f, 0.5f, 0.02f)));     // table top
   s.Add(Primitive::Box(Cell(reach, {0.6f, 0.3f, 0.35f}), k * Vec3f(0.08f, 0.08f, 0.13f)));  // a box on it
-  s.Add(Primitive::Cylinder(Cell(reach, {0.5f, -0.25f, 0.35f}), k * 0.05f, k * 0.13f));    // a bottle
+  s.Add(Primitive::Cylinder(Cell(reach, {0.5f, -0.25f, 0.35f}), k * 0.05f, k * 0.13f));     // a bottle
   s.Add(Primitive::Box(k * Vec3f(-0.2f, 0.6f, 0.5f), k * Vec3f(0.4f, 0.02f, 0.5f)));        // a side wall
-  s.Add(Primitive::Plane(Vec3f::UnitZ(), floor));                                          // the floor
+  s.Add(Primitive::Plane(Vec3f::UnitZ(), floor));                                           // the floor
   return s;
 }
 
@@ -102,7 +103,9 @@ double FastestSeconds(int repeat, F f) {
 int RunChecks(int argc, char** argv) {
   if (HelpRequested(argc, argv, kChecksHelp)) return 0;
   auto fail = [](const Status& s) { return Fail("checks", s); };
-  Expected<Args> parsed = Args::Parse(argc, argv, {"robot", "srdf", "voxel-size", "states", "baseline-states", "repeat", "sites"}, {"json", "plain-sites"});
+  Expected<Args> parsed =
+      Args::Parse(argc, argv, {"robot", "srdf", "voxel-size", "states", "baseline-states", "repeat", "sites"},
+                  {"json", "plain-sites"});
   if (!parsed) return fail(parsed.error());
   const Args& args = *parsed;
   const std::string urdf = args.Get("robot", "../shared/robots/franka_panda/vamp/panda_spherized.urdf");
@@ -134,13 +137,15 @@ int RunChecks(int argc, char** argv) {
   std::vector<Transform> views;
   for (int i = 0; i < 12; ++i) {
     const float a = 2.0f * static_cast<float>(M_PI) * static_cast<float>(i) / 12.0f;
-    views.push_back(LookAt(Cell(reach, {0.3f + 1.6f * std::cos(a), 1.6f * std::sin(a), 1.2f}), Cell(reach, {0.3f, 0.0f, 0.3f})));
+    views.push_back(
+        LookAt(Cell(reach, {0.3f + 1.6f * std::cos(a), 1.6f * std::sin(a), 1.2f}), Cell(reach, {0.3f, 0.0f, 0.3f})));
   }
   PerceiveConfig perceive;
   perceive.voxel_size_m = voxel;
   perceive.max_range_m = 5.0f;
   perceive.clear_no_return_m = 0.0f;  // the floor returns every ray that matters
-  if (Status s = ApplySiteFlags(args, &perceive.edge_sites, &perceive.frontier_sites, &perceive.return_sites); !s.ok()) {
+  if (Status s = ApplySiteFlags(args, &perceive.edge_sites, &perceive.frontier_sites, &perceive.return_sites);
+      !s.ok()) {
     return fail(s);
   }
   Expected<PerceivedMap> seen = PerceiveScene(SceneRayCaster(scene), views, perceive);
@@ -151,11 +156,12 @@ int RunChecks(int argc, char** argv) {
   // The planning service's query copy of the ESDF (same answers as EsdfField, compact bricks).
   const auto compact_t0 = std::chrono::steady_clock::now();
   auto field = std::make_shared<CompactEsdfField>(*layer, 2.0f);
-  const double compact_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - compact_t0).count();
+  const double compact_ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - compact_t0).count();
   auto environment = std::make_shared<DistanceFieldSphereChecker>(field);
   auto esdf = planning::RobotChecker::Create(*robot, self, environment, config);
-  auto occupancy = planning::RobotChecker::Create(*robot, self,
-                                                  std::make_shared<FclOctreeSphereChecker>(octomap->shared_tree()), config);
+  auto occupancy = planning::RobotChecker::Create(
+      *robot, self, std::make_shared<FclOctreeSphereChecker>(octomap->shared_tree()), config);
   if (!esdf) return fail(esdf.error());
   if (!occupancy) return fail(occupancy.error());
 
@@ -202,8 +208,10 @@ int RunChecks(int argc, char** argv) {
   });
   const double least_s = FastestSeconds(repeat, [&] {
     for (size_t s = 0; s < count; ++s) {
-      sink += environment->LeastClearance(Span<const Sphere>(&all_spheres[s * num_spheres], num_spheres),
-                                          config.margin_m, config.unknown).least_m;
+      sink += environment
+                  ->LeastClearance(Span<const Sphere>(&all_spheres[s * num_spheres], num_spheres), config.margin_m,
+                                   config.unknown)
+                  .least_m;
     }
   });
   size_t self_hits_alone = 0;
@@ -236,7 +244,8 @@ int RunChecks(int argc, char** argv) {
     occ_valid_count = 0;
     for (size_t s = 0; s < baseline; ++s) occ_valid_count += (*occupancy)->IsValid(&q[s * n], os_valid.get());
   });
-  const double occ_s = FastestSeconds(repeat, [&] { (*occupancy)->CheckStates(q.data(), baseline, os.get(), o.data()); });
+  const double occ_s =
+      FastestSeconds(repeat, [&] { (*occupancy)->CheckStates(q.data(), baseline, os.get(), o.data()); });
   // Motions as a planner's edges ask for them: from each valid state, a step of up to 0.2 rad per
   // joint; certified (bisection on clearances) and discrete (every motion_resolution).
   std::vector<double> motion_a, motion_b;
@@ -317,12 +326,14 @@ int RunChecks(int argc, char** argv) {
   json.Add("self_collision_batch_ns", (fk_self_batch_s - fk_batch_s) / static_cast<double>(count) * 1e9);
   json.Add("esdf_validity_checks_per_s", static_cast<double>(count) / valid_s);
   json.Add("occupancy_validity_checks_per_s", static_cast<double>(baseline) / occ_valid_s);
-  json.Add("validity_esdf_over_occupancy", (static_cast<double>(count) / valid_s) / (static_cast<double>(baseline) / occ_valid_s));
-  json.Add("validity_matches_report", valid_count == [&] {
-    size_t v = 0;
-    for (const auto& r : e) v += r.valid();
-    return v;
-  }());
+  json.Add("validity_esdf_over_occupancy",
+           (static_cast<double>(count) / valid_s) / (static_cast<double>(baseline) / occ_valid_s));
+  json.Add(
+      "validity_matches_report", valid_count == [&] {
+        size_t v = 0;
+        for (const auto& r : e) v += r.valid();
+        return v;
+      }());
   json.Add("motions", motions);
   json.Add("esdf_certified_motions_per_s", static_cast<double>(motions) / certified_s);
   json.Add("esdf_certified_states_per_motion", static_cast<double>(certified_states) / static_cast<double>(motions));

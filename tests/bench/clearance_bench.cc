@@ -48,7 +48,8 @@ Expected<int> Args::GetInt(const std::string& key, int fallback) const {
   if (it == values_.end()) return fallback;
   char* end = nullptr;
   const long v = std::strtol(it->second.c_str(), &end, 10);
-  if (end == it->second.c_str() || *end != '\0') return InvalidArgument("--" + key + " expects an integer, got '" + it->second + "'");
+  if (end == it->second.c_str() || *end != '\0')
+    return InvalidArgument("--" + key + " expects an integer, got '" + it->second + "'");
   return static_cast<int>(v);
 }
 
@@ -182,7 +183,8 @@ double Mean(const std::vector<double>& v) {
 
 int main(int argc, char** argv) {
   const char* usage =
-      "usage: clearance-bench tsdf --dataset SPEC [--voxel-size M] [--integrator projective|simple|merged|fast|octomap]\n"
+      "usage: clearance-bench tsdf --dataset SPEC [--voxel-size M] [--integrator "
+      "projective|simple|merged|fast|octomap]\n"
       "                           [--threads N] [--repeat N] [--frames N] [--json] ...\n"
       "       clearance-bench esdf --dataset SPEC [--voxel-size M] [--esdf incremental|batch] [--json] ...\n"
       "       clearance-bench query --dataset SPEC [--voxel-size M] [--spheres N] [--json] ...\n"

@@ -29,8 +29,8 @@ class DaemonProcess {
     dir_ = std::filesystem::temp_directory_path() / ("clearance-bench-" + std::to_string(getpid()));
     std::filesystem::create_directories(dir_);
     const std::string port_file = (dir_ / "port").string();
-    std::vector<std::string> argv = {path, "--listen", "127.0.0.1:0", "--port-file", port_file,
-                                     "--map-dir", (dir_ / "maps").string()};
+    std::vector<std::string> argv = {path,      "--listen",  "127.0.0.1:0",           "--port-file",
+                                     port_file, "--map-dir", (dir_ / "maps").string()};
     argv.insert(argv.end(), extra.begin(), extra.end());
     std::vector<char*> raw;
     for (std::string& a : argv) raw.push_back(a.data());

@@ -84,10 +84,10 @@ class SiteGrid {
 int RunEsdf(int argc, char** argv) {
   if (HelpRequested(argc, argv, kEsdfHelp)) return 0;
   auto fail = [](const Status& s) { return Fail("esdf", s); };
-  Expected<Args> parsed = Args::Parse(argc, argv,
-                                      {"dataset", "voxel-size", "esdf", "max-distance", "threads", "frames",
-                                       "frame-stride", "render-threads", "sites"},
-                                      {"json", "no-exactness", "plain-sites"});
+  Expected<Args> parsed = Args::Parse(
+      argc, argv,
+      {"dataset", "voxel-size", "esdf", "max-distance", "threads", "frames", "frame-stride", "render-threads", "sites"},
+      {"json", "no-exactness", "plain-sites"});
   if (!parsed) return fail(parsed.error());
   const Args& args = *parsed;
   if (!args.Has("dataset")) return fail(InvalidArgument("--dataset is required\n" + std::string(kEsdfHelp)));
@@ -223,7 +223,8 @@ int RunEsdf(int argc, char** argv) {
     for (int tries = 0; tries < 2000 * kSamplePoints && static_cast<int>(errors.size()) < kSamplePoints; ++tries) {
       const Vec3f p(ux(rng), uy(rng), uz(rng));
       const DistanceSample s = field.Sample(p, Interpolation::kTrilinear);
-      if (s.state != Observation::kObserved || s.distance_m <= 0 || s.distance_m >= esdf_config.max_distance_m) continue;
+      if (s.state != Observation::kObserved || s.distance_m <= 0 || s.distance_m >= esdf_config.max_distance_m)
+        continue;
       const float truth = bvh ? bvh->Distance(p, esdf_config.max_distance_m + 1.0f) : gt->scene->SignedDistance(p);
       errors.push_back(std::abs(s.distance_m - truth));
       overstatement.push_back(s.distance_m - truth);  // > 0: the map claims more clearance than there is

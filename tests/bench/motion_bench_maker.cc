@@ -52,7 +52,8 @@ Transform PoseOf(const YAML::Node& pose) {
 
 }  // namespace
 
-Expected<std::vector<MbmProblem>> ReadMotionBenchMaker(const std::string& archive_path, const planning::RobotModel& robot) {
+Expected<std::vector<MbmProblem>> ReadMotionBenchMaker(const std::string& archive_path,
+                                                       const planning::RobotModel& robot) {
   CLEARANCE_ASSIGN_OR_RETURN(auto files, ReadArchive(archive_path));
   std::vector<MbmProblem> problems;
   for (const auto& [path, text] : files) {
@@ -81,7 +82,8 @@ Expected<std::vector<MbmProblem>> ReadMotionBenchMaker(const std::string& archiv
       }
       if (request["group_name"]) problem.group = request["group_name"].as<std::string>();
       for (int j = 0; j < robot.num_joints(); ++j) {
-        if (!seen[j]) return InvalidArgument(path + ": joint " + robot.joints()[j].name + " is missing from the start state");
+        if (!seen[j])
+          return InvalidArgument(path + ": joint " + robot.joints()[j].name + " is missing from the start state");
       }
       // Goal: the group's joint constraints; the joints outside them stay where they start.
       problem.goal = problem.start;
@@ -124,7 +126,8 @@ Expected<std::vector<MbmProblem>> ReadMotionBenchMaker(const std::string& archiv
           } else {
             return InvalidArgument(scene_it->first + ": object " + name + " has an unsupported shape '" + type + "'");
           }
-          if (Status s = p.Validate(); !s.ok()) return InvalidArgument(scene_it->first + ": object " + name + ": " + s.message());
+          if (Status s = p.Validate(); !s.ok())
+            return InvalidArgument(scene_it->first + ": object " + name + ": " + s.message());
           problem.obstacles.emplace_back(name + (shapes.size() > 1 ? "_" + std::to_string(k) : ""), p);
         }
       }

@@ -14,12 +14,12 @@
 namespace clearance::bench {
 
 struct MbmProblem {
-  std::string family;                                    // e.g. "bookshelf_small_panda"
-  std::string name;                                      // e.g. "0084"
+  std::string family;                                        // e.g. "bookshelf_small_panda"
+  std::string name;                                          // e.g. "0084"
   std::vector<std::pair<std::string, Primitive>> obstacles;  // the scene's collision objects
-  std::string group;                                     // the request's planning group (empty: none named)
-  std::vector<double> start;                             // every joint of the robot, in model order
-  std::vector<double> goal;                              // the same; joints the goal leaves out: as at the start
+  std::string group;                                         // the request's planning group (empty: none named)
+  std::vector<double> start;                                 // every joint of the robot, in model order
+  std::vector<double> goal;                                  // the same; joints the goal leaves out: as at the start
 };
 
 /// Every problem of the archive (a start state that lacks a joint of the robot is an error naming

@@ -30,10 +30,12 @@ const char* kPlanHelp =
     "clearance-bench plan: MotionBenchMaker problems planned and verified against the exact primitives.\n"
     "  --problems TAR         the problem archive (default ../shared/robots/franka_panda/vamp/problems.tar.bz2)\n"
     "  --robot URDF           robot with collision spheres (default panda_spherized.urdf beside the archive)\n"
-    "  --srdf SRDF            disabled self-collision pairs and planning groups (default panda.srdf beside the archive;\n"
+    "  --srdf SRDF            disabled self-collision pairs and planning groups (default panda.srdf beside the "
+    "archive;\n"
     "                         each problem plans its request's group, the other joints held where they start)\n"
     "  --map known|perceived  known: the primitives as known obstacles (ESDF) / voxelised (OctoMap);\n"
-    "                         perceived: 160x120 depth images of the primitives (and a floor) fused at --voxel-size from\n"
+    "                         perceived: 160x120 depth images of the primitives (and a floor) fused at --voxel-size "
+    "from\n"
     "                         cameras placed from the robot's reach and the scene: 24 around, 8 on a mast over the\n"
     "                         robot looking out, and one on each of the group's tips at the start and the goal\n"
     "                         (the OctoMap gets the same images) (default known)\n"
@@ -46,36 +48,46 @@ const char* kPlanHelp =
     "  --plain-sites          perceived maps: ESDF sites at TSDF crossings only (the default, the daemon's, also has\n"
     "                         edge, frontier and return sites), for comparison\n"
     "  --sites LIST           perceived maps: which of edge,frontier,return are on (none: plain), for experiments\n"
-    "  --tsdf-bound           perceived maps: past convex edges and corners, free voxels' ESDF distances are bounded by\n"
+    "  --tsdf-bound           perceived maps: past convex edges and corners, free voxels' ESDF distances are bounded "
+    "by\n"
     "                         their untruncated TSDF ones (EsdfConfig::tsdf_bound_m = τ)\n"
-    "  --depth-edge M         perceived maps: the far side of a depth jump over M carves free space only short of the near\n"
+    "  --depth-edge M         perceived maps: the far side of a depth jump over M carves free space only short of the "
+    "near\n"
     "                         side (TsdfConfig::depth_edge_m; default 0, off)\n"
     "  --depth-edge-px N      ... and the pixels within N of it (TsdfConfig::depth_edge_px; default 1: the far pixel)\n"
     "  --depth-edge-nearest   ... or instead free voxels near the far side take the nearest return's distance\n"
     "                         (TsdfConfig::depth_edge_nearest_return)\n"
-    "  --dropoff-voxels E     perceived maps: where the TSDF's weights begin to fall behind a surface, in voxels (default 1)\n"
+    "  --dropoff-voxels E     perceived maps: where the TSDF's weights begin to fall behind a surface, in voxels "
+    "(default 1)\n"
     "  --margin M             clearance every sphere must exceed (default: half a voxel on perceived maps, 0)\n"
     "  --no-escape-endpoints  a start or goal the map alone refuses is refused (by default it is left along a path up\n"
-    "                         the clearance gradients on which no sphere comes closer to an obstacle: RobotChecker::Escape)\n"
+    "                         the clearance gradients on which no sphere comes closer to an obstacle: "
+    "RobotChecker::Escape)\n"
     "  --seed N               plan every problem with generators seeded from N: the same run twice, the same\n"
     "                         paths (PlanRequest::seed; default 0, unseeded)\n"
-    "  --range R              the OMPL planner's longest edge (its \"range\"; default: the joint-space step along which\n"
+    "  --range R              the OMPL planner's longest edge (its \"range\"; default: the joint-space step along "
+    "which\n"
     "                         no sphere moves more than 0.5 m, planning::DefaultRange)\n"
     "  --preferred-margin M   the search first asks this clearance (above --margin) for a share of the budget, then\n"
     "                         grows the same trees under --margin (PlanRequest::preferred_margin_m; default 0, off)\n"
     "  --preferred-fraction F ... for this share of --time-limit (default 0.5)\n"
-    "  --escape-depth M       how deep inside an obstacle (by the map) an escaped endpoint's spheres may be (default 0.02)\n"
+    "  --escape-depth M       how deep inside an obstacle (by the map) an escaped endpoint's spheres may be (default "
+    "0.02)\n"
     "  --octomap-exact        OctoMap's exact (not discretised) insertion on perceived maps (slow)\n"
     "  --per-family N         at most N problems of each family (default all)\n"
     "  --family LIST          only the families whose name contains one of these (comma-separated)\n"
     "  --names LIST           only the problems with these names (comma-separated, e.g. 0037,0051)\n"
-    "  --floor-z Z            perceived maps: the rendered floor's top (default: below the robot's reach and the obstacles)\n"
+    "  --floor-z Z            perceived maps: the rendered floor's top (default: below the robot's reach and the "
+    "obstacles)\n"
     "  --wrist-link LINK      perceived maps: the eye-in-hand views from this link instead of the group's tips\n"
     "                         (none: no eye-in-hand views)\n"
-    "  --map-errors           perceived maps: no planning; the ESDF's distance minus the true one at random observed points\n"
-    "                         1-4 cm outside the primitives, by where they lie (box face, edge, corner; cylinder side, cap, rim; sphere)\n"
+    "  --map-errors           perceived maps: no planning; the ESDF's distance minus the true one at random observed "
+    "points\n"
+    "                         1-4 cm outside the primitives, by where they lie (box face, edge, corner; cylinder side, "
+    "cap, rim; sphere)\n"
     "  --json                 one JSON object per checker (one per line)\n"
-    "  --log                  one line per problem and checker on stderr: family, name, code, ms, gt clearance, message\n";
+    "  --log                  one line per problem and checker on stderr: family, name, code, ms, gt clearance, "
+    "message\n";
 
 double MsSince(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
@@ -135,7 +147,8 @@ void AddTally(JsonObject* json, const std::string& prefix, const Tally& t) {
     json->Add(prefix + "solved_with_escape_gt_collision_free_rate", double(t.escaped_gt_free) / t.escaped);
     json->Add(prefix + "escape_segments_touching", t.escape_touches);
   }
-  if (t.true_endpoint_touches > 0) json->Add(prefix + "solved_with_endpoint_touching_primitives", t.true_endpoint_touches);
+  if (t.true_endpoint_touches > 0)
+    json->Add(prefix + "solved_with_endpoint_touching_primitives", t.true_endpoint_touches);
   if (t.at_preferred > 0) json->Add(prefix + "solved_at_preferred_margin", t.at_preferred);
   if (t.free_endpoints < t.problems) {
     // Some start or goal itself touches the primitives (a spherized robot's pose in a scene made
@@ -188,10 +201,14 @@ PastBounds Past(const Primitive& prim, const Vec3f& p_W) {
 std::string Region(const Primitive& prim, const Vec3f& p_W) {
   const PastBounds b = Past(prim, p_W);
   switch (prim.type) {
-    case PrimitiveType::kBox: return b.box_axes <= 1 ? "box_face" : b.box_axes == 2 ? "box_edge" : "box_corner";
-    case PrimitiveType::kCylinder: return b.cap && b.side ? "cylinder_rim" : b.cap ? "cylinder_cap" : "cylinder_side";
-    case PrimitiveType::kSphere: return "sphere";
-    case PrimitiveType::kPlane: return "plane";
+    case PrimitiveType::kBox:
+      return b.box_axes <= 1 ? "box_face" : b.box_axes == 2 ? "box_edge" : "box_corner";
+    case PrimitiveType::kCylinder:
+      return b.cap && b.side ? "cylinder_rim" : b.cap ? "cylinder_cap" : "cylinder_side";
+    case PrimitiveType::kSphere:
+      return "sphere";
+    case PrimitiveType::kPlane:
+      return "plane";
   }
   return "other";
 }
@@ -241,7 +258,7 @@ void AddMapErrors(const MbmProblem& p, const DistanceField& field, uint64_t seed
   std::uniform_real_distribution<float> u(-1.0f, 1.0f);
   for (const auto& [id, prim] : p.obstacles) {
     const float reach = 0.04f;
-    const Vec3f half = prim.type == PrimitiveType::kBox ? prim.half_extents_m
+    const Vec3f half = prim.type == PrimitiveType::kBox        ? prim.half_extents_m
                        : prim.type == PrimitiveType::kCylinder ? Vec3f(prim.radius_m, prim.radius_m, prim.half_height_m)
                                                                : Vec3f::Constant(prim.radius_m);
     const Vec3f box = half + Vec3f::Constant(reach);
@@ -262,7 +279,8 @@ void AddMapErrors(const MbmProblem& p, const DistanceField& field, uint64_t seed
   }
   if (seen != nullptr && worst_prim != nullptr && worst > 0.012f) {
     std::cerr << p.family << ' ' << p.name << " worst over " << 1000 * worst << " mm (" << Region(*worst_prim, worst_p)
-              << ")\n" << DescribeWorst(worst_p, *worst_prim, *seen->tsdf, *seen->esdf);
+              << ")\n"
+              << DescribeWorst(worst_p, *worst_prim, *seen->tsdf, *seen->esdf);
   }
 }
 
@@ -284,8 +302,8 @@ std::string BallUnobserved(const DistanceField& field, const Sphere& sphere) {
         const Vec3f d(i / 4.0f, j / 4.0f, k / 4.0f);
         if (d.squaredNorm() > 1.0f) continue;
         ++inside;
-        unobserved += field.Sample(sphere.head<3>() + d * sphere.w(), Interpolation::kTrilinear).state !=
-                      Observation::kObserved;
+        unobserved +=
+            field.Sample(sphere.head<3>() + d * sphere.w(), Interpolation::kTrilinear).state != Observation::kObserved;
       }
     }
   }
@@ -296,11 +314,17 @@ std::string BallUnobserved(const DistanceField& field, const Sphere& sphere) {
 Eigen::AlignedBox3f PrimitiveBox(const Primitive& prim) {
   Vec3f half;
   switch (prim.type) {
-    case PrimitiveType::kBox: half = prim.half_extents_m; break;
-    case PrimitiveType::kCylinder: half = Vec3f(prim.radius_m, prim.radius_m, prim.half_height_m); break;
-    case PrimitiveType::kSphere: return {prim.T_W_P.translation() - Vec3f::Constant(prim.radius_m),
-                                         prim.T_W_P.translation() + Vec3f::Constant(prim.radius_m)};
-    case PrimitiveType::kPlane: return {};
+    case PrimitiveType::kBox:
+      half = prim.half_extents_m;
+      break;
+    case PrimitiveType::kCylinder:
+      half = Vec3f(prim.radius_m, prim.radius_m, prim.half_height_m);
+      break;
+    case PrimitiveType::kSphere:
+      return {prim.T_W_P.translation() - Vec3f::Constant(prim.radius_m),
+              prim.T_W_P.translation() + Vec3f::Constant(prim.radius_m)};
+    case PrimitiveType::kPlane:
+      return {};
   }
   const Vec3f reach = prim.T_W_P.linear().cwiseAbs() * half;
   return {prim.T_W_P.translation() - reach, prim.T_W_P.translation() + reach};
@@ -366,11 +390,14 @@ struct Environment {
 int RunPlan(int argc, char** argv) {
   if (HelpRequested(argc, argv, kPlanHelp)) return 0;
   auto fail = [](const Status& s) { return Fail("plan", s); };
-  Expected<Args> parsed = Args::Parse(argc, argv, {"problems", "robot", "srdf", "map", "checker", "planner", "time-limit",
-                                                   "per-family", "unknown", "voxel-size", "truncation-voxels", "dropoff-voxels", "margin", "family", "floor-z",
-                                                   "wrist-link", "escape-depth", "range", "seed", "names", "depth-edge", "depth-edge-px",
-                                                   "preferred-margin", "preferred-fraction", "sites"},
-                                      {"json", "octomap-exact", "no-escape-endpoints", "log", "plain-sites", "map-errors", "depth-edge-nearest", "tsdf-bound"});
+  Expected<Args> parsed = Args::Parse(
+      argc, argv, {"problems",   "robot",      "srdf",       "map",           "checker",           "planner",
+                   "time-limit", "per-family", "unknown",    "voxel-size",    "truncation-voxels", "dropoff-voxels",
+                   "margin",     "family",     "floor-z",    "wrist-link",    "escape-depth",      "range",
+                   "seed",       "names",      "depth-edge", "depth-edge-px", "preferred-margin",  "preferred-fraction",
+                   "sites"},
+      {"json", "octomap-exact", "no-escape-endpoints", "log", "plain-sites", "map-errors", "depth-edge-nearest",
+       "tsdf-bound"});
   if (!parsed) return fail(parsed.error());
   const Args& args = *parsed;
   const std::string archive = args.Get("problems", "../shared/robots/franka_panda/vamp/problems.tar.bz2");
@@ -381,7 +408,8 @@ int RunPlan(int argc, char** argv) {
   {
     std::stringstream list(args.Get("checker", "esdf"));
     for (std::string c; std::getline(list, c, ',');) {
-      if (c != "esdf" && c != "occupancy") return fail(InvalidArgument("--checker: '" + c + "' is not esdf or occupancy"));
+      if (c != "esdf" && c != "occupancy")
+        return fail(InvalidArgument("--checker: '" + c + "' is not esdf or occupancy"));
       checkers.push_back(c);
     }
   }
@@ -408,11 +436,12 @@ int RunPlan(int argc, char** argv) {
   Expected<double> preferred_fraction = args.GetDouble("preferred-fraction", 0.5);
   Expected<double> depth_edge = args.GetDouble("depth-edge", 0.0);
   Expected<int> depth_edge_px = args.GetInt("depth-edge-px", 1);
-  Expected<double> truncation = args.GetDouble("truncation-voxels", 3.0), dropoff = args.GetDouble("dropoff-voxels", 1.0);
-  for (const Status& s : {time_limit.status(), voxel.status(), margin.status(), per_family.status(), floor_z.status(),
-                          escape_depth.status(), range.status(), seed.status(), truncation.status(), dropoff.status(),
-                          depth_edge.status(), depth_edge_px.status(), preferred_margin.status(),
-                          preferred_fraction.status()}) {
+  Expected<double> truncation = args.GetDouble("truncation-voxels", 3.0),
+                   dropoff = args.GetDouble("dropoff-voxels", 1.0);
+  for (const Status& s :
+       {time_limit.status(), voxel.status(), margin.status(), per_family.status(), floor_z.status(),
+        escape_depth.status(), range.status(), seed.status(), truncation.status(), dropoff.status(),
+        depth_edge.status(), depth_edge_px.status(), preferred_margin.status(), preferred_fraction.status()}) {
     if (!s.ok()) return fail(s);
   }
   // The robot as the daemon loads it (planning::LoadRobot): the SRDF's pairs and groups, its warnings.
@@ -437,7 +466,8 @@ int RunPlan(int argc, char** argv) {
   PerceiveConfig perceive;
   perceive.voxel_size_m = static_cast<float>(*voxel);
   perceive.truncation_voxels = static_cast<float>(*truncation);
-  if (Status s = ApplySiteFlags(args, &perceive.edge_sites, &perceive.frontier_sites, &perceive.return_sites); !s.ok()) {
+  if (Status s = ApplySiteFlags(args, &perceive.edge_sites, &perceive.frontier_sites, &perceive.return_sites);
+      !s.ok()) {
     return Fail("plan", s);
   }
   perceive.tsdf_bound = args.Has("tsdf-bound");
@@ -499,7 +529,8 @@ int RunPlan(int argc, char** argv) {
         Vec3f along = n > 0 ? Vec3f(centroid / n - T.translation()) : Vec3f::Zero();
         if (along.norm() < 0.02f) {  // no end effector to speak of: on along the arm
           const int parent = robot.links()[tip].parent;
-          along = parent >= 0 ? Vec3f(T.translation() - k.link_pose(parent).translation().cast<float>()) : Vec3f::UnitZ();
+          along =
+              parent >= 0 ? Vec3f(T.translation() - k.link_pose(parent).translation().cast<float>()) : Vec3f::UnitZ();
         }
         int axis = 0;
         for (int a = 1; a < 3; ++a) {
@@ -521,7 +552,10 @@ int RunPlan(int argc, char** argv) {
   std::map<std::string, std::vector<double>> over_mm;  // --map-errors: region (and family_region) → map − true, mm
   std::vector<double> perceive_ms, occupancy_ms;
   int views_moved = 0;
-  size_t views_used = 0, wrist_used = 0;  // perceived maps: the last problem's cameras  // perceived maps: cameras stepped back out of or away from an obstacle
+  size_t
+      views_used = 0,
+      wrist_used =
+          0;  // perceived maps: the last problem's cameras  // perceived maps: cameras stepped back out of or away from an obstacle
   // How far from every obstacle a camera stands: beyond the fusion's shortest return (0.1 m).
   constexpr float kCameraClearance = 0.15f;
   std::map<std::string, int> taken;
@@ -556,8 +590,8 @@ int RunPlan(int argc, char** argv) {
     }
     auto exact = std::make_shared<CombinedField>(
         std::make_shared<EsdfField>(std::make_shared<const EsdfLayer>(0.02f), 2.0f), obstacles);
-    auto truth = planning::RobotChecker::Create(robot, self, std::make_shared<DistanceFieldSphereChecker>(exact),
-                                                truth_config);
+    auto truth =
+        planning::RobotChecker::Create(robot, self, std::make_shared<DistanceFieldSphereChecker>(exact), truth_config);
     if (!truth) return fail(truth.error());
     // The problem's own endpoints against the primitives (a sphere model can touch where the
     // problem's meshes did not): a path that reaches such a goal cannot be collision-free.
@@ -602,10 +636,12 @@ int RunPlan(int argc, char** argv) {
       const float floor_top = args.Has("floor-z") ? static_cast<float>(*floor_z) : rig.floor_top_z;
       const Vec3f floor_centre = rig.focus.center();
       const float floor_half = std::max(1.5f, 0.5f * rig.focus.sizes().head<2>().maxCoeff() + 1.0f);
-      scene.Add(Primitive::Box({floor_centre.x(), floor_centre.y(), floor_top - 0.05f}, {floor_half, floor_half, 0.05f}));
+      scene.Add(
+          Primitive::Box({floor_centre.x(), floor_centre.y(), floor_top - 0.05f}, {floor_half, floor_half, 0.05f}));
       std::vector<Transform> problem_views = rig.views;
       const planning::PlanningGroup* planned = group->srdf.Default();
-      const std::vector<Transform> wrists = wrist_views(*robot, planned ? planned->tip_links : std::vector<int>{}, p, start, goal);
+      const std::vector<Transform> wrists =
+          wrist_views(*robot, planned ? planned->tip_links : std::vector<int>{}, p, start, goal);
       for (const Transform& v : wrists) problem_views.push_back(v);
       views_used = rig.views.size();
       wrist_used = wrists.size();
@@ -633,7 +669,8 @@ int RunPlan(int argc, char** argv) {
       perceive_ms.push_back(seen->integrate_ms);
       occupancy_ms.push_back(seen->occupancy_ms);
       if (seen->esdf != nullptr) {
-        auto field = std::make_shared<CompactEsdfField>(*seen->esdf, perceive.max_distance_m);  // as the service reads it
+        auto field =
+            std::make_shared<CompactEsdfField>(*seen->esdf, perceive.max_distance_m);  // as the service reads it
         environments["esdf"] = {std::make_shared<DistanceFieldSphereChecker>(field), field};
       }
       if (seen->occupancy != nullptr) {
@@ -756,13 +793,22 @@ int RunPlan(int argc, char** argv) {
             o << "; nearest " << nearest->first << " at " << 1000.0 * prim.SignedDistance(centre) << " mm";
             if (prim.type == PrimitiveType::kBox) {
               o << " (box " << 2000.0 * prim.half_extents_m.x() << 'x' << 2000.0 * prim.half_extents_m.y() << 'x'
-                << 2000.0 * prim.half_extents_m.z() << " mm, centre past " << (past == 1 ? "a face" : past == 2 ? "an edge" : past == 3 ? "a corner" : "no face")
-                << ", local " << local.x() << ',' << local.y() << ',' << local.z() << ", z axis " << prim.T_W_P.linear()(2, 2) << ')';
+                << 2000.0 * prim.half_extents_m.z() << " mm, centre past "
+                << (past == 1   ? "a face"
+                    : past == 2 ? "an edge"
+                    : past == 3 ? "a corner"
+                                : "no face")
+                << ", local " << local.x() << ',' << local.y() << ',' << local.z() << ", z axis "
+                << prim.T_W_P.linear()(2, 2) << ')';
             } else if (prim.type == PrimitiveType::kCylinder) {
               const bool past_cap = b.cap, past_side = b.side;
-              o << " (cylinder r " << 1000.0 * prim.radius_m << " mm, h " << 2000.0 * prim.half_height_m << " mm, centre past "
-                << (past_cap && past_side ? "the rim" : past_cap ? "a cap" : "the side") << ", local " << local.x() << ','
-                << local.y() << ',' << local.z() << ", z axis " << prim.T_W_P.linear()(2, 2) << ')';
+              o << " (cylinder r " << 1000.0 * prim.radius_m << " mm, h " << 2000.0 * prim.half_height_m
+                << " mm, centre past "
+                << (past_cap && past_side ? "the rim"
+                    : past_cap            ? "a cap"
+                                          : "the side")
+                << ", local " << local.x() << ',' << local.y() << ',' << local.z() << ", z axis "
+                << prim.T_W_P.linear()(2, 2) << ')';
             }
           }
           if (env.field != nullptr) o << ", " << BallUnobserved(*env.field, sphere);
@@ -772,11 +818,11 @@ int RunPlan(int argc, char** argv) {
       if (args.Has("log")) {
         std::cerr << p.family << ' ' << p.name << ' ' << name << ' ' << planning::PlanCodeName(r.code) << ' ' << ms
                   << " ms gt " << (r.ok() ? std::to_string(1000.0 * gt_clearance) + " mm" : std::string("-"))
-                  << " true ends " << 1000.0 * true_start << '/' << 1000.0 * true_goal << " mm escapes " << r.start_escape
-                  << '/' << r.goal_escape << (escape_touches ? " (an escape touches)" : "")
+                  << " true ends " << 1000.0 * true_start << '/' << 1000.0 * true_goal << " mm escapes "
+                  << r.start_escape << '/' << r.goal_escape << (escape_touches ? " (an escape touches)" : "")
                   << (r.detoured_segments > 0 ? " detoured " + std::to_string(r.detoured_segments) : std::string())
-                  << (r.ok() && r.margin_m > config.margin_m ? " at the preferred margin" : "")
-                  << worst << refused_sphere << (r.message.empty() ? "" : ": ") << r.message << '\n';
+                  << (r.ok() && r.margin_m > config.margin_m ? " at the preferred margin" : "") << worst
+                  << refused_sphere << (r.message.empty() ? "" : ": ") << r.message << '\n';
       }
       for (Tally* t : {&families[name][p.family], &all[name]}) {
         if (refusal >= 0) {

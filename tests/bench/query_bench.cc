@@ -40,9 +40,8 @@ double Seconds(std::chrono::steady_clock::time_point t0) {
 int RunQuery(int argc, char** argv) {
   if (HelpRequested(argc, argv, kQueryHelp)) return 0;
   auto fail = [](const Status& s) { return Fail("query", s); };
-  Expected<Args> parsed = Args::Parse(argc, argv, {"dataset", "voxel-size", "spheres", "baseline-spheres", "frames",
-                                                   "render-threads"},
-                                      {"json"});
+  Expected<Args> parsed = Args::Parse(
+      argc, argv, {"dataset", "voxel-size", "spheres", "baseline-spheres", "frames", "render-threads"}, {"json"});
   if (!parsed) return fail(parsed.error());
   const Args& args = *parsed;
   if (!args.Has("dataset")) return fail(InvalidArgument("--dataset is required\n" + std::string(kQueryHelp)));
@@ -51,7 +50,8 @@ int RunQuery(int argc, char** argv) {
   Expected<int> nb_arg = args.GetInt("baseline-spheres", 100000);
   Expected<int> frames = args.GetInt("frames", 0);
   Expected<int> render_threads = args.GetInt("render-threads", 2);
-  for (const Status& s : {voxel_arg.status(), n_arg.status(), nb_arg.status(), frames.status(), render_threads.status()}) {
+  for (const Status& s :
+       {voxel_arg.status(), n_arg.status(), nb_arg.status(), frames.status(), render_threads.status()}) {
     if (!s.ok()) return fail(s);
   }
   const float voxel = static_cast<float>(*voxel_arg);
@@ -140,7 +140,8 @@ int RunQuery(int argc, char** argv) {
       for (std::thread& p : pool) p.join();
       best = std::min(best, Seconds(t0));
     }
-    out.Add(threads == 1 ? "esdf_batch_queries_per_s" : "esdf_batch_queries_per_s_2threads", static_cast<double>(n) / best);
+    out.Add(threads == 1 ? "esdf_batch_queries_per_s" : "esdf_batch_queries_per_s_2threads",
+            static_cast<double>(n) / best);
   }
   // Baselines on the first nb spheres.
   std::vector<SphereCheck> octree_results(nb), fcl_results(nb);
@@ -185,7 +186,8 @@ int RunQuery(int argc, char** argv) {
       tally(&fcl_r, fcl_results[i].free, fcl_results[i].state == Observation::kObserved, truth);
     }
     auto rate = [](size_t a, size_t b) { return b ? static_cast<double>(a) / static_cast<double>(b) : 0.0; };
-    for (auto [name, r] : {std::pair<const char*, Rates*>{"esdf", &esdf_r}, {"octomap", &octo_r}, {"fcl_octree", &fcl_r}}) {
+    for (auto [name, r] :
+         {std::pair<const char*, Rates*>{"esdf", &esdf_r}, {"octomap", &octo_r}, {"fcl_octree", &fcl_r}}) {
       out.Add(std::string("false_free_rate_") + name, rate(r->free_reported, r->colliding));
       out.Add(std::string("false_free_rate_beyond_voxel_") + name, rate(r->deep_free, r->deep));
       out.Add(std::string("false_occupied_rate_") + name, rate(r->occupied_reported, r->clear));

@@ -92,9 +92,8 @@ LatencyResult TimeCalls(const client::ClientOptions& options, bool check_spheres
 int RunService(int argc, char** argv) {
   if (HelpRequested(argc, argv, kServiceHelp)) return 0;
   auto fail = [](const Status& s) { return Fail("service", s); };
-  Expected<Args> parsed =
-      Args::Parse(argc, argv, {"dataset", "voxel-size", "frames", "frame-stride", "esdf", "daemon", "render-threads"},
-                  {"json"});
+  Expected<Args> parsed = Args::Parse(
+      argc, argv, {"dataset", "voxel-size", "frames", "frame-stride", "esdf", "daemon", "render-threads"}, {"json"});
   if (!parsed) return fail(parsed.error());
   const Args& args = *parsed;
   Expected<double> voxel = args.GetDouble("voxel-size", 0.05);
@@ -134,7 +133,8 @@ int RunService(int argc, char** argv) {
   DaemonProcess daemon;
   char voxel_text[32];
   std::snprintf(voxel_text, sizeof(voxel_text), "%g", *voxel);
-  if (Status s = daemon.Start(daemon_path, {"--voxel-size", voxel_text, "--set", "map.esdf_updater=" + esdf}); !s.ok()) {
+  if (Status s = daemon.Start(daemon_path, {"--voxel-size", voxel_text, "--set", "map.esdf_updater=" + esdf});
+      !s.ok()) {
     return fail(s);
   }
   client::ClientOptions copts;
@@ -217,7 +217,9 @@ int RunService(int argc, char** argv) {
     const std::string rpc = check ? "check_spheres" : "query_distance";
     for (const size_t n : {size_t{1}, size_t{1000}, size_t{100000}}) {
       for (const int clients : {1, 8}) {
-        const int calls = n == 1 ? (clients == 1 ? 3000 : 1000) : n == 1000 ? (clients == 1 ? 500 : 150) : (clients == 1 ? 40 : 10);
+        const int calls = n == 1      ? (clients == 1 ? 3000 : 1000)
+                          : n == 1000 ? (clients == 1 ? 500 : 150)
+                                      : (clients == 1 ? 40 : 10);
         const LatencyResult r = TimeCalls(copts, check, spheres, n, clients, calls);
         all_ok &= r.ok;
         const std::string key = rpc + "_" + std::to_string(n) + "_c" + std::to_string(clients);

@@ -55,7 +55,8 @@ class Record {
       json->Add(rpc + "_p50_ms", Median(ms));
       json->Add(rpc + "_p99_ms", Percentile(ms, 99.0));
       std::string codes;
-      for (const auto& [name, n] : codes_.at(rpc)) codes += (codes.empty() ? "" : ", ") + name + " " + std::to_string(n);
+      for (const auto& [name, n] : codes_.at(rpc))
+        codes += (codes.empty() ? "" : ", ") + name + " " + std::to_string(n);
       json->Add(rpc + "_codes", codes);
     }
     json->Add("unexpected_codes", unexpected_);
@@ -141,7 +142,8 @@ int RunSoak(int argc, char** argv) {
   set3(load.mutable_free_sphere()->mutable_lower_m(), info.bounds_min_m());
   set3(load.mutable_free_sphere()->mutable_upper_m(), info.bounds_max_m());
   v1::LoadRobotReply loaded;
-  if (grpc::Status s = control->LoadRobot(load, &loaded); !s.ok()) return fail(Internal("LoadRobot: " + s.error_message()));
+  if (grpc::Status s = control->LoadRobot(load, &loaded); !s.ok())
+    return fail(Internal("LoadRobot: " + s.error_message()));
 
   Record record;
   std::atomic<bool> stop{false};
@@ -167,8 +169,9 @@ int RunSoak(int argc, char** argv) {
       if (abandon) context.TryCancel();
       writer->WritesDone();
       const grpc::Status s = writer->Finish();
-      record.Add(abandon ? "StreamScans_abandoned" : "StreamScans", Ms(t), s.error_code(),
-                 abandon ? std::initializer_list<Code>{Code::OK, Code::CANCELLED} : std::initializer_list<Code>{Code::OK});
+      record.Add(
+          abandon ? "StreamScans_abandoned" : "StreamScans", Ms(t), s.error_code(),
+          abandon ? std::initializer_list<Code>{Code::OK, Code::CANCELLED} : std::initializer_list<Code>{Code::OK});
     }
   });
   // Sphere checkers: 1,000 spheres uniform in the map's bounds per call.
@@ -269,13 +272,15 @@ int RunSoak(int argc, char** argv) {
     std::vector<float> points;
     for (float z = info.bounds_min_m().z(); z < info.bounds_max_m().z(); z += 0.1f)
       for (float y = info.bounds_min_m().y(); y < info.bounds_max_m().y(); y += 0.1f)
-        for (float x = info.bounds_min_m().x(); x < info.bounds_max_m().x(); x += 0.1f) points.insert(points.end(), {x, y, z});
+        for (float x = info.bounds_min_m().x(); x < info.bounds_max_m().x(); x += 0.1f)
+          points.insert(points.end(), {x, y, z});
     client::DistanceResult before, after;
     v1::SaveMapReply saved;
     v1::LoadMapReply reloaded;
     map_same = control->QueryDistance(points, &before, false).ok() && control->SaveMap("soak_final.db", &saved).ok() &&
-               control->LoadMap("soak_final.db", &reloaded).ok() && control->QueryDistance(points, &after, false).ok() &&
-               before.distances_m == after.distances_m && before.observed == after.observed;
+               control->LoadMap("soak_final.db", &reloaded).ok() &&
+               control->QueryDistance(points, &after, false).ok() && before.distances_m == after.distances_m &&
+               before.observed == after.observed;
   }
   const double rss_end = rss.empty() ? 0.0 : rss.back();
   const int exit_code = crashed ? -1 : daemon.Stop();
@@ -292,7 +297,8 @@ int RunSoak(int argc, char** argv) {
   json.Add("rss_end_mib", rss_end);
   json.Add("rss_end_over_1min", rss_after_1min > 0.0 ? rss_end / rss_after_1min : 0.0);
   std::string series;
-  for (size_t i = 0; i < rss.size(); i += 12) series += (series.empty() ? "" : " ") + std::to_string(static_cast<int>(rss[i]));
+  for (size_t i = 0; i < rss.size(); i += 12)
+    series += (series.empty() ? "" : " ") + std::to_string(static_cast<int>(rss[i]));
   json.Add("rss_mib_every_minute", series);
   record.Report(&json);
   json.Add("map_reloads_the_same", map_same);

@@ -101,11 +101,11 @@ std::vector<Vec3f> SeenGroundTruthPoints(const Loaded& data) {
 
 int RunTsdf(int argc, char** argv) {
   if (HelpRequested(argc, argv, kTsdfHelp)) return 0;
-  Expected<Args> parsed = Args::Parse(argc, argv,
-                                      {"dataset", "voxel-size", "truncation", "integrator", "weighting", "carving",
-                                       "max-range", "threads", "repeat", "frames", "frame-stride", "render-threads",
-                                       "mesh-out"},
-                                      {"json", "anti-grazing", "no-mesh-metrics", "octomap-discretize"});
+  Expected<Args> parsed =
+      Args::Parse(argc, argv,
+                  {"dataset", "voxel-size", "truncation", "integrator", "weighting", "carving", "max-range", "threads",
+                   "repeat", "frames", "frame-stride", "render-threads", "mesh-out"},
+                  {"json", "anti-grazing", "no-mesh-metrics", "octomap-discretize"});
   auto fail = [](const Status& s) { return Fail("tsdf", s); };
   if (!parsed) return fail(parsed.error());
   const Args& args = *parsed;
@@ -184,8 +184,9 @@ int RunTsdf(int argc, char** argv) {
       if (!integrator) return fail(integrator.error());
       layer = std::make_unique<TsdfLayer>(static_cast<float>(*voxel));
       for (const io::Frame& f : data->frames) {
-        Expected<IntegrationReport> rep = f.has_depth ? (*integrator)->IntegrateDepth(f.depth, f.camera, f.T_W_S, layer.get())
-                                                      : (*integrator)->IntegratePoints(f.cloud, f.T_W_S, layer.get());
+        Expected<IntegrationReport> rep = f.has_depth
+                                              ? (*integrator)->IntegrateDepth(f.depth, f.camera, f.T_W_S, layer.get())
+                                              : (*integrator)->IntegratePoints(f.cloud, f.T_W_S, layer.get());
         if (!rep) return fail(rep.error());
         frame_ms.push_back(rep->integrate_ms);
         points += rep->points_integrated;

@@ -19,7 +19,8 @@ int main() {
   if (!mapper.has_value()) return std::puts(mapper.error().ToString().c_str()), 1;
   if (auto r = (*mapper)->Integrate(scan); !r.has_value()) return std::puts(r.error().ToString().c_str()), 1;
   if (auto r = (*mapper)->UpdateEsdf(); !r.has_value()) return std::puts(r.error().ToString().c_str()), 1;
-  const DistanceSample d = (*mapper)->Snapshot(1, KnownObstacles())->field->Sample({1.5f, 0.0f, 0.0f}, Interpolation::kTrilinear);
+  const DistanceSample d =
+      (*mapper)->Snapshot(1, KnownObstacles())->field->Sample({1.5f, 0.0f, 0.0f}, Interpolation::kTrilinear);
   std::printf("clearance %s: distance at (1.5, 0, 0) %.3f m (exact 0.400)\n", kVersion, d.distance_m);
   return d.state == Observation::kObserved && d.distance_m <= 0.4f + 0.05f && d.distance_m > 0.3f ? 0 : 1;
 }

@@ -57,7 +57,8 @@ std::string Tar(const std::vector<std::pair<std::string, std::string>>& files) {
 
 template <typename Request>
 void Rpc(const fs::path& dir, int index, const Request& request) {
-  Write(dir / "rpc" / ("seed" + std::to_string(index)), std::string(1, static_cast<char>(index)) + request.SerializeAsString());
+  Write(dir / "rpc" / ("seed" + std::to_string(index)),
+        std::string(1, static_cast<char>(index)) + request.SerializeAsString());
 }
 
 }  // namespace
@@ -81,9 +82,10 @@ int main(int argc, char** argv) {
   mesh.triangles = {{0, 1, 2}};
   if (!io::WritePly(scratch, mesh).ok()) return 1;
   Write(dir / "ply" / "seed", Read(scratch));
-  Write(dir / "ply" / "ascii", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
-                               "property float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n"
-                               "0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n");
+  Write(dir / "ply" / "ascii",
+        "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+        "property float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n"
+        "0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n");
 
   // A map of one scan of a sphere, with one known obstacle.
   TsdfLayer tsdf(0.1f);
@@ -106,9 +108,10 @@ int main(int argc, char** argv) {
   fs::remove(scratch);
 
   Write(dir / "robot" / "urdf", std::string(1, '\0') + fuzz::kArmUrdf);
-  Write(dir / "robot" / "srdf", std::string(1, '\1') +
-                                    "<robot name=\"arm\"><group name=\"arm\"><chain base_link=\"base\" tip_link=\"fore\"/>"
-                                    "</group><disable_collisions link1=\"base\" link2=\"upper\" reason=\"Adjacent\"/></robot>");
+  Write(dir / "robot" / "srdf",
+        std::string(1, '\1') +
+            "<robot name=\"arm\"><group name=\"arm\"><chain base_link=\"base\" tip_link=\"fore\"/>"
+            "</group><disable_collisions link1=\"base\" link2=\"upper\" reason=\"Adjacent\"/></robot>");
   Write(dir / "robot" / "yaml", std::string(1, '\2') +
                                     "collision_spheres:\n  upper:\n    - center: [0, 0, 0.1]\n      radius: 0.05\n"
                                     "  fore:\n    - center: [0, 0, 0]\n      radius: 0.04\n");
@@ -119,7 +122,8 @@ int main(int argc, char** argv) {
               "goal_constraints:\n  - joint_constraints:\n      - {joint_name: shoulder, position: 1}\n"
               "      - {joint_name: slide, position: 0.2}\n"},
              {"arm/scene0001.yaml",
-              "world:\n  collision_objects:\n    - id: box\n      pose: {position: [1, 0, 0], orientation: [0, 0, 0, 1]}\n"
+              "world:\n  collision_objects:\n    - id: box\n      pose: {position: [1, 0, 0], orientation: [0, 0, 0, "
+              "1]}\n"
               "      primitives: [{type: box, dimensions: [0.1, 0.1, 0.1]}]\n"
               "      primitive_poses: [{position: [0, 0, 0], orientation: [0, 0, 0, 1]}]\n"}}));
 

@@ -29,7 +29,9 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       if (srdf.has_value()) (void)SelfCollision::FromSrdf(**fitted, *srdf);
       break;
     }
-    case 2: (void)arm->WithSphereYaml(text); break;
+    case 2:
+      (void)arm->WithSphereYaml(text);
+      break;
   }
   return 0;
 }

@@ -29,8 +29,9 @@ struct Daemon {
 
 // A request of type Request parsed from the bytes and passed to `handler`; unparsable bytes are no call.
 template <typename Request, typename Reply, typename Service>
-std::function<grpc::Status(const std::string&)> Rpc(
-    Service* service, grpc::Status (Service::*handler)(grpc::ServerContext*, const Request*, Reply*)) {
+std::function<grpc::Status(const std::string&)> Rpc(Service* service,
+                                                    grpc::Status (Service::*handler)(grpc::ServerContext*,
+                                                                                     const Request*, Reply*)) {
   return [service, handler](const std::string& bytes) {
     Request request;
     if (!request.ParseFromString(bytes)) return grpc::Status::OK;
@@ -69,15 +70,24 @@ Daemon& Instance() {
     MapServiceImpl* m = daemon->map.get();
     PlanningServiceImpl* p = daemon->planning.get();
     daemon->rpcs = {
-        Rpc(m, &MapServiceImpl::IntegrateDepth),      Rpc(m, &MapServiceImpl::IntegratePointCloud),
-        Rpc(m, &MapServiceImpl::SetObstacles),        Rpc(m, &MapServiceImpl::RemoveObstacles),
-        Rpc(m, &MapServiceImpl::GetMapInfo),          Rpc(m, &MapServiceImpl::QueryDistance),
-        Rpc(m, &MapServiceImpl::CheckSpheres),        Rpc(m, &MapServiceImpl::GetEsdfSlice),
-        Rpc(m, &MapServiceImpl::SaveMap),             Rpc(m, &MapServiceImpl::LoadMap),
-        Rpc(m, &MapServiceImpl::ClearMap),            Rpc(m, &MapServiceImpl::ClearRegion),
-        Rpc(p, &PlanningServiceImpl::LoadRobot),      Rpc(p, &PlanningServiceImpl::GetRobotSpheres),
-        Rpc(p, &PlanningServiceImpl::CheckStates),    Rpc(p, &PlanningServiceImpl::CheckMotions),
-        Rpc(p, &PlanningServiceImpl::CheckTrajectory), Rpc(p, &PlanningServiceImpl::Plan),
+        Rpc(m, &MapServiceImpl::IntegrateDepth),
+        Rpc(m, &MapServiceImpl::IntegratePointCloud),
+        Rpc(m, &MapServiceImpl::SetObstacles),
+        Rpc(m, &MapServiceImpl::RemoveObstacles),
+        Rpc(m, &MapServiceImpl::GetMapInfo),
+        Rpc(m, &MapServiceImpl::QueryDistance),
+        Rpc(m, &MapServiceImpl::CheckSpheres),
+        Rpc(m, &MapServiceImpl::GetEsdfSlice),
+        Rpc(m, &MapServiceImpl::SaveMap),
+        Rpc(m, &MapServiceImpl::LoadMap),
+        Rpc(m, &MapServiceImpl::ClearMap),
+        Rpc(m, &MapServiceImpl::ClearRegion),
+        Rpc(p, &PlanningServiceImpl::LoadRobot),
+        Rpc(p, &PlanningServiceImpl::GetRobotSpheres),
+        Rpc(p, &PlanningServiceImpl::CheckStates),
+        Rpc(p, &PlanningServiceImpl::CheckMotions),
+        Rpc(p, &PlanningServiceImpl::CheckTrajectory),
+        Rpc(p, &PlanningServiceImpl::Plan),
         Rpc(p, &PlanningServiceImpl::Optimize),
         // GetLastPlan is not here: its request has no fields to decode. Appending an RPC would also
         // shift the regression inputs' first bytes to other handlers.

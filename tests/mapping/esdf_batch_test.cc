@@ -29,15 +29,16 @@ struct FusedScene {
     scene.Add(Primitive::Sphere({u(rng), u(rng), u(rng)}, r(rng)));
     scene.Add(Primitive::Box({u(rng), u(rng), u(rng)}, {r(rng), r(rng), r(rng)},
                              Eigen::Quaternionf(Eigen::AngleAxisf(u(rng) * 3, Vec3f(u(rng), u(rng), 1).normalized()))));
-    scene.Add(Primitive::Cylinder({u(rng), u(rng), u(rng)}, 0.5f * r(rng), r(rng),
-                                  Eigen::Quaternionf(Eigen::AngleAxisf(u(rng) * 3, Vec3f(1, u(rng), u(rng)).normalized()))));
+    scene.Add(
+        Primitive::Cylinder({u(rng), u(rng), u(rng)}, 0.5f * r(rng), r(rng),
+                            Eigen::Quaternionf(Eigen::AngleAxisf(u(rng) * 3, Vec3f(1, u(rng), u(rng)).normalized()))));
     TsdfConfig config;
     config.truncation_m = 3 * kVoxel;
     config.dropoff_epsilon_m = kVoxel;
     config.max_ray_length_m = 3.0f;
     auto integrator = TsdfIntegrator::Create(TsdfIntegratorType::kProjective, config);
-    testing::IntegrateViews(scene, testing::SmallCamera(), testing::SphereOfViews({0, 0, 0}, 2.0f, 20), integrator->get(),
-                            &tsdf);
+    testing::IntegrateViews(scene, testing::SmallCamera(), testing::SphereOfViews({0, 0, 0}, 2.0f, 20),
+                            integrator->get(), &tsdf);
   }
 };
 
@@ -56,9 +57,14 @@ EsdfLayer Batch(const TsdfLayer& tsdf, EsdfConfig config = {}, SurfaceReturns* r
 // With edge sites too (their points are up to √3 voxels from their centres, so the nearest site
 // by centre owns the nearest point less often), and with frontier sites.
 TEST(EsdfBatch, NearestSiteEqualsBruteForceOnRandomScenes) {
-  for (const auto& [seed, edges, frontier] : {std::tuple{1u, false, false}, {2u, false, false}, {3u, false, false},
-                                              {1u, true, false}, {2u, true, false}, {3u, true, false},
-                                              {1u, false, true}, {2u, true, true}}) {
+  for (const auto& [seed, edges, frontier] : {std::tuple{1u, false, false},
+                                              {2u, false, false},
+                                              {3u, false, false},
+                                              {1u, true, false},
+                                              {2u, true, false},
+                                              {3u, true, false},
+                                              {1u, false, true},
+                                              {2u, true, true}}) {
     SCOPED_TRACE(::testing::Message() << "seed " << seed << (edges ? ", edge sites" : "")
                                       << (frontier ? ", frontier sites" : ""));
     const FusedScene fused(seed);
@@ -146,7 +152,8 @@ BoxError ExactTsdfError(const Primitive& box, const EsdfConfig& config, bool int
     // land on a corner), plus the faces' own edges at the same spacing.
     for (int a = 0; a < 3; ++a) {
       const int b = (a + 1) % 3, c = (a + 2) % 3;
-      const int nb = static_cast<int>(2 * half[b] / return_spacing_m), nc = static_cast<int>(2 * half[c] / return_spacing_m);
+      const int nb = static_cast<int>(2 * half[b] / return_spacing_m),
+                nc = static_cast<int>(2 * half[c] / return_spacing_m);
       for (const float side : {-1.0f, 1.0f}) {
         for (int i = 0; i <= nb; ++i) {
           for (int j = 0; j <= nc; ++j) {
@@ -221,9 +228,10 @@ TEST(EsdfBatch, ExactTsdfOfABoxOverstatesOnlyPastItsEdges) {
   }
   for (const float yaw_deg : {10.0f, 30.0f, 45.0f}) {
     SCOPED_TRACE(::testing::Message() << "bar turned " << yaw_deg << " degrees");
-    const Primitive box = Primitive::Box({0, 0, 0}, {0.02f, 0.3f, 0.02f},
-                                         Eigen::Quaternionf(Eigen::AngleAxisf(yaw_deg * static_cast<float>(M_PI) / 180.0f,
-                                                                              Vec3f(0.3f, 0.0f, 1.0f).normalized())));
+    const Primitive box =
+        Primitive::Box({0, 0, 0}, {0.02f, 0.3f, 0.02f},
+                       Eigen::Quaternionf(Eigen::AngleAxisf(yaw_deg * static_cast<float>(M_PI) / 180.0f,
+                                                            Vec3f(0.3f, 0.0f, 1.0f).normalized())));
     const BoxError plain = ExactTsdfError(box, EsdfConfig{}), edges = ExactTsdfError(box, EdgeSites());
     // Turned off the grid, most rows of crossings do not line up and the edge points are few:
     // never worse past the edges, never more than a few millimetres nearer than the truth.
@@ -238,8 +246,9 @@ TEST(EsdfBatch, ExactTsdfOfABoxOverstatesOnlyPastItsEdges) {
 std::vector<std::pair<const char*, Primitive>> CubeBarAndTurnedBar() {
   return {{"7 cm cube", Primitive::Box({0, 0, 0}, {0.035f, 0.035f, 0.035f})},
           {"4 cm bar", Primitive::Box({0, 0, 0}, {0.02f, 0.3f, 0.02f})},
-          {"bar turned 30 degrees", Primitive::Box({0, 0, 0}, {0.02f, 0.3f, 0.02f},
-                                                   Eigen::Quaternionf(Eigen::AngleAxisf(0.5236f, Vec3f(0.3f, 0.0f, 1.0f).normalized())))}};
+          {"bar turned 30 degrees",
+           Primitive::Box({0, 0, 0}, {0.02f, 0.3f, 0.02f},
+                          Eigen::Quaternionf(Eigen::AngleAxisf(0.5236f, Vec3f(0.3f, 0.0f, 1.0f).normalized())))}};
 }
 
 // A box whose inside no ray reached (only the free space around it is observed: the TSDF has no
@@ -275,9 +284,10 @@ TEST(EsdfBatch, TsdfBoundTakesTheNearerTsdfDistancePastEdges) {
     EsdfConfig bound = EdgeSites();
     bound.tsdf_bound_m = 2 * kFine;  // ExactTsdfError's truncation
     const BoxError edges = ExactTsdfError(box, EdgeSites()), e = ExactTsdfError(box, bound);
-    std::printf("%s: past edges %.1f mm over with the TSDF bound (%.1f without), %.1f mm under (%.1f), mean %.2f mm (%.2f)\n",
-                name, 1000 * e.past_edge_over, 1000 * edges.past_edge_over, 1000 * e.under, 1000 * edges.under,
-                1000 * e.mean, 1000 * edges.mean);
+    std::printf(
+        "%s: past edges %.1f mm over with the TSDF bound (%.1f without), %.1f mm under (%.1f), mean %.2f mm (%.2f)\n",
+        name, 1000 * e.past_edge_over, 1000 * edges.past_edge_over, 1000 * e.under, 1000 * edges.under, 1000 * e.mean,
+        1000 * edges.mean);
     // Measured, without / with the bound (edge sites on): past the edges 7.0 / 6.8 mm (cube: the
     // trilinear blend of its corners' cones, which no voxel value removes), 5.6 / 3.8 mm (bar),
     // 13.8 / 13.3 mm (turned bar: most voxels past its edges have a face neighbour inside, and
@@ -311,17 +321,18 @@ TEST(EsdfBatch, TsdfBoundTakesTheNearerTsdfDistancePastEdges) {
 // under at worst 0, 0, 1.8 / 1.9, 4.7 / 4.7 mm.
 TEST(EsdfBatch, ReturnSitesTakeTheOverstatementPastTurnedEdges) {
   std::vector<std::pair<const char*, Primitive>> boxes = CubeBarAndTurnedBar();
-  boxes.push_back({"7 cm cube turned 30 degrees",
-                   Primitive::Box({0, 0, 0}, {0.035f, 0.035f, 0.035f},
-                                  Eigen::Quaternionf(Eigen::AngleAxisf(0.5236f, Vec3f(0.3f, 0.2f, 1.0f).normalized())))});
+  boxes.push_back({"7 cm cube turned 30 degrees", Primitive::Box({0, 0, 0}, {0.035f, 0.035f, 0.035f},
+                                                                 Eigen::Quaternionf(Eigen::AngleAxisf(
+                                                                     0.5236f, Vec3f(0.3f, 0.2f, 1.0f).normalized())))});
   for (const auto& [name, box] : boxes) {
     SCOPED_TRACE(name);
     EsdfConfig with = EdgeSites();
     with.return_sites = true;
     const BoxError edges = ExactTsdfError(box, EdgeSites()), e = ExactTsdfError(box, with, false, 0.005f);
-    std::printf("%s: past edges %.1f mm over with return sites (%.1f without), %.1f mm under (%.1f), mean %.2f mm (%.2f)\n",
-                name, 1000 * e.past_edge_over, 1000 * edges.past_edge_over, 1000 * e.under, 1000 * edges.under,
-                1000 * e.mean, 1000 * edges.mean);
+    std::printf(
+        "%s: past edges %.1f mm over with return sites (%.1f without), %.1f mm under (%.1f), mean %.2f mm (%.2f)\n",
+        name, 1000 * e.past_edge_over, 1000 * edges.past_edge_over, 1000 * e.under, 1000 * edges.under, 1000 * e.mean,
+        1000 * edges.mean);
     std::printf("  faces %.2f mm off at worst (%.2f without)\n", 1000 * e.face_worst, 1000 * edges.face_worst);
     EXPECT_LE(e.past_edge_over, edges.past_edge_over + 1e-4);
     // The returns themselves are exact; what moves the worst underestimate is the trilinear blend
@@ -515,9 +526,8 @@ std::shared_ptr<EsdfLayer> WithHoles(size_t every) {
   const FusedScene fused(10);
   auto esdf = std::make_shared<EsdfLayer>(Batch(fused.tsdf));
   std::vector<BlockIndex> blocks = esdf->BlockIndices();
-  std::sort(blocks.begin(), blocks.end(), [](const BlockIndex& a, const BlockIndex& b) {
-    return std::tie(a.x, a.y, a.z) < std::tie(b.x, b.y, b.z);
-  });
+  std::sort(blocks.begin(), blocks.end(),
+            [](const BlockIndex& a, const BlockIndex& b) { return std::tie(a.x, a.y, a.z) < std::tie(b.x, b.y, b.z); });
   for (size_t i = 0; i < blocks.size(); i += every) esdf->RemoveBlock(blocks[i]);
   return esdf;
 }
@@ -540,7 +550,8 @@ TEST(CompactEsdfField, AnswersExactlyWhatEsdfFieldAnswers) {
   for (int i = 0; i < 20000; ++i) {
     Vec3f p(u(rng), u(rng), u(rng));
     for (int a = 0; a < 3; ++a) {
-      if (rng() % 2 == 0) p[a] = (std::floor(p[a] / block_m) + 1) * block_m - 0.5f * kVoxel + 0.3f * kVoxel * (u(rng) / 1.4f);
+      if (rng() % 2 == 0)
+        p[a] = (std::floor(p[a] / block_m) + 1) * block_m - 0.5f * kVoxel + 0.3f * kVoxel * (u(rng) / 1.4f);
     }
     points.push_back(p);
   }
@@ -587,8 +598,10 @@ TEST(CompactEsdfField, DistancesAboveDecideAsExactDistancesDo) {
     for (size_t i = 0; i < points.size(); ++i) {
       const float d = exact[i].state == Observation::kObserved ? exact[i].distance_m : 0.1f;
       const float r = unit(rng);
-      thresholds[i] = r < 0.1f ? d : r < 0.2f ? std::nextafter(d, -1.0f) : r < 0.5f ? d + offset(rng)
-                                                                         : d - 8 * kVoxel * unit(rng);
+      thresholds[i] = r < 0.1f   ? d
+                      : r < 0.2f ? std::nextafter(d, -1.0f)
+                      : r < 0.5f ? d + offset(rng)
+                                 : d - 8 * kVoxel * unit(rng);
     }
     compact->SampleDistancesAbove(points, thresholds, interpolation, above);
     size_t bounded = 0, decided_free = 0;
@@ -644,7 +657,8 @@ TEST(CompactEsdfField, DistancesAboveDecideAsExactDistancesDo) {
         const int k = static_cast<int>(r % 41);
         std::vector<Sphere> run;
         for (int j = 0; j < 40; ++j) {
-          run.push_back(j == k || j == k + 7 ? blocked[(r + j) % blocked.size()] : free_ones[(r * 40 + j) % free_ones.size()]);
+          run.push_back(j == k || j == k + 7 ? blocked[(r + j) % blocked.size()]
+                                             : free_ones[(r * 40 + j) % free_ones.size()]);
         }
         const int want = k < 40 ? k : -1;
         ASSERT_EQ(checker.FirstNotFree(run, margin, policy), want) << "margin " << margin;
@@ -674,9 +688,9 @@ TEST(CompactEsdfField, DistancesAboveDecideAsExactDistancesDo) {
             want.least = static_cast<int>(k);
           }
         }
-        for (const SphereSetClearance& got : {checker.LeastClearance(group, margin, policy),
-                                               by_default.LeastClearance(group, margin, policy),
-                                               hashed.LeastClearance(group, margin, policy)}) {
+        for (const SphereSetClearance& got :
+             {checker.LeastClearance(group, margin, policy), by_default.LeastClearance(group, margin, policy),
+              hashed.LeastClearance(group, margin, policy)}) {
           ASSERT_EQ(got.least_m, want.least_m) << "set " << set << " margin " << margin;
           ASSERT_EQ(got.least, want.least) << "set " << set;
           ASSERT_EQ(got.all_clear, want.all_clear) << "set " << set;

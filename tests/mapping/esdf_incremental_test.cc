@@ -20,7 +20,7 @@ constexpr float kVoxel = 0.05f;
 // over all sites of the TSDF.
 struct Exactness {
   size_t checked{0};
-  size_t off{0};           // voxels whose distance differs from the brute force by > 1e-4 voxel
+  size_t off{0};            // voxels whose distance differs from the brute force by > 1e-4 voxel
   double max_error_vox{0};  // largest difference, in voxels
 };
 
@@ -122,7 +122,8 @@ TEST(EsdfIncremental, RemovingAnObstacleRaisesTheDistancesThatDependedOnIt) {
     const SceneRayCaster caster(scene);
     for (int round = 0; round < rounds; ++round) {
       for (const Transform& T : views) {
-        auto r = integrator->IntegrateDepth(RenderDepth(caster, testing::SmallCamera(), T), testing::SmallCamera(), T, &tsdf);
+        auto r = integrator->IntegrateDepth(RenderDepth(caster, testing::SmallCamera(), T), testing::SmallCamera(), T,
+                                            &tsdf);
         ASSERT_TRUE(r.has_value());
         ASSERT_TRUE(updater->Update(tsdf, r->touched_blocks, r->removed_blocks, &esdf).has_value());
       }
@@ -137,7 +138,7 @@ TEST(EsdfIncremental, RemovingAnObstacleRaisesTheDistancesThatDependedOnIt) {
   const EsdfVoxel* after = esdf.GetVoxel(GlobalVoxelFromPoint(probe, 1.0f / kVoxel));
   ASSERT_NE(after, nullptr);
   EXPECT_GT(after->distance_m, 0.6f) << "nearest site at " << after->nearest_site_offset(0) << " "
-                                      << after->nearest_site_offset(1) << " " << after->nearest_site_offset(2);
+                                     << after->nearest_site_offset(1) << " " << after->nearest_site_offset(2);
   const Exactness e = CompareWithBruteForce(tsdf, esdf, config.max_distance_m, 3, 1.0f);  // around the change
   ASSERT_GT(e.checked, 2000u);
   EXPECT_LT(e.max_error_vox, 0.1);
@@ -148,7 +149,8 @@ TEST(EsdfIncremental, AgreesWithTheBatchUpdater) {
   const Scene scene({Primitive::Sphere({0.2f, 0.1f, 0}, 0.35f), Primitive::Plane({0, 0, 1}, -0.5f)});
   TsdfLayer tsdf(kVoxel);
   auto integrator = std::move(*TsdfIntegrator::Create(TsdfIntegratorType::kProjective, Fusion()));
-  testing::IntegrateViews(scene, testing::SmallCamera(), testing::SphereOfViews({0, 0, 0}, 2.0f, 12), integrator.get(), &tsdf);
+  testing::IntegrateViews(scene, testing::SmallCamera(), testing::SphereOfViews({0, 0, 0}, 2.0f, 12), integrator.get(),
+                          &tsdf);
   EsdfConfig config;
   config.max_distance_m = 1.0f;
   EsdfLayer inc(kVoxel), batch(kVoxel);
@@ -223,10 +225,12 @@ namespace {
 // the often quoted 8 % is the 2-D figure. Paths that detour around unallocated space add more.
 // The exact batch field is the reference; voxels at least 3 voxels from the surface are compared.
 TEST(EsdfQuasi, OverestimatesWithinTheGridPathBound) {
-  const Scene scene({Primitive::Sphere({0.2f, 0.1f, 0}, 0.35f), Primitive::Box({-0.5f, 0.3f, 0.2f}, {0.2f, 0.2f, 0.2f})});
+  const Scene scene(
+      {Primitive::Sphere({0.2f, 0.1f, 0}, 0.35f), Primitive::Box({-0.5f, 0.3f, 0.2f}, {0.2f, 0.2f, 0.2f})});
   TsdfLayer tsdf(kVoxel);
   auto integrator = std::move(*TsdfIntegrator::Create(TsdfIntegratorType::kProjective, Fusion()));
-  testing::IntegrateViews(scene, testing::SmallCamera(), testing::SphereOfViews({0, 0, 0}, 2.0f, 12), integrator.get(), &tsdf);
+  testing::IntegrateViews(scene, testing::SmallCamera(), testing::SphereOfViews({0, 0, 0}, 2.0f, 12), integrator.get(),
+                          &tsdf);
   EsdfConfig config;
   config.max_distance_m = 1.0f;
   EsdfLayer quasi(kVoxel), exact(kVoxel);
@@ -249,8 +253,8 @@ TEST(EsdfQuasi, OverestimatesWithinTheGridPathBound) {
   ASSERT_GT(overestimate.size(), 10000u);
   std::sort(overestimate.begin(), overestimate.end());
   EXPECT_LT(overestimate[overestimate.size() * 95 / 100], 0.128);  // measured 0.125
-  EXPECT_LT(overestimate.back(), 0.25);                             // measured 0.23 (detours)
-  EXPECT_GT(overestimate.back(), 0.05);  // and it is quasi: the exact updaters are not
+  EXPECT_LT(overestimate.back(), 0.25);                            // measured 0.23 (detours)
+  EXPECT_GT(overestimate.back(), 0.05);                            // and it is quasi: the exact updaters are not
 }
 
 }  // namespace
@@ -267,8 +271,8 @@ TEST(EsdfIncremental, UpdatesCopyOnlyTheBlocksTheyChange) {
   EsdfLayer esdf(kVoxel);
   auto integrator = std::move(*TsdfIntegrator::Create(TsdfIntegratorType::kProjective, Fusion()));
   auto updater = std::move(*EsdfUpdater::Create(EsdfUpdaterType::kIncremental, EsdfConfig{}));
-  testing::IntegrateViews(scene, testing::SmallCamera(), testing::SphereOfViews({0.2f, 0, 0}, 2.0f, 6), integrator.get(),
-                          &tsdf);
+  testing::IntegrateViews(scene, testing::SmallCamera(), testing::SphereOfViews({0.2f, 0, 0}, 2.0f, 6),
+                          integrator.get(), &tsdf);
   ASSERT_TRUE(updater->Rebuild(tsdf, &esdf).has_value());
   const EsdfLayer snapshot = esdf.ShareBlocks();
   BlockSet all;
@@ -294,8 +298,8 @@ namespace {
 
 struct FieldDifference {
   size_t compared{0};
-  size_t off{0};       // voxels whose distances differ by more than a tenth of a voxel
-  size_t over{0};      // ... and the incremental one is the larger
+  size_t off{0};   // voxels whose distances differ by more than a tenth of a voxel
+  size_t over{0};  // ... and the incremental one is the larger
   double max_over_m{0.0};
 };
 
@@ -400,7 +404,6 @@ TEST(EsdfIncremental, ConservativeSitesMatchTheBatchAfterEveryKindOfChange) {
   EXPECT_NE(sites_freed, sites_cleared);
   EXPECT_NE(sites_cleared, sites_again);
 }
-
 
 // Returns that arrive with no TSDF change (the TSDF was fused earlier) are offered all the same:
 // the update re-offers the blocks within reach of the returns that changed.

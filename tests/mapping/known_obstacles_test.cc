@@ -29,8 +29,8 @@ struct Perceived {
     c.truncation_m = 3 * kVoxel;
     c.dropoff_epsilon_m = kVoxel;
     auto integrator = TsdfIntegrator::Create(TsdfIntegratorType::kProjective, c);
-    testing::IntegrateViews(scene, testing::SmallCamera(), testing::SphereOfViews({0, 0, 0}, 1.8f, 16), integrator->get(),
-                            &tsdf);
+    testing::IntegrateViews(scene, testing::SmallCamera(), testing::SphereOfViews({0, 0, 0}, 1.8f, 16),
+                            integrator->get(), &tsdf);
     EXPECT_TRUE((*EsdfUpdater::Create(EsdfUpdaterType::kBatch, EsdfConfig{}))->Rebuild(tsdf, esdf.get()).has_value());
     field = std::make_shared<EsdfField>(esdf, 2.0f);
   }
@@ -62,7 +62,8 @@ TEST(KnownObstacles, AddReplaceAndRemoveById) {
 TEST(KnownObstacles, CombineWithThePerceivedFieldByMinimum) {
   const Perceived& w = World();
   auto obstacles = std::make_shared<KnownObstacles>();
-  ASSERT_TRUE(obstacles->Set("wall", Primitive::Box({0.0f, 0.0f, 1.0f}, {2.0f, 2.0f, 0.05f})).ok());  // z ∈ [0.95, 1.05]
+  ASSERT_TRUE(
+      obstacles->Set("wall", Primitive::Box({0.0f, 0.0f, 1.0f}, {2.0f, 2.0f, 0.05f})).ok());  // z ∈ [0.95, 1.05]
   const CombinedField combined(w.field, obstacles);
   std::mt19937 rng(4);
   std::uniform_real_distribution<float> u(-0.9f, 0.9f);
@@ -103,8 +104,8 @@ TEST(KnownObstacles, DistancesWithoutGradientsMatchTheFullSamples) {
   std::uniform_real_distribution<float> u(-2.5f, 2.5f);
   std::vector<Vec3f> points(3000);
   for (Vec3f& p : points) p = Vec3f(u(rng), u(rng), u(rng));  // inside, outside, unknown beyond the room
-  for (const DistanceField* field : {static_cast<const DistanceField*>(w.field.get()),
-                                     static_cast<const DistanceField*>(&combined)}) {
+  for (const DistanceField* field :
+       {static_cast<const DistanceField*>(w.field.get()), static_cast<const DistanceField*>(&combined)}) {
     for (Interpolation interpolation : {Interpolation::kNearest, Interpolation::kTrilinear}) {
       std::vector<DistanceSample> full(points.size()), fast(points.size());
       field->SampleBatch(points, interpolation, full);
@@ -126,8 +127,10 @@ TEST(KnownObstacles, DistancesWithoutGradientsMatchTheFullSamples) {
 TEST(KnownObstacles, DistancesAboveDecideAsExactDistancesDo) {
   const Perceived& w = World();
   auto obstacles = std::make_shared<KnownObstacles>();
-  ASSERT_TRUE(obstacles->Set("shelf", Primitive::Box({0.0f, 0.0f, 1.0f}, {1.0f, 0.3f, 0.05f},
-                                                     Eigen::Quaternionf(Eigen::AngleAxisf(0.4f, Vec3f::UnitZ())))).ok());
+  ASSERT_TRUE(obstacles
+                  ->Set("shelf", Primitive::Box({0.0f, 0.0f, 1.0f}, {1.0f, 0.3f, 0.05f},
+                                                Eigen::Quaternionf(Eigen::AngleAxisf(0.4f, Vec3f::UnitZ()))))
+                  .ok());
   ASSERT_TRUE(obstacles->Set("post", Primitive::Cylinder({0.8f, -0.8f, 0.0f}, 0.1f, 0.8f)).ok());
   ASSERT_TRUE(obstacles->Set("ball", Primitive::Sphere({-0.9f, 0.7f, -0.5f}, 0.3f)).ok());
   ASSERT_TRUE(obstacles->Set("floor", Primitive::Plane(Vec3f::UnitZ(), -1.5f)).ok());

@@ -88,7 +88,8 @@ TEST(MapSnapshot, ReadersStayConsistentWhileTheWriterUpdates) {
   const SceneRayCaster caster(scene);
   uint64_t version = 1;
   for (const Transform& T : testing::SphereOfViews({0.3f, 0, 0}, 2.0f, 24)) {
-    auto r = integrator->IntegrateDepth(RenderDepth(caster, testing::SmallCamera(), T), testing::SmallCamera(), T, &tsdf);
+    auto r =
+        integrator->IntegrateDepth(RenderDepth(caster, testing::SmallCamera(), T), testing::SmallCamera(), T, &tsdf);
     ASSERT_TRUE(r.has_value());
     ASSERT_TRUE(updater->Update(tsdf, r->touched_blocks, r->removed_blocks, &esdf).has_value());
     ASSERT_TRUE(store.Publish(MakeSnapshot(++version, tsdf, esdf, obstacles, 2.0f)).ok());

@@ -91,7 +91,8 @@ TEST(Mesher, IncrementalUpdateEqualsRebuild) {
   TsdfMesher incremental;
   const SceneRayCaster caster(scene);
   for (const Transform& T : testing::RingOfViews({0, 0, 1.5f}, 1.5f, 0.0f, 5)) {
-    auto r = integrator->IntegrateDepth(RenderDepth(caster, testing::SmallCamera(), T), testing::SmallCamera(), T, &layer);
+    auto r =
+        integrator->IntegrateDepth(RenderDepth(caster, testing::SmallCamera(), T), testing::SmallCamera(), T, &layer);
     ASSERT_TRUE(r.has_value());
     incremental.Update(layer, r->touched_blocks, r->removed_blocks);
   }
@@ -112,7 +113,8 @@ TEST(Mesher, RebuildStopsAtTheDeadline) {
   EXPECT_NE(late.message().find("meshing"), std::string::npos) << late.message();
   EXPECT_EQ(mesher.num_mesh_blocks(), 0u);
   bool cancel = true;
-  const Status cancelled = mesher.Rebuild(s.layer, Deadline::At(Deadline::Clock::time_point::max(), [&] { return cancel; }));
+  const Status cancelled =
+      mesher.Rebuild(s.layer, Deadline::At(Deadline::Clock::time_point::max(), [&] { return cancel; }));
   EXPECT_EQ(cancelled.code(), StatusCode::kCancelled) << cancelled.ToString();
   cancel = false;
   ASSERT_TRUE(mesher.Rebuild(s.layer, Deadline::At(Deadline::Clock::time_point::max(), [&] { return cancel; })).ok());

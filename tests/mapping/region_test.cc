@@ -61,14 +61,15 @@ TEST(ClearRegion, BoxToFreeAllocatesAndMarksFreeSpaceAndEmptiedBlocksAreRemoved)
 
 TEST(ClearRegion, BadRegionsAndOversizedRegionsChangeNothing) {
   TsdfLayer layer = ObservedCube();
-  auto inverted = ClearTsdfRegion(Region::Box({1, 0, 0}, {0, 1, 1}), ClearTo::kUnknown, kTruncation, 1.0f, 1 << 20, &layer);
+  auto inverted =
+      ClearTsdfRegion(Region::Box({1, 0, 0}, {0, 1, 1}), ClearTo::kUnknown, kTruncation, 1.0f, 1 << 20, &layer);
   ASSERT_FALSE(inverted.has_value());
   EXPECT_NE(inverted.error().message().find("box.min_m"), std::string::npos);
   auto nan = ClearTsdfRegion(Region::Sphere({0, 0, NAN}, 1.0f), ClearTo::kUnknown, kTruncation, 1.0f, 1 << 20, &layer);
   ASSERT_FALSE(nan.has_value());
   EXPECT_NE(nan.error().message().find("sphere.center_m"), std::string::npos);
-  auto huge = ClearTsdfRegion(Region::Box({-100, -100, -100}, {100, 100, 100}), ClearTo::kFree, kTruncation, 1.0f, 1 << 20,
-                              &layer);
+  auto huge = ClearTsdfRegion(Region::Box({-100, -100, -100}, {100, 100, 100}), ClearTo::kFree, kTruncation, 1.0f,
+                              1 << 20, &layer);
   ASSERT_FALSE(huge.has_value());
   EXPECT_EQ(huge.error().code(), StatusCode::kResourceExhausted);
   size_t observed = 0;

@@ -16,8 +16,8 @@ TEST(Primitive, SignedDistancesAtKnownPoints) {
   EXPECT_NEAR(box.SignedDistance({2, 0, 0}), 0.5f, kExact);
   EXPECT_NEAR(box.SignedDistance({1, 0, 0}), -0.25f, kExact);
   EXPECT_NEAR(box.SignedDistance({1.5f + 0.3f, 0.25f + 0.4f, 0}), 0.5f, kExact);  // to an edge
-  const Primitive rotated = Primitive::Box({0, 0, 0}, {1, 0.1f, 0.1f},
-                                           Eigen::Quaternionf(Eigen::AngleAxisf(M_PI / 2, Vec3f::UnitZ())));
+  const Primitive rotated =
+      Primitive::Box({0, 0, 0}, {1, 0.1f, 0.1f}, Eigen::Quaternionf(Eigen::AngleAxisf(M_PI / 2, Vec3f::UnitZ())));
   EXPECT_NEAR(rotated.SignedDistance({0, 1.5f, 0}), 0.5f, kExact);
   EXPECT_NEAR(rotated.SignedDistance({0.6f, 0, 0}), 0.5f, kExact);
   EXPECT_NEAR(Primitive::Sphere({0, 0, 1}, 0.5f).SignedDistance({0, 0, 0}), 0.5f, kExact);
@@ -111,7 +111,7 @@ TEST(MeshBvh, RayCastAndDistanceMatchBruteForceOnABox) {
 TEST(Scene, BuiltInRoomHasAFloorAtZeroAndFreeSpaceInside) {
   const Scene room = Scene::Room();
   EXPECT_NEAR(room.SignedDistance({0, 0.5f, 0.5f}), 0.5f, 1e-4f);  // 0.5 m above the floor, clear of all
-  EXPECT_LT(room.SignedDistance({1.5f, 1.0f, 0.73f}), 0.0f);        // inside the table top
+  EXPECT_LT(room.SignedDistance({1.5f, 1.0f, 0.73f}), 0.0f);       // inside the table top
   EXPECT_GT(room.SignedDistance({0.0f, 0.0f, 1.5f}), 0.3f);
 }
 

@@ -60,8 +60,10 @@ TEST(SurfaceReturns, KeepsTheReturnsFarthestAlongEachDiagonal) {
 // (depth images) or in range from the sensor (point clouds), put in the world by the pose.
 TEST(SurfaceReturns, AddsTheReturnsAnIntegratorFuses) {
   const PinholeCamera camera{4, 2, 2.0f, 2.0f, 1.5f, 0.5f};
-  DepthImage depth{4, 2, {std::numeric_limits<float>::quiet_NaN(), 0.0f, -1.0f,
-                          std::numeric_limits<float>::infinity(), 0.05f, 6.0f, 1.0f, 2.0f}};
+  DepthImage depth{4,
+                   2,
+                   {std::numeric_limits<float>::quiet_NaN(), 0.0f, -1.0f, std::numeric_limits<float>::infinity(), 0.05f,
+                    6.0f, 1.0f, 2.0f}};
   Transform T = Transform::Identity();
   T.translate(Vec3f(1.0f, 0.0f, 0.0f));
   T.rotate(Eigen::AngleAxisf(0.5f, Vec3f::UnitZ()));
@@ -76,7 +78,9 @@ TEST(SurfaceReturns, AddsTheReturnsAnIntegratorFuses) {
   });
 
   PointCloud cloud;
-  cloud.points_S = {{0.0f, 0.0f, 0.05f}, {0.0f, 3.0f, 4.5f}, {std::numeric_limits<float>::quiet_NaN(), 0.0f, 1.0f},
+  cloud.points_S = {{0.0f, 0.0f, 0.05f},
+                    {0.0f, 3.0f, 4.5f},
+                    {std::numeric_limits<float>::quiet_NaN(), 0.0f, 1.0f},
                     {0.0f, 0.0f, 1.0f}};
   SurfaceReturns from_cloud(kVoxel);
   EXPECT_EQ(from_cloud.AddPoints(cloud, T, 0.1f, 5.0f), 1u);  // too close, 5.4 m too far, NaN
@@ -102,11 +106,14 @@ TEST(SurfaceReturns, ForgetsWhatTheSensorSeesThroughRemovedBlocksAndClearedRegio
   depth.height = camera.height;
   depth.depth_m.assign(static_cast<size_t>(depth.width) * depth.height, 1.0f);  // a wall at 1 m ...
   for (int v = 0; v < depth.height; ++v) {
-    for (int u = 40; u < depth.width; ++u) depth.depth_m[static_cast<size_t>(v) * depth.width + u] = 1.5f;  // ... but here 1.5 m
-    for (int u = 0; u < 24; ++u) depth.depth_m[static_cast<size_t>(v) * depth.width + u] = 0.0f;  // ... and no return here
+    for (int u = 40; u < depth.width; ++u)
+      depth.depth_m[static_cast<size_t>(v) * depth.width + u] = 1.5f;  // ... but here 1.5 m
+    for (int u = 0; u < 24; ++u)
+      depth.depth_m[static_cast<size_t>(v) * depth.width + u] = 0.0f;  // ... and no return here
   }
   BlockSet all;
-  returns.ForEachVoxel([&](const GlobalVoxelIndex& g, const SurfaceReturns::Points&) { all.insert(BlockFromGlobalVoxel(g)); });
+  returns.ForEachVoxel(
+      [&](const GlobalVoxelIndex& g, const SurfaceReturns::Points&) { all.insert(BlockFromGlobalVoxel(g)); });
   returns.TakeChanged();
   EXPECT_EQ(returns.SeeThrough(depth, camera, T, all, 0.15f), 0u);  // one miss is forgiven
   EXPECT_EQ(returns.num_voxels(), 3u);

@@ -26,10 +26,10 @@ constexpr float kTruncation = 3 * kVoxel;
 
 // An error statistic over the observed voxels near a scene's surface.
 struct NearSurfaceError {
-  size_t voxels{0};         // observed voxels with |exact SDF| below the band checked
-  size_t wrong_sign{0};     // of those beyond half a voxel from the surface, sign disagrees
-  float p50_m{0};           // median of |D − exact|
-  float p95_m{0};           // 95th percentile of |D − exact|
+  size_t voxels{0};      // observed voxels with |exact SDF| below the band checked
+  size_t wrong_sign{0};  // of those beyond half a voxel from the surface, sign disagrees
+  float p50_m{0};        // median of |D − exact|
+  float p95_m{0};        // 95th percentile of |D − exact|
   float max_m{0};
 };
 
@@ -120,8 +120,10 @@ TEST_P(EveryIntegrator, AllocatesBlocksOnlyWhereObserved) {
 
 TEST_P(EveryIntegrator, InvalidReturnsAreCountedAndSkipped) {
   const PinholeCamera camera{4, 2, 4, 4, 1.5f, 0.5f};
-  DepthImage depth{4, 2, {std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::infinity(), 0.0f,
-                          -1.0f, 0.05f, 9.0f, 1.0f, 1.0f}};
+  DepthImage depth{4,
+                   2,
+                   {std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::infinity(), 0.0f, -1.0f, 0.05f,
+                    9.0f, 1.0f, 1.0f}};
   TsdfLayer layer(kVoxel);
   auto integrator = Make(GetParam());
   Expected<IntegrationReport> r = integrator->IntegrateDepth(depth, camera, Transform::Identity(), &layer);
@@ -335,13 +337,15 @@ TEST(ProjectiveTsdfIntegrator, NeverFusesMoreBlocksThanTheBudget) {
       T.linear() = T.linear() * Eigen::AngleAxisf(roll, Vec3f::UnitZ()).toRotationMatrix();
       const DepthImage depth = RenderDepth(SceneRayCaster(scene), camera, T);
       TsdfConfig budget = config;
-      budget.max_blocks_per_scan = static_cast<int64_t>(std::ceil(EstimateDepthScanBlocks(depth, camera, config, 0.02f)));
+      budget.max_blocks_per_scan =
+          static_cast<int64_t>(std::ceil(EstimateDepthScanBlocks(depth, camera, config, 0.02f)));
       auto integrator = std::move(*TsdfIntegrator::Create(TsdfIntegratorType::kProjective, budget));
       // A layer that already holds a scan (from a centred camera, without the budget).
       TsdfLayer layer(0.02f);
       auto unbounded = std::move(*TsdfIntegrator::Create(TsdfIntegratorType::kProjective, config));
-      ASSERT_TRUE(unbounded->IntegrateDepth(RenderDepth(SceneRayCaster(scene), SmallCamera(), T), SmallCamera(), T, &layer)
-                      .has_value());
+      ASSERT_TRUE(
+          unbounded->IntegrateDepth(RenderDepth(SceneRayCaster(scene), SmallCamera(), T), SmallCamera(), T, &layer)
+              .has_value());
       const TsdfLayer before = layer.ShareBlocks();
       auto report = integrator->IntegrateDepth(depth, camera, T, &layer);
       if (report.has_value()) {
@@ -362,7 +366,8 @@ TEST(ProjectiveTsdfIntegrator, NeverFusesMoreBlocksThanTheBudget) {
 // less than a block's length) either stays within a budget at its estimate or is refused with
 // the layer as it was (no decay, no block).
 TEST(RaycastTsdfIntegrator, NeverFusesMoreBlocksThanTheBudget) {
-  for (const TsdfIntegratorType type : {TsdfIntegratorType::kSimple, TsdfIntegratorType::kMerged, TsdfIntegratorType::kFast}) {
+  for (const TsdfIntegratorType type :
+       {TsdfIntegratorType::kSimple, TsdfIntegratorType::kMerged, TsdfIntegratorType::kFast}) {
     for (const int rays : {1, 3, 12}) {
       SCOPED_TRACE(::testing::Message() << TsdfIntegratorTypeName(type) << ", " << rays << " rays");
       TsdfConfig config;
@@ -418,7 +423,8 @@ TEST(TsdfConfig, EachInvalidFieldIsNamed) {
       {"clearing_distance_m", [](TsdfConfig* c) { c->clearing_distance_m = 0; }},
       {"depth_edge_m", [](TsdfConfig* c) { c->depth_edge_m = -0.01f; }},
       {"depth_edge_px", [](TsdfConfig* c) { c->depth_edge_px = 0; }},
-      {"depth_edge_nearest_return", [](TsdfConfig* c) { c->depth_edge_nearest_return = true; }},  // without depth_edge_m
+      {"depth_edge_nearest_return",
+       [](TsdfConfig* c) { c->depth_edge_nearest_return = true; }},  // without depth_edge_m
       {"decay_factor", [](TsdfConfig* c) { c->decay_factor = 1.5f; }},
       {"min_weight", [](TsdfConfig* c) { c->min_weight = -1; }},
       {"start_voxel_subsampling", [](TsdfConfig* c) { c->start_voxel_subsampling = 0; }},
@@ -450,9 +456,9 @@ TEST(TsdfIntegrator, DepthEdgesCarveLessInsideSilhouettes) {
   std::mt19937 rng(7);
   std::uniform_real_distribution<float> u(-1.0f, 1.0f);
   for (int k = 0; k < 20; ++k) {
-    cubes.push_back(Primitive::Box({0.12f * (k % 5 - 2) + 0.01f * u(rng), 0.12f * (k / 5 - 1.5f) + 0.01f * u(rng), 2.5f},
-                                   {0.025f, 0.025f, 0.025f},
-                                   Eigen::Quaternionf(Eigen::AngleAxisf(3.0f * u(rng), Vec3f(u(rng), u(rng), u(rng)).normalized()))));
+    cubes.push_back(Primitive::Box(
+        {0.12f * (k % 5 - 2) + 0.01f * u(rng), 0.12f * (k / 5 - 1.5f) + 0.01f * u(rng), 2.5f}, {0.025f, 0.025f, 0.025f},
+        Eigen::Quaternionf(Eigen::AngleAxisf(3.0f * u(rng), Vec3f(u(rng), u(rng), u(rng)).normalized()))));
     scene.Add(cubes.back());
   }
   auto inside_depth = [&](const Vec3f& x) {
@@ -497,13 +503,16 @@ TEST(TsdfIntegrator, DepthEdgesCarveLessInsideSilhouettes) {
   };
   const Count plain = fuse(0.0f, 1, false), edges = fuse(0.02f, 1, false), wider = fuse(0.02f, 2, false);
   const Count nearest = fuse(0.02f, 1, true);
-  std::printf("inside a cube and positive: %zu without depth edges, %zu with (%zu pixels marked), %zu within 2 pixels (%zu); "
-              "free in front: %zu, %zu, %zu\n", plain.carved_inside, edges.carved_inside, edges.edge_pixels,
-              wider.carved_inside, wider.edge_pixels, plain.free_in_front, edges.free_in_front, wider.free_in_front);
-  std::printf("nearest return: %zu inside and positive, sum of positive distances inside %.1f mm (%.1f without depth "
-              "edges), overstatement outside %.1f mm (%.1f); free in front %zu\n", nearest.carved_inside,
-              1000 * nearest.positive_inside_m, 1000 * plain.positive_inside_m, 1000 * nearest.over_outside_m,
-              1000 * plain.over_outside_m, nearest.free_in_front);
+  std::printf(
+      "inside a cube and positive: %zu without depth edges, %zu with (%zu pixels marked), %zu within 2 pixels (%zu); "
+      "free in front: %zu, %zu, %zu\n",
+      plain.carved_inside, edges.carved_inside, edges.edge_pixels, wider.carved_inside, wider.edge_pixels,
+      plain.free_in_front, edges.free_in_front, wider.free_in_front);
+  std::printf(
+      "nearest return: %zu inside and positive, sum of positive distances inside %.1f mm (%.1f without depth "
+      "edges), overstatement outside %.1f mm (%.1f); free in front %zu\n",
+      nearest.carved_inside, 1000 * nearest.positive_inside_m, 1000 * plain.positive_inside_m,
+      1000 * nearest.over_outside_m, 1000 * plain.over_outside_m, nearest.free_in_front);
   // The nearest return bounds the distance of the voxels beside a silhouette: they stay observed,
   // but their distances shrink from τ towards the true ones (to within about a pixel, 1.8 cm here).
   // Measured: 651 vs 1136 mm inside, 24.2 vs 41.0 m outside.
@@ -644,8 +653,7 @@ TEST(Weighting, ConfidenceScalesWeightsAndMergedBundlesTakeTheMean) {
     const TsdfVoxel* v = layer.GetVoxel({0, 0, 38});
     ASSERT_NE(v, nullptr);
     // simple: 50 rays of weight 0.4 each; merged: one bundle whose weight is the mean, 0.4.
-    EXPECT_NEAR(v->weight, type == TsdfIntegratorType::kSimple ? 20.0f : 0.4f, 1e-3f)
-        << TsdfIntegratorTypeName(type);
+    EXPECT_NEAR(v->weight, type == TsdfIntegratorType::kSimple ? 20.0f : 0.4f, 1e-3f) << TsdfIntegratorTypeName(type);
   }
   PointCloud bad = cloud;
   bad.confidence[3] = 1.5f;
@@ -750,7 +758,7 @@ TEST(Raycasting, ClearingRaysFreeSpaceWhereNothingReturns) {
     // Free: the weighted mean of truncation distances (within rounding: clang's build lands ~10
     // ULPs below, GCC's on it).
     EXPECT_NEAR(near_after.distance_m, kTruncation, 1e-6f);
-    EXPECT_GT(near_after.weight, near_before.weight);      // and observed again, three times
+    EXPECT_GT(near_after.weight, near_before.weight);  // and observed again, three times
     EXPECT_FLOAT_EQ(band_after.distance_m, band_before.distance_m);
     EXPECT_FLOAT_EQ(band_after.weight, band_before.weight);
   }

@@ -40,7 +40,8 @@ TEST(Optimizer, GradientMatchesFiniteDifferences) {
     plus[1 + v / 3][v % 3] += kStep;
     minus[1 + v / 3][v % 3] -= kStep;
     const double numeric = (TrajectoryCost(*world.checker, *world.field, config, plus, nullptr) -
-                            TrajectoryCost(*world.checker, *world.field, config, minus, nullptr)) / (2 * kStep);
+                            TrajectoryCost(*world.checker, *world.field, config, minus, nullptr)) /
+                           (2 * kStep);
     // The field is float: differences of ~1e-7 m over 2e-5 m steps limit agreement to ~1e-2.
     EXPECT_NEAR(gradient[v], numeric, 2e-2 + 1e-3 * std::abs(numeric)) << "variable " << v;
     largest = std::max(largest, std::abs(gradient[v]));

@@ -222,8 +222,9 @@ TEST(Plan, EscapesEndpointsWithinTheMarginUnlessTurnedOff) {
 TEST(Plan, PrefersTheLargerMarginWhereTheSceneLeavesRoomForIt) {
   auto drone = RobotModel::FreeSphere(0.1, Eigen::Vector3d(-2, -2, -2), Eigen::Vector3d(2, 2, 2));
   auto slot = [&](float g) {
-    return testing::AnalyticWorld(drone, {Primitive::Box({0.0f, -g - 1.2f, 0.0f}, {0.1f, 1.2f, 2.2f}),
-                                          Primitive::Box({0.0f, g + 1.2f, 0.0f}, {0.1f, 1.2f, 2.2f})},
+    return testing::AnalyticWorld(drone,
+                                  {Primitive::Box({0.0f, -g - 1.2f, 0.0f}, {0.1f, 1.2f, 2.2f}),
+                                   Primitive::Box({0.0f, g + 1.2f, 0.0f}, {0.1f, 1.2f, 2.2f})},
                                   0.01f);
   };
   PlanRequest r;
@@ -364,7 +365,8 @@ TEST(Plan, ContinuousAndPrismaticJointsTurnTheShortWayAroundAWall) {
   const testing::AnalyticWorld world(*robot, {Primitive::Box({0.3f, 0.0f, 0.1f}, {0.05f, 0.3f, 0.5f})}, 0.0f,
                                      SelfCollision::AllPairs(**robot));
   const auto& checker = world.checker;
-  EXPECT_TRUE(checker->CheckState(std::vector<double>{0.0, 3.0 + 2.0 * M_PI, 0.0}.data(), checker->NewScratch().get()).valid())
+  EXPECT_TRUE(
+      checker->CheckState(std::vector<double>{0.0, 3.0 + 2.0 * M_PI, 0.0}.data(), checker->NewScratch().get()).valid())
       << "a continuous joint takes any angle";
   for (const char* pipeline : {"RRTConnect", "RRTConnect+chomp"}) {
     SCOPED_TRACE(pipeline);
@@ -372,7 +374,8 @@ TEST(Plan, ContinuousAndPrismaticJointsTurnTheShortWayAroundAWall) {
     request.start = {-0.7, 3.0, 0.0};
     request.goal = {0.7, -3.0, 0.0};
     request.time_limit_s = 5.0;
-    const PipelineResult result = PlanPipeline(checker, world.field, *ParsePlannerId(pipeline), request, OptimizerConfig{});
+    const PipelineResult result =
+        PlanPipeline(checker, world.field, *ParsePlannerId(pipeline), request, OptimizerConfig{});
     const PlanResult& r = result.plan;
     ASSERT_TRUE(r.ok()) << r.message;
     EXPECT_EQ(r.waypoints.front(), request.start);
@@ -400,7 +403,7 @@ TEST(Plan, PandaReachesAroundAWall) {
   auto self = SelfCollision::FromSrdf(*panda, *SrdfModel::Parse(*panda, srdf.str()));
   Scene scene;
   scene.Add(Primitive::Box({0.45f, 0.0f, 0.35f}, {0.02f, 0.15f, 0.35f}));  // a thin wall in front
-  scene.Add(Primitive::Box({0.0f, 0.0f, -0.1f}, {1.0f, 1.0f, 0.04f}));    // the table under the base
+  scene.Add(Primitive::Box({0.0f, 0.0f, -0.1f}, {1.0f, 1.0f, 0.04f}));     // the table under the base
   auto checker = *RobotChecker::Create(panda, self, std::make_shared<SceneSphereChecker>(scene), CheckerConfig{});
   PlanRequest r;
   r.start = {-0.9, 0.3, 0.0, -1.8, 0.0, 2.1, 0.785};  // hand left of the wall

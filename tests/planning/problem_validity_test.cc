@@ -29,7 +29,8 @@ std::string Worst(const std::map<std::string, int>& touching) {
   for (const auto& [what, n] : touching) sorted.emplace_back(-n, what);
   std::sort(sorted.begin(), sorted.end());
   std::string out;
-  for (size_t i = 0; i < sorted.size() && i < 8; ++i) out += " " + sorted[i].second + " " + std::to_string(-sorted[i].first);
+  for (size_t i = 0; i < sorted.size() && i < 8; ++i)
+    out += " " + sorted[i].second + " " + std::to_string(-sorted[i].first);
   return out;
 }
 
@@ -90,16 +91,18 @@ Count JudgeProblems(const std::string& dir, const std::string& urdf, const std::
 TEST(MotionBenchMaker, ValidProblemsAsVampCountsThem) {
   CLEARANCE_REQUIRE_SHARED("robots/baxter/problems.tar.bz2");
   const std::string robots = testing::SharedDir() + "/robots/";
-  const Count panda = JudgeProblems(robots + "franka_panda/vamp/", "panda_spherized.urdf", "panda.srdf", "problems.tar.bz2");
+  const Count panda =
+      JudgeProblems(robots + "franka_panda/vamp/", "panda_spherized.urdf", "panda.srdf", "problems.tar.bz2");
   const Count fetch = JudgeProblems(robots + "fetch/", "fetch_spherized.urdf", "fetch.srdf", "problems.tar.bz2");
   const Count baxter = JudgeProblems(robots + "baxter/", "baxter_spherized.urdf", "baxter.srdf", "problems.tar.bz2");
   for (const auto& [name, c] : std::map<std::string, Count>{{"panda", panda}, {"fetch", fetch}, {"baxter", baxter}}) {
     std::vector<double> d = c.depth_mm;
     std::sort(d.begin(), d.end());
-    std::printf("%s: %d of %d valid; endpoints in self-collision %d, touching the scene %d (depth median %.2f mm, "
-                "max %.2f mm); most often:%s\n",
-                name.c_str(), c.valid, c.problems, c.self_collision, c.environment, d.empty() ? 0.0 : d[d.size() / 2],
-                d.empty() ? 0.0 : d.back(), Worst(c.touching).c_str());
+    std::printf(
+        "%s: %d of %d valid; endpoints in self-collision %d, touching the scene %d (depth median %.2f mm, "
+        "max %.2f mm); most often:%s\n",
+        name.c_str(), c.valid, c.problems, c.self_collision, c.environment, d.empty() ? 0.0 : d[d.size() / 2],
+        d.empty() ? 0.0 : d.back(), Worst(c.touching).c_str());
   }
   EXPECT_EQ(panda.problems, 700);
   EXPECT_EQ(fetch.problems, 700);

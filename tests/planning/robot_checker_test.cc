@@ -34,7 +34,8 @@ struct WallWorld {
   WallWorld() {
     scene.Add(Primitive::Box({1.0f, 0.0f, 0.0f}, {0.1f, 0.8f, 0.8f}));
     testing::AddClosedRoom(&scene, 2.3f);
-    Expected<PerceivedMap> seen = testing::PerceiveClosedRoom(scene, {0.0f, 0, 0}, 1.5f, 16, kVoxel, /*surfaces_only=*/true);
+    Expected<PerceivedMap> seen =
+        testing::PerceiveClosedRoom(scene, {0.0f, 0, 0}, 1.5f, 16, kVoxel, /*surfaces_only=*/true);
     EXPECT_TRUE(seen.has_value()) << seen.error().ToString();
     octomap = std::move(seen->occupancy);
     layer = seen->esdf;
@@ -175,7 +176,8 @@ TEST_P(CheckerContract, DiscreteMotionsAreStepByStepValidity) {
     }
     ASSERT_EQ(r.valid, k > steps) << GetParam() << " motion " << m;
     ASSERT_EQ(r.states_checked, static_cast<size_t>(std::min(k, steps))) << GetParam() << " motion " << m;
-    ASSERT_EQ(r.last_valid_fraction, r.valid ? 1.0 : static_cast<double>(k - 1) / steps) << GetParam() << " motion " << m;
+    ASSERT_EQ(r.last_valid_fraction, r.valid ? 1.0 : static_cast<double>(k - 1) / steps)
+        << GetParam() << " motion " << m;
     refused += !r.valid;
     free += r.valid;
   }
@@ -234,9 +236,11 @@ void ExpectCertifiedIsSound(std::shared_ptr<RobotModel> robot, std::shared_ptr<c
         continue;
       }
       a[j] = std::uniform_real_distribution<double>(joint.lower, joint.upper)(rng);
-      b[j] = std::clamp(a[j] + std::uniform_real_distribution<double>(-max_step, max_step)(rng), joint.lower, joint.upper);
+      b[j] =
+          std::clamp(a[j] + std::uniform_real_distribution<double>(-max_step, max_step)(rng), joint.lower, joint.upper);
     }
-    if (!checker->CheckState(a.data(), scratch.get()).valid() || !checker->CheckState(b.data(), scratch.get()).valid()) {
+    if (!checker->CheckState(a.data(), scratch.get()).valid() ||
+        !checker->CheckState(b.data(), scratch.get()).valid()) {
       continue;
     }
     ++tested;
@@ -276,7 +280,6 @@ TEST(CertifiedMotion, NeverAcceptsACollidingSegmentForAThreeJointArm) {
   auto self = SelfCollision::FromSampling(**fitted, 2000, 3);  // the turret against the forearm
   ASSERT_FALSE(self->sphere_pairs().empty());
   ExpectCertifiedIsSound(*fitted, self, scene, 1.0, 400);
-
 }
 
 // The sphere travel bounds certified motions rest on (from the joints' axis distances at both
@@ -330,7 +333,8 @@ TEST(CertifiedMotion, TravelBoundsAreNeverBelowTheSpheresPaths) {
   ASSERT_TRUE(arm.has_value());
   ExpectTravelBoundsHold(*(*arm)->WithFittedSpheres(6, nullptr), 300);
   CLEARANCE_REQUIRE_SHARED("robots/franka_panda/vamp/panda_spherized.urdf");  // the Panda part
-  ExpectTravelBoundsHold(*RobotModel::FromUrdfFile(testing::SharedDir() + "/robots/franka_panda/vamp/panda_spherized.urdf"), 100);
+  ExpectTravelBoundsHold(
+      *RobotModel::FromUrdfFile(testing::SharedDir() + "/robots/franka_panda/vamp/panda_spherized.urdf"), 100);
 }
 
 // The default planner range: along a joint-space step of JointLengthForTravel(d) in any direction,
@@ -448,9 +452,10 @@ TEST(CertifiedMotion, UnobservedEndsUnderUnknownFreeAreCheckedDiscretely) {
   // through unknown space are certified, and the one through the known wall is refused.
   auto obstacles = std::make_shared<KnownObstacles>();
   ASSERT_TRUE(obstacles->Set("wall", Primitive::Box({1.0f, 0.0f, 0.0f}, {0.1f, 0.8f, 0.8f})).ok());
-  auto known = std::make_shared<CombinedField>(std::make_shared<EsdfField>(std::make_shared<const EsdfLayer>(kVoxel), 2.0f),
-                                               obstacles);
-  auto known_checker = RobotChecker::Create(drone, nullptr, std::make_shared<DistanceFieldSphereChecker>(known), config);
+  auto known = std::make_shared<CombinedField>(
+      std::make_shared<EsdfField>(std::make_shared<const EsdfLayer>(kVoxel), 2.0f), obstacles);
+  auto known_checker =
+      RobotChecker::Create(drone, nullptr, std::make_shared<DistanceFieldSphereChecker>(known), config);
   ASSERT_TRUE(known_checker.has_value());
   EXPECT_FALSE((*known_checker)->CheckState(a, s.get()).unbounded);
   const MotionReport known_free = (*known_checker)->CheckMotionCertified(a, b, s.get());
@@ -560,14 +565,16 @@ TEST(Escape, FreeSphereLeavesTheMarginAndShallowPenetrationsOnly) {
   auto drone = RobotModel::FreeSphere(0.1, Eigen::Vector3d(-2, -2, -2), Eigen::Vector3d(2, 2, 2));
   // A box and a ball close enough that escaping the box's face near the ball must not approach it.
   const testing::AnalyticWorld world(
-      drone, {Primitive::Box({0.0f, 0.0f, 0.0f}, {0.2f, 0.2f, 0.2f}), Primitive::Sphere({0.62f, 0.2f, 0.0f}, 0.1f)}, 0.05f);
+      drone, {Primitive::Box({0.0f, 0.0f, 0.0f}, {0.2f, 0.2f, 0.2f}), Primitive::Sphere({0.62f, 0.2f, 0.0f}, 0.1f)},
+      0.05f);
   auto scratch = world.checker->NewScratch();
   const RobotChecker::EscapeOptions options;
   // Within the margin of a face, of an edge, 1 cm and 1.9 cm inside, and between box and ball.
   const std::vector<std::vector<double>> refused = {
       {0.32, 0.0, 0.0}, {0.29, 0.29, 0.0}, {0.29, -0.1, 0.05}, {0.0, 0.281, 0.0}, {0.34, 0.2, 0.0}};
   for (const auto& q : refused) {
-    const std::string what = "from (" + std::to_string(q[0]) + ", " + std::to_string(q[1]) + ", " + std::to_string(q[2]) + ")";
+    const std::string what =
+        "from (" + std::to_string(q[0]) + ", " + std::to_string(q[1]) + ", " + std::to_string(q[2]) + ")";
     ASSERT_EQ(world.checker->CheckState(q.data(), scratch.get()).verdict, Verdict::kEnvironment) << what;
     std::vector<std::vector<double>> path;
     const Status s = world.checker->Escape(q.data(), options, scratch.get(), &path);
@@ -575,8 +582,10 @@ TEST(Escape, FreeSphereLeavesTheMarginAndShallowPenetrationsOnly) {
     ASSERT_GE(path.size(), 2u) << what;
     EXPECT_EQ(path.front(), q) << what;
     ExpectEscapeHolds(world, path, options, what);
-    EXPECT_LT((Eigen::Map<const Eigen::Vector3d>(path.back().data()) - Eigen::Map<const Eigen::Vector3d>(q.data())).norm(),
-              0.1) << what << ": a short way out";
+    EXPECT_LT(
+        (Eigen::Map<const Eigen::Vector3d>(path.back().data()) - Eigen::Map<const Eigen::Vector3d>(q.data())).norm(),
+        0.1)
+        << what << ": a short way out";
   }
   // In a 40° wedge between two planes, just off its bisector: up one plane's gradient is towards
   // the other plane, so only short steps, alternating between the planes, keep both clear.
@@ -600,7 +609,6 @@ TEST(Escape, FreeSphereLeavesTheMarginAndShallowPenetrationsOnly) {
       if (!straighten) {
         EXPECT_GT(path.size(), 10u);
       }
-
     }
   }
   // Deeper than max_depth_m: refused, naming the sphere and the depth; allowed with more depth.
@@ -632,8 +640,8 @@ TEST(Escape, ArmStatesGrazingAWallAreLeftWithoutAnySphereComingCloser) {
   auto arm = ReachingArm();
   auto self = SelfCollision::FromSampling(*arm, 2000, 3);
   const testing::AnalyticWorld world(
-      arm, {Primitive::Box({0.55f, 0.0f, 0.3f}, {0.05f, 0.5f, 0.3f}), Primitive::Sphere({0.3f, 0.35f, 0.6f}, 0.1f)}, 0.03f,
-      self);
+      arm, {Primitive::Box({0.55f, 0.0f, 0.3f}, {0.05f, 0.5f, 0.3f}), Primitive::Sphere({0.3f, 0.35f, 0.6f}, 0.1f)},
+      0.03f, self);
   auto scratch = world.checker->NewScratch();
   const RobotChecker::EscapeOptions options;
   std::mt19937 rng(5);
@@ -668,7 +676,8 @@ TEST(RobotChecker, RegionBoundsChangeNoAnswer) {
   ASSERT_GE((*fitted)->spheres().size(), 8u);
   CheckerConfig config;
   config.margin_m = 0.02f;
-  const auto exact_field = std::make_shared<DistanceFieldSphereChecker>(std::make_shared<EsdfField>(World().layer, 2.0f));
+  const auto exact_field =
+      std::make_shared<DistanceFieldSphereChecker>(std::make_shared<EsdfField>(World().layer, 2.0f));
   const auto compact_field =
       std::make_shared<DistanceFieldSphereChecker>(std::make_shared<CompactEsdfField>(*World().layer, 2.0f));
   auto exact = *RobotChecker::Create(*fitted, nullptr, exact_field, config);
@@ -722,14 +731,16 @@ TEST(SelfCollision, SrdfDisablesItsPairsAndWarnsOfUnknownLinks) {
   EXPECT_GT(self->MinDistance(k), 0.0);
   // A pair naming a link the model lacks is named in a warning and ignored (MoveIt's way): the
   // known pair beside it still counts.
-  auto bad = SrdfModel::Parse(*panda, "<robot name='panda'><disable_collisions link1='panda_link1' "
-                                      "link2='panda_elbow'/><disable_collisions link1='panda_link1' "
-                                      "link2='panda_link3'/></robot>");
+  auto bad = SrdfModel::Parse(*panda,
+                              "<robot name='panda'><disable_collisions link1='panda_link1' "
+                              "link2='panda_elbow'/><disable_collisions link1='panda_link1' "
+                              "link2='panda_link3'/></robot>");
   ASSERT_TRUE(bad.has_value()) << bad.error().ToString();
   ASSERT_EQ(bad->warnings.size(), 1u);
   EXPECT_NE(bad->warnings[0].find("'panda_elbow'"), std::string::npos) << bad->warnings[0];
   ASSERT_EQ(bad->disabled_link_pairs.size(), 1u);
-  EXPECT_EQ(bad->disabled_link_pairs[0], std::make_pair(panda->FindLink("panda_link1"), panda->FindLink("panda_link3")));
+  EXPECT_EQ(bad->disabled_link_pairs[0],
+            std::make_pair(panda->FindLink("panda_link1"), panda->FindLink("panda_link3")));
   EXPECT_EQ(SelfCollision::FromSrdf(*panda, *bad)->disabled_link_pairs(),
             SelfCollision::FromSrdf(*panda, SrdfModel{})->disabled_link_pairs() + 1);
   auto malformed = SrdfModel::Parse(*panda, "<robot><disable_collisions link1='a'</robot>");
@@ -785,7 +796,8 @@ TEST(SelfCollision, SrdfDisablesItsPairsAndWarnsOfUnknownLinks) {
     for (int first = 0; first < 803; first += KinematicsBatch::kLanes) {
       const int lanes = std::min(KinematicsBatch::kLanes, 803 - first);
       for (int v = 0; v < lanes * n; ++v) {
-        states[v] = std::uniform_real_distribution<double>(panda->joints()[v % n].lower, panda->joints()[v % n].upper)(rng);
+        states[v] =
+            std::uniform_real_distribution<double>(panda->joints()[v % n].lower, panda->joints()[v % n].upper)(rng);
       }
       batch.Update(states.data(), lanes);
       const uint32_t hits = pairs->CollidingLanes(batch, lanes);

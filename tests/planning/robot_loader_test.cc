@@ -14,21 +14,35 @@ namespace {
 // One arm of a torso: a shoulder (revolute about z) at `y` on the torso, an elbow of type `elbow`
 // (about y), and a hand on a fixed joint. Spheres on every link.
 std::string Arm(const std::string& side, const char* y, const char* elbow) {
-  const std::string limit = std::string(elbow) == "continuous" ? "" : R"(<limit lower="-2" upper="2" effort="1" velocity="1"/>)";
+  const std::string limit =
+      std::string(elbow) == "continuous" ? "" : R"(<limit lower="-2" upper="2" effort="1" velocity="1"/>)";
   return R"(
-  <link name=")" + side + R"(_upper"><collision><origin xyz="0.15 0 0"/><geometry><sphere radius="0.05"/></geometry></collision></link>
-  <link name=")" + side + R"(_fore"><collision><origin xyz="0.15 0 0"/><geometry><sphere radius="0.04"/></geometry></collision></link>
-  <link name=")" + side + R"(_hand"><collision><origin xyz="0.05 0 0"/><geometry><sphere radius="0.03"/></geometry></collision></link>
-  <joint name=")" + side + R"(_shoulder" type="revolute">
-    <parent link="torso"/><child link=")" + side + R"(_upper"/><origin xyz="0 )" + y + R"( 0.5"/><axis xyz="0 0 1"/>
+  <link name=")" +
+         side +
+         R"(_upper"><collision><origin xyz="0.15 0 0"/><geometry><sphere radius="0.05"/></geometry></collision></link>
+  <link name=")" +
+         side +
+         R"(_fore"><collision><origin xyz="0.15 0 0"/><geometry><sphere radius="0.04"/></geometry></collision></link>
+  <link name=")" +
+         side +
+         R"(_hand"><collision><origin xyz="0.05 0 0"/><geometry><sphere radius="0.03"/></geometry></collision></link>
+  <joint name=")" +
+         side + R"(_shoulder" type="revolute">
+    <parent link="torso"/><child link=")" +
+         side + R"(_upper"/><origin xyz="0 )" + y + R"( 0.5"/><axis xyz="0 0 1"/>
     <limit lower="-2" upper="2" effort="1" velocity="1"/>
   </joint>
-  <joint name=")" + side + R"(_elbow" type=")" + elbow + R"(">
-    <parent link=")" + side + R"(_upper"/><child link=")" + side + R"(_fore"/><origin xyz="0.3 0 0"/><axis xyz="0 1 0"/>
-    )" + limit + R"(
+  <joint name=")" +
+         side + R"(_elbow" type=")" + elbow + R"(">
+    <parent link=")" +
+         side + R"(_upper"/><child link=")" + side + R"(_fore"/><origin xyz="0.3 0 0"/><axis xyz="0 1 0"/>
+    )" + limit +
+         R"(
   </joint>
-  <joint name=")" + side + R"(_wrist" type="fixed">
-    <parent link=")" + side + R"(_fore"/><child link=")" + side + R"(_hand"/><origin xyz="0.3 0 0"/>
+  <joint name=")" +
+         side + R"(_wrist" type="fixed">
+    <parent link=")" +
+         side + R"(_fore"/><child link=")" + side + R"(_hand"/><origin xyz="0.3 0 0"/>
   </joint>)";
 }
 
@@ -42,7 +56,8 @@ const std::string kTwoArms = R"(<?xml version="1.0"?>
   <joint name="lift" type="prismatic">
     <parent link="base"/><child link="torso"/><axis xyz="0 0 1"/>
     <limit lower="0" upper="0.4" effort="1" velocity="0.1"/>
-  </joint>)" + Arm("left", "0.2", "revolute") + Arm("right", "-0.2", "continuous") + R"(
+  </joint>)" + Arm("left", "0.2", "revolute") +
+                             Arm("right", "-0.2", "continuous") + R"(
   <joint name="right_finger_joint" type="fixed">
     <parent link="right_hand"/><child link="right_finger"/><origin xyz="0.05 0 0"/>
   </joint>
@@ -83,7 +98,7 @@ TEST(Srdf, GroupsResolveJointsLinksChainsSubgroupsAndEndEffectors) {
   const PlanningGroup* right = srdf->Find("right_arm");
   ASSERT_NE(right, nullptr);
   EXPECT_EQ(JointNames(*model, right->joints), (Names{"right_shoulder", "right_elbow"}));  // <link>: its parent joint
-  EXPECT_EQ(right->tip_links, std::vector<int>{model->FindLink("right_hand")});           // the end effector's parent
+  EXPECT_EQ(right->tip_links, std::vector<int>{model->FindLink("right_hand")});            // the end effector's parent
   const PlanningGroup* left = srdf->Find("left_arm");
   ASSERT_NE(left, nullptr);
   EXPECT_TRUE(left->chain);
@@ -115,7 +130,8 @@ TEST(Srdf, MalformedGroupsNameWhatIsWrong) {
     auto srdf = SrdfModel::Parse(*model, "<robot name='two_arms'>" + body + "</robot>");
     return srdf.has_value() ? std::string("parsed") : srdf.error().message();
   };
-  EXPECT_NE(error("<group name='a'><group name='b'/></group><group name='b'><group name='a'/></group>").find("includes itself"),
+  EXPECT_NE(error("<group name='a'><group name='b'/></group><group name='b'><group name='a'/></group>")
+                .find("includes itself"),
             std::string::npos);
   EXPECT_NE(error("<group name='a'><chain base_link='left_hand' tip_link='torso'/></group>").find("not an ancestor"),
             std::string::npos);
@@ -159,8 +175,8 @@ TEST(RobotModel, WithOnlyJointsHoldsTheOthersWhereTheyAre) {
     }
   }
   EXPECT_FALSE(model->WithOnlyJoints({}, held).has_value());
-  EXPECT_FALSE(model->WithOnlyJoints({2, 1}, held).has_value());                    // not ascending
-  EXPECT_FALSE(model->WithOnlyJoints(kept, {0.25, 0.0, 0.5, 0.7}).has_value());     // too few values
+  EXPECT_FALSE(model->WithOnlyJoints({2, 1}, held).has_value());                      // not ascending
+  EXPECT_FALSE(model->WithOnlyJoints(kept, {0.25, 0.0, 0.5, 0.7}).has_value());       // too few values
   EXPECT_FALSE(model->WithOnlyJoints(kept, {0.9, 0.0, 0.5, 0.7, -1.9}).has_value());  // lift past its limit
 }
 

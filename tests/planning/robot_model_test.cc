@@ -115,7 +115,8 @@ TEST(RobotModel, BadUrdfAndSphereFilesNameWhatIsWrong) {
   EXPECT_NE(malformed.error().message().find("malformed URDF"), std::string::npos) << malformed.error().message();
   EXPECT_FALSE(RobotModel::FromUrdf("").has_value());
   std::string no_limit = kArm;
-  no_limit.erase(no_limit.find("<limit lower=\"0\""), std::string("<limit lower=\"0\" upper=\"0.4\" effort=\"1\" velocity=\"1\"/>").size());
+  no_limit.erase(no_limit.find("<limit lower=\"0\""),
+                 std::string("<limit lower=\"0\" upper=\"0.4\" effort=\"1\" velocity=\"1\"/>").size());
   auto unlimited = RobotModel::FromUrdf(no_limit);
   ASSERT_FALSE(unlimited.has_value());
   EXPECT_NE(unlimited.error().message().find("reach"), std::string::npos) << unlimited.error().message();
@@ -131,8 +132,9 @@ TEST(RobotModel, BadUrdfAndSphereFilesNameWhatIsWrong) {
   ASSERT_FALSE(bad_center.has_value());
   EXPECT_NE(bad_center.error().message().find("center"), std::string::npos);
   EXPECT_FALSE(model->WithSphereYaml("collision_spheres: [unclosed").has_value());
-  auto good = model->WithSphereYaml("collision_spheres:\n  upper:\n    - center: [0, 0, 0.1]\n      radius: 0.05\n"
-                                    "    - center: [0, 0, 0.3]\n      radius: 0.05\n");
+  auto good = model->WithSphereYaml(
+      "collision_spheres:\n  upper:\n    - center: [0, 0, 0.1]\n      radius: 0.05\n"
+      "    - center: [0, 0, 0.3]\n      radius: 0.05\n");
   ASSERT_TRUE(good.has_value()) << good.error().ToString();
   EXPECT_EQ((*good)->spheres().size(), 2u);
 
@@ -325,9 +327,8 @@ TEST(RobotModel, PandaMatchesItsDenavitHartenbergParameters) {
   ASSERT_EQ((*panda)->num_joints(), 7);
   EXPECT_EQ((*panda)->spheres().size(), 59u);
   Kinematics k(*panda);
-  const double poses[3][7] = {{0, 0, 0, 0, 0, 0, 0},
-                              {0, -0.785, 0, -2.356, 0, 1.571, 0.785},
-                              {0.5, 0.3, -0.4, -1.2, 0.7, 2.0, -1.0}};
+  const double poses[3][7] = {
+      {0, 0, 0, 0, 0, 0, 0}, {0, -0.785, 0, -2.356, 0, 1.571, 0.785}, {0.5, 0.3, -0.4, -1.2, 0.7, 2.0, -1.0}};
   for (const auto& q : poses) {
     k.Update(q);
     const Eigen::Isometry3d expected = PandaFlangeByDh(q);
@@ -338,7 +339,8 @@ TEST(RobotModel, PandaMatchesItsDenavitHartenbergParameters) {
   // q = 0: the flange straight above the base at 0.333 + 0.316 + 0.384 − 0.107 = 0.926 m, 0.088 m out.
   const double zero[7] = {0, 0, 0, 0, 0, 0, 0};
   k.Update(zero);
-  EXPECT_TRUE(k.link_pose((*panda)->FindLink("panda_link8")).translation().isApprox(Eigen::Vector3d(0.088, 0, 0.926), 1e-9));
+  EXPECT_TRUE(
+      k.link_pose((*panda)->FindLink("panda_link8")).translation().isApprox(Eigen::Vector3d(0.088, 0, 0.926), 1e-9));
 
   // Sphere Jacobians of all 59 spheres against central differences at a random state.
   Kinematics probe(*panda);

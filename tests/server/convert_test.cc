@@ -27,7 +27,8 @@ TEST(Convert, PoseRoundTrips) {
 TEST(Convert, ObstaclesRoundTripForEveryType) {
   const Eigen::Quaternionf q(Eigen::AngleAxisf(0.4f, Vec3f::UnitY()));
   const Primitive primitives[] = {Primitive::Box({1, 2, 3}, {0.1f, 0.2f, 0.3f}, q), Primitive::Sphere({0, 1, 0}, 0.5f),
-                                  Primitive::Cylinder({2, 0, 1}, 0.3f, 0.8f, q), Primitive::Plane(Vec3f::UnitZ(), 0.2f)};
+                                  Primitive::Cylinder({2, 0, 1}, 0.3f, 0.8f, q),
+                                  Primitive::Plane(Vec3f::UnitZ(), 0.2f)};
   for (const Primitive& p : primitives) {
     v1::Obstacle o;
     ObstacleToProto("x", p, &o);

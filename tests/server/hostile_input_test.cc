@@ -151,13 +151,14 @@ TEST(HostileInput, ValuesAreValidatedInTheTypeAndRangeTheyAreUsedIn) {
     v1::EsdfSlice reply;
     return stub.GetEsdfSlice(c, r, &reply);
   });
-  ExpectRefused(f, "query point at 1e20", Code::INVALID_ARGUMENT, "outside the map's range", [&](grpc::ClientContext* c) {
-    v1::QueryDistanceRequest r;
-    const float p[3] = {1e20f, 0, 0};
-    *r.mutable_points_xyz_f32() = client::PackFloats(p);
-    v1::QueryDistanceReply reply;
-    return stub.QueryDistance(c, r, &reply);
-  });
+  ExpectRefused(f, "query point at 1e20", Code::INVALID_ARGUMENT, "outside the map's range",
+                [&](grpc::ClientContext* c) {
+                  v1::QueryDistanceRequest r;
+                  const float p[3] = {1e20f, 0, 0};
+                  *r.mutable_points_xyz_f32() = client::PackFloats(p);
+                  v1::QueryDistanceReply reply;
+                  return stub.QueryDistance(c, r, &reply);
+                });
 }
 
 // Class 5: work the budgets bound is refused up front, and what runs stops at the caller's deadline.

@@ -356,8 +356,8 @@ TEST_F(PlanningServiceTest, UrdfRobotsTheirSpheresAndSelfCollision) {
   EXPECT_EQ(spheres.sphere_links(2), "l2");
   const std::vector<float> s = client::UnpackFloats(spheres.spheres_xyzr_f32());
   ASSERT_EQ(s.size(), 24u);
-  const float expected[24] = {0, 0, 0, 0.05f, 0, 0.25f, 0.1f, 0.05f, 0, 0.75f, 0.1f, 0.04f,
-                              0, 0, 0, 0.05f, 0, 0.25f, 0.1f, 0.05f, -0.25f, 0.5f, 0.1f, 0.04f};
+  const float expected[24] = {0, 0, 0, 0.05f, 0, 0.25f, 0.1f, 0.05f, 0,      0.75f, 0.1f, 0.04f,
+                              0, 0, 0, 0.05f, 0, 0.25f, 0.1f, 0.05f, -0.25f, 0.5f,  0.1f, 0.04f};
   for (int i = 0; i < 24; ++i) EXPECT_NEAR(s[i], expected[i], 1e-6) << i;
 
   // With a big sphere on l2, folding j2 to its limit brings it onto the base's sphere: with an
@@ -442,27 +442,36 @@ TEST_F(PlanningServiceTest, BadInputsNameTheirField) {
   const std::vector<Case> cases = {
       {"malformed URDF", load([](auto* r) { r->set_urdf_xml("<robot name='x'><link name="); }), kInvalid, "urdf_xml"},
       {"empty URDF", load([](auto* r) { r->clear_urdf_xml(); }), kInvalid, "urdf_xml"},
-      {"sphere YAML with an unknown link",
-       load([](auto* r) { r->set_sphere_yaml("collision_spheres:\n  nolink:\n    - center: [0, 0, 0]\n      radius: 0.1\n"); }),
+      {"sphere YAML with an unknown link", load([](auto* r) {
+         r->set_sphere_yaml("collision_spheres:\n  nolink:\n    - center: [0, 0, 0]\n      radius: 0.1\n");
+       }),
        kInvalid, "nolink"},
-      {"negative radius",
-       load([](auto* r) { r->set_sphere_yaml("collision_spheres:\n  l1:\n    - center: [0, 0, 0]\n      radius: -0.1\n"); }),
+      {"negative radius", load([](auto* r) {
+         r->set_sphere_yaml("collision_spheres:\n  l1:\n    - center: [0, 0, 0]\n      radius: -0.1\n");
+       }),
        kInvalid, "l1"},
       {"malformed SRDF",
        load([](auto* r) { r->set_srdf_xml("<robot name='arm2'><disable_collisions link1='base'/></robot>"); }),
        kInvalid, "srdf_xml: SRDF line 1: disable_collisions needs link1 and link2"},
       {"bad robot id", load([](auto* r) { r->set_robot_id("a b"); }), kInvalid, "robot_id"},
-      {"free sphere with no radius", load([](auto* r) { r->clear_urdf_xml(); r->mutable_free_sphere(); }), kInvalid,
-       "free_sphere.radius_m"},
+      {"free sphere with no radius", load([](auto* r) {
+         r->clear_urdf_xml();
+         r->mutable_free_sphere();
+       }),
+       kInvalid, "free_sphere.radius_m"},
       {"unknown robot id", check([](auto* r) { r->set_robot_id("nobody"); }), kInvalid, "robot_id 'nobody'"},
-      {"wrong joint count", check([](auto* r) { *r->mutable_states_f64() = client::PackDoubles(std::vector<double>{1, 2}); }),
+      {"wrong joint count", check([](auto* r) {
+         *r->mutable_states_f64() = client::PackDoubles(std::vector<double>{1, 2});
+       }),
        kInvalid, "states_f64"},
-      {"NaN joint", check([nan](auto* r) { *r->mutable_states_f64() = client::PackDoubles(std::vector<double>{0, nan, 0}); }),
+      {"NaN joint", check([nan](auto* r) {
+         *r->mutable_states_f64() = client::PackDoubles(std::vector<double>{0, nan, 0});
+       }),
        kInvalid, "states_f64: state 0, joint y"},
       {"no states", check([](auto* r) { r->clear_states_f64(); }), kInvalid, "states_f64 is empty"},
       {"negative margin", check([](auto* r) { r->mutable_options()->set_margin_m(-1); }), kInvalid, "options.margin_m"},
-      {"unknown checker", check([](auto* r) { r->mutable_options()->set_checker(static_cast<v1::Checker>(9)); }), kInvalid,
-       "options.checker"},
+      {"unknown checker", check([](auto* r) { r->mutable_options()->set_checker(static_cast<v1::Checker>(9)); }),
+       kInvalid, "options.checker"},
       {"occupancy map off", check([](auto* r) { r->mutable_options()->set_checker(v1::CHECKER_OCCUPANCY); }),
        grpc::StatusCode::FAILED_PRECONDITION, "occupancy_enabled"},
       {"map version not reached", check([](auto* r) { r->mutable_options()->set_min_map_version(1u << 30); }),
@@ -471,14 +480,15 @@ TEST_F(PlanningServiceTest, BadInputsNameTheirField) {
        "goal_state.position[0] (joint x) = 2.5 is outside its limits [-2, 2]"},
       {"NaN start", plan([nan](auto* r) { r->mutable_start_state()->set_position(2, nan); }), kInvalid,
        "start_state.position[2]"},
-      {"wrong goal joint count", plan([](auto* r) { r->mutable_goal_state()->add_position(0); }), kInvalid, "goal_state"},
-      {"unknown joint name",
-       plan([](auto* r) {
+      {"wrong goal joint count", plan([](auto* r) { r->mutable_goal_state()->add_position(0); }), kInvalid,
+       "goal_state"},
+      {"unknown joint name", plan([](auto* r) {
          for (const char* n : {"x", "y", "w"}) r->mutable_goal_state()->add_name(n);
        }),
        kInvalid, "goal_state.name[2] 'w'"},
       {"unknown planner", plan([](auto* r) { r->set_planner_id("RRTsharp"); }), kInvalid, "planner_id 'RRTsharp'"},
-      {"negative budget", plan([](auto* r) { r->set_allowed_planning_time_s(-1); }), kInvalid, "allowed_planning_time_s"},
+      {"negative budget", plan([](auto* r) { r->set_allowed_planning_time_s(-1); }), kInvalid,
+       "allowed_planning_time_s"},
       {"budget above the cap", plan([](auto* r) { r->set_allowed_planning_time_s(1e6); }), kInvalid,
        "service.max_planning_time_s"},
       {"velocity scale", plan([](auto* r) { r->set_max_velocity_scaling_factor(2); }), kInvalid,
@@ -611,7 +621,8 @@ TEST_F(PlanningServiceTest, PlansAndChecksAGroupWithTheOtherJointsHeld) {
   plan.set_group_name("hand");
   s = client().Plan(plan, &response);
   EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
-  EXPECT_NE(s.error_message().find("no planning group 'hand' (it has arm, whole)"), std::string::npos) << s.error_message();
+  EXPECT_NE(s.error_message().find("no planning group 'hand' (it has arm, whole)"), std::string::npos)
+      << s.error_message();
 }
 
 // Robots of the field with their SRDFs through the daemon: they load with warnings naming what
@@ -627,18 +638,22 @@ TEST_F(PlanningServiceTest, FetchAndBaxterLoadAndPlanTheirGroups) {
     std::vector<double> start, goal;
   };
   const Case cases[] = {
-      {"fetch", "arm_with_torso", "bellows_link2",
+      {"fetch",
+       "arm_with_torso",
+       "bellows_link2",
        {"torso_lift_joint", "shoulder_pan_joint", "shoulder_lift_joint", "upperarm_roll_joint", "elbow_flex_joint",
         "forearm_roll_joint", "wrist_flex_joint", "wrist_roll_joint"},
        {0.1, 1.32, 1.4, -0.2, 1.72, 0, 1.66, 0},
        {0.0007148, 0.7743693, -0.0265182, -1.6685615, -1.2090335, -0.0581463, 0.5950336, 1.7162472}},
-      {"baxter", "both_arms", "collision_head_link",
-       {"left_s0", "left_s1", "left_e0", "left_e1", "left_w0", "left_w1", "left_w2",
-        "right_s0", "right_s1", "right_e0", "right_e1", "right_w0", "right_w1", "right_w2"},
-       {-0.00345146, 0.0118884, 0.00421845, 1.39861, 0.0145728, 0.238918, 0.00076699,
-        0.00115049, 0.0145728, 0.00230097, 1.41586, -0.00115049, 0.253107, -0.18868},
-       {-1.242800, -0.201538, 0.501588, 1.296966, 2.757759, 0.933143, 2.851867,
-        1.201137, -0.741296, -0.769196, 1.541444, 2.938384, 0.731699, -2.454471}},
+      {"baxter",
+       "both_arms",
+       "collision_head_link",
+       {"left_s0", "left_s1", "left_e0", "left_e1", "left_w0", "left_w1", "left_w2", "right_s0", "right_s1", "right_e0",
+        "right_e1", "right_w0", "right_w1", "right_w2"},
+       {-0.00345146, 0.0118884, 0.00421845, 1.39861, 0.0145728, 0.238918, 0.00076699, 0.00115049, 0.0145728, 0.00230097,
+        1.41586, -0.00115049, 0.253107, -0.18868},
+       {-1.242800, -0.201538, 0.501588, 1.296966, 2.757759, 0.933143, 2.851867, 1.201137, -0.741296, -0.769196,
+        1.541444, 2.938384, 0.731699, -2.454471}},
   };
   for (const Case& c : cases) {
     SCOPED_TRACE(c.robot);

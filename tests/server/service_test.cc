@@ -253,7 +253,8 @@ TEST(Service, KnownObstaclesCombineByMinimumAndAreRemovedById) {
   const float outside[6] = {-1.2f, 1.2f, 9.0f, 30.0f, 30.0f, 30.0f};
   client::DistanceResult occupied, free;
   ASSERT_TRUE(f.client().QueryDistance(outside, &occupied, false).ok());
-  ASSERT_TRUE(f.client().QueryDistance(outside, &free, false, v1::INTERPOLATION_TRILINEAR, 0, v1::UNKNOWN_POLICY_FREE).ok());
+  ASSERT_TRUE(
+      f.client().QueryDistance(outside, &free, false, v1::INTERPOLATION_TRILINEAR, 0, v1::UNKNOWN_POLICY_FREE).ok());
   EXPECT_EQ(occupied.observed, (std::vector<uint8_t>{0, 0}));
   EXPECT_EQ(occupied.distances_m, (std::vector<float>{0.0f, 0.0f}));
   EXPECT_FLOAT_EQ(free.distances_m[0], 2.0f);  // the crate is 8.8 m away: capped at max_distance_m
@@ -283,8 +284,8 @@ TEST(Service, GridSliceAndMeshDescribeTheSameMap) {
   for (uint32_t z = 0; z < grid.size[2]; ++z)
     for (uint32_t y = 0; y < grid.size[1]; ++y)
       for (uint32_t x = 0; x < grid.size[0]; ++x)
-        centres.insert(centres.end(), {grid.origin_m[0] + x * kVoxel, grid.origin_m[1] + y * kVoxel,
-                                       grid.origin_m[2] + z * kVoxel});
+        centres.insert(centres.end(),
+                       {grid.origin_m[0] + x * kVoxel, grid.origin_m[1] + y * kVoxel, grid.origin_m[2] + z * kVoxel});
   client::DistanceResult nearest;
   ASSERT_TRUE(f.client().QueryDistance(centres, &nearest, false, v1::INTERPOLATION_NEAREST).ok());
   for (size_t i = 0; i < grid.distances_m.size(); ++i) {
@@ -460,10 +461,12 @@ TEST(Service, BadInputIsRefusedByNameAndChangesNothing) {
        integrate(depth([&](auto* r) { r->mutable_sensor_pose()->mutable_translation_m()->set_x(kNan); }))},
       {"non-unit quaternion", Code::INVALID_ARGUMENT, "unit quaternion",
        integrate(depth([](auto* r) { r->mutable_sensor_pose()->mutable_rotation()->set_w(2.0); }))},
-      {"missing pose", Code::INVALID_ARGUMENT, "sensor_pose", integrate(depth([](auto* r) { r->clear_sensor_pose(); }))},
+      {"missing pose", Code::INVALID_ARGUMENT, "sensor_pose",
+       integrate(depth([](auto* r) { r->clear_sensor_pose(); }))},
       {"bytes vs size", Code::INVALID_ARGUMENT, "depth.data",
        integrate(depth([](auto* r) { r->mutable_depth()->set_height_px(119); }))},
-      {"zero width", Code::INVALID_ARGUMENT, "width_px", integrate(depth([](auto* r) { r->mutable_depth()->set_width_px(0); }))},
+      {"zero width", Code::INVALID_ARGUMENT, "width_px",
+       integrate(depth([](auto* r) { r->mutable_depth()->set_width_px(0); }))},
       {"zero fx", Code::INVALID_ARGUMENT, "fx_px",
        integrate(depth([](auto* r) { r->mutable_depth()->mutable_intrinsics()->set_fx_px(0); }))},
       {"negative fy", Code::INVALID_ARGUMENT, "fy_px",
@@ -488,9 +491,8 @@ TEST(Service, BadInputIsRefusedByNameAndChangesNothing) {
       {"cloud not multiple of 12", Code::INVALID_ARGUMENT, "points_xyz_f32",
        cloud([](auto* r) { r->mutable_points_xyz_f32()->push_back('x'); })},
       {"empty cloud", Code::INVALID_ARGUMENT, "points_xyz_f32", cloud([](auto* r) { r->clear_points_xyz_f32(); })},
-      {"nan point", Code::INVALID_ARGUMENT, "point 0", cloud([&](auto* r) {
-         std::memcpy(r->mutable_points_xyz_f32()->data(), &kNan, 4);
-       })},
+      {"nan point", Code::INVALID_ARGUMENT, "point 0",
+       cloud([&](auto* r) { std::memcpy(r->mutable_points_xyz_f32()->data(), &kNan, 4); })},
       {"confidence count", Code::INVALID_ARGUMENT, "confidence_f32",
        cloud([](auto* r) { *r->mutable_confidence_f32() = std::string(8, '\0'); })},
       {"sphere bytes", Code::INVALID_ARGUMENT, "spheres_xyzr_f32",
@@ -515,27 +517,21 @@ TEST(Service, BadInputIsRefusedByNameAndChangesNothing) {
       {"obstacle type", Code::INVALID_ARGUMENT, "obstacles[0].type",
        obstacle([](auto* o) { o->set_type(v1::PRIMITIVE_TYPE_UNSPECIFIED); })},
       {"obstacle radius", Code::INVALID_ARGUMENT, "radius_m", obstacle([](auto* o) { o->set_radius_m(-1); })},
-      {"remove unknown id",
-       Code::NOT_FOUND,
-       "ids[0]",
+      {"remove unknown id", Code::NOT_FOUND, "ids[0]",
        [&stub](grpc::ClientContext* c) {
          v1::RemoveObstaclesRequest r;
          r.add_ids("nope");
          v1::ObstaclesReply reply;
          return stub.RemoveObstacles(c, r, &reply);
        }},
-      {"clear region without region",
-       Code::INVALID_ARGUMENT,
-       "region",
+      {"clear region without region", Code::INVALID_ARGUMENT, "region",
        [&stub](grpc::ClientContext* c) {
          v1::ClearRegionRequest r;
          r.set_clear_to(v1::CLEAR_TO_FREE);
          v1::ClearRegionReply reply;
          return stub.ClearRegion(c, r, &reply);
        }},
-      {"clear to unspecified",
-       Code::INVALID_ARGUMENT,
-       "clear_to",
+      {"clear to unspecified", Code::INVALID_ARGUMENT, "clear_to",
        [&stub](grpc::ClientContext* c) {
          v1::ClearRegionRequest r;
          r.mutable_sphere()->mutable_center_m();
@@ -543,9 +539,7 @@ TEST(Service, BadInputIsRefusedByNameAndChangesNothing) {
          v1::ClearRegionReply reply;
          return stub.ClearRegion(c, r, &reply);
        }},
-      {"inverted grid box",
-       Code::INVALID_ARGUMENT,
-       "box",
+      {"inverted grid box", Code::INVALID_ARGUMENT, "box",
        [&stub](grpc::ClientContext* c) {
          v1::GetEsdfGridRequest r;
          server::Vec3ToProto({1, 1, 1}, r.mutable_box()->mutable_min_m());
@@ -556,9 +550,7 @@ TEST(Service, BadInputIsRefusedByNameAndChangesNothing) {
          }
          return reader->Finish();
        }},
-      {"slice resolution",
-       Code::INVALID_ARGUMENT,
-       "resolution_m",
+      {"slice resolution", Code::INVALID_ARGUMENT, "resolution_m",
        [&stub](grpc::ClientContext* c) {
          v1::GetEsdfSliceRequest r;
          r.set_resolution_m(-1);
@@ -695,9 +687,10 @@ TEST(Service, BearerTokenIsRequiredWhenConfigured) {
 TEST(Service, TlsWithAGeneratedCertificate) {
   if (std::system("openssl version > /dev/null 2>&1") != 0) GTEST_SKIP() << "the openssl CLI is not installed";
   const std::string dir = TempDir("tls");
-  const std::string cmd = "openssl req -x509 -newkey rsa:2048 -nodes -days 1 -subj /CN=localhost "
-                          "-addext subjectAltName=DNS:localhost,IP:127.0.0.1 -keyout " +
-                          dir + "/key.pem -out " + dir + "/cert.pem > " + dir + "/openssl.log 2>&1";
+  const std::string cmd =
+      "openssl req -x509 -newkey rsa:2048 -nodes -days 1 -subj /CN=localhost "
+      "-addext subjectAltName=DNS:localhost,IP:127.0.0.1 -keyout " +
+      dir + "/key.pem -out " + dir + "/cert.pem > " + dir + "/openssl.log 2>&1";
   ASSERT_EQ(std::system(cmd.c_str()), 0) << testing::ReadFile(dir + "/openssl.log");
   grpc::SslServerCredentialsOptions ssl;
   ssl.pem_key_cert_pairs.push_back({testing::ReadFile(dir + "/key.pem"), testing::ReadFile(dir + "/cert.pem")});

@@ -40,7 +40,8 @@ std::string RunChromium(const std::string& chromium, const std::string& dir, con
   const std::string profile = dir + "/profile" + std::to_string(run++);
   const std::string out = dir + "/chromium.out";
   // The flags of a closed network: no background connections, a fresh profile, software WebGL.
-  const std::string cmd = "'" + chromium + "' --headless --no-sandbox --disable-gpu --enable-unsafe-swiftshader "
+  const std::string cmd = "'" + chromium +
+                          "' --headless --no-sandbox --disable-gpu --enable-unsafe-swiftshader "
                           "--disable-quic --no-first-run --disable-background-networking --disable-component-update "
                           "--disable-sync --window-size=1280,800 --virtual-time-budget=4000 --user-data-dir=" +
                           profile + " " + what + " '" + url + "' > " + out + " 2> " + dir + "/chromium.err";
@@ -174,7 +175,10 @@ TEST(Viewer, ShowsTheDemoRoomLiveInARealBrowser) {
   std::atomic<bool> stop{false};
   std::atomic<int> port{0};
   std::string error;
-  std::thread server([&] { cli::ServeView(&handler, view, &stop, [&](int p) { port = p; }, &error); });
+  std::thread server([&] {
+    cli::ServeView(
+        &handler, view, &stop, [&](int p) { port = p; }, &error);
+  });
   for (int i = 0; i < 500 && port == 0; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(10));
   ASSERT_GT(port.load(), 0) << error;
   const std::string base = "http://127.0.0.1:" + std::to_string(port.load()) + "/?still=1";
@@ -213,7 +217,7 @@ TEST(Viewer, ShowsTheDemoRoomLiveInARealBrowser) {
   EXPECT_GT(DrawnFraction(mesh, view_rect, scene_background), 0.10);
   EXPECT_LT(DrawnFraction(mesh, slice_rect, panel_background), 0.001);
   const io::ImageRgb slice = shot("slice");
-  EXPECT_GT(DrawnFraction(slice, view_rect, scene_background), 0.10);  // the slice's plane in the scene
+  EXPECT_GT(DrawnFraction(slice, view_rect, scene_background), 0.10);   // the slice's plane in the scene
   EXPECT_GT(DrawnFraction(slice, slice_rect, panel_background), 0.30);  // the panel's slice
   EXPECT_GT(UnknownFraction(slice, slice_rect), 0.01);                  // unknown space, hatched
   const io::ImageRgb plan_shot = shot("plan,obstacles");

@@ -30,8 +30,8 @@ struct AnalyticWorld {
     config.unknown = UnknownPolicy::kFree;
     config.motion_resolution = 0.005;
     config.margin_m = margin_m;
-    checker = *planning::RobotChecker::Create(robot, std::move(self), std::make_shared<DistanceFieldSphereChecker>(field),
-                                              config);
+    checker = *planning::RobotChecker::Create(robot, std::move(self),
+                                              std::make_shared<DistanceFieldSphereChecker>(field), config);
   }
 };
 

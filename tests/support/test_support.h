@@ -16,13 +16,13 @@ namespace clearance::testing {
 std::string SharedDir();
 
 /// Skips the current test, saying which shared file is missing, when `path` does not exist.
-#define CLEARANCE_REQUIRE_SHARED(rel_path)                                                      \
-  do {                                                                                          \
-    if (::clearance::testing::SharedDir().empty() ||                                            \
-        !::clearance::testing::Exists(::clearance::testing::SharedDir() + "/" + (rel_path))) {  \
+#define CLEARANCE_REQUIRE_SHARED(rel_path)                                                         \
+  do {                                                                                             \
+    if (::clearance::testing::SharedDir().empty() ||                                               \
+        !::clearance::testing::Exists(::clearance::testing::SharedDir() + "/" + (rel_path))) {     \
       GTEST_SKIP() << "shared data " << (rel_path) << " not found beside the project (../shared);" \
-                   << " a user's clone has none, so this test is skipped";                    \
-    }                                                                                           \
+                   << " a user's clone has none, so this test is skipped";                         \
+    }                                                                                              \
   } while (0)
 
 bool Exists(const std::string& path);

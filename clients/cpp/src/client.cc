@@ -49,24 +49,42 @@ std::vector<uint8_t> Bytes(const std::string& s) { return std::vector<uint8_t>(s
 
 const char* StatusCodeName(grpc::StatusCode code) {
   switch (code) {
-    case grpc::StatusCode::OK: return "OK";
-    case grpc::StatusCode::CANCELLED: return "CANCELLED";
-    case grpc::StatusCode::UNKNOWN: return "UNKNOWN";
-    case grpc::StatusCode::INVALID_ARGUMENT: return "INVALID_ARGUMENT";
-    case grpc::StatusCode::DEADLINE_EXCEEDED: return "DEADLINE_EXCEEDED";
-    case grpc::StatusCode::NOT_FOUND: return "NOT_FOUND";
-    case grpc::StatusCode::ALREADY_EXISTS: return "ALREADY_EXISTS";
-    case grpc::StatusCode::PERMISSION_DENIED: return "PERMISSION_DENIED";
-    case grpc::StatusCode::RESOURCE_EXHAUSTED: return "RESOURCE_EXHAUSTED";
-    case grpc::StatusCode::FAILED_PRECONDITION: return "FAILED_PRECONDITION";
-    case grpc::StatusCode::ABORTED: return "ABORTED";
-    case grpc::StatusCode::OUT_OF_RANGE: return "OUT_OF_RANGE";
-    case grpc::StatusCode::UNIMPLEMENTED: return "UNIMPLEMENTED";
-    case grpc::StatusCode::INTERNAL: return "INTERNAL";
-    case grpc::StatusCode::UNAVAILABLE: return "UNAVAILABLE";
-    case grpc::StatusCode::DATA_LOSS: return "DATA_LOSS";
-    case grpc::StatusCode::UNAUTHENTICATED: return "UNAUTHENTICATED";
-    default: break;
+    case grpc::StatusCode::OK:
+      return "OK";
+    case grpc::StatusCode::CANCELLED:
+      return "CANCELLED";
+    case grpc::StatusCode::UNKNOWN:
+      return "UNKNOWN";
+    case grpc::StatusCode::INVALID_ARGUMENT:
+      return "INVALID_ARGUMENT";
+    case grpc::StatusCode::DEADLINE_EXCEEDED:
+      return "DEADLINE_EXCEEDED";
+    case grpc::StatusCode::NOT_FOUND:
+      return "NOT_FOUND";
+    case grpc::StatusCode::ALREADY_EXISTS:
+      return "ALREADY_EXISTS";
+    case grpc::StatusCode::PERMISSION_DENIED:
+      return "PERMISSION_DENIED";
+    case grpc::StatusCode::RESOURCE_EXHAUSTED:
+      return "RESOURCE_EXHAUSTED";
+    case grpc::StatusCode::FAILED_PRECONDITION:
+      return "FAILED_PRECONDITION";
+    case grpc::StatusCode::ABORTED:
+      return "ABORTED";
+    case grpc::StatusCode::OUT_OF_RANGE:
+      return "OUT_OF_RANGE";
+    case grpc::StatusCode::UNIMPLEMENTED:
+      return "UNIMPLEMENTED";
+    case grpc::StatusCode::INTERNAL:
+      return "INTERNAL";
+    case grpc::StatusCode::UNAVAILABLE:
+      return "UNAVAILABLE";
+    case grpc::StatusCode::DATA_LOSS:
+      return "DATA_LOSS";
+    case grpc::StatusCode::UNAUTHENTICATED:
+      return "UNAUTHENTICATED";
+    default:
+      break;
   }
   return "UNKNOWN";
 }
@@ -115,8 +133,9 @@ Client::Client(const ClientOptions& options) : options_(options) {
 
 void Client::Prepare(grpc::ClientContext* context, double timeout_s) const {
   const double t = timeout_s > 0 ? timeout_s : options_.timeout_s;
-  context->set_deadline(std::chrono::system_clock::now() +
-                        std::chrono::duration_cast<std::chrono::system_clock::duration>(std::chrono::duration<double>(t)));
+  context->set_deadline(
+      std::chrono::system_clock::now() +
+      std::chrono::duration_cast<std::chrono::system_clock::duration>(std::chrono::duration<double>(t)));
   // Wait for a (re)connection within the deadline instead of failing at once.
   context->set_wait_for_ready(true);
   if (!options_.token.empty()) context->AddMetadata("authorization", "Bearer " + options_.token);
@@ -132,8 +151,9 @@ grpc::Status Client::Connect() {
   std::string cause = "no clearanced listening at " + options_.address + " (nothing answered within " + seconds +
                       " s: is the daemon running, and is the address right?)";
   if (!options_.tls_ca_pem.empty()) {
-    cause += "; with TLS, also: does --tls-ca hold the authority that signed the daemon's certificate, and does "
-             "--tls-server-name match it?";
+    cause +=
+        "; with TLS, also: does --tls-ca hold the authority that signed the daemon's certificate, and does "
+        "--tls-server-name match it?";
   }
   return grpc::Status(grpc::StatusCode::UNAVAILABLE, cause);
 }
@@ -292,7 +312,8 @@ grpc::Status Client::GetMesh(Mesh* mesh, uint64_t min_map_version) {
       const std::string& t = chunk.triangles_u32();
       const size_t old = mesh->triangles.size();
       mesh->triangles.resize(old + t.size() / sizeof(uint32_t));
-      if (!t.empty()) std::memcpy(mesh->triangles.data() + old, t.data(), t.size() / sizeof(uint32_t) * sizeof(uint32_t));
+      if (!t.empty())
+        std::memcpy(mesh->triangles.data() + old, t.data(), t.size() / sizeof(uint32_t) * sizeof(uint32_t));
     }
     return reader->Finish();
   });
@@ -325,14 +346,16 @@ grpc::Status Client::CheckTrajectory(const v1::CheckTrajectoryRequest& request, 
 
 grpc::Status Client::Plan(const v1::MotionPlanRequest& request, v1::MotionPlanResponse* response) {
   const double budget = request.allowed_planning_time_s() > 0 ? request.allowed_planning_time_s() : 1.0;
-  return Call(true, [&](grpc::ClientContext* c) { return planning_stub_->Plan(c, request, response); },
-              budget + options_.timeout_s);
+  return Call(
+      true, [&](grpc::ClientContext* c) { return planning_stub_->Plan(c, request, response); },
+      budget + options_.timeout_s);
 }
 
 grpc::Status Client::Optimize(const v1::OptimizeRequest& request, v1::OptimizeReply* reply) {
   const double budget = request.optimizer().time_limit_s() > 0 ? request.optimizer().time_limit_s() : 1.0;
-  return Call(true, [&](grpc::ClientContext* c) { return planning_stub_->Optimize(c, request, reply); },
-              budget + options_.timeout_s);
+  return Call(
+      true, [&](grpc::ClientContext* c) { return planning_stub_->Optimize(c, request, reply); },
+      budget + options_.timeout_s);
 }
 
 }  // namespace clearance::client

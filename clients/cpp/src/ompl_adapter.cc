@@ -5,13 +5,15 @@
 namespace clearance::client {
 namespace ob = ompl::base;
 
-ServiceStateValidityChecker::ServiceStateValidityChecker(const ob::SpaceInformationPtr& si, std::shared_ptr<Client> client,
-                                                         StateSpheres spheres, ServiceCheckOptions options)
+ServiceStateValidityChecker::ServiceStateValidityChecker(const ob::SpaceInformationPtr& si,
+                                                         std::shared_ptr<Client> client, StateSpheres spheres,
+                                                         ServiceCheckOptions options)
     : ob::StateValidityChecker(si), client_(std::move(client)), spheres_(std::move(spheres)), options_(options) {
   specs_.clearanceComputationType = ob::StateValidityCheckerSpecs::EXACT;
 }
 
-bool ServiceStateValidityChecker::CheckStates(const std::vector<const ob::State*>& states, std::vector<bool>* valid) const {
+bool ServiceStateValidityChecker::CheckStates(const std::vector<const ob::State*>& states,
+                                              std::vector<bool>* valid) const {
   std::vector<float> xyzr;
   std::vector<size_t> first(states.size() + 1, 0);
   valid->assign(states.size(), false);

@@ -62,7 +62,8 @@ class ReplicaDataset final : public Dataset {
       return NotFound(dir + ": no depth frames (expected results/depth000000.png or depth/depth000000.png)");
     }
     int n = 0;
-    while (n < static_cast<int>(ds->poses_.size()) && fs::exists(ds->depth_dir_ + "/" + FrameName("depth", n, ".png"))) ++n;
+    while (n < static_cast<int>(ds->poses_.size()) && fs::exists(ds->depth_dir_ + "/" + FrameName("depth", n, ".png")))
+      ++n;
     ds->frames_ = options.max_frames > 0 ? std::min(n, options.max_frames) : n;
     return std::unique_ptr<Dataset>(std::move(ds));
   }
@@ -79,7 +80,8 @@ class ReplicaDataset final : public Dataset {
     CLEARANCE_ASSIGN_OR_RETURN(f.depth, ReadDepthPng(path, scale_));
     if (f.depth.width != camera_.width || f.depth.height != camera_.height) {
       return DataLoss(path + ": image is " + std::to_string(f.depth.width) + "x" + std::to_string(f.depth.height) +
-                      " but cam_params.json says " + std::to_string(camera_.width) + "x" + std::to_string(camera_.height));
+                      " but cam_params.json says " + std::to_string(camera_.width) + "x" +
+                      std::to_string(camera_.height));
     }
     f.has_depth = true;
     f.camera = camera_;
@@ -181,8 +183,12 @@ class ThreeDMatchDataset final : public Dataset {
     if (n == 0) return NotFound(dir + ": no frames (expected frame-000000.depth.png)");
     // The image size comes from the first frame.
     CLEARANCE_ASSIGN_OR_RETURN(Image16 first, ReadPng16(ds->frame_dir_ + "/" + FrameName("frame-", 0, ".depth.png")));
-    ds->camera_ = {first.width, first.height, static_cast<float>(k[0]), static_cast<float>(k[4]),
-                   static_cast<float>(k[2]), static_cast<float>(k[5])};
+    ds->camera_ = {first.width,
+                   first.height,
+                   static_cast<float>(k[0]),
+                   static_cast<float>(k[4]),
+                   static_cast<float>(k[2]),
+                   static_cast<float>(k[5])};
     if (Status s = ds->camera_.Validate(); !s.ok()) return DataLoss(k_path + ": " + s.message());
     ds->frames_ = options.max_frames > 0 ? std::min(n, options.max_frames) : n;
     return std::unique_ptr<Dataset>(std::move(ds));
@@ -281,7 +287,7 @@ Expected<PinholeCamera> ReadReplicaCamera(const std::string& path, float* depth_
   for (int i = 0; i < 7; ++i) {
     CLEARANCE_ASSIGN_OR_RETURN(v[i], JsonNumber(text, keys[i], path));
   }
-  PinholeCamera camera{static_cast<int>(v[0]), static_cast<int>(v[1]), static_cast<float>(v[2]),
+  PinholeCamera camera{static_cast<int>(v[0]),   static_cast<int>(v[1]),   static_cast<float>(v[2]),
                        static_cast<float>(v[3]), static_cast<float>(v[4]), static_cast<float>(v[5])};
   if (Status s = camera.Validate(); !s.ok()) return DataLoss(path + ": " + s.message());
   if (!(v[6] > 0)) return DataLoss(path + ": scale must be > 0");
@@ -324,7 +330,8 @@ Expected<Mat4d> ReadMatrix4(const std::string& path) {
 Expected<std::unique_ptr<Dataset>> OpenDataset(const std::string& spec, const DatasetOptions& options) {
   const size_t colon = spec.find(':');
   if (colon == std::string::npos) {
-    return InvalidArgument("dataset '" + spec + "' must be KIND:PATH (replica, replica-render, 3dmatch, ply, synthetic)");
+    return InvalidArgument("dataset '" + spec +
+                           "' must be KIND:PATH (replica, replica-render, 3dmatch, ply, synthetic)");
   }
   const std::string kind = spec.substr(0, colon);
   const std::string path = spec.substr(colon + 1);
@@ -348,10 +355,11 @@ Expected<std::unique_ptr<Dataset>> OpenDataset(const std::string& spec, const Da
     CLEARANCE_ASSIGN_OR_RETURN(TriangleMesh mesh, ReadPly(mesh_path));
     GroundTruth gt;
     gt.mesh = std::move(mesh);
-    return std::unique_ptr<Dataset>(std::make_unique<RenderedDataset>("replica-render:" + path, camera, std::move(poses),
-                                                                      std::move(gt), options, 10.0f));
+    return std::unique_ptr<Dataset>(std::make_unique<RenderedDataset>("replica-render:" + path, camera,
+                                                                      std::move(poses), std::move(gt), options, 10.0f));
   }
-  return InvalidArgument("unknown dataset kind '" + kind + "' (expected replica, replica-render, 3dmatch, ply, synthetic)");
+  return InvalidArgument("unknown dataset kind '" + kind +
+                         "' (expected replica, replica-render, 3dmatch, ply, synthetic)");
 }
 
 }  // namespace clearance::io

@@ -42,7 +42,9 @@ class Database {
     }
     return Status::Ok();
   }
-  Status Error(const std::string& what) const { return DataLoss("map file " + path_ + ": " + what + ": " + sqlite3_errmsg(db_)); }
+  Status Error(const std::string& what) const {
+    return DataLoss("map file " + path_ + ": " + what + ": " + sqlite3_errmsg(db_));
+  }
   sqlite3* get() const { return db_; }
   const std::string& path() const { return path_; }
 
@@ -82,8 +84,19 @@ std::string RandomToken() {
 std::vector<float> EncodePrimitive(const Primitive& p) {
   const Eigen::Quaternionf q(p.T_W_P.rotation());
   const Vec3f t = p.T_W_P.translation();
-  return {static_cast<float>(p.type), q.w(), q.x(), q.y(), q.z(), t.x(), t.y(), t.z(),
-          p.half_extents_m.x(), p.half_extents_m.y(), p.half_extents_m.z(), p.radius_m, p.half_height_m};
+  return {static_cast<float>(p.type),
+          q.w(),
+          q.x(),
+          q.y(),
+          q.z(),
+          t.x(),
+          t.y(),
+          t.z(),
+          p.half_extents_m.x(),
+          p.half_extents_m.y(),
+          p.half_extents_m.z(),
+          p.radius_m,
+          p.half_height_m};
 }
 
 Expected<Primitive> DecodePrimitive(const float* f, size_t n, const std::string& where) {
@@ -188,7 +201,8 @@ Status ReadLayer(Database& db, int layer_id, Layer<Voxel>* layer) {
     const std::string where = "map file " + db.path() + ": layer " + std::to_string(layer_id) + " block (" +
                               std::to_string(b.x) + ", " + std::to_string(b.y) + ", " + std::to_string(b.z) + ")";
     // Blocks live within the map's range (MaxCoordinateM), where every index is far from wrapping.
-    const int64_t limit = static_cast<int64_t>(std::floor(MaxCoordinateM(layer->voxel_size_m()) / layer->block_size_m()));
+    const int64_t limit =
+        static_cast<int64_t>(std::floor(MaxCoordinateM(layer->voxel_size_m()) / layer->block_size_m()));
     for (int64_t c : {sqlite3_column_int64(rows.get(), 0), sqlite3_column_int64(rows.get(), 1),
                       sqlite3_column_int64(rows.get(), 2)}) {
       if (c < -limit || c > limit) {
@@ -232,11 +246,11 @@ Expected<MapSaveReport> MapWriter::Save(const std::string& path, std::shared_ptr
       if (!committed) sqlite3_exec(db.get(), "ROLLBACK", nullptr, nullptr, nullptr);
     }
   } rollback{db, committed};
-  CLEARANCE_RETURN_IF_ERROR(db.Exec(
-      "CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);"
-      "CREATE TABLE IF NOT EXISTS blocks (layer INTEGER NOT NULL, x INTEGER NOT NULL, y INTEGER NOT NULL,"
-      " z INTEGER NOT NULL, data BLOB NOT NULL, PRIMARY KEY (layer, x, y, z)) WITHOUT ROWID;"
-      "CREATE TABLE IF NOT EXISTS obstacles (id TEXT PRIMARY KEY, data BLOB NOT NULL);"));
+  CLEARANCE_RETURN_IF_ERROR(
+      db.Exec("CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);"
+              "CREATE TABLE IF NOT EXISTS blocks (layer INTEGER NOT NULL, x INTEGER NOT NULL, y INTEGER NOT NULL,"
+              " z INTEGER NOT NULL, data BLOB NOT NULL, PRIMARY KEY (layer, x, y, z)) WITHOUT ROWID;"
+              "CREATE TABLE IF NOT EXISTS obstacles (id TEXT PRIMARY KEY, data BLOB NOT NULL);"));
 
   // Incremental only when the file still carries the token of our last save to it.
   const MapSnapshot* previous = nullptr;
@@ -244,8 +258,7 @@ Expected<MapSaveReport> MapWriter::Save(const std::string& path, std::shared_ptr
     Expected<std::string> token = ReadMeta(db, "save_token");
     if (token.has_value() && *token == last_token_) previous = last_saved_.get();
   }
-  const bool same_voxel_size =
-      previous != nullptr && previous->tsdf->voxel_size_m() == snapshot->tsdf->voxel_size_m();
+  const bool same_voxel_size = previous != nullptr && previous->tsdf->voxel_size_m() == snapshot->tsdf->voxel_size_m();
   if (!same_voxel_size) {
     previous = nullptr;
     CLEARANCE_RETURN_IF_ERROR(db.Exec("DELETE FROM blocks; DELETE FROM obstacles; DELETE FROM meta;"));
@@ -257,10 +270,10 @@ Expected<MapSaveReport> MapWriter::Save(const std::string& path, std::shared_ptr
     Statement insert(db, "INSERT OR REPLACE INTO blocks (layer, x, y, z, data) VALUES (?1, ?2, ?3, ?4, ?5)");
     Statement erase(db, "DELETE FROM blocks WHERE layer = ?1 AND x = ?2 AND y = ?3 AND z = ?4");
     if (!insert.ok() || !erase.ok()) return db.Error("preparing block statements");
-    CLEARANCE_RETURN_IF_ERROR(WriteLayer(db, insert, erase, kTsdfLayer, *snapshot->tsdf,
-                                         previous ? previous->tsdf.get() : nullptr, &report));
-    CLEARANCE_RETURN_IF_ERROR(WriteLayer(db, insert, erase, kEsdfLayer, *snapshot->esdf,
-                                         previous ? previous->esdf.get() : nullptr, &report));
+    CLEARANCE_RETURN_IF_ERROR(
+        WriteLayer(db, insert, erase, kTsdfLayer, *snapshot->tsdf, previous ? previous->tsdf.get() : nullptr, &report));
+    CLEARANCE_RETURN_IF_ERROR(
+        WriteLayer(db, insert, erase, kEsdfLayer, *snapshot->esdf, previous ? previous->esdf.get() : nullptr, &report));
   }
   {
     CLEARANCE_RETURN_IF_ERROR(db.Exec("DELETE FROM obstacles"));
@@ -336,7 +349,8 @@ Expected<LoadedMap> LoadMapFile(const std::string& path) {
   }
   CLEARANCE_ASSIGN_OR_RETURN(const double max_distance, ReadMetaNumber(db, "esdf_max_distance_m"));
   if (!(std::isfinite(static_cast<float>(max_distance)) && max_distance > 0.0)) {
-    return DataLoss("map file " + path + ": esdf_max_distance_m must be finite and > 0, got " + std::to_string(max_distance));
+    return DataLoss("map file " + path + ": esdf_max_distance_m must be finite and > 0, got " +
+                    std::to_string(max_distance));
   }
   CLEARANCE_ASSIGN_OR_RETURN(const double version, ReadMetaNumber(db, "map_version"));
   if (!(version >= 0.0 && version < 9e15)) {

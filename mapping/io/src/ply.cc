@@ -33,11 +33,11 @@ struct Element {
 
 bool ParseScalar(const std::string& s, Scalar* out) {
   static const std::pair<const char*, Scalar> kNames[] = {
-      {"char", Scalar::kInt8},     {"int8", Scalar::kInt8},       {"uchar", Scalar::kUint8},
-      {"uint8", Scalar::kUint8},   {"short", Scalar::kInt16},     {"int16", Scalar::kInt16},
-      {"ushort", Scalar::kUint16}, {"uint16", Scalar::kUint16},   {"int", Scalar::kInt32},
-      {"int32", Scalar::kInt32},   {"uint", Scalar::kUint32},     {"uint32", Scalar::kUint32},
-      {"float", Scalar::kFloat32}, {"float32", Scalar::kFloat32}, {"double", Scalar::kFloat64},
+      {"char", Scalar::kInt8},      {"int8", Scalar::kInt8},       {"uchar", Scalar::kUint8},
+      {"uint8", Scalar::kUint8},    {"short", Scalar::kInt16},     {"int16", Scalar::kInt16},
+      {"ushort", Scalar::kUint16},  {"uint16", Scalar::kUint16},   {"int", Scalar::kInt32},
+      {"int32", Scalar::kInt32},    {"uint", Scalar::kUint32},     {"uint32", Scalar::kUint32},
+      {"float", Scalar::kFloat32},  {"float32", Scalar::kFloat32}, {"double", Scalar::kFloat64},
       {"float64", Scalar::kFloat64}};
   for (const auto& [name, type] : kNames) {
     if (s == name) {
@@ -51,13 +51,17 @@ bool ParseScalar(const std::string& s, Scalar* out) {
 size_t ScalarSize(Scalar s) {
   switch (s) {
     case Scalar::kInt8:
-    case Scalar::kUint8: return 1;
+    case Scalar::kUint8:
+      return 1;
     case Scalar::kInt16:
-    case Scalar::kUint16: return 2;
+    case Scalar::kUint16:
+      return 2;
     case Scalar::kInt32:
     case Scalar::kUint32:
-    case Scalar::kFloat32: return 4;
-    case Scalar::kFloat64: return 8;
+    case Scalar::kFloat32:
+      return 4;
+    case Scalar::kFloat64:
+      return 8;
   }
   return 4;
 }
@@ -75,14 +79,30 @@ class ValueReader {
     const bool need_swap = (format_ == Format::kBig) == (std::endian::native == std::endian::little);
     if (need_swap) std::reverse(bytes, bytes + n);
     switch (type) {
-      case Scalar::kInt8: *out = static_cast<int8_t>(bytes[0]); break;
-      case Scalar::kUint8: *out = bytes[0]; break;
-      case Scalar::kInt16: *out = Load<int16_t>(bytes); break;
-      case Scalar::kUint16: *out = Load<uint16_t>(bytes); break;
-      case Scalar::kInt32: *out = Load<int32_t>(bytes); break;
-      case Scalar::kUint32: *out = Load<uint32_t>(bytes); break;
-      case Scalar::kFloat32: *out = Load<float>(bytes); break;
-      case Scalar::kFloat64: *out = Load<double>(bytes); break;
+      case Scalar::kInt8:
+        *out = static_cast<int8_t>(bytes[0]);
+        break;
+      case Scalar::kUint8:
+        *out = bytes[0];
+        break;
+      case Scalar::kInt16:
+        *out = Load<int16_t>(bytes);
+        break;
+      case Scalar::kUint16:
+        *out = Load<uint16_t>(bytes);
+        break;
+      case Scalar::kInt32:
+        *out = Load<int32_t>(bytes);
+        break;
+      case Scalar::kUint32:
+        *out = Load<uint32_t>(bytes);
+        break;
+      case Scalar::kFloat32:
+        *out = Load<float>(bytes);
+        break;
+      case Scalar::kFloat64:
+        *out = Load<double>(bytes);
+        break;
     }
     return true;
   }
@@ -130,7 +150,8 @@ Expected<TriangleMesh> ReadPly(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) return NotFound(path + ": cannot open PLY file");
   std::string line;
-  if (!std::getline(in, line) || line.substr(0, 3) != "ply") return DataLoss(path + ": not a PLY file (no 'ply' magic)");
+  if (!std::getline(in, line) || line.substr(0, 3) != "ply")
+    return DataLoss(path + ": not a PLY file (no 'ply' magic)");
   Format format = Format::kAscii;
   bool have_format = false;
   std::vector<Element> elements;
@@ -211,8 +232,10 @@ Expected<TriangleMesh> ReadPly(const std::string& path) {
           const Property& p = e.properties[i];
           double count = 0;
           if (p.is_list) {
-            if (!reader.Read(p.count_type, &count)) return DataLoss(path + ": truncated vertex data at vertex " + std::to_string(v));
-            if (!(count >= 0 && count <= 1e6)) return DataLoss(path + ": bad list length at vertex " + std::to_string(v));
+            if (!reader.Read(p.count_type, &count))
+              return DataLoss(path + ": truncated vertex data at vertex " + std::to_string(v));
+            if (!(count >= 0 && count <= 1e6))
+              return DataLoss(path + ": bad list length at vertex " + std::to_string(v));
             double skip;
             for (int k = 0; k < static_cast<int>(count); ++k) {
               if (!reader.Read(p.type, &skip)) return DataLoss(path + ": truncated vertex data");
@@ -220,7 +243,8 @@ Expected<TriangleMesh> ReadPly(const std::string& path) {
             continue;
           }
           if (!reader.Read(p.type, &values[i])) {
-            return DataLoss(path + ": truncated vertex data at vertex " + std::to_string(v) + " of " + std::to_string(e.count));
+            return DataLoss(path + ": truncated vertex data at vertex " + std::to_string(v) + " of " +
+                            std::to_string(e.count));
           }
         }
         mesh.vertices.emplace_back(values[ix], values[iy], values[iz]);
@@ -242,7 +266,8 @@ Expected<TriangleMesh> ReadPly(const std::string& path) {
           const Property& p = e.properties[i];
           double value = 0;
           if (!p.is_list) {
-            if (!reader.Read(p.type, &value)) return DataLoss(path + ": truncated face data at face " + std::to_string(f));
+            if (!reader.Read(p.type, &value))
+              return DataLoss(path + ": truncated face data at face " + std::to_string(f));
             continue;
           }
           double count = 0;
@@ -252,7 +277,8 @@ Expected<TriangleMesh> ReadPly(const std::string& path) {
           poly.clear();
           const bool indices = static_cast<int>(i) == list_index;
           for (int k = 0; k < static_cast<int>(count); ++k) {
-            if (!reader.Read(p.type, &value)) return DataLoss(path + ": truncated face data at face " + std::to_string(f));
+            if (!reader.Read(p.type, &value))
+              return DataLoss(path + ": truncated face data at face " + std::to_string(f));
             if (!indices) continue;
             // Checked as a double before the cast: a float, huge or NaN index is out of range.
             if (!(value >= 0 && value < static_cast<double>(mesh.vertices.size())) || value != std::floor(value)) {
@@ -271,7 +297,8 @@ Expected<TriangleMesh> ReadPly(const std::string& path) {
       for (size_t r = 0; r < e.count && !e.properties.empty(); ++r) {
         for (const Property& p : e.properties) {
           double value = 0, count = 1;
-          if (p.is_list && !reader.Read(p.count_type, &count)) return DataLoss(path + ": truncated " + e.name + " data");
+          if (p.is_list && !reader.Read(p.count_type, &count))
+            return DataLoss(path + ": truncated " + e.name + " data");
           if (!(count >= 0 && count <= 1e6)) return DataLoss(path + ": bad list length in " + e.name + " data");
           for (int k = 0; k < static_cast<int>(count); ++k) {
             if (!reader.Read(p.type, &value)) return DataLoss(path + ": truncated " + e.name + " data");

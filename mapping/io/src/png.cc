@@ -93,8 +93,8 @@ Expected<Image16> ReadPng16(const std::string& path) {
 
 namespace {
 
-Status WritePng(const std::string& path, int width, int height, int bit_depth, int color_type,
-                const uint8_t* data, size_t row_bytes, bool swap16) {
+Status WritePng(const std::string& path, int width, int height, int bit_depth, int color_type, const uint8_t* data,
+                size_t row_bytes, bool swap16) {
   File file(std::fopen(path.c_str(), "wb"));
   if (!file) return NotFound(path + ": cannot open for writing");
   std::string error;

@@ -15,7 +15,8 @@ Status OccupancyConfig::Validate() const {
     return InvalidArgument("occupancy max_range_m must be finite and > 0, got " + std::to_string(max_range_m));
   }
   if (!(std::isfinite(clearing_distance_m) && clearing_distance_m > 0)) {
-    return InvalidArgument("occupancy clearing_distance_m must be finite and > 0, got " + std::to_string(clearing_distance_m));
+    return InvalidArgument("occupancy clearing_distance_m must be finite and > 0, got " +
+                           std::to_string(clearing_distance_m));
   }
   if (!(prob_hit > 0.5f && prob_hit < 1.0f)) {
     return InvalidArgument("occupancy prob_hit must be in (0.5, 1), got " + std::to_string(prob_hit));
@@ -59,7 +60,8 @@ Expected<OccupancyInsertReport> OccupancyMap::InsertDepth(const DepthImage& dept
       for (int u = 0; u < depth.width; ++u) {
         const float d = depth.depth_m[static_cast<size_t>(v) * depth.width + u];
         if (std::isfinite(d) && d > 0.0f) continue;
-        const Vec3f ray((static_cast<float>(u) - camera.cx) / camera.fx, (static_cast<float>(v) - camera.cy) / camera.fy, 1.0f);
+        const Vec3f ray((static_cast<float>(u) - camera.cx) / camera.fx,
+                        (static_cast<float>(v) - camera.cy) / camera.fy, 1.0f);
         const Vec3f p_W = T_W_S * (ray.normalized() * reach);
         misses.push_back(p_W.x(), p_W.y(), p_W.z());
       }
@@ -101,10 +103,17 @@ Expected<size_t> OccupancyMap::InsertSolid(const Primitive& solid) {
   CLEARANCE_RETURN_IF_ERROR(solid.Validate());
   float reach = 0.0f;  // radius of a ball around the primitive's origin that holds it
   switch (solid.type) {
-    case PrimitiveType::kBox: reach = solid.half_extents_m.norm(); break;
-    case PrimitiveType::kSphere: reach = solid.radius_m; break;
-    case PrimitiveType::kCylinder: reach = std::hypot(solid.radius_m, solid.half_height_m); break;
-    default: return InvalidArgument("only bounded solids (box, sphere, cylinder) can be voxelised");
+    case PrimitiveType::kBox:
+      reach = solid.half_extents_m.norm();
+      break;
+    case PrimitiveType::kSphere:
+      reach = solid.radius_m;
+      break;
+    case PrimitiveType::kCylinder:
+      reach = std::hypot(solid.radius_m, solid.half_height_m);
+      break;
+    default:
+      return InvalidArgument("only bounded solids (box, sphere, cylinder) can be voxelised");
   }
   const double res = tree_->getResolution();
   const float half_diagonal = static_cast<float>(0.5 * std::sqrt(3.0) * res);

@@ -26,7 +26,8 @@ SphereCheck OctreeSphereChecker::Check(const Sphere& sphere, float margin_m, Unk
   SphereCheck out;
   out.state = CentreState(*tree_, c);
   float nearest = std::numeric_limits<float>::infinity();
-  const octomap::point3d lo(c.x() - reach, c.y() - reach, c.z() - reach), hi(c.x() + reach, c.y() + reach, c.z() + reach);
+  const octomap::point3d lo(c.x() - reach, c.y() - reach, c.z() - reach),
+      hi(c.x() + reach, c.y() + reach, c.z() + reach);
   for (auto it = tree_->begin_leafs_bbx(lo, hi), end = tree_->end_leafs_bbx(); it != end; ++it) {
     if (!tree_->isNodeOccupied(*it)) continue;
     const float half = static_cast<float>(it.getSize()) * 0.5f;

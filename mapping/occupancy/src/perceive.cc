@@ -79,7 +79,8 @@ Expected<PerceivedMap> PerceiveScene(const RayCastable& world, const std::vector
   return out;
 }
 
-std::vector<Transform> ViewsAround(const Vec3f& target_W, float radius_m, const std::vector<float>& heights_m, int per_ring) {
+std::vector<Transform> ViewsAround(const Vec3f& target_W, float radius_m, const std::vector<float>& heights_m,
+                                   int per_ring) {
   std::vector<Transform> views;
   for (size_t h = 0; h < heights_m.size(); ++h) {
     for (int i = 0; i < per_ring; ++i) {

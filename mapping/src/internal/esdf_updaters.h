@@ -104,7 +104,7 @@ inline constexpr int kOfferReach = 3;
 // voxel that already holds less. A table over the reach, one square root each, computed once.
 inline float OfferGapVoxels(int dx, int dy, int dz) {
   constexpr int kSide = 2 * kOfferReach + 1;
-  static const std::array<float, kSide * kSide * kSide> table = [] {
+  static const std::array<float, kSide* kSide* kSide> table = [] {
     std::array<float, kSide * kSide * kSide> t{};
     for (int z = -kOfferReach; z <= kOfferReach; ++z) {
       for (int y = -kOfferReach; y <= kOfferReach; ++y) {

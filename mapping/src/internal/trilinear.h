@@ -12,7 +12,8 @@ namespace clearance::internal {
 /// per component, an explicit fma, so that every reader — vectorised or not, whatever the
 /// compiler contracts — puts a point in the same cell.
 inline Vec3f CellFrame(const Vec3f& p_W, float inv_voxel) {
-  return {std::fma(p_W.x(), inv_voxel, -0.5f), std::fma(p_W.y(), inv_voxel, -0.5f), std::fma(p_W.z(), inv_voxel, -0.5f)};
+  return {std::fma(p_W.x(), inv_voxel, -0.5f), std::fma(p_W.y(), inv_voxel, -0.5f),
+          std::fma(p_W.z(), inv_voxel, -0.5f)};
 }
 
 /// Interpolates the 8 corner distances d (corner c at x = c & 1, y = (c >> 1) & 1, z = c >> 2) at
@@ -30,7 +31,8 @@ DistanceSample TrilinearBlend(const float d[8], const Vec3f& t, float inv_voxel)
   s.distance_m = d0 * sz + d1 * tz;
   s.state = Observation::kObserved;
   if constexpr (!kGradient) return s;
-  const float gx = ((d[1] - d[0]) * sy * sz + (d[3] - d[2]) * ty * sz + (d[5] - d[4]) * sy * tz + (d[7] - d[6]) * ty * tz);
+  const float gx =
+      ((d[1] - d[0]) * sy * sz + (d[3] - d[2]) * ty * sz + (d[5] - d[4]) * sy * tz + (d[7] - d[6]) * ty * tz);
   const float gy = (d10 - d00) * sz + (d11 - d01) * tz;
   const float gz = d1 - d0;
   const Vec3f grad = Vec3f(gx, gy, gz) * inv_voxel;

@@ -32,9 +32,12 @@ struct WeightModel {
   /// Weight of a measurement whose point lies at depth z > 0 from the sensor.
   float OfDepth(float z) const {
     switch (function) {
-      case WeightFunction::kConstant: return 1.0f;
-      case WeightFunction::kInverseSquare: return 1.0f / (z * z);
-      case WeightFunction::kProjectedArea: return std::min(area_scale / (z * z), 1e4f);
+      case WeightFunction::kConstant:
+        return 1.0f;
+      case WeightFunction::kInverseSquare:
+        return 1.0f / (z * z);
+      case WeightFunction::kProjectedArea:
+        return std::min(area_scale / (z * z), 1e4f);
     }
     return 1.0f;
   }

@@ -45,7 +45,8 @@ TEST(Replica, MissingAndCorruptFilesAreNamed) {
   ASSERT_FALSE(none.has_value());
   EXPECT_NE(none.error().message().find("cam_params.json"), std::string::npos);
   {
-    std::ofstream(dir + "/cam_params.json") << R"({"camera": {"w": 8, "h": 4, "fx": 5.0, "fy": 5.0, "cx": 3.5, "cy": 1.5}})";
+    std::ofstream(dir + "/cam_params.json")
+        << R"({"camera": {"w": 8, "h": 4, "fx": 5.0, "fy": 5.0, "cx": 3.5, "cy": 1.5}})";
   }
   none = OpenDataset("replica:" + dir);
   ASSERT_FALSE(none.has_value());
@@ -72,9 +73,7 @@ TEST(Replica, MissingAndCorruptFilesAreNamed) {
   Expected<Frame> f1 = (*ds)->LoadFrame(1);
   ASSERT_FALSE(f1.has_value());  // the bad pose is rejected, naming where it came from
   EXPECT_NE(f1.error().message().find("traj.txt line 2"), std::string::npos) << f1.error().message();
-  {
-    std::ofstream(dir + "/results/depth000000.png") << "garbage";
-  }
+  { std::ofstream(dir + "/results/depth000000.png") << "garbage"; }
   Expected<Frame> corrupt = (*ds)->LoadFrame(0);
   ASSERT_FALSE(corrupt.has_value());
   EXPECT_NE(corrupt.error().message().find("depth000000.png"), std::string::npos);
@@ -82,9 +81,7 @@ TEST(Replica, MissingAndCorruptFilesAreNamed) {
 
 TEST(ThreeDMatch, ReadsAFixtureInMillimetres) {
   const std::string dir = testing::TempDir("3dmatch");
-  {
-    std::ofstream(dir + "/camera-intrinsics.txt") << "585 0 320\n0 585 240\n0 0 1\n";
-  }
+  { std::ofstream(dir + "/camera-intrinsics.txt") << "585 0 320\n0 585 240\n0 0 1\n"; }
   std::filesystem::create_directories(dir + "/seq-01");
   for (int i = 0; i < 3; ++i) {
     char name[64];

@@ -57,8 +57,9 @@ void ExpectSameLayer(const Layer<V>& a, const Layer<V>& b) {
 TEST(MapFile, LoadRestoresExactlyWhatWasSaved) {
   World world;
   world.Fuse(TestScene(), 6);
-  ASSERT_TRUE(world.obstacles.Set("table", Primitive::Box({1, 1, 0}, {0.5f, 0.3f, 0.02f},
-                                                          Eigen::Quaternionf(Eigen::AngleAxisf(0.3f, Vec3f::UnitZ()))))
+  ASSERT_TRUE(world.obstacles
+                  .Set("table", Primitive::Box({1, 1, 0}, {0.5f, 0.3f, 0.02f},
+                                               Eigen::Quaternionf(Eigen::AngleAxisf(0.3f, Vec3f::UnitZ()))))
                   .ok());
   ASSERT_TRUE(world.obstacles.Set("floor", Primitive::Plane(Vec3f::UnitZ(), -1.0f)).ok());
   const std::string path = testing::TempDir("mapfile") + "/map.db";

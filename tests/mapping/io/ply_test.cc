@@ -31,8 +31,9 @@ TEST(Ply, ReadsAsciiWithExtraPropertiesAndQuads) {
 
 TEST(Ply, ReadsBigEndianDoubles) {
   const std::string path = testing::TempDir("ply") + "/be.ply";
-  std::string text = "ply\nformat binary_big_endian 1.0\nelement vertex 1\nproperty double x\nproperty double y\n"
-                     "property double z\nend_header\n";
+  std::string text =
+      "ply\nformat binary_big_endian 1.0\nelement vertex 1\nproperty double x\nproperty double y\n"
+      "property double z\nend_header\n";
   for (double v : {1.5, -2.0, 0.25}) {
     unsigned char b[8];
     std::memcpy(b, &v, 8);
@@ -55,23 +56,29 @@ TEST(Ply, CorruptAndMissingFilesAreErrorsThatNameTheFile) {
   const std::pair<const char*, const char*> cases[] = {
       {"magic", "plx\n"},
       {"header", "ply\nformat ascii 1.0\nelement vertex 2\n"},
-      {"truncated", "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
-                    "property float z\nend_header\n\x01\x02"},
-      {"index", "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\n"
-                "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n3 0 1 7\n"},
+      {"truncated",
+       "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+       "property float z\nend_header\n\x01\x02"},
+      {"index",
+       "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\n"
+       "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n3 0 1 7\n"},
       // Indices stored as floats must be whole numbers in range (the fuzzer's 1e30 was cast to int).
-      {"fraction", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
-                   "element face 1\nproperty list uchar float vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 1.5\n"},
-      {"float_huge", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
-                     "element face 1\nproperty list uchar double vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n"
-                     "3 0 1 1e30\n"},
+      {"fraction",
+       "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+       "element face 1\nproperty list uchar float vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 1.5\n"},
+      {"float_huge",
+       "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+       "element face 1\nproperty list uchar double vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n"
+       "3 0 1 1e30\n"},
       {"type", "ply\nformat ascii 1.0\nelement vertex 1\nproperty quaternion x\nend_header\n"},
       // An element of no properties counts records that hold nothing (it spun through 10^18).
-      {"empty_records", "ply\nformat ascii 1.0\nelement junk 999999999999999999\nelement vertex 1\nproperty float x\n"
-                        "property float y\nproperty float z\nend_header\n"},
+      {"empty_records",
+       "ply\nformat ascii 1.0\nelement junk 999999999999999999\nelement vertex 1\nproperty float x\n"
+       "property float y\nproperty float z\nend_header\n"},
       {"noxyz", "ply\nformat ascii 1.0\nelement vertex 1\nproperty float a\nend_header\n1\n"},
-      {"huge", "ply\nformat binary_little_endian 1.0\nelement vertex 999999999999\nproperty float x\nproperty float y\n"
-               "property float z\nend_header\n\x01\x02\x03\x04"},
+      {"huge",
+       "ply\nformat binary_little_endian 1.0\nelement vertex 999999999999\nproperty float x\nproperty float y\n"
+       "property float z\nend_header\n\x01\x02\x03\x04"},
   };
   for (const auto& [name, text] : cases) {
     const std::string path = dir + "/" + name + ".ply";

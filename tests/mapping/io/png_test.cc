@@ -74,8 +74,7 @@ TEST(Png, AbsurdDimensionsAreRefused) {
     const uint32_t v = 100000;
     for (int b = 0; b < 4; ++b) bytes[k + b] = static_cast<char>((v >> (24 - 8 * b)) & 0xff);
   }
-  const uint32_t crc = static_cast<uint32_t>(
-      crc32(0, reinterpret_cast<const Bytef*>(bytes.data() + 12), 17));
+  const uint32_t crc = static_cast<uint32_t>(crc32(0, reinterpret_cast<const Bytef*>(bytes.data() + 12), 17));
   for (int b = 0; b < 4; ++b) bytes[29 + b] = static_cast<char>((crc >> (24 - 8 * b)) & 0xff);
   {
     std::ofstream out(dir + "/huge.png", std::ios::binary);

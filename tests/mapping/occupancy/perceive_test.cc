@@ -76,8 +76,9 @@ Expected<FaceError> SurfaceError(const Primitive& object, const PerceiveConfig& 
 
 // A turned cube and a can: convex edges, corners and a rim off the voxel grid.
 std::vector<std::pair<const char*, Primitive>> TurnedCubeAndCan() {
-  return {{"7 cm cube turned 30 degrees", Primitive::Box({0, 0, 0}, {0.035f, 0.035f, 0.035f},
-                                                         Eigen::Quaternionf(Eigen::AngleAxisf(0.5236f, Vec3f(0.3f, 0.2f, 1.0f).normalized())))},
+  return {{"7 cm cube turned 30 degrees",
+           Primitive::Box({0, 0, 0}, {0.035f, 0.035f, 0.035f},
+                          Eigen::Quaternionf(Eigen::AngleAxisf(0.5236f, Vec3f(0.3f, 0.2f, 1.0f).normalized())))},
           {"can (r 3 cm, h 14 cm)", Primitive::Cylinder({0, 0, 0}, 0.03f, 0.07f)}};
 }
 

@@ -24,7 +24,8 @@ struct World {
     scene.Add(Primitive::Sphere({0, 0, 0}, 0.35f));
     scene.Add(Primitive::Box({0.7f, 0.3f, 0}, {0.15f, 0.2f, 0.3f}));
     testing::AddClosedRoom(&scene, 2.3f);
-    Expected<PerceivedMap> seen = testing::PerceiveClosedRoom(scene, {0.3f, 0, 0}, 1.6f, 16, kVoxel, /*surfaces_only=*/true);
+    Expected<PerceivedMap> seen =
+        testing::PerceiveClosedRoom(scene, {0.3f, 0, 0}, 1.6f, 16, kVoxel, /*surfaces_only=*/true);
     EXPECT_TRUE(seen.has_value()) << seen.error().ToString();
     std::unique_ptr<OccupancyMap> octomap = std::move(seen->occupancy);
     const std::shared_ptr<const EsdfLayer>& esdf_layer = seen->esdf;
@@ -131,7 +132,8 @@ TEST_P(SphereCheckerContract, FirstNotFreeAndLeastClearanceAsABatchScan) {
 INSTANTIATE_TEST_SUITE_P(
     Checkers, SphereCheckerContract,
     ::testing::Values(std::make_pair("esdf", CheckerOf([](const World& w) -> const SphereChecker& { return *w.esdf; })),
-                      std::make_pair("octree", CheckerOf([](const World& w) -> const SphereChecker& { return *w.octree; })),
+                      std::make_pair("octree",
+                                     CheckerOf([](const World& w) -> const SphereChecker& { return *w.octree; })),
                       std::make_pair("fcl", CheckerOf([](const World& w) -> const SphereChecker& { return *w.fcl; }))),
     [](const auto& info) { return std::string(info.param.first); });
 
@@ -159,7 +161,8 @@ TEST(DistanceFieldSphereChecker, TheDefaultMapNeverClaimsMoreClearanceThanTheGeo
     if (c.free) ASSERT_GT(truth, -kVoxel) << "sphere " << sphere.transpose();
     less += c.clearance_m < truth - kVoxel;
   }
-  std::printf("observed %d, worst overstatement %.1f mm, %d understate by over a voxel\n", observed, 1000 * worst, less);
+  std::printf("observed %d, worst overstatement %.1f mm, %d understate by over a voxel\n", observed, 1000 * worst,
+              less);
   EXPECT_GT(observed, 2000);
   EXPECT_GT(less, 0);  // the unobserved pockets count: the frontier sites are on
 }

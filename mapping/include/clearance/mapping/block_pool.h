@@ -46,7 +46,7 @@ class BlockPool : public std::enable_shared_from_this<BlockPool<BlockT>> {
   static_assert(std::is_trivially_copyable_v<BlockT>, "returned blocks come back as zeroed pages");
   std::vector<BlockT*> free_;      // constructed blocks waiting for reuse
   std::vector<BlockT*> returned_;  // free blocks whose whole pages were returned to the system
-  std::vector<void*> slabs_;   // owned memory
+  std::vector<void*> slabs_;       // owned memory
   size_t in_use_{0};
 };
 

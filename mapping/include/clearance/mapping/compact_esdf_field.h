@@ -32,7 +32,8 @@ class CompactEsdfField final : public DistanceField {
 
   DistanceSample Sample(const Vec3f& p_W, Interpolation interpolation) const override;
   void SampleBatch(Span<const Vec3f> points_W, Interpolation interpolation, Span<DistanceSample> out) const override;
-  void SampleDistances(Span<const Vec3f> points_W, Interpolation interpolation, Span<DistanceSample> out) const override;
+  void SampleDistances(Span<const Vec3f> points_W, Interpolation interpolation,
+                       Span<DistanceSample> out) const override;
   void SampleDistancesAbove(Span<const Vec3f> points_W, Span<const float> thresholds, Interpolation interpolation,
                             Span<DistanceSample> out) const override;
   int FirstNotClear(Span<const Vec4f> spheres, float margin_m, bool unknown_is_free,
@@ -97,7 +98,8 @@ class CompactEsdfField final : public DistanceField {
   DistanceSample Exact(int32_t brick, const Vec3f& p_W, const Vec3f& u, const GlobalVoxelIndex& g0,
                        Interpolation interpolation) const;
   template <bool kGradient>
-  DistanceSample TrilinearIn(const float* brick, const VoxelIndex& v0, const Vec3f& u, const GlobalVoxelIndex& g0) const;
+  DistanceSample TrilinearIn(const float* brick, const VoxelIndex& v0, const Vec3f& u,
+                             const GlobalVoxelIndex& g0) const;
   template <bool kGradient>
   DistanceSample Trilinear(const Vec3f& p_W) const;
   DistanceSample NearestDistance(const Vec3f& p_W) const;

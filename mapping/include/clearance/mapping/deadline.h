@@ -25,8 +25,8 @@ class Deadline {
   /// Expires `seconds` from now (<= 0: already expired).
   static Deadline In(double seconds) {
     if (!(seconds < 1e9)) return Never();
-    return Deadline(Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(
-                                       seconds > 0.0 ? seconds : 0.0)),
+    return Deadline(Clock::now() + std::chrono::duration_cast<Clock::duration>(
+                                       std::chrono::duration<double>(seconds > 0.0 ? seconds : 0.0)),
                     nullptr);
   }
   /// Expires at `at`, or as soon as `cancelled()` returns true.

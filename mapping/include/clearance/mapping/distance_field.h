@@ -26,7 +26,7 @@ enum class Interpolation : uint8_t {
 /// never a perceived distance.
 struct DistanceSample {
   float distance_m{std::numeric_limits<float>::infinity()};  // signed distance to the nearest obstacle; < 0 inside
-  Vec3f gradient_W{Vec3f::Zero()};    // unit gradient of the (trilinear) distance, zero where undefined
+  Vec3f gradient_W{Vec3f::Zero()};  // unit gradient of the (trilinear) distance, zero where undefined
   Observation state{Observation::kUnknown};
 };
 
@@ -53,7 +53,7 @@ inline bool SphereClear(const DistanceSample& s, float radius_m, float margin_m,
 struct SphereSetClearance {
   float least_m{std::numeric_limits<float>::infinity()};  // the least clearance
   int least{-1};                                          // the first sphere with it (-1: none below ∞)
-  bool all_clear{true};      // every sphere is clear, as FirstNotClear decides it
+  bool all_clear{true};                                   // every sphere is clear, as FirstNotClear decides it
   bool unobserved_clear{false};  // some sphere is clear with its centre unobserved (unknown_is_free)
 };
 
@@ -64,8 +64,7 @@ class DistanceField {
   /// The signed distance and gradient at p_W (world frame, metres).
   virtual DistanceSample Sample(const Vec3f& p_W, Interpolation interpolation) const = 0;
   /// Sample for each point; out.size() must equal points_W.size().
-  virtual void SampleBatch(Span<const Vec3f> points_W, Interpolation interpolation,
-                           Span<DistanceSample> out) const = 0;
+  virtual void SampleBatch(Span<const Vec3f> points_W, Interpolation interpolation, Span<DistanceSample> out) const = 0;
   /// SampleBatch without gradients (gradient_W is left unspecified): what collision checks need,
   /// cheaper where the field computes gradients.
   virtual void SampleDistances(Span<const Vec3f> points_W, Interpolation interpolation,

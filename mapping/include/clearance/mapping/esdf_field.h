@@ -18,7 +18,8 @@ class EsdfField final : public DistanceField {
 
   DistanceSample Sample(const Vec3f& p_W, Interpolation interpolation) const override;
   void SampleBatch(Span<const Vec3f> points_W, Interpolation interpolation, Span<DistanceSample> out) const override;
-  void SampleDistances(Span<const Vec3f> points_W, Interpolation interpolation, Span<DistanceSample> out) const override;
+  void SampleDistances(Span<const Vec3f> points_W, Interpolation interpolation,
+                       Span<DistanceSample> out) const override;
   FieldCapabilities capabilities() const override;
 
   const EsdfLayer& layer() const { return *layer_; }

@@ -30,9 +30,9 @@ struct SiteRule {
 
 /// Every parameter of the ESDF, with its default and its range.
 struct EsdfConfig {
-  float max_distance_m{2.0f};  // distances saturate at ±this; > 0
-  float min_weight{1e-4f};     // TSDF voxels lighter than this are unobserved; > 0
-  int threads{1};              // worker threads for the batch transform (incremental, quasi: 1); >= 1
+  float max_distance_m{2.0f};                // distances saturate at ±this; > 0
+  float min_weight{1e-4f};                   // TSDF voxels lighter than this are unobserved; > 0
+  int threads{1};                            // worker threads for the batch transform (incremental, quasi: 1); >= 1
   size_t max_dense_voxels{size_t{1} << 28};  // batch: largest grid it will allocate (12 B each); > 0
   // Sites at edges and corners hold the point where their faces' crossings meet (see
   // FindSurfaceSite), and each such point is offered to every voxel within 3 voxels of its site:
@@ -76,7 +76,7 @@ struct EsdfConfig {
 /// point is the zero crossing, on the voxel's edges, nearest its centre (sub-voxel).
 struct SurfaceSite {
   GlobalVoxelIndex voxel;  // the site voxel
-  Vec3f point_W;           // the interpolated zero crossing nearest the voxel centre (edge, frontier sites: FindSurfaceSite)
+  Vec3f point_W;  // the interpolated zero crossing nearest the voxel centre (edge, frontier sites: FindSurfaceSite)
 };
 
 /// Whether voxel g of `tsdf` is a site; if so, *point_W receives its crossing: the nearest one,
@@ -93,12 +93,12 @@ std::vector<SurfaceSite> ExtractSurfaceSites(const TsdfLayer& tsdf, float min_we
 
 /// What one ESDF update did.
 struct EsdfUpdateReport {
-  BlockSet updated_blocks;      // ESDF blocks whose voxels were (re)computed
-  BlockSet removed_blocks;      // ESDF blocks removed with their TSDF blocks
-  size_t sites{0};              // surface sites the field was computed from
-  size_t return_voxels{0};      // voxels whose returns were offered (EsdfConfig::return_sites)
-  size_t voxels_updated{0};     // voxels written
-  double update_ms{0.0};        // wall time
+  BlockSet updated_blocks;   // ESDF blocks whose voxels were (re)computed
+  BlockSet removed_blocks;   // ESDF blocks removed with their TSDF blocks
+  size_t sites{0};           // surface sites the field was computed from
+  size_t return_voxels{0};   // voxels whose returns were offered (EsdfConfig::return_sites)
+  size_t voxels_updated{0};  // voxels written
+  double update_ms{0.0};     // wall time
   // The incremental updater's phases (for profiles; 0 from the others): site refresh of the
   // changed blocks, the raise and lower wavefronts, and the distances written from the sites.
   double refresh_ms{0.0}, propagate_ms{0.0}, write_ms{0.0};

@@ -114,9 +114,7 @@ inline Vec3f BlockOrigin(const BlockIndex& b, float block_size_m) {
 }
 
 /// Row-major position of v in a block's voxel array: x fastest, then y, then z.
-inline int LinearFromVoxel(const VoxelIndex& v) {
-  return v.x + kVoxelsPerSide * (v.y + kVoxelsPerSide * v.z);
-}
+inline int LinearFromVoxel(const VoxelIndex& v) { return v.x + kVoxelsPerSide * (v.y + kVoxelsPerSide * v.z); }
 
 /// Inverse of LinearFromVoxel.
 inline VoxelIndex VoxelFromLinear(int linear) {

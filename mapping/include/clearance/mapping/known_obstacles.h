@@ -53,7 +53,8 @@ class CombinedField final : public DistanceField {
 
   DistanceSample Sample(const Vec3f& p_W, Interpolation interpolation) const override;
   void SampleBatch(Span<const Vec3f> points_W, Interpolation interpolation, Span<DistanceSample> out) const override;
-  void SampleDistances(Span<const Vec3f> points_W, Interpolation interpolation, Span<DistanceSample> out) const override;
+  void SampleDistances(Span<const Vec3f> points_W, Interpolation interpolation,
+                       Span<DistanceSample> out) const override;
   void SampleDistancesAbove(Span<const Vec3f> points_W, Span<const float> thresholds, Interpolation interpolation,
                             Span<DistanceSample> out) const override;
   FieldCapabilities capabilities() const override { return perceived_->capabilities(); }

@@ -15,11 +15,11 @@ namespace clearance {
 /// the writer's (the writer copies a block before editing it while a snapshot holds it), the known
 /// obstacles, and the distance field over them. Thread-safe (immutable).
 struct MapSnapshot {
-  uint64_t version{0};                              // grows with every publication
+  uint64_t version{0};  // grows with every publication
   std::shared_ptr<const TsdfLayer> tsdf;
   std::shared_ptr<const EsdfLayer> esdf;
   std::shared_ptr<const KnownObstacles> obstacles;
-  std::shared_ptr<const DistanceField> field;       // ESDF combined with the known obstacles
+  std::shared_ptr<const DistanceField> field;  // ESDF combined with the known obstacles
 };
 
 /// A snapshot of the writer's current layers at `version`: O(blocks) to build, no voxel copied.

@@ -25,12 +25,12 @@ inline EsdfConfig SafeEsdfConfig() {
 /// Every parameter of the map a Mapper keeps: its TSDF fusion and how its ESDF follows. The
 /// defaults are the daemon's.
 struct MapperConfig {
-  float voxel_size_m{0.05f};                                              // > 0
-  TsdfIntegratorType depth_integrator{TsdfIntegratorType::kProjective};  // for depth images
+  float voxel_size_m{0.05f};                                               // > 0
+  TsdfIntegratorType depth_integrator{TsdfIntegratorType::kProjective};    // for depth images
   TsdfIntegratorType point_cloud_integrator{TsdfIntegratorType::kMerged};  // for clouds; not projective
-  TsdfConfig tsdf;                                                        // TSDF fusion
-  EsdfUpdaterType esdf_updater{EsdfUpdaterType::kIncremental};           // how the ESDF follows
-  EsdfConfig esdf = SafeEsdfConfig();                                     // ESDF parameters
+  TsdfConfig tsdf;                                                         // TSDF fusion
+  EsdfUpdaterType esdf_updater{EsdfUpdaterType::kIncremental};             // how the ESDF follows
+  EsdfConfig esdf = SafeEsdfConfig();                                      // ESDF parameters
   int64_t max_clear_voxels{int64_t{1} << 26};  // ClearRegion to free: largest region, voxels; > 0
 
   /// Each field's range and the cross-checks between them (the updater supports the ESDF
@@ -41,9 +41,9 @@ struct MapperConfig {
 /// One scan: a depth image with its camera, or a point cloud, and the sensor's pose.
 struct SensorScan {
   bool is_depth{true};
-  DepthImage depth;        // is_depth
-  PinholeCamera camera;    // is_depth
-  PointCloud cloud;        // !is_depth
+  DepthImage depth;      // is_depth
+  PinholeCamera camera;  // is_depth
+  PointCloud cloud;      // !is_depth
   Transform T_W_S{Transform::Identity()};
 };
 

@@ -49,9 +49,9 @@ class TsdfMesher {
     }
   };
   struct BlockMesh {
-    std::vector<EdgeKey> keys;        // one per local vertex
-    std::vector<Vec3f> positions;     // metres
-    std::vector<Vec3f> normals;       // unit
+    std::vector<EdgeKey> keys;               // one per local vertex
+    std::vector<Vec3f> positions;            // metres
+    std::vector<Vec3f> normals;              // unit
     std::vector<Eigen::Vector3i> triangles;  // local vertex indices
   };
   BlockMesh MeshBlock(const TsdfLayer& layer, const BlockIndex& index) const;

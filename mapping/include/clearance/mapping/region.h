@@ -16,9 +16,7 @@ struct Region {
   float radius_m{0.0f};           // sphere: radius; > 0
 
   static Region Box(const Vec3f& min_m, const Vec3f& max_m) { return {Shape::kBox, min_m, max_m, {}, 0.0f}; }
-  static Region Sphere(const Vec3f& center_m, float radius_m) {
-    return {Shape::kSphere, {}, {}, center_m, radius_m};
-  }
+  static Region Sphere(const Vec3f& center_m, float radius_m) { return {Shape::kSphere, {}, {}, center_m, radius_m}; }
   /// Ok when finite and non-empty; names the field.
   Status Validate() const;
   bool Contains(const Vec3f& p_W) const;

@@ -101,10 +101,10 @@ DepthImage RenderDepth(const RayCastable& world, const PinholeCamera& camera, co
 /// A spinning LiDAR: `rings` beams spread evenly over [min_elevation_rad, max_elevation_rad],
 /// `azimuth_steps` firings over 360°, about the sensor's z axis.
 struct LidarModel {
-  int rings{16};                       // beams; > 0
-  int azimuth_steps{1024};             // firings per revolution; > 0
-  float min_elevation_rad{-0.2618f};   // lowest beam (−15°)
-  float max_elevation_rad{0.2618f};    // highest beam (+15°)
+  int rings{16};                      // beams; > 0
+  int azimuth_steps{1024};            // firings per revolution; > 0
+  float min_elevation_rad{-0.2618f};  // lowest beam (−15°)
+  float max_elevation_rad{0.2618f};   // highest beam (+15°)
 };
 
 /// Renders the points a LiDAR at T_W_S measures, in the sensor frame (returns only).

@@ -18,10 +18,10 @@ using Sphere = Vec4f;
 
 /// The answer for one sphere.
 struct SphereCheck {
-  float clearance_m{0.0f};           // distance of the centre minus the radius; < 0 penetrates
-  Vec3f gradient_W{Vec3f::Zero()};   // gradient of the clearance (that of the distance)
+  float clearance_m{0.0f};          // distance of the centre minus the radius; < 0 penetrates
+  Vec3f gradient_W{Vec3f::Zero()};  // gradient of the clearance (that of the distance)
   Observation state{Observation::kUnknown};
-  bool free{false};                  // clearance > margin and, under kOccupied, observed
+  bool free{false};  // clearance > margin and, under kOccupied, observed
 };
 
 /// Checks each sphere against `field`: free when its clearance exceeds `margin_m` (and, under
@@ -58,7 +58,8 @@ class SphereChecker {
   /// Whether `sphere` is free with `margin_m`. The state is that of the sphere's centre.
   virtual SphereCheck Check(const Sphere& sphere, float margin_m, UnknownPolicy unknown) const = 0;
   /// Check for each sphere; out.size() must equal spheres.size().
-  virtual void CheckBatch(Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown, Span<SphereCheck> out) const;
+  virtual void CheckBatch(Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown,
+                          Span<SphereCheck> out) const;
   /// CheckBatch with gradient_W left unspecified (what state checks need; cheaper where it matters).
   virtual void CheckClearances(Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown,
                                Span<SphereCheck> out) const {
@@ -92,7 +93,8 @@ class DistanceFieldSphereChecker final : public SphereChecker {
   SphereCheck Check(const Sphere& sphere, float margin_m, UnknownPolicy unknown) const override {
     return CheckSphere(*field_, sphere, margin_m, unknown, interpolation_);
   }
-  void CheckBatch(Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown, Span<SphereCheck> out) const override {
+  void CheckBatch(Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown,
+                  Span<SphereCheck> out) const override {
     CheckSpheres(*field_, spheres, margin_m, unknown, interpolation_, out);
   }
   void CheckClearances(Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown,

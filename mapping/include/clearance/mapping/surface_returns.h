@@ -49,8 +49,8 @@ class SurfaceReturns {
   /// at max_misses it is forgotten (its surface moved, was removed, or was a flying pixel). The
   /// margin is the TSDF's truncation: what the TSDF itself carves free. Returns how many voxels it
   /// forgot.
-  size_t SeeThrough(const DepthImage& depth, const PinholeCamera& camera, const Transform& T_W_S, const BlockSet& blocks,
-                    float margin_m, int max_misses = 2);
+  size_t SeeThrough(const DepthImage& depth, const PinholeCamera& camera, const Transform& T_W_S,
+                    const BlockSet& blocks, float margin_m, int max_misses = 2);
   /// Forgets the voxels of `blocks` (TSDF blocks removed); returns how many.
   size_t ForgetBlocks(const BlockSet& blocks);
   /// Forgets the voxels whose centre lies in `region` (a region cleared); returns how many.
@@ -127,11 +127,11 @@ class SurfaceReturns {
 
   absl::flat_hash_map<GlobalVoxelIndex, Kept, IndexHash> voxels_;
   absl::flat_hash_map<BlockIndex, std::vector<GlobalVoxelIndex>, IndexHash> blocks_;  // voxels_ by block
-  BlockSet changed_;                                                                   // since TakeChanged
-  BlockIndex last_changed_{INT32_MIN, INT32_MIN, INT32_MIN};                           // its last insert
-  GlobalVoxelIndex last_voxel_{INT32_MIN, INT32_MIN, INT32_MIN};  // the voxel Add saw last ...
-  Points* last_points_{nullptr};                                  // ... and its points (null: none)
-  Projections last_extent_{};                                     // ... and how far they reach
+  BlockSet changed_;                                                                  // since TakeChanged
+  BlockIndex last_changed_{INT32_MIN, INT32_MIN, INT32_MIN};                          // its last insert
+  GlobalVoxelIndex last_voxel_{INT32_MIN, INT32_MIN, INT32_MIN};                      // the voxel Add saw last ...
+  Points* last_points_{nullptr};                                                      // ... and its points (null: none)
+  Projections last_extent_{};                                                         // ... and how far they reach
 };
 
 }  // namespace clearance

@@ -10,9 +10,9 @@ namespace clearance {
 
 /// An indexed triangle mesh in the world frame.
 struct TriangleMesh {
-  std::vector<Vec3f> vertices;               // positions, metres
-  std::vector<Vec3f> normals;                // empty, or one unit normal per vertex
-  std::vector<Eigen::Vector3i> triangles;    // vertex indices, counter-clockwise seen from outside
+  std::vector<Vec3f> vertices;             // positions, metres
+  std::vector<Vec3f> normals;              // empty, or one unit normal per vertex
+  std::vector<Eigen::Vector3i> triangles;  // vertex indices, counter-clockwise seen from outside
 
   bool empty() const { return triangles.empty(); }
 };
@@ -36,10 +36,10 @@ class MeshBvh final : public RayCastable {
  private:
   struct Node {
     Eigen::AlignedBox3f box;
-    int32_t left{-1};    // child index, or −1 for a leaf
+    int32_t left{-1};  // child index, or −1 for a leaf
     int32_t right{-1};
-    int32_t first{0};    // leaf: first triangle in tris_
-    int32_t count{0};    // leaf: number of triangles
+    int32_t first{0};  // leaf: first triangle in tris_
+    int32_t count{0};  // leaf: number of triangles
   };
   struct Tri {
     Vec3f a, b, c;

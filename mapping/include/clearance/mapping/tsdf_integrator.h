@@ -34,18 +34,18 @@ std::string_view WeightFunctionName(WeightFunction function);
 
 /// Every parameter of TSDF fusion, with its default and its range.
 struct TsdfConfig {
-  float truncation_m{0.15f};           // τ: distances are clamped to ±τ; > 0
-  float max_weight{10000.0f};          // W_max: the running weight is capped here; > 0
+  float truncation_m{0.15f};                                       // τ: distances are clamped to ±τ; > 0
+  float max_weight{10000.0f};                                      // W_max: the running weight is capped here; > 0
   WeightFunction weight_function{WeightFunction::kInverseSquare};  // measurement weight
-  bool weight_dropoff{true};           // weights fall linearly from −ε to 0 at −τ behind surfaces
-  float dropoff_epsilon_m{0.05f};      // ε of the drop-off; in (0, τ)
-  bool use_confidence{false};          // multiply each point's weight by its confidence in [0, 1]
-  float min_ray_length_m{0.1f};        // returns closer than this are skipped; >= 0
-  float max_ray_length_m{5.0f};        // returns farther than this are skipped (or clear); > min
-  bool voxel_carving{true};            // also update free space between sensor and band with +τ
-  bool clear_invalid_returns{false};   // invalid and beyond-range returns clear free space ...
-  float clearing_distance_m{2.0f};     // ... up to this distance from the sensor; > 0
-  bool anti_grazing{false};            // raycasting: free-space updates skip this scan's surface voxels
+  bool weight_dropoff{true};          // weights fall linearly from −ε to 0 at −τ behind surfaces
+  float dropoff_epsilon_m{0.05f};     // ε of the drop-off; in (0, τ)
+  bool use_confidence{false};         // multiply each point's weight by its confidence in [0, 1]
+  float min_ray_length_m{0.1f};       // returns closer than this are skipped; >= 0
+  float max_ray_length_m{5.0f};       // returns farther than this are skipped (or clear); > min
+  bool voxel_carving{true};           // also update free space between sensor and band with +τ
+  bool clear_invalid_returns{false};  // invalid and beyond-range returns clear free space ...
+  float clearing_distance_m{2.0f};    // ... up to this distance from the sensor; > 0
+  bool anti_grazing{false};           // raycasting: free-space updates skip this scan's surface voxels
   // Projective: the far side of a depth edge carves free space only up to τ short of the near
   // side's depth. Where two 4-neighbours' depths differ by more than depth_edge_m and neither
   // side's surface, continued as a plane, reaches the other (a slanted surface steps in depth but
@@ -61,10 +61,10 @@ struct TsdfConfig {
   // above). The voxels beside a silhouette stay observed, with distances near the true ones.
   // Needs depth_edge_m > 0.
   bool depth_edge_nearest_return{false};
-  float decay_factor{1.0f};            // every weight is multiplied by this per scan; (0, 1]; 1 = off
-  float min_weight{1e-4f};             // a voxel whose weight falls below this becomes unobserved; >= 0
-  int start_voxel_subsampling{2};      // fast: start voxels are compared on a grid this much coarser; >= 1
-  int threads{1};                      // worker threads; >= 1
+  float decay_factor{1.0f};        // every weight is multiplied by this per scan; (0, 1]; 1 = off
+  float min_weight{1e-4f};         // a voxel whose weight falls below this becomes unobserved; >= 0
+  int start_voxel_subsampling{2};  // fast: start voxels are compared on a grid this much coarser; >= 1
+  int threads{1};                  // worker threads; >= 1
   // A scan that could touch more blocks than this is refused before any work (RESOURCE_EXHAUSTED;
   // see EstimateScanBlocks); 200,000 TSDF blocks are 0.8 GB. >= 1.
   int64_t max_blocks_per_scan{200'000};
@@ -88,19 +88,19 @@ Status CheckScanBudget(double estimated_blocks, const TsdfConfig& config);
 /// What one integration did. Every input point lands in exactly one of the counters
 /// points_integrated, skipped_invalid, skipped_too_close, skipped_too_far.
 struct IntegrationReport {
-  BlockSet touched_blocks;         // blocks whose distances or observed state changed
-  BlockSet removed_blocks;         // blocks removed because decay left them unobserved
-  size_t points_total{0};          // pixels or points in the scan
-  size_t points_integrated{0};     // valid returns fused
-  size_t skipped_invalid{0};       // NaN, Inf, zero or negative depth
-  size_t skipped_too_close{0};     // closer than min_ray_length_m
-  size_t skipped_too_far{0};       // farther than max_ray_length_m (cleared if clearing is on)
-  size_t depth_edge_pixels{0};     // far-side pixels whose carving was cut short (TsdfConfig::depth_edge_m)
-  size_t clearing_rays{0};         // free-space-only rays cast for invalid or far returns
-  size_t rays_cast{0};             // rays traversed (raycasting integrators)
-  size_t voxels_updated{0};        // voxel updates applied
-  size_t blocks_allocated{0};      // blocks newly allocated and kept
-  double integrate_ms{0.0};        // wall time of the call
+  BlockSet touched_blocks;      // blocks whose distances or observed state changed
+  BlockSet removed_blocks;      // blocks removed because decay left them unobserved
+  size_t points_total{0};       // pixels or points in the scan
+  size_t points_integrated{0};  // valid returns fused
+  size_t skipped_invalid{0};    // NaN, Inf, zero or negative depth
+  size_t skipped_too_close{0};  // closer than min_ray_length_m
+  size_t skipped_too_far{0};    // farther than max_ray_length_m (cleared if clearing is on)
+  size_t depth_edge_pixels{0};  // far-side pixels whose carving was cut short (TsdfConfig::depth_edge_m)
+  size_t clearing_rays{0};      // free-space-only rays cast for invalid or far returns
+  size_t rays_cast{0};          // rays traversed (raycasting integrators)
+  size_t voxels_updated{0};     // voxel updates applied
+  size_t blocks_allocated{0};   // blocks newly allocated and kept
+  double integrate_ms{0.0};     // wall time of the call
 
   size_t skipped_points() const { return skipped_invalid + skipped_too_close + skipped_too_far; }
 };

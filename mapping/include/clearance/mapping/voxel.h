@@ -26,10 +26,10 @@ inline constexpr uint8_t kHasSite = 4;   // site_offset names this voxel's neare
 struct EsdfVoxel {
   static constexpr float kCrossingScale = 16384.0f;  // site voxels: crossing units per voxel
 
-  float distance_m{0.0f};      // signed distance to the nearest surface site; < 0 inside; |d| ≤ max distance
-  int16_t site_offset[3]{};    // non-site: nearest site minus this voxel, voxels; site: its crossing
-  uint8_t flags{0};            // esdf_flags bits
-  uint8_t reserved{0};         // padding, always 0
+  float distance_m{0.0f};    // signed distance to the nearest surface site; < 0 inside; |d| ≤ max distance
+  int16_t site_offset[3]{};  // non-site: nearest site minus this voxel, voxels; site: its crossing
+  uint8_t flags{0};          // esdf_flags bits
+  uint8_t reserved{0};       // padding, always 0
 
   bool observed() const { return flags & esdf_flags::kObserved; }
   bool is_site() const { return flags & esdf_flags::kSite; }

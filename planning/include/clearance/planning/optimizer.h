@@ -12,29 +12,29 @@ namespace clearance::planning {
 /// Every parameter of the CHOMP-style trajectory optimisation.
 struct OptimizerConfig {
   static constexpr int kMaxWaypoints = 10000;
-  int waypoints{32};                   // N, start and goal included; in [3, kMaxWaypoints]
-  double smoothness_weight{1.0};       // on Σ‖q_{k+1} − q_k‖² (velocity); finite, >= 0
-  double acceleration_weight{1.0};     // on Σ‖q_{k+1} − 2q_k + q_{k−1}‖²; >= 0
-  double obstacle_weight{10.0};        // on the obstacle term; >= 0
-  double epsilon_m{0.1};               // ε of CHOMP's hinge: clearances above it cost nothing; > 0
-  std::string algorithm{"LD_LBFGS"};   // LD_LBFGS | LD_MMA | LD_SLSQP
-  int max_iterations{300};             // objective evaluations at most; >= 1
-  double time_limit_s{1.0};            // wall time at most; > 0
-  double tolerance{1e-6};              // relative change of the cost that stops it; > 0
+  int waypoints{32};                  // N, start and goal included; in [3, kMaxWaypoints]
+  double smoothness_weight{1.0};      // on Σ‖q_{k+1} − q_k‖² (velocity); finite, >= 0
+  double acceleration_weight{1.0};    // on Σ‖q_{k+1} − 2q_k + q_{k−1}‖²; >= 0
+  double obstacle_weight{10.0};       // on the obstacle term; >= 0
+  double epsilon_m{0.1};              // ε of CHOMP's hinge: clearances above it cost nothing; > 0
+  std::string algorithm{"LD_LBFGS"};  // LD_LBFGS | LD_MMA | LD_SLSQP
+  int max_iterations{300};            // objective evaluations at most; >= 1
+  double time_limit_s{1.0};           // wall time at most; > 0
+  double tolerance{1e-6};             // relative change of the cost that stops it; > 0
 
   Status Validate() const;
 };
 
 struct OptimizeResult {
-  Status status;                                   // ok, or why no valid trajectory came out
-  std::vector<std::vector<double>> waypoints;      // the optimised trajectory, start … goal
-  int iterations{0};                               // objective evaluations
+  Status status;                               // ok, or why no valid trajectory came out
+  std::vector<std::vector<double>> waypoints;  // the optimised trajectory, start … goal
+  int iterations{0};                           // objective evaluations
   double cost_before{0.0};
   double cost_after{0.0};
   double obstacle_cost_before{0.0};
   double obstacle_cost_after{0.0};
-  float min_clearance_m{0.0f};                     // over the waypoints, after
-  bool valid{false};                               // the re-check by the RobotChecker passed
+  float min_clearance_m{0.0f};  // over the waypoints, after
+  bool valid{false};            // the re-check by the RobotChecker passed
   double optimize_ms{0.0};
 };
 

@@ -19,11 +19,11 @@ struct PlannerPipeline {
 Expected<PlannerPipeline> ParsePlannerId(const std::string& planner_id);
 
 struct PipelineResult {
-  PlanResult plan;                 // the returned trajectory (OMPL's or the optimised one) and timings
+  PlanResult plan;  // the returned trajectory (OMPL's or the optimised one) and timings
   bool optimize_ran{false};
-  bool optimize_used{false};       // the optimised trajectory passed every re-check and was returned
-  OptimizeResult optimize;         // when it ran
-  std::string optimize_note;       // why an optimised trajectory was not used
+  bool optimize_used{false};  // the optimised trajectory passed every re-check and was returned
+  OptimizeResult optimize;    // when it ran
+  std::string optimize_note;  // why an optimised trajectory was not used
 };
 
 /// Plans start → goal within request.time_limit_s in all: the OMPL stage (request.planner) when

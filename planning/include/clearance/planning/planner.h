@@ -11,12 +11,12 @@ namespace clearance::planning {
 /// Outcomes, named as MoveIt names them.
 enum class PlanCode {
   kSuccess,
-  kPlanningFailed,          // PLANNING_FAILED: no path within the budget (the planner ran out of ideas)
-  kTimedOut,                // TIMED_OUT: the time budget ended first
-  kStartStateInCollision,   // START_STATE_IN_COLLISION
-  kGoalInCollision,         // GOAL_IN_COLLISION
-  kInvalidRobotState,       // INVALID_ROBOT_STATE: wrong joint count, not finite, or outside the limits
-  kInvalidMotionPlan,       // INVALID_MOTION_PLAN: a returned path failed the final re-check
+  kPlanningFailed,         // PLANNING_FAILED: no path within the budget (the planner ran out of ideas)
+  kTimedOut,               // TIMED_OUT: the time budget ended first
+  kStartStateInCollision,  // START_STATE_IN_COLLISION
+  kGoalInCollision,        // GOAL_IN_COLLISION
+  kInvalidRobotState,      // INVALID_ROBOT_STATE: wrong joint count, not finite, or outside the limits
+  kInvalidMotionPlan,      // INVALID_MOTION_PLAN: a returned path failed the final re-check
 };
 const char* PlanCodeName(PlanCode code);
 
@@ -29,19 +29,19 @@ double DefaultRange(const RobotChecker& checker);
 
 /// One planning query in joint space.
 struct PlanRequest {
-  std::vector<double> start;              // num_joints values
-  std::vector<double> goal;               // num_joints values
-  std::string planner{"RRTConnect"};      // RRTConnect | RRTstar | PRM | LazyPRM | BITstar | KPIECE1
-  double time_limit_s{1.0};               // planning budget; > 0
-  double range{0.0};                      // the planner's longest edge in joint space (OMPL's
-                                          // "range", Euclidean); 0: DefaultRange(checker), along
-                                          // which no sphere moves more than kDefaultEdgeTravelM;
-                                          // ignored by planners without one
-  bool simplify{true};                    // shortcut and smooth the path (within the budget left)
-  bool smooth{true};                      // simplify ends with OMPL's B-spline smoothing (a pipeline
-                                          // that optimises with chomp next shortcuts only)
-  bool certified_motions{false};          // certify edges (needs clearances) instead of discrete checks
-  double velocity_scale{1.0};             // of the URDF joint velocity limits, for the timing; (0, 1]
+  std::vector<double> start;          // num_joints values
+  std::vector<double> goal;           // num_joints values
+  std::string planner{"RRTConnect"};  // RRTConnect | RRTstar | PRM | LazyPRM | BITstar | KPIECE1
+  double time_limit_s{1.0};           // planning budget; > 0
+  double range{0.0};                  // the planner's longest edge in joint space (OMPL's
+                                      // "range", Euclidean); 0: DefaultRange(checker), along
+                                      // which no sphere moves more than kDefaultEdgeTravelM;
+                                      // ignored by planners without one
+  bool simplify{true};                // shortcut and smooth the path (within the budget left)
+  bool smooth{true};                  // simplify ends with OMPL's B-spline smoothing (a pipeline
+                                      // that optimises with chomp next shortcuts only)
+  bool certified_motions{false};      // certify edges (needs clearances) instead of discrete checks
+  double velocity_scale{1.0};         // of the URDF joint velocity limits, for the timing; (0, 1]
   // A start or goal that only the environment refuses (within the margin, or up to
   // escape.max_depth_m inside an obstacle by the map: a pick pose on a perceived map) is left
   // along RobotChecker::Escape's path instead of being refused; the search runs from and to the
@@ -55,8 +55,8 @@ struct PlanRequest {
   // (or their escapes) that cannot meet the preferred margin: the checker's own from the start.
   // 0 (or not above the checker's margin): one margin.
   double preferred_margin_m{0.0};
-  double preferred_fraction{0.5};         // of time_limit_s; (0, 1)
-  Deadline deadline;                      // the caller's: a cancelled or expired call stops the search
+  double preferred_fraction{0.5};  // of time_limit_s; (0, 1)
+  Deadline deadline;               // the caller's: a cancelled or expired call stops the search
   // Non-zero: every random choice of the search, the simplification and a detour is drawn from
   // generators seeded from this, so the same request on the same map gives the same path (unless
   // the budget, a clock, cut a stage short). RRTConnect, RRTstar and LazyPRM; PRM (a roadmap
@@ -69,15 +69,15 @@ struct PlanRequest {
 
 struct PlanResult {
   PlanCode code{PlanCode::kPlanningFailed};
-  std::string message;                          // what went wrong, for people
-  std::vector<std::vector<double>> waypoints;   // start … goal
-  std::vector<double> times_s;                  // time of each waypoint from 0
-  double planning_ms{0.0};                      // the planner's search
-  double simplify_ms{0.0};                      // simplification
+  std::string message;                         // what went wrong, for people
+  std::vector<std::vector<double>> waypoints;  // start … goal
+  std::vector<double> times_s;                 // time of each waypoint from 0
+  double planning_ms{0.0};                     // the planner's search
+  double simplify_ms{0.0};                     // simplification
   double total_ms{0.0};
-  size_t state_checks{0};                       // states checked (validity and motion)
-  double range{0.0};                            // the planner's range it ran with (0: none)
-  double path_length{0.0};                      // Σ of joint-space segment lengths (rad, m)
+  size_t state_checks{0};   // states checked (validity and motion)
+  double range{0.0};        // the planner's range it ran with (0: none)
+  double path_length{0.0};  // Σ of joint-space segment lengths (rad, m)
   // Waypoints of the start's and the goal's escapes besides the searched path's ends: waypoints
   // [0, start_escape] lead from the start out, [size − 1 − goal_escape, size − 1] back to the goal.
   size_t start_escape{0}, goal_escape{0};
@@ -89,7 +89,7 @@ struct PlanResult {
   // their endpoints had): the checker's, or the request's preferred one when the path was found
   // within its share of the budget.
   float margin_m{0.0f};
-  double preferred_search_ms{0.0};              // the search's time under the preferred margin (0: none)
+  double preferred_search_ms{0.0};  // the search's time under the preferred margin (0: none)
   bool ok() const { return code == PlanCode::kSuccess; }
 };
 
@@ -121,7 +121,8 @@ bool ResolveEnds(const RobotChecker& checker, const PlanRequest& request, RobotC
 
 /// The smallest environment clearance of any sphere along the path, its segments interpolated every
 /// `step` (∞-norm, rad or m) — with an exact environment, the ground-truth check of a returned path.
-float MinClearanceAlongPath(const RobotChecker& checker, const std::vector<std::vector<double>>& waypoints, double step);
+float MinClearanceAlongPath(const RobotChecker& checker, const std::vector<std::vector<double>>& waypoints,
+                            double step);
 /// The same within the caller's deadline (looked at every 64 states): its status, naming `what`,
 /// when it passes first (DEADLINE_EXCEEDED, or CANCELLED).
 Expected<float> MinClearanceAlongPath(const RobotChecker& checker, const std::vector<std::vector<double>>& waypoints,

@@ -12,10 +12,10 @@ namespace clearance::planning {
 
 /// Every parameter of state and motion checking.
 struct CheckerConfig {
-  float margin_m{0.0f};                           // every sphere's clearance must exceed this; >= 0
+  float margin_m{0.0f};                             // every sphere's clearance must exceed this; >= 0
   UnknownPolicy unknown{UnknownPolicy::kOccupied};  // what a sphere centre in unobserved space counts as
-  double motion_resolution{0.01};                 // discrete motions: largest joint step (∞-norm, rad or m); > 0
-  int max_certify_depth{16};                      // certified motions: bisections before giving up (unsafe); >= 1
+  double motion_resolution{0.01};                   // discrete motions: largest joint step (∞-norm, rad or m); > 0
+  int max_certify_depth{16};                        // certified motions: bisections before giving up (unsafe); >= 1
 
   Status Validate() const;
 };
@@ -57,8 +57,8 @@ class RobotChecker {
   struct Scratch {
     explicit Scratch(std::shared_ptr<const RobotModel> model);
     Kinematics kinematics;
-    KinematicsBatch batch;  // CheckStates and discrete motions
-    std::vector<double> lanes_q;             // discrete motions: the batch's states
+    KinematicsBatch batch;        // CheckStates and discrete motions
+    std::vector<double> lanes_q;  // discrete motions: the batch's states
     std::vector<SphereCheck> checks;
     std::vector<float> enough;  // certified motions: the clearance each sphere needs at most
     std::vector<double> a, b, q;
@@ -118,10 +118,10 @@ class RobotChecker {
   /// Leaving a start or goal that only the environment refuses: a pick pose on a perceived map
   /// sits within the reconstruction's error of the surface it picks from.
   struct EscapeOptions {
-    float max_depth_m{0.02f};   // how deep inside an obstacle (by the map) a sphere of q may be; >= 0
-    float step_m{0.001f};       // most any sphere moves between two checked states; > 0
-    float max_travel_m{0.3f};   // most any sphere moves over the whole escape; > 0
-    bool straighten{true};      // one straight motion instead of the steps when it passes the same test
+    float max_depth_m{0.02f};  // how deep inside an obstacle (by the map) a sphere of q may be; >= 0
+    float step_m{0.001f};      // most any sphere moves between two checked states; > 0
+    float max_travel_m{0.3f};  // most any sphere moves over the whole escape; > 0
+    bool straighten{true};     // one straight motion instead of the steps when it passes the same test
   };
   /// From q — within the limits, free of self-collision, every sphere centre observed (under
   /// kOccupied), no sphere more than max_depth_m inside an obstacle — small steps up the clearance
@@ -201,7 +201,7 @@ class RobotChecker {
   std::shared_ptr<const SelfCollision> self_;
   std::shared_ptr<const SphereChecker> environment_;
   CheckerConfig config_;
-  std::vector<double> lever_;  // [sphere][joint]
+  std::vector<double> lever_;    // [sphere][joint]
   std::vector<uint8_t> distal_;  // [joint][joint]: the second joint lies beyond the first (moves with it)
   bool unknown_bounded_{false};  // the environment's unknown clearances bound every obstacle
 };

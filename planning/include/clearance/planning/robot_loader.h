@@ -15,8 +15,8 @@ namespace clearance::planning {
 /// What a robot is loaded from, and the policy for what is missing.
 struct RobotSpec {
   std::string urdf_xml;
-  std::string sphere_yaml;  // cuRobo layout; empty: the URDF's <sphere> shapes, else fitted ones
-  std::string srdf_xml;     // empty: self-collision pairs by sampling
+  std::string sphere_yaml;           // cuRobo layout; empty: the URDF's <sphere> shapes, else fitted ones
+  std::string srdf_xml;              // empty: self-collision pairs by sampling
   int fit_spheres_per_shape{8};      // spheres fitted per box/cylinder shape when the URDF has no spheres; 1–1000
   int self_collision_samples{2000};  // states sampled for the pairs without an SRDF; >= 1
   uint64_t self_collision_seed{1};

@@ -26,10 +26,10 @@ struct Joint {
   std::string name;
   JointType type{JointType::kRevolute};
   Eigen::Vector3d axis{Eigen::Vector3d::UnitZ()};  // unit, in the joint frame
-  double lower{0.0};   // rad or m
-  double upper{0.0};   // rad or m; >= lower
-  double max_velocity{1.0};  // rad/s or m/s from the URDF's <limit velocity>; 1 when absent; > 0
-  int child_link{-1};  // the link this joint moves
+  double lower{0.0};                               // rad or m
+  double upper{0.0};                               // rad or m; >= lower
+  double max_velocity{1.0};                        // rad/s or m/s from the URDF's <limit velocity>; 1 when absent; > 0
+  int child_link{-1};                              // the link this joint moves
   /// Whether a value outside [lower, upper] is invalid (all but continuous joints).
   bool bounded() const { return type != JointType::kContinuous; }
 };
@@ -37,17 +37,17 @@ struct Joint {
 /// One link of the kinematic tree. Links are ordered so that every parent precedes its children.
 struct Link {
   std::string name;
-  int parent{-1};                                 // parent link, -1 for the root
+  int parent{-1};                                                   // parent link, -1 for the root
   Eigen::Isometry3d T_parent_joint{Eigen::Isometry3d::Identity()};  // joint frame in the parent link
-  int joint{-1};                                  // index into joints(), -1 for a fixed joint or the root
-  std::string joint_name;                         // the URDF joint that attaches it (empty for the root)
+  int joint{-1};           // index into joints(), -1 for a fixed joint or the root
+  std::string joint_name;  // the URDF joint that attaches it (empty for the root)
 };
 
 /// A collision sphere rigidly attached to a link.
 struct LinkSphere {
   int link{-1};
   Eigen::Vector3d center_L{Eigen::Vector3d::Zero()};  // in the link frame, metres
-  double radius{0.0};                                  // metres, >= 0
+  double radius{0.0};                                 // metres, >= 0
 };
 
 /// The kinematic tree of a robot and its collision spheres. Immutable once built; share it
@@ -88,7 +88,8 @@ class RobotModel {
   /// every other joint is fixed at its value in `q` (num_joints() values within the limits; a
   /// planning group's joints, the rest held where the robot stands). Links, spheres and their
   /// names are the same; joints() holds the kept joints in their order.
-  Expected<std::shared_ptr<RobotModel>> WithOnlyJoints(const std::vector<int>& kept, const std::vector<double>& q) const;
+  Expected<std::shared_ptr<RobotModel>> WithOnlyJoints(const std::vector<int>& kept,
+                                                       const std::vector<double>& q) const;
   /// Whether joint j moves link l (j lies on l's path to the root).
   bool Moves(int joint, int link) const;
   /// INVALID_ARGUMENT naming the joint when q has the wrong size, a non-finite value or one outside
@@ -103,7 +104,7 @@ class RobotModel {
   struct Shape {  // a URDF collision shape, kept for fitting
     int link;
     Eigen::Isometry3d T_link_shape;
-    int kind;  // 0 sphere, 1 box, 2 cylinder, 3 mesh
+    int kind;              // 0 sphere, 1 box, 2 cylinder, 3 mesh
     Eigen::Vector3d size;  // sphere: (r, 0, 0); box: full sizes; cylinder: (r, length, 0)
   };
   std::string name_;
@@ -145,14 +146,14 @@ class Kinematics {
   std::vector<Eigen::Vector4f> spheres_W_;
   // Link poses in single precision with a zero last row, for the spheres: pose · (c, 1) + (0, 0, 0, r).
   std::vector<Eigen::Matrix4f> T_world_link_f_;
-  std::vector<Eigen::Vector4f> centers_L_;       // (x, y, z, 1) of each sphere in its link
-  std::vector<Eigen::Vector4f> radii_;           // (0, 0, 0, r) of each sphere
+  std::vector<Eigen::Vector4f> centers_L_;  // (x, y, z, 1) of each sphere in its link
+  std::vector<Eigen::Vector4f> radii_;      // (0, 0, 0, r) of each sphere
   struct SphereRun {
     int link, begin, end;  // spheres [begin, end) are on `link`
   };
   std::vector<SphereRun> runs_;
   std::vector<Eigen::Vector4f> bounds_W_, bound_centers_L_, bound_radii_;  // per link, as spheres
-  std::vector<int> axis_;                         // per joint: 0, 1, 2 when its axis is x, y or z; else -1
+  std::vector<int> axis_;  // per joint: 0, 1, 2 when its axis is x, y or z; else -1
   // Per link: whether T_parent_joint's rotation is a signed permutation of the axes (column j is
   // sign[j] times axis perm[j]: the common ±90° URDF frames), so composing with it moves columns.
   struct FixedFrame {
@@ -161,7 +162,7 @@ class Kinematics {
     double sign[3] = {1, 1, 1};
   };
   std::vector<FixedFrame> fixed_;
-  std::vector<double> sin_, cos_;                 // per joint, for the q of the running Update
+  std::vector<double> sin_, cos_;  // per joint, for the q of the running Update
 
   friend class KinematicsBatch;  // shares the tables above
 };
@@ -202,9 +203,9 @@ class KinematicsBatch {
   static_assert(sizeof(Lanes::v) / sizeof(double) == kLanes);
   Kinematics tables_;  // the model's frames, axes and link-local spheres (its poses unused)
   size_t num_spheres_, num_links_;
-  std::vector<Lanes> poses_;   // per link, rows 0-2 of its pose: 12 entries (row-major)
-  std::vector<Lanes> joint_;   // the running joint's frame, 12 entries
-  std::vector<Lanes> values_;  // per joint: its value, sine and cosine
+  std::vector<Lanes> poses_;       // per link, rows 0-2 of its pose: 12 entries (row-major)
+  std::vector<Lanes> joint_;       // the running joint's frame, 12 entries
+  std::vector<Lanes> values_;      // per joint: its value, sine and cosine
   std::vector<double> sin_, cos_;  // [state][joint]
   std::vector<float> poses_f_;     // per link, its 12 entries in single precision, kLanes floats each
   std::vector<Eigen::Vector4f> spheres_W_, bounds_W_;  // [lane][sphere], [lane][link]

@@ -60,7 +60,8 @@ class SelfCollision {
   size_t disabled_link_pairs() const { return disabled_links_; }
 
  private:
-  static std::shared_ptr<SelfCollision> FromDisabled(const RobotModel& model, const std::vector<std::vector<bool>>& disabled);
+  static std::shared_ptr<SelfCollision> FromDisabled(const RobotModel& model,
+                                                     const std::vector<std::vector<bool>>& disabled);
   // One enabled link pair: every sphere of link_a against every sphere of link_b (members_
   // [a_begin, a_end) and [b_begin, b_end)). The links' bounding spheres are Kinematics::link_bound.
   struct LinkPair {

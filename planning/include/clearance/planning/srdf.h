@@ -26,7 +26,7 @@ struct PlanningGroup {
 /// as MoveIt does.
 struct SrdfModel {
   std::vector<std::pair<int, int>> disabled_link_pairs;  // <disable_collisions>, both links known
-  std::vector<PlanningGroup> groups;                      // in the file's order; groups that move nothing left out
+  std::vector<PlanningGroup> groups;                     // in the file's order; groups that move nothing left out
   std::vector<std::string> warnings;
 
   /// Parses and resolves. Errors: malformed XML (with its line), no <robot> root, a

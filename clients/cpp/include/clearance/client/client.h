@@ -21,13 +21,13 @@ namespace clearance::client {
 
 struct ClientOptions {
   std::string address{"127.0.0.1:50051"};  // host:port of clearanced
-  std::string token;                        // bearer token; empty = none
-  std::string tls_ca_pem;                   // PEM root certificate(s); non-empty = TLS
-  std::string tls_server_name;              // TLS: name to check the certificate against (default: host)
-  double timeout_s{30.0};                   // deadline of each call; > 0
-  int max_message_bytes{64 << 20};          // largest message either way
-  int read_retries{3};                      // UNAVAILABLE reads are retried this often; >= 0
-  double connect_timeout_s{2.0};            // a daemon that does not answer this soon fails the call; > 0
+  std::string token;                       // bearer token; empty = none
+  std::string tls_ca_pem;                  // PEM root certificate(s); non-empty = TLS
+  std::string tls_server_name;             // TLS: name to check the certificate against (default: host)
+  double timeout_s{30.0};                  // deadline of each call; > 0
+  int max_message_bytes{64 << 20};         // largest message either way
+  int read_retries{3};                     // UNAVAILABLE reads are retried this often; >= 0
+  double connect_timeout_s{2.0};           // a daemon that does not answer this soon fails the call; > 0
 };
 
 /// "INVALID_ARGUMENT", "UNAVAILABLE", ...: a status code as gRPC names it.
@@ -48,9 +48,9 @@ std::vector<double> UnpackDoubles(const std::string& bytes);
 /// Distances (and gradients) for a batch of points.
 struct DistanceResult {
   uint64_t map_version{0};
-  std::vector<float> distances_m;   // one per point
-  std::vector<float> gradients;     // three per point when asked for
-  std::vector<uint8_t> observed;    // one per point: 1 observed, 0 unknown
+  std::vector<float> distances_m;  // one per point
+  std::vector<float> gradients;    // three per point when asked for
+  std::vector<uint8_t> observed;   // one per point: 1 observed, 0 unknown
 };
 
 /// Sphere checks for a batch.
@@ -73,10 +73,10 @@ struct Mesh {
 /// A dense ESDF box as GetEsdfGrid streams it.
 struct Grid {
   uint64_t map_version{0};
-  float origin_m[3]{0, 0, 0};       // centre of voxel (0, 0, 0)
+  float origin_m[3]{0, 0, 0};  // centre of voxel (0, 0, 0)
   float voxel_size_m{0};
   uint32_t size[3]{0, 0, 0};
-  std::vector<float> distances_m;   // x fastest, then y, then z
+  std::vector<float> distances_m;  // x fastest, then y, then z
   std::vector<uint8_t> observed;
 };
 
@@ -106,8 +106,8 @@ class Client {
   /// Where the map is unknown the distance is 0 (unknown = OCCUPIED) or the distance to the
   /// nearest known obstacle capped at the max distance (FREE); `observed` tells which points.
   grpc::Status QueryDistance(std::span<const float> points_xyz, DistanceResult* result, bool gradients = true,
-                             v1::Interpolation interpolation = v1::INTERPOLATION_TRILINEAR, uint64_t min_map_version = 0,
-                             v1::UnknownPolicy unknown = v1::UNKNOWN_POLICY_OCCUPIED);
+                             v1::Interpolation interpolation = v1::INTERPOLATION_TRILINEAR,
+                             uint64_t min_map_version = 0, v1::UnknownPolicy unknown = v1::UNKNOWN_POLICY_OCCUPIED);
   grpc::Status CheckSpheres(std::span<const float> spheres_xyzr, float margin_m, SphereResult* result,
                             v1::UnknownPolicy unknown = v1::UNKNOWN_POLICY_OCCUPIED, uint64_t min_map_version = 0);
   grpc::Status GetEsdfSlice(const v1::GetEsdfSliceRequest& request, v1::EsdfSlice* slice);

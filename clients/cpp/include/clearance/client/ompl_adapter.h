@@ -21,8 +21,8 @@ namespace clearance::client {
 using StateSpheres = std::function<void(const ompl::base::State* state, std::vector<float>* xyzr)>;
 
 struct ServiceCheckOptions {
-  float margin_m{0.0f};                                     // free when clearance > margin
-  v1::UnknownPolicy unknown{v1::UNKNOWN_POLICY_OCCUPIED};   // what unobserved space counts as
+  float margin_m{0.0f};                                    // free when clearance > margin
+  v1::UnknownPolicy unknown{v1::UNKNOWN_POLICY_OCCUPIED};  // what unobserved space counts as
 };
 
 /// A state is valid when it satisfies the space's bounds and every sphere is free. A call that

@@ -14,18 +14,18 @@ namespace clearance::io {
 
 /// One scan of a sequence: a depth image with its camera, or a point cloud.
 struct Frame {
-  int index{0};               // position in the sequence
+  int index{0};                            // position in the sequence
   Transform T_W_S{Transform::Identity()};  // sensor pose, already validated
-  bool has_depth{false};      // true: depth + camera; false: cloud
-  DepthImage depth;           // depth in metres along the optical axis
-  PinholeCamera camera;       // intrinsics of depth
-  PointCloud cloud;           // points in the sensor frame
+  bool has_depth{false};                   // true: depth + camera; false: cloud
+  DepthImage depth;                        // depth in metres along the optical axis
+  PinholeCamera camera;                    // intrinsics of depth
+  PointCloud cloud;                        // points in the sensor frame
 };
 
 /// Ground truth that comes with a sequence, when it has any.
 struct GroundTruth {
-  std::optional<TriangleMesh> mesh;     // the true surface (Replica: office0_mesh.ply)
-  std::optional<Scene> scene;           // exact primitives (synthetic scenes)
+  std::optional<TriangleMesh> mesh;  // the true surface (Replica: office0_mesh.ply)
+  std::optional<Scene> scene;        // exact primitives (synthetic scenes)
 };
 
 /// A sequence of scans read (or rendered) on demand. Not thread-safe.
@@ -43,9 +43,9 @@ class Dataset {
 };
 
 struct DatasetOptions {
-  int max_frames{0};       // 0 = all frames; otherwise at most this many
-  int frame_stride{1};     // use every n-th pose (rendered and synthetic sequences); >= 1
-  int render_threads{1};   // threads for rendered datasets
+  int max_frames{0};      // 0 = all frames; otherwise at most this many
+  int frame_stride{1};    // use every n-th pose (rendered and synthetic sequences); >= 1
+  int render_threads{1};  // threads for rendered datasets
 };
 
 /// Opens a dataset from a spec:

@@ -20,9 +20,9 @@ inline constexpr int kMapFormatVersion = 1;
 
 /// What a save wrote.
 struct MapSaveReport {
-  uint64_t map_version{0};     // the version saved
-  size_t blocks_written{0};    // rows inserted or replaced
-  size_t blocks_deleted{0};    // rows removed
+  uint64_t map_version{0};   // the version saved
+  size_t blocks_written{0};  // rows inserted or replaced
+  size_t blocks_deleted{0};  // rows removed
   double save_ms{0.0};
 };
 
@@ -46,7 +46,7 @@ class MapWriter {
 
  private:
   std::string last_path_;
-  std::string last_token_;                       // random token the last save wrote into meta
+  std::string last_token_;  // random token the last save wrote into meta
   std::shared_ptr<const MapSnapshot> last_saved_;
 };
 

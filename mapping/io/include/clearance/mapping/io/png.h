@@ -11,9 +11,9 @@ namespace clearance::io {
 
 /// A 16-bit single-channel image as read from PNG.
 struct Image16 {
-  int width{0};                 // pixels per row
-  int height{0};                // rows
-  std::vector<uint16_t> pixels; // row-major values
+  int width{0};                  // pixels per row
+  int height{0};                 // rows
+  std::vector<uint16_t> pixels;  // row-major values
 };
 
 /// Reads a 16-bit grayscale PNG (an 8-bit one is widened). Errors name the file and what is wrong.

@@ -14,11 +14,11 @@ namespace clearance {
 
 /// Parameters of the occupancy baseline; defaults are OctoMap's own.
 struct OccupancyConfig {
-  float resolution_m{0.05f};       // leaf size; > 0 (use the TSDF voxel size for a fair comparison)
-  float max_range_m{5.0f};         // rays are cut here (OctoMap's maxrange); > 0
-  float prob_hit{0.7f};            // sensor model: P(occupied | hit); in (0.5, 1)
-  float prob_miss{0.4f};           // sensor model: P(occupied | pass-through); in (0, 0.5)
-  bool discretize{false};          // OctoMap's discretised insertion (faster, approximate)
+  float resolution_m{0.05f};          // leaf size; > 0 (use the TSDF voxel size for a fair comparison)
+  float max_range_m{5.0f};            // rays are cut here (OctoMap's maxrange); > 0
+  float prob_hit{0.7f};               // sensor model: P(occupied | hit); in (0.5, 1)
+  float prob_miss{0.4f};              // sensor model: P(occupied | pass-through); in (0, 0.5)
+  bool discretize{false};             // OctoMap's discretised insertion (faster, approximate)
   bool clear_invalid_returns{false};  // depth pixels without a return clear free space ...
   float clearing_distance_m{2.0f};    // ... up to this distance from the sensor; > 0
 
@@ -27,10 +27,10 @@ struct OccupancyConfig {
 
 /// What one insertion did.
 struct OccupancyInsertReport {
-  size_t points_total{0};          // points in the scan
-  size_t points_inserted{0};       // finite points handed to OctoMap
-  size_t skipped_invalid{0};       // NaN, Inf, zero or negative depth
-  double insert_ms{0.0};           // wall time of the call
+  size_t points_total{0};     // points in the scan
+  size_t points_inserted{0};  // finite points handed to OctoMap
+  size_t skipped_invalid{0};  // NaN, Inf, zero or negative depth
+  double insert_ms{0.0};      // wall time of the call
 };
 
 /// An OctoMap octree fed scans with their sensor origins (insertPointCloud): the occupancy
