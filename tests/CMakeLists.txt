@@ -74,6 +74,10 @@ if(EXISTS /usr/bin/python3)
            COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/python/plot_bench_test.py ${CMAKE_SOURCE_DIR}
                    ${CMAKE_BINARY_DIR}/plot-bench-test)
   set_tests_properties(PlotBench.WritesEveryPlotFromTheCommittedResults PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
+  add_test(NAME Cli.EndToEnd
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/python/cli_test.py $<TARGET_FILE:clearance>
+                   $<TARGET_FILE:clearanced> ${CMAKE_BINARY_DIR}/cli-test)
+  set_tests_properties(Cli.EndToEnd PROPERTIES TIMEOUT 300)
   # The README's guarantees tables are what bench-results/ holds.
   add_test(NAME Readme.GuaranteesTableIsGeneratedFromBenchResults
            COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/scripts/guarantees-table.py --check

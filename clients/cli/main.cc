@@ -187,9 +187,17 @@ int Query(Client& client, const std::vector<std::string>& args, std::map<std::st
     clearance::client::SphereResult result;
     grpc::Status s = client.CheckSpheres(sphere, static_cast<float>(margin), &result);
     if (!s.ok()) return FailRpc("CheckSpheres", s);
-    std::printf("sphere (%.3f, %.3f, %.3f) r=%.3f: %s, clearance %.4f m (%s), map version %llu\n", p[0], p[1], p[2], r,
-                result.free[0] ? "free" : "NOT free", result.clearances_m[0],
-                result.observed[0] ? "observed" : "unknown", static_cast<unsigned long long>(result.map_version));
+    const unsigned long long version = result.map_version;
+    if (!result.observed[0]) {
+      // Its centre was never observed: no clearance to report, and unknown space is not free.
+      std::printf(
+          "sphere (%.3f, %.3f, %.3f) r=%.3f: unknown (its centre was never observed; unknown space is not "
+          "free), map version %llu\n",
+          p[0], p[1], p[2], r, version);
+    } else {
+      std::printf("sphere (%.3f, %.3f, %.3f) r=%.3f: %s, clearance %.4f m (margin %.3f m), map version %llu\n", p[0],
+                  p[1], p[2], r, result.free[0] ? "free" : "not free", result.clearances_m[0], margin, version);
+    }
     return 0;
   }
   const float point[3] = {float(p[0]), float(p[1]), float(p[2])};

@@ -1,0 +1,98 @@
+#!/usr/bin/python3
+"""The `clearance` CLI end to end: help, failing fast without a daemon, then against a live
+clearanced fed the demo room: info, query verdicts, seeded plans written and re-checked in both
+file formats, and `clearance view` answering over HTTP.
+
+Usage: cli_test.py CLEARANCE CLEARANCED WORK_DIR"""
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+import urllib.request
+
+cli_path, daemon_path, work = sys.argv[1], sys.argv[2], sys.argv[3]
+shutil.rmtree(work, ignore_errors=True)
+os.makedirs(work)
+
+
+def run(*args, server=None, ok=True, timeout=120):
+    cmd = [cli_path] + (["--server", server] if server else []) + list(args)
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+    if ok:
+        assert r.returncode == 0, f"{' '.join(cmd)} failed ({r.returncode}):\n{r.stdout}\n{r.stderr}"
+    return r
+
+
+def wait_for(path):
+    for _ in range(1000):
+        if os.path.exists(path) and open(path).read().strip():
+            return open(path).read().strip()
+        time.sleep(0.01)
+    raise AssertionError(f"{path} never appeared")
+
+
+r = run("--help")
+assert "view" in r.stdout and "plan ROBOT" in r.stdout, r.stdout
+t0 = time.time()
+r = run("--server", "127.0.0.1:1", "info", ok=False)
+assert r.returncode != 0 and "no clearanced listening at 127.0.0.1:1" in r.stderr, r.stderr
+assert time.time() - t0 < 10, "without a daemon the CLI must fail fast"
+r = run("info", "--bogus", ok=False)
+assert r.returncode != 0 and "unknown option --bogus" in r.stderr, r.stderr
+
+log = open(os.path.join(work, "daemon.log"), "w")
+daemon = subprocess.Popen([daemon_path, "--listen", "127.0.0.1:0", "--port-file", os.path.join(work, "port"),
+                           "--map-dir", os.path.join(work, "maps"), "--voxel-size", "0.05"], stderr=log)
+view = None
+try:
+    server = "127.0.0.1:" + wait_for(os.path.join(work, "port"))
+    run("replay", "--dataset", "synthetic:room", server=server)
+    info = run("info", server=server).stdout
+    version = int(info.split("map version")[1].split()[0])
+    assert version > 0, info
+    r = run("query", "1.0", "2.0", "1.0", "--radius", "0.3", server=server).stdout
+    assert ": free, clearance" in r or ": not free, clearance" in r, r
+    r = run("query", "40", "40", "40", "--radius", "0.1", server=server).stdout
+    assert ": unknown (its centre was never observed" in r, r
+    drone = ["--free-sphere", "0.15", "--bounds", "-4.5,-3.5,0.3,4.5,3.5,2.5"]
+    paths = []
+    for i, out in enumerate(["a.csv", "b.csv", "c.json"]):
+        out = os.path.join(work, out)
+        run("plan", *drone, "--start", "2.5,-1.0,1.2", "--goal", "2.5,-3.0,1.2", "--planner", "RRTConnect+chomp",
+            "--seed", "5", "--out", out, server=server)
+        paths.append(out)
+    assert open(paths[0]).read() == open(paths[1]).read(), "the same seed wrote two paths"
+    for path in paths:
+        r = run("check", *drone, "--states-file", path, "--trajectory", server=server).stdout
+        assert "is valid" in r, r
+    waypoints = json.load(open(paths[2]))["waypoints"]
+    assert len(waypoints) == len(open(paths[0]).read().strip().splitlines()) - 1, "the JSON and CSV disagree"
+    r = run("plan", *drone, "--start", "2.5,-1.0,1.2", "--goal", "2.5,-3.0,1.2", "--seed", "-1", server=server, ok=False)
+    assert r.returncode != 0 and "--seed must be a positive integer" in r.stderr, r.stderr
+
+    view_port = os.path.join(work, "view-port")
+    view = subprocess.Popen([cli_path, "--server", server, "view", "--listen", "127.0.0.1:0", "--port-file", view_port],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    base = "http://127.0.0.1:" + wait_for(view_port)
+    page = urllib.request.urlopen(base + "/", timeout=30).read().decode()
+    assert "<title>clearance view</title>" in page
+    shown = json.load(urllib.request.urlopen(base + "/api/info", timeout=30))
+    assert shown["map_version"] == version, (shown["map_version"], version)
+    plan = json.load(urllib.request.urlopen(base + "/api/plan", timeout=30))
+    assert plan["sequence"] == 3 and plan["sphere_count"] == 1, plan  # the three plans (the bad seed never left)
+    try:
+        urllib.request.urlopen(base + "/nothing", timeout=30)
+        raise AssertionError("an unknown path must be 404")
+    except urllib.error.HTTPError as e:
+        assert e.code == 404
+finally:
+    if view is not None:
+        view.send_signal(signal.SIGINT)
+        assert view.wait(timeout=10) == 0, "clearance view did not stop on SIGINT"
+    daemon.send_signal(signal.SIGTERM)
+    assert daemon.wait(timeout=30) == 0, "clearanced did not exit cleanly"
+    log.close()
+print("ok: the CLI end to end")
