@@ -388,6 +388,14 @@ void SendAll(int fd, const std::string& data) {
   }
 }
 
+// The status line, the headers and the body; the connection closes after it.
+void SendReply(int fd, const HttpReply& reply) {
+  SendAll(fd, "HTTP/1.1 " + std::to_string(reply.status) + " " + Reason(reply.status) + "\r\nContent-Type: " +
+                  reply.content_type + "\r\nContent-Length: " + std::to_string(reply.body.size()) +
+                  "\r\nCache-Control: no-store\r\nConnection: close\r\n\r\n");
+  SendAll(fd, reply.body);
+}
+
 // One request on a connected socket: read the head (bounded), answer, close.
 void ServeConnection(int fd, ViewHandler* handler, const ViewOptions& options) {
   timeval tv{};
@@ -399,11 +407,8 @@ void ServeConnection(int fd, ViewHandler* handler, const ViewOptions& options) {
   char buf[4096];
   while (head.find("\r\n\r\n") == std::string::npos) {
     if (head.size() >= static_cast<size_t>(options.max_request_bytes)) {
-      HttpReply r = Error(413, "request head larger than " + std::to_string(options.max_request_bytes) + " bytes");
-      head.clear();
-      SendAll(fd, "HTTP/1.1 413 " + std::string(Reason(413)) + "\r\nContent-Length: " + std::to_string(r.body.size()) +
-                      "\r\nConnection: close\r\n\r\n" + r.body);
-      return;
+      return SendReply(fd,
+                       Error(413, "request head larger than " + std::to_string(options.max_request_bytes) + " bytes"));
     }
     const ssize_t n = recv(fd, buf, sizeof(buf), 0);
     if (n <= 0) return;  // closed or timed out
@@ -423,10 +428,7 @@ void ServeConnection(int fd, ViewHandler* handler, const ViewOptions& options) {
       reply = Error(502, std::string("unexpected error: ") + e.what());
     }
   }
-  SendAll(fd, "HTTP/1.1 " + std::to_string(reply.status) + " " + Reason(reply.status) + "\r\nContent-Type: " +
-                  reply.content_type + "\r\nContent-Length: " + std::to_string(reply.body.size()) +
-                  "\r\nCache-Control: no-store\r\nConnection: close\r\n\r\n");
-  SendAll(fd, reply.body);
+  SendReply(fd, reply);
 }
 
 }  // namespace

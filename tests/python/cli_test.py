@@ -13,6 +13,9 @@ import sys
 import time
 import urllib.request
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from live_daemon import LiveDaemon, wait_for_file  # noqa: E402
+
 cli_path, daemon_path, work = sys.argv[1], sys.argv[2], sys.argv[3]
 shutil.rmtree(work, ignore_errors=True)
 os.makedirs(work)
@@ -26,13 +29,6 @@ def run(*args, server=None, ok=True, timeout=120):
     return r
 
 
-def wait_for(path):
-    for _ in range(1000):
-        if os.path.exists(path) and open(path).read().strip():
-            return open(path).read().strip()
-        time.sleep(0.01)
-    raise AssertionError(f"{path} never appeared")
-
 
 r = run("--help")
 assert "view" in r.stdout and "plan ROBOT" in r.stdout, r.stdout
@@ -43,12 +39,10 @@ assert time.time() - t0 < 10, "without a daemon the CLI must fail fast"
 r = run("info", "--bogus", ok=False)
 assert r.returncode != 0 and "unknown option --bogus" in r.stderr, r.stderr
 
-log = open(os.path.join(work, "daemon.log"), "w")
-daemon = subprocess.Popen([daemon_path, "--listen", "127.0.0.1:0", "--port-file", os.path.join(work, "port"),
-                           "--map-dir", os.path.join(work, "maps"), "--voxel-size", "0.05"], stderr=log)
+daemon = LiveDaemon(daemon_path, work)
 view = None
 try:
-    server = "127.0.0.1:" + wait_for(os.path.join(work, "port"))
+    server = daemon.address
     run("replay", "--dataset", "synthetic:room", server=server)
     info = run("info", server=server).stdout
     version = int(info.split("map version")[1].split()[0])
@@ -76,7 +70,7 @@ try:
     view_port = os.path.join(work, "view-port")
     view = subprocess.Popen([cli_path, "--server", server, "view", "--listen", "127.0.0.1:0", "--port-file", view_port],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    base = "http://127.0.0.1:" + wait_for(view_port)
+    base = "http://127.0.0.1:" + wait_for_file(view_port)
     page = urllib.request.urlopen(base + "/", timeout=30).read().decode()
     assert "<title>clearance view</title>" in page
     shown = json.load(urllib.request.urlopen(base + "/api/info", timeout=30))
@@ -92,7 +86,5 @@ finally:
     if view is not None:
         view.send_signal(signal.SIGINT)
         assert view.wait(timeout=10) == 0, "clearance view did not stop on SIGINT"
-    daemon.send_signal(signal.SIGTERM)
-    assert daemon.wait(timeout=30) == 0, "clearanced did not exit cleanly"
-    log.close()
+    daemon.stop()
 print("ok: the CLI end to end")

@@ -4,11 +4,9 @@
 usage: client_test.py CLEARANCED STUBS_DIR
 """
 import os
-import signal
 import subprocess
 import sys
 import tempfile
-import time
 import unittest
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -19,6 +17,7 @@ del sys.argv[1:3]
 
 from clearance_client import Client, ClearanceError  # noqa: E402
 import grpc  # noqa: E402
+from live_daemon import LiveDaemon as Daemon  # noqa: E402  (beside this file)
 
 # A 64x48 camera at the origin looking along +z at a wall 2 m away.
 W, H, F = 64, 48, 40.0
@@ -30,17 +29,8 @@ class LiveDaemon(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
         cls.dir = tempfile.mkdtemp(prefix="clearance-python-")
-        port_file = os.path.join(cls.dir, "port")
-        cls.log = open(os.path.join(cls.dir, "daemon.log"), "w")
-        cls.daemon = subprocess.Popen([DAEMON, "--listen", "127.0.0.1:0", "--port-file", port_file,
-                                       "--map-dir", os.path.join(cls.dir, "maps"), "--voxel-size", "0.05"],
-                                      stderr=cls.log)
-        for _ in range(1000):
-            if os.path.exists(port_file):
-                break
-            time.sleep(0.01)
-        with open(port_file) as f:
-            cls.address = "127.0.0.1:" + f.read().strip()
+        cls.daemon = Daemon(DAEMON, cls.dir)
+        cls.address = cls.daemon.address
         cls.client = Client(cls.address, timeout_s=30)
         reply = cls.client.integrate_depth(WALL, W, H, F, F, W / 2, H / 2, IDENTITY)
         cls.version = reply.map_version
@@ -48,9 +38,7 @@ class LiveDaemon(unittest.TestCase):
     @classmethod
     def tearDownClass(cls):
         cls.client.close()
-        cls.daemon.send_signal(signal.SIGTERM)
-        assert cls.daemon.wait(timeout=30) == 0, "clearanced did not exit cleanly"
-        cls.log.close()
+        cls.daemon.stop()
 
     def test_distances_in_front_of_the_wall(self):
         q = self.client.query([[0.0, 0.0, 1.0], [0.0, 0.0, 1.5], [0.0, 0.0, 9.0]])

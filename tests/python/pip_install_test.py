@@ -7,10 +7,11 @@ sees Debian's grpcio, protobuf and setuptools (--system-site-packages, --no-buil
 Exits 77 (ctest: skipped) without python3-venv."""
 import os
 import shutil
-import signal
 import subprocess
 import sys
-import time
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from live_daemon import LiveDaemon  # noqa: E402
 
 source, daemon_path, work = sys.argv[1], sys.argv[2], sys.argv[3]
 shutil.rmtree(work, ignore_errors=True)
@@ -35,25 +36,16 @@ assert where.returncode == 0, "the installed package does not import"
 for path in where.stdout.split():
     assert path.startswith(venv), f"{path} is not the installed package (outside {venv})"
 
-port_file = os.path.join(work, "port")
-with open(os.path.join(work, "daemon.log"), "w") as log:
-    daemon = subprocess.Popen([daemon_path, "--listen", "127.0.0.1:0", "--port-file", port_file,
-                               "--map-dir", os.path.join(work, "maps"), "--voxel-size", "0.05"], stderr=log)
-    try:
-        for _ in range(1000):
-            if os.path.exists(port_file) and open(port_file).read().strip():
-                break
-            time.sleep(0.01)
-        address = "127.0.0.1:" + open(port_file).read().strip()
-        # A copy of the example outside the checkout: only the installed package can serve it.
-        example = os.path.join(work, "query_example.py")
-        shutil.copy(os.path.join(package, "examples", "query_example.py"), example)
-        run = subprocess.run([python, example, "--server", address], capture_output=True, text=True, env=env,
-                             cwd=work, timeout=120)
-        print(run.stdout, run.stderr)
-        assert run.returncode == 0, "the example failed"
-        assert "map version" in run.stdout, "the example printed no map version"
-    finally:
-        daemon.send_signal(signal.SIGTERM)
-        assert daemon.wait(timeout=30) == 0, "clearanced did not exit cleanly"
+daemon = LiveDaemon(daemon_path, work)
+try:
+    # A copy of the example outside the checkout: only the installed package can serve it.
+    example = os.path.join(work, "query_example.py")
+    shutil.copy(os.path.join(package, "examples", "query_example.py"), example)
+    run = subprocess.run([python, example, "--server", daemon.address], capture_output=True, text=True, env=env,
+                         cwd=work, timeout=120)
+    print(run.stdout, run.stderr)
+    assert run.returncode == 0, "the example failed"
+    assert "map version" in run.stdout, "the example printed no map version"
+finally:
+    daemon.stop()
 print("ok: installed with pip, the example ran without PYTHONPATH")

@@ -66,32 +66,32 @@ Rect ParseRect(const std::string& text) {
   return {r.x + 4, r.y + 4, r.w - 8, r.h - 8};
 }
 
-// The fraction of pixels in `rect` farther than 24 (in any channel) from `background`.
-double DrawnFraction(const io::ImageRgb& image, const Rect& rect, const uint8_t background[3]) {
-  int64_t drawn = 0, total = 0;
+// The fraction of pixels in `rect` (clipped to the image) whose RGB `is` accepts.
+template <typename Predicate>
+double Fraction(const io::ImageRgb& image, const Rect& rect, Predicate is) {
+  int64_t hits = 0, total = 0;
   for (int y = std::max(0, rect.y); y < std::min(image.height, rect.y + rect.h); ++y) {
     for (int x = std::max(0, rect.x); x < std::min(image.width, rect.x + rect.w); ++x) {
-      const uint8_t* p = &image.rgb[3 * (static_cast<size_t>(y) * image.width + x)];
-      bool differs = false;
-      for (int c = 0; c < 3; ++c) differs |= std::abs(int(p[c]) - int(background[c])) > 24;
-      drawn += differs;
+      hits += is(&image.rgb[3 * (static_cast<size_t>(y) * image.width + x)]);
       ++total;
     }
   }
-  return total > 0 ? double(drawn) / double(total) : 0.0;
+  return total > 0 ? double(hits) / double(total) : 0.0;
+}
+
+// The fraction of pixels in `rect` farther than 24 (in any channel) from `background`.
+double DrawnFraction(const io::ImageRgb& image, const Rect& rect, const uint8_t background[3]) {
+  return Fraction(image, rect, [&](const uint8_t* p) {
+    bool differs = false;
+    for (int c = 0; c < 3; ++c) differs |= std::abs(int(p[c]) - int(background[c])) > 24;
+    return differs;
+  });
 }
 
 // The fraction of pixels in `rect` that are the slice's hatched grey of unknown space.
 double UnknownFraction(const io::ImageRgb& image, const Rect& rect) {
-  int64_t grey = 0, total = 0;
-  for (int y = rect.y; y < std::min(image.height, rect.y + rect.h); ++y) {
-    for (int x = rect.x; x < std::min(image.width, rect.x + rect.w); ++x) {
-      const uint8_t* p = &image.rgb[3 * (static_cast<size_t>(y) * image.width + x)];
-      grey += (p[0] == 110 || p[0] == 154) && p[0] == p[1] && p[1] == p[2];
-      ++total;
-    }
-  }
-  return total > 0 ? double(grey) / double(total) : 0.0;
+  return Fraction(image, rect,
+                  [](const uint8_t* p) { return (p[0] == 110 || p[0] == 154) && p[0] == p[1] && p[1] == p[2]; });
 }
 
 TEST(Viewer, ShowsTheDemoRoomLiveInARealBrowser) {
