@@ -70,5 +70,6 @@ int RunService(int argc, char** argv);
 int RunSoak(int argc, char** argv);
 int RunChecks(int argc, char** argv);
 int RunPlan(int argc, char** argv);
+int RunDeadlines(int argc, char** argv);
 
 }  // namespace clearance::bench

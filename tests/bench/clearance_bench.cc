@@ -192,7 +192,8 @@ int main(int argc, char** argv) {
       "       clearance-bench checks [--robot URDF] [--voxel-size M] [--json] ...\n"
       "       clearance-bench plan [--problems TAR] [--planner NAME] [--time-limit S] [--json] ...\n"
       "       clearance-bench soak [--minutes M] [--voxel-size M] [--clients N] [--json]\n"
-      "       clearance-bench tsdf|esdf|query|service|soak|checks|plan --help   for every flag\n";
+      "       clearance-bench deadlines [--voxel-size M] [--deadline-ms MS] [--budget-s S] [--json]\n"
+      "       clearance-bench tsdf|esdf|query|service|soak|deadlines|checks|plan --help   for every flag\n";
   if (argc < 2 || std::strcmp(argv[1], "--help") == 0 || std::strcmp(argv[1], "-h") == 0) {
     std::fputs(usage, argc < 2 ? stderr : stdout);
     return argc < 2 ? 2 : 0;
@@ -205,6 +206,7 @@ int main(int argc, char** argv) {
   if (command == "soak") return clearance::bench::RunSoak(argc - 2, argv + 2);
   if (command == "checks") return clearance::bench::RunChecks(argc - 2, argv + 2);
   if (command == "plan") return clearance::bench::RunPlan(argc - 2, argv + 2);
+  if (command == "deadlines") return clearance::bench::RunDeadlines(argc - 2, argv + 2);
   std::fprintf(stderr, "clearance-bench: unknown benchmark '%s'\n%s", command.c_str(), usage);
   return 2;
 }
