@@ -30,6 +30,18 @@ bool Region::Contains(const Vec3f& p) const {
   return (p - center_m).squaredNorm() <= radius_m * radius_m;
 }
 
+bool Region::ContainsBlock(const BlockIndex& b, float voxel_size_m) const {
+  // The region is convex: it holds the block's voxel centres when it holds the corners of their box.
+  const GlobalVoxelIndex first = GlobalVoxelFromBlockAndVoxel(b, {0, 0, 0});
+  const GlobalVoxelIndex last =
+      GlobalVoxelFromBlockAndVoxel(b, {kVoxelsPerSide - 1, kVoxelsPerSide - 1, kVoxelsPerSide - 1});
+  const Vec3f lo = VoxelCenter(first, voxel_size_m), hi = VoxelCenter(last, voxel_size_m);
+  for (int c = 0; c < 8; ++c) {
+    if (!Contains({c & 1 ? hi.x() : lo.x(), c & 2 ? hi.y() : lo.y(), c & 4 ? hi.z() : lo.z()})) return false;
+  }
+  return true;
+}
+
 Expected<ClearRegionReport> ClearTsdfRegion(const Region& region, ClearTo clear_to, float truncation_m,
                                             float free_weight, size_t max_voxels, TsdfLayer* layer) {
   CLEARANCE_RETURN_IF_ERROR(region.Validate());
@@ -69,6 +81,15 @@ Expected<ClearRegionReport> ClearTsdfRegion(const Region& region, ClearTo clear_
       for (const BlockIndex& b : blocks) {
         const TsdfBlock* existing = layer->GetBlock(b);
         if (existing == nullptr && clear_to == ClearTo::kUnknown) continue;
+        if (clear_to == ClearTo::kUnknown && region.ContainsBlock(b, v)) {
+          // Forgotten whole: the block goes without being copied or visited voxel by voxel.
+          for (const TsdfVoxel& voxel : existing->voxels) {
+            report.voxels_changed += voxel.distance_m != TsdfVoxel{}.distance_m || voxel.weight != TsdfVoxel{}.weight;
+          }
+          layer->RemoveBlock(b);
+          report.removed_blocks.insert(b);
+          continue;
+        }
         // Find the voxels that change before touching the block, so that a block a snapshot
         // shares is copied only when it really changes.
         TsdfBlock* block = nullptr;

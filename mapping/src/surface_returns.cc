@@ -189,14 +189,29 @@ size_t SurfaceReturns::ForgetBlocks(const BlockSet& blocks) {
 
 size_t SurfaceReturns::ForgetRegion(const Region& region) {
   last_points_ = nullptr;
-  std::vector<std::pair<BlockIndex, GlobalVoxelIndex>> inside;
-  for (const auto& [b, list] : blocks_) {
-    for (const GlobalVoxelIndex& g : list) {
-      if (region.Contains(VoxelCenter(g, voxel_size_m_))) inside.push_back({b, g});
+  // Block by block: each block's list is filtered in one pass (erasing voxel by voxel would search
+  // the list once per voxel), and a block the region leaves as it was is not marked changed.
+  size_t forgotten = 0;
+  std::vector<BlockIndex> emptied;
+  for (auto& [b, list] : blocks_) {
+    const size_t before = list.size();
+    if (region.ContainsBlock(b, voxel_size_m_)) {
+      for (const GlobalVoxelIndex& g : list) voxels_.erase(g);
+      list.clear();
+    } else {
+      std::erase_if(list, [&](const GlobalVoxelIndex& g) {
+        if (!region.Contains(VoxelCenter(g, voxel_size_m_))) return false;
+        voxels_.erase(g);
+        return true;
+      });
     }
+    if (list.size() == before) continue;
+    forgotten += before - list.size();
+    changed_.insert(b);
+    if (list.empty()) emptied.push_back(b);
   }
-  for (const auto& [b, g] : inside) Forget(b, g);
-  return inside.size();
+  for (const BlockIndex& b : emptied) blocks_.erase(b);
+  return forgotten;
 }
 
 }  // namespace clearance

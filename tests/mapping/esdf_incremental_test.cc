@@ -399,10 +399,25 @@ TEST(EsdfIncremental, ConservativeSitesMatchTheBatchAfterEveryKindOfChange) {
   ASSERT_NO_FATAL_FAILURE(check("region cleared", &sites_cleared));
   ASSERT_NO_FATAL_FAILURE(scan(without, {near.begin(), near.begin() + 3}));
   ASSERT_NO_FATAL_FAILURE(check("seen again", &sites_again));
+  // Most of the map forgotten at once (the updater recomputes what is left instead of running its
+  // wavefronts through the forgotten blocks), then seen again: the next updates go on from there.
+  const size_t blocks_before = inc->esdf().num_blocks();
+  const Region most = Region::Box({-2.0f, -2.0f, -2.0f}, {0.3f, 2.0f, 2.0f});
+  auto forgotten = inc->ClearRegion(most, ClearTo::kUnknown);
+  ASSERT_TRUE(forgotten.has_value());
+  ASSERT_GE(2 * forgotten->removed_blocks.size(), blocks_before);
+  ASSERT_TRUE(batch->ClearRegion(most, ClearTo::kUnknown).has_value());
+  ASSERT_TRUE(inc->UpdateEsdf().has_value());
+  size_t sites_most = 0, sites_back = 0;
+  ASSERT_NO_FATAL_FAILURE(check("most forgotten", &sites_most));
+  ASSERT_NO_FATAL_FAILURE(scan(without, {near.begin() + 3, near.begin() + 6}));
+  ASSERT_NO_FATAL_FAILURE(check("seen once more", &sites_back));
   // Each stage changed the sites: the comparisons are not of one field.
   EXPECT_NE(sites_seen, sites_freed);
   EXPECT_NE(sites_freed, sites_cleared);
   EXPECT_NE(sites_cleared, sites_again);
+  EXPECT_NE(sites_again, sites_most);
+  EXPECT_NE(sites_most, sites_back);
 }
 
 // Returns that arrive with no TSDF change (the TSDF was fused earlier) are offered all the same:

@@ -69,15 +69,27 @@ void BlockPool<BlockT>::Release(BlockT* block) {
   // system, down to half the threshold: the daemon's memory follows its map, not its peak.
   const size_t keep = std::max(internal::kSlabBytes / sizeof(BlockT), in_use_ / 8);
   if (free_.size() <= 2 * keep) return;
-  while (free_.size() > keep) {
-    BlockT* b = free_.back();
-    free_.pop_back();
-    const uintptr_t begin = reinterpret_cast<uintptr_t>(b), end = begin + sizeof(BlockT);
+  // In address order, neighbouring blocks go back as one range: one call (and one TLB flush) per
+  // run of blocks instead of per block, and the pages two freed neighbours share go too.
+  const size_t first_returned = returned_.size();
+  returned_.insert(returned_.end(), free_.begin() + static_cast<std::ptrdiff_t>(keep), free_.end());
+  free_.resize(keep);
+  std::sort(returned_.begin() + static_cast<std::ptrdiff_t>(first_returned), returned_.end());
+  auto give_back = [](uintptr_t begin, uintptr_t end) {
     const uintptr_t first = (begin + internal::kPageBytes - 1) & ~(internal::kPageBytes - 1);
-    const uintptr_t last = end & ~(internal::kPageBytes - 1);  // pages shared with a neighbour stay
+    const uintptr_t last = end & ~(internal::kPageBytes - 1);  // pages shared with a kept block stay
     if (last > first) madvise(reinterpret_cast<void*>(first), last - first, MADV_DONTNEED);
-    returned_.push_back(b);
+  };
+  uintptr_t run_begin = 0, run_end = 0;
+  for (size_t i = first_returned; i < returned_.size(); ++i) {
+    const uintptr_t begin = reinterpret_cast<uintptr_t>(returned_[i]);
+    if (begin != run_end) {
+      give_back(run_begin, run_end);
+      run_begin = begin;
+    }
+    run_end = begin + sizeof(BlockT);
   }
+  give_back(run_begin, run_end);
 }
 
 template <typename BlockT>

@@ -20,6 +20,8 @@ struct Region {
   /// Ok when finite and non-empty; names the field.
   Status Validate() const;
   bool Contains(const Vec3f& p_W) const;
+  /// Whether every voxel centre of block `b` (voxels of `voxel_size_m`) lies in the region.
+  bool ContainsBlock(const BlockIndex& b, float voxel_size_m) const;
   Vec3f lower() const { return shape == Shape::kBox ? min_m : (center_m.array() - radius_m).matrix(); }
   Vec3f upper() const { return shape == Shape::kBox ? max_m : (center_m.array() + radius_m).matrix(); }
 };
