@@ -670,7 +670,9 @@ grpc::Status PlanningServiceImpl::Plan(grpc::ServerContext* context, const v1::M
     // The budget never outlives the caller's deadline.
     const double until_deadline_s =
         std::chrono::duration<double>(context->deadline() - std::chrono::system_clock::now()).count();
-    plan.time_limit_s = std::max(0.001, std::min(budget, until_deadline_s - 0.05));
+    // The budget is the whole call's: what was spent before the search (binding the map, which may
+    // build its query copy) comes out of it.
+    plan.time_limit_s = std::max(0.001, std::min(budget - MsSince(t0) / 1000.0, until_deadline_s - 0.05));
     plan.planner = pipeline.ompl.empty() ? "RRTConnect" : pipeline.ompl;
     plan.simplify = !request->skip_simplification();
     plan.certified_motions = b.certified;
@@ -781,6 +783,7 @@ grpc::Status PlanningServiceImpl::GetLastPlan(grpc::ServerContext* context, cons
 grpc::Status PlanningServiceImpl::Optimize(grpc::ServerContext* context, const v1::OptimizeRequest* request,
                                            v1::OptimizeReply* reply) {
   return ServeHeavyRequest(context, auth_token_, "Optimize", [&]() -> Status {
+    const auto t0 = std::chrono::steady_clock::now();
     CLEARANCE_ASSIGN_OR_RETURN(Bound b, Bind(request->robot_id(), request->options(), "options", /*query_copy=*/true));
     if (b.field == nullptr) {
       return InvalidArgument("options.checker: Optimize needs the ESDF (the occupancy map has no distance gradients)");
@@ -804,6 +807,8 @@ grpc::Status PlanningServiceImpl::Optimize(grpc::ServerContext* context, const v
                              Num(config_.max_planning_time_s));
     }
     const Deadline deadline = CallDeadline(context);
+    // As for Plan: the time limit is the whole call's.
+    optimizer.time_limit_s = std::max(0.001, optimizer.time_limit_s - MsSince(t0) / 1000.0);
     planning::OptimizeResult r = planning::Optimize(b.checker, b.field, seed, optimizer, deadline);
     CLEARANCE_RETURN_IF_ERROR(r.status);
     bool valid = r.valid;
