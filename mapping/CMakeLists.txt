@@ -17,6 +17,7 @@ add_library(clearance_mapping STATIC
   src/esdf_incremental.cc
   src/esdf_quasi.cc
   src/esdf_integrator.cc
+  src/grid_sample.cc
   src/known_obstacles.cc
   src/layer.cc
   src/map_snapshot.cc

@@ -9,6 +9,7 @@
 #include <thread>
 #include <vector>
 
+#include "clearance/mapping/grid_sample.h"
 #include "clearance/mapping/io/map_file.h"
 #include "clearance/mapping/mesher.h"
 #include "convert.h"
@@ -408,55 +409,28 @@ grpc::Status MapServiceImpl::GetEsdfGrid(grpc::ServerContext* context, const v1:
     if (!request->has_box()) return InvalidArgument("box is missing");
     CLEARANCE_ASSIGN_OR_RETURN(Region box, BoxFromProto(request->box(), "box", max_coordinate_m()));
     CLEARANCE_ASSIGN_OR_RETURN(auto snapshot, Pin(request->min_map_version()));
-    const float v = snapshot->esdf->voxel_size_m();
-    // Voxels whose centres lie in the box.
-    const GlobalVoxelIndex lo = GlobalVoxelFromPoint((box.min_m.array() - 0.5f * v).matrix(), 1.0f / v);
-    GlobalVoxelIndex first{lo.x + 1, lo.y + 1, lo.z + 1};
-    const GlobalVoxelIndex hi = GlobalVoxelFromPoint((box.max_m.array() - 0.5f * v).matrix(), 1.0f / v);
-    // Indices are within ±2^20 (the box is within the map's range), so the counts are exact in
-    // int64; the product is compared in double before anything is sized by it.
-    const int64_t nx = std::max<int64_t>(0, int64_t{hi.x} - first.x + 1),
-                  ny = std::max<int64_t>(0, int64_t{hi.y} - first.y + 1),
-                  nz = std::max<int64_t>(0, int64_t{hi.z} - first.z + 1);
-    const double cells = static_cast<double>(nx) * static_cast<double>(ny) * static_cast<double>(nz);
-    if (cells == 0.0) return InvalidArgument("box contains no voxel centre");
-    if (cells > static_cast<double>(config_.max_grid_values)) {
-      return ResourceExhausted(
-          "box holds " + std::to_string(nx) + "x" + std::to_string(ny) + "x" + std::to_string(nz) +
-          " voxels, more than service.max_grid_values = " + std::to_string(config_.max_grid_values));
-    }
+    CLEARANCE_ASSIGN_OR_RETURN(VoxelGrid grid, GridInBox(box, snapshot->esdf->voxel_size_m(), config_.max_grid_values,
+                                                         "service.max_grid_values"));
     const Deadline deadline = CallDeadline(context);
     const int64_t per_chunk = request->max_values_per_chunk() == 0 ? (1 << 20) : request->max_values_per_chunk();
-    const int64_t slices_per_chunk = std::max<int64_t>(1, per_chunk / (nx * ny));
-    std::vector<Vec3f> points;
-    std::vector<DistanceSample> samples;
-    for (int64_t z0 = 0; z0 < nz; z0 += slices_per_chunk) {
-      CLEARANCE_RETURN_IF_ERROR(deadline.Check("GetEsdfGrid"));
-      const int64_t z1 = std::min(nz, z0 + slices_per_chunk);
-      points.clear();
-      for (int64_t z = z0; z < z1; ++z)
-        for (int64_t y = 0; y < ny; ++y)
-          for (int64_t x = 0; x < nx; ++x)
-            points.push_back(VoxelCenter({first.x + int(x), first.y + int(y), first.z + int(z)}, v));
-      samples.resize(points.size());
-      snapshot->field->SampleBatch(points, Interpolation::kNearest, samples);
+    const int64_t slices_per_chunk = std::max<int64_t>(1, per_chunk / (grid.nx * grid.ny));
+    for (int64_t z0 = 0; z0 < grid.nz; z0 += slices_per_chunk) {
+      const int64_t z1 = std::min(grid.nz, z0 + slices_per_chunk);
       v1::EsdfGridChunk chunk;
       chunk.set_map_version(snapshot->version);
-      Vec3ToProto(VoxelCenter(first, v), chunk.mutable_origin_m());
-      chunk.set_voxel_size_m(v);
-      chunk.set_size_x(nx);
-      chunk.set_size_y(ny);
-      chunk.set_size_z(nz);
+      Vec3ToProto(grid.origin_m(), chunk.mutable_origin_m());
+      chunk.set_voxel_size_m(grid.voxel_size_m);
+      chunk.set_size_x(grid.nx);
+      chunk.set_size_y(grid.ny);
+      chunk.set_size_z(grid.nz);
       chunk.set_z_begin(z0);
       chunk.set_z_end(z1);
+      const size_t cells = static_cast<size_t>((z1 - z0) * grid.nx * grid.ny);
       std::string* d = chunk.mutable_distances_f32();
       std::string* o = chunk.mutable_observed();
-      d->resize(samples.size() * sizeof(float));
-      o->resize(samples.size());
-      for (size_t i = 0; i < samples.size(); ++i) {
-        std::memcpy(d->data() + i * sizeof(float), &samples[i].distance_m, sizeof(float));
-        (*o)[i] = samples[i].state == Observation::kObserved ? 1 : 0;
-      }
+      d->resize(cells * sizeof(float));
+      o->resize(cells);
+      CLEARANCE_RETURN_IF_ERROR(SampleGrid(*snapshot->field, grid, z0, z1, deadline, d->data(), o->data()));
       if (!writer->Write(chunk)) return Status(StatusCode::kCancelled, "the client stopped reading");
     }
     return Status::Ok();

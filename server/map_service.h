@@ -1,5 +1,6 @@
 #pragma once
 
+#include <chrono>
 #include <cstdio>
 #include <memory>
 #include <string>
@@ -69,6 +70,11 @@ grpc::Status ServeRequest(grpc::ServerContext* context, const std::string& auth_
   Status status;
   try {
     status = Authorize(*context, auth_token);
+    // A call whose deadline passed while it was being received (a large request) does nothing.
+    if (status.ok() && std::chrono::system_clock::now() >= context->deadline()) {
+      status = Status(StatusCode::kDeadlineExceeded,
+                      std::string(rpc) + " arrived after the caller's deadline: nothing was done");
+    }
     if (status.ok()) status = body();
   } catch (const std::bad_alloc&) {
     status = ResourceExhausted("out of memory while serving the request");

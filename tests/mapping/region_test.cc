@@ -1,6 +1,13 @@
 #include "clearance/mapping/region.h"
 
+#include <cstring>
+#include <memory>
+#include <vector>
+
 #include <gtest/gtest.h>
+
+#include "clearance/mapping/esdf_field.h"
+#include "clearance/mapping/grid_sample.h"
 
 namespace clearance {
 namespace {
@@ -77,6 +84,61 @@ TEST(ClearRegion, BadRegionsAndOversizedRegionsChangeNothing) {
     for (const TsdfVoxel& v : b.voxels) observed += v.weight == 5.0f && v.distance_m == -0.1f;
   });
   EXPECT_EQ(observed, 64u * kVoxelsPerBlock);
+}
+
+// A grid is the field at the centres of the voxels inside the box, x fastest, in any split into
+// z-slices; a box of too many voxels is refused before anything is sized; the deadline stops it.
+TEST(GridSample, CellsAreTheFieldAtTheVoxelCentresInTheBox) {
+  auto layer = std::make_shared<EsdfLayer>(kVoxel);
+  for (int bz = -2; bz < 2; ++bz)
+    for (int by = -2; by < 2; ++by)
+      for (int bx = -2; bx < 2; ++bx) {
+        EsdfBlock* b = layer->AllocateBlock({bx, by, bz});
+        for (int i = 0; i < kVoxelsPerBlock; ++i) {
+          const GlobalVoxelIndex g = GlobalVoxelFromBlockAndVoxel({bx, by, bz}, VoxelFromLinear(i));
+          b->voxels[i].distance_m = 0.001f * static_cast<float>(g.x + 40 * g.y + 1600 * g.z);  // one value per voxel
+          b->voxels[i].flags = (g.x + g.y) % 3 == 0 ? 0 : esdf_flags::kObserved;
+        }
+      }
+  const EsdfField field(layer, 2.0f);
+  // Centres at 0.05 + 0.1 k: the box [-0.32, 0.47] x [0.04, 0.26] x [-1.0, -0.81] holds x in
+  // -0.25..0.45 (8), y 0.05..0.25 (3), z -0.95..-0.85 (2).
+  const Region box = Region::Box({-0.32f, 0.04f, -1.0f}, {0.47f, 0.26f, -0.81f});
+  Expected<VoxelGrid> grid = GridInBox(box, kVoxel, 1000, "the limit");
+  ASSERT_TRUE(grid.has_value()) << grid.error().ToString();
+  EXPECT_EQ(grid->nx, 8);
+  EXPECT_EQ(grid->ny, 3);
+  EXPECT_EQ(grid->nz, 2);
+  EXPECT_TRUE(grid->origin_m().isApprox(Vec3f(-0.25f, 0.05f, -0.95f), 1e-5f));
+  const size_t n = static_cast<size_t>(grid->cells());
+  std::vector<char> d(4 * n), o(n);
+  ASSERT_TRUE(SampleGrid(field, *grid, 0, 1, Deadline::Never(), d.data(), o.data()).ok());  // two calls, one slice each
+  ASSERT_TRUE(SampleGrid(field, *grid, 1, 2, Deadline::Never(), d.data() + 4 * n / 2, o.data() + n / 2).ok());
+  size_t observed = 0;
+  for (int64_t z = 0; z < grid->nz; ++z)
+    for (int64_t y = 0; y < grid->ny; ++y)
+      for (int64_t x = 0; x < grid->nx; ++x) {
+        const size_t c = static_cast<size_t>(x + grid->nx * (y + grid->ny * z));
+        const GlobalVoxelIndex g{grid->first.x + int(x), grid->first.y + int(y), grid->first.z + int(z)};
+        ASSERT_TRUE(box.Contains(VoxelCenter(g, kVoxel)));
+        const DistanceSample truth = field.Sample(VoxelCenter(g, kVoxel), Interpolation::kNearest);
+        float got;
+        std::memcpy(&got, d.data() + 4 * c, 4);
+        EXPECT_EQ(got, truth.distance_m) << "cell " << c;
+        EXPECT_EQ(o[c], truth.state == Observation::kObserved ? 1 : 0) << "cell " << c;
+        observed += o[c];
+      }
+  EXPECT_GT(observed, 0u);
+  EXPECT_LT(observed, n);
+
+  Expected<VoxelGrid> big =
+      GridInBox(Region::Box(Vec3f::Constant(-1e4f), Vec3f::Constant(1e4f)), kVoxel, int64_t{1} << 40, "the limit");
+  ASSERT_FALSE(big.has_value());
+  EXPECT_EQ(big.error().code(), StatusCode::kResourceExhausted);
+  EXPECT_NE(big.error().message().find("the limit"), std::string::npos) << big.error().message();
+  EXPECT_FALSE(GridInBox(Region::Box({0.01f, 0.01f, 0.01f}, {0.02f, 0.02f, 0.02f}), kVoxel, 1000, "x").has_value());
+  const Status stopped = SampleGrid(field, *grid, 0, 2, Deadline::In(0.0), d.data(), o.data());
+  EXPECT_EQ(stopped.code(), StatusCode::kDeadlineExceeded) << stopped.ToString();
 }
 
 }  // namespace

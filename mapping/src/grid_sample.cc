@@ -1,0 +1,60 @@
+#include "clearance/mapping/grid_sample.h"
+
+#include <algorithm>
+#include <cstring>
+#include <vector>
+
+namespace clearance {
+
+Expected<VoxelGrid> GridInBox(const Region& box, float voxel_size_m, int64_t max_cells, const std::string& limit_name) {
+  const float v = voxel_size_m;
+  // The voxels whose centres lie in [min, max]: from the first centre at or above min.
+  const GlobalVoxelIndex lo = GlobalVoxelFromPoint((box.min_m.array() - 0.5f * v).matrix(), 1.0f / v);
+  const GlobalVoxelIndex hi = GlobalVoxelFromPoint((box.max_m.array() - 0.5f * v).matrix(), 1.0f / v);
+  VoxelGrid grid;
+  grid.voxel_size_m = v;
+  grid.first = {lo.x + 1, lo.y + 1, lo.z + 1};
+  // Indices are within ±2^20 (the box is within the map's range), so the counts are exact in
+  // int64; the product is compared in double before anything is sized by it.
+  grid.nx = std::max<int64_t>(0, int64_t{hi.x} - grid.first.x + 1);
+  grid.ny = std::max<int64_t>(0, int64_t{hi.y} - grid.first.y + 1);
+  grid.nz = std::max<int64_t>(0, int64_t{hi.z} - grid.first.z + 1);
+  const double cells = static_cast<double>(grid.nx) * static_cast<double>(grid.ny) * static_cast<double>(grid.nz);
+  if (cells == 0.0) return InvalidArgument("box contains no voxel centre");
+  if (cells > static_cast<double>(max_cells)) {
+    return ResourceExhausted("box holds " + std::to_string(grid.nx) + "x" + std::to_string(grid.ny) + "x" +
+                             std::to_string(grid.nz) + " voxels, more than " + limit_name + " = " +
+                             std::to_string(max_cells));
+  }
+  return grid;
+}
+
+Status SampleGrid(const DistanceField& field, const VoxelGrid& grid, int64_t z_begin, int64_t z_end,
+                  const Deadline& deadline, char* distances_f32, char* observed) {
+  constexpr int64_t kBatch = 65536;
+  std::vector<Vec3f> points;
+  std::vector<DistanceSample> samples;
+  points.reserve(kBatch);
+  const int64_t begin = z_begin * grid.nx * grid.ny, end = z_end * grid.nx * grid.ny;
+  for (int64_t c0 = begin; c0 < end; c0 += kBatch) {
+    CLEARANCE_RETURN_IF_ERROR(deadline.Check("sampling the grid"));
+    const int64_t c1 = std::min(end, c0 + kBatch);
+    points.clear();
+    for (int64_t c = c0; c < c1; ++c) {
+      const int64_t x = c % grid.nx, y = (c / grid.nx) % grid.ny, z = c / (grid.nx * grid.ny);
+      points.push_back(VoxelCenter({grid.first.x + static_cast<int32_t>(x), grid.first.y + static_cast<int32_t>(y),
+                                    grid.first.z + static_cast<int32_t>(z)},
+                                   grid.voxel_size_m));
+    }
+    samples.resize(points.size());
+    field.SampleBatch(points, Interpolation::kNearest, samples);
+    for (size_t i = 0; i < samples.size(); ++i) {
+      const size_t out = static_cast<size_t>(c0 - begin) + i;
+      std::memcpy(distances_f32 + out * sizeof(float), &samples[i].distance_m, sizeof(float));
+      observed[out] = samples[i].state == Observation::kObserved ? 1 : 0;
+    }
+  }
+  return Status::Ok();
+}
+
+}  // namespace clearance
