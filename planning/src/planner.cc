@@ -276,7 +276,9 @@ ob::PlannerPtr MakePlanner(const std::string& name, const ob::SpaceInformationPt
   if (name == "RRTstar") return std::make_shared<og::RRTstar>(si);
   if (name == "PRM") return std::make_shared<og::PRM>(si);
   if (name == "LazyPRM") return std::make_shared<og::LazyPRM>(si);
-  if (name == "BITstar") return std::make_shared<og::BITstar>(si);
+  // Named as OMPL names its default (k-nearest) variant, which it otherwise renames, warning on
+  // every construction.
+  if (name == "BITstar") return std::make_shared<og::BITstar>(si, "kBITstar");
   if (name == "KPIECE1") return std::make_shared<og::KPIECE1>(si);
   return std::make_shared<og::RRTConnect>(si);
 }
