@@ -381,7 +381,20 @@ grpc::Status PlanningServiceImpl::LoadRobot(grpc::ServerContext* context, const 
     if (!request->robot_id().empty() && !ValidRobotId(request->robot_id())) {
       return InvalidArgument("robot_id '" + request->robot_id() + "' must be 1–64 letters, digits, '_', '-' or '.'");
     }
+    // The same description again (a CLI call per plan loads its robot each time): the loaded robot
+    // answers, without a second load (and its self-collision sampling).
+    std::string serialized = request->SerializeAsString();
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      for (const auto& [id, loaded] : robots_) {
+        if (loaded->request != serialized) continue;
+        *reply = loaded->reply;
+        reply->set_unchanged(true);
+        return Status::Ok();
+      }
+    }
     auto robot = std::make_shared<ServedRobot>();
+    robot->request = std::move(serialized);
     if (request->has_free_sphere()) {
       if (!request->urdf_xml().empty()) return InvalidArgument("give either urdf_xml or free_sphere, not both");
       const v1::FreeSphereRobot& f = request->free_sphere();
@@ -424,15 +437,6 @@ grpc::Status PlanningServiceImpl::LoadRobot(grpc::ServerContext* context, const 
       for (char c : model.name()) id += std::isalnum(static_cast<unsigned char>(c)) ? c : '_';
       robot->id = id.empty() ? "robot" : id.substr(0, 64);
     }
-    {
-      std::lock_guard<std::mutex> lock(mutex_);
-      if (robots_.count(robot->id) == 0 && robots_.size() >= static_cast<size_t>(config_.max_robots)) {
-        return ResourceExhausted(std::to_string(robots_.size()) +
-                                 " robots are loaded, service.max_robots = " + std::to_string(config_.max_robots) +
-                                 " (load under an existing robot_id to replace one)");
-      }
-      robots_[robot->id] = robot;
-    }
     reply->set_robot_id(robot->id);
     reply->set_robot_name(model.name());
     for (const planning::Joint& j : model.joints()) {
@@ -452,6 +456,16 @@ grpc::Status PlanningServiceImpl::LoadRobot(grpc::ServerContext* context, const 
       for (int l : g.tip_links) info->add_tip_links(model.links()[l].name);
     }
     if (const planning::PlanningGroup* g = robot->srdf.Default()) reply->set_default_group(g->name);
+    robot->reply = *reply;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (robots_.count(robot->id) == 0 && robots_.size() >= static_cast<size_t>(config_.max_robots)) {
+        return ResourceExhausted(std::to_string(robots_.size()) +
+                                 " robots are loaded, service.max_robots = " + std::to_string(config_.max_robots) +
+                                 " (load under an existing robot_id to replace one)");
+      }
+      robots_[robot->id] = robot;
+    }
     return Status::Ok();
   });
 }

@@ -16,6 +16,8 @@ namespace clearance::server {
 /// A loaded robot under its id. Immutable.
 struct ServedRobot : planning::LoadedRobot {
   std::string id;
+  std::string request;       // the LoadRobotRequest it was loaded from, serialised
+  v1::LoadRobotReply reply;  // what that load answered
 };
 
 /// The clearance.v1.PlanningService handlers: robots are loaded once and kept by id; every check,

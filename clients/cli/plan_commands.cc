@@ -57,8 +57,11 @@ int LoadRobot(client::Client& client, std::map<std::string, std::string>& opts, 
   }
   grpc::Status s = client.LoadRobot(request, reply);
   if (!s.ok()) return FailRpc("LoadRobot", s);
-  for (const std::string& w : reply->warnings())
-    std::fprintf(stderr, "clearance: robot %s: %s\n", reply->robot_id().c_str(), w.c_str());
+  // Said when the robot is loaded, not again by every later call that finds it loaded.
+  if (!reply->unchanged()) {
+    for (const std::string& w : reply->warnings())
+      std::fprintf(stderr, "clearance: robot %s: %s\n", reply->robot_id().c_str(), w.c_str());
+  }
   if (opts.count("--group")) {
     bool known = false;
     std::string names;

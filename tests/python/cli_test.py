@@ -1,7 +1,7 @@
 #!/usr/bin/python3
 """The `clearance` CLI end to end: help, failing fast without a daemon, then against a live
 clearanced fed the demo room: info, query verdicts, seeded plans written and re-checked in both
-file formats, and `clearance view` answering over HTTP.
+file formats, a robot's load warnings said once, and `clearance view` answering over HTTP.
 
 Usage: cli_test.py CLEARANCE CLEARANCED WORK_DIR"""
 import json
@@ -64,6 +64,14 @@ try:
         assert "is valid" in r, r
     waypoints = json.load(open(paths[2]))["waypoints"]
     assert len(waypoints) == len(open(paths[0]).read().strip().splitlines()) - 1, "the JSON and CSV disagree"
+    # A robot's load warnings are said when it is loaded, not by every later call that finds it loaded.
+    arm = ["--urdf", os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "scripts", "data",
+                                  "demo_arm.urdf")]
+    first = run("check", *arm, "--states", "0,0,0,0", server=server)
+    again = run("check", *arm, "--states", "0,0,0,0", server=server)
+    assert "no SRDF" in first.stderr, first.stderr
+    assert "no SRDF" not in again.stderr, again.stderr
+    assert again.stdout.splitlines()[0] == first.stdout.splitlines()[0], (first.stdout, again.stdout)
     r = run("plan", *drone, "--start", "2.5,-1.0,1.2", "--goal", "2.5,-3.0,1.2", "--seed", "-1", server=server, ok=False)
     assert r.returncode != 0 and "--seed must be a positive integer" in r.stderr, r.stderr
 

@@ -344,6 +344,22 @@ TEST_F(PlanningServiceTest, UrdfRobotsTheirSpheresAndSelfCollision) {
   EXPECT_EQ(reply.sphere_count(), 3u);
   ASSERT_EQ(reply.warnings_size(), 1);  // no SRDF
   EXPECT_NE(reply.warnings(0).find("SRDF"), std::string::npos);
+  EXPECT_FALSE(reply.unchanged());
+  // The same request again finds the robot loaded: the same answer, nothing reloaded. Another
+  // description under that id is loaded afresh.
+  v1::LoadRobotReply again;
+  ASSERT_TRUE(client().LoadRobot(load, &again).ok());
+  EXPECT_TRUE(again.unchanged());
+  again.set_unchanged(false);
+  EXPECT_EQ(again.SerializeAsString(), reply.SerializeAsString());
+  v1::LoadRobotRequest other = load;
+  other.set_fit_spheres_per_shape(4);
+  v1::LoadRobotReply reloaded;
+  ASSERT_TRUE(client().LoadRobot(other, &reloaded).ok());
+  EXPECT_FALSE(reloaded.unchanged());
+  EXPECT_EQ(reloaded.robot_id(), "arm2");
+  ASSERT_TRUE(client().LoadRobot(load, &reply).ok());  // the first description again, for what follows
+  EXPECT_FALSE(reply.unchanged());
 
   // Spheres at hand-computed positions: (π/2, 0) and (π/2, π/2).
   v1::GetRobotSpheresRequest g;

@@ -317,7 +317,8 @@ class Client:
         """Loads a robot from URDF text (with an optional cuRobo sphere YAML and SRDF text), or the
         built-in flying sphere: free_sphere=(radius_m, (x0, y0, z0), (x1, y1, z1)).
         -> dict(robot_id, joints [dict(name, type, lower, upper, max_velocity)], sphere_count,
-        self_collision_pairs, warnings)."""
+        self_collision_pairs, warnings, unchanged: the same request was loaded before and nothing
+        was reloaded)."""
         r = pl.LoadRobotRequest(robot_id=robot_id, urdf_xml=urdf or "", sphere_yaml=sphere_yaml or "",
                                 srdf_xml=srdf or "")
         if free_sphere is not None:
@@ -329,6 +330,7 @@ class Client:
         self._joints[reply.robot_id] = len(reply.joints)
         return {"robot_id": reply.robot_id, "name": reply.robot_name, "sphere_count": reply.sphere_count,
                 "self_collision_pairs": reply.self_collision_pairs, "warnings": list(reply.warnings),
+                "unchanged": reply.unchanged,
                 "groups": [{"name": g.name, "joints": list(g.joint_names), "tip_links": list(g.tip_links)}
                            for g in reply.groups],
                 "default_group": reply.default_group,
