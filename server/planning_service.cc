@@ -534,6 +534,7 @@ grpc::Status PlanningServiceImpl::CheckStates(grpc::ServerContext* context, cons
     }
     reply->set_valid_count(valid_count);
     reply->set_map_version(b.map_version);
+    reply->set_margin_m(b.checker->config().margin_m);
     return Status::Ok();
   });
 }

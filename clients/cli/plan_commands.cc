@@ -360,6 +360,60 @@ int PlanCommand(client::Client& client, std::map<std::string, std::string>& opts
   return 0;
 }
 
+// For each state the environment refused, its verdict line naming the first sphere that is not
+// free and why: its centre was never observed (unknown space is not free), or its clearance is
+// not above the margin. Asked of the map version the check used (or a newer one); "" for the
+// other states (and where the map moved on and now frees them).
+std::vector<std::string> EnvironmentCauses(client::Client& client, const v1::LoadRobotReply& robot,
+                                           const std::vector<double>& states, const v1::CheckStatesReply& checked,
+                                           std::map<std::string, std::string>& opts) {
+  const size_t n = static_cast<size_t>(robot.joints_size()), count = states.size() / n;
+  std::vector<std::string> why(count);
+  std::vector<size_t> refused;
+  std::vector<double> q;
+  for (size_t i = 0; i < count; ++i) {
+    if (checked.verdicts(static_cast<int>(i)) != v1::STATE_VERDICT_ENVIRONMENT) continue;
+    refused.push_back(i);
+    q.insert(q.end(), states.begin() + static_cast<std::ptrdiff_t>(i * n),
+             states.begin() + static_cast<std::ptrdiff_t>((i + 1) * n));
+  }
+  if (refused.empty()) return why;
+  v1::GetRobotSpheresRequest request;
+  request.set_robot_id(robot.robot_id());
+  *request.mutable_states_f64() = client::PackDoubles(q);
+  v1::GetRobotSpheresReply spheres;
+  client::SphereResult result;
+  const v1::UnknownPolicy unknown =
+      opts.count("--unknown") && opts["--unknown"] == "free" ? v1::UNKNOWN_POLICY_FREE : v1::UNKNOWN_POLICY_OCCUPIED;
+  if (!client.GetRobotSpheres(request, &spheres).ok()) return why;
+  const std::vector<float> xyzr = client::UnpackFloats(spheres.spheres_xyzr_f32());
+  if (!client.CheckSpheres(xyzr, checked.margin_m(), &result, unknown, checked.map_version()).ok()) return why;
+  const size_t per_state = spheres.sphere_count();
+  for (size_t k = 0; k < refused.size(); ++k) {
+    for (size_t j = 0; j < per_state; ++j) {
+      const size_t s = k * per_state + j;
+      if (result.free[s]) continue;
+      const float* c = &xyzr[4 * s];
+      char text[256];
+      const std::string link =
+          static_cast<int>(j) < spheres.sphere_links_size() ? spheres.sphere_links(static_cast<int>(j)) : "?";
+      if (!result.observed[s]) {
+        std::snprintf(text, sizeof text,
+                      "unknown        sphere %zu (%s, r %.3f) at (%.3f, %.3f, %.3f) is in space never observed "
+                      "(unknown space is not free)",
+                      j, link.c_str(), c[3], c[0], c[1], c[2]);
+      } else {
+        std::snprintf(text, sizeof text,
+                      "environment    sphere %zu (%s, r %.3f) at (%.3f, %.3f, %.3f): clearance %.4f m, margin %.4f m",
+                      j, link.c_str(), c[3], c[0], c[1], c[2], result.clearances_m[s], checked.margin_m());
+      }
+      why[refused[k]] = text;
+      break;
+    }
+  }
+  return why;
+}
+
 int CheckCommand(client::Client& client, std::map<std::string, std::string>& opts) {
   v1::LoadRobotReply robot;
   if (int rc = LoadRobot(client, opts, &robot); rc != 0) return rc;
@@ -428,9 +482,14 @@ int CheckCommand(client::Client& client, std::map<std::string, std::string>& opt
   if (int rc = run(opts.count("--checker") ? opts["--checker"] : "esdf", &reply, &ms); rc != 0) return rc;
   const std::vector<float> clearance = client::UnpackFloats(reply.min_clearances_f32());
   if (count <= 50) {
+    const std::vector<std::string> why = EnvironmentCauses(client, robot, states, reply, opts);
     for (size_t i = 0; i < count; ++i) {
-      std::printf("state %zu: %-14s clearance %.4f m\n", i, VerdictName(reply.verdicts(static_cast<int>(i))),
-                  clearance[i]);
+      if (!why[i].empty()) {
+        std::printf("state %zu: %s\n", i, why[i].c_str());
+      } else {
+        std::printf("state %zu: %-14s clearance %.4f m\n", i, VerdictName(reply.verdicts(static_cast<int>(i))),
+                    clearance[i]);
+      }
     }
   }
   std::printf("%u of %zu states valid (map version %llu), %.1f ms\n", reply.valid_count(), count,

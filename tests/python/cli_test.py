@@ -1,7 +1,8 @@
 #!/usr/bin/python3
 """The `clearance` CLI end to end: help, failing fast without a daemon, then against a live
 clearanced fed the demo room: info, query verdicts, seeded plans written and re-checked in both
-file formats, a robot's load warnings said once, and `clearance view` answering over HTTP.
+file formats, a robot's load warnings said once, refused states
+named by sphere and cause, and `clearance view` answering over HTTP.
 
 Usage: cli_test.py CLEARANCE CLEARANCED WORK_DIR"""
 import json
@@ -72,6 +73,11 @@ try:
     assert "no SRDF" in first.stderr, first.stderr
     assert "no SRDF" not in again.stderr, again.stderr
     assert again.stdout.splitlines()[0] == first.stdout.splitlines()[0], (first.stdout, again.stdout)
+    # A refused state names its first sphere that is not free, and why.
+    big = ["--free-sphere", "0.3", "--bounds", "-4.5,-3.5,0.2,4.5,3.5,2.5"]
+    r = run("check", *big, "--states", "2.5,-1.0,1.2;1.0,2.0,0.3", server=server).stdout
+    assert "state 0: environment    sphere 0 (link_z, r 0.300) at (2.500, -1.000, 1.200): clearance -0.0" in r, r
+    assert "state 1: unknown        sphere 0 (link_z, r 0.300) at (1.000, 2.000, 0.300) is in space never observed" in r, r
     r = run("plan", *drone, "--start", "2.5,-1.0,1.2", "--goal", "2.5,-3.0,1.2", "--seed", "-1", server=server, ok=False)
     assert r.returncode != 0 and "--seed must be a positive integer" in r.stderr, r.stderr
 
