@@ -3,6 +3,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <cstdio>
 #include <functional>
 #include <map>
@@ -160,7 +161,9 @@ void VisitFields(Config& c, V&& v) {
   v("service", "max_queries_per_batch", c.service.max_queries_per_batch, "points or spheres per query; >= 1");
   v("service", "max_grid_values", c.service.max_grid_values, "values per GetEsdfGrid/GetEsdfSlice; >= 1");
   v("service", "query_threads", c.service.query_threads, "threads a large query batch is split over; >= 1");
-  v("service", "map_directory", c.service.map_directory, "SaveMap/LoadMap paths are confined to this directory");
+  v("service", "map_directory", c.service.map_directory,
+    "SaveMap/LoadMap paths are confined to this directory (default: $XDG_STATE_HOME/clearance/maps or "
+    "~/.local/state/clearance/maps)");
   v("service", "map_file", c.service.map_file, "loaded at start-up when present; autosave target");
   v("service", "autosave_s", c.service.autosave_s, "autosave period, seconds; 0 = off");
   v("service", "max_planning_time_s", c.service.max_planning_time_s, "largest Plan budget, seconds; > 0");
@@ -178,6 +181,14 @@ void VisitFields(Config& c, V&& v) {
 
 }  // namespace
 
+std::string DefaultMapDirectory() {
+  const char* state = std::getenv("XDG_STATE_HOME");
+  if (state != nullptr && state[0] == '/') return std::string(state) + "/clearance/maps";
+  const char* home = std::getenv("HOME");
+  if (home != nullptr && home[0] != '\0') return std::string(home) + "/.local/state/clearance/maps";
+  return "";
+}
+
 Status ServiceConfig::Validate() const {
   if (listen_address.empty()) return InvalidArgument("service.listen_address is empty");
   if (tls_cert_file.empty() != tls_key_file.empty()) {
@@ -194,7 +205,11 @@ Status ServiceConfig::Validate() const {
   if (max_grid_values < 1) return InvalidArgument("service.max_grid_values must be >= 1");
   if (query_threads < 1)
     return InvalidArgument("service.query_threads must be >= 1, got " + std::to_string(query_threads));
-  if (map_directory.empty()) return InvalidArgument("service.map_directory is empty");
+  if (map_directory.empty()) {
+    return InvalidArgument(
+        "service.map_directory is empty: give --map-dir DIR (the default, $XDG_STATE_HOME/clearance/maps or "
+        "$HOME/.local/state/clearance/maps, needs one of those variables)");
+  }
   if (!std::isfinite(autosave_s) || autosave_s < 0.0) {
     return InvalidArgument("service.autosave_s must be >= 0, got " + std::to_string(autosave_s));
   }

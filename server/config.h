@@ -9,6 +9,11 @@
 
 namespace clearance::server {
 
+/// Where maps go unless the configuration says otherwise: $XDG_STATE_HOME/clearance/maps, else
+/// $HOME/.local/state/clearance/maps (never the directory the daemon happens to start in); empty
+/// when neither variable is set.
+std::string DefaultMapDirectory();
+
 /// The daemon's service parameters (the map's are MapCoreConfig).
 struct ServiceConfig {
   std::string listen_address{"127.0.0.1:50051"};  // host:port; port 0 picks a free one
@@ -19,11 +24,11 @@ struct ServiceConfig {
   int64_t max_points_per_scan{5'000'000};         // pixels or points in one scan; >= 1
   int64_t max_queries_per_batch{5'000'000};       // points or spheres in one query; >= 1
   int64_t max_grid_values{64'000'000};            // voxels in one GetEsdfGrid / GetEsdfSlice; >= 1
-  int query_threads{2};                    // threads one large QueryDistance/CheckSpheres batch is split over; >= 1
-  std::string map_directory{"maps"};       // SaveMap/LoadMap paths are relative to this
-  std::string map_file;                    // loaded at start-up when it exists, and the autosave target
-  double autosave_s{0.0};                  // save map_file this often when the map changed; 0 = off; >= 0
-  double max_planning_time_s{60.0};        // the largest planning budget one Plan may ask for; > 0
+  int query_threads{2};  // threads one large QueryDistance/CheckSpheres batch is split over; >= 1
+  std::string map_directory{DefaultMapDirectory()};  // SaveMap/LoadMap paths are relative to this
+  std::string map_file;                              // loaded at start-up when it exists, and the autosave target
+  double autosave_s{0.0};                            // save map_file this often when the map changed; 0 = off; >= 0
+  double max_planning_time_s{60.0};                  // the largest planning budget one Plan may ask for; > 0
   int max_robots{32};                      // robots loaded at once (LoadRobot beyond: RESOURCE_EXHAUSTED); >= 1
   int max_robot_links{1024};               // links of one LoadRobot's URDF; >= 1
   int max_robot_spheres{4096};             // collision spheres of one robot (given or fitted); >= 1

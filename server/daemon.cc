@@ -102,8 +102,9 @@ int RunDaemon(const DaemonConfig& config) {
     std::ofstream(tmp) << port << "\n";
     std::filesystem::rename(tmp, sc.port_file, ec);  // readers never see a half-written file
   }
-  std::fprintf(stderr, "clearanced: listening on %s (port %d)%s%s\n", sc.listen_address.c_str(), port,
-               sc.tls_cert_file.empty() ? "" : ", TLS", token.empty() ? "" : ", bearer token required");
+  std::fprintf(stderr, "clearanced: listening on %s (port %d)%s%s; maps in %s\n", sc.listen_address.c_str(), port,
+               sc.tls_cert_file.empty() ? "" : ", TLS", token.empty() ? "" : ", bearer token required",
+               sc.map_directory.c_str());
 
   std::mutex mutex;
   std::condition_variable stop_cv;

@@ -22,6 +22,7 @@ usage: clearanced [--config FILE] [options] [--set SECTION.FIELD=VALUE ...]
   --voxel-size M         map.voxel_size_m
   --map FILE             service.map_file: loaded at start-up when it exists, autosave target
   --map-dir DIR          service.map_directory: SaveMap/LoadMap paths are confined to it
+                         (default ~/.local/state/clearance/maps, or $XDG_STATE_HOME/clearance/maps)
   --autosave-s N         service.autosave_s: save --map every N s when the map changed
   --tls-cert FILE        service.tls_cert_file (with --tls-key: serve TLS)
   --tls-key FILE         service.tls_key_file
