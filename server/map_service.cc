@@ -12,8 +12,8 @@
 #include "clearance/mapping/grid_sample.h"
 #include "clearance/mapping/io/map_file.h"
 #include "clearance/mapping/mesher.h"
+#include "clearance/planning/batch_checks.h"
 #include "convert.h"
-#include "split_work.h"
 
 namespace clearance::server {
 namespace fs = std::filesystem;
@@ -272,15 +272,9 @@ grpc::Status MapServiceImpl::GetMapInfo(grpc::ServerContext* context, const v1::
     reply->mutable_esdf()->set_blocks(snapshot->esdf->num_blocks());
     reply->mutable_esdf()->set_bytes(snapshot->esdf->voxel_bytes());
     reply->mutable_esdf()->set_bytes_per_voxel(sizeof(EsdfVoxel));
-    if (snapshot->tsdf->num_blocks() > 0) {
-      Eigen::Vector3i lo = Eigen::Vector3i::Constant(INT32_MAX), hi = Eigen::Vector3i::Constant(INT32_MIN);
-      snapshot->tsdf->ForEachBlock([&](const BlockIndex& b, const TsdfBlock&) {
-        lo = lo.cwiseMin(Eigen::Vector3i(b.x, b.y, b.z));
-        hi = hi.cwiseMax(Eigen::Vector3i(b.x, b.y, b.z));
-      });
-      const float s = snapshot->tsdf->block_size_m();
-      Vec3ToProto(lo.cast<float>() * s, reply->mutable_bounds_min_m());
-      Vec3ToProto((hi.cast<float>() + Vec3f::Ones()) * s, reply->mutable_bounds_max_m());
+    if (Vec3f lo, hi; LayerBounds(*snapshot->tsdf, &lo, &hi)) {
+      Vec3ToProto(lo, reply->mutable_bounds_min_m());
+      Vec3ToProto(hi, reply->mutable_bounds_max_m());
     }
     reply->set_obstacle_count(static_cast<uint32_t>(snapshot->obstacles->size()));
     if (request->include_obstacles()) {
@@ -320,7 +314,7 @@ grpc::Status MapServiceImpl::QueryDistance(grpc::ServerContext* context, const v
     // A large batch stops at the caller's deadline (looked at every 16 chunks: ~0.5 ms of work).
     const Deadline deadline = CallDeadline(context);
     std::atomic<bool> expired{false};
-    SplitWork(n, config_.query_threads, 16384, [&](size_t, size_t begin, size_t end) {
+    planning::SplitWork(n, config_.query_threads, 16384, [&](size_t, size_t begin, size_t end) {
       constexpr size_t kChunk = 1024;  // samples live on the stack, converted chunk by chunk
       DistanceSample samples[kChunk];
       for (size_t c = begin; c < end; c += kChunk) {
@@ -374,7 +368,7 @@ grpc::Status MapServiceImpl::CheckSpheres(grpc::ServerContext* context, const v1
     // A large batch stops at the caller's deadline (looked at every 16 chunks: ~0.5 ms of work).
     const Deadline deadline = CallDeadline(context);
     std::atomic<bool> expired{false};
-    SplitWork(n, config_.query_threads, 16384, [&](size_t, size_t begin, size_t end) {
+    planning::SplitWork(n, config_.query_threads, 16384, [&](size_t, size_t begin, size_t end) {
       constexpr size_t kChunk = 1024;
       SphereCheck checks[kChunk];
       uint32_t count = 0;
@@ -462,46 +456,25 @@ grpc::Status MapServiceImpl::GetEsdfSlice(grpc::ServerContext* context, const v1
       CLEARANCE_ASSIGN_OR_RETURN(Region r, BoxFromProto(b, "bounds", max_coordinate_m()));
       lo = r.min_m;
       hi = r.max_m;
-    } else {
-      if (snapshot->tsdf->num_blocks() == 0) return FailedPrecondition("the map is empty: give bounds for the slice");
-      Eigen::Vector3i l = Eigen::Vector3i::Constant(INT32_MAX), h = Eigen::Vector3i::Constant(INT32_MIN);
-      snapshot->tsdf->ForEachBlock([&](const BlockIndex& b, const TsdfBlock&) {
-        l = l.cwiseMin(Eigen::Vector3i(b.x, b.y, b.z));
-        h = h.cwiseMax(Eigen::Vector3i(b.x, b.y, b.z));
-      });
-      lo = l.cast<float>() * snapshot->tsdf->block_size_m();
-      hi = (h.cast<float>() + Vec3f::Ones()) * snapshot->tsdf->block_size_m();
+    } else if (!LayerBounds(*snapshot->tsdf, &lo, &hi)) {
+      return FailedPrecondition("the map is empty: give bounds for the slice");
     }
-    const float res = resolution > 0.0f ? resolution : snapshot->tsdf->voxel_size_m();
-    // Sizes in double first: a fine resolution over a wide box must not wrap an integer.
-    const double wd = std::max(1.0, std::floor((static_cast<double>(hi.x()) - lo.x()) / res));
-    const double hd = std::max(1.0, std::floor((static_cast<double>(hi.y()) - lo.y()) / res));
-    if (wd * hd > static_cast<double>(config_.max_grid_values)) {
-      return ResourceExhausted(
-          "slice of " + Num(wd) + "x" + Num(hd) +
-          " samples is more than service.max_grid_values = " + std::to_string(config_.max_grid_values));
-    }
-    const int64_t w = static_cast<int64_t>(wd), h = static_cast<int64_t>(hd);
-    const Vec3f origin(lo.x() + 0.5f * res, lo.y() + 0.5f * res, static_cast<float>(request->z_m()));
-    std::vector<Vec3f> points;
-    points.reserve(w * h);
-    for (int64_t y = 0; y < h; ++y)
-      for (int64_t x = 0; x < w; ++x) points.emplace_back(origin.x() + x * res, origin.y() + y * res, origin.z());
-    std::vector<DistanceSample> samples(points.size());
-    snapshot->field->SampleBatch(points, interpolation, samples);
+    CLEARANCE_ASSIGN_OR_RETURN(const SliceGrid slice,
+                               SliceInBounds(lo, hi, static_cast<float>(request->z_m()),
+                                             resolution > 0.0f ? resolution : snapshot->tsdf->voxel_size_m(),
+                                             config_.max_grid_values, "service.max_grid_values"));
     reply->set_map_version(snapshot->version);
-    Vec3ToProto(origin, reply->mutable_origin_m());
-    reply->set_resolution_m(res);
-    reply->set_width(w);
-    reply->set_height(h);
+    Vec3ToProto(slice.origin_m, reply->mutable_origin_m());
+    reply->set_resolution_m(slice.resolution_m);
+    reply->set_width(slice.width);
+    reply->set_height(slice.height);
     std::string* d = reply->mutable_distances_f32();
     std::string* o = reply->mutable_observed();
-    d->resize(samples.size() * sizeof(float));
-    o->resize(samples.size());
-    for (size_t i = 0; i < samples.size(); ++i) {
-      std::memcpy(d->data() + i * sizeof(float), &samples[i].distance_m, sizeof(float));
-      (*o)[i] = samples[i].state == Observation::kObserved ? 1 : 0;
-    }
+    const size_t cells = static_cast<size_t>(slice.width * slice.height);
+    d->resize(cells * sizeof(float));
+    o->resize(cells);
+    CLEARANCE_RETURN_IF_ERROR(
+        SampleSlice(*snapshot->field, slice, interpolation, CallDeadline(context), d->data(), o->data()));
     return Status::Ok();
   });
 }

@@ -12,10 +12,10 @@
 
 #include "clearance/mapping/compact_esdf_field.h"
 #include "clearance/mapping/known_obstacles.h"
+#include "clearance/planning/batch_checks.h"
 #include "clearance/planning/pipeline.h"
 #include "convert.h"
 #include "map_service.h"
-#include "split_work.h"
 
 namespace clearance::server {
 namespace {
@@ -221,36 +221,13 @@ std::vector<std::vector<double>> Unpack(const std::vector<double>& packed, int n
 // beyond service.max_motion_samples before any is checked.
 Status CheckMotionBudget(const RobotChecker& checker, const double* from, const double* to, size_t count,
                          int64_t max_samples, const std::string& what) {
-  const size_t n = static_cast<size_t>(checker.model().num_joints());
-  double total = 0.0;
-  for (size_t i = 0; i < count; ++i) total += checker.MotionSamples(from + i * n, to + i * n);
+  const double total = planning::MotionBatchSamples(checker, from, to, count);
   if (!(total <= static_cast<double>(max_samples))) {
     return ResourceExhausted(what + " would sample " + Num(total) + " states at options.motion_resolution " +
                              Num(checker.config().motion_resolution) +
                              ", more than service.max_motion_samples = " + std::to_string(max_samples));
   }
   return Status::Ok();
-}
-
-// The first invalid state on a → b every `step` (∞-norm), b included; kValid when none is.
-planning::StateReport FirstInvalidOnSegment(const RobotChecker& checker, const double* a, const double* b,
-                                            RobotChecker::Scratch* s) {
-  const int n = checker.model().num_joints();
-  double span = 0.0;
-  for (int j = 0; j < n; ++j) span = std::max(span, std::abs(b[j] - a[j]));
-  const int steps = std::max(1, static_cast<int>(std::ceil(span / checker.config().motion_resolution)));
-  std::vector<double> q(n);
-  planning::StateReport last;
-  for (int k = 1; k <= steps; ++k) {
-    const double t = static_cast<double>(k) / steps;
-    for (int j = 0; j < n; ++j) q[j] = a[j] + t * (b[j] - a[j]);
-    last = checker.CheckState(q.data(), s);
-    if (!last.valid()) return last;
-  }
-  // A certified check may refuse a segment whose sampled states all pass: its clearance is too
-  // small to certify, which is an environment verdict.
-  last.verdict = planning::Verdict::kEnvironment;
-  return last;
 }
 
 }  // namespace
@@ -480,14 +457,9 @@ grpc::Status PlanningServiceImpl::GetRobotSpheres(grpc::ServerContext* context,
     CLEARANCE_ASSIGN_OR_RETURN(std::vector<double> q, StatesFromBytes(request->states_f64(), model, "states_f64",
                                                                       config_.max_queries_per_batch / per_state,
                                                                       "service.max_queries_per_batch / spheres"));
-    planning::Kinematics kinematics(robot->model);
     const size_t n = static_cast<size_t>(model.num_joints());
-    std::string* out = reply->mutable_spheres_xyzr_f32();
-    out->reserve(q.size() / n * model.spheres().size() * 16);
-    for (size_t s = 0; s < q.size() / n; ++s) {
-      kinematics.Update(q.data() + s * n);
-      for (const Eigen::Vector4f& sphere : kinematics.spheres()) AppendFloats(sphere.data(), 4, out);
-    }
+    const std::vector<float> spheres = planning::SpheresAtStates(robot->model, q.data(), q.size() / n);
+    AppendFloats(spheres.data(), spheres.size(), reply->mutable_spheres_xyzr_f32());
     reply->set_sphere_count(static_cast<uint32_t>(model.spheres().size()));
     for (const planning::LinkSphere& s : model.spheres()) reply->add_sphere_links(model.links()[s.link].name);
     return Status::Ok();
@@ -518,11 +490,8 @@ grpc::Status PlanningServiceImpl::CheckStates(grpc::ServerContext* context, cons
                                                                       "service.max_queries_per_batch / spheres"));
     const size_t n = static_cast<size_t>(model.num_joints());
     const size_t count = q.size() / n;
-    std::vector<planning::StateReport> reports(count);
-    SplitWork(count, config_.query_threads, 4096, [&](size_t, size_t begin, size_t end) {
-      auto scratch = b.checker->NewScratch();
-      b.checker->CheckStates(q.data() + begin * n, end - begin, scratch.get(), reports.data() + begin);
-    });
+    const std::vector<planning::StateReport> reports =
+        planning::CheckStateBatch(*b.checker, q.data(), count, config_.query_threads);
     std::string* valid = reply->mutable_valid();
     valid->resize(count);
     uint32_t valid_count = 0;
@@ -557,28 +526,10 @@ grpc::Status PlanningServiceImpl::CheckMotions(grpc::ServerContext* context, con
     const size_t count = from.size() / n;
     CLEARANCE_RETURN_IF_ERROR(
         CheckMotionBudget(*b.checker, from.data(), to.data(), count, config_.max_motion_samples, "CheckMotions"));
-    const Deadline deadline = CallDeadline(context);
-    std::vector<planning::MotionReport> reports(count);
-    std::atomic<bool> expired{false};
-    SplitWork(count, config_.query_threads, 64, [&](size_t, size_t begin, size_t end) {
-      auto scratch = b.checker->NewScratch();
-      scratch->deadline = &deadline;
-      for (size_t i = begin; i < end && !scratch->Expired(); ++i) {
-        const double* a = from.data() + i * n;
-        const double* c = to.data() + i * n;
-        // A motion is valid only when both ends are: the motion checks take the start as valid.
-        const planning::StateReport start = b.checker->CheckState(a, scratch.get());
-        if (!start.valid()) {
-          reports[i] = planning::MotionReport{false, 0.0, 1};
-          continue;
-        }
-        reports[i] = b.certified ? b.checker->CheckMotionCertified(a, c, scratch.get())
-                                 : b.checker->CheckMotionDiscrete(a, c, scratch.get());
-        reports[i].states_checked += 1;
-      }
-      if (scratch->expired) expired = true;
-    });
-    if (expired) return deadline.Check("CheckMotions");
+    CLEARANCE_ASSIGN_OR_RETURN(
+        const std::vector<planning::MotionReport> reports,
+        planning::CheckMotionBatch(*b.checker, from.data(), to.data(), count, b.certified, config_.query_threads,
+                                   CallDeadline(context), "CheckMotions"));
     std::string* valid = reply->mutable_valid();
     valid->resize(count);
     uint32_t valid_count = 0;
@@ -611,34 +562,13 @@ grpc::Status PlanningServiceImpl::CheckTrajectory(grpc::ServerContext* context,
       CLEARANCE_RETURN_IF_ERROR(CheckMotionBudget(*b.checker, q.data(), q.data() + n, count - 1,
                                                   config_.max_motion_samples / 3, "CheckTrajectory"));
     }
-    const Deadline deadline = CallDeadline(context);
-    auto scratch = b.checker->NewScratch();
-    scratch->deadline = &deadline;
-    reply->set_valid(true);
-    reply->set_first_invalid_index(-1);
-    const planning::StateReport first = b.checker->CheckState(q.data(), scratch.get());
-    if (!first.valid()) {
-      reply->set_valid(false);
-      reply->set_first_invalid_index(0);
-      reply->set_first_invalid_verdict(VerdictToProto(first.verdict));
-    }
-    for (size_t i = 1; i < count && reply->valid(); ++i) {
-      const double* a = q.data() + (i - 1) * n;
-      const double* c = q.data() + i * n;
-      const planning::MotionReport m = b.certified ? b.checker->CheckMotionCertified(a, c, scratch.get())
-                                                   : b.checker->CheckMotionDiscrete(a, c, scratch.get());
-      if (m.valid) continue;
-      reply->set_valid(false);
-      reply->set_first_invalid_index(static_cast<int32_t>(i));
-      if (scratch->expired) break;
-      reply->set_first_invalid_verdict(VerdictToProto(FirstInvalidOnSegment(*b.checker, a, c, scratch.get()).verdict));
-    }
-    if (scratch->expired || deadline.Expired()) return deadline.Check("CheckTrajectory");
-    if (reply->valid()) reply->set_first_invalid_verdict(v1::STATE_VERDICT_VALID);
     CLEARANCE_ASSIGN_OR_RETURN(
-        const float least,
-        planning::MinClearanceAlongPath(*b.checker, Unpack(q, static_cast<int>(n)),
-                                        b.checker->config().motion_resolution, deadline, "CheckTrajectory"));
+        const planning::TrajectoryReport t,
+        planning::CheckTrajectory(*b.checker, q.data(), count, b.certified, CallDeadline(context), "CheckTrajectory"));
+    reply->set_valid(t.valid);
+    reply->set_first_invalid_index(t.first_invalid);
+    reply->set_first_invalid_verdict(VerdictToProto(t.verdict));
+    const float least = t.min_clearance_m;
     reply->set_min_clearance_m(least);
     reply->set_map_version(b.map_version);
     return Status::Ok();
@@ -774,12 +704,10 @@ void PlanningServiceImpl::RememberPlan(const std::string& robot_id, const planni
   plan.set_min_clearance_m(reply.min_clearance_m());
   *plan.mutable_trajectory() = reply.trajectory();
   // Waypoints are bounded by service.max_waypoints, spheres by the robot's load limits.
-  planning::Kinematics kinematics(checker.shared_model());
-  std::string* out = plan.mutable_spheres_xyzr_f32();
-  for (const std::vector<double>& q : waypoints) {
-    kinematics.Update(q.data());
-    for (const Eigen::Vector4f& sphere : kinematics.spheres()) AppendFloats(sphere.data(), 4, out);
-  }
+  std::vector<double> packed;
+  for (const std::vector<double>& q : waypoints) packed.insert(packed.end(), q.begin(), q.end());
+  const std::vector<float> spheres = planning::SpheresAtStates(checker.shared_model(), packed.data(), waypoints.size());
+  AppendFloats(spheres.data(), spheres.size(), plan.mutable_spheres_xyzr_f32());
   plan.set_sphere_count(static_cast<uint32_t>(checker.model().spheres().size()));
   std::lock_guard<std::mutex> lock(last_plan_mutex_);
   plan.set_sequence(last_plan_.sequence() + 1);
@@ -827,13 +755,7 @@ grpc::Status PlanningServiceImpl::Optimize(grpc::ServerContext* context, const v
     planning::OptimizeResult r = planning::Optimize(b.checker, b.field, seed, optimizer, deadline);
     CLEARANCE_RETURN_IF_ERROR(r.status);
     bool valid = r.valid;
-    if (valid && b.certified) {
-      auto scratch = b.checker->NewScratch();
-      scratch->deadline = &deadline;
-      for (size_t i = 1; i < r.waypoints.size() && valid; ++i) {
-        valid = b.checker->CheckMotionCertified(r.waypoints[i - 1].data(), r.waypoints[i].data(), scratch.get()).valid;
-      }
-    }
+    if (valid && b.certified) valid = planning::MotionsCertified(*b.checker, r.waypoints, deadline);
     TrajectoryToProto(model, r.waypoints, planning::TimeParameterize(model, r.waypoints, 1.0),
                       reply->mutable_trajectory());
     reply->set_valid(valid);

@@ -1,6 +1,8 @@
 #include "clearance/mapping/grid_sample.h"
 
 #include <algorithm>
+#include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <vector>
 
@@ -55,6 +57,66 @@ Status SampleGrid(const DistanceField& field, const VoxelGrid& grid, int64_t z_b
     }
   }
   return Status::Ok();
+}
+
+Expected<SliceGrid> SliceInBounds(const Vec3f& lo_m, const Vec3f& hi_m, float z_m, float resolution_m,
+                                  int64_t max_cells, const std::string& limit_name) {
+  if (!(resolution_m > 0.0f)) return InvalidArgument("the slice's resolution must be > 0");
+  const float res = resolution_m;
+  const double wd = std::max(1.0, std::floor((static_cast<double>(hi_m.x()) - lo_m.x()) / res));
+  const double hd = std::max(1.0, std::floor((static_cast<double>(hi_m.y()) - lo_m.y()) / res));
+  if (wd * hd > static_cast<double>(max_cells)) {
+    char size[64];
+    std::snprintf(size, sizeof size, "%gx%g", wd, hd);
+    return ResourceExhausted("slice of " + std::string(size) + " samples is more than " + limit_name + " = " +
+                             std::to_string(max_cells));
+  }
+  SliceGrid slice;
+  slice.width = static_cast<int64_t>(wd);
+  slice.height = static_cast<int64_t>(hd);
+  slice.resolution_m = res;
+  slice.origin_m = Vec3f(lo_m.x() + 0.5f * res, lo_m.y() + 0.5f * res, z_m);
+  return slice;
+}
+
+Status SampleSlice(const DistanceField& field, const SliceGrid& slice, Interpolation interpolation,
+                   const Deadline& deadline, char* distances_f32, char* observed) {
+  constexpr int64_t kBatch = 65536;
+  std::vector<Vec3f> points;
+  std::vector<DistanceSample> samples;
+  points.reserve(kBatch);
+  const float res = slice.resolution_m;
+  const int64_t end = slice.width * slice.height;
+  for (int64_t c0 = 0; c0 < end; c0 += kBatch) {
+    CLEARANCE_RETURN_IF_ERROR(deadline.Check("sampling the slice"));
+    const int64_t c1 = std::min(end, c0 + kBatch);
+    points.clear();
+    for (int64_t c = c0; c < c1; ++c) {
+      const int64_t x = c % slice.width, y = c / slice.width;
+      points.emplace_back(slice.origin_m.x() + x * res, slice.origin_m.y() + y * res, slice.origin_m.z());
+    }
+    samples.resize(points.size());
+    field.SampleBatch(points, interpolation, samples);
+    for (size_t i = 0; i < samples.size(); ++i) {
+      const size_t out = static_cast<size_t>(c0) + i;
+      std::memcpy(distances_f32 + out * sizeof(float), &samples[i].distance_m, sizeof(float));
+      observed[out] = samples[i].state == Observation::kObserved ? 1 : 0;
+    }
+  }
+  return Status::Ok();
+}
+
+bool LayerBounds(const TsdfLayer& layer, Vec3f* lo_m, Vec3f* hi_m) {
+  if (layer.num_blocks() == 0) return false;
+  Eigen::Vector3i lo = Eigen::Vector3i::Constant(INT32_MAX), hi = Eigen::Vector3i::Constant(INT32_MIN);
+  layer.ForEachBlock([&](const BlockIndex& b, const TsdfBlock&) {
+    lo = lo.cwiseMin(Eigen::Vector3i(b.x, b.y, b.z));
+    hi = hi.cwiseMax(Eigen::Vector3i(b.x, b.y, b.z));
+  });
+  const float s = layer.block_size_m();
+  *lo_m = lo.cast<float>() * s;
+  *hi_m = (hi.cast<float>() + Vec3f::Ones()) * s;
+  return true;
 }
 
 }  // namespace clearance

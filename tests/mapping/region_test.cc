@@ -141,5 +141,50 @@ TEST(GridSample, CellsAreTheFieldAtTheVoxelCentresInTheBox) {
   EXPECT_EQ(stopped.code(), StatusCode::kDeadlineExceeded) << stopped.ToString();
 }
 
+// A slice is the field at its cell centres at one height, x fastest; its extent by default is the
+// box of the layer's blocks.
+TEST(GridSample, SlicesAreTheFieldAtTheirCellCentres) {
+  auto layer = std::make_shared<EsdfLayer>(kVoxel);
+  for (int by = -1; by < 1; ++by)
+    for (int bx = -1; bx < 2; ++bx) {
+      EsdfBlock* b = layer->AllocateBlock({bx, by, 0});
+      for (int i = 0; i < kVoxelsPerBlock; ++i) {
+        const GlobalVoxelIndex g = GlobalVoxelFromBlockAndVoxel({bx, by, 0}, VoxelFromLinear(i));
+        b->voxels[i].distance_m = 0.001f * static_cast<float>(g.x + 40 * g.y + 1600 * g.z);
+        b->voxels[i].flags = esdf_flags::kObserved;
+      }
+    }
+  const EsdfField field(layer, 2.0f);
+  TsdfLayer tsdf(kVoxel);
+  Vec3f lo, hi;
+  EXPECT_FALSE(LayerBounds(tsdf, &lo, &hi));
+  for (const BlockIndex& b : layer->BlockIndices()) tsdf.AllocateBlock(b);
+  ASSERT_TRUE(LayerBounds(tsdf, &lo, &hi));
+  EXPECT_TRUE(lo.isApprox(Vec3f(-0.8f, -0.8f, 0.0f)));
+  EXPECT_TRUE(hi.isApprox(Vec3f(1.6f, 0.8f, 0.8f)));
+  Expected<SliceGrid> slice = SliceInBounds(lo, hi, 0.25f, 0.2f, 1000, "the limit");
+  ASSERT_TRUE(slice.has_value()) << slice.error().ToString();
+  EXPECT_EQ(slice->width, 12);
+  EXPECT_EQ(slice->height, 8);
+  const size_t n = static_cast<size_t>(slice->width * slice->height);
+  std::vector<char> d(4 * n), o(n);
+  ASSERT_TRUE(SampleSlice(field, *slice, Interpolation::kNearest, Deadline::Never(), d.data(), o.data()).ok());
+  for (int64_t y = 0; y < slice->height; ++y)
+    for (int64_t x = 0; x < slice->width; ++x) {
+      const size_t c = static_cast<size_t>(x + slice->width * y);
+      const Vec3f p(-0.7f + 0.2f * x, -0.7f + 0.2f * y, 0.25f);
+      float got;
+      std::memcpy(&got, d.data() + 4 * c, 4);
+      EXPECT_EQ(got, field.Sample(p, Interpolation::kNearest).distance_m) << "cell " << c;
+      EXPECT_EQ(o[c], 1) << "cell " << c;
+    }
+  Expected<SliceGrid> wide =
+      SliceInBounds(Vec3f::Constant(-1e4f), Vec3f::Constant(1e4f), 0.0f, 1e-4f, 1000, "the limit");
+  ASSERT_FALSE(wide.has_value());
+  EXPECT_EQ(wide.error().code(), StatusCode::kResourceExhausted);
+  EXPECT_EQ(SampleSlice(field, *slice, Interpolation::kNearest, Deadline::In(0.0), d.data(), o.data()).code(),
+            StatusCode::kDeadlineExceeded);
+}
+
 }  // namespace
 }  // namespace clearance

@@ -9,6 +9,8 @@
 #include <random>
 
 #include "clearance/mapping/compact_esdf_field.h"
+#include "clearance/planning/batch_checks.h"
+#include "clearance/planning/planner.h"
 #include "clearance/mapping/esdf_field.h"
 #include "clearance/mapping/esdf_integrator.h"
 #include "clearance/mapping/known_obstacles.h"
@@ -100,6 +102,78 @@ TEST_P(CheckerContract, DiscreteMotionsThroughTheWallAreRefused) {
   // The sphere first touches the wall at x = 0.75: the last valid state is just before.
   EXPECT_NEAR(0.3 + 1.1 * blocked.last_valid_fraction, 0.75, 0.02 + std::sqrt(3.0) * kVoxel);
   EXPECT_TRUE(checker->CheckMotionDiscrete(a, beside, scratch.get()).valid);
+}
+
+// The batches the planning service answers with: a trajectory's first invalid waypoint and why,
+// motions each as the single check (a motion from an invalid start is invalid), the deadline.
+TEST_P(CheckerContract, TrajectoriesAndMotionBatchesAreTheSingleChecks) {
+  auto drone = RobotModel::FreeSphere(0.15, Eigen::Vector3d(-1.5, -1.5, -1.5), Eigen::Vector3d(1.5, 1.5, 1.5));
+  auto checker = *RobotChecker::Create(drone, nullptr, Environment(), CheckerConfig{});
+  auto scratch = checker->NewScratch();
+  const std::vector<double> a = {0.3, 0, 0}, beside = {0.3, 0.6, 0.3}, through = {1.4, 0, 0}, inside = {1.0, 0, 0};
+  auto pack = [](std::initializer_list<std::vector<double>> states) {
+    std::vector<double> q;
+    for (const auto& s : states) q.insert(q.end(), s.begin(), s.end());
+    return q;
+  };
+  // The octree has no clearance: it certifies no motion and measures none.
+  const bool clearance = Environment()->capabilities().clearance;
+  for (bool certified : {false, true}) {
+    if (certified && !clearance) continue;
+    SCOPED_TRACE(certified ? "certified" : "discrete");
+    const std::vector<double> ok = pack({a, beside});
+    Expected<TrajectoryReport> good = CheckTrajectory(*checker, ok.data(), 2, certified, Deadline::Never(), "t");
+    ASSERT_TRUE(good.has_value()) << good.error().ToString();
+    EXPECT_TRUE(good->valid);
+    EXPECT_EQ(good->first_invalid, -1);
+    EXPECT_EQ(good->verdict, Verdict::kValid);
+    EXPECT_EQ(good->min_clearance_m, MinClearanceAlongPath(*checker, {a, beside}, checker->config().motion_resolution));
+    if (clearance) EXPECT_GT(good->min_clearance_m, 0.0f);
+    const std::vector<double> bad = pack({a, beside, through});
+    Expected<TrajectoryReport> crossing = CheckTrajectory(*checker, bad.data(), 3, certified, Deadline::Never(), "t");
+    ASSERT_TRUE(crossing.has_value());
+    EXPECT_FALSE(crossing->valid);
+    EXPECT_EQ(crossing->first_invalid, 2);
+    EXPECT_EQ(crossing->verdict, Verdict::kEnvironment);
+    if (clearance) EXPECT_LT(crossing->min_clearance_m, 0.0f);
+    const std::vector<double> starts_inside = pack({inside, a});
+    Expected<TrajectoryReport> from_inside =
+        CheckTrajectory(*checker, starts_inside.data(), 2, certified, Deadline::Never(), "t");
+    ASSERT_TRUE(from_inside.has_value());
+    EXPECT_EQ(from_inside->first_invalid, 0);
+    EXPECT_EQ(from_inside->verdict, Verdict::kEnvironment);
+    Expected<TrajectoryReport> late = CheckTrajectory(*checker, bad.data(), 3, certified, Deadline::In(0.0), "late");
+    ASSERT_FALSE(late.has_value());
+    EXPECT_EQ(late.error().code(), StatusCode::kDeadlineExceeded);
+
+    const std::vector<double> from = pack({a, a, inside, a}), to = pack({through, beside, beside, beside});
+    Expected<std::vector<MotionReport>> batch =
+        CheckMotionBatch(*checker, from.data(), to.data(), 4, certified, 2, Deadline::Never(), "m");
+    ASSERT_TRUE(batch.has_value()) << batch.error().ToString();
+    ASSERT_EQ(batch->size(), 4u);
+    for (size_t i : {size_t{0}, size_t{1}, size_t{3}}) {
+      const MotionReport single = certified ? checker->CheckMotionCertified(&from[3 * i], &to[3 * i], scratch.get())
+                                            : checker->CheckMotionDiscrete(&from[3 * i], &to[3 * i], scratch.get());
+      EXPECT_EQ((*batch)[i].valid, single.valid) << i;
+      EXPECT_EQ((*batch)[i].last_valid_fraction, single.last_valid_fraction) << i;
+      EXPECT_EQ((*batch)[i].states_checked, single.states_checked + 1) << i;  // and its start
+    }
+    EXPECT_FALSE((*batch)[0].valid);
+    EXPECT_TRUE((*batch)[1].valid);
+    EXPECT_FALSE((*batch)[2].valid);  // its start is in the wall
+    EXPECT_EQ((*batch)[2].states_checked, 1u);
+    EXPECT_FALSE(CheckMotionBatch(*checker, from.data(), to.data(), 4, certified, 2, Deadline::In(0.0), "m"));
+    if (certified) EXPECT_TRUE(MotionsCertified(*checker, {a, beside}, Deadline::Never()));
+  }
+  EXPECT_FALSE(MotionsCertified(*checker, {a, beside, through}, Deadline::Never()));
+  // The spheres at states: the free sphere's centre is its state.
+  const std::vector<double> q = pack({a, beside});
+  const std::vector<float> spheres = SpheresAtStates(drone, q.data(), 2);
+  ASSERT_EQ(spheres.size(), 8u);
+  EXPECT_FLOAT_EQ(spheres[4], 0.3f);
+  EXPECT_FLOAT_EQ(spheres[5], 0.6f);
+  EXPECT_FLOAT_EQ(spheres[6], 0.3f);
+  EXPECT_FLOAT_EQ(spheres[7], 0.15f);
 }
 
 // A three-joint arm reaching the wall (defined below).

@@ -35,4 +35,28 @@ Expected<VoxelGrid> GridInBox(const Region& box, float voxel_size_m, int64_t max
 Status SampleGrid(const DistanceField& field, const VoxelGrid& grid, int64_t z_begin, int64_t z_end,
                   const Deadline& deadline, char* distances_f32, char* observed);
 
+/// A horizontal slice: width × height samples at one height, cell (x, y) centred at
+/// origin_m + (x, y, 0) × resolution_m.
+struct SliceGrid {
+  Vec3f origin_m{Vec3f::Zero()};
+  float resolution_m{0.0f};
+  int64_t width{0}, height{0};
+};
+
+/// The slice of the x-y box [lo_m, hi_m] at height z_m in cells of resolution_m (> 0): at least
+/// one cell per axis, the first centred half a cell inside lo_m. RESOURCE_EXHAUSTED, naming
+/// `limit_name`, beyond max_cells (counted in double: a fine resolution over a wide box cannot
+/// wrap an integer).
+Expected<SliceGrid> SliceInBounds(const Vec3f& lo_m, const Vec3f& hi_m, float z_m, float resolution_m,
+                                  int64_t max_cells, const std::string& limit_name);
+
+/// The field over the slice with `interpolation`, x fastest: float32 distances (4 bytes per cell,
+/// unaligned allowed) and observed flags (1 or 0). Looks at `deadline` every 65,536 cells.
+Status SampleSlice(const DistanceField& field, const SliceGrid& slice, Interpolation interpolation,
+                   const Deadline& deadline, char* distances_f32, char* observed);
+
+/// The box of a TSDF layer's blocks: the lower corner of its lowest block to the upper corner of
+/// its highest. False (and nothing written) when it has none.
+bool LayerBounds(const TsdfLayer& layer, Vec3f* lo_m, Vec3f* hi_m);
+
 }  // namespace clearance
