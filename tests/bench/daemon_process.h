@@ -21,6 +21,11 @@ extern char** environ;
 
 namespace clearance::bench {
 
+/// The clearanced beside the running program (the benchmarks' default --daemon).
+inline std::string DaemonBesideThisProgram() {
+  return (std::filesystem::read_symlink("/proc/self/exe").parent_path() / "clearanced").string();
+}
+
 class DaemonProcess {
  public:
   ~DaemonProcess() { Stop(); }

@@ -135,10 +135,7 @@ int RunDeadlines(int argc, char** argv) {
   if (!(*deadline_ms > 0) || !(*budget_s > 0) || *repeat < 1)
     return fail(InvalidArgument("--deadline-ms and --budget-s must be > 0, --repeat >= 1"));
   const std::string dataset_spec = args.Get("dataset", "synthetic:room");
-  std::string daemon_path = args.Get("daemon", "");
-  if (daemon_path.empty()) {
-    daemon_path = (std::filesystem::read_symlink("/proc/self/exe").parent_path() / "clearanced").string();
-  }
+  const std::string daemon_path = args.Get("daemon", DaemonBesideThisProgram());
 
   auto dataset = io::OpenDataset(dataset_spec, io::DatasetOptions{});
   if (!dataset) return fail(dataset.error());

@@ -105,10 +105,7 @@ int RunService(int argc, char** argv) {
   }
   const std::string dataset_spec = args.Get("dataset", "synthetic:room");
   const std::string esdf = args.Get("esdf", "incremental");
-  std::string daemon_path = args.Get("daemon", "");
-  if (daemon_path.empty()) {
-    daemon_path = (std::filesystem::read_symlink("/proc/self/exe").parent_path() / "clearanced").string();
-  }
+  const std::string daemon_path = args.Get("daemon", DaemonBesideThisProgram());
 
   // Scans are loaded (or rendered) and serialised before the clock starts.
   io::DatasetOptions options;

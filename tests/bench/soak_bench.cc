@@ -99,10 +99,7 @@ int RunSoak(int argc, char** argv) {
   }
   if (!(*minutes > 0.0) || *clients < 1) return fail(InvalidArgument("--minutes must be > 0 and --clients >= 1"));
   const std::string dataset_spec = args.Get("dataset", "synthetic:room");
-  std::string daemon_path = args.Get("daemon", "");
-  if (daemon_path.empty()) {
-    daemon_path = (std::filesystem::read_symlink("/proc/self/exe").parent_path() / "clearanced").string();
-  }
+  const std::string daemon_path = args.Get("daemon", DaemonBesideThisProgram());
 
   auto dataset = io::OpenDataset(dataset_spec, io::DatasetOptions{});
   if (!dataset) return fail(dataset.error());
