@@ -47,8 +47,8 @@ double MotionBatchSamples(const RobotChecker& checker, const double* from, const
   return total;
 }
 
-Expected<std::vector<MotionReport>> CheckMotionBatch(const RobotChecker& checker, const double* from,
-                                                     const double* to, size_t count, bool certified, int threads,
+Expected<std::vector<MotionReport>> CheckMotionBatch(const RobotChecker& checker, const double* from, const double* to,
+                                                     size_t count, bool certified, int threads,
                                                      const Deadline& deadline, const std::string& what) {
   const size_t n = static_cast<size_t>(checker.model().num_joints());
   std::vector<MotionReport> reports(count);
@@ -65,8 +65,8 @@ Expected<std::vector<MotionReport>> CheckMotionBatch(const RobotChecker& checker
         reports[i] = MotionReport{false, 0.0, 1};
         continue;
       }
-      reports[i] =
-          certified ? checker.CheckMotionCertified(a, b, scratch.get()) : checker.CheckMotionDiscrete(a, b, scratch.get());
+      reports[i] = certified ? checker.CheckMotionCertified(a, b, scratch.get())
+                             : checker.CheckMotionDiscrete(a, b, scratch.get());
       reports[i].states_checked += 1;
     }
     if (scratch->expired) expired = true;
@@ -92,8 +92,8 @@ Expected<TrajectoryReport> CheckTrajectory(const RobotChecker& checker, const do
   for (size_t i = 1; i < count && report.valid; ++i) {
     const double* a = q + (i - 1) * n;
     const double* b = q + i * n;
-    const MotionReport m =
-        certified ? checker.CheckMotionCertified(a, b, scratch.get()) : checker.CheckMotionDiscrete(a, b, scratch.get());
+    const MotionReport m = certified ? checker.CheckMotionCertified(a, b, scratch.get())
+                                     : checker.CheckMotionDiscrete(a, b, scratch.get());
     if (m.valid) continue;
     report.valid = false;
     report.first_invalid = static_cast<int>(i);
@@ -103,8 +103,9 @@ Expected<TrajectoryReport> CheckTrajectory(const RobotChecker& checker, const do
   if (scratch->expired || deadline.Expired()) return deadline.Check(what);
   std::vector<std::vector<double>> waypoints(count);
   for (size_t i = 0; i < count; ++i) waypoints[i].assign(q + i * n, q + (i + 1) * n);
-  CLEARANCE_ASSIGN_OR_RETURN(report.min_clearance_m,
-                             MinClearanceAlongPath(checker, waypoints, checker.config().motion_resolution, deadline, what));
+  CLEARANCE_ASSIGN_OR_RETURN(
+      report.min_clearance_m,
+      MinClearanceAlongPath(checker, waypoints, checker.config().motion_resolution, deadline, what));
   return report;
 }
 

@@ -45,14 +45,14 @@ double MotionBatchSamples(const RobotChecker& checker, const double* from, const
 /// Motions from[i] → to[i] (packed), certified or discrete, over `threads`. A motion is valid only
 /// when its start state is too (states_checked counts that check). The deadline's status, naming
 /// `what`, once it passes.
-Expected<std::vector<MotionReport>> CheckMotionBatch(const RobotChecker& checker, const double* from,
-                                                     const double* to, size_t count, bool certified, int threads,
+Expected<std::vector<MotionReport>> CheckMotionBatch(const RobotChecker& checker, const double* from, const double* to,
+                                                     size_t count, bool certified, int threads,
                                                      const Deadline& deadline, const std::string& what);
 
 /// A trajectory's check.
 struct TrajectoryReport {
   bool valid{true};
-  int first_invalid{-1};            // the start (0), or the end of the first motion that fails
+  int first_invalid{-1};             // the start (0), or the end of the first motion that fails
   Verdict verdict{Verdict::kValid};  // why: the first invalid state sampled on that motion; a
                                      // certified check that refuses a motion whose samples all
                                      // pass is kEnvironment (too little clearance to certify)
