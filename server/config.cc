@@ -181,13 +181,13 @@ void VisitFields(Config& c, V&& v) {
 
 }  // namespace
 
-std::string DefaultMapDirectory() {
-  const char* state = std::getenv("XDG_STATE_HOME");
-  if (state != nullptr && state[0] == '/') return std::string(state) + "/clearance/maps";
-  const char* home = std::getenv("HOME");
+std::string DefaultMapDirectory(const char* xdg_state_home, const char* home) {
+  if (xdg_state_home != nullptr && xdg_state_home[0] == '/') return std::string(xdg_state_home) + "/clearance/maps";
   if (home != nullptr && home[0] != '\0') return std::string(home) + "/.local/state/clearance/maps";
   return "";
 }
+
+std::string DefaultMapDirectory() { return DefaultMapDirectory(std::getenv("XDG_STATE_HOME"), std::getenv("HOME")); }
 
 Status ServiceConfig::Validate() const {
   if (listen_address.empty()) return InvalidArgument("service.listen_address is empty");

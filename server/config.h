@@ -11,8 +11,10 @@ namespace clearance::server {
 
 /// Where maps go unless the configuration says otherwise: $XDG_STATE_HOME/clearance/maps, else
 /// $HOME/.local/state/clearance/maps (never the directory the daemon happens to start in); empty
-/// when neither variable is set.
+/// when neither variable is set. A relative XDG_STATE_HOME is ignored, as the XDG specification
+/// says. The two-argument form takes the variables' values (nullptr: unset).
 std::string DefaultMapDirectory();
+std::string DefaultMapDirectory(const char* xdg_state_home, const char* home);
 
 /// The daemon's service parameters (the map's are MapCoreConfig).
 struct ServiceConfig {

@@ -2,8 +2,6 @@
 
 #include <gtest/gtest.h>
 
-#include <cstdlib>
-
 #include <fstream>
 
 #include "support/test_support.h"
@@ -134,23 +132,18 @@ TEST(DaemonConfig, FileErrorsNameTheFieldAndLine) {
 
 // The maps go to the user's state directory by default, never where the daemon happens to start.
 TEST(DaemonConfig, MapsGoToTheUsersStateDirectoryByDefault) {
-  const char* state = std::getenv("XDG_STATE_HOME");
-  const char* home = std::getenv("HOME");
-  const std::string saved_state = state != nullptr ? state : "", saved_home = home != nullptr ? home : "";
-  setenv("HOME", "/home/robot", 1);
-  unsetenv("XDG_STATE_HOME");
-  EXPECT_EQ(DaemonConfig{}.service.map_directory, "/home/robot/.local/state/clearance/maps");
-  setenv("XDG_STATE_HOME", "/var/state", 1);
-  EXPECT_EQ(DaemonConfig{}.service.map_directory, "/var/state/clearance/maps");
-  setenv("XDG_STATE_HOME", "relative", 1);  // not absolute: ignored, as the XDG specification says
-  EXPECT_EQ(DaemonConfig{}.service.map_directory, "/home/robot/.local/state/clearance/maps");
-  unsetenv("XDG_STATE_HOME");
-  unsetenv("HOME");
-  const Status s = DaemonConfig{}.Validate();
+  EXPECT_EQ(DefaultMapDirectory(nullptr, "/home/robot"), "/home/robot/.local/state/clearance/maps");
+  EXPECT_EQ(DefaultMapDirectory("/var/state", "/home/robot"), "/var/state/clearance/maps");
+  // Not absolute: ignored, as the XDG specification says.
+  EXPECT_EQ(DefaultMapDirectory("relative", "/home/robot"), "/home/robot/.local/state/clearance/maps");
+  EXPECT_EQ(DefaultMapDirectory(nullptr, nullptr), "");
+  EXPECT_EQ(DefaultMapDirectory("", ""), "");
+  EXPECT_EQ(DaemonConfig{}.service.map_directory, DefaultMapDirectory());  // what a config starts with
+  DaemonConfig config;
+  config.service.map_directory = DefaultMapDirectory(nullptr, nullptr);  // no HOME, no XDG_STATE_HOME
+  const Status s = config.Validate();
   EXPECT_EQ(s.code(), StatusCode::kInvalidArgument);
   EXPECT_NE(s.message().find("--map-dir"), std::string::npos) << s.message();
-  if (state != nullptr) setenv("XDG_STATE_HOME", saved_state.c_str(), 1);
-  if (home != nullptr) setenv("HOME", saved_home.c_str(), 1);
 }
 
 }  // namespace
