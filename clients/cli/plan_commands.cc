@@ -383,11 +383,12 @@ std::vector<std::string> EnvironmentCauses(client::Client& client, const v1::Loa
   *request.mutable_states_f64() = client::PackDoubles(q);
   v1::GetRobotSpheresReply spheres;
   client::SphereResult result;
-  const v1::UnknownPolicy unknown =
-      opts.count("--unknown") && opts["--unknown"] == "free" ? v1::UNKNOWN_POLICY_FREE : v1::UNKNOWN_POLICY_OCCUPIED;
-  if (!client.GetRobotSpheres(request, &spheres).ok()) return why;
+  v1::CheckOptions options;  // the check's own reading of --unknown (it already accepted the flags)
+  if (Options(opts, "esdf", &options) != 0 || !client.GetRobotSpheres(request, &spheres).ok()) return why;
   const std::vector<float> xyzr = client::UnpackFloats(spheres.spheres_xyzr_f32());
-  if (!client.CheckSpheres(xyzr, checked.margin_m(), &result, unknown, checked.map_version()).ok()) return why;
+  if (!client.CheckSpheres(xyzr, checked.margin_m(), &result, options.unknown_policy(), checked.map_version()).ok()) {
+    return why;
+  }
   const size_t per_state = spheres.sphere_count();
   for (size_t k = 0; k < refused.size(); ++k) {
     for (size_t j = 0; j < per_state; ++j) {

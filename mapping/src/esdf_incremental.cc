@@ -129,13 +129,11 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
     // Half the field or more forgotten at once (a region cleared to unknown, a big decay): the
     // wavefronts would refresh and lower every forgotten voxel before its block goes, while a
     // rebuild costs what is left. The answer is the same (the rebuild is exact).
-    size_t forgotten = 0;
-    for (const BlockIndex& b : removed) forgotten += tsdf.GetBlock(b) == nullptr && esdf->GetBlock(b) != nullptr;
-    if (forgotten > 0 && 2 * forgotten >= esdf->num_blocks()) {
-      BlockSet gone;
-      for (const BlockIndex& b : removed) {
-        if (tsdf.GetBlock(b) == nullptr && esdf->GetBlock(b) != nullptr) gone.insert(b);
-      }
+    BlockSet gone;
+    for (const BlockIndex& b : removed) {
+      if (tsdf.GetBlock(b) == nullptr && esdf->GetBlock(b) != nullptr) gone.insert(b);
+    }
+    if (!gone.empty() && 2 * gone.size() >= esdf->num_blocks()) {
       CLEARANCE_ASSIGN_OR_RETURN(EsdfUpdateReport report, Rebuild(tsdf, esdf));
       report.removed_blocks = std::move(gone);
       report.update_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();

@@ -8,6 +8,36 @@
 
 namespace clearance {
 
+namespace {
+
+// Samples `count` cells whose centres point_of(c) gives, in batches of 65,536 (the deadline is
+// looked at before each, naming `what`): distance as float32 into distances_f32 and 1 (observed)
+// or 0 into observed, cell c at offset c.
+template <typename PointOf>
+Status SampleCells(const DistanceField& field, Interpolation interpolation, int64_t count, PointOf point_of,
+                   const Deadline& deadline, const char* what, char* distances_f32, char* observed) {
+  constexpr int64_t kBatch = 65536;
+  std::vector<Vec3f> points;
+  std::vector<DistanceSample> samples;
+  points.reserve(static_cast<size_t>(std::min(count, kBatch)));
+  for (int64_t c0 = 0; c0 < count; c0 += kBatch) {
+    CLEARANCE_RETURN_IF_ERROR(deadline.Check(what));
+    const int64_t c1 = std::min(count, c0 + kBatch);
+    points.clear();
+    for (int64_t c = c0; c < c1; ++c) points.push_back(point_of(c));
+    samples.resize(points.size());
+    field.SampleBatch(points, interpolation, samples);
+    for (size_t i = 0; i < samples.size(); ++i) {
+      const size_t out = static_cast<size_t>(c0) + i;
+      std::memcpy(distances_f32 + out * sizeof(float), &samples[i].distance_m, sizeof(float));
+      observed[out] = samples[i].state == Observation::kObserved ? 1 : 0;
+    }
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
 Expected<VoxelGrid> GridInBox(const Region& box, float voxel_size_m, int64_t max_cells, const std::string& limit_name) {
   const float v = voxel_size_m;
   // The voxels whose centres lie in [min, max]: from the first centre at or above min.
@@ -33,30 +63,16 @@ Expected<VoxelGrid> GridInBox(const Region& box, float voxel_size_m, int64_t max
 
 Status SampleGrid(const DistanceField& field, const VoxelGrid& grid, int64_t z_begin, int64_t z_end,
                   const Deadline& deadline, char* distances_f32, char* observed) {
-  constexpr int64_t kBatch = 65536;
-  std::vector<Vec3f> points;
-  std::vector<DistanceSample> samples;
-  points.reserve(kBatch);
-  const int64_t begin = z_begin * grid.nx * grid.ny, end = z_end * grid.nx * grid.ny;
-  for (int64_t c0 = begin; c0 < end; c0 += kBatch) {
-    CLEARANCE_RETURN_IF_ERROR(deadline.Check("sampling the grid"));
-    const int64_t c1 = std::min(end, c0 + kBatch);
-    points.clear();
-    for (int64_t c = c0; c < c1; ++c) {
-      const int64_t x = c % grid.nx, y = (c / grid.nx) % grid.ny, z = c / (grid.nx * grid.ny);
-      points.push_back(VoxelCenter({grid.first.x + static_cast<int32_t>(x), grid.first.y + static_cast<int32_t>(y),
-                                    grid.first.z + static_cast<int32_t>(z)},
-                                   grid.voxel_size_m));
-    }
-    samples.resize(points.size());
-    field.SampleBatch(points, Interpolation::kNearest, samples);
-    for (size_t i = 0; i < samples.size(); ++i) {
-      const size_t out = static_cast<size_t>(c0 - begin) + i;
-      std::memcpy(distances_f32 + out * sizeof(float), &samples[i].distance_m, sizeof(float));
-      observed[out] = samples[i].state == Observation::kObserved ? 1 : 0;
-    }
-  }
-  return Status::Ok();
+  const int64_t plane = grid.nx * grid.ny, begin = z_begin * plane;
+  return SampleCells(
+      field, Interpolation::kNearest, (z_end - z_begin) * plane,
+      [&](int64_t c) {
+        const int64_t g = begin + c, x = g % grid.nx, y = (g / grid.nx) % grid.ny, z = g / plane;
+        return VoxelCenter({grid.first.x + static_cast<int32_t>(x), grid.first.y + static_cast<int32_t>(y),
+                            grid.first.z + static_cast<int32_t>(z)},
+                           grid.voxel_size_m);
+      },
+      deadline, "sampling the grid", distances_f32, observed);
 }
 
 Expected<SliceGrid> SliceInBounds(const Vec3f& lo_m, const Vec3f& hi_m, float z_m, float resolution_m,
@@ -81,29 +97,14 @@ Expected<SliceGrid> SliceInBounds(const Vec3f& lo_m, const Vec3f& hi_m, float z_
 
 Status SampleSlice(const DistanceField& field, const SliceGrid& slice, Interpolation interpolation,
                    const Deadline& deadline, char* distances_f32, char* observed) {
-  constexpr int64_t kBatch = 65536;
-  std::vector<Vec3f> points;
-  std::vector<DistanceSample> samples;
-  points.reserve(kBatch);
   const float res = slice.resolution_m;
-  const int64_t end = slice.width * slice.height;
-  for (int64_t c0 = 0; c0 < end; c0 += kBatch) {
-    CLEARANCE_RETURN_IF_ERROR(deadline.Check("sampling the slice"));
-    const int64_t c1 = std::min(end, c0 + kBatch);
-    points.clear();
-    for (int64_t c = c0; c < c1; ++c) {
-      const int64_t x = c % slice.width, y = c / slice.width;
-      points.emplace_back(slice.origin_m.x() + x * res, slice.origin_m.y() + y * res, slice.origin_m.z());
-    }
-    samples.resize(points.size());
-    field.SampleBatch(points, interpolation, samples);
-    for (size_t i = 0; i < samples.size(); ++i) {
-      const size_t out = static_cast<size_t>(c0) + i;
-      std::memcpy(distances_f32 + out * sizeof(float), &samples[i].distance_m, sizeof(float));
-      observed[out] = samples[i].state == Observation::kObserved ? 1 : 0;
-    }
-  }
-  return Status::Ok();
+  return SampleCells(
+      field, interpolation, slice.width * slice.height,
+      [&](int64_t c) {
+        const int64_t x = c % slice.width, y = c / slice.width;
+        return Vec3f(slice.origin_m.x() + x * res, slice.origin_m.y() + y * res, slice.origin_m.z());
+      },
+      deadline, "sampling the slice", distances_f32, observed);
 }
 
 bool LayerBounds(const TsdfLayer& layer, Vec3f* lo_m, Vec3f* hi_m) {
