@@ -181,7 +181,11 @@ def plot_frame_time(objects, out_dir):
         return print("plot-bench: no esdf results of the default map: frame-time.png skipped")
     groups = {}
     for o in runs:
-        groups.setdefault(dataset_name(o), {})[o["voxel_size_m"]] = o
+        # The default's threads where a run with --threads 1 is committed beside it.
+        by_voxel = groups.setdefault(dataset_name(o), {})
+        seen = by_voxel.get(o["voxel_size_m"])
+        if seen is None or o.get("threads", 1) > seen.get("threads", 1):
+            by_voxel[o["voxel_size_m"]] = o
     fig, ax = plt.subplots(figsize=(8, 4.5))
     styles = iter([("o", "#1f77b4"), ("s", "#2ca02c"), ("d", "#9467bd"), ("^", "#8c564b")])
     for name, by_voxel in sorted(groups.items()):

@@ -29,6 +29,7 @@
 
 #include "clearance/mapping/surface_returns.h"
 #include "internal/esdf_updaters.h"
+#include "internal/parallel_for.h"
 
 namespace clearance::internal {
 namespace {
@@ -154,7 +155,6 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
     offer_blocks_.clear();
     edge_cache_.clear();
     return_cache_.clear();
-    thin_block_ = {INT32_MIN, INT32_MIN, INT32_MIN};
     InvalidateCache();
 
     // 1. Blocks whose TSDF block is gone: their sites are removed (raise); the blocks go last.
@@ -195,7 +195,7 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
         if (tsdf.GetBlock(b) != nullptr && esdf->GetBlock(b) != nullptr) refreshing_.insert(b);
       }
     }
-    for (const BlockIndex& b : refreshing_) RefreshBlock(b);
+    RefreshBlocks();
     // Offers that may change: returns near a TSDF change or changed themselves; TSDF bounds of
     // the shell voxels around a change.
     if (config_.return_sites && returns_ != nullptr) MarkReturns();
@@ -223,9 +223,7 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
       }
     }
     for (const BlockIndex& b : dying) candidates.erase(b);
-    for (const BlockIndex& b : candidates) {
-      if (WriteDistances(b) || dirty_.contains(b)) report.updated_blocks.insert(b);
-    }
+    WriteDistances(candidates, &report.updated_blocks);
     report.write_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t2).count();
     report.voxels_updated = report.updated_blocks.size() * kVoxelsPerBlock;
     for (const BlockIndex& b : dying) {
@@ -355,80 +353,128 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
     return true;
   }
 
-  // Re-derives site status for block b and its shell (and the observed flags inside b), reading
-  // both layers through 27-block neighbourhoods.
-  void RefreshBlock(const BlockIndex& b) {
+  // A site status that a refresh found different from the field's: the observed flag of a voxel
+  // of the refreshed block, a site gone, or a site new or with a moved crossing.
+  struct SiteChange {
+    enum Kind : uint8_t { kObserved, kNotObserved, kRemove, kSet };
+    GlobalVoxelIndex g;
+    Kind kind;
+    Crossing crossing;  // kSet
+  };
+
+  // Re-derives site status for the refreshed blocks and their shells. What each voxel should be
+  // is read from the TSDF (and the returns) alone, so the blocks are read in parallel; the
+  // changes are then made in the blocks' order, each checked against the field as it is by then
+  // (a shell voxel two refreshed blocks share is found by both).
+  void RefreshBlocks() {
+    refresh_order_.assign(refreshing_.begin(), refreshing_.end());
+    const size_t n = refresh_order_.size();
+    constexpr size_t kGrain = 8;
+    refresh_changes_.resize((n + kGrain - 1) / kGrain);
+    for (std::vector<SiteChange>& c : refresh_changes_) c.clear();
+    ParallelForDynamic(n, config_.threads, kGrain, [&](size_t begin, size_t end, int) {
+      std::vector<SiteChange>& out = refresh_changes_[begin / kGrain];
+      for (size_t k = begin; k < end; ++k) FindSiteChanges(refresh_order_[k], &out);
+    });
+    InvalidateCache();
+    for (const std::vector<SiteChange>& changes : refresh_changes_) {
+      for (const SiteChange& c : changes) ApplySiteChange(c);
+    }
+  }
+
+  // What block b and its shell (less the voxels of other refreshed blocks) should be, where that
+  // differs from the field now, reading both layers through 27-block neighbourhoods. Reads only.
+  void FindSiteChanges(const BlockIndex& b, std::vector<SiteChange>* out) const {
     const Neighbourhood<const TsdfBlock> tsdf(b, [&](const BlockIndex& i) { return tsdf_->GetBlock(i); });
     const Neighbourhood<const EsdfBlock> esdf(b, [&](const BlockIndex& i) { return esdf_->GetBlock(i); });
-    InvalidateCache();
     const float min_weight = config_.min_weight;
     const SiteRule rule = config_.site_rule();
     const bool thin = config_.return_sites && returns_ != nullptr;  // voxels with returns may be sites
     if (Quiet(b, tsdf, esdf, thin)) return;
     const GlobalVoxelIndex base = GlobalVoxelFromBlockAndVoxel(b, {0, 0, 0});
-    bool skip[27];  // neighbour blocks refreshed themselves
+    bool skip[27];     // neighbour blocks refreshed themselves
+    bool returns[27];  // neighbour blocks holding returns (thin sites need them in their voxel)
     for (int n = 0; n < 27; ++n) {
-      skip[n] = n != 13 && refreshing_.contains({b.x + n % 3 - 1, b.y + (n / 3) % 3 - 1, b.z + n / 9 - 1});
+      const BlockIndex i{b.x + n % 3 - 1, b.y + (n / 3) % 3 - 1, b.z + n / 9 - 1};
+      skip[n] = n != 13 && refreshing_.contains(i);
+      returns[n] = thin && returns_->HasBlock(i);
     }
     const auto side = [](int c) { return c < 0 ? 0 : c < kVoxelsPerSide ? 1 : 2; };
     for (int z = -1; z <= kVoxelsPerSide; ++z) {
       for (int y = -1; y <= kVoxelsPerSide; ++y) {
         for (int x = -1; x <= kVoxelsPerSide; ++x) {
-          if (skip[side(x) + 3 * side(y) + 9 * side(z)]) continue;
+          const int n = side(x) + 3 * side(y) + 9 * side(z);
+          if (skip[n]) continue;
           const EsdfVoxel* e = esdf.At(x, y, z);
           if (e == nullptr) continue;
           const GlobalVoxelIndex g{base.x + x, base.y + y, base.z + z};
           const TsdfVoxel* t = tsdf.At(x, y, z);
           const bool observed = t != nullptr && t->weight >= min_weight;
-          const bool in_block =
-              x >= 0 && y >= 0 && z >= 0 && x < kVoxelsPerSide && y < kVoxelsPerSide && z < kVoxelsPerSide;
+          const bool in_block = n == 13;
           if (in_block && observed != e->observed()) {
-            WriteVoxel(g)->flags ^= esdf_flags::kObserved;
+            out->push_back({g, observed ? SiteChange::kObserved : SiteChange::kNotObserved, {}});
           }
+          const auto neighbour = [&](int dx, int dy, int dz) { return tsdf.At(x + dx, y + dy, z + dz); };
           Crossing c;
-          bool now = observed && NearestCrossing(
-                                     t, min_weight, voxel_, rule,
-                                     [&](int dx, int dy, int dz) { return tsdf.At(x + dx, y + dy, z + dz); }, &c);
+          bool now = observed && NearestCrossing(t, min_weight, voxel_, rule, neighbour, &c);
           // A thin site needs returns in its voxel: the block's are looked up first (most blocks
           // hold none), the neighbourhood's TSDF only then.
-          if (!now && thin && BlockHasReturns(g) &&
-              LostSurface(t, min_weight, [&](int dx, int dy, int dz) { return tsdf.At(x + dx, y + dy, z + dz); })) {
-            now = ThinSite(g, &c);
-          }
+          if (!now && returns[n] && LostSurface(t, min_weight, neighbour)) now = ThinSite(g, &c);
           if (!now) {
-            if (ReadVoxel(g)->is_site()) RemoveSite(g);
+            if (e->is_site()) out->push_back({g, SiteChange::kRemove, {}});
             continue;
           }
-          e = ReadVoxel(g);  // the current copy, should a write above have copied the block
-          EsdfVoxel updated = *e;
-          updated.flags |= esdf_flags::kSite | esdf_flags::kHasSite;
-          for (int a = 0; a < 3; ++a) updated.set_crossing_vox(a, c.offset_vox[a]);
-          const bool moved = updated.site_offset[0] != e->site_offset[0] ||
-                             updated.site_offset[1] != e->site_offset[1] || updated.site_offset[2] != e->site_offset[2];
-          if (config_.edge_sites && (!e->is_site() || moved) && (EdgePoint(*e) || EdgePoint(updated))) MarkReach(g, g);
-          if (!e->is_site()) {
-            ++sites_;
-            *WriteVoxel(g) = updated;
-            lower_.Push(g, 0);
-          } else if (moved) {
-            *WriteVoxel(g) = updated;  // the crossing moved within the voxel
-          }
+          if (!e->is_site() || Moved(*e, c)) out->push_back({g, SiteChange::kSet, c});
         }
       }
     }
   }
 
+  // v as a site at crossing c.
+  static EsdfVoxel AsSite(const EsdfVoxel& v, const Crossing& c) {
+    EsdfVoxel updated = v;
+    updated.flags |= esdf_flags::kSite | esdf_flags::kHasSite;
+    for (int a = 0; a < 3; ++a) updated.set_crossing_vox(a, c.offset_vox[a]);
+    return updated;
+  }
+  static bool Moved(const EsdfVoxel& v, const Crossing& c) {
+    const EsdfVoxel updated = AsSite(v, c);
+    return updated.site_offset[0] != v.site_offset[0] || updated.site_offset[1] != v.site_offset[1] ||
+           updated.site_offset[2] != v.site_offset[2];
+  }
+
+  void ApplySiteChange(const SiteChange& c) {
+    const GlobalVoxelIndex& g = c.g;
+    switch (c.kind) {
+      case SiteChange::kObserved:
+      case SiteChange::kNotObserved: {
+        const bool observed = c.kind == SiteChange::kObserved;
+        if (ReadVoxel(g)->observed() != observed) WriteVoxel(g)->flags ^= esdf_flags::kObserved;
+        return;
+      }
+      case SiteChange::kRemove:
+        if (ReadVoxel(g)->is_site()) RemoveSite(g);
+        return;
+      case SiteChange::kSet:
+        break;
+    }
+    const EsdfVoxel* e = ReadVoxel(g);
+    const EsdfVoxel updated = AsSite(*e, c.crossing);
+    const bool moved = Moved(*e, c.crossing);
+    if (e->is_site() && !moved) return;  // the other refreshed block that shares g made it so
+    if (config_.edge_sites && (EdgePoint(*e) || EdgePoint(updated))) MarkReach(g, g);
+    if (!e->is_site()) {
+      ++sites_;
+      *WriteVoxel(g) = updated;
+      lower_.Push(g, 0);
+    } else {
+      *WriteVoxel(g) = updated;  // the crossing moved within the voxel
+    }
+  }
+
   // EsdfConfig::return_sites where the TSDF lost the surface (LostSurface): g is a site when it
   // holds returns, its point the one nearest its centre.
-  bool BlockHasReturns(const GlobalVoxelIndex& g) {
-    const BlockIndex b = BlockFromGlobalVoxel(g);
-    if (!(b == thin_block_)) {
-      thin_block_ = b;
-      thin_block_has_returns_ = returns_->HasBlock(b);
-    }
-    return thin_block_has_returns_;
-  }
-  bool ThinSite(const GlobalVoxelIndex& g, Crossing* c) {
+  bool ThinSite(const GlobalVoxelIndex& g, Crossing* c) const {
     const SurfaceReturns::Points* kept = returns_->Find(g);
     if (kept == nullptr) return false;
     const Vec3f centre = VoxelCenter(g, voxel_);
@@ -606,13 +652,75 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
     }
   }
 
+  // Per worker: the nearest sites' points around a block (WriteBlockDistances) and the blocks of
+  // far sites it read last.
+  struct WriteScratch {
+    static constexpr int kShellVoxels = (kVoxelsPerSide + 2) * (kVoxelsPerSide + 2) * (kVoxelsPerSide + 2);
+    std::array<float, kShellVoxels> x, y, z;
+    static constexpr size_t kFarBlocks = 64;
+    std::array<std::pair<BlockIndex, const EsdfBlock*>, kFarBlocks> far;
+    void Reset() { far.fill({BlockIndex{INT32_MIN, INT32_MIN, INT32_MIN}, nullptr}); }
+  };
+  // A block's new distances, where any differ from the field's.
+  struct NewDistances {
+    BlockIndex block;
+    std::array<float, kVoxelsPerBlock> value;
+  };
+
+  // Writes the distances of the candidate blocks (see WriteBlockDistances) and adds to `updated`
+  // those whose distances changed or whose voxels the wavefronts changed. The distances are
+  // computed in parallel from the field as the wavefronts left it; the blocks whose distances
+  // differ are then copied (if a snapshot shares them) and written, in one thread.
+  void WriteDistances(const BlockSet& candidate_set, BlockSet* updated) {
+    write_order_.assign(candidate_set.begin(), candidate_set.end());
+    BuildOfferCaches();
+    const size_t n = write_order_.size();
+    constexpr size_t kGrain = 8;
+    write_changes_.resize((n + kGrain - 1) / kGrain);
+    for (std::vector<NewDistances>& c : write_changes_) c.clear();
+    const int workers = std::max(1, config_.threads);
+    write_scratch_.resize(static_cast<size_t>(workers));
+    for (WriteScratch& w : write_scratch_) w.Reset();
+    ParallelForDynamic(n, workers, kGrain, [&](size_t begin, size_t end, int worker) {
+      std::vector<NewDistances>& out = write_changes_[begin / kGrain];
+      WriteScratch& scratch = write_scratch_[static_cast<size_t>(worker)];
+      for (size_t k = begin; k < end; ++k) {
+        const BlockIndex& b = write_order_[k];
+        const EsdfBlock* block = esdf_->GetBlock(b);
+        if (block == nullptr) continue;
+        out.push_back({b, {}});
+        if (!BlockDistances(b, *block, &scratch, &out.back().value)) out.pop_back();
+      }
+    });
+    for (const BlockIndex& b : write_order_) {
+      if (dirty_.contains(b)) updated->insert(b);
+    }
+    for (const std::vector<NewDistances>& changes : write_changes_) {
+      for (const NewDistances& c : changes) {
+        EsdfBlock* target = esdf_->GetMutableBlock(c.block);
+        for (int i = 0; i < kVoxelsPerBlock; ++i) target->voxels[i].distance_m = c.value[i];
+        updated->insert(c.block);
+      }
+    }
+  }
+
+  // The voxel g of the field, for a worker: blocks outside the 27 around the one being written are
+  // looked up through a small cache of its own.
+  const EsdfVoxel* FarVoxel(const GlobalVoxelIndex& g, WriteScratch* scratch) const {
+    const BlockIndex b = BlockFromGlobalVoxel(g);
+    auto& slot = scratch->far[(static_cast<uint32_t>(b.x) * 73856093u ^ static_cast<uint32_t>(b.y) * 19349669u ^
+                               static_cast<uint32_t>(b.z) * 83492791u) &
+                              (WriteScratch::kFarBlocks - 1)];
+    if (!(slot.first == b)) slot = {b, esdf_->GetBlock(b)};
+    return slot.second == nullptr ? nullptr : &slot.second->at(VoxelFromGlobalVoxel(g));
+  }
+
   // Distance from each voxel centre of block b to its nearest site's crossing, signed by the TSDF,
-  // then the offers around it (as the batch makes them). The block is copied (if a snapshot shares
-  // it) only when a distance actually changes; returns whether one did.
-  bool WriteDistances(const BlockIndex& b) {
-    const EsdfBlock* block = esdf_->GetBlock(b);
+  // then the offers around it (as the batch makes them), into *value; whether any differs from
+  // the block's. Reads only (any thread, while nothing writes the layers).
+  bool BlockDistances(const BlockIndex& b, const EsdfBlock& block, WriteScratch* scratch,
+                      std::array<float, kVoxelsPerBlock>* value_out) const {
     const TsdfBlock* tsdf = tsdf_->GetBlock(b);
-    if (block == nullptr) return false;
     const float max_d = config_.max_distance_m;
     const GlobalVoxelIndex base = GlobalVoxelFromBlockAndVoxel(b, {0, 0, 0});
     // The crossing points of the nearest sites of b's voxels and of their one-voxel shell,
@@ -621,6 +729,9 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
     // nearest crossing, but the one that does is almost always a neighbour's nearest site).
     constexpr int kSide = kVoxelsPerSide + 2;
     const Neighbourhood<const EsdfBlock> esdf(b, [&](const BlockIndex& i) { return esdf_->GetBlock(i); });
+    float* points_x = scratch->x.data();
+    float* points_y = scratch->y.data();
+    float* points_z = scratch->z.data();
     // Points as three coordinate arrays (so that the minimum below runs over eight voxels at a
     // time); a voxel without one gets a point far beyond any distance.
     constexpr float kNoPoint = 1.0e4f;
@@ -628,7 +739,7 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
       for (int y = -1; y <= kVoxelsPerSide; ++y) {
         for (int x = -1; x <= kVoxelsPerSide; ++x) {
           const int k = (x + 1) + kSide * ((y + 1) + kSide * (z + 1));
-          points_x_[k] = points_y_[k] = points_z_[k] = kNoPoint;
+          points_x[k] = points_y[k] = points_z[k] = kNoPoint;
           const EsdfVoxel* e = esdf.At(x, y, z);
           if (e == nullptr || !e->has_site()) continue;
           const int sx = x + e->nearest_site_offset(0), sy = y + e->nearest_site_offset(1),
@@ -638,12 +749,12 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
               sy < 2 * kVoxelsPerSide && sz < 2 * kVoxelsPerSide) {
             site = esdf.At(sx, sy, sz);
           } else {
-            site = ReadVoxel({base.x + sx, base.y + sy, base.z + sz});
+            site = FarVoxel({base.x + sx, base.y + sy, base.z + sz}, scratch);
           }
           if (site == nullptr) continue;
-          points_x_[k] = static_cast<float>(sx) + site->crossing_vox(0);
-          points_y_[k] = static_cast<float>(sy) + site->crossing_vox(1);
-          points_z_[k] = static_cast<float>(sz) + site->crossing_vox(2);
+          points_x[k] = static_cast<float>(sx) + site->crossing_vox(0);
+          points_y[k] = static_cast<float>(sy) + site->crossing_vox(1);
+          points_z[k] = static_cast<float>(sz) + site->crossing_vox(2);
         }
       }
     }
@@ -664,21 +775,20 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
         Row row = Row{} + std::numeric_limits<float>::infinity();
         for (int d = 0; d < 27; ++d) {
           const int from = (d % 3) + kSide * ((y + (d / 3) % 3) + kSide * (z + d / 9));
-          const Row dx = load(&points_x_[from]) - xs, dy = load(&points_y_[from]) - fy,
-                    dz = load(&points_z_[from]) - fz;
+          const Row dx = load(&points_x[from]) - xs, dy = load(&points_y[from]) - fy, dz = load(&points_z[from]) - fz;
           const Row squared = dx * dx + dy * dy + dz * dz;
           row = squared < row ? squared : row;
         }
         std::memcpy(&best[kVoxelsPerSide * (y + kVoxelsPerSide * z)], &row, sizeof(row));
       }
     }
-    std::array<float, kVoxelsPerBlock> value;
+    std::array<float, kVoxelsPerBlock>& value = *value_out;
     for (int i = 0; i < kVoxelsPerBlock; ++i) {
-      const EsdfVoxel& v = block->voxels[i];
+      const EsdfVoxel& v = block.voxels[i];
       float dist = max_d;
       const VoxelIndex local = VoxelFromLinear(i);
       const int own = (local.x + 1) + kSide * ((local.y + 1) + kSide * (local.z + 1));
-      if (v.has_site() && points_x_[own] != kNoPoint) dist = std::min(max_d, std::sqrt(best[i]) * voxel_);
+      if (v.has_site() && points_x[own] != kNoPoint) dist = std::min(max_d, std::sqrt(best[i]) * voxel_);
       if (config_.tsdf_bound_m > 0.0f && v.observed() && tsdf != nullptr) {
         const float t = tsdf->voxels[i].distance_m;
         if (t >= 0.0f && t < config_.tsdf_bound_m && t < dist &&
@@ -690,17 +800,11 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
       value[i] = inside ? -dist : dist;
     }
     if (config_.edge_sites) OfferEdgePoints(b, &value);
-    if (config_.return_sites && returns_ != nullptr) OfferReturns(b, *block, &value);
-    EsdfBlock* target = nullptr;
+    if (config_.return_sites && returns_ != nullptr) OfferReturns(b, block, &value);
     for (int i = 0; i < kVoxelsPerBlock; ++i) {
-      if (value[i] == block->voxels[i].distance_m) continue;
-      if (target == nullptr) {
-        target = esdf_->GetMutableBlock(b);
-        block = target;  // a copy has the same contents; keep reading from the one written
-      }
-      target->voxels[i].distance_m = value[i];
+      if (value[i] != block.voxels[i].distance_m) return true;
     }
-    return target != nullptr;
+    return false;
   }
 
   // A site voxel whose point is offered (an edge point, or a return's), relative to the first
@@ -710,13 +814,47 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
     uint8_t count;  // points used
     Vec3f points[SurfaceReturns::kKept];
   };
+  using OfferCache = absl::flat_hash_map<BlockIndex, std::vector<Offer>, IndexHash>;
 
-  // The edge points of block e, computed once per update (sites do not change while distances
-  // are written).
-  const std::vector<Offer>& EdgePoints(const BlockIndex& e) {
-    const auto emplaced = edge_cache_.try_emplace(e);
-    std::vector<Offer>& list = emplaced.first->second;
-    if (!emplaced.second) return list;
+  // The edge points and returns (their distinct points) of every block within one block of a
+  // candidate, computed once per update (sites and returns do not change while distances are
+  // written), in parallel.
+  void BuildOfferCaches() {
+    const bool edges = config_.edge_sites, returns = config_.return_sites && returns_ != nullptr;
+    if (!edges && !returns) return;
+    BlockSet edge_blocks, return_blocks;
+    for (const BlockIndex& b : write_order_) {
+      for (int n = 0; n < 27; ++n) {
+        const BlockIndex e{b.x + n % 3 - 1, b.y + (n / 3) % 3 - 1, b.z + n / 9 - 1};
+        if (edges && esdf_->GetBlock(e) != nullptr) edge_blocks.insert(e);
+        if (returns && returns_->HasBlock(e)) return_blocks.insert(e);
+      }
+    }
+    const auto build = [&](const BlockSet& blocks, auto&& points, OfferCache* cache) {
+      std::vector<BlockIndex> order(blocks.begin(), blocks.end());
+      std::vector<std::vector<Offer>> lists(order.size());
+      ParallelForDynamic(order.size(), config_.threads, 32, [&](size_t begin, size_t end, int) {
+        for (size_t k = begin; k < end; ++k) lists[k] = points(order[k]);
+      });
+      cache->reserve(order.size());
+      for (size_t k = 0; k < order.size(); ++k) cache->emplace(order[k], std::move(lists[k]));
+    };
+    if (edges)
+      build(
+          edge_blocks, [&](const BlockIndex& e) { return EdgePoints(e); }, &edge_cache_);
+    if (returns)
+      build(
+          return_blocks, [&](const BlockIndex& r) { return ReturnPoints(r); }, &return_cache_);
+  }
+  static const std::vector<Offer>& Offers(const OfferCache& cache, const BlockIndex& b) {
+    static const std::vector<Offer> kNone;
+    const auto it = cache.find(b);
+    return it == cache.end() ? kNone : it->second;
+  }
+
+  // The edge points of block e.
+  std::vector<Offer> EdgePoints(const BlockIndex& e) const {
+    std::vector<Offer> list;
     const EsdfBlock* block = esdf_->GetBlock(e);
     if (block == nullptr) return list;
     for (int i = 0; i < kVoxelsPerBlock; ++i) {
@@ -731,11 +869,9 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
     return list;
   }
 
-  // The returns of block r (their distinct points), computed once per update.
-  const std::vector<Offer>& ReturnPoints(const BlockIndex& r) {
-    const auto emplaced = return_cache_.try_emplace(r);
-    std::vector<Offer>& list = emplaced.first->second;
-    if (!emplaced.second) return list;
+  // The returns of block r (their distinct points).
+  std::vector<Offer> ReturnPoints(const BlockIndex& r) const {
+    std::vector<Offer> list;
     const GlobalVoxelIndex base = GlobalVoxelFromBlockAndVoxel(r, {0, 0, 0});
     const Vec3f origin = VoxelCenter(base, voxel_);
     returns_->ForEachVoxelInBlock(r, [&](const GlobalVoxelIndex& g, const SurfaceReturns::Points& kept) {
@@ -752,14 +888,14 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
   }
 
   // Every edge point within kOfferReach of block b's voxels is offered to them (EsdfConfig::edge_sites).
-  void OfferEdgePoints(const BlockIndex& b, std::array<float, kVoxelsPerBlock>* value) {
+  void OfferEdgePoints(const BlockIndex& b, std::array<float, kVoxelsPerBlock>* value) const {
     const float max_d = config_.max_distance_m;
     constexpr int R = kOfferReach;
     for (int n = 0; n < 27; ++n) {
       const int ox = (n % 3 - 1) * kVoxelsPerSide, oy = ((n / 3) % 3 - 1) * kVoxelsPerSide,
                 oz = (n / 9 - 1) * kVoxelsPerSide;
       const BlockIndex e{b.x + n % 3 - 1, b.y + (n / 3) % 3 - 1, b.z + n / 9 - 1};
-      for (const Offer& o : EdgePoints(e)) {
+      for (const Offer& o : Offers(edge_cache_, e)) {
         const int x = o.x + ox, y = o.y + oy, z = o.z + oz;  // relative to b
         if (x < -R || y < -R || z < -R || x >= kVoxelsPerSide + R || y >= kVoxelsPerSide + R ||
             z >= kVoxelsPerSide + R) {
@@ -784,7 +920,7 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
 
   // Every return within kOfferReach of block b is offered to b's observed free voxels
   // (EsdfConfig::return_sites), as the batch offers it.
-  void OfferReturns(const BlockIndex& b, const EsdfBlock& block, std::array<float, kVoxelsPerBlock>* value) {
+  void OfferReturns(const BlockIndex& b, const EsdfBlock& block, std::array<float, kVoxelsPerBlock>* value) const {
     const float max_d = config_.max_distance_m;
     constexpr int R = kOfferReach;
     for (int n = 0; n < 27; ++n) {
@@ -793,7 +929,7 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
       const int ox = (n % 3 - 1) * kVoxelsPerSide, oy = ((n / 3) % 3 - 1) * kVoxelsPerSide,
                 oz = (n / 9 - 1) * kVoxelsPerSide;
       const Vec3f shift(static_cast<float>(ox), static_cast<float>(oy), static_cast<float>(oz));
-      for (const Offer& o : ReturnPoints(r)) {
+      for (const Offer& o : Offers(return_cache_, r)) {
         const int x = o.x + ox, y = o.y + oy, z = o.z + oz;  // relative to b
         if (x < -R || y < -R || z < -R || x >= kVoxelsPerSide + R || y >= kVoxelsPerSide + R ||
             z >= kVoxelsPerSide + R) {
@@ -832,14 +968,15 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
   BlockSet refreshing_;            // blocks whose voxels this update refreshes
   size_t lowered_{0}, raised_{0};  // this update's wavefront steps
   absl::flat_hash_map<BlockIndex, std::array<uint64_t, kVoxelsPerBlock / 64>, IndexHash> lowered_bits_;
-  BlockIndex bits_block_{INT32_MIN, INT32_MIN, INT32_MIN};                       // LoweredBits' last block ...
-  uint64_t* bits_{nullptr};                                                      // ... and its bits (null: none)
-  absl::flat_hash_map<BlockIndex, std::vector<Offer>, IndexHash> edge_cache_;    // EdgePoints, this update
-  absl::flat_hash_map<BlockIndex, std::vector<Offer>, IndexHash> return_cache_;  // ReturnPoints, this update
-  BlockIndex thin_block_{INT32_MIN, INT32_MIN, INT32_MIN};                       // ThinSite's last block ...
-  bool thin_block_has_returns_{false};                                           // ... and whether it holds returns
-  static constexpr int kShellVoxels = (kVoxelsPerSide + 2) * (kVoxelsPerSide + 2) * (kVoxelsPerSide + 2);
-  std::array<float, kShellVoxels> points_x_, points_y_, points_z_;  // WriteDistances
+  BlockIndex bits_block_{INT32_MIN, INT32_MIN, INT32_MIN};  // LoweredBits' last block ...
+  uint64_t* bits_{nullptr};                                 // ... and its bits (null: none)
+  OfferCache edge_cache_;                                   // EdgePoints, this update
+  OfferCache return_cache_;                                 // ReturnPoints, this update
+  std::vector<BlockIndex> write_order_;                     // WriteDistances
+  std::vector<std::vector<NewDistances>> write_changes_;    // ... per chunk of blocks
+  std::vector<WriteScratch> write_scratch_;                 // ... per worker
+  std::vector<BlockIndex> refresh_order_;                   // RefreshBlocks
+  std::vector<std::vector<SiteChange>> refresh_changes_;    // ... per chunk of blocks
   std::array<CacheEntry, kCacheSize> cache_{};
 };
 

@@ -1,9 +1,16 @@
 #include "clearance/mapping/mapper.h"
 
+#include <algorithm>
 #include <cmath>
 #include <string>
+#include <thread>
 
 namespace clearance {
+
+int DefaultMapThreads() {
+  const unsigned cores = std::thread::hardware_concurrency();  // 0: unknown
+  return static_cast<int>(std::clamp(cores, 1u, 4u));
+}
 
 Status MapperConfig::Validate() const {
   if (!(voxel_size_m > 0.0f) || !std::isfinite(voxel_size_m)) {

@@ -26,7 +26,7 @@ const char* kEsdfHelp =
     "  --voxel-size M         voxel size (default 0.05)\n"
     "  --esdf NAME            incremental | batch | quasi (default incremental)\n"
     "  --max-distance M       ESDF distance cap (default 2)\n"
-    "  --threads N            threads for TSDF and ESDF (default 1)\n"
+    "  --threads N            threads for TSDF and ESDF (default: the daemon's, one per core up to 4)\n"
     "  --frames N             at most N frames\n"
     "  --frame-stride N       rendered datasets: every N-th pose\n"
     "  --render-threads N     rendered datasets: render threads (default 2)\n"
@@ -93,7 +93,7 @@ int RunEsdf(int argc, char** argv) {
   if (!args.Has("dataset")) return fail(InvalidArgument("--dataset is required\n" + std::string(kEsdfHelp)));
   Expected<double> voxel = args.GetDouble("voxel-size", 0.05);
   Expected<double> max_distance = args.GetDouble("max-distance", 2.0);
-  Expected<int> threads = args.GetInt("threads", 1);
+  Expected<int> threads = args.GetInt("threads", DefaultMapThreads());
   Expected<int> frames = args.GetInt("frames", 0);
   Expected<int> stride = args.GetInt("frame-stride", 1);
   Expected<int> render_threads = args.GetInt("render-threads", 2);

@@ -420,6 +420,76 @@ TEST(EsdfIncremental, ConservativeSitesMatchTheBatchAfterEveryKindOfChange) {
   EXPECT_NE(sites_most, sites_back);
 }
 
+// Threads split the site refresh and the distances, not the answer: with 1, 2 and 3 threads the
+// incremental field is the same, voxel for voxel (distance, flags, nearest site, crossing), after
+// scans that add, free and re-observe space and a region cleared to unknown.
+TEST(EsdfIncremental, ThreadsGiveTheFieldOfOneThread) {
+  Scene without({Primitive::Box({0.5f, -0.2f, -0.1f}, {0.2f, 0.15f, 0.25f}),
+                 Primitive::Cylinder({-0.3f, -0.4f, 0.0f}, 0.1f, 0.3f)});
+  testing::AddClosedRoom(&without, 1.5f);
+  Scene with = without;
+  with.Add(Primitive::Sphere({0.0f, 0.0f, 0.0f}, 0.25f));
+  MapperConfig mc;
+  mc.voxel_size_m = kVoxel;
+  mc.tsdf = Fusion();
+  mc.tsdf.max_weight = 20.0f;
+  mc.tsdf.weight_function = WeightFunction::kConstant;
+  mc.esdf = SafeEsdfConfig();
+  mc.esdf.max_distance_m = 1.0f;
+  std::vector<std::unique_ptr<Mapper>> mappers;
+  for (int threads : {1, 2, 3}) {
+    mc.esdf.threads = threads;
+    mappers.push_back(std::move(*Mapper::Create(mc)));
+  }
+  auto scan = [&](const Scene& scene, const std::vector<Transform>& views) {
+    for (const auto& m : mappers) {
+      const Status s = testing::ScanInto(scene, views, {m.get()}, m.get());
+      ASSERT_TRUE(s.ok()) << s.ToString();
+    }
+  };
+  auto same = [&](const char* stage) {
+    const EsdfLayer& one = mappers[0]->esdf();
+    size_t sites = 0, written = 0;
+    one.ForEachBlock([&](const BlockIndex&, const EsdfBlock& block) {
+      for (const EsdfVoxel& v : block.voxels) {
+        sites += v.is_site();
+        written += v.distance_m != mc.esdf.max_distance_m;
+      }
+    });
+    ASSERT_GT(sites, 1000u) << stage;  // a field, not an empty one
+    ASSERT_GT(written, 10000u) << stage;
+    for (size_t k = 1; k < mappers.size(); ++k) {
+      const EsdfLayer& other = mappers[k]->esdf();
+      ASSERT_EQ(one.num_blocks(), other.num_blocks()) << stage;
+      size_t differ = 0;
+      one.ForEachBlock([&](const BlockIndex& b, const EsdfBlock& block) {
+        const EsdfBlock* o = other.GetBlock(b);
+        ASSERT_NE(o, nullptr) << stage;
+        for (int i = 0; i < kVoxelsPerBlock; ++i) {
+          const EsdfVoxel &x = block.voxels[i], &y = o->voxels[i];
+          differ += x.distance_m != y.distance_m || x.flags != y.flags ||
+                    std::memcmp(x.site_offset, y.site_offset, sizeof(x.site_offset)) != 0 ||
+                    x.nearest_site_squared() != y.nearest_site_squared();
+        }
+      });
+      EXPECT_EQ(differ, 0u) << stage << ", " << k + 1 << " threads";
+    }
+  };
+  const auto near = testing::SphereOfViews({0.0f, 0.0f, 0.0f}, 1.0f, 6);
+  ASSERT_NO_FATAL_FAILURE(scan(with, {near.begin(), near.begin() + 3}));
+  ASSERT_NO_FATAL_FAILURE(same("first views"));
+  ASSERT_NO_FATAL_FAILURE(scan(without, near));
+  ASSERT_NO_FATAL_FAILURE(same("sphere gone"));
+  const Region region = Region::Box({0.2f, -0.6f, -0.5f}, {1.0f, 0.2f, 0.5f});
+  for (const auto& m : mappers) {
+    ASSERT_TRUE(m->ClearRegion(region, ClearTo::kUnknown).has_value());
+    ASSERT_TRUE(m->UpdateEsdf().has_value());
+  }
+  ASSERT_NO_FATAL_FAILURE(same("region cleared"));
+  ASSERT_NO_FATAL_FAILURE(scan(with, {near.begin() + 2, near.begin() + 5}));
+  ASSERT_NO_FATAL_FAILURE(same("seen again"));
+}
+
 // Returns that arrive with no TSDF change (the TSDF was fused earlier) are offered all the same:
 // the update re-offers the blocks within reach of the returns that changed.
 TEST(EsdfIncremental, ReturnsAreOfferedWhereverTheyChange) {

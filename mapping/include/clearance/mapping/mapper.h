@@ -12,13 +12,26 @@
 
 namespace clearance {
 
+/// The worker threads a map's fusion and ESDF updates use unless told otherwise: one per core
+/// of this machine, at most 4 (beyond that the updates' serial parts dominate).
+int DefaultMapThreads();
+
+/// The TSDF fusion the daemon runs by default: TsdfConfig's defaults on DefaultMapThreads().
+inline TsdfConfig DefaultTsdfConfig() {
+  TsdfConfig c;
+  c.threads = DefaultMapThreads();
+  return c;
+}
+
 /// The ESDF the daemon keeps by default: edge, frontier and return sites on (EsdfConfig), so that
-/// unobserved space, box edges and surfaces the TSDF loses bound its distances.
+/// unobserved space, box edges and surfaces the TSDF loses bound its distances; updated on
+/// DefaultMapThreads().
 inline EsdfConfig SafeEsdfConfig() {
   EsdfConfig c;
   c.edge_sites = true;
   c.frontier_sites = true;
   c.return_sites = true;
+  c.threads = DefaultMapThreads();
   return c;
 }
 
@@ -28,7 +41,7 @@ struct MapperConfig {
   float voxel_size_m{0.05f};                                               // > 0
   TsdfIntegratorType depth_integrator{TsdfIntegratorType::kProjective};    // for depth images
   TsdfIntegratorType point_cloud_integrator{TsdfIntegratorType::kMerged};  // for clouds; not projective
-  TsdfConfig tsdf;                                                         // TSDF fusion
+  TsdfConfig tsdf = DefaultTsdfConfig();                                   // TSDF fusion
   EsdfUpdaterType esdf_updater{EsdfUpdaterType::kIncremental};             // how the ESDF follows
   EsdfConfig esdf = SafeEsdfConfig();                                      // ESDF parameters
   int64_t max_clear_voxels{int64_t{1} << 26};  // ClearRegion to free: largest region, voxels; > 0
