@@ -12,6 +12,7 @@
 #include <thread>
 
 #include "bench_common.h"
+#include "clearance/mapping/compact_esdf_field.h"
 #include "clearance/mapping/esdf_field.h"
 #include "clearance/mapping/esdf_integrator.h"
 #include "clearance/mapping/io/dataset.h"
@@ -142,6 +143,19 @@ int RunQuery(int argc, char** argv) {
     }
     out.Add(threads == 1 ? "esdf_batch_queries_per_s" : "esdf_batch_queries_per_s_2threads",
             static_cast<double>(n) / best);
+  }
+  // The read-optimised copy planning reads (CompactEsdfField), batch on one thread.
+  {
+    const DistanceFieldSphereChecker compact_checker(
+        std::make_shared<const CompactEsdfField>(*esdf, ec.max_distance_m));
+    std::vector<SphereCheck> batch(n);
+    double best = 1e30;
+    for (int rep = 0; rep < 3; ++rep) {
+      t0 = std::chrono::steady_clock::now();
+      compact_checker.CheckBatch(spheres, margin, policy, batch);
+      best = std::min(best, Seconds(t0));
+    }
+    out.Add("compact_batch_queries_per_s", static_cast<double>(n) / best);
   }
   // Baselines on the first nb spheres.
   std::vector<SphereCheck> octree_results(nb), fcl_results(nb);
