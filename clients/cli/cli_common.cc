@@ -25,6 +25,12 @@ bool ParseDouble(const std::string& text, double* out) {
   return !text.empty() && *end == '\0' && std::isfinite(*out);
 }
 
+bool ParseCount(const std::string& text, long max, long* out) {
+  if (text.empty() || text.size() > 18 || text.find_first_not_of("0123456789") != std::string::npos) return false;
+  *out = std::strtol(text.c_str(), nullptr, 10);
+  return *out >= 1 && *out <= max;
+}
+
 bool ParseNumbers(const std::string& text, char separator, std::vector<double>* out) {
   out->clear();
   std::stringstream in(text);

@@ -34,7 +34,7 @@ constexpr const char* kUsage = R"(clearance: command-line client of clearanced.
 usage: clearance [global options] COMMAND [arguments]
 
 commands:
-  replay --dataset SPEC [--frames N] [--stride S]
+  replay --dataset SPEC [--frames N] [--frame-stride S]
                           stream a dataset's scans (replica:DIR, replica-render:DIR, 3dmatch:DIR,
                           ply:DIR, synthetic:room) with a progress bar; prints the final map info
   info                    map version, layers, bounds, timings
@@ -72,6 +72,7 @@ void PrintUsage(std::FILE* out) {
 
 using clearance::cli::Fail;
 using clearance::cli::FailRpc;
+using clearance::cli::ParseCount;
 using clearance::cli::ParseDouble;
 
 // Exactly n comma-separated numbers.
@@ -129,14 +130,19 @@ class Progress {
 int Replay(Client& client, std::map<std::string, std::string>& opts) {
   if (!opts.count("--dataset")) return Fail("replay needs --dataset SPEC");
   clearance::io::DatasetOptions options;
-  double v;
-  if (opts.count("--frames")) {
-    if (!ParseDouble(opts["--frames"], &v) || v < 1) return Fail("--frames must be a positive integer");
-    options.max_frames = static_cast<int>(v);
-  }
-  if (opts.count("--stride")) {
-    if (!ParseDouble(opts["--stride"], &v) || v < 1) return Fail("--stride must be a positive integer");
-    options.frame_stride = static_cast<int>(v);
+  // The name clearance-bench uses for the same thing.
+  if (opts.count("--stride")) return Fail("replay: --stride is now --frame-stride");
+  constexpr long kMaxCount = 1'000'000'000;
+  const std::pair<const char*, int*> counts[] = {{"--frames", &options.max_frames},
+                                                 {"--frame-stride", &options.frame_stride}};
+  for (const auto& [name, field] : counts) {
+    if (!opts.count(name)) continue;
+    long count = 0;
+    if (!ParseCount(opts[name], kMaxCount, &count)) {
+      return Fail(std::string(name) + " must be a whole number in [1, " + std::to_string(kMaxCount) + "], got '" +
+                  opts[name] + "'");
+    }
+    *field = static_cast<int>(count);
   }
   options.render_threads = 2;
   auto dataset = clearance::io::OpenDataset(opts["--dataset"], options);
@@ -411,18 +417,12 @@ int main(int argc, char** argv) {
   // CLI prints about the failure; GRPC_VERBOSITY set by the user still wins.
   setenv("GRPC_VERBOSITY", "NONE", /*overwrite=*/0);
   // Options with a value, anywhere on the line; everything else is the command and its arguments.
-  static const char* kValued[] = {"--server",  "--token-file",
-                                  "--tls-ca",  "--tls-server-name",
-                                  "--timeout", "--connect-timeout",
-                                  "--dataset", "--frames",
-                                  "--stride",  "--radius",
-                                  "--margin",  "--out",
-                                  "--z",       "--resolution",
-                                  "--range",   "--min",
-                                  "--max",     "--box",
-                                  "--sphere",  "--to",
-                                  "--listen",  "--three-dir",
-                                  "--state",   "--port-file"};
+  static const char* kValued[] = {
+      "--server",   "--token-file", "--tls-ca",     "--tls-server-name", "--timeout",   "--connect-timeout",
+      "--dataset",  "--frames",     "--stride",     "--frame-stride",    "--radius",    "--margin",
+      "--out",      "--z",          "--resolution", "--range",           "--min",       "--max",
+      "--box",      "--sphere",     "--to",         "--listen",          "--three-dir", "--state",
+      "--port-file"};
   std::map<std::string, std::string> opts;
   std::vector<std::string> positional;
   for (int i = 1; i < argc; ++i) {

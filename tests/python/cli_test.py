@@ -44,6 +44,12 @@ daemon = LiveDaemon(daemon_path, work)
 view = None
 try:
     server = daemon.address
+    # Counts are whole numbers in range, named when they are not; one name per concept.
+    for bad in ["2.5", "0", "-3", "1e3", "x"]:
+        r = run("replay", "--dataset", "synthetic:room", "--frame-stride", bad, server=server, ok=False)
+        assert r.returncode != 0 and f"--frame-stride must be a whole number in [1, 1000000000], got '{bad}'" in r.stderr, r.stderr
+    r = run("replay", "--dataset", "synthetic:room", "--stride", "2", server=server, ok=False)
+    assert r.returncode != 0 and "--stride is now --frame-stride" in r.stderr, r.stderr
     run("replay", "--dataset", "synthetic:room", server=server)
     info = run("info", server=server).stdout
     version = int(info.split("map version")[1].split()[0])
