@@ -320,7 +320,7 @@ void CompactEsdfField::SampleDistancesAbove(Span<const Vec3f> points_W, Span<con
   }
 }
 
-int CompactEsdfField::FirstNotClear(Span<const Vec4f> spheres, float margin_m, bool unknown_is_free,
+int CompactEsdfField::FirstNotClear(Span<const Vec4f> spheres, float margin_m, UnknownPolicy unknown,
                                     Interpolation interpolation) const {
   // SampleDistancesAbove with thresholds margin + r, fused: no point, threshold or sample arrays;
   // the bounds of a few spheres at a time (the first blocked one ends the scan).
@@ -337,13 +337,13 @@ int CompactEsdfField::FirstNotClear(Span<const Vec4f> spheres, float margin_m, b
       Vec3f u;
       const GlobalVoxelIndex g0 = CellOf(p, &u);
       const DistanceSample d = Exact(BrickNumber(BlockFromGlobalVoxel(g0)), p, u, g0, interpolation);
-      if (!SphereClear(d, sphere.w(), margin_m, unknown_is_free)) return static_cast<int>(begin + k);
+      if (!SphereClear(d, sphere.w(), margin_m, unknown)) return static_cast<int>(begin + k);
     }
   }
   return -1;
 }
 
-SphereSetClearance CompactEsdfField::LeastClearance(Span<const Vec4f> spheres, float margin_m, bool unknown_is_free,
+SphereSetClearance CompactEsdfField::LeastClearance(Span<const Vec4f> spheres, float margin_m, UnknownPolicy unknown,
                                                     Interpolation interpolation) const {
   // Region bounds first: a sphere whose bound keeps its clearance above the least one read so far
   // can neither hold the least nor be blocked where the least is not, so it needs no exact read.
@@ -363,7 +363,7 @@ SphereSetClearance CompactEsdfField::LeastClearance(Span<const Vec4f> spheres, f
       const DistanceSample d = Exact(BrickNumber(BlockFromGlobalVoxel(g0)), p, u, g0, interpolation);
       // CheckSpheres' clearance and rule for `free`; the first sphere wins a tie, as in a scan.
       const float clearance = d.distance_m - sphere.w();
-      const bool free = SphereClear(d, sphere.w(), margin_m, unknown_is_free);
+      const bool free = SphereClear(d, sphere.w(), margin_m, unknown);
       r.all_clear &= free;
       r.unobserved_clear |= free && d.state != Observation::kObserved;
       const int i = static_cast<int>(begin + k);

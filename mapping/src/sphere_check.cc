@@ -12,7 +12,7 @@ SphereCheck CheckSphere(const DistanceField& field, const Sphere& sphere, float 
   c.clearance_m = s.distance_m - sphere.w();
   c.gradient_W = s.gradient_W;
   // Unknown space is free only on request, and even then not where a known obstacle is near.
-  c.free = SphereClear(s, sphere.w(), margin_m, unknown == UnknownPolicy::kFree);
+  c.free = SphereClear(s, sphere.w(), margin_m, unknown);
   return c;
 }
 
@@ -52,7 +52,7 @@ void CheckSpheresImpl(const DistanceField& field, Span<const Sphere> spheres, fl
       c.state = s.state;
       c.clearance_m = s.distance_m - spheres[begin + k].w();
       if constexpr (kRead == Read::kGradients) c.gradient_W = s.gradient_W;
-      c.free = SphereClear(s, spheres[begin + k].w(), margin_m, unknown == UnknownPolicy::kFree);
+      c.free = SphereClear(s, spheres[begin + k].w(), margin_m, unknown);
     }
   }
 }
@@ -114,9 +114,8 @@ SphereSetClearance LeastInChunks(size_t n, Check check) {
 
 }  // namespace
 
-SphereSetClearance DistanceField::LeastClearance(Span<const Vec4f> spheres, float margin_m, bool unknown_is_free,
+SphereSetClearance DistanceField::LeastClearance(Span<const Vec4f> spheres, float margin_m, UnknownPolicy unknown,
                                                  Interpolation interpolation) const {
-  const UnknownPolicy unknown = unknown_is_free ? UnknownPolicy::kFree : UnknownPolicy::kOccupied;
   return LeastInChunks(spheres.size(), [&](size_t begin, size_t m, Span<SphereCheck> out) {
     CheckSpheres(*this, spheres.subspan(begin, m), margin_m, unknown, interpolation, out, /*gradients=*/false);
   });
@@ -129,9 +128,8 @@ SphereSetClearance SphereChecker::LeastClearance(Span<const Sphere> spheres, flo
   });
 }
 
-int DistanceField::FirstNotClear(Span<const Vec4f> spheres, float margin_m, bool unknown_is_free,
+int DistanceField::FirstNotClear(Span<const Vec4f> spheres, float margin_m, UnknownPolicy unknown,
                                  Interpolation interpolation) const {
-  const UnknownPolicy unknown = unknown_is_free ? UnknownPolicy::kFree : UnknownPolicy::kOccupied;
   return FirstNotFreeInChunks(spheres.size(), [&](size_t begin, size_t m, Span<SphereCheck> out) {
     CheckSpheresFree(*this, spheres.subspan(begin, m), margin_m, unknown, interpolation, out);
   });

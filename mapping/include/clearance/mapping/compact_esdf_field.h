@@ -36,9 +36,9 @@ class CompactEsdfField final : public DistanceField {
                        Span<DistanceSample> out) const override;
   void SampleDistancesAbove(Span<const Vec3f> points_W, Span<const float> thresholds, Interpolation interpolation,
                             Span<DistanceSample> out) const override;
-  int FirstNotClear(Span<const Vec4f> spheres, float margin_m, bool unknown_is_free,
+  int FirstNotClear(Span<const Vec4f> spheres, float margin_m, UnknownPolicy unknown,
                     Interpolation interpolation) const override;
-  SphereSetClearance LeastClearance(Span<const Vec4f> spheres, float margin_m, bool unknown_is_free,
+  SphereSetClearance LeastClearance(Span<const Vec4f> spheres, float margin_m, UnknownPolicy unknown,
                                     Interpolation interpolation) const override;
   FieldCapabilities capabilities() const override;
 

@@ -14,6 +14,12 @@ enum class Observation : uint8_t {
   kObserved = 1,  // observed: distance_m is the map's signed distance
 };
 
+/// What a sphere touching unknown space counts as. The caller chooses; planning defaults to occupied.
+enum class UnknownPolicy : uint8_t {
+  kOccupied = 0,  // unknown space is an obstacle: such a sphere is not free
+  kFree = 1,      // unknown space is free: only the observed distance (if any) decides
+};
+
 /// How a distance between voxel centres is read.
 enum class Interpolation : uint8_t {
   kNearest = 0,    // the value of the voxel containing the point
@@ -44,8 +50,8 @@ struct FieldCapabilities {
 /// Whether a sphere of radius_m centred where the field answered s is clear of margin_m: its
 /// clearance (distance − radius) exceeds the margin, and its centre is observed unless unknown
 /// space counts as free. The one rule every sphere check decides `free` by.
-inline bool SphereClear(const DistanceSample& s, float radius_m, float margin_m, bool unknown_is_free) {
-  return s.distance_m - radius_m > margin_m && (s.state == Observation::kObserved || unknown_is_free);
+inline bool SphereClear(const DistanceSample& s, float radius_m, float margin_m, UnknownPolicy unknown) {
+  return s.distance_m - radius_m > margin_m && (s.state == Observation::kObserved || unknown == UnknownPolicy::kFree);
 }
 
 /// What one state check asks of spheres (x, y, z, r): their least clearance (distance at the
@@ -54,7 +60,7 @@ struct SphereSetClearance {
   float least_m{std::numeric_limits<float>::infinity()};  // the least clearance
   int least{-1};                                          // the first sphere with it (-1: none below ∞)
   bool all_clear{true};                                   // every sphere is clear, as FirstNotClear decides it
-  bool unobserved_clear{false};  // some sphere is clear with its centre unobserved (unknown_is_free)
+  bool unobserved_clear{false};  // some sphere is clear with its centre unobserved (UnknownPolicy::kFree)
 };
 
 /// A signed distance field that planning queries. Thread-safe; never allocates per call.
@@ -83,16 +89,16 @@ class DistanceField {
     SampleDistances(points_W, interpolation, out);
   }
   /// The first i whose sphere spheres[i] = (x, y, z, r) is not clear: the distance at its centre
-  /// minus r is not above margin_m, or (unless unknown_is_free) the centre is not observed —
+  /// minus r is not above margin_m, or (unless unknown is UnknownPolicy::kFree) the centre is not observed —
   /// decided exactly as from SampleDistances; -1 when every sphere is clear. What validity checks
   /// ask: it stops at the first sphere that is not clear, and fields that bound regions answer it
   /// without copying a point, a threshold or a sample per sphere.
-  virtual int FirstNotClear(Span<const Vec4f> spheres, float margin_m, bool unknown_is_free,
+  virtual int FirstNotClear(Span<const Vec4f> spheres, float margin_m, UnknownPolicy unknown,
                             Interpolation interpolation) const;
   /// The least clearance of spheres (x, y, z, r) and their verdicts against margin_m, as from
   /// SampleDistances: fields that bound regions read exactly only the spheres that may hold it or
   /// decide a verdict.
-  virtual SphereSetClearance LeastClearance(Span<const Vec4f> spheres, float margin_m, bool unknown_is_free,
+  virtual SphereSetClearance LeastClearance(Span<const Vec4f> spheres, float margin_m, UnknownPolicy unknown,
                                             Interpolation interpolation) const;
   virtual FieldCapabilities capabilities() const = 0;
 };

@@ -7,12 +7,6 @@
 
 namespace clearance {
 
-/// What a sphere touching unknown space counts as. The caller chooses; planning defaults to occupied.
-enum class UnknownPolicy : uint8_t {
-  kOccupied = 0,  // unknown space is an obstacle: such a sphere is not free
-  kFree = 1,      // unknown space is free: only the observed distance (if any) decides
-};
-
 /// A sphere (x, y, z, r): centre in the world frame and radius, metres.
 using Sphere = Vec4f;
 
@@ -106,10 +100,10 @@ class DistanceFieldSphereChecker final : public SphereChecker {
     CheckSpheresFree(*field_, spheres, margin_m, unknown, interpolation_, out, enough_m);
   }
   int FirstNotFree(Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown) const override {
-    return field_->FirstNotClear(spheres, margin_m, unknown == UnknownPolicy::kFree, interpolation_);
+    return field_->FirstNotClear(spheres, margin_m, unknown, interpolation_);
   }
   SphereSetClearance LeastClearance(Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown) const override {
-    return field_->LeastClearance(spheres, margin_m, unknown == UnknownPolicy::kFree, interpolation_);
+    return field_->LeastClearance(spheres, margin_m, unknown, interpolation_);
   }
   SphereCheckerCapabilities capabilities() const override {
     const FieldCapabilities f = field_->capabilities();
