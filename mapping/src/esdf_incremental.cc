@@ -652,7 +652,7 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
     }
   }
 
-  // Per worker: the nearest sites' points around a block (WriteBlockDistances) and the blocks of
+  // Per worker: the nearest sites' points around a block (BlockDistances) and the blocks of
   // far sites it read last.
   struct WriteScratch {
     static constexpr int kShellVoxels = (kVoxelsPerSide + 2) * (kVoxelsPerSide + 2) * (kVoxelsPerSide + 2);
@@ -667,7 +667,7 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
     std::array<float, kVoxelsPerBlock> value;
   };
 
-  // Writes the distances of the candidate blocks (see WriteBlockDistances) and adds to `updated`
+  // Writes the distances of the candidate blocks (see BlockDistances) and adds to `updated`
   // those whose distances changed or whose voxels the wavefronts changed. The distances are
   // computed in parallel from the field as the wavefronts left it; the blocks whose distances
   // differ are then copied (if a snapshot shares them) and written, in one thread.

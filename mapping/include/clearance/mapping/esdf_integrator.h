@@ -32,7 +32,7 @@ struct SiteRule {
 struct EsdfConfig {
   float max_distance_m{2.0f};                // distances saturate at ±this; > 0
   float min_weight{1e-4f};                   // TSDF voxels lighter than this are unobserved; > 0
-  int threads{1};                            // workers (incremental: sites and distances; quasi: 1); >= 1
+  int threads{1};                            // workers (batch: transform; incremental: sites, distances); >= 1
   size_t max_dense_voxels{size_t{1} << 28};  // batch: largest grid it will allocate (12 B each); > 0
   // Sites at edges and corners hold the point where their faces' crossings meet (see
   // FindSurfaceSite), and each such point is offered to every voxel within 3 voxels of its site:
