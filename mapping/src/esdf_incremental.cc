@@ -437,11 +437,12 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
     for (int a = 0; a < 3; ++a) updated.set_crossing_vox(a, c.offset_vox[a]);
     return updated;
   }
-  static bool Moved(const EsdfVoxel& v, const Crossing& c) {
-    const EsdfVoxel updated = AsSite(v, c);
-    return updated.site_offset[0] != v.site_offset[0] || updated.site_offset[1] != v.site_offset[1] ||
-           updated.site_offset[2] != v.site_offset[2];
+  static bool SameOffsets(const EsdfVoxel& a, const EsdfVoxel& b) {
+    return a.site_offset[0] == b.site_offset[0] && a.site_offset[1] == b.site_offset[1] &&
+           a.site_offset[2] == b.site_offset[2];
   }
+  // Whether v as a site at c holds another crossing than v does.
+  static bool Moved(const EsdfVoxel& v, const Crossing& c) { return !SameOffsets(AsSite(v, c), v); }
 
   void ApplySiteChange(const SiteChange& c) {
     const GlobalVoxelIndex& g = c.g;
@@ -460,7 +461,7 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
     }
     const EsdfVoxel* e = ReadVoxel(g);
     const EsdfVoxel updated = AsSite(*e, c.crossing);
-    const bool moved = Moved(*e, c.crossing);
+    const bool moved = !SameOffsets(updated, *e);
     if (e->is_site() && !moved) return;  // the other refreshed block that shares g made it so
     if (config_.edge_sites && (EdgePoint(*e) || EdgePoint(updated))) MarkReach(g, g);
     if (!e->is_site()) {
