@@ -135,7 +135,7 @@ class JointSpace final : public ob::RealVectorStateSpace {
     for (int j = 0; j < model.num_joints(); ++j) {
       bounds.setLow(j, model.joints()[j].lower);
       bounds.setHigh(j, model.joints()[j].upper);
-      wrap_.push_back(!model.joints()[j].bounded());
+      wrap_.push_back(model.joints()[j].bounded() ? 0 : 1);
     }
     setBounds(bounds);
   }
@@ -149,12 +149,15 @@ class JointSpace final : public ob::RealVectorStateSpace {
   // from the samplers'.
   std::uint_fast32_t NextSeed() const { return DerivedSeed(seed_ ^ 0x5DEECE66Dull, others_++); }
   uint64_t seed() const { return seed_; }
+  // The nearest-neighbour structures call this more than anything else (a fifth of a Fetch
+  // search): no library call for the continuous joints' turns.
   double distance(const ob::State* a, const ob::State* b) const override {
     const double* x = Values(a);
     const double* y = Values(b);
     double d2 = 0.0;
     for (size_t j = 0; j < wrap_.size(); ++j) {
-      const double d = wrap_[j] ? WrapAngle(y[j] - x[j]) : y[j] - x[j];
+      double d = y[j] - x[j];
+      if (wrap_[j]) d = ShortestTurn(d);
       d2 += d * d;
     }
     return std::sqrt(d2);
@@ -183,7 +186,7 @@ class JointSpace final : public ob::RealVectorStateSpace {
     }
     return true;
   }
-  bool wraps() const { return std::find(wrap_.begin(), wrap_.end(), true) != wrap_.end(); }
+  bool wraps() const { return std::find(wrap_.begin(), wrap_.end(), 1) != wrap_.end(); }
   // b's continuous joints within π of a's: the motion OMPL means from a to b.
   const double* Toward(const double* a, const double* b, std::vector<double>* buffer) const {
     if (!wraps()) return b;
@@ -195,7 +198,14 @@ class JointSpace final : public ob::RealVectorStateSpace {
   }
 
  private:
-  std::vector<bool> wrap_;
+  // A difference of two angles as the shortest turn, in [-π, π]: one correction for angles
+  // within [-π, π] (what enforceBounds and interpolate keep), the remainder otherwise.
+  static double ShortestTurn(double d) {
+    if (d > M_PI) d -= 2.0 * M_PI;
+    if (d < -M_PI) d += 2.0 * M_PI;
+    return std::abs(d) <= M_PI ? d : WrapAngle(d);
+  }
+  std::vector<unsigned char> wrap_;  // per joint: continuous (bytes, not bits: distance() reads them most)
   uint64_t seed_;
   mutable std::atomic<uint64_t> samplers_{0};
   mutable std::atomic<uint64_t> others_{0};

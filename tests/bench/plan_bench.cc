@@ -97,6 +97,8 @@ struct Tally {
   int problems{0}, solved{0}, gt_free{0};
   std::vector<double> plan_ms, length;
   std::vector<double> solved_ms, ompl_ms, simplify_ms, chomp_ms;  // solved problems only
+  std::vector<double> chomp_evaluations;  // solved problems whose chomp ran: its objective evaluations
+  int chomp_used{0};                      // solved problems whose path is chomp's (it passed the re-check)
   double checks{0}, check_ms{0};
   std::map<std::string, int> codes;
   // Why endpoints were refused: some sphere centre unobserved (unknown counts as occupied), else
@@ -173,6 +175,10 @@ void AddTally(JsonObject* json, const std::string& prefix, const Tally& t) {
     json->Add(prefix + "solved_ompl_ms_median", Median(t.ompl_ms));
     json->Add(prefix + "solved_simplify_ms_median", Median(t.simplify_ms));
     json->Add(prefix + "solved_chomp_ms_median", Median(t.chomp_ms));
+    if (!t.chomp_evaluations.empty()) {
+      json->Add(prefix + "solved_chomp_evaluations_median", Median(t.chomp_evaluations));
+      json->Add(prefix + "solved_chomp_used_rate", double(t.chomp_used) / t.solved);
+    }
   }
   json->Add(prefix + "state_checks_per_s", t.check_ms > 0 ? t.checks / (t.check_ms / 1000.0) : 0.0);
 }
@@ -866,6 +872,8 @@ int RunPlan(int argc, char** argv) {
         t->ompl_ms.push_back(r.planning_ms);
         t->simplify_ms.push_back(r.simplify_ms);
         t->chomp_ms.push_back(result.optimize_ran ? result.optimize.optimize_ms : 0.0);
+        if (result.optimize_ran) t->chomp_evaluations.push_back(result.optimize.iterations);
+        t->chomp_used += result.optimize_used;
       }
     }
   }

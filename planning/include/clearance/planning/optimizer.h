@@ -20,7 +20,7 @@ struct OptimizerConfig {
   std::string algorithm{"LD_LBFGS"};  // LD_LBFGS | LD_MMA | LD_SLSQP
   int max_iterations{300};            // objective evaluations at most; >= 1
   double time_limit_s{1.0};           // wall time at most; > 0
-  double tolerance{1e-6};             // relative change of the cost that stops it; > 0
+  double tolerance{1e-4};             // relative change of the cost that stops it; > 0
 
   Status Validate() const;
 };
