@@ -55,6 +55,7 @@ find_package(yaml-cpp REQUIRED)
 find_package(LibArchive REQUIRED)
 find_package(Protobuf REQUIRED)
 find_package(gRPC CONFIG REQUIRED)
+find_package(CLI11 2.1 CONFIG REQUIRED)  # the command lines of `clearance` (and nothing installed)
 # OMPL as one imported target. Its CMake file also lists Boost libraries for static linking,
 # some of whose development links Debian does not install with libompl-dev; the shared libompl
 # carries those dependencies itself.

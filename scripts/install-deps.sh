@@ -18,6 +18,7 @@ packages=(
   libsqlite3-dev
   libyaml-cpp-dev
   libarchive-dev
+  libcli11-dev       # the CLI's command lines (CLI11)
   openssl
   python3 python3-grpcio python3-protobuf
   python3-venv python3-pip python3-setuptools  # the pip-installed client's test

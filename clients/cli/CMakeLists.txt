@@ -16,4 +16,4 @@ target_include_directories(clearance_view PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(clearance_view PUBLIC clearance_client)
 
 add_executable(clearance main.cc plan_commands.cc slice_image.cc)
-target_link_libraries(clearance PRIVATE clearance_frame_message clearance_view)
+target_link_libraries(clearance PRIVATE clearance_frame_message clearance_view CLI11::CLI11)

@@ -5,11 +5,12 @@
 
 #include <atomic>
 #include <chrono>
+#include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <fstream>
-#include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -18,6 +19,7 @@
 #include "clearance/mapping/io/ply.h"
 #include "clearance/mapping/io/png.h"
 #include "cli_common.h"
+#include "cli_options.h"
 #include "frame_message.h"
 #include "plan_commands.h"
 #include "slice_image.h"
@@ -29,56 +31,40 @@ using clearance::client::Client;
 using clearance::client::ClientOptions;
 namespace v1 = clearance::v1;
 
-constexpr const char* kUsage = R"(clearance: command-line client of clearanced.
-
-usage: clearance [global options] COMMAND [arguments]
-
-commands:
-  replay --dataset SPEC [--frames N] [--frame-stride S]
-                          stream a dataset's scans (replica:DIR, replica-render:DIR, 3dmatch:DIR,
-                          ply:DIR, synthetic:room) with a progress bar; prints the final map info
-  info                    map version, layers, bounds, timings
-  query X Y Z [--radius R] [--margin M]
-                          distance and gradient at a point; with --radius, the sphere check
-  mesh --out FILE.ply     the surface mesh
-  slice --z Z --out FILE.png [--resolution R] [--range M]
-                          a colour-mapped ESDF slice at height Z with a scale in metres
-  grid --min X,Y,Z --max X,Y,Z --out FILE.npy
-                          dense ESDF distances in a box (float32 NumPy array [z][y][x]; NaN = unknown)
-  save PATH | load PATH   map files, relative to the daemon's map directory
-  clear [--box X0,Y0,Z0,X1,Y1,Z1 | --sphere X,Y,Z,R] [--to unknown|free]
-                          the whole map, or a region
-%PLAN%
-  view [--listen HOST:PORT] [--z Z] [--robot-id ID --state Q,Q,...] [--three-dir DIR] [--port-file FILE]
-                          a web page (default http://127.0.0.1:8090/) showing the daemon live: the mesh,
-                          an ESDF slice at height Z with its scale (unknown space hatched), the known
-                          obstacles, robot ID's spheres at a state, the last planned path animated.
-                          Listens on loopback unless --listen says otherwise; three.js comes from
-                          Debian's libjs-three (/usr/share/javascript/three); Ctrl-C stops it
-global options:
-  --server ADDR           clearanced address (default 127.0.0.1:50051)
-  --token-file FILE       bearer token for a daemon started with --auth-token-file
-  --tls-ca FILE           PEM root certificate: connect with TLS
-  --tls-server-name NAME  name the certificate must carry (default: the address's host)
-  --timeout S             deadline of each call in seconds (default 30; replay: the whole stream)
-  --connect-timeout S     fail at once when no daemon answers within S seconds (default 2)
-)";
-
-void PrintUsage(std::FILE* out) {
-  std::string usage = kUsage;
-  usage.replace(usage.find("%PLAN%"), 6, clearance::cli::kPlanUsage);
-  std::fputs(usage.c_str(), out);
-}
-
+using clearance::cli::Count;
 using clearance::cli::Fail;
 using clearance::cli::FailRpc;
-using clearance::cli::ParseCount;
-using clearance::cli::ParseDouble;
+using clearance::cli::Finite;
+using clearance::cli::NonNegative;
+using clearance::cli::Positive;
 
-// Exactly n comma-separated numbers.
-bool ParseList(const std::string& s, size_t n, std::vector<double>* out) {
-  return clearance::cli::ParseNumbers(s, ',', out) && out->size() == n;
-}
+struct ReplayOptions {
+  std::string dataset;
+  std::optional<int> frames, frame_stride;
+  std::string old_stride;  // the old name of --frame-stride: refused, naming the new one
+};
+struct QueryOptions {
+  double x{0}, y{0}, z{0};
+  std::optional<double> radius_m;
+  double margin_m{0};
+};
+struct SliceOptions {
+  double z{0};
+  std::string out;
+  std::optional<double> resolution_m, range_m;
+};
+struct GridOptions {
+  std::vector<double> min, max;
+  std::string out;
+};
+struct ClearOptions {
+  std::vector<double> box, sphere;
+  std::string to{"unknown"};
+};
+struct ViewCommandOptions {
+  clearance::cli::ViewOptions view;
+  std::string port_file;
+};
 
 void PrintInfo(const v1::MapInfo& info) {
   std::printf("map version       %llu\n", static_cast<unsigned long long>(info.map_version()));
@@ -127,25 +113,13 @@ class Progress {
   std::chrono::steady_clock::time_point start_;
 };
 
-int Replay(Client& client, std::map<std::string, std::string>& opts) {
-  if (!opts.count("--dataset")) return Fail("replay needs --dataset SPEC");
+int Replay(Client& client, const ReplayOptions& o) {
+  if (!o.old_stride.empty()) return Fail("replay: --stride is now --frame-stride");
   clearance::io::DatasetOptions options;
-  // The name clearance-bench uses for the same thing.
-  if (opts.count("--stride")) return Fail("replay: --stride is now --frame-stride");
-  constexpr long kMaxCount = 1'000'000'000;
-  const std::pair<const char*, int*> counts[] = {{"--frames", &options.max_frames},
-                                                 {"--frame-stride", &options.frame_stride}};
-  for (const auto& [name, field] : counts) {
-    if (!opts.count(name)) continue;
-    long count = 0;
-    if (!ParseCount(opts[name], kMaxCount, &count)) {
-      return Fail(std::string(name) + " must be a whole number in [1, " + std::to_string(kMaxCount) + "], got '" +
-                  opts[name] + "'");
-    }
-    *field = static_cast<int>(count);
-  }
+  if (o.frames) options.max_frames = *o.frames;
+  if (o.frame_stride) options.frame_stride = *o.frame_stride;
   options.render_threads = 2;
-  auto dataset = clearance::io::OpenDataset(opts["--dataset"], options);
+  auto dataset = clearance::io::OpenDataset(o.dataset, options);
   if (!dataset.has_value()) return Fail(dataset.error().ToString());
   const int n = (*dataset)->num_frames();
   Progress progress(n);
@@ -179,16 +153,10 @@ int Replay(Client& client, std::map<std::string, std::string>& opts) {
   return reply.scans_rejected() == 0 ? 0 : 1;
 }
 
-int Query(Client& client, const std::vector<std::string>& args, std::map<std::string, std::string>& opts) {
-  if (args.size() != 3) return Fail("query needs X Y Z");
-  double p[3];
-  for (int i = 0; i < 3; ++i) {
-    if (!ParseDouble(args[i], &p[i])) return Fail("query: '" + args[i] + "' is not a number");
-  }
-  if (opts.count("--radius")) {
-    double r, margin = 0;
-    if (!ParseDouble(opts["--radius"], &r) || r < 0) return Fail("--radius must be >= 0");
-    if (opts.count("--margin") && !ParseDouble(opts["--margin"], &margin)) return Fail("--margin must be a number");
+int Query(Client& client, const QueryOptions& o) {
+  const double p[3] = {o.x, o.y, o.z};
+  if (o.radius_m) {
+    const double r = *o.radius_m, margin = o.margin_m;
     const float sphere[4] = {float(p[0]), float(p[1]), float(p[2]), float(r)};
     clearance::client::SphereResult result;
     grpc::Status s = client.CheckSpheres(sphere, static_cast<float>(margin), &result);
@@ -221,8 +189,7 @@ int Query(Client& client, const std::vector<std::string>& args, std::map<std::st
   return 0;
 }
 
-int MeshCommand(Client& client, std::map<std::string, std::string>& opts) {
-  if (!opts.count("--out")) return Fail("mesh needs --out FILE.ply");
+int MeshCommand(Client& client, const std::string& path) {
   clearance::client::Mesh mesh;
   grpc::Status s = client.GetMesh(&mesh);
   if (!s.ok()) return FailRpc("GetMesh", s);
@@ -234,53 +201,45 @@ int MeshCommand(Client& client, std::map<std::string, std::string>& opts) {
   for (size_t i = 0; i + 2 < mesh.triangles.size(); i += 3) {
     out.triangles.emplace_back(int(mesh.triangles[i]), int(mesh.triangles[i + 1]), int(mesh.triangles[i + 2]));
   }
-  if (clearance::Status w = clearance::io::WritePly(opts["--out"], out); !w.ok()) return Fail(w.ToString());
+  if (clearance::Status w = clearance::io::WritePly(path, out); !w.ok()) return Fail(w.ToString());
   std::printf("mesh: %zu vertices, %zu triangles (map version %llu) -> %s\n", out.vertices.size(), out.triangles.size(),
-              static_cast<unsigned long long>(mesh.map_version), opts["--out"].c_str());
+              static_cast<unsigned long long>(mesh.map_version), path.c_str());
   return 0;
 }
 
-int SliceCommand(Client& client, std::map<std::string, std::string>& opts) {
-  double z;
-  if (!opts.count("--z") || !ParseDouble(opts["--z"], &z)) return Fail("slice needs --z Z");
-  if (!opts.count("--out")) return Fail("slice needs --out FILE.png");
+int SliceCommand(Client& client, const SliceOptions& o) {
+  const double z = o.z;
   v1::GetEsdfSliceRequest request;
   request.set_z_m(z);
-  double v;
-  if (opts.count("--resolution")) {
-    if (!ParseDouble(opts["--resolution"], &v) || v <= 0) return Fail("--resolution must be > 0");
-    request.set_resolution_m(v);
-  }
+  if (o.resolution_m) request.set_resolution_m(*o.resolution_m);
   v1::EsdfSlice slice;
   grpc::Status s = client.GetEsdfSlice(request, &slice);
   if (!s.ok()) return FailRpc("GetEsdfSlice", s);
   double range = 1.0;
-  if (opts.count("--range")) {
-    if (!ParseDouble(opts["--range"], &range) || range <= 0) return Fail("--range must be > 0");
+  if (o.range_m) {
+    range = *o.range_m;
   } else {
     v1::MapInfo info;
     if (client.GetMapInfo(&info).ok()) range = info.max_distance_m();
   }
   const std::vector<float> d = clearance::client::UnpackFloats(slice.distances_f32());
-  const std::vector<uint8_t> o(slice.observed().begin(), slice.observed().end());
-  const clearance::cli::SliceImage img = clearance::cli::RenderSlice(d, o, static_cast<int>(slice.width()),
+  const std::vector<uint8_t> observed(slice.observed().begin(), slice.observed().end());
+  const clearance::cli::SliceImage img = clearance::cli::RenderSlice(d, observed, static_cast<int>(slice.width()),
                                                                      static_cast<int>(slice.height()), float(range));
-  if (clearance::Status w = clearance::io::WritePngRgb(opts["--out"], img.width, img.height, img.rgb); !w.ok()) {
+  if (clearance::Status w = clearance::io::WritePngRgb(o.out, img.width, img.height, img.rgb); !w.ok()) {
     return Fail(w.ToString());
   }
   std::printf(
       "slice z=%.3f m: %ux%u samples of %.3f m from (%.2f, %.2f), colours ±%.2f m, grey = unknown "
       "(map version %llu) -> %s\n",
       z, slice.width(), slice.height(), slice.resolution_m(), slice.origin_m().x(), slice.origin_m().y(), range,
-      static_cast<unsigned long long>(slice.map_version()), opts["--out"].c_str());
+      static_cast<unsigned long long>(slice.map_version()), o.out.c_str());
   return 0;
 }
 
-int GridCommand(Client& client, std::map<std::string, std::string>& opts) {
-  std::vector<double> lo, hi;
-  if (!opts.count("--min") || !ParseList(opts["--min"], 3, &lo)) return Fail("grid needs --min X,Y,Z");
-  if (!opts.count("--max") || !ParseList(opts["--max"], 3, &hi)) return Fail("grid needs --max X,Y,Z");
-  if (!opts.count("--out")) return Fail("grid needs --out FILE.npy");
+int GridCommand(Client& client, const GridOptions& o) {
+  const std::vector<double>& lo = o.min;
+  const std::vector<double>& hi = o.max;
   v1::GetEsdfGridRequest request;
   request.mutable_box()->mutable_min_m()->set_x(lo[0]);
   request.mutable_box()->mutable_min_m()->set_y(lo[1]);
@@ -302,22 +261,22 @@ int GridCommand(Client& client, std::map<std::string, std::string>& opts) {
   std::string header = dict;
   while ((10 + header.size() + 1) % 64 != 0) header += ' ';
   header += '\n';
-  std::ofstream out(opts["--out"], std::ios::binary);
-  if (!out) return Fail("cannot write " + opts["--out"]);
+  std::ofstream out(o.out, std::ios::binary);
+  if (!out) return Fail("cannot write " + o.out);
   out.write("\x93NUMPY\x01\x00", 8);
   const uint16_t len = static_cast<uint16_t>(header.size());
   out.write(reinterpret_cast<const char*>(&len), 2);
   out << header;
   out.write(reinterpret_cast<const char*>(values.data()), static_cast<std::streamsize>(values.size() * sizeof(float)));
-  if (!out) return Fail("writing " + opts["--out"] + " failed");
+  if (!out) return Fail("writing " + o.out + " failed");
   std::printf("grid: %u x %u x %u voxels of %.3f m, origin (%.3f, %.3f, %.3f) (map version %llu) -> %s\n", grid.size[0],
               grid.size[1], grid.size[2], grid.voxel_size_m, grid.origin_m[0], grid.origin_m[1], grid.origin_m[2],
-              static_cast<unsigned long long>(grid.map_version), opts["--out"].c_str());
+              static_cast<unsigned long long>(grid.map_version), o.out.c_str());
   return 0;
 }
 
-int ClearCommand(Client& client, std::map<std::string, std::string>& opts) {
-  if (!opts.count("--box") && !opts.count("--sphere")) {
+int ClearCommand(Client& client, const ClearOptions& o) {
+  if (o.box.empty() && o.sphere.empty()) {
     v1::ClearMapReply reply;
     grpc::Status s = client.ClearMap(&reply);
     if (!s.ok()) return FailRpc("ClearMap", s);
@@ -325,9 +284,8 @@ int ClearCommand(Client& client, std::map<std::string, std::string>& opts) {
     return 0;
   }
   v1::ClearRegionRequest request;
-  std::vector<double> v;
-  if (opts.count("--box")) {
-    if (!ParseList(opts["--box"], 6, &v)) return Fail("--box expects X0,Y0,Z0,X1,Y1,Z1");
+  if (!o.box.empty()) {
+    const std::vector<double>& v = o.box;
     auto* b = request.mutable_box();
     b->mutable_min_m()->set_x(v[0]);
     b->mutable_min_m()->set_y(v[1]);
@@ -336,21 +294,15 @@ int ClearCommand(Client& client, std::map<std::string, std::string>& opts) {
     b->mutable_max_m()->set_y(v[4]);
     b->mutable_max_m()->set_z(v[5]);
   } else {
-    if (!ParseList(opts["--sphere"], 4, &v)) return Fail("--sphere expects X,Y,Z,R");
+    const std::vector<double>& v = o.sphere;
     auto* sp = request.mutable_sphere();
     sp->mutable_center_m()->set_x(v[0]);
     sp->mutable_center_m()->set_y(v[1]);
     sp->mutable_center_m()->set_z(v[2]);
     sp->set_radius_m(v[3]);
   }
-  const std::string to = opts.count("--to") ? opts["--to"] : "unknown";
-  if (to == "unknown") {
-    request.set_clear_to(v1::CLEAR_TO_UNKNOWN);
-  } else if (to == "free") {
-    request.set_clear_to(v1::CLEAR_TO_FREE);
-  } else {
-    return Fail("--to must be unknown or free");
-  }
+  const std::string& to = o.to;
+  request.set_clear_to(to == "free" ? v1::CLEAR_TO_FREE : v1::CLEAR_TO_UNKNOWN);
   v1::ClearRegionReply reply;
   grpc::Status s = client.ClearRegion(request, &reply);
   if (!s.ok()) return FailRpc("ClearRegion", s);
@@ -362,18 +314,10 @@ int ClearCommand(Client& client, std::map<std::string, std::string>& opts) {
 
 std::atomic<bool> g_stop_view{false};
 
-int ViewCommand(Client& client, std::map<std::string, std::string>& opts) {
-  clearance::cli::ViewOptions options;
-  if (opts.count("--listen")) options.listen = opts["--listen"];
-  if (opts.count("--three-dir")) options.three_dir = opts["--three-dir"];
-  if (opts.count("--z") && !ParseDouble(opts["--z"], &options.slice_z_m)) return Fail("--z must be a number");
-  if (opts.count("--robot-id")) {
-    options.robot_id = opts["--robot-id"];
-    if (!opts.count("--state") || !clearance::cli::ParseNumbers(opts["--state"], ',', &options.state)) {
-      return Fail("--robot-id needs --state Q,Q,... (the robot's joint values, in its joint order)");
-    }
-  } else if (opts.count("--state")) {
-    return Fail("--state needs --robot-id ID (a robot the daemon has loaded)");
+int ViewCommand(Client& client, const ViewCommandOptions& o) {
+  const clearance::cli::ViewOptions& options = o.view;
+  if (!options.robot_id.empty() && options.state.empty()) {
+    return Fail("--robot-id needs --state Q,Q,... (the robot's joint values, in its joint order)");
   }
   v1::MapInfo info;  // fail now, not in the browser, when no daemon answers
   if (grpc::Status s = client.GetMapInfo(&info); !s.ok()) return FailRpc("GetMapInfo", s);
@@ -390,7 +334,7 @@ int ViewCommand(Client& client, std::map<std::string, std::string>& opts) {
   }
   clearance::cli::ViewHandler handler(&client, options);
   std::string error;
-  const std::string port_file = opts.count("--port-file") ? opts["--port-file"] : "";
+  const std::string& port_file = o.port_file;
   const bool ok = clearance::cli::ServeView(
       &handler, options, &g_stop_view,
       [&](int port) {
@@ -416,103 +360,192 @@ int main(int argc, char** argv) {
   // gRPC's own log lines (a refused TLS handshake prints several) would bury the one line the
   // CLI prints about the failure; GRPC_VERBOSITY set by the user still wins.
   setenv("GRPC_VERBOSITY", "NONE", /*overwrite=*/0);
-  // Options with a value, anywhere on the line; everything else is the command and its arguments.
-  static const char* kValued[] = {
-      "--server",   "--token-file", "--tls-ca",     "--tls-server-name", "--timeout",   "--connect-timeout",
-      "--dataset",  "--frames",     "--stride",     "--frame-stride",    "--radius",    "--margin",
-      "--out",      "--z",          "--resolution", "--range",           "--min",       "--max",
-      "--box",      "--sphere",     "--to",         "--listen",          "--three-dir", "--state",
-      "--port-file"};
-  std::map<std::string, std::string> opts;
-  std::vector<std::string> positional;
-  for (int i = 1; i < argc; ++i) {
-    const std::string arg = argv[i];
-    if (arg == "--help" || arg == "-h") {
-      PrintUsage(stdout);
-      return 0;
+  CLI::App app{"clearance: the command-line client of clearanced. `clearance COMMAND --help` describes a command.",
+               "clearance"};
+  app.require_subcommand(1);
+  app.failure_message([](const CLI::App* root, const CLI::Error& e) {
+    std::string name = root->get_name();  // and the command the error is in, when one was given
+    if (const std::vector<CLI::App*> given = root->get_subcommands(); !given.empty()) {
+      name += " " + given.front()->get_name();
     }
-    bool valued = false;
-    for (const char* name : kValued) valued |= arg == name;
-    for (const char* const* name = clearance::cli::kPlanOptions; *name != nullptr; ++name) valued |= arg == *name;
-    if (arg == "--trajectory" || arg == "--compare" || arg == "--escape-endpoints" || arg == "--no-escape-endpoints") {
-      opts[arg] = "1";
-    } else if (valued) {
-      if (i + 1 >= argc) return Fail(arg + " needs a value");
-      opts[arg] = argv[++i];
-    } else if (arg.size() > 2 && arg.compare(0, 2, "--") == 0 && !(arg.size() > 1 && std::isdigit(arg[2]))) {
-      return Fail("unknown option " + arg + "; see --help");
-    } else {
-      positional.push_back(arg);
-    }
-  }
-  if (positional.empty()) {
-    PrintUsage(stderr);
+    return "clearance: " + std::string(e.what()) + " (see " + name + " --help)\n";
+  });
+
+  ClientOptions options;
+  std::string token_file, tls_ca;
+  app.add_option("--server", options.address, "clearanced's address host:port")->capture_default_str();
+  app.add_option("--token-file", token_file, "bearer token for a daemon started with --auth-token-file")
+      ->check(CLI::ExistingFile);
+  app.add_option("--tls-ca", tls_ca, "PEM root certificate: connect with TLS")->check(CLI::ExistingFile);
+  app.add_option("--tls-server-name", options.tls_server_name,
+                 "the name the certificate must carry (default: the address's host)");
+  app.add_option("--timeout", options.timeout_s, "deadline of each call, seconds (replay: the whole stream)")
+      ->check(Positive())
+      ->capture_default_str();
+  app.add_option("--connect-timeout", options.connect_timeout_s,
+                 "fail at once when no daemon answers within this many seconds")
+      ->check(Positive())
+      ->capture_default_str();
+
+  ReplayOptions replay;
+  CLI::App* replay_command =
+      app.add_subcommand("replay", "Streams a dataset's scans with a progress bar, then prints the map's info.");
+  replay_command
+      ->add_option("--dataset", replay.dataset,
+                   "replica:DIR, replica-render:DIR, 3dmatch:DIR, ply:DIR or synthetic:room")
+      ->required();
+  replay_command->add_option("--frames", replay.frames, "at most this many frames (default: all)")->check(Count());
+  replay_command->add_option("--frame-stride", replay.frame_stride, "every S-th frame (default 1)")->check(Count());
+  replay_command->add_option("--stride", replay.old_stride)->group("");  // refused, naming --frame-stride
+
+  CLI::App* info_command = app.add_subcommand("info", "The map's version, layers, bounds and timings.");
+
+  QueryOptions query;
+  CLI::App* query_command =
+      app.add_subcommand("query", "The distance and gradient at a point; with --radius, the sphere's verdict.");
+  query_command->add_option("x", query.x, "metres")->required()->check(Finite());
+  query_command->add_option("y", query.y, "metres")->required()->check(Finite());
+  query_command->add_option("z", query.z, "metres")->required()->check(Finite());
+  CLI::Option* radius = query_command->add_option("--radius", query.radius_m, "check a sphere of this radius, metres")
+                            ->check(NonNegative());
+  query_command->add_option("--margin", query.margin_m, "the clearance the sphere must keep, metres")
+      ->check(NonNegative())
+      ->needs(radius);
+
+  std::string mesh_out;
+  CLI::App* mesh_command = app.add_subcommand("mesh", "Writes the surface mesh.");
+  mesh_command->add_option("--out", mesh_out, "FILE.ply")->required();
+
+  SliceOptions slice;
+  CLI::App* slice_command =
+      app.add_subcommand("slice", "Writes a colour-mapped ESDF slice at height Z with a scale in metres.");
+  slice_command->add_option("--z", slice.z, "the slice's height, metres")->required()->check(Finite());
+  slice_command->add_option("--out", slice.out, "FILE.png")->required();
+  slice_command->add_option("--resolution", slice.resolution_m, "sample spacing, metres (default: the voxel)")
+      ->check(Positive());
+  slice_command->add_option("--range", slice.range_m, "colours span ±this many metres (default: the ESDF's range)")
+      ->check(Positive());
+
+  GridOptions grid;
+  CLI::App* grid_command =
+      app.add_subcommand("grid", "Writes the dense ESDF in a box: float32 NumPy [z][y][x], NaN where unknown.");
+  grid_command->add_option("--min", grid.min, "the box's corner X,Y,Z")
+      ->delimiter(',')
+      ->expected(3)
+      ->required()
+      ->check(Finite());
+  grid_command->add_option("--max", grid.max, "the opposite corner X,Y,Z")
+      ->delimiter(',')
+      ->expected(3)
+      ->required()
+      ->check(Finite());
+  grid_command->add_option("--out", grid.out, "FILE.npy")->required();
+
+  std::string save_path, load_path;
+  CLI::App* save_command = app.add_subcommand("save", "Saves the map (a path relative to the daemon's map directory).");
+  save_command->add_option("path", save_path, "PATH")->required();
+  CLI::App* load_command = app.add_subcommand("load", "Loads a map (a path relative to the daemon's map directory).");
+  load_command->add_option("path", load_path, "PATH")->required();
+
+  ClearOptions clear;
+  CLI::App* clear_command = app.add_subcommand("clear", "Clears the whole map, or a region of it.");
+  CLI::Option* box = clear_command->add_option("--box", clear.box, "the region X0,Y0,Z0,X1,Y1,Z1")
+                         ->delimiter(',')
+                         ->expected(6)
+                         ->check(Finite());
+  clear_command->add_option("--sphere", clear.sphere, "the region X,Y,Z,R")
+      ->delimiter(',')
+      ->expected(4)
+      ->check(Finite())
+      ->excludes(box);
+  clear_command->add_option("--to", clear.to, "what the region becomes")
+      ->check(CLI::IsMember({"unknown", "free"}))
+      ->capture_default_str();
+
+  clearance::cli::PlanOptions plan;
+  CLI::App* plan_command = clearance::cli::AddPlanCommand(&app, &plan);
+  clearance::cli::CheckOptions check;
+  CLI::App* check_command = clearance::cli::AddCheckCommand(&app, &check);
+
+  ViewCommandOptions view;
+  CLI::App* view_command =
+      app.add_subcommand("view", "A web page showing the daemon live (default http://127.0.0.1:8090/).");
+  view_command->footer(
+      "The page shows the mesh, an ESDF slice with its scale (unknown space hatched), the known obstacles, a "
+      "robot's spheres at a state and the last planned path, animated. It listens on loopback unless --listen says "
+      "otherwise; three.js comes from Debian's libjs-three; Ctrl-C stops it.");
+  view_command->add_option("--listen", view.view.listen, "host:port (port 0: any free port)")->capture_default_str();
+  view_command->add_option("--z", view.view.slice_z_m, "the slice's height the page starts with, metres")
+      ->check(Finite())
+      ->capture_default_str();
+  CLI::Option* robot_id =
+      view_command->add_option("--robot-id", view.view.robot_id, "show this loaded robot's spheres at --state");
+  view_command->add_option("--state", view.view.state, "the robot's joint values Q,Q,... (its joint order)")
+      ->delimiter(',')
+      ->check(Finite())
+      ->needs(robot_id);
+  view_command->add_option("--three-dir", view.view.three_dir, "where three.js is")->capture_default_str();
+  view_command->add_option("--port-file", view.port_file, "writes the port it listens on to this file");
+
+  // Options before or after the command: the global ones are read wherever they stand.
+  for (CLI::App* command : app.get_subcommands({})) command->fallthrough();
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    app.exit(e);
     return 2;
   }
-  ClientOptions options;
-  if (opts.count("--server")) options.address = opts["--server"];
+
   std::string error;
-  if (opts.count("--token-file")) {
-    if (!clearance::client::ReadTextFile(opts["--token-file"], &options.token, &error)) return Fail(error);
+  if (!token_file.empty()) {
+    if (!clearance::client::ReadTextFile(token_file, &options.token, &error)) return Fail(error);
     while (!options.token.empty() && std::isspace(static_cast<unsigned char>(options.token.back())))
       options.token.pop_back();
   }
-  if (opts.count("--tls-ca") && !clearance::client::ReadTextFile(opts["--tls-ca"], &options.tls_ca_pem, &error)) {
-    return Fail(error);
-  }
-  if (opts.count("--tls-server-name")) options.tls_server_name = opts["--tls-server-name"];
-  if (opts.count("--connect-timeout") &&
-      (!ParseDouble(opts["--connect-timeout"], &options.connect_timeout_s) || options.connect_timeout_s <= 0)) {
-    return Fail("--connect-timeout must be > 0");
-  }
-  if (opts.count("--timeout") && (!ParseDouble(opts["--timeout"], &options.timeout_s) || options.timeout_s <= 0)) {
-    return Fail("--timeout must be > 0");
-  }
+  if (!tls_ca.empty() && !clearance::client::ReadTextFile(tls_ca, &options.tls_ca_pem, &error)) return Fail(error);
   std::unique_ptr<Client> client = Client::Create(options, &error);
   if (!client) return Fail(error);
 
-  const std::string command = positional[0];
-  const std::vector<std::string> args(positional.begin() + 1, positional.end());
-  if (command == "replay") {
-    const int rc = Replay(*client, opts);
+  if (replay_command->parsed()) {
+    const int rc = Replay(*client, replay);
     v1::MapInfo info;
     if (rc == 0 && client->GetMapInfo(&info).ok()) PrintInfo(info);
     return rc;
   }
-  if (command == "info") {
+  if (info_command->parsed()) {
     v1::MapInfo info;
     grpc::Status s = client->GetMapInfo(&info);
     if (!s.ok()) return FailRpc("GetMapInfo", s);
     PrintInfo(info);
     return 0;
   }
-  if (command == "query") return Query(*client, args, opts);
-  if (command == "mesh") return MeshCommand(*client, opts);
-  if (command == "slice") return SliceCommand(*client, opts);
-  if (command == "grid") return GridCommand(*client, opts);
-  if (command == "save" || command == "load") {
-    if (args.size() != 1) return Fail(command + " needs PATH");
-    if (command == "save") {
-      v1::SaveMapReply reply;
-      grpc::Status s = client->SaveMap(args[0], &reply);
-      if (!s.ok()) return FailRpc("SaveMap", s);
-      std::printf("saved map version %llu to %s: %llu blocks written, %llu deleted, %.1f ms\n",
-                  static_cast<unsigned long long>(reply.map_version()), args[0].c_str(),
-                  static_cast<unsigned long long>(reply.blocks_written()),
-                  static_cast<unsigned long long>(reply.blocks_deleted()), reply.save_ms());
-    } else {
-      v1::LoadMapReply reply;
-      grpc::Status s = client->LoadMap(args[0], &reply);
-      if (!s.ok()) return FailRpc("LoadMap", s);
-      std::printf("loaded %s: %llu blocks, now map version %llu\n", args[0].c_str(),
-                  static_cast<unsigned long long>(reply.blocks()),
-                  static_cast<unsigned long long>(reply.map_version()));
-    }
+  if (query_command->parsed()) return Query(*client, query);
+  if (mesh_command->parsed()) return MeshCommand(*client, mesh_out);
+  if (slice_command->parsed()) return SliceCommand(*client, slice);
+  if (grid_command->parsed()) return GridCommand(*client, grid);
+  if (save_command->parsed()) {
+    v1::SaveMapReply reply;
+    grpc::Status s = client->SaveMap(save_path, &reply);
+    if (!s.ok()) return FailRpc("SaveMap", s);
+    std::printf("saved map version %llu to %s: %llu blocks written, %llu deleted, %.1f ms\n",
+                static_cast<unsigned long long>(reply.map_version()), save_path.c_str(),
+                static_cast<unsigned long long>(reply.blocks_written()),
+                static_cast<unsigned long long>(reply.blocks_deleted()), reply.save_ms());
     return 0;
   }
-  if (command == "clear") return ClearCommand(*client, opts);
-  if (command == "plan") return clearance::cli::PlanCommand(*client, opts);
-  if (command == "view") return ViewCommand(*client, opts);
-  if (command == "check") return clearance::cli::CheckCommand(*client, opts);
-  return Fail("unknown command '" + command + "'; see --help");
+  if (load_command->parsed()) {
+    v1::LoadMapReply reply;
+    grpc::Status s = client->LoadMap(load_path, &reply);
+    if (!s.ok()) return FailRpc("LoadMap", s);
+    std::printf("loaded %s: %llu blocks, now map version %llu\n", load_path.c_str(),
+                static_cast<unsigned long long>(reply.blocks()), static_cast<unsigned long long>(reply.map_version()));
+    return 0;
+  }
+  if (clear_command->parsed()) return ClearCommand(*client, clear);
+  if (plan_command->parsed()) return clearance::cli::PlanCommand(*client, plan);
+  if (check_command->parsed()) return clearance::cli::CheckCommand(*client, check);
+  if (view_command->parsed()) return ViewCommand(*client, view);
+  return Fail("no command given (see clearance --help)");
 }

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "cli_common.h"
+#include "cli_options.h"
 
 namespace clearance::cli {
 namespace {
@@ -25,18 +26,14 @@ bool ReadFile(const std::string& path, std::string* text) {
 
 // Loads the robot the options describe: --urdf FILE [--spheres YAML] [--srdf FILE], or
 // --free-sphere R --bounds X0,Y0,Z0,X1,Y1,Z1. Returns 0 and fills `reply`, or the exit code.
-int LoadRobot(client::Client& client, std::map<std::string, std::string>& opts, v1::LoadRobotReply* reply) {
+int LoadRobot(client::Client& client, const RobotOptions& o, v1::LoadRobotReply* reply) {
   v1::LoadRobotRequest request;
-  if (opts.count("--robot-id")) request.set_robot_id(opts["--robot-id"]);
-  if (opts.count("--free-sphere")) {
-    std::vector<double> r, b;
-    if (!ParseNumbers(opts["--free-sphere"], ',', &r) || r.size() != 1)
-      return Fail("--free-sphere takes a radius in metres");
-    if (!opts.count("--bounds") || !ParseNumbers(opts["--bounds"], ',', &b) || b.size() != 6) {
-      return Fail("--free-sphere needs --bounds X0,Y0,Z0,X1,Y1,Z1 (metres)");
-    }
+  request.set_robot_id(o.robot_id);
+  if (o.free_sphere_m) {
+    if (o.bounds_m.size() != 6) return Fail("--free-sphere needs --bounds X0,Y0,Z0,X1,Y1,Z1 (metres)");
+    const std::vector<double>& b = o.bounds_m;
     v1::FreeSphereRobot* f = request.mutable_free_sphere();
-    f->set_radius_m(r[0]);
+    f->set_radius_m(*o.free_sphere_m);
     f->mutable_lower_m()->set_x(b[0]);
     f->mutable_lower_m()->set_y(b[1]);
     f->mutable_lower_m()->set_z(b[2]);
@@ -44,14 +41,12 @@ int LoadRobot(client::Client& client, std::map<std::string, std::string>& opts, 
     f->mutable_upper_m()->set_y(b[4]);
     f->mutable_upper_m()->set_z(b[5]);
     if (request.robot_id().empty()) request.set_robot_id("free_sphere");
-  } else if (opts.count("--urdf")) {
-    if (!ReadFile(opts["--urdf"], request.mutable_urdf_xml())) return Fail("cannot read " + opts["--urdf"]);
-    if (opts.count("--spheres") && !ReadFile(opts["--spheres"], request.mutable_sphere_yaml())) {
-      return Fail("cannot read " + opts["--spheres"]);
+  } else if (!o.urdf.empty()) {
+    if (!ReadFile(o.urdf, request.mutable_urdf_xml())) return Fail("cannot read " + o.urdf);
+    if (!o.spheres.empty() && !ReadFile(o.spheres, request.mutable_sphere_yaml())) {
+      return Fail("cannot read " + o.spheres);
     }
-    if (opts.count("--srdf") && !ReadFile(opts["--srdf"], request.mutable_srdf_xml())) {
-      return Fail("cannot read " + opts["--srdf"]);
-    }
+    if (!o.srdf.empty() && !ReadFile(o.srdf, request.mutable_srdf_xml())) return Fail("cannot read " + o.srdf);
   } else {
     return Fail("give the robot: --urdf FILE [--spheres YAML] [--srdf FILE], or --free-sphere R --bounds ...");
   }
@@ -62,44 +57,27 @@ int LoadRobot(client::Client& client, std::map<std::string, std::string>& opts, 
     for (const std::string& w : reply->warnings())
       std::fprintf(stderr, "clearance: robot %s: %s\n", reply->robot_id().c_str(), w.c_str());
   }
-  if (opts.count("--group")) {
+  if (!o.group.empty()) {
     bool known = false;
     std::string names;
     for (const v1::PlanningGroupInfo& g : reply->groups()) {
-      known |= g.name() == opts["--group"];
+      known |= g.name() == o.group;
       names += (names.empty() ? "" : ", ") + g.name();
     }
     if (!known) {
-      return Fail("--group " + opts["--group"] + ": robot " + reply->robot_id() + " has " +
+      return Fail("--group " + o.group + ": robot " + reply->robot_id() + " has " +
                   (names.empty() ? std::string("no groups (give its --srdf)") : "groups " + names));
     }
   }
   return 0;
 }
 
-// --checker, --unknown, --margin into CheckOptions.
-int Options(std::map<std::string, std::string>& opts, const std::string& checker, v1::CheckOptions* out) {
-  if (checker == "esdf") {
-    out->set_checker(v1::CHECKER_ESDF);
-  } else if (checker == "occupancy") {
-    out->set_checker(v1::CHECKER_OCCUPANCY);
-  } else {
-    return Fail("--checker must be esdf or occupancy");
-  }
-  const std::string unknown = opts.count("--unknown") ? opts["--unknown"] : "occupied";
-  if (unknown == "occupied") {
-    out->set_unknown_policy(v1::UNKNOWN_POLICY_OCCUPIED);
-  } else if (unknown == "free") {
-    out->set_unknown_policy(v1::UNKNOWN_POLICY_FREE);
-  } else {
-    return Fail("--unknown must be occupied or free");
-  }
-  if (opts.count("--margin")) {
-    std::vector<double> m;
-    if (!ParseNumbers(opts["--margin"], ',', &m) || m.size() != 1) return Fail("--margin takes metres");
-    out->set_margin_m(m[0]);
-  }
-  return 0;
+// --checker (or `checker` in its place), --unknown, --margin into CheckOptions. The values were
+// checked when the command line was read.
+void ToProto(const CheckerOptions& o, const std::string& checker, v1::CheckOptions* out) {
+  out->set_checker(checker == "occupancy" ? v1::CHECKER_OCCUPANCY : v1::CHECKER_ESDF);
+  out->set_unknown_policy(o.unknown == "free" ? v1::UNKNOWN_POLICY_FREE : v1::UNKNOWN_POLICY_OCCUPIED);
+  if (o.margin_m) out->set_margin_m(*o.margin_m);
 }
 
 std::string JsonString(const std::string& s) {
@@ -155,14 +133,14 @@ bool WriteTrajectory(const std::string& path, const v1::MotionPlanResponse& r) {
 // header line of names are skipped; after a "time_s,..." header the first column is the time; or
 // FILE.json, the trajectory `plan --out FILE.json` writes),
 // or --random N (uniform within the limits, seed 1).
-int States(std::map<std::string, std::string>& opts, const v1::LoadRobotReply& robot, std::vector<double>* states) {
+int States(const CheckOptions& o, const v1::LoadRobotReply& robot, std::vector<double>* states) {
   const size_t n = static_cast<size_t>(robot.joints_size());
   std::vector<std::string> lines;
-  if (opts.count("--states")) {
-    std::stringstream in(opts["--states"]);
+  if (!o.states.empty()) {
+    std::stringstream in(o.states);
     for (std::string line; std::getline(in, line, ';');) lines.push_back(line);
-  } else if (opts.count("--states-file")) {
-    const std::string& path = opts["--states-file"];
+  } else if (!o.states_file.empty()) {
+    const std::string& path = o.states_file;
     std::ifstream in(path);
     if (!in) return Fail("cannot read " + path);
     const bool json_file = path.size() > 5 && path.compare(path.size() - 5, 5, ".json") == 0;
@@ -189,11 +167,9 @@ int States(std::map<std::string, std::string>& opts, const v1::LoadRobotReply& r
       }
       lines.push_back(timed ? line.substr(line.find(',') + 1) : line);
     }
-  } else if (opts.count("--random")) {
-    std::vector<double> c;
-    if (!ParseNumbers(opts["--random"], ',', &c) || c.size() != 1 || c[0] < 1) return Fail("--random takes a count");
+  } else if (o.random) {
     std::mt19937_64 rng(1);
-    for (int s = 0; s < static_cast<int>(c[0]); ++s) {
+    for (long s = 0; s < *o.random; ++s) {
       for (const v1::JointInfo& j : robot.joints())
         states->push_back(std::uniform_real_distribution<double>(j.lower(), j.upper())(rng));
     }
@@ -228,105 +204,132 @@ const char* VerdictName(int v) {
 
 }  // namespace
 
-const char* const kPlanUsage =
-    R"(  plan ROBOT --start Q,Q,... --goal Q,Q,... [--group NAME] [--planner NAME] [--time S] [--range R] [--seed N]
-       [--checker esdf|occupancy] [--unknown occupied|free] [--margin M] [--preferred-margin M [--preferred-fraction F]]
-       [--no-escape-endpoints | --escape-depth M] [--out FILE.csv|FILE.json]
-                          plans start → goal (the whole robot; the goal may give only --group's joints,
-                          which are planned while the rest stay; default: the SRDF's first chain group)
-                          (RRTConnect default; RRTstar, PRM, LazyPRM, BITstar, KPIECE1,
-                          chomp, <planner>+chomp); prints the MoveIt error code and stage timings,
-                          writes the timed trajectory; --margin: the clearance every sphere keeps
-                          (default: half the map's voxel, service.default_margin_voxels; 0 for none);
-                          --preferred-margin: the search asks that much
-                          clearance for F (0.5) of the budget, then --margin; --range: the planner's
-                          longest joint-space edge (default: no sphere moves more than 0.5 m along one);
-                          a start or goal the map alone refuses (within the margin, or up to
-                          --escape-depth (0.02) m inside) is left along a path on which no sphere comes
-                          closer to an obstacle (--no-escape-endpoints: refused instead); --seed N:
-                          the same seed on the same map gives the same path (not PRM, BITstar, KPIECE1)
-  check ROBOT (--states "Q,..;Q,.." | --states-file FILE.csv|FILE.json | --random N) [--checker esdf|occupancy]
-       [--unknown occupied|free] [--margin M] [--trajectory | --compare]
-                          a verdict and clearance per state; --trajectory: the states as one
-                          trajectory (first invalid waypoint); --compare: both checkers on the same
-                          states, their speed and agreement
-    ROBOT is --urdf FILE [--spheres YAML] [--srdf FILE] [--robot-id ID]
-          or --free-sphere R --bounds X0,Y0,Z0,X1,Y1,Z1 (a flying sphere, metres)
-)";
+namespace {
 
-const char* const kPlanOptions[] = {"--urdf",
-                                    "--spheres",
-                                    "--srdf",
-                                    "--robot-id",
-                                    "--free-sphere",
-                                    "--bounds",
-                                    "--start",
-                                    "--goal",
-                                    "--planner",
-                                    "--time",
-                                    "--checker",
-                                    "--unknown",
-                                    "--states",
-                                    "--states-file",
-                                    "--random",
-                                    "--escape-depth",
-                                    "--range",
-                                    "--preferred-margin",
-                                    "--preferred-fraction",
-                                    "--group",
-                                    "--seed",
-                                    nullptr};
+// --urdf ... | --free-sphere ...: both commands load their robot the same way.
+void AddRobotOptions(CLI::App* command, RobotOptions* o) {
+  command->add_option("--urdf", o->urdf, "the robot's URDF (with collision spheres, or --spheres)")
+      ->check(CLI::ExistingFile)
+      ->group("Robot");
+  command->add_option("--spheres", o->spheres, "sphere YAML for a URDF without spheres (cuRobo's format)")
+      ->check(CLI::ExistingFile)
+      ->group("Robot");
+  command->add_option("--srdf", o->srdf, "SRDF: planning groups and the self-collision pairs to skip")
+      ->check(CLI::ExistingFile)
+      ->group("Robot");
+  command->add_option("--robot-id", o->robot_id, "the name the daemon keeps the robot under")->group("Robot");
+  command->add_option("--free-sphere", o->free_sphere_m, "instead: a flying sphere of radius R (metres)")
+      ->check(Positive())
+      ->excludes("--urdf")
+      ->group("Robot");
+  command->add_option("--bounds", o->bounds_m, "the flying sphere's box X0,Y0,Z0,X1,Y1,Z1 (metres)")
+      ->delimiter(',')
+      ->expected(6)
+      ->check(Finite())
+      ->needs("--free-sphere")
+      ->group("Robot");
+  command->add_option("--group", o->group, "the SRDF planning group (default: its first chain group)")->group("Robot");
+}
 
-int PlanCommand(client::Client& client, std::map<std::string, std::string>& opts) {
+void AddCheckerOptions(CLI::App* command, CheckerOptions* o) {
+  command->add_option("--checker", o->checker, "which map answers")
+      ->check(CLI::IsMember({"esdf", "occupancy"}))
+      ->capture_default_str();
+  command->add_option("--unknown", o->unknown, "what space never observed counts as")
+      ->check(CLI::IsMember({"occupied", "free"}))
+      ->capture_default_str();
+  command
+      ->add_option("--margin", o->margin_m,
+                   "the clearance every sphere keeps, metres (default: half the map's voxel, the daemon's "
+                   "service.default_margin_voxels; 0 for none)")
+      ->check(NonNegative());
+}
+
+}  // namespace
+
+CLI::App* AddPlanCommand(CLI::App* app, PlanOptions* o) {
+  CLI::App* plan = app->add_subcommand(
+      "plan", "Plans start -> goal for a robot: the MoveIt code, the stage timings, the timed trajectory.");
+  plan->footer(
+      "The goal may give only --group's joints: they are planned while the rest stay. A start or goal the map "
+      "alone refuses (within the margin, or up to --escape-depth inside) is left along a path on which no sphere "
+      "comes closer to an obstacle.");
+  AddRobotOptions(plan, &o->robot);
+  plan->add_option("--start", o->start, "the start state Q,Q,... (radians, metres)")
+      ->delimiter(',')
+      ->required()
+      ->check(Finite());
+  plan->add_option("--goal", o->goal, "the goal state Q,Q,... (the whole robot, or --group's joints)")
+      ->delimiter(',')
+      ->required()
+      ->check(Finite());
+  plan->add_option("--planner", o->planner,
+                   "RRTConnect, RRTstar, PRM, LazyPRM, BITstar, KPIECE1, chomp or <planner>+chomp")
+      ->capture_default_str();
+  plan->add_option("--time", o->time_s, "the whole budget, seconds (default: the daemon's)")->check(Positive());
+  plan->add_option("--range", o->range,
+                   "the planner's longest joint-space edge (default: no sphere moves more than 0.5 m along one)")
+      ->check(Positive());
+  plan->add_option("--seed", o->seed, "the same seed on the same map gives the same path (not PRM, BITstar, KPIECE1)")
+      ->check(Seed());
+  AddCheckerOptions(plan, &o->check);
+  plan->add_option("--preferred-margin", o->preferred_margin_m,
+                   "the search first asks this much clearance, for --preferred-fraction of the budget")
+      ->check(NonNegative());
+  plan->add_option("--preferred-fraction", o->preferred_fraction, "... for this share of the budget (default 0.5)")
+      ->check(Positive());
+  plan->add_flag("--no-escape-endpoints", o->no_escape_endpoints, "a start or goal the map refuses is refused");
+  plan->add_option("--escape-depth", o->escape_depth_m,
+                   "how deep inside an obstacle (by the map) an escaped endpoint may be, metres (default 0.02)")
+      ->check(NonNegative())
+      ->excludes("--no-escape-endpoints");
+  plan->add_option("--out", o->out, "writes the timed trajectory: FILE.csv (time_s, joints...) or FILE.json");
+  return plan;
+}
+
+CLI::App* AddCheckCommand(CLI::App* app, CheckOptions* o) {
+  CLI::App* check = app->add_subcommand("check", "A verdict and clearance per robot state, or for a trajectory.");
+  check->footer(
+      "Verdicts: valid, out_of_bounds, self_collision, environment or unknown; a state the map refuses names its "
+      "first sphere that is not free and why.");
+  AddRobotOptions(check, &o->robot);
+  CLI::Option* states = check->add_option("--states", o->states, "states \"Q,Q,...;Q,Q,...\"");
+  CLI::Option* file = check
+                          ->add_option("--states-file", o->states_file,
+                                       "states from a file: CSV, one state per line ('#' comments and a header "
+                                       "line skipped; after a time_s,... header the first column is the time), or "
+                                       "FILE.json as `clearance plan --out FILE.json` writes it")
+                          ->check(CLI::ExistingFile);
+  CLI::Option* random =
+      check->add_option("--random", o->random, "N states drawn uniformly within the joint limits (seed 1)")
+          ->check(Count());
+  states->excludes(file)->excludes(random);
+  file->excludes(random);
+  AddCheckerOptions(check, &o->check);
+  CLI::Option* trajectory =
+      check->add_flag("--trajectory", o->trajectory, "the states as one trajectory: its first invalid waypoint");
+  check->add_flag("--compare", o->compare, "both checkers on the same states: their speed and agreement")
+      ->excludes(trajectory);
+  return check;
+}
+
+int PlanCommand(client::Client& client, const PlanOptions& o) {
   v1::LoadRobotReply robot;
-  if (int rc = LoadRobot(client, opts, &robot); rc != 0) return rc;
+  if (int rc = LoadRobot(client, o.robot, &robot); rc != 0) return rc;
   v1::MotionPlanRequest request;
   request.set_robot_id(robot.robot_id());
-  std::vector<double> start, goal;
-  if (!opts.count("--start") || !ParseNumbers(opts["--start"], ',', &start)) return Fail("--start Q,Q,... is required");
-  if (!opts.count("--goal") || !ParseNumbers(opts["--goal"], ',', &goal)) return Fail("--goal Q,Q,... is required");
-  for (double v : start) request.mutable_start_state()->add_position(v);
-  for (double v : goal) request.mutable_goal_state()->add_position(v);
-  request.set_planner_id(opts.count("--planner") ? opts["--planner"] : "RRTConnect");
-  if (opts.count("--group")) request.set_group_name(opts["--group"]);
-  if (opts.count("--seed")) {
-    const std::string& text = opts["--seed"];
-    char* end = nullptr;
-    errno = 0;
-    const unsigned long long seed = std::strtoull(text.c_str(), &end, 10);
-    if (text.empty() || text[0] == '-' || *end != '\0' || errno != 0 || seed == 0) {
-      return Fail("--seed must be a positive integer (the same seed, the same path), got '" + text + "'");
-    }
-    request.set_seed(seed);
-  }
-  if (opts.count("--time")) {
-    std::vector<double> t;
-    if (!ParseNumbers(opts["--time"], ',', &t) || t.size() != 1) return Fail("--time takes seconds");
-    request.set_allowed_planning_time_s(t[0]);
-  }
-  if (int rc = Options(opts, opts.count("--checker") ? opts["--checker"] : "esdf", request.mutable_options());
-      rc != 0) {
-    return rc;
-  }
-  if (opts.count("--range")) {
-    std::vector<double> range;
-    if (!ParseNumbers(opts["--range"], ',', &range) || range.size() != 1)
-      return Fail("--range takes a joint-space length");
-    request.set_planner_range(range[0]);
-  }
-  if (opts.count("--no-escape-endpoints")) request.set_escape_endpoints(false);  // absent: the service's default, on
-  if (opts.count("--escape-depth")) {
-    std::vector<double> d;
-    if (!ParseNumbers(opts["--escape-depth"], ',', &d) || d.size() != 1) return Fail("--escape-depth takes metres");
-    request.set_escape_max_depth_m(d[0]);
-  }
-  for (const char* name : {"--preferred-margin", "--preferred-fraction"}) {
-    if (!opts.count(name)) continue;
-    std::vector<double> v;
-    if (!ParseNumbers(opts[name], ',', &v) || v.size() != 1) return Fail(std::string(name) + " takes one number");
-    name == std::string("--preferred-margin") ? request.set_preferred_margin_m(v[0])
-                                              : request.set_preferred_fraction(v[0]);
-  }
+  for (double v : o.start) request.mutable_start_state()->add_position(v);
+  for (double v : o.goal) request.mutable_goal_state()->add_position(v);
+  request.set_planner_id(o.planner);
+  request.set_group_name(o.robot.group);
+  if (o.seed) request.set_seed(*o.seed);
+  if (o.time_s) request.set_allowed_planning_time_s(*o.time_s);
+  ToProto(o.check, o.check.checker, request.mutable_options());
+  if (o.range) request.set_planner_range(*o.range);
+  if (o.no_escape_endpoints) request.set_escape_endpoints(false);  // absent: the service's default, on
+  if (o.escape_depth_m) request.set_escape_max_depth_m(*o.escape_depth_m);
+  if (o.preferred_margin_m) request.set_preferred_margin_m(*o.preferred_margin_m);
+  if (o.preferred_fraction) request.set_preferred_fraction(*o.preferred_fraction);
   v1::MotionPlanResponse response;
   grpc::Status s = client.Plan(request, &response);
   if (!s.ok()) return FailRpc("Plan", s);
@@ -353,9 +356,9 @@ int PlanCommand(client::Client& client, std::map<std::string, std::string>& opts
                 response.optimize().cost_before(), response.optimize().cost_after(),
                 response.optimize().used() ? "used" : "not used");
   }
-  if (opts.count("--out")) {
-    if (!WriteTrajectory(opts["--out"], response)) return Fail("cannot write " + opts["--out"]);
-    std::printf("  trajectory written to %s\n", opts["--out"].c_str());
+  if (!o.out.empty()) {
+    if (!WriteTrajectory(o.out, response)) return Fail("cannot write " + o.out);
+    std::printf("  trajectory written to %s\n", o.out.c_str());
   }
   return 0;
 }
@@ -366,7 +369,7 @@ int PlanCommand(client::Client& client, std::map<std::string, std::string>& opts
 // other states (and where the map moved on and now frees them).
 std::vector<std::string> EnvironmentCauses(client::Client& client, const v1::LoadRobotReply& robot,
                                            const std::vector<double>& states, const v1::CheckStatesReply& checked,
-                                           std::map<std::string, std::string>& opts) {
+                                           const CheckerOptions& options_given) {
   const size_t n = static_cast<size_t>(robot.joints_size()), count = states.size() / n;
   std::vector<std::string> why(count);
   std::vector<size_t> refused;
@@ -384,7 +387,8 @@ std::vector<std::string> EnvironmentCauses(client::Client& client, const v1::Loa
   v1::GetRobotSpheresReply spheres;
   client::SphereResult result;
   v1::CheckOptions options;  // the check's own reading of --unknown (it already accepted the flags)
-  if (Options(opts, "esdf", &options) != 0 || !client.GetRobotSpheres(request, &spheres).ok()) return why;
+  ToProto(options_given, "esdf", &options);
+  if (!client.GetRobotSpheres(request, &spheres).ok()) return why;
   const std::vector<float> xyzr = client::UnpackFloats(spheres.spheres_xyzr_f32());
   if (!client.CheckSpheres(xyzr, checked.margin_m(), &result, options.unknown_policy(), checked.map_version()).ok()) {
     return why;
@@ -415,21 +419,18 @@ std::vector<std::string> EnvironmentCauses(client::Client& client, const v1::Loa
   return why;
 }
 
-int CheckCommand(client::Client& client, std::map<std::string, std::string>& opts) {
+int CheckCommand(client::Client& client, const CheckOptions& o) {
   v1::LoadRobotReply robot;
-  if (int rc = LoadRobot(client, opts, &robot); rc != 0) return rc;
+  if (int rc = LoadRobot(client, o.robot, &robot); rc != 0) return rc;
   std::vector<double> states;
-  if (int rc = States(opts, robot, &states); rc != 0) return rc;
+  if (int rc = States(o, robot, &states); rc != 0) return rc;
   const size_t n = static_cast<size_t>(robot.joints_size());
   const size_t count = states.size() / n;
-  if (opts.count("--trajectory")) {
+  if (o.trajectory) {
     v1::CheckTrajectoryRequest request;
     request.set_robot_id(robot.robot_id());
     *request.mutable_waypoints_f64() = client::PackDoubles(states);
-    if (int rc = Options(opts, opts.count("--checker") ? opts["--checker"] : "esdf", request.mutable_options());
-        rc != 0) {
-      return rc;
-    }
+    ToProto(o.check, o.check.checker, request.mutable_options());
     v1::CheckTrajectoryReply reply;
     grpc::Status s = client.CheckTrajectory(request, &reply);
     if (!s.ok()) return FailRpc("CheckTrajectory", s);
@@ -447,13 +448,13 @@ int CheckCommand(client::Client& client, std::map<std::string, std::string>& opt
     v1::CheckStatesRequest request;
     request.set_robot_id(robot.robot_id());
     *request.mutable_states_f64() = client::PackDoubles(states);
-    if (int rc = Options(opts, checker, request.mutable_options()); rc != 0) return rc;
+    ToProto(o.check, checker, request.mutable_options());
     const auto t0 = std::chrono::steady_clock::now();
     grpc::Status s = client.CheckStates(request, reply);
     *ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     return s.ok() ? 0 : FailRpc("CheckStates", s);
   };
-  if (opts.count("--compare")) {
+  if (o.compare) {
     // Each checker's first call after a map update also builds its query structure (the ESDF's
     // compact copy); it is reported apart, and the comparison is the fastest of three calls after it.
     v1::CheckStatesReply esdf, occupancy;
@@ -480,10 +481,10 @@ int CheckCommand(client::Client& client, std::map<std::string, std::string>& opt
   }
   v1::CheckStatesReply reply;
   double ms = 0;
-  if (int rc = run(opts.count("--checker") ? opts["--checker"] : "esdf", &reply, &ms); rc != 0) return rc;
+  if (int rc = run(o.check.checker, &reply, &ms); rc != 0) return rc;
   const std::vector<float> clearance = client::UnpackFloats(reply.min_clearances_f32());
   if (count <= 50) {
-    const std::vector<std::string> why = EnvironmentCauses(client, robot, states, reply, opts);
+    const std::vector<std::string> why = EnvironmentCauses(client, robot, states, reply, o.check);
     for (size_t i = 0; i < count; ++i) {
       if (!why[i].empty()) {
         std::printf("state %zu: %s\n", i, why[i].c_str());

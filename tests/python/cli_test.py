@@ -32,13 +32,22 @@ def run(*args, server=None, ok=True, timeout=120):
 
 
 r = run("--help")
-assert "view" in r.stdout and "plan ROBOT" in r.stdout, r.stdout
+assert "view" in r.stdout and "plan" in r.stdout and "replay" in r.stdout, r.stdout
+# Each command's --help describes that command, not the others.
+r = run("plan", "--help")
+assert "--start" in r.stdout and "--free-sphere" in r.stdout and "--dataset" not in r.stdout, r.stdout
+r = run("replay", "--help")
+assert "--frame-stride" in r.stdout and "--start" not in r.stdout, r.stdout
 t0 = time.time()
 r = run("--server", "127.0.0.1:1", "info", ok=False)
 assert r.returncode != 0 and "no clearanced listening at 127.0.0.1:1" in r.stderr, r.stderr
 assert time.time() - t0 < 10, "without a daemon the CLI must fail fast"
 r = run("info", "--bogus", ok=False)
-assert r.returncode != 0 and "unknown option --bogus" in r.stderr, r.stderr
+assert r.returncode == 2 and "not expected: --bogus" in r.stderr, r.stderr
+r = run("plan", "--free-sphere", "0.1", "--bounds", "0,0,0,1,1", "--start", "0,0,0", "--goal", "1,1,1", ok=False)
+assert r.returncode == 2 and "--bounds" in r.stderr, r.stderr
+r = run("query", "1", "nan", "1", ok=False)
+assert r.returncode == 2 and "must be a finite number, got 'nan'" in r.stderr, r.stderr
 
 daemon = LiveDaemon(daemon_path, work)
 view = None
@@ -47,7 +56,7 @@ try:
     # Counts are whole numbers in range, named when they are not; one name per concept.
     for bad in ["2.5", "0", "-3", "1e3", "x"]:
         r = run("replay", "--dataset", "synthetic:room", "--frame-stride", bad, server=server, ok=False)
-        assert r.returncode != 0 and f"--frame-stride must be a whole number in [1, 1000000000], got '{bad}'" in r.stderr, r.stderr
+        assert r.returncode != 0 and f"--frame-stride: must be a whole number in [1, 1000000000], got '{bad}'" in r.stderr, r.stderr
     r = run("replay", "--dataset", "synthetic:room", "--stride", "2", server=server, ok=False)
     assert r.returncode != 0 and "--stride is now --frame-stride" in r.stderr, r.stderr
     run("replay", "--dataset", "synthetic:room", server=server)
@@ -85,7 +94,7 @@ try:
     assert "state 0: environment    sphere 0 (link_z, r 0.300) at (2.500, -1.000, 1.200): clearance -0.0" in r, r
     assert "state 1: unknown        sphere 0 (link_z, r 0.300) at (1.000, 2.000, 0.300) is in space never observed" in r, r
     r = run("plan", *drone, "--start", "2.5,-1.0,1.2", "--goal", "2.5,-3.0,1.2", "--seed", "-1", server=server, ok=False)
-    assert r.returncode != 0 and "--seed must be a positive integer" in r.stderr, r.stderr
+    assert r.returncode != 0 and "--seed: must be a positive integer" in r.stderr, r.stderr
 
     view_port = os.path.join(work, "view-port")
     view = subprocess.Popen([cli_path, "--server", server, "view", "--listen", "127.0.0.1:0", "--port-file", view_port],
