@@ -2,6 +2,9 @@
 add_library(clearance_test_support STATIC support/test_support.cc)
 target_include_directories(clearance_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(clearance_test_support PUBLIC clearance_mapping clearance_mapping_io)
+if(CLEARANCE_SANITIZE)  # see kUnderSanitizer in support/test_support.h
+  target_compile_definitions(clearance_test_support PUBLIC CLEARANCE_UNDER_SANITIZER=1)
+endif()
 target_compile_definitions(clearance_test_support PUBLIC
   CLEARANCE_SHARED_DIR="${CMAKE_SOURCE_DIR}/../shared")
 
@@ -78,6 +81,9 @@ if(EXISTS /usr/bin/python3)
            COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/python/cli_test.py $<TARGET_FILE:clearance>
                    $<TARGET_FILE:clearanced> ${CMAKE_BINARY_DIR}/cli-test)
   set_tests_properties(Cli.EndToEnd PROPERTIES TIMEOUT 300)
+  if(CLEARANCE_SANITIZE)  # see kUnderSanitizer in support/test_support.h
+    set_tests_properties(Cli.EndToEnd PROPERTIES ENVIRONMENT CLEARANCE_UNDER_SANITIZER=1)
+  endif()
   # The README's guarantees tables are what bench-results/ holds.
   add_test(NAME Readme.GuaranteesTableIsGeneratedFromBenchResults
            COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/scripts/guarantees-table.py --check

@@ -59,7 +59,10 @@ try:
         assert r.returncode != 0 and f"--frame-stride: must be a whole number in [1, 1000000000], got '{bad}'" in r.stderr, r.stderr
     r = run("replay", "--dataset", "synthetic:room", "--stride", "2", server=server, ok=False)
     assert r.returncode != 0 and "--stride is now --frame-stride" in r.stderr, r.stderr
-    run("replay", "--dataset", "synthetic:room", server=server)
+    # Under a sanitizer (CLEARANCE_UNDER_SANITIZER) every other frame: the same loop; the CLI renders
+    # the room 30x slower there.
+    stride = ["--frame-stride", "2"] if os.environ.get("CLEARANCE_UNDER_SANITIZER") == "1" else []
+    run("replay", "--dataset", "synthetic:room", *stride, server=server)
     info = run("info", server=server).stdout
     version = int(info.split("map version")[1].split()[0])
     assert version > 0, info

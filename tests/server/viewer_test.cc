@@ -108,6 +108,9 @@ TEST(Viewer, ShowsTheDemoRoomLiveInARealBrowser) {
   options.map.tsdf.truncation_m = 0.15f;
   ServiceFixture f(options);
   io::DatasetOptions dataset_options;
+  // Under a sanitizer every fourth frame (the same loop around the room): the daemon fuses them
+  // 10-30x slower there.
+  if (testing::kUnderSanitizer) dataset_options.frame_stride = 4;
   auto dataset = io::OpenDataset("synthetic:room", dataset_options);
   ASSERT_TRUE(dataset.has_value()) << dataset.error().ToString();
   int next = 0;

@@ -27,6 +27,14 @@ std::string SharedDir();
 
 bool Exists(const std::string& path);
 
+/// True in a sanitizer build (-DCLEARANCE_SANITIZE=...), where code runs 5–30× slower: the few
+/// heaviest tests then run a share of their cases (named where they do), so that the whole suite
+/// fits a CI pass; the Release suite runs every case.
+#ifndef CLEARANCE_UNDER_SANITIZER
+#define CLEARANCE_UNDER_SANITIZER 0
+#endif
+inline constexpr bool kUnderSanitizer = CLEARANCE_UNDER_SANITIZER != 0;
+
 /// A small camera for tests: 160×120, 60° horizontal field of view.
 PinholeCamera SmallCamera();
 

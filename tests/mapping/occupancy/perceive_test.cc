@@ -74,12 +74,21 @@ Expected<FaceError> SurfaceError(const Primitive& object, const PerceiveConfig& 
   return SurfaceError(object, seen, config);
 }
 
+// Under a sanitizer, where each perception takes minutes, the tests below look at their first
+// object only.
+template <typename T>
+std::vector<T> UnderSanitizerTheFirst(std::vector<T> all) {
+  if (testing::kUnderSanitizer) all.resize(1);
+  return all;
+}
+
 // A turned cube and a can: convex edges, corners and a rim off the voxel grid.
 std::vector<std::pair<const char*, Primitive>> TurnedCubeAndCan() {
-  return {{"7 cm cube turned 30 degrees",
-           Primitive::Box({0, 0, 0}, {0.035f, 0.035f, 0.035f},
-                          Eigen::Quaternionf(Eigen::AngleAxisf(0.5236f, Vec3f(0.3f, 0.2f, 1.0f).normalized())))},
-          {"can (r 3 cm, h 14 cm)", Primitive::Cylinder({0, 0, 0}, 0.03f, 0.07f)}};
+  return UnderSanitizerTheFirst<std::pair<const char*, Primitive>>(
+      {{"7 cm cube turned 30 degrees",
+        Primitive::Box({0, 0, 0}, {0.035f, 0.035f, 0.035f},
+                       Eigen::Quaternionf(Eigen::AngleAxisf(0.5236f, Vec3f(0.3f, 0.2f, 1.0f).normalized())))},
+       {"can (r 3 cm, h 14 cm)", Primitive::Cylinder({0, 0, 0}, 0.03f, 0.07f)}});
 }
 
 // Truncation 2, edge sites, depth edges whose far sides take the nearest return, the TSDF bound.
@@ -106,10 +115,11 @@ void PrintChange(const char* name, const FaceError& before, const FaceError& aft
 // (sites at the box's edges and corners) cut the overestimate: measured at truncation 2, without /
 // with: cube 10.3 / 8.5 mm, bar 13.2 / 5.9 mm, plate 12.5 / 10.7 mm.
 TEST(PerceiveScene, DistancesNearABoxAreWithinAVoxelOfTheTruth) {
-  const std::pair<const char*, Primitive> objects[] = {
-      {"7 cm cube", Primitive::Box({0, 0, 0}, {0.035f, 0.035f, 0.035f})},
-      {"4 cm bar", Primitive::Box({0, 0, 0}, {0.02f, 0.3f, 0.02f})},
-      {"2 cm plate", Primitive::Box({0, 0, 0}, {0.01f, 0.3f, 0.3f})}};
+  const std::vector<std::pair<const char*, Primitive>> objects =
+      UnderSanitizerTheFirst<std::pair<const char*, Primitive>>(
+          {{"7 cm cube", Primitive::Box({0, 0, 0}, {0.035f, 0.035f, 0.035f})},
+           {"4 cm bar", Primitive::Box({0, 0, 0}, {0.02f, 0.3f, 0.02f})},
+           {"2 cm plate", Primitive::Box({0, 0, 0}, {0.01f, 0.3f, 0.3f})}});
   for (const auto& [name, object] : objects) {
     double mean[2];
     FaceError at_two;
