@@ -439,6 +439,11 @@ bool ResolveEnds(const RobotChecker& checker, const PlanRequest& request, RobotC
         if (!start) std::reverse(escape.begin(), escape.end());  // goal's escape ends at the goal
         continue;
       }
+      if (s.code() == StatusCode::kDeadlineExceeded) {
+        result->code = PlanCode::kTimedOut;
+        result->message = std::string("the budget ran out while leaving the ") + (start ? "start" : "goal");
+        return false;
+      }
       why = ", and it cannot be left: " + s.message();
     }
     result->code = start ? PlanCode::kStartStateInCollision : PlanCode::kGoalInCollision;
@@ -474,6 +479,9 @@ PlanResult Plan(std::shared_ptr<const RobotChecker> checker, const PlanRequest& 
   // The preferred margin's checker, when the request asks for more clearance than the checker's
   // and the endpoints (or their escapes) meet it.
   auto scratch = checker->NewScratch();
+  // The endpoints' checks and escapes come out of the plan's budget.
+  const Deadline ends_until = request.deadline.Within(request.time_limit_s);
+  scratch->deadline = &ends_until;
   SearchEnds ends;
   std::shared_ptr<const RobotChecker> preferred;
   if (request.preferred_margin_m > checker->config().margin_m) {
@@ -483,6 +491,7 @@ PlanResult Plan(std::shared_ptr<const RobotChecker> checker, const PlanRequest& 
     if (p && ResolveEnds(**p, request, scratch.get(), &ends, &refused)) preferred = *p;
   }
   if (preferred == nullptr && !ResolveEnds(*checker, request, scratch.get(), &ends, &result)) return result;
+  scratch->deadline = nullptr;  // the search and the final checks have budgets of their own
   // The checker the search, the simplification and the final check answer to.
   std::shared_ptr<const RobotChecker> use = preferred != nullptr ? preferred : checker;
   Shared shared;

@@ -540,6 +540,9 @@ Status RobotChecker::Escape(const double* q0, const EscapeOptions& o, Scratch* s
   double travelled = 0.0;
   std::vector<double> pushes;  // [active sphere][joint]: Jᵢᵀ ∇clearance_i
   while (travelled < o.max_travel_m) {
+    // An escape takes up to max_travel_m / step_m steps of many checks each: it answers to the
+    // caller's deadline (the scratch's) at every step.
+    if (s->Expired()) return Status(StatusCode::kDeadlineExceeded, "the deadline passed during the escape");
     std::fill(gradient.begin(), gradient.end(), 0.0);
     pushes.clear();
     for (size_t i = 0; i < count; ++i) {

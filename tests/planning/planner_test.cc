@@ -172,6 +172,24 @@ TEST(Plan, RefusesBadQueriesWithMoveItCodes) {
   EXPECT_NE(unknown.message.find("Dijkstra"), std::string::npos);
 }
 
+// An escape answers to the plan's budget: one that runs out while leaving the start is TIMED_OUT,
+// not a refused start. (Its steps were unbounded: a many-sphere robot's could run seconds past a
+// short budget; the rpc fuzz target found a Plan with a 26 ms budget still running after 11 s.)
+TEST(Plan, AnEscapeStopsWhenTheBudgetRunsOut) {
+  auto drone = RobotModel::FreeSphere(0.1, Eigen::Vector3d(-2, -2, -2), Eigen::Vector3d(2, 2, 2));
+  const testing::AnalyticWorld world(drone, {Primitive::Box({0.0f, 0.0f, 0.0f}, {0.1f, 1.0f, 1.0f})}, 0.05f);
+  PlanRequest r;
+  r.start = {-0.22, 0.0, 0.0};  // within the margin: the start must be left by an escape
+  r.goal = {-0.5, 0.5, 0.3};
+  r.certified_motions = true;
+  r.time_limit_s = 1e-9;
+  const PlanResult p = Plan(world.checker, r);
+  EXPECT_EQ(p.code, PlanCode::kTimedOut) << PlanCodeName(p.code) << " " << p.message;
+  EXPECT_NE(p.message.find("leaving the start"), std::string::npos) << p.message;
+  r.time_limit_s = 1.0;  // with time for it, the same request is planned
+  EXPECT_TRUE(Plan(world.checker, r).ok());
+}
+
 // A drone whose start and goal sit within the margin of a wall's face (the goal 1 cm inside it):
 // refused when the request turns escapes off; by default every stage returns a path
 // from the very start to the very goal whose spheres never come closer to the wall than the
