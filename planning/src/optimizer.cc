@@ -2,6 +2,7 @@
 
 #include <nlopt.hpp>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -297,6 +298,15 @@ OptimizeResult Optimize(std::shared_ptr<const RobotChecker> checker, std::shared
     // NLopt stops on roundoff with a usable x: keep it.
   } catch (const nlopt::forced_stop&) {
     // Stopped at the search's share of the budget: x holds the best point so far.
+  } catch (const std::runtime_error& e) {
+    // NLopt's generic failure. LBFGS ends so when its line search finds no descent twice from the
+    // same point — the obstacle cost's gradient disagrees with its values at a kink of the field —
+    // and leaves x at the last point it accepted. A stop like roundoff, not a fault: keep that x
+    // (the re-check below has the last word), unless NLopt said more or x is not a point.
+    if (opt.get_errmsg() != nullptr || !std::all_of(x.begin(), x.end(), [](double v) { return std::isfinite(v); })) {
+      result.status = Internal(std::string("NLopt: ") + e.what());
+      return result;
+    }
   } catch (const std::exception& e) {
     result.status = Internal(std::string("NLopt: ") + e.what());
     return result;

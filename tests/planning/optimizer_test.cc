@@ -70,6 +70,48 @@ TEST(Optimizer, PushesAStraightLineOutOfAnObstacle) {
   }
 }
 
+// A field whose gradients point the wrong way: the obstacle cost's gradient disagrees with its
+// values, as it does at the kinks of a real field, so LBFGS's line search finds no descent and
+// NLopt ends with its generic failure. That is a stop, not a fault: the optimiser keeps the point
+// NLopt accepted last and re-checks it (it answered INTERNAL "NLopt: nlopt failure"; the rpc fuzz
+// target found it).
+class WrongGradients final : public DistanceField {
+ public:
+  explicit WrongGradients(std::shared_ptr<const DistanceField> inner) : inner_(std::move(inner)) {}
+  DistanceSample Sample(const Vec3f& p_W, Interpolation interpolation) const override {
+    DistanceSample s = inner_->Sample(p_W, interpolation);
+    s.gradient_W = -s.gradient_W;
+    return s;
+  }
+  void SampleBatch(Span<const Vec3f> points_W, Interpolation interpolation, Span<DistanceSample> out) const override {
+    for (size_t i = 0; i < points_W.size(); ++i) out[i] = Sample(points_W[i], interpolation);
+  }
+  FieldCapabilities capabilities() const override { return inner_->capabilities(); }
+
+ private:
+  std::shared_ptr<const DistanceField> inner_;
+};
+
+TEST(Optimizer, ALineSearchWithoutDescentIsAStopNotAFault) {
+  auto drone = RobotModel::FreeSphere(0.15, Eigen::Vector3d(-2, -2, -2), Eigen::Vector3d(2, 2, 2));
+  Analytic world(drone, {Primitive::Sphere({0.0f, 0.02f, 0.0f}, 0.3f)});
+  const auto wrong = std::make_shared<WrongGradients>(world.field);
+  OptimizerConfig config;
+  config.time_limit_s = 5.0;
+  config.max_iterations = 2000;
+  const std::vector<std::vector<double>> seed = {{-1, 0, 0}, {1, 0, 0}};  // straight through the ball
+  const OptimizeResult r = Optimize(world.checker, wrong, seed, config);
+  ASSERT_TRUE(r.status.ok()) << r.status.ToString();
+  ASSERT_EQ(r.waypoints.size(), static_cast<size_t>(config.waypoints));
+  for (const auto& q : r.waypoints) {
+    for (double v : q) ASSERT_TRUE(std::isfinite(v));
+  }
+  EXPECT_LE(r.cost_after, r.cost_before);  // NLopt keeps only points that descend
+  EXPECT_FALSE(r.valid);                   // still through the ball: the re-check says so
+  EXPECT_EQ(r.waypoints.front(), seed.front());
+  EXPECT_EQ(r.waypoints.back(), seed.back());
+}
+
 TEST(Optimizer, RefusesBadConfigurationsAndSeeds) {
   auto drone = RobotModel::FreeSphere(0.15, Eigen::Vector3d(-2, -2, -2), Eigen::Vector3d(2, 2, 2));
   Analytic world(drone, {Primitive::Sphere({0.0f, 0.0f, 0.0f}, 0.3f)});
