@@ -8,6 +8,7 @@
 #include <cerrno>
 #include <cstdlib>
 #include <string>
+#include <utility>
 
 #include "cli_common.h"
 
@@ -16,34 +17,30 @@ namespace clearance::cli {
 /// The largest count a count option takes (frames, states).
 inline constexpr long kMaxCount = 1'000'000'000;
 
-/// A finite number (CLI11 alone reads "nan" and "inf").
-inline CLI::Validator Finite() {
+/// A finite number that `holds`, else "must be <what>, got '...'" (CLI11 alone reads "nan" and "inf").
+template <typename Predicate>
+CLI::Validator NumberValidator(Predicate holds, std::string what, std::string name) {
   return CLI::Validator(
-      [](std::string& text) {
+      [holds, what](std::string& text) {
         double v;
-        return ParseDouble(text, &v) ? std::string() : "must be a finite number, got '" + text + "'";
+        return ParseDouble(text, &v) && holds(v) ? std::string() : "must be " + what + ", got '" + text + "'";
       },
-      "", "finite");
+      "", std::move(name));
+}
+
+/// A finite number.
+inline CLI::Validator Finite() {
+  return NumberValidator([](double) { return true; }, "a finite number", "finite");
 }
 
 /// A finite number above 0.
 inline CLI::Validator Positive() {
-  return CLI::Validator(
-      [](std::string& text) {
-        double v;
-        return ParseDouble(text, &v) && v > 0 ? std::string() : "must be a number > 0, got '" + text + "'";
-      },
-      "", "positive");
+  return NumberValidator([](double v) { return v > 0; }, "a number > 0", "positive");
 }
 
 /// A finite number at or above 0.
 inline CLI::Validator NonNegative() {
-  return CLI::Validator(
-      [](std::string& text) {
-        double v;
-        return ParseDouble(text, &v) && v >= 0 ? std::string() : "must be a number >= 0, got '" + text + "'";
-      },
-      "", "non-negative");
+  return NumberValidator([](double v) { return v >= 0; }, "a number >= 0", "non-negative");
 }
 
 /// A whole number in [1, kMaxCount]: no sign, fraction or exponent.

@@ -157,7 +157,7 @@ class JointSpace final : public ob::RealVectorStateSpace {
     double d2 = 0.0;
     for (size_t j = 0; j < wrap_.size(); ++j) {
       double d = y[j] - x[j];
-      if (wrap_[j]) d = ShortestTurn(d);
+      if (wrap_[j]) d = WrapAngle(d);
       d2 += d * d;
     }
     return std::sqrt(d2);
@@ -198,13 +198,6 @@ class JointSpace final : public ob::RealVectorStateSpace {
   }
 
  private:
-  // A difference of two angles as the shortest turn, in [-π, π]: one correction for angles
-  // within [-π, π] (what enforceBounds and interpolate keep), the remainder otherwise.
-  static double ShortestTurn(double d) {
-    if (d > M_PI) d -= 2.0 * M_PI;
-    if (d < -M_PI) d += 2.0 * M_PI;
-    return std::abs(d) <= M_PI ? d : WrapAngle(d);
-  }
   std::vector<unsigned char> wrap_;  // per joint: continuous (bytes, not bits: distance() reads them most)
   uint64_t seed_;
   mutable std::atomic<uint64_t> samplers_{0};
@@ -422,7 +415,9 @@ bool EndpointJointsValid(const RobotModel& model, const PlanRequest& request, Pl
   return true;
 }
 
-bool ResolveEnds(const RobotChecker& checker, const PlanRequest& request, RobotChecker::Scratch* scratch,
+namespace {
+
+bool ResolveEach(const RobotChecker& checker, const PlanRequest& request, RobotChecker::Scratch* scratch,
                  SearchEnds* ends, PlanResult* result) {
   for (const bool start : {true, false}) {
     const std::vector<double>& q = start ? request.start : request.goal;
@@ -453,6 +448,19 @@ bool ResolveEnds(const RobotChecker& checker, const PlanRequest& request, RobotC
   return true;
 }
 
+}  // namespace
+
+bool ResolveEnds(const RobotChecker& checker, const PlanRequest& request, RobotChecker::Scratch* scratch,
+                 SearchEnds* ends, PlanResult* result) {
+  // The endpoints' checks and escapes come out of the plan's budget, whoever calls.
+  const Deadline until = request.deadline.Within(request.time_limit_s);
+  const Deadline* const outer = scratch->deadline;
+  scratch->deadline = &until;
+  const bool ok = ResolveEach(checker, request, scratch, ends, result);
+  scratch->deadline = outer;
+  return ok;
+}
+
 void SearchEnds::Splice(std::vector<std::vector<double>> searched, PlanResult* result) const {
   std::vector<std::vector<double>>& w = result->waypoints;
   w.assign(start_escape.begin(), start_escape.end() - 1);
@@ -479,9 +487,6 @@ PlanResult Plan(std::shared_ptr<const RobotChecker> checker, const PlanRequest& 
   // The preferred margin's checker, when the request asks for more clearance than the checker's
   // and the endpoints (or their escapes) meet it.
   auto scratch = checker->NewScratch();
-  // The endpoints' checks and escapes come out of the plan's budget.
-  const Deadline ends_until = request.deadline.Within(request.time_limit_s);
-  scratch->deadline = &ends_until;
   SearchEnds ends;
   std::shared_ptr<const RobotChecker> preferred;
   if (request.preferred_margin_m > checker->config().margin_m) {
@@ -491,7 +496,6 @@ PlanResult Plan(std::shared_ptr<const RobotChecker> checker, const PlanRequest& 
     if (p && ResolveEnds(**p, request, scratch.get(), &ends, &refused)) preferred = *p;
   }
   if (preferred == nullptr && !ResolveEnds(*checker, request, scratch.get(), &ends, &result)) return result;
-  scratch->deadline = nullptr;  // the search and the final checks have budgets of their own
   // The checker the search, the simplification and the final check answer to.
   std::shared_ptr<const RobotChecker> use = preferred != nullptr ? preferred : checker;
   Shared shared;

@@ -240,7 +240,7 @@ std::shared_ptr<RobotModel> RobotModel::FreeSphere(double radius_m, const Eigen:
                                                    const Eigen::Vector3d& upper) {
   auto model = std::shared_ptr<RobotModel>(new RobotModel());
   model->name_ = "free_sphere";
-  model->links_.push_back({"world", -1, Eigen::Isometry3d::Identity(), -1});
+  model->links_.push_back({"world", -1, Eigen::Isometry3d::Identity(), -1, ""});
   const char* names[3] = {"x", "y", "z"};
   for (int a = 0; a < 3; ++a) {
     Joint j;
@@ -386,11 +386,6 @@ Status RobotModel::CheckJoints(const double* q, int n) const {
     }
   }
   return Status::Ok();
-}
-
-double WrapAngle(double a) {
-  const double r = std::remainder(a, 2.0 * M_PI);  // in [-π, π]
-  return r;
 }
 
 void RobotModel::UnwrapContinuous(std::vector<std::vector<double>>* waypoints) const {

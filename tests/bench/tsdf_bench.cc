@@ -234,7 +234,7 @@ int RunTsdf(int argc, char** argv) {
       MesherConfig mc;
       mc.threads = std::max(1, *threads);
       TsdfMesher mesher(mc);
-      mesher.Rebuild(*layer);
+      if (Status s = mesher.Rebuild(*layer); !s.ok()) return fail(s);
       TriangleMesh mesh = mesher.Extract();
       out.Add("mesh_ms", std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
       out.Add("mesh_vertices", mesh.vertices.size());

@@ -182,12 +182,15 @@ TEST(Plan, AnEscapeStopsWhenTheBudgetRunsOut) {
   r.start = {-0.22, 0.0, 0.0};  // within the margin: the start must be left by an escape
   r.goal = {-0.5, 0.5, 0.3};
   r.certified_motions = true;
-  r.time_limit_s = 1e-9;
-  const PlanResult p = Plan(world.checker, r);
-  EXPECT_EQ(p.code, PlanCode::kTimedOut) << PlanCodeName(p.code) << " " << p.message;
-  EXPECT_NE(p.message.find("leaving the start"), std::string::npos) << p.message;
-  r.time_limit_s = 1.0;  // with time for it, the same request is planned
-  EXPECT_TRUE(Plan(world.checker, r).ok());
+  for (const char* id : {"RRTConnect", "RRTConnect+chomp", "chomp"}) {  // every stage that leaves
+    r.time_limit_s = 1e-9;
+    const PlanResult p = PlanPipeline(world.checker, world.field, *ParsePlannerId(id), r, OptimizerConfig{}).plan;
+    EXPECT_EQ(p.code, PlanCode::kTimedOut) << id << ": " << PlanCodeName(p.code) << " " << p.message;
+    EXPECT_NE(p.message.find("leaving the start"), std::string::npos) << id << ": " << p.message;
+    r.time_limit_s = 1.0;  // with time for it, the same request is planned
+    const PlanResult planned = PlanPipeline(world.checker, world.field, *ParsePlannerId(id), r, OptimizerConfig{}).plan;
+    EXPECT_TRUE(planned.ok()) << id << ": " << PlanCodeName(planned.code) << " " << planned.message;
+  }
 }
 
 // A drone whose start and goal sit within the margin of a wall's face (the goal 1 cm inside it):

@@ -128,14 +128,18 @@ TEST_P(CheckerContract, TrajectoriesAndMotionBatchesAreTheSingleChecks) {
     EXPECT_EQ(good->first_invalid, -1);
     EXPECT_EQ(good->verdict, Verdict::kValid);
     EXPECT_EQ(good->min_clearance_m, MinClearanceAlongPath(*checker, {a, beside}, checker->config().motion_resolution));
-    if (clearance) EXPECT_GT(good->min_clearance_m, 0.0f);
+    if (clearance) {
+      EXPECT_GT(good->min_clearance_m, 0.0f);
+    }
     const std::vector<double> bad = pack({a, beside, through});
     Expected<TrajectoryReport> crossing = CheckTrajectory(*checker, bad.data(), 3, certified, Deadline::Never(), "t");
     ASSERT_TRUE(crossing.has_value());
     EXPECT_FALSE(crossing->valid);
     EXPECT_EQ(crossing->first_invalid, 2);
     EXPECT_EQ(crossing->verdict, Verdict::kEnvironment);
-    if (clearance) EXPECT_LT(crossing->min_clearance_m, 0.0f);
+    if (clearance) {
+      EXPECT_LT(crossing->min_clearance_m, 0.0f);
+    }
     const std::vector<double> starts_inside = pack({inside, a});
     Expected<TrajectoryReport> from_inside =
         CheckTrajectory(*checker, starts_inside.data(), 2, certified, Deadline::Never(), "t");
@@ -163,7 +167,9 @@ TEST_P(CheckerContract, TrajectoriesAndMotionBatchesAreTheSingleChecks) {
     EXPECT_FALSE((*batch)[2].valid);  // its start is in the wall
     EXPECT_EQ((*batch)[2].states_checked, 1u);
     EXPECT_FALSE(CheckMotionBatch(*checker, from.data(), to.data(), 4, certified, 2, Deadline::In(0.0), "m"));
-    if (certified) EXPECT_TRUE(MotionsCertified(*checker, {a, beside}, Deadline::Never()));
+    if (certified) {
+      EXPECT_TRUE(MotionsCertified(*checker, {a, beside}, Deadline::Never()));
+    }
   }
   EXPECT_FALSE(MotionsCertified(*checker, {a, beside, through}, Deadline::Never()));
   // The spheres at states: the free sphere's centre is its state.

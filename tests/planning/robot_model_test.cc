@@ -146,6 +146,27 @@ TEST(RobotModel, BadUrdfAndSphereFilesNameWhatIsWrong) {
   EXPECT_NE(model->CheckJoints(nan, 2).message().find("yaw"), std::string::npos);
 }
 
+// WrapAngle's one-correction path and its remainder path agree with the definition: the result
+// lies in [-π, π] and differs from the argument by a whole number of turns, for differences of two
+// wrapped angles and for arbitrary angles up to 1e6 turns; non-finite stays non-finite.
+TEST(WrapAngle, IsInMinusPiToPiAndAWholeNumberOfTurnsAway) {
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> wrapped(-M_PI, M_PI), wide(-1e6, 1e6);
+  for (int i = 0; i < 100000; ++i) {
+    const double a = i % 2 == 0 ? wrapped(rng) - wrapped(rng) : wide(rng) * 2.0 * M_PI;
+    const double w = WrapAngle(a);
+    ASSERT_LE(std::abs(w), M_PI) << a;
+    const double turns = (a - w) / (2.0 * M_PI);
+    ASSERT_NEAR(turns, std::round(turns), 1e-9 * std::max(1.0, std::abs(a))) << a;
+    ASSERT_NEAR(std::abs(std::remainder(a, 2.0 * M_PI)), std::abs(w), 1e-9 * std::max(1.0, std::abs(a))) << a;
+  }
+  EXPECT_DOUBLE_EQ(WrapAngle(M_PI), M_PI);
+  EXPECT_DOUBLE_EQ(WrapAngle(-M_PI), -M_PI);
+  EXPECT_NEAR(WrapAngle(2.0 * M_PI + 0.25), 0.25, 1e-12);
+  EXPECT_TRUE(std::isnan(WrapAngle(NAN)));
+  EXPECT_TRUE(std::isnan(WrapAngle(INFINITY)));
+}
+
 TEST(RobotModel, FreeSphereIsARobotOfThreePrismaticJoints) {
   auto drone = RobotModel::FreeSphere(0.25, Eigen::Vector3d(-5, -4, 0), Eigen::Vector3d(5, 4, 3));
   ASSERT_EQ(drone->num_joints(), 3);

@@ -114,6 +114,8 @@ struct SearchEnds {
   /// The whole trajectory from a path between start() and goal(); sets result's escape counts.
   void Splice(std::vector<std::vector<double>> searched, PlanResult* result) const;
 };
+/// Checks both endpoints and, where allowed, escapes them, within the request's budget
+/// (time_limit_s from now, and its deadline). TIMED_OUT when that runs out while leaving one;
 /// false with result's code and message set when the start or goal is in collision (START/
 /// GOAL_IN_COLLISION: invalid and, under escape_endpoints, not escapable — the message says why).
 bool ResolveEnds(const RobotChecker& checker, const PlanRequest& request, RobotChecker::Scratch* scratch,

@@ -1,5 +1,6 @@
 #pragma once
 
+#include <cmath>
 #include <memory>
 #include <span>
 #include <string>
@@ -19,8 +20,17 @@ namespace clearance::planning {
 /// way round) or prismatic.
 enum class JointType { kRevolute, kContinuous, kPrismatic };
 
-/// The angle in [-π, π] that differs from `a` by a multiple of 2π.
-double WrapAngle(double a);
+/// The angle in [-π, π] that differs from `a` by a multiple of 2π. Inline, with one correction for
+/// the usual argument (a difference of two angles in [-π, π]): the planners' distance calls it for
+/// every continuous joint of every pair of states.
+inline double WrapAngle(double a) {
+  if (a > M_PI) {
+    a -= 2.0 * M_PI;
+  } else if (a < -M_PI) {
+    a += 2.0 * M_PI;
+  }
+  return std::abs(a) <= M_PI ? a : std::remainder(a, 2.0 * M_PI);
+}
 
 struct Joint {
   std::string name;
