@@ -22,7 +22,9 @@ struct ServiceConfig {
   std::string tls_cert_file;                      // PEM certificate chain; with tls_key_file enables TLS
   std::string tls_key_file;                       // PEM private key
   std::string auth_token_file;                    // a file holding the bearer token every call must carry; empty = off
-  int64_t max_message_bytes{64 << 20};            // largest request or reply; >= 1 MiB
+  // Largest request or reply; >= 1 MiB. gRPC receives a whole request before any handler can
+  // look at its deadline, so this also bounds the work past a deadline (16 MiB: ~40 ms here).
+  int64_t max_message_bytes{16 << 20};
   int64_t max_points_per_scan{5'000'000};         // pixels or points in one scan; >= 1
   int64_t max_queries_per_batch{5'000'000};       // points or spheres in one query; >= 1
   int64_t max_grid_values{64'000'000};            // voxels in one GetEsdfGrid / GetEsdfSlice; >= 1

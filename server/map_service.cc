@@ -302,9 +302,18 @@ grpc::Status MapServiceImpl::QueryDistance(grpc::ServerContext* context, const v
                                InterpolationFromProto(request->interpolation(), "interpolation"));
     CLEARANCE_ASSIGN_OR_RETURN(UnknownPolicy unknown,
                                UnknownPolicyFromProto(request->unknown_policy(), "unknown_policy"));
+    // The reply is larger than the request with gradients (17 bytes a point against 12): refuse
+    // a batch whose reply cannot be sent before computing it.
+    const size_t n = points.size();
+    const int64_t reply_bytes = static_cast<int64_t>(n) * (request->want_gradients() ? 17 : 5) + 64;
+    if (reply_bytes > config_.max_message_bytes) {
+      return ResourceExhausted("the reply to " + std::to_string(n) + " points" +
+                               (request->want_gradients() ? " with gradients" : "") + " would be " +
+                               std::to_string(reply_bytes) + " bytes, over service.max_message_bytes (" +
+                               std::to_string(config_.max_message_bytes) + "): split the batch");
+    }
     CLEARANCE_ASSIGN_OR_RETURN(auto snapshot, Pin(request->min_map_version()));
     const float cap = core_->config().esdf.max_distance_m;
-    const size_t n = points.size();
     std::string* distances = reply->mutable_distances_f32();
     std::string* observed = reply->mutable_observed();
     distances->resize(n * sizeof(float));

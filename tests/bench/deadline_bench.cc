@@ -390,20 +390,21 @@ int RunDeadlines(int argc, char** argv) {
     v1::LoadRobotReply reply;
     return planning.LoadRobot(ctx, r, &reply);
   });
-  v1::CheckSpheresRequest spheres_5m;  // built before the clock starts
+  v1::CheckSpheresRequest spheres_1m;  // built before the clock starts
   {
+    // The largest request the default service.max_message_bytes (16 MiB) takes: 1 M spheres.
     std::vector<float> s;
-    s.reserve(4 * 4'000'000);
-    for (int i = 0; i < 4'000'000; ++i) {  // 64 MB: within service.max_message_bytes
+    s.reserve(4 * 1'000'000);
+    for (int i = 0; i < 1'000'000; ++i) {
       s.insert(s.end(), {static_cast<float>(lo.x() + (hi.x() - lo.x()) * ((i % 997) / 997.0)),
                          static_cast<float>(lo.y() + (hi.y() - lo.y()) * ((i % 991) / 991.0)),
                          static_cast<float>(lo.z() + (hi.z() - lo.z()) * ((i % 983) / 983.0)), 0.1f});
     }
-    spheres_5m.set_spheres_xyzr_f32(client::PackFloats(s));
+    spheres_1m.set_spheres_xyzr_f32(client::PackFloats(s));
   }
-  runaway("check_spheres_4m", [&](grpc::ClientContext* ctx) {
+  runaway("check_spheres_1m", [&](grpc::ClientContext* ctx) {
     v1::CheckSpheresReply reply;
-    return mapping.CheckSpheres(ctx, spheres_5m, &reply);
+    return mapping.CheckSpheres(ctx, spheres_1m, &reply);
   });
   runaway("esdf_grid", [&](grpc::ClientContext* ctx) {
     v1::GetEsdfGridRequest r;

@@ -13,7 +13,7 @@ TEST(DaemonConfig, DefaultsAreValidAndListenOnLoopback) {
   DaemonConfig config;
   EXPECT_TRUE(config.Validate().ok()) << config.Validate().ToString();
   EXPECT_EQ(config.service.listen_address.rfind("127.0.0.1:", 0), 0u);
-  EXPECT_EQ(config.service.max_message_bytes, 64 << 20);
+  EXPECT_EQ(config.service.max_message_bytes, 16 << 20);
 }
 
 // Start from valid defaults, break one field per case, check the message names it.

@@ -121,6 +121,30 @@ TEST(HostileInput, GridAndSliceSizesCannotOverflowPastTheLimit) {
                 });
 }
 
+// Class 2 too: a reply larger than the request (distances with gradients, 17 bytes a point
+// against 12) is refused before it is computed, naming the limit (it was computed, then dropped
+// by gRPC as too large to send).
+TEST(HostileInput, AReplyThatCannotBeSentIsRefusedBeforeTheWork) {
+  auto options = ServiceFixture::DefaultOptions();
+  options.service.max_message_bytes = 4 << 20;
+  ServiceFixture f(options);
+  const std::vector<float> points(3 * 300000, 0.5f);  // 3.6 MB in; 5.1 MB out with gradients
+  ExpectRefused(f, "distances with gradients", Code::RESOURCE_EXHAUSTED, "service.max_message_bytes",
+                [&](grpc::ClientContext* c) {
+                  v1::QueryDistanceRequest r;
+                  r.set_points_xyz_f32(client::PackFloats(points));
+                  r.set_want_gradients(true);
+                  v1::QueryDistanceReply reply;
+                  return f.client().stub().QueryDistance(c, r, &reply);
+                });
+  grpc::ClientContext c;  // without gradients the same batch is answered
+  v1::QueryDistanceRequest r;
+  r.set_points_xyz_f32(client::PackFloats(points));
+  v1::QueryDistanceReply reply;
+  EXPECT_TRUE(f.client().stub().QueryDistance(&c, r, &reply).ok());
+  EXPECT_EQ(reply.observed().size(), 300000u);
+}
+
 // Class 3: values are validated as the float32 they become, within the map's index range.
 TEST(HostileInput, ValuesAreValidatedInTheTypeAndRangeTheyAreUsedIn) {
   ServiceFixture f(ServiceFixture::DefaultOptions());
