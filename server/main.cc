@@ -113,7 +113,7 @@ int main(int argc, char** argv) {
   signal(SIGPIPE, SIG_IGN);
   // Query batches allocate megabytes per call: keep such buffers in the heap instead of mapping
   // and unmapping (and page-faulting) fresh memory for every request.
-  mallopt(M_MMAP_THRESHOLD, 256 << 20);
-  mallopt(M_TRIM_THRESHOLD, 512 << 20);
+  mallopt(M_MMAP_THRESHOLD, 32 << 20);
+  mallopt(M_TRIM_THRESHOLD, 64 << 20);
   return clearance::server::RunDaemon(config);
 }

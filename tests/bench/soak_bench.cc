@@ -4,6 +4,7 @@
 // p50/p99 per RPC and status codes per RPC; fails on a crash, an unexpected code, or a map that
 // does not reload to the same answers.
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -241,10 +242,12 @@ int RunSoak(int argc, char** argv) {
     }
   });
 
-  // RSS every 5 s; a crash ends the run.
-  std::vector<double> rss;
+  // RSS every 5 s, and the map's own voxel data (TSDF + ESDF) beside it, so that the heap's growth
+  // can be told from the map's; a crash ends the run.
+  std::vector<double> rss, map_mib;
   double rss_after_1min = 0.0;
   bool crashed = false;
+  auto monitor = Connect(daemon.port());
   while (Ms(t0) / 1000.0 < run_s) {
     std::this_thread::sleep_for(std::chrono::seconds(5));
     if (!daemon.Alive()) {
@@ -252,6 +255,8 @@ int RunSoak(int argc, char** argv) {
       break;
     }
     rss.push_back(daemon.RssMiB());
+    v1::MapInfo now;
+    map_mib.push_back(monitor->GetMapInfo(&now).ok() ? (now.tsdf().bytes() + now.esdf().bytes()) / 1048576.0 : 0.0);
     if (rss_after_1min == 0.0 && Ms(t0) >= 60000.0) rss_after_1min = rss.back();
   }
   stop = true;
@@ -293,10 +298,25 @@ int RunSoak(int argc, char** argv) {
   json.Add("rss_after_1min_mib", rss_after_1min);
   json.Add("rss_end_mib", rss_end);
   json.Add("rss_end_over_1min", rss_after_1min > 0.0 ? rss_end / rss_after_1min : 0.0);
-  std::string series;
-  for (size_t i = 0; i < rss.size(); i += 12)
-    series += (series.empty() ? "" : " ") + std::to_string(static_cast<int>(rss[i]));
-  json.Add("rss_mib_every_minute", series);
+  // The same comparison free of the save cycle's phase (a save pins a snapshot for tens of
+  // seconds at 2 cm, and the RSS swings by hundreds of MiB with it): the largest RSS of the
+  // second minute against the largest of the last minute. A leak grows both the peaks and the troughs.
+  const size_t per_minute = 12;  // samples, one every 5 s
+  if (rss.size() >= 3 * per_minute) {
+    const double second = *std::max_element(rss.begin() + per_minute, rss.begin() + 2 * per_minute);
+    const double last = *std::max_element(rss.end() - per_minute, rss.end());
+    json.Add("rss_peak_minute_2_mib", second);
+    json.Add("rss_peak_last_minute_mib", last);
+    json.Add("rss_peak_last_over_minute_2", last / second);
+  }
+  auto every_minute = [](const std::vector<double>& v) {
+    std::string series;
+    for (size_t i = 0; i < v.size(); i += 12)
+      series += (series.empty() ? "" : " ") + std::to_string(static_cast<int>(v[i]));
+    return series;
+  };
+  json.Add("rss_mib_every_minute", every_minute(rss));
+  json.Add("map_voxel_data_mib_every_minute", every_minute(map_mib));
   record.Report(&json);
   json.Add("map_reloads_the_same", map_same);
   std::cout << (args.Has("json") ? json.ToJson() : json.ToTable()) << std::endl;
