@@ -23,12 +23,12 @@ struct ServiceConfig {
   std::string tls_key_file;                       // PEM private key
   std::string auth_token_file;                    // a file holding the bearer token every call must carry; empty = off
   // Largest request or reply; >= 1 MiB. gRPC receives a whole request before any handler can
-  // look at its deadline, so this also bounds the work past a deadline (16 MiB: ~40 ms here).
+  // look at its deadline, so this also bounds the work past a deadline (docs/robustness.md).
   int64_t max_message_bytes{16 << 20};
-  int64_t max_points_per_scan{5'000'000};         // pixels or points in one scan; >= 1
-  int64_t max_queries_per_batch{5'000'000};       // points or spheres in one query; >= 1
-  int64_t max_grid_values{64'000'000};            // voxels in one GetEsdfGrid / GetEsdfSlice; >= 1
-  int query_threads{2};  // threads one large QueryDistance/CheckSpheres batch is split over; >= 1
+  int64_t max_points_per_scan{5'000'000};    // pixels or points in one scan; >= 1
+  int64_t max_queries_per_batch{5'000'000};  // points or spheres in one query; >= 1
+  int64_t max_grid_values{64'000'000};       // voxels in one GetEsdfGrid / GetEsdfSlice; >= 1
+  int query_threads{2};                      // threads one large QueryDistance/CheckSpheres batch is split over; >= 1
   std::string map_directory{DefaultMapDirectory()};  // SaveMap/LoadMap paths are relative to this
   std::string map_file;                              // loaded at start-up when it exists, and the autosave target
   double autosave_s{0.0};                            // save map_file this often when the map changed; 0 = off; >= 0

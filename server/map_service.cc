@@ -114,6 +114,14 @@ grpc::Status MapServiceImpl::Serve(grpc::ServerContext* context, const char* rpc
   return ServeRequest(context, auth_token_, rpc, std::forward<F>(body));
 }
 
+Status MapServiceImpl::ReplyFits(int64_t bytes, const std::string& what, const char* remedy) const {
+  constexpr int64_t kEnvelope = 256;  // the reply's other fields and protobuf's framing
+  if (bytes + kEnvelope <= config_.max_message_bytes) return Status::Ok();
+  return ResourceExhausted(what + " would be " + std::to_string(bytes + kEnvelope) +
+                           " bytes, over service.max_message_bytes (" + std::to_string(config_.max_message_bytes) +
+                           "): " + remedy);
+}
+
 Expected<std::shared_ptr<const MapSnapshot>> MapServiceImpl::Pin(uint64_t min_map_version) const {
   std::shared_ptr<const MapSnapshot> snapshot = core_->Latest();
   if (snapshot->version < min_map_version) {
@@ -302,16 +310,12 @@ grpc::Status MapServiceImpl::QueryDistance(grpc::ServerContext* context, const v
                                InterpolationFromProto(request->interpolation(), "interpolation"));
     CLEARANCE_ASSIGN_OR_RETURN(UnknownPolicy unknown,
                                UnknownPolicyFromProto(request->unknown_policy(), "unknown_policy"));
-    // The reply is larger than the request with gradients (17 bytes a point against 12): refuse
-    // a batch whose reply cannot be sent before computing it.
+    // With gradients the reply is larger than the request (17 bytes a point against 12).
     const size_t n = points.size();
-    const int64_t reply_bytes = static_cast<int64_t>(n) * (request->want_gradients() ? 17 : 5) + 64;
-    if (reply_bytes > config_.max_message_bytes) {
-      return ResourceExhausted("the reply to " + std::to_string(n) + " points" +
-                               (request->want_gradients() ? " with gradients" : "") + " would be " +
-                               std::to_string(reply_bytes) + " bytes, over service.max_message_bytes (" +
-                               std::to_string(config_.max_message_bytes) + "): split the batch");
-    }
+    CLEARANCE_RETURN_IF_ERROR(ReplyFits(
+        static_cast<int64_t>(n) * (request->want_gradients() ? 17 : 5),
+        "the reply to " + std::to_string(n) + " points" + (request->want_gradients() ? " with gradients" : ""),
+        "split the batch"));
     CLEARANCE_ASSIGN_OR_RETURN(auto snapshot, Pin(request->min_map_version()));
     const float cap = core_->config().esdf.max_distance_m;
     std::string* distances = reply->mutable_distances_f32();
@@ -472,6 +476,11 @@ grpc::Status MapServiceImpl::GetEsdfSlice(grpc::ServerContext* context, const v1
                                SliceInBounds(lo, hi, static_cast<float>(request->z_m()),
                                              resolution > 0.0f ? resolution : snapshot->tsdf->voxel_size_m(),
                                              config_.max_grid_values, "service.max_grid_values"));
+    const size_t cells = static_cast<size_t>(slice.width * slice.height);
+    CLEARANCE_RETURN_IF_ERROR(
+        ReplyFits(static_cast<int64_t>(cells) * 5,
+                  "a slice of " + std::to_string(slice.width) + " x " + std::to_string(slice.height) + " cells",
+                  "coarsen resolution_m or narrow the bounds"));
     reply->set_map_version(snapshot->version);
     Vec3ToProto(slice.origin_m, reply->mutable_origin_m());
     reply->set_resolution_m(slice.resolution_m);
@@ -479,7 +488,6 @@ grpc::Status MapServiceImpl::GetEsdfSlice(grpc::ServerContext* context, const v1
     reply->set_height(slice.height);
     std::string* d = reply->mutable_distances_f32();
     std::string* o = reply->mutable_observed();
-    const size_t cells = static_cast<size_t>(slice.width * slice.height);
     d->resize(cells * sizeof(float));
     o->resize(cells);
     CLEARANCE_RETURN_IF_ERROR(

@@ -46,6 +46,9 @@ class MapServiceImpl final : public v1::MapService::Service {
   Status Submit(grpc::ServerContext* context, Scan scan, bool wait, v1::IntegrateReply* reply);
   // Every coordinate a request gives lies within this (MaxCoordinateM of the map's voxel size).
   float max_coordinate_m() const { return MaxCoordinateM(core_->config().voxel_size_m); }
+  /// RESOURCE_EXHAUSTED naming service.max_message_bytes when a reply of `bytes` could not be
+  /// sent: checked before the work, so that no reply is computed only for gRPC to drop it.
+  Status ReplyFits(int64_t bytes, const std::string& what, const char* remedy) const;
 
   MapCore* core_;
   ServiceConfig config_;

@@ -121,9 +121,9 @@ TEST(HostileInput, GridAndSliceSizesCannotOverflowPastTheLimit) {
                 });
 }
 
-// Class 2 too: a reply larger than the request (distances with gradients, 17 bytes a point
-// against 12) is refused before it is computed, naming the limit (it was computed, then dropped
-// by gRPC as too large to send).
+// Class 2 too: a reply that cannot be sent — distances with gradients (17 bytes a point for 12
+// in), a slice larger than the message limit — is refused before it is computed, naming the limit
+// (it was computed, then dropped by gRPC as too large to send).
 TEST(HostileInput, AReplyThatCannotBeSentIsRefusedBeforeTheWork) {
   auto options = ServiceFixture::DefaultOptions();
   options.service.max_message_bytes = 4 << 20;
@@ -136,6 +136,15 @@ TEST(HostileInput, AReplyThatCannotBeSentIsRefusedBeforeTheWork) {
                   r.set_want_gradients(true);
                   v1::QueryDistanceReply reply;
                   return f.client().stub().QueryDistance(c, r, &reply);
+                });
+  ExpectRefused(f, "a slice of 1,000 x 1,000 cells", Code::RESOURCE_EXHAUSTED, "service.max_message_bytes",
+                [&](grpc::ClientContext* c) {  // 5 MB out: within max_grid_values, not the message
+                  v1::GetEsdfSliceRequest r;
+                  server::Vec3ToProto({0, 0, 0}, r.mutable_bounds()->mutable_min_m());
+                  server::Vec3ToProto({10, 10, 1}, r.mutable_bounds()->mutable_max_m());
+                  r.set_resolution_m(0.01);
+                  v1::EsdfSlice reply;
+                  return f.client().stub().GetEsdfSlice(c, r, &reply);
                 });
   grpc::ClientContext c;  // without gradients the same batch is answered
   v1::QueryDistanceRequest r;
