@@ -232,6 +232,20 @@ Status CheckMotionBudget(const RobotChecker& checker, const double* from, const 
 
 }  // namespace
 
+namespace {
+
+// How long a Plan or Optimize call may spend building the map's query copy: half its budget (the
+// copy pays for itself only when the search that reads it has time left), and never past the
+// caller's deadline. `budget_s` is the request's, not yet validated: 0 means `default_s`; a
+// value that is not a positive number gets no build (the request is refused later).
+Deadline CopyBuildDeadline(grpc::ServerContext* context, double budget_s, double default_s) {
+  if (budget_s == 0.0) budget_s = default_s;
+  if (!(budget_s > 0.0) || !std::isfinite(budget_s)) return Deadline::In(0.0);
+  return CallDeadline(context).Within(0.5 * budget_s);
+}
+
+}  // namespace
+
 PlanningServiceImpl::PlanningServiceImpl(MapCore* core, const ServiceConfig& config, std::string auth_token)
     : core_(core), config_(config), auth_token_(std::move(auth_token)) {}
 
@@ -244,19 +258,42 @@ Expected<std::shared_ptr<const ServedRobot>> PlanningServiceImpl::FindRobot(cons
 }
 
 std::shared_ptr<const DistanceField> PlanningServiceImpl::QueryField(const std::shared_ptr<const MapSnapshot>& snapshot,
-                                                                     bool build) const {
+                                                                     const Deadline* build_until) const {
   {
     std::lock_guard<std::mutex> lock(copy_mutex_);
     if (copy_snapshot_ == snapshot) return copy_field_;
   }
-  if (!build || snapshot->esdf == nullptr) return snapshot->field;
-  std::lock_guard<std::mutex> building(build_mutex_);
+  if (build_until == nullptr || snapshot->esdf == nullptr) return snapshot->field;
+  const size_t bricks = snapshot->esdf->num_blocks();
+  const auto paced_recently = [&] {
+    return std::chrono::steady_clock::now() - copy_paced_at_ < std::chrono::seconds(10);
+  };
+  {
+    std::lock_guard<std::mutex> lock(copy_mutex_);
+    // A build the last one's pace says cannot end in time is not started (while that pace is
+    // recent: the machine's load changes).
+    if (paced_recently() && copy_s_per_brick_ * static_cast<double>(bricks) > build_until->remaining_s()) {
+      return snapshot->field;
+    }
+  }
+  // Another call's build is waited for only until this call's own build deadline.
+  std::unique_lock<std::timed_mutex> building(build_mutex_, build_until->at());
+  if (!building.owns_lock()) return snapshot->field;
   {
     std::lock_guard<std::mutex> lock(copy_mutex_);  // a call that waited may find its copy made
     if (copy_snapshot_ == snapshot) return copy_field_;
   }
-  auto compact =
-      std::make_shared<const CompactEsdfField>(*snapshot->esdf, snapshot->field->capabilities().max_distance_m);
+  const auto t0 = std::chrono::steady_clock::now();
+  size_t built = 0;
+  std::shared_ptr<const CompactEsdfField> compact =
+      CompactEsdfField::Build(*snapshot->esdf, snapshot->field->capabilities().max_distance_m, *build_until, &built);
+  {
+    std::lock_guard<std::mutex> lock(copy_mutex_);
+    copy_s_per_brick_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() /
+                        static_cast<double>(std::max<size_t>(built, 1));
+    copy_paced_at_ = std::chrono::steady_clock::now();
+  }
+  if (compact == nullptr) return snapshot->field;  // out of time: the same answers, read slower
   std::shared_ptr<const DistanceField> field = std::make_shared<const CombinedField>(compact, snapshot->obstacles);
   std::lock_guard<std::mutex> lock(copy_mutex_);
   copy_snapshot_ = snapshot;
@@ -266,14 +303,15 @@ std::shared_ptr<const DistanceField> PlanningServiceImpl::QueryField(const std::
 
 Expected<PlanningServiceImpl::Bound> PlanningServiceImpl::Bind(const std::string& robot_id,
                                                                const v1::CheckOptions& options,
-                                                               const std::string& field, bool query_copy) const {
+                                                               const std::string& field,
+                                                               const Deadline* copy_until) const {
   CLEARANCE_ASSIGN_OR_RETURN(std::shared_ptr<const ServedRobot> robot, FindRobot(robot_id));
-  return Bind(std::move(robot), options, field, query_copy, nullptr);
+  return Bind(std::move(robot), options, field, copy_until, nullptr);
 }
 
 Expected<PlanningServiceImpl::Bound> PlanningServiceImpl::Bind(std::shared_ptr<const ServedRobot> robot,
                                                                const v1::CheckOptions& options,
-                                                               const std::string& field, bool query_copy,
+                                                               const std::string& field, const Deadline* copy_until,
                                                                const Group* group) const {
   Bound b;
   b.robot = std::move(robot);
@@ -309,7 +347,7 @@ Expected<PlanningServiceImpl::Bound> PlanningServiceImpl::Bind(std::shared_ptr<c
         return FailedPrecondition(field + ".min_map_version " + std::to_string(options.min_map_version()) +
                                   " is not reached: the map is at " + std::to_string(snapshot->version));
       }
-      b.field = QueryField(snapshot, query_copy);
+      b.field = QueryField(snapshot, copy_until);
       b.map_version = snapshot->version;
       environment = std::make_shared<DistanceFieldSphereChecker>(b.field);
       break;
@@ -480,7 +518,7 @@ grpc::Status PlanningServiceImpl::CheckStates(grpc::ServerContext* context, cons
     } else if (request->has_held_state()) {
       return InvalidArgument("held_state needs group_name (without one, states hold every joint)");
     }
-    CLEARANCE_ASSIGN_OR_RETURN(Bound b, Bind(robot, request->options(), "options", /*query_copy=*/false,
+    CLEARANCE_ASSIGN_OR_RETURN(Bound b, Bind(robot, request->options(), "options", /*copy_until=*/nullptr,
                                              group.name.empty() ? nullptr : &group));
     const RobotModel& model = b.checker->model();
     // Sphere checks are what a batch costs: states × spheres within service.max_queries_per_batch.
@@ -585,8 +623,9 @@ grpc::Status PlanningServiceImpl::Plan(grpc::ServerContext* context, const v1::M
                                JointStateFromProto(request->start_state(), full, "start_state"));
     Group group{request->group_name(), start};
     if (group.name.empty() && robot->srdf.Default() != nullptr) group.name = robot->srdf.Default()->name;
-    CLEARANCE_ASSIGN_OR_RETURN(Bound b, Bind(robot, request->options(), "options", /*query_copy=*/true,
-                                             group.name.empty() ? nullptr : &group));
+    const Deadline copy_until = CopyBuildDeadline(context, request->allowed_planning_time_s(), 1.0);
+    CLEARANCE_ASSIGN_OR_RETURN(
+        Bound b, Bind(robot, request->options(), "options", &copy_until, group.name.empty() ? nullptr : &group));
     const RobotModel& model = b.checker->model();
     planning::PlanRequest plan;
     CLEARANCE_ASSIGN_OR_RETURN(plan.goal, GroupGoalFromProto(request->goal_state(), full, model, start, group.name));
@@ -727,7 +766,9 @@ grpc::Status PlanningServiceImpl::Optimize(grpc::ServerContext* context, const v
                                            v1::OptimizeReply* reply) {
   return ServeHeavyRequest(context, auth_token_, "Optimize", [&]() -> Status {
     const auto t0 = std::chrono::steady_clock::now();
-    CLEARANCE_ASSIGN_OR_RETURN(Bound b, Bind(request->robot_id(), request->options(), "options", /*query_copy=*/true));
+    const Deadline copy_until =
+        CopyBuildDeadline(context, request->optimizer().time_limit_s(), planning::OptimizerConfig{}.time_limit_s);
+    CLEARANCE_ASSIGN_OR_RETURN(Bound b, Bind(request->robot_id(), request->options(), "options", &copy_until));
     if (b.field == nullptr) {
       return InvalidArgument("options.checker: Optimize needs the ESDF (the occupancy map has no distance gradients)");
     }

@@ -54,6 +54,16 @@ size_t FirstLeast(const float* v, size_t m) {
 }  // namespace
 
 CompactEsdfField::CompactEsdfField(const EsdfLayer& layer, float max_distance_m)
+    : CompactEsdfField(layer, max_distance_m, nullptr) {}
+
+std::shared_ptr<const CompactEsdfField> CompactEsdfField::Build(const EsdfLayer& layer, float max_distance_m,
+                                                                const Deadline& stop, size_t* bricks_built) {
+  std::shared_ptr<const CompactEsdfField> copy(new CompactEsdfField(layer, max_distance_m, &stop));
+  if (bricks_built != nullptr) *bricks_built = copy->bricks_built_;
+  return copy->stopped_ ? nullptr : copy;
+}
+
+CompactEsdfField::CompactEsdfField(const EsdfLayer& layer, float max_distance_m, const Deadline* stop)
     : max_distance_m_(max_distance_m), voxel_m_(layer.voxel_size_m()), inv_voxel_(layer.inv_voxel_size()) {
   num_bricks_ = layer.num_blocks();
   if (num_bricks_ == 0) return;
@@ -72,7 +82,13 @@ CompactEsdfField::CompactEsdfField(const EsdfLayer& layer, float max_distance_m)
     return a.z != b.z ? a.z < b.z : a.y != b.y ? a.y < b.y : a.x < b.x;
   });
   const float unknown = std::numeric_limits<float>::quiet_NaN();
+  constexpr size_t kBricksPerStopCheck = 64;  // about a tenth of a millisecond of work
   for (size_t n = 0; n < order.size(); ++n) {
+    if (stop != nullptr && n % kBricksPerStopCheck == 0 && stop->Expired()) {
+      stopped_ = true;
+      bricks_built_ = n;
+      return;
+    }
     const BlockIndex& b = order[n];
     // The block and its 7 +x/+y/+z neighbours: corner (dx, dy, dz) of the brick's 2×2×2 block set.
     const EsdfBlock* blocks[8];
@@ -154,6 +170,7 @@ CompactEsdfField::CompactEsdfField(const EsdfLayer& layer, float max_distance_m)
     sparse_.reserve(order.size());
     for (size_t n = 0; n < order.size(); ++n) sparse_.emplace(order[n], static_cast<int32_t>(n));
   }
+  bricks_built_ = num_bricks_;
 }
 
 size_t CompactEsdfField::bytes() const {

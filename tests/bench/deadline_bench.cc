@@ -237,7 +237,7 @@ int RunDeadlines(int argc, char** argv) {
   auto budgeted = [&](const std::string& name, const std::function<grpc::Status(grpc::ClientContext*)>& rpc) {
     if (!selected(name)) return;
     double worst = 0.0;
-    std::string code;
+    std::string code, runs;
     for (int r = 0; r < *repeat; ++r) {
       plan_result.clear();
       grpc::ClientContext context;
@@ -245,6 +245,9 @@ int RunDeadlines(int argc, char** argv) {
       const auto t0 = Clock::now();
       const grpc::Status s = rpc(&context);
       const double ratio = Seconds(t0, Clock::now()) / *budget_s;
+      char text[16];
+      std::snprintf(text, sizeof text, "%.3f", ratio);
+      runs += (runs.empty() ? "" : " ") + std::string(text);
       if (ratio >= worst) {  // the worst run's code and stages
         worst = ratio;
         code = client::StatusCodeName(s.error_code());
@@ -257,6 +260,7 @@ int RunDeadlines(int argc, char** argv) {
     }
     json.Add(name + "_code", code);
     json.Add(name + "_time_over_budget", worst);
+    json.Add(name + "_time_over_budget_runs", runs);
     worst_budget_ratio = std::max(worst_budget_ratio, worst);
   };
   // Corner to corner through the room, unknown space free (so no endpoint is refused).

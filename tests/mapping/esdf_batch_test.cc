@@ -581,6 +581,38 @@ TEST(CompactEsdfField, AnswersExactlyWhatEsdfFieldAnswers) {
   EXPECT_GT(compact.bytes(), compact.num_bricks() * 729 * sizeof(float) - 1);
 }
 
+// A copy built under a deadline: the whole copy (the same answers as the constructor's) while time
+// is left, and none at all when the deadline passes before it is done, at the start or midway.
+TEST(CompactEsdfField, BuildsWithinADeadlineOrNotAtAll) {
+  const std::shared_ptr<EsdfLayer> esdf = WithHoles(5);
+  ASSERT_GT(esdf->num_blocks(), 128u) << "the midway stop needs more than two stop checks' bricks";
+  const CompactEsdfField whole(*esdf, 2.0f);
+  size_t bricks = 0;
+  const std::shared_ptr<const CompactEsdfField> built =
+      CompactEsdfField::Build(*esdf, 2.0f, Deadline::Never(), &bricks);
+  ASSERT_NE(built, nullptr);
+  EXPECT_EQ(bricks, esdf->num_blocks());
+  EXPECT_EQ(built->num_bricks(), whole.num_bricks());
+  EXPECT_EQ(built->bytes(), whole.bytes());
+  std::mt19937 rng(8);
+  std::uniform_real_distribution<float> u(-1.4f, 1.4f);
+  for (int i = 0; i < 5000; ++i) {
+    const Vec3f p(u(rng), u(rng), u(rng));
+    const DistanceSample a = built->Sample(p, Interpolation::kTrilinear),
+                         b = whole.Sample(p, Interpolation::kTrilinear);
+    ASSERT_EQ(a.state, b.state);
+    if (a.state == Observation::kObserved) ASSERT_EQ(a.distance_m, b.distance_m);
+  }
+  EXPECT_EQ(CompactEsdfField::Build(*esdf, 2.0f, Deadline::In(0.0), &bricks), nullptr);
+  EXPECT_EQ(bricks, 0u);
+  int checks = 0;  // the second stop check finds the call cancelled: a build stopped midway
+  const Deadline midway = Deadline::At(Deadline::Clock::time_point::max(), [&checks] { return ++checks >= 2; });
+  EXPECT_EQ(CompactEsdfField::Build(*esdf, 2.0f, midway, &bricks), nullptr);
+  EXPECT_EQ(checks, 2);
+  EXPECT_GT(bricks, 0u);
+  EXPECT_LT(bricks, esdf->num_blocks());
+}
+
 // Validity checks ask only "is the distance above t": the region bounds answer most of them without
 // the brick, and must decide every one exactly as the exact distances do.
 TEST(CompactEsdfField, DistancesAboveDecideAsExactDistancesDo) {

@@ -4,8 +4,10 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <memory>
 #include <vector>
 
+#include "clearance/mapping/deadline.h"
 #include "clearance/mapping/distance_field.h"
 #include "clearance/mapping/layer.h"
 
@@ -29,6 +31,11 @@ namespace clearance {
 class CompactEsdfField final : public DistanceField {
  public:
   CompactEsdfField(const EsdfLayer& layer, float max_distance_m);
+  /// The same copy, or null when `stop` expires before it is built (a copy of a large map takes
+  /// a second of a loaded core: a caller with a budget reads the layer's own field instead).
+  /// `bricks_built`, when given, receives how many of the layer's blocks were copied.
+  static std::shared_ptr<const CompactEsdfField> Build(const EsdfLayer& layer, float max_distance_m,
+                                                       const Deadline& stop, size_t* bricks_built = nullptr);
 
   DistanceSample Sample(const Vec3f& p_W, Interpolation interpolation) const override;
   void SampleBatch(Span<const Vec3f> points_W, Interpolation interpolation, Span<DistanceSample> out) const override;
@@ -50,6 +57,9 @@ class CompactEsdfField final : public DistanceField {
   size_t bytes() const;
 
  private:
+  // Builds the copy; when `stop` (may be null) expires first, leaves stopped_ set and the copy unusable.
+  CompactEsdfField(const EsdfLayer& layer, float max_distance_m, const Deadline* stop);
+
   static constexpr int kSide = kVoxelsPerSide + 1;
   static constexpr int kBrickSize = kSide * kSide * kSide;
 
@@ -106,6 +116,8 @@ class CompactEsdfField final : public DistanceField {
 
   std::vector<float> values_;  // bricks one after another, x fastest
   std::vector<float> bounds_;  // kRegionsPerBrick region bounds per brick, x fastest (sparse index only)
+  bool stopped_{false};
+  size_t bricks_built_{0};  // all of them unless stopped_
   size_t num_bricks_{0};
   // Brick number per block over the layer's block bounding box (-1: none) when that box is at
   // most kMaxDenseFactor times the block count; else a hash map.
