@@ -18,8 +18,9 @@ namespace clearance::server {
 /// rather than on the RPC threads that also serve queries.
 inline constexpr int kBackgroundNice = 5;
 
-/// Lowers the calling thread's priority by kBackgroundNice (threads it starts inherit it).
-void LowerThisThreadsPriority();
+/// Lowers the calling thread's priority by kBackgroundNice and names it (at most 15 characters,
+/// as `top -H` and `perf sched` show it); threads it starts inherit both.
+void BecomeBackgroundThread(const char* name);
 
 /// Runs f() on a thread of its own at the background priority and waits for it: for RPC
 /// handlers whose work takes milliseconds to seconds (a thread costs tens of microseconds).
@@ -36,7 +37,7 @@ decltype(auto) RunInBackground(F&& f) {
     std::exception_ptr error;
     std::optional<R> out;
     std::thread t([&] {
-      LowerThisThreadsPriority();
+      BecomeBackgroundThread("clr-heavy");
       try {
         out.emplace(f());
       } catch (...) {

@@ -19,6 +19,10 @@
 namespace clearance::server {
 namespace {
 
+// Idle RPC threads the server keeps polling for calls (see the builder below): enough for a few
+// planners and a viewer at once; more callers than this still get threads, started on demand.
+constexpr int kMaxIdleRpcThreads = 16;
+
 Expected<std::string> ReadSecretFile(const std::string& path, const char* what) {
   std::ifstream in(path, std::ios::binary);
   if (!in) return NotFound(std::string("cannot read ") + what + " " + path);
@@ -85,6 +89,11 @@ int RunDaemon(const DaemonConfig& config) {
   // No SO_REUSEPORT: a second daemon on a taken address must fail, not split the clients' calls.
   builder.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, 0);
   builder.AddListeningPort(sc.listen_address, credentials, &port);
+  // gRPC's sync server keeps at most two idle polling threads by default: under more concurrent
+  // callers than that, every finished call ends its thread and the next call starts one (hundreds
+  // of thread starts a second at four CheckSpheres clients, each a clone, a fresh stack and a
+  // wait for the scheduler). Idle threads beyond two are kept for cq_timeout (10 s) instead.
+  builder.SetSyncServerOption(grpc::ServerBuilder::SyncServerOption::MAX_POLLERS, kMaxIdleRpcThreads);
   builder.SetMaxReceiveMessageSize(static_cast<int>(sc.max_message_bytes));
   builder.SetMaxSendMessageSize(static_cast<int>(sc.max_message_bytes));
   builder.RegisterService(&service);
@@ -120,7 +129,7 @@ int RunDaemon(const DaemonConfig& config) {
   std::thread autosave;
   if (sc.autosave_s > 0.0) {
     autosave = std::thread([&] {
-      LowerThisThreadsPriority();
+      BecomeBackgroundThread("clr-autosave");
       uint64_t saved_version = core->Latest()->version;
       std::unique_lock<std::mutex> lock(mutex);
       while (!stop_cv.wait_for(lock, std::chrono::duration<double>(sc.autosave_s), [&] { return stopping; })) {

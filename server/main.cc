@@ -112,7 +112,9 @@ int main(int argc, char** argv) {
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
   signal(SIGPIPE, SIG_IGN);
   // Query batches allocate megabytes per call: keep such buffers in the heap instead of mapping
-  // and unmapping (and page-faulting) fresh memory for every request.
+  // and unmapping (and page-faulting) fresh memory for every request. 32 MiB is twice the default
+  // service.max_message_bytes (16 MiB), so a request's and its reply's buffers stay in the heap;
+  // larger allocations are mapped and go back to the system whole when freed.
   mallopt(M_MMAP_THRESHOLD, 32 << 20);
   mallopt(M_TRIM_THRESHOLD, 64 << 20);
   return clearance::server::RunDaemon(config);

@@ -287,7 +287,7 @@ void MapCore::IntegrateScans(std::vector<ScanCommand> scans) {
 }
 
 void MapCore::Loop() {
-  LowerThisThreadsPriority();  // the queries come first (background.h)
+  BecomeBackgroundThread("clr-map");  // the queries come first (background.h)
   while (true) {
     std::vector<ScanCommand> scans;
     std::optional<Control> control;

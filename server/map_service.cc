@@ -114,6 +114,13 @@ grpc::Status MapServiceImpl::Serve(grpc::ServerContext* context, const char* rpc
   return ServeRequest(context, auth_token_, rpc, std::forward<F>(body));
 }
 
+namespace {
+// The bytes a reply carries per item, as the proto packs them (map_service.proto).
+constexpr int64_t kDistanceReplyBytes = 4 + 1;   // distances_f32 + observed
+constexpr int64_t kGradientReplyBytes = 3 * 4;   // gradients_xyz_f32
+constexpr int64_t kSliceCellReplyBytes = 4 + 1;  // distances_f32 + observed
+}  // namespace
+
 Status MapServiceImpl::ReplyFits(int64_t bytes, const std::string& what, const char* remedy) const {
   constexpr int64_t kEnvelope = 256;  // the reply's other fields and protobuf's framing
   if (bytes + kEnvelope <= config_.max_message_bytes) return Status::Ok();
@@ -313,7 +320,7 @@ grpc::Status MapServiceImpl::QueryDistance(grpc::ServerContext* context, const v
     // With gradients the reply is larger than the request (17 bytes a point against 12).
     const size_t n = points.size();
     CLEARANCE_RETURN_IF_ERROR(ReplyFits(
-        static_cast<int64_t>(n) * (request->want_gradients() ? 17 : 5),
+        static_cast<int64_t>(n) * (kDistanceReplyBytes + (request->want_gradients() ? kGradientReplyBytes : 0)),
         "the reply to " + std::to_string(n) + " points" + (request->want_gradients() ? " with gradients" : ""),
         "split the batch"));
     CLEARANCE_ASSIGN_OR_RETURN(auto snapshot, Pin(request->min_map_version()));
@@ -478,7 +485,7 @@ grpc::Status MapServiceImpl::GetEsdfSlice(grpc::ServerContext* context, const v1
                                              config_.max_grid_values, "service.max_grid_values"));
     const size_t cells = static_cast<size_t>(slice.width * slice.height);
     CLEARANCE_RETURN_IF_ERROR(
-        ReplyFits(static_cast<int64_t>(cells) * 5,
+        ReplyFits(static_cast<int64_t>(cells) * kSliceCellReplyBytes,
                   "a slice of " + std::to_string(slice.width) + " x " + std::to_string(slice.height) + " cells",
                   "coarsen resolution_m or narrow the bounds"));
     reply->set_map_version(snapshot->version);

@@ -244,12 +244,14 @@ int RunSoak(int argc, char** argv) {
 
   // RSS every 5 s, and the map's own voxel data (TSDF + ESDF) beside it, so that the heap's growth
   // can be told from the map's; a crash ends the run.
+  constexpr int kSampleSeconds = 5;
+  constexpr size_t kPerMinute = 60 / kSampleSeconds;
   std::vector<double> rss, map_mib;
   double rss_after_1min = 0.0;
   bool crashed = false;
   auto monitor = Connect(daemon.port());
   while (Ms(t0) / 1000.0 < run_s) {
-    std::this_thread::sleep_for(std::chrono::seconds(5));
+    std::this_thread::sleep_for(std::chrono::seconds(kSampleSeconds));
     if (!daemon.Alive()) {
       crashed = true;
       break;
@@ -301,17 +303,16 @@ int RunSoak(int argc, char** argv) {
   // The same comparison free of the save cycle's phase (a save pins a snapshot for tens of
   // seconds at 2 cm, and the RSS swings by hundreds of MiB with it): the largest RSS of the
   // second minute against the largest of the last minute. A leak grows both the peaks and the troughs.
-  const size_t per_minute = 12;  // samples, one every 5 s
-  if (rss.size() >= 3 * per_minute) {
-    const double second = *std::max_element(rss.begin() + per_minute, rss.begin() + 2 * per_minute);
-    const double last = *std::max_element(rss.end() - per_minute, rss.end());
+  if (rss.size() >= 3 * kPerMinute) {
+    const double second = *std::max_element(rss.begin() + kPerMinute, rss.begin() + 2 * kPerMinute);
+    const double last = *std::max_element(rss.end() - kPerMinute, rss.end());
     json.Add("rss_peak_minute_2_mib", second);
     json.Add("rss_peak_last_minute_mib", last);
     json.Add("rss_peak_last_over_minute_2", last / second);
   }
-  auto every_minute = [](const std::vector<double>& v) {
+  auto every_minute = [&](const std::vector<double>& v) {
     std::string series;
-    for (size_t i = 0; i < v.size(); i += 12)
+    for (size_t i = 0; i < v.size(); i += kPerMinute)
       series += (series.empty() ? "" : " ") + std::to_string(static_cast<int>(v[i]));
     return series;
   };
