@@ -67,7 +67,7 @@ CompactEsdfField::CompactEsdfField(const EsdfLayer& layer, float max_distance_m,
     : max_distance_m_(max_distance_m), voxel_m_(layer.voxel_size_m()), inv_voxel_(layer.inv_voxel_size()) {
   num_bricks_ = layer.num_blocks();
   if (num_bricks_ == 0) return;
-  values_.resize(num_bricks_ * kBrickSize);
+  values_.resize(num_bricks_ * kBrickSize);  // not zeroed: every value is written below
   bounds_.resize(num_bricks_ * kRegionsPerBrick);
   BlockIndex lo{INT32_MAX, INT32_MAX, INT32_MAX}, hi{INT32_MIN, INT32_MIN, INT32_MIN};
   std::vector<BlockIndex> order;

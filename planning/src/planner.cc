@@ -281,7 +281,15 @@ ob::PlannerPtr MakePlanner(const std::string& name, const ob::SpaceInformationPt
   if (name == "LazyPRM") return std::make_shared<og::LazyPRM>(si);
   // Named as OMPL names its default (k-nearest) variant, which it otherwise renames, warning on
   // every construction.
-  if (name == "BITstar") return std::make_shared<og::BITstar>(si, "kBITstar");
+  if (name == "BITstar") {
+    auto bit = std::make_shared<og::BITstar>(si, "kBITstar");
+    // No graph pruning: a prune removes samples one by one from OMPL's GNAT, which rebuilds itself
+    // as they go, all in one step between two looks at the termination condition — 80–450 ms on
+    // the 2 cm room, so that 3 of 8 one-second searches ran 1.08–1.45 s. Unpruned, 8 of 8 ended
+    // within 1.006 s with paths as short (clearance-bench deadlines).
+    bit->setPruning(false);
+    return bit;
+  }
   if (name == "KPIECE1") return std::make_shared<og::KPIECE1>(si);
   return std::make_shared<og::RRTConnect>(si);
 }

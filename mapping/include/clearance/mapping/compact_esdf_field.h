@@ -114,7 +114,16 @@ class CompactEsdfField final : public DistanceField {
   DistanceSample Trilinear(const Vec3f& p_W) const;
   DistanceSample NearestDistance(const Vec3f& p_W) const;
 
-  std::vector<float> values_;  // bricks one after another, x fastest
+  // A vector whose resize leaves floats uninitialised: the bricks' 100 MB of a 2 cm room are all
+  // written once by the build, which then pays each page's fault as it goes (and can stop).
+  struct UninitialisedFloats : std::allocator<float> {
+    template <typename U>
+    struct rebind {
+      using other = UninitialisedFloats;
+    };
+    void construct(float* p) noexcept { ::new (static_cast<void*>(p)) float; }
+  };
+  std::vector<float, UninitialisedFloats> values_;  // bricks one after another, x fastest
   std::vector<float> bounds_;  // kRegionsPerBrick region bounds per brick, x fastest (sparse index only)
   bool stopped_{false};
   size_t bricks_built_{0};  // all of them unless stopped_
