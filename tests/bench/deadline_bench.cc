@@ -8,6 +8,7 @@
 
 #include <dirent.h>
 
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <fstream>
@@ -15,6 +16,7 @@
 #include <iostream>
 #include <sstream>
 #include <thread>
+#include <vector>
 
 #include "bench_common.h"
 #include "clearance/client/client.h"
@@ -34,6 +36,8 @@ const char* kDeadlineHelp =
     "  --repeat N             runs of each case; the worst is reported (default 3)\n"
     "  --daemon PATH          clearanced to start (default: the one beside this binary)\n"
     "  --cases A,B            only the cases whose names contain one of these (default every case)\n"
+    "  --cpu-hogs N           threads of this program that spin at the daemon's priority during the\n"
+    "                         cases, as other work on a shared machine would (default 0)\n"
     "  --json                 one JSON object\n";
 
 using Clock = std::chrono::steady_clock;
@@ -122,18 +126,20 @@ int RunDeadlines(int argc, char** argv) {
   if (HelpRequested(argc, argv, kDeadlineHelp)) return 0;
   auto fail = [](const Status& s) { return Fail("deadlines", s); };
   Expected<Args> parsed = Args::Parse(
-      argc, argv, {"dataset", "voxel-size", "deadline-ms", "budget-s", "repeat", "daemon", "cases"}, {"json"});
+      argc, argv, {"dataset", "voxel-size", "deadline-ms", "budget-s", "repeat", "daemon", "cases", "cpu-hogs"},
+      {"json"});
   if (!parsed) return fail(parsed.error());
   const Args& args = *parsed;
   Expected<double> voxel = args.GetDouble("voxel-size", 0.02);
   Expected<double> deadline_ms = args.GetDouble("deadline-ms", 200.0);
   Expected<double> budget_s = args.GetDouble("budget-s", 1.0);
   Expected<int> repeat = args.GetInt("repeat", 3);
-  for (const Status& s : {voxel.status(), deadline_ms.status(), budget_s.status(), repeat.status()}) {
+  Expected<int> hogs = args.GetInt("cpu-hogs", 0);
+  for (const Status& s : {voxel.status(), deadline_ms.status(), budget_s.status(), repeat.status(), hogs.status()}) {
     if (!s.ok()) return fail(s);
   }
-  if (!(*deadline_ms > 0) || !(*budget_s > 0) || *repeat < 1)
-    return fail(InvalidArgument("--deadline-ms and --budget-s must be > 0, --repeat >= 1"));
+  if (!(*deadline_ms > 0) || !(*budget_s > 0) || *repeat < 1 || *hogs < 0 || *hogs > 64)
+    return fail(InvalidArgument("--deadline-ms and --budget-s must be > 0, --repeat >= 1, --cpu-hogs in [0, 64]"));
   const std::string dataset_spec = args.Get("dataset", "synthetic:room");
   const std::string daemon_path = args.Get("daemon", DaemonBesideThisProgram());
 
@@ -215,8 +221,25 @@ int RunDeadlines(int argc, char** argv) {
   json.Add("voxel_size_m", *voxel);
   json.Add("deadline_ms", *deadline_ms);
   json.Add("budget_s", *budget_s);
+  json.Add("cpu_hogs", *hogs);
   json.Add("map_version", static_cast<long long>(info.map_version()));
   json.Add("map_blocks", static_cast<long long>(info.tsdf().blocks()));
+  // Other work on the machine, for the cases' whole run.
+  std::atomic<bool> hogs_stop{false};
+  std::vector<std::thread> hog_threads;
+  for (int i = 0; i < *hogs; ++i) {
+    hog_threads.emplace_back([&hogs_stop] {
+      for (volatile uint64_t spin = 0; !hogs_stop.load(std::memory_order_relaxed);) spin = spin + 1;
+    });
+  }
+  struct StopHogs {
+    std::atomic<bool>& stop;
+    std::vector<std::thread>& threads;
+    ~StopHogs() {
+      stop = true;
+      for (std::thread& t : threads) t.join();
+    }
+  } stop_hogs{hogs_stop, hog_threads};
   double worst_overshoot_ms = 0.0, worst_budget_ratio = 0.0;
   const std::string cases = args.Get("cases", "");
   auto selected = [&](const std::string& name) {
@@ -233,13 +256,15 @@ int RunDeadlines(int argc, char** argv) {
   auto& mapping = c->stub();
 
   // Budgets: the reply's time over the budget asked for.
-  std::string plan_result;  // the last Plan's error_code_name
+  std::string plan_result;    // the last Plan's error_code_name
+  double plan_length = -1.0;  // the last Plan's path length (-1: none)
   auto budgeted = [&](const std::string& name, const std::function<grpc::Status(grpc::ClientContext*)>& rpc) {
     if (!selected(name)) return;
     double worst = 0.0;
-    std::string code, runs;
+    std::string code, runs, lengths;
     for (int r = 0; r < *repeat; ++r) {
       plan_result.clear();
+      plan_length = -1.0;
       grpc::ClientContext context;
       context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(120));
       const auto t0 = Clock::now();
@@ -248,6 +273,10 @@ int RunDeadlines(int argc, char** argv) {
       char text[16];
       std::snprintf(text, sizeof text, "%.3f", ratio);
       runs += (runs.empty() ? "" : " ") + std::string(text);
+      if (plan_length >= 0.0) {
+        std::snprintf(text, sizeof text, "%.3f", plan_length);
+        lengths += (lengths.empty() ? "" : " ") + std::string(text);
+      }
       if (ratio >= worst) {  // the worst run's code and stages
         worst = ratio;
         code = client::StatusCodeName(s.error_code());
@@ -261,6 +290,7 @@ int RunDeadlines(int argc, char** argv) {
     json.Add(name + "_code", code);
     json.Add(name + "_time_over_budget", worst);
     json.Add(name + "_time_over_budget_runs", runs);
+    if (!lengths.empty()) json.Add(name + "_path_lengths", lengths);  // what the budget bought
     worst_budget_ratio = std::max(worst_budget_ratio, worst);
   };
   // Corner to corner through the room, unknown space free (so no endpoint is refused).
@@ -279,6 +309,7 @@ int RunDeadlines(int argc, char** argv) {
       plan_result = response.error_code_name();
       for (const v1::StageTiming& t : response.stages()) plan_result += " " + t.stage() + " " + Num(t.ms()) + " ms";
       plan_result += ", in all " + Num(response.planning_time_s() * 1000.0) + " ms";
+      if (response.error_code_name() == "SUCCESS") plan_length = response.path_length();
       return s;
     };
   };

@@ -318,7 +318,7 @@ std::string BallUnobserved(const DistanceField& field, const Sphere& sphere) {
 
 // The world box a primitive occupies (planes: none, they are unbounded).
 Eigen::AlignedBox3f PrimitiveBox(const Primitive& prim) {
-  Vec3f half;
+  Vec3f half = Vec3f::Zero();  // every type sets it or returns; the compiler cannot see that
   switch (prim.type) {
     case PrimitiveType::kBox:
       half = prim.half_extents_m;
