@@ -293,7 +293,12 @@ void MapCore::Loop() {
     std::optional<Control> control;
     {
       std::unique_lock<std::mutex> lock(mutex_);
-      wake_.wait(lock, [&] { return stopping_ || !queue_.empty(); });
+      // Idle for a second: free the replaced map versions the last queries held (SnapshotStore).
+      if (!wake_.wait_for(lock, std::chrono::seconds(1), [&] { return stopping_ || !queue_.empty(); })) {
+        lock.unlock();
+        snapshots_.Reclaim();
+        continue;
+      }
       if (queue_.empty()) return;  // stopping and drained
       // Consecutive scans are fused before one ESDF update; a control command runs alone.
       while (!queue_.empty() && std::holds_alternative<ScanCommand>(queue_.front()) &&

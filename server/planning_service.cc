@@ -265,40 +265,43 @@ std::shared_ptr<const DistanceField> PlanningServiceImpl::QueryField(const std::
   }
   if (build_until == nullptr || snapshot->esdf == nullptr) return snapshot->field;
   const size_t bricks = snapshot->esdf->num_blocks();
-  const auto paced_recently = [&] {
-    return std::chrono::steady_clock::now() - copy_paced_at_ < std::chrono::seconds(10);
-  };
-  {
-    std::lock_guard<std::mutex> lock(copy_mutex_);
-    // A build the last one's pace says cannot end in time is not started (while that pace is
-    // recent: the machine's load changes).
-    if (paced_recently() && copy_s_per_brick_ * static_cast<double>(bricks) > build_until->remaining_s()) {
-      return snapshot->field;
-    }
+  std::unique_lock<std::mutex> lock(copy_mutex_);
+  // One build at a time; another call's is waited for only until this call's own build deadline
+  // (a condition variable: ThreadSanitizer does not follow timed mutexes), and a call that
+  // waited may find its copy made.
+  const auto idle = [&] { return !copy_building_; };
+  if (build_until->at() == Deadline::Clock::time_point::max()) {
+    copy_built_.wait(lock, idle);  // wait_until(max) overflows
+  } else if (!copy_built_.wait_until(lock, build_until->at(), idle)) {
+    return snapshot->field;
   }
-  // Another call's build is waited for only until this call's own build deadline.
-  std::unique_lock<std::timed_mutex> building(build_mutex_, build_until->at());
-  if (!building.owns_lock()) return snapshot->field;
-  {
-    std::lock_guard<std::mutex> lock(copy_mutex_);  // a call that waited may find its copy made
-    if (copy_snapshot_ == snapshot) return copy_field_;
+  if (copy_snapshot_ == snapshot) return copy_field_;
+  // A build the last one's pace says cannot end in time is not started (while that pace is
+  // recent: the machine's load changes).
+  const bool paced_recently = std::chrono::steady_clock::now() - copy_paced_at_ < std::chrono::seconds(10);
+  if (paced_recently && copy_s_per_brick_ * static_cast<double>(bricks) > build_until->remaining_s()) {
+    return snapshot->field;
   }
+  copy_building_ = true;
+  lock.unlock();
   const auto t0 = std::chrono::steady_clock::now();
   size_t built = 0;
   std::shared_ptr<const CompactEsdfField> compact =
       CompactEsdfField::Build(*snapshot->esdf, snapshot->field->capabilities().max_distance_m, *build_until, &built);
-  {
-    std::lock_guard<std::mutex> lock(copy_mutex_);
-    copy_s_per_brick_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() /
-                        static_cast<double>(std::max<size_t>(built, 1));
-    copy_paced_at_ = std::chrono::steady_clock::now();
+  std::shared_ptr<const DistanceField> field =
+      compact == nullptr ? nullptr : std::make_shared<const CombinedField>(compact, snapshot->obstacles);
+  lock.lock();
+  copy_building_ = false;
+  copy_s_per_brick_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() /
+                      static_cast<double>(std::max<size_t>(built, 1));
+  copy_paced_at_ = std::chrono::steady_clock::now();
+  if (field != nullptr) {
+    copy_snapshot_ = snapshot;
+    copy_field_ = field;
   }
-  if (compact == nullptr) return snapshot->field;  // out of time: the same answers, read slower
-  std::shared_ptr<const DistanceField> field = std::make_shared<const CombinedField>(compact, snapshot->obstacles);
-  std::lock_guard<std::mutex> lock(copy_mutex_);
-  copy_snapshot_ = snapshot;
-  copy_field_ = field;
-  return field;
+  lock.unlock();
+  copy_built_.notify_all();
+  return field != nullptr ? field : snapshot->field;  // out of time: the same answers, read slower
 }
 
 Expected<PlanningServiceImpl::Bound> PlanningServiceImpl::Bind(const std::string& robot_id,

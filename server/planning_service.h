@@ -1,6 +1,7 @@
 #pragma once
 
 #include <chrono>
+#include <condition_variable>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -77,9 +78,10 @@ class PlanningServiceImpl final : public v1::PlanningService::Service {
   std::string auth_token_;
   mutable std::mutex mutex_;  // guards robots_
   std::map<std::string, std::shared_ptr<const ServedRobot>> robots_;
-  mutable std::mutex copy_mutex_;         // guards copy_snapshot_, copy_field_
-  mutable std::timed_mutex build_mutex_;  // one query copy is built at a time
-  mutable double copy_s_per_brick_{0.0};  // guarded by copy_mutex_: the last build's pace
+  mutable std::mutex copy_mutex_;               // guards the copy_ members below
+  mutable std::condition_variable copy_built_;  // a build ended
+  mutable bool copy_building_{false};           // one query copy is built at a time
+  mutable double copy_s_per_brick_{0.0};        // the last build's pace
   mutable std::chrono::steady_clock::time_point copy_paced_at_;
   mutable std::shared_ptr<const MapSnapshot> copy_snapshot_;
   mutable std::shared_ptr<const DistanceField> copy_field_;

@@ -30,7 +30,30 @@ Status SnapshotStore::Publish(std::shared_ptr<const MapSnapshot> snapshot) {
     previous = std::move(latest_);
     latest_ = std::move(snapshot);
   }
+  if (previous != nullptr) {
+    std::lock_guard<std::mutex> lock(retired_mutex_);
+    retired_.push_back(std::move(previous));
+  }
+  Reclaim();
   return Status::Ok();
+}
+
+size_t SnapshotStore::Reclaim() {
+  std::vector<std::shared_ptr<const MapSnapshot>> unheld;  // freed here, outside the lock
+  size_t held = 0;
+  {
+    std::lock_guard<std::mutex> lock(retired_mutex_);
+    // A retired snapshot is no longer handed out, so a count of 1 (this list's) stays 1.
+    for (std::shared_ptr<const MapSnapshot>& s : retired_) {
+      if (s.use_count() == 1) {
+        unheld.push_back(std::move(s));
+      } else {
+        retired_[held++] = std::move(s);
+      }
+    }
+    retired_.resize(held);
+  }
+  return held;
 }
 
 std::shared_ptr<const MapSnapshot> SnapshotStore::Latest() const {

@@ -28,6 +28,29 @@ TEST(SnapshotStore, VersionsOnlyGrow) {
   EXPECT_EQ(store.version(), 3u);
 }
 
+// A replaced snapshot a reader still holds is not freed by that reader's release: the store keeps
+// it until the writer's next Publish or Reclaim. One no reader holds is freed at once.
+TEST(SnapshotStore, ReadersNeverFreeAReplacedSnapshot) {
+  SnapshotStore store;
+  TsdfLayer tsdf(kVoxel);
+  EsdfLayer esdf(kVoxel);
+  KnownObstacles obstacles;
+  ASSERT_TRUE(store.Publish(MakeSnapshot(1, tsdf, esdf, obstacles, 2.0f)).ok());
+  std::weak_ptr<const MapSnapshot> unheld = store.Latest();
+  ASSERT_TRUE(store.Publish(MakeSnapshot(2, tsdf, esdf, obstacles, 2.0f)).ok());
+  EXPECT_TRUE(unheld.expired()) << "version 1 had no reader: Publish frees it";
+
+  std::shared_ptr<const MapSnapshot> reader = store.Latest();  // a query pins version 2
+  const std::weak_ptr<const MapSnapshot> watched = reader;
+  ASSERT_TRUE(store.Publish(MakeSnapshot(3, tsdf, esdf, obstacles, 2.0f)).ok());
+  EXPECT_EQ(store.Reclaim(), 1u) << "version 2 is still held";
+  reader.reset();  // the query ends
+  EXPECT_FALSE(watched.expired()) << "the reader's release must not free the snapshot";
+  EXPECT_EQ(store.Reclaim(), 0u);
+  EXPECT_TRUE(watched.expired());
+  EXPECT_EQ(store.version(), 3u);
+}
+
 // One writer integrates, updates the ESDF and publishes; readers hammer queries on the snapshots
 // meanwhile. Each reader sees versions that never go back, and a snapshot it holds answers the
 // same at the end as at the start although the writer changed the map underneath (blocks are

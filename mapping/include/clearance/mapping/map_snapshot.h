@@ -3,6 +3,7 @@
 #include <cstdint>
 #include <memory>
 #include <mutex>
+#include <vector>
 
 #include "clearance/mapping/distance_field.h"
 #include "clearance/mapping/known_obstacles.h"
@@ -27,11 +28,17 @@ std::shared_ptr<const MapSnapshot> MakeSnapshot(uint64_t version, const TsdfLaye
                                                 const KnownObstacles& obstacles, float max_distance_m);
 
 /// Hands the writer's snapshots to any number of readers. A reader pins one with Latest() and
-/// uses it throughout a request, so its answers agree. Thread-safe.
+/// uses it throughout a request, so its answers agree. A replaced snapshot is retired, not
+/// released: the store keeps it until no reader holds it and Publish or Reclaim (the writer's
+/// thread) frees it, so that a reader never pays for freeing a map version (tens of thousands of
+/// block references and the blocks the writer has replaced since) inside a query. Thread-safe.
 class SnapshotStore {
  public:
-  /// Publishes `snapshot`. FAILED_PRECONDITION when its version does not exceed the latest one's.
+  /// Publishes `snapshot`, retires the one it replaces and reclaims the retired ones no reader
+  /// holds. FAILED_PRECONDITION when its version does not exceed the latest one's.
   Status Publish(std::shared_ptr<const MapSnapshot> snapshot);
+  /// Frees the retired snapshots no reader holds any more; returns how many are still held.
+  size_t Reclaim();
   /// The latest snapshot, or null before the first publication.
   std::shared_ptr<const MapSnapshot> Latest() const;
   /// The latest version, 0 before the first publication.
@@ -40,6 +47,8 @@ class SnapshotStore {
  private:
   mutable std::mutex mutex_;  // guards latest_; held only to copy or swap the pointer
   std::shared_ptr<const MapSnapshot> latest_;
+  std::mutex retired_mutex_;  // guards retired_
+  std::vector<std::shared_ptr<const MapSnapshot>> retired_;
 };
 
 }  // namespace clearance
