@@ -52,6 +52,9 @@ Daemon& Instance() {
     // and over 13 s under ASan (the 10-minute run's timeout input). The budget's own check is
     // what is fuzzed, not the integrator's speed.
     map.tsdf.max_blocks_per_scan = 2000;
+    // The same for ClearRegion to free: the default 64 M voxels let a 15 m box on the empty map
+    // allocate and fuse ~7,000 blocks, 30 s under ASan (a 10-minute run's timeout input).
+    map.max_clear_voxels = int64_t{1} << 18;
     map.occupancy_enabled = true;
     ServiceConfig service;
     service.max_points_per_scan = 4096;
