@@ -1,9 +1,15 @@
+# Work split over kept threads (clearance/mapping/parallel.h), for every layer.
+add_library(clearance_parallel STATIC src/parallel.cc)
+target_include_directories(clearance_parallel PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+                                              $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(clearance_parallel PRIVATE Threads::Threads)
+
 # The shared vocabulary and the query seam: the only mapping headers planning may see.
 add_library(clearance_mapping_query INTERFACE)
 target_include_directories(clearance_mapping_query INTERFACE $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
                                                              $<BUILD_INTERFACE:${CLEARANCE_GENERATED_INCLUDE_DIR}>
                                                              $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(clearance_mapping_query INTERFACE Eigen3::Eigen)
+target_link_libraries(clearance_mapping_query INTERFACE Eigen3::Eigen clearance_parallel)
 # Eigen's fixed-size types are laid out by the instruction set (AVX aligns them to 32 bytes): a
 # program that uses the installed headers compiles with the flags the libraries were built with.
 if(CLEARANCE_NATIVE AND CLEARANCE_HAS_MARCH_NATIVE)
@@ -23,7 +29,6 @@ add_library(clearance_mapping STATIC
   src/map_snapshot.cc
   src/mapper.cc
   src/mesher.cc
-  src/parallel_for.cc
   src/projective_tsdf_integrator.cc
   src/region.cc
   src/raycast_tsdf_integrator.cc
@@ -40,6 +45,7 @@ target_link_libraries(clearance_mapping
   PUBLIC clearance_mapping_query absl::flat_hash_map absl::flat_hash_set absl::hash
   PRIVATE Threads::Threads)
 
+clearance_export(clearance_parallel parallel)
 clearance_export(clearance_mapping_query mapping_query)
 clearance_export(clearance_mapping mapping)
 install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})

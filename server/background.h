@@ -2,9 +2,10 @@
 
 #include <exception>
 #include <optional>
-#include <thread>
 #include <type_traits>
 #include <utility>
+
+#include "clearance/mapping/parallel.h"
 
 namespace clearance::server {
 
@@ -22,9 +23,10 @@ inline constexpr int kBackgroundNice = 5;
 /// as `top -H` and `perf sched` show it); threads it starts inherit both.
 void BecomeBackgroundThread(const char* name);
 
-/// Runs f() on a thread of its own at the background priority and waits for it: for RPC
-/// handlers whose work takes milliseconds to seconds (a thread costs tens of microseconds).
-/// What f throws is rethrown here.
+/// Runs f() on a thread kBackgroundNice lower than the caller's, named clr-heavy, and waits for
+/// it: returns what f returns; what f throws is rethrown here. For RPC handlers whose work takes
+/// milliseconds to seconds. The threads are kept between calls (clearance/mapping/parallel.h),
+/// and each call has one to itself at once.
 template <typename F>
 decltype(auto) RunInBackground(F&& f) {
   using R = decltype(f());
@@ -36,15 +38,13 @@ decltype(auto) RunInBackground(F&& f) {
   } else {
     std::exception_ptr error;
     std::optional<R> out;
-    std::thread t([&] {
-      BecomeBackgroundThread("clr-heavy");
+    RunOnKeptThread("clr-heavy", kBackgroundNice, [&] {
       try {
         out.emplace(f());
       } catch (...) {
         error = std::current_exception();
       }
     });
-    t.join();
     if (error) std::rethrow_exception(error);
     return R(std::move(*out));
   }

@@ -25,6 +25,7 @@ clearance_test(mapping_tests
   mapping/surface_returns_test.cc
   mapping/tsdf_integrator_test.cc
   mapping/mesher_test.cc
+  mapping/parallel_test.cc
   mapping/region_test.cc
 )
 clearance_test(mapping_io_tests

@@ -29,7 +29,7 @@
 
 #include "clearance/mapping/surface_returns.h"
 #include "internal/esdf_updaters.h"
-#include "internal/parallel_for.h"
+#include "clearance/mapping/parallel.h"
 
 namespace clearance::internal {
 namespace {

@@ -12,7 +12,7 @@
 #include <cmath>
 #include <string>
 
-#include "internal/parallel_for.h"
+#include "clearance/mapping/parallel.h"
 
 namespace clearance {
 namespace {
@@ -240,7 +240,7 @@ void TsdfMesher::Update(const TsdfLayer& layer, const BlockSet& touched, const B
     }
   }
   std::vector<BlockMesh> results(work.size());
-  internal::ParallelFor(work.size(), config_.threads, [&](size_t begin, size_t end, int) {
+  ParallelFor(work.size(), config_.threads, [&](size_t begin, size_t end, int) {
     for (size_t i = begin; i < end; ++i) results[i] = MeshBlock(layer, work[i]);
   });
   for (size_t i = 0; i < work.size(); ++i) {
@@ -257,7 +257,7 @@ Status TsdfMesher::Rebuild(const TsdfLayer& layer, const Deadline& deadline) {
   const std::vector<BlockIndex> work = layer.BlockIndices();
   std::vector<BlockMesh> results(work.size());
   std::atomic<bool> stopped{false};
-  internal::ParallelFor(work.size(), config_.threads, [&](size_t begin, size_t end, int) {
+  ParallelFor(work.size(), config_.threads, [&](size_t begin, size_t end, int) {
     for (size_t i = begin; i < end && !stopped.load(std::memory_order_relaxed); ++i) {
       if (i % 16 == 0 && deadline.Expired()) stopped = true;
       results[i] = MeshBlock(layer, work[i]);

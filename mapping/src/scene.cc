@@ -5,7 +5,7 @@
 #include <limits>
 #include <random>
 
-#include "internal/parallel_for.h"
+#include "clearance/mapping/parallel.h"
 
 namespace clearance {
 namespace {
@@ -257,7 +257,7 @@ DepthImage RenderDepth(const RayCastable& world, const PinholeCamera& camera, co
   image.depth_m.assign(static_cast<size_t>(camera.width) * camera.height, 0.0f);
   const Vec3f origin = T_W_S.translation();
   const Mat3f R = T_W_S.linear();
-  internal::ParallelFor(static_cast<size_t>(camera.height), options.threads, [&](size_t v0, size_t v1, int) {
+  ParallelFor(static_cast<size_t>(camera.height), options.threads, [&](size_t v0, size_t v1, int) {
     for (size_t v = v0; v < v1; ++v) {
       // One generator per row, seeded by (seed, row): the image does not depend on threads.
       std::mt19937_64 rng(options.seed * 0x9E3779B97F4A7C15ull + v);

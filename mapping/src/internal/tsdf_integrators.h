@@ -1,7 +1,7 @@
 #pragma once
 
 #include "clearance/mapping/tsdf_integrator.h"
-#include "internal/parallel_for.h"
+#include "clearance/mapping/parallel.h"
 
 namespace clearance::internal {
 

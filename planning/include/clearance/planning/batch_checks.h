@@ -7,18 +7,19 @@
 #include <cstddef>
 #include <memory>
 #include <string>
-#include <thread>
 #include <vector>
 
 #include "clearance/mapping/deadline.h"
+#include "clearance/mapping/parallel.h"
 #include "clearance/mapping/status.h"
 #include "clearance/planning/robot_checker.h"
 
 namespace clearance::planning {
 
 /// Runs f(part, begin, end) over [0, n) split into at most `threads` contiguous parts (the
-/// caller's thread takes part 0). Fewer than `min_per_thread` items per thread stay on the
-/// caller's thread: starting a thread costs about as much as a few thousand sphere checks.
+/// caller's thread takes part 0; kept threads, clearance/mapping/parallel.h, the others). Fewer
+/// than `min_per_thread` items per thread stay on the caller's thread: handing work to another
+/// thread costs about as much as a few hundred sphere checks.
 template <typename F>
 void SplitWork(size_t n, int threads, size_t min_per_thread, F&& f) {
   const size_t parts = std::max<size_t>(
@@ -27,13 +28,8 @@ void SplitWork(size_t n, int threads, size_t min_per_thread, F&& f) {
     f(size_t{0}, size_t{0}, n);
     return;
   }
-  std::vector<std::thread> workers;
-  const size_t step = (n + parts - 1) / parts;
-  for (size_t p = 1; p < parts; ++p) {
-    workers.emplace_back([&, p] { f(p, p * step, std::min(n, (p + 1) * step)); });
-  }
-  f(size_t{0}, size_t{0}, std::min(n, step));
-  for (std::thread& w : workers) w.join();
+  ParallelFor(n, static_cast<int>(parts),
+              [&](size_t begin, size_t end, int part) { f(static_cast<size_t>(part), begin, end); });
 }
 
 /// The report of each of `count` states (packed, num_joints each), over `threads`.
