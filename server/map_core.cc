@@ -288,17 +288,22 @@ void MapCore::IntegrateScans(std::vector<ScanCommand> scans) {
 
 void MapCore::Loop() {
   BecomeBackgroundThread("clr-map");  // the queries come first (background.h)
+  size_t held = 0;                    // replaced map versions queries still held when last looked at (SnapshotStore)
   while (true) {
     std::vector<ScanCommand> scans;
     std::optional<Control> control;
     {
       std::unique_lock<std::mutex> lock(mutex_);
-      // Idle for a second: free the replaced map versions the last queries held (SnapshotStore).
-      if (!wake_.wait_for(lock, std::chrono::seconds(1), [&] { return stopping_ || !queue_.empty(); })) {
+      const auto woken = [&] { return stopping_ || !queue_.empty(); };
+      // Idle: once a second while queries hold replaced versions, free those they let go of.
+      if (held == 0) {
+        wake_.wait(lock, woken);
+      } else if (!wake_.wait_for(lock, std::chrono::seconds(1), woken)) {
         lock.unlock();
-        snapshots_.Reclaim();
+        held = snapshots_.Reclaim();
         continue;
       }
+      held = 1;                    // the work below may publish: look again once idle
       if (queue_.empty()) return;  // stopping and drained
       // Consecutive scans are fused before one ESDF update; a control command runs alone.
       while (!queue_.empty() && std::holds_alternative<ScanCommand>(queue_.front()) &&

@@ -317,7 +317,7 @@ grpc::Status MapServiceImpl::QueryDistance(grpc::ServerContext* context, const v
                                InterpolationFromProto(request->interpolation(), "interpolation"));
     CLEARANCE_ASSIGN_OR_RETURN(UnknownPolicy unknown,
                                UnknownPolicyFromProto(request->unknown_policy(), "unknown_policy"));
-    // With gradients the reply is larger than the request (17 bytes a point against 12).
+    // With gradients the reply is larger than the request.
     const size_t n = points.size();
     CLEARANCE_RETURN_IF_ERROR(ReplyFits(
         static_cast<int64_t>(n) * (kDistanceReplyBytes + (request->want_gradients() ? kGradientReplyBytes : 0)),

@@ -9,6 +9,7 @@
 #include <cstring>
 #include <limits>
 #include <set>
+#include <utility>
 
 #include "clearance/mapping/compact_esdf_field.h"
 #include "clearance/mapping/known_obstacles.h"
@@ -234,6 +235,8 @@ Status CheckMotionBudget(const RobotChecker& checker, const double* from, const 
 
 namespace {
 
+constexpr double kDefaultPlanningTimeS = 1.0;  // a Plan request's allowed_planning_time_s of 0
+
 // How long a Plan or Optimize call may spend building the map's query copy: half its budget (the
 // copy pays for itself only when the search that reads it has time left), and never past the
 // caller's deadline. `budget_s` is the request's, not yet validated: 0 means `default_s`; a
@@ -295,9 +298,10 @@ std::shared_ptr<const DistanceField> PlanningServiceImpl::QueryField(const std::
   copy_s_per_brick_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() /
                       static_cast<double>(std::max<size_t>(built, 1));
   copy_paced_at_ = std::chrono::steady_clock::now();
+  std::shared_ptr<const DistanceField> replaced;  // the old copy (~100 MB at 2 cm): freed unlocked
   if (field != nullptr) {
     copy_snapshot_ = snapshot;
-    copy_field_ = field;
+    replaced = std::exchange(copy_field_, field);
   }
   lock.unlock();
   copy_built_.notify_all();
@@ -626,7 +630,7 @@ grpc::Status PlanningServiceImpl::Plan(grpc::ServerContext* context, const v1::M
                                JointStateFromProto(request->start_state(), full, "start_state"));
     Group group{request->group_name(), start};
     if (group.name.empty() && robot->srdf.Default() != nullptr) group.name = robot->srdf.Default()->name;
-    const Deadline copy_until = CopyBuildDeadline(context, request->allowed_planning_time_s(), 1.0);
+    const Deadline copy_until = CopyBuildDeadline(context, request->allowed_planning_time_s(), kDefaultPlanningTimeS);
     CLEARANCE_ASSIGN_OR_RETURN(
         Bound b, Bind(robot, request->options(), "options", &copy_until, group.name.empty() ? nullptr : &group));
     const RobotModel& model = b.checker->model();
@@ -639,7 +643,8 @@ grpc::Status PlanningServiceImpl::Plan(grpc::ServerContext* context, const v1::M
                              "' needs options.checker ESDF: chomp follows distance gradients, which the occupancy map "
                              "does not have");
     }
-    const double budget = request->allowed_planning_time_s() == 0.0 ? 1.0 : request->allowed_planning_time_s();
+    const double budget =
+        request->allowed_planning_time_s() == 0.0 ? kDefaultPlanningTimeS : request->allowed_planning_time_s();
     if (!std::isfinite(budget) || budget <= 0.0) {
       return InvalidArgument("allowed_planning_time_s must be > 0, got " + Num(budget));
     }
