@@ -234,9 +234,12 @@ Expected<MapSaveReport> MapWriter::Save(const std::string& path, std::shared_ptr
   }
   Database db;
   CLEARANCE_RETURN_IF_ERROR(db.Open(path, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE));
+  // 32 KiB pages (a new file's; an existing file keeps its own): a block's 4 KiB (TSDF) or 6 KiB
+  // (ESDF) row fits in a page with others. At SQLite's default 4 KiB each row spilled into
+  // overflow pages, and saving the 2 cm room (72,678 blocks) took 4.5 s instead of 0.48.
   // A rollback journal written to disk before the database changes: a crash at any point
   // leaves either the old or the new contents.
-  CLEARANCE_RETURN_IF_ERROR(db.Exec("PRAGMA journal_mode=DELETE; PRAGMA synchronous=FULL;"));
+  CLEARANCE_RETURN_IF_ERROR(db.Exec("PRAGMA page_size=32768; PRAGMA journal_mode=DELETE; PRAGMA synchronous=FULL;"));
   CLEARANCE_RETURN_IF_ERROR(db.Exec("BEGIN IMMEDIATE"));
   bool committed = false;
   struct Rollback {
@@ -246,11 +249,16 @@ Expected<MapSaveReport> MapWriter::Save(const std::string& path, std::shared_ptr
       if (!committed) sqlite3_exec(db.get(), "ROLLBACK", nullptr, nullptr, nullptr);
     }
   } rollback{db, committed};
-  CLEARANCE_RETURN_IF_ERROR(
-      db.Exec("CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);"
-              "CREATE TABLE IF NOT EXISTS blocks (layer INTEGER NOT NULL, x INTEGER NOT NULL, y INTEGER NOT NULL,"
-              " z INTEGER NOT NULL, data BLOB NOT NULL, PRIMARY KEY (layer, x, y, z)) WITHOUT ROWID;"
-              "CREATE TABLE IF NOT EXISTS obstacles (id TEXT PRIMARY KEY, data BLOB NOT NULL);"));
+  // Blocks in a rowid table, found through a unique index on their place: the rows are kilobytes,
+  // and an index-organised (WITHOUT ROWID) table keeps only about a quarter page of a row
+  // in its tree, the rest in overflow pages. Files written before keep that table until a save
+  // rewrites it whole.
+  constexpr const char* kCreateBlocks =
+      "CREATE TABLE IF NOT EXISTS blocks (layer INTEGER NOT NULL, x INTEGER NOT NULL, y INTEGER NOT NULL,"
+      " z INTEGER NOT NULL, data BLOB NOT NULL, UNIQUE (layer, x, y, z));";
+  CLEARANCE_RETURN_IF_ERROR(db.Exec("CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);"));
+  CLEARANCE_RETURN_IF_ERROR(db.Exec(kCreateBlocks));
+  CLEARANCE_RETURN_IF_ERROR(db.Exec("CREATE TABLE IF NOT EXISTS obstacles (id TEXT PRIMARY KEY, data BLOB NOT NULL);"));
 
   // Incremental only when the file still carries the token of our last save to it.
   const MapSnapshot* previous = nullptr;
@@ -261,7 +269,8 @@ Expected<MapSaveReport> MapWriter::Save(const std::string& path, std::shared_ptr
   const bool same_voxel_size = previous != nullptr && previous->tsdf->voxel_size_m() == snapshot->tsdf->voxel_size_m();
   if (!same_voxel_size) {
     previous = nullptr;
-    CLEARANCE_RETURN_IF_ERROR(db.Exec("DELETE FROM blocks; DELETE FROM obstacles; DELETE FROM meta;"));
+    CLEARANCE_RETURN_IF_ERROR(db.Exec("DROP TABLE blocks; DELETE FROM obstacles; DELETE FROM meta;"));
+    CLEARANCE_RETURN_IF_ERROR(db.Exec(kCreateBlocks));
   }
 
   MapSaveReport report;

@@ -114,6 +114,69 @@ TEST(MapFile, SecondSaveWritesOnlyChangedBlocksAndDeletesRemovedOnes) {
   EXPECT_EQ(full->blocks_written, world.tsdf.num_blocks() + world.esdf.num_blocks());
 }
 
+// What the file's blocks table is and its page size, as SQLite reports them.
+struct FileLayout {
+  int page_size = 0;
+  std::string blocks_sql;
+};
+FileLayout LayoutOf(const std::string& path) {
+  FileLayout layout;
+  sqlite3* db = nullptr;
+  EXPECT_EQ(sqlite3_open_v2(path.c_str(), &db, SQLITE_OPEN_READONLY, nullptr), SQLITE_OK);
+  sqlite3_stmt* stmt = nullptr;
+  EXPECT_EQ(sqlite3_prepare_v2(db, "PRAGMA page_size", -1, &stmt, nullptr), SQLITE_OK);
+  if (sqlite3_step(stmt) == SQLITE_ROW) layout.page_size = sqlite3_column_int(stmt, 0);
+  sqlite3_finalize(stmt);
+  EXPECT_EQ(sqlite3_prepare_v2(db, "SELECT sql FROM sqlite_master WHERE name = 'blocks'", -1, &stmt, nullptr),
+            SQLITE_OK);
+  if (sqlite3_step(stmt) == SQLITE_ROW) layout.blocks_sql = reinterpret_cast<const char*>(sqlite3_column_text(stmt, 0));
+  sqlite3_finalize(stmt);
+  sqlite3_close(db);
+  return layout;
+}
+
+TEST(MapFile, BlocksAreRowsInLargePagesAndAWholeSaveUpgradesAnOldFile) {
+  World world;
+  world.Fuse(TestScene(), 4);
+  const std::string dir = testing::TempDir("mapfile");
+  // A new file: 32 KiB pages and a rowid table, so that a block's kilobytes stay in its page
+  // (an index-organised table keeps about a quarter page of a row, the rest overflows).
+  io::MapWriter writer;
+  ASSERT_TRUE(writer.Save(dir + "/new.db", world.Snapshot(), 2.0f).has_value());
+  const FileLayout fresh = LayoutOf(dir + "/new.db");
+  EXPECT_EQ(fresh.page_size, 32768);
+  EXPECT_NE(fresh.blocks_sql.find("UNIQUE"), std::string::npos) << fresh.blocks_sql;
+  EXPECT_EQ(fresh.blocks_sql.find("WITHOUT ROWID"), std::string::npos) << fresh.blocks_sql;
+
+  // A file in the earlier layout (WITHOUT ROWID): it loads, and a whole save into it
+  // rewrites the table in the new layout with the same answers.
+  const std::string old_path = dir + "/old.db";
+  ASSERT_TRUE(writer.Save(old_path, world.Snapshot(), 2.0f).has_value());
+  {
+    sqlite3* db = nullptr;
+    ASSERT_EQ(sqlite3_open(old_path.c_str(), &db), SQLITE_OK);
+    ASSERT_EQ(sqlite3_exec(db,
+                           "ALTER TABLE blocks RENAME TO new_blocks;"
+                           "CREATE TABLE blocks (layer INTEGER NOT NULL, x INTEGER NOT NULL, y INTEGER NOT NULL,"
+                           " z INTEGER NOT NULL, data BLOB NOT NULL, PRIMARY KEY (layer, x, y, z)) WITHOUT ROWID;"
+                           "INSERT INTO blocks SELECT layer, x, y, z, data FROM new_blocks; DROP TABLE new_blocks;",
+                           nullptr, nullptr, nullptr),
+              SQLITE_OK);
+    sqlite3_close(db);
+  }
+  ASSERT_NE(LayoutOf(old_path).blocks_sql.find("WITHOUT ROWID"), std::string::npos);
+  auto old_loaded = io::LoadMapFile(old_path);
+  ASSERT_TRUE(old_loaded.has_value()) << old_loaded.error().ToString();
+  ExpectSameLayer(world.tsdf, *old_loaded->tsdf);
+  io::MapWriter another;  // another daemon run: it does not trust the file, so it writes it whole
+  ASSERT_TRUE(another.Save(old_path, world.Snapshot(), 2.0f).has_value());
+  EXPECT_EQ(LayoutOf(old_path).blocks_sql.find("WITHOUT ROWID"), std::string::npos);
+  auto upgraded = io::LoadMapFile(old_path);
+  ASSERT_TRUE(upgraded.has_value()) << upgraded.error().ToString();
+  ExpectSameLayer(world.tsdf, *upgraded->tsdf);
+  ExpectSameLayer(world.esdf, *upgraded->esdf);
+}
+
 TEST(MapFile, MissingCorruptAndForeignFilesAreNamedErrors) {
   const std::string dir = testing::TempDir("mapfile");
   auto missing = io::LoadMapFile(dir + "/none.db");
