@@ -47,14 +47,12 @@ struct Job {
 };
 
 // Threads of one priority and name waiting on one queue. A job finds a waiting thread or starts
-// one (which inherits the starter's priority, then lowers its own by nice_offset), so that jobs
-// run at once, never behind each other.
+// one (which inherits the starter's priority, then lowers its own to `nice`), so that jobs run at
+// once, never behind each other.
 class KeptThreads {
  public:
-  KeptThreads(int nice, int nice_offset, std::string name)
-      : nice_(nice), nice_offset_(nice_offset), name_(std::move(name)) {}
+  KeptThreads(int nice, std::string name) : nice_(nice), name_(std::move(name)) {}
   int nice() const { return nice_; }
-  int nice_offset() const { return nice_offset_; }
   const std::string& name() const { return name_; }
 
   void Post(Job job) {
@@ -70,14 +68,13 @@ class KeptThreads {
  private:
   void Work() {
     if (!name_.empty()) (void)pthread_setname_np(pthread_self(), name_.c_str());
-    if (nice_offset_ > 0) {
-      // On Linux the nice value belongs to the thread. Best effort: a failure leaves the thread at
-      // its starter's priority, which is only faster.
-      const id_t self = static_cast<id_t>(gettid());
-      errno = 0;
-      const int now = getpriority(PRIO_PROCESS, self);
-      if (errno == 0) (void)setpriority(PRIO_PROCESS, self, now + nice_offset_);
-    }
+    // On Linux the nice value belongs to the thread. Best effort: a thread cannot raise its own
+    // priority, so one started by a lower-priority thread stays there (the pools' starters are
+    // at or above their pool's priority).
+    const id_t self = static_cast<id_t>(gettid());
+    errno = 0;
+    const int now = getpriority(PRIO_PROCESS, self);
+    if (errno == 0 && now != nice_) (void)setpriority(PRIO_PROCESS, self, nice_);
     std::unique_lock<std::mutex> lock(mutex_);
     ++idle_;
     for (;;) {
@@ -98,7 +95,7 @@ class KeptThreads {
     }
   }
 
-  const int nice_, nice_offset_;
+  const int nice_;
   const std::string name_;
   std::mutex mutex_;
   std::condition_variable work_;
@@ -122,7 +119,7 @@ KeptThreads& ThreadsFor(int caller_nice, int nice_offset, const char* name) {
   for (KeptThreads* t : *all) {
     if (t->nice() == nice && t->name() == name) return *t;
   }
-  all->push_back(new KeptThreads(nice, nice_offset, name));
+  all->push_back(new KeptThreads(nice, name));
   return *all->back();
 }
 

@@ -111,5 +111,30 @@ TEST(RunOnKeptThread, ConcurrentCallsNeverWaitForEachOther) {
   EXPECT_EQ(started, 2);
 }
 
+TEST(RunOnKeptThread, ThreadsStartedByCallersAtAnotherPriorityRunAtTheirPools) {
+  // The pool of nice +3 "clr-test-mixed" threads, started from here (nice n) with offset 3, then
+  // used by callers already at n + 3 with offset 0: every thread of it runs at n + 3, whoever
+  // started it.
+  const int pool_nice = std::min(OwnNice() + 3, 19);
+  RunOnKeptThread("clr-test-mixed", 3, [] {});
+  std::atomic<int> started{0};
+  std::mutex mutex;
+  std::set<int> nices;
+  auto task = [&] {
+    ++started;
+    while (started < 2) std::this_thread::yield();  // both at once: the second starts a thread
+    std::lock_guard<std::mutex> lock(mutex);
+    nices.insert(OwnNice());
+  };
+  auto caller = [&] {
+    ASSERT_EQ(setpriority(PRIO_PROCESS, static_cast<id_t>(gettid()), pool_nice), 0);
+    RunOnKeptThread("clr-test-mixed", 0, task);
+  };
+  std::thread a(caller), b(caller);
+  a.join();
+  b.join();
+  EXPECT_EQ(nices, std::set<int>{pool_nice});
+}
+
 }  // namespace
 }  // namespace clearance
