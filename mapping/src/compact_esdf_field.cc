@@ -1,6 +1,7 @@
 #include "clearance/mapping/compact_esdf_field.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 
@@ -163,6 +164,8 @@ CompactEsdfField::CompactEsdfField(const EsdfLayer& layer, float max_distance_m,
         }
       }
     }
+    // Eight lanes' corners are gathered with 32-bit value indices (GatherCorners).
+    gather_ready_ = values_.size() + kBrickSize < size_t{INT32_MAX};
     // CellBound reads the grid from here on: the per-brick copy would be dead weight.
     bounds_.clear();
     bounds_.shrink_to_fit();
@@ -296,20 +299,82 @@ DistanceSample CompactEsdfField::Sample(const Vec3f& p_W, Interpolation interpol
   return s;
 }
 
+#if defined(__AVX2__) && defined(__FMA__)
+void CompactEsdfField::GatherCorners(internal::EightCells* c, size_t m) const {
+  // The dense index and the eight corners gathered in eight lanes: the brick number of each cell's
+  // block (-1 outside the index's box or where there is no brick), then value
+  // brick · kBrickSize + the corner's offset in the brick, NaN for lanes without a brick.
+  const __m256i lanes = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7), minus_one = _mm256_set1_epi32(-1);
+  __m256i valid = _mm256_cmpgt_epi32(_mm256_set1_epi32(static_cast<int>(m)), lanes);
+  __m256i slot = _mm256_setzero_si256(), offset = _mm256_setzero_si256();
+  const int32_t origin[3] = {dense_origin_.x, dense_origin_.y, dense_origin_.z};
+  for (int a = 2; a >= 0; --a) {
+    const __m256i g = _mm256_load_si256(reinterpret_cast<const __m256i*>(c->g[a]));
+    const __m256i dims = _mm256_set1_epi32(static_cast<int32_t>(dense_dims_[a]));
+    const __m256i b = _mm256_sub_epi32(_mm256_srai_epi32(g, kVoxelsPerSideLog2), _mm256_set1_epi32(origin[a]));
+    valid = _mm256_and_si256(valid, _mm256_and_si256(_mm256_cmpgt_epi32(b, minus_one), _mm256_cmpgt_epi32(dims, b)));
+    slot = _mm256_add_epi32(b, _mm256_mullo_epi32(dims, slot));  // x + X · (y + Y · z)
+    offset = _mm256_add_epi32(_mm256_and_si256(g, _mm256_set1_epi32(kVoxelsPerSide - 1)),
+                              _mm256_mullo_epi32(_mm256_set1_epi32(kSide), offset));
+  }
+  const __m256i brick =
+      _mm256_mask_i32gather_epi32(minus_one, dense_.data(), slot, valid, static_cast<int>(sizeof(int32_t)));
+  valid = _mm256_and_si256(valid, _mm256_cmpgt_epi32(brick, minus_one));
+  const __m256i first = _mm256_add_epi32(_mm256_mullo_epi32(brick, _mm256_set1_epi32(kBrickSize)), offset);
+  const __m256 nan = _mm256_set1_ps(std::numeric_limits<float>::quiet_NaN());
+  for (int i = 0; i < 8; ++i) {
+    const __m256 d = _mm256_mask_i32gather_ps(nan, values_.data() + internal::kCornerOffsets<kSide>[i], first,
+                                              _mm256_castsi256_ps(valid), static_cast<int>(sizeof(float)));
+    _mm256_store_ps(c->d[i], d);
+  }
+  _mm256_store_si256(reinterpret_cast<__m256i*>(c->known), valid);
+}
+#endif
+
+template <bool kGradient>
+void CompactEsdfField::TrilinearReads(Span<const Vec3f> points_W, Span<DistanceSample> out) const {
+  // Eight at a time (internal/trilinear.h): the lanes' bricks first (independent loads that
+  // overlap), then each brick's eight values, NaN where unobserved.
+  constexpr int kLanes = internal::EightCells::kLanes;
+  internal::TrilinearReads<kGradient>(
+      points_W, inv_voxel_, /*nan_unknown=*/true,
+      [this](internal::EightCells* c, size_t m) {
+        // Stands in for a missing brick without a branch per lane: all NaN, so unknown.
+        alignas(64) static const std::array<float, kBrickSize> kNothingObserved = [] {
+          std::array<float, kBrickSize> a;
+          a.fill(std::numeric_limits<float>::quiet_NaN());
+          return a;
+        }();
+#if defined(__AVX2__) && defined(__FMA__)
+        if (gather_ready_) return GatherCorners(c, m);
+#endif
+        const float* bricks[kLanes];
+        for (size_t k = 0; k < m; ++k) {
+          const float* b = Brick(BlockFromGlobalVoxel({c->g[0][k], c->g[1][k], c->g[2][k]}));
+          bricks[k] = b != nullptr ? b : kNothingObserved.data();
+        }
+        for (size_t k = 0; k < m; ++k) {
+          const VoxelIndex v0 = VoxelFromGlobalVoxel({c->g[0][k], c->g[1][k], c->g[2][k]});
+          const float* first = bricks[k] + v0.x + kSide * (v0.y + kSide * v0.z);
+          for (int i = 0; i < 8; ++i) c->d[i][k] = first[internal::kCornerOffsets<kSide>[i]];
+          c->known[k] = -1;
+        }
+      },
+      out);
+}
+
 void CompactEsdfField::SampleBatch(Span<const Vec3f> points_W, Interpolation interpolation,
                                    Span<DistanceSample> out) const {
+  if (interpolation == Interpolation::kTrilinear) return TrilinearReads<true>(points_W, out);
   const size_t n = std::min(points_W.size(), out.size());
   for (size_t i = 0; i < n; ++i) out[i] = Sample(points_W[i], interpolation);
 }
 
 void CompactEsdfField::SampleDistances(Span<const Vec3f> points_W, Interpolation interpolation,
                                        Span<DistanceSample> out) const {
+  if (interpolation == Interpolation::kTrilinear) return TrilinearReads<false>(points_W, out);
   const size_t n = std::min(points_W.size(), out.size());
-  if (interpolation == Interpolation::kNearest) {
-    for (size_t i = 0; i < n; ++i) out[i] = NearestDistance(points_W[i]);
-  } else {
-    for (size_t i = 0; i < n; ++i) out[i] = Trilinear<false>(points_W[i]);
-  }
+  for (size_t i = 0; i < n; ++i) out[i] = NearestDistance(points_W[i]);
 }
 
 DistanceSample CompactEsdfField::Exact(int32_t brick, const Vec3f& p_W, const Vec3f& u, const GlobalVoxelIndex& g0,

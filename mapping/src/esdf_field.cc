@@ -1,6 +1,7 @@
 #include "clearance/mapping/esdf_field.h"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 
 #include "internal/trilinear.h"
@@ -71,7 +72,7 @@ void EsdfField::SampleBatch(Span<const Vec3f> points_W, Interpolation interpolat
   if (interpolation == Interpolation::kNearest) {
     for (size_t i = 0; i < n; ++i) out[i] = Nearest(points_W[i]);
   } else {
-    for (size_t i = 0; i < n; ++i) out[i] = Trilinear(points_W[i]);
+    TrilinearReads<true>(points_W, out);
   }
 }
 
@@ -81,8 +82,67 @@ void EsdfField::SampleDistances(Span<const Vec3f> points_W, Interpolation interp
   if (interpolation == Interpolation::kNearest) {
     for (size_t i = 0; i < n; ++i) out[i] = NearestDistance(points_W[i]);
   } else {
-    for (size_t i = 0; i < n; ++i) out[i] = TrilinearImpl<false>(points_W[i]);
+    TrilinearReads<false>(points_W, out);
   }
+}
+
+inline bool EsdfField::CornersInBlock(const EsdfBlock& block, const VoxelIndex& v0, float* d, size_t stride) {
+  // All 8 corners in one block: the flags of all eight tested at once.
+  const EsdfVoxel* first = &block.at(v0);
+  uint8_t flags = 0xff;
+  for (int c = 0; c < 8; ++c) {
+    const EsdfVoxel& v = first[internal::kCornerOffsets<kVoxelsPerSide>[c]];
+    flags &= v.flags;
+    d[c * stride] = v.distance_m;
+  }
+  return (flags & esdf_flags::kObserved) != 0;
+}
+
+bool EsdfField::Corners(const GlobalVoxelIndex& g0, float* d, size_t stride) const {
+  const VoxelIndex v0 = VoxelFromGlobalVoxel(g0);
+  const BlockIndex b0 = BlockFromGlobalVoxel(g0);
+  constexpr int kLast = kVoxelsPerSide - 1;
+  // Which axes the cell crosses a block face on; the corners then lie in up to 8 blocks, and only
+  // those are looked up (most crossing cells cross one face: 2 lookups, not one per corner).
+  const int crosses = (v0.x == kLast) | ((v0.y == kLast) << 1) | ((v0.z == kLast) << 2);
+  const EsdfBlock* blocks[8] = {};
+  for (int n = 0; n < 8; ++n) {
+    if ((n & ~crosses) != 0) continue;  // no corner lies in that neighbour
+    blocks[n] = Block({b0.x + (n & 1), b0.y + ((n >> 1) & 1), b0.z + ((n >> 2) & 1)});
+    if (blocks[n] == nullptr) return false;
+  }
+  for (int c = 0; c < 8; ++c) {
+    const int x = v0.x + (c & 1), y = v0.y + ((c >> 1) & 1), z = v0.z + ((c >> 2) & 1);
+    const int n = (x >> kVoxelsPerSideLog2) | ((y >> kVoxelsPerSideLog2) << 1) | ((z >> kVoxelsPerSideLog2) << 2);
+    const EsdfVoxel& v = blocks[n]->at({x & kLast, y & kLast, z & kLast});
+    if (!v.observed()) return false;
+    d[c * stride] = v.distance_m;
+  }
+  return true;
+}
+
+template <bool kGradient>
+void EsdfField::TrilinearReads(Span<const Vec3f> points_W, Span<DistanceSample> out) const {
+  constexpr int kLanes = internal::EightCells::kLanes;
+  internal::TrilinearReads<kGradient>(
+      points_W, inv_voxel_, /*nan_unknown=*/false,
+      [this](internal::EightCells* c, size_t m) {
+        // The eight lanes' blocks first (independent loads that overlap), then their corners.
+        const EsdfBlock* blocks[kLanes];
+        for (size_t k = 0; k < m; ++k) blocks[k] = Block(BlockFromGlobalVoxel({c->g[0][k], c->g[1][k], c->g[2][k]}));
+        for (size_t k = 0; k < m; ++k) {
+          const GlobalVoxelIndex g0{c->g[0][k], c->g[1][k], c->g[2][k]};
+          const VoxelIndex v0 = VoxelFromGlobalVoxel(g0);
+          bool known;
+          if (v0.x < kVoxelsPerSide - 1 && v0.y < kVoxelsPerSide - 1 && v0.z < kVoxelsPerSide - 1) {
+            known = blocks[k] != nullptr && CornersInBlock(*blocks[k], v0, &c->d[0][k], kLanes);
+          } else {
+            known = Corners(g0, &c->d[0][k], kLanes);
+          }
+          c->known[k] = known ? -1 : 0;
+        }
+      },
+      out);
 }
 
 DistanceSample EsdfField::NearestDistance(const Vec3f& p_W) const {
@@ -105,30 +165,19 @@ DistanceSample EsdfField::Nearest(const Vec3f& p_W) const {
 
 template <bool kGradient>
 DistanceSample EsdfField::TrilinearImpl(const Vec3f& p_W) const {
-  DistanceSample s;
   // Voxel centres sit at (g + 0.5)·v: the cell of centres holding p starts at floor(p/v − 0.5).
   const Vec3f u = internal::CellFrame(p_W, inv_voxel_);
   const GlobalVoxelIndex g0{static_cast<int32_t>(std::floor(u.x())), static_cast<int32_t>(std::floor(u.y())),
                             static_cast<int32_t>(std::floor(u.z()))};
-  const Vec3f t(u.x() - static_cast<float>(g0.x), u.y() - static_cast<float>(g0.y), u.z() - static_cast<float>(g0.z));
   float d[8];
   const VoxelIndex v0 = VoxelFromGlobalVoxel(g0);
   if (v0.x < kVoxelsPerSide - 1 && v0.y < kVoxelsPerSide - 1 && v0.z < kVoxelsPerSide - 1) {
-    // All 8 corners in one block: one hash lookup.
     const EsdfBlock* block = Block(BlockFromGlobalVoxel(g0));
-    if (block == nullptr) return s;
-    for (int c = 0; c < 8; ++c) {
-      const EsdfVoxel& v = block->at({v0.x + (c & 1), v0.y + ((c >> 1) & 1), v0.z + ((c >> 2) & 1)});
-      if (!v.observed()) return s;
-      d[c] = v.distance_m;
-    }
-  } else {
-    for (int c = 0; c < 8; ++c) {
-      const EsdfVoxel* v = Voxel({g0.x + (c & 1), g0.y + ((c >> 1) & 1), g0.z + ((c >> 2) & 1)});
-      if (v == nullptr || !v->observed()) return s;
-      d[c] = v->distance_m;
-    }
+    if (block == nullptr || !CornersInBlock(*block, v0, d, 1)) return DistanceSample{};
+  } else if (!Corners(g0, d, 1)) {
+    return DistanceSample{};
   }
+  const Vec3f t(u.x() - static_cast<float>(g0.x), u.y() - static_cast<float>(g0.y), u.z() - static_cast<float>(g0.z));
   return internal::TrilinearBlend<kGradient>(d, t, inv_voxel_);
 }
 

@@ -124,8 +124,13 @@ DistanceSample CombinedField::Sample(const Vec3f& p_W, Interpolation interpolati
 
 void CombinedField::SampleBatch(Span<const Vec3f> points_W, Interpolation interpolation,
                                 Span<DistanceSample> out) const {
+  perceived_->SampleBatch(points_W, interpolation, out);
+  if (obstacles_ == nullptr || obstacles_->empty()) return;
   const size_t n = std::min(points_W.size(), out.size());
-  for (size_t i = 0; i < n; ++i) out[i] = Sample(points_W[i], interpolation);
+  for (size_t i = 0; i < n; ++i) {  // the rule of Sample
+    Vec3f gradient;
+    if (Combine(obstacles_->SignedDistance(points_W[i], &gradient), &out[i])) out[i].gradient_W = gradient;
+  }
 }
 
 void CombinedField::SampleDistances(Span<const Vec3f> points_W, Interpolation interpolation,

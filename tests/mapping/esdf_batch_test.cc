@@ -534,7 +534,8 @@ std::shared_ptr<EsdfLayer> WithHoles(size_t every) {
 
 // The compact copy answers what EsdfField answers, sample for sample: distances, gradients and
 // states, at random points, on block faces, edges and corners (where its bricks hold the
-// neighbours' voxels), in holes punched into the map and outside it; in batches too.
+// neighbours' voxels), in holes punched into the map and outside it; in batches too (read eight
+// at a time, by gathers where the CPU has them), and EsdfField's batches answer as its single reads.
 TEST(CompactEsdfField, AnswersExactlyWhatEsdfFieldAnswers) {
   // Holes: every fifth block dropped, so that bricks border missing neighbours.
   const std::shared_ptr<EsdfLayer> esdf = WithHoles(5);
@@ -558,10 +559,12 @@ TEST(CompactEsdfField, AnswersExactlyWhatEsdfFieldAnswers) {
   points.emplace_back(50, 50, 50);
   size_t observed = 0, unknown = 0;
   for (const Interpolation interpolation : {Interpolation::kTrilinear, Interpolation::kNearest}) {
-    std::vector<DistanceSample> batch(points.size()), distances(points.size()), reference_distances(points.size());
+    std::vector<DistanceSample> batch(points.size()), distances(points.size()), reference_distances(points.size()),
+        reference_batch(points.size());
     compact.SampleBatch(points, interpolation, batch);
     compact.SampleDistances(points, interpolation, distances);
     reference.SampleDistances(points, interpolation, reference_distances);
+    reference.SampleBatch(points, interpolation, reference_batch);  // eight at a time: the same floats
     for (size_t i = 0; i < points.size(); ++i) {
       const DistanceSample want = reference.Sample(points[i], interpolation);
       const DistanceSample got = compact.Sample(points[i], interpolation);
@@ -572,6 +575,11 @@ TEST(CompactEsdfField, AnswersExactlyWhatEsdfFieldAnswers) {
       ASSERT_EQ(batch[i].gradient_W, want.gradient_W);
       ASSERT_EQ(distances[i].state, want.state);
       ASSERT_EQ(distances[i].distance_m, reference_distances[i].distance_m);
+      ASSERT_EQ(reference_distances[i].state, want.state);
+      ASSERT_EQ(reference_distances[i].distance_m, want.distance_m);
+      ASSERT_EQ(reference_batch[i].state, want.state);
+      ASSERT_EQ(reference_batch[i].distance_m, want.distance_m);
+      ASSERT_EQ(reference_batch[i].gradient_W, want.gradient_W);
       (want.state == Observation::kObserved ? observed : unknown) += 1;
     }
   }

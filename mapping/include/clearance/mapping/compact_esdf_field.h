@@ -13,6 +13,10 @@
 
 namespace clearance {
 
+namespace internal {
+struct EightCells;
+}
+
 /// A read-optimised copy of an ESDF layer, for checkers that read one map millions of times
 /// (planning). Distances are floats, NaN where unobserved, in bricks of 9³ voxels: a block plus the
 /// first voxel layer of its +x, +y and +z neighbours, so that the 8 corners of every trilinear read
@@ -112,6 +116,11 @@ class CompactEsdfField final : public DistanceField {
                              const GlobalVoxelIndex& g0) const;
   template <bool kGradient>
   DistanceSample Trilinear(const Vec3f& p_W) const;
+  // Trilinear reads of many points, eight at a time (internal/trilinear.h): the same answers.
+  template <bool kGradient>
+  void TrilinearReads(Span<const Vec3f> points_W, Span<DistanceSample> out) const;
+  // With AVX2 and the dense index: TrilinearReads' fetch of lanes [0, m) by gathers.
+  void GatherCorners(internal::EightCells* c, size_t m) const;
   DistanceSample NearestDistance(const Vec3f& p_W) const;
 
   // A vector whose resize leaves floats uninitialised: the bricks' 100 MB of a 2 cm room are all
@@ -126,7 +135,8 @@ class CompactEsdfField final : public DistanceField {
   std::vector<float, UninitialisedFloats> values_;  // bricks one after another, x fastest
   std::vector<float> bounds_;  // kRegionsPerBrick region bounds per brick, x fastest (sparse index only)
   bool stopped_{false};
-  size_t bricks_built_{0};  // all of them unless stopped_
+  bool gather_ready_{false};  // the dense index is there and every value has a 32-bit index
+  size_t bricks_built_{0};    // all of them unless stopped_
   size_t num_bricks_{0};
   // Brick number per block over the layer's block bounding box (-1: none) when that box is at
   // most kMaxDenseFactor times the block count; else a hash map.

@@ -30,6 +30,14 @@ class EsdfField final : public DistanceField {
   DistanceSample NearestDistance(const Vec3f& p_W) const;
   DistanceSample Nearest(const Vec3f& p_W) const;
   DistanceSample Trilinear(const Vec3f& p_W) const { return TrilinearImpl<true>(p_W); }
+  // Trilinear reads of many points, eight at a time (internal/trilinear.h): the same answers.
+  template <bool kGradient>
+  void TrilinearReads(Span<const Vec3f> points_W, Span<DistanceSample> out) const;
+  // The distances at the 8 corners of the trilinear cell whose first corner is g0, corner c at
+  // d[c * stride]; false when one is missing or unobserved (d is then partly written).
+  bool Corners(const GlobalVoxelIndex& g0, float* d, size_t stride) const;
+  // Corners when all eight lie in `block` (v0.x, v0.y, v0.z < kVoxelsPerSide − 1).
+  static bool CornersInBlock(const EsdfBlock& block, const VoxelIndex& v0, float* d, size_t stride);
   const EsdfBlock* Block(const BlockIndex& b) const;
   const EsdfVoxel* Voxel(const GlobalVoxelIndex& g) const;
 
