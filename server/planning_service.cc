@@ -11,7 +11,6 @@
 #include <set>
 #include <utility>
 
-#include "clearance/mapping/compact_esdf_field.h"
 #include "clearance/mapping/known_obstacles.h"
 #include "clearance/planning/batch_checks.h"
 #include "clearance/planning/pipeline.h"
@@ -237,16 +236,6 @@ namespace {
 
 constexpr double kDefaultPlanningTimeS = 1.0;  // a Plan request's allowed_planning_time_s of 0
 
-// How long a Plan or Optimize call may spend building the map's query copy: half its budget (the
-// copy pays for itself only when the search that reads it has time left), and never past the
-// caller's deadline. `budget_s` is the request's, not yet validated: 0 means `default_s`; a
-// value that is not a positive number gets no build (the request is refused later).
-Deadline CopyBuildDeadline(grpc::ServerContext* context, double budget_s, double default_s) {
-  if (budget_s == 0.0) budget_s = default_s;
-  if (!(budget_s > 0.0) || !std::isfinite(budget_s)) return Deadline::In(0.0);
-  return CallDeadline(context).Within(0.5 * budget_s);
-}
-
 }  // namespace
 
 PlanningServiceImpl::PlanningServiceImpl(MapCore* core, const ServiceConfig& config, std::string auth_token)
@@ -260,66 +249,16 @@ Expected<std::shared_ptr<const ServedRobot>> PlanningServiceImpl::FindRobot(cons
   return it->second;
 }
 
-std::shared_ptr<const DistanceField> PlanningServiceImpl::QueryField(const std::shared_ptr<const MapSnapshot>& snapshot,
-                                                                     const Deadline* build_until) const {
-  {
-    std::lock_guard<std::mutex> lock(copy_mutex_);
-    if (copy_snapshot_ == snapshot) return copy_field_;
-  }
-  if (build_until == nullptr || snapshot->esdf == nullptr) return snapshot->field;
-  const size_t bricks = snapshot->esdf->num_blocks();
-  std::unique_lock<std::mutex> lock(copy_mutex_);
-  // One build at a time; another call's is waited for only until this call's own build deadline
-  // (a condition variable: ThreadSanitizer does not follow timed mutexes), and a call that
-  // waited may find its copy made.
-  const auto idle = [&] { return !copy_building_; };
-  if (build_until->at() == Deadline::Clock::time_point::max()) {
-    copy_built_.wait(lock, idle);  // wait_until(max) overflows
-  } else if (!copy_built_.wait_until(lock, build_until->at(), idle)) {
-    return snapshot->field;
-  }
-  if (copy_snapshot_ == snapshot) return copy_field_;
-  // A build the last one's pace says cannot end in time is not started (while that pace is
-  // recent: the machine's load changes).
-  const bool paced_recently = std::chrono::steady_clock::now() - copy_paced_at_ < std::chrono::seconds(10);
-  if (paced_recently && copy_s_per_brick_ * static_cast<double>(bricks) > build_until->remaining_s()) {
-    return snapshot->field;
-  }
-  copy_building_ = true;
-  lock.unlock();
-  const auto t0 = std::chrono::steady_clock::now();
-  size_t built = 0;
-  std::shared_ptr<const CompactEsdfField> compact =
-      CompactEsdfField::Build(*snapshot->esdf, snapshot->field->capabilities().max_distance_m, *build_until, &built);
-  std::shared_ptr<const DistanceField> field =
-      compact == nullptr ? nullptr : std::make_shared<const CombinedField>(compact, snapshot->obstacles);
-  lock.lock();
-  copy_building_ = false;
-  copy_s_per_brick_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() /
-                      static_cast<double>(std::max<size_t>(built, 1));
-  copy_paced_at_ = std::chrono::steady_clock::now();
-  std::shared_ptr<const DistanceField> replaced;  // the old copy (~100 MB at 2 cm): freed unlocked
-  if (field != nullptr) {
-    copy_snapshot_ = snapshot;
-    replaced = std::exchange(copy_field_, field);
-  }
-  lock.unlock();
-  copy_built_.notify_all();
-  return field != nullptr ? field : snapshot->field;  // out of time: the same answers, read slower
-}
-
 Expected<PlanningServiceImpl::Bound> PlanningServiceImpl::Bind(const std::string& robot_id,
                                                                const v1::CheckOptions& options,
-                                                               const std::string& field,
-                                                               const Deadline* copy_until) const {
+                                                               const std::string& field) const {
   CLEARANCE_ASSIGN_OR_RETURN(std::shared_ptr<const ServedRobot> robot, FindRobot(robot_id));
-  return Bind(std::move(robot), options, field, copy_until, nullptr);
+  return Bind(std::move(robot), options, field, nullptr);
 }
 
 Expected<PlanningServiceImpl::Bound> PlanningServiceImpl::Bind(std::shared_ptr<const ServedRobot> robot,
                                                                const v1::CheckOptions& options,
-                                                               const std::string& field, const Deadline* copy_until,
-                                                               const Group* group) const {
+                                                               const std::string& field, const Group* group) const {
   Bound b;
   b.robot = std::move(robot);
   std::shared_ptr<const RobotModel> model = b.robot->model;
@@ -354,7 +293,7 @@ Expected<PlanningServiceImpl::Bound> PlanningServiceImpl::Bind(std::shared_ptr<c
         return FailedPrecondition(field + ".min_map_version " + std::to_string(options.min_map_version()) +
                                   " is not reached: the map is at " + std::to_string(snapshot->version));
       }
-      b.field = QueryField(snapshot, copy_until);
+      b.field = snapshot->field;  // read through the snapshot's compact copy
       b.map_version = snapshot->version;
       environment = std::make_shared<DistanceFieldSphereChecker>(b.field);
       break;
@@ -525,8 +464,8 @@ grpc::Status PlanningServiceImpl::CheckStates(grpc::ServerContext* context, cons
     } else if (request->has_held_state()) {
       return InvalidArgument("held_state needs group_name (without one, states hold every joint)");
     }
-    CLEARANCE_ASSIGN_OR_RETURN(Bound b, Bind(robot, request->options(), "options", /*copy_until=*/nullptr,
-                                             group.name.empty() ? nullptr : &group));
+    CLEARANCE_ASSIGN_OR_RETURN(Bound b,
+                               Bind(robot, request->options(), "options", group.name.empty() ? nullptr : &group));
     const RobotModel& model = b.checker->model();
     // Sphere checks are what a batch costs: states × spheres within service.max_queries_per_batch.
     const int64_t per_state = std::max<int64_t>(1, static_cast<int64_t>(model.spheres().size()));
@@ -630,9 +569,8 @@ grpc::Status PlanningServiceImpl::Plan(grpc::ServerContext* context, const v1::M
                                JointStateFromProto(request->start_state(), full, "start_state"));
     Group group{request->group_name(), start};
     if (group.name.empty() && robot->srdf.Default() != nullptr) group.name = robot->srdf.Default()->name;
-    const Deadline copy_until = CopyBuildDeadline(context, request->allowed_planning_time_s(), kDefaultPlanningTimeS);
-    CLEARANCE_ASSIGN_OR_RETURN(
-        Bound b, Bind(robot, request->options(), "options", &copy_until, group.name.empty() ? nullptr : &group));
+    CLEARANCE_ASSIGN_OR_RETURN(Bound b,
+                               Bind(robot, request->options(), "options", group.name.empty() ? nullptr : &group));
     const RobotModel& model = b.checker->model();
     planning::PlanRequest plan;
     CLEARANCE_ASSIGN_OR_RETURN(plan.goal, GroupGoalFromProto(request->goal_state(), full, model, start, group.name));
@@ -774,9 +712,7 @@ grpc::Status PlanningServiceImpl::Optimize(grpc::ServerContext* context, const v
                                            v1::OptimizeReply* reply) {
   return ServeHeavyRequest(context, auth_token_, "Optimize", [&]() -> Status {
     const auto t0 = std::chrono::steady_clock::now();
-    const Deadline copy_until =
-        CopyBuildDeadline(context, request->optimizer().time_limit_s(), planning::OptimizerConfig{}.time_limit_s);
-    CLEARANCE_ASSIGN_OR_RETURN(Bound b, Bind(request->robot_id(), request->options(), "options", &copy_until));
+    CLEARANCE_ASSIGN_OR_RETURN(Bound b, Bind(request->robot_id(), request->options(), "options"));
     if (b.field == nullptr) {
       return InvalidArgument("options.checker: Optimize needs the ESDF (the occupancy map has no distance gradients)");
     }

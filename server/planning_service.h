@@ -1,7 +1,5 @@
 #pragma once
 
-#include <chrono>
-#include <condition_variable>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -50,41 +48,24 @@ class PlanningServiceImpl final : public v1::PlanningService::Service {
     bool certified{false};  // motions are certified
   };
   Expected<std::shared_ptr<const ServedRobot>> FindRobot(const std::string& id) const;
-  // `copy_until`: read the ESDF through its compact query copy, building it for this map version
-  // if needed and if that ends before `copy_until` (Plan, Optimize: many reads; the build of a
-  // large map's copy may take longer than their budget on a loaded machine); null: the copy is
-  // used only when it already exists.
   // `group`: the checker plans that group of the robot, its other joints at their values in
   // `held` (a whole state of the robot); no group: every joint.
   struct Group {
     std::string name;
     std::vector<double> held;
   };
-  Expected<Bound> Bind(const std::string& robot_id, const v1::CheckOptions& options, const std::string& field,
-                       const Deadline* copy_until = nullptr) const;
+  Expected<Bound> Bind(const std::string& robot_id, const v1::CheckOptions& options, const std::string& field) const;
   Expected<Bound> Bind(std::shared_ptr<const ServedRobot> robot, const v1::CheckOptions& options,
-                       const std::string& field, const Deadline* copy_until, const Group* group) const;
-  // The snapshot's field, read through a CompactEsdfField (same answers, faster reads) when one
-  // exists for this snapshot or can be built before `build_until` (null: no build). One copy is
-  // kept, that of the latest build.
+                       const std::string& field, const Group* group) const;
   // Keeps a successful plan for GetLastPlan: its trajectory and the spheres at each waypoint.
   void RememberPlan(const std::string& robot_id, const planning::RobotChecker& checker,
                     const std::vector<std::vector<double>>& waypoints, const v1::MotionPlanResponse& reply);
-  std::shared_ptr<const DistanceField> QueryField(const std::shared_ptr<const MapSnapshot>& snapshot,
-                                                  const Deadline* build_until) const;
 
   MapCore* core_;
   ServiceConfig config_;
   std::string auth_token_;
   mutable std::mutex mutex_;  // guards robots_
   std::map<std::string, std::shared_ptr<const ServedRobot>> robots_;
-  mutable std::mutex copy_mutex_;               // guards the copy_ members below
-  mutable std::condition_variable copy_built_;  // a build ended
-  mutable bool copy_building_{false};           // one query copy is built at a time
-  mutable double copy_s_per_brick_{0.0};        // the last build's pace
-  mutable std::chrono::steady_clock::time_point copy_paced_at_;
-  mutable std::shared_ptr<const MapSnapshot> copy_snapshot_;
-  mutable std::shared_ptr<const DistanceField> copy_field_;
   mutable std::mutex last_plan_mutex_;  // guards last_plan_
   v1::LastPlan last_plan_;              // sequence 0 until a Plan succeeds
 };

@@ -455,8 +455,8 @@ int CheckCommand(client::Client& client, const CheckOptions& o) {
     return s.ok() ? 0 : FailRpc("CheckStates", s);
   };
   if (o.compare) {
-    // Each checker's first call after a map update also builds its query structure (the ESDF's
-    // compact copy); it is reported apart, and the comparison is the fastest of three calls after it.
+    // Each checker's first call after a map update meets cold caches; it is reported apart, and the
+    // comparison is the fastest of three calls after it.
     v1::CheckStatesReply esdf, occupancy;
     double esdf_first_ms = 0, occupancy_first_ms = 0, esdf_ms = 1e300, occupancy_ms = 1e300;
     if (int rc = run("esdf", &esdf, &esdf_first_ms); rc != 0) return rc;
@@ -472,8 +472,8 @@ int CheckCommand(client::Client& client, const CheckOptions& o) {
     for (size_t i = 0; i < count; ++i) agree += esdf.valid()[i] == occupancy.valid()[i];
     std::printf(
         "%zu states of %s (map version %llu), fastest of 3 calls: esdf %.1f ms (%.0f states/s, %u valid), "
-        "occupancy %.1f ms (%.0f states/s, %u valid): esdf %.1fx faster, agreement %.1f %%; first calls "
-        "(with the map's query copy built): esdf %.1f ms, occupancy %.1f ms\n",
+        "occupancy %.1f ms (%.0f states/s, %u valid): esdf %.1fx faster, agreement %.1f %%; first calls: "
+        "esdf %.1f ms, occupancy %.1f ms\n",
         count, robot.robot_id().c_str(), static_cast<unsigned long long>(esdf.map_version()), esdf_ms,
         count / (esdf_ms / 1000.0), esdf.valid_count(), occupancy_ms, count / (occupancy_ms / 1000.0),
         occupancy.valid_count(), occupancy_ms / esdf_ms, 100.0 * agree / count, esdf_first_ms, occupancy_first_ms);

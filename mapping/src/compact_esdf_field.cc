@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstddef>
 #include <limits>
 
 #if defined(__AVX2__) && defined(__FMA__)
@@ -15,7 +16,7 @@ namespace clearance {
 
 namespace {
 constexpr size_t kMaxDenseFactor = 16;              // dense index at most this many slots per brick
-constexpr size_t kMaxDenseSlots = size_t{1} << 24;  // and never more than 64 MiB of indices
+constexpr size_t kMaxDenseSlots = size_t{1} << 24;  // and never more than 128 MiB of pointers
 
 // Bit k set where !(v[k] > t) (NaN included), for m <= 64 values.
 uint64_t NotAbove(const float* v, size_t m, float t) {
@@ -54,131 +55,151 @@ size_t FirstLeast(const float* v, size_t m) {
 }
 }  // namespace
 
-CompactEsdfField::CompactEsdfField(const EsdfLayer& layer, float max_distance_m)
-    : CompactEsdfField(layer, max_distance_m, nullptr) {}
+CompactEsdfField::CompactEsdfField(float max_distance_m, float voxel_size_m)
+    : max_distance_m_(max_distance_m), voxel_m_(voxel_size_m), inv_voxel_(1.0f / voxel_size_m) {}
 
-std::shared_ptr<const CompactEsdfField> CompactEsdfField::Build(const EsdfLayer& layer, float max_distance_m,
-                                                                const Deadline& stop, size_t* bricks_built) {
-  std::shared_ptr<const CompactEsdfField> copy(new CompactEsdfField(layer, max_distance_m, &stop));
-  if (bricks_built != nullptr) *bricks_built = copy->bricks_built_;
-  return copy->stopped_ ? nullptr : copy;
+CompactEsdfField::CompactEsdfField(const EsdfLayer& layer, float max_distance_m)
+    : max_distance_m_(max_distance_m), voxel_m_(layer.voxel_size_m()), inv_voxel_(layer.inv_voxel_size()) {
+  pool_ = BlockPool<Brick>::Create();
+  bricks_.reserve(layer.num_blocks());
+  layer.ForEachBlock([&](const BlockIndex& b, const EsdfBlock&) {
+    std::shared_ptr<Brick> brick = pool_->Allocate();
+    BuildBrick(layer, b, brick.get());
+    bricks_.emplace(b, std::move(brick));
+  });
+  BuildIndex();
 }
 
-CompactEsdfField::CompactEsdfField(const EsdfLayer& layer, float max_distance_m, const Deadline* stop)
-    : max_distance_m_(max_distance_m), voxel_m_(layer.voxel_size_m()), inv_voxel_(layer.inv_voxel_size()) {
-  num_bricks_ = layer.num_blocks();
-  if (num_bricks_ == 0) return;
-  values_.resize(num_bricks_ * kBrickSize);  // not zeroed: every value is written below
-  bounds_.resize(num_bricks_ * kRegionsPerBrick);
+std::shared_ptr<const CompactEsdfField> CompactEsdfField::Update(std::shared_ptr<const EsdfLayer> layer,
+                                                                 float max_distance_m, const CompactEsdfField* previous,
+                                                                 size_t* bricks_built) {
+  std::shared_ptr<CompactEsdfField> copy(new CompactEsdfField(max_distance_m, layer->voxel_size_m()));
+  copy->inv_voxel_ = layer->inv_voxel_size();
+  const EsdfLayer* before =
+      previous != nullptr && previous->source_ != nullptr && previous->source_->voxel_size_m() == layer->voxel_size_m()
+          ? previous->source_.get()
+          : nullptr;
+  // A brick holds its block and the first layer of its +x/+y/+z neighbours: a changed (or new, or
+  // removed) block changes the bricks of itself and of its −x/−y/−z neighbours. Unchanged blocks
+  // are the same objects in both layers (the writer copies a block a snapshot shares before
+  // changing it, and the earlier layer is such a snapshot).
+  BlockSet stale;
+  if (before != nullptr) {
+    auto changed = [&stale](const BlockIndex& b) {
+      for (int n = 0; n < 8; ++n) stale.insert({b.x - (n & 1), b.y - ((n >> 1) & 1), b.z - ((n >> 2) & 1)});
+    };
+    layer->ForEachBlock([&](const BlockIndex& b, const EsdfBlock& block) {
+      if (before->GetBlock(b) != &block) changed(b);
+    });
+    before->ForEachBlock([&](const BlockIndex& b, const EsdfBlock&) {
+      if (layer->GetBlock(b) == nullptr) changed(b);
+    });
+  }
+  // Bricks come from one pool per map, so that a version's new bricks reuse the memory of those
+  // the versions before it dropped (no page faults, no general-purpose malloc per brick).
+  copy->pool_ = before != nullptr ? previous->pool_ : BlockPool<Brick>::Create();
+  size_t built = 0;
+  copy->bricks_.reserve(layer->num_blocks());
+  layer->ForEachBlock([&](const BlockIndex& b, const EsdfBlock&) {
+    if (before != nullptr && !stale.contains(b)) {
+      const auto it = previous->bricks_.find(b);
+      if (it != previous->bricks_.end()) {
+        copy->bricks_.emplace(b, it->second);
+        return;
+      }
+    }
+    std::shared_ptr<Brick> brick = copy->pool_->Allocate();
+    BuildBrick(*layer, b, brick.get());
+    copy->bricks_.emplace(b, std::move(brick));
+    ++built;
+  });
+  copy->BuildIndex();
+  copy->source_ = std::move(layer);
+  if (bricks_built != nullptr) *bricks_built = built;
+  return copy;
+}
+
+void CompactEsdfField::BuildBrick(const EsdfLayer& layer, const BlockIndex& b, Brick* brick) {
+  constexpr float kUnknown = std::numeric_limits<float>::quiet_NaN();
+  constexpr int kLast = kVoxelsPerSide - 1;
+  // The block and its 7 +x/+y/+z neighbours: corner (dx, dy, dz) of the brick's 2×2×2 block set.
+  const EsdfBlock* blocks[8];
+  for (int c = 0; c < 8; ++c) blocks[c] = layer.GetBlock({b.x + (c & 1), b.y + ((c >> 1) & 1), b.z + ((c >> 2) & 1)});
+  auto value = [](const EsdfVoxel& v) { return v.observed() ? v.distance_m : kUnknown; };
+  // Row by row: x = 0..7 from one block, x = 8 from its +x neighbour.
+  for (int z = 0; z < kSide; ++z) {
+    for (int y = 0; y < kSide; ++y) {
+      const int c = ((y == kVoxelsPerSide) << 1) | ((z == kVoxelsPerSide) << 2);
+      float* row = brick->values + kSide * (y + kSide * z);
+      if (blocks[c] != nullptr) {
+        const EsdfVoxel* voxels = &blocks[c]->at({0, y & kLast, z & kLast});
+        for (int x = 0; x < kVoxelsPerSide; ++x) row[x] = value(voxels[x]);
+      } else {
+        std::fill(row, row + kVoxelsPerSide, kUnknown);
+      }
+      row[kVoxelsPerSide] = blocks[c | 1] != nullptr ? value(blocks[c | 1]->at({0, y & kLast, z & kLast})) : kUnknown;
+    }
+  }
+  // Region (rx, ry, rz) holds the cells whose first corner is in [k·r, k·r + k) per axis: its
+  // reads touch values [k·r, k·r + k] per axis; its bound is their least, NaN when any is NaN.
+  // Separably: over x within each row, then over y, then over z (a minimum needs no order).
+  constexpr int k = kRegionCells, kR = kRegionsPerSide;
+  auto least = [](float a, float b) { return std::isnan(a) || std::isnan(b) ? kUnknown : std::min(a, b); };
+  float along_x[kSide][kSide][kR];  // [z][y][rx]
+  for (int z = 0; z < kSide; ++z) {
+    for (int y = 0; y < kSide; ++y) {
+      const float* row = brick->values + kSide * (y + kSide * z);
+      for (int rx = 0; rx < kR; ++rx) {
+        float m = row[k * rx];
+        for (int x = k * rx + 1; x <= k * rx + k; ++x) m = least(m, row[x]);
+        along_x[z][y][rx] = m;
+      }
+    }
+  }
+  float along_xy[kSide][kR][kR];  // [z][ry][rx]
+  for (int z = 0; z < kSide; ++z) {
+    for (int ry = 0; ry < kR; ++ry) {
+      for (int rx = 0; rx < kR; ++rx) {
+        float m = along_x[z][k * ry][rx];
+        for (int y = k * ry + 1; y <= k * ry + k; ++y) m = least(m, along_x[z][y][rx]);
+        along_xy[z][ry][rx] = m;
+      }
+    }
+  }
+  for (int rz = 0; rz < kR; ++rz) {
+    for (int ry = 0; ry < kR; ++ry) {
+      for (int rx = 0; rx < kR; ++rx) {
+        float m = along_xy[k * rz][ry][rx];
+        for (int z = k * rz + 1; z <= k * rz + k; ++z) m = least(m, along_xy[z][ry][rx]);
+        brick->bounds[rx + kR * (ry + kR * rz)] = m;
+      }
+    }
+  }
+}
+
+void CompactEsdfField::BuildIndex() {
+  if (bricks_.empty()) return;
   BlockIndex lo{INT32_MAX, INT32_MAX, INT32_MAX}, hi{INT32_MIN, INT32_MIN, INT32_MIN};
-  std::vector<BlockIndex> order;
-  order.reserve(num_bricks_);
-  layer.ForEachBlock([&](const BlockIndex& b, const EsdfBlock&) {
+  for (const auto& [b, brick] : bricks_) {
     lo = {std::min(lo.x, b.x), std::min(lo.y, b.y), std::min(lo.z, b.z)};
     hi = {std::max(hi.x, b.x), std::max(hi.y, b.y), std::max(hi.z, b.z)};
-    order.push_back(b);
-  });
-  // Bricks in z, y, x order of their blocks, so that neighbouring blocks sit near in memory.
-  std::sort(order.begin(), order.end(), [](const BlockIndex& a, const BlockIndex& b) {
-    return a.z != b.z ? a.z < b.z : a.y != b.y ? a.y < b.y : a.x < b.x;
-  });
-  const float unknown = std::numeric_limits<float>::quiet_NaN();
-  constexpr size_t kBricksPerStopCheck = 64;  // about a tenth of a millisecond of work
-  for (size_t n = 0; n < order.size(); ++n) {
-    if (stop != nullptr && n % kBricksPerStopCheck == 0 && stop->Expired()) {
-      stopped_ = true;
-      bricks_built_ = n;
-      return;
-    }
-    const BlockIndex& b = order[n];
-    // The block and its 7 +x/+y/+z neighbours: corner (dx, dy, dz) of the brick's 2×2×2 block set.
-    const EsdfBlock* blocks[8];
-    for (int c = 0; c < 8; ++c) blocks[c] = layer.GetBlock({b.x + (c & 1), b.y + ((c >> 1) & 1), b.z + ((c >> 2) & 1)});
-    float* brick = values_.data() + n * kBrickSize;
-    for (int z = 0; z < kSide; ++z) {
-      for (int y = 0; y < kSide; ++y) {
-        for (int x = 0; x < kSide; ++x) {
-          const int c = (x == kVoxelsPerSide) | ((y == kVoxelsPerSide) << 1) | ((z == kVoxelsPerSide) << 2);
-          float value = unknown;
-          if (blocks[c] != nullptr) {
-            const EsdfVoxel& v =
-                blocks[c]->at({x & (kVoxelsPerSide - 1), y & (kVoxelsPerSide - 1), z & (kVoxelsPerSide - 1)});
-            if (v.observed()) value = v.distance_m;
-          }
-          brick[x + kSide * (y + kSide * z)] = value;
-        }
-      }
-    }
-    // Region (rx, ry, rz) holds the cells whose first corner is in [k·r, k·r + k) per axis: its
-    // reads touch values [k·r, k·r + k] per axis. Any unobserved value makes the bound NaN.
-    constexpr int k = kRegionCells;
-    float* bound = bounds_.data() + n * kRegionsPerBrick;
-    for (int rz = 0; rz < kRegionsPerSide; ++rz) {
-      for (int ry = 0; ry < kRegionsPerSide; ++ry) {
-        for (int rx = 0; rx < kRegionsPerSide; ++rx) {
-          float least = std::numeric_limits<float>::infinity();
-          bool unobserved = false;
-          for (int z = k * rz; z <= k * rz + k; ++z) {
-            for (int y = k * ry; y <= k * ry + k; ++y) {
-              for (int x = k * rx; x <= k * rx + k; ++x) {
-                const float value = brick[x + kSide * (y + kSide * z)];
-                least = std::min(least, value);
-                unobserved |= std::isnan(value);
-              }
-            }
-          }
-          bound[rx + kRegionsPerSide * (ry + kRegionsPerSide * rz)] = unobserved ? unknown : least;
-        }
-      }
-    }
   }
   const size_t slots = size_t(hi.x - lo.x + 1) * size_t(hi.y - lo.y + 1) * size_t(hi.z - lo.z + 1);
-  if (slots <= kMaxDenseFactor * num_bricks_ && slots <= kMaxDenseSlots) {
-    dense_origin_ = lo;
-    dense_dims_[0] = static_cast<uint32_t>(hi.x - lo.x + 1);
-    dense_dims_[1] = static_cast<uint32_t>(hi.y - lo.y + 1);
-    dense_dims_[2] = static_cast<uint32_t>(hi.z - lo.z + 1);
-    dense_.assign(slots, -1);
-    for (size_t n = 0; n < order.size(); ++n) {
-      const BlockIndex& b = order[n];
-      dense_[size_t(b.x - lo.x) + dense_dims_[0] * (size_t(b.y - lo.y) + dense_dims_[1] * size_t(b.z - lo.z))] =
-          static_cast<int32_t>(n);
-    }
-    // The region grid: kRegionsPerBrick floats per slot, 256 bytes next to a brick's 2.9 KB, and
-    // at most kMaxDenseFactor slots per brick (the `checks` work cell: 3.7, 6.9 MiB of grid for
-    // 20 MiB of bricks).
-    constexpr int r = kRegionsPerSide;
-    region_origin_ = {lo.x * r, lo.y * r, lo.z * r};
-    for (int a = 0; a < 3; ++a) region_dims_[a] = dense_dims_[a] * r;
-    region_grid_.assign(slots * kRegionsPerBrick, unknown);
-    for (size_t n = 0; n < order.size(); ++n) {
-      const BlockIndex& b = order[n];
-      for (int rz = 0; rz < r; ++rz) {
-        for (int ry = 0; ry < r; ++ry) {
-          for (int rx = 0; rx < r; ++rx) {
-            const size_t x = size_t(b.x - lo.x) * r + rx, y = size_t(b.y - lo.y) * r + ry,
-                         z = size_t(b.z - lo.z) * r + rz;
-            region_grid_[x + region_dims_[0] * (y + region_dims_[1] * z)] =
-                bounds_[n * kRegionsPerBrick + rx + r * (ry + r * rz)];
-          }
-        }
-      }
-    }
-    // Eight lanes' corners are gathered with 32-bit value indices (GatherCorners).
-    gather_ready_ = values_.size() + kBrickSize < size_t{INT32_MAX};
-    // CellBound reads the grid from here on: the per-brick copy would be dead weight.
-    bounds_.clear();
-    bounds_.shrink_to_fit();
-  } else {
-    sparse_.reserve(order.size());
-    for (size_t n = 0; n < order.size(); ++n) sparse_.emplace(order[n], static_cast<int32_t>(n));
+  if (slots > kMaxDenseFactor * bricks_.size() || slots > kMaxDenseSlots) return;  // lookups hash
+  dense_origin_ = lo;
+  dense_dims_[0] = static_cast<uint32_t>(hi.x - lo.x + 1);
+  dense_dims_[1] = static_cast<uint32_t>(hi.y - lo.y + 1);
+  dense_dims_[2] = static_cast<uint32_t>(hi.z - lo.z + 1);
+  dense_.assign(slots, nullptr);
+  for (const auto& [b, brick] : bricks_) {
+    dense_[size_t(b.x - lo.x) + dense_dims_[0] * (size_t(b.y - lo.y) + dense_dims_[1] * size_t(b.z - lo.z))] =
+        brick.get();
   }
-  bricks_built_ = num_bricks_;
 }
 
 size_t CompactEsdfField::bytes() const {
-  return (values_.size() + bounds_.size() + region_grid_.size()) * sizeof(float) + dense_.size() * sizeof(int32_t) +
-         sparse_.size() * (sizeof(BlockIndex) + sizeof(int32_t));
+  return bricks_.size() * (sizeof(Brick) + sizeof(BlockIndex) + sizeof(std::shared_ptr<const Brick>)) +
+         dense_.size() * sizeof(const Brick*);
 }
 
 inline GlobalVoxelIndex CompactEsdfField::CellOf(const Vec3f& p_W, Vec3f* u) const {
@@ -187,28 +208,63 @@ inline GlobalVoxelIndex CompactEsdfField::CellOf(const Vec3f& p_W, Vec3f* u) con
           static_cast<int32_t>(std::floor(u->z()))};
 }
 
+#if defined(__AVX2__) && defined(__FMA__)
+namespace {
+
+// The dense index's slots of the blocks holding eight global voxels (x, y, z lanes), with the
+// lanes inside the index's box: slot = bx + X · (by + Y · bz) relative to the box's origin.
+struct Slots {
+  __m256i slot;
+  __m256i inside;
+};
+inline Slots SlotsOf(const __m256i g[3], __m256i valid, const BlockIndex& origin, const uint32_t dims[3]) {
+  const __m256i minus_one = _mm256_set1_epi32(-1);
+  const int32_t o[3] = {origin.x, origin.y, origin.z};
+  __m256i slot = _mm256_setzero_si256();
+  for (int a = 2; a >= 0; --a) {
+    const __m256i n = _mm256_set1_epi32(static_cast<int32_t>(dims[a]));
+    const __m256i b = _mm256_sub_epi32(_mm256_srai_epi32(g[a], kVoxelsPerSideLog2), _mm256_set1_epi32(o[a]));
+    valid = _mm256_and_si256(valid, _mm256_and_si256(_mm256_cmpgt_epi32(b, minus_one), _mm256_cmpgt_epi32(n, b)));
+    slot = _mm256_add_epi32(b, _mm256_mullo_epi32(n, slot));
+  }
+  return {slot, valid};
+}
+
+// Four lanes' pointers from `table` at the 32-bit slots of half h of `slot` (0 where `inside` is not set).
+inline __m256i GatherPointers(const void* const* table, __m256i slot, __m256i inside, int h) {
+  const __m128i s = h == 0 ? _mm256_castsi256_si128(slot) : _mm256_extracti128_si256(slot, 1);
+  const __m128i m = h == 0 ? _mm256_castsi256_si128(inside) : _mm256_extracti128_si256(inside, 1);
+  return _mm256_mask_i32gather_epi64(_mm256_setzero_si256(), reinterpret_cast<const long long*>(table), s,
+                                     _mm256_cvtepi32_epi64(m), 8);
+}
+
+// Four floats at byte addresses base[k] + 4 · offset[k] (offset: four 32-bit lanes), `fallback`
+// where base[k] is 0.
+inline __m128 GatherAt(__m256i base, __m128i offset, __m128 fallback) {
+  const __m256i address = _mm256_add_epi64(base, _mm256_slli_epi64(_mm256_cvtepi32_epi64(offset), 2));
+  const __m256i has = _mm256_cmpgt_epi64(base, _mm256_setzero_si256());  // user-space addresses are positive
+  const __m128i mask =
+      _mm256_castsi256_si128(_mm256_permutevar8x32_epi32(has, _mm256_setr_epi32(0, 2, 4, 6, 0, 2, 4, 6)));
+  return _mm256_mask_i64gather_ps(fallback, static_cast<const float*>(nullptr), address, _mm_castsi128_ps(mask), 1);
+}
+
+inline __m128i Half(__m256i v, int h) { return h == 0 ? _mm256_castsi256_si128(v) : _mm256_extracti128_si256(v, 1); }
+
+}  // namespace
+#endif
+
 void CompactEsdfField::LowerBounds(const Vec4f* spheres, size_t m, float* lower) const {
   size_t k = 0;
 #if defined(__AVX2__) && defined(__FMA__)
-  if (!region_grid_.empty()) {
-    // CellBound(CellOf(p)) in eight lanes: the same fma and floor, the region grid gathered.
+  if (!dense_.empty()) {
+    // CellBound(CellOf(p)) in eight lanes: the same fma and floor, the dense index and the bound gathered.
     const __m256 inv = _mm256_set1_ps(inv_voxel_), half = _mm256_set1_ps(0.5f);
-    const __m256 nan = _mm256_set1_ps(std::numeric_limits<float>::quiet_NaN());
-    const __m256i ox = _mm256_set1_epi32(region_origin_.x), oy = _mm256_set1_epi32(region_origin_.y),
-                  oz = _mm256_set1_epi32(region_origin_.z);
-    const __m256i nx = _mm256_set1_epi32(static_cast<int32_t>(region_dims_[0])),
-                  ny = _mm256_set1_epi32(static_cast<int32_t>(region_dims_[1])),
-                  nz = _mm256_set1_epi32(static_cast<int32_t>(region_dims_[2]));
-    const __m256i minus_one = _mm256_set1_epi32(-1);
+    const __m128 nan = _mm_set1_ps(std::numeric_limits<float>::quiet_NaN());
     // The transpose below leaves spheres in lane order 0 2 4 6 1 3 5 7; this puts them back.
     const __m256i unshuffle = _mm256_setr_epi32(0, 4, 1, 5, 2, 6, 3, 7);
-    const float* grid = region_grid_.data();
-    auto region = [&](__m256 c, __m256i origin, __m256i n, __m256i* inside) {
-      const __m256i g = _mm256_cvttps_epi32(_mm256_floor_ps(_mm256_fmsub_ps(c, inv, half)));
-      const __m256i r = _mm256_sub_epi32(_mm256_srai_epi32(g, kRegionShift), origin);
-      *inside = _mm256_and_si256(*inside, _mm256_and_si256(_mm256_cmpgt_epi32(r, minus_one), _mm256_cmpgt_epi32(n, r)));
-      return r;
-    };
+    const __m256i cell_mask = _mm256_set1_epi32(kVoxelsPerSide - 1);
+    const auto* table = reinterpret_cast<const void* const*>(dense_.data());
+    constexpr int kBoundsOffset = offsetof(Brick, bounds) / sizeof(float);
     for (; k + 8 <= m; k += 8) {
       const float* s = spheres[k].data();  // 8 spheres of (x, y, z, r): two per 256-bit load
       const __m256 a = _mm256_loadu_ps(s), b = _mm256_loadu_ps(s + 8), c = _mm256_loadu_ps(s + 16),
@@ -217,12 +273,21 @@ void CompactEsdfField::LowerBounds(const Vec4f* spheres, size_t m, float* lower)
       const __m256 cd_lo = _mm256_unpacklo_ps(c, d), cd_hi = _mm256_unpackhi_ps(c, d);
       const __m256 x = _mm256_shuffle_ps(ab_lo, cd_lo, 0x44), y = _mm256_shuffle_ps(ab_lo, cd_lo, 0xEE);
       const __m256 z = _mm256_shuffle_ps(ab_hi, cd_hi, 0x44), radius = _mm256_shuffle_ps(ab_hi, cd_hi, 0xEE);
-      __m256i inside = minus_one;
-      const __m256i rx = region(x, ox, nx, &inside), ry = region(y, oy, ny, &inside), rz = region(z, oz, nz, &inside);
-      const __m256i index =
-          _mm256_add_epi32(rx, _mm256_mullo_epi32(nx, _mm256_add_epi32(ry, _mm256_mullo_epi32(ny, rz))));
-      const __m256 bound = _mm256_mask_i32gather_ps(nan, grid, index, _mm256_castsi256_ps(inside), 4);
-      _mm256_storeu_ps(lower + k, _mm256_permutevar8x32_ps(_mm256_sub_ps(bound, radius), unshuffle));
+      __m256i g[3];
+      const __m256 p[3] = {x, y, z};
+      __m256i region = _mm256_setzero_si256();
+      for (int i = 2; i >= 0; --i) {
+        g[i] = _mm256_cvttps_epi32(_mm256_floor_ps(_mm256_fmsub_ps(p[i], inv, half)));
+        const __m256i r = _mm256_srai_epi32(_mm256_and_si256(g[i], cell_mask), kRegionShift);
+        region = _mm256_add_epi32(r, _mm256_mullo_epi32(_mm256_set1_epi32(kRegionsPerSide), region));
+      }
+      const Slots slots = SlotsOf(g, _mm256_set1_epi32(-1), dense_origin_, dense_dims_);
+      const __m256i offset = _mm256_add_epi32(region, _mm256_set1_epi32(kBoundsOffset));
+      __m128 bound[2];
+      for (int h = 0; h < 2; ++h)
+        bound[h] = GatherAt(GatherPointers(table, slots.slot, slots.inside, h), Half(offset, h), nan);
+      const __m256 bounds = _mm256_set_m128(bound[1], bound[0]);
+      _mm256_storeu_ps(lower + k, _mm256_permutevar8x32_ps(_mm256_sub_ps(bounds, radius), unshuffle));
     }
   }
 #endif
@@ -232,34 +297,23 @@ void CompactEsdfField::LowerBounds(const Vec4f* spheres, size_t m, float* lower)
   }
 }
 
-int32_t CompactEsdfField::BrickNumber(const BlockIndex& b) const {
-  if (!dense_.empty()) {
-    const uint32_t x = static_cast<uint32_t>(b.x - dense_origin_.x), y = static_cast<uint32_t>(b.y - dense_origin_.y),
-                   z = static_cast<uint32_t>(b.z - dense_origin_.z);
-    if (x >= dense_dims_[0] || y >= dense_dims_[1] || z >= dense_dims_[2]) return -1;
-    return dense_[x + size_t(dense_dims_[0]) * (y + size_t(dense_dims_[1]) * z)];
-  }
-  const auto it = sparse_.find(b);
-  return it == sparse_.end() ? -1 : it->second;
-}
-
 FieldCapabilities CompactEsdfField::capabilities() const {
   FieldCapabilities c;
   c.exact_euclidean = true;
   c.has_gradient = true;
   c.max_distance_m = max_distance_m_;
   c.resolution_m = voxel_m_;
-  c.unknown_distance_bounds_all = num_bricks_ == 0;
+  c.unknown_distance_bounds_all = bricks_.empty();
   return c;
 }
 
 DistanceSample CompactEsdfField::NearestDistance(const Vec3f& p_W) const {
   DistanceSample s;
   const GlobalVoxelIndex g = GlobalVoxelFromPoint(p_W, inv_voxel_);
-  const float* brick = Brick(BlockFromGlobalVoxel(g));
+  const Brick* brick = BrickAt(BlockFromGlobalVoxel(g));
   if (brick == nullptr) return s;
   const VoxelIndex v = VoxelFromGlobalVoxel(g);
-  const float d = brick[v.x + kSide * (v.y + kSide * v.z)];
+  const float d = brick->values[v.x + kSide * (v.y + kSide * v.z)];
   if (std::isnan(d)) return s;
   s.distance_m = d;
   s.state = Observation::kObserved;
@@ -267,10 +321,10 @@ DistanceSample CompactEsdfField::NearestDistance(const Vec3f& p_W) const {
 }
 
 template <bool kGradient>
-DistanceSample CompactEsdfField::TrilinearIn(const float* brick, const VoxelIndex& v0, const Vec3f& u,
+DistanceSample CompactEsdfField::TrilinearIn(const float* values, const VoxelIndex& v0, const Vec3f& u,
                                              const GlobalVoxelIndex& g0) const {
   DistanceSample s;
-  const float* c = brick + v0.x + kSide * (v0.y + kSide * v0.z);
+  const float* c = values + v0.x + kSide * (v0.y + kSide * v0.z);
   constexpr int kY = kSide, kZ = kSide * kSide;
   const float d[8] = {c[0], c[1], c[kY], c[kY + 1], c[kZ], c[kZ + 1], c[kZ + kY], c[kZ + kY + 1]};
   const Vec3f t(u.x() - static_cast<float>(g0.x), u.y() - static_cast<float>(g0.y), u.z() - static_cast<float>(g0.z));
@@ -284,9 +338,9 @@ DistanceSample CompactEsdfField::Trilinear(const Vec3f& p_W) const {
   // The blend of EsdfField::TrilinearImpl (internal/trilinear.h), so that the answers are the same.
   Vec3f u;
   const GlobalVoxelIndex g0 = CellOf(p_W, &u);
-  const float* brick = Brick(BlockFromGlobalVoxel(g0));
+  const Brick* brick = BrickAt(BlockFromGlobalVoxel(g0));
   if (brick == nullptr) return DistanceSample{};
-  return TrilinearIn<kGradient>(brick, VoxelFromGlobalVoxel(g0), u, g0);
+  return TrilinearIn<kGradient>(brick->values, VoxelFromGlobalVoxel(g0), u, g0);
 }
 
 DistanceSample CompactEsdfField::Sample(const Vec3f& p_W, Interpolation interpolation) const {
@@ -301,40 +355,35 @@ DistanceSample CompactEsdfField::Sample(const Vec3f& p_W, Interpolation interpol
 
 #if defined(__AVX2__) && defined(__FMA__)
 void CompactEsdfField::GatherCorners(internal::EightCells* c, size_t m) const {
-  // The dense index and the eight corners gathered in eight lanes: the brick number of each cell's
-  // block (-1 outside the index's box or where there is no brick), then value
-  // brick · kBrickSize + the corner's offset in the brick, NaN for lanes without a brick.
-  const __m256i lanes = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7), minus_one = _mm256_set1_epi32(-1);
-  __m256i valid = _mm256_cmpgt_epi32(_mm256_set1_epi32(static_cast<int>(m)), lanes);
-  __m256i slot = _mm256_setzero_si256(), offset = _mm256_setzero_si256();
-  const int32_t origin[3] = {dense_origin_.x, dense_origin_.y, dense_origin_.z};
+  // In eight lanes: each cell's brick from the dense index (two gathers of four pointers), then its
+  // eight corners (gathers of four by address), NaN for lanes without a brick.
+  const __m256i lanes = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+  __m256i g[3], offset = _mm256_setzero_si256();
   for (int a = 2; a >= 0; --a) {
-    const __m256i g = _mm256_load_si256(reinterpret_cast<const __m256i*>(c->g[a]));
-    const __m256i dims = _mm256_set1_epi32(static_cast<int32_t>(dense_dims_[a]));
-    const __m256i b = _mm256_sub_epi32(_mm256_srai_epi32(g, kVoxelsPerSideLog2), _mm256_set1_epi32(origin[a]));
-    valid = _mm256_and_si256(valid, _mm256_and_si256(_mm256_cmpgt_epi32(b, minus_one), _mm256_cmpgt_epi32(dims, b)));
-    slot = _mm256_add_epi32(b, _mm256_mullo_epi32(dims, slot));  // x + X · (y + Y · z)
-    offset = _mm256_add_epi32(_mm256_and_si256(g, _mm256_set1_epi32(kVoxelsPerSide - 1)),
+    g[a] = _mm256_load_si256(reinterpret_cast<const __m256i*>(c->g[a]));
+    offset = _mm256_add_epi32(_mm256_and_si256(g[a], _mm256_set1_epi32(kVoxelsPerSide - 1)),
                               _mm256_mullo_epi32(_mm256_set1_epi32(kSide), offset));
   }
-  const __m256i brick =
-      _mm256_mask_i32gather_epi32(minus_one, dense_.data(), slot, valid, static_cast<int>(sizeof(int32_t)));
-  valid = _mm256_and_si256(valid, _mm256_cmpgt_epi32(brick, minus_one));
-  const __m256i first = _mm256_add_epi32(_mm256_mullo_epi32(brick, _mm256_set1_epi32(kBrickSize)), offset);
-  const __m256 nan = _mm256_set1_ps(std::numeric_limits<float>::quiet_NaN());
+  const Slots slots =
+      SlotsOf(g, _mm256_cmpgt_epi32(_mm256_set1_epi32(static_cast<int>(m)), lanes), dense_origin_, dense_dims_);
+  const auto* table = reinterpret_cast<const void* const*>(dense_.data());
+  static_assert(offsetof(Brick, values) == 0);
+  const __m256i bricks[2] = {GatherPointers(table, slots.slot, slots.inside, 0),
+                             GatherPointers(table, slots.slot, slots.inside, 1)};
+  const __m128 nan = _mm_set1_ps(std::numeric_limits<float>::quiet_NaN());
   for (int i = 0; i < 8; ++i) {
-    const __m256 d = _mm256_mask_i32gather_ps(nan, values_.data() + internal::kCornerOffsets<kSide>[i], first,
-                                              _mm256_castsi256_ps(valid), static_cast<int>(sizeof(float)));
-    _mm256_store_ps(c->d[i], d);
+    const __m256i corner = _mm256_add_epi32(offset, _mm256_set1_epi32(internal::kCornerOffsets<kSide>[i]));
+    _mm256_store_ps(
+        c->d[i], _mm256_set_m128(GatherAt(bricks[1], Half(corner, 1), nan), GatherAt(bricks[0], Half(corner, 0), nan)));
   }
-  _mm256_store_si256(reinterpret_cast<__m256i*>(c->known), valid);
+  _mm256_store_si256(reinterpret_cast<__m256i*>(c->known), _mm256_set1_epi32(-1));  // NaN says unknown
 }
 #endif
 
 template <bool kGradient>
 void CompactEsdfField::TrilinearReads(Span<const Vec3f> points_W, Span<DistanceSample> out) const {
-  // Eight at a time (internal/trilinear.h): the lanes' bricks first (independent loads that
-  // overlap), then each brick's eight values, NaN where unobserved.
+  // Eight at a time (internal/trilinear.h): gathered with the dense index; else the lanes' bricks
+  // first (independent loads that overlap), then each brick's eight values, NaN where unobserved.
   constexpr int kLanes = internal::EightCells::kLanes;
   internal::TrilinearReads<kGradient>(
       points_W, inv_voxel_, /*nan_unknown=*/true,
@@ -346,12 +395,12 @@ void CompactEsdfField::TrilinearReads(Span<const Vec3f> points_W, Span<DistanceS
           return a;
         }();
 #if defined(__AVX2__) && defined(__FMA__)
-        if (gather_ready_) return GatherCorners(c, m);
+        if (!dense_.empty()) return GatherCorners(c, m);
 #endif
         const float* bricks[kLanes];
         for (size_t k = 0; k < m; ++k) {
-          const float* b = Brick(BlockFromGlobalVoxel({c->g[0][k], c->g[1][k], c->g[2][k]}));
-          bricks[k] = b != nullptr ? b : kNothingObserved.data();
+          const Brick* b = BrickAt(BlockFromGlobalVoxel({c->g[0][k], c->g[1][k], c->g[2][k]}));
+          bricks[k] = b != nullptr ? b->values : kNothingObserved.data();
         }
         for (size_t k = 0; k < m; ++k) {
           const VoxelIndex v0 = VoxelFromGlobalVoxel({c->g[0][k], c->g[1][k], c->g[2][k]});
@@ -377,12 +426,12 @@ void CompactEsdfField::SampleDistances(Span<const Vec3f> points_W, Interpolation
   for (size_t i = 0; i < n; ++i) out[i] = NearestDistance(points_W[i]);
 }
 
-DistanceSample CompactEsdfField::Exact(int32_t brick, const Vec3f& p_W, const Vec3f& u, const GlobalVoxelIndex& g0,
+DistanceSample CompactEsdfField::Exact(const Brick* brick, const Vec3f& p_W, const Vec3f& u, const GlobalVoxelIndex& g0,
                                        Interpolation interpolation) const {
   if (interpolation == Interpolation::kNearest) return NearestDistance(p_W);
   // Without a brick the cell has no corners; a nearest read may still find its voxel in the next block.
-  if (brick < 0) return DistanceSample{};
-  return TrilinearIn<false>(values_.data() + size_t(brick) * kBrickSize, VoxelFromGlobalVoxel(g0), u, g0);
+  if (brick == nullptr) return DistanceSample{};
+  return TrilinearIn<false>(brick->values, VoxelFromGlobalVoxel(g0), u, g0);
 }
 
 void CompactEsdfField::SampleDistancesAbove(Span<const Vec3f> points_W, Span<const float> thresholds,
@@ -398,7 +447,7 @@ void CompactEsdfField::SampleDistancesAbove(Span<const Vec3f> points_W, Span<con
       out[i].state = Observation::kObserved;
       continue;
     }
-    out[i] = Exact(BrickNumber(BlockFromGlobalVoxel(g0)), points_W[i], u, g0, interpolation);
+    out[i] = Exact(BrickAt(BlockFromGlobalVoxel(g0)), points_W[i], u, g0, interpolation);
   }
 }
 
@@ -418,7 +467,7 @@ int CompactEsdfField::FirstNotClear(Span<const Vec4f> spheres, float margin_m, U
       const Vec3f p = sphere.head<3>();
       Vec3f u;
       const GlobalVoxelIndex g0 = CellOf(p, &u);
-      const DistanceSample d = Exact(BrickNumber(BlockFromGlobalVoxel(g0)), p, u, g0, interpolation);
+      const DistanceSample d = Exact(BrickAt(BlockFromGlobalVoxel(g0)), p, u, g0, interpolation);
       if (!SphereClear(d, sphere.w(), margin_m, unknown)) return static_cast<int>(begin + k);
     }
   }
@@ -442,7 +491,7 @@ SphereSetClearance CompactEsdfField::LeastClearance(Span<const Vec4f> spheres, f
       const Vec3f p = sphere.head<3>();
       Vec3f u;
       const GlobalVoxelIndex g0 = CellOf(p, &u);
-      const DistanceSample d = Exact(BrickNumber(BlockFromGlobalVoxel(g0)), p, u, g0, interpolation);
+      const DistanceSample d = Exact(BrickAt(BlockFromGlobalVoxel(g0)), p, u, g0, interpolation);
       // CheckSpheres' clearance and rule for `free`; the first sphere wins a tie, as in a scan.
       const float clearance = d.distance_m - sphere.w();
       const bool free = SphereClear(d, sphere.w(), margin_m, unknown);

@@ -2,19 +2,18 @@
 
 #include <string>
 
-#include "clearance/mapping/esdf_field.h"
-
 namespace clearance {
 
 std::shared_ptr<const MapSnapshot> MakeSnapshot(uint64_t version, const TsdfLayer& tsdf, const EsdfLayer& esdf,
-                                                const KnownObstacles& obstacles, float max_distance_m) {
+                                                const KnownObstacles& obstacles, float max_distance_m,
+                                                const CompactEsdfField* previous_copy) {
   auto snapshot = std::make_shared<MapSnapshot>();
   snapshot->version = version;
   snapshot->tsdf = std::make_shared<const TsdfLayer>(tsdf.ShareBlocks());
   snapshot->esdf = std::make_shared<const EsdfLayer>(esdf.ShareBlocks());
   snapshot->obstacles = std::make_shared<const KnownObstacles>(obstacles);
-  snapshot->field = std::make_shared<const CombinedField>(
-      std::make_shared<const EsdfField>(snapshot->esdf, max_distance_m), snapshot->obstacles);
+  snapshot->copy = CompactEsdfField::Update(snapshot->esdf, max_distance_m, previous_copy);
+  snapshot->field = std::make_shared<const CombinedField>(snapshot->copy, snapshot->obstacles);
   return snapshot;
 }
 

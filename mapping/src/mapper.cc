@@ -112,6 +112,7 @@ Status Mapper::Clear() {
   CLEARANCE_ASSIGN_OR_RETURN(std::unique_ptr<EsdfUpdater> updater, MakeEsdfUpdater());
   tsdf_->Clear();
   esdf_->Clear();
+  last_copy_.reset();  // nothing of the old map is shared again
   if (returns_ != nullptr) returns_->Clear();
   esdf_updater_ = std::move(updater);
   touched_.clear();
@@ -137,14 +138,18 @@ Status Mapper::Replace(std::unique_ptr<TsdfLayer> tsdf, std::unique_ptr<EsdfLaye
   }
   tsdf_ = std::move(tsdf);
   esdf_ = std::move(esdf);
+  last_copy_.reset();  // another map: nothing to share
   esdf_updater_ = std::move(updater);
   touched_.clear();
   removed_.clear();
   return Status::Ok();
 }
 
-std::shared_ptr<const MapSnapshot> Mapper::Snapshot(uint64_t version, const KnownObstacles& obstacles) const {
-  return MakeSnapshot(version, *tsdf_, *esdf_, obstacles, config_.esdf.max_distance_m);
+std::shared_ptr<const MapSnapshot> Mapper::Snapshot(uint64_t version, const KnownObstacles& obstacles) {
+  std::shared_ptr<const MapSnapshot> snapshot =
+      MakeSnapshot(version, *tsdf_, *esdf_, obstacles, config_.esdf.max_distance_m, last_copy_.get());
+  last_copy_ = snapshot->copy;
+  return snapshot;
 }
 
 }  // namespace clearance

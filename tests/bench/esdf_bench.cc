@@ -10,6 +10,7 @@
 #include "bench_common.h"
 #include "clearance/mapping/esdf_field.h"
 #include "clearance/mapping/esdf_integrator.h"
+#include "clearance/mapping/map_snapshot.h"
 #include "clearance/mapping/mapper.h"
 #include "clearance/mapping/io/dataset.h"
 #include "clearance/mapping/tsdf_integrator.h"
@@ -135,8 +136,11 @@ int RunEsdf(int argc, char** argv) {
   auto gt = (*ds)->LoadGroundTruth();
   if (!gt) return fail(gt.error());
 
-  std::vector<double> update_ms, frame_ms, integrate_ms, refresh_ms, propagate_ms, write_ms, lowered, raised;
+  std::vector<double> update_ms, frame_ms, integrate_ms, refresh_ms, propagate_ms, write_ms, lowered, raised,
+      publish_ms;
   size_t used_frames = 0;
+  const KnownObstacles no_obstacles;
+  std::shared_ptr<const MapSnapshot> published;  // held as the daemon's store holds its latest
   for (int i = 0; i < (*ds)->num_frames(); ++i) {
     Expected<io::Frame> f = (*ds)->LoadFrame(i);
     if (!f) {
@@ -156,6 +160,9 @@ int RunEsdf(int argc, char** argv) {
     auto u = (*mapper)->UpdateEsdf();
     if (!u) return fail(u.error());
     const auto t2 = std::chrono::steady_clock::now();
+    // What the daemon does next: a snapshot for readers (its compact copy follows what changed).
+    published = (*mapper)->Snapshot(static_cast<uint64_t>(i) + 1, no_obstacles);
+    publish_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t2).count());
     update_ms.push_back(std::chrono::duration<double, std::milli>(t2 - t1).count());
     frame_ms.push_back(std::chrono::duration<double, std::milli>(t2 - t0).count());
     integrate_ms.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
@@ -190,6 +197,9 @@ int RunEsdf(int argc, char** argv) {
   out.Add("esdf_ms_per_update_mean", Mean(update_ms));
   out.Add("frame_ms_p50", Median(frame_ms));
   out.Add("frame_ms_p95", Percentile(frame_ms, 95));
+  // The snapshot after each frame (not in frame_ms): layers shared, the read copy's changed bricks built.
+  out.Add("publish_ms_p50", Median(publish_ms));
+  out.Add("publish_ms_p95", Percentile(publish_ms, 95));
   out.Add("esdf_ms_first_update", update_ms.front());
   // Where a frame's time goes (medians): fusion (TSDF and returns), and the incremental
   // updater's phases with the voxels its lower wavefront visited.

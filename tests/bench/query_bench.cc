@@ -86,7 +86,8 @@ int RunQuery(int argc, char** argv) {
   auto esdf = std::make_shared<EsdfLayer>(voxel);
   auto rebuilt = (*EsdfUpdater::Create(EsdfUpdaterType::kBatch, ec))->Rebuild(tsdf, esdf.get());
   if (!rebuilt) return fail(rebuilt.error());
-  auto field = std::make_shared<const EsdfField>(esdf, ec.max_distance_m);
+  // What the daemon's snapshots read: the ESDF's compact copy (the same answers as EsdfField).
+  auto field = std::make_shared<const CompactEsdfField>(*esdf, ec.max_distance_m);
   const DistanceFieldSphereChecker esdf_checker(field);
   const OctreeSphereChecker octree_checker(octomap->shared_tree());
   const FclOctreeSphereChecker fcl_checker(octomap->shared_tree());
@@ -144,18 +145,17 @@ int RunQuery(int argc, char** argv) {
     out.Add(threads == 1 ? "esdf_batch_queries_per_s" : "esdf_batch_queries_per_s_2threads",
             static_cast<double>(n) / best);
   }
-  // The read-optimised copy planning reads (CompactEsdfField), batch on one thread.
+  // EsdfField, the field straight over the layer's blocks (what the copy is built from), batch on one thread.
   {
-    const DistanceFieldSphereChecker compact_checker(
-        std::make_shared<const CompactEsdfField>(*esdf, ec.max_distance_m));
+    const DistanceFieldSphereChecker layer_checker(std::make_shared<const EsdfField>(esdf, ec.max_distance_m));
     std::vector<SphereCheck> batch(n);
     double best = 1e30;
     for (int rep = 0; rep < 3; ++rep) {
       t0 = std::chrono::steady_clock::now();
-      compact_checker.CheckBatch(spheres, margin, policy, batch);
+      layer_checker.CheckBatch(spheres, margin, policy, batch);
       best = std::min(best, Seconds(t0));
     }
-    out.Add("compact_batch_queries_per_s", static_cast<double>(n) / best);
+    out.Add("esdf_layer_batch_queries_per_s", static_cast<double>(n) / best);
   }
   // Baselines on the first nb spheres.
   std::vector<SphereCheck> octree_results(nb), fcl_results(nb);

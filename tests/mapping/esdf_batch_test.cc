@@ -589,36 +589,60 @@ TEST(CompactEsdfField, AnswersExactlyWhatEsdfFieldAnswers) {
   EXPECT_GT(compact.bytes(), compact.num_bricks() * 729 * sizeof(float) - 1);
 }
 
-// A copy built under a deadline: the whole copy (the same answers as the constructor's) while time
-// is left, and none at all when the deadline passes before it is done, at the start or midway.
-TEST(CompactEsdfField, BuildsWithinADeadlineOrNotAtAll) {
-  const std::shared_ptr<EsdfLayer> esdf = WithHoles(5);
-  ASSERT_GT(esdf->num_blocks(), 128u) << "the midway stop needs more than two stop checks' bricks";
-  const CompactEsdfField whole(*esdf, 2.0f);
-  size_t bricks = 0;
-  const std::shared_ptr<const CompactEsdfField> built =
-      CompactEsdfField::Build(*esdf, 2.0f, Deadline::Never(), &bricks);
-  ASSERT_NE(built, nullptr);
-  EXPECT_EQ(bricks, esdf->num_blocks());
-  EXPECT_EQ(built->num_bricks(), whole.num_bricks());
-  EXPECT_EQ(built->bytes(), whole.bytes());
+// A copy of a later version of the same map shares the bricks whose blocks did not change and
+// rebuilds the rest — also the bricks of a changed block's −x/−y/−z neighbours, which hold its
+// first voxel layer — and answers exactly what a whole copy of that version answers.
+TEST(CompactEsdfField, UpdateRebuildsWhatChangedAndAnswersAsAWholeCopy) {
+  const std::shared_ptr<EsdfLayer> writer = WithHoles(5);
+  const auto first = std::make_shared<const EsdfLayer>(writer->ShareBlocks());
+  size_t built = 0;
+  const std::shared_ptr<const CompactEsdfField> v1 = CompactEsdfField::Update(first, 2.0f, nullptr, &built);
+  EXPECT_EQ(built, first->num_blocks());
+  // The writer changes every voxel of a few blocks (copied, as a snapshot shares them), drops one
+  // block and adds one.
+  std::vector<BlockIndex> blocks = writer->BlockIndices();
+  std::sort(blocks.begin(), blocks.end(),
+            [](const BlockIndex& a, const BlockIndex& b) { return std::tie(a.x, a.y, a.z) < std::tie(b.x, b.y, b.z); });
+  ASSERT_GT(blocks.size(), 100u);
+  std::vector<BlockIndex> changed;
+  for (size_t i = 7; i < blocks.size(); i += blocks.size() / 6) changed.push_back(blocks[i]);
+  for (const BlockIndex& b : changed) {
+    EsdfBlock* block = writer->GetMutableBlock(b);
+    ASSERT_NE(block, first->GetBlock(b)) << "a shared block must be copied before it changes";
+    for (EsdfVoxel& v : block->voxels) v.distance_m += 0.01f;
+  }
+  writer->RemoveBlock(blocks[blocks.size() / 2]);
+  const BlockIndex added = blocks.back();
+  writer->AllocateBlock({added.x + 1, added.y, added.z})->voxels[0].flags = esdf_flags::kObserved;
+  const auto second = std::make_shared<const EsdfLayer>(writer->ShareBlocks());
+  const std::shared_ptr<const CompactEsdfField> v2 = CompactEsdfField::Update(second, 2.0f, v1.get(), &built);
+  EXPECT_GT(built, changed.size());  // neighbours too
+  EXPECT_LE(built, 8 * (changed.size() + 2));
+  const CompactEsdfField whole(*second, 2.0f);
+  EXPECT_EQ(v2->num_bricks(), whole.num_bricks());
   std::mt19937 rng(8);
   std::uniform_real_distribution<float> u(-1.4f, 1.4f);
-  for (int i = 0; i < 5000; ++i) {
-    const Vec3f p(u(rng), u(rng), u(rng));
-    const DistanceSample a = built->Sample(p, Interpolation::kTrilinear),
-                         b = whole.Sample(p, Interpolation::kTrilinear);
-    ASSERT_EQ(a.state, b.state);
-    if (a.state == Observation::kObserved) ASSERT_EQ(a.distance_m, b.distance_m);
+  std::vector<Vec3f> points;
+  for (int i = 0; i < 40000; ++i) points.emplace_back(u(rng), u(rng), u(rng));
+  std::vector<DistanceSample> got(points.size()), want(points.size()), old(points.size());
+  size_t differs_from_v1 = 0;
+  for (const Interpolation interpolation : {Interpolation::kTrilinear, Interpolation::kNearest}) {
+    v2->SampleBatch(points, interpolation, got);
+    whole.SampleBatch(points, interpolation, want);
+    v1->SampleBatch(points, interpolation, old);
+    for (size_t i = 0; i < points.size(); ++i) {
+      ASSERT_EQ(got[i].state, want[i].state) << points[i].transpose();
+      ASSERT_EQ(got[i].distance_m, want[i].distance_m) << points[i].transpose();
+      ASSERT_EQ(got[i].gradient_W, want[i].gradient_W) << points[i].transpose();
+      differs_from_v1 += got[i].state != old[i].state || got[i].distance_m != old[i].distance_m;
+    }
   }
-  EXPECT_EQ(CompactEsdfField::Build(*esdf, 2.0f, Deadline::In(0.0), &bricks), nullptr);
-  EXPECT_EQ(bricks, 0u);
-  int checks = 0;  // the second stop check finds the call cancelled: a build stopped midway
-  const Deadline midway = Deadline::At(Deadline::Clock::time_point::max(), [&checks] { return ++checks >= 2; });
-  EXPECT_EQ(CompactEsdfField::Build(*esdf, 2.0f, midway, &bricks), nullptr);
-  EXPECT_EQ(checks, 2);
-  EXPECT_GT(bricks, 0u);
-  EXPECT_LT(bricks, esdf->num_blocks());
+  EXPECT_GT(differs_from_v1, 100u) << "the change must be visible to the test";
+  // The first version's copy still answers for the first version (its bricks were not touched).
+  const CompactEsdfField whole_first(*first, 2.0f);
+  v1->SampleBatch(points, Interpolation::kTrilinear, old);
+  whole_first.SampleBatch(points, Interpolation::kTrilinear, want);
+  for (size_t i = 0; i < points.size(); ++i) ASSERT_EQ(old[i].distance_m, want[i].distance_m);
 }
 
 // Validity checks ask only "is the distance above t": the region bounds answer most of them without

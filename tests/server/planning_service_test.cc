@@ -797,8 +797,8 @@ TEST(PlanningServiceOccupancy, BothCheckersAgreeWithTheSceneAwayFromSurfaces) {
   p.set_allowed_planning_time_s(5);
   ASSERT_TRUE(fixture.client().Plan(p, &response).ok());
   EXPECT_EQ(response.error_code(), v1::PLAN_ERROR_CODE_SUCCESS) << response.message();
-  // A plan on the ESDF reads it through the compact query copy, which the next checks of the same
-  // map version use too: the same verdicts and clearances, to the bit, as the snapshot's field.
+  // A plan on the ESDF, then the same checks again: the same verdicts and clearances, to the bit
+  // (every call reads the snapshot's compact copy of the ESDF).
   p.mutable_options()->set_checker(v1::CHECKER_ESDF);
   ASSERT_TRUE(fixture.client().Plan(p, &response).ok());
   EXPECT_EQ(response.error_code(), v1::PLAN_ERROR_CODE_SUCCESS) << response.message();

@@ -5,6 +5,7 @@
 #include <mutex>
 #include <vector>
 
+#include "clearance/mapping/compact_esdf_field.h"
 #include "clearance/mapping/distance_field.h"
 #include "clearance/mapping/known_obstacles.h"
 #include "clearance/mapping/layer.h"
@@ -20,12 +21,17 @@ struct MapSnapshot {
   std::shared_ptr<const TsdfLayer> tsdf;
   std::shared_ptr<const EsdfLayer> esdf;
   std::shared_ptr<const KnownObstacles> obstacles;
-  std::shared_ptr<const DistanceField> field;  // ESDF combined with the known obstacles
+  std::shared_ptr<const CompactEsdfField> copy;  // the ESDF's read-optimised copy (same answers)
+  std::shared_ptr<const DistanceField> field;    // the copy combined with the known obstacles
 };
 
-/// A snapshot of the writer's current layers at `version`: O(blocks) to build, no voxel copied.
+/// A snapshot of the writer's current layers at `version`: O(blocks) to build, no TSDF or ESDF
+/// voxel copied; the ESDF's read copy shares every brick of `previous_copy` (the copy of an
+/// earlier snapshot of the same map, or null) whose blocks did not change since, and builds the
+/// rest (CompactEsdfField::Update).
 std::shared_ptr<const MapSnapshot> MakeSnapshot(uint64_t version, const TsdfLayer& tsdf, const EsdfLayer& esdf,
-                                                const KnownObstacles& obstacles, float max_distance_m);
+                                                const KnownObstacles& obstacles, float max_distance_m,
+                                                const CompactEsdfField* previous_copy = nullptr);
 
 /// Hands the writer's snapshots to any number of readers. A reader pins one with Latest() and
 /// uses it throughout a request, so its answers agree. A replaced snapshot is retired, not

@@ -95,8 +95,9 @@ class Mapper {
   /// changes when it fails.
   Status Replace(std::unique_ptr<TsdfLayer> tsdf, std::unique_ptr<EsdfLayer> esdf, float saved_max_distance_m);
 
-  /// An immutable snapshot of the layers now (with the known obstacles given).
-  std::shared_ptr<const MapSnapshot> Snapshot(uint64_t version, const KnownObstacles& obstacles) const;
+  /// An immutable snapshot of the layers now (with the known obstacles given). Its read copy of
+  /// the ESDF shares the bricks of the last snapshot's that did not change since.
+  std::shared_ptr<const MapSnapshot> Snapshot(uint64_t version, const KnownObstacles& obstacles);
 
   const TsdfLayer& tsdf() const { return *tsdf_; }
   const EsdfLayer& esdf() const { return *esdf_; }
@@ -118,6 +119,7 @@ class Mapper {
   std::unique_ptr<EsdfLayer> esdf_;
   BlockSet touched_;  // since the last UpdateEsdf
   BlockSet removed_;
+  std::shared_ptr<const CompactEsdfField> last_copy_;  // the last snapshot's, which the next one shares
 };
 
 }  // namespace clearance
