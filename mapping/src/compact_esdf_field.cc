@@ -55,11 +55,11 @@ size_t FirstLeast(const float* v, size_t m) {
 }
 }  // namespace
 
-CompactEsdfField::CompactEsdfField(float max_distance_m, float voxel_size_m)
-    : max_distance_m_(max_distance_m), voxel_m_(voxel_size_m), inv_voxel_(1.0f / voxel_size_m) {}
+CompactEsdfField::CompactEsdfField(float max_distance_m, const EsdfLayer& layer)
+    : max_distance_m_(max_distance_m), voxel_m_(layer.voxel_size_m()), inv_voxel_(layer.inv_voxel_size()) {}
 
 CompactEsdfField::CompactEsdfField(const EsdfLayer& layer, float max_distance_m)
-    : max_distance_m_(max_distance_m), voxel_m_(layer.voxel_size_m()), inv_voxel_(layer.inv_voxel_size()) {
+    : CompactEsdfField(max_distance_m, layer) {
   pool_ = BlockPool<Brick>::Create();
   bricks_.reserve(layer.num_blocks());
   layer.ForEachBlock([&](const BlockIndex& b, const EsdfBlock&) {
@@ -73,8 +73,7 @@ CompactEsdfField::CompactEsdfField(const EsdfLayer& layer, float max_distance_m)
 std::shared_ptr<const CompactEsdfField> CompactEsdfField::Update(std::shared_ptr<const EsdfLayer> layer,
                                                                  float max_distance_m, const CompactEsdfField* previous,
                                                                  size_t* bricks_built) {
-  std::shared_ptr<CompactEsdfField> copy(new CompactEsdfField(max_distance_m, layer->voxel_size_m()));
-  copy->inv_voxel_ = layer->inv_voxel_size();
+  std::shared_ptr<CompactEsdfField> copy(new CompactEsdfField(max_distance_m, *layer));
   const EsdfLayer* before =
       previous != nullptr && previous->source_ != nullptr && previous->source_->voxel_size_m() == layer->voxel_size_m()
           ? previous->source_.get()

@@ -321,7 +321,12 @@ Expected<MapSaveReport> MapWriter::Save(const std::string& path, std::shared_ptr
   committed = true;
   last_path_ = path;
   last_token_ = token;
-  last_saved_ = std::move(snapshot);
+  // The next save compares layers only: the snapshot's read copy and obstacles are not kept.
+  auto kept = std::make_shared<MapSnapshot>();
+  kept->version = snapshot->version;
+  kept->tsdf = snapshot->tsdf;
+  kept->esdf = snapshot->esdf;
+  last_saved_ = std::move(kept);
   report.save_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   return report;
 }

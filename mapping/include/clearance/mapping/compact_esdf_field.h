@@ -65,7 +65,8 @@ class CompactEsdfField final : public DistanceField {
   size_t bytes() const;
 
  private:
-  CompactEsdfField(float max_distance_m, float voxel_size_m);
+  // No bricks yet: the voxel size of `layer`.
+  CompactEsdfField(float max_distance_m, const EsdfLayer& layer);
 
   static constexpr int kSide = kVoxelsPerSide + 1;
   static constexpr int kBrickSize = kSide * kSide * kSide;
