@@ -229,12 +229,13 @@ inline Slots SlotsOf(const __m256i g[3], __m256i valid, const BlockIndex& origin
   return {slot, valid};
 }
 
+// Half h (lanes 4h to 4h + 3) of eight 32-bit lanes.
+inline __m128i Half(__m256i v, int h) { return h == 0 ? _mm256_castsi256_si128(v) : _mm256_extracti128_si256(v, 1); }
+
 // Four lanes' pointers from `table` at the 32-bit slots of half h of `slot` (0 where `inside` is not set).
 inline __m256i GatherPointers(const void* const* table, __m256i slot, __m256i inside, int h) {
-  const __m128i s = h == 0 ? _mm256_castsi256_si128(slot) : _mm256_extracti128_si256(slot, 1);
-  const __m128i m = h == 0 ? _mm256_castsi256_si128(inside) : _mm256_extracti128_si256(inside, 1);
-  return _mm256_mask_i32gather_epi64(_mm256_setzero_si256(), reinterpret_cast<const long long*>(table), s,
-                                     _mm256_cvtepi32_epi64(m), 8);
+  return _mm256_mask_i32gather_epi64(_mm256_setzero_si256(), reinterpret_cast<const long long*>(table), Half(slot, h),
+                                     _mm256_cvtepi32_epi64(Half(inside, h)), 8);
 }
 
 // Four floats at byte addresses base[k] + 4 · offset[k] (offset: four 32-bit lanes), `fallback`
@@ -246,8 +247,6 @@ inline __m128 GatherAt(__m256i base, __m128i offset, __m128 fallback) {
       _mm256_castsi256_si128(_mm256_permutevar8x32_epi32(has, _mm256_setr_epi32(0, 2, 4, 6, 0, 2, 4, 6)));
   return _mm256_mask_i64gather_ps(fallback, static_cast<const float*>(nullptr), address, _mm_castsi128_ps(mask), 1);
 }
-
-inline __m128i Half(__m256i v, int h) { return h == 0 ? _mm256_castsi256_si128(v) : _mm256_extracti128_si256(v, 1); }
 
 }  // namespace
 #endif

@@ -170,13 +170,7 @@ DistanceSample EsdfField::TrilinearImpl(const Vec3f& p_W) const {
   const GlobalVoxelIndex g0{static_cast<int32_t>(std::floor(u.x())), static_cast<int32_t>(std::floor(u.y())),
                             static_cast<int32_t>(std::floor(u.z()))};
   float d[8];
-  const VoxelIndex v0 = VoxelFromGlobalVoxel(g0);
-  if (v0.x < kVoxelsPerSide - 1 && v0.y < kVoxelsPerSide - 1 && v0.z < kVoxelsPerSide - 1) {
-    const EsdfBlock* block = Block(BlockFromGlobalVoxel(g0));
-    if (block == nullptr || !CornersInBlock(*block, v0, d, 1)) return DistanceSample{};
-  } else if (!Corners(g0, d, 1)) {
-    return DistanceSample{};
-  }
+  if (!Corners(g0, d, 1)) return DistanceSample{};
   const Vec3f t(u.x() - static_cast<float>(g0.x), u.y() - static_cast<float>(g0.y), u.z() - static_cast<float>(g0.z));
   return internal::TrilinearBlend<kGradient>(d, t, inv_voxel_);
 }
