@@ -2,28 +2,50 @@
 
 #include <algorithm>
 #include <cstdio>
-#include <map>
+#include <functional>
 #include <string>
 #include <vector>
+
+#include <CLI/CLI.hpp>
+
+#include "cli_options.h"  // the `clearance` CLI's validators: Finite, Positive, Count, Seed, ...
 
 #include "clearance/mapping/status.h"
 
 namespace clearance::bench {
 
-/// --key value and --flag arguments after the subcommand. Unknown flags are errors.
-class Args {
- public:
-  /// known: flag names taking a value; switches: flags without one.
-  static Expected<Args> Parse(int argc, char** argv, const std::vector<std::string>& known,
-                              const std::vector<std::string>& switches);
-  std::string Get(const std::string& key, const std::string& fallback) const;
-  Expected<double> GetDouble(const std::string& key, double fallback) const;
-  Expected<int> GetInt(const std::string& key, int fallback) const;
-  bool Has(const std::string& key) const { return values_.count(key) > 0; }
+using cli::Count;
+using cli::Finite;
+using cli::NonNegative;
+using cli::Positive;
 
- private:
-  std::map<std::string, std::string> values_;
+/// A benchmark's subcommand, once its options are parsed: runs it and returns the exit code.
+using Run = std::function<int()>;
+
+/// Where a benchmark's scans come from (`--dataset`, `--frames`, `--frame-stride`,
+/// `--render-threads`): the same names and checks in every benchmark that reads a dataset.
+struct DatasetFlags {
+  std::string dataset;
+  int frames{0};          // 0: all
+  int frame_stride{1};    // rendered datasets: every N-th pose
+  int render_threads{2};  // rendered datasets
 };
+/// Adds the dataset options to `command`; `fallback` non-empty: --dataset defaults to it, else it is required.
+void AddDatasetFlags(CLI::App* command, DatasetFlags* flags, const std::string& fallback = "");
+
+/// `--plain-sites` and `--sites LIST` (a comma list of edge, frontier, return, or none): the
+/// three conservative-site options of an ESDF config, for experiments; absent, the daemon's.
+struct SiteFlags {
+  bool plain{false};
+  std::vector<std::string> sites;  // given: exactly these
+  bool given{false};
+};
+void AddSiteFlags(CLI::App* command, SiteFlags* flags, const std::string& what = "");
+/// Sets the three options from the flags (unchanged when neither flag was given).
+void ApplySiteFlags(const SiteFlags& flags, bool* edge, bool* frontier, bool* returns);
+
+/// `--json`: one JSON object per result line instead of a table.
+void AddJsonFlag(CLI::App* command, bool* json);
 
 /// One flat JSON object, keys in insertion order.
 class JsonObject {
@@ -49,27 +71,21 @@ class JsonObject {
 /// The whole file at `path`, or "" when it cannot be read.
 std::string ReadFile(const std::string& path);
 
-/// Prints `help` to stdout and returns true when --help is among the arguments.
-bool HelpRequested(int argc, char** argv, const char* help);
 /// Prints "clearance-bench BENCHMARK: STATUS" to stderr; returns the exit code for bad usage, 2.
 int Fail(const char* benchmark, const Status& status);
-
-/// --plain-sites (crossings only) and --sites LIST (a comma list of edge, frontier, return, or
-/// none) set the three conservative-site options of an ESDF config; absent, they stay as given
-/// (the daemon's default). Unknown names are errors.
-Status ApplySiteFlags(const Args& args, bool* edge, bool* frontier, bool* returns);
 
 double Median(std::vector<double> v);
 double Percentile(std::vector<double> v, double p);
 double Mean(const std::vector<double>& v);
 
-int RunTsdf(int argc, char** argv);
-int RunEsdf(int argc, char** argv);
-int RunQuery(int argc, char** argv);
-int RunService(int argc, char** argv);
-int RunSoak(int argc, char** argv);
-int RunChecks(int argc, char** argv);
-int RunPlan(int argc, char** argv);
-int RunDeadlines(int argc, char** argv);
+/// Each benchmark adds its subcommand (named as the function) and its options to `app`.
+Run AddTsdf(CLI::App* app);
+Run AddEsdf(CLI::App* app);
+Run AddQuery(CLI::App* app);
+Run AddService(CLI::App* app);
+Run AddSoak(CLI::App* app);
+Run AddChecks(CLI::App* app);
+Run AddPlan(CLI::App* app);
+Run AddDeadlines(CLI::App* app);
 
 }  // namespace clearance::bench

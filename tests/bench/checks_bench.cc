@@ -26,22 +26,16 @@
 namespace clearance::bench {
 namespace {
 
-const char* kChecksHelp =
-    "clearance-bench checks: robot state checks per second on the ESDF and on FCL's octree.\n"
-    "  --robot URDF           robot with collision spheres (default "
-    "../shared/robots/franka_panda/vamp/panda_spherized.urdf)\n"
-    "  --srdf SRDF            disabled self-collision pairs (default: panda.srdf beside the URDF when present)\n"
-    "                         the work cell (a table with a box and a bottle, a wall, the floor) is placed in front\n"
-    "                         of the robot and sized by how far it reaches\n"
-    "  --voxel-size M         map resolution (default 0.02)\n"
-    "  --states N             seeded random states within the joint limits (default 200000)\n"
-    "  --baseline-states N    of those, how many the occupancy checker runs (default 20000)\n"
-    "  --repeat N             time each loop N times and report the fastest (default 3: a shared VM's\n"
-    "                         interruptions only ever slow a run down)\n"
-    "  --plain-sites          ESDF sites at TSDF crossings only (the default, the daemon's, also has edge,\n"
-    "                         frontier and return sites), for comparison\n"
-    "  --sites LIST           which of edge,frontier,return are on (none: plain), for experiments\n"
-    "  --json                 one JSON object\n";
+struct ChecksOptions {
+  std::string robot{"../shared/robots/franka_panda/vamp/panda_spherized.urdf"};
+  std::string srdf;  // empty: panda.srdf beside the URDF when present
+  double voxel_m{0.02};
+  int states{200000};
+  int baseline_states{20000};
+  int repeat{3};
+  SiteFlags sites;
+  bool json{false};
+};
 
 // Where a robot reaches: how far forward (+x) its spheres get over sampled states, and the bottom
 // of the spheres no joint moves (its base).
@@ -100,26 +94,13 @@ double FastestSeconds(int repeat, F f) {
 
 }  // namespace
 
-int RunChecks(int argc, char** argv) {
-  if (HelpRequested(argc, argv, kChecksHelp)) return 0;
+int RunChecks(const ChecksOptions& flags) {
   auto fail = [](const Status& s) { return Fail("checks", s); };
-  Expected<Args> parsed =
-      Args::Parse(argc, argv, {"robot", "srdf", "voxel-size", "states", "baseline-states", "repeat", "sites"},
-                  {"json", "plain-sites"});
-  if (!parsed) return fail(parsed.error());
-  const Args& args = *parsed;
-  const std::string urdf = args.Get("robot", "../shared/robots/franka_panda/vamp/panda_spherized.urdf");
-  Expected<double> voxel_arg = args.GetDouble("voxel-size", 0.02);
-  Expected<int> states_arg = args.GetInt("states", 200000), base_arg = args.GetInt("baseline-states", 20000);
-  Expected<int> repeat_arg = args.GetInt("repeat", 3);
-  for (const Status& s : {voxel_arg.status(), states_arg.status(), base_arg.status(), repeat_arg.status()}) {
-    if (!s.ok()) return fail(s);
-  }
-  if (*repeat_arg < 1) return fail(InvalidArgument("--repeat must be >= 1"));
-  const int repeat = *repeat_arg;
+  const std::string& urdf = flags.robot;
+  const int repeat = flags.repeat;
   auto robot = planning::RobotModel::FromUrdfFile(urdf);
   if (!robot) return fail(robot.error());
-  std::string srdf = args.Get("srdf", urdf.substr(0, urdf.find_last_of('/') + 1) + "panda.srdf");
+  std::string srdf = !flags.srdf.empty() ? flags.srdf : urdf.substr(0, urdf.find_last_of('/') + 1) + "panda.srdf";
   std::shared_ptr<const planning::SelfCollision> self;
   if (std::ifstream(srdf).good()) {
     auto parsed_srdf = planning::SrdfModel::Parse(**robot, ReadFile(srdf));
@@ -131,7 +112,7 @@ int RunChecks(int argc, char** argv) {
   }
 
   // The perceived map: 12 depth images of the work cell fused into both maps.
-  const float voxel = static_cast<float>(*voxel_arg);
+  const float voxel = static_cast<float>(flags.voxel_m);
   const Reach reach = ReachOf(**robot);
   const Scene scene = Workcell(reach);
   std::vector<Transform> views;
@@ -144,10 +125,7 @@ int RunChecks(int argc, char** argv) {
   perceive.voxel_size_m = voxel;
   perceive.max_range_m = 5.0f;
   perceive.clear_no_return_m = 0.0f;  // the floor returns every ray that matters
-  if (Status s = ApplySiteFlags(args, &perceive.edge_sites, &perceive.frontier_sites, &perceive.return_sites);
-      !s.ok()) {
-    return fail(s);
-  }
+  ApplySiteFlags(flags.sites, &perceive.edge_sites, &perceive.frontier_sites, &perceive.return_sites);
   Expected<PerceivedMap> seen = PerceiveScene(SceneRayCaster(scene), views, perceive);
   if (!seen) return fail(seen.error());
   const std::shared_ptr<const EsdfLayer>& layer = seen->esdf;
@@ -166,8 +144,8 @@ int RunChecks(int argc, char** argv) {
   if (!occupancy) return fail(occupancy.error());
 
   const int n = (*robot)->num_joints();
-  const size_t count = static_cast<size_t>(std::max(1, *states_arg));
-  const size_t baseline = std::min(count, static_cast<size_t>(std::max(1, *base_arg)));
+  const size_t count = static_cast<size_t>(flags.states);
+  const size_t baseline = std::min(count, static_cast<size_t>(flags.baseline_states));
   std::mt19937_64 rng(42);
   std::vector<double> q(count * n);
   for (size_t s = 0; s < count; ++s) {
@@ -354,10 +332,37 @@ int RunChecks(int argc, char** argv) {
     json.Add("esdf_environment_worst_link_fraction", static_cast<double>(most) / static_cast<double>(env_hits));
   }
   json.Add("self_collision_matches_report", self_hits_alone == self_hits && self_hits_batch == self_hits);
-  std::cout << (args.Has("json") ? json.ToJson() : json.ToTable()) << std::endl;
+  std::cout << (flags.json ? json.ToJson() : json.ToTable()) << std::endl;
   volatile float keep = sink;  // the timed loops' results stay live
   (void)keep;
   return 0;
+}
+
+Run AddChecks(CLI::App* app) {
+  auto o = std::make_shared<ChecksOptions>();
+  CLI::App* c = app->add_subcommand("checks", "Robot state checks per second on the ESDF and on FCL's octree.");
+  c->footer(
+      "The work cell (a table with a box and a bottle, a wall, the floor) is placed in front of the robot and sized "
+      "by how far it reaches.");
+  c->add_option("--robot", o->robot, "robot with collision spheres (URDF)")
+      ->check(CLI::ExistingFile)
+      ->capture_default_str();
+  c->add_option("--srdf", o->srdf, "disabled self-collision pairs (default: panda.srdf beside the URDF when present)")
+      ->check(CLI::ExistingFile);
+  c->add_option("--voxel-size", o->voxel_m, "map resolution, metres")->check(Positive())->capture_default_str();
+  c->add_option("--states", o->states, "seeded random states within the joint limits")
+      ->check(Count())
+      ->capture_default_str();
+  c->add_option("--baseline-states", o->baseline_states, "of those, how many the occupancy checker runs")
+      ->check(Count())
+      ->capture_default_str();
+  c->add_option("--repeat", o->repeat,
+                "time each loop N times and report the fastest (a shared VM's interruptions only ever slow a run down)")
+      ->check(Count())
+      ->capture_default_str();
+  AddSiteFlags(c, &o->sites, "the perceived map: ");
+  AddJsonFlag(c, &o->json);
+  return [o] { return RunChecks(*o); };
 }
 
 }  // namespace clearance::bench

@@ -9,48 +9,52 @@
 
 namespace clearance::bench {
 
-Expected<Args> Args::Parse(int argc, char** argv, const std::vector<std::string>& known,
-                           const std::vector<std::string>& switches) {
-  Args args;
-  for (int i = 0; i < argc; ++i) {
-    const std::string a = argv[i];
-    if (a.rfind("--", 0) != 0) return InvalidArgument("unexpected argument '" + a + "'");
-    const std::string key = a.substr(2);
-    if (std::find(switches.begin(), switches.end(), key) != switches.end()) {
-      args.values_[key] = "1";
-      continue;
-    }
-    if (std::find(known.begin(), known.end(), key) == known.end()) return InvalidArgument("unknown flag '" + a + "'");
-    if (i + 1 >= argc) return InvalidArgument("flag '" + a + "' needs a value");
-    args.values_[key] = argv[++i];
+void AddDatasetFlags(CLI::App* command, DatasetFlags* flags, const std::string& fallback) {
+  CLI::Option* dataset = command->add_option(
+      "--dataset", flags->dataset, "replica:DIR | replica-render:DIR | 3dmatch:DIR | ply:DIR | synthetic:room");
+  if (fallback.empty()) {
+    dataset->required();
+  } else {
+    flags->dataset = fallback;
+    dataset->capture_default_str();
   }
-  return args;
+  command->add_option("--frames", flags->frames, "at most this many frames (default: all)")->check(Count());
+  command->add_option("--frame-stride", flags->frame_stride, "rendered datasets: every N-th pose")
+      ->check(Count())
+      ->capture_default_str();
+  command->add_option("--render-threads", flags->render_threads, "rendered datasets: render threads")
+      ->check(Count())
+      ->capture_default_str();
 }
 
-std::string Args::Get(const std::string& key, const std::string& fallback) const {
-  auto it = values_.find(key);
-  return it == values_.end() ? fallback : it->second;
+void AddSiteFlags(CLI::App* command, SiteFlags* flags, const std::string& what) {
+  CLI::Option* plain = command->add_flag(
+      "--plain-sites", flags->plain,
+      what +
+          "ESDF sites at TSDF crossings only: no edge, frontier or return sites (the daemon's default has all "
+          "three), for comparison");
+  command
+      ->add_option("--sites", flags->sites,
+                   what + "which of edge,frontier,return are on (none: plain), for experiments")
+      ->delimiter(',')
+      ->check(CLI::IsMember({"edge", "frontier", "return", "none"}))
+      ->excludes(plain)
+      ->each([flags](const std::string&) { flags->given = true; });
 }
 
-Expected<double> Args::GetDouble(const std::string& key, double fallback) const {
-  auto it = values_.find(key);
-  if (it == values_.end()) return fallback;
-  char* end = nullptr;
-  const double v = std::strtod(it->second.c_str(), &end);
-  if (end == it->second.c_str() || *end != '\0' || !std::isfinite(v)) {
-    return InvalidArgument("--" + key + " expects a number, got '" + it->second + "'");
-  }
-  return v;
+void ApplySiteFlags(const SiteFlags& flags, bool* edge, bool* frontier, bool* returns) {
+  if (flags.plain) *edge = *frontier = *returns = false;
+  if (!flags.given) return;
+  const auto on = [&](const char* name) {
+    return std::find(flags.sites.begin(), flags.sites.end(), name) != flags.sites.end();
+  };
+  *edge = on("edge");
+  *frontier = on("frontier");
+  *returns = on("return");
 }
 
-Expected<int> Args::GetInt(const std::string& key, int fallback) const {
-  auto it = values_.find(key);
-  if (it == values_.end()) return fallback;
-  char* end = nullptr;
-  const long v = std::strtol(it->second.c_str(), &end, 10);
-  if (end == it->second.c_str() || *end != '\0')
-    return InvalidArgument("--" + key + " expects an integer, got '" + it->second + "'");
-  return static_cast<int>(v);
+void AddJsonFlag(CLI::App* command, bool* json) {
+  command->add_flag("--json", *json, "one JSON object per line instead of a table");
 }
 
 namespace {
@@ -116,44 +120,11 @@ std::string JsonObject::ToTable() const {
   return out.str();
 }
 
-Status ApplySiteFlags(const Args& args, bool* edge, bool* frontier, bool* returns) {
-  if (args.Has("plain-sites")) *edge = *frontier = *returns = false;
-  if (!args.Has("sites")) return Status::Ok();
-  const std::string list = args.Get("sites", "");
-  bool chosen[3] = {false, false, false};
-  std::stringstream in(list);
-  for (std::string name; std::getline(in, name, ',');) {
-    if (name == "edge") {
-      chosen[0] = true;
-    } else if (name == "frontier") {
-      chosen[1] = true;
-    } else if (name == "return") {
-      chosen[2] = true;
-    } else if (name != "none" || list != "none") {
-      return InvalidArgument("--sites takes a comma list of edge, frontier, return, or none; got '" + list + "'");
-    }
-  }
-  *edge = chosen[0];
-  *frontier = chosen[1];
-  *returns = chosen[2];
-  return Status::Ok();
-}
-
 std::string ReadFile(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   std::stringstream s;
   s << in.rdbuf();
   return s.str();
-}
-
-bool HelpRequested(int argc, char** argv, const char* help) {
-  for (int i = 0; i < argc; ++i) {
-    if (std::strcmp(argv[i], "--help") == 0) {
-      std::fputs(help, stdout);
-      return true;
-    }
-  }
-  return false;
 }
 
 int Fail(const char* benchmark, const Status& status) {
@@ -182,31 +153,37 @@ double Mean(const std::vector<double>& v) {
 }  // namespace clearance::bench
 
 int main(int argc, char** argv) {
-  const char* usage =
-      "usage: clearance-bench tsdf --dataset SPEC [--voxel-size M] [--integrator "
-      "projective|simple|merged|fast|octomap]\n"
-      "                           [--threads N] [--repeat N] [--frames N] [--json] ...\n"
-      "       clearance-bench esdf --dataset SPEC [--voxel-size M] [--esdf incremental|batch] [--json] ...\n"
-      "       clearance-bench query --dataset SPEC [--voxel-size M] [--spheres N] [--json] ...\n"
-      "       clearance-bench service [--dataset SPEC] [--voxel-size M] [--json] ...\n"
-      "       clearance-bench checks [--robot URDF] [--voxel-size M] [--json] ...\n"
-      "       clearance-bench plan [--problems TAR] [--planner NAME] [--time-limit S] [--json] ...\n"
-      "       clearance-bench soak [--minutes M] [--voxel-size M] [--clients N] [--json]\n"
-      "       clearance-bench deadlines [--voxel-size M] [--deadline-ms MS] [--budget-s S] [--json]\n"
-      "       clearance-bench tsdf|esdf|query|service|soak|deadlines|checks|plan --help   for every flag\n";
-  if (argc < 2 || std::strcmp(argv[1], "--help") == 0 || std::strcmp(argv[1], "-h") == 0) {
-    std::fputs(usage, argc < 2 ? stderr : stdout);
-    return argc < 2 ? 2 : 0;
+  using namespace clearance::bench;
+  CLI::App app{
+      "clearance-bench: in-process benchmarks of every module, reported as a table or JSON (--json). "
+      "`clearance-bench BENCHMARK --help` describes a benchmark's options.",
+      "clearance-bench"};
+  app.require_subcommand(1);
+  app.failure_message([](const CLI::App* root, const CLI::Error& e) {
+    std::string name = root->get_name();
+    if (const std::vector<CLI::App*> given = root->get_subcommands(); !given.empty()) {
+      name += " " + given.front()->get_name();
+    }
+    return "clearance-bench: " + std::string(e.what()) + " (see " + name + " --help)\n";
+  });
+  const std::vector<std::pair<CLI::App*, Run>> benchmarks = [&] {
+    std::vector<std::pair<CLI::App*, Run>> all;
+    for (Run (*add)(CLI::App*) : {AddTsdf, AddEsdf, AddQuery, AddService, AddSoak, AddDeadlines, AddChecks, AddPlan}) {
+      Run run = add(&app);
+      all.emplace_back(app.get_subcommands({}).back(), std::move(run));
+    }
+    return all;
+  }();
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    app.exit(e);
+    return 2;
   }
-  const std::string command = argv[1];
-  if (command == "tsdf") return clearance::bench::RunTsdf(argc - 2, argv + 2);
-  if (command == "esdf") return clearance::bench::RunEsdf(argc - 2, argv + 2);
-  if (command == "query") return clearance::bench::RunQuery(argc - 2, argv + 2);
-  if (command == "service") return clearance::bench::RunService(argc - 2, argv + 2);
-  if (command == "soak") return clearance::bench::RunSoak(argc - 2, argv + 2);
-  if (command == "checks") return clearance::bench::RunChecks(argc - 2, argv + 2);
-  if (command == "plan") return clearance::bench::RunPlan(argc - 2, argv + 2);
-  if (command == "deadlines") return clearance::bench::RunDeadlines(argc - 2, argv + 2);
-  std::fprintf(stderr, "clearance-bench: unknown benchmark '%s'\n%s", command.c_str(), usage);
-  return 2;
+  for (const auto& [command, run] : benchmarks) {
+    if (command->parsed()) return run();
+  }
+  return 2;  // require_subcommand(1) makes this unreachable
 }

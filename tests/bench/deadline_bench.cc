@@ -27,18 +27,17 @@
 namespace clearance::bench {
 namespace {
 
-const char* kDeadlineHelp =
-    "clearance-bench deadlines: work past a caller's deadline, and Plan/Optimize budgets.\n"
-    "  --dataset SPEC         the scans the map is built from (default synthetic:room)\n"
-    "  --voxel-size M         the daemon's voxel size (default 0.02)\n"
-    "  --deadline-ms MS       the runaway requests' deadline (default 200)\n"
-    "  --budget-s S           Plan and Optimize budgets (default 1)\n"
-    "  --repeat N             runs of each case; the worst is reported (default 3)\n"
-    "  --daemon PATH          clearanced to start (default: the one beside this binary)\n"
-    "  --cases A,B            only the cases whose names contain one of these (default every case)\n"
-    "  --cpu-hogs N           threads of this program that spin at the daemon's priority during the\n"
-    "                         cases, as other work on a shared machine would (default 0)\n"
-    "  --json                 one JSON object\n";
+struct DeadlineOptions {
+  std::string dataset{"synthetic:room"};
+  double voxel_m{0.02};
+  double deadline_ms{200.0};
+  double budget_s{1.0};
+  int repeat{3};
+  std::string daemon{DaemonBesideThisProgram()};
+  std::vector<std::string> cases;  // empty: every case
+  int cpu_hogs{0};
+  bool json{false};
+};
 
 using Clock = std::chrono::steady_clock;
 double Seconds(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); }
@@ -122,32 +121,18 @@ std::string ChainUrdf(int links) {
 
 }  // namespace
 
-int RunDeadlines(int argc, char** argv) {
-  if (HelpRequested(argc, argv, kDeadlineHelp)) return 0;
+int RunDeadlines(const DeadlineOptions& o) {
   auto fail = [](const Status& s) { return Fail("deadlines", s); };
-  Expected<Args> parsed = Args::Parse(
-      argc, argv, {"dataset", "voxel-size", "deadline-ms", "budget-s", "repeat", "daemon", "cases", "cpu-hogs"},
-      {"json"});
-  if (!parsed) return fail(parsed.error());
-  const Args& args = *parsed;
-  Expected<double> voxel = args.GetDouble("voxel-size", 0.02);
-  Expected<double> deadline_ms = args.GetDouble("deadline-ms", 200.0);
-  Expected<double> budget_s = args.GetDouble("budget-s", 1.0);
-  Expected<int> repeat = args.GetInt("repeat", 3);
-  Expected<int> hogs = args.GetInt("cpu-hogs", 0);
-  for (const Status& s : {voxel.status(), deadline_ms.status(), budget_s.status(), repeat.status(), hogs.status()}) {
-    if (!s.ok()) return fail(s);
-  }
-  if (!(*deadline_ms > 0) || !(*budget_s > 0) || *repeat < 1 || *hogs < 0 || *hogs > 64)
-    return fail(InvalidArgument("--deadline-ms and --budget-s must be > 0, --repeat >= 1, --cpu-hogs in [0, 64]"));
-  const std::string dataset_spec = args.Get("dataset", "synthetic:room");
-  const std::string daemon_path = args.Get("daemon", DaemonBesideThisProgram());
+  const double voxel = o.voxel_m, deadline_ms = o.deadline_ms, budget_s = o.budget_s;
+  const int repeat = o.repeat, hogs = o.cpu_hogs;
+  const std::string& dataset_spec = o.dataset;
+  const std::string& daemon_path = o.daemon;
 
   auto dataset = io::OpenDataset(dataset_spec, io::DatasetOptions{});
   if (!dataset) return fail(dataset.error());
   DaemonProcess daemon;
   char voxel_text[32];
-  std::snprintf(voxel_text, sizeof(voxel_text), "%g", *voxel);
+  std::snprintf(voxel_text, sizeof(voxel_text), "%g", voxel);
   if (Status s = daemon.Start(daemon_path, {"--voxel-size", voxel_text}); !s.ok()) return fail(s);
   client::ClientOptions options;
   options.address = "127.0.0.1:" + std::to_string(daemon.port());
@@ -218,16 +203,16 @@ int RunDeadlines(int argc, char** argv) {
   JsonObject json;
   json.Add("benchmark", "deadlines");
   json.Add("dataset", dataset_spec);
-  json.Add("voxel_size_m", *voxel);
-  json.Add("deadline_ms", *deadline_ms);
-  json.Add("budget_s", *budget_s);
-  json.Add("cpu_hogs", *hogs);
+  json.Add("voxel_size_m", voxel);
+  json.Add("deadline_ms", deadline_ms);
+  json.Add("budget_s", budget_s);
+  json.Add("cpu_hogs", hogs);
   json.Add("map_version", static_cast<long long>(info.map_version()));
   json.Add("map_blocks", static_cast<long long>(info.tsdf().blocks()));
   // Other work on the machine, for the cases' whole run.
   std::atomic<bool> hogs_stop{false};
   std::vector<std::thread> hog_threads;
-  for (int i = 0; i < *hogs; ++i) {
+  for (int i = 0; i < hogs; ++i) {
     hog_threads.emplace_back([&hogs_stop] {
       for (volatile uint64_t spin = 0; !hogs_stop.load(std::memory_order_relaxed);) spin = spin + 1;
     });
@@ -241,11 +226,9 @@ int RunDeadlines(int argc, char** argv) {
     }
   } stop_hogs{hogs_stop, hog_threads};
   double worst_overshoot_ms = 0.0, worst_budget_ratio = 0.0;
-  const std::string cases = args.Get("cases", "");
   auto selected = [&](const std::string& name) {
-    if (cases.empty()) return true;
-    std::stringstream list(cases);
-    for (std::string item; std::getline(list, item, ',');)
+    if (o.cases.empty()) return true;
+    for (const std::string& item : o.cases)
       if (!item.empty() && name.find(item) != std::string::npos) return true;
     return false;
   };
@@ -262,14 +245,14 @@ int RunDeadlines(int argc, char** argv) {
     if (!selected(name)) return;
     double worst = 0.0;
     std::string code, runs, lengths;
-    for (int r = 0; r < *repeat; ++r) {
+    for (int r = 0; r < repeat; ++r) {
       plan_result.clear();
       plan_length = -1.0;
       grpc::ClientContext context;
       context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(120));
       const auto t0 = Clock::now();
       const grpc::Status s = rpc(&context);
-      const double ratio = Seconds(t0, Clock::now()) / *budget_s;
+      const double ratio = Seconds(t0, Clock::now()) / budget_s;
       char text[16];
       std::snprintf(text, sizeof text, "%.3f", ratio);
       runs += (runs.empty() ? "" : " ") + std::string(text);
@@ -299,7 +282,7 @@ int RunDeadlines(int argc, char** argv) {
       v1::MotionPlanRequest r;
       r.set_robot_id(loaded.robot_id());
       r.set_planner_id(planner);
-      r.set_allowed_planning_time_s(*budget_s);
+      r.set_allowed_planning_time_s(budget_s);
       r.mutable_options()->set_unknown_policy(v1::UNKNOWN_POLICY_FREE);
       for (double v : ends[0]) r.mutable_start_state()->add_position(v);
       for (double v : ends[1]) r.mutable_goal_state()->add_position(v);
@@ -326,7 +309,7 @@ int RunDeadlines(int argc, char** argv) {
     r.set_seed_f64(client::PackDoubles(seed));
     r.mutable_optimizer()->set_waypoints(10000);
     r.mutable_optimizer()->set_max_iterations(100000);
-    r.mutable_optimizer()->set_time_limit_s(*budget_s);
+    r.mutable_optimizer()->set_time_limit_s(budget_s);
     v1::OptimizeReply reply;
     return planning.Optimize(ctx, r, &reply);
   });
@@ -337,7 +320,7 @@ int RunDeadlines(int argc, char** argv) {
     if (!selected(name)) return;
     double worst = -1e9, reply_worst = 0.0;
     std::string codes;
-    for (int r = 0; r < *repeat; ++r) {
+    for (int r = 0; r < repeat; ++r) {
       if (prepare) {
         if (grpc::Status s = prepare(); !s.ok()) {
           all_ok = false;
@@ -348,10 +331,10 @@ int RunDeadlines(int argc, char** argv) {
       const Busy b = Measure(daemon.pid(), t0, [&] {
         grpc::ClientContext context;
         context.set_deadline(std::chrono::system_clock::now() +
-                             std::chrono::microseconds(static_cast<int64_t>(*deadline_ms * 1000)));
+                             std::chrono::microseconds(static_cast<int64_t>(deadline_ms * 1000)));
         return rpc(&context);
       });
-      const double overshoot_ms = (b.work_end_s - *deadline_ms / 1000.0) * 1000.0;
+      const double overshoot_ms = (b.work_end_s - deadline_ms / 1000.0) * 1000.0;
       worst = std::max(worst, overshoot_ms);
       reply_worst = std::max(reply_worst, b.reply_s * 1000.0);
       codes = client::StatusCodeName(b.code);
@@ -493,8 +476,35 @@ int RunDeadlines(int argc, char** argv) {
   const bool alive = daemon.Alive();
   json.Add("daemon_alive", alive);
   json.Add("daemon_exit_code", daemon.Stop());
-  std::cout << (args.Has("json") ? json.ToJson() : json.ToTable()) << std::endl;
+  std::cout << (o.json ? json.ToJson() : json.ToTable()) << std::endl;
   return alive && all_ok ? 0 : 1;
+}
+
+Run AddDeadlines(CLI::App* app) {
+  auto o = std::make_shared<DeadlineOptions>();
+  CLI::App* c =
+      app->add_subcommand("deadlines", "Work past a caller's deadline, and Plan/Optimize budgets, on clearanced.");
+  c->add_option("--dataset", o->dataset, "the scans the map is built from")->capture_default_str();
+  c->add_option("--voxel-size", o->voxel_m, "the daemon's voxel size, metres")
+      ->check(Positive())
+      ->capture_default_str();
+  c->add_option("--deadline-ms", o->deadline_ms, "the runaway requests' deadline")
+      ->check(Positive())
+      ->capture_default_str();
+  c->add_option("--budget-s", o->budget_s, "Plan and Optimize budgets")->check(Positive())->capture_default_str();
+  c->add_option("--repeat", o->repeat, "runs of each case; the worst is reported")
+      ->check(Count())
+      ->capture_default_str();
+  c->add_option("--daemon", o->daemon, "the clearanced to start")->check(CLI::ExistingFile)->capture_default_str();
+  c->add_option("--cases", o->cases, "only the cases whose names contain one of these (default: every case)")
+      ->delimiter(',');
+  c->add_option("--cpu-hogs", o->cpu_hogs,
+                "threads of this program that spin at the daemon's priority during the cases, as other work on a "
+                "shared machine would")
+      ->check(CLI::Range(0, 64))
+      ->capture_default_str();
+  AddJsonFlag(c, &o->json);
+  return [o] { return RunDeadlines(*o); };
 }
 
 }  // namespace clearance::bench

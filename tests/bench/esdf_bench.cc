@@ -21,21 +21,16 @@ namespace {
 constexpr int kSamplePoints = 10000;
 constexpr uint64_t kSampleSeed = 7;
 
-const char* kEsdfHelp =
-    "clearance-bench esdf: ESDF updates after each TSDF frame, timed; accuracy and exactness.\n"
-    "  --dataset SPEC         replica:DIR | replica-render:DIR | 3dmatch:DIR | synthetic:room\n"
-    "  --voxel-size M         voxel size (default 0.05)\n"
-    "  --esdf NAME            incremental | batch | quasi (default incremental)\n"
-    "  --max-distance M       ESDF distance cap (default 2)\n"
-    "  --threads N            threads for TSDF and ESDF (default: the daemon's, one per core up to 4)\n"
-    "  --frames N             at most N frames\n"
-    "  --frame-stride N       rendered datasets: every N-th pose\n"
-    "  --render-threads N     rendered datasets: render threads (default 2)\n"
-    "  --plain-sites          ESDF sites at TSDF crossings only: no edge, frontier or return sites\n"
-    "                         (the daemon's default has all three), for comparison\n"
-    "  --sites LIST           which of edge,frontier,return are on (none: plain), for experiments\n"
-    "  --no-exactness         skip the brute-force exactness check\n"
-    "  --json                 one JSON object\n";
+struct EsdfOptions {
+  DatasetFlags data;
+  double voxel_m{0.05};
+  std::string esdf{"incremental"};
+  double max_distance_m{2.0};
+  int threads{DefaultMapThreads()};
+  SiteFlags sites;
+  bool no_exactness{false};
+  bool json{false};
+};
 
 // Exact nearest site by voxel centre, from a hash grid of cells of 8 voxels searched in growing
 // shells until no unsearched cell can hold a nearer site: the brute-force reference, made fast.
@@ -82,43 +77,26 @@ class SiteGrid {
 
 }  // namespace
 
-int RunEsdf(int argc, char** argv) {
-  if (HelpRequested(argc, argv, kEsdfHelp)) return 0;
+int RunEsdf(const EsdfOptions& o) {
   auto fail = [](const Status& s) { return Fail("esdf", s); };
-  Expected<Args> parsed = Args::Parse(
-      argc, argv,
-      {"dataset", "voxel-size", "esdf", "max-distance", "threads", "frames", "frame-stride", "render-threads", "sites"},
-      {"json", "no-exactness", "plain-sites"});
-  if (!parsed) return fail(parsed.error());
-  const Args& args = *parsed;
-  if (!args.Has("dataset")) return fail(InvalidArgument("--dataset is required\n" + std::string(kEsdfHelp)));
-  Expected<double> voxel = args.GetDouble("voxel-size", 0.05);
-  Expected<double> max_distance = args.GetDouble("max-distance", 2.0);
-  Expected<int> threads = args.GetInt("threads", DefaultMapThreads());
-  Expected<int> frames = args.GetInt("frames", 0);
-  Expected<int> stride = args.GetInt("frame-stride", 1);
-  Expected<int> render_threads = args.GetInt("render-threads", 2);
-  for (const Status& s : {voxel.status(), max_distance.status(), threads.status(), frames.status(), stride.status(),
-                          render_threads.status()}) {
-    if (!s.ok()) return fail(s);
-  }
-  Expected<EsdfUpdaterType> type = ParseEsdfUpdaterType(args.Get("esdf", "incremental"));
-  if (!type) return fail(type.error());
+  const double voxel = o.voxel_m, max_distance = o.max_distance_m;
+  const int threads = o.threads;
+  Expected<EsdfUpdaterType> parsed_type = ParseEsdfUpdaterType(o.esdf);
+  if (!parsed_type) return fail(parsed_type.error());
+  const EsdfUpdaterType type = *parsed_type;
 
   // The daemon's pipeline and defaults; truncation and drop-off keep their size in voxels (the
   // defaults' 3 and 1 at 5 cm) at another voxel size.
   MapperConfig mc;
-  const float scale = static_cast<float>(*voxel) / mc.voxel_size_m;
-  mc.voxel_size_m = static_cast<float>(*voxel);
+  const float scale = static_cast<float>(voxel) / mc.voxel_size_m;
+  mc.voxel_size_m = static_cast<float>(voxel);
   mc.tsdf.truncation_m *= scale;
   mc.tsdf.dropoff_epsilon_m *= scale;
-  mc.tsdf.threads = *threads;
-  mc.esdf_updater = *type;
-  mc.esdf.max_distance_m = static_cast<float>(*max_distance);
-  mc.esdf.threads = *threads;
-  if (Status s = ApplySiteFlags(args, &mc.esdf.edge_sites, &mc.esdf.frontier_sites, &mc.esdf.return_sites); !s.ok()) {
-    return fail(s);
-  }
+  mc.tsdf.threads = threads;
+  mc.esdf_updater = type;
+  mc.esdf.max_distance_m = static_cast<float>(max_distance);
+  mc.esdf.threads = threads;
+  ApplySiteFlags(o.sites, &mc.esdf.edge_sites, &mc.esdf.frontier_sites, &mc.esdf.return_sites);
   if (mc.esdf_updater == EsdfUpdaterType::kQuasi) {
     mc.esdf.return_sites = false;  // the quasi updater takes neither
     mc.esdf.tsdf_bound_m = 0.0f;
@@ -128,10 +106,10 @@ int RunEsdf(int argc, char** argv) {
   if (!mapper) return fail(mapper.error());
 
   io::DatasetOptions options;
-  options.max_frames = *frames;
-  options.frame_stride = *stride;
-  options.render_threads = *render_threads;
-  auto ds = io::OpenDataset(args.Get("dataset", ""), options);
+  options.max_frames = o.data.frames;
+  options.frame_stride = o.data.frame_stride;
+  options.render_threads = o.data.render_threads;
+  auto ds = io::OpenDataset(o.data.dataset, options);
   if (!ds) return fail(ds.error());
   auto gt = (*ds)->LoadGroundTruth();
   if (!gt) return fail(gt.error());
@@ -177,7 +155,7 @@ int RunEsdf(int argc, char** argv) {
   auto esdf = std::make_shared<EsdfLayer>((*mapper)->esdf().ShareBlocks());
   if (used_frames == 0) return fail(FailedPrecondition("no usable frames"));
   // From scratch, on a fresh updater and layer.
-  EsdfLayer scratch(static_cast<float>(*voxel));
+  EsdfLayer scratch(static_cast<float>(voxel));
   auto full = (*mapper)->RecomputeEsdf(&scratch);
   if (!full) return fail(full.error());
 
@@ -185,10 +163,10 @@ int RunEsdf(int argc, char** argv) {
   out.Add("benchmark", "esdf");
   out.Add("dataset", (*ds)->name());
   out.Add("frames", used_frames);
-  out.Add("voxel_size_m", *voxel);
-  out.Add("esdf", std::string(EsdfUpdaterTypeName(*type)));
-  out.Add("max_distance_m", *max_distance);
-  out.Add("threads", *threads);
+  out.Add("voxel_size_m", voxel);
+  out.Add("esdf", std::string(EsdfUpdaterTypeName(type)));
+  out.Add("max_distance_m", max_distance);
+  out.Add("threads", threads);
   out.Add("tsdf_bound_m", esdf_config.tsdf_bound_m);
   out.Add("edge_sites", esdf_config.edge_sites);
   out.Add("frontier_sites", esdf_config.frontier_sites);
@@ -204,7 +182,7 @@ int RunEsdf(int argc, char** argv) {
   // Where a frame's time goes (medians): fusion (TSDF and returns), and the incremental
   // updater's phases with the voxels its lower wavefront visited.
   out.Add("integrate_ms_p50", Median(integrate_ms));
-  if (*type == EsdfUpdaterType::kIncremental) {
+  if (type == EsdfUpdaterType::kIncremental) {
     out.Add("esdf_refresh_ms_p50", Median(refresh_ms));
     out.Add("esdf_propagate_ms_p50", Median(propagate_ms));
     out.Add("esdf_write_ms_p50", Median(write_ms));
@@ -260,7 +238,7 @@ int RunEsdf(int argc, char** argv) {
     }
   }
   // Exactness: every observed voxel's nearest-site centre distance against the exact search.
-  if (!args.Has("no-exactness") && *type != EsdfUpdaterType::kQuasi) {  // quasi keeps no sites
+  if (!o.no_exactness && type != EsdfUpdaterType::kQuasi) {  // quasi keeps no sites
     // The sites by the TSDF's rules; with return sites, those the updater found (returns where
     // the TSDF lost the surface are sites too, and only the map keeps them).
     std::vector<SurfaceSite> sites;
@@ -274,7 +252,7 @@ int RunEsdf(int argc, char** argv) {
       sites = ExtractSurfaceSites(tsdf, esdf_config.min_weight, esdf_config.site_rule());
     }
     const SiteGrid grid(sites);
-    const int cap_vox = static_cast<int>(std::ceil(esdf_config.max_distance_m / *voxel));
+    const int cap_vox = static_cast<int>(std::ceil(esdf_config.max_distance_m / voxel));
     double max_error = 0;
     size_t off = 0, checked = 0;
     esdf->ForEachBlock([&](const BlockIndex& b, const EsdfBlock& block) {
@@ -284,8 +262,8 @@ int RunEsdf(int argc, char** argv) {
         const GlobalVoxelIndex g = GlobalVoxelFromBlockAndVoxel(b, VoxelFromLinear(i));
         const int64_t best = grid.NearestSquared(g, cap_vox);
         if (best < 0 || std::sqrt(static_cast<double>(best)) > cap_vox - 1) continue;  // saturated
-        const double truth = std::sqrt(static_cast<double>(best)) * *voxel;
-        const double ours = v.has_site() ? std::sqrt(static_cast<double>(v.nearest_site_squared())) * *voxel
+        const double truth = std::sqrt(static_cast<double>(best)) * voxel;
+        const double ours = v.has_site() ? std::sqrt(static_cast<double>(v.nearest_site_squared())) * voxel
                                          : esdf_config.max_distance_m;
         const double err = std::abs(ours - truth);
         max_error = std::max(max_error, err);
@@ -297,8 +275,27 @@ int RunEsdf(int argc, char** argv) {
     out.Add("exactness_error_cm", 100 * max_error);
     out.Add("exactness_off_fraction", checked ? static_cast<double>(off) / checked : 0.0);
   }
-  std::cout << (args.Has("json") ? out.ToJson() + "\n" : out.ToTable());
+  std::cout << (o.json ? out.ToJson() + "\n" : out.ToTable());
   return 0;
+}
+
+Run AddEsdf(CLI::App* app) {
+  auto o = std::make_shared<EsdfOptions>();
+  CLI::App* c = app->add_subcommand("esdf", "ESDF updates after each TSDF frame, timed; accuracy and exactness.");
+  AddDatasetFlags(c, &o->data);
+  c->add_option("--voxel-size", o->voxel_m, "voxel size, metres")->check(Positive())->capture_default_str();
+  c->add_option("--esdf", o->esdf, "the updater")
+      ->check(CLI::IsMember({"incremental", "batch", "quasi"}))
+      ->capture_default_str();
+  c->add_option("--max-distance", o->max_distance_m, "ESDF distance cap, metres")
+      ->check(Positive())
+      ->capture_default_str();
+  c->add_option("--threads", o->threads, "threads for TSDF and ESDF (default: the daemon's, one per core up to 4)")
+      ->check(Count());
+  AddSiteFlags(c, &o->sites);
+  c->add_flag("--no-exactness", o->no_exactness, "skip the brute-force exactness check");
+  AddJsonFlag(c, &o->json);
+  return [o] { return RunEsdf(*o); };
 }
 
 }  // namespace clearance::bench

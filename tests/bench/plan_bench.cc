@@ -26,68 +26,37 @@
 namespace clearance::bench {
 namespace {
 
-const char* kPlanHelp =
-    "clearance-bench plan: MotionBenchMaker problems planned and verified against the exact primitives.\n"
-    "  --problems TAR         the problem archive (default ../shared/robots/franka_panda/vamp/problems.tar.bz2)\n"
-    "  --robot URDF           robot with collision spheres (default panda_spherized.urdf beside the archive)\n"
-    "  --srdf SRDF            disabled self-collision pairs and planning groups (default panda.srdf beside the "
-    "archive;\n"
-    "                         each problem plans its request's group, the other joints held where they start)\n"
-    "  --map known|perceived  known: the primitives as known obstacles (ESDF) / voxelised (OctoMap);\n"
-    "                         perceived: 160x120 depth images of the primitives (and a floor) fused at --voxel-size "
-    "from\n"
-    "                         cameras placed from the robot's reach and the scene: 24 around, 8 on a mast over the\n"
-    "                         robot looking out, and one on each of the group's tips at the start and the goal\n"
-    "                         (the OctoMap gets the same images) (default known)\n"
-    "  --checker LIST         esdf, occupancy or esdf,occupancy (the same map for both) (default esdf)\n"
-    "  --planner NAME         RRTConnect (default), RRTstar, PRM, LazyPRM, BITstar, KPIECE1, chomp, <planner>+chomp\n"
-    "  --time-limit S         whole budget per problem (default 1)\n"
-    "  --unknown POLICY       occupied | free (default: occupied on perceived maps, free on known ones)\n"
-    "  --voxel-size M         perceived map resolution (default 0.02)\n"
-    "  --truncation-voxels T  perceived maps: the TSDF's truncation, in voxels (default 3)\n"
-    "  --plain-sites          perceived maps: ESDF sites at TSDF crossings only (the default, the daemon's, also has\n"
-    "                         edge, frontier and return sites), for comparison\n"
-    "  --sites LIST           perceived maps: which of edge,frontier,return are on (none: plain), for experiments\n"
-    "  --tsdf-bound           perceived maps: past convex edges and corners, free voxels' ESDF distances are bounded "
-    "by\n"
-    "                         their untruncated TSDF ones (EsdfConfig::tsdf_bound_m = τ)\n"
-    "  --depth-edge M         perceived maps: the far side of a depth jump over M carves free space only short of the "
-    "near\n"
-    "                         side (TsdfConfig::depth_edge_m; default 0, off)\n"
-    "  --depth-edge-px N      ... and the pixels within N of it (TsdfConfig::depth_edge_px; default 1: the far pixel)\n"
-    "  --depth-edge-nearest   ... or instead free voxels near the far side take the nearest return's distance\n"
-    "                         (TsdfConfig::depth_edge_nearest_return)\n"
-    "  --dropoff-voxels E     perceived maps: where the TSDF's weights begin to fall behind a surface, in voxels "
-    "(default 1)\n"
-    "  --margin M             clearance every sphere must exceed (default: half a voxel on perceived maps, 0)\n"
-    "  --no-escape-endpoints  a start or goal the map alone refuses is refused (by default it is left along a path up\n"
-    "                         the clearance gradients on which no sphere comes closer to an obstacle: "
-    "RobotChecker::Escape)\n"
-    "  --seed N               plan every problem with generators seeded from N: the same run twice, the same\n"
-    "                         paths (PlanRequest::seed; default 0, unseeded)\n"
-    "  --range R              the OMPL planner's longest edge (its \"range\"; default: the joint-space step along "
-    "which\n"
-    "                         no sphere moves more than 0.5 m, planning::DefaultRange)\n"
-    "  --preferred-margin M   the search first asks this clearance (above --margin) for a share of the budget, then\n"
-    "                         grows the same trees under --margin (PlanRequest::preferred_margin_m; default 0, off)\n"
-    "  --preferred-fraction F ... for this share of --time-limit (default 0.5)\n"
-    "  --escape-depth M       how deep inside an obstacle (by the map) an escaped endpoint's spheres may be (default "
-    "0.02)\n"
-    "  --octomap-exact        OctoMap's exact (not discretised) insertion on perceived maps (slow)\n"
-    "  --per-family N         at most N problems of each family (default all)\n"
-    "  --family LIST          only the families whose name contains one of these (comma-separated)\n"
-    "  --names LIST           only the problems with these names (comma-separated, e.g. 0037,0051)\n"
-    "  --floor-z Z            perceived maps: the rendered floor's top (default: below the robot's reach and the "
-    "obstacles)\n"
-    "  --wrist-link LINK      perceived maps: the eye-in-hand views from this link instead of the group's tips\n"
-    "                         (none: no eye-in-hand views)\n"
-    "  --map-errors           perceived maps: no planning; the ESDF's distance minus the true one at random observed "
-    "points\n"
-    "                         1-4 cm outside the primitives, by where they lie (box face, edge, corner; cylinder side, "
-    "cap, rim; sphere)\n"
-    "  --json                 one JSON object per checker (one per line)\n"
-    "  --log                  one line per problem and checker on stderr: family, name, code, ms, gt clearance, "
-    "message\n";
+struct PlanOptions {
+  std::string problems{"../shared/robots/franka_panda/vamp/problems.tar.bz2"};
+  std::string robot;  // empty: panda_spherized.urdf beside the archive
+  std::string srdf;   // empty: panda.srdf beside the archive, when there
+  std::string map{"known"};
+  std::vector<std::string> checkers{"esdf"};
+  std::string planner{"RRTConnect"};
+  double time_limit_s{1.0};
+  std::string unknown;  // empty: occupied on perceived maps, free on known ones
+  double voxel_m{0.02};
+  double margin_m{NAN};  // NaN: half a voxel on perceived maps, 0 on known ones
+  bool no_escape_endpoints{false};
+  double escape_depth_m{0.02};
+  uint64_t seed{0};
+  double range{0.0};
+  int per_family{0};
+  std::vector<std::string> families, names;
+  double floor_z{NAN};  // NaN: below the robot's reach and the obstacles
+  std::string wrist_link;
+  bool map_errors{false};
+  bool json{false}, log{false};
+  // Experiments: not the daemon's or the planning service's defaults.
+  double truncation_voxels{3.0}, dropoff_voxels{1.0};
+  SiteFlags sites;
+  bool tsdf_bound{false};
+  double depth_edge_m{0.0};
+  int depth_edge_px{1};
+  bool depth_edge_nearest{false};
+  double preferred_margin_m{0.0}, preferred_fraction{0.5};
+  bool octomap_exact{false};
+};
 
 double MsSince(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
@@ -393,33 +362,13 @@ struct Environment {
 
 }  // namespace
 
-int RunPlan(int argc, char** argv) {
-  if (HelpRequested(argc, argv, kPlanHelp)) return 0;
+int RunPlan(const PlanOptions& o) {
   auto fail = [](const Status& s) { return Fail("plan", s); };
-  Expected<Args> parsed = Args::Parse(
-      argc, argv, {"problems",   "robot",      "srdf",       "map",           "checker",           "planner",
-                   "time-limit", "per-family", "unknown",    "voxel-size",    "truncation-voxels", "dropoff-voxels",
-                   "margin",     "family",     "floor-z",    "wrist-link",    "escape-depth",      "range",
-                   "seed",       "names",      "depth-edge", "depth-edge-px", "preferred-margin",  "preferred-fraction",
-                   "sites"},
-      {"json", "octomap-exact", "no-escape-endpoints", "log", "plain-sites", "map-errors", "depth-edge-nearest",
-       "tsdf-bound"});
-  if (!parsed) return fail(parsed.error());
-  const Args& args = *parsed;
-  const std::string archive = args.Get("problems", "../shared/robots/franka_panda/vamp/problems.tar.bz2");
+  const std::string& archive = o.problems;
   const std::string dir = archive.substr(0, archive.find_last_of('/') + 1);
-  const std::string map = args.Get("map", "known");
-  if (map != "known" && map != "perceived") return fail(InvalidArgument("--map must be known or perceived"));
-  std::vector<std::string> checkers;
-  {
-    std::stringstream list(args.Get("checker", "esdf"));
-    for (std::string c; std::getline(list, c, ',');) {
-      if (c != "esdf" && c != "occupancy")
-        return fail(InvalidArgument("--checker: '" + c + "' is not esdf or occupancy"));
-      checkers.push_back(c);
-    }
-  }
-  const std::string planner = args.Get("planner", "RRTConnect");
+  const std::string& map = o.map;
+  const std::vector<std::string>& checkers = o.checkers;
+  const std::string& planner = o.planner;
   Expected<planning::PlannerPipeline> pipeline = planning::ParsePlannerId(planner);
   if (!pipeline) return fail(pipeline.error());
   for (const std::string& c : checkers) {
@@ -427,37 +376,22 @@ int RunPlan(int argc, char** argv) {
       return fail(InvalidArgument("--planner " + planner + " needs distance gradients: not with --checker occupancy"));
     }
   }
-  const std::string unknown_name = args.Get("unknown", map == "perceived" ? "occupied" : "free");
-  if (unknown_name != "occupied" && unknown_name != "free") return fail(InvalidArgument("--unknown: occupied or free"));
-  Expected<double> time_limit = args.GetDouble("time-limit", 1.0), voxel = args.GetDouble("voxel-size", 0.02);
+  const std::string unknown_name = !o.unknown.empty() ? o.unknown : map == "perceived" ? "occupied" : "free";
+  const double time_limit = o.time_limit_s, voxel = o.voxel_m;
   // Perceived distances are off by up to about half a voxel near surfaces: that much margin keeps
   // returned paths clear of the true primitives.
-  Expected<double> margin = args.GetDouble("margin", map == "perceived" ? 0.5 * (voxel ? *voxel : 0.02) : 0.0);
-  Expected<int> per_family = args.GetInt("per-family", 0);
-  Expected<double> floor_z = args.GetDouble("floor-z", -0.5);
-  Expected<double> escape_depth = args.GetDouble("escape-depth", 0.02);
-  Expected<double> range = args.GetDouble("range", 0.0);
-  Expected<int> seed = args.GetInt("seed", 0);
-  Expected<double> preferred_margin = args.GetDouble("preferred-margin", 0.0);
-  Expected<double> preferred_fraction = args.GetDouble("preferred-fraction", 0.5);
-  Expected<double> depth_edge = args.GetDouble("depth-edge", 0.0);
-  Expected<int> depth_edge_px = args.GetInt("depth-edge-px", 1);
-  Expected<double> truncation = args.GetDouble("truncation-voxels", 3.0),
-                   dropoff = args.GetDouble("dropoff-voxels", 1.0);
-  for (const Status& s :
-       {time_limit.status(), voxel.status(), margin.status(), per_family.status(), floor_z.status(),
-        escape_depth.status(), range.status(), seed.status(), truncation.status(), dropoff.status(),
-        depth_edge.status(), depth_edge_px.status(), preferred_margin.status(), preferred_fraction.status()}) {
-    if (!s.ok()) return fail(s);
-  }
+  const double margin = !std::isnan(o.margin_m) ? o.margin_m : map == "perceived" ? 0.5 * voxel : 0.0;
+  const double escape_depth = o.escape_depth_m, truncation = o.truncation_voxels, dropoff = o.dropoff_voxels;
+  const double preferred_margin = o.preferred_margin_m, preferred_fraction = o.preferred_fraction;
+  const bool escape_endpoints = !o.no_escape_endpoints;
   // The robot as the daemon loads it (planning::LoadRobot): the SRDF's pairs and groups, its warnings.
   planning::RobotSpec spec;
-  const std::string urdf_path = args.Get("robot", dir + "panda_spherized.urdf");
+  const std::string urdf_path = !o.robot.empty() ? o.robot : dir + "panda_spherized.urdf";
   spec.urdf_xml = ReadFile(urdf_path);
   if (spec.urdf_xml.empty()) return fail(NotFound("cannot read URDF file " + urdf_path));
-  const std::string srdf_path = args.Get("srdf", dir + "panda.srdf");
+  const std::string srdf_path = !o.srdf.empty() ? o.srdf : dir + "panda.srdf";
   spec.srdf_xml = ReadFile(srdf_path);
-  if (spec.srdf_xml.empty() && args.Has("srdf")) return fail(NotFound("cannot read SRDF file " + srdf_path));
+  if (spec.srdf_xml.empty() && !o.srdf.empty()) return fail(NotFound("cannot read SRDF file " + srdf_path));
   Expected<planning::LoadedRobot> loaded = planning::LoadRobot(spec);
   if (!loaded) return fail(loaded.error());
   for (const std::string& w : loaded->warnings) std::cerr << "clearance-bench plan: warning: " << w << '\n';
@@ -466,24 +400,21 @@ int RunPlan(int argc, char** argv) {
 
   planning::CheckerConfig config;
   config.unknown = unknown_name == "free" ? UnknownPolicy::kFree : UnknownPolicy::kOccupied;
-  config.margin_m = static_cast<float>(*margin);
+  config.margin_m = static_cast<float>(margin);
   planning::CheckerConfig truth_config;
   truth_config.unknown = UnknownPolicy::kFree;  // the truth knows every obstacle: the rest is free
   PerceiveConfig perceive;
-  perceive.voxel_size_m = static_cast<float>(*voxel);
-  perceive.truncation_voxels = static_cast<float>(*truncation);
-  if (Status s = ApplySiteFlags(args, &perceive.edge_sites, &perceive.frontier_sites, &perceive.return_sites);
-      !s.ok()) {
-    return Fail("plan", s);
-  }
-  perceive.tsdf_bound = args.Has("tsdf-bound");
-  perceive.depth_edge_m = static_cast<float>(*depth_edge);
-  perceive.depth_edge_px = *depth_edge_px;
-  perceive.depth_edge_nearest_return = args.Has("depth-edge-nearest");
-  perceive.dropoff_voxels = static_cast<float>(*dropoff);
+  perceive.voxel_size_m = static_cast<float>(voxel);
+  perceive.truncation_voxels = static_cast<float>(truncation);
+  ApplySiteFlags(o.sites, &perceive.edge_sites, &perceive.frontier_sites, &perceive.return_sites);
+  perceive.tsdf_bound = o.tsdf_bound;
+  perceive.depth_edge_m = static_cast<float>(o.depth_edge_m);
+  perceive.depth_edge_px = o.depth_edge_px;
+  perceive.depth_edge_nearest_return = o.depth_edge_nearest;
+  perceive.dropoff_voxels = static_cast<float>(dropoff);
   perceive.occupancy = std::find(checkers.begin(), checkers.end(), "occupancy") != checkers.end();
   perceive.esdf = std::find(checkers.begin(), checkers.end(), "esdf") != checkers.end();
-  perceive.occupancy_discretize = !args.Has("octomap-exact");
+  perceive.occupancy_discretize = !o.octomap_exact;
   // 160 × 120 pixels over 60°: 1.2 cm per pixel at 1.8 m, finer than the voxels, and OctoMap's
   // ray insertion (its cost grows with pixels × range) stays within seconds per problem.
   perceive.camera = PinholeCamera{160, 120, 138.5f, 138.5f, 80.0f, 60.0f};
@@ -491,7 +422,7 @@ int RunPlan(int argc, char** argv) {
   // Eye-in-hand views: a camera on each of the group's tips at the start and the goal (a robot
   // looks where it reaches: the insides of boxes and shelves are seen by no camera around the
   // cell), 15 cm back from the tip, looking along the way its end effector extends.
-  const std::string wrist_name = args.Get("wrist-link", "");
+  const std::string& wrist_name = o.wrist_link;
   if (!wrist_name.empty() && wrist_name != "none" && loaded->model->FindLink(wrist_name) < 0) {
     return fail(InvalidArgument("--wrist-link: the robot has no link " + wrist_name));
   }
@@ -553,32 +484,23 @@ int RunPlan(int argc, char** argv) {
 
   std::map<std::string, std::map<std::string, Tally>> families;  // checker → family → tally
   std::map<std::string, Tally> all;
-  const bool map_errors = args.Has("map-errors");
+  const bool map_errors = o.map_errors;
   if (map_errors && map != "perceived") return fail(InvalidArgument("--map-errors needs --map perceived"));
   std::map<std::string, std::vector<double>> over_mm;  // --map-errors: region (and family_region) → map − true, mm
   std::vector<double> perceive_ms, occupancy_ms;
   int views_moved = 0;
-  size_t
-      views_used = 0,
-      wrist_used =
-          0;  // perceived maps: the last problem's cameras  // perceived maps: cameras stepped back out of or away from an obstacle
+  size_t views_used = 0, wrist_used = 0;  // perceived maps: the last problem's cameras
   // How far from every obstacle a camera stands: beyond the fusion's shortest return (0.1 m).
   constexpr float kCameraClearance = 0.15f;
   std::map<std::string, int> taken;
   for (const MbmProblem& p : *problems) {
-    if (args.Has("family")) {
+    if (!o.families.empty()) {
       bool wanted = false;
-      std::stringstream list(args.Get("family", ""));
-      for (std::string f; std::getline(list, f, ',');) wanted |= !f.empty() && p.family.find(f) != std::string::npos;
+      for (const std::string& f : o.families) wanted |= !f.empty() && p.family.find(f) != std::string::npos;
       if (!wanted) continue;
     }
-    if (args.Has("names")) {
-      bool wanted = false;
-      std::stringstream list(args.Get("names", ""));
-      for (std::string n; std::getline(list, n, ',');) wanted |= n == p.name;
-      if (!wanted) continue;
-    }
-    if (*per_family > 0 && taken[p.family]++ >= *per_family) continue;
+    if (!o.names.empty() && std::find(o.names.begin(), o.names.end(), p.name) == o.names.end()) continue;
+    if (o.per_family > 0 && taken[p.family]++ >= o.per_family) continue;
     // The robot as the request's group plans it: the group's joints, the others where they start.
     Expected<planning::LoadedRobot> group = planning::ForGroup(*loaded, p.group, p.start);
     if (!group) return fail(Status(group.error().code(), p.family + "/" + p.name + ": " + group.error().message()));
@@ -639,7 +561,7 @@ int RunPlan(int argc, char** argv) {
         }
       }
       const CameraRig rig = RigFor(ReachBox(*robot, 1000, 1), boxes, ends);
-      const float floor_top = args.Has("floor-z") ? static_cast<float>(*floor_z) : rig.floor_top_z;
+      const float floor_top = !std::isnan(o.floor_z) ? static_cast<float>(o.floor_z) : rig.floor_top_z;
       const Vec3f floor_centre = rig.focus.center();
       const float floor_half = std::max(1.5f, 0.5f * rig.focus.sizes().head<2>().maxCoeff() + 1.0f);
       scene.Add(
@@ -651,7 +573,7 @@ int RunPlan(int argc, char** argv) {
       for (const Transform& v : wrists) problem_views.push_back(v);
       views_used = rig.views.size();
       wrist_used = wrists.size();
-      if (args.Has("log")) {
+      if (o.log) {
         std::cerr << p.family << ' ' << p.name << " rig: focus " << rig.focus.min().transpose() << " .. "
                   << rig.focus.max().transpose() << " reach " << rig.reach.min().transpose() << " .. "
                   << rig.reach.max().transpose() << " floor " << floor_top << ", " << wrists.size() << " wrist views\n";
@@ -687,12 +609,12 @@ int RunPlan(int argc, char** argv) {
         if (seen->esdf == nullptr) return fail(InvalidArgument("--map-errors needs --checker esdf"));
         std::map<std::string, std::vector<double>> here;
         AddMapErrors(p, *environments.at("esdf").field, std::hash<std::string>{}(p.family + p.name), &here,
-                     args.Has("log") ? &*seen : nullptr);
+                     o.log ? &*seen : nullptr);
         for (auto& [region, values] : here) {
           for (const std::string& key : {std::string("all"), region, p.family + "_" + region}) {
             over_mm[key].insert(over_mm[key].end(), values.begin(), values.end());
           }
-          if (args.Has("log")) {
+          if (o.log) {
             std::cerr << p.family << ' ' << p.name << ' ' << region << " n " << values.size() << " max over "
                       << Percentile(values, 100) << " mm\n";
           }
@@ -708,15 +630,14 @@ int RunPlan(int argc, char** argv) {
       planning::PlanRequest request;
       request.start = start;
       request.goal = goal;
-      request.time_limit_s = *time_limit;
+      request.time_limit_s = time_limit;
       request.certified_motions = (*checker)->can_certify();
-      request.escape_endpoints = !args.Has("no-escape-endpoints");
-      request.range = *range;
-      if (*seed < 0) return fail(InvalidArgument("--seed must be >= 0"));
-      request.seed = static_cast<uint64_t>(*seed);
-      request.preferred_margin_m = *preferred_margin;
-      request.preferred_fraction = *preferred_fraction;
-      request.escape.max_depth_m = static_cast<float>(*escape_depth);
+      request.escape_endpoints = escape_endpoints;
+      request.range = o.range;
+      request.seed = o.seed;
+      request.preferred_margin_m = preferred_margin;
+      request.preferred_fraction = preferred_fraction;
+      request.escape.max_depth_m = static_cast<float>(escape_depth);
       const auto t0 = std::chrono::steady_clock::now();
       const planning::PipelineResult result =
           planning::PlanPipeline(*checker, env.field, *pipeline, request, planning::OptimizerConfig{});
@@ -756,7 +677,7 @@ int RunPlan(int argc, char** argv) {
         }
         refusal = unobserved ? 0 : least > config.margin_m ? 3 : least >= 0.0f ? 1 : 2;
         true_clearance_mm = 1000.0 * (&q == &goal ? true_goal : true_start);
-        if (args.Has("log") && refusal > 0 && env.field != nullptr) {
+        if (o.log && refusal > 0 && env.field != nullptr) {
           // Which sphere the map refuses, and how much of its ball it has not observed.
           const Sphere& sphere = spheres[least_sphere];
           std::ostringstream o;
@@ -770,7 +691,7 @@ int RunPlan(int argc, char** argv) {
       }
       // A touching path's deepest state: which sphere, where, and what the map made of it there.
       std::string worst;
-      if (args.Has("log") && r.ok() && !gt_free && env.checker->capabilities().clearance) {
+      if (o.log && r.ok() && !gt_free && env.checker->capabilities().clearance) {
         std::vector<double> deepest;
         const planning::StateReport least = planning::LeastClearanceAlongPath(**truth, r.waypoints, 0.0005, &deepest);
         if (least.worst_sphere >= 0) {
@@ -821,7 +742,7 @@ int RunPlan(int argc, char** argv) {
           worst = o.str();
         }
       }
-      if (args.Has("log")) {
+      if (o.log) {
         std::cerr << p.family << ' ' << p.name << ' ' << name << ' ' << planning::PlanCodeName(r.code) << ' ' << ms
                   << " ms gt " << (r.ok() ? std::to_string(1000.0 * gt_clearance) + " mm" : std::string("-"))
                   << " true ends " << 1000.0 * true_start << '/' << 1000.0 * true_goal << " mm escapes "
@@ -879,8 +800,8 @@ int RunPlan(int argc, char** argv) {
   }
   // How the perceived maps were made (both reports).
   auto add_perception = [&](JsonObject* json) {
-    json->Add("voxel_size_m", *voxel);
-    json->Add("truncation_voxels", *truncation);
+    json->Add("voxel_size_m", voxel);
+    json->Add("truncation_voxels", truncation);
     json->Add("edge_sites", perceive.edge_sites);
     json->Add("frontier_sites", perceive.frontier_sites);
     json->Add("depth_edge_m", perceive.depth_edge_m);
@@ -909,10 +830,10 @@ int RunPlan(int argc, char** argv) {
       json.Add(key + "_over_mm_max", Percentile(values, 100));
       json.Add(key + "_under_mm_max", -Percentile(values, 0));
       json.Add(key + "_over_margin_rate",
-               double(std::count_if(values.begin(), values.end(), [&](double v) { return v > 1000.0 * *margin; })) /
+               double(std::count_if(values.begin(), values.end(), [&](double v) { return v > 1000.0 * margin; })) /
                    values.size());
     }
-    std::cout << (args.Has("json") ? json.ToJson() : json.ToTable()) << std::endl;
+    std::cout << (o.json ? json.ToJson() : json.ToTable()) << std::endl;
     return 0;
   }
   for (const std::string& name : checkers) {
@@ -922,20 +843,20 @@ int RunPlan(int argc, char** argv) {
     json.Add("map", map);
     json.Add("checker", name);
     json.Add("planner", planner);
-    json.Add("time_limit_s", *time_limit);
+    json.Add("time_limit_s", time_limit);
     json.Add("unknown", unknown_name);
-    json.Add("margin_m", *margin);
+    json.Add("margin_m", margin);
     json.Add("motions", name == "esdf" ? "certified" : "discrete");
-    json.Add("escape_endpoints", !args.Has("no-escape-endpoints"));
+    json.Add("escape_endpoints", escape_endpoints);
     if (all[name].range > 0.0) json.Add("range", all[name].range);
-    if (*preferred_margin > 0.0) {
-      json.Add("preferred_margin_m", *preferred_margin);
-      json.Add("preferred_fraction", *preferred_fraction);
+    if (preferred_margin > 0.0) {
+      json.Add("preferred_margin_m", preferred_margin);
+      json.Add("preferred_fraction", preferred_fraction);
     }
-    if (!args.Has("no-escape-endpoints")) json.Add("escape_depth_m", *escape_depth);
+    if (escape_endpoints) json.Add("escape_depth_m", escape_depth);
     if (map == "perceived") {
       add_perception(&json);
-      json.Add("dropoff_voxels", *dropoff);
+      json.Add("dropoff_voxels", dropoff);
       json.Add("views", views_used);
       json.Add("wrist_views", wrist_used);
       json.Add("views_stepped_back", views_moved);
@@ -948,9 +869,124 @@ int RunPlan(int argc, char** argv) {
     AddTally(&json, "", all[name]);
     for (const auto& [code, count] : all[name].codes) json.Add("code_" + code, count);
     for (const auto& [family, t] : families[name]) AddTally(&json, family + "_", t);
-    std::cout << (args.Has("json") ? json.ToJson() : json.ToTable()) << std::endl;
+    std::cout << (o.json ? json.ToJson() : json.ToTable()) << std::endl;
   }
   return 0;
+}
+
+Run AddPlan(CLI::App* app) {
+  auto o = std::make_shared<PlanOptions>();
+  CLI::App* c =
+      app->add_subcommand("plan", "MotionBenchMaker problems planned and verified against the exact primitives.");
+  c->add_option("--problems", o->problems, "the problem archive (TAR)")
+      ->check(CLI::ExistingFile)
+      ->capture_default_str();
+  c->add_option("--robot", o->robot,
+                "robot with collision spheres (URDF; default panda_spherized.urdf beside the archive)")
+      ->check(CLI::ExistingFile);
+  c->add_option("--srdf", o->srdf,
+                "disabled self-collision pairs and planning groups (default panda.srdf beside the archive); each "
+                "problem plans its request's group, the other joints held where they start")
+      ->check(CLI::ExistingFile);
+  c->add_option("--map", o->map,
+                "known: the primitives as known obstacles (ESDF) / voxelised (OctoMap); perceived: 160x120 depth "
+                "images of the primitives (and a floor) fused at --voxel-size from cameras placed from the robot's "
+                "reach and the scene: 24 around, 8 on a mast over the robot looking out, and one on each of the "
+                "group's tips at the start and the goal (the OctoMap gets the same images)")
+      ->check(CLI::IsMember({"known", "perceived"}))
+      ->capture_default_str();
+  c->add_option("--checker", o->checkers, "esdf, occupancy or esdf,occupancy (the same map for both)")
+      ->delimiter(',')
+      ->check(CLI::IsMember({"esdf", "occupancy"}))
+      ->capture_default_str();
+  c->add_option("--planner", o->planner, "RRTConnect, RRTstar, PRM, LazyPRM, BITstar, KPIECE1, chomp, <planner>+chomp")
+      ->capture_default_str();
+  c->add_option("--time-limit", o->time_limit_s, "whole budget per problem, seconds")
+      ->check(Positive())
+      ->capture_default_str();
+  c->add_option("--unknown", o->unknown, "unknown space (default: occupied on perceived maps, free on known ones)")
+      ->check(CLI::IsMember({"occupied", "free"}));
+  c->add_option("--voxel-size", o->voxel_m, "perceived map resolution, metres")
+      ->check(Positive())
+      ->capture_default_str();
+  c->add_option("--margin", o->margin_m,
+                "clearance every sphere must exceed, metres (default: half a voxel on perceived maps, else 0)")
+      ->check(NonNegative());
+  c->add_flag("--no-escape-endpoints", o->no_escape_endpoints,
+              "a start or goal the map alone refuses is refused (by default it is left along a path up the "
+              "clearance gradients on which no sphere comes closer to an obstacle: RobotChecker::Escape)");
+  c->add_option("--escape-depth", o->escape_depth_m,
+                "how deep inside an obstacle (by the map) an escaped endpoint's spheres may be, metres")
+      ->check(NonNegative())
+      ->capture_default_str();
+  c->add_option("--seed", o->seed,
+                "plan every problem with generators seeded from N: the same run twice, the same paths "
+                "(PlanRequest::seed; default unseeded)")
+      ->check(cli::Seed());
+  c->add_option("--range", o->range,
+                "the OMPL planner's longest edge (its \"range\"; default: the joint-space step along which no sphere "
+                "moves more than 0.5 m, planning::DefaultRange)")
+      ->check(Positive());
+  c->add_option("--per-family", o->per_family, "at most N problems of each family (default all)")->check(Count());
+  c->add_option("--family", o->families, "only the families whose name contains one of these (comma-separated)")
+      ->delimiter(',');
+  c->add_option("--names", o->names, "only the problems with these names (comma-separated, e.g. 0037,0051)")
+      ->delimiter(',');
+  c->add_option("--floor-z", o->floor_z,
+                "perceived maps: the rendered floor's top, metres (default: below the robot's reach and the obstacles)")
+      ->check(Finite());
+  c->add_option("--wrist-link", o->wrist_link,
+                "perceived maps: the eye-in-hand views from this link instead of the group's tips (none: no "
+                "eye-in-hand views)");
+  c->add_flag("--map-errors", o->map_errors,
+              "perceived maps: no planning; the ESDF's distance minus the true one at random observed points 1-4 cm "
+              "outside the primitives, by where they lie (box face, edge, corner; cylinder side, cap, rim; sphere)");
+  c->add_flag("--log", o->log,
+              "one line per problem and checker on stderr: family, name, code, ms, gt clearance, message");
+  AddJsonFlag(c, &o->json);
+  // What earlier work measured against the defaults (docs/decisions.md); none of it is a default.
+  const std::string experiments = "Experiments (perceived maps; not the defaults)";
+  c->add_option("--truncation-voxels", o->truncation_voxels, "the TSDF's truncation, in voxels")
+      ->check(Positive())
+      ->capture_default_str()
+      ->group(experiments);
+  c->add_option("--dropoff-voxels", o->dropoff_voxels,
+                "where the TSDF's weights begin to fall behind a surface, voxels")
+      ->check(NonNegative())
+      ->capture_default_str()
+      ->group(experiments);
+  const size_t before = c->get_options().size();
+  AddSiteFlags(c, &o->sites);
+  for (size_t i = before; i < c->get_options().size(); ++i) c->get_options()[i]->group(experiments);
+  c->add_flag("--tsdf-bound", o->tsdf_bound,
+              "past convex edges and corners, free voxels' ESDF distances are bounded by their untruncated TSDF ones "
+              "(EsdfConfig::tsdf_bound_m = the truncation)")
+      ->group(experiments);
+  c->add_option("--depth-edge", o->depth_edge_m,
+                "the far side of a depth jump over M metres carves free space only short of the near side "
+                "(TsdfConfig::depth_edge_m; 0: off)")
+      ->check(NonNegative())
+      ->group(experiments);
+  c->add_option("--depth-edge-px", o->depth_edge_px, "... and the pixels within N of it (TsdfConfig::depth_edge_px)")
+      ->check(Count())
+      ->capture_default_str()
+      ->group(experiments);
+  c->add_flag("--depth-edge-nearest", o->depth_edge_nearest,
+              "... or instead free voxels near the far side take the nearest return's distance "
+              "(TsdfConfig::depth_edge_nearest_return)")
+      ->group(experiments);
+  c->add_option("--preferred-margin", o->preferred_margin_m,
+                "the search first asks this clearance (above --margin) for a share of the budget, then grows the "
+                "same trees under --margin (PlanRequest::preferred_margin_m; 0: off)")
+      ->check(NonNegative())
+      ->group(experiments);
+  c->add_option("--preferred-fraction", o->preferred_fraction, "... for this share of --time-limit")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str()
+      ->group(experiments);
+  c->add_flag("--octomap-exact", o->octomap_exact, "OctoMap's exact (not discretised) insertion (slow)")
+      ->group(experiments);
+  return [o] { return RunPlan(*o); };
 }
 
 }  // namespace clearance::bench

@@ -22,15 +22,13 @@
 namespace clearance::bench {
 namespace {
 
-const char* kQueryHelp =
-    "clearance-bench query: sphere checks on the ESDF and on OctoMap/FCL built from the same scans.\n"
-    "  --dataset SPEC         replica:DIR | replica-render:DIR | synthetic:room | ...\n"
-    "  --voxel-size M         voxel size and octree resolution (default 0.05)\n"
-    "  --spheres N            seeded random spheres (default 1000000)\n"
-    "  --baseline-spheres N   of those, how many the (slower) octree checkers run (default 100000)\n"
-    "  --frames N             at most N frames\n"
-    "  --render-threads N     rendered datasets: render threads (default 2)\n"
-    "  --json                 one JSON object\n";
+struct QueryOptions {
+  DatasetFlags data;
+  double voxel_m{0.05};
+  int spheres{1000000};
+  int baseline_spheres{100000};
+  bool json{false};
+};
 
 double Seconds(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -38,32 +36,18 @@ double Seconds(std::chrono::steady_clock::time_point t0) {
 
 }  // namespace
 
-int RunQuery(int argc, char** argv) {
-  if (HelpRequested(argc, argv, kQueryHelp)) return 0;
+int RunQuery(const QueryOptions& o) {
   auto fail = [](const Status& s) { return Fail("query", s); };
-  Expected<Args> parsed = Args::Parse(
-      argc, argv, {"dataset", "voxel-size", "spheres", "baseline-spheres", "frames", "render-threads"}, {"json"});
-  if (!parsed) return fail(parsed.error());
-  const Args& args = *parsed;
-  if (!args.Has("dataset")) return fail(InvalidArgument("--dataset is required\n" + std::string(kQueryHelp)));
-  Expected<double> voxel_arg = args.GetDouble("voxel-size", 0.05);
-  Expected<int> n_arg = args.GetInt("spheres", 1000000);
-  Expected<int> nb_arg = args.GetInt("baseline-spheres", 100000);
-  Expected<int> frames = args.GetInt("frames", 0);
-  Expected<int> render_threads = args.GetInt("render-threads", 2);
-  for (const Status& s :
-       {voxel_arg.status(), n_arg.status(), nb_arg.status(), frames.status(), render_threads.status()}) {
-    if (!s.ok()) return fail(s);
-  }
-  const float voxel = static_cast<float>(*voxel_arg);
-  const size_t n = static_cast<size_t>(std::max(1, *n_arg));
-  const size_t nb = std::min(n, static_cast<size_t>(std::max(1, *nb_arg)));
+  const float voxel = static_cast<float>(o.voxel_m);
+  const size_t n = static_cast<size_t>(o.spheres);
+  const size_t nb = std::min(n, static_cast<size_t>(o.baseline_spheres));
 
   // The same scans into a TSDF (then an exact ESDF) and into OctoMap.
   io::DatasetOptions options;
-  options.max_frames = *frames;
-  options.render_threads = *render_threads;
-  auto ds = io::OpenDataset(args.Get("dataset", ""), options);
+  options.max_frames = o.data.frames;
+  options.frame_stride = o.data.frame_stride;
+  options.render_threads = o.data.render_threads;
+  auto ds = io::OpenDataset(o.data.dataset, options);
   if (!ds) return fail(ds.error());
   auto gt = (*ds)->LoadGroundTruth();
   if (!gt) return fail(gt.error());
@@ -242,8 +226,23 @@ int RunQuery(int argc, char** argv) {
       out.Add(std::string("occupancy_f1_") + names[k], p + r > 0 ? 2 * p * r / (p + r) : 0.0);
     }
   }
-  std::cout << (args.Has("json") ? out.ToJson() + "\n" : out.ToTable());
+  std::cout << (o.json ? out.ToJson() + "\n" : out.ToTable());
   return 0;
+}
+
+Run AddQuery(CLI::App* app) {
+  auto o = std::make_shared<QueryOptions>();
+  CLI::App* c = app->add_subcommand("query", "Sphere checks on the ESDF and on OctoMap/FCL built from the same scans.");
+  AddDatasetFlags(c, &o->data);
+  c->add_option("--voxel-size", o->voxel_m, "voxel size and octree resolution, metres")
+      ->check(Positive())
+      ->capture_default_str();
+  c->add_option("--spheres", o->spheres, "seeded random spheres")->check(Count())->capture_default_str();
+  c->add_option("--baseline-spheres", o->baseline_spheres, "of those, how many the (slower) octree checkers run")
+      ->check(Count())
+      ->capture_default_str();
+  AddJsonFlag(c, &o->json);
+  return [o] { return RunQuery(*o); };
 }
 
 }  // namespace clearance::bench

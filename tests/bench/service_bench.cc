@@ -20,16 +20,13 @@
 namespace clearance::bench {
 namespace {
 
-const char* kServiceHelp =
-    "clearance-bench service: clearanced over gRPC on loopback.\n"
-    "  --dataset SPEC         scans to stream (default synthetic:room)\n"
-    "  --voxel-size M         the daemon's voxel size (default 0.05)\n"
-    "  --frames N             at most N frames (default all)\n"
-    "  --frame-stride N       rendered datasets: every N-th pose (default 1)\n"
-    "  --esdf incremental|batch   the daemon's ESDF updater (default incremental)\n"
-    "  --daemon PATH          clearanced to start (default: the one beside this binary)\n"
-    "  --render-threads N     rendered datasets: render threads (default 2)\n"
-    "  --json                 one JSON object\n";
+struct ServiceOptions {
+  DatasetFlags data;
+  double voxel_m{0.05};
+  std::string esdf{"incremental"};
+  std::string daemon{DaemonBesideThisProgram()};
+  bool json{false};
+};
 
 using Clock = std::chrono::steady_clock;
 double Ms(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
@@ -89,29 +86,18 @@ LatencyResult TimeCalls(const client::ClientOptions& options, bool check_spheres
 
 }  // namespace
 
-int RunService(int argc, char** argv) {
-  if (HelpRequested(argc, argv, kServiceHelp)) return 0;
+int RunService(const ServiceOptions& o) {
   auto fail = [](const Status& s) { return Fail("service", s); };
-  Expected<Args> parsed = Args::Parse(
-      argc, argv, {"dataset", "voxel-size", "frames", "frame-stride", "esdf", "daemon", "render-threads"}, {"json"});
-  if (!parsed) return fail(parsed.error());
-  const Args& args = *parsed;
-  Expected<double> voxel = args.GetDouble("voxel-size", 0.05);
-  Expected<int> frames_arg = args.GetInt("frames", 0);
-  Expected<int> render_threads = args.GetInt("render-threads", 2);
-  Expected<int> stride = args.GetInt("frame-stride", 1);
-  for (const Status& s : {voxel.status(), frames_arg.status(), render_threads.status(), stride.status()}) {
-    if (!s.ok()) return fail(s);
-  }
-  const std::string dataset_spec = args.Get("dataset", "synthetic:room");
-  const std::string esdf = args.Get("esdf", "incremental");
-  const std::string daemon_path = args.Get("daemon", DaemonBesideThisProgram());
+  const double voxel = o.voxel_m;
+  const std::string& dataset_spec = o.data.dataset;
+  const std::string& esdf = o.esdf;
+  const std::string& daemon_path = o.daemon;
 
   // Scans are loaded (or rendered) and serialised before the clock starts.
   io::DatasetOptions options;
-  options.max_frames = *frames_arg;
-  options.render_threads = *render_threads;
-  options.frame_stride = *stride;
+  options.max_frames = o.data.frames;
+  options.render_threads = o.data.render_threads;
+  options.frame_stride = o.data.frame_stride;
   auto dataset = io::OpenDataset(dataset_spec, options);
   if (!dataset) return fail(dataset.error());
   std::vector<v1::ScanMessage> scans;
@@ -129,7 +115,7 @@ int RunService(int argc, char** argv) {
 
   DaemonProcess daemon;
   char voxel_text[32];
-  std::snprintf(voxel_text, sizeof(voxel_text), "%g", *voxel);
+  std::snprintf(voxel_text, sizeof(voxel_text), "%g", voxel);
   if (Status s = daemon.Start(daemon_path, {"--voxel-size", voxel_text, "--set", "map.esdf_updater=" + esdf});
       !s.ok()) {
     return fail(s);
@@ -185,7 +171,7 @@ int RunService(int argc, char** argv) {
   JsonObject json;
   json.Add("benchmark", "service");
   json.Add("dataset", dataset_spec);
-  json.Add("voxel_size_m", *voxel);
+  json.Add("voxel_size_m", voxel);
   json.Add("esdf", esdf);
   json.Add("server", "clearanced on 127.0.0.1 (same machine as the clients)");
   json.Add("scans", scans.size());
@@ -229,8 +215,23 @@ int RunService(int argc, char** argv) {
   json.Add("all_calls_ok", all_ok && during_ok);
   client.reset();
   daemon.Stop();
-  std::cout << (args.Has("json") ? json.ToJson() : json.ToTable()) << std::endl;
+  std::cout << (o.json ? json.ToJson() : json.ToTable()) << std::endl;
   return all_ok && during_ok ? 0 : 1;
+}
+
+Run AddService(CLI::App* app) {
+  auto o = std::make_shared<ServiceOptions>();
+  CLI::App* c = app->add_subcommand("service", "clearanced over gRPC on loopback: scan ingest and query latencies.");
+  AddDatasetFlags(c, &o->data, "synthetic:room");
+  c->add_option("--voxel-size", o->voxel_m, "the daemon's voxel size, metres")
+      ->check(Positive())
+      ->capture_default_str();
+  c->add_option("--esdf", o->esdf, "the daemon's ESDF updater")
+      ->check(CLI::IsMember({"incremental", "batch", "quasi"}))
+      ->capture_default_str();
+  c->add_option("--daemon", o->daemon, "the clearanced to start")->check(CLI::ExistingFile)->capture_default_str();
+  AddJsonFlag(c, &o->json);
+  return [o] { return RunService(*o); };
 }
 
 }  // namespace clearance::bench

@@ -23,14 +23,14 @@
 namespace clearance::bench {
 namespace {
 
-const char* kSoakHelp =
-    "clearance-bench soak: clearanced under a mixed load for minutes.\n"
-    "  --minutes M            how long (default 10)\n"
-    "  --dataset SPEC         the scan stream, replayed in a loop (default synthetic:room)\n"
-    "  --voxel-size M         the daemon's voxel size (default 0.02)\n"
-    "  --clients N            concurrent CheckSpheres clients of 1,000 spheres (default 4)\n"
-    "  --daemon PATH          clearanced to start (default: the one beside this binary)\n"
-    "  --json                 one JSON object\n";
+struct SoakOptions {
+  double minutes{10.0};
+  std::string dataset{"synthetic:room"};
+  double voxel_m{0.02};
+  int clients{4};
+  std::string daemon{DaemonBesideThisProgram()};
+  bool json{false};
+};
 
 using Clock = std::chrono::steady_clock;
 double Ms(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
@@ -86,21 +86,12 @@ std::unique_ptr<client::Client> Connect(int port) {
 
 }  // namespace
 
-int RunSoak(int argc, char** argv) {
-  if (HelpRequested(argc, argv, kSoakHelp)) return 0;
+int RunSoak(const SoakOptions& o) {
   auto fail = [](const Status& s) { return Fail("soak", s); };
-  Expected<Args> parsed = Args::Parse(argc, argv, {"minutes", "dataset", "voxel-size", "clients", "daemon"}, {"json"});
-  if (!parsed) return fail(parsed.error());
-  const Args& args = *parsed;
-  Expected<double> minutes = args.GetDouble("minutes", 10.0);
-  Expected<double> voxel = args.GetDouble("voxel-size", 0.02);
-  Expected<int> clients = args.GetInt("clients", 4);
-  for (const Status& s : {minutes.status(), voxel.status(), clients.status()}) {
-    if (!s.ok()) return fail(s);
-  }
-  if (!(*minutes > 0.0) || *clients < 1) return fail(InvalidArgument("--minutes must be > 0 and --clients >= 1"));
-  const std::string dataset_spec = args.Get("dataset", "synthetic:room");
-  const std::string daemon_path = args.Get("daemon", DaemonBesideThisProgram());
+  const double minutes = o.minutes, voxel = o.voxel_m;
+  const int clients = o.clients;
+  const std::string& dataset_spec = o.dataset;
+  const std::string& daemon_path = o.daemon;
 
   auto dataset = io::OpenDataset(dataset_spec, io::DatasetOptions{});
   if (!dataset) return fail(dataset.error());
@@ -115,7 +106,7 @@ int RunSoak(int argc, char** argv) {
 
   DaemonProcess daemon;
   char voxel_text[32];
-  std::snprintf(voxel_text, sizeof(voxel_text), "%g", *voxel);
+  std::snprintf(voxel_text, sizeof(voxel_text), "%g", voxel);
   if (Status s = daemon.Start(daemon_path, {"--voxel-size", voxel_text}); !s.ok()) return fail(s);
   auto control = Connect(daemon.port());
   v1::MapInfo info;
@@ -146,7 +137,7 @@ int RunSoak(int argc, char** argv) {
   Record record;
   std::atomic<bool> stop{false};
   const auto t0 = Clock::now();
-  const double run_s = *minutes * 60.0;
+  const double run_s = minutes * 60.0;
   using Code = grpc::StatusCode;
   std::vector<std::thread> threads;
 
@@ -173,7 +164,7 @@ int RunSoak(int argc, char** argv) {
     }
   });
   // Sphere checkers: 1,000 spheres uniform in the map's bounds per call.
-  for (int i = 0; i < *clients; ++i) {
+  for (int i = 0; i < clients; ++i) {
     threads.emplace_back([&, i] {
       auto c = Connect(daemon.port());
       std::mt19937 rng(100 + i);
@@ -292,9 +283,9 @@ int RunSoak(int argc, char** argv) {
   JsonObject json;
   json.Add("benchmark", "soak");
   json.Add("dataset", dataset_spec);
-  json.Add("voxel_size_m", *voxel);
+  json.Add("voxel_size_m", voxel);
   json.Add("minutes", Ms(t0) / 60000.0);
-  json.Add("sphere_clients", *clients);
+  json.Add("sphere_clients", clients);
   json.Add("crashed", crashed);
   json.Add("daemon_exit_code", exit_code);
   json.Add("rss_after_1min_mib", rss_after_1min);
@@ -320,8 +311,24 @@ int RunSoak(int argc, char** argv) {
   json.Add("map_voxel_data_mib_every_minute", every_minute(map_mib));
   record.Report(&json);
   json.Add("map_reloads_the_same", map_same);
-  std::cout << (args.Has("json") ? json.ToJson() : json.ToTable()) << std::endl;
+  std::cout << (o.json ? json.ToJson() : json.ToTable()) << std::endl;
   return !crashed && exit_code == 0 && record.unexpected() == 0 && map_same ? 0 : 1;
+}
+
+Run AddSoak(CLI::App* app) {
+  auto o = std::make_shared<SoakOptions>();
+  CLI::App* c = app->add_subcommand("soak", "clearanced under a mixed load for minutes.");
+  c->add_option("--minutes", o->minutes, "how long")->check(Positive())->capture_default_str();
+  c->add_option("--dataset", o->dataset, "the scan stream, replayed in a loop")->capture_default_str();
+  c->add_option("--voxel-size", o->voxel_m, "the daemon's voxel size, metres")
+      ->check(Positive())
+      ->capture_default_str();
+  c->add_option("--clients", o->clients, "concurrent CheckSpheres clients of 1,000 spheres")
+      ->check(Count())
+      ->capture_default_str();
+  c->add_option("--daemon", o->daemon, "the clearanced to start")->check(CLI::ExistingFile)->capture_default_str();
+  AddJsonFlag(c, &o->json);
+  return [o] { return RunSoak(*o); };
 }
 
 }  // namespace clearance::bench

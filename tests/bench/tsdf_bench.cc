@@ -19,25 +19,22 @@ namespace {
 constexpr float kSeenDepthTolerance_m = 0.05f;  // a GT vertex is seen when within 5 cm of the frame's depth
 constexpr float kMeshSearchRadius_m = 1.0f;     // distances to a mesh are capped here
 
-const char* kTsdfHelp =
-    "clearance-bench tsdf: TSDF fusion (or OctoMap insertion) of a dataset, timed per frame.\n"
-    "  --dataset SPEC         replica:DIR | replica-render:DIR | 3dmatch:DIR | ply:DIR | synthetic:room\n"
-    "  --voxel-size M         voxel size in metres (default 0.05)\n"
-    "  --truncation M         truncation distance (default 3 voxels)\n"
-    "  --integrator NAME      projective | simple | merged | fast | octomap (default projective)\n"
-    "  --weighting NAME       constant | inverse_square | projected_area (default inverse_square)\n"
-    "  --carving on|off       voxel carving (default on)\n"
-    "  --anti-grazing         raycasting integrators: anti-grazing on\n"
-    "  --max-range M          maximum ray length (default 5)\n"
-    "  --threads N            worker threads (default 1)\n"
-    "  --repeat N             repeats, each on a fresh map (default 5)\n"
-    "  --frames N             at most N frames (default all)\n"
-    "  --frame-stride N       rendered datasets: every N-th pose (default 1)\n"
-    "  --render-threads N     rendered datasets: render threads (default 2)\n"
-    "  --mesh-out FILE.ply    write the extracted mesh\n"
-    "  --no-mesh-metrics      skip mesh accuracy and completion\n"
-    "  --octomap-discretize   octomap: OctoMap's discretised insertion (one ray per end voxel)\n"
-    "  --json                 one JSON object instead of a table\n";
+struct TsdfOptions {
+  DatasetFlags data;
+  double voxel_m{0.05};
+  double truncation_m{0.0};  // 0: 3 voxels
+  std::string integrator{"projective"};
+  std::string weighting{"inverse_square"};
+  std::string carving{"on"};
+  bool anti_grazing{false};
+  double max_range_m{5.0};
+  int threads{1};
+  int repeat{5};
+  std::string mesh_out;
+  bool no_mesh_metrics{false};
+  bool octomap_discretize{false};
+  bool json{false};
+};
 
 struct Loaded {
   std::vector<io::Frame> frames;
@@ -99,44 +96,21 @@ std::vector<Vec3f> SeenGroundTruthPoints(const Loaded& data) {
 
 }  // namespace
 
-int RunTsdf(int argc, char** argv) {
-  if (HelpRequested(argc, argv, kTsdfHelp)) return 0;
-  Expected<Args> parsed =
-      Args::Parse(argc, argv,
-                  {"dataset", "voxel-size", "truncation", "integrator", "weighting", "carving", "max-range", "threads",
-                   "repeat", "frames", "frame-stride", "render-threads", "mesh-out"},
-                  {"json", "anti-grazing", "no-mesh-metrics", "octomap-discretize"});
+int RunTsdf(const TsdfOptions& o) {
   auto fail = [](const Status& s) { return Fail("tsdf", s); };
-  if (!parsed) return fail(parsed.error());
-  const Args& args = *parsed;
-  if (!args.Has("dataset")) return fail(InvalidArgument("--dataset is required\n" + std::string(kTsdfHelp)));
-  const std::string integrator_name = args.Get("integrator", "projective");
-  Expected<double> voxel = args.GetDouble("voxel-size", 0.05);
-  Expected<int> threads = args.GetInt("threads", 1);
-  Expected<int> repeat = args.GetInt("repeat", 5);
-  Expected<int> frames = args.GetInt("frames", 0);
-  Expected<int> stride = args.GetInt("frame-stride", 1);
-  Expected<int> render_threads = args.GetInt("render-threads", 2);
-  Expected<double> max_range = args.GetDouble("max-range", 5.0);
-  for (const Status& s : {voxel.status(), threads.status(), repeat.status(), frames.status(), stride.status(),
-                          render_threads.status(), max_range.status()}) {
-    if (!s.ok()) return fail(s);
-  }
-  if (!(*voxel > 0)) return fail(InvalidArgument("--voxel-size must be > 0"));
-  if (*repeat < 1) return fail(InvalidArgument("--repeat must be >= 1"));
-  Expected<double> truncation = args.GetDouble("truncation", 3.0 * *voxel);
-  if (!truncation) return fail(truncation.error());
+  const std::string& integrator_name = o.integrator;
+  const double voxel = o.voxel_m, max_range = o.max_range_m;
+  const double truncation = o.truncation_m > 0.0 ? o.truncation_m : 3.0 * voxel;
+  const int threads = o.threads, repeat = o.repeat;
 
   TsdfConfig config;
-  config.truncation_m = static_cast<float>(*truncation);
-  config.dropoff_epsilon_m = static_cast<float>(*voxel);
-  config.threads = *threads;
-  config.max_ray_length_m = static_cast<float>(*max_range);
-  config.anti_grazing = args.Has("anti-grazing");
-  const std::string carving = args.Get("carving", "on");
-  if (carving != "on" && carving != "off") return fail(InvalidArgument("--carving expects on or off"));
-  config.voxel_carving = carving == "on";
-  Expected<WeightFunction> weighting = ParseWeightFunction(args.Get("weighting", "inverse_square"));
+  config.truncation_m = static_cast<float>(truncation);
+  config.dropoff_epsilon_m = static_cast<float>(voxel);
+  config.threads = threads;
+  config.max_ray_length_m = static_cast<float>(max_range);
+  config.anti_grazing = o.anti_grazing;
+  config.voxel_carving = o.carving == "on";
+  Expected<WeightFunction> weighting = ParseWeightFunction(o.weighting);
   if (!weighting) return fail(weighting.error());
   config.weight_function = *weighting;
   const bool octomap = integrator_name == "octomap";
@@ -148,10 +122,10 @@ int RunTsdf(int argc, char** argv) {
   }
 
   io::DatasetOptions options;
-  options.max_frames = *frames;
-  options.frame_stride = *stride;
-  options.render_threads = *render_threads;
-  Expected<Loaded> data = LoadAll(args.Get("dataset", ""), options);
+  options.max_frames = o.data.frames;
+  options.frame_stride = o.data.frame_stride;
+  options.render_threads = o.data.render_threads;
+  Expected<Loaded> data = LoadAll(o.data.dataset, options);
   if (!data) return fail(data.error());
   if (data->frames.empty()) return fail(FailedPrecondition("the dataset has no usable frames"));
 
@@ -159,14 +133,14 @@ int RunTsdf(int argc, char** argv) {
   std::vector<double> all_frame_ms;
   size_t points = 0, skipped = 0, blocks = 0, bytes = 0, leaves = 0;
   std::unique_ptr<TsdfLayer> layer;
-  for (int r = 0; r < *repeat; ++r) {
+  for (int r = 0; r < repeat; ++r) {
     std::vector<double> frame_ms;
     points = skipped = 0;
     if (octomap) {
       OccupancyConfig oc;
-      oc.resolution_m = static_cast<float>(*voxel);
-      oc.max_range_m = static_cast<float>(*max_range);
-      oc.discretize = args.Has("octomap-discretize");
+      oc.resolution_m = static_cast<float>(voxel);
+      oc.max_range_m = static_cast<float>(max_range);
+      oc.discretize = o.octomap_discretize;
       Expected<std::unique_ptr<OccupancyMap>> map = OccupancyMap::Create(oc);
       if (!map) return fail(map.error());
       for (const io::Frame& f : data->frames) {
@@ -182,7 +156,7 @@ int RunTsdf(int argc, char** argv) {
     } else {
       Expected<std::unique_ptr<TsdfIntegrator>> integrator = TsdfIntegrator::Create(*type, config);
       if (!integrator) return fail(integrator.error());
-      layer = std::make_unique<TsdfLayer>(static_cast<float>(*voxel));
+      layer = std::make_unique<TsdfLayer>(static_cast<float>(voxel));
       for (const io::Frame& f : data->frames) {
         Expected<IntegrationReport> rep = f.has_depth
                                               ? (*integrator)->IntegrateDepth(f.depth, f.camera, f.T_W_S, layer.get())
@@ -203,15 +177,15 @@ int RunTsdf(int argc, char** argv) {
   out.Add("benchmark", "tsdf");
   out.Add("dataset", data->name);
   out.Add("frames", data->frames.size());
-  out.Add("voxel_size_m", *voxel);
-  out.Add("truncation_m", *truncation);
+  out.Add("voxel_size_m", voxel);
+  out.Add("truncation_m", truncation);
   out.Add("integrator", integrator_name);
-  out.Add("threads", *threads);
-  out.Add("repeat", *repeat);
+  out.Add("threads", threads);
+  out.Add("repeat", repeat);
   const double ms = Median(repeat_means);
   const double points_per_frame = static_cast<double>(points) / static_cast<double>(data->frames.size());
   if (octomap) {
-    out.Add("octomap_discretize", args.Has("octomap-discretize"));
+    out.Add("octomap_discretize", o.octomap_discretize);
     out.Add("octomap_ms_per_frame", ms);
     out.Add("octomap_ms_per_frame_p95", Percentile(all_frame_ms, 95));
     out.Add("points_per_s", points_per_frame / (ms * 1e-3));
@@ -228,21 +202,21 @@ int RunTsdf(int argc, char** argv) {
     out.Add("allocated_blocks", blocks);
     out.Add("tsdf_bytes", bytes);
     out.Add("skipped_points", skipped);
-    const bool want_mesh = !args.Has("no-mesh-metrics") || args.Has("mesh-out");
+    const bool want_mesh = !o.no_mesh_metrics || !o.mesh_out.empty();
     if (want_mesh) {
       const auto t0 = std::chrono::steady_clock::now();
       MesherConfig mc;
-      mc.threads = std::max(1, *threads);
+      mc.threads = std::max(1, threads);
       TsdfMesher mesher(mc);
       if (Status s = mesher.Rebuild(*layer); !s.ok()) return fail(s);
       TriangleMesh mesh = mesher.Extract();
       out.Add("mesh_ms", std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
       out.Add("mesh_vertices", mesh.vertices.size());
       out.Add("mesh_triangles", mesh.triangles.size());
-      if (args.Has("mesh-out")) {
-        if (Status s = io::WritePly(args.Get("mesh-out", ""), mesh); !s.ok()) return fail(s);
+      if (!o.mesh_out.empty()) {
+        if (Status s = io::WritePly(o.mesh_out, mesh); !s.ok()) return fail(s);
       }
-      if (!args.Has("no-mesh-metrics") && (data->gt.mesh || data->gt.scene) && !mesh.vertices.empty()) {
+      if (!o.no_mesh_metrics && (data->gt.mesh || data->gt.scene) && !mesh.vertices.empty()) {
         std::vector<double> accuracy;
         accuracy.reserve(mesh.vertices.size());
         if (data->gt.mesh) {
@@ -260,8 +234,33 @@ int RunTsdf(int argc, char** argv) {
       }
     }
   }
-  std::cout << (args.Has("json") ? out.ToJson() + "\n" : out.ToTable());
+  std::cout << (o.json ? out.ToJson() + "\n" : out.ToTable());
   return 0;
+}
+
+Run AddTsdf(CLI::App* app) {
+  auto o = std::make_shared<TsdfOptions>();
+  CLI::App* c = app->add_subcommand("tsdf", "TSDF fusion (or OctoMap insertion) of a dataset, timed per frame.");
+  AddDatasetFlags(c, &o->data);
+  c->add_option("--voxel-size", o->voxel_m, "voxel size, metres")->check(Positive())->capture_default_str();
+  c->add_option("--truncation", o->truncation_m, "truncation distance, metres (default 3 voxels)")->check(Positive());
+  c->add_option("--integrator", o->integrator, "the TSDF integrator, or OctoMap")
+      ->check(CLI::IsMember({"projective", "simple", "merged", "fast", "octomap"}))
+      ->capture_default_str();
+  c->add_option("--weighting", o->weighting, "measurement weights")
+      ->check(CLI::IsMember({"constant", "inverse_square", "projected_area"}))
+      ->capture_default_str();
+  c->add_option("--carving", o->carving, "voxel carving")->check(CLI::IsMember({"on", "off"}))->capture_default_str();
+  c->add_flag("--anti-grazing", o->anti_grazing, "raycasting integrators: anti-grazing on");
+  c->add_option("--max-range", o->max_range_m, "maximum ray length, metres")->check(Positive())->capture_default_str();
+  c->add_option("--threads", o->threads, "worker threads")->check(Count())->capture_default_str();
+  c->add_option("--repeat", o->repeat, "repeats, each on a fresh map")->check(Count())->capture_default_str();
+  c->add_option("--mesh-out", o->mesh_out, "write the extracted mesh to FILE.ply");
+  c->add_flag("--no-mesh-metrics", o->no_mesh_metrics, "skip mesh accuracy and completion");
+  c->add_flag("--octomap-discretize", o->octomap_discretize,
+              "octomap: OctoMap's discretised insertion (one ray per end voxel)");
+  AddJsonFlag(c, &o->json);
+  return [o] { return RunTsdf(*o); };
 }
 
 }  // namespace clearance::bench
