@@ -128,11 +128,6 @@ void VisitFields(Config& c, V&& v) {
   v("tsdf", "clear_invalid_returns", c.map.tsdf.clear_invalid_returns, "invalid/far returns clear free space");
   v("tsdf", "clearing_distance_m", c.map.tsdf.clearing_distance_m, "how far such rays clear; > 0");
   v("tsdf", "anti_grazing", c.map.tsdf.anti_grazing, "raycasting: keep this scan's surface voxels");
-  v("tsdf", "depth_edge_m", c.map.tsdf.depth_edge_m,
-    "projective: far sides of depth jumps over this carve short; 0 = off");
-  v("tsdf", "depth_edge_px", c.map.tsdf.depth_edge_px, "projective: ... and pixels this near them; >= 1");
-  v("tsdf", "depth_edge_nearest_return", c.map.tsdf.depth_edge_nearest_return,
-    "projective: instead, free voxels near them take the nearest return's distance");
   v("tsdf", "decay_factor", c.map.tsdf.decay_factor, "weights multiplied by this per scan; (0, 1]");
   v("tsdf", "min_weight", c.map.tsdf.min_weight, "lighter voxels are unobserved; >= 0");
   v("tsdf", "start_voxel_subsampling", c.map.tsdf.start_voxel_subsampling, "fast integrator start grid; >= 1");
@@ -146,8 +141,6 @@ void VisitFields(Config& c, V&& v) {
   v("esdf", "edge_sites", c.map.esdf.edge_sites, "sites at box edges and corners");
   v("esdf", "frontier_sites", c.map.esdf.frontier_sites,
     "unobserved space counts as surface: a sphere clear by the field is clear of it");
-  v("esdf", "tsdf_bound_m", c.map.esdf.tsdf_bound_m,
-    "batch, incremental: free voxels take TSDF distances under this (tsdf.truncation_m) when nearer; 0 = off");
   v("esdf", "return_sites", c.map.esdf.return_sites,
     "batch, incremental: the scans' measured returns are sites too (past turned corners and rims)");
   v("mesher", "min_weight", c.map.mesher.min_weight, "cubes meshed when all corners weigh this; > 0");

@@ -190,7 +190,6 @@ class BatchEsdfUpdater final : public FullRecomputeEsdfUpdater {
     const float voxel = tsdf.voxel_size_m();
     const float max_d = config_.max_distance_m;
     const float min_weight = config_.min_weight;
-    const float bound = config_.tsdf_bound_m;  // EsdfConfig::tsdf_bound_m; 0: no TSDF distance is under it
     std::vector<BlockIndex> blocks = tsdf.BlockIndices();
     std::vector<EsdfBlock*> targets(blocks.size());
     for (size_t k = 0; k < blocks.size(); ++k) targets[k] = esdf->AllocateBlock(blocks[k]);
@@ -220,10 +219,6 @@ class BatchEsdfUpdater final : public FullRecomputeEsdfUpdater {
               e.site_offset[2] = static_cast<int16_t>(site.voxel.z - g.z);
             }
             dist = std::min(max_d, NearestCrossing(g, c, site));
-          }
-          if (observed && t.distance_m >= 0.0f && t.distance_m < bound && t.distance_m < dist &&
-              BesideAConvexEdge(tsdf, g, min_weight)) {
-            dist = t.distance_m;
           }
           e.distance_m = observed && t.distance_m < 0.0f ? -dist : dist;
           out.voxels[i] = e;

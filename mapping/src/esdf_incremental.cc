@@ -11,8 +11,8 @@
 //
 // Conservative sites (EsdfConfig): frontier and edge sites are site rules like the crossings, so
 // they follow the same refresh (the rule reads a voxel's 3×3×3 TSDF neighbourhood, which a touched
-// or removed block changes only in itself and its one-voxel shell). The offers — edge points,
-// returns, TSDF bounds — are local: after the wavefronts, every block within their reach of a
+// or removed block changes only in itself and its one-voxel shell). The offers — edge points and
+// returns — are local: after the wavefronts, every block within their reach of a
 // change is rewritten from its sites and the offers around it, as the batch computes them.
 //
 // Speed: site detection reads the 27 blocks around a touched block through pointers fetched once
@@ -196,16 +196,8 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
       }
     }
     RefreshBlocks();
-    // Offers that may change: returns near a TSDF change or changed themselves; TSDF bounds of
-    // the shell voxels around a change.
+    // Offers that may change: returns near a TSDF change or changed themselves.
     if (config_.return_sites && returns_ != nullptr) MarkReturns();
-    if (config_.tsdf_bound_m > 0.0f) {
-      for (const BlockSet* set : {&touched, &removed}) {
-        for (const BlockIndex& b : *set) {
-          for (int n = 0; n < 27; ++n) offer_blocks_.insert({b.x + n % 3 - 1, b.y + (n / 3) % 3 - 1, b.z + n / 9 - 1});
-        }
-      }
-    }
     // 4. Wavefronts.
     const auto t1 = std::chrono::steady_clock::now();
     report.refresh_ms = std::chrono::duration<double, std::milli>(t1 - t0).count();
@@ -790,13 +782,6 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
       const VoxelIndex local = VoxelFromLinear(i);
       const int own = (local.x + 1) + kSide * ((local.y + 1) + kSide * (local.z + 1));
       if (v.has_site() && points_x[own] != kNoPoint) dist = std::min(max_d, std::sqrt(best[i]) * voxel_);
-      if (config_.tsdf_bound_m > 0.0f && v.observed() && tsdf != nullptr) {
-        const float t = tsdf->voxels[i].distance_m;
-        if (t >= 0.0f && t < config_.tsdf_bound_m && t < dist &&
-            BesideAConvexEdge(*tsdf_, GlobalVoxelFromBlockAndVoxel(b, VoxelFromLinear(i)), config_.min_weight)) {
-          dist = t;
-        }
-      }
       const bool inside = v.observed() && tsdf != nullptr && tsdf->voxels[i].distance_m < 0.0f;
       value[i] = inside ? -dist : dist;
     }

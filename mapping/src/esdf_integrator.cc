@@ -36,17 +36,11 @@ Status EsdfConfig::Validate() const {
   }
   if (threads < 1) return InvalidArgument("threads must be >= 1, got " + std::to_string(threads));
   if (max_dense_voxels == 0) return InvalidArgument("max_dense_voxels must be > 0");
-  if (!(std::isfinite(tsdf_bound_m) && tsdf_bound_m >= 0)) {
-    return InvalidArgument("tsdf_bound_m must be finite and >= 0, got " + std::to_string(tsdf_bound_m));
-  }
   return Status::Ok();
 }
 
 Status EsdfConfig::ValidateFor(EsdfUpdaterType type) const {
   CLEARANCE_RETURN_IF_ERROR(Validate());
-  if (tsdf_bound_m > 0 && type == EsdfUpdaterType::kQuasi) {
-    return InvalidArgument("tsdf_bound_m needs the batch or incremental updater");
-  }
   if (return_sites && type == EsdfUpdaterType::kQuasi) {
     return InvalidArgument("return_sites needs the batch or incremental updater");
   }

@@ -23,10 +23,6 @@ Status MapperConfig::Validate() const {
   }
   if (Status s = tsdf.Validate(); !s.ok()) return InvalidArgument("tsdf." + s.message());
   if (Status s = esdf.ValidateFor(esdf_updater); !s.ok()) return InvalidArgument("esdf." + s.message());
-  if (esdf.tsdf_bound_m > tsdf.truncation_m) {
-    return InvalidArgument("esdf.tsdf_bound_m must be <= tsdf.truncation_m (" + std::to_string(tsdf.truncation_m) +
-                           "): truncated TSDF distances bound nothing, got " + std::to_string(esdf.tsdf_bound_m));
-  }
   if (max_clear_voxels < 1) {
     return InvalidArgument("map.max_clear_voxels must be >= 1, got " + std::to_string(max_clear_voxels));
   }

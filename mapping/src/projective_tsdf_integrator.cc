@@ -178,164 +178,6 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
     report->skipped_too_far = too_far;
     report->clearing_rays = clearing;
     report->points_integrated = report->points_total - invalid - too_close - too_far;
-    if (config_.depth_edge_m > 0.0f) {
-      MarkDepthEdges(depth, camera, report);
-    } else {
-      carve_to_.clear();
-    }
-  }
-
-  // TsdfConfig::depth_edge_m: the pixels on the far side of a depth edge carve free space only up
-  // to τ short of the near side's depth (carve_to_, a z-depth; +∞ elsewhere): the voxels that land
-  // on them from just inside the near object's silhouette are not carved, the free space in front
-  // of that object still is. An edge lies between two 4-neighbours when one has a return and the
-  // other none (the one without is the far side), or when their depths differ by more than the
-  // threshold and neither side's surface, continued as a plane (inverse depth is affine across the
-  // image of a plane), reaches the other pixel within it. The limits then spread to the pixels
-  // within depth_edge_px of the far pixel (the nearest limit wins).
-  void MarkDepthEdges(const DepthImage& depth, const PinholeCamera& camera, IntegrationReport* report) {
-    const float jump = config_.depth_edge_m;
-    const float tau = config_.truncation_m;
-    const float* d = depth.depth_m.data();
-    constexpr float kNoLimit = std::numeric_limits<float>::infinity();
-    carve_to_.assign(fused_.size(), kNoLimit);
-    auto returned = [](float x) { return x > 0.0f && x < std::numeric_limits<float>::infinity(); };
-    // Whether the surface through pixels `from` and `behind` (one step further back), continued
-    // as a plane, reaches pixel `to` within the threshold.
-    auto continues = [&](size_t behind, size_t from, size_t to, bool behind_in_image) {
-      if (!behind_in_image || !returned(d[behind])) return false;
-      const float inv = 2.0f / d[from] - 1.0f / d[behind];
-      return inv > 0.0f && std::abs(1.0f / inv - d[to]) <= jump;
-    };
-    auto limit = [&](size_t far, size_t near) { carve_to_[far] = std::min(carve_to_[far], d[near] - tau); };
-    // Pixels a and b = a + step (a − step and b + step exist when the flags say so).
-    auto mark = [&](size_t a, size_t b, size_t step, bool before_a, bool after_b) {
-      const bool ra = returned(d[a]), rb = returned(d[b]);
-      if (!ra && !rb) return;
-      if (ra != rb) {
-        ra ? limit(b, a) : limit(a, b);
-        return;
-      }
-      if (std::abs(d[a] - d[b]) <= jump || continues(a - step, a, b, before_a) || continues(b + step, b, a, after_b)) {
-        return;
-      }
-      d[a] > d[b] ? limit(a, b) : limit(b, a);
-    };
-    const size_t w = static_cast<size_t>(width_);
-    for (int v = 0; v < height_; ++v) {
-      for (int u = 0; u < width_; ++u) {
-        const size_t i = static_cast<size_t>(v) * w + u;
-        if (u + 1 < width_) mark(i, i + 1, 1, u > 0, u + 2 < width_);
-        if (v + 1 < height_) mark(i, i + w, w, v > 0, v + 2 < height_);
-      }
-    }
-    for (int r = 1; r < config_.depth_edge_px; ++r) {
-      carve_next_ = carve_to_;
-      for (int v = 0; v < height_; ++v) {
-        for (int u = 0; u < width_; ++u) {
-          const size_t i = static_cast<size_t>(v) * w + u;
-          const float c = carve_to_[i];
-          if (c == kNoLimit) continue;
-          if (u > 0) carve_next_[i - 1] = std::min(carve_next_[i - 1], c);
-          if (u + 1 < width_) carve_next_[i + 1] = std::min(carve_next_[i + 1], c);
-          if (v > 0) carve_next_[i - w] = std::min(carve_next_[i - w], c);
-          if (v + 1 < height_) carve_next_[i + w] = std::min(carve_next_[i + w], c);
-        }
-      }
-      carve_to_.swap(carve_next_);
-    }
-    size_t marked = 0;
-    for (float c : carve_to_) marked += c != kNoLimit;
-    report->depth_edge_pixels = marked;
-    if (config_.depth_edge_nearest_return) MarkNearestReturnZone(depth, camera);
-  }
-
-  // TsdfConfig::depth_edge_nearest_return: the chessboard distance in pixels from every pixel to
-  // the nearest far-side edge pixel (edge_px_, capped at kMaxEdgeReach + 1), and every return's
-  // point in the sensor frame (points_; z = 0 without a return).
-  static constexpr int kMaxEdgeReach = 48;
-  void MarkNearestReturnZone(const DepthImage& depth, const PinholeCamera& camera) {
-    constexpr float kNoLimit = std::numeric_limits<float>::infinity();
-    const size_t w = static_cast<size_t>(width_);
-    const uint8_t far = kMaxEdgeReach + 1;
-    edge_px_.assign(carve_to_.size(), far);
-    for (size_t i = 0; i < carve_to_.size(); ++i) {
-      if (carve_to_[i] != kNoLimit) edge_px_[i] = 0;
-    }
-    auto relax = [&](size_t i, size_t j) {
-      edge_px_[i] = std::min<uint8_t>(edge_px_[i], std::min<int>(far, edge_px_[j] + 1));
-    };
-    for (int v = 0; v < height_; ++v) {  // forward pass: neighbours above and to the left
-      for (int u = 0; u < width_; ++u) {
-        const size_t i = static_cast<size_t>(v) * w + u;
-        if (u > 0) relax(i, i - 1);
-        if (v > 0) {
-          relax(i, i - w);
-          if (u > 0) relax(i, i - w - 1);
-          if (u + 1 < width_) relax(i, i - w + 1);
-        }
-      }
-    }
-    for (int v = height_ - 1; v >= 0; --v) {  // backward pass: below and to the right
-      for (int u = width_ - 1; u >= 0; --u) {
-        const size_t i = static_cast<size_t>(v) * w + u;
-        if (u + 1 < width_) relax(i, i + 1);
-        if (v + 1 < height_) {
-          relax(i, i + w);
-          if (u + 1 < width_) relax(i, i + w + 1);
-          if (u > 0) relax(i, i + w - 1);
-        }
-      }
-    }
-    points_.resize(carve_to_.size());
-    return_lo_.assign(tile_min_.size(), kNoLimit);
-    return_hi_.assign(tile_min_.size(), -kNoLimit);
-    for (int v = 0; v < height_; ++v) {
-      for (int u = 0; u < width_; ++u) {
-        const size_t i = static_cast<size_t>(v) * w + u;
-        const float z = depth.depth_m[i];
-        const bool returned = z > 0.0f && z < kNoLimit;
-        points_[i] =
-            returned ? Vec3f((u - camera.cx) / camera.fx * z, (v - camera.cy) / camera.fy * z, z) : Vec3f::Zero();
-        if (returned) {
-          const size_t t = static_cast<size_t>(v / kTile) * tiles_x_ + u / kTile;
-          return_lo_[t] = std::min(return_lo_[t], z);
-          return_hi_[t] = std::max(return_hi_[t], z);
-        }
-      }
-    }
-  }
-
-  // The distance from p_S (on pixel u, v) to the nearest return within `reach` pixels, or `best`
-  // when none is nearer.
-  float NearestReturn(const Vec3f& p_S, int u, int v, int reach, float best) const {
-    const int u0 = std::max(0, u - reach), u1 = std::min(width_ - 1, u + reach);
-    const int v0 = std::max(0, v - reach), v1 = std::min(height_ - 1, v + reach);
-    // No return of the window's tiles within `best` in depth: none is nearer.
-    const float z = p_S.z();
-    bool any = false;
-    for (int ty = v0 / kTile; ty <= v1 / kTile && !any; ++ty) {
-      for (int tx = u0 / kTile; tx <= u1 / kTile; ++tx) {
-        const size_t t = static_cast<size_t>(ty) * tiles_x_ + tx;
-        if (return_lo_[t] < z + best && return_hi_[t] > z - best) {
-          any = true;
-          break;
-        }
-      }
-    }
-    if (!any) return best;
-    float best2 = best * best;
-    for (int y = v0; y <= v1; ++y) {
-      const Vec3f* row = points_.data() + static_cast<size_t>(y) * width_;
-      for (int x = u0; x <= u1; ++x) {
-        const Vec3f& q = row[x];
-        if (q.z() <= 0.0f) continue;
-        const float dz = q.z() - p_S.z();
-        if (dz * dz >= best2) continue;
-        best2 = std::min(best2, (q - p_S).squaredNorm());
-      }
-    }
-    return std::sqrt(best2);
   }
 
   // Whether a world-axis-aligned box of voxel centres (centre c_S in the sensor frame, half size
@@ -463,9 +305,6 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
     const int width = width_;
     const float fw = static_cast<float>(width_), fh = static_cast<float>(height_);
     const float* image = fused_.data();
-    const float* carve_to = carve_to_.empty() ? nullptr : carve_to_.data();
-    const bool near_edges = carve_to != nullptr && config_.depth_edge_nearest_return;
-    const bool short_carve = carve_to != nullptr && !config_.depth_edge_nearest_return;
 
     ParallelFor(candidates_.size(), config_.threads, [&](size_t begin, size_t end, int) {
       for (size_t c = begin; c < end; ++c) {
@@ -473,19 +312,6 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
         const Vec3f origin_W = BlockOrigin(cand.index, layer->block_size_m()) + Vec3f::Constant(0.5f * voxel);
         const Vec3f origin_S = T_S_W * origin_W;
         TsdfVoxel* voxels = cand.block->voxels.data();
-        // TsdfConfig::depth_edge_nearest_return: a free-side voxel whose pixel lies within its
-        // reach of a depth edge's far side takes the distance to the nearest return instead when
-        // that is smaller (every return is a surface point, so both bound the true distance).
-        auto edge_distance = [&](int i, int32_t pix, float pz, float sdf) {
-          const int reach =
-              static_cast<int>(std::min<float>(kMaxEdgeReach, std::ceil(tau * fx / std::max(pz - tau, 0.05f))));
-          if (edge_px_[pix] > reach) return sdf;
-          const int x = i % kVoxelsPerSide, y = (i / kVoxelsPerSide) % kVoxelsPerSide,
-                    z = i / (kVoxelsPerSide * kVoxelsPerSide);
-          const Vec3f p_S = origin_S + step_x * static_cast<float>(x) + step_y * static_cast<float>(y) +
-                            step_z * static_cast<float>(z);
-          return NearestReturn(p_S, pix % width, pix / width, reach, sdf);
-        };
         // Pass 1 (vectorised): every voxel's pixel, depth and ray scale ‖p‖/z.
         alignas(64) int32_t pixel[kVoxelsPerBlock];
         alignas(64) float depth_z[kVoxelsPerBlock];
@@ -522,16 +348,14 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
             sdf = (measured - pz) * ray_scale[i];
             if (sdf < -tau) continue;
             if (sdf > tau) {
-              if (!carving || (short_carve && pz > carve_to[pixel[i]])) continue;
+              if (!carving) continue;
               sdf = tau;
             }
-            if (near_edges && sdf > 0.0f) sdf = edge_distance(i, pixel[i], pz, sdf);
             w = weights.WithDropoff(weights.OfDepth(measured), sdf);
           } else if (measured < 0.0f) {
-            // Clearing: free space up to the clearing distance (and short of a depth edge's near side).
-            if (pz > -measured || (short_carve && pz > carve_to[pixel[i]])) continue;
+            // Clearing: free space up to the clearing distance.
+            if (pz > -measured) continue;
             sdf = tau;
-            if (near_edges) sdf = edge_distance(i, pixel[i], pz, sdf);
             w = weights.OfDepth(-measured);
           } else {
             continue;
@@ -560,10 +384,6 @@ class ProjectiveTsdfIntegrator final : public TsdfIntegrator {
   }
 
   std::vector<float> fused_;
-  std::vector<float> carve_to_, carve_next_;  // MarkDepthEdges: free space is carved up to this z-depth (empty: off)
-  std::vector<uint8_t> edge_px_;              // MarkNearestReturnZone: pixels to the nearest far-side edge pixel
-  std::vector<Vec3f> points_;                 // ... and each pixel's return in the sensor frame
-  std::vector<float> return_lo_, return_hi_;  // ... and per tile the least and greatest depth of its returns
   std::vector<float> tile_min_;
   std::vector<float> tile_max_;
   std::vector<BlockIndex> selected_;  // SelectBlocks

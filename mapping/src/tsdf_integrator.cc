@@ -76,13 +76,6 @@ Status TsdfConfig::Validate() const {
   if (!(std::isfinite(clearing_distance_m) && clearing_distance_m > 0)) {
     return InvalidArgument("clearing_distance_m must be finite and > 0, got " + Num(clearing_distance_m));
   }
-  if (!(std::isfinite(depth_edge_m) && depth_edge_m >= 0)) {
-    return InvalidArgument("depth_edge_m must be finite and >= 0, got " + Num(depth_edge_m));
-  }
-  if (depth_edge_px < 1) return InvalidArgument("depth_edge_px must be >= 1, got " + std::to_string(depth_edge_px));
-  if (depth_edge_nearest_return && !(depth_edge_m > 0)) {
-    return InvalidArgument("depth_edge_nearest_return needs depth edges: depth_edge_m must be > 0");
-  }
   if (!(decay_factor > 0 && decay_factor <= 1)) {
     return InvalidArgument("decay_factor must be in (0, 1], got " + Num(decay_factor));
   }

@@ -98,8 +98,7 @@ int RunEsdf(const EsdfOptions& o) {
   mc.esdf.threads = threads;
   ApplySiteFlags(o.sites, &mc.esdf.edge_sites, &mc.esdf.frontier_sites, &mc.esdf.return_sites);
   if (mc.esdf_updater == EsdfUpdaterType::kQuasi) {
-    mc.esdf.return_sites = false;  // the quasi updater takes neither
-    mc.esdf.tsdf_bound_m = 0.0f;
+    mc.esdf.return_sites = false;  // the quasi updater takes none
   }
   const EsdfConfig& esdf_config = mc.esdf;
   auto mapper = Mapper::Create(mc);
@@ -167,7 +166,6 @@ int RunEsdf(const EsdfOptions& o) {
   out.Add("esdf", std::string(EsdfUpdaterTypeName(type)));
   out.Add("max_distance_m", max_distance);
   out.Add("threads", threads);
-  out.Add("tsdf_bound_m", esdf_config.tsdf_bound_m);
   out.Add("edge_sites", esdf_config.edge_sites);
   out.Add("frontier_sites", esdf_config.frontier_sites);
   out.Add("return_sites", esdf_config.return_sites);

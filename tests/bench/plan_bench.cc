@@ -50,10 +50,6 @@ struct PlanOptions {
   // Experiments: not the daemon's or the planning service's defaults.
   double truncation_voxels{3.0}, dropoff_voxels{1.0};
   SiteFlags sites;
-  bool tsdf_bound{false};
-  double depth_edge_m{0.0};
-  int depth_edge_px{1};
-  bool depth_edge_nearest{false};
   double preferred_margin_m{0.0}, preferred_fraction{0.5};
   bool octomap_exact{false};
 };
@@ -407,10 +403,6 @@ int RunPlan(const PlanOptions& o) {
   perceive.voxel_size_m = static_cast<float>(voxel);
   perceive.truncation_voxels = static_cast<float>(truncation);
   ApplySiteFlags(o.sites, &perceive.edge_sites, &perceive.frontier_sites, &perceive.return_sites);
-  perceive.tsdf_bound = o.tsdf_bound;
-  perceive.depth_edge_m = static_cast<float>(o.depth_edge_m);
-  perceive.depth_edge_px = o.depth_edge_px;
-  perceive.depth_edge_nearest_return = o.depth_edge_nearest;
   perceive.dropoff_voxels = static_cast<float>(dropoff);
   perceive.occupancy = std::find(checkers.begin(), checkers.end(), "occupancy") != checkers.end();
   perceive.esdf = std::find(checkers.begin(), checkers.end(), "esdf") != checkers.end();
@@ -804,10 +796,6 @@ int RunPlan(const PlanOptions& o) {
     json->Add("truncation_voxels", truncation);
     json->Add("edge_sites", perceive.edge_sites);
     json->Add("frontier_sites", perceive.frontier_sites);
-    json->Add("depth_edge_m", perceive.depth_edge_m);
-    json->Add("depth_edge_px", perceive.depth_edge_px);
-    json->Add("depth_edge_nearest_return", perceive.depth_edge_nearest_return);
-    json->Add("tsdf_bound", perceive.tsdf_bound);
     json->Add("return_sites", perceive.return_sites);
   };
   if (map_errors) {
@@ -958,23 +946,6 @@ Run AddPlan(CLI::App* app) {
   const size_t before = c->get_options().size();
   AddSiteFlags(c, &o->sites);
   for (size_t i = before; i < c->get_options().size(); ++i) c->get_options()[i]->group(experiments);
-  c->add_flag("--tsdf-bound", o->tsdf_bound,
-              "past convex edges and corners, free voxels' ESDF distances are bounded by their untruncated TSDF ones "
-              "(EsdfConfig::tsdf_bound_m = the truncation)")
-      ->group(experiments);
-  c->add_option("--depth-edge", o->depth_edge_m,
-                "the far side of a depth jump over M metres carves free space only short of the near side "
-                "(TsdfConfig::depth_edge_m; 0: off)")
-      ->check(NonNegative())
-      ->group(experiments);
-  c->add_option("--depth-edge-px", o->depth_edge_px, "... and the pixels within N of it (TsdfConfig::depth_edge_px)")
-      ->check(Count())
-      ->capture_default_str()
-      ->group(experiments);
-  c->add_flag("--depth-edge-nearest", o->depth_edge_nearest,
-              "... or instead free voxels near the far side take the nearest return's distance "
-              "(TsdfConfig::depth_edge_nearest_return)")
-      ->group(experiments);
   c->add_option("--preferred-margin", o->preferred_margin_m,
                 "the search first asks this clearance (above --margin) for a share of the budget, then grows the "
                 "same trees under --margin (PlanRequest::preferred_margin_m; 0: off)")

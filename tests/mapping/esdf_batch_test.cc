@@ -274,43 +274,6 @@ TEST(EsdfBatch, FrontierSitesBoundAnUnobservedBox) {
   }
 }
 
-// EsdfConfig::tsdf_bound_m: where a free voxel past a convex edge or corner has an untruncated
-// TSDF distance below its distance to the nearest site, it is taken. Of an exact TSDF that is the
-// true distance, so there only the trilinear blend between voxel centres is left.
-TEST(EsdfBatch, TsdfBoundTakesTheNearerTsdfDistancePastEdges) {
-  constexpr float kFine = 0.02f;
-  for (const auto& [name, box] : CubeBarAndTurnedBar()) {
-    SCOPED_TRACE(name);
-    EsdfConfig bound = EdgeSites();
-    bound.tsdf_bound_m = 2 * kFine;  // ExactTsdfError's truncation
-    const BoxError edges = ExactTsdfError(box, EdgeSites()), e = ExactTsdfError(box, bound);
-    std::printf(
-        "%s: past edges %.1f mm over with the TSDF bound (%.1f without), %.1f mm under (%.1f), mean %.2f mm (%.2f)\n",
-        name, 1000 * e.past_edge_over, 1000 * edges.past_edge_over, 1000 * e.under, 1000 * edges.under, 1000 * e.mean,
-        1000 * edges.mean);
-    // Measured, without / with the bound (edge sites on): past the edges 7.0 / 6.8 mm (cube: the
-    // trilinear blend of its corners' cones, which no voxel value removes), 5.6 / 3.8 mm (bar),
-    // 13.8 / 13.3 mm (turned bar: most voxels past its edges have a face neighbour inside, and
-    // keep their crossings' distances); means 1.14 / 1.09, 0.93 / 0.85, 3.75 / 2.64 mm; under at
-    // worst 0, 0, 1.8 / 1.8 mm (the blend).
-    EXPECT_LE(e.past_edge_over, edges.past_edge_over + 1e-4);
-    EXPECT_LT(e.under, 0.15 * kFine);
-    EXPECT_LT(e.face_worst, 0.05 * kFine);
-    EXPECT_LT(e.mean, edges.mean);
-    if (std::string(name) == "4 cm bar") {
-      EXPECT_LT(e.past_edge_over, 0.8 * edges.past_edge_over);
-    }
-  }
-  EsdfConfig bound;
-  bound.tsdf_bound_m = 0.04f;
-  Expected<std::unique_ptr<EsdfUpdater>> quasi = EsdfUpdater::Create(EsdfUpdaterType::kQuasi, bound);
-  ASSERT_FALSE(quasi.has_value());
-  EXPECT_NE(quasi.error().message().find("tsdf_bound_m"), std::string::npos) << quasi.error().ToString();
-  EXPECT_TRUE(EsdfUpdater::Create(EsdfUpdaterType::kIncremental, bound).has_value());
-  bound.tsdf_bound_m = -1.0f;
-  EXPECT_NE(bound.Validate().message().find("tsdf_bound_m"), std::string::npos);
-}
-
 // EsdfConfig::return_sites: measured points on the faces (here exact, 5 mm apart, none on a
 // corner) are offered to the voxels within 3 voxels of theirs. Past a turned box's edges, where
 // the grid's crossings lie up to a voxel short of the edge and edge sites find few rows to meet,

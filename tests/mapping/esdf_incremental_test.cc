@@ -359,7 +359,6 @@ TEST(EsdfIncremental, ConservativeSitesMatchTheBatchAfterEveryKindOfChange) {
   mc.esdf.edge_sites = true;
   mc.esdf.frontier_sites = true;
   mc.esdf.return_sites = true;
-  mc.esdf.tsdf_bound_m = fusion.truncation_m;
   const EsdfConfig& config = mc.esdf;
   std::unique_ptr<Mapper> inc = std::move(*Mapper::Create(mc));
   mc.esdf_updater = EsdfUpdaterType::kBatch;

@@ -421,10 +421,6 @@ TEST(TsdfConfig, EachInvalidFieldIsNamed) {
       {"min_ray_length_m", [](TsdfConfig* c) { c->min_ray_length_m = -0.1f; }},
       {"max_ray_length_m", [](TsdfConfig* c) { c->max_ray_length_m = 0.05f; }},
       {"clearing_distance_m", [](TsdfConfig* c) { c->clearing_distance_m = 0; }},
-      {"depth_edge_m", [](TsdfConfig* c) { c->depth_edge_m = -0.01f; }},
-      {"depth_edge_px", [](TsdfConfig* c) { c->depth_edge_px = 0; }},
-      {"depth_edge_nearest_return",
-       [](TsdfConfig* c) { c->depth_edge_nearest_return = true; }},  // without depth_edge_m
       {"decay_factor", [](TsdfConfig* c) { c->decay_factor = 1.5f; }},
       {"min_weight", [](TsdfConfig* c) { c->min_weight = -1; }},
       {"start_voxel_subsampling", [](TsdfConfig* c) { c->start_voxel_subsampling = 0; }},
@@ -439,120 +435,6 @@ TEST(TsdfConfig, EachInvalidFieldIsNamed) {
     EXPECT_NE(s.message().find(c.field), std::string::npos) << s.message();
     EXPECT_FALSE(TsdfIntegrator::Create(TsdfIntegratorType::kMerged, config).has_value());
   }
-}
-
-// One view of twenty 5 cm cubes 2.5 m away in front of a wall 1 m behind them, at 2 cm voxels (1.8
-// cm per pixel there): the voxels inside a cube near its silhouette land on wall pixels, and
-// without depth edges their +τ carves it (positive distances inside). With TsdfConfig::depth_edge_m
-// the wall's pixels beside a silhouette carve only up to τ short of the cube's depth: fewer voxels
-// inside end up positive, and the free space in front of the cubes is carved as before. A plane
-// seen at a grazing angle (its depth steps by more than the threshold from pixel to pixel) marks
-// pixels only at its horizon.
-TEST(TsdfIntegrator, DepthEdgesCarveLessInsideSilhouettes) {
-  constexpr float kFine = 0.02f;
-  // Twenty 5 cm cubes turned every way, 2.5 m out, the wall 1 m behind them.
-  Scene scene({Primitive::Plane({0, 0, -1}, -3.5f)});
-  std::vector<Primitive> cubes;
-  std::mt19937 rng(7);
-  std::uniform_real_distribution<float> u(-1.0f, 1.0f);
-  for (int k = 0; k < 20; ++k) {
-    cubes.push_back(Primitive::Box(
-        {0.12f * (k % 5 - 2) + 0.01f * u(rng), 0.12f * (k / 5 - 1.5f) + 0.01f * u(rng), 2.5f}, {0.025f, 0.025f, 0.025f},
-        Eigen::Quaternionf(Eigen::AngleAxisf(3.0f * u(rng), Vec3f(u(rng), u(rng), u(rng)).normalized()))));
-    scene.Add(cubes.back());
-  }
-  auto inside_depth = [&](const Vec3f& x) {
-    float d = std::numeric_limits<float>::infinity();
-    for (const Primitive& c : cubes) d = std::min(d, c.SignedDistance(x));
-    return d;
-  };
-  const PinholeCamera camera = SmallCamera();
-  const DepthImage depth = RenderDepth(SceneRayCaster(scene), camera, Transform::Identity());
-  struct Count {
-    size_t carved_inside{0}, free_in_front{0}, edge_pixels{0};
-    double positive_inside_m{0.0};  // the sum of positive distances inside cubes
-    double over_outside_m{0.0};     // ... and of overstatements (map − min(true, τ)) outside, within τ
-  };
-  auto fuse = [&](float depth_edge_m, int depth_edge_px, bool nearest_return) {
-    TsdfConfig config;
-    config.truncation_m = 2 * kFine;
-    config.dropoff_epsilon_m = kFine;
-    config.depth_edge_m = depth_edge_m;
-    config.depth_edge_px = depth_edge_px;
-    config.depth_edge_nearest_return = nearest_return;
-    auto integrator = TsdfIntegrator::Create(TsdfIntegratorType::kProjective, config);
-    EXPECT_TRUE(integrator.has_value());
-    TsdfLayer layer(kFine);
-    Expected<IntegrationReport> r = (*integrator)->IntegrateDepth(depth, camera, Transform::Identity(), &layer);
-    EXPECT_TRUE(r.has_value());
-    Count c;
-    c.edge_pixels = r->depth_edge_pixels;
-    layer.ForEachBlock([&](const BlockIndex& b, const TsdfBlock& block) {
-      for (int i = 0; i < kVoxelsPerBlock; ++i) {
-        const TsdfVoxel& v = block.voxels[i];
-        if (v.weight <= 0) continue;
-        const Vec3f x = VoxelCenter(GlobalVoxelFromBlockAndVoxel(b, VoxelFromLinear(i)), kFine);
-        const float d = inside_depth(x);
-        c.carved_inside += d < 0.0f && v.distance_m > 0.0f;
-        if (d < 0.0f) c.positive_inside_m += std::max(0.0f, v.distance_m);
-        if (d > 0.0f && d < 2 * kFine) c.over_outside_m += std::max(0.0f, v.distance_m - std::min(d, 2 * kFine));
-        c.free_in_front += x.z() < 2.3f && d > 0.1f && v.distance_m > 0.0f;
-      }
-    });
-    return c;
-  };
-  const Count plain = fuse(0.0f, 1, false), edges = fuse(0.02f, 1, false), wider = fuse(0.02f, 2, false);
-  const Count nearest = fuse(0.02f, 1, true);
-  std::printf(
-      "inside a cube and positive: %zu without depth edges, %zu with (%zu pixels marked), %zu within 2 pixels (%zu); "
-      "free in front: %zu, %zu, %zu\n",
-      plain.carved_inside, edges.carved_inside, edges.edge_pixels, wider.carved_inside, wider.edge_pixels,
-      plain.free_in_front, edges.free_in_front, wider.free_in_front);
-  std::printf(
-      "nearest return: %zu inside and positive, sum of positive distances inside %.1f mm (%.1f without depth "
-      "edges), overstatement outside %.1f mm (%.1f); free in front %zu\n",
-      nearest.carved_inside, 1000 * nearest.positive_inside_m, 1000 * plain.positive_inside_m,
-      1000 * nearest.over_outside_m, 1000 * plain.over_outside_m, nearest.free_in_front);
-  // The nearest return bounds the distance of the voxels beside a silhouette: they stay observed,
-  // but their distances shrink from τ towards the true ones (to within about a pixel, 1.8 cm here).
-  // Measured: 651 vs 1136 mm inside, 24.2 vs 41.0 m outside.
-  EXPECT_LT(nearest.positive_inside_m, 0.75 * plain.positive_inside_m);
-  EXPECT_LT(nearest.over_outside_m, 0.75 * plain.over_outside_m);
-  EXPECT_EQ(nearest.free_in_front, plain.free_in_front);
-  // Measured: 44, 20 and 19 voxels. The rest land on pixels a diagonal step from a silhouette,
-  // or on near-side pixels of a face that turns away.
-  EXPECT_GT(plain.carved_inside, 20u);  // what the option is for
-  EXPECT_LT(edges.carved_inside, 0.6 * plain.carved_inside);
-  EXPECT_LE(wider.carved_inside, edges.carved_inside);
-  EXPECT_EQ(plain.edge_pixels, 0u);
-  EXPECT_GT(edges.edge_pixels, 0u);
-  EXPECT_GT(wider.edge_pixels, edges.edge_pixels);
-  EXPECT_EQ(edges.free_in_front, plain.free_in_front);  // the space in front of the cubes is carved as before
-  EXPECT_EQ(wider.free_in_front, plain.free_in_front);
-
-  // A floor seen at a grazing angle: its depth steps by centimetres from row to row, but continues.
-  const Scene floor({Primitive::Plane({0, 1, 0}, -0.3f)});
-  const Transform tilted(Eigen::AngleAxisf(-0.35f, Vec3f::UnitX()));
-  TsdfConfig config;
-  config.truncation_m = 2 * kFine;
-  config.dropoff_epsilon_m = kFine;
-  config.depth_edge_m = 0.02f;
-  auto integrator = TsdfIntegrator::Create(TsdfIntegratorType::kProjective, config);
-  TsdfLayer layer(kFine);
-  const DepthImage grazing = RenderDepth(SceneRayCaster(floor), camera, tilted);
-  Expected<IntegrationReport> r = (*integrator)->IntegrateDepth(grazing, camera, tilted, &layer);
-  ASSERT_TRUE(r.has_value());
-  size_t returns = 0, big_steps = 0;
-  for (int v = 0; v + 1 < grazing.height; ++v) {
-    for (int u = 0; u < grazing.width; ++u) {
-      const float a = grazing.depth_m[v * grazing.width + u], b = grazing.depth_m[(v + 1) * grazing.width + u];
-      returns += a > 0.0f;
-      big_steps += a > 0.0f && b > 0.0f && std::abs(a - b) > 0.02f;
-    }
-  }
-  EXPECT_GT(big_steps, 100u);  // the threshold alone would mark them
-  // Only the horizon (returns beside pixels that see no floor) marks pixels.
-  EXPECT_LT(r->depth_edge_pixels, static_cast<size_t>(grazing.width) * 2) << returns << " returns";
 }
 
 TEST(TsdfIntegrator, ProjectiveNeedsAnImage) {

@@ -77,14 +77,6 @@ TEST(DaemonConfig, EachInvalidFieldIsNamed) {
   config.map.esdf_updater = EsdfUpdaterType::kQuasi;
   EXPECT_NE(config.Validate().message().find("esdf.return_sites"), std::string::npos);
   config = DaemonConfig{};
-  ASSERT_TRUE(SetConfigField("esdf.tsdf_bound_m", "0.2", &config).ok());
-  EXPECT_NE(config.Validate().message().find("tsdf.truncation_m"), std::string::npos);  // above the truncation (0.15)
-  config.map.esdf.tsdf_bound_m = config.map.tsdf.truncation_m;
-  EXPECT_TRUE(config.Validate().ok()) << config.Validate().ToString();
-  config.map.esdf_updater = EsdfUpdaterType::kQuasi;
-  config.map.esdf.return_sites = false;
-  EXPECT_NE(config.Validate().message().find("esdf.tsdf_bound_m"), std::string::npos);
-  config = DaemonConfig{};
   ASSERT_TRUE(SetConfigField("esdf.return_sites", "true", &config).ok());
   EXPECT_TRUE(config.Validate().ok()) << config.Validate().ToString();
   config.map.esdf_updater = EsdfUpdaterType::kQuasi;

@@ -26,9 +26,6 @@ Expected<PerceivedMap> PerceiveScene(const RayCastable& world, const std::vector
   tc.truncation_m = config.truncation_voxels * voxel;
   tc.dropoff_epsilon_m = config.dropoff_voxels * voxel;
   tc.max_ray_length_m = config.max_range_m;
-  tc.depth_edge_m = config.depth_edge_m;
-  tc.depth_edge_px = config.depth_edge_px;
-  tc.depth_edge_nearest_return = config.depth_edge_nearest_return;
   tc.clear_invalid_returns = config.clear_no_return_m > 0.0f;
   if (tc.clear_invalid_returns) tc.clearing_distance_m = config.clear_no_return_m;
   // No budget: the views are the caller's own renderings.
@@ -37,7 +34,6 @@ Expected<PerceivedMap> PerceiveScene(const RayCastable& world, const std::vector
   mc.esdf.max_distance_m = config.max_distance_m;
   mc.esdf.edge_sites = config.edge_sites;
   mc.esdf.frontier_sites = config.frontier_sites;
-  mc.esdf.tsdf_bound_m = config.tsdf_bound ? tc.truncation_m : 0.0f;
   mc.esdf.return_sites = config.return_sites;
   std::unique_ptr<Mapper> mapper;
   if (config.esdf) {

@@ -119,28 +119,6 @@ inline float OfferGapVoxels(int dx, int dy, int dz) {
   return table[(dx + kOfferReach) + kSide * ((dy + kOfferReach) + kSide * (dz + kOfferReach))];
 }
 
-/// EsdfConfig::tsdf_bound_m: whether g's inside neighbours are only edge or corner neighbours
-/// (at least one, no face neighbour): g then lies past a convex edge or corner, where no crossing
-/// of the grid's axis edges need lie near. Elsewhere a free voxel's TSDF distance can be far
-/// under the truth — behind a thin object, views from its front pull the average down — and a
-/// face neighbour inside makes g a site whose crossing already holds its distance.
-inline bool BesideAConvexEdge(const TsdfLayer& tsdf, const GlobalVoxelIndex& g, float min_weight) {
-  bool diagonal = false;
-  for (int dz = -1; dz <= 1; ++dz) {
-    for (int dy = -1; dy <= 1; ++dy) {
-      for (int dx = -1; dx <= 1; ++dx) {
-        const int axes = (dx != 0) + (dy != 0) + (dz != 0);
-        if (axes == 0) continue;
-        const TsdfVoxel* n = tsdf.GetVoxel({g.x + dx, g.y + dy, g.z + dz});
-        if (n == nullptr || n->weight < min_weight || n->distance_m >= 0.0f) continue;
-        if (axes == 1) return false;
-        diagonal = true;
-      }
-    }
-  }
-  return diagonal;
-}
-
 /// EsdfConfig::return_sites: whether observed voxel t, holding returns and no other site, lies
 /// where the TSDF lost the surface — on the free side with no observed inside voxel among its 26
 /// neighbours (a board thinner than a voxel). Where the TSDF has a crossing near, its sites and

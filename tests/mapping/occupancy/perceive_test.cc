@@ -51,13 +51,12 @@ Expected<PerceivedMap> Perceive(const Scene& scene, const PerceiveConfig& config
   return PerceiveScene(SceneRayCaster(scene), testing::SphereOfViews({0, 0, 0}, view_radius_m, 24), config);
 }
 
-// The ESDF of `seen` at observed points 1 to 4 cm from `object`'s surface (with depth edges on, a
-// point whose trilinear cell holds a voxel no pixel fused is drawn again).
+// The ESDF of `seen` at observed points 1 to 4 cm from `object`'s surface.
 Expected<FaceError> SurfaceError(const Primitive& object, const PerceivedMap& seen, const PerceiveConfig& config) {
   const EsdfField field(seen.esdf, config.max_distance_m);
   CLEARANCE_ASSIGN_OR_RETURN(std::vector<testing::SurfaceSample> samples,
                              testing::ErrorsNearSurface(field, object, 0.4f, 0.01f, 0.04f, 4000, 3,
-                                                        /*skip_unobserved=*/config.depth_edge_m > 0.0f));
+                                                        /*skip_unobserved=*/false));
   FaceError e;
   for (const testing::SurfaceSample& s : samples) {
     e.mean_m += s.error_m;
@@ -91,13 +90,10 @@ std::vector<std::pair<const char*, Primitive>> TurnedCubeAndCan() {
        {"can (r 3 cm, h 14 cm)", Primitive::Cylinder({0, 0, 0}, 0.03f, 0.07f)}});
 }
 
-// Truncation 2, edge sites, depth edges whose far sides take the nearest return, the TSDF bound.
-PerceiveConfig NearestReturns() {
+// Truncation 2 and edge sites.
+PerceiveConfig EdgeSites() {
   PerceiveConfig config = Harness(2.0f, 1.0f);
   config.edge_sites = true;
-  config.depth_edge_m = 0.02f;
-  config.depth_edge_nearest_return = true;
-  config.tsdf_bound = true;
   return config;
 }
 
@@ -144,40 +140,16 @@ TEST(PerceiveScene, DistancesNearABoxAreWithinAVoxelOfTheTruth) {
   }
 }
 
-// Past the convex edges of a turned cube and the rim of a can, projective fusion carves the
-// voxels beside a silhouette (+τ from pixels that see past it), and the grid's crossings lie up
-// to a voxel short of the edge. Depth edges whose far sides take the nearest return's distance
-// (TsdfConfig::depth_edge_nearest_return) and TSDF distances past convex edges
-// (EsdfConfig::tsdf_bound_m) shrink the overstatement there. Measured (edge sites on; without /
-// with both): cube over 17.2 / 12.6 mm at worst, mean 4.14 / 0.78 mm; can 11.8 / 7.7 mm, mean
-// 1.35 / 0.02 mm, its largest underestimate 10.1 mm with both.
-TEST(PerceiveScene, NearestReturnsAndTheTsdfBoundShrinkTheOverstatementPastEdges) {
-  for (const auto& [name, object] : TurnedCubeAndCan()) {
-    SCOPED_TRACE(name);
-    PerceiveConfig plain = Harness(2.0f, 1.0f);
-    plain.edge_sites = true;
-    const PerceiveConfig nearest = NearestReturns();
-    Expected<FaceError> before = SurfaceError(object, plain), after = SurfaceError(object, nearest);
-    ASSERT_TRUE(before.has_value()) << before.error().ToString();
-    ASSERT_TRUE(after.has_value()) << after.error().ToString();
-    PrintChange(name, *before, *after);
-    EXPECT_LT(after->over_m, before->over_m);
-    EXPECT_LT(after->mean_m, before->mean_m);
-    EXPECT_LT(std::abs(after->mean_m), 0.004);
-    EXPECT_LT(after->largest_m, 0.7 * 0.02);
-  }
-}
-
-// EsdfConfig::return_sites on top: the returns the cameras measured past the turned cube's
-// corners and the can's rim are nearer than any crossing there. Every voxel they change holds
-// the distance to a measured point, so no nearer than the truth. Measured (the previous test's
-// `nearest` map without / with return sites): cube over 12.6 / 6.8 mm at worst, mean 0.78 /
-// −0.18 mm; can 7.7 / 5.4 mm, mean 0.02 / −0.67 mm (its largest underestimate, 10.1 mm, is the
-// TSDF bound's and stays).
+// EsdfConfig::return_sites: past the convex edges of a turned cube and the rim of a can,
+// projective fusion carves the voxels beside a silhouette (+τ from pixels that see past it), and
+// the grid's crossings lie up to a voxel short of the edge; the returns the cameras measured
+// there are nearer than any crossing. Every voxel they change holds the distance to a measured
+// point, so no nearer than the truth. Measured (edge sites on; without / with return sites):
+// cube over 17.2 / 6.9 mm at worst, mean 4.14 / 1.27 mm; can 11.8 / 7.2 mm, mean 1.35 / −0.13 mm.
 TEST(PerceiveScene, ReturnSitesShrinkTheOverstatementPastCornersAndRims) {
   for (const auto& [name, object] : TurnedCubeAndCan()) {
     SCOPED_TRACE(name);
-    const PerceiveConfig nearest = NearestReturns();
+    const PerceiveConfig nearest = EdgeSites();
     PerceiveConfig returns = nearest;
     returns.return_sites = true;
     const Scene scene = ObjectInARoom(object, 1.0f);

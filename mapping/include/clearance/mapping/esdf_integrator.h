@@ -45,13 +45,6 @@ struct EsdfConfig {
   // angles, an underside no camera sees, leave observed free space beside unobserved solid). Such a
   // field bounds unobserved space for every query, whatever its unknown policy. Every updater.
   bool frontier_sites{false};
-  // Batch and incremental; 0 = off, else the TSDF's truncation τ: an observed free voxel past a
-  // convex edge or corner (its inside neighbours are edge or corner neighbours only) whose TSDF
-  // distance is under this (not truncated) and under its distance to the nearest site takes the
-  // TSDF's. No crossing of the grid's axis edges need lie near such a voxel (the nearest can be a
-  // voxel away), while a projective distance runs along a viewing ray to some surface. Elsewhere
-  // the TSDF is not used: behind thin objects views from their front pull it far under the truth.
-  float tsdf_bound_m{0.0f};
   // Batch and incremental: the measured returns kept per voxel (SurfaceReturns, handed over by
   // EsdfUpdater::set_returns) are sites too — each is offered to every observed free voxel within
   // 3 voxels of it, which takes its distance where that is nearer than its own (inside voxels keep
@@ -67,8 +60,7 @@ struct EsdfConfig {
 
   SiteRule site_rule() const { return {edge_sites, frontier_sites}; }
   Status Validate() const;
-  /// Validate, and whether `type` supports every field (tsdf_bound_m, return_sites: not the quasi
-  /// updater).
+  /// Validate, and whether `type` supports every field (return_sites: not the quasi updater).
   Status ValidateFor(EsdfUpdaterType type) const;
 };
 

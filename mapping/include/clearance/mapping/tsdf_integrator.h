@@ -46,25 +46,10 @@ struct TsdfConfig {
   bool clear_invalid_returns{false};  // invalid and beyond-range returns clear free space ...
   float clearing_distance_m{2.0f};    // ... up to this distance from the sensor; > 0
   bool anti_grazing{false};           // raycasting: free-space updates skip this scan's surface voxels
-  // Projective: the far side of a depth edge carves free space only up to τ short of the near
-  // side's depth. Where two 4-neighbours' depths differ by more than depth_edge_m and neither
-  // side's surface, continued as a plane, reaches the other (a slanted surface steps in depth but
-  // continues), or where one returned nothing, the farther pixel — and those within depth_edge_px
-  // of it — sees past the near object: the voxels that land on it from just inside that object's
-  // silhouette would take +τ and carve its convex edges and rims. 0 = off, >= 0;
-  // depth_edge_px >= 1. Pair with EsdfConfig::frontier_sites.
-  float depth_edge_m{0.0f};
-  int depth_edge_px{1};
-  // ... or, instead of carving short, a free voxel whose pixel lies within τ·fx / (z − τ) pixels
-  // of a depth edge's far side takes the distance to the nearest return in that window when it is
-  // under the projective one (every return is a surface point: both bound the true distance from
-  // above). The voxels beside a silhouette stay observed, with distances near the true ones.
-  // Needs depth_edge_m > 0.
-  bool depth_edge_nearest_return{false};
-  float decay_factor{1.0f};        // every weight is multiplied by this per scan; (0, 1]; 1 = off
-  float min_weight{1e-4f};         // a voxel whose weight falls below this becomes unobserved; >= 0
-  int start_voxel_subsampling{2};  // fast: start voxels are compared on a grid this much coarser; >= 1
-  int threads{1};                  // worker threads; >= 1
+  float decay_factor{1.0f};           // every weight is multiplied by this per scan; (0, 1]; 1 = off
+  float min_weight{1e-4f};            // a voxel whose weight falls below this becomes unobserved; >= 0
+  int start_voxel_subsampling{2};     // fast: start voxels are compared on a grid this much coarser; >= 1
+  int threads{1};                     // worker threads; >= 1
   // A scan that could touch more blocks than this is refused before any work (RESOURCE_EXHAUSTED;
   // see EstimateScanBlocks); 200,000 TSDF blocks are 0.8 GB. >= 1.
   int64_t max_blocks_per_scan{200'000};
@@ -95,7 +80,6 @@ struct IntegrationReport {
   size_t skipped_invalid{0};    // NaN, Inf, zero or negative depth
   size_t skipped_too_close{0};  // closer than min_ray_length_m
   size_t skipped_too_far{0};    // farther than max_ray_length_m (cleared if clearing is on)
-  size_t depth_edge_pixels{0};  // far-side pixels whose carving was cut short (TsdfConfig::depth_edge_m)
   size_t clearing_rays{0};      // free-space-only rays cast for invalid or far returns
   size_t rays_cast{0};          // rays traversed (raycasting integrators)
   size_t voxels_updated{0};     // voxel updates applied

@@ -20,13 +20,8 @@ struct PerceiveConfig {
   bool edge_sites{SafeEsdfConfig().edge_sites};  // ESDF sites at box edges and corners (EsdfConfig::edge_sites)
   bool frontier_sites{
       SafeEsdfConfig().frontier_sites};  // unobserved space as ESDF surface (EsdfConfig::frontier_sites)
-  bool tsdf_bound{false};  // past convex edges, TSDF distances bound ESDF ones (EsdfConfig::tsdf_bound_m = τ)
   bool return_sites{
       SafeEsdfConfig().return_sites};  // the measured returns are ESDF sites too (EsdfConfig::return_sites)
-  float depth_edge_m{0.0f};            // TSDF: a depth edge's far side carves short (TsdfConfig::depth_edge_m); 0 = off
-  int depth_edge_px{1};                // ... and the pixels this near it (TsdfConfig::depth_edge_px); >= 1
-  bool depth_edge_nearest_return{
-      false};  // ... or takes the nearest return's distance (TsdfConfig::depth_edge_nearest_return)
   PinholeCamera camera{320, 240, 277.0f, 277.0f, 160.0f, 120.0f};
   bool esdf{true};                   // fuse the TSDF and compute the ESDF
   bool occupancy{true};              // also fill an OctoMap with the same depth images
