@@ -1,15 +1,16 @@
-# Work split over kept threads (clearance/mapping/parallel.h), for every layer.
-add_library(clearance_parallel STATIC src/parallel.cc)
-target_include_directories(clearance_parallel PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
-                                              $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+# The shared vocabulary and the query seam (query/include): the only mapping headers planning
+# may see, and the seam's default methods (query/src/sphere_check.cc). Work split over kept
+# threads (clearance/mapping/parallel.h) is a library of its own, for every layer.
+set(query_include $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/query/include>
+                  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+add_library(clearance_parallel STATIC query/src/parallel.cc)
+target_include_directories(clearance_parallel PUBLIC ${query_include})
 target_link_libraries(clearance_parallel PRIVATE Threads::Threads)
 
-# The shared vocabulary and the query seam: the only mapping headers planning may see.
-add_library(clearance_mapping_query INTERFACE)
-target_include_directories(clearance_mapping_query INTERFACE $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
-                                                             $<BUILD_INTERFACE:${CLEARANCE_GENERATED_INCLUDE_DIR}>
-                                                             $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(clearance_mapping_query INTERFACE Eigen3::Eigen clearance_parallel)
+add_library(clearance_mapping_query STATIC query/src/sphere_check.cc)
+target_include_directories(clearance_mapping_query PUBLIC ${query_include}
+                                                   $<BUILD_INTERFACE:${CLEARANCE_GENERATED_INCLUDE_DIR}>)
+target_link_libraries(clearance_mapping_query PUBLIC Eigen3::Eigen clearance_parallel)
 # Eigen's fixed-size types are laid out by the instruction set (AVX aligns them to 32 bytes): a
 # program that uses the installed headers compiles with the flags the libraries were built with.
 if(CLEARANCE_NATIVE AND CLEARANCE_HAS_MARCH_NATIVE)
@@ -34,12 +35,12 @@ add_library(clearance_mapping STATIC
   src/raycast_tsdf_integrator.cc
   src/scene.cc
   src/sensor.cc
-  src/sphere_check.cc
   src/surface_returns.cc
   src/triangle_mesh.cc
   src/tsdf_integrator.cc
 )
 target_include_directories(clearance_mapping PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+                                                    $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
                                              PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(clearance_mapping
   PUBLIC clearance_mapping_query absl::flat_hash_map absl::flat_hash_set absl::hash
@@ -48,7 +49,7 @@ target_link_libraries(clearance_mapping
 clearance_export(clearance_parallel parallel)
 clearance_export(clearance_mapping_query mapping_query)
 clearance_export(clearance_mapping mapping)
-install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(DIRECTORY include/ query/include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 
 add_subdirectory(io)
 add_subdirectory(occupancy)

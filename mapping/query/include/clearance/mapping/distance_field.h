@@ -64,6 +64,10 @@ struct SphereSetClearance {
 };
 
 /// A signed distance field that planning queries. Thread-safe; never allocates per call.
+/// Every field provides three methods: Sample, SampleBatch and capabilities. The other four have
+/// defaults written in terms of those (sphere_check.cc) and answer the same; a field overrides
+/// them only to answer faster (the ESDF's compact copy bounds whole regions, CombinedField reads
+/// its two fields once each).
 class DistanceField {
  public:
   virtual ~DistanceField() = default;

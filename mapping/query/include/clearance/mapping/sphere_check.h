@@ -46,6 +46,8 @@ struct SphereCheckerCapabilities {
 
 /// The collision-checking interface shared by the ESDF and the occupancy baselines, so that one
 /// contract test runs against every implementation. Thread-safe; Check never allocates.
+/// Every checker provides two methods: Check and capabilities. The others default to Check (and
+/// to each other) and answer the same; a checker overrides them only to answer faster.
 class SphereChecker {
  public:
   virtual ~SphereChecker() = default;
