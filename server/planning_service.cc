@@ -689,9 +689,7 @@ void PlanningServiceImpl::RememberPlan(const std::string& robot_id, const planni
   plan.set_min_clearance_m(reply.min_clearance_m());
   *plan.mutable_trajectory() = reply.trajectory();
   // Waypoints are bounded by service.max_waypoints, spheres by the robot's load limits.
-  std::vector<double> packed;
-  for (const std::vector<double>& q : waypoints) packed.insert(packed.end(), q.begin(), q.end());
-  const std::vector<float> spheres = planning::SpheresAtStates(checker.shared_model(), packed.data(), waypoints.size());
+  const std::vector<float> spheres = planning::SpheresAtStates(checker.shared_model(), waypoints);
   AppendFloats(spheres.data(), spheres.size(), plan.mutable_spheres_xyzr_f32());
   plan.set_sphere_count(static_cast<uint32_t>(checker.model().spheres().size()));
   std::lock_guard<std::mutex> lock(last_plan_mutex_);

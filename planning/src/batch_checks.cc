@@ -119,17 +119,30 @@ bool MotionsCertified(const RobotChecker& checker, const std::vector<std::vector
   return true;
 }
 
-std::vector<float> SpheresAtStates(std::shared_ptr<const RobotModel> model, const double* q, size_t count) {
-  const size_t n = static_cast<size_t>(model->num_joints());
+namespace {
+// The spheres at state(s) for s in [0, count).
+template <typename State>
+std::vector<float> SpheresAt(std::shared_ptr<const RobotModel> model, size_t count, State state) {
   const size_t per_state = model->spheres().size();
   Kinematics kinematics(std::move(model));
   std::vector<float> out;
   out.reserve(count * per_state * 4);
   for (size_t s = 0; s < count; ++s) {
-    kinematics.Update(q + s * n);
+    kinematics.Update(state(s));
     for (const Eigen::Vector4f& sphere : kinematics.spheres()) out.insert(out.end(), sphere.data(), sphere.data() + 4);
   }
   return out;
+}
+}  // namespace
+
+std::vector<float> SpheresAtStates(std::shared_ptr<const RobotModel> model, const double* q, size_t count) {
+  const size_t n = static_cast<size_t>(model->num_joints());
+  return SpheresAt(std::move(model), count, [&](size_t s) { return q + s * n; });
+}
+
+std::vector<float> SpheresAtStates(std::shared_ptr<const RobotModel> model,
+                                   const std::vector<std::vector<double>>& waypoints) {
+  return SpheresAt(std::move(model), waypoints.size(), [&](size_t s) { return waypoints[s].data(); });
 }
 
 }  // namespace clearance::planning

@@ -180,6 +180,7 @@ TEST_P(CheckerContract, TrajectoriesAndMotionBatchesAreTheSingleChecks) {
   EXPECT_FLOAT_EQ(spheres[5], 0.6f);
   EXPECT_FLOAT_EQ(spheres[6], 0.3f);
   EXPECT_FLOAT_EQ(spheres[7], 0.15f);
+  EXPECT_EQ(SpheresAtStates(drone, {a, beside}), spheres);  // the same from waypoints
 }
 
 // A three-joint arm reaching the wall (defined below).

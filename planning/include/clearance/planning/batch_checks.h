@@ -68,5 +68,8 @@ bool MotionsCertified(const RobotChecker& checker, const std::vector<std::vector
 
 /// The robot's spheres (x, y, z, r; world frame) at each of `count` states (packed), in order.
 std::vector<float> SpheresAtStates(std::shared_ptr<const RobotModel> model, const double* q, size_t count);
+/// ... at each waypoint (each of the model's joint count).
+std::vector<float> SpheresAtStates(std::shared_ptr<const RobotModel> model,
+                                   const std::vector<std::vector<double>>& waypoints);
 
 }  // namespace clearance::planning
