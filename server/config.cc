@@ -127,17 +127,17 @@ void VisitFields(Config& c, V&& v) {
   v("tsdf", "voxel_carving", c.map.tsdf.voxel_carving, "update free space between sensor and surface");
   v("tsdf", "clear_invalid_returns", c.map.tsdf.clear_invalid_returns, "invalid/far returns clear free space");
   v("tsdf", "clearing_distance_m", c.map.tsdf.clearing_distance_m, "how far such rays clear; > 0");
-  v("tsdf", "anti_grazing", c.map.tsdf.anti_grazing, "raycasting: keep this scan's surface voxels");
+  v("tsdf", "anti_grazing", c.map.tsdf.raycast.anti_grazing, "raycasting: keep this scan's surface voxels");
   v("tsdf", "decay_factor", c.map.tsdf.decay_factor, "weights multiplied by this per scan; (0, 1]");
   v("tsdf", "min_weight", c.map.tsdf.min_weight, "lighter voxels are unobserved; >= 0");
-  v("tsdf", "start_voxel_subsampling", c.map.tsdf.start_voxel_subsampling, "fast integrator start grid; >= 1");
+  v("tsdf", "start_voxel_subsampling", c.map.tsdf.raycast.start_voxel_subsampling, "fast integrator start grid; >= 1");
   v("tsdf", "threads", c.map.tsdf.threads, "integration threads (default: one per core, at most 4); >= 1");
   v("tsdf", "max_blocks_per_scan", c.map.tsdf.max_blocks_per_scan,
     "a scan whose frustum could touch more blocks is refused; >= 1");
   v("esdf", "max_distance_m", c.map.esdf.max_distance_m, "distances saturate here; > 0");
   v("esdf", "min_weight", c.map.esdf.min_weight, "TSDF voxels lighter than this are unobserved; > 0");
   v("esdf", "threads", c.map.esdf.threads, "update threads (default: one per core, at most 4); >= 1");
-  v("esdf", "max_dense_voxels", c.map.esdf.max_dense_voxels, "batch: largest dense grid; > 0");
+  v("esdf", "max_dense_voxels", c.map.esdf.batch.max_dense_voxels, "batch: largest dense grid; > 0");
   v("esdf", "edge_sites", c.map.esdf.edge_sites, "sites at box edges and corners");
   v("esdf", "frontier_sites", c.map.esdf.frontier_sites,
     "unobserved space counts as surface: a sphere clear by the field is clear of it");

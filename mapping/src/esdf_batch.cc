@@ -99,10 +99,10 @@ class BatchEsdfUpdater final : public FullRecomputeEsdfUpdater {
     dims_[1] = (hi.y - lo.y + 1) * kVoxelsPerSide;
     dims_[2] = (hi.z - lo.z + 1) * kVoxelsPerSide;
     const size_t total = static_cast<size_t>(dims_[0]) * dims_[1] * dims_[2];
-    if (total > config_.max_dense_voxels) {
+    if (total > config_.batch.max_dense_voxels) {
       return ResourceExhausted("the batch ESDF would need a " + std::to_string(dims_[0]) + "x" +
                                std::to_string(dims_[1]) + "x" + std::to_string(dims_[2]) +
-                               " grid, above max_dense_voxels = " + std::to_string(config_.max_dense_voxels));
+                               " grid, above max_dense_voxels = " + std::to_string(config_.batch.max_dense_voxels));
     }
     sites_ = ExtractSurfaceSites(tsdf, config_.min_weight, config_.site_rule());
     f_.assign(total, kFar);

@@ -35,7 +35,7 @@ Status EsdfConfig::Validate() const {
     return InvalidArgument("min_weight must be finite and > 0, got " + std::to_string(min_weight));
   }
   if (threads < 1) return InvalidArgument("threads must be >= 1, got " + std::to_string(threads));
-  if (max_dense_voxels == 0) return InvalidArgument("max_dense_voxels must be > 0");
+  if (batch.max_dense_voxels == 0) return InvalidArgument("max_dense_voxels must be > 0");
   return Status::Ok();
 }
 

@@ -153,7 +153,7 @@ class RaycastTsdfIntegrator final : public TsdfIntegrator {
       ++b.count;
       return;
     }
-    if (config_.anti_grazing && !(voxel == last_voxel_ && has_last_)) surface_.insert(voxel);
+    if (config_.raycast.anti_grazing && !(voxel == last_voxel_ && has_last_)) surface_.insert(voxel);
     last_voxel_ = voxel;
     has_last_ = true;
     if (type_ == TsdfIntegratorType::kFast) {
@@ -170,7 +170,7 @@ class RaycastTsdfIntegrator final : public TsdfIntegrator {
   void BeginScan(const TsdfLayer& layer) {
     rays_.clear();
     inv_voxel_ = layer.inv_voxel_size();
-    inv_coarse_ = inv_voxel_ / static_cast<float>(config_.start_voxel_subsampling);
+    inv_coarse_ = inv_voxel_ / static_cast<float>(config_.raycast.start_voxel_subsampling);
     surface_.clear();
     starts_.clear();
     bundle_of_.clear();
@@ -267,7 +267,7 @@ class RaycastTsdfIntegrator final : public TsdfIntegrator {
     const float voxel = layer->voxel_size_m();
     const float tau = config_.truncation_m;
     const float max_weight = config_.max_weight;
-    const bool anti_grazing = config_.anti_grazing;
+    const bool anti_grazing = config_.raycast.anti_grazing;
     const bool fast = type_ == TsdfIntegratorType::kFast;
     const int workers = std::max(1, config_.threads);
     std::vector<std::vector<DeferredUpdate>> deferred(workers);

@@ -82,8 +82,9 @@ Status TsdfConfig::Validate() const {
   if (!(std::isfinite(min_weight) && min_weight >= 0)) {
     return InvalidArgument("min_weight must be finite and >= 0, got " + Num(min_weight));
   }
-  if (start_voxel_subsampling < 1) {
-    return InvalidArgument("start_voxel_subsampling must be >= 1, got " + std::to_string(start_voxel_subsampling));
+  if (raycast.start_voxel_subsampling < 1) {
+    return InvalidArgument("start_voxel_subsampling must be >= 1, got " +
+                           std::to_string(raycast.start_voxel_subsampling));
   }
   if (threads < 1) return InvalidArgument("threads must be >= 1, got " + std::to_string(threads));
   if (max_blocks_per_scan < 1) {

@@ -108,7 +108,7 @@ int RunTsdf(const TsdfOptions& o) {
   config.dropoff_epsilon_m = static_cast<float>(voxel);
   config.threads = threads;
   config.max_ray_length_m = static_cast<float>(max_range);
-  config.anti_grazing = o.anti_grazing;
+  config.raycast.anti_grazing = o.anti_grazing;
   config.voxel_carving = o.carving == "on";
   Expected<WeightFunction> weighting = ParseWeightFunction(o.weighting);
   if (!weighting) return fail(weighting.error());
@@ -195,7 +195,7 @@ int RunTsdf(const TsdfOptions& o) {
   } else {
     out.Add("weighting", std::string(WeightFunctionName(config.weight_function)));
     out.Add("voxel_carving", config.voxel_carving);
-    out.Add("anti_grazing", config.anti_grazing);
+    out.Add("anti_grazing", config.raycast.anti_grazing);
     out.Add("tsdf_ms_per_frame", ms);
     out.Add("tsdf_ms_per_frame_p95", Percentile(all_frame_ms, 95));
     out.Add("points_per_s", points_per_frame / (ms * 1e-3));

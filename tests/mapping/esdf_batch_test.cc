@@ -401,7 +401,7 @@ TEST(EsdfBatch, BlocksFollowTheTsdf) {
   EsdfLayer wrong(0.1f);
   EXPECT_EQ(updater->Rebuild(fused.tsdf, &wrong).error().code(), StatusCode::kInvalidArgument);
   EsdfConfig tiny;
-  tiny.max_dense_voxels = 1000;
+  tiny.batch.max_dense_voxels = 1000;
   auto small = std::move(*EsdfUpdater::Create(EsdfUpdaterType::kBatch, tiny));
   EXPECT_EQ(small->Rebuild(fused.tsdf, &esdf).error().code(), StatusCode::kResourceExhausted);
 }

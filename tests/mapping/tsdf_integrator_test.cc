@@ -423,7 +423,7 @@ TEST(TsdfConfig, EachInvalidFieldIsNamed) {
       {"clearing_distance_m", [](TsdfConfig* c) { c->clearing_distance_m = 0; }},
       {"decay_factor", [](TsdfConfig* c) { c->decay_factor = 1.5f; }},
       {"min_weight", [](TsdfConfig* c) { c->min_weight = -1; }},
-      {"start_voxel_subsampling", [](TsdfConfig* c) { c->start_voxel_subsampling = 0; }},
+      {"start_voxel_subsampling", [](TsdfConfig* c) { c->raycast.start_voxel_subsampling = 0; }},
       {"threads", [](TsdfConfig* c) { c->threads = 0; }},
   };
   EXPECT_TRUE(TsdfConfig{}.Validate().ok());
@@ -579,7 +579,7 @@ double SurvivingWallFraction(TsdfIntegratorType type, bool anti_grazing) {
   const PinholeCamera camera{200, 150, 150, 150, 99.5f, 74.5f};
   const Transform T = LookAt(Vec3f(-0.3f, -0.5f, 0.0f), Vec3f(0.05f, 3.0f, 0.0f));
   TsdfConfig c;
-  c.anti_grazing = anti_grazing;
+  c.raycast.anti_grazing = anti_grazing;
   c.max_ray_length_m = 6.0f;
   TsdfLayer layer(kVoxel);
   auto integrator = Make(type, c);

@@ -62,7 +62,7 @@ TEST(DaemonConfig, EachInvalidFieldIsNamed) {
   config.service.autosave_s = 5;
   EXPECT_NE(config.Validate().message().find("map_file"), std::string::npos);
   config = DaemonConfig{};
-  // Every updater takes edge and frontier sites; the quasi one neither TSDF bounds nor returns.
+  // Every updater takes edge and frontier sites; the quasi one no returns.
   for (const char* field : {"esdf.edge_sites", "esdf.frontier_sites"}) {
     config = DaemonConfig{};
     ASSERT_TRUE(SetConfigField(field, "true", &config).ok());
@@ -90,7 +90,7 @@ TEST(DaemonConfig, PrintedConfigReadsBackIdentically) {
   config.map.voxel_size_m = 0.02f;
   config.map.esdf_updater = EsdfUpdaterType::kBatch;
   config.map.tsdf.weight_function = WeightFunction::kConstant;
-  config.map.tsdf.anti_grazing = true;
+  config.map.tsdf.raycast.anti_grazing = true;
   config.service.map_directory = "/var/lib/clearance maps";
   config.service.autosave_s = 2.5;
   config.service.map_file = "a.db";

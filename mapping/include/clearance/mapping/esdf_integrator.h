@@ -30,10 +30,13 @@ struct SiteRule {
 
 /// Every parameter of the ESDF, with its default and its range.
 struct EsdfConfig {
-  float max_distance_m{2.0f};                // distances saturate at ±this; > 0
-  float min_weight{1e-4f};                   // TSDF voxels lighter than this are unobserved; > 0
-  int threads{1};                            // workers (batch: transform; incremental: sites, distances); >= 1
-  size_t max_dense_voxels{size_t{1} << 28};  // batch: largest grid it will allocate (12 B each); > 0
+  float max_distance_m{2.0f};  // distances saturate at ±this; > 0
+  float min_weight{1e-4f};     // TSDF voxels lighter than this are unobserved; > 0
+  int threads{1};              // workers (batch: transform; incremental: sites, distances); >= 1
+  /// What only the batch updater reads.
+  struct Batch {
+    size_t max_dense_voxels{size_t{1} << 28};  // the largest grid it will allocate (12 B each); > 0
+  } batch;
   // Sites at edges and corners hold the point where their faces' crossings meet (see
   // FindSurfaceSite), and each such point is offered to every voxel within 3 voxels of its site:
   // past a box's convex edges its distances overstate the truth by half as much. Every updater.

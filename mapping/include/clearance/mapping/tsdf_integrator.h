@@ -45,14 +45,17 @@ struct TsdfConfig {
   bool voxel_carving{true};           // also update free space between sensor and band with +τ
   bool clear_invalid_returns{false};  // invalid and beyond-range returns clear free space ...
   float clearing_distance_m{2.0f};    // ... up to this distance from the sensor; > 0
-  bool anti_grazing{false};           // raycasting: free-space updates skip this scan's surface voxels
   float decay_factor{1.0f};           // every weight is multiplied by this per scan; (0, 1]; 1 = off
   float min_weight{1e-4f};            // a voxel whose weight falls below this becomes unobserved; >= 0
-  int start_voxel_subsampling{2};     // fast: start voxels are compared on a grid this much coarser; >= 1
   int threads{1};                     // worker threads; >= 1
   // A scan that could touch more blocks than this is refused before any work (RESOURCE_EXHAUSTED;
   // see EstimateScanBlocks); 200,000 TSDF blocks are 0.8 GB. >= 1.
   int64_t max_blocks_per_scan{200'000};
+  /// What only the raycasting integrators (simple, merged, fast) read.
+  struct Raycast {
+    bool anti_grazing{false};        // free-space updates skip this scan's surface voxels
+    int start_voxel_subsampling{2};  // fast: start voxels are compared on a grid this much coarser; >= 1
+  } raycast;
 
   /// Ok when every field is in range; otherwise names the field.
   Status Validate() const;
