@@ -29,7 +29,7 @@ Status MapCoreConfig::Validate() const {
   if (max_scans_per_update < 1) {
     return InvalidArgument("map.max_scans_per_update must be >= 1, got " + std::to_string(max_scans_per_update));
   }
-  OccupancyConfig o = occupancy;
+  occupancy::OccupancyConfig o = occupancy;
   if (o.resolution_m == 0.0f) o.resolution_m = voxel_size_m;
   if (Status s = o.Validate(); !s.ok()) return InvalidArgument("occupancy." + s.message());
   return Status::Ok();
@@ -197,9 +197,9 @@ Expected<io::MapSaveReport> MapCore::Save(const std::string& path) {
 Status MapCore::ResetOccupancy() {
   std::lock_guard<std::mutex> lock(occupancy_mutex_);
   if (!config_.occupancy_enabled) return Status::Ok();
-  OccupancyConfig c = config_.occupancy;
+  occupancy::OccupancyConfig c = config_.occupancy;
   if (c.resolution_m == 0.0f) c.resolution_m = config_.voxel_size_m;
-  CLEARANCE_ASSIGN_OR_RETURN(occupancy_, OccupancyMap::Create(c));
+  CLEARANCE_ASSIGN_OR_RETURN(occupancy_, occupancy::OccupancyMap::Create(c));
   occupancy_version_ = version_ + 1;  // the publication that follows this change
   return Status::Ok();
 }
@@ -214,7 +214,7 @@ Expected<std::shared_ptr<const OccupancyView>> MapCore::LatestOccupancy() const 
     view->map_version = occupancy_version_;
     auto tree = std::make_shared<octomap::OcTree>(occupancy_->tree());
     view->tree = tree;
-    view->checker = std::make_shared<FclOctreeSphereChecker>(tree);
+    view->checker = std::make_shared<occupancy::FclOctreeSphereChecker>(tree);
     view->num_leaves = tree->getNumLeafNodes();
     occupancy_view_ = std::move(view);
   }
@@ -266,8 +266,9 @@ void MapCore::IntegrateScans(std::vector<ScanCommand> scans) {
       for (size_t i = 0; i < scans.size(); ++i) {
         if (!results[i].has_value()) continue;
         const Scan& scan = scans[i].scan;
-        Expected<OccupancyInsertReport> r = scan.is_depth ? occupancy_->InsertDepth(scan.depth, scan.camera, scan.T_W_S)
-                                                          : occupancy_->InsertPoints(scan.cloud, scan.T_W_S);
+        Expected<occupancy::OccupancyInsertReport> r =
+            scan.is_depth ? occupancy_->InsertDepth(scan.depth, scan.camera, scan.T_W_S)
+                          : occupancy_->InsertPoints(scan.cloud, scan.T_W_S);
         if (!r.has_value()) results[i] = r.error();
       }
     }

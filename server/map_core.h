@@ -44,9 +44,9 @@ struct MapCoreConfig : MapperConfig {
   MesherConfig mesher;                                          // GetMesh extraction
   int scan_queue_capacity{8};                                   // scans waiting at most; >= 1
   QueueFullPolicy queue_full_policy{QueueFullPolicy::kReject};  // a scan beyond capacity
-  int max_scans_per_update{8};      // queued scans fused before one ESDF update and publication; >= 1
-  bool occupancy_enabled{false};    // also keep an OctoMap of the same scans (the occupancy checker)
-  OccupancyConfig occupancy{0.0f};  // its parameters; resolution_m 0 = voxel_size_m
+  int max_scans_per_update{8};                 // queued scans fused before one ESDF update and publication; >= 1
+  bool occupancy_enabled{false};               // also keep an OctoMap of the same scans (the occupancy checker)
+  occupancy::OccupancyConfig occupancy{0.0f};  // its parameters; resolution_m 0 = voxel_size_m
 
   Status Validate() const;
   const MapperConfig& mapper() const { return *this; }
@@ -167,7 +167,7 @@ class MapCore {
 
   // The OctoMap: written by the mapping thread, copied by LatestOccupancy, both under the mutex.
   mutable std::mutex occupancy_mutex_;
-  std::unique_ptr<OccupancyMap> occupancy_;                      // null when occupancy is off
+  std::unique_ptr<occupancy::OccupancyMap> occupancy_;           // null when occupancy is off
   uint64_t occupancy_version_{0};                                // map version the tree corresponds to
   mutable std::shared_ptr<const OccupancyView> occupancy_view_;  // the last copy
 

@@ -121,15 +121,15 @@ int RunChecks(const ChecksOptions& flags) {
     views.push_back(
         LookAt(Cell(reach, {0.3f + 1.6f * std::cos(a), 1.6f * std::sin(a), 1.2f}), Cell(reach, {0.3f, 0.0f, 0.3f})));
   }
-  PerceiveConfig perceive;
+  occupancy::PerceiveConfig perceive;
   perceive.voxel_size_m = voxel;
   perceive.max_range_m = 5.0f;
   perceive.clear_no_return_m = 0.0f;  // the floor returns every ray that matters
   ApplySiteFlags(flags.sites, &perceive.edge_sites, &perceive.frontier_sites, &perceive.return_sites);
-  Expected<PerceivedMap> seen = PerceiveScene(SceneRayCaster(scene), views, perceive);
+  Expected<occupancy::PerceivedMap> seen = occupancy::PerceiveScene(SceneRayCaster(scene), views, perceive);
   if (!seen) return fail(seen.error());
   const std::shared_ptr<const EsdfLayer>& layer = seen->esdf;
-  std::unique_ptr<OccupancyMap> octomap = std::move(seen->occupancy);
+  std::unique_ptr<occupancy::OccupancyMap> octomap = std::move(seen->occupancy);
   planning::CheckerConfig config;  // unknown space counts as occupied
   // The planning service's query copy of the ESDF (same answers as EsdfField, compact bricks).
   const auto compact_t0 = std::chrono::steady_clock::now();
@@ -139,7 +139,7 @@ int RunChecks(const ChecksOptions& flags) {
   auto environment = std::make_shared<DistanceFieldSphereChecker>(field);
   auto esdf = planning::RobotChecker::Create(*robot, self, environment, config);
   auto occupancy = planning::RobotChecker::Create(
-      *robot, self, std::make_shared<FclOctreeSphereChecker>(octomap->shared_tree()), config);
+      *robot, self, std::make_shared<occupancy::FclOctreeSphereChecker>(octomap->shared_tree()), config);
   if (!esdf) return fail(esdf.error());
   if (!occupancy) return fail(occupancy.error());
 

@@ -221,7 +221,7 @@ std::string DescribeWorst(const Vec3f& p_W, const Primitive& prim, const TsdfLay
 // observed points whose true distance to it is 1–4 cm and which are nearer to it than to any other,
 // by region (map − true, mm). With `seen`, the worst point over 1.2 cm (about the margin) is described on stderr.
 void AddMapErrors(const MbmProblem& p, const DistanceField& field, uint64_t seed,
-                  std::map<std::string, std::vector<double>>* over_mm, const PerceivedMap* seen = nullptr) {
+                  std::map<std::string, std::vector<double>>* over_mm, const occupancy::PerceivedMap* seen = nullptr) {
   float worst = 0.0f;
   Vec3f worst_p = Vec3f::Zero();
   const Primitive* worst_prim = nullptr;
@@ -337,7 +337,7 @@ CameraRig RigFor(const Eigen::AlignedBox3f& reach, const std::vector<Eigen::Alig
   const Vec3f c = rig.focus.center(), size = rig.focus.sizes();
   const float ring = std::max(1.8f, 0.5f * size.head<2>().norm() + 1.0f);
   // Level with its middle, level with its top, and half its height above, looking down into it.
-  rig.views = ViewsAround(c, ring, {c.z(), rig.focus.max().z(), rig.focus.max().z() + 0.5f * size.z()}, 8);
+  rig.views = occupancy::ViewsAround(c, ring, {c.z(), rig.focus.max().z(), rig.focus.max().z() + 0.5f * size.z()}, 8);
   // The mast: above the middle of the robot's reach, looking out at its rim.
   const Vec3f base = reach.center();
   const float out = 0.5f * reach.sizes().head<2>().maxCoeff() + 0.6f;
@@ -399,7 +399,7 @@ int RunPlan(const PlanOptions& o) {
   config.margin_m = static_cast<float>(margin);
   planning::CheckerConfig truth_config;
   truth_config.unknown = UnknownPolicy::kFree;  // the truth knows every obstacle: the rest is free
-  PerceiveConfig perceive;
+  occupancy::PerceiveConfig perceive;
   perceive.voxel_size_m = static_cast<float>(voxel);
   perceive.truncation_voxels = static_cast<float>(truncation);
   ApplySiteFlags(o.sites, &perceive.edge_sites, &perceive.frontier_sites, &perceive.return_sites);
@@ -523,19 +523,20 @@ int RunPlan(const PlanOptions& o) {
     const bool valid_ends = true_start_report.valid() && true_goal_report.valid();
 
     std::map<std::string, Environment> environments;
-    std::unique_ptr<OccupancyMap> keep_octomap;
+    std::unique_ptr<occupancy::OccupancyMap> keep_octomap;
     if (map == "known") {
       environments["esdf"] = {std::make_shared<DistanceFieldSphereChecker>(exact), exact};
       if (perceive.occupancy) {
-        OccupancyConfig oc;
+        occupancy::OccupancyConfig oc;
         oc.resolution_m = perceive.voxel_size_m;
-        auto octomap = OccupancyMap::Create(oc);
+        auto octomap = occupancy::OccupancyMap::Create(oc);
         if (!octomap) return fail(octomap.error());
         for (const auto& [id, primitive] : p.obstacles) {
           if (auto marked = (*octomap)->InsertSolid(primitive); !marked) return fail(marked.error());
         }
         keep_octomap = std::move(*octomap);
-        environments["occupancy"] = {std::make_shared<FclOctreeSphereChecker>(keep_octomap->shared_tree()), nullptr};
+        environments["occupancy"] = {std::make_shared<occupancy::FclOctreeSphereChecker>(keep_octomap->shared_tree()),
+                                     nullptr};
       }
     } else {
       Scene scene;
@@ -584,7 +585,7 @@ int RunPlan(const PlanOptions& o) {
         }
         views_moved += steps > 0;
       }
-      Expected<PerceivedMap> seen = PerceiveScene(SceneRayCaster(scene), problem_views, perceive);
+      Expected<occupancy::PerceivedMap> seen = occupancy::PerceiveScene(SceneRayCaster(scene), problem_views, perceive);
       if (!seen) return fail(seen.error());
       perceive_ms.push_back(seen->integrate_ms);
       occupancy_ms.push_back(seen->occupancy_ms);
@@ -595,7 +596,8 @@ int RunPlan(const PlanOptions& o) {
       }
       if (seen->occupancy != nullptr) {
         keep_octomap = std::move(seen->occupancy);
-        environments["occupancy"] = {std::make_shared<FclOctreeSphereChecker>(keep_octomap->shared_tree()), nullptr};
+        environments["occupancy"] = {std::make_shared<occupancy::FclOctreeSphereChecker>(keep_octomap->shared_tree()),
+                                     nullptr};
       }
       if (map_errors) {
         if (seen->esdf == nullptr) return fail(InvalidArgument("--map-errors needs --checker esdf"));

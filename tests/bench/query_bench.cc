@@ -55,10 +55,10 @@ int RunQuery(const QueryOptions& o) {
   tc.truncation_m = 3 * voxel;
   tc.dropoff_epsilon_m = voxel;
   auto integrator = std::move(*TsdfIntegrator::Create(TsdfIntegratorType::kProjective, tc));
-  OccupancyConfig oc;
+  occupancy::OccupancyConfig oc;
   oc.resolution_m = voxel;
   oc.max_range_m = tc.max_ray_length_m;
-  auto octomap = std::move(*OccupancyMap::Create(oc));
+  auto octomap = std::move(*occupancy::OccupancyMap::Create(oc));
   TsdfLayer tsdf(voxel);
   for (int i = 0; i < (*ds)->num_frames(); ++i) {
     Expected<io::Frame> f = (*ds)->LoadFrame(i);
@@ -73,8 +73,8 @@ int RunQuery(const QueryOptions& o) {
   // What the daemon's snapshots read: the ESDF's compact copy (the same answers as EsdfField).
   auto field = std::make_shared<const CompactEsdfField>(*esdf, ec.max_distance_m);
   const DistanceFieldSphereChecker esdf_checker(field);
-  const OctreeSphereChecker octree_checker(octomap->shared_tree());
-  const FclOctreeSphereChecker fcl_checker(octomap->shared_tree());
+  const occupancy::OctreeSphereChecker octree_checker(octomap->shared_tree());
+  const occupancy::FclOctreeSphereChecker fcl_checker(octomap->shared_tree());
 
   // Seeded spheres, centres uniform in the observed bounding box.
   Eigen::AlignedBox3f box;

@@ -137,14 +137,14 @@ int RunTsdf(const TsdfOptions& o) {
     std::vector<double> frame_ms;
     points = skipped = 0;
     if (octomap) {
-      OccupancyConfig oc;
+      occupancy::OccupancyConfig oc;
       oc.resolution_m = static_cast<float>(voxel);
       oc.max_range_m = static_cast<float>(max_range);
       oc.discretize = o.octomap_discretize;
-      Expected<std::unique_ptr<OccupancyMap>> map = OccupancyMap::Create(oc);
+      Expected<std::unique_ptr<occupancy::OccupancyMap>> map = occupancy::OccupancyMap::Create(oc);
       if (!map) return fail(map.error());
       for (const io::Frame& f : data->frames) {
-        Expected<OccupancyInsertReport> rep =
+        Expected<occupancy::OccupancyInsertReport> rep =
             f.has_depth ? (*map)->InsertDepth(f.depth, f.camera, f.T_W_S) : (*map)->InsertPoints(f.cloud, f.T_W_S);
         if (!rep) return fail(rep.error());
         frame_ms.push_back(rep->insert_ms);

@@ -32,17 +32,17 @@ struct WallWorld {
   Scene scene;
   std::shared_ptr<const SphereChecker> esdf, fcl;
   std::shared_ptr<const EsdfLayer> layer;
-  std::unique_ptr<OccupancyMap> octomap;
+  std::unique_ptr<occupancy::OccupancyMap> octomap;
   WallWorld() {
     scene.Add(Primitive::Box({1.0f, 0.0f, 0.0f}, {0.1f, 0.8f, 0.8f}));
     testing::AddClosedRoom(&scene, 2.3f);
-    Expected<PerceivedMap> seen =
+    Expected<occupancy::PerceivedMap> seen =
         testing::PerceiveClosedRoom(scene, {0.0f, 0, 0}, 1.5f, 16, kVoxel, /*surfaces_only=*/true);
     EXPECT_TRUE(seen.has_value()) << seen.error().ToString();
     octomap = std::move(seen->occupancy);
     layer = seen->esdf;
     esdf = std::make_shared<DistanceFieldSphereChecker>(std::make_shared<EsdfField>(layer, 2.0f));
-    fcl = std::make_shared<FclOctreeSphereChecker>(octomap->shared_tree());
+    fcl = std::make_shared<occupancy::FclOctreeSphereChecker>(octomap->shared_tree());
   }
 };
 const WallWorld& World() {

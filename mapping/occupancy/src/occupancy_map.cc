@@ -5,7 +5,7 @@
 #include <chrono>
 #include <cmath>
 
-namespace clearance {
+namespace clearance::occupancy {
 
 Status OccupancyConfig::Validate() const {
   if (!(std::isfinite(resolution_m) && resolution_m > 0)) {
@@ -144,4 +144,4 @@ Expected<size_t> OccupancyMap::InsertSolid(const Primitive& solid) {
 size_t OccupancyMap::memory_bytes() const { return tree_->memoryUsage(); }
 size_t OccupancyMap::num_leaves() const { return tree_->getNumLeafNodes(); }
 
-}  // namespace clearance
+}  // namespace clearance::occupancy

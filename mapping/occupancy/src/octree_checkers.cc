@@ -9,7 +9,7 @@
 #include <cmath>
 #include <limits>
 
-namespace clearance {
+namespace clearance::occupancy {
 namespace {
 
 Observation CentreState(const octomap::OcTree& tree, const Vec3f& c) {
@@ -81,4 +81,4 @@ float FclOctreeSphereChecker::Clearance(const Sphere& sphere) const {
   return static_cast<float>(result.min_distance);
 }
 
-}  // namespace clearance
+}  // namespace clearance::occupancy

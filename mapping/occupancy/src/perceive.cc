@@ -8,7 +8,7 @@
 
 #include "clearance/mapping/mapper.h"
 
-namespace clearance {
+namespace clearance::occupancy {
 
 Expected<PerceivedMap> PerceiveScene(const RayCastable& world, const std::vector<Transform>& views,
                                      const PerceiveConfig& config) {
@@ -92,4 +92,4 @@ std::vector<Transform> ViewsAround(const Vec3f& target_W, float radius_m, const 
   return views;
 }
 
-}  // namespace clearance
+}  // namespace clearance::occupancy

@@ -10,7 +10,7 @@
 #include "clearance/mapping/map_snapshot.h"
 #include "support/test_support.h"
 
-namespace clearance {
+namespace clearance::io {
 namespace {
 
 constexpr float kVoxel = 0.1f;
@@ -264,4 +264,4 @@ TEST(MapFile, ALinkAsTheMapFileIsNotFollowed) {
 }
 
 }  // namespace
-}  // namespace clearance
+}  // namespace clearance::io

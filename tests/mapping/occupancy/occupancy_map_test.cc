@@ -8,7 +8,7 @@
 #include "clearance/mapping/scene.h"
 #include "support/test_support.h"
 
-namespace clearance {
+namespace clearance::occupancy {
 namespace {
 
 TEST(OccupancyMap, WallIsOccupiedAndSpaceInFrontIsFree) {
@@ -102,4 +102,4 @@ TEST(OccupancyMap, PixelsWithoutReturnClearFreeSpaceWhenAsked) {
 }
 
 }  // namespace
-}  // namespace clearance
+}  // namespace clearance::occupancy

@@ -14,7 +14,7 @@
 #include "clearance/mapping/scene.h"
 #include "support/test_support.h"
 
-namespace clearance {
+namespace clearance::occupancy {
 namespace {
 
 struct FaceError {
@@ -197,4 +197,4 @@ TEST(PerceiveScene, RejectsATruncationWithinItsDropoff) {
 }
 
 }  // namespace
-}  // namespace clearance
+}  // namespace clearance::occupancy

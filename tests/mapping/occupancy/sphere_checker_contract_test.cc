@@ -12,7 +12,7 @@
 #include "support/perceived_room.h"
 #include "support/test_support.h"
 
-namespace clearance {
+namespace clearance::occupancy {
 namespace {
 
 constexpr float kVoxel = 0.05f;
@@ -175,9 +175,9 @@ TEST(FclOctreeSphereChecker, ClearanceMatchesTheGeometryWithinACell) {
 }
 
 }  // namespace
-}  // namespace clearance
+}  // namespace clearance::occupancy
 
 namespace std {
 // Names the checker in test listings.
-inline void PrintTo(const pair<const char*, clearance::CheckerOf>& p, ostream* os) { *os << p.first; }
+inline void PrintTo(const pair<const char*, clearance::occupancy::CheckerOf>& p, ostream* os) { *os << p.first; }
 }  // namespace std

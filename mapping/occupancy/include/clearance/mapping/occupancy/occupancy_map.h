@@ -10,7 +10,7 @@ namespace octomap {
 class OcTree;
 }
 
-namespace clearance {
+namespace clearance::occupancy {
 
 /// Parameters of the occupancy baseline; defaults are OctoMap's own.
 struct OccupancyConfig {
@@ -65,4 +65,4 @@ class OccupancyMap {
   std::shared_ptr<octomap::OcTree> tree_;
 };
 
-}  // namespace clearance
+}  // namespace clearance::occupancy

@@ -10,7 +10,7 @@ template <typename S>
 class OcTree;
 }  // namespace fcl
 
-namespace clearance {
+namespace clearance::occupancy {
 
 /// Sphere checks on the OctoMap itself: a sphere (with margin) collides when any occupied leaf
 /// cube intersects it (leaf iteration over the sphere's bounding box); its clearance is the
@@ -44,4 +44,4 @@ class FclOctreeSphereChecker final : public SphereChecker {
   std::shared_ptr<fcl::OcTree<double>> fcl_tree_;
 };
 
-}  // namespace clearance
+}  // namespace clearance::occupancy

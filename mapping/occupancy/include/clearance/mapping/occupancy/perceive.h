@@ -8,7 +8,7 @@
 #include "clearance/mapping/occupancy/occupancy_map.h"
 #include "clearance/mapping/scene.h"
 
-namespace clearance {
+namespace clearance::occupancy {
 
 /// Parameters of a simulated perception pass.
 struct PerceiveConfig {
@@ -50,4 +50,4 @@ Expected<PerceivedMap> PerceiveScene(const RayCastable& world, const std::vector
 std::vector<Transform> ViewsAround(const Vec3f& target_W, float radius_m, const std::vector<float>& heights_m,
                                    int per_ring);
 
-}  // namespace clearance
+}  // namespace clearance::occupancy
