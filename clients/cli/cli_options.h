@@ -55,6 +55,32 @@ inline CLI::Validator Count() {
       "", "count");
 }
 
+/// Errors name the program, the command they are in and where its help is:
+/// "PROGRAM: --frames: must be ... (see PROGRAM COMMAND --help)".
+inline void NameFailures(CLI::App* app) {
+  app->failure_message([](const CLI::App* root, const CLI::Error& e) {
+    std::string name = root->get_name();  // and the command the error is in, when one was given
+    if (const std::vector<CLI::App*> given = root->get_subcommands(); !given.empty()) {
+      name += " " + given.front()->get_name();
+    }
+    return root->get_name() + ": " + std::string(e.what()) + " (see " + name + " --help)\n";
+  });
+}
+
+/// Parses the command line: -1 when the program goes on, else the exit code (0 after --help,
+/// 2 for a wrong command line, its error printed).
+inline int ParseCommandLine(CLI::App* app, int argc, char** argv) {
+  try {
+    app->parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app->exit(e);
+  } catch (const CLI::ParseError& e) {
+    app->exit(e);
+    return 2;
+  }
+  return -1;
+}
+
 /// A planner seed: a whole number in [1, 2^64 - 1] (0 would mean "unseeded").
 inline CLI::Validator Seed() {
   return CLI::Validator(

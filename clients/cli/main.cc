@@ -363,13 +363,7 @@ int main(int argc, char** argv) {
   CLI::App app{"clearance: the command-line client of clearanced. `clearance COMMAND --help` describes a command.",
                "clearance"};
   app.require_subcommand(1);
-  app.failure_message([](const CLI::App* root, const CLI::Error& e) {
-    std::string name = root->get_name();  // and the command the error is in, when one was given
-    if (const std::vector<CLI::App*> given = root->get_subcommands(); !given.empty()) {
-      name += " " + given.front()->get_name();
-    }
-    return "clearance: " + std::string(e.what()) + " (see " + name + " --help)\n";
-  });
+  clearance::cli::NameFailures(&app);
 
   ClientOptions options;
   std::string token_file, tls_ca;
@@ -489,14 +483,7 @@ int main(int argc, char** argv) {
 
   // Options before or after the command: the global ones are read wherever they stand.
   for (CLI::App* command : app.get_subcommands({})) command->fallthrough();
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::CallForHelp& e) {
-    return app.exit(e);
-  } catch (const CLI::ParseError& e) {
-    app.exit(e);
-    return 2;
-  }
+  if (const int code = clearance::cli::ParseCommandLine(&app, argc, argv); code >= 0) return code;
 
   std::string error;
   if (!token_file.empty()) {

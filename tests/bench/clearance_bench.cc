@@ -159,13 +159,7 @@ int main(int argc, char** argv) {
       "`clearance-bench BENCHMARK --help` describes a benchmark's options.",
       "clearance-bench"};
   app.require_subcommand(1);
-  app.failure_message([](const CLI::App* root, const CLI::Error& e) {
-    std::string name = root->get_name();
-    if (const std::vector<CLI::App*> given = root->get_subcommands(); !given.empty()) {
-      name += " " + given.front()->get_name();
-    }
-    return "clearance-bench: " + std::string(e.what()) + " (see " + name + " --help)\n";
-  });
+  clearance::cli::NameFailures(&app);
   const std::vector<std::pair<CLI::App*, Run>> benchmarks = [&] {
     std::vector<std::pair<CLI::App*, Run>> all;
     for (Run (*add)(CLI::App*) : {AddTsdf, AddEsdf, AddQuery, AddService, AddSoak, AddDeadlines, AddChecks, AddPlan}) {
@@ -174,14 +168,7 @@ int main(int argc, char** argv) {
     }
     return all;
   }();
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::CallForHelp& e) {
-    return app.exit(e);
-  } catch (const CLI::ParseError& e) {
-    app.exit(e);
-    return 2;
-  }
+  if (const int code = clearance::cli::ParseCommandLine(&app, argc, argv); code >= 0) return code;
   for (const auto& [command, run] : benchmarks) {
     if (command->parsed()) return run();
   }
