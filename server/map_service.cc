@@ -331,34 +331,21 @@ grpc::Status MapServiceImpl::QueryDistance(grpc::ServerContext* context, const v
     observed->resize(n);
     std::string* gradients = request->want_gradients() ? reply->mutable_gradients_xyz_f32() : nullptr;
     if (gradients != nullptr) gradients->resize(n * 3 * sizeof(float));
-    // A large batch stops at the caller's deadline (looked at every 16 chunks: ~0.5 ms of work).
-    const Deadline deadline = CallDeadline(context);
-    std::atomic<bool> expired{false};
-    planning::SplitWork(n, config_.query_threads, 16384, [&](size_t, size_t begin, size_t end) {
-      constexpr size_t kChunk = 1024;  // samples live on the stack, converted chunk by chunk
-      DistanceSample samples[kChunk];
-      for (size_t c = begin; c < end; c += kChunk) {
-        if ((c - begin) % (16 * kChunk) == 0 && c > begin && (expired || deadline.Expired())) {
-          expired = true;
-          return;
-        }
-        const size_t m = std::min(kChunk, end - c);
-        snapshot->field->SampleBatch(Span<const Vec3f>(points.data() + c, m), interpolation,
-                                     Span<DistanceSample>(samples, m));
-        for (size_t k = 0; k < m; ++k) {
-          const size_t i = c + k;
-          if (samples[k].state == Observation::kUnknown) {
-            samples[k].distance_m = unknown == UnknownPolicy::kOccupied ? 0.0f : std::min(samples[k].distance_m, cap);
+    CLEARANCE_RETURN_IF_ERROR(SampleBatchInChunks(
+        *snapshot->field, points, interpolation, config_.query_threads, CallDeadline(context), "QueryDistance",
+        [&](size_t first, Span<const DistanceSample> samples) {
+          for (size_t k = 0; k < samples.size(); ++k) {
+            const size_t i = first + k;
+            float d = samples[k].distance_m;
+            if (samples[k].state == Observation::kUnknown)
+              d = unknown == UnknownPolicy::kOccupied ? 0.0f : std::min(d, cap);
+            std::memcpy(distances->data() + i * sizeof(float), &d, sizeof(float));
+            (*observed)[i] = samples[k].state == Observation::kObserved ? 1 : 0;
+            if (gradients != nullptr) {
+              std::memcpy(gradients->data() + i * 3 * sizeof(float), samples[k].gradient_W.data(), 3 * sizeof(float));
+            }
           }
-          std::memcpy(distances->data() + i * sizeof(float), &samples[k].distance_m, sizeof(float));
-          (*observed)[i] = samples[k].state == Observation::kObserved ? 1 : 0;
-          if (gradients != nullptr) {
-            std::memcpy(gradients->data() + i * 3 * sizeof(float), samples[k].gradient_W.data(), 3 * sizeof(float));
-          }
-        }
-      }
-    });
-    if (expired) return deadline.Check("QueryDistance");
+        }));
     reply->set_map_version(snapshot->version);
     return Status::Ok();
   });
@@ -385,32 +372,19 @@ grpc::Status MapServiceImpl::CheckSpheres(grpc::ServerContext* context, const v1
     clearances->resize(n * sizeof(float));
     std::atomic<uint32_t> free_count{0};
     const float margin = static_cast<float>(request->margin_m());
-    // A large batch stops at the caller's deadline (looked at every 16 chunks: ~0.5 ms of work).
-    const Deadline deadline = CallDeadline(context);
-    std::atomic<bool> expired{false};
-    planning::SplitWork(n, config_.query_threads, 16384, [&](size_t, size_t begin, size_t end) {
-      constexpr size_t kChunk = 1024;
-      SphereCheck checks[kChunk];
-      uint32_t count = 0;
-      for (size_t c = begin; c < end; c += kChunk) {
-        if ((c - begin) % (16 * kChunk) == 0 && c > begin && (expired || deadline.Expired())) {
-          expired = true;
-          return;
-        }
-        const size_t m = std::min(kChunk, end - c);
-        clearance::CheckSpheres(*snapshot->field, Span<const Sphere>(spheres.data() + c, m), margin, unknown,
-                                interpolation, Span<SphereCheck>(checks, m), /*gradients=*/false);
-        for (size_t k = 0; k < m; ++k) {
-          const size_t i = c + k;
-          (*free)[i] = checks[k].free ? 1 : 0;
-          count += checks[k].free ? 1 : 0;
-          (*observed)[i] = checks[k].state == Observation::kObserved ? 1 : 0;
-          std::memcpy(clearances->data() + i * sizeof(float), &checks[k].clearance_m, sizeof(float));
-        }
-      }
-      free_count += count;
-    });
-    if (expired) return deadline.Check("CheckSpheres");
+    CLEARANCE_RETURN_IF_ERROR(CheckSpheresInChunks(
+        *snapshot->field, spheres, margin, unknown, interpolation, config_.query_threads, CallDeadline(context),
+        "CheckSpheres", [&](size_t first, Span<const SphereCheck> checks) {
+          uint32_t count = 0;
+          for (size_t k = 0; k < checks.size(); ++k) {
+            const size_t i = first + k;
+            (*free)[i] = checks[k].free ? 1 : 0;
+            count += checks[k].free ? 1 : 0;
+            (*observed)[i] = checks[k].state == Observation::kObserved ? 1 : 0;
+            std::memcpy(clearances->data() + i * sizeof(float), &checks[k].clearance_m, sizeof(float));
+          }
+          free_count += count;
+        }));
     reply->set_free_count(free_count.load());
     reply->set_map_version(snapshot->version);
     return Status::Ok();

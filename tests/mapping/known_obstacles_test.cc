@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <limits>
 #include <random>
 
@@ -233,6 +234,64 @@ TEST(KnownObstacles, CountInUnknownSpaceEvenWhenUnknownIsFree) {
   CheckSpheres(field, spheres, 0.0f, UnknownPolicy::kFree, Interpolation::kTrilinear, batch);
   EXPECT_FALSE(batch[0].free);
   EXPECT_TRUE(batch[1].free);
+}
+
+// The service's batch reads: in chunks over two threads, every item answered once and as the
+// plain batch call answers it; past the deadline the rest is left out and the status names it.
+TEST(SphereCheck, BatchesInChunksAnswerAsOneBatchAndStopAtTheDeadline) {
+  auto empty = std::make_shared<const EsdfField>(std::make_shared<const EsdfLayer>(kVoxel), 2.0f);
+  auto obstacles = std::make_shared<KnownObstacles>();
+  ASSERT_TRUE(obstacles->Set("box", Primitive::Box({0, 0, 0}, {0.5f, 0.3f, 0.2f})).ok());
+  const CombinedField field(empty, obstacles);
+  constexpr size_t kN = 70000;  // two parts of more than 16 chunks each
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> u(-2.0f, 2.0f);
+  std::vector<Vec3f> points(kN);
+  std::vector<Sphere> spheres(kN);
+  for (size_t i = 0; i < kN; ++i) {
+    points[i] = Vec3f(u(rng), u(rng), u(rng));
+    spheres[i] = Sphere(points[i].x(), points[i].y(), points[i].z(), 0.1f + 0.05f * u(rng));
+  }
+  std::vector<DistanceSample> samples(kN);
+  field.SampleBatch(points, Interpolation::kTrilinear, samples);
+  std::vector<SphereCheck> checks(kN);
+  CheckSpheres(field, spheres, 0.05f, UnknownPolicy::kFree, Interpolation::kTrilinear, checks, /*gradients=*/false);
+
+  std::vector<std::atomic<int>> seen(kN);
+  std::atomic<size_t> differ{0};
+  ASSERT_TRUE(SampleBatchInChunks(field, points, Interpolation::kTrilinear, 2, Deadline::Never(), "q",
+                                  [&](size_t first, Span<const DistanceSample> got) {
+                                    for (size_t k = 0; k < got.size(); ++k) {
+                                      ++seen[first + k];
+                                      const DistanceSample& want = samples[first + k];
+                                      differ += got[k].distance_m != want.distance_m || got[k].state != want.state ||
+                                                got[k].gradient_W != want.gradient_W;
+                                    }
+                                  })
+                  .ok());
+  ASSERT_TRUE(CheckSpheresInChunks(field, spheres, 0.05f, UnknownPolicy::kFree, Interpolation::kTrilinear, 2,
+                                   Deadline::Never(), "c",
+                                   [&](size_t first, Span<const SphereCheck> got) {
+                                     for (size_t k = 0; k < got.size(); ++k) {
+                                       ++seen[first + k];
+                                       const SphereCheck& want = checks[first + k];
+                                       differ += got[k].free != want.free || got[k].clearance_m != want.clearance_m ||
+                                                 got[k].state != want.state;
+                                     }
+                                   })
+                  .ok());
+  EXPECT_EQ(differ.load(), 0u);
+  size_t twice = 0;
+  for (const auto& s : seen) twice += s.load() == 2;
+  EXPECT_EQ(twice, kN);
+
+  std::atomic<size_t> emitted{0};
+  const Status late =
+      CheckSpheresInChunks(field, spheres, 0.0f, UnknownPolicy::kFree, Interpolation::kTrilinear, 1, Deadline::In(0.0),
+                           "CheckSpheres", [&](size_t, Span<const SphereCheck> got) { emitted += got.size(); });
+  EXPECT_EQ(late.code(), StatusCode::kDeadlineExceeded) << late.ToString();
+  EXPECT_NE(late.message().find("CheckSpheres"), std::string::npos) << late.ToString();
+  EXPECT_LT(emitted.load(), kN);
 }
 
 }  // namespace

@@ -1,6 +1,9 @@
 #include "clearance/mapping/sphere_check.h"
 
 #include <algorithm>
+#include <atomic>
+
+#include "clearance/mapping/parallel.h"
 
 namespace clearance {
 
@@ -71,6 +74,55 @@ void CheckSpheres(const DistanceField& field, Span<const Sphere> spheres, float 
 void CheckSpheresFree(const DistanceField& field, Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown,
                       Interpolation interpolation, Span<SphereCheck> out, Span<const float> enough_m) {
   CheckSpheresImpl<Read::kAboveThresholds>(field, spheres, margin_m, unknown, interpolation, out, enough_m);
+}
+
+namespace {
+
+// read(begin, count, answers) for [0, n) in chunks of kChunk answers on the stack, split over
+// threads; emit as SampleBatchInChunks says.
+template <typename Answer, typename Read>
+Status InChunks(size_t n, int threads, const Deadline& deadline, const std::string& what, Read read,
+                const std::function<void(size_t, Span<const Answer>)>& emit) {
+  constexpr size_t kChunk = 1024;
+  constexpr size_t kChunksPerLook = 16;
+  std::atomic<bool> expired{false};
+  SplitWork(n, threads, 16384, [&](size_t, size_t begin, size_t end) {
+    Answer answers[kChunk];
+    for (size_t c = begin; c < end; c += kChunk) {
+      if ((c - begin) % (kChunksPerLook * kChunk) == 0 && c > begin && (expired || deadline.Expired())) {
+        expired = true;
+        return;
+      }
+      const size_t m = std::min(kChunk, end - c);
+      read(c, m, Span<Answer>(answers, m));
+      emit(c, Span<const Answer>(answers, m));
+    }
+  });
+  return expired ? deadline.Check(what) : Status::Ok();
+}
+
+}  // namespace
+
+Status SampleBatchInChunks(const DistanceField& field, Span<const Vec3f> points_W, Interpolation interpolation,
+                           int threads, const Deadline& deadline, const std::string& what,
+                           const std::function<void(size_t, Span<const DistanceSample>)>& emit) {
+  return InChunks<DistanceSample>(
+      points_W.size(), threads, deadline, what,
+      [&](size_t first, size_t m, Span<DistanceSample> out) {
+        field.SampleBatch(points_W.subspan(first, m), interpolation, out);
+      },
+      emit);
+}
+
+Status CheckSpheresInChunks(const DistanceField& field, Span<const Sphere> spheres, float margin_m,
+                            UnknownPolicy unknown, Interpolation interpolation, int threads, const Deadline& deadline,
+                            const std::string& what, const std::function<void(size_t, Span<const SphereCheck>)>& emit) {
+  return InChunks<SphereCheck>(
+      spheres.size(), threads, deadline, what,
+      [&](size_t first, size_t m, Span<SphereCheck> out) {
+        CheckSpheres(field, spheres.subspan(first, m), margin_m, unknown, interpolation, out, /*gradients=*/false);
+      },
+      emit);
 }
 
 namespace {

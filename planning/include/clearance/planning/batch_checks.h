@@ -16,22 +16,6 @@
 
 namespace clearance::planning {
 
-/// Runs f(part, begin, end) over [0, n) split into at most `threads` contiguous parts (the
-/// caller's thread takes part 0; kept threads, clearance/mapping/parallel.h, the others). Fewer
-/// than `min_per_thread` items per thread stay on the caller's thread: handing work to another
-/// thread costs about as much as a few hundred sphere checks.
-template <typename F>
-void SplitWork(size_t n, int threads, size_t min_per_thread, F&& f) {
-  const size_t parts = std::max<size_t>(
-      1, std::min<size_t>(static_cast<size_t>(std::max(threads, 1)), n / std::max<size_t>(min_per_thread, 1)));
-  if (parts == 1) {
-    f(size_t{0}, size_t{0}, n);
-    return;
-  }
-  ParallelFor(n, static_cast<int>(parts),
-              [&](size_t begin, size_t end, int part) { f(static_cast<size_t>(part), begin, end); });
-}
-
 /// The report of each of `count` states (packed, num_joints each), over `threads`.
 std::vector<StateReport> CheckStateBatch(const RobotChecker& checker, const double* q, size_t count, int threads);
 

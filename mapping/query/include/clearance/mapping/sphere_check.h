@@ -1,8 +1,11 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <memory>
+#include <string>
 
+#include "clearance/mapping/deadline.h"
 #include "clearance/mapping/distance_field.h"
 
 namespace clearance {
@@ -31,6 +34,21 @@ void CheckSpheres(const DistanceField& field, Span<const Sphere> spheres, float 
 /// the field bounds it cheaply (DistanceField::SampleDistancesAbove); gradient_W is left unspecified.
 void CheckSpheresFree(const DistanceField& field, Span<const Sphere> spheres, float margin_m, UnknownPolicy unknown,
                       Interpolation interpolation, Span<SphereCheck> out, Span<const float> enough_m = {});
+
+/// A large batch read for a caller with a deadline (the service's QueryDistance and CheckSpheres):
+/// the answers are computed in chunks on the stack (no allocation per item) over up to `threads`
+/// threads (at least 16,384 items each) and handed to emit(first, answers) for consecutive items
+/// from `first` — from several threads at once, for disjoint ranges. Once `deadline` has passed
+/// (looked at every 16 chunks, ~0.5 ms of work) the rest is left out and the deadline's status,
+/// naming `what`, returned. SampleBatchInChunks reads as DistanceField::SampleBatch,
+/// CheckSpheresInChunks as CheckSpheres without gradients.
+Status SampleBatchInChunks(const DistanceField& field, Span<const Vec3f> points_W, Interpolation interpolation,
+                           int threads, const Deadline& deadline, const std::string& what,
+                           const std::function<void(size_t first, Span<const DistanceSample> answers)>& emit);
+Status CheckSpheresInChunks(const DistanceField& field, Span<const Sphere> spheres, float margin_m,
+                            UnknownPolicy unknown, Interpolation interpolation, int threads, const Deadline& deadline,
+                            const std::string& what,
+                            const std::function<void(size_t first, Span<const SphereCheck> answers)>& emit);
 
 /// One sphere: "is this sphere free with margin m".
 SphereCheck CheckSphere(const DistanceField& field, const Sphere& sphere, float margin_m, UnknownPolicy unknown,
