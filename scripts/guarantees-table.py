@@ -63,8 +63,8 @@ def tables(results):
                f"| {panda['success_rate']:.3f} | "
                f"{'every path whose endpoints are free' if panda['gt_collision_free_rate_free_endpoints'] == 1 else panda['gt_collision_free_rate_free_endpoints']} "
                f"| {ms(panda['plan_ms_median'])} |")
-    for label, name in [("Fetch (arm with torso), {n} valid problems, perceived maps", "plan-fetch-perceived.json"),
-                        ("Baxter (one arm), {n} valid problems, known obstacles", "plan-baxter-known.json")]:
+    for label, name in [("Fetch (arm with torso), {n} valid problems, known obstacles", "plan-fetch-known.json"),
+                        ("Baxter (both arms, 14 joints), {n} valid problems, known obstacles", "plan-baxter-known.json")]:
         d = load(results, name)
         free = "every path" if d["gt_collision_free_rate_valid"] == 1 else f"{d['gt_collision_free_rate_valid']:.3f}"
         out.append(f"| {label.format(n=d['problems_valid'])} | {d['success_rate_valid']:.2f} | {free} "

@@ -264,7 +264,7 @@ CLI::App* AddPlanCommand(CLI::App* app, PlanOptions* o) {
       ->required()
       ->check(Finite());
   plan->add_option("--planner", o->planner,
-                   "RRTConnect, RRTstar, PRM, LazyPRM, BITstar, KPIECE1, chomp or <planner>+chomp")
+                   "RRTConnect, RRTConnectOMPL, RRTstar, PRM, LazyPRM, BITstar, KPIECE1, chomp or <planner>+chomp")
       ->capture_default_str();
   plan->add_option("--time", o->time_s, "the whole budget, seconds (default: the daemon's)")->check(Positive());
   plan->add_option("--range", o->range,

@@ -41,16 +41,14 @@ Expected<PlannerPipeline> ParsePlannerId(const std::string& planner_id) {
     p.chomp = true;
     id.resize(id.size() - kChomp.size() - 1);
   }
-  static const char* kPlanners[] = {"RRTConnect", "RRTstar", "PRM", "LazyPRM", "BITstar", "KPIECE1"};
-  for (const char* known : kPlanners) {
+  for (const char* known : PlannerNames()) {
     if (id == known) {
       p.ompl = id;
       return p;
     }
   }
-  return InvalidArgument(
-      "planner_id '" + planner_id +
-      "' is unknown (RRTConnect, RRTstar, PRM, LazyPRM, BITstar, KPIECE1, chomp, or <planner>+chomp)");
+  return InvalidArgument("planner_id '" + planner_id + "' is unknown (" + PlannerNameList() +
+                         ", chomp, or <planner>+chomp)");
 }
 
 PipelineResult PlanPipeline(std::shared_ptr<const RobotChecker> checker, std::shared_ptr<const DistanceField> field,

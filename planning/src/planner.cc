@@ -1,5 +1,7 @@
 #include "clearance/planning/planner.h"
 
+#include "internal/rrt_connect.h"
+
 #include <ompl/base/MotionValidator.h>
 #include <ompl/base/SpaceInformation.h>
 #include <ompl/base/spaces/RealVectorStateSpace.h>
@@ -48,6 +50,18 @@ const char* PlanCodeName(PlanCode code) {
 
 double DefaultRange(const RobotChecker& checker) { return checker.JointLengthForTravel(kDefaultEdgeTravelM); }
 
+Span<const char* const> PlannerNames() {
+  static const char* const kPlanners[] = {"RRTConnect", "RRTConnectOMPL", "RRTstar", "PRM",
+                                          "LazyPRM",    "BITstar",        "KPIECE1"};
+  return kPlanners;
+}
+
+std::string PlannerNameList() {
+  std::string list;
+  for (const char* p : PlannerNames()) list += (list.empty() ? "" : ", ") + std::string(p);
+  return list;
+}
+
 Status PlanRequest::Validate(const RobotModel& model) const {
   if (!(time_limit_s > 0.0) || !std::isfinite(time_limit_s)) return InvalidArgument("time_limit_s must be > 0");
   if (!(velocity_scale > 0.0 && velocity_scale <= 1.0)) return InvalidArgument("velocity_scale must be in (0, 1]");
@@ -57,16 +71,13 @@ Status PlanRequest::Validate(const RobotModel& model) const {
   }
   if (!(preferred_fraction > 0.0 && preferred_fraction < 1.0))
     return InvalidArgument("preferred_fraction must be in (0, 1)");
-  static const char* kPlanners[] = {"RRTConnect", "RRTstar", "PRM", "LazyPRM", "BITstar", "KPIECE1"};
   bool known = false;
-  for (const char* p : kPlanners) known |= planner == p;
-  if (!known) {
-    return InvalidArgument("unknown planner '" + planner + "' (RRTConnect, RRTstar, PRM, LazyPRM, BITstar, KPIECE1)");
-  }
+  for (const char* p : PlannerNames()) known |= planner == p;
+  if (!known) return InvalidArgument("unknown planner '" + planner + "' (" + PlannerNameList() + ")");
   if (seed != 0 && (planner == "PRM" || planner == "BITstar" || planner == "KPIECE1")) {
     return InvalidArgument("seed: planner " + planner +
                            " cannot be seeded (PRM grows its roadmap on a thread of its own; BITstar and KPIECE1 "
-                           "keep random generators out of reach); RRTConnect, RRTstar and LazyPRM can");
+                           "keep random generators out of reach); RRTConnect, RRTConnectOMPL, RRTstar and LazyPRM can");
   }
   return Status::Ok();
 }
@@ -269,12 +280,14 @@ class Motion final : public ob::MotionValidator {
 };
 
 ob::PlannerPtr MakePlanner(const std::string& name, const ob::SpaceInformationPtr& si) {
+  // Ours: RRT-Connect with a dynamic sampling domain; it draws only from the space's samplers.
+  if (name == "RRTConnect") return std::make_shared<internal::DomainRRTConnect>(si);
   // Seeded: the planners that keep a generator of their own get it seeded; LazyPRM draws only
   // from the space's (seeded) samplers. Validate refuses a seed for the others.
   if (const std::uint_fast32_t seed = NextSeed(si); seed != 0) {
     if (name == "RRTstar") return std::make_shared<Seeded<og::RRTstar>>(si, seed);
     if (name == "LazyPRM") return std::make_shared<og::LazyPRM>(si);
-    return std::make_shared<Seeded<og::RRTConnect>>(si, seed);
+    return std::make_shared<Seeded<og::RRTConnect>>(si, seed);  // RRTConnectOMPL
   }
   if (name == "RRTstar") return std::make_shared<og::RRTstar>(si);
   if (name == "PRM") return std::make_shared<og::PRM>(si);
@@ -291,7 +304,7 @@ ob::PlannerPtr MakePlanner(const std::string& name, const ob::SpaceInformationPt
     return bit;
   }
   if (name == "KPIECE1") return std::make_shared<og::KPIECE1>(si);
-  return std::make_shared<og::RRTConnect>(si);
+  return std::make_shared<og::RRTConnect>(si);  // RRTConnectOMPL
 }
 
 double Ms(std::chrono::steady_clock::time_point t0) {

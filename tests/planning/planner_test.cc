@@ -27,7 +27,7 @@ TEST(Plan, FreeSphereGoesAroundAWallWithEveryPlanner) {
   CheckerConfig config;
   config.motion_resolution = 0.01;
   auto checker = *RobotChecker::Create(drone, nullptr, std::make_shared<SceneSphereChecker>(scene), config);
-  for (const char* planner : {"RRTConnect", "RRTstar", "PRM", "LazyPRM", "BITstar", "KPIECE1"}) {
+  for (const char* planner : PlannerNames()) {
     PlanRequest request;
     request.start = {-1.0, 0.0, 0.0};
     request.goal = {1.0, 0.0, 0.0};
@@ -86,7 +86,7 @@ TEST(Plan, TheSameSeedGivesTheSamePath) {
   CheckerConfig config;
   config.motion_resolution = 0.01;
   auto checker = *RobotChecker::Create(drone, nullptr, std::make_shared<SceneSphereChecker>(scene), config);
-  for (const char* planner : {"RRTConnect", "RRTstar", "LazyPRM"}) {
+  for (const char* planner : {"RRTConnect", "RRTConnectOMPL", "RRTstar", "LazyPRM"}) {
     PlanRequest request;
     request.start = {-1.0, 0.0, 0.0};
     request.goal = {1.0, 0.0, 0.0};
@@ -119,6 +119,50 @@ TEST(Plan, TheSameSeedGivesTheSamePath) {
     const Status s = refused.Validate(*drone);
     EXPECT_EQ(s.code(), StatusCode::kInvalidArgument) << planner;
     EXPECT_NE(s.message().find("seed"), std::string::npos) << s.message();
+  }
+}
+
+// Our RRTConnect's sampling domain shrinks around nodes whose steps fail; a tree in a pocket must
+// still get out. A 0.1 m sphere starts inside a hollow cube (inner half-size 0.5 m) whose only
+// opening is a 0.3 m square hole in its +x wall, and its goal lies outside behind the -x wall:
+// a path leaves through the hole, collision-free, its unsimplified edges no longer than the range.
+TEST(Plan, RRTConnectLeavesAPocketThroughItsOnlyHole) {
+  Scene scene;
+  const float in = 0.5f, wall = 0.05f, hole = 0.15f;
+  const float mid = in + wall;  // a wall's centre plane
+  scene.Add(Primitive::Box({-mid, 0.0f, 0.0f}, {wall, mid + wall, mid + wall}));
+  scene.Add(Primitive::Box({0.0f, mid, 0.0f}, {mid + wall, wall, mid + wall}));
+  scene.Add(Primitive::Box({0.0f, -mid, 0.0f}, {mid + wall, wall, mid + wall}));
+  scene.Add(Primitive::Box({0.0f, 0.0f, mid}, {mid + wall, mid + wall, wall}));
+  scene.Add(Primitive::Box({0.0f, 0.0f, -mid}, {mid + wall, mid + wall, wall}));
+  // The +x wall: four slabs around the hole |y|, |z| < hole.
+  const float side = 0.5f * (mid + wall - hole), at = hole + side;
+  scene.Add(Primitive::Box({mid, at, 0.0f}, {wall, side, mid + wall}));
+  scene.Add(Primitive::Box({mid, -at, 0.0f}, {wall, side, mid + wall}));
+  scene.Add(Primitive::Box({mid, 0.0f, at}, {wall, hole, side}));
+  scene.Add(Primitive::Box({mid, 0.0f, -at}, {wall, hole, side}));
+  auto drone = RobotModel::FreeSphere(0.1, Eigen::Vector3d(-2, -2, -2), Eigen::Vector3d(2, 2, 2));
+  auto checker = *RobotChecker::Create(drone, nullptr, std::make_shared<SceneSphereChecker>(scene), CheckerConfig{});
+  ASSERT_FALSE(checker->CheckState(std::vector<double>{mid, 0.3, 0.0}.data(), checker->NewScratch().get()).valid());
+  for (const uint64_t seed : {1u, 2u, 3u}) {
+    PlanRequest request;
+    request.start = {0.0, 0.2, -0.1};
+    request.goal = {-1.2, 0.0, 0.3};
+    request.certified_motions = true;
+    request.simplify = false;
+    request.time_limit_s = 10.0;
+    request.seed = seed;
+    const PlanResult r = Plan(checker, request);
+    ASSERT_TRUE(r.ok()) << "seed " << seed << ": " << PlanCodeName(r.code) << " " << r.message;
+    EXPECT_EQ(r.waypoints.front(), request.start);
+    EXPECT_EQ(r.waypoints.back(), request.goal);
+    EXPECT_GT(MinClearanceAlongPath(*checker, r.waypoints, 1e-4), 0.0) << "seed " << seed;
+    bool through_hole = false;
+    for (size_t i = 1; i < r.waypoints.size(); ++i) {
+      EXPECT_LE(PathLength({r.waypoints[i - 1], r.waypoints[i]}), r.range + 1e-9) << "seed " << seed;
+      through_hole |= r.waypoints[i][0] > mid + wall + 0.1;  // was outside the +x wall
+    }
+    EXPECT_TRUE(through_hole) << "seed " << seed << ": no way out but the hole";
   }
 }
 

@@ -378,8 +378,8 @@ class Client:
     def plan(self, robot_id, start, goal, planner="RRTConnect", time_s=1.0, velocity_scale=1.0, simplify=True,
              escape_endpoints=True, escape_max_depth_m=None, planner_range=0.0, preferred_margin_m=0.0,
              preferred_fraction=0.0, group="", seed=0, **options):
-        """Plans start -> goal (joint values in order) with planner RRTConnect, RRTstar, PRM, LazyPRM, BITstar,
-        KPIECE1, chomp or <planner>+chomp; planner_range: the OMPL planner's longest edge (0: the edge along
+        """Plans start -> goal (joint values in order) with planner RRTConnect, RRTConnectOMPL, RRTstar, PRM,
+        LazyPRM, BITstar, KPIECE1, chomp or <planner>+chomp; planner_range: the OMPL planner's longest edge (0: the edge along
         which no sphere of the robot moves more than 0.5 m).
         escape_endpoints: a start or goal the map alone refuses (within the margin, or up to escape_max_depth_m
         (default 0.02) inside an obstacle) is left along a path on which no sphere comes closer to an obstacle

@@ -27,21 +27,28 @@ const char* PlanCodeName(PlanCode code);
 inline constexpr double kDefaultEdgeTravelM = 0.5;
 double DefaultRange(const RobotChecker& checker);
 
+/// The planners PlanRequest::planner names, the default first.
+Span<const char* const> PlannerNames();
+/// Those names, comma-separated (for error messages and help texts).
+std::string PlannerNameList();
+
 /// One planning query in joint space.
 struct PlanRequest {
-  std::vector<double> start;          // num_joints values
-  std::vector<double> goal;           // num_joints values
-  std::string planner{"RRTConnect"};  // RRTConnect | RRTstar | PRM | LazyPRM | BITstar | KPIECE1
-  double time_limit_s{1.0};           // planning budget; > 0
-  double range{0.0};                  // the planner's longest edge in joint space (OMPL's
-                                      // "range", Euclidean); 0: DefaultRange(checker), along
-                                      // which no sphere moves more than kDefaultEdgeTravelM;
-                                      // ignored by planners without one
-  bool simplify{true};                // shortcut and smooth the path (within the budget left)
-  bool smooth{true};                  // simplify ends with OMPL's B-spline smoothing (a pipeline
-                                      // that optimises with chomp next shortcuts only)
-  bool certified_motions{false};      // certify edges (needs clearances) instead of discrete checks
-  double velocity_scale{1.0};         // of the URDF joint velocity limits, for the timing; (0, 1]
+  std::vector<double> start;  // num_joints values
+  std::vector<double> goal;   // num_joints values
+  // RRTConnect (ours: RRT-Connect with a dynamic sampling domain and balanced trees, see
+  // docs/architecture.md) | RRTConnectOMPL (OMPL's) | RRTstar | PRM | LazyPRM | BITstar | KPIECE1
+  std::string planner{"RRTConnect"};
+  double time_limit_s{1.0};       // planning budget; > 0
+  double range{0.0};              // the planner's longest edge in joint space (OMPL's
+                                  // "range", Euclidean); 0: DefaultRange(checker), along
+                                  // which no sphere moves more than kDefaultEdgeTravelM;
+                                  // ignored by planners without one
+  bool simplify{true};            // shortcut and smooth the path (within the budget left)
+  bool smooth{true};              // simplify ends with OMPL's B-spline smoothing (a pipeline
+                                  // that optimises with chomp next shortcuts only)
+  bool certified_motions{false};  // certify edges (needs clearances) instead of discrete checks
+  double velocity_scale{1.0};     // of the URDF joint velocity limits, for the timing; (0, 1]
   // A start or goal that only the environment refuses (within the margin, or up to
   // escape.max_depth_m inside an obstacle by the map: a pick pose on a perceived map) is left
   // along RobotChecker::Escape's path instead of being refused; the search runs from and to the
@@ -59,7 +66,7 @@ struct PlanRequest {
   Deadline deadline;               // the caller's: a cancelled or expired call stops the search
   // Non-zero: every random choice of the search, the simplification and a detour is drawn from
   // generators seeded from this, so the same request on the same map gives the same path (unless
-  // the budget, a clock, cut a stage short). RRTConnect, RRTstar and LazyPRM; PRM (a roadmap
+  // the budget, a clock, cut a stage short). RRTConnect(OMPL), RRTstar and LazyPRM; PRM (a roadmap
   // thread), BITstar and KPIECE1 (generators OMPL keeps out of reach) refuse it. 0: OMPL's
   // process-wide generator (different runs, different paths).
   uint64_t seed{0};
