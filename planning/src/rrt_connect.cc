@@ -47,15 +47,7 @@ void DomainRRTConnect::FreeTrees() {
   start_ = goal_ = nullptr;
 }
 
-void DomainRRTConnect::clear() {
-  Planner::clear();
-  FreeTrees();
-}
-
-void DomainRRTConnect::setup() {
-  Planner::setup();
-  ompl::tools::SelfConfig config(si_, getName());
-  config.configurePlannerRange(range_);  // 0 → 0.2 × the space's extent
+void DomainRRTConnect::NewTrees() {
   FreeTrees();
   start_ = new Tree;
   goal_ = new Tree;
@@ -65,6 +57,18 @@ void DomainRRTConnect::setup() {
     tree->nodes->setDistanceFunction(
         [this](const Motion* a, const Motion* b) { return si_->distance(a->state, b->state); });
   }
+}
+
+void DomainRRTConnect::clear() {
+  Planner::clear();  // forgets the start and goal states given so far: the trees go with them
+  NewTrees();
+}
+
+void DomainRRTConnect::setup() {
+  Planner::setup();
+  ompl::tools::SelfConfig config(si_, getName());
+  config.configurePlannerRange(range_);  // 0 → 0.2 × the space's extent
+  NewTrees();
 }
 
 DomainRRTConnect::Motion* DomainRRTConnect::Add(Tree* tree, const ob::State* state, Motion* parent) {
@@ -78,6 +82,7 @@ DomainRRTConnect::Motion* DomainRRTConnect::Add(Tree* tree, const ob::State* sta
 
 ob::PlannerStatus DomainRRTConnect::solve(const ob::PlannerTerminationCondition& ptc) {
   checkValidity();
+  if (start_ == nullptr) NewTrees();
   auto* goal = dynamic_cast<ob::GoalSampleableRegion*>(pdef_->getGoal().get());
   if (goal == nullptr) return ob::PlannerStatus::UNRECOGNIZED_GOAL_TYPE;
   while (const ob::State* s = pis_.nextStart()) Add(start_, s, nullptr);

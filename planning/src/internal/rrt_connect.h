@@ -37,12 +37,13 @@ class DomainRRTConnect final : public ompl::base::Planner {
   struct Tree;
   struct Motion;
   void FreeTrees();
+  void NewTrees();  // empty ones
   Motion* Add(Tree* tree, const ompl::base::State* state, Motion* parent);
 
-  double range_{0.0};             // 0: setup picks 0.2 × the space's extent, as OMPL's planners do
-  double domain_ratio_{0.3};       // a node's first sampling radius after a failed step, × the space's extent
+  double range_{0.0};               // 0: setup picks 0.2 × the space's extent, as OMPL's planners do
+  double domain_ratio_{0.3};        // a node's first sampling radius after a failed step, × the space's extent
   double min_domain_ratio_{0.075};  // its smallest, × the space's extent
-  double alpha_{1e-4};            // how much a step's outcome moves a radius
+  double alpha_{1e-4};              // how much a step's outcome moves a radius
   Tree* start_{nullptr};
   Tree* goal_{nullptr};
 };
