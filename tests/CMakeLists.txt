@@ -92,5 +92,9 @@ if(EXISTS /usr/bin/python3)
 endif()
 
 clearance_test(planning_tests planning/robot_model_test.cc planning/robot_loader_test.cc planning/robot_checker_test.cc planning/planner_test.cc
-  planning/optimizer_test.cc planning/problem_validity_test.cc ${CMAKE_CURRENT_SOURCE_DIR}/bench/motion_bench_maker.cc)
+  planning/optimizer_test.cc planning/problem_validity_test.cc planning/rrt_connect_test.cc
+  ${CMAKE_CURRENT_SOURCE_DIR}/bench/motion_bench_maker.cc)
 target_link_libraries(planning_tests PRIVATE clearance_planning clearance_occupancy LibArchive::LibArchive yaml-cpp)
+# rrt_connect_test.cc tests the planner's sampling domain, an internal part of the library.
+target_include_directories(planning_tests PRIVATE ${PROJECT_SOURCE_DIR}/planning/src)
+target_link_libraries(planning_tests PRIVATE clearance::ompl)

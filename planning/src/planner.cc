@@ -280,8 +280,12 @@ class Motion final : public ob::MotionValidator {
 };
 
 ob::PlannerPtr MakePlanner(const std::string& name, const ob::SpaceInformationPtr& si) {
-  // Ours: RRT-Connect with a dynamic sampling domain; it draws only from the space's samplers.
-  if (name == "RRTConnect") return std::make_shared<internal::DomainRRTConnect>(si);
+  // Ours: RRT-Connect with a dynamic sampling domain.
+  if (name == "RRTConnect") {
+    auto planner = std::make_shared<internal::DomainRRTConnect>(si);
+    if (const std::uint_fast32_t seed = NextSeed(si); seed != 0) planner->SetSeed(seed);
+    return planner;
+  }
   // Seeded: the planners that keep a generator of their own get it seeded; LazyPRM draws only
   // from the space's (seeded) samplers. Validate refuses a seed for the others.
   if (const std::uint_fast32_t seed = NextSeed(si); seed != 0) {
