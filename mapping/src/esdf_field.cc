@@ -124,6 +124,10 @@ bool EsdfField::Corners(const GlobalVoxelIndex& g0, float* d, size_t stride) con
 template <bool kGradient>
 void EsdfField::TrilinearReads(Span<const Vec3f> points_W, Span<DistanceSample> out) const {
   constexpr int kLanes = internal::EightCells::kLanes;
+  if (layer_->num_blocks() == 0) {  // nothing observed (known obstacles alone): no block to look up
+    std::fill_n(out.data(), std::min(points_W.size(), out.size()), DistanceSample{});
+    return;
+  }
   internal::TrilinearReads<kGradient>(
       points_W, inv_voxel_, /*nan_unknown=*/false,
       [this](internal::EightCells* c, size_t m) {

@@ -81,6 +81,67 @@ float KnownObstacles::Nearest(const Vec3f& p_W, float floor, const Primitive** n
   return best <= floor ? best : std::min(best, beyond);
 }
 
+float KnownObstacles::NearestOf(Span<const uint32_t> only, const Vec3f& p_W, float floor) const {
+  // Nearest's rule over the listed obstacles.
+  float best = std::numeric_limits<float>::infinity();
+  float beyond = std::numeric_limits<float>::infinity();
+  for (const uint32_t i : only) {
+    const float ball = (p_W - balls_[i].head<3>()).norm() - balls_[i].w();
+    if (ball >= best) continue;
+    if (ball > floor) {
+      beyond = std::min(beyond, ball);
+      continue;
+    }
+    best = std::min(best, entries_[i].second.SignedDistance(p_W));
+  }
+  return best <= floor ? best : std::min(best, beyond);
+}
+
+void KnownObstacles::SignedDistancesAbove(Span<const Vec3f> points_W, Span<const float> thresholds,
+                                          Span<float> out) const {
+  const size_t n = std::min({points_W.size(), thresholds.size(), out.size()});
+  // Groups of up to 8 points: an obstacle whose ball is farther from the group's bounding ball than
+  // the group's largest threshold is beyond every point's (each point lies within `spread` of
+  // the centre, so its distance to the obstacle's ball is at least `gap`); the others are listed
+  // once for the group. More obstacles than the list holds: one point at a time.
+  constexpr size_t kGroup = 8;
+  constexpr size_t kListed = 512;
+  if (entries_.size() > kListed) {
+    for (size_t i = 0; i < n; ++i) out[i] = SignedDistanceAbove(points_W[i], thresholds[i]);
+    return;
+  }
+  uint32_t listed[kListed];
+  for (size_t begin = 0; begin < n; begin += kGroup) {
+    const size_t m = std::min(kGroup, n - begin);
+    Vec3f centre = Vec3f::Zero();
+    float floor = 0.0f;
+    for (size_t k = 0; k < m; ++k) {
+      centre += points_W[begin + k];
+      floor = std::max(floor, thresholds[begin + k]);
+    }
+    centre /= static_cast<float>(m);
+    float spread = 0.0f;
+    for (size_t k = 0; k < m; ++k) spread = std::max(spread, (points_W[begin + k] - centre).norm());
+    spread = spread * (1.0f + 1e-6f) + 1e-6f;  // the float rounding of the norms above
+    size_t count = 0;
+    float culled = std::numeric_limits<float>::infinity();  // the least gap of the obstacles left out
+    for (size_t i = 0; i < entries_.size(); ++i) {
+      const float gap = (centre - balls_[i].head<3>()).norm() - balls_[i].w() - spread;
+      if (gap > floor) {
+        culled = std::min(culled, gap);
+      } else {
+        listed[count++] = static_cast<uint32_t>(i);
+      }
+    }
+    for (size_t k = 0; k < m; ++k) {
+      const float t = std::max(thresholds[begin + k], 0.0f);
+      const float d = NearestOf(Span<const uint32_t>(listed, count), points_W[begin + k], t);
+      // Exact when at most t (no culled obstacle comes that near); above t, a bound either way.
+      out[begin + k] = d <= t ? d : std::min(d, culled);
+    }
+  }
+}
+
 float KnownObstacles::SignedDistance(const Vec3f& p_W, Vec3f* gradient_W) const {
   const Primitive* nearest = nullptr;
   const float best = Nearest(p_W, std::numeric_limits<float>::infinity(), &nearest);
@@ -148,12 +209,16 @@ void CombinedField::SampleDistancesAbove(Span<const Vec3f> points_W, Span<const 
   perceived_->SampleDistancesAbove(points_W, thresholds, interpolation, out);
   if (obstacles_ == nullptr || obstacles_->empty()) return;
   const size_t n = std::min({points_W.size(), thresholds.size(), out.size()});
-  for (size_t i = 0; i < n; ++i) {
+  constexpr size_t kChunk = 64;
+  float known[kChunk];
+  for (size_t begin = 0; begin < n; begin += kChunk) {
+    const size_t m = std::min(kChunk, n - begin);
+    obstacles_->SignedDistancesAbove(points_W.subspan(begin, m), thresholds.subspan(begin, m), Span<float>(known, m));
     // SampleDistances' rule. `known` is exact when at most max(t, 0), else a bound above that:
     // then it is not negative and, whether or not it is the minimum, both it and the exact value
     // are above t, so min(perceived, known) is above t exactly when the exact minimum is (and a
     // perceived answer above t may itself be a bound). An exact perceived answer at most t stays.
-    Combine(obstacles_->SignedDistanceAbove(points_W[i], thresholds[i]), &out[i]);
+    for (size_t k = 0; k < m; ++k) Combine(known[k], &out[begin + k]);
   }
 }
 

@@ -141,6 +141,12 @@ TEST(KnownObstacles, DistancesAboveDecideAsExactDistancesDo) {
   std::uniform_real_distribution<float> u(-2.5f, 2.5f), offset(-0.3f, 0.3f), unit(0.0f, 1.0f);
   std::vector<Vec3f> points(20000);
   for (Vec3f& p : points) p = Vec3f(u(rng), u(rng), u(rng));
+  // The second half in groups of eight within 5 cm of each other, as a robot's spheres are (the
+  // batched query culls obstacles per group).
+  std::uniform_real_distribution<float> near(-0.05f, 0.05f);
+  for (size_t i = points.size() / 2; i < points.size(); ++i) {
+    if (i % 8 != 0) points[i] = points[i - i % 8] + Vec3f(near(rng), near(rng), near(rng));
+  }
   // The union's distance skips obstacles whose ball is no nearer than the best so far: it is
   // still the minimum over all of them, gradient included.
   for (const Vec3f& p : points) {
