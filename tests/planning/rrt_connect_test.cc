@@ -11,8 +11,10 @@
 #include <ompl/base/SpaceInformation.h>
 #include <ompl/base/spaces/RealVectorStateSpace.h>
 
+#include <algorithm>
 #include <cmath>
 #include <memory>
+#include <utility>
 #include <vector>
 
 namespace clearance::planning::internal {
@@ -96,71 +98,66 @@ Draws Sample(double w, double h, Eigen::Vector2d start, Eigen::Vector2d goal, si
   return d;
 }
 
-// Within the domain, and spread as a uniform disc about the root is: half within r/√2, half on
-// either side of it along each axis (4,000 draws: 1σ ≈ 0.008).
-void ExpectUniformDisc(const std::vector<Eigen::Vector2d>& draws, const Eigen::Vector2d& root, double r) {
-  ASSERT_GT(draws.size(), 3000u);
-  size_t inner = 0, right = 0, above = 0;
+// How the draws about a root spread: the shares whose offset from it `inner(offset, r)` holds,
+// that lie right of it and above it, and how many lie outside the radius or the box [0, w] × [0, h].
+struct Spread {
+  double inner{0.0}, right{0.0}, above{0.0};
+  size_t outside{0};
+};
+template <typename Inner>
+Spread SpreadOf(const std::vector<Eigen::Vector2d>& draws, const Eigen::Vector2d& root, double r, double w, double h,
+                Inner&& inner) {
+  Spread s;
   for (const Eigen::Vector2d& p : draws) {
-    const double d = (p - root).norm();
-    ASSERT_LE(d, r * (1.0 + 1e-9)) << "a step toward a state outside its node's domain";
-    inner += d < r / std::sqrt(2.0);
-    right += p.x() > root.x();
-    above += p.y() > root.y();
+    s.outside += (p - root).norm() > r * (1.0 + 1e-9) || !(p.x() >= 0.0 && p.x() <= w && p.y() >= 0.0 && p.y() <= h);
+    s.inner += inner(p - root, r);
+    s.right += p.x() > root.x();
+    s.above += p.y() > root.y();
   }
-  const double n = static_cast<double>(draws.size());
-  EXPECT_NEAR(inner / n, 0.5, 0.035);
-  EXPECT_NEAR(right / n, 0.5, 0.035);
-  EXPECT_NEAR(above / n, 0.5, 0.035);
+  const double n = static_cast<double>(std::max<size_t>(draws.size(), 1));
+  s.inner /= n;
+  s.right /= n;
+  s.above /= n;
+  return s;
 }
+
+// The planner in the box from start to goal, every step refused: for each root, every draw
+// within its domain and the bounds, and each share a half (4,000 draws: 1σ ≈ 0.008).
+template <typename Inner>
+void ExpectHalves(double w, double h, const Eigen::Vector2d& start, const Eigen::Vector2d& goal, Inner&& inner,
+                  bool sides = true) {
+  const Draws d = Sample(w, h, start, goal, 8000);
+  for (const auto& [draws, root] : {std::pair{&d.from_start, start}, std::pair{&d.from_goal, goal}}) {
+    EXPECT_GT(draws->size(), 3000u);
+    const Spread s = SpreadOf(*draws, root, d.radius, w, h, inner);
+    EXPECT_EQ(s.outside, 0u) << "steps toward states outside their node's domain or the bounds";
+    EXPECT_NEAR(s.inner, 0.5, 0.035);
+    if (!sides) continue;
+    EXPECT_NEAR(s.right, 0.5, 0.035);
+    EXPECT_NEAR(s.above, 0.5, 0.035);
+  }
+}
+
+// A uniform disc holds half its draws within r/√2 of its centre.
+bool InInnerDisc(const Eigen::Vector2d& offset, double r) { return offset.norm() < r / std::sqrt(2.0); }
 
 TEST(DomainRRTConnect, DrawsFromTheBallsUniformlyOverASmallDomain) {
   // Discs of radius 0.2 × 14.1 (area 25) in a 10 × 10 box: drawn from the balls.
-  const Eigen::Vector2d start(3.0, 3.0), goal(7.0, 7.0);
-  const Draws d = Sample(10.0, 10.0, start, goal, 8000);
-  ExpectUniformDisc(d.from_start, start, d.radius);
-  ExpectUniformDisc(d.from_goal, goal, d.radius);
+  ExpectHalves(10.0, 10.0, {3.0, 3.0}, {7.0, 7.0}, InInnerDisc);
 }
 
 TEST(DomainRRTConnect, KeepsUniformSamplesOverALargeDomain) {
   // A 2 × 40 strip whose discs (radius 8.0, area 202) are larger than it: uniform samples of the
   // strip kept by the domain test. Each domain is the strip's part of a disc, nearly a 2 × 16
   // rectangle: half of it within r/2 of the root along the strip, half on either side.
-  const Eigen::Vector2d start(1.0, 12.0), goal(1.0, 28.0);
-  const Draws d = Sample(2.0, 40.0, start, goal, 8000);
-  for (const auto* draws : {&d.from_start, &d.from_goal}) {
-    ASSERT_GT(draws->size(), 3000u);
-    const Eigen::Vector2d root = draws == &d.from_start ? start : goal;
-    size_t inner = 0, right = 0, above = 0;
-    for (const Eigen::Vector2d& p : *draws) {
-      ASSERT_LE((p - root).norm(), d.radius * (1.0 + 1e-9));
-      inner += std::abs(p.y() - root.y()) < d.radius / 2.0;
-      right += p.x() > root.x();
-      above += p.y() > root.y();
-    }
-    const double n = static_cast<double>(draws->size());
-    EXPECT_NEAR(inner / n, 0.5, 0.035);
-    EXPECT_NEAR(right / n, 0.5, 0.035);
-    EXPECT_NEAR(above / n, 0.5, 0.035);
-  }
+  ExpectHalves(2.0, 40.0, {1.0, 12.0}, {1.0, 28.0},
+               [](const Eigen::Vector2d& offset, double r) { return std::abs(offset.y()) < r / 2.0; });
 }
 
 TEST(DomainRRTConnect, BallsCutByTheBoundsStayInside) {
-  // Roots by the corners: the discs reach outside the box, the draws must not, and the part
-  // inside stays uniform (a quarter disc about the corner root: half within r/√2 of it).
-  const Eigen::Vector2d start(0.0, 0.0), goal(10.0, 10.0);
-  const Draws d = Sample(10.0, 10.0, start, goal, 8000);
-  for (const auto* draws : {&d.from_start, &d.from_goal}) {
-    ASSERT_GT(draws->size(), 3000u);
-    size_t inner = 0;
-    for (const Eigen::Vector2d& p : *draws) {
-      ASSERT_TRUE(p.x() >= 0.0 && p.x() <= 10.0 && p.y() >= 0.0 && p.y() <= 10.0) << p.transpose();
-      const Eigen::Vector2d root = draws == &d.from_start ? start : goal;
-      ASSERT_LE((p - root).norm(), d.radius * (1.0 + 1e-9));
-      inner += (p - root).norm() < d.radius / std::sqrt(2.0);
-    }
-    EXPECT_NEAR(inner / static_cast<double>(draws->size()), 0.5, 0.035);
-  }
+  // Roots in the corners: the discs reach outside the box, the draws must not, and the part
+  // inside stays uniform (a quarter disc about the corner root).
+  ExpectHalves(10.0, 10.0, {0.0, 0.0}, {10.0, 10.0}, InInnerDisc, /*sides=*/false);
 }
 
 }  // namespace
