@@ -66,9 +66,9 @@ struct PlanRequest {
   Deadline deadline;               // the caller's: a cancelled or expired call stops the search
   // Non-zero: every random choice of the search, the simplification and a detour is drawn from
   // generators seeded from this, so the same request on the same map gives the same path (unless
-  // the budget, a clock, cut a stage short). RRTConnect(OMPL), RRTstar and LazyPRM; PRM (a roadmap
-  // thread), BITstar and KPIECE1 (generators OMPL keeps out of reach) refuse it. 0: OMPL's
-  // process-wide generator (different runs, different paths).
+  // the budget, a clock, cut a stage short). RRTConnect, RRTConnectOMPL, RRTstar and LazyPRM; PRM
+  // (a roadmap thread), BITstar and KPIECE1 (generators OMPL keeps out of reach) refuse it. 0:
+  // OMPL's process-wide generator (different runs, different paths).
   uint64_t seed{0};
 
   Status Validate(const RobotModel& model) const;
