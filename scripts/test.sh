@@ -14,6 +14,9 @@
 #   CLEARANCE_SKIP_TSAN=1 skips the ThreadSanitizer pass.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+started=$(date +%s)
+# A phase's heading, with the minutes since the start (CI's whole run should stay within 30).
+phase() { echo "== [$(( ($(date +%s) - started) / 60 )) min $(( ($(date +%s) - started) % 60 )) s] $* =="; }
 
 bash scripts/install-deps.sh
 sanitizers=${CLEARANCE_SANITIZERS:-0}
@@ -26,32 +29,37 @@ fi
 # The viewer's browser test needs Chromium; where it cannot be installed, that test skips, saying so.
 bash scripts/install-deps.sh --browser || echo "test.sh: Chromium could not be installed: Viewer.* will skip"
 bash scripts/format.sh --check
+phase "Build (${BUILD_TYPE:-Release})"
 BUILD_DIR=${BUILD_DIR:-build}
 cmake -S . -B "$BUILD_DIR" -DCMAKE_BUILD_TYPE=${BUILD_TYPE:-Release} "${release_compilers[@]}" ${CMAKE_ARGS:-} \
   > "$BUILD_DIR.configure.log" 2>&1 \
   || { cat "$BUILD_DIR.configure.log"; exit 1; }
 cmake --build "$BUILD_DIR" -j "${JOBS:-2}"
+phase "The whole suite (ctest)"
 (cd "$BUILD_DIR" && ctest --output-on-failure -j "${JOBS:-2}" "$@")
-echo "== The installed package: a program outside the tree built with find_package(clearance) =="
+phase "The installed package: a program outside the tree built with find_package(clearance)"
 bash scripts/consumer-test.sh "$BUILD_DIR"
 
 if [ "$sanitizers" = 1 ]; then
-  echo "== AddressSanitizer + UndefinedBehaviorSanitizer: the whole suite, then every fuzz target =="
+  phase "AddressSanitizer + UndefinedBehaviorSanitizer: the whole suite, then every fuzz target"
   bash scripts/sanitizer-build.sh build-asan
+  phase "The whole suite under AddressSanitizer + UndefinedBehaviorSanitizer"
   # Leak checking is off: gRPC and protobuf keep process-lifetime allocations by design.
   (cd build-asan && ASAN_OPTIONS=detect_leaks=0:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
      ctest --output-on-failure --timeout 1200 -j "${JOBS:-2}" "$@")
+  phase "Fuzzing"
   FUZZ_BUILD_DIR=build-asan bash scripts/fuzz.sh "${FUZZ_SECONDS:-10}"
 fi
 
 if [ "${CLEARANCE_SKIP_TSAN:-0}" != 1 ]; then
   targets=(snapshot_tests server_tests)
   tests="SnapshotStore|MapSnapshot|Service|HostileInput|Convert|DaemonConfig|Daemon|PlanningService[A-Za-z]*|OmplAdapter|Background"
-  echo "== ThreadSanitizer: ${tests} =="
+  phase "ThreadSanitizer: ${tests}"
   cmake -S . -B build-tsan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_C_COMPILER=gcc -DCMAKE_CXX_COMPILER=g++ \
     -DCLEARANCE_TSAN=ON -DCLEARANCE_NATIVE=OFF \
     -DCLEARANCE_BUILD_BENCH=OFF > build-tsan.configure.log 2>&1 || { cat build-tsan.configure.log; exit 1; }
   cmake --build build-tsan -j "${JOBS:-2}" --target "${targets[@]}"
+  phase "ThreadSanitizer: the tests"
   # Debian's gRPC, protobuf and Abseil are not built with ThreadSanitizer, so their own
   # synchronisation is invisible to it: the interceptors they call (memmove, ...) are ignored,
   # and so is the one false race that follows from it (a status message's string that gRPC's
@@ -65,3 +73,4 @@ if [ "${CLEARANCE_SKIP_TSAN:-0}" != 1 ]; then
   (cd build-tsan && TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 suppressions=$supp" \
      ctest --output-on-failure -j "${JOBS:-2}" -R "^(${tests})\.")
 fi
+phase "Done"

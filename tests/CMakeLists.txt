@@ -81,7 +81,9 @@ if(EXISTS /usr/bin/python3)
   add_test(NAME Cli.EndToEnd
            COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/python/cli_test.py $<TARGET_FILE:clearance>
                    $<TARGET_FILE:clearanced> ${CMAKE_BINARY_DIR}/cli-test)
-  set_tests_properties(Cli.EndToEnd PROPERTIES TIMEOUT 300)
+  # The longest single test (over a minute under a sanitizer): first, so that it does not run alone
+  # at the end of a fresh build's ctest -j (which has no timings yet to order by).
+  set_tests_properties(Cli.EndToEnd PROPERTIES TIMEOUT 300 COST 1000)
   if(CLEARANCE_SANITIZE)  # see kUnderSanitizer in support/test_support.h
     set_tests_properties(Cli.EndToEnd PROPERTIES ENVIRONMENT CLEARANCE_UNDER_SANITIZER=1)
   endif()
