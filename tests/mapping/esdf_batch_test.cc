@@ -81,7 +81,9 @@ TEST(EsdfBatch, NearestSiteEqualsBruteForceOnRandomScenes) {
     int stride = 0;
     esdf.ForEachBlock([&](const BlockIndex& b, const EsdfBlock& block) {
       for (int i = 0; i < kVoxelsPerBlock; ++i) {
-        if (++stride % 5 != 0) continue;  // every 5th voxel keeps the brute force quick
+        // Every 5th voxel keeps the brute force quick; every 20th under a sanitizer (the same
+        // scenes and sites, a quarter of the comparisons).
+        if (++stride % (testing::kUnderSanitizer ? 20 : 5) != 0) continue;
         const EsdfVoxel& v = block.voxels[i];
         ASSERT_TRUE(v.has_site());
         const GlobalVoxelIndex g = GlobalVoxelFromBlockAndVoxel(b, VoxelFromLinear(i));
