@@ -85,7 +85,7 @@ if(EXISTS /usr/bin/python3)
   # at the end of a fresh build's ctest -j (which has no timings yet to order by).
   set_tests_properties(Cli.EndToEnd PROPERTIES TIMEOUT 300 COST 1000)
   if(CLEARANCE_SANITIZE)  # see kUnderSanitizer in support/test_support.h
-    set_tests_properties(Cli.EndToEnd PROPERTIES ENVIRONMENT CLEARANCE_UNDER_SANITIZER=1)
+    set_tests_properties(Cli.EndToEnd PROPERTIES ENVIRONMENT CLEARANCE_UNDER_SANITIZER=1 TIMEOUT 600)
   endif()
   # The README's guarantees tables are what bench-results/ holds.
   add_test(NAME Readme.GuaranteesTableIsGeneratedFromBenchResults

@@ -60,9 +60,10 @@ try:
     r = run("replay", "--dataset", "synthetic:room", "--stride", "2", server=server, ok=False)
     assert r.returncode != 0 and "--stride is now --frame-stride" in r.stderr, r.stderr
     # Under a sanitizer (CLEARANCE_UNDER_SANITIZER) every other frame: the same loop; the CLI renders
-    # the room 30x slower there.
-    stride = ["--frame-stride", "2"] if os.environ.get("CLEARANCE_UNDER_SANITIZER") == "1" else []
-    run("replay", "--dataset", "synthetic:room", *stride, server=server)
+    # the room 30x slower there, and beside the suite's other tests it took 80-130 s.
+    sanitized = os.environ.get("CLEARANCE_UNDER_SANITIZER") == "1"
+    stride = ["--frame-stride", "2"] if sanitized else []
+    run("replay", "--dataset", "synthetic:room", *stride, server=server, timeout=400 if sanitized else 120)
     info = run("info", server=server).stdout
     version = int(info.split("map version")[1].split()[0])
     assert version > 0, info
