@@ -45,6 +45,12 @@ target_include_directories(clearance_mapping PUBLIC $<BUILD_INTERFACE:${CMAKE_CU
 target_link_libraries(clearance_mapping
   PUBLIC clearance_mapping_query absl::flat_hash_map absl::flat_hash_set absl::hash
   PRIVATE Threads::Threads)
+# The primitives' distances are computed by one point (scene.cc) and by lanes of points
+# (known_obstacles.cc) with the same formulas: without contraction into fused multiply-adds, which
+# a compiler may choose differently at each place it inlines them, both round alike, to the bit.
+# The lane loops take square roots and nothing there reads errno, so they vectorise.
+set_source_files_properties(src/scene.cc PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
+set_source_files_properties(src/known_obstacles.cc PROPERTIES COMPILE_OPTIONS "-ffp-contract=off;-fno-math-errno")
 
 clearance_export(clearance_parallel parallel)
 clearance_export(clearance_mapping_query mapping_query)

@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <limits>
 
+#include "internal/primitive_distance.h"
+
 namespace clearance {
 
 Status KnownObstacles::Set(const std::string& id, const Primitive& primitive) {
@@ -81,38 +83,70 @@ float KnownObstacles::Nearest(const Vec3f& p_W, float floor, const Primitive** n
   return best <= floor ? best : std::min(best, beyond);
 }
 
-float KnownObstacles::NearestOf(Span<const uint32_t> only, const Vec3f& p_W, float floor) const {
-  // Nearest's rule over the listed obstacles.
-  float best = std::numeric_limits<float>::infinity();
-  float beyond = std::numeric_limits<float>::infinity();
-  for (const uint32_t i : only) {
-    const float ball = (p_W - balls_[i].head<3>()).norm() - balls_[i].w();
-    if (ball >= best) continue;
-    if (ball > floor) {
-      beyond = std::min(beyond, ball);
-      continue;
+namespace {
+
+constexpr int kLanes = 8;  // points per group: one AVX register of floats
+
+// min(best[k], the obstacle's signed distance at point k) for the kLanes points (x, y, z): the
+// formulas of Primitive::SignedDistance in a loop over the lanes, vectorised by the compiler.
+void LeastWith(const Primitive& p, const float* __restrict x, const float* __restrict y, const float* __restrict z,
+               float* __restrict best) {
+  const internal::PrimitiveFrame f = internal::PrimitiveFrame::Of(p.T_W_P);
+  switch (p.type) {
+    case PrimitiveType::kBox: {
+      const float hx = p.half_extents_m.x(), hy = p.half_extents_m.y(), hz = p.half_extents_m.z();
+      for (int k = 0; k < kLanes; ++k) {
+        float px, py, pz;
+        f.Apply(x[k], y[k], z[k], &px, &py, &pz);
+        best[k] = std::min(best[k], internal::BoxDistance(px, py, pz, hx, hy, hz));
+      }
+      return;
     }
-    best = std::min(best, entries_[i].second.SignedDistance(p_W));
+    case PrimitiveType::kSphere:
+      for (int k = 0; k < kLanes; ++k) {
+        float px, py, pz;
+        f.Apply(x[k], y[k], z[k], &px, &py, &pz);
+        best[k] = std::min(best[k], internal::SphereDistance(px, py, pz, p.radius_m));
+      }
+      return;
+    case PrimitiveType::kCylinder: {
+      const float radius = p.radius_m, half_height = p.half_height_m;
+      for (int k = 0; k < kLanes; ++k) {
+        float px, py, pz;
+        f.Apply(x[k], y[k], z[k], &px, &py, &pz);
+        best[k] = std::min(best[k], internal::CylinderDistance(px, py, pz, radius, half_height));
+      }
+      return;
+    }
+    case PrimitiveType::kPlane:
+      for (int k = 0; k < kLanes; ++k) {
+        float px, py, pz;
+        f.Apply(x[k], y[k], z[k], &px, &py, &pz);
+        best[k] = std::min(best[k], pz);
+      }
+      return;
   }
-  return best <= floor ? best : std::min(best, beyond);
 }
+
+}  // namespace
 
 void KnownObstacles::SignedDistancesAbove(Span<const Vec3f> points_W, Span<const float> thresholds,
                                           Span<float> out) const {
   const size_t n = std::min({points_W.size(), thresholds.size(), out.size()});
-  // Groups of up to 8 points: an obstacle whose ball is farther from the group's bounding ball than
-  // the group's largest threshold is beyond every point's (each point lies within `spread` of
-  // the centre, so its distance to the obstacle's ball is at least `gap`); the others are listed
-  // once for the group. More obstacles than the list holds: one point at a time.
-  constexpr size_t kGroup = 8;
+  // Groups of up to kLanes neighbouring points. A signed distance changes by at most the distance
+  // moved, so an obstacle whose distance from the group's centre, less the group's `spread` (the
+  // farthest point from the centre), is above the group's largest threshold is above every
+  // point's: left out, its gap is a lower bound. The others are evaluated exactly at every
+  // point of the group at once. More obstacles than the list holds: one point at a time.
   constexpr size_t kListed = 512;
   if (entries_.size() > kListed) {
     for (size_t i = 0; i < n; ++i) out[i] = SignedDistanceAbove(points_W[i], thresholds[i]);
     return;
   }
   uint32_t listed[kListed];
-  for (size_t begin = 0; begin < n; begin += kGroup) {
-    const size_t m = std::min(kGroup, n - begin);
+  alignas(32) float x[kLanes], y[kLanes], z[kLanes], best[kLanes];
+  for (size_t begin = 0; begin < n; begin += kLanes) {
+    const size_t m = std::min<size_t>(kLanes, n - begin);
     Vec3f centre = Vec3f::Zero();
     float floor = 0.0f;
     for (size_t k = 0; k < m; ++k) {
@@ -123,21 +157,33 @@ void KnownObstacles::SignedDistancesAbove(Span<const Vec3f> points_W, Span<const
     float spread = 0.0f;
     for (size_t k = 0; k < m; ++k) spread = std::max(spread, (points_W[begin + k] - centre).norm());
     spread = spread * (1.0f + 1e-6f) + 1e-6f;  // the float rounding of the norms above
+    // The float rounding of a distance at the centre: a few units in the last place of the
+    // coordinates it is computed from.
+    const float scale = centre.cwiseAbs().sum();
     size_t count = 0;
     float culled = std::numeric_limits<float>::infinity();  // the least gap of the obstacles left out
     for (size_t i = 0; i < entries_.size(); ++i) {
-      const float gap = (centre - balls_[i].head<3>()).norm() - balls_[i].w() - spread;
+      const Primitive& p = entries_[i].second;
+      const float slack = 2e-6f * (1.0f + scale + p.T_W_P.translation().cwiseAbs().sum());
+      const float gap = p.SignedDistance(centre) - spread - slack;
       if (gap > floor) {
         culled = std::min(culled, gap);
       } else {
         listed[count++] = static_cast<uint32_t>(i);
       }
     }
+    for (size_t k = 0; k < static_cast<size_t>(kLanes); ++k) {
+      const Vec3f& q = points_W[begin + std::min(k, m - 1)];  // a short group repeats its last point
+      x[k] = q.x();
+      y[k] = q.y();
+      z[k] = q.z();
+      best[k] = std::numeric_limits<float>::infinity();
+    }
+    for (size_t c = 0; c < count; ++c) LeastWith(entries_[listed[c]].second, x, y, z, best);
     for (size_t k = 0; k < m; ++k) {
       const float t = std::max(thresholds[begin + k], 0.0f);
-      const float d = NearestOf(Span<const uint32_t>(listed, count), points_W[begin + k], t);
       // Exact when at most t (no culled obstacle comes that near); above t, a bound either way.
-      out[begin + k] = d <= t ? d : std::min(d, culled);
+      out[begin + k] = best[k] <= t ? best[k] : std::min(best[k], culled);
     }
   }
 }

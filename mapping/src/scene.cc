@@ -6,6 +6,7 @@
 #include <random>
 
 #include "clearance/mapping/parallel.h"
+#include "internal/primitive_distance.h"
 
 namespace clearance {
 namespace {
@@ -131,27 +132,19 @@ Vec3f InPrimitiveFrame(const Transform& T_W_P, const Vec3f& p_W) {
 }  // namespace
 
 float Primitive::SignedDistance(const Vec3f& p_W) const {
-  const Vec3f p = InPrimitiveFrame(T_W_P, p_W);
-  switch (type) {
-    case PrimitiveType::kBox: {
-      const Vec3f q = p.cwiseAbs() - half_extents_m;
-      return q.cwiseMax(0.0f).norm() + std::min(q.maxCoeff(), 0.0f);
-    }
-    case PrimitiveType::kSphere:
-      return p.norm() - radius_m;
-    case PrimitiveType::kCylinder: {
-      const Eigen::Vector2f q(std::hypot(p.x(), p.y()) - radius_m, std::abs(p.z()) - half_height_m);
-      return q.cwiseMax(0.0f).norm() + std::min(q.maxCoeff(), 0.0f);
-    }
-    case PrimitiveType::kPlane:
-      return p.z();
-  }
-  return kInf;
+  // The formulas the lane path evaluates too (internal/primitive_distance.h).
+  float x, y, z;
+  internal::PrimitiveFrame::Of(T_W_P).Apply(p_W.x(), p_W.y(), p_W.z(), &x, &y, &z);
+  return internal::LocalDistance(*this, x, y, z);
 }
 
 float Primitive::SignedDistance(const Vec3f& p_W, Vec3f* gradient_W) const {
-  const Vec3f p = InPrimitiveFrame(T_W_P, p_W);
-  float d = kInf;
+  // The distance as SignedDistance(p_W) computes it, to the bit; the gradient beside it.
+  float x, y, z;
+  internal::PrimitiveFrame::Of(T_W_P).Apply(p_W.x(), p_W.y(), p_W.z(), &x, &y, &z);
+  const float d = internal::LocalDistance(*this, x, y, z);
+  if (gradient_W == nullptr) return d;
+  const Vec3f p(x, y, z);
   Vec3f g = Vec3f::UnitZ();  // in the primitive frame
   switch (type) {
     case PrimitiveType::kBox: {
@@ -160,8 +153,7 @@ float Primitive::SignedDistance(const Vec3f& p_W, Vec3f* gradient_W) const {
       const Vec3f outside = q.cwiseMax(0.0f);
       const float out = outside.norm();
       int axis;
-      const float in = q.maxCoeff(&axis);
-      d = out + std::min(in, 0.0f);
+      q.maxCoeff(&axis);
       if (out > 0.0f) {
         g = outside.cwiseProduct(sign) / out;
       } else {
@@ -172,18 +164,16 @@ float Primitive::SignedDistance(const Vec3f& p_W, Vec3f* gradient_W) const {
     }
     case PrimitiveType::kSphere: {
       const float n = p.norm();
-      d = n - radius_m;
       if (n > 0.0f) g = p / n;
       break;
     }
     case PrimitiveType::kCylinder: {
-      const float r = std::hypot(p.x(), p.y());
-      const Eigen::Vector2f q(r - radius_m, std::abs(p.z()) - half_height_m);
-      const Vec3f radial = r > 0.0f ? Vec3f(p.x() / r, p.y() / r, 0.0f) : Vec3f::UnitX();
-      const Vec3f axial(0.0f, 0.0f, p.z() < 0 ? -1.0f : 1.0f);
+      const float r = std::sqrt(x * x + y * y);
+      const Eigen::Vector2f q(r - radius_m, std::abs(z) - half_height_m);
+      const Vec3f radial = r > 0.0f ? Vec3f(x / r, y / r, 0.0f) : Vec3f::UnitX();
+      const Vec3f axial(0.0f, 0.0f, z < 0 ? -1.0f : 1.0f);
       const Eigen::Vector2f outside = q.cwiseMax(0.0f);
       const float out = outside.norm();
-      d = out + std::min(q.maxCoeff(), 0.0f);
       if (out > 0.0f) {
         g = (outside.x() * radial + outside.y() * axial) / out;
       } else {
@@ -192,11 +182,9 @@ float Primitive::SignedDistance(const Vec3f& p_W, Vec3f* gradient_W) const {
       break;
     }
     case PrimitiveType::kPlane:
-      d = p.z();
-      g = Vec3f::UnitZ();
       break;
   }
-  if (gradient_W != nullptr) *gradient_W = T_W_P.linear() * g;
+  *gradient_W = T_W_P.linear() * g;
   return d;
 }
 

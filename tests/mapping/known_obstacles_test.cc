@@ -183,8 +183,16 @@ TEST(KnownObstacles, DistancesAboveDecideAsExactDistancesDo) {
         bounded += above[i].distance_m < exact[i].distance_m;
       }
     }
-    EXPECT_GT(bounded, 2000u) << "the bounds decided too few";
+    // The obstacles evaluated are evaluated exactly; answers above a threshold that are bounds come
+    // from the obstacles a group left out (over 150 of the 20,000 points when this was written).
+    EXPECT_GT(bounded, 100u) << "too few answers came from the culled obstacles' bounds";
   }
+  // A group shorter than the lanes (13 points: one of 8, one of 5), every answer wanted exactly:
+  // each is the one-point distance, to the bit.
+  const std::vector<float> unbounded(13, std::numeric_limits<float>::infinity());
+  std::vector<float> lanes(13);
+  obstacles->SignedDistancesAbove(Span<const Vec3f>(points.data() + points.size() / 2, 13), unbounded, lanes);
+  for (size_t k = 0; k < 13; ++k) ASSERT_EQ(lanes[k], obstacles->SignedDistance(points[points.size() / 2 + k])) << k;
 }
 
 TEST(SphereCheck, AgreesWithAnalyticGeometryAwayFromSurfaces) {

@@ -35,8 +35,9 @@ class KnownObstacles {
   /// threshold is not evaluated).
   float SignedDistanceAbove(const Vec3f& p_W, float threshold) const;
   /// SignedDistanceAbove for each point (out[i] for points_W[i] and thresholds[i]), with the
-  /// obstacles culled once per group of neighbouring points (a robot's spheres in order): the same
-  /// exact answers, and lower bounds above the thresholds that may be lower than one by one.
+  /// obstacles culled once per group of neighbouring points (a robot's spheres in order) by their
+  /// exact distance from the group, and the rest evaluated for the group's points at once: the
+  /// same exact answers, to the bit, and other lower bounds above the thresholds.
   void SignedDistancesAbove(Span<const Vec3f> points_W, Span<const float> thresholds, Span<float> out) const;
 
  private:
@@ -44,8 +45,6 @@ class KnownObstacles {
   // The least signed distance over the obstacles when it is at most `floor` (and *nearest, the
   // obstacle), else a lower bound above `floor`; obstacles are skipped by their bounding balls.
   float Nearest(const Vec3f& p_W, float floor, const Primitive** nearest) const;
-  // Nearest over the obstacles listed in `only`.
-  float NearestOf(Span<const uint32_t> only, const Vec3f& p_W, float floor) const;
   std::vector<std::pair<std::string, Primitive>> entries_;
   std::vector<Eigen::Vector4f> balls_;  // per obstacle: a ball holding it (centre, radius; +inf for a plane)
 };
