@@ -1,5 +1,6 @@
 #include "clearance/planning/planner.h"
 
+#include "internal/joint_nearest.h"
 #include "internal/rrt_connect.h"
 
 #include <ompl/base/MotionValidator.h>
@@ -138,7 +139,8 @@ class Seeded final : public Base {
   Seeded(const ob::SpaceInformationPtr& si, std::uint_fast32_t seed) : Base(si) { this->rng_.setLocalSeed(seed); }
 };
 
-class JointSpace final : public ob::RealVectorStateSpace {
+// The planners' joint space; its metric is the one JointNearest scans (our RRT-Connect's trees).
+class JointSpace final : public ob::RealVectorStateSpace, public internal::JointMetric {
  public:
   explicit JointSpace(const RobotModel& model, uint64_t seed = 0)
       : ob::RealVectorStateSpace(model.num_joints()), seed_(seed) {
@@ -160,8 +162,9 @@ class JointSpace final : public ob::RealVectorStateSpace {
   // from the samplers'.
   std::uint_fast32_t NextSeed() const { return DerivedSeed(seed_ ^ 0x5DEECE66Dull, others_++); }
   uint64_t seed() const { return seed_; }
-  // The nearest-neighbour structures call this more than anything else (a fifth of a Fetch
-  // search): no library call for the continuous joints' turns.
+  // OMPL's nearest-neighbour structures call this more than anything else (a fifth of a Fetch
+  // search before our RRT-Connect scanned its trees itself): no library call for the continuous
+  // joints' turns.
   double distance(const ob::State* a, const ob::State* b) const override {
     const double* x = Values(a);
     const double* y = Values(b);
@@ -197,6 +200,7 @@ class JointSpace final : public ob::RealVectorStateSpace {
     }
     return true;
   }
+  const std::vector<unsigned char>& turns() const override { return wrap_; }
   bool wraps() const { return std::find(wrap_.begin(), wrap_.end(), 1) != wrap_.end(); }
   // b's continuous joints within π of a's: the motion OMPL means from a to b.
   const double* Toward(const double* a, const double* b, std::vector<double>* buffer) const {

@@ -1,5 +1,7 @@
 #include "internal/rrt_connect.h"
 
+#include "internal/joint_nearest.h"
+
 #include <ompl/base/PlannerData.h>
 #include <ompl/base/goals/GoalSampleableRegion.h>
 #include <ompl/base/spaces/RealVectorStateSpace.h>
@@ -24,6 +26,9 @@ struct DomainRRTConnect::Motion {
 };
 
 struct DomainRRTConnect::Tree {
+  // The nodes' nearest-neighbour search: a scan of their joint values when the space is one of
+  // joints (JointMetric), else OMPL's default structure.
+  std::unique_ptr<JointNearest<Motion*>> joints;
   std::unique_ptr<ompl::NearestNeighbors<Motion*>> nodes;
   std::vector<Motion*> owned;
   bool is_start{false};
@@ -35,6 +40,7 @@ struct DomainRRTConnect::Tree {
 };
 
 namespace {
+const double* Values(const ob::State* s) { return s->as<ob::RealVectorStateSpace::StateType>()->values; }
 size_t LowBit(size_t k) { return k & (~k + 1); }
 double Prefix(const std::vector<double>& sums, size_t k) {
   double s = 0.0;
@@ -138,7 +144,12 @@ void DomainRRTConnect::NewTrees() {
   start_ = new Tree;
   goal_ = new Tree;
   start_->is_start = true;
+  const auto* metric = dynamic_cast<const JointMetric*>(si_->getStateSpace().get());
   for (Tree* tree : {start_, goal_}) {
+    if (metric != nullptr) {
+      tree->joints = std::make_unique<JointNearest<Motion*>>(metric->turns());
+      continue;
+    }
     tree->nodes.reset(ompl::tools::SelfConfig::getDefaultNearestNeighbors<Motion*>(this));
     tree->nodes->setDistanceFunction(
         [this](const Motion* a, const Motion* b) { return si_->distance(a->state, b->state); });
@@ -179,13 +190,21 @@ void DomainRRTConnect::Measure() {
   balls_ = std::isfinite(log_box_over_ball_);
 }
 
+DomainRRTConnect::Motion* DomainRRTConnect::Nearest(const Tree& tree, Motion* query) const {
+  return tree.joints != nullptr ? tree.joints->Nearest(Values(query->state)) : tree.nodes->nearest(query);
+}
+
 DomainRRTConnect::Motion* DomainRRTConnect::Add(Tree* tree, const ob::State* state, Motion* parent) {
   auto* m = new Motion;
   m->state = si_->cloneState(state);
   m->parent = parent;
   m->index = tree->owned.size();
   tree->owned.push_back(m);
-  tree->nodes->add(m);
+  if (tree->joints != nullptr) {
+    tree->joints->Add(Values(m->state), m);
+  } else {
+    tree->nodes->add(m);
+  }
   // The new Fenwick entry sums the weights of nodes (k − lowbit(k), k]: its own and those before.
   const size_t k = tree->owned.size();
   const double w = Weight(m->radius);
@@ -201,11 +220,11 @@ ob::PlannerStatus DomainRRTConnect::solve(const ob::PlannerTerminationCondition&
   auto* goal = dynamic_cast<ob::GoalSampleableRegion*>(pdef_->getGoal().get());
   if (goal == nullptr) return ob::PlannerStatus::UNRECOGNIZED_GOAL_TYPE;
   while (const ob::State* s = pis_.nextStart()) Add(start_, s, nullptr);
-  if (start_->nodes->size() == 0) return ob::PlannerStatus::INVALID_START;
-  if (goal_->nodes->size() == 0) {
+  if (start_->owned.size() == 0) return ob::PlannerStatus::INVALID_START;
+  if (goal_->owned.size() == 0) {
     if (const ob::State* g = pis_.nextGoal(ptc)) Add(goal_, g, nullptr);
   }
-  if (goal_->nodes->size() == 0) return ob::PlannerStatus::INVALID_GOAL;
+  if (goal_->owned.size() == 0) return ob::PlannerStatus::INVALID_GOAL;
   ob::StateSamplerPtr sampler = si_->allocStateSampler();
   const double min_radius = min_domain_ratio_ * extent_;
   ob::State* sample = si_->allocState();
@@ -231,8 +250,8 @@ ob::PlannerStatus DomainRRTConnect::solve(const ob::PlannerTerminationCondition&
     checked = false;
     // Alternate, but a tree with fewer than half the other's nodes grows again.
     Tree* other = grow == start_ ? goal_ : start_;
-    if (other->nodes->size() <= 2 * grow->nodes->size()) std::swap(grow, other);
-    if (pis_.haveMoreGoalStates() && goal_->nodes->size() < start_->nodes->size() / 2 + 1) {
+    if (other->owned.size() <= 2 * grow->owned.size()) std::swap(grow, other);
+    if (pis_.haveMoreGoalStates() && goal_->owned.size() < start_->owned.size() / 2 + 1) {
       if (const ob::State* g = pis_.nextGoal()) Add(goal_, g, nullptr);
     }
 
@@ -242,13 +261,13 @@ ob::PlannerStatus DomainRRTConnect::solve(const ob::PlannerTerminationCondition&
       Motion* picked = Pick(*grow);
       double length = 0.0;
       if (!SampleInBall(picked, sample, &length)) continue;
-      near = grow->nodes->nearest(scratch.get());
+      near = Nearest(*grow, scratch.get());
       d = si_->distance(near->state, sample);
       // Another node's domain, or a turn wrapped onto itself: drawn there too often.
       if (near != picked || d < length * (1.0 - 1e-9)) continue;
     } else {
       sampler->sampleUniform(sample);
-      near = grow->nodes->nearest(scratch.get());
+      near = Nearest(*grow, scratch.get());
       d = si_->distance(near->state, sample);
     }
     if (d > near->radius) continue;  // outside that node's domain: no check spent
@@ -267,7 +286,7 @@ ob::PlannerStatus DomainRRTConnect::solve(const ob::PlannerTerminationCondition&
     Motion* added = Add(grow, target, near);
 
     // Connect: the other tree steps toward the new node, each step at most `range`.
-    Motion* from = other->nodes->nearest(added);
+    Motion* from = Nearest(*other, added);
     const double gap = si_->distance(from->state, added->state);
     const int steps = std::max(1, static_cast<int>(std::ceil(gap / range_)));
     for (int k = 1; k <= steps && !ptc(); ++k) {

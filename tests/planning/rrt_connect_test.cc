@@ -4,6 +4,8 @@
 
 #include "internal/rrt_connect.h"
 
+#include "internal/joint_nearest.h"
+
 #include <gtest/gtest.h>
 
 #include <ompl/base/MotionValidator.h>
@@ -13,7 +15,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <memory>
+#include <random>
 #include <utility>
 #include <vector>
 
@@ -158,6 +162,49 @@ TEST(DomainRRTConnect, BallsCutByTheBoundsStayInside) {
   // Roots in the corners: the discs reach outside the box, the draws must not, and the part
   // inside stays uniform (a quarter disc about the corner root).
   ExpectHalves(10.0, 10.0, {0.0, 0.0}, {10.0, 10.0}, InInnerDisc, /*sides=*/false);
+}
+
+// The trees' scan finds what a brute-force search under the joint metric finds: the least
+// distance (a turning joint's difference the short way round, whatever turn its values are
+// given in) and the first item that has it, over a count of states that is not a whole block.
+TEST(JointNearest, FindsTheBruteForceNearestWithTurningJoints) {
+  const std::vector<unsigned char> turns = {0, 1, 0, 0, 1, 0, 1, 0};
+  JointNearest<int> nearest(turns);
+  EXPECT_EQ(nearest.Nearest(std::vector<double>(8, 0.0).data()), 0) << "an empty set has no nearest item";
+  std::mt19937 rng(4);
+  std::uniform_real_distribution<double> joint(-2.5, 2.5), turn(-12.0, 12.0);
+  auto draw = [&] {
+    std::vector<double> q(turns.size());
+    for (size_t j = 0; j < q.size(); ++j) q[j] = turns[j] ? turn(rng) : joint(rng);
+    return q;
+  };
+  auto metric = [&](const std::vector<double>& a, const std::vector<double>& b) {
+    double sum = 0.0;
+    for (size_t j = 0; j < a.size(); ++j) {
+      const double d = turns[j] ? std::remainder(a[j] - b[j], 2.0 * M_PI) : a[j] - b[j];
+      sum += d * d;
+    }
+    return std::sqrt(sum);
+  };
+  std::vector<std::vector<double>> states;
+  for (int i = 0; i < 1003; ++i) {
+    states.push_back(draw());
+    nearest.Add(states.back().data(), i + 1);  // items 1..n: 0 is "none"
+  }
+  states.push_back(states[500]);  // an equal state added later: the first one wins
+  nearest.Add(states.back().data(), 1004);
+  ASSERT_EQ(nearest.size(), 1004u);
+  for (int k = 0; k < 300; ++k) {
+    const std::vector<double> q = k == 0 ? states[500] : draw();
+    double best = std::numeric_limits<double>::infinity();
+    for (const auto& s : states) best = std::min(best, metric(q, s));
+    double found = 0.0;
+    const int item = nearest.Nearest(q.data(), &found);
+    ASSERT_GE(item, 1);
+    EXPECT_NEAR(found, best, 1e-9) << k;
+    EXPECT_NEAR(metric(q, states[item - 1]), best, 1e-9) << k;
+    if (k == 0) EXPECT_EQ(item, 501);
+  }
 }
 
 }  // namespace

@@ -58,6 +58,7 @@ class DomainRRTConnect final : public ompl::base::Planner {
   void FreeTrees();
   void NewTrees();  // empty ones
   Motion* Add(Tree* tree, const ompl::base::State* state, Motion* parent);
+  Motion* Nearest(const Tree& tree, Motion* query) const;  // the tree's node nearest to query's state
   // The sampling domain's ball volumes, node by node (a Fenwick tree over the nodes' weights).
   double Weight(double radius) const;
   void SetRadius(Tree* tree, Motion* m, double radius);
