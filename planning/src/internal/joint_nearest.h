@@ -8,6 +8,10 @@
 #include <utility>
 #include <vector>
 
+#if defined(__AVX2__) && defined(__FMA__)
+#include <immintrin.h>
+#endif
+
 namespace clearance::planning::internal {
 
 /// A state space of joint values (an ompl::base::RealVectorStateSpace) whose distance is Euclidean
@@ -55,25 +59,50 @@ class JointNearest {
     double best = std::numeric_limits<double>::infinity();
     size_t at = items_.size();
     const size_t blocks = (items_.size() + kBlock - 1) / kBlock;
+    alignas(64) double sum[kBlock];
     for (size_t b = 0; b < blocks; ++b) {
       const double* block = values_.data() + b * dim * kBlock;
-      alignas(64) double sum[kBlock] = {};
+#if defined(__AVX2__) && defined(__FMA__)
+      // The loop below in two registers of four lanes; a block is looked into only when one of
+      // its lanes beats the best so far.
+      static_assert(kBlock == 8, "two AVX registers of doubles");
+      const __m256d sign = _mm256_set1_pd(-0.0), two_pi = _mm256_set1_pd(kTwoPi);
+      __m256d lo = _mm256_setzero_pd(), hi = _mm256_setzero_pd();
+      for (size_t j = 0; j < dim; ++j) {
+        const __m256d v = _mm256_set1_pd(fits ? x[j] : Stored(j, q[j]));
+        __m256d dl = _mm256_sub_pd(v, _mm256_loadu_pd(block + j * kBlock));
+        __m256d dh = _mm256_sub_pd(v, _mm256_loadu_pd(block + j * kBlock + 4));
+        if (turns_[j]) {
+          dl = _mm256_andnot_pd(sign, dl);
+          dh = _mm256_andnot_pd(sign, dh);
+          dl = _mm256_min_pd(dl, _mm256_sub_pd(two_pi, dl));
+          dh = _mm256_min_pd(dh, _mm256_sub_pd(two_pi, dh));
+        }
+        lo = _mm256_fmadd_pd(dl, dl, lo);
+        hi = _mm256_fmadd_pd(dh, dh, hi);
+      }
+      const __m256d limit = _mm256_set1_pd(best);
+      if (_mm256_movemask_pd(_mm256_cmp_pd(lo, limit, _CMP_LT_OQ)) == 0 &&
+          _mm256_movemask_pd(_mm256_cmp_pd(hi, limit, _CMP_LT_OQ)) == 0) {
+        continue;
+      }
+      _mm256_store_pd(sum, lo);
+      _mm256_store_pd(sum + 4, hi);
+#else
+      for (size_t l = 0; l < kBlock; ++l) sum[l] = 0.0;
       for (size_t j = 0; j < dim; ++j) {
         const double v = fits ? x[j] : Stored(j, q[j]);
         const double* lanes = block + j * kBlock;
-        if (turns_[j]) {
-          for (size_t l = 0; l < kBlock; ++l) {
-            const double d = std::abs(v - lanes[l]);  // both in [−π, π]: at most 2π
-            const double turn = std::min(d, kTwoPi - d);
-            sum[l] += turn * turn;
+        for (size_t l = 0; l < kBlock; ++l) {
+          double d = v - lanes[l];
+          if (turns_[j]) {
+            d = std::abs(d);  // both in [−π, π]: at most 2π
+            d = std::min(d, kTwoPi - d);
           }
-        } else {
-          for (size_t l = 0; l < kBlock; ++l) {
-            const double d = v - lanes[l];
-            sum[l] += d * d;
-          }
+          sum[l] += d * d;
         }
       }
+#endif
       for (size_t l = 0; l < kBlock; ++l) {
         if (sum[l] < best) {
           best = sum[l];
