@@ -67,7 +67,7 @@ def tables(results):
                         ("Baxter (both arms, 14 joints), {n} valid problems, known obstacles", "plan-baxter-known.json")]:
         d = load(results, name)
         free = "every path" if d["gt_collision_free_rate_valid"] == 1 else f"{d['gt_collision_free_rate_valid']:.3f}"
-        out.append(f"| {label.format(n=d['problems_valid'])} | {d['success_rate_valid']:.2f} | {free} "
+        out.append(f"| {label.format(n=d['problems_valid'])} | {d['success_rate_valid']:.3f} | {free} "
                    f"| {ms(d['plan_ms_median'])} |")
     return "\n".join(out)
 
