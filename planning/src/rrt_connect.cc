@@ -261,10 +261,15 @@ ob::PlannerStatus DomainRRTConnect::solve(const ob::PlannerTerminationCondition&
       Motion* picked = Pick(*grow);
       double length = 0.0;
       if (!SampleInBall(picked, sample, &length)) continue;
-      near = Nearest(*grow, scratch.get());
-      d = si_->distance(near->state, sample);
-      // Another node's domain, or a turn wrapped onto itself: drawn there too often.
-      if (near != picked || d < length * (1.0 - 1e-9)) continue;
+      near = picked;
+      d = si_->distance(picked->state, sample);
+      // A turn wrapped onto itself, or another node's domain: drawn there too often. (The scan
+      // stops at the first nearer node it finds.)
+      if (d < length * (1.0 - 1e-9)) continue;
+      if (grow->joints != nullptr ? grow->joints->AnyNearer(Values(sample), d, picked->index)
+                                  : Nearest(*grow, scratch.get()) != picked) {
+        continue;
+      }
     } else {
       sampler->sampleUniform(sample);
       near = Nearest(*grow, scratch.get());

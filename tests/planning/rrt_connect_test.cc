@@ -194,6 +194,7 @@ TEST(JointNearest, FindsTheBruteForceNearestWithTurningJoints) {
   states.push_back(states[500]);  // an equal state added later: the first one wins
   nearest.Add(states.back().data(), 1004);
   ASSERT_EQ(nearest.size(), 1004u);
+  int found_nearer = 0;
   for (int k = 0; k < 300; ++k) {
     const std::vector<double> q = k == 0 ? states[500] : draw();
     double best = std::numeric_limits<double>::infinity();
@@ -204,7 +205,17 @@ TEST(JointNearest, FindsTheBruteForceNearestWithTurningJoints) {
     EXPECT_NEAR(found, best, 1e-9) << k;
     EXPECT_NEAR(metric(q, states[item - 1]), best, 1e-9) << k;
     if (k == 0) EXPECT_EQ(item, 501);
+    // Whether another state is nearer than a given one: the nearest's (none is) and a random
+    // one's (almost always some is), as brute force says.
+    for (const size_t given : {static_cast<size_t>(item - 1), static_cast<size_t>(rng() % states.size())}) {
+      const double limit = metric(q, states[given]);
+      bool nearer = false;
+      for (size_t i = 0; i < states.size(); ++i) nearer |= i != given && metric(q, states[i]) < limit - 1e-12;
+      EXPECT_EQ(nearest.AnyNearer(q.data(), limit, given), nearer) << k << " given " << given;
+      found_nearer += nearer;
+    }
   }
+  EXPECT_GT(found_nearer, 250) << "the random states should mostly have nearer ones";
 }
 
 }  // namespace
