@@ -107,49 +107,37 @@ StateReport RobotChecker::Report(Span<const Sphere> spheres, bool self_collides)
   return r;
 }
 
-StateReport RobotChecker::Evaluate(const double* q, Scratch* s, Scratch::Level* out, double scale) const {
-  if (!WithinLimits(*model_, q)) return OutOfBounds();
-  s->kinematics.Update(q);
+bool RobotChecker::EndBounds(Scratch* s, Scratch::Level* out) const {
   const auto& spheres = s->kinematics.spheres();
-  if (out == nullptr) {  // no distances wanted: the culled yes/no self-collision test
-    return Report(spheres, self_ != nullptr && self_->InCollision(s->kinematics));
-  }
-  // A sphere needs no clearance beyond what lets it travel the whole sub-segment alone.
-  for (size_t i = 0; i < spheres.size(); ++i) {
-    s->enough[i] = config_.margin_m + static_cast<float>(scale * s->travel[i]);
-  }
+  // A sphere needs no clearance beyond what lets it travel the whole segment alone.
+  for (size_t i = 0; i < spheres.size(); ++i) s->enough[i] = config_.margin_m + static_cast<float>(s->travel[i]);
   environment_->CheckFree(spheres, config_.margin_m, config_.unknown, s->checks, s->enough);
-  StateReport r;
-  r.min_clearance_m = std::numeric_limits<float>::infinity();
   bool environment_ok = true;
+  out->unbounded = false;
   std::vector<float>& clear = out->clear;
   clear.resize(spheres.size());
   for (size_t i = 0; i < spheres.size(); ++i) {
     const SphereCheck& c = s->checks[i];
     environment_ok &= c.free;
-    r.unbounded |= c.free && c.state != Observation::kObserved && !unknown_bounded_;
+    out->unbounded |= c.free && c.state != Observation::kObserved && !unknown_bounded_;
     // A sphere that is not free counts as touching: it certifies nothing.
     clear[i] = c.free ? c.clearance_m - config_.margin_m : -1.0f;
-    if (c.clearance_m < r.min_clearance_m) {
-      r.min_clearance_m = c.clearance_m;
-      r.worst_sphere = static_cast<int>(i);
-    }
   }
+  if (self_ == nullptr) return environment_ok;
+  const auto& links = self_->link_pairs();
+  out->pairs.resize(self_->sphere_pairs().size());
+  out->links.resize(links.size());
+  self_->LinkPairBounds(s->kinematics, out->links);
   bool self_ok = true;
-  if (self_ != nullptr) {
-    const auto& p = self_->sphere_pairs();
-    const auto& links = self_->link_pairs();
-    out->pairs.resize(p.size());
-    out->links.resize(links.size());
-    self_->LinkPairBounds(s->kinematics, out->links);
-    for (size_t l = 0; l < links.size(); ++l) self_ok &= PairsApart(s, out, l, scale);
-  }
-  r.verdict = !self_ok ? Verdict::kSelfCollision : environment_ok ? Verdict::kValid : Verdict::kEnvironment;
-  out->unbounded = r.unbounded;
-  return r;
+  for (size_t l = 0; l < links.size(); ++l) self_ok &= PairsApart(s, out, l, 1.0);
+  return environment_ok && self_ok;
 }
 
-StateReport RobotChecker::CheckState(const double* q, Scratch* scratch) const { return Evaluate(q, scratch); }
+StateReport RobotChecker::CheckState(const double* q, Scratch* s) const {
+  if (!WithinLimits(*model_, q)) return OutOfBounds();
+  s->kinematics.Update(q);
+  return Report(s->kinematics.spheres(), self_ != nullptr && self_->InCollision(s->kinematics));
+}
 
 bool RobotChecker::EnvironmentFree(Span<const Sphere> spheres, Scratch* s) const {
   // The sphere that collided last time first (a planner's next state is usually near its last
@@ -427,19 +415,23 @@ MotionReport RobotChecker::CheckMotionCertified(const double* a, const double* b
   const int n = model_->num_joints();
   s->a.assign(a, a + n);
   s->b.assign(b, b + n);
-  // The ends are evaluated against the lever-arm travel (an upper bound of the tighter one that
-  // the axis distances they yield give, so what they skipped stays covered), the midpoints
-  // against the tighter travel.
-  Travel(s, /*from_axes=*/false);
   // All levels exist before the recursion takes references into them.
   const size_t depth = static_cast<size_t>(config_.max_certify_depth);
   if (s->levels.size() < depth + 2) s->levels.resize(depth + 2);
-  r.states_checked = 2;
   Scratch::Level& start = s->levels[depth];
   Scratch::Level& end = s->levels[depth + 1];
-  if (!Evaluate(a, s, &start, 1.0).valid()) return r;
+  // Most motions a planner proposes end in collision: IsValid's early-exit tests (the sphere
+  // that collided last first) find those before any clearance or pair distance is read. The ends
+  // are bounded against the lever-arm travel (an upper bound of the tighter one that the axis
+  // distances they yield give, so what they skipped stays covered), the midpoints against the
+  // tighter travel.
+  r.states_checked = 1;
+  if (!IsValid(a, s)) return r;
+  Travel(s, /*from_axes=*/false);
+  if (!EndBounds(s, &start)) return r;
   AxisDistances(s->kinematics, &s->axis_a);
-  if (!Evaluate(b, s, &end, 1.0).valid()) return r;
+  r.states_checked = 2;
+  if (!IsValid(b, s) || !EndBounds(s, &end)) return r;
   AxisDistances(s->kinematics, &s->axis_b);
   Travel(s, /*from_axes=*/true);
   r.valid = Certify(0.0, 1.0, start, end, 0, s, &r);

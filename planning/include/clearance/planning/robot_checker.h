@@ -151,13 +151,13 @@ class RobotChecker {
  private:
   RobotChecker() = default;
   RobotChecker(const RobotChecker& other, const CheckerConfig& config) : RobotChecker(other) { config_ = config; }
-  // The report of state q; with `out`, the clearances a certified segment of `scale` times the
-  // scratch travel needs, into out. Each is exact or a lower bound above what the segment needs:
-  // a sphere's clearance above scale·travel[i] (from the field's region bounds), a link pair's
-  // bound above scale·(link travels), whose sphere pairs are then not computed at all. So the
-  // same segments are certified as with exact values. (Full reports read every sphere exactly:
-  // re-reading bounded spheres until the least clearance is exact cost more than it saved.)
-  StateReport Evaluate(const double* q, Scratch* s, Scratch::Level* out = nullptr, double scale = 0.0) const;
+  // A certified motion's end, with its kinematics updated (and found valid by IsValid): the
+  // clearances a segment with the scratch travel needs, into out. Each is exact or a lower bound
+  // above what the segment needs: a sphere's clearance above travel[i] (from the field's region
+  // bounds), a link pair's bound above its links' travels, whose sphere pairs are then not
+  // computed at all. So the same segments are certified as with exact values. False when a
+  // sphere or pair is not free.
+  bool EndBounds(Scratch* s, Scratch::Level* out) const;
   // IsValid's environment part for a state's world spheres (the last colliding sphere first).
   bool EnvironmentFree(Span<const Sphere> spheres, Scratch* s) const;
   // The report of a state within the limits from its world spheres and its self-collision verdict.
