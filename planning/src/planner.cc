@@ -248,17 +248,16 @@ class Validity final : public ob::StateValidityChecker {
   Shared* shared_;
 };
 
-class Motion final : public ob::MotionValidator {
+class Motion final : public ob::MotionValidator, public internal::NodeMotionValidator {
  public:
   Motion(const ob::SpaceInformationPtr& si, Shared* shared, bool certified)
       : ob::MotionValidator(si), shared_(shared), certified_(certified) {}
+  // OMPL's convention takes a as valid; the certified check makes sure of both ends.
   bool checkMotion(const ob::State* a, const ob::State* b) const override {
-    const double* to = Space().Toward(Values(a), Values(b), &toward_);
-    const MotionReport r = certified_ ? shared_->checker->CheckMotionCertified(Values(a), to, shared_->Scratch())
-                                      : shared_->checker->CheckMotionDiscrete(Values(a), to, shared_->Scratch());
-    shared_->checks += r.states_checked;
-    (r.valid ? valid_ : invalid_)++;
-    return r.valid;
+    return Check(a, b, RobotChecker::KnownValid::kNeither);
+  }
+  bool CheckMotionFromNode(const ob::State* a, const ob::State* b, bool a_is_node) const override {
+    return Check(a, b, a_is_node ? RobotChecker::KnownValid::kA : RobotChecker::KnownValid::kB);
   }
   bool checkMotion(const ob::State* a, const ob::State* b, std::pair<ob::State*, double>& last) const override {
     const MotionReport r = shared_->checker->CheckMotionDiscrete(
@@ -275,6 +274,23 @@ class Motion final : public ob::MotionValidator {
   }
 
  private:
+  bool Check(const ob::State* a, const ob::State* b, RobotChecker::KnownValid known) const {
+    const double* to = Space().Toward(Values(a), Values(b), &toward_);
+    const RobotChecker& checker = *shared_->checker;
+    MotionReport r;
+    const bool check_a = known == RobotChecker::KnownValid::kB;  // the discrete check takes a as valid
+    if (certified_) {
+      r = checker.CheckMotionCertified(Values(a), to, shared_->Scratch(), known);
+    } else if (!check_a || checker.IsValid(Values(a), shared_->Scratch())) {
+      r = checker.CheckMotionDiscrete(Values(a), to, shared_->Scratch());
+      r.states_checked += check_a;
+    } else {
+      r.states_checked = 1;
+    }
+    shared_->checks += r.states_checked;
+    (r.valid ? valid_ : invalid_)++;
+    return r.valid;
+  }
   const JointSpace& Space() const { return *si_->getStateSpace()->as<JointSpace>(); }
   Shared* shared_;
   bool certified_;

@@ -409,7 +409,7 @@ void RobotChecker::Travel(Scratch* s, bool from_axes) const {
   }
 }
 
-MotionReport RobotChecker::CheckMotionCertified(const double* a, const double* b, Scratch* s) const {
+MotionReport RobotChecker::CheckMotionCertified(const double* a, const double* b, Scratch* s, KnownValid known) const {
   MotionReport r;
   if (!can_certify()) return r;  // an environment without clearances certifies nothing
   const int n = model_->num_joints();
@@ -421,17 +421,27 @@ MotionReport RobotChecker::CheckMotionCertified(const double* a, const double* b
   Scratch::Level& start = s->levels[depth];
   Scratch::Level& end = s->levels[depth + 1];
   // Most motions a planner proposes end in collision: IsValid's early-exit tests (the sphere
-  // that collided last first) find those before any clearance or pair distance is read. The ends
-  // are bounded against the lever-arm travel (an upper bound of the tighter one that the axis
-  // distances they yield give, so what they skipped stays covered), the midpoints against the
-  // tighter travel.
+  // that collided last first) find those before any clearance or pair distance is read — the
+  // end not known valid first, and an end known valid not at all. The ends are bounded against
+  // the lever-arm travel (an upper bound of the tighter one that the axis distances they yield
+  // give, so what they skipped stays covered), the midpoints against the tighter travel.
   r.states_checked = 1;
-  if (!IsValid(a, s)) return r;
+  if (known == KnownValid::kA) {
+    if (!IsValid(b, s)) return r;
+    s->kinematics.Update(a);
+  } else if (!IsValid(a, s)) {
+    return r;
+  }
   Travel(s, /*from_axes=*/false);
   if (!EndBounds(s, &start)) return r;
   AxisDistances(s->kinematics, &s->axis_a);
   r.states_checked = 2;
-  if (!IsValid(b, s) || !EndBounds(s, &end)) return r;
+  if (known == KnownValid::kB) {
+    s->kinematics.Update(b);
+  } else if (!IsValid(b, s)) {
+    return r;
+  }
+  if (!EndBounds(s, &end)) return r;
   AxisDistances(s->kinematics, &s->axis_b);
   Travel(s, /*from_axes=*/true);
   r.valid = Certify(0.0, 1.0, start, end, 0, s, &r);

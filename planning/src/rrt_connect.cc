@@ -231,9 +231,15 @@ ob::PlannerStatus DomainRRTConnect::solve(const ob::PlannerTerminationCondition&
   ob::State* step = si_->allocState();
   auto scratch = std::make_unique<Motion>();
   scratch->state = sample;
-  // A motion from a node of `tree` to a state, checked in the direction the path will run.
-  auto motion_valid = [this](const Tree* tree, const ob::State* from_tree, const ob::State* to) {
-    return tree->is_start ? si_->checkMotion(from_tree, to) : si_->checkMotion(to, from_tree);
+  // A motion from a node of `tree` to a state, checked in the direction the path will run (the
+  // state's validity too: OMPL's checkMotion takes its first state as valid).
+  const auto* nodes = dynamic_cast<const NodeMotionValidator*>(si_->getMotionValidator().get());
+  auto motion_valid = [this, nodes](const Tree* tree, const ob::State* from_tree, const ob::State* to) {
+    if (nodes != nullptr) {
+      return tree->is_start ? nodes->CheckMotionFromNode(from_tree, to, true)
+                            : nodes->CheckMotionFromNode(to, from_tree, false);
+    }
+    return tree->is_start ? si_->checkMotion(from_tree, to) : si_->isValid(to) && si_->checkMotion(to, from_tree);
   };
   std::pair<Motion*, Motion*> met{nullptr, nullptr};  // a start-tree node and a goal-tree node joined
 

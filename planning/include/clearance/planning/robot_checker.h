@@ -112,7 +112,11 @@ class RobotChecker {
   /// observed, but unobserved space between them is not bounded by the ESDF. Under kFree, a
   /// sub-segment with an end whose sphere centre is unobserved (no bound on the perceived
   /// obstacles there) is checked discretely at motion_resolution instead.
-  MotionReport CheckMotionCertified(const double* a, const double* b, Scratch* scratch) const;
+  /// `known`: an end the caller knows valid by this checker (a planner's tree node): its
+  /// early-exit test is skipped, the other end's comes first (the same answer, sooner).
+  enum class KnownValid { kNeither, kA, kB };
+  MotionReport CheckMotionCertified(const double* a, const double* b, Scratch* scratch,
+                                    KnownValid known = KnownValid::kNeither) const;
   bool can_certify() const { return environment_->capabilities().clearance; }
 
   /// Leaving a start or goal that only the environment refuses: a pick pose on a perceived map
