@@ -186,36 +186,45 @@ TEST(JointNearest, FindsTheBruteForceNearestWithTurningJoints) {
     }
     return std::sqrt(sum);
   };
+  // Checked at sizes where the states are scanned only (100), where most are in the k-d tree
+  // and some added since it was built, and where the tree was built several times over.
   std::vector<std::vector<double>> states;
-  for (int i = 0; i < 1003; ++i) {
-    states.push_back(draw());
-    nearest.Add(states.back().data(), i + 1);  // items 1..n: 0 is "none"
-  }
-  states.push_back(states[500]);  // an equal state added later: the first one wins
-  nearest.Add(states.back().data(), 1004);
-  ASSERT_EQ(nearest.size(), 1004u);
   int found_nearer = 0;
-  for (int k = 0; k < 300; ++k) {
-    const std::vector<double> q = k == 0 ? states[500] : draw();
-    double best = std::numeric_limits<double>::infinity();
-    for (const auto& s : states) best = std::min(best, metric(q, s));
-    double found = 0.0;
-    const int item = nearest.Nearest(q.data(), &found);
-    ASSERT_GE(item, 1);
-    EXPECT_NEAR(found, best, 1e-9) << k;
-    EXPECT_NEAR(metric(q, states[item - 1]), best, 1e-9) << k;
-    if (k == 0) EXPECT_EQ(item, 501);
-    // Whether another state is nearer than a given one: the nearest's (none is) and a random
-    // one's (almost always some is), as brute force says.
-    for (const size_t given : {static_cast<size_t>(item - 1), static_cast<size_t>(rng() % states.size())}) {
-      const double limit = metric(q, states[given]);
-      bool nearer = false;
-      for (size_t i = 0; i < states.size(); ++i) nearer |= i != given && metric(q, states[i]) < limit - 1e-12;
-      EXPECT_EQ(nearest.AnyNearer(q.data(), limit, given), nearer) << k << " given " << given;
-      found_nearer += nearer;
+  for (const int size : {100, 1003, 6000}) {
+    while (static_cast<int>(states.size()) < size) {
+      states.push_back(draw());
+      nearest.Add(states.back().data(), static_cast<int>(states.size()));  // items 1..n: 0 is "none"
+    }
+    states.push_back(states[size / 2]);  // an equal state added later: the first one wins
+    nearest.Add(states.back().data(), static_cast<int>(states.size()));
+    ASSERT_EQ(nearest.size(), states.size());
+    for (int k = 0; k < 300; ++k) {
+      // The duplicated state, one near a stored state, and uniform ones.
+      std::vector<double> q = k == 0 ? states[size / 2] : draw();
+      if (k % 3 == 1) {
+        q = states[rng() % states.size()];
+        for (double& v : q) v += 0.01 * joint(rng);
+      }
+      double best = std::numeric_limits<double>::infinity();
+      for (const auto& s : states) best = std::min(best, metric(q, s));
+      double found = 0.0;
+      const int item = nearest.Nearest(q.data(), &found);
+      ASSERT_GE(item, 1);
+      EXPECT_NEAR(found, best, 1e-9) << size << " " << k;
+      EXPECT_NEAR(metric(q, states[item - 1]), best, 1e-9) << size << " " << k;
+      if (k == 0) EXPECT_EQ(item, size / 2 + 1) << size;
+      // Whether another state is nearer than a given one: the nearest's (none is) and a random
+      // one's (almost always some is), as brute force says.
+      for (const size_t given : {static_cast<size_t>(item - 1), static_cast<size_t>(rng() % states.size())}) {
+        const double limit = metric(q, states[given]);
+        bool nearer = false;
+        for (size_t i = 0; i < states.size(); ++i) nearer |= i != given && metric(q, states[i]) < limit - 1e-12;
+        EXPECT_EQ(nearest.AnyNearer(q.data(), limit, given), nearer) << size << " " << k << " given " << given;
+        found_nearer += nearer;
+      }
     }
   }
-  EXPECT_GT(found_nearer, 250) << "the random states should mostly have nearer ones";
+  EXPECT_GT(found_nearer, 750) << "the random states should mostly have nearer ones";
 }
 
 }  // namespace

@@ -37,7 +37,6 @@ class JointNearest {
   explicit JointNearest(std::vector<unsigned char> turns) : turns_(std::move(turns)) {}
 
   size_t size() const { return items_.size(); }
-  const std::vector<T>& items() const { return items_; }
 
   void Add(const double* q, T item) {
     const size_t dim = turns_.size();
