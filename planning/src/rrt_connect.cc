@@ -111,7 +111,7 @@ bool DomainRRTConnect::SampleInBall(const Motion* m, ob::State* out, double* len
   if (!(squared > 0.0)) return false;
   *length = std::min(m->radius, extent_) * std::pow(rng_.uniform01(), 1.0 / dimension_);
   const double scale = *length / std::sqrt(squared);
-  const double* from = m->state->as<ob::RealVectorStateSpace::StateType>()->values;
+  const double* from = Values(m->state);
   double* to = out->as<ob::RealVectorStateSpace::StateType>()->values;
   for (int j = 0; j < dimension_; ++j) to[j] = from[j] + scale * direction_[j];
   if (!si_->satisfiesBounds(out)) return false;
