@@ -21,6 +21,9 @@ Status OptimizerConfig::Validate() const {
     if (!(w >= 0) || !std::isfinite(w)) return InvalidArgument(std::string(name) + " must be finite and >= 0");
   }
   if (!(epsilon_m > 0) || !std::isfinite(epsilon_m)) return InvalidArgument("epsilon_m must be finite and > 0");
+  if (!(self_epsilon_m > 0) || !std::isfinite(self_epsilon_m)) {
+    return InvalidArgument("self_epsilon_m must be finite and > 0");
+  }
   if (algorithm != "LD_LBFGS" && algorithm != "LD_MMA" && algorithm != "LD_SLSQP") {
     return InvalidArgument("algorithm '" + algorithm + "' is unknown (LD_LBFGS, LD_MMA, LD_SLSQP)");
   }
@@ -68,6 +71,7 @@ struct Problem {
   std::vector<Eigen::Vector3d> pull;     // [waypoint][sphere]: Σ of the cost's gradients at that centre
   std::vector<int> pulled;               // the (waypoint · spheres + sphere) entries of pull in use
   std::vector<char> listed;              // per entry of pull: it is in `pulled`
+  std::vector<float> link_bounds;        // per self-collision link pair at one waypoint
   std::vector<double> q, g;
   Eigen::Matrix<double, 3, Eigen::Dynamic> jac;
 
@@ -176,6 +180,35 @@ struct Problem {
           const Eigen::Vector3d u = delta / (2.0 * speed) * 0.5 * c;
           Pull(k + 1, i, u);
           Pull(k - 1, i, -u);
+        }
+      }
+    }
+    // Self-collision: Σ_k Σ_pairs c(d_ab) / (N − 1) on the pairs the checker checks, d_ab their
+    // surface distance; link pairs whose bounding spheres are farther apart than ε are skipped.
+    if (const SelfCollision* self = checker->self_collision(); self != nullptr) {
+      const std::vector<LinkSphere>& model_spheres = checker->model().spheres();
+      const auto& pairs = self->sphere_pairs();
+      const auto& links = self->link_pairs();
+      const double step = 1.0 / (N - 1);
+      link_bounds.resize(links.size());
+      for (int k = 1; k + 1 < N; ++k) {
+        self->LinkPairBounds(kins[k], link_bounds);
+        for (size_t l = 0; l < links.size(); ++l) {
+          if (link_bounds[l] > config.self_epsilon_m) continue;
+          for (size_t p = links[l].pair_begin; p < links[l].pair_end; ++p) {
+            const auto [a, b] = pairs[p];
+            const Eigen::Vector3d delta = centre(k, a) - centre(k, b);
+            const double length = delta.norm();
+            double slope;
+            const double c =
+                Hinge(length - model_spheres[a].radius - model_spheres[b].radius, config.self_epsilon_m, &slope);
+            if (c == 0.0 && slope == 0.0) continue;
+            obstacle += c * step;
+            if (grad == nullptr || !(length > 1e-12)) continue;
+            const Eigen::Vector3d u = delta * (slope * step / length);
+            Pull(k, a, u);
+            Pull(k, b, -u);
+          }
         }
       }
     }

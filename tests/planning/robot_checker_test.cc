@@ -15,6 +15,7 @@
 #include "clearance/mapping/esdf_integrator.h"
 #include "clearance/mapping/known_obstacles.h"
 #include "clearance/mapping/occupancy/octree_checkers.h"
+#include "support/gantry.h"
 #include "support/analytic_world.h"
 #include "support/perceived_room.h"
 #include "support/scene_sphere_checker.h"
@@ -474,18 +475,7 @@ TEST(RobotChecker, TheDefaultRangeMovesNoSphereFartherThanItsTravel) {
 // (links two joints apart) is the only self-collision pair, and straight motions across the
 // gantry pass through the post from states where the two are far apart.
 TEST(CertifiedMotion, NeverAcceptsASelfCollidingSegment) {
-  constexpr const char* kGantry = R"(<?xml version="1.0"?>
-<robot name="gantry">
-  <link name="post"><collision><geometry><sphere radius="0.15"/></geometry></collision></link>
-  <link name="carriage"/>
-  <link name="probe"><collision><geometry><sphere radius="0.1"/></geometry></collision>
-    <collision><origin xyz="0.12 0 0"/><geometry><sphere radius="0.05"/></geometry></collision></link>
-  <joint name="x" type="prismatic"><parent link="post"/><child link="carriage"/><axis xyz="1 0 0"/>
-    <limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
-  <joint name="y" type="prismatic"><parent link="carriage"/><child link="probe"/><axis xyz="0 1 0"/>
-    <limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
-</robot>)";
-  auto gantry = RobotModel::FromUrdf(kGantry);
+  auto gantry = RobotModel::FromUrdf(testing::kGantryUrdf);
   ASSERT_TRUE(gantry.has_value()) << gantry.error().ToString();
   auto self = SelfCollision::AllPairs(**gantry);
   ASSERT_EQ(self->sphere_pairs().size(), 2u);

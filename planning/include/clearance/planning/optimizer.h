@@ -17,6 +17,7 @@ struct OptimizerConfig {
   double acceleration_weight{1.0};    // on Σ‖q_{k+1} − 2q_k + q_{k−1}‖²; >= 0
   double obstacle_weight{10.0};       // on the obstacle term; >= 0
   double epsilon_m{0.1};              // ε of CHOMP's hinge: clearances above it cost nothing; > 0
+  double self_epsilon_m{0.02};        // the same for self-collision sphere pairs' distances; > 0
   std::string algorithm{"LD_LBFGS"};  // LD_LBFGS | LD_MMA | LD_SLSQP
   int max_iterations{300};            // objective evaluations at most; >= 1
   double time_limit_s{1.0};           // wall time at most; > 0
@@ -31,7 +32,7 @@ struct OptimizeResult {
   int iterations{0};                           // objective evaluations
   double cost_before{0.0};
   double cost_after{0.0};
-  double obstacle_cost_before{0.0};
+  double obstacle_cost_before{0.0};  // the obstacle and self-collision terms, unweighted
   double obstacle_cost_after{0.0};
   float min_clearance_m{0.0f};  // over the waypoints, after
   bool valid{false};            // the re-check by the RobotChecker passed
@@ -40,9 +41,11 @@ struct OptimizeResult {
 
 /// CHOMP-style optimisation with NLopt: N waypoints between the fixed start and goal; cost =
 /// smoothness (squared finite-difference velocity and acceleration) + obstacle cost (CHOMP's
-/// smooth hinge on each sphere's clearance, weighted by the sphere's speed), with analytic
-/// gradients (sphere Jacobianᵀ × distance gradient, and the speed weight's own derivative); the
-/// joint limits are bounds. The field is read with unknown space taken as free (the checker's
+/// smooth hinge on each sphere's clearance, weighted by the sphere's speed) + self-collision cost
+/// (the same hinge on the surface distance of each pair the checker's SelfCollision checks, with
+/// self_epsilon_m, weighted by 1 / (N − 1): the trajectory's time step), with analytic gradients
+/// (sphere Jacobianᵀ × distance gradient, and the speed weight's own derivative); the joint
+/// limits are bounds. The field is read with unknown space taken as free (the checker's
 /// re-check applies the real policy). The result is re-checked with `checker` (discrete
 /// motions) before it is returned: `valid` says whether it passed.
 /// `seed` holds the warm start: two states (a straight line) or any path, resampled to N.

@@ -143,6 +143,7 @@ class RobotChecker {
   const RobotModel& model() const { return *model_; }
   const std::shared_ptr<const RobotModel>& shared_model() const { return model_; }
   const CheckerConfig& config() const { return config_; }
+  const SelfCollision* self_collision() const { return self_.get(); }  // null: none checked
   /// The same robot, self-collision and environment with another margin (a planner's preferred
   /// clearance, say); scratches of either serve both. Errors: a margin that is negative or not finite.
   Expected<std::shared_ptr<const RobotChecker>> WithMargin(float margin_m) const;
