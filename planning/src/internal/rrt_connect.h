@@ -8,6 +8,15 @@
 
 namespace clearance::planning::internal {
 
+/// A motion validator told which end of a motion is a tree node, valid already: it checks the
+/// other end first and that one's validity too, whichever way the motion runs (OMPL's
+/// checkMotion(a, b) takes a as valid).
+class NodeMotionValidator {
+ public:
+  virtual ~NodeMotionValidator() = default;
+  virtual bool CheckMotionFromNode(const ompl::base::State* a, const ompl::base::State* b, bool a_is_node) const = 0;
+};
+
 /// RRT-Connect (Kuffner and LaValle 2000) with a dynamic sampling domain (Yershova et al. 2005)
 /// and balanced trees, as an OMPL planner (one tree from the starts, one from the goal's states).
 ///
@@ -30,15 +39,6 @@ namespace clearance::planning::internal {
 /// one node, its radius at the smallest, a ball 1/10,000 of the Panda's joint space — then steps
 /// at the rate its checks allow instead of one step per 10,000 samples.
 /// Repeatable when the space's samplers and the planner's generator (SetSeed) are seeded.
-/// A motion validator told which end of a motion is a tree node, valid already: it checks the
-/// other end first and that one's validity too, whichever way the motion runs (OMPL's
-/// checkMotion(a, b) takes a as valid).
-class NodeMotionValidator {
- public:
-  virtual ~NodeMotionValidator() = default;
-  virtual bool CheckMotionFromNode(const ompl::base::State* a, const ompl::base::State* b, bool a_is_node) const = 0;
-};
-
 class DomainRRTConnect final : public ompl::base::Planner {
  public:
   explicit DomainRRTConnect(const ompl::base::SpaceInformationPtr& si);
