@@ -345,6 +345,16 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
     return true;
   }
 
+  // Blocks in (z, y, x) order: each block reads the 26 around it, and a block's neighbours are
+  // then the blocks just read (a hash set's order scatters them over the map).
+  static void SortSpatially(std::vector<BlockIndex>* blocks) {
+    std::sort(blocks->begin(), blocks->end(), [](const BlockIndex& a, const BlockIndex& b) {
+      if (a.z != b.z) return a.z < b.z;
+      if (a.y != b.y) return a.y < b.y;
+      return a.x < b.x;
+    });
+  }
+
   // A site status that a refresh found different from the field's: the observed flag of a voxel
   // of the refreshed block, a site gone, or a site new or with a moved crossing.
   struct SiteChange {
@@ -360,6 +370,7 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
   // (a shell voxel two refreshed blocks share is found by both).
   void RefreshBlocks() {
     refresh_order_.assign(refreshing_.begin(), refreshing_.end());
+    SortSpatially(&refresh_order_);
     const size_t n = refresh_order_.size();
     constexpr size_t kGrain = 8;
     refresh_changes_.resize((n + kGrain - 1) / kGrain);
@@ -666,6 +677,7 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
   // differ are then copied (if a snapshot shares them) and written, in one thread.
   void WriteDistances(const BlockSet& candidate_set, BlockSet* updated) {
     write_order_.assign(candidate_set.begin(), candidate_set.end());
+    SortSpatially(&write_order_);
     BuildOfferCaches();
     const size_t n = write_order_.size();
     constexpr size_t kGrain = 8;
@@ -905,10 +917,38 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
   }
 
   // Every return within kOfferReach of block b is offered to b's observed free voxels
-  // (EsdfConfig::return_sites), as the batch offers it.
+  // (EsdfConfig::return_sites), as the batch offers it: each voxel takes the distance to the
+  // offer's nearest point where it is below its own. A row of eight voxels is one vector; rows
+  // whose voxels all hold no more than the least distance an offer's voxel can be away (its
+  // cube's gap) are skipped.
   void OfferReturns(const BlockIndex& b, const EsdfBlock& block, std::array<float, kVoxelsPerBlock>* value) const {
+    using Row = float __attribute__((vector_size(32)));
+    using Mask = int32_t __attribute__((vector_size(32)));
+    static_assert(kVoxelsPerSide == 8, "one row of voxels is one vector of eight floats");
     const float max_d = config_.max_distance_m;
     constexpr int R = kOfferReach;
+    const Row xs = {0, 1, 2, 3, 4, 5, 6, 7};
+    // Free observed voxels take offers; the others hold +inf in `free` and are left alone.
+    alignas(32) float free[kVoxelsPerBlock];
+    for (int i = 0; i < kVoxelsPerBlock; ++i) {
+      const float d = (*value)[i];
+      free[i] = block.voxels[i].observed() && d > 0.0f ? d : std::numeric_limits<float>::infinity();
+    }
+    bool any_free = false;
+    for (int i = 0; i < kVoxelsPerBlock && !any_free; ++i) any_free = free[i] != std::numeric_limits<float>::infinity();
+    if (!any_free) return;
+    // Each row's largest free distance: an offer cannot lower a row whose voxels it is no nearer to.
+    float row_max[kVoxelsPerSide * kVoxelsPerSide];
+    const auto refresh_row_max = [&](int row) {
+      float m = 0.0f;
+      for (int x = 0; x < kVoxelsPerSide; ++x) {
+        const float d = free[kVoxelsPerSide * row + x];
+        if (d != std::numeric_limits<float>::infinity()) m = std::max(m, d);
+      }
+      row_max[row] = m;
+    };
+    for (int row = 0; row < kVoxelsPerSide * kVoxelsPerSide; ++row) refresh_row_max(row);
+    const float inv_voxel = 1.0f / voxel_;
     for (int n = 0; n < 27; ++n) {
       const BlockIndex r{b.x + n % 3 - 1, b.y + (n / 3) % 3 - 1, b.z + n / 9 - 1};
       if (!returns_->HasBlock(r)) continue;
@@ -921,23 +961,46 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
             z >= kVoxelsPerSide + R) {
           continue;
         }
+        Vec3f q[SurfaceReturns::kKept];  // the points relative to b's first voxel centre
+        for (int j = 0; j < o.count; ++j) q[j] = o.points[j] + shift;
+        const int x0 = std::max(0, x - R), x1 = std::min(kVoxelsPerSide - 1, x + R);
+        Mask in_reach;
+        for (int l = 0; l < kVoxelsPerSide; ++l) in_reach[l] = l >= x0 && l <= x1 ? -1 : 0;
+        const int nearest_dx = x < 0 ? -x : x >= kVoxelsPerSide ? kVoxelsPerSide - 1 - x : 0;
         for (int vz = std::max(0, z - R); vz <= std::min(kVoxelsPerSide - 1, z + R); ++vz) {
           for (int vy = std::max(0, y - R); vy <= std::min(kVoxelsPerSide - 1, y + R); ++vy) {
-            for (int vx = std::max(0, x - R); vx <= std::min(kVoxelsPerSide - 1, x + R); ++vx) {
-              const int i = vx + kVoxelsPerSide * (vy + kVoxelsPerSide * vz);
-              float& d = (*value)[i];
-              if (!block.voxels[i].observed() || !(d > 0.0f)) continue;
-              const int dx = vx - x, dy = vy - y, dz = vz - z;
-              const float gap = OfferGapVoxels(dx, dy, dz) * voxel_;
-              if (gap >= d) continue;
-              const Vec3f c = Vec3f(static_cast<float>(vx), static_cast<float>(vy), static_cast<float>(vz)) - shift;
-              float best = (c - o.points[0]).squaredNorm();
-              for (int j = 1; j < o.count; ++j) best = std::min(best, (c - o.points[j]).squaredNorm());
-              d = std::min(d, std::min(max_d, std::sqrt(best) * voxel_));
+            const int row = vy + kVoxelsPerSide * vz;
+            // The row's voxel nearest the offer's cube.
+            if (OfferGapVoxels(nearest_dx, vy - y, vz - z) * voxel_ >= row_max[row]) continue;
+            const float fy = static_cast<float>(vy), fz = static_cast<float>(vz);
+            Row best = Row{} + std::numeric_limits<float>::infinity();
+            for (int j = 0; j < o.count; ++j) {
+              const float dy = fy - q[j].y(), dz = fz - q[j].z();
+              const Row dx = xs - q[j].x();
+              const Row squared = dx * dx + (dy * dy + dz * dz);
+              best = squared < best ? squared : best;
             }
+            Row current;
+            std::memcpy(&current, &free[kVoxelsPerSide * row], sizeof(current));
+            // Compared squared, in voxels, first: most rows gain nothing.
+            const Row current_vox = current * inv_voxel;
+            const Mask eligible = (current < std::numeric_limits<float>::infinity()) & in_reach;
+            const Mask nearer = (best < current_vox * current_vox) & eligible;
+            bool any = false;
+            for (int l = 0; l < kVoxelsPerSide; ++l) any |= nearer[l] != 0;
+            if (!any) continue;
+            for (int l = 0; l < kVoxelsPerSide; ++l) {
+              if (eligible[l] == 0) continue;
+              current[l] = std::min(current[l], std::min(max_d, std::sqrt(best[l]) * voxel_));
+            }
+            std::memcpy(&free[kVoxelsPerSide * row], &current, sizeof(current));
+            refresh_row_max(row);
           }
         }
       }
+    }
+    for (int i = 0; i < kVoxelsPerBlock; ++i) {
+      if (free[i] != std::numeric_limits<float>::infinity()) (*value)[i] = free[i];
     }
   }
 
