@@ -138,6 +138,8 @@ void VisitFields(Config& c, V&& v) {
   v("esdf", "min_weight", c.map.esdf.min_weight, "TSDF voxels lighter than this are unobserved; > 0");
   v("esdf", "threads", c.map.esdf.threads, "update threads (default: one per core, at most 4); >= 1");
   v("esdf", "max_dense_voxels", c.map.esdf.batch.max_dense_voxels, "batch: largest dense grid; > 0");
+  v("esdf", "sweep_updates", c.map.esdf.incremental.sweep_updates,
+    "incremental, while scans wait: sites that went are removed together every N updates; >= 1");
   v("esdf", "edge_sites", c.map.esdf.edge_sites, "sites at box edges and corners");
   v("esdf", "frontier_sites", c.map.esdf.frontier_sites,
     "unobserved space counts as surface: a sphere clear by the field is clear of it");

@@ -165,7 +165,7 @@ Expected<std::pair<uint64_t, size_t>> MapCore::ClearRegion(const Region& region,
       [this, region, clear_to](uint64_t* changed) -> Status {
         CLEARANCE_ASSIGN_OR_RETURN(ClearRegionReport report, mapper_->ClearRegion(region, clear_to));
         *changed = report.voxels_changed;
-        return UpdateEsdf();
+        return UpdateEsdf(/*sweep=*/true);  // what was cleared goes now
       },
       deadline);
 }
@@ -235,16 +235,16 @@ uint64_t MapCore::PublishLocked() {
   return version_;
 }
 
-Status MapCore::UpdateEsdf() {
-  if (!mapper_->pending()) return Status::Ok();
-  CLEARANCE_ASSIGN_OR_RETURN(EsdfUpdateReport report, mapper_->UpdateEsdf());
+Status MapCore::UpdateEsdf(bool sweep) {
+  if (!mapper_->pending() && !(sweep && mapper_->stale())) return Status::Ok();
+  CLEARANCE_ASSIGN_OR_RETURN(EsdfUpdateReport report, sweep ? mapper_->SweepEsdf() : mapper_->UpdateEsdf());
   std::lock_guard<std::mutex> lock(mutex_);
   stats_.last_esdf_update_ms = report.update_ms;
   stats_.surface_sites = report.sites;
   return Status::Ok();
 }
 
-void MapCore::IntegrateScans(std::vector<ScanCommand> scans) {
+void MapCore::IntegrateScans(std::vector<ScanCommand> scans, bool drained) {
   std::vector<Expected<ScanResult>> results;
   results.reserve(scans.size());
   double integrate_ms = 0.0;
@@ -257,7 +257,9 @@ void MapCore::IntegrateScans(std::vector<ScanCommand> scans) {
     integrate_ms += report->integrate_ms;
     results.push_back(ScanResult{0, report->points_integrated, report->skipped_points()});
   }
-  Status esdf = UpdateEsdf();
+  // While scans wait, the incremental updater may put removals off (EsdfConfig::Incremental);
+  // the update that empties the queue sweeps, so a map that has caught up is the batch's.
+  Status esdf = UpdateEsdf(drained);
   uint64_t version = 0;
   {
     // The OctoMap gets the same scans; published under its lock so that a copy names its version.
@@ -293,6 +295,7 @@ void MapCore::Loop() {
   while (true) {
     std::vector<ScanCommand> scans;
     std::optional<Control> control;
+    bool drained = false;  // no scan waits behind these
     {
       std::unique_lock<std::mutex> lock(mutex_);
       const auto woken = [&] { return stopping_ || !queue_.empty(); };
@@ -313,13 +316,14 @@ void MapCore::Loop() {
         queue_.pop_front();
         --queued_scans_;
       }
+      drained = queue_.empty();
       if (scans.empty()) {
         control = std::move(std::get<Control>(queue_.front()));
         queue_.pop_front();
       }
     }
     if (!scans.empty()) {
-      IntegrateScans(std::move(scans));
+      IntegrateScans(std::move(scans), drained);
       continue;
     }
     uint64_t changed = 0;

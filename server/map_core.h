@@ -152,8 +152,10 @@ class MapCore {
   Expected<std::pair<uint64_t, size_t>> RunControl(std::function<Status(uint64_t*)> apply, const Deadline& deadline);
   void Loop();
   // Mapping thread only.
-  void IntegrateScans(std::vector<ScanCommand> scans);
-  Status UpdateEsdf();
+  // drained: no scan waits behind these (the ESDF update then sweeps).
+  void IntegrateScans(std::vector<ScanCommand> scans, bool drained);
+  // sweep: Mapper::SweepEsdf, else Mapper::UpdateEsdf.
+  Status UpdateEsdf(bool sweep = false);
   uint64_t PublishLocked();
   Status ResetOccupancy();  // a new, empty OctoMap (when enabled)
 

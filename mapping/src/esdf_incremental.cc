@@ -111,13 +111,20 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
   Expected<EsdfUpdateReport> Rebuild(const TsdfLayer& tsdf, EsdfLayer* esdf) override {
     esdf->Clear();
     sites_ = 0;
+    stale_blocks_.clear();
+    updates_since_sweep_ = 0;
     BlockSet all;
     for (const BlockIndex& b : tsdf.BlockIndices()) all.insert(b);
     return Update(tsdf, all, {}, esdf);
   }
 
+  bool removals_put_off() const override { return !stale_blocks_.empty(); }
+  void SweepAtNextUpdate() override { sweep_next_ = true; }
+
   void Adopt(const EsdfLayer& esdf) override {
     sites_ = 0;
+    stale_blocks_.clear();
+    updates_since_sweep_ = 0;
     esdf.ForEachBlock([&](const BlockIndex&, const EsdfBlock& block) {
       for (const EsdfVoxel& v : block.voxels) sites_ += v.is_site() ? 1 : 0;
     });
@@ -141,6 +148,11 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
       return report;
     }
     EsdfUpdateReport report;
+    // Every sweep_updates-th update removes the sites whose removal the others put off.
+    sweeping_ = sweep_next_ || ++updates_since_sweep_ >= config_.incremental.sweep_updates;
+    if (sweeping_) updates_since_sweep_ = 0;
+    sweep_next_ = false;
+    report.swept = sweeping_;
     tsdf_ = &tsdf;
     esdf_ = esdf;
     voxel_ = tsdf.voxel_size_m();
@@ -188,6 +200,12 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
       if (tsdf.GetBlock(b) != nullptr) refreshing_.insert(b);
     }
     for (const BlockIndex& b : dying) refreshing_.insert(b);
+    if (sweeping_) {
+      for (const BlockIndex& b : stale_blocks_) {
+        if (tsdf.GetBlock(b) != nullptr && esdf->GetBlock(b) != nullptr) refreshing_.insert(b);
+      }
+      stale_blocks_.clear();
+    }
     returns_changed_.clear();
     if (config_.return_sites && returns_ != nullptr) {
       returns_changed_ = returns_->TakeChanged();
@@ -456,9 +474,17 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
         if (ReadVoxel(g)->observed() != observed) WriteVoxel(g)->flags ^= esdf_flags::kObserved;
         return;
       }
-      case SiteChange::kRemove:
-        if (ReadVoxel(g)->is_site()) RemoveSite(g);
+      case SiteChange::kRemove: {
+        const EsdfVoxel* e = ReadVoxel(g);
+        if (!e->is_site()) return;
+        // Still observed: kept until the sweep (EsdfConfig::Incremental::sweep_updates).
+        if (!sweeping_ && e->observed()) {
+          stale_blocks_.insert(BlockFromGlobalVoxel(g));
+          return;
+        }
+        RemoveSite(g);
         return;
+      }
       case SiteChange::kSet:
         break;
     }
@@ -1009,6 +1035,12 @@ class IncrementalEsdfUpdater final : public EsdfUpdater {
   float voxel_{1.0f};
   int64_t cap_sq_{0};
   size_t sites_{0};  // current site count
+  // Blocks holding a site whose removal waits for the next sweep; updates since the last sweep;
+  // whether this update sweeps.
+  BlockSet stale_blocks_;
+  int updates_since_sweep_{0};
+  bool sweeping_{true};
+  bool sweep_next_{false};  // SweepAtNextUpdate
   BucketQueue raise_;
   BucketQueue lower_;
   BlockSet dirty_;                 // blocks whose voxels changed site, crossing or observed state

@@ -36,6 +36,9 @@ Status EsdfConfig::Validate() const {
   }
   if (threads < 1) return InvalidArgument("threads must be >= 1, got " + std::to_string(threads));
   if (batch.max_dense_voxels == 0) return InvalidArgument("max_dense_voxels must be > 0");
+  if (incremental.sweep_updates < 1) {
+    return InvalidArgument("sweep_updates must be >= 1, got " + std::to_string(incremental.sweep_updates));
+  }
   return Status::Ok();
 }
 

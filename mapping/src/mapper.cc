@@ -93,6 +93,15 @@ Expected<ClearRegionReport> Mapper::ClearRegion(const Region& region, ClearTo cl
 
 Expected<EsdfUpdateReport> Mapper::UpdateEsdf() {
   if (!pending()) return EsdfUpdateReport{};
+  return UpdateEsdfNow();
+}
+
+Expected<EsdfUpdateReport> Mapper::SweepEsdf() {
+  esdf_updater_->SweepAtNextUpdate();
+  return UpdateEsdfNow();
+}
+
+Expected<EsdfUpdateReport> Mapper::UpdateEsdfNow() {
   CLEARANCE_ASSIGN_OR_RETURN(EsdfUpdateReport report, esdf_updater_->Update(*tsdf_, touched_, removed_, esdf_.get()));
   touched_.clear();
   removed_.clear();

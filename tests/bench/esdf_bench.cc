@@ -114,7 +114,7 @@ int RunEsdf(const EsdfOptions& o) {
   if (!gt) return fail(gt.error());
 
   std::vector<double> update_ms, frame_ms, integrate_ms, refresh_ms, propagate_ms, write_ms, lowered, raised,
-      publish_ms;
+      publish_ms, sweep_ms;
   size_t used_frames = 0;
   const KnownObstacles no_obstacles;
   std::shared_ptr<const MapSnapshot> published;  // held as the daemon's store holds its latest
@@ -148,6 +148,7 @@ int RunEsdf(const EsdfOptions& o) {
     write_ms.push_back(u->write_ms);
     lowered.push_back(static_cast<double>(u->lowered));
     raised.push_back(static_cast<double>(u->raised));
+    if (u->swept && i > 0) sweep_ms.push_back(update_ms.back());  // the first update builds the field
     ++used_frames;
   }
   const TsdfLayer& tsdf = (*mapper)->tsdf();
@@ -186,6 +187,9 @@ int RunEsdf(const EsdfOptions& o) {
     out.Add("esdf_write_ms_p50", Median(write_ms));
     out.Add("esdf_lowered_voxels_p50", Median(lowered));
     out.Add("esdf_raised_voxels_p50", Median(raised));
+    // The updates that removed the sites put off since the last sweep (EsdfConfig::Incremental).
+    out.Add("esdf_sweeps", sweep_ms.size());
+    out.Add("esdf_sweep_ms_p50", sweep_ms.empty() ? 0.0 : Median(sweep_ms));
   }
   out.Add("esdf_ms_full", full->update_ms);
   out.Add("esdf_blocks", esdf->num_blocks());

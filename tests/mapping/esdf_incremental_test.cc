@@ -79,6 +79,7 @@ TEST(EsdfIncremental, MatchesBruteForceAfterEachFrameOfRandomScenes) {
     EsdfLayer esdf(kVoxel);
     EsdfConfig config;
     config.max_distance_m = 1.0f;
+    config.incremental.sweep_updates = 1;  // no removal put off: exact after every update
     auto integrator = std::move(*TsdfIntegrator::Create(TsdfIntegratorType::kProjective, Fusion()));
     auto updater = std::move(*EsdfUpdater::Create(EsdfUpdaterType::kIncremental, config));
     const SceneRayCaster caster(scene);
@@ -111,6 +112,7 @@ TEST(EsdfIncremental, RemovingAnObstacleRaisesTheDistancesThatDependedOnIt) {
   EsdfLayer esdf(kVoxel);
   EsdfConfig config;
   config.max_distance_m = 1.5f;
+  config.incremental.sweep_updates = 1;
   TsdfConfig fusion = Fusion();
   fusion.max_weight = 20.0f;  // lets new observations overrule old ones within a few frames
   fusion.weight_function = WeightFunction::kConstant;
@@ -359,6 +361,7 @@ TEST(EsdfIncremental, ConservativeSitesMatchTheBatchAfterEveryKindOfChange) {
   mc.esdf.edge_sites = true;
   mc.esdf.frontier_sites = true;
   mc.esdf.return_sites = true;
+  mc.esdf.incremental.sweep_updates = 1;
   const EsdfConfig& config = mc.esdf;
   std::unique_ptr<Mapper> inc = std::move(*Mapper::Create(mc));
   mc.esdf_updater = EsdfUpdaterType::kBatch;
@@ -576,6 +579,92 @@ TEST(EsdfIncremental, ABoardThinnerThanAVoxelStillBlocksWithReturnSites) {
   EXPECT_GT(worst[0][0], 3 * kVoxel);  // lost without them
   EXPECT_LE(worst[1][0], kVoxel);
   EXPECT_LE(worst[1][1], kVoxel);
+}
+
+// Removals put off until a sweep (EsdfConfig::Incremental::sweep_updates, the default map's 10
+// here 4): a sphere vanishes from a room, a camera moves past the frontier. Between sweeps the
+// field keeps the sites that went, so it may only understate the batch's over the same TSDF, and
+// it does; after a sweep it is the batch's again (the brute force's, over the sites left).
+TEST(EsdfIncremental, RemovalsPutOffUntilASweepOnlyUnderstate) {
+  Scene without({Primitive::Box({0.8f, 0, 0}, {0.1f, 0.4f, 0.4f})});
+  testing::AddClosedRoom(&without, 2.0f);
+  Scene with = without;
+  with.Add(Primitive::Sphere({0, 0, 0}, 0.3f));
+  TsdfConfig fusion = Fusion();
+  fusion.max_weight = 20.0f;
+  fusion.weight_function = WeightFunction::kConstant;
+  fusion.max_ray_length_m = 6.0f;
+  for (const bool frontier : {false, true}) {
+    EsdfConfig config;
+    config.max_distance_m = 1.5f;
+    config.frontier_sites = frontier;
+    config.incremental.sweep_updates = 4;
+    TsdfLayer tsdf(kVoxel);
+    EsdfLayer esdf(kVoxel);
+    auto integrator = std::move(*TsdfIntegrator::Create(TsdfIntegratorType::kProjective, fusion));
+    auto updater = std::move(*EsdfUpdater::Create(EsdfUpdaterType::kIncremental, config));
+    auto batch = std::move(*EsdfUpdater::Create(EsdfUpdaterType::kBatch, config));
+    const auto views = testing::SphereOfViews({0.3f, 0, 0}, 1.4f, 6);
+    size_t updates = 0;
+    double most_under_m = 0.0;
+    auto run = [&](const Scene& scene, int rounds) {
+      const SceneRayCaster caster(scene);
+      for (int round = 0; round < rounds; ++round) {
+        for (const Transform& T : views) {
+          auto r = integrator->IntegrateDepth(RenderDepth(caster, testing::SmallCamera(), T), testing::SmallCamera(), T,
+                                              &tsdf);
+          ASSERT_TRUE(r.has_value());
+          ASSERT_TRUE(updater->Update(tsdf, r->touched_blocks, r->removed_blocks, &esdf).has_value());
+          if (++updates % 3 != 0) continue;  // compared at every third update
+          EsdfLayer reference(kVoxel);
+          ASSERT_TRUE(batch->Rebuild(tsdf, &reference).has_value());
+          const FieldDifference d = CompareFields(esdf, reference, config.max_distance_m);
+          ASSERT_GT(d.compared, 10000u);
+          // Never above the batch but where the two measure to equidistant sites or another
+          // neighbour's crossing (EsdfIncremental.AgreesWithTheBatchUpdater): 0.21 % of the
+          // voxels at one update here with no removal put off.
+          EXPECT_LE(static_cast<double>(d.over) / d.compared, 0.004) << "update " << updates;
+          EXPECT_LE(d.max_over_m, 0.75 * kVoxel) << "update " << updates;
+          esdf.ForEachBlock([&](const BlockIndex& b, const EsdfBlock& block) {
+            const EsdfBlock* other = reference.GetBlock(b);
+            for (int i = 0; i < kVoxelsPerBlock && other != nullptr; ++i) {
+              if (!block.voxels[i].observed()) continue;
+              most_under_m = std::max(most_under_m, static_cast<double>(std::abs(other->voxels[i].distance_m) -
+                                                                        std::abs(block.voxels[i].distance_m)));
+            }
+          });
+        }
+      }
+    };
+    run(with, 1);
+    run(without, 2);
+    ASSERT_EQ(updates, 18u);
+    // The 18th update was no sweep; two more, the second one is.
+    const SceneRayCaster caster(without);
+    for (int k = 0; k < 2; ++k) {
+      const Transform& T = views[static_cast<size_t>(k)];
+      auto r =
+          integrator->IntegrateDepth(RenderDepth(caster, testing::SmallCamera(), T), testing::SmallCamera(), T, &tsdf);
+      ASSERT_TRUE(r.has_value());
+      ASSERT_TRUE(updater->Update(tsdf, r->touched_blocks, r->removed_blocks, &esdf).has_value());
+    }
+    // Measured: 0.25 m (0.91 m with frontier sites) below the batch at worst; 0.015 m with no
+    // removal put off (sweep_updates 1).
+    std::printf("frontier %d: up to %.3f m below the batch between sweeps\n", frontier, most_under_m);
+    EXPECT_GT(most_under_m, 2 * kVoxel) << "removals were put off";
+    if (!frontier) {
+      // Around the change, as EsdfIncremental.RemovingAnObstacleRaisesTheDistancesThatDependedOnIt.
+      const Exactness e = CompareWithBruteForce(tsdf, esdf, config.max_distance_m, 3, 1.0f);
+      ASSERT_GT(e.checked, 2000u);
+      EXPECT_LT(e.max_error_vox, 0.1) << "after the sweep";
+      EXPECT_LE(static_cast<double>(e.off) / e.checked, 0.001) << e.off << " of " << e.checked;
+    } else {
+      EsdfLayer reference(kVoxel);
+      ASSERT_TRUE(batch->Rebuild(tsdf, &reference).has_value());
+      const FieldDifference d = CompareFields(esdf, reference, config.max_distance_m);
+      EXPECT_LE(static_cast<double>(d.off) / d.compared, 0.002) << "after the sweep: " << d.off << " of " << d.compared;
+    }
+  }
 }
 }  // namespace
 }  // namespace clearance

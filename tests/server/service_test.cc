@@ -65,7 +65,8 @@ void FuseAsTheCore(const server::MapCoreConfig& mc, std::initializer_list<std::p
       scan.camera = SmallCamera();
     }
     ASSERT_TRUE(mapper->Integrate(scan).has_value());
-    ASSERT_TRUE(mapper->UpdateEsdf().has_value());
+    // The core's update after a scan it waited for (its queue drained) is a sweep.
+    ASSERT_TRUE(mapper->SweepEsdf().has_value());
   };
   for (const auto& [view, as_cloud] : first) ASSERT_NO_FATAL_FAILURE(fuse(view, as_cloud));
   for (int i = 0; i < kViews; ++i) ASSERT_NO_FATAL_FAILURE(fuse(i, false));
@@ -709,6 +710,70 @@ TEST(Service, TlsWithAGeneratedCertificate) {
   plain.timeout_s = 2;
   plain.read_retries = 0;
   EXPECT_FALSE(f.NewClient(plain)->GetMapInfo(&info).ok());
+}
+
+// While scans wait, the incremental updater puts removals off (EsdfConfig::Incremental); the update
+// that empties the queue sweeps. A sphere seen and then seen gone, the scans queued in bursts: once
+// they are all in, the published field is the batch's over its TSDF, with no site of the sphere
+// left (with removals put off and no sweep, the field around it stays up to 0.3 m short).
+TEST(MapCore, TheUpdateThatEmptiesTheQueueSweeps) {
+  server::MapCoreConfig mc;
+  mc.voxel_size_m = kVoxel;
+  mc.esdf.edge_sites = mc.esdf.frontier_sites = mc.esdf.return_sites = false;  // a batch reference needs no returns
+  mc.esdf.incremental.sweep_updates = 1000;                                    // only the queue sweeps
+  mc.max_scans_per_update = 1;
+  mc.scan_queue_capacity = 64;
+  mc.tsdf.max_weight = 20.0f;  // new observations overrule old ones within a few scans
+  mc.tsdf.weight_function = WeightFunction::kConstant;
+  auto core = server::MapCore::Create(mc);
+  ASSERT_TRUE(core.has_value()) << core.error().ToString();
+  Scene without;
+  AddClosedRoom(&without, 2.5f);
+  Scene with = without;
+  with.Add(Primitive::Sphere({0.3f, 0.2f, 0.0f}, 0.45f));
+  const auto views = RingOfViews(Vec3f::Zero(), 1.6f, 0.4f, kViews);
+  size_t most_queued = 0;
+  auto burst = [&](const Scene& scene) {
+    std::vector<server::Scan> scans;
+    for (const Transform& T : views) {
+      server::Scan scan;
+      scan.depth = RenderDepth(SceneRayCaster(scene), SmallCamera(), T);
+      scan.camera = SmallCamera();
+      scan.T_W_S = T;
+      scans.push_back(std::move(scan));
+    }
+    std::vector<server::ScanTicket> tickets;
+    for (server::Scan& scan : scans) {
+      auto t = (*core)->SubmitScan(std::move(scan));
+      ASSERT_TRUE(t.has_value()) << t.error().ToString();
+      most_queued = std::max(most_queued, t->queued_after);
+      tickets.push_back(*t);
+    }
+    for (const server::ScanTicket& t : tickets) ASSERT_TRUE(t.result.get().has_value());
+  };
+  ASSERT_NO_FATAL_FAILURE(burst(with));
+  for (int round = 0; round < 3; ++round) ASSERT_NO_FATAL_FAILURE(burst(without));
+  ASSERT_GT(most_queued, 2u) << "the scans queued (removals were put off)";
+  const std::shared_ptr<const MapSnapshot> latest = (*core)->Latest();
+  EsdfLayer batch(kVoxel);
+  ASSERT_TRUE((*EsdfUpdater::Create(EsdfUpdaterType::kBatch, mc.esdf))->Rebuild(*latest->tsdf, &batch).has_value());
+  size_t compared = 0, off = 0;
+  double most_under_m = 0.0;
+  latest->esdf->ForEachBlock([&](const BlockIndex& b, const EsdfBlock& block) {
+    const EsdfBlock* other = batch.GetBlock(b);
+    ASSERT_NE(other, nullptr);
+    for (int i = 0; i < kVoxelsPerBlock; ++i) {
+      if (!block.voxels[i].observed()) continue;
+      const float a = std::abs(block.voxels[i].distance_m), r = std::abs(other->voxels[i].distance_m);
+      if (a >= mc.esdf.max_distance_m && r >= mc.esdf.max_distance_m) continue;
+      ++compared;
+      off += std::abs(a - r) > 0.1f * kVoxel;
+      most_under_m = std::max(most_under_m, static_cast<double>(r - a));
+    }
+  });
+  ASSERT_GT(compared, 5000u);
+  EXPECT_LE(static_cast<double>(off) / compared, 0.002) << off << " of " << compared;
+  EXPECT_LE(most_under_m, 0.75 * kVoxel);
 }
 
 }  // namespace

@@ -37,6 +37,17 @@ struct EsdfConfig {
   struct Batch {
     size_t max_dense_voxels{size_t{1} << 28};  // the largest grid it will allocate (12 B each); > 0
   } batch;
+  /// What only the incremental updater reads.
+  struct Incremental {
+    // A site whose voxel stays observed but is no longer a site (a frontier the camera has seen
+    // past, a surface that moved a voxel) stays a site until the next sweep, every this many
+    // updates, which removes all of them together: each removal clears the voxels that measured to
+    // the site, and as a camera moves a frontier recedes a voxel or so every frame. Until then the
+    // field holds a superset of the batch's sites, so its distances may understate the batch's
+    // (the stale site is observed free space), never overstate them. 1: every update (the field
+    // equals the batch's after each). >= 1.
+    int sweep_updates{10};
+  } incremental;
   // Sites at edges and corners hold the point where their faces' crossings meet (see
   // FindSurfaceSite), and each such point is offered to every voxel within 3 voxels of its site:
   // past a box's convex edges its distances overstate the truth by half as much. Every updater.
@@ -98,6 +109,7 @@ struct EsdfUpdateReport {
   // changed blocks, the raise and lower wavefronts, and the distances written from the sites.
   double refresh_ms{0.0}, propagate_ms{0.0}, write_ms{0.0};
   size_t lowered{0}, raised{0};  // voxels the wavefronts handed a site on from / cleared
+  bool swept{false};             // incremental: this update removed the sites put off until a sweep
 };
 
 /// Computes an ESDF layer from a TSDF layer. The ESDF has a block wherever the TSDF has one;
@@ -120,6 +132,13 @@ class EsdfUpdater {
   /// Takes `esdf` (computed earlier, e.g. read from a map file) as the state the next Update
   /// starts from.
   virtual void Adopt(const EsdfLayer& esdf) {}
+
+  /// Whether sites wait to be removed at a sweep (the incremental updater, with
+  /// EsdfConfig::Incremental::sweep_updates above 1).
+  virtual bool removals_put_off() const { return false; }
+  /// Makes the next Update a sweep, whatever the count of updates since the last one (e.g. when
+  /// no scan waits: the field is then the batch's again).
+  virtual void SweepAtNextUpdate() {}
 
   /// The returns EsdfConfig::return_sites reads in every later Update and Rebuild (not owned;
   /// must outlive those calls; nullptr: none). Ignored without return_sites. An update takes the

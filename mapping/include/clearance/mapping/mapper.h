@@ -86,6 +86,12 @@ class Mapper {
   Expected<EsdfUpdateReport> RecomputeEsdf(EsdfLayer* out);
   /// Whether a change waits for UpdateEsdf.
   bool pending() const { return !touched_.empty() || !removed_.empty(); }
+  /// Whether the ESDF keeps sites whose removal waits for a sweep
+  /// (EsdfConfig::Incremental::sweep_updates): its distances may understate the batch's there.
+  bool stale() const { return esdf_updater_->removals_put_off(); }
+  /// UpdateEsdf as a sweep: the sites put off go, and the field is the batch's again. The
+  /// daemon sweeps when no scan waits.
+  Expected<EsdfUpdateReport> SweepEsdf();
 
   /// Forgets the whole map.
   Status Clear();
@@ -108,6 +114,7 @@ class Mapper {
  private:
   explicit Mapper(const MapperConfig& config) : config_(config) {}
   Expected<std::unique_ptr<EsdfUpdater>> MakeEsdfUpdater();
+  Expected<EsdfUpdateReport> UpdateEsdfNow();  // UpdateEsdf, pending or not
   void Note(const BlockSet& touched, const BlockSet& removed);
 
   MapperConfig config_;
