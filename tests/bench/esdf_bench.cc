@@ -151,7 +151,6 @@ int RunEsdf(const EsdfOptions& o) {
     if (u->swept && i > 0) sweep_ms.push_back(update_ms.back());  // the first update builds the field
     ++used_frames;
   }
-  const TsdfLayer& tsdf = (*mapper)->tsdf();
   auto esdf = std::make_shared<EsdfLayer>((*mapper)->esdf().ShareBlocks());
   if (used_frames == 0) return fail(FailedPrecondition("no usable frames"));
   // From scratch, on a fresh updater and layer.
@@ -241,18 +240,15 @@ int RunEsdf(const EsdfOptions& o) {
   }
   // Exactness: every observed voxel's nearest-site centre distance against the exact search.
   if (!o.no_exactness && type != EsdfUpdaterType::kQuasi) {  // quasi keeps no sites
-    // The sites by the TSDF's rules; with return sites, those the updater found (returns where
-    // the TSDF lost the surface are sites too, and only the map keeps them).
+    // The sites the updater holds: returns where the TSDF lost the surface are sites too (only
+    // the map keeps them), and between sweeps the sites whose removal waits
+    // (EsdfConfig::Incremental) — what the wavefronts must be exact to.
     std::vector<SurfaceSite> sites;
-    if (esdf_config.return_sites) {
-      esdf->ForEachBlock([&](const BlockIndex& b, const EsdfBlock& block) {
-        for (int i = 0; i < kVoxelsPerBlock; ++i) {
-          if (block.voxels[i].is_site()) sites.push_back({GlobalVoxelFromBlockAndVoxel(b, VoxelFromLinear(i)), {}});
-        }
-      });
-    } else {
-      sites = ExtractSurfaceSites(tsdf, esdf_config.min_weight, esdf_config.site_rule());
-    }
+    esdf->ForEachBlock([&](const BlockIndex& b, const EsdfBlock& block) {
+      for (int i = 0; i < kVoxelsPerBlock; ++i) {
+        if (block.voxels[i].is_site()) sites.push_back({GlobalVoxelFromBlockAndVoxel(b, VoxelFromLinear(i)), {}});
+      }
+    });
     const SiteGrid grid(sites);
     const int cap_vox = static_cast<int>(std::ceil(esdf_config.max_distance_m / voxel));
     double max_error = 0;
