@@ -2,6 +2,7 @@
 
 #include <octomap/OcTree.h>
 
+#include <algorithm>
 #include <chrono>
 #include <string>
 
@@ -56,18 +57,33 @@ void MapCore::Shutdown() {
     stopping_ = true;
   }
   wake_.notify_all();
+  room_.notify_all();
   if (thread_.joinable()) thread_.join();
 }
 
-Expected<ScanTicket> MapCore::SubmitScan(Scan scan) {
+Expected<ScanTicket> MapCore::SubmitScan(Scan scan) { return Submit(std::move(scan), nullptr); }
+
+Expected<ScanTicket> MapCore::SubmitScan(Scan scan, const Deadline& wait_for_room) {
+  return Submit(std::move(scan), &wait_for_room);
+}
+
+Expected<ScanTicket> MapCore::Submit(Scan scan, const Deadline* wait_for_room) {
   // The scan's work is bounded before it is queued, so that a caller that does not wait hears of it.
   CLEARANCE_RETURN_IF_ERROR(mapper_->CheckBudget(scan));
   ScanTicket ticket;
   std::shared_ptr<std::promise<Expected<ScanResult>>> dropped;
   {
-    std::lock_guard<std::mutex> lock(mutex_);
+    std::unique_lock<std::mutex> lock(mutex_);
+    const auto full = [&] { return queued_scans_ >= static_cast<size_t>(config_.scan_queue_capacity); };
+    if (wait_for_room != nullptr && config_.queue_full_policy == QueueFullPolicy::kReject) {
+      // In slices, so that a cancelled caller stops waiting too.
+      while (!stopping_ && full()) {
+        if (wait_for_room->Expired()) return wait_for_room->Check("waiting for room in the scan queue");
+        room_.wait_until(lock, std::min(wait_for_room->at(), Deadline::Clock::now() + std::chrono::milliseconds(20)));
+      }
+    }
     if (stopping_) return Status(StatusCode::kUnavailable, "the daemon is shutting down; scan refused");
-    if (queued_scans_ >= static_cast<size_t>(config_.scan_queue_capacity)) {
+    if (full()) {
       if (config_.queue_full_policy == QueueFullPolicy::kReject) {
         return ResourceExhausted("scan queue is full (" + std::to_string(config_.scan_queue_capacity) +
                                  " scans waiting; map.scan_queue_capacity); retry later");
@@ -244,7 +260,7 @@ Status MapCore::UpdateEsdf(bool sweep) {
   return Status::Ok();
 }
 
-void MapCore::IntegrateScans(std::vector<ScanCommand> scans, bool drained) {
+void MapCore::IntegrateScans(std::vector<ScanCommand> scans, bool kept_up) {
   std::vector<Expected<ScanResult>> results;
   results.reserve(scans.size());
   double integrate_ms = 0.0;
@@ -257,9 +273,19 @@ void MapCore::IntegrateScans(std::vector<ScanCommand> scans, bool drained) {
     integrate_ms += report->integrate_ms;
     results.push_back(ScanResult{0, report->points_integrated, report->skipped_points()});
   }
-  // While scans wait, the incremental updater may put removals off (EsdfConfig::Incremental);
-  // the update that empties the queue sweeps, so a map that has caught up is the batch's.
-  Status esdf = UpdateEsdf(drained);
+  // Scans that were waited for (the mapping keeps up) are swept in. While scans queue up behind
+  // the updates, the incremental updater may put removals off (EsdfConfig::Incremental); the
+  // update after which none waits sweeps before it publishes, so the version these scans' callers
+  // hear of once the mapping has caught up is the batch's.
+  Status esdf = UpdateEsdf(kept_up);
+  if (esdf.ok() && mapper_->stale()) {
+    bool caught_up = false;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      caught_up = queue_.empty();
+    }
+    if (caught_up) esdf = UpdateEsdf(/*sweep=*/true);
+  }
   uint64_t version = 0;
   {
     // The OctoMap gets the same scans; published under its lock so that a copy names its version.
@@ -295,10 +321,11 @@ void MapCore::Loop() {
   while (true) {
     std::vector<ScanCommand> scans;
     std::optional<Control> control;
-    bool drained = false;  // no scan waits behind these
+    bool kept_up = false;  // the queue was empty when the last work ended: these scans were waited for
     {
       std::unique_lock<std::mutex> lock(mutex_);
       const auto woken = [&] { return stopping_ || !queue_.empty(); };
+      kept_up = queue_.empty();
       // Idle: once a second while queries hold replaced versions, free those they let go of.
       if (held == 0) {
         wake_.wait(lock, woken);
@@ -316,14 +343,14 @@ void MapCore::Loop() {
         queue_.pop_front();
         --queued_scans_;
       }
-      drained = queue_.empty();
       if (scans.empty()) {
         control = std::move(std::get<Control>(queue_.front()));
         queue_.pop_front();
       }
     }
     if (!scans.empty()) {
-      IntegrateScans(std::move(scans), drained);
+      room_.notify_all();
+      IntegrateScans(std::move(scans), kept_up);
       continue;
     }
     uint64_t changed = 0;

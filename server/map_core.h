@@ -105,6 +105,10 @@ class MapCore {
   /// Queues a scan. RESOURCE_EXHAUSTED when the queue is full (policy kReject) or when the scan
   /// could touch more than tsdf.max_blocks_per_scan blocks; UNAVAILABLE after Shutdown.
   Expected<ScanTicket> SubmitScan(Scan scan);
+  /// The same, but while the queue is full (policy kReject) waits for room until `wait_for_room`
+  /// expires (DEADLINE_EXCEEDED or CANCELLED then, naming the queue). A stream fed this way keeps
+  /// the queue full while the mapping thread works, so that its scans are fused in batches.
+  Expected<ScanTicket> SubmitScan(Scan scan, const Deadline& wait_for_room);
   /// These wait until the mapping thread has applied them and return the version that holds
   /// the change. Nothing changes when they fail. A command still queued when `deadline` passes
   /// is dropped, not run (DEADLINE_EXCEEDED or CANCELLED), and the caller stops waiting then.
@@ -149,11 +153,13 @@ class MapCore {
   using Command = std::variant<ScanCommand, Control>;
 
   explicit MapCore(const MapCoreConfig& config);
+  // wait_for_room: null for SubmitScan(Scan).
+  Expected<ScanTicket> Submit(Scan scan, const Deadline* wait_for_room);
   Expected<std::pair<uint64_t, size_t>> RunControl(std::function<Status(uint64_t*)> apply, const Deadline& deadline);
   void Loop();
   // Mapping thread only.
-  // drained: no scan waits behind these (the ESDF update then sweeps).
-  void IntegrateScans(std::vector<ScanCommand> scans, bool drained);
+  // kept_up: the queue was empty when these came (the ESDF update then sweeps).
+  void IntegrateScans(std::vector<ScanCommand> scans, bool kept_up);
   // sweep: Mapper::SweepEsdf, else Mapper::UpdateEsdf.
   Status UpdateEsdf(bool sweep = false);
   uint64_t PublishLocked();
@@ -173,8 +179,9 @@ class MapCore {
   uint64_t occupancy_version_{0};                                // map version the tree corresponds to
   mutable std::shared_ptr<const OccupancyView> occupancy_view_;  // the last copy
 
-  mutable std::mutex mutex_;  // guards queue_, scan count, stopping_, stats_
-  std::condition_variable wake_;
+  mutable std::mutex mutex_;      // guards queue_, scan count, stopping_, stats_
+  std::condition_variable wake_;  // the mapping thread: a command was queued, or stopping
+  std::condition_variable room_;  // SubmitScan's waiters: scans left the queue, or stopping
   std::deque<Command> queue_;
   size_t queued_scans_{0};
   uint64_t next_scan_id_{1};

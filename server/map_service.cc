@@ -178,6 +178,7 @@ grpc::Status MapServiceImpl::IntegratePointCloud(grpc::ServerContext* context,
 grpc::Status MapServiceImpl::StreamScans(grpc::ServerContext* context, grpc::ServerReader<v1::ScanMessage>* reader,
                                          v1::StreamScansReply* reply) {
   return Serve(context, "StreamScans", [&]() -> Status {
+    const Deadline deadline = CallDeadline(context);
     v1::ScanMessage message;
     std::deque<std::shared_future<Expected<ScanResult>>> pending;
     uint64_t received = 0, accepted = 0, rejected = 0;
@@ -197,23 +198,17 @@ grpc::Status MapServiceImpl::StreamScans(grpc::ServerContext* context, grpc::Ser
         reject(scan.error());
         continue;
       }
-      while (true) {
-        Expected<ScanTicket> ticket = core_->SubmitScan(*scan);
-        if (ticket.has_value()) {
-          ++accepted;
-          pending.push_back(ticket->result);
-          break;
-        }
-        if (ticket.error().code() != StatusCode::kResourceExhausted || context->IsCancelled()) {
-          reject(ticket.error());
-          break;
-        }
-        if (!pending.empty()) {
-          pending.front().wait_until(context->deadline());
-          pending.pop_front();
-        } else {
-          std::this_thread::sleep_for(std::chrono::milliseconds(1));  // the queue is full of others' scans
-        }
+      // A full queue is waited on (it has room as soon as the mapping thread takes the next scans,
+      // so the stream keeps it fed); a scan over its work budget is refused at once.
+      Expected<ScanTicket> ticket = core_->SubmitScan(std::move(*scan), deadline);
+      if (ticket.has_value()) {
+        ++accepted;
+        pending.push_back(ticket->result);
+      } else if (ticket.error().code() == StatusCode::kDeadlineExceeded ||
+                 ticket.error().code() == StatusCode::kCancelled) {
+        return ticket.error();  // the caller is gone or out of time: stop reading
+      } else {
+        reject(ticket.error());
       }
       while (!pending.empty() && pending.front().wait_for(std::chrono::seconds(0)) == std::future_status::ready) {
         if (!pending.front().get().has_value()) reject(pending.front().get().error());

@@ -84,6 +84,25 @@ TEST(HostileInput, RequestsThatWouldExhaustOrCrashAreRefusedFirst) {
   // The same image at a sane focal length is fused.
   v1::IntegrateReply reply;
   EXPECT_TRUE(f.client().IntegrateDepth(TinyFocalImage(8.0), &reply).ok());
+  // In a stream, the image over its budget is refused and the stream goes on (it used to be
+  // retried as if the queue were full, until the caller's deadline).
+  int sent = 0;
+  v1::StreamScansReply streamed;
+  const auto t0 = std::chrono::steady_clock::now();
+  const grpc::Status s = f.client().StreamScans(
+      [&](v1::ScanMessage* m) {
+        if (sent == 3) return false;
+        *m->mutable_depth() = TinyFocalImage(sent == 1 ? 1e-3 : 8.0);
+        ++sent;
+        return true;
+      },
+      &streamed, /*timeout_s=*/30);
+  ASSERT_TRUE(s.ok()) << s.error_message();
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 20.0);
+  EXPECT_EQ(streamed.scans_received(), 3u);
+  EXPECT_EQ(streamed.scans_accepted(), 2u);
+  EXPECT_EQ(streamed.scans_rejected(), 1u);
+  EXPECT_NE(streamed.first_error().find("tsdf.max_blocks_per_scan"), std::string::npos) << streamed.first_error();
 
   v1::LoadRobotRequest load;
   load.set_urdf_xml(R"(<robot name="statue"><link name="base"><collision><geometry><sphere radius="0.1"/>

@@ -712,11 +712,12 @@ TEST(Service, TlsWithAGeneratedCertificate) {
   EXPECT_FALSE(f.NewClient(plain)->GetMapInfo(&info).ok());
 }
 
-// While scans wait, the incremental updater puts removals off (EsdfConfig::Incremental); the update
-// that empties the queue sweeps. A sphere seen and then seen gone, the scans queued in bursts: once
-// they are all in, the published field is the batch's over its TSDF, with no site of the sphere
-// left (with removals put off and no sweep, the field around it stays up to 0.3 m short).
-TEST(MapCore, TheUpdateThatEmptiesTheQueueSweeps) {
+// While scans queue up behind the updates, the incremental updater puts removals off
+// (EsdfConfig::Incremental); the update after which no scan waits sweeps before it publishes. A
+// sphere seen and then seen gone, the scans queued in bursts: once the last scan's result is in,
+// the published field is the batch's over its TSDF, with no site of the sphere left (with no
+// sweep, 17 % of the voxels are off, up to 2 m short).
+TEST(MapCore, SweepsOnceItHasCaughtUp) {
   server::MapCoreConfig mc;
   mc.voxel_size_m = kVoxel;
   mc.esdf.edge_sites = mc.esdf.frontier_sites = mc.esdf.return_sites = false;  // a batch reference needs no returns
@@ -733,6 +734,7 @@ TEST(MapCore, TheUpdateThatEmptiesTheQueueSweeps) {
   with.Add(Primitive::Sphere({0.3f, 0.2f, 0.0f}, 0.45f));
   const auto views = RingOfViews(Vec3f::Zero(), 1.6f, 0.4f, kViews);
   size_t most_queued = 0;
+  std::vector<server::ScanTicket> tickets;
   auto burst = [&](const Scene& scene) {
     std::vector<server::Scan> scans;
     for (const Transform& T : views) {
@@ -742,18 +744,20 @@ TEST(MapCore, TheUpdateThatEmptiesTheQueueSweeps) {
       scan.T_W_S = T;
       scans.push_back(std::move(scan));
     }
-    std::vector<server::ScanTicket> tickets;
     for (server::Scan& scan : scans) {
       auto t = (*core)->SubmitScan(std::move(scan));
       ASSERT_TRUE(t.has_value()) << t.error().ToString();
       most_queued = std::max(most_queued, t->queued_after);
       tickets.push_back(*t);
     }
-    for (const server::ScanTicket& t : tickets) ASSERT_TRUE(t.result.get().has_value());
   };
   ASSERT_NO_FATAL_FAILURE(burst(with));
+  for (const server::ScanTicket& t : tickets) ASSERT_TRUE(t.result.get().has_value());
+  // The sphere's removal, queued all at once.
   for (int round = 0; round < 3; ++round) ASSERT_NO_FATAL_FAILURE(burst(without));
+  for (const server::ScanTicket& t : tickets) ASSERT_TRUE(t.result.get().has_value());
   ASSERT_GT(most_queued, 2u) << "the scans queued (removals were put off)";
+  // The last scan's update found the queue empty: it swept before it published.
   const std::shared_ptr<const MapSnapshot> latest = (*core)->Latest();
   EsdfLayer batch(kVoxel);
   ASSERT_TRUE((*EsdfUpdater::Create(EsdfUpdaterType::kBatch, mc.esdf))->Rebuild(*latest->tsdf, &batch).has_value());
