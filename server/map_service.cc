@@ -177,57 +177,64 @@ grpc::Status MapServiceImpl::IntegratePointCloud(grpc::ServerContext* context,
 // drop_oldest policy the queue never refuses and nothing waits.
 grpc::Status MapServiceImpl::StreamScans(grpc::ServerContext* context, grpc::ServerReader<v1::ScanMessage>* reader,
                                          v1::StreamScansReply* reply) {
+  // Reading, parsing and converting the scans (a 3 MB message each at 816 k pixels) runs below
+  // the query threads, as the mapping does (background.h).
   return Serve(context, "StreamScans", [&]() -> Status {
-    const Deadline deadline = CallDeadline(context);
-    v1::ScanMessage message;
-    std::deque<std::shared_future<Expected<ScanResult>>> pending;
-    uint64_t received = 0, accepted = 0, rejected = 0;
-    std::string first_error;
-    auto reject = [&](const Status& s) {
-      ++rejected;
-      if (first_error.empty()) first_error = "scan " + std::to_string(received - 1) + ": " + s.ToString();
-    };
-    while (reader->Read(&message)) {
-      ++received;
-      Expected<Scan> scan = InvalidArgument("scan is empty: set depth or point_cloud");
-      if (message.has_depth()) scan = ScanFromProto(message.depth(), config_.max_points_per_scan, max_coordinate_m());
-      if (message.has_point_cloud()) {
-        scan = ScanFromProto(message.point_cloud(), config_.max_points_per_scan, max_coordinate_m());
+    return RunInBackground([&]() -> Status {
+      const Deadline deadline = CallDeadline(context);
+      v1::ScanMessage message;
+      std::deque<std::shared_future<Expected<ScanResult>>> pending;
+      uint64_t received = 0, accepted = 0, rejected = 0;
+      std::string first_error;
+      auto reject = [&](const Status& s) {
+        ++rejected;
+        if (first_error.empty()) first_error = "scan " + std::to_string(received - 1) + ": " + s.ToString();
+      };
+      while (reader->Read(&message)) {
+        ++received;
+        Expected<Scan> scan = InvalidArgument("scan is empty: set depth or point_cloud");
+        if (message.has_depth()) scan = ScanFromProto(message.depth(), config_.max_points_per_scan, max_coordinate_m());
+        if (message.has_point_cloud()) {
+          scan = ScanFromProto(message.point_cloud(), config_.max_points_per_scan, max_coordinate_m());
+        }
+        if (!scan.has_value()) {
+          reject(scan.error());
+          continue;
+        }
+        // A full queue is waited on (it has room as soon as the mapping thread takes the next scans,
+        // so the stream keeps it fed); a scan over its work budget is refused at once.
+        Expected<ScanTicket> ticket = core_->SubmitScan(std::move(*scan), deadline);
+        if (ticket.has_value()) {
+          ++accepted;
+          pending.push_back(ticket->result);
+        } else if (ticket.error().code() == StatusCode::kDeadlineExceeded ||
+                   ticket.error().code() == StatusCode::kCancelled) {
+          return ticket.error();  // the caller is gone or out of time: stop reading
+        } else {
+          reject(ticket.error());
+        }
+        while (!pending.empty() && pending.front().wait_for(std::chrono::seconds(0)) == std::future_status::ready) {
+          if (!pending.front().get().has_value()) {
+            --accepted;
+            reject(pending.front().get().error());
+          }
+          pending.pop_front();
+        }
       }
-      if (!scan.has_value()) {
-        reject(scan.error());
-        continue;
+      for (auto& p : pending) {
+        if (p.wait_until(context->deadline()) != std::future_status::ready) break;
+        if (!p.get().has_value()) {
+          --accepted;
+          reject(p.get().error());
+        }
       }
-      // A full queue is waited on (it has room as soon as the mapping thread takes the next scans,
-      // so the stream keeps it fed); a scan over its work budget is refused at once.
-      Expected<ScanTicket> ticket = core_->SubmitScan(std::move(*scan), deadline);
-      if (ticket.has_value()) {
-        ++accepted;
-        pending.push_back(ticket->result);
-      } else if (ticket.error().code() == StatusCode::kDeadlineExceeded ||
-                 ticket.error().code() == StatusCode::kCancelled) {
-        return ticket.error();  // the caller is gone or out of time: stop reading
-      } else {
-        reject(ticket.error());
-      }
-      while (!pending.empty() && pending.front().wait_for(std::chrono::seconds(0)) == std::future_status::ready) {
-        if (!pending.front().get().has_value()) reject(pending.front().get().error());
-        pending.pop_front();
-      }
-    }
-    for (auto& p : pending) {
-      if (p.wait_until(context->deadline()) != std::future_status::ready) break;
-      if (!p.get().has_value()) {
-        --accepted;
-        reject(p.get().error());
-      }
-    }
-    reply->set_scans_received(received);
-    reply->set_scans_accepted(accepted);
-    reply->set_scans_rejected(rejected);
-    reply->set_first_error(first_error);
-    reply->set_map_version(core_->Latest()->version);
-    return Status::Ok();
+      reply->set_scans_received(received);
+      reply->set_scans_accepted(accepted);
+      reply->set_scans_rejected(rejected);
+      reply->set_first_error(first_error);
+      reply->set_map_version(core_->Latest()->version);
+      return Status::Ok();
+    });
   });
 }
 
