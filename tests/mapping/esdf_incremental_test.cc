@@ -64,6 +64,15 @@ TsdfConfig Fusion() {
   return c;
 }
 
+// Fuses the small camera's view from T and updates the ESDF from the blocks it touched and removed.
+void FuseView(const SceneRayCaster& caster, const Transform& T, TsdfIntegrator& integrator, EsdfUpdater& updater,
+              TsdfLayer* tsdf, EsdfLayer* esdf) {
+  auto r = integrator.IntegrateDepth(RenderDepth(caster, testing::SmallCamera(), T), testing::SmallCamera(), T, tsdf);
+  ASSERT_TRUE(r.has_value());
+  auto u = updater.Update(*tsdf, r->touched_blocks, r->removed_blocks, esdf);
+  ASSERT_TRUE(u.has_value()) << u.error().ToString();
+}
+
 // Frame by frame, the incremental field matches the brute-force nearest site; the rare misses
 // (a voxel whose nearest site reaches none of its neighbours first) stay under a tenth of a voxel
 // and 0.1 % of the voxels.
@@ -124,10 +133,7 @@ TEST(EsdfIncremental, RemovingAnObstacleRaisesTheDistancesThatDependedOnIt) {
     const SceneRayCaster caster(scene);
     for (int round = 0; round < rounds; ++round) {
       for (const Transform& T : views) {
-        auto r = integrator->IntegrateDepth(RenderDepth(caster, testing::SmallCamera(), T), testing::SmallCamera(), T,
-                                            &tsdf);
-        ASSERT_TRUE(r.has_value());
-        ASSERT_TRUE(updater->Update(tsdf, r->touched_blocks, r->removed_blocks, &esdf).has_value());
+        ASSERT_NO_FATAL_FAILURE(FuseView(caster, T, *integrator, *updater, &tsdf, &esdf));
       }
     }
   };
@@ -611,10 +617,7 @@ TEST(EsdfIncremental, RemovalsPutOffUntilASweepOnlyUnderstate) {
       const SceneRayCaster caster(scene);
       for (int round = 0; round < rounds; ++round) {
         for (const Transform& T : views) {
-          auto r = integrator->IntegrateDepth(RenderDepth(caster, testing::SmallCamera(), T), testing::SmallCamera(), T,
-                                              &tsdf);
-          ASSERT_TRUE(r.has_value());
-          ASSERT_TRUE(updater->Update(tsdf, r->touched_blocks, r->removed_blocks, &esdf).has_value());
+          ASSERT_NO_FATAL_FAILURE(FuseView(caster, T, *integrator, *updater, &tsdf, &esdf));
           if (++updates % 3 != 0) continue;  // compared at every third update
           EsdfLayer reference(kVoxel);
           ASSERT_TRUE(batch->Rebuild(tsdf, &reference).has_value());
@@ -642,11 +645,7 @@ TEST(EsdfIncremental, RemovalsPutOffUntilASweepOnlyUnderstate) {
     // The 18th update was no sweep; two more, the second one is.
     const SceneRayCaster caster(without);
     for (int k = 0; k < 2; ++k) {
-      const Transform& T = views[static_cast<size_t>(k)];
-      auto r =
-          integrator->IntegrateDepth(RenderDepth(caster, testing::SmallCamera(), T), testing::SmallCamera(), T, &tsdf);
-      ASSERT_TRUE(r.has_value());
-      ASSERT_TRUE(updater->Update(tsdf, r->touched_blocks, r->removed_blocks, &esdf).has_value());
+      ASSERT_NO_FATAL_FAILURE(FuseView(caster, views[static_cast<size_t>(k)], *integrator, *updater, &tsdf, &esdf));
     }
     // Measured: 0.25 m (0.91 m with frontier sites) below the batch at worst; 0.015 m with no
     // removal put off (sweep_updates 1).
